@@ -1,0 +1,58 @@
+"""Figures of merit of a run, computed from its log (one row per controller period)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.config import Scenario
+
+
+def path_error(log: dict, direction: ForceDirection) -> np.ndarray:
+    """||y - p~(theta, gamma)|| [m] per row: the error against the updated path (4.41e);
+    equal to ||y - p(theta)|| when gamma = 0 (2.26)."""
+    return np.linalg.norm(log["y"] - direction.updated_path(log["theta"], log["gamma"]), axis=1)
+
+
+def exerted_force(log: dict, direction: ForceDirection, key: str = "f_contact") -> np.ndarray:
+    """Force the tool exerts on the environment along the force direction [N] per row (4.23)."""
+    d = direction(log["theta"])
+    return -np.sum(d * log[key], axis=1)
+
+
+def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
+    """Metrics of a run: path error, force, bounds, solver statistics."""
+    c = scenario.controller
+    t = log["t"]
+    err = path_error(log, direction)
+    after = t > 0.1
+    force = exerted_force(log, direction)
+    last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    last_second = t >= t[-1] - 1.0
+    solve = log["solve_time"]
+    qb, vb, ub = (np.asarray(c.q_bound), np.asarray(c.v_bound), np.asarray(c.u_bound))
+    return {
+        "scenario": scenario.name,
+        "controller": c.kind,
+        "solver": c.solver if c.kind == "nmpc" else "none",
+        "duration_s": float(t[-1] - t[0]),
+        "steps": int(len(t)),
+        "mean_path_error_after_0.1s_m": float(np.mean(err[after])) if after.any() else None,
+        "max_path_error_after_0.1s_m": float(np.max(err[after])) if after.any() else None,
+        "desired_force_N": scenario.admittance.desired_force,
+        "mean_force_last_quarter_N": float(np.mean(force[last_quarter])),
+        "mean_force_last_second_N": float(np.mean(force[last_second])),
+        "std_force_last_quarter_N": float(np.std(force[last_quarter])),
+        "theta_start": float(log["theta"][0]),
+        "theta_end": float(log["theta"][-1]),
+        "theta_dot_min": float(np.min(log["theta_dot"])),
+        "theta_dot_max": float(np.max(log["theta_dot"])),
+        "max_abs_q_over_bound": float(np.max(np.abs(log["q"]) / qb)),
+        "max_abs_v_over_bound": float(np.max(np.abs(log["v"]) / vb)),
+        "max_abs_u_over_bound": float(np.max(np.abs(log["u"]) / ub)),
+        "solve_time_median_s": float(np.median(solve)),
+        "solve_time_p99_s": float(np.percentile(solve, 99)),
+        "solve_time_max_s": float(np.max(solve)),
+        "solver_failures": int(np.sum(log["solver_ok"] < 0.5)),
+        "torque_saturations": int(log["saturated_count"][-1]) if len(t) else 0,
+    }

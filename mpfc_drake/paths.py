@@ -1,0 +1,262 @@
+"""Parametrized paths p(theta) in the arm's plane, their Frenet frame, the nearest point
+(2.28) and the updated (offset) path p~(theta, gamma) (4.39).
+
+Every function of theta accepts a scalar or an array of shape (K,) and returns arrays of
+shape (2,) or (K, 2). Coordinates are metres in the path plane (see robot.py).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from mpfc_drake.config import ConfigError, PathConfig
+
+_ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])  # R(pi/2) of (4.6)
+
+
+class Path(ABC):
+    """A smooth parametrized path p: [theta_min, theta_max] -> R^2."""
+
+    def __init__(self, theta_min: float, theta_max: float):
+        self.theta_min = float(theta_min)
+        self.theta_max = float(theta_max)
+
+    # -- geometry supplied by each path -------------------------------------------------
+    @abstractmethod
+    def position(self, theta): ...
+
+    @abstractmethod
+    def first(self, theta):
+        """dp/dtheta."""
+
+    @abstractmethod
+    def second(self, theta):
+        """d2p/dtheta2."""
+
+    # -- Frenet frame ----------------------------------------------------------------------
+    def tangent(self, theta):
+        """Unit tangent (4.5)."""
+        d = self.first(theta)
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def normal(self, theta):
+        """Unit normal: the tangent rotated by +90 degrees (4.6)."""
+        return self.tangent(theta) @ _ROT90.T
+
+    def binormal(self, theta):
+        """Binormal t x n (4.21), a unit vector out of the path plane (3-D)."""
+        t = np.atleast_2d(self.tangent(theta))
+        n = t @ _ROT90.T
+        z = np.zeros((t.shape[0], 1))
+        b = np.cross(np.hstack([t, z]), np.hstack([n, z]))
+        return b[0] if np.ndim(theta) == 0 else b
+
+    def tangent_derivative(self, theta):
+        """d t / d theta = (p'' - t (t . p'')) / |p'|."""
+        d1, d2 = self.first(theta), self.second(theta)
+        norm = np.linalg.norm(d1, axis=-1, keepdims=True)
+        t = d1 / norm
+        return (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / norm
+
+    def normal_derivative(self, theta):
+        """d n / d theta = R(pi/2) d t / d theta."""
+        return self.tangent_derivative(theta) @ _ROT90.T
+
+    # -- updated path ----------------------------------------------------------------------
+    def offset(self, theta, gamma):
+        """p~(theta, gamma) = p(theta) + n(theta) gamma (4.39)."""
+        return self.position(theta) + self.normal(theta) * np.asarray(gamma)[..., None]
+
+    # -- nearest point ---------------------------------------------------------------------
+    def nearest(self, y, theta_guess: float | None = None, samples: int = 400) -> float:
+        """theta* = argmin_{theta in [theta_min, theta_max]} ||y - p(theta)|| (2.28).
+
+        A dense sampling (or the guess) followed by Newton steps on the squared distance.
+        """
+        y = np.asarray(y, dtype=float)
+        if theta_guess is None:
+            grid = np.linspace(self.theta_min, self.theta_max, samples)
+            theta = float(grid[np.argmin(np.sum((self.position(grid) - y) ** 2, axis=1))])
+        else:
+            theta = float(np.clip(theta_guess, self.theta_min, self.theta_max))
+        for _ in range(20):
+            r = self.position(theta) - y
+            d1, d2 = self.first(theta), self.second(theta)
+            g = r @ d1
+            h = d1 @ d1 + r @ d2
+            step = -g / h if h > 1e-12 else -g
+            new = float(np.clip(theta + step, self.theta_min, self.theta_max))
+            if abs(new - theta) < 1e-13:
+                theta = new
+                break
+            theta = new
+        return theta
+
+    # -- checks ----------------------------------------------------------------------------
+    def sample(self, count: int = 400) -> np.ndarray:
+        return self.position(np.linspace(self.theta_min, self.theta_max, count))
+
+    def check_simple(self, key: str = "path", samples: int = 400) -> None:
+        """Refuse a path whose distinct pieces cross (a self-intersection)."""
+        pts = self.sample(samples)
+        closed = np.linalg.norm(pts[0] - pts[-1]) < 1e-9
+        segs = list(zip(pts[:-1], pts[1:], strict=True))
+        n = len(segs)
+        for i in range(n):
+            a, b = segs[i]
+            for j in range(i + 2, n):
+                if closed and i == 0 and j == n - 1:
+                    continue
+                c, d = segs[j]
+                if _segments_cross(a, b, c, d):
+                    raise ConfigError(f"{key}: the path intersects itself near "
+                                      f"{np.round(a, 4).tolist()}; a path must be simple")
+
+
+def _segments_cross(a, b, c, d) -> bool:
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    return o1 * o2 < 0 and o3 * o4 < 0
+
+
+def _stack(x, y):
+    return np.stack(np.broadcast_arrays(x, y), axis=-1)
+
+
+class Circle(Path):
+    """y1 = y1c + r sin(theta), y2 = y2c + r cos(theta) (5.5b)."""
+
+    def __init__(self, center, radius: float, theta_min=-2 * math.pi, theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        self.center = np.asarray(center, dtype=float)
+        self.radius = float(radius)
+
+    def position(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return self.center + self.radius * _stack(np.sin(th), np.cos(th))
+
+    def first(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return self.radius * _stack(np.cos(th), -np.sin(th))
+
+    def second(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return self.radius * _stack(-np.sin(th), -np.cos(th))
+
+    def nearest(self, y, theta_guess=None, samples=400) -> float:
+        """Closed form of (2.28): the angle of y about the center, in the parameter range."""
+        d = np.asarray(y, dtype=float) - self.center
+        base = math.atan2(d[0], d[1])
+        candidates = [base + 2 * math.pi * k for k in range(-3, 4)]
+        candidates = [float(np.clip(c, self.theta_min, self.theta_max)) for c in candidates]
+        if theta_guess is not None:
+            candidates.sort(key=lambda c: abs(c - theta_guess))
+        return min(candidates, key=lambda c: float(np.sum((self.position(c) - y) ** 2)))
+
+    def check_simple(self, key: str = "path", samples: int = 400) -> None:
+        if self.theta_max - self.theta_min > 2 * math.pi + 1e-9:
+            span = self.theta_max - self.theta_min
+            raise ConfigError(f"{key}.theta_max: a circle's parameter range must not exceed "
+                              f"2 pi (it would overlap itself), got {span}")
+
+
+class Sine(Path):
+    """(5.5a), read so that the path runs from y0 to yf: with s = (theta - theta_min) /
+    (theta_max - theta_min), p = y0 (1 - s) + yf s + (a sin(theta), 0)."""
+
+    def __init__(self, start, end, amplitude: float, theta_min=-2 * math.pi, theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        self.start = np.asarray(start, dtype=float)
+        self.end = np.asarray(end, dtype=float)
+        self.amplitude = float(amplitude)
+        self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
+
+    def position(self, theta):
+        th = np.asarray(theta, dtype=float)
+        s = (th - self.theta_min)[..., None]
+        return self.start + self._slope * s + _stack(self.amplitude * np.sin(th), 0.0 * th)
+
+    def first(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return self._slope + _stack(self.amplitude * np.cos(th), 0.0 * th)
+
+    def second(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return _stack(-self.amplitude * np.sin(th), 0.0 * th)
+
+
+class Line(Path):
+    """A straight segment from start to end."""
+
+    def __init__(self, start, end, theta_min=-2 * math.pi, theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        self.start = np.asarray(start, dtype=float)
+        self.end = np.asarray(end, dtype=float)
+        self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
+
+    def position(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return self.start + self._slope * (th - self.theta_min)[..., None]
+
+    def first(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return np.broadcast_to(self._slope, th.shape + (2,)).copy()
+
+    def second(self, theta):
+        th = np.asarray(theta, dtype=float)
+        return np.zeros(th.shape + (2,))
+
+
+class Spline(Path):
+    """A C2 cubic spline through given points (Drake's PiecewisePolynomial), the knots spaced
+    by chord length over [theta_min, theta_max]."""
+
+    def __init__(self, points, theta_min=-2 * math.pi, theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        pts = np.asarray(points, dtype=float)
+        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        if np.any(np.diff(chord) <= 0):
+            raise ConfigError("path.points: consecutive points must differ")
+        knots = theta_min + (theta_max - theta_min) * chord / chord[-1]
+        self._pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(knots, pts.T, False)
+        self._d1 = self._pp.derivative(1)
+        self._d2 = self._pp.derivative(2)
+
+    @staticmethod
+    def _eval(pp, theta):
+        th = np.asarray(theta, dtype=float)
+        if th.ndim == 0:
+            return pp.value(float(th)).ravel()
+        return np.array([pp.value(float(t)).ravel() for t in th])
+
+    def position(self, theta):
+        return self._eval(self._pp, theta)
+
+    def first(self, theta):
+        return self._eval(self._d1, theta)
+
+    def second(self, theta):
+        return self._eval(self._d2, theta)
+
+
+def make_path(config: PathConfig) -> Path:
+    """Build the path a scenario names, and refuse a self-intersecting one."""
+    lo, hi = config.theta_min, config.theta_max
+    if config.kind == "circle":
+        path: Path = Circle(config.center, config.radius, lo, hi)
+    elif config.kind == "sine":
+        path = Sine(config.start, config.end, config.amplitude, lo, hi)
+    elif config.kind == "line":
+        path = Line(config.start, config.end, lo, hi)
+    elif config.kind == "spline":
+        path = Spline(config.points, lo, hi)
+    else:  # validated before
+        raise ConfigError(f"path.kind: unknown {config.kind!r}")
+    path.check_simple("path")
+    return path

@@ -1,0 +1,173 @@
+"""The KUKA LWR IV in the thesis's planar configuration (joints 2 and 4 actuated).
+
+One URDF (models/lwr4_planar.urdf) feeds both Drake's MultibodyPlant (the simulated robot)
+and Pinocchio (the controller's fast model with exact derivatives).
+
+Path-plane coordinates (the convention of every path and log): the origin is on joint 2's
+axis; y1 is the base's x axis (horizontal), y2 the base's z axis (vertical, up). The arm
+moves in the base's x-z plane. Angles in rad, lengths in m, torques in N m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
+
+from mpfc_drake import MODELS_DIR
+from mpfc_drake.config import ConfigError
+
+PLANAR_URDF = MODELS_DIR / "lwr4_planar.urdf"
+FULL_URDF = MODELS_DIR / "lwr4.urdf"
+BASE_LINK = "lwr_link_0"
+TOOL_LINK = "tool"
+TOOL_FRAME = "tool_tip"
+ACTUATED_JOINTS = ("lwr_joint_2", "lwr_joint_4")
+GRAVITY = 9.81  # [m/s^2]
+
+
+def add_robot(plant: MultibodyPlant, tool_length: float = 0.0) -> ModelInstanceIndex:
+    """Parse the planar LWR IV into ``plant``, weld its base to the world, and add the frame
+    ``tool_tip`` ``tool_length`` metres beyond the flange along the tool's z axis."""
+    (instance,) = Parser(plant).AddModels(str(PLANAR_URDF))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
+    tool = plant.GetBodyByName(TOOL_LINK, instance)
+    plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),
+                                    RigidTransform([0.0, 0.0, tool_length])))
+    return instance
+
+
+@dataclass
+class JointFriction:
+    """Viscous plus Coulomb joint friction tau_F(v) of (5.1), Coulomb smoothed by tanh."""
+
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    smoothing_velocity: float = 0.01
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """tau_F(v) [N m] (opposes motion when subtracted)."""
+        return self.viscous * v + self.coulomb * np.tanh(v / self.smoothing_velocity)
+
+    def derivative(self, v: np.ndarray) -> np.ndarray:
+        """d tau_F / d v, a diagonal (returned as its vector)."""
+        s = self.smoothing_velocity
+        return self.viscous + self.coulomb / s / np.cosh(v / s) ** 2
+
+    def scaled(self, factor: float) -> JointFriction:
+        return JointFriction(self.viscous * factor, self.coulomb * factor,
+                             self.smoothing_velocity)
+
+    @property
+    def is_zero(self) -> bool:
+        return not (np.any(self.viscous) or np.any(self.coulomb))
+
+
+class RobotModel:
+    """Pinocchio model of the planar arm, with the tool point in path-plane coordinates.
+
+    ``with_gravity=False`` gives the controller's model: the Fast Research Interface adds
+    g(q) to the commanded torque, so the controller's dynamics have no gravity term.
+    """
+
+    def __init__(self, tool_length: float = 0.0, with_gravity: bool = True):
+        self.tool_length = float(tool_length)
+        self.model = pin.buildModelFromUrdf(str(PLANAR_URDF))
+        if not with_gravity:
+            self.model.gravity = pin.Motion.Zero()
+        else:
+            self.model.gravity = pin.Motion(np.array([0, 0, -GRAVITY, 0, 0, 0]))
+        tool_parent = self.model.frames[self.model.getFrameId(TOOL_LINK)]
+        placement = tool_parent.placement * pin.SE3(np.eye(3), np.array([0, 0, tool_length]))
+        self.tool_frame = self.model.addFrame(
+            pin.Frame(TOOL_FRAME, tool_parent.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.nq = self.model.nq
+        if self.nq != 2:
+            raise ConfigError(f"robot: the planar URDF must have 2 joints, has {self.nq}")
+        self.q_limit = self.model.upperPositionLimit.copy()
+        self.effort_limit = self.model.effortLimit.copy()
+        # The path plane's origin: joint 2's axis (its joint frame at q = 0).
+        pin.forwardKinematics(self.model, self.data, np.zeros(2))
+        self.origin = self.data.oMi[1].translation.copy()
+        j4 = self.data.oMi[2].translation
+        pin.updateFramePlacements(self.model, self.data)
+        tip = self.data.oMf[self.tool_frame].translation
+        self.l1 = float(np.linalg.norm(j4 - self.origin))
+        self.l2 = float(np.linalg.norm(tip - j4))
+
+    # -- kinematics (5.2b, 5.3) ------------------------------------------------------------
+    def tool_position(self, q: np.ndarray) -> np.ndarray:
+        """y = h(q): the tool point in path-plane coordinates [m] (5.2b)."""
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        p = pin.updateFramePlacement(self.model, self.data, self.tool_frame).translation
+        return np.array([p[0] - self.origin[0], p[2] - self.origin[2]])
+
+    def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """dy/dq (2 x 2), the planar rows of the analytical Jacobian."""
+        J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
+                                     self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
+        return J[[0, 2], :]
+
+    def inverse_kinematics(self, y: np.ndarray, elbow: float = 1.0) -> np.ndarray:
+        """q with h(q) = y: the two-link closed form for a start, then Newton on h."""
+        y = np.asarray(y, dtype=float)
+        r2 = float(y @ y)
+        c = (r2 - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
+        if not -1.0 <= c <= 1.0:
+            raise ConfigError(f"path: point {np.round(y, 4).tolist()} is out of the arm's "
+                              f"reach [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m")
+        # Angles measured like the URDF: zero points straight up (y2), q about -y / +y axes.
+        best = None
+        for s4 in (elbow, -elbow):
+            q4 = s4 * math.acos(c)
+            for q in self._candidates(y, q4):
+                q = self._newton(q, y)
+                if q is not None and (best is None or np.all(np.abs(q) <= self.q_limit)):
+                    best = q
+                    break
+            if best is not None and np.all(np.abs(best) <= self.q_limit):
+                return best
+        if best is None:
+            raise ConfigError(f"path: no joint solution reaches {np.round(y, 4).tolist()}")
+        return best
+
+    def _candidates(self, y, q4):
+        for q2 in np.linspace(-math.pi, math.pi, 13):
+            yield np.array([q2, q4])
+
+    def _newton(self, q, y, iterations: int = 50):
+        for _ in range(iterations):
+            r = self.tool_position(q) - y
+            if np.linalg.norm(r) < 1e-13:
+                return q
+            J = self.tool_jacobian(q)
+            if abs(np.linalg.det(J)) < 1e-9:
+                return None
+            q = q - np.linalg.solve(J, r)
+        return q if np.linalg.norm(self.tool_position(q) - y) < 1e-10 else None
+
+    # -- dynamics (5.1, 5.2a) ----------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) [N m] of (5.1)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float))
+
+    def acceleration(self, q, v, tau) -> np.ndarray:
+        """q'' = M^-1 (tau - C v - g) (5.2a), by the articulated-body algorithm."""
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def acceleration_derivatives(self, q, v, tau):
+        """(dq''/dq, dq''/dv, dq''/dtau = M^-1): Pinocchio's analytical ABA derivatives."""
+        pin.computeABADerivatives(self.model, self.data, q, v, tau)
+        Minv = np.triu(self.data.Minv) + np.triu(self.data.Minv, 1).T
+        return self.data.ddq.copy(), self.data.ddq_dq.copy(), self.data.ddq_dv.copy(), Minv

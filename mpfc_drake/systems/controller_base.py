@@ -1,0 +1,90 @@
+"""The ports and timing shared by every controller block (NMPC, impedance baseline).
+
+A scenario swaps controller blocks without touching the wiring: each has the same ports.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import abstractmethod
+
+import numpy as np
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+
+#: Layout of the ``diagnostics`` output.
+DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated")
+#: Layout of the ``reference`` output.
+REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
+
+
+class ControllerBase(LeafSystem):
+    """A sampled controller: one periodic discrete update every ``period_sec``.
+
+    .. pydrake_system::
+
+        name: ControllerBase
+        input_ports:
+        - estimated_state
+        - measured_force
+        output_ports:
+        - u
+        - reference
+        - diagnostics
+
+    At t_k the update reads the estimated state (q, v_est) and the measured force (both
+    sampled at t_k by their blocks' unrestricted updates, which Drake runs before discrete
+    updates at the same time), computes u_k, and latches it into state: the output holds
+    u_k on [t_k, t_k+1), no extra compute delay (as in the thesis's simulations).
+    reference: (theta, theta', gamma, gamma') of the controller's own timing law / admittance.
+    diagnostics: wall time of the update [s], solver success (1/0), cost, iterations,
+    fallbacks so far, torque saturations so far.
+    """
+
+    def __init__(self, period_sec: float, extra_state_size: int = 0):
+        super().__init__()
+        self.period = period_sec
+        self.DeclareVectorInputPort("estimated_state", 4)
+        self.DeclareVectorInputPort("measured_force", 2)
+        self._u = self.DeclareDiscreteState(2)  # commanded torque u_k [N m]
+        self._ref = self.DeclareDiscreteState(len(REFERENCE))  # timing law + admittance state
+        self._diag = self.DeclareDiscreteState(len(DIAGNOSTICS))  # see DIAGNOSTICS
+        # Controller-specific memory (warm start, integrators), flattened.
+        self._extra = self.DeclareDiscreteState(max(extra_state_size, 1))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec, 0.0, self._update)
+        self.DeclareStateOutputPort("u", self._u)
+        self.DeclareStateOutputPort("reference", self._ref)
+        self.DeclareStateOutputPort("diagnostics", self._diag)
+
+    def set_initial_reference(self, context: Context, reference: np.ndarray) -> None:
+        context.SetDiscreteState(self._ref, np.asarray(reference, dtype=float))
+
+    def set_initial_extra(self, context: Context, extra: np.ndarray) -> None:
+        context.SetDiscreteState(self._extra, np.asarray(extra, dtype=float))
+
+    def initialize_context(self, context: Context, q0: np.ndarray, theta0: float) -> None:
+        """Set controller memory for a run starting at rest at q0 with theta0 (default: none)."""
+
+    def _update(self, context: Context, discrete: DiscreteValues) -> None:
+        x_est = self.get_input_port(0).Eval(context)
+        f_meas = self.get_input_port(1).Eval(context)
+        ref = context.get_discrete_state(self._ref).get_value()
+        extra = context.get_discrete_state(self._extra).get_value()
+        diag = context.get_discrete_state(self._diag).get_value().copy()
+        start = time.perf_counter()
+        u, new_ref, new_extra, info = self.compute(context.get_time(), x_est, f_meas, ref, extra)
+        elapsed = time.perf_counter() - start
+        diag[0] = elapsed
+        diag[1] = float(info.get("ok", True))
+        diag[2] = float(info.get("cost", 0.0))
+        diag[3] = float(info.get("iterations", 0))
+        diag[4] += float(not info.get("ok", True))
+        diag[5] += float(info.get("saturated", False))
+        discrete.set_value(self._u, u)
+        discrete.set_value(self._ref, new_ref)
+        discrete.set_value(self._extra, new_extra)
+        discrete.set_value(self._diag, diag)
+
+    @abstractmethod
+    def compute(self, t: float, x_est: np.ndarray, f_meas: np.ndarray, ref: np.ndarray,
+                extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One controller step: return (u_k, reference, extra state, info)."""

@@ -1,0 +1,62 @@
+"""Force sensor: sample-and-hold at the controller period, whole-sample delay, noise."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
+
+
+class ForceSensor(LeafSystem):
+    """A sampled force sensor (Remark 5.1: the value is delivered each sampling time and held).
+
+    .. pydrake_system::
+
+        name: ForceSensor
+        input_ports:
+        - force
+        output_ports:
+        - measured_force
+
+    At t_k = k * period (a periodic *unrestricted* update, so that a controller's discrete
+    update at the same t_k already sees it), the buffer shifts and takes f(t_k) + w_k, with
+    w_k ~ N(0, noise_std^2 I). The output holds buffer[d] = f(t_{k-d}) + w_{k-d}. Before d
+    samples exist, the first sample is repeated (a sensor that has just started).
+    """
+
+    def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,
+                 seed: int = 0):
+        super().__init__()
+        if delay_steps < 0 or int(delay_steps) != delay_steps:
+            raise ValueError(f"force_sensor.delay_steps: must be a whole number >= 0, "
+                             f"got {delay_steps}")
+        self._d = int(delay_steps)
+        self._noise = float(noise_std_N)
+        self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        self.DeclareVectorInputPort("force", 2)
+        # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
+        self._buffer = self.DeclareDiscreteState(2 * (self._d + 1) + 1)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
+        self.DeclareVectorOutputPort("measured_force", 2, self._calc_output,
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def reset_noise(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def _sample(self, context: Context, state: State) -> None:
+        x = context.get_discrete_state(self._buffer).get_value()
+        buf = x[:-1].reshape(self._d + 1, 2).copy()
+        count = x[-1]
+        f = self.get_input_port(0).Eval(context).copy()
+        if self._noise > 0.0:
+            f = f + self._rng.normal(0.0, self._noise, 2)
+        if count == 0:
+            buf[:] = f  # fill the delay line with the first sample
+        else:
+            buf = np.vstack([f, buf[:-1]])
+        state.get_mutable_discrete_state(self._buffer).set_value(
+            np.concatenate([buf.ravel(), [count + 1]]))
+
+    def _calc_output(self, context: Context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._buffer).get_value()
+        output.SetFromVector(x[2 * self._d: 2 * self._d + 2])
