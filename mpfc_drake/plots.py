@@ -1,0 +1,246 @@
+"""PNG figures of a run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
+
+Figures are drawn on matplotlib's Agg canvas directly (no pyplot, no display, no global
+backend switch), so plotting is safe in headless runs and inside other programs.
+All inputs are a run's log (see :func:`mpfc_drake.simulate.collect_log`), SI units.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path as FsPath
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.config import Scenario
+from mpfc_drake.metrics import exerted_force, path_error
+
+DPI = 120
+BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
+
+
+def _figure(rows: int, cols: int = 1, size=(7.0, 2.4)) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(size[0], size[1] * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
+    return fig, axes
+
+
+def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: str) -> FsPath:
+    fig.suptitle(f"{scenario.name}: {title}")
+    path = out_dir / name
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _with_bounds(ax, t, series: Sequence[tuple[np.ndarray, str]], ylabel: str,
+                 bounds: Sequence[float] | None = None, xlabel: str | None = "t [s]") -> None:
+    """One subplot: signals against t, their [lower, upper] bounds dashed, a legend."""
+    for i, (y, label) in enumerate(series):
+        ax.plot(t, y, label=label, linewidth=1.4 if i == 0 else 1.0,
+                linestyle="-" if i == 0 else ":")
+    if bounds is not None:
+        lo, hi = bounds
+        ax.axhline(lo, label="bounds", **BOUND_STYLE)
+        ax.axhline(hi, **BOUND_STYLE)
+    ax.set_ylabel(ylabel)
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+
+
+def _arm_points(robot, q: np.ndarray) -> np.ndarray:
+    """Joint 2 (origin), joint 4 and the tool tip in path-plane coordinates [m], 3 x 2."""
+    import pinocchio as pin
+
+    pin.forwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
+    j4 = robot.data.oMi[2].translation - robot.origin
+    return np.array([[0.0, 0.0], [j4[0], j4[2]], robot.tool_position(q)])
+
+
+def _plot_path(log, scenario, direction, out_dir) -> FsPath:
+    from mpfc_drake.robot import RobotModel
+
+    nominal = direction.path.sample()
+    updated = direction.updated_path(log["theta"], log["gamma"])
+    y = log["y"]
+    fig, (ax_arm, ax_zoom) = _figure(1, 2, size=(11.0, 5.0))
+    robot = RobotModel(scenario.robot.tool_length)
+    for ax in (ax_arm, ax_zoom):
+        ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
+                label=r"path $p(\theta)$")
+        ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2,
+                label=r"updated path $\tilde p(\theta,\gamma)$")
+        ax.plot(y[:, 0], y[:, 1], color="tab:orange", linewidth=1.0, label="tool $y$")
+        ax.plot(*y[0], "o", color="tab:green", markersize=5, label="start")
+        ax.plot(*y[-1], "s", color="tab:red", markersize=5, label="end")
+        ax.set_xlabel("$y_1$ [m]")
+        ax.set_ylabel("$y_2$ [m]")
+        ax.grid(True, alpha=0.3)
+    ax_arm.set_aspect("equal", adjustable="datalim")
+    ax_zoom.set_aspect("equal", adjustable="box")
+    for q, color, label in ((log["q"][0], "0.55", "arm at start"),
+                            (log["q"][-1], "0.2", "arm at end")):
+        pts = _arm_points(robot, q)
+        ax_arm.plot(pts[:, 0], pts[:, 1], "-o", color=color, linewidth=3, markersize=6,
+                    alpha=0.8, label=label)
+    ax_arm.set_title("arm and path")
+    ax_arm.legend(loc="best", fontsize="small")
+    ax_zoom.set_title("close-up of the run")
+    ax_zoom.legend(loc="best", fontsize="small")
+    both = np.vstack([updated, y])  # the part of the path the run covered
+    lo, hi = both.min(axis=0), both.max(axis=0)
+    half = 0.55 * max(float(np.max(hi - lo)), 2e-3)  # a square window, 10 % margin
+    mid = 0.5 * (lo + hi)
+    ax_zoom.set_xlim(mid[0] - half, mid[0] + half)
+    ax_zoom.set_ylim(mid[1] - half, mid[1] + half)
+    for axis in (ax_zoom.xaxis, ax_zoom.yaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    return _save(fig, scenario, "Cartesian path", out_dir, "path.png")
+
+
+def _plot_force(log, scenario, direction, out_dir) -> FsPath:
+    fig, (ax,) = _figure(1, size=(7.0, 3.2))
+    t = log["t"]
+    ax.plot(t, exerted_force(log, direction), color="tab:blue", linewidth=1.6,
+            label="exerted $f$ (contact)")
+    ax.plot(t, exerted_force(log, direction, "f_measured"), color="tab:orange", linewidth=0.9,
+            linestyle="--", label="measured $f$ (sensor, sampled)")
+    ax.axhline(scenario.admittance.desired_force, color="k", linestyle="--", linewidth=1.0,
+               label=f"desired $F_d$ = {scenario.admittance.desired_force:g} N")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"force along d ({scenario.admittance.direction}) [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return _save(fig, scenario, "force", out_dir, "force.png")
+
+
+def _plot_torques(log, scenario, out_dir) -> FsPath:
+    ub = scenario.controller.u_bound
+    fig, axes = _figure(2)
+    for i, (ax, joint) in enumerate(zip(axes, (2, 4), strict=True)):
+        _with_bounds(ax, log["t"], [(log["u"][:, i], f"$u_{joint}$")], f"$u_{joint}$ [N m]",
+                     (-ub[i], ub[i]), xlabel="t [s]" if i == 1 else None)
+    return _save(fig, scenario, "joint torques (without gravity)", out_dir, "torques.png")
+
+
+def _plot_timing_law(log, scenario, out_dir) -> FsPath:
+    c = scenario.controller
+    t, theta_dot = log["t"], log["theta_dot"]
+    v = np.gradient(theta_dot, t) if len(t) > 1 else np.zeros_like(theta_dot)
+    fig, axes = _figure(3)
+    _with_bounds(axes[0], t, [(log["theta"], r"$\theta$")], r"$\theta$ [1]",
+                 (scenario.path.theta_min, scenario.path.theta_max), xlabel=None)
+    _with_bounds(axes[1], t, [(theta_dot, r"$\dot\theta$")], r"$\dot\theta$ [1/s]",
+                 c.theta_dot_bounds, xlabel=None)
+    _with_bounds(axes[2], t, [(v, r"$v \approx d\dot\theta/dt$")], r"$v$ [1/s$^2$]",
+                 c.theta_ddot_bounds)
+    return _save(fig, scenario, "timing law", out_dir, "timing_law.png")
+
+
+def _plot_joints(log, scenario, out_dir) -> FsPath:
+    c = scenario.controller
+    t = log["t"]
+    fig, axes = _figure(2, 2, size=(5.5, 2.8))
+    for i, joint in enumerate((2, 4)):
+        _with_bounds(axes[i], t, [(log["q"][:, i], f"$q_{joint}$")], f"$q_{joint}$ [rad]",
+                     (-c.q_bound[i], c.q_bound[i]), xlabel=None)
+        _with_bounds(axes[2 + i], t, [(log["v"][:, i], f"$\\dot q_{joint}$ (true)"),
+                                      (log["v_est"][:, i], f"$\\dot q_{joint}$ (estimate)")],
+                     f"$\\dot q_{joint}$ [rad/s]", (-c.v_bound[i], c.v_bound[i]))
+    return _save(fig, scenario, "joint positions and velocities", out_dir, "joints.png")
+
+
+def _plot_computation_time(log, scenario, out_dir) -> FsPath:
+    period_ms = 1e3 * scenario.controller.period
+    fig, (ax,) = _figure(1, size=(7.0, 3.2))
+    ax.plot(log["t"], 1e3 * log["solve_time"], color="tab:blue", linewidth=1.0,
+            label="controller update")
+    ax.axhline(period_ms, color="k", linestyle="--", linewidth=1.0,
+               label=rf"sampling period $\delta$ = {period_ms:g} ms")
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("computation time [ms]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return _save(fig, scenario, "computation time per step", out_dir, "computation_time.png")
+
+
+def _plot_path_error(log, scenario, direction, out_dir) -> FsPath:
+    err = path_error(log, direction)
+    fig, (ax,) = _figure(1, size=(7.0, 3.2))
+    positive = err > 0  # a log scale cannot show exact zeros
+    ax.semilogy(log["t"][positive], err[positive], color="tab:blue", linewidth=1.0,
+                label=r"$\|y - \tilde p(\theta,\gamma)\|$")
+    if positive.any():  # keep a first exact sample (1e-16 m) from squashing the scale
+        ax.set_ylim(bottom=max(float(err[positive].min()), 1e-5 * float(err.max())))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("path error [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return _save(fig, scenario, "path-following error", out_dir, "path_error.png")
+
+
+def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
+             out_dir: str | os.PathLike) -> list[FsPath]:
+    """Write a run's figures into ``out_dir`` and return their paths.
+
+    path.png (nominal path, updated path dashed, tool trajectory, arm at start and end),
+    force.png (only with an environment), torques.png, timing_law.png, joints.png,
+    computation_time.png, path_error.png.
+    """
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_plot_path(log, scenario, direction, out)]
+    if scenario.environment.kind != "none":
+        written.append(_plot_force(log, scenario, direction, out))
+    written += [
+        _plot_torques(log, scenario, out),
+        _plot_timing_law(log, scenario, out),
+        _plot_joints(log, scenario, out),
+        _plot_computation_time(log, scenario, out),
+        _plot_path_error(log, scenario, direction, out),
+    ]
+    return written
+
+
+def plot_force_comparison(
+        runs: Sequence[tuple[str, dict]],
+        direction_of: ForceDirection | Mapping[str, ForceDirection]
+        | Callable[[str], ForceDirection],
+        desired_force: float | None,
+        out_path: str | os.PathLike,
+        key: str = "f_contact",
+        title: str = "force comparison") -> FsPath:
+    """Overlay the exerted force of several runs against time (e.g. the stiffness sweep of
+    Fig. 5.6). ``runs`` are (label, log) pairs; ``direction_of`` is one ForceDirection shared
+    by all runs, or a mapping / function from a run's label to its direction. ``key`` picks
+    the force in the log ('f_contact' exerted, 'f_measured' sensed)."""
+    if isinstance(direction_of, ForceDirection):
+        def lookup(_label, d=direction_of):
+            return d
+    elif isinstance(direction_of, Mapping):
+        lookup = direction_of.__getitem__
+    else:
+        lookup = direction_of
+    fig, (ax,) = _figure(1, size=(7.0, 3.6))
+    for label, log in runs:
+        ax.plot(log["t"], exerted_force(log, lookup(label), key), linewidth=1.2, label=label)
+    if desired_force is not None:
+        ax.axhline(desired_force, color="k", linestyle="--", linewidth=1.0,
+                   label=f"desired {desired_force:g} N")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("force along d [N]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    out = FsPath(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI)
+    return out

@@ -1,0 +1,178 @@
+"""Collision-free MPC with big-M obstacle avoidance (thesis (6.14), (6.15), Appendix B).
+
+Solver choice: the problem (6.15) with the stage cost ``J_k = ||W (x(k) - x_goal)||_1 +
+r ||u(k)||_1`` is a mixed-integer *linear* program. We solve it with ``scipy.optimize.milp``
+(HiGHS branch-and-cut, open source, shipped with SciPy). Drake's ``MixedIntegerBranchAndBound``
+would also work but is a plain branch-and-bound around an LP/QP solver without cuts or presolve
+and is much slower on these ~10^2-binary problems; Drake's fast MI solvers (Gurobi, Mosek) need
+licences. The 1-norm cost keeps the problem an MILP exactly as written in (6.15).
+
+Avoidance of a polytope ``P = {x : H x <= h}`` with rows ``i = 1..r`` (Appendix B, (B.2)):
+
+    -H_i x(k) <= -h_i - eps + M_i b_{k,i},   sum_i b_{k,i} <= r - 1,   b_{k,i} ∈ {0, 1},
+
+i.e. at least one face of ``P`` separates ``x(k)`` (by the margin ``eps``). ``M_i`` is the
+smallest valid constant over the state box: ``M_i = h_i + eps - min_{x ∈ X} H_i x``. (The thesis
+writes (B.2b) as ``-x <= x_max + M b_2``; the consistent form is ``-x <= -x_max + M b_2``.)
+The constraint is imposed on the predicted states ``x(1) .. x(N)``; ``x(0)`` is measured.
+The terminal set ``Ω`` of (6.14c) is taken as ``X``.
+
+Closed loop: if a step's MILP is infeasible, the fallback input is the next input of the last
+feasible plan (shifted plan, typically braking), and ``0`` once that plan is used up; the step is
+recorded as infeasible and the simulation continues.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry.optimization import HPolyhedron
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import coo_matrix, vstack
+
+from mpfc_drake.safety.inevitable import LinearSafetyProblem
+
+#: Separation margin of the big-M constraints in state units (m, m/s).
+EPS = 1e-5
+
+
+@dataclass
+class MpcResult:
+    """Closed-loop trajectory: ``x`` (steps+1, n), ``u`` (steps, m), ``feasible`` (steps,)."""
+
+    x: np.ndarray
+    u: np.ndarray
+    feasible: np.ndarray
+
+    def collided(self, obstacle: HPolyhedron, tol: float = 1e-7) -> bool:
+        """True iff some state lies in the interior of ``obstacle`` (deeper than ``tol``)."""
+        return any(np.all(obstacle.A() @ x - obstacle.b() < -tol) for x in self.x)
+
+
+def big_m_rows(
+    poly: HPolyhedron, x_lower: np.ndarray, x_upper: np.ndarray, eps: float = EPS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(G, g, M)`` of ``-H x - M ∘ b <= -(h + eps)``, ``M = h + eps - min_X H x``.  # (B.2)"""
+    h_mat, h = poly.A(), poly.b()
+    min_hx = np.minimum(h_mat * x_lower, h_mat * x_upper).sum(axis=1)
+    return -h_mat, -(h + eps), h + eps - min_hx
+
+
+class CollisionFreeMpc:
+    """MILP (6.15) for the linear system of ``problem`` avoiding the polytopes ``avoid``."""
+
+    def __init__(
+        self,
+        problem: LinearSafetyProblem,
+        avoid: Sequence[HPolyhedron],
+        horizon: int,
+        weights: Sequence[float] | None = None,
+        input_weight: float = 1e-3,
+    ) -> None:
+        self.p, self.avoid, self.horizon = problem, list(avoid), int(horizon)
+        self.n, self.m = problem.B.shape
+        self.w = np.ones(self.n) if weights is None else np.asarray(weights, float)
+        self.r = float(input_weight)
+        self._build()
+
+    def _build(self) -> None:
+        """Assemble the constant matrices; only ``x0`` and the goal enter the bounds."""
+        n, m, hz, p = self.n, self.m, self.horizon, self.p
+        nu, nx = hz * m, hz * n
+        rows = [len(poly.b()) for poly in self.avoid]
+        nb = hz * sum(rows)
+        # variables z = [u (hz m), x(1..hz) (hz n), t_x (hz n), t_u (hz m), b (nb)]
+        self.nvar = 2 * (nu + nx) + nb
+        i_x, i_tx, i_tu, i_b = nu, nu + nx, 2 * nu + nx, 2 * (nu + nx)
+        eye_x = np.eye(nx)
+        # (6.15b): x(k+1) - A x(k) - B u(k) = 0 (k >= 1); x(1) - B u(0) = A x0
+        dyn_u = np.kron(np.eye(hz), -p.B)
+        dyn_x = eye_x - np.kron(np.eye(hz, k=-1), p.A)
+        dyn = np.zeros((nx, self.nvar))
+        dyn[:, :nu], dyn[:, i_x : i_x + nx] = dyn_u, dyn_x
+        # 1-norm epigraph: ±(x - goal) - t_x <= 0, ±u - t_u <= 0
+        epi = np.zeros((2 * (nx + nu), self.nvar))
+        epi[:nx, i_x : i_x + nx], epi[:nx, i_tx : i_tx + nx] = eye_x, -eye_x
+        epi[nx : 2 * nx, i_x : i_x + nx], epi[nx : 2 * nx, i_tx : i_tx + nx] = -eye_x, -eye_x
+        epi[2 * nx : 2 * nx + nu, :nu], epi[2 * nx : 2 * nx + nu, i_tu : i_tu + nu] = (
+            np.eye(nu),
+            -np.eye(nu),
+        )
+        epi[2 * nx + nu :, :nu], epi[2 * nx + nu :, i_tu : i_tu + nu] = -np.eye(nu), -np.eye(nu)
+        # (6.15e) big-M disjunctions for each avoided polytope and k = 1..hz
+        bm_blocks, bm_rhs, card_blocks = [], [], []
+        col = i_b
+        for poly, r in zip(self.avoid, rows, strict=True):
+            g_mat, g, big_m = big_m_rows(poly, p.x_lower, p.x_upper)
+            for k in range(hz):
+                blk = np.zeros((r, self.nvar))
+                blk[:, i_x + k * n : i_x + (k + 1) * n] = g_mat
+                blk[np.arange(r), col + np.arange(r)] = -big_m  # (B.2a-d)
+                card = np.zeros((1, self.nvar))
+                card[0, col : col + r] = 1.0  # (B.2e)
+                bm_blocks.append(blk)
+                bm_rhs.append(g)
+                card_blocks.append((card, r - 1.0))
+                col += r
+        mats = [coo_matrix(dyn), coo_matrix(epi)] + [coo_matrix(b) for b in bm_blocks]
+        mats += [coo_matrix(c) for c, _ in card_blocks]
+        self._a = vstack(mats).tocsr()
+        self._n_dyn, self._n_epi = nx, 2 * (nx + nu)
+        self._bm_ub = (
+            np.concatenate(bm_rhs + [[ub for _, ub in card_blocks]]) if nb else np.zeros(0)
+        )
+        self._cost = np.zeros(self.nvar)
+        self._cost[i_tx : i_tx + nx] = np.tile(self.w, hz)  # (6.14a), J_k
+        self._cost[i_tu : i_tu + nu] = self.r
+        lo = np.concatenate(
+            [np.tile(p.u_lower, hz), np.tile(p.x_lower, hz), np.zeros(nx + nu + nb)]
+        )
+        hi = np.concatenate(
+            [np.tile(p.u_upper, hz), np.tile(p.x_upper, hz), np.full(nx + nu, np.inf), np.ones(nb)]
+        )  # (6.15d), (6.15f)
+        self._bounds = Bounds(lo, hi)
+        self._integrality = np.concatenate([np.zeros(self.nvar - nb), np.ones(nb)])
+        self._slices = (slice(0, nu), slice(i_x, i_x + nx))
+
+    def solve(self, x0: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Optimal ``(u (hz, m), x (hz, n))`` from ``x0`` or ``None`` if (6.15) is infeasible."""
+        hz, n = self.horizon, self.n
+        dyn_rhs = np.zeros(hz * n)
+        dyn_rhs[:n] = self.p.A @ np.asarray(x0, float)  # (6.15c)
+        goal_t = np.tile(np.asarray(goal, float), hz)
+        epi_ub = np.concatenate([goal_t, -goal_t, np.zeros(2 * hz * self.m)])
+        lb = np.concatenate([dyn_rhs, np.full(epi_ub.size + self._bm_ub.size, -np.inf)])
+        ub = np.concatenate([dyn_rhs, epi_ub, self._bm_ub])
+        res = milp(
+            self._cost,
+            constraints=LinearConstraint(self._a, lb, ub),
+            integrality=self._integrality,
+            bounds=self._bounds,
+            options={"time_limit": 30.0},
+        )
+        if res.status != 0 or res.x is None:
+            return None
+        su, sx = self._slices
+        return res.x[su].reshape(hz, self.m), res.x[sx].reshape(hz, n)
+
+
+def simulate(
+    mpc: CollisionFreeMpc, x0: Sequence[float], goal: Sequence[float], steps: int
+) -> MpcResult:
+    """Receding-horizon closed loop on the nominal model (6.1) with the documented fallback."""
+    p = mpc.p
+    x = np.zeros((steps + 1, mpc.n))
+    u = np.zeros((steps, mpc.m))
+    feasible = np.zeros(steps, dtype=bool)
+    x[0] = np.asarray(x0, float)
+    plan: list[np.ndarray] = []
+    for k in range(steps):
+        sol = mpc.solve(x[k], np.asarray(goal, float))
+        if sol is not None:
+            feasible[k] = True
+            plan = list(sol[0])
+        u[k] = np.clip(plan.pop(0) if plan else np.zeros(mpc.m), p.u_lower, p.u_upper)
+        x[k + 1] = p.A @ x[k] + p.B @ u[k]  # (6.1)
+    return MpcResult(x=x, u=u, feasible=feasible)

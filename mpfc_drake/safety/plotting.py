@@ -1,0 +1,87 @@
+"""Figures in the style of thesis Figs. 6.5 and 6.6 for 2-D (position, velocity) problems."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from pydrake.geometry.optimization import HPolyhedron  # noqa: E402
+
+from mpfc_drake.safety import polytopes as pt  # noqa: E402
+from mpfc_drake.safety.inevitable import InevitableResult, LinearSafetyProblem  # noqa: E402
+
+AXIS_LABELS = ("position [m]", "velocity [m/s]")
+
+
+def _fill(ax: Axes, poly: HPolyhedron, **style) -> None:
+    if poly.IsEmpty() or not poly.IsBounded():
+        return
+    v = pt.polygon(poly)
+    ax.fill(v[:, 0], v[:, 1], **style)
+
+
+def plot_recursion(ax: Axes, problem: LinearSafetyProblem, result: InevitableResult) -> None:
+    """Fig. 6.5: obstacle ``S``, the sets ``X^{k-1} ~ BU`` (gray) and ``X^k`` (blue)."""
+    x_set = problem.state_set
+    _fill(ax, problem.obstacle, facecolor="#dbe9f6", edgecolor="#4a7fb5", hatch="//", label="S")
+    for k, (xk, diff) in enumerate(zip(result.sets, result.differences, strict=True), start=1):
+        _fill(
+            ax,
+            pt.intersection(diff, x_set),
+            facecolor="0.6",
+            alpha=0.25,
+            edgecolor="0.4",
+            label="$X^{k-1} \\sim BU$" if k == 1 else None,
+        )
+        _fill(
+            ax,
+            xk,
+            facecolor="tab:blue",
+            alpha=0.45,
+            edgecolor="navy",
+            label="$X^k$" if k == 1 else None,
+        )
+    _frame(ax, problem)
+
+
+def plot_hull(ax: Axes, problem: LinearSafetyProblem, result: InevitableResult) -> None:
+    """Fig. 6.6: convex hull of the inevitable set next to the obstacle."""
+    _fill(ax, problem.obstacle, facecolor="#dbe9f6", edgecolor="#4a7fb5", hatch="//", label="S")
+    if result.hull is not None:
+        _fill(
+            ax,
+            result.hull,
+            facecolor="tab:red",
+            alpha=0.4,
+            edgecolor="darkred",
+            label="conv($\\cup_k X^k$)",
+        )
+    _frame(ax, problem)
+
+
+def _frame(ax: Axes, problem: LinearSafetyProblem) -> None:
+    lo, hi = problem.x_lower, problem.x_upper
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1] * 1.05, hi[1] * 1.05)
+    ax.set_xlabel(AXIS_LABELS[0])
+    ax.set_ylabel(AXIS_LABELS[1])
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+
+
+def figure_png(panels: Sequence[tuple[str, LinearSafetyProblem, InevitableResult, str]]) -> bytes:
+    """Render panels ``(title, problem, result, kind)`` with kind 'recursion' or 'hull' to PNG."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.2), squeeze=False)
+    for ax, (title, problem, result, kind) in zip(axes[0], panels, strict=True):
+        (plot_recursion if kind == "recursion" else plot_hull)(ax, problem, result)
+        ax.set_title(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    return buf.getvalue()

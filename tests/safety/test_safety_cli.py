@@ -1,0 +1,129 @@
+"""``safety inevitable`` / ``safety mpc`` handlers and input validation."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from mpfc_drake import DIAGRAMS_DIR
+from mpfc_drake.safety.cli import add_safety_parser
+from mpfc_drake.safety.config import SafetyConfigError, problem_from_dict
+
+LINK1 = DIAGRAMS_DIR / "safety" / "example_6_1_link1.yaml"
+
+
+def _run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="mpfc-drake")
+    add_safety_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def _base() -> dict:
+    return yaml.safe_load(LINK1.read_text())
+
+
+def test_inevitable_writes_json_and_png(tmp_path):
+    assert _run(["safety", "inevitable", str(LINK1), "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "inevitable.json").read_text())
+    assert doc["iterations"] == len(doc["sets"]) == 8
+    for s in doc["sets"] + [doc["hull"]]:
+        a, b = np.asarray(s["A"]), np.asarray(s["b"])
+        assert a.shape == (b.size, 2)
+    assert (tmp_path / "inevitable.png").stat().st_size > 1000
+    assert not list(tmp_path.glob(".*tmp"))  # no temp files left
+
+
+def test_inevitable_4d_writes_json_only(tmp_path):
+    path = DIAGRAMS_DIR / "safety" / "example_6_1.yaml"
+    assert _run(["safety", "inevitable", str(path), "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "inevitable.json").read_text())
+    assert doc["iterations"] == 8 and np.asarray(doc["hull"]["A"]).shape[1] == 4
+    assert not (tmp_path / "inevitable.png").exists()
+
+
+@pytest.mark.parametrize("extra", [[], ["--no-inevitable"]])
+def test_mpc_writes_npz(tmp_path, extra):
+    argv = [
+        "safety",
+        "mpc",
+        str(LINK1),
+        "--x0",
+        "[0.55, 0.2]",
+        "--goal",
+        "[0.69, 0.0]",
+        "--horizon",
+        "12",
+        "--steps",
+        "30",
+        "--weights",
+        "[1, 0.01]",
+        "--out",
+        str(tmp_path),
+    ]
+    assert _run(argv + extra) == 0
+    data = np.load(tmp_path / "mpc.npz")
+    assert data["x"].shape == (31, 2) and data["u"].shape == (30, 1)
+    assert data["feasible"].dtype == bool and data["feasible"].shape == (30,)
+    assert data["feasible"].all() != bool(extra)  # obstacle only -> infeasible steps recorded
+
+
+def _with(**changes) -> dict:
+    d = _base()
+    for key, value in changes.items():
+        if key.startswith("obstacle_"):
+            d["obstacle"][key[len("obstacle_") :]] = value
+        else:
+            d[key] = value
+    return d
+
+
+@pytest.mark.parametrize(
+    ("data", "key"),
+    [
+        (_with(B=[[0.0, 1.0], [0.0031, 0.0]]), "u_lower"),  # m = 2 but 1-D input bounds
+        (_with(x_lower=[0.5]), "x_lower"),
+        (_with(A=[[1.0, 0.05, 0.0], [0.0, 1.0, 0.0]]), "A"),
+        (_with(obstacle_b=[0.70, -0.74, 0.2, 0.2]), "obstacle"),  # empty
+        (
+            _with(obstacle_A=[[1.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 0.0]]),
+            "obstacle",
+        ),  # unbounded
+        (_with(u_lower=[0.5]), "u_lower"),  # 0 not in U
+        (_with(C=[[1.0, 0.0]]), "C"),  # unknown key
+        (_with(obstacle_A="not a matrix"), "obstacle.A"),
+    ],
+)
+def test_bad_input_raises_named_error(data, key):
+    with pytest.raises(SafetyConfigError) as exc:
+        problem_from_dict(data)
+    msg = str(exc.value)
+    assert msg.startswith(f"{key}") and "\n" not in msg
+
+
+def test_cli_bad_input_returns_2_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(_with(u_upper=[-1.0])))
+    out = tmp_path / "out"
+    assert _run(["safety", "inevitable", str(bad), "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("error: u_lower/u_upper")
+    argv = [
+        "safety",
+        "mpc",
+        str(LINK1),
+        "--x0",
+        "[0.55]",
+        "--goal",
+        "[0.69, 0.0]",
+        "--horizon",
+        "5",
+        "--steps",
+        "3",
+        "--out",
+        str(out),
+    ]
+    assert _run(argv) == 2
+    assert "error: --x0" in capsys.readouterr().err
+    assert not out.exists()

@@ -1,0 +1,132 @@
+"""``mpfc-drake sweep``: grids, executors (processes, Dask), error rows and bad input."""
+
+import csv
+import json
+
+import pytest
+
+from mpfc_drake.cli import main
+from mpfc_drake.config import ConfigError
+from mpfc_drake.sweep import parse_grid, plan_runs, run_one
+
+SCENARIO = "impedance_circle"
+STIFFNESS_GRID = ["--grid", "environment.stiffness=[4000, 6000]"]
+
+
+def read_rows(out):
+    with open(out / "results.csv", newline="") as f:
+        reader = csv.DictReader(f)
+        return reader.fieldnames, list(reader)
+
+
+def sweep(out, *extra):
+    return main(["sweep", SCENARIO, "--duration", "0.1", "--out", str(out), *extra])
+
+
+def check_two_stiffness_rows(out):
+    columns, rows = read_rows(out)
+    assert columns[:5] == ["run_id", "environment.stiffness", "seed", "status", "error"]
+    assert "mean_force_last_quarter_N" in columns
+    assert [r["environment.stiffness"] for r in rows] == ["4000", "6000"]
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    forces = [float(r["mean_force_last_quarter_N"]) for r in rows]
+    assert forces[0] != forces[1]
+    for r in rows:
+        assert (out / "runs" / r["run_id"] / "log.npz").is_file()
+        summary = json.loads((out / "runs" / r["run_id"] / "summary.json").read_text())
+        assert summary["mean_force_last_quarter_N"] == pytest.approx(
+            float(r["mean_force_last_quarter_N"]))
+    assert (out / "summary.png").stat().st_size > 0
+
+
+def test_processes(tmp_path):
+    assert sweep(tmp_path, *STIFFNESS_GRID, "--workers", "2") == 0
+    check_two_stiffness_rows(tmp_path)
+
+
+def test_dask_local_cluster_started_by_the_command(tmp_path):
+    assert sweep(tmp_path, *STIFFNESS_GRID, "--executor", "dask", "--workers", "2") == 0
+    check_two_stiffness_rows(tmp_path)
+
+
+def test_dask_given_scheduler(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        code = sweep(tmp_path, *STIFFNESS_GRID, "--executor", "dask",
+                     "--scheduler", cluster.scheduler_address)
+    assert code == 0
+    check_two_stiffness_rows(tmp_path)
+
+
+def test_failing_run_is_an_error_row_and_the_sweep_goes_on(tmp_path, capsys):
+    # path.radius 0.5 passes the config check but leaves the arm's reach: make_diagram
+    # raises in the worker.
+    assert sweep(tmp_path, "--grid", "path.radius=[0.1, 0.5]", "--workers", "2") == 1
+    _, rows = read_rows(tmp_path)
+    assert [r["status"] for r in rows] == ["ok", "error"]
+    assert rows[1]["error"].startswith("ConfigError: path:")
+    assert "reach" in rows[1]["error"]
+    assert rows[1]["mean_force_last_quarter_N"] == ""
+    assert rows[0]["mean_force_last_quarter_N"] != ""
+    assert not (tmp_path / "runs" / rows[1]["run_id"]).exists()
+    assert "1 failed" in capsys.readouterr().err
+
+
+def test_seeds_and_cross_product_plan():
+    grids = [parse_grid("environment.stiffness=[4000, 6000]"),
+             parse_grid("controller.path_speed=[0.1, 0.2, 0.3]")]
+    runs, first = plan_runs(SCENARIO, grids, ["force_sensor.noise_std=0.1"], seeds=2)
+    assert len(runs) == 2 * 3 * 2
+    assert [r.seed for r in runs[:4]] == [0, 1, 0, 1]
+    assert runs[0].grid_values == {"environment.stiffness": 4000, "controller.path_speed": 0.1}
+    assert runs[-1].run_id == "run011"
+    assert first.force_sensor.noise_std == 0.1
+
+
+def test_run_one_in_process_records_an_error(tmp_path):
+    row = run_one(SCENARIO, ["path.radius=0.5"], 0.1, str(tmp_path / "r"), "r0", {"k": 1})
+    assert row["status"] == "error" and row["run_id"] == "r0" and row["k"] == 1
+    assert row["error"].startswith("ConfigError:")
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--grid", "environment.stiffness"], "--grid environment.stiffness: expected"),
+    (["--grid", "environment.stiffness=4000"], "non-empty YAML list"),
+    (["--grid", "environment.stiffness=[4000, "], "not a valid YAML list"),
+    (["--grid", "environment.stiffness=[]"], "non-empty YAML list"),
+    (["--grid", "environment.stifness=[1, 2]"], "environment.stifness: unknown key"),
+    (["--grid", "environment.stiffness=[4000, -1]"], "environment.stiffness: must be > 0"),
+    (["--grid", "a.b=[1]", "--grid", "a.b=[2]"], "given more than once"),
+    (STIFFNESS_GRID + ["--set", "controller.kind=pid"], "controller.kind: must be one of"),
+    (STIFFNESS_GRID + ["--workers", "0"], "--workers: must be >= 1"),
+    (STIFFNESS_GRID + ["--executor", "threads"], "--executor: must be one of processes | dask"),
+    (STIFFNESS_GRID + ["--scheduler", "tcp://127.0.0.1:1"], "--scheduler: only with"),
+    (STIFFNESS_GRID + ["--seeds", "0"], "--seeds: must be >= 1"),
+    (STIFFNESS_GRID + ["--duration", "-1"], "--duration: must be > 0"),
+    ([], "--grid: give at least one"),
+])
+def test_bad_input_exits_2_with_one_line_before_anything_runs(tmp_path, capsys, extra, needle):
+    out = tmp_path / "out"
+    assert main(["sweep", SCENARIO, "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], err
+    assert not out.exists()
+
+
+def test_parse_grid_values_are_yaml():
+    assert parse_grid("path.center=[[0.4, 0.5], [0.4, 0.6]]") == (
+        "path.center", [[0.4, 0.5], [0.4, 0.6]])
+    with pytest.raises(ConfigError, match="path.kind"):
+        parse_grid("path.kind=circle")
+
+
+def test_unreachable_scheduler_exits_2_before_any_output(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("mpfc_drake.sweep.CONNECT_TIMEOUT", "1s")
+    out = tmp_path / "out"
+    code = main(["sweep", SCENARIO, *STIFFNESS_GRID, "--executor", "dask",
+                 "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --scheduler tcp://127.0.0.1:9: cannot")
+    assert not out.exists()
