@@ -1,0 +1,26 @@
+# Predictive path following (problem 2.26), thesis Fig. 5.3 / Table 5.1: the sine of
+# Table C.3, no contact, full-state measurement, starting at rest on the path at theta = -2 pi.
+description: NMPC path following on the thesis sine (Fig. 5.3, Table 5.1)
+path:
+  kind: sine
+  start: [0.45, 0.4]
+  end: [0.45, 0.55]
+  amplitude: 0.01
+environment:
+  kind: none
+controller:
+  kind: nmpc
+  solver: snopt
+  period: 0.003
+  horizon_steps: 10
+  weights_w: [5.0e+8, 5.0e+8, 10.0]
+  weights_r: [0.5, 0.5, 1.0e-4]
+  q_bound: [2.09, 2.09]
+  v_bound: [0.5, 0.5]
+  u_bound: [6.0, 3.0]
+  theta_dot_bounds: [0.0, 0.4]
+  theta_ddot_bounds: [-10.0, 10.0]
+admittance:
+  kind: none
+simulation:
+  duration: 3.0

@@ -1,0 +1,140 @@
+"""The OCP as one reused Drake MathematicalProgram, solved by SNOPT or IPOPT.
+
+The program is built once; each solve only updates the bounds of x_0 (the measured state)
+and the initial guess (the shifted previous solution). Costs and dynamics constraints are
+Python evaluators that return Pinocchio's exact derivatives through AutoDiffXd: when a
+solver asks for gradients, the chain rule is applied to the solver's input derivatives,
+so no AutoDiff runs through the dynamics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+from mpfc_drake.ocp.problem import PathFollowingOcp
+
+
+@dataclass
+class OcpSolution:
+    """A solver's answer: trajectories X (N+1, nx), W (N, nu) and its statistics."""
+
+    X: np.ndarray
+    W: np.ndarray
+    ok: bool
+    cost: float
+    iterations: int
+    status: str
+
+
+def _with_derivatives(z, value: np.ndarray, jacobian: np.ndarray):
+    """Return value as AutoDiffXd with d value/d vars = jacobian @ d z/d vars, if z is AutoDiff."""
+    if z.dtype != object:
+        return value
+    return InitializeAutoDiff(value, jacobian @ ExtractGradient(z)).ravel()
+
+
+def _values(z) -> np.ndarray:
+    return ExtractValue(z).ravel() if z.dtype == object else np.asarray(z, dtype=float)
+
+
+def _solver_options(solver: str, max_iterations: int) -> SolverOptions:
+    """Tolerances: dynamics defects below 1e-8 (rad, rad/s); SNOPT's optimality tolerance is
+    relative, and the timing-law term (theta - theta_f)^2 dominates the cost's magnitude, so
+    1e-5 is what separates converged from unmoved plans here (measured, see the notes)."""
+    opts = SolverOptions()
+    if solver == "snopt":
+        sid = SnoptSolver.id()
+        opts.SetOption(sid, "Major iterations limit", max_iterations)
+        opts.SetOption(sid, "Major feasibility tolerance", 1e-8)
+        opts.SetOption(sid, "Major optimality tolerance", 1e-5)
+    else:
+        sid = IpoptSolver.id()
+        opts.SetOption(sid, "max_iter", max_iterations)
+        opts.SetOption(sid, "tol", 1e-8)
+        opts.SetOption(sid, "constr_viol_tol", 1e-10)
+        opts.SetOption(sid, "print_level", 0)
+        opts.SetOption(sid, "mu_strategy", "adaptive")
+    return opts
+
+
+class NlpSolver:
+    """SNOPT / IPOPT on the multiple-shooting transcription of the OCP."""
+
+    def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100):
+        self.ocp = ocp
+        nx, nu, N = ocp.nx, ocp.nu, ocp.N
+        prog = MathematicalProgram()
+        self.X = prog.NewContinuousVariables(N + 1, nx, "x")
+        self.W = prog.NewContinuousVariables(N, nu, "w")
+        self._x0 = prog.AddBoundingBoxConstraint(np.zeros(nx), np.zeros(nx), self.X[0])
+        for k in range(1, N + 1):
+            prog.AddBoundingBoxConstraint(ocp.x_lower, ocp.x_upper, self.X[k])  # (4.41f, g)
+        for k in range(N):
+            prog.AddBoundingBoxConstraint(ocp.w_lower, ocp.w_upper, self.W[k])
+            prog.AddConstraint(self._defect, np.zeros(nx), np.zeros(nx),
+                               np.concatenate([self.X[k], self.W[k], self.X[k + 1]]),
+                               description=f"dynamics_{k}")  # (4.41b-d)
+            # Input part of (5.4): period * w^T R w = 1/2 w^T Q w with Q = 2 period R.
+            prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.diag(ocp.s.weights_r),
+                                  np.zeros(nu), self.W[k], is_convex=True)
+        for k in range(1, N + 1):
+            prog.AddCost(self._node_cost, self.X[k], description=f"path_error_{k}")  # (5.4)
+        self.prog = prog
+        self.evaluations = 0
+        if solver not in ("snopt", "ipopt"):
+            raise ValueError(f"controller.solver: {solver!r} is not an NLP solver")
+        self.solver = SnoptSolver() if solver == "snopt" else IpoptSolver()
+        if not self.solver.available():
+            raise RuntimeError(f"controller.solver: {solver} is not available in this Drake")
+        self.options = _solver_options(solver, max_iterations)
+        # A cold start (no previous plan) gets ten times the iteration budget.
+        self.cold_options = _solver_options(solver, 10 * max_iterations)
+        self.name = solver
+
+    # -- evaluators -------------------------------------------------------------------
+    def _defect(self, z):
+        """F(x_k, w_k) - x_{k+1} = 0, with d/d(x_k, w_k, x_{k+1}) = [A, B, -I]."""
+        ocp = self.ocp
+        nx, nu = ocp.nx, ocp.nu
+        v = _values(z)
+        x, w, xn = v[:nx], v[nx:nx + nu], v[nx + nu:]
+        self.evaluations += 1
+        if z.dtype != object:
+            return ocp.discrete(x, w, jacobians=False) - xn
+        x1, A, B = ocp.discrete(x, w)
+        return _with_derivatives(z, x1 - xn, np.hstack([A, B, -np.eye(nx)]))
+
+    def _node_cost(self, z):
+        """period * ||r_x(x_k)||^2 with gradient 2 period r^T dr/dx."""
+        ocp = self.ocp
+        x = _values(z)
+        if z.dtype != object:
+            r = ocp.state_residual(x, jacobian=False)
+            return ocp.s.period_s * float(r @ r)
+        r, Jr = ocp.state_residual(x)
+        val = np.array([ocp.s.period_s * float(r @ r)])
+        return _with_derivatives(z, val, (2.0 * ocp.s.period_s * r @ Jr)[None, :])[0]
+
+    # -- solve ------------------------------------------------------------------------
+    def solve(self, x0: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
+              cold: bool = False) -> OcpSolution:
+        """Solve from the measured x0, warm-started at (X_guess, W_guess)."""
+        self._x0.evaluator().set_bounds(x0, x0)
+        guess = np.zeros(self.prog.num_vars())
+        X_guess = X_guess.copy()
+        X_guess[0] = x0
+        self.prog.SetDecisionVariableValueInVector(self.X, X_guess, guess)
+        self.prog.SetDecisionVariableValueInVector(self.W, W_guess, guess)
+        self.evaluations = 0
+        result = self.solver.Solve(self.prog, guess,
+                                   self.cold_options if cold else self.options)
+        X = result.GetSolution(self.X)
+        W = result.GetSolution(self.W)
+        ok = bool(result.is_success()) and bool(np.all(np.isfinite(W)))
+        return OcpSolution(X, W, ok, float(result.get_optimal_cost()),
+                           self.evaluations // max(self.ocp.N, 1),
+                           str(result.get_solution_result()))

@@ -1,0 +1,227 @@
+"""The optimal control problem of predictive path following with force feedback.
+
+One problem object, several solvers (ocp/nlp.py: SNOPT, IPOPT; ocp/rti.py: real-time
+iteration). The problem is split into model, cost and constraints:
+
+- model: the augmented system (4.40a) with state
+  x = (q2, q4, q2', q4', theta, theta' [, gamma, gamma']) and input w = (u2, u4, v):
+  the arm (5.2a) without gravity (the FRI adds g(q)) from Pinocchio, the timing law
+  theta'' = v (2.15), the admittance (4.38); discretized by RK4 over each period with
+  exact Jacobians from Pinocchio's analytical ABA derivatives (multiple shooting).
+- cost: (5.4) at the shooting nodes, as least-squares residuals r_k so that Gauss-Newton
+  (RTI) and the NLP solvers share it: J = period * sum_k ||r_k||^2 (4.41a).
+- constraints: x_0 = measured state (4.41b-d), x_{k+1} = F(x_k, w_k), boxes on q, q',
+  theta, theta', gamma (nodes 1..N) and on w (nodes 0..N-1) (4.41f, 4.41g).
+
+Per-solve parameters: the measured force, held over the horizon (Remark 5.1) both as the
+exerted force f along d (admittance input) and as the joint torque J(q_0)^T f_tool it
+puts on the arm (the -J^T F term of (5.2a)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpfc_drake.admittance import Admittance, ForceDirection
+from mpfc_drake.config import Scenario
+from mpfc_drake.robot import JointFriction, RobotModel
+
+
+@dataclass(frozen=True)
+class OcpSettings:
+    """Controller settings, checked by the scenario schema and frozen after setup."""
+
+    period_s: float
+    horizon_steps: int
+    weights_w: tuple[float, float, float]
+    weights_r: tuple[float, float, float]
+    q_bound: tuple[float, float]
+    v_bound: tuple[float, float]
+    u_bound: tuple[float, float]
+    theta_bounds: tuple[float, float]
+    theta_dot_bounds: tuple[float, float]
+    theta_ddot_bounds: tuple[float, float]
+    gamma_bounds: tuple[float, float]
+    theta_final: float
+    substeps: int = 1
+
+    @staticmethod
+    def from_scenario(s: Scenario) -> OcpSettings:
+        c = s.controller
+        return OcpSettings(
+            period_s=c.period, horizon_steps=c.horizon_steps,
+            weights_w=tuple(c.weights_w), weights_r=tuple(c.weights_r),
+            q_bound=tuple(c.q_bound), v_bound=tuple(c.v_bound), u_bound=tuple(c.u_bound),
+            theta_bounds=(s.path.theta_min, s.path.theta_max),
+            theta_dot_bounds=tuple(c.theta_dot_bounds),
+            theta_ddot_bounds=tuple(c.theta_ddot_bounds),
+            gamma_bounds=tuple(s.admittance.gamma_bounds),
+            theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
+            substeps=c.integrator_substeps)
+
+
+class PathFollowingOcp:
+    """Problem (2.26) or, with an admittance, (4.41), for the planar LWR IV."""
+
+    def __init__(self, robot: RobotModel, direction: ForceDirection, settings: OcpSettings,
+                 admittance: Admittance | None = None, friction: JointFriction | None = None):
+        self.robot = robot
+        self.direction = direction
+        self.path = direction.path
+        self.s = settings
+        self.admittance = admittance
+        self.friction = friction
+        self.nx = 8 if admittance is not None else 6
+        self.nu = 3
+        self.N = settings.horizon_steps
+        self.h = settings.period_s / settings.substeps
+        # Parameters of the current solve (set by set_parameters).
+        self.f_exerted = 0.0
+        self.tau_ext = np.zeros(2)
+        s = settings
+        inf = np.inf
+        lo = [-s.q_bound[0], -s.q_bound[1], -s.v_bound[0], -s.v_bound[1],
+              s.theta_bounds[0], s.theta_dot_bounds[0]]
+        hi = [s.q_bound[0], s.q_bound[1], s.v_bound[0], s.v_bound[1],
+              s.theta_bounds[1], s.theta_dot_bounds[1]]
+        if admittance is not None:
+            lo += [s.gamma_bounds[0], -inf]
+            hi += [s.gamma_bounds[1], inf]
+        self.x_lower, self.x_upper = np.array(lo), np.array(hi)
+        self.w_lower = np.array([-s.u_bound[0], -s.u_bound[1], s.theta_ddot_bounds[0]])
+        self.w_upper = np.array([s.u_bound[0], s.u_bound[1], s.theta_ddot_bounds[1]])
+        self._sqrt_w = np.sqrt(np.asarray(s.weights_w, dtype=float))
+        self._sqrt_r = np.sqrt(np.asarray(s.weights_r, dtype=float))
+        self.n_res_state = 3  # (e1, e2, theta - theta_f)
+        self.n_res_input = 3  # (u2, u4, v)
+
+    # ------------------------------------------------------------------ parameters
+    def set_parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray) -> None:
+        """Hold the measured force over the horizon (Remark 5.1)."""
+        f_tool = np.asarray(force_on_tool, dtype=float)
+        self.tau_ext = self.robot.tool_jacobian(q0).T @ f_tool  # -J^T F of (5.2a)
+        self.f_exerted = self.direction.exerted_force(theta0, f_tool)  # (4.23)
+
+    # ------------------------------------------------------------------ model
+    def continuous(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
+        """x' = f(x, w) and, if asked, (df/dx, df/dw)."""
+        nx = self.nx
+        q, v = x[0:2], x[2:4]
+        tau = w[0:2] + self.tau_ext
+        if self.friction is not None:
+            tau = tau - self.friction.torque(v)
+        xdot = np.empty(nx)
+        xdot[0:2] = v
+        xdot[4] = x[5]  # timing law (2.15): theta'' = v
+        xdot[5] = w[2]
+        if self.admittance is not None:
+            xdot[6] = x[7]
+            xdot[7] = self.admittance.acceleration(x[6], x[7], self.f_exerted)  # (4.38)
+        if not jacobians:
+            xdot[2:4] = self.robot.acceleration(q, v, tau)  # (5.2a)
+            return xdot
+        a, da_dq, da_dv, Minv = self.robot.acceleration_derivatives(q, v, tau)
+        xdot[2:4] = a  # (5.2a)
+        fx = np.zeros((nx, nx))
+        fw = np.zeros((nx, self.nu))
+        fx[0, 2] = fx[1, 3] = 1.0
+        fx[2:4, 0:2] = da_dq
+        fx[2:4, 2:4] = da_dv
+        if self.friction is not None:
+            fx[2:4, 2:4] -= Minv * self.friction.derivative(v)[None, :]
+        fw[2:4, 0:2] = Minv
+        fx[4, 5] = 1.0
+        fw[5, 2] = 1.0
+        if self.admittance is not None:
+            d_g, d_gd, _ = self.admittance.partials
+            fx[6, 7] = 1.0
+            fx[7, 6] = d_g
+            fx[7, 7] = d_gd
+        return xdot, fx, fw
+
+    def discrete(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
+        """x_{k+1} = F(x_k, w_k): RK4 over one period; with (dF/dx, dF/dw) if asked."""
+        h = self.h
+        if not jacobians:
+            for _ in range(self.s.substeps):
+                k1 = self.continuous(x, w, False)
+                k2 = self.continuous(x + 0.5 * h * k1, w, False)
+                k3 = self.continuous(x + 0.5 * h * k2, w, False)
+                k4 = self.continuous(x + h * k3, w, False)
+                x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return x
+        nx = self.nx
+        eye = np.eye(nx)
+        A = eye.copy()
+        B = np.zeros((nx, self.nu))
+        for _ in range(self.s.substeps):
+            k1, a1, b1 = self.continuous(x, w)
+            k2, a2, b2 = self.continuous(x + 0.5 * h * k1, w)
+            K2x = a2 @ (eye + 0.5 * h * a1)
+            K2w = a2 @ (0.5 * h * b1) + b2
+            k3, a3, b3 = self.continuous(x + 0.5 * h * k2, w)
+            K3x = a3 @ (eye + 0.5 * h * K2x)
+            K3w = a3 @ (0.5 * h * K2w) + b3
+            k4, a4, b4 = self.continuous(x + h * k3, w)
+            K4x = a4 @ (eye + h * K3x)
+            K4w = a4 @ (h * K3w) + b4
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            Ax = eye + h / 6.0 * (a1 + 2 * K2x + 2 * K3x + K4x)
+            Bw = h / 6.0 * (b1 + 2 * K2w + 2 * K3w + K4w)
+            A, B = Ax @ A, Ax @ B + Bw
+        return x, A, B
+
+    # ------------------------------------------------------------------ cost (5.4)
+    def path_error(self, x: np.ndarray) -> np.ndarray:
+        """e = h(q) - p~(theta, gamma) (4.41e); gamma = 0 without admittance (2.26)."""
+        gamma = x[6] if self.admittance is not None else 0.0
+        return self.robot.tool_position(x[0:2]) - self.direction.updated_path(x[4], gamma)
+
+    def state_residual(self, x: np.ndarray, jacobian: bool = True):
+        """r_x = (sqrt(w1) e1, sqrt(w2) e2, sqrt(w3) (theta - theta_f)) and dr_x/dx."""
+        r = np.empty(3)
+        r[0:2] = self._sqrt_w[0:2] * self.path_error(x)
+        r[2] = self._sqrt_w[2] * (x[4] - self.s.theta_final)
+        if not jacobian:
+            return r
+        Jr = np.zeros((3, self.nx))
+        theta = x[4]
+        gamma = x[6] if self.admittance is not None else 0.0
+        Jr[0:2, 0:2] = self._sqrt_w[0:2, None] * self.robot.tool_jacobian(x[0:2])
+        de_dtheta = -(self.path.first(theta) + self.direction.derivative(theta) * gamma)
+        Jr[0:2, 4] = self._sqrt_w[0:2] * de_dtheta
+        if self.admittance is not None:
+            Jr[0:2, 6] = -self._sqrt_w[0:2] * self.direction(theta)
+        Jr[2, 4] = self._sqrt_w[2]
+        return r, Jr
+
+    def input_residual(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """r_w = sqrt(R) w and its (constant) Jacobian."""
+        return self._sqrt_r * w, np.diag(self._sqrt_r)
+
+    def cost(self, X: np.ndarray, W: np.ndarray) -> float:
+        """J = period * (sum_{k=0}^{N} ||r_x(x_k)||^2 + sum_{k=0}^{N-1} ||r_w(w_k)||^2)."""
+        total = sum(float(self.state_residual(x, False) @ self.state_residual(x, False))
+                    for x in X)
+        total += float(np.sum((self._sqrt_r * W) ** 2))
+        return self.s.period_s * total
+
+    # ------------------------------------------------------------------ helpers
+    def initial_state(self, x_est: np.ndarray, virtual: np.ndarray) -> np.ndarray:
+        """x_0 = (q, v_est, theta, theta' [, gamma, gamma'])."""
+        return np.concatenate([x_est[:4], virtual[: self.nx - 4]])
+
+    def rollout(self, x0: np.ndarray, W: np.ndarray) -> np.ndarray:
+        X = np.empty((len(W) + 1, self.nx))
+        X[0] = x0
+        for k, w in enumerate(W):
+            X[k + 1] = self.discrete(X[k], w, jacobians=False)
+        return X
+
+    def clip_input(self, w: np.ndarray) -> np.ndarray:
+        return np.clip(w, self.w_lower, self.w_upper)
+
+    def clip_state(self, x: np.ndarray) -> np.ndarray:
+        return np.clip(x, self.x_lower, self.x_upper)
