@@ -74,7 +74,7 @@ def initial_configuration(scenario: Scenario, robot: RobotModel, path: Path):
     else:
         q0 = robot.inverse_kinematics(path.position(theta_start), scenario.robot.elbow)
     theta0 = c.theta_initial if c.theta_initial is not None else path.nearest(
-        robot.tool_position(q0))
+        robot.tool_position(q0), theta_guess=theta_start)
     return q0, float(theta0)
 
 

@@ -155,9 +155,12 @@ class Circle(Path):
         base = math.atan2(d[0], d[1])
         candidates = [base + 2 * math.pi * k for k in range(-3, 4)]
         candidates = [float(np.clip(c, self.theta_min, self.theta_max)) for c in candidates]
-        if theta_guess is not None:
-            candidates.sort(key=lambda c: abs(c - theta_guess))
-        return min(candidates, key=lambda c: float(np.sum((self.position(c) - y) ** 2)))
+        dist = [float(np.linalg.norm(self.position(c) - y)) for c in candidates]
+        best = min(dist)
+        ties = [c for c, d in zip(candidates, dist, strict=True) if d <= best + 1e-12]
+        # On a closed circle the ends are the same point: prefer the guess, else the start.
+        ref = self.theta_min if theta_guess is None else theta_guess
+        return min(ties, key=lambda c: abs(c - ref))
 
     def check_simple(self, key: str = "path", samples: int = 400) -> None:
         if self.theta_max - self.theta_min > 2 * math.pi + 1e-9:

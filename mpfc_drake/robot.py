@@ -116,31 +116,25 @@ class RobotModel:
         return J[[0, 2], :]
 
     def inverse_kinematics(self, y: np.ndarray, elbow: float = 1.0) -> np.ndarray:
-        """q with h(q) = y: the two-link closed form for a start, then Newton on h."""
+        """q with h(q) = y and sign(q4) = elbow (the other branch if that one is out of
+        bounds): the two-link elbow angle for a start, then Newton on h."""
         y = np.asarray(y, dtype=float)
         r2 = float(y @ y)
         c = (r2 - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
         if not -1.0 <= c <= 1.0:
             raise ConfigError(f"path: point {np.round(y, 4).tolist()} is out of the arm's "
                               f"reach [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m")
-        # Angles measured like the URDF: zero points straight up (y2), q about -y / +y axes.
-        best = None
         for s4 in (elbow, -elbow):
             q4 = s4 * math.acos(c)
-            for q in self._candidates(y, q4):
-                q = self._newton(q, y)
-                if q is not None and (best is None or np.all(np.abs(q) <= self.q_limit)):
-                    best = q
-                    break
-            if best is not None and np.all(np.abs(best) <= self.q_limit):
-                return best
-        if best is None:
-            raise ConfigError(f"path: no joint solution reaches {np.round(y, 4).tolist()}")
-        return best
-
-    def _candidates(self, y, q4):
-        for q2 in np.linspace(-math.pi, math.pi, 13):
-            yield np.array([q2, q4])
+            # With q4 fixed, q2 rotates the tip about joint 2 (counter-clockwise in (y1, y2)
+            # for positive q2, joint 2's axis being -y): the angle from h(0, q4) to y.
+            a = self.tool_position(np.array([0.0, q4]))
+            q2 = math.atan2(a[0] * y[1] - a[1] * y[0], a @ y)
+            q = self._newton(np.array([q2, q4]), y)
+            if q is not None and np.all(np.abs(q) <= self.q_limit):
+                return q
+        raise ConfigError(f"path: no joint solution within the joint limits reaches "
+                          f"{np.round(y, 4).tolist()}")
 
     def _newton(self, q, y, iterations: int = 50):
         for _ in range(iterations):

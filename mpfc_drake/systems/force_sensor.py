@@ -19,8 +19,8 @@ class ForceSensor(LeafSystem):
 
     At t_k = k * period (a periodic *unrestricted* update, so that a controller's discrete
     update at the same t_k already sees it), the buffer shifts and takes f(t_k) + w_k, with
-    w_k ~ N(0, noise_std^2 I). The output holds buffer[d] = f(t_{k-d}) + w_{k-d}. Before d
-    samples exist, the first sample is repeated (a sensor that has just started).
+    w_k ~ N(0, noise_std^2 I) seeded with (seed, k). The output holds
+    buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated (a sensor that has just started).
     """
 
     def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,
@@ -31,8 +31,7 @@ class ForceSensor(LeafSystem):
                              f"got {delay_steps}")
         self._d = int(delay_steps)
         self._noise = float(noise_std_N)
-        self._rng = np.random.default_rng(seed)
-        self._seed = seed
+        self._seed = int(seed)
         self.DeclareVectorInputPort("force", 2)
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
         self._buffer = self.DeclareDiscreteState(2 * (self._d + 1) + 1)
@@ -40,16 +39,15 @@ class ForceSensor(LeafSystem):
         self.DeclareVectorOutputPort("measured_force", 2, self._calc_output,
                                      prerequisites_of_calc={self.xd_ticket()})
 
-    def reset_noise(self, seed: int) -> None:
-        self._rng = np.random.default_rng(seed)
-
     def _sample(self, context: Context, state: State) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
         buf = x[:-1].reshape(self._d + 1, 2).copy()
         count = x[-1]
         f = self.get_input_port(0).Eval(context).copy()
         if self._noise > 0.0:
-            f = f + self._rng.normal(0.0, self._noise, 2)
+            # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
+            # generator lives in no Python attribute.
+            f = f + np.random.default_rng([self._seed, int(count)]).normal(0.0, self._noise, 2)
         if count == 0:
             buf[:] = f  # fill the delay line with the first sample
         else:

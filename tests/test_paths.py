@@ -1,0 +1,120 @@
+"""Paths (5.5): derivatives, Frenet frame (4.5, 4.6, 4.21), nearest point (2.28), updated
+path (4.39), and the refusal of self-intersecting or unreachable paths."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mpfc_drake.config import ConfigError, PathConfig, load_scenario
+from mpfc_drake.diagram import make_diagram
+from mpfc_drake.paths import Circle, Line, Sine, Spline, make_path
+
+SPLINE_POINTS = [[0.40, 0.40], [0.45, 0.45], [0.43, 0.52], [0.50, 0.58], [0.55, 0.50]]
+
+PATHS = {
+    "circle": Circle([0.4, 0.55], 0.1),
+    "sine": Sine([0.45, 0.4], [0.45, 0.55], 0.01),
+    "line": Line([0.5, 0.35], [0.45, 0.55]),
+    "spline": Spline(SPLINE_POINTS),
+}
+# Interior parameters, away from the spline's knots (its second derivative is only C0 there).
+THETAS = np.array([-5.9, -4.4, -3.3, -2.2, -0.7])
+
+
+@pytest.fixture(params=sorted(PATHS))
+def path(request):
+    return PATHS[request.param]
+
+
+def test_derivatives_match_central_differences(path):
+    h = 1e-5
+    for th in THETAS:
+        fd1 = (path.position(th + h) - path.position(th - h)) / (2 * h)
+        fd2 = (path.first(th + h) - path.first(th - h)) / (2 * h)
+        assert np.allclose(path.first(th), fd1, atol=1e-8)
+        assert np.allclose(path.second(th), fd2, atol=1e-7)
+
+
+def test_vectorized_matches_scalar(path):
+    for f in (path.position, path.first, path.second, path.tangent, path.normal):
+        assert np.allclose(f(THETAS), np.array([f(th) for th in THETAS]))
+
+
+def test_frenet_frame(path):
+    t, n, b = path.tangent(THETAS), path.normal(THETAS), path.binormal(THETAS)
+    assert np.allclose(np.linalg.norm(t, axis=1), 1.0)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    assert np.allclose(np.sum(t * n, axis=1), 0.0)
+    # (4.6): n = R(+90 deg) t = (-t2, t1).
+    assert np.allclose(n, np.stack([-t[:, 1], t[:, 0]], axis=1))
+    # (4.21): b = t x n = (0, 0, 1), out of the path plane.
+    assert np.allclose(b, np.tile([0.0, 0.0, 1.0], (len(THETAS), 1)))
+    assert np.allclose(path.binormal(-1.0), [0.0, 0.0, 1.0])
+    # Tangent along p', and the frame's derivatives by central differences.
+    d1 = path.first(THETAS)
+    assert np.allclose(t * np.linalg.norm(d1, axis=1, keepdims=True), d1)
+    h = 1e-6
+    fd_n = (path.normal(THETAS + h) - path.normal(THETAS - h)) / (2 * h)
+    assert np.allclose(path.normal_derivative(THETAS), fd_n, atol=1e-6)
+
+
+@pytest.mark.parametrize("gamma", [-0.01, 0.004, 0.02])
+def test_nearest_recovers_theta_along_the_normal(path, gamma):
+    for th in THETAS:
+        y = path.position(th) + gamma * path.normal(th)
+        assert path.nearest(y) == pytest.approx(th, abs=1e-7)
+
+
+def test_offset_is_p_plus_n_gamma(path):
+    gamma = np.linspace(-0.02, 0.02, len(THETAS))
+    expected = path.position(THETAS) + path.normal(THETAS) * gamma[:, None]
+    assert np.allclose(path.offset(THETAS, gamma), expected)
+    assert np.allclose(path.offset(-1.0, 0.01), path.position(-1.0) + 0.01 * path.normal(-1.0))
+
+
+def test_end_points():
+    sine, line = PATHS["sine"], PATHS["line"]
+    # The sine's reading (SPEC section 3): it runs from y0 at theta_min to yf at theta_max.
+    assert np.allclose(sine.position(-2 * math.pi), [0.45, 0.4])
+    assert np.allclose(sine.position(0.0), [0.45, 0.55])
+    # Its y2 grows linearly from y02 to yf2, and y1 oscillates by the amplitude about y01.
+    th = np.linspace(-2 * math.pi, 0.0, 101)
+    p = sine.position(th)
+    assert np.allclose(p[:, 1], 0.4 + 0.15 * (th + 2 * math.pi) / (2 * math.pi))
+    assert np.allclose(p[:, 0], 0.45 + 0.01 * np.sin(th))
+    assert np.allclose(line.position(-2 * math.pi), line.start)
+    assert np.allclose(line.position(0.0), line.end)
+    spline = PATHS["spline"]
+    assert np.allclose(spline.position(-2 * math.pi), SPLINE_POINTS[0])
+    assert np.allclose(spline.position(0.0), SPLINE_POINTS[-1])
+    circle = PATHS["circle"]
+    assert np.allclose(circle.position(-2 * math.pi), circle.position(0.0))
+    assert np.allclose(circle.position(0.0), [0.4, 0.65])
+
+
+def test_circle_normal_points_outward():
+    c = PATHS["circle"]
+    # (5.5b) runs clockwise as theta grows, so n = R(+90 deg) t is the outward radial.
+    radial = (c.position(THETAS) - c.center) / c.radius
+    assert np.allclose(c.normal(THETAS), radial)
+
+
+def test_self_intersecting_spline_is_refused():
+    s = np.linspace(0.3, 0.3 + 1.1 * 2 * math.pi, 14)  # passes (0.45, 0.5) twice
+    figure_eight = np.stack([0.45 + 0.08 * np.sin(s), 0.5 + 0.05 * np.sin(2 * s)], axis=1)
+    with pytest.raises(ConfigError, match="^path: the path intersects itself"):
+        make_path(PathConfig(kind="spline", points=figure_eight.tolist()))
+    make_path(PathConfig(kind="spline", points=SPLINE_POINTS))  # a simple one is accepted
+
+
+def test_circle_longer_than_a_turn_is_refused():
+    with pytest.raises(ConfigError, match="path.theta_max"):
+        make_path(PathConfig(kind="circle", theta_min=-7.0, theta_max=0.0))
+
+
+@pytest.mark.parametrize("override", ["path.center=[0.8, 0.6]", "path.center=[0.05, 0.05]"])
+def test_unreachable_path_is_refused_naming_path(override):
+    scenario = load_scenario("impedance_circle", [override])
+    with pytest.raises(ConfigError, match=r"^path: point .* (reach|elbow)"):
+        make_diagram(scenario)
