@@ -81,6 +81,7 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "iterations": diag[:, DIAGNOSTICS.index("iterations")],
         "fallback_count": diag[:, DIAGNOSTICS.index("fallbacks")],
         "saturated_count": diag[:, DIAGNOSTICS.index("saturated")],
+        "feedback_time": diag[:, DIAGNOSTICS.index("feedback_time")],
     }
 
 

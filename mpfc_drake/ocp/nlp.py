@@ -106,7 +106,7 @@ class NlpSolver:
         if z.dtype != object:
             return ocp.discrete(x, w, jacobians=False) - xn
         x1, A, B = ocp.discrete(x, w)
-        return _with_derivatives(z, x1 - xn, np.hstack([A, B, -np.eye(nx)]))
+        return _with_derivatives(z, x1 - xn, np.hstack([A, B[:, :nu], -np.eye(nx)]))
 
     def _node_cost(self, z):
         """period * ||r_x(x_k)||^2 with gradient 2 period r^T dr/dx."""

@@ -96,6 +96,9 @@ class PathFollowingOcp:
         self._sqrt_r = np.sqrt(np.asarray(s.weights_r, dtype=float))
         self.n_res_state = 3  # (e1, e2, theta - theta_f)
         self.n_res_input = 3  # (u2, u4, v)
+        # Parameters p = (tau_ext2, tau_ext4, f): discrete() also returns dF/dp, so that the
+        # real-time iteration can update a linearization for a new measurement (feedback).
+        self.n_param = 3
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray) -> None:
@@ -105,8 +108,12 @@ class PathFollowingOcp:
         self.f_exerted = self.direction.exerted_force(theta0, f_tool)  # (4.23)
 
     # ------------------------------------------------------------------ model
+    @property
+    def parameters(self) -> np.ndarray:
+        return np.array([self.tau_ext[0], self.tau_ext[1], self.f_exerted])
+
     def continuous(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
-        """x' = f(x, w) and, if asked, (df/dx, df/dw)."""
+        """x' = f(x, w) and, if asked, (df/dx, [df/dw, df/dp])."""
         nx = self.nx
         q, v = x[0:2], x[2:4]
         tau = w[0:2] + self.tau_ext
@@ -125,13 +132,14 @@ class PathFollowingOcp:
         a, da_dq, da_dv, Minv = self.robot.acceleration_derivatives(q, v, tau)
         xdot[2:4] = a  # (5.2a)
         fx = np.zeros((nx, nx))
-        fw = np.zeros((nx, self.nu))
+        fw = np.zeros((nx, self.nu + self.n_param))
         fx[0, 2] = fx[1, 3] = 1.0
         fx[2:4, 0:2] = da_dq
         fx[2:4, 2:4] = da_dv
         if self.friction is not None:
             fx[2:4, 2:4] -= Minv * self.friction.derivative(v)[None, :]
         fw[2:4, 0:2] = Minv
+        fw[2:4, 3:5] = Minv  # the held contact torque enters like u
         fx[4, 5] = 1.0
         fw[5, 2] = 1.0
         if self.admittance is not None:
@@ -139,10 +147,11 @@ class PathFollowingOcp:
             fx[6, 7] = 1.0
             fx[7, 6] = d_g
             fx[7, 7] = d_gd
+            fw[7, 5] = self.admittance.partials[2]
         return xdot, fx, fw
 
     def discrete(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
-        """x_{k+1} = F(x_k, w_k): RK4 over one period; with (dF/dx, dF/dw) if asked."""
+        """x_{k+1} = F(x_k, w_k): RK4 over one period; with (dF/dx, [dF/dw, dF/dp]) if asked."""
         h = self.h
         if not jacobians:
             for _ in range(self.s.substeps):
@@ -155,7 +164,7 @@ class PathFollowingOcp:
         nx = self.nx
         eye = np.eye(nx)
         A = eye.copy()
-        B = np.zeros((nx, self.nu))
+        B = np.zeros((nx, self.nu + self.n_param))
         for _ in range(self.s.substeps):
             k1, a1, b1 = self.continuous(x, w)
             k2, a2, b2 = self.continuous(x + 0.5 * h * k1, w)
@@ -219,6 +228,11 @@ class PathFollowingOcp:
         for k, w in enumerate(W):
             X[k + 1] = self.discrete(X[k], w, jacobians=False)
         return X
+
+    def shift(self, X: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The warm start for the next sample: drop the first node, repeat the last input."""
+        X_next = np.vstack([X[1:], self.discrete(X[-1], W[-1], jacobians=False)])
+        return X_next, np.vstack([W[1:], W[-1:]])
 
     def clip_input(self, w: np.ndarray) -> np.ndarray:
         return np.clip(w, self.w_lower, self.w_upper)

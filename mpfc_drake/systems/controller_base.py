@@ -12,7 +12,8 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 #: Layout of the ``diagnostics`` output.
-DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated")
+DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated",
+               "feedback_time")
 #: Layout of the ``reference`` output.
 REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
 
@@ -37,7 +38,8 @@ class ControllerBase(LeafSystem):
     u_k on [t_k, t_k+1), no extra compute delay (as in the thesis's simulations).
     reference: (theta, theta', gamma, gamma') of the controller's own timing law / admittance.
     diagnostics: wall time of the update [s], solver success (1/0), cost, iterations,
-    fallbacks so far, torque saturations so far.
+    fallbacks so far, torque saturations so far, and the feedback-phase time [s] (the latency
+    from measurement to u for the real-time iteration; the whole update otherwise).
     """
 
     def __init__(self, period_sec: float, extra_state_size: int = 0):
@@ -79,6 +81,8 @@ class ControllerBase(LeafSystem):
         diag[3] = float(info.get("iterations", 0))
         diag[4] += float(not info.get("ok", True))
         diag[5] += float(info.get("saturated", False))
+        feedback = info.get("feedback_time")
+        diag[6] = elapsed if feedback is None else feedback
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)

@@ -20,7 +20,8 @@ class ForceSensor(LeafSystem):
     At t_k = k * period (a periodic *unrestricted* update, so that a controller's discrete
     update at the same t_k already sees it), the buffer shifts and takes f(t_k) + w_k, with
     w_k ~ N(0, noise_std^2 I) seeded with (seed, k). The output holds
-    buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated (a sensor that has just started).
+    buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated
+    (a sensor that has just started).
     """
 
     def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,

@@ -143,10 +143,10 @@ class NmpcController(ControllerBase):
             X = ocp.rollout(x0, W)
         u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
         # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
-        X_next = np.vstack([X[1:], ocp.discrete(X[-1], W[-1], jacobians=False)])
-        W_next = np.vstack([W[1:], W[-1:]])
+        X_next, W_next = ocp.shift(X, W)
         reference = np.zeros(4)
         reference[: ocp.nx - 4] = x0[4:]
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
-                "iterations": sol.iterations if sol is not None else 0}
+                "iterations": sol.iterations if sol is not None else 0,
+                "feedback_time": getattr(self.solver, "last_feedback_s", None)}
         return u, reference, self._pack(X_next, W_next, Y), info
