@@ -244,6 +244,8 @@ class ControllerConfig:
     """theta_f of the cost [1]; None: path.theta_max."""
     theta_initial: float | None = None
     """Initial theta [1]; None: the nearest point (2.28)."""
+    qp_solver: str = "clarabel"
+    """QP solver of the real-time iteration: clarabel | osqp (both ship with Drake)."""
     integrator_substeps: int = 1
     """RK4 steps per shooting interval in the OCP's prediction."""
     max_iterations: int = 100
@@ -265,6 +267,7 @@ class ControllerConfig:
     def validate(self) -> None:
         _choice("controller.kind", self.kind, ("nmpc", "impedance"))
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
+        _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
         _positive("controller.period", self.period)
         _require(self.horizon_steps >= 1, "controller.horizon_steps", "must be >= 1",
                  self.horizon_steps)

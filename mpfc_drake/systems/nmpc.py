@@ -17,12 +17,13 @@ from mpfc_drake.systems.controller_base import ControllerBase
 log = logging.getLogger(__name__)
 
 
-def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int):
+def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
+                qp_solver: str = "clarabel"):
     """The solver object for controller.solver (snopt | ipopt | rti)."""
     if solver == "rti":
         from mpfc_drake.ocp.rti import RtiSolver
 
-        return RtiSolver(ocp)
+        return RtiSolver(ocp, qp_solver)
     from mpfc_drake.ocp.nlp import NlpSolver
 
     return NlpSolver(ocp, solver, max_iterations)
@@ -57,7 +58,7 @@ class NmpcController(ControllerBase):
 
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
-                 assumed_stiffness: float | None = None):
+                 assumed_stiffness: float | None = None, qp_solver: str = "clarabel"):
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
@@ -66,7 +67,7 @@ class NmpcController(ControllerBase):
         # extra state: [plan valid flag, X, W, last d tool positions (2 d)]
         super().__init__(ocp.s.period_s,
                          extra_state_size=1 + self._nX + self._nW + 2 * self._delay)
-        self.solver = make_solver(ocp, solver, max_iterations)
+        self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
@@ -80,7 +81,7 @@ class NmpcController(ControllerBase):
                                make_admittance(scenario), friction)
         return NmpcController(ocp, c.solver, c.max_iterations,
                               scenario.force_sensor.delay_steps, c.delay_compensation,
-                              scenario.assumed_stiffness)
+                              scenario.assumed_stiffness, c.qp_solver)
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
