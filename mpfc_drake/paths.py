@@ -126,6 +126,8 @@ def _segments_cross(a, b, c, d) -> bool:
 
 
 def _stack(x, y):
+    if np.ndim(x) == 0 and np.ndim(y) == 0:
+        return np.array([x, y], dtype=float)  # the hot path of the OCP: one node at a time
     return np.stack(np.broadcast_arrays(x, y), axis=-1)
 
 

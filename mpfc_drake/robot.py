@@ -89,6 +89,7 @@ class RobotModel:
             pin.Frame(TOOL_FRAME, tool_parent.parentJoint, placement, pin.FrameType.OP_FRAME))
         self.data = self.model.createData()
         self.nq = self.model.nq
+        self._lower = np.tril_indices(self.nq, -1)
         if self.nq != 2:
             raise ConfigError(f"robot: the planar URDF must have 2 joints, has {self.nq}")
         self.q_limit = self.model.upperPositionLimit.copy()
@@ -149,8 +150,9 @@ class RobotModel:
 
     # -- dynamics (5.1, 5.2a) ----------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q) [N m] of (5.1)."""
@@ -163,5 +165,6 @@ class RobotModel:
     def acceleration_derivatives(self, q, v, tau):
         """(dq''/dq, dq''/dv, dq''/dtau = M^-1): Pinocchio's analytical ABA derivatives."""
         pin.computeABADerivatives(self.model, self.data, q, v, tau)
-        Minv = np.triu(self.data.Minv) + np.triu(self.data.Minv, 1).T
+        Minv = self.data.Minv.copy()  # Pinocchio fills the upper triangle
+        Minv[self._lower] = Minv.T[self._lower]
         return self.data.ddq.copy(), self.data.ddq_dq.copy(), self.data.ddq_dv.copy(), Minv
