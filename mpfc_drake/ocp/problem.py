@@ -6,8 +6,9 @@ iteration). The problem is split into model, cost and constraints:
 - model: the augmented system (4.40a) with state
   x = (q2, q4, q2', q4', theta, theta' [, gamma, gamma']) and input w = (u2, u4, v):
   the arm (5.2a) without gravity (the FRI adds g(q)) from Pinocchio, the timing law
-  theta'' = v (2.15), the admittance (4.38); discretized by RK4 over each period with
-  exact Jacobians from Pinocchio's analytical ABA derivatives (multiple shooting).
+  theta'' = v (2.15), the admittance (4.38); the arm and timing law discretized by RK4
+  over each period with exact Jacobians from Pinocchio's analytical ABA derivatives, the
+  linear admittance by its exact zero-order-hold solution (multiple shooting).
 - cost: (5.4) at the shooting nodes, as least-squares residuals r_k so that Gauss-Newton
   (RTI) and the NLP solvers share it: J = period * sum_k ||r_k||^2 (4.41a).
 - constraints: x_0 = measured state (4.41b-d), x_{k+1} = F(x_k, w_k), boxes on q, q',
@@ -23,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 
 from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.config import Scenario
@@ -99,6 +101,8 @@ class PathFollowingOcp:
         # Parameters p = (tau_ext2, tau_ext4, f): discrete() also returns dF/dp, so that the
         # real-time iteration can update a linearization for a new measurement (feedback).
         self.n_param = 3
+        if admittance is not None:
+            self._Ad, self._bd = self._admittance_zoh()
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray) -> None:
@@ -113,26 +117,23 @@ class PathFollowingOcp:
         return np.array([self.tau_ext[0], self.tau_ext[1], self.f_exerted])
 
     def continuous(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
-        """x' = f(x, w) and, if asked, (df/dx, [df/dw, df/dp])."""
-        nx = self.nx
+        """Arm and timing law, x_r' = f_r(x_r, w) for x_r = x[:6], and if asked
+        (df_r/dx_r, [df_r/dw, df_r/dtau_ext]). The admittance is handled in discrete()."""
         q, v = x[0:2], x[2:4]
         tau = w[0:2] + self.tau_ext
         if self.friction is not None:
             tau = tau - self.friction.torque(v)
-        xdot = np.empty(nx)
+        xdot = np.empty(6)
         xdot[0:2] = v
         xdot[4] = x[5]  # timing law (2.15): theta'' = v
         xdot[5] = w[2]
-        if self.admittance is not None:
-            xdot[6] = x[7]
-            xdot[7] = self.admittance.acceleration(x[6], x[7], self.f_exerted)  # (4.38)
         if not jacobians:
             xdot[2:4] = self.robot.acceleration(q, v, tau)  # (5.2a)
             return xdot
         a, da_dq, da_dv, Minv = self.robot.acceleration_derivatives(q, v, tau)
         xdot[2:4] = a  # (5.2a)
-        fx = np.zeros((nx, nx))
-        fw = np.zeros((nx, self.nu + self.n_param))
+        fx = np.zeros((6, 6))
+        fw = np.zeros((6, self.nu + 2))
         fx[0, 2] = fx[1, 3] = 1.0
         fx[2:4, 0:2] = da_dq
         fx[2:4, 2:4] = da_dv
@@ -142,45 +143,70 @@ class PathFollowingOcp:
         fw[2:4, 3:5] = Minv  # the held contact torque enters like u
         fx[4, 5] = 1.0
         fw[5, 2] = 1.0
-        if self.admittance is not None:
-            d_g, d_gd, _ = self.admittance.partials
-            fx[6, 7] = 1.0
-            fx[7, 6] = d_g
-            fx[7, 7] = d_gd
-            fw[7, 5] = self.admittance.partials[2]
         return xdot, fx, fw
 
+    def _admittance_zoh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact discretization of the linear admittance (4.38) over one period:
+        (gamma, gamma')_{k+1} = Ad (gamma, gamma')_k + bd a, a = (F_d - f + k_d gamma_d) / m.
+        Exact (no RK4 stability limit: b/m reaches 4.6e3 1/s in the stiffness sweep)."""
+        a = self.admittance
+        d_g, d_gd, _ = a.partials
+        M = np.zeros((3, 3))
+        M[0, 1] = 1.0
+        M[1, 0], M[1, 1], M[1, 2] = d_g, d_gd, 1.0
+        E = expm(M * self.s.period_s)
+        return E[:2, :2], E[:2, 2]
+
+    def _admittance_input(self) -> float:
+        a = self.admittance
+        return (a.desired_force_N - self.f_exerted
+                + a.stiffness_N_per_m * a.gamma_reference_m) / a.mass_kg  # (4.26) / (4.37)
+
     def discrete(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
-        """x_{k+1} = F(x_k, w_k): RK4 over one period; with (dF/dx, [dF/dw, dF/dp]) if asked."""
+        """x_{k+1} = F(x_k, w_k): RK4 over one period for the arm and timing law, the exact
+        zero-order-hold solution for the admittance; with (dF/dx, [dF/dw, dF/dp]) if asked."""
         h = self.h
+        xr = x[:6]
         if not jacobians:
             for _ in range(self.s.substeps):
-                k1 = self.continuous(x, w, False)
-                k2 = self.continuous(x + 0.5 * h * k1, w, False)
-                k3 = self.continuous(x + 0.5 * h * k2, w, False)
-                k4 = self.continuous(x + h * k3, w, False)
-                x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            return x
-        nx = self.nx
-        eye = np.eye(nx)
+                k1 = self.continuous(xr, w, False)
+                k2 = self.continuous(xr + 0.5 * h * k1, w, False)
+                k3 = self.continuous(xr + 0.5 * h * k2, w, False)
+                k4 = self.continuous(xr + h * k3, w, False)
+                xr = xr + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if self.admittance is None:
+                return xr
+            g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
+            return np.concatenate([xr, g])
+        eye = np.eye(6)
         A = eye.copy()
-        B = np.zeros((nx, self.nu + self.n_param))
+        B = np.zeros((6, self.nu + 2))
         for _ in range(self.s.substeps):
-            k1, a1, b1 = self.continuous(x, w)
-            k2, a2, b2 = self.continuous(x + 0.5 * h * k1, w)
+            k1, a1, b1 = self.continuous(xr, w)
+            k2, a2, b2 = self.continuous(xr + 0.5 * h * k1, w)
             K2x = a2 @ (eye + 0.5 * h * a1)
             K2w = a2 @ (0.5 * h * b1) + b2
-            k3, a3, b3 = self.continuous(x + 0.5 * h * k2, w)
+            k3, a3, b3 = self.continuous(xr + 0.5 * h * k2, w)
             K3x = a3 @ (eye + 0.5 * h * K2x)
             K3w = a3 @ (0.5 * h * K2w) + b3
-            k4, a4, b4 = self.continuous(x + h * k3, w)
+            k4, a4, b4 = self.continuous(xr + h * k3, w)
             K4x = a4 @ (eye + h * K3x)
             K4w = a4 @ (h * K3w) + b4
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            xr = xr + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             Ax = eye + h / 6.0 * (a1 + 2 * K2x + 2 * K3x + K4x)
             Bw = h / 6.0 * (b1 + 2 * K2w + 2 * K3w + K4w)
             A, B = Ax @ A, Ax @ B + Bw
-        return x, A, B
+        if self.admittance is None:
+            return xr, A, np.hstack([B, np.zeros((6, 1))])
+        nx = self.nx
+        Af = np.zeros((nx, nx))
+        Bf = np.zeros((nx, self.nu + self.n_param))
+        Af[:6, :6] = A
+        Af[6:8, 6:8] = self._Ad
+        Bf[:6, :self.nu + 2] = B
+        Bf[6:8, self.nu + 2] = self._bd * self.admittance.partials[2]  # d/df
+        g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
+        return np.concatenate([xr, g]), Af, Bf
 
     # ------------------------------------------------------------------ cost (5.4)
     def path_error(self, x: np.ndarray) -> np.ndarray:
