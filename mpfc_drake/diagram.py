@@ -18,6 +18,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.feasibility import force_feasibility
 from mpfc_drake.paths import Path, make_path
 from mpfc_drake.robot import JointFriction, RobotModel, add_robot
 from mpfc_drake.systems.controller_base import ControllerBase
@@ -126,6 +127,8 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
     q0, theta0 = initial_configuration(scenario, robot, path)
     direction = ForceDirection(path, scenario.admittance.direction, scenario.admittance.axis)
     period = scenario.controller.period
+    # Before the run: warn when the torque bounds cannot deliver the desired force.
+    force_feasibility(scenario, robot_ctrl, path, direction)
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, scenario.simulation.plant_time_step)

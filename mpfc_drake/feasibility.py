@@ -1,0 +1,128 @@
+"""Static force feasibility: can the torque bounds press the desired force along the path?
+
+Before a contact run is worth having, check that the commanded torque can hold the desired
+force at all: pressing F_d along d(theta) at rest needs the joint torque
+
+    u(theta) = J(q(theta))^T (F_d d(theta))                        (the -J^T F term of 5.2a)
+
+(the FRI adds g(q), so gravity is not part of u; see systems/fri.py). The check samples the
+*whole* parameter range [theta_min, theta_max] (not only the part reachable within the run's
+duration: the NMPC may drive the path to its end, and the whole range is the conservative
+choice) and compares |u_i| with controller.u_bound[i].
+
+q(theta) is the inverse kinematics (robot.elbow branch) of the point where the tool sits in
+steady contact, p(theta) + d(theta) gamma_ss with gamma_ss = F_d / k_e (the penetration of a
+linear surface on the path; clipped to admittance.gamma_bounds). Surface offsets and the ball's
+radius variation (millimetres) are ignored: they move q, and so u, by a negligible amount.
+If that point is out of reach the path point p(theta) itself is used.
+
+Meaningful only with contact (environment.kind != none) and a force law
+(admittance.kind != none or controller.kind == impedance); otherwise the report is ok.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.paths import Path
+from mpfc_drake.robot import RobotModel
+
+log = logging.getLogger(__name__)
+
+
+class ForceFeasibilityWarning(UserWarning):
+    """The torque bounds cannot hold the desired force somewhere on the path."""
+
+
+@dataclass
+class FeasibilityReport:
+    """Result of :func:`force_feasibility`.
+
+    worst_theta: path parameter with the largest torque-to-bound ratio (None if not checked).
+    worst_torque_ratio: max_i |u_i| / u_bound_i there (<= 1: feasible).
+    max_force_N: the largest force along d that the bounds allow at the worst point [N]
+    (F_d / worst_torque_ratio; inf when no torque is needed).
+    max_torque_Nm: largest |u_2|, |u_4| over the path [N m] (each joint's own maximum).
+    """
+
+    ok: bool
+    worst_theta: float | None
+    worst_torque_ratio: float
+    max_force_N: float
+    message: str
+    max_torque_Nm: tuple[float, float] = (0.0, 0.0)
+
+
+def _applies(scenario: Scenario) -> bool:
+    force_law = scenario.admittance.kind != "none" or scenario.controller.kind == "impedance"
+    return force_law and scenario.environment.kind != "none"
+
+
+def static_torques(scenario: Scenario, robot: RobotModel, path: Path,
+                   direction: ForceDirection, samples: int = 400):
+    """(theta (K,), u (K, 2)): the static torque J^T (F_d d) along the path."""
+    F_d = scenario.admittance.desired_force
+    lo, hi = scenario.admittance.gamma_bounds
+    gamma_ss = float(np.clip(F_d / scenario.environment.stiffness, lo, hi))
+    thetas = np.linspace(path.theta_min, path.theta_max, samples)
+    u = np.empty((samples, 2))
+    for i, theta in enumerate(thetas):
+        d = direction(theta)
+        try:
+            q = robot.inverse_kinematics(direction.updated_path(theta, gamma_ss),
+                                         scenario.robot.elbow)
+        except ConfigError:
+            q = robot.inverse_kinematics(path.position(theta), scenario.robot.elbow)
+        u[i] = robot.tool_jacobian(q).T @ (F_d * d)
+    return thetas, u
+
+
+def force_feasibility(scenario: Scenario, robot: RobotModel, path: Path,
+                      direction: ForceDirection, samples: int = 400,
+                      warn: bool = True) -> FeasibilityReport:
+    """Check that controller.u_bound can press admittance.desired_force along ``direction``
+    everywhere on the path (see the module docstring); warn (ForceFeasibilityWarning) if not."""
+    F_d = float(scenario.admittance.desired_force)
+    if not _applies(scenario):
+        return FeasibilityReport(True, None, 0.0, float("inf"),
+                                 "no contact force requested: nothing to check")
+    u_bound = np.asarray(scenario.controller.u_bound, dtype=float)
+    try:
+        thetas, u = static_torques(scenario, robot, path, direction, samples)
+    except ConfigError as e:
+        msg = f"force feasibility: cannot evaluate the path ({e})"
+        if warn:
+            warnings.warn(msg, ForceFeasibilityWarning, stacklevel=2)
+        return FeasibilityReport(False, None, float("inf"), 0.0, msg)
+    ratio = np.max(np.abs(u) / u_bound, axis=1)
+    k = int(np.argmax(ratio))
+    worst = float(ratio[k])
+    max_force = abs(F_d) / worst if worst > 0 else float("inf")
+    max_u = tuple(float(x) for x in np.max(np.abs(u), axis=0))
+    ok = worst <= 1.0
+    text = (f"{abs(F_d):g} N along {direction.kind} needs up to |u| = "
+            f"[{max_u[0]:.2f}, {max_u[1]:.2f}] N m (bounds {u_bound.tolist()}); worst at "
+            f"theta = {thetas[k]:.3f} (u = {np.round(u[k], 2).tolist()}, "
+            f"{worst:.2f} x bound), where at most {max_force:.2f} N is possible")
+    msg = ("force feasible: " if ok else "force NOT feasible: ") + text
+    if not ok:
+        log.warning(msg)
+        if warn:
+            warnings.warn(msg, ForceFeasibilityWarning, stacklevel=2)
+    return FeasibilityReport(ok, float(thetas[k]), worst, max_force, msg, max_u)
+
+
+def scenario_feasibility(scenario: Scenario, warn: bool = True) -> FeasibilityReport:
+    """:func:`force_feasibility` for a scenario, building its robot, path and direction."""
+    from mpfc_drake.paths import make_path
+
+    path = make_path(scenario.path)
+    robot = RobotModel(scenario.robot.tool_length, with_gravity=False)
+    direction = ForceDirection(path, scenario.admittance.direction, scenario.admittance.axis)
+    return force_feasibility(scenario, robot, path, direction, warn=warn)
