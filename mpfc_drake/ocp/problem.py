@@ -262,6 +262,3 @@ class PathFollowingOcp:
 
     def clip_input(self, w: np.ndarray) -> np.ndarray:
         return np.clip(w, self.w_lower, self.w_upper)
-
-    def clip_state(self, x: np.ndarray) -> np.ndarray:
-        return np.clip(x, self.x_lower, self.x_upper)

@@ -143,10 +143,8 @@ class RtiSolver:
         prep = self._prep
         prepared = (prep is not None and not cold and np.array_equal(prep["X"], X_guess)
                     and np.array_equal(prep["W"], W_guess))
-        prep_time = 0.0
         if not prepared:
             self.prepare(X_guess, W_guess)
-            prep_time = self.last_preparation_s
         start = time.perf_counter()
         X, W, ok, cost = self.feedback(x0)
         self.last_feedback_s = time.perf_counter() - start
@@ -166,6 +164,5 @@ class RtiSolver:
         # Preparation for the next sample, at the plan the NMPC block will pass back.
         if ok:
             self.prepare(*self.ocp.shift(X, W))
-        self.last_total_s = prep_time + self.last_feedback_s + self.last_preparation_s
         return OcpSolution(X, W, ok, cost if ok else np.nan, iterations,
                            "solved" if ok else "qp_failed")
