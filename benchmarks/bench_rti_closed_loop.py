@@ -34,6 +34,9 @@ def main() -> None:
           f"p99 {np.percentile(fb, 99):.3f} ms")
     print(f"  wall {s['wall_time_s']:.2f} s for {args.duration:.1f} s simulated "
           f"(real-time factor {s['real_time_factor']:.2f}, start-up excluded)")
+    stats = getattr(run.parts.controller.solver, "stats", None)
+    if stats:
+        print("  QP solved by: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
     print(f"  mean path error after 0.1 s {s['mean_path_error_after_0.1s_m']:.3e} m, "
           f"failures {s['solver_failures']}")
     if args.compare > 0:

@@ -40,3 +40,101 @@ def test_rti_converges_to_the_snopt_optimum_on_one_instance():
     c_snopt = ocp.cost(ocp.rollout(x0, snopt.W), snopt.W)
     assert c_rti <= c_snopt * (1 + 1e-6)
     assert np.max(np.abs(rti.W[0, :2] - snopt.W[0, :2])) < 1e-3
+
+
+# -- the compiled horizon model and the KKT-certified QP -----------------------------------
+
+def _ocp(name, overrides=()):
+    from mpfc_drake.diagram import make_diagram
+
+    scenario = load_scenario(name, ["controller.solver=rti", *overrides])
+    parts = make_diagram(scenario)
+    parts.scenario = scenario
+    return parts, parts.controller.ocp
+
+
+@pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
+def test_compiled_linearization_equals_pinocchio_discrete(name):
+    """ocp.linearize (closed form, CasADi derivatives, compiled) is ocp.discrete (Pinocchio's
+    ABA and its analytical derivatives) and ocp.state_residual, to rounding."""
+    _, ocp = _ocp(name, ["robot.friction_viscous=[0.4,0.2]", "robot.friction_coulomb=[0.3,0.1]"])
+    rng = np.random.default_rng(3)
+    X = np.zeros((ocp.N + 1, ocp.nx))
+    X[:, :4] = rng.uniform(-1.0, 1.0, (ocp.N + 1, 4)) * [1.5, 1.5, 0.4, 0.4]
+    X[:, 4] = rng.uniform(-6.0, 0.0, ocp.N + 1)
+    X[:, 5] = rng.uniform(0.0, 0.4, ocp.N + 1)
+    if ocp.nx == 8:
+        X[:, 6:] = rng.uniform(-1e-3, 1e-3, (ocp.N + 1, 2))
+    W = rng.uniform(-2.0, 2.0, (ocp.N, ocp.nu))
+    ocp.tau_ext, ocp.f_exerted = np.array([0.3, -0.2]), 4.0
+    Xn, A, B, r, Jr = ocp.linearize(X, W)
+    for k in range(ocp.N):
+        x1, Ak, Bk = ocp.discrete(X[k], W[k])
+        assert np.allclose(Xn[k], x1, rtol=0, atol=1e-13)
+        assert np.allclose(A[k], Ak, rtol=0, atol=1e-12)
+        assert np.allclose(B[k], Bk, rtol=0, atol=1e-12)
+        rk, Jk = ocp.state_residual(X[k + 1])
+        assert np.allclose(r[k], rk, rtol=1e-12, atol=1e-9)
+        assert np.allclose(Jr[k], Jk, rtol=1e-12, atol=1e-9)
+        assert np.allclose(ocp.step(X[k], W[k]), x1, rtol=0, atol=1e-13)
+
+
+def test_virtual_machine_fallback_gives_the_compiled_numbers():
+    from mpfc_drake.ocp.arm_model import PlanarArmModel
+    from mpfc_drake.ocp.codegen import _compiler
+    from mpfc_drake.ocp.horizon import HorizonKernel
+
+    if _compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    _, ocp = _ocp("circle_pf")
+    arm = PlanarArmModel(ocp.robot)
+    compiled = HorizonKernel(arm, ocp.N, ocp.s.period_s)
+    vm = HorizonKernel(arm, ocp.N, ocp.s.period_s, compile=False)
+    assert compiled.compiled and not vm.compiled
+    rng = np.random.default_rng(1)
+    args = (rng.normal(size=(ocp.N, 6)), rng.normal(size=(ocp.N, 3)), np.array([0.1, 0.2]),
+            rng.normal(size=(ocp.N, 2)))
+    for a, b in zip(compiled.linearize(*args), vm.linearize(*args), strict=True):
+        assert np.allclose(a, b, rtol=0, atol=1e-14)
+
+
+def test_a_non_planar_two_link_model_is_refused():
+    from mpfc_drake.ocp.arm_model import PlanarArmModel
+
+    _, ocp = _ocp("circle_pf")
+    robot = ocp.robot
+    robot.model.gravity.linear = np.array([0.0, 0.0, -9.81])  # g(q) breaks the closed form
+    robot.data = robot.model.createData()
+    with pytest.raises(ValueError, match="two-link structure"):
+        PlanarArmModel(robot)
+
+
+@pytest.mark.parametrize(("name", "duration"), [("circle_pf", 1.0), ("circle_force_tight", 0.5)])
+def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
+    """Each sample's QP, however RTI solved it, is feasible and its objective is no worse
+    than Clarabel's on the same QP (Clarabel stops at its tolerance; the KKT-certified
+    solution is exact), also with active bounds (theta' = 0.4, u at its bound)."""
+    parts, ocp = _ocp(name)
+    rti = parts.controller.solver
+    seen = []
+    original = rti._solve_qp
+
+    def checked(prep, b, lo, hi):
+        dw = original(prep, b, lo, hi)
+        nxr = ocp.N * ocp.nx
+        ref = rti.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
+        C = np.vstack([prep["G"], np.eye(rti.n)])
+        viol = max(float(np.max(lo - C @ dw)), float(np.max(C @ dw - hi)))
+        def f(d):
+            return 0.5 * d @ prep["H"] @ d + b @ d
+        seen.append((f(dw) - f(ref), abs(f(ref)), viol,
+                     int(rti._active_lo.sum() + rti._active_hi.sum())))
+        return dw
+
+    rti._solve_qp = checked
+    simulate(parts.scenario, duration=duration, parts=parts)
+    excess, scale, viol, active = (np.array(c) for c in zip(*seen, strict=True))
+    assert np.all(excess <= 1e-8 * scale + 1e-15), excess.max()
+    assert np.all(viol <= 1e-9)
+    assert active.max() > 0  # theta' reaches 0.4 at 0.9 s on circle_pf
+    assert rti.stats["warm_active_set"] > 0

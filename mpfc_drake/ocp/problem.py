@@ -103,6 +103,7 @@ class PathFollowingOcp:
         self.n_param = 3
         if admittance is not None:
             self._Ad, self._bd = self._admittance_zoh()
+        self._kernel = None
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray) -> None:
@@ -207,6 +208,72 @@ class PathFollowingOcp:
         Bf[6:8, self.nu + 2] = self._bd * self.admittance.partials[2]  # d/df
         g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
         return np.concatenate([xr, g]), Af, Bf
+
+    # ------------------------------------------------------------------ whole horizon
+    @property
+    def kernel(self):
+        """The compiled closed form of discrete() over the horizon (ocp/horizon.py), built
+        (and checked against Pinocchio) on first use."""
+        if self._kernel is None:
+            from mpfc_drake.ocp.arm_model import PlanarArmModel
+            from mpfc_drake.ocp.horizon import HorizonKernel
+
+            self._kernel = HorizonKernel(PlanarArmModel(self.robot, self.friction), self.N,
+                                         self.s.period_s, self.s.substeps)
+        return self._kernel
+
+    def linearize(self, X: np.ndarray, W: np.ndarray):
+        """The multiple-shooting linearization at (X, W) in one call: x_{k+1} = F(x_k, w_k)
+        (N, nx), A_k = dF/dx (N, nx, nx), B_k = [dF/dw, dF/dp] (N, nx, nu + n_param) for
+        k < N, and the node residuals r_x(x_k) (N, 3) with dr_x/dx (N, 3, nx) for k = 1..N."""
+        N, nx, nu = self.N, self.nx, self.nu
+        xr, Ar, Br, y, Jy = self.kernel.linearize(X[:N, :6], W, self.tau_ext, X[1:, 0:2])
+        if self.admittance is None:
+            Xn, A = xr, Ar
+            B = np.concatenate([Br, np.zeros((N, 6, 1))], axis=2)
+        else:
+            Xn = np.empty((N, nx))
+            Xn[:, :6] = xr
+            Xn[:, 6:8] = X[:N, 6:8] @ self._Ad.T + self._bd * self._admittance_input()  # (4.38)
+            A = np.zeros((N, nx, nx))
+            A[:, :6, :6] = Ar
+            A[:, 6:8, 6:8] = self._Ad
+            B = np.zeros((N, nx, nu + self.n_param))
+            B[:, :6, :nu + 2] = Br
+            B[:, 6:8, nu + 2] = self._bd * self.admittance.partials[2]
+        r, Jr = self._node_residuals(X[1:], y, Jy)
+        return Xn, A, B, r, Jr
+
+    def _node_residuals(self, Xk: np.ndarray, y: np.ndarray, Jy: np.ndarray):
+        """state_residual() at many nodes at once, from h(q) and dh/dq given."""
+        theta = Xk[:, 4]
+        sw = self._sqrt_w
+        K = len(Xk)
+        r = np.empty((K, 3))
+        Jr = np.zeros((K, 3, self.nx))
+        if self.admittance is None:
+            target, de_dtheta = self.path.position(theta), -self.path.first(theta)
+        else:
+            gamma = Xk[:, 6]
+            d = self.direction(theta)
+            target = self.path.position(theta) + d * gamma[:, None]  # (4.39)
+            de_dtheta = -(self.path.first(theta) + self.direction.derivative(theta)
+                          * gamma[:, None])
+            Jr[:, 0:2, 6] = -sw[0:2] * d
+        r[:, 0:2] = sw[0:2] * (y - target)  # (4.41e)
+        r[:, 2] = sw[2] * (theta - self.s.theta_final)  # (5.4)
+        Jr[:, 0:2, 0:2] = sw[0:2, None] * Jy
+        Jr[:, 0:2, 4] = sw[0:2] * de_dtheta
+        Jr[:, 2, 4] = sw[2]
+        return r, Jr
+
+    def step(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """discrete(x, w, jacobians=False) through the compiled kernel."""
+        xr = self.kernel.step(x[:6], w, self.tau_ext)
+        if self.admittance is None:
+            return xr
+        g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38)
+        return np.concatenate([xr, g])
 
     # ------------------------------------------------------------------ cost (5.4)
     def path_error(self, x: np.ndarray) -> np.ndarray:

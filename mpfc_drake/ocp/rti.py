@@ -1,18 +1,22 @@
 """Real-time iteration (RTI) for the same OCP object: one Gauss-Newton SQP step a sample.
 
 Preparation (after u_k is sent, before the next measurement): linearize the multiple-
-shooting problem at the shifted plan (X, W) with Pinocchio's exact derivatives,
-dx_{k+1} = A_k dx_k + B_k dw_k + c_k + P_k dp, and condense it in the inputs:
-dX = G dW + E dx_0 + S + S_p dp. The Gauss-Newton Hessian H = 2 period (G^T Jr^T Jr G + R)
-and the affine parts of the gradient and of the state bounds are precomputed.
+shooting problem at the shifted plan (X, W) in one compiled call (ocp.linearize: exact
+derivatives of the same F), dx_{k+1} = A_k dx_k + B_k dw_k + c_k + P_k dp, and condense it
+in the inputs: dX = G dW + E dx_0 + S + S_p dp. The Gauss-Newton Hessian
+H = 2 period (G^T Jr^T Jr G + R) and the affine parts of the gradient and of
+the state bounds are precomputed.
 
 Feedback (when x_0 and the force are measured): dx_0 = x_0 - X_0 and dp = p - p_prep shift
-the gradient and bounds (a few matrix-vector products), the condensed QP is solved, and
-w_0 = W_0 + dW_0 is applied at once.
+the gradient and the bounds (matrix-vector products), and the condensed QP
+min 1/2 dW^T H dW + b^T dW  s.t.  l <= [G; I] dW <= u  is solved. w_0 = W_0 + dW_0.
 
-The QP is one Drake MathematicalProgram built once; each sample updates the coefficients
-of its quadratic cost and linear constraint in place and solves with OSQP (polished) or
-Clarabel, both shipped with Drake.
+The QP: first the equality-constrained QP on a guessed active set (the previous sample's,
+shifted by one node, then the empty set), accepted only if it passes the KKT test
+(primal feasible, multipliers of the right sign): then it is *the* optimum of the convex
+QP, as qpOASES's hot start finds it. Otherwise Drake's Clarabel (or OSQP) solves the QP,
+held in one MathematicalProgram whose coefficients are updated in place. Which way each
+sample took is counted in ``stats``.
 """
 
 from __future__ import annotations
@@ -25,39 +29,53 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, Sol
 from mpfc_drake.ocp.nlp import OcpSolution
 from mpfc_drake.ocp.problem import PathFollowingOcp
 
+PRIMAL_TOL = 1e-9  # constraint violation accepted by the KKT test [rad, rad/s, N m]
+ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
+
+
+class LibraryQp:
+    """The condensed QP in one Drake MathematicalProgram, built once, coefficients updated."""
+
+    def __init__(self, n: int, m_state: int, solver: str):
+        prog = MathematicalProgram()
+        self.dw = prog.NewContinuousVariables(n, "dw")
+        self._cost = prog.AddQuadraticCost(np.eye(n), np.zeros(n), self.dw, is_convex=True)
+        self._lin = prog.AddLinearConstraint(np.zeros((m_state, n)), np.full(m_state, -np.inf),
+                                             np.full(m_state, np.inf), self.dw)
+        self._box = prog.AddBoundingBoxConstraint(np.zeros(n), np.zeros(n), self.dw)
+        self.prog = prog
+        self.options = SolverOptions()
+        if solver == "osqp":
+            self.solver = OsqpSolver()
+            sid = OsqpSolver.id()
+            for key, value in (("eps_abs", 1e-9), ("eps_rel", 1e-9), ("polishing", 1),
+                               ("max_iter", 20000), ("verbose", 0), ("adaptive_rho", 1)):
+                self.options.SetOption(sid, key, value)
+        elif solver == "clarabel":
+            self.solver = ClarabelSolver()
+        else:
+            raise ValueError(f"controller.qp_solver: {solver!r} is not osqp | clarabel")
+
+    def solve(self, H, b, G, lo_x, hi_x, lo_w, hi_w) -> np.ndarray | None:
+        self._cost.evaluator().UpdateCoefficients(H, b)
+        self._lin.evaluator().UpdateCoefficients(G, lo_x, hi_x)
+        self._box.evaluator().set_bounds(lo_w, hi_w)
+        result = self.solver.Solve(self.prog, None, self.options)
+        return result.GetSolution(self.dw) if result.is_success() else None
+
 
 class RtiSolver:
     """Gauss-Newton real-time iteration on a condensed QP."""
 
-    def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "osqp",
+    def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20):
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        prog = MathematicalProgram()
-        self.dw = prog.NewContinuousVariables(self.n, "dw")
-        self._cost = prog.AddQuadraticCost(np.eye(self.n), np.zeros(self.n), self.dw,
-                                           is_convex=True)
-        self._state_rows = N * nx
-        self._lin = prog.AddLinearConstraint(np.zeros((self._state_rows, self.n)),
-                                             np.full(self._state_rows, -np.inf),
-                                             np.full(self._state_rows, np.inf), self.dw)
-        self._box = prog.AddBoundingBoxConstraint(np.zeros(self.n), np.zeros(self.n), self.dw)
-        self.prog = prog
-        if qp_solver == "osqp":
-            self.qp = OsqpSolver()
-            self.options = SolverOptions()
-            sid = OsqpSolver.id()
-            for key, value in (("eps_abs", 1e-9), ("eps_rel", 1e-9), ("polishing", 1),
-                               ("max_iter", 20000), ("verbose", 0), ("adaptive_rho", 1)):
-                self.options.SetOption(sid, key, value)
-        elif qp_solver == "clarabel":
-            self.qp = ClarabelSolver()
-            self.options = SolverOptions()
-        else:
-            raise ValueError(f"rti qp_solver: {qp_solver!r} is not osqp | clarabel")
+        self.qp = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
+        self._shifted: tuple | None = None
         self.last_feedback_s = 0.0
         self.last_preparation_s = 0.0
         self._x_lo = np.tile(ocp.x_lower, N)
@@ -65,51 +83,108 @@ class RtiSolver:
         self._w_lo = np.tile(ocp.w_lower, N)
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
+        # Active set of the last QP solution: rows of [G; I] at their lower / upper bound.
+        m = N * nx + self.n
+        self._active_lo = np.zeros(m, dtype=bool)
+        self._active_hi = np.zeros(m, dtype=bool)
+        self.stats = {"unconstrained": 0, "warm_active_set": 0, "library": 0, "failed": 0}
+        _ = ocp.kernel  # compile (or load) the horizon model now, not in the first sample
 
     # -- preparation ----------------------------------------------------------------------
     def prepare(self, X: np.ndarray, W: np.ndarray) -> None:
         """Linearize at (X, W) with the current parameters and condense."""
         start = time.perf_counter()
         ocp = self.ocp
-        N, nx, nu, npar = ocp.N, ocp.nx, ocp.nu, ocp.n_param
-        G = np.zeros((N * nx, self.n))
-        E = np.zeros((N * nx, nx))
-        S = np.zeros(N * nx)
-        Sp = np.zeros((N * nx, npar))
-        Phi, s, sp = np.eye(nx), np.zeros(nx), np.zeros((nx, npar))
-        Gk = np.zeros((nx, self.n))
+        N, nx, nu, n = ocp.N, ocp.nx, ocp.nu, self.n
+        Xn, A, B, r, Jr = ocp.linearize(X, W)  # (4.41b-d), (4.41e) linearized
+        c = Xn - X[1:]
+        # Rows of node k+1: [G | E | S | S_p] = A_k [previous rows] + [B_k e_k | 0 | c_k | P_k].
+        ncol = n + nx + 1 + ocp.n_param
+        M = np.zeros((N, nx, ncol))
+        rows = np.zeros((nx, ncol))
+        rows[:, n:n + nx] = np.eye(nx)
         for k in range(N):
-            x1, A, Bfull = ocp.discrete(X[k], W[k])  # (4.41b-d) linearized
-            B, P = Bfull[:, :nu], Bfull[:, nu:]
-            c = x1 - X[k + 1]
-            Gk = A @ Gk
-            Gk[:, k * nu:(k + 1) * nu] = B
-            Phi = A @ Phi
-            s = A @ s + c
-            sp = A @ sp + P
-            rows = slice(k * nx, (k + 1) * nx)
-            G[rows], E[rows], S[rows], Sp[rows] = Gk, Phi, s, sp
-        # Gauss-Newton on the node residuals r_x(x_k), k = 1..N (x_0 is fixed).
-        r = np.zeros(N * 3)
-        Jr = np.zeros((N * 3, N * nx))
-        for k in range(1, N + 1):
-            rk, Jk = ocp.state_residual(X[k])
-            r[(k - 1) * 3:k * 3] = rk
-            Jr[(k - 1) * 3:k * 3, (k - 1) * nx:k * nx] = Jk
-        JG = Jr @ G
+            rows = A[k] @ rows
+            rows[:, k * nu:(k + 1) * nu] += B[k, :, :nu]
+            rows[:, n + nx] += c[k]
+            rows[:, n + nx + 1:] += B[k, :, nu:]
+            M[k] = rows
+        JM = (Jr @ M).reshape(N * 3, ncol)  # Gauss-Newton on the node residuals, k = 1..N
+        JG, JE, JS, JP = JM[:, :n], JM[:, n:n + nx], JM[:, n + nx], JM[:, n + nx + 1:]
         two_dt = 2.0 * ocp.s.period_s
         H = two_dt * (JG.T @ JG + np.diag(self._R))
         L = two_dt * JG.T  # gradient = L (r + Jr dX_affine) + 2 dt R W
+        Mf = M.reshape(N * nx, ncol)
+        r0 = r.ravel() + JS
         self._prep = {
             "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
-            "b0": L @ (r + Jr @ S) + two_dt * self._R * W.ravel(),
-            "bE": L @ (Jr @ E), "bP": L @ (Jr @ Sp),
-            "G": G, "E": E, "S": S, "Sp": Sp,
+            "b0": L @ r0 + two_dt * self._R * W.ravel(),
+            "bE": L @ JE, "bP": L @ JP,
+            "G": np.ascontiguousarray(Mf[:, :n]), "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
+            "Sp": Mf[:, n + nx + 1:], "r0": r0, "JG": JG, "JE": JE, "JP": JP,
         }
-        self._cost.evaluator().UpdateCoefficients(H, np.zeros(self.n))
-        self._lin.evaluator().UpdateCoefficients(
-            G, np.full(self._state_rows, -np.inf), np.full(self._state_rows, np.inf))
         self.last_preparation_s = time.perf_counter() - start
+
+    # -- the QP ---------------------------------------------------------------------------
+    def _kkt(self, prep, b, lo, hi, act_lo, act_hi) -> np.ndarray | None:
+        """The equality-constrained QP on the active set (act_lo, act_hi), if it satisfies
+        the KKT conditions of the inequality-constrained QP; else None. The KKT system
+        [H C^T; C 0] [dW; nu] = [-b; d] is solved by LU (more accurate than through H^-1:
+        cond(H) reaches 1e8 with the force weights)."""
+        H, G, n = prep["H"], prep["G"], self.n
+        idx = np.flatnonzero(act_lo | act_hi)
+        try:
+            if idx.size == 0:
+                dw = np.linalg.solve(H, -b)
+            else:
+                C = np.vstack([G, np.eye(n)])[idx]
+                m = idx.size
+                K = np.zeros((n + m, n + m))
+                K[:n, :n], K[:n, n:], K[n:, :n] = H, C.T, C
+                sol = np.linalg.solve(K, np.concatenate([-b, np.where(act_hi[idx], hi[idx],
+                                                                      lo[idx])]))
+                dw, mult = sol[:n], sol[n:]
+                sign = np.where(act_hi[idx], 1.0, -1.0)
+                if np.any(sign * mult < -1e-9 * max(1.0, float(np.max(np.abs(mult))))):
+                    return None  # a multiplier of the wrong sign: the set is not optimal
+        except np.linalg.LinAlgError:
+            return None
+        Cdw = np.concatenate([G @ dw, dw])
+        if np.any(Cdw < lo - PRIMAL_TOL) or np.any(Cdw > hi + PRIMAL_TOL):
+            return None
+        return dw
+
+    def _solve_qp(self, prep, b, lo, hi) -> np.ndarray | None:
+        N, nx, nu = self.ocp.N, self.ocp.nx, self.ocp.nu
+        nxr = N * nx
+
+        def shifted(mask):  # node k+1's rows become node k's; the last node repeats
+            xs, ws = mask[:nxr].reshape(N, nx), mask[nxr:].reshape(N, nu)
+            return np.concatenate([np.vstack([xs[1:], xs[-1:]]).ravel(),
+                                   np.vstack([ws[1:], ws[-1:]]).ravel()])
+
+        guess_lo, guess_hi = shifted(self._active_lo), shifted(self._active_hi)
+        if guess_lo.any() or guess_hi.any():
+            dw = self._kkt(prep, b, lo, hi, guess_lo, guess_hi)
+            if dw is not None:
+                self.stats["warm_active_set"] += 1
+                self._active_lo, self._active_hi = guess_lo, guess_hi
+                return dw
+        none = np.zeros_like(guess_lo)
+        dw = self._kkt(prep, b, lo, hi, none, none)
+        if dw is not None:
+            self.stats["unconstrained"] += 1
+            self._active_lo, self._active_hi = none, none.copy()
+            return dw
+        dw = self.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
+        if dw is None:
+            self.stats["failed"] += 1
+            return None
+        self.stats["library"] += 1
+        Cdw = np.concatenate([prep["G"] @ dw, dw])
+        self._active_lo = Cdw - lo < ACTIVE_TOL
+        self._active_hi = hi - Cdw < ACTIVE_TOL
+        return dw
 
     # -- feedback -------------------------------------------------------------------------
     def feedback(self, x0: np.ndarray):
@@ -121,23 +196,29 @@ class RtiSolver:
         dp = ocp.parameters - prep["p"]
         b = prep["b0"] + prep["bE"] @ dx0 + prep["bP"] @ dp
         affine = prep["E"] @ dx0 + prep["S"] + prep["Sp"] @ dp
-        Xs = X[1:].ravel()
-        lo = self._x_lo - Xs - affine  # (4.41f, g) on nodes 1..N
-        hi = self._x_hi - Xs - affine
-        self._cost.evaluator().UpdateCoefficients(prep["H"], b)
-        self._lin.evaluator().UpdateCoefficients(prep["G"], lo, hi)
-        Wf = W.ravel()
-        self._box.evaluator().set_bounds(self._w_lo - Wf, self._w_hi - Wf)
-        result = self.qp.Solve(self.prog, None, self.options)
-        if not result.is_success():
+        Xs, Wf = X[1:].ravel(), W.ravel()
+        lo = np.concatenate([self._x_lo - Xs - affine, self._w_lo - Wf])  # (4.41f, g)
+        hi = np.concatenate([self._x_hi - Xs - affine, self._w_hi - Wf])
+        dw = self._solve_qp(prep, b, lo, hi)
+        if dw is None:
             return X, W, False, np.nan
-        dw = result.GetSolution(self.dw)
         W_new = (Wf + dw).reshape(W.shape)
         dX = prep["G"] @ dw + affine
         X_new = np.vstack([x0, X[1:] + dX.reshape(X[1:].shape)])
-        return X_new, W_new, True, float(result.get_optimal_cost())
+        # The Gauss-Newton model of the OCP cost (4.41a) at the new plan.
+        res = prep["r0"] + prep["JG"] @ dw + prep["JE"] @ dx0 + prep["JP"] @ dp
+        cost = ocp.s.period_s * (float(res @ res) + float(self._R @ W_new.ravel() ** 2))
+        return X_new, W_new, True, cost
 
     # -- the solver interface of the NMPC block ---------------------------------------------
+    def shift(self, X: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ocp.shift through the compiled model; the plan of the last solve is cached."""
+        cached = self._shifted
+        if cached is not None and cached[0] is X and cached[1] is W:
+            return cached[2], cached[3]
+        X_next = np.vstack([X[1:], self.ocp.step(X[-1], W[-1])])
+        return X_next, np.vstack([W[1:], W[-1:]])
+
     def solve(self, x0: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
               cold: bool = False) -> OcpSolution:
         prep = self._prep
@@ -162,7 +243,10 @@ class RtiSolver:
                 if step < 1e-8:
                     break
         # Preparation for the next sample, at the plan the NMPC block will pass back.
+        self._shifted = None
         if ok:
-            self.prepare(*self.ocp.shift(X, W))
+            Xs, Ws = self.shift(X, W)
+            self._shifted = (X, W, Xs, Ws)
+            self.prepare(Xs, Ws)
         return OcpSolution(X, W, ok, cost if ok else np.nan, iterations,
                            "solved" if ok else "qp_failed")

@@ -144,7 +144,7 @@ class NmpcController(ControllerBase):
             X = ocp.rollout(x0, W)
         u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
         # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
-        X_next, W_next = ocp.shift(X, W)
+        X_next, W_next = getattr(self.solver, "shift", ocp.shift)(X, W)
         reference = np.zeros(4)
         reference[: ocp.nx - 4] = x0[4:]
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,

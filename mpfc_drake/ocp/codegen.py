@@ -1,0 +1,115 @@
+"""Compile a CasADi function to C and call it through ctypes on preallocated buffers.
+
+Why by hand: the thesis's controller runs ACADO-generated C code. CasADi (ACADO's
+successor) generates the C code of an expression and of its exact derivatives, but calling
+a CasADi Function from Python costs about 30 us of argument conversion per call, a large
+part of the 0.5 ms budget of a controller step. Compiled once with the system C compiler
+and called through ctypes on fixed numpy buffers, a call costs a few microseconds.
+
+The shared library is cached by the hash of its C source (in $MPFC_DRAKE_CACHE, default
+~/.cache/mpfc_drake). Without a C compiler the function runs in CasADi's virtual machine
+(same numbers, slower), and a warning says so once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+log = logging.getLogger(__name__)
+_warned = False
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("MPFC_DRAKE_CACHE", Path.home() / ".cache" / "mpfc_drake"))
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _build(function: ca.Function) -> ctypes.CDLL | None:
+    """The compiled shared library of ``function``, from the cache if present."""
+    global _warned
+    name = function.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_int": "long long int"})
+    gen.add(function)
+    source = gen.dump()
+    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    target = cache_dir() / f"{name}_{digest}.so"
+    if not target.exists():
+        cc = _compiler()
+        if cc is None:
+            if not _warned:
+                log.warning("no C compiler found: the RTI model runs in CasADi's VM (slower)")
+                _warned = True
+            return None
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp) / f"{name}.c"
+            src.write_text(source)
+            out = Path(tmp) / target.name
+            proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(out),
+                                   "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                log.warning("compiling %s failed, using CasADi's VM: %s", name,
+                            proc.stderr.strip()[:200])
+                return None
+            os.replace(out, target)  # atomic: a concurrent build never sees half a file
+    return ctypes.CDLL(str(target))
+
+
+class CompiledFunction:
+    """Dense-input, dense-output call of a CasADi function: ``outputs = f(*inputs)``.
+
+    Inputs are copied into fixed buffers (column-major, as CasADi stores matrices); the
+    returned arrays are views of the output buffers, overwritten by the next call.
+    """
+
+    def __init__(self, function: ca.Function, compile: bool = True):
+        for i in range(function.n_out()):
+            if not function.sparsity_out(i).is_dense():
+                raise ValueError(f"{function.name()}: output {i} must be dense (ca.densify)")
+        self.function = function
+        self.in_shapes = [function.size_in(i) for i in range(function.n_in())]
+        self.out_shapes = [function.size_out(i) for i in range(function.n_out())]
+        self._in = [np.zeros(s, order="F") for s in self.in_shapes]
+        self._out = [np.zeros(s, order="F") for s in self.out_shapes]
+        self.compiled = False
+        lib = _build(function) if compile else None
+        if lib is not None:
+            name = function.name()
+            self._f = getattr(lib, name)
+            sz = [ctypes.c_longlong() for _ in range(4)]
+            getattr(lib, f"{name}_work")(*(ctypes.byref(s) for s in sz))
+            n_arg, n_res, n_iw, n_w = (max(s.value, 1) for s in sz)
+            dbl_p = ctypes.POINTER(ctypes.c_double)
+            self._arg = (dbl_p * n_arg)(*[b.ctypes.data_as(dbl_p) for b in self._in])
+            self._res = (dbl_p * n_res)(*[b.ctypes.data_as(dbl_p) for b in self._out])
+            self._iw = (ctypes.c_longlong * n_iw)()
+            self._w = (ctypes.c_double * n_w)()
+            self._lib = lib
+            self.compiled = True
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        if not self.compiled:
+            result = self.function(*inputs)
+            result = result if isinstance(result, (list, tuple)) else [result]
+            return [np.asarray(r.full(), order="F") for r in result]
+        for buf, value in zip(self._in, inputs, strict=True):
+            buf[...] = np.reshape(value, buf.shape, order="F")
+        if self._f(self._arg, self._res, self._iw, self._w, 0) != 0:
+            raise RuntimeError(f"{self.function.name()}: evaluation failed")
+        return self._out
