@@ -122,7 +122,7 @@ def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
     def checked(prep, b, lo, hi):
         dw = original(prep, b, lo, hi)
         nxr = ocp.N * ocp.nx
-        ref = rti.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
+        ref, _ = rti.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
         C = np.vstack([prep["G"], np.eye(rti.n)])
         viol = max(float(np.max(lo - C @ dw)), float(np.max(C @ dw - hi)))
         def f(d):

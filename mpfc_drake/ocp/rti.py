@@ -12,9 +12,11 @@ the gradient and the bounds (matrix-vector products), and the condensed QP
 min 1/2 dW^T H dW + b^T dW  s.t.  l <= [G; I] dW <= u  is solved. w_0 = W_0 + dW_0.
 
 The QP: first the equality-constrained QP on a guessed active set (the previous sample's,
-shifted by one node, then the empty set), accepted only if it passes the KKT test
-(primal feasible, multipliers of the right sign): then it is *the* optimum of the convex
-QP, as qpOASES's hot start finds it. Otherwise Drake's Clarabel (or OSQP) solves the QP,
+shifted by one node; then the empty set), changed a few times as a primal active-set
+method would (release the bound of the most negative multiplier, add the most violated
+bound), and accepted only when it passes the KKT test (primal feasible, multipliers of the
+right sign): then it is *the* optimum of the convex QP, as qpOASES's hot start finds it.
+Otherwise Drake's Clarabel (or OSQP) solves the QP,
 held in one MathematicalProgram whose coefficients are updated in place. Which way each
 sample took is counted in ``stats``.
 """
@@ -25,11 +27,13 @@ import time
 
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
+from scipy.linalg import qr
 
 from mpfc_drake.ocp.nlp import OcpSolution
 from mpfc_drake.ocp.problem import PathFollowingOcp
 
 PRIMAL_TOL = 1e-9  # constraint violation accepted by the KKT test [rad, rad/s, N m]
+MAX_SET_CHANGES = 6  # active-set changes tried before the library solver
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -56,12 +60,20 @@ class LibraryQp:
         else:
             raise ValueError(f"controller.qp_solver: {solver!r} is not osqp | clarabel")
 
-    def solve(self, H, b, G, lo_x, hi_x, lo_w, hi_w) -> np.ndarray | None:
+    def solve(self, H, b, G, lo_x, hi_x, lo_w, hi_w):
+        """(dW, |multipliers| of the rows of [G; I]), or (None, None) if the solve failed."""
         self._cost.evaluator().UpdateCoefficients(H, b)
         self._lin.evaluator().UpdateCoefficients(G, lo_x, hi_x)
         self._box.evaluator().set_bounds(lo_w, hi_w)
         result = self.solver.Solve(self.prog, None, self.options)
-        return result.GetSolution(self.dw) if result.is_success() else None
+        if not result.is_success():
+            return None, None
+        try:
+            duals = np.abs(np.concatenate([result.GetDualSolution(self._lin),
+                                           result.GetDualSolution(self._box)]))
+        except RuntimeError:
+            duals = np.ones(G.shape[0] + G.shape[1])
+        return result.GetSolution(self.dw), duals
 
 
 class RtiSolver:
@@ -122,13 +134,17 @@ class RtiSolver:
             "bE": L @ JE, "bP": L @ JP,
             "G": np.ascontiguousarray(Mf[:, :n]), "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
             "Sp": Mf[:, n + nx + 1:], "r0": r0, "JG": JG, "JE": JE, "JP": JP,
+            # Rows that depend on dW (not the admittance's: the measured force drives it).
+            "coupled": np.concatenate([np.any(Mf[:, :n] != 0.0, axis=1), np.ones(n, bool)]),
         }
         self.last_preparation_s = time.perf_counter() - start
 
     # -- the QP ---------------------------------------------------------------------------
-    def _kkt(self, prep, b, lo, hi, act_lo, act_hi) -> np.ndarray | None:
-        """The equality-constrained QP on the active set (act_lo, act_hi), if it satisfies
-        the KKT conditions of the inequality-constrained QP; else None. The KKT system
+    def _kkt(self, prep, b, lo, hi, act_lo, act_hi):
+        """The equality-constrained QP on the active set (act_lo, act_hi) and its KKT test:
+        (dW, None) if dW is the optimum of the inequality-constrained QP, else (None, change)
+        with the classic active-set change: ("drop", row) for the multiplier of the most
+        wrong sign, ("lo" | "hi", row) for the most violated bound, or None if singular.
         [H C^T; C 0] [dW; nu] = [-b; d] is solved by LU (more accurate than through H^-1:
         cond(H) reaches 1e8 with the force weights)."""
         H, G, n = prep["H"], prep["G"], self.n
@@ -144,15 +160,18 @@ class RtiSolver:
                 sol = np.linalg.solve(K, np.concatenate([-b, np.where(act_hi[idx], hi[idx],
                                                                       lo[idx])]))
                 dw, mult = sol[:n], sol[n:]
-                sign = np.where(act_hi[idx], 1.0, -1.0)
-                if np.any(sign * mult < -1e-9 * max(1.0, float(np.max(np.abs(mult))))):
-                    return None  # a multiplier of the wrong sign: the set is not optimal
+                signed = np.where(act_hi[idx], 1.0, -1.0) * mult
+                worst = int(np.argmin(signed))
+                if signed[worst] < -1e-9 * max(1.0, float(np.max(np.abs(mult)))):
+                    return None, ("drop", idx[worst])  # not optimal: release this bound
         except np.linalg.LinAlgError:
-            return None
+            return None, None
         Cdw = np.concatenate([G @ dw, dw])
-        if np.any(Cdw < lo - PRIMAL_TOL) or np.any(Cdw > hi + PRIMAL_TOL):
-            return None
-        return dw
+        below, above = lo - Cdw, Cdw - hi
+        i, j = int(np.argmax(below)), int(np.argmax(above))
+        if max(below[i], above[j]) <= PRIMAL_TOL:
+            return dw, None
+        return None, ("lo", i) if below[i] >= above[j] else ("hi", j)
 
     def _solve_qp(self, prep, b, lo, hi) -> np.ndarray | None:
         N, nx, nu = self.ocp.N, self.ocp.nx, self.ocp.nu
@@ -163,28 +182,55 @@ class RtiSolver:
             return np.concatenate([np.vstack([xs[1:], xs[-1:]]).ravel(),
                                    np.vstack([ws[1:], ws[-1:]]).ravel()])
 
-        guess_lo, guess_hi = shifted(self._active_lo), shifted(self._active_hi)
-        if guess_lo.any() or guess_hi.any():
-            dw = self._kkt(prep, b, lo, hi, guess_lo, guess_hi)
-            if dw is not None:
-                self.stats["warm_active_set"] += 1
-                self._active_lo, self._active_hi = guess_lo, guess_hi
-                return dw
-        none = np.zeros_like(guess_lo)
-        dw = self._kkt(prep, b, lo, hi, none, none)
-        if dw is not None:
-            self.stats["unconstrained"] += 1
-            self._active_lo, self._active_hi = none, none.copy()
-            return dw
-        dw = self.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
+        coupled = prep["coupled"]
+        guesses = [(shifted(self._active_lo) & coupled, shifted(self._active_hi) & coupled)]
+        if guesses[0][0].any() or guesses[0][1].any():
+            guesses.append((np.zeros_like(coupled), np.zeros_like(coupled)))
+        for act_lo, act_hi in guesses:
+            act_lo, act_hi = act_lo.copy(), act_hi.copy()
+            for _ in range(MAX_SET_CHANGES + 1):
+                dw, change = self._kkt(prep, b, lo, hi, act_lo, act_hi)
+                if dw is not None:
+                    empty = not (act_lo.any() or act_hi.any())
+                    self.stats["unconstrained" if empty else "warm_active_set"] += 1
+                    self._active_lo, self._active_hi = act_lo, act_hi
+                    return dw
+                if change is None:
+                    break
+                kind, row = change
+                if kind == "drop":
+                    act_lo[row] = act_hi[row] = False
+                elif not coupled[row]:
+                    break  # a bound dW cannot move: left to the library solver
+                else:
+                    (act_lo if kind == "lo" else act_hi)[row] = True
+        dw, duals = self.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:],
+                                  hi[nxr:])
         if dw is None:
             self.stats["failed"] += 1
             return None
         self.stats["library"] += 1
-        Cdw = np.concatenate([prep["G"] @ dw, dw])
-        self._active_lo = Cdw - lo < ACTIVE_TOL
-        self._active_hi = hi - Cdw < ACTIVE_TOL
+        self._remember_active_set(prep, dw, duals, lo, hi)
         return dw
+
+    def _remember_active_set(self, prep, dw, duals, lo, hi) -> None:
+        """The library solution's active rows, reduced to linearly independent ones (largest
+        multipliers first; e.g. theta >= theta_min and theta' >= 0 at rest are one
+        condition on v_0), as the next sample's guess."""
+        n = self.n
+        C = np.vstack([prep["G"], np.eye(n)])
+        Cdw = C @ dw
+        at_lo = (Cdw - lo < ACTIVE_TOL) & prep["coupled"]
+        at_hi = (hi - Cdw < ACTIVE_TOL) & prep["coupled"]
+        rows = np.flatnonzero(at_lo | at_hi)
+        keep = np.zeros(C.shape[0], dtype=bool)
+        if rows.size:
+            weighted = C[rows] * (duals[rows] + 1e-12)[:, None]
+            _, R, piv = qr(weighted.T, mode="economic", pivoting=True)
+            diag = np.abs(np.diag(R))
+            rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size and diag[0] > 0 else 0
+            keep[rows[piv[:rank]]] = True
+        self._active_lo, self._active_hi = at_lo & keep, at_hi & keep
 
     # -- feedback -------------------------------------------------------------------------
     def feedback(self, x0: np.ndarray):
