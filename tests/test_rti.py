@@ -109,7 +109,8 @@ def test_a_non_planar_two_link_model_is_refused():
         PlanarArmModel(robot)
 
 
-@pytest.mark.parametrize(("name", "duration"), [("circle_pf", 1.0), ("circle_force_tight", 0.5)])
+@pytest.mark.parametrize(("name", "duration"),
+                         [("circle_pf", 1.0), ("circle_force", 0.5), ("circle_force_tight", 0.5)])
 def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
     """Each sample's QP, however RTI solved it, is feasible and its objective is no worse
     than Clarabel's on the same QP (Clarabel stops at its tolerance; the KKT-certified
@@ -138,3 +139,24 @@ def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
     assert np.all(viol <= 1e-9)
     assert active.max() > 0  # theta' reaches 0.4 at 0.9 s on circle_pf
     assert rti.stats["warm_active_set"] > 0
+
+
+@pytest.mark.slow
+def test_rti_and_converged_snopt_closed_loops_agree():
+    """The RTI closed loop is the converged NMPC's: against SNOPT at optimality tolerance
+    1e-7 the joint trajectories differ by less than 1e-6 rad over 0.15 s."""
+    from pydrake.solvers import SnoptSolver
+
+    from mpfc_drake.diagram import make_diagram
+
+    a = simulate(load_scenario("circle_pf", ["controller.solver=rti"]), duration=0.15).log
+    scenario = load_scenario("circle_pf", ["controller.solver=snopt"])
+    parts = make_diagram(scenario)
+    for opts, iterations in ((parts.controller.solver.options, 300),
+                             (parts.controller.solver.cold_options, 3000)):
+        opts.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
+        opts.SetOption(SnoptSolver.id(), "Major iterations limit", iterations)
+    run = simulate(scenario, duration=0.15, parts=parts)
+    assert run.summary["solver_failures"] == 0
+    assert np.max(np.abs(a["q"] - run.log["q"])) < 1e-6
+    assert np.max(np.abs(a["theta"] - run.log["theta"])) < 1e-5
