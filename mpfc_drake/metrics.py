@@ -20,6 +20,18 @@ def exerted_force(log: dict, direction: ForceDirection, key: str = "f_contact") 
     return -np.sum(d * log[key], axis=1)
 
 
+#: The numeric metrics of summarize() plus those simulate() adds (a test keeps them in step):
+#: what ``mpfc-drake sweep --metric`` may plot.
+NUMERIC_METRICS = (
+    "duration_s", "steps", "mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
+    "desired_force_N", "mean_force_last_quarter_N", "mean_force_last_second_N",
+    "std_force_last_quarter_N", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
+    "max_abs_q_over_bound", "max_abs_v_over_bound", "max_abs_u_over_bound",
+    "solve_time_median_s", "solve_time_p99_s", "solve_time_max_s", "solver_failures",
+    "torque_saturations", "wall_time_s", "real_time_factor",
+)
+
+
 def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     """Metrics of a run: path error, force, bounds, solver statistics."""
     c = scenario.controller

@@ -35,6 +35,7 @@ from typing import Any
 import yaml
 
 from mpfc_drake.config import ConfigError, load_scenario, resolve_scenario_path
+from mpfc_drake.metrics import NUMERIC_METRICS
 
 EXECUTORS = ("processes", "dask")
 FIXED_COLUMNS = ("run_id", "status", "error")
@@ -376,6 +377,9 @@ def _validate_args(args) -> None:
         raise ConfigError(f"--duration: must be > 0, got {args.duration}")
     if not args.grid:
         raise ConfigError("--grid: give at least one dotted.key=[v1, v2, ...]")
+    if args.metric is not None and args.metric not in NUMERIC_METRICS:
+        raise ConfigError(f"--metric {args.metric}: not a summary metric; allowed: "
+                          + ", ".join(NUMERIC_METRICS))
 
 
 def _cmd_sweep(args) -> int:

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from mpfc_drake.cli import main
-from mpfc_drake.config import ConfigError
+from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.sweep import parse_grid, plan_runs, run_one
 
 SCENARIO = "impedance_circle"
@@ -105,6 +105,7 @@ def test_run_one_in_process_records_an_error(tmp_path):
     (STIFFNESS_GRID + ["--seeds", "0"], "--seeds: must be >= 1"),
     (STIFFNESS_GRID + ["--duration", "-1"], "--duration: must be > 0"),
     ([], "--grid: give at least one"),
+    (STIFFNESS_GRID + ["--metric", "mean_force"], "--metric mean_force: not a summary metric"),
 ])
 def test_bad_input_exits_2_with_one_line_before_anything_runs(tmp_path, capsys, extra, needle):
     out = tmp_path / "out"
@@ -130,3 +131,12 @@ def test_unreachable_scheduler_exits_2_before_any_output(tmp_path, capsys, monke
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --scheduler tcp://127.0.0.1:9: cannot")
     assert not out.exists()
+
+
+def test_numeric_metrics_are_the_numeric_keys_of_a_summary():
+    from mpfc_drake.metrics import NUMERIC_METRICS
+    from mpfc_drake.simulate import simulate
+
+    summary = simulate(load_scenario("impedance_wall"), duration=0.15).summary
+    numeric = {k for k, v in summary.items() if isinstance(v, (int, float))}
+    assert numeric == set(NUMERIC_METRICS)
