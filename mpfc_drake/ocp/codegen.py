@@ -56,19 +56,31 @@ def _build(function: ca.Function) -> ctypes.CDLL | None:
                 log.warning("no C compiler found: the RTI model runs in CasADi's VM (slower)")
                 _warned = True
             return None
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp) / f"{name}.c"
-            src.write_text(source)
-            out = Path(tmp) / target.name
-            proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(out),
-                                   "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                log.warning("compiling %s failed, using CasADi's VM: %s", name,
-                            proc.stderr.strip()[:200])
-                return None
-            os.replace(out, target)  # atomic: a concurrent build never sees half a file
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+        except OSError:  # an unwritable home: a per-user temporary cache
+            target = Path(tempfile.gettempdir()) / f"mpfc_drake_{os.getuid()}" / target.name
+            target.parent.mkdir(parents=True, exist_ok=True)
+        if not target.exists() and not _compile(cc, name, source, target):
+            return None
     return ctypes.CDLL(str(target))
+
+
+def _compile(cc: str, name: str, source: str, target: Path) -> bool:
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / f"{name}.c"
+        src.write_text(source)
+        out = Path(tmp) / target.name
+        proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            log.warning("compiling %s failed, using CasADi's VM: %s", name,
+                        proc.stderr.strip()[:200])
+            return False
+        part = target.parent / f"{target.name}.{os.getpid()}.part"
+        shutil.move(str(out), str(part))
+        os.replace(part, target)  # atomic: a concurrent build never loads half a file
+    return True
 
 
 class CompiledFunction:
