@@ -41,10 +41,22 @@ def _values(z) -> np.ndarray:
     return ExtractValue(z).ravel() if z.dtype == object else np.asarray(z, dtype=float)
 
 
-def _solver_options(solver: str, max_iterations: int) -> SolverOptions:
+def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> SolverOptions:
     """Tolerances: dynamics defects below 1e-8 (rad, rad/s); SNOPT's optimality tolerance is
     relative, and the timing-law term (theta - theta_f)^2 dominates the cost's magnitude, so
-    1e-5 is what separates converged from unmoved plans here (measured, see the notes)."""
+    1e-5 is what separates converged from unmoved plans here (measured, see the notes).
+
+    IPOPT (issue 3): Drake's wrapper passes no Hessian (nnz_h_lag = 0), so IPOPT runs its
+    limited-memory BFGS, and SetVariableScaling does not reach IPOPT (measured: identical
+    iterates). Path-error curvature 2 period w1 J^T J ~ 1e6 against 2 period r3 ~ 6e-7 on v:
+    with the default history of 6 pairs the quasi-Newton model never catches up (iteration
+    limit at every sample). Keeping all pairs of a solve (50 > the ~15-35 iterations used)
+    makes it converge. Termination: tol 1e-8 stays, and an iterate is also accepted once its
+    scaled KKT error is below 1e-6 with dual infeasibility below 1e-5 (the gradient of the
+    timing-law term is ~0.4 per node) and the defects below 1e-9 (not the default 1e-2).
+    Warm solves start next to the shifted optimum: bound push 1e-8 (the default 1e-2 moved the
+    first iterate to cost 508 and defects 6e-2 against 11.8 and 0 at the warm start) and a
+    monotone barrier from mu = 1e-6; a cold start keeps IPOPT's defaults (adaptive mu)."""
     opts = SolverOptions()
     if solver == "snopt":
         sid = SnoptSolver.id()
@@ -57,7 +69,19 @@ def _solver_options(solver: str, max_iterations: int) -> SolverOptions:
         opts.SetOption(sid, "tol", 1e-8)
         opts.SetOption(sid, "constr_viol_tol", 1e-10)
         opts.SetOption(sid, "print_level", 0)
-        opts.SetOption(sid, "mu_strategy", "adaptive")
+        opts.SetOption(sid, "limited_memory_max_history", 50)
+        opts.SetOption(sid, "acceptable_tol", 1e-6)
+        opts.SetOption(sid, "acceptable_iter", 1)
+        opts.SetOption(sid, "acceptable_dual_inf_tol", 1e-5)
+        opts.SetOption(sid, "acceptable_constr_viol_tol", 1e-9)
+        opts.SetOption(sid, "acceptable_compl_inf_tol", 1e-8)
+        if warm:
+            opts.SetOption(sid, "bound_push", 1e-8)
+            opts.SetOption(sid, "bound_frac", 1e-8)
+            opts.SetOption(sid, "mu_strategy", "monotone")
+            opts.SetOption(sid, "mu_init", 1e-6)
+        else:
+            opts.SetOption(sid, "mu_strategy", "adaptive")
     return opts
 
 
@@ -92,7 +116,7 @@ class NlpSolver:
             raise RuntimeError(f"controller.solver: {solver} is not available in this Drake")
         self.options = _solver_options(solver, max_iterations)
         # A cold start (no previous plan) gets ten times the iteration budget.
-        self.cold_options = _solver_options(solver, 10 * max_iterations)
+        self.cold_options = _solver_options(solver, 10 * max_iterations, warm=False)
         self.name = solver
 
     # -- evaluators -------------------------------------------------------------------
