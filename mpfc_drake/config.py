@@ -248,8 +248,9 @@ class ControllerConfig:
     """QP solver of the real-time iteration: clarabel | osqp (both ship with Drake)."""
     integrator_substeps: int = 1
     """RK4 steps per shooting interval in the OCP's prediction."""
-    max_iterations: int = 100
-    """Iteration limit of SNOPT / IPOPT per update."""
+    max_iterations: int = 300
+    """Iteration limit of SNOPT / IPOPT per update (a cold start gets 10x). Warm samples
+    take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
     delay_compensation: bool = False
     """Forward-simulate the model over the force-sensor delay (Sec. 2.3.2)."""
     impedance_stiffness: float = 2000.0

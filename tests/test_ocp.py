@@ -168,9 +168,9 @@ def test_one_snopt_solve_respects_bounds():
     assert X[-1, 4] >= X[0, 4]  # the plan moves forward along the path (or stays)
 
 
-def _closed_loop(name, bound):
-    s = load_scenario(name)
-    r = simulate(s, duration=0.2)
+def _closed_loop(name, bound, overrides=(), duration=0.2):
+    s = load_scenario(name, list(overrides))
+    r = simulate(s, duration=duration)
     summary, log = r.summary, r.log
     assert summary["solver_failures"] == 0
     assert summary["mean_path_error_after_0.1s_m"] <= bound
@@ -187,3 +187,15 @@ def test_closed_loop_circle_pf_table_5_1():
 
 def test_closed_loop_sine_pf_table_5_1():
     _closed_loop("sine_pf", 1.284e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, bound, overrides", [
+    ("circle_pf", 3.444e-6, ("path.center=[0.42,0.5]", "path.radius=0.08")),
+    ("sine_pf", 1.284e-6, ("path.amplitude=0.02",)),
+    ("sine_pf", 1.284e-6, ("path.amplitude=0.02", "path.start=[0.5,0.35]")),
+])
+def test_snopt_closed_loop_on_other_paths_0_3_s(name, bound, overrides):
+    """With 100 major iterations the start from rest on the 0.02 sine hit SNOPT's limit 5
+    times (fallbacks); the default of 300 has none."""
+    _closed_loop(name, bound, overrides, duration=0.3)
