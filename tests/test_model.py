@@ -229,3 +229,43 @@ def test_tool_tip_collision_geometry(path):
 def test_no_self_collision_at_zero(path):
     _, query = _drake_with_scene_graph(path)
     assert query.ComputePointPairPenetration() == []
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_drake_linearization_matches_the_controllers_derivatives(seed):
+    """Drake's Linearize (AutoDiff through the MultibodyPlant, gravity off as the FRI
+    compensates it) gives the same continuous A, B as Pinocchio's ABA derivatives and the
+    compiled closed form the RTI uses."""
+    from pydrake.systems.primitives import Linearize
+
+    from mpfc_drake.ocp.arm_model import PlanarArmModel
+    from mpfc_drake.robot import RobotModel
+
+    plant, context = _drake(PLANAR)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(seed)
+    q, v, u = rng.uniform(-1.5, 1.5, 2), rng.uniform(-0.5, 0.5, 2), rng.uniform(-5, 5, 2)
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, v)
+    plant.get_actuation_input_port().FixValue(context, u)
+    lin = Linearize(plant, context, plant.get_actuation_input_port().get_index(),
+                    plant.get_state_output_port().get_index(), equilibrium_check_tolerance=1e9)
+
+    robot = RobotModel(0.0, with_gravity=False)
+    _, dq, dv, Minv = robot.acceleration_derivatives(q, v, u)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [dq, dv]])
+    B = np.vstack([np.zeros((2, 2)), Minv])
+    assert np.allclose(lin.A(), A, rtol=1e-9, atol=1e-12)
+    assert np.allclose(lin.B(), B, rtol=1e-9, atol=1e-12)
+
+    import casadi as ca
+
+    arm = PlanarArmModel(robot)
+    qs, vs, us = ca.SX.sym("q", 2), ca.SX.sym("v", 2), ca.SX.sym("u", 2)
+    acc = arm.acceleration(qs, vs, us)
+    f = ca.Function("f", [qs, vs, us], [ca.jacobian(acc, qs), ca.jacobian(acc, vs),
+                                        ca.jacobian(acc, us)])
+    closed = [np.asarray(m.full()) for m in f(q, v, u)]
+    assert np.allclose(np.hstack(closed[:2]), lin.A()[2:], rtol=1e-9, atol=1e-12)
+    assert np.allclose(closed[2], lin.B()[2:], rtol=1e-9, atol=1e-12)
