@@ -54,7 +54,7 @@ def main() -> None:
     solvers = {"snopt": NlpSolver(ocp, "snopt", scenario.controller.max_iterations),
                "ipopt": NlpSolver(ocp, "ipopt", scenario.controller.max_iterations),
                "rti": RtiSolver(ocp, scenario.controller.qp_solver)}
-    rows = {name: {"t": [], "it": [], "du": [], "ok": 0} for name in solvers}
+    rows = {name: {"t": [], "it": [], "du": [], "dc": [], "ok": 0} for name in solvers}
     for x0, f in instances:
         ocp.set_parameters(x0[:2], x0[4], f)
         W0 = np.zeros((ocp.N, ocp.nu))
@@ -73,13 +73,16 @@ def main() -> None:
             r["ok"] += int(sol.ok)
             r["du"].append(float(np.max(np.abs(sol.W[0, :2] - ref.W[0, :2]))) if sol.ok
                            else np.nan)
+            # the reported cost (NLP optimum; RTI: Gauss-Newton model at its new plan)
+            r["dc"].append(abs(sol.cost - ref.cost) / abs(ref.cost) if sol.ok else np.nan)
     print(f"{args.scenario}: {len(instances)} identical instances, N={ocp.N}, nx={ocp.nx}")
     print(f"{'solver':8s} {'median ms':>10s} {'p99 ms':>10s} {'iter med':>9s} {'ok':>5s} "
-          f"{'max |u0-u0*| N m':>17s}")
+          f"{'max |u0-u0*| N m':>17s} {'max |J-J*|/J*':>14s}")
     for name, r in rows.items():
         t = np.array(r["t"]) * 1e3
         print(f"{name:8s} {np.median(t):10.3f} {np.percentile(t, 99):10.3f} "
-              f"{np.median(r['it']):9.0f} {r['ok']:5d} {np.nanmax(r['du']):17.3e}")
+              f"{np.median(r['it']):9.0f} {r['ok']:5d} {np.nanmax(r['du']):17.3e} "
+              f"{np.nanmax(r['dc']):14.3e}")
     print("rti times include its preparation for the next sample; "
           "iterations: SQP steps (rti), dynamics evaluations per interval (snopt, ipopt)")
 
