@@ -132,7 +132,8 @@ class RtiSolver:
             "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
             "b0": L @ r0 + two_dt * self._R * W.ravel(),
             "bE": L @ JE, "bP": L @ JP,
-            "G": np.ascontiguousarray(Mf[:, :n]), "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
+            "G": np.ascontiguousarray(Mf[:, :n]), "C": np.vstack([Mf[:, :n], np.eye(n)]),
+            "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
             "Sp": Mf[:, n + nx + 1:], "r0": r0, "JG": JG, "JE": JE, "JP": JP,
             # Rows that depend on dW (not the admittance's: the measured force drives it).
             "coupled": np.concatenate([np.any(Mf[:, :n] != 0.0, axis=1), np.ones(n, bool)]),
@@ -147,13 +148,13 @@ class RtiSolver:
         wrong sign, ("lo" | "hi", row) for the most violated bound, or None if singular.
         [H C^T; C 0] [dW; nu] = [-b; d] is solved by LU (more accurate than through H^-1:
         cond(H) reaches 1e8 with the force weights)."""
-        H, G, n = prep["H"], prep["G"], self.n
+        H, n = prep["H"], self.n
         idx = np.flatnonzero(act_lo | act_hi)
         try:
             if idx.size == 0:
                 dw = np.linalg.solve(H, -b)
             else:
-                C = np.vstack([G, np.eye(n)])[idx]
+                C = prep["C"][idx]
                 m = idx.size
                 K = np.zeros((n + m, n + m))
                 K[:n, :n], K[:n, n:], K[n:, :n] = H, C.T, C
@@ -166,7 +167,7 @@ class RtiSolver:
                     return None, ("drop", idx[worst])  # not optimal: release this bound
         except np.linalg.LinAlgError:
             return None, None
-        Cdw = np.concatenate([G @ dw, dw])
+        Cdw = prep["C"] @ dw
         below, above = lo - Cdw, Cdw - hi
         i, j = int(np.argmax(below)), int(np.argmax(above))
         if max(below[i], above[j]) <= PRIMAL_TOL:
@@ -217,8 +218,7 @@ class RtiSolver:
         """The library solution's active rows, reduced to linearly independent ones (largest
         multipliers first; e.g. theta >= theta_min and theta' >= 0 at rest are one
         condition on v_0), as the next sample's guess."""
-        n = self.n
-        C = np.vstack([prep["G"], np.eye(n)])
+        C = prep["C"]
         Cdw = C @ dw
         at_lo = (Cdw - lo < ACTIVE_TOL) & prep["coupled"]
         at_hi = (hi - Cdw < ACTIVE_TOL) & prep["coupled"]
