@@ -57,6 +57,13 @@ class ForceDirection:
             return self.path.tangent_derivative(theta)
         return np.zeros(np.shape(theta) + (2,))
 
+    def path_terms(self, theta):
+        """(p, dp/dtheta, d, dd/dtheta) at once, for the cost's residuals and Jacobians."""
+        if self.kind == "normal":
+            return self.path.frenet(theta)
+        return (self.path.position(theta), self.path.first(theta), self(theta),
+                self.derivative(theta))
+
     def updated_path(self, theta, gamma):
         """p~(theta, gamma) = p(theta) + d(theta) gamma (4.39)."""
         return self.path.position(theta) + self(theta) * np.asarray(gamma)[..., None]

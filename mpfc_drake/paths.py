@@ -66,6 +66,15 @@ class Path(ABC):
         """d n / d theta = R(pi/2) d t / d theta."""
         return self.tangent_derivative(theta) @ _ROT90.T
 
+    def frenet(self, theta):
+        """(p, dp/dtheta, n, dn/dtheta) in one pass (4.5, 4.6): what the cost needs at the
+        horizon's nodes, without evaluating p' three times."""
+        d1, d2 = self.first(theta), self.second(theta)
+        norm = np.linalg.norm(d1, axis=-1, keepdims=True)
+        t = d1 / norm
+        dt = (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / norm
+        return self.position(theta), d1, t @ _ROT90.T, dt @ _ROT90.T
+
     # -- updated path ----------------------------------------------------------------------
     def offset(self, theta, gamma):
         """p~(theta, gamma) = p(theta) + n(theta) gamma (4.39)."""
@@ -128,7 +137,10 @@ def _segments_cross(a, b, c, d) -> bool:
 def _stack(x, y):
     if np.ndim(x) == 0 and np.ndim(y) == 0:
         return np.array([x, y], dtype=float)  # the hot path of the OCP: one node at a time
-    return np.stack(np.broadcast_arrays(x, y), axis=-1)
+    x, y = np.broadcast_arrays(x, y) if np.shape(x) != np.shape(y) else (x, y)
+    out = np.empty(np.shape(x) + (2,))
+    out[..., 0], out[..., 1] = x, y  # faster than np.stack for the horizon's 10 nodes
+    return out
 
 
 class Circle(Path):

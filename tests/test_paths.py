@@ -59,6 +59,14 @@ def test_frenet_frame(path):
     assert np.allclose(path.normal_derivative(THETAS), fd_n, atol=1e-6)
 
 
+def test_frenet_in_one_pass_equals_the_separate_terms(path):
+    th = np.linspace(path.theta_min, path.theta_max, 7)
+    p, dp, n, dn = path.frenet(th)
+    for a, b in ((p, path.position(th)), (dp, path.first(th)), (n, path.normal(th)),
+                 (dn, path.normal_derivative(th))):
+        assert np.allclose(a, b, rtol=0, atol=1e-15)
+
+
 @pytest.mark.parametrize("gamma", [-0.01, 0.004, 0.02])
 def test_nearest_recovers_theta_along_the_normal(path, gamma):
     for th in THETAS:

@@ -254,11 +254,10 @@ class PathFollowingOcp:
         if self.admittance is None:
             target, de_dtheta = self.path.position(theta), -self.path.first(theta)
         else:
-            gamma = Xk[:, 6]
-            d = self.direction(theta)
-            target = self.path.position(theta) + d * gamma[:, None]  # (4.39)
-            de_dtheta = -(self.path.first(theta) + self.direction.derivative(theta)
-                          * gamma[:, None])
+            gamma = Xk[:, 6, None]
+            p, dp, d, dd = self.direction.path_terms(theta)
+            target = p + d * gamma  # (4.39)
+            de_dtheta = -(dp + dd * gamma)
             Jr[:, 0:2, 6] = -sw[0:2] * d
         r[:, 0:2] = sw[0:2] * (y - target)  # (4.41e)
         r[:, 2] = sw[2] * (theta - self.s.theta_final)  # (5.4)
