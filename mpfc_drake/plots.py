@@ -158,13 +158,25 @@ def _plot_joints(log, scenario, out_dir) -> FsPath:
 
 
 def _plot_computation_time(log, scenario, out_dir) -> FsPath:
+    """Update time per step (Fig. 5.2), rti's feedback phase, and the period. The first
+    update is a cold start (iterated to convergence): its time is given in the legend and
+    the axis is scaled to the others."""
     period_ms = 1e3 * scenario.controller.period
+    t, update = log["t"], 1e3 * log["solve_time"]
     fig, (ax,) = _figure(1, size=(7.0, 3.2))
-    ax.plot(log["t"], 1e3 * log["solve_time"], color="tab:blue", linewidth=1.0,
-            label="controller update")
+    ax.plot(t[1:], update[1:], color="tab:blue", linewidth=1.0,
+            label=f"controller update (median {np.median(update[1:]):.2f} ms; "
+                  f"first, cold: {update[0]:.1f} ms)" if len(t) > 1 else "controller update")
+    feedback = 1e3 * log.get("feedback_time", np.full(len(t), np.nan))
+    if np.any(np.isfinite(feedback[1:]) & (feedback[1:] > 0)):
+        ax.plot(t[1:], feedback[1:], color="tab:orange", linewidth=0.8,
+                label="RTI feedback phase")
     ax.axhline(period_ms, color="k", linestyle="--", linewidth=1.0,
                label=rf"sampling period $\delta$ = {period_ms:g} ms")
-    ax.set_ylim(bottom=0.0)
+    if len(t) > 2:
+        ax.set_ylim(0.0, max(1.2 * period_ms, 1.2 * float(np.percentile(update[1:], 99))))
+    else:
+        ax.set_ylim(bottom=0.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("computation time [ms]")
     ax.grid(True, alpha=0.3)
