@@ -6,6 +6,7 @@ import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
+from mpfc_drake.ocp.rti import QP_PATHS
 
 
 def path_error(log: dict, direction: ForceDirection) -> np.ndarray:
@@ -28,7 +29,7 @@ NUMERIC_METRICS = (
     "std_force_last_quarter_N", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
     "max_abs_q_over_bound", "max_abs_v_over_bound", "max_abs_u_over_bound",
     "solve_time_median_s", "solve_time_p99_s", "solve_time_max_s", "solver_failures",
-    "torque_saturations", "wall_time_s", "real_time_factor",
+    "torque_saturations", "qp_library_solves", "wall_time_s", "real_time_factor",
 )
 
 
@@ -67,4 +68,6 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "solve_time_max_s": float(np.max(solve)),
         "solver_failures": int(np.sum(log["solver_ok"] < 0.5)),
         "torque_saturations": int(log["saturated_count"][-1]) if len(t) else 0,
+        # rti: samples whose QP needed the library solver (not the KKT-certified active set)
+        "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),
     }

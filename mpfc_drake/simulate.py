@@ -82,6 +82,7 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "fallback_count": diag[:, DIAGNOSTICS.index("fallbacks")],
         "saturated_count": diag[:, DIAGNOSTICS.index("saturated")],
         "feedback_time": diag[:, DIAGNOSTICS.index("feedback_time")],
+        "qp_path": diag[:, DIAGNOSTICS.index("qp_path")],
     }
 
 

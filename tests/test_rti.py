@@ -160,3 +160,18 @@ def test_rti_and_converged_snopt_closed_loops_agree():
     assert run.summary["solver_failures"] == 0
     assert np.max(np.abs(a["q"] - run.log["q"])) < 1e-6
     assert np.max(np.abs(a["theta"] - run.log["theta"])) < 1e-5
+
+
+def test_qp_path_diagnostic_counts_what_the_solver_did():
+    from mpfc_drake.ocp.rti import QP_PATHS
+
+    run = simulate(load_scenario("circle_force", ["controller.solver=rti"]), duration=0.2)
+    stats, path = run.parts.controller.solver.stats, run.log["qp_path"]
+    # Row 0 is the cold start (its last QP is logged); each later row is one QP.
+    assert sum(stats.values()) == run.log["iterations"][0] + len(path) - 1
+    for i, name in enumerate(QP_PATHS):
+        assert np.sum(path[1:] == i) <= stats[name]
+    assert np.all(np.isin(path, range(len(QP_PATHS))))
+    assert run.summary["qp_library_solves"] == int(np.sum(path == QP_PATHS.index("library")))
+    snopt = simulate(load_scenario("circle_pf", ["controller.solver=snopt"]), duration=0.01)
+    assert np.all(snopt.log["qp_path"] == -1)

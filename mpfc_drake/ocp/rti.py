@@ -33,6 +33,8 @@ from mpfc_drake.ocp.nlp import OcpSolution
 from mpfc_drake.ocp.problem import PathFollowingOcp
 
 PRIMAL_TOL = 1e-9  # constraint violation accepted by the KKT test [rad, rad/s, N m]
+#: How a sample's QP was solved (the ``qp_path`` diagnostic), and the keys of ``stats``.
+QP_PATHS = ("unconstrained", "warm_active_set", "library", "failed")
 MAX_SET_CHANGES = 6  # active-set changes tried before the library solver
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
@@ -99,7 +101,8 @@ class RtiSolver:
         m = N * nx + self.n
         self._active_lo = np.zeros(m, dtype=bool)
         self._active_hi = np.zeros(m, dtype=bool)
-        self.stats = {"unconstrained": 0, "warm_active_set": 0, "library": 0, "failed": 0}
+        self.stats = dict.fromkeys(QP_PATHS, 0)
+        self.last_qp_path = -1
         _ = ocp.kernel  # compile (or load) the horizon model now, not in the first sample
 
     # -- preparation ----------------------------------------------------------------------
@@ -193,7 +196,7 @@ class RtiSolver:
                 dw, change = self._kkt(prep, b, lo, hi, act_lo, act_hi)
                 if dw is not None:
                     empty = not (act_lo.any() or act_hi.any())
-                    self.stats["unconstrained" if empty else "warm_active_set"] += 1
+                    self._count("unconstrained" if empty else "warm_active_set")
                     self._active_lo, self._active_hi = act_lo, act_hi
                     return dw
                 if change is None:
@@ -208,11 +211,15 @@ class RtiSolver:
         dw, duals = self.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:],
                                   hi[nxr:])
         if dw is None:
-            self.stats["failed"] += 1
+            self._count("failed")
             return None
-        self.stats["library"] += 1
+        self._count("library")
         self._remember_active_set(prep, dw, duals, lo, hi)
         return dw
+
+    def _count(self, path: str) -> None:
+        self.stats[path] += 1
+        self.last_qp_path = QP_PATHS.index(path)
 
     def _remember_active_set(self, prep, dw, duals, lo, hi) -> None:
         """The library solution's active rows, reduced to linearly independent ones (largest

@@ -13,7 +13,7 @@ from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 #: Layout of the ``diagnostics`` output.
 DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated",
-               "feedback_time")
+               "feedback_time", "qp_path")
 #: Layout of the ``reference`` output.
 REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
 
@@ -38,8 +38,10 @@ class ControllerBase(LeafSystem):
     u_k on [t_k, t_k+1), no extra compute delay (as in the thesis's simulations).
     reference: (theta, theta', gamma, gamma') of the controller's own timing law / admittance.
     diagnostics: wall time of the update [s], solver success (1/0), cost, iterations,
-    fallbacks so far, torque saturations so far, and the feedback-phase time [s] (the latency
-    from measurement to u for the real-time iteration; the whole update otherwise).
+    fallbacks so far, torque saturations so far, the feedback-phase time [s] (the latency
+    from measurement to u for the real-time iteration; the whole update otherwise), and for
+    the real-time iteration how its QP was solved (ocp/rti.py QP_PATHS: 0 unconstrained,
+    1 warm active set, 2 library solver, 3 failed; -1 for other controllers).
     """
 
     def __init__(self, period_sec: float, extra_state_size: int = 0):
@@ -83,6 +85,7 @@ class ControllerBase(LeafSystem):
         diag[5] += float(info.get("saturated", False))
         feedback = info.get("feedback_time")
         diag[6] = elapsed if feedback is None else feedback
+        diag[7] = float(info.get("qp_path", -1))
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)

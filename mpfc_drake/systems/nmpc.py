@@ -149,5 +149,6 @@ class NmpcController(ControllerBase):
         reference[: ocp.nx - 4] = x0[4:]
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
-                "feedback_time": getattr(self.solver, "last_feedback_s", None)}
+                "feedback_time": getattr(self.solver, "last_feedback_s", None),
+                "qp_path": getattr(self.solver, "last_qp_path", -1)}
         return u, reference, self._pack(X_next, W_next, Y), info
