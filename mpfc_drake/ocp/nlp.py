@@ -5,6 +5,21 @@ and the initial guess (the shifted previous solution). Costs and dynamics constr
 Python evaluators that return Pinocchio's exact derivatives through AutoDiffXd: when a
 solver asks for gradients, the chain rule is applied to the solver's input derivatives,
 so no AutoDiff runs through the dynamics.
+
+Lifted path-error residuals (default, ``lifted=True``): the path-error part of (5.4),
+period * ||r_e(x_k)||^2 with r_e = sqrt(w_{1,2}) e(x_k), is written as the convex quadratic
+period * ||r_k||^2 of extra variables r_k (2 per node) with the equality constraints
+r_k - r_e(x_k) = 0 (exact Jacobian [I, -dr_e/dx]), and the timing-law term as the quadratic
+period w3 (theta_k - theta_f)^2. Same problem, same optimum (x, w). Why: with the weights
+w1 = w2 = 5e10 (force scenarios) the cost's curvature in q is 2 period w1 J^T J ~ 5e7 against
+~1e-6 in the timing-law input, and SNOPT's and IPOPT's quasi-Newton Hessians (Drake passes no
+Hessian to IPOPT) had to learn that spread: measured on warm-started circle_force instances,
+SNOPT ~220 major iterations (0.5 s), IPOPT ~250 iterations (6.5 s) or its iteration limit
+(42 failures in 100 samples). Lifted, the large factor sqrt(w) sits in the constraint
+Jacobian, which both solvers take exactly, the objective's Hessian is the constant
+2 period I in r, and the quasi-Newton part only has to capture the small second-order terms
+(the step is then close to a Gauss-Newton step, as in the real-time iteration): SNOPT
+converges in ~10-40 major iterations, IPOPT in ~30-60.
 """
 
 from __future__ import annotations
@@ -42,18 +57,28 @@ def _values(z) -> np.ndarray:
 
 
 def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> SolverOptions:
-    """Tolerances: dynamics defects below 1e-8 (rad, rad/s); SNOPT's optimality tolerance is
-    relative, and the timing-law term (theta - theta_f)^2 dominates the cost's magnitude, so
-    1e-5 is what separates converged from unmoved plans here (measured, see the notes).
+    """Tolerances: dynamics defects below 1e-8 (rad, rad/s). SNOPT's optimality tolerance is
+    relative (to the multipliers, large here); with the lifted residuals 1e-5 stopped
+    warm-started circle_force solves at 7e-5 relative cost above the optimum with u_0 off by
+    0.16 N m, 1e-7 stays within ~4e-6 and 5e-3 N m at ~0.1 s (measured). SNOPT's minor (QP)
+    feasibility tolerance 1e-10 (default 1e-6): with the residual rows' entries sqrt(w) J
+    ~ 1e4-1e5, a QP step satisfying the linearized constraints only to 1e-6 left the dynamics
+    defects at 2e-7 and SNOPT exited with "current point cannot be improved" (INFO 41) on
+    sine_pf warm starts.
 
     IPOPT (issue 3): Drake's wrapper passes no Hessian (nnz_h_lag = 0), so IPOPT runs its
     limited-memory BFGS, and SetVariableScaling does not reach IPOPT (measured: identical
     iterates). Path-error curvature 2 period w1 J^T J ~ 1e6 against 2 period r3 ~ 6e-7 on v:
     with the default history of 6 pairs the quasi-Newton model never catches up (iteration
     limit at every sample). Keeping all pairs of a solve (50 > the ~15-35 iterations used)
-    makes it converge. Termination: tol 1e-8 stays, and an iterate is also accepted once its
-    scaled KKT error is below 1e-6 with dual infeasibility below 1e-5 (the gradient of the
-    timing-law term is ~0.4 per node) and the defects below 1e-9 (not the default 1e-2).
+    makes it converge; with the lifted residuals (module docstring) the default 6 pairs need
+    3-4 times the iterations of 50 (measured, circle_force), so 50 stays. Termination: tol
+    1e-8 stays, and an iterate is also accepted once its scaled KKT error is below 1e-6
+    with dual infeasibility below 1e-5 (the gradient of the timing-law term is ~0.4 per
+    node) and the defects below 1e-9 (not the default 1e-2). Lifted, the objective is no
+    longer scaled down by IPOPT's gradient-based scaling, so 1e-6 is tighter than before:
+    1e-5 halved the solve time on circle_force but raised sine_pf's closed-loop path error
+    from 3.5e-9 to 1.5e-8 m (measured), so 1e-6 stays.
     Warm solves start next to the shifted optimum: bound push 1e-8 (the default 1e-2 moved the
     first iterate to cost 508 and defects 6e-2 against 11.8 and 0 at the warm start) and a
     monotone barrier from mu = 1e-6; a cold start keeps IPOPT's defaults (adaptive mu)."""
@@ -62,7 +87,8 @@ def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> Solv
         sid = SnoptSolver.id()
         opts.SetOption(sid, "Major iterations limit", max_iterations)
         opts.SetOption(sid, "Major feasibility tolerance", 1e-8)
-        opts.SetOption(sid, "Major optimality tolerance", 1e-5)
+        opts.SetOption(sid, "Major optimality tolerance", 1e-7)
+        opts.SetOption(sid, "Minor feasibility tolerance", 1e-10)
     else:
         sid = IpoptSolver.id()
         opts.SetOption(sid, "max_iter", max_iterations)
@@ -88,12 +114,16 @@ def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> Solv
 class NlpSolver:
     """SNOPT / IPOPT on the multiple-shooting transcription of the OCP."""
 
-    def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100):
+    def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
+                 lifted: bool = True):
         self.ocp = ocp
         nx, nu, N = ocp.nx, ocp.nu, ocp.N
+        nr = 2  # lifted: the path error residuals r_1, r_2 of state_residual
         prog = MathematicalProgram()
         self.X = prog.NewContinuousVariables(N + 1, nx, "x")
         self.W = prog.NewContinuousVariables(N, nu, "w")
+        self.lifted = lifted
+        self.R = prog.NewContinuousVariables(N, nr, "r") if lifted else None
         self._x0 = prog.AddBoundingBoxConstraint(np.zeros(nx), np.zeros(nx), self.X[0])
         for k in range(1, N + 1):
             prog.AddBoundingBoxConstraint(ocp.x_lower, ocp.x_upper, self.X[k])  # (4.41f, g)
@@ -106,9 +136,21 @@ class NlpSolver:
             prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.diag(ocp.s.weights_r),
                                   np.zeros(nu), self.W[k], is_convex=True)
         for k in range(1, N + 1):
-            prog.AddCost(self._node_cost, self.X[k], description=f"path_error_{k}")  # (5.4)
+            if lifted:
+                prog.AddConstraint(self._residual, np.zeros(nr), np.zeros(nr),
+                                   np.concatenate([self.X[k], self.R[k - 1]]),
+                                   description=f"residual_{k}")
+                prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.eye(nr), np.zeros(nr),
+                                      self.R[k - 1], is_convex=True)
+                c3 = ocp.s.period_s * ocp.s.weights_w[2]
+                tf = ocp.s.theta_final
+                prog.AddQuadraticCost(np.array([[2.0 * c3]]), np.array([-2.0 * c3 * tf]),
+                                      c3 * tf * tf, self.X[k, 4:5], is_convex=True)
+            else:
+                prog.AddCost(self._node_cost, self.X[k], description=f"path_error_{k}")  # (5.4)
         self.prog = prog
         self.evaluations = 0
+        self.jacobian_evaluations = 0
         if solver not in ("snopt", "ipopt"):
             raise ValueError(f"controller.solver: {solver!r} is not an NLP solver")
         self.solver = SnoptSolver() if solver == "snopt" else IpoptSolver()
@@ -129,8 +171,20 @@ class NlpSolver:
         self.evaluations += 1
         if z.dtype != object:
             return ocp.discrete(x, w, jacobians=False) - xn
+        self.jacobian_evaluations += 1
         x1, A, B = ocp.discrete(x, w)
         return _with_derivatives(z, x1 - xn, np.hstack([A, B[:, :nu], -np.eye(nx)]))
+
+    def _residual(self, z):
+        """r_k - r_x(x_k) = 0, with d/d(x_k, r_k) = [-dr/dx, I]."""
+        ocp = self.ocp
+        nx = ocp.nx
+        v = _values(z)
+        x, r = v[:nx], v[nx:]
+        if z.dtype != object:
+            return r - ocp.state_residual(x, jacobian=False)[:2]
+        rx, Jr = ocp.state_residual(x)
+        return _with_derivatives(z, r - rx[:2], np.hstack([-Jr[:2], np.eye(2)]))
 
     def _node_cost(self, z):
         """period * ||r_x(x_k)||^2 with gradient 2 period r^T dr/dx."""
@@ -153,7 +207,12 @@ class NlpSolver:
         X_guess[0] = x0
         self.prog.SetDecisionVariableValueInVector(self.X, X_guess, guess)
         self.prog.SetDecisionVariableValueInVector(self.W, W_guess, guess)
+        if self.lifted:
+            R_guess = np.array([self.ocp.state_residual(x, jacobian=False)[:2]
+                                for x in X_guess[1:]])
+            self.prog.SetDecisionVariableValueInVector(self.R, R_guess, guess)
         self.evaluations = 0
+        self.jacobian_evaluations = 0
         result = self.solver.Solve(self.prog, guess,
                                    self.cold_options if cold else self.options)
         X = result.GetSolution(self.X)

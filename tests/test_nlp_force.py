@@ -1,0 +1,135 @@
+"""SNOPT and IPOPT on the force scenarios (weights 5e10): the lifted path-error residuals
+(ocp/nlp.py) let a warm-started solve converge in a few dozen iterations to the optimum of
+the original transcription, and IPOPT's closed loop on circle_force has no solver failures."""
+
+import numpy as np
+import pytest
+from pydrake.solvers import SnoptSolver, SolverOptions
+
+from mpfc_drake.admittance import ForceDirection, make_admittance
+from mpfc_drake.config import load_scenario
+from mpfc_drake.ocp.nlp import NlpSolver
+from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.paths import make_path
+from mpfc_drake.robot import RobotModel
+from mpfc_drake.simulate import simulate
+
+
+def _ocp(name):
+    s = load_scenario(name)
+    path = make_path(s.path)
+    robot = RobotModel(s.robot.tool_length, with_gravity=False)
+    direction = ForceDirection(path, s.admittance.direction, s.admittance.axis)
+    return PathFollowingOcp(robot, direction, OcpSettings.from_scenario(s),
+                            make_admittance(s)), s
+
+
+def _tight_snopt(ocp):
+    """The reference: SNOPT on the original (not lifted) transcription, tight tolerances."""
+    ref = NlpSolver(ocp, "snopt", 2000, lifted=False)
+    opts = SolverOptions()
+    sid = SnoptSolver.id()
+    opts.SetOption(sid, "Major optimality tolerance", 1e-9)
+    opts.SetOption(sid, "Major feasibility tolerance", 1e-10)
+    opts.SetOption(sid, "Major iterations limit", 2000)
+    ref.options = ref.cold_options = opts
+    return ref
+
+
+@pytest.fixture(scope="module")
+def force_instance():
+    """circle_force in contact: 10 N along the normal measured, the tool on the path at
+    theta = -2 pi + 0.05 moving at 0.2 1/s, the admittance at rest; the first (cold) plan
+    from the reference, then the second sample warm-started at the shifted optimum."""
+    ocp, s = _ocp("circle_force")
+    theta0 = s.path.theta_min + 0.05
+    q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0))
+    x0 = np.concatenate([q0, [0.0, 0.0, theta0, 0.2, 0.0, 0.0]])
+    f_tool = -10.0 * ocp.direction(theta0)  # the wall pushes back along -d
+    ocp.set_parameters(q0, theta0, f_tool)
+    assert ocp.f_exerted == pytest.approx(10.0)
+    ref = _tight_snopt(ocp)
+    W0 = np.zeros((ocp.N, ocp.nu))
+    first = ref.solve(x0, ocp.rollout(x0, W0), W0, cold=True)
+    assert first.ok, first.status
+    x1 = first.X[1]
+    Xg, Wg = ocp.shift(first.X, first.W)
+    best = ref.solve(x1, Xg, Wg)  # not .ok: SNOPT may stop just short of 1e-9
+    return ocp, s, x1, Xg, Wg, best
+
+
+def _check_solution(ocp, sol, x1, best, rel_cost):
+    assert sol.ok, sol.status
+    assert np.allclose(sol.X[0], x1)
+    assert abs(sol.cost - best.cost) <= rel_cost * abs(best.cost)
+    defects = [np.max(np.abs(ocp.discrete(sol.X[k], sol.W[k], False) - sol.X[k + 1]))
+               for k in range(ocp.N)]
+    assert max(defects) < 1e-8
+    tol = 1e-9
+    assert np.all(sol.X[1:] >= ocp.x_lower - tol) and np.all(sol.X[1:] <= ocp.x_upper + tol)
+    assert np.all(sol.W >= ocp.w_lower - tol) and np.all(sol.W <= ocp.w_upper + tol)
+    assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < 1e-2  # N m, the applied input
+
+
+def test_warm_started_ipopt_on_circle_force_converges_to_the_tight_optimum(force_instance):
+    """The original transcription took IPOPT ~250 iterations (6.5 s) here, or hit the limit."""
+    ocp, s, x1, Xg, Wg, best = force_instance
+    ipopt = NlpSolver(ocp, "ipopt", s.controller.max_iterations)
+    sol = ipopt.solve(x1, Xg, Wg)
+    _check_solution(ocp, sol, x1, best, 1e-6)
+    assert ipopt.jacobian_evaluations // ocp.N <= 120  # ~ IPOPT iterations
+
+
+def test_warm_started_snopt_on_circle_force_is_fast_and_accurate(force_instance):
+    """The original transcription took SNOPT ~220 major iterations here (0.5 s)."""
+    ocp, s, x1, Xg, Wg, best = force_instance
+    snopt = NlpSolver(ocp, "snopt", s.controller.max_iterations)
+    sol = snopt.solve(x1, Xg, Wg)
+    _check_solution(ocp, sol, x1, best, 1e-5)
+    assert snopt.jacobian_evaluations // ocp.N <= 80  # ~ SNOPT major iterations
+
+
+def test_lifted_and_original_transcriptions_share_the_cost():
+    """The lifted residuals r_k = sqrt(w) e(x_k) are exact at a consistent point: both
+    programs evaluate the same cost there."""
+    ocp, s = _ocp("circle_force")
+    theta0 = s.path.theta_min + 0.3
+    q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0)) + 1e-3
+    x0 = np.concatenate([q0, [0.01, -0.02, theta0, 0.1, 1e-3, 0.0]])
+    ocp.set_parameters(q0, theta0, np.array([1.0, -2.0]))
+    W = np.tile([0.5, -0.3, 1.0], (ocp.N, 1))
+    X = ocp.rollout(x0, W)
+    costs = []
+    for lifted in (False, True):
+        nlp = NlpSolver(ocp, "snopt", 10, lifted=lifted)
+        z = np.zeros(nlp.prog.num_vars())
+        nlp.prog.SetDecisionVariableValueInVector(nlp.X, X, z)
+        nlp.prog.SetDecisionVariableValueInVector(nlp.W, W, z)
+        if lifted:
+            R = np.array([ocp.state_residual(x, jacobian=False)[:2] for x in X[1:]])
+            nlp.prog.SetDecisionVariableValueInVector(nlp.R, R, z)
+        costs.append(float(np.sum(nlp.prog.EvalBindings(nlp.prog.GetAllCosts(), z))))
+    r0 = ocp.state_residual(X[0], False)
+    reference = ocp.cost(X, W) - ocp.s.period_s * float(r0 @ r0)  # nodes 1..N only
+    assert costs[0] == pytest.approx(reference, rel=1e-12)
+    assert costs[1] == pytest.approx(reference, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_ipopt_closed_loop_circle_force_0_3_s():
+    """0.3 s of circle_force with IPOPT: no solver failures (42 of 100 before the lifting),
+    the force and the path error of the real-time iteration."""
+    rti = simulate(load_scenario("circle_force", ["controller.solver=rti"]), duration=0.3)
+    s = load_scenario("circle_force", ["controller.solver=ipopt"])
+    run = simulate(s, duration=0.3)
+    summary, log = run.summary, run.log
+    assert summary["solver"] == "ipopt"
+    assert summary["solver_failures"] == 0
+    assert summary["mean_force_last_quarter_N"] == pytest.approx(
+        rti.summary["mean_force_last_quarter_N"], abs=0.01)
+    assert summary["mean_path_error_after_0.1s_m"] <= 2.0 * rti.summary[
+        "mean_path_error_after_0.1s_m"]
+    c = s.controller
+    assert np.all(np.abs(log["u"]) <= np.asarray(c.u_bound) + 1e-9)
+    assert np.all(np.abs(log["q"]) <= np.asarray(c.q_bound))
+    assert np.all(np.abs(log["v"]) <= np.asarray(c.v_bound))
