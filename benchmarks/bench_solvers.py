@@ -43,7 +43,8 @@ def main() -> None:
         x0 = ocp.initial_state(x_est, virtual)
         instances.append((x0, log["f_measured"][k]))
 
-    reference = NlpSolver(ocp, "snopt", max_iterations=2000)
+    # The reference uses the unlifted transcription: independent of the solvers compared.
+    reference = NlpSolver(ocp, "snopt", max_iterations=2000, lifted=False)
     sid = SnoptSolver.id()
     tight = SolverOptions()
     tight.SetOption(sid, "Major optimality tolerance", 1e-9)

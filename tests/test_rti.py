@@ -23,7 +23,7 @@ def test_rti_path_error_within_twice_table_5_1(name):
 
 def test_rti_converges_to_the_snopt_optimum_on_one_instance():
     """Iterated to convergence from the same cold start, RTI's Gauss-Newton steps reach the
-    optimum SNOPT finds for the same OCP object."""
+    optimum a tightly converged SNOPT finds for the same OCP object."""
     scenario = load_scenario("circle_force", ["controller.solver=rti"])
     from mpfc_drake.diagram import make_diagram
 
@@ -34,7 +34,15 @@ def test_rti_converges_to_the_snopt_optimum_on_one_instance():
     W = np.zeros((ocp.N, ocp.nu))
     X = ocp.rollout(x0, W)
     rti = RtiSolver(ocp).solve(x0, X, W, cold=True)
-    snopt = NlpSolver(ocp, "snopt", 200).solve(x0, X, W, cold=True)
+    from pydrake.solvers import SnoptSolver, SolverOptions
+
+    tight = SolverOptions()
+    for key, value in (("Major optimality tolerance", 1e-9),
+                       ("Major feasibility tolerance", 1e-10), ("Major iterations limit", 2000)):
+        tight.SetOption(SnoptSolver.id(), key, value)
+    reference = NlpSolver(ocp, "snopt", 2000, lifted=False)
+    reference.options = reference.cold_options = tight
+    snopt = reference.solve(x0, X, W, cold=True)
     assert rti.ok and snopt.ok
     c_rti = ocp.cost(ocp.rollout(x0, rti.W), rti.W)
     c_snopt = ocp.cost(ocp.rollout(x0, snopt.W), snopt.W)
