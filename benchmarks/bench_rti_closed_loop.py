@@ -3,8 +3,9 @@
     python benchmarks/bench_rti_closed_loop.py --duration 10      # circle_pf, rti
     python benchmarks/bench_rti_closed_loop.py --compare 0.3      # rti vs snopt trajectories
 
-The comparison runs SNOPT at its default optimality tolerance and at tighter ones
-(--snopt-tolerances): the closed loops approach each other as SNOPT converges further.
+The comparison runs SNOPT as configured (the lifted transcription, optimality tolerance
+1e-7) and, on the plain transcription, at the optimality tolerances --snopt-tolerances: the
+closed loops approach each other as SNOPT converges further.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pydrake.solvers import SnoptSolver
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import make_diagram
+from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.simulate import simulate
 
 
@@ -26,7 +28,7 @@ def main() -> None:
     ap.add_argument("--compare", type=float, default=0.0,
                     help="also run SNOPT for this many seconds and compare trajectories")
     ap.add_argument("--snopt-tolerances", type=float, nargs="*", default=[1e-5, 1e-6, 1e-7],
-                    help="SNOPT major optimality tolerances for --compare (default is 1e-5)")
+                    help="optimality tolerances of the plain-transcription SNOPT runs")
     ap.add_argument("--set", action="append", default=[])
     args = ap.parse_args()
     scenario = load_scenario(args.scenario, ["controller.solver=rti", *args.set])
@@ -49,21 +51,23 @@ def main() -> None:
     if args.compare > 0:
         a = simulate(load_scenario(args.scenario, ["controller.solver=rti", *args.set]),
                      duration=args.compare).log
-        for tol in args.snopt_tolerances:
+        for tol in [None, *args.snopt_tolerances]:
             scenario = load_scenario(args.scenario, ["controller.solver=snopt", *args.set])
             parts = make_diagram(scenario)
-            nlp = parts.controller.solver
-            for opts, factor in ((nlp.options, 3), (nlp.cold_options, 30)):
-                opts.SetOption(SnoptSolver.id(), "Major optimality tolerance", tol)
-                opts.SetOption(SnoptSolver.id(), "Major iterations limit",
-                               factor * scenario.controller.max_iterations)
+            if tol is not None:
+                nlp = NlpSolver(parts.controller.ocp, "snopt",
+                                scenario.controller.max_iterations, lifted=False)
+                for opts in (nlp.options, nlp.cold_options):
+                    opts.SetOption(SnoptSolver.id(), "Major optimality tolerance", tol)
+                parts.controller.solver = nlp
             run_b = simulate(scenario, duration=args.compare, parts=parts)
             b = run_b.log
             dq = np.max(np.abs(a["q"] - b["q"]))
             dv = np.max(np.abs(a["v"] - b["v"]))
             dth = np.max(np.abs(a["theta"] - b["theta"]))
             dy = np.max(np.linalg.norm(a["y"] - b["y"], axis=1))
-            print(f"rti vs snopt (optimality tol {tol:.0e}, failures "
+            label = "as configured" if tol is None else f"plain, optimality tol {tol:.0e}"
+            print(f"rti vs snopt ({label}, failures "
                   f"{run_b.summary['solver_failures']}) over {args.compare} s: max |dq| "
                   f"{dq:.3e} rad, |dv| {dv:.3e} rad/s, |dtheta| {dth:.3e}, |dy| {dy:.3e} m")
 

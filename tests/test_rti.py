@@ -152,7 +152,8 @@ def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
 @pytest.mark.slow
 def test_rti_and_converged_snopt_closed_loops_agree():
     """The RTI closed loop is the converged NMPC's: against SNOPT at optimality tolerance
-    1e-7 the joint trajectories differ by less than 1e-6 rad over 0.15 s."""
+    1e-7 (plain transcription) the joint trajectories differ by less than 1e-6 rad over
+    0.15 s."""
     from pydrake.solvers import SnoptSolver
 
     from mpfc_drake.diagram import make_diagram
@@ -160,10 +161,10 @@ def test_rti_and_converged_snopt_closed_loops_agree():
     a = simulate(load_scenario("circle_pf", ["controller.solver=rti"]), duration=0.15).log
     scenario = load_scenario("circle_pf", ["controller.solver=snopt"])
     parts = make_diagram(scenario)
-    for opts, iterations in ((parts.controller.solver.options, 300),
-                             (parts.controller.solver.cold_options, 3000)):
+    nlp = NlpSolver(parts.controller.ocp, "snopt", 300, lifted=False)
+    for opts in (nlp.options, nlp.cold_options):
         opts.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
-        opts.SetOption(SnoptSolver.id(), "Major iterations limit", iterations)
+    parts.controller.solver = nlp
     run = simulate(scenario, duration=0.15, parts=parts)
     assert run.summary["solver_failures"] == 0
     assert np.max(np.abs(a["q"] - run.log["q"])) < 1e-6
