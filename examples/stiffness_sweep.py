@@ -20,10 +20,6 @@ from mpfc_drake.plots import plot_force_comparison
 from mpfc_drake.simulate import save_result, simulate
 
 STIFFNESSES = (5e3, 1e4, 5e4, 1e5, 5e5)  # [N/m] (Fig. 5.6)
-# With the force column's W = 5e10 SNOPT needs more than the default 100 major iterations per
-# solve (measured: median ~230-270 evaluations per shooting node, iteration-limit failures at 100).
-NLP_ITERATIONS = {"snopt": ["controller.max_iterations=400"],
-                  "ipopt": ["controller.max_iterations=400"]}
 
 
 def admittance_mass(k_env: float) -> float:
@@ -35,13 +31,13 @@ def overrides_for(k_env: float, solver: str, duration: float) -> list[str]:
     # admittance.damping stays unset: b = 2 zeta sqrt(k m) with k = environment.stiffness.
     return [f"environment.stiffness={k_env:g}", f"admittance.mass={admittance_mass(k_env):g}",
             "admittance.kind=zero_stiffness", f"controller.solver={solver}",
-            f"simulation.duration={duration:g}"] + NLP_ITERATIONS.get(solver, [])
+            f"simulation.duration={duration:g}"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solver", default="rti", choices=("rti", "snopt", "ipopt"),
-                        help="NMPC solver (default rti; snopt: ~60 ms wall per 3 ms step)")
+                        help="NMPC solver (default rti; snopt ~20 ms, ipopt ~0.6 s per 3 ms step)")
     parser.add_argument("--duration", type=float, default=3.0, help="simulated time [s]")
     parser.add_argument("--scenario", default="circle_force", help="base scenario")
     parser.add_argument("--out", default="out/stiffness_sweep", help="output folder")
