@@ -13,10 +13,9 @@ import argparse
 import time
 
 import numpy as np
-from pydrake.solvers import SnoptSolver, SolverOptions
 
 from mpfc_drake.config import load_scenario
-from mpfc_drake.ocp.nlp import NlpSolver
+from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
 from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.simulate import simulate
 
@@ -43,14 +42,8 @@ def main() -> None:
         x0 = ocp.initial_state(x_est, virtual)
         instances.append((x0, log["f_measured"][k]))
 
-    # The reference uses the unlifted transcription: independent of the solvers compared.
-    reference = NlpSolver(ocp, "snopt", max_iterations=2000, lifted=False)
-    sid = SnoptSolver.id()
-    tight = SolverOptions()
-    tight.SetOption(sid, "Major optimality tolerance", 1e-9)
-    tight.SetOption(sid, "Major feasibility tolerance", 1e-10)
-    tight.SetOption(sid, "Major iterations limit", 2000)
-    reference.options = reference.cold_options = tight
+    # The reference: the plain transcription converged tightly, independent of the solvers.
+    reference = reference_solver(ocp)
 
     solvers = {"snopt": NlpSolver(ocp, "snopt", scenario.controller.max_iterations),
                "ipopt": NlpSolver(ocp, "ipopt", scenario.controller.max_iterations),

@@ -3,35 +3,17 @@ Table 5.1 with no solver failures and every bound held."""
 
 import numpy as np
 import pytest
-from pydrake.solvers import SnoptSolver, SolverOptions
+from _instances import check_solution, second_sample
 
-from mpfc_drake.admittance import ForceDirection, make_admittance
 from mpfc_drake.config import load_scenario
 from mpfc_drake.ocp.nlp import NlpSolver
-from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
-from mpfc_drake.paths import make_path
-from mpfc_drake.robot import RobotModel
+from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.simulate import simulate
 
 
 def _ocp(name):
     s = load_scenario(name)
-    path = make_path(s.path)
-    robot = RobotModel(s.robot.tool_length, with_gravity=False)
-    direction = ForceDirection(path, s.admittance.direction, s.admittance.axis)
-    return PathFollowingOcp(robot, direction, OcpSettings.from_scenario(s),
-                            make_admittance(s)), s
-
-
-def _tight_snopt(ocp):
-    ref = NlpSolver(ocp, "snopt", 2000)
-    opts = SolverOptions()
-    sid = SnoptSolver.id()
-    opts.SetOption(sid, "Major optimality tolerance", 1e-9)
-    opts.SetOption(sid, "Major feasibility tolerance", 1e-10)
-    opts.SetOption(sid, "Major iterations limit", 2000)
-    ref.options = ref.cold_options = opts
-    return ref
+    return PathFollowingOcp.from_scenario(s), s
 
 
 def test_warm_started_ipopt_solve_converges_to_snopts_optimum():
@@ -42,27 +24,11 @@ def test_warm_started_ipopt_solve_converges_to_snopts_optimum():
     q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0))
     x0 = np.concatenate([q0, [0.0, 0.0, theta0, 0.0]])
     ocp.set_parameters(q0, theta0, np.zeros(2))
-    ref = _tight_snopt(ocp)
-    W0 = np.zeros((ocp.N, ocp.nu))
-    first = ref.solve(x0, ocp.rollout(x0, W0), W0, cold=True)
-    assert first.ok, first.status
-    x1 = first.X[1]
-    Xg, Wg = ocp.shift(first.X, first.W)
-    best = ref.solve(x1, Xg, Wg)  # not .ok: SNOPT may stop just short of 1e-9
+    x1, Xg, Wg, best = second_sample(ocp, x0)
 
     ipopt = NlpSolver(ocp, "ipopt", s.controller.max_iterations)
     sol = ipopt.solve(x1, Xg, Wg)
-    assert sol.ok, sol.status
-    assert np.allclose(sol.X[0], x1)
-    assert abs(sol.cost - best.cost) <= 1e-7 * max(1.0, abs(best.cost))
-    defects = [np.max(np.abs(ocp.discrete(sol.X[k], sol.W[k], False) - sol.X[k + 1]))
-               for k in range(ocp.N)]
-    assert max(defects) < 1e-8
-    tol = 1e-9
-    assert np.all(sol.X[1:] >= ocp.x_lower - tol) and np.all(sol.X[1:] <= ocp.x_upper + tol)
-    assert np.all(sol.W >= ocp.w_lower - tol) and np.all(sol.W <= ocp.w_upper + tol)
-    assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < 1e-2  # N m, the applied input
-
+    check_solution(ocp, sol, x1, best, rel_cost=1e-7)
 
 def _ipopt_closed_loop(name, bound, duration, overrides=()):
     s = load_scenario(name, ["controller.solver=ipopt", *overrides])

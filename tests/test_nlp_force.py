@@ -4,36 +4,17 @@ the original transcription, and IPOPT's closed loop on circle_force has no solve
 
 import numpy as np
 import pytest
-from pydrake.solvers import SnoptSolver, SolverOptions
+from _instances import check_solution, second_sample
 
-from mpfc_drake.admittance import ForceDirection, make_admittance
 from mpfc_drake.config import load_scenario
 from mpfc_drake.ocp.nlp import NlpSolver
-from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
-from mpfc_drake.paths import make_path
-from mpfc_drake.robot import RobotModel
+from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.simulate import simulate
 
 
 def _ocp(name):
     s = load_scenario(name)
-    path = make_path(s.path)
-    robot = RobotModel(s.robot.tool_length, with_gravity=False)
-    direction = ForceDirection(path, s.admittance.direction, s.admittance.axis)
-    return PathFollowingOcp(robot, direction, OcpSettings.from_scenario(s),
-                            make_admittance(s)), s
-
-
-def _tight_snopt(ocp):
-    """The reference: SNOPT on the original (not lifted) transcription, tight tolerances."""
-    ref = NlpSolver(ocp, "snopt", 2000, lifted=False)
-    opts = SolverOptions()
-    sid = SnoptSolver.id()
-    opts.SetOption(sid, "Major optimality tolerance", 1e-9)
-    opts.SetOption(sid, "Major feasibility tolerance", 1e-10)
-    opts.SetOption(sid, "Major iterations limit", 2000)
-    ref.options = ref.cold_options = opts
-    return ref
+    return PathFollowingOcp.from_scenario(s), s
 
 
 @pytest.fixture(scope="module")
@@ -48,27 +29,8 @@ def force_instance():
     f_tool = -10.0 * ocp.direction(theta0)  # the wall pushes back along -d
     ocp.set_parameters(q0, theta0, f_tool)
     assert ocp.f_exerted == pytest.approx(10.0)
-    ref = _tight_snopt(ocp)
-    W0 = np.zeros((ocp.N, ocp.nu))
-    first = ref.solve(x0, ocp.rollout(x0, W0), W0, cold=True)
-    assert first.ok, first.status
-    x1 = first.X[1]
-    Xg, Wg = ocp.shift(first.X, first.W)
-    best = ref.solve(x1, Xg, Wg)  # not .ok: SNOPT may stop just short of 1e-9
+    x1, Xg, Wg, best = second_sample(ocp, x0)
     return ocp, s, x1, Xg, Wg, best
-
-
-def _check_solution(ocp, sol, x1, best, rel_cost):
-    assert sol.ok, sol.status
-    assert np.allclose(sol.X[0], x1)
-    assert abs(sol.cost - best.cost) <= rel_cost * abs(best.cost)
-    defects = [np.max(np.abs(ocp.discrete(sol.X[k], sol.W[k], False) - sol.X[k + 1]))
-               for k in range(ocp.N)]
-    assert max(defects) < 1e-8
-    tol = 1e-9
-    assert np.all(sol.X[1:] >= ocp.x_lower - tol) and np.all(sol.X[1:] <= ocp.x_upper + tol)
-    assert np.all(sol.W >= ocp.w_lower - tol) and np.all(sol.W <= ocp.w_upper + tol)
-    assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < 1e-2  # N m, the applied input
 
 
 def test_warm_started_ipopt_on_circle_force_converges_to_the_tight_optimum(force_instance):
@@ -77,7 +39,7 @@ def test_warm_started_ipopt_on_circle_force_converges_to_the_tight_optimum(force
     ocp, s, x1, Xg, Wg, best = force_instance
     ipopt = NlpSolver(ocp, "ipopt", s.controller.max_iterations)
     sol = ipopt.solve(x1, Xg, Wg)
-    _check_solution(ocp, sol, x1, best, 1e-6)
+    check_solution(ocp, sol, x1, best, 1e-6)
     assert ipopt.jacobian_evaluations // ocp.N <= 100  # ~ IPOPT iterations
 
 
@@ -88,7 +50,7 @@ def test_warm_started_snopt_on_circle_force_is_fast_and_accurate(force_instance)
     ocp, s, x1, Xg, Wg, best = force_instance
     snopt = NlpSolver(ocp, "snopt", s.controller.max_iterations)
     sol = snopt.solve(x1, Xg, Wg)
-    _check_solution(ocp, sol, x1, best, 5e-5)
+    check_solution(ocp, sol, x1, best, 5e-5)
     assert snopt.jacobian_evaluations // ocp.N <= 50  # ~ SNOPT major iterations
 
 

@@ -8,10 +8,8 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from mpfc_drake.admittance import ForceDirection, make_admittance
 from mpfc_drake.config import load_scenario
-from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
-from mpfc_drake.paths import make_path
+from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.robot import JointFriction, RobotModel, add_robot
 from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.fri import FriGravityCompensation
@@ -21,11 +19,7 @@ def _ocp(name="circle_pf", overrides=(), friction=None, substeps=None):
     s = load_scenario(name, list(overrides))
     if substeps is not None:
         s.controller.integrator_substeps = substeps
-    path = make_path(s.path)
-    robot = RobotModel(s.robot.tool_length, with_gravity=False)
-    direction = ForceDirection(path, s.admittance.direction, s.admittance.axis)
-    return PathFollowingOcp(robot, direction, OcpSettings.from_scenario(s), make_admittance(s),
-                            friction), s
+    return PathFollowingOcp.from_scenario(s, friction), s
 
 
 def _state(ocp, theta=-5.5, rng=None):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mpfc_drake.config import load_scenario
-from mpfc_drake.ocp.nlp import NlpSolver
+from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
 from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.simulate import simulate
 
@@ -34,14 +34,7 @@ def test_rti_converges_to_the_snopt_optimum_on_one_instance():
     W = np.zeros((ocp.N, ocp.nu))
     X = ocp.rollout(x0, W)
     rti = RtiSolver(ocp).solve(x0, X, W, cold=True)
-    from pydrake.solvers import SnoptSolver, SolverOptions
-
-    tight = SolverOptions()
-    for key, value in (("Major optimality tolerance", 1e-9),
-                       ("Major feasibility tolerance", 1e-10), ("Major iterations limit", 2000)):
-        tight.SetOption(SnoptSolver.id(), key, value)
-    reference = NlpSolver(ocp, "snopt", 2000, lifted=False)
-    reference.options = reference.cold_options = tight
+    reference = reference_solver(ocp)
     snopt = reference.solve(x0, X, W, cold=True)
     assert rti.ok and snopt.ok
     c_rti = ocp.cost(ocp.rollout(x0, rti.W), rti.W)

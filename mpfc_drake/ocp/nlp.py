@@ -221,3 +221,17 @@ class NlpSolver:
         return OcpSolution(X, W, ok, float(result.get_optimal_cost()),
                            self.evaluations // max(self.ocp.N, 1),
                            str(result.get_solution_result()))
+
+
+def reference_solver(ocp: PathFollowingOcp, optimality_tolerance: float = 1e-9,
+                     iterations: int = 2000) -> NlpSolver:
+    """The reference of the benchmarks and tests: SNOPT on the plain (not lifted)
+    transcription, converged tightly (optimality 1e-9, feasibility 1e-10)."""
+    ref = NlpSolver(ocp, "snopt", iterations, lifted=False)
+    opts = SolverOptions()
+    sid = SnoptSolver.id()
+    opts.SetOption(sid, "Major optimality tolerance", optimality_tolerance)
+    opts.SetOption(sid, "Major feasibility tolerance", 1e-10)
+    opts.SetOption(sid, "Major iterations limit", iterations)
+    ref.options = ref.cold_options = opts
+    return ref
