@@ -16,9 +16,9 @@ shifted by one node; then the empty set), changed a few times as a primal active
 method would (release the bound of the most negative multiplier, add the most violated
 bound), and accepted only when it passes the KKT test (primal feasible, multipliers of the
 right sign): then it is *the* optimum of the convex QP, as qpOASES's hot start finds it.
-Otherwise Drake's Clarabel (or OSQP) solves the QP,
-held in one MathematicalProgram whose coefficients are updated in place. Which way each
-sample took is counted in ``stats``.
+Otherwise Drake's Clarabel (or OSQP) solves the QP, held in one MathematicalProgram whose
+coefficients are updated in place. Which way each sample took is counted in ``stats`` and
+logged as the ``qp_path`` diagnostic.
 """
 
 from __future__ import annotations
