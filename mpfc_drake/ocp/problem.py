@@ -298,22 +298,12 @@ class PathFollowingOcp:
         return self.robot.tool_position(x[0:2]) - self.direction.updated_path(x[4], gamma)
 
     def state_residual(self, x: np.ndarray, jacobian: bool = True):
-        """r_x = (sqrt(w1) e1, sqrt(w2) e2, sqrt(w3) (theta - theta_f)) and dr_x/dx."""
-        r = np.empty(3)
-        r[0:2] = self._sqrt_w[0:2] * self.path_error(x)
-        r[2] = self._sqrt_w[2] * (x[4] - self.s.theta_final)
-        if not jacobian:
-            return r
-        Jr = np.zeros((3, self.nx))
-        theta = x[4]
-        gamma = x[6] if self.admittance is not None else 0.0
-        Jr[0:2, 0:2] = self._sqrt_w[0:2, None] * self.robot.tool_jacobian(x[0:2])
-        de_dtheta = -(self.path.first(theta) + self.direction.derivative(theta) * gamma)
-        Jr[0:2, 4] = self._sqrt_w[0:2] * de_dtheta
-        if self.admittance is not None:
-            Jr[0:2, 6] = -self._sqrt_w[0:2] * self.direction(theta)
-        Jr[2, 4] = self._sqrt_w[2]
-        return r, Jr
+        """r_x = (sqrt(w1) e1, sqrt(w2) e2, sqrt(w3) (theta - theta_f)) and dr_x/dx at one
+        node, with Pinocchio's kinematics (the horizon's nodes: linearize)."""
+        q = x[0:2]
+        Jy = self.robot.tool_jacobian(q) if jacobian else np.zeros((2, 2))
+        r, Jr = self._node_residuals(x[None], self.robot.tool_position(q)[None], Jy[None])
+        return (r[0], Jr[0]) if jacobian else r[0]
 
     def input_residual(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """r_w = sqrt(R) w and its (constant) Jacobian."""
@@ -321,8 +311,7 @@ class PathFollowingOcp:
 
     def cost(self, X: np.ndarray, W: np.ndarray) -> float:
         """J = period * (sum_{k=0}^{N} ||r_x(x_k)||^2 + sum_{k=0}^{N-1} ||r_w(w_k)||^2)."""
-        total = sum(float(self.state_residual(x, False) @ self.state_residual(x, False))
-                    for x in X)
+        total = sum(float(np.sum(self.state_residual(x, False) ** 2)) for x in X)
         total += float(np.sum((self._sqrt_r * W) ** 2))
         return self.s.period_s * total
 

@@ -130,12 +130,13 @@ class RtiSolver:
         H = two_dt * (JG.T @ JG + np.diag(self._R))
         L = two_dt * JG.T  # gradient = L (r + Jr dX_affine) + 2 dt R W
         Mf = M.reshape(N * nx, ncol)
+        C = np.vstack([Mf[:, :n], np.eye(n)])
         r0 = r.ravel() + JS
         self._prep = {
             "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
             "b0": L @ r0 + two_dt * self._R * W.ravel(),
             "bE": L @ JE, "bP": L @ JP,
-            "G": np.ascontiguousarray(Mf[:, :n]), "C": np.vstack([Mf[:, :n], np.eye(n)]),
+            "C": C, "G": C[:N * nx],  # G: a view of the state rows of C = [G; I]
             "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
             "Sp": Mf[:, n + nx + 1:], "r0": r0, "JG": JG, "JE": JE, "JP": JP,
             # Rows that depend on dW (not the admittance's: the measured force drives it).
