@@ -61,5 +61,3 @@ admittance:
   stiffness: 5000.0
   assumed_stiffness: 1000.0
   gamma_bounds: [-0.01, 0.01]
-simulation:
-  duration: 10.0

@@ -58,5 +58,3 @@ admittance:
   damping: 500.0
   assumed_stiffness: 1000.0
   gamma_bounds: [-0.01, 0.01]
-simulation:
-  duration: 10.0

@@ -30,5 +30,3 @@ admittance:
   mass: 1.0
   damping_ratio: 3.25
   gamma_bounds: [-0.01, 0.01]
-simulation:
-  duration: 3.0

@@ -21,5 +21,3 @@ controller:
   theta_ddot_bounds: [-10.0, 10.0]
 admittance:
   kind: none
-simulation:
-  duration: 3.0

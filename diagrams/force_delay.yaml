@@ -35,5 +35,3 @@ admittance:
   mass: 1.0
   damping_ratio: 3.25
   gamma_bounds: [-0.02, 0.02]
-simulation:
-  duration: 3.0

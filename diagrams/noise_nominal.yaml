@@ -35,5 +35,3 @@ admittance:
   damping: 440.0
   stiffness: 300.0
   gamma_bounds: [-0.02, 0.02]
-simulation:
-  duration: 3.0

@@ -35,5 +35,3 @@ admittance:
   damping_ratio: 3.25
   assumed_stiffness: 1100.0
   gamma_bounds: [-0.02, 0.02]
-simulation:
-  duration: 3.0

@@ -47,6 +47,9 @@ def _cmd_simulate(args) -> int:
 
         plot_run(result.log, scenario, result.parts.direction, out)
     print(json.dumps(result.summary, indent=2))
+    if result.summary.get("status") == "degraded":
+        print(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
+              f"(failed solves) in {result.summary['steps']} samples", file=sys.stderr)
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -107,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
         add_sweep_parser(sub)
     except ImportError:
         pass
+    from mpfc_drake.campaign import add_campaign_parser
+
+    add_campaign_parser(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 

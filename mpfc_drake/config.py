@@ -69,6 +69,13 @@ class PathConfig:
     """Lower end of the path parameter theta_0 [1]."""
     theta_max: float = 0.0
     """Upper end of the path parameter theta_f [1]."""
+    laps: int = 1
+    """How many times a closed path (a circle over 2 pi) is followed: the parameter runs over
+    [theta_max - laps (theta_max - theta_min), theta_max]."""
+
+    def parameter_range(self) -> tuple[float, float]:
+        """(theta_0, theta_f) of the followed path, laps included [1]."""
+        return self.theta_max - self.laps * (self.theta_max - self.theta_min), self.theta_max
 
     def validate(self) -> None:
         _choice("path.kind", self.kind, ("circle", "sine", "line", "spline"))
@@ -84,6 +91,12 @@ class PathConfig:
                      "path.points", "must be a list of at least 3 [y1, y2] points", self.points)
         if self.kind == "line":
             _require(self.start != self.end, "path.end", "must differ from path.start", self.end)
+        _require(1 <= self.laps <= 100, "path.laps", "must be a whole number in [1, 100]",
+                 self.laps)
+        closed = self.kind == "circle" and abs(self.theta_max - self.theta_min - TWO_PI) < 1e-9
+        _require(self.laps == 1 or closed, "path.laps",
+                 "may exceed 1 only on a closed path (a circle with theta_max - theta_min = 2 pi)",
+                 self.laps)
 
 
 @dataclass
@@ -248,6 +261,10 @@ class ControllerConfig:
     """QP solver of the real-time iteration: clarabel | osqp (both ship with Drake)."""
     integrator_substeps: int = 1
     """RK4 steps per shooting interval in the OCP's prediction."""
+    input_cost_reference: str = "held_force"
+    """The input cost R of (5.4) is on u - u_ref: ``held_force``, u_ref = -J(q_0)^T f, the torque
+    that holds the measured force (Remark 5.1; identical to ``zero`` without contact); ``zero``,
+    the literal u, with which the 10 N circle brakes to rest at theta = -5.46 (issue 11)."""
     max_iterations: int = 300
     """Iteration limit of SNOPT / IPOPT per update (a cold start gets 10x). Warm samples
     take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
@@ -269,6 +286,8 @@ class ControllerConfig:
         _choice("controller.kind", self.kind, ("nmpc", "impedance"))
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
         _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
+        _choice("controller.input_cost_reference", self.input_cost_reference,
+                ("held_force", "zero"))
         _positive("controller.period", self.period)
         _require(self.horizon_steps >= 1, "controller.horizon_steps", "must be >= 1",
                  self.horizon_steps)
@@ -345,8 +364,9 @@ class AdmittanceConfig:
 class SimulationConfig:
     """Simulator settings."""
 
-    duration: float = 3.0
-    """Simulated time [s]."""
+    duration: float | None = None
+    """Simulated time [s]; None: the whole path, (theta_f - theta_0) / theta'_max * 1.05
+    + 1 s (the last second at rest at the path end)."""
     plant_time_step: float = 0.0
     """MultibodyPlant time step [s]; 0: continuous plant with an error-controlled integrator."""
     integrator: str = "runge_kutta3"
@@ -357,12 +377,46 @@ class SimulationConfig:
     """Largest integrator step [s]."""
 
     def validate(self) -> None:
-        _positive("simulation.duration", self.duration)
+        if self.duration is not None:
+            _positive("simulation.duration", self.duration)
         _positive("simulation.plant_time_step", self.plant_time_step, allow_zero=True)
         _choice("simulation.integrator", self.integrator,
                 ("runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler", "radau3"))
         _positive("simulation.accuracy", self.accuracy)
         _positive("simulation.max_step", self.max_step)
+
+
+FAULT_KINDS = ("contact_loss", "sensor_dropout", "force_spike", "solver_failure")
+
+
+@dataclass
+class FaultConfig:
+    """A fault injected into a run over [start, start + duration) (issue 18):
+    contact_loss: the surface is gone (no contact force); sensor_dropout: the force sensor
+    delivers no new samples (the last one is held); force_spike: ``value`` [N] (2 numbers,
+    path-plane coordinates) is added to the measured force; solver_failure: every NMPC solve
+    is reported failed (exercises the fallback)."""
+
+    kind: str = "contact_loss"
+    """contact_loss | sensor_dropout | force_spike | solver_failure."""
+    start: float = 0.0
+    """Start time [s]."""
+    duration: float = 0.0
+    """Length of the fault [s]."""
+    value: list[float] = field(default_factory=lambda: [20.0, 0.0])
+    """force_spike: the force added to the measurement [N]; unused by the other kinds."""
+
+    @property
+    def window(self) -> tuple[float, float]:
+        return self.start, self.start + self.duration
+
+    def validate(self, key: str) -> None:
+        _choice(f"{key}.kind", self.kind, FAULT_KINDS)
+        _positive(f"{key}.start", self.start, allow_zero=True)
+        _positive(f"{key}.duration", self.duration)
+        _vector(f"{key}.value", self.value, 2)
+        _require(all(math.isfinite(v) and abs(v) <= 1e3 for v in self.value), f"{key}.value",
+                 "must be 2 finite numbers of at most 1000 N", self.value)
 
 
 @dataclass
@@ -379,6 +433,12 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
+    """Faults injected into the run (FaultConfig)."""
+
+    def fault_windows(self, kind: str) -> list[tuple[float, float]]:
+        """[(start, end), ...] [s] of the faults of one kind."""
+        return [f.window for f in self.faults if f.kind == kind]
 
     def validate(self) -> None:
         """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
@@ -386,18 +446,33 @@ class Scenario:
             section = getattr(self, f.name)
             if hasattr(section, "validate"):
                 section.validate()
+        for i, fault in enumerate(self.faults):
+            fault.validate(f"faults[{i}]")
         c = self.controller
         _require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
                  "horizon_steps * period must be <= 1 s", c.horizon_steps)
         _require(self.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
                  f"must be <= controller.period ({c.period})", self.simulation.plant_time_step)
         if c.theta_initial is not None:
-            _require(self.path.theta_min <= c.theta_initial <= self.path.theta_max,
+            lo, hi = self.path.parameter_range()
+            _require(lo <= c.theta_initial <= hi,
                      "controller.theta_initial", "must lie in [path.theta_min, path.theta_max]",
                      c.theta_initial)
+        _require(self.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
+                 "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
+                 "(the whole path would take forever)", self.simulation.duration)
         if self.environment.kind == "drake_point":
             _require(self.path.kind == "line", "environment.kind",
                      "drake_point needs path.kind line (a flat wall)", self.environment.kind)
+
+    @property
+    def duration_s(self) -> float:
+        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
+        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        lo, hi = self.path.parameter_range()
+        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
 
     @property
     def assumed_stiffness(self) -> float:
@@ -465,6 +540,19 @@ def resolve_scenario_path(name_or_path: str) -> FsPath:
                       f"allowed: {', '.join(scenario_names())} or a path to a .yaml file")
 
 
+def _load_faults(data: Any) -> list[FaultConfig]:
+    if not isinstance(data, list):
+        raise ConfigError(f"faults: must be a list of mappings, got {data!r}")
+    faults = []
+    for i, item in enumerate(data):
+        _check_keys(item, FaultConfig, f"faults[{i}].")
+        try:
+            faults.append(yaml_load_typed(schema=FaultConfig, data=yaml.safe_dump(item)))
+        except (RuntimeError, ValueError, TypeError) as e:
+            raise ConfigError(f"faults[{i}]: {str(e).splitlines()[0]}") from None
+    return faults
+
+
 def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
     """Build a validated Scenario from a mapping plus ``dotted.key=value`` overrides."""
     data = copy.deepcopy(data) if data else {}
@@ -482,6 +570,8 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
             except (RuntimeError, ValueError, TypeError) as e:
                 msg = str(e).splitlines()[0]
                 raise ConfigError(f"{key}: {msg}") from None
+        elif key == "faults":
+            kwargs[key] = _load_faults(data[key])
         else:
             kwargs[key] = str(data[key])
     scenario = Scenario(**kwargs)

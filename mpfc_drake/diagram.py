@@ -67,15 +67,16 @@ def plant_friction(scenario: Scenario) -> JointFriction:
 
 def initial_configuration(scenario: Scenario, robot: RobotModel, path: Path):
     """(q0, theta0): the arm at rest on the path at theta_initial (default theta_min),
-    or at robot.initial_q; theta0 is then the nearest point (2.28) unless given."""
+    or at robot.initial_q; theta0 is then the nearest point (2.28) ahead of theta_min, in
+    the direction of travel (Path.nearest_ahead), unless given."""
     c = scenario.controller
     theta_start = path.theta_min if c.theta_initial is None else c.theta_initial
     if scenario.robot.initial_q:
         q0 = np.asarray(scenario.robot.initial_q, dtype=float)
     else:
         q0 = robot.inverse_kinematics(path.position(theta_start), scenario.robot.elbow)
-    theta0 = c.theta_initial if c.theta_initial is not None else path.nearest(
-        robot.tool_position(q0), theta_guess=theta_start)
+    theta0 = c.theta_initial if c.theta_initial is not None else path.nearest_ahead(
+        robot.tool_position(q0), theta_start)
     return q0, float(theta0)
 
 
@@ -151,6 +152,13 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
         period, ve.cutoff_frequency, ve.enabled))
     controller = builder.AddNamedSystem("controller", make_controller(
         scenario, robot_ctrl, direction, path))
+    # Faults (issue 18): each block knows the windows of the faults it suffers.
+    env.contact_loss_windows = scenario.fault_windows("contact_loss")
+    sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
+    sensor.spike_windows = [(*f.window, list(f.value)) for f in scenario.faults
+                            if f.kind == "force_spike"]
+    if hasattr(controller, "solver_failure_windows"):
+        controller.solver_failure_windows = scenario.fault_windows("solver_failure")
 
     state = plant.get_state_output_port()
     builder.Connect(controller.GetOutputPort("u"), fri.GetInputPort("u"))

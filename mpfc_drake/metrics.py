@@ -26,10 +26,11 @@ def exerted_force(log: dict, direction: ForceDirection, key: str = "f_contact") 
 NUMERIC_METRICS = (
     "duration_s", "steps", "mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
     "desired_force_N", "mean_force_last_quarter_N", "mean_force_last_second_N",
-    "std_force_last_quarter_N", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
+    "std_force_last_quarter_N", "min_force_after_0.5s_N", "max_force_after_0.5s_N",
+    "path_progress", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
     "max_abs_q_over_bound", "max_abs_v_over_bound", "max_abs_u_over_bound",
     "solve_time_median_s", "solve_time_p99_s", "solve_time_max_s", "solver_failures",
-    "torque_saturations", "qp_library_solves", "wall_time_s", "real_time_factor",
+    "torque_saturations", "fallbacks", "qp_library_solves", "wall_time_s", "real_time_factor",
 )
 
 
@@ -38,7 +39,11 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     c = scenario.controller
     t = log["t"]
     err = path_error(log, direction)
-    after = t > 0.1
+    theta_0, theta_f = scenario.path.parameter_range()
+    # Table 5.1's window: after the 0.1 s start-up, until theta reaches theta_f (the
+    # traversal; at rest at the path end the error is that of a regulator, not a follower).
+    after = (t > 0.1) & (log["theta"] < theta_f - 1e-6)
+    settled = t >= 0.5
     force = exerted_force(log, direction)
     last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
     last_second = t >= t[-1] - 1.0
@@ -56,6 +61,11 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "mean_force_last_quarter_N": float(np.mean(force[last_quarter])),
         "mean_force_last_second_N": float(np.mean(force[last_second])),
         "std_force_last_quarter_N": float(np.std(force[last_quarter])),
+        "min_force_after_0.5s_N": float(np.min(force[settled])) if settled.any() else None,
+        "max_force_after_0.5s_N": float(np.max(force[settled])) if settled.any() else None,
+        "path_error_window": "t > 0.1 s and theta < theta_f",
+        # Share of the path traversed: 1 once theta reaches theta_f.
+        "path_progress": float((log["theta"][-1] - theta_0) / (theta_f - theta_0)),
         "theta_start": float(log["theta"][0]),
         "theta_end": float(log["theta"][-1]),
         "theta_dot_min": float(np.min(log["theta_dot"])),
@@ -67,6 +77,9 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "solve_time_p99_s": float(np.percentile(solve, 99)),
         "solve_time_max_s": float(np.max(solve)),
         "solver_failures": int(np.sum(log["solver_ok"] < 0.5)),
+        # ok: every sample's solve succeeded; degraded: some samples ran on the fallback.
+        "status": "ok" if np.all(log["solver_ok"] > 0.5) else "degraded",
+        "fallbacks": int(log["fallback_count"][-1]) if len(t) else 0,
         "torque_saturations": int(log["saturated_count"][-1]) if len(t) else 0,
         # rti: samples whose QP needed the library solver (not the KKT-certified active set)
         "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),

@@ -105,6 +105,29 @@ class Path(ABC):
             theta = new
         return theta
 
+    def nearest_ahead(self, y, theta_from: float, samples: int = 400) -> float:
+        """(2.28) in the direction of travel: the first local minimum of ||y - p(theta)||
+        for theta >= theta_from, reached by walking forward along the path. The start of an
+        off-path run (Fig. 5.27): it leaves the path ahead, so a point behind the start of a
+        closed path maps to theta_from, never to its far end (where the global nearest point
+        of a circle lies when the tool starts just behind theta_min)."""
+        y = np.asarray(y, dtype=float)
+        grid = np.linspace(theta_from, self.theta_max, samples)
+        dist = np.sum((self.position(grid) - y) ** 2, axis=1)
+        rising = np.flatnonzero(np.diff(dist) > 0.0)
+        i = int(rising[0]) if rising.size else samples - 1
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, samples - 1)]
+        theta = float(grid[i])
+        for _ in range(20):  # Newton on the squared distance, inside the bracket
+            r = self.position(theta) - y
+            d1, d2 = self.first(theta), self.second(theta)
+            h = d1 @ d1 + r @ d2
+            new = float(np.clip(theta - (r @ d1) / h if h > 1e-12 else theta, lo, hi))
+            if abs(new - theta) < 1e-13:
+                return new
+            theta = new
+        return theta
+
     # -- checks ----------------------------------------------------------------------------
     def sample(self, count: int = 400) -> np.ndarray:
         return self.position(np.linspace(self.theta_min, self.theta_max, count))
@@ -177,10 +200,12 @@ class Circle(Path):
         return min(ties, key=lambda c: abs(c - ref))
 
     def check_simple(self, key: str = "path", samples: int = 400) -> None:
-        if self.theta_max - self.theta_min > 2 * math.pi + 1e-9:
-            span = self.theta_max - self.theta_min
+        span = self.theta_max - self.theta_min
+        laps = round(span / (2 * math.pi))
+        if span > 2 * math.pi + 1e-9 and abs(span - 2 * math.pi * laps) > 1e-9:
             raise ConfigError(f"{key}.theta_max: a circle's parameter range must not exceed "
-                              f"2 pi (it would overlap itself), got {span}")
+                              f"2 pi (it would overlap itself) unless it is whole laps "
+                              f"(path.laps), got {span}")
 
 
 class Sine(Path):
@@ -264,7 +289,7 @@ class Spline(Path):
 
 def make_path(config: PathConfig) -> Path:
     """Build the path a scenario names, and refuse a self-intersecting one."""
-    lo, hi = config.theta_min, config.theta_max
+    lo, hi = config.parameter_range()
     if config.kind == "circle":
         path: Path = Circle(config.center, config.radius, lo, hi)
     elif config.kind == "sine":

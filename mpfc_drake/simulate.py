@@ -88,8 +88,9 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
 
 def simulate(scenario: Scenario, duration: float | None = None, progress: bool = False,
              meshcat=None, parts: DiagramParts | None = None) -> SimulationResult:
-    """Simulate ``scenario`` for ``duration`` seconds (default: simulation.duration)."""
-    duration = scenario.simulation.duration if duration is None else duration
+    """Simulate ``scenario`` for ``duration`` seconds (default: Scenario.duration_s, the
+    whole path unless simulation.duration is set)."""
+    duration = scenario.duration_s if duration is None else duration
     parts = parts or make_diagram(scenario, meshcat=meshcat)
     simulator = make_simulator(parts, scenario)
     period = scenario.controller.period

@@ -124,6 +124,7 @@ class NlpSolver:
         self.W = prog.NewContinuousVariables(N, nu, "w")
         self.lifted = lifted
         self.R = prog.NewContinuousVariables(N, nr, "r") if lifted else None
+        self._input_costs = []
         self._x0 = prog.AddBoundingBoxConstraint(np.zeros(nx), np.zeros(nx), self.X[0])
         for k in range(1, N + 1):
             prog.AddBoundingBoxConstraint(ocp.x_lower, ocp.x_upper, self.X[k])  # (4.41f, g)
@@ -132,9 +133,10 @@ class NlpSolver:
             prog.AddConstraint(self._defect, np.zeros(nx), np.zeros(nx),
                                np.concatenate([self.X[k], self.W[k], self.X[k + 1]]),
                                description=f"dynamics_{k}")  # (4.41b-d)
-            # Input part of (5.4): period * w^T R w = 1/2 w^T Q w with Q = 2 period R.
-            prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.diag(ocp.s.weights_r),
-                                  np.zeros(nu), self.W[k], is_convex=True)
+            # Input part of (5.4): period (w - w_ref)^T R (w - w_ref), w_ref set per solve.
+            self._input_costs.append(prog.AddQuadraticCost(
+                2.0 * ocp.s.period_s * np.diag(ocp.s.weights_r), np.zeros(nu), self.W[k],
+                is_convex=True))
         for k in range(1, N + 1):
             if lifted:
                 prog.AddConstraint(self._residual, np.zeros(nr), np.zeros(nr),
@@ -160,6 +162,14 @@ class NlpSolver:
         # A cold start (no previous plan) gets ten times the iteration budget.
         self.cold_options = _solver_options(solver, 10 * max_iterations, warm=False)
         self.name = solver
+        self.update_parameters()
+
+    def update_parameters(self) -> None:
+        """Move the input cost to the OCP's current input reference w_ref(p) (5.4)."""
+        Q = 2.0 * self.ocp.s.period_s * np.diag(self.ocp.s.weights_r)
+        w_ref = self.ocp.input_reference()
+        for binding in self._input_costs:
+            binding.evaluator().UpdateCoefficients(Q, -Q @ w_ref, 0.5 * w_ref @ Q @ w_ref)
 
     # -- evaluators -------------------------------------------------------------------
     def _defect(self, z):
@@ -202,6 +212,7 @@ class NlpSolver:
               cold: bool = False) -> OcpSolution:
         """Solve from the measured x0, warm-started at (X_guess, W_guess)."""
         self._x0.evaluator().set_bounds(x0, x0)
+        self.update_parameters()
         guess = np.zeros(self.prog.num_vars())
         X_guess = X_guess.copy()
         X_guess[0] = x0

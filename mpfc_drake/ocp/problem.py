@@ -49,6 +49,9 @@ class OcpSettings:
     gamma_bounds: tuple[float, float]
     theta_final: float
     substeps: int = 1
+    input_reference: str = "held_force"
+    """What the input cost of (5.4) is measured from: ``held_force`` (u + J(q_0)^T f, the
+    torque beyond what holds the measured force, Remark 5.1) or ``zero`` (the literal u)."""
 
     @staticmethod
     def from_scenario(s: Scenario) -> OcpSettings:
@@ -57,12 +60,12 @@ class OcpSettings:
             period_s=c.period, horizon_steps=c.horizon_steps,
             weights_w=tuple(c.weights_w), weights_r=tuple(c.weights_r),
             q_bound=tuple(c.q_bound), v_bound=tuple(c.v_bound), u_bound=tuple(c.u_bound),
-            theta_bounds=(s.path.theta_min, s.path.theta_max),
+            theta_bounds=s.path.parameter_range(),
             theta_dot_bounds=tuple(c.theta_dot_bounds),
             theta_ddot_bounds=tuple(c.theta_ddot_bounds),
             gamma_bounds=tuple(s.admittance.gamma_bounds),
             theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
-            substeps=c.integrator_substeps)
+            substeps=c.integrator_substeps, input_reference=c.input_cost_reference)
 
 
 class PathFollowingOcp:
@@ -90,8 +93,12 @@ class PathFollowingOcp:
         hi = [s.q_bound[0], s.q_bound[1], s.v_bound[0], s.v_bound[1],
               s.theta_bounds[1], s.theta_dot_bounds[1]]
         if admittance is not None:
-            lo += [s.gamma_bounds[0], -inf]
-            hi += [s.gamma_bounds[1], inf]
+            # gamma's bounds (4.41f) are kept by the admittance step's anti-windup
+            # (admittance_step): gamma does not depend on w, so as QP rows they could only
+            # make the QP infeasible (issue 18: a soft wall or lost contact drove every QP
+            # after the first failure infeasible).
+            lo += [-inf, -inf]
+            hi += [inf, inf]
         self.x_lower, self.x_upper = np.array(lo), np.array(hi)
         self.w_lower = np.array([-s.u_bound[0], -s.u_bound[1], s.theta_ddot_bounds[0]])
         self.w_upper = np.array([s.u_bound[0], s.u_bound[1], s.theta_ddot_bounds[1]])
@@ -102,6 +109,13 @@ class PathFollowingOcp:
         # Parameters p = (tau_ext2, tau_ext4, f): discrete() also returns dF/dp, so that the
         # real-time iteration can update a linearization for a new measurement (feedback).
         self.n_param = 3
+        # Input reference w_ref = S_ref p of the input cost (input_residual).
+        self.input_reference_jacobian = np.zeros((self.nu, self.n_param))
+        if settings.input_reference == "held_force":
+            self.input_reference_jacobian[0:2, 0:2] = -np.eye(2)  # u_ref = -tau_ext
+        elif settings.input_reference != "zero":
+            raise ValueError(f"input_reference: {settings.input_reference!r} is not "
+                             "held_force | zero")
         if admittance is not None:
             self._Ad, self._bd = self._admittance_zoh()
         self._kernel = None
@@ -180,6 +194,19 @@ class PathFollowingOcp:
         return (a.desired_force_N - self.f_exerted
                 + a.stiffness_N_per_m * a.gamma_reference_m) / a.mass_kg  # (4.26) / (4.37)
 
+    def admittance_step(self, g: np.ndarray):
+        """(gamma, gamma')_{k+1} = Ad (gamma, gamma')_k + bd a (4.38, 4.41d), one period, for
+        one node (2,) or many (K, 2); with anti-windup at the bounds of gamma (4.41f): a step
+        that would leave them ends on the bound at rest (gamma' = 0), and its derivatives
+        are zero. Returns (next, saturated)."""
+        nxt = g @ self._Ad.T + self._bd * self._admittance_input()
+        lo, hi = self.s.gamma_bounds
+        saturated = (nxt[..., 0] < lo) | (nxt[..., 0] > hi)
+        if np.any(saturated):
+            nxt[..., 0] = np.clip(nxt[..., 0], lo, hi)
+            nxt[..., 1] = np.where(saturated, 0.0, nxt[..., 1])
+        return nxt, saturated
+
     def discrete(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
         """x_{k+1} = F(x_k, w_k): RK4 over one period for the arm and timing law, the exact
         zero-order-hold solution for the admittance; with (dF/dx, [dF/dw, dF/dp]) if asked."""
@@ -194,8 +221,7 @@ class PathFollowingOcp:
                 xr = xr + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             if self.admittance is None:
                 return xr
-            g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
-            return np.concatenate([xr, g])
+            return np.concatenate([xr, self.admittance_step(x[6:8])[0]])
         eye = np.eye(6)
         A = eye.copy()
         B = np.zeros((6, self.nu + 2))
@@ -219,11 +245,12 @@ class PathFollowingOcp:
         nx = self.nx
         Af = np.zeros((nx, nx))
         Bf = np.zeros((nx, self.nu + self.n_param))
+        g, saturated = self.admittance_step(x[6:8])
         Af[:6, :6] = A
-        Af[6:8, 6:8] = self._Ad
         Bf[:6, :self.nu + 2] = B
-        Bf[6:8, self.nu + 2] = self._bd * self.admittance.partials[2]  # d/df
-        g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
+        if not saturated:
+            Af[6:8, 6:8] = self._Ad
+            Bf[6:8, self.nu + 2] = self._bd * self.admittance.partials[2]  # d/df
         return np.concatenate([xr, g]), Af, Bf
 
     # ------------------------------------------------------------------ whole horizon
@@ -251,13 +278,14 @@ class PathFollowingOcp:
         else:
             Xn = np.empty((N, nx))
             Xn[:, :6] = xr
-            Xn[:, 6:8] = X[:N, 6:8] @ self._Ad.T + self._bd * self._admittance_input()  # (4.38)
+            Xn[:, 6:8], saturated = self.admittance_step(X[:N, 6:8])
+            free = ~saturated
             A = np.zeros((N, nx, nx))
             A[:, :6, :6] = Ar
-            A[:, 6:8, 6:8] = self._Ad
+            A[free, 6:8, 6:8] = self._Ad
             B = np.zeros((N, nx, nu + self.n_param))
             B[:, :6, :nu + 2] = Br
-            B[:, 6:8, nu + 2] = self._bd * self.admittance.partials[2]
+            B[free, 6:8, nu + 2] = self._bd * self.admittance.partials[2]
         r, Jr = self._node_residuals(X[1:], y, Jy)
         return Xn, A, B, r, Jr
 
@@ -288,8 +316,7 @@ class PathFollowingOcp:
         xr = self.kernel.step(x[:6], w, self.tau_ext)
         if self.admittance is None:
             return xr
-        g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38)
-        return np.concatenate([xr, g])
+        return np.concatenate([xr, self.admittance_step(x[6:8])[0]])
 
     # ------------------------------------------------------------------ cost (5.4)
     def path_error(self, x: np.ndarray) -> np.ndarray:
@@ -305,17 +332,57 @@ class PathFollowingOcp:
         r, Jr = self._node_residuals(x[None], self.robot.tool_position(q)[None], Jy[None])
         return (r[0], Jr[0]) if jacobian else r[0]
 
+    def input_reference(self) -> np.ndarray:
+        """w_ref = (u_ref, 0) of the input cost for the current parameters. ``held_force``:
+        u_ref = -J(q_0)^T f, the torque that holds the measured force (Remark 5.1). Measured
+        from u = 0 (``zero``, the literal (5.4)), the held torque's share of R makes every
+        path acceleration whose torque adds to it cost at first order, while the timing-law
+        term gains only at second order over the short horizon: on circle_force the tool
+        brakes to rest at theta = -5.46 and stays there (issue 11)."""
+        return self.input_reference_jacobian @ self.parameters
+
     def input_residual(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """r_w = sqrt(R) w and its (constant) Jacobian."""
-        return self._sqrt_r * w, np.diag(self._sqrt_r)
+        """r_w = sqrt(R) (w - w_ref) and its (constant) Jacobian (5.4)."""
+        return self._sqrt_r * (w - self.input_reference()), np.diag(self._sqrt_r)
 
     def cost(self, X: np.ndarray, W: np.ndarray) -> float:
         """J = period * (sum_{k=0}^{N} ||r_x(x_k)||^2 + sum_{k=0}^{N-1} ||r_w(w_k)||^2)."""
         total = sum(float(np.sum(self.state_residual(x, False) ** 2)) for x in X)
-        total += float(np.sum((self._sqrt_r * W) ** 2))
+        total += float(np.sum((self._sqrt_r * (W - self.input_reference())) ** 2))
         return self.s.period_s * total
 
     # ------------------------------------------------------------------ helpers
+    def viable_virtual_state(self, z: np.ndarray) -> np.ndarray:
+        """The virtual states (theta, theta' [, gamma, gamma']) projected into their bounds
+        (4.41f) and, at the path end, onto the states the timing law can stop from: the
+        previous plan meets theta <= theta_max and theta' >= 0 only to the QP's tolerance,
+        and (theta_max, 1e-8) is infeasible for the next QP, since theta'' = v (2.15) cannot
+        both keep theta' >= 0 and stop before theta_max. theta' <= 2 (theta_max - theta) /
+        period is the one-period braking condition (theta' <= a_max period); it is inactive
+        farther than ~1e-3 from the end."""
+        z = np.clip(z, self.x_lower[4:], self.x_upper[4:])
+        if self.admittance is not None:
+            z[2] = np.clip(z[2], *self.s.gamma_bounds)
+        room = 2.0 * (self.s.theta_bounds[1] - z[0]) / self.s.period_s
+        z[1] = min(z[1], max(room, 0.0))
+        return z
+
+    def fallback_virtual_state(self, x_est: np.ndarray, theta_guess: float) -> np.ndarray:
+        """The virtual states re-initialized from the measurement after a failed solve, as
+        at the start (2.28): theta the nearest point to the tool (near theta_guess), theta'
+        the tool's speed along the path, gamma and gamma' the tool's offset and velocity
+        along d (4.39); all projected by viable_virtual_state."""
+        q, v = x_est[0:2], x_est[2:4]
+        y = self.robot.tool_position(q)
+        ydot = self.robot.tool_jacobian(q) @ v
+        theta = float(self.path.nearest(y, theta_guess=theta_guess))
+        dp = self.path.first(theta)
+        z = [theta, float(dp @ ydot) / float(dp @ dp)]
+        if self.admittance is not None:
+            d = self.direction(theta)
+            z += [float(d @ (y - self.path.position(theta))), float(d @ ydot)]
+        return self.viable_virtual_state(np.array(z))
+
     def initial_state(self, x_est: np.ndarray, virtual: np.ndarray) -> np.ndarray:
         """x_0 = (q, v_est, theta, theta' [, gamma, gamma'])."""
         return np.concatenate([x_est[:4], virtual[: self.nx - 4]])

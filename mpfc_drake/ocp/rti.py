@@ -97,6 +97,7 @@ class RtiSolver:
         self._w_lo = np.tile(ocp.w_lower, N)
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
+        self._Wref_p = np.tile(ocp.input_reference_jacobian, (N, 1))  # dW_ref/dp
         # Active set of the last QP solution: rows of [G; I] at their lower / upper bound.
         m = N * nx + self.n
         self._active_lo = np.zeros(m, dtype=bool)
@@ -132,10 +133,11 @@ class RtiSolver:
         Mf = M.reshape(N * nx, ncol)
         C = np.vstack([Mf[:, :n], np.eye(n)])
         r0 = r.ravel() + JS
+        dW_ref = W.ravel() - np.tile(ocp.input_reference(), N)  # input cost of (5.4)
         self._prep = {
             "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
-            "b0": L @ r0 + two_dt * self._R * W.ravel(),
-            "bE": L @ JE, "bP": L @ JP,
+            "b0": L @ r0 + two_dt * self._R * dW_ref,
+            "bE": L @ JE, "bP": L @ JP - two_dt * self._R[:, None] * self._Wref_p,
             "C": C, "G": C[:N * nx],  # G: a view of the state rows of C = [G; I]
             "E": Mf[:, n:n + nx], "S": Mf[:, n + nx],
             "Sp": Mf[:, n + nx + 1:], "r0": r0, "JG": JG, "JE": JE, "JP": JP,
@@ -261,7 +263,8 @@ class RtiSolver:
         X_new = np.vstack([x0, X[1:] + dX.reshape(X[1:].shape)])
         # The Gauss-Newton model of the OCP cost (4.41a) at the new plan.
         res = prep["r0"] + prep["JG"] @ dw + prep["JE"] @ dx0 + prep["JP"] @ dp
-        cost = ocp.s.period_s * (float(res @ res) + float(self._R @ W_new.ravel() ** 2))
+        dW_ref = W_new.ravel() - np.tile(ocp.input_reference(), ocp.N)
+        cost = ocp.s.period_s * (float(res @ res) + float(self._R @ dW_ref ** 2))
         return X_new, W_new, True, cost
 
     # -- the solver interface of the NMPC block ---------------------------------------------

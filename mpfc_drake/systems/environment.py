@@ -74,6 +74,7 @@ class PathSurfaceEnvironment(LeafSystem):
     contact_force: force of the environment on the tool [N], path-plane coordinates.
     generalized_force: J(q)^T contact_force [N m], into the plant's applied generalized force.
     tool_position: y = h(q) [m] (5.2b). penetration: delta [m] (negative: no contact).
+    contact_loss_windows: [(start, end), ...] [s] in which the surface is gone (faults).
     """
 
     def __init__(self, robot: RobotModel, path: Path, config: EnvironmentConfig):
@@ -90,6 +91,7 @@ class PathSurfaceEnvironment(LeafSystem):
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
         self._memo_key: bytes | None = None
         self._memo: tuple | None = None
+        self.contact_loss_windows: list[tuple[float, float]] = []
 
     def surface_offset(self, theta: float) -> float:
         """o(theta) [m]: the offset and the ball's inhomogeneous radius (Sec. 5.2.2)."""
@@ -105,7 +107,8 @@ class PathSurfaceEnvironment(LeafSystem):
         J = self._robot.tool_jacobian(q)
         f = np.zeros(2)
         delta = -1.0
-        if self._active:
+        lost = any(a <= t < b for a, b in self.contact_loss_windows)
+        if self._active and not lost:
             theta = self._path.nearest(y, samples=100)
             side = self._config.side
             n = self._path.normal(theta)

@@ -22,6 +22,8 @@ class ForceSensor(LeafSystem):
     w_k ~ N(0, noise_std^2 I) seeded with (seed, k). The output holds
     buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated
     (a sensor that has just started).
+    Faults: in ``dropout_windows`` [(start, end), ...] [s] no sample arrives (the buffer
+    holds); in ``spike_windows`` [(start, end, [f1, f2]), ...] the force [N] is added.
     """
 
     def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,
@@ -36,6 +38,8 @@ class ForceSensor(LeafSystem):
         self.DeclareVectorInputPort("force", 2)
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
         self._buffer = self.DeclareDiscreteState(2 * (self._d + 1) + 1)
+        self.dropout_windows: list[tuple[float, float]] = []
+        self.spike_windows: list[tuple[float, float, list[float]]] = []
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
         self.DeclareVectorOutputPort("measured_force", 2, self._calc_output,
                                      prerequisites_of_calc={self.xd_ticket()})
@@ -44,7 +48,13 @@ class ForceSensor(LeafSystem):
         x = context.get_discrete_state(self._buffer).get_value()
         buf = x[:-1].reshape(self._d + 1, 2).copy()
         count = x[-1]
+        t = context.get_time()
+        if count > 0 and any(a <= t < b for a, b in self.dropout_windows):
+            return  # no new sample: the output holds
         f = self.get_input_port(0).Eval(context).copy()
+        for a, b, value in self.spike_windows:
+            if a <= t < b:
+                f = f + np.asarray(value, dtype=float)
         if self._noise > 0.0:
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.

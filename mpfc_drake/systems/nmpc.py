@@ -51,8 +51,12 @@ class NmpcController(ControllerBase):
     previous plan, u_k = w_0[:2] is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
-    Fallback when a solve fails: the previous plan's next input, clipped to the bounds, and
-    the previous plan shifted; counted in diagnostics[fallbacks] and logged, never raised.
+    Fallback when a solve fails (or raises, or returns non-finite values; counted in
+    diagnostics[fallbacks], logged, never raised): the last successful plan, shifted, while
+    it lasts (N - 1 samples), then braking to rest, u = -D v clipped to the torque bounds
+    with D = u_bound / (2 v_bound). The virtual states are re-initialized from the
+    measurement (fallback_virtual_state) and the solver is cold-started at the next sample,
+    so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
     """
 
@@ -64,12 +68,16 @@ class NmpcController(ControllerBase):
         self._nX = (N + 1) * nx
         self._nW = N * nu
         self._delay = delay_steps if delay_compensation else 0
-        # extra state: [plan valid flag, X, W, last d tool positions (2 d)]
+        # extra state: [warm-start flag, samples of the plan left, X, W,
+        #               last d tool positions (2 d)]
         super().__init__(ocp.s.period_s,
-                         extra_state_size=1 + self._nX + self._nW + 2 * self._delay)
+                         extra_state_size=2 + self._nX + self._nW + 2 * self._delay)
         self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
+        self._brake_gain = (np.asarray(ocp.s.u_bound, dtype=float)
+                            / (2.0 * np.asarray(ocp.s.v_bound, dtype=float)))  # D [N m s/rad]
+        self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
 
@@ -86,17 +94,17 @@ class NmpcController(ControllerBase):
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
         ocp = self.ocp
-        X = extra[1:1 + self._nX].reshape(ocp.N + 1, ocp.nx)
-        W = extra[1 + self._nX:1 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        Y = extra[1 + self._nX + self._nW:].reshape(self._delay, 2)
-        return extra[0] > 0.5, X, W, Y
+        X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
+        W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
+        Y = extra[2 + self._nX + self._nW:].reshape(self._delay, 2)
+        return extra[0] > 0.5, int(round(extra[1])), X, W, Y
 
-    def _pack(self, X, W, Y) -> np.ndarray:
-        return np.concatenate([[1.0], X.ravel(), W.ravel(), Y.ravel()])
+    def _pack(self, warm: bool, plan_left: int, X, W, Y) -> np.ndarray:
+        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel()])
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
-        output.SetFromVector(extra[1:1 + self._nX])
+        output.SetFromVector(extra[2:2 + self._nX])
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float):
@@ -115,40 +123,54 @@ class NmpcController(ControllerBase):
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
         ocp = self.ocp
-        valid, X_prev, W_prev, Y = self._unpack(extra)
-        virtual = X_prev[0, 4:] if valid else ref[: ocp.nx - 4]
+        warm, plan_left, X_prev, W_prev, Y = self._unpack(extra)
+        virtual = ocp.viable_virtual_state(X_prev[0, 4:] if warm else ref[: ocp.nx - 4])
         x0 = ocp.initial_state(x_est, virtual)
         if self._delay:
             y_now = ocp.robot.tool_position(x0[:2])
-            if not valid:
+            if not warm:
                 Y = np.tile(y_now, (self._delay, 1))
             f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4])
         ocp.set_parameters(x0[:2], x0[4], f_meas)
-        if valid:
+        if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess)
-        try:
-            sol = self.solver.solve(x0, X_guess, W_guess, cold=not valid)
-            ok = sol.ok
-        except Exception as e:  # a solver failure never crashes the simulation
-            log.warning("NMPC solve raised at t=%.4f: %s", t, e)
-            sol, ok = None, False
+        sol, status = None, "injected solver_failure fault"
+        if not any(a <= t < b for a, b in self.solver_failure_windows):
+            try:
+                sol = self.solver.solve(x0, X_guess, W_guess, cold=not warm)
+                status = sol.status
+            except Exception as e:  # a solver failure never crashes the simulation
+                status = f"raised {type(e).__name__}: {e}"
+        ok = (sol is not None and sol.ok and bool(np.all(np.isfinite(sol.W)))
+              and bool(np.all(np.isfinite(sol.X))))
+        reference = np.zeros(4)
         if ok:
             X, W = sol.X, sol.W
+            u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
+            # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
+            X_next, W_next = getattr(self.solver, "shift", ocp.shift)(X, W)
+            plan_left = ocp.N - 1
+            reference[: ocp.nx - 4] = x0[4:]
         else:
-            log.warning("NMPC solve failed at t=%.4f (%s): fallback to the previous plan",
-                        t, None if sol is None else sol.status)
-            W = np.array([ocp.clip_input(w) for w in W_guess])
-            X = ocp.rollout(x0, W)
-        u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
-        # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
-        X_next, W_next = getattr(self.solver, "shift", ocp.shift)(X, W)
-        reference = np.zeros(4)
-        reference[: ocp.nx - 4] = x0[4:]
+            # One warning a streak of failures (the first); all are counted in diagnostics.
+            log.log(logging.WARNING if warm or t == 0.0 else logging.DEBUG,
+                    "NMPC solve failed at t=%.4f (%s): fallback (%s)", t, status,
+                    "previous plan" if plan_left > 0 else "braking")
+            if plan_left > 0:  # the last successful plan, shifted, while it lasts
+                u = np.clip(W_prev[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
+                X_next, W_next = ocp.shift(X_prev, W_prev)
+                plan_left -= 1
+            else:  # then brake to rest inside the torque bounds
+                u = np.clip(-self._brake_gain * x_est[2:4], ocp.w_lower[:2], ocp.w_upper[:2])
+                X_next, W_next = X_prev, W_prev
+            reference[: ocp.nx - 4] = ocp.fallback_virtual_state(x_est, x0[4])
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": getattr(self.solver, "last_feedback_s", None),
                 "qp_path": getattr(self.solver, "last_qp_path", -1)}
-        return u, reference, self._pack(X_next, W_next, Y), info
+        # Not warm after a failure: the next sample starts from the re-initialized virtual
+        # states (the reference output) with a cold solve.
+        return u, reference, self._pack(ok, plan_left, X_next, W_next, Y), info
