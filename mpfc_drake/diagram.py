@@ -114,6 +114,32 @@ def make_controller(scenario: Scenario, robot_ctrl: RobotModel, direction: Force
                                         None if friction.is_zero else friction)
 
 
+def add_task_scene(builder: DiagramBuilder, meshcat, scenario: Scenario, robot: RobotModel,
+                   direction: ForceDirection, env: PathSurfaceEnvironment, plant, controller,
+                   sensor):
+    """The task's Meshcat scene (systems/meshcat_scene.py), published every ~1/30 s of
+    simulated time (a whole number of controller periods)."""
+    from mpfc_drake.systems.meshcat_scene import TaskScene
+
+    period = scenario.controller.period
+    has_plan = controller.HasOutputPort("predicted_trajectory")
+    shape = None
+    if has_plan:
+        shape = (controller.ocp.N + 1, controller.ocp.nx)
+    kind = scenario.environment.kind
+    surface = None if kind == "none" else (scenario.environment.side, env.surface_offset)
+    scene = builder.AddNamedSystem("task_scene", TaskScene(
+        meshcat, robot, direction, max(1, round(1 / 30 / period)) * period, surface, shape))
+    builder.Connect(plant.get_state_output_port(), scene.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("reference"), scene.GetInputPort("reference"))
+    builder.Connect(sensor.GetOutputPort("measured_force"),
+                    scene.GetInputPort("measured_force"))
+    if has_plan:
+        builder.Connect(controller.GetOutputPort("predicted_trajectory"),
+                        scene.GetInputPort("predicted_trajectory"))
+    return scene
+
+
 def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
     """MakeDiagram(scenario) -> the simulated robot, environment, sensors and controller.
 
@@ -191,9 +217,16 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
         loggers[name] = logger
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+        from mpfc_drake.systems.meshcat_scene import ARM_OPACITY
+
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                                    MeshcatVisualizerParams(
+                                                        enable_alpha_slider=True,
+                                                        initial_alpha_slider_value=ARM_OPACITY))
+        add_task_scene(builder, meshcat, scenario, robot, direction, env, plant, controller,
+                       sensor)
     diagram = builder.Build()
     diagram.set_name(f"mpfc_drake:{scenario.name}")
     return DiagramParts(diagram, plant, robot, path, direction, controller, loggers, q0, theta0,

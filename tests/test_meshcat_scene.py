@@ -1,0 +1,161 @@
+"""The task's Meshcat scene: world mapping, the published values, and the recording rendered
+in headless Chromium."""
+
+import math
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.geometry import Meshcat
+from pydrake.multibody.plant import MultibodyPlant
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.cli import main
+from mpfc_drake.config import load_scenario
+from mpfc_drake.paths import make_path
+from mpfc_drake.robot import TOOL_FRAME, RobotModel, add_robot
+from mpfc_drake.systems.meshcat_scene import PREFIX, TaskScene, plane_to_world
+
+SCENE_PATHS = ("path", "updated_path", "environment", "force", "prediction")
+CHROMIUM = "/usr/bin/chromium"
+
+
+def test_plane_to_world_is_the_plants_tool_position():
+    """(y1, y2) -> world agrees with the MultibodyPlant's tool_tip frame."""
+    robot = RobotModel(tool_length=0.06)
+    plant = MultibodyPlant(0.0)
+    add_robot(plant, 0.06)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    for q in ([0.3, 0.9], [-0.7, 1.4], [1.1, -0.4]):
+        plant.SetPositions(context, q)
+        p_W = plant.GetFrameByName(TOOL_FRAME).CalcPoseInWorld(context).translation()
+        np.testing.assert_allclose(plane_to_world(robot, robot.tool_position(q))[0], p_W,
+                                   atol=1e-12)
+
+
+class FakeMeshcat:
+    """Records the latest transform and property of every path."""
+
+    def __init__(self):
+        self.objects, self.transforms, self.properties = set(), {}, {}
+
+    def Delete(self, path):
+        self.objects = {p for p in self.objects if not p.startswith(path)}
+
+    def SetObject(self, path, *args, **kwargs):
+        self.objects.add(path)
+
+    SetTriangleMesh = SetObject
+
+    def SetTransform(self, path, X, time_in_recording=None):
+        self.transforms[path] = X
+
+    def SetProperty(self, path, name, value, time_in_recording=None):
+        self.properties[(path, name)] = value
+
+    def SetCameraPose(self, camera, target):
+        self.camera = (np.asarray(camera), np.asarray(target))
+
+
+def test_scene_publishes_updated_path_force_and_prediction():
+    s = load_scenario("circle_force")
+    path = make_path(s.path)
+    direction = ForceDirection(path, "normal")
+    robot = RobotModel()
+    mc = FakeMeshcat()
+    N1, nx = 4, 8
+    scene = TaskScene(mc, robot, direction, 0.03, (1.0, lambda theta: 0.0), (N1, nx),
+                      force_scale_m_per_N=0.01, pieces=12)
+    context = scene.CreateDefaultContext()
+    q = robot.inverse_kinematics(path.position(-6.0))
+    theta, gamma = -6.0, 2e-3
+    f = np.array([-3.0, 4.0])  # 5 N on the tool
+    X = np.zeros((N1, nx))
+    X[:, :2] = q + 0.01 * np.arange(N1)[:, None]
+    scene.get_input_port(0).FixValue(context, np.concatenate([q, [0.0, 0.0]]))
+    scene.get_input_port(1).FixValue(context, [theta, 0.1, gamma, 0.0])
+    scene.get_input_port(2).FixValue(context, f)
+    scene.get_input_port(3).FixValue(context, X.ravel())
+    scene.ForcedPublish(context)
+
+    assert {f"{PREFIX}/path", f"{PREFIX}/environment", f"{PREFIX}/force/shaft"} <= mc.objects
+    # updated path: every piece moved by gamma d(theta_mid) (4.39), in the x-z plane
+    piece_theta = np.linspace(path.theta_min, path.theta_max, 49)[2:-1:4]
+    for i, th in enumerate(piece_theta):
+        shift = mc.transforms[f"{PREFIX}/updated_path/piece_{i:03d}"].translation()
+        np.testing.assert_allclose(shift, np.insert(gamma * direction(th), 1, 0.0), atol=1e-15)
+    ref = mc.transforms[f"{PREFIX}/updated_path/reference"].translation()
+    np.testing.assert_allclose(ref, plane_to_world(robot, path.offset(theta, gamma))[0])
+    # force arrow: from the tool, along f, 0.01 m/N * 5 N long
+    X_force = mc.transforms[f"{PREFIX}/force"]
+    np.testing.assert_allclose(X_force.translation(),
+                               plane_to_world(robot, robot.tool_position(q))[0], atol=1e-12)
+    np.testing.assert_allclose(X_force.rotation().col(2), [-0.6, 0.0, 0.8], atol=1e-12)
+    assert mc.properties[(f"{PREFIX}/force/shaft", "scale")] == pytest.approx([1, 1, 0.05])
+    np.testing.assert_allclose(mc.transforms[f"{PREFIX}/force/head"].translation(),
+                               [0, 0, 0.05])
+    # prediction: the tool at each planned q
+    for j in range(N1):
+        np.testing.assert_allclose(
+            mc.transforms[f"{PREFIX}/prediction/node_{j:03d}"].translation(),
+            plane_to_world(robot, robot.tool_position(X[j, :2]))[0], atol=1e-12)
+    assert mc.properties[(f"{PREFIX}/prediction", "visible")] is True
+    # the camera looks along +y at the path's centre
+    camera, target = mc.camera
+    np.testing.assert_allclose(target[[0, 2]], robot.origin[[0, 2]] + s.path.center, atol=1e-3)
+    assert camera[1] < target[1] and math.isclose(camera[0], target[0])
+
+
+def test_live_session_has_the_scene_paths():
+    """A live Meshcat (no recording file) gets the /mpfc scene too."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    s = load_scenario("circle_force")
+    meshcat = Meshcat()
+    parts = make_diagram(s, meshcat=meshcat)
+    simulate(s, duration=0.03, meshcat=meshcat, parts=parts)
+    for name in SCENE_PATHS:
+        assert meshcat.HasPath(f"{PREFIX}/{name}"), name
+    assert meshcat.HasPath("/drake/visualizer")
+
+
+def _colour_fractions(png: Path) -> dict[str, float]:
+    from matplotlib.image import imread
+
+    img = (255 * imread(png)[..., :3]).astype(int)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return {
+        "path": float(np.mean((b > 150) & (b - r > 80) & (b - g > 40))),  # PATH_RGBA blue
+        "arm": float(np.mean((r > 170) & (r - b > 70) & (g > 70) & (g < 200))),  # URDF orange
+        "force": float(np.mean((r > 150) & (r - g > 90) & (r - b > 90))),  # FORCE_RGBA red
+        "std": float(img.std()),
+    }
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs /usr/bin/chromium (.ci/run)")
+def test_recording_renders_path_and_arm_in_headless_chromium(tmp_path):
+    out = tmp_path / "run"
+    assert main(["simulate", "circle_force", "--duration", "0.3", "--meshcat",
+                 "--out", str(out)]) == 0
+    shot = tmp_path / "shot.png"
+    profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
+    try:
+        subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                        "--disable-quic", "--no-first-run", "--disable-background-networking",
+                        "--disable-component-update", "--disable-sync",
+                        f"--user-data-dir={profile}", f"--screenshot={shot}",
+                        "--window-size=800,600", "--virtual-time-budget=5000",
+                        (out / "meshcat.html").as_uri()],
+                       check=True, capture_output=True, timeout=120)
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+    c = _colour_fractions(shot)
+    assert c["std"] > 20, c  # not a blank page
+    assert c["path"] > 2e-4, c  # the blue path tube (~0.1 % of the pixels)
+    assert c["arm"] > 5e-3, c  # the arm's orange links
+    assert c["force"] > 2e-5, c  # the red force arrow
