@@ -64,6 +64,19 @@ def _arm_points(robot, q: np.ndarray) -> np.ndarray:
     return np.array([[0.0, 0.0], [j4[0], j4[2]], robot.tool_position(q)])
 
 
+def environment_surface(scenario: Scenario, path, robot, count: int = 400):
+    """The surface the tool presses on, p + side n o(theta) (systems/environment.py), as
+    (count, 2) path-plane points [m]; None without an environment."""
+    if scenario.environment.kind == "none":
+        return None
+    from mpfc_drake.systems.environment import PathSurfaceEnvironment
+
+    env = PathSurfaceEnvironment(robot, path, scenario.environment)
+    theta = np.linspace(path.theta_min, path.theta_max, count)
+    o = np.array([env.surface_offset(float(th)) for th in theta])[:, None]
+    return path.position(theta) + scenario.environment.side * path.normal(theta) * o
+
+
 def _plot_path(log, scenario, direction, out_dir) -> FsPath:
     from mpfc_drake.robot import RobotModel
 
@@ -72,7 +85,11 @@ def _plot_path(log, scenario, direction, out_dir) -> FsPath:
     y = log["y"]
     fig, (ax_arm, ax_zoom) = _figure(1, 2, size=(11.0, 5.0))
     robot = RobotModel(scenario.robot.tool_length)
+    surface = environment_surface(scenario, direction.path, robot)
     for ax in (ax_arm, ax_zoom):
+        if surface is not None:
+            ax.plot(surface[:, 0], surface[:, 1], color="tab:brown", linewidth=2.4, alpha=0.45,
+                    label="environment surface")
         ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
                 label=r"path $p(\theta)$")
         ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2,
@@ -105,20 +122,56 @@ def _plot_path(log, scenario, direction, out_dir) -> FsPath:
     return _save(fig, scenario, "Cartesian path", out_dir, "path.png")
 
 
-def _plot_force(log, scenario, direction, out_dir) -> FsPath:
-    fig, (ax,) = _figure(1, size=(7.0, 3.2))
-    t = log["t"]
-    ax.plot(t, exerted_force(log, direction), color="tab:blue", linewidth=1.6,
-            label="exerted $f$ (contact)")
-    ax.plot(t, exerted_force(log, direction, "f_measured"), color="tab:orange", linewidth=0.9,
-            linestyle="--", label="measured $f$ (sensor, sampled)")
+def _force_panel(ax, t, force, scenario, label: str, title: str, **style) -> None:
+    ax.plot(t, force, label=label, **style)
     ax.axhline(scenario.admittance.desired_force, color="k", linestyle="--", linewidth=1.0,
                label=f"desired $F_d$ = {scenario.admittance.desired_force:g} N")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"force along d ({scenario.admittance.direction}) [N]")
+    ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
+
+
+def _plot_force(log, scenario, direction, out_dir) -> FsPath:
+    """Figs. 5.11/5.12: the measured (sensor) force and the applied (contact) force in
+    separate panels, so sensor noise does not hide the applied force."""
+    fig, (ax_m, ax_a) = _figure(1, 2, size=(11.0, 3.4))
+    t = log["t"]
+    fs = scenario.force_sensor
+    _force_panel(ax_m, t, exerted_force(log, direction, "f_measured"), scenario,
+                 "measured $f$ (sensor, sampled)",
+                 f"measured (noise std {fs.noise_std:g} N, delay {fs.delay_steps} periods)",
+                 color="tab:orange", linewidth=0.9)
+    _force_panel(ax_a, t, exerted_force(log, direction), scenario, "applied $f$ (contact)",
+                 "applied", color="tab:blue", linewidth=1.4)
+    lo = min(ax_m.get_ylim()[0], ax_a.get_ylim()[0])
+    hi = max(ax_m.get_ylim()[1], ax_a.get_ylim()[1])
+    for ax in (ax_m, ax_a):  # the same scale, to compare
+        ax.set_ylim(lo, hi)
     return _save(fig, scenario, "force", out_dir, "force.png")
+
+
+def _plot_stiffness(log, scenario, direction, out_dir) -> FsPath:
+    """Fig. 5.9: the environment's stiffness k_e(t) (left) beside the applied force (right)."""
+    from mpfc_drake.systems.environment import ContactLaw
+
+    law = ContactLaw(scenario.environment)
+    t = log["t"]
+    k = np.array([law.stiffness(float(ti)) for ti in t])
+    fig, (ax_k, ax_f) = _figure(1, 2, size=(11.0, 3.4))
+    ax_k.plot(t, k, color="tab:purple", linewidth=1.4, label="$k_e(t)$")
+    if scenario.assumed_stiffness is not None:
+        ax_k.axhline(scenario.assumed_stiffness, color="k", linestyle=":", linewidth=1.0,
+                     label=rf"assumed $\hat k_e$ = {scenario.assumed_stiffness:g} N/m")
+    ax_k.set_xlabel("t [s]")
+    ax_k.set_ylabel("$k_e$ [N/m]")
+    ax_k.set_title("environment stiffness")
+    ax_k.grid(True, alpha=0.3)
+    ax_k.legend(loc="best", fontsize="small")
+    _force_panel(ax_f, t, exerted_force(log, direction), scenario, "applied $f$ (contact)",
+                 "contact force", color="tab:blue", linewidth=1.4)
+    return _save(fig, scenario, "varying stiffness", out_dir, "stiffness.png")
 
 
 def _plot_torques(log, scenario, out_dir) -> FsPath:
@@ -131,16 +184,21 @@ def _plot_torques(log, scenario, out_dir) -> FsPath:
 
 
 def _plot_timing_law(log, scenario, out_dir) -> FsPath:
+    """Figs. 5.2e/f, 5.4i-k: theta, theta' and the applied timing-law input v (the log's
+    timing_input; logs without it fall back to d theta'/dt, labelled so)."""
     c = scenario.controller
     t, theta_dot = log["t"], log["theta_dot"]
-    v = np.gradient(theta_dot, t) if len(t) > 1 else np.zeros_like(theta_dot)
+    v = np.asarray(log.get("timing_input", np.full(len(t), np.nan)), dtype=float)
+    v_label = "$v$ (applied)"
+    if not np.any(np.isfinite(v)):
+        v = np.gradient(theta_dot, t) if len(t) > 1 else np.zeros_like(theta_dot)
+        v_label = r"$v \approx d\dot\theta/dt$ (no timing_input logged)"
     fig, axes = _figure(3)
     _with_bounds(axes[0], t, [(log["theta"], r"$\theta$")], r"$\theta$ [1]",
                  (scenario.path.theta_min, scenario.path.theta_max), xlabel=None)
     _with_bounds(axes[1], t, [(theta_dot, r"$\dot\theta$")], r"$\dot\theta$ [1/s]",
                  c.theta_dot_bounds, xlabel=None)
-    _with_bounds(axes[2], t, [(v, r"$v \approx d\dot\theta/dt$")], r"$v$ [1/s$^2$]",
-                 c.theta_ddot_bounds)
+    _with_bounds(axes[2], t, [(v, v_label)], r"$v$ [1/s$^2$]", c.theta_ddot_bounds)
     return _save(fig, scenario, "timing law", out_dir, "timing_law.png")
 
 
@@ -203,15 +261,18 @@ def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
              out_dir: str | os.PathLike) -> list[FsPath]:
     """Write a run's figures into ``out_dir`` and return their paths.
 
-    path.png (nominal path, updated path dashed, tool trajectory, arm at start and end),
-    force.png (only with an environment), torques.png, timing_law.png, joints.png,
-    computation_time.png, path_error.png.
+    path.png (nominal path, updated path dashed, tool trajectory, arm at start and end, the
+    environment's surface), force.png (measured | applied, only with an environment),
+    stiffness.png (k_e(t) | force, only with a time-varying stiffness), torques.png,
+    timing_law.png, joints.png, computation_time.png, path_error.png.
     """
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [_plot_path(log, scenario, direction, out)]
     if scenario.environment.kind != "none":
         written.append(_plot_force(log, scenario, direction, out))
+        if scenario.environment.stiffness_amplitude > 0.0:
+            written.append(_plot_stiffness(log, scenario, direction, out))
     written += [
         _plot_torques(log, scenario, out),
         _plot_timing_law(log, scenario, out),
@@ -222,10 +283,23 @@ def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
     return written
 
 
+DirectionOf = (ForceDirection | Mapping[str, ForceDirection]
+               | Callable[[str], ForceDirection])
+
+
+def _direction_lookup(direction_of: DirectionOf) -> Callable[[str], ForceDirection]:
+    if isinstance(direction_of, ForceDirection):
+        def lookup(_label, d=direction_of):
+            return d
+        return lookup
+    if isinstance(direction_of, Mapping):
+        return direction_of.__getitem__
+    return direction_of
+
+
 def plot_force_comparison(
         runs: Sequence[tuple[str, dict]],
-        direction_of: ForceDirection | Mapping[str, ForceDirection]
-        | Callable[[str], ForceDirection],
+        direction_of: DirectionOf,
         desired_force: float | None,
         out_path: str | os.PathLike,
         key: str = "f_contact",
@@ -234,13 +308,7 @@ def plot_force_comparison(
     Fig. 5.6). ``runs`` are (label, log) pairs; ``direction_of`` is one ForceDirection shared
     by all runs, or a mapping / function from a run's label to its direction. ``key`` picks
     the force in the log ('f_contact' exerted, 'f_measured' sensed)."""
-    if isinstance(direction_of, ForceDirection):
-        def lookup(_label, d=direction_of):
-            return d
-    elif isinstance(direction_of, Mapping):
-        lookup = direction_of.__getitem__
-    else:
-        lookup = direction_of
+    lookup = _direction_lookup(direction_of)
     fig, (ax,) = _figure(1, size=(7.0, 3.6))
     for label, log in runs:
         ax.plot(log["t"], exerted_force(log, lookup(label), key), linewidth=1.2, label=label)
@@ -252,6 +320,68 @@ def plot_force_comparison(
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
+    out = FsPath(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI)
+    return out
+
+
+def plot_run_grid(
+        runs: Sequence[tuple[str, dict]],
+        direction_of: DirectionOf,
+        desired_force: float | None,
+        out_path: str | os.PathLike,
+        panels: Sequence[str] = ("path", "force"),
+        title: str = "comparison") -> FsPath:
+    """One row per run, one column per panel, as in the thesis's Fig. 5.6 (left: Cartesian
+    path, right: the applied force, one row per stiffness) and Fig. 5.10 (the force, one
+    row per delay). Panels: 'path' (nominal path, updated path p~(theta, gamma) dashed and
+    the tool, zoomed on the run), 'force' (applied force along d, F_d dashed), 'measured'
+    (the sensor's force). Force panels share their y axis."""
+    unknown = set(panels) - {"path", "force", "measured"}
+    if unknown:
+        raise ValueError(f"panels: unknown {sorted(unknown)}; allowed path, force, measured")
+    lookup = _direction_lookup(direction_of)
+    fig, axes = _figure(len(runs), len(panels), size=(5.2 * len(panels), 2.6))
+    axes = axes.reshape(len(runs), len(panels))
+    force_axes = []
+    for row, (label, log) in enumerate(runs):
+        direction = lookup(label)
+        for col, panel in enumerate(panels):
+            ax = axes[row, col]
+            if panel == "path":
+                theta = log["theta"]
+                nominal = direction.path.position(np.linspace(theta.min(), theta.max(), 200))
+                updated = direction.updated_path(theta, log["gamma"])
+                ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
+                        label=r"path $p(\theta)$")
+                ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2,
+                        label=r"updated $\tilde p(\theta,\gamma)$")
+                ax.plot(log["y"][:, 0], log["y"][:, 1], color="tab:orange", linewidth=1.0,
+                        label="tool $y$")
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.set_xlabel("$y_1$ [m]")
+                ax.set_ylabel("$y_2$ [m]")
+            else:
+                key = "f_contact" if panel == "force" else "f_measured"
+                ax.plot(log["t"], exerted_force(log, direction, key), linewidth=1.2,
+                        color="tab:blue" if panel == "force" else "tab:orange",
+                        label="applied $f$" if panel == "force" else "measured $f$")
+                if desired_force is not None:
+                    ax.axhline(desired_force, color="k", linestyle="--", linewidth=1.0,
+                               label=f"$F_d$ = {desired_force:g} N")
+                ax.set_xlabel("t [s]")
+                ax.set_ylabel("force along d [N]")
+                force_axes.append(ax)
+            ax.set_title(f"{label}: {panel}", fontsize="medium")
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="x-small")
+    if force_axes:
+        lo = min(ax.get_ylim()[0] for ax in force_axes)
+        hi = max(ax.get_ylim()[1] for ax in force_axes)
+        for ax in force_axes:
+            ax.set_ylim(lo, hi)
+    fig.suptitle(title)
     out = FsPath(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=DPI)

@@ -83,6 +83,7 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "saturated_count": diag[:, DIAGNOSTICS.index("saturated")],
         "feedback_time": diag[:, DIAGNOSTICS.index("feedback_time")],
         "qp_path": diag[:, DIAGNOSTICS.index("qp_path")],
+        "timing_input": diag[:, DIAGNOSTICS.index("timing_input")],
     }
 
 

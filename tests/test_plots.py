@@ -1,14 +1,15 @@
-"""plots.py writes valid PNGs from a synthetic log (no simulation)."""
+"""plots.py: figures from a synthetic log (panels, axes, data), and the logged timing input."""
 
 import math
 
 import numpy as np
 import pytest
 
+from mpfc_drake import plots
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import load_scenario
 from mpfc_drake.paths import make_path
-from mpfc_drake.plots import plot_force_comparison, plot_run
+from mpfc_drake.plots import plot_force_comparison, plot_run, plot_run_grid
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 K = 50
@@ -42,6 +43,7 @@ def synthetic_log(scenario, direction, force=10.0, seed=0) -> dict[str, np.ndarr
         "iterations": np.ones(K),
         "fallback_count": np.zeros(K),
         "saturated_count": np.zeros(K),
+        "timing_input": np.linspace(1.0, -1.0, K),
     }
 
 
@@ -74,6 +76,7 @@ def test_plot_run_without_environment_skips_force(setup, tmp_path):
     s = load_scenario("impedance_circle", ["environment.kind=none"])
     paths = plot_run(synthetic_log(s, direction), s, direction, tmp_path)
     assert "force.png" not in {p.name for p in paths}
+    assert "stiffness.png" not in {p.name for p in paths}
 
 
 def test_plot_force_comparison(setup, tmp_path):
@@ -84,3 +87,94 @@ def test_plot_force_comparison(setup, tmp_path):
     _assert_png(out)
     by_label = {label: direction for label, _ in runs}
     _assert_png(plot_force_comparison(runs, by_label, None, tmp_path / "f2.png"))
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The matplotlib figures plot_run saves, by file name."""
+    saved = {}
+    original = plots._save
+
+    def keep(fig, scenario, title, out_dir, name):
+        saved[name] = fig
+        return original(fig, scenario, title, out_dir, name)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return saved
+
+
+def test_force_figure_has_measured_and_applied_in_separate_panels(setup, tmp_path, figures):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_force(log, s, direction, tmp_path)
+    ax_measured, ax_applied = figures["force.png"].axes
+    np.testing.assert_allclose(ax_measured.lines[0].get_ydata(),
+                               [direction.exerted_force(th, f)
+                                for th, f in zip(log["theta"], log["f_measured"], strict=True)])
+    np.testing.assert_allclose(ax_applied.lines[0].get_ydata(),
+                               [direction.exerted_force(th, f)
+                                for th, f in zip(log["theta"], log["f_contact"], strict=True)])
+    assert ax_measured.get_ylim() == ax_applied.get_ylim()
+
+
+def test_timing_law_shows_the_applied_input(setup, tmp_path, figures):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_timing_law(log, s, tmp_path)
+    ax_v = figures["timing_law.png"].axes[2]
+    np.testing.assert_array_equal(ax_v.lines[0].get_ydata(), log["timing_input"])
+    del log["timing_input"]  # an older log: the reconstruction, labelled so
+    plots._plot_timing_law(log, s, tmp_path)
+    assert "no timing_input" in figures["timing_law.png"].axes[2].lines[0].get_label()
+
+
+def test_stiffness_figure_for_a_varying_stiffness(setup, tmp_path, figures):
+    """Fig. 5.9's k_e(t) panel (plot_run adds it when stiffness_amplitude > 0)."""
+    _, direction = setup
+    sv = load_scenario("varying_stiffness")
+    log = synthetic_log(sv, direction)
+    plots._plot_stiffness(log, sv, direction, tmp_path)
+    ax_k, _ = figures["stiffness.png"].axes
+    e = sv.environment
+    expected = e.stiffness + e.stiffness_amplitude * np.sin(
+        2 * np.pi * e.stiffness_frequency * log["t"])  # Fig. 5.9: 1000..1200 N/m
+    np.testing.assert_allclose(ax_k.lines[0].get_ydata(), expected)
+
+
+def test_path_figure_draws_the_ball_surface(tmp_path, figures):
+    s = load_scenario("ball_zero_force")
+    direction = ForceDirection(make_path(s.path), s.admittance.direction, s.admittance.axis)
+    plots._plot_path(synthetic_log(s, direction), s, direction, tmp_path)
+    ax = figures["path.png"].axes[0]
+    (surface,) = [line for line in ax.lines if line.get_label() == "environment surface"]
+    xy = np.column_stack([surface.get_xdata(), surface.get_ydata()])
+    r = np.linalg.norm(xy - s.path.center, axis=1)
+    e = s.environment
+    theta = np.linspace(s.path.theta_min, s.path.theta_max, len(r))
+    # the surface r + o + a sin(k theta): -2 mm offset, +-1 mm lobes (Sec. 5.2.2)
+    expected = s.path.radius + e.surface_offset + e.radius_variation * np.sin(
+        e.radius_variation_lobes * theta)
+    np.testing.assert_allclose(r, expected, atol=1e-12)
+    assert np.ptp(r) > 5e-4  # the lobes show
+
+
+def test_run_grid_has_a_row_per_run(setup, tmp_path):
+    s, direction = setup
+    runs = [(f"k_e = {k:g} N/m", synthetic_log(s, direction, force=f, seed=i))
+            for i, (k, f) in enumerate([(5e3, 9.0), (5e5, 11.0)])]
+    _assert_png(plot_run_grid(runs, direction, 10.0, tmp_path / "grid.png"))
+    with pytest.raises(ValueError, match="panels"):
+        plot_run_grid(runs, direction, 10.0, tmp_path / "x.png", panels=("torque",))
+
+
+def test_logged_timing_input_is_the_applied_v():
+    """The logged v_k moves the logged theta' as the timing law (2.15) says:
+    theta'_{k+1} = theta'_k + period v_k (the double integrator's exact discretization)."""
+    from mpfc_drake.simulate import simulate
+
+    s = load_scenario("circle_force")
+    log = simulate(s, duration=0.09).log
+    period = s.controller.period
+    v = log["timing_input"]
+    assert np.abs(v).max() > 0.5  # the reference accelerates
+    np.testing.assert_allclose(np.diff(log["theta_dot"]) / period, v[:-1], atol=1e-9)

@@ -13,7 +13,7 @@ from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 #: Layout of the ``diagnostics`` output.
 DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated",
-               "feedback_time", "qp_path")
+               "feedback_time", "qp_path", "timing_input")
 #: Layout of the ``reference`` output.
 REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
 
@@ -41,7 +41,9 @@ class ControllerBase(LeafSystem):
     fallbacks so far, torque saturations so far, the feedback-phase time [s] (the latency
     from measurement to u for the real-time iteration; the whole update otherwise), and for
     the real-time iteration how its QP was solved (ocp/rti.py QP_PATHS: 0 unconstrained,
-    1 warm active set, 2 library solver, 3 failed; -1 for other controllers).
+    1 warm active set, 2 library solver, 3 failed; -1 for other controllers), and the
+    timing law's input v_k = theta''_k applied with u_k [1/s^2] (2.15) (NaN for controllers
+    without a timing law).
     """
 
     def __init__(self, period_sec: float, extra_state_size: int = 0):
@@ -86,6 +88,7 @@ class ControllerBase(LeafSystem):
         feedback = info.get("feedback_time")
         diag[6] = elapsed if feedback is None else feedback
         diag[7] = float(info.get("qp_path", -1))
+        diag[8] = float(info.get("timing_input", np.nan))
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)

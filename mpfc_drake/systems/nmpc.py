@@ -150,5 +150,6 @@ class NmpcController(ControllerBase):
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": getattr(self.solver, "last_feedback_s", None),
-                "qp_path": getattr(self.solver, "last_qp_path", -1)}
+                "qp_path": getattr(self.solver, "last_qp_path", -1),
+                "timing_input": float(W[0, 2])}  # v_k of (2.15), applied with u_k (plots)
         return u, reference, self._pack(X_next, W_next, Y), info
