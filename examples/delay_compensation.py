@@ -1,5 +1,7 @@
 """Fig. 5.10 and delay compensation (Sec. 2.3.2): force with a delayed sensor, with and
-without compensation, in one figure; prints the steady mean and the chattering (std).
+without compensation; prints the steady mean and the chattering (std). Figures:
+OUT/delay_panels.png (Fig. 5.10: one row per run, measured | applied force) and
+OUT/delay_compensation.png (all applied forces overlaid).
 
     python examples/delay_compensation.py --delays 5 10 --duration 4 --out out/delay
 """
@@ -13,7 +15,7 @@ import numpy as np
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.metrics import exerted_force
-from mpfc_drake.plots import plot_force_comparison
+from mpfc_drake.plots import plot_force_comparison, plot_run_grid
 from mpfc_drake.simulate import simulate
 
 
@@ -41,7 +43,9 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot_force_comparison(runs, direction, desired, out / "delay_compensation.png")
-    print(f"wrote {out / 'delay_compensation.png'}")
+    plot_run_grid(runs, direction, desired, out / "delay_panels.png", ("measured", "force"),
+                  title="force_delay: measured and applied force (Fig. 5.10)")
+    print(f"wrote {out / 'delay_panels.png'} and {out / 'delay_compensation.png'}")
 
 
 if __name__ == "__main__":

@@ -4,8 +4,11 @@ k_e <= 1e4 and 1 kg above (Table C.2), b = 6.5 sqrt(k_e m) (the damping rule, ze
 
     python examples/stiffness_sweep.py --solver snopt --duration 3.0 --out out/stiffness_sweep
 
-Draws the exerted force of the five runs in one figure (OUT/force_comparison.png) and prints
-the steady force (mean over the last quarter of each run) and its error against F_d.
+Figures: OUT/sweep.png (Fig. 5.6: one row per stiffness, the Cartesian path with the updated
+path on the left, the applied force on the right), OUT/force_comparison.png (the five forces
+overlaid), and OUT/k_5e+05/*.png (Fig. 5.7: states, inputs and parameters of the 5e5 N/m run,
+the figures of `simulate --plot`). Prints the steady force (mean over the last quarter of each
+run) and its error against F_d.
 """
 
 import argparse
@@ -16,7 +19,7 @@ import numpy as np
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.feasibility import scenario_feasibility
-from mpfc_drake.plots import plot_force_comparison
+from mpfc_drake.plots import plot_force_comparison, plot_run, plot_run_grid
 from mpfc_drake.simulate import save_result, simulate
 
 STIFFNESSES = (5e3, 1e4, 5e4, 1e5, 5e5)  # [N/m] (Fig. 5.6)
@@ -63,7 +66,9 @@ def main() -> None:
                                "run with --solver snopt\n")
             raise
         label = f"k_e = {k_env:.0e} N/m"
-        save_result(result, scenario, out / f"k_{k_env:.0e}")
+        run_dir = save_result(result, scenario, out / f"k_{k_env:.0e}")
+        if k_env == max(STIFFNESSES):  # Fig. 5.7: the states of the stiffest wall
+            plot_run(result.log, scenario, result.parts.direction, run_dir)
         runs.append((label, result.log))
         direction, desired = result.parts.direction, scenario.admittance.desired_force
         s = result.summary
@@ -74,6 +79,8 @@ def main() -> None:
 
     figure = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
                                    title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
+    grid = plot_run_grid(runs, direction, desired, out / "sweep.png", ("path", "force"),
+                         title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
     print(f"\n{'k_e [N/m]':>10} {'m [kg]':>7} {'b [N s/m]':>10} {'F steady [N]':>13} "
           f"{'std [N]':>8} {'error [N]':>10} {'error [%]':>10} {'fails':>6} {'|u|/ub':>7} "
           f"{'wall [s]':>9}")
@@ -83,7 +90,7 @@ def main() -> None:
     (out / "steady_forces.json").write_text(json.dumps(
         [{"k_env": r[0], "mass": r[1], "damping": r[2], "steady_force_N": r[3],
           "std_N": r[4], "error_N": r[5]} for r in rows], indent=2) + "\n")
-    print(f"wrote {figure}")
+    print(f"wrote {grid}, {figure} and {out / f'k_{max(STIFFNESSES):.0e}'}/*.png")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The ``mpfc-drake`` command line: simulate, list, diagram, sweep, safety."""
+"""The ``mpfc-drake`` command line: simulate, list, diagram, report, sweep, safety."""
 
 from __future__ import annotations
 
@@ -76,6 +76,13 @@ def _cmd_diagram(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from mpfc_drake.report import write_report
+
+    print(f"wrote {write_report(args.run_dir, args.out)}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mpfc-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -100,6 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.add_argument("--out", required=True, help="FILE.png / .svg / .pdf / .dot")
     p.set_defaults(func=_cmd_diagram)
+
+    p = sub.add_parser("report", help="write one self-contained HTML page of a run folder")
+    p.add_argument("run_dir", help="a folder written by `simulate --out DIR`")
+    p.add_argument("--out", default=None, help="the page (default RUN_DIR/report.html)")
+    p.set_defaults(func=_cmd_report)
 
     try:
         from mpfc_drake.sweep import add_sweep_parser
