@@ -373,7 +373,8 @@ def plot_run_grid(
                 ax.set_xlabel("t [s]")
                 ax.set_ylabel("force along d [N]")
                 force_axes.append(ax)
-            ax.set_title(f"{label}: {panel}", fontsize="medium")
+            name = {"path": "path", "force": "applied force", "measured": "measured force"}
+            ax.set_title(f"{label}: {name[panel]}", fontsize="medium")
             ax.grid(True, alpha=0.3)
             ax.legend(loc="best", fontsize="x-small")
     if force_axes:
