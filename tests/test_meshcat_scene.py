@@ -137,11 +137,46 @@ def _colour_fractions(png: Path) -> dict[str, float]:
     }
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs /usr/bin/chromium (.ci/run)")
-def test_recording_renders_path_and_arm_in_headless_chromium(tmp_path):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory) -> Path:
+    """DIR of `simulate circle_force --duration 0.3 --meshcat --out DIR`."""
+    out = tmp_path_factory.mktemp("meshcat") / "run"
     assert main(["simulate", "circle_force", "--duration", "0.3", "--meshcat",
                  "--out", str(out)]) == 0
+    return out
+
+
+def test_recording_animates_the_scene(recording):
+    """The animation in meshcat.html (Drake's msgpack commands) moves the updated path, the
+    force arrow and the prediction over the run, and ends on the logged force."""
+    import base64
+    import re
+
+    msgpack = pytest.importorskip("msgpack")
+    page = (recording / "meshcat.html").read_text()
+    commands = [msgpack.unpackb(base64.b64decode(b)) for b in re.findall(
+        r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', page)]
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {(a["path"], t["name"]): t["keys"] for a in animation["animations"]
+              for t in a["clip"]["tracks"]}
+    for key in ((f"{PREFIX}/updated_path/piece_000", ".position"),
+                (f"{PREFIX}/updated_path/reference", ".position"),
+                (f"{PREFIX}/force", ".position"), (f"{PREFIX}/force/shaft", ".scale"),
+                (f"{PREFIX}/prediction/node_000", ".position")):
+        values = np.array([k["value"] for k in tracks[key]])
+        assert len(values) >= 8 and np.ptp(values, axis=0).max() > 1e-5, key  # it moves
+    with np.load(recording / "log.npz") as log:
+        f_last = np.linalg.norm(log["f_measured"][-1])
+        gamma_last = log["gamma"][-1]
+    assert tracks[(f"{PREFIX}/force/shaft", ".scale")][-1]["value"][2] == pytest.approx(
+        0.005 * f_last, rel=0.05)  # 5 mm per N; the last publish is within a few periods
+    shift = np.linalg.norm(tracks[(f"{PREFIX}/updated_path/piece_000", ".position")][-1]
+                           ["value"])
+    assert shift == pytest.approx(abs(gamma_last), rel=0.05)
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs /usr/bin/chromium (.ci/run)")
+def test_recording_renders_path_and_arm_in_headless_chromium(recording, tmp_path):
     shot = tmp_path / "shot.png"
     profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
     try:
@@ -150,12 +185,12 @@ def test_recording_renders_path_and_arm_in_headless_chromium(tmp_path):
                         "--disable-component-update", "--disable-sync",
                         f"--user-data-dir={profile}", f"--screenshot={shot}",
                         "--window-size=800,600", "--virtual-time-budget=5000",
-                        (out / "meshcat.html").as_uri()],
+                        (recording / "meshcat.html").as_uri()],
                        check=True, capture_output=True, timeout=120)
     finally:
         shutil.rmtree(profile, ignore_errors=True)
     c = _colour_fractions(shot)
     assert c["std"] > 20, c  # not a blank page
-    assert c["path"] > 2e-4, c  # the blue path tube (~0.1 % of the pixels)
-    assert c["arm"] > 5e-3, c  # the arm's orange links
-    assert c["force"] > 2e-5, c  # the red force arrow
+    assert c["path"] > 2e-4, c  # the blue path tube (~0.14 % of the pixels)
+    assert c["arm"] > 5e-3, c  # the arm's orange links (~2.8 %; 0.2 % seen from afar)
+    assert c["force"] > 2e-5, c  # the red force arrow (~0.03 %)
