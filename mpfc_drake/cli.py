@@ -95,7 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
     p.add_argument("--plot", action="store_true", help="write PNG figures like the thesis's")
     p.add_argument("--meshcat", action="store_true",
-                   help="save a Meshcat recording as DIR/meshcat.html")
+                   help="show the task in Meshcat (live) and save the recording as "
+                        "DIR/meshcat.html")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.set_defaults(func=_cmd_simulate)
 
