@@ -150,6 +150,7 @@ class NmpcController(ControllerBase):
         if ok:
             X, W = sol.X, sol.W
             u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
+            timing_input = float(W[0, 2])
             # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
             X_next, W_next = getattr(self.solver, "shift", ocp.shift)(X, W)
             plan_left = ocp.N - 1
@@ -161,16 +162,19 @@ class NmpcController(ControllerBase):
                     "previous plan" if plan_left > 0 else "braking")
             if plan_left > 0:  # the last successful plan, shifted, while it lasts
                 u = np.clip(W_prev[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
+                timing_input = float(W_prev[0, 2])
                 X_next, W_next = ocp.shift(X_prev, W_prev)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds
                 u = np.clip(-self._brake_gain * x_est[2:4], ocp.w_lower[:2], ocp.w_upper[:2])
+                timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
             reference[: ocp.nx - 4] = ocp.fallback_virtual_state(x_est, x0[4])
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": getattr(self.solver, "last_feedback_s", None),
-                "qp_path": getattr(self.solver, "last_qp_path", -1)}
+                "qp_path": getattr(self.solver, "last_qp_path", -1),
+                "timing_input": timing_input}  # v_k of (2.15), applied with u_k (plots)
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
         return u, reference, self._pack(ok, plan_left, X_next, W_next, Y), info
