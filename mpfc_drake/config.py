@@ -11,6 +11,8 @@ with one line naming the key and what is allowed, before anything is simulated.
 import copy
 import dataclasses
 import math
+import re
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
@@ -22,6 +24,43 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from mpfc_drake import DIAGRAMS_DIR
 
 TWO_PI = 2.0 * math.pi
+
+# ----------------------------------------------------------------------------- limits
+# Generous but finite bounds that keep a run's cost (wall time, memory) finite. Each is far
+# beyond the thesis's values (SPEC: delta 3..10 ms, N = 10, durations of a few seconds).
+
+MAX_DURATION_S = 3600.0
+"""Longest simulated time [s] (simulation.duration, --duration)."""
+MAX_SAMPLES = 1_000_000
+"""Most controller periods in a run (duration / period): the log holds one row each."""
+MIN_PERIOD_S = 1e-4
+"""Shortest controller period [s]."""
+MAX_PERIOD_S = 0.1
+"""Longest controller period [s]."""
+MAX_HORIZON_STEPS = 50
+"""Most shooting intervals N (the solve cost grows with N; N = 333 took 9.6 s a step)."""
+MAX_INTEGRATOR_SUBSTEPS = 20
+"""Most RK4 steps per shooting interval in the OCP's prediction."""
+MAX_SOLVER_ITERATIONS = 1000
+"""Largest controller.max_iterations (a cold start gets 10x)."""
+MIN_INTEGRATOR_STEP_S = 1e-5
+"""Smallest simulation.max_step and non-zero simulation.plant_time_step [s]."""
+MIN_ACCURACY = 1e-9
+"""Tightest integrator target accuracy (simulation.accuracy); the loosest is 0.1."""
+MAX_DELAY_STEPS = 1000
+"""Longest force-sensor delay [controller periods]; it must also be shorter than the run."""
+MAX_STIFFNESS_N_PER_M = 1e8
+"""Stiffest environment (stiffness, stiffness_table, assumed stiffness) [N/m]."""
+MAX_DAMPING = 1e4
+"""Largest environment damping [N s/m] (spring) or Hunt-Crossley alpha2 [s/m]."""
+MIN_SMOOTHING_VELOCITY = 1e-5
+"""Smallest tanh smoothing velocity of friction [m/s or rad/s] (smaller: a stiff ODE)."""
+MAX_ABS_VALUE = 1e12
+"""Largest magnitude of any number in a scenario (the largest shipped weight is 5e10)."""
+MAX_LIST_LENGTH = 10_000
+"""Most entries of any list (spline points, depth / stiffness tables)."""
+MAX_SEED = 2**32 - 1
+"""Largest force_sensor.seed (seeds are 0 .. 2**32 - 1)."""
 
 
 class ConfigError(ValueError):
@@ -44,6 +83,28 @@ def _positive(key: str, value: float, allow_zero: bool = False) -> None:
 
 def _vector(key: str, value: list, n: int) -> None:
     _require(len(value) == n, key, f"must be a list of {n} numbers", value)
+
+
+def _in_range(key: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    _require(lo <= value <= hi, key, f"must be in [{lo:g}, {hi:g}]{unit}", value)
+
+
+def _check_finite(obj: Any, prefix: str) -> None:
+    """Every number of a section finite and at most MAX_ABS_VALUE in magnitude; every list
+    at most MAX_LIST_LENGTH long (walks nested lists)."""
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return
+    if isinstance(obj, int | float):
+        _require(math.isfinite(obj) and abs(obj) <= MAX_ABS_VALUE, prefix,
+                 f"must be a finite number of magnitude <= {MAX_ABS_VALUE:g}", obj)
+    elif isinstance(obj, list):
+        _require(len(obj) <= MAX_LIST_LENGTH, prefix, f"must have at most {MAX_LIST_LENGTH} "
+                 "entries", f"{len(obj)} entries")
+        for i, x in enumerate(obj):
+            _check_finite(x, f"{prefix}[{i}]")
+    elif dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            _check_finite(getattr(obj, f.name), f"{prefix}.{f.name}" if prefix else f.name)
 
 
 @dataclass
@@ -129,10 +190,18 @@ class EnvironmentConfig:
         _choice("environment.kind", self.kind,
                 ("none", "spring", "hunt_crossley", "ball", "drake_point"))
         _positive("environment.stiffness", self.stiffness)
+        _require(self.stiffness <= MAX_STIFFNESS_N_PER_M, "environment.stiffness",
+                 f"must be <= {MAX_STIFFNESS_N_PER_M:g} N/m", self.stiffness)
         _positive("environment.damping", self.damping, allow_zero=True)
+        _require(self.damping <= MAX_DAMPING, "environment.damping",
+                 f"must be <= {MAX_DAMPING:g}", self.damping)
         _positive("environment.hunt_crossley_exponent", self.hunt_crossley_exponent)
+        _in_range("environment.hunt_crossley_exponent", self.hunt_crossley_exponent, 0.1, 10.0)
         _positive("environment.friction", self.friction, allow_zero=True)
-        _positive("environment.friction_smoothing_velocity", self.friction_smoothing_velocity)
+        _in_range("environment.friction", self.friction, 0.0, 10.0)
+        _require(self.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
+                 "environment.friction_smoothing_velocity",
+                 f"must be >= {MIN_SMOOTHING_VELOCITY:g} m/s", self.friction_smoothing_velocity)
         _require(self.side in (1.0, -1.0), "environment.side", "must be 1 or -1", self.side)
         _require(0.0 <= self.stiffness_amplitude < self.stiffness,
                  "environment.stiffness_amplitude", "must be in [0, environment.stiffness)",
@@ -145,8 +214,9 @@ class EnvironmentConfig:
         _require(all(b > a for a, b in zip(depths[:-1], depths[1:], strict=True))
                  and depths[0] > 0, "environment.depth_table",
                  "must be positive and strictly increasing", self.depth_table)
-        _require(all(k > 0 for k in self.stiffness_table), "environment.stiffness_table",
-                 "must be positive", self.stiffness_table)
+        _require(all(0 < k <= MAX_STIFFNESS_N_PER_M for k in self.stiffness_table),
+                 "environment.stiffness_table", f"must be in (0, {MAX_STIFFNESS_N_PER_M:g}] N/m",
+                 self.stiffness_table)
         _positive("environment.radius_variation", self.radius_variation, allow_zero=True)
 
 
@@ -176,7 +246,9 @@ class RobotConfig:
         for i in range(2):
             _positive(f"robot.friction_viscous[{i}]", self.friction_viscous[i], allow_zero=True)
             _positive(f"robot.friction_coulomb[{i}]", self.friction_coulomb[i], allow_zero=True)
-        _positive("robot.friction_smoothing_velocity", self.friction_smoothing_velocity)
+        _require(self.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
+                 "robot.friction_smoothing_velocity",
+                 f"must be >= {MIN_SMOOTHING_VELOCITY:g} rad/s", self.friction_smoothing_velocity)
         _positive("robot.model_friction_scale", self.model_friction_scale, allow_zero=True)
         _require(len(self.initial_q) in (0, 2), "robot.initial_q",
                  "must be empty or a list of 2 numbers", self.initial_q)
@@ -195,8 +267,10 @@ class ForceSensorConfig:
     """Seed of the noise generator."""
 
     def validate(self) -> None:
-        _require(self.delay_steps >= 0, "force_sensor.delay_steps",
-                 "must be a whole number of samples >= 0", self.delay_steps)
+        _require(0 <= self.delay_steps <= MAX_DELAY_STEPS, "force_sensor.delay_steps",
+                 f"must be a whole number of samples in [0, {MAX_DELAY_STEPS}]", self.delay_steps)
+        _require(0 <= self.seed <= MAX_SEED, "force_sensor.seed", f"must be in [0, {MAX_SEED}]",
+                 self.seed)
         _positive("force_sensor.noise_std", self.noise_std, allow_zero=True)
 
 
@@ -269,9 +343,9 @@ class ControllerConfig:
         _choice("controller.kind", self.kind, ("nmpc", "impedance"))
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
         _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
-        _positive("controller.period", self.period)
-        _require(self.horizon_steps >= 1, "controller.horizon_steps", "must be >= 1",
-                 self.horizon_steps)
+        _in_range("controller.period", self.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
+        _require(1 <= self.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
+                 f"must be in [1, {MAX_HORIZON_STEPS}]", self.horizon_steps)
         for key, n in (("weights_w", 3), ("weights_r", 3), ("q_bound", 2), ("v_bound", 2),
                        ("u_bound", 2), ("theta_dot_bounds", 2), ("theta_ddot_bounds", 2)):
             _vector(f"controller.{key}", getattr(self, key), n)
@@ -282,10 +356,11 @@ class ControllerConfig:
             lo, hi = getattr(self, key)
             _require(lo <= hi, f"controller.{key}", "must be [lower, upper] with lower <= upper",
                      [lo, hi])
-        _require(self.integrator_substeps >= 1, "controller.integrator_substeps", "must be >= 1",
+        _require(1 <= self.integrator_substeps <= MAX_INTEGRATOR_SUBSTEPS,
+                 "controller.integrator_substeps", f"must be in [1, {MAX_INTEGRATOR_SUBSTEPS}]",
                  self.integrator_substeps)
-        _require(self.max_iterations >= 1, "controller.max_iterations", "must be >= 1",
-                 self.max_iterations)
+        _require(1 <= self.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
+                 f"must be in [1, {MAX_SOLVER_ITERATIONS}]", self.max_iterations)
         _positive("controller.impedance_stiffness", self.impedance_stiffness)
         _positive("controller.impedance_damping_ratio", self.impedance_damping_ratio)
         _positive("controller.impedance_mass", self.impedance_mass)
@@ -336,6 +411,9 @@ class AdmittanceConfig:
                      "must be 0 for admittance.kind zero_stiffness", self.stiffness)
         if self.assumed_stiffness is not None:
             _positive("admittance.assumed_stiffness", self.assumed_stiffness)
+            _require(self.assumed_stiffness <= MAX_STIFFNESS_N_PER_M,
+                     "admittance.assumed_stiffness", f"must be <= {MAX_STIFFNESS_N_PER_M:g} N/m",
+                     self.assumed_stiffness)
         _vector("admittance.gamma_bounds", self.gamma_bounds, 2)
         _require(self.gamma_bounds[0] <= 0.0 <= self.gamma_bounds[1], "admittance.gamma_bounds",
                  "must be [lower, upper] with lower <= 0 <= upper", self.gamma_bounds)
@@ -358,11 +436,16 @@ class SimulationConfig:
 
     def validate(self) -> None:
         _positive("simulation.duration", self.duration)
-        _positive("simulation.plant_time_step", self.plant_time_step, allow_zero=True)
+        _require(self.duration <= MAX_DURATION_S, "simulation.duration",
+                 f"must be in (0, {MAX_DURATION_S:g}] s", self.duration)
+        _require(self.plant_time_step == 0.0 or self.plant_time_step >= MIN_INTEGRATOR_STEP_S,
+                 "simulation.plant_time_step",
+                 f"must be 0 (continuous) or >= {MIN_INTEGRATOR_STEP_S:g} s", self.plant_time_step)
         _choice("simulation.integrator", self.integrator,
                 ("runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler", "radau3"))
-        _positive("simulation.accuracy", self.accuracy)
-        _positive("simulation.max_step", self.max_step)
+        _in_range("simulation.accuracy", self.accuracy, MIN_ACCURACY, 0.1)
+        _require(self.max_step >= MIN_INTEGRATOR_STEP_S, "simulation.max_step",
+                 f"must be >= {MIN_INTEGRATOR_STEP_S:g} s", self.max_step)
 
 
 @dataclass
@@ -382,6 +465,7 @@ class Scenario:
 
     def validate(self) -> None:
         """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
+        _check_finite(self, "")
         for f in dataclasses.fields(self):
             section = getattr(self, f.name)
             if hasattr(section, "validate"):
@@ -398,6 +482,35 @@ class Scenario:
         if self.environment.kind == "drake_point":
             _require(self.path.kind == "line", "environment.kind",
                      "drake_point needs path.kind line (a flat wall)", self.environment.kind)
+        self._validate_run_bounds()
+
+    def _validate_run_bounds(self) -> None:
+        """Cross-key rules that keep the run bounded and its start inside the bounds."""
+        c, sim = self.controller, self.simulation
+        samples = sim.duration / c.period
+        _require(samples <= MAX_SAMPLES, "simulation.duration",
+                 f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
+                 sim.duration)
+        nyquist = 0.5 / c.period
+        _require(self.environment.stiffness_frequency <= nyquist,
+                 "environment.stiffness_frequency",
+                 f"must be <= {nyquist:g} Hz (half the controller's sampling rate)",
+                 self.environment.stiffness_frequency)
+        d = self.force_sensor.delay_steps
+        _require(d * c.period < sim.duration, "force_sensor.delay_steps",
+                 f"the delay must be shorter than the run ({sim.duration:g} s = "
+                 f"{samples:.0f} periods)", d)
+        if self.robot.initial_q:
+            _require(all(abs(q) <= b for q, b in zip(self.robot.initial_q, c.q_bound,
+                                                      strict=True)),
+                     "robot.initial_q", f"must lie within controller.q_bound {c.q_bound}",
+                     self.robot.initial_q)
+        if self.environment.kind != "none":
+            # A pressing force: the tool pushes on the material; 0 N follows the surface
+            # (Fig. 5.18), a pull cannot be exerted by a contact.
+            _require(self.admittance.desired_force >= 0.0, "admittance.desired_force",
+                     "must be >= 0 (a pressing force) with an environment",
+                     self.admittance.desired_force)
 
     @property
     def assumed_stiffness(self) -> float:
@@ -409,6 +522,74 @@ class Scenario:
 # ----------------------------------------------------------------------------- loading
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that refuses duplicate keys and reads ``1e9`` as a number
+    (YAML 1.2 floats; YAML 1.1 needs ``1.0e+9``)."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise ConfigError(f"{key}: duplicate key (line {key_node.start_mark.line + 1})")
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
+def load_yaml(text: str, what: str) -> Any:
+    """Parse YAML text with duplicate keys refused (ConfigError naming ``what``)."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ConfigError(f"{what}: not valid YAML ({problem})") from None
+
+
+def _coerce(value: Any, hint: Any, key: str) -> Any:
+    """``value`` checked against the type ``hint`` of its key: numbers where numbers are
+    expected (a string is never split into characters), whole numbers for ints."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(hint)
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _coerce(value, inner, key)
+    if origin is list:
+        (inner,) = typing.get_args(hint)
+        what = "numbers" if inner is float else "[y1, y2] lists"
+        _require(isinstance(value, list), key, f"must be a list of {what}", value)
+        return [_coerce(v, inner, f"{key}[{i}]") for i, v in enumerate(value)]
+    if hint is bool:
+        _require(isinstance(value, bool), key, "must be true or false", value)
+        return value
+    if hint is int:
+        ok = (isinstance(value, int) and not isinstance(value, bool)) or (
+            isinstance(value, float) and math.isfinite(value) and value.is_integer())
+        _require(ok, key, "must be a whole number", value)
+        return int(value)
+    if hint is float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        _require(ok, key, "must be a number", value)
+        return float(value)
+    if hint is str:
+        _require(isinstance(value, str), key, "must be a string", value)
+        return value
+    return value
+
+
+def _coerce_section(data: dict, schema: type, prefix: str) -> dict:
+    hints = _allowed_keys(schema)
+    return {k: _coerce(v, hints[k], f"{prefix}{k}") for k, v in data.items()}
+
+
 def _allowed_keys(schema: type) -> dict[str, Any]:
     hints = typing.get_type_hints(schema)
     return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
@@ -417,7 +598,8 @@ def _allowed_keys(schema: type) -> dict[str, Any]:
 def _check_keys(data: Any, schema: type, prefix: str) -> None:
     """Reject unknown keys with their full dotted name and the allowed ones."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{prefix or 'scenario'}: must be a mapping of keys, got {data!r}")
+        raise ConfigError(f"{prefix.rstrip('.') or 'scenario'}: must be a mapping of keys, "
+                          f"got {data!r}")
     allowed = _allowed_keys(schema)
     for key, value in data.items():
         dotted = f"{prefix}{key}"
@@ -442,11 +624,10 @@ def parse_override(text: str) -> tuple[str, Any]:
     if "=" not in text:
         raise ConfigError(f"--set {text}: expected dotted.key=value")
     key, raw = text.split("=", 1)
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{key}: value {raw!r} is not valid YAML ({e.problem})") from None
-    return key.strip(), value
+    key = key.strip()
+    if not key or "" in key.split("."):
+        raise ConfigError(f"--set {text}: expected dotted.key=value")
+    return key, load_yaml(raw, key)
 
 
 def scenario_names() -> list[str]:
@@ -457,6 +638,8 @@ def scenario_names() -> list[str]:
 def resolve_scenario_path(name_or_path: str) -> FsPath:
     p = FsPath(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.exists():
+        if not p.is_file():
+            raise ConfigError(f"scenario: {name_or_path} is not a file")
         return p
     candidate = DIAGRAMS_DIR / f"{name_or_path}.yaml"
     if candidate.exists():
@@ -477,8 +660,9 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
         if key not in data:
             continue
         if dataclasses.is_dataclass(schema):
+            section = _coerce_section(data[key], schema, key + ".")
             try:
-                kwargs[key] = yaml_load_typed(schema=schema, data=yaml.safe_dump(data[key]))
+                kwargs[key] = yaml_load_typed(schema=schema, data=yaml.safe_dump(section))
             except (RuntimeError, ValueError, TypeError) as e:
                 msg = str(e).splitlines()[0]
                 raise ConfigError(f"{key}: {msg}") from None
@@ -493,9 +677,19 @@ def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
     """Load a scenario by name (diagrams/NAME.yaml) or file path, then apply overrides."""
     path = resolve_scenario_path(name_or_path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path.name}: not valid YAML ({e})") from None
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path.name}: cannot read a UTF-8 YAML file "
+                          f"({type(e).__name__})") from None
+    if "\0" in text:
+        raise ConfigError(f"{path.name}: a binary file, not a YAML scenario")
+    data = load_yaml(text, path.name)
+    if data is None:
+        raise ConfigError(f"{path.name}: the scenario file is empty (give at least a path: "
+                          "section)")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path.name}: must be a mapping of scenario keys, "
+                          f"got a {type(data).__name__}")
     data.setdefault("name", path.stem)
     return scenario_from_dict(data, overrides)
 

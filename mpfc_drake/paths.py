@@ -237,6 +237,11 @@ class Spline(Path):
     def __init__(self, points, theta_min=-2 * math.pi, theta_max=0.0):
         super().__init__(theta_min, theta_max)
         pts = np.asarray(points, dtype=float)
+        # Checked here, before Drake's PiecewisePolynomial sees them (a NaN aborts it).
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.all(np.isfinite(pts)):
+            raise ConfigError("path.points: must be at least 3 finite [y1, y2] points")
+        if not (math.isfinite(theta_min) and math.isfinite(theta_max) and theta_max > theta_min):
+            raise ConfigError("path.theta_max: must be finite and exceed path.theta_min")
         chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         if np.any(np.diff(chord) <= 0):
             raise ConfigError("path.points: consecutive points must differ")
