@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path as FsPath
 
-from mpfc_drake.config import ConfigError, load_scenario, scenario_names
+from mpfc_drake.config import ConfigError, load_scenario, scenario_names, set_duration
+
+#: File types ``diagram --out`` writes (.dot as text, the others rendered by Graphviz).
+DIAGRAM_SUFFIXES = (".dot", ".png", ".svg", ".pdf")
+#: Exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention).
+EXIT_INTERRUPTED = 130
 
 
 def _cmd_list(args) -> int:
@@ -23,12 +27,11 @@ def _cmd_list(args) -> int:
 
 def _cmd_simulate(args) -> int:
     scenario = load_scenario(args.scenario, args.set or [])
-    if args.duration is not None:
-        if args.duration <= 0:
-            raise ConfigError(f"--duration: must be > 0, got {args.duration}")
-        scenario.simulation.duration = args.duration
+    set_duration(scenario, args.duration)
     from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.simulate import save_result, simulate
+    from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result, simulate
+
+    check_out_dir(args.out, args.overwrite)  # before any work: an output error loses nothing
 
     meshcat = None
     if args.meshcat:
@@ -41,37 +44,53 @@ def _cmd_simulate(args) -> int:
     extra = {}
     if meshcat is not None:
         extra["meshcat.html"] = meshcat.StaticHtml().encode()
-    out = save_result(result, scenario, args.out, extra)
-    if args.plot:
+    writers = []
+    interrupted = result.summary.get("interrupted", False)
+    if args.plot and len(result.log["t"]) >= 2:
         from mpfc_drake.plots import plot_run
 
-        plot_run(result.log, scenario, result.parts.direction, out)
-    print(json.dumps(result.summary, indent=2))
+        writers.append(lambda d: plot_run(result.log, scenario, result.parts.direction, d))
+    out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
+    print(dumps_summary(result.summary))
+    if interrupted:
+        t = float(result.log["t"][-1]) if len(result.log["t"]) else 0.0
+        print(f"interrupted at t = {t:.3f} s: wrote the log so far to {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
 
 def _cmd_diagram(args) -> int:
+    out = FsPath(args.out)
+    if out.suffix.lower() not in DIAGRAM_SUFFIXES:
+        raise ConfigError(f"--out: must end in {' | '.join(DIAGRAM_SUFFIXES)}, got {args.out!r}")
+    if out.is_dir():
+        raise ConfigError(f"--out: must be a file name, got the folder {args.out}")
     scenario = load_scenario(args.scenario, args.set or [])
     from mpfc_drake.diagram import make_diagram
 
     parts = make_diagram(scenario)
     dot = parts.diagram.GetGraphvizString(max_depth=1)
-    out = FsPath(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"--out: cannot create {out.parent} ({e.strerror})") from None
     if out.suffix == ".dot":
-        out.write_text(dot)
+        data = dot.encode()
     else:
         import pydot
 
         (graph,) = pydot.graph_from_dot_data(dot)
-        fmt = out.suffix.lstrip(".") or "png"
+        fmt = out.suffix.lstrip(".").lower()
         try:
             data = graph.create(format=fmt)
         except FileNotFoundError:
             raise ConfigError("--out: rendering needs Graphviz's `dot` (apt-get install "
                               "graphviz); or give a .dot file name") from None
+    try:
         out.write_bytes(data)
+    except OSError as e:
+        raise ConfigError(f"--out: cannot write {args.out} ({e.strerror})") from None
     print(f"wrote {out}", file=sys.stderr)
     return 0
 
@@ -90,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--meshcat", action="store_true",
                    help="save a Meshcat recording as DIR/meshcat.html")
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing non-empty --out folder whole")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("list", help="list the scenarios in diagrams/")
@@ -124,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

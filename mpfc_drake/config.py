@@ -694,6 +694,17 @@ def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
     return scenario_from_dict(data, overrides)
 
 
+def set_duration(scenario: Scenario, duration: float | None, key: str = "--duration") -> None:
+    """Replace simulation.duration by a command-line ``duration`` [s] (None: keep it) and
+    check the scenario again (the run bounds depend on it)."""
+    if duration is None:
+        return
+    _require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
+             f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
+    scenario.simulation.duration = float(duration)
+    scenario.validate()
+
+
 def dump_scenario(scenario: Scenario) -> str:
     """The resolved scenario as YAML (every key, defaults included)."""
     return yaml_dump_typed(scenario)

@@ -21,6 +21,17 @@ def exerted_force(log: dict, direction: ForceDirection, key: str = "f_contact") 
     return -np.sum(d * log[key], axis=1)
 
 
+SATURATION_RTOL = 1e-3
+"""A torque counts as saturated within this fraction of its bound: |u_i| >= (1 - tol) u_max,i."""
+
+
+def saturated_samples(u: np.ndarray, u_bound) -> np.ndarray:
+    """Per row: True where some |u_i| is at its bound (within SATURATION_RTOL). The one
+    definition for every controller kind (NMPC, impedance), applied to the logged u."""
+    ub = np.asarray(u_bound, dtype=float)
+    return np.any(np.abs(np.asarray(u)) >= (1.0 - SATURATION_RTOL) * ub, axis=-1)
+
+
 #: The numeric metrics of summarize() plus those simulate() adds (a test keeps them in step):
 #: what ``mpfc-drake sweep --metric`` may plot.
 NUMERIC_METRICS = (
@@ -67,7 +78,7 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "solve_time_p99_s": float(np.percentile(solve, 99)),
         "solve_time_max_s": float(np.max(solve)),
         "solver_failures": int(np.sum(log["solver_ok"] < 0.5)),
-        "torque_saturations": int(log["saturated_count"][-1]) if len(t) else 0,
+        "torque_saturations": int(np.sum(saturated_samples(log["u"], ub))),
         # rti: samples whose QP needed the library solver (not the KKT-certified active set)
         "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),
     }

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
 
-from mpfc_drake.config import Scenario, dump_scenario
+from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.diagram import DiagramParts, make_diagram
 from mpfc_drake.metrics import summarize
 from mpfc_drake.systems.controller_base import DIAGNOSTICS
@@ -58,7 +63,8 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
     """
     data = {n: lg.FindLog(context) for n, lg in parts.loggers.items()}
     times = data["state"].sample_times()
-    K = len(times) - 1
+    # An interrupted run: every logger has published the same samples; be safe anyway.
+    K = max(0, min(d.num_samples() for d in data.values()) - 1)
     phys = {n: d.data()[:, :K].T for n, d in data.items()}
     samp = {n: d.data()[:, 1:K + 1].T for n, d in data.items()}
     diag = samp["diagnostics"]
@@ -106,42 +112,140 @@ def simulate(scenario: Scenario, duration: float | None = None, progress: bool =
 
         bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
     done = 0
-    for i in range(1, chunks + 1):
-        k = (steps + 1) * i // chunks
-        simulator.AdvanceTo(k * period)  # event times derived from integers, not accumulated
-        if bar is not None:
-            bar.update(min(k, steps) - done)
-            done = min(k, steps)
+    with _SigintFlag() as interrupt:
+        # The monitor ends AdvanceTo at the next integrator step once SIGINT has arrived.
+        simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
+            parts.diagram, "interrupted")
+                              if interrupt.is_set() else EventStatus.DidNothing())
+        for i in range(1, chunks + 1):
+            k = (steps + 1) * i // chunks
+            simulator.AdvanceTo(k * period)  # event times derived from integers, not accumulated
+            if interrupt.is_set():
+                break
+            if bar is not None:
+                bar.update(min(k, steps) - done)
+                done = min(k, steps)
+        simulator.clear_monitor()
+    interrupted = interrupt.is_set()
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - start
     if meshcat is not None:
         parts.meshcat_visualizer.StopRecording()
         parts.meshcat_visualizer.PublishRecording()
-    assert abs(simulator.get_context().get_time() - t_end) < 1e-9
+    if not interrupted:
+        assert abs(simulator.get_context().get_time() - t_end) < 1e-9
     log = collect_log(parts, simulator.get_context())
-    summary = summarize(log, scenario, parts.direction)
+    if len(log["t"]) >= 2:
+        summary = summarize(log, scenario, parts.direction)
+    else:  # interrupted before two samples: no metrics
+        summary = {"scenario": scenario.name, "steps": int(len(log["t"]))}
     summary["wall_time_s"] = wall
-    summary["real_time_factor"] = float(duration / wall) if wall > 0 else None
+    summary["real_time_factor"] = float(log["t"][-1] / wall) if wall > 0 and len(
+        log["t"]) else None
+    summary["interrupted"] = interrupted
     return SimulationResult(log, summary, parts, wall)
 
 
+class _SigintFlag:
+    """While active (in the main thread), the first SIGINT sets a flag instead of raising
+    KeyboardInterrupt, so the simulation stops at a step and keeps its log; a second SIGINT
+    raises as usual."""
+
+    def __init__(self):
+        self._event = threading.Event()
+        self._previous = None
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def _handler(self, signum, frame):
+        if self._event.is_set():
+            raise KeyboardInterrupt
+        self._event.set()
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
+def strict_json(value):
+    """``value`` with every non-finite float replaced by None (JSON null), recursively."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def dumps_summary(summary: dict) -> str:
+    """summary.json's text: strict JSON (null, never NaN or Infinity)."""
+    return json.dumps(strict_json(summary), indent=2, allow_nan=False)
+
+
+def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False,
+                  key: str = "--out") -> FsPath:
+    """Check before any work that ``out_dir`` can receive a run: not a file, empty or absent
+    (or ``overwrite``), and a writable folder beside it (for the temporary folder)."""
+    out = FsPath(out_dir).absolute()
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{key}: must be a folder, got the existing file {out_dir}")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise ConfigError(f"{key}: {out_dir} exists and is not empty; give --overwrite to "
+                          "replace it whole")
+    ancestor = out.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"{key}: {ancestor} is a file, not a folder")
+    try:  # as root, os.access says yes to a read-only folder: try it
+        os.rmdir(tempfile.mkdtemp(prefix=".probe-", dir=ancestor))
+    except OSError as e:
+        raise ConfigError(f"{key}: cannot write in {ancestor} ({e.strerror})") from None
+    return out
+
+
 def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.PathLike,
-                extra_files: dict[str, bytes] | None = None) -> FsPath:
-    """Write DIR/log.npz, DIR/summary.json and DIR/scenario.yaml; files are written in a
-    temporary folder beside DIR and moved into place, so nothing is half-written."""
+                extra_files: dict[str, bytes] | None = None,
+                writers: Iterable[Callable[[FsPath], object]] = (),
+                overwrite: bool = False) -> FsPath:
+    """Write DIR/log.npz, DIR/summary.json, DIR/scenario.yaml, ``extra_files`` and what each
+    of ``writers(folder)`` writes (figures) into a temporary folder beside DIR, then rename
+    it into place whole: DIR holds either the old run or the new one, never a mix. An
+    existing non-empty DIR is replaced only with ``overwrite``."""
     out = FsPath(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = FsPath(tempfile.mkdtemp(prefix=".tmp-", dir=out.parent))
+    tmp = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700
         np.savez(tmp / "log.npz", **result.log)
-        (tmp / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+        (tmp / "summary.json").write_text(dumps_summary(result.summary) + "\n")
         (tmp / "scenario.yaml").write_text(dump_scenario(scenario))
         for name, content in (extra_files or {}).items():
             (tmp / name).write_bytes(content)
-        out.mkdir(parents=True, exist_ok=True)
-        for f in tmp.iterdir():
-            os.replace(f, out / f.name)
+        for write in writers:
+            write(tmp)
+        if out.is_dir() and any(out.iterdir()):
+            if not overwrite:
+                raise ConfigError(f"--out: {out} exists and is not empty; give --overwrite")
+            old = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.replace(out, old)  # onto the empty placeholder
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)  # also onto an empty folder
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
