@@ -3,19 +3,23 @@
 Every run is ``load_scenario(SCENARIO, --set overrides + grid overrides)`` then
 ``simulate``. All runs' scenarios are loaded and checked before anything runs, so a bad key
 or value stops the sweep with one line naming the key. The runs then go to a pool of
-processes (``concurrent.futures`` with the ``spawn`` start method: pydrake and ``fork`` do
-not mix) or to a Dask cluster (a local one started here, or ``--scheduler ADDRESS``).
+processes (each run in a fresh Python process of its own, so a native crash or a hang fails
+only its row; ``--run-timeout S`` kills a run after S seconds of wall time) or to a Dask
+cluster (a local one started here, or ``--scheduler ADDRESS``). SIGINT or SIGTERM stops every
+worker within seconds and keeps the finished rows (exit 130 / 143).
 
 Outputs in ``--out DIR``:
 
 * ``runs/<run_id>/``: each run's log.npz, summary.json and scenario.yaml (``save_result``);
 * ``results.csv``: one row per run (run_id, the grid keys, seed, status, error, then the
-  summary metrics), rewritten atomically as results arrive;
+  summary metrics), appended (and flushed) as each run finishes, rewritten atomically in run
+  order with every metric column at the end;
 * ``summary.png``: a metric against the first grid key, one line per value of the second;
 * ``sweep.json``: the sweep's arguments and run list.
 
 A run that raises is recorded as ``status=error`` with its exception; the sweep goes on and
-the command exits with 1 if any run failed.
+the command exits with 1 if any run failed. An existing non-empty ``--out`` is refused
+unless ``--overwrite`` (which removes the old runs first: no stale run folders).
 """
 
 from __future__ import annotations
@@ -25,24 +29,43 @@ import itertools
 import json
 import math
 import os
+import shutil
+import signal
+import subprocess
 import sys
 import tempfile
+import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 from typing import Any
 
-import yaml
-
-from mpfc_drake.config import ConfigError, load_scenario, resolve_scenario_path
+from mpfc_drake.config import (
+    ConfigError,
+    load_scenario,
+    load_yaml,
+    resolve_scenario_path,
+    set_duration,
+)
 from mpfc_drake.metrics import NUMERIC_METRICS
 
 EXECUTORS = ("processes", "dask")
+STREAM_METRICS = ("scenario", "controller", "solver", *NUMERIC_METRICS, "interrupted")
+"""results.csv's metric columns while the sweep runs (the final rewrite adds any other)."""
 FIXED_COLUMNS = ("run_id", "status", "error")
 DEFAULT_FORCE_METRIC = "mean_force_last_quarter_N"
 DEFAULT_PATH_METRIC = "mean_path_error_after_0.1s_m"
 SEED_KEY = "force_sensor.seed"
 CONNECT_TIMEOUT = "10s"  # to a --scheduler
+KILL_GRACE_S = 2.0
+"""Seconds a worker gets between SIGTERM and SIGKILL when the sweep stops it."""
+POLL_S = 0.05
+"""How often the processes executor looks at its workers [s]."""
+ROW_MARK = "MPFC_SWEEP_ROW "
+"""Prefix of the line on which a worker process prints its row (JSON)."""
+WORKER_COMMAND = (sys.executable, "-m", "mpfc_drake.sweep", "--worker")
+"""A worker process: reads run_one's arguments (a JSON list) on stdin, prints its row."""
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 # ----------------------------------------------------------------------------- planning
@@ -57,9 +80,10 @@ def parse_grid(text: str) -> tuple[str, list]:
     if not key:
         raise ConfigError(f"--grid {text}: expected dotted.key=[v1, v2, ...]")
     try:
-        values = yaml.safe_load(raw)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"--grid {key}: {raw!r} is not a valid YAML list ({e.problem})") from None
+        values = load_yaml(raw, f"--grid {key}")  # duplicate keys refused, 1e4 a number
+    except ConfigError as e:
+        detail = str(e).split(": ", 1)[-1]
+        raise ConfigError(f"--grid {key}: {raw!r} is not a valid YAML list ({detail})") from None
     if not isinstance(values, list) or not values:
         raise ConfigError(f"--grid {key}: must be a non-empty YAML list like [1, 2], got {raw!r}")
     return key, values
@@ -93,7 +117,7 @@ class RunSpec:
 
 
 def plan_runs(scenario: str, grids: list[tuple[str, list]], sets: list[str],
-              seeds: int | None) -> tuple[list[RunSpec], Any]:
+              seeds: int | None, duration: float | None = None) -> tuple[list[RunSpec], Any]:
     """Every run of the sweep, each scenario loaded and checked (ConfigError on the first bad
     one). Returns the runs and the first run's scenario."""
     keys = [k for k, _ in grids]
@@ -117,6 +141,7 @@ def plan_runs(scenario: str, grids: list[tuple[str, list]], sets: list[str],
         if seed is not None:
             overrides.append(f"{SEED_KEY}={seed}")
         s = load_scenario(scenario, overrides)  # raises ConfigError naming the key
+        set_duration(s, duration)
         if first is None:
             first = s
         runs.append(RunSpec(i, f"run{i:0{width}d}", dict(zip(keys, combo, strict=True)),
@@ -139,8 +164,9 @@ def run_one(scenario: str, overrides: list[str], duration: float | None, run_dir
 
         s = load_scenario(scenario, overrides)
         row["seed"] = int(s.force_sensor.seed)
+        set_duration(s, duration)
         result = simulate(s, duration=duration)
-        save_result(result, s, run_dir)
+        save_result(result, s, run_dir, overwrite=True)
         row.update(status="ok", error="")
         row.update(result.summary)
     except Exception as e:  # noqa: BLE001 - every failure becomes an error row
@@ -157,13 +183,15 @@ def error_text(e: BaseException) -> str:
 
 
 class Results:
-    """The rows so far; ``write`` rewrites DIR/results.csv atomically."""
+    """The rows so far. ``add`` appends a row to DIR/results.csv and flushes it (the file
+    grows as runs finish); ``write`` rewrites it atomically in run order."""
 
     def __init__(self, out: FsPath, runs: list[RunSpec], grid_keys: list[str]):
         self.out = out
         self.runs = runs
         self.grid_keys = grid_keys
         self.rows: dict[int, dict] = {}
+        self._stream_columns: list[str] | None = None
 
     def add(self, run: RunSpec, row: dict) -> None:
         row = dict(row)
@@ -172,6 +200,20 @@ class Results:
         for k, v in run.grid_values.items():
             row.setdefault(k, v)
         self.rows[run.index] = row
+        self._append(row)
+
+    def _append(self, row: dict) -> None:
+        path = self.out / "results.csv"
+        new = self._stream_columns is None
+        if new:  # the header: the fixed columns and the summary's (see NUMERIC_METRICS)
+            self._stream_columns = self.columns_head() + list(STREAM_METRICS)
+        with open(path, "w" if new else "a", newline="") as f:
+            w = csv.writer(f)
+            if new:
+                w.writerow(self._stream_columns)
+            w.writerow([cell(row.get(c)) for c in self._stream_columns])
+            f.flush()
+            os.fsync(f.fileno())
 
     def metric_keys(self) -> list[str]:
         """Summary keys in the order summarize() gives them (first run that has them)."""
@@ -221,24 +263,110 @@ def _as_float(v: Any) -> float | None:
         return None
 
 
-def _iter_processes(jobs: list[tuple[RunSpec, tuple]], workers: int):
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _worker_env() -> dict[str, str]:
+    """The environment of a worker: this process's, with this package first on the path (the
+    worker runs the same code as the sweep, whatever is installed)."""
+    import mpfc_drake
 
-    ctx = multiprocessing.get_context("spawn")  # pydrake and fork may not mix
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    env = os.environ.copy()
+    root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """SIGTERM the worker's process group, SIGKILL it after KILL_GRACE_S."""
+    for sig, wait in ((signal.SIGTERM, KILL_GRACE_S), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            proc.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _tail(f, n: int = 300) -> str:
+    f.seek(0)
+    lines = [ln for ln in f.read().decode(errors="replace").splitlines() if ln.strip()]
+    return " ".join(lines[-1].split())[:n] if lines else ""
+
+
+def _worker_row(returncode: int, out_f, err_f) -> dict:
+    """The row a finished worker printed, or an error row saying how it died."""
+    out_f.seek(0)
+    for line in reversed(out_f.read().decode(errors="replace").splitlines()):
+        if line.startswith(ROW_MARK):
+            return json.loads(line[len(ROW_MARK):])
+    if returncode < 0:
+        try:
+            how = f"crashed ({signal.Signals(-returncode).name})"
+        except ValueError:
+            how = f"crashed (signal {-returncode})"
+    else:
+        how = f"exited with code {returncode}"
+    tail = _tail(err_f)
+    return {"status": "error", "error": f"WorkerError: the run's process {how}"
+            + (f": {tail}" if tail else "")}
+
+
+def _iter_processes(jobs: list[tuple[RunSpec, tuple]], workers: int,
+                    run_timeout: float | None = None):
+    """Each run in a Python process of its own (``python -m mpfc_drake.sweep --worker``), at
+    most ``workers`` at a time; yields (run, row) as each finishes. Closing the generator (or
+    an exception in it) stops every worker still running."""
+    pending = list(jobs)
+    running: dict[subprocess.Popen, tuple] = {}
+    env = _worker_env()
     try:
-        futures = {pool.submit(run_one, *args): run for run, args in jobs}
-        for fut in as_completed(futures):
-            run = futures[fut]
+        while pending or running:
+            while pending and len(running) < workers:
+                run, args = pending.pop(0)
+                out_f, err_f = tempfile.TemporaryFile(), tempfile.TemporaryFile()
+                proc = subprocess.Popen(list(WORKER_COMMAND),
+                                        stdin=subprocess.PIPE, stdout=out_f, stderr=err_f,
+                                        env=env, start_new_session=True)
+                running[proc] = (run, time.monotonic(), out_f, err_f)
+                proc.stdin.write(json.dumps(list(args)).encode())
+                proc.stdin.close()
+            time.sleep(POLL_S)
+            for proc in list(running):
+                run, started, out_f, err_f = running[proc]
+                if proc.poll() is None:
+                    if run_timeout is None or time.monotonic() - started <= run_timeout:
+                        continue
+                    _stop(proc)
+                    row = {"status": "error",
+                           "error": f"TimeoutError: stopped after --run-timeout {run_timeout:g} s"}
+                else:
+                    row = _worker_row(proc.returncode, out_f, err_f)
+                del running[proc]
+                out_f.close()
+                err_f.close()
+                yield run, row
+    finally:
+        procs = list(running)
+        for proc in procs:  # SIGTERM all first, then wait: stopping takes one grace period
             try:
-                yield run, fut.result()
-            except Exception as e:  # noqa: BLE001 - e.g. a worker process died
-                yield run, {"status": "error", "error": error_text(e)}
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+                os.killpg(proc.pid, signal.SIGTERM)
+            except (ProcessLookupError, PermissionError):
+                pass
+        for proc in procs:
+            _stop(proc)
+            for f in running[proc][2:]:
+                f.close()
+
+
+def _worker_main() -> int:
+    """``python -m mpfc_drake.sweep --worker``: run_one on the JSON argument list read from
+    stdin; print the row on one ROW_MARK line."""
+    args = json.loads(sys.stdin.read())
+    row = run_one(*args)
+    sys.stdout.write(ROW_MARK + json.dumps(row) + "\n")
+    sys.stdout.flush()
+    return 0
 
 
 def _connect_dask(workers: int, n_runs: int, scheduler: str | None):
@@ -377,18 +505,35 @@ def _validate_args(args) -> None:
         raise ConfigError(f"--duration: must be > 0, got {args.duration}")
     if not args.grid:
         raise ConfigError("--grid: give at least one dotted.key=[v1, v2, ...]")
+    if args.run_timeout is not None:
+        if not (math.isfinite(args.run_timeout) and args.run_timeout > 0):
+            raise ConfigError(f"--run-timeout: must be a number of seconds > 0, "
+                              f"got {args.run_timeout}")
+        if args.executor != "processes":
+            raise ConfigError("--run-timeout: only with --executor processes")
     if args.metric is not None and args.metric not in NUMERIC_METRICS:
         raise ConfigError(f"--metric {args.metric}: not a summary metric; allowed: "
                           + ", ".join(NUMERIC_METRICS))
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like SIGINT so the sweep stops its workers and keeps its rows."""
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated
+
+
 def _cmd_sweep(args) -> int:
     from tqdm import tqdm
 
+    from mpfc_drake.simulate import check_out_dir
+
     _validate_args(args)
+    check_out_dir(args.out, args.overwrite)  # a file, a non-empty folder, unwritable: stop now
     grids = [parse_grid(text) for text in args.grid]
     scenario_file = str(resolve_scenario_path(args.scenario).resolve())  # workers' cwd may differ
-    runs, first = plan_runs(scenario_file, grids, args.set or [], args.seeds)
+    runs, first = plan_runs(scenario_file, grids, args.set or [], args.seeds, args.duration)
     if args.seeds is not None and first.force_sensor.noise_std == 0.0:
         print("note: force_sensor.noise_std is 0, so the seeds change nothing", file=sys.stderr)
     metric = args.metric or (DEFAULT_FORCE_METRIC if first.environment.kind != "none"
@@ -398,6 +543,8 @@ def _cmd_sweep(args) -> int:
     dask = _connect_dask(workers, len(runs), args.scheduler) if args.executor == "dask" else None
     try:
         out = FsPath(args.out).resolve()
+        if args.overwrite and out.is_dir():
+            shutil.rmtree(out)  # replaced whole: no stale run folders or rows
         (out / "runs").mkdir(parents=True, exist_ok=True)
         grid_keys = [k for k, _ in grids]
         (out / "sweep.json").write_text(json.dumps({
@@ -414,19 +561,30 @@ def _cmd_sweep(args) -> int:
     results = Results(out, runs, grid_keys)
     jobs = [(r, (scenario_file, r.overrides, args.duration, str(out / "runs" / r.run_id),
                  r.run_id, r.grid_values)) for r in runs]
-    stream = _iter_processes(jobs, workers) if dask is None else _iter_dask(jobs, *dask)
+    stream = (_iter_processes(jobs, workers, args.run_timeout) if dask is None
+              else _iter_dask(jobs, *dask))
 
     bar = tqdm(total=len(runs), unit="run", desc="sweep", file=sys.stderr)
+    stopped_by = None
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         for run, row in stream:
             results.add(run, row)
-            results.write()
             bar.update(1)
             bar.set_postfix(errors=results.n_errors(), refresh=False)
+    except KeyboardInterrupt as e:
+        stopped_by = signal.SIGTERM if isinstance(e, _Terminated) else signal.SIGINT
     finally:
         bar.close()
-        stream.close()  # on an interrupt: cancel what is left, close the pool / cluster
+        stream.close()  # on an interrupt: stop every worker, close the pool / cluster
+        signal.signal(signal.SIGTERM, previous)
+        for tmp in (out / "runs").glob(".*.tmp-*"):  # a stopped run's unfinished folder
+            shutil.rmtree(tmp, ignore_errors=True)
     csv_path = results.write()
+    if stopped_by is not None:
+        print(f"interrupted ({stopped_by.name}): stopped the workers; {csv_path} keeps the "
+              f"{len(results.rows)} finished of {len(runs)} runs", file=sys.stderr)
+        return EXIT_SIGNAL[stopped_by]
 
     ok_rows = [r for r in results.rows.values() if r.get("status") == "ok"]
     metric_keys = results.metric_keys()
@@ -471,5 +629,14 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--metric", default=None,
                    help=f"metric of summary.png (default {DEFAULT_FORCE_METRIC} with an "
                         f"environment, else {DEFAULT_PATH_METRIC})")
+    p.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                   help="stop a run after S seconds of wall time (an error row); "
+                        "--executor processes only")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing non-empty --out folder whole")
     p.set_defaults(func=_cmd_sweep)
+
+
+if __name__ == "__main__" and sys.argv[1:] == ["--worker"]:
+    sys.exit(_worker_main())

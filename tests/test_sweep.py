@@ -138,5 +138,6 @@ def test_numeric_metrics_are_the_numeric_keys_of_a_summary():
     from mpfc_drake.simulate import simulate
 
     summary = simulate(load_scenario("impedance_wall"), duration=0.15).summary
-    numeric = {k for k, v in summary.items() if isinstance(v, (int, float))}
+    numeric = {k for k, v in summary.items()
+               if isinstance(v, (int, float)) and not isinstance(v, bool)}  # not interrupted
     assert numeric == set(NUMERIC_METRICS)

@@ -7,7 +7,10 @@ part of the 0.5 ms budget of a controller step. Compiled once with the system C 
 and called through ctypes on fixed numpy buffers, a call costs a few microseconds.
 
 The shared library is cached by the hash of its C source (in $MPFC_DRAKE_CACHE, default
-~/.cache/mpfc_drake). Without a C compiler the function runs in CasADi's virtual machine
+~/.cache/mpfc_drake), with the sha256 of the library itself beside it (NAME.so.sha256): a
+truncated or corrupted library (which would crash the process when loaded) fails the check
+and is rebuilt. An unwritable cache falls back to a per-user temporary one, with one
+warning. Without a C compiler the function runs in CasADi's virtual machine
 (same numbers, slower), and a warning says so once.
 """
 
@@ -27,10 +30,55 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 _warned = False
+_cache_warned = False
 
 
 def cache_dir() -> Path:
     return Path(os.environ.get("MPFC_DRAKE_CACHE", Path.home() / ".cache" / "mpfc_drake"))
+
+
+def _writable(folder: Path) -> bool:
+    """Whether ``folder`` exists (created if needed) and accepts a new file (tried: as root,
+    os.access says yes to a read-only file system)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+        return True
+    except OSError:
+        return False
+
+
+def writable_cache_dir() -> Path:
+    """cache_dir() if writable, else a per-user temporary cache (one warning per process)."""
+    global _cache_warned
+    folder = cache_dir()
+    if _writable(folder):
+        return folder
+    fallback = Path(tempfile.gettempdir()) / f"mpfc_drake_cache_{os.getuid()}"
+    if not _cache_warned:
+        log.warning("cache %s is not writable: compiled models go to %s", folder, fallback)
+        _cache_warned = True
+    fallback.mkdir(mode=0o700, parents=True, exist_ok=True)
+    return fallback
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _verified(target: Path) -> bool:
+    """The cached library exists and matches the sha256 stored beside it."""
+    stamp = target.with_name(target.name + ".sha256")
+    try:
+        return target.is_file() and stamp.read_text().strip() == _file_sha256(target)
+    except OSError:
+        return False
 
 
 def _compiler() -> str | None:
@@ -48,21 +96,21 @@ def _build(function: ca.Function) -> ctypes.CDLL | None:
     gen.add(function)
     source = gen.dump()
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    target = cache_dir() / f"{name}_{digest}.so"
-    if not target.exists():
-        cc = _compiler()
-        if cc is None:
-            if not _warned:
-                log.warning("no C compiler found: the RTI model runs in CasADi's VM (slower)")
-                _warned = True
-            return None
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-        except OSError:  # an unwritable home: a per-user temporary cache
-            target = Path(tempfile.gettempdir()) / f"mpfc_drake_{os.getuid()}" / target.name
-            target.parent.mkdir(parents=True, exist_ok=True)
-        if not target.exists() and not _compile(cc, name, source, target):
-            return None
+    filename = f"{name}_{digest}.so"
+    target = cache_dir() / filename
+    if _verified(target):
+        return ctypes.CDLL(str(target))
+    cc = _compiler()
+    if cc is None:
+        if not _warned:
+            log.warning("no C compiler found: the RTI model runs in CasADi's VM (slower)")
+            _warned = True
+        return None
+    target = writable_cache_dir() / filename
+    if target.exists() and not _verified(target):
+        log.warning("cached %s fails its sha256 check: rebuilding it", target)
+    if not _verified(target) and not _compile(cc, name, source, target):
+        return None
     return ctypes.CDLL(str(target))
 
 
@@ -78,8 +126,14 @@ def _compile(cc: str, name: str, source: str, target: Path) -> bool:
                         proc.stderr.strip()[:200])
             return False
         part = target.parent / f"{target.name}.{os.getpid()}.part"
+        stamp = target.with_name(target.name + ".sha256")
+        stamp_part = target.parent / f"{stamp.name}.{os.getpid()}.part"
         shutil.move(str(out), str(part))
-        os.replace(part, target)  # atomic: a concurrent build never loads half a file
+        stamp_part.write_text(_file_sha256(part) + "\n")
+        # atomic renames: a concurrent build never loads half a file; the stamp goes first,
+        # so a reader that sees the new library can check it
+        os.replace(stamp_part, stamp)
+        os.replace(part, target)
     return True
 
 
