@@ -107,7 +107,8 @@ def _build(function: ca.Function) -> ctypes.CDLL | None:
             _warned = True
         return None
     target = writable_cache_dir() / filename
-    if target.exists() and not _verified(target):
+    stamp = target.with_name(target.name + ".sha256")
+    if target.exists() and stamp.exists() and not _verified(target):
         log.warning("cached %s fails its sha256 check: rebuilding it", target)
     if not _verified(target) and not _compile(cc, name, source, target):
         return None

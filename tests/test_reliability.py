@@ -1,0 +1,327 @@
+"""Issue 18, inputs and outputs: bad input refused before any work (one line, exit 2), outputs
+checked before the run and written whole, SIGINT keeping the log, strict JSON, the compiled
+model cache, torque saturations for every controller."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpfc_drake import config
+from mpfc_drake.cli import main
+from mpfc_drake.config import ConfigError, load_scenario
+from mpfc_drake.simulate import dumps_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    return err[0]
+
+
+# ----------------------------------------------------------------------------- refusals
+
+REFUSED = [
+    # NaN or inf anywhere
+    ("robot.initial_q=[.nan, 0.5]", "robot.initial_q[0]"),
+    ("admittance.axis=[.inf, 0]", "admittance.axis[0]"),
+    ("controller.theta_final=.nan", "controller.theta_final"),
+    ("environment.radius_variation_lobes=-.inf", "environment.radius_variation_lobes"),
+    ("path.points=[[0.4, .nan], [0.45, 0.5], [0.5, 0.55]]", "path.points[0][1]"),
+    ("controller.weights_w=[1e300, 1, 1]", "controller.weights_w[0]"),
+    # bounds that keep the run's cost finite
+    ("controller.horizon_steps=333", "controller.horizon_steps"),
+    ("environment.stiffness_frequency=1e6", "environment.stiffness_frequency"),
+    ("simulation.max_step=1e-9", "simulation.max_step"),
+    ("simulation.plant_time_step=1e-9", "simulation.plant_time_step"),
+    ("controller.integrator_substeps=1e5", "controller.integrator_substeps"),
+    ("controller.max_iterations=1e7", "controller.max_iterations"),
+    ("controller.period=1e-7", "controller.period"),
+    ("simulation.accuracy=1e-15", "simulation.accuracy"),
+    ("environment.stiffness=1e12", "environment.stiffness"),
+    ("environment.friction_smoothing_velocity=1e-12", "environment.friction_smoothing_velocity"),
+    ("force_sensor.delay_steps=1e9", "force_sensor.delay_steps"),
+    ("force_sensor.delay_steps=1000", "force_sensor.delay_steps"),  # 3 s: the whole run
+    ("simulation.duration=1e5", "simulation.duration"),
+    ("force_sensor.seed=-1", "force_sensor.seed"),
+    # the start inside the bounds, a pressing force
+    ("robot.initial_q=[3.0, 0.5]", "robot.initial_q"),
+    ("admittance.desired_force=-10", "admittance.desired_force"),
+    # types: a string is never read as a list of its characters
+    ("controller.u_bound='99'", "controller.u_bound"),
+    ("controller.u_bound=99", "controller.u_bound"),
+    ("controller.period=[0.003]", "controller.period"),
+    ("controller.kind=3", "controller.kind"),
+    ("robot.elbow=true", "robot.elbow"),
+    ("velocity_estimator.enabled=1", "velocity_estimator.enabled"),
+    ("path=3", "path"),
+    ("controller.weights_w={a: 1, a: 2}", "a: duplicate key"),
+]
+
+
+@pytest.mark.parametrize("override, key", REFUSED)
+def test_refused_before_any_work_with_one_line(tmp_path, capsys, override, key):
+    out = tmp_path / "run"
+    rc = main(["simulate", "circle_force", "--set", override, "--out", str(out)])
+    assert rc == 2
+    assert one_error_line(capsys).startswith(f"error: {key}")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_one_e_nine_is_a_number_and_valid_values_still_load():
+    s = load_scenario("circle_force", ["environment.stiffness=1e4", "controller.u_bound=[9, 5]",
+                                       "force_sensor.delay_steps=10.0"])
+    assert s.environment.stiffness == 1e4 and s.controller.u_bound == [9.0, 5.0]
+    assert s.force_sensor.delay_steps == 10 and isinstance(s.force_sensor.delay_steps, int)
+    assert load_scenario("ball_zero_force").admittance.desired_force == 0.0  # Fig. 5.18
+
+
+@pytest.mark.parametrize("duration", ["nan", "inf", "-1", "0", "1e9"])
+def test_bad_duration(tmp_path, capsys, duration):
+    assert main(["simulate", "impedance_circle", "--duration", duration,
+                 "--out", str(tmp_path / "r")]) == 2
+    assert one_error_line(capsys).startswith("error: --duration")
+
+
+def test_duration_shorter_than_the_delay(tmp_path, capsys):
+    assert main(["simulate", "force_delay", "--duration", "0.01",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert one_error_line(capsys).startswith("error: force_sensor.delay_steps")
+
+
+def _write(path: Path, content) -> Path:
+    (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
+    return path
+
+
+@pytest.mark.parametrize("name, content, needle", [
+    ("empty.yaml", "", "empty"),
+    ("comments.yaml", "# nothing\n", "empty"),
+    ("dup.yaml", "path:\n  kind: circle\npath:\n  radius: 0.1\n", "path: duplicate key"),
+    ("dupinner.yaml", "path:\n  radius: 0.1\n  radius: 0.2\n", "radius: duplicate key"),
+    ("binary.yaml", b"\x7fELF\x00\x01\x02", "binary"),
+    ("latin1.yaml", b"description: \xff\xfe\n", "UTF-8"),
+    ("list.yaml", "- 1\n- 2\n", "must be a mapping"),
+    ("scalar.yaml", "42\n", "must be a mapping"),
+    ("bad.yaml", "path: [\n", "not valid YAML"),
+])
+def test_bad_scenario_files(tmp_path, capsys, name, content, needle):
+    f = _write(tmp_path / name, content)
+    assert main(["simulate", str(f), "--out", str(tmp_path / "r")]) == 2
+    line = one_error_line(capsys)
+    assert needle in line, line
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_directory_named_yaml(tmp_path, capsys):
+    (tmp_path / "x.yaml").mkdir()
+    assert main(["simulate", str(tmp_path / "x.yaml"), "--out", str(tmp_path / "r")]) == 2
+    assert "is not a file" in one_error_line(capsys)
+
+
+@pytest.mark.parametrize("name", ["d.xyz", "d", "d.yaml"])
+def test_diagram_out_suffix(tmp_path, capsys, name):
+    assert main(["diagram", "impedance_circle", "--out", str(tmp_path / name)]) == 2
+    assert one_error_line(capsys).startswith("error: --out: must end in .dot | .png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_spline_points_checked_before_drake():
+    from mpfc_drake.paths import Spline
+
+    with pytest.raises(ConfigError, match="path.points"):
+        Spline([[0.4, math.nan], [0.45, 0.5], [0.5, 0.55]])
+    with pytest.raises(ConfigError, match="path.points"):
+        Spline([[0.4, 0.5], [0.45, 0.5]])
+
+
+def test_limits_are_documented_constants():
+    for name in ("MAX_HORIZON_STEPS", "MAX_INTEGRATOR_SUBSTEPS", "MIN_INTEGRATOR_STEP_S",
+                 "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES"):
+        assert getattr(config, name) > 0
+        assert f"\n{name} = " in Path(config.__file__).read_text()
+
+
+# ----------------------------------------------------------------------------- outputs
+
+def simulate_cli(out: Path, *extra: str) -> int:
+    return main(["simulate", "impedance_wall", "--duration", "0.03", "--out", str(out), *extra])
+
+
+def test_out_an_existing_file(tmp_path, capsys):
+    f = _write(tmp_path / "afile", "keep")
+    assert simulate_cli(f) == 2
+    assert "must be a folder" in one_error_line(capsys)
+    assert f.read_text() == "keep"
+
+
+def test_out_unwritable(capsys):
+    assert simulate_cli(Path("/proc/mpfc-no-such/run")) == 2
+    assert "cannot write" in one_error_line(capsys)
+
+
+def test_out_read_only_folder(tmp_path, capsys):
+    if os.geteuid() == 0:
+        pytest.skip("root writes into a read-only folder")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        assert simulate_cli(ro / "run") == 2
+        assert "cannot write" in one_error_line(capsys)
+    finally:
+        ro.chmod(0o755)
+
+
+def test_non_empty_out_refused_then_replaced_whole_with_overwrite(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    _write(out / "force.png", "stale figure of an earlier run")
+    assert simulate_cli(out) == 2
+    assert "--overwrite" in one_error_line(capsys)
+    assert (out / "force.png").exists()
+    assert simulate_cli(out, "--overwrite") == 0
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "scenario.yaml", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary folder left
+
+
+def test_a_failure_while_saving_leaves_the_old_run(tmp_path):
+    from mpfc_drake.simulate import save_result, simulate
+
+    s = load_scenario("impedance_wall")
+    result = simulate(s, duration=0.03)
+    out = save_result(result, s, tmp_path / "run")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def failing_writer(folder):
+        (folder / "half.png").write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        save_result(result, s, out, writers=[failing_writer], overwrite=True)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_summary_is_strict_json():
+    text = dumps_summary({"a": math.nan, "b": [math.inf, 1.0], "c": np.float64(-np.inf),
+                          "d": np.int64(3), "e": "ok"})
+    assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": None, "d": 3, "e": "ok"}
+
+
+def test_sigint_saves_the_log_so_far_and_exits_130(tmp_path):
+    out = tmp_path / "run"
+    err = tmp_path / "stderr.txt"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with open(err, "w") as ferr:
+        proc = subprocess.Popen([sys.executable, "-m", "mpfc_drake.cli", "simulate",
+                                 "impedance_circle", "--duration", "60", "--progress",
+                                 "--out", str(out)], stdout=subprocess.PIPE, stderr=ferr,
+                                env=env, cwd=tmp_path)
+        try:
+            deadline = time.monotonic() + 120
+            while "step" not in err.read_text() and time.monotonic() < deadline:
+                time.sleep(0.2)  # the progress bar: the simulation has started
+            time.sleep(0.5)
+            proc.send_signal(signal.SIGINT)
+            stdout, _ = proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+    assert proc.returncode == 130, err.read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    log = np.load(out / "log.npz")
+    assert 0 < summary["steps"] == len(log["t"]) and log["t"][-1] < 60
+    assert json.loads(stdout)["interrupted"] is True
+    assert "interrupted at t =" in err.read_text()
+
+
+# ----------------------------------------------------------------------------- saturation
+
+def test_saturated_samples_one_definition():
+    from mpfc_drake.metrics import saturated_samples
+
+    u = np.array([[6.0, 0.0], [-5.999, 1.0], [3.0, -3.0], [5.9, 2.9]])
+    assert saturated_samples(u, [6.0, 3.0]).tolist() == [True, True, True, False]
+
+
+@pytest.mark.parametrize("name", ["circle_force_tight", "impedance_circle"])
+def test_torque_saturations_counted_for_every_controller(name):
+    from mpfc_drake.metrics import saturated_samples
+    from mpfc_drake.simulate import simulate
+
+    s = load_scenario(name, ["controller.u_bound=[1.0, 0.5]"])  # tight: saturates at once
+    result = simulate(s, duration=0.1)
+    n = result.summary["torque_saturations"]
+    assert n == int(np.sum(saturated_samples(result.log["u"], s.controller.u_bound)))
+    assert n > 0
+
+
+# ----------------------------------------------------------------------------- cache
+
+@pytest.fixture
+def tiny_function():
+    ca = pytest.importorskip("casadi")
+    from mpfc_drake.ocp.codegen import _compiler
+
+    if _compiler() is None:
+        pytest.skip("no C compiler")
+    x = ca.SX.sym("x", 2)
+    return ca.Function(f"mpfc_cache_test_{os.getpid()}", [x], [ca.densify(x * x)])
+
+
+_TINY = """
+import casadi as ca, numpy as np
+from mpfc_drake.ocp.codegen import CompiledFunction
+x = ca.SX.sym("x", 2)
+f = CompiledFunction(ca.Function("mpfc_cache_test", [x], [ca.densify(x * x)]))
+assert f.compiled
+print(f(np.array([2.0, 3.0]))[0].ravel().tolist())
+"""
+
+
+def _tiny_process(cache: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPFC_DRAKE_CACHE=str(cache))
+    return subprocess.run([sys.executable, "-c", _TINY], capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+def test_a_corrupted_cached_library_is_detected_and_rebuilt(tmp_path, tiny_function):
+    """A process that loads a truncated library dies of a bus error: the next process must
+    detect it by its sha256 and rebuild it instead."""
+    from mpfc_drake.ocp import codegen
+
+    first = _tiny_process(tmp_path)
+    assert first.returncode == 0 and first.stdout.strip() == "[4.0, 9.0]", first.stderr
+    (so,) = tmp_path.glob("*.so")
+    stamp = so.with_name(so.name + ".sha256")
+    good = so.read_bytes()
+    assert stamp.read_text().strip() == codegen._file_sha256(so)
+    so.write_bytes(good[: len(good) // 3])
+    second = _tiny_process(tmp_path)
+    assert second.returncode == 0 and second.stdout.strip() == "[4.0, 9.0]", second.stderr
+    assert "fails its sha256 check" in second.stderr
+    assert codegen._file_sha256(so) == stamp.read_text().strip()
+
+
+def test_an_unwritable_cache_falls_back_to_a_temporary_one(monkeypatch, caplog, tiny_function):
+    from mpfc_drake.ocp import codegen
+
+    monkeypatch.setenv("MPFC_DRAKE_CACHE", "/proc/mpfc-no-such-cache")
+    monkeypatch.setattr(codegen, "_cache_warned", False)
+    f = codegen.CompiledFunction(tiny_function)
+    assert f.compiled
+    codegen.CompiledFunction(tiny_function)
+    warnings = [r for r in caplog.records if "is not writable" in r.getMessage()]
+    assert len(warnings) == 1
