@@ -1,0 +1,175 @@
+"""``mpfc-drake sweep`` executor: each run isolated in its own process, --run-timeout, rows
+appended as runs finish, SIGINT / SIGTERM stopping every worker, --out checks.
+
+The workers here are stand-ins (WORKER_COMMAND replaced by a small script that reads the
+same JSON arguments) that finish at once, abort (a native crash) or hang ignoring SIGTERM,
+chosen by environment.stiffness: the executor, not the simulation, is under test (the real
+worker is exercised by tests/test_sweep.py).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from mpfc_drake import sweep
+from mpfc_drake.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+FAKE_WORKER = textwrap.dedent('''
+    import json, os, signal, sys, time
+    args = json.loads(sys.stdin.read())
+    k = [float(o.split("=", 1)[1]) for o in args[1] if o.startswith("environment.stiffness=")][0]
+    pids = os.environ.get("MPFC_TEST_PIDS")
+    if pids:
+        open(os.path.join(pids, str(os.getpid())), "w").close()
+    if k == 6000:
+        os.abort()  # a native crash
+    if k >= 7000:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # hangs, deaf to SIGTERM
+        time.sleep(600)
+    row = {"run_id": args[4], "status": "ok", "error": "", "mean_force_last_quarter_N": k / 1e3}
+    print("MPFC_SWEEP_ROW " + json.dumps(row), flush=True)
+''')
+
+
+@pytest.fixture
+def fake_worker(tmp_path, monkeypatch):
+    script = tmp_path / "fake_worker.py"
+    script.write_text(FAKE_WORKER)
+    monkeypatch.setattr(sweep, "WORKER_COMMAND", (sys.executable, str(script)))
+    return script
+
+
+def rows(out: Path) -> list[dict]:
+    with open(out / "results.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_crash_and_a_hang_fail_only_their_rows(tmp_path, fake_worker, capsys):
+    out = tmp_path / "out"
+    start = time.monotonic()
+    rc = main(["sweep", "impedance_circle", "--grid", "environment.stiffness=[4000, 6000, 7000]",
+               "--workers", "3", "--run-timeout", "1", "--out", str(out)])
+    elapsed = time.monotonic() - start
+    assert rc == 1
+    r = rows(out)
+    assert [x["status"] for x in r] == ["ok", "error", "error"]
+    assert r[0]["mean_force_last_quarter_N"] == "4.0"
+    assert "crashed (SIGABRT)" in r[1]["error"]
+    assert r[2]["error"] == "TimeoutError: stopped after --run-timeout 1 s"
+    assert elapsed < 1 + sweep.KILL_GRACE_S + 20  # the hang is stopped, not waited for
+    assert "2 failed" in capsys.readouterr().err
+
+
+def test_rows_are_appended_as_runs_finish(tmp_path, monkeypatch):
+    results = sweep.Results(tmp_path, [], ["k"])
+    run = sweep.RunSpec(0, "run0", {"k": 1}, 0, [])
+    results.add(run, {"status": "ok", "error": "", "steps": 3})
+    with open(tmp_path / "results.csv", newline="") as f:  # on disk before the next run
+        (row,) = list(csv.DictReader(f))
+    assert row["run_id"] == "run0" and row["steps"] == "3"
+    results.add(sweep.RunSpec(1, "run1", {"k": 2}, 0, []), {"status": "error", "error": "x"})
+    assert len(rows(tmp_path)) == 2
+
+
+DRIVER = textwrap.dedent('''
+    import sys
+    import mpfc_drake.sweep as sweep
+    sweep.WORKER_COMMAND = (sys.executable, sys.argv[1])
+    from mpfc_drake.cli import main
+    sys.exit(main(["sweep", "impedance_circle", "--workers", "4", "--out", sys.argv[2],
+                   "--grid", "environment.stiffness=[4000, 4100, 7000, 7100, 7200]"]))
+''')
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_every_worker_and_keeps_the_finished_rows(tmp_path, sig, code):
+    script = tmp_path / "fake_worker.py"
+    script.write_text(FAKE_WORKER)
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPFC_TEST_PIDS=str(pids))
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(script), str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # two rows done, two workers hanging
+            done = (out / "results.csv").exists() and len(rows(out)) >= 2
+            if done and len(list(pids.iterdir())) >= 4:
+                break
+            time.sleep(0.1)
+        workers = [int(p.name) for p in pids.iterdir()]
+        assert any(_alive(p) for p in workers)
+        proc.send_signal(sig)
+        start = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+        stop_s = time.monotonic() - start
+    finally:
+        proc.kill()
+    assert proc.returncode == code, err.decode()[-2000:]
+    assert stop_s < sweep.KILL_GRACE_S + 5
+    assert not [p for p in workers if _alive(p)]
+    r = rows(out)
+    assert [x["status"] for x in r] == ["ok", "ok"]
+    assert f"interrupted ({signal.Signals(sig).name})" in err.decode()
+    assert json.loads((out / "sweep.json").read_text())["runs"][0]["run_id"] == "run000"
+
+
+def test_out_a_file_or_non_empty_refused_at_once(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("keep")
+    grid = ["--grid", "environment.stiffness=[4000]"]
+    assert main(["sweep", "impedance_circle", *grid, "--out", str(f)]) == 2
+    assert "must be a folder" in capsys.readouterr().err
+    out = tmp_path / "out"
+    (out / "runs" / "run999").mkdir(parents=True)
+    assert main(["sweep", "impedance_circle", *grid, "--out", str(out)]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (out / "runs" / "run999").is_dir()
+
+
+def test_overwrite_leaves_no_stale_run_folders(tmp_path, fake_worker):
+    out = tmp_path / "out"
+    (out / "runs" / "run999").mkdir(parents=True)
+    (out / "results.csv").write_text("stale\n")
+    assert main(["sweep", "impedance_circle", "--grid", "environment.stiffness=[4000]",
+                 "--out", str(out), "--overwrite"]) == 0
+    assert not (out / "runs" / "run999").exists()
+    assert [x["run_id"] for x in rows(out)] == ["run000"]
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--run-timeout", "0"], "--run-timeout: must be a number of seconds > 0"),
+    (["--run-timeout", "nan"], "--run-timeout: must be a number of seconds > 0"),
+    (["--run-timeout", "5", "--executor", "dask"], "--run-timeout: only with --executor"),
+    (["--duration", "inf"], "--duration: must be > 0"),
+])
+def test_bad_sweep_options(tmp_path, capsys, extra, needle):
+    out = tmp_path / "out"
+    assert main(["sweep", "impedance_circle", "--grid", "environment.stiffness=[4000]",
+                 "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not out.exists()
