@@ -59,6 +59,12 @@ MAX_ABS_VALUE = 1e12
 """Largest magnitude of any number in a scenario (the largest shipped weight is 5e10)."""
 MAX_LIST_LENGTH = 10_000
 """Most entries of any list (spline points, depth / stiffness tables)."""
+MAX_NOISE_STD_N = 1e3
+"""Largest force-sensor noise standard deviation [N] (the thesis's: 2 N, Fig. 5.12)."""
+DISCRETE_CONTACT_MASS_KG = 1.0
+"""Smallest effective tool mass [kg] of the stability rule of a discrete plant against a
+compliant environment (its force is applied explicitly once per plant step):
+plant_time_step * sqrt(k_max / m) <= 1, a margin of 2 on the explicit limit."""
 MAX_SEED = 2**32 - 1
 """Largest force_sensor.seed (seeds are 0 .. 2**32 - 1)."""
 
@@ -272,6 +278,8 @@ class ForceSensorConfig:
         _require(0 <= self.seed <= MAX_SEED, "force_sensor.seed", f"must be in [0, {MAX_SEED}]",
                  self.seed)
         _positive("force_sensor.noise_std", self.noise_std, allow_zero=True)
+        _require(self.noise_std <= MAX_NOISE_STD_N, "force_sensor.noise_std",
+                 f"must be <= {MAX_NOISE_STD_N:g} N", self.noise_std)
 
 
 @dataclass
@@ -354,7 +362,9 @@ class ControllerConfig:
                 _positive(f"controller.{key}[{i}]", x)
         for key in ("theta_dot_bounds", "theta_ddot_bounds"):
             lo, hi = getattr(self, key)
-            _require(lo <= hi, f"controller.{key}", "must be [lower, upper] with lower <= upper",
+            # the run starts at rest (theta' = 0) and must be able to stay there
+            _require(lo <= 0.0 <= hi, f"controller.{key}",
+                     "must be [lower, upper] with lower <= 0 <= upper (the start at rest)",
                      [lo, hi])
         _require(1 <= self.integrator_substeps <= MAX_INTEGRATOR_SUBSTEPS,
                  "controller.integrator_substeps", f"must be in [1, {MAX_INTEGRATOR_SUBSTEPS}]",
@@ -500,6 +510,14 @@ class Scenario:
         _require(d * c.period < sim.duration, "force_sensor.delay_steps",
                  f"the delay must be shorter than the run ({sim.duration:g} s = "
                  f"{samples:.0f} periods)", d)
+        env, dt = self.environment, sim.plant_time_step
+        if dt > 0.0 and env.kind in ("spring", "hunt_crossley", "ball"):
+            table = env.stiffness_table if env.kind == "ball" else []
+            k_max = max([env.stiffness + env.stiffness_amplitude, *table])
+            dt_max = math.sqrt(DISCRETE_CONTACT_MASS_KG / k_max)
+            _require(dt <= dt_max, "simulation.plant_time_step",
+                     f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
+                     "(explicit contact force: stability), or 0 (continuous)", dt)
         if self.robot.initial_q:
             _require(all(abs(q) <= b for q, b in zip(self.robot.initial_q, c.q_bound,
                                                       strict=True)),

@@ -97,6 +97,10 @@ def simulate(scenario: Scenario, duration: float | None = None, progress: bool =
     """Simulate ``scenario`` for ``duration`` seconds (default: simulation.duration)."""
     duration = scenario.simulation.duration if duration is None else duration
     parts = parts or make_diagram(scenario, meshcat=meshcat)
+    q_bound = np.asarray(scenario.controller.q_bound)
+    if not np.all(np.abs(parts.q0) <= q_bound):  # the start inside the bounds, before any step
+        raise ConfigError(f"controller.q_bound: must contain the start q0 = "
+                          f"{np.round(parts.q0, 4).tolist()} rad, got {q_bound.tolist()}")
     simulator = make_simulator(parts, scenario)
     period = scenario.controller.period
     # End one period past the last row so the last row's sampled values exist (see collect_log).

@@ -55,6 +55,9 @@ REFUSED = [
     ("force_sensor.delay_steps=1000", "force_sensor.delay_steps"),  # 3 s: the whole run
     ("simulation.duration=1e5", "simulation.duration"),
     ("force_sensor.seed=-1", "force_sensor.seed"),
+    ("force_sensor.noise_std=1e9", "force_sensor.noise_std"),
+    ("controller.theta_dot_bounds=[0.1, 0.4]", "controller.theta_dot_bounds"),
+    ("controller.q_bound=[0.005, 2.0]", "controller.q_bound"),  # q0 from the IK beyond it
     # the start inside the bounds, a pressing force
     ("robot.initial_q=[3.0, 0.5]", "robot.initial_q"),
     ("admittance.desired_force=-10", "admittance.desired_force"),
@@ -77,6 +80,13 @@ def test_refused_before_any_work_with_one_line(tmp_path, capsys, override, key):
     assert rc == 2
     assert one_error_line(capsys).startswith(f"error: {key}")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unstable_discrete_contact_is_refused(tmp_path, capsys):
+    rc = main(["simulate", "circle_force", "--set", "environment.stiffness=1e8", "--set",
+               "simulation.plant_time_step=0.003", "--out", str(tmp_path / "r")])
+    assert rc == 2
+    assert one_error_line(capsys).startswith("error: simulation.plant_time_step: must be <= 0.0001")
 
 
 def test_one_e_nine_is_a_number_and_valid_values_still_load():
