@@ -198,15 +198,23 @@ def dumps_summary(summary: dict) -> str:
 
 
 def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False,
-                  key: str = "--out") -> FsPath:
+                  key: str = "--out", marker: str = "summary.json") -> FsPath:
     """Check before any work that ``out_dir`` can receive a run: not a file, empty or absent
-    (or ``overwrite``), and a writable folder beside it (for the temporary folder)."""
+    (or, with ``overwrite``, an earlier output: it holds ``marker`` and is not the working
+    folder or one of its parents), and a writable folder beside it (for the temporary one)."""
     out = FsPath(out_dir).absolute()
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{key}: must be a folder, got the existing file {out_dir}")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ConfigError(f"{key}: {out_dir} exists and is not empty; give --overwrite to "
-                          "replace it whole")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigError(f"{key}: {out_dir} exists and is not empty; give --overwrite to "
+                              "replace it whole")
+        cwd = FsPath.cwd().resolve()
+        if out.resolve() == cwd or out.resolve() in cwd.parents:
+            raise ConfigError(f"{key}: --overwrite would replace the working folder {out_dir}")
+        if not (out / marker).is_file():
+            raise ConfigError(f"{key}: --overwrite replaces only an earlier output (with "
+                              f"{marker}); {out_dir} has none")
     ancestor = out.parent
     while not ancestor.exists():
         ancestor = ancestor.parent

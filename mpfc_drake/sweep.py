@@ -530,7 +530,7 @@ def _cmd_sweep(args) -> int:
     from mpfc_drake.simulate import check_out_dir
 
     _validate_args(args)
-    check_out_dir(args.out, args.overwrite)  # a file, a non-empty folder, unwritable: stop now
+    check_out_dir(args.out, args.overwrite, marker="sweep.json")  # a file, non-empty: stop now
     grids = [parse_grid(text) for text in args.grid]
     scenario_file = str(resolve_scenario_path(args.scenario).resolve())  # workers' cwd may differ
     runs, first = plan_runs(scenario_file, grids, args.set or [], args.seeds, args.duration)

@@ -200,10 +200,21 @@ def test_non_empty_out_refused_then_replaced_whole_with_overwrite(tmp_path, caps
     _write(out / "force.png", "stale figure of an earlier run")
     assert simulate_cli(out) == 2
     assert "--overwrite" in one_error_line(capsys)
+    assert simulate_cli(out, "--overwrite") == 2  # not an earlier run: kept
+    assert "has none" in one_error_line(capsys)
+    _write(out / "summary.json", "{}")
     assert (out / "force.png").exists()
     assert simulate_cli(out, "--overwrite") == 0
     assert sorted(p.name for p in out.iterdir()) == ["log.npz", "scenario.yaml", "summary.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary folder left
+
+
+def test_overwrite_never_replaces_the_working_folder(tmp_path, capsys, monkeypatch):
+    _write(tmp_path / "summary.json", "{}")
+    monkeypatch.chdir(tmp_path)
+    assert simulate_cli(Path("."), "--overwrite") == 2
+    assert "working folder" in one_error_line(capsys)
+    assert (tmp_path / "summary.json").exists()
 
 
 def test_a_failure_while_saving_leaves_the_old_run(tmp_path):

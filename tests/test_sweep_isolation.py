@@ -154,6 +154,7 @@ def test_overwrite_leaves_no_stale_run_folders(tmp_path, fake_worker):
     out = tmp_path / "out"
     (out / "runs" / "run999").mkdir(parents=True)
     (out / "results.csv").write_text("stale\n")
+    (out / "sweep.json").write_text("{}\n")
     assert main(["sweep", "impedance_circle", "--grid", "environment.stiffness=[4000]",
                  "--out", str(out), "--overwrite"]) == 0
     assert not (out / "runs" / "run999").exists()
