@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, event, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from mpfc_drake.cli import main  # noqa: E402
@@ -146,6 +146,7 @@ def _reject_constant(name):
 
 def check_draw(base: str, sets: list[str]) -> None:
     rc, err, wall, tmp = run_cli(base, sets)
+    event(f"exit {rc}")  # --hypothesis-show-statistics: how many draws ran, how many refused
     try:
         assert rc in (0, 2), (sets, rc, err)
         assert wall < WALL_CAP_S
