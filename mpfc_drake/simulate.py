@@ -169,7 +169,9 @@ class _SigintFlag:
         self._event.set()
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
+        # not in a worker thread, nor where SIGINT is ignored (nohup, a background job)
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):
             self._previous = signal.signal(signal.SIGINT, self._handler)
         return self
 
