@@ -232,11 +232,12 @@ def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False,
 def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.PathLike,
                 extra_files: dict[str, bytes] | None = None,
                 writers: Iterable[Callable[[FsPath], object]] = (),
-                overwrite: bool = False) -> FsPath:
+                overwrite: bool | None = None) -> FsPath:
     """Write DIR/log.npz, DIR/summary.json, DIR/scenario.yaml, ``extra_files`` and what each
     of ``writers(folder)`` writes (figures) into a temporary folder beside DIR, then rename
     it into place whole: DIR holds either the old run or the new one, never a mix. An
-    existing non-empty DIR is replaced only with ``overwrite``."""
+    existing non-empty DIR is replaced with ``overwrite=True``; by default (None) only if it
+    is an earlier run (holds summary.json); never with ``overwrite=False``."""
     out = FsPath(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -252,8 +253,10 @@ def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.
         for write in writers:
             write(tmp)
         if out.is_dir() and any(out.iterdir()):
-            if not overwrite:
-                raise ConfigError(f"--out: {out} exists and is not empty; give --overwrite")
+            earlier_run = (out / "summary.json").is_file()
+            if not (overwrite or (overwrite is None and earlier_run)):
+                raise ConfigError(f"--out: {out} exists and is not empty (and is not an "
+                                  "earlier run); give --overwrite")
             old = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
             os.replace(out, old)  # onto the empty placeholder
             os.replace(tmp, out)

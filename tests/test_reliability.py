@@ -235,6 +235,25 @@ def test_a_failure_while_saving_leaves_the_old_run(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
+def test_save_result_replaces_an_earlier_run_by_default_nothing_else(tmp_path):
+    from mpfc_drake.simulate import save_result, simulate
+
+    s = load_scenario("impedance_wall")
+    result = simulate(s, duration=0.03)
+    out = save_result(result, s, tmp_path / "run")
+    _write(out / "stale.png", "old")
+    save_result(result, s, out)  # an earlier run (summary.json): replaced whole
+    assert not (out / "stale.png").exists()
+    other = tmp_path / "notes"
+    other.mkdir()
+    _write(other / "mine.txt", "keep")
+    with pytest.raises(ConfigError, match="not an earlier run"):
+        save_result(result, s, other)
+    with pytest.raises(ConfigError, match="give --overwrite"):
+        save_result(result, s, out, overwrite=False)
+    assert (other / "mine.txt").read_text() == "keep" and (out / "summary.json").exists()
+
+
 def test_summary_is_strict_json():
     text = dumps_summary({"a": math.nan, "b": [math.inf, 1.0], "c": np.float64(-np.inf),
                           "d": np.int64(3), "e": "ok"})
