@@ -138,6 +138,7 @@ def test_numeric_metrics_are_the_numeric_keys_of_a_summary():
     from mpfc_drake.simulate import simulate
 
     summary = simulate(load_scenario("impedance_wall"), duration=0.15).summary
-    # Numbers, or None where a run is too short for the metric's window.
-    numeric = {k for k, v in summary.items() if isinstance(v, (int, float)) or v is None}
+    # Numbers (not the interrupted flag), or None where a run is too short for a window.
+    numeric = {k for k, v in summary.items()
+               if (isinstance(v, (int, float)) and not isinstance(v, bool)) or v is None}
     assert numeric == set(NUMERIC_METRICS)

@@ -137,22 +137,25 @@ class NmpcController(ControllerBase):
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess)
-        sol, status = None, "injected solver_failure fault"
-        if not any(a <= t < b for a, b in self.solver_failure_windows):
+        sol, status, ok = None, "injected solver_failure fault", False
+        if not np.all(np.isfinite(x0)) or not np.all(np.isfinite(f_meas)):
+            status = "non-finite measurement"
+        elif not any(a <= t < b for a, b in self.solver_failure_windows):
             try:
                 sol = self.solver.solve(x0, X_guess, W_guess, cold=not warm)
                 status = sol.status
+                ok = (sol.ok and bool(np.all(np.isfinite(sol.W)))
+                      and bool(np.all(np.isfinite(sol.X))))
+                if ok:
+                    # The plan for t_{k+1} starts at the predicted x_1; the last input repeats.
+                    X_next, W_next = getattr(self.solver, "shift", ocp.shift)(sol.X, sol.W)
             except Exception as e:  # a solver failure never crashes the simulation
-                status = f"raised {type(e).__name__}: {e}"
-        ok = (sol is not None and sol.ok and bool(np.all(np.isfinite(sol.W)))
-              and bool(np.all(np.isfinite(sol.X))))
+                status, ok = f"raised {type(e).__name__}: {e}", False
         reference = np.zeros(4)
         if ok:
-            X, W = sol.X, sol.W
+            W = sol.W
             u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
             timing_input = float(W[0, 2])
-            # Shift: the plan for t_{k+1} starts at the predicted x_1; the last input repeats.
-            X_next, W_next = getattr(self.solver, "shift", ocp.shift)(X, W)
             plan_left = ocp.N - 1
             reference[: ocp.nx - 4] = x0[4:]
         else:
@@ -166,10 +169,14 @@ class NmpcController(ControllerBase):
                 X_next, W_next = ocp.shift(X_prev, W_prev)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds
-                u = np.clip(-self._brake_gain * x_est[2:4], ocp.w_lower[:2], ocp.w_upper[:2])
+                v = np.nan_to_num(x_est[2:4], nan=0.0)
+                u = np.clip(-self._brake_gain * v, ocp.w_lower[:2], ocp.w_upper[:2])
                 timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
-            reference[: ocp.nx - 4] = ocp.fallback_virtual_state(x_est, x0[4])
+            if np.all(np.isfinite(x_est)):
+                reference[: ocp.nx - 4] = ocp.fallback_virtual_state(x_est, x0[4])
+            else:  # nothing to re-initialize from: keep the virtual states
+                reference[: ocp.nx - 4] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": getattr(self.solver, "last_feedback_s", None),
