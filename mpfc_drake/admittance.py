@@ -27,6 +27,12 @@ def duality_stiffness(c: float, environment_stiffness_N_per_m: float) -> float:
     return c / environment_stiffness_N_per_m
 
 
+def nominal_reference(desired_N: float, k_hat_N_per_m: float, surface_m: float = 0.0) -> float:
+    """gamma_d = s + F_d / k^_e [m] (4.30): the offset at which a surface at gamma = s with
+    stiffness k^_e exerts F_d (s = 0: the surface on the path, as the thesis assumes)."""
+    return surface_m + desired_N / k_hat_N_per_m
+
+
 def nominal_steady_force(desired_N: float, k_env: float, k_assumed: float, k_d: float) -> float:
     """Steady force of the nominal admittance with the surface at gamma = 0 (4.29):
     f = F_d k_e (k^_e + k_d) / (k^_e (k_d + k_e)); exact when k^_e = k_e."""
@@ -77,7 +83,9 @@ class ForceDirection:
 class Admittance:
     """m gamma'' + b gamma' + k_d (gamma - gamma_d) = F_d - f.
 
-    nominal: gamma_d = F_d / k^_e (4.26, 4.30); zero_stiffness: k_d = 0 (4.35, 4.37).
+    nominal: gamma_d = F_d / k^_e (4.26, 4.30); zero_stiffness: k_d = 0 (4.35, 4.37);
+    adaptive: the nominal law whose gamma_d follows the online estimate of k_e and of the
+    surface (a per-solve parameter of the OCP; ``gamma_reference_m`` is its initial value).
     """
 
     kind: str
@@ -106,7 +114,7 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
         return None
     k_hat = scenario.assumed_stiffness
     b = a.damping if a.damping is not None else damping_from_ratio(a.damping_ratio, k_hat, a.mass)
-    if a.kind == "nominal":
-        return Admittance("nominal", a.mass, b, a.stiffness, a.desired_force,
-                          a.desired_force / k_hat)  # (4.30)
+    if a.kind in ("nominal", "adaptive"):
+        return Admittance(a.kind, a.mass, b, a.stiffness, a.desired_force,
+                          nominal_reference(a.desired_force, k_hat))  # (4.30)
     return Admittance("zero_stiffness", a.mass, b, 0.0, a.desired_force, 0.0)  # (4.37)

@@ -1,4 +1,4 @@
-"""The ``mpfc-drake`` command line: simulate, list, diagram, sweep, safety."""
+"""The ``mpfc-drake`` command line: simulate, list, diagram, sweep, identify, safety."""
 
 from __future__ import annotations
 
@@ -107,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
         add_sweep_parser(sub)
     except ImportError:
         pass
+    from mpfc_drake.identify import add_identify_parser
+
+    add_identify_parser(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 

@@ -124,6 +124,10 @@ class EnvironmentConfig:
     """Ball: amplitude [m] of the surface-radius inhomogeneity r(theta) = r + a sin(k theta)."""
     radius_variation_lobes: float = 3.0
     """Ball: number k of lobes of the inhomogeneity per 2 pi of theta."""
+    stiffness_schedule: list[list[float]] = field(default_factory=list)
+    """Piecewise-constant stiffness [[t0, k0], [t1, k1], ...] (time [s], stiffness [N/m]):
+    from t_i on the environment's stiffness is k_i (before t0: ``stiffness``); it replaces
+    ``stiffness`` as the scale of the ball's table and of the sinusoidal variation."""
 
     def validate(self) -> None:
         _choice("environment.kind", self.kind,
@@ -148,6 +152,25 @@ class EnvironmentConfig:
         _require(all(k > 0 for k in self.stiffness_table), "environment.stiffness_table",
                  "must be positive", self.stiffness_table)
         _positive("environment.radius_variation", self.radius_variation, allow_zero=True)
+        self._validate_schedule()
+
+    def _validate_schedule(self) -> None:
+        key, sched = "environment.stiffness_schedule", self.stiffness_schedule
+        if not sched:
+            return
+        _require(self.kind in ("spring", "hunt_crossley", "ball"), key,
+                 "needs environment.kind spring | hunt_crossley | ball", self.kind)
+        _require(all(len(e) == 2 for e in sched), key, "must be a list of [time_s, stiffness] "
+                 "pairs", sched)
+        times, ks = [e[0] for e in sched], [e[1] for e in sched]
+        _require(all(math.isfinite(t) for t in times) and times[0] >= 0.0
+                 and all(b > a for a, b in zip(times[:-1], times[1:], strict=True)), key,
+                 "times must be finite, >= 0 and strictly increasing", sched)
+        _require(all(math.isfinite(k) and k > 0.0 for k in ks), key,
+                 "stiffnesses must be finite and > 0", sched)
+        _require(self.stiffness_amplitude < min(ks), "environment.stiffness_amplitude",
+                 "must be below every stiffness of environment.stiffness_schedule",
+                 self.stiffness_amplitude)
 
 
 @dataclass
@@ -294,11 +317,52 @@ class ControllerConfig:
 
 
 @dataclass
+class StiffnessEstimatorConfig:
+    """Online estimate of the environment stiffness k_e and surface position s along the force
+    direction (admittance.kind adaptive; Sec. 7.1's future work): an extended Kalman filter
+    on f = k_e (x - s), x the tool's offset from the path along d(theta) (4.39), with
+    random-walk parameters and a covariance reset when the innovations show a change."""
+
+    stiffness_rate: float = 0.05
+    """Random-walk drift of k_e relative to k_e [1/sqrt(s)]."""
+    surface_rate: float = 1e-4
+    """Random-walk drift of s [m/sqrt(s)]."""
+    initial_stiffness_std: float = 1.0
+    """Initial (and after a reset) standard deviation of k_e relative to the estimate [1];
+    the initial estimate is the assumed stiffness k^_e."""
+    initial_surface_std: float = 1e-3
+    """Initial standard deviation of s [m]; the initial estimate is s = 0 (the path)."""
+    force_std: float | None = None
+    """Force-measurement standard deviation the filter assumes [N]; None: force_sensor.noise_std
+    (at least 0.05 N)."""
+    min_force: float = 0.5
+    """Samples with an exerted force below this [N] are not used (no contact)."""
+    change_window: float = 0.03
+    """Time constant [s] of the innovations' moving average that detects a change."""
+    change_threshold: float = 5.0
+    """Reset the stiffness covariance when that average exceeds this many of its standard
+    deviations [1]."""
+
+    def validate(self) -> None:
+        p = "admittance.estimator."
+        _positive(p + "stiffness_rate", self.stiffness_rate, allow_zero=True)
+        _positive(p + "surface_rate", self.surface_rate, allow_zero=True)
+        _positive(p + "initial_stiffness_std", self.initial_stiffness_std)
+        _positive(p + "initial_surface_std", self.initial_surface_std)
+        if self.force_std is not None:
+            _positive(p + "force_std", self.force_std)
+        _positive(p + "min_force", self.min_force, allow_zero=True)
+        _positive(p + "change_window", self.change_window)
+        _positive(p + "change_threshold", self.change_threshold)
+
+
+@dataclass
 class AdmittanceConfig:
     """The desired admittance, a virtual state (gamma, gamma') of the OCP (Sec. 4.2.1)."""
 
     kind: str = "none"
-    """none | nominal (4.26, 4.30) | zero_stiffness (4.35, 4.37)."""
+    """none | nominal (4.26, 4.30) | zero_stiffness (4.35, 4.37) | adaptive (nominal with
+    gamma_d = s^ + F_d / k^_e from the online estimator, ``estimator``)."""
     desired_force: float = 10.0
     """Desired force F_d along the direction [N]."""
     direction: str = "normal"
@@ -317,9 +381,11 @@ class AdmittanceConfig:
     """Environment stiffness k^_e the controller assumes [N/m]; None: environment.stiffness."""
     gamma_bounds: list[float] = field(default_factory=lambda: [-0.05, 0.05])
     """Bounds on the path offset gamma [m]."""
+    estimator: StiffnessEstimatorConfig = field(default_factory=StiffnessEstimatorConfig)
+    """The stiffness estimator of admittance.kind adaptive."""
 
     def validate(self) -> None:
-        _choice("admittance.kind", self.kind, ("none", "nominal", "zero_stiffness"))
+        _choice("admittance.kind", self.kind, ("none", "nominal", "zero_stiffness", "adaptive"))
         _choice("admittance.direction", self.direction, ("normal", "tangential", "axis"))
         _vector("admittance.axis", self.axis, 2)
         _require(math.hypot(*self.axis) > 1e-9, "admittance.axis", "must be a non-zero vector",
@@ -339,6 +405,7 @@ class AdmittanceConfig:
         _vector("admittance.gamma_bounds", self.gamma_bounds, 2)
         _require(self.gamma_bounds[0] <= 0.0 <= self.gamma_bounds[1], "admittance.gamma_bounds",
                  "must be [lower, upper] with lower <= 0 <= upper", self.gamma_bounds)
+        self.estimator.validate()
 
 
 @dataclass

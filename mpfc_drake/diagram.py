@@ -40,6 +40,11 @@ LOGGED = {
     "f_contact": ("environment", "contact_force"),
     "f_measured": ("force_sensor", "measured_force"),
 }
+#: Logged only when the block exists (admittance.kind adaptive).
+LOGGED_OPTIONAL = {
+    "k_hat": ("stiffness_estimator", "stiffness"),
+    "s_hat": ("stiffness_estimator", "surface_position"),
+}
 
 
 @dataclass
@@ -110,8 +115,33 @@ def make_controller(scenario: Scenario, robot_ctrl: RobotModel, direction: Force
             path.theta_max, None if friction.is_zero else friction)
     from mpfc_drake.systems.nmpc import NmpcController
 
+    if scenario.admittance.kind == "adaptive":
+        from mpfc_drake.systems.adaptive_nmpc import AdaptiveNmpcController as NmpcController
     return NmpcController.from_scenario(scenario, robot_ctrl, path, direction,
                                         None if friction.is_zero else friction)
+
+
+def add_stiffness_estimator(builder: DiagramBuilder, scenario: Scenario,
+                            direction: ForceDirection, env, sensor, controller):
+    """The online stiffness estimator of admittance.kind adaptive, fed by the tool position
+    and the measured force, feeding the controller's stiffness / surface estimate ports."""
+    from mpfc_drake.systems.stiffness_estimator import StiffnessEstimator
+
+    a, fs = scenario.admittance, scenario.force_sensor
+    force_std = a.estimator.force_std
+    if force_std is None:
+        force_std = max(fs.noise_std, 0.05)
+    est = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
+        direction, scenario.controller.period, scenario.assumed_stiffness, a.estimator,
+        force_std, fs.delay_steps, 1.0 if a.desired_force >= 0 else -1.0))
+    builder.Connect(env.GetOutputPort("tool_position"), est.GetInputPort("tool_position"))
+    builder.Connect(sensor.GetOutputPort("measured_force"), est.GetInputPort("measured_force"))
+    if controller.HasInputPort("stiffness_estimate"):
+        builder.Connect(est.GetOutputPort("stiffness"),
+                        controller.GetInputPort("stiffness_estimate"))
+        builder.Connect(est.GetOutputPort("surface_position"),
+                        controller.GetInputPort("surface_estimate"))
+    return est
 
 
 def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
@@ -183,8 +213,13 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
 
     systems = {"plant": plant, "velocity_estimator": estimator, "controller": controller,
                "environment": env, "force_sensor": sensor}
+    logged = dict(LOGGED)
+    if scenario.admittance.kind == "adaptive":
+        systems["stiffness_estimator"] = add_stiffness_estimator(
+            builder, scenario, direction, env, sensor, controller)
+        logged.update(LOGGED_OPTIONAL)
     loggers = {}
-    for name, (block, port) in LOGGED.items():
+    for name, (block, port) in logged.items():
         src = contact_force_port if name == "f_contact" else systems[block].GetOutputPort(port)
         logger = LogVectorOutput(src, builder, period)
         logger.set_name(f"log_{name}")

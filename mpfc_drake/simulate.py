@@ -62,7 +62,8 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
     phys = {n: d.data()[:, :K].T for n, d in data.items()}
     samp = {n: d.data()[:, 1:K + 1].T for n, d in data.items()}
     diag = samp["diagnostics"]
-    return {
+    optional = {n: samp[n][:, 0] for n in ("k_hat", "s_hat") if n in samp}  # adaptive only
+    return optional | {
         "t": times[:K].copy(),
         "q": phys["state"][:, :2],
         "v": phys["state"][:, 2:],

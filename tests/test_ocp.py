@@ -70,9 +70,11 @@ def test_discrete_jacobians_vs_central_differences(name, overrides, friction, su
             p = p0.copy()
             p[j] += sign * eps
             ocp.tau_ext, ocp.f_exerted = p[:2].copy(), float(p[2])
+            ocp.gamma_reference = float(p[3])
             cols.append(ocp.discrete(x, w, False))
         B_fd[:, ocp.nu + j] = (cols[0] - cols[1]) / (2 * eps)
     ocp.tau_ext, ocp.f_exerted = p0[:2].copy(), float(p0[2])
+    ocp.gamma_reference = float(p0[3])
     scale = max(1.0, np.max(np.abs(A)))
     assert np.max(np.abs(A - A_fd)) < 1e-7 * scale
     assert np.max(np.abs(B - B_fd)) < 1e-7 * max(1.0, np.max(np.abs(B)))

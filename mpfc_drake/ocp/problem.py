@@ -16,7 +16,8 @@ iteration). The problem is split into model, cost and constraints:
 
 Per-solve parameters: the measured force, held over the horizon (Remark 5.1) both as the
 exerted force f along d (admittance input) and as the joint torque J(q_0)^T f_tool it
-puts on the arm (the -J^T F term of (5.2a)).
+puts on the arm (the -J^T F term of (5.2a)); and the admittance reference gamma_d (4.30),
+which the adaptive admittance moves with the online stiffness estimate.
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ class PathFollowingOcp:
         # Parameters of the current solve (set by set_parameters).
         self.f_exerted = 0.0
         self.tau_ext = np.zeros(2)
+        self.gamma_reference = admittance.gamma_reference_m if admittance is not None else 0.0
         s = settings
         inf = np.inf
         lo = [-s.q_bound[0], -s.q_bound[1], -s.v_bound[0], -s.v_bound[1],
@@ -99,9 +101,9 @@ class PathFollowingOcp:
         self._sqrt_r = np.sqrt(np.asarray(s.weights_r, dtype=float))
         self.n_res_state = 3  # (e1, e2, theta - theta_f)
         self.n_res_input = 3  # (u2, u4, v)
-        # Parameters p = (tau_ext2, tau_ext4, f): discrete() also returns dF/dp, so that the
-        # real-time iteration can update a linearization for a new measurement (feedback).
-        self.n_param = 3
+        # Parameters p = (tau_ext2, tau_ext4, f, gamma_d): discrete() also returns dF/dp, so
+        # that the real-time iteration can update a linearization for a new measurement.
+        self.n_param = 4
         if admittance is not None:
             self._Ad, self._bd = self._admittance_zoh()
         self._kernel = None
@@ -132,7 +134,8 @@ class PathFollowingOcp:
     # ------------------------------------------------------------------ model
     @property
     def parameters(self) -> np.ndarray:
-        return np.array([self.tau_ext[0], self.tau_ext[1], self.f_exerted])
+        return np.array([self.tau_ext[0], self.tau_ext[1], self.f_exerted,
+                         self.gamma_reference])
 
     def continuous(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
         """Arm and timing law, x_r' = f_r(x_r, w) for x_r = x[:6], and if asked
@@ -178,7 +181,11 @@ class PathFollowingOcp:
     def _admittance_input(self) -> float:
         a = self.admittance
         return (a.desired_force_N - self.f_exerted
-                + a.stiffness_N_per_m * a.gamma_reference_m) / a.mass_kg  # (4.26) / (4.37)
+                + a.stiffness_N_per_m * self.gamma_reference) / a.mass_kg  # (4.26) / (4.37)
+
+    @property
+    def _d_input_d_gamma_reference(self) -> float:
+        return self.admittance.stiffness_N_per_m / self.admittance.mass_kg
 
     def discrete(self, x: np.ndarray, w: np.ndarray, jacobians: bool = True):
         """x_{k+1} = F(x_k, w_k): RK4 over one period for the arm and timing law, the exact
@@ -215,7 +222,7 @@ class PathFollowingOcp:
             Bw = h / 6.0 * (b1 + 2 * K2w + 2 * K3w + K4w)
             A, B = Ax @ A, Ax @ B + Bw
         if self.admittance is None:
-            return xr, A, np.hstack([B, np.zeros((6, 1))])
+            return xr, A, np.hstack([B, np.zeros((6, 2))])
         nx = self.nx
         Af = np.zeros((nx, nx))
         Bf = np.zeros((nx, self.nu + self.n_param))
@@ -223,6 +230,7 @@ class PathFollowingOcp:
         Af[6:8, 6:8] = self._Ad
         Bf[:6, :self.nu + 2] = B
         Bf[6:8, self.nu + 2] = self._bd * self.admittance.partials[2]  # d/df
+        Bf[6:8, self.nu + 3] = self._bd * self._d_input_d_gamma_reference  # d/dgamma_d
         g = self._Ad @ x[6:8] + self._bd * self._admittance_input()  # (4.38), (4.41d)
         return np.concatenate([xr, g]), Af, Bf
 
@@ -247,7 +255,7 @@ class PathFollowingOcp:
         xr, Ar, Br, y, Jy = self.kernel.linearize(X[:N, :6], W, self.tau_ext, X[1:, 0:2])
         if self.admittance is None:
             Xn, A = xr, Ar
-            B = np.concatenate([Br, np.zeros((N, 6, 1))], axis=2)
+            B = np.concatenate([Br, np.zeros((N, 6, 2))], axis=2)
         else:
             Xn = np.empty((N, nx))
             Xn[:, :6] = xr
@@ -258,6 +266,7 @@ class PathFollowingOcp:
             B = np.zeros((N, nx, nu + self.n_param))
             B[:, :6, :nu + 2] = Br
             B[:, 6:8, nu + 2] = self._bd * self.admittance.partials[2]
+            B[:, 6:8, nu + 3] = self._bd * self._d_input_d_gamma_reference
         r, Jr = self._node_residuals(X[1:], y, Jy)
         return Xn, A, B, r, Jr
 

@@ -30,17 +30,27 @@ class ContactLaw:
         if config.kind == "ball":
             self._depths = np.asarray(config.depth_table, dtype=float)
             self._k_table = np.asarray(config.stiffness_table, dtype=float)
+        sched = np.asarray(config.stiffness_schedule, dtype=float).reshape(-1, 2)
+        self._sched_t, self._sched_k = sched[:, 0], sched[:, 1]
+
+    def base_stiffness(self, t: float) -> float:
+        """k_e(t) [N/m] before the depth table and the sinusoid: environment.stiffness, or the
+        piecewise-constant environment.stiffness_schedule entry in force at t."""
+        i = int(np.searchsorted(self._sched_t, t, side="right")) - 1
+        return float(self._sched_k[i]) if i >= 0 else self.c.stiffness
 
     def stiffness(self, t: float, delta: float = 0.0) -> float:
-        """Local stiffness [N/m]: k_e, varying in time (Fig. 5.9), rising with depth (ball)."""
+        """Local stiffness [N/m]: k_e, varying in time (Fig. 5.9, stiffness_schedule), rising
+        with depth (ball)."""
         c = self.c
-        k = c.stiffness
+        k0 = self.base_stiffness(t)
+        k = k0
         if c.kind == "ball":
             # Sec. 5.2.2: tabulated stiffness, scaled so that the table's value at zero depth
             # is environment.stiffness; flat beyond the table's ends.
-            k = np.interp(delta, self._depths, self._k_table) * c.stiffness / self._k_table[0]
+            k = np.interp(delta, self._depths, self._k_table) * k0 / self._k_table[0]
         if c.stiffness_amplitude > 0.0:
-            k *= 1.0 + c.stiffness_amplitude / c.stiffness * math.sin(
+            k *= 1.0 + c.stiffness_amplitude / k0 * math.sin(
                 2 * math.pi * c.stiffness_frequency * t)
         return float(k)
 
@@ -50,8 +60,7 @@ class ContactLaw:
         c = self.c
         if c.kind == "hunt_crossley":
             xn = delta**c.hunt_crossley_exponent
-            k_scale = self.stiffness(t) / c.stiffness
-            f = k_scale * c.stiffness * xn + c.damping * xn * delta_dot  # (3.24)
+            f = self.stiffness(t) * xn + c.damping * xn * delta_dot  # (3.24)
         else:
             f = self.stiffness(t, delta) * delta + c.damping * delta_dot  # (3.9) Kelvin-Voigt
         return max(f, 0.0)

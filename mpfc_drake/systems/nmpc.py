@@ -73,13 +73,13 @@ class NmpcController(ControllerBase):
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
 
-    @staticmethod
-    def from_scenario(scenario: Scenario, robot: RobotModel, path: Path,
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, robot: RobotModel, path: Path,
                       direction: ForceDirection, friction: JointFriction | None):
         c = scenario.controller
         ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
                                make_admittance(scenario), friction)
-        return NmpcController(ocp, c.solver, c.max_iterations,
+        return cls(ocp, c.solver, c.max_iterations,
                               scenario.force_sensor.delay_steps, c.delay_compensation,
                               scenario.assumed_stiffness, c.qp_solver)
 
