@@ -47,16 +47,20 @@ from mpfc_drake.systems.fri import FriGravityCompensation
 
 #: Sec. 5.2.2: the thesis's depths [m].
 THESIS_DEPTHS_M = (0.002, 0.004, 0.006, 0.008, 0.010, 0.015)
-TOUCH_START_M = -0.006  # the approach starts this far outside the path [m]
-TOUCH_END_M = 0.004  # ... and ends this far inside [m]
-TOUCH_SPEED_M_PER_S = 0.003
 TOUCH_FORCE_N = 1.0  # contact samples up to this force fit the surface position
 RETRACT_M = 0.001  # between presses the tool waits this far outside the surface [m]
 
 
 @dataclass(frozen=True)
 class PressTiming:
-    """Durations [s] of one press: ramp in, hold (its second half is averaged), ramp out."""
+    """The approach (touch) from touch_start_m to touch_end_m [m] along e from the path at
+    touch_speed [m/s], then the durations [s] of each press: ramp in, hold (its second half
+    is averaged), ramp out, pause. The default approach starts 6 mm outside the path
+    (ball_zero_force's surface lies up to 3 mm outside)."""
+
+    touch_start_m: float = -0.006
+    touch_end_m: float = 0.004
+    touch_speed_m_per_s: float = 0.003
 
     ramp_s: float = 0.6
     hold_s: float = 0.8
@@ -195,16 +199,23 @@ def identify(scenario: Scenario, depths=THESIS_DEPTHS_M,
     path = make_path(scenario.path)
     theta = 0.5 * (path.theta_min + path.theta_max)
     # 1. touch
-    t_touch = (TOUCH_END_M - TOUCH_START_M) / TOUCH_SPEED_M_PER_S
-    t, x, f = _simulate_press(scenario, theta, np.array([[0.0, TOUCH_START_M],
-                                                         [0.3, TOUCH_START_M],
-                                                         [0.3 + t_touch, TOUCH_END_M]]))
+    tm = timing
+    t_touch = (tm.touch_end_m - tm.touch_start_m) / tm.touch_speed_m_per_s
+    t, x, f = _simulate_press(scenario, theta, np.array([[0.0, tm.touch_start_m],
+                                                         [0.3, tm.touch_start_m],
+                                                         [0.3 + t_touch, tm.touch_end_m]]))
     noise = scenario.force_sensor.noise_std
     above = np.flatnonzero(f > TOUCH_FORCE_N)
     if above.size == 0:
-        raise RuntimeError(f"identify: no contact within {TOUCH_END_M * 1e3:.0f} mm of the path")
-    n_end = above[0]
-    sel = np.flatnonzero((f[:n_end] > max(3.0 * noise, 1e-3)) & np.isfinite(x[:n_end]))
+        raise RuntimeError(f"identify: no contact within {tm.touch_end_m * 1e3:.0f} mm of "
+                           "the path")
+    # The contact samples: the run above the noise that ends at the first sample above
+    # TOUCH_FORCE_N (an isolated noise sample in free space must not enter the fit).
+    n_end, threshold = above[0], max(3.0 * noise, 1e-3)
+    n_start = n_end
+    while n_start > 0 and f[n_start - 1] > threshold and np.isfinite(x[n_start - 1]):
+        n_start -= 1
+    sel = np.arange(n_start, n_end)
     if sel.size < 3:
         raise RuntimeError("identify: too few contact samples to find the surface")
     slope, intercept = np.polyfit(x[sel], f[sel], 1)

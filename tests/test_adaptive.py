@@ -222,3 +222,49 @@ def test_ball_adaptive_reaches_2_N_where_nominal_misses():
     print(forces)
     assert abs(forces["adaptive"] - 2.0) < 0.1
     assert abs(forces["nominal"] - 2.0) > 0.5
+
+
+# -- identify (Sec. 5.2.2) -------------------------------------------------------------------
+
+def test_identify_on_a_spring(tmp_path):
+    """A short protocol on circle_force's 5e3 N/m wall (on the path): one press at 4 mm."""
+    import json
+
+    from mpfc_drake.identify import PressTiming, identify, save_identification
+
+    timing = PressTiming(touch_start_m=-0.001, touch_end_m=0.002, ramp_s=0.3, hold_s=0.4,
+                         retract_s=0.2, pause_s=0.1)
+    save_identification(identify(load_scenario("circle_force"), [0.004], timing), tmp_path,
+                        plots=False)
+    r = json.loads((tmp_path / "identify.json").read_text())
+    assert r["depths"][0] == pytest.approx(0.004, abs=4e-5)
+    assert r["stiffness"][0] == pytest.approx(5000.0, rel=0.01)
+    assert r["forces"][0] == pytest.approx(5000.0 * r["depths"][0], rel=0.01)
+    assert abs(r["surface_position"]) < 2e-5
+
+
+@pytest.mark.parametrize("args, match", [
+    (["circle_force", "--depths", "[0.004, -1]"], "--depths"),
+    (["circle_force", "--depths", "oops"], "--depths"),
+    (["circle_pf"], "environment.kind"),
+])
+def test_identify_bad_input_stops_before_work(tmp_path, capsys, args, match):
+    from mpfc_drake.cli import main
+
+    assert main(["identify", *args, "--out", str(tmp_path / "x")]) == 2
+    assert match in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ball_nominal", "ball_zero_stiffness", "ball_zero_force"])
+def test_identify_ball_within_5_percent_of_the_table(name, tmp_path):
+    from mpfc_drake.identify import THESIS_DEPTHS_M, identify, save_identification
+
+    s = load_scenario(name)
+    r = identify(s)
+    save_identification(r, tmp_path)
+    assert (tmp_path / "identify_stiffness.png").exists()
+    table = np.interp(r["depths"], s.environment.depth_table, s.environment.stiffness_table)
+    assert np.allclose(r["depths"], THESIS_DEPTHS_M, atol=5e-5)
+    assert np.all(np.abs(np.array(r["stiffness"]) - table) / table < 0.05), r["stiffness"]
