@@ -87,7 +87,7 @@ def _synthetic_press(noise_std, surface, seed=0, tau=0.05):
 
 
 def _run(est, x, f):
-    state = est.initial_state(0.0)[:8]
+    state = est.initial_state()[:8]
     out = np.empty((len(x), 8))
     for i in range(len(x)):
         state = est.step(state, x[i], f[i])
@@ -178,13 +178,21 @@ def test_rti_feedback_is_exact_for_a_new_reference():
     assert np.allclose(X1, X2, rtol=0, atol=1e-12)
 
 
-def test_adaptive_run_logs_k_hat():
+def test_adaptive_run_logs_k_hat_and_feeds_the_ocp():
+    """Starting from k^_e = 500 N/m on the 1000 N/m wall, the estimate is logged, reaches the
+    truth within 0.3 s, and the NMPC's OCP uses gamma_d = s^ + F_d / k^_e."""
+    from mpfc_drake.admittance import nominal_reference
     from mpfc_drake.simulate import simulate
 
-    r = simulate(load_scenario("adaptive_stiffness_steps"), duration=0.3)
+    r = simulate(load_scenario("adaptive_stiffness_steps", ["admittance.assumed_stiffness=500"]),
+                 duration=0.3)
     log = r.log
     assert log["k_hat"].shape == log["t"].shape and log["s_hat"].shape == log["t"].shape
-    assert log["k_hat"][0] == 1000.0 and np.all(np.isfinite(log["k_hat"]))
+    assert log["k_hat"][0] == 500.0 and np.all(np.isfinite(log["k_hat"]))
+    assert abs(log["k_hat"][-1] - 1000.0) / 1000.0 < 0.02
+    gamma_d = r.parts.controller.ocp.gamma_reference
+    assert gamma_d == pytest.approx(nominal_reference(F_D, log["k_hat"][-1], log["s_hat"][-1]),
+                                    rel=1e-2)
     assert "k_hat" not in simulate(load_scenario("circle_pf"), duration=0.03).log
 
 

@@ -79,9 +79,8 @@ class NmpcController(ControllerBase):
         c = scenario.controller
         ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
                                make_admittance(scenario), friction)
-        return cls(ocp, c.solver, c.max_iterations,
-                              scenario.force_sensor.delay_steps, c.delay_compensation,
-                              scenario.assumed_stiffness, c.qp_solver)
+        return cls(ocp, c.solver, c.max_iterations, scenario.force_sensor.delay_steps,
+                   c.delay_compensation, scenario.assumed_stiffness, c.qp_solver)
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):

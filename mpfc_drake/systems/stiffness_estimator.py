@@ -68,7 +68,7 @@ class StiffnessEstimator(LeafSystem):
         self.sign = 1.0 if pressing_sign >= 0.0 else -1.0
         self.DeclareVectorInputPort("tool_position", 2)
         self.DeclareVectorInputPort("measured_force", 2)
-        self._x = self.DeclareDiscreteState(self.initial_state(self.path.theta_min))
+        self._x = self.DeclareDiscreteState(self.initial_state())
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec, 0.0, self._update)
         for name, i in (("stiffness", 0), ("surface_position", 1), ("resets", 7)):
             self.DeclareVectorOutputPort(
@@ -76,23 +76,21 @@ class StiffnessEstimator(LeafSystem):
                     [ctx.get_discrete_state(self._x).get_value()[i]]),
                 prerequisites_of_calc={self.xd_ticket()})
 
-    def initial_state(self, theta0: float) -> np.ndarray:
+    def initial_state(self) -> np.ndarray:
         """k^ = the assumed stiffness, s^ = 0 (the surface on the path), their prior
-        covariance, no innovations yet."""
+        covariance, no innovations yet, no nearest point yet (theta NaN)."""
         c = self.c
         x = np.zeros(len(STATE) + self.delay)
         x[0], x[1] = self.k0, 0.0
         x[2], x[4] = (c.initial_stiffness_std * self.k0) ** 2, c.initial_surface_std ** 2
-        x[6] = theta0
+        x[6] = np.nan
         x[len(STATE):] = np.nan  # no offsets yet
         return x
 
-    def set_initial_theta(self, context: Context, theta0: float) -> None:
-        context.SetDiscreteState(self._x, self.initial_state(theta0))
-
     def offset(self, y: np.ndarray, theta_guess: float) -> tuple[float, float]:
         """(x, theta*): the tool's offset along d from its nearest path point (2.28, 4.39)."""
-        theta = self.path.nearest(y, theta_guess=theta_guess)
+        guess = None if math.isnan(theta_guess) else theta_guess  # first sample: global search
+        theta = self.path.nearest(y, theta_guess=guess)
         return float(self.direction(theta) @ (y - self.path.position(theta))), theta
 
     def step(self, state: np.ndarray, x_m: float, f_N: float) -> np.ndarray:
