@@ -277,7 +277,8 @@ def plot_identification(result: dict, out_dir: FsPath) -> list[FsPath]:
     ax.plot(d, result["stiffness"], "o-", label="identified (regression per depth)")
     ax.plot(d, result["environment_stiffness"], "k--", label="environment (stiffness_table)")
     ax.axhline(result["fit"]["stiffness"], color="tab:gray", linewidth=0.8,
-               label=f"line through all presses: {result['fit']['stiffness']:.0f} N/m")
+               label=f"slope of f = k delta + c through all presses: "
+                     f"{result['fit']['stiffness']:.0f} N/m")
     ax.set_xlabel("depth of penetration [mm]")
     ax.set_ylabel("stiffness [N/m]")
     ax.legend(fontsize=8)
