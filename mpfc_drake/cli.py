@@ -1,4 +1,5 @@
-"""The ``mpfc-drake`` command line: simulate, list, diagram, report, sweep, safety."""
+"""The ``mpfc-drake`` command line: simulate, list, diagram, report, sweep, campaign,
+identify, safety."""
 
 from __future__ import annotations
 
@@ -147,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mpfc_drake.campaign import add_campaign_parser
 
     add_campaign_parser(sub)
+    from mpfc_drake.identify import add_identify_parser
+
+    add_identify_parser(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 
