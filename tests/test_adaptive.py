@@ -30,7 +30,7 @@ F_D = 10.0
     ("[[0, 1000, 3]]", "pairs"),
 ])
 def test_schedule_checked(value, match):
-    with pytest.raises(ConfigError, match=rf"environment.stiffness_schedule: .*{match}"):
+    with pytest.raises(ConfigError, match=rf"environment.stiffness_schedule(\[\d\])*: .*{match}"):
         load_scenario("adaptive_stiffness_steps", [f"environment.stiffness_schedule={value}"])
 
 
@@ -174,8 +174,9 @@ def test_rti_feedback_is_exact_for_a_new_reference():
     rti.prepare(X, W)
     X2, W2, ok2, _ = rti.feedback(x0)
     assert ok1 and ok2 and a != b
-    assert np.allclose(W1, W2, rtol=0, atol=1e-9)
-    assert np.allclose(X1, X2, rtol=0, atol=1e-12)
+    # Both QPs may go to the library solver (Clarabel's tolerance: a few 1e-9 measured).
+    assert np.allclose(W1, W2, rtol=0, atol=1e-7)
+    assert np.allclose(X1, X2, rtol=0, atol=1e-9)
 
 
 def test_adaptive_run_logs_k_hat_and_feeds_the_ocp():
