@@ -195,7 +195,7 @@ def _plot_timing_law(log, scenario, out_dir) -> FsPath:
         v_label = r"$v \approx d\dot\theta/dt$ (no timing_input logged)"
     fig, axes = _figure(3)
     _with_bounds(axes[0], t, [(log["theta"], r"$\theta$")], r"$\theta$ [1]",
-                 (scenario.path.theta_min, scenario.path.theta_max), xlabel=None)
+                 scenario.path.parameter_range(), xlabel=None)
     _with_bounds(axes[1], t, [(theta_dot, r"$\dot\theta$")], r"$\dot\theta$ [1/s]",
                  c.theta_dot_bounds, xlabel=None)
     _with_bounds(axes[2], t, [(v, v_label)], r"$v$ [1/s$^2$]", c.theta_ddot_bounds)
