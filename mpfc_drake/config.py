@@ -315,12 +315,16 @@ class VelocityEstimatorConfig:
         _positive("velocity_estimator.cutoff_frequency", self.cutoff_frequency)
 
 
+#: controller.kind: the blocks of mpfc_drake.diagram.make_controller.
+CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization")
+
+
 @dataclass
 class ControllerConfig:
     """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
 
     kind: str = "nmpc"
-    """nmpc | impedance."""
+    """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1)."""
     solver: str = "snopt"
     """NMPC solver: snopt | ipopt | rti (real-time iteration)."""
     period: float = 0.003
@@ -359,7 +363,8 @@ class ControllerConfig:
     delay_compensation: bool = False
     """Forward-simulate the model over the force-sensor delay (Sec. 2.3.2)."""
     impedance_stiffness: float = 2000.0
-    """Impedance baseline: K_d [N/m] (3.16)."""
+    """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
+    tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
     impedance_damping_ratio: float = 1.0
     """Impedance baseline: damping ratio of M_d, K_d (B_d = 2 zeta sqrt(K_d M_d))."""
     impedance_mass: float = 1.0
@@ -368,10 +373,11 @@ class ControllerConfig:
     """Impedance baseline: integral gain on the force error [m/(N s)] that moves the
     reference into the surface until the desired force is reached."""
     path_speed: float = 0.2
-    """Impedance baseline: constant theta' [1/s] of its reference along the path."""
+    """Impedance baseline and feedback_linearization: constant theta' [1/s] of the reference
+    along the path."""
 
     def validate(self) -> None:
-        _choice("controller.kind", self.kind, ("nmpc", "impedance"))
+        _choice("controller.kind", self.kind, CONTROLLER_KINDS)
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
         _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
         _choice("controller.input_cost_reference", self.input_cost_reference,
@@ -561,6 +567,11 @@ class Scenario:
         _require(self.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
                  "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
                  "(the whole path would take forever)", self.simulation.duration)
+        if c.kind == "feedback_linearization":
+            _require(self.admittance.direction != "tangential", "admittance.direction",
+                     "must be normal or axis for controller.kind feedback_linearization (it "
+                     "controls the force through the transversal coordinate, Sec. 4.1)",
+                     self.admittance.direction)
         if self.environment.kind == "drake_point":
             _require(self.path.kind == "line", "environment.kind",
                      "drake_point needs path.kind line (a flat wall)", self.environment.kind)

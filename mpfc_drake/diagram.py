@@ -109,6 +109,15 @@ def make_controller(scenario: Scenario, robot_ctrl: RobotModel, direction: Force
             robot_ctrl, direction, force, c.period, c.u_bound, c.impedance_stiffness,
             c.impedance_damping_ratio, c.impedance_mass, c.impedance_force_gain, c.path_speed,
             path.theta_max, None if friction.is_zero else friction)
+    if c.kind == "feedback_linearization":
+        from mpfc_drake.admittance import make_admittance
+        from mpfc_drake.systems.feedback_linearization import FeedbackLinearizationController
+
+        admittance = make_admittance(scenario) if scenario.environment.kind != "none" else None
+        return FeedbackLinearizationController(
+            robot_ctrl, direction, admittance, c.period, c.u_bound, c.impedance_stiffness,
+            c.impedance_damping_ratio, c.impedance_mass, c.path_speed, path.theta_max,
+            scenario.admittance.gamma_bounds, None if friction.is_zero else friction)
     from mpfc_drake.systems.nmpc import NmpcController
 
     return NmpcController.from_scenario(scenario, robot_ctrl, path, direction,

@@ -16,14 +16,17 @@ class ImpedanceController(ControllerBase):
     The reference y_d = p(theta) + d(theta) gamma_i runs along the path at a constant speed
     theta' and is pushed along the force direction d by an integral of the force error,
     gamma_i' = k_i (F_d - f), so the desired force is reached in steady state whatever the
-    stiffness. With e = y_d - y:
+    stiffness. With e = y_d - y and E_f = F^d - f_e, F^d = F_d d:
 
-        u_c = y_d'' + M_d^-1 [B_d e' + K_d e + d (F_d - f)]               (3.16)
+        u_c = y_d'' + M_d^-1 [B_d e' + K_d e + E_f]                        (3.16)
         tau = M(q) J^-1 (u_c - J' q') + C(q, q') q' + tau_F(q') + J^T f_e  (3.12)
 
     with f_e = -force_on_tool the force the tool exerts, f = d^T f_e (4.23), no gravity term
     (the FRI block adds g(q)). tau is saturated at the torque bounds; each saturated step is
-    counted in the diagnostics.
+    counted in the diagnostics. With k_i = 0 (``controller.impedance_force_gain: 0``) gamma_i
+    stays 0, y_d = p(theta), and the law is exactly (3.12, 3.16): on a spring k_e whose
+    surface is the path the steady state is (3.27), f = F_d k_e / (K_d + k_e) at the depth
+    F_d / (K_d + k_e) (see static_impedance).
     """
 
     def __init__(self, robot: RobotModel, direction: ForceDirection, desired_force_N: float,
@@ -60,8 +63,9 @@ class ImpedanceController(ControllerBase):
         y = robot.tool_position(q)
         J = robot.tool_jacobian(q)
         y_dot = J @ v
-        u_c = yd_ddot + (self._B * (yd_dot - y_dot) + self._K * (y_d - y)
-                         + d * (self._Fd - f)) / self._M  # (3.16)
+        f_e = -np.asarray(f_meas)  # the force the tool exerts
+        E_f = self._Fd * d - f_e  # E_f = F^d - f_e (3.15)
+        u_c = yd_ddot + (self._B * (yd_dot - y_dot) + self._K * (y_d - y) + E_f) / self._M  # (3.16)
         pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
         acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
                                                 pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
@@ -69,10 +73,34 @@ class ImpedanceController(ControllerBase):
         tau = pin.rnea(robot.model, robot.data, q, v, qdd_d)  # M q'' + C q' (no gravity)
         if self._friction is not None:
             tau = tau + self._friction.torque(v)
-        tau = tau + J.T @ (-np.asarray(f_meas))  # (3.12): + J^T f_e
+        tau = tau + J.T @ f_e  # (3.12): + J^T f_e
         u = np.clip(tau, -self._u_bound, self._u_bound)
         saturated = bool(np.any(u != tau))
         gamma_dot = self._ki * (self._Fd - f)
         new_ref = np.array([theta, theta_dot, gamma, gamma_dot])
         gamma = gamma + self.period * gamma_dot
         return u, new_ref, np.array([gamma]), {"ok": True, "saturated": saturated}
+
+
+# -- the static trade-off of impedance control (Sec. 3.6, Fig. 3.4) ----------------------------
+
+def static_impedance(desired_force_N, k_env, k_d, y_d_m=0.0):
+    """Steady (y, f_e) of (3.15) against a spring k_e with its surface at y = 0 (3.27):
+    y = (f_d + k_d y_d) / (k_d + k_e) [m], f_e = k_e y [N]. (The thesis's (3.26) carries the
+    opposite sign of K_d; (3.27) follows (3.15): f_d - f_e = K_d (y - y_d).)"""
+    y = (desired_force_N + k_d * y_d_m) / (k_d + k_env)  # (3.27a)
+    return y, k_env * y  # (3.27b)
+
+
+def optimal_locus(desired_force_N, y_d_m, k_mod, k_env):
+    """Fig. 3.4: the optimal (y, f_e) over the environment stiffnesses k_env [N/m], with the
+    cost (3.25) at c = k_mod^2 minimized by k_d = c / k_e (3.29)."""
+    k_env = np.asarray(k_env, dtype=float)
+    return static_impedance(desired_force_N, k_env, k_mod**2 / k_env, y_d_m)
+
+
+def ellipse_residual(y, f_e, desired_force_N, y_d_m, k_mod):
+    """Left side of (3.30) minus 1: zero on the ellipse through (0, f_d), (y_d, 0), (y_d, f_d)."""
+    a2 = (desired_force_N**2 + k_mod**2 * y_d_m**2) / 4.0
+    return ((np.asarray(f_e) - desired_force_N / 2) ** 2 / a2
+            + (np.asarray(y) - y_d_m / 2) ** 2 / (a2 / k_mod**2) - 1.0)  # (3.30)
