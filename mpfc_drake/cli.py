@@ -145,8 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:
         pass
     from mpfc_drake.campaign import add_campaign_parser
+    from mpfc_drake.compare import add_compare_parser
 
     add_campaign_parser(sub)
+    add_compare_parser(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 

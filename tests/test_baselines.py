@@ -59,3 +59,35 @@ def test_feedback_linearization_refuses_a_tangential_force():
     with pytest.raises(ConfigError, match="admittance.direction"):
         load_scenario("circle_force", ["controller.kind=feedback_linearization",
                                        "admittance.direction=tangential"])
+
+
+def test_compare_writes_its_table_and_figures(tmp_path):
+    import csv
+
+    from mpfc_drake.compare import plot_impedance_tradeoff, run_compare
+
+    out = tmp_path / "cmp"
+    run_compare(out, 1.0, ["impedance_3.16", "feedback_linearization"], ["circle_10N"],
+                tradeoff=False)
+    plot_impedance_tradeoff(out, [(2000.0, 1.43e-3, 7.14)])
+
+    rows = list(csv.DictReader((out / "compare.csv").open()))
+    assert [(r["controller"], r["task"]) for r in rows] == [
+        ("impedance_3.16", "circle_10N"), ("feedback_linearization", "circle_10N")]
+    for col in ("path_error_m", "force_error_pct", "overshoot_pct", "settling_s",
+                "max_u_over_bound", "update_median_s"):
+        assert all(np.isfinite(float(r[col])) or col == "settling_s" for r in rows), col
+    # (3.16) without integral term stays short of F_d by (3.27); the linearization reaches it
+    pure, fl = (float(r["force_error_pct"]) for r in rows)
+    assert pure == pytest.approx(100 * 2000 / (2000 + 5000), abs=3.0)
+    assert fl < 1.0
+    for name in ("compare_force.png", "compare_path_error.png", "impedance_tradeoff.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_compare_refuses_an_unknown_controller(tmp_path, capsys):
+    from mpfc_drake.cli import main
+
+    assert main(["compare", "--controllers", "pid", "--out", str(tmp_path / "x")]) == 2
+    assert "--controllers: 'pid'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
