@@ -10,7 +10,8 @@ Tasks (each a shipped scenario, with its force, wall and bounds):
 
 Controllers: ``nmpc`` (the scenario's RTI NMPC, problem 4.41), ``impedance`` (the baseline with
 its integral force term, impedance_force_gain 0.002 m/(N s)), ``impedance_3.16`` (exactly
-(3.16), gain 0), ``feedback_linearization`` (Sec. 4.1). The reference-based controllers run at
+(3.16), gain 0), ``feedback_linearization`` (Sec. 4.1), ``predictive_impedance`` ((3.31),
+the force error in the NMPC's cost, w_f = 1e4 and 1e5). The reference-based controllers run at
 theta' = the NMPC's theta' bound. Per run: the mean path error after 0.1 s against the
 controller's own reference point p~(theta, gamma), the force error over the last quarter, the
 overshoot above F_d, the 5 % settling time of the force (from the start, or from the step),
@@ -50,6 +51,10 @@ CONTROLLERS = {
                        "controller.path_speed={speed}"],
     "feedback_linearization": ["controller.kind=feedback_linearization",
                                "controller.path_speed={speed}"],
+    "predictive_impedance": ["controller.kind=predictive_impedance",
+                             "controller.force_weight=1e4"],
+    "predictive_impedance_1e5": ["controller.kind=predictive_impedance",
+                                 "controller.force_weight=1e5"],
 }
 
 COLUMNS = ("controller", "task", "path_error_m", "force_error_pct", "overshoot_pct",

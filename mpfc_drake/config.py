@@ -316,7 +316,7 @@ class VelocityEstimatorConfig:
 
 
 #: controller.kind: the blocks of mpfc_drake.diagram.make_controller.
-CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization")
+CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_impedance")
 
 
 @dataclass
@@ -324,7 +324,8 @@ class ControllerConfig:
     """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
 
     kind: str = "nmpc"
-    """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1)."""
+    """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
+    predictive_impedance (3.31: the NMPC with the force error in its cost, no admittance)."""
     solver: str = "snopt"
     """NMPC solver: snopt | ipopt | rti (real-time iteration)."""
     period: float = 0.003
@@ -372,6 +373,11 @@ class ControllerConfig:
     impedance_force_gain: float = 1.0
     """Impedance baseline: integral gain on the force error [m/(N s)] that moves the
     reference into the surface until the desired force is reached."""
+    force_weight: float = 1.0e4
+    """predictive_impedance: weight w_f of the force-error residual (3.31) at every node,
+    beside weights_w[0:2] on the path error: the steady force is F_d w_f k^ k / (w_1 +
+    w_f k^ k) (3.25), 8.33 N of 10 on circle_force at 1e4; 1e5 gives 9.79 N but the torques
+    chatter at their bounds (measured, README)."""
     path_speed: float = 0.2
     """Impedance baseline and feedback_linearization: constant theta' [1/s] of the reference
     along the path."""
@@ -407,6 +413,11 @@ class ControllerConfig:
         _positive("controller.impedance_mass", self.impedance_mass)
         _positive("controller.impedance_force_gain", self.impedance_force_gain, allow_zero=True)
         _positive("controller.path_speed", self.path_speed, allow_zero=True)
+        _positive("controller.force_weight", self.force_weight)
+        if self.kind == "predictive_impedance":
+            _require(self.solver == "rti", "controller.solver",
+                     "must be rti for controller.kind predictive_impedance (its force row is "
+                     "in the real-time iteration's Gauss-Newton cost)", self.solver)
 
 
 @dataclass

@@ -118,6 +118,11 @@ def make_controller(scenario: Scenario, robot_ctrl: RobotModel, direction: Force
             robot_ctrl, direction, admittance, c.period, c.u_bound, c.impedance_stiffness,
             c.impedance_damping_ratio, c.impedance_mass, c.path_speed, path.theta_max,
             scenario.admittance.gamma_bounds, None if friction.is_zero else friction)
+    if c.kind == "predictive_impedance":
+        from mpfc_drake.systems.predictive_impedance import make_predictive_impedance
+
+        return make_predictive_impedance(scenario, robot_ctrl, direction.path, direction,
+                                         None if friction.is_zero else friction)
     from mpfc_drake.systems.nmpc import NmpcController
 
     return NmpcController.from_scenario(scenario, robot_ctrl, path, direction,

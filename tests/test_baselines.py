@@ -91,3 +91,26 @@ def test_compare_refuses_an_unknown_controller(tmp_path, capsys):
     assert main(["compare", "--controllers", "pid", "--out", str(tmp_path / "x")]) == 2
     assert "--controllers: 'pid'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_predictive_impedance_trades_force_against_path_error():
+    """(3.31): the force error in the NMPC cost beside the path error: at rest on the wall the
+    force is the static trade-off of (3.25), F_d c / (1 + c), c = w_f k^_e k_e / w_1 (c = 1
+    here: half the desired force), not F_d as with the admittance constraint."""
+    from mpfc_drake.systems.predictive_impedance import steady_force
+
+    scenario = load_scenario("circle_force", ["controller.kind=predictive_impedance",
+                                              "controller.force_weight=2000"])
+    result = simulate(scenario, 1.0)
+    k_e = scenario.environment.stiffness
+    expected = steady_force(10.0, 2000.0, scenario.controller.weights_w[0], k_e, k_e)
+    assert expected == pytest.approx(5.0)
+    assert result.summary["mean_force_last_quarter_N"] == pytest.approx(expected, rel=0.01)
+    assert result.parts.controller.ocp.nx == 6  # no admittance state
+    assert result.summary["fallbacks"] == 0
+
+
+def test_predictive_impedance_needs_the_real_time_iteration():
+    with pytest.raises(ConfigError, match="controller.solver"):
+        load_scenario("circle_force", ["controller.kind=predictive_impedance",
+                                       "controller.solver=snopt"])

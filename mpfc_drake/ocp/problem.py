@@ -52,6 +52,13 @@ class OcpSettings:
     input_reference: str = "held_force"
     """What the input cost of (5.4) is measured from: ``held_force`` (u + J(q_0)^T f, the
     torque beyond what holds the measured force, Remark 5.1) or ``zero`` (the literal u)."""
+    # -- predictive impedance (3.31) only; force_weight 0: the problem above, unchanged --
+    force_weight: float = 0.0
+    """w_f of the force-error residual sqrt(w_f) (F_d - f^_k) at every node (3.31)."""
+    desired_force: float = 0.0
+    """F_d of that residual [N]."""
+    assumed_stiffness: float = 0.0
+    """k^_e of the force prediction f^_k [N/m]."""
 
     @staticmethod
     def from_scenario(s: Scenario) -> OcpSettings:
@@ -65,7 +72,17 @@ class OcpSettings:
             theta_ddot_bounds=tuple(c.theta_ddot_bounds),
             gamma_bounds=tuple(s.admittance.gamma_bounds),
             theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
-            substeps=c.integrator_substeps, input_reference=c.input_cost_reference)
+            substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
+            **_predictive_impedance_settings(s))
+
+
+def _predictive_impedance_settings(s: Scenario) -> dict:
+    """The force residual's settings for controller.kind predictive_impedance, else none."""
+    if s.controller.kind != "predictive_impedance":
+        return {}
+    return {"force_weight": s.controller.force_weight,
+            "desired_force": s.admittance.desired_force,
+            "assumed_stiffness": s.assumed_stiffness}
 
 
 class PathFollowingOcp:
@@ -119,6 +136,18 @@ class PathFollowingOcp:
         if admittance is not None:
             self._Ad, self._bd = self._admittance_zoh()
         self._kernel = None
+        # Predictive impedance (3.31): one more residual row a node, the force error.
+        self.force_residual = settings.force_weight > 0.0
+        #: d r_x / d p of every node (the force row depends on the measured f directly).
+        self.residual_parameter_jacobian = np.zeros((self.n_res_state, self.n_param))
+        if self.force_residual:
+            if admittance is not None:
+                raise ValueError("the force-error residual (3.31) replaces the admittance")
+            self.n_res_state = 4  # (e1, e2, theta - theta_f, F_d - f^)
+            self._sqrt_wf = float(np.sqrt(settings.force_weight))
+            self._depth0 = 0.0
+            self.residual_parameter_jacobian = np.zeros((4, self.n_param))
+            self.residual_parameter_jacobian[3, 2] = -self._sqrt_wf  # d r_f / d f
 
     @staticmethod
     def from_scenario(scenario: Scenario, friction: JointFriction | None = None):
@@ -142,6 +171,9 @@ class PathFollowingOcp:
         f_tool = np.asarray(force_on_tool, dtype=float)
         self.tau_ext = self.robot.tool_jacobian(q0).T @ f_tool  # -J^T F of (5.2a)
         self.f_exerted = self.direction.exerted_force(theta0, f_tool)  # (4.23)
+        if self.force_residual:
+            self._depth0 = float(self.direction(theta0) @ (self.robot.tool_position(q0)
+                                                           - self.path.position(theta0)))
 
     # ------------------------------------------------------------------ model
     @property
@@ -294,8 +326,8 @@ class PathFollowingOcp:
         theta = Xk[:, 4]
         sw = self._sqrt_w
         K = len(Xk)
-        r = np.empty((K, 3))
-        Jr = np.zeros((K, 3, self.nx))
+        r = np.empty((K, self.n_res_state))
+        Jr = np.zeros((K, self.n_res_state, self.nx))
         if self.admittance is None:
             target, de_dtheta = self.path.position(theta), -self.path.first(theta)
         else:
@@ -309,7 +341,24 @@ class PathFollowingOcp:
         Jr[:, 0:2, 0:2] = sw[0:2, None] * Jy
         Jr[:, 0:2, 4] = sw[0:2] * de_dtheta
         Jr[:, 2, 4] = sw[2]
+        if self.force_residual:
+            self._force_rows(theta, y, Jy, r, Jr)
         return r, Jr
+
+    def _force_rows(self, theta, y, Jy, r, Jr) -> None:
+        """Predictive impedance (3.31): r_f = sqrt(w_f) (F_d - f^_k), the force predicted by
+        the spring model from the measured one, f^_k = f + k^_e (delta_k - delta_0), with
+        delta = d(theta)^T (h(q) - p(theta)) the depth along d (delta_0 at the measurement).
+        With the path-error rows, the steady state trades force against position as (3.25):
+        f = F_d w_f k^_e k_e / (w_1 + w_f k^_e k_e) on a spring k_e whose surface is the path."""
+        s, sf = self.s, self._sqrt_wf
+        p, dp, d, dd = self.direction.path_terms(theta)
+        off = y - p
+        depth = np.sum(d * off, axis=1)
+        k = s.assumed_stiffness
+        r[:, 3] = sf * (s.desired_force - self.f_exerted - k * (depth - self._depth0))
+        Jr[:, 3, 0:2] = -sf * k * np.einsum("ki,kij->kj", d, Jy)
+        Jr[:, 3, 4] = -sf * k * (np.sum(dd * off, axis=1) - np.sum(d * dp, axis=1))
 
     def step(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """discrete(x, w, jacobians=False) through the compiled kernel."""

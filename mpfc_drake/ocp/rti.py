@@ -125,7 +125,9 @@ class RtiSolver:
             rows[:, n + nx] += c[k]
             rows[:, n + nx + 1:] += B[k, :, nu:]
             M[k] = rows
-        JM = (Jr @ M).reshape(N * 3, ncol)  # Gauss-Newton on the node residuals, k = 1..N
+        JM = (Jr @ M).reshape(N * ocp.n_res_state, ncol)  # Gauss-Newton, nodes k = 1..N
+        if ocp.force_residual:  # (3.31): the force row depends on the measured f directly
+            JM[:, n + nx + 1:] += np.tile(ocp.residual_parameter_jacobian, (N, 1))
         JG, JE, JS, JP = JM[:, :n], JM[:, n:n + nx], JM[:, n + nx], JM[:, n + nx + 1:]
         two_dt = 2.0 * ocp.s.period_s
         H = two_dt * (JG.T @ JG + np.diag(self._R))

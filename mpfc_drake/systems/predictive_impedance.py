@@ -1,0 +1,36 @@
+"""Predictive impedance control (Sec. 3.6.1, (3.31)): the force error in the NMPC's cost.
+
+The same NMPC block and real-time iteration as ``controller.kind: nmpc``, on the problem
+without the admittance state (2.26, nx = 6) whose cost gains one residual row a node,
+sqrt(w_f) (F_d - f^_k) (ocp/problem.py, _force_rows): the predicted force from the measured
+one along the spring model. Position and force now compete in the cost, so the steady force
+is the trade-off of (3.25): F_d w_f k^_e k_e / (w_1 + w_f k^_e k_e) on a wall of stiffness
+k_e at the path, which is what the thesis avoids by making the admittance a constraint (4.41d).
+"""
+
+from __future__ import annotations
+
+import copy
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.config import Scenario
+from mpfc_drake.paths import Path
+from mpfc_drake.robot import JointFriction, RobotModel
+
+
+def steady_force(desired_N: float, force_weight: float, path_weight: float, k_env: float,
+                 k_assumed: float) -> float:
+    """The static optimum of w_1 delta^2 + w_f (F_d - f^)^2 at rest on the wall [N]."""
+    c = force_weight * k_assumed * k_env
+    return desired_N * c / (path_weight + c)
+
+
+def make_predictive_impedance(scenario: Scenario, robot: RobotModel, path: Path,
+                              direction: ForceDirection, friction: JointFriction | None):
+    """The NMPC block on the force-error problem (the scenario's admittance is not used,
+    only its desired force and direction)."""
+    from mpfc_drake.systems.nmpc import NmpcController
+
+    scenario = copy.deepcopy(scenario)
+    scenario.admittance.kind = "none"  # no admittance state: the force is in the cost (3.31)
+    return NmpcController.from_scenario(scenario, robot, path, direction, friction)
