@@ -363,6 +363,10 @@ class ControllerConfig:
     take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
     delay_compensation: bool = False
     """Forward-simulate the model over the force-sensor delay (Sec. 2.3.2)."""
+    delay_compensation_method: str = "force_shift"
+    """With delay_compensation: ``force_shift`` (the delayed force moved by k^ times the
+    measured tool displacement over the delay) | ``forward_simulation`` (Sec. 2.3.2: the arm
+    model forward-simulated over the delay from the stored state with the stored inputs)."""
     impedance_stiffness: float = 2000.0
     """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
     tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
@@ -386,6 +390,8 @@ class ControllerConfig:
         _choice("controller.kind", self.kind, CONTROLLER_KINDS)
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
         _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
+        _choice("controller.delay_compensation_method", self.delay_compensation_method,
+                ("force_shift", "forward_simulation"))
         _choice("controller.input_cost_reference", self.input_cost_reference,
                 ("held_force", "zero"))
         _in_range("controller.period", self.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")

@@ -114,3 +114,35 @@ def test_predictive_impedance_needs_the_real_time_iteration():
     with pytest.raises(ConfigError, match="controller.solver"):
         load_scenario("circle_force", ["controller.kind=predictive_impedance",
                                        "controller.solver=snopt"])
+
+
+def test_forward_simulation_compensation_predicts_the_model_motion():
+    """Sec. 2.3.2: forward-simulating the stored state with the stored inputs over the delay
+    moves the delayed force as far as the model's tool moves; with the model's own motion as
+    the 'measured' one, force_shift gives the same force."""
+    from mpfc_drake.diagram import make_diagram
+
+    blocks = {}
+    for method in ("forward_simulation", "force_shift"):
+        s = load_scenario("force_delay", ["controller.delay_compensation=true",
+                                          f"controller.delay_compensation_method={method}"])
+        blocks[method] = make_diagram(s).controller
+    fwd, shift = blocks["forward_simulation"], blocks["force_shift"]
+    ocp = fwd.ocp
+    rng = np.random.default_rng(0)
+    q0 = ocp.robot.inverse_kinematics(ocp.path.position(-6.0), 1.0)
+    x = np.concatenate([q0, [0.05, -0.03], [-6.0, 0.2, 0.0, 0.0]])
+    rows = []
+    for _ in range(5):  # the delay: 5 samples of (q, v, u)
+        u = rng.uniform(-1, 1, 2)
+        rows.append(np.concatenate([x[:4], u]))
+        x = ocp.step(x, np.array([*u, 0.0]))
+    Y = np.array(rows[::-1])  # newest first
+    f_meas = np.array([-3.0, 9.0])
+    f_fwd, Y_next = fwd._compensate(f_meas, None, Y, -6.0, x)
+    y_then, y_now = ocp.robot.tool_position(rows[0][:2]), ocp.robot.tool_position(x[:2])
+    f_shift, _ = shift._compensate(f_meas, y_now, np.array([y_then] * 5), -6.0)
+    assert np.linalg.norm(y_now - y_then) > 1e-4  # the tool moved over the delay
+    np.testing.assert_allclose(f_fwd, f_shift, atol=1e-9)
+    assert not np.allclose(f_fwd, f_meas)
+    np.testing.assert_allclose(Y_next[0, :4], x[:4])  # the newest state, its input to come

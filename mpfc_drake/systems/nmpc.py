@@ -62,16 +62,20 @@ class NmpcController(ControllerBase):
 
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
-                 assumed_stiffness: float | None = None, qp_solver: str = "clarabel"):
+                 assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
+                 delay_method: str = "force_shift"):
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
         self._delay = delay_steps if delay_compensation else 0
+        self._delay_method = delay_method
+        # rows of the delay buffer: tool positions (force_shift), or (q, v, u) (forward_simulation)
+        self._row = 6 if delay_method == "forward_simulation" else 2
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        #               last d tool positions (2 d)]
+        #               last d buffer rows (d * row)]
         super().__init__(ocp.s.period_s,
-                         extra_state_size=2 + self._nX + self._nW + 2 * self._delay)
+                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay)
         self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -89,14 +93,15 @@ class NmpcController(ControllerBase):
                                make_admittance(scenario), friction)
         return NmpcController(ocp, c.solver, c.max_iterations,
                               scenario.force_sensor.delay_steps, c.delay_compensation,
-                              scenario.assumed_stiffness, c.qp_solver)
+                              scenario.assumed_stiffness, c.qp_solver,
+                              c.delay_compensation_method)
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
         ocp = self.ocp
         X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
         W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        Y = extra[2 + self._nX + self._nW:].reshape(self._delay, 2)
+        Y = extra[2 + self._nX + self._nW:].reshape(self._delay, self._row)
         return extra[0] > 0.5, int(round(extra[1])), X, W, Y
 
     def _pack(self, warm: bool, plan_left: int, X, W, Y) -> np.ndarray:
@@ -107,18 +112,40 @@ class NmpcController(ControllerBase):
         output.SetFromVector(extra[2:2 + self._nX])
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
-    def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float):
-        """Force now from the force d samples ago: move it along the environment model by
-        the tool's displacement over the delay (stored positions), f + k^ (y_k - y_{k-d})
-        projected on d: the model forward-simulated over the delay with stored data."""
+    def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
+                    x_now: np.ndarray | None = None):
+        """Force now from the force d samples ago, moved along the environment model by the
+        tool's displacement over the delay, f + k^ d d^T (y~_k - y_{k-d}) (force on the tool:
+        opposite to d as the tool moves into the surface). ``force_shift``: y~_k the measured
+        tool position (stored positions). ``forward_simulation`` (Sec. 2.3.2): y~_k = h(x~_k),
+        x~ the arm model forward-simulated from the stored state x_{k-d} with the stored
+        inputs u_{k-d}..u_{k-1} (the held contact torque of the last solve); the buffer's
+        newest row gets u_k once it is known (record_input)."""
         if self._delay == 0 or self._k_hat is None:
             return f_meas, Y
-        d = self.ocp.direction(theta)
-        y_old = Y[-1]
-        # force on the tool grows opposite to d as the tool moves along d into the surface
-        f = f_meas - self._k_hat * d * float(d @ (y_now - y_old))
-        Y = np.vstack([y_now, Y[:-1]])
+        ocp = self.ocp
+        d = ocp.direction(theta)
+        if self._delay_method == "forward_simulation":
+            x = np.zeros(ocp.nx)
+            x[:4] = Y[-1, :4]
+            y_old = y_pred = ocp.robot.tool_position(Y[-1, :2])
+            if np.all(np.isfinite(Y[:, 4:])):  # (after a cold start: no inputs stored yet)
+                for row in Y[::-1]:  # oldest first: u_{k-d}, ..., u_{k-1}
+                    x = ocp.step(x, np.array([row[4], row[5], 0.0]))
+                y_pred = ocp.robot.tool_position(x[:2])
+            Y = np.vstack([np.concatenate([x_now[:4], np.full(2, np.nan)]), Y[:-1]])
+        else:
+            y_old, y_pred = Y[-1], y_now
+            Y = np.vstack([y_now, Y[:-1]])
+        f = f_meas - self._k_hat * d * float(d @ (y_pred - y_old))
         return f, Y
+
+    def _record_input(self, Y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """forward_simulation: the input applied from the newest buffered state."""
+        if self._delay and self._delay_method == "forward_simulation":
+            Y = Y.copy()
+            Y[0, 4:6] = u
+        return Y
 
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
@@ -129,8 +156,9 @@ class NmpcController(ControllerBase):
         if self._delay:
             y_now = ocp.robot.tool_position(x0[:2])
             if not warm:
-                Y = np.tile(y_now, (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4])
+                Y = np.tile(y_now if self._row == 2 else np.concatenate(
+                    [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
+            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0)
         ocp.set_parameters(x0[:2], x0[4], f_meas)
         if warm:
             X_guess, W_guess = X_prev, W_prev
@@ -184,4 +212,5 @@ class NmpcController(ControllerBase):
                 "timing_input": timing_input}  # v_k of (2.15), applied with u_k (plots)
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
-        return u, reference, self._pack(ok, plan_left, X_next, W_next, Y), info
+        return u, reference, self._pack(ok, plan_left, X_next, W_next,
+                                        self._record_input(Y, u)), info
