@@ -32,7 +32,7 @@ class FeedbackLinearizationController(ControllerBase):
     K, B, M are the motion gains (controller.impedance_*). Nothing here knows the state or
     input bounds: tau is clipped at the torque bounds (each clipped step counted), gamma at
     admittance.gamma_bounds (then gamma' = 0); q and q' are not bounded at all.
-    extra state: (gamma, gamma', s of the previous step, the nearest-point guess).
+    extra state: (gamma, gamma', the previous s: the guess of the nearest point).
     """
 
     def __init__(self, robot: RobotModel, direction: ForceDirection,
