@@ -338,12 +338,17 @@ class VelocityEstimatorConfig:
         _positive("velocity_estimator.cutoff_frequency", self.cutoff_frequency)
 
 
+#: controller.kind: the blocks of mpfc_drake.diagram.make_controller.
+CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_impedance")
+
+
 @dataclass
 class ControllerConfig:
     """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
 
     kind: str = "nmpc"
-    """nmpc | impedance."""
+    """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
+    predictive_impedance (3.31: the NMPC with the force error in its cost, no admittance)."""
     solver: str = "snopt"
     """NMPC solver: snopt | ipopt | rti (real-time iteration)."""
     period: float = 0.003
@@ -381,8 +386,13 @@ class ControllerConfig:
     take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
     delay_compensation: bool = False
     """Forward-simulate the model over the force-sensor delay (Sec. 2.3.2)."""
+    delay_compensation_method: str = "force_shift"
+    """With delay_compensation: ``force_shift`` (the delayed force moved by k^ times the
+    measured tool displacement over the delay) | ``forward_simulation`` (Sec. 2.3.2: the arm
+    model forward-simulated over the delay from the stored state with the stored inputs)."""
     impedance_stiffness: float = 2000.0
-    """Impedance baseline: K_d [N/m] (3.16)."""
+    """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
+    tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
     impedance_damping_ratio: float = 1.0
     """Impedance baseline: damping ratio of M_d, K_d (B_d = 2 zeta sqrt(K_d M_d))."""
     impedance_mass: float = 1.0
@@ -390,13 +400,21 @@ class ControllerConfig:
     impedance_force_gain: float = 1.0
     """Impedance baseline: integral gain on the force error [m/(N s)] that moves the
     reference into the surface until the desired force is reached."""
+    force_weight: float = 1.0e4
+    """predictive_impedance: weight w_f of the force-error residual (3.31) at every node,
+    beside weights_w[0:2] on the path error: the steady force is F_d w_f k^ k / (w_1 +
+    w_f k^ k) (3.25), 8.33 N of 10 on circle_force at 1e4; 1e5 gives 9.79 N but the torques
+    chatter at their bounds (measured, README)."""
     path_speed: float = 0.2
-    """Impedance baseline: constant theta' [1/s] of its reference along the path."""
+    """Impedance baseline and feedback_linearization: constant theta' [1/s] of the reference
+    along the path."""
 
     def validate(self) -> None:
-        _choice("controller.kind", self.kind, ("nmpc", "impedance"))
+        _choice("controller.kind", self.kind, CONTROLLER_KINDS)
         _choice("controller.solver", self.solver, ("snopt", "ipopt", "rti"))
         _choice("controller.qp_solver", self.qp_solver, ("clarabel", "osqp"))
+        _choice("controller.delay_compensation_method", self.delay_compensation_method,
+                ("force_shift", "forward_simulation"))
         _choice("controller.input_cost_reference", self.input_cost_reference,
                 ("held_force", "zero"))
         _in_range("controller.period", self.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
@@ -424,6 +442,11 @@ class ControllerConfig:
         _positive("controller.impedance_mass", self.impedance_mass)
         _positive("controller.impedance_force_gain", self.impedance_force_gain, allow_zero=True)
         _positive("controller.path_speed", self.path_speed, allow_zero=True)
+        _positive("controller.force_weight", self.force_weight)
+        if self.kind == "predictive_impedance":
+            _require(self.solver == "rti", "controller.solver",
+                     "must be rti for controller.kind predictive_impedance (its force row is "
+                     "in the real-time iteration's Gauss-Newton cost)", self.solver)
 
 
 @dataclass
@@ -628,6 +651,11 @@ class Scenario:
         _require(self.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
                  "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
                  "(the whole path would take forever)", self.simulation.duration)
+        if c.kind == "feedback_linearization":
+            _require(self.admittance.direction != "tangential", "admittance.direction",
+                     "must be normal or axis for controller.kind feedback_linearization (it "
+                     "controls the force through the transversal coordinate, Sec. 4.1)",
+                     self.admittance.direction)
         if self.environment.kind == "drake_point":
             _require(self.path.kind == "line", "environment.kind",
                      "drake_point needs path.kind line (a flat wall)", self.environment.kind)
