@@ -1,13 +1,21 @@
 """``mpfc-drake safety ...`` subcommands (wired into the main CLI by ``add_safety_parser``).
 
-    mpfc-drake safety inevitable PROBLEM.yaml --out DIR
-        -> DIR/inevitable.json {"sets": [{"A", "b"}, ...], "hull": {"A", "b"}, "iterations": k,
-           "stop_reason": ...} and DIR/inevitable.png for 2-D problems.
+    mpfc-drake safety inevitable PROBLEM.yaml [--method exact|thesis] --out DIR
+        -> DIR/inevitable.json {"method", "sets": [{"A", "b"}, ...], "hull": {"A", "b"},
+           "iterations": k, "stop_reason": ...} (+ "safe_sets" for the exact method) and
+           DIR/inevitable.png for 2-D problems.
     mpfc-drake safety mpc PROBLEM.yaml --x0 "[...]" --goal "[...]" --horizon H --steps N
-                          [--no-inevitable] [--weights "[...]"] --out DIR
+                          [--method exact|thesis] [--no-inevitable] [--weights "[...]"] --out DIR
         -> DIR/mpc.npz with x (N+1, n), u (N, m), feasible (N,) booleans.
+    mpfc-drake safety campaign PROBLEM.yaml --runs N [--method ...] [--no-inevitable] --out DIR
+        -> DIR/campaign.csv (one row per closed loop) and a summary line.
 
-Errors in the input print ``error: <message>`` to stderr, return 2 and write nothing.
+``exact`` (default) avoids the exact inevitable set, i.e. keeps the state in the maximal
+controlled-invariant subset of ``X \\ S``; ``thesis`` avoids the union of the sets of recursion
+(6.9) and ``S``; ``--no-inevitable`` avoids ``S`` only.
+
+Errors in the input print ``error: <message>`` to stderr, return 2 and write nothing. A closed
+loop that touches the (closed) obstacle or leaves ``X`` is reported on stderr and returns 1.
 All files are written atomically (temporary file in DIR, then rename).
 """
 
@@ -27,7 +35,7 @@ import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
-from mpfc_drake.safety.inevitable import inevitable_set
+from mpfc_drake.safety.inevitable import METHODS, ExactInevitableResult, compute
 from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate
 
 
@@ -65,34 +73,60 @@ def _vector(text: str, name: str, size: int) -> np.ndarray:
 
 def cmd_inevitable(args: argparse.Namespace) -> int:
     """Handler of ``safety inevitable``."""
-    from mpfc_drake.safety.plotting import figure_png
+    from mpfc_drake.safety.plotting import comparison_png, figure_png
 
     try:
         problem = load_problem(args.problem)
     except SafetyConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    res = inevitable_set(problem, max_iter=args.max_iter)
+    res = compute(problem, args.method, max_iter=args.max_iter)
     out = Path(args.out)
     doc = {
+        "method": args.method,
         "sets": [_poly_json(p) for p in res.sets],
         "hull": _poly_json(res.hull) if res.hull is not None else None,
         "iterations": res.iterations,
         "stop_reason": res.stop_reason,
     }
+    if isinstance(res, ExactInevitableResult):
+        doc["safe_sets"] = [_poly_json(p) for p in res.safe]
     png = None
     if problem.A.shape[0] == 2 and res.sets:
-        png = figure_png(
-            [
-                ("inevitable set recursion", problem, res, "recursion"),
-                ("convex hull", problem, res, "hull"),
-            ]
-        )
+        if args.method == "exact":
+            png = comparison_png(problem, res, compute(problem, "thesis", max_iter=args.max_iter))
+        else:
+            png = figure_png(
+                [
+                    ("inevitable set recursion", problem, res, "recursion"),
+                    ("convex hull", problem, res, "hull"),
+                ]
+            )
     atomic_write(out / "inevitable.json", json.dumps(doc, indent=1).encode())
     if png is not None:
         atomic_write(out / "inevitable.png", png)
-    print(f"{res.iterations} inevitable sets ({res.stop_reason}); wrote {out / 'inevitable.json'}")
+    print(
+        f"{len(res.sets)} inevitable sets ({args.method}, {res.iterations} iterations, "
+        f"{res.stop_reason}); wrote {out / 'inevitable.json'}"
+    )
     return 0
+
+
+def constraints_for(problem, method: str, no_inevitable: bool, max_iter: int = 200):
+    """``(avoid, keep_in, is_safe)`` of the MPC for a method; ``is_safe`` is the exact set's."""
+    exact = compute(problem, "exact", max_iter=max_iter)
+    if no_inevitable:
+        return [problem.obstacle], None, exact.is_safe
+    if method == "exact":
+        return [problem.obstacle], exact.safe, exact.is_safe
+    thesis = compute(problem, "thesis", max_iter=max_iter)
+    return [problem.obstacle, *thesis.sets], None, exact.is_safe
+
+
+def _failure_line(collisions: int, outside: int) -> str | None:
+    if not collisions and not outside:
+        return None
+    return f"error: unsafe run: {collisions} samples in the obstacle, {outside} samples outside X"
 
 
 def cmd_mpc(args: argparse.Namespace) -> int:
@@ -107,34 +141,78 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     except SafetyConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    avoid = [problem.obstacle]
-    if not args.no_inevitable:
-        hull = inevitable_set(problem, max_iter=args.max_iter).hull
-        if hull is not None:
-            avoid.append(hull)
-    res = simulate(CollisionFreeMpc(problem, avoid, args.horizon, weights), x0, goal, args.steps)
+    if args.no_inevitable:
+        avoid, keep_in = [problem.obstacle], None
+    else:
+        avoid, keep_in, _ = constraints_for(problem, args.method, False, args.max_iter)
+    mpc = CollisionFreeMpc(problem, avoid, args.horizon, weights, keep_in=keep_in)
+    res = simulate(mpc, x0, goal, args.steps)
     buf = io.BytesIO()
     np.savez(buf, x=res.x, u=res.u, feasible=res.feasible)
     out = Path(args.out)
     atomic_write(out / "mpc.npz", buf.getvalue())
+    collisions, outside = res.collisions(problem.obstacle), res.outside(
+        problem.x_lower, problem.x_upper
+    )
     print(
         f"{int(res.feasible.sum())}/{args.steps} steps feasible, "
-        f"collision={res.collided(problem.obstacle)}; wrote {out / 'mpc.npz'}"
+        f"collision={collisions > 0}, outside X={outside > 0}; wrote {out / 'mpc.npz'}"
     )
+    line = _failure_line(collisions, outside)
+    if line:
+        print(line, file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """Handler of ``safety campaign``."""
+    from mpfc_drake.safety.campaign import failures, run_campaign, summary, to_csv
+
+    try:
+        problem = load_problem(args.problem)
+        if args.runs < 1 or args.steps < 1:
+            raise SafetyConfigError("--runs/--steps: must be positive integers")
+        if not 1 <= args.min_horizon <= args.max_horizon:
+            raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
+    except SafetyConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    avoid, keep_in, is_safe = constraints_for(
+        problem, args.method, args.no_inevitable, args.max_iter
+    )
+    rows = run_campaign(
+        problem,
+        keep_in,
+        is_safe,
+        args.runs,
+        steps=args.steps,
+        horizons=(args.min_horizon, args.max_horizon),
+        seed=args.seed,
+        avoid=avoid,
+    )
+    out = Path(args.out)
+    atomic_write(out / "campaign.csv", to_csv(rows).encode())
+    print(f"{summary(rows)}; wrote {out / 'campaign.csv'}")
+    bad = failures(rows)
+    if bad:
+        print(f"error: unsafe campaign: {bad} of {len(rows)} runs failed", file=sys.stderr)
+        return 1
     return 0
 
 
 def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``safety {inevitable, mpc}`` on the main CLI's subparsers."""
+    """Register ``safety {inevitable, mpc, campaign}`` on the main CLI's subparsers."""
     safety = subparsers.add_parser(
         "safety", help="inevitable collision sets and collision-free MPC (Ch. 6)"
     )
     sub = safety.add_subparsers(dest="safety_command", required=True)
 
-    p_inev = sub.add_parser("inevitable", help="compute X^1..X^k and their convex hull")
+    p_inev = sub.add_parser("inevitable", help="compute the inevitable set (exact or thesis (6.9))")
     p_inev.add_argument("problem", help="PROBLEM.yaml")
     p_inev.add_argument("--out", required=True, help="output directory")
     p_inev.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
+    _method(p_inev)
     p_inev.set_defaults(func=cmd_inevitable)
 
     p_mpc = sub.add_parser("mpc", help="closed-loop big-M MPC (6.15) around the obstacle")
@@ -147,4 +225,27 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_mpc.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_mpc.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_mpc.add_argument("--out", required=True, help="output directory")
+    _method(p_mpc)
     p_mpc.set_defaults(func=cmd_mpc)
+
+    p_camp = sub.add_parser("campaign", help="random safe starts and goals, closed-loop checks")
+    p_camp.add_argument("problem", help="PROBLEM.yaml")
+    p_camp.add_argument("--runs", type=int, required=True, help="number of closed loops")
+    p_camp.add_argument("--steps", type=int, default=100, help="closed-loop steps per run")
+    p_camp.add_argument("--min-horizon", type=int, default=1, help="smallest horizon N")
+    p_camp.add_argument("--max-horizon", type=int, default=10, help="largest horizon N")
+    p_camp.add_argument("--seed", type=int, default=0, help="random seed")
+    p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
+    p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
+    p_camp.add_argument("--out", required=True, help="output directory")
+    _method(p_camp)
+    p_camp.set_defaults(func=cmd_campaign)
+
+
+def _method(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--method",
+        choices=METHODS,
+        default="exact",
+        help="exact: complement of the maximal controlled-invariant set; thesis: recursion (6.9)",
+    )

@@ -8,7 +8,11 @@ Keys (all required, nothing else allowed)::
     x_upper: [...]
     u_lower: [...]        # (m,) input box U (must contain 0)
     u_upper: [...]
-    obstacle: {A: [[...]], b: [...]}   # extended obstacle S = {x : A x <= b}, bounded, non-empty
+    obstacle: {A: [[...]], b: [...]}   # extended obstacle S = {x : A x <= b}, used as S ∩ X
+
+The obstacle may constrain some coordinates only (e.g. a band on the position): it is intersected
+with ``X`` and must meet it. Every number must be finite and at most ``MAX_ABS`` in magnitude
+(SI units); larger entries (e.g. ``1e154``) overflow the set algebra and are refused.
 """
 
 from __future__ import annotations
@@ -20,9 +24,12 @@ import numpy as np
 import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
+from mpfc_drake.safety import polytopes as pt
 from mpfc_drake.safety.inevitable import LinearSafetyProblem
 
 KEYS = ("A", "B", "x_lower", "x_upper", "u_lower", "u_upper", "obstacle")
+#: Largest accepted magnitude of any entry (state units / SI).
+MAX_ABS = 1e6
 
 
 class SafetyConfigError(ValueError):
@@ -40,6 +47,10 @@ def _matrix(data: dict[str, Any], key: str, ndim: int, where: str = "") -> np.nd
     if arr.ndim != ndim or arr.size == 0 or not np.all(np.isfinite(arr)):
         kind = "non-empty list of lists (matrix)" if ndim == 2 else "non-empty list of numbers"
         raise SafetyConfigError(f"{name}: must be a finite {kind}, got shape {arr.shape}")
+    if np.max(np.abs(arr)) > MAX_ABS:
+        raise SafetyConfigError(
+            f"{name}: entries must lie within ±{MAX_ABS:g}, got {np.max(np.abs(arr)):g}"
+        )
     return arr
 
 
@@ -78,15 +89,16 @@ def problem_from_dict(data: Any) -> LinearSafetyProblem:
         raise SafetyConfigError("obstacle: must be a mapping with exactly the keys A and b")
     h_mat, h = _matrix(obs, "A", 2, "obstacle."), _matrix(obs, "b", 1, "obstacle.")
     _shape("obstacle.A", h_mat, (h.size, n))
+    if np.any(np.linalg.norm(h_mat, axis=1) < 1e-9):
+        raise SafetyConfigError("obstacle.A: every row must have a non-zero normal")
     poly = HPolyhedron(h_mat, h)
     if poly.IsEmpty():
         raise SafetyConfigError("obstacle: the polytope {x : A x <= b} is empty")
-    if not poly.IsBounded():
-        raise SafetyConfigError(
-            "obstacle: the polytope {x : A x <= b} is unbounded; bound every state"
-        )
+    inside = pt.reduce(pt.normalized(poly).Intersection(pt.box(vec["x_lower"], vec["x_upper"])))
+    if inside.IsEmpty():
+        raise SafetyConfigError("obstacle: the polytope {x : A x <= b} does not meet X")
     return LinearSafetyProblem(
-        a, b, vec["x_lower"], vec["x_upper"], vec["u_lower"], vec["u_upper"], poly
+        a, b, vec["x_lower"], vec["x_upper"], vec["u_lower"], vec["u_upper"], inside
     )
 
 

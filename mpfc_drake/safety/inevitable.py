@@ -91,3 +91,89 @@ def inevitable_set(problem: LinearSafetyProblem, max_iter: int = 200) -> Inevita
     if result.sets:
         result.hull = pt.convex_hull(result.sets)
     return result
+
+
+#: Margin [state units] by which the safe set keeps off the closed obstacle (faces included).
+MARGIN = 1e-5
+
+
+@dataclass
+class ExactInevitableResult:
+    """Maximal controlled-invariant subset ``C`` of ``X \\ S`` and its complement in ``X``.
+
+    ``safe`` are closed convex pieces with ``C = ∪ safe``; ``sets`` are closed convex pieces whose
+    union is the closure of the inevitable set ``X \\ C``. ``iterations`` counts the pre-set steps.
+    """
+
+    safe: list[HPolyhedron]
+    sets: list[HPolyhedron]
+    iterations: int
+    stop_reason: str
+    hull: HPolyhedron | None = None
+
+    def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool:
+        """True iff ``x`` is *not* in the safe set ``C`` (collision or leaving X inevitable)."""
+        return not self.is_safe(x, tol)
+
+    def is_safe(self, x: np.ndarray, tol: float = 1e-9) -> bool:
+        """True iff ``x ∈ C``."""
+        return any(p.PointInSet(np.asarray(x, float), tol) for p in self.safe)
+
+
+def obstacle_complement(problem: LinearSafetyProblem, margin: float = MARGIN) -> list[HPolyhedron]:
+    """Closed pieces of ``X`` at distance ``>= margin`` from the obstacle ``S`` (one per face)."""
+    s = pt.normalized(problem.obstacle)
+    x_set = problem.state_set
+    pieces = []
+    for row, rhs in zip(s.A(), s.b(), strict=True):
+        half = HPolyhedron(-row[None, :], np.array([-rhs - margin]))  # row x >= rhs + margin
+        pieces.append(pt.reduce(x_set.Intersection(half)))
+    return pt.prune(pieces)
+
+
+def exact_inevitable_set(
+    problem: LinearSafetyProblem, max_iter: int = 200, margin: float = MARGIN
+) -> ExactInevitableResult:
+    """Exact inevitable set as the complement of the maximal controlled-invariant set.
+
+    ``C_0 = X \\ S`` (pieces of :func:`obstacle_complement`), and on unions of polytopes
+
+        C_{k+1} = C_k ∩ Pre(C_k),   Pre(∪_l Q_l) = ∪_l {x : ∃ u ∈ U, A x + B u ∈ Q_l}
+
+    (the existential pre-set distributes over the union; each ``Pre(Q_l)`` is a projection by
+    Fourier-Motzkin). The sequence is nested; it stops when ``C_k ⊆ Pre(C_k)``, i.e. ``C_k`` is
+    controlled invariant, hence equal to the maximal one. A state outside ``C`` reaches ``S`` or
+    leaves ``X`` for every input sequence; a state in ``C`` has an input keeping it in ``C``.
+    """
+    a, b, lo, hi = problem.A, problem.B, problem.u_lower, problem.u_upper
+    safe = obstacle_complement(problem, margin)
+    stop = "max_iter"
+    k = 0
+    for k in range(1, max_iter + 1):
+        pre = [pt.pre_set(q, a, b, lo, hi) for q in safe]
+        pre = [q for q in pre if not q.IsEmpty()]
+        if all(pt.covered(q, pre) for q in safe):
+            stop = "invariant"
+            k -= 1
+            break
+        pairs = [(c, q) for c in safe for q in pre if c.IntersectsWith(q)]
+        nxt = [pt.reduce_bounded(c.Intersection(q)) for c, q in pairs]
+        safe = pt.prune(nxt)
+        if not safe:
+            stop = "empty"
+            break
+    sets = pt.difference(problem.state_set, safe)
+    hull = pt.convex_hull(sets) if sets else None
+    return ExactInevitableResult(safe=safe, sets=sets, iterations=k, stop_reason=stop, hull=hull)
+
+
+METHODS = ("exact", "thesis")
+
+
+def compute(problem: LinearSafetyProblem, method: str = "exact", max_iter: int = 200):
+    """``exact_inevitable_set`` or the thesis recursion ``inevitable_set`` by name."""
+    if method == "exact":
+        return exact_inevitable_set(problem, max_iter=max_iter)
+    if method == "thesis":
+        return inevitable_set(problem, max_iter=max_iter)
+    raise ValueError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")

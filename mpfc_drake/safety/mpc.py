@@ -17,6 +17,18 @@ writes (B.2b) as ``-x <= x_max + M b_2``; the consistent form is ``-x <= -x_max 
 The constraint is imposed on the predicted states ``x(1) .. x(N)``; ``x(0)`` is measured.
 The terminal set ``Ω`` of (6.14c) is taken as ``X``.
 
+Staying in a union of polytopes ``C = ∪_i C_i`` (the safe set of
+:func:`~mpfc_drake.safety.inevitable.exact_inevitable_set`, i.e. avoiding the exact inevitable set
+``X \\ C`` — not a hull) is the disjunction ``G_i x(k) <= g_i + M_i (1 - d_{k,i})``,
+``sum_i d_{k,i} = 1``, ``M_i = max_X G_i x - g_i``. ``C`` is controlled invariant, so from any
+``x(0)`` with a feasible plan the shifted plan extended by an input that keeps ``x(N)`` in ``C``
+is feasible at the next step: the MPC is recursively feasible for every horizon ``N >= 1``.
+
+Goal tracking: ``N`` constrained steps are followed by a *tail* of ``T`` steps on which only
+``X``, ``U`` and the dynamics hold (no binaries): it is an LP terminal cost, the obstacle-free
+cost-to-go of ``x(N)``. Without it a short horizon stalls (with ``N = 1`` the position cost does
+not depend on ``u(0)`` at all), which is why the former default stopped at 0.686 m.
+
 Closed loop: if a step's MILP is infeasible, the fallback input is the next input of the last
 feasible plan (shifted plan, typically braking), and ``0`` once that plan is used up; the step is
 recorded as infeasible and the simulation continues.
@@ -38,6 +50,10 @@ from mpfc_drake.safety.inevitable import LinearSafetyProblem
 EPS = 1e-5
 
 
+#: Steps of the obstacle-free LP tail that acts as terminal cost (2.5 s at 0.05 s).
+TAIL = 50
+
+
 @dataclass
 class MpcResult:
     """Closed-loop trajectory: ``x`` (steps+1, n), ``u`` (steps, m), ``feasible`` (steps,)."""
@@ -46,9 +62,18 @@ class MpcResult:
     u: np.ndarray
     feasible: np.ndarray
 
-    def collided(self, obstacle: HPolyhedron, tol: float = 1e-7) -> bool:
-        """True iff some state lies in the interior of ``obstacle`` (deeper than ``tol``)."""
-        return any(np.all(obstacle.A() @ x - obstacle.b() < -tol) for x in self.x)
+    def collisions(self, obstacle: HPolyhedron, tol: float = 1e-9) -> int:
+        """Number of samples in the *closed* obstacle (faces included, up to ``tol``)."""
+        return int(np.sum(np.all(self.x @ obstacle.A().T <= obstacle.b() + tol, axis=1)))
+
+    def collided(self, obstacle: HPolyhedron, tol: float = 1e-9) -> bool:
+        """True iff some sample lies in the closed obstacle (faces included)."""
+        return self.collisions(obstacle, tol) > 0
+
+    def outside(self, x_lower: np.ndarray, x_upper: np.ndarray, tol: float = 1e-9) -> int:
+        """Number of samples outside the state box ``X`` (by more than ``tol``)."""
+        bad = np.any((self.x < x_lower - tol) | (self.x > x_upper + tol), axis=1)
+        return int(np.sum(bad))
 
 
 def big_m_rows(
@@ -60,8 +85,17 @@ def big_m_rows(
     return -h_mat, -(h + eps), h + eps - min_hx
 
 
+def _max_over_box(g_mat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``max_{lo <= x <= hi} G_r x`` for every row ``r``."""
+    return np.maximum(g_mat * lo, g_mat * hi).sum(axis=1)
+
+
 class CollisionFreeMpc:
-    """MILP (6.15) for the linear system of ``problem`` avoiding the polytopes ``avoid``."""
+    """MILP (6.15) avoiding the polytopes ``avoid`` and staying in the union ``keep_in``.
+
+    Cost ``sum_{k=1}^{N+T} ||W (x(k) - x_goal)||_1 + r ||u(k-1)||_1`` with the constrained
+    horizon ``N`` and the LP tail ``T`` (terminal cost); ``W = diag(weights)``, default all 1.
+    """
 
     def __init__(
         self,
@@ -70,8 +104,12 @@ class CollisionFreeMpc:
         horizon: int,
         weights: Sequence[float] | None = None,
         input_weight: float = 1e-3,
+        keep_in: Sequence[HPolyhedron] | None = None,
+        tail: int = TAIL,
     ) -> None:
         self.p, self.avoid, self.horizon = problem, list(avoid), int(horizon)
+        self.keep_in = list(keep_in) if keep_in else []
+        self.tail = int(tail)
         self.n, self.m = problem.B.shape
         self.w = np.ones(self.n) if weights is None else np.asarray(weights, float)
         self.r = float(input_weight)
@@ -80,69 +118,79 @@ class CollisionFreeMpc:
     def _build(self) -> None:
         """Assemble the constant matrices; only ``x0`` and the goal enter the bounds."""
         n, m, hz, p = self.n, self.m, self.horizon, self.p
-        nu, nx = hz * m, hz * n
+        tt = hz + self.tail  # all predicted steps
+        nu, nx = tt * m, tt * n
         rows = [len(poly.b()) for poly in self.avoid]
-        nb = hz * sum(rows)
-        # variables z = [u (hz m), x(1..hz) (hz n), t_x (hz n), t_u (hz m), b (nb)]
+        n_keep = len(self.keep_in)
+        nb = hz * (sum(rows) + n_keep)
+        # variables z = [u (tt m), x(1..tt) (tt n), t_x (tt n), t_u (tt m), b (nb)]
         self.nvar = 2 * (nu + nx) + nb
         i_x, i_tx, i_tu, i_b = nu, nu + nx, 2 * nu + nx, 2 * (nu + nx)
         eye_x = np.eye(nx)
         # (6.15b): x(k+1) - A x(k) - B u(k) = 0 (k >= 1); x(1) - B u(0) = A x0
-        dyn_u = np.kron(np.eye(hz), -p.B)
-        dyn_x = eye_x - np.kron(np.eye(hz, k=-1), p.A)
         dyn = np.zeros((nx, self.nvar))
-        dyn[:, :nu], dyn[:, i_x : i_x + nx] = dyn_u, dyn_x
+        dyn[:, :nu] = np.kron(np.eye(tt), -p.B)
+        dyn[:, i_x : i_x + nx] = eye_x - np.kron(np.eye(tt, k=-1), p.A)
         # 1-norm epigraph: ±(x - goal) - t_x <= 0, ±u - t_u <= 0
         epi = np.zeros((2 * (nx + nu), self.nvar))
         epi[:nx, i_x : i_x + nx], epi[:nx, i_tx : i_tx + nx] = eye_x, -eye_x
         epi[nx : 2 * nx, i_x : i_x + nx], epi[nx : 2 * nx, i_tx : i_tx + nx] = -eye_x, -eye_x
-        epi[2 * nx : 2 * nx + nu, :nu], epi[2 * nx : 2 * nx + nu, i_tu : i_tu + nu] = (
-            np.eye(nu),
-            -np.eye(nu),
-        )
+        epi[2 * nx : 2 * nx + nu, :nu] = np.eye(nu)
+        epi[2 * nx : 2 * nx + nu, i_tu : i_tu + nu] = -np.eye(nu)
         epi[2 * nx + nu :, :nu], epi[2 * nx + nu :, i_tu : i_tu + nu] = -np.eye(nu), -np.eye(nu)
-        # (6.15e) big-M disjunctions for each avoided polytope and k = 1..hz
-        bm_blocks, bm_rhs, card_blocks = [], [], []
+        blocks, rhs = [], []  # inequality rows  blk z <= rhs (after dyn and epi)
         col = i_b
+        # (6.15e) big-M disjunctions for each avoided polytope and k = 1..hz
         for poly, r in zip(self.avoid, rows, strict=True):
             g_mat, g, big_m = big_m_rows(poly, p.x_lower, p.x_upper)
             for k in range(hz):
-                blk = np.zeros((r, self.nvar))
-                blk[:, i_x + k * n : i_x + (k + 1) * n] = g_mat
+                blk = np.zeros((r + 1, self.nvar))
+                blk[:r, i_x + k * n : i_x + (k + 1) * n] = g_mat
                 blk[np.arange(r), col + np.arange(r)] = -big_m  # (B.2a-d)
-                card = np.zeros((1, self.nvar))
-                card[0, col : col + r] = 1.0  # (B.2e)
-                bm_blocks.append(blk)
-                bm_rhs.append(g)
-                card_blocks.append((card, r - 1.0))
+                blk[r, col : col + r] = 1.0  # (B.2e)
+                blocks.append(blk)
+                rhs.append(np.append(g, r - 1.0))
                 col += r
-        mats = [coo_matrix(dyn), coo_matrix(epi)] + [coo_matrix(b) for b in bm_blocks]
-        mats += [coo_matrix(c) for c, _ in card_blocks]
+        # x(k) ∈ ∪_i keep_in[i] for k = 1..hz (one binary per piece, exactly one selected)
+        for k in range(hz):
+            sel = np.zeros((2, self.nvar))
+            for piece in self.keep_in:
+                g_mat, g = piece.A(), piece.b()
+                big_m = np.maximum(_max_over_box(g_mat, p.x_lower, p.x_upper) - g, 0.0)
+                blk = np.zeros((g.size, self.nvar))
+                blk[:, i_x + k * n : i_x + (k + 1) * n] = g_mat
+                blk[:, col] = big_m
+                blocks.append(blk)
+                rhs.append(g + big_m)
+                sel[0, col], sel[1, col] = 1.0, -1.0
+                col += 1
+            if self.keep_in:
+                blocks.append(sel)
+                rhs.append(np.array([1.0, -1.0]))
+        mats = [coo_matrix(dyn), coo_matrix(epi)] + [coo_matrix(b) for b in blocks]
         self._a = vstack(mats).tocsr()
-        self._n_dyn, self._n_epi = nx, 2 * (nx + nu)
-        self._bm_ub = (
-            np.concatenate(bm_rhs + [[ub for _, ub in card_blocks]]) if nb else np.zeros(0)
-        )
+        self._bm_ub = np.concatenate(rhs) if rhs else np.zeros(0)
         self._cost = np.zeros(self.nvar)
-        self._cost[i_tx : i_tx + nx] = np.tile(self.w, hz)  # (6.14a), J_k
+        self._cost[i_tx : i_tx + nx] = np.tile(self.w, tt)  # (6.14a), J_k
         self._cost[i_tu : i_tu + nu] = self.r
         lo = np.concatenate(
-            [np.tile(p.u_lower, hz), np.tile(p.x_lower, hz), np.zeros(nx + nu + nb)]
+            [np.tile(p.u_lower, tt), np.tile(p.x_lower, tt), np.zeros(nx + nu + nb)]
         )
         hi = np.concatenate(
-            [np.tile(p.u_upper, hz), np.tile(p.x_upper, hz), np.full(nx + nu, np.inf), np.ones(nb)]
+            [np.tile(p.u_upper, tt), np.tile(p.x_upper, tt), np.full(nx + nu, np.inf), np.ones(nb)]
         )  # (6.15d), (6.15f)
         self._bounds = Bounds(lo, hi)
         self._integrality = np.concatenate([np.zeros(self.nvar - nb), np.ones(nb)])
-        self._slices = (slice(0, nu), slice(i_x, i_x + nx))
+        self._slices = (slice(0, hz * m), slice(i_x, i_x + hz * n))
+        self._tt = tt
 
     def solve(self, x0: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Optimal ``(u (hz, m), x (hz, n))`` from ``x0`` or ``None`` if (6.15) is infeasible."""
-        hz, n = self.horizon, self.n
-        dyn_rhs = np.zeros(hz * n)
+        """Optimal ``(u (N, m), x (N, n))`` from ``x0`` or ``None`` if (6.15) is infeasible."""
+        hz, n, tt = self.horizon, self.n, self._tt
+        dyn_rhs = np.zeros(tt * n)
         dyn_rhs[:n] = self.p.A @ np.asarray(x0, float)  # (6.15c)
-        goal_t = np.tile(np.asarray(goal, float), hz)
-        epi_ub = np.concatenate([goal_t, -goal_t, np.zeros(2 * hz * self.m)])
+        goal_t = np.tile(np.asarray(goal, float), tt)
+        epi_ub = np.concatenate([goal_t, -goal_t, np.zeros(2 * tt * self.m)])
         lb = np.concatenate([dyn_rhs, np.full(epi_ub.size + self._bm_ub.size, -np.inf)])
         ub = np.concatenate([dyn_rhs, epi_ub, self._bm_ub])
         res = milp(

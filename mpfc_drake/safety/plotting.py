@@ -85,3 +85,63 @@ def figure_png(panels: Sequence[tuple[str, LinearSafetyProblem, InevitableResult
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
     return buf.getvalue()
+
+
+def missed_by_thesis(problem: LinearSafetyProblem, exact, thesis: InevitableResult):
+    """Pieces of the exact inevitable set that recursion (6.9) reports safe (not in S, X^k)."""
+    blocked = [problem.obstacle, *thesis.sets]
+    return [q for p in exact.sets for q in pt.difference(p, blocked)]
+
+
+def comparison_png(problem: LinearSafetyProblem, exact, thesis: InevitableResult) -> bytes:
+    """Exact inevitable set next to recursion (6.9): where they differ (2-D problems)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)
+    ax = axes[0][0]
+    for i, p in enumerate(exact.safe):
+        _fill(
+            ax,
+            p,
+            facecolor="tab:green",
+            alpha=0.3,
+            edgecolor="darkgreen",
+            label="safe set C (max. controlled invariant)" if i == 0 else None,
+        )
+    for i, p in enumerate(exact.sets):
+        _fill(
+            ax,
+            p,
+            facecolor="tab:red",
+            alpha=0.35,
+            edgecolor="none",
+            label="exact inevitable set X \\ C" if i == 0 else None,
+        )
+    _fill(ax, problem.obstacle, facecolor="#dbe9f6", edgecolor="#4a7fb5", hatch="//", label="S")
+    ax.set_title(f"exact ({exact.iterations} pre-set iterations)")
+    _frame(ax, problem)
+    ax = axes[0][1]
+    _fill(ax, problem.obstacle, facecolor="#dbe9f6", edgecolor="#4a7fb5", hatch="//", label="S")
+    for i, p in enumerate(thesis.sets):
+        _fill(
+            ax,
+            p,
+            facecolor="tab:blue",
+            alpha=0.45,
+            edgecolor="navy",
+            label="thesis $\\cup_k X^k$ (6.9)" if i == 0 else None,
+        )
+    for i, p in enumerate(missed_by_thesis(problem, exact, thesis)):
+        _fill(
+            ax,
+            p,
+            facecolor="tab:orange",
+            alpha=0.8,
+            edgecolor="darkorange",
+            label="inevitable, but missed by (6.9)" if i == 0 else None,
+        )
+    ax.set_title("thesis recursion (6.9) vs exact")
+    _frame(ax, problem)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    return buf.getvalue()

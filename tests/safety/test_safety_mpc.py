@@ -1,23 +1,24 @@
-"""Collision-free big-M MPC (6.15): obstacle only vs. obstacle + inevitable-set hull."""
+"""Collision-free big-M MPC (6.15): obstacle only, thesis sets (6.9), exact safe set."""
 
 import numpy as np
 import pytest
 
 from mpfc_drake.safety import example_6_1 as ex
-from mpfc_drake.safety.inevitable import inevitable_set
-from mpfc_drake.safety.mpc import CollisionFreeMpc, big_m_rows, simulate
+from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set
+from mpfc_drake.safety.mpc import CollisionFreeMpc, MpcResult, big_m_rows, simulate
 
-X0, GOAL, WEIGHTS, HORIZON, STEPS = [0.55, 0.2], [0.69, 0.0], [1.0, 0.01], 12, 45
+# the issue's case: from (0.6 m, 0.2 m/s) toward a goal beyond the band x1 in [0.70, 0.74]
+X0, FAR_GOAL, STEPS = [0.6, 0.2], [0.86, 0.0], 40
 
 
 @pytest.fixture(scope="module")
 def link1():
     prob = ex.link_problem(1, 0.2)
-    return prob, inevitable_set(prob).hull
+    return prob, exact_inevitable_set(prob), inevitable_set(prob)
 
 
 def test_big_m_is_tight_and_valid(link1):
-    prob, _ = link1
+    prob, _, _ = link1
     g_mat, g, big_m = big_m_rows(prob.obstacle, prob.x_lower, prob.x_upper, eps=0.0)
     corners = np.array([[a, b] for a in (0.5, 1.0) for b in (-0.2, 0.2)])
     # relaxed rows hold on all of X and are active at some corner of X
@@ -25,19 +26,37 @@ def test_big_m_is_tight_and_valid(link1):
     assert np.all(slack >= -1e-12) and np.allclose(slack.min(axis=0), 0.0)
 
 
-def test_short_horizon_obstacle_only_fails(link1):
-    # braking from 0.2 m/s at 4 * 0.0031 m/s per step needs 17 steps > horizon 12
-    prob, _ = link1
-    run = simulate(CollisionFreeMpc(prob, [prob.obstacle], HORIZON, WEIGHTS), X0, GOAL, STEPS)
-    # measured: the MILP becomes infeasible (step 8) and the fallback ends inside the obstacle
+def test_collision_check_counts_faces():
+    prob = ex.link_problem(1, 0.2)
+    on_face = MpcResult(x=np.array([[0.70, 0.2], [0.69, 0.0]]), u=np.zeros((1, 1)), feasible=[1])
+    assert on_face.collisions(prob.obstacle) == 1
+    beyond = MpcResult(x=np.array([[1.0 + 1e-6, 0.0]]), u=np.zeros((0, 1)), feasible=[])
+    assert beyond.outside(prob.x_lower, prob.x_upper) == 1
+
+
+@pytest.mark.parametrize("which", ["obstacle", "thesis"])
+def test_obstacle_only_and_thesis_union_collide(link1, which):
+    prob, _, thesis = link1
+    avoid = [prob.obstacle] + (thesis.sets if which == "thesis" else [])
+    run = simulate(CollisionFreeMpc(prob, avoid, 3), X0, FAR_GOAL, STEPS)
+    # measured: the MILP turns infeasible near the band and the fallback enters the obstacle
     assert not run.feasible.all() and run.collided(prob.obstacle)
 
 
-def test_short_horizon_with_inevitable_set_is_safe(link1):
-    prob, hull = link1
-    run = simulate(CollisionFreeMpc(prob, [prob.obstacle, hull], HORIZON, WEIGHTS), X0, GOAL, STEPS)
-    assert run.feasible.all() and not run.collided(prob.obstacle)
-    assert np.all(run.x[:, 0] < 0.70)  # never even touches the obstacle
-    assert abs(run.x[-1, 1]) < 1e-6 and run.x[-1, 0] > 0.68  # comes to rest in front of it
-    assert run.x.shape == (STEPS + 1, 2) and run.u.shape == (STEPS, 1)
+@pytest.mark.parametrize("horizon", [1, 10])
+def test_exact_safe_set_keeps_every_step_feasible_and_off_the_closed_obstacle(link1, horizon):
+    prob, exact, _ = link1
+    mpc = CollisionFreeMpc(prob, [prob.obstacle], horizon, keep_in=exact.safe)
+    run = simulate(mpc, X0, FAR_GOAL, STEPS)
+    assert run.feasible.all() and run.collisions(prob.obstacle) == 0
+    assert run.outside(prob.x_lower, prob.x_upper) == 0
+    assert np.all(run.x[:, 0] < 0.70) and run.x[-1, 0] > 0.69  # waits in front of the band
     assert np.all(np.abs(run.u) <= 4.0 + 1e-9)
+
+
+def test_default_weights_reach_a_goal_outside_the_set(link1):
+    prob, exact, _ = link1
+    for x0, goal in (([0.55, 0.0], [0.68, 0.0]), ([0.95, -0.1], [0.80, 0.0])):
+        assert exact.is_safe(goal)
+        run = simulate(CollisionFreeMpc(prob, [prob.obstacle], 3, keep_in=exact.safe), x0, goal, 80)
+        assert run.feasible.all() and np.max(np.abs(run.x[-1] - goal)) < 1e-3
