@@ -35,7 +35,12 @@ import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
-from mpfc_drake.safety.inevitable import METHODS, ExactInevitableResult, compute
+from mpfc_drake.safety.inevitable import (
+    METHODS,
+    ExactInevitableResult,
+    SetTooComplexError,
+    compute,
+)
 from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate
 
 
@@ -80,7 +85,11 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
     except SafetyConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    res = compute(problem, args.method, max_iter=args.max_iter)
+    try:
+        res = compute(problem, args.method, max_iter=args.max_iter)
+    except SetTooComplexError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     out = Path(args.out)
     doc = {
         "method": args.method,
@@ -144,7 +153,11 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     if args.no_inevitable:
         avoid, keep_in = [problem.obstacle], None
     else:
-        avoid, keep_in, _ = constraints_for(problem, args.method, False, args.max_iter)
+        try:
+            avoid, keep_in, _ = constraints_for(problem, args.method, False, args.max_iter)
+        except SetTooComplexError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
     mpc = CollisionFreeMpc(problem, avoid, args.horizon, weights, keep_in=keep_in)
     res = simulate(mpc, x0, goal, args.steps)
     buf = io.BytesIO()
@@ -178,9 +191,13 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except SafetyConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    avoid, keep_in, is_safe = constraints_for(
-        problem, args.method, args.no_inevitable, args.max_iter
-    )
+    try:
+        avoid, keep_in, is_safe = constraints_for(
+            problem, args.method, args.no_inevitable, args.max_iter
+        )
+    except SetTooComplexError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     rows = run_campaign(
         problem,
         keep_in,

@@ -95,6 +95,12 @@ def inevitable_set(problem: LinearSafetyProblem, max_iter: int = 200) -> Inevita
 
 #: Margin [state units] by which the safe set keeps off the closed obstacle (faces included).
 MARGIN = 1e-5
+#: Largest number of convex pieces of ``C_k`` before the exact recursion gives up.
+MAX_PIECES = 24
+
+
+class SetTooComplexError(RuntimeError):
+    """The union ``C_k`` needs more than ``MAX_PIECES`` convex pieces."""
 
 
 @dataclass
@@ -132,7 +138,10 @@ def obstacle_complement(problem: LinearSafetyProblem, margin: float = MARGIN) ->
 
 
 def exact_inevitable_set(
-    problem: LinearSafetyProblem, max_iter: int = 200, margin: float = MARGIN
+    problem: LinearSafetyProblem,
+    max_iter: int = 200,
+    margin: float = MARGIN,
+    max_pieces: int = MAX_PIECES,
 ) -> ExactInevitableResult:
     """Exact inevitable set as the complement of the maximal controlled-invariant set.
 
@@ -144,6 +153,7 @@ def exact_inevitable_set(
     Fourier-Motzkin). The sequence is nested; it stops when ``C_k ⊆ Pre(C_k)``, i.e. ``C_k`` is
     controlled invariant, hence equal to the maximal one. A state outside ``C`` reaches ``S`` or
     leaves ``X`` for every input sequence; a state in ``C`` has an input keeping it in ``C``.
+    Raises :class:`SetTooComplexError` when ``C_k`` needs more than ``max_pieces`` pieces.
     """
     a, b, lo, hi = problem.A, problem.B, problem.u_lower, problem.u_upper
     safe = obstacle_complement(problem, margin)
@@ -159,6 +169,11 @@ def exact_inevitable_set(
         pairs = [(c, q) for c in safe for q in pre if c.IntersectsWith(q)]
         nxt = [pt.reduce_bounded(c.Intersection(q)) for c, q in pairs]
         safe = pt.prune(nxt)
+        if len(safe) > max_pieces:
+            raise SetTooComplexError(
+                f"exact inevitable set: more than {max_pieces} convex pieces after {k} "
+                "pre-set iterations; use --method thesis or a decoupled (per-link) problem"
+            )
         if not safe:
             stop = "empty"
             break

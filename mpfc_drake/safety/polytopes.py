@@ -186,10 +186,13 @@ def pre_set(
     if target.IsEmpty():
         return empty_set(a.shape[1])
     if np.linalg.cond(a) < 1e8 and has_interior(target):
-        v = vertices(target)
-        bu = linear_image_of_box(b, u_lower, u_upper).vertices().T  # (2^m, n)
-        summed = (v[:, None, :] - bu[None, :, :]).reshape(-1, a.shape[0])
-        return normalized(preimage(HPolyhedron(VPolytope(summed.T)), a))
+        try:
+            v = vertices(target)
+            bu = linear_image_of_box(b, u_lower, u_upper).vertices().T  # (2^m, n)
+            summed = (v[:, None, :] - bu[None, :, :]).reshape(-1, a.shape[0])
+            return normalized(preimage(HPolyhedron(VPolytope(summed.T)), a))
+        except RuntimeError:  # Qhull failed on a degenerate vertex set: use Fourier-Motzkin
+            pass
     h_mat, h = target.A(), target.b()
     m = b.shape[1]
     lifted = HPolyhedron(
