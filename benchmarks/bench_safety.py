@@ -1,0 +1,67 @@
+"""Safety (Ch. 6): set computation time and the MILP's time per closed-loop step (issue 12).
+
+Prints, per problem, the median wall time of the exact inevitable set (maximal controlled-
+invariant complement) and of the thesis recursion (6.9), then the median and p99 time of one
+MILP solve (scipy/HiGHS) per closed-loop step for several horizons, from a fixed start toward a
+goal beyond the obstacle (the MPC waits in front of it, so binaries stay active).
+
+    python benchmarks/bench_safety.py [--reps 3] [--steps 100] [--horizons 1 5 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from mpfc_drake.safety import example_6_1 as ex
+from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set
+from mpfc_drake.safety.mpc import CollisionFreeMpc
+
+CASES = {"link 1": (1, [0.6, 0.2], [0.86, 0.0]), "link 2": (2, [0.55, 0.1], [0.69, 0.0])}
+
+
+def _timed(fn, reps: int):
+    times, out = [], None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--horizons", type=int, nargs="+", default=[1, 5, 10])
+    args = ap.parse_args()
+    for name, (link, x0, goal) in CASES.items():
+        prob = ex.link_problem(link)
+        t_exact, exact = _timed(lambda p=prob: exact_inevitable_set(p), args.reps)
+        t_thesis, _ = _timed(lambda p=prob: inevitable_set(p), args.reps)
+        print(
+            f"{name}: exact set {t_exact:.2f} s ({exact.iterations} iterations, "
+            f"{len(exact.safe)} safe / {len(exact.sets)} inevitable pieces), "
+            f"thesis (6.9) {t_thesis:.2f} s"
+        )
+        for hz in args.horizons:
+            mpc = CollisionFreeMpc(prob, [prob.obstacle], hz, keep_in=exact.safe)
+            x = np.asarray(x0, float)
+            times = []
+            for _ in range(args.steps):
+                t0 = time.perf_counter()
+                sol = mpc.solve(x, np.asarray(goal, float))
+                times.append(time.perf_counter() - t0)
+                u = sol[0][0] if sol is not None else np.zeros(1)
+                x = prob.A @ x + prob.B @ u  # (6.1)
+            ms = 1e3 * np.asarray(times)
+            print(
+                f"  N={hz:2d}: MILP per step median {np.median(ms):.1f} ms, "
+                f"p99 {np.percentile(ms, 99):.1f} ms ({args.steps} steps)"
+            )
+
+
+if __name__ == "__main__":
+    main()
