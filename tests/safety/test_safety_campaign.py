@@ -1,0 +1,55 @@
+"""``safety campaign``: random truly safe starts, goals outside the set, horizons 1..10."""
+
+import argparse
+import csv
+
+import numpy as np
+import pytest
+
+from mpfc_drake import DIAGRAMS_DIR
+from mpfc_drake.safety.campaign import rest_plan
+from mpfc_drake.safety.cli import add_safety_parser
+
+YAML = DIAGRAMS_DIR / "safety"
+
+
+def _run(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="mpfc-drake")
+    add_safety_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_rest_plan_oracle_agrees_with_braking(link_sets):
+    prob = link_sets[1][0]
+    # (0.6, 0.2) brakes to rest at ~0.685 m; (0.69, 0.2) cannot stop before 0.70 m
+    assert rest_plan(prob, np.array([0.6, 0.2])) and not rest_plan(prob, np.array([0.69, 0.2]))
+    # (0.52, -0.2) cannot stop before the bound 0.5 m (leaving X is a failure too)
+    assert not rest_plan(prob, np.array([0.52, -0.2]))
+
+
+def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
+    argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "2"]
+    assert _run(argv + ["--steps", "20", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
+    assert len(rows) == 2 and all(1 <= int(r["horizon"]) <= 10 for r in rows)
+    assert all(r["infeasible_steps"] == r["obstacle_samples"] == "0" for r in rows)
+    assert "2 runs: 0 infeasible steps" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["example_6_1_link1.yaml", "example_6_1_link2.yaml"])
+def test_campaign_200_runs_never_infeasible_collides_or_leaves_x(tmp_path, name):
+    argv = ["safety", "campaign", str(YAML / name), "--runs", "200", "--out", str(tmp_path)]
+    assert _run(argv) == 0
+    rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
+    assert len(rows) == 200
+    for key in ("infeasible_steps", "obstacle_samples", "outside_samples"):
+        assert sum(int(r[key]) for r in rows) == 0
+
+
+@pytest.mark.slow
+def test_campaign_without_inevitable_set_reports_failures(tmp_path, capsys):
+    argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "200"]
+    assert _run(argv + ["--no-inevitable", "--out", str(tmp_path)]) == 1
+    assert "error: unsafe campaign" in capsys.readouterr().err
