@@ -1,4 +1,4 @@
-"""Reproduce thesis Example 6.1 (Figs. 6.4-6.6) and the collision-free MPC demo of Sec. 6.1.2.1.
+"""Reproduce thesis Example 6.1 (Figs. 6.4-6.6), the exact set vs (6.9), and the MPC demo (6.1.2.1).
 
     python examples/safety_example_6_1.py [--out diagrams/safety]
 
@@ -20,11 +20,11 @@ import numpy as np  # noqa: E402
 from mpfc_drake.safety import example_6_1 as ex  # noqa: E402
 from mpfc_drake.safety import polytopes as pt  # noqa: E402
 from mpfc_drake.safety.cli import atomic_write  # noqa: E402
-from mpfc_drake.safety.inevitable import inevitable_set  # noqa: E402
+from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set  # noqa: E402
 from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate  # noqa: E402
-from mpfc_drake.safety.plotting import figure_png, plot_hull  # noqa: E402
+from mpfc_drake.safety.plotting import comparison_png, figure_png, plot_hull  # noqa: E402
 
-X0, GOAL, WEIGHTS, STEPS = [0.55, 0.2], [0.69, 0.0], [1.0, 0.01], 60
+X0, GOAL, HORIZON, STEPS = [0.6, 0.2], [0.86, 0.0], 3, 60  # the case of issue 12
 
 
 def fig_unreachable(out: Path) -> None:
@@ -86,32 +86,33 @@ def main() -> None:
         ),
     )
 
-    runs = {}
-    for horizon in range(8, 17):
-        for use_inev in (False, True):
-            avoid = [prob.obstacle] + ([res.hull] if use_inev else [])
-            run = simulate(CollisionFreeMpc(prob, avoid, horizon, WEIGHTS), X0, GOAL, STEPS)
-            runs[horizon, use_inev] = run
-            print(
-                f"MPC H={horizon:2d} {'with' if use_inev else 'w/o '} inevitable set: "
-                f"feasible {int(run.feasible.sum())}/{STEPS}, "
-                f"collision={run.collided(prob.obstacle)}, "
-                f"final x = {np.round(run.x[-1], 4).tolist()}"
-            )
+    for link in (1, 2):  # where the exact set and recursion (6.9) differ
+        lp = results[link, 0.2][0]
+        atomic_write(
+            out / f"fig_exact_vs_thesis_link{link}.png",
+            comparison_png(lp, exact_inevitable_set(lp), results[link, 0.2][1]),
+        )
+
+    exact = exact_inevitable_set(prob)
+    cases = {
+        "obstacle only": ([prob.obstacle], None, "k"),
+        "thesis sets (6.9)": ([prob.obstacle, *res.sets], None, "tab:blue"),
+        "exact safe set": ([prob.obstacle], exact.safe, "tab:green"),
+    }
     fig, ax = plt.subplots(figsize=(6, 4.5))
     plot_hull(ax, prob, res)
-    for use_inev, color in ((False, "k"), (True, "tab:green")):
-        run = runs[12, use_inev]
+    for label, (avoid, keep_in, color) in cases.items():
+        run = simulate(CollisionFreeMpc(prob, avoid, HORIZON, keep_in=keep_in), X0, GOAL, STEPS)
+        print(
+            f"MPC N={HORIZON} {label}: feasible {int(run.feasible.sum())}/{STEPS}, "
+            f"samples in the closed obstacle {run.collisions(prob.obstacle)}, "
+            f"final x = {np.round(run.x[-1], 4).tolist()}"
+        )
         ax.plot(
-            run.x[:, 0],
-            run.x[:, 1],
-            ".-",
-            color=color,
-            ms=3,
-            label=f"MPC H=12 {'with' if use_inev else 'without'} inevitable set",
+            run.x[:, 0], run.x[:, 1], ".-", color=color, ms=3, label=f"MPC N={HORIZON}, {label}"
         )
     ax.legend(fontsize=7, loc="lower left")
-    ax.set_title("Link 1: closed loop from x0 = (0.55 m, 0.2 m/s)")
+    ax.set_title(f"Link 1: closed loop from x0 = {tuple(X0)}, goal {tuple(GOAL)}")
     _save(fig, out / "mpc_demo_link1.png")
 
 
