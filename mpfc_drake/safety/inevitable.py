@@ -9,6 +9,10 @@ For ``x(k+1) = A x(k) + B u(k)`` (6.1) with state set ``X``, input box ``U`` and
 until ``X^{k+1} ⊆ X^k`` (6.10) or ``X^{k+1} = ∅``. ``X^k`` holds the states that are in ``S``
 after exactly ``k`` steps whatever inputs from ``U`` are applied; the inevitable set is
 ``∪_{k>=1} X^k`` and the MPC of Sec. 6.1.2.1 uses its convex hull.
+
+That recursion ("some k, all inputs") misses states that cannot avoid S ("all inputs, some k")
+and ignores leaving X. :func:`exact_inevitable_set` computes the exact set as ``X`` minus the
+maximal controlled-invariant subset of ``X \\ S`` (beyond the thesis, issue 12).
 """
 
 from __future__ import annotations
