@@ -121,15 +121,24 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
     return 0
 
 
+def mpc_constraints(problem, method: str, no_inevitable: bool, max_iter: int = 200):
+    """``(avoid, keep_in)`` of the MPC: S only, S and every X^k (thesis), or stay in C (exact)."""
+    if no_inevitable:
+        return [problem.obstacle], None
+    res = compute(problem, method, max_iter=max_iter)
+    if method == "exact":
+        return [problem.obstacle], res.safe
+    return [problem.obstacle, *res.sets], None
+
+
 def constraints_for(problem, method: str, no_inevitable: bool, max_iter: int = 200):
-    """``(avoid, keep_in, is_safe)`` of the MPC for a method; ``is_safe`` is the exact set's."""
+    """``(avoid, keep_in, is_safe)``; ``is_safe`` (the exact set's) picks the campaign's goals."""
     exact = compute(problem, "exact", max_iter=max_iter)
     if no_inevitable:
         return [problem.obstacle], None, exact.is_safe
     if method == "exact":
         return [problem.obstacle], exact.safe, exact.is_safe
-    thesis = compute(problem, "thesis", max_iter=max_iter)
-    return [problem.obstacle, *thesis.sets], None, exact.is_safe
+    return (*mpc_constraints(problem, method, False, max_iter), exact.is_safe)
 
 
 def _failure_line(collisions: int, outside: int) -> str | None:
@@ -150,14 +159,11 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     except SafetyConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.no_inevitable:
-        avoid, keep_in = [problem.obstacle], None
-    else:
-        try:
-            avoid, keep_in, _ = constraints_for(problem, args.method, False, args.max_iter)
-        except SetTooComplexError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
+    try:
+        avoid, keep_in = mpc_constraints(problem, args.method, args.no_inevitable, args.max_iter)
+    except SetTooComplexError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     mpc = CollisionFreeMpc(problem, avoid, args.horizon, weights, keep_in=keep_in)
     res = simulate(mpc, x0, goal, args.steps)
     buf = io.BytesIO()
