@@ -47,7 +47,7 @@ def main() -> None:
             f"thesis (6.9) {t_thesis:.2f} s"
         )
         for hz in args.horizons:
-            mpc = CollisionFreeMpc(prob, [prob.obstacle], hz, keep_in=exact.safe)
+            mpc = CollisionFreeMpc(prob, [], hz, keep_in=exact.safe)
             x = np.asarray(x0, float)
             times = []
             for _ in range(args.steps):

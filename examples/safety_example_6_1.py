@@ -97,7 +97,7 @@ def main() -> None:
     cases = {
         "obstacle only": ([prob.obstacle], None, "k"),
         "thesis sets (6.9)": ([prob.obstacle, *res.sets], None, "tab:blue"),
-        "exact safe set": ([prob.obstacle], exact.safe, "tab:green"),
+        "exact safe set": ([], exact.safe, "tab:green"),
     }
     fig, ax = plt.subplots(figsize=(6, 4.5))
     plot_hull(ax, prob, res)

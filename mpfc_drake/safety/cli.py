@@ -126,8 +126,8 @@ def mpc_constraints(problem, method: str, no_inevitable: bool, max_iter: int = 2
     if no_inevitable:
         return [problem.obstacle], None
     res = compute(problem, method, max_iter=max_iter)
-    if method == "exact":
-        return [problem.obstacle], res.safe
+    if method == "exact":  # C keeps off S by the margin already: no separate big-M for S
+        return [], res.safe
     return [problem.obstacle, *res.sets], None
 
 
@@ -137,7 +137,7 @@ def constraints_for(problem, method: str, no_inevitable: bool, max_iter: int = 2
     if no_inevitable:
         return [problem.obstacle], None, exact.is_safe
     if method == "exact":
-        return [problem.obstacle], exact.safe, exact.is_safe
+        return [], exact.safe, exact.is_safe
     return (*mpc_constraints(problem, method, False, max_iter), exact.is_safe)
 
 

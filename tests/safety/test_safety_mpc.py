@@ -46,7 +46,7 @@ def test_obstacle_only_and_thesis_union_collide(link1, which):
 @pytest.mark.parametrize("horizon", [1, 10])
 def test_exact_safe_set_keeps_every_step_feasible_and_off_the_closed_obstacle(link1, horizon):
     prob, exact, _ = link1
-    mpc = CollisionFreeMpc(prob, [prob.obstacle], horizon, keep_in=exact.safe)
+    mpc = CollisionFreeMpc(prob, [], horizon, keep_in=exact.safe)
     run = simulate(mpc, X0, FAR_GOAL, STEPS)
     assert run.feasible.all() and run.collisions(prob.obstacle) == 0
     assert run.outside(prob.x_lower, prob.x_upper) == 0
@@ -58,5 +58,5 @@ def test_default_weights_reach_a_goal_outside_the_set(link1):
     prob, exact, _ = link1
     for x0, goal in (([0.55, 0.0], [0.68, 0.0]), ([0.95, -0.1], [0.80, 0.0])):
         assert exact.is_safe(goal)
-        run = simulate(CollisionFreeMpc(prob, [prob.obstacle], 3, keep_in=exact.safe), x0, goal, 80)
+        run = simulate(CollisionFreeMpc(prob, [], 3, keep_in=exact.safe), x0, goal, 80)
         assert run.feasible.all() and np.max(np.abs(run.x[-1] - goal)) < 1e-3
