@@ -164,6 +164,8 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     except SetTooComplexError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    if keep_in is not None and not any(p.PointInSet(x0, 1e-9) for p in keep_in):
+        print("note: --x0 lies in the inevitable set: no input avoids S and X's bounds for ever")
     mpc = CollisionFreeMpc(problem, avoid, args.horizon, weights, keep_in=keep_in)
     res = simulate(mpc, x0, goal, args.steps)
     buf = io.BytesIO()
