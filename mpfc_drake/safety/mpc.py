@@ -29,6 +29,10 @@ Goal tracking: ``N`` constrained steps are followed by a *tail* of ``T`` steps o
 cost-to-go of ``x(N)``. Without it a short horizon stalls (with ``N = 1`` the position cost does
 not depend on ``u(0)`` at all), which is why the former default stopped at 0.686 m.
 
+Numerics: HiGHS's presolve has declared a feasible step infeasible when ``x(0)`` lies 2e-7 inside
+``C`` (campaign run 186 of link 1); a step reported infeasible is therefore solved once more
+without presolve before it counts as infeasible.
+
 Closed loop: if a step's MILP is infeasible, the fallback input is the next input of the last
 feasible plan (shifted plan, typically braking), and ``0`` once that plan is used up; the step is
 recorded as infeasible and the simulation continues.
@@ -193,13 +197,14 @@ class CollisionFreeMpc:
         epi_ub = np.concatenate([goal_t, -goal_t, np.zeros(2 * tt * self.m)])
         lb = np.concatenate([dyn_rhs, np.full(epi_ub.size + self._bm_ub.size, -np.inf)])
         ub = np.concatenate([dyn_rhs, epi_ub, self._bm_ub])
-        res = milp(
-            self._cost,
+        kwargs = dict(
             constraints=LinearConstraint(self._a, lb, ub),
             integrality=self._integrality,
             bounds=self._bounds,
-            options={"time_limit": 30.0},
         )
+        res = milp(self._cost, options={"time_limit": 30.0}, **kwargs)
+        if res.status == 2:  # HiGHS's presolve can misjudge a feasible MILP at C's boundary
+            res = milp(self._cost, options={"time_limit": 30.0, "presolve": False}, **kwargs)
         if res.status != 0 or res.x is None:
             return None
         su, sx = self._slices
