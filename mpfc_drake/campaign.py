@@ -163,8 +163,9 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
     return rows
 
 
-def print_table(rows: list[dict], file=sys.stdout) -> None:
+def print_table(rows: list[dict], file=None) -> None:
     """The campaign's results: one line a run, then the totals."""
+    file = sys.stdout if file is None else file
     print(f"{'run':>4} {'k_e N/m':>9} {'d':>2} {'noise':>5} {'F_d':>5} {'m':>3} "
           f"{'fault':>14} {'q/qb':>5} {'v/vb':>5} {'u/ub':>5} {'F err%':>7} {'recov s':>7} "
           f"{'fb':>4} pass", file=file)

@@ -229,9 +229,10 @@ def measure_tradeoff(k_d_values=(500.0, 2000.0, 8000.0), duration_s: float = 0.8
 
 
 def run_compare(out: Path, duration_s: float = 3.0, controllers=None, tasks=None,
-                tradeoff: bool = True, file=sys.stderr) -> list[dict]:
+                tradeoff: bool = True, file=None) -> list[dict]:
     """Every controller on every task; DIR/compare.csv gains a row as each run finishes;
     with ``tradeoff`` also DIR/impedance_tradeoff.png (three more short runs)."""
+    file = sys.stderr if file is None else file  # the stream at call time (pytest swaps it)
     controllers = list(controllers or CONTROLLERS)
     tasks = list(tasks or TASKS)
     out.mkdir(parents=True, exist_ok=True)
