@@ -36,6 +36,7 @@ admittance:
   gamma_bounds: [-0.02, 0.02]
 # 20 % noise makes the held force (Remark 5.1) jump each sample, and with theta' at its bound 0.4
 # the plan can only slow down: measured, 82 % (nominal) and 76 % (zero stiffness) of the
-# circle in the 17.5 s of the whole-path default, so these runs are given 25 s.
+# circle in the 17.5 s of the whole-path default; the zero-stiffness admittance reached 90 % in
+# 25 s, so this run is given 35 s.
 simulation:
-  duration: 25.0
+  duration: 35.0

@@ -229,9 +229,35 @@ class NlpSolver:
         X = result.GetSolution(self.X)
         W = result.GetSolution(self.W)
         ok = bool(result.is_success()) and bool(np.all(np.isfinite(W)))
+        status = self._status(result)
+        if not ok and self._cannot_be_improved(result) and self._feasible(X, W):
+            # SNOPT's INFO 41 at a verified feasible point: at the path end (theta at its
+            # bound, theta' -> 0, weights 5e10) SNOPT stops there on 9 of 2000 warm samples
+            # (circle_force, measured); the point is the optimum to working precision.
+            ok, status = True, status + ": feasible, accepted"
         return OcpSolution(X, W, ok, float(result.get_optimal_cost()),
-                           self.evaluations // max(self.ocp.N, 1),
-                           str(result.get_solution_result()))
+                           self.evaluations // max(self.ocp.N, 1), status)
+
+    def _cannot_be_improved(self, result) -> bool:
+        return self.name == "snopt" and getattr(result.get_solver_details(), "info", 0) == 41
+
+    def _feasible(self, X: np.ndarray, W: np.ndarray, tol: float = 1e-8) -> bool:
+        """Dynamics defects and bounds (4.41b-g) of a returned plan within ``tol``."""
+        ocp = self.ocp
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(W))):
+            return False
+        defects = max(float(np.max(np.abs(ocp.discrete(X[k], W[k], False) - X[k + 1])))
+                      for k in range(ocp.N))
+        in_x = np.all(X[1:] >= ocp.x_lower - tol) and np.all(X[1:] <= ocp.x_upper + tol)
+        in_w = np.all(W >= ocp.w_lower - tol) and np.all(W <= ocp.w_upper + tol)
+        return defects <= tol and bool(in_x) and bool(in_w)
+
+    def _status(self, result) -> str:
+        """The solution result, with SNOPT's INFO code or IPOPT's status where there is one."""
+        text = str(result.get_solution_result())
+        details = result.get_solver_details()
+        code = getattr(details, "info", getattr(details, "status", None))
+        return text if code is None else f"{text} ({self.name} {code})"
 
 
 def reference_solver(ocp: PathFollowingOcp, optimality_tolerance: float = 1e-9,
