@@ -110,7 +110,7 @@ def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
     return row
 
 
-def _passes(run: CampaignRun, row: dict) -> bool:
+def _passes(row: dict) -> bool:
     if row["crashed"]:
         return False
     bounded = max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= BOUND_MARGIN
@@ -145,7 +145,7 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
                         except Exception as e:  # a Python error fails this row only
                             row = {"crashed": True, "error": f"{type(e).__name__}: {e}"}
                         row = {**asdict(run), **row, "passed": None}
-                        row["passed"] = _passes(run, row)
+                        row["passed"] = _passes(row)
                         writer.writerow({k: row.get(k) for k in columns})
                         fh.flush()
                         rows.append(row)

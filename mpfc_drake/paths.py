@@ -92,16 +92,19 @@ class Path(ABC):
             theta = float(grid[np.argmin(np.sum((self.position(grid) - y) ** 2, axis=1))])
         else:
             theta = float(np.clip(theta_guess, self.theta_min, self.theta_max))
+        return self._refine_nearest(y, theta, self.theta_min, self.theta_max)
+
+    def _refine_nearest(self, y: np.ndarray, theta: float, lo: float, hi: float) -> float:
+        """Newton steps on the squared distance ||y - p(theta)||^2, kept in [lo, hi]."""
         for _ in range(20):
             r = self.position(theta) - y
             d1, d2 = self.first(theta), self.second(theta)
             g = r @ d1
             h = d1 @ d1 + r @ d2
             step = -g / h if h > 1e-12 else -g
-            new = float(np.clip(theta + step, self.theta_min, self.theta_max))
+            new = float(np.clip(theta + step, lo, hi))
             if abs(new - theta) < 1e-13:
-                theta = new
-                break
+                return new
             theta = new
         return theta
 
@@ -117,16 +120,7 @@ class Path(ABC):
         rising = np.flatnonzero(np.diff(dist) > 0.0)
         i = int(rising[0]) if rising.size else samples - 1
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, samples - 1)]
-        theta = float(grid[i])
-        for _ in range(20):  # Newton on the squared distance, inside the bracket
-            r = self.position(theta) - y
-            d1, d2 = self.first(theta), self.second(theta)
-            h = d1 @ d1 + r @ d2
-            new = float(np.clip(theta - (r @ d1) / h if h > 1e-12 else theta, lo, hi))
-            if abs(new - theta) < 1e-13:
-                return new
-            theta = new
-        return theta
+        return self._refine_nearest(y, float(grid[i]), lo, hi)  # inside the bracket
 
     # -- checks ----------------------------------------------------------------------------
     def sample(self, count: int = 400) -> np.ndarray:

@@ -135,7 +135,7 @@ class RtiSolver:
         Mf = M.reshape(N * nx, ncol)
         C = np.vstack([Mf[:, :n], np.eye(n)])
         r0 = r.ravel() + JS
-        dW_ref = W.ravel() - np.tile(ocp.input_reference(), N)  # input cost of (5.4)
+        dW_ref = W.ravel() - self._Wref_p @ ocp.parameters  # input cost of (5.4)
         self._prep = {
             "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
             "b0": L @ r0 + two_dt * self._R * dW_ref,
@@ -265,7 +265,7 @@ class RtiSolver:
         X_new = np.vstack([x0, X[1:] + dX.reshape(X[1:].shape)])
         # The Gauss-Newton model of the OCP cost (4.41a) at the new plan.
         res = prep["r0"] + prep["JG"] @ dw + prep["JE"] @ dx0 + prep["JP"] @ dp
-        dW_ref = W_new.ravel() - np.tile(ocp.input_reference(), ocp.N)
+        dW_ref = W_new.ravel() - self._Wref_p @ ocp.parameters
         cost = ocp.s.period_s * (float(res @ res) + float(self._R @ dW_ref ** 2))
         return X_new, W_new, True, cost
 
