@@ -20,7 +20,7 @@ from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import ConfigError, Scenario
 from mpfc_drake.feasibility import force_feasibility
 from mpfc_drake.paths import Path, make_path
-from mpfc_drake.robot import JointFriction, RobotModel, add_robot
+from mpfc_drake.robot import RobotModel, add_robot
 from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.environment import PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
@@ -28,6 +28,7 @@ from mpfc_drake.systems.fri import FriGravityCompensation
 from mpfc_drake.systems.friction import JointFrictionSystem
 from mpfc_drake.systems.impedance import ImpedanceController
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
+from mpfc_drake.task import plant_friction  # noqa: F401  (re-exported: an older name)
 
 #: Logged signals: name -> (block, output port). Users' scripts read these names.
 LOGGED = {
@@ -61,13 +62,6 @@ class DiagramParts:
     q0: np.ndarray
     theta0: float
     meshcat_visualizer: object | None = None
-
-
-def plant_friction(scenario: Scenario) -> JointFriction:
-    r = scenario.robot
-    return JointFriction(np.asarray(r.friction_viscous, dtype=float),
-                         np.asarray(r.friction_coulomb, dtype=float),
-                         r.friction_smoothing_velocity)
 
 
 def initial_configuration(scenario: Scenario, robot: RobotModel, path: Path):

@@ -120,9 +120,7 @@ def force_feasibility(scenario: Scenario, robot: RobotModel, path: Path,
 
 def scenario_feasibility(scenario: Scenario, warn: bool = True) -> FeasibilityReport:
     """:func:`force_feasibility` for a scenario, building its robot, path and direction."""
-    from mpfc_drake.paths import make_path
+    from mpfc_drake.task import make_task
 
-    path = make_path(scenario.path)
-    robot = RobotModel(scenario.robot.tool_length, with_gravity=False)
-    direction = ForceDirection(path, scenario.admittance.direction, scenario.admittance.axis)
-    return force_feasibility(scenario, robot, path, direction, warn=warn)
+    task = make_task(scenario)
+    return force_feasibility(scenario, task.robot_model, task.path, task.direction, warn=warn)

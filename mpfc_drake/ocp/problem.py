@@ -29,8 +29,8 @@ from scipy.linalg import expm
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.paths import make_path
 from mpfc_drake.robot import JointFriction, RobotModel
+from mpfc_drake.task import make_task
 
 
 @dataclass(frozen=True)
@@ -156,16 +156,14 @@ class PathFollowingOcp:
         """The OCP the scenario's NMPC block solves, built without a diagram: the
         controller's model (no gravity), the path and force direction, the admittance, and
         ``friction`` (default: the scenario's model friction, as make_diagram gives it)."""
-        from mpfc_drake.diagram import plant_friction  # (diagram imports the controllers)
-
+        task = make_task(scenario)
         if friction is None:
-            friction = plant_friction(scenario).scaled(scenario.robot.model_friction_scale)
-        path = make_path(scenario.path)
-        direction = ForceDirection(path, scenario.admittance.direction, scenario.admittance.axis)
-        return PathFollowingOcp(RobotModel(scenario.robot.tool_length, with_gravity=False),
-                                direction, OcpSettings.from_scenario(scenario),
-                                make_admittance(scenario),
-                                None if friction.is_zero else friction)
+            friction = task.model_friction
+        elif friction.is_zero:
+            friction = None
+        return PathFollowingOcp(task.robot_model, task.direction,
+                                OcpSettings.from_scenario(scenario), make_admittance(scenario),
+                                friction)
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray) -> None:
