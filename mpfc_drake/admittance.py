@@ -8,6 +8,7 @@ horizon it is held at its last measured sample (Remark 5.1).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -95,6 +96,19 @@ class Admittance:
     desired_force_N: float
     gamma_reference_m: float
 
+    @classmethod
+    def nominal(cls, mass_kg: float, damping_N_s_per_m: float, stiffness_N_per_m: float,
+                desired_force_N: float, assumed_stiffness_N_per_m: float) -> Admittance:
+        """The nominal admittance (4.26): k_d > 0, gamma_d = F_d / k^_e (4.30)."""
+        return cls("nominal", mass_kg, damping_N_s_per_m, stiffness_N_per_m, desired_force_N,
+                   nominal_reference(desired_force_N, assumed_stiffness_N_per_m))
+
+    @classmethod
+    def zero_stiffness(cls, mass_kg: float, damping_N_s_per_m: float,
+                       desired_force_N: float) -> Admittance:
+        """The zero-stiffness admittance (4.35, 4.37): k_d = 0, no gamma_d needed."""
+        return cls("zero_stiffness", mass_kg, damping_N_s_per_m, 0.0, desired_force_N, 0.0)
+
     def acceleration(self, gamma, gamma_dot, f):
         """gamma'' [m/s^2] (4.38)."""
         return (self.desired_force_N - f - self.damping_N_s_per_m * gamma_dot
@@ -114,7 +128,7 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
         return None
     k_hat = scenario.assumed_stiffness
     b = a.damping if a.damping is not None else damping_from_ratio(a.damping_ratio, k_hat, a.mass)
-    if a.kind in ("nominal", "adaptive"):
-        return Admittance(a.kind, a.mass, b, a.stiffness, a.desired_force,
-                          nominal_reference(a.desired_force, k_hat))  # (4.30)
-    return Admittance("zero_stiffness", a.mass, b, 0.0, a.desired_force, 0.0)  # (4.37)
+    if a.kind == "zero_stiffness":
+        return Admittance.zero_stiffness(a.mass, b, a.desired_force)  # (4.37)
+    nominal = Admittance.nominal(a.mass, b, a.stiffness, a.desired_force, k_hat)  # (4.30)
+    return nominal if a.kind == "nominal" else dataclasses.replace(nominal, kind="adaptive")

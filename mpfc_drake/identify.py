@@ -44,6 +44,7 @@ from mpfc_drake.robot import RobotModel, add_robot
 from mpfc_drake.systems.environment import ContactLaw, PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.fri import FriGravityCompensation
+from mpfc_drake.task import make_task
 
 #: Sec. 5.2.2: the thesis's depths [m].
 THESIS_DEPTHS_M = (0.002, 0.004, 0.006, 0.008, 0.010, 0.015)
@@ -121,8 +122,8 @@ def _simulate_press(scenario: Scenario, theta: float, knots: np.ndarray):
     """Run the arm against the environment along the offsets ``knots`` [(t, x)]; returns
     the sample times, the tool's offsets x along e, the measured force along e."""
     env_cfg = scenario.environment
-    path = make_path(scenario.path)
-    robot = RobotModel(scenario.robot.tool_length, with_gravity=True)
+    task = make_task(scenario)
+    path, robot = task.path, task.robot
     origin = path.position(theta)
     e = env_cfg.side * path.normal(theta)
     builder = DiagramBuilder()

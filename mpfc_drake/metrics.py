@@ -59,6 +59,7 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
     last_second = t >= t[-1] - 1.0
     solve = log["solve_time"]
+    monitored = bool(np.all(np.isfinite(log["solver_ok"])))
     qb, vb, ub = (np.asarray(c.q_bound), np.asarray(c.v_bound), np.asarray(c.u_bound))
     return {
         "scenario": scenario.name,
@@ -87,10 +88,12 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "solve_time_median_s": float(np.median(solve)),
         "solve_time_p99_s": float(np.percentile(solve, 99)),
         "solve_time_max_s": float(np.max(solve)),
-        "solver_failures": int(np.sum(log["solver_ok"] < 0.5)),
-        # ok: every sample's solve succeeded; degraded: some samples ran on the fallback.
-        "status": "ok" if np.all(log["solver_ok"] > 0.5) else "degraded",
-        "fallbacks": int(log["fallback_count"][-1]) if len(t) else 0,
+        "solver_failures": int(np.sum(log["solver_ok"] < 0.5)) if monitored else None,
+        # ok: every sample's solve succeeded; degraded: some samples ran on the fallback;
+        # None: a script's own controller without the diagnostics port.
+        "status": ("ok" if np.all(log["solver_ok"] > 0.5) else "degraded") if monitored
+        else None,
+        "fallbacks": (int(log["fallback_count"][-1]) if len(t) else 0) if monitored else None,
         "torque_saturations": int(np.sum(saturated_samples(log["u"], ub))),
         # rti: samples whose QP needed the library solver (not the KKT-certified active set)
         "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),

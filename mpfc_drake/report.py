@@ -43,16 +43,14 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
         import numpy as np
         import yaml
 
-        from mpfc_drake.admittance import ForceDirection
         from mpfc_drake.config import scenario_from_dict
-        from mpfc_drake.paths import make_path
         from mpfc_drake.plots import plot_run
+        from mpfc_drake.task import make_task
 
         scenario = scenario_from_dict(yaml.safe_load((run_dir / "scenario.yaml").read_text()))
         with np.load(run_dir / "log.npz") as data:
             log = {key: data[key] for key in data.files}
-        a = scenario.admittance
-        direction = ForceDirection(make_path(scenario.path), a.direction, a.axis)
+        direction = make_task(scenario).direction
         with tempfile.TemporaryDirectory() as tmp:
             return [(p.name, p.read_bytes()) for p in plot_run(log, scenario, direction, tmp)]
     order = list(CAPTIONS)

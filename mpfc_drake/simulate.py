@@ -16,12 +16,12 @@ from pathlib import Path as FsPath
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import Diagram, EventStatus
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.diagram import DiagramParts, make_diagram
 from mpfc_drake.metrics import summarize
-from mpfc_drake.systems.controller_base import DIAGNOSTICS
+from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 
 @dataclass
@@ -35,15 +35,9 @@ class SimulationResult:
 
 
 def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
-    """A Simulator with the arm at rest at q0 and the controller's theta at theta0."""
+    """A Simulator of the built diagram with the scenario's integrator settings. The start
+    (the arm at rest at q0, the controller's theta at theta0) is the context's default."""
     simulator = Simulator(parts.diagram)
-    context = simulator.get_mutable_context()
-    plant_context = parts.plant.GetMyMutableContextFromRoot(context)
-    parts.plant.SetPositions(plant_context, parts.q0)
-    parts.plant.SetVelocities(plant_context, np.zeros(2))
-    ctrl_context = parts.controller.GetMyMutableContextFromRoot(context)
-    parts.controller.set_initial_reference(ctrl_context, [parts.theta0, 0.0, 0.0, 0.0])
-    parts.controller.initialize_context(ctrl_context, parts.q0, parts.theta0)
     sim = scenario.simulation
     if sim.plant_time_step == 0.0:
         ResetIntegratorFromFlags(simulator, sim.integrator, sim.max_step)
@@ -52,6 +46,23 @@ def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
             integrator.set_target_accuracy(sim.accuracy)
     simulator.Initialize()
     return simulator
+
+
+def diagram_parts(diagram: Diagram) -> DiagramParts:
+    """The handles of a diagram built with add_station / add_controller / add_loggers in a
+    script's own builder (found by their names: station, controller, log_*)."""
+    names = {s.get_name(): s for s in diagram.GetSystems()}
+    if "station" not in names or "controller" not in names:
+        raise ValueError("simulate: the diagram needs the systems named 'station' and "
+                         "'controller' (add_station, add_controller)")
+    station, controller = names["station"], names["controller"]
+    loggers = {n[len("log_"):]: s for n, s in names.items() if n.startswith("log_")}
+    if "state" not in loggers:
+        raise ValueError("simulate: the diagram has no loggers (add_loggers)")
+    task = station.task
+    return DiagramParts(diagram, station.plant, task.robot, task.path, task.direction,
+                        controller, loggers, station.q0, station.theta0,
+                        station.meshcat_visualizer, station)
 
 
 def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
@@ -67,6 +78,10 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
     K = max(0, min(d.num_samples() for d in data.values()) - 1)
     phys = {n: d.data()[:, :K].T for n, d in data.items()}
     samp = {n: d.data()[:, 1:K + 1].T for n, d in data.items()}
+    # A script's own controller may lack reference / diagnostics: NaN columns (and u = 0).
+    for name, width in (("u", 2), ("reference", len(REFERENCE)),
+                        ("diagnostics", len(DIAGNOSTICS))):
+        samp.setdefault(name, np.full((K, width), np.nan))
     diag = samp["diagnostics"]
     optional = {n: samp[n][:, 0] for n in ("k_hat", "s_hat") if n in samp}  # adaptive only
     return optional | {
@@ -94,22 +109,26 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
     }
 
 
-def simulate(scenario: Scenario, duration: float | None = None, progress: bool = False,
-             meshcat=None, parts: DiagramParts | None = None) -> SimulationResult:
-    """Simulate ``scenario`` for ``duration`` seconds (default: Scenario.duration_s, the
-    whole path unless simulation.duration is set)."""
+def simulate(scenario: Scenario | Diagram, duration: float | None = None,
+             progress: bool = False, meshcat=None,
+             parts: DiagramParts | None = None) -> SimulationResult:
+    """Simulate for ``duration`` seconds (default: Scenario.duration_s, the whole path
+    unless simulation.duration is set) either a scenario (its diagram is built here) or a
+    diagram a script built with add_station / add_controller / add_loggers (its station
+    holds the scenario)."""
+    if isinstance(scenario, Diagram):
+        if meshcat is not None:
+            raise ValueError("simulate(diagram): add Meshcat to the station (add_station)")
+        parts = diagram_parts(scenario)
+        scenario = parts.station.scenario
     duration = scenario.duration_s if duration is None else duration
     parts = parts or make_diagram(scenario, meshcat=meshcat)
-    q_bound = np.asarray(scenario.controller.q_bound)
-    if not np.all(np.abs(parts.q0) <= q_bound):  # the start inside the bounds, before any step
-        raise ConfigError(f"controller.q_bound: must contain the start q0 = "
-                          f"{np.round(parts.q0, 4).tolist()} rad, got {q_bound.tolist()}")
     simulator = make_simulator(parts, scenario)
     period = scenario.controller.period
     # End one period past the last row so the last row's sampled values exist (see collect_log).
     steps = int(round(duration / period))
     t_end = (steps + 1) * period
-    if meshcat is not None:
+    if parts.meshcat_visualizer is not None:
         parts.meshcat_visualizer.StartRecording()
     start = time.perf_counter()
     chunks = max(1, min(100, steps // 10))
@@ -137,7 +156,7 @@ def simulate(scenario: Scenario, duration: float | None = None, progress: bool =
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - start
-    if meshcat is not None:
+    if parts.meshcat_visualizer is not None:
         parts.meshcat_visualizer.StopRecording()
         parts.meshcat_visualizer.PublishRecording()
     if not interrupted:

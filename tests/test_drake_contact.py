@@ -117,5 +117,5 @@ def test_drake_point_needs_a_line():
 
 def test_drake_diagram_logs_drake_contact_force():
     parts = make_diagram(load_scenario("impedance_wall_drake"))
-    names = [s.get_name() for s in parts.diagram.GetSystems()]
+    names = [s.get_name() for s in parts.station.GetSystems()]  # inside the station
     assert "drake_contact_force" in names

@@ -46,16 +46,27 @@ class ControllerBase(LeafSystem):
     without a timing law).
     """
 
-    def __init__(self, period_sec: float, extra_state_size: int = 0):
+    def __init__(self, period_sec: float, extra_state_size: int = 0,
+                 initial_reference=None, initial_extra=None):
+        """``initial_reference`` (theta, theta', gamma, gamma') and ``initial_extra`` are the
+        default context's values (zeros if not given): a controller built for a run starts
+        from them in ``Simulator(diagram)`` with no further set-up."""
         super().__init__()
         self.period = period_sec
         self.DeclareVectorInputPort("estimated_state", 4)
         self.DeclareVectorInputPort("measured_force", 2)
         self._u = self.DeclareDiscreteState(2)  # commanded torque u_k [N m]
-        self._ref = self.DeclareDiscreteState(len(REFERENCE))  # timing law + admittance state
+        ref0 = np.zeros(len(REFERENCE)) if initial_reference is None else initial_reference
+        self._ref = self.DeclareDiscreteState(  # timing law + admittance state
+            np.asarray(ref0, dtype=float))
         self._diag = self.DeclareDiscreteState(len(DIAGNOSTICS))  # see DIAGNOSTICS
         # Controller-specific memory (warm start, integrators), flattened.
-        self._extra = self.DeclareDiscreteState(max(extra_state_size, 1))
+        n_extra = max(extra_state_size, 1)
+        extra0 = np.zeros(n_extra) if initial_extra is None else np.asarray(initial_extra,
+                                                                           dtype=float)
+        if extra0.shape != (n_extra,):
+            raise ValueError(f"initial_extra: needs {n_extra} values, got {extra0.shape}")
+        self._extra = self.DeclareDiscreteState(extra0)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec, 0.0, self._update)
         self.DeclareStateOutputPort("u", self._u)
         self.DeclareStateOutputPort("reference", self._ref)
@@ -66,9 +77,6 @@ class ControllerBase(LeafSystem):
 
     def set_initial_extra(self, context: Context, extra: np.ndarray) -> None:
         context.SetDiscreteState(self._extra, np.asarray(extra, dtype=float))
-
-    def initialize_context(self, context: Context, q0: np.ndarray, theta0: float) -> None:
-        """Set controller memory for a run starting at rest at q0 with theta0 (default: none)."""
 
     def _update(self, context: Context, discrete: DiscreteValues) -> None:
         x_est = self.get_input_port(0).Eval(context)

@@ -39,8 +39,10 @@ class FeedbackLinearizationController(ControllerBase):
                  admittance: Admittance | None, period_sec: float, u_bound,
                  stiffness_N_per_m: float, damping_ratio: float, mass_kg: float,
                  path_speed: float, theta_max: float, gamma_bounds,
-                 friction: JointFriction | None = None):
-        super().__init__(period_sec, extra_state_size=3)
+                 friction: JointFriction | None = None, initial_theta: float = 0.0):
+        super().__init__(period_sec, extra_state_size=3,
+                         initial_reference=[initial_theta, 0.0, 0.0, 0.0],
+                         initial_extra=[0.0, 0.0, initial_theta])
         self._robot = robot
         self._dir = direction
         self._path = direction.path
@@ -59,9 +61,6 @@ class FeedbackLinearizationController(ControllerBase):
         self._grid = grid
         self._arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1])
                                                      * np.diff(grid))])  # (4.4)
-
-    def initialize_context(self, context, q0, theta0) -> None:
-        self.set_initial_extra(context, [0.0, 0.0, theta0])
 
     def _arc_length(self, theta: float) -> float:
         """eta = int_{theta_min}^{theta} ||p'(s)|| ds [m] (4.4)."""

@@ -32,8 +32,9 @@ class ImpedanceController(ControllerBase):
     def __init__(self, robot: RobotModel, direction: ForceDirection, desired_force_N: float,
                  period_sec: float, u_bound, stiffness_N_per_m: float, damping_ratio: float,
                  mass_kg: float, force_gain: float, path_speed: float, theta_max: float,
-                 friction: JointFriction | None = None):
-        super().__init__(period_sec, extra_state_size=1)
+                 friction: JointFriction | None = None, initial_theta: float = 0.0):
+        super().__init__(period_sec, extra_state_size=1,
+                         initial_reference=[initial_theta, 0.0, 0.0, 0.0])
         self._robot = robot
         self._dir = direction
         self._path = direction.path

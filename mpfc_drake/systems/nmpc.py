@@ -7,7 +7,7 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
-from mpfc_drake.admittance import ForceDirection, make_admittance
+from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.paths import Path
@@ -63,7 +63,7 @@ class NmpcController(ControllerBase):
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
                  assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
-                 delay_method: str = "force_shift"):
+                 delay_method: str = "force_shift", initial_theta: float = 0.0):
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
@@ -75,7 +75,8 @@ class NmpcController(ControllerBase):
         # extra state: [warm-start flag, samples of the plan left, X, W,
         #               last d buffer rows (d * row)]
         super().__init__(ocp.s.period_s,
-                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay)
+                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay,
+                         initial_reference=[initial_theta, 0.0, 0.0, 0.0])
         self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -87,13 +88,17 @@ class NmpcController(ControllerBase):
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, robot: RobotModel, path: Path,
-                      direction: ForceDirection, friction: JointFriction | None):
+                      direction: ForceDirection, friction: JointFriction | None,
+                      initial_theta: float = 0.0, admittance: Admittance | None = None):
+        """The NMPC of ``scenario``; ``admittance`` replaces the scenario's (a script's
+        own nominal or zero-stiffness law, an :class:`Admittance` object)."""
         c = scenario.controller
+        admittance = make_admittance(scenario) if admittance is None else admittance
         ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
-                               make_admittance(scenario), friction)
+                               admittance, friction)
         return cls(ocp, c.solver, c.max_iterations, scenario.force_sensor.delay_steps,
                    c.delay_compensation, scenario.assumed_stiffness, c.qp_solver,
-                   c.delay_compensation_method)
+                   c.delay_compensation_method, initial_theta)
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):

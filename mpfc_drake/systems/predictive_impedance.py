@@ -26,11 +26,13 @@ def steady_force(desired_N: float, force_weight: float, path_weight: float, k_en
 
 
 def make_predictive_impedance(scenario: Scenario, robot: RobotModel, path: Path,
-                              direction: ForceDirection, friction: JointFriction | None):
+                              direction: ForceDirection, friction: JointFriction | None,
+                              initial_theta: float = 0.0):
     """The NMPC block on the force-error problem (the scenario's admittance is not used,
     only its desired force and direction)."""
     from mpfc_drake.systems.nmpc import NmpcController
 
     scenario = copy.deepcopy(scenario)
     scenario.admittance.kind = "none"  # no admittance state: the force is in the cost (3.31)
-    return NmpcController.from_scenario(scenario, robot, path, direction, friction)
+    return NmpcController.from_scenario(scenario, robot, path, direction, friction,
+                                        initial_theta)

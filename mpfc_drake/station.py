@@ -1,0 +1,196 @@
+"""The station: the simulated robot cell a controller is wired to (the Drake way).
+
+    u --> fri --tau--> plant --state--> environment --contact_force--> force_sensor
+                         ^                  |generalized_force              |
+                         +------------------+                 measured_force|
+          velocity_estimator <-- state                                      v
+
+:func:`add_station` adds it to the user's own ``DiagramBuilder`` as one subsystem (a
+:class:`Station`, itself a Diagram) with exported ports, as manipulation's
+MakeHardwareStation does; the controller is a separate system wired to those ports
+(diagram.add_controller). Its default context is the scenario's start: the arm at rest at
+q0 on the path, so ``Simulator(diagram)`` needs no further set-up.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Adder
+
+from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.paths import Path
+from mpfc_drake.robot import RobotModel, add_robot
+from mpfc_drake.systems.environment import PathSurfaceEnvironment
+from mpfc_drake.systems.force_sensor import ForceSensor
+from mpfc_drake.systems.fri import FriGravityCompensation
+from mpfc_drake.systems.friction import JointFrictionSystem
+from mpfc_drake.systems.velocity_estimator import VelocityEstimator
+from mpfc_drake.task import Task, make_task
+
+#: The station's exported output ports: name -> (inner block, its port).
+STATION_OUTPUTS = {
+    "state": ("plant", "state"),
+    "estimated_state": ("velocity_estimator", "estimated_state"),
+    "measured_force": ("force_sensor", "measured_force"),
+    "contact_force": ("environment", "contact_force"),
+    "tool_position": ("environment", "tool_position"),
+}
+
+
+def initial_configuration(scenario: Scenario, robot: RobotModel, path: Path):
+    """(q0, theta0): the arm at rest on the path at theta_initial (default theta_min),
+    or at robot.initial_q; theta0 is then the nearest point (2.28) ahead of theta_min, in
+    the direction of travel (Path.nearest_ahead), unless given."""
+    c = scenario.controller
+    theta_start = path.theta_min if c.theta_initial is None else c.theta_initial
+    if scenario.robot.initial_q:
+        q0 = np.asarray(scenario.robot.initial_q, dtype=float)
+    else:
+        q0 = robot.inverse_kinematics(path.position(theta_start), scenario.robot.elbow)
+    theta0 = c.theta_initial if c.theta_initial is not None else path.nearest_ahead(
+        robot.tool_position(q0), theta_start)
+    return q0, float(theta0)
+
+
+def check_workspace(scenario: Scenario, robot: RobotModel, path: Path) -> None:
+    """Refuse a path that leaves the arm's reach or its joint bounds."""
+    reach_lo, reach_hi = abs(robot.l1 - robot.l2), robot.l1 + robot.l2
+    pts = path.sample(200)
+    r = np.linalg.norm(pts, axis=1)
+    bad = np.flatnonzero((r <= reach_lo + 1e-3) | (r >= reach_hi - 1e-3))
+    if bad.size:
+        raise ConfigError(f"path: point {np.round(pts[bad[0]], 4).tolist()} is outside the arm's "
+                          f"reach ({reach_lo:.3f} m < |y| < {reach_hi:.3f} m from joint 2)")
+    c = np.clip((r**2 - robot.l1**2 - robot.l2**2) / (2 * robot.l1 * robot.l2), -1, 1)
+    elbow = np.arccos(c)
+    qb = scenario.controller.q_bound[1]
+    if np.any(elbow > qb):
+        i = int(np.argmax(elbow))
+        raise ConfigError(f"path: point {np.round(pts[i], 4).tolist()} needs an elbow angle of "
+                          f"{elbow[i]:.3f} rad, beyond controller.q_bound[1] = {qb}")
+
+
+class Station(Diagram):
+    """The planar LWR IV with its FRI, the compliant environment, force sensor and
+    velocity estimator, for one scenario.
+
+    .. pydrake_system::
+
+        name: Station
+        input_ports:
+        - u
+        output_ports:
+        - state
+        - estimated_state
+        - measured_force
+        - contact_force
+        - tool_position
+
+    u: the commanded joint torque [N m] before the FRI adds g(q) (5.1). state: the plant's
+    (q, v) [rad, rad/s]. estimated_state: (q_k, v_est_k) sampled every controller period
+    (Sec. 5.2.1). measured_force: the sensor's sample-and-hold, delayed, noisy force on the
+    tool [N] (path plane). contact_force: the true force on the tool [N]. tool_position:
+    y(q) [m] (path plane).
+
+    Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
+    robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
+    ``environment``, ``force_sensor``, ``velocity_estimator``, ``scene_graph``,
+    ``meshcat_visualizer`` (None without meshcat).
+    """
+
+    def __init__(self, scenario: Scenario, meshcat=None, name: str = "station"):
+        super().__init__()
+        scenario = copy.deepcopy(scenario)  # nothing mutates the caller's scenario
+        self.scenario = scenario
+        self.task: Task = make_task(scenario)
+        robot, path = self.task.robot, self.task.path
+        check_workspace(scenario, robot, path)
+        self.q0, self.theta0 = initial_configuration(scenario, robot, path)
+        q_bound = np.asarray(scenario.controller.q_bound)
+        if not np.all(np.abs(self.q0) <= q_bound):  # the start inside the bounds
+            raise ConfigError(f"controller.q_bound: must contain the start q0 = "
+                              f"{np.round(self.q0, 4).tolist()} rad, got {q_bound.tolist()}")
+        period = scenario.controller.period
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder,
+                                                         scenario.simulation.plant_time_step)
+        plant.set_name("plant")
+        instance = add_robot(plant, scenario.robot.tool_length)
+        if scenario.environment.kind == "drake_point":
+            from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
+
+            add_drake_point_contact_wall(plant, scene_graph, path, scenario.environment)
+        plant.Finalize()
+        plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
+
+        fri = builder.AddNamedSystem("fri", FriGravityCompensation(robot))
+        env = builder.AddNamedSystem("environment",
+                                     PathSurfaceEnvironment(robot, path, scenario.environment))
+        fs = scenario.force_sensor
+        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(period, fs.delay_steps,
+                                                                    fs.noise_std, fs.seed))
+        ve = scenario.velocity_estimator
+        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
+            period, ve.cutoff_frequency, ve.enabled))
+        # Faults (issue 18): each block knows the windows of the faults it suffers.
+        env.contact_loss_windows = scenario.fault_windows("contact_loss")
+        sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
+        sensor.spike_windows = [(*f.window, list(f.value)) for f in scenario.faults
+                                if f.kind == "force_spike"]
+
+        state = plant.get_state_output_port()
+        builder.Connect(state, fri.GetInputPort("state"))
+        builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
+        builder.Connect(state, env.GetInputPort("state"))
+        friction = self.task.plant_friction
+        if friction.is_zero:
+            builder.Connect(env.GetOutputPort("generalized_force"),
+                            plant.get_applied_generalized_force_input_port())
+        else:
+            fr = builder.AddNamedSystem("joint_friction", JointFrictionSystem(friction))
+            adder = builder.AddNamedSystem("applied_torque", Adder(2, 2))
+            builder.Connect(state, fr.GetInputPort("state"))
+            builder.Connect(env.GetOutputPort("generalized_force"), adder.get_input_port(0))
+            builder.Connect(fr.GetOutputPort("tau_friction"), adder.get_input_port(1))
+            builder.Connect(adder.get_output_port(),
+                            plant.get_applied_generalized_force_input_port())
+        if scenario.environment.kind == "drake_point":
+            from mpfc_drake.systems.drake_contact import add_tool_contact_force_output
+
+            contact_force = add_tool_contact_force_output(builder, plant, robot)
+        else:
+            contact_force = env.GetOutputPort("contact_force")
+        builder.Connect(contact_force, sensor.GetInputPort("force"))
+        builder.Connect(state, estimator.GetInputPort("state"))
+
+        builder.ExportInput(fri.GetInputPort("u"), "u")
+        blocks = {"plant": plant, "velocity_estimator": estimator, "force_sensor": sensor,
+                  "environment": env}
+        for exported, (block, port) in STATION_OUTPUTS.items():
+            src = (contact_force if exported == "contact_force"
+                   else blocks[block].GetOutputPort(port))
+            builder.ExportOutput(src, exported)
+        self.meshcat_visualizer = None
+        if meshcat is not None:
+            from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+            from mpfc_drake.systems.meshcat_scene import ARM_OPACITY
+
+            self.meshcat_visualizer = MeshcatVisualizer.AddToBuilder(
+                builder, scene_graph, meshcat, MeshcatVisualizerParams(
+                    enable_alpha_slider=True, initial_alpha_slider_value=ARM_OPACITY))
+        builder.BuildInto(self)
+        self.set_name(name)
+        self.plant, self.scene_graph = plant, scene_graph
+        self.environment, self.force_sensor, self.velocity_estimator = env, sensor, estimator
+
+
+def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,
+                name: str = "station") -> Station:
+    """Add the scenario's :class:`Station` to ``builder`` and return it. ``name``: another
+    name than ``station`` for a second arm in the same diagram."""
+    return builder.AddSystem(Station(scenario, meshcat, name))
