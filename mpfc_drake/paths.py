@@ -182,11 +182,14 @@ class Circle(Path):
 
     def nearest(self, y, theta_guess=None, samples=400) -> float:
         """Closed form of (2.28): the angle of y about the center, in the parameter range."""
-        d = np.asarray(y, dtype=float) - self.center
-        base = math.atan2(d[0], d[1])
-        candidates = [base + 2 * math.pi * k for k in range(-3, 4)]
-        candidates = [float(np.clip(c, self.theta_min, self.theta_max)) for c in candidates]
-        dist = [float(np.linalg.norm(self.position(c) - y)) for c in candidates]
+        y1, y2 = float(y[0]), float(y[1])
+        (c1, c2), r = self.center, self.radius
+        base = math.atan2(y1 - c1, y2 - c2)
+        lo, hi = self.theta_min, self.theta_max
+        candidates = [min(max(base + 2 * math.pi * k, lo), hi) for k in range(-3, 4)]
+        # Scalar arithmetic: called at every integrator stage by the environment.
+        dist = [math.hypot(c1 + r * math.sin(c) - y1, c2 + r * math.cos(c) - y2)
+                for c in candidates]
         best = min(dist)
         ties = [c for c, d in zip(candidates, dist, strict=True) if d <= best + 1e-12]
         # On a closed circle the ends are the same point: prefer the guess, else the start.
