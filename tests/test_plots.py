@@ -1,15 +1,15 @@
-"""plots.py: figures from a synthetic log (panels, axes, data), and the logged timing input."""
+"""mpfc_drake.plots: figures from a synthetic log (panels, axes, data), the logged timing input."""
 
 import math
 
 import numpy as np
 import pytest
 
-from mpfc_drake import plots
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import load_scenario
 from mpfc_drake.paths import make_path
 from mpfc_drake.plots import plot_force_comparison, plot_run, plot_run_grid
+from mpfc_drake.plots import run as plots  # the private helpers of one run's figures
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 K = 50

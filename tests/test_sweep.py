@@ -1,4 +1,5 @@
-"""``mpfc-drake sweep``: grids, executors (processes, Dask), error rows and bad input."""
+"""``mpfc-drake sweep`` and ``run_sweep``: grids, the Dask executor (a local cluster or a
+--scheduler), error rows and bad input."""
 
 import csv
 import json
@@ -101,7 +102,8 @@ def test_run_one_in_process_records_an_error(tmp_path):
     (STIFFNESS_GRID + ["--set", "controller.kind=pid"], "controller.kind: must be one of"),
     (STIFFNESS_GRID + ["--workers", "0"], "--workers: must be >= 1"),
     (STIFFNESS_GRID + ["--executor", "threads"], "--executor: must be one of processes | dask"),
-    (STIFFNESS_GRID + ["--scheduler", "tcp://127.0.0.1:1"], "--scheduler: only with"),
+    (STIFFNESS_GRID + ["--executor", "processes", "--scheduler", "tcp://127.0.0.1:1"],
+     "--scheduler: a running Dask cluster; not with --executor processes"),
     (STIFFNESS_GRID + ["--seeds", "0"], "--seeds: must be >= 1"),
     (STIFFNESS_GRID + ["--duration", "-1"], "--duration: must be > 0"),
     ([], "--grid: give at least one"),
@@ -123,7 +125,7 @@ def test_parse_grid_values_are_yaml():
 
 
 def test_unreachable_scheduler_exits_2_before_any_output(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("mpfc_drake.sweep.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("mpfc_drake.sweep.run.CONNECT_TIMEOUT", "1s")
     out = tmp_path / "out"
     code = main(["sweep", SCENARIO, *STIFFNESS_GRID, "--executor", "dask",
                  "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)])

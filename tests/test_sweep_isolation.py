@@ -1,10 +1,10 @@
-"""``mpfc-drake sweep`` executor: each run isolated in its own process, --run-timeout, rows
+"""``mpfc-drake sweep`` executor (Dask; each run isolated in its own process), --run-timeout, rows
 appended as runs finish, SIGINT / SIGTERM stopping every worker, --out checks.
 
-The workers here are stand-ins (WORKER_COMMAND replaced by a small script that reads the
-same JSON arguments) that finish at once, abort (a native crash) or hang ignoring SIGTERM,
-chosen by environment.stiffness: the executor, not the simulation, is under test (the real
-worker is exercised by tests/test_sweep.py).
+The workers here are stand-ins (mpfc_drake.sweep.run.WORKER_COMMAND replaced by a small
+script that reads the same JSON arguments) that finish at once, abort (a native crash) or
+hang ignoring SIGTERM, chosen by environment.stiffness: the executor, not the simulation,
+is under test (the real worker is exercised by tests/test_sweep.py).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ FAKE_WORKER = textwrap.dedent('''
 def fake_worker(tmp_path, monkeypatch):
     script = tmp_path / "fake_worker.py"
     script.write_text(FAKE_WORKER)
-    monkeypatch.setattr(sweep, "WORKER_COMMAND", (sys.executable, str(script)))
+    monkeypatch.setattr(sweep.run, "WORKER_COMMAND", (sys.executable, str(script)))
     return script
 
 
@@ -55,11 +55,12 @@ def rows(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def test_a_crash_and_a_hang_fail_only_their_rows(tmp_path, fake_worker, capsys):
+@pytest.mark.parametrize("executor", [[], ["--executor", "dask"]])
+def test_a_crash_and_a_hang_fail_only_their_rows(tmp_path, fake_worker, capsys, executor):
     out = tmp_path / "out"
     start = time.monotonic()
     rc = main(["sweep", "impedance_circle", "--grid", "environment.stiffness=[4000, 6000, 7000]",
-               "--workers", "3", "--run-timeout", "1", "--out", str(out)])
+               "--workers", "3", "--run-timeout", "1", "--out", str(out), *executor])
     elapsed = time.monotonic() - start
     assert rc == 1
     r = rows(out)
@@ -84,8 +85,8 @@ def test_rows_are_appended_as_runs_finish(tmp_path, monkeypatch):
 
 DRIVER = textwrap.dedent('''
     import sys
-    import mpfc_drake.sweep as sweep
-    sweep.WORKER_COMMAND = (sys.executable, sys.argv[1])
+    import mpfc_drake.sweep.run as executor
+    executor.WORKER_COMMAND = (sys.executable, sys.argv[1])
     from mpfc_drake.cli import main
     sys.exit(main(["sweep", "impedance_circle", "--workers", "4", "--out", sys.argv[2],
                    "--grid", "environment.stiffness=[4000, 4100, 7000, 7100, 7200]"]))
@@ -164,7 +165,6 @@ def test_overwrite_leaves_no_stale_run_folders(tmp_path, fake_worker):
 @pytest.mark.parametrize("extra, needle", [
     (["--run-timeout", "0"], "--run-timeout: must be a number of seconds > 0"),
     (["--run-timeout", "nan"], "--run-timeout: must be a number of seconds > 0"),
-    (["--run-timeout", "5", "--executor", "dask"], "--run-timeout: only with --executor"),
     (["--duration", "inf"], "--duration: must be > 0"),
 ])
 def test_bad_sweep_options(tmp_path, capsys, extra, needle):

@@ -1,4 +1,4 @@
-"""PNG figures of a run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
+"""PNG figures of one run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
 
 Figures are drawn on matplotlib's Agg canvas directly (no pyplot, no display, no global
 backend switch), so plotting is safe in headless runs and inside other programs.

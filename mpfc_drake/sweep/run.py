@@ -1,0 +1,249 @@
+"""Running a sweep: one executor path on Dask, each run isolated in a child process.
+
+The driver submits one Dask task per run, to a LocalCluster started here (threads in this
+process: they only supervise) or to a running cluster (``scheduler=ADDRESS``). Each task
+starts ``python -m mpfc_drake.sweep --worker`` (a fresh Python process of its own: a native
+crash or a hang fails only its row), hands it ``run_one``'s arguments as JSON on stdin and
+reads back the row it prints. A task stops its child (SIGTERM to its process group, SIGKILL
+after KILL_GRACE_S) when the run exceeds ``run_timeout`` or when the driver sets the sweep's
+stop Event (SIGINT / SIGTERM of the driver); a child whose parent dies exits by itself.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path as FsPath
+from typing import Any
+
+from mpfc_drake.config import ConfigError, load_scenario, set_duration
+from mpfc_drake.sweep.plan import RunSpec
+
+CONNECT_TIMEOUT = "10s"  # to a --scheduler
+KILL_GRACE_S = 2.0
+"""Seconds a run's process gets between SIGTERM and SIGKILL when its task stops it."""
+POLL_S = 0.05
+"""How often a task looks at its run's process and at the stop Event [s]."""
+STOP_WAIT_S = KILL_GRACE_S + 3.0
+"""How long the driver waits for the tasks to stop their processes after a stop [s]."""
+ROW_MARK = "MPFC_SWEEP_ROW "
+"""Prefix of the line on which a worker process prints its row (JSON)."""
+WORKER_COMMAND: tuple[str, ...] | None = None
+"""The run's process; None: ``python -m mpfc_drake.sweep --worker`` with the interpreter of
+the Dask worker. It reads run_one's arguments (a JSON list) on stdin and prints its row."""
+
+
+# ----------------------------------------------------------------------------- in the child
+
+
+def run_one(scenario: str, overrides: list[str], duration: float | None, run_dir: str,
+            run_id: str = "", grid_values: dict | None = None) -> dict:
+    """Load, simulate and save one run; return its row (never raises for a failed run).
+
+    Plain data in and out: it is what the worker process runs.
+    """
+    row: dict[str, Any] = {"run_id": run_id, **(grid_values or {})}
+    try:
+        from mpfc_drake.simulate import save_result, simulate
+
+        s = load_scenario(scenario, overrides)
+        row["seed"] = int(s.force_sensor.seed)
+        set_duration(s, duration)
+        result = simulate(s, duration=duration)
+        save_result(result, s, run_dir, overwrite=True)
+        summary = dict(result.summary)
+        summary["run_status"] = summary.pop("status", "ok")  # ok | degraded (the NMPC's)
+        row.update(summary)
+        row.update(status="ok", error="")
+    except Exception as e:  # noqa: BLE001 - every failure becomes an error row
+        row.update(status="error", error=error_text(e))
+    return row
+
+
+def error_text(e: BaseException) -> str:
+    msg = " ".join(str(e).split())
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    """Exit the worker process once its parent (the Dask task's process) is gone."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(143)
+
+
+def worker_main() -> int:
+    """``python -m mpfc_drake.sweep --worker``: run_one on the JSON argument list read from
+    stdin; print the row on one ROW_MARK line."""
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    args = json.loads(sys.stdin.read())
+    row = run_one(*args)
+    sys.stdout.write(ROW_MARK + json.dumps(row) + "\n")
+    sys.stdout.flush()
+    return 0
+
+
+# ----------------------------------------------------------------------------- in the task
+
+
+def worker_env() -> dict[str, str]:
+    """The environment of a worker: this process's, with this package first on the path (the
+    worker runs the same code as the task, whatever is installed)."""
+    import mpfc_drake
+
+    env = os.environ.copy()
+    root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def stop_process(proc: subprocess.Popen) -> None:
+    """SIGTERM the process's group, SIGKILL it after KILL_GRACE_S."""
+    for sig, wait in ((signal.SIGTERM, KILL_GRACE_S), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            proc.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _tail(f, n: int = 300) -> str:
+    f.seek(0)
+    lines = [ln for ln in f.read().decode(errors="replace").splitlines() if ln.strip()]
+    return " ".join(lines[-1].split())[:n] if lines else ""
+
+
+def worker_row(returncode: int, out_f, err_f) -> dict:
+    """The row a finished worker printed, or an error row saying how it died."""
+    out_f.seek(0)
+    for line in reversed(out_f.read().decode(errors="replace").splitlines()):
+        if line.startswith(ROW_MARK):
+            return json.loads(line[len(ROW_MARK):])
+    if returncode < 0:
+        try:
+            how = f"crashed ({signal.Signals(-returncode).name})"
+        except ValueError:
+            how = f"crashed (signal {-returncode})"
+    else:
+        how = f"exited with code {returncode}"
+    tail = _tail(err_f)
+    return {"status": "error", "error": f"WorkerError: the run's process {how}"
+            + (f": {tail}" if tail else "")}
+
+
+STOPPED_ROW = {"status": "error", "error": "Interrupted: the sweep was stopped"}
+
+
+def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float | None,
+                 stop_event: str) -> dict:
+    """The Dask task of one run: ``args`` (run_one's) in a worker process of its own; its row,
+    or an error row if it crashed, exceeded ``run_timeout`` [s] or the sweep was stopped
+    (the Dask Event named ``stop_event`` set)."""
+    from distributed import Event
+
+    stop = Event(stop_event)
+    if stop.is_set():
+        return dict(STOPPED_ROW)
+    cmd = list(command or (sys.executable, "-m", "mpfc_drake.sweep", "--worker"))
+    with tempfile.TemporaryFile() as out_f, tempfile.TemporaryFile() as err_f:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out_f, stderr=err_f,
+                                env=worker_env(), start_new_session=True)
+        try:
+            try:
+                proc.stdin.write(json.dumps(list(args)).encode())
+                proc.stdin.close()
+            except BrokenPipeError:  # it died at once: its exit code says how
+                pass
+            started = time.monotonic()
+            while proc.poll() is None:
+                if run_timeout is not None and time.monotonic() - started > run_timeout:
+                    stop_process(proc)
+                    return {"status": "error",
+                            "error": f"TimeoutError: stopped after --run-timeout {run_timeout:g} s"}
+                if stop.wait(POLL_S):
+                    stop_process(proc)
+                    return dict(STOPPED_ROW)
+            return worker_row(proc.returncode, out_f, err_f)
+        finally:
+            if proc.poll() is None:
+                stop_process(proc)
+
+
+# ----------------------------------------------------------------------------- the driver
+
+
+def connect(workers: int, n_runs: int, scheduler: str | None = None):
+    """A Dask client and the LocalCluster it owns (None with ``scheduler``), before any
+    output. The local cluster is one worker of ``min(workers, n_runs)`` threads in this
+    process: each thread supervises one run's process."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigError("sweep: needs dask.distributed (pip install 'dask[distributed]')") \
+            from None
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise ConfigError(f"--scheduler {scheduler}: cannot connect "
+                              f"({error_text(e)})") from None
+    cluster = LocalCluster(n_workers=1, processes=False, threads_per_worker=min(workers, n_runs),
+                           dashboard_address=None)
+    try:
+        return Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
+
+
+def close(client, cluster) -> None:
+    try:
+        client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def iter_rows(jobs: list[tuple[RunSpec, list]], client,
+              run_timeout: float | None = None) -> Iterator[tuple[RunSpec, dict]]:
+    """Submit every job (run, run_one's args) and yield (run, row) as each finishes. Closing
+    the generator (or an exception in it, e.g. KeyboardInterrupt) sets the stop Event, waits
+    up to STOP_WAIT_S for the running tasks to stop their processes and cancels the rest."""
+    from distributed import Event, as_completed, wait
+
+    tag = uuid.uuid4().hex[:8]
+    stop = Event(f"mpfc-sweep-stop-{tag}", client=client)
+    futures = {}
+    for run, args in jobs:
+        fut = client.submit(run_isolated, list(args), WORKER_COMMAND, run_timeout, stop.name,
+                            key=f"mpfc-sweep-{run.run_id}-{tag}", pure=False)
+        futures[fut] = run
+    try:
+        for fut in as_completed(list(futures)):
+            run = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker
+                row = {"status": "error", "error": error_text(e)}
+            yield run, row
+    finally:
+        pending = [f for f in futures if not f.done()]
+        if pending:
+            try:
+                stop.set()
+                wait(pending, timeout=STOP_WAIT_S)
+            except Exception:  # noqa: BLE001 - a task deaf to the Event: cancel it anyway
+                pass
+            client.cancel(pending)
