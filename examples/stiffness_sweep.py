@@ -9,18 +9,25 @@ path on the left, the applied force on the right), OUT/force_comparison.png (the
 overlaid), and OUT/k_5e+05/*.png (Fig. 5.7: states, inputs and parameters of the 5e5 N/m run,
 the figures of `simulate --plot`). Prints the steady force (mean over the last quarter of each
 run) and its error against F_d.
+
+The five runs are one ``run_sweep`` (mpfc_drake.sweep), in parallel (``--workers``): each
+run's log.npz, summary.json and scenario.yaml are in OUT/runs/run000 .. run004 (k_e in the
+order above), their metrics in OUT/results.csv. An earlier OUT of this script is replaced.
 """
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from mpfc_drake.config import load_scenario
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.feasibility import scenario_feasibility
+from mpfc_drake.paths import make_path
 from mpfc_drake.plots import plot_force_comparison, plot_run, plot_run_grid
-from mpfc_drake.simulate import save_result, simulate
+from mpfc_drake.sweep import SweepInterrupted, run_sweep
 
 STIFFNESSES = (5e3, 1e4, 5e4, 1e5, 5e5)  # [N/m] (Fig. 5.6)
 
@@ -30,10 +37,15 @@ def admittance_mass(k_env: float) -> float:
     return 2.0 if k_env <= 1e4 else 1.0
 
 
-def overrides_for(k_env: float, solver: str, duration: float) -> list[str]:
+def sweep_points() -> list[dict]:
+    """One point per wall, its admittance mass coupled to k_e (not a cross product)."""
+    return [{"environment.stiffness": k, "admittance.mass": admittance_mass(k)}
+            for k in STIFFNESSES]
+
+
+def common_overrides(solver: str, duration: float) -> list[str]:
     # admittance.damping stays unset: b = 2 zeta sqrt(k m) with k = environment.stiffness.
-    return [f"environment.stiffness={k_env:g}", f"admittance.mass={admittance_mass(k_env):g}",
-            "admittance.kind=zero_stiffness", f"controller.solver={solver}",
+    return ["admittance.kind=zero_stiffness", f"controller.solver={solver}",
             f"simulation.duration={duration:g}"]
 
 
@@ -46,36 +58,52 @@ def main() -> None:
     parser.add_argument("--out", default="out/stiffness_sweep", help="output folder")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="extra override for every run (repeatable)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="parallel runs (default: the number of CPUs)")
     args = parser.parse_args()
     if args.duration <= 0:
         parser.error(f"--duration: must be > 0, got {args.duration}")
     out = Path(args.out)
+    sets = common_overrides(args.solver, args.duration) + args.set
+
+    try:
+        for point in sweep_points():
+            scenario = load_scenario(args.scenario,
+                                     sets + [f"{k}={v:g}" for k, v in point.items()])
+            report = scenario_feasibility(scenario, warn=False)
+            if not report.ok:
+                print(f"warning: {report.message}")
+        # An earlier output of this script (it holds sweep.json) is replaced whole.
+        results = run_sweep(args.scenario, sets=sets, points=sweep_points(), out=out,
+                            workers=args.workers, overwrite=True, figure=False)
+    except ConfigError as e:
+        parser.exit(2, f"error: {e}\n")
+    except SweepInterrupted as e:
+        parser.exit(130, f"interrupted: {out / 'results.csv'} keeps {len(e.results.rows)} "
+                         "finished runs\n")
+    failed = [r for r in results.rows.values() if r["status"] != "ok"]
+    for row in failed:
+        print(f"{row['run_id']}: {row['error']}", file=sys.stderr)
+    if any("ModuleNotFoundError" in r["error"] for r in failed) and args.solver == "rti":
+        parser.exit(2, "error: controller.solver rti is not available; run with --solver snopt\n")
+    if failed:
+        parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
 
     runs, rows, direction, desired = [], [], None, None
-    for k_env in STIFFNESSES:
-        scenario = load_scenario(args.scenario,
-                                 overrides_for(k_env, args.solver, args.duration) + args.set)
-        report = scenario_feasibility(scenario, warn=False)
-        if not report.ok:
-            print(f"warning: {report.message}")
-        try:
-            result = simulate(scenario, progress=True)
-        except ModuleNotFoundError as e:
-            if args.solver == "rti":
-                parser.exit(2, f"error: controller.solver rti is not available ({e}); "
-                               "run with --solver snopt\n")
-            raise
-        label = f"k_e = {k_env:.0e} N/m"
-        run_dir = save_result(result, scenario, out / f"k_{k_env:.0e}")
+    for run in results.runs:
+        row, log = results.rows[run.index], results.load_log(run)
+        k_env = run.grid_values["environment.stiffness"]
+        scenario = load_scenario(args.scenario, run.overrides)
+        a = scenario.admittance
+        direction = ForceDirection(make_path(scenario.path), a.direction, a.axis)
+        desired = a.desired_force
         if k_env == max(STIFFNESSES):  # Fig. 5.7: the states of the stiffest wall
-            plot_run(result.log, scenario, result.parts.direction, run_dir)
-        runs.append((label, result.log))
-        direction, desired = result.parts.direction, scenario.admittance.desired_force
-        s = result.summary
-        m, b = scenario.admittance.mass, 6.5 * np.sqrt(k_env * scenario.admittance.mass)
-        rows.append((k_env, m, b, s["mean_force_last_quarter_N"], s["std_force_last_quarter_N"],
-                     s["mean_force_last_quarter_N"] - desired, s["solver_failures"],
-                     s["max_abs_u_over_bound"], result.wall_time_s))
+            plot_run(log, scenario, direction, out / f"k_{k_env:.0e}")
+        runs.append((f"k_e = {k_env:.0e} N/m", log))
+        m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
+        rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
+                     row["std_force_last_quarter_N"], row["mean_force_last_quarter_N"] - desired,
+                     row["solver_failures"], row["max_abs_u_over_bound"], row["wall_time_s"]))
 
     figure = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
                                    title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")

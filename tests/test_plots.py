@@ -178,3 +178,26 @@ def test_logged_timing_input_is_the_applied_v():
     v = log["timing_input"]
     assert np.abs(v).max() > 0.5  # the reference accelerates
     np.testing.assert_allclose(np.diff(log["theta_dot"]) / period, v[:-1], atol=1e-9)
+
+
+def test_sweep_figure_averages_seeds_per_grid_point(tmp_path):
+    from mpfc_drake.plots import plot_sweep_summary, sweep_figure
+    from mpfc_drake.sweep import Results, RunSpec
+
+    runs = [RunSpec(i, f"run{i}", {"k": k, "m": m}, seed, [])
+            for i, (k, m, seed) in enumerate([(1e3, 1, 0), (1e3, 1, 1), (1e4, 1, 0),
+                                              (1e4, 1, 1), (1e3, 2, 0), (1e3, 2, 1),
+                                              (1e4, 2, 0), (1e4, 2, 1)])]
+    results = Results(tmp_path, runs, ["k", "m"])
+    values = [1.0, 3.0, 5.0, 5.0, 2.0, None, 7.0, 9.0]  # None: a failed run, left out
+    for run, y in zip(runs, values, strict=True):
+        results.rows[run.index] = ({"status": "ok", "f": y} if y is not None
+                                   else {"status": "error", "f": 100.0})
+    ax = sweep_figure(results, "f", "t").axes[0]
+    lines = [ln for ln in ax.lines if ln.get_marker() == "o"]
+    assert [list(ln.get_xdata()) for ln in lines] == [[1e3, 1e4], [1e3, 1e4]]
+    assert [list(ln.get_ydata()) for ln in lines] == [[2.0, 5.0], [2.0, 8.0]]
+    assert ax.get_xlabel() == "k" and "mean ± std" in ax.get_ylabel()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["m = 1", "m = 2"]
+    out = plot_sweep_summary(results, "f", tmp_path / "summary.png", "t")
+    assert out.read_bytes().startswith(PNG_MAGIC)

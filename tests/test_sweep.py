@@ -8,7 +8,7 @@ import pytest
 
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_scenario
-from mpfc_drake.sweep import parse_grid, plan_runs, run_one
+from mpfc_drake.sweep import Results, parse_grid, plan_runs, run_one, run_sweep
 
 SCENARIO = "impedance_circle"
 STIFFNESS_GRID = ["--grid", "environment.stiffness=[4000, 6000]"]
@@ -144,3 +144,52 @@ def test_numeric_metrics_are_the_numeric_keys_of_a_summary():
     numeric = {k for k, v in summary.items()
                if (isinstance(v, (int, float)) and not isinstance(v, bool)) or v is None}
     assert numeric == set(NUMERIC_METRICS)
+
+
+def test_run_sweep_library_function_on_coupled_points(tmp_path):
+    # Two points whose values are coupled (not a cross product), as examples/stiffness_sweep.py
+    # couples the admittance mass to k_e.
+    points = [{"environment.stiffness": 4000, "controller.path_speed": 0.1},
+              {"environment.stiffness": 6000, "controller.path_speed": 0.2}]
+    out = tmp_path / "out"
+    results = run_sweep(SCENARIO, points=points, duration=0.1, workers=2, out=out,
+                        progress=False)
+    assert isinstance(results, Results)
+    assert [r.grid_values for r in results.runs] == points
+    assert results.n_errors() == 0 and len(results.ok_rows()) == 2
+    assert results.metric == "mean_force_last_quarter_N"
+    assert results.figure == out.resolve() / "summary.png" and results.figure.stat().st_size > 0
+    columns, csv_rows = read_rows(out)
+    assert columns[:6] == ["run_id", "environment.stiffness", "controller.path_speed", "seed",
+                           "status", "error"]
+    for run, csv_row in zip(results.runs, csv_rows, strict=True):
+        row = results.rows[run.index]
+        saved = load_scenario(str(results.run_dir(run) / "scenario.yaml"))
+        assert saved.environment.stiffness == run.grid_values["environment.stiffness"]
+        assert saved.controller.path_speed == run.grid_values["controller.path_speed"]
+        summary = json.loads((results.run_dir(run) / "summary.json").read_text())
+        assert row["mean_force_last_quarter_N"] == summary["mean_force_last_quarter_N"]
+        assert float(csv_row["mean_force_last_quarter_N"]) == pytest.approx(
+            summary["mean_force_last_quarter_N"])
+        log = results.load_log(run)
+        assert len(log["t"]) == summary["steps"]
+        assert log["t"][-1] == pytest.approx(0.1, abs=saved.controller.period)
+    forces = [r["mean_force_last_quarter_N"] for r in results.ok_rows()]
+    assert forces[0] != forces[1]
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"grids": [("environment.stiffness", [4000])],
+      "points": [{"environment.stiffness": 4000}]}, "either grids"),
+    ({"points": [{"environment.stiffness": 4000}, {"controller.path_speed": 0.1}]},
+     "every point sets the same keys"),
+    ({"points": []}, "give at least one"),
+    ({"grids": [("environment.stiffness", [])]}, "non-empty list"),
+    ({"grids": [("environment.stiffness", [4000])], "workers": 0}, "--workers: must be >= 1"),
+    ({"grids": [("environment.stiffness", [4000])], "run_timeout": -1}, "--run-timeout"),
+])
+def test_run_sweep_refuses_bad_input_before_any_output(tmp_path, kwargs, needle):
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError, match=needle):
+        run_sweep(SCENARIO, out=out, progress=False, **kwargs)
+    assert not out.exists()

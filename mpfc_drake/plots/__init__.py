@@ -10,7 +10,7 @@ from mpfc_drake.plots.run import (
     plot_run,
     plot_run_grid,
 )
-from mpfc_drake.plots.sweep import plot_sweep_summary
+from mpfc_drake.plots.sweep import plot_sweep_summary, sweep_figure
 
 __all__ = ["BOUND_STYLE", "DPI", "DirectionOf", "environment_surface", "plot_force_comparison",
-           "plot_run", "plot_run_grid", "plot_sweep_summary"]
+           "plot_run", "plot_run_grid", "plot_sweep_summary", "sweep_figure"]

@@ -43,12 +43,10 @@ def _unique(values: list) -> list:
     return out
 
 
-def plot_sweep_summary(results: Results, metric: str, path: str | os.PathLike,
-                       title: str) -> FsPath:
+def sweep_figure(results: Results, metric: str, title: str) -> Figure:
     """``metric`` of the ok rows against the first grid key; one line per value of the
     second grid key. Other grid keys and seeds are averaged (the error bars: their standard
-    deviation). Written atomically (a temporary file renamed onto ``path``)."""
-    path = FsPath(path)
+    deviation)."""
     keys = results.grid_keys
     fig = Figure(figsize=(6.4, 4.2))
     FigureCanvasAgg(fig)
@@ -89,6 +87,14 @@ def plot_sweep_summary(results: Results, metric: str, path: str | os.PathLike,
     if len(groups) > 1 or groups[0] is not None:
         ax.legend(fontsize="small")
     fig.tight_layout()
+    return fig
+
+
+def plot_sweep_summary(results: Results, metric: str, path: str | os.PathLike,
+                       title: str) -> FsPath:
+    """:func:`sweep_figure` written atomically (a temporary PNG renamed onto ``path``)."""
+    path = FsPath(path)
+    fig = sweep_figure(results, metric, title)
     fd, tmp = tempfile.mkstemp(prefix=".summary-", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
