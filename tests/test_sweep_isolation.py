@@ -174,3 +174,56 @@ def test_bad_sweep_options(tmp_path, capsys, extra, needle):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert not out.exists()
+
+
+ORPHAN_DRIVER = textwrap.dedent('''
+    import sys
+    from mpfc_drake.cli import main
+    sys.exit(main(["sweep", "impedance_circle", "--duration", "60", "--out", sys.argv[1],
+                   "--grid", "environment.stiffness=[4000]"]))
+''')
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_a_run_process_exits_when_the_sweep_is_killed(tmp_path):
+    # SIGKILL leaves the driver no chance to stop its workers: the real worker process
+    # (python -m mpfc_drake.sweep --worker) notices that its parent is gone and exits.
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-c", ORPHAN_DRIVER, str(tmp_path / "out")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    try:
+        deadline, workers = time.monotonic() + 60, []
+        while time.monotonic() < deadline and not workers:
+            workers = [p for p in _children(proc.pid) if b"--worker" in _cmdline(p)]
+            time.sleep(0.2)
+        assert workers, "no worker process started"
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.1)
+        alive = [p for p in workers if _alive(p)]
+    finally:
+        proc.kill()
+    for p in alive:
+        os.kill(p, signal.SIGKILL)
+    assert not alive

@@ -73,6 +73,10 @@ def error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
 
 
+PARENT_ENV = "MPFC_SWEEP_PARENT"
+"""The environment variable with the pid of the process that started the worker."""
+
+
 def _exit_when_orphaned(parent: int) -> None:
     """Exit the worker process once its parent (the Dask task's process) is gone."""
     while os.getppid() == parent:
@@ -82,8 +86,9 @@ def _exit_when_orphaned(parent: int) -> None:
 
 def worker_main() -> int:
     """``python -m mpfc_drake.sweep --worker``: run_one on the JSON argument list read from
-    stdin; print the row on one ROW_MARK line."""
-    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    stdin; print the row on one ROW_MARK line. Exits by itself if its parent dies."""
+    parent = int(os.environ.get(PARENT_ENV) or os.getppid())  # gone already: exit at once
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
     args = json.loads(sys.stdin.read())
     row = run_one(*args)
     sys.stdout.write(ROW_MARK + json.dumps(row) + "\n")
@@ -96,10 +101,11 @@ def worker_main() -> int:
 
 def worker_env() -> dict[str, str]:
     """The environment of a worker: this process's, with this package first on the path (the
-    worker runs the same code as the task, whatever is installed)."""
+    worker runs the same code as the task, whatever is installed) and PARENT_ENV this pid."""
     import mpfc_drake
 
     env = os.environ.copy()
+    env[PARENT_ENV] = str(os.getpid())
     root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
     return env
