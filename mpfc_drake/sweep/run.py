@@ -30,8 +30,9 @@ from mpfc_drake.sweep.plan import RunSpec
 CONNECT_TIMEOUT = "10s"  # to a --scheduler
 KILL_GRACE_S = 2.0
 """Seconds a run's process gets between SIGTERM and SIGKILL when its task stops it."""
-POLL_S = 0.05
-"""How often a task looks at its run's process and at the stop Event [s]."""
+POLL_S = 0.2
+"""How often a task looks at its run's process [s]: it waits this long on the stop Event in
+the scheduler (one request per task and period, so a large cluster's scheduler stays idle)."""
 STOP_WAIT_S = KILL_GRACE_S + 3.0
 """How long the driver waits for the tasks to stop their processes after a stop [s]."""
 ROW_MARK = "MPFC_SWEEP_ROW "
