@@ -1,4 +1,4 @@
-"""PNG figures of a run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
+"""PNG figures of one run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
 
 Figures are drawn on matplotlib's Agg canvas directly (no pyplot, no display, no global
 backend switch), so plotting is safe in headless runs and inside other programs.
@@ -78,13 +78,13 @@ def environment_surface(scenario: Scenario, path, robot, count: int = 400):
 
 
 def _plot_path(log, scenario, direction, out_dir) -> FsPath:
-    from mpfc_drake.robot import RobotModel
+    from mpfc_drake.task import make_task
 
     nominal = direction.path.sample()
     updated = direction.updated_path(log["theta"], log["gamma"])
     y = log["y"]
     fig, (ax_arm, ax_zoom) = _figure(1, 2, size=(11.0, 5.0))
-    robot = RobotModel(scenario.robot.tool_length)
+    robot = make_task(scenario).robot
     surface = environment_surface(scenario, direction.path, robot)
     for ax in (ax_arm, ax_zoom):
         if surface is not None:
