@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
@@ -44,12 +44,8 @@ def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
     ctrl_context = parts.controller.GetMyMutableContextFromRoot(context)
     parts.controller.set_initial_reference(ctrl_context, [parts.theta0, 0.0, 0.0, 0.0])
     parts.controller.initialize_context(ctrl_context, parts.q0, parts.theta0)
-    sim = scenario.simulation
-    if sim.plant_time_step == 0.0:
-        ResetIntegratorFromFlags(simulator, sim.integrator, sim.max_step)
-        integrator = simulator.get_mutable_integrator()
-        if integrator.get_fixed_step_mode() is False:
-            integrator.set_target_accuracy(sim.accuracy)
+    if scenario.simulation.plant_time_step == 0.0:  # a discrete plant: Drake's default
+        ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
     simulator.Initialize()
     return simulator
 

@@ -15,31 +15,55 @@ with ``X`` and must meet it. Every number must be finite and at most ``MAX_ABS``
 (SI units); larger entries (e.g. ``1e154``) overflow the set algebra and are refused.
 """
 
-from __future__ import annotations
-
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
+from mpfc_drake.config import ConfigError, load_typed, load_yaml
 from mpfc_drake.safety import polytopes as pt
 from mpfc_drake.safety.inevitable import LinearSafetyProblem
 
-KEYS = ("A", "B", "x_lower", "x_upper", "u_lower", "u_upper", "obstacle")
 #: Largest accepted magnitude of any entry (state units / SI).
 MAX_ABS = 1e6
 
 
-class SafetyConfigError(ValueError):
+class SafetyConfigError(ConfigError):
     """Invalid safety problem description (one line naming the key)."""
 
 
-def _matrix(data: dict[str, Any], key: str, ndim: int, where: str = "") -> np.ndarray:
+@dataclass
+class ObstacleConfig:
+    """The extended obstacle S = {x : A x <= b} (6.5)-(6.6)."""
+
+    A: list[list[float]] = field(default_factory=list)
+    """(k, n) face normals."""
+    b: list[float] = field(default_factory=list)
+    """(k,) offsets."""
+
+
+@dataclass
+class ProblemConfig:
+    """PROBLEM.yaml: the linear system (6.1) with its boxes and obstacle (every key required)."""
+
+    A: list[list[float]] = field(default_factory=list)
+    B: list[list[float]] = field(default_factory=list)
+    x_lower: list[float] = field(default_factory=list)
+    x_upper: list[float] = field(default_factory=list)
+    u_lower: list[float] = field(default_factory=list)
+    u_upper: list[float] = field(default_factory=list)
+    obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
+
+
+KEYS = tuple(f.name for f in fields(ProblemConfig))
+
+
+def _matrix(data: Any, key: str, ndim: int, where: str = "") -> np.ndarray:
     name = f"{where}{key}"
     try:
-        arr = np.asarray(data[key], dtype=float)
+        arr = np.asarray(getattr(data, key), dtype=float)
     except (TypeError, ValueError) as exc:
         raise SafetyConfigError(
             f"{name}: must be a numeric {'matrix' if ndim == 2 else 'list'}"
@@ -61,14 +85,10 @@ def _shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> None:
 
 def problem_from_dict(data: Any) -> LinearSafetyProblem:
     """Validate ``data`` (parsed YAML) and build a :class:`LinearSafetyProblem`."""
-    if not isinstance(data, dict):
-        raise SafetyConfigError(f"problem: must be a mapping with keys {', '.join(KEYS)}")
-    unknown = sorted(set(data) - set(KEYS))
-    if unknown:
-        raise SafetyConfigError(f"{unknown[0]}: unknown key; allowed keys are {', '.join(KEYS)}")
-    missing = [k for k in KEYS if k not in data]
-    if missing:
-        raise SafetyConfigError(f"{missing[0]}: missing key; required keys are {', '.join(KEYS)}")
+    try:  # Drake's yaml_load_typed: unknown, missing and mistyped keys
+        data = load_typed(ProblemConfig, data, required=True, root="problem")
+    except ConfigError as exc:
+        raise SafetyConfigError(str(exc)) from None
     a, b = _matrix(data, "A", 2), _matrix(data, "B", 2)
     n, m = a.shape[0], b.shape[1]
     _shape("A", a, (n, n))
@@ -84,9 +104,7 @@ def problem_from_dict(data: Any) -> LinearSafetyProblem:
         raise SafetyConfigError(
             "u_lower/u_upper: the input box must contain 0 (u_lower <= 0 <= u_upper)"
         )
-    obs = data["obstacle"]
-    if not isinstance(obs, dict) or set(obs) != {"A", "b"}:
-        raise SafetyConfigError("obstacle: must be a mapping with exactly the keys A and b")
+    obs = data.obstacle
     h_mat, h = _matrix(obs, "A", 2, "obstacle."), _matrix(obs, "b", 1, "obstacle.")
     _shape("obstacle.A", h_mat, (h.size, n))
     if np.any(np.linalg.norm(h_mat, axis=1) < 1e-9):
@@ -109,7 +127,7 @@ def load_problem(path: str | Path) -> LinearSafetyProblem:
     except OSError as exc:
         raise SafetyConfigError(f"problem file: cannot read {path}: {exc.strerror}") from exc
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SafetyConfigError(f"problem file: {path} is not valid YAML") from exc
+        data = load_yaml(text, "problem file")
+    except ConfigError as exc:
+        raise SafetyConfigError(str(exc)) from None
     return problem_from_dict(data)

@@ -1,0 +1,238 @@
+"""Loading: YAML text (duplicate keys refused) read by Drake's ``yaml_load_typed``.
+
+A scenario is the schema's defaults, then the file read onto them, then each
+``--set dotted.key=value`` read onto the result (``yaml_load_typed(defaults=...)``, the way
+drake/examples/hardware_sim layers its files), then the checks of mpfc_drake.config.checks.
+Drake refuses unknown keys and wrong types; its message is turned into one line naming the
+full dotted key (ConfigError).
+"""
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from typing import Any
+
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from mpfc_drake.config import MAX_DURATION_S, ConfigError
+from mpfc_drake.config.checks import _require
+from mpfc_drake.config.scenario_files import resolve_scenario_path
+from mpfc_drake.config.schema import Scenario
+
+# ----------------------------------------------------------------------------- YAML text
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that refuses duplicate keys (pydrake's loader keeps the last one
+    silently) and reads ``1e9`` as a number (YAML 1.2 floats; YAML 1.1 needs ``1.0e+9``)."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise ConfigError(f"{key}: duplicate key (line {key_node.start_mark.line + 1})")
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
+def load_yaml(text: str, what: str) -> Any:
+    """Parse YAML text with duplicate keys refused (ConfigError naming ``what``)."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ConfigError(f"{what}: not valid YAML ({problem})") from None
+
+
+# ----------------------------------------------------------------------------- typed loading
+
+_WHAT = {float: ("a number", "numbers"), int: ("a whole number", "whole numbers"),
+         bool: ("true or false", "true or false"), str: ("a string", "strings")}
+
+
+def _fields(schema: Any) -> dict[str, Any]:
+    """Key -> type of a dataclass or of a Drake config type (its ``__fields__``)."""
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dataclasses.fields(schema)}
+    return {f.name: f.type for f in schema.__fields__}
+
+
+def _is_section(hint: Any) -> bool:
+    return isinstance(hint, type) and (dataclasses.is_dataclass(hint)
+                                       or hasattr(hint, "__fields__"))
+
+
+def _unwrap(hint: Any) -> tuple[Any, bool]:
+    """(T, True) for ``T | None``, else (hint, False)."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0], True
+    return hint, False
+
+
+def _describe(hint: Any, plural: bool = False) -> str:
+    """What a key of type ``hint`` accepts, in words."""
+    inner, optional = _unwrap(hint)
+    if typing.get_origin(inner) is list:
+        (item,) = typing.get_args(inner)
+        what = ("lists of " if plural else "a list of ") + _describe(item, plural=True)
+    elif _is_section(inner):
+        what = "mappings" if plural else "a mapping of keys"
+    else:
+        what = _WHAT.get(inner, (str(inner), str(inner)))[plural]
+    return what + " or null" if optional else what
+
+
+def _join(prefix: str, key: Any) -> str:
+    return f"{prefix}.{key}" if prefix else str(key)
+
+
+def _check_shapes(value: Any, hint: Any, key: str, root: str) -> None:
+    """Lists where lists are expected, mappings where sections are. yaml_load_typed (pydrake
+    1.51) reads a string or a mapping given for a list as the list of its characters or
+    keys (``'99'`` -> [9.0, 9.0]) and fails an assert on a scalar given for a section."""
+    inner, optional = _unwrap(hint)
+    if value is None and optional:
+        return
+    if typing.get_origin(inner) is list:
+        _require(isinstance(value, list), key or root, f"must be {_describe(hint)}", value)
+        (item,) = typing.get_args(inner)
+        for i, v in enumerate(value):
+            _check_shapes(v, item, f"{key}[{i}]", root)
+    elif _is_section(inner):
+        _require(isinstance(value, dict), key or root, "must be a mapping of keys", value)
+        fields = _fields(inner)
+        for k, v in value.items():
+            if k in fields:
+                _check_shapes(v, fields[k], _join(key, k), root)
+
+
+def _typed(schema: Any, data: dict, defaults: Any = None, required: bool = False) -> Any:
+    return yaml_load_typed(schema=schema, data=yaml.safe_dump(data), defaults=defaults,
+                           allow_schema_with_no_yaml=not required)
+
+
+_DRAKE_ERRORS = (RuntimeError, ValueError, TypeError, AssertionError, AttributeError)
+
+
+def _explain(schema: Any, data: dict, prefix: str, required: bool) -> str | None:
+    """The first key of ``data`` that yaml_load_typed refuses, as one line (None: none)."""
+    fields = _fields(schema)
+    for k, v in data.items():
+        key = _join(prefix, k)
+        if k not in fields:
+            return f"{key}: unknown key; allowed: {', '.join(fields)}"
+        inner, _ = _unwrap(fields[k])
+        item = typing.get_args(inner)[0] if typing.get_origin(inner) is list else None
+        if _is_section(inner) and isinstance(v, dict):
+            why = _explain(inner, v, key, required)
+        elif _is_section(item) and isinstance(v, list):
+            why = next((w for i, x in enumerate(v)
+                        if (w := _explain(item, x, f"{key}[{i}]", required))), None)
+        else:
+            try:
+                _typed(schema, {k: v})
+                why = None
+            except _DRAKE_ERRORS:
+                why = f"{key}: must be {_describe(fields[k])}, got {v!r}"
+        if why:
+            return why
+    missing = [k for k, h in fields.items() if k not in data and not _unwrap(h)[1]]
+    if required and missing:
+        return f"{_join(prefix, missing[0])}: missing key; required keys are {', '.join(fields)}"
+    return None
+
+
+def load_typed(schema: Any, data: Any, defaults: Any = None, required: bool = False,
+               root: str = "scenario") -> Any:
+    """``data`` (parsed YAML) read into ``schema`` by Drake's yaml_load_typed onto a copy of
+    ``defaults`` (None: the schema's defaults); ``required``: every key not ``T | None``
+    must be given. Raises ConfigError naming the first refused key (``root``: the name of
+    the whole document)."""
+    _check_shapes(data, schema, "", root)
+    try:
+        return _typed(schema, data, defaults, required)
+    except _DRAKE_ERRORS as e:
+        why = _explain(schema, data, "", required)
+        raise ConfigError(why or f"{root}: {str(e).splitlines()[0]}") from None
+
+
+# ----------------------------------------------------------------------------- scenarios
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``dotted.key=value`` (value as YAML, so numbers and lists work)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text}: expected dotted.key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key or "" in key.split("."):
+        raise ConfigError(f"--set {text}: expected dotted.key=value")
+    return key, load_yaml(raw, key)
+
+
+def _nested(dotted: str, value: Any) -> dict:
+    """``a.b=v`` as the mapping {a: {b: v}}."""
+    for part in reversed(dotted.split(".")):
+        value = {part: value}
+    return value
+
+
+def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Build a validated Scenario from a mapping plus ``dotted.key=value`` overrides."""
+    scenario = load_typed(Scenario, data if data is not None else {}, defaults=Scenario())
+    for text in overrides:
+        key, value = parse_override(text)
+        scenario = load_typed(Scenario, _nested(key, value), defaults=scenario)
+    scenario.validate()
+    return scenario
+
+
+def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a scenario by name (diagrams/NAME.yaml) or file path, then apply overrides."""
+    path = resolve_scenario_path(name_or_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path.name}: cannot read a UTF-8 YAML file "
+                          f"({type(e).__name__})") from None
+    if "\0" in text:
+        raise ConfigError(f"{path.name}: a binary file, not a YAML scenario")
+    data = load_yaml(text, path.name)
+    if data is None:
+        raise ConfigError(f"{path.name}: the scenario file is empty (give at least a path: "
+                          "section)")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path.name}: must be a mapping of scenario keys, "
+                          f"got a {type(data).__name__}")
+    data.setdefault("name", path.stem)
+    return scenario_from_dict(data, overrides)
+
+
+def set_duration(scenario: Scenario, duration: float | None, key: str = "--duration") -> None:
+    """Replace simulation.duration by a command-line ``duration`` [s] (None: keep it) and
+    check the scenario again (the run bounds depend on it)."""
+    if duration is None:
+        return
+    _require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
+             f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
+    scenario.simulation.duration = float(duration)
+    scenario.validate()
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The resolved scenario as YAML (every key, defaults included)."""
+    return yaml_dump_typed(scenario)

@@ -1,0 +1,361 @@
+"""The scenario schema: one dataclass a section, each key with its unit in its docstring.
+
+Types are read by Drake's ``yaml_load_typed`` (mpfc_drake.config.loader); the allowed
+ranges are checked by mpfc_drake.config.checks.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+from pydrake.systems.analysis import SimulatorConfig
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass
+class PathConfig:
+    """The geometric path p(theta) in the arm's plane (SPEC section 3), coordinates [m]
+    measured from joint 2's axis: y1 horizontal, y2 vertical (up)."""
+
+    kind: str = "circle"
+    """circle | sine | line | spline."""
+    center: list[float] = field(default_factory=lambda: [0.4, 0.55])
+    """Circle center (y1c, y2c) [m]."""
+    radius: float = 0.1
+    """Circle radius r_c [m]."""
+    amplitude: float = 0.01
+    """Sine amplitude a [m] (5.5a)."""
+    start: list[float] = field(default_factory=lambda: [0.45, 0.4])
+    """Sine / line start point y0 [m]."""
+    end: list[float] = field(default_factory=lambda: [0.45, 0.55])
+    """Sine / line end point yf [m]."""
+    points: list[list[float]] = field(default_factory=list)
+    """Spline through-points [[y1, y2], ...] [m] (at least 3)."""
+    theta_min: float = -TWO_PI
+    """Lower end of the path parameter theta_0 [1]."""
+    theta_max: float = 0.0
+    """Upper end of the path parameter theta_f [1]."""
+    laps: int = 1
+    """How many times a closed path (a circle over 2 pi) is followed: the parameter runs over
+    [theta_max - laps (theta_max - theta_min), theta_max]."""
+
+    def parameter_range(self) -> tuple[float, float]:
+        """(theta_0, theta_f) of the followed path, laps included [1]."""
+        return self.theta_max - self.laps * (self.theta_max - self.theta_min), self.theta_max
+
+
+@dataclass
+class EnvironmentConfig:
+    """The compliant surface the tool presses on (Ch. 3.4). Its surface coincides with the
+    path (shifted by ``surface_offset`` along the material side); the material lies on the
+    side ``side * n(theta)`` of the path."""
+
+    kind: str = "none"
+    """none | spring (Kelvin-Voigt 3.9) | hunt_crossley (3.24) | ball (Sec. 5.2.2) |
+    drake_point (Drake's own point contact on a box, cross-check; line paths only)."""
+    stiffness: float = 5e3
+    """Stiffness k_e [N/m] (spring, hunt_crossley alpha1, ball at zero depth)."""
+    damping: float = 0.0
+    """Kelvin-Voigt damping [N s/m] (spring); Hunt-Crossley alpha2 [s/m] (hunt_crossley)."""
+    hunt_crossley_exponent: float = 1.0
+    """Exponent n of (3.24) [1]; with n=1 alpha1 is a stiffness in N/m."""
+    friction: float = 0.0
+    """Coulomb friction coefficient mu (3.10) [1]."""
+    friction_smoothing_velocity: float = 1e-3
+    """Velocity [m/s] of the tanh that smooths sgn(v_t) in (3.10)."""
+    side: float = 1.0
+    """+1: material on the +n side of the path (the circle: the wall of a disk-shaped hole,
+    pressed outward); -1: on the -n side."""
+    surface_offset: float = 0.0
+    """Surface position beyond the path along the material side [m]."""
+    stiffness_amplitude: float = 0.0
+    """Time-varying stiffness k(t) = stiffness + amplitude sin(2 pi f t) [N/m] (Fig. 5.9)."""
+    stiffness_frequency: float = 0.0
+    """Frequency f of the stiffness variation [Hz]."""
+    depth_table: list[float] = field(default_factory=lambda: [0.002, 0.004, 0.006, 0.008,
+                                                              0.010, 0.015])
+    """Ball: penetration depths [m] at which the stiffness is tabulated (Sec. 5.2.2)."""
+    stiffness_table: list[float] = field(default_factory=lambda: [700.0, 800.0, 950.0, 1150.0,
+                                                                  1400.0, 2200.0])
+    """Ball: stiffness [N/m] at those depths (rises with depth: air pressure)."""
+    radius_variation: float = 0.0
+    """Ball: amplitude [m] of the surface-radius inhomogeneity r(theta) = r + a sin(k theta)."""
+    radius_variation_lobes: float = 3.0
+    """Ball: number k of lobes of the inhomogeneity per 2 pi of theta."""
+    stiffness_schedule: list[list[float]] = field(default_factory=list)
+    """Piecewise-constant stiffness [[t0, k0], [t1, k1], ...] (time [s], stiffness [N/m]):
+    from t_i on the environment's stiffness is k_i (before t0: ``stiffness``); it replaces
+    ``stiffness`` as the scale of the ball's table and of the sinusoidal variation."""
+
+
+@dataclass
+class RobotConfig:
+    """The KUKA LWR IV in its planar configuration (joints 2 and 4)."""
+
+    tool_length: float = 0.0
+    """Tool (pen) length beyond the flange along link 7's z axis [m]."""
+    friction_viscous: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    """Viscous joint friction of the plant [N m s/rad] (joints 2, 4)."""
+    friction_coulomb: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    """Coulomb joint friction of the plant [N m] (joints 2, 4), smoothed by tanh."""
+    friction_smoothing_velocity: float = 0.01
+    """Velocity [rad/s] of the tanh that smooths the Coulomb friction."""
+    model_friction_scale: float = 1.0
+    """Controller's friction model = plant's times this (1: exact; 0: friction unmodelled)."""
+    initial_q: list[float] = field(default_factory=list)
+    """Initial joint positions (q2, q4) [rad]; empty: inverse kinematics to the path start."""
+    elbow: float = 1.0
+    """Sign of q4 chosen by the inverse kinematics when initial_q is empty (+1 or -1)."""
+
+
+@dataclass
+class ForceSensorConfig:
+    """Force sensor: sample-and-hold at the controller period, delay, Gaussian noise."""
+
+    delay_steps: int = 0
+    """Measurement delay d, a whole number of controller periods."""
+    noise_std: float = 0.0
+    """Standard deviation of the additive Gaussian noise per axis [N]."""
+    seed: int = 0
+    """Seed of the noise generator."""
+
+
+@dataclass
+class VelocityEstimatorConfig:
+    """Joint-velocity estimate: difference quotient of sampled q plus a first-order low-pass
+    (Sec. 5.2.1)."""
+
+    enabled: bool = False
+    """False: the controller receives the true joint velocity (nominal simulations)."""
+    cutoff_frequency: float = 100.0
+    """Low-pass cut-off [Hz]."""
+
+
+#: controller.kind: the blocks of mpfc_drake.diagram.make_controller.
+CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_impedance")
+
+
+@dataclass
+class ControllerConfig:
+    """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
+
+    kind: str = "nmpc"
+    """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
+    predictive_impedance (3.31: the NMPC with the force error in its cost, no admittance)."""
+    solver: str = "snopt"
+    """NMPC solver: snopt | ipopt | rti (real-time iteration)."""
+    period: float = 0.003
+    """Sampling period delta [s]."""
+    horizon_steps: int = 10
+    """Number N of shooting intervals; the horizon is N * period [s]."""
+    weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 10.0])
+    """W = diag(w1, w2, w3) on (e1, e2, theta - theta_f) (5.4)."""
+    weights_r: list[float] = field(default_factory=lambda: [0.5, 0.5, 1e-4])
+    """R = diag(r1, r2, r3) on (u2, u4, v) (5.4)."""
+    q_bound: list[float] = field(default_factory=lambda: [2.09, 2.09])
+    """|q2|, |q4| bound [rad]."""
+    v_bound: list[float] = field(default_factory=lambda: [0.5, 0.5])
+    """|q2'|, |q4'| bound [rad/s]."""
+    u_bound: list[float] = field(default_factory=lambda: [6.0, 3.0])
+    """|u2|, |u4| torque bound [N m] (torque without the gravity term)."""
+    theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
+    """Path speed bounds [1/s]."""
+    theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
+    """Timing-law input v = theta'' bounds [1/s^2]."""
+    theta_final: float | None = None
+    """theta_f of the cost [1]; None: path.theta_max."""
+    theta_initial: float | None = None
+    """Initial theta [1]; None: the nearest point (2.28)."""
+    qp_solver: str = "clarabel"
+    """QP solver of the real-time iteration: clarabel | osqp (both ship with Drake)."""
+    integrator_substeps: int = 1
+    """RK4 steps per shooting interval in the OCP's prediction."""
+    input_cost_reference: str = "held_force"
+    """The input cost R of (5.4) is on u - u_ref: ``held_force``, u_ref = -J(q_0)^T f, the torque
+    that holds the measured force (Remark 5.1; identical to ``zero`` without contact); ``zero``,
+    the literal u, with which the 10 N circle brakes to rest at theta = -5.46 (issue 11)."""
+    max_iterations: int = 300
+    """Iteration limit of SNOPT / IPOPT per update (a cold start gets 10x). Warm samples
+    take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
+    delay_compensation: bool = False
+    """Forward-simulate the model over the force-sensor delay (Sec. 2.3.2)."""
+    delay_compensation_method: str = "force_shift"
+    """With delay_compensation: ``force_shift`` (the delayed force moved by k^ times the
+    measured tool displacement over the delay) | ``forward_simulation`` (Sec. 2.3.2: the arm
+    model forward-simulated over the delay from the stored state with the stored inputs)."""
+    impedance_stiffness: float = 2000.0
+    """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
+    tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
+    impedance_damping_ratio: float = 1.0
+    """Impedance baseline: damping ratio of M_d, K_d (B_d = 2 zeta sqrt(K_d M_d))."""
+    impedance_mass: float = 1.0
+    """Impedance baseline: M_d [kg] (3.16)."""
+    impedance_force_gain: float = 1.0
+    """Impedance baseline: integral gain on the force error [m/(N s)] that moves the
+    reference into the surface until the desired force is reached."""
+    force_weight: float = 1.0e4
+    """predictive_impedance: weight w_f of the force-error residual (3.31) at every node,
+    beside weights_w[0:2] on the path error: the steady force is F_d w_f k^ k / (w_1 +
+    w_f k^ k) (3.25), 8.33 N of 10 on circle_force at 1e4; 1e5 gives 9.79 N but the torques
+    chatter at their bounds (measured, README)."""
+    path_speed: float = 0.2
+    """Impedance baseline and feedback_linearization: constant theta' [1/s] of the reference
+    along the path."""
+
+
+@dataclass
+class StiffnessEstimatorConfig:
+    """Online estimate of the environment stiffness k_e and surface position s along the force
+    direction (admittance.kind adaptive; Sec. 7.1's future work): an extended Kalman filter
+    on f = k_e (x - s), x the tool's offset from the path along d(theta) (4.39), with
+    random-walk parameters and a covariance reset when the innovations show a change."""
+
+    stiffness_rate: float = 0.05
+    """Random-walk drift of k_e relative to k_e [1/sqrt(s)]."""
+    surface_rate: float = 1e-4
+    """Random-walk drift of s [m/sqrt(s)]."""
+    initial_stiffness_std: float = 1.0
+    """Initial (and after a reset) standard deviation of k_e relative to the estimate [1];
+    the initial estimate is the assumed stiffness k^_e."""
+    initial_surface_std: float = 1e-3
+    """Initial standard deviation of s [m]; the initial estimate is s = 0 (the path)."""
+    force_std: float | None = None
+    """Force-measurement standard deviation the filter assumes [N]; None: force_sensor.noise_std
+    (at least 0.05 N)."""
+    min_force: float = 0.5
+    """Samples with an exerted force below this [N] are not used (no contact)."""
+    change_window: float = 0.03
+    """Time constant [s] of the innovations' moving average that detects a change."""
+    change_threshold: float = 5.0
+    """Reset the stiffness covariance when that average exceeds this many of its standard
+    deviations [1]."""
+
+
+@dataclass
+class AdmittanceConfig:
+    """The desired admittance, a virtual state (gamma, gamma') of the OCP (Sec. 4.2.1)."""
+
+    kind: str = "none"
+    """none | nominal (4.26, 4.30) | zero_stiffness (4.35, 4.37) | adaptive (nominal with
+    gamma_d = s^ + F_d / k^_e from the online estimator, ``estimator``)."""
+    desired_force: float = 10.0
+    """Desired force F_d along the direction [N]."""
+    direction: str = "normal"
+    """normal (4.6) | tangential (4.5) | axis (a fixed unit vector, ``axis``)."""
+    axis: list[float] = field(default_factory=lambda: [1.0, 0.0])
+    """Fixed direction for direction = axis (normalized on use)."""
+    mass: float = 1.0
+    """Admittance mass m [kg]."""
+    damping: float | None = None
+    """Admittance damping b [N s/m]; None: b = 2 zeta sqrt(k m) with k the assumed stiffness."""
+    damping_ratio: float = 3.25
+    """zeta of the damping rule (Table C.2: 2 zeta = 6.5)."""
+    stiffness: float = 0.0
+    """Admittance stiffness k_d [N/m] (nominal only; zero for zero_stiffness)."""
+    assumed_stiffness: float | None = None
+    """Environment stiffness k^_e the controller assumes [N/m]; None: environment.stiffness."""
+    gamma_bounds: list[float] = field(default_factory=lambda: [-0.05, 0.05])
+    """Bounds on the path offset gamma [m]."""
+    estimator: StiffnessEstimatorConfig = field(default_factory=StiffnessEstimatorConfig)
+    """The stiffness estimator of admittance.kind adaptive."""
+
+
+#: simulation.integrator: Drake's integration schemes this project accepts (a subset of
+#: pydrake.systems.analysis.GetIntegrationSchemes()).
+INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler", "radau3")
+
+
+@dataclass
+class SimulationConfig:
+    """Simulator settings. The integrator keys are aliases of Drake's
+    :class:`~pydrake.systems.analysis.SimulatorConfig` (``integrator`` = integration_scheme,
+    ``max_step`` = max_step_size, ``accuracy`` = accuracy, with use_error_control on):
+    :meth:`simulator_config` builds it and ``make_simulator`` applies it with
+    ``ApplySimulatorConfig``."""
+
+    duration: float | None = None
+    """Simulated time [s]; None: the whole path, (theta_f - theta_0) / theta'_max * 1.05
+    + 1 s (the last second at rest at the path end)."""
+    plant_time_step: float = 0.0
+    """MultibodyPlant time step [s]; 0: continuous plant with an error-controlled integrator."""
+    integrator: str = "runge_kutta3"
+    """Drake integrator of the continuous plant (runge_kutta3 | runge_kutta5 | ...)
+    (SimulatorConfig.integration_scheme)."""
+    accuracy: float = 1e-6
+    """Integrator target accuracy (continuous plant) (SimulatorConfig.accuracy)."""
+    max_step: float = 1e-3
+    """Largest integrator step [s] (SimulatorConfig.max_step_size)."""
+
+    def simulator_config(self) -> SimulatorConfig:
+        """Drake's SimulatorConfig of the continuous plant (applied when plant_time_step is 0;
+        a discrete plant keeps the Simulator's default integrator)."""
+        return SimulatorConfig(integration_scheme=self.integrator, max_step_size=self.max_step,
+                               accuracy=self.accuracy, use_error_control=True)
+
+
+FAULT_KINDS = ("contact_loss", "sensor_dropout", "force_spike", "solver_failure")
+
+
+@dataclass
+class FaultConfig:
+    """A fault injected into a run over [start, start + duration) (issue 18):
+    contact_loss: the surface is gone (no contact force); sensor_dropout: the force sensor
+    delivers no new samples (the last one is held); force_spike: ``value`` [N] (2 numbers,
+    path-plane coordinates) is added to the measured force; solver_failure: every NMPC solve
+    is reported failed (exercises the fallback)."""
+
+    kind: str = "contact_loss"
+    """contact_loss | sensor_dropout | force_spike | solver_failure."""
+    start: float = 0.0
+    """Start time [s]."""
+    duration: float = 0.0
+    """Length of the fault [s]."""
+    value: list[float] = field(default_factory=lambda: [20.0, 0.0])
+    """force_spike: the force added to the measurement [N]; unused by the other kinds."""
+
+    @property
+    def window(self) -> tuple[float, float]:
+        return self.start, self.start + self.duration
+
+
+@dataclass
+class Scenario:
+    """One simulated study: path, environment, robot, sensors, controller and admittance."""
+
+    name: str = "unnamed"
+    description: str = ""
+    path: PathConfig = field(default_factory=PathConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    force_sensor: ForceSensorConfig = field(default_factory=ForceSensorConfig)
+    velocity_estimator: VelocityEstimatorConfig = field(default_factory=VelocityEstimatorConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
+    """Faults injected into the run (FaultConfig)."""
+
+    def validate(self) -> None:
+        """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
+        from mpfc_drake.config.checks import check_scenario
+
+        check_scenario(self)
+
+    def fault_windows(self, kind: str) -> list[tuple[float, float]]:
+        """[(start, end), ...] [s] of the faults of one kind."""
+        return [f.window for f in self.faults if f.kind == kind]
+
+    @property
+    def duration_s(self) -> float:
+        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
+        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        lo, hi = self.path.parameter_range()
+        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
+
+    @property
+    def assumed_stiffness(self) -> float:
+        """k^_e used by the controller [N/m] (one source: admittance or environment)."""
+        a = self.admittance.assumed_stiffness
+        return self.environment.stiffness if a is None else a
