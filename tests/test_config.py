@@ -1,9 +1,23 @@
 """Scenario loading: overrides, and bad input that stops before anything is simulated."""
 
 import pytest
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import ExtractSimulatorConfig, GetIntegrationSchemes
 
 from mpfc_drake.cli import main
-from mpfc_drake.config import ConfigError, load_scenario, scenario_names
+from mpfc_drake.config import (
+    INTEGRATORS,
+    ConfigError,
+    PathConfig,
+    dump_scenario,
+    load_scenario,
+    load_yaml,
+    scenario_from_dict,
+    scenario_names,
+)
+from mpfc_drake.diagram import make_diagram
+from mpfc_drake.simulate import make_simulator
 
 
 def test_every_shipped_scenario_loads():
@@ -46,3 +60,82 @@ def test_cli_bad_input_writes_nothing(tmp_path, capsys, override):
     assert len(err) == 1 and err[0].startswith("error: ")
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- Drake's loader
+
+
+def test_overrides_are_read_onto_the_file_with_defaults():
+    """Each --set is read by yaml_load_typed onto the loaded scenario: a section given in an
+    override keeps the file's other keys of that section."""
+    base = load_scenario("circle_force")
+    s = load_scenario("circle_force", ["admittance={desired_force: 5.0}",
+                                       "controller.theta_final=-1", "controller.theta_final=null"])
+    assert s.admittance.desired_force == 5.0
+    assert s.admittance.kind == base.admittance.kind == "zero_stiffness"
+    assert s.admittance.gamma_bounds == base.admittance.gamma_bounds == [-0.01, 0.01]
+    assert s.controller.theta_final is None
+
+
+def test_a_dumped_scenario_loads_back_to_itself():
+    """An earlier run's scenario.yaml (dump_scenario) is a scenario file."""
+    for name in ("circle_force", "adaptive_stiffness_steps", "impedance_wall_drake"):
+        s = load_scenario(name, ["faults=[{kind: force_spike, start: 0.5, duration: 0.1}]"])
+        again = scenario_from_dict(yaml.safe_load(dump_scenario(s)))
+        assert again == s and dump_scenario(again) == dump_scenario(s)
+
+
+@pytest.mark.parametrize("override, line", [
+    ("admittance.estimator.force_std=abc",
+     "admittance.estimator.force_std: must be a number or null, got 'abc'"),
+    ("admittance.estimator.nope=1", "admittance.estimator.nope: unknown key; allowed: "),
+    ("faults=[{kind: contact_loss, start: x}]", "faults[0].start: must be a number, got 'x'"),
+    ("faults=[{kind: contact_loss, stop: 1}]", "faults[0].stop: unknown key"),
+    ("path.points=[[0.4, 0.5], 7]", "path.points[1]: must be a list of numbers, got 7"),
+    ("controller.u_bound='99'", "controller.u_bound: must be a list of numbers, got '99'"),
+    ("simulation=1", "simulation: must be a mapping of keys, got 1"),
+    ("_x=1", "_x: unknown key"),
+])
+def test_drake_refusals_name_the_dotted_key(override, line):
+    with pytest.raises(ConfigError) as e:
+        load_scenario("circle_force", [override])
+    assert str(e.value).startswith(line) and "\n" not in str(e.value)
+
+
+def test_what_pydrake_does_not_refuse_is_refused_here():
+    """The two hand-written guards of the loader exist because pydrake's yaml_load_typed
+    accepts these (if a Drake release starts refusing them, the guards can go)."""
+    assert yaml_load_typed(schema=PathConfig, data="radius: 1\nradius: 2\n").radius == 2.0
+    assert yaml_load_typed(schema=PathConfig, data="center: '99'\n").center == [9.0, 9.0]
+    with pytest.raises(ConfigError, match="radius: duplicate key"):
+        load_yaml("radius: 1\nradius: 2\n", "x")
+
+
+def test_simulation_keys_are_drakes_simulator_config():
+    """simulation.integrator / max_step / accuracy reach the Simulator as Drake's
+    SimulatorConfig (ApplySimulatorConfig in make_simulator)."""
+    assert set(INTEGRATORS) <= set(GetIntegrationSchemes())
+    s = load_scenario("impedance_wall", ["simulation.integrator=runge_kutta5",
+                                         "simulation.max_step=5e-4", "simulation.accuracy=1e-7"])
+    applied = ExtractSimulatorConfig(make_simulator(make_diagram(s), s))
+    assert (applied.integration_scheme, applied.max_step_size, applied.accuracy) == (
+        "runge_kutta5", 5e-4, 1e-7)
+    assert applied.use_error_control
+    assert yaml_dump_typed(applied) == yaml_dump_typed(s.simulation.simulator_config())
+
+
+@pytest.mark.parametrize("edit, line", [
+    (lambda t: t.replace("u_upper: [4.0, 4.0]\n", ""), "u_upper: missing key; required keys"),
+    (lambda t: t + "u_upper: [4.0, 4.0]\n", "u_upper: duplicate key"),
+    (lambda t: t.replace("x_lower: [", "x_lower: [true, "), "x_lower: must be a list of numbers"),
+    (lambda t: t + "C: [[1.0]]\n", "C: unknown key; allowed: A, B, x_lower"),
+])
+def test_safety_problems_use_the_same_loader(tmp_path, edit, line):
+    from mpfc_drake import DIAGRAMS_DIR
+    from mpfc_drake.safety.config import SafetyConfigError, load_problem
+
+    text = (DIAGRAMS_DIR / "safety" / "example_6_1.yaml").read_text()
+    (tmp_path / "p.yaml").write_text(edit(text))
+    with pytest.raises(SafetyConfigError) as e:
+        load_problem(tmp_path / "p.yaml")
+    assert str(e.value).startswith(line)

@@ -196,6 +196,8 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
     scenario = load_typed(Scenario, data if data is not None else {}, defaults=Scenario())
     for text in overrides:
         key, value = parse_override(text)
+        if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
+            raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
         scenario = load_typed(Scenario, _nested(key, value), defaults=scenario)
     scenario.validate()
     return scenario
