@@ -51,26 +51,27 @@ from mpfc_drake.config.schema import (
 )
 
 
-def _require(ok: bool, key: str, allowed: str, value: Any) -> None:
+def require(ok: bool, key: str, allowed: str, value: Any) -> None:
+    """Raise ConfigError "key: allowed, got value" unless ok."""
     if not ok:
         raise ConfigError(f"{key}: {allowed}, got {value!r}")
 
 
 def _choice(key: str, value: str, choices: tuple[str, ...]) -> None:
-    _require(value in choices, key, "must be one of " + " | ".join(choices), value)
+    require(value in choices, key, "must be one of " + " | ".join(choices), value)
 
 
 def _positive(key: str, value: float, allow_zero: bool = False) -> None:
     ok = value >= 0.0 if allow_zero else value > 0.0
-    _require(ok and math.isfinite(value), key, ">= 0" if allow_zero else "must be > 0", value)
+    require(ok and math.isfinite(value), key, ">= 0" if allow_zero else "must be > 0", value)
 
 
 def _vector(key: str, value: list, n: int) -> None:
-    _require(len(value) == n, key, f"must be a list of {n} numbers", value)
+    require(len(value) == n, key, f"must be a list of {n} numbers", value)
 
 
 def _in_range(key: str, value: float, lo: float, hi: float, unit: str = "") -> None:
-    _require(lo <= value <= hi, key, f"must be in [{lo:g}, {hi:g}]{unit}", value)
+    require(lo <= value <= hi, key, f"must be in [{lo:g}, {hi:g}]{unit}", value)
 
 
 def _check_finite(obj: Any, prefix: str) -> None:
@@ -79,10 +80,10 @@ def _check_finite(obj: Any, prefix: str) -> None:
     if isinstance(obj, bool) or obj is None or isinstance(obj, str):
         return
     if isinstance(obj, int | float):
-        _require(math.isfinite(obj) and abs(obj) <= MAX_ABS_VALUE, prefix,
+        require(math.isfinite(obj) and abs(obj) <= MAX_ABS_VALUE, prefix,
                  f"must be a finite number of magnitude <= {MAX_ABS_VALUE:g}", obj)
     elif isinstance(obj, list):
-        _require(len(obj) <= MAX_LIST_LENGTH, prefix, f"must have at most {MAX_LIST_LENGTH} "
+        require(len(obj) <= MAX_LIST_LENGTH, prefix, f"must have at most {MAX_LIST_LENGTH} "
                  "entries", f"{len(obj)} entries")
         for i, x in enumerate(obj):
             _check_finite(x, f"{prefix}[{i}]")
@@ -98,17 +99,17 @@ def check_path(path: PathConfig) -> None:
     _vector("path.end", path.end, 2)
     _positive("path.radius", path.radius)
     _positive("path.amplitude", path.amplitude, allow_zero=True)
-    _require(path.theta_max > path.theta_min, "path.theta_max", "must exceed path.theta_min",
+    require(path.theta_max > path.theta_min, "path.theta_max", "must exceed path.theta_min",
              path.theta_max)
     if path.kind == "spline":
-        _require(len(path.points) >= 3 and all(len(p) == 2 for p in path.points),
+        require(len(path.points) >= 3 and all(len(p) == 2 for p in path.points),
                  "path.points", "must be a list of at least 3 [y1, y2] points", path.points)
     if path.kind == "line":
-        _require(path.start != path.end, "path.end", "must differ from path.start", path.end)
-    _require(1 <= path.laps <= 100, "path.laps", "must be a whole number in [1, 100]",
+        require(path.start != path.end, "path.end", "must differ from path.start", path.end)
+    require(1 <= path.laps <= 100, "path.laps", "must be a whole number in [1, 100]",
              path.laps)
     closed = path.kind == "circle" and abs(path.theta_max - path.theta_min - TWO_PI) < 1e-9
-    _require(path.laps == 1 or closed, "path.laps",
+    require(path.laps == 1 or closed, "path.laps",
              "may exceed 1 only on a closed path (a circle with theta_max - theta_min = 2 pi)",
              path.laps)
 
@@ -117,31 +118,31 @@ def check_environment(env: EnvironmentConfig) -> None:
     _choice("environment.kind", env.kind,
             ("none", "spring", "hunt_crossley", "ball", "drake_point"))
     _positive("environment.stiffness", env.stiffness)
-    _require(env.stiffness <= MAX_STIFFNESS_N_PER_M, "environment.stiffness",
+    require(env.stiffness <= MAX_STIFFNESS_N_PER_M, "environment.stiffness",
              f"must be <= {MAX_STIFFNESS_N_PER_M:g} N/m", env.stiffness)
     _positive("environment.damping", env.damping, allow_zero=True)
-    _require(env.damping <= MAX_DAMPING, "environment.damping",
+    require(env.damping <= MAX_DAMPING, "environment.damping",
              f"must be <= {MAX_DAMPING:g}", env.damping)
     _positive("environment.hunt_crossley_exponent", env.hunt_crossley_exponent)
     _in_range("environment.hunt_crossley_exponent", env.hunt_crossley_exponent, 0.1, 10.0)
     _positive("environment.friction", env.friction, allow_zero=True)
     _in_range("environment.friction", env.friction, 0.0, 10.0)
-    _require(env.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
+    require(env.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
              "environment.friction_smoothing_velocity",
              f"must be >= {MIN_SMOOTHING_VELOCITY:g} m/s", env.friction_smoothing_velocity)
-    _require(env.side in (1.0, -1.0), "environment.side", "must be 1 or -1", env.side)
-    _require(0.0 <= env.stiffness_amplitude < env.stiffness,
+    require(env.side in (1.0, -1.0), "environment.side", "must be 1 or -1", env.side)
+    require(0.0 <= env.stiffness_amplitude < env.stiffness,
              "environment.stiffness_amplitude", "must be in [0, environment.stiffness)",
              env.stiffness_amplitude)
     _positive("environment.stiffness_frequency", env.stiffness_frequency, allow_zero=True)
-    _require(len(env.depth_table) == len(env.stiffness_table) >= 1,
+    require(len(env.depth_table) == len(env.stiffness_table) >= 1,
              "environment.stiffness_table", "must have one entry per depth_table entry",
              env.stiffness_table)
     depths = env.depth_table
-    _require(all(b > a for a, b in zip(depths[:-1], depths[1:], strict=True))
+    require(all(b > a for a, b in zip(depths[:-1], depths[1:], strict=True))
              and depths[0] > 0, "environment.depth_table",
              "must be positive and strictly increasing", env.depth_table)
-    _require(all(0 < k <= MAX_STIFFNESS_N_PER_M for k in env.stiffness_table),
+    require(all(0 < k <= MAX_STIFFNESS_N_PER_M for k in env.stiffness_table),
              "environment.stiffness_table", f"must be in (0, {MAX_STIFFNESS_N_PER_M:g}] N/m",
              env.stiffness_table)
     _positive("environment.radius_variation", env.radius_variation, allow_zero=True)
@@ -152,17 +153,17 @@ def _environment_schedule(env: EnvironmentConfig) -> None:
     key, sched = "environment.stiffness_schedule", env.stiffness_schedule
     if not sched:
         return
-    _require(env.kind in ("spring", "hunt_crossley", "ball"), key,
+    require(env.kind in ("spring", "hunt_crossley", "ball"), key,
              "needs environment.kind spring | hunt_crossley | ball", env.kind)
-    _require(all(len(e) == 2 for e in sched), key, "must be a list of [time_s, stiffness] "
+    require(all(len(e) == 2 for e in sched), key, "must be a list of [time_s, stiffness] "
              "pairs", sched)
     times, ks = [e[0] for e in sched], [e[1] for e in sched]
-    _require(all(math.isfinite(t) for t in times) and times[0] >= 0.0
+    require(all(math.isfinite(t) for t in times) and times[0] >= 0.0
              and all(b > a for a, b in zip(times[:-1], times[1:], strict=True)), key,
              "times must be finite, >= 0 and strictly increasing", sched)
-    _require(all(math.isfinite(k) and k > 0.0 for k in ks), key,
+    require(all(math.isfinite(k) and k > 0.0 for k in ks), key,
              "stiffnesses must be finite and > 0", sched)
-    _require(env.stiffness_amplitude < min(ks), "environment.stiffness_amplitude",
+    require(env.stiffness_amplitude < min(ks), "environment.stiffness_amplitude",
              "must be below every stiffness of environment.stiffness_schedule",
              env.stiffness_amplitude)
 
@@ -174,22 +175,22 @@ def check_robot(robot: RobotConfig) -> None:
     for i in range(2):
         _positive(f"robot.friction_viscous[{i}]", robot.friction_viscous[i], allow_zero=True)
         _positive(f"robot.friction_coulomb[{i}]", robot.friction_coulomb[i], allow_zero=True)
-    _require(robot.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
+    require(robot.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
              "robot.friction_smoothing_velocity",
              f"must be >= {MIN_SMOOTHING_VELOCITY:g} rad/s", robot.friction_smoothing_velocity)
     _positive("robot.model_friction_scale", robot.model_friction_scale, allow_zero=True)
-    _require(len(robot.initial_q) in (0, 2), "robot.initial_q",
+    require(len(robot.initial_q) in (0, 2), "robot.initial_q",
              "must be empty or a list of 2 numbers", robot.initial_q)
-    _require(robot.elbow in (1.0, -1.0), "robot.elbow", "must be 1 or -1", robot.elbow)
+    require(robot.elbow in (1.0, -1.0), "robot.elbow", "must be 1 or -1", robot.elbow)
 
 
 def check_force_sensor(sensor: ForceSensorConfig) -> None:
-    _require(0 <= sensor.delay_steps <= MAX_DELAY_STEPS, "force_sensor.delay_steps",
+    require(0 <= sensor.delay_steps <= MAX_DELAY_STEPS, "force_sensor.delay_steps",
              f"must be a whole number of samples in [0, {MAX_DELAY_STEPS}]", sensor.delay_steps)
-    _require(0 <= sensor.seed <= MAX_SEED, "force_sensor.seed", f"must be in [0, {MAX_SEED}]",
+    require(0 <= sensor.seed <= MAX_SEED, "force_sensor.seed", f"must be in [0, {MAX_SEED}]",
              sensor.seed)
     _positive("force_sensor.noise_std", sensor.noise_std, allow_zero=True)
-    _require(sensor.noise_std <= MAX_NOISE_STD_N, "force_sensor.noise_std",
+    require(sensor.noise_std <= MAX_NOISE_STD_N, "force_sensor.noise_std",
              f"must be <= {MAX_NOISE_STD_N:g} N", sensor.noise_std)
 
 
@@ -206,7 +207,7 @@ def check_controller(c: ControllerConfig) -> None:
     _choice("controller.input_cost_reference", c.input_cost_reference,
             ("held_force", "zero"))
     _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
-    _require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
+    require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
              f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
     for key, n in (("weights_w", 3), ("weights_r", 3), ("q_bound", 2), ("v_bound", 2),
                    ("u_bound", 2), ("theta_dot_bounds", 2), ("theta_ddot_bounds", 2)):
@@ -217,13 +218,13 @@ def check_controller(c: ControllerConfig) -> None:
     for key in ("theta_dot_bounds", "theta_ddot_bounds"):
         lo, hi = getattr(c, key)
         # the run starts at rest (theta' = 0) and must be able to stay there
-        _require(lo <= 0.0 <= hi, f"controller.{key}",
+        require(lo <= 0.0 <= hi, f"controller.{key}",
                  "must be [lower, upper] with lower <= 0 <= upper (the start at rest)",
                  [lo, hi])
-    _require(1 <= c.integrator_substeps <= MAX_INTEGRATOR_SUBSTEPS,
+    require(1 <= c.integrator_substeps <= MAX_INTEGRATOR_SUBSTEPS,
              "controller.integrator_substeps", f"must be in [1, {MAX_INTEGRATOR_SUBSTEPS}]",
              c.integrator_substeps)
-    _require(1 <= c.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
+    require(1 <= c.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
              f"must be in [1, {MAX_SOLVER_ITERATIONS}]", c.max_iterations)
     _positive("controller.impedance_stiffness", c.impedance_stiffness)
     _positive("controller.impedance_damping_ratio", c.impedance_damping_ratio)
@@ -232,7 +233,7 @@ def check_controller(c: ControllerConfig) -> None:
     _positive("controller.path_speed", c.path_speed, allow_zero=True)
     _positive("controller.force_weight", c.force_weight)
     if c.kind == "predictive_impedance":
-        _require(c.solver == "rti", "controller.solver",
+        require(c.solver == "rti", "controller.solver",
                  "must be rti for controller.kind predictive_impedance (its force row is "
                  "in the real-time iteration's Gauss-Newton cost)", c.solver)
 
@@ -254,9 +255,9 @@ def check_admittance(adm: AdmittanceConfig) -> None:
     _choice("admittance.kind", adm.kind, ("none", "nominal", "zero_stiffness", "adaptive"))
     _choice("admittance.direction", adm.direction, ("normal", "tangential", "axis"))
     _vector("admittance.axis", adm.axis, 2)
-    _require(math.hypot(*adm.axis) > 1e-9, "admittance.axis", "must be a non-zero vector",
+    require(math.hypot(*adm.axis) > 1e-9, "admittance.axis", "must be a non-zero vector",
              adm.axis)
-    _require(math.isfinite(adm.desired_force), "admittance.desired_force",
+    require(math.isfinite(adm.desired_force), "admittance.desired_force",
              "must be a finite number", adm.desired_force)
     _positive("admittance.mass", adm.mass)
     if adm.damping is not None:
@@ -264,15 +265,15 @@ def check_admittance(adm: AdmittanceConfig) -> None:
     _positive("admittance.damping_ratio", adm.damping_ratio)
     _positive("admittance.stiffness", adm.stiffness, allow_zero=True)
     if adm.kind == "zero_stiffness":
-        _require(adm.stiffness == 0.0, "admittance.stiffness",
+        require(adm.stiffness == 0.0, "admittance.stiffness",
                  "must be 0 for admittance.kind zero_stiffness", adm.stiffness)
     if adm.assumed_stiffness is not None:
         _positive("admittance.assumed_stiffness", adm.assumed_stiffness)
-        _require(adm.assumed_stiffness <= MAX_STIFFNESS_N_PER_M,
+        require(adm.assumed_stiffness <= MAX_STIFFNESS_N_PER_M,
                  "admittance.assumed_stiffness", f"must be <= {MAX_STIFFNESS_N_PER_M:g} N/m",
                  adm.assumed_stiffness)
     _vector("admittance.gamma_bounds", adm.gamma_bounds, 2)
-    _require(adm.gamma_bounds[0] <= 0.0 <= adm.gamma_bounds[1], "admittance.gamma_bounds",
+    require(adm.gamma_bounds[0] <= 0.0 <= adm.gamma_bounds[1], "admittance.gamma_bounds",
              "must be [lower, upper] with lower <= 0 <= upper", adm.gamma_bounds)
     check_stiffness_estimator(adm.estimator)
 
@@ -280,14 +281,14 @@ def check_admittance(adm: AdmittanceConfig) -> None:
 def check_simulation(sim: SimulationConfig) -> None:
     if sim.duration is not None:
         _positive("simulation.duration", sim.duration)
-        _require(sim.duration <= MAX_DURATION_S, "simulation.duration",
+        require(sim.duration <= MAX_DURATION_S, "simulation.duration",
                  f"must be in (0, {MAX_DURATION_S:g}] s", sim.duration)
-    _require(sim.plant_time_step == 0.0 or sim.plant_time_step >= MIN_INTEGRATOR_STEP_S,
+    require(sim.plant_time_step == 0.0 or sim.plant_time_step >= MIN_INTEGRATOR_STEP_S,
              "simulation.plant_time_step",
              f"must be 0 (continuous) or >= {MIN_INTEGRATOR_STEP_S:g} s", sim.plant_time_step)
     _choice("simulation.integrator", sim.integrator, INTEGRATORS)
     _in_range("simulation.accuracy", sim.accuracy, MIN_ACCURACY, 0.1)
-    _require(sim.max_step >= MIN_INTEGRATOR_STEP_S, "simulation.max_step",
+    require(sim.max_step >= MIN_INTEGRATOR_STEP_S, "simulation.max_step",
              f"must be >= {MIN_INTEGRATOR_STEP_S:g} s", sim.max_step)
 
 
@@ -296,7 +297,7 @@ def check_fault(fault: FaultConfig, key: str) -> None:
     _positive(f"{key}.start", fault.start, allow_zero=True)
     _positive(f"{key}.duration", fault.duration)
     _vector(f"{key}.value", fault.value, 2)
-    _require(all(math.isfinite(v) and abs(v) <= 1e3 for v in fault.value), f"{key}.value",
+    require(all(math.isfinite(v) and abs(v) <= 1e3 for v in fault.value), f"{key}.value",
              "must be 2 finite numbers of at most 1000 N", fault.value)
 
 
@@ -314,25 +315,25 @@ def check_scenario(s: Scenario) -> None:
     for i, fault in enumerate(s.faults):
         check_fault(fault, f"faults[{i}]")
     c = s.controller
-    _require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
+    require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
              "horizon_steps * period must be <= 1 s", c.horizon_steps)
-    _require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
+    require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
              f"must be <= controller.period ({c.period})", s.simulation.plant_time_step)
     if c.theta_initial is not None:
         lo, hi = s.path.parameter_range()
-        _require(lo <= c.theta_initial <= hi,
+        require(lo <= c.theta_initial <= hi,
                  "controller.theta_initial", "must lie in [path.theta_min, path.theta_max]",
                  c.theta_initial)
-    _require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
+    require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
              "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
              "(the whole path would take forever)", s.simulation.duration)
     if c.kind == "feedback_linearization":
-        _require(s.admittance.direction != "tangential", "admittance.direction",
+        require(s.admittance.direction != "tangential", "admittance.direction",
                  "must be normal or axis for controller.kind feedback_linearization (it "
                  "controls the force through the transversal coordinate, Sec. 4.1)",
                  s.admittance.direction)
     if s.environment.kind == "drake_point":
-        _require(s.path.kind == "line", "environment.kind",
+        require(s.path.kind == "line", "environment.kind",
                  "drake_point needs path.kind line (a flat wall)", s.environment.kind)
     _scenario_run_bounds(s)
 
@@ -342,16 +343,16 @@ def _scenario_run_bounds(s: Scenario) -> None:
     c, sim = s.controller, s.simulation
     duration = s.duration_s
     samples = duration / c.period
-    _require(samples <= MAX_SAMPLES, "simulation.duration",
+    require(samples <= MAX_SAMPLES, "simulation.duration",
              f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
              duration)
     nyquist = 0.5 / c.period
-    _require(s.environment.stiffness_frequency <= nyquist,
+    require(s.environment.stiffness_frequency <= nyquist,
              "environment.stiffness_frequency",
              f"must be <= {nyquist:g} Hz (half the controller's sampling rate)",
              s.environment.stiffness_frequency)
     d = s.force_sensor.delay_steps
-    _require(d * c.period < duration, "force_sensor.delay_steps",
+    require(d * c.period < duration, "force_sensor.delay_steps",
              f"the delay must be shorter than the run ({duration:g} s = "
              f"{samples:.0f} periods)", d)
     env, dt = s.environment, sim.plant_time_step
@@ -359,23 +360,23 @@ def _scenario_run_bounds(s: Scenario) -> None:
         table = env.stiffness_table if env.kind == "ball" else []
         k_max = max([env.stiffness + env.stiffness_amplitude, *table])
         dt_max = math.sqrt(DISCRETE_CONTACT_MASS_KG / k_max)
-        _require(dt <= dt_max, "simulation.plant_time_step",
+        require(dt <= dt_max, "simulation.plant_time_step",
                  f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
                  "(explicit contact force: stability), or 0 (continuous)", dt)
     if s.robot.initial_q:
-        _require(all(abs(q) <= b for q, b in zip(s.robot.initial_q, c.q_bound,
+        require(all(abs(q) <= b for q, b in zip(s.robot.initial_q, c.q_bound,
                                                   strict=True)),
                  "robot.initial_q", f"must lie within controller.q_bound {c.q_bound}",
                  s.robot.initial_q)
     if s.environment.kind != "none" and s.admittance.kind != "none":
         limit = max(abs(s.admittance.desired_force), MIN_NOISE_LIMIT_N)
-        _require(s.force_sensor.noise_std <= limit, "force_sensor.noise_std",
+        require(s.force_sensor.noise_std <= limit, "force_sensor.noise_std",
                  f"must be <= max(admittance.desired_force, {MIN_NOISE_LIMIT_N:g} N) = "
                  f"{limit:g} N (beyond, the held force of Remark 5.1 is noise)",
                  s.force_sensor.noise_std)
     ve = s.velocity_estimator
     if ve.enabled:
-        _require(ve.cutoff_frequency >= MIN_VELOCITY_CUTOFF_HZ,
+        require(ve.cutoff_frequency >= MIN_VELOCITY_CUTOFF_HZ,
                  "velocity_estimator.cutoff_frequency",
                  f"must be >= {MIN_VELOCITY_CUTOFF_HZ:g} Hz (a slower low-pass lags the "
                  "NMPC's velocity into instability: measured at 20 Hz on circle_force)",
@@ -383,6 +384,6 @@ def _scenario_run_bounds(s: Scenario) -> None:
     if s.environment.kind != "none":
         # A pressing force: the tool pushes on the material; 0 N follows the surface
         # (Fig. 5.18), a pull cannot be exerted by a contact.
-        _require(s.admittance.desired_force >= 0.0, "admittance.desired_force",
+        require(s.admittance.desired_force >= 0.0, "admittance.desired_force",
                  "must be >= 0 (a pressing force) with an environment",
                  s.admittance.desired_force)

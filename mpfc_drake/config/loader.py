@@ -14,11 +14,12 @@ import types
 import typing
 from typing import Any
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from mpfc_drake.config import MAX_DURATION_S, ConfigError
-from mpfc_drake.config.checks import _require
+from mpfc_drake.config.checks import require
 from mpfc_drake.config.scenario_files import resolve_scenario_path
 from mpfc_drake.config.schema import Scenario
 
@@ -108,24 +109,33 @@ def _check_shapes(value: Any, hint: Any, key: str, root: str) -> None:
     if value is None and optional:
         return
     if typing.get_origin(inner) is list:
-        _require(isinstance(value, list), key or root, f"must be {_describe(hint)}", value)
+        require(isinstance(value, list), key or root, f"must be {_describe(hint)}", value)
         (item,) = typing.get_args(inner)
         for i, v in enumerate(value):
             _check_shapes(v, item, f"{key}[{i}]", root)
     elif _is_section(inner):
-        _require(isinstance(value, dict), key or root, "must be a mapping of keys", value)
+        require(isinstance(value, dict), key or root, "must be a mapping of keys", value)
         fields = _fields(inner)
         for k, v in value.items():
             if k in fields:
                 _check_shapes(v, fields[k], _join(key, k), root)
 
 
+class _Dumper(yaml.SafeDumper):
+    """safe_dump that also writes NumPy scalars (a script's scenario_from_dict) as numbers."""
+
+
+_Dumper.add_multi_representer(np.floating, lambda d, x: d.represent_float(float(x)))
+_Dumper.add_multi_representer(np.integer, lambda d, x: d.represent_int(int(x)))
+
+
 def _typed(schema: Any, data: dict, defaults: Any = None, required: bool = False) -> Any:
-    return yaml_load_typed(schema=schema, data=yaml.safe_dump(data), defaults=defaults,
-                           allow_schema_with_no_yaml=not required)
+    return yaml_load_typed(schema=schema, data=yaml.dump(data, Dumper=_Dumper),
+                           defaults=defaults, allow_schema_with_no_yaml=not required)
 
 
-_DRAKE_ERRORS = (RuntimeError, ValueError, TypeError, AssertionError, AttributeError)
+_DRAKE_ERRORS = (RuntimeError, ValueError, TypeError, AssertionError, AttributeError,
+                 yaml.YAMLError)  # YAMLError: a value safe_dump cannot write (a script's object)
 
 
 def _explain(schema: Any, data: dict, prefix: str, required: bool) -> str | None:
@@ -229,7 +239,7 @@ def set_duration(scenario: Scenario, duration: float | None, key: str = "--durat
     check the scenario again (the run bounds depend on it)."""
     if duration is None:
         return
-    _require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
+    require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
              f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
     scenario.simulation.duration = float(duration)
     scenario.validate()
