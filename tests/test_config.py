@@ -95,6 +95,7 @@ def test_a_dumped_scenario_loads_back_to_itself():
     ("controller.u_bound='99'", "controller.u_bound: must be a list of numbers, got '99'"),
     ("simulation=1", "simulation: must be a mapping of keys, got 1"),
     ("_x=1", "_x: unknown key"),
+    ('name="\\ud800\\udc00"', "name: must be UTF-8 text"),  # found by the hypothesis test
 ])
 def test_drake_refusals_name_the_dotted_key(override, line):
     with pytest.raises(ConfigError) as e:

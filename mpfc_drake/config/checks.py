@@ -76,8 +76,12 @@ def _in_range(key: str, value: float, lo: float, hi: float, unit: str = "") -> N
 
 def _check_finite(obj: Any, prefix: str) -> None:
     """Every number of a section finite and at most MAX_ABS_VALUE in magnitude; every list
-    at most MAX_LIST_LENGTH long (walks nested lists)."""
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+    at most MAX_LIST_LENGTH long (walks nested lists); every string UTF-8 text."""
+    if isinstance(obj, str):  # Drake's names are UTF-8: a lone surrogate crashed set_name
+        require(obj == obj.encode("utf-8", "replace").decode("utf-8"), prefix,
+                "must be UTF-8 text", obj)
+        return
+    if isinstance(obj, bool) or obj is None:
         return
     if isinstance(obj, int | float):
         require(math.isfinite(obj) and abs(obj) <= MAX_ABS_VALUE, prefix,
