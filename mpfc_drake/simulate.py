@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
@@ -38,12 +38,8 @@ def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
     """A Simulator of the built diagram with the scenario's integrator settings. The start
     (the arm at rest at q0, the controller's theta at theta0) is the context's default."""
     simulator = Simulator(parts.diagram)
-    sim = scenario.simulation
-    if sim.plant_time_step == 0.0:
-        ResetIntegratorFromFlags(simulator, sim.integrator, sim.max_step)
-        integrator = simulator.get_mutable_integrator()
-        if integrator.get_fixed_step_mode() is False:
-            integrator.set_target_accuracy(sim.accuracy)
+    if scenario.simulation.plant_time_step == 0.0:  # a discrete plant: Drake's default
+        ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
     simulator.Initialize()
     return simulator
 
