@@ -40,7 +40,7 @@ def main() -> None:
         virtual = np.array([log["theta"][k], log["theta_dot"][k], log["gamma"][k],
                             log["gamma_dot"][k]])[: ocp.nx - 4]
         x0 = ocp.initial_state(x_est, virtual)
-        instances.append((x0, log["f_measured"][k]))
+        instances.append((x0, ocp.parameters(x0[:2], x0[4], log["f_measured"][k])))
 
     # The reference: the plain transcription converged tightly, independent of the solvers.
     reference = reference_solver(ocp)
@@ -49,17 +49,16 @@ def main() -> None:
                "ipopt": NlpSolver(ocp, "ipopt", scenario.controller.max_iterations),
                "rti": RtiSolver(ocp, scenario.controller.qp_solver)}
     rows = {name: {"t": [], "it": [], "du": [], "dc": [], "ok": 0} for name in solvers}
-    for x0, f in instances:
-        ocp.set_parameters(x0[:2], x0[4], f)
+    for x0, p in instances:
         W0 = np.zeros((ocp.N, ocp.nu))
-        X0 = ocp.rollout(x0, W0)
-        ref = reference.solve(x0, X0, W0)
+        X0 = ocp.rollout(x0, W0, p)
+        ref = reference.solve(x0, p, X0, W0)
         # A common warm start near the optimum: the reference plan, shifted, re-rolled.
-        Xg, Wg = ocp.shift(ref.X, ref.W)
-        Xg = ocp.rollout(x0, Wg)
+        Xg, Wg = ocp.shift(ref.X, ref.W, p)
+        Xg = ocp.rollout(x0, Wg, p)
         for name, solver in solvers.items():
             start = time.perf_counter()
-            sol = solver.solve(x0, Xg, Wg)
+            sol = solver.solve(x0, p, Xg, Wg)
             elapsed = time.perf_counter() - start
             r = rows[name]
             r["t"].append(elapsed)

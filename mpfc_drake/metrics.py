@@ -6,7 +6,7 @@ import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
-from mpfc_drake.ocp.rti import QP_PATHS
+from mpfc_drake.ocp.solution import QP_PATHS
 
 
 def path_error(log: dict, direction: ForceDirection) -> np.ndarray:

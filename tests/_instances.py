@@ -6,28 +6,28 @@ import numpy as np
 from mpfc_drake.ocp.nlp import reference_solver
 
 
-def second_sample(ocp, x0):
+def second_sample(ocp, x0, p):
     """The reference's cold plan from x0, then its warm solve at the second sample from the
-    shifted plan: (x1, X_guess, W_guess, reference solution at x1)."""
+    shifted plan (parameters p at both): (x1, X_guess, W_guess, reference solution at x1)."""
     ref = reference_solver(ocp)
     W0 = np.zeros((ocp.N, ocp.nu))
-    first = ref.solve(x0, ocp.rollout(x0, W0), W0, cold=True)
+    first = ref.solve(x0, p, ocp.rollout(x0, W0, p), W0, cold=True)
     assert first.ok, first.status
     x1 = first.X[1]
-    Xg, Wg = ocp.shift(first.X, first.W)
-    best = ref.solve(x1, Xg, Wg)  # not .ok: SNOPT may stop just short of 1e-9
+    Xg, Wg = ocp.shift(first.X, first.W, p)
+    best = ref.solve(x1, p, Xg, Wg)  # not .ok: SNOPT may stop just short of 1e-9
     return x1, Xg, Wg, best
 
 
-def check_solution(ocp, sol, x1, best, rel_cost):
+def check_solution(ocp, sol, x1, best, rel_cost, p, du0=1e-2):
     """A solve from x1 is feasible (defects, bounds) and at the reference's optimum."""
     assert sol.ok, sol.status
     assert np.allclose(sol.X[0], x1)
     assert abs(sol.cost - best.cost) <= rel_cost * abs(best.cost)
-    defects = [np.max(np.abs(ocp.discrete(sol.X[k], sol.W[k], False) - sol.X[k + 1]))
+    defects = [np.max(np.abs(ocp.step(sol.X[k], sol.W[k], p) - sol.X[k + 1]))
                for k in range(ocp.N)]
     assert max(defects) < 1e-8
     tol = 1e-9
     assert np.all(sol.X[1:] >= ocp.x_lower - tol) and np.all(sol.X[1:] <= ocp.x_upper + tol)
     assert np.all(sol.W >= ocp.w_lower - tol) and np.all(sol.W <= ocp.w_upper + tol)
-    assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < 1e-2  # N m, the applied input
+    assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < du0  # N m, the applied input

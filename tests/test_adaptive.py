@@ -158,21 +158,23 @@ def test_rti_feedback_is_exact_for_a_new_reference():
     """The RTI prepared with gamma_d = a and fed back with gamma_d = b gives the plan of a
     preparation with b: the admittance is linear in gamma_d (its column of dF/dp)."""
     from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.ocp.model import P_GAMMA_REF
     from mpfc_drake.ocp.rti import RtiSolver
 
     parts = make_diagram(load_scenario("adaptive_stiffness_steps"))
     ocp = parts.controller.ocp
     x0 = np.concatenate([parts.q0, [0.0, 0.0], [parts.theta0, 0.1, 0.004, 0.01]])
-    ocp.set_parameters(x0[:2], x0[4], np.array([-3.0, 0.0]))
+    pa = ocp.parameters(x0[:2], x0[4], np.array([-3.0, 0.0]))
     W = np.tile([0.5, -0.2, 0.1], (ocp.N, 1))
-    X = ocp.rollout(x0, W)
-    a, b = ocp.gamma_reference, 0.004
+    X = ocp.rollout(x0, W, pa)
+    b = 0.004
+    pb = ocp.parameters(x0[:2], x0[4], np.array([-3.0, 0.0]), gamma_reference=b)
+    a = pa[P_GAMMA_REF]
     rti = RtiSolver(ocp)
-    rti.prepare(X, W)
-    ocp.gamma_reference = b
-    X1, W1, ok1, _ = rti.feedback(x0)
-    rti.prepare(X, W)
-    X2, W2, ok2, _ = rti.feedback(x0)
+    rti.prepare(X, W, pa)
+    X1, W1, ok1, _ = rti.feedback(x0, pb)
+    rti.prepare(X, W, pb)
+    X2, W2, ok2, _ = rti.feedback(x0, pb)
     assert ok1 and ok2 and a != b
     # Both QPs may go to the library solver (Clarabel's tolerance: a few 1e-9 measured).
     assert np.allclose(W1, W2, rtol=0, atol=1e-7)
@@ -191,7 +193,7 @@ def test_adaptive_run_logs_k_hat_and_feeds_the_ocp():
     assert log["k_hat"].shape == log["t"].shape and log["s_hat"].shape == log["t"].shape
     assert log["k_hat"][0] == 500.0 and np.all(np.isfinite(log["k_hat"]))
     assert abs(log["k_hat"][-1] - 1000.0) / 1000.0 < 0.02
-    gamma_d = r.parts.controller.ocp.gamma_reference
+    gamma_d = r.parts.controller.gamma_reference
     assert gamma_d == pytest.approx(nominal_reference(F_D, log["k_hat"][-1], log["s_hat"][-1]),
                                     rel=1e-2)
     assert "k_hat" not in simulate(load_scenario("circle_pf"), duration=0.03).log

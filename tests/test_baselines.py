@@ -136,7 +136,7 @@ def test_forward_simulation_compensation_predicts_the_model_motion():
     for _ in range(5):  # the delay: 5 samples of (q, v, u)
         u = rng.uniform(-1, 1, 2)
         rows.append(np.concatenate([x[:4], u]))
-        x = ocp.step(x, np.array([*u, 0.0]))
+        x = ocp.step(x, np.array([*u, 0.0]), np.zeros(ocp.n_param))
     Y = np.array(rows[::-1])  # newest first
     f_meas = np.array([-3.0, 9.0])
     f_fwd, Y_next = fwd._compensate(f_meas, None, Y, -6.0, x)

@@ -23,12 +23,12 @@ def test_warm_started_ipopt_solve_converges_to_snopts_optimum():
     theta0 = s.path.theta_min
     q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0))
     x0 = np.concatenate([q0, [0.0, 0.0, theta0, 0.0]])
-    ocp.set_parameters(q0, theta0, np.zeros(2))
-    x1, Xg, Wg, best = second_sample(ocp, x0)
+    p = ocp.parameters(q0, theta0, np.zeros(2))
+    x1, Xg, Wg, best = second_sample(ocp, x0, p)
 
     ipopt = NlpSolver(ocp, "ipopt", s.controller.max_iterations)
-    sol = ipopt.solve(x1, Xg, Wg)
-    check_solution(ocp, sol, x1, best, rel_cost=1e-7)
+    sol = ipopt.solve(x1, p, Xg, Wg)
+    check_solution(ocp, sol, x1, best, 1e-7, p)
 
 def _ipopt_closed_loop(name, bound, duration, overrides=()):
     s = load_scenario(name, ["controller.solver=ipopt", *overrides])

@@ -7,6 +7,7 @@ import pytest
 from _instances import check_solution, second_sample
 
 from mpfc_drake.config import load_scenario
+from mpfc_drake.ocp.model import P_FORCE
 from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.simulate import simulate
@@ -27,30 +28,34 @@ def force_instance():
     q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0))
     x0 = np.concatenate([q0, [0.0, 0.0, theta0, 0.2, 0.0, 0.0]])
     f_tool = -10.0 * ocp.direction(theta0)  # the wall pushes back along -d
-    ocp.set_parameters(q0, theta0, f_tool)
-    assert ocp.f_exerted == pytest.approx(10.0)
-    x1, Xg, Wg, best = second_sample(ocp, x0)
-    return ocp, s, x1, Xg, Wg, best
+    p = ocp.parameters(q0, theta0, f_tool)
+    assert p[P_FORCE] == pytest.approx(10.0)
+    x1, Xg, Wg, best = second_sample(ocp, x0, p)
+    return ocp, s, p, x1, Xg, Wg, best
 
 
 def test_warm_started_ipopt_on_circle_force_converges_to_the_tight_optimum(force_instance):
     """IPOPT on the original transcription: ~250 iterations (6.5 s) on closed-loop
     circle_force instances, or the iteration limit (42 of 100 samples); lifted ~25-60."""
-    ocp, s, x1, Xg, Wg, best = force_instance
+    ocp, s, p, x1, Xg, Wg, best = force_instance
     ipopt = NlpSolver(ocp, "ipopt", s.controller.max_iterations)
-    sol = ipopt.solve(x1, Xg, Wg)
-    check_solution(ocp, sol, x1, best, 1e-6)
+    sol = ipopt.solve(x1, p, Xg, Wg)
+    check_solution(ocp, sol, x1, best, 1e-6, p)
     assert ipopt.jacobian_evaluations // ocp.N <= 100  # ~ IPOPT iterations
 
 
 def test_warm_started_snopt_on_circle_force_is_fast_and_accurate(force_instance):
     """The original transcription took SNOPT ~110 major iterations here (0.25 s), ~220 on
     closed-loop circle_force instances. Lifted, at the optimality tolerance 1e-7: ~13, the
-    cost within 2e-5 of the tight optimum (the timing-law term dominates the cost)."""
-    ocp, s, x1, Xg, Wg, best = force_instance
+    cost within 2e-5 of the tight optimum (the timing-law term dominates the cost). Where
+    SNOPT stops inside that tolerance moves with rounding-level changes of the model: u_0
+    was 4.6e-3 N m off here with Pinocchio's RK4, 1.6e-2 with the compiled closed form (the
+    same F to 1e-13), and 2.9e-2 / 8.1e-3 at theta_min + 0.1, 2.5e-2 / 2.7e-2 at + 1.0
+    (measured, issue 13): u_0 to 3e-2 N m."""
+    ocp, s, p, x1, Xg, Wg, best = force_instance
     snopt = NlpSolver(ocp, "snopt", s.controller.max_iterations)
-    sol = snopt.solve(x1, Xg, Wg)
-    check_solution(ocp, sol, x1, best, 5e-5)
+    sol = snopt.solve(x1, p, Xg, Wg)
+    check_solution(ocp, sol, x1, best, 5e-5, p, du0=3e-2)
     assert snopt.jacobian_evaluations // ocp.N <= 50  # ~ SNOPT major iterations
 
 
@@ -61,21 +66,22 @@ def test_lifted_and_original_transcriptions_share_the_cost():
     theta0 = s.path.theta_min + 0.3
     q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0)) + 1e-3
     x0 = np.concatenate([q0, [0.01, -0.02, theta0, 0.1, 1e-3, 0.0]])
-    ocp.set_parameters(q0, theta0, np.array([1.0, -2.0]))
+    p = ocp.parameters(q0, theta0, np.array([1.0, -2.0]))
     W = np.tile([0.5, -0.3, 1.0], (ocp.N, 1))
-    X = ocp.rollout(x0, W)
+    X = ocp.rollout(x0, W, p)
     costs = []
     for lifted in (False, True):
         nlp = NlpSolver(ocp, "snopt", 10, lifted=lifted)
+        nlp.update_parameters(p)
         z = np.zeros(nlp.prog.num_vars())
         nlp.prog.SetDecisionVariableValueInVector(nlp.X, X, z)
         nlp.prog.SetDecisionVariableValueInVector(nlp.W, W, z)
         if lifted:
-            R = np.array([ocp.state_residual(x, jacobian=False)[:2] for x in X[1:]])
+            R = np.array([ocp.cost.state_residual(x, p, jacobian=False)[:2] for x in X[1:]])
             nlp.prog.SetDecisionVariableValueInVector(nlp.R, R, z)
         costs.append(float(np.sum(nlp.prog.EvalBindings(nlp.prog.GetAllCosts(), z))))
-    r0 = ocp.state_residual(X[0], False)
-    reference = ocp.cost(X, W) - ocp.s.period_s * float(r0 @ r0)  # nodes 1..N only
+    r0 = ocp.cost.state_residual(X[0], p, False)
+    reference = ocp.cost(X, W, p) - ocp.s.period_s * float(r0 @ r0)  # nodes 1..N only
     assert costs[0] == pytest.approx(reference, rel=1e-12)
     assert costs[1] == pytest.approx(reference, rel=1e-12)
 

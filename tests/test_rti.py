@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+from _oracle import pinocchio_discrete, pinocchio_state_residual
 
 from mpfc_drake.config import load_scenario
+from mpfc_drake.ocp.model import P_FORCE, P_TAU
 from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
 from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.simulate import simulate
@@ -30,15 +32,15 @@ def test_rti_converges_to_the_snopt_optimum_on_one_instance():
     parts = make_diagram(scenario)
     ocp = parts.controller.ocp
     x0 = np.concatenate([parts.q0, [0.0, 0.0], [parts.theta0, 0.0, 0.0, 0.0]])
-    ocp.set_parameters(x0[:2], x0[4], np.array([0.0, 0.0]))
+    p = ocp.parameters(x0[:2], x0[4], np.array([0.0, 0.0]))
     W = np.zeros((ocp.N, ocp.nu))
-    X = ocp.rollout(x0, W)
-    rti = RtiSolver(ocp).solve(x0, X, W, cold=True)
+    X = ocp.rollout(x0, W, p)
+    rti = RtiSolver(ocp).solve(x0, p, X, W, cold=True)
     reference = reference_solver(ocp)
-    snopt = reference.solve(x0, X, W, cold=True)
+    snopt = reference.solve(x0, p, X, W, cold=True)
     assert rti.ok and snopt.ok
-    c_rti = ocp.cost(ocp.rollout(x0, rti.W), rti.W)
-    c_snopt = ocp.cost(ocp.rollout(x0, snopt.W), snopt.W)
+    c_rti = ocp.cost(ocp.rollout(x0, rti.W, p), rti.W, p)
+    c_snopt = ocp.cost(ocp.rollout(x0, snopt.W, p), snopt.W, p)
     assert c_rti <= c_snopt * (1 + 1e-6)
     assert np.max(np.abs(rti.W[0, :2] - snopt.W[0, :2])) < 1e-3
 
@@ -56,8 +58,9 @@ def _ocp(name, overrides=()):
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
 def test_compiled_linearization_equals_pinocchio_discrete(name):
-    """ocp.linearize (closed form, CasADi derivatives, compiled) is ocp.discrete (Pinocchio's
-    ABA and its analytical derivatives) and ocp.state_residual, to rounding."""
+    """ocp.linearize (closed form, CasADi derivatives, compiled) is the oracle's RK4 on
+    Pinocchio's ABA and its analytical derivatives, and the residuals with Pinocchio's
+    kinematics, to rounding; so is the one-interval step."""
     _, ocp = _ocp(name, ["robot.friction_viscous=[0.4,0.2]", "robot.friction_coulomb=[0.3,0.1]"])
     rng = np.random.default_rng(3)
     X = np.zeros((ocp.N + 1, ocp.nx))
@@ -67,17 +70,22 @@ def test_compiled_linearization_equals_pinocchio_discrete(name):
     if ocp.nx == 8:
         X[:, 6:] = rng.uniform(-1e-3, 1e-3, (ocp.N + 1, 2))
     W = rng.uniform(-2.0, 2.0, (ocp.N, ocp.nu))
-    ocp.tau_ext, ocp.f_exerted = np.array([0.3, -0.2]), 4.0
-    Xn, A, B, r, Jr = ocp.linearize(X, W)
+    p = ocp.parameters(X[0, :2], X[0, 4], np.zeros(2))
+    p[P_TAU], p[P_FORCE] = [0.3, -0.2], 4.0
+    Xn, A, B, r, Jr = ocp.linearize(X, W, p)
     for k in range(ocp.N):
-        x1, Ak, Bk = ocp.discrete(X[k], W[k])
+        x1, Ak, Bk = pinocchio_discrete(ocp, X[k], W[k], p, jacobians=True)
         assert np.allclose(Xn[k], x1, rtol=0, atol=1e-13)
         assert np.allclose(A[k], Ak, rtol=0, atol=1e-12)
         assert np.allclose(B[k], Bk, rtol=0, atol=1e-12)
-        rk, Jk = ocp.state_residual(X[k + 1])
+        rk, Jk = pinocchio_state_residual(ocp, X[k + 1], p)
         assert np.allclose(r[k], rk, rtol=1e-12, atol=1e-9)
         assert np.allclose(Jr[k], Jk, rtol=1e-12, atol=1e-9)
-        assert np.allclose(ocp.step(X[k], W[k]), x1, rtol=0, atol=1e-13)
+        assert np.allclose(ocp.step(X[k], W[k], p), x1, rtol=0, atol=1e-13)
+        x1c, Akc, Bkc = ocp.model.discrete_jacobians(X[k], W[k], p)
+        assert np.allclose(x1c, x1, rtol=0, atol=1e-13)
+        assert np.allclose(Akc, Ak, rtol=0, atol=1e-12)
+        assert np.allclose(Bkc, Bk, rtol=0, atol=1e-12)
 
 
 def test_virtual_machine_fallback_gives_the_compiled_numbers():
@@ -165,7 +173,7 @@ def test_rti_and_converged_snopt_closed_loops_agree():
 
 
 def test_qp_path_diagnostic_counts_what_the_solver_did():
-    from mpfc_drake.ocp.rti import QP_PATHS
+    from mpfc_drake.ocp.solution import QP_PATHS
 
     run = simulate(load_scenario("circle_force", ["controller.solver=rti"]), duration=0.2)
     stats, path = run.parts.controller.solver.stats, run.log["qp_path"]
@@ -177,3 +185,34 @@ def test_qp_path_diagnostic_counts_what_the_solver_did():
     assert run.summary["qp_library_solves"] == int(np.sum(path == QP_PATHS.index("library")))
     snopt = simulate(load_scenario("circle_pf", ["controller.solver=snopt"]), duration=0.01)
     assert np.all(snopt.log["qp_path"] == -1)
+
+
+def test_rti_feedback_is_exact_for_a_new_force_and_depth_in_predictive_impedance():
+    """(3.31): the force row is linear in the measured f and depth delta_0 (their columns of
+    dr/dp): prepared with p_a and fed back with p_b, the RTI gives the plan of a preparation
+    with p_b."""
+    from mpfc_drake.ocp.model import P_DEPTH
+    from mpfc_drake.ocp.problem import PathFollowingOcp
+
+    s = load_scenario("circle_force", ["controller.kind=predictive_impedance",
+                                       "controller.force_weight=2000"])
+    s.admittance.kind = "none"  # as make_predictive_impedance builds it
+    ocp = PathFollowingOcp.from_scenario(s)
+    assert ocp.cost.force_residual and ocp.n_param == 5
+    theta0 = s.path.theta_min + 0.2
+    q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0))
+    x0 = np.concatenate([q0, [0.0, 0.0, theta0, 0.1]])
+    pa = ocp.parameters(q0, theta0, -4.0 * ocp.direction(theta0))
+    pb = pa.copy()
+    pb[P_FORCE] += 0.5
+    pb[P_DEPTH] += 2e-4
+    W = np.tile([0.2, -0.1, 0.1], (ocp.N, 1))
+    X = ocp.rollout(x0, W, pa)
+    rti = RtiSolver(ocp)
+    rti.prepare(X, W, pa)
+    X1, W1, ok1, _ = rti.feedback(x0, pb)
+    rti.prepare(X, W, pb)
+    X2, W2, ok2, _ = rti.feedback(x0, pb)
+    assert ok1 and ok2
+    assert np.allclose(W1, W2, rtol=0, atol=1e-7)
+    assert np.allclose(X1, X2, rtol=0, atol=1e-9)

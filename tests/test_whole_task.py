@@ -22,42 +22,43 @@ def _pressing_at_rest(reference: str, theta: float = -5.46, force: float = 10.0)
     q = ocp.robot.inverse_kinematics(y)
     x0 = np.concatenate([q, [0.0, 0.0, theta, 0.0, gamma, 0.0]])
     f_tool = -force * ocp.direction(theta)  # the wall pushes back: (4.23)
-    ocp.set_parameters(q, theta, f_tool)
+    p = ocp.parameters(q, theta, f_tool)
     W0 = np.zeros((ocp.N, ocp.nu))
-    W0[:, :2] = ocp.input_reference()[:2] if reference == "held_force" else 0.0
-    sol = RtiSolver(ocp).solve(x0, ocp.rollout(x0, W0), W0, cold=True)
+    W0[:, :2] = ocp.cost.input_reference(p)[:2] if reference == "held_force" else 0.0
+    sol = RtiSolver(ocp).solve(x0, p, ocp.rollout(x0, W0, p), W0, cold=True)
     assert sol.ok
-    return ocp, sol
+    return ocp, sol, p
 
 
 def test_literal_input_cost_brakes_at_rest_while_pressing():
     """The cause of the stall: with R on the literal u (5.4), the torque that holds the
     measured force makes accelerating along the path cost at first order, so from rest at
     theta = -5.46 the plan stays at rest."""
-    _, sol = _pressing_at_rest("zero")
+    _, sol, _ = _pressing_at_rest("zero")
     assert sol.X[-1, 5] < 1e-4
 
 
 def test_input_cost_on_the_torque_beyond_the_held_force_moves_on():
     """Measured from the held torque, the same start accelerates (theta'_N 0.009 over the
     30 ms horizon; repeated each sample, the closed loop reaches the bound 0.4)."""
-    ocp, sol = _pressing_at_rest("held_force")
+    ocp, sol, _ = _pressing_at_rest("held_force")
     assert sol.X[-1, 5] > 4e-3
     assert np.all(sol.W[:, 2] >= 0.0)
     # Without contact both references are the same cost (Table 5.1 is unchanged).
-    ocp.set_parameters(sol.X[0, :2], sol.X[0, 4], np.zeros(2))
-    assert np.all(ocp.input_reference() == 0.0)
+    p0 = ocp.parameters(sol.X[0, :2], sol.X[0, 4], np.zeros(2))
+    assert np.all(ocp.cost.input_reference(p0) == 0.0)
 
 
 def test_input_reference_enters_rti_and_nlp_alike():
     """One OCP, one optimum: the RTI's converged plan and SNOPT's agree with the reference."""
     from mpfc_drake.ocp.nlp import NlpSolver
 
-    ocp, sol = _pressing_at_rest("held_force", theta=-3.0)
-    nlp = NlpSolver(ocp, "snopt", 300).solve(sol.X[0], sol.X, sol.W)
+    ocp, sol, p = _pressing_at_rest("held_force", theta=-3.0)
+    nlp = NlpSolver(ocp, "snopt", 300).solve(sol.X[0], p, sol.X, sol.W)
     assert nlp.ok
     assert np.max(np.abs(nlp.W[0, :2] - sol.W[0, :2])) < 1e-2
-    assert abs(ocp.cost(nlp.X, nlp.W) - ocp.cost(sol.X, sol.W)) < 1e-6 * ocp.cost(sol.X, sol.W)
+    c_nlp, c_rti = ocp.cost(nlp.X, nlp.W, p), ocp.cost(sol.X, sol.W, p)
+    assert abs(c_nlp - c_rti) < 1e-6 * c_rti
 
 
 def test_virtual_state_at_the_path_end_can_stop():

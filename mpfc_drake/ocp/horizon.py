@@ -4,7 +4,8 @@ For the real-time iteration: RK4 over each of the N intervals of x_r = (q, q', t
 with input w = (u, v) and the held contact torque p = tau_ext, and its Jacobians
 dF/dx_r, dF/d(w, p) by CasADi's algorithmic differentiation of the closed-form model
 (ocp/arm_model.py); plus the tool point h(q) and dh/dq at the nodes 1..N for the cost.
-It is the same F as PathFollowingOcp.discrete (Pinocchio), to rounding (tests/test_rti.py).
+The same interval and output, one node at a time, serve the NLP solvers' evaluators: the
+one discretization of the OCP (Pinocchio's RK4 is its oracle in tests/_oracle.py).
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def _rk4_interval(arm: PlanarArmModel, period_s: float, substeps: int):
 
 
 class HorizonKernel:
-    """``linearize``: all intervals at once; ``step``: one interval, no derivatives."""
+    """``linearize``: all intervals at once; ``interval``: one, with derivatives; ``step``:
+    one, without; ``output``: h(q) and dh/dq at one node."""
 
     def __init__(self, arm: PlanarArmModel, horizon_steps: int, period_s: float,
                  substeps: int = 1, compile: bool = True):
@@ -51,7 +53,14 @@ class HorizonKernel:
         self._lin = CompiledFunction(interval.map(f"mpfc_horizon{self.N}", "serial", self.N,
                                                   [], []), compile)
         self._step = CompiledFunction(ca.Function("mpfc_step", [x, w, p], [dense(xn)]), compile)
-        self.compiled = self._lin.compiled and self._step.compiled
+        self._interval = CompiledFunction(ca.Function(
+            "mpfc_interval_jac", [x, w, p],
+            [dense(xn), dense(ca.jacobian(xn, x)), dense(ca.jacobian(xn, ca.vertcat(w, p)))]),
+            compile)
+        self._output = CompiledFunction(ca.Function(
+            "mpfc_output", [qn], [dense(y), dense(ca.jacobian(y, qn))]), compile)
+        self.compiled = all(f.compiled for f in (self._lin, self._step, self._interval,
+                                                  self._output))
 
     def linearize(self, X6: np.ndarray, W: np.ndarray, tau_ext: np.ndarray, Qn: np.ndarray):
         """X6 (N, 6) at nodes 0..N-1, W (N, 3), tau_ext (2,), Qn (N, 2) at nodes 1..N ->
@@ -66,3 +75,13 @@ class HorizonKernel:
     def step(self, x6: np.ndarray, w: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
         (xn,) = self._step(x6, w, tau_ext)
         return xn.ravel().copy()
+
+    def interval(self, x6: np.ndarray, w: np.ndarray, tau_ext: np.ndarray):
+        """x_{k+1} (6,), dF/dx (6, 6), dF/d(w, tau_ext) (6, 5) of one interval."""
+        xn, A, B = self._interval(x6, w, tau_ext)
+        return xn.ravel().copy(), A.copy(), B.copy()
+
+    def output(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """y = h(q) (2,) (5.2b) and dh/dq (2, 2) at one node."""
+        y, J = self._output(q)
+        return y.ravel().copy(), J.copy()

@@ -2,9 +2,11 @@
 
 The program is built once; each solve only updates the bounds of x_0 (the measured state)
 and the initial guess (the shifted previous solution). Costs and dynamics constraints are
-Python evaluators that return Pinocchio's exact derivatives through AutoDiffXd: when a
-solver asks for gradients, the chain rule is applied to the solver's input derivatives,
-so no AutoDiff runs through the dynamics.
+Python evaluators that return the model's exact derivatives (ocp/model.py: the compiled
+closed form and its CasADi derivatives) through AutoDiffXd: when a solver asks for
+gradients, the chain rule is applied to the solver's input derivatives, so no AutoDiff runs
+through the dynamics. The parameters p of the solve in progress reach the evaluators through
+``solve``'s argument (held for the duration of that call only).
 
 Lifted path-error residuals (default, ``lifted=True``): the path-error part of (5.4),
 period * ||r_e(x_k)||^2 with r_e = sqrt(w_{1,2}) e(x_k), is written as the convex quadratic
@@ -24,25 +26,12 @@ converges in ~10-40 major iterations, IPOPT in ~30-60.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from mpfc_drake.ocp.problem import PathFollowingOcp
-
-
-@dataclass
-class OcpSolution:
-    """A solver's answer: trajectories X (N+1, nx), W (N, nu) and its statistics."""
-
-    X: np.ndarray
-    W: np.ndarray
-    ok: bool
-    cost: float
-    iterations: int
-    status: str
+from mpfc_drake.ocp.solution import OcpSolution, Solver
 
 
 def _with_derivatives(z, value: np.ndarray, jacobian: np.ndarray):
@@ -111,8 +100,11 @@ def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> Solv
     return opts
 
 
-class NlpSolver:
+class NlpSolver(Solver):
     """SNOPT / IPOPT on the multiple-shooting transcription of the OCP."""
+
+    last_feedback_s: float | None = None  # the whole solve is the feedback
+    last_qp_path: int = -1  # no QP of its own
 
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  lifted: bool = True):
@@ -162,12 +154,13 @@ class NlpSolver:
         # A cold start (no previous plan) gets ten times the iteration budget.
         self.cold_options = _solver_options(solver, 10 * max_iterations, warm=False)
         self.name = solver
-        self.update_parameters()
+        self.stats: dict[str, int] = {}
+        self._p = np.zeros(ocp.n_param)  # p of the solve in progress (solve sets it)
 
-    def update_parameters(self) -> None:
-        """Move the input cost to the OCP's current input reference w_ref(p) (5.4)."""
+    def update_parameters(self, p: np.ndarray) -> None:
+        """Move the input cost to the input reference w_ref(p) (5.4)."""
         Q = 2.0 * self.ocp.s.period_s * np.diag(self.ocp.s.weights_r)
-        w_ref = self.ocp.input_reference()
+        w_ref = self.ocp.cost.input_reference(p)
         for binding in self._input_costs:
             binding.evaluator().UpdateCoefficients(Q, -Q @ w_ref, 0.5 * w_ref @ Q @ w_ref)
 
@@ -180,9 +173,9 @@ class NlpSolver:
         x, w, xn = v[:nx], v[nx:nx + nu], v[nx + nu:]
         self.evaluations += 1
         if z.dtype != object:
-            return ocp.discrete(x, w, jacobians=False) - xn
+            return ocp.model.discrete(x, w, self._p) - xn
         self.jacobian_evaluations += 1
-        x1, A, B = ocp.discrete(x, w)
+        x1, A, B = ocp.model.discrete_jacobians(x, w, self._p)
         return _with_derivatives(z, x1 - xn, np.hstack([A, B[:, :nu], -np.eye(nx)]))
 
     def _residual(self, z):
@@ -192,8 +185,8 @@ class NlpSolver:
         v = _values(z)
         x, r = v[:nx], v[nx:]
         if z.dtype != object:
-            return r - ocp.state_residual(x, jacobian=False)[:2]
-        rx, Jr = ocp.state_residual(x)
+            return r - ocp.cost.state_residual(x, self._p, jacobian=False)[:2]
+        rx, Jr = ocp.cost.state_residual(x, self._p)
         return _with_derivatives(z, r - rx[:2], np.hstack([-Jr[:2], np.eye(2)]))
 
     def _node_cost(self, z):
@@ -201,25 +194,30 @@ class NlpSolver:
         ocp = self.ocp
         x = _values(z)
         if z.dtype != object:
-            r = ocp.state_residual(x, jacobian=False)
+            r = ocp.cost.state_residual(x, self._p, jacobian=False)
             return ocp.s.period_s * float(r @ r)
-        r, Jr = ocp.state_residual(x)
+        r, Jr = ocp.cost.state_residual(x, self._p)
         val = np.array([ocp.s.period_s * float(r @ r)])
         return _with_derivatives(z, val, (2.0 * ocp.s.period_s * r @ Jr)[None, :])[0]
 
     # -- solve ------------------------------------------------------------------------
-    def solve(self, x0: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
+    def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
+        """The warm start for the next sample (PathFollowingOcp.shift)."""
+        return self.ocp.shift(X, W, p)
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
               cold: bool = False) -> OcpSolution:
-        """Solve from the measured x0, warm-started at (X_guess, W_guess)."""
+        """Solve from the measured x0 with parameters p, warm-started at (X_guess, W_guess)."""
         self._x0.evaluator().set_bounds(x0, x0)
-        self.update_parameters()
+        self._p = np.array(p, dtype=float)
+        self.update_parameters(self._p)
         guess = np.zeros(self.prog.num_vars())
         X_guess = X_guess.copy()
         X_guess[0] = x0
         self.prog.SetDecisionVariableValueInVector(self.X, X_guess, guess)
         self.prog.SetDecisionVariableValueInVector(self.W, W_guess, guess)
         if self.lifted:
-            R_guess = np.array([self.ocp.state_residual(x, jacobian=False)[:2]
+            R_guess = np.array([self.ocp.cost.state_residual(x, self._p, jacobian=False)[:2]
                                 for x in X_guess[1:]])
             self.prog.SetDecisionVariableValueInVector(self.R, R_guess, guess)
         self.evaluations = 0
@@ -230,7 +228,7 @@ class NlpSolver:
         W = result.GetSolution(self.W)
         ok = bool(result.is_success()) and bool(np.all(np.isfinite(W)))
         status = self._status(result)
-        if not ok and self._cannot_be_improved(result) and self._feasible(X, W):
+        if not ok and self._cannot_be_improved(result) and self._feasible(X, W, self._p):
             # SNOPT's INFO 41 at a verified feasible point: at the path end (theta at its
             # bound, theta' -> 0, weights 5e10) SNOPT stops there on 9 of 2000 warm samples
             # (circle_force, measured); the point is the optimum to working precision.
@@ -241,16 +239,14 @@ class NlpSolver:
     def _cannot_be_improved(self, result) -> bool:
         return self.name == "snopt" and getattr(result.get_solver_details(), "info", 0) == 41
 
-    def _feasible(self, X: np.ndarray, W: np.ndarray, tol: float = 1e-8) -> bool:
+    def _feasible(self, X: np.ndarray, W: np.ndarray, p: np.ndarray, tol: float = 1e-8) -> bool:
         """Dynamics defects and bounds (4.41b-g) of a returned plan within ``tol``."""
         ocp = self.ocp
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(W))):
             return False
-        defects = max(float(np.max(np.abs(ocp.discrete(X[k], W[k], False) - X[k + 1])))
+        defects = max(float(np.max(np.abs(ocp.model.discrete(X[k], W[k], p) - X[k + 1])))
                       for k in range(ocp.N))
-        in_x = np.all(X[1:] >= ocp.x_lower - tol) and np.all(X[1:] <= ocp.x_upper + tol)
-        in_w = np.all(W >= ocp.w_lower - tol) and np.all(W <= ocp.w_upper + tol)
-        return defects <= tol and bool(in_x) and bool(in_w)
+        return defects <= tol and ocp.constraints.feasible(X, W, tol)
 
     def _status(self, result) -> str:
         """The solution result, with SNOPT's INFO code or IPOPT's status where there is one."""

@@ -29,12 +29,10 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 from scipy.linalg import qr
 
-from mpfc_drake.ocp.nlp import OcpSolution
 from mpfc_drake.ocp.problem import PathFollowingOcp
+from mpfc_drake.ocp.solution import QP_PATHS, OcpSolution, Solver
 
 PRIMAL_TOL = 1e-9  # constraint violation accepted by the KKT test [rad, rad/s, N m]
-#: How a sample's QP was solved (the ``qp_path`` diagnostic), and the keys of ``stats``.
-QP_PATHS = ("unconstrained", "warm_active_set", "library", "failed")
 MAX_SET_CHANGES = 6  # active-set changes tried before the library solver
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
@@ -78,8 +76,10 @@ class LibraryQp:
         return result.GetSolution(self.dw), duals
 
 
-class RtiSolver:
+class RtiSolver(Solver):
     """Gauss-Newton real-time iteration on a condensed QP."""
+
+    name = "rti"
 
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20):
@@ -97,22 +97,22 @@ class RtiSolver:
         self._w_lo = np.tile(ocp.w_lower, N)
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
-        self._Wref_p = np.tile(ocp.input_reference_jacobian, (N, 1))  # dW_ref/dp
+        self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
         # Active set of the last QP solution: rows of [G; I] at their lower / upper bound.
         m = N * nx + self.n
         self._active_lo = np.zeros(m, dtype=bool)
         self._active_hi = np.zeros(m, dtype=bool)
         self.stats = dict.fromkeys(QP_PATHS, 0)
         self.last_qp_path = -1
-        _ = ocp.kernel  # compile (or load) the horizon model now, not in the first sample
+        _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
 
     # -- preparation ----------------------------------------------------------------------
-    def prepare(self, X: np.ndarray, W: np.ndarray) -> None:
-        """Linearize at (X, W) with the current parameters and condense."""
+    def prepare(self, X: np.ndarray, W: np.ndarray, p: np.ndarray) -> None:
+        """Linearize at (X, W) with the parameters p and condense."""
         start = time.perf_counter()
         ocp = self.ocp
         N, nx, nu, n = ocp.N, ocp.nx, ocp.nu, self.n
-        Xn, A, B, r, Jr = ocp.linearize(X, W)  # (4.41b-d), (4.41e) linearized
+        Xn, A, B, r, Jr = ocp.linearize(X, W, p)  # (4.41b-d), (4.41e) linearized
         c = Xn - X[1:]
         # Rows of node k+1: [G | E | S | S_p] = A_k [previous rows] + [B_k e_k | 0 | c_k | P_k].
         ncol = n + nx + 1 + ocp.n_param
@@ -125,9 +125,9 @@ class RtiSolver:
             rows[:, n + nx] += c[k]
             rows[:, n + nx + 1:] += B[k, :, nu:]
             M[k] = rows
-        JM = (Jr @ M).reshape(N * ocp.n_res_state, ncol)  # Gauss-Newton, nodes k = 1..N
-        if ocp.force_residual:  # (3.31): the force row depends on the measured f directly
-            JM[:, n + nx + 1:] += np.tile(ocp.residual_parameter_jacobian, (N, 1))
+        JM = (Jr @ M).reshape(N * ocp.cost.n_res_state, ncol)  # Gauss-Newton, nodes 1..N
+        if ocp.cost.force_residual:  # (3.31): the force row depends on the measured f, delta_0
+            JM[:, n + nx + 1:] += np.tile(ocp.cost.residual_parameter_jacobian, (N, 1))
         JG, JE, JS, JP = JM[:, :n], JM[:, n:n + nx], JM[:, n + nx], JM[:, n + nx + 1:]
         two_dt = 2.0 * ocp.s.period_s
         H = two_dt * (JG.T @ JG + np.diag(self._R))
@@ -135,9 +135,9 @@ class RtiSolver:
         Mf = M.reshape(N * nx, ncol)
         C = np.vstack([Mf[:, :n], np.eye(n)])
         r0 = r.ravel() + JS
-        dW_ref = W.ravel() - self._Wref_p @ ocp.parameters  # input cost of (5.4)
+        dW_ref = W.ravel() - self._Wref_p @ p  # input cost of (5.4)
         self._prep = {
-            "X": X.copy(), "W": W.copy(), "p": ocp.parameters.copy(), "H": H,
+            "X": X.copy(), "W": W.copy(), "p": np.array(p, dtype=float), "H": H,
             "b0": L @ r0 + two_dt * self._R * dW_ref,
             "bE": L @ JE, "bP": L @ JP - two_dt * self._R[:, None] * self._Wref_p,
             "C": C, "G": C[:N * nx],  # G: a view of the state rows of C = [G; I]
@@ -245,13 +245,13 @@ class RtiSolver:
         self._active_lo, self._active_hi = at_lo & keep, at_hi & keep
 
     # -- feedback -------------------------------------------------------------------------
-    def feedback(self, x0: np.ndarray):
-        """One QP with the measured x0 and parameters; returns (X, W, ok, cost)."""
+    def feedback(self, x0: np.ndarray, p: np.ndarray):
+        """One QP with the measured x0 and parameters p; returns (X, W, ok, cost)."""
         prep = self._prep
         ocp = self.ocp
         X, W = prep["X"], prep["W"]
         dx0 = x0 - X[0]
-        dp = ocp.parameters - prep["p"]
+        dp = p - prep["p"]
         b = prep["b0"] + prep["bE"] @ dx0 + prep["bP"] @ dp
         affine = prep["E"] @ dx0 + prep["S"] + prep["Sp"] @ dp
         Xs, Wf = X[1:].ravel(), W.ravel()
@@ -265,35 +265,37 @@ class RtiSolver:
         X_new = np.vstack([x0, X[1:] + dX.reshape(X[1:].shape)])
         # The Gauss-Newton model of the OCP cost (4.41a) at the new plan.
         res = prep["r0"] + prep["JG"] @ dw + prep["JE"] @ dx0 + prep["JP"] @ dp
-        dW_ref = W_new.ravel() - self._Wref_p @ ocp.parameters
+        dW_ref = W_new.ravel() - self._Wref_p @ p
         cost = ocp.s.period_s * (float(res @ res) + float(self._R @ dW_ref ** 2))
         return X_new, W_new, True, cost
 
     # -- the solver interface of the NMPC block ---------------------------------------------
-    def shift(self, X: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """ocp.shift through the compiled model; the plan of the last solve is cached."""
+    def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
+        """ocp.shift; for the plan of the last solve (and its p) the one already computed."""
         cached = self._shifted
-        if cached is not None and cached[0] is X and cached[1] is W:
-            return cached[2], cached[3]
-        X_next = np.vstack([X[1:], self.ocp.step(X[-1], W[-1])])
-        return X_next, np.vstack([W[1:], W[-1:]])
+        if (cached is not None and cached[0] is X and cached[1] is W
+                and np.array_equal(cached[2], p)):
+            return cached[3], cached[4]
+        return self.ocp.shift(X, W, p)
 
-    def solve(self, x0: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
+    def solve(self, x0: np.ndarray, p: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
               cold: bool = False) -> OcpSolution:
+        """One real-time iteration from the measured x0 with parameters p (cold: Gauss-Newton
+        iterated to convergence), then the preparation of the next sample."""
         prep = self._prep
         prepared = (prep is not None and not cold and np.array_equal(prep["X"], X_guess)
                     and np.array_equal(prep["W"], W_guess))
         if not prepared:
-            self.prepare(X_guess, W_guess)
+            self.prepare(X_guess, W_guess, p)
         start = time.perf_counter()
-        X, W, ok, cost = self.feedback(x0)
+        X, W, ok, cost = self.feedback(x0, p)
         self.last_feedback_s = time.perf_counter() - start
         iterations = 1
         if cold and ok:
             # No previous plan: iterate the Gauss-Newton step to convergence once.
             for _ in range(self.cold_iterations - 1):
-                self.prepare(X, W)
-                X2, W2, ok2, cost = self.feedback(x0)
+                self.prepare(X, W, p)
+                X2, W2, ok2, cost = self.feedback(x0, p)
                 iterations += 1
                 if not ok2:
                     break
@@ -304,8 +306,8 @@ class RtiSolver:
         # Preparation for the next sample, at the plan the NMPC block will pass back.
         self._shifted = None
         if ok:
-            Xs, Ws = self.shift(X, W)
-            self._shifted = (X, W, Xs, Ws)
-            self.prepare(Xs, Ws)
+            Xs, Ws = self.ocp.shift(X, W, p)
+            self._shifted = (X, W, np.array(p, dtype=float), Xs, Ws)
+            self.prepare(Xs, Ws, p)
         return OcpSolution(X, W, ok, cost if ok else np.nan, iterations,
                            "solved" if ok else "qp_failed")

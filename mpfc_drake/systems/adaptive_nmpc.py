@@ -30,6 +30,7 @@ class AdaptiveNmpcController(NmpcController):
 
     def __init__(self, ocp, *args, **kwargs):
         super().__init__(ocp, *args, **kwargs)
+        self.gamma_reference = ocp.nominal_gamma_reference
         self._k_port = self.DeclareVectorInputPort("stiffness_estimate", 1)
         self._s_port = self.DeclareVectorInputPort("surface_estimate", 1)
 
@@ -37,7 +38,8 @@ class AdaptiveNmpcController(NmpcController):
         k_hat = float(self._k_port.Eval(context)[0])
         s_hat = float(self._s_port.Eval(context)[0])
         a, (lo, hi) = self.ocp.admittance, self.ocp.s.gamma_bounds
-        # (4.30); kept within the gamma bounds, where the admittance state must stay (4.41f)
-        self.ocp.gamma_reference = min(max(nominal_reference(a.desired_force_N, k_hat, s_hat),
-                                           lo), hi)
+        # (4.30); kept within the gamma bounds, where the admittance state must stay (4.41f);
+        # the p of this update's solve (NmpcController.compute)
+        self.gamma_reference = min(max(nominal_reference(a.desired_force_N, k_hat, s_hat),
+                                       lo), hi)
         super()._update(context, discrete)

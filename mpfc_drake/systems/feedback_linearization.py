@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpfc_drake.admittance import Admittance, ForceDirection
+from mpfc_drake.ocp.admittance_step import AdmittanceStep
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
 
@@ -51,7 +52,9 @@ class FeedbackLinearizationController(ControllerBase):
         self._B = 2.0 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
         self._speed = path_speed
         self._theta_max = theta_max
-        self._gamma_bounds = np.asarray(gamma_bounds, dtype=float)
+        # the one discrete admittance step (4.38) over a period, gamma kept in its bounds
+        self._adm_step = (AdmittanceStep(admittance, period_sec, tuple(gamma_bounds))
+                          if admittance is not None else None)
         self._friction = friction
         path = self._path
         grid = np.linspace(path.theta_min, path.theta_max, 4001)
@@ -114,10 +117,8 @@ class FeedbackLinearizationController(ControllerBase):
         u = np.clip(tau, -self._u_bound, self._u_bound)
         saturated = bool(np.any(u != tau))
         new_ref = np.array([theta_d, theta_d_dot, gamma, gamma_dot])
-        # Advance the admittance one period (semi-implicit Euler), gamma held in its bounds.
-        gamma_dot = gamma_dot + T * gamma_ddot
-        gamma = gamma + T * gamma_dot
-        lo, hi = self._gamma_bounds
-        if not lo <= gamma <= hi:
-            gamma, gamma_dot = float(np.clip(gamma, lo, hi)), 0.0
+        # Advance the admittance one period with f held (the OCP's step), gamma in its bounds.
+        if self._adm_step is not None:
+            (gamma, gamma_dot), _ = self._adm_step(np.array([gamma, gamma_dot]), f,
+                                                   self._adm.gamma_reference_m)
         return u, new_ref, np.array([gamma, gamma_dot, s]), {"ok": True, "saturated": saturated}

@@ -10,6 +10,7 @@ from pydrake.systems.framework import BasicVector, Context
 from mpfc_drake.admittance import ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.ocp.solution import Solver
 from mpfc_drake.paths import Path
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
@@ -18,7 +19,7 @@ log = logging.getLogger(__name__)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
-                qp_solver: str = "clarabel"):
+                qp_solver: str = "clarabel") -> Solver:
     """The solver object for controller.solver (snopt | ipopt | rti)."""
     if solver == "rti":
         from mpfc_drake.ocp.rti import RtiSolver
@@ -58,7 +59,13 @@ class NmpcController(ControllerBase):
     measurement (fallback_virtual_state) and the solver is cold-started at the next sample,
     so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
+    The OCP's parameters p of each solve (ocp.parameters) are kept in discrete state too:
+    the delay compensation's forward simulation holds the previous sample's contact torque.
     """
+
+    #: gamma_d of the solves [m]; None: the admittance's own (4.30) (AdaptiveNmpcController
+    #: sets it from the stiffness estimate at each update).
+    gamma_reference: float | None = None
 
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
@@ -73,10 +80,11 @@ class NmpcController(ControllerBase):
         # rows of the delay buffer: tool positions (force_shift), or (q, v, u) (forward_simulation)
         self._row = 6 if delay_method == "forward_simulation" else 2
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        #               last d buffer rows (d * row)]
+        #               last d buffer rows (d * row), the last solve's p]
         super().__init__(ocp.s.period_s,
-                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay)
-        self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
+                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay
+                         + ocp.n_param)
+        self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
         self._brake_gain = (np.asarray(ocp.s.u_bound, dtype=float)
@@ -100,11 +108,13 @@ class NmpcController(ControllerBase):
         ocp = self.ocp
         X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
         W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        Y = extra[2 + self._nX + self._nW:].reshape(self._delay, self._row)
-        return extra[0] > 0.5, int(round(extra[1])), X, W, Y
+        Y = extra[2 + self._nX + self._nW:len(extra) - ocp.n_param].reshape(self._delay,
+                                                                            self._row)
+        return extra[0] > 0.5, int(round(extra[1])), X, W, Y, extra[len(extra) - ocp.n_param:]
 
-    def _pack(self, warm: bool, plan_left: int, X, W, Y) -> np.ndarray:
-        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel()])
+    def _pack(self, warm: bool, plan_left: int, X, W, Y, p) -> np.ndarray:
+        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel(),
+                               p])
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
@@ -112,25 +122,27 @@ class NmpcController(ControllerBase):
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
-                    x_now: np.ndarray | None = None):
+                    x_now: np.ndarray | None = None, p_held: np.ndarray | None = None):
         """Force now from the force d samples ago, moved along the environment model by the
         tool's displacement over the delay, f + k^ d d^T (y~_k - y_{k-d}) (force on the tool:
         opposite to d as the tool moves into the surface). ``force_shift``: y~_k the measured
         tool position (stored positions). ``forward_simulation`` (Sec. 2.3.2): y~_k = h(x~_k),
         x~ the arm model forward-simulated from the stored state x_{k-d} with the stored
-        inputs u_{k-d}..u_{k-1} (the held contact torque of the last solve); the buffer's
-        newest row gets u_k once it is known (record_input)."""
+        inputs u_{k-d}..u_{k-1} (the held contact torque of the last solve's parameters
+        ``p_held``, default none); the buffer's newest row gets u_k once it is known
+        (record_input)."""
         if self._delay == 0 or self._k_hat is None:
             return f_meas, Y
         ocp = self.ocp
         d = ocp.direction(theta)
         if self._delay_method == "forward_simulation":
+            p = np.zeros(ocp.n_param) if p_held is None else p_held
             x = np.zeros(ocp.nx)
             x[:4] = Y[-1, :4]
             y_old = y_pred = ocp.robot.tool_position(Y[-1, :2])
             if np.all(np.isfinite(Y[:, 4:])):  # (after a cold start: no inputs stored yet)
                 for row in Y[::-1]:  # oldest first: u_{k-d}, ..., u_{k-1}
-                    x = ocp.step(x, np.array([row[4], row[5], 0.0]))
+                    x = ocp.step(x, np.array([row[4], row[5], 0.0]), p)
                 y_pred = ocp.robot.tool_position(x[:2])
             Y = np.vstack([np.concatenate([x_now[:4], np.full(2, np.nan)]), Y[:-1]])
         else:
@@ -149,7 +161,7 @@ class NmpcController(ControllerBase):
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
         ocp = self.ocp
-        warm, plan_left, X_prev, W_prev, Y = self._unpack(extra)
+        warm, plan_left, X_prev, W_prev, Y, p_prev = self._unpack(extra)
         virtual = ocp.viable_virtual_state(X_prev[0, 4:] if warm else ref[: ocp.nx - 4])
         x0 = ocp.initial_state(x_est, virtual)
         if self._delay:
@@ -157,25 +169,25 @@ class NmpcController(ControllerBase):
             if not warm:
                 Y = np.tile(y_now if self._row == 2 else np.concatenate(
                     [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0)
-        ocp.set_parameters(x0[:2], x0[4], f_meas)
+            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0, p_prev)
+        p = ocp.parameters(x0[:2], x0[4], f_meas, self.gamma_reference)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
-            X_guess = ocp.rollout(x0, W_guess)
+            X_guess = ocp.rollout(x0, W_guess, p)
         sol, status, ok = None, "injected solver_failure fault", False
         if not np.all(np.isfinite(x0)) or not np.all(np.isfinite(f_meas)):
             status = "non-finite measurement"
         elif not any(a <= t < b for a, b in self.solver_failure_windows):
             try:
-                sol = self.solver.solve(x0, X_guess, W_guess, cold=not warm)
+                sol = self.solver.solve(x0, p, X_guess, W_guess, cold=not warm)
                 status = sol.status
                 ok = (sol.ok and bool(np.all(np.isfinite(sol.W)))
                       and bool(np.all(np.isfinite(sol.X))))
                 if ok:
                     # The plan for t_{k+1} starts at the predicted x_1; the last input repeats.
-                    X_next, W_next = getattr(self.solver, "shift", ocp.shift)(sol.X, sol.W)
+                    X_next, W_next = self.solver.shift(sol.X, sol.W, p)
             except Exception as e:  # a solver failure never crashes the simulation
                 status, ok = f"raised {type(e).__name__}: {e}", False
         reference = np.zeros(4)
@@ -193,7 +205,7 @@ class NmpcController(ControllerBase):
             if plan_left > 0:  # the last successful plan, shifted, while it lasts
                 u = np.clip(W_prev[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
                 timing_input = float(W_prev[0, 2])
-                X_next, W_next = ocp.shift(X_prev, W_prev)
+                X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds
                 v = np.nan_to_num(x_est[2:4], nan=0.0)
@@ -206,10 +218,10 @@ class NmpcController(ControllerBase):
                 reference[: ocp.nx - 4] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
-                "feedback_time": getattr(self.solver, "last_feedback_s", None),
-                "qp_path": getattr(self.solver, "last_qp_path", -1),
+                "feedback_time": self.solver.last_feedback_s,
+                "qp_path": self.solver.last_qp_path,
                 "timing_input": timing_input}  # v_k of (2.15), applied with u_k (plots)
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
         return u, reference, self._pack(ok, plan_left, X_next, W_next,
-                                        self._record_input(Y, u)), info
+                                        self._record_input(Y, u), p), info

@@ -2,7 +2,7 @@
 
 The same NMPC block and real-time iteration as ``controller.kind: nmpc``, on the problem
 without the admittance state (2.26, nx = 6) whose cost gains one residual row a node,
-sqrt(w_f) (F_d - f^_k) (ocp/problem.py, _force_rows): the predicted force from the measured
+sqrt(w_f) (F_d - f^_k) (ocp/cost.py, _force_rows): the predicted force from the measured
 one along the spring model. Position and force now compete in the cost, so the steady force
 is the trade-off of (3.25): F_d w_f k^_e k_e / (w_1 + w_f k^_e k_e) on a wall of stiffness
 k_e at the path, which is what the thesis avoids by making the admittance a constraint (4.41d).

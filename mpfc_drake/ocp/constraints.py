@@ -1,0 +1,41 @@
+"""The OCP's constraints besides the dynamics: boxes on the states at the nodes 1..N and on
+the inputs at the nodes 0..N-1 (4.41f, 4.41g); x_0 = the measured state (4.41b-d) is set per
+solve by the solvers. The virtual states' viability (at the path end, after a fallback) is
+PathFollowingOcp.viable_virtual_state (ocp/problem.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class OcpConstraints:
+    """x_lower <= x_k <= x_upper (k = 1..N), w_lower <= w_k <= w_upper (k = 0..N-1); units
+    of x: rad, rad/s, -, 1/s [, m, m/s], of w: N m, 1/s^2."""
+
+    def __init__(self, settings, with_admittance: bool):
+        s = settings
+        inf = np.inf
+        lo = [-s.q_bound[0], -s.q_bound[1], -s.v_bound[0], -s.v_bound[1],
+              s.theta_bounds[0], s.theta_dot_bounds[0]]
+        hi = [s.q_bound[0], s.q_bound[1], s.v_bound[0], s.v_bound[1],
+              s.theta_bounds[1], s.theta_dot_bounds[1]]
+        if with_admittance:
+            # gamma's bounds (4.41f) are kept by the admittance step's anti-windup
+            # (ocp/admittance_step.py): gamma does not depend on w, so as QP rows they could
+            # only make the QP infeasible (issue 18: a soft wall or lost contact drove every
+            # QP after the first failure infeasible).
+            lo += [-inf, -inf]
+            hi += [inf, inf]
+        self.x_lower, self.x_upper = np.array(lo), np.array(hi)
+        self.w_lower = np.array([-s.u_bound[0], -s.u_bound[1], s.theta_ddot_bounds[0]])
+        self.w_upper = np.array([s.u_bound[0], s.u_bound[1], s.theta_ddot_bounds[1]])
+        self.gamma_bounds = tuple(s.gamma_bounds)
+
+    def clip_input(self, w: np.ndarray) -> np.ndarray:
+        return np.clip(w, self.w_lower, self.w_upper)
+
+    def feasible(self, X: np.ndarray, W: np.ndarray, tol: float) -> bool:
+        """The boxes (4.41f, g) hold at a plan within ``tol``."""
+        in_x = np.all(X[1:] >= self.x_lower - tol) and np.all(X[1:] <= self.x_upper + tol)
+        in_w = np.all(W >= self.w_lower - tol) and np.all(W <= self.w_upper + tol)
+        return bool(in_x) and bool(in_w)
