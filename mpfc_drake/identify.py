@@ -28,7 +28,7 @@ from pathlib import Path as FsPath
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -151,10 +151,7 @@ def _simulate_press(scenario: Scenario, theta: float, knots: np.ndarray):
     ctx = sim.get_mutable_context()
     q0 = robot.inverse_kinematics(origin + e * knots[0, 1], scenario.robot.elbow)
     plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q0)
-    s = scenario.simulation
-    ResetIntegratorFromFlags(sim, s.integrator, s.max_step)
-    if not sim.get_integrator().get_fixed_step_mode():
-        sim.get_mutable_integrator().set_target_accuracy(s.accuracy)
+    ApplySimulatorConfig(scenario.simulation.simulator_config(), sim)
     sim.Initialize()
     steps = int(math.ceil(knots[-1, 0] / period))
     sim.AdvanceTo((steps + 1) * period)

@@ -40,7 +40,7 @@ class ControllerBase(LeafSystem):
     diagnostics: wall time of the update [s], solver success (1/0), cost, iterations,
     fallbacks so far, torque saturations so far, the feedback-phase time [s] (the latency
     from measurement to u for the real-time iteration; the whole update otherwise), and for
-    the real-time iteration how its QP was solved (ocp/rti.py QP_PATHS: 0 unconstrained,
+    the real-time iteration how its QP was solved (ocp/solution.py QP_PATHS: 0 unconstrained,
     1 warm active set, 2 library solver, 3 failed; -1 for other controllers), and the
     timing law's input v_k = theta''_k applied with u_k [1/s^2] (2.15) (NaN for controllers
     without a timing law).
