@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from mpfc_drake.config import Scenario
+from mpfc_drake.config import Scenario, check_scenario
 from mpfc_drake.metrics import exerted_force
 from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.environment import ContactLaw
@@ -71,7 +71,7 @@ def run_kinds(scenario: Scenario, kinds=("adaptive", "nominal", "zero_stiffness"
         s.admittance.kind = kind
         if kind == "zero_stiffness":
             s.admittance.stiffness = 0.0
-        s.validate()
+        check_scenario(s)
         result = simulate(s, duration)
         out[kind] = segment_metrics(result.log, s, result.parts.direction)
     return out

@@ -160,7 +160,7 @@ def test_limits_are_documented_constants():
     for name in ("MAX_HORIZON_STEPS", "MAX_INTEGRATOR_SUBSTEPS", "MIN_INTEGRATOR_STEP_S",
                  "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES"):
         assert getattr(config, name) > 0
-        assert f"\n{name} = " in Path(config.__file__).read_text()
+        assert f"\n{name} = " in Path(config.limits.__file__).read_text()
 
 
 # ----------------------------------------------------------------------------- outputs

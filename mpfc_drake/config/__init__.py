@@ -12,62 +12,31 @@ Modules: ``schema`` (the dataclasses), ``loader`` (YAML, ``yaml_load_typed``, ov
 shipped scenarios are). The limits below are their one source.
 """
 
-class ConfigError(ValueError):
-    """A scenario key has a value that is not allowed (one line: key and what is allowed)."""
-
-
-# ----------------------------------------------------------------------------- limits
-# Generous but finite bounds that keep a run's cost (wall time, memory) finite. Each is far
-# beyond the thesis's values (SPEC: delta 3..10 ms, N = 10, durations of a few seconds).
-
-MAX_DURATION_S = 3600.0
-"""Longest simulated time [s] (simulation.duration, --duration)."""
-MIN_NOISE_LIMIT_N = 2.0
-"""With an admittance the force noise std may reach max(F_d, this) [N]: 100 % noise at 2 N
-(the campaign's corner) holds the bounds; 100 N at 10 N drove |v| to 4.8 times its bound."""
-MIN_VELOCITY_CUTOFF_HZ = 50.0
-"""Lowest cut-off of the velocity estimator's low-pass [Hz]: at 20 Hz circle_force's |v|
-reached 1.4 times its bound and the force oscillated (2.9 N std); 1 Hz, 7 times."""
-MAX_SAMPLES = 1_000_000
-"""Most controller periods in a run (duration / period): the log holds one row each."""
-MIN_PERIOD_S = 1e-4
-"""Shortest controller period [s]."""
-MAX_PERIOD_S = 0.1
-"""Longest controller period [s]."""
-MAX_HORIZON_STEPS = 50
-"""Most shooting intervals N (the solve cost grows with N; N = 333 took 9.6 s a step)."""
-MAX_INTEGRATOR_SUBSTEPS = 20
-"""Most RK4 steps per shooting interval in the OCP's prediction."""
-MAX_SOLVER_ITERATIONS = 1000
-"""Largest controller.max_iterations (a cold start gets 10x)."""
-MIN_INTEGRATOR_STEP_S = 1e-5
-"""Smallest simulation.max_step and non-zero simulation.plant_time_step [s]."""
-MIN_ACCURACY = 1e-9
-"""Tightest integrator target accuracy (simulation.accuracy); the loosest is 0.1."""
-MAX_DELAY_STEPS = 1000
-"""Longest force-sensor delay [controller periods]; it must also be shorter than the run."""
-MAX_STIFFNESS_N_PER_M = 1e8
-"""Stiffest environment (stiffness, stiffness_table, assumed stiffness) [N/m]."""
-MAX_DAMPING = 1e4
-"""Largest environment damping [N s/m] (spring) or Hunt-Crossley alpha2 [s/m]."""
-MIN_SMOOTHING_VELOCITY = 1e-5
-"""Smallest tanh smoothing velocity of friction [m/s or rad/s] (smaller: a stiff ODE)."""
-MAX_ABS_VALUE = 1e12
-"""Largest magnitude of any number in a scenario (the largest shipped weight is 5e10)."""
-MAX_LIST_LENGTH = 10_000
-"""Most entries of any list (spline points, depth / stiffness tables)."""
-MAX_NOISE_STD_N = 1e3
-"""Largest force-sensor noise standard deviation [N] (the thesis's: 2 N, Fig. 5.12)."""
-DISCRETE_CONTACT_MASS_KG = 1.0
-"""Smallest effective tool mass [kg] of the stability rule of a discrete plant against a
-compliant environment (its force is applied explicitly once per plant step):
-plant_time_step * sqrt(k_max / m) <= 1, a margin of 2 on the explicit limit."""
-MAX_SEED = 2**32 - 1
-"""Largest force_sensor.seed (seeds are 0 .. 2**32 - 1)."""
-
-# The submodules import ConfigError and the limits above from this package.
-from mpfc_drake.config.checks import check_scenario  # noqa: E402
-from mpfc_drake.config.loader import (  # noqa: E402
+from mpfc_drake.config.checks import check_scenario
+from mpfc_drake.config.limits import (
+    DISCRETE_CONTACT_MASS_KG,
+    MAX_ABS_VALUE,
+    MAX_DAMPING,
+    MAX_DELAY_STEPS,
+    MAX_DURATION_S,
+    MAX_HORIZON_STEPS,
+    MAX_INTEGRATOR_SUBSTEPS,
+    MAX_LIST_LENGTH,
+    MAX_NOISE_STD_N,
+    MAX_PERIOD_S,
+    MAX_SAMPLES,
+    MAX_SEED,
+    MAX_SOLVER_ITERATIONS,
+    MAX_STIFFNESS_N_PER_M,
+    MIN_ACCURACY,
+    MIN_INTEGRATOR_STEP_S,
+    MIN_NOISE_LIMIT_N,
+    MIN_PERIOD_S,
+    MIN_SMOOTHING_VELOCITY,
+    MIN_VELOCITY_CUTOFF_HZ,
+    ConfigError,
+)
+from mpfc_drake.config.loader import (
     dump_scenario,
     load_scenario,
     load_typed,
@@ -76,8 +45,8 @@ from mpfc_drake.config.loader import (  # noqa: E402
     scenario_from_dict,
     set_duration,
 )
-from mpfc_drake.config.scenario_files import resolve_scenario_path, scenario_names  # noqa: E402
-from mpfc_drake.config.schema import (  # noqa: E402
+from mpfc_drake.config.scenario_files import resolve_scenario_path, scenario_names
+from mpfc_drake.config.schema import (
     CONTROLLER_KINDS,
     FAULT_KINDS,
     INTEGRATORS,
@@ -102,4 +71,24 @@ __all__ = [
     "VelocityEstimatorConfig", "check_scenario", "dump_scenario", "load_scenario", "load_typed",
     "load_yaml", "parse_override", "resolve_scenario_path", "scenario_from_dict",
     "scenario_names", "set_duration",
+    "MAX_DURATION_S",
+    "MIN_NOISE_LIMIT_N",
+    "MIN_VELOCITY_CUTOFF_HZ",
+    "MAX_SAMPLES",
+    "MIN_PERIOD_S",
+    "MAX_PERIOD_S",
+    "MAX_HORIZON_STEPS",
+    "MAX_INTEGRATOR_SUBSTEPS",
+    "MAX_SOLVER_ITERATIONS",
+    "MIN_INTEGRATOR_STEP_S",
+    "MIN_ACCURACY",
+    "MAX_DELAY_STEPS",
+    "MAX_STIFFNESS_N_PER_M",
+    "MAX_DAMPING",
+    "MIN_SMOOTHING_VELOCITY",
+    "MAX_ABS_VALUE",
+    "MAX_LIST_LENGTH",
+    "MAX_NOISE_STD_N",
+    "DISCRETE_CONTACT_MASS_KG",
+    "MAX_SEED",
 ]

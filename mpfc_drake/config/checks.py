@@ -9,7 +9,7 @@ import dataclasses
 import math
 from typing import Any
 
-from mpfc_drake.config import (
+from mpfc_drake.config.limits import (
     DISCRETE_CONTACT_MASS_KG,
     MAX_ABS_VALUE,
     MAX_DAMPING,

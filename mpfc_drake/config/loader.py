@@ -18,8 +18,8 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from mpfc_drake.config import MAX_DURATION_S, ConfigError
-from mpfc_drake.config.checks import require
+from mpfc_drake.config.checks import check_scenario, require
+from mpfc_drake.config.limits import MAX_DURATION_S, ConfigError
 from mpfc_drake.config.scenario_files import resolve_scenario_path
 from mpfc_drake.config.schema import Scenario
 
@@ -209,7 +209,7 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
         if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
         scenario = load_typed(Scenario, _nested(key, value), defaults=scenario)
-    scenario.validate()
+    check_scenario(scenario)
     return scenario
 
 
@@ -242,7 +242,7 @@ def set_duration(scenario: Scenario, duration: float | None, key: str = "--durat
     require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
              f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
     scenario.simulation.duration = float(duration)
-    scenario.validate()
+    check_scenario(scenario)
 
 
 def dump_scenario(scenario: Scenario) -> str:

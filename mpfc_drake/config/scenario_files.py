@@ -3,7 +3,7 @@
 from pathlib import Path as FsPath
 
 from mpfc_drake import DIAGRAMS_DIR
-from mpfc_drake.config import ConfigError
+from mpfc_drake.config.limits import ConfigError
 
 
 def scenario_names() -> list[str]:

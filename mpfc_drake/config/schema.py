@@ -335,12 +335,6 @@ class Scenario:
     faults: list[FaultConfig] = field(default_factory=list)
     """Faults injected into the run (FaultConfig)."""
 
-    def validate(self) -> None:
-        """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
-        from mpfc_drake.config.checks import check_scenario
-
-        check_scenario(self)
-
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults of one kind."""
         return [f.window for f in self.faults if f.kind == kind]
