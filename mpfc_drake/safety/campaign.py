@@ -156,6 +156,7 @@ def run_campaign(
     horizons: tuple[int, int] = (1, 10),
     seed: int = 0,
     avoid=None,
+    keep_in_last_only: bool = False,
 ) -> list[CampaignRow]:
     """Closed loops from random truly safe starts to random goals; horizons drawn uniformly."""
     rng = np.random.default_rng(seed)
@@ -166,7 +167,10 @@ def run_campaign(
     rows = []
     for i, ((x0, goal), n_h) in enumerate(zip(pairs, hz, strict=True)):
         mpc = cache.setdefault(
-            int(n_h), CollisionFreeMpc(problem, avoid, int(n_h), keep_in=keep_in)
+            int(n_h),
+            CollisionFreeMpc(
+                problem, avoid, int(n_h), keep_in=keep_in, keep_in_last_only=keep_in_last_only
+            ),
         )
         res = simulate(mpc, x0, goal, steps)
         rows.append(

@@ -121,23 +121,34 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exact_constraints(problem, exact: ExactInevitableResult):
+    """``(avoid, keep_in, last_only)`` of the exact MPC.
+
+    C keeps off S by the margin already: no separate big-M for S. A product set (4-state robot,
+    ~100 pieces) is imposed on ``x(N)`` only and ``x(1..N-1)`` avoid S (see ``mpc.py``).
+    """
+    if exact.stop_reason == "product":
+        return [problem.obstacle], exact.safe, True
+    return [], exact.safe, False
+
+
 def mpc_constraints(problem, method: str, no_inevitable: bool, max_iter: int = 200):
-    """``(avoid, keep_in)`` of the MPC: S only, S and every X^k (thesis), or stay in C (exact)."""
+    """``(avoid, keep_in, last_only)``: S only, S and every X^k (thesis), or stay in C (exact)."""
     if no_inevitable:
-        return [problem.obstacle], None
+        return [problem.obstacle], None, False
     res = compute(problem, method, max_iter=max_iter)
-    if method == "exact":  # C keeps off S by the margin already: no separate big-M for S
-        return [], res.safe
-    return [problem.obstacle, *res.sets], None
+    if method == "exact":
+        return _exact_constraints(problem, res)
+    return [problem.obstacle, *res.sets], None, False
 
 
 def constraints_for(problem, method: str, no_inevitable: bool, max_iter: int = 200):
-    """``(avoid, keep_in, is_safe)``; ``is_safe`` (the exact set's) picks the campaign's goals."""
+    """``(avoid, keep_in, last_only, is_safe)``; ``is_safe`` (exact set's) picks the goals."""
     exact = compute(problem, "exact", max_iter=max_iter)
     if no_inevitable:
-        return [problem.obstacle], None, exact.is_safe
+        return [problem.obstacle], None, False, exact.is_safe
     if method == "exact":
-        return [], exact.safe, exact.is_safe
+        return (*_exact_constraints(problem, exact), exact.is_safe)
     return (*mpc_constraints(problem, method, False, max_iter), exact.is_safe)
 
 
@@ -160,13 +171,17 @@ def cmd_mpc(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
-        avoid, keep_in = mpc_constraints(problem, args.method, args.no_inevitable, args.max_iter)
+        avoid, keep_in, last_only = mpc_constraints(
+            problem, args.method, args.no_inevitable, args.max_iter
+        )
     except SetTooComplexError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     if keep_in is not None and not any(p.PointInSet(x0, 1e-9) for p in keep_in):
         print("note: --x0 lies in the inevitable set: no input avoids S and X's bounds for ever")
-    mpc = CollisionFreeMpc(problem, avoid, args.horizon, weights, keep_in=keep_in)
+    mpc = CollisionFreeMpc(
+        problem, avoid, args.horizon, weights, keep_in=keep_in, keep_in_last_only=last_only
+    )
     res = simulate(mpc, x0, goal, args.steps)
     buf = io.BytesIO()
     np.savez(buf, x=res.x, u=res.u, feasible=res.feasible)
@@ -200,7 +215,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
-        avoid, keep_in, is_safe = constraints_for(
+        avoid, keep_in, last_only, is_safe = constraints_for(
             problem, args.method, args.no_inevitable, args.max_iter
         )
     except SetTooComplexError as exc:
@@ -215,6 +230,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         horizons=(args.min_horizon, args.max_horizon),
         seed=args.seed,
         avoid=avoid,
+        keep_in_last_only=last_only,
     )
     out = Path(args.out)
     atomic_write(out / "campaign.csv", to_csv(rows).encode())

@@ -23,6 +23,7 @@ import numpy as np
 from pydrake.geometry.optimization import HPolyhedron
 
 from mpfc_drake.safety import polytopes as pt
+from mpfc_drake.safety import product
 
 
 @dataclass(frozen=True)
@@ -141,26 +142,19 @@ def obstacle_complement(problem: LinearSafetyProblem, margin: float = MARGIN) ->
     return pt.prune(pieces)
 
 
-def exact_inevitable_set(
+def maximal_invariant(
     problem: LinearSafetyProblem,
+    pieces: list[HPolyhedron],
     max_iter: int = 200,
-    margin: float = MARGIN,
     max_pieces: int = MAX_PIECES,
-) -> ExactInevitableResult:
-    """Exact inevitable set as the complement of the maximal controlled-invariant set.
+) -> tuple[list[HPolyhedron], int, str]:
+    """Maximal controlled-invariant subset of ``∪ pieces``: ``(pieces, iterations, stop_reason)``.
 
-    ``C_0 = X \\ S`` (pieces of :func:`obstacle_complement`), and on unions of polytopes
-
-        C_{k+1} = C_k ∩ Pre(C_k),   Pre(∪_l Q_l) = ∪_l {x : ∃ u ∈ U, A x + B u ∈ Q_l}
-
-    (the existential pre-set distributes over the union; each ``Pre(Q_l)`` is a projection by
-    Fourier-Motzkin). The sequence is nested; it stops when ``C_k ⊆ Pre(C_k)``, i.e. ``C_k`` is
-    controlled invariant, hence equal to the maximal one. A state outside ``C`` reaches ``S`` or
-    leaves ``X`` for every input sequence; a state in ``C`` has an input keeping it in ``C``.
-    Raises :class:`SetTooComplexError` when ``C_k`` needs more than ``max_pieces`` pieces.
+    ``C_{k+1} = C_k ∩ Pre(C_k)``, ``Pre(∪_l Q_l) = ∪_l {x : ∃ u ∈ U, A x + B u ∈ Q_l}`` (the
+    existential pre-set distributes over the union); stops when ``C_k ⊆ Pre(C_k)``.
     """
     a, b, lo, hi = problem.A, problem.B, problem.u_lower, problem.u_upper
-    safe = obstacle_complement(problem, margin)
+    safe = pieces
     stop = "max_iter"
     k = 0
     for k in range(1, max_iter + 1):
@@ -181,9 +175,55 @@ def exact_inevitable_set(
         if not safe:
             stop = "empty"
             break
+    return safe, k, stop
+
+
+def exact_inevitable_set(
+    problem: LinearSafetyProblem,
+    max_iter: int = 200,
+    margin: float = MARGIN,
+    max_pieces: int = MAX_PIECES,
+) -> ExactInevitableResult:
+    """Exact inevitable set as the complement of the maximal controlled-invariant set.
+
+    ``C_0 = X \\ S`` (pieces of :func:`obstacle_complement`), then :func:`maximal_invariant`
+    (each ``Pre(Q_l)`` by vertex sums or Fourier-Motzkin). The sequence is nested and stops when
+    ``C_k`` is controlled invariant, hence equal to the maximal one. A state outside ``C`` reaches
+    ``S`` or leaves ``X`` for every input sequence; a state in ``C`` has an input keeping it in
+    ``C``. Two decoupled subsystems with a product obstacle (the 4-state robot) are composed from
+    their own sets by :mod:`~mpfc_drake.safety.product` (``stop_reason`` "product").
+    Raises :class:`SetTooComplexError` when ``C_k`` needs more than ``max_pieces`` pieces.
+    """
+    sp = product.split(problem)
+    if sp is not None:
+        return _product_result(problem, sp, max_iter, margin, max_pieces)
+    safe, k, stop = maximal_invariant(
+        problem, obstacle_complement(problem, margin), max_iter, max_pieces
+    )
     sets = pt.difference(problem.state_set, safe)
     hull = pt.convex_hull(sets) if sets else None
     return ExactInevitableResult(safe=safe, sets=sets, iterations=k, stop_reason=stop, hull=hull)
+
+
+def _product_result(problem, sp, max_iter, margin, max_pieces) -> ExactInevitableResult:
+    """:func:`exact_inevitable_set` of two decoupled subsystems (see :mod:`.product`)."""
+    factors = []
+    for i in (0, 1):
+        sub = product.subproblem(problem, sp, i)
+        viable, _, _ = maximal_invariant(sub, [sub.state_set], max_iter, max_pieces)
+        factors.append(
+            product.FactorSets(
+                viable=viable,
+                safe=exact_inevitable_set(sub, max_iter, margin, max_pieces).safe,
+                free=obstacle_complement(sub, margin),
+            )
+        )
+    safe, steps = product.product_safe_set(problem, sp, tuple(factors), max_iter)
+    sets = pt.difference(problem.state_set, safe)
+    hull = pt.convex_hull(sets) if sets else None
+    return ExactInevitableResult(
+        safe=safe, sets=sets, iterations=max(steps), stop_reason="product", hull=hull
+    )
 
 
 METHODS = ("exact", "thesis")

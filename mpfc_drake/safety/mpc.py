@@ -24,10 +24,17 @@ Staying in a union of polytopes ``C = ∪_i C_i`` (the safe set of
 ``x(0)`` with a feasible plan the shifted plan extended by an input that keeps ``x(N)`` in ``C``
 is feasible at the next step: the MPC is recursively feasible for every horizon ``N >= 1``.
 
+With ``keep_in_last_only`` only ``x(N) ∈ C`` is imposed and ``x(1..N-1)`` avoid ``S`` (pass
+``avoid=[S]``): still recursively feasible (the shifted plan ends in ``C`` again, being invariant)
+and safe (every ``x(k)`` can reach ``C`` off ``S``), with ``|pieces|`` instead of ``N |pieces|``
+binaries; used for the 4-state robot's ~100 pieces.
+
 Goal tracking: ``N`` constrained steps are followed by a *tail* of ``T`` steps on which only
 ``X``, ``U`` and the dynamics hold (no binaries): it is an LP terminal cost, the obstacle-free
-cost-to-go of ``x(N)``. Without it a short horizon stalls (with ``N = 1`` the position cost does
-not depend on ``u(0)`` at all), which is why the former default stopped at 0.686 m.
+cost-to-go of ``x(N)``; the tail's last state error counts ``REST_STEPS`` more steps (held at
+rest), so that a slow axis (link 2, ``B = 0.0016``) does not find standing still cheaper than
+a move that outlasts the tail. Without the tail a short horizon stalls (with ``N = 1`` the
+position cost does not depend on ``u(0)`` at all): the former default stopped at 0.686 m.
 
 Numerics: HiGHS's presolve has declared a feasible step infeasible when ``x(0)`` lies 2e-7 inside
 ``C`` (campaign run 186 of link 1); a step reported infeasible is therefore solved once more
@@ -56,6 +63,8 @@ EPS = 1e-5
 
 #: Steps of the obstacle-free LP tail that acts as terminal cost (2.5 s at 0.05 s).
 TAIL = 50
+#: Extra steps [-] for which the tail's last state error is counted (a 5 s rest phase at 0.05 s).
+REST_STEPS = 100
 
 
 @dataclass
@@ -110,10 +119,13 @@ class CollisionFreeMpc:
         input_weight: float = 1e-3,
         keep_in: Sequence[HPolyhedron] | None = None,
         tail: int = TAIL,
+        rest_steps: int = REST_STEPS,
+        keep_in_last_only: bool = False,
     ) -> None:
         self.p, self.avoid, self.horizon = problem, list(avoid), int(horizon)
         self.keep_in = list(keep_in) if keep_in else []
-        self.tail = int(tail)
+        self.keep_in_last_only = bool(keep_in_last_only)
+        self.tail, self.rest_steps = int(tail), int(rest_steps)
         self.n, self.m = problem.B.shape
         self.w = np.ones(self.n) if weights is None else np.asarray(weights, float)
         self.r = float(input_weight)
@@ -126,10 +138,11 @@ class CollisionFreeMpc:
         nu, nx = tt * m, tt * n
         rows = [len(poly.b()) for poly in self.avoid]
         n_keep = len(self.keep_in)
-        nb = hz * (sum(rows) + n_keep)
+        keep_steps = [hz - 1] if self.keep_in_last_only else list(range(hz))
+        nb = hz * sum(rows) + len(keep_steps) * n_keep
         # variables z = [u (tt m), x(1..tt) (tt n), t_x (tt n), t_u (tt m), b (nb)]
         self.nvar = 2 * (nu + nx) + nb
-        i_x, i_tx, i_tu, i_b = nu, nu + nx, 2 * nu + nx, 2 * (nu + nx)
+        i_x, i_tx, i_tu, i_b = nu, nu + nx, nu + 2 * nx, 2 * (nu + nx)
         eye_x = np.eye(nx)
         # (6.15b): x(k+1) - A x(k) - B u(k) = 0 (k >= 1); x(1) - B u(0) = A x0
         dyn = np.zeros((nx, self.nvar))
@@ -155,8 +168,8 @@ class CollisionFreeMpc:
                 blocks.append(blk)
                 rhs.append(np.append(g, r - 1.0))
                 col += r
-        # x(k) ∈ ∪_i keep_in[i] for k = 1..hz (one binary per piece, exactly one selected)
-        for k in range(hz):
+        # x(k) ∈ ∪_i keep_in[i] for k = 1..hz or k = hz only (one binary per piece, one selected)
+        for k in keep_steps:
             sel = np.zeros((2, self.nvar))
             for piece in self.keep_in:
                 g_mat, g = piece.A(), piece.b()
@@ -176,6 +189,7 @@ class CollisionFreeMpc:
         self._bm_ub = np.concatenate(rhs) if rhs else np.zeros(0)
         self._cost = np.zeros(self.nvar)
         self._cost[i_tx : i_tx + nx] = np.tile(self.w, tt)  # (6.14a), J_k
+        self._cost[i_tx + nx - n : i_tx + nx] *= 1 + self.rest_steps  # held at rest afterwards
         self._cost[i_tu : i_tu + nu] = self.r
         lo = np.concatenate(
             [np.tile(p.u_lower, tt), np.tile(p.x_lower, tt), np.zeros(nx + nu + nb)]
