@@ -15,11 +15,20 @@ import time
 
 import numpy as np
 
+from mpfc_drake import DIAGRAMS_DIR
 from mpfc_drake.safety import example_6_1 as ex
+from mpfc_drake.safety.cli import _exact_constraints
+from mpfc_drake.safety.config import load_problem
 from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set
 from mpfc_drake.safety.mpc import CollisionFreeMpc
 
-CASES = {"link 1": (1, [0.6, 0.2], [0.86, 0.0]), "link 2": (2, [0.55, 0.1], [0.69, 0.0])}
+ROBOT = DIAGRAMS_DIR / "safety" / "example_6_1.yaml"
+CASES = {
+    "link 1": (1, [0.6, 0.2], [0.86, 0.0]),
+    "link 2": (2, [0.55, 0.1], [0.69, 0.0]),
+    # 4-state robot: link 1 crosses its band while link 2 waits in front of its own
+    "4-state robot": (0, [0.6, 0.1, 0.6, 0.1], [0.8, 0.0, 0.55, 0.0]),
+}
 
 
 def _timed(fn, reps: int):
@@ -38,23 +47,24 @@ def main() -> None:
     ap.add_argument("--horizons", type=int, nargs="+", default=[1, 5, 10])
     args = ap.parse_args()
     for name, (link, x0, goal) in CASES.items():
-        prob = ex.link_problem(link)
+        prob = ex.link_problem(link) if link else load_problem(ROBOT)
         t_exact, exact = _timed(lambda p=prob: exact_inevitable_set(p), args.reps)
         t_thesis, _ = _timed(lambda p=prob: inevitable_set(p), args.reps)
         print(
             f"{name}: exact set {t_exact:.2f} s ({exact.iterations} iterations, "
-            f"{len(exact.safe)} safe / {len(exact.sets)} inevitable pieces), "
+            f"{len(exact.safe)} safe pieces), "
             f"thesis (6.9) {t_thesis:.2f} s"
         )
         for hz in args.horizons:
-            mpc = CollisionFreeMpc(prob, [], hz, keep_in=exact.safe)
+            avoid, keep_in, last_only = _exact_constraints(prob, exact)
+            mpc = CollisionFreeMpc(prob, avoid, hz, keep_in=keep_in, keep_in_last_only=last_only)
             x = np.asarray(x0, float)
             times = []
             for _ in range(args.steps):
                 t0 = time.perf_counter()
                 sol = mpc.solve(x, np.asarray(goal, float))
                 times.append(time.perf_counter() - t0)
-                u = sol[0][0] if sol is not None else np.zeros(1)
+                u = sol[0][0] if sol is not None else np.zeros(prob.B.shape[1])
                 x = prob.A @ x + prob.B @ u  # (6.1)
             ms = 1e3 * np.asarray(times)
             print(

@@ -2,8 +2,8 @@
 
     mpfc-drake safety inevitable PROBLEM.yaml [--method exact|thesis] --out DIR
         -> DIR/inevitable.json {"method", "sets": [{"A", "b"}, ...], "hull": {"A", "b"},
-           "iterations": k, "stop_reason": ...} (+ "safe_sets" for the exact method) and
-           DIR/inevitable.png for 2-D problems.
+           "iterations": k, "stop_reason": ...} (+ "safe_sets" for the exact method; for a
+           "product" set "sets" and "hull" are null) and DIR/inevitable.png for 2-D problems.
     mpfc-drake safety mpc PROBLEM.yaml --x0 "[...]" --goal "[...]" --horizon H --steps N
                           [--method exact|thesis] [--no-inevitable] [--weights "[...]"] --out DIR
         -> DIR/mpc.npz with x (N+1, n), u (N, m), feasible (N,) booleans.
@@ -91,10 +91,13 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     out = Path(args.out)
+    # a product set (4-state robot, ~100 safe pieces) has a complement of >10^4 convex pieces:
+    # it is given by safe_sets only ("sets": null, the inevitable set is X minus their union)
+    listed = res.stop_reason != "product"
     doc = {
         "method": args.method,
-        "sets": [_poly_json(p) for p in res.sets],
-        "hull": _poly_json(res.hull) if res.hull is not None else None,
+        "sets": [_poly_json(p) for p in res.sets] if listed else None,
+        "hull": _poly_json(res.hull) if listed and res.hull is not None else None,
         "iterations": res.iterations,
         "stop_reason": res.stop_reason,
     }
@@ -114,8 +117,9 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
     atomic_write(out / "inevitable.json", json.dumps(doc, indent=1).encode())
     if png is not None:
         atomic_write(out / "inevitable.png", png)
+    count = f"{len(res.sets)} inevitable sets" if listed else f"{len(res.safe)} safe sets"
     print(
-        f"{len(res.sets)} inevitable sets ({args.method}, {res.iterations} iterations, "
+        f"{count} ({args.method}, {res.iterations} iterations, "
         f"{res.stop_reason}); wrote {out / 'inevitable.json'}"
     )
     return 0

@@ -112,15 +112,31 @@ class SetTooComplexError(RuntimeError):
 class ExactInevitableResult:
     """Maximal controlled-invariant subset ``C`` of ``X \\ S`` and its complement in ``X``.
 
-    ``safe`` are closed convex pieces with ``C = ∪ safe``; ``sets`` are closed convex pieces whose
-    union is the closure of the inevitable set ``X \\ C``. ``iterations`` counts the pre-set steps.
+    ``safe`` are closed convex pieces with ``C = ∪ safe``; ``sets`` (computed on first use, by
+    polytope differences) are closed convex pieces whose union is the closure of the inevitable
+    set ``X \\ C``. ``iterations`` counts the pre-set steps.
     """
 
     safe: list[HPolyhedron]
-    sets: list[HPolyhedron]
     iterations: int
     stop_reason: str
-    hull: HPolyhedron | None = None
+    state_set: HPolyhedron
+    _sets: list[HPolyhedron] | None = field(default=None, repr=False)
+    _hull: list[HPolyhedron] = field(default_factory=list, repr=False)
+
+    @property
+    def sets(self) -> list[HPolyhedron]:
+        """Pieces of the closed inevitable set ``X \\ C``."""
+        if self._sets is None:
+            self._sets = pt.difference(self.state_set, self.safe)
+        return self._sets
+
+    @property
+    def hull(self) -> HPolyhedron | None:
+        """``conv(X \\ C)`` (``None`` if ``C = X``)."""
+        if not self._hull and self.sets:
+            self._hull.append(pt.convex_hull(self.sets))
+        return self._hull[0] if self._hull else None
 
     def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool:
         """True iff ``x`` is *not* in the safe set ``C`` (collision or leaving X inevitable)."""
@@ -200,9 +216,7 @@ def exact_inevitable_set(
     safe, k, stop = maximal_invariant(
         problem, obstacle_complement(problem, margin), max_iter, max_pieces
     )
-    sets = pt.difference(problem.state_set, safe)
-    hull = pt.convex_hull(sets) if sets else None
-    return ExactInevitableResult(safe=safe, sets=sets, iterations=k, stop_reason=stop, hull=hull)
+    return ExactInevitableResult(safe, k, stop, problem.state_set)
 
 
 def _product_result(problem, sp, max_iter, margin, max_pieces) -> ExactInevitableResult:
@@ -219,11 +233,7 @@ def _product_result(problem, sp, max_iter, margin, max_pieces) -> ExactInevitabl
             )
         )
     safe, steps = product.product_safe_set(problem, sp, tuple(factors), max_iter)
-    sets = pt.difference(problem.state_set, safe)
-    hull = pt.convex_hull(sets) if sets else None
-    return ExactInevitableResult(
-        safe=safe, sets=sets, iterations=max(steps), stop_reason="product", hull=hull
-    )
+    return ExactInevitableResult(safe, max(steps), "product", problem.state_set)
 
 
 METHODS = ("exact", "thesis")

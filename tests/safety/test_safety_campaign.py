@@ -38,7 +38,9 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["example_6_1_link1.yaml", "example_6_1_link2.yaml"])
+@pytest.mark.parametrize(
+    "name", ["example_6_1_link1.yaml", "example_6_1_link2.yaml", "example_6_1.yaml"]
+)
 def test_campaign_200_runs_never_infeasible_collides_or_leaves_x(tmp_path, name):
     argv = ["safety", "campaign", str(YAML / name), "--runs", "200", "--out", str(tmp_path)]
     assert _run(argv) == 0

@@ -60,3 +60,27 @@ def test_default_weights_reach_a_goal_outside_the_set(link1):
         assert exact.is_safe(goal)
         run = simulate(CollisionFreeMpc(prob, [], 3, keep_in=exact.safe), x0, goal, 80)
         assert run.feasible.all() and np.max(np.abs(run.x[-1] - goal)) < 1e-3
+
+
+# link 2 (gain 0.0016): cases the 50-step tail used to miss at short horizons (campaign seed 0)
+LINK2_CASES = (([0.633, 0.016], [0.52, 0.0]), ([0.596, -0.153], [0.609, 0.0]))
+
+
+def test_link2_reaches_its_goal_with_horizon_one(link_sets):
+    prob, exact, _ = link_sets[2]
+    x0, goal = LINK2_CASES[0]
+    run = simulate(CollisionFreeMpc(prob, [], 1, keep_in=exact.safe), x0, goal, 100)
+    assert run.feasible.all() and np.max(np.abs(run.x[-1] - goal)) < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("horizon", range(1, 11))
+def test_goals_outside_the_set_are_reached_at_every_horizon(link_sets, horizon):
+    cases = {1: (([0.55, 0.0], [0.68, 0.0]), ([0.95, -0.1], [0.80, 0.0])), 2: LINK2_CASES}
+    for link, pairs in cases.items():
+        prob, exact, _ = link_sets[link]
+        mpc = CollisionFreeMpc(prob, [], horizon, keep_in=exact.safe)
+        for x0, goal in pairs:
+            assert exact.is_safe(goal)
+            run = simulate(mpc, x0, goal, 100)
+            assert run.feasible.all() and np.max(np.abs(run.x[-1] - goal)) < 1e-3

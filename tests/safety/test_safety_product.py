@@ -76,7 +76,7 @@ def test_mpc_in_the_product_set_is_feasible_safe_and_reaches_the_goal(robot):
     x0 = np.array([0.6, 0.1, 0.6, 0.1])  # link 1 below its band, link 2 in front of its band
     goal = np.array([0.8, 0.0, 0.55, 0.0])  # link 1 above the band: it must pass while 2 waits
     assert exact.is_safe(x0) and exact.is_safe(goal)
-    for horizon in (1, 4, 10):
+    for horizon in range(1, 11):
         mpc = CollisionFreeMpc(
             prob, [prob.obstacle], horizon, keep_in=exact.safe, keep_in_last_only=True
         )
@@ -84,3 +84,26 @@ def test_mpc_in_the_product_set_is_feasible_safe_and_reaches_the_goal(robot):
         assert run.feasible.all() and run.collisions(prob.obstacle) == 0
         assert run.outside(prob.x_lower, prob.x_upper) == 0
         assert np.max(np.abs(run.x[-1] - goal)) < 1e-3
+
+
+@pytest.mark.slow
+def test_cli_writes_the_product_set_as_safe_sets(tmp_path):
+    import argparse
+    import json
+
+    from mpfc_drake.safety.cli import add_safety_parser
+
+    parser = argparse.ArgumentParser(prog="mpfc-drake")
+    add_safety_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["safety", "inevitable", str(ROBOT), "--out", str(tmp_path)])
+    assert args.func(args) == 0
+    doc = json.loads((tmp_path / "inevitable.json").read_text())
+    assert doc["stop_reason"] == "product" and doc["sets"] is None
+    safe = [(np.asarray(s["A"]), np.asarray(s["b"])) for s in doc["safe_sets"]]
+    assert all(a.shape[1] == 4 for a, _ in safe)
+
+    def in_c(x):
+        return any(np.all(a @ x <= b + 1e-9) for a, b in safe)
+
+    # link 1 inside its band is safe while link 2 can keep out of its own, not when 2 cannot
+    assert in_c([0.72, 0.0, 0.6, 0.0]) and not in_c([0.72, 0.0, 0.69, 0.2])
