@@ -6,6 +6,7 @@ MILP solve (scipy/HiGHS) per closed-loop step for several horizons, from a fixed
 goal beyond the obstacle (the MPC waits in front of it, so binaries stay active).
 
     python benchmarks/bench_safety.py [--reps 3] [--steps 100] [--horizons 1 5 10]
+                                      [--cases "link 1" "link 2" "4-state robot"]
 """
 
 from __future__ import annotations
@@ -45,8 +46,10 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--horizons", type=int, nargs="+", default=[1, 5, 10])
+    ap.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     args = ap.parse_args()
-    for name, (link, x0, goal) in CASES.items():
+    for name in args.cases:
+        link, x0, goal = CASES[name]
         prob = ex.link_problem(link) if link else load_problem(ROBOT)
         t_exact, exact = _timed(lambda p=prob: exact_inevitable_set(p), args.reps)
         t_thesis, _ = _timed(lambda p=prob: inevitable_set(p), args.reps)

@@ -91,8 +91,8 @@ def cmd_inevitable(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     out = Path(args.out)
-    # a product set (4-state robot, ~100 safe pieces) has a complement of >10^4 convex pieces:
-    # it is given by safe_sets only ("sets": null, the inevitable set is X minus their union)
+    # a product set (4-state robot, 104 safe pieces) has too many complement pieces to list
+    # (one subtraction already gives 99): safe_sets only, "sets": null (X minus their union)
     listed = res.stop_reason != "product"
     doc = {
         "method": args.method,

@@ -39,13 +39,15 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "name", ["example_6_1_link1.yaml", "example_6_1_link2.yaml", "example_6_1.yaml"]
+    ("name", "runs"),
+    [("example_6_1_link1.yaml", 200), ("example_6_1_link2.yaml", 200), ("example_6_1.yaml", 20)],
 )
-def test_campaign_200_runs_never_infeasible_collides_or_leaves_x(tmp_path, name):
-    argv = ["safety", "campaign", str(YAML / name), "--runs", "200", "--out", str(tmp_path)]
+def test_campaign_never_infeasible_collides_or_leaves_x(tmp_path, name, runs):
+    # the 4-state robot's MILP takes ~0.2 s per step: 20 runs (~25 min here), not 200
+    argv = ["safety", "campaign", str(YAML / name), "--runs", str(runs), "--out", str(tmp_path)]
     assert _run(argv) == 0
     rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
-    assert len(rows) == 200
+    assert len(rows) == runs
     for key in ("infeasible_steps", "obstacle_samples", "outside_samples"):
         assert sum(int(r[key]) for r in rows) == 0
 
