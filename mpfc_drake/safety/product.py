@@ -85,8 +85,6 @@ def split(problem, tol: float = 1e-12) -> Split | None:
 
 def subproblem(problem, sp: Split, i: int):
     """Subsystem ``i`` with its factor ``S_i`` of the obstacle (``X_i`` if ``S`` ignores it)."""
-    from mpfc_drake.safety.inevitable import LinearSafetyProblem
-
     xs, us = sp.states[i], sp.inputs[i]
     s = pt.normalized(problem.obstacle)
     rows = np.all(np.abs(s.A()[:, np.setdiff1d(np.arange(problem.A.shape[0]), xs)]) <= 1e-12, 1)
@@ -94,7 +92,7 @@ def subproblem(problem, sp: Split, i: int):
     obstacle = x_box
     if np.any(rows):
         obstacle = pt.reduce(HPolyhedron(s.A()[rows][:, xs], s.b()[rows]).Intersection(x_box))
-    return LinearSafetyProblem(
+    return type(problem)(  # a LinearSafetyProblem (inevitable.py imports this module)
         problem.A[np.ix_(xs, xs)],
         problem.B[np.ix_(xs, us)],
         problem.x_lower[xs],
