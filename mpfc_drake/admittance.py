@@ -118,3 +118,63 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
         return Admittance(a.kind, a.mass, b, a.stiffness, a.desired_force,
                           nominal_reference(a.desired_force, k_hat))  # (4.30)
     return Admittance("zero_stiffness", a.mass, b, 0.0, a.desired_force, 0.0)  # (4.37)
+
+
+# -- anti-windup while the contact is lost (issue 18) -------------------------------------
+CONTACT_FORCE_FRACTION = 0.5
+"""The measured force says "contact" when it is at least this fraction of F_d."""
+CONTACT_FILTER_S = 0.03
+"""Time constant [s] of the first-order low-pass through which the contact is judged (at
+2 N of sensor noise and one sample a 3 ms period it leaves 0.45 N of noise)."""
+CONTACT_MARGIN_FRACTION = 0.1
+"""How far beyond the offset of the last contact gamma may go while no contact is measured,
+as a fraction of the desired penetration F_d / k^_e (4.30)."""
+
+
+@dataclass(frozen=True)
+class ContactAntiWindup:
+    """Anti-windup of the zero-stiffness admittance (4.37, 4.38) while the contact is lost.
+
+    (4.35), the closed loop m e'' + b e' + k_e e = F_d that makes (4.37) converge, holds
+    only during the interaction phase (Sec. 4.2.1.1, the two-phase scheme of [67]): with the
+    surface gone (f = 0) the admittance integrates F_d at the speed F_d / b up to its bound
+    (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
+    on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
+    low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
+    most ``margin_m`` beyond the offset of the last sample in contact (the margin lets a
+    receding surface be found again), at rest, with the admittance input set to its
+    equilibrium there so that the plan does not wind it either. A sample is "in contact"
+    when both the raw and the low-passed force reach the fraction: the raw force stops the
+    record at the first sample without force, the low-pass keeps noise from moving it.
+    """
+
+    desired_force_N: float
+    margin_m: float
+    filter_gain: float  # first-order low-pass, f_lp += filter_gain (f - f_lp) each period
+
+    @staticmethod
+    def make(admittance: Admittance | None, assumed_stiffness_N_per_m: float | None,
+             period_s: float) -> ContactAntiWindup | None:
+        """The anti-windup of a zero-stiffness admittance pressing (F_d > 0) against a known
+        k^_e, else None (the nominal law (4.33) has its own free-motion rest at
+        gamma_d + F_d / k_d)."""
+        if (admittance is None or admittance.kind != "zero_stiffness"
+                or not assumed_stiffness_N_per_m or admittance.desired_force_N <= 0.0):
+            return None
+        fd = admittance.desired_force_N
+        return ContactAntiWindup(fd, CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m,
+                                 period_s / (CONTACT_FILTER_S + period_s))
+
+    def update(self, f_lp: float, seen: bool, gamma_contact: float, f: float, gamma: float):
+        """One sample: (f_lp, seen, gamma_contact) updated from the exerted force f [N] (4.23)
+        and the virtual offset gamma [m]; the last item is the upper limit on gamma [m] while
+        no contact is measured (None: no limit)."""
+        if not (math.isfinite(f) and math.isfinite(gamma)):  # nothing measured: no change
+            return f_lp, seen, gamma_contact, None
+        f_lp += self.filter_gain * (f - f_lp)
+        threshold = CONTACT_FORCE_FRACTION * self.desired_force_N
+        if f >= threshold and f_lp >= threshold:
+            return f_lp, True, gamma, None
+        if seen and f_lp < threshold:
+            return f_lp, seen, gamma_contact, gamma_contact + self.margin_m
+        return f_lp, seen, gamma_contact, None

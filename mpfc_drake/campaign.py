@@ -5,7 +5,12 @@ delay in 0..10 samples, the noise in [0, 2] N, the desired force in [2, 12] N an
 admittance mass 1 or 2 kg; one run in five gets one random fault (FaultConfig) that ends
 before the run's last second. Per run it records crashes, the largest |q|, |v|, |u| over
 their bounds, the mean force over the last second against F_d, and the time the force (its
-0.25 s moving mean) takes to come back within 5 % after the fault. Runs go to worker
+0.25 s moving mean) takes to come back within 5 % after the fault. A fault run
+that misses 5 % of F_d 0.5 s after the fault is also simulated without its fault (its
+fault-free twin: same draws, same noise samples): when
+noise keeps even the twin's moving mean from staying within 5 % of F_d (recovery_s of the
+twin beyond RECOVERY_S), the fault run is judged against the twin instead, its moving mean
+back within 5 % of F_d of the twin's (recovery_vs_twin_s). Runs go to worker
 processes, so a native crash fails its own row only; rows are written to
 DIR/campaign.csv as they finish.
 """
@@ -17,7 +22,7 @@ import math
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -75,17 +80,39 @@ def draw_runs(n: int, seed: int, duration_s: float) -> list[CampaignRun]:
     return runs
 
 
-def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
-    """Simulate one run and measure it (in a worker process)."""
+def moving_mean(force: np.ndarray, period_s: float) -> np.ndarray:
+    """The force's moving mean over RECOVERY_WINDOW_S, centred."""
+    window = max(int(round(RECOVERY_WINDOW_S / period_s)), 1)
+    return np.convolve(force, np.ones(window) / window, mode="same")
+
+
+def recovery_time(t: np.ndarray, mean: np.ndarray, reference, tolerance_N: float,
+                  end_s: float) -> float:
+    """Time [s] after end_s until the moving mean stays within tolerance_N of reference
+    (F_d, or the twin's moving mean), over the full windows only."""
+    inside = (t >= end_s) & (t <= t[-1] - RECOVERY_WINDOW_S / 2)
+    bad = inside & (np.abs(mean - reference) > tolerance_N)
+    return float(max(t[bad][-1] - end_s, 0.0)) if bad.any() else 0.0
+
+
+def _simulate(run: CampaignRun, duration_s: float):
+    """(t, exerted force (4.23), log, controller config) of one run."""
     from mpfc_drake.config import load_scenario
     from mpfc_drake.metrics import exerted_force
     from mpfc_drake.simulate import simulate
 
     scenario = load_scenario("circle_force", run.overrides(duration_s))
     result = simulate(scenario)
-    log, c = result.log, scenario.controller
-    t = log["t"]
-    force = exerted_force(log, result.parts.direction)
+    log = result.log
+    return (log["t"], exerted_force(log, result.parts.direction), result,
+            scenario.controller)
+
+
+def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
+    """Simulate one run (and a fault run's fault-free twin) and measure it (in a worker
+    process)."""
+    t, force, result, c = _simulate(run, duration_s)
+    log = result.log
     fd = run.desired_force_N
     last = t >= t[-1] - 1.0
     row = {
@@ -97,25 +124,40 @@ def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
         "force_error_pct": float(100.0 * abs(np.mean(force[last]) - fd) / fd),
         "fallbacks": int(result.summary["fallbacks"]),
         "recovery_s": None,
+        "twin_recovery_s": None,
+        "recovery_vs_twin_s": None,
     }
     if run.fault != "none":
         end = run.fault_start_s + run.fault_duration_s
         # The moving mean of the contact force over RECOVERY_WINDOW_S (noise moves the
         # admittance sample by sample): back within FORCE_TOL of F_d, and staying there.
-        window = max(int(round(RECOVERY_WINDOW_S / c.period)), 1)
-        mean = np.convolve(force, np.ones(window) / window, mode="same")
-        inside = (t >= end) & (t <= t[-1] - RECOVERY_WINDOW_S / 2)  # full windows only
-        bad = inside & (np.abs(mean - fd) > FORCE_TOL * fd)
-        row["recovery_s"] = float(max(t[bad][-1] - end, 0.0)) if bad.any() else 0.0
+        mean = moving_mean(force, c.period)
+        row["recovery_s"] = recovery_time(t, mean, fd, FORCE_TOL * fd, end)
+        if row["recovery_s"] <= RECOVERY_S:
+            return row  # recovered within 5 % of F_d: no twin needed
+        t2, force2, _, _ = _simulate(replace(run, fault="none"), duration_s)
+        mean2 = moving_mean(force2, c.period)
+        row["twin_recovery_s"] = recovery_time(t2, mean2, fd, FORCE_TOL * fd, end)
+        if len(t2) == len(t):
+            row["recovery_vs_twin_s"] = recovery_time(t, mean, mean2, FORCE_TOL * fd, end)
     return row
+
+
+def recovered(row: dict) -> bool:
+    """Back within 5 % of F_d RECOVERY_S after the fault; or, when noise keeps even the
+    fault-free twin from that, back within 5 % of F_d of the twin's moving mean."""
+    if row["recovery_s"] is None or row["recovery_s"] <= RECOVERY_S:
+        return True
+    twin_misses = row["twin_recovery_s"] is not None and row["twin_recovery_s"] > RECOVERY_S
+    return (twin_misses and row["recovery_vs_twin_s"] is not None
+            and row["recovery_vs_twin_s"] <= RECOVERY_S)
 
 
 def _passes(row: dict) -> bool:
     if row["crashed"]:
         return False
     bounded = max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= BOUND_MARGIN
-    recovered = row["recovery_s"] is None or row["recovery_s"] <= RECOVERY_S
-    return bounded and row["force_error_pct"] <= 100 * FORCE_TOL and recovered
+    return bounded and row["force_error_pct"] <= 100 * FORCE_TOL and recovered(row)
 
 
 def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
@@ -126,7 +168,8 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
     path = out / "campaign.csv"
     columns = list(asdict(runs[0])) + ["crashed", "error", "q_over_bound", "v_over_bound",
                                        "u_over_bound", "force_last_second_N",
-                                       "force_error_pct", "fallbacks", "recovery_s", "passed"]
+                                       "force_error_pct", "fallbacks", "recovery_s",
+                                       "twin_recovery_s", "recovery_vs_twin_s", "passed"]
     rows = []
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, columns)
@@ -163,27 +206,49 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
     return rows
 
 
+def _seconds(value) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
 def print_table(rows: list[dict], file=None) -> None:
-    """The campaign's results: one line a run, then the totals."""
+    """The campaign's results: one line a run, then the totals (recovery per fault kind)."""
     file = sys.stdout if file is None else file
     print(f"{'run':>4} {'k_e N/m':>9} {'d':>2} {'noise':>5} {'F_d':>5} {'m':>3} "
           f"{'fault':>14} {'q/qb':>5} {'v/vb':>5} {'u/ub':>5} {'F err%':>7} {'recov s':>7} "
-          f"{'fb':>4} pass", file=file)
+          f"{'twin s':>7} {'vs twin':>7} {'fb':>4} pass", file=file)
     for r in sorted(rows, key=lambda r: r["index"]):
         if r["crashed"]:
             print(f"{r['index']:4d} crashed: {r.get('error')}", file=file)
             continue
-        rec = "-" if r["recovery_s"] is None else f"{r['recovery_s']:.3f}"
         print(f"{r['index']:4d} {r['stiffness_N_per_m']:9.3g} {r['delay_steps']:2d} "
               f"{r['noise_std_N']:5.2f} {r['desired_force_N']:5.2f} "
               f"{r['admittance_mass_kg']:3.0f} {r['fault']:>14} {r['q_over_bound']:5.2f} "
               f"{r['v_over_bound']:5.2f} {r['u_over_bound']:5.2f} {r['force_error_pct']:7.3f} "
-              f"{rec:>7} {r['fallbacks']:4d} {'yes' if r['passed'] else 'NO'}", file=file)
+              f"{_seconds(r['recovery_s']):>7} {_seconds(r.get('twin_recovery_s')):>7} "
+              f"{_seconds(r.get('recovery_vs_twin_s')):>7} {r['fallbacks']:4d} "
+              f"{'yes' if r['passed'] else 'NO'}", file=file)
     crashed = sum(r["crashed"] for r in rows)
-    bounds = sum(1 for r in rows if not r["crashed"] and max(
+    ok = [r for r in rows if not r["crashed"]]
+    bounds = sum(1 for r in ok if max(
         r["q_over_bound"], r["v_over_bound"], r["u_over_bound"]) > BOUND_MARGIN)
+    free = [r for r in ok if r["fault"] == "none"]
     print(f"{len(rows)} runs: {crashed} crashed, {bounds} bound violations, "
-          f"{sum(bool(r['passed']) for r in rows)} passed", file=file)
+          f"{sum(bool(r['passed']) for r in rows)} passed; fault-free runs within "
+          f"{100 * FORCE_TOL:g} % over the last second: "
+          f"{sum(r['force_error_pct'] <= 100 * FORCE_TOL for r in free)} of {len(free)}",
+          file=file)
+    for kind in FAULT_KINDS:
+        runs = [r for r in ok if r["fault"] == kind]
+        if not runs:
+            continue
+        direct = sum(r["recovery_s"] <= RECOVERY_S for r in runs)
+        twin = sum(recovered(r) for r in runs) - direct
+        worst = max(r["recovery_s"] for r in runs)
+        print(f"{kind:>14}: {direct + twin} of {len(runs)} recovered within {RECOVERY_S:g} s "
+              f"({direct} within {100 * FORCE_TOL:g} % of F_d, {twin} within "
+              f"{100 * FORCE_TOL:g} % of F_d of the fault-free twin, whose own moving mean "
+              f"leaves the {100 * FORCE_TOL:g} % band); slowest to F_d {worst:.3f} s",
+              file=file)
 
 
 def _cmd_campaign(args) -> int:

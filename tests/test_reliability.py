@@ -17,9 +17,19 @@ import numpy as np
 import pytest
 
 from mpfc_drake import config
+from mpfc_drake.admittance import ContactAntiWindup
+from mpfc_drake.campaign import (
+    BOUND_MARGIN,
+    FORCE_TOL,
+    RECOVERY_S,
+    moving_mean,
+    recovered,
+    recovery_time,
+)
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_scenario
-from mpfc_drake.simulate import dumps_summary
+from mpfc_drake.metrics import exerted_force
+from mpfc_drake.simulate import dumps_summary, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -365,3 +375,60 @@ def test_an_unwritable_cache_falls_back_to_a_temporary_one(monkeypatch, caplog, 
     codegen.CompiledFunction(tiny_function)
     warnings = [r for r in caplog.records if "is not writable" in r.getMessage()]
     assert len(warnings) == 1
+
+
+# ------------------------------------------------------------- fault recovery (issue 18)
+
+# A soft wall and the heavier admittance mass: the slowest retract of the campaign's draws,
+# b / k_e = 6.5 sqrt(m / k_e) = 0.21 s, where a wound-up gamma takes longest to come back.
+FAULT_RUN = ["environment.stiffness=2000.0", "admittance.mass=2.0",
+             "admittance.desired_force=8.0", "simulation.duration=2.2"]
+FAULT_START_S, FAULT_DURATION_S = 1.2, 0.25
+
+
+@pytest.mark.parametrize("kind", config.FAULT_KINDS)
+def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
+    """After each fault kind ends, the 0.25 s moving mean of the force is within 5 % of F_d
+    no later than 0.5 s on (and stays), with q, v, u inside 1.05 times their bounds. Before
+    the anti-windup (ContactAntiWindup) a contact loss took 0.77 s on such a wall."""
+    scenario = load_scenario("circle_force", [*FAULT_RUN, (
+        f"faults=[{{kind: {kind}, start: {FAULT_START_S}, duration: {FAULT_DURATION_S}}}]")])
+    result = simulate(scenario)
+    log, c = result.log, scenario.controller
+    t, fd = log["t"], scenario.admittance.desired_force
+    mean = moving_mean(exerted_force(log, result.parts.direction), c.period)
+    end = FAULT_START_S + FAULT_DURATION_S
+    assert t[-1] - RECOVERY_S / 4 > end + RECOVERY_S  # full windows after the deadline
+    assert recovery_time(t, mean, fd, FORCE_TOL * fd, end) <= RECOVERY_S
+    for key, bound in (("q", c.q_bound), ("v", c.v_bound), ("u", c.u_bound)):
+        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= BOUND_MARGIN, key
+    if kind == "solver_failure":
+        assert result.summary["fallbacks"] > 0
+
+
+def test_anti_windup_holds_gamma_at_the_last_contact_only_after_a_contact():
+    aw = ContactAntiWindup(desired_force_N=10.0, margin_m=1e-4, filter_gain=1.0)
+    # no contact yet (the approach): no limit
+    assert aw.update(0.0, False, 0.0, 0.0, 0.002)[3] is None
+    # in contact: the record follows gamma
+    f_lp, seen, g_c, limit = aw.update(0.0, False, 0.0, 10.0, 0.005)
+    assert (seen, g_c, limit) == (True, 0.005, None)
+    # the force gone: gamma limited to the last contact plus the margin
+    assert aw.update(f_lp, seen, g_c, 0.0, 0.007)[3] == pytest.approx(0.0051)
+    # a non-finite measurement changes nothing
+    assert aw.update(f_lp, seen, g_c, float("nan"), 0.007) == (f_lp, seen, g_c, None)
+    # low-passed: one noisy sample above the threshold is no contact
+    slow = ContactAntiWindup(10.0, 1e-4, 0.1)
+    f_lp, seen, g_c, limit = slow.update(0.0, True, 0.005, 8.0, 0.006)
+    assert (g_c, limit) == (0.005, pytest.approx(0.0051))
+
+
+def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():
+    row = {"recovery_s": 0.7, "twin_recovery_s": 0.2, "recovery_vs_twin_s": 0.1}
+    assert not recovered(row)  # the twin stays within 5 %: the fault run must too
+    assert recovered({**row, "twin_recovery_s": 0.9})  # noise: within 5 % of the twin
+    assert not recovered({**row, "twin_recovery_s": 0.9, "recovery_vs_twin_s": 0.6})
+    assert recovered({"recovery_s": 0.4, "twin_recovery_s": None, "recovery_vs_twin_s": None})
+    t = np.linspace(0.0, 2.0, 201)
+    mean = np.where(t < 1.3, 5.0, 10.0)
+    assert recovery_time(t, mean, 10.0, 0.5, 1.0) == pytest.approx(0.29, abs=0.011)

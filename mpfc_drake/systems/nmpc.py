@@ -7,7 +7,7 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
-from mpfc_drake.admittance import ForceDirection, make_admittance
+from mpfc_drake.admittance import ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.paths import Path
@@ -72,10 +72,13 @@ class NmpcController(ControllerBase):
         self._delay_method = delay_method
         # rows of the delay buffer: tool positions (force_shift), or (q, v, u) (forward_simulation)
         self._row = 6 if delay_method == "forward_simulation" else 2
+        self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
+                                                   ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        #               last d buffer rows (d * row)]
+        #               last d buffer rows (d * row) [, f_lp, contact seen, gamma_contact]]
         super().__init__(ocp.s.period_s,
-                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay)
+                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay
+                         + (3 if self._anti_windup is not None else 0))
         self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -100,11 +103,31 @@ class NmpcController(ControllerBase):
         ocp = self.ocp
         X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
         W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        Y = extra[2 + self._nX + self._nW:].reshape(self._delay, self._row)
+        a = 2 + self._nX + self._nW
+        Y = extra[a:a + self._row * self._delay].reshape(self._delay, self._row)
         return extra[0] > 0.5, int(round(extra[1])), X, W, Y
 
-    def _pack(self, warm: bool, plan_left: int, X, W, Y) -> np.ndarray:
-        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel()])
+    def _pack(self, warm: bool, plan_left: int, X, W, Y, contact=()) -> np.ndarray:
+        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel(),
+                               contact])
+
+    # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
+    def _contact_anti_windup(self, extra: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Update the contact record from the exerted force of this solve (ocp.f_exerted,
+        (4.23)); while no contact is measured, hold gamma of x0 at most at the last contact's
+        offset plus the margin, at rest, with the admittance input at its equilibrium there
+        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns the new record."""
+        if self._anti_windup is None:
+            return np.zeros(0)
+        f_lp, seen, g_c = extra[-3:]
+        f_lp, seen, g_c, limit = self._anti_windup.update(float(f_lp), seen > 0.5, float(g_c),
+                                                          self.ocp.f_exerted, float(x0[6]))
+        if limit is not None and x0[6] >= limit:
+            a = self.ocp.admittance
+            x0[6], x0[7] = limit, min(x0[7], 0.0)
+            self.ocp.f_exerted = a.desired_force_N - a.stiffness_N_per_m * (
+                limit - self.ocp.gamma_reference)
+        return np.array([f_lp, float(seen), g_c])
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
@@ -159,6 +182,7 @@ class NmpcController(ControllerBase):
                     [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
             f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0)
         ocp.set_parameters(x0[:2], x0[4], f_meas)
+        contact = self._contact_anti_windup(extra, x0)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
@@ -212,4 +236,4 @@ class NmpcController(ControllerBase):
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
         return u, reference, self._pack(ok, plan_left, X_next, W_next,
-                                        self._record_input(Y, u)), info
+                                        self._record_input(Y, u), contact), info
