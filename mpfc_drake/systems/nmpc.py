@@ -53,8 +53,9 @@ class NmpcController(ControllerBase):
 
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
     diagnostics[fallbacks], logged, never raised): the last successful plan, shifted, while
-    it lasts (N - 1 samples), then braking to rest, u = -D v clipped to the torque bounds
-    with D = u_bound / (2 v_bound). The virtual states are re-initialized from the
+    it lasts (N - 1 samples), then braking to rest, u = -D v - J^T F clipped to the torque
+    bounds with D = u_bound / (2 v_bound) and F the measured force held (in contact the arm
+    stops pressing as it did, Remark 5.1). The virtual states are re-initialized from the
     measurement (fallback_virtual_state) and the solver is cold-started at the next sample,
     so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
@@ -110,6 +111,13 @@ class NmpcController(ControllerBase):
     def _pack(self, warm: bool, plan_left: int, X, W, Y, contact=()) -> np.ndarray:
         return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel(),
                                contact])
+
+    def _held_contact_torque(self) -> np.ndarray:
+        """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), ocp.tau_ext): braking
+        adds its opposite, so that the arm comes to rest pressing with the measured force
+        (Remark 5.1's held force) instead of being pushed off the surface, whose force would
+        then have to be found again by the admittance after the failure (0 if not finite)."""
+        return np.nan_to_num(self.ocp.tau_ext, nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
     def _contact_anti_windup(self, extra: np.ndarray, x0: np.ndarray) -> np.ndarray:
@@ -219,9 +227,10 @@ class NmpcController(ControllerBase):
                 timing_input = float(W_prev[0, 2])
                 X_next, W_next = ocp.shift(X_prev, W_prev)
                 plan_left -= 1
-            else:  # then brake to rest inside the torque bounds
+            else:  # then brake to rest inside the torque bounds, holding the contact
                 v = np.nan_to_num(x_est[2:4], nan=0.0)
-                u = np.clip(-self._brake_gain * v, ocp.w_lower[:2], ocp.w_upper[:2])
+                u = np.clip(-self._brake_gain * v - self._held_contact_torque(),
+                            ocp.w_lower[:2], ocp.w_upper[:2])
                 timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
