@@ -123,9 +123,17 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
 # -- anti-windup while the contact is lost (issue 18) -------------------------------------
 CONTACT_FORCE_FRACTION = 0.5
 """The measured force says "contact" when it is at least this fraction of F_d."""
-CONTACT_FILTER_S = 0.03
-"""Time constant [s] of the first-order low-pass through which the contact is judged (at
-2 N of sensor noise and one sample a 3 ms period it leaves 0.45 N of noise)."""
+CONTACT_RECORD_FRACTION = 0.9
+"""The depth of a sample is recorded as the last contact when its raw force is at least this
+fraction of F_d (near the desired contact: in steady state the force settles just below
+F_d, and sensor noise reaches 0.9 F_d far more rarely than F_d / 2 when the contact is lost)."""
+CONTACT_FILTER_S = 0.1
+"""Time constant [s] of the first-order low-pass through which the contact is judged: longer
+than the bounces of a delayed loop on a stiff wall (force 0..12 N at 3e5-8e5 N/m with 7-9
+samples of delay, whose mean is F_d: judged at 0.03 s the troughs held the tool off, 15 %
+force error), and at 2 N of sensor noise a 3 ms period leaves 0.25 N of noise. The limit
+applies from the depth of the last raw contact sample, so the detection's lag adds no
+wind-up to a lasting loss."""
 CONTACT_MARGIN_FRACTION = 0.1
 """How far beyond the offset of the last contact gamma may go while no contact is measured,
 as a fraction of the desired penetration F_d / k^_e (4.30)."""
@@ -141,11 +149,15 @@ class ContactAntiWindup:
     (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
     on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
     low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
-    most ``margin_m`` beyond the offset of the last sample in contact (the margin lets a
-    receding surface be found again), at rest, with the admittance input set to its
-    equilibrium there so that the plan does not wind it either. A sample is "in contact"
-    when both the raw and the low-passed force reach the fraction: the raw force stops the
-    record at the first sample without force, the low-pass keeps noise from moving it.
+    most ``margin_m`` beyond the depth of the tool along d at the last sample in contact
+    (the margin lets a receding surface be found again), at rest, with the admittance input
+    set to its equilibrium there so that the plan does not wind it either. The record takes
+    a sample whose raw force reaches CONTACT_RECORD_FRACTION F_d while the low-passed one is
+    above CONTACT_FORCE_FRACTION F_d: the raw force stops the record at the first sample
+    without force, the low-pass keeps noise from moving it. The depth
+    recorded is the tool's when the force was sensed (``depth`` is the one delay_steps
+    samples old): a delayed force with the depth of now would record, in a bounce on a stiff
+    wall, a depth off the surface and hold the tool there.
     """
 
     desired_force_N: float
@@ -165,16 +177,16 @@ class ContactAntiWindup:
         return ContactAntiWindup(fd, CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m,
                                  period_s / (CONTACT_FILTER_S + period_s))
 
-    def update(self, f_lp: float, seen: bool, gamma_contact: float, f: float, gamma: float):
-        """One sample: (f_lp, seen, gamma_contact) updated from the exerted force f [N] (4.23)
-        and the virtual offset gamma [m]; the last item is the upper limit on gamma [m] while
-        no contact is measured (None: no limit)."""
-        if not (math.isfinite(f) and math.isfinite(gamma)):  # nothing measured: no change
-            return f_lp, seen, gamma_contact, None
+    def update(self, f_lp: float, seen: bool, depth_contact: float, f: float, depth: float):
+        """One sample: (f_lp, seen, depth_contact) updated from the exerted force f [N] (4.23)
+        and the tool's depth along d when it was sensed [m]; the last item is the upper limit
+        on gamma [m] while no contact is measured (None: no limit)."""
+        if not (math.isfinite(f) and math.isfinite(depth)):  # nothing measured: no change
+            return f_lp, seen, depth_contact, None
         f_lp += self.filter_gain * (f - f_lp)
         threshold = CONTACT_FORCE_FRACTION * self.desired_force_N
-        if f >= threshold and f_lp >= threshold:
-            return f_lp, True, gamma, None
+        if f >= CONTACT_RECORD_FRACTION * self.desired_force_N and f_lp >= threshold:
+            return f_lp, True, depth, None
         if seen and f_lp < threshold:
-            return f_lp, seen, gamma_contact, gamma_contact + self.margin_m
-        return f_lp, seen, gamma_contact, None
+            return f_lp, seen, depth_contact, depth_contact + self.margin_m
+        return f_lp, seen, depth_contact, None

@@ -423,10 +423,12 @@ def test_anti_windup_holds_gamma_at_the_last_contact_only_after_a_contact():
     assert aw.update(f_lp, seen, g_c, 0.0, 0.007)[3] == pytest.approx(0.0051)
     # a non-finite measurement changes nothing
     assert aw.update(f_lp, seen, g_c, float("nan"), 0.007) == (f_lp, seen, g_c, None)
-    # low-passed: one noisy sample above the threshold is no contact
+    # low-passed: one noisy sample above 0.9 F_d is no contact
     slow = ContactAntiWindup(10.0, 1e-4, 0.1)
-    f_lp, seen, g_c, limit = slow.update(0.0, True, 0.005, 8.0, 0.006)
+    f_lp, seen, g_c, limit = slow.update(0.0, True, 0.005, 12.0, 0.006)
     assert (g_c, limit) == (0.005, pytest.approx(0.0051))
+    # a contact below 0.9 F_d keeps the record, and while the low-pass is above F_d / 2, no limit
+    assert slow.update(9.0, True, 0.005, 8.0, 0.006) == (pytest.approx(8.9), True, 0.005, None)
 
 
 def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():

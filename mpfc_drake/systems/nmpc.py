@@ -76,10 +76,12 @@ class NmpcController(ControllerBase):
         self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
                                                    ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        #               last d buffer rows (d * row) [, f_lp, contact seen, gamma_contact]]
+        #               last d buffer rows (d * row) [, f_lp, contact seen, depth_contact,
+        #               the tool's depth along d at the last delay_steps + 1 samples]]
+        self._n_contact = 0 if self._anti_windup is None else 3 + delay_steps + 1
         super().__init__(ocp.s.period_s,
                          extra_state_size=2 + self._nX + self._nW + self._row * self._delay
-                         + (3 if self._anti_windup is not None else 0))
+                         + self._n_contact)
         self.solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -122,20 +124,26 @@ class NmpcController(ControllerBase):
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
     def _contact_anti_windup(self, extra: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """Update the contact record from the exerted force of this solve (ocp.f_exerted,
-        (4.23)); while no contact is measured, hold gamma of x0 at most at the last contact's
-        offset plus the margin, at rest, with the admittance input at its equilibrium there
+        (4.23)) and the tool's depth along d when that force was sensed (delay_steps samples
+        ago); while no contact is measured, hold gamma of x0 at most at the last contact's
+        depth plus the margin, at rest, with the admittance input at its equilibrium there
         (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns the new record."""
         if self._anti_windup is None:
             return np.zeros(0)
-        f_lp, seen, g_c = extra[-3:]
-        f_lp, seen, g_c, limit = self._anti_windup.update(float(f_lp), seen > 0.5, float(g_c),
-                                                          self.ocp.f_exerted, float(x0[6]))
+        rec = extra[len(extra) - self._n_contact:]
+        ocp = self.ocp
+        theta = float(x0[4])
+        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[:2])
+                                                  - ocp.path.position(theta)))  # (4.39)
+        depths = np.concatenate([[depth_now], rec[3:-1]])  # newest first (0 before the start)
+        f_lp, seen, g_c, limit = self._anti_windup.update(
+            float(rec[0]), rec[1] > 0.5, float(rec[2]), ocp.f_exerted, float(depths[-1]))
         if limit is not None and x0[6] >= limit:
             a = self.ocp.admittance
             x0[6], x0[7] = limit, min(x0[7], 0.0)
             self.ocp.f_exerted = a.desired_force_N - a.stiffness_N_per_m * (
                 limit - self.ocp.gamma_reference)
-        return np.array([f_lp, float(seen), g_c])
+        return np.concatenate([[f_lp, float(seen), g_c], depths])
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
