@@ -134,6 +134,11 @@ samples of delay, whose mean is F_d: judged at 0.03 s the troughs held the tool 
 force error), and at 2 N of sensor noise a 3 ms period leaves 0.25 N of noise. The limit
 applies from the depth of the last raw contact sample, so the detection's lag adds no
 wind-up to a lasting loss."""
+CONTACT_RECORD_MEMORY_S = 0.5
+"""The record is the deepest recent contact: a deeper record sinks to a shallower contact by
+one margin in this time [s]. A force spike on a stiff wall retracts the tool off the surface
+while its (spiked) samples still read as contact; the last contact's depth alone would then
+hold the tool off the surface for good (measured: 3e5 N/m, 20 N spike, 0 N to the end)."""
 CONTACT_MARGIN_FRACTION = 0.1
 """How far beyond the offset of the last contact gamma may go while no contact is measured,
 as a fraction of the desired penetration F_d / k^_e (4.30)."""
@@ -149,7 +154,7 @@ class ContactAntiWindup:
     (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
     on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
     low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
-    most ``margin_m`` beyond the depth of the tool along d at the last sample in contact
+    most ``margin_m`` beyond the depth of the tool along d at the recent contacts
     (the margin lets a receding surface be found again), at rest, with the admittance input
     set to its equilibrium there so that the plan does not wind it either. The record takes
     a sample whose raw force reaches CONTACT_RECORD_FRACTION F_d while the low-passed one is
@@ -163,6 +168,7 @@ class ContactAntiWindup:
     desired_force_N: float
     margin_m: float
     filter_gain: float  # first-order low-pass, f_lp += filter_gain (f - f_lp) each period
+    record_sink_m: float = 0.0  # per period, margin_m * period / CONTACT_RECORD_MEMORY_S
 
     @staticmethod
     def make(admittance: Admittance | None, assumed_stiffness_N_per_m: float | None,
@@ -174,8 +180,9 @@ class ContactAntiWindup:
                 or not assumed_stiffness_N_per_m or admittance.desired_force_N <= 0.0):
             return None
         fd = admittance.desired_force_N
-        return ContactAntiWindup(fd, CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m,
-                                 period_s / (CONTACT_FILTER_S + period_s))
+        margin = CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m
+        return ContactAntiWindup(fd, margin, period_s / (CONTACT_FILTER_S + period_s),
+                                 margin * period_s / CONTACT_RECORD_MEMORY_S)
 
     def update(self, f_lp: float, seen: bool, depth_contact: float, f: float, depth: float):
         """One sample: (f_lp, seen, depth_contact) updated from the exerted force f [N] (4.23)
@@ -186,6 +193,8 @@ class ContactAntiWindup:
         f_lp += self.filter_gain * (f - f_lp)
         threshold = CONTACT_FORCE_FRACTION * self.desired_force_N
         if f >= CONTACT_RECORD_FRACTION * self.desired_force_N and f_lp >= threshold:
+            if seen:  # the deepest recent contact, sinking (CONTACT_RECORD_MEMORY_S)
+                depth = max(depth, depth_contact - self.record_sink_m)
             return f_lp, True, depth, None
         if seen and f_lp < threshold:
             return f_lp, seen, depth_contact, depth_contact + self.margin_m

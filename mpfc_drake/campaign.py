@@ -5,14 +5,13 @@ delay in 0..10 samples, the noise in [0, 2] N, the desired force in [2, 12] N an
 admittance mass 1 or 2 kg; one run in five gets one random fault (FaultConfig) that ends
 before the run's last second. Per run it records crashes, the largest |q|, |v|, |u| over
 their bounds, the mean force over the last second against F_d, and the time the force (its
-0.25 s moving mean) takes to come back within 5 % after the fault. A fault run
-that misses 5 % of F_d 0.5 s after the fault is also simulated without its fault (its
-fault-free twin: same draws, same noise samples): when
-noise keeps even the twin's moving mean from staying within 5 % of F_d (recovery_s of the
-twin beyond RECOVERY_S), the fault run is judged against the twin instead, its moving mean
-back within 5 % of F_d of the twin's (recovery_vs_twin_s). Runs go to worker
-processes, so a native crash fails its own row only; rows are written to
-DIR/campaign.csv as they finish.
+0.25 s moving mean) takes to come back within 5 % after the fault. A fault run that misses
+5 % of F_d 0.5 s after the fault is also simulated without its fault (its fault-free twin:
+same draws, same noise samples): when noise keeps even the twin's moving mean from staying
+within 5 % of F_d (the twin's recovery_s beyond RECOVERY_S), the fault run is judged
+against the twin instead, its moving mean back within 5 % of F_d of the twin's
+(recovery_vs_twin_s). Runs go to worker processes, so a native crash fails its own row
+only; rows are written to DIR/campaign.csv as they finish.
 """
 
 from __future__ import annotations

@@ -440,3 +440,4 @@ def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():
     t = np.linspace(0.0, 2.0, 201)
     mean = np.where(t < 1.3, 5.0, 10.0)
     assert recovery_time(t, mean, 10.0, 0.5, 1.0) == pytest.approx(0.29, abs=0.011)
+
