@@ -394,8 +394,10 @@ FAULT_DURATION_S = {"solver_failure": 0.15}
 def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
     """After each fault kind ends, the 0.25 s moving mean of the force is within 5 % of F_d
     no later than 0.5 s on (and stays), with q, v, u inside 1.05 times their bounds. Measured:
-    contact_loss 0.17 s; without the anti-windup (ContactAntiWindup) not back within 5 % by
-    the run's end (> 0.62 s)."""
+    contact_loss 0.20 s (without the anti-windup, ContactAntiWindup, not back within 5 % by
+    the run's end, > 0.62 s), sensor_dropout 0.00 s, force_spike 0.48 s (the admittance
+    retracts from the 20 N it is told of, and comes back with b / k_e: near the limit),
+    solver_failure 0.30 s."""
     duration = FAULT_DURATION_S.get(kind, 0.25)
     scenario = load_scenario("circle_force", [*FAULT_RUN, (
         f"faults=[{{kind: {kind}, start: {FAULT_START_S}, duration: {duration}}}]")])
