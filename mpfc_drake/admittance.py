@@ -132,3 +132,84 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
         return Admittance.zero_stiffness(a.mass, b, a.desired_force)  # (4.37)
     nominal = Admittance.nominal(a.mass, b, a.stiffness, a.desired_force, k_hat)  # (4.30)
     return nominal if a.kind == "nominal" else dataclasses.replace(nominal, kind="adaptive")
+
+
+# -- anti-windup while the contact is lost (issue 18) -------------------------------------
+CONTACT_FORCE_FRACTION = 0.5
+"""The measured force says "contact" when it is at least this fraction of F_d."""
+CONTACT_RECORD_FRACTION = 0.9
+"""The depth of a sample is recorded as the last contact when its raw force is at least this
+fraction of F_d (near the desired contact: in steady state the force settles just below
+F_d, and sensor noise reaches 0.9 F_d far more rarely than F_d / 2 when the contact is lost)."""
+CONTACT_FILTER_S = 0.1
+"""Time constant [s] of the first-order low-pass through which the contact is judged: longer
+than the bounces of a delayed loop on a stiff wall (force 0..12 N at 3e5-8e5 N/m with 7-9
+samples of delay, whose mean is F_d: judged at 0.03 s the troughs held the tool off, 15 %
+force error), and at 2 N of sensor noise a 3 ms period leaves 0.25 N of noise. The limit
+applies from the depth of the last raw contact sample, so the detection's lag adds no
+wind-up to a lasting loss."""
+CONTACT_RECORD_MEMORY_S = 0.5
+"""The record is the deepest recent contact: a deeper record sinks to a shallower contact by
+one margin in this time [s]. A force spike on a stiff wall retracts the tool off the surface
+while its (spiked) samples still read as contact; the last contact's depth alone would then
+hold the tool off the surface for good (measured: 3e5 N/m, 20 N spike, 0 N to the end)."""
+CONTACT_MARGIN_FRACTION = 0.1
+"""How far beyond the offset of the last contact gamma may go while no contact is measured,
+as a fraction of the desired penetration F_d / k^_e (4.30)."""
+
+
+@dataclass(frozen=True)
+class ContactAntiWindup:
+    """Anti-windup of the zero-stiffness admittance (4.37, 4.38) while the contact is lost.
+
+    (4.35), the closed loop m e'' + b e' + k_e e = F_d that makes (4.37) converge, holds
+    only during the interaction phase (Sec. 4.2.1.1, the two-phase scheme of [67]): with the
+    surface gone (f = 0) the admittance integrates F_d at the speed F_d / b up to its bound
+    (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
+    on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
+    low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
+    most ``margin_m`` beyond the depth of the tool along d at the recent contacts
+    (the margin lets a receding surface be found again), at rest, with the admittance input
+    set to its equilibrium there so that the plan does not wind it either. The record takes
+    a sample whose raw force reaches CONTACT_RECORD_FRACTION F_d while the low-passed one is
+    above CONTACT_FORCE_FRACTION F_d: the raw force stops the record at the first sample
+    without force, the low-pass keeps noise from moving it. The depth
+    recorded is the tool's when the force was sensed (``depth`` is the one delay_steps
+    samples old): a delayed force with the depth of now would record, in a bounce on a stiff
+    wall, a depth off the surface and hold the tool there.
+    """
+
+    desired_force_N: float
+    margin_m: float
+    filter_gain: float  # first-order low-pass, f_lp += filter_gain (f - f_lp) each period
+    record_sink_m: float = 0.0  # per period, margin_m * period / CONTACT_RECORD_MEMORY_S
+
+    @staticmethod
+    def make(admittance: Admittance | None, assumed_stiffness_N_per_m: float | None,
+             period_s: float) -> ContactAntiWindup | None:
+        """The anti-windup of a zero-stiffness admittance pressing (F_d > 0) against a known
+        k^_e, else None (the nominal law (4.33) has its own free-motion rest at
+        gamma_d + F_d / k_d)."""
+        if (admittance is None or admittance.kind != "zero_stiffness"
+                or not assumed_stiffness_N_per_m or admittance.desired_force_N <= 0.0):
+            return None
+        fd = admittance.desired_force_N
+        margin = CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m
+        return ContactAntiWindup(fd, margin, period_s / (CONTACT_FILTER_S + period_s),
+                                 margin * period_s / CONTACT_RECORD_MEMORY_S)
+
+    def update(self, f_lp: float, seen: bool, depth_contact: float, f: float, depth: float):
+        """One sample: (f_lp, seen, depth_contact) updated from the exerted force f [N] (4.23)
+        and the tool's depth along d when it was sensed [m]; the last item is the upper limit
+        on gamma [m] while no contact is measured (None: no limit)."""
+        if not (math.isfinite(f) and math.isfinite(depth)):  # nothing measured: no change
+            return f_lp, seen, depth_contact, None
+        f_lp += self.filter_gain * (f - f_lp)
+        threshold = CONTACT_FORCE_FRACTION * self.desired_force_N
+        if f >= CONTACT_RECORD_FRACTION * self.desired_force_N and f_lp >= threshold:
+            if seen:  # the deepest recent contact, sinking (CONTACT_RECORD_MEMORY_S)
+                depth = max(depth, depth_contact - self.record_sink_m)
+            return f_lp, True, depth, None
+        if seen and f_lp < threshold:
+            return f_lp, seen, depth_contact, depth_contact + self.margin_m
+        return f_lp, seen, depth_contact, None

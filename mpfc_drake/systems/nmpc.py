@@ -7,8 +7,9 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
-from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
+from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.ocp.model import P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
 from mpfc_drake.paths import Path
@@ -54,8 +55,9 @@ class NmpcController(ControllerBase):
 
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
     diagnostics[fallbacks], logged, never raised): the last successful plan, shifted, while
-    it lasts (N - 1 samples), then braking to rest, u = -D v clipped to the torque bounds
-    with D = u_bound / (2 v_bound). The virtual states are re-initialized from the
+    it lasts (N - 1 samples), then braking to rest, u = -D v - J^T F clipped to the torque
+    bounds with D = u_bound / (2 v_bound) and F the measured force held (in contact the arm
+    stops pressing as it did, Remark 5.1). The virtual states are re-initialized from the
     measurement (fallback_virtual_state) and the solver is cold-started at the next sample,
     so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
@@ -79,11 +81,19 @@ class NmpcController(ControllerBase):
         self._delay_method = delay_method
         # rows of the delay buffer: tool positions (force_shift), or (q, v, u) (forward_simulation)
         self._row = 6 if delay_method == "forward_simulation" else 2
+        self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
+                                                   ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        #               last d buffer rows (d * row), the last solve's p]
+        self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
+                                                   ocp.s.period_s)
+        # extra state: [warm-start flag, samples of the plan left, X, W,
+        #               last d buffer rows (d * row), the last solve's p
+        #               [, f_lp, contact seen, depth_contact,
+        #               the tool's depth along d at the last delay_steps + 1 samples]]
+        self._n_contact = 0 if self._anti_windup is None else 3 + delay_steps + 1
         super().__init__(ocp.s.period_s,
                          extra_state_size=2 + self._nX + self._nW + self._row * self._delay
-                         + ocp.n_param,
+                         + ocp.n_param + self._n_contact,
                          initial_reference=[initial_theta, 0.0, 0.0, 0.0])
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
@@ -113,13 +123,47 @@ class NmpcController(ControllerBase):
         ocp = self.ocp
         X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
         W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        Y = extra[2 + self._nX + self._nW:len(extra) - ocp.n_param].reshape(self._delay,
-                                                                            self._row)
-        return extra[0] > 0.5, int(round(extra[1])), X, W, Y, extra[len(extra) - ocp.n_param:]
+        a = 2 + self._nX + self._nW
+        b = a + self._row * self._delay
+        Y = extra[a:b].reshape(self._delay, self._row)
+        p = extra[b:b + ocp.n_param]
+        contact = extra[b + ocp.n_param:]
+        return extra[0] > 0.5, int(round(extra[1])), X, W, Y, p, contact
 
-    def _pack(self, warm: bool, plan_left: int, X, W, Y, p) -> np.ndarray:
+    def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
         return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel(),
-                               p])
+                               p, contact])
+
+    @staticmethod
+    def _held_contact_torque(p: np.ndarray) -> np.ndarray:
+        """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), p's tau_ext): braking
+        adds its opposite, so that the arm comes to rest pressing with the measured force
+        (Remark 5.1's held force) instead of being pushed off the surface, whose force would
+        then have to be found again by the admittance after the failure (0 if not finite)."""
+        return np.nan_to_num(p[P_TAU], nan=0.0, posinf=0.0, neginf=0.0)
+
+    # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
+    def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray):
+        """Update the contact record from the exerted force of this solve (p's f, (4.23))
+        and the tool's depth along d when that force was sensed (delay_steps samples ago);
+        while no contact is measured, hold gamma of x0 at most at the last contact's depth
+        plus the margin, at rest, with the admittance input at its equilibrium there
+        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns (the new record, p)."""
+        if self._anti_windup is None:
+            return np.zeros(0), p
+        ocp = self.ocp
+        theta = float(x0[4])
+        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[:2])
+                                                  - ocp.path.position(theta)))  # (4.39)
+        depths = np.concatenate([[depth_now], rec[3:-1]])  # newest first (0 before the start)
+        f_lp, seen, g_c, limit = self._anti_windup.update(
+            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(p[P_FORCE]), float(depths[-1]))
+        if limit is not None and x0[6] >= limit:
+            a = ocp.admittance
+            x0[6], x0[7] = limit, min(x0[7], 0.0)
+            p = p.copy()
+            p[P_FORCE] = a.desired_force_N - a.stiffness_N_per_m * (limit - p[P_GAMMA_REF])
+        return np.concatenate([[f_lp, float(seen), g_c], depths]), p
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
@@ -166,7 +210,7 @@ class NmpcController(ControllerBase):
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
         ocp = self.ocp
-        warm, plan_left, X_prev, W_prev, Y, p_prev = self._unpack(extra)
+        warm, plan_left, X_prev, W_prev, Y, p_prev, contact = self._unpack(extra)
         virtual = ocp.viable_virtual_state(X_prev[0, 4:] if warm else ref[: ocp.nx - 4])
         x0 = ocp.initial_state(x_est, virtual)
         if self._delay:
@@ -176,6 +220,7 @@ class NmpcController(ControllerBase):
                     [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
             f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0, p_prev)
         p = ocp.parameters(x0[:2], x0[4], f_meas, self.gamma_reference)
+        contact, p = self._contact_anti_windup(contact, x0, p)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
@@ -212,9 +257,10 @@ class NmpcController(ControllerBase):
                 timing_input = float(W_prev[0, 2])
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
-            else:  # then brake to rest inside the torque bounds
+            else:  # then brake to rest inside the torque bounds, holding the contact
                 v = np.nan_to_num(x_est[2:4], nan=0.0)
-                u = np.clip(-self._brake_gain * v, ocp.w_lower[:2], ocp.w_upper[:2])
+                u = np.clip(-self._brake_gain * v - self._held_contact_torque(p),
+                            ocp.w_lower[:2], ocp.w_upper[:2])
                 timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
@@ -229,4 +275,4 @@ class NmpcController(ControllerBase):
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
         return u, reference, self._pack(ok, plan_left, X_next, W_next,
-                                        self._record_input(Y, u), p), info
+                                        self._record_input(Y, u), p, contact), info
