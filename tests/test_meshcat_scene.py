@@ -178,17 +178,26 @@ def test_recording_animates_the_scene(recording):
 @pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs /usr/bin/chromium (.ci/run)")
 def test_recording_renders_path_and_arm_in_headless_chromium(recording, tmp_path):
     shot = tmp_path / "shot.png"
-    profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
-    try:
-        subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
-                        "--disable-quic", "--no-first-run", "--disable-background-networking",
-                        "--disable-component-update", "--disable-sync",
-                        f"--user-data-dir={profile}", f"--screenshot={shot}",
-                        "--window-size=800,600", "--virtual-time-budget=5000",
-                        (recording / "meshcat.html").as_uri()],
-                       check=True, capture_output=True, timeout=120)
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
+    # The first launch of a freshly installed Chromium has hung before rendering (CI run of
+    # 2026-12-13: no screenshot after 120 s; the next launch took 6 s): one retry, fresh profile.
+    for attempt in range(2):
+        profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
+        try:
+            subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                            "--disable-quic", "--no-first-run", "--disable-background-networking",
+                            "--disable-component-update", "--disable-sync",
+                            f"--user-data-dir={profile}", f"--screenshot={shot}",
+                            "--window-size=800,600", "--virtual-time-budget=5000",
+                            (recording / "meshcat.html").as_uri()],
+                           check=True, capture_output=True, timeout=90)
+            break
+        except subprocess.TimeoutExpired:
+            if shot.exists():  # rendered, then hung on exit: the screenshot is what counts
+                break
+            if attempt == 1:
+                raise
+        finally:
+            shutil.rmtree(profile, ignore_errors=True)
     c = _colour_fractions(shot)
     assert c["std"] > 20, c  # not a blank page
     assert c["path"] > 2e-4, c  # the blue path tube (~0.14 % of the pixels)
