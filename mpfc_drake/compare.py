@@ -21,7 +21,6 @@ DIR/compare_path_error.png, DIR/impedance_tradeoff.png (Fig. 3.4 and the measure
 
 from __future__ import annotations
 
-import copy
 import csv
 import math
 import sys
@@ -87,14 +86,15 @@ def run_one(run: CompareRun) -> tuple[dict, dict]:
     from mpfc_drake.metrics import exerted_force, path_error, summarize
     from mpfc_drake.simulate import collect_log, make_simulator
 
-    scenario = copy.deepcopy(run.scenario)
+    scenario = run.scenario
     c = scenario.controller
-    if run.step_time_s is not None:  # the wall's stiffness steps (environment.stiffness_schedule)
-        t_step = int(round(run.step_time_s / c.period)) * c.period
-        scenario.environment.stiffness_schedule = [[t_step, STEP_STIFFNESS_N_PER_M]]
     parts = make_diagram(scenario)
     simulator = make_simulator(parts, scenario)
     steps = int(round(scenario.duration_s / c.period))
+    if run.step_time_s is not None:
+        simulator.AdvanceTo(int(round(run.step_time_s / c.period)) * c.period)
+        # The wall's stiffness steps (the block's own copy of the environment settings).
+        parts.station.environment._config.stiffness = STEP_STIFFNESS_N_PER_M
     simulator.AdvanceTo((steps + 1) * c.period)
     log = collect_log(parts, simulator.get_context())
     summary = summarize(log, scenario, parts.direction)

@@ -24,7 +24,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from mpfc_drake.admittance import Admittance, ForceDirection
+from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import force_feasibility
 from mpfc_drake.paths import Path
@@ -37,7 +37,7 @@ from mpfc_drake.station import (  # noqa: F401  (re-exported: older import paths
 )
 from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.impedance import ImpedanceController
-from mpfc_drake.task import Task, plant_friction  # noqa: F401
+from mpfc_drake.task import Task
 
 #: Logged signals: name -> (block, output port); block "station" is the station's exported
 #: port. Users' scripts read these names.
@@ -92,7 +92,6 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
             c.impedance_damping_ratio, c.impedance_mass, c.impedance_force_gain, c.path_speed,
             path.theta_max, friction, initial_theta)
     if c.kind == "feedback_linearization":
-        from mpfc_drake.admittance import make_admittance
         from mpfc_drake.systems.feedback_linearization import FeedbackLinearizationController
 
         if admittance is None and scenario.environment.kind != "none":

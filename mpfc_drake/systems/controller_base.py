@@ -72,12 +72,6 @@ class ControllerBase(LeafSystem):
         self.DeclareStateOutputPort("reference", self._ref)
         self.DeclareStateOutputPort("diagnostics", self._diag)
 
-    def set_initial_reference(self, context: Context, reference: np.ndarray) -> None:
-        context.SetDiscreteState(self._ref, np.asarray(reference, dtype=float))
-
-    def set_initial_extra(self, context: Context, extra: np.ndarray) -> None:
-        context.SetDiscreteState(self._extra, np.asarray(extra, dtype=float))
-
     def _update(self, context: Context, discrete: DiscreteValues) -> None:
         x_est = self.get_input_port(0).Eval(context)
         f_meas = self.get_input_port(1).Eval(context)

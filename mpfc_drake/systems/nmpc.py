@@ -84,9 +84,6 @@ class NmpcController(ControllerBase):
         self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
                                                    ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
-        self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
-                                                   ocp.s.period_s)
-        # extra state: [warm-start flag, samples of the plan left, X, W,
         #               last d buffer rows (d * row), the last solve's p
         #               [, f_lp, contact seen, depth_contact,
         #               the tool's depth along d at the last delay_steps + 1 samples]]
