@@ -11,6 +11,7 @@ moves in the base's x-z plane. Angles in rad, lengths in m, torques in N m.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,10 +33,17 @@ ACTUATED_JOINTS = ("lwr_joint_2", "lwr_joint_4")
 GRAVITY = 9.81  # [m/s^2]
 
 
-def add_robot(plant: MultibodyPlant, tool_length: float = 0.0) -> ModelInstanceIndex:
+def add_robot(plant: MultibodyPlant, tool_length: float = 0.0,
+              collision: bool = True) -> ModelInstanceIndex:
     """Parse the planar LWR IV into ``plant``, weld its base to the world, and add the frame
-    ``tool_tip`` ``tool_length`` metres beyond the flange along the tool's z axis."""
-    (instance,) = Parser(plant).AddModels(str(PLANAR_URDF))
+    ``tool_tip`` ``tool_length`` metres beyond the flange along the tool's z axis.
+    ``collision=False``: without the URDF's collision geometry (visual only), so that a
+    continuous plant runs no geometry query at each derivative evaluation."""
+    if collision:
+        (instance,) = Parser(plant).AddModels(str(PLANAR_URDF))
+    else:
+        urdf = re.sub(r"<collision\b.*?</collision>", "", PLANAR_URDF.read_text(), flags=re.S)
+        (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
     tool = plant.GetBodyByName(TOOL_LINK, instance)
     plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),

@@ -26,7 +26,7 @@ from mpfc_drake.paths import Path
 from mpfc_drake.robot import RobotModel, add_robot
 from mpfc_drake.systems.environment import PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
-from mpfc_drake.systems.fri import FriGravityCompensation
+from mpfc_drake.systems.fri import FriGravityCompensationDiagram
 from mpfc_drake.systems.friction import JointFrictionSystem
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 from mpfc_drake.task import Task, make_task
@@ -119,15 +119,18 @@ class Station(Diagram):
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder,
                                                          scenario.simulation.plant_time_step)
         plant.set_name("plant")
-        instance = add_robot(plant, scenario.robot.tool_length)
-        if scenario.environment.kind == "drake_point":
+        drake_point = scenario.environment.kind == "drake_point"
+        # Without Drake's contact the arm's collision geometry would only cost a geometry
+        # query at every derivative evaluation (its links never touch each other).
+        instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point)
+        if drake_point:
             from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
 
             add_drake_point_contact_wall(plant, scene_graph, path, scenario.environment)
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
 
-        fri = builder.AddNamedSystem("fri", FriGravityCompensation(robot))
+        fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment",
                                      PathSurfaceEnvironment(robot, path, scenario.environment))
         fs = scenario.force_sensor

@@ -8,6 +8,10 @@ the side ``side * n(theta)``. For the tool point y with nearest path parameter t
 
 and while delta > 0 the environment pushes the tool back along -side * n with the normal
 force f_n of the chosen law, plus Coulomb friction along the tangent (3.10).
+
+The force is evaluated at every integrator stage, so the evaluation is scalar arithmetic:
+the tool kinematics of the planar arm in closed form (:class:`PlanarToolKinematics`, checked
+against Pinocchio when built) and, on a circle, the nearest point's frame in closed form.
 """
 
 from __future__ import annotations
@@ -18,8 +22,48 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from mpfc_drake.config import EnvironmentConfig
-from mpfc_drake.paths import Path
+from mpfc_drake.paths import Circle, Path
 from mpfc_drake.robot import RobotModel
+
+
+class PlanarToolKinematics:
+    """y = h(q) (5.2b) and J = dy/dq of the two-joint planar arm in closed form:
+    y = R(s1 q1) a + R(s1 q1 + s2 q2) b, with a (joint 2 to joint 4) and b (joint 4 to the
+    tool point) [m] at q = 0 and s1, s2 = +-1 the joints' senses in the path plane, all read
+    from the RobotModel (Pinocchio, the URDF) and checked against it to 1e-12 m at sample q."""
+
+    def __init__(self, robot: RobotModel):
+        tip0 = robot.tool_position(np.zeros(2))
+        # Joint 4 turns the tool point about its axis: the midpoint of q2 = 0 and q2 = pi.
+        a = 0.5 * (tip0 + robot.tool_position(np.array([0.0, math.pi])))
+        self._a, self._b = (float(a[0]), float(a[1])), (float(tip0[0] - a[0]),
+                                                        float(tip0[1] - a[1]))
+        J0 = robot.tool_jacobian(np.zeros(2))
+        # At q = 0, dy/dq_i = s_i R(pi/2) (y - joint i): the sign of the first component.
+        self._s1 = -1.0 if J0[0, 0] * -tip0[1] < 0.0 else 1.0
+        self._s2 = -1.0 if J0[0, 1] * -self._b[1] < 0.0 else 1.0
+        for q in np.random.default_rng(0).uniform(-2.0, 2.0, (4, 2)):
+            y, J = self.position_jacobian(q)
+            if (np.abs(y - robot.tool_position(q)).max() > 1e-12
+                    or np.abs(J - robot.tool_jacobian(q)).max() > 1e-12):
+                raise ValueError("robot: the tool kinematics is not that of a planar two-joint "
+                                 "arm (PlanarToolKinematics)")
+
+    def position_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(y [m], J [m/rad]) at q [rad]."""
+        y1, y2, j11, j12, j21, j22 = self.scalar(float(q[0]), float(q[1]))
+        return np.array([y1, y2]), np.array([[j11, j12], [j21, j22]])
+
+    def scalar(self, q1: float, q2: float) -> tuple[float, ...]:
+        """(y1, y2, J11, J12, J21, J22); d(R(phi) w)/dphi = R(pi/2) R(phi) w."""
+        s1, s2 = self._s1, self._s2
+        (a1, a2), (b1, b2) = self._a, self._b
+        phi1, phi2 = s1 * q1, s1 * q1 + s2 * q2
+        c1, n1 = math.cos(phi1), math.sin(phi1)
+        c2, n2 = math.cos(phi2), math.sin(phi2)
+        w1, w2 = c1 * a1 - n1 * a2, n1 * a1 + c1 * a2  # R(s1 q1) a
+        u1, u2 = c2 * b1 - n2 * b2, n2 * b1 + c2 * b2  # R(s1 q1 + s2 q2) b
+        return w1 + u1, w2 + u2, -s1 * (w2 + u2), -s2 * u2, s1 * (w1 + u1), s2 * u1
 
 
 class ContactLaw:
@@ -36,6 +80,8 @@ class ContactLaw:
     def base_stiffness(self, t: float) -> float:
         """k_e(t) [N/m] before the depth table and the sinusoid: environment.stiffness, or the
         piecewise-constant environment.stiffness_schedule entry in force at t."""
+        if not self._sched_t.size:
+            return self.c.stiffness
         i = int(np.searchsorted(self._sched_t, t, side="right")) - 1
         return float(self._sched_k[i]) if i >= 0 else self.c.stiffness
 
@@ -93,12 +139,19 @@ class PathSurfaceEnvironment(LeafSystem):
         self._config = config
         self._law = ContactLaw(config)
         self._active = config.kind not in ("none", "drake_point")
-        self.DeclareVectorInputPort("state", 4)
+        self._kinematics = PlanarToolKinematics(robot)
+        # A circle of whole laps whose offset o(theta) repeats every lap: closed-form (2.28).
+        span = (path.theta_max - path.theta_min) / (2 * math.pi)
+        self._lap_circle = (isinstance(path, Circle) and path.radius > 0.0
+                            and span >= 1.0 - 1e-12 and abs(span - round(span)) < 1e-9
+                            and (config.radius_variation == 0.0
+                                 or float(config.radius_variation_lobes).is_integer()))
+        self._state_port = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
         self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
         self.DeclareVectorOutputPort("tool_position", 2, self._calc_y)
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
-        self._memo_key: bytes | None = None
+        self._memo_key: tuple | None = None
         self._memo: tuple | None = None
         self.contact_loss_windows: list[tuple[float, float]] = []
 
@@ -109,37 +162,60 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t."""
-        key = np.concatenate([q, v, [t]]).tobytes()
+        key = (float(q[0]), float(q[1]), float(v[0]), float(v[1]), float(t))
         if key == self._memo_key:
             return self._memo
-        y = self._robot.tool_position(q)
-        J = self._robot.tool_jacobian(q)
-        f = np.zeros(2)
-        delta = -1.0
-        lost = any(a <= t < b for a, b in self.contact_loss_windows)
-        if self._active and not lost:
-            theta = self._path.nearest(y, samples=100)
-            side = self._config.side
-            n = self._path.normal(theta)
-            t_hat = self._path.tangent(theta)
-            delta = side * float(n @ (y - self._path.position(theta))) - self.surface_offset(theta)
-            if delta > 0.0:
-                ydot = J @ v
-                fn = self._law.normal_force(delta, side * float(n @ ydot), t)
-                vt = float(t_hat @ ydot)
-                ft = self._config.friction * fn * math.tanh(
-                    vt / self._config.friction_smoothing_velocity)  # (3.10), smoothed sgn
-                f = -side * fn * n - ft * t_hat
-        self._memo_key, self._memo = key, (y, J, f, delta)
+        y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact(*key)
+        self._memo_key = key
+        self._memo = (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]),
+                      np.array([f1, f2]), delta)
         return self._memo
 
+    def _contact(self, q1: float, q2: float, v1: float, v2: float, t: float):
+        """(y1, y2, J11, J12, J21, J22, f1, f2, delta): scalars, no array per call."""
+        y1, y2, j11, j12, j21, j22 = self._kinematics.scalar(q1, q2)
+        if not self._active or any(a <= t < b for a, b in self.contact_loss_windows):
+            return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
+        theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
+        side = self._config.side
+        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta)
+        if delta <= 0.0:
+            return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
+        yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2  # y' = J q'
+        fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
+        c = self._config
+        ft = c.friction * fn * math.tanh((t1 * yd1 + t2 * yd2)
+                                         / c.friction_smoothing_velocity)  # (3.10), smoothed sgn
+        return (y1, y2, j11, j12, j21, j22, -side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2,
+                delta)
+
+    def _nearest_frame(self, y1: float, y2: float) -> tuple[float, tuple[float, ...]]:
+        """theta* of (2.28) and (p1, p2, t1, t2, n1, n2): p(theta*), the unit tangent (4.5)
+        and normal (4.6). On a circle (5.5b) of whole laps, in closed form: theta* is the
+        angle of y about the centre in the first lap (Circle.nearest's choice),
+        t = (cos, -sin) and n = R(pi/2) t = (sin, cos)."""
+        if self._lap_circle:
+            path = self._path
+            (c1, c2), r = path.center, path.radius
+            theta = math.atan2(y1 - c1, y2 - c2)
+            lo = path.theta_min
+            theta += 2 * math.pi * math.ceil((lo - theta) / (2 * math.pi))  # into [lo, lo + 2 pi)
+            s, c = math.sin(theta), math.cos(theta)
+            return theta, (c1 + r * s, c2 + r * c, c, -s, s, c)
+        theta = self._path.nearest((y1, y2), samples=100)
+        path = self._path
+        p, t_hat, n = path.position(theta), path.tangent(theta), path.normal(theta)
+        return theta, (p[0], p[1], t_hat[0], t_hat[1], n[0], n[1])
+
     def _eval(self, context: Context):
-        x = self.get_input_port(0).Eval(context)
+        x = self._state_port.Eval(context)
         return self.evaluate(x[:2], x[2:], context.get_time())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        _, J, f, _ = self._eval(context)
-        output.SetFromVector(J.T @ f)
+        x = self._state_port.Eval(context)
+        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact(x[0], x[1], x[2], x[3],
+                                                            context.get_time())
+        output.SetFromVector(np.array([j11 * f1 + j21 * f2, j12 * f1 + j22 * f2]))  # J^T f
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._eval(context)[2])

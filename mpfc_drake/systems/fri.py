@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder
 
 from mpfc_drake.robot import RobotModel
 
@@ -34,3 +37,21 @@ class FriGravityCompensation(LeafSystem):
         u = self.get_input_port(0).Eval(context)
         q = self.get_input_port(1).Eval(context)[:2]
         output.SetFromVector(u + self._robot.gravity(q))
+
+
+class FriGravityCompensationDiagram(Diagram):
+    """The same block in compiled code, for the station (issue 14): Drake's InverseDynamics
+    in gravity-compensation mode gives g(q) of ``plant`` and an Adder forms tau = u + g(q)
+    (5.1), so no Python runs at the integrator's stages. Ports as FriGravityCompensation."""
+
+    def __init__(self, plant: MultibodyPlant):
+        super().__init__()
+        builder = DiagramBuilder()
+        gravity = builder.AddNamedSystem("gravity", InverseDynamics(
+            plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+        adder = builder.AddNamedSystem("u_plus_g", Adder(2, plant.num_actuated_dofs()))
+        builder.ExportInput(adder.get_input_port(0), "u")
+        builder.ExportInput(gravity.get_input_port_estimated_state(), "state")
+        builder.Connect(gravity.get_output_port_generalized_force(), adder.get_input_port(1))
+        builder.ExportOutput(adder.get_output_port(), "tau")
+        builder.BuildInto(self)
