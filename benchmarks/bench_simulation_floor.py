@@ -1,63 +1,133 @@
 """The simulation floor (issue 14): the station alone, driven by a controller that returns zeros.
 
     python benchmarks/bench_simulation_floor.py --duration 1 --repeats 3
+    python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
-the median over ``--repeats`` runs of the wall time per controller period, the integrator
-steps and derivative evaluations per period, and the environment's contact evaluations per
-period (each one a nearest-point search (2.28) in Python). The same zero controller is
-wired in with add_controller(controller=...), as a script's own block would be.
+the median over ``--repeats`` runs of the wall time per controller period, the real-time
+factor, the integrator steps and derivative evaluations per period, and the environment's
+contact evaluations per period (the Python force law, the one block evaluated at every
+integrator stage). The same zero controller is wired in with add_controller(controller=...),
+as a script's own block would be; its u is constant, so Drake computes it once.
+
+``--base DIR`` runs each measurement in a fresh process, alternately with DIR (another tree
+of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and with this one on
+PYTHONPATH, and prints both, their ratio, and max |dq| between the two trees' joint angles
+over the run: with the zero controller, and with a probe that presses the tool into the
+surface with 10 N while a 2 N tangential force at 2 Hz slides it along (the same contact
+physics, not only the same rest).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import add_controller, add_loggers
 from mpfc_drake.simulate import diagram_parts, make_simulator
 from mpfc_drake.station import add_station
 
+#: The probe's push into the surface and its tangential force amplitude [N], frequency [Hz].
+PROBE_NORMAL_N, PROBE_TANGENTIAL_N, PROBE_FREQUENCY_HZ = 10.0, 2.0, 2.0
+
 
 class ZeroTorque(LeafSystem):
-    """u = 0 [N m]: the FRI alone holds the arm against gravity."""
+    """u = 0 [N m]: the FRI alone holds the arm against gravity. u depends on nothing."""
 
     def __init__(self):
         super().__init__()
-        self.DeclareVectorOutputPort("u", 2, lambda context, out: out.SetFromVector(np.zeros(2)))
+        self.DeclareVectorOutputPort("u", 2, lambda context, out: out.SetFromVector(np.zeros(2)),
+                                     prerequisites_of_calc={self.nothing_ticket()})
 
 
-def floor(name: str, duration_s: float) -> dict:
+class ProbeTorque(LeafSystem):
+    """u_k = J(q0)^T (side F_n n + F_t sin(2 pi f t_k) t) [N m], latched every period: the
+    tool pressed into the surface at the start's normal n and slid along its tangent t."""
+
+    def __init__(self, station, period_sec: float):
+        super().__init__()
+        task, theta0 = station.task, station.theta0
+        J = task.robot.tool_jacobian(station.q0)
+        side = station.scenario.environment.side
+        self._push = J.T @ (side * PROBE_NORMAL_N * task.path.normal(theta0))
+        self._slide = J.T @ (PROBE_TANGENTIAL_N * task.path.tangent(theta0))
+        u = self.DeclareDiscreteState(2)  # u_k [N m]
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec, 0.0, self._update)
+        self.DeclareStateOutputPort("u", u)
+
+    def _update(self, context: Context, xd) -> None:
+        s = np.sin(2 * np.pi * PROBE_FREQUENCY_HZ * context.get_time())
+        xd.get_mutable_vector().SetFromVector(self._push + s * self._slide)
+
+
+def _count_calls(obj, name: str) -> list[int]:
+    """Wrap obj.name to count its calls; returns the one-element counter."""
+    calls = [0]
+    method = getattr(obj, name)
+
+    def counted(*args):
+        calls[0] += 1
+        return method(*args)
+
+    setattr(obj, name, counted)
+    return calls
+
+
+def floor(name: str, duration_s: float, probe: bool = False) -> dict:
+    """One run of ``name``'s station for ``duration_s`` [s]: timings and counts per period, and
+    the logged joint angles q [rad] (one row per period)."""
     scenario = load_scenario(name)
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
-    controller = add_controller(builder, scenario, station, controller=ZeroTorque())
+    period = scenario.controller.period
+    controller = ProbeTorque(station, period) if probe else ZeroTorque()
+    controller = add_controller(builder, scenario, station, controller=controller)
     add_loggers(builder, station, controller)
     parts = diagram_parts(builder.Build())
     simulator = make_simulator(parts, scenario)
     env = station.environment
-    calls = 0
-    evaluate = env.evaluate
-
-    def counted(*args):
-        nonlocal calls
-        calls += 1
-        return evaluate(*args)
-
-    env.evaluate = counted
+    # The force law's evaluations: its own counter, or the calls of an older tree's evaluate.
+    calls = None if hasattr(env, "num_contact_evaluations") else _count_calls(env, "evaluate")
     start = time.perf_counter()
     simulator.AdvanceTo(duration_s)
     wall = time.perf_counter() - start
-    periods = duration_s / scenario.controller.period
+    periods = duration_s / period
     integrator = simulator.get_integrator()
+    q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:2].T
     return {"us_per_period": wall / periods * 1e6, "real_time_factor": duration_s / wall,
             "steps": integrator.get_num_steps_taken() / periods,
             "derivatives": integrator.get_num_derivative_evaluations() / periods,
-            "contact_evaluations": calls / periods}
+            "contact_evaluations": (env.num_contact_evaluations if calls is None
+                                    else calls[0]) / periods, "q": q.tolist()}
+
+
+def _worker(tree: str | None, name: str, duration_s: float, probe: bool) -> dict:
+    """floor() in a fresh process with ``tree`` (or this tree) first on PYTHONPATH."""
+    here = Path(__file__).resolve()
+    root = tree or str(here.parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, str(here), "--worker", name, "--duration", str(duration_s)]
+    out = subprocess.run(cmd + (["--probe"] if probe else []), env=env, cwd=root,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_evaluations")
+
+
+def _row(label: str, rs: list[dict]) -> str:
+    m = {k: float(np.median([r[k] for r in rs])) for k in BASIC}
+    return (f"{label:26s} {m['us_per_period']:10.0f} {m['real_time_factor']:11.2f} "
+            f"{m['steps']:6.2f} {m['derivatives']:7.2f} {m['contact_evaluations']:13.2f}")
 
 
 def main() -> None:
@@ -65,19 +135,39 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
     ap.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--base", help="another tree of the project to compare with")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(floor(args.worker, args.duration, args.probe)))
+        return
+    trees = {"this": None} if args.base is None else {"base": args.base, "this": None}
     print(f"simulation floor, zero controller, {args.duration:.1f} s simulated, median of "
-          f"{args.repeats} (interleaved)")
-    runs: dict[str, list[dict]] = {n: [] for n in args.scenarios}
+          f"{args.repeats} (interleaved; trees: {', '.join(trees)})")
+    runs = {(n, t): [] for n in args.scenarios for t in trees}
     for _ in range(args.repeats):
-        for name in args.scenarios:  # interleaved: the machine's load hits both alike
-            runs[name].append(floor(name, args.duration))
-    print(f"{'scenario':16s} {'us/period':>10s} {'x real time':>11s} {'steps':>6s} "
+        for name in args.scenarios:  # interleaved: the machine's load hits all alike
+            for tree, root in trees.items():
+                runs[name, tree].append(floor(name, args.duration) if args.base is None
+                                        else _worker(root, name, args.duration, False))
+    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'x real time':>11s} {'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
-    for name, rs in runs.items():
-        med = {k: float(np.median([r[k] for r in rs])) for k in rs[0]}
-        print(f"{name:16s} {med['us_per_period']:10.0f} {med['real_time_factor']:11.2f} "
-              f"{med['steps']:6.1f} {med['derivatives']:7.1f} {med['contact_evaluations']:13.1f}")
+    for name in args.scenarios:
+        for tree in trees:
+            print(_row(f"{name} ({tree})", runs[name, tree]))
+        if args.base is not None:
+            ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
+                     / np.median([r["us_per_period"] for r in runs[name, "this"]]))
+            dq = np.abs(np.array(runs[name, "base"][0]["q"])
+                        - np.array(runs[name, "this"][0]["q"])).max()
+            probe = {t: _worker(root, name, args.duration, True) for t, root in trees.items()}
+            dq_probe = np.abs(np.array(probe["base"]["q"]) - np.array(probe["this"]["q"])).max()
+            print(f"{'':26s} base / this = {ratio:.1f}x; max |dq| base vs this: {dq:.1e} rad "
+                  f"(zero u), {dq_probe:.1e} rad (probe: {PROBE_NORMAL_N:g} N push, "
+                  f"{PROBE_TANGENTIAL_N:g} N slide at {PROBE_FREQUENCY_HZ:g} Hz)")
+            for tree in trees:
+                print(_row(f"  probe ({tree})", [probe[tree]]))
 
 
 if __name__ == "__main__":

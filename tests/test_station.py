@@ -113,3 +113,75 @@ def test_scenario_is_not_mutated_and_bad_controller_wiring_is_refused(scenario):
     with pytest.raises(ValueError, match="not both"):
         add_controller(builder, scenario, station, controller=object(),
                        admittance=make_admittance(scenario))
+
+
+# -- the station's speed (issue 14): compiled or closed-form pieces, the same physics ---------
+
+def test_closed_form_tool_kinematics_is_pinocchio():
+    from mpfc_drake.robot import RobotModel
+    from mpfc_drake.systems.environment import PlanarToolKinematics
+
+    rng = np.random.default_rng(3)
+    for tool_length in (0.0, 0.06, 0.2):
+        robot = RobotModel(tool_length)
+        kin = PlanarToolKinematics(robot)
+        for q in rng.uniform(-2.5, 2.5, (50, 2)):
+            y, J = kin.position_jacobian(q)
+            np.testing.assert_allclose(y, robot.tool_position(q), rtol=0, atol=1e-13)
+            np.testing.assert_allclose(J, robot.tool_jacobian(q), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("overrides", [
+    [], ["environment.kind=ball", "environment.radius_variation=0.002", "path.laps=2"]])
+def test_closed_form_circle_contact_is_the_generic_nearest_point(overrides):
+    """On a whole-lap circle the environment skips Path.nearest (2.28) and the numpy frame:
+    the same y, J, force and depth as the generic route, in and out of contact."""
+    from mpfc_drake.station import Station
+
+    station = Station(load_scenario("circle_force", ["environment.friction=0.3",
+                                                     "environment.damping=20.0", *overrides]))
+    fast = station.environment
+    generic = Station(station.scenario).environment
+    assert fast._lap_circle
+    generic._lap_circle = False
+    rng = np.random.default_rng(4)
+    depths = []
+    for _ in range(200):
+        q = station.q0 + rng.normal(0.0, 0.02, 2)
+        v, t = rng.normal(0.0, 0.2, 2), float(rng.uniform(0.0, 5.0))
+        a, b = fast.evaluate(q, v, t), generic.evaluate(q, v, t)
+        for x, z in zip(a, b, strict=True):
+            np.testing.assert_allclose(x, z, rtol=0, atol=1e-9)
+        depths.append(a[3])
+    assert min(depths) < 0.0 < max(depths)  # both sides of the surface were tried
+
+
+def test_fri_in_compiled_code_is_the_pinocchio_gravity():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from mpfc_drake.robot import RobotModel, add_robot
+    from mpfc_drake.systems.fri import FriGravityCompensation, FriGravityCompensationDiagram
+
+    plant = MultibodyPlant(0.0)
+    add_robot(plant, 0.06, collision=False)
+    plant.Finalize()
+    drake_fri = FriGravityCompensationDiagram(plant)
+    python_fri = FriGravityCompensation(RobotModel(0.06))
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(-2.0, 2.0, (20, 2)):
+        x, u = np.concatenate([q, rng.normal(size=2)]), rng.normal(size=2)
+        out = []
+        for fri in (drake_fri, python_fri):
+            context = fri.CreateDefaultContext()
+            fri.GetInputPort("u").FixValue(context, u)
+            fri.GetInputPort("state").FixValue(context, x)
+            out.append(fri.GetOutputPort("tau").Eval(context))
+        np.testing.assert_allclose(out[0], out[1], rtol=0, atol=1e-12)
+        assert np.linalg.norm(out[0] - u) > 0.1  # g(q) is there
+
+
+def test_robot_collision_geometry_only_for_drake_contact():
+    from mpfc_drake.station import Station
+
+    assert Station(load_scenario("circle_force")).plant.num_collision_geometries() == 0
+    assert Station(load_scenario("impedance_wall_drake")).plant.num_collision_geometries() > 0

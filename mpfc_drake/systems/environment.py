@@ -154,6 +154,8 @@ class PathSurfaceEnvironment(LeafSystem):
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
         self.contact_loss_windows: list[tuple[float, float]] = []
+        #: Evaluations of the force law so far (diagnostics: one per integrator stage).
+        self.num_contact_evaluations = 0
 
     def surface_offset(self, theta: float) -> float:
         """o(theta) [m]: the offset and the ball's inhomogeneous radius (Sec. 5.2.2)."""
@@ -162,7 +164,8 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t."""
-        key = (float(q[0]), float(q[1]), float(v[0]), float(v[1]), float(t))
+        key = (*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist(),
+               float(t))
         if key == self._memo_key:
             return self._memo
         y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact(*key)
@@ -173,6 +176,7 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _contact(self, q1: float, q2: float, v1: float, v2: float, t: float):
         """(y1, y2, J11, J12, J21, J22, f1, f2, delta): scalars, no array per call."""
+        self.num_contact_evaluations += 1
         y1, y2, j11, j12, j21, j22 = self._kinematics.scalar(q1, q2)
         if not self._active or any(a <= t < b for a, b in self.contact_loss_windows):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
@@ -212,9 +216,8 @@ class PathSurfaceEnvironment(LeafSystem):
         return self.evaluate(x[:2], x[2:], context.get_time())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        x = self._state_port.Eval(context)
-        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact(x[0], x[1], x[2], x[3],
-                                                            context.get_time())
+        q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
+        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact(q1, q2, v1, v2, context.get_time())
         output.SetFromVector(np.array([j11 * f1 + j21 * f2, j12 * f1 + j22 * f2]))  # J^T f
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:

@@ -35,7 +35,7 @@ class ForceSensor(LeafSystem):
         self._d = int(delay_steps)
         self._noise = float(noise_std_N)
         self._seed = int(seed)
-        self.DeclareVectorInputPort("force", 2)
+        self._force_port = self.DeclareVectorInputPort("force", 2)
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
         self._buffer = self.DeclareDiscreteState(2 * (self._d + 1) + 1)
         self.dropout_windows: list[tuple[float, float]] = []
@@ -46,12 +46,12 @@ class ForceSensor(LeafSystem):
 
     def _sample(self, context: Context, state: State) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
-        buf = x[:-1].reshape(self._d + 1, 2).copy()
         count = x[-1]
         t = context.get_time()
-        if count > 0 and any(a <= t < b for a, b in self.dropout_windows):
+        if count > 0 and self.dropout_windows and any(a <= t < b
+                                                      for a, b in self.dropout_windows):
             return  # no new sample: the output holds
-        f = self.get_input_port(0).Eval(context).copy()
+        f = self._force_port.Eval(context)  # a copy
         for a, b, value in self.spike_windows:
             if a <= t < b:
                 f = f + np.asarray(value, dtype=float)
@@ -59,12 +59,13 @@ class ForceSensor(LeafSystem):
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.
             f = f + np.random.default_rng([self._seed, int(count)]).normal(0.0, self._noise, 2)
+        new = np.empty(x.size)
         if count == 0:
-            buf[:] = f  # fill the delay line with the first sample
+            new[:-1] = np.tile(f, self._d + 1)  # fill the delay line with the first sample
         else:
-            buf = np.vstack([f, buf[:-1]])
-        state.get_mutable_discrete_state(self._buffer).set_value(
-            np.concatenate([buf.ravel(), [count + 1]]))
+            new[:2], new[2:-1] = f, x[:-3]  # shift: the newest first, the oldest out
+        new[-1] = count + 1
+        state.get_mutable_discrete_state(self._buffer).set_value(new)
 
     def _calc_output(self, context: Context, output: BasicVector) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
