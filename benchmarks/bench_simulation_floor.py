@@ -82,10 +82,11 @@ def _count_calls(obj, name: str) -> list[int]:
     return calls
 
 
-def floor(name: str, duration_s: float, probe: bool = False) -> dict:
-    """One run of ``name``'s station for ``duration_s`` [s]: timings and counts per period, and
-    the logged joint angles q [rad] (one row per period)."""
-    scenario = load_scenario(name)
+def floor(name: str, duration_s: float, probe: bool = False,
+          overrides: list[str] | None = None) -> dict:
+    """One run of ``name``'s station (with ``overrides``, KEY=VALUE) for ``duration_s`` [s]:
+    timings and counts per period, and the logged joint angles q [rad] (one row a period)."""
+    scenario = load_scenario(name, overrides or [])
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
     period = scenario.controller.period
@@ -110,15 +111,23 @@ def floor(name: str, duration_s: float, probe: bool = False) -> dict:
                                     else calls[0]) / periods, "q": q.tolist()}
 
 
-def _worker(tree: str | None, name: str, duration_s: float, probe: bool) -> dict:
+def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
+            overrides: list[str]) -> dict:
     """floor() in a fresh process with ``tree`` (or this tree) first on PYTHONPATH."""
     here = Path(__file__).resolve()
     root = tree or str(here.parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
     cmd = [sys.executable, str(here), "--worker", name, "--duration", str(duration_s)]
+    cmd += [a for kv in overrides for a in ("--set", kv)]
     out = subprocess.run(cmd + (["--probe"] if probe else []), env=env, cwd=root,
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _excursion(q: list) -> float:
+    """max |q(t) - q(0)| [rad] over a run."""
+    q = np.array(q)
+    return float(np.abs(q - q[0]).max())
 
 
 BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_evaluations")
@@ -136,38 +145,54 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--base", help="another tree of the project to compare with")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every run (repeatable)")
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE",
+                    help="also run this tree with these overrides, e.g. "
+                         "simulation.integrator=runge_kutta5 (repeatable)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(floor(args.worker, args.duration, args.probe)))
+        print(json.dumps(floor(args.worker, args.duration, args.probe, args.set)))
         return
-    trees = {"this": None} if args.base is None else {"base": args.base, "this": None}
+    # label -> (tree root or None for this one, overrides)
+    trees = {"this": (None, args.set)}
+    if args.base is not None:
+        trees = {"base": (args.base, args.set)} | trees
+    if args.variant:
+        trees["this+variant"] = (None, args.set + args.variant)
     print(f"simulation floor, zero controller, {args.duration:.1f} s simulated, median of "
-          f"{args.repeats} (interleaved; trees: {', '.join(trees)})")
+          f"{args.repeats} (interleaved; {', '.join(trees)}; variant: {args.variant})")
+    separate = args.base is not None or bool(args.variant)  # fresh processes, alike
     runs = {(n, t): [] for n in args.scenarios for t in trees}
     for _ in range(args.repeats):
         for name in args.scenarios:  # interleaved: the machine's load hits all alike
-            for tree, root in trees.items():
-                runs[name, tree].append(floor(name, args.duration) if args.base is None
-                                        else _worker(root, name, args.duration, False))
+            for tree, (root, sets) in trees.items():
+                runs[name, tree].append(_worker(root, name, args.duration, False, sets)
+                                        if separate else floor(name, args.duration,
+                                                               overrides=sets))
     print(f"{'scenario (tree)':26s} {'us/period':>10s} {'x real time':>11s} {'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
     for name in args.scenarios:
         for tree in trees:
             print(_row(f"{name} ({tree})", runs[name, tree]))
-        if args.base is not None:
-            ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
-                     / np.median([r["us_per_period"] for r in runs[name, "this"]]))
-            dq = np.abs(np.array(runs[name, "base"][0]["q"])
-                        - np.array(runs[name, "this"][0]["q"])).max()
-            probe = {t: _worker(root, name, args.duration, True) for t, root in trees.items()}
-            dq_probe = np.abs(np.array(probe["base"]["q"]) - np.array(probe["this"]["q"])).max()
-            print(f"{'':26s} base / this = {ratio:.1f}x; max |dq| base vs this: {dq:.1e} rad "
-                  f"(zero u), {dq_probe:.1e} rad (probe: {PROBE_NORMAL_N:g} N push, "
-                  f"{PROBE_TANGENTIAL_N:g} N slide at {PROBE_FREQUENCY_HZ:g} Hz)")
+        if args.base is not None and load_scenario(name).environment.kind == "none":
+            print(f"  (no surface in {name}: no probe; its 10 N push would only fold the arm)")
+        if args.base is not None and load_scenario(name).environment.kind != "none":
+            probe = {t: _worker(root, name, args.duration, True, sets)
+                     for t, (root, sets) in trees.items()}
             for tree in trees:
                 print(_row(f"  probe ({tree})", [probe[tree]]))
+            for tree in [t for t in trees if t != "base"]:
+                ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
+                         / np.median([r["us_per_period"] for r in runs[name, tree]]))
+                dq, dq_probe = (np.abs(np.array(a["q"]) - np.array(b["q"])).max() for a, b in (
+                    (runs[name, "base"][0], runs[name, tree][0]), (probe["base"], probe[tree])))
+                print(f"  base / {tree} = {ratio:.1f}x; max |dq| vs base: {dq:.1e} rad (zero u),"
+                      f" {dq_probe:.1e} rad (probe: {PROBE_NORMAL_N:g} N push, "
+                      f"{PROBE_TANGENTIAL_N:g} N slide at {PROBE_FREQUENCY_HZ:g} Hz; it moves "
+                      f"max |q - q0| = {_excursion(probe[tree]['q']):.3f} rad)")
 
 
 if __name__ == "__main__":

@@ -178,7 +178,8 @@ class PathSurfaceEnvironment(LeafSystem):
         """(y1, y2, J11, J12, J21, J22, f1, f2, delta): scalars, no array per call."""
         self.num_contact_evaluations += 1
         y1, y2, j11, j12, j21, j22 = self._kinematics.scalar(q1, q2)
-        if not self._active or any(a <= t < b for a, b in self.contact_loss_windows):
+        if not self._active or (self.contact_loss_windows and any(
+                a <= t < b for a, b in self.contact_loss_windows)):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
         side = self._config.side
@@ -188,8 +189,9 @@ class PathSurfaceEnvironment(LeafSystem):
         yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2  # y' = J q'
         fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
         c = self._config
+        # Coulomb friction along the tangent (3.10), sgn smoothed by tanh
         ft = c.friction * fn * math.tanh((t1 * yd1 + t2 * yd2)
-                                         / c.friction_smoothing_velocity)  # (3.10), smoothed sgn
+                                         / c.friction_smoothing_velocity) if c.friction else 0.0
         return (y1, y2, j11, j12, j21, j22, -side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2,
                 delta)
 
@@ -218,7 +220,8 @@ class PathSurfaceEnvironment(LeafSystem):
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         _, _, j11, j12, j21, j22, f1, f2, _ = self._contact(q1, q2, v1, v2, context.get_time())
-        output.SetFromVector(np.array([j11 * f1 + j21 * f2, j12 * f1 + j22 * f2]))  # J^T f
+        output.SetAtIndex(0, j11 * f1 + j21 * f2)  # J^T f
+        output.SetAtIndex(1, j12 * f1 + j22 * f2)
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._eval(context)[2])
