@@ -150,17 +150,24 @@ class Station(Diagram):
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
         builder.Connect(state, env.GetInputPort("state"))
         friction = self.task.plant_friction
+        applied = plant.get_applied_generalized_force_input_port()
+        # Without a surface (environment.kind none, or Drake's own contact) the environment's
+        # J^T f is zero: not wired, so no Python runs at the integrator's stages for it (an
+        # unconnected applied force is zero); its other outputs still serve the loggers.
+        surface = env.has_surface
         if friction.is_zero:
-            builder.Connect(env.GetOutputPort("generalized_force"),
-                            plant.get_applied_generalized_force_input_port())
+            if surface:
+                builder.Connect(env.GetOutputPort("generalized_force"), applied)
         else:
             fr = builder.AddNamedSystem("joint_friction", JointFrictionSystem(friction))
-            adder = builder.AddNamedSystem("applied_torque", Adder(2, 2))
             builder.Connect(state, fr.GetInputPort("state"))
-            builder.Connect(env.GetOutputPort("generalized_force"), adder.get_input_port(0))
-            builder.Connect(fr.GetOutputPort("tau_friction"), adder.get_input_port(1))
-            builder.Connect(adder.get_output_port(),
-                            plant.get_applied_generalized_force_input_port())
+            if surface:
+                adder = builder.AddNamedSystem("applied_torque", Adder(2, 2))
+                builder.Connect(env.GetOutputPort("generalized_force"), adder.get_input_port(0))
+                builder.Connect(fr.GetOutputPort("tau_friction"), adder.get_input_port(1))
+                builder.Connect(adder.get_output_port(), applied)
+            else:
+                builder.Connect(fr.GetOutputPort("tau_friction"), applied)
         if scenario.environment.kind == "drake_point":
             from mpfc_drake.systems.drake_contact import add_tool_contact_force_output
 

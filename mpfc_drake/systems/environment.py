@@ -157,6 +157,11 @@ class PathSurfaceEnvironment(LeafSystem):
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
 
+    @property
+    def has_surface(self) -> bool:
+        """False for environment.kind none and drake_point: this block's force is then zero."""
+        return self._active
+
     def surface_offset(self, theta: float) -> float:
         """o(theta) [m]: the offset and the ball's inhomogeneous radius (Sec. 5.2.2)."""
         c = self._config
