@@ -185,3 +185,19 @@ def test_robot_collision_geometry_only_for_drake_contact():
 
     assert Station(load_scenario("circle_force")).plant.num_collision_geometries() == 0
     assert Station(load_scenario("impedance_wall_drake")).plant.num_collision_geometries() > 0
+
+
+@pytest.mark.parametrize("name, stages", [("circle_pf", False), ("circle_force", True)])
+def test_force_law_runs_at_the_stages_only_with_a_surface(name, stages):
+    """Without a surface the environment's J^T f is not wired into the plant: its force law
+    runs only when a logger or the sensor samples (once a period), not at every stage."""
+    scenario = load_scenario(name)
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    simulator = Simulator(builder.Build())
+    station.GetInputPort("u").FixValue(station.GetMyContextFromRoot(simulator.get_context()),
+                                       np.zeros(2))
+    simulator.AdvanceTo(0.03)
+    periods = 0.03 / scenario.controller.period
+    per_period = station.environment.num_contact_evaluations / periods
+    assert (per_period >= 2.0) if stages else (per_period <= 1.5)
