@@ -124,6 +124,11 @@ def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _max_dq(a: dict, b: dict) -> float:
+    """max |q_a - q_b| [rad] over two runs' logged joint angles."""
+    return float(np.abs(np.array(a["q"]) - np.array(b["q"])).max())
+
+
 def _excursion(q: list) -> float:
     """max |q(t) - q(0)| [rad] over a run."""
     q = np.array(q)
@@ -177,22 +182,26 @@ def main() -> None:
     for name in args.scenarios:
         for tree in trees:
             print(_row(f"{name} ({tree})", runs[name, tree]))
-        if args.base is not None and load_scenario(name).environment.kind == "none":
-            print(f"  (no surface in {name}: no probe; its 10 N push would only fold the arm)")
-        if args.base is not None and load_scenario(name).environment.kind != "none":
-            probe = {t: _worker(root, name, args.duration, True, sets)
-                     for t, (root, sets) in trees.items()}
-            for tree in trees:
-                print(_row(f"  probe ({tree})", [probe[tree]]))
-            for tree in [t for t in trees if t != "base"]:
-                ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
-                         / np.median([r["us_per_period"] for r in runs[name, tree]]))
-                dq, dq_probe = (np.abs(np.array(a["q"]) - np.array(b["q"])).max() for a, b in (
-                    (runs[name, "base"][0], runs[name, tree][0]), (probe["base"], probe[tree])))
-                print(f"  base / {tree} = {ratio:.1f}x; max |dq| vs base: {dq:.1e} rad (zero u),"
-                      f" {dq_probe:.1e} rad (probe: {PROBE_NORMAL_N:g} N push, "
-                      f"{PROBE_TANGENTIAL_N:g} N slide at {PROBE_FREQUENCY_HZ:g} Hz; it moves "
-                      f"max |q - q0| = {_excursion(probe[tree]['q']):.3f} rad)")
+        if args.base is None:
+            continue
+        surface = load_scenario(name).environment.kind != "none"
+        probe = {t: _worker(root, name, args.duration, True, sets)
+                 for t, (root, sets) in trees.items()} if surface else {}
+        for tree in probe:
+            print(_row(f"  probe ({tree})", [probe[tree]]))
+        for tree in [t for t in trees if t != "base"]:
+            ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
+                     / np.median([r["us_per_period"] for r in runs[name, tree]]))
+            dq = _max_dq(runs[name, "base"][0], runs[name, tree][0])
+            line = f"  base / {tree} = {ratio:.1f}x; max |dq| vs base: {dq:.1e} rad (zero u)"
+            if surface:
+                line += (f", {_max_dq(probe['base'], probe[tree]):.1e} rad (probe: "
+                         f"{PROBE_NORMAL_N:g} N push, {PROBE_TANGENTIAL_N:g} N slide at "
+                         f"{PROBE_FREQUENCY_HZ:g} Hz; it moves max |q - q0| = "
+                         f"{_excursion(probe[tree]['q']):.3f} rad)")
+            else:
+                line += " (no surface: no probe, its push would only fold the arm)"
+            print(line)
 
 
 if __name__ == "__main__":
