@@ -2,6 +2,8 @@
 
     python benchmarks/bench_simulation_floor.py --duration 1 --repeats 3
     python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree
+    python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
+        --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
 the median over ``--repeats`` runs of the wall time per controller period, the real-time
@@ -15,7 +17,8 @@ of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and wit
 PYTHONPATH, and prints both, their ratio, and max |dq| between the two trees' joint angles
 over the run: with the zero controller, and with a probe that presses the tool into the
 surface with 10 N while a 2 N tangential force at 2 Hz slides it along (the same contact
-physics, not only the same rest).
+physics, not only the same rest). ``--accuracy`` instead runs each scenario's own closed loop
+(e.g. rti) with its integrator and with the variant against a far tighter integration.
 """
 
 from __future__ import annotations
@@ -111,6 +114,27 @@ def floor(name: str, duration_s: float, probe: bool = False,
                                     else calls[0]) / periods, "q": q.tolist()}
 
 
+#: The reference integration of --accuracy: far tighter than any scenario's.
+REFERENCE = ["simulation.integrator=runge_kutta5", "simulation.accuracy=1e-9",
+             "simulation.max_step=1e-4"]
+
+
+def accuracy(name: str, duration_s: float, variant: list[str]) -> None:
+    """Print max |q - q_ref| [rad] of the scenario's own closed loop (its controller, e.g.
+    rti) with its integrator and with ``variant``, against REFERENCE."""
+    from mpfc_drake.simulate import simulate
+
+    def q(overrides):
+        return simulate(load_scenario(name, overrides), duration=duration_s).log["q"]
+
+    ref = q(REFERENCE)
+    print(f"{name}, its own controller, {duration_s:g} s: max |q - q_ref| against {REFERENCE}")
+    for label, sets in (("scenario's integrator", []), (f"variant {variant}", variant)):
+        if label.startswith("variant") and not variant:
+            continue
+        print(f"  {label}: {np.abs(q(sets) - ref).max():.1e} rad")
+
+
 def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
             overrides: list[str]) -> dict:
     """floor() in a fresh process with ``tree`` (or this tree) first on PYTHONPATH."""
@@ -155,11 +179,17 @@ def main() -> None:
     ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE",
                     help="also run this tree with these overrides, e.g. "
                          "simulation.integrator=runge_kutta5 (repeatable)")
+    ap.add_argument("--accuracy", action="store_true",
+                    help="instead: each scenario's closed loop against a tight integration")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(floor(args.worker, args.duration, args.probe, args.set)))
+        return
+    if args.accuracy:
+        for name in args.scenarios:
+            accuracy(name, args.duration, args.set + args.variant)
         return
     # label -> (tree root or None for this one, overrides)
     trees = {"this": (None, args.set)}

@@ -96,6 +96,9 @@ class Station(Diagram):
     tool [N] (path plane). contact_force: the true force on the tool [N]. tool_position:
     y(q) [m] (path plane).
 
+    At the integrator's stages only the environment's force law runs in Python (and only
+    with a surface); the FRI's g(q) is Drake's InverseDynamics (issue 14).
+
     Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
     robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
     ``environment``, ``force_sensor``, ``velocity_estimator``, ``scene_graph``,
