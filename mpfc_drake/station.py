@@ -124,7 +124,8 @@ class Station(Diagram):
         plant.set_name("plant")
         drake_point = scenario.environment.kind == "drake_point"
         # Without Drake's contact the arm's collision geometry would only cost a geometry
-        # query at every derivative evaluation (its links never touch each other).
+        # query at every derivative evaluation: its links first touch each other at
+        # |q2| = 2.53 rad, beyond the joint bounds.
         instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point)
         if drake_point:
             from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
