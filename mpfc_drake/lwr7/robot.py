@@ -1,0 +1,182 @@
+"""The seven-joint KUKA LWR IV (models/lwr4.urdf): Pinocchio model, Drake plant, joint limits.
+
+One URDF feeds Drake's MultibodyPlant (the simulated robot, :func:`add_lwr7`) and Pinocchio
+(:class:`Lwr7Model`: the FRI's gravity torque g(q), the tool point, inverse kinematics, and the
+kinematic tree that lwr7/dynamics.py turns into CasADi expressions).
+
+Coordinates: the robot's base frame (``lwr_link_0``, welded to Drake's world at the identity),
+x forward, z up, metres; angles in rad, torques in N m. The tool point ``tool_tip`` lies
+``tool_length`` metres beyond the flange along link 7's z axis.
+
+Joint limits: KUKA's LWR IV manual values as collected in CentroEPiaggio/kuka-lwr,
+``lwr_description/model/kuka_lwr.urdf.xacro`` at commit
+464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (see SPEC.md section 1): position +-170, 120, 170,
+120, 170, 120, 170 deg; velocity 110, 110, 128, 128, 204, 184, 184 deg/s; effort 176, 176,
+100, 100, 100, 38, 38 N m. They are written once, in models/make_urdf.py's table, into the
+URDF's ``<limit>`` tags; :class:`JointLimits` reads them from there (one source of truth).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.robot import BASE_LINK, FULL_URDF, GRAVITY, TOOL_FRAME, TOOL_LINK
+
+LIMITS_SOURCE = ("CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro "
+                 "@ 464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (KUKA LWR IV manual values)")
+JOINTS = tuple(f"lwr_joint_{i}" for i in range(1, 8))
+
+#: The documented posture [rad] that inverse kinematics pulls the redundant joints towards
+#: (null-space gradient): the elbow up and bent (q4 = 1.6), the forearm reaching forward and
+#: down over the workspace in front of the robot (q2 = -0.5, q6 = -1.0: the flange pointing
+#: roughly down), joints 1, 3, 5, 7 at the middle of their range. Every issue-17 path is
+#: reachable near it (tests/test_lwr7_paths.py).
+POSTURE_RAD = np.array([0.0, -0.5, 0.0, 1.6, 0.0, -1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """The joint limits of the arm, one entry a joint, as the URDF states them.
+
+    lower_rad, upper_rad: joint position bounds [rad]; velocity_rad_per_s: |q'| bound;
+    effort_N_m: |tau| bound of the commanded torque (the FRI adds g(q) on top, SPEC 1).
+    """
+
+    names: tuple[str, ...]
+    lower_rad: np.ndarray
+    upper_rad: np.ndarray
+    velocity_rad_per_s: np.ndarray
+    effort_N_m: np.ndarray
+
+    @classmethod
+    def from_model(cls, model: pin.Model) -> JointLimits:
+        names = tuple(model.names[i] for i in range(1, model.njoints))
+        return cls(names, model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(),
+                   model.velocityLimit.copy(), model.effortLimit.copy())
+
+    def position_margin(self, q: np.ndarray) -> np.ndarray:
+        """Distance [rad] of each joint of q (..., n) to its nearer position limit (< 0:
+        outside)."""
+        q = np.asarray(q, dtype=float)
+        return np.minimum(q - self.lower_rad, self.upper_rad - q)
+
+    def table(self) -> str:
+        """The limits as a text table in the manual's units (deg, deg/s, N m)."""
+        rows = ["joint          position [deg]   velocity [deg/s]   effort [N m]"]
+        for i, name in enumerate(self.names):
+            rows.append(f"{name:<14} {math.degrees(self.lower_rad[i]):7.1f} .. "
+                        f"{math.degrees(self.upper_rad[i]):5.1f}   "
+                        f"{math.degrees(self.velocity_rad_per_s[i]):10.1f}   "
+                        f"{self.effort_N_m[i]:12.1f}")
+        return "\n".join(rows)
+
+
+def add_lwr7(plant: MultibodyPlant, tool_length: float = 0.0,
+             urdf: Path = FULL_URDF) -> ModelInstanceIndex:
+    """Parse the LWR IV into ``plant``, weld its base to the world at the identity (base frame
+    = world frame), and add the frame ``tool_tip`` ``tool_length`` [m] beyond the flange."""
+    (instance,) = Parser(plant).AddModels(str(urdf))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
+    tool = plant.GetBodyByName(TOOL_LINK, instance)
+    plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),
+                                    RigidTransform([0.0, 0.0, tool_length])))
+    return instance
+
+
+class Lwr7Model:
+    """Pinocchio model of a serial revolute arm from a URDF (default: the seven-joint LWR IV),
+    with the tool point ``tool_tip`` in the base frame.
+
+    The model keeps gravity (-9.81 m/s^2 along the base's z): :meth:`gravity` is the torque the
+    FRI adds to the commanded torque (SPEC 1, Fig. 5.14). The controller's model has no gravity
+    term (lwr7/dynamics.py ignores ``model.gravity``).
+    """
+
+    def __init__(self, tool_length: float = 0.0, urdf: Path = FULL_URDF):
+        self.urdf = Path(urdf)
+        self.tool_length = float(tool_length)
+        self.model = pin.buildModelFromUrdf(str(self.urdf))
+        self.model.gravity = pin.Motion(np.array([0.0, 0.0, -GRAVITY, 0.0, 0.0, 0.0]))
+        parent = self.model.frames[self.model.getFrameId(TOOL_LINK)]
+        placement = parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool_length]))
+        self.tool_frame = self.model.addFrame(
+            pin.Frame(TOOL_FRAME, parent.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.nq = self.model.nq
+        self.limits = JointLimits.from_model(self.model)
+        self._lower = np.tril_indices(self.nq, -1)
+
+    # -- kinematics --------------------------------------------------------------------------
+    def tool_position(self, q: np.ndarray) -> np.ndarray:
+        """y = h(q) (5.2b): the tool point in the base frame [m], shape (3,)."""
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return pin.updateFramePlacement(self.model, self.data, self.tool_frame).translation.copy()
+
+    def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """dh/dq (3, n): the linear rows of the tool frame's Jacobian in the base frame."""
+        J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
+                                     self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
+        return J[:3, :].copy()
+
+    # -- dynamics (5.1) ---------------------------------------------------------------------
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) [N m] of (5.1): what the FRI adds to the commanded torque."""
+        return pin.computeGeneralizedGravity(self.model, self.data,
+                                             np.asarray(q, dtype=float)).copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) [kg m^2] of (5.1), by CRBA (Pinocchio fills the upper triangle)."""
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
+
+    # -- inverse kinematics -----------------------------------------------------------------
+    def inverse_kinematics(self, target: np.ndarray, q_seed: np.ndarray,
+                           posture: np.ndarray | None = POSTURE_RAD, posture_gain: float = 0.5,
+                           iterations: int = 100, tolerance_m: float = 1e-10) -> np.ndarray:
+        """q with h(q) = target inside the joint position limits, from q_seed.
+
+        Damped least squares on the position error, J^+ = J^T (J J^T + mu I)^-1, plus the
+        null-space step (I - J^+ J) k (posture - q) that resolves the redundancy (4 of the 7
+        joints: the tool's orientation is free) towards ``posture``; each step is clipped to
+        the limits. Raises ConfigError when the target is not reached to ``tolerance_m``.
+        """
+        target = np.asarray(target, dtype=float)
+        lo, hi = self.limits.lower_rad, self.limits.upper_rad
+        q = np.clip(np.asarray(q_seed, dtype=float), lo, hi)
+        eye = np.eye(self.nq)
+        for k in range(iterations + 10):
+            e = target - self.tool_position(q)
+            J = self.tool_jacobian(q)
+            J_pinv = J.T @ np.linalg.inv(J @ J.T + 1e-9 * np.eye(3))
+            dq = J_pinv @ e
+            if posture is not None and k < iterations:  # the last 10: position only
+                dq += (eye - J_pinv @ J) @ (posture_gain * (posture - q))
+            q = np.clip(q + dq, lo, hi)
+            if np.linalg.norm(e) < 0.1 * tolerance_m and np.linalg.norm(dq) < 1e-6:
+                break
+        error = float(np.linalg.norm(target - self.tool_position(q)))
+        if error > tolerance_m:
+            raise ConfigError(f"path: point {np.round(target, 4).tolist()} is not reachable "
+                              f"inside the joint limits (inverse kinematics: {error:.1e} m off)")
+        return q
+
+    def track(self, points: np.ndarray, q_seed: np.ndarray = POSTURE_RAD,
+              posture: np.ndarray | None = POSTURE_RAD) -> np.ndarray:
+        """Joint positions (K, n) reaching each of ``points`` (K, 3) in turn, each solve
+        warm-started at the previous one (a continuous joint path, no branch switch)."""
+        Q = np.empty((len(points), self.nq))
+        q = np.asarray(q_seed, dtype=float)
+        for k, p in enumerate(np.asarray(points, dtype=float)):
+            q = Q[k] = self.inverse_kinematics(p, q, posture)
+        return Q

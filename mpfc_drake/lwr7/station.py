@@ -1,0 +1,89 @@
+"""The seven-joint station: plant, FRI gravity compensation and the compliant surface.
+
+    u --> fri --tau--> plant --state--> environment --contact_force, tool_position
+                         ^                  |
+                         +-- J^T f ---------+   (applied generalized force)
+
+A Diagram with exported ports (the Drake way of mpfc_drake/station.py, after manipulation's
+MakeHardwareStation), to be added to the user's own builder and wired to a controller. Its
+default context is the arm at rest at ``q0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from mpfc_drake.config import ConfigError, EnvironmentConfig
+from mpfc_drake.lwr7.environment import SurfaceContact
+from mpfc_drake.lwr7.fri import FriGravityCompensation
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
+from mpfc_drake.lwr7.surfaces import Ball, Table
+
+#: The station's exported output ports: name -> (inner block, its port).
+LWR7_OUTPUTS = {
+    "state": ("plant", "state"),
+    "tool_position": ("environment", "tool_position"),
+    "contact_force": ("environment", "contact_force"),
+}
+
+
+class Lwr7Station(Diagram):
+    """The seven-joint LWR IV with its FRI against a ball, a table or free space.
+
+    .. pydrake_system::
+
+        name: Lwr7Station
+        input_ports:
+        - u
+        output_ports:
+        - state
+        - tool_position
+        - contact_force
+
+    u: the commanded joint torque [N m] (7,) before the FRI adds g(q) (5.1). state: the
+    plant's (q, q') [rad, rad/s] (14,). tool_position: y = h(q) [m] (3,), base frame.
+    contact_force: the environment's force on the tool [N] (3,), base frame.
+
+    ``q0`` [rad]: the start at rest (default: lwr7.robot.POSTURE_RAD), inside the joint
+    limits. ``plant_time_step`` [s]: 0 for a continuous plant. Attributes: ``robot``,
+    ``plant``, ``scene_graph``, ``environment``, ``fri``, ``q0``.
+    """
+
+    def __init__(self, surface: Ball | Table | None = None,
+                 environment: EnvironmentConfig | None = None,
+                 q0: np.ndarray | None = None, tool_length: float = 0.0,
+                 plant_time_step: float = 0.0, name: str = "lwr7_station"):
+        super().__init__()
+        robot = Lwr7Model(tool_length)
+        self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
+        if self.q0.shape != (robot.nq,):
+            raise ConfigError(f"q0: must have {robot.nq} joint positions, got {self.q0.size}")
+        if np.any(robot.limits.position_margin(self.q0) < 0.0):
+            raise ConfigError(f"q0: must lie inside the joint limits, got "
+                              f"{np.round(self.q0, 4).tolist()} rad")
+        config = environment if environment is not None else EnvironmentConfig(kind="spring")
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, plant_time_step)
+        plant.set_name("plant")
+        instance = add_lwr7(plant, tool_length)
+        plant.Finalize()
+        plant.SetDefaultPositions(instance, self.q0)
+
+        fri = builder.AddNamedSystem("fri", FriGravityCompensation(robot))
+        env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
+        state = plant.get_state_output_port()
+        builder.Connect(state, fri.GetInputPort("state"))
+        builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
+        builder.Connect(state, env.GetInputPort("state"))
+        builder.Connect(env.GetOutputPort("generalized_force"),
+                        plant.get_applied_generalized_force_input_port())
+        builder.ExportInput(fri.GetInputPort("u"), "u")
+        blocks = {"plant": plant, "environment": env}
+        for exported, (block, port) in LWR7_OUTPUTS.items():
+            builder.ExportOutput(blocks[block].GetOutputPort(port), exported)
+        builder.BuildInto(self)
+        self.set_name(name)
+        self.robot, self.plant, self.scene_graph = robot, plant, scene_graph
+        self.environment, self.fri = env, fri
