@@ -1,0 +1,94 @@
+"""Issue 17's 3-D paths: their geometry, orthonormal frames, derivatives, nearest point, and
+their reachability by the seven-joint arm inside its joint limits."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.lwr7.paths import (
+    TableLine,
+    issue17_ball,
+    issue17_ball_circle,
+    issue17_helix,
+    issue17_table,
+    issue17_table_line,
+)
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+
+PATHS = {"helix": issue17_helix, "ball": issue17_ball_circle, "table": issue17_table_line}
+
+
+@pytest.fixture(params=sorted(PATHS))
+def path(request):
+    return PATHS[request.param]()
+
+
+def _theta(path, count=97):
+    return np.linspace(path.theta_min, path.theta_max, count)
+
+
+def test_frame_is_orthonormal_and_right_handed(path):
+    R = path.frame(_theta(path))
+    np.testing.assert_allclose(R.transpose(0, 2, 1) @ R, np.broadcast_to(np.eye(3), R.shape),
+                               atol=1e-14)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
+    np.testing.assert_allclose(R[:, :, 0], path.tangent(_theta(path)), atol=1e-15)
+
+
+def test_derivatives_match_finite_differences(path):
+    th, h = _theta(path), 1e-5
+    for f, df in ((path.position, path.first), (path.first, path.second),
+                  (path.frame, path.frame_derivative)):
+        fd = (f(th + h) - f(th - h)) / (2 * h)
+        np.testing.assert_allclose(df(th), fd, atol=1e-8)
+
+
+def test_nearest_point_recovers_the_parameter(path):
+    for theta0 in (-5.0, -2.5, -0.7):
+        y = path.position(theta0) + 0.004 * path.normal(theta0) - 0.002 * path.binormal(theta0)
+        assert abs(path.nearest(y) - theta0) < 1e-9
+        p = path.offset(theta0, 0.01, "binormal")
+        np.testing.assert_allclose(p - path.position(theta0), 0.01 * path.binormal(theta0))
+
+
+def test_the_issues_geometry():
+    helix, th = issue17_helix(), np.linspace(-2 * math.pi, 0.0, 13)
+    expected = np.column_stack([0.5 + 0.1 * np.cos(th), 0.1 * np.sin(th),
+                                0.5 + 0.1 * th / (2 * math.pi)])
+    np.testing.assert_allclose(helix.position(th), expected, atol=1e-15)
+    # Frenet: the principal normal points at the helix's axis (horizontal)
+    axis_point = np.column_stack([np.full_like(th, 0.5), np.zeros_like(th), expected[:, 2]])
+    np.testing.assert_allclose(helix.normal(th)[:, :2],
+                               (axis_point - expected)[:, :2] / 0.1, atol=1e-12)
+
+    ball, circle = issue17_ball(), issue17_ball_circle()
+    p = circle.position(th)
+    rel = p - np.array(ball.center)
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=1), 0.12, atol=1e-15)
+    np.testing.assert_allclose(rel[:, 2] / 0.12, math.cos(math.radians(60.0)), atol=1e-15)
+    np.testing.assert_allclose(circle.normal(th), rel / 0.12, atol=1e-15)  # ball's normal
+
+    line, table = issue17_table_line(), issue17_table()
+    np.testing.assert_allclose(line.position(-2 * math.pi), [0.45, -0.15, 0.25])
+    np.testing.assert_allclose(line.position(0.0), [0.45, 0.15, 0.25])
+    np.testing.assert_allclose(line.binormal(th), np.broadcast_to(table.normal, (13, 3)))
+    with pytest.raises(ConfigError, match="path.start: must lie on the table"):
+        TableLine(table, (0.45, -0.15, 0.3), (0.45, 0.15, 0.25))
+    with pytest.raises(ConfigError, match="direction: must be one of"):
+        line.axis("sideways", 0.0)
+
+
+def test_every_path_point_is_reachable_inside_the_joint_limits(path):
+    """Inverse kinematics (Pinocchio), warm-started along the path, pulled towards the
+    documented posture lwr7.robot.POSTURE_RAD: the whole path within 1e-10 m, every joint
+    inside its limits with a margin, no singular configuration, a continuous joint path."""
+    robot = Lwr7Model()
+    points = path.sample(25)
+    Q = robot.track(points, POSTURE_RAD)
+    for q, p in zip(Q, points, strict=True):
+        assert np.linalg.norm(robot.tool_position(q) - p) < 1e-10
+        assert np.min(np.linalg.svd(robot.tool_jacobian(q), compute_uv=False)) > 0.1  # [m]
+    assert np.min(robot.limits.position_margin(Q)) > 0.1  # [rad]
+    assert np.max(np.abs(np.diff(Q, axis=0))) < 0.2  # [rad] between neighbouring samples

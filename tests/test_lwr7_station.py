@@ -1,0 +1,97 @@
+"""The seven-joint station: ports, the FRI holding the arm, the spring law along the normal of
+the table and of the ball."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from mpfc_drake.config import ConfigError, EnvironmentConfig
+from mpfc_drake.lwr7.paths import issue17_ball, issue17_ball_circle, issue17_table
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.lwr7.station import Lwr7Station
+
+
+def _run(station, u_system, duration):
+    builder = DiagramBuilder()
+    builder.AddSystem(station)
+    builder.AddSystem(u_system)
+    if u_system.num_input_ports():
+        builder.Connect(station.GetOutputPort("state"), u_system.get_input_port(0))
+    builder.Connect(u_system.get_output_port(0), station.GetInputPort("u"))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration)
+    context = station.GetMyContextFromRoot(simulator.get_context())
+    return {name: station.GetOutputPort(name).Eval(context).copy()
+            for name in ("state", "tool_position", "contact_force")}
+
+
+class _Press(LeafSystem):
+    """u = -J(q)^T F_d N(y) - D q': push the tool with F_d [N] against the surface normal at
+    the tool point, with a joint damping D = 20 1/s * diag M(q0) (a test stand-in for the
+    NMPC; a push of fixed direction would slide off the frictionless ball: that equilibrium
+    is unstable)."""
+
+    def __init__(self, robot: Lwr7Model, force_N: float, geometry, q0: np.ndarray):
+        super().__init__()
+        self._robot, self._force, self._geometry = robot, force_N, geometry
+        self._damping = 20.0 * np.diag(robot.mass_matrix(q0))
+        self.DeclareVectorInputPort("state", 14)
+        self.DeclareVectorOutputPort("u", 7, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        x = self.get_input_port(0).Eval(context)
+        push = -self._force * self._geometry.outward_normal(self._robot.tool_position(x[:7]))
+        output.SetFromVector(self._robot.tool_jacobian(x[:7]).T @ push - self._damping * x[7:])
+
+
+def test_ports_and_no_direct_feedthrough():
+    station = Lwr7Station()
+    assert station.GetInputPort("u").size() == 7
+    sizes = {name: station.GetOutputPort(name).size()
+             for name in ("state", "tool_position", "contact_force")}
+    assert sizes == {"state": 14, "tool_position": 3, "contact_force": 3}
+    assert not station.HasDirectFeedthrough(0, station.GetOutputPort("state").get_index())
+
+
+def test_zero_torque_holds_the_arm_with_gravity_compensation():
+    station = Lwr7Station()
+    out = _run(station, ConstantVectorSource(np.zeros(7)), 0.5)
+    assert np.max(np.abs(out["state"][:7] - POSTURE_RAD)) < 1e-9
+    assert np.max(np.abs(out["state"][7:])) < 1e-9
+    np.testing.assert_allclose(out["tool_position"], station.robot.tool_position(POSTURE_RAD),
+                               atol=1e-9)
+    # the same run with the FRI's g(q0) cancelled: the arm falls (the hold is not trivial)
+    g0 = station.robot.gravity(POSTURE_RAD)
+    falling = _run(Lwr7Station(), ConstantVectorSource(-g0), 0.5)
+    assert np.max(np.abs(falling["state"][:7] - POSTURE_RAD)) > 0.05
+
+
+@pytest.mark.parametrize("surface", ["table", "ball"])
+def test_pressing_gives_the_spring_law_force_along_the_normal(surface):
+    robot = Lwr7Model()
+    k, force = 5000.0, 10.0 if surface == "table" else 5.0
+    env = EnvironmentConfig(kind="spring", stiffness=k, damping=200.0)
+    if surface == "table":
+        geometry = issue17_table()
+        start = np.array([0.45, 0.0, 0.25])
+    else:
+        geometry = issue17_ball()
+        start = issue17_ball_circle().position(-1.0)
+    q0 = robot.inverse_kinematics(start, POSTURE_RAD)
+    station = Lwr7Station(geometry, env, q0=q0)
+    out = _run(station, _Press(robot, force, geometry, q0), 0.6)
+    f, y = out["contact_force"], out["tool_position"]
+    delta = geometry.penetration(y)
+    assert abs(np.linalg.norm(f) - force) < 1e-3 * force  # statics: J^T f = -u
+    assert abs(f @ geometry.outward_normal(y) - k * delta) < 1e-3 * force  # (3.9) at rest
+    cos = f @ geometry.outward_normal(y) / np.linalg.norm(f)
+    assert np.degrees(np.arccos(min(cos, 1.0))) < 1e-6  # along the normal, no friction
+
+
+def test_bad_start_and_law_are_refused():
+    with pytest.raises(ConfigError, match="q0: must lie inside the joint limits"):
+        Lwr7Station(q0=np.full(7, 2.5))
+    with pytest.raises(ConfigError, match="environment.kind: must be one of"):
+        Lwr7Station(issue17_table(), EnvironmentConfig(kind="drake_point"))
