@@ -14,8 +14,16 @@ configuration (tests/test_lwr7_dynamics.py: equal to ocp/arm_model.PlanarArmMode
 Spatial vectors are 6-vectors (linear; angular), as in Pinocchio. A placement (R, p) maps a
 child frame's coordinates to its parent's: x_parent = R x_child + p.
 
-The expressions are CasADi SX: their exact derivatives come from CasADi's algorithmic
-differentiation, and ocp/codegen.py compiles them to C (:func:`horizon_function`).
+The derivatives the real-time iteration needs take the inverse-dynamics route (Carpentier and
+Mansard, RSS 2018, the way Pinocchio's computeABADerivatives goes): with ID(q, q', q'') = tau
+the recursive Newton-Euler algorithm (RNEA, Featherstone Table 5.1) and M = dID/dq'',
+
+    dq''/dq = -M^-1 dID/dq,   dq''/dq' = -M^-1 (dID/dq' + dtau_F/dq'),   dq''/dtau = M^-1,
+
+with M^-1 by an LDL^T factorization of the symbolic M: a third fewer operations than CasADi's
+algorithmic differentiation of the ABA (13.5k against 20.2k for the 7 joints).
+
+The expressions are CasADi SX; ocp/codegen.py compiles them to C (:func:`horizon_function`).
 """
 
 from __future__ import annotations
@@ -171,15 +179,89 @@ class ArmDynamics:
             acc[i] = a + S[i] * qdd[i]
         return ca.vertcat(*qdd)
 
+    def inverse_dynamics(self, q, v, a):
+        """ID(q, q', q'') = M q'' + c(q, q') [N m] (5.1, no gravity, no friction), by RNEA."""
+        n = self.n
+        X = self._joint_transforms(q)
+        S = [ca.vertcat(ca.DM.zeros(3), ca.DM(ax)) for ax in self.axes]
+        vel, acc, f = [None] * n, [None] * n, [None] * n
+        for i in range(n):  # base to tip: body velocities, accelerations, forces
+            R, p = X[i]
+            parent = self.parents[i]
+            vJ = S[i] * v[i]
+            aJ = S[i] * a[i]  # S is constant in the joint frame
+            if parent < 0:
+                vel[i], acc[i] = vJ, aJ
+            else:
+                vel[i] = _act_inv_motion(R, p, vel[parent]) + vJ
+                acc[i] = _act_inv_motion(R, p, acc[parent]) + aJ + _motion_cross(vel[i], vJ)
+            Ii = ca.DM(self.inertias[i])
+            f[i] = ca.mtimes(Ii, acc[i]) + _force_cross(vel[i], ca.mtimes(Ii, vel[i]))
+        tau = [None] * n
+        for i in reversed(range(n)):  # tip to base: joint torques
+            tau[i] = ca.dot(S[i], f[i])
+            parent = self.parents[i]
+            if parent >= 0:
+                R, p = X[i]
+                f[parent] = f[parent] + _act_force(R, p, f[i])
+        return ca.vertcat(*tau)
+
+    def mass_matrix(self, q):
+        """M(q) [kg m^2] = dID/dq'' (ID is linear in q'')."""
+        zero = ca.DM.zeros(self.n)
+        a = ca.SX.sym("a", self.n)
+        return ca.substitute(ca.jacobian(self.inverse_dynamics(q, zero, a), a), a, zero)
+
+    def acceleration_derivatives(self, q, v, tau):
+        """(q'', dq''/d(q, q'), dq''/dtau): q'' = M^-1 (tau - tau_F - c) and the derivatives
+        of the module docstring (the same function as :meth:`acceleration`)."""
+        n = self.n
+        Minv = _ldl_inverse(self.mass_matrix(q))
+        c = self.inverse_dynamics(q, v, ca.DM.zeros(n))
+        qdd = ca.mtimes(Minv, tau - self.friction_torque(v) - c)
+        qs, vs, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+        ID = self.inverse_dynamics(qs, vs, a)
+        dID_dx = ca.Function("dID", [qs, vs, a], [ca.jacobian(ID, ca.vertcat(qs, vs))])
+        dID = dID_dx(q, v, qdd)  # evaluated at q'' = FD(q, q', tau)
+        if self.friction is not None:
+            vsym = ca.SX.sym("v", n)
+            dF = ca.Function("dtauF", [vsym], [ca.jacobian(self.friction_torque(vsym), vsym)])
+            dID = dID + ca.horzcat(ca.DM.zeros(n, n), dF(v))
+        return qdd, -ca.mtimes(Minv, dID), Minv
+
     # -- one function for the checks --------------------------------------------------------
     def function(self, name: str = "arm_dynamics") -> ca.Function:
-        """(q, v, tau) -> (q'', dq''/dq, dq''/dv, dq''/dtau, y, dy/dq), all dense."""
+        """(q, v, tau) -> (q'' by ABA, dq''/dq, dq''/dv, dq''/dtau, y, dy/dq, q'' by
+        M^-1 (tau - tau_F - c)), all dense; the derivatives of :meth:`acceleration_derivatives`."""
         n = self.n
         q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
         a, y = self.acceleration(q, v, tau), self.tool_position(q)
-        outs = [a, ca.jacobian(a, q), ca.jacobian(a, v), ca.jacobian(a, tau), y,
-                ca.jacobian(y, q)]
+        qdd, d_dx, d_dtau = self.acceleration_derivatives(q, v, tau)
+        outs = [a, d_dx[:, :n], d_dx[:, n:], d_dtau, y, ca.jacobian(y, q), qdd]
         return ca.Function(name, [q, v, tau], [ca.densify(o) for o in outs])
+
+
+def _ldl_inverse(M):
+    """M^-1 of a symmetric positive definite symbolic M by M = L D L^T (unrolled)."""
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
+                                     ca.SX(0))) / D[j]
+    columns = []
+    for col in range(n):  # solve L D L^T x = e_col
+        z = [None] * n
+        for i in range(n):
+            z[i] = (1.0 if i == col else 0.0) - sum((L[i][k] * z[k] for k in range(i)),
+                                                     ca.SX(0))
+        x = [None] * n
+        for i in reversed(range(n)):
+            x[i] = z[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+        columns.append(ca.vertcat(*x))
+    return ca.horzcat(*columns)
 
 
 def pinocchio_reference(model: pin.Model, tool_frame: int, q, v, tau,
@@ -210,7 +292,7 @@ def check_against_pinocchio(dynamics: ArmDynamics, model: pin.Model, tool_frame:
     f = dynamics.function("arm_dynamics_check")
     rng = np.random.default_rng(seed)
     names = ("acceleration", "d_acc_dq", "d_acc_dv", "d_acc_dtau", "tool_position",
-             "tool_jacobian")
+             "tool_jacobian", "acceleration_id")
     worst = dict.fromkeys(names, 0.0)
     n = dynamics.n
     for _ in range(samples):
@@ -218,6 +300,7 @@ def check_against_pinocchio(dynamics: ArmDynamics, model: pin.Model, tool_frame:
         v, tau = rng.uniform(-1.0, 1.0, n), rng.uniform(-10.0, 10.0, n)
         ours = [np.asarray(o.full()) for o in f(q, v, tau)]
         ref = pinocchio_reference(model, tool_frame, q, v, tau, dynamics.friction)
+        ref.append(ref[0])  # q'' again, for M^-1 (tau - tau_F - c)
         for key, o, r in zip(names, ours, ref, strict=True):
             err = np.max(np.abs(o.reshape(r.shape) - r)) / max(np.max(np.abs(r)), 1e-300)
             worst[key] = max(worst[key], float(err))
@@ -230,16 +313,14 @@ def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1) -> c
     of period_s / substeps [s] (the integrator of ocp/horizon.py).
 
     The sensitivities are propagated stage by stage (dk_i/dx = f_x(x_i) dx_i/dx) through
-    calls of one SX function (q'', dq''/dx, dq''/dtau): the same numbers as differentiating
-    the whole inlined RK4 expression (to rounding), with a third of its operations and a C
-    file that compiles in seconds rather than minutes.
+    calls of one SX function (ArmDynamics.acceleration_derivatives): the same numbers as
+    differentiating the whole inlined RK4 expression (to rounding), with fewer operations and
+    a C file that compiles in seconds (the inlined expression took 8 minutes, 0.95 ms a call).
     """
     n = dynamics.n
     qs, vs, us = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("u", n)
     xs = ca.vertcat(qs, vs)
-    acc = dynamics.acceleration(qs, vs, us)
-    f = ca.Function(f"arm{n}_acc", [xs, us],
-                    [acc, ca.jacobian(acc, xs), ca.jacobian(acc, us)])
+    f = ca.Function(f"arm{n}_acc", [xs, us], list(dynamics.acceleration_derivatives(qs, vs, us)))
     ys = dynamics.tool_position(qs)
     out = ca.Function(f"arm{n}_output", [qs], [ys, ca.jacobian(ys, qs)])
 
