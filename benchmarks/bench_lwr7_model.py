@@ -5,7 +5,8 @@ dx_{k+1}/dx_k, dx_{k+1}/du_k, y(q_{k+1}) and dy/dq, all in one call of the C cod
 ocp/codegen.py compiles from lwr7/dynamics.py (the first run compiles, later runs load the
 cached library). Prints the median and p99 of the call over random states near the
 documented posture, for the seven-joint LWR IV and, through the same mechanism, the planar
-two-joint arm.
+two-joint arm, with each derivative route (CasADi's AD of the RNEA; the analytical recursion
+of lwr7/rnea_derivatives.py).
 
     python benchmarks/bench_lwr7_model.py --calls 2000
 """
@@ -13,6 +14,7 @@ two-joint arm.
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 import numpy as np
@@ -37,20 +39,23 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=10, help="RK4 intervals N")
     ap.add_argument("--period", type=float, default=0.003, help="delta [s]")
     ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--methods", nargs="+", default=["ad", "analytic"],
+                    choices=["ad", "analytic"],
+                    help="derivative routes (ArmDynamics.acceleration_derivatives)")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     arms = {"lwr7 (7 joints)": (Lwr7Model(), POSTURE_RAD),
             "planar (2 joints)": (RobotModel(with_gravity=False), np.array([0.5, 1.2]))}
     print(f"N = {args.steps} RK4 intervals, delta = {args.period * 1e3:g} ms, "
           f"{args.calls} calls")
-    print(f"{'arm':<20}{'ops/interval':>14}{'compile [s]':>13}{'median [us]':>13}"
-          f"{'p99 [us]':>10}")
-    for name, (robot, q_ref) in arms.items():
+    print(f"{'arm':<20}{'derivatives':>12}{'ops/interval':>14}{'compile [s]':>13}"
+          f"{'median [us]':>13}{'p99 [us]':>10}")
+    for (name, (robot, q_ref)), method in itertools.product(arms.items(), args.methods):
         n = robot.nq
         dyn = ArmDynamics(robot.model, robot.tool_frame)
-        ops = rk4_interval(dyn, args.period).expand().n_instructions()
+        ops = rk4_interval(dyn, args.period, method=method).expand().n_instructions()
         t0 = time.perf_counter()
-        kernel = horizon_function(dyn, args.steps, args.period)
+        kernel = horizon_function(dyn, args.steps, args.period, method=method)
         compile_s = time.perf_counter() - t0
         if not kernel.compiled:
             print(f"{name}: not compiled (no C compiler?), skipped")
@@ -59,7 +64,7 @@ def main() -> None:
                        rng.uniform(-0.5, 0.5, (n, args.steps))])
         U = rng.uniform(-5.0, 5.0, (n, args.steps))
         t = _time(kernel, X, U, args.calls) * 1e6
-        print(f"{name:<20}{ops:>14}{compile_s:>13.1f}{np.median(t):>13.1f}"
+        print(f"{name:<20}{method:>12}{ops:>14}{compile_s:>13.1f}{np.median(t):>13.1f}"
               f"{np.percentile(t, 99):>10.1f}")
 
 

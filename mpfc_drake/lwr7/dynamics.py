@@ -20,8 +20,10 @@ the recursive Newton-Euler algorithm (RNEA, Featherstone Table 5.1) and M = dID/
 
     dq''/dq = -M^-1 dID/dq,   dq''/dq' = -M^-1 (dID/dq' + dtau_F/dq'),   dq''/dtau = M^-1,
 
-with M^-1 by an LDL^T factorization of the symbolic M: a third fewer operations than CasADi's
-algorithmic differentiation of the ABA (13.5k against 20.2k for the 7 joints).
+with M^-1 by an LDL^T factorization of the symbolic M, and dID/d(q, q'), M by the analytical
+recursion of lwr7/rnea_derivatives.py: 9.7k operations for the 7 joints, against 14.1k with
+CasADi's algorithmic differentiation of the RNEA and 20.2k of the ABA (N = 10 horizon:
+325 -> 229 us median, benchmarks/bench_lwr7_model.py).
 
 The expressions are CasADi SX; ocp/codegen.py compiles them to C (:func:`horizon_function`).
 """
@@ -212,22 +214,40 @@ class ArmDynamics:
         a = ca.SX.sym("a", self.n)
         return ca.substitute(ca.jacobian(self.inverse_dynamics(q, zero, a), a), a, zero)
 
-    def acceleration_derivatives(self, q, v, tau):
+    def acceleration_derivatives(self, q, v, tau, method: str = "analytic"):
         """(q'', dq''/d(q, q'), dq''/dtau): q'' = M^-1 (tau - tau_F - c) and the derivatives
-        of the module docstring (the same function as :meth:`acceleration`)."""
+        of the module docstring (the same function as :meth:`acceleration`).
+
+        ``method``: ``analytic``, dID/d(q, q') and M by the recursion of Carpentier and
+        Mansard (lwr7/rnea_derivatives.py, 5.8k operations for the 7 joints), then a common
+        subexpression elimination (ca.cse) of the whole; ``ad``, CasADi's algorithmic
+        differentiation of the RNEA (13.5k operations), kept for the checks."""
         n = self.n
-        Minv = _ldl_inverse(self.mass_matrix(q))
-        c = self.inverse_dynamics(q, v, ca.DM.zeros(n))
-        qdd = ca.mtimes(Minv, tau - self.friction_torque(v) - c)
-        qs, vs, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
-        ID = self.inverse_dynamics(qs, vs, a)
-        dID_dx = ca.Function("dID", [qs, vs, a], [ca.jacobian(ID, ca.vertcat(qs, vs))])
-        dID = dID_dx(q, v, qdd)  # evaluated at q'' = FD(q, q', tau)
+        if method not in ("analytic", "ad"):
+            raise ValueError(f"method: must be analytic or ad, got {method!r}")
+        if method == "analytic":
+            from mpfc_drake.lwr7.rnea_derivatives import rnea_derivatives
+            c, _, _, M = rnea_derivatives(self, q, v, ca.DM.zeros(n))
+            Minv = _ldl_inverse(M)
+            qdd = ca.mtimes(Minv, tau - self.friction_torque(v) - c)
+            _, dID_dq, dID_dv, _ = rnea_derivatives(self, q, v, qdd)
+            dID = ca.horzcat(dID_dq, dID_dv)
+        else:
+            Minv = _ldl_inverse(self.mass_matrix(q))
+            c = self.inverse_dynamics(q, v, ca.DM.zeros(n))
+            qdd = ca.mtimes(Minv, tau - self.friction_torque(v) - c)
+            qs, vs, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+            ID = self.inverse_dynamics(qs, vs, a)
+            dID_dx = ca.Function("dID", [qs, vs, a], [ca.jacobian(ID, ca.vertcat(qs, vs))])
+            dID = dID_dx(q, v, qdd)  # evaluated at q'' = FD(q, q', tau)
         if self.friction is not None:
             vsym = ca.SX.sym("v", n)
             dF = ca.Function("dtauF", [vsym], [ca.jacobian(self.friction_torque(vsym), vsym)])
             dID = dID + ca.horzcat(ca.DM.zeros(n, n), dF(v))
-        return qdd, -ca.mtimes(Minv, dID), Minv
+        outs = [qdd, -ca.mtimes(Minv, dID), Minv]
+        if method == "analytic" and isinstance(qdd, ca.SX):
+            outs = ca.cse(outs)  # the two passes share the kinematics
+        return tuple(outs)
 
     # -- one function for the checks --------------------------------------------------------
     def function(self, name: str = "arm_dynamics") -> ca.Function:
@@ -307,7 +327,8 @@ def check_against_pinocchio(dynamics: ArmDynamics, model: pin.Model, tool_frame:
     return worst
 
 
-def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1) -> ca.Function:
+def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1,
+                 method: str = "analytic") -> ca.Function:
     """One shooting interval of the arm: x = (q, q') (2n), u = tau (n) ->
     (x_next, dx_next/dx, dx_next/du, y(q_next), dy/dq(q_next)), RK4 with ``substeps`` steps
     of period_s / substeps [s] (the integrator of ocp/horizon.py).
@@ -320,7 +341,8 @@ def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1) -> c
     n = dynamics.n
     qs, vs, us = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("u", n)
     xs = ca.vertcat(qs, vs)
-    f = ca.Function(f"arm{n}_acc", [xs, us], list(dynamics.acceleration_derivatives(qs, vs, us)))
+    f = ca.Function(f"arm{n}_acc", [xs, us],
+                    list(dynamics.acceleration_derivatives(qs, vs, us, method)))
     ys = dynamics.tool_position(qs)
     out = ca.Function(f"arm{n}_output", [qs], [ys, ca.jacobian(ys, qs)])
 
@@ -347,10 +369,12 @@ def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1) -> c
 
 
 def horizon_function(dynamics: ArmDynamics, horizon_steps: int, period_s: float,
-                     substeps: int = 1, compile: bool = True) -> CompiledFunction:
+                     substeps: int = 1, compile: bool = True,
+                     method: str = "analytic") -> CompiledFunction:
     """All ``horizon_steps`` intervals in one compiled call: X (2n, N), U (n, N) ->
-    x_next (2n, N), A (2n, 2n N), B (2n, n N), y (3, N), dy/dq (3, n N) (ocp/codegen.py)."""
-    interval = rk4_interval(dynamics, period_s, substeps)
+    x_next (2n, N), A (2n, 2n N), B (2n, n N), y (3, N), dy/dq (3, n N) (ocp/codegen.py);
+    ``method``: the derivative route of :meth:`ArmDynamics.acceleration_derivatives`."""
+    interval = rk4_interval(dynamics, period_s, substeps, method)
     mapped = interval.map(f"arm{dynamics.n}_horizon{horizon_steps}", "serial", horizon_steps,
                           [], [])
     return CompiledFunction(mapped, compile)
