@@ -47,14 +47,16 @@ class Lwr7Station(Diagram):
     contact_force: the environment's force on the tool [N] (3,), base frame.
 
     ``q0`` [rad]: the start at rest (default: lwr7.robot.POSTURE_RAD), inside the joint
-    limits. ``plant_time_step`` [s]: 0 for a continuous plant. Attributes: ``robot``,
-    ``plant``, ``scene_graph``, ``environment``, ``fri``, ``q0``.
+    limits. ``plant_time_step`` [s]: 0 for a continuous plant. ``meshcat``: a Meshcat
+    instance to draw the arm in (Drake's MeshcatVisualizer; the task's own scene is
+    lwr7/meshcat_scene.py), or None. Attributes: ``robot``, ``plant``, ``scene_graph``,
+    ``environment``, ``fri``, ``q0``, ``meshcat_visualizer``.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
                  environment: EnvironmentConfig | None = None,
                  q0: np.ndarray | None = None, tool_length: float = 0.0,
-                 plant_time_step: float = 0.0, name: str = "lwr7_station"):
+                 plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station"):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -83,6 +85,12 @@ class Lwr7Station(Diagram):
         blocks = {"plant": plant, "environment": env}
         for exported, (block, port) in LWR7_OUTPUTS.items():
             builder.ExportOutput(blocks[block].GetOutputPort(port), exported)
+        self.meshcat_visualizer = None
+        if meshcat is not None:
+            from pydrake.geometry import MeshcatVisualizer
+
+            self.meshcat_visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph,
+                                                                     meshcat)
         builder.BuildInto(self)
         self.set_name(name)
         self.robot, self.plant, self.scene_graph = robot, plant, scene_graph
