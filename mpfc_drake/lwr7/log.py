@@ -1,0 +1,52 @@
+"""The seven-joint run's log: Drake VectorLogSinks on Lwr7Station's ports, as one dict.
+
+Fields (issue 17), all in the robot's base frame, SI units, one row a logged sample:
+``t`` (T,) [s], ``q`` (T, n) [rad], ``v`` (T, n) [rad/s], ``y`` the tool position (T, 3)
+[m], ``f_contact`` the environment's force on the tool (T, 3) [N].
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import Context, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+LOG_FIELDS = ("t", "q", "v", "y", "f_contact")
+#: log field -> the station's output port logged for it
+LOGGED_PORTS = {"state": "state", "y": "tool_position", "f_contact": "contact_force"}
+
+
+def add_lwr7_loggers(builder: DiagramBuilder, station, period_s: float
+                     ) -> dict[str, VectorLogSink]:
+    """VectorLogSinks on the station's state, tool_position and contact_force, each
+    sampling every ``period_s`` [s] (> 0)."""
+    if not period_s > 0.0:
+        raise ValueError(f"log period: must be > 0 s, got {period_s}")
+    loggers = {}
+    for field, port in LOGGED_PORTS.items():
+        loggers[field] = LogVectorOutput(station.GetOutputPort(port), builder, period_s)
+        loggers[field].set_name(f"log_{field}")
+    return loggers
+
+
+def collect_lwr7_log(loggers: dict[str, VectorLogSink], root_context: Context, n: int
+                     ) -> dict[str, np.ndarray]:
+    """The logged samples as the dict of the module docstring (n: the number of joints)."""
+    logs = {k: sink.FindLog(root_context) for k, sink in loggers.items()}
+    state = logs["state"].data().T
+    return {"t": logs["state"].sample_times().copy(), "q": state[:, :n].copy(),
+            "v": state[:, n:].copy(), "y": logs["y"].data().T.copy(),
+            "f_contact": logs["f_contact"].data().T.copy()}
+
+
+def write_log(log: dict[str, np.ndarray], path: Path) -> Path:
+    """log.npz at ``path``, written to a temporary file and renamed (never half-written)."""
+    path = Path(path)
+    part = path.with_name(f".{path.name}.{os.getpid()}.part")
+    with open(part, "wb") as f:
+        np.savez(f, **log)
+    os.replace(part, path)
+    return path

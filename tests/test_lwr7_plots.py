@@ -1,0 +1,67 @@
+"""The seven-joint run's log and figure: a short Lwr7Station run (zero torque, the tool
+pressed into the table) logged by VectorLogSinks, written to log.npz and plotted."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
+from mpfc_drake.lwr7.paths import issue17_ball, issue17_table, issue17_table_line
+from mpfc_drake.lwr7.plots import check_log, force_angle_to_normal_deg, plot_lwr7_run
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.lwr7.station import Lwr7Station
+
+
+@pytest.fixture(scope="module")
+def pressed_log():
+    robot = Lwr7Model()
+    line = issue17_table_line()
+    start = line.position(line.theta_min) - np.array([0.0, 0.0, 0.002])  # 2 mm in
+    builder = DiagramBuilder()
+    station = builder.AddSystem(Lwr7Station(issue17_table(),
+                                            q0=robot.inverse_kinematics(start, POSTURE_RAD)))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
+    builder.Connect(zero.get_output_port(), station.GetInputPort("u"))
+    loggers = add_lwr7_loggers(builder, station, 0.005)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.1)
+    return collect_lwr7_log(loggers, simulator.get_context(), 7)
+
+
+def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pressed_log):
+    log = pressed_log
+    T = check_log(log)
+    assert T == 21 and log["q"].shape == (T, 7) and log["y"].shape == (T, 3)
+    assert log["f_contact"].shape == (T, 3)
+    assert log["f_contact"][0, 2] > 1.0  # 2 mm into the spring: the table pushes up
+    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], issue17_table())
+    assert np.nanmax(angle) < 1e-6  # frictionless contact: along the normal
+    assert np.isnan(force_angle_to_normal_deg(log["y"], log["f_contact"], None)).all()
+
+
+def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
+    out = plot_lwr7_run(pressed_log, issue17_table_line(), issue17_table(),
+                        tmp_path / "lwr7.png", title="pressed table")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    npz = np.load(write_log(pressed_log, tmp_path / "log.npz"))
+    assert {"t", "q", "y", "f_contact"} <= set(npz.files)
+    np.testing.assert_array_equal(npz["y"], pressed_log["y"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.npz", "lwr7.png"]
+
+
+def test_force_angle_to_the_ball_normal_and_bad_logs():
+    ball = issue17_ball()
+    top = np.array(ball.center) + [0.0, 0.0, ball.radius]
+    f = np.array([[0.0, 0.0, 5.0], [5.0, 0.0, 5.0], [0.0, 0.0, 0.01]])
+    angle = force_angle_to_normal_deg(np.tile(top, (3, 1)), f, ball)
+    np.testing.assert_allclose(angle[:2], [0.0, 45.0], atol=1e-12)
+    assert np.isnan(angle[2])  # below the contact threshold
+    good = {"t": np.zeros(4), "q": np.zeros((4, 7)), "y": np.zeros((4, 3)),
+            "f_contact": np.zeros((4, 3))}
+    with pytest.raises(ValueError, match="log: missing field 'f_contact'"):
+        check_log({k: v for k, v in good.items() if k != "f_contact"})
+    with pytest.raises(ValueError, match=r"log.y: must have shape \(T, 3\)"):
+        check_log({**good, "y": np.zeros((4, 2))})
