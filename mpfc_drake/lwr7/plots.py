@@ -89,7 +89,7 @@ def plot_lwr7_run(log: dict, path: Path3D, surface: Ball | Table | None, out: Pa
 
     fig = Figure(figsize=(13.0, 7.5), layout="constrained")
     FigureCanvasAgg(fig)
-    spec = fig.add_gridspec(2, 3, height_ratios=[1.4, 1.0])
+    spec = fig.add_gridspec(2, 3, height_ratios=[1.4, 1.0], width_ratios=[1.3, 1.0, 1.0])
     ax3, top, side = _views(fig, spec)
     ax3.plot(*p.T, color="tab:blue", linewidth=1.5, label="path p(theta)")
     ax3.plot(*y.T, color="tab:orange", linewidth=1.2, label="tool y")
