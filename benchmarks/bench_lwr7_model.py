@@ -6,7 +6,8 @@ ocp/codegen.py compiles from lwr7/dynamics.py (the first run compiles, later run
 cached library). Prints the median and p99 of the call over random states near the
 documented posture, for the seven-joint LWR IV and, through the same mechanism, the planar
 two-joint arm, with each derivative route (CasADi's AD of the RNEA; the analytical recursion
-of lwr7/rnea_derivatives.py).
+of lwr7/rnea_derivatives.py) and each build (codegen's -O2; lwr7/native.py's -O3
+-march=native).
 
     python benchmarks/bench_lwr7_model.py --calls 2000
 """
@@ -20,8 +21,11 @@ import time
 import numpy as np
 
 from mpfc_drake.lwr7.dynamics import ArmDynamics, horizon_function, rk4_interval
+from mpfc_drake.lwr7.native import NATIVE_FLAGS
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.robot import RobotModel
+
+BUILDS = {"O2": None, "native": NATIVE_FLAGS}
 
 
 def _time(kernel, X, U, calls: int) -> np.ndarray:
@@ -39,33 +43,37 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=10, help="RK4 intervals N")
     ap.add_argument("--period", type=float, default=0.003, help="delta [s]")
     ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--builds", nargs="+", default=["O2", "native"], choices=list(BUILDS),
+                    help="O2: ocp/codegen.py's flags; native: lwr7/native.py's")
     ap.add_argument("--methods", nargs="+", default=["ad", "analytic"],
                     choices=["ad", "analytic"],
                     help="derivative routes (ArmDynamics.acceleration_derivatives)")
     args = ap.parse_args()
-    rng = np.random.default_rng(0)
     arms = {"lwr7 (7 joints)": (Lwr7Model(), POSTURE_RAD),
             "planar (2 joints)": (RobotModel(with_gravity=False), np.array([0.5, 1.2]))}
     print(f"N = {args.steps} RK4 intervals, delta = {args.period * 1e3:g} ms, "
           f"{args.calls} calls")
-    print(f"{'arm':<20}{'derivatives':>12}{'ops/interval':>14}{'compile [s]':>13}"
+    print(f"{'arm':<20}{'derivatives':>12}{'build':>8}{'ops/interval':>14}{'compile [s]':>13}"
           f"{'median [us]':>13}{'p99 [us]':>10}")
-    for (name, (robot, q_ref)), method in itertools.product(arms.items(), args.methods):
+    for (name, (robot, q_ref)), method, build in itertools.product(
+            arms.items(), args.methods, args.builds):
         n = robot.nq
         dyn = ArmDynamics(robot.model, robot.tool_frame)
         ops = rk4_interval(dyn, args.period, method=method).expand().n_instructions()
         t0 = time.perf_counter()
-        kernel = horizon_function(dyn, args.steps, args.period, method=method)
+        kernel = horizon_function(dyn, args.steps, args.period, method=method,
+                                  flags=BUILDS[build])
         compile_s = time.perf_counter() - t0
         if not kernel.compiled:
             print(f"{name}: not compiled (no C compiler?), skipped")
             continue
+        rng = np.random.default_rng(0)  # the same states for every row of an arm
         X = np.vstack([q_ref[:, None] + rng.uniform(-0.2, 0.2, (n, args.steps)),
                        rng.uniform(-0.5, 0.5, (n, args.steps))])
         U = rng.uniform(-5.0, 5.0, (n, args.steps))
         t = _time(kernel, X, U, args.calls) * 1e6
-        print(f"{name:<20}{method:>12}{ops:>14}{compile_s:>13.1f}{np.median(t):>13.1f}"
-              f"{np.percentile(t, 99):>10.1f}")
+        print(f"{name:<20}{method:>12}{build:>8}{ops:>14}{compile_s:>13.1f}"
+              f"{np.median(t):>13.1f}{np.percentile(t, 99):>10.1f}")
 
 
 if __name__ == "__main__":

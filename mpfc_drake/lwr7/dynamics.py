@@ -23,7 +23,8 @@ the recursive Newton-Euler algorithm (RNEA, Featherstone Table 5.1) and M = dID/
 with M^-1 by an LDL^T factorization of the symbolic M, and dID/d(q, q'), M by the analytical
 recursion of lwr7/rnea_derivatives.py: 9.7k operations for the 7 joints, against 14.1k with
 CasADi's algorithmic differentiation of the RNEA and 20.2k of the ABA (N = 10 horizon:
-325 -> 229 us median, benchmarks/bench_lwr7_model.py).
+320 -> 231 us median; 187 us built with -O3 -march=native by lwr7/native.py, the default of
+:func:`horizon_function`; benchmarks/bench_lwr7_model.py).
 
 The expressions are CasADi SX; ocp/codegen.py compiles them to C (:func:`horizon_function`).
 """
@@ -34,6 +35,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from mpfc_drake.lwr7.native import NATIVE_FLAGS, NativeCompiledFunction
 from mpfc_drake.ocp.codegen import CompiledFunction
 from mpfc_drake.robot import JointFriction
 
@@ -370,11 +372,15 @@ def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1,
 
 def horizon_function(dynamics: ArmDynamics, horizon_steps: int, period_s: float,
                      substeps: int = 1, compile: bool = True,
-                     method: str = "analytic") -> CompiledFunction:
+                     method: str = "analytic",
+                     flags: tuple[str, ...] | None = NATIVE_FLAGS) -> CompiledFunction:
     """All ``horizon_steps`` intervals in one compiled call: X (2n, N), U (n, N) ->
     x_next (2n, N), A (2n, 2n N), B (2n, n N), y (3, N), dy/dq (3, n N) (ocp/codegen.py);
-    ``method``: the derivative route of :meth:`ArmDynamics.acceleration_derivatives`."""
+    ``method``: the derivative route of :meth:`ArmDynamics.acceleration_derivatives`;
+    ``flags``: the C compiler's flags (lwr7/native.py), None for codegen's own -O2 build."""
     interval = rk4_interval(dynamics, period_s, substeps, method)
     mapped = interval.map(f"arm{dynamics.n}_horizon{horizon_steps}", "serial", horizon_steps,
                           [], [])
-    return CompiledFunction(mapped, compile)
+    if flags is None:
+        return CompiledFunction(mapped, compile)
+    return NativeCompiledFunction(mapped, compile, flags)
