@@ -7,7 +7,7 @@ cached library). Prints the median and p99 of the call over random states near t
 documented posture, for the seven-joint LWR IV and, through the same mechanism, the planar
 two-joint arm, with each derivative route (CasADi's AD of the RNEA; the analytical recursion
 of lwr7/rnea_derivatives.py) and each build (codegen's -O2; lwr7/native.py's -O3
--march=native).
+-march=native; the same with the interval inlined into one SX body, ``--builds sx``).
 
     python benchmarks/bench_lwr7_model.py --calls 2000
 """
@@ -25,7 +25,8 @@ from mpfc_drake.lwr7.native import NATIVE_FLAGS
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.robot import RobotModel
 
-BUILDS = {"O2": None, "native": NATIVE_FLAGS}
+#: build -> (compiler flags, the interval inlined into one SX body)
+BUILDS = {"O2": (None, False), "native": (NATIVE_FLAGS, False), "sx": (NATIVE_FLAGS, True)}
 
 
 def _time(kernel, X, U, calls: int) -> np.ndarray:
@@ -44,7 +45,8 @@ def main() -> None:
     ap.add_argument("--period", type=float, default=0.003, help="delta [s]")
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--builds", nargs="+", default=["O2", "native"], choices=list(BUILDS),
-                    help="O2: ocp/codegen.py's flags; native: lwr7/native.py's")
+                    help="O2: ocp/codegen.py's flags; native: lwr7/native.py's; sx: native "
+                         "with the interval inlined (about a minute to compile, once)")
     ap.add_argument("--methods", nargs="+", default=["ad", "analytic"],
                     choices=["ad", "analytic"],
                     help="derivative routes (ArmDynamics.acceleration_derivatives)")
@@ -62,7 +64,7 @@ def main() -> None:
         ops = rk4_interval(dyn, args.period, method=method).expand().n_instructions()
         t0 = time.perf_counter()
         kernel = horizon_function(dyn, args.steps, args.period, method=method,
-                                  flags=BUILDS[build])
+                                  flags=BUILDS[build][0], expand=BUILDS[build][1])
         compile_s = time.perf_counter() - t0
         if not kernel.compiled:
             print(f"{name}: not compiled (no C compiler?), skipped")

@@ -45,3 +45,10 @@ def test_flags_that_do_not_compile_fall_back_to_codegens_build(caplog):
     X, U = _inputs()
     for c, v in zip(kernel(X, U), _planar_horizon(compile=False)(X, U), strict=True):
         np.testing.assert_allclose(c, v, rtol=1e-12, atol=1e-12)
+
+
+def test_the_inlined_interval_equals_the_virtual_machine():
+    inlined = _planar_horizon(expand=True)
+    X, U = _inputs()
+    for c, v in zip(inlined(X, U), _planar_horizon(compile=False)(X, U), strict=True):
+        np.testing.assert_allclose(c, v, rtol=1e-12, atol=1e-12)

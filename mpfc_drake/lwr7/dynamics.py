@@ -373,12 +373,18 @@ def rk4_interval(dynamics: ArmDynamics, period_s: float, substeps: int = 1,
 def horizon_function(dynamics: ArmDynamics, horizon_steps: int, period_s: float,
                      substeps: int = 1, compile: bool = True,
                      method: str = "analytic",
-                     flags: tuple[str, ...] | None = NATIVE_FLAGS) -> CompiledFunction:
+                     flags: tuple[str, ...] | None = NATIVE_FLAGS,
+                     expand: bool = False) -> CompiledFunction:
     """All ``horizon_steps`` intervals in one compiled call: X (2n, N), U (n, N) ->
     x_next (2n, N), A (2n, 2n N), B (2n, n N), y (3, N), dy/dq (3, n N) (ocp/codegen.py);
     ``method``: the derivative route of :meth:`ArmDynamics.acceleration_derivatives`;
-    ``flags``: the C compiler's flags (lwr7/native.py), None for codegen's own -O2 build."""
+    ``flags``: the C compiler's flags (lwr7/native.py), None for codegen's own -O2 build;
+    ``expand``: the interval inlined into one SX body (its matrix products unrolled): 21 %
+    faster for the 7 joints (187 -> 148 us, N = 10, -O3 -march=native), but its first
+    compilation takes about a minute instead of about 10 s (then cached)."""
     interval = rk4_interval(dynamics, period_s, substeps, method)
+    if expand:
+        interval = interval.expand()
     mapped = interval.map(f"arm{dynamics.n}_horizon{horizon_steps}", "serial", horizon_steps,
                           [], [])
     if flags is None:
