@@ -221,9 +221,9 @@ class ArmDynamics:
         of the module docstring (the same function as :meth:`acceleration`).
 
         ``method``: ``analytic``, dID/d(q, q') and M by the recursion of Carpentier and
-        Mansard (lwr7/rnea_derivatives.py, 5.8k operations for the 7 joints), then a common
-        subexpression elimination (ca.cse) of the whole; ``ad``, CasADi's algorithmic
-        differentiation of the RNEA (13.5k operations), kept for the checks."""
+        Mansard (lwr7/rnea_derivatives.py), then a common subexpression elimination
+        (ca.cse) of the whole: 9.7k operations for the 7 joints; ``ad``, CasADi's
+        algorithmic differentiation of the RNEA: 14.1k operations, kept for the checks."""
         n = self.n
         if method not in ("analytic", "ad"):
             raise ValueError(f"method: must be analytic or ad, got {method!r}")

@@ -19,9 +19,10 @@ the kinematic tree, all quantities in the base ("world", o) frame:
                            dF/dv_i = B_i J_i + Y_i dA/dv_i, the same two rules for dID/dq'.
 
 It is the recursion of Pinocchio's computeRNEADerivatives (rnea-derivatives.hxx), written
-again here on SX symbols: about a third of the operations of CasADi's algorithmic
-differentiation of the RNEA (tests/test_lwr7_dynamics.py checks it against Pinocchio to
-1e-9; benchmarks/bench_lwr7_model.py prints both routes' operation counts and timings).
+again here on SX symbols: for the 7 joints, ID, dID/dq, dID/dq' and M in 7.7k operations,
+against 11.6k for CasADi's algorithmic differentiation of the RNEA plus M = dID/dq''
+(tests/test_lwr7_rnea_derivatives.py checks it against Pinocchio to 1e-9;
+benchmarks/bench_lwr7_model.py prints both routes' operation counts and timings).
 Spatial vectors are (linear; angular), as in Pinocchio and lwr7/dynamics.py.
 """
 
