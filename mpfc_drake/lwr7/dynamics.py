@@ -36,50 +36,17 @@ import numpy as np
 import pinocchio as pin
 
 from mpfc_drake.lwr7.native import NATIVE_FLAGS, NativeCompiledFunction
+from mpfc_drake.lwr7.rnea_derivatives import rnea_derivatives
+from mpfc_drake.lwr7.spatial import (
+    act_force,
+    act_inertia,
+    act_inv_motion,
+    axis_rotation,
+    force_cross,
+    motion_cross,
+)
 from mpfc_drake.ocp.codegen import CompiledFunction
 from mpfc_drake.robot import JointFriction
-
-
-def _skew(v):
-    return ca.vertcat(ca.horzcat(0, -v[2], v[1]),
-                      ca.horzcat(v[2], 0, -v[0]),
-                      ca.horzcat(-v[1], v[0], 0))
-
-
-def _axis_rotation(axis: np.ndarray, angle):
-    """Rodrigues: R = I + sin(angle) K + (1 - cos(angle)) K^2, K = [axis]x (unit axis)."""
-    K = ca.DM(_skew(axis))
-    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * ca.mtimes(K, K)
-
-
-def _motion_cross(v, m):
-    """v x m of two spatial motions."""
-    return ca.vertcat(ca.cross(v[3:], m[:3]) + ca.cross(v[:3], m[3:]), ca.cross(v[3:], m[3:]))
-
-
-def _force_cross(v, f):
-    """v x* f: spatial motion v acting on spatial force f."""
-    return ca.vertcat(ca.cross(v[3:], f[:3]), ca.cross(v[3:], f[3:]) + ca.cross(v[:3], f[:3]))
-
-
-def _act_inv_motion(R, p, m):
-    """A parent-frame motion in the child frame: (R^T (m_lin - p x m_ang), R^T m_ang)."""
-    Rt = R.T
-    return ca.vertcat(ca.mtimes(Rt, m[:3] - ca.cross(p, m[3:])), ca.mtimes(Rt, m[3:]))
-
-
-def _act_force(R, p, f):
-    """A child-frame force in the parent frame: (R f_lin, p x R f_lin + R f_ang)."""
-    fl = ca.mtimes(R, f[:3])
-    return ca.vertcat(fl, ca.cross(p, fl) + ca.mtimes(R, f[3:]))
-
-
-def _act_inertia(R, p, I6):
-    """A child-frame spatial inertia (6 x 6) in the parent frame: X* I X^-1."""
-    P = _skew(p)
-    Z = ca.SX(3, 3)
-    Xf = ca.vertcat(ca.horzcat(R, Z), ca.horzcat(ca.mtimes(P, R), R))
-    return ca.mtimes([Xf, I6, Xf.T])  # X^-1 of a motion = (X*)^T
 
 
 class ArmDynamics:
@@ -118,17 +85,17 @@ class ArmDynamics:
         self.friction = friction if friction is not None and not friction.is_zero else None
 
     # -- kinematics -------------------------------------------------------------------------
-    def _joint_transforms(self, q):
+    def joint_transforms(self, q):
         """liMi(q_i) = placement_i * Rot(axis_i, q_i) for each joint: (R, p) pairs."""
         out = []
         for i in range(self.n):
             R0, p0 = self.placements[i]
-            out.append((ca.mtimes(ca.DM(R0), _axis_rotation(self.axes[i], q[i])), ca.DM(p0)))
+            out.append((ca.mtimes(ca.DM(R0), axis_rotation(self.axes[i], q[i])), ca.DM(p0)))
         return out
 
     def tool_position(self, q):
         """y = h(q) (5.2b): the tool point in the base frame [m], (3, 1)."""
-        X = self._joint_transforms(q)
+        X = self.joint_transforms(q)
         chain = []
         i = self.tool_joint
         while i >= 0:
@@ -151,18 +118,18 @@ class ArmDynamics:
     def acceleration(self, q, v, tau):
         """q'' (n, 1) of (5.1)-(5.2a) without g(q), by the articulated-body algorithm."""
         n = self.n
-        X = self._joint_transforms(q)
+        X = self.joint_transforms(q)
         tau = tau - self.friction_torque(v)
         S = [ca.vertcat(ca.DM.zeros(3), ca.DM(a)) for a in self.axes]
         vel, c, IA, pA = [None] * n, [None] * n, [None] * n, [None] * n
         for i in range(n):  # pass 1, base to tip: velocities and bias terms
             R, p = X[i]
             vJ = S[i] * v[i]
-            vel[i] = vJ if self.parents[i] < 0 else _act_inv_motion(R, p, vel[self.parents[i]]) + vJ
-            c[i] = _motion_cross(vel[i], vJ)
+            vel[i] = vJ if self.parents[i] < 0 else act_inv_motion(R, p, vel[self.parents[i]]) + vJ
+            c[i] = motion_cross(vel[i], vJ)
             Ii = ca.DM(self.inertias[i])
             IA[i] = ca.SX(Ii)
-            pA[i] = _force_cross(vel[i], ca.mtimes(Ii, vel[i]))
+            pA[i] = force_cross(vel[i], ca.mtimes(Ii, vel[i]))
         U, D, u = [None] * n, [None] * n, [None] * n
         for i in reversed(range(n)):  # pass 2, tip to base: articulated inertias
             U[i] = ca.mtimes(IA[i], S[i])
@@ -173,12 +140,12 @@ class ArmDynamics:
                 Ia = IA[i] - ca.mtimes(U[i], U[i].T) / D[i]
                 pa = pA[i] + ca.mtimes(Ia, c[i]) + U[i] * (u[i] / D[i])
                 R, p = X[i]
-                IA[parent] = IA[parent] + _act_inertia(R, p, Ia)
-                pA[parent] = pA[parent] + _act_force(R, p, pa)
+                IA[parent] = IA[parent] + act_inertia(R, p, Ia)
+                pA[parent] = pA[parent] + act_force(R, p, pa)
         acc, qdd = [None] * n, [None] * n
         for i in range(n):  # pass 3, base to tip: accelerations (a_base = 0: no gravity)
             R, p = X[i]
-            a = c[i] if self.parents[i] < 0 else _act_inv_motion(R, p, acc[self.parents[i]]) + c[i]
+            a = c[i] if self.parents[i] < 0 else act_inv_motion(R, p, acc[self.parents[i]]) + c[i]
             qdd[i] = (u[i] - ca.dot(U[i], a)) / D[i]
             acc[i] = a + S[i] * qdd[i]
         return ca.vertcat(*qdd)
@@ -186,7 +153,7 @@ class ArmDynamics:
     def inverse_dynamics(self, q, v, a):
         """ID(q, q', q'') = M q'' + c(q, q') [N m] (5.1, no gravity, no friction), by RNEA."""
         n = self.n
-        X = self._joint_transforms(q)
+        X = self.joint_transforms(q)
         S = [ca.vertcat(ca.DM.zeros(3), ca.DM(ax)) for ax in self.axes]
         vel, acc, f = [None] * n, [None] * n, [None] * n
         for i in range(n):  # base to tip: body velocities, accelerations, forces
@@ -197,17 +164,17 @@ class ArmDynamics:
             if parent < 0:
                 vel[i], acc[i] = vJ, aJ
             else:
-                vel[i] = _act_inv_motion(R, p, vel[parent]) + vJ
-                acc[i] = _act_inv_motion(R, p, acc[parent]) + aJ + _motion_cross(vel[i], vJ)
+                vel[i] = act_inv_motion(R, p, vel[parent]) + vJ
+                acc[i] = act_inv_motion(R, p, acc[parent]) + aJ + motion_cross(vel[i], vJ)
             Ii = ca.DM(self.inertias[i])
-            f[i] = ca.mtimes(Ii, acc[i]) + _force_cross(vel[i], ca.mtimes(Ii, vel[i]))
+            f[i] = ca.mtimes(Ii, acc[i]) + force_cross(vel[i], ca.mtimes(Ii, vel[i]))
         tau = [None] * n
         for i in reversed(range(n)):  # tip to base: joint torques
             tau[i] = ca.dot(S[i], f[i])
             parent = self.parents[i]
             if parent >= 0:
                 R, p = X[i]
-                f[parent] = f[parent] + _act_force(R, p, f[i])
+                f[parent] = f[parent] + act_force(R, p, f[i])
         return ca.vertcat(*tau)
 
     def mass_matrix(self, q):
@@ -228,7 +195,6 @@ class ArmDynamics:
         if method not in ("analytic", "ad"):
             raise ValueError(f"method: must be analytic or ad, got {method!r}")
         if method == "analytic":
-            from mpfc_drake.lwr7.rnea_derivatives import rnea_derivatives
             c, _, _, M = rnea_derivatives(self, q, v, ca.DM.zeros(n))
             Minv = _ldl_inverse(M)
             qdd = ca.mtimes(Minv, tau - self.friction_torque(v) - c)

@@ -31,12 +31,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from mpfc_drake.lwr7 import dynamics as _dyn
+from mpfc_drake.lwr7 import spatial
+from mpfc_drake.lwr7.spatial import KinematicTree
 
 
 def _cross_motion_matrix(v):
     """(v x) as a 6 x 6 matrix: v x m = [[w], [v_l]; 0, [w]] m."""
-    W, V = _dyn._skew(v[3:]), _dyn._skew(v[:3])
+    W, V = spatial.skew(v[3:]), spatial.skew(v[:3])
     return ca.vertcat(ca.horzcat(W, V), ca.horzcat(ca.SX(3, 3), W))
 
 
@@ -49,7 +50,7 @@ def _inertia_variation(Y, v, h):
     """B = (v x*) Y - Y (v x) - [h x], the matrix that maps a motion variation to the force
     variation of (Y, v) (Pinocchio's Inertia::variation plus its force-cross term)."""
     B = ca.mtimes(_cross_force_matrix(v), Y) - ca.mtimes(Y, _cross_motion_matrix(v))
-    Hl, Ha = _dyn._skew(h[:3]), _dyn._skew(h[3:])
+    Hl, Ha = spatial.skew(h[:3]), spatial.skew(h[3:])
     Z = ca.SX(3, 3)
     return B - ca.vertcat(ca.horzcat(Z, Hl), ca.horzcat(Hl, Ha))
 
@@ -60,20 +61,20 @@ def _world_inertia(R, p, I6: np.ndarray):
     mass and I_c the rotational inertia about it (cheaper than the generic 6 x 6 product)."""
     m = float(I6[0, 0])
     c_local = np.array([I6[5, 1], I6[3, 2], I6[4, 0]]) / m  # m [c] = I6[3:, :3]
-    C = _dyn._skew(c_local)
+    C = spatial.skew(c_local)
     Ic = ca.DM(I6[3:, 3:]) + m * ca.mtimes(C, C)
     c = ca.mtimes(R, ca.DM(c_local)) + p
-    Cw = _dyn._skew(c)
+    Cw = spatial.skew(c)
     rot = ca.mtimes([R, Ic, R.T]) - m * ca.mtimes(Cw, Cw)
     return ca.vertcat(ca.horzcat(m * ca.SX.eye(3), -m * Cw), ca.horzcat(m * Cw, rot))
 
 
-def rnea_derivatives(dyn: _dyn.ArmDynamics, q, v, a):
+def rnea_derivatives(dyn: KinematicTree, q, v, a):
     """(ID, dID/dq, dID/dq', M) [N m, N m/rad, N m s/rad, kg m^2] at (q, q', q'') of the arm
-    ``dyn`` (an ArmDynamics: its tree, placements, axes and inertias), without gravity and
+    ``dyn`` (lwr7/dynamics.ArmDynamics or any KinematicTree), without gravity and
     friction (5.1). ``a`` may be any SX expression, e.g. q'' = FD(q, q', tau)."""
     n = dyn.n
-    X = dyn._joint_transforms(q)
+    X = dyn.joint_transforms(q)
     parents = dyn.parents
     oR, op = [None] * n, [None] * n
     J, V, A, Y, H, F, B = ([None] * n for _ in range(7))
@@ -91,18 +92,18 @@ def rnea_derivatives(dyn: _dyn.ArmDynamics, q, v, a):
         vJ = J[i] * v[i]
         vp, ap = (zero6, zero6) if k < 0 else (V[k], A[k])
         V[i] = vp + vJ
-        A[i] = ap + J[i] * a[i] + _dyn._motion_cross(V[i], vJ)
+        A[i] = ap + J[i] * a[i] + spatial.motion_cross(V[i], vJ)
         Y[i] = _world_inertia(oR[i], op[i], dyn.inertias[i])
         H[i] = ca.mtimes(Y[i], V[i])
-        F[i] = ca.mtimes(Y[i], A[i]) + _dyn._force_cross(V[i], H[i])
-        dJ = _dyn._motion_cross(V[i], J[i])
-        dAdq[i] = _dyn._motion_cross(ap, J[i])
+        F[i] = ca.mtimes(Y[i], A[i]) + spatial.force_cross(V[i], H[i])
+        dJ = spatial.motion_cross(V[i], J[i])
+        dAdq[i] = spatial.motion_cross(ap, J[i])
         dAdv[i] = dJ
         if k < 0:
             dVdq[i] = zero6
         else:
-            dVdq[i] = _dyn._motion_cross(vp, J[i])
-            dAdq[i] = dAdq[i] + _dyn._motion_cross(vp, dVdq[i])
+            dVdq[i] = spatial.motion_cross(vp, J[i])
+            dAdq[i] = dAdq[i] + spatial.motion_cross(vp, dVdq[i])
             dAdv[i] = dAdv[i] + dVdq[i]
         B[i] = _inertia_variation(Y[i], V[i], H[i])
 
@@ -132,7 +133,7 @@ def rnea_derivatives(dyn: _dyn.ArmDynamics, q, v, a):
         for j in subtree[i]:  # the descendants' dF/dq are complete here; i's own is not yet
             dq[i][j] = ca.dot(Ji, dFdq[j])
             dv[i][j] = ca.dot(Ji, dFdv[j])
-        dFdq[i] = dFdq[i] + _dyn._force_cross(Ji, F[i])  # J_i x* f_i
+        dFdq[i] = dFdq[i] + spatial.force_cross(Ji, F[i])  # J_i x* f_i
         k = parents[i]
         if k >= 0:
             Y[k], B[k], F[k] = Y[k] + Y[i], B[k] + B[i], F[k] + F[i]
