@@ -31,3 +31,27 @@ def check_solution(ocp, sol, x1, best, rel_cost, p, du0=1e-2):
     assert np.all(sol.X[1:] >= ocp.x_lower - tol) and np.all(sol.X[1:] <= ocp.x_upper + tol)
     assert np.all(sol.W >= ocp.w_lower - tol) and np.all(sol.W <= ocp.w_upper + tol)
     assert np.max(np.abs(sol.W[0, :2] - best.W[0, :2])) < du0  # N m, the applied input
+
+
+def rti_qp_instances(parts, duration):
+    """The condensed QPs of the RTI in a closed loop of ``parts`` (make_diagram) over
+    ``duration`` s, each as solved: (H, b, G, lo, hi, dW, DAQP's multipliers or None when
+    the library solver solved it); lo, hi bound [I; G] dW (inputs first)."""
+    from mpfc_drake.simulate import simulate
+
+    rti = parts.controller.solver
+    seen = []
+    original = rti._solve_qp
+
+    def recorded(prep, b, lo, hi):
+        dw = original(prep, b, lo, hi)
+        if dw is not None:
+            lam = None if rti.last_qp_path == 2 else rti.qp.lam.copy()  # 2: library
+            seen.append((prep["H"].copy(), b.copy(), np.array(prep["G"]), lo.copy(),
+                         hi.copy(), dw.copy(), lam))
+        return dw
+
+    rti._solve_qp = recorded
+    simulate(parts.scenario, duration=duration, parts=parts)
+    rti._solve_qp = original
+    return seen

@@ -120,34 +120,78 @@ def test_a_non_planar_two_link_model_is_refused():
 
 @pytest.mark.parametrize(("name", "duration"),
                          [("circle_pf", 1.0), ("circle_force", 0.5), ("circle_force_tight", 0.5)])
-def test_kkt_certified_qp_is_at_least_as_good_as_the_library_qp(name, duration):
-    """Each sample's QP, however RTI solved it, is feasible and its objective is no worse
-    than Clarabel's on the same QP (Clarabel stops at its tolerance; the KKT-certified
-    solution is exact), also with active bounds (theta' = 0.4, u at its bound)."""
+def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, duration):
+    """Each sample's QP (recorded from a closed loop, tests/_instances.py), as RTI solved it
+    (DAQP hot-started), passes the KKT test with DAQP's multipliers: primal feasible,
+    multipliers of the right sign and complementary, H dW + b + C^T lam = 0; and its
+    objective is no worse than Clarabel's on the same QP (Clarabel stops at its tolerance),
+    also with active bounds (theta' = 0.4 at 0.9 s on circle_pf, u at its bound)."""
+    from _instances import rti_qp_instances
+
+    parts, _ = _ocp(name)
+    rti = parts.controller.solver
+    instances = rti_qp_instances(parts, duration)
+    n = rti.n
+    active = 0
+    for H, b, G, lo, hi, dw, lam in instances:
+        if lam is None:  # the library solver's sample: nothing of DAQP's to check
+            continue
+        C = np.vstack([np.eye(n), G])
+        Cdw = C @ dw
+        assert np.max(lo - Cdw) <= 1e-9 and np.max(Cdw - hi) <= 1e-9
+        gap = np.where(lam > 0, hi - Cdw, np.where(lam < 0, Cdw - lo, 0.0))
+        assert np.max(np.abs(gap)) <= 1e-9  # complementarity
+        scale = np.max(np.abs(H)) * max(1.0, np.max(np.abs(dw))) + np.max(np.abs(b))
+        assert np.max(np.abs(H @ dw + b + C.T @ lam)) <= 1e-9 * scale  # stationarity
+        inf = np.abs(lo) >= 1e30
+        ref, _ = rti.qp_library.solve(H, b, G, np.where(inf, -np.inf, lo)[n:],
+                                      np.where(np.abs(hi) >= 1e30, np.inf, hi)[n:],
+                                      lo[:n], hi[:n])
+
+        def f(d, H=H, b=b):
+            return 0.5 * d @ H @ d + b @ d
+
+        assert f(dw) - f(ref) <= 1e-8 * abs(f(ref)) + 1e-15
+        active = max(active, int(np.count_nonzero(lam)))
+    assert active > 0
+    assert rti.stats["warm_active_set"] > 0
+
+
+@pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
+def test_compiled_condensing_equals_the_numpy_condensing(name):
+    """The C condensing, feedback and finish (ocp/condensing.py) give the numpy formulas'
+    numbers to rounding, at a prepared plan of a short closed loop."""
+    from mpfc_drake.ocp.condensing import NumpyCondenser
+
     parts, ocp = _ocp(name)
     rti = parts.controller.solver
-    seen = []
-    original = rti._solve_qp
-
-    def checked(prep, b, lo, hi):
-        dw = original(prep, b, lo, hi)
-        nxr = ocp.N * ocp.nx
-        ref, _ = rti.qp.solve(prep["H"], b, prep["G"], lo[:nxr], hi[:nxr], lo[nxr:], hi[nxr:])
-        C = np.vstack([prep["G"], np.eye(rti.n)])
-        viol = max(float(np.max(lo - C @ dw)), float(np.max(C @ dw - hi)))
-        def f(d):
-            return 0.5 * d @ prep["H"] @ d + b @ d
-        seen.append((f(dw) - f(ref), abs(f(ref)), viol,
-                     int(rti._active_lo.sum() + rti._active_hi.sum())))
-        return dw
-
-    rti._solve_qp = checked
-    simulate(parts.scenario, duration=duration, parts=parts)
-    excess, scale, viol, active = (np.array(c) for c in zip(*seen, strict=True))
-    assert np.all(excess <= 1e-8 * scale + 1e-15), excess.max()
-    assert np.all(viol <= 1e-9)
-    assert active.max() > 0  # theta' reaches 0.4 at 0.9 s on circle_pf
-    assert rti.stats["warm_active_set"] > 0
+    if not rti.condenser.compiled:
+        pytest.skip("no C compiler on this machine")
+    simulate(parts.scenario, duration=0.2, parts=parts)
+    prep = rti._prep
+    X, W, p = prep["X"], prep["W"], prep["p"]
+    ref = NumpyCondenser(ocp.N, ocp.nx, ocp.nu, ocp.n_param, ocp.cost.n_res_state, rti._R,
+                         rti._Wref_p, ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
+    Xn, A, B, r, Jr = ocp.linearize(X, W, p)
+    args = (A, B, Xn - X[1:], Jr, r, W.ravel() - rti._Wref_p @ p)
+    a, b = rti.condenser.prepare(*args), ref.prepare(*args)
+    for key in ("M", "JM", "H", "b0", "bE", "bP", "r0", "coupled"):
+        scale = max(1.0, float(np.max(np.abs(b[key]))))
+        assert np.allclose(a[key], b[key], rtol=0, atol=1e-12 * scale), key
+    rng = np.random.default_rng(0)
+    x0 = X[0] + 1e-4 * rng.normal(size=ocp.nx)
+    dp = 1e-2 * rng.normal(size=ocp.n_param)
+    fb = (x0 - X[0], dp, X[1:].ravel(), W.ravel(), rti._x_lo, rti._x_hi, rti._w_lo, rti._w_hi)
+    out_a = [v.copy() for v in rti.condenser.feedback(a, *fb)]
+    out_b = ref.feedback(b, *fb)
+    for va, vb in zip(out_a, out_b, strict=True):
+        assert np.allclose(va, vb, rtol=1e-12, atol=1e-12)
+    dw = 1e-3 * rng.normal(size=rti.n)
+    fin = (dw, x0 - X[0], dp, p + dp, out_a[1], x0, X[1:].ravel(), W.ravel())
+    Xa, Wa, ca = rti.condenser.finish(a, *fin)
+    Xb, Wb, cb = ref.finish(b, *fin)
+    assert np.allclose(Xa, Xb, rtol=0, atol=1e-13) and np.allclose(Wa, Wb, rtol=0, atol=1e-13)
+    assert abs(ca - cb) <= 1e-12 * abs(cb)
 
 
 @pytest.mark.slow

@@ -90,11 +90,16 @@ def _compiler() -> str | None:
 
 def _build(function: ca.Function) -> ctypes.CDLL | None:
     """The compiled shared library of ``function``, from the cache if present."""
-    global _warned
     name = function.name()
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_int": "long long int"})
     gen.add(function)
-    source = gen.dump()
+    return load_c_library(name, gen.dump())
+
+
+def load_c_library(name: str, source: str) -> ctypes.CDLL | None:
+    """The shared library of the C ``source`` (compiled once, cached by the source's hash
+    and checked by its sha256), or None without a working C compiler."""
+    global _warned
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
     filename = f"{name}_{digest}.so"
     target = cache_dir() / filename
@@ -103,7 +108,7 @@ def _build(function: ca.Function) -> ctypes.CDLL | None:
     cc = _compiler()
     if cc is None:
         if not _warned:
-            log.warning("no C compiler found: the RTI model runs in CasADi's VM (slower)")
+            log.warning("no C compiler found: the RTI runs in CasADi's VM and numpy (slower)")
             _warned = True
         return None
     target = writable_cache_dir() / filename

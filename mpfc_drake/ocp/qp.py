@@ -1,0 +1,64 @@
+"""The RTI's condensed QP by DAQP (a dual active-set method), hot-started as qpOASES is.
+
+min 1/2 dW^T H dW + b^T dW  s.t.  lo <= [I; G] dW <= hi: the input bounds (4.41g) are
+DAQP's simple bounds, the state rows G (4.41f) its general constraints. H and G are known
+after the preparation, so their factorization (DAQP's update of H and A) is done there;
+the feedback phase only passes b and the bounds and solves, starting from the previous
+sample's active set shifted by one node. An active-set method ends on a vertex of the
+KKT conditions: the exact optimum of the convex QP (primal tolerance ``PRIMAL_TOL``).
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+
+PRIMAL_TOL = 1e-9  # constraint violation accepted [rad, rad/s, N m]
+ACTIVE, LOWER = 1, 2  # DAQP's sense bits: a constraint in the working set, at its lower bound
+
+
+class DaqpQp:
+    """One DAQP workspace for the QPs of a horizon: ``set_matrices`` (preparation), then
+    ``solve`` (feedback). ``lam``: the multipliers of the last solve (> 0 upper bound)."""
+
+    def __init__(self, n: int, m_state: int, nu: int, nx: int):
+        self.n, self.m = n, n + m_state
+        self.nu, self.nx = nu, nx
+        self._model = daqp.Model()
+        self._ready = False
+        self.lam = np.zeros(self.m)
+        self.sense = np.zeros(self.m, dtype=np.int32)
+        self.iterations = 0
+
+    def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
+        if not self._ready:
+            ones = np.ones(self.m)
+            self._model.setup(H, np.zeros(self.n), G, ones, -ones, self.sense)
+            self._model.settings = {"primal_tol": PRIMAL_TOL}
+            self._ready = True
+        else:
+            self._model.update(H=H, A=G)
+
+    def warm_sense(self, coupled: np.ndarray) -> np.ndarray:
+        """DAQP's sense of the last solution's active set shifted by one node (node k+1's
+        rows become node k's, the last node repeats), on the rows that depend on dW."""
+        lam, n, nu, nx = self.lam, self.n, self.nu, self.nx
+        sense = np.where(lam > 0.0, ACTIVE, np.where(lam < 0.0, ACTIVE | LOWER, 0))
+        w, x = sense[:n].reshape(-1, nu), sense[n:].reshape(-1, nx)
+        shifted = np.concatenate([w[1:].ravel(), w[-1], x[1:].ravel(), x[-1]])
+        shifted[n:][~coupled] = 0
+        return shifted.astype(np.int32)
+
+    def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray):
+        """(dW, exit flag): flag 1 optimal; dW None if DAQP failed."""
+        self._model.update(f=b, bupper=hi, blower=lo, sense=sense)
+        x, _, flag, info = self._model.solve()
+        self.iterations = int(info["iterations"])
+        if flag != 1:
+            return None, flag
+        self.lam = np.asarray(info["lam"], dtype=float)
+        return np.asarray(x, dtype=float), flag
+
+    def forget(self) -> None:
+        """No warm start for the next solve (after a failure or a cold start)."""
+        self.lam = np.zeros(self.m)
