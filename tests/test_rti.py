@@ -101,8 +101,8 @@ def test_virtual_machine_fallback_gives_the_compiled_numbers():
     vm = HorizonKernel(arm, ocp.N, ocp.s.period_s, compile=False)
     assert compiled.compiled and not vm.compiled
     rng = np.random.default_rng(1)
-    args = (rng.normal(size=(ocp.N, 6)), rng.normal(size=(ocp.N, 3)), np.array([0.1, 0.2]),
-            rng.normal(size=(ocp.N, 2)))
+    args = (rng.normal(size=(ocp.N, 6)), rng.normal(size=(ocp.N, 3)),
+            np.array([0.1, 0.2, 3.0, 1e-3]), rng.normal(size=(ocp.N, 2)))
     for a, b in zip(compiled.linearize(*args), vm.linearize(*args), strict=True):
         assert np.allclose(a, b, rtol=0, atol=1e-14)
 
@@ -127,6 +127,8 @@ def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, durati
     objective is no worse than Clarabel's on the same QP (Clarabel stops at its tolerance),
     also with active bounds (theta' = 0.4 at 0.9 s on circle_pf, u at its bound)."""
     from _instances import rti_qp_instances
+
+    from mpfc_drake.ocp.qp import KktActiveSetQp
 
     parts, _ = _ocp(name)
     rti = parts.controller.solver
@@ -155,6 +157,14 @@ def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, durati
         active = max(active, int(np.count_nonzero(lam)))
     assert active > 0
     assert rti.stats["warm_active_set"] > 0
+    # The long horizons' active set (KKT-tested LU solves) finds the same optimum.
+    kkt = KktActiveSetQp(n, len(instances[0][2]), rti.ocp.nu, rti.ocp.nx)
+    for H, b, G, lo, hi, dw, lam in instances[::7]:
+        kkt.set_matrices(H, G)
+        sense = np.where(lam > 0, 1, 3) * (lam != 0) if lam is not None else np.zeros(len(lo))
+        got, flag = kkt.solve(b, lo, hi, sense.astype(np.int32))
+        if lam is not None:
+            assert flag == 1 and np.allclose(got, dw, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])

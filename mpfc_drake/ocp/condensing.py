@@ -178,7 +178,10 @@ double mpfc_finish(int N, int nx, int nu, int np, int nr, const double *M, const
 
 
 class NumpyCondenser:
-    """The condensing, feedback and finish in numpy (the reference; no C compiler)."""
+    """The condensing, feedback and finish in numpy (the reference; no C compiler; long
+    horizons, where BLAS beats the plain loops)."""
+
+    compiled = False
 
     def __init__(self, N: int, nx: int, nu: int, n_param: int, n_res: int, R: np.ndarray,
                  Wref_p: np.ndarray, Jp: np.ndarray, period_s: float):

@@ -57,7 +57,9 @@ class OcpModel:
             from mpfc_drake.ocp.horizon import HorizonKernel
 
             self._kernel = HorizonKernel(PlanarArmModel(self.robot, self.friction), self.N,
-                                         self.period_s, self.substeps)
+                                         self.period_s, self.substeps,
+                                         admittance_step=self.admittance_step,
+                                         n_param=self.n_param)
         return self._kernel
 
     def _admittance(self, G: np.ndarray, p: np.ndarray):
@@ -95,23 +97,10 @@ class OcpModel:
 
     # -- the horizon ------------------------------------------------------------------------
     def linearize(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
-        """All N intervals at (X, W) in one compiled call: x_{k+1} (N, nx), A_k (N, nx, nx),
-        B_k = [dF/dw, dF/dp] (N, nx, nu + n_param), and the output at the nodes 1..N:
-        y (N, 2), dy/dq (N, 2, 2)."""
-        N, nx, nu = self.N, self.nx, self.nu
-        xr, Ar, Br, y, Jy = self.kernel.linearize(X[:N, :6], W, p[P_TAU], X[1:, 0:2])
-        if self.admittance is None:
-            B = np.concatenate([Br, np.zeros((N, 6, self.n_param - 2))], axis=2)
-            return xr, Ar, B, y, Jy
-        Xn = np.empty((N, nx))
-        Xn[:, :6] = xr
-        A = np.zeros((N, nx, nx))
-        A[:, :6, :6] = Ar
-        B = np.zeros((N, nx, nu + self.n_param))
-        B[:, :6, :nu + 2] = Br
-        Xn[:, 6:8], saturated = self._admittance(X[:N, 6:8], p)
-        self._admittance_jacobians(A, B, ~saturated)
-        return Xn, A, B, y, Jy
+        """All N intervals at (X, W) in one compiled call (the arm, the timing law and the
+        admittance): x_{k+1} (N, nx), A_k (N, nx, nx), B_k = [dF/dw, dF/dp]
+        (N, nx, nu + n_param), and the output at the nodes 1..N: y (N, 2), dy/dq (N, 2, 2)."""
+        return tuple(v.copy() for v in self.kernel.linearize(X[:self.N], W, p, X[1:, 0:2]))
 
     def output(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """y = h(q) (5.2b) and dh/dq at one node."""
@@ -127,4 +116,7 @@ class OcpModel:
 
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
         """The warm start for the next sample: drop the first node, repeat the last input."""
-        return np.vstack([X[1:], self.discrete(X[-1], W[-1], p)]), np.vstack([W[1:], W[-1:]])
+        Xs, Ws = np.empty_like(X), np.empty_like(W)
+        Xs[:-1], Ws[:-1], Ws[-1] = X[1:], W[1:], W[-1]
+        Xs[-1] = self.kernel.step_model(X[-1], W[-1], p)  # one compiled call (4.40a)
+        return Xs, Ws

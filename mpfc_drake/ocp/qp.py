@@ -15,6 +15,7 @@ import numpy as np
 
 PRIMAL_TOL = 1e-9  # constraint violation accepted [rad, rad/s, N m]
 ACTIVE, LOWER = 1, 2  # DAQP's sense bits: a constraint in the working set, at its lower bound
+_SENSE_OF_SIGN = np.array([ACTIVE | LOWER, 0, ACTIVE], dtype=np.int32)  # lam < 0, = 0, > 0
 
 
 class DaqpQp:
@@ -29,6 +30,11 @@ class DaqpQp:
         self.lam = np.zeros(self.m)
         self.sense = np.zeros(self.m, dtype=np.int32)
         self.iterations = 0
+        # Row k of the shifted active set is row _shift[k] of the last one.
+        w = np.arange(n).reshape(-1, nu)
+        x = np.arange(n, self.m).reshape(-1, nx)
+        self._shift = np.concatenate([w[1:].ravel(), w[-1], x[1:].ravel(), x[-1]])
+        self._keep = np.ones(self.m, dtype=np.int32)
 
     def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
         if not self._ready:
@@ -42,12 +48,10 @@ class DaqpQp:
     def warm_sense(self, coupled: np.ndarray) -> np.ndarray:
         """DAQP's sense of the last solution's active set shifted by one node (node k+1's
         rows become node k's, the last node repeats), on the rows that depend on dW."""
-        lam, n, nu, nx = self.lam, self.n, self.nu, self.nx
-        sense = np.where(lam > 0.0, ACTIVE, np.where(lam < 0.0, ACTIVE | LOWER, 0))
-        w, x = sense[:n].reshape(-1, nu), sense[n:].reshape(-1, nx)
-        shifted = np.concatenate([w[1:].ravel(), w[-1], x[1:].ravel(), x[-1]])
-        shifted[n:][~coupled] = 0
-        return shifted.astype(np.int32)
+        keep = self._keep
+        keep[self.n:] = coupled
+        return (_SENSE_OF_SIGN[np.sign(self.lam).astype(np.int32) + 1][self._shift]
+                * keep).astype(np.int32)
 
     def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray):
         """(dW, exit flag): flag 1 optimal; dW None if DAQP failed."""
@@ -62,3 +66,63 @@ class DaqpQp:
     def forget(self) -> None:
         """No warm start for the next solve (after a failure or a cold start)."""
         self.lam = np.zeros(self.m)
+
+
+MAX_SET_CHANGES = 6  # active-set changes tried from a guess before giving up
+
+
+class KktActiveSetQp(DaqpQp):
+    """The same QP by equality-constrained solves on a guessed active set, changed a few
+    times as a primal active-set method would (release the bound of the most negative
+    multiplier, add the most violated bound) and accepted only when it passes the KKT test.
+    [H C^T; C 0] [dW; lam] = [-b; d] by LU (numpy's LAPACK): for long horizons, where
+    DAQP's dense factorization of H and G costs O(n^2 m) in the preparation."""
+
+    def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
+        self._H, self._C = H, np.vstack([np.eye(self.n), G])
+
+    def _kkt(self, b, lo, hi, active, upper):
+        """(dW, lam, None) at the optimum, else (None, None, change): ("drop", row),
+        ("lo" | "hi", row), or None if singular."""
+        H, n = self._H, self.n
+        idx = np.flatnonzero(active)
+        lam = np.zeros(self.m)
+        try:
+            if idx.size == 0:
+                dw = np.linalg.solve(H, -b)
+            else:
+                C, m = self._C[idx], idx.size
+                K = np.zeros((n + m, n + m))
+                K[:n, :n], K[:n, n:], K[n:, :n] = H, C.T, C
+                sol = np.linalg.solve(K, np.concatenate([-b, np.where(upper[idx], hi[idx],
+                                                                      lo[idx])]))
+                dw, lam[idx] = sol[:n], sol[n:]
+                signed = np.where(upper[idx], 1.0, -1.0) * lam[idx]
+                worst = int(np.argmin(signed))
+                if signed[worst] < -1e-9 * max(1.0, float(np.max(np.abs(lam)))):
+                    return None, None, ("drop", idx[worst])  # not optimal: release it
+        except np.linalg.LinAlgError:
+            return None, None, None
+        Cdw = self._C @ dw
+        below, above = lo - Cdw, Cdw - hi
+        i, j = int(np.argmax(below)), int(np.argmax(above))
+        if max(below[i], above[j]) <= PRIMAL_TOL:
+            return dw, lam, None
+        return None, None, ("lo", i) if below[i] >= above[j] else ("hi", j)
+
+    def solve(self, b, lo, hi, sense):
+        active, upper = (sense & ACTIVE) != 0, (sense & LOWER) == 0
+        for _ in range(MAX_SET_CHANGES + 1):
+            dw, lam, change = self._kkt(b, lo, hi, active, upper)
+            if dw is not None:
+                self.lam = lam
+                return dw, 1
+            if change is None:
+                break
+            kind, row = change
+            active, upper = active.copy(), upper.copy()
+            if kind == "drop":
+                active[row] = False
+            else:
+                active[row], upper[row] = True, kind == "hi"
+        return None, -4

@@ -26,11 +26,14 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 from scipy.linalg import qr
 
-from mpfc_drake.ocp.condensing import QP_INF, Condenser
+from mpfc_drake.ocp.condensing import QP_INF, Condenser, NumpyCondenser
 from mpfc_drake.ocp.problem import PathFollowingOcp
-from mpfc_drake.ocp.qp import DaqpQp
+from mpfc_drake.ocp.qp import DaqpQp, KktActiveSetQp
 from mpfc_drake.ocp.solution import QP_PATHS, OcpSolution, Solver
 
+#: Longest horizon condensed in C and solved by DAQP: both are O(N^3) in plain loops, where
+#: numpy's BLAS condensing and the LU-based active set are faster (benchmarks/bench_rti*.py).
+DAQP_MAX_HORIZON = 20
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -84,7 +87,8 @@ class RtiSolver(Solver):
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        self.qp = DaqpQp(self.n, N * nx, nu, nx)
+        dense = N <= DAQP_MAX_HORIZON  # the compiled condensing and DAQP, else numpy's
+        self.qp = (DaqpQp if dense else KktActiveSetQp)(self.n, N * nx, nu, nx)
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
         self._shifted: tuple | None = None
@@ -96,9 +100,9 @@ class RtiSolver(Solver):
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
-        self.condenser = Condenser(N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R,
-                                   self._Wref_p, ocp.cost.residual_parameter_jacobian,
-                                   ocp.s.period_s)
+        self.condenser = (Condenser if dense else NumpyCondenser)(
+            N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
+            ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
         self.stats = dict.fromkeys(QP_PATHS, 0)
         self.last_qp_path = -1
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
