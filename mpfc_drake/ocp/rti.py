@@ -28,11 +28,12 @@ from scipy.linalg import qr
 
 from mpfc_drake.ocp.condensing import QP_INF, Condenser, NumpyCondenser
 from mpfc_drake.ocp.problem import PathFollowingOcp
-from mpfc_drake.ocp.qp import DaqpQp, KktActiveSetQp
+from mpfc_drake.ocp.qp import DaqpQp
+from mpfc_drake.ocp.riccati import RiccatiQp, riccati_available
 from mpfc_drake.ocp.solution import QP_PATHS, OcpSolution, Solver
 
-#: Longest horizon condensed in C and solved by DAQP: both are O(N^3) in plain loops, where
-#: numpy's BLAS condensing and the LU-based active set are faster (benchmarks/bench_rti*.py).
+#: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
+#: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
@@ -87,8 +88,10 @@ class RtiSolver(Solver):
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        dense = N <= DAQP_MAX_HORIZON  # the compiled condensing and DAQP, else numpy's
-        self.qp = (DaqpQp if dense else KktActiveSetQp)(self.n, N * nx, nu, nx)
+        # Short horizons: the condensed QP (compiled condensing, DAQP); long ones: Riccati.
+        self.sparse = N > DAQP_MAX_HORIZON and riccati_available()
+        self.qp = DaqpQp(self.n, N * nx, nu, nx)
+        self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
         self._shifted: tuple | None = None
@@ -100,7 +103,7 @@ class RtiSolver(Solver):
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
-        self.condenser = (Condenser if dense else NumpyCondenser)(
+        self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
         self.stats = dict.fromkeys(QP_PATHS, 0)
@@ -114,6 +117,10 @@ class RtiSolver(Solver):
         start = time.perf_counter()
         ocp = self.ocp
         Xn, A, B, r, Jr = ocp.linearize(X, W, p)  # (4.41b-d), (4.41e) linearized
+        if self.sparse:
+            self._prepare_sparse(X, W, p, Xn, A, B, r, Jr)
+            self.last_preparation_s = time.perf_counter() - start
+            return
         dW_ref = W.ravel() - self._Wref_p @ p  # input cost of (5.4)
         prep = self.condenser.prepare(A, B, Xn - X[1:], Jr, r, dW_ref)
         prep["G"] = prep["M"][:, :self.n]
@@ -121,6 +128,70 @@ class RtiSolver(Solver):
         self.qp.set_matrices(prep["H"], prep["G"])
         self._prep = prep
         self.last_preparation_s = time.perf_counter() - start
+
+    def _prepare_sparse(self, X, W, p, Xn, A, B, r, Jr) -> None:
+        """The stage matrices of the sparse QP (ocp/riccati.py): Q_k = 2 period Jr^T Jr and
+        the gradient's parts, per node; nothing is condensed."""
+        nu, two_dt = self.ocp.nu, 2.0 * self.ocp.s.period_s
+        JrT = Jr.transpose(0, 2, 1)
+        coupled = np.ones((self.ocp.N, nu + self.ocp.nx), dtype=bool)
+        coupled[:, nu:] = np.any(B[:, :, :nu] != 0.0, axis=2)
+        self._prep = {"X": X.copy(), "W": W.copy(), "p": np.array(p, dtype=float), "A": A,
+                      "B": B, "c": Xn - X[1:], "r": r, "Jr": Jr,
+                      "Q": two_dt * JrT @ Jr, "qb": two_dt * np.einsum("kij,kj->ki", JrT, r),
+                      "qP": two_dt * JrT @ self.ocp.cost.residual_parameter_jacobian,
+                      "coupled": coupled}
+
+    def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
+        """feedback for the sparse QP: the Riccati active set, else the dense path."""
+        prep, ocp = self._prep, self.ocp
+        N, nu, dt = ocp.N, ocp.nu, ocp.s.period_s
+        X, W, B = prep["X"], prep["W"], prep["B"]
+        dx0, dp = x0 - X[0], p - prep["p"]
+        c = prep["c"] + B[:, :, nu:] @ dp  # the held parameters' columns P_k dp
+        q = prep["qb"] + prep["qP"] @ dp
+        R = self._R.reshape(N, nu)
+        dW_ref = W - (self._Wref_p @ p).reshape(N, nu)  # input cost of (5.4)
+        lo = np.hstack([self._w_lo.reshape(N, nu) - W, self._x_lo.reshape(N, -1) - X[1:]])
+        hi = np.hstack([self._w_hi.reshape(N, nu) - W, self._x_hi.reshape(N, -1) - X[1:]])
+        rq = self.riccati
+        args = (prep["A"], B, c, prep["Q"], q, 2.0 * dt * R, 2.0 * dt * R * dW_ref, dx0, lo,
+                hi)
+        out = None
+        for act in (rq.shifted_active_set(prep["coupled"]), None):
+            if act is None:
+                act = np.zeros_like(rq.act)
+            out = rq.solve(*args, act, prep["coupled"])
+            if out is not None:
+                break
+        if out is None:
+            rq.forget()
+            return self._feedback_dense_fallback(x0, p)
+        dX, dW = out
+        self._count("warm_active_set" if np.any(rq.act) else "unconstrained")
+        X_new, W_new = X + dX, W + dW
+        X_new[0] = x0
+        res = prep["r"] + np.einsum("kij,kj->ki", prep["Jr"], dX[1:])
+        res += ocp.cost.residual_parameter_jacobian @ dp
+        cost = dt * (float(np.sum(res ** 2)) + float(np.sum(R * (W_new - W + dW_ref) ** 2)))
+        return X_new, W_new, True, cost
+
+    def _feedback_dense_fallback(self, x0: np.ndarray, p: np.ndarray):
+        """The sparse QP condensed (numpy) and solved by the library solver."""
+        prep = self._prep
+        X, W = prep["X"], prep["W"]
+        dense = self.condenser.prepare(prep["A"], prep["B"], prep["c"], prep["Jr"], prep["r"],
+                                       W.ravel() - self._Wref_p @ prep["p"])
+        dense["G"] = dense["M"][:, :self.n]
+        dx0, dp = x0 - X[0], p - prep["p"]
+        Xs, Wf = X[1:].ravel(), W.ravel()
+        b, affine, lo, hi = self.condenser.feedback(dense, dx0, dp, Xs, Wf, self._x_lo,
+                                                    self._x_hi, self._w_lo, self._w_hi)
+        dw = self._solve_library(dense, b, lo, hi)
+        if dw is None:
+            return X, W, False, np.nan
+        X_new, W_new, cost = self.condenser.finish(dense, dw, dx0, dp, p, affine, x0, Xs, Wf)
+        return X_new, W_new, True, cost
 
     # -- the QP ---------------------------------------------------------------------------
     def _solve_qp(self, prep, b, lo, hi) -> np.ndarray | None:
@@ -135,6 +206,10 @@ class RtiSolver(Solver):
             if dw is not None:
                 self._count("warm_active_set" if np.any(qp.lam) else "unconstrained")
                 return dw
+        return self._solve_library(prep, b, lo, hi)
+
+    def _solve_library(self, prep, b, lo, hi) -> np.ndarray | None:
+        """The condensed QP by Drake's Clarabel (or OSQP); its active set the next guess."""
         n = self.n
         unbounded = np.abs(lo) >= QP_INF
         lo_i = np.where(unbounded, -np.inf, lo)
@@ -176,6 +251,8 @@ class RtiSolver(Solver):
     # -- feedback -------------------------------------------------------------------------
     def feedback(self, x0: np.ndarray, p: np.ndarray):
         """One QP with the measured x0 and parameters p; returns (X, W, ok, cost)."""
+        if self.sparse:
+            return self._feedback_sparse(x0, p)
         prep = self._prep
         X, W = prep["X"], prep["W"]
         dx0 = x0 - X[0]

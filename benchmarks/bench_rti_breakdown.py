@@ -1,0 +1,119 @@
+"""Where an RTI update's time goes, for this tree and (interleaved) a base tree (issue 14).
+
+    python benchmarks/bench_rti_breakdown.py                       # this tree only
+    python benchmarks/bench_rti_breakdown.py --base /tmp/base_rti  # and a base, interleaved
+
+Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating run by run
+(a shared machine's load falls on both). Per scenario it prints medians over the closed
+loop (the first, cold update excluded): the update (the NMPC block's compute, the
+``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
+preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
+own work (update minus the solver's solve), and the real-time factor (start-up excluded);
+then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the config's
+MAX_HORIZON_STEPS is lifted in the worker for 80).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf")
+
+
+def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
+    """One closed loop with the solver instrumented; medians in microseconds."""
+    import time
+
+    import numpy as np
+
+    import mpfc_drake.config.checks as checks
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    checks.MAX_HORIZON_STEPS = max(checks.MAX_HORIZON_STEPS, 100)
+    sc = load_scenario(scenario, ["controller.solver=rti", *overrides])
+    parts = make_diagram(sc)
+    rti = parts.controller.solver
+    solve_s, prep_s, qp_s = [], [], []
+    solve, solve_qp = rti.solve, rti._solve_qp
+
+    def timed_solve(*args, **kwargs):
+        start = time.perf_counter()
+        out = solve(*args, **kwargs)
+        solve_s.append(time.perf_counter() - start)
+        prep_s.append(rti.last_preparation_s)
+        return out
+
+    def timed_qp(*args):
+        start = time.perf_counter()
+        out = solve_qp(*args)
+        qp_s.append(time.perf_counter() - start)
+        return out
+
+    rti.solve, rti._solve_qp = timed_solve, timed_qp
+    run = simulate(sc, duration=duration, parts=parts)
+    upd = run.log["solve_time"][1:] * 1e6
+    n = len(upd)
+    us = 1e6
+    return {"update": float(np.median(upd)), "p99": float(np.percentile(upd, 99)),
+            "feedback": float(np.median(run.log["feedback_time"][1:]) * us),
+            "preparation": float(np.median(prep_s[1:]) * us),
+            "qp": float(np.median(qp_s[-n:]) * us),
+            "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
+            "rtf": float(run.summary["real_time_factor"]), "updates": n,
+            "failures": int(run.summary["solver_failures"])}
+
+
+def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", scenario,
+           "--duration", str(duration), *[a for o in overrides for a in ("--set", o)]]
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--base", type=Path, help="a base tree to measure interleaved")
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--horizon-duration", type=float, default=2.0)
+    ap.add_argument("--horizons", type=int, nargs="*", default=[10, 20, 40, 80])
+    ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.duration, args.set)))
+        return
+    trees = {"this": Path(__file__).resolve().parents[1]}
+    if args.base:
+        trees["base"] = args.base.resolve()
+    jobs = [(s, args.duration, []) for s in args.scenarios]
+    jobs += [("circle_pf", args.horizon_duration, [f"controller.horizon_steps={n}"])
+             for n in args.horizons]
+    print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS))
+    for scenario, duration, overrides in jobs:
+        label = f"{scenario} {duration:g} s " + " ".join(o.split(".")[-1] for o in overrides)
+        got = {name: run_tree(tree, scenario, duration, overrides) for name, tree in
+               trees.items()}
+        for name, r in got.items():
+            print(f"{label:34s} {name:5s} " + " ".join(
+                f"{r[f]:11.2f}" if f == "rtf" else f"{r[f]:9.0f}us" for f in FIELDS)
+                + f"  ({r['updates']} updates, {r['failures']} failures)")
+        if "base" in got:
+            a, b = got["this"], got["base"]
+            print(f"{'':34s} {'x':5s} " + " ".join(
+                f"{(a[f] / b[f] if f == 'rtf' else b[f] / a[f]):11.2f}" if a[f] > 0 else " " * 11
+                for f in FIELDS) + "  (speed-up: base / this; rtf this / base)")
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
