@@ -128,8 +128,6 @@ def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, durati
     also with active bounds (theta' = 0.4 at 0.9 s on circle_pf, u at its bound)."""
     from _instances import rti_qp_instances
 
-    from mpfc_drake.ocp.qp import KktActiveSetQp
-
     parts, _ = _ocp(name)
     rti = parts.controller.solver
     instances = rti_qp_instances(parts, duration)
@@ -157,14 +155,6 @@ def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, durati
         active = max(active, int(np.count_nonzero(lam)))
     assert active > 0
     assert rti.stats["warm_active_set"] > 0
-    # The long horizons' active set (KKT-tested LU solves) finds the same optimum.
-    kkt = KktActiveSetQp(n, len(instances[0][2]), rti.ocp.nu, rti.ocp.nx)
-    for H, b, G, lo, hi, dw, lam in instances[::7]:
-        kkt.set_matrices(H, G)
-        sense = np.where(lam > 0, 1, 3) * (lam != 0) if lam is not None else np.zeros(len(lo))
-        got, flag = kkt.solve(b, lo, hi, sense.astype(np.int32))
-        if lam is not None:
-            assert flag == 1 and np.allclose(got, dw, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
@@ -270,3 +260,46 @@ def test_rti_feedback_is_exact_for_a_new_force_and_depth_in_predictive_impedance
     assert ok1 and ok2
     assert np.allclose(W1, W2, rtol=0, atol=1e-7)
     assert np.allclose(X1, X2, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("name", "duration"), [("circle_pf", 1.2), ("circle_force", 0.4)])
+def test_riccati_path_equals_the_dense_path(name, duration):
+    """At each sample of a closed loop (theta' = 0.4 active from 0.9 s on circle_pf), the
+    Riccati active set on the sparse QP (ocp/riccati.py) and DAQP on the condensed one give
+    the same step from the same preparation and measurement, to 1e-9."""
+    parts, ocp = _ocp(name)
+    dense = parts.controller.solver
+    sparse = RtiSolver(ocp, sparse=True)
+    assert sparse.sparse and not dense.sparse
+    diffs, active = [], 0
+    original = dense.feedback
+
+    def both(x0, p):
+        X, W, ok, cost = original(x0, p)
+        prep = dense._prep
+        sparse.prepare(prep["X"], prep["W"], prep["p"])
+        Xs, Ws, oks, costs = sparse.feedback(x0, p)
+        if ok and oks and sparse.last_qp_path != 2:  # 2: the library (inexact) solver
+            diffs.append(max(np.max(np.abs(Ws - W)), np.max(np.abs(Xs - X)),
+                             abs(costs - cost) / max(abs(cost), 1e-12)))
+        nonlocal active
+        active = max(active, int(np.count_nonzero(sparse.riccati.act)))
+        return X, W, ok, cost
+
+    dense.feedback = both
+    simulate(parts.scenario, duration=duration, parts=parts)
+    assert len(diffs) > 0.9 * duration / ocp.s.period_s
+    assert max(diffs) < 1e-9
+    if name == "circle_pf":
+        assert active >= ocp.N - 1  # theta' <= 0.4 at (nearly) every node
+
+
+def test_horizon_limit_allows_the_long_horizons_the_riccati_path_affords():
+    from mpfc_drake.config import ConfigError
+    from mpfc_drake.config.limits import MAX_HORIZON_STEPS
+
+    assert MAX_HORIZON_STEPS >= 80
+    scenario = load_scenario("circle_pf", ["controller.horizon_steps=80"])
+    assert scenario.controller.horizon_steps == 80
+    with pytest.raises(ConfigError, match="controller.horizon_steps"):
+        load_scenario("circle_pf", [f"controller.horizon_steps={MAX_HORIZON_STEPS + 1}"])

@@ -29,8 +29,9 @@ MIN_PERIOD_S = 1e-4
 """Shortest controller period [s]."""
 MAX_PERIOD_S = 0.1
 """Longest controller period [s]."""
-MAX_HORIZON_STEPS = 50
-"""Most shooting intervals N (the solve cost grows with N; N = 333 took 9.6 s a step)."""
+MAX_HORIZON_STEPS = 100
+"""Most shooting intervals N (the solve cost grows with N; N = 333 took 9.6 s a step; the
+RTI's Riccati path is linear in N: 1 ms a step at N = 80, benchmarks/bench_rti_breakdown.py)."""
 MAX_INTEGRATOR_SUBSTEPS = 20
 """Most RK4 steps per shooting interval in the OCP's prediction."""
 MAX_SOLVER_ITERATIONS = 1000

@@ -83,13 +83,16 @@ class RtiSolver(Solver):
     name = "rti"
 
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
-                 cold_iterations: int = 20):
+                 cold_iterations: int = 20, sparse: bool | None = None):
+        """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
+        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there)."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
         # Short horizons: the condensed QP (compiled condensing, DAQP); long ones: Riccati.
-        self.sparse = N > DAQP_MAX_HORIZON and riccati_available()
+        self.sparse = (N > DAQP_MAX_HORIZON if sparse is None else sparse) and (
+            riccati_available())
         self.qp = DaqpQp(self.n, N * nx, nu, nx)
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
