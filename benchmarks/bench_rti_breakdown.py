@@ -9,8 +9,9 @@ loop (the first, cold update excluded): the update (the NMPC block's compute, th
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
 preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
 own work (update minus the solver's solve), and the real-time factor (start-up excluded);
-then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the config's
-MAX_HORIZON_STEPS is lifted in the worker for 80).
+then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
+lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
+DAQP's (up to 20 intervals) or the Riccati active set's (beyond).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import sys
 from pathlib import Path
 
 FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf")
+THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inherited)
 
 
 def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
@@ -57,6 +59,17 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
         return out
 
     rti.solve, rti._solve_qp = timed_solve, timed_qp
+    riccati = getattr(rti, "riccati", None)  # the long horizons' QP (ocp/riccati.py)
+    if getattr(rti, "sparse", False) and riccati is not None:
+        solve_riccati = riccati.solve
+
+        def timed_riccati(*args):
+            start = time.perf_counter()
+            out = solve_riccati(*args)
+            qp_s.append(time.perf_counter() - start)
+            return out
+
+        riccati.solve = timed_riccati
     run = simulate(sc, duration=duration, parts=parts)
     upd = run.log["solve_time"][1:] * 1e6
     n = len(upd)
@@ -72,6 +85,8 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
 
 def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
+    if THREADS:
+        env.update(OPENBLAS_NUM_THREADS=THREADS, OMP_NUM_THREADS=THREADS)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", scenario,
            "--duration", str(duration), *[a for o in overrides for a in ("--set", o)]]
     out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
@@ -88,7 +103,12 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--blas-threads", default="",
+                    help="OPENBLAS_NUM_THREADS / OMP_NUM_THREADS of the runs (numpy's BLAS "
+                         "threads wait on a loaded 2-core machine)")
     args = ap.parse_args()
+    global THREADS
+    THREADS = args.blas_threads
     if args.worker:
         print(json.dumps(worker(args.worker, args.duration, args.set)))
         return
