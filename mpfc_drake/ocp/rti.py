@@ -106,6 +106,7 @@ class RtiSolver(Solver):
         self._w_hi = np.tile(ocp.w_upper, N)
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
+        self._Rd = 2.0 * ocp.s.period_s * self._R.reshape(N, nu)  # the sparse QP's R_k
         self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
@@ -143,7 +144,13 @@ class RtiSolver(Solver):
                       "B": B, "c": Xn - X[1:], "r": r, "Jr": Jr,
                       "Q": two_dt * JrT @ Jr, "qb": two_dt * np.einsum("kij,kj->ki", JrT, r),
                       "qP": two_dt * JrT @ self.ocp.cost.residual_parameter_jacobian,
-                      "coupled": coupled}
+                      "coupled": coupled, "Bp": np.ascontiguousarray(B[:, :, nu:]),
+                      "dW_ref": W - (self._Wref_p @ p).reshape(W.shape),  # input cost (5.4)
+                      # the boxes (4.41f, g) on (dw_k, dx_{k+1})
+                      "lo": np.hstack([self._w_lo.reshape(W.shape) - W,
+                                       self._x_lo.reshape(X[1:].shape) - X[1:]]),
+                      "hi": np.hstack([self._w_hi.reshape(W.shape) - W,
+                                       self._x_hi.reshape(X[1:].shape) - X[1:]])}
 
     def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
         """feedback for the sparse QP: the Riccati active set, else the dense path."""
@@ -151,15 +158,13 @@ class RtiSolver(Solver):
         N, nu, dt = ocp.N, ocp.nu, ocp.s.period_s
         X, W, B = prep["X"], prep["W"], prep["B"]
         dx0, dp = x0 - X[0], p - prep["p"]
-        c = prep["c"] + B[:, :, nu:] @ dp  # the held parameters' columns P_k dp
+        c = prep["c"] + prep["Bp"] @ dp  # the held parameters' columns P_k dp
         q = prep["qb"] + prep["qP"] @ dp
         R = self._R.reshape(N, nu)
-        dW_ref = W - (self._Wref_p @ p).reshape(N, nu)  # input cost of (5.4)
-        lo = np.hstack([self._w_lo.reshape(N, nu) - W, self._x_lo.reshape(N, -1) - X[1:]])
-        hi = np.hstack([self._w_hi.reshape(N, nu) - W, self._x_hi.reshape(N, -1) - X[1:]])
+        dW_ref = prep["dW_ref"] - (self._Wref_p @ dp).reshape(N, nu)
         rq = self.riccati
-        args = (prep["A"], B, c, prep["Q"], q, 2.0 * dt * R, 2.0 * dt * R * dW_ref, dx0, lo,
-                hi)
+        args = (prep["A"], B, c, prep["Q"], q, self._Rd, self._Rd * dW_ref, dx0, prep["lo"],
+                prep["hi"])
         out = None
         for act in (rq.shifted_active_set(prep["coupled"]), None):
             if act is None:
