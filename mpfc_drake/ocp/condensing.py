@@ -280,6 +280,7 @@ class Condenser(NumpyCondenser):
             "Wref_p", dbl(self.period_s), "X", "W"))
         self._prep = {key: b[key] for key in ("M", "JM", "H", "b0", "bE", "bP", "r0")}
         self._bounds_set = False
+        self._plan = (None, None)  # the Xs, Wf arrays in the buffers
 
     def prepare(self, A, B, c, Jr, r, dW_ref) -> dict:
         if not self.compiled:
@@ -303,7 +304,10 @@ class Condenser(NumpyCondenser):
             b["x_lo"][...], b["x_hi"][...], b["w_lo"][...], b["w_hi"][...] = (x_lo, x_hi,
                                                                               w_lo, w_hi)
             self._bounds_set = True
-        b["dx0"][...], b["dp"][...], b["Xs"][...], b["Wf"][...] = dx0, dp, Xs, Wf
+        b["dx0"][...], b["dp"][...] = dx0, dp
+        if Xs is not self._plan[0] or Wf is not self._plan[1]:  # once a preparation
+            b["Xs"][...], b["Wf"][...] = Xs, Wf
+            self._plan = (Xs, Wf)
         f, args = self._feedback
         f(*args)
         return b["b"], b["affine"], b["lo"], b["hi"]

@@ -129,7 +129,9 @@ class RtiSolver(Solver):
         prep = self.condenser.prepare(A, B, Xn - X[1:], Jr, r, dW_ref)
         prep["G"] = prep["M"][:, :self.n]
         prep["X"], prep["W"], prep["p"] = X.copy(), W.copy(), np.array(p, dtype=float)
+        prep["Xs"], prep["Wf"] = prep["X"][1:].ravel(), prep["W"].ravel()
         self.qp.set_matrices(prep["H"], prep["G"])
+        prep["sense"] = self.qp.warm_sense(prep["coupled"])  # the last QP's set, shifted
         self._prep = prep
         self.last_preparation_s = time.perf_counter() - start
 
@@ -206,7 +208,7 @@ class RtiSolver(Solver):
         """dW of the condensed QP, bounds ``lo``, ``hi`` on [I; G] dW (inputs first): DAQP
         from the shifted active set (then cold), else the library solver."""
         qp = self.qp
-        for sense in (qp.warm_sense(prep["coupled"]), None):
+        for sense in (prep["sense"], None):
             if sense is None:
                 qp.forget()
                 sense = np.zeros(qp.m, dtype=np.int32)
@@ -265,7 +267,7 @@ class RtiSolver(Solver):
         X, W = prep["X"], prep["W"]
         dx0 = x0 - X[0]
         dp = p - prep["p"]
-        Xs, Wf = X[1:].ravel(), W.ravel()
+        Xs, Wf = prep["Xs"], prep["Wf"]
         b, affine, lo, hi = self.condenser.feedback(prep, dx0, dp, Xs, Wf, self._x_lo,
                                                     self._x_hi, self._w_lo, self._w_hi)
         dw = self._solve_qp(prep, b, lo, hi)  # (4.41f, g) in lo, hi
