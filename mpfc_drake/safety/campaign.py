@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import null_space
-from scipy.optimize import Bounds, LinearConstraint, milp
-from scipy.sparse import coo_matrix, vstack
 
+from mpfc_drake.safety import plan
 from mpfc_drake.safety.inevitable import LinearSafetyProblem
-from mpfc_drake.safety.mpc import CollisionFreeMpc, big_m_rows, simulate
+from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate
+from mpfc_drake.safety.plan import safe_plan
 
 #: Distance [state units, max-norm] under which a goal counts as reached.
 GOAL_TOL = 1e-3
@@ -33,55 +33,20 @@ FIELDS = (
     "outside_samples",
     "final_error",
     "reached",
+    "reachable",
 )
 
 
 def rest_plan(problem: LinearSafetyProblem, x0: np.ndarray, steps: int = 60) -> bool:
     """True iff some ``u(0..steps-1) ∈ U`` keeps ``x(1..steps)`` in ``X`` and off the closed
     obstacle (margin ``EPS``) and ends at an equilibrium ``x = A x`` (then ``u = 0`` holds it)."""
-    a, b = problem.A, problem.B
-    n, m = b.shape
-    nu, nx = steps * m, steps * n
-    g_mat, g, big_m = big_m_rows(problem.obstacle, problem.x_lower, problem.x_upper)
-    r = g.size
-    nb = steps * r
-    nvar = nu + nx + nb
-    dyn = np.zeros((nx, nvar))
-    dyn[:, :nu] = np.kron(np.eye(steps), -b)
-    dyn[:, nu : nu + nx] = np.eye(nx) - np.kron(np.eye(steps, k=-1), a)
-    dyn_rhs = np.zeros(nx)
-    dyn_rhs[:n] = a @ np.asarray(x0, float)  # (6.1)
-    rest = np.zeros((n, nvar))
-    rest[:, nu + nx - n : nu + nx] = a - np.eye(n)
-    rows, lo, hi = (
-        [coo_matrix(dyn), coo_matrix(rest)],
-        [dyn_rhs, np.zeros(n)],
-        [dyn_rhs, np.zeros(n)],
-    )
-    for k in range(steps):
-        blk = np.zeros((r + 1, nvar))
-        blk[:r, nu + k * n : nu + (k + 1) * n] = g_mat
-        blk[np.arange(r), nu + nx + k * r + np.arange(r)] = -big_m  # (B.2)
-        blk[r, nu + nx + k * r : nu + nx + (k + 1) * r] = 1.0
-        rows.append(coo_matrix(blk))
-        lo.append(np.full(r + 1, -np.inf))
-        hi.append(np.append(g, r - 1.0))
-    bounds = Bounds(
-        np.concatenate(
-            [np.tile(problem.u_lower, steps), np.tile(problem.x_lower, steps), np.zeros(nb)]
-        ),
-        np.concatenate(
-            [np.tile(problem.u_upper, steps), np.tile(problem.x_upper, steps), np.ones(nb)]
-        ),
-    )
-    res = milp(
-        np.zeros(nvar),
-        constraints=LinearConstraint(vstack(rows).tocsr(), np.concatenate(lo), np.concatenate(hi)),
-        integrality=np.concatenate([np.zeros(nu + nx), np.ones(nb)]),
-        bounds=bounds,
-        options={"time_limit": 30.0},
-    )
-    return res.status == 0
+    return safe_plan(problem, x0, steps, "rest").feasible
+
+
+def reachable(problem: LinearSafetyProblem, x0: np.ndarray, goal: np.ndarray, steps: int) -> bool:
+    """The oracle of "reachable": some plan stays in ``X``, off the closed obstacle (margin
+    ``EPS``) at every step and is at ``goal`` (an equilibrium: it stays) after ``steps`` steps."""
+    return safe_plan(problem, x0, steps, "goal", goal).feasible
 
 
 def equilibrium_goal(problem: LinearSafetyProblem, point: np.ndarray) -> np.ndarray:
@@ -104,6 +69,7 @@ class CampaignRow:
     obstacle_samples: int
     outside_samples: int
     final_error: float
+    reachable: bool = True
 
     @property
     def reached(self) -> bool:
@@ -123,6 +89,7 @@ class CampaignRow:
             self.outside_samples,
             f"{self.final_error:.3e}",
             int(self.reached),
+            int(self.reachable),
         ]
 
 
@@ -157,8 +124,15 @@ def run_campaign(
     seed: int = 0,
     avoid=None,
     keep_in_last_only: bool = False,
+    on_row=None,
 ) -> list[CampaignRow]:
-    """Closed loops from random truly safe starts to random goals; horizons drawn uniformly."""
+    """Closed loops from random truly safe starts to random goals; horizons drawn uniformly.
+
+    Each goal is also judged by the :func:`reachable` oracle within ``steps``; a problem that
+    :func:`~.plan.needs_reference` runs the MPC along :func:`~.plan.reference`. ``on_row(rows)``
+    is called after every run (progress).
+    """
+    guided = plan.needs_reference(problem)
     rng = np.random.default_rng(seed)
     pairs = sample_pairs(problem, is_safe, runs, rng)
     hz = rng.integers(horizons[0], horizons[1] + 1, size=runs)
@@ -172,7 +146,8 @@ def run_campaign(
                 problem, avoid, int(n_h), keep_in=keep_in, keep_in_last_only=keep_in_last_only
             ),
         )
-        res = simulate(mpc, x0, goal, steps)
+        ref = plan.reference(problem, x0, goal, steps) if guided else None
+        res = simulate(mpc, x0, goal, steps, reference=ref)
         rows.append(
             CampaignRow(
                 run=i,
@@ -183,8 +158,11 @@ def run_campaign(
                 obstacle_samples=res.collisions(problem.obstacle),
                 outside_samples=res.outside(problem.x_lower, problem.x_upper),
                 final_error=float(np.max(np.abs(res.x[-1] - goal))),
+                reachable=reachable(problem, x0, goal, steps),
             )
         )
+        if on_row is not None:
+            on_row(rows)
     return rows
 
 
@@ -210,7 +188,9 @@ def summary(rows: list[CampaignRow]) -> str:
         f"{len(rows)} runs: {inf} infeasible steps ({n_inf} runs), "
         f"{obs} samples in the obstacle ({n_obs} runs), "
         f"{out} samples outside X ({n_out} runs), "
-        f"goals reached {sum(r.reached for r in rows)}/{len(rows)}"
+        f"goals reached {sum(r.reached for r in rows)}/{len(rows)} "
+        f"(reachable {sum(r.reachable for r in rows)}, "
+        f"reached of those {sum(r.reached and r.reachable for r in rows)})"
     )
 
 

@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
+from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
 from mpfc_drake.safety.inevitable import (
     METHODS,
@@ -186,7 +187,8 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     mpc = CollisionFreeMpc(
         problem, avoid, args.horizon, weights, keep_in=keep_in, keep_in_last_only=last_only
     )
-    res = simulate(mpc, x0, goal, args.steps)
+    ref = plan.reference(problem, x0, goal, args.steps) if plan.needs_reference(problem) else None
+    res = simulate(mpc, x0, goal, args.steps, reference=ref)
     buf = io.BytesIO()
     np.savez(buf, x=res.x, u=res.u, feasible=res.feasible)
     out = Path(args.out)
@@ -225,6 +227,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except SetTooComplexError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    out = Path(args.out)
+    partial = out / "campaign.partial.csv"  # the runs so far; replaced by campaign.csv at the end
     rows = run_campaign(
         problem,
         keep_in,
@@ -235,9 +239,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         seed=args.seed,
         avoid=avoid,
         keep_in_last_only=last_only,
+        on_row=lambda done: atomic_write(partial, to_csv(done).encode()),
     )
-    out = Path(args.out)
     atomic_write(out / "campaign.csv", to_csv(rows).encode())
+    partial.unlink(missing_ok=True)
     print(f"{summary(rows)}; wrote {out / 'campaign.csv'}")
     bad = failures(rows)
     if bad:

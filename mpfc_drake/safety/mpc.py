@@ -203,11 +203,15 @@ class CollisionFreeMpc:
         self._tt = tt
 
     def solve(self, x0: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Optimal ``(u (N, m), x (N, n))`` from ``x0`` or ``None`` if (6.15) is infeasible."""
+        """Optimal ``(u (N, m), x (N, n))`` from ``x0`` or ``None`` if (6.15) is infeasible.
+
+        ``goal``: one state ``(n,)`` or a target per predicted step ``(N + T, n)``.
+        """
         hz, n, tt = self.horizon, self.n, self._tt
         dyn_rhs = np.zeros(tt * n)
         dyn_rhs[:n] = self.p.A @ np.asarray(x0, float)  # (6.15c)
-        goal_t = np.tile(np.asarray(goal, float), tt)
+        goal = np.asarray(goal, float)
+        goal_t = goal.ravel() if goal.ndim == 2 else np.tile(goal, tt)
         epi_ub = np.concatenate([goal_t, -goal_t, np.zeros(2 * tt * self.m)])
         lb = np.concatenate([dyn_rhs, np.full(epi_ub.size + self._bm_ub.size, -np.inf)])
         ub = np.concatenate([dyn_rhs, epi_ub, self._bm_ub])
@@ -225,18 +229,34 @@ class CollisionFreeMpc:
         return res.x[su].reshape(hz, self.m), res.x[sx].reshape(hz, n)
 
 
+def targets(reference: np.ndarray, goal: np.ndarray, t: int, count: int) -> np.ndarray:
+    """``reference[t+1 .. t+count]`` (planned states, ``reference[0] = x(0)``), then the goal."""
+    rows = reference[t + 1 : t + 1 + count]
+    return np.vstack([rows, np.tile(goal, (count - len(rows), 1))])
+
+
 def simulate(
-    mpc: CollisionFreeMpc, x0: Sequence[float], goal: Sequence[float], steps: int
+    mpc: CollisionFreeMpc,
+    x0: Sequence[float],
+    goal: Sequence[float],
+    steps: int,
+    reference: np.ndarray | None = None,
 ) -> MpcResult:
-    """Receding-horizon closed loop on the nominal model (6.1) with the documented fallback."""
+    """Receding-horizon closed loop on the nominal model (6.1) with the documented fallback.
+
+    With a ``reference`` (planned states from ``x0``, :func:`.plan.reference`) predicted step
+    ``k`` at time ``t`` is drawn to ``reference[t + k]`` (the goal after its end), else to the goal.
+    """
     p = mpc.p
+    goal = np.asarray(goal, float)
+    count = mpc.horizon + mpc.tail
     x = np.zeros((steps + 1, mpc.n))
     u = np.zeros((steps, mpc.m))
     feasible = np.zeros(steps, dtype=bool)
     x[0] = np.asarray(x0, float)
     plan: list[np.ndarray] = []
     for k in range(steps):
-        sol = mpc.solve(x[k], np.asarray(goal, float))
+        sol = mpc.solve(x[k], goal if reference is None else targets(reference, goal, k, count))
         if sol is not None:
             feasible[k] = True
             plan = list(sol[0])
