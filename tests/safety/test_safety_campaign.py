@@ -35,6 +35,8 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
     assert len(rows) == 2 and all(1 <= int(r["horizon"]) <= 10 for r in rows)
     assert all(r["infeasible_steps"] == r["obstacle_samples"] == "0" for r in rows)
     assert "2 runs: 0 infeasible steps" in capsys.readouterr().out
+    assert all(r["reachable"] in ("0", "1") for r in rows)
+    assert not (tmp_path / "campaign.partial.csv").exists()  # the progress file is gone
 
 
 @pytest.mark.slow
@@ -43,13 +45,15 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
     [("example_6_1_link1.yaml", 200), ("example_6_1_link2.yaml", 200), ("example_6_1.yaml", 20)],
 )
 def test_campaign_never_infeasible_collides_or_leaves_x(tmp_path, name, runs):
-    # the 4-state robot's MILP takes ~0.2 s per step: 20 runs (~25 min here), not 200
+    # the 4-state robot's MILP takes ~0.2-0.5 s per step: 20 runs (~25 min here), not 200
     argv = ["safety", "campaign", str(YAML / name), "--runs", str(runs), "--out", str(tmp_path)]
     assert _run(argv) == 0
     rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
     assert len(rows) == runs
     for key in ("infeasible_steps", "obstacle_samples", "outside_samples"):
         assert sum(int(r[key]) for r in rows) == 0
+    # every goal the oracle can reach within the run's 100 steps is reached (< 1e-3)
+    assert all(r["reached"] == "1" for r in rows if r["reachable"] == "1")
 
 
 @pytest.mark.slow
