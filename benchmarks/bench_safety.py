@@ -8,7 +8,8 @@ MPC tracks a reference route (``plan.reference``, its time is printed too); the 
 needs link 2 to leave its band while link 1 crosses.
 
     python benchmarks/bench_safety.py [--reps 3] [--steps 100] [--horizons 1 5 10]
-                                      [--cases "link 1" "link 2" "4-state robot"]
+                                      [--cases "link 1" "link 2" "4-state robot" ...]
+                                      [--route-steps 100]
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--route-steps", type=int, default=100, help="reference length (a run's)")
     ap.add_argument("--horizons", type=int, nargs="+", default=[1, 5, 10])
     ap.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     args = ap.parse_args()
@@ -73,9 +75,9 @@ def main() -> None:
         ref = None
         if plan.needs_reference(prob):
             t_ref, ref = _timed(
-                lambda p=prob, a=x0, g=goal: plan.reference(p, a, g, args.steps), args.reps
+                lambda p=prob, a=x0, g=goal: plan.reference(p, a, g, args.route_steps), args.reps
             )
-            print(f"  reference route ({args.steps} steps): {t_ref:.2f} s")
+            print(f"  reference route ({args.route_steps} steps): {t_ref:.2f} s")
         for hz in args.horizons:
             avoid, keep_in, last_only = _exact_constraints(prob, exact)
             mpc = CollisionFreeMpc(prob, avoid, hz, keep_in=keep_in, keep_in_last_only=last_only)

@@ -40,6 +40,9 @@ Numerics: HiGHS's presolve has declared a feasible step infeasible when ``x(0)``
 ``C`` (campaign run 186 of link 1); a step reported infeasible is therefore solved once more
 without presolve before it counts as infeasible.
 
+A step that hits the 30 s time limit uses the best plan found by then (it satisfies every
+constraint, only its cost may be higher); with none found it counts as infeasible.
+
 Closed loop: if a step's MILP is infeasible, the fallback input is the next input of the last
 feasible plan (shifted plan, typically braking), and ``0`` once that plan is used up; the step is
 recorded as infeasible and the simulation continues.
@@ -223,7 +226,7 @@ class CollisionFreeMpc:
         res = milp(self._cost, options={"time_limit": 30.0}, **kwargs)
         if res.status == 2:  # HiGHS's presolve can misjudge a feasible MILP at C's boundary
             res = milp(self._cost, options={"time_limit": 30.0, "presolve": False}, **kwargs)
-        if res.status != 0 or res.x is None:
+        if res.status not in (0, 1) or res.x is None:  # 1: time limit, the best plan found
             return None
         su, sx = self._slices
         return res.x[su].reshape(hz, self.m), res.x[sx].reshape(hz, n)
