@@ -35,6 +35,9 @@ cost-to-go of ``x(N)``; the tail's last state error counts ``REST_STEPS`` more s
 rest), so that a slow axis (link 2, ``B = 0.0016``) does not find standing still cheaper than
 a move that outlasts the tail. Without the tail a short horizon stalls (with ``N = 1`` the
 position cost does not depend on ``u(0)`` at all): the former default stopped at 0.686 m.
+The targets may differ per predicted step (:func:`simulate` with a ``reference`` route of
+:mod:`.plan`): the 4-state robot's tail then follows a route around the product obstacle that the
+obstacle-free tail cannot see. Targets enter the cost only, never the constraints.
 
 Numerics: HiGHS's presolve has declared a feasible step infeasible when ``x(0)`` lies 2e-7 inside
 ``C`` (campaign run 186 of link 1); a step reported infeasible is therefore solved once more
