@@ -125,12 +125,14 @@ def run_campaign(
     avoid=None,
     keep_in_last_only: bool = False,
     on_row=None,
+    skip: int = 0,
 ) -> list[CampaignRow]:
     """Closed loops from random truly safe starts to random goals; horizons drawn uniformly.
 
     Each goal is also judged by the :func:`reachable` oracle within ``steps``; a problem that
     :func:`~.plan.needs_reference` runs the MPC along :func:`~.plan.reference`. ``on_row(rows)``
-    is called after every run (progress).
+    is called after every run (progress). ``skip`` leaves out the first runs: the draws are
+    those of the whole campaign, so a campaign can be finished, or split, in several processes.
     """
     guided = plan.needs_reference(problem)
     rng = np.random.default_rng(seed)
@@ -140,6 +142,8 @@ def run_campaign(
     cache: dict[int, CollisionFreeMpc] = {}
     rows = []
     for i, ((x0, goal), n_h) in enumerate(zip(pairs, hz, strict=True)):
+        if i < skip:
+            continue
         mpc = cache.setdefault(
             int(n_h),
             CollisionFreeMpc(

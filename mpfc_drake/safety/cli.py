@@ -215,6 +215,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         problem = load_problem(args.problem)
         if args.runs < 1 or args.steps < 1:
             raise SafetyConfigError("--runs/--steps: must be positive integers")
+        if not 0 <= args.skip < args.runs:
+            raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
         if not 1 <= args.min_horizon <= args.max_horizon:
             raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
     except SafetyConfigError as exc:
@@ -240,6 +242,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         avoid=avoid,
         keep_in_last_only=last_only,
         on_row=lambda done: atomic_write(partial, to_csv(done).encode()),
+        skip=args.skip,
     )
     atomic_write(out / "campaign.csv", to_csv(rows).encode())
     partial.unlink(missing_ok=True)
@@ -285,6 +288,8 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_camp.add_argument("--min-horizon", type=int, default=1, help="smallest horizon N")
     p_camp.add_argument("--max-horizon", type=int, default=10, help="largest horizon N")
     p_camp.add_argument("--seed", type=int, default=0, help="random seed")
+    p_camp.add_argument("--skip", type=int, default=0,
+                        help="leave out the first K runs (same draws: finish or split a campaign)")
     p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_camp.add_argument("--out", required=True, help="output directory")
