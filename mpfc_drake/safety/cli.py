@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
+from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
 from mpfc_drake.safety.inevitable import (
     METHODS,
@@ -186,7 +187,8 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     mpc = CollisionFreeMpc(
         problem, avoid, args.horizon, weights, keep_in=keep_in, keep_in_last_only=last_only
     )
-    res = simulate(mpc, x0, goal, args.steps)
+    ref = plan.reference(problem, x0, goal, args.steps) if plan.needs_reference(problem) else None
+    res = simulate(mpc, x0, goal, args.steps, reference=ref)
     buf = io.BytesIO()
     np.savez(buf, x=res.x, u=res.u, feasible=res.feasible)
     out = Path(args.out)
@@ -213,6 +215,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         problem = load_problem(args.problem)
         if args.runs < 1 or args.steps < 1:
             raise SafetyConfigError("--runs/--steps: must be positive integers")
+        if not 0 <= args.skip < args.runs:
+            raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
         if not 1 <= args.min_horizon <= args.max_horizon:
             raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
     except SafetyConfigError as exc:
@@ -225,6 +229,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except SetTooComplexError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    out = Path(args.out)
+    partial = out / "campaign.partial.csv"  # the runs so far; replaced by campaign.csv at the end
     rows = run_campaign(
         problem,
         keep_in,
@@ -235,9 +241,11 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         seed=args.seed,
         avoid=avoid,
         keep_in_last_only=last_only,
+        on_row=lambda done: atomic_write(partial, to_csv(done).encode()),
+        skip=args.skip,
     )
-    out = Path(args.out)
     atomic_write(out / "campaign.csv", to_csv(rows).encode())
+    partial.unlink(missing_ok=True)
     print(f"{summary(rows)}; wrote {out / 'campaign.csv'}")
     bad = failures(rows)
     if bad:
@@ -280,6 +288,8 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_camp.add_argument("--min-horizon", type=int, default=1, help="smallest horizon N")
     p_camp.add_argument("--max-horizon", type=int, default=10, help="largest horizon N")
     p_camp.add_argument("--seed", type=int, default=0, help="random seed")
+    p_camp.add_argument("--skip", type=int, default=0,
+                        help="leave out the first K runs (same draws: finish or split a campaign)")
     p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_camp.add_argument("--out", required=True, help="output directory")
