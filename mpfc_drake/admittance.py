@@ -180,6 +180,7 @@ class ContactAntiWindup:
     """
 
     desired_force_N: float
+    assumed_stiffness_N_per_m: float  # k^_e of the environment model f = k^_e (depth - s)
     margin_m: float
     filter_gain: float  # first-order low-pass, f_lp += filter_gain (f - f_lp) each period
     record_sink_m: float = 0.0  # per period, margin_m * period / CONTACT_RECORD_MEMORY_S
@@ -195,21 +196,44 @@ class ContactAntiWindup:
             return None
         fd = admittance.desired_force_N
         margin = CONTACT_MARGIN_FRACTION * fd / assumed_stiffness_N_per_m
-        return ContactAntiWindup(fd, margin, period_s / (CONTACT_FILTER_S + period_s),
+        return ContactAntiWindup(fd, assumed_stiffness_N_per_m, margin,
+                                 period_s / (CONTACT_FILTER_S + period_s),
                                  margin * period_s / CONTACT_RECORD_MEMORY_S)
 
-    def update(self, f_lp: float, seen: bool, depth_contact: float, f: float, depth: float):
-        """One sample: (f_lp, seen, depth_contact) updated from the exerted force f [N] (4.23)
-        and the tool's depth along d when it was sensed [m]; the last item is the upper limit
-        on gamma [m] while no contact is measured (None: no limit)."""
+    def update(self, f_lp: float, seen: bool, depth_contact: float, force_contact: float,
+               f: float, depth: float):
+        """One sample: (f_lp, seen, depth_contact, force_contact) updated from the exerted
+        force f [N] (4.23) and the tool's depth along d when it was sensed [m]
+        (force_contact: the force sensed at the recorded depth); the last item is the upper
+        limit on gamma [m] while no contact is measured (None: no limit)."""
         if not (math.isfinite(f) and math.isfinite(depth)):  # nothing measured: no change
-            return f_lp, seen, depth_contact, None
+            return f_lp, seen, depth_contact, force_contact, None
         f_lp += self.filter_gain * (f - f_lp)
         threshold = CONTACT_FORCE_FRACTION * self.desired_force_N
         if f >= CONTACT_RECORD_FRACTION * self.desired_force_N and f_lp >= threshold:
-            if seen:  # the deepest recent contact, sinking (CONTACT_RECORD_MEMORY_S)
-                depth = max(depth, depth_contact - self.record_sink_m)
-            return f_lp, True, depth, None
+            # the deepest recent contact, sinking (CONTACT_RECORD_MEMORY_S)
+            if seen and depth < depth_contact - self.record_sink_m:
+                return f_lp, True, depth_contact - self.record_sink_m, force_contact, None
+            return f_lp, True, depth, f, None
         if seen and f_lp < threshold:
-            return f_lp, seen, depth_contact, depth_contact + self.margin_m
-        return f_lp, seen, depth_contact, None
+            return (f_lp, seen, depth_contact, force_contact,
+                    depth_contact + self.margin_m)
+        return f_lp, seen, depth_contact, force_contact, None
+
+    def reinitialized_gamma(self, gamma_measured: float, seen: bool, depth_contact: float,
+                            force_contact: float) -> float:
+        """gamma [m] after a failed solve (the fallback's re-initialization): the tool's
+        depth along d, but never short of the equilibrium of (4.38) at the recorded
+        contact, where the environment model f = k^_e (depth - s) puts the surface at
+        s = depth_contact - force_contact / k^_e and F_d at s + F_d / k^_e (4.30's
+        gamma_d on the measured surface). The fallback's braking can leave the tool off the
+        surface (it holds the force measured at each sample, 0 once off); from the tool's
+        depth alone the zero-stiffness admittance comes back only at gamma' = F_d / b of
+        (4.38) with f = 0 (b = 6.5 sqrt(k^_e m): 0.84 mm/s at 6.5e5 N/m, 1 kg, F_d = 4.4 N,
+        where braking had left the tool 2.1 mm off: 2.5 s). From the record the plan
+        returns to the surface at once."""
+        if not seen:
+            return gamma_measured
+        surface = depth_contact - force_contact / self.assumed_stiffness_N_per_m
+        return max(gamma_measured,
+                   surface + self.desired_force_N / self.assumed_stiffness_N_per_m)

@@ -414,23 +414,55 @@ def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
         assert result.summary["fallbacks"] > 0
 
 
+def test_solver_failure_on_a_stiff_wall_returns_to_the_surface():
+    """Campaign run 119's draw, noise-free and earlier: a 0.23 s solver failure on a
+    6.5e5 N/m wall. Braking leaves the tool 1.7 mm off the surface; gamma re-initialized from
+    the tool's depth alone came back at F_d / b = 0.84 mm/s (0 N to the end, measured); from
+    the recorded contact's equilibrium (ContactAntiWindup.reinitialized_gamma) the force is
+    back within 5 % after 0.22 s (measured), with the bounds held."""
+    start, duration, fd = 0.5, 0.23, 4.4
+    scenario = load_scenario("circle_force", [
+        "environment.stiffness=6.5e5", "force_sensor.delay_steps=2",
+        f"admittance.desired_force={fd}", "admittance.mass=1.0", "simulation.duration=1.5",
+        f"faults=[{{kind: solver_failure, start: {start}, duration: {duration}}}]"])
+    result = simulate(scenario)
+    log, c = result.log, scenario.controller
+    mean = moving_mean(exerted_force(log, result.parts.direction), c.period)
+    assert result.summary["fallbacks"] > 0
+    assert recovery_time(log["t"], mean, fd, FORCE_TOL * fd, start + duration) <= RECOVERY_S
+    for key, bound in (("q", c.q_bound), ("v", c.v_bound), ("u", c.u_bound)):
+        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= BOUND_MARGIN, key
+
+
 def test_anti_windup_holds_gamma_at_the_last_contact_only_after_a_contact():
-    aw = ContactAntiWindup(desired_force_N=10.0, margin_m=1e-4, filter_gain=1.0)
+    aw = ContactAntiWindup(desired_force_N=10.0, assumed_stiffness_N_per_m=1e4, margin_m=1e-4,
+                           filter_gain=1.0)
     # no contact yet (the approach): no limit
-    assert aw.update(0.0, False, 0.0, 0.0, 0.002)[3] is None
-    # in contact: the record follows gamma
-    f_lp, seen, g_c, limit = aw.update(0.0, False, 0.0, 10.0, 0.005)
-    assert (seen, g_c, limit) == (True, 0.005, None)
+    assert aw.update(0.0, False, 0.0, 0.0, 0.0, 0.002)[4] is None
+    # in contact: the record follows gamma, with the force sensed there
+    f_lp, seen, g_c, f_c, limit = aw.update(0.0, False, 0.0, 0.0, 10.0, 0.005)
+    assert (seen, g_c, f_c, limit) == (True, 0.005, 10.0, None)
     # the force gone: gamma limited to the last contact plus the margin
-    assert aw.update(f_lp, seen, g_c, 0.0, 0.007)[3] == pytest.approx(0.0051)
+    assert aw.update(f_lp, seen, g_c, f_c, 0.0, 0.007)[4] == pytest.approx(0.0051)
     # a non-finite measurement changes nothing
-    assert aw.update(f_lp, seen, g_c, float("nan"), 0.007) == (f_lp, seen, g_c, None)
+    assert aw.update(f_lp, seen, g_c, f_c, float("nan"), 0.007) == (f_lp, seen, g_c, f_c, None)
     # low-passed: one noisy sample above 0.9 F_d is no contact
-    slow = ContactAntiWindup(10.0, 1e-4, 0.1)
-    f_lp, seen, g_c, limit = slow.update(0.0, True, 0.005, 12.0, 0.006)
-    assert (g_c, limit) == (0.005, pytest.approx(0.0051))
+    slow = ContactAntiWindup(10.0, 1e4, 1e-4, 0.1)
+    f_lp, seen, g_c, f_c, limit = slow.update(0.0, True, 0.005, 10.0, 12.0, 0.006)
+    assert (g_c, f_c, limit) == (0.005, 10.0, pytest.approx(0.0051))
     # a contact below 0.9 F_d keeps the record, and while the low-pass is above F_d / 2, no limit
-    assert slow.update(9.0, True, 0.005, 8.0, 0.006) == (pytest.approx(8.9), True, 0.005, None)
+    assert slow.update(9.0, True, 0.005, 10.0, 8.0, 0.006) == (
+        pytest.approx(8.9), True, 0.005, 10.0, None)
+
+
+def test_fallback_gamma_reinitialized_at_the_recorded_contacts_equilibrium():
+    """After a failed solve gamma is the tool's depth, raised to the recorded contact's
+    equilibrium of (4.38), s + F_d / k^_e with s = depth - f / k^_e, once a contact is known."""
+    aw = ContactAntiWindup(10.0, 1e4, 1e-4, 1.0)
+    assert aw.reinitialized_gamma(-0.002, False, 0.0, 0.0) == -0.002  # no contact yet
+    # 12 N sensed 1.2 mm deep: the surface at 0, F_d = 10 N at 1 mm
+    assert aw.reinitialized_gamma(-0.002, True, 0.0012, 12.0) == pytest.approx(0.001)
+    assert aw.reinitialized_gamma(0.003, True, 0.0012, 12.0) == 0.003  # deeper: the tool's
 
 
 def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():

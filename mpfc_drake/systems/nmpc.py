@@ -85,9 +85,9 @@ class NmpcController(ControllerBase):
                                                    ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
         #               last d buffer rows (d * row), the last solve's p
-        #               [, f_lp, contact seen, depth_contact,
+        #               [, f_lp, contact seen, depth_contact, force_contact,
         #               the tool's depth along d at the last delay_steps + 1 samples]]
-        self._n_contact = 0 if self._anti_windup is None else 3 + delay_steps + 1
+        self._n_contact = 0 if self._anti_windup is None else 4 + delay_steps + 1
         super().__init__(ocp.s.period_s,
                          extra_state_size=2 + self._nX + self._nW + self._row * self._delay
                          + ocp.n_param + self._n_contact,
@@ -152,15 +152,29 @@ class NmpcController(ControllerBase):
         theta = float(x0[4])
         depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[:2])
                                                   - ocp.path.position(theta)))  # (4.39)
-        depths = np.concatenate([[depth_now], rec[3:-1]])  # newest first (0 before the start)
-        f_lp, seen, g_c, limit = self._anti_windup.update(
-            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(p[P_FORCE]), float(depths[-1]))
+        depths = np.concatenate([[depth_now], rec[4:-1]])  # newest first (0 before the start)
+        f_lp, seen, g_c, f_c, limit = self._anti_windup.update(
+            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3]), float(p[P_FORCE]),
+            float(depths[-1]))
         if limit is not None and x0[6] >= limit:
             a = ocp.admittance
             x0[6], x0[7] = limit, min(x0[7], 0.0)
             p = p.copy()
             p[P_FORCE] = a.desired_force_N - a.stiffness_N_per_m * (limit - p[P_GAMMA_REF])
-        return np.concatenate([[f_lp, float(seen), g_c], depths]), p
+        return np.concatenate([[f_lp, float(seen), g_c, f_c], depths]), p
+
+    def _contact_virtual_state(self, z: np.ndarray, rec: np.ndarray) -> np.ndarray:
+        """The re-initialized virtual states z after a failed solve, gamma raised to the
+        recorded contact (ContactAntiWindup.reinitialized_gamma), at rest along d when
+        raised."""
+        if self._anti_windup is None:
+            return z
+        gamma = self._anti_windup.reinitialized_gamma(float(z[2]), rec[1] > 0.5,
+                                                      float(rec[2]), float(rec[3]))
+        if gamma > z[2]:
+            z = z.copy()
+            z[2], z[3] = min(gamma, self.ocp.s.gamma_bounds[1]), 0.0
+        return z
 
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
@@ -261,7 +275,8 @@ class NmpcController(ControllerBase):
                 timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
-                reference[: ocp.nx - 4] = ocp.fallback_virtual_state(x_est, x0[4])
+                reference[: ocp.nx - 4] = self._contact_virtual_state(
+                    ocp.fallback_virtual_state(x_est, x0[4]), contact)
             else:  # nothing to re-initialize from: keep the virtual states
                 reference[: ocp.nx - 4] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
