@@ -7,11 +7,15 @@ before the run's last second. Per run it records crashes, the largest |q|, |v|, 
 their bounds, the mean force over the last second against F_d, and the time the force (its
 0.25 s moving mean) takes to come back within 5 % after the fault. A fault run that misses
 5 % of F_d 0.5 s after the fault is also simulated without its fault (its fault-free twin:
-same draws, same noise samples): when noise keeps even the twin's moving mean from staying
-within 5 % of F_d (the twin's recovery_s beyond RECOVERY_S), the fault run is judged
-against the twin instead, its moving mean back within 5 % of F_d of the twin's
-(recovery_vs_twin_s). Runs go to worker processes, so a native crash fails its own row
-only; rows are written to DIR/campaign.csv as they finish.
+same draws, same noise samples): when even the twin's moving mean does not stay within 5 %
+of F_d (the twin's recovery_s beyond RECOVERY_S: noise, or the bounces of a delayed loop on
+a stiff wall), the fault run is judged against the twin's band instead: its moving mean's
+deviation from F_d back within the twin's largest deviation after the deadline plus 5 % of
+F_d (recovery_vs_twin_s). The band, not the twin's moving mean sample by sample: a fault
+shifts the phase of the bounces, which the loop never makes up (a time-aligned comparison
+with the twin would judge the phase). Runs go to
+worker processes, so a native crash fails its own row only; rows are written to
+DIR/campaign.csv as they finish.
 """
 
 from __future__ import annotations
@@ -94,6 +98,13 @@ def recovery_time(t: np.ndarray, mean: np.ndarray, reference, tolerance_N: float
     return float(max(t[bad][-1] - end_s, 0.0)) if bad.any() else 0.0
 
 
+def twin_band(t: np.ndarray, mean_twin: np.ndarray, desired_N: float, end_s: float) -> float:
+    """The fault-free twin's largest deviation [N] of its moving mean from F_d, from
+    RECOVERY_S after the fault's end to the last full window."""
+    inside = (t >= end_s + RECOVERY_S) & (t <= t[-1] - RECOVERY_WINDOW_S / 2)
+    return float(np.max(np.abs(mean_twin[inside] - desired_N))) if inside.any() else 0.0
+
+
 def _simulate(run: CampaignRun, duration_s: float):
     """(t, exerted force (4.23), log, controller config) of one run."""
     from mpfc_drake.config import load_scenario
@@ -125,6 +136,7 @@ def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
         "recovery_s": None,
         "twin_recovery_s": None,
         "recovery_vs_twin_s": None,
+        "twin_band_N": None,
     }
     if run.fault != "none":
         end = run.fault_start_s + run.fault_duration_s
@@ -137,14 +149,14 @@ def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
         t2, force2, _, _ = _simulate(replace(run, fault="none"), duration_s)
         mean2 = moving_mean(force2, c.period)
         row["twin_recovery_s"] = recovery_time(t2, mean2, fd, FORCE_TOL * fd, end)
-        if len(t2) == len(t):
-            row["recovery_vs_twin_s"] = recovery_time(t, mean, mean2, FORCE_TOL * fd, end)
+        band = row["twin_band_N"] = twin_band(t2, mean2, fd, end)
+        row["recovery_vs_twin_s"] = recovery_time(t, mean, fd, band + FORCE_TOL * fd, end)
     return row
 
 
 def recovered(row: dict) -> bool:
-    """Back within 5 % of F_d RECOVERY_S after the fault; or, when noise keeps even the
-    fault-free twin from that, back within 5 % of F_d of the twin's moving mean."""
+    """Back within 5 % of F_d RECOVERY_S after the fault; or, when even the fault-free twin
+    misses that, back within the twin's band (twin_band) plus 5 % of F_d."""
     if row["recovery_s"] is None or row["recovery_s"] <= RECOVERY_S:
         return True
     twin_misses = row["twin_recovery_s"] is not None and row["twin_recovery_s"] > RECOVERY_S
@@ -168,7 +180,8 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
     columns = list(asdict(runs[0])) + ["crashed", "error", "q_over_bound", "v_over_bound",
                                        "u_over_bound", "force_last_second_N",
                                        "force_error_pct", "fallbacks", "recovery_s",
-                                       "twin_recovery_s", "recovery_vs_twin_s", "passed"]
+                                       "twin_recovery_s", "recovery_vs_twin_s",
+                                       "twin_band_N", "passed"]
     rows = []
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, columns)
@@ -209,12 +222,16 @@ def _seconds(value) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
+def _newtons(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
 def print_table(rows: list[dict], file=None) -> None:
     """The campaign's results: one line a run, then the totals (recovery per fault kind)."""
     file = sys.stdout if file is None else file
     print(f"{'run':>4} {'k_e N/m':>9} {'d':>2} {'noise':>5} {'F_d':>5} {'m':>3} "
           f"{'fault':>14} {'q/qb':>5} {'v/vb':>5} {'u/ub':>5} {'F err%':>7} {'recov s':>7} "
-          f"{'twin s':>7} {'vs twin':>7} {'fb':>4} pass", file=file)
+          f"{'twin s':>7} {'vs twin':>7} {'band N':>6} {'fb':>4} pass", file=file)
     for r in sorted(rows, key=lambda r: r["index"]):
         if r["crashed"]:
             print(f"{r['index']:4d} crashed: {r.get('error')}", file=file)
@@ -224,7 +241,8 @@ def print_table(rows: list[dict], file=None) -> None:
               f"{r['admittance_mass_kg']:3.0f} {r['fault']:>14} {r['q_over_bound']:5.2f} "
               f"{r['v_over_bound']:5.2f} {r['u_over_bound']:5.2f} {r['force_error_pct']:7.3f} "
               f"{_seconds(r['recovery_s']):>7} {_seconds(r.get('twin_recovery_s')):>7} "
-              f"{_seconds(r.get('recovery_vs_twin_s')):>7} {r['fallbacks']:4d} "
+              f"{_seconds(r.get('recovery_vs_twin_s')):>7} {_newtons(r.get('twin_band_N')):>6} "
+              f"{r['fallbacks']:4d} "
               f"{'yes' if r['passed'] else 'NO'}", file=file)
     crashed = sum(r["crashed"] for r in rows)
     ok = [r for r in rows if not r["crashed"]]
@@ -244,9 +262,10 @@ def print_table(rows: list[dict], file=None) -> None:
         twin = sum(recovered(r) for r in runs) - direct
         worst = max(r["recovery_s"] for r in runs)
         print(f"{kind:>14}: {direct + twin} of {len(runs)} recovered within {RECOVERY_S:g} s "
-              f"({direct} within {100 * FORCE_TOL:g} % of F_d, {twin} within "
-              f"{100 * FORCE_TOL:g} % of F_d of the fault-free twin, whose own moving mean "
-              f"leaves the {100 * FORCE_TOL:g} % band); slowest to F_d {worst:.3f} s",
+              f"({direct} within {100 * FORCE_TOL:g} % of F_d, {twin} within the "
+              f"fault-free twin's deviation + {100 * FORCE_TOL:g} % of F_d, the twin's own "
+              f"moving mean leaving the {100 * FORCE_TOL:g} % band); slowest to F_d "
+              f"{worst:.3f} s",
               file=file)
 
 

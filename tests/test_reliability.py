@@ -25,6 +25,7 @@ from mpfc_drake.campaign import (
     moving_mean,
     recovered,
     recovery_time,
+    twin_band,
 )
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_scenario
@@ -474,4 +475,8 @@ def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():
     t = np.linspace(0.0, 2.0, 201)
     mean = np.where(t < 1.3, 5.0, 10.0)
     assert recovery_time(t, mean, 10.0, 0.5, 1.0) == pytest.approx(0.29, abs=0.011)
+    # the twin's band: its largest deviation from F_d from RECOVERY_S after the fault's end on
+    twin = np.where((t > 1.6) & (t < 1.7), 9.0, 10.5)
+    assert twin_band(t, twin, 10.0, 1.0) == pytest.approx(1.0)
+    assert twin_band(t, twin, 10.0, 1.2) == pytest.approx(0.5)  # 1.6-1.7 s before 1.7 s
 
