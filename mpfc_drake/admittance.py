@@ -168,8 +168,9 @@ class ContactAntiWindup:
     (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
     on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
     low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
-    most ``margin_m`` beyond the depth of the tool along d at the recent contacts
-    (the margin lets a receding surface be found again), at rest, with the admittance input
+    most ``margin_m`` beyond the equilibrium at the recent contacts (contact_equilibrium:
+    the recorded depth of the tool along d moved by (F_d - f) / k^_e of the force sensed
+    there; the margin lets a receding surface be found again), at rest, with the admittance input
     set to its equilibrium there so that the plan does not wind it either. The record takes
     a sample whose raw force reaches CONTACT_RECORD_FRACTION F_d while the low-passed one is
     above CONTACT_FORCE_FRACTION F_d: the raw force stops the record at the first sample
@@ -217,23 +218,28 @@ class ContactAntiWindup:
             return f_lp, True, depth, f, None
         if seen and f_lp < threshold:
             return (f_lp, seen, depth_contact, force_contact,
-                    depth_contact + self.margin_m)
+                    self.contact_equilibrium(depth_contact, force_contact) + self.margin_m)
         return f_lp, seen, depth_contact, force_contact, None
+
+    def contact_equilibrium(self, depth_contact: float, force_contact: float) -> float:
+        """The equilibrium of (4.38) at the recorded contact [m]: the environment model
+        f = k^_e (depth - s) puts the surface at s = depth_contact - force_contact / k^_e and
+        F_d at s + F_d / k^_e (4.30's gamma_d on the measured surface). Not the recorded
+        depth itself: on a stiff wall with delay the deepest recent contact is a bounce's
+        peak (up to 36 N at 8.5e5 N/m with F_d = 8.6 N: 32 um beyond the equilibrium)."""
+        k_hat = self.assumed_stiffness_N_per_m
+        return depth_contact + (self.desired_force_N - force_contact) / k_hat
 
     def reinitialized_gamma(self, gamma_measured: float, seen: bool, depth_contact: float,
                             force_contact: float) -> float:
         """gamma [m] after a failed solve (the fallback's re-initialization): the tool's
-        depth along d, but never short of the equilibrium of (4.38) at the recorded
-        contact, where the environment model f = k^_e (depth - s) puts the surface at
-        s = depth_contact - force_contact / k^_e and F_d at s + F_d / k^_e (4.30's
-        gamma_d on the measured surface). The fallback's braking can leave the tool off the
-        surface (it holds the force measured at each sample, 0 once off); from the tool's
-        depth alone the zero-stiffness admittance comes back only at gamma' = F_d / b of
-        (4.38) with f = 0 (b = 6.5 sqrt(k^_e m): 0.84 mm/s at 6.5e5 N/m, 1 kg, F_d = 4.4 N,
-        where braking had left the tool 2.1 mm off: 2.5 s). From the record the plan
-        returns to the surface at once."""
+        depth along d, but never short of the recorded contact's equilibrium
+        (contact_equilibrium). The fallback's braking can leave the tool off the surface
+        (it holds the force measured at each sample, 0 once off); from the tool's depth
+        alone the zero-stiffness admittance comes back only at gamma' = F_d / b of (4.38)
+        with f = 0 (b = 6.5 sqrt(k^_e m): 0.84 mm/s at 6.5e5 N/m, 1 kg, F_d = 4.4 N, where
+        braking had left the tool 2.1 mm off: 2.5 s). From the record the plan returns to
+        the surface at once."""
         if not seen:
             return gamma_measured
-        surface = depth_contact - force_contact / self.assumed_stiffness_N_per_m
-        return max(gamma_measured,
-                   surface + self.desired_force_N / self.assumed_stiffness_N_per_m)
+        return max(gamma_measured, self.contact_equilibrium(depth_contact, force_contact))

@@ -385,10 +385,7 @@ def test_an_unwritable_cache_falls_back_to_a_temporary_one(monkeypatch, caplog, 
 FAULT_RUN = ["environment.stiffness=2000.0", "admittance.mass=2.0",
              "admittance.desired_force=8.0", "simulation.duration=2.2"]
 FAULT_START_S = 1.2
-# A solver failure brakes the arm to rest (the fallback) for as long as it lasts, and the
-# force lost while braking comes back with (4.35)'s b / k_e: 0.25 s of failure on this wall
-# took 0.50 s (measured), right at the limit; 0.15 s is tested. The other kinds: 0.25 s.
-FAULT_DURATION_S = {"solver_failure": 0.15}
+FAULT_DURATION_S = 0.25
 
 
 @pytest.mark.parametrize("kind", config.FAULT_KINDS)
@@ -398,8 +395,9 @@ def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
     contact_loss 0.20 s (without the anti-windup, ContactAntiWindup, not back within 5 % by
     the run's end, > 0.62 s), sensor_dropout 0.00 s, force_spike 0.48 s (the admittance
     retracts from the 20 N it is told of, and comes back with b / k_e: near the limit),
-    solver_failure 0.30 s."""
-    duration = FAULT_DURATION_S.get(kind, 0.25)
+    solver_failure 0.11 s (the arm brakes for the whole failure; with gamma re-initialized
+    from the tool's depth alone, not the recorded contact's equilibrium, 0.50 s)."""
+    duration = FAULT_DURATION_S
     scenario = load_scenario("circle_force", [*FAULT_RUN, (
         f"faults=[{{kind: {kind}, start: {FAULT_START_S}, duration: {duration}}}]")])
     result = simulate(scenario)
