@@ -168,9 +168,8 @@ class ContactAntiWindup:
     (4.41f), and when the contact returns the excess retracts only with b / k_e (0.2-0.3 s
     on a 1e3 N/m wall). So, once a contact has been measured, while the measured force,
     low-passed over CONTACT_FILTER_S, is below CONTACT_FORCE_FRACTION F_d, gamma is held at
-    most ``margin_m`` beyond the equilibrium at the recent contacts (contact_equilibrium:
-    the recorded depth of the tool along d moved by (F_d - f) / k^_e of the force sensed
-    there; the margin lets a receding surface be found again), at rest, with the admittance input
+    most ``margin_m`` beyond the depth of the tool along d at the recent contacts
+    (the margin lets a receding surface be found again), at rest, with the admittance input
     set to its equilibrium there so that the plan does not wind it either. The record takes
     a sample whose raw force reaches CONTACT_RECORD_FRACTION F_d while the low-passed one is
     above CONTACT_FORCE_FRACTION F_d: the raw force stops the record at the first sample
@@ -218,15 +217,19 @@ class ContactAntiWindup:
             return f_lp, True, depth, f, None
         if seen and f_lp < threshold:
             return (f_lp, seen, depth_contact, force_contact,
-                    self.contact_equilibrium(depth_contact, force_contact) + self.margin_m)
+                    depth_contact + self.margin_m)
         return f_lp, seen, depth_contact, force_contact, None
 
     def contact_equilibrium(self, depth_contact: float, force_contact: float) -> float:
         """The equilibrium of (4.38) at the recorded contact [m]: the environment model
         f = k^_e (depth - s) puts the surface at s = depth_contact - force_contact / k^_e and
-        F_d at s + F_d / k^_e (4.30's gamma_d on the measured surface). Not the recorded
-        depth itself: on a stiff wall with delay the deepest recent contact is a bounce's
-        peak (up to 36 N at 8.5e5 N/m with F_d = 8.6 N: 32 um beyond the equilibrium)."""
+        F_d at s + F_d / k^_e (4.30's gamma_d on the measured surface). Only a lower bound
+        for gamma (reinitialized_gamma): the one sample's force carries the sensor's noise,
+        noise / k^_e (0.9 mm at 1.6 N on 1.8e3 N/m), so as the limit while the contact is
+        lost it held a noisy soft wall's tool short of the surface (campaign run 9: back
+        within 5 % after 0.54 s, 0.25 s from the depth), though on a delayed stiff wall,
+        whose deepest recent contact is a bounce's peak (36 N for F_d = 8.6 N at
+        8.5e5 N/m), it was the better limit (run 149: 0.12 s, 1.72 s from the depth)."""
         k_hat = self.assumed_stiffness_N_per_m
         return depth_contact + (self.desired_force_N - force_contact) / k_hat
 
