@@ -418,7 +418,7 @@ def test_solver_failure_on_a_stiff_wall_returns_to_the_surface():
     6.5e5 N/m wall. Braking leaves the tool 1.7 mm off the surface; gamma re-initialized from
     the tool's depth alone came back at F_d / b = 0.84 mm/s (0 N to the end, measured); from
     the recorded contact's equilibrium (ContactAntiWindup.reinitialized_gamma) the force is
-    back within 5 % after 0.26 s (measured), with the bounds held."""
+    back within 5 % after 0.22 s (measured), with the bounds held."""
     start, duration, fd = 0.5, 0.23, 4.4
     scenario = load_scenario("circle_force", [
         "environment.stiffness=6.5e5", "force_sensor.delay_steps=2",
