@@ -289,7 +289,8 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_camp.add_argument("--max-horizon", type=int, default=10, help="largest horizon N")
     p_camp.add_argument("--seed", type=int, default=0, help="random seed")
     p_camp.add_argument("--skip", type=int, default=0,
-                        help="leave out the first K runs (same draws: finish or split a campaign)")
+                        help="leave out the first K runs of this --runs campaign (its draws "
+                        "depend on --runs): finish or split a stopped campaign")
     p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_camp.add_argument("--out", required=True, help="output directory")
