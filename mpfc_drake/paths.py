@@ -160,6 +160,18 @@ def _stack(x, y):
     return out
 
 
+def _sin_cos(theta):
+    th = np.asarray(theta, dtype=float)
+    return np.sin(th), np.cos(th)
+
+
+def _pair(x, y) -> np.ndarray:
+    """(..., 2) from two arrays of the same shape (the closed forms' array path)."""
+    out = np.empty(np.shape(x) + (2,))
+    out[..., 0], out[..., 1] = x, y
+    return out
+
+
 class Circle(Path):
     """y1 = y1c + r sin(theta), y2 = y2c + r cos(theta) (5.5b)."""
 
@@ -167,18 +179,57 @@ class Circle(Path):
         super().__init__(theta_min, theta_max)
         self.center = np.asarray(center, dtype=float)
         self.radius = float(radius)
+        self._center = (float(self.center[0]), float(self.center[1]))
 
     def position(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.center + self.radius * _stack(np.sin(th), np.cos(th))
+        (c1, c2), r = self._center, self.radius
+        if isinstance(theta, float):  # the block's per-sample calls: scalar arithmetic
+            return np.array((c1 + r * math.sin(theta), c2 + r * math.cos(theta)))
+        return self.center + r * _pair(*_sin_cos(theta))
 
     def first(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.radius * _stack(np.cos(th), -np.sin(th))
+        r = self.radius
+        if isinstance(theta, float):
+            return np.array((r * math.cos(theta), -r * math.sin(theta)))
+        s, c = _sin_cos(theta)
+        return r * _pair(c, -s)
 
     def second(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.radius * _stack(-np.sin(th), -np.cos(th))
+        r = self.radius
+        if isinstance(theta, float):
+            return np.array((-r * math.sin(theta), -r * math.cos(theta)))
+        s, c = _sin_cos(theta)
+        return -r * _pair(s, c)
+
+    # Closed forms of the Frenet frame: |p'| = r, so t = (cos, -sin) (4.5) and
+    # n = R(pi/2) t = (sin, cos) (4.6), dt/dtheta = -n, dn/dtheta = t.
+    def tangent(self, theta):
+        """Unit tangent (4.5): (cos theta, -sin theta)."""
+        if isinstance(theta, float):
+            return np.array((math.cos(theta), -math.sin(theta)))
+        s, c = _sin_cos(theta)
+        return _pair(c, -s)
+
+    def normal(self, theta):
+        """Unit normal (4.6): (sin theta, cos theta), outward from the center."""
+        if isinstance(theta, float):
+            return np.array((math.sin(theta), math.cos(theta)))
+        return _pair(*_sin_cos(theta))
+
+    def tangent_derivative(self, theta):
+        """d t / d theta = -n."""
+        return -self.normal(theta)
+
+    def normal_derivative(self, theta):
+        """d n / d theta = t."""
+        return self.tangent(theta)
+
+    def frenet(self, theta):
+        """(p, dp/dtheta, n, dn/dtheta) = (center + r n, r t, n, t) from one sin and one cos
+        of all the horizon's nodes (4.5, 4.6)."""
+        s, c = _sin_cos(theta)
+        n, t = _pair(s, c), _pair(c, -s)
+        return self.center + self.radius * n, self.radius * t, n, t
 
     def nearest(self, y, theta_guess=None, samples=400) -> float:
         """Closed form of (2.28): the angle of y about the center, in the parameter range."""

@@ -126,3 +126,34 @@ def test_unreachable_path_is_refused_naming_path(override):
     scenario = load_scenario("impedance_circle", [override])
     with pytest.raises(ConfigError, match=r"^path: point .* (reach|elbow)"):
         make_diagram(scenario)
+
+
+
+@pytest.mark.parametrize("scalar", [True, False])
+def test_circle_closed_forms_equal_the_general_formulas(scalar):
+    """Circle's closed forms (t = (cos, -sin), n = (sin, cos), dn = t) against Path's
+    general Frenet formulas (p' / |p'|, R(pi/2) t, (4.5, 4.6)), and p, p', p'' against
+    (5.5b) in numpy, at random parameters of random circles, scalar and vectorized."""
+    from mpfc_drake.paths import Path
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        circle = Circle(rng.uniform(-1, 1, 2), rng.uniform(0.01, 2.0))
+        tol = 4e-16 * (1.0 + circle.radius + np.abs(circle.center).max())
+        thetas = rng.uniform(-7, 1, 12)
+        for th in (list(thetas) if scalar else [thetas]):
+            s, c = np.sin(th), np.cos(th)
+            r, (c1, c2) = circle.radius, circle.center
+            defining = {"position": np.stack([c1 + r * s, c2 + r * c], -1),
+                        "first": np.stack([r * c, -r * s], -1),
+                        "second": np.stack([-r * s, -r * c], -1)}
+            for name, expected in defining.items():
+                got = getattr(circle, name)(th)
+                assert got.shape == expected.shape
+                np.testing.assert_allclose(got, expected, rtol=0, atol=tol)
+            for name in ("tangent", "normal", "tangent_derivative", "normal_derivative"):
+                got, general = getattr(circle, name)(th), getattr(Path, name)(circle, th)
+                assert np.shape(got) == np.shape(general)
+                np.testing.assert_allclose(got, general, rtol=0, atol=tol)
+            for got, general in zip(circle.frenet(th), Path.frenet(circle, th), strict=True):
+                np.testing.assert_allclose(got, general, rtol=0, atol=tol)
