@@ -20,6 +20,7 @@ import ctypes
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -88,19 +89,38 @@ def _compiler() -> str | None:
     return None
 
 
-def _build(function: ca.Function) -> ctypes.CDLL | None:
+DEFAULT_FLAGS = ("-O2",)
+
+
+def _cpu() -> str:
+    """The processor's model name (Linux) or its architecture: part of the cache key of a
+    library built with other flags (a -march=native library never loads on another CPU)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine()
+
+
+def _build(function: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> ctypes.CDLL | None:
     """The compiled shared library of ``function``, from the cache if present."""
     name = function.name()
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_int": "long long int"})
     gen.add(function)
-    return load_c_library(name, gen.dump())
+    return load_c_library(name, gen.dump(), flags)
 
 
-def load_c_library(name: str, source: str) -> ctypes.CDLL | None:
-    """The shared library of the C ``source`` (compiled once, cached by the source's hash
-    and checked by its sha256), or None without a working C compiler."""
+def load_c_library(name: str, source: str,
+                   flags: tuple[str, ...] = DEFAULT_FLAGS) -> ctypes.CDLL | None:
+    """The shared library of the C ``source`` compiled with ``flags`` (once, cached by the
+    hash of the source [, the flags and the CPU when not the default] and checked by its
+    sha256), or None without a working C compiler or when the flags fail to compile."""
     global _warned
-    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    flags = tuple(flags)
+    key = source if flags == DEFAULT_FLAGS else "\n".join([source, *flags, _cpu()])
+    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     filename = f"{name}_{digest}.so"
     target = cache_dir() / filename
     if _verified(target):
@@ -115,20 +135,21 @@ def load_c_library(name: str, source: str) -> ctypes.CDLL | None:
     stamp = target.with_name(target.name + ".sha256")
     if target.exists() and stamp.exists() and not _verified(target):
         log.warning("cached %s fails its sha256 check: rebuilding it", target)
-    if not _verified(target) and not _compile(cc, name, source, target):
+    if not _verified(target) and not _compile(cc, name, source, target, flags):
         return None
     return ctypes.CDLL(str(target))
 
 
-def _compile(cc: str, name: str, source: str, target: Path) -> bool:
+def _compile(cc: str, name: str, source: str, target: Path,
+             flags: tuple[str, ...] = DEFAULT_FLAGS) -> bool:
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / f"{name}.c"
         src.write_text(source)
         out = Path(tmp) / target.name
-        proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
-                              capture_output=True, text=True)
+        proc = subprocess.run([cc, *flags, "-shared", "-fPIC", str(src), "-o", str(out),
+                               "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
-            log.warning("compiling %s failed, using CasADi's VM: %s", name,
+            log.warning("compiling %s with %s failed: %s", name, " ".join(flags),
                         proc.stderr.strip()[:200])
             return False
         part = target.parent / f"{target.name}.{os.getpid()}.part"
@@ -148,9 +169,12 @@ class CompiledFunction:
 
     Inputs are copied into fixed buffers (column-major, as CasADi stores matrices); the
     returned arrays are views of the output buffers, overwritten by the next call.
+    ``flags``: the C compiler's flags (default -O2); if they fail to compile, the default
+    build, then CasADi's VM. ``self.flags``: those of the build in use (() in the VM).
     """
 
-    def __init__(self, function: ca.Function, compile: bool = True):
+    def __init__(self, function: ca.Function, compile: bool = True,
+                 flags: tuple[str, ...] = DEFAULT_FLAGS):
         for i in range(function.n_out()):
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {i} must be dense (ca.densify)")
@@ -160,7 +184,11 @@ class CompiledFunction:
         self._in = [np.zeros(s, order="F") for s in self.in_shapes]
         self._out = [np.zeros(s, order="F") for s in self.out_shapes]
         self.compiled = False
-        lib = _build(function) if compile else None
+        self.flags: tuple[str, ...] = ()
+        lib = _build(function, tuple(flags)) if compile else None
+        if lib is None and compile and tuple(flags) != DEFAULT_FLAGS:
+            flags = DEFAULT_FLAGS
+            lib = _build(function)
         if lib is not None:
             name = function.name()
             self._f = getattr(lib, name)
@@ -174,6 +202,7 @@ class CompiledFunction:
             self._w = (ctypes.c_double * n_w)()
             self._lib = lib
             self.compiled = True
+            self.flags = tuple(flags)
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if not self.compiled:
