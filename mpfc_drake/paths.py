@@ -228,8 +228,13 @@ class Circle(Path):
         """(p, dp/dtheta, n, dn/dtheta) = (center + r n, r t, n, t) from one sin and one cos
         of all the horizon's nodes (4.5, 4.6)."""
         s, c = _sin_cos(theta)
-        n, t = _pair(s, c), _pair(c, -s)
-        return self.center + self.radius * n, self.radius * t, n, t
+        out = np.empty((4,) + s.shape + (2,))  # p, p', n, t in one buffer: fewer numpy calls
+        out[2, ..., 0], out[2, ..., 1] = s, c  # n
+        out[3, ..., 0] = c
+        np.negative(s, out=out[3, ..., 1])  # t
+        np.multiply(out[2:4], self.radius, out=out[0:2])  # r n, r t
+        out[0] += self.center  # p = center + r n
+        return out[0], out[1], out[2], out[3]
 
     def nearest(self, y, theta_guess=None, samples=400) -> float:
         """Closed form of (2.28): the angle of y about the center, in the parameter range."""

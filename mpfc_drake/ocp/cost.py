@@ -56,9 +56,12 @@ class OcpCost:
         from the outputs y = h(q) (K, 2) and dh/dq (K, 2, 2) given."""
         theta = Xk[:, 4]
         sw = self._sqrt_w
+        sw2 = sw[0:2]
         K = len(Xk)
         r = np.empty((K, self.n_res_state))
         Jr = np.zeros((K, self.n_res_state, self.model.nx))
+        # the path terms of all K nodes at once (paths.py's vectorized / closed forms),
+        # the products written into r and Jr in place
         if not self.with_admittance:
             target, de_dtheta = self.path.position(theta), -self.path.first(theta)
         else:
@@ -66,11 +69,11 @@ class OcpCost:
             pp, dp, d, dd = self.direction.path_terms(theta)
             target = pp + d * gamma  # (4.39)
             de_dtheta = -(dp + dd * gamma)
-            Jr[:, 0:2, 6] = -sw[0:2] * d
-        r[:, 0:2] = sw[0:2] * (y - target)  # (4.41e)
-        r[:, 2] = sw[2] * (theta - self.s.theta_final)  # (5.4)
-        Jr[:, 0:2, 0:2] = sw[0:2, None] * Jy
-        Jr[:, 0:2, 4] = sw[0:2] * de_dtheta
+            np.multiply(-sw2, d, out=Jr[:, 0:2, 6])
+        np.multiply(sw2, y - target, out=r[:, 0:2])  # (4.41e)
+        np.multiply(sw[2], theta - self.s.theta_final, out=r[:, 2])  # (5.4)
+        np.multiply(sw[0:2, None], Jy, out=Jr[:, 0:2, 0:2])
+        np.multiply(sw2, de_dtheta, out=Jr[:, 0:2, 4])
         Jr[:, 2, 4] = sw[2]
         if self.force_residual:
             self._force_rows(theta, y, Jy, r, Jr, p)

@@ -179,9 +179,11 @@ class PathFollowingOcp:
         both keep theta' >= 0 and stop before theta_max. theta' <= 2 (theta_max - theta) /
         period is the one-period braking condition (theta' <= a_max period); it is inactive
         farther than ~1e-3 from the end."""
-        z = np.clip(z, self.x_lower[4:], self.x_upper[4:])
+        # np.minimum/np.maximum and scalar min/max: np.clip's results (NaN kept), cheaper
+        z = np.minimum(np.maximum(z, self.x_lower[4:]), self.x_upper[4:])
         if self.admittance is not None:
-            z[2] = np.clip(z[2], *self.s.gamma_bounds)
+            lo, hi = self.s.gamma_bounds
+            z[2] = min(max(z[2], lo), hi)
         room = 2.0 * (self.s.theta_bounds[1] - z[0]) / self.s.period_s
         z[1] = min(z[1], max(room, 0.0))
         return z

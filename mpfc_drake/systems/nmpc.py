@@ -92,6 +92,8 @@ class NmpcController(ControllerBase):
                          extra_state_size=2 + self._nX + self._nW + self._row * self._delay
                          + ocp.n_param + self._n_contact,
                          initial_reference=[initial_theta, 0.0, 0.0, 0.0])
+        self._packed = np.empty(2 + self._nX + self._nW + self._row * self._delay
+                                + ocp.n_param + self._n_contact)  # _pack's buffer
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -128,8 +130,20 @@ class NmpcController(ControllerBase):
         return extra[0] > 0.5, int(round(extra[1])), X, W, Y, p, contact
 
     def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
-        return np.concatenate([[float(warm), float(plan_left)], X.ravel(), W.ravel(), Y.ravel(),
-                               p, contact])
+        """The extra state, written into one buffer allocated once (ControllerBase copies it
+        into the context at once)."""
+        out = self._packed
+        out[0], out[1] = float(warm), float(plan_left)
+        a = 2 + self._nX
+        out[2:a] = X.ravel()
+        b = a + self._nW
+        out[a:b] = W.ravel()
+        a, b = b, b + Y.size
+        out[a:b] = Y.ravel()
+        a, b = b, b + len(p)
+        out[a:b] = p
+        out[b:] = contact
+        return out
 
     @staticmethod
     def _held_contact_torque(p: np.ndarray) -> np.ndarray:
@@ -224,14 +238,15 @@ class NmpcController(ControllerBase):
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess, p)
         sol, status, ok = None, "injected solver_failure fault", False
-        if not np.all(np.isfinite(x0)) or not np.all(np.isfinite(f_meas)):
+        if not (np.isfinite(x0).all() and np.isfinite(f_meas).all()):
             status = "non-finite measurement"
-        elif not any(a <= t < b for a, b in self.solver_failure_windows):
+        elif not (self.solver_failure_windows
+                  and any(a <= t < b for a, b in self.solver_failure_windows)):
             try:
                 sol = self.solver.solve(x0, p, X_guess, W_guess, cold=not warm)
                 status = sol.status
-                ok = (sol.ok and bool(np.all(np.isfinite(sol.W)))
-                      and bool(np.all(np.isfinite(sol.X))))
+                ok = (sol.ok and bool(np.isfinite(sol.W).all())
+                      and bool(np.isfinite(sol.X).all()))
                 if ok:
                     # The plan for t_{k+1} starts at the predicted x_1; the last input repeats.
                     X_next, W_next = self.solver.shift(sol.X, sol.W, p)
@@ -240,7 +255,7 @@ class NmpcController(ControllerBase):
         reference = np.zeros(4)
         if ok:
             W = sol.W
-            u = np.clip(W[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
+            u = np.minimum(np.maximum(W[0, :2], ocp.w_lower[:2]), ocp.w_upper[:2])  # np.clip
             timing_input = float(W[0, 2])
             plan_left = ocp.N - 1
             reference[: ocp.nx - 4] = x0[4:]
