@@ -271,6 +271,7 @@ class Sine(Path):
         self.end = np.asarray(end, dtype=float)
         self.amplitude = float(amplitude)
         self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
+        self._slope_1, self._slope_2 = float(self._slope[0]), float(self._slope[1])
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -284,6 +285,26 @@ class Sine(Path):
     def second(self, theta):
         th = np.asarray(theta, dtype=float)
         return _stack(-self.amplitude * np.sin(th), 0.0 * th)
+
+    def _unit_tangent(self, theta: float) -> tuple[float, float]:
+        """t = p' / |p'| (4.5) of one theta in scalar math."""
+        d1 = self._slope_1 + self.amplitude * math.cos(theta)
+        d2 = self._slope_2
+        norm = math.sqrt(d1 * d1 + d2 * d2)
+        return d1 / norm, d2 / norm
+
+    def tangent(self, theta):
+        """Unit tangent (4.5); one theta (the block's per-sample calls) in scalar math."""
+        if not isinstance(theta, float):
+            return super().tangent(theta)
+        return np.array(self._unit_tangent(theta))
+
+    def normal(self, theta):
+        """Unit normal (4.6): R(pi/2) t = (-t2, t1)."""
+        if not isinstance(theta, float):
+            return super().normal(theta)
+        t1, t2 = self._unit_tangent(theta)
+        return np.array((-t2, t1))
 
 
 class Line(Path):

@@ -157,3 +157,17 @@ def test_circle_closed_forms_equal_the_general_formulas(scalar):
                 np.testing.assert_allclose(got, general, rtol=0, atol=tol)
             for got, general in zip(circle.frenet(th), Path.frenet(circle, th), strict=True):
                 np.testing.assert_allclose(got, general, rtol=0, atol=tol)
+
+
+def test_sine_scalar_frame_equals_the_general_formulas():
+    """Sine's scalar tangent and normal (math) against Path's numpy formulas (4.5, 4.6)."""
+    from mpfc_drake.paths import Path
+
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        sine = Sine(rng.uniform(0, 1, 2), rng.uniform(0, 1, 2), rng.uniform(-0.1, 0.1))
+        for th in rng.uniform(-7, 1, 12):
+            for name in ("tangent", "normal"):
+                got, general = getattr(sine, name)(th), getattr(Path, name)(sine, th)
+                assert got.shape == general.shape == (2,)
+                np.testing.assert_allclose(got, general, rtol=0, atol=1e-15)
