@@ -303,3 +303,31 @@ def test_horizon_limit_allows_the_long_horizons_the_riccati_path_affords():
     assert scenario.controller.horizon_steps == 80
     with pytest.raises(ConfigError, match="controller.horizon_steps"):
         load_scenario("circle_pf", [f"controller.horizon_steps={MAX_HORIZON_STEPS + 1}"])
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("circle_pf", []), ("circle_force", []), ("sine_force", []),
+    ("circle_force", ["controller.kind=predictive_impedance", "controller.force_weight=2000"])])
+def test_compiled_node_residuals_equal_the_numpy_ones(name, overrides):
+    """The cost's node residuals of the horizon in one C call (ocp/cost.py) equal its numpy
+    formulas bit for bit at random nodes, outputs and parameters (K = N)."""
+    from mpfc_drake.ocp.problem import PathFollowingOcp
+
+    s = load_scenario(name, overrides)
+    if overrides:
+        s.admittance.kind = "none"  # as make_predictive_impedance builds it
+    ocp = PathFollowingOcp.from_scenario(s)
+    cost = ocp.cost
+    if cost._compiled is None:
+        pytest.skip("no C compiler: the numpy residuals only")
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        Xk = rng.uniform(-1.0, 1.0, (ocp.N, ocp.nx))
+        Xk[:, 4] = rng.uniform(-7.0, 1.0, ocp.N)
+        y, Jy = rng.uniform(0.2, 0.8, (ocp.N, 2)), rng.uniform(-1.0, 1.0, (ocp.N, 2, 2))
+        p = rng.uniform(-5.0, 5.0, ocp.n_param)
+        r, Jr = cost.node_residuals(Xk, y, Jy, p)
+        r_np, Jr_np = cost._node_residuals_numpy(Xk, y, Jy, p)
+        assert r.shape == r_np.shape and Jr.shape == Jr_np.shape
+        np.testing.assert_array_equal(r, r_np)
+        np.testing.assert_array_equal(Jr, Jr_np)

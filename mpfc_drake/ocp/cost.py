@@ -9,10 +9,83 @@ an argument of every evaluation (ocp/model.py for their layout).
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.ocp.codegen import load_c_library
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_TAU, OcpModel
+
+# The rows (e1, e2, theta - theta_f) of r_x and dr_x/dx at K nodes from the path terms
+# T = (p, dp/dtheta, d, dd/dtheta) (4, K, 2): the numpy formulas of node_residuals, the same
+# operations in the same order (row-major arrays; Jr's other rows are zeroed).
+_SOURCE = r"""
+#include <string.h>
+void mpfc_node_residuals(int K, int nx, int nres, int adm, const double *X, const double *y,
+                         const double *Jy, const double *T, const double *sw,
+                         double theta_f, double *r, double *Jr)
+{
+    memset(Jr, 0, sizeof(double) * K * nres * nx);
+    for (int k = 0; k < K; ++k) {
+        const double *x = X + k * nx;
+        const double g = adm ? x[6] : 0.0;
+        double *rk = r + k * nres, *Jk = Jr + k * nres * nx;
+        for (int i = 0; i < 2; ++i) {
+            const double p = T[k * 2 + i], dp = T[2 * K + k * 2 + i];
+            double target = p, de;
+            if (adm) {
+                const double d = T[4 * K + k * 2 + i], dd = T[6 * K + k * 2 + i];
+                target = p + d * g;                     /* (4.39) */
+                de = -(dp + dd * g);
+                Jk[i * nx + 6] = -sw[i] * d;
+            } else {
+                de = -dp;
+            }
+            rk[i] = sw[i] * (y[k * 2 + i] - target);    /* (4.41e) */
+            Jk[i * nx + 0] = sw[i] * Jy[k * 4 + i * 2 + 0];
+            Jk[i * nx + 1] = sw[i] * Jy[k * 4 + i * 2 + 1];
+            Jk[i * nx + 4] = sw[i] * de;
+        }
+        rk[2] = sw[2] * (x[4] - theta_f);               /* (5.4) */
+        Jk[2 * nx + 4] = sw[2];
+    }
+}
+"""
+
+
+class _CompiledNodeResiduals:
+    """node_residuals' rows 0..2 for the horizon's K nodes in one C call on fixed buffers
+    (ocp/codegen.py's load_c_library); ``ok`` False without a C compiler."""
+
+    def __init__(self, K: int, nx: int, nres: int, admittance: bool, sqrt_w: np.ndarray,
+                 theta_final: float):
+        lib = load_c_library("mpfc_node_residuals", _SOURCE)
+        self.ok = lib is not None
+        if not self.ok:
+            return
+        self.K = K
+        self.X, self.y, self.Jy = np.zeros((K, nx)), np.zeros((K, 2)), np.zeros((K, 2, 2))
+        self.T = np.zeros((4, K, 2))
+        self.r, self.Jr = np.zeros((K, nres)), np.zeros((K, nres, nx))
+        self._sw = np.array(sqrt_w, dtype=float)
+        ptr = [ctypes.c_void_p(a.ctypes.data)
+               for a in (self.X, self.y, self.Jy, self.T, self._sw)]
+        out = [ctypes.c_void_p(a.ctypes.data) for a in (self.r, self.Jr)]
+        self._call = (lib.mpfc_node_residuals,
+                      (ctypes.c_int(K), ctypes.c_int(nx), ctypes.c_int(nres),
+                       ctypes.c_int(int(admittance)), *ptr, ctypes.c_double(theta_final),
+                       *out))
+
+    def __call__(self, Xk, y, Jy, terms):
+        """r, Jr (new arrays) from the nodes, h(q), dh/dq and the path terms."""
+        self.X[...], self.y[...], self.Jy[...] = Xk, y, Jy
+        T = self.T
+        for i, term in enumerate(terms):
+            T[i] = term
+        f, args = self._call
+        f(*args)
+        return self.r.copy(), self.Jr.copy()
 
 
 class OcpCost:
@@ -49,11 +122,29 @@ class OcpCost:
             self.residual_parameter_jacobian[3, P_FORCE] = -self._sqrt_wf  # d r_f / d f
             self.residual_parameter_jacobian[3, P_DEPTH] = (
                 self._sqrt_wf * settings.assumed_stiffness)  # d r_f / d delta_0
+        compiled = _CompiledNodeResiduals(settings.horizon_steps, model.nx, self.n_res_state,
+                                          self.with_admittance, self._sqrt_w,
+                                          settings.theta_final)
+        self._compiled = compiled if compiled.ok else None
 
     # -- state residuals --------------------------------------------------------------------
     def node_residuals(self, Xk: np.ndarray, y: np.ndarray, Jy: np.ndarray, p: np.ndarray):
         """r_x (K, n_res_state) and dr_x/dx (K, n_res_state, nx) at the nodes Xk (K, nx),
-        from the outputs y = h(q) (K, 2) and dh/dq (K, 2, 2) given."""
+        from the outputs y = h(q) (K, 2) and dh/dq (K, 2, 2) given. The horizon's N nodes
+        (the RTI's linearization) in one compiled call, when a C compiler is there."""
+        compiled = self._compiled
+        if compiled is not None and len(Xk) == compiled.K:
+            theta = Xk[:, 4]
+            terms = (self.direction.path_terms(theta) if self.with_admittance
+                     else (self.path.position(theta), self.path.first(theta)))
+            r, Jr = compiled(Xk, y, Jy, terms)
+            if self.force_residual:
+                self._force_rows(theta, y, Jy, r, Jr, p)
+            return r, Jr
+        return self._node_residuals_numpy(Xk, y, Jy, p)
+
+    def _node_residuals_numpy(self, Xk, y, Jy, p):
+        """node_residuals in numpy (any K; the compiled call's reference)."""
         theta = Xk[:, 4]
         sw = self._sqrt_w
         sw2 = sw[0:2]
