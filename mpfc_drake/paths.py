@@ -160,6 +160,18 @@ def _stack(x, y):
     return out
 
 
+def _sin_cos(theta):
+    th = np.asarray(theta, dtype=float)
+    return np.sin(th), np.cos(th)
+
+
+def _pair(x, y) -> np.ndarray:
+    """(..., 2) from two arrays of the same shape (the closed forms' array path)."""
+    out = np.empty(np.shape(x) + (2,))
+    out[..., 0], out[..., 1] = x, y
+    return out
+
+
 class Circle(Path):
     """y1 = y1c + r sin(theta), y2 = y2c + r cos(theta) (5.5b)."""
 
@@ -167,18 +179,62 @@ class Circle(Path):
         super().__init__(theta_min, theta_max)
         self.center = np.asarray(center, dtype=float)
         self.radius = float(radius)
+        self._center = (float(self.center[0]), float(self.center[1]))
 
     def position(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.center + self.radius * _stack(np.sin(th), np.cos(th))
+        (c1, c2), r = self._center, self.radius
+        if isinstance(theta, float):  # the block's per-sample calls: scalar arithmetic
+            return np.array((c1 + r * math.sin(theta), c2 + r * math.cos(theta)))
+        return self.center + r * _pair(*_sin_cos(theta))
 
     def first(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.radius * _stack(np.cos(th), -np.sin(th))
+        r = self.radius
+        if isinstance(theta, float):
+            return np.array((r * math.cos(theta), -r * math.sin(theta)))
+        s, c = _sin_cos(theta)
+        return r * _pair(c, -s)
 
     def second(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.radius * _stack(-np.sin(th), -np.cos(th))
+        r = self.radius
+        if isinstance(theta, float):
+            return np.array((-r * math.sin(theta), -r * math.cos(theta)))
+        s, c = _sin_cos(theta)
+        return -r * _pair(s, c)
+
+    # Closed forms of the Frenet frame: |p'| = r, so t = (cos, -sin) (4.5) and
+    # n = R(pi/2) t = (sin, cos) (4.6), dt/dtheta = -n, dn/dtheta = t.
+    def tangent(self, theta):
+        """Unit tangent (4.5): (cos theta, -sin theta)."""
+        if isinstance(theta, float):
+            return np.array((math.cos(theta), -math.sin(theta)))
+        s, c = _sin_cos(theta)
+        return _pair(c, -s)
+
+    def normal(self, theta):
+        """Unit normal (4.6): (sin theta, cos theta), outward from the center."""
+        if isinstance(theta, float):
+            return np.array((math.sin(theta), math.cos(theta)))
+        return _pair(*_sin_cos(theta))
+
+    def tangent_derivative(self, theta):
+        """d t / d theta = -n."""
+        return -self.normal(theta)
+
+    def normal_derivative(self, theta):
+        """d n / d theta = t."""
+        return self.tangent(theta)
+
+    def frenet(self, theta):
+        """(p, dp/dtheta, n, dn/dtheta) = (center + r n, r t, n, t) from one sin and one cos
+        of all the horizon's nodes (4.5, 4.6)."""
+        s, c = _sin_cos(theta)
+        out = np.empty((4,) + s.shape + (2,))  # p, p', n, t in one buffer: fewer numpy calls
+        out[2, ..., 0], out[2, ..., 1] = s, c  # n
+        out[3, ..., 0] = c
+        np.negative(s, out=out[3, ..., 1])  # t
+        np.multiply(out[2:4], self.radius, out=out[0:2])  # r n, r t
+        out[0] += self.center  # p = center + r n
+        return out[0], out[1], out[2], out[3]
 
     def nearest(self, y, theta_guess=None, samples=400) -> float:
         """Closed form of (2.28): the angle of y about the center, in the parameter range."""
@@ -215,6 +271,7 @@ class Sine(Path):
         self.end = np.asarray(end, dtype=float)
         self.amplitude = float(amplitude)
         self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
+        self._slope_1, self._slope_2 = float(self._slope[0]), float(self._slope[1])
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -228,6 +285,26 @@ class Sine(Path):
     def second(self, theta):
         th = np.asarray(theta, dtype=float)
         return _stack(-self.amplitude * np.sin(th), 0.0 * th)
+
+    def _unit_tangent(self, theta: float) -> tuple[float, float]:
+        """t = p' / |p'| (4.5) of one theta in scalar math."""
+        d1 = self._slope_1 + self.amplitude * math.cos(theta)
+        d2 = self._slope_2
+        norm = math.sqrt(d1 * d1 + d2 * d2)
+        return d1 / norm, d2 / norm
+
+    def tangent(self, theta):
+        """Unit tangent (4.5); one theta (the block's per-sample calls) in scalar math."""
+        if not isinstance(theta, float):
+            return super().tangent(theta)
+        return np.array(self._unit_tangent(theta))
+
+    def normal(self, theta):
+        """Unit normal (4.6): R(pi/2) t = (-t2, t1)."""
+        if not isinstance(theta, float):
+            return super().normal(theta)
+        t1, t2 = self._unit_tangent(theta)
+        return np.array((-t2, t1))
 
 
 class Line(Path):
