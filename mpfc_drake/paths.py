@@ -308,7 +308,7 @@ class Sine(Path):
 
 
 class Line(Path):
-    """A straight segment from start to end."""
+    """A straight segment from start to end (in the plane, or in space: the points' size)."""
 
     def __init__(self, start, end, theta_min=-2 * math.pi, theta_max=0.0):
         super().__init__(theta_min, theta_max)
@@ -322,11 +322,11 @@ class Line(Path):
 
     def first(self, theta):
         th = np.asarray(theta, dtype=float)
-        return np.broadcast_to(self._slope, th.shape + (2,)).copy()
+        return np.broadcast_to(self._slope, th.shape + self._slope.shape).copy()
 
     def second(self, theta):
         th = np.asarray(theta, dtype=float)
-        return np.zeros(th.shape + (2,))
+        return np.zeros(th.shape + self._slope.shape)
 
 
 class Spline(Path):

@@ -26,7 +26,7 @@ import numpy as np
 
 from mpfc_drake.config import ConfigError
 from mpfc_drake.lwr7.surfaces import Ball, Table
-from mpfc_drake.paths import Path
+from mpfc_drake.paths import Line, Path
 
 AXES = ("tangent", "normal", "binormal")
 
@@ -199,34 +199,20 @@ class LatitudeCircle(Path3D):
         return self.first(theta) / self.ball.radius
 
 
-class TableLine(Path3D):
+class TableLine(Path3D, Line):
     """The segment from ``start`` to ``end`` [m] on a :class:`~.surfaces.Table`, theta mapped
-    linearly onto it; n = m x t (in the table's plane), b = m (the table normal)."""
+    linearly onto it (p, p', p'' of the planar Line, in space); n = m x t (in the table's
+    plane), b = m (the table normal)."""
 
     def __init__(self, table: Table, start, end, theta_min=-2 * math.pi, theta_max=0.0):
-        super().__init__(theta_min, theta_max)
+        Line.__init__(self, start, end, theta_min, theta_max)
         self.table = table
-        self.start = np.asarray(start, dtype=float)
-        self.end = np.asarray(end, dtype=float)
         for name, p in (("start", self.start), ("end", self.end)):
             if abs(table.penetration(p)) > 1e-9:
                 raise ConfigError(f"path.{name}: must lie on the table, is "
                                   f"{-table.penetration(p):.4g} m off its surface")
         if np.linalg.norm(self.end - self.start) == 0.0:
             raise ConfigError("path: start and end must differ")
-        self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
-
-    def position(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return self.start + self._slope * (th - self.theta_min)[..., None]
-
-    def first(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return np.broadcast_to(self._slope, th.shape + (3,)).copy()
-
-    def second(self, theta):
-        th = np.asarray(theta, dtype=float)
-        return np.zeros(th.shape + (3,))
 
     def normal(self, theta):
         return np.cross(self.table.outward_normal(), self.tangent(theta))

@@ -17,9 +17,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.lwr7.environment import SurfaceContact
-from mpfc_drake.lwr7.fri import FriGravityCompensation
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.systems.fri import FriGravityCompensationDiagram
 
 #: The station's exported output ports: name -> (inner block, its port).
 LWR7_OUTPUTS = {
@@ -73,7 +73,7 @@ class Lwr7Station(Diagram):
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)
 
-        fri = builder.AddNamedSystem("fri", FriGravityCompensation(robot))
+        fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
