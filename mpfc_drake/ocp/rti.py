@@ -15,7 +15,9 @@ node (then cold): its answer is *the* optimum of the convex QP, as qpOASES's hot
 finds it. If DAQP fails, Drake's Clarabel (or OSQP) solves the QP, held in one
 MathematicalProgram whose coefficients are updated in place. Which way each sample took
 is counted in ``stats`` and logged as the ``qp_path`` diagnostic (unconstrained: the
-optimum has no active bound; warm_active_set: DAQP with active bounds; library).
+optimum has no active bound; warm_active_set: DAQP with active bounds; library: Clarabel,
+or beyond DAQP_MAX_HORIZON the Riccati active set failed and the QP, condensed, was solved
+from cold by DAQP, else Clarabel).
 """
 
 from __future__ import annotations
@@ -187,7 +189,8 @@ class RtiSolver(Solver):
         return X_new, W_new, True, cost
 
     def _feedback_dense_fallback(self, x0: np.ndarray, p: np.ndarray):
-        """The sparse QP condensed (numpy) and solved by the library solver."""
+        """The sparse QP condensed (numpy) and solved from cold: by DAQP, else by the
+        library solver (Drake's Clarabel on the dense G took ~260 ms at N = 80, DAQP a few)."""
         prep = self._prep
         X, W = prep["X"], prep["W"]
         dense = self.condenser.prepare(prep["A"], prep["B"], prep["c"], prep["Jr"], prep["r"],
@@ -197,7 +200,14 @@ class RtiSolver(Solver):
         Xs, Wf = X[1:].ravel(), W.ravel()
         b, affine, lo, hi = self.condenser.feedback(dense, dx0, dp, Xs, Wf, self._x_lo,
                                                     self._x_hi, self._w_lo, self._w_hi)
-        dw = self._solve_library(dense, b, lo, hi)
+        qp = self.qp
+        qp.set_matrices(dense["H"], dense["G"])
+        qp.forget()
+        dw, _ = qp.solve(b, lo, hi, np.zeros(qp.m, dtype=np.int32))
+        if dw is not None:
+            self._count("library")
+        else:
+            dw = self._solve_library(dense, b, lo, hi)
         if dw is None:
             return X, W, False, np.nan
         X_new, W_new, cost = self.condenser.finish(dense, dw, dx0, dp, p, affine, x0, Xs, Wf)
