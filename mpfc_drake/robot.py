@@ -176,3 +176,47 @@ class RobotModel:
         Minv = self.data.Minv.copy()  # Pinocchio fills the upper triangle
         Minv[self._lower] = Minv.T[self._lower]
         return self.data.ddq.copy(), self.data.ddq_dq.copy(), self.data.ddq_dv.copy(), Minv
+
+
+class PlanarToolKinematics:
+    """y = h(q) (5.2b) and J = dy/dq of the two-joint planar arm in closed form:
+    y = R(s2 q2) (a + R(s4 q4) b), with a (joint 2 to joint 4) and b (joint 4 to the tool
+    point) [m] at q = 0 and s2, s4 = +-1 the joints' senses in the path plane, all read from
+    the RobotModel (Pinocchio, the URDF) and checked against it to 1e-12 m at sample q. The
+    one identification of this geometry: the environment evaluates it in scalar arithmetic,
+    the OCP's closed form (ocp/arm_model.py) builds its CasADi expressions from a, b, s2, s4.
+    """
+
+    def __init__(self, robot: RobotModel):
+        y00 = robot.tool_position(np.zeros(2))
+        y0pi = robot.tool_position(np.array([0.0, math.pi]))
+        self.a = 0.5 * (y00 + y0pi)  # joint 4's position at q = 0
+        self.b = 0.5 * (y00 - y0pi)  # tool point relative to joint 4 at q = 0
+        # At q = 0, dy/dq_i = s_i R(pi/2) (y - joint i).
+        J = robot.tool_jacobian(np.zeros(2))
+        rot90 = np.array([[0.0, -1.0], [1.0, 0.0]])
+        self.s2 = float(np.sign((rot90 @ y00) @ J[:, 0]))
+        self.s4 = float(np.sign((rot90 @ self.b) @ J[:, 1]))
+        self._ab = (float(self.a[0]), float(self.a[1]), float(self.b[0]), float(self.b[1]))
+        for q in np.random.default_rng(0).uniform(-2.0, 2.0, (4, 2)):
+            y, Jq = self.position_jacobian(q)
+            if (np.abs(y - robot.tool_position(q)).max() > 1e-12
+                    or np.abs(Jq - robot.tool_jacobian(q)).max() > 1e-12):
+                raise ValueError("robot: the tool kinematics is not that of a planar two-joint "
+                                 "arm (PlanarToolKinematics)")
+
+    def position_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(y [m], J [m/rad]) at q [rad]."""
+        y1, y2, j11, j12, j21, j22 = self.scalar(float(q[0]), float(q[1]))
+        return np.array([y1, y2]), np.array([[j11, j12], [j21, j22]])
+
+    def scalar(self, q1: float, q2: float) -> tuple[float, ...]:
+        """(y1, y2, J11, J12, J21, J22); d(R(phi) w)/dphi = R(pi/2) R(phi) w."""
+        s1, s2 = self.s2, self.s4
+        a1, a2, b1, b2 = self._ab
+        phi1, phi2 = s1 * q1, s1 * q1 + s2 * q2
+        c1, n1 = math.cos(phi1), math.sin(phi1)
+        c2, n2 = math.cos(phi2), math.sin(phi2)
+        w1, w2 = c1 * a1 - n1 * a2, n1 * a1 + c1 * a2  # R(s2 q2) a
+        u1, u2 = c2 * b1 - n2 * b2, n2 * b1 + c2 * b2  # R(s2 q2 + s4 q4) b
+        return w1 + u1, w2 + u2, -s1 * (w2 + u2), -s2 * u2, s1 * (w1 + u1), s2 * u1

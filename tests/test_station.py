@@ -118,8 +118,7 @@ def test_scenario_is_not_mutated_and_bad_controller_wiring_is_refused(scenario):
 # -- the station's speed (issue 14): compiled or closed-form pieces, the same physics ---------
 
 def test_closed_form_tool_kinematics_is_pinocchio():
-    from mpfc_drake.robot import RobotModel
-    from mpfc_drake.systems.environment import PlanarToolKinematics
+    from mpfc_drake.robot import PlanarToolKinematics, RobotModel
 
     rng = np.random.default_rng(3)
     for tool_length in (0.0, 0.06, 0.2):

@@ -23,7 +23,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from mpfc_drake.robot import JointFriction, RobotModel
+from mpfc_drake.robot import JointFriction, PlanarToolKinematics, RobotModel
 
 
 def _rot(angle):
@@ -42,14 +42,8 @@ class PlanarArmModel:
         self.M0 = 0.5 * (M_0 + M_pi)
         self.Mc = 0.5 * (M_0 - M_pi)
         self.Ms = M_half - self.M0
-        y00 = robot.tool_position(np.zeros(2))
-        y0pi = robot.tool_position(np.array([0.0, math.pi]))
-        self.a = 0.5 * (y00 + y0pi)  # joint 4's position at q = 0
-        self.b = 0.5 * (y00 - y0pi)  # tool point relative to joint 4 at q = 0
-        J = robot.tool_jacobian(np.zeros(2))
-        rot90 = np.array([[0.0, -1.0], [1.0, 0.0]])
-        self.s2 = float(np.sign((rot90 @ y00) @ J[:, 0]))
-        self.s4 = float(np.sign((rot90 @ self.b) @ J[:, 1]))
+        geometry = PlanarToolKinematics(robot)  # y = R(s2 q2) (a + R(s4 q4) b) (5.2b)
+        self.a, self.b, self.s2, self.s4 = geometry.a, geometry.b, geometry.s2, geometry.s4
         self.friction = friction if friction is not None and not friction.is_zero else None
         self._check(robot, check_tolerance)
 

@@ -23,47 +23,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from mpfc_drake.config import EnvironmentConfig
 from mpfc_drake.paths import Circle, Path
-from mpfc_drake.robot import RobotModel
-
-
-class PlanarToolKinematics:
-    """y = h(q) (5.2b) and J = dy/dq of the two-joint planar arm in closed form:
-    y = R(s1 q1) a + R(s1 q1 + s2 q2) b, with a (joint 2 to joint 4) and b (joint 4 to the
-    tool point) [m] at q = 0 and s1, s2 = +-1 the joints' senses in the path plane, all read
-    from the RobotModel (Pinocchio, the URDF) and checked against it to 1e-12 m at sample q."""
-
-    def __init__(self, robot: RobotModel):
-        tip0 = robot.tool_position(np.zeros(2))
-        # Joint 4 turns the tool point about its axis: the midpoint of q2 = 0 and q2 = pi.
-        a = 0.5 * (tip0 + robot.tool_position(np.array([0.0, math.pi])))
-        self._a, self._b = (float(a[0]), float(a[1])), (float(tip0[0] - a[0]),
-                                                        float(tip0[1] - a[1]))
-        J0 = robot.tool_jacobian(np.zeros(2))
-        # At q = 0, dy/dq_i = s_i R(pi/2) (y - joint i): the sign of the first component.
-        self._s1 = -1.0 if J0[0, 0] * -tip0[1] < 0.0 else 1.0
-        self._s2 = -1.0 if J0[0, 1] * -self._b[1] < 0.0 else 1.0
-        for q in np.random.default_rng(0).uniform(-2.0, 2.0, (4, 2)):
-            y, J = self.position_jacobian(q)
-            if (np.abs(y - robot.tool_position(q)).max() > 1e-12
-                    or np.abs(J - robot.tool_jacobian(q)).max() > 1e-12):
-                raise ValueError("robot: the tool kinematics is not that of a planar two-joint "
-                                 "arm (PlanarToolKinematics)")
-
-    def position_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """(y [m], J [m/rad]) at q [rad]."""
-        y1, y2, j11, j12, j21, j22 = self.scalar(float(q[0]), float(q[1]))
-        return np.array([y1, y2]), np.array([[j11, j12], [j21, j22]])
-
-    def scalar(self, q1: float, q2: float) -> tuple[float, ...]:
-        """(y1, y2, J11, J12, J21, J22); d(R(phi) w)/dphi = R(pi/2) R(phi) w."""
-        s1, s2 = self._s1, self._s2
-        (a1, a2), (b1, b2) = self._a, self._b
-        phi1, phi2 = s1 * q1, s1 * q1 + s2 * q2
-        c1, n1 = math.cos(phi1), math.sin(phi1)
-        c2, n2 = math.cos(phi2), math.sin(phi2)
-        w1, w2 = c1 * a1 - n1 * a2, n1 * a1 + c1 * a2  # R(s1 q1) a
-        u1, u2 = c2 * b1 - n2 * b2, n2 * b1 + c2 * b2  # R(s1 q1 + s2 q2) b
-        return w1 + u1, w2 + u2, -s1 * (w2 + u2), -s2 * u2, s1 * (w1 + u1), s2 * u1
+from mpfc_drake.robot import PlanarToolKinematics, RobotModel
 
 
 class ContactLaw:
