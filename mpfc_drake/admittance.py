@@ -40,21 +40,45 @@ def nominal_steady_force(desired_N: float, k_env: float, k_assumed: float, k_d: 
     return desired_N * k_env * (k_assumed + k_d) / (k_assumed * (k_d + k_env))
 
 
+#: ForceDirection kinds: an axis of the path's frame (4.5, 4.6, 4.21), or a fixed axis.
+DIRECTION_KINDS = ("normal", "tangential", "binormal", "axis")
+
+
 class ForceDirection:
-    """The direction d(theta) along which force is controlled and the path is shifted."""
+    """The unit direction d(theta) along which force is controlled and the path is shifted.
+
+    One mechanism for the planar paths (paths.py, m = 2) and the 3-D ones (lwr7/paths.py's
+    Path3D, m = 3): ``normal`` n(theta) (4.6; on a Path3D its frame's normal, e.g. a
+    ball's outward normal), ``tangential`` t(theta) (4.5), ``binormal`` b = t x n (4.21;
+    3-D paths only: in the plane b is out of it), or ``axis``, the fixed unit vector
+    ``axis`` (m,) (e.g. a table's normal). d and dd/dtheta have the path's dimension m.
+    """
 
     def __init__(self, path: Path, kind: str = "normal", axis=(1.0, 0.0)):
+        if kind not in DIRECTION_KINDS:
+            raise ValueError(f"admittance.direction: must be one of "
+                             f"{', '.join(DIRECTION_KINDS)}, got {kind!r}")
+        if kind == "binormal" and not hasattr(path, "binormal_derivative"):
+            raise ValueError("admittance.direction: binormal needs a 3-D path (its binormal "
+                             "is out of the plane of a planar one)")
         self.path = path
         self.kind = kind
         a = np.asarray(axis, dtype=float)
         self.axis = a / np.linalg.norm(a)
+        if kind == "axis":
+            m = len(np.atleast_1d(path.position(path.theta_min)))
+            if self.axis.shape != (m,):
+                raise ValueError(f"admittance.axis: needs {m} components (the path's "
+                                 f"dimension), got {list(axis)}")
 
     def __call__(self, theta):
         if self.kind == "normal":
             return self.path.normal(theta)  # (4.6)
         if self.kind == "tangential":
             return self.path.tangent(theta)  # (4.5)
-        return np.broadcast_to(self.axis, np.shape(theta) + (2,)).copy()
+        if self.kind == "binormal":
+            return self.path.binormal(theta)  # (4.21)
+        return np.broadcast_to(self.axis, np.shape(theta) + self.axis.shape).copy()
 
     def derivative(self, theta):
         """d d / d theta."""
@@ -62,7 +86,9 @@ class ForceDirection:
             return self.path.normal_derivative(theta)
         if self.kind == "tangential":
             return self.path.tangent_derivative(theta)
-        return np.zeros(np.shape(theta) + (2,))
+        if self.kind == "binormal":
+            return self.path.binormal_derivative(theta)
+        return np.zeros(np.shape(theta) + self.axis.shape)
 
     def path_terms(self, theta):
         """(p, dp/dtheta, d, dd/dtheta) at once, for the cost's residuals and Jacobians."""

@@ -219,6 +219,15 @@ def check_controller(c: ControllerConfig) -> None:
     for key in ("weights_w", "weights_r", "q_bound", "v_bound", "u_bound"):
         for i, x in enumerate(getattr(c, key)):
             _positive(f"controller.{key}[{i}]", x)
+    n_joints = len(c.q_bound)
+    for key in ("weights_joint_velocity", "weights_posture"):  # redundancy (ocp/cost.py)
+        value = getattr(c, key)
+        require(len(value) in (0, n_joints) and all(x >= 0.0 for x in value),
+                f"controller.{key}", f"must be empty or {n_joints} weights >= 0 (one a joint)",
+                value)
+    require(len(c.posture) == (n_joints if c.weights_posture else len(c.posture)),
+            "controller.posture", f"must have {n_joints} joint positions [rad] with "
+            "controller.weights_posture", c.posture)
     for key in ("theta_dot_bounds", "theta_ddot_bounds"):
         lo, hi = getattr(c, key)
         # the run starts at rest (theta' = 0) and must be able to stay there

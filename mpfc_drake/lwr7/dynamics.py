@@ -61,6 +61,7 @@ class ArmDynamics:
     def __init__(self, model: pin.Model, tool_frame: int,
                  friction: JointFriction | None = None):
         self.n = model.nv
+        self.m = 3  # y = h(q), the tool point in the base frame
         if model.nq != model.nv:
             raise ValueError("dynamics: every joint must be a one-axis revolute joint")
         self.parents = [int(model.parents[i]) - 1 for i in range(1, model.njoints)]

@@ -32,7 +32,11 @@ def _rot(angle):
 
 
 class PlanarArmModel:
-    """M(q4), c(q, q'), tau_F(q') and y = h(q) of the controller's model (no gravity)."""
+    """M(q4), c(q, q'), tau_F(q') and y = h(q) of the controller's model (no gravity):
+    the arm model of ocp/model.py's protocol with n = 2 joints, m = 2 outputs."""
+
+    n = 2  # joints 2 and 4
+    m = 2  # y in path-plane coordinates
 
     def __init__(self, robot: RobotModel, friction: JointFriction | None = None,
                  check_tolerance: float = 1e-9):

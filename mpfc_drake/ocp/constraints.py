@@ -9,28 +9,33 @@ import numpy as np
 
 
 class OcpConstraints:
-    """x_lower <= x_k <= x_upper (k = 1..N), w_lower <= w_k <= w_upper (k = 0..N-1); units
-    of x: rad, rad/s, -, 1/s [, m, m/s], of w: N m, 1/s^2."""
+    """x_lower <= x_k <= x_upper (k = 1..N), w_lower <= w_k <= w_upper (k = 0..N-1), one bound
+    a joint (tuples of length n); units of x: rad, rad/s, -, 1/s [, m, m/s], of w: N m,
+    1/s^2."""
 
-    def __init__(self, settings, with_admittance: bool):
+    def __init__(self, settings, with_admittance: bool, n: int | None = None):
         s = settings
         inf = np.inf
-        lo = [-s.q_bound[0], -s.q_bound[1], -s.v_bound[0], -s.v_bound[1],
-              s.theta_bounds[0], s.theta_dot_bounds[0]]
-        hi = [s.q_bound[0], s.q_bound[1], s.v_bound[0], s.v_bound[1],
-              s.theta_bounds[1], s.theta_dot_bounds[1]]
+        q_b, v_b, u_b = (np.asarray(b, dtype=float) for b in (s.q_bound, s.v_bound,
+                                                               s.u_bound))
+        n = len(q_b) if n is None else n
+        for key, b in (("q_bound", q_b), ("v_bound", v_b), ("u_bound", u_b)):
+            if b.shape != (n,):
+                raise ValueError(f"{key}: needs {n} bounds (one a joint), got {b.tolist()}")
+        virtual_lo = [s.theta_bounds[0], s.theta_dot_bounds[0]]
+        virtual_hi = [s.theta_bounds[1], s.theta_dot_bounds[1]]
         if with_admittance:
             # gamma's bounds (4.41f) are kept by the admittance step's anti-windup
             # (ocp/admittance_step.py): gamma does not depend on w, so as QP rows they could
             # only make the QP infeasible (issue 18: a soft wall or lost contact drove every
             # QP after the first failure infeasible).
-            lo += [-inf, -inf]
-            hi += [inf, inf]
-        self.x_lower, self.x_upper = np.array(lo), np.array(hi)
-        self.w_lower = np.array([-s.u_bound[0], -s.u_bound[1], s.theta_ddot_bounds[0]])
-        self.w_upper = np.array([s.u_bound[0], s.u_bound[1], s.theta_ddot_bounds[1]])
+            virtual_lo += [-inf, -inf]
+            virtual_hi += [inf, inf]
+        self.x_lower = np.concatenate([-q_b, -v_b, virtual_lo])
+        self.x_upper = np.concatenate([q_b, v_b, virtual_hi])
+        self.w_lower = np.concatenate([-u_b, [s.theta_ddot_bounds[0]]])
+        self.w_upper = np.concatenate([u_b, [s.theta_ddot_bounds[1]]])
         self.gamma_bounds = tuple(s.gamma_bounds)
-
     def clip_input(self, w: np.ndarray) -> np.ndarray:
         return np.clip(w, self.w_lower, self.w_upper)
 

@@ -2,79 +2,102 @@
 solvers share it: J = period * (sum_{k=1}^{N} ||r_x(x_k, p)||^2 + sum_{k=0}^{N-1} ||r_w(w_k, p)||^2)
 (4.41a).
 
-r_x = (sqrt(w1) e1, sqrt(w2) e2, sqrt(w3) (theta - theta_f) [, sqrt(w_f) (F_d - f^)]) with
-e = h(q) - p~(theta, gamma) (4.41e), and r_w = sqrt(R) (w - w_ref(p)). The parameters p are
-an argument of every evaluation (ocp/model.py for their layout).
+r_x = (sqrt(w_1..m) e, sqrt(w_{m+1}) (theta - theta_f) [, sqrt(w_f) (F_d - f^)]
+[, sqrt(w_v) q'] [, sqrt(w_p) (q - q_posture)]) with e = h(q) - p~(theta, gamma) (m,) (4.41e)
+(the planar thesis: m = 2, (e1, e2)), and r_w = sqrt(R) (w - w_ref(p)). The parameters p are
+an argument of every evaluation (ocp/model.py and ocp/layout.py for their layout).
 """
 
 from __future__ import annotations
 
 import ctypes
+from dataclasses import dataclass
 
 import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.ocp.codegen import load_c_library
-from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_TAU, OcpModel
+from mpfc_drake.ocp.layout import OcpLayout
+from mpfc_drake.ocp.model import OcpModel
 
-# The rows (e1, e2, theta - theta_f) of r_x and dr_x/dx at K nodes from the path terms
-# T = (p, dp/dtheta, d, dd/dtheta) (4, K, 2): the numpy formulas of node_residuals, the same
-# operations in the same order (row-major arrays; Jr's other rows are zeroed).
+# The rows (e (m), theta - theta_f [, joint velocity (n), posture (n)]) of r_x and dr_x/dx
+# at K nodes from the path terms T = (p, dp/dtheta, d, dd/dtheta) (4, K, m): the numpy
+# formulas of node_residuals, the same operations in the same order (row-major arrays; Jr's
+# other rows are zeroed). n joints, theta at x[ith], gamma at x[ig].
 _SOURCE = r"""
 #include <string.h>
-void mpfc_node_residuals(int K, int nx, int nres, int adm, const double *X, const double *y,
-                         const double *Jy, const double *T, const double *sw,
-                         double theta_f, double *r, double *Jr)
+void mpfc_node_residuals(int K, int nx, int nres, int adm, int n, int m, int ith, int ig,
+                         int off_v, int nv, int off_p, int npos,
+                         const double *X, const double *y, const double *Jy, const double *T,
+                         const double *sw, const double *sv, const double *sp,
+                         const double *qp, double theta_f, double *r, double *Jr)
 {
     memset(Jr, 0, sizeof(double) * K * nres * nx);
     for (int k = 0; k < K; ++k) {
         const double *x = X + k * nx;
-        const double g = adm ? x[6] : 0.0;
+        const double g = adm ? x[ig] : 0.0;
         double *rk = r + k * nres, *Jk = Jr + k * nres * nx;
-        for (int i = 0; i < 2; ++i) {
-            const double p = T[k * 2 + i], dp = T[2 * K + k * 2 + i];
+        for (int i = 0; i < m; ++i) {
+            const double p = T[k * m + i], dp = T[m * K + k * m + i];
             double target = p, de;
             if (adm) {
-                const double d = T[4 * K + k * 2 + i], dd = T[6 * K + k * 2 + i];
+                const double d = T[2 * m * K + k * m + i], dd = T[3 * m * K + k * m + i];
                 target = p + d * g;                     /* (4.39) */
                 de = -(dp + dd * g);
-                Jk[i * nx + 6] = -sw[i] * d;
+                Jk[i * nx + ig] = -sw[i] * d;
             } else {
                 de = -dp;
             }
-            rk[i] = sw[i] * (y[k * 2 + i] - target);    /* (4.41e) */
-            Jk[i * nx + 0] = sw[i] * Jy[k * 4 + i * 2 + 0];
-            Jk[i * nx + 1] = sw[i] * Jy[k * 4 + i * 2 + 1];
-            Jk[i * nx + 4] = sw[i] * de;
+            rk[i] = sw[i] * (y[k * m + i] - target);    /* (4.41e) */
+            for (int j = 0; j < n; ++j)
+                Jk[i * nx + j] = sw[i] * Jy[k * m * n + i * n + j];
+            Jk[i * nx + ith] = sw[i] * de;
         }
-        rk[2] = sw[2] * (x[4] - theta_f);               /* (5.4) */
-        Jk[2 * nx + 4] = sw[2];
+        rk[m] = sw[m] * (x[ith] - theta_f);               /* (5.4) */
+        Jk[m * nx + ith] = sw[m];
+        for (int j = 0; j < nv; ++j) {                  /* redundancy: sqrt(w_v) q' */
+            rk[off_v + j] = sv[j] * x[n + j];
+            Jk[(off_v + j) * nx + n + j] = sv[j];
+        }
+        for (int j = 0; j < npos; ++j) {                /* sqrt(w_p) (q - q_posture) */
+            rk[off_p + j] = sp[j] * (x[j] - qp[j]);
+            Jk[(off_p + j) * nx + j] = sp[j];
+        }
     }
 }
 """
 
 
 class _CompiledNodeResiduals:
-    """node_residuals' rows 0..2 for the horizon's K nodes in one C call on fixed buffers
-    (ocp/codegen.py's load_c_library); ``ok`` False without a C compiler."""
+    """node_residuals' rows but the force row for the horizon's K nodes in one C call on
+    fixed buffers (ocp/codegen.py's load_c_library); ``ok`` False without a C compiler."""
 
-    def __init__(self, K: int, nx: int, nres: int, admittance: bool, sqrt_w: np.ndarray,
-                 theta_final: float):
+    def __init__(self, K: int, layout: OcpLayout, nres: int, sqrt_w: np.ndarray,
+                 theta_final: float, redundancy: _Redundancy):
         lib = load_c_library("mpfc_node_residuals", _SOURCE)
         self.ok = lib is not None
         if not self.ok:
             return
+        L = layout
+        n, m, nx = L.n, L.m, L.nx
         self.K = K
-        self.X, self.y, self.Jy = np.zeros((K, nx)), np.zeros((K, 2)), np.zeros((K, 2, 2))
-        self.T = np.zeros((4, K, 2))
+        self.X, self.y, self.Jy = np.zeros((K, nx)), np.zeros((K, m)), np.zeros((K, m, n))
+        self.T = np.zeros((4, K, m))
         self.r, self.Jr = np.zeros((K, nres)), np.zeros((K, nres, nx))
         self._sw = np.array(sqrt_w, dtype=float)
+        red = redundancy
+        self._sv, self._sp, self._qp = (np.zeros(n) if a is None else np.array(a, dtype=float)
+                                        for a in (red.sqrt_velocity, red.sqrt_posture,
+                                                  red.posture))
         ptr = [ctypes.c_void_p(a.ctypes.data)
-               for a in (self.X, self.y, self.Jy, self.T, self._sw)]
+               for a in (self.X, self.y, self.Jy, self.T, self._sw, self._sv, self._sp,
+                         self._qp)]
         out = [ctypes.c_void_p(a.ctypes.data) for a in (self.r, self.Jr)]
+        ints = (K, nx, nres, int(L.admittance), n, m, L.theta,
+                L.gamma if L.admittance else 0, red.velocity_row, red.n_velocity,
+                red.posture_row, red.n_posture)
         self._call = (lib.mpfc_node_residuals,
-                      (ctypes.c_int(K), ctypes.c_int(nx), ctypes.c_int(nres),
-                       ctypes.c_int(int(admittance)), *ptr, ctypes.c_double(theta_final),
+                      (*(ctypes.c_int(i) for i in ints), *ptr, ctypes.c_double(theta_final),
                        *out))
 
     def __call__(self, Xk, y, Jy, terms):
@@ -88,53 +111,111 @@ class _CompiledNodeResiduals:
         return self.r.copy(), self.Jr.copy()
 
 
+@dataclass(frozen=True)
+class _Redundancy:
+    """The redundancy rows of r_x (OcpCost's docstring): sqrt(w_v) q' from ``velocity_row``
+    and sqrt(w_p) (q - q_posture) from ``posture_row`` (None: no rows)."""
+
+    sqrt_velocity: np.ndarray | None
+    sqrt_posture: np.ndarray | None
+    posture: np.ndarray | None
+    velocity_row: int
+    posture_row: int
+
+    @property
+    def n_velocity(self) -> int:
+        return 0 if self.sqrt_velocity is None else len(self.sqrt_velocity)
+
+    @property
+    def n_posture(self) -> int:
+        return 0 if self.sqrt_posture is None else len(self.sqrt_posture)
+
+
 class OcpCost:
-    """Residuals of (5.4) [and (3.31)] at the nodes, with their exact Jacobians."""
+    """Residuals of (5.4) [and (3.31)] at the nodes, with their exact Jacobians.
+
+    Rows of r_x: e = h(q) - p~ (m), theta - theta_f, [the force error (3.31)],
+    [sqrt(w_v) q' (n)], [sqrt(w_p) (q - q_posture) (n)]. The last two resolve the
+    redundancy of an arm with more joints than tool coordinates (the seven-joint LWR IV has
+    four for a 3-D point): without them the null-space motion of J = dh/dq is undetermined
+    by the cost (only the torque cost R, at second order through the dynamics, sees it), the
+    Gauss-Newton Hessian J_r^T J_r is singular in those directions, and the joints drift
+    along the self-motion manifold into their limits. A small weight on q' damps the
+    self-motion; one on q - q_posture (lwr7/robot.py's POSTURE_RAD, the posture the inverse
+    kinematics starts from) holds it. Settings ``weights_joint_velocity`` w_v (n) [cost
+    per (rad/s)^2, like weights_w per m^2], ``weights_posture`` w_p (n) [cost per rad^2],
+    ``posture`` (n) [rad]; empty: no rows (the planar problem of the thesis, unchanged).
+    """
 
     def __init__(self, settings, direction: ForceDirection, model: OcpModel):
         self.s = settings
         self.direction = direction
         self.path = direction.path
         self.model = model
+        self.layout = L = model.layout
         self.with_admittance = model.admittance is not None
         self._sqrt_w = np.sqrt(np.asarray(settings.weights_w, dtype=float))
         self._sqrt_r = np.sqrt(np.asarray(settings.weights_r, dtype=float))
-        self.n_res_state = 3  # (e1, e2, theta - theta_f)
-        self.n_res_input = 3  # (u2, u4, v)
+        if len(self._sqrt_w) != L.m + 1 or len(self._sqrt_r) != L.nu:
+            raise ValueError(f"weights_w: needs {L.m + 1} entries (the tool's {L.m} "
+                             f"coordinates and theta), weights_r {L.nu} (u and v); got "
+                             f"{len(self._sqrt_w)} and {len(self._sqrt_r)}")
+        self.n_res_state = L.m + 1  # (e (m), theta - theta_f)
+        self.n_res_input = L.nu  # (u (n), v)
         n_param = model.n_param
         # Input reference w_ref = S_ref p of the input cost (input_residual).
         self.input_reference_jacobian = np.zeros((model.nu, n_param))
         if settings.input_reference == "held_force":
-            self.input_reference_jacobian[0:2, P_TAU] = -np.eye(2)  # u_ref = -tau_ext
+            self.input_reference_jacobian[L.u, L.tau] = -np.eye(L.n)  # u_ref = -tau_ext
         elif settings.input_reference != "zero":
             raise ValueError(f"input_reference: {settings.input_reference!r} is not "
                              "held_force | zero")
         # Predictive impedance (3.31): one more residual row a node, the force error.
         self.force_residual = settings.force_weight > 0.0
-        #: d r_x / d p of every node (the force row depends on the measured f and depth).
-        self.residual_parameter_jacobian = np.zeros((self.n_res_state, n_param))
+        self.force_row = L.m + 1
         if self.force_residual:
             if self.with_admittance:
                 raise ValueError("the force-error residual (3.31) replaces the admittance")
-            self.n_res_state = 4  # (e1, e2, theta - theta_f, F_d - f^)
+            self.n_res_state += 1  # (e, theta - theta_f, F_d - f^)
             self._sqrt_wf = float(np.sqrt(settings.force_weight))
-            self.residual_parameter_jacobian = np.zeros((4, n_param))
-            self.residual_parameter_jacobian[3, P_FORCE] = -self._sqrt_wf  # d r_f / d f
-            self.residual_parameter_jacobian[3, P_DEPTH] = (
+        self.redundancy = self._redundancy_rows(settings, L)
+        self.n_res_state += self.redundancy.n_velocity + self.redundancy.n_posture
+        #: d r_x / d p of every node (the force row depends on the measured f and depth).
+        self.residual_parameter_jacobian = np.zeros((self.n_res_state, n_param))
+        if self.force_residual:
+            self.residual_parameter_jacobian[self.force_row, L.force] = -self._sqrt_wf
+            self.residual_parameter_jacobian[self.force_row, L.depth] = (
                 self._sqrt_wf * settings.assumed_stiffness)  # d r_f / d delta_0
-        compiled = _CompiledNodeResiduals(settings.horizon_steps, model.nx, self.n_res_state,
-                                          self.with_admittance, self._sqrt_w,
-                                          settings.theta_final)
+        compiled = _CompiledNodeResiduals(settings.horizon_steps, L, self.n_res_state,
+                                          self._sqrt_w, settings.theta_final,
+                                          self.redundancy)
         self._compiled = compiled if compiled.ok else None
+
+    def _redundancy_rows(self, s, L) -> _Redundancy:
+        """The redundancy rows' weights (class docstring), checked against n."""
+        wv = tuple(getattr(s, "weights_joint_velocity", ()))
+        wp = tuple(getattr(s, "weights_posture", ()))
+        posture = tuple(getattr(s, "posture", ()))
+        for key, value in (("weights_joint_velocity", wv), ("weights_posture", wp)):
+            if value and (len(value) != L.n or min(value) < 0.0):
+                raise ValueError(f"{key}: needs {L.n} weights >= 0 (one a joint) or none, "
+                                 f"got {list(value)}")
+        if wp and len(posture) != L.n:
+            raise ValueError(f"posture: needs {L.n} joint positions [rad] with "
+                             f"weights_posture, got {list(posture)}")
+        row = self.n_res_state
+        n_v = len(wv)
+        return _Redundancy(np.sqrt(wv) if wv else None, np.sqrt(wp) if wp else None,
+                           np.array(posture, dtype=float) if wp else None, row, row + n_v)
 
     # -- state residuals --------------------------------------------------------------------
     def node_residuals(self, Xk: np.ndarray, y: np.ndarray, Jy: np.ndarray, p: np.ndarray):
         """r_x (K, n_res_state) and dr_x/dx (K, n_res_state, nx) at the nodes Xk (K, nx),
-        from the outputs y = h(q) (K, 2) and dh/dq (K, 2, 2) given. The horizon's N nodes
+        from the outputs y = h(q) (K, m) and dh/dq (K, m, n) given. The horizon's N nodes
         (the RTI's linearization) in one compiled call, when a C compiler is there."""
         compiled = self._compiled
         if compiled is not None and len(Xk) == compiled.K:
-            theta = Xk[:, 4]
+            theta = Xk[:, self.layout.theta]
             terms = (self.direction.path_terms(theta) if self.with_admittance
                      else (self.path.position(theta), self.path.first(theta)))
             r, Jr = compiled(Xk, y, Jy, terms)
@@ -145,9 +226,11 @@ class OcpCost:
 
     def _node_residuals_numpy(self, Xk, y, Jy, p):
         """node_residuals in numpy (any K; the compiled call's reference)."""
-        theta = Xk[:, 4]
+        L = self.layout
+        m, ith = L.m, L.theta
+        theta = Xk[:, ith]
         sw = self._sqrt_w
-        sw2 = sw[0:2]
+        swe = sw[0:m]
         K = len(Xk)
         r = np.empty((K, self.n_res_state))
         Jr = np.zeros((K, self.n_res_state, self.model.nx))
@@ -156,16 +239,25 @@ class OcpCost:
         if not self.with_admittance:
             target, de_dtheta = self.path.position(theta), -self.path.first(theta)
         else:
-            gamma = Xk[:, 6, None]
+            gamma = Xk[:, L.gamma, None]
             pp, dp, d, dd = self.direction.path_terms(theta)
             target = pp + d * gamma  # (4.39)
             de_dtheta = -(dp + dd * gamma)
-            np.multiply(-sw2, d, out=Jr[:, 0:2, 6])
-        np.multiply(sw2, y - target, out=r[:, 0:2])  # (4.41e)
-        np.multiply(sw[2], theta - self.s.theta_final, out=r[:, 2])  # (5.4)
-        np.multiply(sw[0:2, None], Jy, out=Jr[:, 0:2, 0:2])
-        np.multiply(sw2, de_dtheta, out=Jr[:, 0:2, 4])
-        Jr[:, 2, 4] = sw[2]
+            np.multiply(-swe, d, out=Jr[:, 0:m, L.gamma])
+        np.multiply(swe, y - target, out=r[:, 0:m])  # (4.41e)
+        np.multiply(sw[m], theta - self.s.theta_final, out=r[:, m])  # (5.4)
+        np.multiply(sw[0:m, None], Jy, out=Jr[:, 0:m, L.q])
+        np.multiply(swe, de_dtheta, out=Jr[:, 0:m, ith])
+        Jr[:, m, ith] = sw[m]
+        red = self.redundancy
+        if red.n_velocity:  # sqrt(w_v) q'
+            rows = slice(red.velocity_row, red.velocity_row + L.n)
+            r[:, rows] = red.sqrt_velocity * Xk[:, L.v]
+            Jr[:, rows, L.v] = np.diag(red.sqrt_velocity)
+        if red.n_posture:  # sqrt(w_p) (q - q_posture)
+            rows = slice(red.posture_row, red.posture_row + L.n)
+            r[:, rows] = red.sqrt_posture * (Xk[:, L.q] - red.posture)
+            Jr[:, rows, L.q] = np.diag(red.sqrt_posture)
         if self.force_residual:
             self._force_rows(theta, y, Jy, r, Jr, p)
         return r, Jr
@@ -176,25 +268,26 @@ class OcpCost:
         delta = d(theta)^T (h(q) - p(theta)) the depth along d (delta_0 at the measurement).
         With the path-error rows, the steady state trades force against position as (3.25):
         f = F_d w_f k^_e k_e / (w_1 + w_f k^_e k_e) on a spring k_e whose surface is the path."""
-        s, sf = self.s, self._sqrt_wf
+        s, sf, L, row = self.s, self._sqrt_wf, self.layout, self.force_row
         pp, dp, d, dd = self.direction.path_terms(theta)
         off = y - pp
         depth = np.sum(d * off, axis=1)
         k = s.assumed_stiffness
-        r[:, 3] = sf * (s.desired_force - p[P_FORCE] - k * (depth - p[P_DEPTH]))
-        Jr[:, 3, 0:2] = -sf * k * np.einsum("ki,kij->kj", d, Jy)
-        Jr[:, 3, 4] = -sf * k * (np.sum(dd * off, axis=1) - np.sum(d * dp, axis=1))
+        r[:, row] = sf * (s.desired_force - p[L.force] - k * (depth - p[L.depth]))
+        Jr[:, row, L.q] = -sf * k * np.einsum("ki,kij->kj", d, Jy)
+        Jr[:, row, L.theta] = -sf * k * (np.sum(dd * off, axis=1) - np.sum(d * dp, axis=1))
 
     def state_residual(self, x: np.ndarray, p: np.ndarray, jacobian: bool = True):
         """r_x and dr_x/dx at one node."""
-        y, Jy = self.model.output(x[0:2])
+        y, Jy = self.model.output(x[self.layout.q])
         r, Jr = self.node_residuals(x[None], y[None], Jy[None], p)
         return (r[0], Jr[0]) if jacobian else r[0]
 
     def path_error(self, x: np.ndarray) -> np.ndarray:
         """e = h(q) - p~(theta, gamma) (4.41e); gamma = 0 without admittance (2.26)."""
-        gamma = x[6] if self.with_admittance else 0.0
-        return self.model.output(x[0:2])[0] - self.direction.updated_path(x[4], gamma)
+        L = self.layout
+        gamma = x[L.gamma] if self.with_admittance else 0.0
+        return self.model.output(x[L.q])[0] - self.direction.updated_path(x[L.theta], gamma)
 
     # -- input residuals --------------------------------------------------------------------
     def input_reference(self, p: np.ndarray) -> np.ndarray:

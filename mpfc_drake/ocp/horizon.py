@@ -1,11 +1,21 @@
 """The arm and timing law over the whole horizon in one compiled call, with exact Jacobians.
 
 For the real-time iteration: RK4 over each of the N intervals of x_r = (q, q', theta, theta')
-with input w = (u, v) and the held contact torque p = tau_ext, and its Jacobians
-dF/dx_r, dF/d(w, p) by CasADi's algorithmic differentiation of the closed-form model
-(ocp/arm_model.py); plus the tool point h(q) and dh/dq at the nodes 1..N for the cost.
-The same interval and output, one node at a time, serve the NLP solvers' evaluators: the
-one discretization of the OCP (Pinocchio's RK4 is its oracle in tests/_oracle.py).
+(n joints) with input w = (u, v) and the held contact torque p = tau_ext, and its Jacobians
+dF/dx_r, dF/d(w, p) by CasADi; plus the tool point h(q) (m,) and dh/dq (m, n) at the nodes
+1..N for the cost. The same interval and output, one node at a time, serve the NLP solvers'
+evaluators: the one discretization of the OCP (Pinocchio's RK4 is its oracle in
+tests/_oracle.py). Layouts: ocp/layout.py.
+
+Two derivative routes, chosen by the arm model (the protocol of ocp/model.py):
+
+- ``ad``: RK4 inlined into one SX expression and differentiated by CasADi's algorithmic
+  differentiation; for the planar closed form (ocp/arm_model.py), whose expression is small;
+- ``analytic``: for arms that give ``acceleration_derivatives`` (lwr7/dynamics.py's
+  ArmDynamics, any revolute chain): the arm's RK4 with its sensitivities propagated stage by
+  stage (lwr7/dynamics.py's rk4_interval), the timing law's exact step beside it, compiled
+  with -O3 -march=native. Inlining and differentiating the seven-joint ABA took 8 minutes
+  to compile and 0.95 ms a call (lwr7/dynamics.py).
 """
 
 from __future__ import annotations
@@ -14,16 +24,19 @@ import casadi as ca
 import numpy as np
 
 from mpfc_drake.ocp.admittance_step import AdmittanceStep
-from mpfc_drake.ocp.arm_model import PlanarArmModel
-from mpfc_drake.ocp.codegen import CompiledFunction
+from mpfc_drake.ocp.codegen import DEFAULT_FLAGS, CompiledFunction
+from mpfc_drake.ocp.layout import OcpLayout
 
 
-def _rk4_interval(arm: PlanarArmModel, period_s: float, substeps: int):
-    x, w, p = ca.SX.sym("x", 6), ca.SX.sym("w", 3), ca.SX.sym("p", 2)
+def _rk4_interval(arm, layout: OcpLayout, period_s: float, substeps: int):
+    """x_r_{k+1} of (q, q', theta, theta') as one SX expression (the ``ad`` route)."""
+    n = layout.n
+    x, w, p = (ca.SX.sym("x", layout.n_timing), ca.SX.sym("w", layout.nu),
+               ca.SX.sym("p", n))
 
     def f(xr):
-        acc = arm.acceleration(xr[0:2], xr[2:4], w[0:2] + p)  # (5.2a), tau_ext of (5.1)
-        return ca.vertcat(xr[2:4], acc, xr[5], w[2])  # theta'' = v (2.15)
+        acc = arm.acceleration(xr[0:n], xr[n:2 * n], w[0:n] + p)  # (5.2a), tau_ext of (5.1)
+        return ca.vertcat(xr[n:2 * n], acc, xr[2 * n + 1], w[n])  # theta'' = v (2.15)
 
     h = period_s / substeps
     xr = x
@@ -36,11 +49,11 @@ def _rk4_interval(arm: PlanarArmModel, period_s: float, substeps: int):
     return x, w, p, xr
 
 
-def _admittance_interval(step: AdmittanceStep, g, p):
+def _admittance_interval(step: AdmittanceStep, g, f, gamma_d):
     """(4.41d): the admittance's exact ZOH step (ocp/admittance_step.py) with its anti-windup:
     gamma clipped to its bounds, at rest there (derivatives zero on the bound)."""
     a = step.admittance
-    acc = (a.desired_force_N - p[2] + a.stiffness_N_per_m * p[3]) / a.mass_kg  # p: f, gamma_d
+    acc = (a.desired_force_N - f + a.stiffness_N_per_m * gamma_d) / a.mass_kg
     Ad, bd = step.Ad, step.bd
     nxt0 = Ad[0, 0] * g[0] + Ad[0, 1] * g[1] + bd[0] * acc
     nxt1 = Ad[1, 0] * g[0] + Ad[1, 1] * g[1] + bd[1] * acc
@@ -49,62 +62,147 @@ def _admittance_interval(step: AdmittanceStep, g, p):
     return ca.vertcat(ca.fmin(ca.fmax(nxt0, lo), hi), ca.if_else(saturated, 0.0, nxt1))
 
 
+def _ad_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
+                  admittance_step: AdmittanceStep | None):
+    """The kernel's functions, derivatives by algorithmic differentiation (``ad`` route)."""
+    L, dense = layout, ca.densify
+    x, w, p, xn = _rk4_interval(arm, L, period_s, substeps)
+    qn = ca.SX.sym("qn", L.n)  # the next node's joint positions, for the cost
+    y = arm.tool_position(qn)
+    # The whole model: x (nx), w (nu), p (n_param): the arm's tau_ext = p[tau].
+    xm, pm = ca.SX.sym("xm", L.nx), ca.SX.sym("pm", L.n_param)
+    nt = L.n_timing
+    arm_next = ca.substitute(xn, ca.vertcat(x, p), ca.vertcat(xm[:nt], pm[L.tau]))
+    xm_next = (arm_next if admittance_step is None else ca.vertcat(
+        arm_next, _admittance_interval(admittance_step, xm[nt:nt + 2], pm[L.force],
+                                       pm[L.gamma_reference])))
+    # Jacobians transposed: CasADi's column-major buffers are then row-major (N, ., .).
+    model = ca.Function(
+        "mpfc_model", [xm, w, pm, qn],
+        [dense(xm_next), dense(ca.jacobian(xm_next, xm).T),
+         dense(ca.jacobian(xm_next, ca.vertcat(w, pm)).T), dense(y),
+         dense(ca.jacobian(y, qn).T)])
+    suffix = "" if L.n == 2 else f"n{L.n}"  # the planar names (and cached libraries) kept
+    output = ca.Function(f"mpfc_output{suffix}", [qn], [dense(y), dense(ca.jacobian(y, qn))])
+    return _functions(L, suffix, model, (xm, w, pm), xm_next, (x, w, p), xn,
+                      ca.jacobian(xn, x), ca.jacobian(xn, ca.vertcat(w, p)), output)
+
+
+def _functions(L: OcpLayout, suffix: str, model, model_args, xm_next, arm_args, xn, A_r,
+               B_r, output) -> dict:
+    """The kernel's named functions from a route's expressions: the mapped ``model``, one
+    interval of it (``step_model``), the arm's interval without and with its Jacobians
+    (``step``, ``interval``), and the ``output`` h(q), dh/dq."""
+    dense = ca.densify
+    return {
+        "model": model,
+        "step_model": ca.Function(f"mpfc_step_model{L.nx}p{L.n_param}{suffix}",
+                                  list(model_args), [dense(xm_next)]),
+        "step": ca.Function(f"mpfc_step{suffix}", list(arm_args), [dense(xn)]),
+        "interval": ca.Function(f"mpfc_interval_jac{suffix}", list(arm_args),
+                                [dense(xn), dense(A_r), dense(B_r)]),
+        "output": output,
+    }
+
+
+def _analytic_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
+                        admittance_step: AdmittanceStep | None):
+    """The kernel's functions from the arm's own derivatives (``analytic`` route): the arm's
+    RK4 with stage-wise sensitivities (lwr7/dynamics.py), the timing law's exact step (RK4
+    is exact for theta'' = v held, so the two agree to rounding), the admittance's step."""
+    from mpfc_drake.lwr7.dynamics import rk4_interval
+
+    L, dense, n, nt, nu = layout, ca.densify, layout.n, layout.n_timing, layout.nu
+    arm_rk4 = rk4_interval(arm, period_s, substeps)  # (x (2n), u (n)) -> (x+, A, B, y, J)
+    x, w, tau = ca.MX.sym("x", nt), ca.MX.sym("w", nu), ca.MX.sym("p", n)
+    xa, Aa, Ba, _, _ = arm_rk4(x[:2 * n], w[:n] + tau)  # (5.2a), tau_ext of (5.1)
+    h, v = period_s, w[n]
+    xn = ca.vertcat(xa, x[2 * n] + h * x[2 * n + 1] + 0.5 * h * h * v,
+                    x[2 * n + 1] + h * v)  # theta'' = v (2.15)
+    timing_A = ca.DM([[1.0, h], [0.0, 1.0]])
+    timing_B = ca.DM([[0.5 * h * h], [h]])
+    A_r = ca.vertcat(ca.horzcat(Aa, ca.MX(2 * n, 2)), ca.horzcat(ca.MX(2, 2 * n), timing_A))
+    B_r = ca.vertcat(ca.horzcat(Ba, ca.MX(2 * n, 1), Ba),  # columns u, v, tau_ext
+                     ca.horzcat(ca.MX(2, n), timing_B, ca.MX(2, n)))
+    interval = ca.Function(f"mpfc_interval_n{n}", [x, w, tau], [xn, A_r, B_r])
+    qs = ca.SX.sym("q", n)
+    ys = arm.tool_position(qs)
+    output = ca.Function(f"mpfc_output_n{n}", [qs], [dense(ys), dense(ca.jacobian(ys, qs))])
+
+    xm, wm, pm, qn = (ca.MX.sym("xm", L.nx), ca.MX.sym("wm", nu),
+                      ca.MX.sym("pm", L.n_param), ca.MX.sym("qn", n))
+    xr_next, Ar, Br = interval(xm[:nt], wm, pm[L.tau])
+    rest = L.n_param - n  # (f, gamma_d [, delta_0])
+    A_rows = [ca.horzcat(Ar, ca.MX(nt, L.nx - nt))]
+    B_rows = [ca.horzcat(Br, ca.MX(nt, rest))]  # p = (tau_ext, f, gamma_d [, delta_0])
+    parts = [xr_next]
+    if admittance_step is not None:
+        g, fg = ca.SX.sym("g", 2), ca.SX.sym("fg", 2)  # (gamma, gamma'), (f, gamma_d)
+        gn = _admittance_interval(admittance_step, g, fg[0], fg[1])
+        adm = ca.Function(f"mpfc_admittance_n{n}", [g, fg],
+                          [gn, ca.jacobian(gn, g), ca.jacobian(gn, fg)])
+        gnext, Ag, Bg = adm(xm[nt:nt + 2], ca.vertcat(pm[L.force], pm[L.gamma_reference]))
+        parts.append(gnext)
+        A_rows.append(ca.horzcat(ca.MX(2, nt), Ag))
+        B_rows.append(ca.horzcat(ca.MX(2, nu + n), Bg, ca.MX(2, rest - 2)))
+    xm_next = ca.vertcat(*parts)
+    A, B = ca.vertcat(*A_rows), ca.vertcat(*B_rows)
+    y, Jy = output(qn)
+    model = ca.Function(f"mpfc_model_n{n}", [xm, wm, pm, qn],
+                        [dense(xm_next), dense(A.T), dense(B.T), dense(y), dense(Jy.T)])
+    return _functions(L, f"n{n}", model, (xm, wm, pm), xm_next, (x, w, tau), xn, A_r, B_r,
+                      output)
+
+
 class HorizonKernel:
     """``linearize``: all intervals of the whole model (4.40a) at once, the arm, timing law
     and admittance, laid out as row-major (N, ...) arrays; ``step_model``: one interval of
     it; ``interval``: one arm interval, with derivatives; ``step``: one, without;
-    ``output``: h(q) and dh/dq at one node."""
+    ``output``: h(q) and dh/dq at one node. ``arm``: the arm model of ocp/model.py's
+    protocol; the route (module docstring) is ``analytic`` when it has
+    ``acceleration_derivatives``, else ``ad``."""
 
-    def __init__(self, arm: PlanarArmModel, horizon_steps: int, period_s: float,
-                 substeps: int = 1, compile: bool = True,
-                 admittance_step: AdmittanceStep | None = None, n_param: int = 4):
+    def __init__(self, arm, horizon_steps: int, period_s: float, substeps: int = 1,
+                 compile: bool = True, admittance_step: AdmittanceStep | None = None,
+                 n_param: int | None = None, layout: OcpLayout | None = None):
+        if layout is None:
+            layout = OcpLayout(arm.n, arm.m, admittance_step is not None,
+                               arm.n + 2 if n_param is None else n_param)
+        self.layout = L = layout
         self.N = horizon_steps
-        self.nx = 6 if admittance_step is None else 8
-        self.n_param = n_param
-        x, w, p, xn = _rk4_interval(arm, period_s, substeps)
-        qn = ca.SX.sym("qn", 2)  # the next node's joint positions, for the cost
-        y = arm.tool_position(qn)
-        dense = ca.densify
-        # The whole model: x (nx), w (3), p (n_param): the arm's tau_ext = p[0:2].
-        xm, pm = ca.SX.sym("xm", self.nx), ca.SX.sym("pm", n_param)
-        arm_next = ca.substitute(xn, ca.vertcat(x, p), ca.vertcat(xm[:6], pm[:2]))
-        xm_next = (arm_next if admittance_step is None else
-                   ca.vertcat(arm_next, _admittance_interval(admittance_step, xm[6:8], pm)))
-        # Jacobians transposed: CasADi's column-major buffers are then row-major (N, ., .).
-        model = ca.Function(
-            "mpfc_model", [xm, w, pm, qn],
-            [dense(xm_next), dense(ca.jacobian(xm_next, xm).T),
-             dense(ca.jacobian(xm_next, ca.vertcat(w, pm)).T), dense(y),
-             dense(ca.jacobian(y, qn).T)])
-        self._lin = CompiledFunction(model.map(f"mpfc_model{self.N}x{self.nx}p{n_param}",
-                                               "serial", self.N, [2], []), compile)
-        N, nx, nb = self.N, self.nx, 3 + n_param
+        self.nx, self.nu, self.n_param = L.nx, L.nu, L.n_param
+        self.route = "analytic" if hasattr(arm, "acceleration_derivatives") else "ad"
+        build = _analytic_functions if self.route == "analytic" else _ad_functions
+        fns = build(arm, L, period_s, substeps, admittance_step)
+        flags = DEFAULT_FLAGS
+        if self.route == "analytic":
+            from mpfc_drake.lwr7.native import NATIVE_FLAGS
+
+            flags = NATIVE_FLAGS  # one long straight-line body: -O3 -march=native
+        model = fns["model"]
+        name = (f"mpfc_model{self.N}x{self.nx}p{self.n_param}"
+                + ("" if L.n == 2 and self.route == "ad" else f"n{L.n}{self.route}"))
+        self._lin = CompiledFunction(model.map(name, "serial", self.N, [2], []), compile,
+                                     flags)
+        N, nx, nb, m, n = self.N, self.nx, self.nu + self.n_param, L.m, L.n
+        self._shapes = [(N, nx), (N, nx, nx), (N, nx, nb), (N, m), (N, m, n)]
         flat = [np.reshape(b, -1, order="F") for b in self._lin._out]
-        self._views = (flat[0].reshape(N, nx), flat[1].reshape(N, nx, nx),
-                       flat[2].reshape(N, nx, nb), flat[3].reshape(N, 2),
-                       flat[4].reshape(N, 2, 2))
-        self._step_model = CompiledFunction(ca.Function(
-            f"mpfc_step_model{self.nx}p{n_param}", [xm, w, pm], [dense(xm_next)]), compile)
-        self._step = CompiledFunction(ca.Function("mpfc_step", [x, w, p], [dense(xn)]), compile)
-        self._interval = CompiledFunction(ca.Function(
-            "mpfc_interval_jac", [x, w, p],
-            [dense(xn), dense(ca.jacobian(xn, x)), dense(ca.jacobian(xn, ca.vertcat(w, p)))]),
-            compile)
-        self._output = CompiledFunction(ca.Function(
-            "mpfc_output", [qn], [dense(y), dense(ca.jacobian(y, qn))]), compile)
+        self._views = tuple(f.reshape(s) for f, s in zip(flat, self._shapes, strict=True))
+        self._step_model = CompiledFunction(fns["step_model"], compile, flags)
+        self._step = CompiledFunction(fns["step"], compile, flags)
+        self._interval = CompiledFunction(fns["interval"], compile, flags)
+        self._output = CompiledFunction(fns["output"], compile, flags)
         self.compiled = all(f.compiled for f in (self._lin, self._step, self._interval,
                                                   self._output, self._step_model))
 
     def linearize(self, X: np.ndarray, W: np.ndarray, p: np.ndarray, Qn: np.ndarray):
-        """X (N, nx) at nodes 0..N-1, W (N, 3), p (n_param,), Qn (N, 2) at nodes 1..N ->
-        x_{k+1} (N, nx), A (N, nx, nx), B (N, nx, 3 + n_param) (columns w, p), y (N, 2),
-        dy/dq (N, 2, 2): views of the kernel's buffers, overwritten by the next call."""
+        """X (N, nx) at nodes 0..N-1, W (N, nu), p (n_param,), Qn (N, n) at nodes 1..N ->
+        x_{k+1} (N, nx), A (N, nx, nx), B (N, nx, nu + n_param) (columns w, p), y (N, m),
+        dy/dq (N, m, n): views of the kernel's buffers, overwritten by the next call."""
         out = self._lin(X.T, W.T, p, Qn.T)
         if not self.compiled:  # the VM's fresh arrays
-            N, nx = self.N, self.nx
             return tuple(np.reshape(b, -1, order="F").reshape(shape) for b, shape in zip(
-                out, [(N, nx), (N, nx, nx), (N, nx, 3 + self.n_param), (N, 2), (N, 2, 2)],
-                strict=True))
+                out, self._shapes, strict=True))
         return self._views
 
     def step_model(self, x: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -112,16 +210,18 @@ class HorizonKernel:
         (xn,) = self._step_model(x, w, p)
         return xn.ravel().copy()
 
-    def step(self, x6: np.ndarray, w: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
-        (xn,) = self._step(x6, w, tau_ext)
+    def step(self, xr: np.ndarray, w: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
+        """x_r_{k+1} of (q, q', theta, theta') over one interval."""
+        (xn,) = self._step(xr, w, tau_ext)
         return xn.ravel().copy()
 
-    def interval(self, x6: np.ndarray, w: np.ndarray, tau_ext: np.ndarray):
-        """x_{k+1} (6,), dF/dx (6, 6), dF/d(w, tau_ext) (6, 5) of one interval."""
-        xn, A, B = self._interval(x6, w, tau_ext)
+    def interval(self, xr: np.ndarray, w: np.ndarray, tau_ext: np.ndarray):
+        """x_r_{k+1} (2n + 2,), dF/dx_r (2n + 2, 2n + 2), dF/d(w, tau_ext) (2n + 2, 2n + 1)
+        of one interval."""
+        xn, A, B = self._interval(xr, w, tau_ext)
         return xn.ravel().copy(), A.copy(), B.copy()
 
     def output(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """y = h(q) (2,) (5.2b) and dh/dq (2, 2) at one node."""
+        """y = h(q) (m,) (5.2b) and dh/dq (m, n) at one node."""
         y, J = self._output(q)
         return y.ravel().copy(), J.copy()

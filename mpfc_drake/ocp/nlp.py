@@ -110,7 +110,9 @@ class NlpSolver(Solver):
                  lifted: bool = True):
         self.ocp = ocp
         nx, nu, N = ocp.nx, ocp.nu, ocp.N
-        nr = 2  # lifted: the path error residuals r_1, r_2 of state_residual
+        L = ocp.layout
+        nr = L.m  # lifted: the path error residuals r_1..r_m of state_residual
+        self._nr = nr
         prog = MathematicalProgram()
         self.X = prog.NewContinuousVariables(N + 1, nx, "x")
         self.W = prog.NewContinuousVariables(N, nu, "w")
@@ -136,10 +138,12 @@ class NlpSolver(Solver):
                                    description=f"residual_{k}")
                 prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.eye(nr), np.zeros(nr),
                                       self.R[k - 1], is_convex=True)
-                c3 = ocp.s.period_s * ocp.s.weights_w[2]
+                c3 = ocp.s.period_s * ocp.s.weights_w[nr]
                 tf = ocp.s.theta_final
                 prog.AddQuadraticCost(np.array([[2.0 * c3]]), np.array([-2.0 * c3 * tf]),
-                                      c3 * tf * tf, self.X[k, 4:5], is_convex=True)
+                                      c3 * tf * tf, self.X[k, L.theta:L.theta + 1],
+                                      is_convex=True)
+                self._add_redundancy_costs(prog, self.X[k])
             else:
                 prog.AddCost(self._node_cost, self.X[k], description=f"path_error_{k}")  # (5.4)
         self.prog = prog
@@ -156,6 +160,20 @@ class NlpSolver(Solver):
         self.name = solver
         self.stats: dict[str, int] = {}
         self._p = np.zeros(ocp.n_param)  # p of the solve in progress (solve sets it)
+
+    def _add_redundancy_costs(self, prog: MathematicalProgram, x) -> None:
+        """The redundancy rows of r_x (ocp/cost.py) as the quadratics they are, lifted:
+        period w_v q'^2 and period w_p (q - q_posture)^2."""
+        ocp, red, L = self.ocp, self.ocp.cost.redundancy, self.ocp.layout
+        dt = ocp.s.period_s
+        if red.n_velocity:
+            wv = red.sqrt_velocity ** 2
+            prog.AddQuadraticCost(2.0 * dt * np.diag(wv), np.zeros(L.n), x[L.v],
+                                       is_convex=True)
+        if red.n_posture:
+            wp, qp = red.sqrt_posture ** 2, red.posture
+            prog.AddQuadraticCost(2.0 * dt * np.diag(wp), -2.0 * dt * wp * qp,
+                                       dt * float(wp @ qp ** 2), x[L.q], is_convex=True)
 
     def update_parameters(self, p: np.ndarray) -> None:
         """Move the input cost to the input reference w_ref(p) (5.4)."""
@@ -184,10 +202,11 @@ class NlpSolver(Solver):
         nx = ocp.nx
         v = _values(z)
         x, r = v[:nx], v[nx:]
+        nr = self._nr
         if z.dtype != object:
-            return r - ocp.cost.state_residual(x, self._p, jacobian=False)[:2]
+            return r - ocp.cost.state_residual(x, self._p, jacobian=False)[:nr]
         rx, Jr = ocp.cost.state_residual(x, self._p)
-        return _with_derivatives(z, r - rx[:2], np.hstack([-Jr[:2], np.eye(2)]))
+        return _with_derivatives(z, r - rx[:nr], np.hstack([-Jr[:nr], np.eye(nr)]))
 
     def _node_cost(self, z):
         """period * ||r_x(x_k)||^2 with gradient 2 period r^T dr/dx."""
@@ -217,7 +236,8 @@ class NlpSolver(Solver):
         self.prog.SetDecisionVariableValueInVector(self.X, X_guess, guess)
         self.prog.SetDecisionVariableValueInVector(self.W, W_guess, guess)
         if self.lifted:
-            R_guess = np.array([self.ocp.cost.state_residual(x, self._p, jacobian=False)[:2]
+            R_guess = np.array([self.ocp.cost.state_residual(x, self._p,
+                                                             jacobian=False)[:self._nr]
                                 for x in X_guess[1:]])
             self.prog.SetDecisionVariableValueInVector(self.R, R_guess, guess)
         self.evaluations = 0

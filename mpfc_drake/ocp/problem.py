@@ -29,7 +29,7 @@ from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
-from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU, OcpModel
+from mpfc_drake.ocp.model import OcpModel
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.task import make_task
 
@@ -40,11 +40,16 @@ class OcpSettings:
 
     period_s: float
     horizon_steps: int
-    weights_w: tuple[float, float, float]
-    weights_r: tuple[float, float, float]
-    q_bound: tuple[float, float]
-    v_bound: tuple[float, float]
-    u_bound: tuple[float, float]
+    weights_w: tuple[float, ...]
+    """On (e (m), theta - theta_f) (5.4): m + 1 entries."""
+    weights_r: tuple[float, ...]
+    """On (u (n), v) (5.4): n + 1 entries."""
+    q_bound: tuple[float, ...]
+    """|q_i| [rad], one a joint."""
+    v_bound: tuple[float, ...]
+    """|q_i'| [rad/s], one a joint."""
+    u_bound: tuple[float, ...]
+    """|u_i| [N m], one a joint (without g(q), which the FRI adds)."""
     theta_bounds: tuple[float, float]
     theta_dot_bounds: tuple[float, float]
     theta_ddot_bounds: tuple[float, float]
@@ -61,6 +66,13 @@ class OcpSettings:
     """F_d of that residual [N]."""
     assumed_stiffness: float = 0.0
     """k^_e of the force prediction f^_k [N/m]."""
+    # -- redundancy (ocp/cost.py's OcpCost); empty: no rows, the planar problem unchanged --
+    weights_joint_velocity: tuple[float, ...] = ()
+    """w_v of the rows sqrt(w_v) q' at every node, one a joint, or none."""
+    weights_posture: tuple[float, ...] = ()
+    """w_p of the rows sqrt(w_p) (q - posture) at every node, one a joint, or none."""
+    posture: tuple[float, ...] = ()
+    """q_posture [rad] of those rows (needed with weights_posture)."""
 
     @staticmethod
     def from_scenario(s: Scenario) -> OcpSettings:
@@ -75,6 +87,8 @@ class OcpSettings:
             gamma_bounds=tuple(s.admittance.gamma_bounds),
             theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
             substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
+            weights_joint_velocity=tuple(c.weights_joint_velocity),
+            weights_posture=tuple(c.weights_posture), posture=tuple(c.posture),
             **_predictive_impedance_settings(s))
 
 
@@ -88,11 +102,16 @@ def _predictive_impedance_settings(s: Scenario) -> dict:
 
 
 class PathFollowingOcp:
-    """Problem (2.26) or, with an admittance, (4.41), for the planar LWR IV: ``model``,
-    ``cost``, ``constraints`` and the settings ``s``."""
+    """Problem (2.26) or, with an admittance, (4.41), for n joints and an m-dimensional tool
+    point (the planar LWR IV of the thesis: n = m = 2): ``model``, ``cost``,
+    ``constraints``, the settings ``s`` and the index ``layout`` (ocp/layout.py).
+
+    ``robot``, ``direction`` and ``arm``: the protocol of ocp/model.py (``arm`` None: the
+    robot's own, ocp/model.py's controller_arm_model)."""
 
     def __init__(self, robot: RobotModel, direction: ForceDirection, settings: OcpSettings,
-                 admittance: Admittance | None = None, friction: JointFriction | None = None):
+                 admittance: Admittance | None = None, friction: JointFriction | None = None,
+                 arm=None):
         self.robot = robot
         self.direction = direction
         self.path = direction.path
@@ -102,11 +121,12 @@ class PathFollowingOcp:
         force_residual = settings.force_weight > 0.0
         self.model = OcpModel(robot, friction, admittance, settings.period_s,
                               settings.horizon_steps, settings.substeps, settings.gamma_bounds,
-                              n_param=5 if force_residual else 4)
+                              depth=force_residual, arm=arm)
+        self.layout = self.model.layout
         self.cost = OcpCost(settings, direction, self.model)
-        self.constraints = OcpConstraints(settings, admittance is not None)
+        self.constraints = OcpConstraints(settings, admittance is not None, self.layout.n)
         self.nx, self.nu, self.N = self.model.nx, self.model.nu, self.model.N
-        #: Length of p: (tau_ext2, tau_ext4, f, gamma_d [, delta_0]) (ocp/model.py).
+        #: Length of p: (tau_ext (n), f, gamma_d [, delta_0]) (ocp/layout.py).
         self.n_param = self.model.n_param
         c = self.constraints
         self.x_lower, self.x_upper, self.w_lower, self.w_upper = (c.x_lower, c.x_upper,
@@ -139,13 +159,14 @@ class PathFollowingOcp:
         exerted force f (4.23); gamma_d [m] (default: the admittance's, (4.30)); for (3.31)
         the depth delta_0 = d^T (h(q_0) - p(theta_0)) [m]."""
         f_tool = np.asarray(force_on_tool, dtype=float)
+        L = self.layout
         p = np.zeros(self.n_param)
-        p[P_TAU] = self.robot.tool_jacobian(q0).T @ f_tool  # -J^T F of (5.2a)
-        p[P_FORCE] = self.direction.exerted_force(theta0, f_tool)  # (4.23)
-        p[P_GAMMA_REF] = (self.nominal_gamma_reference if gamma_reference is None
-                          else gamma_reference)
+        p[L.tau] = self.robot.tool_jacobian(q0).T @ f_tool  # -J^T F of (5.2a)
+        p[L.force] = self.direction.exerted_force(theta0, f_tool)  # (4.23)
+        p[L.gamma_reference] = (self.nominal_gamma_reference if gamma_reference is None
+                                else gamma_reference)
         if self.cost.force_residual:
-            p[P_DEPTH] = float(self.direction(theta0) @ (self.robot.tool_position(q0)
+            p[L.depth] = float(self.direction(theta0) @ (self.robot.tool_position(q0)
                                                          - self.path.position(theta0)))
         return p
 
@@ -180,7 +201,8 @@ class PathFollowingOcp:
         period is the one-period braking condition (theta' <= a_max period); it is inactive
         farther than ~1e-3 from the end."""
         # np.minimum/np.maximum and scalar min/max: np.clip's results (NaN kept), cheaper
-        z = np.minimum(np.maximum(z, self.x_lower[4:]), self.x_upper[4:])
+        virtual = self.layout.virtual
+        z = np.minimum(np.maximum(z, self.x_lower[virtual]), self.x_upper[virtual])
         if self.admittance is not None:
             lo, hi = self.s.gamma_bounds
             z[2] = min(max(z[2], lo), hi)
@@ -193,7 +215,7 @@ class PathFollowingOcp:
         at the start (2.28): theta the nearest point to the tool (near theta_guess), theta'
         the tool's speed along the path, gamma and gamma' the tool's offset and velocity
         along d (4.39); all projected by viable_virtual_state."""
-        q, v = x_est[0:2], x_est[2:4]
+        q, v = x_est[self.layout.q], x_est[self.layout.v]
         y = self.robot.tool_position(q)
         ydot = self.robot.tool_jacobian(q) @ v
         theta = float(self.path.nearest(y, theta_guess=theta_guess))
@@ -206,7 +228,8 @@ class PathFollowingOcp:
 
     def initial_state(self, x_est: np.ndarray, virtual: np.ndarray) -> np.ndarray:
         """x_0 = (q, v_est, theta, theta' [, gamma, gamma'])."""
-        return np.concatenate([x_est[:4], virtual[: self.nx - 4]])
+        L = self.layout
+        return np.concatenate([x_est[L.arm], virtual[: L.n_virtual]])
 
     def clip_input(self, w: np.ndarray) -> np.ndarray:
         return self.constraints.clip_input(w)

@@ -47,15 +47,18 @@ class ControllerBase(LeafSystem):
     """
 
     def __init__(self, period_sec: float, extra_state_size: int = 0,
-                 initial_reference=None, initial_extra=None):
+                 initial_reference=None, initial_extra=None, n_joints: int = 2,
+                 force_size: int = 2):
         """``initial_reference`` (theta, theta', gamma, gamma') and ``initial_extra`` are the
         default context's values (zeros if not given): a controller built for a run starts
-        from them in ``Simulator(diagram)`` with no further set-up."""
+        from them in ``Simulator(diagram)`` with no further set-up. ``n_joints`` n: the
+        ports estimated_state (q, v_est) (2n) and u (n); ``force_size`` m: measured_force
+        (m) [N] (the planar arm: 2, 2)."""
         super().__init__()
         self.period = period_sec
-        self.DeclareVectorInputPort("estimated_state", 4)
-        self.DeclareVectorInputPort("measured_force", 2)
-        self._u = self.DeclareDiscreteState(2)  # commanded torque u_k [N m]
+        self.DeclareVectorInputPort("estimated_state", 2 * n_joints)
+        self.DeclareVectorInputPort("measured_force", force_size)
+        self._u = self.DeclareDiscreteState(n_joints)  # commanded torque u_k [N m]
         ref0 = np.zeros(len(REFERENCE)) if initial_reference is None else initial_reference
         self._ref = self.DeclareDiscreteState(  # timing law + admittance state
             np.asarray(ref0, dtype=float))

@@ -9,7 +9,6 @@ from pydrake.systems.framework import BasicVector, Context
 
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.ocp.model import P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
 from mpfc_drake.paths import Path
@@ -46,11 +45,14 @@ class NmpcController(ControllerBase):
         - diagnostics
         - predicted_trajectory
 
+    Ports for n joints and an m-dimensional tool point (the OCP's layout, ocp/layout.py):
+    estimated_state (q, v_est) (2n), measured_force (m) [N], u (n) [N m].
+
     At t_k: x_0 = (q_k, v_est_k, theta_k, theta'_k [, gamma_k, gamma'_k]), the virtual states
     (timing law, admittance) being the previous plan's prediction for t_k (4.41c, 4.41d)
     (at k = 0: theta_0 from the nearest point (2.28), everything else 0). The measured force
     is held over the horizon (Remark 5.1). The OCP is solved warm-started at the shifted
-    previous plan, u_k = w_0[:2] is latched, and the shifted plan is kept in discrete state
+    previous plan, u_k = w_0's u is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
@@ -74,13 +76,15 @@ class NmpcController(ControllerBase):
                  assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
                  delay_method: str = "force_shift", initial_theta: float = 0.0):
         self.ocp = ocp
+        self.layout = L = ocp.layout
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
         self._delay = delay_steps if delay_compensation else 0
         self._delay_method = delay_method
-        # rows of the delay buffer: tool positions (force_shift), or (q, v, u) (forward_simulation)
-        self._row = 6 if delay_method == "forward_simulation" else 2
+        # rows of the delay buffer: tool positions (m, force_shift), or (q, v, u) (3n,
+        # forward_simulation)
+        self._row = 3 * L.n if delay_method == "forward_simulation" else L.m
         self._anti_windup = ContactAntiWindup.make(ocp.admittance, assumed_stiffness,
                                                    ocp.s.period_s)
         # extra state: [warm-start flag, samples of the plan left, X, W,
@@ -91,7 +95,8 @@ class NmpcController(ControllerBase):
         super().__init__(ocp.s.period_s,
                          extra_state_size=2 + self._nX + self._nW + self._row * self._delay
                          + ocp.n_param + self._n_contact,
-                         initial_reference=[initial_theta, 0.0, 0.0, 0.0])
+                         initial_reference=[initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
+                         force_size=L.m)
         self._packed = np.empty(2 + self._nX + self._nW + self._row * self._delay
                                 + ocp.n_param + self._n_contact)  # _pack's buffer
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
@@ -145,13 +150,12 @@ class NmpcController(ControllerBase):
         out[b:] = contact
         return out
 
-    @staticmethod
-    def _held_contact_torque(p: np.ndarray) -> np.ndarray:
+    def _held_contact_torque(self, p: np.ndarray) -> np.ndarray:
         """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), p's tau_ext): braking
         adds its opposite, so that the arm comes to rest pressing with the measured force
         (Remark 5.1's held force) instead of being pushed off the surface, whose force would
         then have to be found again by the admittance after the failure (0 if not finite)."""
-        return np.nan_to_num(p[P_TAU], nan=0.0, posinf=0.0, neginf=0.0)
+        return np.nan_to_num(p[self.layout.tau], nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
     def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray):
@@ -162,19 +166,20 @@ class NmpcController(ControllerBase):
         (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns (the new record, p)."""
         if self._anti_windup is None:
             return np.zeros(0), p
-        ocp = self.ocp
-        theta = float(x0[4])
-        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[:2])
+        ocp, L = self.ocp, self.layout
+        theta = float(x0[L.theta])
+        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[L.q])
                                                   - ocp.path.position(theta)))  # (4.39)
         depths = np.concatenate([[depth_now], rec[4:-1]])  # newest first (0 before the start)
         f_lp, seen, g_c, f_c, limit = self._anti_windup.update(
-            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3]), float(p[P_FORCE]),
+            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3]), float(p[L.force]),
             float(depths[-1]))
-        if limit is not None and x0[6] >= limit:
+        if limit is not None and x0[L.gamma] >= limit:
             a = ocp.admittance
-            x0[6], x0[7] = limit, min(x0[7], 0.0)
+            x0[L.gamma], x0[L.gamma_dot] = limit, min(x0[L.gamma_dot], 0.0)
             p = p.copy()
-            p[P_FORCE] = a.desired_force_N - a.stiffness_N_per_m * (limit - p[P_GAMMA_REF])
+            p[L.force] = a.desired_force_N - a.stiffness_N_per_m * (limit
+                                                                    - p[L.gamma_reference])
         return np.concatenate([[f_lp, float(seen), g_c, f_c], depths]), p
 
     def _contact_virtual_state(self, z: np.ndarray, rec: np.ndarray) -> np.ndarray:
@@ -207,18 +212,19 @@ class NmpcController(ControllerBase):
         (record_input)."""
         if self._delay == 0 or self._k_hat is None:
             return f_meas, Y
-        ocp = self.ocp
+        ocp, L = self.ocp, self.layout
         d = ocp.direction(theta)
         if self._delay_method == "forward_simulation":
+            arm, u = L.arm, slice(2 * L.n, 3 * L.n)  # the row's (q, v) and u
             p = np.zeros(ocp.n_param) if p_held is None else p_held
             x = np.zeros(ocp.nx)
-            x[:4] = Y[-1, :4]
-            y_old = y_pred = ocp.robot.tool_position(Y[-1, :2])
-            if np.all(np.isfinite(Y[:, 4:])):  # (after a cold start: no inputs stored yet)
+            x[arm] = Y[-1, arm]
+            y_old = y_pred = ocp.robot.tool_position(Y[-1, L.q])
+            if np.all(np.isfinite(Y[:, u])):  # (after a cold start: no inputs stored yet)
                 for row in Y[::-1]:  # oldest first: u_{k-d}, ..., u_{k-1}
-                    x = ocp.step(x, np.array([row[4], row[5], 0.0]), p)
-                y_pred = ocp.robot.tool_position(x[:2])
-            Y = np.vstack([np.concatenate([x_now[:4], np.full(2, np.nan)]), Y[:-1]])
+                    x = ocp.step(x, np.append(row[u], 0.0), p)
+                y_pred = ocp.robot.tool_position(x[L.q])
+            Y = np.vstack([np.concatenate([x_now[arm], np.full(L.n, np.nan)]), Y[:-1]])
         else:
             y_old, y_pred = Y[-1], y_now
             Y = np.vstack([y_now, Y[:-1]])
@@ -229,22 +235,24 @@ class NmpcController(ControllerBase):
         """forward_simulation: the input applied from the newest buffered state."""
         if self._delay and self._delay_method == "forward_simulation":
             Y = Y.copy()
-            Y[0, 4:6] = u
+            Y[0, 2 * self.layout.n:] = u
         return Y
 
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
-        ocp = self.ocp
+        ocp, L = self.ocp, self.layout
+        n, q, ith = L.n, L.q, L.theta
         warm, plan_left, X_prev, W_prev, Y, p_prev, contact = self._unpack(extra)
-        virtual = ocp.viable_virtual_state(X_prev[0, 4:] if warm else ref[: ocp.nx - 4])
+        virtual = ocp.viable_virtual_state(X_prev[0, L.virtual] if warm
+                                           else ref[: L.n_virtual])
         x0 = ocp.initial_state(x_est, virtual)
         if self._delay:
-            y_now = ocp.robot.tool_position(x0[:2])
+            y_now = ocp.robot.tool_position(x0[q])
             if not warm:
-                Y = np.tile(y_now if self._row == 2 else np.concatenate(
-                    [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0, p_prev)
-        p = ocp.parameters(x0[:2], x0[4], f_meas, self.gamma_reference)
+                Y = np.tile(y_now if self._delay_method != "forward_simulation" else
+                            np.concatenate([x0[L.arm], np.full(n, np.nan)]), (self._delay, 1))
+            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[ith], x0, p_prev)
+        p = ocp.parameters(x0[q], x0[ith], f_meas, self.gamma_reference)
         contact, p = self._contact_anti_windup(contact, x0, p)
         if warm:
             X_guess, W_guess = X_prev, W_prev
@@ -269,31 +277,31 @@ class NmpcController(ControllerBase):
         reference = np.zeros(4)
         if ok:
             W = sol.W
-            u = np.minimum(np.maximum(W[0, :2], ocp.w_lower[:2]), ocp.w_upper[:2])  # np.clip
-            timing_input = float(W[0, 2])
+            u = np.minimum(np.maximum(W[0, :n], ocp.w_lower[:n]), ocp.w_upper[:n])  # np.clip
+            timing_input = float(W[0, n])
             plan_left = ocp.N - 1
-            reference[: ocp.nx - 4] = x0[4:]
+            reference[: L.n_virtual] = x0[ith:]
         else:
             # One warning a streak of failures (the first); all are counted in diagnostics.
             log.log(logging.WARNING if warm or t == 0.0 else logging.DEBUG,
                     "NMPC solve failed at t=%.4f (%s): fallback (%s)", t, status,
                     "previous plan" if plan_left > 0 else "braking")
             if plan_left > 0:  # the last successful plan, shifted, while it lasts
-                u = np.clip(W_prev[0, :2], ocp.w_lower[:2], ocp.w_upper[:2])
-                timing_input = float(W_prev[0, 2])
+                u = np.clip(W_prev[0, :n], ocp.w_lower[:n], ocp.w_upper[:n])
+                timing_input = float(W_prev[0, n])
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds, holding the contact
-                v = np.nan_to_num(x_est[2:4], nan=0.0)
+                v = np.nan_to_num(x_est[L.v], nan=0.0)
                 u = np.clip(-self._brake_gain * v - self._held_contact_torque(p),
-                            ocp.w_lower[:2], ocp.w_upper[:2])
+                            ocp.w_lower[:n], ocp.w_upper[:n])
                 timing_input = 0.0
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
-                reference[: ocp.nx - 4] = self._contact_virtual_state(
-                    ocp.fallback_virtual_state(x_est, x0[4]), contact)
+                reference[: L.n_virtual] = self._contact_virtual_state(
+                    ocp.fallback_virtual_state(x_est, x0[ith]), contact)
             else:  # nothing to re-initialize from: keep the virtual states
-                reference[: ocp.nx - 4] = virtual
+                reference[: L.n_virtual] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": self.solver.last_feedback_s,
