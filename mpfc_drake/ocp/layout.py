@@ -4,112 +4,43 @@ State x = (q (n), q' (n), theta, theta' [, gamma, gamma']) (4.40a), input
 w = (u (n), v) (2.15), parameters p = (tau_ext (n), f, gamma_d [, delta_0]) (ocp/model.py).
 Every index of the OCP and of the NMPC block is derived here from n, so that the planar
 LWR IV (n = m = 2, the thesis) and the seven-joint arm (n = 7, m = 3) share one code path.
+The indices are plain attributes, computed once (the NMPC block reads them every sample).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
-
-@dataclass(frozen=True)
 class OcpLayout:
     """Index constants of x, w and p for ``n`` joints, an ``m``-dimensional tool point, with
-    or without the admittance's virtual state, and ``n_param`` parameters."""
+    or without the admittance's virtual state (``admittance``), and ``n_param`` parameters
+    (n + 2, or n + 3 with delta_0).
 
-    n: int
-    m: int
-    admittance: bool
-    n_param: int
+    x: ``q`` [rad], ``v`` = q' [rad/s], ``arm`` = (q, q') (the estimated_state port),
+    ``theta``, ``theta_dot`` (2.15), ``gamma`` [m], ``gamma_dot`` [m/s] (4.38),
+    ``virtual`` = (theta, theta' [, gamma, gamma']) of length ``n_virtual``, ``n_timing`` =
+    len(q, q', theta, theta') (the part RK4 integrates), ``nx``;
+    w: ``u`` [N m] (5.2a), ``timing_input`` v = theta'', ``nu``;
+    p: ``tau`` = tau_ext [N m] (5.2a), ``force`` f [N] (4.23), ``gamma_reference``
+    gamma_d [m] (4.30), ``depth`` delta_0 [m] (predictive impedance (3.31) only).
+    """
+
+    def __init__(self, n: int, m: int, admittance: bool, n_param: int):
+        self.n, self.m, self.admittance, self.n_param = int(n), int(m), bool(admittance), n_param
+        self.q, self.v, self.arm = slice(0, n), slice(n, 2 * n), slice(0, 2 * n)
+        self.theta, self.theta_dot = 2 * n, 2 * n + 1
+        self.gamma, self.gamma_dot = 2 * n + 2, 2 * n + 3
+        self.n_virtual = 4 if admittance else 2
+        self.nx = 2 * n + self.n_virtual
+        self.virtual = slice(2 * n, self.nx)
+        self.n_timing = 2 * n + 2
+        self.u, self.timing_input, self.nu = slice(0, n), n, n + 1
+        self.tau, self.force, self.gamma_reference, self.depth = slice(0, n), n, n + 1, n + 2
 
     @staticmethod
     def make(n: int, m: int, admittance: bool, depth: bool = False) -> OcpLayout:
         """The layout; ``depth``: p carries delta_0 (predictive impedance (3.31))."""
         return OcpLayout(n, m, admittance, n + 2 + int(depth))
 
-    # -- x -------------------------------------------------------------------------------
-    @property
-    def q(self) -> slice:
-        """Joint positions q [rad]."""
-        return slice(0, self.n)
-
-    @property
-    def v(self) -> slice:
-        """Joint velocities q' [rad/s]."""
-        return slice(self.n, 2 * self.n)
-
-    @property
-    def arm(self) -> slice:
-        """(q, q'): the arm's state, the estimated_state port's layout."""
-        return slice(0, 2 * self.n)
-
-    @property
-    def theta(self) -> int:
-        """The path parameter theta (2.15)."""
-        return 2 * self.n
-
-    @property
-    def theta_dot(self) -> int:
-        return 2 * self.n + 1
-
-    @property
-    def gamma(self) -> int:
-        """The admittance offset gamma [m] (4.38)."""
-        return 2 * self.n + 2
-
-    @property
-    def gamma_dot(self) -> int:
-        return 2 * self.n + 3
-
-    @property
-    def virtual(self) -> slice:
-        """(theta, theta' [, gamma, gamma']): the controller's virtual states."""
-        return slice(2 * self.n, self.nx)
-
-    @property
-    def n_virtual(self) -> int:
-        return 4 if self.admittance else 2
-
-    @property
-    def nx(self) -> int:
-        return 2 * self.n + self.n_virtual
-
-    @property
-    def n_timing(self) -> int:
-        """Length of x_r = (q, q', theta, theta'), the part integrated by RK4."""
-        return 2 * self.n + 2
-
-    # -- w -------------------------------------------------------------------------------
-    @property
-    def u(self) -> slice:
-        """The commanded joint torque u [N m] (5.2a)."""
-        return slice(0, self.n)
-
-    @property
-    def timing_input(self) -> int:
-        """v = theta'' (2.15)."""
-        return self.n
-
-    @property
-    def nu(self) -> int:
-        return self.n + 1
-
-    # -- p -------------------------------------------------------------------------------
-    @property
-    def tau(self) -> slice:
-        """tau_ext = J(q_0)^T f_tool [N m] (5.2a)."""
-        return slice(0, self.n)
-
-    @property
-    def force(self) -> int:
-        """f, the exerted force along d [N] (4.23)."""
-        return self.n
-
-    @property
-    def gamma_reference(self) -> int:
-        """gamma_d [m] (4.30)."""
-        return self.n + 1
-
-    @property
-    def depth(self) -> int:
-        """delta_0, the measured depth along d [m] (predictive impedance (3.31) only)."""
-        return self.n + 2
+    def __repr__(self) -> str:
+        return (f"OcpLayout(n={self.n}, m={self.m}, admittance={self.admittance}, "
+                f"n_param={self.n_param})")

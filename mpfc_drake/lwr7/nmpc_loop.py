@@ -1,0 +1,112 @@
+"""The n-joint NMPC block on the seven-joint station in free space (issue 17, stage 1).
+
+    Lwr7Station --state (q, q')--> NmpcController --u--> Lwr7Station
+               --contact_force---> (measured_force)
+
+Full-state measurement (as the thesis's circle_pf), no surface. The OCP is the planar one's
+mechanism for n = 7 joints and the 3-D tool point (ocp/layout.py), its bounds the LWR IV's
+joint limits read from the URDF (lwr7/robot.py's JointLimits, one source of truth), the
+redundancy resolved by the joint-velocity and posture rows of ocp/cost.py.
+Used by tests/test_ocp_n_joints.py and benchmarks/bench_lwr7_nmpc.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from mpfc_drake.admittance import ForceDirection
+from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log
+from mpfc_drake.lwr7.paths import Path3D, issue17_helix
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.systems.controller_base import DIAGNOSTICS
+from mpfc_drake.systems.nmpc import NmpcController
+
+
+@dataclass(frozen=True)
+class FreeSpaceWeights:
+    """The cost's weights (5.4) for the seven-joint tool point: ``path`` on each of the
+    m = 3 path-error coordinates [1/m^2], ``theta`` on theta - theta_f, ``torque`` on each
+    u_i [1/(N m)^2], ``timing`` on v, ``joint_velocity`` on each q_i' [1/(rad/s)^2],
+    ``posture`` on each q_i - posture_i [1/rad^2] (the redundancy rows, ocp/cost.py)."""
+
+    path: float = 5e8
+    theta: float = 10.0
+    torque: float = 0.5
+    timing: float = 1e-4
+    joint_velocity: float = 1.0
+    posture: float = 1.0
+
+
+def free_space_settings(robot: Lwr7Model, path: Path3D, period_s: float = 0.003,
+                        horizon_steps: int = 10, weights: FreeSpaceWeights = FreeSpaceWeights(),
+                        posture: np.ndarray = POSTURE_RAD,
+                        theta_dot_bounds: tuple[float, float] = (0.0, 0.4),
+                        theta_ddot_bounds: tuple[float, float] = (-10.0, 10.0)) -> OcpSettings:
+    """The OCP settings of a free-space path on the n-joint arm: bounds from the robot's
+    joint limits (|q_i| <= min(-lower_i, upper_i), |q_i'|, |u_i| <= the URDF's velocity and
+    effort limits), the weights, the posture [rad], theta_f = the path's end."""
+    lim, n = robot.limits, robot.nq
+    return OcpSettings(
+        period_s=period_s, horizon_steps=horizon_steps,
+        weights_w=(weights.path,) * 3 + (weights.theta,),
+        weights_r=(weights.torque,) * n + (weights.timing,),
+        q_bound=tuple(np.minimum(-lim.lower_rad, lim.upper_rad)),
+        v_bound=tuple(lim.velocity_rad_per_s), u_bound=tuple(lim.effort_N_m),
+        theta_bounds=(path.theta_min, path.theta_max), theta_dot_bounds=theta_dot_bounds,
+        theta_ddot_bounds=theta_ddot_bounds, gamma_bounds=(-0.05, 0.05),
+        theta_final=path.theta_max,
+        weights_joint_velocity=(weights.joint_velocity,) * n if weights.joint_velocity else (),
+        weights_posture=(weights.posture,) * n if weights.posture else (),
+        posture=tuple(posture) if weights.posture else ())
+
+
+def run_free_space(duration_s: float, path: Path3D | None = None, solver: str = "rti",
+                   settings: OcpSettings | None = None) -> dict[str, np.ndarray]:
+    """The closed loop from rest on the path's start (q0 by inverse kinematics towards
+    POSTURE_RAD) for ``duration_s`` [s]: lwr7/log.py's fields (t, q, v, y, f_contact) at the
+    period, plus ``theta`` (T,) of the controller's timing law, ``diagnostics`` (T, 9) of
+    ControllerBase (solve_time, ..., fallbacks), ``u`` (T, n) [N m], ``path_error``
+    ||y - p(theta)|| (T,) [m] and ``margin`` (T, n), each joint's distance to its nearer
+    position limit [rad]."""
+    path = issue17_helix() if path is None else path
+    robot = Lwr7Model()
+    q0 = robot.inverse_kinematics(path.position(path.theta_min), POSTURE_RAD)
+    s = free_space_settings(robot, path) if settings is None else settings
+    ocp = PathFollowingOcp(robot, ForceDirection(path, "normal"), s)
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", Lwr7Station(None, q0=q0))
+    nmpc = builder.AddNamedSystem("nmpc", NmpcController(ocp, solver,
+                                                         initial_theta=path.theta_min))
+    builder.Connect(station.GetOutputPort("state"), nmpc.GetInputPort("estimated_state"))
+    builder.Connect(station.GetOutputPort("contact_force"),
+                    nmpc.GetInputPort("measured_force"))
+    builder.Connect(nmpc.GetOutputPort("u"), station.GetInputPort("u"))
+    loggers = add_lwr7_loggers(builder, station, s.period_s)
+    extra = {name: LogVectorOutput(nmpc.GetOutputPort(name), builder, s.period_s)
+             for name in ("reference", "diagnostics", "u")}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration_s)
+    context = simulator.get_context()
+    # Rows k = 0..K-1 at t_k, as simulate.py's collect_log: the physical signals at t_k, the
+    # controller's latched at t_k (a logger publishes before the updates at t_k: row k + 1).
+    log = {k: v[:-1] for k, v in collect_lwr7_log(loggers, context, robot.nq).items()}
+    sinks = {k: v.FindLog(context).data().T[1:].copy() for k, v in extra.items()}
+    log["theta"] = sinks["reference"][:, 0]
+    log["diagnostics"] = sinks["diagnostics"]
+    log["u"] = sinks["u"]
+    log["path_error"] = np.linalg.norm(log["y"] - path.position(log["theta"]), axis=1)
+    log["margin"] = robot.limits.position_margin(log["q"])
+    return log
+
+
+def diagnostic(log: dict[str, np.ndarray], name: str) -> np.ndarray:
+    """One column of the logged ControllerBase diagnostics (DIAGNOSTICS)."""
+    return log["diagnostics"][:, DIAGNOSTICS.index(name)]
