@@ -52,17 +52,23 @@ class ForceDirection:
     ball's outward normal), ``tangential`` t(theta) (4.5), ``binormal`` b = t x n (4.21;
     3-D paths only: in the plane b is out of it), or ``axis``, the fixed unit vector
     ``axis`` (m,) (e.g. a table's normal). d and dd/dtheta have the path's dimension m.
+    ``sign`` -1 turns the frame axis around: d must point into the material, so that the
+    tool pressing exerts f = d^T f_e > 0 (4.23), and a surface frame's normal (a ball's,
+    lwr7/paths.py's LatitudeCircle; a table's, TableLine's binormal) points out of it.
     """
 
-    def __init__(self, path: Path, kind: str = "normal", axis=(1.0, 0.0)):
+    def __init__(self, path: Path, kind: str = "normal", axis=(1.0, 0.0), sign: float = 1.0):
         if kind not in DIRECTION_KINDS:
             raise ValueError(f"admittance.direction: must be one of "
                              f"{', '.join(DIRECTION_KINDS)}, got {kind!r}")
         if kind == "binormal" and not hasattr(path, "binormal_derivative"):
             raise ValueError("admittance.direction: binormal needs a 3-D path (its binormal "
                              "is out of the plane of a planar one)")
+        if sign not in (1.0, -1.0):
+            raise ValueError(f"admittance direction sign: must be +1 or -1, got {sign}")
         self.path = path
         self.kind = kind
+        self.sign = float(sign)
         a = np.asarray(axis, dtype=float)
         self.axis = a / np.linalg.norm(a)
         if kind == "axis":
@@ -72,6 +78,10 @@ class ForceDirection:
                                  f"dimension), got {list(axis)}")
 
     def __call__(self, theta):
+        d = self._axis(theta)
+        return -d if self.sign < 0.0 else d
+
+    def _axis(self, theta):
         if self.kind == "normal":
             return self.path.normal(theta)  # (4.6)
         if self.kind == "tangential":
@@ -82,6 +92,10 @@ class ForceDirection:
 
     def derivative(self, theta):
         """d d / d theta."""
+        dd = self._axis_derivative(theta)
+        return -dd if self.sign < 0.0 else dd
+
+    def _axis_derivative(self, theta):
         if self.kind == "normal":
             return self.path.normal_derivative(theta)
         if self.kind == "tangential":
@@ -93,7 +107,8 @@ class ForceDirection:
     def path_terms(self, theta):
         """(p, dp/dtheta, d, dd/dtheta) at once, for the cost's residuals and Jacobians."""
         if self.kind == "normal":
-            return self.path.frenet(theta)
+            p, dp, d, dd = self.path.frenet(theta)
+            return (p, dp, -d, -dd) if self.sign < 0.0 else (p, dp, d, dd)
         return (self.path.position(theta), self.path.first(theta), self(theta),
                 self.derivative(theta))
 

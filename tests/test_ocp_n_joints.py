@@ -10,7 +10,7 @@ from pydrake.solvers import SnoptSolver
 from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.config import load_scenario
 from mpfc_drake.lwr7.dynamics import ArmDynamics
-from mpfc_drake.lwr7.nmpc_loop import diagnostic, free_space_settings, run_free_space
+from mpfc_drake.lwr7.nmpc_loop import TASKS, diagnostic, free_space_settings, run_closed_loop, task
 from mpfc_drake.lwr7.paths import issue17_helix, issue17_table_line
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.ocp.layout import OcpLayout
@@ -226,6 +226,13 @@ def test_force_direction_along_any_axis_of_a_3d_frame():
         lambda z: n(z[0]), np.array([1.0]))[:, 0], atol=1e-8)
     assert np.allclose(ForceDirection(line, "axis", (0, 0, 2))(theta), [0.0, 0.0, 1.0])
     assert b.exerted_force(0.0, np.array([0.0, 0.0, -4.0])) == 4.0
+    inward = ForceDirection(HELIX, "normal", sign=-1.0)  # the frame axis turned around
+    outward = ForceDirection(HELIX, "normal")
+    assert np.allclose(inward.derivative(theta), -outward.derivative(theta))
+    p_in, dp_in, d_in, dd_in = inward.path_terms(theta)
+    p_out, dp_out, d_out, dd_out = outward.path_terms(theta)
+    assert np.array_equal(p_in, p_out) and np.array_equal(dp_in, dp_out)
+    assert np.array_equal(d_in, -d_out) and np.array_equal(dd_in, -dd_out)
     with pytest.raises(ValueError, match="binormal needs a 3-D path"):
         ForceDirection(Circle((0.4, 0.55), 0.1), "binormal")
     with pytest.raises(ValueError, match="needs 3 components"):
@@ -235,7 +242,7 @@ def test_force_direction_along_any_axis_of_a_3d_frame():
 def test_free_space_helix_closed_loop_on_the_seven_joint_station():
     """1 s of the n-joint NMPC block (RTI, 3 ms) on Lwr7Station following issue17_helix from
     rest on its start: the path error, no solver failure, every joint limit held."""
-    log = run_free_space(1.0)
+    log = run_closed_loop(1.0)
     s = free_space_settings(ROBOT, HELIX)
     t = log["t"]
     assert len(t) == 333
@@ -246,3 +253,23 @@ def test_free_space_helix_closed_loop_on_the_seven_joint_station():
     assert np.all(np.abs(log["v"]) <= np.asarray(s.v_bound))
     assert np.all(np.abs(log["u"]) <= np.asarray(s.u_bound) + 1e-12)
     assert log["theta"][-1] > HELIX.theta_min + 0.3  # it moves along the path
+
+
+@pytest.mark.parametrize("name, duration", [("table", 1.0), ("ball", 1.5)])
+def test_pressing_along_the_surface_normal_on_the_seven_joint_station(name, duration):
+    """The table line (d = -binormal, into the table) and the ball's circle of latitude
+    (d = -normal, into the ball): the zero-stiffness admittance settles the force at F_d
+    (b / k_e = 0.2 s on the ball's 1e3 N/m), along the surface normal, on the updated path,
+    without a solver failure."""
+    kwargs = task(name, ROBOT)
+    log = run_closed_loop(duration, **kwargs)
+    t, (force, _) = log["t"], TASKS[name]
+    last = t > duration - 0.5
+    assert np.max(np.abs(log["f_exerted"][last] - force)) < 0.02 * force  # N
+    f = log["f_contact"][last]
+    normal = np.array([kwargs["surface"].outward_normal(y) for y in log["y"][last]])
+    cos = np.sum(f * normal, axis=1) / np.linalg.norm(f, axis=1)
+    assert np.degrees(np.arccos(np.min(cos))) < 3.0  # issue 17: within 3 deg of the normal
+    assert np.max(log["path_error"][t > 0.2]) < 1e-5
+    assert diagnostic(log, "fallbacks")[-1] == 0
+    assert np.min(log["margin"]) > 0.0
