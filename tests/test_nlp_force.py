@@ -59,13 +59,22 @@ def test_warm_started_snopt_on_circle_force_is_fast_and_accurate(force_instance)
     assert snopt.jacobian_evaluations // ocp.N <= 50  # ~ SNOPT major iterations
 
 
-def test_lifted_and_original_transcriptions_share_the_cost():
-    """The lifted residuals r_k = sqrt(w) e(x_k) are exact at a consistent point: both
-    programs evaluate the same cost there."""
-    ocp, s = _ocp("circle_force")
+@pytest.mark.parametrize("kind", ["nmpc", "predictive_impedance"])
+def test_lifted_and_original_transcriptions_share_the_cost(kind):
+    """The lifted residuals r_k = sqrt(w) e(x_k) [and the force row of (3.31)] are exact at
+    a consistent point: both programs evaluate the same cost there."""
+    if kind == "nmpc":
+        ocp, s = _ocp("circle_force")
+    else:
+        s = load_scenario("circle_force", ["controller.kind=predictive_impedance",
+                                           "controller.force_weight=2000"])
+        s.admittance.kind = "none"  # as make_predictive_impedance builds it
+        ocp = PathFollowingOcp.from_scenario(s)
+        assert ocp.cost.force_residual
     theta0 = s.path.theta_min + 0.3
     q0 = ocp.robot.inverse_kinematics(ocp.path.position(theta0)) + 1e-3
-    x0 = np.concatenate([q0, [0.01, -0.02, theta0, 0.1, 1e-3, 0.0]])
+    virtual = [theta0, 0.1, 1e-3, 0.0] if ocp.admittance is not None else [theta0, 0.1]
+    x0 = np.concatenate([q0, [0.01, -0.02], virtual])
     p = ocp.parameters(q0, theta0, np.array([1.0, -2.0]))
     W = np.tile([0.5, -0.3, 1.0], (ocp.N, 1))
     X = ocp.rollout(x0, W, p)
@@ -77,7 +86,8 @@ def test_lifted_and_original_transcriptions_share_the_cost():
         nlp.prog.SetDecisionVariableValueInVector(nlp.X, X, z)
         nlp.prog.SetDecisionVariableValueInVector(nlp.W, W, z)
         if lifted:
-            R = np.array([ocp.cost.state_residual(x, p, jacobian=False)[:2] for x in X[1:]])
+            R = np.array([ocp.cost.state_residual(x, p, jacobian=False)[nlp._lifted_rows]
+                          for x in X[1:]])
             nlp.prog.SetDecisionVariableValueInVector(nlp.R, R, z)
         costs.append(float(np.sum(nlp.prog.EvalBindings(nlp.prog.GetAllCosts(), z))))
     r0 = ocp.cost.state_residual(X[0], p, False)

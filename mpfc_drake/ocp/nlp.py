@@ -10,7 +10,8 @@ through the dynamics. The parameters p of the solve in progress reach the evalua
 
 Lifted path-error residuals (default, ``lifted=True``): the path-error part of (5.4),
 period * ||r_e(x_k)||^2 with r_e = sqrt(w_{1,2}) e(x_k), is written as the convex quadratic
-period * ||r_k||^2 of extra variables r_k (2 per node) with the equality constraints
+period * ||r_k||^2 of extra variables r_k (m per node, one more with the force row of
+predictive impedance (3.31)) with the equality constraints
 r_k - r_e(x_k) = 0 (exact Jacobian [I, -dr_e/dx]), and the timing-law term as the quadratic
 period w3 (theta_k - theta_f)^2. Same problem, same optimum (x, w). Why: with the weights
 w1 = w2 = 5e10 (force scenarios) the cost's curvature in q is 2 period w1 J^T J ~ 5e7 against
@@ -111,7 +112,12 @@ class NlpSolver(Solver):
         self.ocp = ocp
         nx, nu, N = ocp.nx, ocp.nu, ocp.N
         L = ocp.layout
-        nr = L.m  # lifted: the path error residuals r_1..r_m of state_residual
+        # lifted: the path error rows e (m) of state_residual and, for predictive impedance
+        # (3.31), its force row; the timing-law and redundancy rows are quadratics of x
+        cost = ocp.cost
+        self._lifted_rows = np.r_[np.arange(L.m),
+                                  [cost.force_row] if cost.force_residual else []].astype(int)
+        nr = len(self._lifted_rows)
         self._nr = nr
         prog = MathematicalProgram()
         self.X = prog.NewContinuousVariables(N + 1, nx, "x")
@@ -138,7 +144,7 @@ class NlpSolver(Solver):
                                    description=f"residual_{k}")
                 prog.AddQuadraticCost(2.0 * ocp.s.period_s * np.eye(nr), np.zeros(nr),
                                       self.R[k - 1], is_convex=True)
-                c3 = ocp.s.period_s * ocp.s.weights_w[nr]
+                c3 = ocp.s.period_s * ocp.s.weights_w[L.m]
                 tf = ocp.s.theta_final
                 prog.AddQuadraticCost(np.array([[2.0 * c3]]), np.array([-2.0 * c3 * tf]),
                                       c3 * tf * tf, self.X[k, L.theta:L.theta + 1],
@@ -176,7 +182,9 @@ class NlpSolver(Solver):
                                        dt * float(wp @ qp ** 2), x[L.q], is_convex=True)
 
     def update_parameters(self, p: np.ndarray) -> None:
-        """Move the input cost to the input reference w_ref(p) (5.4)."""
+        """Hold p for the evaluators and move the input cost to the input reference
+        w_ref(p) (5.4)."""
+        self._p = np.array(p, dtype=float)
         Q = 2.0 * self.ocp.s.period_s * np.diag(self.ocp.s.weights_r)
         w_ref = self.ocp.cost.input_reference(p)
         for binding in self._input_costs:
@@ -204,9 +212,10 @@ class NlpSolver(Solver):
         x, r = v[:nx], v[nx:]
         nr = self._nr
         if z.dtype != object:
-            return r - ocp.cost.state_residual(x, self._p, jacobian=False)[:nr]
+            return r - ocp.cost.state_residual(x, self._p, jacobian=False)[self._lifted_rows]
         rx, Jr = ocp.cost.state_residual(x, self._p)
-        return _with_derivatives(z, r - rx[:nr], np.hstack([-Jr[:nr], np.eye(nr)]))
+        rows = self._lifted_rows
+        return _with_derivatives(z, r - rx[rows], np.hstack([-Jr[rows], np.eye(nr)]))
 
     def _node_cost(self, z):
         """period * ||r_x(x_k)||^2 with gradient 2 period r^T dr/dx."""
@@ -228,8 +237,7 @@ class NlpSolver(Solver):
               cold: bool = False) -> OcpSolution:
         """Solve from the measured x0 with parameters p, warm-started at (X_guess, W_guess)."""
         self._x0.evaluator().set_bounds(x0, x0)
-        self._p = np.array(p, dtype=float)
-        self.update_parameters(self._p)
+        self.update_parameters(p)
         guess = np.zeros(self.prog.num_vars())
         X_guess = X_guess.copy()
         X_guess[0] = x0
@@ -237,7 +245,7 @@ class NlpSolver(Solver):
         self.prog.SetDecisionVariableValueInVector(self.W, W_guess, guess)
         if self.lifted:
             R_guess = np.array([self.ocp.cost.state_residual(x, self._p,
-                                                             jacobian=False)[:self._nr]
+                                                             jacobian=False)[self._lifted_rows]
                                 for x in X_guess[1:]])
             self.prog.SetDecisionVariableValueInVector(self.R, R_guess, guess)
         self.evaluations = 0
