@@ -23,15 +23,18 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf")
+#: The closed loop's figures compared between the trees (besides max |dq|).
+METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
+           "mean_force_last_second_N")
 THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inherited)
 
 
 def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     """One closed loop with the solver instrumented; medians in microseconds."""
     import time
-
-    import numpy as np
 
     import mpfc_drake.config.checks as checks
     from mpfc_drake.config import load_scenario
@@ -80,7 +83,8 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             "qp": float(np.median(qp_s[-n:]) * us),
             "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
             "rtf": float(run.summary["real_time_factor"]), "updates": n,
-            "failures": int(run.summary["solver_failures"])}
+            "failures": int(run.summary["solver_failures"]), "q": run.log["q"].tolist(),
+            "metrics": {k: run.summary[k] for k in METRICS}}
 
 
 def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
@@ -132,6 +136,9 @@ def main() -> None:
             print(f"{'':34s} {'x':5s} " + " ".join(
                 f"{(a[f] / b[f] if f == 'rtf' else b[f] / a[f]):11.2f}" if a[f] > 0 else " " * 11
                 for f in FIELDS) + "  (speed-up: base / this; rtf this / base)")
+            dq = float(np.abs(np.array(a["q"]) - np.array(b["q"])).max())
+            print(f"{'':34s} max |dq| this vs base {dq:.1e} rad; " + ", ".join(
+                f"{k} {a['metrics'][k]:.6g} / {b['metrics'][k]:.6g}" for k in METRICS))
         sys.stdout.flush()
 
 

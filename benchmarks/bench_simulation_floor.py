@@ -101,13 +101,14 @@ def floor(name: str, duration_s: float, probe: bool = False,
     env = station.environment
     # The force law's evaluations: its own counter, or the calls of an older tree's evaluate.
     calls = None if hasattr(env, "num_contact_evaluations") else _count_calls(env, "evaluate")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(duration_s)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     periods = duration_s / period
     integrator = simulator.get_integrator()
     q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:2].T
-    return {"us_per_period": wall / periods * 1e6, "real_time_factor": duration_s / wall,
+    return {"us_per_period": wall / periods * 1e6, "cpu_us_per_period": cpu / periods * 1e6,
+            "real_time_factor": duration_s / wall,
             "steps": integrator.get_num_steps_taken() / periods,
             "derivatives": integrator.get_num_derivative_evaluations() / periods,
             "contact_evaluations": (env.num_contact_evaluations if calls is None

@@ -1,9 +1,13 @@
 """The station: the simulated robot cell a controller is wired to (the Drake way).
 
-    u --> fri --tau--> plant --state--> environment --contact_force--> force_sensor
-                         ^                  |generalized_force              |
-                         +------------------+                 measured_force|
-          velocity_estimator <-- state                                      v
+    u --> plant --state--> environment --contact_force--> force_sensor
+            ^                  |generalized_force              |
+            +------------------+                 measured_force|
+    velocity_estimator <-- state                               v
+
+The FRI adds g(q) of the plant's own model to u (5.1), which cancels the plant's gravity
+exactly: the arm is simulated without gravity and u drives it directly
+(systems.fri.compensate_gravity_exactly).
 
 :func:`add_station` adds it to the user's own ``DiagramBuilder`` as one subsystem (a
 :class:`Station`, itself a Diagram) with exported ports, as manipulation's
@@ -26,7 +30,7 @@ from mpfc_drake.paths import Path
 from mpfc_drake.robot import RobotModel, add_robot
 from mpfc_drake.systems.environment import PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
-from mpfc_drake.systems.fri import FriGravityCompensationDiagram
+from mpfc_drake.systems.fri import compensate_gravity_exactly
 from mpfc_drake.systems.friction import JointFrictionSystem
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 from mpfc_drake.task import Task, make_task
@@ -97,7 +101,8 @@ class Station(Diagram):
     y(q) [m] (path plane).
 
     At the integrator's stages only the environment's force law runs in Python (and only
-    with a surface); the FRI's g(q) is Drake's InverseDynamics (issue 14).
+    with a surface); the FRI's g(q) cancels the plant's gravity, so neither is evaluated
+    (issue 14).
 
     Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
     robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
@@ -131,10 +136,10 @@ class Station(Diagram):
             from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
 
             add_drake_point_contact_wall(plant, scene_graph, path, scenario.environment)
+        compensate_gravity_exactly(plant, instance)  # the FRI's tau = u + g(q) (5.1)
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
 
-        fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment",
                                      PathSurfaceEnvironment(robot, path, scenario.environment))
         fs = scenario.force_sensor
@@ -150,8 +155,6 @@ class Station(Diagram):
                                 if f.kind == "force_spike"]
 
         state = plant.get_state_output_port()
-        builder.Connect(state, fri.GetInputPort("state"))
-        builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
         builder.Connect(state, env.GetInputPort("state"))
         friction = self.task.plant_friction
         applied = plant.get_applied_generalized_force_input_port()
@@ -181,7 +184,7 @@ class Station(Diagram):
         builder.Connect(contact_force, sensor.GetInputPort("force"))
         builder.Connect(state, estimator.GetInputPort("state"))
 
-        builder.ExportInput(fri.GetInputPort("u"), "u")
+        builder.ExportInput(plant.get_actuation_input_port(), "u")
         blocks = {"plant": plant, "velocity_estimator": estimator, "force_sensor": sensor,
                   "environment": env}
         for exported, (block, port) in STATION_OUTPUTS.items():

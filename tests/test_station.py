@@ -179,6 +179,42 @@ def test_fri_in_compiled_code_is_the_pinocchio_gravity():
         assert np.linalg.norm(out[0] - u) > 0.1  # g(q) is there
 
 
+def test_station_arm_without_gravity_is_the_plant_with_its_fri():
+    """The station's plant (gravity off: the FRI's exact g(q) cancels it) has the time
+    derivatives of a plant with gravity behind FriGravityCompensationDiagram, for the same u
+    and applied generalized force."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from mpfc_drake.robot import add_robot
+    from mpfc_drake.station import Station
+    from mpfc_drake.systems.fri import FriGravityCompensationDiagram
+
+    station = Station(load_scenario("circle_force"))
+    fri_plant = MultibodyPlant(0.0)
+    add_robot(fri_plant, station.scenario.robot.tool_length, collision=False)
+    fri_plant.Finalize()
+    fri = FriGravityCompensationDiagram(fri_plant)
+    fri_context = fri.CreateDefaultContext()
+    contexts = (station.plant.CreateDefaultContext(), fri_plant.CreateDefaultContext())
+    rng = np.random.default_rng(7)
+    gravity = 0.0
+    for _ in range(20):
+        x, u, tau_ext = rng.uniform(-2.0, 2.0, 4), rng.normal(size=2), rng.normal(size=2)
+        fri.GetInputPort("u").FixValue(fri_context, u)
+        fri.GetInputPort("state").FixValue(fri_context, x)
+        tau = (u, fri.GetOutputPort("tau").Eval(fri_context))
+        xdot = []
+        for plant, context, actuation in zip((station.plant, fri_plant), contexts, tau,
+                                             strict=True):
+            plant.SetPositionsAndVelocities(context, x)
+            plant.get_actuation_input_port().FixValue(context, actuation)
+            plant.get_applied_generalized_force_input_port().FixValue(context, tau_ext)
+            xdot.append(plant.EvalTimeDerivatives(context).CopyToVector())
+        np.testing.assert_allclose(xdot[0], xdot[1], rtol=0, atol=1e-10)
+        gravity = max(gravity, float(np.abs(tau[1] - u).max()))
+    assert gravity > 1.0  # [N m]: the FRI did compensate a gravity torque
+
+
 def test_robot_collision_geometry_only_for_drake_contact():
     from mpfc_drake.station import Station
 

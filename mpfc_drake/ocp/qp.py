@@ -13,6 +13,8 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
+from mpfc_drake.ocp import daqp_c
+
 PRIMAL_TOL = 1e-9  # constraint violation accepted [rad, rad/s, N m]
 ACTIVE, LOWER = 1, 2  # DAQP's sense bits: a constraint in the working set, at its lower bound
 _SENSE_OF_SIGN = np.array([ACTIVE | LOWER, 0, ACTIVE], dtype=np.int32)  # lam < 0, = 0, > 0
@@ -25,7 +27,9 @@ class DaqpQp:
     def __init__(self, n: int, m_state: int, nu: int, nx: int):
         self.n, self.m = n, n + m_state
         self.nu, self.nx = nu, nx
-        self._model = daqp.Model()
+        # DAQP's C API on fixed buffers (ocp/daqp_c.py), else its Python wrapper.
+        self._c = daqp_c.CWorkspace(n, self.m, PRIMAL_TOL) if daqp_c.available() else None
+        self._model = None if self._c is not None else daqp.Model()
         self._ready = False
         self.lam = np.zeros(self.m)
         self.sense = np.zeros(self.m, dtype=np.int32)
@@ -37,6 +41,9 @@ class DaqpQp:
         self._keep = np.ones(self.m, dtype=np.int32)
 
     def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
+        if self._c is not None:
+            self._c.set_matrices(H, G)
+            return
         if not self._ready:
             ones = np.ones(self.m)
             self._model.setup(H, np.zeros(self.n), G, ones, -ones, self.sense)
@@ -55,6 +62,12 @@ class DaqpQp:
 
     def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray):
         """(dW, exit flag): flag 1 optimal; dW None if DAQP failed."""
+        if self._c is not None:
+            flag, self.iterations = self._c.solve(b, lo, hi, sense)
+            if flag != 1:
+                return None, flag
+            self.lam = self._c.lam.copy()
+            return self._c.x.copy(), flag
         self._model.update(f=b, bupper=hi, blower=lo, sense=sense)
         x, _, flag, info = self._model.solve()
         self.iterations = int(info["iterations"])

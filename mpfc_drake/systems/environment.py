@@ -106,6 +106,11 @@ class PathSurfaceEnvironment(LeafSystem):
                             and span >= 1.0 - 1e-12 and abs(span - round(span)) < 1e-9
                             and (config.radius_variation == 0.0
                                  or float(config.radius_variation_lobes).is_integer()))
+        # The lap circle's (c1, c2, r, theta_min) [m, m, m, rad] as Python floats: numpy
+        # scalars would make each stage's arithmetic several times slower.
+        self._circle = ((*map(float, path.center), path.radius, float(path.theta_min))
+                        if self._lap_circle else None)
+        self._side = float(config.side)
         self._state_port = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
         self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
@@ -125,6 +130,8 @@ class PathSurfaceEnvironment(LeafSystem):
     def surface_offset(self, theta: float) -> float:
         """o(theta) [m]: the offset and the ball's inhomogeneous radius (Sec. 5.2.2)."""
         c = self._config
+        if c.radius_variation == 0.0:
+            return c.surface_offset
         return c.surface_offset + c.radius_variation * math.sin(c.radius_variation_lobes * theta)
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
@@ -147,7 +154,7 @@ class PathSurfaceEnvironment(LeafSystem):
                 a <= t < b for a, b in self.contact_loss_windows)):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
-        side = self._config.side
+        side = self._side
         delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta)
         if delta <= 0.0:
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
@@ -165,11 +172,9 @@ class PathSurfaceEnvironment(LeafSystem):
         and normal (4.6). On a circle (5.5b) of whole laps, in closed form: theta* is the
         angle of y about the centre in the first lap (Circle.nearest's choice),
         t = (cos, -sin) and n = R(pi/2) t = (sin, cos)."""
-        if self._lap_circle:
-            path = self._path
-            (c1, c2), r = path.center, path.radius
+        if self._circle is not None:
+            c1, c2, r, lo = self._circle
             theta = math.atan2(y1 - c1, y2 - c2)
-            lo = path.theta_min
             theta += 2 * math.pi * math.ceil((lo - theta) / (2 * math.pi))  # into [lo, lo + 2 pi)
             s, c = math.sin(theta), math.cos(theta)
             return theta, (c1 + r * s, c2 + r * c, c, -s, s, c)

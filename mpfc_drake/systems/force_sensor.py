@@ -47,10 +47,10 @@ class ForceSensor(LeafSystem):
     def _sample(self, context: Context, state: State) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
         count = x[-1]
-        t = context.get_time()
-        if count > 0 and self.dropout_windows and any(a <= t < b
-                                                      for a, b in self.dropout_windows):
-            return  # no new sample: the output holds
+        if self.dropout_windows or self.spike_windows:
+            t = context.get_time()
+            if count > 0 and any(a <= t < b for a, b in self.dropout_windows):
+                return  # no new sample: the output holds
         f = self._force_port.Eval(context)  # a copy
         for a, b, value in self.spike_windows:
             if a <= t < b:
@@ -59,12 +59,10 @@ class ForceSensor(LeafSystem):
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.
             f = f + np.random.default_rng([self._seed, int(count)]).normal(0.0, self._noise, 2)
-        new = np.empty(x.size)
         if count == 0:
-            new[:-1] = np.tile(f, self._d + 1)  # fill the delay line with the first sample
+            new = np.append(np.tile(f, self._d + 1), 1.0)  # the delay line: the first sample
         else:
-            new[:2], new[2:-1] = f, x[:-3]  # shift: the newest first, the oldest out
-        new[-1] = count + 1
+            new = np.concatenate((f, x[:-3], (count + 1,)))  # the newest first, the oldest out
         state.get_mutable_discrete_state(self._buffer).set_value(new)
 
     def _calc_output(self, context: Context, output: BasicVector) -> None:

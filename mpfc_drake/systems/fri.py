@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder
@@ -55,3 +56,12 @@ class FriGravityCompensationDiagram(Diagram):
         builder.Connect(gravity.get_output_port_generalized_force(), adder.get_input_port(1))
         builder.ExportOutput(adder.get_output_port(), "tau")
         builder.BuildInto(self)
+
+
+def compensate_gravity_exactly(plant: MultibodyPlant, instance: ModelInstanceIndex) -> None:
+    """The FRI's gravity compensation when its g(q) is the plant's own model, for a plant
+    not yet finalized: tau = u + g(q) (5.1) cancels the plant's gravity torque -g(q)
+    exactly, so the arm is simulated without gravity and its actuation is u. The same
+    dynamics as FriGravityCompensationDiagram to round-off (tests/test_station.py), without
+    an inverse-dynamics evaluation at every integrator stage (issue 14: 4-5 us a stage)."""
+    plant.gravity_field().set_enabled(instance, False)

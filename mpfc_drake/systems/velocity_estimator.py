@@ -30,7 +30,7 @@ class VelocityEstimator(LeafSystem):
         self._period = period_sec
         self._a = math.exp(-2.0 * math.pi * cutoff_hz * period_sec)
         self._enabled = enabled
-        self.DeclareVectorInputPort("state", 4)
+        self._state_port = self.DeclareVectorInputPort("state", 4)
         # State: q_k (2), v_est_k (2), initialized flag (1).
         self._x = self.DeclareDiscreteState(5)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
@@ -38,17 +38,16 @@ class VelocityEstimator(LeafSystem):
                                      prerequisites_of_calc={self.xd_ticket()})
 
     def _sample(self, context: Context, state: State) -> None:
-        x = context.get_discrete_state(self._x).get_value()
-        meas = self.get_input_port(0).Eval(context)
-        q = meas[:2]
-        if not self._enabled:
-            v = meas[2:]
-        elif x[4] == 0.0:
-            v = np.zeros(2)  # first sample: no difference quotient yet; the arm starts at rest
-        else:
-            raw = (q - x[:2]) / self._period
-            v = self._a * x[2:4] + (1.0 - self._a) * raw
-        state.get_mutable_discrete_state(self._x).set_value(np.concatenate([q, v, [1.0]]))
+        meas = self._state_port.Eval(context)
+        new = np.append(meas, 1.0)  # (q_k, v_k, initialized); v_k the true one if disabled
+        if self._enabled:
+            x = context.get_discrete_state(self._x).get_value()
+            if x[4] == 0.0:
+                new[2:4] = 0.0  # first sample: no difference quotient yet; the arm is at rest
+            else:
+                raw = (meas[:2] - x[:2]) / self._period
+                new[2:4] = self._a * x[2:4] + (1.0 - self._a) * raw
+        state.get_mutable_discrete_state(self._x).set_value(new)
 
     def _calc_output(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(context.get_discrete_state(self._x).get_value()[:4])
