@@ -11,7 +11,9 @@ preparation (linearization, condensing, the QP's factorization), the QP alone, t
 own work (update minus the solver's solve), and the real-time factor (start-up excluded);
 then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
 lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
-DAQP's (up to 20 intervals) or the Riccati active set's (beyond).
+DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where the feedback phase
+is one C call (RtiSolver.fused) it is DAQP's update and solve timed in C (a cold retry is
+one more sample).
 """
 
 from __future__ import annotations
@@ -62,6 +64,16 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
         return out
 
     rti.solve, rti._solve_qp = timed_solve, timed_qp
+    fused = getattr(rti, "fused", False)  # the feedback phase in one C call: its own QP timer
+    if fused:
+        feedback_solve = rti.condenser.feedback_solve
+
+        def timed_fused(*args):
+            out = feedback_solve(*args)
+            qp_s.append(rti.condenser.last_qp_s)
+            return out
+
+        rti.condenser.feedback_solve = timed_fused
     riccati = getattr(rti, "riccati", None)  # the long horizons' QP (ocp/riccati.py)
     if getattr(rti, "sparse", False) and riccati is not None:
         solve_riccati = riccati.solve

@@ -52,6 +52,22 @@ def rti_qp_instances(parts, duration):
         return dw
 
     rti._solve_qp = recorded
+    fused = rti.condenser.feedback_solve if rti.fused else None
+    if fused is not None:  # the feedback phase in one C call (Condenser.feedback_solve)
+
+        def recorded_fused(x0, p):
+            flag = fused(x0, p)
+            if flag == 1:
+                prep = rti._prep
+                b, _, lo, hi, _, _ = rti.condenser.last_feedback()
+                c = rti.qp.c_workspace
+                seen.append((prep["H"].copy(), b.copy(), np.array(prep["G"]), lo.copy(),
+                             hi.copy(), c.x.copy(), c.lam.copy()))
+            return flag
+
+        rti.condenser.feedback_solve = recorded_fused
     simulate(parts.scenario, duration=duration, parts=parts)
     rti._solve_qp = original
+    if fused is not None:
+        del rti.condenser.feedback_solve
     return seen

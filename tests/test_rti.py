@@ -194,6 +194,24 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
     assert abs(ca - cb) <= 1e-12 * abs(cb)
 
 
+@pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
+def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name):
+    """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's
+    update and solve, the new plan in one C call) gives the closed loop of the same steps
+    called one by one from Python, to the last bit."""
+    runs = []
+    for fused in (True, False):
+        parts, _ = _ocp(name)
+        rti = parts.controller.solver
+        if not rti.fused:
+            pytest.skip("no C compiler or no daqp C API here: nothing is fused")
+        rti.fused = fused
+        runs.append(simulate(parts.scenario, duration=0.3, parts=parts))
+    for key in ("q", "u", "theta"):
+        np.testing.assert_array_equal(runs[0].log[key], runs[1].log[key])
+    assert np.max(np.abs(runs[0].log["u"])) > 0.1  # [N m]: the controller did act
+
+
 @pytest.mark.slow
 def test_rti_and_converged_snopt_closed_loops_agree():
     """The RTI closed loop is the converged NMPC's: against SNOPT at optimality tolerance

@@ -27,6 +27,7 @@ QP_INF = 1e30
 
 _SOURCE = r"""
 #include <string.h>
+#include <time.h>
 
 /* Row-major arrays. M: (N nx, ncol) = [G | E | S | S_p], ncol = n + nx + 1 + np. */
 void mpfc_condense(int N, int nx, int nu, int np, int nr,
@@ -174,6 +175,57 @@ double mpfc_finish(int N, int nx, int nu, int np, int nr, const double *M, const
     }
     return period * cost;
 }
+
+/* DAQPResult of daqp 0.11.0 (ocp/daqp_c.py) and the two DAQP functions called here. */
+typedef struct { double *x, *lam; double fval, soft_slack; int exitflag, iter, nodes;
+                 double solve_time, setup_time; } mpfc_daqp_result;
+typedef int (*mpfc_daqp_update)(int mask, void *work, void *qp);
+typedef void (*mpfc_daqp_solve)(mpfc_daqp_result *res, void *work);
+
+/* The feedback phase in one call: dx0 = x0 - X0, dp = p - p_prep, mpfc_feedback (b, lo, hi
+   into the buffers DAQP's problem reads), DAQP's update of its linear terms and working set
+   (mask v | d | sense, as the wrapper's update(f, bupper, blower, sense)) and its solve,
+   whose x is dw; on exit flag 1 mpfc_finish. Returns DAQP's exit flag; cost = (the plan's
+   Gauss-Newton cost, the wall time of DAQP's update and solve [s]). */
+int mpfc_feedback_solve(int N, int nx, int nu, int np, int nr, const double *M,
+                        const double *JM, const double *r0, const double *b0,
+                        const double *bE, const double *bP, const double *x0,
+                        const double *X0, const double *p, const double *pprep, double *dx0,
+                        double *dp, const double *Xs, const double *Wf, const double *xlo,
+                        const double *xhi, const double *wlo, const double *whi, double big,
+                        double *b, double *affine, double *lo, double *hi, const double *Rw,
+                        const double *WrefP, double period, double *Xnew, double *Wnew,
+                        mpfc_daqp_update update, mpfc_daqp_solve solve, void *work, void *qp,
+                        mpfc_daqp_result *res, double *cost)
+{
+    struct timespec t0, t1;
+    for (int e = 0; e < nx; ++e) dx0[e] = x0[e] - X0[e];
+    for (int q = 0; q < np; ++q) dp[q] = p[q] - pprep[q];
+    mpfc_feedback(N, nx, nu, np, M, b0, bE, bP, dx0, dp, Xs, Wf, xlo, xhi, wlo, whi, big,
+                  b, affine, lo, hi);
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    update(4 | 8 | 16, work, qp);
+    solve(res, work);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    cost[1] = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+    if (res->exitflag == 1)
+        cost[0] = mpfc_finish(N, nx, nu, np, nr, M, JM, r0, res->x, dx0, dp, p, affine, x0,
+                              Xs, Wf, Rw, WrefP, period, Xnew, Wnew);
+    return res->exitflag;
+}
+
+/* mpfc_feedback_solve with its arguments packed (one ctypes argument each: a call with
+   forty converts them one by one, ~0.2 us each): dims = (N, nx, nu, np, nr),
+   scalars = (big, period), a = the pointers in the order of the signature. */
+int mpfc_feedback_solve_packed(const int *dims, const double *scalars, void **a)
+{
+    return mpfc_feedback_solve(dims[0], dims[1], dims[2], dims[3], dims[4], a[0], a[1], a[2],
+                               a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+                               a[13], a[14], a[15], a[16], a[17], scalars[0], a[18], a[19],
+                               a[20], a[21], a[22], a[23], scalars[1], a[24], a[25],
+                               (mpfc_daqp_update)a[26], (mpfc_daqp_solve)a[27], a[28], a[29],
+                               a[30], a[31]);
+}
 """
 
 
@@ -257,7 +309,8 @@ class Condenser(NumpyCondenser):
                             ("dx0", nx), ("dp", self.np), ("p", self.np), ("x0", nx),
                             ("Xs", N * nx), ("Wf", n), ("dw", n), ("Jp", (self.nr, self.np)),
                             ("R", n), ("Wref_p", (n, self.np)), ("x_lo", N * nx),
-                            ("x_hi", N * nx), ("w_lo", n), ("w_hi", n)):
+                            ("x_hi", N * nx), ("w_lo", n), ("w_hi", n), ("X0", nx),
+                            ("p_prep", self.np), ("cost", 2)):
             self._buf[name] = np.zeros(shape)
         b = self._buf
         b["Jp"][...], b["R"][...], b["Wref_p"][...] = self.Jp, self.R, self.Wref_p
@@ -281,6 +334,61 @@ class Condenser(NumpyCondenser):
         self._prep = {key: b[key] for key in ("M", "JM", "H", "b0", "bE", "bP", "r0")}
         self._bounds_set = False
         self._plan = (None, None)  # the Xs, Wf arrays in the buffers
+        self._lib, self._ptr, self._args, self._solve = lib, ptr, args, None
+
+    def qp_buffers(self) -> dict[str, np.ndarray] | None:
+        """The buffers of b, lo, hi and dW (names of the QP: f, blower, bupper, x), for a DAQP
+        workspace bound to them (None: not compiled)."""
+        if not self.compiled:
+            return None
+        b = self._buf
+        return {"f": b["b"], "blower": b["lo"], "bupper": b["hi"], "x": b["dw"]}
+
+    def bind_daqp(self, workspace, x_lo, x_hi, w_lo, w_hi) -> None:
+        """Run ``feedback_solve`` on this DAQP workspace (daqp_c.CWorkspace built on
+        ``qp_buffers()``), with the boxes of (4.41f, g)."""
+        b = self._buf
+        b["x_lo"][...], b["x_hi"][...], b["w_lo"][...], b["w_hi"][...] = x_lo, x_hi, w_lo, w_hi
+        self._bounds_set = True
+        pointers = [self._ptr[k].value for k in (
+            "M", "JM", "r0", "b0", "bE", "bP", "x0", "X0", "p", "p_prep", "dx0", "dp", "Xs",
+            "Wf", "x_lo", "x_hi", "w_lo", "w_hi", "b", "affine", "lo", "hi", "R", "Wref_p",
+            "X", "W")] + [h.value for h in workspace.c_handles()] + [self._ptr["cost"].value]
+        self._packed = ((ctypes.c_int * 5)(self.N, self.nx, self.nu, self.np, self.nr),
+                        (ctypes.c_double * 2)(QP_INF, self.period_s),
+                        (ctypes.c_void_p * len(pointers))(*pointers))
+        self._solve = (self._lib.mpfc_feedback_solve_packed, self._packed)
+
+    def set_plan(self, X: np.ndarray, W: np.ndarray, p: np.ndarray) -> None:
+        """The plan (X, W) and parameters p of the last preparation, for feedback_solve."""
+        b = self._buf
+        b["X0"][...], b["Xs"][...] = X[0], X[1:].ravel()
+        b["Wf"][...], b["p_prep"][...] = W.ravel(), p
+        self._plan = (None, None)
+
+    def feedback_solve(self, x0: np.ndarray, p: np.ndarray) -> int:
+        """feedback, DAQP's solve from the working set it was given and finish, in one C
+        call (after bind_daqp and set_plan); returns DAQP's exit flag. On 1 the new plan
+        and its cost are ``plan()``; else ``last_feedback()`` holds this sample's QP."""
+        b = self._buf
+        b["x0"][...], b["p"][...] = x0, p
+        f, args = self._solve
+        return f(*args)
+
+    def last_feedback(self) -> tuple[np.ndarray, ...]:
+        """(b, affine, lo, hi, dx0, dp) of the last feedback_solve (the buffers)."""
+        b = self._buf
+        return b["b"], b["affine"], b["lo"], b["hi"], b["dx0"], b["dp"]
+
+    @property
+    def last_qp_s(self) -> float:
+        """Wall time [s] of DAQP's update and solve in the last feedback_solve."""
+        return float(self._buf["cost"][1])
+
+    def plan(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(X_new, W_new, cost) of the last successful feedback_solve."""
+        b = self._buf
+        return b["X"].copy(), b["W"].copy(), float(b["cost"][0])
 
     def prepare(self, A, B, c, Jr, r, dW_ref) -> dict:
         if not self.compiled:

@@ -102,7 +102,10 @@ class CWorkspace:
     each preparation, ``solve(f, lo, hi, sense)`` per feedback. ``x`` and ``lam`` are the
     result buffers (overwritten by every solve)."""
 
-    def __init__(self, n: int, m: int, primal_tol: float):
+    def __init__(self, n: int, m: int, primal_tol: float,
+                 buffers: dict[str, np.ndarray] | None = None):
+        """``buffers``: the f, blower, bupper and x arrays to use (e.g. the condenser's, so
+        that its C code and DAQP share them); by default its own."""
         lib = _library()
         if lib is None:
             raise RuntimeError(f"daqp {DAQP_VERSION} with its C symbols is not installed")
@@ -116,9 +119,17 @@ class CWorkspace:
         lib.allocate_daqp_settings(ctypes.c_void_p(self._work_ptr))
         self._primal_tol = primal_tol
         self.H, self.A = np.zeros((n, n)), np.zeros((m - n, n))  # C order, as DAQP reads
-        self.f, self.bupper, self.blower = np.zeros(n), np.ones(m), -np.ones(m)
+        own = {"f": np.zeros(n), "bupper": np.ones(m), "blower": -np.ones(m), "x": np.zeros(n)}
+        own |= buffers or {}
+        for name, a in own.items():
+            size = n if name in ("f", "x") else m
+            if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape != (size,):
+                raise ValueError(f"CWorkspace: buffer {name} must be float64 of shape ({size},)")
+        self.f, self.x = own["f"], own["x"]
+        self.bupper, self.blower = own["bupper"], own["blower"]
+        self.bupper[...], self.blower[...] = 1.0, -1.0  # the setup's bounds, as the wrapper's
         self.sense = np.zeros(m, dtype=np.intc)
-        self.x, self.lam = np.zeros(n), np.zeros(m)
+        self.lam = np.zeros(m)
         self.qp = Problem(n, m, n, *(a.ctypes.data for a in (
             self.H, self.f, self.A, self.bupper, self.blower, self.sense)), None, 0, 0)
         self.result = Result(self.x.ctypes.data, self.lam.ctypes.data)
@@ -153,10 +164,26 @@ class CWorkspace:
               sense: np.ndarray) -> tuple[int, int]:
         """(exit flag, iterations) of the QP with gradient f, bounds lo <= [I; A] x <= hi and
         the starting working set ``sense`` (DAQP's bits); the answer is in x and lam."""
-        self.f[...], self.blower[...], self.bupper[...], self.sense[...] = f, lo, hi, sense
+        for mine, given in ((self.f, f), (self.blower, lo), (self.bupper, hi)):
+            if given is not mine:
+                mine[...] = given
+        self.sense[...] = sense
         lib = self._lib
         lib.daqp_update_ldp(UPDATE_V | UPDATE_D | UPDATE_SENSE, *self._args_update)
         lib.daqp_solve(*self._args_solve)
+        self._solved = True
+        return self.result.exitflag, self.result.iter
+
+    def c_handles(self) -> tuple[ctypes.c_void_p, ...]:
+        """(daqp_update_ldp, daqp_solve, workspace, problem, result) as C pointers, for C
+        code that runs the update and the solve itself (ocp/condensing.py)."""
+        lib = self._lib
+        return tuple(ctypes.c_void_p(v) for v in (
+            ctypes.cast(lib.daqp_update_ldp, _pv).value, ctypes.cast(lib.daqp_solve, _pv).value,
+            self._work_ptr, ctypes.addressof(self.qp), ctypes.addressof(self.result)))
+
+    def solved_by_c(self) -> tuple[int, int]:
+        """(exit flag, iterations) of a solve made by C code through c_handles."""
         self._solved = True
         return self.result.exitflag, self.result.iter
 

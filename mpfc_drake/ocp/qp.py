@@ -24,11 +24,14 @@ class DaqpQp:
     """One DAQP workspace for the QPs of a horizon: ``set_matrices`` (preparation), then
     ``solve`` (feedback). ``lam``: the multipliers of the last solve (> 0 upper bound)."""
 
-    def __init__(self, n: int, m_state: int, nu: int, nx: int):
+    def __init__(self, n: int, m_state: int, nu: int, nx: int,
+                 buffers: dict[str, np.ndarray] | None = None):
+        """``buffers``: arrays for DAQP's f, blower, bupper and x (daqp_c.CWorkspace)."""
         self.n, self.m = n, n + m_state
         self.nu, self.nx = nu, nx
         # DAQP's C API on fixed buffers (ocp/daqp_c.py), else its Python wrapper.
-        self._c = daqp_c.CWorkspace(n, self.m, PRIMAL_TOL) if daqp_c.available() else None
+        self._c = (daqp_c.CWorkspace(n, self.m, PRIMAL_TOL, buffers) if daqp_c.available()
+                   else None)
         self._model = None if self._c is not None else daqp.Model()
         self._ready = False
         self.lam = np.zeros(self.m)
@@ -75,6 +78,23 @@ class DaqpQp:
             return None, flag
         self.lam = np.asarray(info["lam"], dtype=float)
         return np.asarray(x, dtype=float), flag
+
+    @property
+    def c_workspace(self) -> daqp_c.CWorkspace | None:
+        """The C workspace (None: the Python wrapper is used)."""
+        return self._c
+
+    def stage_sense(self, sense: np.ndarray) -> None:
+        """The working set the next solve by C code (c_workspace.c_handles) starts from."""
+        self._c.sense[...] = sense
+
+    def record_c_solve(self) -> int:
+        """After a solve by C code: its exit flag; iterations and (on success) lam as solve
+        records them."""
+        flag, self.iterations = self._c.solved_by_c()
+        if flag == 1:
+            self.lam = self._c.lam.copy()
+        return flag
 
     def forget(self) -> None:
         """No warm start for the next solve (after a failure or a cold start)."""

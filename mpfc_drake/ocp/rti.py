@@ -95,7 +95,6 @@ class RtiSolver(Solver):
         # Short horizons: the condensed QP (compiled condensing, DAQP); long ones: Riccati.
         self.sparse = (N > DAQP_MAX_HORIZON if sparse is None else sparse) and (
             riccati_available())
-        self.qp = DaqpQp(self.n, N * nx, nu, nx)
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
@@ -112,6 +111,14 @@ class RtiSolver(Solver):
         self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
+        # Compiled condensing and DAQP's C API: the feedback phase is one C call on shared
+        # buffers (Condenser.feedback_solve); else its steps one by one.
+        buffers = None if self.sparse else self.condenser.qp_buffers()
+        self.qp = DaqpQp(self.n, N * nx, nu, nx, buffers)
+        self.fused = buffers is not None and self.qp.c_workspace is not None
+        if self.fused:
+            self.condenser.bind_daqp(self.qp.c_workspace, self._x_lo, self._x_hi, self._w_lo,
+                                     self._w_hi)
         self.stats = dict.fromkeys(QP_PATHS, 0)
         self.last_qp_path = -1
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
@@ -134,6 +141,9 @@ class RtiSolver(Solver):
         prep["Xs"], prep["Wf"] = prep["X"][1:].ravel(), prep["W"].ravel()
         self.qp.set_matrices(prep["H"], prep["G"])
         prep["sense"] = self.qp.warm_sense(prep["coupled"])  # the last QP's set, shifted
+        if self.fused:
+            self.qp.stage_sense(prep["sense"])
+            self.condenser.set_plan(prep["X"], prep["W"], prep["p"])
         self._prep = prep
         self.last_preparation_s = time.perf_counter() - start
 
@@ -214,11 +224,12 @@ class RtiSolver(Solver):
         return X_new, W_new, True, cost
 
     # -- the QP ---------------------------------------------------------------------------
-    def _solve_qp(self, prep, b, lo, hi) -> np.ndarray | None:
+    def _solve_qp(self, prep, b, lo, hi, warm: bool = True) -> np.ndarray | None:
         """dW of the condensed QP, bounds ``lo``, ``hi`` on [I; G] dW (inputs first): DAQP
-        from the shifted active set (then cold), else the library solver."""
+        from the shifted active set (unless ``warm`` is False: it failed already), then
+        cold, else the library solver."""
         qp = self.qp
-        for sense in (prep["sense"], None):
+        for sense in ((prep["sense"], None) if warm else (None,)):
             if sense is None:
                 qp.forget()
                 sense = np.zeros(qp.m, dtype=np.int32)
@@ -273,6 +284,8 @@ class RtiSolver(Solver):
         """One QP with the measured x0 and parameters p; returns (X, W, ok, cost)."""
         if self.sparse:
             return self._feedback_sparse(x0, p)
+        if self.fused:
+            return self._feedback_fused(x0, p)
         prep = self._prep
         X, W = prep["X"], prep["W"]
         dx0 = x0 - X[0]
@@ -285,6 +298,23 @@ class RtiSolver(Solver):
             return X, W, False, np.nan
         X_new, W_new, cost = self.condenser.finish(prep, dw, dx0, dp, p, affine, x0, Xs, Wf)
         return X_new, W_new, True, cost  # cost: the Gauss-Newton model of (4.41a)
+
+    def _feedback_fused(self, x0: np.ndarray, p: np.ndarray):
+        """feedback as one C call (the gradient and bounds, DAQP from the shifted active
+        set, the new plan); if DAQP fails there, the same QP cold, then the library."""
+        prep, cond = self._prep, self.condenser
+        cond.feedback_solve(x0, p)
+        if self.qp.record_c_solve() == 1:
+            self._count("warm_active_set" if self.qp.lam.any() else "unconstrained")
+            X_new, W_new, cost = cond.plan()
+            return X_new, W_new, True, cost
+        b, affine, lo, hi, dx0, dp = cond.last_feedback()
+        dw = self._solve_qp(prep, b, lo, hi, warm=False)
+        if dw is None:
+            return prep["X"], prep["W"], False, np.nan
+        X_new, W_new, cost = cond.finish(prep, dw, dx0, dp, p, affine, x0, prep["Xs"],
+                                         prep["Wf"])
+        return X_new, W_new, True, cost
 
     # -- the solver interface of the NMPC block ---------------------------------------------
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
