@@ -8,7 +8,9 @@ Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating 
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
 preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
-own work (update minus the solver's solve), and the real-time factor (start-up excluded);
+own work (update minus the solver's solve), the real-time factor (start-up excluded) and
+the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
+period, median of FLOOR_REPEATS runs of FLOOR_S s);
 then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
 lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
 DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where the feedback phase
@@ -27,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf")
+FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf", "floor")
+FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (median)
 #: The closed loop's figures compared between the trees (besides max |dq|).
 METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
            "mean_force_last_second_N")
@@ -86,6 +89,11 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
 
         riccati.solve = timed_riccati
     run = simulate(sc, duration=duration, parts=parts)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_simulation_floor import floor  # this tree's benchmark on the tree's package
+
+    floors = [floor(scenario, FLOOR_S, overrides=overrides)["us_per_period"]
+              for _ in range(FLOOR_REPEATS)]
     upd = run.log["solve_time"][1:] * 1e6
     n = len(upd)
     us = 1e6
@@ -95,6 +103,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             "qp": float(np.median(qp_s[-n:]) * us),
             "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
             "rtf": float(run.summary["real_time_factor"]), "updates": n,
+            "floor": float(np.median(floors)),
             "failures": int(run.summary["solver_failures"]), "q": run.log["q"].tolist(),
             "metrics": {k: run.summary[k] for k in METRICS}}
 
