@@ -10,7 +10,8 @@ loop (the first, cold update excluded): the update (the NMPC block's compute, th
 preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
 own work (update minus the solver's solve), the real-time factor (start-up excluded) and
 the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
-period, median of FLOOR_REPEATS runs of FLOOR_S s);
+period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the process's
+own, which a shared machine's load inflates far less);
 then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
 lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
 DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where the feedback phase
@@ -29,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf", "floor")
+FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf", "floor",
+          "floor_cpu")
 FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (median)
 #: The closed loop's figures compared between the trees (besides max |dq|).
 METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
@@ -92,8 +94,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_simulation_floor import floor  # this tree's benchmark on the tree's package
 
-    floors = [floor(scenario, FLOOR_S, overrides=overrides)["us_per_period"]
-              for _ in range(FLOOR_REPEATS)]
+    floors = [floor(scenario, FLOOR_S, overrides=overrides) for _ in range(FLOOR_REPEATS)]
     upd = run.log["solve_time"][1:] * 1e6
     n = len(upd)
     us = 1e6
@@ -103,7 +104,8 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             "qp": float(np.median(qp_s[-n:]) * us),
             "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
             "rtf": float(run.summary["real_time_factor"]), "updates": n,
-            "floor": float(np.median(floors)),
+            "floor": float(np.median([f["us_per_period"] for f in floors])),
+            "floor_cpu": float(np.median([f["cpu_us_per_period"] for f in floors])),
             "failures": int(run.summary["solver_failures"]), "q": run.log["q"].tolist(),
             "metrics": {k: run.summary[k] for k in METRICS}}
 

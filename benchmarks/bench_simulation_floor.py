@@ -6,7 +6,8 @@
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
-the median over ``--repeats`` runs of the wall time per controller period, the real-time
+the median over ``--repeats`` runs of the wall time per controller period (and the process's
+CPU time, less inflated by a shared machine's load), the real-time
 factor, the integrator steps and derivative evaluations per period, and the environment's
 contact evaluations per period (the Python force law, the one block evaluated at every
 integrator stage). The same zero controller is wired in with add_controller(controller=...),
@@ -165,7 +166,8 @@ BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_e
 
 def _row(label: str, rs: list[dict]) -> str:
     m = {k: float(np.median([r[k] for r in rs])) for k in BASIC}
-    return (f"{label:26s} {m['us_per_period']:10.0f} {m['real_time_factor']:11.2f} "
+    cpu = float(np.median([r.get("cpu_us_per_period", np.nan) for r in rs]))
+    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {m['real_time_factor']:11.2f} "
             f"{m['steps']:6.2f} {m['derivatives']:7.2f} {m['contact_evaluations']:13.2f}")
 
 
@@ -208,7 +210,8 @@ def main() -> None:
                 runs[name, tree].append(_worker(root, name, args.duration, False, sets)
                                         if separate else floor(name, args.duration,
                                                                overrides=sets))
-    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'x real time':>11s} {'steps':>6s} "
+    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'x real time':>11s} "
+          f"{'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
     for name in args.scenarios:
         for tree in trees:
