@@ -151,12 +151,13 @@ class CWorkspace:
             if flag < 0:
                 raise RuntimeError(f"DAQP setup failed (exit flag {flag})")
             self.work.settings.contents.primal_tol = self._primal_tol  # as the wrapper: after
+            self._work_sense = ctypes.cast(self.work.sense, _pv).value  # allocated by setup
             self._set = True
             return
         # As daqp.Model.update(H=, A=): the constraint states of the last solve (DAQP's own),
         # before any solve the last ones given.
         if self._solved:
-            self.qp.sense = ctypes.cast(self.work.sense, _pv).value
+            self.qp.sense = self._work_sense
         lib.daqp_update_ldp(UPDATE_RINV | UPDATE_M | UPDATE_SENSE, *self._args_update)
         self.qp.sense = self._own_sense
 

@@ -17,7 +17,6 @@ from mpfc_drake.ocp import daqp_c
 
 PRIMAL_TOL = 1e-9  # constraint violation accepted [rad, rad/s, N m]
 ACTIVE, LOWER = 1, 2  # DAQP's sense bits: a constraint in the working set, at its lower bound
-_SENSE_OF_SIGN = np.array([ACTIVE | LOWER, 0, ACTIVE], dtype=np.int32)  # lam < 0, = 0, > 0
 
 
 class DaqpQp:
@@ -60,8 +59,8 @@ class DaqpQp:
         rows become node k's, the last node repeats), on the rows that depend on dW."""
         keep = self._keep
         keep[self.n:] = coupled
-        return (_SENSE_OF_SIGN[np.sign(self.lam).astype(np.int32) + 1][self._shift]
-                * keep).astype(np.int32)
+        lam = self.lam[self._shift]
+        return ((ACTIVE * (lam != 0.0) + LOWER * (lam < 0.0)) * keep).astype(np.int32)
 
     def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray):
         """(dW, exit flag): flag 1 optimal; dW None if DAQP failed."""
