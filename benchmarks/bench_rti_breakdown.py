@@ -4,7 +4,8 @@
     python benchmarks/bench_rti_breakdown.py --base /tmp/base_rti  # and a base, interleaved
 
 Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating run by run
-(a shared machine's load falls on both). Per scenario it prints medians over the closed
+(a shared machine's load falls on both); ``--repeats R`` runs each job R times a tree and
+prints the medians of the runs' figures. Per scenario it prints medians over the closed
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
 preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
@@ -120,6 +121,11 @@ def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _median_run(runs: list[dict]) -> dict:
+    """The first run, its FIELDS replaced by their medians over ``runs``."""
+    return runs[0] | {f: float(np.median([r[f] for r in runs])) for f in FIELDS}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -130,6 +136,8 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs per tree and job, alternating; the figures are their medians")
     ap.add_argument("--blas-threads", default="",
                     help="OPENBLAS_NUM_THREADS / OMP_NUM_THREADS of the runs (numpy's BLAS "
                          "threads wait on a loaded 2-core machine)")
@@ -148,8 +156,11 @@ def main() -> None:
     print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS))
     for scenario, duration, overrides in jobs:
         label = f"{scenario} {duration:g} s " + " ".join(o.split(".")[-1] for o in overrides)
-        got = {name: run_tree(tree, scenario, duration, overrides) for name, tree in
-               trees.items()}
+        runs = {name: [] for name in trees}
+        for _ in range(args.repeats):  # alternating: a shared machine's load falls on both
+            for name, tree in trees.items():
+                runs[name].append(run_tree(tree, scenario, duration, overrides))
+        got = {name: _median_run(rs) for name, rs in runs.items()}
         for name, r in got.items():
             print(f"{label:34s} {name:5s} " + " ".join(
                 f"{r[f]:11.2f}" if f == "rtf" else f"{r[f]:9.0f}us" for f in FIELDS)
