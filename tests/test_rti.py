@@ -195,20 +195,28 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
 
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
-def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name):
+def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name, monkeypatch):
     """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's
     update and solve, the new plan in one C call) gives the closed loop of the same steps
-    called one by one from Python, to the last bit."""
+    called one by one from Python, and of daqp's Python wrapper (what runs for another daqp
+    release, ocp/daqp_c.py), to the last bit."""
+    from mpfc_drake.ocp import daqp_c
+
     runs = []
-    for fused in (True, False):
+    for variant in ("fused", "step by step", "wrapper"):
+        if variant == "wrapper":
+            monkeypatch.setattr(daqp_c, "_LIB", None)  # as if daqp were another release
         parts, _ = _ocp(name)
         rti = parts.controller.solver
-        if not rti.fused:
+        if variant == "fused" and not rti.fused:
             pytest.skip("no C compiler or no daqp C API here: nothing is fused")
-        rti.fused = fused
+        if variant != "fused":
+            rti.fused = False
+        assert (rti.qp.c_workspace is None) == (variant == "wrapper")
         runs.append(simulate(parts.scenario, duration=0.3, parts=parts))
-    for key in ("q", "u", "theta"):
-        np.testing.assert_array_equal(runs[0].log[key], runs[1].log[key])
+    for run in runs[1:]:
+        for key in ("q", "u", "theta"):
+            np.testing.assert_array_equal(run.log[key], runs[0].log[key])
     assert np.max(np.abs(runs[0].log["u"])) > 0.1  # [N m]: the controller did act
 
 
