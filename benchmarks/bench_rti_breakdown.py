@@ -4,14 +4,20 @@
     python benchmarks/bench_rti_breakdown.py --base /tmp/base_rti  # and a base, interleaved
 
 Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating run by run
-(a shared machine's load falls on both). Per scenario it prints medians over the closed
+(a shared machine's load falls on both); ``--repeats R`` runs each job R times a tree and
+prints the medians of the runs' figures. Per scenario it prints medians over the closed
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
 preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
-own work (update minus the solver's solve), and the real-time factor (start-up excluded);
+own work (update minus the solver's solve), the real-time factor (start-up excluded) and
+the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
+period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the process's
+own, which a shared machine's load inflates far less);
 then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
 lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
-DAQP's (up to 20 intervals) or the Riccati active set's (beyond).
+DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where the feedback phase
+is one C call (RtiSolver.fused) it is DAQP's update and solve timed in C (a cold retry is
+one more sample).
 """
 
 from __future__ import annotations
@@ -23,15 +29,20 @@ import subprocess
 import sys
 from pathlib import Path
 
-FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf")
+import numpy as np
+
+FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf", "floor",
+          "floor_cpu")
+FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (median)
+#: The closed loop's figures compared between the trees (besides max |dq|).
+METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
+           "mean_force_last_second_N")
 THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inherited)
 
 
 def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     """One closed loop with the solver instrumented; medians in microseconds."""
     import time
-
-    import numpy as np
 
     import mpfc_drake.config.checks as checks
     from mpfc_drake.config import load_scenario
@@ -59,6 +70,16 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
         return out
 
     rti.solve, rti._solve_qp = timed_solve, timed_qp
+    fused = getattr(rti, "fused", False)  # the feedback phase in one C call: its own QP timer
+    if fused:
+        feedback_solve = rti.condenser.feedback_solve
+
+        def timed_fused(*args):
+            out = feedback_solve(*args)
+            qp_s.append(rti.condenser.last_qp_s)
+            return out
+
+        rti.condenser.feedback_solve = timed_fused
     riccati = getattr(rti, "riccati", None)  # the long horizons' QP (ocp/riccati.py)
     if getattr(rti, "sparse", False) and riccati is not None:
         solve_riccati = riccati.solve
@@ -71,6 +92,10 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
 
         riccati.solve = timed_riccati
     run = simulate(sc, duration=duration, parts=parts)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_simulation_floor import floor  # this tree's benchmark on the tree's package
+
+    floors = [floor(scenario, FLOOR_S, overrides=overrides) for _ in range(FLOOR_REPEATS)]
     upd = run.log["solve_time"][1:] * 1e6
     n = len(upd)
     us = 1e6
@@ -80,7 +105,10 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             "qp": float(np.median(qp_s[-n:]) * us),
             "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
             "rtf": float(run.summary["real_time_factor"]), "updates": n,
-            "failures": int(run.summary["solver_failures"])}
+            "floor": float(np.median([f["us_per_period"] for f in floors])),
+            "floor_cpu": float(np.median([f["cpu_us_per_period"] for f in floors])),
+            "failures": int(run.summary["solver_failures"]), "q": run.log["q"].tolist(),
+            "metrics": {k: run.summary[k] for k in METRICS}}
 
 
 def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
@@ -93,6 +121,11 @@ def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _median_run(runs: list[dict]) -> dict:
+    """The first run, its FIELDS replaced by their medians over ``runs``."""
+    return runs[0] | {f: float(np.median([r[f] for r in runs])) for f in FIELDS}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -103,6 +136,8 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs per tree and job, alternating; the figures are their medians")
     ap.add_argument("--blas-threads", default="",
                     help="OPENBLAS_NUM_THREADS / OMP_NUM_THREADS of the runs (numpy's BLAS "
                          "threads wait on a loaded 2-core machine)")
@@ -121,8 +156,11 @@ def main() -> None:
     print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS))
     for scenario, duration, overrides in jobs:
         label = f"{scenario} {duration:g} s " + " ".join(o.split(".")[-1] for o in overrides)
-        got = {name: run_tree(tree, scenario, duration, overrides) for name, tree in
-               trees.items()}
+        runs = {name: [] for name in trees}
+        for _ in range(args.repeats):  # alternating: a shared machine's load falls on both
+            for name, tree in trees.items():
+                runs[name].append(run_tree(tree, scenario, duration, overrides))
+        got = {name: _median_run(rs) for name, rs in runs.items()}
         for name, r in got.items():
             print(f"{label:34s} {name:5s} " + " ".join(
                 f"{r[f]:11.2f}" if f == "rtf" else f"{r[f]:9.0f}us" for f in FIELDS)
@@ -132,6 +170,9 @@ def main() -> None:
             print(f"{'':34s} {'x':5s} " + " ".join(
                 f"{(a[f] / b[f] if f == 'rtf' else b[f] / a[f]):11.2f}" if a[f] > 0 else " " * 11
                 for f in FIELDS) + "  (speed-up: base / this; rtf this / base)")
+            dq = float(np.abs(np.array(a["q"]) - np.array(b["q"])).max())
+            print(f"{'':34s} max |dq| this vs base {dq:.1e} rad; " + ", ".join(
+                f"{k} {a['metrics'][k]:.6g} / {b['metrics'][k]:.6g}" for k in METRICS))
         sys.stdout.flush()
 
 

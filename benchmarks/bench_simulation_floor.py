@@ -6,7 +6,8 @@
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
-the median over ``--repeats`` runs of the wall time per controller period, the real-time
+the median over ``--repeats`` runs of the wall time per controller period (and the process's
+CPU time, less inflated by a shared machine's load), the real-time
 factor, the integrator steps and derivative evaluations per period, and the environment's
 contact evaluations per period (the Python force law, the one block evaluated at every
 integrator stage). The same zero controller is wired in with add_controller(controller=...),
@@ -101,13 +102,14 @@ def floor(name: str, duration_s: float, probe: bool = False,
     env = station.environment
     # The force law's evaluations: its own counter, or the calls of an older tree's evaluate.
     calls = None if hasattr(env, "num_contact_evaluations") else _count_calls(env, "evaluate")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(duration_s)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     periods = duration_s / period
     integrator = simulator.get_integrator()
     q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:2].T
-    return {"us_per_period": wall / periods * 1e6, "real_time_factor": duration_s / wall,
+    return {"us_per_period": wall / periods * 1e6, "cpu_us_per_period": cpu / periods * 1e6,
+            "real_time_factor": duration_s / wall,
             "steps": integrator.get_num_steps_taken() / periods,
             "derivatives": integrator.get_num_derivative_evaluations() / periods,
             "contact_evaluations": (env.num_contact_evaluations if calls is None
@@ -164,7 +166,8 @@ BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_e
 
 def _row(label: str, rs: list[dict]) -> str:
     m = {k: float(np.median([r[k] for r in rs])) for k in BASIC}
-    return (f"{label:26s} {m['us_per_period']:10.0f} {m['real_time_factor']:11.2f} "
+    cpu = float(np.median([r.get("cpu_us_per_period", np.nan) for r in rs]))
+    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {m['real_time_factor']:11.2f} "
             f"{m['steps']:6.2f} {m['derivatives']:7.2f} {m['contact_evaluations']:13.2f}")
 
 
@@ -207,7 +210,8 @@ def main() -> None:
                 runs[name, tree].append(_worker(root, name, args.duration, False, sets)
                                         if separate else floor(name, args.duration,
                                                                overrides=sets))
-    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'x real time':>11s} {'steps':>6s} "
+    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'x real time':>11s} "
+          f"{'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
     for name in args.scenarios:
         for tree in trees:

@@ -13,19 +13,25 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
+from mpfc_drake.ocp import daqp_c
+
 PRIMAL_TOL = 1e-9  # constraint violation accepted [rad, rad/s, N m]
 ACTIVE, LOWER = 1, 2  # DAQP's sense bits: a constraint in the working set, at its lower bound
-_SENSE_OF_SIGN = np.array([ACTIVE | LOWER, 0, ACTIVE], dtype=np.int32)  # lam < 0, = 0, > 0
 
 
 class DaqpQp:
     """One DAQP workspace for the QPs of a horizon: ``set_matrices`` (preparation), then
     ``solve`` (feedback). ``lam``: the multipliers of the last solve (> 0 upper bound)."""
 
-    def __init__(self, n: int, m_state: int, nu: int, nx: int):
+    def __init__(self, n: int, m_state: int, nu: int, nx: int,
+                 buffers: dict[str, np.ndarray] | None = None):
+        """``buffers``: arrays for DAQP's f, blower, bupper and x (daqp_c.CWorkspace)."""
         self.n, self.m = n, n + m_state
         self.nu, self.nx = nu, nx
-        self._model = daqp.Model()
+        # DAQP's C API on fixed buffers (ocp/daqp_c.py), else its Python wrapper.
+        self._c = (daqp_c.CWorkspace(n, self.m, PRIMAL_TOL, buffers) if daqp_c.available()
+                   else None)
+        self._model = None if self._c is not None else daqp.Model()
         self._ready = False
         self.lam = np.zeros(self.m)
         self.sense = np.zeros(self.m, dtype=np.int32)
@@ -37,6 +43,9 @@ class DaqpQp:
         self._keep = np.ones(self.m, dtype=np.int32)
 
     def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
+        if self._c is not None:
+            self._c.set_matrices(H, G)
+            return
         if not self._ready:
             ones = np.ones(self.m)
             self._model.setup(H, np.zeros(self.n), G, ones, -ones, self.sense)
@@ -50,11 +59,17 @@ class DaqpQp:
         rows become node k's, the last node repeats), on the rows that depend on dW."""
         keep = self._keep
         keep[self.n:] = coupled
-        return (_SENSE_OF_SIGN[np.sign(self.lam).astype(np.int32) + 1][self._shift]
-                * keep).astype(np.int32)
+        lam = self.lam[self._shift]
+        return ((ACTIVE * (lam != 0.0) + LOWER * (lam < 0.0)) * keep).astype(np.int32)
 
     def solve(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray):
         """(dW, exit flag): flag 1 optimal; dW None if DAQP failed."""
+        if self._c is not None:
+            flag, self.iterations = self._c.solve(b, lo, hi, sense)
+            if flag != 1:
+                return None, flag
+            self.lam = self._c.lam.copy()
+            return self._c.x.copy(), flag
         self._model.update(f=b, bupper=hi, blower=lo, sense=sense)
         x, _, flag, info = self._model.solve()
         self.iterations = int(info["iterations"])
@@ -62,6 +77,23 @@ class DaqpQp:
             return None, flag
         self.lam = np.asarray(info["lam"], dtype=float)
         return np.asarray(x, dtype=float), flag
+
+    @property
+    def c_workspace(self) -> daqp_c.CWorkspace | None:
+        """The C workspace (None: the Python wrapper is used)."""
+        return self._c
+
+    def stage_sense(self, sense: np.ndarray) -> None:
+        """The working set the next solve by C code (c_workspace.c_handles) starts from."""
+        self._c.sense[...] = sense
+
+    def record_c_solve(self) -> int:
+        """After a solve by C code: its exit flag; iterations and (on success) lam as solve
+        records them."""
+        flag, self.iterations = self._c.solved_by_c()
+        if flag == 1:
+            self.lam = self._c.lam.copy()
+        return flag
 
     def forget(self) -> None:
         """No warm start for the next solve (after a failure or a cold start)."""
