@@ -1,6 +1,6 @@
 """Build the Drake Diagram of a scenario: the thesis's block diagram, every arrow a named port.
 
-    controller --u--> [station: fri -> plant -> environment -> force_sensor, velocity_estimator]
+    controller --u--> [station: plant (+ FRI g(q)) -> environment -> force_sensor, estimator]
         ^                                               estimated_state | measured_force
         +-------------------------------------------------------------+
 
