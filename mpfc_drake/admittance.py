@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpfc_drake.config import AdmittanceConfig, Scenario
+from mpfc_drake.force_loop import delay_aware_damping, loop_delay_s
 from mpfc_drake.paths import Path
 
 
@@ -129,6 +130,10 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
     k_hat = scenario.assumed_stiffness
     b = a.damping if a.damping is not None else damping_from_ratio(a.damping_ratio, k_hat, a.mass)
     if a.kind == "zero_stiffness":
+        if a.damping is None and a.delay_phase_margin is not None:
+            tau = loop_delay_s(scenario.force_sensor.delay_steps, scenario.controller.period)
+            b = max(b, delay_aware_damping(k_hat, a.mass, tau,  # (4.35), delayed
+                                           math.radians(a.delay_phase_margin)))
         return Admittance.zero_stiffness(a.mass, b, a.desired_force)  # (4.37)
     nominal = Admittance.nominal(a.mass, b, a.stiffness, a.desired_force, k_hat)  # (4.30)
     return nominal if a.kind == "nominal" else dataclasses.replace(nominal, kind="adaptive")

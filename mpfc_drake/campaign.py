@@ -172,9 +172,12 @@ def _passes(row: dict) -> bool:
 
 
 def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
-                 workers: int = 2) -> list[dict]:
-    """Run the campaign; DIR/campaign.csv gains a row as each run finishes."""
+                 workers: int = 2, only: list[int] | None = None) -> list[dict]:
+    """Run the campaign (``only``: just those runs of the n drawn, e.g. one to reproduce);
+    DIR/campaign.csv gains a row as each run finishes."""
     runs = draw_runs(n, seed, duration_s)
+    if only is not None:
+        runs = [runs[i] for i in sorted(set(only))]
     out.mkdir(parents=True, exist_ok=True)
     path = out / "campaign.csv"
     columns = list(asdict(runs[0])) + ["crashed", "error", "q_over_bound", "v_over_bound",
@@ -276,10 +279,19 @@ def _cmd_campaign(args) -> int:
         raise ConfigError(f"--duration: must be in [2.5, 60] s, got {args.duration}")
     if not (1 <= args.workers <= 64):
         raise ConfigError(f"--workers: must be in [1, 64], got {args.workers}")
+    only = None
+    if args.only is not None:
+        try:
+            only = [int(k) for k in args.only.split(",")]
+        except ValueError:
+            only = None
+        if not only or not all(0 <= k < args.runs for k in only):
+            raise ConfigError(f"--only: must be run indexes K[,K...] in [0, {args.runs - 1}] "
+                              f"(the draws depend on --runs), got {args.only!r}")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
-    rows = run_campaign(args.runs, out, args.seed, args.duration, args.workers)
+    rows = run_campaign(args.runs, out, args.seed, args.duration, args.workers, only)
     print_table(rows)
     print(f"wrote {out / 'campaign.csv'}", file=sys.stderr)
     return 0 if all(r["passed"] for r in rows) else 1
@@ -291,5 +303,7 @@ def add_campaign_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the draws")
     p.add_argument("--duration", type=float, default=3.0, help="simulated time per run [s]")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--only", metavar="K[,K...]",
+                   help="run only these runs of the --runs drawn (e.g. --only 112,149)")
     p.add_argument("--out", required=True, help="output folder (campaign.csv)")
     p.set_defaults(func=_cmd_campaign)

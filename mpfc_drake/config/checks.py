@@ -210,6 +210,8 @@ def check_controller(c: ControllerConfig) -> None:
             ("force_shift", "forward_simulation"))
     _choice("controller.input_cost_reference", c.input_cost_reference,
             ("held_force", "zero"))
+    _in_range("controller.contact_torque_lowpass", c.contact_torque_lowpass, 0.0, 100.0,
+              " force delays")
     _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
     require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
              f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
@@ -267,6 +269,9 @@ def check_admittance(adm: AdmittanceConfig) -> None:
     if adm.damping is not None:
         _positive("admittance.damping", adm.damping)
     _positive("admittance.damping_ratio", adm.damping_ratio)
+    if adm.delay_phase_margin is not None:
+        require(0.0 < adm.delay_phase_margin < 90.0, "admittance.delay_phase_margin",
+                 "must be in (0, 90) deg or null", adm.delay_phase_margin)
     _positive("admittance.stiffness", adm.stiffness, allow_zero=True)
     if adm.kind == "zero_stiffness":
         require(adm.stiffness == 0.0, "admittance.stiffness",

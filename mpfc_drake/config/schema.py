@@ -183,6 +183,11 @@ class ControllerConfig:
     """With delay_compensation: ``force_shift`` (the delayed force moved by k^ times the
     measured tool displacement over the delay) | ``forward_simulation`` (Sec. 2.3.2: the arm
     model forward-simulated over the delay from the stored state with the stored inputs)."""
+    contact_torque_lowpass: float = 2.0
+    """Time constant of the first-order low-pass of the held contact torque J(q_0)^T f of the
+    OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
+    (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
+    the arm keeps it bouncing on a stiff wall. 0, or no delay: the torque as measured."""
     impedance_stiffness: float = 2000.0
     """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
     tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
@@ -250,6 +255,11 @@ class AdmittanceConfig:
     """Admittance damping b [N s/m]; None: b = 2 zeta sqrt(k m) with k the assumed stiffness."""
     damping_ratio: float = 3.25
     """zeta of the damping rule (Table C.2: 2 zeta = 6.5)."""
+    delay_phase_margin: float | None = 45.0
+    """Phase margin [deg] in (0, 90) that the zero-stiffness admittance's damping keeps
+    against the force loop's delay, (force_sensor.delay_steps + 1) controller periods: b is
+    the damping rule's or the smallest b with this margin, whichever is larger
+    (admittance.delay_aware_damping). Only when ``damping`` is None; None: the rule alone."""
     stiffness: float = 0.0
     """Admittance stiffness k_d [N/m] (nominal only; zero for zero_stiffness)."""
     assumed_stiffness: float | None = None

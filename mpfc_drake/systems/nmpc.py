@@ -9,6 +9,7 @@ from pydrake.systems.framework import BasicVector, Context
 
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.ocp.model import P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
@@ -49,7 +50,9 @@ class NmpcController(ControllerBase):
     At t_k: x_0 = (q_k, v_est_k, theta_k, theta'_k [, gamma_k, gamma'_k]), the virtual states
     (timing law, admittance) being the previous plan's prediction for t_k (4.41c, 4.41d)
     (at k = 0: theta_0 from the nearest point (2.28), everything else 0). The measured force
-    is held over the horizon (Remark 5.1). The OCP is solved warm-started at the shifted
+    is held over the horizon (Remark 5.1); with a force delay its contact torque J^T f
+    (5.2a) is low-passed over a multiple of the delay (contact_torque_gain,
+    mpfc_drake.force_loop). The OCP is solved warm-started at the shifted
     previous plan, u_k = w_0[:2] is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
@@ -72,8 +75,10 @@ class NmpcController(ControllerBase):
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
                  assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
-                 delay_method: str = "force_shift", initial_theta: float = 0.0):
+                 delay_method: str = "force_shift", initial_theta: float = 0.0,
+                 contact_torque_gain: float = 1.0):
         self.ocp = ocp
+        self._tau_gain = contact_torque_gain  # force_loop.contact_torque_filter_gain
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
@@ -115,7 +120,9 @@ class NmpcController(ControllerBase):
                                admittance, friction)
         return cls(ocp, c.solver, c.max_iterations, scenario.force_sensor.delay_steps,
                    c.delay_compensation, scenario.assumed_stiffness, c.qp_solver,
-                   c.delay_compensation_method, initial_theta)
+                   c.delay_compensation_method, initial_theta,
+                   contact_torque_filter_gain(scenario.force_sensor.delay_steps, c.period,
+                                              c.contact_torque_lowpass))
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
@@ -245,6 +252,9 @@ class NmpcController(ControllerBase):
                     [x0[:4], np.full(2, np.nan)]), (self._delay, 1))
             f_meas, Y = self._compensate(f_meas, y_now, Y, x0[4], x0, p_prev)
         p = ocp.parameters(x0[:2], x0[4], f_meas, self.gamma_reference)
+        if self._tau_gain < 1.0 and np.isfinite(p_prev[P_TAU]).all():
+            # the held contact torque (5.2a) low-passed over the delay (mpfc_drake.force_loop)
+            p[P_TAU] += (1.0 - self._tau_gain) * (p_prev[P_TAU] - p[P_TAU])
         contact, p = self._contact_anti_windup(contact, x0, p)
         if warm:
             X_guess, W_guess = X_prev, W_prev

@@ -1,0 +1,128 @@
+"""The force loop's delay (mpfc_drake.force_loop): the zero-stiffness admittance's
+delay-aware damping and the held contact torque's low-pass, and the two campaign runs they
+were made for (issue 18: runs 112 and 149 of `mpfc-drake campaign --runs 200`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mpfc_drake.admittance import damping_from_ratio, make_admittance
+from mpfc_drake.campaign import RECOVERY_S, draw_runs, evaluate_run
+from mpfc_drake.config import load_scenario
+from mpfc_drake.force_loop import (
+    contact_loop_phase_margin,
+    contact_torque_filter_gain,
+    delay_aware_damping,
+    loop_delay_s,
+)
+from mpfc_drake.metrics import exerted_force
+from mpfc_drake.simulate import simulate
+
+# Campaign run 112's wall and admittance: 1.84e5 N/m, m = 1 kg, 10 samples of delay at 3 ms.
+K_E, MASS, TAU = 1.84e5, 1.0, loop_delay_s(10, 0.003)
+
+
+def _delayed_loop_peak(b: float, k: float = K_E, m: float = MASS, tau: float = TAU,
+                       duration_s: float = 1.5, h: float = 2e-5) -> tuple[float, float]:
+    """m e'' + b e' + k e(t - tau) = F_d (the delayed (4.35), F_d = 1 N), from rest,
+    semi-implicit Euler: the largest |k e - F_d| [N] over the first and the last 0.3 s."""
+    lag = int(round(tau / h))
+    n = int(round(duration_s / h))
+    e = np.zeros(n + 1)
+    v = 0.0
+    for i in range(n):
+        v += h * (1.0 - b * v - k * e[max(i - lag, 0)]) / m
+        e[i + 1] = e[i] + h * v
+    err = np.abs(k * e - 1.0)
+    w = int(round(0.3 / h))
+    return float(err[w:2 * w].max()), float(err[-w:].max())
+
+
+def test_the_damping_rule_has_no_margin_left_on_run_112s_delayed_stiff_wall():
+    b_rule = damping_from_ratio(3.25, K_E, MASS)  # Table 5.2: 6.5 sqrt(k_e m)
+    assert contact_loop_phase_margin(b_rule, K_E, MASS, TAU) < 0.0
+    early, late = _delayed_loop_peak(b_rule)
+    assert late > early  # the delayed loop's oscillation grows
+
+
+@pytest.mark.parametrize("k, m, d", [(K_E, 1.0, 10), (8.5e5, 1.0, 5), (3e4, 2.0, 3)])
+def test_delay_aware_damping_has_the_margin_asked_for(k, m, d):
+    tau = loop_delay_s(d, 0.003)
+    for margin_deg in (0.0, 45.0, 60.0):
+        b = delay_aware_damping(k, m, tau, math.radians(margin_deg))
+        assert math.degrees(contact_loop_phase_margin(b, k, m, tau)) == pytest.approx(
+            margin_deg, abs=1e-6)
+        assert contact_loop_phase_margin(1.2 * b, k, m, tau) > math.radians(margin_deg)
+
+
+def test_the_margins_crossover_is_the_delayed_loops_stability_limit():
+    """The zero-margin damping, checked on the delayed ODE itself (not the formula): 5 %
+    more and the loop settles, 5 % less and it oscillates ever more."""
+    b0 = delay_aware_damping(K_E, MASS, TAU, 0.0)
+    early, late = _delayed_loop_peak(1.05 * b0, duration_s=3.0)
+    assert late < early
+    early, late = _delayed_loop_peak(0.95 * b0, duration_s=3.0)
+    assert late > early
+    b45 = delay_aware_damping(K_E, MASS, TAU, math.radians(45.0))
+    assert _delayed_loop_peak(b45)[1] < 1e-3  # 45 deg: settled to 0.1 % of F_d in 1.2 s
+
+
+def test_make_admittance_keeps_the_rule_unless_the_delay_needs_more():
+    rule = 6.5 * math.sqrt(5e3)
+    assert make_admittance(load_scenario("circle_force")).damping_N_s_per_m == rule
+    assert make_admittance(load_scenario("force_delay")).damping_N_s_per_m == (
+        6.5 * math.sqrt(1500.0))  # Fig. 5.10's 5 delays on 1.5e3 N/m: the rule has margin
+    run = ["environment.stiffness=1.84e5", "force_sensor.delay_steps=10"]
+    b = make_admittance(load_scenario("circle_force", run)).damping_N_s_per_m
+    assert b == pytest.approx(delay_aware_damping(1.84e5, 1.0, TAU, math.radians(45.0)))
+    assert b > 2.5 * damping_from_ratio(3.25, 1.84e5, 1.0)
+    off = load_scenario("circle_force", [*run, "admittance.delay_phase_margin=null"])
+    assert make_admittance(off).damping_N_s_per_m == damping_from_ratio(3.25, 1.84e5, 1.0)
+    given = load_scenario("circle_force", [*run, "admittance.damping=1000"])
+    assert make_admittance(given).damping_N_s_per_m == 1000.0  # a given damping is kept
+
+
+def test_contact_torque_filter_time_constant():
+    assert contact_torque_filter_gain(0, 0.003, 2.0) == 1.0  # no delay: no filter
+    assert contact_torque_filter_gain(5, 0.003, 0.0) == 1.0  # switched off
+    a = contact_torque_filter_gain(5, 0.003, 2.0)  # T_f = 2 * 5 * 3 ms = 30 ms
+    x, n = 0.0, 10  # 10 periods = 30 ms: a step reaches 1 - 1/e
+    for _ in range(n):
+        x += a * (1.0 - x)
+    assert x == pytest.approx(1.0 - math.exp(-1.0), rel=1e-12)
+
+
+def test_a_delayed_force_no_longer_bounces_the_arm_on_a_stiff_wall():
+    """Campaign run 149's wall, noise-free: 8.5e5 N/m, 5 samples of delay, F_d = 8.6 N. With
+    the held contact torque as measured (contact_torque_lowpass 0) the tool bounces off the
+    wall, 0 N in 24-76 % of the samples of each 0.1 s until 1.8 s (measured, whatever the
+    damping); low-passed over twice the delay it is in contact at every sample from 0.1 s."""
+    base = ["environment.stiffness=8.5e5", "force_sensor.delay_steps=5",
+            "admittance.desired_force=8.6", "simulation.duration=1.0"]
+    for lowpass, bounces in ((2.0, False), (0.0, True)):
+        scenario = load_scenario("circle_force", [
+            *base, f"controller.contact_torque_lowpass={lowpass}"])
+        result = simulate(scenario)
+        t = result.log["t"]
+        f = exerted_force(result.log, result.parts.direction)
+        off = float(np.mean(f[t >= 0.3] <= 0.0))
+        assert (off > 0.1) if bounces else (off == 0.0), (lowpass, off)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [112, 149])
+def test_campaign_runs_112_and_149_pass(index):
+    """The campaign's last two failures (seed 0, 3 s, 200 runs): 112 (1.84e5 N/m, 10 samples
+    of delay, 1.42 N of noise, F_d = 5.17 N, no fault) was 6.4 % low over the last second,
+    bouncing; 149 (sensor dropout at 8.5e5 N/m, 5 samples of delay) 1.71 s to F_d, its twin
+    bouncing too. Measured now: 112 4.3 % (no sample at 0 N; the rest is the sensor noise's
+    own mean over that second), 149 back within 5 % of F_d 0.08 s after the dropout."""
+    run = draw_runs(200, 0, 3.0)[index]
+    row = evaluate_run(run, 3.0)
+    assert row["force_error_pct"] <= 5.0
+    assert max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= 1.05
+    if run.fault != "none":
+        assert row["recovery_s"] <= RECOVERY_S  # within 5 % of F_d, not only the twin's band
