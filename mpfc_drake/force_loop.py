@@ -13,7 +13,12 @@ the two loops it closes, and the settings that keep them stable.
    wall's force on the arm, which on a stiff wall keeps the tool bouncing off it (8.5e5
    N/m, 5 samples of delay: 0 N in a quarter to three quarters of the samples for 1.8 s
    whatever the admittance's damping, none without the delay); the held torque is
-   low-passed over a multiple of the delay (contact_torque_filter_gain).
+   low-passed over a fraction of the delay (contact_torque_filter_gain,
+   controller.contact_torque_lowpass). Measured on the walls of campaign runs 112 and 149:
+   the bounce is gone from a quarter of the delay on, and a spike in the measured force
+   (which the feedforward turns into a push of the arm) is followed for longer the longer
+   the filter (run 94, 20 N for 0.12 s on 3.4e5 N/m, 10 samples of delay: back within 5 %
+   0.38 / 0.43 / 0.50 / 0.58 s after it at 0 / 0.5 / 1 / 2 delays).
 """
 
 from __future__ import annotations
@@ -58,9 +63,9 @@ def delay_aware_damping(stiffness_N_per_m: float, mass_kg: float, delay_s: float
 def contact_torque_filter_gain(delay_steps: int, period_s: float,
                                delays_per_time_constant: float) -> float:
     """Gain a of the first-order low-pass tau_lp += a (tau_ext - tau_lp), once a period, of
-    the held contact torque, whose time constant is ``delays_per_time_constant`` times the
-    sensor's delay (at its corner 1 / T_f the delay's phase is then tau / T_f rad): the
-    feedforward keeps the slow force it is right about and drops the fast part it would
-    feed back late. 1 (no filter) without a delay."""
+    the held contact torque, whose time constant T_f is ``delays_per_time_constant`` times
+    the sensor's delay: the feedforward keeps the slow force it is right about and damps the
+    fast part (the tool's own contact mode on a stiff wall) it would feed back late.
+    1 (no filter) without a delay."""
     time_constant_s = delays_per_time_constant * delay_steps * period_s
     return 1.0 if time_constant_s <= 0.0 else 1.0 - math.exp(-period_s / time_constant_s)

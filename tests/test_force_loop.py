@@ -99,11 +99,12 @@ def test_a_delayed_force_no_longer_bounces_the_arm_on_a_stiff_wall():
     """Campaign run 149's wall, noise-free: 8.5e5 N/m, 5 samples of delay, F_d = 8.6 N. With
     the held contact torque as measured (contact_torque_lowpass 0) the tool bounces off the
     wall, 0 N in 24-76 % of the samples of each 0.1 s until 1.8 s (measured, whatever the
-    damping); low-passed over twice the delay it is in contact at every sample from 0.1 s."""
+    damping); low-passed over half the delay (the default) it is in contact at every sample
+    from 0.3 s."""
     base = ["environment.stiffness=8.5e5", "force_sensor.delay_steps=5",
             "admittance.desired_force=8.6", "simulation.duration=1.0"]
-    for lowpass, bounces in ((2.0, False), (0.0, True)):
-        scenario = load_scenario("circle_force", [
+    for lowpass, bounces in ((None, False), (0.0, True)):
+        scenario = load_scenario("circle_force", base if lowpass is None else [
             *base, f"controller.contact_torque_lowpass={lowpass}"])
         result = simulate(scenario)
         t = result.log["t"]
@@ -118,11 +119,61 @@ def test_campaign_runs_112_and_149_pass(index):
     """The campaign's last two failures (seed 0, 3 s, 200 runs): 112 (1.84e5 N/m, 10 samples
     of delay, 1.42 N of noise, F_d = 5.17 N, no fault) was 6.4 % low over the last second,
     bouncing; 149 (sensor dropout at 8.5e5 N/m, 5 samples of delay) 1.71 s to F_d, its twin
-    bouncing too. Measured now: 112 4.3 % (no sample at 0 N; the rest is the sensor noise's
-    own mean over that second), 149 back within 5 % of F_d 0.08 s after the dropout."""
+    bouncing too. Measured now: 112 4.4 % (no sample at 0 N; the rest is the sensor noise's
+    own mean over that second), 149 back within 5 % of F_d after the dropout."""
     run = draw_runs(200, 0, 3.0)[index]
     row = evaluate_run(run, 3.0)
     assert row["force_error_pct"] <= 5.0
     assert max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= 1.05
     if run.fault != "none":
         assert row["recovery_s"] <= RECOVERY_S  # within 5 % of F_d, not only the twin's band
+
+
+@pytest.mark.parametrize("only", ["200", "-1", "a,b", ""])
+def test_campaign_only_refuses_runs_it_did_not_draw(tmp_path, capsys, only):
+    from mpfc_drake.cli import main
+
+    assert main(["campaign", "--runs", "200", "--only", only, "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --only: must be run indexes"), err
+    assert not (tmp_path / "c").exists()
+
+
+def test_campaign_only_runs_the_runs_asked_for(monkeypatch, tmp_path):
+    """--only K runs run K of the --runs drawn, with that campaign's draw (not a new one)."""
+    import mpfc_drake.campaign as campaign
+
+    seen = []
+    monkeypatch.setattr(campaign, "ProcessPoolExecutor", _InlineExecutor)
+    monkeypatch.setattr(campaign, "evaluate_run", lambda run, d: seen.append(run) or _ROW)
+    rows = campaign.run_campaign(200, tmp_path, only=[149, 112, 149])
+    assert [r.index for r in seen] == [112, 149]
+    assert seen == [draw_runs(200, 0, 3.0)[k] for k in (112, 149)]
+    assert [r["index"] for r in rows] == [112, 149]
+    assert len((tmp_path / "campaign.csv").read_text().splitlines()) == 3
+
+
+_ROW = {"crashed": False, "q_over_bound": 0.1, "v_over_bound": 0.1, "u_over_bound": 0.1,
+        "force_last_second_N": 1.0, "force_error_pct": 0.0, "fallbacks": 0,
+        "recovery_s": None, "twin_recovery_s": None, "recovery_vs_twin_s": None,
+        "twin_band_N": None}
+
+
+class _InlineExecutor:
+    """ProcessPoolExecutor's interface, running each call at submit (no processes)."""
+
+    def __init__(self, max_workers=None):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        fut = Future()
+        fut.set_result(fn(*args))
+        return fut

@@ -183,11 +183,13 @@ class ControllerConfig:
     """With delay_compensation: ``force_shift`` (the delayed force moved by k^ times the
     measured tool displacement over the delay) | ``forward_simulation`` (Sec. 2.3.2: the arm
     model forward-simulated over the delay from the stored state with the stored inputs)."""
-    contact_torque_lowpass: float = 2.0
+    contact_torque_lowpass: float = 0.5
     """Time constant of the first-order low-pass of the held contact torque J(q_0)^T f of the
     OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
     (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
-    the arm keeps it bouncing on a stiff wall. 0, or no delay: the torque as measured."""
+    the arm keeps it bouncing on a stiff wall (gone from 0.25 on; a spike in the measured
+    force then pushes the arm for longer: 0.5 measured as the trade-off, README
+    Reliability). 0, or no delay: the torque as measured."""
     impedance_stiffness: float = 2000.0
     """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
     tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
