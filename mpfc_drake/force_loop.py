@@ -11,7 +11,7 @@ the two loops it closes, and the settings that keep them stable.
    torque tau_ext = J(q_0)^T f (5.2a, Remark 5.1), so the plan pushes back on the force it
    was told of. A delayed force turns that feedforward into a delayed feedback of the
    wall's force on the arm, which on a stiff wall keeps the tool bouncing off it (8.5e5
-   N/m, 5 samples of delay: 0 N in a quarter to three quarters of the samples for 1.8 s
+   N/m, 5 samples of delay: 0 N in up to three quarters of the samples for 1.8 s
    whatever the admittance's damping, none without the delay); the held torque is
    low-passed over a fraction of the delay (contact_torque_filter_gain,
    controller.contact_torque_lowpass). Measured on the walls of campaign runs 112 and 149:

@@ -98,7 +98,7 @@ def test_contact_torque_filter_time_constant():
 def test_a_delayed_force_no_longer_bounces_the_arm_on_a_stiff_wall():
     """Campaign run 149's wall, noise-free: 8.5e5 N/m, 5 samples of delay, F_d = 8.6 N. With
     the held contact torque as measured (contact_torque_lowpass 0) the tool bounces off the
-    wall, 0 N in 24-76 % of the samples of each 0.1 s until 1.8 s (measured, whatever the
+    wall, 0 N in up to 76 % of the samples of each 0.1 s until 1.8 s (measured, whatever the
     damping); low-passed over half the delay (the default) it is in contact at every sample
     from 0.3 s."""
     base = ["environment.stiffness=8.5e5", "force_sensor.delay_steps=5",
@@ -114,13 +114,15 @@ def test_a_delayed_force_no_longer_bounces_the_arm_on_a_stiff_wall():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [112, 149])
+@pytest.mark.parametrize("index", [112, 149, 94])
 def test_campaign_runs_112_and_149_pass(index):
     """The campaign's last two failures (seed 0, 3 s, 200 runs): 112 (1.84e5 N/m, 10 samples
     of delay, 1.42 N of noise, F_d = 5.17 N, no fault) was 6.4 % low over the last second,
     bouncing; 149 (sensor dropout at 8.5e5 N/m, 5 samples of delay) 1.71 s to F_d, its twin
     bouncing too. Measured now: 112 4.4 % (no sample at 0 N; the rest is the sensor noise's
-    own mean over that second), 149 back within 5 % of F_d after the dropout."""
+    own mean over that second), 149 back within 5 % of F_d 0.04 s after the dropout. And
+    run 94 (a 20 N spike on 3.4e5 N/m, 10 samples), which the contact-torque low-pass
+    slows: 0.43 s at its default (0.58 s at twice the delay, failing)."""
     run = draw_runs(200, 0, 3.0)[index]
     row = evaluate_run(run, 3.0)
     assert row["force_error_pct"] <= 5.0
@@ -149,7 +151,7 @@ def test_campaign_only_runs_the_runs_asked_for(monkeypatch, tmp_path):
     rows = campaign.run_campaign(200, tmp_path, only=[149, 112, 149])
     assert [r.index for r in seen] == [112, 149]
     assert seen == [draw_runs(200, 0, 3.0)[k] for k in (112, 149)]
-    assert [r["index"] for r in rows] == [112, 149]
+    assert sorted(r["index"] for r in rows) == [112, 149]  # in the order they finish
     assert len((tmp_path / "campaign.csv").read_text().splitlines()) == 3
 
 
