@@ -9,6 +9,7 @@ from pydrake.systems.framework import BasicVector, Context
 
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
 from mpfc_drake.paths import Path
@@ -51,7 +52,9 @@ class NmpcController(ControllerBase):
     At t_k: x_0 = (q_k, v_est_k, theta_k, theta'_k [, gamma_k, gamma'_k]), the virtual states
     (timing law, admittance) being the previous plan's prediction for t_k (4.41c, 4.41d)
     (at k = 0: theta_0 from the nearest point (2.28), everything else 0). The measured force
-    is held over the horizon (Remark 5.1). The OCP is solved warm-started at the shifted
+    is held over the horizon (Remark 5.1); with a force delay its contact torque J^T f
+    (5.2a) is low-passed over a multiple of the delay (contact_torque_gain,
+    mpfc_drake.force_loop). The OCP is solved warm-started at the shifted
     previous plan, u_k = w_0's u is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
@@ -74,9 +77,11 @@ class NmpcController(ControllerBase):
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  delay_steps: int = 0, delay_compensation: bool = False,
                  assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
-                 delay_method: str = "force_shift", initial_theta: float = 0.0):
+                 delay_method: str = "force_shift", initial_theta: float = 0.0,
+                 contact_torque_gain: float = 1.0):
         self.ocp = ocp
         self.layout = L = ocp.layout
+        self._tau_gain = contact_torque_gain  # force_loop.contact_torque_filter_gain
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
@@ -120,7 +125,9 @@ class NmpcController(ControllerBase):
                                admittance, friction)
         return cls(ocp, c.solver, c.max_iterations, scenario.force_sensor.delay_steps,
                    c.delay_compensation, scenario.assumed_stiffness, c.qp_solver,
-                   c.delay_compensation_method, initial_theta)
+                   c.delay_compensation_method, initial_theta,
+                   contact_torque_filter_gain(scenario.force_sensor.delay_steps, c.period,
+                                              c.contact_torque_lowpass))
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
@@ -253,6 +260,10 @@ class NmpcController(ControllerBase):
                             np.concatenate([x0[L.arm], np.full(n, np.nan)]), (self._delay, 1))
             f_meas, Y = self._compensate(f_meas, y_now, Y, x0[ith], x0, p_prev)
         p = ocp.parameters(x0[q], x0[ith], f_meas, self.gamma_reference)
+        tau = L.tau
+        if self._tau_gain < 1.0 and np.isfinite(p_prev[tau]).all():
+            # the held contact torque (5.2a) low-passed over the delay (mpfc_drake.force_loop)
+            p[tau] += (1.0 - self._tau_gain) * (p_prev[tau] - p[tau])
         contact, p = self._contact_anti_windup(contact, x0, p)
         if warm:
             X_guess, W_guess = X_prev, W_prev
