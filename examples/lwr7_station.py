@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder
 
 from mpfc_drake.config import EnvironmentConfig
+from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
 from mpfc_drake.lwr7.paths import issue17_table, issue17_table_line
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg, plot_lwr7_run
@@ -28,29 +29,6 @@ from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
 
 LOG_PERIOD_S = 0.003  # the controller period of Table C.2
-
-
-class JointPd(LeafSystem):
-    """u = Kp (q_d - q) - Kd q' [N m], clipped to the URDF's effort limits (the FRI adds
-    g(q) on top). Kp = w^2 diag M(q_d), Kd = 2 zeta w diag M(q_d): each joint a decoupled
-    second-order system of natural frequency w [rad/s] and damping ratio zeta."""
-
-    def __init__(self, robot: Lwr7Model, q_d: np.ndarray, frequency_hz: float,
-                 damping_ratio: float):
-        super().__init__()
-        m = np.diag(robot.mass_matrix(q_d))
-        w = 2 * np.pi * frequency_hz
-        self._q_d, self._kp, self._kd = q_d, w**2 * m, 2 * damping_ratio * w * m
-        self._effort = robot.limits.effort_N_m
-        n = robot.nq
-        self.DeclareVectorInputPort("state", 2 * n)
-        self.DeclareVectorOutputPort("u", n, self._calc)
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        x = self.get_input_port(0).Eval(context)
-        n = len(self._q_d)
-        u = self._kp * (self._q_d - x[:n]) - self._kd * x[n:]
-        output.SetFromVector(np.clip(u, -self._effort, self._effort))
 
 
 def main() -> None:

@@ -7,7 +7,13 @@ import argparse
 import sys
 from pathlib import Path as FsPath
 
-from mpfc_drake.config import ConfigError, load_scenario, scenario_names, set_duration
+from mpfc_drake.config import (
+    ConfigError,
+    load_any_scenario,
+    scenario_names,
+    set_duration,
+)
+from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: File types ``diagram --out`` writes (.dot as text, the others rendered by Graphviz).
 DIAGRAM_SUFFIXES = (".dot", ".png", ".svg", ".pdf")
@@ -27,8 +33,12 @@ def _cmd_list(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    scenario = load_scenario(args.scenario, args.set or [])
+    scenario = load_any_scenario(args.scenario, args.set or [])
     set_duration(scenario, args.duration)
+    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
+        from mpfc_drake.lwr7.cli import simulate_lwr7_command
+
+        return simulate_lwr7_command(args, scenario)
     from mpfc_drake.diagram import make_diagram
     from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result, simulate
 
@@ -70,8 +80,11 @@ def _cmd_diagram(args) -> int:
         raise ConfigError(f"--out: must end in {' | '.join(DIAGRAM_SUFFIXES)}, got {args.out!r}")
     if out.is_dir():
         raise ConfigError(f"--out: must be a file name, got the folder {args.out}")
-    scenario = load_scenario(args.scenario, args.set or [])
-    from mpfc_drake.diagram import make_diagram
+    scenario = load_any_scenario(args.scenario, args.set or [])
+    if isinstance(scenario, Lwr7Scenario):
+        from mpfc_drake.lwr7.simulate import build_lwr7_diagram as make_diagram
+    else:
+        from mpfc_drake.diagram import make_diagram
 
     parts = make_diagram(scenario)
     dot = parts.diagram.GetGraphvizString(max_depth=1)

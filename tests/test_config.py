@@ -11,6 +11,7 @@ from mpfc_drake.config import (
     ConfigError,
     PathConfig,
     dump_scenario,
+    load_any_scenario,
     load_scenario,
     load_yaml,
     scenario_from_dict,
@@ -22,7 +23,7 @@ from mpfc_drake.simulate import make_simulator
 
 def test_every_shipped_scenario_loads():
     for name in scenario_names():
-        assert load_scenario(name).name == name
+        assert load_any_scenario(name).name == name
 
 
 def test_override_parses_yaml_values():

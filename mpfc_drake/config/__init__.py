@@ -38,10 +38,12 @@ from mpfc_drake.config.limits import (
 )
 from mpfc_drake.config.loader import (
     dump_scenario,
+    load_any_scenario,
     load_scenario,
     load_typed,
     load_yaml,
     parse_override,
+    read_scenario_file,
     scenario_from_dict,
     set_duration,
 )
@@ -69,7 +71,8 @@ __all__ = [
     "ConfigError", "ControllerConfig", "EnvironmentConfig", "FaultConfig", "ForceSensorConfig",
     "PathConfig", "RobotConfig", "Scenario", "SimulationConfig", "StiffnessEstimatorConfig",
     "VelocityEstimatorConfig", "check_scenario", "dump_scenario", "load_scenario", "load_typed",
-    "load_yaml", "parse_override", "resolve_scenario_path", "scenario_from_dict",
+    "load_yaml", "parse_override", "load_any_scenario", "read_scenario_file",
+    "resolve_scenario_path", "scenario_from_dict",
     "scenario_names", "set_duration",
     "MAX_DURATION_S",
     "MIN_NOISE_LIMIT_N",

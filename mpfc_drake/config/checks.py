@@ -261,6 +261,13 @@ def check_admittance(adm: AdmittanceConfig) -> None:
     _vector("admittance.axis", adm.axis, 2)
     require(math.hypot(*adm.axis) > 1e-9, "admittance.axis", "must be a non-zero vector",
              adm.axis)
+    check_admittance_law(adm)
+    check_stiffness_estimator(adm.estimator)
+
+
+def check_admittance_law(adm: AdmittanceConfig) -> None:
+    """The law's numbers (4.26, 4.35): F_d, m, b, k_d, k^_e and the gamma bounds (the planar
+    and the seven-joint schema's)."""
     require(math.isfinite(adm.desired_force), "admittance.desired_force",
              "must be a finite number", adm.desired_force)
     _positive("admittance.mass", adm.mass)
@@ -279,7 +286,6 @@ def check_admittance(adm: AdmittanceConfig) -> None:
     _vector("admittance.gamma_bounds", adm.gamma_bounds, 2)
     require(adm.gamma_bounds[0] <= 0.0 <= adm.gamma_bounds[1], "admittance.gamma_bounds",
              "must be [lower, upper] with lower <= 0 <= upper", adm.gamma_bounds)
-    check_stiffness_estimator(adm.estimator)
 
 
 def check_simulation(sim: SimulationConfig) -> None:

@@ -20,6 +20,12 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from mpfc_drake.config.checks import check_scenario, require
 from mpfc_drake.config.limits import MAX_DURATION_S, ConfigError
+from mpfc_drake.config.lwr7 import (
+    Lwr7Scenario,
+    check_lwr7_scenario,
+    is_lwr7_data,
+    lwr7_scenario_from_dict,
+)
 from mpfc_drake.config.scenario_files import resolve_scenario_path
 from mpfc_drake.config.schema import Scenario
 
@@ -213,8 +219,9 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
     return scenario
 
 
-def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Load a scenario by name (diagrams/NAME.yaml) or file path, then apply overrides."""
+def read_scenario_file(name_or_path: str) -> dict:
+    """The parsed mapping of a scenario file (diagrams/NAME.yaml or a path), with ``name``
+    defaulting to the file's stem."""
     path = resolve_scenario_path(name_or_path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -231,10 +238,31 @@ def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
         raise ConfigError(f"{path.name}: must be a mapping of scenario keys, "
                           f"got a {type(data).__name__}")
     data.setdefault("name", path.stem)
+    return data
+
+
+def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a planar scenario by name (diagrams/NAME.yaml) or file path, then apply
+    overrides. A seven-joint file (``arm: lwr7``) is refused: :func:`load_any_scenario`."""
+    data = read_scenario_file(name_or_path)
+    if is_lwr7_data(data):
+        raise ConfigError(f"scenario: {data['name']} is a seven-joint LWR IV scenario (arm: "
+                          "lwr7): `mpfc-drake simulate` runs it; this command takes the planar "
+                          "two-joint scenarios")
     return scenario_from_dict(data, overrides)
 
 
-def set_duration(scenario: Scenario, duration: float | None, key: str = "--duration") -> None:
+def load_any_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
+                      ) -> Scenario | Lwr7Scenario:
+    """A planar Scenario, or an Lwr7Scenario for a file with ``arm: lwr7``."""
+    data = read_scenario_file(name_or_path)
+    if is_lwr7_data(data):
+        return lwr7_scenario_from_dict(data, overrides)
+    return scenario_from_dict(data, overrides)
+
+
+def set_duration(scenario: Scenario | Lwr7Scenario, duration: float | None,
+                 key: str = "--duration") -> None:
     """Replace simulation.duration by a command-line ``duration`` [s] (None: keep it) and
     check the scenario again (the run bounds depend on it)."""
     if duration is None:
@@ -242,7 +270,10 @@ def set_duration(scenario: Scenario, duration: float | None, key: str = "--durat
     require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
              f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
     scenario.simulation.duration = float(duration)
-    check_scenario(scenario)
+    if isinstance(scenario, Lwr7Scenario):
+        check_lwr7_scenario(scenario)
+    else:
+        check_scenario(scenario)
 
 
 def dump_scenario(scenario: Scenario) -> str:

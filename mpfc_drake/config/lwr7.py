@@ -1,0 +1,274 @@
+"""The seven-joint LWR IV's scenario schema (issue 17): a scenario file with ``arm: lwr7``.
+
+The same mechanism as the planar schema (mpfc_drake.config.schema / loader / checks): a
+dataclass a section, read by Drake's ``yaml_load_typed`` (unknown keys and wrong types
+refused by :func:`~mpfc_drake.config.loader.load_typed`), then ``--set dotted.key=value``
+overrides, then the range and cross-key checks, each a ConfigError of one line naming the
+key. The planar sections that mean the same here are reused as they are: ``environment``
+(the contact law of Ch. 3.4: kind, stiffness, damping, friction) and ``simulation``
+(Drake's integrator). Coordinates: the robot's base frame (lwr7/robot.py), metres.
+"""
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from mpfc_drake.config.checks import (
+    _check_finite,
+    _choice,
+    _in_range,
+    _positive,
+    _vector,
+    check_admittance_law,
+    check_environment,
+    check_simulation,
+    require,
+)
+from mpfc_drake.config.limits import (
+    MAX_HORIZON_STEPS,
+    MAX_PERIOD_S,
+    MAX_SAMPLES,
+    MAX_SOLVER_ITERATIONS,
+    MIN_PERIOD_S,
+    ConfigError,
+)
+from mpfc_drake.config.schema import (
+    TWO_PI,
+    AdmittanceConfig,
+    EnvironmentConfig,
+    SimulationConfig,
+)
+
+#: The value of the top-level ``arm`` key that marks a seven-joint scenario file.
+LWR7_ARM = "lwr7"
+SURFACE_KINDS = ("none", "ball", "table")
+PATH_KINDS = ("helix", "latitude_circle", "line")
+#: The contact laws of lwr7/environment.py's SurfaceContact (environment.kind).
+LWR7_CONTACT_LAWS = ("spring", "hunt_crossley")
+ADMITTANCE_KINDS = ("none", "nominal", "zero_stiffness")
+#: admittance.direction: an axis of the path's frame (lwr7/paths.py AXES).
+DIRECTIONS = ("normal", "tangential", "binormal")
+NJOINTS = 7
+
+
+@dataclass
+class Lwr7SurfaceConfig:
+    """The rigid geometry the tool presses on (lwr7/surfaces.py), base frame [m]."""
+
+    kind: str = "none"
+    """none (free space) | ball | table."""
+    center: list[float] = field(default_factory=lambda: [0.55, 0.0, 0.30])
+    """ball: its centre [m]."""
+    radius: float = 0.12
+    """ball: its radius [m]."""
+    point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.25])
+    """table: a point of its plane [m]."""
+    normal: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    """table: its unit normal out of the material (up)."""
+
+
+@dataclass
+class Lwr7PathConfig:
+    """The 3-D path p(theta) (lwr7/paths.py), base frame [m]."""
+
+    kind: str = "helix"
+    """helix (Frenet frame) | latitude_circle (on the ball; surface frame) | line (on the
+    table; n in the table's plane, b the table normal)."""
+    center: list[float] = field(default_factory=lambda: [0.5, 0.0, 0.5])
+    """helix: the axis point at theta = 0 [m]."""
+    radius: float = 0.1
+    """helix: radius [m]."""
+    rise: float = 0.1
+    """helix: rise per turn (2 pi of theta) [m]."""
+    polar_angle_deg: float = 60.0
+    """latitude_circle: the circle's angle from the ball's top [deg]."""
+    start: list[float] = field(default_factory=lambda: [0.45, -0.15, 0.25])
+    """line: start point on the table [m]."""
+    end: list[float] = field(default_factory=lambda: [0.45, 0.15, 0.25])
+    """line: end point on the table [m]."""
+    theta_min: float = -TWO_PI
+    """Lower end theta_0 of the path parameter [1]: the start."""
+    theta_max: float = 0.0
+    """Upper end theta_f of the path parameter [1]."""
+
+
+@dataclass
+class Lwr7RobotConfig:
+    """The seven-joint arm (models/lwr4.urdf; its joint limits are the URDF's)."""
+
+    tool_length: float = 0.0
+    """Tool length beyond the flange along link 7's z axis [m]."""
+    posture: list[float] = field(default_factory=list)
+    """The posture q_p [rad] (7) that resolves the redundancy: the start's inverse
+    kinematics' tie-break (null-space pull); empty: lwr7.robot.POSTURE_RAD."""
+    initial_q: list[float] = field(default_factory=list)
+    """The start [rad] (7); empty: inverse kinematics to p(theta_min), at rest."""
+
+
+@dataclass
+class Lwr7ControllerConfig:
+    """The n-joint NMPC (4.41) on the seven joints."""
+
+    kind: str = "nmpc"
+    """nmpc."""
+    solver: str = "rti"
+    """rti (real-time iteration) | snopt."""
+    period: float = 0.003
+    """Sampling period delta [s] (Table C.2)."""
+    horizon_steps: int = 10
+    """Shooting intervals N; the horizon is N * period [s]."""
+    weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 5e8, 10.0])
+    """W on (e (3), theta - theta_f) (5.4): e = y - p~(theta, gamma) in the base frame [m]."""
+    weights_r: list[float] = field(default_factory=lambda: [0.5] * 7 + [1e-4])
+    """R on (u (7), v) (5.4): the joint torques [N m] and the timing law's input."""
+    weights_joint_velocity: list[float] = field(default_factory=lambda: [1e-2] * 7)
+    """The redundancy cost on q' (7) [1/(rad/s)^2]: damps the self-motion."""
+    weights_posture: list[float] = field(default_factory=lambda: [1e-2] * 7)
+    """The redundancy cost on q - q_p (7) [1/rad^2] (q_p: robot.posture): holds it."""
+    limit_fraction: float = 0.95
+    """The OCP's joint position, velocity and torque bounds as this fraction of the URDF's
+    limits (0, 1]: a margin for what the plan does between its nodes."""
+    theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
+    """Path speed bounds [1/s]."""
+    theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
+    """Timing-law input v = theta'' bounds [1/s^2]."""
+    max_iterations: int = 300
+    """snopt: iteration limit per update."""
+
+
+@dataclass
+class Lwr7Scenario:
+    """One seven-joint run: path, surface, contact law, robot, controller, admittance."""
+
+    arm: str = LWR7_ARM
+    """lwr7: marks the file as a seven-joint scenario (the planar files have no ``arm``)."""
+    name: str = "unnamed"
+    description: str = ""
+    path: Lwr7PathConfig = field(default_factory=Lwr7PathConfig)
+    surface: Lwr7SurfaceConfig = field(default_factory=Lwr7SurfaceConfig)
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    robot: Lwr7RobotConfig = field(default_factory=Lwr7RobotConfig)
+    controller: Lwr7ControllerConfig = field(default_factory=Lwr7ControllerConfig)
+    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
+    """The planar section: ``direction`` normal | tangential | binormal names the axis a of
+    the path's frame (lwr7/paths.py) and the tool presses F_d along -a, into the surface
+    (the ball's normal and the table line's binormal point out of it); kind none | nominal |
+    zero_stiffness (not adaptive); ``axis`` and ``estimator`` are not used."""
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+
+    @property
+    def duration_s(self) -> float:
+        """simulation.duration, or the whole path at the theta' bound (5 % slack) plus 1 s
+        at rest at its end [s] (the planar rule)."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        span = self.path.theta_max - self.path.theta_min
+        return round(span / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
+
+    @property
+    def assumed_stiffness(self) -> float:
+        """k^_e of the controller [N/m]: admittance.assumed_stiffness or the environment's."""
+        a = self.admittance.assumed_stiffness
+        return self.environment.stiffness if a is None else a
+
+
+def is_lwr7_data(data: Any) -> bool:
+    """True for a parsed scenario file with the top-level ``arm`` key (a seven-joint file);
+    an ``arm`` other than lwr7 is refused."""
+    if not isinstance(data, dict) or "arm" not in data:
+        return False
+    require(data["arm"] == LWR7_ARM, "arm", f"must be {LWR7_ARM} (or absent: the planar "
+            "two-joint arm)", data["arm"])
+    return True
+
+
+def _unit_vector(key: str, v: list[float]) -> None:
+    _vector(key, v, 3)
+    require(abs(math.sqrt(sum(x * x for x in v)) - 1.0) <= 1e-9, key, "must be a unit vector",
+            v)
+
+
+def check_lwr7_scenario(s: Lwr7Scenario) -> None:
+    """The ranges and cross-key rules; ConfigError naming the first bad key."""
+    _check_finite(s, "")
+    p, sf, r, c, a = s.path, s.surface, s.robot, s.controller, s.admittance
+    _choice("surface.kind", sf.kind, SURFACE_KINDS)
+    _vector("surface.center", sf.center, 3)
+    _positive("surface.radius", sf.radius)
+    _vector("surface.point", sf.point, 3)
+    _unit_vector("surface.normal", sf.normal)
+    _choice("path.kind", p.kind, PATH_KINDS)
+    for key in ("center", "start", "end"):
+        _vector(f"path.{key}", getattr(p, key), 3)
+    _positive("path.radius", p.radius)
+    require(0.0 < p.polar_angle_deg < 180.0, "path.polar_angle_deg", "must be in (0, 180) deg",
+            p.polar_angle_deg)
+    require(p.theta_max > p.theta_min, "path.theta_max", "must exceed path.theta_min",
+            p.theta_max)
+    needs = {"latitude_circle": "ball", "line": "table"}
+    if p.kind in needs:
+        require(sf.kind == needs[p.kind], "surface.kind",
+                f"must be {needs[p.kind]} for path.kind {p.kind} (the path lies on it)", sf.kind)
+    check_environment(s.environment)
+    if sf.kind == "none":
+        require(s.environment.kind == "none", "environment.kind",
+                "must be none in free space (surface.kind none)", s.environment.kind)
+    else:
+        _choice("environment.kind", s.environment.kind, LWR7_CONTACT_LAWS)
+    _positive("robot.tool_length", r.tool_length, allow_zero=True)
+    for key in ("posture", "initial_q"):
+        require(len(getattr(r, key)) in (0, NJOINTS), f"robot.{key}",
+                f"must be empty or a list of {NJOINTS} angles [rad]", getattr(r, key))
+    _choice("controller.kind", c.kind, ("nmpc",))
+    _choice("controller.solver", c.solver, ("rti", "snopt"))
+    _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
+    require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
+            f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
+    require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
+            "horizon_steps * period must be <= 1 s", c.horizon_steps)
+    for key, n in (("weights_w", 4), ("weights_r", NJOINTS + 1),
+                   ("weights_joint_velocity", NJOINTS), ("weights_posture", NJOINTS)):
+        _vector(f"controller.{key}", getattr(c, key), n)
+        for i, w in enumerate(getattr(c, key)):
+            _positive(f"controller.{key}[{i}]", w, allow_zero=n == NJOINTS)
+    require(0.0 < c.limit_fraction <= 1.0, "controller.limit_fraction", "must be in (0, 1]",
+            c.limit_fraction)
+    for key in ("theta_dot_bounds", "theta_ddot_bounds"):
+        bounds = getattr(c, key)
+        _vector(f"controller.{key}", bounds, 2)
+        require(bounds[0] <= 0.0 <= bounds[1], f"controller.{key}",
+                "must be [lower, upper] with lower <= 0 <= upper (the start at rest)", bounds)
+    require(1 <= c.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
+            f"must be in [1, {MAX_SOLVER_ITERATIONS}]", c.max_iterations)
+    _choice("admittance.kind", a.kind, ADMITTANCE_KINDS)
+    _choice("admittance.direction", a.direction, DIRECTIONS)
+    check_admittance_law(a)
+    if a.kind != "none":
+        require(sf.kind != "none", "admittance.kind",
+                "must be none in free space (surface.kind none: no force to control)", a.kind)
+        require(a.desired_force > 0.0, "admittance.desired_force",
+                "must be > 0 N (a pressing force)", a.desired_force)
+    check_simulation(s.simulation)
+    require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
+            f"must be <= controller.period ({c.period})", s.simulation.plant_time_step)
+    require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
+            "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0",
+            s.simulation.duration)
+    require(s.duration_s / c.period <= MAX_SAMPLES, "simulation.duration",
+            f"must be <= {MAX_SAMPLES} controller periods", s.duration_s)
+
+
+def lwr7_scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()
+                            ) -> Lwr7Scenario:
+    """A checked Lwr7Scenario from a parsed file plus ``dotted.key=value`` overrides."""
+    from mpfc_drake.config.loader import _nested, load_typed, parse_override
+
+    scenario = load_typed(Lwr7Scenario, data, defaults=Lwr7Scenario())
+    for text in overrides:
+        key, value = parse_override(text)
+        if key.startswith("_"):
+            raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
+        scenario = load_typed(Lwr7Scenario, _nested(key, value), defaults=scenario)
+    require(scenario.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", scenario.arm)
+    check_lwr7_scenario(scenario)
+    return scenario

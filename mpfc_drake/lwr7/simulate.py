@@ -1,0 +1,189 @@
+"""Run a seven-joint scenario (issue 17): the station, the controller, the loggers, the run.
+
+    controller --u--> Lwr7Station (FRI + plant + SurfaceContact) --state, contact_force--+
+        ^                                                                                 |
+        +---------------------------------------------------------------------------------+
+
+The diagram is the station (lwr7/station.py) and the scenario's controller block wired to its
+ports by name (``state`` or ``estimated_state`` <- the station's state, ``measured_force`` <-
+its contact_force, ``u`` -> its u), plus VectorLogSinks every controller period and, with
+Meshcat, the arm (MeshcatVisualizer) and the task's scene (lwr7/meshcat_scene.py). The start
+is the default context: the arm at rest at the task's q0 (lwr7/task.py).
+
+The log (log.npz), one row k a controller period, t_k = k delta: the station's ``t``, ``q``
+(T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
+controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
+``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
+``fallback_count``, ``feedback_time``, ``qp_path``) as latched at t_k (the planar log's rule,
+mpfc_drake.simulate.collect_log); a script's feedthrough controller's ``u`` at t_k.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, System
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log
+from mpfc_drake.lwr7.metrics import summarize_lwr7
+from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.lwr7.task import Lwr7Task, make_task
+from mpfc_drake.simulate import _SigintFlag
+from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+
+#: The controller's logged ports: log field(s) <- port.
+CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
+#: diagnostics column -> log field (the planar log's names).
+DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
+                     "iterations": "iterations", "fallbacks": "fallback_count",
+                     "feedback_time": "feedback_time", "qp_path": "qp_path"}
+
+
+@dataclass
+class Lwr7Parts:
+    """Handles into a built seven-joint diagram."""
+
+    diagram: Diagram
+    station: Lwr7Station
+    controller: System
+    task: Lwr7Task
+    loggers: dict[str, VectorLogSink]
+    controller_loggers: dict[str, VectorLogSink]
+
+
+@dataclass
+class Lwr7Result:
+    """A run's log (module docstring), summary.json's dict and the diagram's handles."""
+
+    log: dict[str, np.ndarray]
+    summary: dict
+    parts: Lwr7Parts
+    wall_time_s: float
+
+
+def make_lwr7_controller(scenario: Lwr7Scenario, task: Lwr7Task) -> System:
+    """The scenario's controller block (controller.kind)."""
+    raise ConfigError("controller.kind: nmpc on the seven-joint arm needs the n-joint OCP, "
+                      "which this build does not have yet")
+
+
+def _connect_controller(builder: DiagramBuilder, station: Lwr7Station, controller: System
+                        ) -> None:
+    wired = False
+    for port in ("state", "estimated_state"):
+        if controller.HasInputPort(port):
+            builder.Connect(station.GetOutputPort("state"), controller.GetInputPort(port))
+            wired = True
+    if controller.HasInputPort("measured_force"):
+        builder.Connect(station.GetOutputPort("contact_force"),
+                        controller.GetInputPort("measured_force"))
+    if not wired or not controller.HasOutputPort("u"):
+        raise ValueError("lwr7 controller: needs an input port state (or estimated_state) "
+                         "and an output port u")
+    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
+
+
+def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
+                       meshcat=None, task: Lwr7Task | None = None) -> Lwr7Parts:
+    """The station, ``controller`` (default: the scenario's block) and the loggers, built;
+    with ``meshcat``, the arm and the task's scene too. Bad input raises ConfigError here,
+    before anything runs."""
+    task = make_task(scenario) if task is None else task
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", Lwr7Station(
+        task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
+        plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat))
+    if controller is None:
+        controller = make_lwr7_controller(scenario, task)
+    controller.set_name("controller")
+    builder.AddSystem(controller)
+    _connect_controller(builder, station, controller)
+    period = scenario.controller.period
+    loggers = add_lwr7_loggers(builder, station, period)
+    controller_loggers = {}
+    for port in CONTROLLER_LOGGED:
+        if controller.HasOutputPort(port):
+            controller_loggers[port] = LogVectorOutput(controller.GetOutputPort(port), builder,
+                                                       period)
+            controller_loggers[port].set_name(f"log_{port}")
+    if meshcat is not None:
+        from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
+
+        add_lwr7_scene(builder, station, meshcat, task.path, task.surface,
+                       publish_period_sec=max(1, round(1 / 30 / period)) * period)
+    diagram = builder.Build()
+    diagram.set_name(f"mpfc_drake:{scenario.name}")
+    return Lwr7Parts(diagram, station, controller, task, loggers, controller_loggers)
+
+
+def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
+    """The log of the module docstring from the loggers' records."""
+    n = parts.task.robot.nq
+    log = collect_lwr7_log(parts.loggers, context, n)
+    sampled = parts.controller.HasOutputPort("diagnostics")
+    records = {k: lg.FindLog(context).data().T for k, lg in parts.controller_loggers.items()}
+    # the run ends one period past the last row (simulate_lwr7): rows 0..K-1
+    K = max(0, min([len(log["t"]) - 1] + [len(r) - 1 for r in records.values()]))
+    log = {k: v[:K].copy() for k, v in log.items()}
+    rows = slice(1, K + 1) if sampled else slice(0, K)
+    if "u" in records:
+        log["u"] = records["u"][rows].copy()
+    if "reference" in records:
+        ref = records["reference"][rows]
+        for i, name in enumerate(REFERENCE):
+            log[name] = ref[:, i].copy()
+    if "diagnostics" in records:
+        diag = records["diagnostics"][rows]
+        for column, field in DIAGNOSTIC_FIELDS.items():
+            log[field] = diag[:, DIAGNOSTICS.index(column)].copy()
+    return log
+
+
+def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
+                  duration: float | None = None) -> Lwr7Result:
+    """Run ``duration`` [s] (default scenario.duration_s) of the built ``parts`` (default:
+    the scenario's diagram) and return the log and its metrics. The first SIGINT stops the
+    run at a step and keeps the log so far (summary ``interrupted``)."""
+    parts = build_lwr7_diagram(scenario) if parts is None else parts
+    duration = scenario.duration_s if duration is None else duration
+    simulator = Simulator(parts.diagram)
+    if scenario.simulation.plant_time_step == 0.0:
+        ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
+    simulator.Initialize()
+    period = scenario.controller.period
+    steps = int(round(duration / period))
+    visualizer = parts.station.meshcat_visualizer
+    if visualizer is not None:
+        visualizer.StartRecording()
+    start = time.perf_counter()
+    chunks = max(1, min(100, steps // 10))
+    with _SigintFlag() as interrupt:
+        simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
+            parts.diagram, "interrupted") if interrupt.is_set() else EventStatus.DidNothing())
+        for i in range(1, chunks + 1):
+            # one period past the last row, so that its latched values exist
+            simulator.AdvanceTo((steps + 1) * i // chunks * period)
+            if interrupt.is_set():
+                break
+        simulator.clear_monitor()
+    wall = time.perf_counter() - start
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    log = collect_log(parts, simulator.get_context())
+    if len(log["t"]) >= 2:
+        summary = summarize_lwr7(log, scenario, parts.task,
+                                 type(parts.controller).__name__)
+    else:
+        summary = {"scenario": scenario.name, "steps": int(len(log["t"]))}
+    summary["wall_time_s"] = wall
+    summary["real_time_factor"] = float(log["t"][-1] / wall) if wall > 0 and len(
+        log["t"]) else None
+    summary["interrupted"] = interrupt.is_set()
+    return Lwr7Result(log, summary, parts, wall)

@@ -1,0 +1,165 @@
+"""The seven-joint scenarios (issue 17): their schema, their start, the run's plumbing."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mpfc_drake.cli import main
+from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario, lwr7_scenario_from_dict
+from mpfc_drake.lwr7.joint_pd import JointPd
+from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
+
+SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
+
+
+# -- the schema ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_shipped_lwr7_scenarios_load(name):
+    s = load_any_scenario(name)
+    assert isinstance(s, Lwr7Scenario) and s.name == name
+    assert s.controller.kind == "nmpc" and s.controller.solver == "rti"
+    assert s.controller.period == 0.003
+
+
+def test_issue_geometry():
+    helix, ball, table = (load_any_scenario(n) for n in SCENARIOS)
+    p = make_task(helix).path
+    theta = np.linspace(-2 * np.pi, 0.0, 7)
+    expected = np.stack([0.5 + 0.1 * np.cos(theta), 0.1 * np.sin(theta),
+                         0.5 + 0.1 * theta / (2 * np.pi)], axis=1)
+    np.testing.assert_allclose(p.position(theta), expected, atol=1e-15)
+    task = make_task(ball)
+    assert isinstance(task.surface, Ball) and task.surface.radius == 0.12
+    c = np.array([0.55, 0.0, 0.30])
+    pts = task.path.position(theta)
+    np.testing.assert_allclose(np.linalg.norm(pts - c, axis=1), 0.12, atol=1e-15)
+    # 60 deg from the top: the outward normal's angle to +z
+    np.testing.assert_allclose((pts - c)[:, 2] / 0.12, np.cos(np.radians(60.0)), atol=1e-15)
+    task = make_task(table)
+    assert isinstance(task.surface, Table)
+    ends = task.path.position(np.array([-2 * np.pi, 0.0]))
+    np.testing.assert_allclose(ends, [[0.45, -0.15, 0.25], [0.45, 0.15, 0.25]], atol=1e-15)
+    # the line's binormal is the table normal
+    np.testing.assert_allclose(task.path.binormal(theta), np.tile([0, 0, 1.0], (7, 1)),
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("path.radiuss=0.1", "path.radiuss: unknown key"),
+    ("surface.kind=cube", "surface.kind: must be one of none | ball | table"),
+    ("path.kind=line", "surface.kind: must be table for path.kind line"),
+    ("controller.weights_w=[1, 2, 3]", "controller.weights_w: must be a list of 4"),
+    ("controller.weights_posture=[1, 1, 1, 1, 1, 1, -1]", r"controller.weights_posture\[6\]"),
+    ("controller.solver=ipopt", "controller.solver: must be one of rti | snopt"),
+    ("admittance.direction=up", "admittance.direction: must be one of normal"),
+    ("robot.initial_q=[0, 0]", "robot.initial_q: must be empty or a list of 7"),
+    ("surface.normal=[0, 0, 2]", "surface.normal: must be a unit vector"),
+    ("environment.kind=drake_point", "environment.kind: must be one of spring"),
+    ("admittance.desired_force=0", "admittance.desired_force: must be > 0"),
+])
+def test_bad_values_name_the_key(override, message):
+    with pytest.raises(ConfigError, match=message.replace(".", r"\.", 2)):
+        load_any_scenario("lwr7_sphere_force", [override])
+
+
+def test_arm_key_and_the_planar_loader():
+    with pytest.raises(ConfigError, match="arm: must be lwr7"):
+        lwr7_scenario_from_dict({"arm": "lwr8"})
+    with pytest.raises(ConfigError, match="arm: must be lwr7"):
+        load_any_scenario("lwr7_helix", ["arm=planar"])
+    # the planar commands (sweep, campaign, ...) refuse a seven-joint file with one line
+    with pytest.raises(ConfigError, match="seven-joint LWR IV scenario"):
+        load_scenario("lwr7_helix")
+    with pytest.raises(ConfigError, match="admittance.kind: must be none in free space"):
+        load_any_scenario("lwr7_helix", ["admittance.kind=zero_stiffness"])
+
+
+@pytest.mark.parametrize("args", [
+    ["simulate", "lwr7_table_binormal", "--set", "surface.radius=-1"],
+    ["simulate", "lwr7_helix", "--duration", "-1"],
+    ["simulate", "lwr7_helix", "--set", "robot.initial_q=[0, 0, 0, 0, 0, 0, 0]"],
+])
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, args):
+    out = tmp_path / "run"
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert not out.exists()
+
+
+def test_list_shows_them(capsys):
+    assert main(["list"]) == 0
+    shown = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert set(SCENARIOS) <= set(shown) and "circle_force" in shown
+
+
+# -- the start -------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_start_on_the_path_inside_the_limits_at_rest(name):
+    scenario = load_any_scenario(name)
+    task = make_task(scenario)
+    limits = task.robot.limits
+    assert np.all(limits.position_margin(task.q0) >= START_LIMIT_MARGIN_RAD)
+    y0 = task.robot.tool_position(task.q0)
+    assert np.linalg.norm(y0 - task.path.position(scenario.path.theta_min)) < 1e-9
+    if task.surface is not None:  # on the surface: no force at the start
+        assert abs(task.surface.penetration(y0)) < 1e-9
+    # the posture is the tie-break: the start is the IK solution nearest to it among
+    # nearby ones (a step along the null space of J moves away from the posture)
+    J = task.robot.tool_jacobian(task.q0)
+    null = np.linalg.svd(J)[2][3:]
+    d0 = np.linalg.norm(task.q0 - task.posture)
+    for z in null:
+        for s in (-1e-3, 1e-3):
+            assert np.linalg.norm(task.q0 + s * z - task.posture) > d0 - 1e-9
+    # the diagram's default context is that start, at rest
+    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    context = parts.diagram.CreateDefaultContext()
+    x = parts.station.GetOutputPort("state").Eval(
+        parts.station.GetMyContextFromRoot(context))
+    np.testing.assert_array_equal(x[:7], task.q0)
+    np.testing.assert_array_equal(x[7:], np.zeros(7))
+
+
+def test_initial_q_off_the_path_is_refused():
+    with pytest.raises(ConfigError, match="robot.initial_q: the start puts the tool"):
+        make_task(load_any_scenario("lwr7_helix", ["robot.initial_q=[0, 0, 0, 0, 0, 0, 0]"]))
+
+
+def test_unreachable_start_is_refused():
+    with pytest.raises(ConfigError, match="path: point .* is not reachable"):
+        make_task(load_any_scenario("lwr7_helix", ["path.center=[1.5, 0, 0.5]"]))
+
+
+# -- the run's plumbing (a joint PD: the station's wiring, logs and metrics) -------------------
+def test_plumbing_with_a_joint_pd_on_the_table(tmp_path):
+    scenario = load_any_scenario("lwr7_table_binormal", ["simulation.duration=0.3"])
+    task = make_task(scenario)
+    depth = 1e-3  # the PD's set-point 1 mm below the start: it presses along the normal
+    q_d = task.robot.inverse_kinematics(task.path.position(task.theta0)
+                                        - depth * task.surface.outward_normal(), task.q0)
+    parts = build_lwr7_diagram(scenario, JointPd(task.robot, q_d, 5.0, 1.0), task=task)
+    result = simulate_lwr7(scenario, parts)
+    log, summary = result.log, result.summary
+    T = len(log["t"])
+    assert T == 101  # rows k = 0..100 at t_k = k * 3 ms
+    np.testing.assert_allclose(log["t"], 0.003 * np.arange(T), atol=1e-12)
+    assert log["q"].shape == (T, 7) and log["v"].shape == (T, 7)
+    assert log["y"].shape == (T, 3) and log["f_contact"].shape == (T, 3)
+    assert log["u"].shape == (T, 7)
+    np.testing.assert_array_equal(log["q"][0], task.q0)
+    # the force on the tool along the table's normal, pressing (positive), and 0 deg off it
+    fn = log["f_contact"][-1] @ np.array([0, 0, 1.0])
+    assert fn > 0.5
+    assert summary["max_force_angle_in_contact_deg"] < 1e-6
+    assert summary["mean_normal_force_last_second_N"] > 0.0
+    assert summary["joint_limits_held"] is True
+    assert summary["solver_failures"] is None  # no solver in a joint PD
+    assert summary["path_error_reference"].startswith("the nearest point")
+    # the path error: the tool's distance to the line, about the depth it was pushed in
+    assert 0.2 * depth < summary["max_path_error_after_0.2s_m"] < 2 * depth
+    json.dumps(summary)  # JSON-serializable
