@@ -8,7 +8,10 @@ import pytest
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario, lwr7_scenario_from_dict
+from mpfc_drake.lwr7.cli import write_figures
+from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
+from mpfc_drake.lwr7.metrics import limit_ratios
 from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
@@ -163,3 +166,41 @@ def test_plumbing_with_a_joint_pd_on_the_table(tmp_path):
     # the path error: the tool's distance to the line, about the depth it was pushed in
     assert 0.2 * depth < summary["max_path_error_after_0.2s_m"] < 2 * depth
     json.dumps(summary)  # JSON-serializable
+
+
+def test_pressing_direction_points_into_the_ball():
+    scenario = load_any_scenario("lwr7_sphere_force")
+    task = make_task(scenario)
+    d = force_direction(scenario, task.path)
+    theta = np.linspace(-2 * np.pi, 0.0, 9)
+    c = np.array(task.surface.center)
+    inward = -(task.path.position(theta) - c) / task.surface.radius
+    np.testing.assert_allclose(d(theta), inward, atol=1e-15)
+    h = 1e-6
+    np.testing.assert_allclose(d.derivative(theta), (d(theta + h) - d(theta - h)) / (2 * h),
+                               atol=1e-8)
+    p, dp, dd0, dd1 = d.path_terms(theta)
+    np.testing.assert_array_equal(dd0, d(theta))
+    np.testing.assert_array_equal(dd1, d.derivative(theta))
+    # the ball pushes the tool out with 5 N: the tool exerts +5 N along d (4.23)
+    assert d.exerted_force(-1.0, -5.0 * d(-1.0)) == pytest.approx(5.0, abs=1e-12)
+    # gamma > 0: the updated path lies gamma deep in the ball (4.39)
+    depth = task.surface.penetration(d.updated_path(-1.0, 0.002))
+    assert depth == pytest.approx(0.002, abs=1e-15)
+
+
+def test_figures_of_a_run(tmp_path):
+    scenario = load_any_scenario("lwr7_sphere_force", ["simulation.duration=0.1"])
+    task = make_task(scenario)
+    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    log = simulate_lwr7(scenario, parts).log
+    write_figures(log, scenario, task, tmp_path)
+    for name in ("lwr7.png", "lwr7_criteria.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    ratios = limit_ratios(log, task)
+    assert set(ratios) == {"position", "velocity", "torque"}
+    assert all(r.shape == log["t"].shape for r in ratios.values())
+    # held at the start by the PD (and the FRI's g(q)): the worst position ratio is q0's
+    limits = task.robot.limits
+    assert ratios["position"][0] == pytest.approx(np.max(np.abs(task.q0) / limits.upper_rad))

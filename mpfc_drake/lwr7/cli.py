@@ -4,11 +4,27 @@ its Meshcat recording, written whole into ``--out`` (mpfc_drake.simulate.save_re
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: The exit code of a run stopped by SIGINT (mpfc_drake.cli's).
 EXIT_INTERRUPTED = 130
+
+
+def write_figures(log: dict, scenario: Lwr7Scenario, task, folder: Path) -> None:
+    """lwr7.png (the 3-D path views, the force and its angle to the normal) and
+    lwr7_criteria.png (path error, normal force against F_d, joint limit ratios)."""
+    from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
+    from mpfc_drake.lwr7.plots import plot_lwr7_criteria, plot_lwr7_run
+
+    plot_lwr7_run(log, task.path, task.surface, folder / "lwr7.png", title=scenario.name)
+    a = scenario.admittance
+    error, reference = path_errors(log, task, scenario)
+    plot_lwr7_criteria(log["t"], error, normal_force(log, task),
+                       a.desired_force if a.kind != "none" else 0.0, limit_ratios(log, task),
+                       folder / "lwr7_criteria.png",
+                       title=f"{scenario.name}: path error against {reference}")
 
 
 def simulate_lwr7_command(args, scenario: Lwr7Scenario) -> int:
@@ -30,11 +46,7 @@ def simulate_lwr7_command(args, scenario: Lwr7Scenario) -> int:
         extra["meshcat.html"] = meshcat.StaticHtml().encode()
     writers = []
     if args.plot and len(result.log["t"]) >= 2:
-        from mpfc_drake.lwr7.plots import plot_lwr7_run
-
-        task = parts.task
-        writers.append(lambda d: plot_lwr7_run(result.log, task.path, task.surface,
-                                               d / "lwr7.png", title=scenario.name))
+        writers.append(lambda d: write_figures(result.log, scenario, parts.task, d))
     out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
     print(dumps_summary(result.summary))
     failures = result.summary.get("solver_failures")

@@ -1,8 +1,9 @@
 """The figures of merit of a seven-joint run (issue 17), from its log (lwr7/simulate.py).
 
-- path error: ||y - p~(theta, gamma)|| [m] with p~ = p + d(theta) gamma (4.39), theta and
-  gamma the controller's (its ``reference``), after 0.2 s; a controller without a timing law
-  (NaN theta): the distance to the path's nearest point (2.28) instead (``path_error_reference``).
+- path error: ||y - p~(theta, gamma)|| [m] after 0.2 s, p~ = p + d(theta) gamma (4.39) (d
+  of lwr7/direction.py, into the surface), theta and gamma the controller's (its
+  ``reference``); for a controller without a timing law (no theta): the distance to the
+  path's nearest point (2.28) instead (``path_error_reference`` says which).
 - force: F_n = f_contact . N(y), the force on the tool along the surface's outward normal at
   the tool [N]; its error against F_d over the last second [%] (the largest and the mean),
   and the angle of f_contact to N [deg] (lwr7.plots.force_angle_to_normal_deg).
@@ -18,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg
 from mpfc_drake.lwr7.task import Lwr7Task
 
@@ -38,12 +40,13 @@ LWR7_METRICS = (
 )
 
 
-def path_errors(log: dict, task: Lwr7Task, axis: str) -> tuple[np.ndarray, str]:
+def path_errors(log: dict, task: Lwr7Task, scenario: Lwr7Scenario) -> tuple[np.ndarray, str]:
     """(error [m] per row, what it is measured against)."""
     y, theta = log["y"], log.get("theta")
     if theta is not None and np.all(np.isfinite(theta)):
         gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
-        return (np.linalg.norm(y - task.path.offset(theta, gamma, axis), axis=1),
+        direction = force_direction(scenario, task.path)
+        return (np.linalg.norm(y - direction.updated_path(theta, gamma), axis=1),
                 "p~(theta, gamma) of the controller (4.39)")
     nearest = np.array([task.path.nearest(p) for p in y])
     return (np.linalg.norm(y - task.path.position(nearest), axis=1),
@@ -56,6 +59,21 @@ def normal_force(log: dict, task: Lwr7Task) -> np.ndarray:
         return np.zeros(len(log["t"]))
     N = np.broadcast_to(task.surface.outward_normal(log["y"]), log["y"].shape)
     return np.einsum("ij,ij->i", log["f_contact"], N)
+
+
+def limit_ratios(log: dict, task: Lwr7Task) -> dict[str, np.ndarray]:
+    """Per row, the worst joint's ratio to its limit (module docstring): ``position``,
+    ``velocity`` and, with a logged u, ``torque`` (u + g(q))."""
+    limits = task.robot.limits
+    mid = 0.5 * (limits.upper_rad + limits.lower_rad)
+    half = 0.5 * (limits.upper_rad - limits.lower_rad)
+    out = {"position": np.max(np.abs(log["q"] - mid) / half, axis=1),
+           "velocity": np.max(np.abs(log["v"]) / limits.velocity_rad_per_s, axis=1)}
+    u = log.get("u")
+    if u is not None and np.all(np.isfinite(u)):
+        g = np.array([task.robot.gravity(q) for q in log["q"]])
+        out["torque"] = np.max(np.abs(u + g) / limits.effort_N_m, axis=1)
+    return out
 
 
 def _ratio(values: np.ndarray, bound: np.ndarray) -> tuple[float, int]:
@@ -77,7 +95,7 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
     t = log["t"]
     limits = task.robot.limits
     a = scenario.admittance
-    err, reference = path_errors(log, task, a.direction)
+    err, reference = path_errors(log, task, scenario)
     after = t >= PATH_ERROR_AFTER_S
     last = t >= t[-1] - FORCE_WINDOW_S
     fn = normal_force(log, task)

@@ -137,3 +137,47 @@ def plot_lwr7_run(log: dict, path: Path3D, surface: Ball | Table | None, out: Pa
     fig.savefig(part, dpi=DPI, format="png")
     os.replace(part, out)  # never a half-written figure
     return out
+
+
+def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: np.ndarray,
+                       desired_force_N: float, ratios: dict[str, np.ndarray], out: Path,
+                       title: str = "lwr7 run", path_error_after_s: float = 0.2,
+                       force_band: float = 0.02) -> Path:
+    """The issue's criteria over time, a PNG at ``out``: the path error [m] (log scale,
+    the 1e-5 m line, after ``path_error_after_s``), the force along the surface normal [N]
+    against F_d +- ``force_band`` (0 F_d: no band), and the joints' worst limit ratios
+    (``ratios``: name -> (T,), 1 = at the limit)."""
+    t = np.asarray(t, dtype=float)
+    fig = Figure(figsize=(13.0, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_e, ax_f, ax_r = (fig.add_subplot(3, 1, i) for i in (1, 2, 3))
+    after = t >= path_error_after_s
+    err = np.maximum(np.asarray(path_error_m, dtype=float), 1e-12)
+    if after.any():
+        ax_e.semilogy(t[after], err[after], color="tab:blue", label="path error")
+    else:
+        ax_e.set_yscale("log")
+        ax_e.set_title(f"no sample after {path_error_after_s:g} s", fontsize="medium")
+    ax_e.axhline(1e-5, color="tab:red", linestyle="--", linewidth=1.0, label="1e-5 m")
+    ax_e.set_ylabel("path error [m]")
+    ax_f.plot(t, normal_force_N, color="tab:red", label="f . N (on the tool)")
+    if desired_force_N > 0.0:
+        for s in (1 - force_band, 1 + force_band):
+            ax_f.axhline(s * desired_force_N, color="k", linestyle=":", linewidth=1.0)
+        ax_f.axhline(desired_force_N, color="k", linewidth=0.8,
+                     label=f"F_d +- {100 * force_band:g} %")
+    ax_f.set_ylabel("normal force [N]")
+    for name, r in ratios.items():
+        ax_r.plot(t, r, label=name)
+    ax_r.axhline(1.0, color="tab:red", linestyle="--", linewidth=1.0, label="limit")
+    ax_r.set_ylabel("worst joint / limit")
+    ax_r.set_xlabel("t [s]")
+    for ax in (ax_e, ax_f, ax_r):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    out = Path(out)
+    part = out.with_name(f".{out.name}.{os.getpid()}.part")
+    fig.savefig(part, dpi=DPI, format="png")
+    os.replace(part, out)
+    return out

@@ -1,0 +1,75 @@
+"""The seven-joint scenarios' controller: the n-joint NMPC block (systems/nmpc.py) on the OCP
+(4.41) of ocp/problem.py, set up from an Lwr7Scenario.
+
+- The model: lwr7/dynamics.py's ArmDynamics of the URDF (the controller's model (5.1)
+  without g(q), which the FRI adds), the numeric robot lwr7/robot.py's Lwr7Model.
+- The bounds: the URDF's joint limits (lwr7/robot.py JointLimits, one source) times
+  ``controller.limit_fraction``: |q_i| and |q'_i| directly; the torque bound on u (without
+  g(q)) is fraction * tau_max,i - max |g_i(q)| over the path's inverse kinematics, so that
+  the joint's whole torque u + g(q) stays inside tau_max along the path.
+- The force direction d(theta) = -a(theta), into the surface (lwr7/direction.py).
+- The redundancy: ``controller.weights_joint_velocity`` on q' and
+  ``controller.weights_posture`` on q - robot.posture (ocp/cost.py's rows).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mpfc_drake.admittance import make_admittance
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.lwr7.direction import force_direction
+from mpfc_drake.lwr7.dynamics import ArmDynamics
+from mpfc_drake.lwr7.task import Lwr7Task
+from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.systems.nmpc import NmpcController
+
+#: Points of the path at which g(q) is evaluated for the torque bound.
+GRAVITY_SAMPLES = 50
+
+
+def path_gravity_N_m(task: Lwr7Task, samples: int = GRAVITY_SAMPLES) -> np.ndarray:
+    """max |g_i(q)| [N m] (7,) over the inverse kinematics of ``samples`` path points, each
+    warm-started at the previous one from q0 (the posture the tie-break)."""
+    robot, q = task.robot, task.q0
+    g = np.abs(robot.gravity(q))
+    for point in task.path.sample(samples):
+        q = robot.inverse_kinematics(point, q, task.posture, tolerance_m=1e-6)
+        g = np.maximum(g, np.abs(robot.gravity(q)))
+    return g
+
+
+def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
+    """The OCP's settings of the scenario (module docstring)."""
+    c, limits = scenario.controller, task.robot.limits
+    if not np.allclose(limits.lower_rad, -limits.upper_rad):
+        raise ValueError("lwr7: the OCP's |q_i| bound needs symmetric joint limits")
+    fraction = c.limit_fraction
+    u_bound = fraction * limits.effort_N_m - path_gravity_N_m(task)
+    if np.any(u_bound <= 0.0):
+        raise ValueError(f"lwr7: g(q) along the path leaves no torque: u bound {u_bound}")
+    return OcpSettings(
+        period_s=c.period, horizon_steps=c.horizon_steps,
+        weights_w=tuple(c.weights_w), weights_r=tuple(c.weights_r),
+        q_bound=tuple(fraction * limits.upper_rad),
+        v_bound=tuple(fraction * limits.velocity_rad_per_s), u_bound=tuple(u_bound),
+        theta_bounds=(scenario.path.theta_min, scenario.path.theta_max),
+        theta_dot_bounds=tuple(c.theta_dot_bounds),
+        theta_ddot_bounds=tuple(c.theta_ddot_bounds),
+        gamma_bounds=tuple(scenario.admittance.gamma_bounds),
+        theta_final=scenario.path.theta_max,
+        weights_joint_velocity=tuple(c.weights_joint_velocity),
+        weights_posture=tuple(c.weights_posture), posture=tuple(task.posture))
+
+
+def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
+    """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
+    robot = task.robot
+    arm = ArmDynamics(robot.model, robot.tool_frame)
+    ocp = PathFollowingOcp(robot, force_direction(scenario, task.path),
+                           ocp_settings(scenario, task), make_admittance(scenario), None,
+                           arm=arm)
+    c = scenario.controller
+    return NmpcController(ocp, c.solver, c.max_iterations,
+                          assumed_stiffness=scenario.assumed_stiffness,
+                          initial_theta=task.theta0)
