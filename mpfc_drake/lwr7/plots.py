@@ -166,6 +166,9 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
             ax_f.axhline(s * desired_force_N, color="k", linestyle=":", linewidth=1.0)
         ax_f.axhline(desired_force_N, color="k", linewidth=0.8,
                      label=f"F_d +- {100 * force_band:g} %")
+    fn = np.asarray(normal_force_N, dtype=float)
+    ax_f.set_ylim(min(0.0, float(fn.min())) - 0.1,
+                  max(1.1 * desired_force_N, float(fn.max())) + 0.1)
     ax_f.set_ylabel("normal force [N]")
     for name, r in ratios.items():
         ax_r.plot(t, r, label=name)
