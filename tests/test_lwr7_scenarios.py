@@ -11,7 +11,7 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario, lwr7_scenario_from_dict
 from mpfc_drake.lwr7.cli import write_figures
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
-from mpfc_drake.lwr7.metrics import limit_ratios
+from mpfc_drake.lwr7.metrics import limit_ratios, normal_force
 from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
@@ -204,3 +204,89 @@ def test_figures_of_a_run(tmp_path):
     # held at the start by the PD (and the FRI's g(q)): the worst position ratio is q0's
     limits = task.robot.limits
     assert ratios["position"][0] == pytest.approx(np.max(np.abs(task.q0) / limits.upper_rad))
+
+
+def test_pressing_direction_on_the_table_is_minus_the_binormal():
+    scenario = load_any_scenario("lwr7_table_binormal")
+    task = make_task(scenario)
+    d = force_direction(scenario, task.path)
+    theta = np.linspace(-2 * np.pi, 0.0, 5)
+    down = np.tile([0.0, 0.0, -1.0], (5, 1))
+    np.testing.assert_allclose(d(theta), down, atol=1e-15)
+    p, dp, d0, d1 = d.path_terms(theta)
+    np.testing.assert_allclose(d0, down, atol=1e-15)
+    np.testing.assert_allclose(d1, 0.0, atol=1e-15)
+    np.testing.assert_allclose(p, task.path.position(theta), atol=0)
+    np.testing.assert_allclose(dp, task.path.first(theta), atol=0)
+
+
+# -- the closed loops: the n-joint NMPC (rti, 3 ms) on the station, short runs ---------------
+@pytest.fixture(scope="module")
+def short_runs(tmp_path_factory):
+    """DIR of `simulate NAME --duration 0.45 --plot --out DIR` for the three scenarios."""
+    runs = {}
+    for name in SCENARIOS:
+        out = tmp_path_factory.mktemp(name) / "run"
+        assert main(["simulate", name, "--duration", "0.45", "--plot", "--out", str(out)]) == 0
+        runs[name] = out
+    return runs
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_short_closed_loop_meets_what_a_short_run_can(short_runs, name):
+    out = short_runs[name]
+    assert {"log.npz", "summary.json", "scenario.yaml", "lwr7.png",
+            "lwr7_criteria.png"} <= {p.name for p in out.iterdir()}
+    log = np.load(out / "log.npz")
+    T = len(log["t"])
+    assert T == 151  # rows k = 0..150
+    for key, width in (("q", 7), ("v", 7), ("u", 7), ("y", 3), ("f_contact", 3)):
+        assert log[key].shape == (T, width), key
+    for key in ("theta", "theta_dot", "gamma", "gamma_dot", "solve_time", "solver_ok"):
+        assert log[key].shape == (T,), key
+    s = json.loads((out / "summary.json").read_text())
+    assert s["controller"] == "NmpcController" and s["solver"] == "rti"
+    assert s["path_error_reference"].startswith("p~(theta, gamma)")
+    assert s["max_path_error_after_0.2s_m"] <= 1e-5
+    assert s["solver_failures"] == 0
+    assert s["joint_limits_held"] is True
+    assert s["theta_end"] > -2 * np.pi  # it moves along the path
+    # y is the tool point of the logged q (the log's y is the station's h(q))
+    task = make_task(load_any_scenario(name))
+    np.testing.assert_allclose(log["y"][-1], task.robot.tool_position(log["q"][-1]),
+                               atol=1e-12)
+    if name != "lwr7_helix":
+        # in contact from the first samples on, the force along the surface normal
+        assert s["max_force_angle_in_contact_deg"] <= 3.0
+        fn = normal_force({"y": log["y"], "f_contact": log["f_contact"], "t": log["t"]},
+                          task)
+        assert 0.5 * s["desired_force_N"] < fn[-1] < 1.02 * s["desired_force_N"]
+    else:
+        assert np.all(log["f_contact"] == 0.0)
+
+
+def test_meshcat_recording_of_a_force_scenario(tmp_path):
+    """meshcat.html holds the path, the table, the arm and the animated force arrow, whose
+    last length is the last logged force (lwr7/meshcat_scene.py: 0.01 m per N)."""
+    import base64
+    import re
+
+    msgpack = pytest.importorskip("msgpack")
+    out = tmp_path / "run"
+    assert main(["simulate", "lwr7_table_binormal", "--duration", "0.3", "--meshcat",
+                 "--out", str(out)]) == 0
+    page = (out / "meshcat.html").read_text()
+    commands = [msgpack.unpackb(base64.b64decode(b)) for b in re.findall(
+        r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', page)]
+    paths = {c.get("path") for c in commands}
+    for name in ("/lwr7/path", "/lwr7/surface", "/lwr7/force/shaft", "/lwr7/tool"):
+        assert name in paths, name
+    assert any(str(p).startswith("/drake/visualizer") for p in paths)  # the arm
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {(a["path"], t["name"]): t["keys"] for a in animation["animations"]
+              for t in a["clip"]["tracks"]}
+    scale = tracks[("/lwr7/force/shaft", ".scale")]
+    with np.load(out / "log.npz") as log:
+        f_last = np.linalg.norm(log["f_contact"][-1])
+    assert f_last > 1.0
+    assert scale[-1]["value"][2] == pytest.approx(0.01 * f_last, rel=0.05)

@@ -1,7 +1,8 @@
 """The seven-joint scenarios' controller: the n-joint NMPC block (systems/nmpc.py) on the OCP
 (4.41) of ocp/problem.py, set up from an Lwr7Scenario.
 
-- The model: lwr7/dynamics.py's ArmDynamics of the URDF (the controller's model (5.1)
+- The model: lwr7/dynamics.py's ArmDynamics of the URDF (ocp/model.py's
+  controller_arm_model) (the controller's model (5.1)
   without g(q), which the FRI adds), the numeric robot lwr7/robot.py's Lwr7Model.
 - The bounds: the URDF's joint limits (lwr7/robot.py JointLimits, one source) times
   ``controller.limit_fraction``: |q_i| and |q'_i| directly; the torque bound on u (without
@@ -19,7 +20,6 @@ import numpy as np
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.direction import force_direction
-from mpfc_drake.lwr7.dynamics import ArmDynamics
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
@@ -64,11 +64,8 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
     """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    robot = task.robot
-    arm = ArmDynamics(robot.model, robot.tool_frame)
-    ocp = PathFollowingOcp(robot, force_direction(scenario, task.path),
-                           ocp_settings(scenario, task), make_admittance(scenario), None,
-                           arm=arm)
+    ocp = PathFollowingOcp(task.robot, force_direction(scenario, task.path),
+                           ocp_settings(scenario, task), make_admittance(scenario))
     c = scenario.controller
     return NmpcController(ocp, c.solver, c.max_iterations,
                           assumed_stiffness=scenario.assumed_stiffness,

@@ -25,8 +25,10 @@ class PressingDirection(ForceDirection):
         return -super().derivative(theta)
 
     def path_terms(self, theta):
-        p, dp, d, dd = super().path_terms(theta)
-        return p, dp, -d, -dd
+        """(p, dp/dtheta, d, dd/dtheta) with this class's d (ForceDirection's own shortcut
+        for the normal reads the path's frame directly)."""
+        return (self.path.position(theta), self.path.first(theta), self(theta),
+                self.derivative(theta))
 
 
 def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:

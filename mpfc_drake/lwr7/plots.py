@@ -157,6 +157,7 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
         ax_e.semilogy(t[after], err[after], color="tab:blue", label="path error")
     else:
         ax_e.set_yscale("log")
+        ax_e.set_ylim(1e-9, 1e-3)
         ax_e.set_title(f"no sample after {path_error_after_s:g} s", fontsize="medium")
     ax_e.axhline(1e-5, color="tab:red", linestyle="--", linewidth=1.0, label="1e-5 m")
     ax_e.set_ylabel("path error [m]")

@@ -28,7 +28,6 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from mpfc_drake.config import ConfigError
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
@@ -68,9 +67,10 @@ class Lwr7Result:
 
 
 def make_lwr7_controller(scenario: Lwr7Scenario, task: Lwr7Task) -> System:
-    """The scenario's controller block (controller.kind)."""
-    raise ConfigError("controller.kind: nmpc on the seven-joint arm needs the n-joint OCP, "
-                      "which this build does not have yet")
+    """The scenario's controller block (controller.kind nmpc: lwr7/controller.py)."""
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc
+
+    return make_lwr7_nmpc(scenario, task)
 
 
 def _connect_controller(builder: DiagramBuilder, station: Lwr7Station, controller: System
