@@ -44,18 +44,34 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
         import yaml
 
         from mpfc_drake.config import scenario_from_dict
+        from mpfc_drake.config.lwr7 import is_lwr7_data
         from mpfc_drake.plots import plot_run
         from mpfc_drake.task import make_task
 
-        scenario = scenario_from_dict(yaml.safe_load((run_dir / "scenario.yaml").read_text()))
-        with np.load(run_dir / "log.npz") as data:
-            log = {key: data[key] for key in data.files}
+        data = yaml.safe_load((run_dir / "scenario.yaml").read_text())
+        with np.load(run_dir / "log.npz") as npz:
+            log = {key: npz[key] for key in npz.files}
+        if is_lwr7_data(data):  # a seven-joint run (issue 17)
+            return _lwr7_figures(data, log)
+        scenario = scenario_from_dict(data)
         direction = make_task(scenario).direction
         with tempfile.TemporaryDirectory() as tmp:
             return [(p.name, p.read_bytes()) for p in plot_run(log, scenario, direction, tmp)]
     order = list(CAPTIONS)
     pngs.sort(key=lambda p: (order.index(p.name) if p.name in order else len(order), p.name))
     return [(p.name, p.read_bytes()) for p in pngs]
+
+
+def _lwr7_figures(data: dict, log: dict) -> list[tuple[str, bytes]]:
+    """A seven-joint run's figures (lwr7/cli.py write_figures), drawn in a temporary folder."""
+    from mpfc_drake.config.lwr7 import lwr7_scenario_from_dict
+    from mpfc_drake.lwr7.cli import write_figures
+    from mpfc_drake.lwr7.task import make_task
+
+    scenario = lwr7_scenario_from_dict(data)
+    with tempfile.TemporaryDirectory() as tmp:
+        write_figures(log, scenario, make_task(scenario), FsPath(tmp))
+        return [(p.name, p.read_bytes()) for p in sorted(FsPath(tmp).glob("*.png"))]
 
 
 def _cell(value) -> str:

@@ -290,3 +290,17 @@ def test_meshcat_recording_of_a_force_scenario(tmp_path):
         f_last = np.linalg.norm(log["f_contact"][-1])
     assert f_last > 1.0
     assert scale[-1]["value"][2] == pytest.approx(0.01 * f_last, rel=0.05)
+
+
+def test_report_of_a_run_draws_its_figures(short_runs, tmp_path):
+    """`mpfc-drake report` of a seven-joint run folder without figures draws them."""
+    import shutil
+
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("log.npz", "summary.json", "scenario.yaml"):
+        shutil.copy(short_runs["lwr7_sphere_force"] / name, run / name)
+    assert main(["report", str(run)]) == 0
+    page = (run / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 2
+    assert "lwr7_criteria.png" in page
