@@ -26,8 +26,15 @@ controller:
   horizon_steps: 10
   weights_w: [5.0e+10, 5.0e+10, 5.0e+10, 10.0]
   weights_r: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 1.0e-4]
-  weights_joint_velocity: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
-  weights_posture: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+  # The redundancy (4 of the 7 joints are free for a 3-D tool point): rows sqrt(w_v) q' and
+  # sqrt(w_p) (q - robot.posture) at every node. Measured on lwr7_helix (17.49 s): at 0.01 /
+  # 0.01 the 30 ms horizon barely sees the posture, the arm drifts along its self-motion
+  # (q5 to 95 % of its limit, q6 from -0.93 to +1.07 rad), the path-speed bound backs off at
+  # the limits and the path error reaches 7.7e-4 m (and the plant's integrator crawls,
+  # 98 s wall for 3 s); at 1 / 10 the arm stays within 0.29 rad of the posture and the error
+  # within 3.1e-7 m. Their trade with the path error, w_p dq / (w_e |J|), is ~1e-7 m here.
+  weights_joint_velocity: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+  weights_posture: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
   theta_dot_bounds: [0.0, 0.4]
   theta_ddot_bounds: [-10.0, 10.0]
 admittance:

@@ -8,6 +8,7 @@ import pytest
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario, lwr7_scenario_from_dict
+from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.cli import write_figures
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
@@ -304,3 +305,17 @@ def test_report_of_a_run_draws_its_figures(short_runs, tmp_path):
     page = (run / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 2
     assert "lwr7_criteria.png" in page
+
+
+def test_snopt_agrees_with_the_converged_rti_on_sampled_states(short_runs):
+    """On states of the ball run (in contact, moving), SNOPT started at the converged RTI's
+    plan finds no better point: the first inputs and the costs agree; and the closed loop's
+    one warm RTI step a sample applied nearly that optimum's u_0."""
+    name = "lwr7_sphere_force"
+    with np.load(short_runs[name] / "log.npz") as npz:
+        log = {k: npz[k] for k in npz.files}
+    for r in compare_at(load_any_scenario(name), log, [60, 149]):
+        assert r["rti_ok"]
+        assert r["du0_rti_snopt_N_m"] < 1e-3 * max(1.0, r["max_abs_u0_N_m"])
+        assert r["cost_relative_difference"] < 1e-6  # SNOPT found nothing cheaper
+        assert r["du0_closed_loop_snopt_N_m"] < 0.05 * max(1.0, r["max_abs_u0_N_m"])

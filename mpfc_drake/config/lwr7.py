@@ -121,9 +121,9 @@ class Lwr7ControllerConfig:
     """W on (e (3), theta - theta_f) (5.4): e = y - p~(theta, gamma) in the base frame [m]."""
     weights_r: list[float] = field(default_factory=lambda: [0.5] * 7 + [1e-4])
     """R on (u (7), v) (5.4): the joint torques [N m] and the timing law's input."""
-    weights_joint_velocity: list[float] = field(default_factory=lambda: [1e-2] * 7)
+    weights_joint_velocity: list[float] = field(default_factory=lambda: [1.0] * 7)
     """The redundancy cost on q' (7) [1/(rad/s)^2]: damps the self-motion."""
-    weights_posture: list[float] = field(default_factory=lambda: [1e-2] * 7)
+    weights_posture: list[float] = field(default_factory=lambda: [10.0] * 7)
     """The redundancy cost on q - q_p (7) [1/rad^2] (q_p: robot.posture): holds it."""
     limit_fraction: float = 0.95
     """The OCP's joint position, velocity and torque bounds as this fraction of the URDF's
