@@ -15,25 +15,10 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.paths import Path3D
 
 
-class PressingDirection(ForceDirection):
-    """d(theta) = -a(theta) (module docstring); ForceDirection's contract otherwise."""
-
-    def __call__(self, theta):
-        return -super().__call__(theta)
-
-    def derivative(self, theta):
-        return -super().derivative(theta)
-
-    def path_terms(self, theta):
-        """(p, dp/dtheta, d, dd/dtheta) with this class's d (ForceDirection's own shortcut
-        for the normal reads the path's frame directly)."""
-        return (self.path.position(theta), self.path.first(theta), self(theta),
-                self.derivative(theta))
-
-
 def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:
-    """The scenario's d(theta): PressingDirection along admittance.direction's axis, or the
-    path's normal without an admittance (then it only names the frame; gamma stays 0)."""
+    """The scenario's d(theta): admittance.direction's axis turned into the surface
+    (ForceDirection's sign -1), or the path's normal without an admittance (then it only
+    names the frame; gamma stays 0)."""
     if scenario.admittance.kind == "none":
         return ForceDirection(path, "normal")
-    return PressingDirection(path, scenario.admittance.direction)
+    return ForceDirection(path, scenario.admittance.direction, sign=-1.0)
