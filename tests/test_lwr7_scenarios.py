@@ -319,3 +319,10 @@ def test_snopt_agrees_with_the_converged_rti_on_sampled_states(short_runs):
         assert r["du0_rti_snopt_N_m"] < 1e-3 * max(1.0, r["max_abs_u0_N_m"])
         assert r["cost_relative_difference"] < 1e-6  # SNOPT found nothing cheaper
         assert r["du0_closed_loop_snopt_N_m"] < 0.05 * max(1.0, r["max_abs_u0_N_m"])
+
+
+def test_diagram_command_renders_the_seven_joint_diagram(tmp_path):
+    out = tmp_path / "d.dot"
+    assert main(["diagram", "lwr7_table_binormal", "--out", str(out)]) == 0
+    dot = out.read_text()
+    assert "station" in dot and "controller" in dot and "log_diagnostics" in dot
