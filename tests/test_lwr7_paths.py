@@ -92,3 +92,40 @@ def test_every_path_point_is_reachable_inside_the_joint_limits(path):
         assert np.min(np.linalg.svd(robot.tool_jacobian(q), compute_uv=False)) > 0.1  # [m]
     assert np.min(robot.limits.position_margin(Q)) > 0.1  # [rad]
     assert np.max(np.abs(np.diff(Q, axis=0))) < 0.2  # [rad] between neighbouring samples
+
+
+def test_closed_form_frames_equal_the_general_formulas(path):
+    """The paths' frames in closed form (the NMPC evaluates them at every sample) are the
+    general ones: Frenet-Serret from p', p'', p''' (helix), the ball's outward normal at
+    p (circle of latitude), m x t and m (table line); frenet() is (p, p', n, n')."""
+    from mpfc_drake.lwr7.paths import Helix, LatitudeCircle, Path3D
+    from mpfc_drake.paths import Path
+
+    th = np.random.default_rng(5).uniform(path.theta_min, path.theta_max, 23)
+    t = Path.tangent(path, th)  # p' / |p'|
+    np.testing.assert_allclose(path.tangent(th), t, atol=1e-15)
+    np.testing.assert_allclose(path.tangent_derivative(th), Path.tangent_derivative(path, th),
+                               atol=1e-14)
+    if isinstance(path, Helix):
+        t_g, n, b, dn, db = path.general_frame(th)
+        np.testing.assert_allclose(path.binormal_derivative(th), db, atol=1e-14)
+    elif isinstance(path, LatitudeCircle):
+        n = path.ball.outward_normal(path.position(th))
+        dn = path.first(th) / path.ball.radius
+    else:
+        m = path.table.outward_normal()
+        n = np.cross(m, t)
+        dn = np.zeros_like(n)
+        np.testing.assert_allclose(path.binormal(th), np.tile(m, (len(th), 1)), atol=1e-15)
+    np.testing.assert_allclose(path.normal(th), n, atol=1e-14)
+    np.testing.assert_allclose(path.normal_derivative(th), dn, atol=1e-14)
+    np.testing.assert_allclose(path.binormal(th), np.cross(t, n), atol=1e-14)
+    np.testing.assert_allclose(path.binormal_derivative(th),
+                               Path3D.binormal_derivative(path, th), atol=1e-14)
+    for got, want in zip(path.frenet(th), (path.position(th), path.first(th), n, dn),
+                         strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-14)
+    for f in (path.position, path.tangent, path.normal, path.binormal, path.normal_derivative,
+              path.binormal_derivative):
+        assert f(-1.0).shape == (3,)
+        np.testing.assert_array_equal(f(-1.0), f(np.array([-1.0]))[0])

@@ -32,10 +32,12 @@ AXES = ("tangent", "normal", "binormal")
 
 
 def _vec(theta, *components):
-    """Stack per-component arrays of theta's shape into (..., 3)."""
+    """The per-component arrays of theta's shape (or scalars) as one (..., 3) array, written
+    in place (no stack of broadcast copies: the paths' functions run at every sample)."""
     th = np.asarray(theta, dtype=float)
-    return np.stack([np.broadcast_to(np.asarray(c, dtype=float), th.shape) for c in components],
-                    axis=-1)
+    out = np.empty(th.shape + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = components
+    return out
 
 
 def _unit(v):
@@ -124,6 +126,8 @@ class Helix(Path3D):
         self.rise = float(rise)
         if not self.radius > 0.0:
             raise ConfigError(f"path.radius: must be > 0 m, got {radius}")
+        self._rise_rad = self.rise / (2 * math.pi)  # h = dz/dtheta [m]
+        self._speed = math.hypot(self.radius, self._rise_rad)  # |p'| [m]
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -146,20 +150,60 @@ class Helix(Path3D):
         r = self.radius
         return _vec(th, r * np.sin(th), -r * np.cos(th), 0.0)
 
+    # -- the Frenet frame in closed form (h = rise / (2 pi), |p'| = sqrt(r^2 + h^2)) --------
+    def tangent(self, theta):
+        """t = p' / |p'| (the speed is constant)."""
+        return self.first(theta) / self._speed
+
+    def tangent_derivative(self, theta):
+        """t' = p'' / |p'|."""
+        return self.second(theta) / self._speed
+
     def normal(self, theta):
-        """The principal normal t'/|t'| (towards the helix's axis)."""
-        return _unit(self.tangent_derivative(theta))
+        """The principal normal t'/|t'| = (-cos theta, -sin theta, 0), towards the axis."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.cos(th), -np.sin(th), 0.0)
 
     def normal_derivative(self, theta):
-        """n' = |p'| (-kappa t + tau b) (Frenet-Serret), kappa = |p' x p''| / |p'|^3,
-        tau = (p' x p'') . p''' / |p' x p''|^2."""
+        """n' = (sin theta, -cos theta, 0) = |p'| (-kappa t + tau b) (Frenet-Serret)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, np.sin(th), -np.cos(th), 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = (h sin theta, -h cos theta, r) / |p'|."""
+        th = np.asarray(theta, dtype=float)
+        k = self._rise_rad / self._speed
+        return _vec(th, k * np.sin(th), -k * np.cos(th), self.radius / self._speed)
+
+    def binormal_derivative(self, theta):
+        """b' = (h cos theta, h sin theta, 0) / |p'| = -tau |p'| n."""
+        th = np.asarray(theta, dtype=float)
+        k = self._rise_rad / self._speed
+        return _vec(th, k * np.cos(th), k * np.sin(th), 0.0)
+
+    def frenet(self, theta):
+        """(p, p', n, n') from one cosine and sine of theta."""
+        th = np.asarray(theta, dtype=float)
+        c, sn = np.cos(th), np.sin(th)
+        r, o, h = self.radius, self.center, self._rise_rad
+        return (_vec(th, o[0] + r * c, o[1] + r * sn, o[2] + h * th),
+                _vec(th, -r * sn, r * c, h), _vec(th, -c, -sn, 0.0), _vec(th, sn, -c, 0.0))
+
+    def general_frame(self, theta):
+        """(t, n, b, n', b') by the general Frenet-Serret formulas from p', p'', p^(3) (what
+        the closed forms above must equal): t = p'/|p'|, n = t'/|t'|, b = t x n,
+        n' = |p'| (-kappa t + tau b), b' = -|p'| tau n, kappa = |p' x p''| / |p'|^3,
+        tau = (p' x p'') . p^(3) / |p' x p''|^2."""
         d1, d2, d3 = self.first(theta), self.second(theta), self.third(theta)
         speed = np.linalg.norm(d1, axis=-1, keepdims=True)
+        t = d1 / speed
+        n = _unit((d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / speed)
+        b = np.cross(t, n)
         cross = np.cross(d1, d2)
         c2 = np.sum(cross * cross, axis=-1, keepdims=True)
         kappa = np.sqrt(c2) / speed**3
         torsion = np.sum(cross * d3, axis=-1, keepdims=True) / c2
-        return speed * (-kappa * self.tangent(theta) + torsion * self.binormal(theta))
+        return t, n, b, speed * (-kappa * t + torsion * b), -speed * torsion * n
 
 
 class LatitudeCircle(Path3D):
@@ -192,11 +236,49 @@ class LatitudeCircle(Path3D):
         return _vec(th, -rs * np.cos(th), -rs * np.sin(th), 0.0)
 
     def normal(self, theta):
-        return self.ball.outward_normal(self.position(theta))
+        """n = (p - c) / R = (sin phi cos theta, sin phi sin theta, cos phi): the ball's
+        outward normal."""
+        th = np.asarray(theta, dtype=float)
+        sp = math.sin(self.phi)
+        return _vec(th, sp * np.cos(th), sp * np.sin(th), math.cos(self.phi))
 
     def normal_derivative(self, theta):
         """n' = p' / R: on a sphere the normal turns with the point."""
         return self.first(theta) / self.ball.radius
+
+    def tangent(self, theta):
+        """t = (-sin theta, cos theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.sin(th), np.cos(th), 0.0)
+
+    def tangent_derivative(self, theta):
+        """t' = (-cos theta, -sin theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.cos(th), -np.sin(th), 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = (cos phi cos theta, cos phi sin theta, -sin phi): along the meridian,
+        towards the south pole."""
+        th = np.asarray(theta, dtype=float)
+        cp = math.cos(self.phi)
+        return _vec(th, cp * np.cos(th), cp * np.sin(th), -math.sin(self.phi))
+
+    def binormal_derivative(self, theta):
+        """b' = (-cos phi sin theta, cos phi cos theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        cp = math.cos(self.phi)
+        return _vec(th, -cp * np.sin(th), cp * np.cos(th), 0.0)
+
+    def frenet(self, theta):
+        """(p, p', n, n') from one cosine and sine of theta."""
+        th = np.asarray(theta, dtype=float)
+        c, sn = np.cos(th), np.sin(th)
+        o, R = np.asarray(self.ball.center), self.ball.radius
+        sp, cp = math.sin(self.phi), math.cos(self.phi)
+        rs = R * sp
+        return (_vec(th, o[0] + rs * c, o[1] + rs * sn, o[2] + R * cp),
+                _vec(th, -rs * sn, rs * c, 0.0), _vec(th, sp * c, sp * sn, cp),
+                _vec(th, -sp * sn, sp * c, 0.0))
 
 
 class TableLine(Path3D, Line):
@@ -213,12 +295,37 @@ class TableLine(Path3D, Line):
                                   f"{-table.penetration(p):.4g} m off its surface")
         if np.linalg.norm(self.end - self.start) == 0.0:
             raise ConfigError("path: start and end must differ")
+        m = self.table.outward_normal()
+        self._t = _unit(self.end - self.start)
+        self._n = np.cross(m, self._t)
+        self._b = np.cross(self._t, self._n)
+
+    # -- the frame is constant along a straight line -------------------------------------------
+    def _const(self, theta, v: np.ndarray) -> np.ndarray:
+        th = np.asarray(theta, dtype=float)
+        out = np.empty(th.shape + (3,))
+        out[...] = v
+        return out
+
+    def tangent(self, theta):
+        return self._const(theta, self._t)
+
+    def tangent_derivative(self, theta):
+        return self._const(theta, 0.0)
 
     def normal(self, theta):
-        return np.cross(self.table.outward_normal(), self.tangent(theta))
+        """n = m x t, in the table's plane."""
+        return self._const(theta, self._n)
 
     def normal_derivative(self, theta):
-        return np.cross(self.table.outward_normal(), self.tangent_derivative(theta))
+        return self._const(theta, 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = m, the table normal."""
+        return self._const(theta, self._b)
+
+    def binormal_derivative(self, theta):
+        return self._const(theta, 0.0)
 
 
 # -- issue 17's three tasks (base frame, metres) ---------------------------------------------
