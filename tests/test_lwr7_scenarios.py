@@ -326,3 +326,24 @@ def test_diagram_command_renders_the_seven_joint_diagram(tmp_path):
     assert main(["diagram", "lwr7_table_binormal", "--out", str(out)]) == 0
     dot = out.read_text()
     assert "station" in dot and "controller" in dot and "log_diagnostics" in dot
+
+
+# -- the whole scenarios against issue 17's criteria (slow: 17.49 s each, ~40 s wall) ----------
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_whole_scenario_meets_the_issue_criteria(name, tmp_path):
+    """The issue's criteria but the update time (a wall time: benchmarks/
+    bench_lwr7_scenarios.py prints it)."""
+    out = tmp_path / "run"
+    assert main(["simulate", name, "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["duration_s"] == pytest.approx(17.493)
+    assert s["max_path_error_after_0.2s_m"] <= 1e-5
+    assert s["solver_failures"] == 0 and s["fallbacks"] == 0
+    assert s["joint_limits_held"] is True
+    assert max(s["joint_position_ratio_max"], s["joint_velocity_ratio_max"],
+               s["joint_torque_ratio_max"]) <= 1.0
+    assert s["path_progress"] == pytest.approx(1.0, abs=1e-4)  # theta reaches theta_f
+    if name != "lwr7_helix":
+        assert s["max_force_error_last_second_percent"] <= 2.0
+        assert s["max_force_angle_last_second_deg"] <= 3.0
