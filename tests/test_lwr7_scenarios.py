@@ -243,7 +243,8 @@ def test_short_closed_loop_meets_what_a_short_run_can(short_runs, name):
     assert T == 151  # rows k = 0..150
     for key, width in (("q", 7), ("v", 7), ("u", 7), ("y", 3), ("f_contact", 3)):
         assert log[key].shape == (T, width), key
-    for key in ("theta", "theta_dot", "gamma", "gamma_dot", "solve_time", "solver_ok"):
+    for key in ("theta", "theta_dot", "gamma", "gamma_dot", "solve_time", "solver_ok",
+                "timing_input", "saturated_count"):
         assert log[key].shape == (T,), key
     s = json.loads((out / "summary.json").read_text())
     assert s["controller"] == "NmpcController" and s["solver"] == "rti"

@@ -14,8 +14,11 @@ The log (log.npz), one row k a controller period, t_k = k delta: the station's `
 (T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
 controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
 ``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
-``fallback_count``, ``feedback_time``, ``qp_path``) as latched at t_k (the planar log's rule,
-mpfc_drake.simulate.collect_log); a script's feedthrough controller's ``u`` at t_k.
+``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``)
+as latched at t_k (the planar log's rule, mpfc_drake.simulate.collect_log); a script's
+feedthrough controller's ``u`` at t_k. No sensor model: the controller reads the true state
+and contact force, so the planar log's ``v_est`` and ``f_measured`` would repeat v and
+f_contact and are left out.
 """
 
 from __future__ import annotations
@@ -41,7 +44,8 @@ CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
 #: diagnostics column -> log field (the planar log's names).
 DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
                      "iterations": "iterations", "fallbacks": "fallback_count",
-                     "feedback_time": "feedback_time", "qp_path": "qp_path"}
+                     "feedback_time": "feedback_time", "qp_path": "qp_path",
+                     "saturated": "saturated_count", "timing_input": "timing_input"}
 
 
 @dataclass
