@@ -64,7 +64,7 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
 
 def _lwr7_figures(data: dict, log: dict) -> list[tuple[str, bytes]]:
     """A seven-joint run's figures (lwr7/cli.py write_figures), drawn in a temporary folder."""
-    from mpfc_drake.config.lwr7 import lwr7_scenario_from_dict
+    from mpfc_drake.config.loader import lwr7_scenario_from_dict
     from mpfc_drake.lwr7.cli import write_figures
     from mpfc_drake.lwr7.task import make_task
 

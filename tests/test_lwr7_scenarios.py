@@ -7,7 +7,8 @@ import pytest
 
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario, lwr7_scenario_from_dict
+from mpfc_drake.config.loader import lwr7_scenario_from_dict
+from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.cli import write_figures
 from mpfc_drake.lwr7.direction import force_direction

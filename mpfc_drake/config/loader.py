@@ -21,10 +21,10 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from mpfc_drake.config.checks import check_scenario, require
 from mpfc_drake.config.limits import MAX_DURATION_S, ConfigError
 from mpfc_drake.config.lwr7 import (
+    LWR7_ARM,
     Lwr7Scenario,
     check_lwr7_scenario,
     is_lwr7_data,
-    lwr7_scenario_from_dict,
 )
 from mpfc_drake.config.scenario_files import resolve_scenario_path
 from mpfc_drake.config.schema import Scenario
@@ -216,6 +216,20 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
         scenario = load_typed(Scenario, _nested(key, value), defaults=scenario)
     check_scenario(scenario)
+    return scenario
+
+
+def lwr7_scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()
+                            ) -> Lwr7Scenario:
+    """A checked Lwr7Scenario from a parsed file plus ``dotted.key=value`` overrides."""
+    scenario = load_typed(Lwr7Scenario, data, defaults=Lwr7Scenario())
+    for text in overrides:
+        key, value = parse_override(text)
+        if key.startswith("_"):
+            raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
+        scenario = load_typed(Lwr7Scenario, _nested(key, value), defaults=scenario)
+    require(scenario.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", scenario.arm)
+    check_lwr7_scenario(scenario)
     return scenario
 
 

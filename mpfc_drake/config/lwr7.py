@@ -30,7 +30,6 @@ from mpfc_drake.config.limits import (
     MAX_SAMPLES,
     MAX_SOLVER_ITERATIONS,
     MIN_PERIOD_S,
-    ConfigError,
 )
 from mpfc_drake.config.schema import (
     TWO_PI,
@@ -256,19 +255,3 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
             s.simulation.duration)
     require(s.duration_s / c.period <= MAX_SAMPLES, "simulation.duration",
             f"must be <= {MAX_SAMPLES} controller periods", s.duration_s)
-
-
-def lwr7_scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()
-                            ) -> Lwr7Scenario:
-    """A checked Lwr7Scenario from a parsed file plus ``dotted.key=value`` overrides."""
-    from mpfc_drake.config.loader import _nested, load_typed, parse_override
-
-    scenario = load_typed(Lwr7Scenario, data, defaults=Lwr7Scenario())
-    for text in overrides:
-        key, value = parse_override(text)
-        if key.startswith("_"):
-            raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
-        scenario = load_typed(Lwr7Scenario, _nested(key, value), defaults=scenario)
-    require(scenario.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", scenario.arm)
-    check_lwr7_scenario(scenario)
-    return scenario

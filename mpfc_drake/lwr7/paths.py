@@ -243,8 +243,11 @@ class LatitudeCircle(Path3D):
         return _vec(th, sp * np.cos(th), sp * np.sin(th), math.cos(self.phi))
 
     def normal_derivative(self, theta):
-        """n' = p' / R: on a sphere the normal turns with the point."""
-        return self.first(theta) / self.ball.radius
+        """n' = p' / R = sin phi (-sin theta, cos theta, 0): on a sphere the normal turns with
+        the point."""
+        th = np.asarray(theta, dtype=float)
+        sp = math.sin(self.phi)
+        return _vec(th, -sp * np.sin(th), sp * np.cos(th), 0.0)
 
     def tangent(self, theta):
         """t = (-sin theta, cos theta, 0)."""
