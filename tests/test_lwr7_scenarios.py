@@ -163,7 +163,7 @@ def test_plumbing_with_a_joint_pd_on_the_table(tmp_path):
     assert summary["max_force_angle_in_contact_deg"] < 1e-6
     assert summary["mean_normal_force_last_second_N"] > 0.0
     assert summary["joint_limits_held"] is True
-    assert summary["solver_failures"] is None  # no solver in a joint PD
+    assert summary["solver_failures"] is None and summary["status"] is None  # a joint PD
     assert summary["path_error_reference"].startswith("the nearest point")
     # the path error: the tool's distance to the line, about the depth it was pushed in
     assert 0.2 * depth < summary["max_path_error_after_0.2s_m"] < 2 * depth
@@ -251,7 +251,7 @@ def test_short_closed_loop_meets_what_a_short_run_can(short_runs, name):
     assert s["controller"] == "NmpcController" and s["solver"] == "rti"
     assert s["path_error_reference"].startswith("p~(theta, gamma)")
     assert s["max_path_error_after_0.2s_m"] <= 1e-5
-    assert s["solver_failures"] == 0
+    assert s["solver_failures"] == 0 and s["status"] == "ok"
     assert s["joint_limits_held"] is True
     assert s["theta_end"] > -2 * np.pi  # it moves along the path
     # y is the tool point of the logged q (the log's y is the station's h(q))

@@ -143,6 +143,9 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
         if np.any(contact & after) else None,
         "solver_failures": int(np.sum(ok < 0.5)) if monitored else None,
         "fallbacks": int(log["fallback_count"][-1]) if monitored else None,
+        # the planar summary's status: ok, every solve succeeded; degraded: some samples ran
+        # on the NMPC's fallback; None: a controller without diagnostics
+        "status": ("ok" if np.all(ok > 0.5) else "degraded") if monitored else None,
         "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
         "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
         "joint_torque_ratio_max": tau_ratio if has_u else None,
