@@ -35,6 +35,7 @@ from mpfc_drake.config.schema import (
     TWO_PI,
     AdmittanceConfig,
     EnvironmentConfig,
+    ForceSensorConfig,
     SimulationConfig,
 )
 
@@ -163,6 +164,13 @@ class Lwr7Scenario:
             return self.simulation.duration
         span = self.path.theta_max - self.path.theta_min
         return round(span / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
+
+    @property
+    def force_sensor(self) -> ForceSensorConfig:
+        """No force sensor model here: the controller reads the true contact force at the
+        sample, delay 0 (not a scenario key). admittance.make_admittance's delay-aware
+        damping reads it: one period's loop delay."""
+        return ForceSensorConfig()
 
     @property
     def assumed_stiffness(self) -> float:
