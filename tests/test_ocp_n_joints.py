@@ -1,6 +1,11 @@
 """The OCP and the NMPC block for n joints and an m-dimensional tool point (issue 17, stage 1):
 the seven-joint model's Jacobians, the 2-joint generic model against the planar closed form,
-the RTI on the helix against SNOPT, and the free-space closed loop on the seven-joint station."""
+the RTI on the helix against SNOPT, and the closed loops on the seven-joint station, each
+built from a shipped scenario (lwr7_helix, lwr7_table_binormal, lwr7_sphere_force: the
+settings of lwr7/controller.py, the runs of lwr7/simulate.py) with ``--set``-style
+overrides where a test needs a variant."""
+
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -8,11 +13,12 @@ import pytest
 from pydrake.solvers import SnoptSolver
 
 from mpfc_drake.admittance import Admittance, ForceDirection
-from mpfc_drake.config import load_scenario
+from mpfc_drake.config import load_any_scenario, load_scenario
+from mpfc_drake.lwr7.controller import ocp_settings
+from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.dynamics import ArmDynamics
-from mpfc_drake.lwr7.nmpc_loop import TASKS, diagnostic, free_space_settings, run_closed_loop, task
-from mpfc_drake.lwr7.paths import issue17_helix, issue17_table_line
-from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.lwr7.simulate import simulate_lwr7
+from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.nlp import NlpSolver
@@ -21,22 +27,25 @@ from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.paths import Circle
 from mpfc_drake.robot import JointFriction
 
-ROBOT = Lwr7Model()
-HELIX = issue17_helix()
+HELIX_SCENARIO = load_any_scenario("lwr7_helix")
+HELIX_TASK = make_task(HELIX_SCENARIO)
+ROBOT, HELIX = HELIX_TASK.robot, HELIX_TASK.path
+#: lwr7_helix's OCP settings (lwr7/controller.py: the URDF's limits times limit_fraction,
+#: u's bound less max |g(q)| along the path, the YAML's weights and redundancy rows)
+HELIX_SETTINGS = ocp_settings(HELIX_SCENARIO, HELIX_TASK)
+_ZEROS = "[0, 0, 0, 0, 0, 0, 0]"
 
 
 def _helix_ocp(admittance=None, friction=None, **overrides):
-    s = free_space_settings(ROBOT, HELIX)
-    if overrides:
-        from dataclasses import replace
-
-        s = replace(s, **overrides)
+    """lwr7_helix's OCP, with an ``admittance`` and a ``friction`` the scenario files do not
+    have (d: the helix's normal), OcpSettings fields replaced by ``overrides``."""
+    s = replace(HELIX_SETTINGS, **overrides)
     return PathFollowingOcp(ROBOT, ForceDirection(HELIX, "normal"), s, admittance, friction)
 
 
 def _state_on_path(ocp, theta, theta_dot, rng):
     """x on the path at theta (q by inverse kinematics), moving along it at theta_dot."""
-    q = ROBOT.inverse_kinematics(HELIX.position(theta), POSTURE_RAD)
+    q = ROBOT.inverse_kinematics(HELIX.position(theta), HELIX_TASK.posture)
     v = np.linalg.pinv(ROBOT.tool_jacobian(q)) @ HELIX.first(theta) * theta_dot
     x = np.concatenate([q, v, [theta, theta_dot]])
     if ocp.admittance is not None:
@@ -216,7 +225,7 @@ def test_redundancy_rows_are_off_by_default_and_bad_settings_are_refused():
 
 
 def test_force_direction_along_any_axis_of_a_3d_frame():
-    line = issue17_table_line()
+    line = make_task(load_any_scenario("lwr7_table_binormal")).path
     theta = np.linspace(line.theta_min, line.theta_max, 5)
     b = ForceDirection(line, "binormal")
     assert np.allclose(b(theta), [0.0, 0.0, 1.0])  # the table normal
@@ -239,37 +248,80 @@ def test_force_direction_along_any_axis_of_a_3d_frame():
         ForceDirection(line, "axis", (1.0, 0.0))
 
 
-def test_free_space_helix_closed_loop_on_the_seven_joint_station():
-    """1 s of the n-joint NMPC block (RTI, 3 ms) on Lwr7Station following issue17_helix from
-    rest on its start: the path error, no solver failure, every joint limit held."""
-    log = run_closed_loop(1.0)
-    s = free_space_settings(ROBOT, HELIX)
+def _closed_loop(name: str, duration_s: float, *overrides: str):
+    """`mpfc-drake simulate NAME --duration DURATION_S --set OVERRIDE ...`'s run in memory:
+    (the scenario, lwr7/simulate.py's Lwr7Result)."""
+    scenario = load_any_scenario(name, [f"simulation.duration={duration_s}", *overrides])
+    return scenario, simulate_lwr7(scenario)
+
+
+@pytest.fixture(scope="module")
+def helix_1s():
+    """1 s of lwr7_helix as shipped (with the redundancy rows)."""
+    return _closed_loop("lwr7_helix", 1.0)[1]
+
+
+def test_free_space_helix_closed_loop_on_the_seven_joint_station(helix_1s):
+    """1 s of the n-joint NMPC block (RTI, 3 ms) on Lwr7Station following lwr7_helix from
+    rest on its start: the path error, no solver failure, every joint limit held, the
+    plan's u and the joints' q' inside the OCP's bounds."""
+    log, s = helix_1s.log, helix_1s.summary
+    bounds = helix_1s.parts.controller.ocp.s
     t = log["t"]
-    assert len(t) == 333
-    assert np.max(log["path_error"][t > 0.2]) < 1e-5  # m, issue 17
-    assert diagnostic(log, "fallbacks")[-1] == 0
-    assert np.all(diagnostic(log, "solver_ok") == 1.0)
-    assert np.min(log["margin"]) > 0.0
-    assert np.all(np.abs(log["v"]) <= np.asarray(s.v_bound))
-    assert np.all(np.abs(log["u"]) <= np.asarray(s.u_bound) + 1e-12)
+    assert len(t) == 334  # rows k = 0..333 at t_k = k * 3 ms (lwr7/simulate.py)
+    np.testing.assert_allclose(t, 0.003 * np.arange(334), atol=1e-12)
+    assert s["max_path_error_after_0.2s_m"] < 1e-5  # m, issue 17
+    assert s["fallbacks"] == 0 and s["solver_failures"] == 0
+    assert np.all(log["solver_ok"] == 1.0)
+    assert np.min(ROBOT.limits.position_margin(log["q"])) > 0.0
+    assert np.all(np.abs(log["v"]) <= np.asarray(bounds.v_bound))
+    assert np.all(np.abs(log["u"]) <= np.asarray(bounds.u_bound) + 1e-12)
     assert log["theta"][-1] > HELIX.theta_min + 0.3  # it moves along the path
 
 
-@pytest.mark.parametrize("name, duration", [("table", 1.0), ("ball", 1.5)])
+def test_without_the_redundancy_rows_the_wrist_spins_up(helix_1s):
+    """The redundancy rows hold the self-motion. Without them (both weight vectors zero:
+    `--set controller.weights_posture=[0,...]` and weights_joint_velocity) only the torque
+    cost acts on it and the Gauss-Newton Hessian's state part is singular along it: the
+    wrist (joint 7: its rotation does not move the tool point) runs into the OCP's velocity
+    bound within the second; with the shipped rows every joint stays far below its bound,
+    close to the start. The path is followed either way."""
+    scenario, run = _closed_loop("lwr7_helix", 1.0, f"controller.weights_posture={_ZEROS}",
+                                 f"controller.weights_joint_velocity={_ZEROS}")
+    assert run.parts.controller.ocp.cost.n_res_state == 4  # e (3), theta: no rows
+    v_bound = np.asarray(run.parts.controller.ocp.s.v_bound)
+
+    def worst(result):  # per joint: max |q'| / v_bound, max |q - q0| [rad]
+        log = result.log
+        return (np.max(np.abs(log["v"]) / v_bound, axis=0),
+                np.max(np.abs(log["q"] - log["q"][0]), axis=0))
+
+    free_v, free_dq = worst(run)
+    held_v, held_dq = worst(helix_1s)
+    assert np.argmax(free_v) == 6 and free_v[6] > 0.99 and free_dq[6] > 0.5
+    assert np.max(held_v) < 0.2 and np.max(held_dq) < 0.3
+    assert run.summary["max_path_error_after_0.2s_m"] < 1e-5
+    assert run.summary["fallbacks"] == 0
+
+
+@pytest.mark.parametrize("name, duration", [("lwr7_table_binormal", 1.0),
+                                            ("lwr7_sphere_force", 1.5)])
 def test_pressing_along_the_surface_normal_on_the_seven_joint_station(name, duration):
     """The table line (d = -binormal, into the table) and the ball's circle of latitude
-    (d = -normal, into the ball): the zero-stiffness admittance settles the force at F_d
-    (b / k_e = 0.2 s on the ball's 1e3 N/m), along the surface normal, on the updated path,
-    without a solver failure."""
-    kwargs = task(name, ROBOT)
-    log = run_closed_loop(duration, **kwargs)
-    t, (force, _) = log["t"], TASKS[name]
+    (d = -normal, into the ball), as shipped: the zero-stiffness admittance settles the force
+    at F_d (b / k_e = 0.09 s on the 5e3 N/m spring), along the surface normal, on the
+    updated path, without a solver failure."""
+    scenario, run = _closed_loop(name, duration)
+    log, task = run.log, run.parts.task
+    t, force = log["t"], scenario.admittance.desired_force
     last = t > duration - 0.5
-    assert np.max(np.abs(log["f_exerted"][last] - force)) < 0.02 * force  # N
+    d = force_direction(scenario, task.path)(log["theta"][last])
     f = log["f_contact"][last]
-    normal = np.array([kwargs["surface"].outward_normal(y) for y in log["y"][last]])
+    f_exerted = -np.sum(d * f, axis=1)  # (4.23): the force the tool exerts along d
+    assert np.max(np.abs(f_exerted - force)) < 0.02 * force  # N
+    normal = np.broadcast_to(task.surface.outward_normal(log["y"][last]), f.shape)
     cos = np.sum(f * normal, axis=1) / np.linalg.norm(f, axis=1)
     assert np.degrees(np.arccos(np.min(cos))) < 3.0  # issue 17: within 3 deg of the normal
-    assert np.max(log["path_error"][t > 0.2]) < 1e-5
-    assert diagnostic(log, "fallbacks")[-1] == 0
-    assert np.min(log["margin"]) > 0.0
+    assert run.summary["max_path_error_after_0.2s_m"] < 1e-5
+    assert run.summary["fallbacks"] == 0
+    assert np.min(task.robot.limits.position_margin(log["q"])) > 0.0

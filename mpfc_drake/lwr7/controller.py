@@ -10,7 +10,8 @@
   the joint's whole torque u + g(q) stays inside tau_max along the path.
 - The force direction d(theta) = -a(theta), into the surface (lwr7/direction.py).
 - The redundancy: ``controller.weights_joint_velocity`` on q' and
-  ``controller.weights_posture`` on q - robot.posture (ocp/cost.py's rows).
+  ``controller.weights_posture`` on q - robot.posture (ocp/cost.py's rows); a vector of
+  zeros drops its rows (``--set "controller.weights_posture=[0,0,0,0,0,0,0]"``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.robot import JointFriction
 from mpfc_drake.systems.nmpc import NmpcController
 
 #: Points of the path at which g(q) is evaluated for the torque bound.
@@ -58,14 +60,26 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
         theta_ddot_bounds=tuple(c.theta_ddot_bounds),
         gamma_bounds=tuple(scenario.admittance.gamma_bounds),
         theta_final=scenario.path.theta_max,
-        weights_joint_velocity=tuple(c.weights_joint_velocity),
-        weights_posture=tuple(c.weights_posture), posture=tuple(task.posture))
+        weights_joint_velocity=_rows(c.weights_joint_velocity),
+        weights_posture=_rows(c.weights_posture), posture=tuple(task.posture))
+
+
+def _rows(weights: list[float]) -> tuple[float, ...]:
+    """A redundancy weight vector for OcpSettings: all zeros means no rows at all."""
+    return tuple(weights) if any(weights) else ()
+
+
+def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None
+                  ) -> PathFollowingOcp:
+    """The OCP (4.41) of the scenario; ``friction``: the controller model's joint friction
+    (none in the scenario files)."""
+    return PathFollowingOcp(task.robot, force_direction(scenario, task.path),
+                            ocp_settings(scenario, task), make_admittance(scenario), friction)
 
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
     """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    ocp = PathFollowingOcp(task.robot, force_direction(scenario, task.path),
-                           ocp_settings(scenario, task), make_admittance(scenario))
+    ocp = make_lwr7_ocp(scenario, task)
     c = scenario.controller
     return NmpcController(ocp, c.solver, c.max_iterations,
                           assumed_stiffness=scenario.assumed_stiffness,
