@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ from scipy.linalg import null_space
 
 from mpfc_drake.safety import plan
 from mpfc_drake.safety.inevitable import LinearSafetyProblem
-from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate
+from mpfc_drake.safety.mpc import CollisionFreeMpc
 from mpfc_drake.safety.plan import safe_plan
 
 #: Distance [state units, max-norm] under which a goal counts as reached.
@@ -34,6 +35,7 @@ FIELDS = (
     "final_error",
     "reached",
     "reachable",
+    "replans",
 )
 
 
@@ -70,6 +72,7 @@ class CampaignRow:
     outside_samples: int
     final_error: float
     reachable: bool = True
+    replans: int = 0
 
     @property
     def reached(self) -> bool:
@@ -90,6 +93,7 @@ class CampaignRow:
             f"{self.final_error:.3e}",
             int(self.reached),
             int(self.reachable),
+            self.replans,
         ]
 
 
@@ -126,15 +130,17 @@ def run_campaign(
     keep_in_last_only: bool = False,
     on_row=None,
     skip: int = 0,
+    only: Collection[int] | None = None,
 ) -> list[CampaignRow]:
     """Closed loops from random truly safe starts to random goals; horizons drawn uniformly.
 
     Each goal is also judged by the :func:`reachable` oracle within ``steps``; a problem that
     :func:`~.plan.needs_reference` runs the MPC along :func:`~.plan.reference`. ``on_row(rows)``
     is called after every run (progress). ``skip`` leaves out the first runs: the draws are
-    those of the whole campaign, so a campaign can be finished, or split, in several processes.
+    those of the whole campaign, so a campaign can be finished, or split, in several processes;
+    ``only``: run just these run numbers (same draws). Runs that fell off their route and
+    re-planned it count their re-plans in ``replans``.
     """
-    guided = plan.needs_reference(problem)
     rng = np.random.default_rng(seed)
     pairs = sample_pairs(problem, is_safe, runs, rng)
     hz = rng.integers(horizons[0], horizons[1] + 1, size=runs)
@@ -142,7 +148,7 @@ def run_campaign(
     cache: dict[int, CollisionFreeMpc] = {}
     rows = []
     for i, ((x0, goal), n_h) in enumerate(zip(pairs, hz, strict=True)):
-        if i < skip:
+        if i < skip or (only is not None and i not in only):
             continue
         mpc = cache.setdefault(
             int(n_h),
@@ -150,8 +156,7 @@ def run_campaign(
                 problem, avoid, int(n_h), keep_in=keep_in, keep_in_last_only=keep_in_last_only
             ),
         )
-        ref = plan.reference(problem, x0, goal, steps) if guided else None
-        res = simulate(mpc, x0, goal, steps, reference=ref)
+        res = plan.guided_simulate(problem, mpc, x0, goal, steps)
         rows.append(
             CampaignRow(
                 run=i,
@@ -163,6 +168,7 @@ def run_campaign(
                 outside_samples=res.outside(problem.x_lower, problem.x_upper),
                 final_error=float(np.max(np.abs(res.x[-1] - goal))),
                 reachable=reachable(problem, x0, goal, steps),
+                replans=res.replans,
             )
         )
         if on_row is not None:
@@ -194,7 +200,8 @@ def summary(rows: list[CampaignRow]) -> str:
         f"{out} samples outside X ({n_out} runs), "
         f"goals reached {sum(r.reached for r in rows)}/{len(rows)} "
         f"(reachable {sum(r.reachable for r in rows)}, "
-        f"reached of those {sum(r.reached and r.reachable for r in rows)})"
+        f"reached of those {sum(r.reached and r.reachable for r in rows)}), "
+        f"{sum(r.replans for r in rows)} route re-plans ({sum(1 for r in rows if r.replans)} runs)"
     )
 
 

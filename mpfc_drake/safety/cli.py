@@ -7,7 +7,8 @@
     mpfc-drake safety mpc PROBLEM.yaml --x0 "[...]" --goal "[...]" --horizon H --steps N
                           [--method exact|thesis] [--no-inevitable] [--weights "[...]"] --out DIR
         -> DIR/mpc.npz with x (N+1, n), u (N, m), feasible (N,) booleans.
-    mpfc-drake safety campaign PROBLEM.yaml --runs N [--method ...] [--no-inevitable] --out DIR
+    mpfc-drake safety campaign PROBLEM.yaml --runs N [--method ...] [--no-inevitable]
+                               [--skip K | --only K ...] --out DIR
         -> DIR/campaign.csv (one row per closed loop) and a summary line.
 
 ``exact`` (default) avoids the exact inevitable set, i.e. keeps the state in the maximal
@@ -42,7 +43,7 @@ from mpfc_drake.safety.inevitable import (
     SetTooComplexError,
     compute,
 )
-from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate
+from mpfc_drake.safety.mpc import CollisionFreeMpc
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -187,8 +188,7 @@ def cmd_mpc(args: argparse.Namespace) -> int:
     mpc = CollisionFreeMpc(
         problem, avoid, args.horizon, weights, keep_in=keep_in, keep_in_last_only=last_only
     )
-    ref = plan.reference(problem, x0, goal, args.steps) if plan.needs_reference(problem) else None
-    res = simulate(mpc, x0, goal, args.steps, reference=ref)
+    res = plan.guided_simulate(problem, mpc, x0, goal, args.steps)
     buf = io.BytesIO()
     np.savez(buf, x=res.x, u=res.u, feasible=res.feasible)
     out = Path(args.out)
@@ -217,6 +217,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             raise SafetyConfigError("--runs/--steps: must be positive integers")
         if not 0 <= args.skip < args.runs:
             raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
+        if args.only is not None and not all(0 <= k < args.runs for k in args.only):
+            raise SafetyConfigError(f"--only: run numbers must be in 0..{args.runs - 1}")
         if not 1 <= args.min_horizon <= args.max_horizon:
             raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
     except SafetyConfigError as exc:
@@ -243,6 +245,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         keep_in_last_only=last_only,
         on_row=lambda done: atomic_write(partial, to_csv(done).encode()),
         skip=args.skip,
+        only=None if args.only is None else set(args.only),
     )
     atomic_write(out / "campaign.csv", to_csv(rows).encode())
     partial.unlink(missing_ok=True)
@@ -291,6 +294,8 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_camp.add_argument("--skip", type=int, default=0,
                         help="leave out the first K runs of this --runs campaign (its draws "
                         "depend on --runs): finish or split a stopped campaign")
+    p_camp.add_argument("--only", type=int, nargs="+", default=None, metavar="K",
+                        help="run only these runs of this --runs campaign (same draws)")
     p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_camp.add_argument("--out", required=True, help="output directory")

@@ -53,7 +53,7 @@ recorded as infeasible and the simulation continues.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,15 +71,22 @@ EPS = 1e-5
 TAIL = 50
 #: Extra steps [-] for which the tail's last state error is counted (a 5 s rest phase at 0.05 s).
 REST_STEPS = 100
+#: Deviation [state units, max-norm] of the closed loop from its route that triggers a re-plan;
+#: an MPC that can follow its route does so to ~1e-15.
+REPLAN_TOL = 1e-6
+#: Most re-plans per closed loop (each is a few MILPs over the whole run).
+MAX_REPLANS = 10
 
 
 @dataclass
 class MpcResult:
-    """Closed-loop trajectory: ``x`` (steps+1, n), ``u`` (steps, m), ``feasible`` (steps,)."""
+    """Closed-loop trajectory: ``x`` (steps+1, n), ``u`` (steps, m), ``feasible`` (steps,);
+    ``replans``: routes planned anew during the loop (:func:`simulate`'s ``replan``)."""
 
     x: np.ndarray
     u: np.ndarray
     feasible: np.ndarray
+    replans: int = 0
 
     def collisions(self, obstacle: HPolyhedron, tol: float = 1e-9) -> int:
         """Number of samples in the *closed* obstacle (faces included, up to ``tol``)."""
@@ -241,17 +248,26 @@ def targets(reference: np.ndarray, goal: np.ndarray, t: int, count: int) -> np.n
     return np.vstack([rows, np.tile(goal, (count - len(rows), 1))])
 
 
+def _route_state(route: np.ndarray, goal: np.ndarray, j: int) -> np.ndarray:
+    """``route[j]``, the goal after the route's end."""
+    return route[j] if j < len(route) else goal
+
+
 def simulate(
     mpc: CollisionFreeMpc,
     x0: Sequence[float],
     goal: Sequence[float],
     steps: int,
     reference: np.ndarray | None = None,
+    replan: Callable[[np.ndarray], np.ndarray | None] | None = None,
 ) -> MpcResult:
     """Receding-horizon closed loop on the nominal model (6.1) with the documented fallback.
 
     With a ``reference`` (planned states from ``x0``, :func:`.plan.reference`) predicted step
     ``k`` at time ``t`` is drawn to ``reference[t + k]`` (the goal after its end), else to the goal.
+    ``replan(x)``: a new route from ``x`` (or ``None``); called when the state is more than
+    ``REPLAN_TOL`` off its route (the MPC could not follow it: it would lag or stall), at most
+    ``MAX_REPLANS`` times and not again after a ``None``. Without a deviation nothing changes.
     """
     p = mpc.p
     goal = np.asarray(goal, float)
@@ -261,11 +277,20 @@ def simulate(
     feasible = np.zeros(steps, dtype=bool)
     x[0] = np.asarray(x0, float)
     plan: list[np.ndarray] = []
+    route, start, replans = reference, 0, 0  # route[j] is the state planned for time start + j
+    can_replan = replan is not None
     for k in range(steps):
-        sol = mpc.solve(x[k], goal if reference is None else targets(reference, goal, k, count))
+        if route is not None and can_replan and replans < MAX_REPLANS:
+            if np.max(np.abs(x[k] - _route_state(route, goal, k - start))) > REPLAN_TOL:
+                new = replan(x[k])
+                if new is None:
+                    can_replan = False
+                else:
+                    route, start, replans = new, k, replans + 1
+        sol = mpc.solve(x[k], goal if route is None else targets(route, goal, k - start, count))
         if sol is not None:
             feasible[k] = True
             plan = list(sol[0])
         u[k] = np.clip(plan.pop(0) if plan else np.zeros(mpc.m), p.u_lower, p.u_upper)
         x[k + 1] = p.A @ x[k] + p.B @ u[k]  # (6.1)
-    return MpcResult(x=x, u=u, feasible=feasible)
+    return MpcResult(x=x, u=u, feasible=feasible, replans=replans)

@@ -18,7 +18,7 @@ from scipy.sparse import coo_matrix, vstack
 
 from mpfc_drake.safety import product
 from mpfc_drake.safety.inevitable import LinearSafetyProblem
-from mpfc_drake.safety.mpc import REST_STEPS, big_m_rows
+from mpfc_drake.safety.mpc import REST_STEPS, CollisionFreeMpc, MpcResult, big_m_rows, simulate
 
 #: Wall-time limit [s] of one oracle MILP (a time-out without a plan counts as "no plan").
 TIME_LIMIT_S = 30.0
@@ -142,19 +142,97 @@ def needs_reference(problem: LinearSafetyProblem) -> bool:
     return product.split(problem) is not None
 
 
+def exactly_safe(problem: LinearSafetyProblem, xs: np.ndarray, tol: float = 1e-6) -> bool:
+    """True iff every state ``xs[1:]`` is in ``X`` and off ``S`` by the MPC's margin ``EPS``
+    (up to ``tol``, HiGHS's MIP feasibility tolerance): the constraints of an every-step plan."""
+    g_mat, g, _ = big_m_rows(problem.obstacle, problem.x_lower, problem.x_upper)
+    x = np.asarray(xs, float)[1:]
+    in_x = np.all((x >= problem.x_lower - tol) & (x <= problem.x_upper + tol))
+    off_s = np.all(np.min(x @ g_mat.T - g, axis=1) <= tol) if g.size else True  # (B.2)
+    return bool(in_x and off_s)
+
+
+def earliest_arrival(
+    problem: LinearSafetyProblem,
+    x0: np.ndarray,
+    goal: np.ndarray,
+    steps: int,
+    time_limit_s: float = REFERENCE_TIME_LIMIT_S,
+) -> tuple[int, Plan] | None:
+    """``(K*, plan)``: the fewest steps ``K* <= steps`` of an exact plan (every step in ``X``, off
+    ``S``) ending at the rest goal, by bisection on the reachable oracle; ``None`` if none.
+
+    Monotone in ``K`` because the goal is an equilibrium (``u = 0`` holds it). A probe that times
+    out counts as "no plan", so ``K*`` may come out late, never early.
+    """
+    best = safe_plan(problem, x0, steps, "goal", goal, time_limit_s)
+    if not best.feasible:
+        return None
+    lo, hi = 1, steps  # a plan of hi steps exists, none of fewer than lo
+    while lo < hi:
+        mid = (lo + hi) // 2
+        probe = safe_plan(problem, x0, mid, "goal", goal, time_limit_s)
+        if probe.feasible:
+            hi, best = mid, probe
+        else:
+            lo = mid + 1
+    return hi, best
+
+
+def time_optimal_route(
+    problem: LinearSafetyProblem, x0: np.ndarray, goal: np.ndarray, steps: int
+) -> np.ndarray | None:
+    """States ``(steps+1, n)`` of an exact route at the goal from the earliest step ``K*`` on
+    (:func:`earliest_arrival`), the cheapest such (sum of 1-norm errors, 1 % gap, time-limited;
+    else the bisection's plan), held at the goal afterwards; ``None`` if the goal is not reachable
+    within ``steps``."""
+    found = earliest_arrival(problem, x0, goal, steps)
+    if found is None:
+        return None
+    k_star, route = found
+    cheap = safe_plan(problem, x0, k_star, "goal", goal, REFERENCE_TIME_LIMIT_S, 1, 1.0)
+    xs = cheap.x if cheap.feasible else route.x
+    return np.vstack([xs, np.tile(np.asarray(goal, float), (steps - k_star, 1))])
+
+
 def reference(
     problem: LinearSafetyProblem, x0: np.ndarray, goal: np.ndarray, steps: int
 ) -> np.ndarray | None:
-    """States ``(steps+1, n)`` of a cheap safe route from ``x0``: ending at the goal if it can,
+    """States ``(steps+1, n)`` of a safe route from ``x0``: ending at the goal if it can,
     else closest to it (its final error counted ``REST_STEPS`` more times); ``None`` if no plan.
 
-    Relaxed (``S`` kept off every ``REFERENCE_EVERY`` steps) and time-limited: the route only
-    shapes the MPC's cost; the MPC's own constraints keep the closed loop safe.
+    First the relaxed plan (``S`` kept off every ``REFERENCE_EVERY`` steps, time-limited); if it
+    ends at the goal and :func:`exactly_safe` holds, it is also the optimum of the exact problem
+    and is used. Else it may cut through ``S`` between its checkpoints, where the MPC cannot
+    follow (it lags, or stops at the band's edge): then the exact :func:`time_optimal_route` is
+    used when the goal is reachable. The route only shapes the MPC's cost; the MPC's own
+    constraints keep the closed loop safe.
     """
     for end, weight in (("goal", 1.0), ("free", 1.0 + REST_STEPS)):
-        plan = safe_plan(
+        relaxed = safe_plan(
             problem, x0, steps, end, goal, REFERENCE_TIME_LIMIT_S, REFERENCE_EVERY, weight
         )
-        if plan.feasible:
-            return plan.x
+        if not relaxed.feasible:
+            continue
+        if end == "goal" and not exactly_safe(problem, relaxed.x):
+            exact = time_optimal_route(problem, x0, goal, steps)
+            return relaxed.x if exact is None else exact
+        return relaxed.x
     return None
+
+
+def guided_simulate(
+    problem: LinearSafetyProblem,
+    mpc: CollisionFreeMpc,
+    x0: np.ndarray,
+    goal: np.ndarray,
+    steps: int,
+) -> MpcResult:
+    """The closed loop of :func:`.mpc.simulate`; a problem that :func:`needs_reference` follows
+    :func:`reference` and re-plans a :func:`time_optimal_route` from the state (``steps`` steps at
+    most) when it falls off its route."""
+    if not needs_reference(problem):
+        return simulate(mpc, x0, goal, steps)
+    ref = reference(problem, x0, goal, steps)
+    replan = lambda x: time_optimal_route(problem, x, goal, steps)  # noqa: E731
+    return simulate(mpc, x0, goal, steps, reference=ref, replan=replan)

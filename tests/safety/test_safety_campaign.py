@@ -39,6 +39,18 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
     assert not (tmp_path / "campaign.partial.csv").exists()  # the progress file is gone
 
 
+def test_campaign_only_runs_the_named_runs_with_the_campaigns_draws(tmp_path, capsys):
+    base = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "3"]
+    base += ["--steps", "5", "--out"]
+    assert _run(base + [str(tmp_path / "skip"), "--skip", "2"]) == 0
+    assert _run(base + [str(tmp_path / "only"), "--only", "2"]) == 0
+    skip, only = ((tmp_path / d / "campaign.csv").read_text() for d in ("skip", "only"))
+    assert only == skip and [r["run"] for r in csv.DictReader(only.splitlines())] == ["2"]
+    assert _run(base + [str(tmp_path / "bad"), "--only", "3"]) == 2
+    assert "--only: run numbers must be in 0..2" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "runs"),
