@@ -4,8 +4,9 @@ Prints, per problem, the median wall time of the exact inevitable set (maximal c
 invariant complement) and of the thesis recursion (6.9), then the median and p99 time of one
 MILP solve (scipy/HiGHS) per closed-loop step for several horizons, from a fixed start toward a
 goal beyond the obstacle (the MPC waits in front of it, so binaries stay active). The robot's
-MPC tracks a reference route (``plan.reference``, its time is printed too); the "detour" case
-needs link 2 to leave its band while link 1 crosses.
+MPC tracks a reference route (``plan.reference``, its time and arrival step are printed too); the
+"detour" case needs link 2 to leave its band while link 1 crosses (its relaxed route cuts through
+S, so the time-optimal exact route is planned).
 
     python benchmarks/bench_safety.py [--reps 3] [--steps 100] [--horizons 1 5 10]
                                       [--cases "link 1" "link 2" "4-state robot" ...]
@@ -77,7 +78,12 @@ def main() -> None:
             t_ref, ref = _timed(
                 lambda p=prob, a=x0, g=goal: plan.reference(p, a, g, args.route_steps), args.reps
             )
-            print(f"  reference route ({args.route_steps} steps): {t_ref:.2f} s")
+            away = np.max(np.abs(ref - goal), axis=1) > 1e-6
+            arrival = int(np.flatnonzero(away).max()) + 1 if away.any() else 0
+            print(
+                f"  reference route ({args.route_steps} steps): {t_ref:.2f} s, "
+                f"at the goal from step {arrival}"
+            )
         for hz in args.horizons:
             avoid, keep_in, last_only = _exact_constraints(prob, exact)
             mpc = CollisionFreeMpc(prob, avoid, hz, keep_in=keep_in, keep_in_last_only=last_only)
