@@ -48,7 +48,8 @@ constraint, only its cost may be higher); with none found it counts as infeasibl
 
 Closed loop: if a step's MILP is infeasible, the fallback input is the next input of the last
 feasible plan (shifted plan, typically braking), and ``0`` once that plan is used up; the step is
-recorded as infeasible and the simulation continues.
+recorded as infeasible and the simulation continues. With a route and a ``replan`` callback, a
+state more than ``REPLAN_TOL`` off its route gets a new route from that state (counted).
 """
 
 from __future__ import annotations

@@ -6,6 +6,10 @@ A plan ``u(0..K-1) ∈ U`` keeps ``x(1..K)`` in ``X`` and off the closed obstacl
 - ends at rest (``A x(K) = x(K)``: ``u = 0`` holds it for ever), the *truly safe* oracle;
 - ends at the goal (``x(K) = x_goal``): the *reachable* oracle;
 - minimises ``sum_k ||x(k) - x_goal||_1``: the reference that the MPC's tail tracks.
+
+The reference is first planned relaxed (``S`` checked every ``REFERENCE_EVERY`` steps) and kept
+if it is :func:`exactly_safe`; else it is the exact :func:`time_optimal_route` (earliest arrival
+by bisection on the reachable oracle), which also serves the closed loop's re-plans.
 """
 
 from __future__ import annotations
@@ -204,21 +208,24 @@ def reference(
     First the relaxed plan (``S`` kept off every ``REFERENCE_EVERY`` steps, time-limited); if it
     ends at the goal and :func:`exactly_safe` holds, it is also the optimum of the exact problem
     and is used. Else it may cut through ``S`` between its checkpoints, where the MPC cannot
-    follow (it lags, or stops at the band's edge): then the exact :func:`time_optimal_route` is
-    used when the goal is reachable. The route only shapes the MPC's cost; the MPC's own
-    constraints keep the closed loop safe.
+    follow (it lags, or stops at the band's edge), or it timed out (under load): then the exact
+    :func:`time_optimal_route` is used when the goal is reachable. The route only shapes the
+    MPC's cost; the MPC's own constraints keep the closed loop safe.
     """
-    for end, weight in (("goal", 1.0), ("free", 1.0 + REST_STEPS)):
-        relaxed = safe_plan(
-            problem, x0, steps, end, goal, REFERENCE_TIME_LIMIT_S, REFERENCE_EVERY, weight
-        )
-        if not relaxed.feasible:
-            continue
-        if end == "goal" and not exactly_safe(problem, relaxed.x):
-            exact = time_optimal_route(problem, x0, goal, steps)
-            return relaxed.x if exact is None else exact
+    relaxed = safe_plan(
+        problem, x0, steps, "goal", goal, REFERENCE_TIME_LIMIT_S, REFERENCE_EVERY, 1.0
+    )
+    if relaxed.feasible and exactly_safe(problem, relaxed.x):
         return relaxed.x
-    return None
+    exact = time_optimal_route(problem, x0, goal, steps)
+    if exact is not None:
+        return exact
+    if relaxed.feasible:
+        return relaxed.x
+    closest = safe_plan(
+        problem, x0, steps, "free", goal, REFERENCE_TIME_LIMIT_S, REFERENCE_EVERY, 1.0 + REST_STEPS
+    )
+    return closest.x if closest.feasible else None
 
 
 def guided_simulate(

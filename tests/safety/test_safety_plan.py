@@ -156,3 +156,22 @@ def test_robot_mpc_reaches_the_goal_of_the_former_misses(robot_safe_set, run, ho
     assert res.feasible.all() and not np.any(in_band(res.x))
     assert res.outside(prob.x_lower, prob.x_upper) == 0
     assert np.max(np.abs(res.x[-1] - goal)) < 1e-3
+
+
+def test_a_timed_out_relaxed_route_falls_back_to_the_exact_route_not_the_closest(monkeypatch):
+    # under load the relaxed plan's 5 s can pass without a plan (campaign run 94 then took the
+    # closest route, which does not end at the goal, and missed it by 0.06 m)
+    prob = ex.link_problem(1)
+    x0, goal = np.array([0.55, 0.0]), np.array([0.68, 0.0])
+    real = plan.safe_plan
+
+    def timed_out(problem, x, steps, end="free", g=None, limit=30.0, every=1, weight=None):
+        if every == plan.REFERENCE_EVERY:
+            return plan.Plan(False)
+        return real(problem, x, steps, end, g, limit, every, weight)
+
+    monkeypatch.setattr(plan, "safe_plan", timed_out)
+    ref = plan.reference(prob, x0, goal, 100)
+    k_star, _ = plan.earliest_arrival(prob, x0, goal, 100)
+    assert plan.exactly_safe(prob, ref) and np.allclose(ref[k_star:], goal)
+    assert not np.allclose(ref[k_star - 1], goal)
