@@ -362,36 +362,15 @@ def check_scenario(s: Scenario) -> None:
     _scenario_run_bounds(s)
 
 
-def _scenario_run_bounds(s: Scenario) -> None:
-    """Cross-key rules that keep the run bounded and its start inside the bounds."""
-    c, sim = s.controller, s.simulation
-    duration = s.duration_s
-    samples = duration / c.period
-    require(samples <= MAX_SAMPLES, "simulation.duration",
-             f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
-             duration)
-    nyquist = 0.5 / c.period
-    require(s.environment.stiffness_frequency <= nyquist,
-             "environment.stiffness_frequency",
-             f"must be <= {nyquist:g} Hz (half the controller's sampling rate)",
-             s.environment.stiffness_frequency)
+def check_sensing(s) -> None:
+    """The cross-key rules of the force_sensor and velocity_estimator sections against the
+    run (``s.duration_s``, ``s.controller.period``) and the contact (``s.environment``,
+    ``s.admittance``): shared by the planar and the seven-joint schemas."""
+    period, duration = s.controller.period, s.duration_s
     d = s.force_sensor.delay_steps
-    require(d * c.period < duration, "force_sensor.delay_steps",
+    require(d * period < duration, "force_sensor.delay_steps",
              f"the delay must be shorter than the run ({duration:g} s = "
-             f"{samples:.0f} periods)", d)
-    env, dt = s.environment, sim.plant_time_step
-    if dt > 0.0 and env.kind in ("spring", "hunt_crossley", "ball"):
-        table = env.stiffness_table if env.kind == "ball" else []
-        k_max = max([env.stiffness + env.stiffness_amplitude, *table])
-        dt_max = math.sqrt(DISCRETE_CONTACT_MASS_KG / k_max)
-        require(dt <= dt_max, "simulation.plant_time_step",
-                 f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
-                 "(explicit contact force: stability), or 0 (continuous)", dt)
-    if s.robot.initial_q:
-        require(all(abs(q) <= b for q, b in zip(s.robot.initial_q, c.q_bound,
-                                                  strict=True)),
-                 "robot.initial_q", f"must lie within controller.q_bound {c.q_bound}",
-                 s.robot.initial_q)
+             f"{duration / period:.0f} periods)", d)
     if s.environment.kind != "none" and s.admittance.kind != "none":
         limit = max(abs(s.admittance.desired_force), MIN_NOISE_LIMIT_N)
         require(s.force_sensor.noise_std <= limit, "force_sensor.noise_std",
@@ -405,6 +384,35 @@ def _scenario_run_bounds(s: Scenario) -> None:
                  f"must be >= {MIN_VELOCITY_CUTOFF_HZ:g} Hz (a slower low-pass lags the "
                  "NMPC's velocity into instability: measured at 20 Hz on circle_force)",
                  ve.cutoff_frequency)
+
+
+def _scenario_run_bounds(s: Scenario) -> None:
+    """Cross-key rules that keep the run bounded and its start inside the bounds."""
+    c, sim = s.controller, s.simulation
+    duration = s.duration_s
+    samples = duration / c.period
+    require(samples <= MAX_SAMPLES, "simulation.duration",
+             f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
+             duration)
+    nyquist = 0.5 / c.period
+    require(s.environment.stiffness_frequency <= nyquist,
+             "environment.stiffness_frequency",
+             f"must be <= {nyquist:g} Hz (half the controller's sampling rate)",
+             s.environment.stiffness_frequency)
+    env, dt = s.environment, sim.plant_time_step
+    if dt > 0.0 and env.kind in ("spring", "hunt_crossley", "ball"):
+        table = env.stiffness_table if env.kind == "ball" else []
+        k_max = max([env.stiffness + env.stiffness_amplitude, *table])
+        dt_max = math.sqrt(DISCRETE_CONTACT_MASS_KG / k_max)
+        require(dt <= dt_max, "simulation.plant_time_step",
+                 f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
+                 "(explicit contact force: stability), or 0 (continuous)", dt)
+    if s.robot.initial_q:
+        require(all(abs(q) <= b for q, b in zip(s.robot.initial_q, c.q_bound,
+                                                  strict=True)),
+                 "robot.initial_q", f"must lie within controller.q_bound {c.q_bound}",
+                 s.robot.initial_q)
+    check_sensing(s)
     if s.environment.kind != "none":
         # A pressing force: the tool pushes on the material; 0 N follows the surface
         # (Fig. 5.18), a pull cannot be exerted by a contact.

@@ -5,8 +5,10 @@ dataclass a section, read by Drake's ``yaml_load_typed`` (unknown keys and wrong
 refused by :func:`~mpfc_drake.config.loader.load_typed`), then ``--set dotted.key=value``
 overrides, then the range and cross-key checks, each a ConfigError of one line naming the
 key. The planar sections that mean the same here are reused as they are: ``environment``
-(the contact law of Ch. 3.4: kind, stiffness, damping, friction) and ``simulation``
-(Drake's integrator). Coordinates: the robot's base frame (lwr7/robot.py), metres.
+(the contact law of Ch. 3.4: kind, stiffness, damping, friction), ``force_sensor`` (the
+sampled, delayed, noisy 3-D force of Remark 5.1), ``velocity_estimator`` (Sec. 5.2.1, on
+the seven joints) and ``simulation`` (Drake's integrator). Coordinates: the robot's base
+frame (lwr7/robot.py), metres.
 """
 
 import math
@@ -21,7 +23,10 @@ from mpfc_drake.config.checks import (
     _vector,
     check_admittance_law,
     check_environment,
+    check_force_sensor,
+    check_sensing,
     check_simulation,
+    check_velocity_estimator,
     require,
 )
 from mpfc_drake.config.limits import (
@@ -37,6 +42,7 @@ from mpfc_drake.config.schema import (
     EnvironmentConfig,
     ForceSensorConfig,
     SimulationConfig,
+    VelocityEstimatorConfig,
 )
 
 #: The value of the top-level ``arm`` key that marks a seven-joint scenario file.
@@ -154,6 +160,12 @@ class Lwr7Scenario:
     the path's frame (lwr7/paths.py) and the tool presses F_d along -a, into the surface
     (the ball's normal and the table line's binormal point out of it); kind none | nominal |
     zero_stiffness (not adaptive); ``axis`` and ``estimator`` are not used."""
+    force_sensor: ForceSensorConfig = field(default_factory=ForceSensorConfig)
+    """The planar section (systems/force_sensor.py on the 3-D contact force): the NMPC reads
+    its sample; admittance.make_admittance's delay-aware damping reads its delay."""
+    velocity_estimator: VelocityEstimatorConfig = field(
+        default_factory=VelocityEstimatorConfig)
+    """The planar section (systems/velocity_estimator.py on the seven joints)."""
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     @property
@@ -164,13 +176,6 @@ class Lwr7Scenario:
             return self.simulation.duration
         span = self.path.theta_max - self.path.theta_min
         return round(span / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
-
-    @property
-    def force_sensor(self) -> ForceSensorConfig:
-        """No force sensor model here: the controller reads the true contact force at the
-        sample, delay 0 (not a scenario key). admittance.make_admittance's delay-aware
-        damping reads it: one period's loop delay."""
-        return ForceSensorConfig()
 
     @property
     def assumed_stiffness(self) -> float:
@@ -255,6 +260,8 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
                 "must be none in free space (surface.kind none: no force to control)", a.kind)
         require(a.desired_force > 0.0, "admittance.desired_force",
                 "must be > 0 N (a pressing force)", a.desired_force)
+    check_force_sensor(s.force_sensor)
+    check_velocity_estimator(s.velocity_estimator)
     check_simulation(s.simulation)
     require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
             f"must be <= controller.period ({c.period})", s.simulation.plant_time_step)
@@ -263,3 +270,4 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
             s.simulation.duration)
     require(s.duration_s / c.period <= MAX_SAMPLES, "simulation.duration",
             f"must be <= {MAX_SAMPLES} controller periods", s.duration_s)
+    check_sensing(s)

@@ -2,7 +2,9 @@
 
 Fields (issue 17), all in the robot's base frame, SI units, one row a logged sample:
 ``t`` (T,) [s], ``q`` (T, n) [rad], ``v`` (T, n) [rad/s], ``y`` the tool position (T, 3)
-[m], ``f_contact`` the environment's force on the tool (T, 3) [N].
+[m], ``f_contact`` the environment's force on the tool (T, 3) [N]; the sensors' (the planar
+log's names): ``v_est`` the velocity estimate (T, n) [rad/s] and ``f_measured`` the force
+sensor's held sample (T, 3) [N].
 """
 
 from __future__ import annotations
@@ -14,14 +16,18 @@ import numpy as np
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-LOG_FIELDS = ("t", "q", "v", "y", "f_contact")
+LOG_FIELDS = ("t", "q", "v", "y", "f_contact", "v_est", "f_measured")
+#: The fields of the station's sampled blocks (force sensor, velocity estimator): a logger
+#: publishes at t_k before the updates at t_k, so the value latched at t_k is in row k + 1.
+SAMPLED_FIELDS = ("v_est", "f_measured")
 #: log field -> the station's output port logged for it
-LOGGED_PORTS = {"state": "state", "y": "tool_position", "f_contact": "contact_force"}
+LOGGED_PORTS = {"state": "state", "y": "tool_position", "f_contact": "contact_force",
+                "x_est": "estimated_state", "f_measured": "measured_force"}
 
 
 def add_lwr7_loggers(builder: DiagramBuilder, station, period_s: float
                      ) -> dict[str, VectorLogSink]:
-    """VectorLogSinks on the station's state, tool_position and contact_force, each
+    """VectorLogSinks on the station's ports of LOGGED_PORTS, each
     sampling every ``period_s`` [s] (> 0)."""
     if not period_s > 0.0:
         raise ValueError(f"log period: must be > 0 s, got {period_s}")
@@ -37,9 +43,14 @@ def collect_lwr7_log(loggers: dict[str, VectorLogSink], root_context: Context, n
     """The logged samples as the dict of the module docstring (n: the number of joints)."""
     logs = {k: sink.FindLog(root_context) for k, sink in loggers.items()}
     state = logs["state"].data().T
-    return {"t": logs["state"].sample_times().copy(), "q": state[:, :n].copy(),
-            "v": state[:, n:].copy(), "y": logs["y"].data().T.copy(),
-            "f_contact": logs["f_contact"].data().T.copy()}
+    log = {"t": logs["state"].sample_times().copy(), "q": state[:, :n].copy(),
+           "v": state[:, n:].copy(), "y": logs["y"].data().T.copy(),
+           "f_contact": logs["f_contact"].data().T.copy()}
+    if "x_est" in logs:
+        log["v_est"] = logs["x_est"].data().T[:, n:].copy()
+    if "f_measured" in logs:
+        log["f_measured"] = logs["f_measured"].data().T.copy()
+    return log
 
 
 def write_log(log: dict[str, np.ndarray], path: Path) -> Path:

@@ -1,14 +1,15 @@
 """Run a seven-joint scenario (issue 17): the station, the controller, the loggers, the run.
 
-    controller --u--> Lwr7Station (FRI + plant + SurfaceContact) --state, contact_force--+
+    controller --u--> Lwr7Station (FRI + plant + SurfaceContact + force_sensor + estimator)
         ^                                                                                 |
-        +---------------------------------------------------------------------------------+
+        +------------------------ estimated_state, measured_force ------------------------+
 
 The diagram is the station (lwr7/station.py) and the scenario's controller block wired to its
-ports by name (``state`` or ``estimated_state`` <- the station's state, ``measured_force`` <-
-its contact_force, ``u`` -> its u), plus VectorLogSinks every controller period and, with
-Meshcat, the arm (MeshcatVisualizer) and the task's scene (lwr7/meshcat_scene.py). The start
-is the default context: the arm at rest at the task's q0 (lwr7/task.py).
+ports by name (``estimated_state``, ``measured_force`` and a script's ``state`` <- the
+station's ports of the same name, ``u`` -> its u), plus VectorLogSinks every controller
+period and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
+(lwr7/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
+(lwr7/task.py).
 
 The log (log.npz), one row k a controller period, t_k = k delta: the station's ``t``, ``q``
 (T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
@@ -16,9 +17,9 @@ controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, 
 ``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
 ``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``)
 as latched at t_k (the planar log's rule, mpfc_drake.simulate.collect_log); a script's
-feedthrough controller's ``u`` at t_k. No sensor model: the controller reads the true state
-and contact force, so the planar log's ``v_est`` and ``f_measured`` would repeat v and
-f_contact and are left out.
+feedthrough controller's ``u`` at t_k; the sensors' ``v_est`` (T, 7) and ``f_measured``
+(T, 3) as latched at t_k (the scenario's force_sensor and velocity_estimator sections; with
+their defaults they repeat v and f_contact).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Syst
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log
+from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
@@ -80,12 +81,13 @@ def make_lwr7_controller(scenario: Lwr7Scenario, task: Lwr7Task) -> System:
 def _connect_controller(builder: DiagramBuilder, station: Lwr7Station, controller: System
                         ) -> None:
     wired = False
+    # the controller's input <- the station's output (the planar diagram's wiring)
     for port in ("state", "estimated_state"):
         if controller.HasInputPort(port):
-            builder.Connect(station.GetOutputPort("state"), controller.GetInputPort(port))
+            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
             wired = True
     if controller.HasInputPort("measured_force"):
-        builder.Connect(station.GetOutputPort("contact_force"),
+        builder.Connect(station.GetOutputPort("measured_force"),
                         controller.GetInputPort("measured_force"))
     if not wired or not controller.HasOutputPort("u"):
         raise ValueError("lwr7 controller: needs an input port state (or estimated_state) "
@@ -102,7 +104,9 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", Lwr7Station(
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
-        plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat))
+        plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
+        period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
+        velocity_estimator=scenario.velocity_estimator))
     if controller is None:
         controller = make_lwr7_controller(scenario, task)
     controller.set_name("controller")
@@ -134,7 +138,7 @@ def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
     records = {k: lg.FindLog(context).data().T for k, lg in parts.controller_loggers.items()}
     # the run ends one period past the last row (simulate_lwr7): rows 0..K-1
     K = max(0, min([len(log["t"]) - 1] + [len(r) - 1 for r in records.values()]))
-    log = {k: v[:K].copy() for k, v in log.items()}
+    log = {k: (v[1:K + 1] if k in SAMPLED_FIELDS else v[:K]).copy() for k, v in log.items()}
     rows = slice(1, K + 1) if sampled else slice(0, K)
     if "u" in records:
         log["u"] = records["u"][rows].copy()

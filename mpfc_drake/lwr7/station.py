@@ -1,8 +1,10 @@
-"""The seven-joint station: plant, FRI gravity compensation and the compliant surface.
+"""The seven-joint station: plant, FRI gravity compensation, the compliant surface, the
+force sensor and the velocity estimator (the planar station's, mpfc_drake/station.py).
 
-    u --> fri --tau--> plant --state--> environment --contact_force, tool_position
-                         ^                  |
-                         +-- J^T f ---------+   (applied generalized force)
+    u --> fri --tau--> plant --state--> environment --contact_force--> force_sensor
+                         ^        |         |                              |
+                         +-- J^T f ---------+  (applied generalized force) v
+                                  +--> velocity_estimator --> estimated_state, measured_force
 
 A Diagram with exported ports (the Drake way of mpfc_drake/station.py, after manipulation's
 MakeHardwareStation), to be added to the user's own builder and wired to a controller. Its
@@ -16,16 +18,22 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
+from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
+from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.fri import FriGravityCompensationDiagram
+from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 
 #: The station's exported output ports: name -> (inner block, its port).
 LWR7_OUTPUTS = {
     "state": ("plant", "state"),
     "tool_position": ("environment", "tool_position"),
     "contact_force": ("environment", "contact_force"),
+    "estimated_state": ("velocity_estimator", "estimated_state"),
+    "measured_force": ("force_sensor", "measured_force"),
 }
 
 
@@ -41,22 +49,33 @@ class Lwr7Station(Diagram):
         - state
         - tool_position
         - contact_force
+        - estimated_state
+        - measured_force
 
     u: the commanded joint torque [N m] (7,) before the FRI adds g(q) (5.1). state: the
     plant's (q, q') [rad, rad/s] (14,). tool_position: y = h(q) [m] (3,), base frame.
     contact_force: the environment's force on the tool [N] (3,), base frame.
+    estimated_state: (q_k, v_est_k) [rad, rad/s] (14,) sampled every ``period_s``
+    (Sec. 5.2.1; the true v_k with the estimator disabled). measured_force: the sensor's
+    sample-and-hold of contact_force [N] (3,), delayed and noisy (Remark 5.1).
 
     ``q0`` [rad]: the start at rest (default: lwr7.robot.POSTURE_RAD), inside the joint
     limits. ``plant_time_step`` [s]: 0 for a continuous plant. ``meshcat``: a Meshcat
     instance to draw the arm in (Drake's MeshcatVisualizer; the task's own scene is
-    lwr7/meshcat_scene.py), or None. Attributes: ``robot``, ``plant``, ``scene_graph``,
-    ``environment``, ``fri``, ``q0``, ``meshcat_visualizer``.
+    lwr7/meshcat_scene.py), or None. ``period_s`` [s]: the sensors' sampling period, the
+    controller's. ``force_sensor``, ``velocity_estimator``: the scenario's sections
+    (default: delay 0, no noise, estimator disabled). Attributes: ``robot``, ``plant``,
+    ``scene_graph``, ``environment``, ``fri``, ``force_sensor``, ``velocity_estimator``,
+    ``q0``, ``meshcat_visualizer``.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
                  environment: EnvironmentConfig | None = None,
                  q0: np.ndarray | None = None, tool_length: float = 0.0,
-                 plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station"):
+                 plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station",
+                 period_s: float = Lwr7ControllerConfig.period,
+                 force_sensor: ForceSensorConfig | None = None,
+                 velocity_estimator: VelocityEstimatorConfig | None = None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -75,14 +94,23 @@ class Lwr7Station(Diagram):
 
         fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
+        fs = force_sensor if force_sensor is not None else ForceSensorConfig()
+        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
+            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=3))
+        ve = velocity_estimator if velocity_estimator is not None else VelocityEstimatorConfig()
+        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
+            period_s, ve.cutoff_frequency, ve.enabled, n_joints=robot.nq))
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
         builder.Connect(state, env.GetInputPort("state"))
         builder.Connect(env.GetOutputPort("generalized_force"),
                         plant.get_applied_generalized_force_input_port())
+        builder.Connect(env.GetOutputPort("contact_force"), sensor.GetInputPort("force"))
+        builder.Connect(state, estimator.GetInputPort("state"))
         builder.ExportInput(fri.GetInputPort("u"), "u")
-        blocks = {"plant": plant, "environment": env}
+        blocks = {"plant": plant, "environment": env, "force_sensor": sensor,
+                  "velocity_estimator": estimator}
         for exported, (block, port) in LWR7_OUTPUTS.items():
             builder.ExportOutput(blocks[block].GetOutputPort(port), exported)
         self.meshcat_visualizer = None
@@ -95,3 +123,4 @@ class Lwr7Station(Diagram):
         self.set_name(name)
         self.robot, self.plant, self.scene_graph = robot, plant, scene_graph
         self.environment, self.fri = env, fri
+        self.force_sensor, self.velocity_estimator = sensor, estimator

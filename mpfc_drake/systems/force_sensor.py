@@ -23,11 +23,12 @@ class ForceSensor(LeafSystem):
     buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated
     (a sensor that has just started).
     Faults: in ``dropout_windows`` [(start, end), ...] [s] no sample arrives (the buffer
-    holds); in ``spike_windows`` [(start, end, [f1, f2]), ...] the force [N] is added.
+    holds); in ``spike_windows`` [(start, end, [f1, ..., fm]), ...] the force [N] is added.
+    ``size`` m: the force's components (2: the planar arm, 3: the seven-joint arm).
     """
 
     def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0, size: int = 2):
         super().__init__()
         if delay_steps < 0 or int(delay_steps) != delay_steps:
             raise ValueError(f"force_sensor.delay_steps: must be a whole number >= 0, "
@@ -35,13 +36,14 @@ class ForceSensor(LeafSystem):
         self._d = int(delay_steps)
         self._noise = float(noise_std_N)
         self._seed = int(seed)
-        self._force_port = self.DeclareVectorInputPort("force", 2)
+        self._m = m = int(size)
+        self._force_port = self.DeclareVectorInputPort("force", m)
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
-        self._buffer = self.DeclareDiscreteState(2 * (self._d + 1) + 1)
+        self._buffer = self.DeclareDiscreteState(m * (self._d + 1) + 1)
         self.dropout_windows: list[tuple[float, float]] = []
         self.spike_windows: list[tuple[float, float, list[float]]] = []
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
-        self.DeclareVectorOutputPort("measured_force", 2, self._calc_output,
+        self.DeclareVectorOutputPort("measured_force", m, self._calc_output,
                                      prerequisites_of_calc={self.xd_ticket()})
 
     def _sample(self, context: Context, state: State) -> None:
@@ -58,13 +60,16 @@ class ForceSensor(LeafSystem):
         if self._noise > 0.0:
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.
-            f = f + np.random.default_rng([self._seed, int(count)]).normal(0.0, self._noise, 2)
+            rng = np.random.default_rng([self._seed, int(count)])
+            f = f + rng.normal(0.0, self._noise, self._m)
         if count == 0:
             new = np.append(np.tile(f, self._d + 1), 1.0)  # the delay line: the first sample
         else:
-            new = np.concatenate((f, x[:-3], (count + 1,)))  # the newest first, the oldest out
+            # the newest first, the oldest out
+            new = np.concatenate((f, x[:-1 - self._m], (count + 1,)))
         state.get_mutable_discrete_state(self._buffer).set_value(new)
 
     def _calc_output(self, context: Context, output: BasicVector) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
-        output.SetFromVector(x[2 * self._d: 2 * self._d + 2])
+        m = self._m
+        output.SetFromVector(x[m * self._d: m * self._d + m])
