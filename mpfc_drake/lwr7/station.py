@@ -1,10 +1,10 @@
 """The seven-joint station: plant, FRI gravity compensation, the compliant surface, the
 force sensor and the velocity estimator (the planar station's, mpfc_drake/station.py).
 
-    u --> fri --tau--> plant --state--> environment --contact_force--> force_sensor
-                         ^        |         |                              |
-                         +-- J^T f ---------+  (applied generalized force) v
-                                  +--> velocity_estimator --> estimated_state, measured_force
+    u --> fri --tau--> plant --state--+--> environment --contact_force--> force_sensor
+                         ^            |         |                              |
+                         +-- J^T f ---|---------+                       measured_force
+                                      +--> velocity_estimator --> estimated_state
 
 A Diagram with exported ports (the Drake way of mpfc_drake/station.py, after manipulation's
 MakeHardwareStation), to be added to the user's own builder and wired to a controller. Its
