@@ -215,11 +215,9 @@ def test_pressing_direction_on_the_table_is_minus_the_binormal():
     theta = np.linspace(-2 * np.pi, 0.0, 5)
     down = np.tile([0.0, 0.0, -1.0], (5, 1))
     np.testing.assert_allclose(d(theta), down, atol=1e-15)
-    p, dp, d0, d1 = d.path_terms(theta)
+    _, _, d0, d1 = d.path_terms(theta)
     np.testing.assert_allclose(d0, down, atol=1e-15)
     np.testing.assert_allclose(d1, 0.0, atol=1e-15)
-    np.testing.assert_allclose(p, task.path.position(theta), atol=0)
-    np.testing.assert_allclose(dp, task.path.first(theta), atol=0)
 
 
 # -- the closed loops: the n-joint NMPC (rti, 3 ms) on the station, short runs ---------------

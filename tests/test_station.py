@@ -141,8 +141,8 @@ def test_closed_form_circle_contact_is_the_generic_nearest_point(overrides):
                                                      "environment.damping=20.0", *overrides]))
     fast = station.environment
     generic = Station(station.scenario).environment
-    assert fast._lap_circle
-    generic._lap_circle = False
+    assert fast._circle is not None
+    generic._circle = None  # the generic route: Path.nearest and the numpy frame
     rng = np.random.default_rng(4)
     depths = []
     for _ in range(200):

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.lwr7.controller import make_lwr7_nmpc
+from mpfc_drake.lwr7.controller import make_lwr7_ocp
 from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.nlp import reference_solver
 from mpfc_drake.ocp.rti import RtiSolver
@@ -38,7 +38,7 @@ def compare_at(scenario: Lwr7Scenario, log: dict, rows, start: str = "warm") -> 
     """One dict a row: the row, t [s], max |u_0| differences [N m] (rti - snopt,
     closed loop - snopt), the costs of rti and snopt and their relative difference, each
     solver's status; SNOPT started ``warm`` or ``cold`` (module docstring)."""
-    ocp = make_lwr7_nmpc(scenario, make_task(scenario)).ocp
+    ocp = make_lwr7_ocp(scenario, make_task(scenario))
     u = ocp.layout.u
     rti, snopt = RtiSolver(ocp), reference_solver(ocp)
     out = []

@@ -28,17 +28,6 @@ FORCE_WINDOW_S = 1.0
 #: |f| below this counts as no contact for the angle [N].
 CONTACT_THRESHOLD_N = 0.1
 
-#: summary.json's numeric keys (the issue's criteria first).
-LWR7_METRICS = (
-    "max_path_error_after_0.2s_m", "mean_path_error_after_0.2s_m",
-    "max_force_error_last_second_percent", "mean_force_error_last_second_percent",
-    "mean_normal_force_last_second_N", "max_force_angle_last_second_deg",
-    "max_force_angle_in_contact_deg", "solver_failures", "fallbacks",
-    "joint_position_ratio_max", "joint_velocity_ratio_max", "joint_torque_ratio_max",
-    "commanded_torque_ratio_max", "update_time_median_s", "update_time_p99_s",
-    "feedback_time_median_s", "feedback_time_p99_s", "path_progress", "theta_end",
-)
-
 
 def path_errors(log: dict, task: Lwr7Task, scenario: Lwr7Scenario) -> tuple[np.ndarray, str]:
     """(error [m] per row, what it is measured against)."""

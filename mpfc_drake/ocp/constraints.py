@@ -13,12 +13,11 @@ class OcpConstraints:
     a joint (tuples of length n); units of x: rad, rad/s, -, 1/s [, m, m/s], of w: N m,
     1/s^2."""
 
-    def __init__(self, settings, with_admittance: bool, n: int | None = None):
+    def __init__(self, settings, with_admittance: bool, n: int):
         s = settings
         inf = np.inf
         q_b, v_b, u_b = (np.asarray(b, dtype=float) for b in (s.q_bound, s.v_bound,
                                                                s.u_bound))
-        n = len(q_b) if n is None else n
         for key, b in (("q_bound", q_b), ("v_bound", v_b), ("u_bound", u_b)):
             if b.shape != (n,):
                 raise ValueError(f"{key}: needs {n} bounds (one a joint), got {b.tolist()}")

@@ -164,10 +164,9 @@ class HorizonKernel:
 
     def __init__(self, arm, horizon_steps: int, period_s: float, substeps: int = 1,
                  compile: bool = True, admittance_step: AdmittanceStep | None = None,
-                 n_param: int | None = None, layout: OcpLayout | None = None):
-        if layout is None:
-            layout = OcpLayout(arm.n, arm.m, admittance_step is not None,
-                               arm.n + 2 if n_param is None else n_param)
+                 layout: OcpLayout | None = None):
+        if layout is None:  # without the depth delta_0 of (3.31)
+            layout = OcpLayout.make(arm.n, arm.m, admittance_step is not None)
         self.layout = L = layout
         self.N = horizon_steps
         self.nx, self.nu, self.n_param = L.nx, L.nu, L.n_param

@@ -102,14 +102,15 @@ class PathSurfaceEnvironment(LeafSystem):
         self._kinematics = PlanarToolKinematics(robot)
         # A circle of whole laps whose offset o(theta) repeats every lap: closed-form (2.28).
         span = (path.theta_max - path.theta_min) / (2 * math.pi)
-        self._lap_circle = (isinstance(path, Circle) and path.radius > 0.0
-                            and span >= 1.0 - 1e-12 and abs(span - round(span)) < 1e-9
-                            and (config.radius_variation == 0.0
-                                 or float(config.radius_variation_lobes).is_integer()))
+        lap_circle = (isinstance(path, Circle) and path.radius > 0.0
+                      and span >= 1.0 - 1e-12 and abs(span - round(span)) < 1e-9
+                      and (config.radius_variation == 0.0
+                           or float(config.radius_variation_lobes).is_integer()))
         # The lap circle's (c1, c2, r, theta_min) [m, m, m, rad] as Python floats: numpy
-        # scalars would make each stage's arithmetic several times slower.
+        # scalars would make each stage's arithmetic several times slower. None: the
+        # generic nearest point (Path.nearest).
         self._circle = ((*map(float, path.center), path.radius, float(path.theta_min))
-                        if self._lap_circle else None)
+                        if lap_circle else None)
         self._side = float(config.side)
         self._state_port = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
