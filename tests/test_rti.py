@@ -197,23 +197,29 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
 def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name, monkeypatch):
     """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's
-    update and solve, the new plan in one C call) gives the closed loop of the same steps
-    called one by one from Python, and of daqp's Python wrapper (what runs for another daqp
-    release, ocp/daqp_c.py), to the last bit."""
+    update and solve, the new plan in one C call) and the preparation in two C calls
+    (ocp/preparation.py: the shift, linearization, residuals, condensing and DAQP's
+    factorization) give the closed loop of the same steps called one by one from Python,
+    and of daqp's Python wrapper (what runs for another daqp release, ocp/daqp_c.py), to the
+    last bit."""
     from mpfc_drake.ocp import daqp_c
 
     runs = []
-    for variant in ("fused", "step by step", "wrapper"):
+    for variant in ("fused", "prepared step by step", "step by step", "wrapper"):
         if variant == "wrapper":
             monkeypatch.setattr(daqp_c, "_LIB", None)  # as if daqp were another release
         parts, _ = _ocp(name)
         rti = parts.controller.solver
         if variant == "fused" and not rti.fused:
             pytest.skip("no C compiler or no daqp C API here: nothing is fused")
-        if variant != "fused":
+        if variant == "prepared step by step":
+            rti._fast = False  # the fused feedback, the preparation's steps from Python
+        elif variant != "fused":
             rti.fused = False
         assert (rti.qp.c_workspace is None) == (variant == "wrapper")
         runs.append(simulate(parts.scenario, duration=0.3, parts=parts))
+        if variant == "fused":
+            assert rti._fast, "the preparation was not fused"
     for run in runs[1:]:
         for key in ("q", "u", "theta"):
             np.testing.assert_array_equal(run.log[key], runs[0].log[key])

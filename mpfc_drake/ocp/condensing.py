@@ -25,7 +25,8 @@ from mpfc_drake.ocp.codegen import load_c_library
 #: Bounds beyond this magnitude are infinite for the QP solver (DAQP's DAQP_INF).
 QP_INF = 1e30
 
-_SOURCE = r"""
+#: The C source of the three steps (and of the fused feedback), compiled once.
+CONDENSING_C = r"""
 #include <string.h>
 #include <time.h>
 
@@ -294,7 +295,7 @@ class Condenser(NumpyCondenser):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         N, nx, nu, n, ncol = self.N, self.nx, self.nu, self.n, self.ncol
-        lib = load_c_library("mpfc_condense", _SOURCE)
+        lib = load_c_library("mpfc_condense", CONDENSING_C)
         self.compiled = lib is not None
         if not self.compiled:
             return
@@ -307,12 +308,14 @@ class Condenser(NumpyCondenser):
         for name, shape in (("A", (N, nx, nx)), ("B", (N, nx, nu + self.np)), ("c", (N, nx)),
                             ("Jr", (N, self.nr, nx)), ("r", (N, self.nr)), ("dW_ref", n),
                             ("dx0", nx), ("dp", self.np), ("p", self.np), ("x0", nx),
-                            ("Xs", N * nx), ("Wf", n), ("dw", n), ("Jp", (self.nr, self.np)),
+                            ("Wf", n), ("dw", n), ("Jp", (self.nr, self.np)),
                             ("R", n), ("Wref_p", (n, self.np)), ("x_lo", N * nx),
-                            ("x_hi", N * nx), ("w_lo", n), ("w_hi", n), ("X0", nx),
-                            ("p_prep", self.np), ("cost", 2)):
+                            ("x_hi", N * nx), ("w_lo", n), ("w_hi", n),
+                            ("p_prep", self.np), ("cost", 2), ("Xplan", (N + 1, nx))):
             self._buf[name] = np.zeros(shape)
         b = self._buf
+        # The prepared plan's X in one buffer: X0 its node 0, Xs its nodes 1..N (views).
+        b["X0"], b["Xs"] = b["Xplan"][0], b["Xplan"][1:].reshape(-1)
         b["Jp"][...], b["R"][...], b["Wref_p"][...] = self.Jp, self.R, self.Wref_p
         ptr = {key: ctypes.c_void_p(a.ctypes.data) for key, a in b.items()}
         dims = [ctypes.c_int(v) for v in (N, nx, nu, self.np, self.nr)]

@@ -24,7 +24,7 @@ from mpfc_drake.ocp.model import OcpModel
 # at K nodes from the path terms T = (p, dp/dtheta, d, dd/dtheta) (4, K, m): the numpy
 # formulas of node_residuals, the same operations in the same order (row-major arrays; Jr's
 # other rows are zeroed). n joints, theta at x[ith], gamma at x[ig].
-_SOURCE = r"""
+NODE_RESIDUALS_C = r"""
 #include <string.h>
 void mpfc_node_residuals(int K, int nx, int nres, int adm, int n, int m, int ith, int ig,
                          int off_v, int nv, int off_p, int npos,
@@ -74,7 +74,7 @@ class _CompiledNodeResiduals:
 
     def __init__(self, K: int, layout: OcpLayout, nres: int, sqrt_w: np.ndarray,
                  theta_final: float, redundancy: _Redundancy):
-        lib = load_c_library("mpfc_node_residuals", _SOURCE)
+        lib = load_c_library("mpfc_node_residuals", NODE_RESIDUALS_C)
         self.ok = lib is not None
         if not self.ok:
             return

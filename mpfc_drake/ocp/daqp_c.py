@@ -175,6 +175,22 @@ class CWorkspace:
         self._solved = True
         return self.result.exitflag, self.result.iter
 
+    @property
+    def ready(self) -> bool:
+        """Set up and solved once: set_matrices updates from DAQP's own working set."""
+        return self._set and self._solved
+
+    @property
+    def work_sense(self) -> int:
+        """The address of DAQP's own working set (allocated by the setup)."""
+        return self._work_sense
+
+    @property
+    def sense_offset(self) -> int:
+        """The offset of the problem's sense pointer in its struct (for C code that swaps
+        it as set_matrices does)."""
+        return Problem.sense.offset
+
     def c_handles(self) -> tuple[ctypes.c_void_p, ...]:
         """(daqp_update_ldp, daqp_solve, workspace, problem, result) as C pointers, for C
         code that runs the update and the solve itself (ocp/condensing.py)."""

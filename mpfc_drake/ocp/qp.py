@@ -33,13 +33,14 @@ class DaqpQp:
                    else None)
         self._model = None if self._c is not None else daqp.Model()
         self._ready = False
-        self.lam = np.zeros(self.m)
+        self.lam = np.zeros(self.m)  # one buffer (ocp/preparation.py's C code reads it)
         self.sense = np.zeros(self.m, dtype=np.int32)
         self.iterations = 0
         # Row k of the shifted active set is row _shift[k] of the last one.
         w = np.arange(n).reshape(-1, nu)
         x = np.arange(n, self.m).reshape(-1, nx)
         self._shift = np.concatenate([w[1:].ravel(), w[-1], x[1:].ravel(), x[-1]])
+        self.shift_rows = self._shift.astype(np.intc)  # for C code
         self._keep = np.ones(self.m, dtype=np.int32)
 
     def set_matrices(self, H: np.ndarray, G: np.ndarray) -> None:
@@ -68,14 +69,14 @@ class DaqpQp:
             flag, self.iterations = self._c.solve(b, lo, hi, sense)
             if flag != 1:
                 return None, flag
-            self.lam = self._c.lam.copy()
+            self.lam[...] = self._c.lam
             return self._c.x.copy(), flag
         self._model.update(f=b, bupper=hi, blower=lo, sense=sense)
         x, _, flag, info = self._model.solve()
         self.iterations = int(info["iterations"])
         if flag != 1:
             return None, flag
-        self.lam = np.asarray(info["lam"], dtype=float)
+        self.lam[...] = info["lam"]
         return np.asarray(x, dtype=float), flag
 
     @property
@@ -92,10 +93,10 @@ class DaqpQp:
         records them."""
         flag, self.iterations = self._c.solved_by_c()
         if flag == 1:
-            self.lam = self._c.lam.copy()
+            self.lam[...] = self._c.lam
         return flag
 
     def forget(self) -> None:
         """No warm start for the next solve (after a failure or a cold start)."""
-        self.lam = np.zeros(self.m)
+        self.lam[...] = 0.0
 

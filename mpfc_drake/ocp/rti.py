@@ -29,6 +29,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, Sol
 from scipy.linalg import qr
 
 from mpfc_drake.ocp.condensing import QP_INF, Condenser, NumpyCondenser
+from mpfc_drake.ocp.preparation import RtiPreparation
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.qp import DaqpQp
 from mpfc_drake.ocp.riccati import RiccatiQp, riccati_available
@@ -38,6 +39,11 @@ from mpfc_drake.ocp.solution import QP_PATHS, OcpSolution, Solver
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
+
+
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """np.array_equal for two float arrays, with fewer Python calls."""
+    return a.shape == b.shape and bool((a == b).all())
 
 
 class LibraryQp:
@@ -121,6 +127,11 @@ class RtiSolver(Solver):
                                      self._w_hi)
         self.stats = dict.fromkeys(QP_PATHS, 0)
         self.last_qp_path = -1
+        # The shift and preparation in two C calls (ocp/preparation.py), built once DAQP has
+        # been set up and has solved (None: not yet; False: not available).
+        self._fast: RtiPreparation | None | bool = None if self.fused else False
+        self._fast_prep: dict | None = None
+        self._plan: tuple = (None, None)  # the last fused feedback's plan (X, W)
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
 
     # -- preparation ----------------------------------------------------------------------
@@ -277,7 +288,7 @@ class RtiSolver(Solver):
             diag = np.abs(np.diag(R))
             rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size and diag[0] > 0 else 0
             keep[rows[piv[:rank]]] = True
-        self.qp.lam = np.where(at_hi & keep, 1.0, np.where(at_lo & keep, -1.0, 0.0))
+        self.qp.lam[...] = np.where(at_hi & keep, 1.0, np.where(at_lo & keep, -1.0, 0.0))
 
     # -- feedback -------------------------------------------------------------------------
     def feedback(self, x0: np.ndarray, p: np.ndarray):
@@ -307,21 +318,46 @@ class RtiSolver(Solver):
         if self.qp.record_c_solve() == 1:
             self._count("warm_active_set" if self.qp.lam.any() else "unconstrained")
             X_new, W_new, cost = cond.plan()
+            self._plan = (X_new, W_new)  # copies of the buffers the compiled shift reads
             return X_new, W_new, True, cost
         b, affine, lo, hi, dx0, dp = cond.last_feedback()
         dw = self._solve_qp(prep, b, lo, hi, warm=False)
         if dw is None:
-            return prep["X"], prep["W"], False, np.nan
+            return prep["X"].copy(), prep["W"].copy(), False, np.nan
         X_new, W_new, cost = cond.finish(prep, dw, dx0, dp, p, affine, x0, prep["Xs"],
                                          prep["Wf"])
         return X_new, W_new, True, cost
+
+    # -- the preparation in two C calls ----------------------------------------------------
+    def _fast_preparation(self) -> RtiPreparation | bool:
+        """The compiled shift-and-prepare (ocp/preparation.py) once DAQP's workspace is set
+        up and has solved (its update starts from DAQP's own working set); else False."""
+        if self._fast is None and self.qp.c_workspace.ready:
+            fast = RtiPreparation(self)
+            self._fast = fast if fast.available else False
+        return self._fast or False
+
+    def _prepared_buffers(self) -> dict:
+        """The preparation's dict (as prepare() builds it) on the condenser's buffers, which
+        the compiled preparation has just filled (one dict, its views made once)."""
+        prep = self._fast_prep
+        if prep is None:
+            b, N, nu = self.condenser._buf, self.ocp.N, self.ocp.nu
+            prep = dict(self.condenser._prep)  # M, JM, H, b0, bE, bP, r0
+            prep["G"] = prep["M"][:, :self.n]
+            prep["X"], prep["W"], prep["p"] = b["Xplan"], b["Wf"].reshape(N, nu), b["p_prep"]
+            prep["Xs"], prep["Wf"] = b["Xs"], b["Wf"]
+            prep["sense"] = self.qp.c_workspace.sense  # staged by the C code
+            self._fast_prep = prep
+        prep["coupled"] = self.condenser._buf["coupled"] != 0.0
+        return prep
 
     # -- the solver interface of the NMPC block ---------------------------------------------
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
         """ocp.shift; for the plan of the last solve (and its p) the one already computed."""
         cached = self._shifted
         if (cached is not None and cached[0] is X and cached[1] is W
-                and np.array_equal(cached[2], p)):
+                and _equal(cached[2], p)):
             return cached[3], cached[4]
         return self.ocp.shift(X, W, p)
 
@@ -330,8 +366,8 @@ class RtiSolver(Solver):
         """One real-time iteration from the measured x0 with parameters p (cold: Gauss-Newton
         iterated to convergence), then the preparation of the next sample."""
         prep = self._prep
-        prepared = (prep is not None and not cold and np.array_equal(prep["X"], X_guess)
-                    and np.array_equal(prep["W"], W_guess))
+        prepared = (prep is not None and not cold and _equal(prep["X"], X_guess)
+                    and _equal(prep["W"], W_guess))
         if not prepared:
             self.prepare(X_guess, W_guess, p)
         start = time.perf_counter()
@@ -353,8 +389,16 @@ class RtiSolver(Solver):
         # Preparation for the next sample, at the plan the NMPC block will pass back.
         self._shifted = None
         if ok:
-            Xs, Ws = self.ocp.shift(X, W, p)
+            fast = self._fast_preparation()
+            if fast:
+                start = time.perf_counter()
+                in_buffers = self._plan[0] is X and self._plan[1] is W
+                Xs, Ws = fast.shift_and_prepare(X, W, p, in_buffers)
+                self._prep = self._prepared_buffers()
+                self.last_preparation_s = time.perf_counter() - start
+            else:
+                Xs, Ws = self.ocp.shift(X, W, p)
+                self.prepare(Xs, Ws, p)
             self._shifted = (X, W, np.array(p, dtype=float), Xs, Ws)
-            self.prepare(Xs, Ws, p)
         return OcpSolution(X, W, ok, cost if ok else np.nan, iterations,
                            "solved" if ok else "qp_failed")
