@@ -204,6 +204,14 @@ class CompiledFunction:
             self.compiled = True
             self.flags = tuple(flags)
 
+    def c_entry(self) -> tuple[int, int, int, int, int]:
+        """For C code that calls the compiled function itself (ocp/preparation.py): (the
+        address of its entry, the lengths of its arg and res pointer arrays, the addresses
+        of its integer and real work arrays). Only when ``compiled``."""
+        entry = ctypes.cast(self._f, ctypes.c_void_p).value
+        return (entry, len(self._arg), len(self._res), ctypes.addressof(self._iw),
+                ctypes.addressof(self._w))
+
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if not self.compiled:
             result = self.function(*inputs)

@@ -339,6 +339,11 @@ class Condenser(NumpyCondenser):
         self._plan = (None, None)  # the Xs, Wf arrays in the buffers
         self._lib, self._ptr, self._args, self._solve = lib, ptr, args, None
 
+    @property
+    def buffers(self) -> dict[str, np.ndarray]:
+        """The C code's arrays by name (inputs, the condensed QP, the plan; compiled only)."""
+        return self._buf
+
     def qp_buffers(self) -> dict[str, np.ndarray] | None:
         """The buffers of b, lo, hi and dW (names of the QP: f, blower, bupper, x), for a DAQP
         workspace bound to them (None: not compiled)."""

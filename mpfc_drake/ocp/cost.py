@@ -100,6 +100,11 @@ class _CompiledNodeResiduals:
                       (*(ctypes.c_int(i) for i in ints), *ptr, ctypes.c_double(theta_final),
                        *out))
 
+    def c_buffers(self) -> dict[str, np.ndarray]:
+        """The fixed arrays mpfc_node_residuals reads besides the nodes and outputs: the
+        path terms T (4, K, m) and the weights (sqrt w, sqrt w_v, sqrt w_p, q_posture)."""
+        return {"T": self.T, "sw": self._sw, "sv": self._sv, "sp": self._sp, "qp": self._qp}
+
     def __call__(self, Xk, y, Jy, terms):
         """r, Jr (new arrays) from the nodes, h(q), dh/dq and the path terms."""
         self.X[...], self.y[...], self.Jy[...] = Xk, y, Jy
@@ -190,6 +195,11 @@ class OcpCost:
                                           self._sqrt_w, settings.theta_final,
                                           self.redundancy)
         self._compiled = compiled if compiled.ok else None
+
+    @property
+    def compiled_residuals(self) -> _CompiledNodeResiduals | None:
+        """The horizon's node residuals in C (None without a C compiler)."""
+        return self._compiled
 
     def _redundancy_rows(self, s, L) -> _Redundancy:
         """The redundancy rows' weights (class docstring), checked against n."""

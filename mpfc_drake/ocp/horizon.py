@@ -194,6 +194,13 @@ class HorizonKernel:
         self.compiled = all(f.compiled for f in (self._lin, self._step, self._interval,
                                                   self._output, self._step_model))
 
+    @property
+    def compiled_functions(self) -> tuple[CompiledFunction, CompiledFunction]:
+        """(step_model, linearize) as compiled functions, for C code that calls them itself
+        (ocp/preparation.py; CompiledFunction.c_entry). linearize's inputs: X (N, nx),
+        W (N, nu), p, Qn (N, n), row-major; its outputs: those of ``linearize``."""
+        return self._step_model, self._lin
+
     def linearize(self, X: np.ndarray, W: np.ndarray, p: np.ndarray, Qn: np.ndarray):
         """X (N, nx) at nodes 0..N-1, W (N, nu), p (n_param,), Qn (N, n) at nodes 1..N ->
         x_{k+1} (N, nx), A (N, nx, nx), B (N, nx, nu + n_param) (columns w, p), y (N, m),

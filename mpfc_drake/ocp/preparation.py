@@ -121,7 +121,7 @@ class RtiPreparation:
         ocp, cond, qp = solver.ocp, solver.condenser, solver.qp
         kernel, cost = ocp.model.kernel, ocp.cost
         self.available = bool(
-            solver.fused and kernel.compiled and cost._compiled is not None
+            solver.fused and kernel.compiled and cost.compiled_residuals is not None
             and not cost.force_residual and ocp.layout.q.start == 0)
         if not self.available:
             return
@@ -134,16 +134,16 @@ class RtiPreparation:
         L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
         self.ocp, self.solver = ocp, solver
         self._direction, self._path, self._adm = ocp.direction, ocp.path, L.admittance
-        b = cond._buf
+        b = cond.buffers
         self.X, self.W, self.p = np.zeros((N + 1, nx)), np.zeros((N, nu)), np.zeros(ocp.n_param)
         self.theta = np.zeros(N)
         self._Xn, self._Qn = np.zeros((N, nx)), np.zeros((N, L.n))
         self._y, self._Jy = np.zeros((N, L.m)), np.zeros((N, L.m, L.n))  # h(q), dh/dq
-        res = cost._compiled
-        self._T = res.T
+        res = cost.compiled_residuals.c_buffers()
+        self._T = res["T"]
         work = qp.c_workspace
         self._work = work
-        step, lin = kernel._step_model, kernel._lin
+        step, lin = kernel.compiled_functions
         keep = []  # every buffer the C code sees stays referenced here
 
         def ptr(x):
@@ -154,31 +154,33 @@ class RtiPreparation:
                 return x.value
             return x
 
-        def work_arrays(f):
-            n_arg, n_res = len(f._arg), len(f._res)
+        def entry(f):
+            """(entry, own arg and res pointer arrays, the function's iw and w)."""
+            address, n_arg, n_res, iw, w = f.c_entry()
             arrs = ((ctypes.c_void_p * n_arg)(), (ctypes.c_void_p * n_res)())
             keep.extend(arrs)
-            return (ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]),
-                    ctypes.addressof(f._iw), ctypes.addressof(f._w))
+            return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
 
-        def fn(f):
-            return ctypes.cast(getattr(f._lib, f.function.name()), ctypes.c_void_p).value
-
-        s_arg, s_res, s_iw, s_w = work_arrays(step)
+        s_fn, s_arg, s_res, s_iw, s_w = entry(step)
         shift_ptrs = [ptr(self.X), ptr(self.W), ptr(self.p), ptr(b["Xplan"]), ptr(b["Wf"]),
-                      ptr(self.theta), fn(step), s_arg, s_res, s_iw, s_w]
-        l_arg, l_res, l_iw, l_w = work_arrays(lin)
+                      ptr(self.theta), s_fn, s_arg, s_res, s_iw, s_w]
+        l_fn, l_arg, l_res, l_iw, l_w = entry(lin)
         upd, _, wk, prob, _ = (h.value for h in work.c_handles())
         red = cost.redundancy
-        prep_ptrs = [ptr(b["Xplan"]), ptr(b["Wf"]), ptr(self.p), fn(lin), l_arg, l_res, l_iw,
-                     l_w, ptr(self._Qn), ptr(self._Xn), ptr(b["A"]), ptr(b["B"]),
-                     ptr(self._y), ptr(self._Jy), ptr(b["c"]), ptr(b["dW_ref"]),
-                     ptr(b["Wref_p"]), ptr(res.T), ptr(res._sw), ptr(res._sv), ptr(res._sp),
-                     ptr(res._qp), ptr(b["r"]), ptr(b["Jr"]), ptr(b["Jp"]), ptr(b["R"]),
-                     ptr(b["M"]), ptr(b["JM"]), ptr(b["H"]), ptr(b["b0"]), ptr(b["bE"]),
-                     ptr(b["bP"]), ptr(b["r0"]), ptr(b["coupled"]), ptr(work.H),
-                     ptr(work.A), ptr(qp.lam), ptr(qp.shift_rows), ptr(work.sense), upd, wk,
-                     prob, work.work_sense, ptr(b["p_prep"])]
+        prep_ptrs = [  # a[0..43] of mpfc_rti_prepare
+            ptr(b["Xplan"]), ptr(b["Wf"]), ptr(self.p),                       # 0-2 plan, p
+            l_fn, l_arg, l_res, l_iw, l_w,                                    # 3-7 kernel
+            ptr(self._Qn), ptr(self._Xn), ptr(b["A"]), ptr(b["B"]),           # 8-11
+            ptr(self._y), ptr(self._Jy), ptr(b["c"]), ptr(b["dW_ref"]),       # 12-15
+            ptr(b["Wref_p"]),                                                 # 16
+            ptr(res["T"]), ptr(res["sw"]), ptr(res["sv"]), ptr(res["sp"]),    # 17-20 cost
+            ptr(res["qp"]), ptr(b["r"]), ptr(b["Jr"]),                        # 21-23
+            ptr(b["Jp"]), ptr(b["R"]), ptr(b["M"]), ptr(b["JM"]), ptr(b["H"]),  # 24-28
+            ptr(b["b0"]), ptr(b["bE"]), ptr(b["bP"]), ptr(b["r0"]),           # 29-32
+            ptr(b["coupled"]),                                                # 33
+            ptr(work.H), ptr(work.A), ptr(qp.lam), ptr(qp.shift_rows),        # 34-37 DAQP
+            ptr(work.sense), upd, wk, prob, work.work_sense,                  # 38-42
+            ptr(b["p_prep"])]                                                 # 43
         dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
                 L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
                 red.n_velocity, red.posture_row, red.n_posture, work.sense_offset)

@@ -342,14 +342,14 @@ class RtiSolver(Solver):
         the compiled preparation has just filled (one dict, its views made once)."""
         prep = self._fast_prep
         if prep is None:
-            b, N, nu = self.condenser._buf, self.ocp.N, self.ocp.nu
+            b, N, nu = self.condenser.buffers, self.ocp.N, self.ocp.nu
             prep = dict(self.condenser._prep)  # M, JM, H, b0, bE, bP, r0
             prep["G"] = prep["M"][:, :self.n]
             prep["X"], prep["W"], prep["p"] = b["Xplan"], b["Wf"].reshape(N, nu), b["p_prep"]
             prep["Xs"], prep["Wf"] = b["Xs"], b["Wf"]
             prep["sense"] = self.qp.c_workspace.sense  # staged by the C code
             self._fast_prep = prep
-        prep["coupled"] = self.condenser._buf["coupled"] != 0.0
+        prep["coupled"] = self.condenser.buffers["coupled"] != 0.0
         return prep
 
     # -- the solver interface of the NMPC block ---------------------------------------------
