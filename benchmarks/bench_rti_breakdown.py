@@ -8,8 +8,9 @@ Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating 
 prints the medians of the runs' figures. Per scenario it prints medians over the closed
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
-preparation (linearization, condensing, the QP's factorization), the QP alone, the block's
-own work (update minus the solver's solve), the real-time factor (start-up excluded) and
+preparation (linearization, condensing, the QP's factorization; with the shift on the
+compiled route, ocp/preparation.py), the QP alone, the block's own work (update minus the
+solver's solve), the real-time factor (start-up excluded) and
 the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
 period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the process's
 own, which a shared machine's load inflates far less);
