@@ -8,8 +8,11 @@ from pydrake.systems.analysis import Simulator
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
+from mpfc_drake.force_loop import contact_torque_filter_gain
+from mpfc_drake.lwr7.controller import make_lwr7_nmpc
 from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 
@@ -97,6 +100,38 @@ def test_seven_joint_estimator_is_the_filtered_difference_quotient():
     np.testing.assert_array_equal(x[:, :7], [q0, q1])
     np.testing.assert_array_equal(x[0, 7:], np.zeros(7))  # the first sample: at rest
     np.testing.assert_allclose(x[1, 7:], (1 - a) * (q1 - q0) / period, rtol=1e-12)
+
+
+# -- the NMPC block's delay settings ----------------------------------------------------------
+def _discrete_state_size(system) -> int:
+    xd = system.CreateDefaultContext().get_discrete_state()
+    return sum(xd.get_vector(i).size() for i in range(xd.num_groups()))
+
+
+def test_nmpc_block_reads_the_force_delay():
+    """force_sensor.delay_steps reaches the seven-joint NMPC as it does the planar one: the
+    held contact torque's low-pass gain (5.2a) of controller.contact_torque_lowpass, the
+    contact record's depths over the delay (d + 1) and, with controller.delay_compensation,
+    the buffer of the last d tool positions (force_shift: m = 3 a sample)."""
+    def block(*overrides):
+        s = load_any_scenario("lwr7_table_binormal", list(overrides))
+        return s, make_lwr7_nmpc(s, make_task(s))
+
+    s0, plain = block()
+    s2, delayed = block("force_sensor.delay_steps=2")
+    _, compensated = block("force_sensor.delay_steps=2", "controller.delay_compensation=true")
+    _, unfiltered = block("force_sensor.delay_steps=2", "controller.contact_torque_lowpass=0")
+    assert plain._tau_gain == unfiltered._tau_gain == 1.0
+    c = s2.controller
+    gain = contact_torque_filter_gain(2, c.period, c.contact_torque_lowpass)
+    assert 0.0 < gain < 1.0 and delayed._tau_gain == gain
+    assert _discrete_state_size(delayed) == _discrete_state_size(plain) + 2
+    assert _discrete_state_size(compensated) == _discrete_state_size(delayed) + 2 * 3
+
+
+def test_bad_delay_compensation_method_names_the_key():
+    with pytest.raises(ConfigError, match="controller.delay_compensation_method"):
+        load_any_scenario("lwr7_table_binormal", ["controller.delay_compensation_method=x"])
 
 
 # -- a short closed loop through the sensors -------------------------------------------------

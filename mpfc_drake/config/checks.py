@@ -202,16 +202,21 @@ def check_velocity_estimator(estimator: VelocityEstimatorConfig) -> None:
     _positive("velocity_estimator.cutoff_frequency", estimator.cutoff_frequency)
 
 
+def check_delay_settings(c) -> None:
+    """The force-delay keys of a controller section (the planar and the seven-joint one)."""
+    _choice("controller.delay_compensation_method", c.delay_compensation_method,
+            ("force_shift", "forward_simulation"))
+    _in_range("controller.contact_torque_lowpass", c.contact_torque_lowpass, 0.0, 100.0,
+              " force delays")
+
+
 def check_controller(c: ControllerConfig) -> None:
     _choice("controller.kind", c.kind, CONTROLLER_KINDS)
     _choice("controller.solver", c.solver, ("snopt", "ipopt", "rti"))
     _choice("controller.qp_solver", c.qp_solver, ("clarabel", "osqp"))
-    _choice("controller.delay_compensation_method", c.delay_compensation_method,
-            ("force_shift", "forward_simulation"))
+    check_delay_settings(c)
     _choice("controller.input_cost_reference", c.input_cost_reference,
             ("held_force", "zero"))
-    _in_range("controller.contact_torque_lowpass", c.contact_torque_lowpass, 0.0, 100.0,
-              " force delays")
     _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
     require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
              f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)

@@ -22,6 +22,7 @@ from mpfc_drake.config.checks import (
     _positive,
     _vector,
     check_admittance_law,
+    check_delay_settings,
     check_environment,
     check_force_sensor,
     check_sensing,
@@ -39,6 +40,7 @@ from mpfc_drake.config.limits import (
 from mpfc_drake.config.schema import (
     TWO_PI,
     AdmittanceConfig,
+    ControllerConfig,
     EnvironmentConfig,
     ForceSensorConfig,
     SimulationConfig,
@@ -140,6 +142,13 @@ class Lwr7ControllerConfig:
     """Timing-law input v = theta'' bounds [1/s^2]."""
     max_iterations: int = 300
     """snopt: iteration limit per update."""
+    delay_compensation: bool = ControllerConfig.delay_compensation
+    """The planar key (Sec. 2.3.2): forward over force_sensor.delay_steps."""
+    delay_compensation_method: str = ControllerConfig.delay_compensation_method
+    """The planar key: force_shift | forward_simulation."""
+    contact_torque_lowpass: float = ControllerConfig.contact_torque_lowpass
+    """The planar key: the held contact torque J(q_0)^T f's low-pass time constant (5.2a)
+    in force delays (mpfc_drake.force_loop); 0, or no delay: none."""
 
 
 @dataclass
@@ -252,6 +261,7 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
                 "must be [lower, upper] with lower <= 0 <= upper (the start at rest)", bounds)
     require(1 <= c.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
             f"must be in [1, {MAX_SOLVER_ITERATIONS}]", c.max_iterations)
+    check_delay_settings(c)
     _choice("admittance.kind", a.kind, ADMITTANCE_KINDS)
     _choice("admittance.direction", a.direction, DIRECTIONS)
     check_admittance_law(a)

@@ -12,6 +12,13 @@
 - The redundancy: ``controller.weights_joint_velocity`` on q' and
   ``controller.weights_posture`` on q - robot.posture (ocp/cost.py's rows); a vector of
   zeros drops its rows (``--set "controller.weights_posture=[0,0,0,0,0,0,0]"``).
+- The force sensor's delay: ``force_sensor.delay_steps``, ``controller.delay_compensation``
+  (Sec. 2.3.2) and the held contact torque's low-pass ``controller.contact_torque_lowpass``
+  (5.2a; mpfc_drake.force_loop), as on the planar arm.
+
+One construction path for both arms: these settings are written as the n-joint controller
+section (the planar schema's ControllerConfig, its bounds resolved here), and the block is
+built by the planar ``NmpcController.from_scenario`` and ``OcpSettings.from_scenario``.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import numpy as np
 
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.config.schema import ControllerConfig, PathConfig, Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
@@ -41,8 +49,10 @@ def path_gravity_N_m(task: Lwr7Task, samples: int = GRAVITY_SAMPLES) -> np.ndarr
     return g
 
 
-def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
-    """The OCP's settings of the scenario (module docstring)."""
+def nmpc_scenario(scenario: Lwr7Scenario, task: Lwr7Task) -> Scenario:
+    """The scenario as the planar blocks read it: the shared sections (environment,
+    force_sensor, admittance) as they are, the path's parameter range, and the controller
+    section with the bounds of the module docstring (one lap: laps 1)."""
     c, limits = scenario.controller, task.robot.limits
     if not np.allclose(limits.lower_rad, -limits.upper_rad):
         raise ValueError("lwr7: the OCP's |q_i| bound needs symmetric joint limits")
@@ -50,23 +60,35 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
     u_bound = fraction * limits.effort_N_m - path_gravity_N_m(task)
     if np.any(u_bound <= 0.0):
         raise ValueError(f"lwr7: g(q) along the path leaves no torque: u bound {u_bound}")
-    return OcpSettings(
-        period_s=c.period, horizon_steps=c.horizon_steps,
-        weights_w=tuple(c.weights_w), weights_r=tuple(c.weights_r),
-        q_bound=tuple(fraction * limits.upper_rad),
-        v_bound=tuple(fraction * limits.velocity_rad_per_s), u_bound=tuple(u_bound),
-        theta_bounds=(scenario.path.theta_min, scenario.path.theta_max),
-        theta_dot_bounds=tuple(c.theta_dot_bounds),
-        theta_ddot_bounds=tuple(c.theta_ddot_bounds),
-        gamma_bounds=tuple(scenario.admittance.gamma_bounds),
-        theta_final=scenario.path.theta_max,
+    controller = ControllerConfig(
+        kind=c.kind, solver=c.solver, period=c.period, horizon_steps=c.horizon_steps,
+        weights_w=list(c.weights_w), weights_r=list(c.weights_r),
+        q_bound=list(fraction * limits.upper_rad),
+        v_bound=list(fraction * limits.velocity_rad_per_s), u_bound=list(u_bound),
         weights_joint_velocity=_rows(c.weights_joint_velocity),
-        weights_posture=_rows(c.weights_posture), posture=tuple(task.posture))
+        weights_posture=_rows(c.weights_posture),
+        posture=list(task.posture),
+        theta_dot_bounds=list(c.theta_dot_bounds),
+        theta_ddot_bounds=list(c.theta_ddot_bounds), max_iterations=c.max_iterations,
+        delay_compensation=c.delay_compensation,
+        delay_compensation_method=c.delay_compensation_method,
+        contact_torque_lowpass=c.contact_torque_lowpass)
+    return Scenario(name=scenario.name, description=scenario.description,
+                    path=PathConfig(theta_min=scenario.path.theta_min,
+                                    theta_max=scenario.path.theta_max),
+                    environment=scenario.environment, force_sensor=scenario.force_sensor,
+                    controller=controller, admittance=scenario.admittance,
+                    simulation=scenario.simulation)
 
 
-def _rows(weights: list[float]) -> tuple[float, ...]:
-    """A redundancy weight vector for OcpSettings: all zeros means no rows at all."""
-    return tuple(weights) if any(weights) else ()
+def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
+    """The OCP's settings of the scenario (module docstring)."""
+    return OcpSettings.from_scenario(nmpc_scenario(scenario, task))
+
+
+def _rows(weights: list[float]) -> list[float]:
+    """A redundancy weight vector for the OCP: all zeros means no rows at all."""
+    return list(weights) if any(weights) else []
 
 
 def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None
@@ -79,8 +101,6 @@ def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFrictio
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
     """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    ocp = make_lwr7_ocp(scenario, task)
-    c = scenario.controller
-    return NmpcController(ocp, c.solver, c.max_iterations,
-                          assumed_stiffness=scenario.assumed_stiffness,
-                          initial_theta=task.theta0)
+    return NmpcController.from_scenario(nmpc_scenario(scenario, task), task.robot, task.path,
+                                        force_direction(scenario, task.path), None,
+                                        task.theta0, make_admittance(scenario))
