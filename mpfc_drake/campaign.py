@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from mpfc_drake.config import FAULT_KINDS, ConfigError
+from mpfc_drake.run_indexes import add_only_argument, parse_run_indexes
 
 BOUND_MARGIN = 1.05  # |q|, |v|, |u| may exceed their bounds by at most 5 %
 FORCE_TOL = 0.05  # relative force error allowed over the last second and after a fault
@@ -279,15 +280,10 @@ def _cmd_campaign(args) -> int:
         raise ConfigError(f"--duration: must be in [2.5, 60] s, got {args.duration}")
     if not (1 <= args.workers <= 64):
         raise ConfigError(f"--workers: must be in [1, 64], got {args.workers}")
-    only = None
-    if args.only is not None:
-        try:
-            only = [int(k) for k in args.only.split(",")]
-        except ValueError:
-            only = None
-        if not only or not all(0 <= k < args.runs for k in only):
-            raise ConfigError(f"--only: must be run indexes K[,K...] in [0, {args.runs - 1}] "
-                              f"(the draws depend on --runs), got {args.only!r}")
+    try:
+        only = parse_run_indexes(args.only, args.runs)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
@@ -303,7 +299,6 @@ def add_campaign_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the draws")
     p.add_argument("--duration", type=float, default=3.0, help="simulated time per run [s]")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
-    p.add_argument("--only", metavar="K[,K...]",
-                   help="run only these runs of the --runs drawn (e.g. --only 112,149)")
+    add_only_argument(p, "run only these runs of the --runs drawn")
     p.add_argument("--out", required=True, help="output folder (campaign.csv)")
     p.set_defaults(func=_cmd_campaign)

@@ -8,7 +8,7 @@
                           [--method exact|thesis] [--no-inevitable] [--weights "[...]"] --out DIR
         -> DIR/mpc.npz with x (N+1, n), u (N, m), feasible (N,) booleans.
     mpfc-drake safety campaign PROBLEM.yaml --runs N [--method ...] [--no-inevitable]
-                               [--skip K | --only K ...] --out DIR
+                               [--skip K | --only K[,K...] ...] --out DIR
         -> DIR/campaign.csv (one row per closed loop) and a summary line.
 
 ``exact`` (default) avoids the exact inevitable set, i.e. keeps the state in the maximal
@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
+from mpfc_drake.run_indexes import add_only_argument, parse_run_indexes
 from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
 from mpfc_drake.safety.inevitable import (
@@ -215,10 +216,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         problem = load_problem(args.problem)
         if args.runs < 1 or args.steps < 1:
             raise SafetyConfigError("--runs/--steps: must be positive integers")
-        if not 0 <= args.skip < args.runs:
+        if args.skip is not None and args.only is not None:
+            raise SafetyConfigError("--skip: cannot be combined with --only (--only names the "
+                                    "runs to run; --skip K is --only K..N-1)")
+        if args.skip is not None and not 0 <= args.skip < args.runs:
             raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
-        if args.only is not None and not all(0 <= k < args.runs for k in args.only):
-            raise SafetyConfigError(f"--only: run numbers must be in 0..{args.runs - 1}")
+        try:
+            only = parse_run_indexes(args.only, args.runs)
+        except ValueError as e:
+            raise SafetyConfigError(str(e)) from None
         if not 1 <= args.min_horizon <= args.max_horizon:
             raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
     except SafetyConfigError as exc:
@@ -244,8 +250,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         avoid=avoid,
         keep_in_last_only=last_only,
         on_row=lambda done: atomic_write(partial, to_csv(done).encode()),
-        skip=args.skip,
-        only=None if args.only is None else set(args.only),
+        skip=args.skip or 0,
+        only=None if only is None else set(only),
     )
     atomic_write(out / "campaign.csv", to_csv(rows).encode())
     partial.unlink(missing_ok=True)
@@ -291,11 +297,12 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     p_camp.add_argument("--min-horizon", type=int, default=1, help="smallest horizon N")
     p_camp.add_argument("--max-horizon", type=int, default=10, help="largest horizon N")
     p_camp.add_argument("--seed", type=int, default=0, help="random seed")
-    p_camp.add_argument("--skip", type=int, default=0,
+    p_camp.add_argument("--skip", type=int, default=None, metavar="K",
                         help="leave out the first K runs of this --runs campaign (its draws "
-                        "depend on --runs): finish or split a stopped campaign")
-    p_camp.add_argument("--only", type=int, nargs="+", default=None, metavar="K",
-                        help="run only these runs of this --runs campaign (same draws)")
+                        "depend on --runs): finish or split a stopped campaign; not with "
+                        "--only")
+    add_only_argument(p_camp, "run only these runs of this --runs campaign (same draws); "
+                      "not with --skip")
     p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
     p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
     p_camp.add_argument("--out", required=True, help="output directory")

@@ -46,9 +46,27 @@ def test_campaign_only_runs_the_named_runs_with_the_campaigns_draws(tmp_path, ca
     assert _run(base + [str(tmp_path / "only"), "--only", "2"]) == 0
     skip, only = ((tmp_path / d / "campaign.csv").read_text() for d in ("skip", "only"))
     assert only == skip and [r["run"] for r in csv.DictReader(only.splitlines())] == ["2"]
+    assert _run(base + [str(tmp_path / "comma"), "--only", "0,2"]) == 0
+    assert _run(base + [str(tmp_path / "spaces"), "--only", "0", "2"]) == 0
+    comma, spaces = ((tmp_path / d / "campaign.csv").read_text() for d in ("comma", "spaces"))
+    assert comma == spaces and [r["run"] for r in csv.DictReader(comma.splitlines())] == [
+        "0", "2"]
+    capsys.readouterr()
     assert _run(base + [str(tmp_path / "bad"), "--only", "3"]) == 2
-    assert "--only: run numbers must be in 0..2" in capsys.readouterr().err
+    assert "--only: must be run indexes K[,K...] or K [K ...] in [0, 2]" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_campaign_refuses_skip_with_only(tmp_path, capsys):
+    """--skip and --only together: one line, exit 2, nothing written (they used to intersect
+    silently)."""
+    argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "3",
+            "--skip", "1", "--only", "2", "--out", str(tmp_path / "c")]
+    assert _run(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --skip: cannot be combined with --only (--only names the runs to "
+                   "run; --skip K is --only K..N-1)"]
+    assert not (tmp_path / "c").exists()
 
 
 @pytest.mark.slow
