@@ -21,7 +21,6 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from mpfc_drake.config.checks import check_scenario, require
 from mpfc_drake.config.limits import MAX_DURATION_S, ConfigError
 from mpfc_drake.config.lwr7 import (
-    LWR7_ARM,
     Lwr7Scenario,
     check_lwr7_scenario,
     is_lwr7_data,
@@ -207,30 +206,28 @@ def _nested(dotted: str, value: Any) -> dict:
     return value
 
 
-def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Build a validated Scenario from a mapping plus ``dotted.key=value`` overrides."""
-    scenario = load_typed(Scenario, data if data is not None else {}, defaults=Scenario())
+def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
+    """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
+    ``dotted.key=value`` override, each read by yaml_load_typed, then ``check``."""
+    scenario = load_typed(schema, data if data is not None else {}, defaults=schema())
     for text in overrides:
         key, value = parse_override(text)
         if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
-        scenario = load_typed(Scenario, _nested(key, value), defaults=scenario)
-    check_scenario(scenario)
+        scenario = load_typed(schema, _nested(key, value), defaults=scenario)
+    check(scenario)
     return scenario
+
+
+def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Build a validated Scenario from a mapping plus ``dotted.key=value`` overrides."""
+    return _load_checked(Scenario, check_scenario, data, overrides)
 
 
 def lwr7_scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()
                             ) -> Lwr7Scenario:
     """A checked Lwr7Scenario from a parsed file plus ``dotted.key=value`` overrides."""
-    scenario = load_typed(Lwr7Scenario, data, defaults=Lwr7Scenario())
-    for text in overrides:
-        key, value = parse_override(text)
-        if key.startswith("_"):
-            raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
-        scenario = load_typed(Lwr7Scenario, _nested(key, value), defaults=scenario)
-    require(scenario.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", scenario.arm)
-    check_lwr7_scenario(scenario)
-    return scenario
+    return _load_checked(Lwr7Scenario, check_lwr7_scenario, data, overrides)
 
 
 def read_scenario_file(name_or_path: str) -> dict:

@@ -41,6 +41,7 @@ from mpfc_drake.config.schema import (
     TWO_PI,
     AdmittanceConfig,
     ControllerConfig,
+    DerivedSettings,
     EnvironmentConfig,
     ForceSensorConfig,
     SimulationConfig,
@@ -99,6 +100,10 @@ class Lwr7PathConfig:
     theta_max: float = 0.0
     """Upper end theta_f of the path parameter [1]."""
 
+    def parameter_range(self) -> tuple[float, float]:
+        """(theta_0, theta_f) of the followed path [1] (one lap)."""
+        return self.theta_min, self.theta_max
+
 
 @dataclass
 class Lwr7RobotConfig:
@@ -152,8 +157,9 @@ class Lwr7ControllerConfig:
 
 
 @dataclass
-class Lwr7Scenario:
-    """One seven-joint run: path, surface, contact law, robot, controller, admittance."""
+class Lwr7Scenario(DerivedSettings):
+    """One seven-joint run: path, surface, contact law, robot, controller, admittance
+    (duration_s and assumed_stiffness: the planar rules, DerivedSettings)."""
 
     arm: str = LWR7_ARM
     """lwr7: marks the file as a seven-joint scenario (the planar files have no ``arm``)."""
@@ -177,21 +183,6 @@ class Lwr7Scenario:
     """The planar section (systems/velocity_estimator.py on the seven joints)."""
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
-    @property
-    def duration_s(self) -> float:
-        """simulation.duration, or the whole path at the theta' bound (5 % slack) plus 1 s
-        at rest at its end [s] (the planar rule)."""
-        if self.simulation.duration is not None:
-            return self.simulation.duration
-        span = self.path.theta_max - self.path.theta_min
-        return round(span / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
-
-    @property
-    def assumed_stiffness(self) -> float:
-        """k^_e of the controller [N/m]: admittance.assumed_stiffness or the environment's."""
-        a = self.admittance.assumed_stiffness
-        return self.environment.stiffness if a is None else a
-
 
 def is_lwr7_data(data: Any) -> bool:
     """True for a parsed scenario file with the top-level ``arm`` key (a seven-joint file);
@@ -212,6 +203,7 @@ def _unit_vector(key: str, v: list[float]) -> None:
 def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     """The ranges and cross-key rules; ConfigError naming the first bad key."""
     _check_finite(s, "")
+    require(s.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", s.arm)
     p, sf, r, c, a = s.path, s.surface, s.robot, s.controller, s.admittance
     _choice("surface.kind", sf.kind, SURFACE_KINDS)
     _vector("surface.center", sf.center, 3)

@@ -340,8 +340,29 @@ class FaultConfig:
         return self.start, self.start + self.duration
 
 
+class DerivedSettings:
+    """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
+    from their ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
+    ``admittance`` and ``environment`` sections."""
+
+    @property
+    def duration_s(self) -> float:
+        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
+        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        lo, hi = self.path.parameter_range()
+        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
+
+    @property
+    def assumed_stiffness(self) -> float:
+        """k^_e used by the controller [N/m] (one source: admittance or environment)."""
+        a = self.admittance.assumed_stiffness
+        return self.environment.stiffness if a is None else a
+
+
 @dataclass
-class Scenario:
+class Scenario(DerivedSettings):
     """One simulated study: path, environment, robot, sensors, controller and admittance."""
 
     name: str = "unnamed"
@@ -360,18 +381,3 @@ class Scenario:
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults of one kind."""
         return [f.window for f in self.faults if f.kind == kind]
-
-    @property
-    def duration_s(self) -> float:
-        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
-        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
-        if self.simulation.duration is not None:
-            return self.simulation.duration
-        lo, hi = self.path.parameter_range()
-        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
-
-    @property
-    def assumed_stiffness(self) -> float:
-        """k^_e used by the controller [N/m] (one source: admittance or environment)."""
-        a = self.admittance.assumed_stiffness
-        return self.environment.stiffness if a is None else a
