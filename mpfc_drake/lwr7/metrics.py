@@ -22,6 +22,7 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg
 from mpfc_drake.lwr7.task import Lwr7Task
+from mpfc_drake.metrics import path_error
 
 PATH_ERROR_AFTER_S = 0.2
 FORCE_WINDOW_S = 1.0
@@ -34,8 +35,8 @@ def path_errors(log: dict, task: Lwr7Task, scenario: Lwr7Scenario) -> tuple[np.n
     y, theta = log["y"], log.get("theta")
     if theta is not None and np.all(np.isfinite(theta)):
         gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
-        direction = force_direction(scenario, task.path)
-        return (np.linalg.norm(y - direction.updated_path(theta, gamma), axis=1),
+        return (path_error({"y": y, "theta": theta, "gamma": gamma},
+                           force_direction(scenario, task.path)),
                 "p~(theta, gamma) of the controller (4.39)")
     nearest = np.array([task.path.nearest(p) for p in y])
     return (np.linalg.norm(y - task.path.position(nearest), axis=1),
