@@ -32,41 +32,51 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _run_planar(scenario, meshcat, progress: bool):
+    """A planar run and its figures' writer (plots.plot_run)."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    parts = make_diagram(scenario, meshcat=meshcat)  # bad input stops here, before any output
+    result = simulate(scenario, progress=progress, meshcat=meshcat, parts=parts)
+
+    def figures(folder) -> None:
+        from mpfc_drake.plots import plot_run
+
+        plot_run(result.log, scenario, result.parts.direction, folder)
+
+    return result, figures
+
+
 def _cmd_simulate(args) -> int:
+    """One run of either arm, written whole into --out (simulate.save_result); the arm's own
+    part is its run and its figures (_run_planar, lwr7/cli.py run_lwr7)."""
+    from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result
+
     scenario = load_any_scenario(args.scenario, args.set or [])
     set_duration(scenario, args.duration)
-    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
-        from mpfc_drake.lwr7.cli import simulate_lwr7_command
-
-        return simulate_lwr7_command(args, scenario)
-    from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result, simulate
-
     check_out_dir(args.out, args.overwrite)  # before any work: an output error loses nothing
-
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import StartMeshcat
 
         meshcat = StartMeshcat()
-    parts = make_diagram(scenario, meshcat=meshcat)  # bad input stops here, before any output
-    result = simulate(scenario, progress=sys.stderr.isatty() or args.progress, meshcat=meshcat,
-                      parts=parts)
+    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
+        from mpfc_drake.lwr7.cli import run_lwr7
+
+        result, figures = run_lwr7(scenario, meshcat)
+    else:
+        result, figures = _run_planar(scenario, meshcat, sys.stderr.isatty() or args.progress)
     extra = {}
     if meshcat is not None:
         extra["meshcat.html"] = meshcat.StaticHtml().encode()
-    writers = []
-    interrupted = result.summary.get("interrupted", False)
-    if args.plot and len(result.log["t"]) >= 2:
-        from mpfc_drake.plots import plot_run
-
-        writers.append(lambda d: plot_run(result.log, scenario, result.parts.direction, d))
+    writers = [figures] if args.plot and len(result.log["t"]) >= 2 else []
     out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
     print(dumps_summary(result.summary))
     if result.summary.get("status") == "degraded":
         print(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
               f"(failed solves) in {result.summary['steps']} samples", file=sys.stderr)
-    if interrupted:
+    if result.summary.get("interrupted"):
         t = float(result.log["t"][-1]) if len(result.log["t"]) else 0.0
         print(f"interrupted at t = {t:.3f} s: wrote the log so far to {out}", file=sys.stderr)
         return EXIT_INTERRUPTED
