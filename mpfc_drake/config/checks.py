@@ -202,16 +202,21 @@ def check_velocity_estimator(estimator: VelocityEstimatorConfig) -> None:
     _positive("velocity_estimator.cutoff_frequency", estimator.cutoff_frequency)
 
 
+def check_delay_settings(c) -> None:
+    """The force-delay keys of a controller section (the planar and the seven-joint one)."""
+    _choice("controller.delay_compensation_method", c.delay_compensation_method,
+            ("force_shift", "forward_simulation"))
+    _in_range("controller.contact_torque_lowpass", c.contact_torque_lowpass, 0.0, 100.0,
+              " force delays")
+
+
 def check_controller(c: ControllerConfig) -> None:
     _choice("controller.kind", c.kind, CONTROLLER_KINDS)
     _choice("controller.solver", c.solver, ("snopt", "ipopt", "rti"))
     _choice("controller.qp_solver", c.qp_solver, ("clarabel", "osqp"))
-    _choice("controller.delay_compensation_method", c.delay_compensation_method,
-            ("force_shift", "forward_simulation"))
+    check_delay_settings(c)
     _choice("controller.input_cost_reference", c.input_cost_reference,
             ("held_force", "zero"))
-    _in_range("controller.contact_torque_lowpass", c.contact_torque_lowpass, 0.0, 100.0,
-              " force delays")
     _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
     require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
              f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
@@ -221,15 +226,11 @@ def check_controller(c: ControllerConfig) -> None:
     for key in ("weights_w", "weights_r", "q_bound", "v_bound", "u_bound"):
         for i, x in enumerate(getattr(c, key)):
             _positive(f"controller.{key}[{i}]", x)
-    n_joints = len(c.q_bound)
-    for key in ("weights_joint_velocity", "weights_posture"):  # redundancy (ocp/cost.py)
-        value = getattr(c, key)
-        require(len(value) in (0, n_joints) and all(x >= 0.0 for x in value),
-                f"controller.{key}", f"must be empty or {n_joints} weights >= 0 (one a joint)",
-                value)
-    require(len(c.posture) == (n_joints if c.weights_posture else len(c.posture)),
-            "controller.posture", f"must have {n_joints} joint positions [rad] with "
-            "controller.weights_posture", c.posture)
+    for key in ("weights_joint_velocity", "weights_posture", "posture"):
+        # ocp/cost.py's redundancy rows: n = m = 2 has no self-motion for them to resolve
+        require(not getattr(c, key), f"controller.{key}", "must be empty on the planar "
+                "two-joint arm (no redundancy: the rows would only pull the tool off the "
+                "path; the seven-joint scenarios, arm: lwr7, take it)", getattr(c, key))
     for key in ("theta_dot_bounds", "theta_ddot_bounds"):
         lo, hi = getattr(c, key)
         # the run starts at rest (theta' = 0) and must be able to stay there

@@ -160,12 +160,14 @@ class ControllerConfig:
     """|u2|, |u4| torque bound [N m] (torque without the gravity term)."""
     weights_joint_velocity: list[float] = field(default_factory=list)
     """Redundancy (ocp/cost.py): w_v of the residual rows sqrt(w_v) q' at every node, one a
-    joint [cost per (rad/s)^2]; empty: none (the planar problem)."""
+    joint [cost per (rad/s)^2]; empty: none. A planar scenario file must leave it empty (two
+    joints for a 2-D point: no redundancy); the seven-joint controller (lwr7/controller.py
+    nmpc_scenario) fills it."""
     weights_posture: list[float] = field(default_factory=list)
     """Redundancy: w_p of the rows sqrt(w_p) (q - posture) at every node, one a joint [cost
-    per rad^2]; empty: none."""
+    per rad^2]; empty: none (planar files: empty)."""
     posture: list[float] = field(default_factory=list)
-    """Redundancy: the posture [rad] of those rows, one a joint (with weights_posture)."""
+    """Redundancy: the posture [rad] of those rows, one a joint (planar files: empty)."""
     theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
     """Path speed bounds [1/s]."""
     theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
@@ -338,8 +340,29 @@ class FaultConfig:
         return self.start, self.start + self.duration
 
 
+class DerivedSettings:
+    """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
+    from their ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
+    ``admittance`` and ``environment`` sections."""
+
+    @property
+    def duration_s(self) -> float:
+        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
+        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        lo, hi = self.path.parameter_range()
+        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
+
+    @property
+    def assumed_stiffness(self) -> float:
+        """k^_e used by the controller [N/m] (one source: admittance or environment)."""
+        a = self.admittance.assumed_stiffness
+        return self.environment.stiffness if a is None else a
+
+
 @dataclass
-class Scenario:
+class Scenario(DerivedSettings):
     """One simulated study: path, environment, robot, sensors, controller and admittance."""
 
     name: str = "unnamed"
@@ -358,18 +381,3 @@ class Scenario:
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults of one kind."""
         return [f.window for f in self.faults if f.kind == kind]
-
-    @property
-    def duration_s(self) -> float:
-        """The simulated time [s]: simulation.duration, or the whole path at the theta' bound
-        (5 % slack for the slower approach to theta_f) plus 1 s at rest at its end."""
-        if self.simulation.duration is not None:
-            return self.simulation.duration
-        lo, hi = self.path.parameter_range()
-        return round((hi - lo) / self.controller.theta_dot_bounds[1] * 1.05 + 1.0, 3)
-
-    @property
-    def assumed_stiffness(self) -> float:
-        """k^_e used by the controller [N/m] (one source: admittance or environment)."""
-        a = self.admittance.assumed_stiffness
-        return self.environment.stiffness if a is None else a
