@@ -134,11 +134,16 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
 
         bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
     done = 0
-    with _SigintFlag() as interrupt:
-        # The monitor ends AdvanceTo at the next integrator step once SIGINT has arrived.
+
+    def stop_at_next_step() -> None:
+        """Called by the SIGINT handler (which runs inside the next Python callback of
+        AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
+        current integrator step. Installed only then, so that no Python runs after every
+        step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
         simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
-            parts.diagram, "interrupted")
-                              if interrupt.is_set() else EventStatus.DidNothing())
+            parts.diagram, "interrupted"))
+
+    with _SigintFlag(stop_at_next_step) as interrupt:
         for i in range(1, chunks + 1):
             k = (steps + 1) * i // chunks
             simulator.AdvanceTo(k * period)  # event times derived from integers, not accumulated
@@ -174,9 +179,11 @@ class _SigintFlag:
     KeyboardInterrupt, so the simulation stops at a step and keeps its log; a second SIGINT
     raises as usual."""
 
-    def __init__(self):
+    def __init__(self, on_first: Callable[[], None] | None = None):
+        """``on_first``: called by the handler once, when the first SIGINT arrives."""
         self._event = threading.Event()
         self._previous = None
+        self._on_first = on_first
 
     def is_set(self) -> bool:
         return self._event.is_set()
@@ -185,6 +192,8 @@ class _SigintFlag:
         if self._event.is_set():
             raise KeyboardInterrupt
         self._event.set()
+        if self._on_first is not None:
+            self._on_first()
 
     def __enter__(self):
         # not in a worker thread, nor where SIGINT is ignored (nohup, a background job)

@@ -236,3 +236,30 @@ def test_force_law_runs_at_the_stages_only_with_a_surface(name, stages):
     periods = 0.03 / scenario.controller.period
     per_period = station.environment.num_contact_evaluations / periods
     assert (per_period >= 2.0) if stages else (per_period <= 1.5)
+
+
+def test_force_law_evaluated_once_per_state():
+    """The environment's four outputs share one force-law evaluation per (q, v, t), and its
+    J^T f is that of its contact force."""
+    scenario = load_scenario("circle_force")
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    env = station.environment
+    env_context = env.GetMyContextFromRoot(context)
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    q = station.q0 + np.array([0.0, -0.01])  # pressed into the surface
+    station.plant.SetPositions(plant_context, q)
+    station.plant.SetVelocities(plant_context, np.array([0.1, -0.2]))
+    before = env.num_contact_evaluations
+    outputs = {name: env.GetOutputPort(name).Eval(env_context).copy() for name in
+               ("generalized_force", "contact_force", "tool_position", "penetration")}
+    assert env.num_contact_evaluations == before + 1
+    assert outputs["penetration"][0] > 0.0 and np.linalg.norm(outputs["contact_force"]) > 1.0
+    J = station.task.robot.tool_jacobian(q)
+    assert np.allclose(outputs["generalized_force"], J.T @ outputs["contact_force"],
+                       rtol=1e-12, atol=1e-12)
+    station.plant.SetVelocities(plant_context, np.array([0.1, -0.3]))  # another state
+    env.GetOutputPort("generalized_force").Eval(env_context)
+    assert env.num_contact_evaluations == before + 2

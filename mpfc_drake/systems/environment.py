@@ -117,8 +117,13 @@ class PathSurfaceEnvironment(LeafSystem):
         self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
         self.DeclareVectorOutputPort("tool_position", 2, self._calc_y)
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
+        # The last force-law evaluation, keyed by (q1, q2, v1, v2, t): the integrator's first
+        # stage of a step sees the state that the samplers and loggers read at t_k, so one
+        # evaluation serves both (issue 14); and the arrays of evaluate(), keyed alike.
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
+        self._arrays_key: tuple | None = None
+        self._arrays: tuple | None = None
         self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
@@ -139,12 +144,20 @@ class PathSurfaceEnvironment(LeafSystem):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t."""
         key = (*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist(),
                float(t))
-        if key == self._memo_key:
-            return self._memo
-        y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact(*key)
-        self._memo_key = key
-        self._memo = (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]),
-                      np.array([f1, f2]), delta)
+        if key == self._arrays_key:
+            return self._arrays
+        y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact_memo(*key)
+        self._arrays_key = key
+        self._arrays = (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]),
+                        np.array([f1, f2]), delta)
+        return self._arrays
+
+    def _contact_memo(self, q1: float, q2: float, v1: float, v2: float, t: float):
+        """_contact, evaluated again only when (q, v, t) changed."""
+        key = (q1, q2, v1, v2, t)
+        if key != self._memo_key:
+            self._memo = self._contact(q1, q2, v1, v2, t)
+            self._memo_key = key
         return self._memo
 
     def _contact(self, q1: float, q2: float, v1: float, v2: float, t: float):
@@ -190,7 +203,8 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact(q1, q2, v1, v2, context.get_time())
+        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact_memo(q1, q2, v1, v2,
+                                                                 context.get_time())
         output.SetAtIndex(0, j11 * f1 + j21 * f2)  # J^T f
         output.SetAtIndex(1, j12 * f1 + j22 * f2)
 

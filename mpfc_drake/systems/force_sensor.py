@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
+from pydrake.systems.framework import Context, LeafSystem, State
 
 
 class ForceSensor(LeafSystem):
@@ -20,8 +20,9 @@ class ForceSensor(LeafSystem):
     At t_k = k * period (a periodic *unrestricted* update, so that a controller's discrete
     update at the same t_k already sees it), the buffer shifts and takes f(t_k) + w_k, with
     w_k ~ N(0, noise_std^2 I) seeded with (seed, k). The output holds
-    buffer[d] = f(t_{k-d}) + w_{k-d}. Before d samples exist, the first sample is repeated
-    (a sensor that has just started).
+    buffer[d] = f(t_{k-d}) + w_{k-d}, latched in its own state group (discrete state 1) and
+    read by a state output port, so reading it runs no Python. Before d samples exist, the
+    first sample is repeated (a sensor that has just started).
     Faults: in ``dropout_windows`` [(start, end), ...] [s] no sample arrives (the buffer
     holds); in ``spike_windows`` [(start, end, [f1, ..., fm]), ...] the force [N] is added.
     ``size`` m: the force's components (2: the planar arm, 3: the seven-joint arm).
@@ -40,15 +41,18 @@ class ForceSensor(LeafSystem):
         self._force_port = self.DeclareVectorInputPort("force", m)
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
         self._buffer = self.DeclareDiscreteState(m * (self._d + 1) + 1)
+        # State: the held output buffer[d] [N], a copy kept so that the output port is
+        # Drake's own (a state output port: no Python runs when it is read, issue 14).
+        self._held = self.DeclareDiscreteState(m)
         self.dropout_windows: list[tuple[float, float]] = []
         self.spike_windows: list[tuple[float, float, list[float]]] = []
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
-        self.DeclareVectorOutputPort("measured_force", m, self._calc_output,
-                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("measured_force", self._held)
 
     def _sample(self, context: Context, state: State) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
         count = x[-1]
+        m, d = self._m, self._d
         if self.dropout_windows or self.spike_windows:
             t = context.get_time()
             if count > 0 and any(a <= t < b for a, b in self.dropout_windows):
@@ -61,15 +65,11 @@ class ForceSensor(LeafSystem):
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.
             rng = np.random.default_rng([self._seed, int(count)])
-            f = f + rng.normal(0.0, self._noise, self._m)
+            f = f + rng.normal(0.0, self._noise, m)
         if count == 0:
-            new = np.append(np.tile(f, self._d + 1), 1.0)  # the delay line: the first sample
+            new = np.append(np.tile(f, d + 1), 1.0)  # the delay line: the first sample
         else:
             # the newest first, the oldest out
-            new = np.concatenate((f, x[:-1 - self._m], (count + 1,)))
+            new = np.concatenate((f, x[:-1 - m], (count + 1,)))
         state.get_mutable_discrete_state(self._buffer).set_value(new)
-
-    def _calc_output(self, context: Context, output: BasicVector) -> None:
-        x = context.get_discrete_state(self._buffer).get_value()
-        m = self._m
-        output.SetFromVector(x[m * self._d: m * self._d + m])
+        state.get_mutable_discrete_state(self._held).set_value(new[m * d: m * d + m])
