@@ -11,7 +11,8 @@ CPU time, less inflated by a shared machine's load), the real-time
 factor, the integrator steps and derivative evaluations per period, and the environment's
 contact evaluations per period (the Python force law, the one block evaluated at every
 integrator stage). The same zero controller is wired in with add_controller(controller=...),
-as a script's own block would be; its u is constant, so Drake computes it once.
+as a script's own block would be; its u is constant, so Drake computes it once. The signals
+are logged as the CLI logs them (make_diagram's add_loggers).
 
 ``--base DIR`` runs each measurement in a fresh process, alternately with DIR (another tree
 of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and with this one on
@@ -25,6 +26,7 @@ physics, not only the same rest). ``--accuracy`` instead runs each scenario's ow
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -96,7 +98,9 @@ def floor(name: str, duration_s: float, probe: bool = False,
     period = scenario.controller.period
     controller = ProbeTorque(station, period) if probe else ZeroTorque()
     controller = add_controller(builder, scenario, station, controller=controller)
-    add_loggers(builder, station, controller)
+    # The CLI's logging (make_diagram): one sink for all signals where the tree has it.
+    one_sink = "one_sink" in inspect.signature(add_loggers).parameters
+    add_loggers(builder, station, controller, **({"one_sink": True} if one_sink else {}))
     parts = diagram_parts(builder.Build())
     simulator = make_simulator(parts, scenario)
     env = station.environment

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, System
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
@@ -68,7 +68,7 @@ class DiagramParts:
     path: Path
     direction: ForceDirection
     controller: System
-    loggers: dict[str, VectorLogSink]
+    loggers: dict[str, VectorLogSink | LoggedSignal]
     q0: np.ndarray
     theta0: float
     meshcat_visualizer: object | None = None
@@ -143,11 +143,54 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
     return controller
 
 
+class SignalLog:
+    """One signal's rows of a shared VectorLog: sample_times(), data() and num_samples(), as
+    VectorLogSink.FindLog's log gives them for a logger of its own."""
+
+    def __init__(self, log, rows: slice):
+        self._log, self._rows = log, rows
+
+    def sample_times(self) -> np.ndarray:
+        return self._log.sample_times()
+
+    def num_samples(self) -> int:
+        return self._log.num_samples()
+
+    def data(self) -> np.ndarray:
+        return self._log.data()[self._rows]
+
+
+class LoggedSignal:
+    """A logged signal in the one VectorLogSink of ``add_loggers(..., one_sink=True)``:
+    ``FindLog(context)`` gives its rows (a SignalLog), ``sink`` the shared VectorLogSink."""
+
+    def __init__(self, sink: VectorLogSink, name: str, start: int, size: int):
+        self.sink, self._name, self._rows = sink, name, slice(start, start + size)
+
+    def get_name(self) -> str:
+        return self._name
+
+    def FindLog(self, context) -> SignalLog:  # noqa: N802 (VectorLogSink's name)
+        return SignalLog(self.sink.FindLog(context), self._rows)
+
+
+def logged_signals(sink: VectorLogSink) -> dict[str, LoggedSignal]:
+    """The signals of a shared sink made by add_loggers(..., one_sink=True), by name."""
+    return {name: LoggedSignal(sink, name, start, size)
+            for name, (start, size) in sink.logged_signals.items()}
+
+
 def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
-                prefix: str = "log_") -> dict[str, VectorLogSink]:
+                prefix: str = "log_", one_sink: bool = False
+                ) -> dict[str, VectorLogSink | LoggedSignal]:
     """One VectorLogSink a logged signal (LOGGED), named ``<prefix><name>``, publishing every
     controller period; a signal whose block or port is absent (a script's own controller
-    without ``reference``) is not logged. simulate(diagram) reads the ``log_`` ones."""
+    without ``reference``) is not logged. simulate(diagram) reads the ``log_`` ones.
+
+    ``one_sink``: instead, the signals stacked by a Multiplexer (``<prefix>multiplexer``) into
+    one VectorLogSink (``<prefix>signals``), the same values at the same times; each returned
+    LoggedSignal reads its rows. make_diagram (the CLI's diagram) logs so: one publish event a
+    period instead of one a signal (issue 14: ~40 us a period less)."""
     period = station.scenario.controller.period
     blocks = {"station": station, "controller": controller}
     estimator = [s for s in builder.GetSystems() if s.get_name() == "stiffness_estimator"]
@@ -155,11 +198,25 @@ def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
     if estimator:
         blocks["stiffness_estimator"] = estimator[0]
         logged.update(LOGGED_OPTIONAL)
+    ports = {name: blocks[block].GetOutputPort(port) for name, (block, port) in logged.items()
+             if blocks[block].HasOutputPort(port)}
+    if one_sink:
+        mux = builder.AddNamedSystem(f"{prefix}multiplexer",
+                                     Multiplexer([p.size() for p in ports.values()]))
+        for i, port in enumerate(ports.values()):
+            builder.Connect(port, mux.get_input_port(i))
+        sink = builder.AddNamedSystem(f"{prefix}signals",
+                                      VectorLogSink(mux.get_output_port().size(), period))
+        builder.Connect(mux.get_output_port(), sink.get_input_port())
+        starts = np.cumsum([0] + [p.size() for p in ports.values()])[:-1]
+        # The rows of each signal in the sink's log (read by simulate.diagram_parts).
+        sink.logged_signals = {name: (int(start), port.size())
+                               for (name, port), start in zip(ports.items(), starts,
+                                                                  strict=True)}
+        return logged_signals(sink)
     loggers = {}
-    for name, (block, port) in logged.items():
-        if not blocks[block].HasOutputPort(port):
-            continue
-        logger = LogVectorOutput(blocks[block].GetOutputPort(port), builder, period)
+    for name, port in ports.items():
+        logger = LogVectorOutput(port, builder, period)
         logger.set_name(f"{prefix}{name}")
         loggers[name] = logger
     return loggers
@@ -224,7 +281,7 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
     builder = DiagramBuilder()
     station = add_station(builder, scenario, meshcat)
     controller = add_controller(builder, station.scenario, station)
-    loggers = add_loggers(builder, station, controller)
+    loggers = add_loggers(builder, station, controller, one_sink=True)
     if meshcat is not None:
         add_task_scene(builder, meshcat, station, controller)
     diagram = builder.Build()

@@ -17,9 +17,10 @@ from pathlib import Path as FsPath
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, EventStatus
+from pydrake.systems.primitives import VectorLogSink
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
-from mpfc_drake.diagram import DiagramParts, make_diagram
+from mpfc_drake.diagram import DiagramParts, logged_signals, make_diagram
 from mpfc_drake.metrics import summarize
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
@@ -46,13 +47,20 @@ def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
 
 def diagram_parts(diagram: Diagram) -> DiagramParts:
     """The handles of a diagram built with add_station / add_controller / add_loggers in a
-    script's own builder (found by their names: station, controller, log_*)."""
+    script's own builder (found by their names: station, controller, log_*: a logger a
+    signal, or add_loggers(one_sink=True)'s one)."""
     names = {s.get_name(): s for s in diagram.GetSystems()}
     if "station" not in names or "controller" not in names:
         raise ValueError("simulate: the diagram needs the systems named 'station' and "
                          "'controller' (add_station, add_controller)")
     station, controller = names["station"], names["controller"]
-    loggers = {n[len("log_"):]: s for n, s in names.items() if n.startswith("log_")}
+    loggers = {}
+    for n, s in names.items():  # a logger a signal (log_<name>), or one for all (one_sink)
+        if n.startswith("log_") and isinstance(s, VectorLogSink):
+            if hasattr(s, "logged_signals"):
+                loggers.update(logged_signals(s))
+            else:
+                loggers[n[len("log_"):]] = s
     if "state" not in loggers:
         raise ValueError("simulate: the diagram has no loggers (add_loggers)")
     task = station.task

@@ -12,6 +12,7 @@ from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import add_controller, add_loggers, make_diagram
 from mpfc_drake.simulate import simulate
 from mpfc_drake.station import STATION_OUTPUTS, add_station
+from mpfc_drake.systems.controller_base import DIAGNOSTICS
 
 DURATION_S = 0.15
 
@@ -263,3 +264,39 @@ def test_force_law_evaluated_once_per_state():
     station.plant.SetVelocities(plant_context, np.array([0.1, -0.3]))  # another state
     env.GetOutputPort("generalized_force").Eval(env_context)
     assert env.num_contact_evaluations == before + 2
+
+
+def test_one_sink_logs_what_a_logger_a_signal_logs(scenario):
+    """add_loggers(one_sink=True) (make_diagram's) records the same rows at the same times as
+    one VectorLogSink a signal, and simulate(diagram) reads either."""
+    logs = {}
+    for one_sink in (False, True):
+        builder = DiagramBuilder()
+        station = add_station(builder, scenario)
+        controller = add_controller(builder, scenario, station)
+        loggers = add_loggers(builder, station, controller, one_sink=one_sink)
+        assert set(loggers) == {"state", "x_est", "u", "reference", "diagnostics", "y",
+                                "f_contact", "f_measured"}
+        diagram = builder.Build()
+        n_sinks = sum(s.get_name().startswith("log_") for s in diagram.GetSystems())
+        assert n_sinks == (2 if one_sink else len(loggers))  # the multiplexer and its sink
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(DURATION_S)
+        context = simulator.get_context()
+        logs[one_sink] = {n: (lg.FindLog(context).sample_times(), lg.FindLog(context).data())
+                          for n, lg in loggers.items()}
+        run = simulate(diagram, duration=DURATION_S)
+        logs[one_sink, "run"] = run.log
+    timings = [DIAGNOSTICS.index("solve_time"), DIAGNOSTICS.index("feedback_time")]
+    for name, (times, data) in logs[False].items():
+        np.testing.assert_array_equal(logs[True][name][0], times)
+        other = logs[True][name][1]
+        if name == "diagnostics":  # the wall-clock rows differ run by run
+            data, other = np.delete(data, timings, axis=0), np.delete(other, timings, axis=0)
+        np.testing.assert_array_equal(other, data, err_msg=name)
+    assert logs[False]["state"][1].shape == (4, int(round(DURATION_S / 0.003)) + 1)
+    run_a, run_b = logs[False, "run"], logs[True, "run"]
+    assert run_a.keys() == run_b.keys()
+    for key in run_a:
+        if key not in ("solve_time", "feedback_time"):
+            np.testing.assert_array_equal(run_a[key], run_b[key], err_msg=key)
