@@ -300,3 +300,54 @@ def test_one_sink_logs_what_a_logger_a_signal_logs(scenario):
     for key in run_a:
         if key not in ("solve_time", "feedback_time"):
             np.testing.assert_array_equal(run_a[key], run_b[key], err_msg=key)
+
+
+def _reference_contact(env, q1, q2, v1, v2, t):
+    """The force law as its generic route computes it: Path.nearest (2.28) with 100 samples,
+    the numpy frame, surface_offset and ContactLaw.normal_force (3.9, 3.24), friction (3.10)."""
+    import math
+
+    y1, y2, j11, j12, j21, j22 = env._kinematics.scalar(q1, q2)
+    path, c, side = env._path, env._config, env._side
+    theta = path.nearest((y1, y2), samples=100)
+    p, tan, n = path.position(theta), path.tangent(theta), path.normal(theta)
+    delta = side * (n[0] * (y1 - p[0]) + n[1] * (y2 - p[1])) - env.surface_offset(theta)
+    if delta <= 0.0:
+        return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
+    yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2
+    fn = env._law.normal_force(delta, side * (n[0] * yd1 + n[1] * yd2), t)
+    ft = c.friction * fn * math.tanh((tan[0] * yd1 + tan[1] * yd2)
+                                     / c.friction_smoothing_velocity) if c.friction else 0.0
+    return (y1, y2, j11, j12, j21, j22, -side * fn * n[0] - ft * tan[0],
+            -side * fn * n[1] - ft * tan[1], delta)
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("circle_force", ["environment.damping=20.0", "environment.friction=0.3",
+                      "path.theta_max=-1.0"]),  # not whole laps: the generic frame
+    ("ball_nominal", []),  # a part of a circle, the depth table, radius variation
+    ("impedance_wall", ["environment.damping=30.0"]),  # a line
+    ("sine_force", []),
+    ("varying_stiffness", []),  # stiffness varying in time
+    ("circle_force", ["environment.kind=hunt_crossley", "environment.damping=5.0",
+                      "path.theta_max=-1.0"]),
+])
+def test_stage_fast_paths_are_the_generic_force_law_to_the_bit(name, overrides):
+    """The stages' shortcuts (a precomputed first guess of the nearest point, Python floats,
+    a line's constant frame, the constant Kelvin-Voigt law) change no bit of the force."""
+    from mpfc_drake.station import Station
+
+    station = Station(load_scenario(name, overrides))
+    env, station_q0 = station.environment, station.q0
+    env._circle = None  # a whole-lap circle's closed form has its own test (above)
+    rng = np.random.default_rng(7)
+    depths = []
+    for _ in range(100):
+        q1, q2 = (station_q0 + rng.normal(0.0, 0.01, 2)).tolist()
+        v1, v2 = rng.normal(0.0, 0.2, 2).tolist()
+        t = float(rng.uniform(0.0, 5.0))
+        got = env._contact(q1, q2, v1, v2, t)
+        want = _reference_contact(env, q1, q2, v1, v2, t)
+        assert got == want
+        depths.append(got[-1])
+    assert min(depths) < 0.0 < max(depths)  # in and out of contact

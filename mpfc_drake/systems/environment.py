@@ -22,8 +22,11 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from mpfc_drake.config import EnvironmentConfig
-from mpfc_drake.paths import Circle, Path
+from mpfc_drake.paths import Circle, Line, Path
 from mpfc_drake.robot import PlanarToolKinematics, RobotModel
+
+#: Points of the generic nearest point's first guess (2.28) (Path.nearest's ``samples``).
+NEAREST_SAMPLES = 100
 
 
 class ContactLaw:
@@ -36,6 +39,13 @@ class ContactLaw:
             self._k_table = np.asarray(config.stiffness_table, dtype=float)
         sched = np.asarray(config.stiffness_schedule, dtype=float).reshape(-1, 2)
         self._sched_t, self._sched_k = sched[:, 0], sched[:, 1]
+        #: (k_e [N/m], d [N s/m]) when f_n = k_e delta + d delta' (3.9) has constant
+        #: coefficients (no schedule, sinusoid, depth table, nor Hunt-Crossley), else None:
+        #: the integrator's stages then skip stiffness() (the same arithmetic).
+        constant = (config.kind not in ("hunt_crossley", "ball") and not sched.size
+                    and not config.stiffness_amplitude > 0.0)
+        self.constant_kelvin_voigt = ((float(config.stiffness), config.damping) if constant
+                                      else None)
 
     def base_stiffness(self, t: float) -> float:
         """k_e(t) [N/m] before the depth table and the sinusoid: environment.stiffness, or the
@@ -111,7 +121,22 @@ class PathSurfaceEnvironment(LeafSystem):
         # generic nearest point (Path.nearest).
         self._circle = ((*map(float, path.center), path.radius, float(path.theta_min))
                         if lap_circle else None)
+        # Path.nearest's own first guess, the closest of NEAREST_SAMPLES points on the path,
+        # from the points computed here once rather than at every stage (the same guess, so
+        # the same theta*); None where the path has its own nearest (a circle's closed form).
+        self._grid = None
+        if type(path).nearest is Path.nearest:
+            grid = np.linspace(path.theta_min, path.theta_max, NEAREST_SAMPLES)
+            self._grid = (grid, path.position(grid))
+        # A line's tangent (4.5) and normal (4.6) are the same at every theta.
+        self._line_frame = ((*path.tangent(path.theta_min).tolist(),
+                             *path.normal(path.theta_min).tolist())
+                            if isinstance(path, Line) else None)
         self._side = float(config.side)
+        self._kelvin_voigt = self._law.constant_kelvin_voigt
+        # o(theta) [m] when it is constant (no radius variation), else None
+        self._constant_offset = (config.surface_offset if config.radius_variation == 0.0
+                                 else None)
         self._state_port = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
         self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
@@ -169,11 +194,18 @@ class PathSurfaceEnvironment(LeafSystem):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
         side = self._side
-        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta)
+        offset = self._constant_offset
+        if offset is None:
+            offset = self.surface_offset(theta)
+        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - offset
         if delta <= 0.0:
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
         yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2  # y' = J q'
-        fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
+        kv = self._kelvin_voigt
+        if kv is None:
+            fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
+        else:  # (3.9) Kelvin-Voigt, as ContactLaw.normal_force computes it
+            fn = max(kv[0] * delta + kv[1] * (side * (n1 * yd1 + n2 * yd2)), 0.0)
         c = self._config
         # Coulomb friction along the tangent (3.10), sgn smoothed by tanh
         ft = c.friction * fn * math.tanh((t1 * yd1 + t2 * yd2)
@@ -192,10 +224,19 @@ class PathSurfaceEnvironment(LeafSystem):
             theta += 2 * math.pi * math.ceil((lo - theta) / (2 * math.pi))  # into [lo, lo + 2 pi)
             s, c = math.sin(theta), math.cos(theta)
             return theta, (c1 + r * s, c2 + r * c, c, -s, s, c)
-        theta = self._path.nearest((y1, y2), samples=100)
         path = self._path
-        p, t_hat, n = path.position(theta), path.tangent(theta), path.normal(theta)
-        return theta, (p[0], p[1], t_hat[0], t_hat[1], n[0], n[1])
+        if self._grid is None:
+            theta = path.nearest((y1, y2), samples=NEAREST_SAMPLES)
+        else:  # Path.nearest((y1, y2), samples=NEAREST_SAMPLES), its grid precomputed
+            grid, points = self._grid
+            y = np.array((y1, y2))
+            guess = float(grid[np.argmin(np.sum((points - y) ** 2, axis=1))])
+            theta = path.nearest(y, theta_guess=guess)
+        # Python floats, not numpy scalars: the arithmetic that follows is scalar.
+        p1, p2 = path.position(theta).tolist()
+        if self._line_frame is not None:
+            return theta, (p1, p2, *self._line_frame)
+        return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
 
     def _eval(self, context: Context):
         x = self._state_port.Eval(context)
@@ -203,8 +244,11 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        _, _, j11, j12, j21, j22, f1, f2, _ = self._contact_memo(q1, q2, v1, v2,
-                                                                 context.get_time())
+        key = (q1, q2, v1, v2, context.get_time())
+        if key != self._memo_key:  # _contact_memo, inlined: this runs at every stage
+            self._memo = self._contact(q1, q2, v1, v2, key[4])
+            self._memo_key = key
+        _, _, j11, j12, j21, j22, f1, f2, _ = self._memo
         output.SetAtIndex(0, j11 * f1 + j21 * f2)  # J^T f
         output.SetAtIndex(1, j12 * f1 + j22 * f2)
 
