@@ -238,10 +238,6 @@ class PathSurfaceEnvironment(LeafSystem):
             return theta, (p1, p2, *self._line_frame)
         return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
 
-    def _eval(self, context: Context):
-        x = self._state_port.Eval(context)
-        return self.evaluate(x[:2], x[2:], context.get_time())
-
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         key = (q1, q2, v1, v2, context.get_time())
@@ -252,11 +248,20 @@ class PathSurfaceEnvironment(LeafSystem):
         output.SetAtIndex(0, j11 * f1 + j21 * f2)  # J^T f
         output.SetAtIndex(1, j12 * f1 + j22 * f2)
 
+    def _scalars(self, context: Context) -> tuple[float, ...]:
+        """_contact's scalars at the context's (q, v, t), memoized."""
+        q1, q2, v1, v2 = self._state_port.Eval(context).tolist()
+        return self._contact_memo(q1, q2, v1, v2, context.get_time())
+
     def _calc_force(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._eval(context)[2])
+        r = self._scalars(context)
+        output.SetAtIndex(0, r[6])
+        output.SetAtIndex(1, r[7])
 
     def _calc_y(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._eval(context)[0])
+        r = self._scalars(context)
+        output.SetAtIndex(0, r[0])
+        output.SetAtIndex(1, r[1])
 
     def _calc_depth(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector([self._eval(context)[3]])
+        output.SetAtIndex(0, self._scalars(context)[8])
