@@ -7,7 +7,8 @@
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
 the median over ``--repeats`` runs of the wall time per controller period (and the process's
-CPU time, less inflated by a shared machine's load), the real-time
+CPU time, less inflated by a shared machine's load, its median and its minimum: the run
+that the other jobs slowed least), the real-time
 factor, the integrator steps and derivative evaluations per period, and the environment's
 contact evaluations per period (the Python force law, the one block evaluated at every
 integrator stage). The same zero controller is wired in with add_controller(controller=...),
@@ -19,7 +20,9 @@ of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and wit
 PYTHONPATH, and prints both, their ratio, and max |dq| between the two trees' joint angles
 over the run: with the zero controller, and with a probe that presses the tool into the
 surface with 10 N while a 2 N tangential force at 2 Hz slides it along (the same contact
-physics, not only the same rest). ``--accuracy`` instead runs each scenario's own closed loop
+physics, not only the same rest; its runs are interleaved and repeated alike). At rest the
+zero controller's state repeats from stage to stage, which the force law's memo serves:
+the probe is the moving arm's cost. ``--accuracy`` instead runs each scenario's own closed loop
 (e.g. rti) with its integrator and with the variant against a far tighter integration.
 """
 
@@ -170,9 +173,11 @@ BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_e
 
 def _row(label: str, rs: list[dict]) -> str:
     m = {k: float(np.median([r[k] for r in rs])) for k in BASIC}
-    cpu = float(np.median([r.get("cpu_us_per_period", np.nan) for r in rs]))
-    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {m['real_time_factor']:11.2f} "
-            f"{m['steps']:6.2f} {m['derivatives']:7.2f} {m['contact_evaluations']:13.2f}")
+    cpus = [r.get("cpu_us_per_period", np.nan) for r in rs]
+    cpu, cpu_min = float(np.median(cpus)), float(np.min(cpus))
+    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {cpu_min:8.0f} "
+            f"{m['real_time_factor']:11.2f} {m['steps']:6.2f} {m['derivatives']:7.2f} "
+            f"{m['contact_evaluations']:13.2f}")
 
 
 def main() -> None:
@@ -208,14 +213,19 @@ def main() -> None:
           f"{args.repeats} (interleaved; {', '.join(trees)}; variant: {args.variant})")
     separate = args.base is not None or bool(args.variant)  # fresh processes, alike
     runs = {(n, t): [] for n in args.scenarios for t in trees}
+    # With a base, the probe too (on a surface), as often and interleaved alike.
+    probes = {(n, t): [] for n in args.scenarios for t in trees
+              if args.base is not None and load_scenario(n).environment.kind != "none"}
     for _ in range(args.repeats):
         for name in args.scenarios:  # interleaved: the machine's load hits all alike
             for tree, (root, sets) in trees.items():
                 runs[name, tree].append(_worker(root, name, args.duration, False, sets)
                                         if separate else floor(name, args.duration,
                                                                overrides=sets))
-    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'x real time':>11s} "
-          f"{'steps':>6s} "
+                if (name, tree) in probes:
+                    probes[name, tree].append(_worker(root, name, args.duration, True, sets))
+    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'cpu min':>8s} "
+          f"{'x real time':>11s} {'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
     for name in args.scenarios:
         for tree in trees:
@@ -223,10 +233,9 @@ def main() -> None:
         if args.base is None:
             continue
         surface = load_scenario(name).environment.kind != "none"
-        probe = {t: _worker(root, name, args.duration, True, sets)
-                 for t, (root, sets) in trees.items()} if surface else {}
+        probe = {t: probes[name, t][0] for t in trees} if surface else {}
         for tree in probe:
-            print(_row(f"  probe ({tree})", [probe[tree]]))
+            print(_row(f"  probe ({tree})", probes[name, tree]))
         for tree in [t for t in trees if t != "base"]:
             ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
                      / np.median([r["us_per_period"] for r in runs[name, tree]]))
