@@ -4,6 +4,8 @@
     python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree
     python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
+    python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
+        --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
 the median over ``--repeats`` runs of the wall time per controller period (and the process's
@@ -144,17 +146,67 @@ def accuracy(name: str, duration_s: float, variant: list[str]) -> None:
         print(f"  {label}: {np.abs(q(sets) - ref).max():.1e} rad")
 
 
+def closed_loop(name: str, duration_s: float, overrides: list[str]) -> dict:
+    """One run of ``name``'s own closed loop as the CLI runs it (make_diagram, simulate),
+    with ``overrides``: per period [us] its wall and CPU time, the update (the controller's
+    compute, the log's solve_time) mean and median, and the overhead: wall per period minus
+    the mean update, i.e. what the station, the loggers, Drake's event handling and the
+    controller block's own dispatch cost around the solver (start-up excluded)."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    scenario = load_scenario(name, overrides)
+    parts = make_diagram(scenario)
+    cpu = time.process_time()
+    run = simulate(scenario, duration=duration_s, parts=parts)
+    cpu = time.process_time() - cpu
+    periods = len(run.log["t"]) + 1  # simulate ends one period past the last row
+    update = run.log["solve_time"][1:] * 1e6  # the first, cold update excluded
+    wall = run.wall_time_s / periods * 1e6
+    return {"wall": wall, "cpu": cpu / periods * 1e6, "update_mean": float(update.mean()),
+            "update_median": float(np.median(update)), "overhead": wall - float(update.mean()),
+            "real_time_factor": run.summary["real_time_factor"], "q": run.log["q"].tolist()}
+
+
 def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
-            overrides: list[str]) -> dict:
-    """floor() in a fresh process with ``tree`` (or this tree) first on PYTHONPATH."""
+            overrides: list[str], loop: bool = False) -> dict:
+    """floor() (or closed_loop()) in a fresh process with ``tree`` (or this tree) first on
+    PYTHONPATH."""
     here = Path(__file__).resolve()
     root = tree or str(here.parents[1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
     cmd = [sys.executable, str(here), "--worker", name, "--duration", str(duration_s)]
     cmd += [a for kv in overrides for a in ("--set", kv)]
-    out = subprocess.run(cmd + (["--probe"] if probe else []), env=env, cwd=root,
-                         capture_output=True, text=True, check=True)
+    cmd += (["--probe"] if probe else []) + (["--closed-loop"] if loop else [])
+    if loop:  # one BLAS thread: its idle spinning would count as the run's CPU time
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        env.setdefault("OMP_NUM_THREADS", "1")
+    out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def compare_closed_loops(args, trees: dict) -> None:
+    """--closed-loop: each scenario's own closed loop (``--set`` e.g.
+    controller.solver=rti), the trees interleaved, medians of ``--repeats``."""
+    runs = {(n, t): [] for n in args.scenarios for t in trees}
+    for _ in range(args.repeats):
+        for name in args.scenarios:
+            for tree, (root, sets) in trees.items():
+                runs[name, tree].append(_worker(root, name, args.duration, False, sets, True))
+    print(f"closed loops, {args.duration:g} s simulated, {args.set}, median of {args.repeats} "
+          f"(interleaved; {', '.join(trees)}); us a period")
+    keys = ("wall", "cpu", "update_median", "update_mean", "overhead", "real_time_factor")
+    print(f"{'scenario (tree)':26s} " + " ".join(f"{k:>16s}" for k in keys))
+    for name in args.scenarios:
+        for tree in trees:
+            rs = runs[name, tree]
+            print(f"{name + ' (' + tree + ')':26s} " + " ".join(
+                f"{np.median([r[k] for r in rs]):16.{2 if k == 'real_time_factor' else 0}f}"
+                for k in keys))
+        if "base" in trees:
+            for tree in [t for t in trees if t != "base"]:
+                dq = _max_dq(runs[name, "base"][0], runs[name, tree][0])
+                print(f"  max |dq| {tree} vs base: {dq:.1e} rad")
 
 
 def _max_dq(a: dict, b: dict) -> float:
@@ -193,11 +245,17 @@ def main() -> None:
                          "simulation.integrator=runge_kutta5 (repeatable)")
     ap.add_argument("--accuracy", action="store_true",
                     help="instead: each scenario's closed loop against a tight integration")
+    ap.add_argument("--closed-loop", action="store_true",
+                    help="instead: each scenario's own closed loop, wall and CPU time a "
+                         "period, the update and the overhead around it (with --set "
+                         "controller.solver=rti for the RTI)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(floor(args.worker, args.duration, args.probe, args.set)))
+        job = (closed_loop(args.worker, args.duration, args.set) if args.closed_loop
+               else floor(args.worker, args.duration, args.probe, args.set))
+        print(json.dumps(job))
         return
     if args.accuracy:
         for name in args.scenarios:
@@ -209,6 +267,9 @@ def main() -> None:
         trees = {"base": (args.base, args.set)} | trees
     if args.variant:
         trees["this+variant"] = (None, args.set + args.variant)
+    if args.closed_loop:
+        compare_closed_loops(args, trees)
+        return
     print(f"simulation floor, zero controller, {args.duration:.1f} s simulated, median of "
           f"{args.repeats} (interleaved; {', '.join(trees)}; variant: {args.variant})")
     separate = args.base is not None or bool(args.variant)  # fresh processes, alike
