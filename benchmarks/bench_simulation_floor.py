@@ -4,6 +4,7 @@
     python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree
     python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
+    python benchmarks/bench_simulation_floor.py --breakdown --repeats 5   # where it goes
     python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
         --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
@@ -40,6 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -123,6 +125,77 @@ def floor(name: str, duration_s: float, probe: bool = False,
             "derivatives": integrator.get_num_derivative_evaluations() / periods,
             "contact_evaluations": (env.num_contact_evaluations if calls is None
                                     else calls[0]) / periods, "q": q.tolist()}
+
+
+def _cpu_per_period(diagram, scenario, duration_s: float) -> float:
+    """CPU time [us] a controller period of AdvanceTo(duration_s) on ``diagram``."""
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
+    simulator.Initialize()
+    cpu = time.process_time()
+    simulator.AdvanceTo(duration_s)
+    return (time.process_time() - cpu) / (duration_s / scenario.controller.period) * 1e6
+
+
+def breakdown(name: str, duration_s: float, repeats: int) -> None:
+    """Print where the floor goes (CPU us a period, median of ``repeats`` interleaved runs in
+    this process): the station's plant alone (u = 0 from Drake's ConstantVectorSource), with
+    the force sensor and velocity estimator (their Python samples), the whole station, and
+    with the CLI's loggers and the zero controller (the floor)."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mpfc_drake.robot import add_robot
+    from mpfc_drake.systems.force_sensor import ForceSensor
+    from mpfc_drake.systems.fri import compensate_gravity_exactly
+    from mpfc_drake.systems.velocity_estimator import VelocityEstimator
+
+    scenario = load_scenario(name)
+    period = scenario.controller.period
+
+    def plant(samplers: bool):
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, scenario.simulation.plant_time_step)
+        instance = add_robot(plant, scenario.robot.tool_length, collision=False)
+        compensate_gravity_exactly(plant, instance)
+        plant.Finalize()
+        plant.SetDefaultPositions(instance, add_station(DiagramBuilder(), scenario).q0)
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+        if samplers:
+            fs, ve = scenario.force_sensor, scenario.velocity_estimator
+            sensor = builder.AddSystem(ForceSensor(period, fs.delay_steps, fs.noise_std,
+                                                   fs.seed))
+            builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+                            .get_output_port(), sensor.get_input_port(0))
+            estimator = builder.AddSystem(VelocityEstimator(period, ve.cutoff_frequency,
+                                                            ve.enabled))
+            builder.Connect(plant.get_state_output_port(), estimator.get_input_port(0))
+        return builder.Build()
+
+    def station(loggers: bool):
+        builder = DiagramBuilder()
+        st = add_station(builder, scenario)
+        if loggers:
+            controller = add_controller(builder, scenario, st, controller=ZeroTorque())
+            add_loggers(builder, st, controller, one_sink=True)
+        else:
+            zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+            builder.Connect(zero.get_output_port(), st.GetInputPort("u"))
+        return builder.Build()
+
+    jobs = {"the plant alone (u = 0)": lambda: plant(False),
+            "+ force sensor, velocity estimator": lambda: plant(True),
+            "the station (u = 0)": lambda: station(False),
+            "+ zero controller, CLI's loggers": lambda: station(True)}
+    cpu = {k: [] for k in jobs}
+    for _ in range(repeats):
+        for label, build in jobs.items():
+            cpu[label].append(_cpu_per_period(build(), scenario, duration_s))
+    print(f"{name}: where the floor goes, CPU us a period, {duration_s:g} s, median (min) of "
+          f"{repeats}")
+    for label, values in cpu.items():
+        print(f"  {label:36s} {np.median(values):6.0f} ({np.min(values):.0f})")
 
 
 #: The reference integration of --accuracy: far tighter than any scenario's.
@@ -249,9 +322,16 @@ def main() -> None:
                     help="instead: each scenario's own closed loop, wall and CPU time a "
                          "period, the update and the overhead around it (with --set "
                          "controller.solver=rti for the RTI)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="instead: where the floor goes (the plant alone, the samplers, the "
+                         "station, the loggers), in this process")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.breakdown:
+        for name in args.scenarios:
+            breakdown(name, args.duration, args.repeats)
+        return
     if args.worker:
         job = (closed_loop(args.worker, args.duration, args.set) if args.closed_loop
                else floor(args.worker, args.duration, args.probe, args.set))
