@@ -18,9 +18,10 @@ integrator stage). The same zero controller is wired in with add_controller(cont
 as a script's own block would be; its u is constant, so Drake computes it once. The signals
 are logged as the CLI logs them (make_diagram's add_loggers).
 
-``--base DIR`` runs each measurement in a fresh process, alternately with DIR (another tree
-of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and with this one on
-PYTHONPATH, and prints both, their ratio, and max |dq| between the two trees' joint angles
+``--base DIR`` runs each measurement in one of two resident processes, alternately the one
+with DIR (another tree of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C
+DIR``) and the one with this tree on PYTHONPATH (after a discarded warm-up run), and prints
+both, their ratio, and max |dq| between the two trees' joint angles
 over the run: with the zero controller, and with a probe that presses the tool into the
 surface with 10 N while a 2 N tangential force at 2 Hz slides it along (the same contact
 physics, not only the same rest; its runs are interleaved and repeated alike). At rest the
@@ -241,31 +242,69 @@ def closed_loop(name: str, duration_s: float, overrides: list[str]) -> dict:
             "real_time_factor": run.summary["real_time_factor"], "q": run.log["q"].tolist()}
 
 
-def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
-            overrides: list[str], loop: bool = False) -> dict:
-    """floor() (or closed_loop()) in a fresh process with ``tree`` (or this tree) first on
-    PYTHONPATH."""
-    here = Path(__file__).resolve()
-    root = tree or str(here.parents[1])
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, str(here), "--worker", name, "--duration", str(duration_s)]
-    cmd += [a for kv in overrides for a in ("--set", kv)]
-    cmd += (["--probe"] if probe else []) + (["--closed-loop"] if loop else [])
-    if loop:  # one BLAS thread: its idle spinning would count as the run's CPU time
+class _Worker:
+    """A resident process of one tree (PYTHONPATH first) that runs floor() or closed_loop()
+    on request: the trees' runs alternate run by run while both processes live, so the
+    machine's load falls on both alike, and no run pays a process's start-up."""
+
+    def __init__(self, tree: str | None):
+        here = Path(__file__).resolve()
+        root = tree or str(here.parents[1])
+        env = dict(os.environ,
+                   PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+        # One BLAS thread: its idle spinning would count as a closed loop's CPU time.
         env.setdefault("OPENBLAS_NUM_THREADS", "1")
         env.setdefault("OMP_NUM_THREADS", "1")
-    out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+        self._proc = subprocess.Popen([sys.executable, str(here), "--serve"], env=env,
+                                      cwd=root, stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, text=True)
+
+    def run(self, name: str, duration_s: float, probe: bool, overrides: list[str],
+            loop: bool = False) -> dict:
+        job = {"name": name, "duration": duration_s, "probe": probe,
+               "overrides": overrides, "loop": loop}
+        self._proc.stdin.write(json.dumps(job) + "\n")
+        self._proc.stdin.flush()
+        while True:  # the result is the first JSON object line (skip anything printed)
+            line = self._proc.stdout.readline()
+            if not line:
+                raise RuntimeError(f"bench worker died on {job}")
+            if line.startswith("{"):
+                return json.loads(line)
+
+    def close(self) -> None:
+        self._proc.stdin.close()
+        self._proc.wait()
+
+
+def _serve() -> None:
+    """--serve: run the jobs read from stdin (one JSON line each), a JSON line back each."""
+    for line in sys.stdin:
+        job = json.loads(line)
+        result = (closed_loop(job["name"], job["duration"], job["overrides"]) if job["loop"]
+                  else floor(job["name"], job["duration"], job["probe"], job["overrides"]))
+        print(json.dumps(result), flush=True)
+
+
+def _workers(trees: dict) -> dict[str, _Worker]:
+    return {tree: _Worker(root) for tree, (root, _) in trees.items()}
 
 
 def compare_closed_loops(args, trees: dict) -> None:
     """--closed-loop: each scenario's own closed loop (``--set`` e.g.
     controller.solver=rti), the trees interleaved, medians of ``--repeats``."""
     runs = {(n, t): [] for n in args.scenarios for t in trees}
+    workers = _workers(trees)
+    for name in args.scenarios:  # warm-up: imports done, compiled code loaded
+        for tree, (_, sets) in trees.items():
+            workers[tree].run(name, 0.1, False, sets, True)
     for _ in range(args.repeats):
         for name in args.scenarios:
-            for tree, (root, sets) in trees.items():
-                runs[name, tree].append(_worker(root, name, args.duration, False, sets, True))
+            for tree, (_, sets) in trees.items():
+                runs[name, tree].append(workers[tree].run(name, args.duration, False, sets,
+                                                          True))
+    for worker in workers.values():
+        worker.close()
     print(f"closed loops, {args.duration:g} s simulated, {args.set}, median of {args.repeats} "
           f"(interleaved; {', '.join(trees)}); us a period")
     keys = ("wall", "cpu", "update_median", "update_mean", "overhead", "real_time_factor")
@@ -327,7 +366,11 @@ def main() -> None:
                          "station, the loggers), in this process")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.serve:
+        _serve()
+        return
     if args.breakdown:
         for name in args.scenarios:
             breakdown(name, args.duration, args.repeats)
@@ -357,14 +400,22 @@ def main() -> None:
     # With a base, the probe too (on a surface), as often and interleaved alike.
     probes = {(n, t): [] for n in args.scenarios for t in trees
               if args.base is not None and load_scenario(n).environment.kind != "none"}
+    workers = _workers(trees) if separate else {}
+    for name in args.scenarios:  # warm-up, discarded
+        for tree, (_, sets) in trees.items():
+            if separate:
+                workers[tree].run(name, 0.1, (name, tree) in probes, sets)
     for _ in range(args.repeats):
         for name in args.scenarios:  # interleaved: the machine's load hits all alike
-            for tree, (root, sets) in trees.items():
-                runs[name, tree].append(_worker(root, name, args.duration, False, sets)
+            for tree, (_, sets) in trees.items():
+                runs[name, tree].append(workers[tree].run(name, args.duration, False, sets)
                                         if separate else floor(name, args.duration,
                                                                overrides=sets))
                 if (name, tree) in probes:
-                    probes[name, tree].append(_worker(root, name, args.duration, True, sets))
+                    probes[name, tree].append(workers[tree].run(name, args.duration, True,
+                                                                sets))
+    for worker in workers.values():
+        worker.close()
     print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'cpu min':>8s} "
           f"{'x real time':>11s} {'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
