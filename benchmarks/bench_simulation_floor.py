@@ -83,6 +83,11 @@ class ProbeTorque(LeafSystem):
         xd.get_mutable_vector().SetFromVector(self._push + s * self._slide)
 
 
+#: The CLI's logging (make_diagram): one sink for all signals where the tree has it.
+_CLI_LOGGING = ({"one_sink": True} if "one_sink" in inspect.signature(add_loggers).parameters
+                else {})
+
+
 def _count_calls(obj, name: str) -> list[int]:
     """Wrap obj.name to count its calls; returns the one-element counter."""
     calls = [0]
@@ -106,9 +111,7 @@ def floor(name: str, duration_s: float, probe: bool = False,
     period = scenario.controller.period
     controller = ProbeTorque(station, period) if probe else ZeroTorque()
     controller = add_controller(builder, scenario, station, controller=controller)
-    # The CLI's logging (make_diagram): one sink for all signals where the tree has it.
-    one_sink = "one_sink" in inspect.signature(add_loggers).parameters
-    add_loggers(builder, station, controller, **({"one_sink": True} if one_sink else {}))
+    add_loggers(builder, station, controller, **_CLI_LOGGING)
     parts = diagram_parts(builder.Build())
     simulator = make_simulator(parts, scenario)
     env = station.environment
@@ -179,7 +182,7 @@ def breakdown(name: str, duration_s: float, repeats: int) -> None:
         st = add_station(builder, scenario)
         if loggers:
             controller = add_controller(builder, scenario, st, controller=ZeroTorque())
-            add_loggers(builder, st, controller, one_sink=True)
+            add_loggers(builder, st, controller, **_CLI_LOGGING)
         else:
             zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
             builder.Connect(zero.get_output_port(), st.GetInputPort("u"))
