@@ -12,6 +12,7 @@ from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import add_controller, add_loggers, make_diagram
 from mpfc_drake.simulate import simulate
 from mpfc_drake.station import STATION_OUTPUTS, add_station
+from mpfc_drake.systems.controller_base import DIAGNOSTICS
 
 DURATION_S = 0.15
 
@@ -236,3 +237,117 @@ def test_force_law_runs_at_the_stages_only_with_a_surface(name, stages):
     periods = 0.03 / scenario.controller.period
     per_period = station.environment.num_contact_evaluations / periods
     assert (per_period >= 2.0) if stages else (per_period <= 1.5)
+
+
+def test_force_law_evaluated_once_per_state():
+    """The environment's four outputs share one force-law evaluation per (q, v, t), and its
+    J^T f is that of its contact force."""
+    scenario = load_scenario("circle_force")
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    env = station.environment
+    env_context = env.GetMyContextFromRoot(context)
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    q = station.q0 + np.array([0.0, -0.01])  # pressed into the surface
+    station.plant.SetPositions(plant_context, q)
+    station.plant.SetVelocities(plant_context, np.array([0.1, -0.2]))
+    before = env.num_contact_evaluations
+    outputs = {name: env.GetOutputPort(name).Eval(env_context).copy() for name in
+               ("generalized_force", "contact_force", "tool_position", "penetration")}
+    assert env.num_contact_evaluations == before + 1
+    assert outputs["penetration"][0] > 0.0 and np.linalg.norm(outputs["contact_force"]) > 1.0
+    J = station.task.robot.tool_jacobian(q)
+    assert np.allclose(outputs["generalized_force"], J.T @ outputs["contact_force"],
+                       rtol=1e-12, atol=1e-12)
+    station.plant.SetVelocities(plant_context, np.array([0.1, -0.3]))  # another state
+    env.GetOutputPort("generalized_force").Eval(env_context)
+    assert env.num_contact_evaluations == before + 2
+
+
+def test_one_sink_logs_what_a_logger_a_signal_logs(scenario):
+    """add_loggers(one_sink=True) (make_diagram's) records the same rows at the same times as
+    one VectorLogSink a signal, and simulate(diagram) reads either."""
+    logs = {}
+    for one_sink in (False, True):
+        builder = DiagramBuilder()
+        station = add_station(builder, scenario)
+        controller = add_controller(builder, scenario, station)
+        loggers = add_loggers(builder, station, controller, one_sink=one_sink)
+        assert set(loggers) == {"state", "x_est", "u", "reference", "diagnostics", "y",
+                                "f_contact", "f_measured"}
+        diagram = builder.Build()
+        n_sinks = sum(s.get_name().startswith("log_") for s in diagram.GetSystems())
+        assert n_sinks == (2 if one_sink else len(loggers))  # the multiplexer and its sink
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(DURATION_S)
+        context = simulator.get_context()
+        logs[one_sink] = {n: (lg.FindLog(context).sample_times(), lg.FindLog(context).data())
+                          for n, lg in loggers.items()}
+        run = simulate(diagram, duration=DURATION_S)
+        logs[one_sink, "run"] = run.log
+    timings = [DIAGNOSTICS.index("solve_time"), DIAGNOSTICS.index("feedback_time")]
+    for name, (times, data) in logs[False].items():
+        np.testing.assert_array_equal(logs[True][name][0], times)
+        other = logs[True][name][1]
+        if name == "diagnostics":  # the wall-clock rows differ run by run
+            data, other = np.delete(data, timings, axis=0), np.delete(other, timings, axis=0)
+        np.testing.assert_array_equal(other, data, err_msg=name)
+    assert logs[False]["state"][1].shape == (4, int(round(DURATION_S / 0.003)) + 1)
+    run_a, run_b = logs[False, "run"], logs[True, "run"]
+    assert run_a.keys() == run_b.keys()
+    for key in run_a:
+        if key not in ("solve_time", "feedback_time"):
+            np.testing.assert_array_equal(run_a[key], run_b[key], err_msg=key)
+
+
+def _reference_contact(env, q1, q2, v1, v2, t):
+    """The force law as its generic route computes it: Path.nearest (2.28) with 100 samples,
+    the numpy frame, surface_offset and ContactLaw.normal_force (3.9, 3.24), friction (3.10)."""
+    import math
+
+    y1, y2, j11, j12, j21, j22 = env._kinematics.scalar(q1, q2)
+    path, c, side = env._path, env._config, env._side
+    theta = path.nearest((y1, y2), samples=100)
+    p, tan, n = path.position(theta), path.tangent(theta), path.normal(theta)
+    delta = side * (n[0] * (y1 - p[0]) + n[1] * (y2 - p[1])) - env.surface_offset(theta)
+    if delta <= 0.0:
+        return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
+    yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2
+    fn = env._law.normal_force(delta, side * (n[0] * yd1 + n[1] * yd2), t)
+    ft = c.friction * fn * math.tanh((tan[0] * yd1 + tan[1] * yd2)
+                                     / c.friction_smoothing_velocity) if c.friction else 0.0
+    return (y1, y2, j11, j12, j21, j22, -side * fn * n[0] - ft * tan[0],
+            -side * fn * n[1] - ft * tan[1], delta)
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("circle_force", ["environment.damping=20.0", "environment.friction=0.3",
+                      "path.theta_max=-1.0"]),  # not whole laps: the generic frame
+    ("ball_nominal", []),  # a part of a circle, the depth table, radius variation
+    ("impedance_wall", ["environment.damping=30.0"]),  # a line
+    ("sine_force", []),
+    ("varying_stiffness", []),  # stiffness varying in time
+    ("circle_force", ["environment.kind=hunt_crossley", "environment.damping=5.0",
+                      "path.theta_max=-1.0"]),
+])
+def test_stage_fast_paths_are_the_generic_force_law_to_the_bit(name, overrides):
+    """The stages' shortcuts (a precomputed first guess of the nearest point, Python floats,
+    a line's constant frame, the constant Kelvin-Voigt law) change no bit of the force."""
+    from mpfc_drake.station import Station
+
+    station = Station(load_scenario(name, overrides))
+    env, station_q0 = station.environment, station.q0
+    env._circle = None  # a whole-lap circle's closed form has its own test (above)
+    rng = np.random.default_rng(7)
+    depths = []
+    for _ in range(100):
+        q1, q2 = (station_q0 + rng.normal(0.0, 0.01, 2)).tolist()
+        v1, v2 = rng.normal(0.0, 0.2, 2).tolist()
+        t = float(rng.uniform(0.0, 5.0))
+        got = env._contact(q1, q2, v1, v2, t)
+        want = _reference_contact(env, q1, q2, v1, v2, t)
+        assert got == want
+        depths.append(got[-1])
+    assert min(depths) < 0.0 < max(depths)  # in and out of contact
