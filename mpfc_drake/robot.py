@@ -207,8 +207,8 @@ class PlanarToolKinematics:
 
     def position_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(y [m], J [m/rad]) at q [rad]."""
-        y1, y2, j11, j12, j21, j22 = self.scalar(float(q[0]), float(q[1]))
-        return np.array([y1, y2]), np.array([[j11, j12], [j21, j22]])
+        yj = np.array(self.scalar(float(q[0]), float(q[1])))  # one array: y, then J's rows
+        return yj[:2], yj[2:].reshape(2, 2)
 
     def scalar(self, q1: float, q2: float) -> tuple[float, ...]:
         """(y1, y2, J11, J12, J21, J22); d(R(phi) w)/dphi = R(pi/2) R(phi) w."""

@@ -30,7 +30,7 @@ from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
-from mpfc_drake.robot import JointFriction, RobotModel
+from mpfc_drake.robot import JointFriction, PlanarToolKinematics, RobotModel
 from mpfc_drake.task import make_task
 
 
@@ -131,6 +131,22 @@ class PathFollowingOcp:
         c = self.constraints
         self.x_lower, self.x_upper, self.w_lower, self.w_upper = (c.x_lower, c.x_upper,
                                                                   c.w_lower, c.w_upper)
+        # the planar arm's h(q), J(q) in closed form (checked against Pinocchio when built),
+        # else the robot's own (Pinocchio): tool_kinematics
+        self._planar = PlanarToolKinematics(robot) if isinstance(robot, RobotModel) else None
+        # viable_virtual_state's bounds as Python floats, (lower, upper) a virtual state;
+        # gamma's x bounds (+-inf) intersected with the admittance's gamma_bounds (4.41f):
+        # one clamp to the intersection is the two clamps in turn
+        bounds = list(zip(self.x_lower[self.layout.virtual].tolist(),
+                          self.x_upper[self.layout.virtual].tolist(), strict=True))
+        if admittance is not None:
+            lo, hi = bounds[2]
+            g_lo, g_hi = (float(b) for b in settings.gamma_bounds)
+            if max(lo, g_lo) > min(hi, g_hi):
+                raise ValueError(f"admittance.gamma_bounds: {settings.gamma_bounds} outside "
+                                 f"gamma's state bounds [{lo}, {hi}]")
+            bounds[2] = (max(lo, g_lo), min(hi, g_hi))
+        self._virtual_bounds = tuple(bounds)
 
     @staticmethod
     def from_scenario(scenario: Scenario, friction: JointFriction | None = None):
@@ -152,22 +168,49 @@ class PathFollowingOcp:
         """gamma_d of the scenario's admittance (4.30) [m], 0 without one."""
         return self.admittance.gamma_reference_m if self.admittance is not None else 0.0
 
+    def tool_kinematics(self, q: np.ndarray, position: bool = True):
+        """(y = h(q) [m] (5.2b), J = dh/dq [m/rad]) at once: the planar arm's in closed form
+        (robot.py's PlanarToolKinematics, checked against Pinocchio when built), the other
+        robots' from their own model (Pinocchio; y None if not ``position``)."""
+        if self._planar is not None:
+            try:
+                return self._planar.position_jacobian(q)
+            except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
+                pass
+        return (self.robot.tool_position(q) if position else None), self.robot.tool_jacobian(q)
+
+    def tool_position(self, q: np.ndarray) -> np.ndarray:
+        """y = h(q) [m] (5.2b), as tool_kinematics gives it."""
+        if self._planar is None:
+            return self.robot.tool_position(q)
+        return self.tool_kinematics(q)[0]
+
+    def depth(self, y: np.ndarray, d: np.ndarray, theta: float) -> float:
+        """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)."""
+        return float(d @ (y - self.path.position(theta)))
+
     def parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray,
-                   gamma_reference: float | None = None) -> np.ndarray:
+                   gamma_reference: float | None = None, tool=None) -> np.ndarray:
         """p of a solve from the measurement at t_k: the force on the tool [N] held over the
         horizon (Remark 5.1) as tau_ext = J(q_0)^T f_tool (-J^T F of (5.2a)) and as the
         exerted force f (4.23); gamma_d [m] (default: the admittance's, (4.30)); for (3.31)
-        the depth delta_0 = d^T (h(q_0) - p(theta_0)) [m]."""
+        the depth delta_0 = d^T (h(q_0) - p(theta_0)) [m]. ``tool``: (h(q_0), J(q_0),
+        d(theta_0)) when the caller has them (the NMPC block, once a sample), else computed
+        (tool_kinematics, direction)."""
         f_tool = np.asarray(force_on_tool, dtype=float)
         L = self.layout
+        if tool is None:
+            y0, J0 = self.tool_kinematics(q0)
+            d0 = self.direction(theta0)
+        else:
+            y0, J0, d0 = tool
         p = np.zeros(self.n_param)
-        p[L.tau] = self.robot.tool_jacobian(q0).T @ f_tool  # -J^T F of (5.2a)
-        p[L.force] = self.direction.exerted_force(theta0, f_tool)  # (4.23)
+        p[L.tau] = J0.T @ f_tool  # -J^T F of (5.2a)
+        p[L.force] = self.direction.exerted_force(theta0, f_tool, d0)  # (4.23)
         p[L.gamma_reference] = (self.nominal_gamma_reference if gamma_reference is None
                                 else gamma_reference)
         if self.cost.force_residual:
-            p[L.depth] = float(self.direction(theta0) @ (self.robot.tool_position(q0)
-                                                         - self.path.position(theta0)))
+            p[L.depth] = self.depth(y0, d0, theta0)  # (3.31)
         return p
 
     # ------------------------------------------------------------------ model and cost
@@ -200,15 +243,16 @@ class PathFollowingOcp:
         both keep theta' >= 0 and stop before theta_max. theta' <= 2 (theta_max - theta) /
         period is the one-period braking condition (theta' <= a_max period); it is inactive
         farther than ~1e-3 from the end."""
-        # np.minimum/np.maximum and scalar min/max: np.clip's results (NaN kept), cheaper
-        virtual = self.layout.virtual
-        z = np.minimum(np.maximum(z, self.x_lower[virtual]), self.x_upper[virtual])
-        if self.admittance is not None:
-            lo, hi = self.s.gamma_bounds
-            z[2] = min(max(z[2], lo), hi)
+        # clamped in Python floats: np.clip's results (NaN kept), cheaper for 2-4 entries
+        z = np.asarray(z, dtype=float).tolist()
+        i = 0
+        for lo, hi in self._virtual_bounds:
+            value = z[i]
+            z[i] = lo if value < lo else (hi if value > hi else value)
+            i += 1
         room = 2.0 * (self.s.theta_bounds[1] - z[0]) / self.s.period_s
         z[1] = min(z[1], max(room, 0.0))
-        return z
+        return np.array(z)
 
     def fallback_virtual_state(self, x_est: np.ndarray, theta_guess: float) -> np.ndarray:
         """The virtual states re-initialized from the measurement after a failed solve, as
@@ -216,20 +260,23 @@ class PathFollowingOcp:
         the tool's speed along the path, gamma and gamma' the tool's offset and velocity
         along d (4.39); all projected by viable_virtual_state."""
         q, v = x_est[self.layout.q], x_est[self.layout.v]
-        y = self.robot.tool_position(q)
-        ydot = self.robot.tool_jacobian(q) @ v
+        y, J = self.tool_kinematics(q)
+        ydot = J @ v
         theta = float(self.path.nearest(y, theta_guess=theta_guess))
         dp = self.path.first(theta)
         z = [theta, float(dp @ ydot) / float(dp @ dp)]
         if self.admittance is not None:
             d = self.direction(theta)
-            z += [float(d @ (y - self.path.position(theta))), float(d @ ydot)]
+            z += [self.depth(y, d, theta), float(d @ ydot)]
         return self.viable_virtual_state(np.array(z))
 
     def initial_state(self, x_est: np.ndarray, virtual: np.ndarray) -> np.ndarray:
         """x_0 = (q, v_est, theta, theta' [, gamma, gamma'])."""
         L = self.layout
-        return np.concatenate([x_est[L.arm], virtual[: L.n_virtual]])
+        x0 = np.empty(self.nx)
+        x0[L.arm] = x_est[L.arm]
+        x0[L.virtual] = virtual[: L.n_virtual]
+        return x0
 
     def clip_input(self, w: np.ndarray) -> np.ndarray:
         return self.constraints.clip_input(w)

@@ -56,8 +56,8 @@ class ControllerBase(LeafSystem):
         (m) [N] (the planar arm: 2, 2)."""
         super().__init__()
         self.period = period_sec
-        self.DeclareVectorInputPort("estimated_state", 2 * n_joints)
-        self.DeclareVectorInputPort("measured_force", force_size)
+        self._state_port = self.DeclareVectorInputPort("estimated_state", 2 * n_joints)
+        self._force_port = self.DeclareVectorInputPort("measured_force", force_size)
         self._u = self.DeclareDiscreteState(n_joints)  # commanded torque u_k [N m]
         ref0 = np.zeros(len(REFERENCE)) if initial_reference is None else initial_reference
         self._ref = self.DeclareDiscreteState(  # timing law + admittance state
@@ -76,28 +76,31 @@ class ControllerBase(LeafSystem):
         self.DeclareStateOutputPort("diagnostics", self._diag)
 
     def _update(self, context: Context, discrete: DiscreteValues) -> None:
-        x_est = self.get_input_port(0).Eval(context)
-        f_meas = self.get_input_port(1).Eval(context)
-        ref = context.get_discrete_state(self._ref).get_value()
-        extra = context.get_discrete_state(self._extra).get_value()
-        diag = context.get_discrete_state(self._diag).get_value().copy()
+        x_est = self._state_port.Eval(context)
+        f_meas = self._force_port.Eval(context)
+        # On entry ``discrete`` holds the context's discrete state (Drake's dispatcher copies
+        # it in): read from it, and update the diagnostics in place.
+        ref = discrete.get_value(self._ref)
+        extra = discrete.get_value(self._extra)
         start = time.perf_counter()
         u, new_ref, new_extra, info = self.compute(context.get_time(), x_est, f_meas, ref, extra)
         elapsed = time.perf_counter() - start
+        get = info.get
+        ok = get("ok", True)
+        feedback = get("feedback_time")
+        diag = discrete.get_mutable_value(self._diag)  # a view: written in place
         diag[0] = elapsed
-        diag[1] = float(info.get("ok", True))
-        diag[2] = float(info.get("cost", 0.0))
-        diag[3] = float(info.get("iterations", 0))
-        diag[4] += float(not info.get("ok", True))
-        diag[5] += float(info.get("saturated", False))
-        feedback = info.get("feedback_time")
+        diag[1] = float(ok)
+        diag[2] = float(get("cost", 0.0))
+        diag[3] = float(get("iterations", 0))
+        diag[4] += float(not ok)
+        diag[5] += float(get("saturated", False))
         diag[6] = elapsed if feedback is None else feedback
-        diag[7] = float(info.get("qp_path", -1))
-        diag[8] = float(info.get("timing_input", np.nan))
+        diag[7] = float(get("qp_path", -1))
+        diag[8] = float(get("timing_input", np.nan))
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)
-        discrete.set_value(self._diag, diag)
 
     @abstractmethod
     def compute(self, t: float, x_est: np.ndarray, f_meas: np.ndarray, ref: np.ndarray,

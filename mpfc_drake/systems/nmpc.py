@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
@@ -17,6 +18,17 @@ from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
 
 log = logging.getLogger(__name__)
+_sum = np.add.reduce
+
+
+def all_finite(*arrays: np.ndarray) -> bool:
+    """np.isfinite(a).all() of every array, cheaper: an IEEE sum with a NaN or an infinity
+    in it is not finite, so a finite sum proves every entry finite; only a sum that is not
+    (an entry that is not, or an overflow) takes the entry-wise test."""
+    total = 0.0
+    for a in arrays:  # a vector in Python floats (cheaper for a few entries)
+        total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
+    return math.isfinite(total) or all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -104,6 +116,20 @@ class NmpcController(ControllerBase):
                          force_size=L.m)
         self._packed = np.empty(2 + self._nX + self._nW + self._row * self._delay
                                 + ocp.n_param + self._n_contact)  # _pack's buffer
+        # the extra state's parts (X, W, delay rows, p, contact record): slices, once
+        a = 2 + self._nX
+        b = a + self._nW
+        c = b + self._row * self._delay
+        e = c + ocp.n_param
+        self._parts = (slice(2, a), slice(a, b), slice(b, c), slice(c, e), slice(e, None))
+        self._u_lower = ocp.w_lower[:L.n].copy()  # the torque bounds (4.41g) [N m]
+        self._u_upper = ocp.w_upper[:L.n].copy()
+        self._no_record = np.zeros(0)  # the contact record without anti-windup
+        self._record = np.empty(self._n_contact)  # _contact_anti_windup's buffer
+        # y = h(q_0) is needed besides J (tool_kinematics): the delay buffer, the anti-windup,
+        # the force residual's depth (3.31)
+        self._needs_position = (bool(self._delay) or self._anti_windup is not None
+                                or ocp.cost.force_residual)
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -132,29 +158,22 @@ class NmpcController(ControllerBase):
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
         ocp = self.ocp
-        X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
-        W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        a = 2 + self._nX + self._nW
-        b = a + self._row * self._delay
-        Y = extra[a:b].reshape(self._delay, self._row)
-        p = extra[b:b + ocp.n_param]
-        contact = extra[b + ocp.n_param:]
-        return extra[0] > 0.5, int(round(extra[1])), X, W, Y, p, contact
+        sx, sw, sy, sp, sc = self._parts
+        return (extra[0] > 0.5, int(round(extra[1])), extra[sx].reshape(ocp.N + 1, ocp.nx),
+                extra[sw].reshape(ocp.N, ocp.nu), extra[sy].reshape(self._delay, self._row),
+                extra[sp], extra[sc])
 
     def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
         """The extra state, written into one buffer allocated once (ControllerBase copies it
         into the context at once)."""
         out = self._packed
         out[0], out[1] = float(warm), float(plan_left)
-        a = 2 + self._nX
-        out[2:a] = X.ravel()
-        b = a + self._nW
-        out[a:b] = W.ravel()
-        a, b = b, b + Y.size
-        out[a:b] = Y.ravel()
-        a, b = b, b + len(p)
-        out[a:b] = p
-        out[b:] = contact
+        sx, sw, sy, sp, sc = self._parts
+        out[sx] = X.ravel()
+        out[sw] = W.ravel()
+        out[sy] = Y.ravel()
+        out[sp] = p
+        out[sc] = contact
         return out
 
     def _held_contact_torque(self, p: np.ndarray) -> np.ndarray:
@@ -165,29 +184,38 @@ class NmpcController(ControllerBase):
         return np.nan_to_num(p[self.layout.tau], nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
-    def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray):
+    def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray,
+                             tool=None):
         """Update the contact record from the exerted force of this solve (p's f, (4.23))
         and the tool's depth along d when that force was sensed (delay_steps samples ago);
         while no contact is measured, hold gamma of x0 at most at the last contact's depth
         plus the margin, at rest, with the admittance input at its equilibrium there
-        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns (the new record, p)."""
+        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). ``tool``: (h(q_0), J(q_0),
+        d(theta_0)) (ocp.parameters'), computed if not given. Returns (the new record, p);
+        the record is a buffer of the block's, rewritten at the next sample."""
         if self._anti_windup is None:
-            return np.zeros(0), p
+            return self._no_record, p
         ocp, L = self.ocp, self.layout
         theta = float(x0[L.theta])
-        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[L.q])
-                                                  - ocp.path.position(theta)))  # (4.39)
-        depths = np.concatenate([[depth_now], rec[4:-1]])  # newest first (0 before the start)
-        f_lp, seen, g_c, f_c, limit = self._anti_windup.update(
-            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3]), float(p[L.force]),
-            float(depths[-1]))
+        if tool is None:
+            tool = (ocp.tool_position(x0[L.q]), None, ocp.direction(theta))
+        depth_now = ocp.depth(tool[0], tool[2], theta)  # (4.39)
+        f_lp, seen, g_c, f_c = float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3])
+        # depths newest first (0 before the start): now, then the record's but its oldest
+        out = self._record
+        out[5:] = rec[4:-1]
+        out[4] = depth_now
+        f_lp, seen, g_c, f_c, limit = self._anti_windup.update(f_lp, seen, g_c, f_c,
+                                                               float(p[L.force]),
+                                                               float(out[-1]))
         if limit is not None and x0[L.gamma] >= limit:
             a = ocp.admittance
             x0[L.gamma], x0[L.gamma_dot] = limit, min(x0[L.gamma_dot], 0.0)
             p = p.copy()
             p[L.force] = a.desired_force_N - a.stiffness_N_per_m * (limit
                                                                     - p[L.gamma_reference])
-        return np.concatenate([[f_lp, float(seen), g_c, f_c], depths]), p
+        out[0], out[1], out[2], out[3] = f_lp, float(seen), g_c, f_c
+        return out, p
 
     def _contact_virtual_state(self, z: np.ndarray, rec: np.ndarray) -> np.ndarray:
         """The re-initialized virtual states z after a failed solve, gamma raised to the
@@ -208,7 +236,8 @@ class NmpcController(ControllerBase):
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
-                    x_now: np.ndarray | None = None, p_held: np.ndarray | None = None):
+                    x_now: np.ndarray | None = None, p_held: np.ndarray | None = None,
+                    d: np.ndarray | None = None):
         """Force now from the force d samples ago, moved along the environment model by the
         tool's displacement over the delay, f + k^ d d^T (y~_k - y_{k-d}) (force on the tool:
         opposite to d as the tool moves into the surface). ``force_shift``: y~_k the measured
@@ -216,27 +245,33 @@ class NmpcController(ControllerBase):
         x~ the arm model forward-simulated from the stored state x_{k-d} with the stored
         inputs u_{k-d}..u_{k-1} (the held contact torque of the last solve's parameters
         ``p_held``, default none); the buffer's newest row gets u_k once it is known
-        (record_input)."""
+        (record_input). ``d``: d(theta) when the caller has it."""
         if self._delay == 0 or self._k_hat is None:
             return f_meas, Y
         ocp, L = self.ocp, self.layout
-        d = ocp.direction(theta)
+        if d is None:
+            d = ocp.direction(theta)
+        Y_next = np.empty_like(Y)  # newest first: the row of now, then all but the oldest
+        Y_next[1:] = Y[:-1]
         if self._delay_method == "forward_simulation":
-            arm, u = L.arm, slice(2 * L.n, 3 * L.n)  # the row's (q, v) and u
+            arm, n = L.arm, L.n  # the row's (q, v), then u
             p = np.zeros(ocp.n_param) if p_held is None else p_held
             x = np.zeros(ocp.nx)
             x[arm] = Y[-1, arm]
-            y_old = y_pred = ocp.robot.tool_position(Y[-1, L.q])
-            if np.all(np.isfinite(Y[:, u])):  # (after a cold start: no inputs stored yet)
-                for row in Y[::-1]:  # oldest first: u_{k-d}, ..., u_{k-1}
-                    x = ocp.step(x, np.append(row[u], 0.0), p)
-                y_pred = ocp.robot.tool_position(x[L.q])
-            Y = np.vstack([np.concatenate([x_now[arm], np.full(L.n, np.nan)]), Y[:-1]])
+            y_old = y_pred = ocp.tool_position(Y[-1, L.q])
+            inputs = Y[::-1, 2 * n:]  # oldest first: u_{k-d}, ..., u_{k-1}
+            if np.isfinite(inputs).all():  # (after a cold start: no inputs stored yet)
+                W = np.zeros((len(Y), ocp.nu))  # the timing input v = 0
+                W[:, :n] = inputs
+                x = ocp.rollout(x, W, p)[-1]
+                y_pred = ocp.tool_position(x[L.q])
+            Y_next[0, arm] = x_now[arm]
+            Y_next[0, 2 * n:] = np.nan
         else:
             y_old, y_pred = Y[-1], y_now
-            Y = np.vstack([y_now, Y[:-1]])
+            Y_next[0] = y_now
         f = f_meas - self._k_hat * d * float(d @ (y_pred - y_old))
-        return f, Y
+        return f, Y_next
 
     def _record_input(self, Y: np.ndarray, u: np.ndarray) -> np.ndarray:
         """forward_simulation: the input applied from the newest buffered state."""
@@ -253,33 +288,35 @@ class NmpcController(ControllerBase):
         virtual = ocp.viable_virtual_state(X_prev[0, L.virtual] if warm
                                            else ref[: L.n_virtual])
         x0 = ocp.initial_state(x_est, virtual)
+        # h(q_0), J(q_0) and d(theta_0), once a sample (5.2b, 4.39)
+        theta0 = float(x0[ith])
+        y0, J0 = ocp.tool_kinematics(x0[q], position=self._needs_position)
+        tool = (y0, J0, ocp.direction(theta0))
         if self._delay:
-            y_now = ocp.robot.tool_position(x0[q])
             if not warm:
-                Y = np.tile(y_now if self._delay_method != "forward_simulation" else
+                Y = np.tile(y0 if self._delay_method != "forward_simulation" else
                             np.concatenate([x0[L.arm], np.full(n, np.nan)]), (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[ith], x0, p_prev)
-        p = ocp.parameters(x0[q], x0[ith], f_meas, self.gamma_reference)
+            f_meas, Y = self._compensate(f_meas, y0, Y, x0[ith], x0, p_prev, tool[2])
+        p = ocp.parameters(x0[q], theta0, f_meas, self.gamma_reference, tool)
         tau = L.tau
         if self._tau_gain < 1.0 and np.isfinite(p_prev[tau]).all():
             # the held contact torque (5.2a) low-passed over the delay (mpfc_drake.force_loop)
             p[tau] += (1.0 - self._tau_gain) * (p_prev[tau] - p[tau])
-        contact, p = self._contact_anti_windup(contact, x0, p)
+        contact, p = self._contact_anti_windup(contact, x0, p, tool)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess, p)
         sol, status, ok = None, "injected solver_failure fault", False
-        if not (np.isfinite(x0).all() and np.isfinite(f_meas).all()):
+        if not all_finite(x0, f_meas):
             status = "non-finite measurement"
         elif not (self.solver_failure_windows
                   and any(a <= t < b for a, b in self.solver_failure_windows)):
             try:
                 sol = self.solver.solve(x0, p, X_guess, W_guess, cold=not warm)
                 status = sol.status
-                ok = (sol.ok and bool(np.isfinite(sol.W).all())
-                      and bool(np.isfinite(sol.X).all()))
+                ok = sol.ok and all_finite(sol.W, sol.X)
                 if ok:
                     # The plan for t_{k+1} starts at the predicted x_1; the last input repeats.
                     X_next, W_next = self.solver.shift(sol.X, sol.W, p)
@@ -288,7 +325,7 @@ class NmpcController(ControllerBase):
         reference = np.zeros(4)
         if ok:
             W = sol.W
-            u = np.minimum(np.maximum(W[0, :n], ocp.w_lower[:n]), ocp.w_upper[:n])  # np.clip
+            u = np.minimum(np.maximum(W[0, :n], self._u_lower), self._u_upper)  # np.clip
             timing_input = float(W[0, n])
             plan_left = ocp.N - 1
             reference[: L.n_virtual] = x0[ith:]

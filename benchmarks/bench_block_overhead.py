@@ -1,0 +1,143 @@
+"""The NMPC block's own work per sample (issue 14), for this tree and (interleaved) a base tree.
+
+    python benchmarks/bench_block_overhead.py                          # this tree only
+    python benchmarks/bench_block_overhead.py --base /tmp/base_block --repeats 5
+
+Each run is a subprocess with PYTHONPATH set to its tree (the trees alternate run by run, so
+that a shared machine's load falls on both) and numpy's BLAS on one thread. A run is
+``mpfc-drake simulate`` of one scenario (``--duration`` s) with three timers put on the classes
+before the diagram is built: NmpcController.compute, the solver's solve and shift, and
+ControllerBase._update (the periodic event around compute: the port evaluations, the state's
+reads and writes). Per sample: the block's own work = compute - (solve + shift) (the
+``solve_time`` log field is compute's wall time), and the update's overhead = _update -
+compute. Printed per scenario and tree: the medians over the closed loop (the first, cold
+update excluded) in us, each the median over the repeats, the ratio this / base of the
+medians measured in the same run, and the load average before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: label -> (scenario, overrides): every path of the block (issue 14).
+SCENARIOS = {
+    "circle_force": ("circle_force", []),
+    "circle_pf": ("circle_pf", ["controller.solver=rti"]),
+    "fd_shift": ("force_delay", ["controller.delay_compensation=true",
+                                 "controller.delay_compensation_method=force_shift"]),
+    "fd_forward": ("force_delay", ["controller.delay_compensation=true",
+                                   "controller.delay_compensation_method=forward_simulation"]),
+    "adaptive": ("adaptive_stiffness_steps", []),
+    "lwr7_table": ("lwr7_table_binormal", []),
+}
+FIELDS = ("compute", "solver", "block", "update_overhead")
+
+
+def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
+    """One closed loop with the timers; per-sample figures in microseconds."""
+    from mpfc_drake import cli
+    from mpfc_drake.ocp.rti import RtiSolver
+    from mpfc_drake.systems.controller_base import ControllerBase
+    from mpfc_drake.systems.nmpc import NmpcController
+
+    compute_s, solver_s, update_s = [], [], []
+    inside = [0.0]  # the solver's time inside the current compute
+
+    def timed(cls, name, sink=None):
+        f = getattr(cls, name)
+
+        def g(*args, **kwargs):
+            if sink is compute_s:
+                inside[0] = 0.0
+            start = time.perf_counter()
+            out = f(*args, **kwargs)
+            elapsed = time.perf_counter() - start
+            if sink is None:
+                inside[0] += elapsed
+            else:
+                sink.append(elapsed)
+                if sink is compute_s:
+                    solver_s.append(inside[0])
+            return out
+
+        setattr(cls, name, g)
+
+    timed(NmpcController, "compute", compute_s)
+    timed(RtiSolver, "solve")
+    timed(RtiSolver, "shift")
+    timed(ControllerBase, "_update", update_s)
+    with tempfile.TemporaryDirectory() as out:
+        sets = [a for o in overrides for a in ("--set", o)]
+        with open(os.devnull, "w") as null:
+            stdout, sys.stdout = sys.stdout, null
+            try:
+                rc = cli.main(["simulate", scenario, "--duration", str(duration), *sets,
+                               "--out", out, "--overwrite"])
+            finally:
+                sys.stdout = stdout
+        if rc != 0:
+            raise RuntimeError(f"{scenario}: simulate exited {rc}")
+    c, s, u = (np.array(v[1:]) * 1e6 for v in (compute_s, solver_s, update_s))
+    return {"compute": float(np.median(c)), "solver": float(np.median(s)),
+            "block": float(np.median(c - s)), "update_overhead": float(np.median(u - c)),
+            "samples": len(c)}
+
+
+def run_tree(tree: Path, label: str, duration: float) -> dict:
+    scenario, overrides = SCENARIOS[label]
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1",
+               OMP_NUM_THREADS="1")
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", scenario,
+           "--duration", str(duration), *[a for o in overrides for a in ("--set", o)]]
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--base", type=Path, help="a base tree, run interleaved")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=3.0)
+    parser.add_argument("--worker", metavar="SCENARIO")
+    parser.add_argument("--set", action="append", default=[])
+    parser.add_argument("scenarios", nargs="*", default=list(SCENARIOS))
+    args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.duration, args.set)))
+        return 0
+    unknown = [s for s in args.scenarios if s not in SCENARIOS]
+    if unknown:
+        print(f"error: scenarios: unknown {unknown}, allowed: {', '.join(SCENARIOS)}",
+              file=sys.stderr)
+        return 2
+    this = Path(__file__).resolve().parents[1]
+    trees = {"this": this} | ({"base": args.base.resolve()} if args.base else {})
+    print(f"load average before: {os.getloadavg()}")
+    print(f"{'scenario':14s} {'tree':5s} " + " ".join(f"{f:>16s}" for f in FIELDS) + "  [us]")
+    for label in args.scenarios:
+        runs = {t: [] for t in trees}
+        for _ in range(args.repeats):
+            for t, path in trees.items():
+                runs[t].append(run_tree(path, label, args.duration))
+        med = {t: {f: float(np.median([r[f] for r in rs])) for f in FIELDS}
+               for t, rs in runs.items()}
+        for t in trees:
+            print(f"{label:14s} {t:5s} " + " ".join(f"{med[t][f]:16.1f}" for f in FIELDS))
+        if "base" in med:
+            print(f"{label:14s} ratio " + " ".join(
+                f"{med['this'][f] / med['base'][f]:16.2f}" for f in FIELDS))
+    print(f"load average after: {os.getloadavg()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The NMPC block's per-sample shortcuts (issue 14) against the plain computations they
+replace: the closed-form tool kinematics against Pinocchio, the parameters p, the virtual
+states' projection, the finiteness test, the contact record and the update's diagnostics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mpfc_drake.config import load_scenario
+from mpfc_drake.ocp.problem import PathFollowingOcp
+from mpfc_drake.systems.nmpc import all_finite
+
+
+@pytest.fixture(scope="module")
+def force_ocp():
+    return PathFollowingOcp.from_scenario(load_scenario("circle_force"))
+
+
+def test_ocp_tool_kinematics_is_pinocchio(force_ocp):
+    """The OCP's h(q), J(q) (robot.py's PlanarToolKinematics) are Pinocchio's to 1e-13; a
+    non-finite q gives Pinocchio's NaN (the block's measurement check then falls back)."""
+    ocp, robot = force_ocp, force_ocp.robot
+    assert ocp._planar is not None
+    for q in np.random.default_rng(1).uniform(-2.5, 2.5, (50, 2)):
+        y, J = ocp.tool_kinematics(q)
+        np.testing.assert_allclose(y, robot.tool_position(q), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(J, robot.tool_jacobian(q), rtol=0, atol=1e-13)
+        np.testing.assert_array_equal(ocp.tool_position(q), y)
+    for bad in ([np.inf, 0.3], [np.nan, 0.3]):
+        y, J = ocp.tool_kinematics(np.array(bad))
+        assert np.isnan(y).all() and np.isnan(J).all()
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("circle_force", []), ("sine_force", []),
+    ("circle_force", ["controller.kind=predictive_impedance", "controller.force_weight=2000"])])
+def test_parameters_are_the_pinocchio_formulas(name, overrides):
+    """p = (J(q_0)^T f_tool, -d^T f_tool, gamma_d [, d^T (h(q_0) - p(theta_0))]) (5.2a,
+    4.23, 4.30, 3.31) with Pinocchio's h and J, whether the block passes (y, J, d) or not."""
+    from mpfc_drake.diagram import make_diagram
+
+    ocp = make_diagram(load_scenario(name, overrides)).controller.ocp
+    assert ocp.cost.force_residual == bool(overrides)  # (3.31) with its depth parameter
+    robot, L = ocp.robot, ocp.layout
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        theta = float(rng.uniform(-6.0, -0.5))
+        q = robot.inverse_kinematics(ocp.path.position(theta)) + rng.normal(0.0, 0.02, 2)
+        f = rng.normal(0.0, 5.0, 2)
+        d = ocp.direction(theta)
+        y, J = robot.tool_position(q), robot.tool_jacobian(q)
+        expected = [*(J.T @ f), -float(d @ f), ocp.nominal_gamma_reference]
+        if ocp.cost.force_residual:
+            expected.append(float(d @ (y - ocp.path.position(theta))))
+        assert len(expected) == ocp.n_param
+        for p in (ocp.parameters(q, theta, f),
+                  ocp.parameters(q, theta, f, tool=(*ocp.tool_kinematics(q), d))):
+            np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
+        assert ocp.parameters(q, theta, f, 0.003)[L.gamma_reference] == 0.003
+
+
+def _clip_reference(ocp, z):
+    """viable_virtual_state as np.clip in turn: the state bounds, gamma's, the braking."""
+    z = np.clip(z, ocp.x_lower[ocp.layout.virtual], ocp.x_upper[ocp.layout.virtual])
+    if ocp.admittance is not None:
+        z[2] = np.clip(z[2], *ocp.s.gamma_bounds)
+    room = 2.0 * (ocp.s.theta_bounds[1] - z[0]) / ocp.s.period_s
+    z[1] = min(z[1], max(room, 0.0))
+    return z
+
+
+def test_viable_virtual_state_is_the_clips(force_ocp):
+    ocp = force_ocp
+    rng = np.random.default_rng(3)
+    cases = [rng.uniform([-7, -0.2, -0.05, -1], [0.2, 0.6, 0.05, 1]) for _ in range(200)]
+    cases += [np.array([-1e-9, 0.3, 0.0, 0.0]), np.array([np.nan, 0.1, np.nan, 0.0]),
+              np.array([-3.0, np.nan, 0.01, np.inf]), np.array([-0.0, -0.0, -0.0, 0.0])]
+    for z in cases:
+        np.testing.assert_array_equal(ocp.viable_virtual_state(z), _clip_reference(ocp, z))
+
+
+def test_all_finite_is_isfinite_all():
+    rng = np.random.default_rng(4)
+    arrays = [rng.normal(size=(11, 8)), rng.normal(size=8), np.zeros(0),
+              np.array([1e308, 1e308]),  # finite entries whose sum overflows
+              np.array([np.inf, -np.inf]), np.array([1.0, np.nan]),
+              np.array([[0.0, np.inf]]), np.array([-1e308, -1e308, 1.0])]
+    for a in arrays:
+        for b in arrays:
+            assert all_finite(a, b) == bool(np.isfinite(a).all() and np.isfinite(b).all())
+
+
+def test_contact_record_shifts_the_depths():
+    """The record (f_lp, seen, depth_contact, force_contact, depths newest first): the depth
+    of now enters, the oldest leaves, and ContactAntiWindup.update sees the oldest kept
+    (the depth when the delayed force was sensed); its buffer may be passed back in."""
+    from mpfc_drake.diagram import make_diagram
+
+    block = make_diagram(load_scenario("force_delay")).controller
+    ocp, L, windup = block.ocp, block.layout, block._anti_windup
+    assert windup is not None and len(block._record) == 4 + 5 + 1
+    theta = -2.0
+    q = ocp.robot.inverse_kinematics(ocp.path.position(theta))
+    x0 = np.concatenate([q, [0.0, 0.0], [theta, 0.1, 0.001, 0.0]])
+    p = ocp.parameters(q, theta, np.array([3.0, -4.0]))
+    rec = np.array([9.5, 1.0, 0.0012, 9.8, *np.linspace(1e-3, 2e-3, 6)])
+    depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(q)
+                                             - ocp.path.position(theta)))
+    expected = windup.update(9.5, True, 0.0012, 9.8, float(p[L.force]), float(rec[-2]))
+    out, p_out = block._contact_anti_windup(rec.copy(), x0.copy(), p)
+    np.testing.assert_allclose(out[:4], [expected[0], float(expected[1]), *expected[2:4]])
+    np.testing.assert_allclose(out[4], depth_now, atol=1e-15)
+    np.testing.assert_array_equal(out[5:], rec[4:-1])
+    again = out.copy()
+    out2, _ = block._contact_anti_windup(out, x0.copy(), p_out)  # its own buffer passed in
+    np.testing.assert_array_equal(out2[5:], again[4:-1])
+
+
+def test_update_counts_fallbacks_in_place():
+    """ControllerBase._update reads the discrete state Drake copied into its output and
+    adds to the diagnostics' counters there: two injected failures count two fallbacks."""
+    from pydrake.systems.analysis import Simulator
+
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.systems.controller_base import DIAGNOSTICS
+
+    parts = make_diagram(load_scenario("circle_force", ["simulation.duration=0.03"]))
+    block = parts.controller
+    block.solver_failure_windows = [(0.0055, 0.0115)]  # the samples at 6 and 9 ms
+    sim = Simulator(parts.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(0.0205)
+    ctx = block.GetMyContextFromRoot(sim.get_context())
+    diag = block.GetOutputPort("diagnostics").Eval(ctx)
+    assert diag[DIAGNOSTICS.index("fallbacks")] == 2.0
+    assert diag[DIAGNOSTICS.index("solver_ok")] == 1.0
+    assert diag[DIAGNOSTICS.index("solve_time")] > 0.0
