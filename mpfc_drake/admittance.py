@@ -117,10 +117,9 @@ class ForceDirection:
         """p~(theta, gamma) = p(theta) + d(theta) gamma (4.39)."""
         return self.path.position(theta) + self(theta) * np.asarray(gamma)[..., None]
 
-    def exerted_force(self, theta, force_on_tool, d=None) -> float:
-        """f = d(theta)^T f_e, f_e = -force_on_tool the force the tool exerts (4.23); ``d``:
-        d(theta) when the caller has it."""
-        return -float((self(theta) if d is None else d) @ np.asarray(force_on_tool))
+    def exerted_force(self, theta, force_on_tool) -> float:
+        """f = d(theta)^T f_e, f_e = -force_on_tool the force the tool exerts (4.23)."""
+        return -float(self(theta) @ np.asarray(force_on_tool))
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,12 @@ def test_parameters_are_the_pinocchio_formulas(name, overrides):
         if ocp.cost.force_residual:
             expected.append(float(d @ (y - ocp.path.position(theta))))
         assert len(expected) == ocp.n_param
+        tool = ocp.tool_terms(q.tolist(), theta)
+        np.testing.assert_allclose(tool[0], y, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(tool[1], J, rtol=0, atol=1e-13)
+        np.testing.assert_array_equal(tool[2], d)
         for p in (ocp.parameters(q, theta, f),
-                  ocp.parameters(q, theta, f, tool=(*ocp.tool_kinematics(q), d))):
+                  ocp.parameter_list(theta, f.tolist(), None, tool)):
             np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
         assert ocp.parameters(q, theta, f, 0.003)[L.gamma_reference] == 0.003
 
@@ -94,27 +98,36 @@ def test_all_finite_is_isfinite_all():
 def test_contact_record_shifts_the_depths():
     """The record (f_lp, seen, depth_contact, force_contact, depths newest first): the depth
     of now enters, the oldest leaves, and ContactAntiWindup.update sees the oldest kept
-    (the depth when the delayed force was sensed); its buffer may be passed back in."""
+    (the depth when the delayed force was sensed); the limit holds x0's gamma and p's f."""
     from mpfc_drake.diagram import make_diagram
 
     block = make_diagram(load_scenario("force_delay")).controller
     ocp, L, windup = block.ocp, block.layout, block._anti_windup
-    assert windup is not None and len(block._record) == 4 + 5 + 1
+    assert windup is not None and block._n_contact == 4 + 5 + 1
     theta = -2.0
     q = ocp.robot.inverse_kinematics(ocp.path.position(theta))
-    x0 = np.concatenate([q, [0.0, 0.0], [theta, 0.1, 0.001, 0.0]])
-    p = ocp.parameters(q, theta, np.array([3.0, -4.0]))
-    rec = np.array([9.5, 1.0, 0.0012, 9.8, *np.linspace(1e-3, 2e-3, 6)])
-    depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(q)
-                                             - ocp.path.position(theta)))
-    expected = windup.update(9.5, True, 0.0012, 9.8, float(p[L.force]), float(rec[-2]))
-    out, p_out = block._contact_anti_windup(rec.copy(), x0.copy(), p)
-    np.testing.assert_allclose(out[:4], [expected[0], float(expected[1]), *expected[2:4]])
-    np.testing.assert_allclose(out[4], depth_now, atol=1e-15)
-    np.testing.assert_array_equal(out[5:], rec[4:-1])
-    again = out.copy()
-    out2, _ = block._contact_anti_windup(out, x0.copy(), p_out)  # its own buffer passed in
-    np.testing.assert_array_equal(out2[5:], again[4:-1])
+    y, d = ocp.robot.tool_position(q), ocp.direction(theta)
+    depth_now = float(d @ (y - ocp.path.position(theta)))
+    p = ocp.parameters(q, theta, np.array([3.0, -4.0])).tolist()
+    held = 0
+    for gamma, seen in ((0.001, 1.0), (0.05, 1.0), (0.05, 0.0)):
+        x0 = [*q, 0.0, 0.0, theta, 0.1, gamma, 0.2]
+        rec = [0.5, seen, 0.0012, 9.8, *np.linspace(1e-3, 2e-3, 6)]
+        *expected, limit = windup.update(0.5, seen > 0.5, 0.0012, 9.8, p[L.force], rec[-2])
+        x, pp = list(x0), list(p)
+        out = block._contact_anti_windup(rec, x, pp, y.tolist(), d.tolist())
+        np.testing.assert_allclose(out[:4], [expected[0], float(expected[1]), *expected[2:]])
+        np.testing.assert_allclose(out[4], depth_now, atol=1e-15)
+        assert out[5:] == rec[4:-1]
+        if limit is not None and gamma >= limit:  # held at the limit, at rest, f at (4.38)
+            held += 1
+            assert x[L.gamma] == limit and x[L.gamma_dot] == 0.0
+            a = ocp.admittance
+            assert pp[L.force] == a.desired_force_N - a.stiffness_N_per_m * (
+                limit - p[L.gamma_reference])
+        else:
+            assert x == x0 and pp == p
+    assert held == 1  # (0.05, seen): the contact lost, gamma beyond the limit
 
 
 def test_update_counts_fallbacks_in_place():

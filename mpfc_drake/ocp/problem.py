@@ -22,6 +22,7 @@ takes p as an argument: the problem object holds no per-solve state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import mul, sub
 
 import numpy as np
 
@@ -185,33 +186,49 @@ class PathFollowingOcp:
             return self.robot.tool_position(q)
         return self.tool_kinematics(q)[0]
 
-    def depth(self, y: np.ndarray, d: np.ndarray, theta: float) -> float:
-        """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)."""
-        return float(d @ (y - self.path.position(theta)))
+    def tool_terms(self, q: list[float], theta: float, position: bool = True):
+        """What a sample's parameters need, in Python floats: (y = h(q) [m] (None if not
+        ``position``), J = dh/dq as m rows of n [m/rad], d(theta) (m,)); tool_kinematics's
+        values (the planar closed form without numpy)."""
+        if self._planar is not None:
+            try:
+                y1, y2, j11, j12, j21, j22 = self._planar.scalar(q[0], q[1])
+                return [y1, y2], [[j11, j12], [j21, j22]], self.direction(theta).tolist()
+            except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
+                pass
+        y, J = self.tool_kinematics(np.array(q), position)
+        return (None if y is None else y.tolist()), J.tolist(), self.direction(theta).tolist()
+
+    def depth(self, y, d, theta: float) -> float:
+        """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)
+        (y, d: arrays or lists)."""
+        return sum(map(mul, d, map(sub, y, self.path.position(theta).tolist())))
+
+    def parameter_list(self, theta0: float, force_on_tool: list[float],
+                       gamma_reference: float | None, tool) -> list[float]:
+        """parameters' p as a list, from ``tool`` = tool_terms(q_0, theta_0) (y, J, d) and
+        the force on the tool [N] in Python floats."""
+        y0, J0, d0 = tool
+        f = force_on_tool
+        p = [sum(map(mul, column, f)) for column in zip(*J0, strict=True)]  # -J^T F (5.2a)
+        p.append(-sum(map(mul, d0, f)))  # f = d^T f_e, f_e = -f_tool (4.23)
+        p.append(self.nominal_gamma_reference if gamma_reference is None
+                 else float(gamma_reference))  # gamma_d (4.30)
+        if self.cost.force_residual:
+            p.append(self.depth(y0, d0, theta0))  # delta_0 of (3.31)
+        return p
 
     def parameters(self, q0: np.ndarray, theta0: float, force_on_tool: np.ndarray,
-                   gamma_reference: float | None = None, tool=None) -> np.ndarray:
+                   gamma_reference: float | None = None) -> np.ndarray:
         """p of a solve from the measurement at t_k: the force on the tool [N] held over the
         horizon (Remark 5.1) as tau_ext = J(q_0)^T f_tool (-J^T F of (5.2a)) and as the
         exerted force f (4.23); gamma_d [m] (default: the admittance's, (4.30)); for (3.31)
-        the depth delta_0 = d^T (h(q_0) - p(theta_0)) [m]. ``tool``: (h(q_0), J(q_0),
-        d(theta_0)) when the caller has them (the NMPC block, once a sample), else computed
-        (tool_kinematics, direction)."""
-        f_tool = np.asarray(force_on_tool, dtype=float)
-        L = self.layout
-        if tool is None:
-            y0, J0 = self.tool_kinematics(q0)
-            d0 = self.direction(theta0)
-        else:
-            y0, J0, d0 = tool
-        p = np.zeros(self.n_param)
-        p[L.tau] = J0.T @ f_tool  # -J^T F of (5.2a)
-        p[L.force] = self.direction.exerted_force(theta0, f_tool, d0)  # (4.23)
-        p[L.gamma_reference] = (self.nominal_gamma_reference if gamma_reference is None
-                                else gamma_reference)
-        if self.cost.force_residual:
-            p[L.depth] = self.depth(y0, d0, theta0)  # (3.31)
-        return p
+        the depth delta_0 = d^T (h(q_0) - p(theta_0)) [m]."""
+        theta0 = float(theta0)
+        tool = self.tool_terms(np.asarray(q0, dtype=float).tolist(), theta0,
+                               self.cost.force_residual)
+        f = np.asarray(force_on_tool, dtype=float).tolist()
+        return np.array(self.parameter_list(theta0, f, gamma_reference, tool))
 
     # ------------------------------------------------------------------ model and cost
     def linearize(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
@@ -243,8 +260,11 @@ class PathFollowingOcp:
         both keep theta' >= 0 and stop before theta_max. theta' <= 2 (theta_max - theta) /
         period is the one-period braking condition (theta' <= a_max period); it is inactive
         farther than ~1e-3 from the end."""
-        # clamped in Python floats: np.clip's results (NaN kept), cheaper for 2-4 entries
-        z = np.asarray(z, dtype=float).tolist()
+        return np.array(self.viable_virtual_list(np.asarray(z, dtype=float).tolist()))
+
+    def viable_virtual_list(self, z: list[float]) -> list[float]:
+        """viable_virtual_state on a list of Python floats (changed in place, returned):
+        the clamps in scalar arithmetic, np.clip's results (NaN kept)."""
         i = 0
         for lo, hi in self._virtual_bounds:
             value = z[i]
@@ -252,7 +272,7 @@ class PathFollowingOcp:
             i += 1
         room = 2.0 * (self.s.theta_bounds[1] - z[0]) / self.s.period_s
         z[1] = min(z[1], max(room, 0.0))
-        return np.array(z)
+        return z
 
     def fallback_virtual_state(self, x_est: np.ndarray, theta_guess: float) -> np.ndarray:
         """The virtual states re-initialized from the measurement after a failed solve, as

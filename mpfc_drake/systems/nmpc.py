@@ -21,14 +21,18 @@ log = logging.getLogger(__name__)
 _sum = np.add.reduce
 
 
-def all_finite(*arrays: np.ndarray) -> bool:
-    """np.isfinite(a).all() of every array, cheaper: an IEEE sum with a NaN or an infinity
-    in it is not finite, so a finite sum proves every entry finite; only a sum that is not
-    (an entry that is not, or an overflow) takes the entry-wise test."""
+def all_finite(*arrays) -> bool:
+    """np.isfinite(a).all() of every array (or list of floats), cheaper: an IEEE sum with a
+    NaN or an infinity in it is not finite, so a finite sum proves every entry finite; only
+    a sum that is not (an entry that is not, or an overflow) takes the entry-wise test."""
     total = 0.0
-    for a in arrays:  # a vector in Python floats (cheaper for a few entries)
-        total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
-    return math.isfinite(total) or all(bool(np.isfinite(a).all()) for a in arrays)
+    for a in arrays:  # lists and vectors in Python floats (cheaper for a few entries)
+        if isinstance(a, list):
+            total += sum(a)
+        else:
+            total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
+    return math.isfinite(total) or all(bool(np.isfinite(np.asarray(a, dtype=float)).all())
+                                       for a in arrays)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -114,19 +118,20 @@ class NmpcController(ControllerBase):
                          + ocp.n_param + self._n_contact,
                          initial_reference=[initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
                          force_size=L.m)
-        self._packed = np.empty(2 + self._nX + self._nW + self._row * self._delay
-                                + ocp.n_param + self._n_contact)  # _pack's buffer
-        # the extra state's parts (X, W, delay rows, p, contact record): slices, once
+        # the extra state's parts: slices (_unpack) and views of _pack's buffer, once
         a = 2 + self._nX
         b = a + self._nW
         c = b + self._row * self._delay
         e = c + ocp.n_param
         self._parts = (slice(2, a), slice(a, b), slice(b, c), slice(c, e), slice(e, None))
-        self._u_lower = ocp.w_lower[:L.n].copy()  # the torque bounds (4.41g) [N m]
-        self._u_upper = ocp.w_upper[:L.n].copy()
-        self._no_record = np.zeros(0)  # the contact record without anti-windup
-        self._record = np.empty(self._n_contact)  # _contact_anti_windup's buffer
-        # y = h(q_0) is needed besides J (tool_kinematics): the delay buffer, the anti-windup,
+        self._virtual0 = slice(2 + L.virtual.start, 2 + L.virtual.stop)  # X[0]'s virtual
+        self._packed = np.empty(e + self._n_contact)  # _pack's buffer
+        out = self._packed
+        self._packed_views = (out[:2], out[2:a].reshape(N + 1, nx), out[a:b].reshape(N, nu),
+                              out[b:c].reshape(self._delay, self._row), out[c:e], out[e:])
+        self._u_bounds = tuple(zip(ocp.w_lower[:L.n].tolist(), ocp.w_upper[:L.n].tolist(),
+                                   strict=True))  # |u_i| <= u_bound (4.41g) [N m]
+        # y = h(q_0) is needed besides J (tool_terms): the delay buffer, the anti-windup,
         # the force residual's depth (3.31)
         self._needs_position = (bool(self._delay) or self._anti_windup is not None
                                 or ocp.cost.force_residual)
@@ -157,6 +162,8 @@ class NmpcController(ControllerBase):
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
+        """(warm, samples of the plan left, X, W, the delay rows Y, the last p, the contact
+        record) of the extra state (views)."""
         ocp = self.ocp
         sx, sw, sy, sp, sc = self._parts
         return (extra[0] > 0.5, int(round(extra[1])), extra[sx].reshape(ocp.N + 1, ocp.nx),
@@ -165,16 +172,17 @@ class NmpcController(ControllerBase):
 
     def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
         """The extra state, written into one buffer allocated once (ControllerBase copies it
-        into the context at once)."""
-        out = self._packed
-        out[0], out[1] = float(warm), float(plan_left)
-        sx, sw, sy, sp, sc = self._parts
-        out[sx] = X.ravel()
-        out[sw] = W.ravel()
-        out[sy] = Y.ravel()
-        out[sp] = p
-        out[sc] = contact
-        return out
+        into the context at once); p and contact: arrays or lists."""
+        head, Xv, Wv, Yv, pv, cv = self._packed_views
+        head[:] = (float(warm), float(plan_left))
+        Xv[...] = X
+        Wv[...] = W
+        if self._delay:
+            Yv[...] = Y
+        pv[:] = p
+        if self._n_contact:
+            cv[:] = contact
+        return self._packed
 
     def _held_contact_torque(self, p: np.ndarray) -> np.ndarray:
         """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), p's tau_ext): braking
@@ -184,38 +192,26 @@ class NmpcController(ControllerBase):
         return np.nan_to_num(p[self.layout.tau], nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
-    def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray,
-                             tool=None):
+    def _contact_anti_windup(self, rec: list, x0: list, p: list, y0, d0) -> list:
         """Update the contact record from the exerted force of this solve (p's f, (4.23))
         and the tool's depth along d when that force was sensed (delay_steps samples ago);
         while no contact is measured, hold gamma of x0 at most at the last contact's depth
         plus the margin, at rest, with the admittance input at its equilibrium there
-        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). ``tool``: (h(q_0), J(q_0),
-        d(theta_0)) (ocp.parameters'), computed if not given. Returns (the new record, p);
-        the record is a buffer of the block's, rewritten at the next sample."""
+        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Lists of Python floats: x0 and p are
+        changed in place; y0 = h(q_0), d0 = d(theta_0). Returns the new record (a list)."""
         if self._anti_windup is None:
-            return self._no_record, p
+            return []
         ocp, L = self.ocp, self.layout
-        theta = float(x0[L.theta])
-        if tool is None:
-            tool = (ocp.tool_position(x0[L.q]), None, ocp.direction(theta))
-        depth_now = ocp.depth(tool[0], tool[2], theta)  # (4.39)
-        f_lp, seen, g_c, f_c = float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3])
-        # depths newest first (0 before the start): now, then the record's but its oldest
-        out = self._record
-        out[5:] = rec[4:-1]
-        out[4] = depth_now
-        f_lp, seen, g_c, f_c, limit = self._anti_windup.update(f_lp, seen, g_c, f_c,
-                                                               float(p[L.force]),
-                                                               float(out[-1]))
+        # depths newest first (0 before the start): now (4.39), then the record's but its oldest
+        depths = [ocp.depth(y0, d0, x0[L.theta]), *rec[4:-1]]
+        f_lp, seen, g_c, f_c, limit = self._anti_windup.update(
+            rec[0], rec[1] > 0.5, rec[2], rec[3], p[L.force], depths[-1])
         if limit is not None and x0[L.gamma] >= limit:
             a = ocp.admittance
             x0[L.gamma], x0[L.gamma_dot] = limit, min(x0[L.gamma_dot], 0.0)
-            p = p.copy()
             p[L.force] = a.desired_force_N - a.stiffness_N_per_m * (limit
                                                                     - p[L.gamma_reference])
-        out[0], out[1], out[2], out[3] = f_lp, float(seen), g_c, f_c
-        return out, p
+        return [f_lp, float(seen), g_c, f_c, *depths]
 
     def _contact_virtual_state(self, z: np.ndarray, rec: np.ndarray) -> np.ndarray:
         """The re-initialized virtual states z after a failed solve, gamma raised to the
@@ -283,33 +279,47 @@ class NmpcController(ControllerBase):
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
         ocp, L = self.ocp, self.layout
-        n, q, ith = L.n, L.q, L.theta
-        warm, plan_left, X_prev, W_prev, Y, p_prev, contact = self._unpack(extra)
-        virtual = ocp.viable_virtual_state(X_prev[0, L.virtual] if warm
-                                           else ref[: L.n_virtual])
-        x0 = ocp.initial_state(x_est, virtual)
-        # h(q_0), J(q_0) and d(theta_0), once a sample (5.2b, 4.39)
-        theta0 = float(x0[ith])
-        y0, J0 = ocp.tool_kinematics(x0[q], position=self._needs_position)
-        tool = (y0, J0, ocp.direction(theta0))
+        n, ith = L.n, L.theta
+        # The sample's small vectors in Python floats (fewer numpy calls), arrays for the solver.
+        warm, plan_left = extra[:2].tolist()
+        warm, plan_left = warm > 0.5, int(round(plan_left))
+        sx, sw, sy, sp, sc = self._parts
+        X_prev = extra[sx].reshape(ocp.N + 1, ocp.nx)
+        W_prev = extra[sw].reshape(ocp.N, ocp.nu)
+        # x_0 = (q, v_est, theta, theta' [, gamma, gamma']) (4.41b-d), the virtual states the
+        # previous plan's prediction for t_k (or the reference after a cold start), viable
+        virtual = ocp.viable_virtual_list((extra[self._virtual0] if warm
+                                           else ref[: L.n_virtual]).tolist())
+        x0 = x_est.tolist() + virtual
+        theta0 = x0[ith]
+        tool = ocp.tool_terms(x0[:n], theta0, self._needs_position)  # h(q_0), J(q_0), d
+        Y = None
         if self._delay:
+            Y = extra[sy].reshape(self._delay, self._row)
             if not warm:
-                Y = np.tile(y0 if self._delay_method != "forward_simulation" else
-                            np.concatenate([x0[L.arm], np.full(n, np.nan)]), (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y0, Y, x0[ith], x0, p_prev, tool[2])
-        p = ocp.parameters(x0[q], theta0, f_meas, self.gamma_reference, tool)
-        tau = L.tau
-        if self._tau_gain < 1.0 and np.isfinite(p_prev[tau]).all():
-            # the held contact torque (5.2a) low-passed over the delay (mpfc_drake.force_loop)
-            p[tau] += (1.0 - self._tau_gain) * (p_prev[tau] - p[tau])
-        contact, p = self._contact_anti_windup(contact, x0, p, tool)
+                Y = np.tile(tool[0] if self._delay_method != "forward_simulation" else
+                            x0[:2 * n] + [np.nan] * n, (self._delay, 1))
+            f_meas, Y = self._compensate(f_meas, np.array(tool[0]), Y, theta0, x0,
+                                         extra[sp], np.array(tool[2]))
+        f = f_meas.tolist()
+        p = ocp.parameter_list(theta0, f, self.gamma_reference, tool)
+        if self._tau_gain < 1.0:
+            tau_prev = extra[sp][:n].tolist()
+            if all(map(math.isfinite, tau_prev)):
+                # the held contact torque (5.2a) low-passed over the delay (force_loop.py)
+                g = 1.0 - self._tau_gain
+                for i in range(n):
+                    p[i] += g * (tau_prev[i] - p[i])
+        contact = self._contact_anti_windup(extra[sc].tolist(), x0, p, tool[0], tool[2])
+        finite = all_finite(x0, f)
+        x0_list, x0, p = x0, np.array(x0), np.array(p)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess, p)
         sol, status, ok = None, "injected solver_failure fault", False
-        if not all_finite(x0, f_meas):
+        if not finite:
             status = "non-finite measurement"
         elif not (self.solver_failure_windows
                   and any(a <= t < b for a, b in self.solver_failure_windows)):
@@ -322,14 +332,15 @@ class NmpcController(ControllerBase):
                     X_next, W_next = self.solver.shift(sol.X, sol.W, p)
             except Exception as e:  # a solver failure never crashes the simulation
                 status, ok = f"raised {type(e).__name__}: {e}", False
-        reference = np.zeros(4)
         if ok:
-            W = sol.W
-            u = np.minimum(np.maximum(W[0, :n], self._u_lower), self._u_upper)  # np.clip
-            timing_input = float(W[0, n])
+            w0 = sol.W[0].tolist()
+            u = np.array([lo if w < lo else (hi if w > hi else w)  # np.clip (4.41g)
+                          for w, (lo, hi) in zip(w0, self._u_bounds, strict=False)])
+            timing_input = w0[n]
             plan_left = ocp.N - 1
-            reference[: L.n_virtual] = x0[ith:]
+            reference = np.array(x0_list[ith:] + [0.0] * (4 - L.n_virtual))
         else:
+            reference = np.zeros(4)
             # One warning a streak of failures (the first); all are counted in diagnostics.
             log.log(logging.WARNING if warm or t == 0.0 else logging.DEBUG,
                     "NMPC solve failed at t=%.4f (%s): fallback (%s)", t, status,
@@ -347,7 +358,7 @@ class NmpcController(ControllerBase):
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
                 reference[: L.n_virtual] = self._contact_virtual_state(
-                    ocp.fallback_virtual_state(x_est, x0[ith]), contact)
+                    ocp.fallback_virtual_state(x_est, theta0), contact)
             else:  # nothing to re-initialize from: keep the virtual states
                 reference[: L.n_virtual] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
