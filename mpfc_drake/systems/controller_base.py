@@ -88,16 +88,12 @@ class ControllerBase(LeafSystem):
         get = info.get
         ok = get("ok", True)
         feedback = get("feedback_time")
-        diag = discrete.get_mutable_value(self._diag)  # a view: written in place
-        diag[0] = elapsed
-        diag[1] = float(ok)
-        diag[2] = float(get("cost", 0.0))
-        diag[3] = float(get("iterations", 0))
-        diag[4] += float(not ok)
-        diag[5] += float(get("saturated", False))
-        diag[6] = elapsed if feedback is None else feedback
-        diag[7] = float(get("qp_path", -1))
-        diag[8] = float(get("timing_input", np.nan))
+        diag = discrete.get_mutable_value(self._diag)  # a view: written in place, at once
+        fallbacks, saturations = diag[4:6].tolist()
+        diag[:] = (elapsed, float(ok), float(get("cost", 0.0)), float(get("iterations", 0)),
+                   fallbacks + float(not ok), saturations + float(get("saturated", False)),
+                   elapsed if feedback is None else feedback, float(get("qp_path", -1)),
+                   float(get("timing_input", np.nan)))
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)
