@@ -187,9 +187,9 @@ class PathFollowingOcp:
         return self.tool_kinematics(q)[0]
 
     def tool_terms(self, q: list[float], theta: float, position: bool = True):
-        """What a sample's parameters need, in Python floats: (y = h(q) [m] (None if not
-        ``position``), J = dh/dq as m rows of n [m/rad], d(theta) (m,)); tool_kinematics's
-        values (the planar closed form without numpy)."""
+        """What a sample's parameters need: (y = h(q) [m] (None if not ``position``),
+        J = dh/dq [m/rad], d(theta)) in Python floats (J: m rows of n; the planar closed form
+        without numpy), J the robot's array for the other robots (J^T f in one numpy call)."""
         if self._planar is not None:
             try:
                 y1, y2, j11, j12, j21, j22 = self._planar.scalar(q[0], q[1])
@@ -197,7 +197,7 @@ class PathFollowingOcp:
             except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
                 pass
         y, J = self.tool_kinematics(np.array(q), position)
-        return (None if y is None else y.tolist()), J.tolist(), self.direction(theta).tolist()
+        return (None if y is None else y.tolist()), J, self.direction(theta).tolist()
 
     def depth(self, y, d, theta: float) -> float:
         """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)
@@ -210,7 +210,10 @@ class PathFollowingOcp:
         the force on the tool [N] in Python floats."""
         y0, J0, d0 = tool
         f = force_on_tool
-        p = [sum(map(mul, column, f)) for column in zip(*J0, strict=True)]  # -J^T F (5.2a)
+        if isinstance(J0, list):  # -J^T F of (5.2a)
+            p = [sum(map(mul, column, f)) for column in zip(*J0, strict=True)]
+        else:
+            p = (J0.T @ np.array(f)).tolist()
         p.append(-sum(map(mul, d0, f)))  # f = d^T f_e, f_e = -f_tool (4.23)
         p.append(self.nominal_gamma_reference if gamma_reference is None
                  else float(gamma_reference))  # gamma_d (4.30)

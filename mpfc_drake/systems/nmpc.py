@@ -251,15 +251,20 @@ class NmpcController(ControllerBase):
         Y_next[1:] = Y[:-1]
         if self._delay_method == "forward_simulation":
             arm, n = L.arm, L.n  # the row's (q, v), then u
-            p = np.zeros(ocp.n_param) if p_held is None else p_held
-            x = np.zeros(ocp.nx)
-            x[arm] = Y[-1, arm]
+            tau = np.zeros(n) if p_held is None else p_held[L.tau]
             y_old = y_pred = ocp.tool_position(Y[-1, L.q])
             inputs = Y[::-1, 2 * n:]  # oldest first: u_{k-d}, ..., u_{k-1}
             if np.isfinite(inputs).all():  # (after a cold start: no inputs stored yet)
-                W = np.zeros((len(Y), ocp.nu))  # the timing input v = 0
-                W[:, :n] = inputs
-                x = ocp.rollout(x, W, p)[-1]
+                # the stored (q, q'), theta = theta' = 0 and the timing input 0, as ocp.step
+                # has them, through the compiled step of the arm (5.2a) and timing law (2.15)
+                # alone (ocp/model.py's discrete without the admittance rows: y~ needs q)
+                x = np.zeros(L.n_timing)
+                x[arm] = Y[-1, arm]
+                w = np.zeros(ocp.nu)
+                step = ocp.model.kernel.step
+                for u_row in inputs:
+                    w[:n] = u_row
+                    x = step(x, w, tau)
                 y_pred = ocp.tool_position(x[L.q])
             Y_next[0, arm] = x_now[arm]
             Y_next[0, 2 * n:] = np.nan
