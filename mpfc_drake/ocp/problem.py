@@ -202,7 +202,10 @@ class PathFollowingOcp:
     def depth(self, y, d, theta: float) -> float:
         """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)
         (y, d: arrays or lists)."""
-        return sum(map(mul, d, map(sub, y, self.path.position(theta).tolist())))
+        p = self.path.position(theta).tolist()
+        if len(p) == 2:  # the planar paths: the two products written out (cheaper)
+            return d[0] * (y[0] - p[0]) + d[1] * (y[1] - p[1])
+        return sum(map(mul, d, map(sub, y, p)))
 
     def parameter_list(self, theta0: float, force_on_tool: list[float],
                        gamma_reference: float | None, tool) -> list[float]:
@@ -210,10 +213,13 @@ class PathFollowingOcp:
         the force on the tool [N] in Python floats."""
         y0, J0, d0 = tool
         f = force_on_tool
-        if isinstance(J0, list):  # -J^T F of (5.2a)
-            p = [sum(map(mul, column, f)) for column in zip(*J0, strict=True)]
-        else:
+        if not isinstance(J0, list):  # -J^T F of (5.2a), J an array
             p = (J0.T @ np.array(f)).tolist()
+        elif len(f) == 2:  # the planar arm: the products written out (cheaper)
+            f1, f2 = f
+            p = [a * f1 + b * f2 for a, b in zip(*J0, strict=True)]
+        else:
+            p = [sum(map(mul, column, f)) for column in zip(*J0, strict=True)]
         p.append(-sum(map(mul, d0, f)))  # f = d^T f_e, f_e = -f_tool (4.23)
         p.append(self.nominal_gamma_reference if gamma_reference is None
                  else float(gamma_reference))  # gamma_d (4.30)
