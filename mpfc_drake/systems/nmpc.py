@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
@@ -17,6 +18,21 @@ from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
 
 log = logging.getLogger(__name__)
+_sum = np.add.reduce
+
+
+def all_finite(*arrays) -> bool:
+    """np.isfinite(a).all() of every array (or list of floats), cheaper: an IEEE sum with a
+    NaN or an infinity in it is not finite, so a finite sum proves every entry finite; only
+    a sum that is not (an entry that is not, or an overflow) takes the entry-wise test."""
+    total = 0.0
+    for a in arrays:  # lists and vectors in Python floats (cheaper for a few entries)
+        if isinstance(a, list):
+            total += sum(a)
+        else:
+            total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
+    return math.isfinite(total) or all(bool(np.isfinite(np.asarray(a, dtype=float)).all())
+                                       for a in arrays)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -102,8 +118,23 @@ class NmpcController(ControllerBase):
                          + ocp.n_param + self._n_contact,
                          initial_reference=[initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
                          force_size=L.m)
-        self._packed = np.empty(2 + self._nX + self._nW + self._row * self._delay
-                                + ocp.n_param + self._n_contact)  # _pack's buffer
+        # the extra state's parts: slices (_unpack) and views of _pack's buffer, once
+        a = 2 + self._nX
+        b = a + self._nW
+        c = b + self._row * self._delay
+        e = c + ocp.n_param
+        self._parts = (slice(2, a), slice(a, b), slice(b, c), slice(c, e), slice(e, None))
+        self._virtual0 = slice(2 + L.virtual.start, 2 + L.virtual.stop)  # X[0]'s virtual
+        self._packed = np.empty(e + self._n_contact)  # _pack's buffer
+        out = self._packed
+        self._packed_views = (out[:2], out[2:a].reshape(N + 1, nx), out[a:b].reshape(N, nu),
+                              out[b:c].reshape(self._delay, self._row), out[c:e], out[e:])
+        self._u_bounds = tuple(zip(ocp.w_lower[:L.n].tolist(), ocp.w_upper[:L.n].tolist(),
+                                   strict=True))  # |u_i| <= u_bound (4.41g) [N m]
+        # y = h(q_0) is needed besides J (tool_terms): the delay buffer, the anti-windup,
+        # the force residual's depth (3.31)
+        self._needs_position = (bool(self._delay) or self._anti_windup is not None
+                                or ocp.cost.force_residual)
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
@@ -131,31 +162,27 @@ class NmpcController(ControllerBase):
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
+        """(warm, samples of the plan left, X, W, the delay rows Y, the last p, the contact
+        record) of the extra state (views)."""
         ocp = self.ocp
-        X = extra[2:2 + self._nX].reshape(ocp.N + 1, ocp.nx)
-        W = extra[2 + self._nX:2 + self._nX + self._nW].reshape(ocp.N, ocp.nu)
-        a = 2 + self._nX + self._nW
-        b = a + self._row * self._delay
-        Y = extra[a:b].reshape(self._delay, self._row)
-        p = extra[b:b + ocp.n_param]
-        contact = extra[b + ocp.n_param:]
-        return extra[0] > 0.5, int(round(extra[1])), X, W, Y, p, contact
+        sx, sw, sy, sp, sc = self._parts
+        return (extra[0] > 0.5, int(round(extra[1])), extra[sx].reshape(ocp.N + 1, ocp.nx),
+                extra[sw].reshape(ocp.N, ocp.nu), extra[sy].reshape(self._delay, self._row),
+                extra[sp], extra[sc])
 
     def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
         """The extra state, written into one buffer allocated once (ControllerBase copies it
-        into the context at once)."""
-        out = self._packed
-        out[0], out[1] = float(warm), float(plan_left)
-        a = 2 + self._nX
-        out[2:a] = X.ravel()
-        b = a + self._nW
-        out[a:b] = W.ravel()
-        a, b = b, b + Y.size
-        out[a:b] = Y.ravel()
-        a, b = b, b + len(p)
-        out[a:b] = p
-        out[b:] = contact
-        return out
+        into the context at once); p and contact: arrays or lists."""
+        head, Xv, Wv, Yv, pv, cv = self._packed_views
+        head[:] = (float(warm), float(plan_left))
+        Xv[...] = X
+        Wv[...] = W
+        if self._delay:
+            Yv[...] = Y
+        pv[:] = p
+        if self._n_contact:
+            cv[:] = contact
+        return self._packed
 
     def _held_contact_torque(self, p: np.ndarray) -> np.ndarray:
         """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), p's tau_ext): braking
@@ -165,29 +192,26 @@ class NmpcController(ControllerBase):
         return np.nan_to_num(p[self.layout.tau], nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
-    def _contact_anti_windup(self, rec: np.ndarray, x0: np.ndarray, p: np.ndarray):
+    def _contact_anti_windup(self, rec: list, x0: list, p: list, y0, d0) -> list:
         """Update the contact record from the exerted force of this solve (p's f, (4.23))
         and the tool's depth along d when that force was sensed (delay_steps samples ago);
         while no contact is measured, hold gamma of x0 at most at the last contact's depth
         plus the margin, at rest, with the admittance input at its equilibrium there
-        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Returns (the new record, p)."""
+        (F_d - f - k_d (gamma - gamma_d) = 0 of (4.38)). Lists of Python floats: x0 and p are
+        changed in place; y0 = h(q_0), d0 = d(theta_0). Returns the new record (a list)."""
         if self._anti_windup is None:
-            return np.zeros(0), p
+            return []
         ocp, L = self.ocp, self.layout
-        theta = float(x0[L.theta])
-        depth_now = float(ocp.direction(theta) @ (ocp.robot.tool_position(x0[L.q])
-                                                  - ocp.path.position(theta)))  # (4.39)
-        depths = np.concatenate([[depth_now], rec[4:-1]])  # newest first (0 before the start)
+        # depths newest first (0 before the start): now (4.39), then the record's but its oldest
+        depths = [ocp.depth(y0, d0, x0[L.theta]), *rec[4:-1]]
         f_lp, seen, g_c, f_c, limit = self._anti_windup.update(
-            float(rec[0]), rec[1] > 0.5, float(rec[2]), float(rec[3]), float(p[L.force]),
-            float(depths[-1]))
+            rec[0], rec[1] > 0.5, rec[2], rec[3], p[L.force], depths[-1])
         if limit is not None and x0[L.gamma] >= limit:
             a = ocp.admittance
             x0[L.gamma], x0[L.gamma_dot] = limit, min(x0[L.gamma_dot], 0.0)
-            p = p.copy()
             p[L.force] = a.desired_force_N - a.stiffness_N_per_m * (limit
                                                                     - p[L.gamma_reference])
-        return np.concatenate([[f_lp, float(seen), g_c, f_c], depths]), p
+        return [f_lp, float(seen), g_c, f_c, *depths]
 
     def _contact_virtual_state(self, z: np.ndarray, rec: np.ndarray) -> np.ndarray:
         """The re-initialized virtual states z after a failed solve, gamma raised to the
@@ -208,7 +232,8 @@ class NmpcController(ControllerBase):
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
-                    x_now: np.ndarray | None = None, p_held: np.ndarray | None = None):
+                    x_now: np.ndarray | None = None, p_held: np.ndarray | None = None,
+                    d: np.ndarray | None = None):
         """Force now from the force d samples ago, moved along the environment model by the
         tool's displacement over the delay, f + k^ d d^T (y~_k - y_{k-d}) (force on the tool:
         opposite to d as the tool moves into the surface). ``force_shift``: y~_k the measured
@@ -216,27 +241,38 @@ class NmpcController(ControllerBase):
         x~ the arm model forward-simulated from the stored state x_{k-d} with the stored
         inputs u_{k-d}..u_{k-1} (the held contact torque of the last solve's parameters
         ``p_held``, default none); the buffer's newest row gets u_k once it is known
-        (record_input)."""
+        (record_input). ``d``: d(theta) when the caller has it."""
         if self._delay == 0 or self._k_hat is None:
             return f_meas, Y
         ocp, L = self.ocp, self.layout
-        d = ocp.direction(theta)
+        if d is None:
+            d = ocp.direction(theta)
+        Y_next = np.empty_like(Y)  # newest first: the row of now, then all but the oldest
+        Y_next[1:] = Y[:-1]
         if self._delay_method == "forward_simulation":
-            arm, u = L.arm, slice(2 * L.n, 3 * L.n)  # the row's (q, v) and u
-            p = np.zeros(ocp.n_param) if p_held is None else p_held
-            x = np.zeros(ocp.nx)
-            x[arm] = Y[-1, arm]
-            y_old = y_pred = ocp.robot.tool_position(Y[-1, L.q])
-            if np.all(np.isfinite(Y[:, u])):  # (after a cold start: no inputs stored yet)
-                for row in Y[::-1]:  # oldest first: u_{k-d}, ..., u_{k-1}
-                    x = ocp.step(x, np.append(row[u], 0.0), p)
-                y_pred = ocp.robot.tool_position(x[L.q])
-            Y = np.vstack([np.concatenate([x_now[arm], np.full(L.n, np.nan)]), Y[:-1]])
+            arm, n = L.arm, L.n  # the row's (q, v), then u
+            tau = np.zeros(n) if p_held is None else p_held[L.tau]
+            y_old = y_pred = ocp.tool_position(Y[-1, L.q])
+            inputs = Y[::-1, 2 * n:]  # oldest first: u_{k-d}, ..., u_{k-1}
+            if np.isfinite(inputs).all():  # (after a cold start: no inputs stored yet)
+                # the stored (q, q'), theta = theta' = 0 and the timing input 0, as ocp.step
+                # has them, through the compiled step of the arm (5.2a) and timing law (2.15)
+                # alone (ocp/model.py's discrete without the admittance rows: y~ needs q)
+                x = np.zeros(L.n_timing)
+                x[arm] = Y[-1, arm]
+                w = np.zeros(ocp.nu)
+                step = ocp.model.kernel.step
+                for u_row in inputs:
+                    w[:n] = u_row
+                    x = step(x, w, tau)
+                y_pred = ocp.tool_position(x[L.q])
+            Y_next[0, arm] = x_now[arm]
+            Y_next[0, 2 * n:] = np.nan
         else:
             y_old, y_pred = Y[-1], y_now
-            Y = np.vstack([y_now, Y[:-1]])
+            Y_next[0] = y_now
         f = f_meas - self._k_hat * d * float(d @ (y_pred - y_old))
-        return f, Y
+        return f, Y_next
 
     def _record_input(self, Y: np.ndarray, u: np.ndarray) -> np.ndarray:
         """forward_simulation: the input applied from the newest buffered state."""
@@ -248,51 +284,68 @@ class NmpcController(ControllerBase):
     # -- the update -------------------------------------------------------------------------
     def compute(self, t, x_est, f_meas, ref, extra):
         ocp, L = self.ocp, self.layout
-        n, q, ith = L.n, L.q, L.theta
-        warm, plan_left, X_prev, W_prev, Y, p_prev, contact = self._unpack(extra)
-        virtual = ocp.viable_virtual_state(X_prev[0, L.virtual] if warm
-                                           else ref[: L.n_virtual])
-        x0 = ocp.initial_state(x_est, virtual)
+        n, ith = L.n, L.theta
+        # The sample's small vectors in Python floats (fewer numpy calls), arrays for the solver.
+        warm, plan_left = extra[:2].tolist()
+        warm, plan_left = warm > 0.5, int(round(plan_left))
+        sx, sw, sy, sp, sc = self._parts
+        X_prev = extra[sx].reshape(ocp.N + 1, ocp.nx)
+        W_prev = extra[sw].reshape(ocp.N, ocp.nu)
+        # x_0 = (q, v_est, theta, theta' [, gamma, gamma']) (4.41b-d), the virtual states the
+        # previous plan's prediction for t_k (or the reference after a cold start), viable
+        virtual = ocp.viable_virtual_list((extra[self._virtual0] if warm
+                                           else ref[: L.n_virtual]).tolist())
+        x0 = x_est.tolist() + virtual
+        theta0 = x0[ith]
+        tool = ocp.tool_terms(x0[:n], theta0, self._needs_position)  # h(q_0), J(q_0), d
+        Y = None
         if self._delay:
-            y_now = ocp.robot.tool_position(x0[q])
+            Y = extra[sy].reshape(self._delay, self._row)
             if not warm:
-                Y = np.tile(y_now if self._delay_method != "forward_simulation" else
-                            np.concatenate([x0[L.arm], np.full(n, np.nan)]), (self._delay, 1))
-            f_meas, Y = self._compensate(f_meas, y_now, Y, x0[ith], x0, p_prev)
-        p = ocp.parameters(x0[q], x0[ith], f_meas, self.gamma_reference)
-        tau = L.tau
-        if self._tau_gain < 1.0 and np.isfinite(p_prev[tau]).all():
-            # the held contact torque (5.2a) low-passed over the delay (mpfc_drake.force_loop)
-            p[tau] += (1.0 - self._tau_gain) * (p_prev[tau] - p[tau])
-        contact, p = self._contact_anti_windup(contact, x0, p)
+                Y = np.tile(tool[0] if self._delay_method != "forward_simulation" else
+                            x0[:2 * n] + [np.nan] * n, (self._delay, 1))
+            f_meas, Y = self._compensate(f_meas, np.array(tool[0]), Y, theta0, x0,
+                                         extra[sp], np.array(tool[2]))
+        f = f_meas.tolist()
+        p = ocp.parameter_list(theta0, f, self.gamma_reference, tool)
+        if self._tau_gain < 1.0:
+            tau_prev = extra[sp][:n].tolist()
+            if all(map(math.isfinite, tau_prev)):
+                # the held contact torque (5.2a) low-passed over the delay (force_loop.py)
+                g = 1.0 - self._tau_gain
+                for i in range(n):
+                    p[i] += g * (tau_prev[i] - p[i])
+        contact = self._contact_anti_windup(extra[sc].tolist(), x0, p, tool[0], tool[2])
+        finite = all_finite(x0, f)
+        x0_list, x0, p = x0, np.array(x0), np.array(p)
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
             W_guess = np.zeros((ocp.N, ocp.nu))
             X_guess = ocp.rollout(x0, W_guess, p)
         sol, status, ok = None, "injected solver_failure fault", False
-        if not (np.isfinite(x0).all() and np.isfinite(f_meas).all()):
+        if not finite:
             status = "non-finite measurement"
         elif not (self.solver_failure_windows
                   and any(a <= t < b for a, b in self.solver_failure_windows)):
             try:
                 sol = self.solver.solve(x0, p, X_guess, W_guess, cold=not warm)
                 status = sol.status
-                ok = (sol.ok and bool(np.isfinite(sol.W).all())
-                      and bool(np.isfinite(sol.X).all()))
+                ok = sol.ok and all_finite(sol.W, sol.X)
                 if ok:
                     # The plan for t_{k+1} starts at the predicted x_1; the last input repeats.
                     X_next, W_next = self.solver.shift(sol.X, sol.W, p)
             except Exception as e:  # a solver failure never crashes the simulation
                 status, ok = f"raised {type(e).__name__}: {e}", False
-        reference = np.zeros(4)
         if ok:
-            W = sol.W
-            u = np.minimum(np.maximum(W[0, :n], ocp.w_lower[:n]), ocp.w_upper[:n])  # np.clip
-            timing_input = float(W[0, n])
+            w0 = sol.W[0].tolist()
+            u = np.array([lo if w < lo else (hi if w > hi else w)  # np.clip (4.41g)
+                          for w, (lo, hi) in zip(w0, self._u_bounds, strict=False)])
+            timing_input = w0[n]
             plan_left = ocp.N - 1
-            reference[: L.n_virtual] = x0[ith:]
+            reference = np.array(x0_list[ith:] + [0.0] * (4 - L.n_virtual))
         else:
+            reference = np.zeros(4)
             # One warning a streak of failures (the first); all are counted in diagnostics.
             log.log(logging.WARNING if warm or t == 0.0 else logging.DEBUG,
                     "NMPC solve failed at t=%.4f (%s): fallback (%s)", t, status,
@@ -310,7 +363,7 @@ class NmpcController(ControllerBase):
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
                 reference[: L.n_virtual] = self._contact_virtual_state(
-                    ocp.fallback_virtual_state(x_est, x0[ith]), contact)
+                    ocp.fallback_virtual_state(x_est, theta0), contact)
             else:  # nothing to re-initialize from: keep the virtual states
                 reference[: L.n_virtual] = virtual
         info = {"ok": ok, "cost": sol.cost if ok else np.nan,
