@@ -4,6 +4,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from mpfc_drake.cli import main
@@ -193,3 +194,24 @@ def test_run_sweep_refuses_bad_input_before_any_output(tmp_path, kwargs, needle)
     with pytest.raises(ConfigError, match=needle):
         run_sweep(SCENARIO, out=out, progress=False, **kwargs)
     assert not out.exists()
+
+
+def test_forked_runs_equal_fresh_interpreters(tmp_path, monkeypatch):
+    # The fork server (the local cluster's default) and a fresh interpreter a run give the
+    # same runs: every logged array but the timings, bit for bit (rti, with contact).
+    from mpfc_drake.sweep import run as executor
+
+    logs = {}
+    for forked in (True, False):
+        monkeypatch.setattr(executor, "FORK_SERVER", forked)
+        results = run_sweep("circle_force", [("environment.stiffness", [5e3, 5e5])],
+                            ["controller.solver=rti"], duration=0.15, workers=2,
+                            out=tmp_path / str(forked), figure=False, progress=False)
+        assert results.n_errors() == 0
+        logs[forked] = [results.load_log(r) for r in results.runs]
+    for a, b in zip(logs[True], logs[False], strict=True):
+        assert sorted(a) == sorted(b)
+        for key in a:
+            if key not in ("solve_time", "feedback_time"):
+                np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert not np.array_equal(logs[True][0]["f_contact"], logs[True][1]["f_contact"])

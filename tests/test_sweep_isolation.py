@@ -1,10 +1,11 @@
 """``mpfc-drake sweep`` executor (Dask; each run isolated in its own process), --run-timeout, rows
 appended as runs finish, SIGINT / SIGTERM stopping every worker, --out checks.
 
-The workers here are stand-ins (mpfc_drake.sweep.run.WORKER_COMMAND replaced by a small
-script that reads the same JSON arguments) that finish at once, abort (a native crash) or
-hang ignoring SIGTERM, chosen by environment.stiffness: the executor, not the simulation,
-is under test (the real worker is exercised by tests/test_sweep.py).
+The workers here are stand-ins (a small script that reads the same JSON arguments, run as
+mpfc_drake.sweep.run.WORKER_COMMAND, a fresh interpreter, or as WORKER_SCRIPT, forked by the
+sweep's fork server) that finish at once, abort (a native crash) or hang ignoring SIGTERM,
+chosen by environment.stiffness: the executor, not the simulation, is under test (the real
+worker is exercised by tests/test_sweep.py and the orphan test below).
 """
 
 from __future__ import annotations
@@ -37,17 +38,24 @@ FAKE_WORKER = textwrap.dedent('''
     if k >= 7000:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)  # hangs, deaf to SIGTERM
         time.sleep(600)
-    row = {"run_id": args[4], "status": "ok", "error": "", "mean_force_last_quarter_N": k / 1e3}
+    with open(f"/proc/{os.getppid()}/cmdline", "rb") as f:  # forked by the fork server?
+        forked = b"--forkserver" in f.read()
+    row = {"run_id": args[4], "status": "ok", "error": "", "mean_force_last_quarter_N": k / 1e3,
+           "forked": forked}
     print("MPFC_SWEEP_ROW " + json.dumps(row), flush=True)
 ''')
 
 
-@pytest.fixture
-def fake_worker(tmp_path, monkeypatch):
+@pytest.fixture(params=["exec", "fork"])
+def fake_worker(tmp_path, monkeypatch, request):
+    """The stand-in worker, started afresh (WORKER_COMMAND) or forked (WORKER_SCRIPT)."""
     script = tmp_path / "fake_worker.py"
     script.write_text(FAKE_WORKER)
-    monkeypatch.setattr(sweep.run, "WORKER_COMMAND", (sys.executable, str(script)))
-    return script
+    if request.param == "exec":
+        monkeypatch.setattr(sweep.run, "WORKER_COMMAND", (sys.executable, str(script)))
+    else:
+        monkeypatch.setattr(sweep.run, "WORKER_SCRIPT", str(script))
+    return request.param
 
 
 def rows(out: Path) -> list[dict]:
@@ -66,6 +74,7 @@ def test_a_crash_and_a_hang_fail_only_their_rows(tmp_path, fake_worker, capsys, 
     r = rows(out)
     assert [x["status"] for x in r] == ["ok", "error", "error"]
     assert r[0]["mean_force_last_quarter_N"] == "4.0"
+    assert r[0]["forked"] == str(fake_worker == "fork")
     assert "crashed (SIGABRT)" in r[1]["error"]
     assert r[2]["error"] == "TimeoutError: stopped after --run-timeout 1 s"
     assert elapsed < 1 + sweep.KILL_GRACE_S + 20  # the hang is stopped, not waited for
@@ -86,7 +95,10 @@ def test_rows_are_appended_as_runs_finish(tmp_path, monkeypatch):
 DRIVER = textwrap.dedent('''
     import sys
     import mpfc_drake.sweep.run as executor
-    executor.WORKER_COMMAND = (sys.executable, sys.argv[1])
+    if sys.argv[3] == "exec":
+        executor.WORKER_COMMAND = (sys.executable, sys.argv[1])
+    else:
+        executor.WORKER_SCRIPT = sys.argv[1]
     from mpfc_drake.cli import main
     sys.exit(main(["sweep", "impedance_circle", "--workers", "4", "--out", sys.argv[2],
                    "--grid", "environment.stiffness=[4000, 4100, 7000, 7100, 7200]"]))
@@ -104,15 +116,16 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.parametrize("launch", ["exec", "fork"])
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_stops_every_worker_and_keeps_the_finished_rows(tmp_path, sig, code):
+def test_a_signal_stops_every_worker_and_keeps_the_finished_rows(tmp_path, sig, code, launch):
     script = tmp_path / "fake_worker.py"
     script.write_text(FAKE_WORKER)
     pids = tmp_path / "pids"
     pids.mkdir()
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPFC_TEST_PIDS=str(pids))
-    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(script), str(out)],
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(script), str(out), launch],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     try:
         deadline = time.monotonic() + 120
@@ -178,22 +191,33 @@ def test_bad_sweep_options(tmp_path, capsys, extra, needle):
 
 ORPHAN_DRIVER = textwrap.dedent('''
     import sys
+    import mpfc_drake.sweep.run as executor
+    executor.FORK_SERVER = sys.argv[2] == "fork"
     from mpfc_drake.cli import main
     sys.exit(main(["sweep", "impedance_circle", "--duration", "60", "--out", sys.argv[1],
                    "--grid", "environment.stiffness=[4000]"]))
 ''')
 
 
-def _children(pid: int) -> list[int]:
-    found = []
+def _parents() -> dict[int, int]:
+    """pid -> parent pid of every process."""
+    found = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
             fields = stat.read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if int(fields[1]) == pid:
-            found.append(int(stat.parent.name))
+        found[int(stat.parent.name)] = int(fields[1])
     return found
+
+
+def _descendants(pid: int) -> dict[int, int]:
+    """The descendants of ``pid``, each with its depth (1: a child)."""
+    parents, depth, frontier = _parents(), {}, {pid: 0}
+    while frontier:
+        frontier = {p: frontier[pp] + 1 for p, pp in parents.items() if pp in frontier}
+        depth.update(frontier)
+    return depth
 
 
 def _cmdline(pid: int) -> bytes:
@@ -204,24 +228,34 @@ def _cmdline(pid: int) -> bytes:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
-def test_a_run_process_exits_when_the_sweep_is_killed(tmp_path):
+@pytest.mark.parametrize("launch", ["exec", "fork"])
+def test_a_run_process_exits_when_the_sweep_is_killed(tmp_path, launch):
     # SIGKILL leaves the driver no chance to stop its workers: the real worker process
-    # (python -m mpfc_drake.sweep --worker) notices that its parent is gone and exits.
+    # (python -m mpfc_drake.sweep --worker, or forked by the fork server) notices that its
+    # parent is gone and exits; the fork server exits at the end of its input.
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-c", ORPHAN_DRIVER, str(tmp_path / "out")],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    proc = subprocess.Popen([sys.executable, "-c", ORPHAN_DRIVER, str(tmp_path / "out"),
+                             launch], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=env)
+    run_depth = 1 if launch == "exec" else 2  # a child of the fork server
     try:
-        deadline, workers = time.monotonic() + 60, []
-        while time.monotonic() < deadline and not workers:
-            workers = [p for p in _children(proc.pid) if b"--worker" in _cmdline(p)]
+        deadline, family, runs = time.monotonic() + 60, {}, []
+        while time.monotonic() < deadline and not runs:
+            family = _descendants(proc.pid)
+            runs = [p for p, d in family.items() if d == run_depth
+                    and (launch == "fork" or b"--worker" in _cmdline(p))]
             time.sleep(0.2)
-        assert workers, "no worker process started"
+        assert runs, "no run process started"
+        if launch == "fork":
+            assert any(b"--forkserver" in _cmdline(p) for p in family)
+        time.sleep(1.0)  # the run under way
+        family = _descendants(proc.pid)
         proc.kill()
         proc.wait(timeout=10)
         deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and any(_alive(p) for p in workers):
+        while time.monotonic() < deadline and any(_alive(p) for p in family):
             time.sleep(0.1)
-        alive = [p for p in workers if _alive(p)]
+        alive = [p for p in family if _alive(p)]
     finally:
         proc.kill()
     for p in alive:

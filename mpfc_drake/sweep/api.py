@@ -59,7 +59,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
 
     The runs go to Dask: a LocalCluster of ``workers`` threads (default: the number of CPUs)
     or the cluster at ``scheduler``; each run is a Python process of its own (a crash fails
-    only its row; ``run_timeout`` [s] stops a run that takes longer). ``out`` receives
+    only its row; ``run_timeout`` [s] stops a run that takes longer), on the local cluster
+    forked from a fork server that has imported the simulation once. ``out`` receives
     runs/<run_id>/ (log.npz, summary.json, scenario.yaml), results.csv (a row appended as
     each run finishes, rewritten in run order at the end), sweep.json (the arguments and run
     list) and, with ``figure``, summary.png (``metric`` against the first grid key). An
@@ -84,7 +85,15 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     workers = workers or os.cpu_count() or 1
     grid_keys = list(runs[0].grid_values)
 
-    dask = executor.connect(workers, len(runs), scheduler)
+    # The fork server preloads (on another core) while Dask starts; a --scheduler's tasks
+    # run elsewhere and start their runs' processes afresh.
+    server = executor.start_fork_server((scenario_file, runs[0].overrides)) \
+        if scheduler is None else None
+    try:
+        dask = executor.connect(workers, len(runs), scheduler)
+    except BaseException:
+        executor.stop_fork_server(server)
+        raise
     try:
         out = FsPath(out).resolve()
         if overwrite and out.is_dir():
@@ -100,9 +109,12 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
             "runs": [{"run_id": r.run_id, "overrides": r.overrides} for r in runs],
         }, indent=2) + "\n")
         results = Results(out, runs, grid_keys)
-        _execute(results, scenario_file, duration, dask[0], run_timeout, progress)
+        _execute(results, scenario_file, duration, dask[0], run_timeout, progress, server)
     finally:
-        executor.close(*dask)
+        try:
+            executor.close(*dask)
+        finally:
+            executor.stop_fork_server(server)
 
     results.metric = metric
     ok_rows = results.ok_rows()
@@ -121,7 +133,7 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
 
 
 def _execute(results: Results, scenario_file: str, duration: float | None, client,
-             run_timeout: float | None, progress: bool) -> None:
+             run_timeout: float | None, progress: bool, server: str | None = None) -> None:
     """Every run through the executor, each row added as it finishes; results.csv rewritten
     whole at the end, also after SIGINT / SIGTERM (then SweepInterrupted)."""
     from tqdm import tqdm
@@ -129,7 +141,7 @@ def _execute(results: Results, scenario_file: str, duration: float | None, clien
     out = results.out
     jobs = [(r, [scenario_file, r.overrides, duration, str(results.run_dir(r)), r.run_id,
                  r.grid_values]) for r in results.runs]
-    stream = executor.iter_rows(jobs, client, run_timeout)
+    stream = executor.iter_rows(jobs, client, run_timeout, server)
     bar = tqdm(total=len(jobs), unit="run", desc="sweep", file=sys.stderr, disable=not progress)
     stopped_by = None
     previous = None

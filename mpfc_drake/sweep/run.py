@@ -2,16 +2,20 @@
 
 The driver submits one Dask task per run, to a LocalCluster started here (threads in this
 process: they only supervise) or to a running cluster (``scheduler=ADDRESS``). Each task
-starts ``python -m mpfc_drake.sweep --worker`` (a fresh Python process of its own: a native
-crash or a hang fails only its row), hands it ``run_one``'s arguments as JSON on stdin and
-reads back the row it prints. A task stops its child (SIGTERM to its process group, SIGKILL
-after KILL_GRACE_S) when the run exceeds ``run_timeout`` or when the driver sets the sweep's
-stop Event (SIGINT / SIGTERM of the driver); a child whose parent dies exits by itself.
+starts the run's process (a process of its own: a native crash or a hang fails only its
+row), hands it ``run_one``'s arguments as JSON on stdin and reads back the row it prints.
+On the local cluster the process is forked from the sweep's fork server (``forkserver``:
+the simulation's modules imported once, not once a run); on a --scheduler's workers, or
+without the server, it is ``python -m mpfc_drake.sweep --worker``, a fresh interpreter.
+A task stops its run's process (SIGTERM to its process group, SIGKILL after KILL_GRACE_S)
+when the run exceeds ``run_timeout`` or when the driver sets the sweep's stop Event
+(SIGINT / SIGTERM of the driver); a process whose parent dies exits by itself.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -25,7 +29,10 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from mpfc_drake.config import ConfigError, load_scenario, set_duration
+from mpfc_drake.sweep.forkserver import ForkServer, ForkServerError, kill_group
 from mpfc_drake.sweep.plan import RunSpec
+
+log = logging.getLogger(__name__)
 
 CONNECT_TIMEOUT = "10s"  # to a --scheduler
 KILL_GRACE_S = 2.0
@@ -39,7 +46,14 @@ ROW_MARK = "MPFC_SWEEP_ROW "
 """Prefix of the line on which a worker process prints its row (JSON)."""
 WORKER_COMMAND: tuple[str, ...] | None = None
 """The run's process; None: ``python -m mpfc_drake.sweep --worker`` with the interpreter of
-the Dask worker. It reads run_one's arguments (a JSON list) on stdin and prints its row."""
+the Dask worker. It reads run_one's arguments (a JSON list) on stdin and prints its row.
+A command given here is always started as such (no fork server)."""
+WORKER_SCRIPT: str | None = None
+"""A Python file the run's process runs instead of the worker (stand-ins in the tests):
+forked from the fork server, or ``python WORKER_SCRIPT`` without it."""
+FORK_SERVER = True
+"""Fork the runs' processes from a preloaded fork server on the local cluster (False:
+a fresh interpreter a run, as on a --scheduler's workers)."""
 
 
 # ----------------------------------------------------------------------------- in the child
@@ -85,10 +99,12 @@ def _exit_when_orphaned(parent: int) -> None:
     os._exit(143)
 
 
-def worker_main() -> int:
+def worker_main(parent: int | None = None) -> int:
     """``python -m mpfc_drake.sweep --worker``: run_one on the JSON argument list read from
-    stdin; print the row on one ROW_MARK line. Exits by itself if its parent dies."""
-    parent = int(os.environ.get(PARENT_ENV) or os.getppid())  # gone already: exit at once
+    stdin; print the row on one ROW_MARK line. Exits by itself once its parent (``parent``,
+    by default PARENT_ENV's pid) is gone."""
+    if parent is None:
+        parent = int(os.environ.get(PARENT_ENV) or os.getppid())  # gone already: exit at once
     threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
     args = json.loads(sys.stdin.read())
     row = run_one(*args)
@@ -112,13 +128,12 @@ def worker_env() -> dict[str, str]:
     return env
 
 
-def stop_process(proc: subprocess.Popen) -> None:
-    """SIGTERM the process's group, SIGKILL it after KILL_GRACE_S."""
+def stop_process(proc) -> None:
+    """SIGTERM the process's group, SIGKILL it after KILL_GRACE_S (a subprocess.Popen or a
+    forkserver.ForkedProcess)."""
     for sig, wait in ((signal.SIGTERM, KILL_GRACE_S), (signal.SIGKILL, None)):
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            pass
+        if proc.poll() is None:
+            kill_group(proc.pid, sig)
         try:
             proc.wait(timeout=wait)
             return
@@ -153,26 +168,52 @@ def worker_row(returncode: int, out_f, err_f) -> dict:
 STOPPED_ROW = {"status": "error", "error": "Interrupted: the sweep was stopped"}
 
 
+_SERVERS: dict[str, ForkServer] = {}
+"""The fork servers of the sweeps running in this process, by key (a task on another
+process's worker finds none and starts a fresh interpreter)."""
+_fallback_warned = False
+
+
+def start_process(files: dict[str, FsPath], command: tuple[str, ...] | None,
+                  script: str | None, server: str | None):
+    """The run's process with ``files``' stdin, stdout and stderr: forked by the fork server
+    ``server`` if it runs in this process (and no ``command`` is given), else started."""
+    global _fallback_warned
+    forkserver = _SERVERS.get(server) if server is not None and command is None else None
+    if forkserver is not None:
+        try:
+            return forkserver.start(files["stdin"], files["stdout"], files["stderr"], script)
+        except ForkServerError as e:
+            if not _fallback_warned:
+                log.warning("%s: starting each run's process afresh", e)
+                _fallback_warned = True
+    if command is None:
+        command = (sys.executable, script) if script else (
+            sys.executable, "-m", "mpfc_drake.sweep", "--worker")
+    with (open(files["stdin"], "rb") as stdin, open(files["stdout"], "wb") as stdout,
+          open(files["stderr"], "wb") as stderr):
+        return subprocess.Popen(list(command), stdin=stdin, stdout=stdout, stderr=stderr,
+                                env=worker_env(), start_new_session=True)
+
+
 def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float | None,
-                 stop_event: str) -> dict:
-    """The Dask task of one run: ``args`` (run_one's) in a worker process of its own; its row,
-    or an error row if it crashed, exceeded ``run_timeout`` [s] or the sweep was stopped
-    (the Dask Event named ``stop_event`` set)."""
+                 stop_event: str, server: str | None = None,
+                 script: str | None = None) -> dict:
+    """The Dask task of one run: ``args`` (run_one's) in a process of its own (see
+    start_process); its row, or an error row if it crashed, exceeded ``run_timeout`` [s] or
+    the sweep was stopped (the Dask Event named ``stop_event`` set)."""
     from distributed import Event
 
     stop = Event(stop_event)
     if stop.is_set():
         return dict(STOPPED_ROW)
-    cmd = list(command or (sys.executable, "-m", "mpfc_drake.sweep", "--worker"))
-    with tempfile.TemporaryFile() as out_f, tempfile.TemporaryFile() as err_f:
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out_f, stderr=err_f,
-                                env=worker_env(), start_new_session=True)
+    with tempfile.TemporaryDirectory(prefix="mpfc-sweep-run-") as tmp:
+        files = {name: FsPath(tmp) / name for name in ("stdin", "stdout", "stderr")}
+        files["stdin"].write_text(json.dumps(list(args)))
+        files["stdout"].touch()
+        files["stderr"].touch()
+        proc = start_process(files, command, script, server)
         try:
-            try:
-                proc.stdin.write(json.dumps(list(args)).encode())
-                proc.stdin.close()
-            except BrokenPipeError:  # it died at once: its exit code says how
-                pass
             started = time.monotonic()
             while proc.poll() is None:
                 if run_timeout is not None and time.monotonic() - started > run_timeout:
@@ -182,10 +223,30 @@ def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float
                 if stop.wait(POLL_S):
                     stop_process(proc)
                     return dict(STOPPED_ROW)
-            return worker_row(proc.returncode, out_f, err_f)
+            if getattr(proc, "lost", False):
+                return {"status": "error", "error": "WorkerError: the sweep's fork server "
+                        "exited before the run's process"}
+            with open(files["stdout"], "rb") as out_f, open(files["stderr"], "rb") as err_f:
+                return worker_row(proc.returncode, out_f, err_f)
         finally:
             if proc.poll() is None:
                 stop_process(proc)
+
+
+def start_fork_server(warm: tuple[str, list[str]] | None = None) -> str | None:
+    """Start a fork server for the local cluster's tasks (None where there is none: no
+    os.fork, FORK_SERVER off or a WORKER_COMMAND); ``warm``: see ForkServer."""
+    if not FORK_SERVER or WORKER_COMMAND is not None or not hasattr(os, "fork"):
+        return None
+    key = uuid.uuid4().hex
+    _SERVERS[key] = ForkServer(worker_env(), warm)
+    return key
+
+
+def stop_fork_server(key: str | None) -> None:
+    server = _SERVERS.pop(key, None) if key is not None else None
+    if server is not None:
+        server.close()
 
 
 # ----------------------------------------------------------------------------- the driver
@@ -223,11 +284,12 @@ def close(client, cluster) -> None:
             cluster.close()
 
 
-def iter_rows(jobs: list[tuple[RunSpec, list]], client,
-              run_timeout: float | None = None) -> Iterator[tuple[RunSpec, dict]]:
-    """Submit every job (run, run_one's args) and yield (run, row) as each finishes. Closing
-    the generator (or an exception in it, e.g. KeyboardInterrupt) sets the stop Event, waits
-    up to STOP_WAIT_S for the running tasks to stop their processes and cancels the rest."""
+def iter_rows(jobs: list[tuple[RunSpec, list]], client, run_timeout: float | None = None,
+              server: str | None = None) -> Iterator[tuple[RunSpec, dict]]:
+    """Submit every job (run, run_one's args) and yield (run, row) as each finishes
+    (``server``: the fork server's key, see start_fork_server). Closing the generator (or an
+    exception in it, e.g. KeyboardInterrupt) sets the stop Event, waits up to STOP_WAIT_S for
+    the running tasks to stop their processes and cancels the rest."""
     from distributed import Event, as_completed, wait
 
     tag = uuid.uuid4().hex[:8]
@@ -235,7 +297,8 @@ def iter_rows(jobs: list[tuple[RunSpec, list]], client,
     futures = {}
     for run, args in jobs:
         fut = client.submit(run_isolated, list(args), WORKER_COMMAND, run_timeout, stop.name,
-                            key=f"mpfc-sweep-{run.run_id}-{tag}", pure=False)
+                            server, WORKER_SCRIPT, key=f"mpfc-sweep-{run.run_id}-{tag}",
+                            pure=False)
         futures[fut] = run
     try:
         for fut in as_completed(list(futures)):
