@@ -13,11 +13,13 @@ run) and its error against F_d.
 The five runs are one ``run_sweep`` (mpfc_drake.sweep), in parallel (``--workers``): each
 run's log.npz, summary.json and scenario.yaml are in OUT/runs/run000 .. run004 (k_e in the
 order above), their metrics in OUT/results.csv. An earlier OUT of this script is replaced.
+The 5e5 N/m run goes first and its figures are drawn (in a thread) while the others run.
 """
 
 import argparse
 import json
 import sys
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +28,7 @@ from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.feasibility import scenario_feasibility
 from mpfc_drake.paths import make_path
-from mpfc_drake.plots import plot_force_comparison, plot_run, plot_run_grid
-from mpfc_drake.sweep import SweepInterrupted, run_sweep
+from mpfc_drake.sweep import Results, RunSpec, SweepInterrupted, run_sweep
 
 STIFFNESSES = (5e3, 1e4, 5e4, 1e5, 5e5)  # [N/m] (Fig. 5.6)
 
@@ -41,6 +42,24 @@ def sweep_points() -> list[dict]:
     """One point per wall, its admittance mass coupled to k_e (not a cross product)."""
     return [{"environment.stiffness": k, "admittance.mass": admittance_mass(k)}
             for k in STIFFNESSES]
+
+
+def direction_of(scenario) -> ForceDirection:
+    a = scenario.admittance
+    return ForceDirection(make_path(scenario.path), a.direction, a.axis)
+
+
+def is_stiffest(run: RunSpec) -> bool:
+    return run.grid_values["environment.stiffness"] == max(STIFFNESSES)
+
+
+def plot_stiffest(results: Results, run: RunSpec, base: str, out: Path) -> None:
+    """Fig. 5.7: the figures of `simulate --plot` of the stiffest wall's run."""
+    from mpfc_drake.plots import plot_run  # matplotlib: not before the runs start
+
+    scenario = load_scenario(base, run.overrides)
+    k_env = run.grid_values["environment.stiffness"]
+    plot_run(results.load_log(run), scenario, direction_of(scenario), out / f"k_{k_env:.0e}")
 
 
 def common_overrides(solver: str, duration: float) -> list[str]:
@@ -65,6 +84,13 @@ def main() -> None:
         parser.error(f"--duration: must be > 0, got {args.duration}")
     out = Path(args.out)
     sets = common_overrides(args.solver, args.duration) + args.set
+    figures: list[Future] = []
+    drawing = ThreadPoolExecutor(max_workers=1, thread_name_prefix="figures")
+
+    def on_row(results: Results, run: RunSpec) -> None:
+        # Fig. 5.7 of the stiffest wall, drawn while the other runs go on
+        if is_stiffest(run) and results.rows[run.index]["status"] == "ok":
+            figures.append(drawing.submit(plot_stiffest, results, run, args.scenario, out))
 
     try:
         for point in sweep_points():
@@ -75,19 +101,25 @@ def main() -> None:
                 print(f"warning: {report.message}")
         # An earlier output of this script (it holds sweep.json) is replaced whole.
         results = run_sweep(args.scenario, sets=sets, points=sweep_points(), out=out,
-                            workers=args.workers, overwrite=True, figure=False)
+                            workers=args.workers, overwrite=True, figure=False,
+                            priority=is_stiffest, on_row=on_row)
     except ConfigError as e:
         parser.exit(2, f"error: {e}\n")
     except SweepInterrupted as e:
+        drawing.shutdown()  # a finished run's figures are completed, not cut short
         parser.exit(130, f"interrupted: {out / 'results.csv'} keeps {len(e.results.rows)} "
                          "finished runs\n")
+    finally:
+        drawing.shutdown(wait=False)
     failed = [r for r in results.rows.values() if r["status"] != "ok"]
     for row in failed:
         print(f"{row['run_id']}: {row['error']}", file=sys.stderr)
     if any("ModuleNotFoundError" in r["error"] for r in failed) and args.solver == "rti":
         parser.exit(2, "error: controller.solver rti is not available; run with --solver snopt\n")
     if failed:
+        drawing.shutdown()
         parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
+    from mpfc_drake.plots import plot_force_comparison, plot_run_grid
 
     runs, rows, direction, desired = [], [], None, None
     for run in results.runs:
@@ -95,16 +127,18 @@ def main() -> None:
         k_env = run.grid_values["environment.stiffness"]
         scenario = load_scenario(args.scenario, run.overrides)
         a = scenario.admittance
-        direction = ForceDirection(make_path(scenario.path), a.direction, a.axis)
+        direction = direction_of(scenario)
         desired = a.desired_force
-        if k_env == max(STIFFNESSES):  # Fig. 5.7: the states of the stiffest wall
-            plot_run(log, scenario, direction, out / f"k_{k_env:.0e}")
         runs.append((f"k_e = {k_env:.0e} N/m", log))
         m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
         rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
                      row["std_force_last_quarter_N"], row["mean_force_last_quarter_N"] - desired,
                      row["solver_failures"], row["max_abs_u_over_bound"], row["wall_time_s"]))
 
+    # Fig. 5.7, drawn since the stiffest run finished; matplotlib in one thread at a time
+    for drawn in figures:
+        drawn.result()
+    drawing.shutdown()
     figure = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
                                    title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
     grid = plot_run_grid(runs, direction, desired, out / "sweep.png", ("path", "force"),

@@ -201,3 +201,27 @@ def test_sweep_figure_averages_seeds_per_grid_point(tmp_path):
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["m = 1", "m = 2"]
     out = plot_sweep_summary(results, "f", tmp_path / "summary.png", "t")
     assert out.read_bytes().startswith(PNG_MAGIC)
+
+
+def test_save_figure_draws_the_pixels_of_savefig(setup, tmp_path, monkeypatch):
+    # save_figure lays the figure out once and draws it once; savefig with the constrained
+    # layout draws it twice. Same pixels, for every figure of a run and for a grid.
+    from PIL import Image
+
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    runs = [("a", log), ("b", synthetic_log(s, direction, force=12.0, seed=1))]
+    written = {}
+    for how in ("savefig", "save_figure"):
+        if how == "savefig":  # the figure's own engine, inside savefig
+            monkeypatch.setattr(plots, "save_figure",
+                                lambda fig, path: fig.savefig(path, dpi=plots.DPI) or path)
+        else:
+            monkeypatch.undo()
+        out = tmp_path / how
+        written[how] = plot_run(log, s, direction, out) + [
+            plot_run_grid(runs, direction, 10.0, out / "grid.png")]
+    for a, b in zip(written["savefig"], written["save_figure"], strict=True):
+        pixels_a, pixels_b = np.asarray(Image.open(a)), np.asarray(Image.open(b))
+        assert pixels_a.shape == pixels_b.shape, a.name
+        assert np.array_equal(pixels_a, pixels_b), a.name

@@ -215,3 +215,25 @@ def test_forked_runs_equal_fresh_interpreters(tmp_path, monkeypatch):
             if key not in ("solve_time", "feedback_time"):
                 np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     assert not np.array_equal(logs[True][0]["f_contact"], logs[True][1]["f_contact"])
+
+
+def test_priority_orders_the_runs_and_on_row_sees_each_as_it_finishes(tmp_path):
+    # One worker: the runs finish in priority order (the highest first, ties in run order);
+    # on_row sees each row once it is in results.csv; folders and the final csv keep run order.
+    seen = []
+
+    def on_row(results, run):
+        _, csv_rows = read_rows(tmp_path)
+        seen.append((run.run_id, results.rows[run.index]["status"],
+                     [r["run_id"] for r in csv_rows]))
+
+    results = run_sweep(SCENARIO, [("environment.stiffness", [4000, 5000, 6000])],
+                        duration=0.05, workers=1, out=tmp_path, figure=False, progress=False,
+                        priority=lambda run: run.grid_values["environment.stiffness"] == 6000,
+                        on_row=on_row)
+    assert [s[0] for s in seen] == ["run002", "run000", "run001"]
+    assert [s[1] for s in seen] == ["ok", "ok", "ok"]
+    assert [s[2] for s in seen] == [["run002"], ["run002", "run000"],
+                                    ["run002", "run000", "run001"]]
+    assert [r["run_id"] for r in read_rows(tmp_path)[1]] == ["run000", "run001", "run002"]
+    assert [r.run_id for r in results.runs] == ["run000", "run001", "run002"]

@@ -25,17 +25,32 @@ BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
 
 def _figure(rows: int, cols: int = 1, size=(7.0, 2.4)) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=(size[0], size[1] * rows), layout="constrained")
+    """A figure of rows x cols axes [in], at DPI (the layout is computed at the saved dpi)."""
+    fig = Figure(figsize=(size[0], size[1] * rows), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
     return fig, axes
 
 
-def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: str) -> FsPath:
-    fig.suptitle(f"{scenario.name}: {title}")
-    path = out_dir / name
+def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
+    """Write ``fig`` as a PNG at DPI, laid out once by its layout engine and drawn once.
+
+    ``savefig`` with a layout engine draws the whole figure without rendering to lay it out,
+    then draws it again to render it; here the engine runs alone (the constrained layout's
+    passes over the axes' extents, at the figure's dpi = DPI as in savefig) and the figure
+    is drawn once: the same pixels, one draw fewer."""
+    path = FsPath(path)
+    engine = fig.get_layout_engine()
+    if engine is not None and fig.axes:
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     fig.savefig(path, dpi=DPI)
     return path
+
+
+def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: str) -> FsPath:
+    fig.suptitle(f"{scenario.name}: {title}")
+    return save_figure(fig, out_dir / name)
 
 
 def _with_bounds(ax, t, series: Sequence[tuple[np.ndarray, str]], ylabel: str,
@@ -322,8 +337,7 @@ def plot_force_comparison(
     ax.legend(loc="best", fontsize="small")
     out = FsPath(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
-    return out
+    return save_figure(fig, out)
 
 
 def plot_run_grid(
@@ -385,5 +399,4 @@ def plot_run_grid(
     fig.suptitle(title)
     out = FsPath(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
-    return out
+    return save_figure(fig, out)

@@ -8,13 +8,13 @@ import shutil
 import signal
 import sys
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
 from mpfc_drake.config import ConfigError, resolve_scenario_path
 from mpfc_drake.sweep import run as executor
-from mpfc_drake.sweep.plan import Grid, check_options, default_metric, plan_runs
+from mpfc_drake.sweep.plan import Grid, RunSpec, check_options, default_metric, plan_runs
 from mpfc_drake.sweep.results import Results
 
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -47,7 +47,9 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
               seeds: int | None = None, duration: float | None = None,
               workers: int | None = None, scheduler: str | None = None,
               run_timeout: float | None = None, metric: str | None = None,
-              overwrite: bool = False, figure: bool = True, progress: bool = True) -> Results:
+              overwrite: bool = False, figure: bool = True, progress: bool = True,
+              priority: Callable[[RunSpec], float] | None = None,
+              on_row: Callable[[Results, RunSpec], None] | None = None) -> Results:
     """Simulate ``scenario`` (a name or a .yaml path) at every point of the sweep, in parallel.
 
     The points are the cross product of ``grids`` ((key, values) pairs, e.g.
@@ -66,6 +68,12 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     list) and, with ``figure``, summary.png (``metric`` against the first grid key). An
     existing non-empty ``out`` is refused unless ``overwrite`` (replaced whole).
 
+    ``priority(run)``: runs of a higher priority start first (default: in run order; the
+    run folders, ids and results.csv's final order stay the run order).
+    ``on_row(results, run)`` is called in this thread as each run finishes, once its row
+    (``results.rows[run.index]``) is in results.csv, e.g. to start on a finished run's
+    figures while the others run; what it raises stops the sweep.
+
     Returns the Results (a failed run is a row with status error). SIGINT, or SIGTERM when
     called from the main thread, stops every worker and raises SweepInterrupted carrying the
     finished rows.
@@ -82,6 +90,7 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     if seeds is not None and first.force_sensor.noise_std == 0.0:
         print("note: force_sensor.noise_std is 0, so the seeds change nothing", file=sys.stderr)
     metric = metric or default_metric(first)
+    priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
     workers = workers or os.cpu_count() or 1
     grid_keys = list(runs[0].grid_values)
 
@@ -109,7 +118,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
             "runs": [{"run_id": r.run_id, "overrides": r.overrides} for r in runs],
         }, indent=2) + "\n")
         results = Results(out, runs, grid_keys)
-        _execute(results, scenario_file, duration, dask[0], run_timeout, progress, server)
+        _execute(results, scenario_file, duration, dask[0], run_timeout, progress, server,
+                 priorities, on_row)
     finally:
         try:
             executor.close(*dask)
@@ -133,7 +143,9 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
 
 
 def _execute(results: Results, scenario_file: str, duration: float | None, client,
-             run_timeout: float | None, progress: bool, server: str | None = None) -> None:
+             run_timeout: float | None, progress: bool, server: str | None = None,
+             priorities: Sequence[float] | None = None,
+             on_row: Callable[[Results, RunSpec], None] | None = None) -> None:
     """Every run through the executor, each row added as it finishes; results.csv rewritten
     whole at the end, also after SIGINT / SIGTERM (then SweepInterrupted)."""
     from tqdm import tqdm
@@ -141,7 +153,7 @@ def _execute(results: Results, scenario_file: str, duration: float | None, clien
     out = results.out
     jobs = [(r, [scenario_file, r.overrides, duration, str(results.run_dir(r)), r.run_id,
                  r.grid_values]) for r in results.runs]
-    stream = executor.iter_rows(jobs, client, run_timeout, server)
+    stream = executor.iter_rows(jobs, client, run_timeout, server, priorities)
     bar = tqdm(total=len(jobs), unit="run", desc="sweep", file=sys.stderr, disable=not progress)
     stopped_by = None
     previous = None
@@ -152,6 +164,8 @@ def _execute(results: Results, scenario_file: str, duration: float | None, clien
             results.add(run, row)
             bar.update(1)
             bar.set_postfix(errors=results.n_errors(), refresh=False)
+            if on_row is not None:
+                on_row(results, run)
     except KeyboardInterrupt as e:
         stopped_by = signal.SIGTERM if isinstance(e, _Terminated) else signal.SIGINT
     finally:

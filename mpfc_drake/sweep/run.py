@@ -24,7 +24,7 @@ import tempfile
 import threading
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -285,20 +285,25 @@ def close(client, cluster) -> None:
 
 
 def iter_rows(jobs: list[tuple[RunSpec, list]], client, run_timeout: float | None = None,
-              server: str | None = None) -> Iterator[tuple[RunSpec, dict]]:
+              server: str | None = None, priorities: Sequence[float] | None = None
+              ) -> Iterator[tuple[RunSpec, dict]]:
     """Submit every job (run, run_one's args) and yield (run, row) as each finishes
-    (``server``: the fork server's key, see start_fork_server). Closing the generator (or an
-    exception in it, e.g. KeyboardInterrupt) sets the stop Event, waits up to STOP_WAIT_S for
-    the running tasks to stop their processes and cancels the rest."""
+    (``server``: the fork server's key, see start_fork_server; ``priorities``: one a job,
+    higher first, Dask's task priority). Closing the generator (or an exception in it, e.g.
+    KeyboardInterrupt) sets the stop Event, waits up to STOP_WAIT_S for the running tasks to
+    stop their processes and cancels the rest."""
     from distributed import Event, as_completed, wait
 
     tag = uuid.uuid4().hex[:8]
     stop = Event(f"mpfc-sweep-stop-{tag}", client=client)
     futures = {}
-    for run, args in jobs:
+    priorities = list(priorities) if priorities is not None else [0.0] * len(jobs)
+    # Submitted in priority order too: a free thread takes the first task submitted at once.
+    order = sorted(range(len(jobs)), key=lambda i: -priorities[i])
+    for (run, args), priority in ((jobs[i], priorities[i]) for i in order):
         fut = client.submit(run_isolated, list(args), WORKER_COMMAND, run_timeout, stop.name,
                             server, WORKER_SCRIPT, key=f"mpfc-sweep-{run.run_id}-{tag}",
-                            pure=False)
+                            pure=False, priority=priority)
         futures[fut] = run
     try:
         for fut in as_completed(list(futures)):
