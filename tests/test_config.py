@@ -45,22 +45,6 @@ def test_bad_values_name_the_key(override, key):
         load_scenario("impedance_circle", [override])
 
 
-@pytest.mark.parametrize("overrides, key", [
-    (["controller.weights_joint_velocity=[1, 1]"], "controller.weights_joint_velocity"),
-    (["controller.weights_posture=[10, 10]", "controller.posture=[0, 0]"],
-     "controller.weights_posture"),
-    (["controller.posture=[0, 0]"], "controller.posture"),
-])
-def test_planar_arm_refuses_the_redundancy_keys(overrides, key):
-    """Two joints for a 2-D tool point leave no redundancy: the keys that the seven-joint
-    OCP's rows read are refused up front on a planar file, one line naming the key (they
-    were accepted: the NMPC added the rows, the impedance baseline ignored them)."""
-    with pytest.raises(ConfigError) as e:
-        load_scenario("circle_force", overrides)
-    assert str(e.value).startswith(f"{key}: must be empty on the planar two-joint arm")
-    assert "\n" not in str(e.value)
-
-
 def test_unknown_scenario():
     with pytest.raises(ConfigError, match="unknown scenario"):
         load_scenario("no_such_scenario")

@@ -226,11 +226,15 @@ def check_controller(c: ControllerConfig) -> None:
     for key in ("weights_w", "weights_r", "q_bound", "v_bound", "u_bound"):
         for i, x in enumerate(getattr(c, key)):
             _positive(f"controller.{key}[{i}]", x)
-    for key in ("weights_joint_velocity", "weights_posture", "posture"):
-        # ocp/cost.py's redundancy rows: n = m = 2 has no self-motion for them to resolve
-        require(not getattr(c, key), f"controller.{key}", "must be empty on the planar "
-                "two-joint arm (no redundancy: the rows would only pull the tool off the "
-                "path; the seven-joint scenarios, arm: lwr7, take it)", getattr(c, key))
+    n_joints = len(c.q_bound)
+    for key in ("weights_joint_velocity", "weights_posture"):  # redundancy (ocp/cost.py)
+        value = getattr(c, key)
+        require(len(value) in (0, n_joints) and all(x >= 0.0 for x in value),
+                f"controller.{key}", f"must be empty or {n_joints} weights >= 0 (one a joint)",
+                value)
+    require(len(c.posture) == (n_joints if c.weights_posture else len(c.posture)),
+            "controller.posture", f"must have {n_joints} joint positions [rad] with "
+            "controller.weights_posture", c.posture)
     for key in ("theta_dot_bounds", "theta_ddot_bounds"):
         lo, hi = getattr(c, key)
         # the run starts at rest (theta' = 0) and must be able to stay there

@@ -160,14 +160,12 @@ class ControllerConfig:
     """|u2|, |u4| torque bound [N m] (torque without the gravity term)."""
     weights_joint_velocity: list[float] = field(default_factory=list)
     """Redundancy (ocp/cost.py): w_v of the residual rows sqrt(w_v) q' at every node, one a
-    joint [cost per (rad/s)^2]; empty: none. A planar scenario file must leave it empty (two
-    joints for a 2-D point: no redundancy); the seven-joint controller (lwr7/controller.py
-    nmpc_scenario) fills it."""
+    joint [cost per (rad/s)^2]; empty: none (the planar problem)."""
     weights_posture: list[float] = field(default_factory=list)
     """Redundancy: w_p of the rows sqrt(w_p) (q - posture) at every node, one a joint [cost
-    per rad^2]; empty: none (planar files: empty)."""
+    per rad^2]; empty: none."""
     posture: list[float] = field(default_factory=list)
-    """Redundancy: the posture [rad] of those rows, one a joint (planar files: empty)."""
+    """Redundancy: the posture [rad] of those rows, one a joint (with weights_posture)."""
     theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
     """Path speed bounds [1/s]."""
     theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
