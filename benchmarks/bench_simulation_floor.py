@@ -4,27 +4,36 @@
     python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree
     python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
+    python benchmarks/bench_simulation_floor.py --breakdown --repeats 5   # where it goes
+    python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
+        --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
 Whatever a controller does, a closed loop cannot run faster than this. Per scenario it prints
 the median over ``--repeats`` runs of the wall time per controller period (and the process's
-CPU time, less inflated by a shared machine's load), the real-time
+CPU time, less inflated by a shared machine's load, its median and its minimum: the run
+that the other jobs slowed least), the real-time
 factor, the integrator steps and derivative evaluations per period, and the environment's
 contact evaluations per period (the Python force law, the one block evaluated at every
 integrator stage). The same zero controller is wired in with add_controller(controller=...),
-as a script's own block would be; its u is constant, so Drake computes it once.
+as a script's own block would be; its u is constant, so Drake computes it once. The signals
+are logged as the CLI logs them (make_diagram's add_loggers).
 
-``--base DIR`` runs each measurement in a fresh process, alternately with DIR (another tree
-of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C DIR``) and with this one on
-PYTHONPATH, and prints both, their ratio, and max |dq| between the two trees' joint angles
+``--base DIR`` runs each measurement in one of two resident processes, alternately the one
+with DIR (another tree of the project, e.g. ``git -C /work/main archive HEAD | tar -x -C
+DIR``) and the one with this tree on PYTHONPATH (after a discarded warm-up run), and prints
+both, their ratio, and max |dq| between the two trees' joint angles
 over the run: with the zero controller, and with a probe that presses the tool into the
 surface with 10 N while a 2 N tangential force at 2 Hz slides it along (the same contact
-physics, not only the same rest). ``--accuracy`` instead runs each scenario's own closed loop
+physics, not only the same rest; its runs are interleaved and repeated alike). At rest the
+zero controller's state repeats from stage to stage, which the force law's memo serves:
+the probe is the moving arm's cost. ``--accuracy`` instead runs each scenario's own closed loop
 (e.g. rti) with its integrator and with the variant against a far tighter integration.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -33,6 +42,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -73,6 +83,11 @@ class ProbeTorque(LeafSystem):
         xd.get_mutable_vector().SetFromVector(self._push + s * self._slide)
 
 
+#: The CLI's logging (make_diagram): one sink for all signals where the tree has it.
+_CLI_LOGGING = ({"one_sink": True} if "one_sink" in inspect.signature(add_loggers).parameters
+                else {})
+
+
 def _count_calls(obj, name: str) -> list[int]:
     """Wrap obj.name to count its calls; returns the one-element counter."""
     calls = [0]
@@ -96,7 +111,7 @@ def floor(name: str, duration_s: float, probe: bool = False,
     period = scenario.controller.period
     controller = ProbeTorque(station, period) if probe else ZeroTorque()
     controller = add_controller(builder, scenario, station, controller=controller)
-    add_loggers(builder, station, controller)
+    add_loggers(builder, station, controller, **_CLI_LOGGING)
     parts = diagram_parts(builder.Build())
     simulator = make_simulator(parts, scenario)
     env = station.environment
@@ -114,6 +129,77 @@ def floor(name: str, duration_s: float, probe: bool = False,
             "derivatives": integrator.get_num_derivative_evaluations() / periods,
             "contact_evaluations": (env.num_contact_evaluations if calls is None
                                     else calls[0]) / periods, "q": q.tolist()}
+
+
+def _cpu_per_period(diagram, scenario, duration_s: float) -> float:
+    """CPU time [us] a controller period of AdvanceTo(duration_s) on ``diagram``."""
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
+    simulator.Initialize()
+    cpu = time.process_time()
+    simulator.AdvanceTo(duration_s)
+    return (time.process_time() - cpu) / (duration_s / scenario.controller.period) * 1e6
+
+
+def breakdown(name: str, duration_s: float, repeats: int) -> None:
+    """Print where the floor goes (CPU us a period, median of ``repeats`` interleaved runs in
+    this process): the station's plant alone (u = 0 from Drake's ConstantVectorSource), with
+    the force sensor and velocity estimator (their Python samples), the whole station, and
+    with the CLI's loggers and the zero controller (the floor)."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from mpfc_drake.robot import add_robot
+    from mpfc_drake.systems.force_sensor import ForceSensor
+    from mpfc_drake.systems.fri import compensate_gravity_exactly
+    from mpfc_drake.systems.velocity_estimator import VelocityEstimator
+
+    scenario = load_scenario(name)
+    period = scenario.controller.period
+
+    def plant(samplers: bool):
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, scenario.simulation.plant_time_step)
+        instance = add_robot(plant, scenario.robot.tool_length, collision=False)
+        compensate_gravity_exactly(plant, instance)
+        plant.Finalize()
+        plant.SetDefaultPositions(instance, add_station(DiagramBuilder(), scenario).q0)
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+        if samplers:
+            fs, ve = scenario.force_sensor, scenario.velocity_estimator
+            sensor = builder.AddSystem(ForceSensor(period, fs.delay_steps, fs.noise_std,
+                                                   fs.seed))
+            builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+                            .get_output_port(), sensor.get_input_port(0))
+            estimator = builder.AddSystem(VelocityEstimator(period, ve.cutoff_frequency,
+                                                            ve.enabled))
+            builder.Connect(plant.get_state_output_port(), estimator.get_input_port(0))
+        return builder.Build()
+
+    def station(loggers: bool):
+        builder = DiagramBuilder()
+        st = add_station(builder, scenario)
+        if loggers:
+            controller = add_controller(builder, scenario, st, controller=ZeroTorque())
+            add_loggers(builder, st, controller, **_CLI_LOGGING)
+        else:
+            zero = builder.AddSystem(ConstantVectorSource(np.zeros(2)))
+            builder.Connect(zero.get_output_port(), st.GetInputPort("u"))
+        return builder.Build()
+
+    jobs = {"the plant alone (u = 0)": lambda: plant(False),
+            "+ force sensor, velocity estimator": lambda: plant(True),
+            "the station (u = 0)": lambda: station(False),
+            "+ zero controller, CLI's loggers": lambda: station(True)}
+    cpu = {k: [] for k in jobs}
+    for _ in range(repeats):
+        for label, build in jobs.items():
+            cpu[label].append(_cpu_per_period(build(), scenario, duration_s))
+    print(f"{name}: where the floor goes, CPU us a period, {duration_s:g} s, median (min) of "
+          f"{repeats}")
+    for label, values in cpu.items():
+        print(f"  {label:36s} {np.median(values):6.0f} ({np.min(values):.0f})")
 
 
 #: The reference integration of --accuracy: far tighter than any scenario's.
@@ -137,17 +223,105 @@ def accuracy(name: str, duration_s: float, variant: list[str]) -> None:
         print(f"  {label}: {np.abs(q(sets) - ref).max():.1e} rad")
 
 
-def _worker(tree: str | None, name: str, duration_s: float, probe: bool,
-            overrides: list[str]) -> dict:
-    """floor() in a fresh process with ``tree`` (or this tree) first on PYTHONPATH."""
-    here = Path(__file__).resolve()
-    root = tree or str(here.parents[1])
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, str(here), "--worker", name, "--duration", str(duration_s)]
-    cmd += [a for kv in overrides for a in ("--set", kv)]
-    out = subprocess.run(cmd + (["--probe"] if probe else []), env=env, cwd=root,
-                         capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def closed_loop(name: str, duration_s: float, overrides: list[str]) -> dict:
+    """One run of ``name``'s own closed loop as the CLI runs it (make_diagram, simulate),
+    with ``overrides``: per period [us] its wall and CPU time, the update (the controller's
+    compute, the log's solve_time) mean and median, and the overhead: wall per period minus
+    the mean update, i.e. what the station, the loggers, Drake's event handling and the
+    controller block's own dispatch cost around the solver (start-up excluded)."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    scenario = load_scenario(name, overrides)
+    parts = make_diagram(scenario)
+    cpu = time.process_time()
+    run = simulate(scenario, duration=duration_s, parts=parts)
+    cpu = time.process_time() - cpu
+    periods = len(run.log["t"]) + 1  # simulate ends one period past the last row
+    update = run.log["solve_time"][1:] * 1e6  # the first, cold update excluded
+    wall = run.wall_time_s / periods * 1e6
+    return {"wall": wall, "cpu": cpu / periods * 1e6, "update_mean": float(update.mean()),
+            "update_median": float(np.median(update)), "overhead": wall - float(update.mean()),
+            "real_time_factor": run.summary["real_time_factor"], "q": run.log["q"].tolist()}
+
+
+class _Worker:
+    """A resident process of one tree (PYTHONPATH first) that runs floor() or closed_loop()
+    on request: the trees' runs alternate run by run while both processes live, so the
+    machine's load falls on both alike, and no run pays a process's start-up."""
+
+    def __init__(self, tree: str | None):
+        here = Path(__file__).resolve()
+        root = tree or str(here.parents[1])
+        env = dict(os.environ,
+                   PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+        # One BLAS thread: its idle spinning would count as a closed loop's CPU time.
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        env.setdefault("OMP_NUM_THREADS", "1")
+        self._proc = subprocess.Popen([sys.executable, str(here), "--serve"], env=env,
+                                      cwd=root, stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, text=True)
+
+    def run(self, name: str, duration_s: float, probe: bool, overrides: list[str],
+            loop: bool = False) -> dict:
+        job = {"name": name, "duration": duration_s, "probe": probe,
+               "overrides": overrides, "loop": loop}
+        self._proc.stdin.write(json.dumps(job) + "\n")
+        self._proc.stdin.flush()
+        while True:  # the result is the first JSON object line (skip anything printed)
+            line = self._proc.stdout.readline()
+            if not line:
+                raise RuntimeError(f"bench worker died on {job}")
+            if line.startswith("{"):
+                return json.loads(line)
+
+    def close(self) -> None:
+        self._proc.stdin.close()
+        self._proc.wait()
+
+
+def _serve() -> None:
+    """--serve: run the jobs read from stdin (one JSON line each), a JSON line back each."""
+    for line in sys.stdin:
+        job = json.loads(line)
+        result = (closed_loop(job["name"], job["duration"], job["overrides"]) if job["loop"]
+                  else floor(job["name"], job["duration"], job["probe"], job["overrides"]))
+        print(json.dumps(result), flush=True)
+
+
+def _workers(trees: dict) -> dict[str, _Worker]:
+    return {tree: _Worker(root) for tree, (root, _) in trees.items()}
+
+
+def compare_closed_loops(args, trees: dict) -> None:
+    """--closed-loop: each scenario's own closed loop (``--set`` e.g.
+    controller.solver=rti), the trees interleaved, medians of ``--repeats``."""
+    runs = {(n, t): [] for n in args.scenarios for t in trees}
+    workers = _workers(trees)
+    for name in args.scenarios:  # warm-up: imports done, compiled code loaded
+        for tree, (_, sets) in trees.items():
+            workers[tree].run(name, 0.1, False, sets, True)
+    for _ in range(args.repeats):
+        for name in args.scenarios:
+            for tree, (_, sets) in trees.items():
+                runs[name, tree].append(workers[tree].run(name, args.duration, False, sets,
+                                                          True))
+    for worker in workers.values():
+        worker.close()
+    print(f"closed loops, {args.duration:g} s simulated, {args.set}, median of {args.repeats} "
+          f"(interleaved; {', '.join(trees)}); us a period")
+    keys = ("wall", "cpu", "update_median", "update_mean", "overhead", "real_time_factor")
+    print(f"{'scenario (tree)':26s} " + " ".join(f"{k:>16s}" for k in keys))
+    for name in args.scenarios:
+        for tree in trees:
+            rs = runs[name, tree]
+            print(f"{name + ' (' + tree + ')':26s} " + " ".join(
+                f"{np.median([r[k] for r in rs]):16.{2 if k == 'real_time_factor' else 0}f}"
+                for k in keys))
+        if "base" in trees:
+            for tree in [t for t in trees if t != "base"]:
+                dq = _max_dq(runs[name, "base"][0], runs[name, tree][0])
+                print(f"  max |dq| {tree} vs base: {dq:.1e} rad")
 
 
 def _max_dq(a: dict, b: dict) -> float:
@@ -166,9 +340,11 @@ BASIC = ("us_per_period", "real_time_factor", "steps", "derivatives", "contact_e
 
 def _row(label: str, rs: list[dict]) -> str:
     m = {k: float(np.median([r[k] for r in rs])) for k in BASIC}
-    cpu = float(np.median([r.get("cpu_us_per_period", np.nan) for r in rs]))
-    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {m['real_time_factor']:11.2f} "
-            f"{m['steps']:6.2f} {m['derivatives']:7.2f} {m['contact_evaluations']:13.2f}")
+    cpus = [r.get("cpu_us_per_period", np.nan) for r in rs]
+    cpu, cpu_min = float(np.median(cpus)), float(np.min(cpus))
+    return (f"{label:26s} {m['us_per_period']:10.0f} {cpu:8.0f} {cpu_min:8.0f} "
+            f"{m['real_time_factor']:11.2f} {m['steps']:6.2f} {m['derivatives']:7.2f} "
+            f"{m['contact_evaluations']:13.2f}")
 
 
 def main() -> None:
@@ -184,11 +360,28 @@ def main() -> None:
                          "simulation.integrator=runge_kutta5 (repeatable)")
     ap.add_argument("--accuracy", action="store_true",
                     help="instead: each scenario's closed loop against a tight integration")
+    ap.add_argument("--closed-loop", action="store_true",
+                    help="instead: each scenario's own closed loop, wall and CPU time a "
+                         "period, the update and the overhead around it (with --set "
+                         "controller.solver=rti for the RTI)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="instead: where the floor goes (the plant alone, the samplers, the "
+                         "station, the loggers), in this process")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.serve:
+        _serve()
+        return
+    if args.breakdown:
+        for name in args.scenarios:
+            breakdown(name, args.duration, args.repeats)
+        return
     if args.worker:
-        print(json.dumps(floor(args.worker, args.duration, args.probe, args.set)))
+        job = (closed_loop(args.worker, args.duration, args.set) if args.closed_loop
+               else floor(args.worker, args.duration, args.probe, args.set))
+        print(json.dumps(job))
         return
     if args.accuracy:
         for name in args.scenarios:
@@ -200,18 +393,34 @@ def main() -> None:
         trees = {"base": (args.base, args.set)} | trees
     if args.variant:
         trees["this+variant"] = (None, args.set + args.variant)
+    if args.closed_loop:
+        compare_closed_loops(args, trees)
+        return
     print(f"simulation floor, zero controller, {args.duration:.1f} s simulated, median of "
           f"{args.repeats} (interleaved; {', '.join(trees)}; variant: {args.variant})")
     separate = args.base is not None or bool(args.variant)  # fresh processes, alike
     runs = {(n, t): [] for n in args.scenarios for t in trees}
+    # With a base, the probe too (on a surface), as often and interleaved alike.
+    probes = {(n, t): [] for n in args.scenarios for t in trees
+              if args.base is not None and load_scenario(n).environment.kind != "none"}
+    workers = _workers(trees) if separate else {}
+    for name in args.scenarios:  # warm-up, discarded
+        for tree, (_, sets) in trees.items():
+            if separate:
+                workers[tree].run(name, 0.1, (name, tree) in probes, sets)
     for _ in range(args.repeats):
         for name in args.scenarios:  # interleaved: the machine's load hits all alike
-            for tree, (root, sets) in trees.items():
-                runs[name, tree].append(_worker(root, name, args.duration, False, sets)
+            for tree, (_, sets) in trees.items():
+                runs[name, tree].append(workers[tree].run(name, args.duration, False, sets)
                                         if separate else floor(name, args.duration,
                                                                overrides=sets))
-    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'x real time':>11s} "
-          f"{'steps':>6s} "
+                if (name, tree) in probes:
+                    probes[name, tree].append(workers[tree].run(name, args.duration, True,
+                                                                sets))
+    for worker in workers.values():
+        worker.close()
+    print(f"{'scenario (tree)':26s} {'us/period':>10s} {'cpu us':>8s} {'cpu min':>8s} "
+          f"{'x real time':>11s} {'steps':>6s} "
           f"{'derivs':>7s} {'contact evals':>13s}  (per period)")
     for name in args.scenarios:
         for tree in trees:
@@ -219,10 +428,9 @@ def main() -> None:
         if args.base is None:
             continue
         surface = load_scenario(name).environment.kind != "none"
-        probe = {t: _worker(root, name, args.duration, True, sets)
-                 for t, (root, sets) in trees.items()} if surface else {}
+        probe = {t: probes[name, t][0] for t in trees} if surface else {}
         for tree in probe:
-            print(_row(f"  probe ({tree})", [probe[tree]]))
+            print(_row(f"  probe ({tree})", probes[name, tree]))
         for tree in [t for t in trees if t != "base"]:
             ratio = (np.median([r["us_per_period"] for r in runs[name, "base"]])
                      / np.median([r["us_per_period"] for r in runs[name, tree]]))

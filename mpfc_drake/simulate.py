@@ -17,9 +17,10 @@ from pathlib import Path as FsPath
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, EventStatus
+from pydrake.systems.primitives import VectorLogSink
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
-from mpfc_drake.diagram import DiagramParts, make_diagram
+from mpfc_drake.diagram import DiagramParts, logged_signals, make_diagram
 from mpfc_drake.metrics import summarize
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
@@ -46,13 +47,20 @@ def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
 
 def diagram_parts(diagram: Diagram) -> DiagramParts:
     """The handles of a diagram built with add_station / add_controller / add_loggers in a
-    script's own builder (found by their names: station, controller, log_*)."""
+    script's own builder (found by their names: station, controller, log_*: a logger a
+    signal, or add_loggers(one_sink=True)'s one)."""
     names = {s.get_name(): s for s in diagram.GetSystems()}
     if "station" not in names or "controller" not in names:
         raise ValueError("simulate: the diagram needs the systems named 'station' and "
                          "'controller' (add_station, add_controller)")
     station, controller = names["station"], names["controller"]
-    loggers = {n[len("log_"):]: s for n, s in names.items() if n.startswith("log_")}
+    loggers = {}
+    for n, s in names.items():  # a logger a signal (log_<name>), or one for all (one_sink)
+        if n.startswith("log_") and isinstance(s, VectorLogSink):
+            if hasattr(s, "logged_signals"):
+                loggers.update(logged_signals(s))
+            else:
+                loggers[n[len("log_"):]] = s
     if "state" not in loggers:
         raise ValueError("simulate: the diagram has no loggers (add_loggers)")
     task = station.task
@@ -134,11 +142,16 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
 
         bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
     done = 0
-    with _SigintFlag() as interrupt:
-        # The monitor ends AdvanceTo at the next integrator step once SIGINT has arrived.
+
+    def stop_at_next_step() -> None:
+        """Called by the SIGINT handler (which runs inside the next Python callback of
+        AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
+        current integrator step. Installed only then, so that no Python runs after every
+        step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
         simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
-            parts.diagram, "interrupted")
-                              if interrupt.is_set() else EventStatus.DidNothing())
+            parts.diagram, "interrupted"))
+
+    with _SigintFlag(stop_at_next_step) as interrupt:
         for i in range(1, chunks + 1):
             k = (steps + 1) * i // chunks
             simulator.AdvanceTo(k * period)  # event times derived from integers, not accumulated
@@ -174,9 +187,11 @@ class _SigintFlag:
     KeyboardInterrupt, so the simulation stops at a step and keeps its log; a second SIGINT
     raises as usual."""
 
-    def __init__(self):
+    def __init__(self, on_first: Callable[[], None] | None = None):
+        """``on_first``: called by the handler once, when the first SIGINT arrives."""
         self._event = threading.Event()
         self._previous = None
+        self._on_first = on_first
 
     def is_set(self) -> bool:
         return self._event.is_set()
@@ -185,6 +200,8 @@ class _SigintFlag:
         if self._event.is_set():
             raise KeyboardInterrupt
         self._event.set()
+        if self._on_first is not None:
+            self._on_first()
 
     def __enter__(self):
         # not in a worker thread, nor where SIGINT is ignored (nohup, a background job)
