@@ -367,8 +367,6 @@ def main() -> None:
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: where the floor goes (the plant alone, the samplers, the "
                          "station, the loggers), in this process")
-    ap.add_argument("--worker", help=argparse.SUPPRESS)
-    ap.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.serve:
@@ -377,11 +375,6 @@ def main() -> None:
     if args.breakdown:
         for name in args.scenarios:
             breakdown(name, args.duration, args.repeats)
-        return
-    if args.worker:
-        job = (closed_loop(args.worker, args.duration, args.set) if args.closed_loop
-               else floor(args.worker, args.duration, args.probe, args.set))
-        print(json.dumps(job))
         return
     if args.accuracy:
         for name in args.scenarios:

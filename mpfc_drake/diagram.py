@@ -165,10 +165,7 @@ class LoggedSignal:
     ``FindLog(context)`` gives its rows (a SignalLog), ``sink`` the shared VectorLogSink."""
 
     def __init__(self, sink: VectorLogSink, name: str, start: int, size: int):
-        self.sink, self._name, self._rows = sink, name, slice(start, start + size)
-
-    def get_name(self) -> str:
-        return self._name
+        self.sink, self.name, self._rows = sink, name, slice(start, start + size)
 
     def FindLog(self, context) -> SignalLog:  # noqa: N802 (VectorLogSink's name)
         return SignalLog(self.sink.FindLog(context), self._rows)

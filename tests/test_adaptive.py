@@ -1,6 +1,7 @@
 """Adaptive admittance (issue 16): the stiffness schedule, the online stiffness estimator, the
 admittance reference as an OCP parameter, and (slow) the schedule study and the ball."""
 
+import functools
 import math
 
 import numpy as np
@@ -215,8 +216,10 @@ def test_schedule_study():
     assert all(math.isfinite(r["hold_mean_N"]) for r in noisy)
 
 
+@functools.cache
 def _noisy_schedule_study() -> list[dict]:
-    """The adaptive run of adaptive_stiffness_steps with 2 N (20 %) of force noise, seed 0."""
+    """The adaptive run of adaptive_stiffness_steps with 2 N (20 %) of force noise, seed 0
+    (once for both tests)."""
     from mpfc_drake.adaptive_study import run_kinds
 
     return run_kinds(load_scenario("adaptive_stiffness_steps",

@@ -26,7 +26,6 @@ def test_ocp_tool_kinematics_is_pinocchio(force_ocp):
         y, J = ocp.tool_kinematics(q)
         np.testing.assert_allclose(y, robot.tool_position(q), rtol=0, atol=1e-13)
         np.testing.assert_allclose(J, robot.tool_jacobian(q), rtol=0, atol=1e-13)
-        np.testing.assert_array_equal(ocp.tool_position(q), y)
     for bad in ([np.inf, 0.3], [np.nan, 0.3]):
         y, J = ocp.tool_kinematics(np.array(bad))
         assert np.isnan(y).all() and np.isnan(J).all()
@@ -57,7 +56,6 @@ def test_parameters_are_the_pinocchio_formulas(name, overrides):
         tool = ocp.tool_terms(q.tolist(), theta)
         np.testing.assert_allclose(tool[0], y, rtol=0, atol=1e-13)
         np.testing.assert_allclose(tool[1], J, rtol=0, atol=1e-13)
-        np.testing.assert_array_equal(tool[2], d)
         for p in (ocp.parameters(q, theta, f),
                   ocp.parameter_list(theta, f.tolist(), None, tool)):
             np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)

@@ -103,4 +103,4 @@ def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
     """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
     return NmpcController.from_scenario(nmpc_scenario(scenario, task), task.robot, task.path,
                                         force_direction(scenario, task.path), None,
-                                        task.theta0, make_admittance(scenario))
+                                        task.theta0)

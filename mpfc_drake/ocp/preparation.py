@@ -31,6 +31,7 @@ import numpy as np
 from mpfc_drake.ocp.codegen import load_c_library
 from mpfc_drake.ocp.condensing import CONDENSING_C
 from mpfc_drake.ocp.cost import NODE_RESIDUALS_C
+from mpfc_drake.ocp.daqp_c import UPDATE_M, UPDATE_RINV, UPDATE_SENSE
 from mpfc_drake.ocp.qp import ACTIVE, LOWER
 
 _DRIVER = r"""
@@ -96,7 +97,8 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
     void **slot = (void **)((char *)a[41] + dims[14]);
     void *own = *slot;
     *slot = a[42];
-    const int flag = ((mpfc_daqp_update_fn)a[39])(1 | 2 | 16, a[40], a[41]);
+    const int flag = ((mpfc_daqp_update_fn)a[39])(UPDATE_RINV | UPDATE_M | UPDATE_SENSE,
+                                                  a[40], a[41]);
     *slot = own;
     const double *lam = a[36];
     const int *shift = a[37];
@@ -125,7 +127,9 @@ class RtiPreparation:
             and not cost.force_residual and ocp.layout.q.start == 0)
         if not self.available:
             return
-        source = "\n".join([f"#define ACTIVE_BIT {ACTIVE}\n#define LOWER_BIT {LOWER}",
+        defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
+                   "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
+        source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
                             CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
         lib = load_c_library("mpfc_rti_prepare", source)  # (-O3 -march=native: no faster)
         if lib is None:
@@ -187,25 +191,17 @@ class RtiPreparation:
         self._dims = (ctypes.c_int * len(dims))(*dims)
         self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
         self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
-        shift_ptrs[0:2] = ptr(b["X"]), ptr(b["W"])  # the plan of the last fused feedback
-        self._shift_plan_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
         self._prep_args = (ctypes.c_void_p * len(prep_ptrs))(*prep_ptrs)
         self._keep = keep
         self._shift_fn, self._prep_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
         self._Xplan, self._Wf = b["Xplan"], b["Wf"]
 
-    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray, p: np.ndarray,
-                          in_buffers: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
+                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The plan (X, W) shifted (new arrays) and the QP of the next sample prepared at it
-        with the parameters p (the condenser's and DAQP's buffers). ``in_buffers``: X and W
-        are (copies of) the condenser's plan buffers, which the shift then reads."""
-        self.p[...] = p
-        if in_buffers:
-            args = self._shift_plan_args
-        else:
-            self.X[...], self.W[...] = X, W
-            args = self._shift_args
-        if self._shift_fn(self._dims, args) != 0:
+        with the parameters p (the condenser's and DAQP's buffers)."""
+        self.X[...], self.W[...], self.p[...] = X, W, p
+        if self._shift_fn(self._dims, self._shift_args) != 0:
             raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
         theta, T = self.theta, self._T
         terms = (self._direction.path_terms(theta) if self._adm

@@ -57,7 +57,9 @@ class DaqpQp:
 
     def warm_sense(self, coupled: np.ndarray) -> np.ndarray:
         """DAQP's sense of the last solution's active set shifted by one node (node k+1's
-        rows become node k's, the last node repeats), on the rows that depend on dW."""
+        rows become node k's, the last node repeats), on the rows that depend on dW. (The
+        compiled preparation, ocp/preparation.py, computes the same in C: keep the two
+        alike; tests/test_rti.py checks that their closed loops are equal to the bit.)"""
         keep = self._keep
         keep[self.n:] = coupled
         lam = self.lam[self._shift]

@@ -131,7 +131,6 @@ class RtiSolver(Solver):
         # been set up and has solved (None: not yet; False: not available).
         self._fast: RtiPreparation | None | bool = None if self.fused else False
         self._fast_prep: dict | None = None
-        self._plan: tuple = (None, None)  # the last fused feedback's plan (X, W)
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
 
     # -- preparation ----------------------------------------------------------------------
@@ -277,7 +276,7 @@ class RtiSolver(Solver):
         C = np.vstack([np.eye(n), prep["G"]])
         duals = np.concatenate([duals[len(duals) - n:], duals[:len(duals) - n]])  # inputs 1st
         Cdw = C @ dw
-        coupled = np.concatenate([np.ones(n, bool), prep["coupled"]])
+        coupled = np.concatenate([np.ones(n, bool), prep["coupled"] != 0])
         at_lo = (Cdw - lo < ACTIVE_TOL) & coupled
         at_hi = (hi - Cdw < ACTIVE_TOL) & coupled
         rows = np.flatnonzero(at_lo | at_hi)
@@ -318,7 +317,6 @@ class RtiSolver(Solver):
         if self.qp.record_c_solve() == 1:
             self._count("warm_active_set" if self.qp.lam.any() else "unconstrained")
             X_new, W_new, cost = cond.plan()
-            self._plan = (X_new, W_new)  # copies of the buffers the compiled shift reads
             return X_new, W_new, True, cost
         b, affine, lo, hi, dx0, dp = cond.last_feedback()
         dw = self._solve_qp(prep, b, lo, hi, warm=False)
@@ -348,8 +346,8 @@ class RtiSolver(Solver):
             prep["X"], prep["W"], prep["p"] = b["Xplan"], b["Wf"].reshape(N, nu), b["p_prep"]
             prep["Xs"], prep["Wf"] = b["Xs"], b["Wf"]
             prep["sense"] = self.qp.c_workspace.sense  # staged by the C code
+            prep["coupled"] = b["coupled"]  # 1.0 / 0.0 (read as != 0 by the fallbacks)
             self._fast_prep = prep
-        prep["coupled"] = self.condenser.buffers["coupled"] != 0.0
         return prep
 
     # -- the solver interface of the NMPC block ---------------------------------------------
@@ -392,8 +390,7 @@ class RtiSolver(Solver):
             fast = self._fast_preparation()
             if fast:
                 start = time.perf_counter()
-                in_buffers = self._plan[0] is X and self._plan[1] is W
-                Xs, Ws = fast.shift_and_prepare(X, W, p, in_buffers)
+                Xs, Ws = fast.shift_and_prepare(X, W, p)
                 self._prep = self._prepared_buffers()
                 self.last_preparation_s = time.perf_counter() - start
             else:

@@ -143,9 +143,9 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
 
 
 def _execute(results: Results, scenario_file: str, duration: float | None, client,
-             run_timeout: float | None, progress: bool, server: str | None = None,
-             priorities: Sequence[float] | None = None,
-             on_row: Callable[[Results, RunSpec], None] | None = None) -> None:
+             run_timeout: float | None, progress: bool, server: str | None,
+             priorities: Sequence[float] | None,
+             on_row: Callable[[Results, RunSpec], None] | None) -> None:
     """Every run through the executor, each row added as it finishes; results.csv rewritten
     whole at the end, also after SIGINT / SIGTERM (then SweepInterrupted)."""
     from tqdm import tqdm

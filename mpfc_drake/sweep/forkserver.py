@@ -47,8 +47,8 @@ def preload(scenario: str | None, overrides: list[str]) -> None:
 
         if scenario is not None:
             make_diagram(load_scenario(scenario, overrides))
-    except Exception:  # noqa: BLE001 - the run that needs it raises it again, in its row
-        traceback.print_exc()
+    except Exception:  # noqa: BLE001, S110 - the run that needs it raises it again, in its row
+        pass
 
 
 def _child(request: dict, server_pid: int, private: tuple[int, ...],

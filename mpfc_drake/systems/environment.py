@@ -73,6 +73,9 @@ class ContactLaw:
     def normal_force(self, delta: float, delta_dot: float, t: float) -> float:
         if delta <= 0.0:
             return 0.0
+        kv = self.constant_kelvin_voigt
+        if kv is not None:  # (3.9) with constant coefficients: the arithmetic below, direct
+            return max(kv[0] * delta + kv[1] * delta_dot, 0.0)
         c = self.c
         if c.kind == "hunt_crossley":
             xn = delta**c.hunt_crossley_exponent
@@ -133,10 +136,6 @@ class PathSurfaceEnvironment(LeafSystem):
                              *path.normal(path.theta_min).tolist())
                             if isinstance(path, Line) else None)
         self._side = float(config.side)
-        self._kelvin_voigt = self._law.constant_kelvin_voigt
-        # o(theta) [m] when it is constant (no radius variation), else None
-        self._constant_offset = (config.surface_offset if config.radius_variation == 0.0
-                                 else None)
         self._state_port = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
         self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
@@ -144,11 +143,9 @@ class PathSurfaceEnvironment(LeafSystem):
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
         # The last force-law evaluation, keyed by (q1, q2, v1, v2, t): the integrator's first
         # stage of a step sees the state that the samplers and loggers read at t_k, so one
-        # evaluation serves both (issue 14); and the arrays of evaluate(), keyed alike.
+        # evaluation serves both (issue 14).
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
-        self._arrays_key: tuple | None = None
-        self._arrays: tuple | None = None
         self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
@@ -169,13 +166,9 @@ class PathSurfaceEnvironment(LeafSystem):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t."""
         key = (*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist(),
                float(t))
-        if key == self._arrays_key:
-            return self._arrays
         y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact_memo(*key)
-        self._arrays_key = key
-        self._arrays = (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]),
-                        np.array([f1, f2]), delta)
-        return self._arrays
+        return (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]), np.array([f1, f2]),
+                delta)
 
     def _contact_memo(self, q1: float, q2: float, v1: float, v2: float, t: float):
         """_contact, evaluated again only when (q, v, t) changed."""
@@ -194,18 +187,11 @@ class PathSurfaceEnvironment(LeafSystem):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
         side = self._side
-        offset = self._constant_offset
-        if offset is None:
-            offset = self.surface_offset(theta)
-        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - offset
+        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta)
         if delta <= 0.0:
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
         yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2  # y' = J q'
-        kv = self._kelvin_voigt
-        if kv is None:
-            fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
-        else:  # (3.9) Kelvin-Voigt, as ContactLaw.normal_force computes it
-            fn = max(kv[0] * delta + kv[1] * (side * (n1 * yd1 + n2 * yd2)), 0.0)
+        fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
         c = self._config
         # Coulomb friction along the tangent (3.10), sgn smoothed by tanh
         ft = c.friction * fn * math.tanh((t1 * yd1 + t2 * yd2)
