@@ -110,8 +110,18 @@ class RobotModel:
         tip = self.data.oMf[self.tool_frame].translation
         self.l1 = float(np.linalg.norm(j4 - self.origin))
         self.l2 = float(np.linalg.norm(tip - j4))
+        self._closed_form: PlanarToolKinematics | None = None  # closed_form, built on use
 
     # -- kinematics (5.2b, 5.3) ------------------------------------------------------------
+    @property
+    def closed_form(self) -> PlanarToolKinematics:
+        """The tool kinematics in closed form (PlanarToolKinematics), identified from this
+        model and checked against it once, on first use: the one instance the environment,
+        the OCP's arm model and the NMPC block share."""
+        if self._closed_form is None:
+            self._closed_form = PlanarToolKinematics(self)
+        return self._closed_form
+
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """y = h(q): the tool point in path-plane coordinates [m] (5.2b)."""
         pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))

@@ -23,7 +23,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from mpfc_drake.robot import JointFriction, PlanarToolKinematics, RobotModel
+from mpfc_drake.robot import JointFriction, RobotModel
 
 
 def _rot(angle):
@@ -46,7 +46,7 @@ class PlanarArmModel:
         self.M0 = 0.5 * (M_0 + M_pi)
         self.Mc = 0.5 * (M_0 - M_pi)
         self.Ms = M_half - self.M0
-        geometry = PlanarToolKinematics(robot)  # y = R(s2 q2) (a + R(s4 q4) b) (5.2b)
+        geometry = robot.closed_form  # y = R(s2 q2) (a + R(s4 q4) b) (5.2b)
         self.a, self.b, self.s2, self.s4 = geometry.a, geometry.b, geometry.s2, geometry.s4
         self.friction = friction if friction is not None and not friction.is_zero else None
         self._check(robot, check_tolerance)

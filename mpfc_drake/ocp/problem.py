@@ -31,7 +31,7 @@ from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
-from mpfc_drake.robot import JointFriction, PlanarToolKinematics, RobotModel
+from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.task import make_task
 
 
@@ -134,7 +134,7 @@ class PathFollowingOcp:
                                                                   c.w_lower, c.w_upper)
         # the planar arm's h(q), J(q) in closed form (checked against Pinocchio when built),
         # else the robot's own (Pinocchio): tool_kinematics
-        self._planar = PlanarToolKinematics(robot) if isinstance(robot, RobotModel) else None
+        self._planar = robot.closed_form if isinstance(robot, RobotModel) else None
         # viable_virtual_state's bounds as Python floats, (lower, upper) a virtual state;
         # gamma's x bounds (+-inf) intersected with the admittance's gamma_bounds (4.41f):
         # one clamp to the intersection is the two clamps in turn

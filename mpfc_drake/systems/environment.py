@@ -23,7 +23,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from mpfc_drake.config import EnvironmentConfig
 from mpfc_drake.paths import Circle, Line, Path
-from mpfc_drake.robot import PlanarToolKinematics, RobotModel
+from mpfc_drake.robot import RobotModel
 
 #: Points of the generic nearest point's first guess (2.28) (Path.nearest's ``samples``).
 NEAREST_SAMPLES = 100
@@ -112,7 +112,7 @@ class PathSurfaceEnvironment(LeafSystem):
         self._config = config
         self._law = ContactLaw(config)
         self._active = config.kind not in ("none", "drake_point")
-        self._kinematics = PlanarToolKinematics(robot)
+        self._kinematics = robot.closed_form
         # A circle of whole laps whose offset o(theta) repeats every lap: closed-form (2.28).
         span = (path.theta_max - path.theta_min) / (2 * math.pi)
         lap_circle = (isinstance(path, Circle) and path.radius > 0.0
