@@ -42,7 +42,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -133,9 +132,7 @@ def floor(name: str, duration_s: float, probe: bool = False,
 
 def _cpu_per_period(diagram, scenario, duration_s: float) -> float:
     """CPU time [us] a controller period of AdvanceTo(duration_s) on ``diagram``."""
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
-    simulator.Initialize()
+    simulator = make_simulator(diagram, scenario)
     cpu = time.process_time()
     simulator.AdvanceTo(duration_s)
     return (time.process_time() - cpu) / (duration_s / scenario.controller.period) * 1e6

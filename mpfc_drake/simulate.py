@@ -35,10 +35,12 @@ class SimulationResult:
     wall_time_s: float
 
 
-def make_simulator(parts: DiagramParts, scenario: Scenario) -> Simulator:
-    """A Simulator of the built diagram with the scenario's integrator settings. The start
-    (the arm at rest at q0, the controller's theta at theta0) is the context's default."""
-    simulator = Simulator(parts.diagram)
+def make_simulator(parts: DiagramParts | Diagram, scenario) -> Simulator:
+    """A Simulator of the built diagram (``parts.diagram``, or a Diagram) with the scenario's
+    integrator settings (``scenario.simulation``: the planar or the seven-joint schema). The
+    start (the arm at rest at q0, the controller's theta at theta0) is the context's
+    default."""
+    simulator = Simulator(parts if isinstance(parts, Diagram) else parts.diagram)
     if scenario.simulation.plant_time_step == 0.0:  # a discrete plant: Drake's default
         ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
     simulator.Initialize()
@@ -134,37 +136,15 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
     t_end = (steps + 1) * period
     if parts.meshcat_visualizer is not None:
         parts.meshcat_visualizer.StartRecording()
-    start = time.perf_counter()
-    chunks = max(1, min(100, steps // 10))
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
-    done = 0
-
-    def stop_at_next_step() -> None:
-        """Called by the SIGINT handler (which runs inside the next Python callback of
-        AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
-        current integrator step. Installed only then, so that no Python runs after every
-        step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
-        simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
-            parts.diagram, "interrupted"))
-
-    with _SigintFlag(stop_at_next_step) as interrupt:
-        for i in range(1, chunks + 1):
-            k = (steps + 1) * i // chunks
-            simulator.AdvanceTo(k * period)  # event times derived from integers, not accumulated
-            if interrupt.is_set():
-                break
-            if bar is not None:
-                bar.update(min(k, steps) - done)
-                done = min(k, steps)
-        simulator.clear_monitor()
-    interrupted = interrupt.is_set()
+    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
+                                        None if bar is None else bar.update)
     if bar is not None:
         bar.close()
-    wall = time.perf_counter() - start
     if parts.meshcat_visualizer is not None:
         parts.meshcat_visualizer.StopRecording()
         parts.meshcat_visualizer.PublishRecording()
@@ -180,6 +160,38 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
         log["t"]) else None
     summary["interrupted"] = interrupted
     return SimulationResult(log, summary, parts, wall)
+
+
+def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: float,
+                    on_chunk: Callable[[int], None] | None = None) -> tuple[float, bool]:
+    """AdvanceTo one period past ``steps`` periods (so that the last row's sampled values
+    exist, see collect_log), in up to 100 chunks whose end times are derived from integers
+    (not accumulated); the first SIGINT ends the run at the end of the current integrator
+    step, the log so far kept (_SigintFlag). ``on_chunk(n)``: after each chunk, n more
+    periods done. Returns (wall time [s], interrupted)."""
+    chunks = max(1, min(100, steps // 10))
+    done = 0
+
+    def stop_at_next_step() -> None:
+        """Called by the SIGINT handler (which runs inside the next Python callback of
+        AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
+        current integrator step. Installed only then, so that no Python runs after every
+        step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
+        simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
+            diagram, "interrupted"))
+
+    start = time.perf_counter()
+    with _SigintFlag(stop_at_next_step) as interrupt:
+        for i in range(1, chunks + 1):
+            k = (steps + 1) * i // chunks
+            simulator.AdvanceTo(k * period)
+            if interrupt.is_set():
+                break
+            if on_chunk is not None:
+                on_chunk(min(k, steps) - done)
+                done = min(k, steps)
+        simulator.clear_monitor()
+    return time.perf_counter() - start, interrupt.is_set()
 
 
 class _SigintFlag:

@@ -24,12 +24,10 @@ their defaults they repeat v and f_contact).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
@@ -37,7 +35,7 @@ from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_l
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
-from mpfc_drake.simulate import _SigintFlag
+from mpfc_drake.simulate import advance_periods, make_simulator
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
@@ -160,27 +158,13 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     run at a step and keeps the log so far (summary ``interrupted``)."""
     parts = build_lwr7_diagram(scenario) if parts is None else parts
     duration = scenario.duration_s if duration is None else duration
-    simulator = Simulator(parts.diagram)
-    if scenario.simulation.plant_time_step == 0.0:
-        ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
-    simulator.Initialize()
+    simulator = make_simulator(parts.diagram, scenario)
     period = scenario.controller.period
     steps = int(round(duration / period))
     visualizer = parts.station.meshcat_visualizer
     if visualizer is not None:
         visualizer.StartRecording()
-    start = time.perf_counter()
-    chunks = max(1, min(100, steps // 10))
-    with _SigintFlag() as interrupt:
-        simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
-            parts.diagram, "interrupted") if interrupt.is_set() else EventStatus.DidNothing())
-        for i in range(1, chunks + 1):
-            # one period past the last row, so that its latched values exist
-            simulator.AdvanceTo((steps + 1) * i // chunks * period)
-            if interrupt.is_set():
-                break
-        simulator.clear_monitor()
-    wall = time.perf_counter() - start
+    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period)
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
@@ -193,5 +177,5 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = float(log["t"][-1] / wall) if wall > 0 and len(
         log["t"]) else None
-    summary["interrupted"] = interrupt.is_set()
+    summary["interrupted"] = interrupted
     return Lwr7Result(log, summary, parts, wall)
