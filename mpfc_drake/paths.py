@@ -88,11 +88,21 @@ class Path(ABC):
         """
         y = np.asarray(y, dtype=float)
         if theta_guess is None:
-            grid = np.linspace(self.theta_min, self.theta_max, samples)
-            theta = float(grid[np.argmin(np.sum((self.position(grid) - y) ** 2, axis=1))])
+            grid, points = self._nearest_grid(samples)
+            theta = float(grid[np.argmin(np.sum((points - y) ** 2, axis=1))])
         else:
             theta = float(np.clip(theta_guess, self.theta_min, self.theta_max))
         return self._refine_nearest(y, theta, self.theta_min, self.theta_max)
+
+    def _nearest_grid(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """(theta grid, p(grid)) of nearest's first guess, computed once per ``samples`` and
+        parameter range (the environment asks at every integrator stage)."""
+        key = (samples, self.theta_min, self.theta_max)
+        cache = self.__dict__.setdefault("_nearest_grids", {})
+        if key not in cache:
+            grid = np.linspace(self.theta_min, self.theta_max, samples)
+            cache[key] = (grid, self.position(grid))
+        return cache[key]
 
     def _refine_nearest(self, y: np.ndarray, theta: float, lo: float, hi: float) -> float:
         """Newton steps on the squared distance ||y - p(theta)||^2, kept in [lo, hi]."""

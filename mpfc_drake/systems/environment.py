@@ -124,13 +124,6 @@ class PathSurfaceEnvironment(LeafSystem):
         # generic nearest point (Path.nearest).
         self._circle = ((*map(float, path.center), path.radius, float(path.theta_min))
                         if lap_circle else None)
-        # Path.nearest's own first guess, the closest of NEAREST_SAMPLES points on the path,
-        # from the points computed here once rather than at every stage (the same guess, so
-        # the same theta*); None where the path has its own nearest (a circle's closed form).
-        self._grid = None
-        if type(path).nearest is Path.nearest:
-            grid = np.linspace(path.theta_min, path.theta_max, NEAREST_SAMPLES)
-            self._grid = (grid, path.position(grid))
         # A line's tangent (4.5) and normal (4.6) are the same at every theta.
         self._line_frame = ((*path.tangent(path.theta_min).tolist(),
                              *path.normal(path.theta_min).tolist())
@@ -211,13 +204,7 @@ class PathSurfaceEnvironment(LeafSystem):
             s, c = math.sin(theta), math.cos(theta)
             return theta, (c1 + r * s, c2 + r * c, c, -s, s, c)
         path = self._path
-        if self._grid is None:
-            theta = path.nearest((y1, y2), samples=NEAREST_SAMPLES)
-        else:  # Path.nearest((y1, y2), samples=NEAREST_SAMPLES), its grid precomputed
-            grid, points = self._grid
-            y = np.array((y1, y2))
-            guess = float(grid[np.argmin(np.sum((points - y) ** 2, axis=1))])
-            theta = path.nearest(y, theta_guess=guess)
+        theta = path.nearest((y1, y2), samples=NEAREST_SAMPLES)  # its first guess's grid cached
         # Python floats, not numpy scalars: the arithmetic that follows is scalar.
         p1, p2 = path.position(theta).tolist()
         if self._line_frame is not None:
