@@ -16,7 +16,6 @@ display).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,8 @@ from matplotlib.figure import Figure
 
 from mpfc_drake.lwr7.paths import Path3D
 from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.plots.run import DPI, save_figure
 
-DPI = 120
 REQUIRED = {"t": 1, "q": 2, "y": 2, "f_contact": 2}  # field -> number of dimensions
 
 
@@ -87,7 +86,7 @@ def plot_lwr7_run(log: dict, path: Path3D, surface: Ball | Table | None, out: Pa
     idx = np.unique(np.linspace(0, T - 1, min(arrows, T)).round().astype(int))
     tips = y[idx] + arrow_m_per_N * f[idx]
 
-    fig = Figure(figsize=(13.0, 7.5), layout="constrained")
+    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
     FigureCanvasAgg(fig)
     spec = fig.add_gridspec(2, 3, height_ratios=[1.4, 1.0], width_ratios=[1.3, 1.0, 1.0])
     ax3, top, side = _views(fig, spec)
@@ -132,11 +131,7 @@ def plot_lwr7_run(log: dict, path: Path3D, surface: Ball | Table | None, out: Pa
     if surface is None or not np.any(np.isfinite(angle)):
         ax_a.set_title("no contact", fontsize="medium")
     fig.suptitle(title)
-    out = Path(out)
-    part = out.with_name(f".{out.name}.{os.getpid()}.part")
-    fig.savefig(part, dpi=DPI, format="png")
-    os.replace(part, out)  # never a half-written figure
-    return out
+    return save_figure(fig, out)  # laid out once, never half-written
 
 
 def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: np.ndarray,
@@ -148,7 +143,7 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
     against F_d +- ``force_band`` (0 F_d: no band), and the joints' worst limit ratios
     (``ratios``: name -> (T,), 1 = at the limit)."""
     t = np.asarray(t, dtype=float)
-    fig = Figure(figsize=(13.0, 7.5), layout="constrained")
+    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
     FigureCanvasAgg(fig)
     ax_e, ax_f, ax_r = (fig.add_subplot(3, 1, i) for i in (1, 2, 3))
     after = t >= path_error_after_s
@@ -180,8 +175,4 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
     fig.suptitle(title)
-    out = Path(out)
-    part = out.with_name(f".{out.name}.{os.getpid()}.part")
-    fig.savefig(part, dpi=DPI, format="png")
-    os.replace(part, out)
-    return out
+    return save_figure(fig, out)  # laid out once, never half-written

@@ -33,7 +33,8 @@ def _figure(rows: int, cols: int = 1, size=(7.0, 2.4)) -> tuple[Figure, np.ndarr
 
 
 def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
-    """Write ``fig`` as a PNG at DPI, laid out once by its layout engine and drawn once.
+    """Write ``fig`` as a PNG at DPI, laid out once by its layout engine and drawn once,
+    through a part file renamed into place (never a half-written figure).
 
     ``savefig`` with a layout engine draws the whole figure without rendering to lay it out,
     then draws it again to render it; here the engine runs alone (the constrained layout's
@@ -44,7 +45,9 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
     if engine is not None and fig.axes:
         engine.execute(fig)
         fig.set_layout_engine("none")
-    fig.savefig(path, dpi=DPI)
+    part = path.with_name(f".{path.name}.{os.getpid()}.part")
+    fig.savefig(part, dpi=DPI, format="png")
+    os.replace(part, path)
     return path
 
 
