@@ -84,61 +84,58 @@ def main() -> None:
         parser.error(f"--duration: must be > 0, got {args.duration}")
     out = Path(args.out)
     sets = common_overrides(args.solver, args.duration) + args.set
-    figures: list[Future] = []
-    drawing = ThreadPoolExecutor(max_workers=1, thread_name_prefix="figures")
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="figures") as drawing:
+        # Fig. 5.7 of the stiffest wall, drawn while the other runs go on; leaving this
+        # block (done, failed, interrupted) waits for it: a figure is never cut short
+        fig_5_7: list[Future] = []
 
-    def on_row(results: Results, run: RunSpec) -> None:
-        # Fig. 5.7 of the stiffest wall, drawn while the other runs go on
-        if is_stiffest(run) and results.rows[run.index]["status"] == "ok":
-            figures.append(drawing.submit(plot_stiffest, results, run, args.scenario, out))
+        def on_row(results: Results, run: RunSpec) -> None:
+            if is_stiffest(run) and results.rows[run.index]["status"] == "ok":
+                fig_5_7.append(drawing.submit(plot_stiffest, results, run, args.scenario, out))
 
-    try:
-        for point in sweep_points():
-            scenario = load_scenario(args.scenario,
-                                     sets + [f"{k}={v:g}" for k, v in point.items()])
-            report = scenario_feasibility(scenario, warn=False)
-            if not report.ok:
-                print(f"warning: {report.message}")
-        # An earlier output of this script (it holds sweep.json) is replaced whole.
-        results = run_sweep(args.scenario, sets=sets, points=sweep_points(), out=out,
-                            workers=args.workers, overwrite=True, figure=False,
-                            priority=is_stiffest, on_row=on_row)
-    except ConfigError as e:
-        parser.exit(2, f"error: {e}\n")
-    except SweepInterrupted as e:
-        drawing.shutdown()  # a finished run's figures are completed, not cut short
-        parser.exit(130, f"interrupted: {out / 'results.csv'} keeps {len(e.results.rows)} "
-                         "finished runs\n")
-    finally:
-        drawing.shutdown(wait=False)
-    failed = [r for r in results.rows.values() if r["status"] != "ok"]
-    for row in failed:
-        print(f"{row['run_id']}: {row['error']}", file=sys.stderr)
-    if any("ModuleNotFoundError" in r["error"] for r in failed) and args.solver == "rti":
-        parser.exit(2, "error: controller.solver rti is not available; run with --solver snopt\n")
-    if failed:
-        drawing.shutdown()
-        parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
-    from mpfc_drake.plots import plot_force_comparison, plot_run_grid
+        try:
+            for point in sweep_points():
+                scenario = load_scenario(args.scenario,
+                                         sets + [f"{k}={v:g}" for k, v in point.items()])
+                report = scenario_feasibility(scenario, warn=False)
+                if not report.ok:
+                    print(f"warning: {report.message}")
+            # An earlier output of this script (it holds sweep.json) is replaced whole.
+            results = run_sweep(args.scenario, sets=sets, points=sweep_points(), out=out,
+                                workers=args.workers, overwrite=True, figure=False,
+                                priority=is_stiffest, on_row=on_row)
+        except ConfigError as e:
+            parser.exit(2, f"error: {e}\n")
+        except SweepInterrupted as e:
+            parser.exit(130, f"interrupted: {out / 'results.csv'} keeps "
+                             f"{len(e.results.rows)} finished runs\n")
+        failed = [r for r in results.rows.values() if r["status"] != "ok"]
+        for row in failed:
+            print(f"{row['run_id']}: {row['error']}", file=sys.stderr)
+        if (any("ModuleNotFoundError" in r["error"] for r in failed)
+                and args.solver == "rti"):
+            parser.exit(2, "error: controller.solver rti is not available; run with "
+                           "--solver snopt\n")
+        if failed:
+            parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
+        from mpfc_drake.plots import plot_force_comparison, plot_run_grid
 
-    runs, rows, direction, desired = [], [], None, None
-    for run in results.runs:
-        row, log = results.rows[run.index], results.load_log(run)
-        k_env = run.grid_values["environment.stiffness"]
-        scenario = load_scenario(args.scenario, run.overrides)
-        a = scenario.admittance
-        direction = direction_of(scenario)
-        desired = a.desired_force
-        runs.append((f"k_e = {k_env:.0e} N/m", log))
-        m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
-        rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
-                     row["std_force_last_quarter_N"], row["mean_force_last_quarter_N"] - desired,
-                     row["solver_failures"], row["max_abs_u_over_bound"], row["wall_time_s"]))
-
-    # Fig. 5.7, drawn since the stiffest run finished; matplotlib in one thread at a time
-    for drawn in figures:
-        drawn.result()
-    drawing.shutdown()
+        runs, rows, direction, desired = [], [], None, None
+        for run in results.runs:
+            row, log = results.rows[run.index], results.load_log(run)
+            k_env = run.grid_values["environment.stiffness"]
+            scenario = load_scenario(args.scenario, run.overrides)
+            a = scenario.admittance
+            direction = direction_of(scenario)
+            desired = a.desired_force
+            runs.append((f"k_e = {k_env:.0e} N/m", log))
+            m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
+            rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
+                         row["std_force_last_quarter_N"],
+                         row["mean_force_last_quarter_N"] - desired, row["solver_failures"],
+                         row["max_abs_u_over_bound"], row["wall_time_s"]))
+        for drawn in fig_5_7:  # matplotlib in one thread at a time
+            drawn.result()
     figure = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
                                    title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
     grid = plot_run_grid(runs, direction, desired, out / "sweep.png", ("path", "force"),
