@@ -297,17 +297,23 @@ class RtiSolver(Solver):
         if self.fused:
             return self._feedback_fused(x0, p)
         prep = self._prep
-        X, W = prep["X"], prep["W"]
-        dx0 = x0 - X[0]
+        dx0 = x0 - prep["X"][0]
         dp = p - prep["p"]
         Xs, Wf = prep["Xs"], prep["Wf"]
         b, affine, lo, hi = self.condenser.feedback(prep, dx0, dp, Xs, Wf, self._x_lo,
                                                     self._x_hi, self._w_lo, self._w_hi)
-        dw = self._solve_qp(prep, b, lo, hi)  # (4.41f, g) in lo, hi
+        return self._solve_and_finish(prep, b, affine, lo, hi, dx0, dp, x0, p, warm=True)
+
+    def _solve_and_finish(self, prep, b, affine, lo, hi, dx0, dp, x0, p, warm: bool):
+        """The condensed QP (_solve_qp; (4.41f, g) in lo, hi) and the new plan from its dW:
+        (X, W, ok, cost), cost the Gauss-Newton model of (4.41a); the prepared plan if the
+        QP failed."""
+        dw = self._solve_qp(prep, b, lo, hi, warm)
         if dw is None:
-            return X, W, False, np.nan
-        X_new, W_new, cost = self.condenser.finish(prep, dw, dx0, dp, p, affine, x0, Xs, Wf)
-        return X_new, W_new, True, cost  # cost: the Gauss-Newton model of (4.41a)
+            return prep["X"].copy(), prep["W"].copy(), False, np.nan
+        X_new, W_new, cost = self.condenser.finish(prep, dw, dx0, dp, p, affine, x0,
+                                                   prep["Xs"], prep["Wf"])
+        return X_new, W_new, True, cost
 
     def _feedback_fused(self, x0: np.ndarray, p: np.ndarray):
         """feedback as one C call (the gradient and bounds, DAQP from the shifted active
@@ -319,12 +325,7 @@ class RtiSolver(Solver):
             X_new, W_new, cost = cond.plan()
             return X_new, W_new, True, cost
         b, affine, lo, hi, dx0, dp = cond.last_feedback()
-        dw = self._solve_qp(prep, b, lo, hi, warm=False)
-        if dw is None:
-            return prep["X"].copy(), prep["W"].copy(), False, np.nan
-        X_new, W_new, cost = cond.finish(prep, dw, dx0, dp, p, affine, x0, prep["Xs"],
-                                         prep["Wf"])
-        return X_new, W_new, True, cost
+        return self._solve_and_finish(prep, b, affine, lo, hi, dx0, dp, x0, p, warm=False)
 
     # -- the preparation in two C calls ----------------------------------------------------
     def _fast_preparation(self) -> RtiPreparation | bool:
