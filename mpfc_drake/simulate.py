@@ -151,15 +151,22 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
     if not interrupted:
         assert abs(simulator.get_context().get_time() - t_end) < 1e-9
     log = collect_log(parts, simulator.get_context())
-    if len(log["t"]) >= 2:
-        summary = summarize(log, scenario, parts.direction)
-    else:  # interrupted before two samples: no metrics
-        summary = {"scenario": scenario.name, "steps": int(len(log["t"]))}
-    summary["wall_time_s"] = wall
-    summary["real_time_factor"] = float(log["t"][-1] / wall) if wall > 0 and len(
-        log["t"]) else None
-    summary["interrupted"] = interrupted
+    summary = run_summary(log, scenario.name, wall, interrupted,
+                          lambda: summarize(log, scenario, parts.direction))
     return SimulationResult(log, summary, parts, wall)
+
+
+def run_summary(log: dict, name: str, wall_s: float, interrupted: bool,
+                metrics: Callable[[], dict]) -> dict:
+    """A run's summary.json: ``metrics()`` once the log has two samples (else the sample
+    count: a run interrupted that early has no metrics), with the wall time [s], the
+    real-time factor and whether it was interrupted."""
+    n = len(log["t"])
+    summary = metrics() if n >= 2 else {"scenario": name, "steps": int(n)}
+    summary["wall_time_s"] = wall_s
+    summary["real_time_factor"] = float(log["t"][-1] / wall_s) if wall_s > 0 and n else None
+    summary["interrupted"] = interrupted
+    return summary
 
 
 def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: float,

@@ -35,7 +35,7 @@ from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_l
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
-from mpfc_drake.simulate import advance_periods, make_simulator
+from mpfc_drake.simulate import advance_periods, make_simulator, run_summary
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
@@ -169,13 +169,6 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
         visualizer.StopRecording()
         visualizer.PublishRecording()
     log = collect_log(parts, simulator.get_context())
-    if len(log["t"]) >= 2:
-        summary = summarize_lwr7(log, scenario, parts.task,
-                                 type(parts.controller).__name__)
-    else:
-        summary = {"scenario": scenario.name, "steps": int(len(log["t"]))}
-    summary["wall_time_s"] = wall
-    summary["real_time_factor"] = float(log["t"][-1] / wall) if wall > 0 and len(
-        log["t"]) else None
-    summary["interrupted"] = interrupted
+    summary = run_summary(log, scenario.name, wall, interrupted, lambda: summarize_lwr7(
+        log, scenario, parts.task, type(parts.controller).__name__))
     return Lwr7Result(log, summary, parts, wall)

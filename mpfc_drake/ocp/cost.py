@@ -226,13 +226,18 @@ class OcpCost:
         compiled = self._compiled
         if compiled is not None and len(Xk) == compiled.K:
             theta = Xk[:, self.layout.theta]
-            terms = (self.direction.path_terms(theta) if self.with_admittance
-                     else (self.path.position(theta), self.path.first(theta)))
-            r, Jr = compiled(Xk, y, Jy, terms)
+            r, Jr = compiled(Xk, y, Jy, self.path_terms(theta))
             if self.force_residual:
                 self._force_rows(theta, y, Jy, r, Jr, p)
             return r, Jr
         return self._node_residuals_numpy(Xk, y, Jy, p)
+
+    def path_terms(self, theta):
+        """What the compiled residuals read at the nodes' theta: (p, p', d, d') with the
+        admittance (4.39), else (p, p') (the path itself is followed, (2.26))."""
+        if self.with_admittance:
+            return self.direction.path_terms(theta)
+        return self.path.position(theta), self.path.first(theta)
 
     def _node_residuals_numpy(self, Xk, y, Jy, p):
         """node_residuals in numpy (any K; the compiled call's reference)."""

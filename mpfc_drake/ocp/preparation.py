@@ -72,7 +72,8 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
     double *c = a[14], *dWref = a[15];
     const double *WrefP = a[16];
     double *r = a[22], *Jr = a[23], *M = a[26], *H = a[28], *coupled = a[33];
-    /* the linearization of the N intervals at (Xs, Ws) (4.41b-d), h(q) at nodes 1..N */
+    /* the linearization of the N intervals at (Xs, Ws) (4.41b-d), h(q) at nodes 1..N (q:
+       the first n entries of x, ocp/layout.py) */
     for (int k = 0; k < N; ++k)
         for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
     arg[0] = Xs; arg[1] = Ws; arg[2] = p; arg[3] = Qn;
@@ -124,7 +125,7 @@ class RtiPreparation:
         kernel, cost = ocp.model.kernel, ocp.cost
         self.available = bool(
             solver.fused and kernel.compiled and cost.compiled_residuals is not None
-            and not cost.force_residual and ocp.layout.q.start == 0)
+            and not cost.force_residual)
         if not self.available:
             return
         defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
@@ -136,8 +137,7 @@ class RtiPreparation:
             self.available = False
             return
         L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
-        self.ocp, self.solver = ocp, solver
-        self._direction, self._path, self._adm = ocp.direction, ocp.path, L.admittance
+        self._path_terms = cost.path_terms
         b = cond.buffers
         self.X, self.W, self.p = np.zeros((N + 1, nx)), np.zeros((N, nu)), np.zeros(ocp.n_param)
         self.theta = np.zeros(N)
@@ -146,7 +146,6 @@ class RtiPreparation:
         res = cost.compiled_residuals.c_buffers()
         self._T = res["T"]
         work = qp.c_workspace
-        self._work = work
         step, lin = kernel.compiled_functions
         keep = []  # every buffer the C code sees stays referenced here
 
@@ -203,10 +202,8 @@ class RtiPreparation:
         self.X[...], self.W[...], self.p[...] = X, W, p
         if self._shift_fn(self._dims, self._shift_args) != 0:
             raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
-        theta, T = self.theta, self._T
-        terms = (self._direction.path_terms(theta) if self._adm
-                 else (self._path.position(theta), self._path.first(theta)))
-        for i, term in enumerate(terms):  # (4.39): p, p' [, d, d'] at nodes 1..N
+        T = self._T
+        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
             T[i] = term
         if self._prep_fn(self._dims, self._scal, self._prep_args) == -100:
             raise RuntimeError("the compiled linearization failed (mpfc_rti_prepare)")
