@@ -33,20 +33,30 @@ ACTUATED_JOINTS = ("lwr_joint_2", "lwr_joint_4")
 GRAVITY = 9.81  # [m/s^2]
 
 
-def add_robot(plant: MultibodyPlant, tool_length: float = 0.0,
-              collision: bool = True) -> ModelInstanceIndex:
+def add_robot(plant: MultibodyPlant, tool_length: float = 0.0, collision: bool = True,
+              merge_welded: bool = False) -> ModelInstanceIndex:
     """Parse the planar LWR IV into ``plant``, weld its base to the world, and add the frame
     ``tool_tip`` ``tool_length`` metres beyond the flange along the tool's z axis.
     ``collision=False``: without the URDF's collision geometry (visual only), so that a
-    continuous plant runs no geometry query at each derivative evaluation."""
+    continuous plant runs no geometry query at each derivative evaluation.
+    ``merge_welded=True`` (with ``collision=False``): the welded links merged into one body
+    per joint, the same dynamics at less cost per evaluation (mpfc_drake.merged_robot); each
+    link is then a frame of its name."""
+    if collision and merge_welded:
+        raise ValueError("add_robot: merge_welded needs collision=False")
     if collision:
         (instance,) = Parser(plant).AddModels(str(PLANAR_URDF))
     else:
         urdf = re.sub(r"<collision\b.*?</collision>", "", PLANAR_URDF.read_text(), flags=re.S)
-        (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
-    tool = plant.GetBodyByName(TOOL_LINK, instance)
-    plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),
+        if merge_welded:
+            from mpfc_drake.merged_robot import add_merged_robot
+
+            instance = add_merged_robot(plant, urdf, BASE_LINK)
+        else:
+            (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
+    if not merge_welded:
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
+    plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, plant.GetFrameByName(TOOL_LINK, instance),
                                     RigidTransform([0.0, 0.0, tool_length])))
     return instance
 

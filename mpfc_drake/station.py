@@ -130,8 +130,10 @@ class Station(Diagram):
         drake_point = scenario.environment.kind == "drake_point"
         # Without Drake's contact the arm's collision geometry would only cost a geometry
         # query at every derivative evaluation: its links first touch each other at
-        # |q2| = 2.53 rad, beyond the joint bounds.
-        instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point)
+        # |q2| = 2.53 rad, beyond the joint bounds. Its welded links are then merged, one
+        # body per joint: the same dynamics, 2.2 us less a derivative evaluation (issue 14).
+        instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point,
+                             merge_welded=not drake_point)
         if drake_point:
             from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
 

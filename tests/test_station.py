@@ -231,12 +231,33 @@ def test_force_law_runs_at_the_stages_only_with_a_surface(name, stages):
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
     simulator = Simulator(builder.Build())
+    # A torque that moves the arm: at rest every stage would see the same state (and the
+    # force law's memo would serve them all, test_force_law_at_rest_evaluated_once).
     station.GetInputPort("u").FixValue(station.GetMyContextFromRoot(simulator.get_context()),
-                                       np.zeros(2))
+                                       np.array([0.5, -0.3]))
     simulator.AdvanceTo(0.03)
     periods = 0.03 / scenario.controller.period
     per_period = station.environment.num_contact_evaluations / periods
     assert (per_period >= 2.0) if stages else (per_period <= 1.5)
+
+
+@pytest.mark.parametrize("overrides, once", [
+    ([], True),  # f_n(delta, delta'): the stages of an arm at rest share one evaluation
+    (["environment.stiffness_amplitude=1000", "environment.stiffness_frequency=2"], False),
+    (["faults=[{kind: contact_loss, start: 0.01, duration: 0.01}]"], False),
+])
+def test_force_law_at_rest_evaluated_once(overrides, once):
+    """The force law's memo is keyed by (q, v) and, only when the force depends on time
+    (a time-varying stiffness, a contact-loss window), by t as well."""
+    scenario = load_scenario("circle_force", overrides)
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    simulator = Simulator(builder.Build())
+    station.GetInputPort("u").FixValue(station.GetMyContextFromRoot(simulator.get_context()),
+                                       np.zeros(2))
+    simulator.AdvanceTo(0.03)
+    n = station.environment.num_contact_evaluations
+    assert (n == 1) if once else (n > 0.03 / scenario.controller.period)
 
 
 def test_force_law_evaluated_once_per_state():
