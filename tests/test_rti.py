@@ -8,6 +8,7 @@ from mpfc_drake.config import load_scenario
 from mpfc_drake.ocp.model import P_FORCE, P_TAU
 from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
 from mpfc_drake.ocp.rti import RtiSolver
+from mpfc_drake.ocp.solution import QP_PATHS
 from mpfc_drake.simulate import simulate
 
 TABLE_5_1 = {"circle_pf": 3.444e-6, "sine_pf": 1.284e-6}
@@ -324,6 +325,20 @@ def test_riccati_path_equals_the_dense_path(name, duration):
     assert max(diffs) < 1e-9
     if name == "circle_pf":
         assert active >= ocp.N - 1  # theta' <= 0.4 at (nearly) every node
+
+
+def test_riccati_resumes_from_the_dense_fallbacks_active_set():
+    """At horizon 80 the start at rest (theta on its bound, theta' >= 0) defeats the
+    Riccati active set from nothing; the dense fallback's active bounds seed the next
+    sample's, so the dense path (about 10 ms a sample there) is taken a few times, not for
+    as long as the arm takes to start moving (7 to 80 samples before, with round-off)."""
+    scenario = load_scenario("circle_pf", ["controller.solver=rti",
+                                           "controller.horizon_steps=80"])
+    result = simulate(scenario, duration=0.3)
+    path = np.asarray(result.log["qp_path"])
+    assert np.all(np.asarray(result.log["solver_ok"]) == 1.0)
+    assert np.count_nonzero(path == QP_PATHS.index("library")) <= 3
+    assert np.count_nonzero(path == QP_PATHS.index("warm_active_set")) >= 90
 
 
 def test_horizon_limit_allows_the_long_horizons_the_riccati_path_affords():

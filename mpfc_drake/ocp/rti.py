@@ -226,12 +226,24 @@ class RtiSolver(Solver):
         dw, _ = qp.solve(b, lo, hi, np.zeros(qp.m, dtype=np.int32))
         if dw is not None:
             self._count("library")
+            self._seed_riccati(qp.lam, prep["coupled"])
         else:
             dw = self._solve_library(dense, b, lo, hi)
         if dw is None:
             return X, W, False, np.nan
         X_new, W_new, cost = self.condenser.finish(dense, dw, dx0, dp, p, affine, x0, Xs, Wf)
         return X_new, W_new, True, cost
+
+    def _seed_riccati(self, lam: np.ndarray, coupled: np.ndarray) -> None:
+        """The dense QP's active bounds (its multipliers' signs: > 0 upper) as the Riccati's
+        active set, the next sample's warm start once shifted. Without it, the Riccati
+        started the next sample from nothing again: at horizon 80 the start at rest (theta
+        on its bound, theta' >= 0) took the dense path for 7 to 80 samples, ~10 ms each,
+        depending on round-off."""
+        N, nu, n = self.ocp.N, self.ocp.nu, self.n
+        act = np.concatenate([np.sign(lam[:n]).reshape(N, nu),
+                              np.sign(lam[n:]).reshape(N, -1)], axis=1)
+        self.riccati.act[...] = np.where(coupled, act, 0)
 
     # -- the QP ---------------------------------------------------------------------------
     def _solve_qp(self, prep, b, lo, hi, warm: bool = True) -> np.ndarray | None:
