@@ -104,8 +104,16 @@ class Path(ABC):
             cache[key] = (grid, self.position(grid))
         return cache[key]
 
+    def scalar_terms(self, theta: float) -> tuple[float, float, float, float, float, float] | None:
+        """(p1, p2, p'1, p'2, p''1, p''2) at one theta as Python floats, for a planar path
+        that has them in closed form (the nearest point's Newton steps, which the
+        environment runs at every integrator stage, in scalar arithmetic); None: numpy."""
+        return None
+
     def _refine_nearest(self, y: np.ndarray, theta: float, lo: float, hi: float) -> float:
         """Newton steps on the squared distance ||y - p(theta)||^2, kept in [lo, hi]."""
+        if self.scalar_terms(theta) is not None:
+            return self._refine_nearest_scalar(float(y[0]), float(y[1]), theta, lo, hi)
         for _ in range(20):
             r = self.position(theta) - y
             d1, d2 = self.first(theta), self.second(theta)
@@ -113,6 +121,20 @@ class Path(ABC):
             h = d1 @ d1 + r @ d2
             step = -g / h if h > 1e-12 else -g
             new = float(np.clip(theta + step, lo, hi))
+            if abs(new - theta) < 1e-13:
+                return new
+            theta = new
+        return theta
+
+    def _refine_nearest_scalar(self, y1: float, y2: float, theta: float, lo: float,
+                               hi: float) -> float:
+        """_refine_nearest's Newton steps in Python floats (scalar_terms)."""
+        for _ in range(20):
+            p1, p2, d1, d2, e1, e2 = self.scalar_terms(theta)
+            r1, r2 = p1 - y1, p2 - y2
+            g = r1 * d1 + r2 * d2
+            h = d1 * d1 + d2 * d2 + r1 * e1 + r2 * e2
+            new = min(max(theta + (-g / h if h > 1e-12 else -g), lo), hi)
             if abs(new - theta) < 1e-13:
                 return new
             theta = new
@@ -296,6 +318,13 @@ class Sine(Path):
         th = np.asarray(theta, dtype=float)
         return _stack(-self.amplitude * np.sin(th), 0.0 * th)
 
+    def scalar_terms(self, theta: float) -> tuple[float, float, float, float, float, float]:
+        a, s = self.amplitude, theta - self.theta_min
+        sin, cos = math.sin(theta), math.cos(theta)
+        x0, z0 = float(self.start[0]), float(self.start[1])
+        return (x0 + self._slope_1 * s + a * sin, z0 + self._slope_2 * s,  # (5.5a)
+                self._slope_1 + a * cos, self._slope_2, -a * sin, 0.0)
+
     def _unit_tangent(self, theta: float) -> tuple[float, float]:
         """t = p' / |p'| (4.5) of one theta in scalar math."""
         d1 = self._slope_1 + self.amplitude * math.cos(theta)
@@ -333,6 +362,13 @@ class Line(Path):
     def first(self, theta):
         th = np.asarray(theta, dtype=float)
         return np.broadcast_to(self._slope, th.shape + self._slope.shape).copy()
+
+    def scalar_terms(self, theta: float) -> tuple[float, float, float, float, float, float] | None:
+        if self._slope.size != 2:
+            return None  # a line in space
+        s1, s2 = float(self._slope[0]), float(self._slope[1])
+        s = theta - self.theta_min
+        return float(self.start[0]) + s1 * s, float(self.start[1]) + s2 * s, s1, s2, 0.0, 0.0
 
     def second(self, theta):
         th = np.asarray(theta, dtype=float)

@@ -171,3 +171,39 @@ def test_sine_scalar_frame_equals_the_general_formulas():
                 got, general = getattr(sine, name)(th), getattr(Path, name)(sine, th)
                 assert got.shape == general.shape == (2,)
                 np.testing.assert_allclose(got, general, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["sine", "line"])
+def test_scalar_terms_and_nearest_equal_the_numpy_ones(name):
+    """A planar sine's and line's scalar_terms (the environment's scalar Newton steps of
+    (2.28)) equal position, first and second; the scalar nearest point equals numpy's."""
+    path = PATHS[name]
+    rng = np.random.default_rng(3)
+    for th in rng.uniform(path.theta_min, path.theta_max, 20):
+        terms = path.scalar_terms(float(th))
+        assert all(isinstance(v, float) for v in terms)
+        np.testing.assert_allclose(terms, np.concatenate(
+            [path.position(th), path.first(th), path.second(th)]), rtol=0, atol=1e-15)
+    for th, gamma in zip(rng.uniform(-6.0, -0.3, 20), rng.uniform(-0.01, 0.01, 20),
+                         strict=True):
+        y = path.offset(th, gamma)
+        got = path.nearest(y, samples=100)
+        assert abs(got - th) < 1e-9
+        guess = float(np.clip(th + 0.05, path.theta_min, path.theta_max))
+        with_numpy = _numpy_refine(path, y, guess)
+        assert abs(path._refine_nearest(y, guess, path.theta_min, path.theta_max)
+                   - with_numpy) < 1e-12
+    assert Line([0, 0, 0], [1, 1, 1]).scalar_terms(-1.0) is None  # in space: numpy
+
+
+def _numpy_refine(path, y, theta: float) -> float:
+    """Path._refine_nearest's numpy Newton steps, whatever scalar_terms offers."""
+    for _ in range(20):
+        r = path.position(theta) - y
+        d1, d2 = path.first(theta), path.second(theta)
+        h = d1 @ d1 + r @ d2
+        new = float(np.clip(theta + (-(r @ d1) / h), path.theta_min, path.theta_max))
+        if abs(new - theta) < 1e-13:
+            return new
+        theta = new
+    return theta

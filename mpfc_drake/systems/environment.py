@@ -222,7 +222,8 @@ class PathSurfaceEnvironment(LeafSystem):
         path = self._path
         theta = path.nearest((y1, y2), samples=NEAREST_SAMPLES)  # its first guess's grid cached
         # Python floats, not numpy scalars: the arithmetic that follows is scalar.
-        p1, p2 = path.position(theta).tolist()
+        terms = path.scalar_terms(theta)
+        p1, p2 = terms[:2] if terms is not None else path.position(theta).tolist()
         if self._line_frame is not None:
             return theta, (p1, p2, *self._line_frame)
         return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
