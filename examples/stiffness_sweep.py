@@ -17,6 +17,7 @@ The 5e5 N/m run goes first and its figures are drawn (in a thread) while the oth
 """
 
 import argparse
+import gc
 import json
 import sys
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -150,6 +151,7 @@ def main() -> None:
         [{"k_env": r[0], "mass": r[1], "damping": r[2], "steady_force_N": r[3],
           "std_N": r[4], "error_N": r[5]} for r in rows], indent=2) + "\n")
     print(f"wrote {grid}, {figure} and {out / f'k_{max(STIFFNESSES):.0e}'}/*.png")
+    gc.freeze()  # the interpreter's exit then skips a last walk over every object (0.35 s)
 
 
 if __name__ == "__main__":

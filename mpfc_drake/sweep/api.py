@@ -14,7 +14,14 @@ from typing import Any
 
 from mpfc_drake.config import ConfigError, resolve_scenario_path
 from mpfc_drake.sweep import run as executor
-from mpfc_drake.sweep.plan import Grid, RunSpec, check_options, default_metric, plan_runs
+from mpfc_drake.sweep.plan import (
+    Grid,
+    RunSpec,
+    check_options,
+    default_metric,
+    plan_runs,
+    run_overrides,
+)
 from mpfc_drake.sweep.results import Results
 
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -86,19 +93,21 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
     grids = [(k, list(v)) for k, v in grids]
     scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
-    runs, first = plan_runs(scenario_file, grids, list(sets), seeds, duration, points)
-    if seeds is not None and first.force_sensor.noise_std == 0.0:
-        print("note: force_sensor.noise_std is 0, so the seeds change nothing", file=sys.stderr)
-    metric = metric or default_metric(first)
-    priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
-    workers = workers or os.cpu_count() or 1
-    grid_keys = list(runs[0].grid_values)
-
-    # The fork server preloads (on another core) while Dask starts; a --scheduler's tasks
-    # run elsewhere and start their runs' processes afresh.
-    server = executor.start_fork_server((scenario_file, runs[0].overrides)) \
+    first_overrides = run_overrides(grids, list(sets), seeds, points)[0][1]
+    # The fork server preloads (on another core, ~1 s) while the runs' scenarios are loaded
+    # and checked and Dask starts; a --scheduler's tasks run elsewhere and start their runs'
+    # processes afresh.
+    server = executor.start_fork_server((scenario_file, first_overrides)) \
         if scheduler is None else None
     try:
+        runs, first = plan_runs(scenario_file, grids, list(sets), seeds, duration, points)
+        if seeds is not None and first.force_sensor.noise_std == 0.0:
+            print("note: force_sensor.noise_std is 0, so the seeds change nothing",
+                  file=sys.stderr)
+        metric = metric or default_metric(first)
+        priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
+        workers = workers or os.cpu_count() or 1
+        grid_keys = list(runs[0].grid_values)
         dask = executor.connect(workers, len(runs), scheduler)
     except BaseException:
         executor.stop_fork_server(server)

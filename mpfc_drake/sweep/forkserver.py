@@ -18,6 +18,7 @@ exits; a forked process whose server is gone exits by itself (``run.worker_main`
 
 from __future__ import annotations
 
+import gc
 import itertools
 import json
 import os
@@ -104,6 +105,10 @@ def serve(argv: list[str], worker: Callable[[int], int]) -> int:
     os.dup2(2, 1)
     send = _sender(messages)
     preload(argv[0] if argv else None, json.loads(argv[1]) if len(argv) > 1 else [])
+    # The preloaded objects out of the collector's reach: a forked run's collections do
+    # not walk them (nor write to their pages, which copy-on-write would copy), and this
+    # server's exit does not either (0.4 s with pydrake, casadi and scipy loaded).
+    gc.freeze()
     sys.stdout.flush()
     sys.stderr.flush()
     server_pid = os.getpid()

@@ -89,13 +89,13 @@ def point_keys(points: Sequence[Mapping[str, Any]]) -> list[str]:
     return keys
 
 
-def plan_runs(scenario: str, grids: Sequence[Grid], sets: Sequence[str] = (),
-              seeds: int | None = None, duration: float | None = None,
-              points: Sequence[Mapping[str, Any]] | None = None) -> tuple[list[RunSpec], Any]:
-    """Every run of the sweep, each scenario loaded and checked (ConfigError on the first bad
-    one): the cross product of ``grids`` (or the explicit ``points``, e.g. coupled values),
-    each repeated with force_sensor.seed = 0 .. seeds-1 if ``seeds`` is given. Returns the
-    runs and the first run's scenario."""
+def run_overrides(grids: Sequence[Grid], sets: Sequence[str] = (), seeds: int | None = None,
+                  points: Sequence[Mapping[str, Any]] | None = None
+                  ) -> list[tuple[dict[str, Any], list[str]]]:
+    """Every run's grid point and overrides, in run order (no scenario loaded yet): the cross
+    product of ``grids`` (or the explicit ``points``, e.g. coupled values), each repeated
+    with force_sensor.seed = 0 .. seeds-1 if ``seeds`` is given (ConfigError naming the
+    grid key or option)."""
     if points is None:
         points = grid_points(grids)
     elif grids:
@@ -106,21 +106,30 @@ def plan_runs(scenario: str, grids: Sequence[Grid], sets: Sequence[str] = (),
             raise ConfigError(f"--grid {SEED_KEY}: conflicts with --seeds")
         if any(s.split("=", 1)[0].strip() == SEED_KEY for s in sets):
             raise ConfigError(f"--set {SEED_KEY}: conflicts with --seeds")
-    seed_list = list(range(seeds)) if seeds is not None else [None]
-    n = len(points) * len(seed_list)
-    width = max(3, len(str(n - 1)))
-    runs, first = [], None
-    for point, seed in itertools.product(points, seed_list):
-        i = len(runs)
+    planned = []
+    for point, seed in itertools.product(points, [None] if seeds is None else range(seeds)):
         overrides = list(sets) + [f"{k}={format_value(point[k])}" for k in keys]
         if seed is not None:
             overrides.append(f"{SEED_KEY}={seed}")
+        planned.append(({k: point[k] for k in keys}, overrides))
+    return planned
+
+
+def plan_runs(scenario: str, grids: Sequence[Grid], sets: Sequence[str] = (),
+              seeds: int | None = None, duration: float | None = None,
+              points: Sequence[Mapping[str, Any]] | None = None) -> tuple[list[RunSpec], Any]:
+    """Every run of the sweep (:func:`run_overrides`), each scenario loaded and checked
+    (ConfigError on the first bad one). Returns the runs and the first run's scenario."""
+    planned = run_overrides(grids, sets, seeds, points)
+    width = max(3, len(str(len(planned) - 1)))
+    runs, first = [], None
+    for i, (point, overrides) in enumerate(planned):
         s = load_scenario(scenario, overrides)  # raises ConfigError naming the key
         set_duration(s, duration)
         if first is None:
             first = s
-        runs.append(RunSpec(i, f"run{i:0{width}d}", {k: point[k] for k in keys},
-                            int(s.force_sensor.seed), overrides))
+        runs.append(RunSpec(i, f"run{i:0{width}d}", point, int(s.force_sensor.seed),
+                            overrides))
     return runs, first
 
 

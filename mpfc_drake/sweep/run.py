@@ -38,8 +38,9 @@ CONNECT_TIMEOUT = "10s"  # to a --scheduler
 KILL_GRACE_S = 2.0
 """Seconds a run's process gets between SIGTERM and SIGKILL when its task stops it."""
 POLL_S = 0.2
-"""How often a task looks at its run's process [s]: it waits this long on the stop Event in
-the scheduler (one request per task and period, so a large cluster's scheduler stays idle)."""
+"""How often a task looks at the sweep's stop Event and the run's timeout [s]: it waits this
+long on its run's process (whose exit it sees at once), then asks the scheduler about the
+Event (one request per task and period, so a large cluster's scheduler stays idle)."""
 STOP_WAIT_S = KILL_GRACE_S + 3.0
 """How long the driver waits for the tasks to stop their processes after a stop [s]."""
 ROW_MARK = "MPFC_SWEEP_ROW "
@@ -196,6 +197,15 @@ def start_process(files: dict[str, FsPath], command: tuple[str, ...] | None,
                                 env=worker_env(), start_new_session=True)
 
 
+def _exited(proc, timeout: float) -> bool:
+    """Whether the run's process has exited, waiting up to ``timeout`` [s] for it."""
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
+
+
 def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float | None,
                  stop_event: str, server: str | None = None,
                  script: str | None = None) -> dict:
@@ -215,12 +225,12 @@ def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float
         proc = start_process(files, command, script, server)
         try:
             started = time.monotonic()
-            while proc.poll() is None:
+            while not _exited(proc, POLL_S):  # the exit seen at once, not at the next poll
                 if run_timeout is not None and time.monotonic() - started > run_timeout:
                     stop_process(proc)
                     return {"status": "error",
                             "error": f"TimeoutError: stopped after --run-timeout {run_timeout:g} s"}
-                if stop.wait(POLL_S):
+                if stop.is_set():
                     stop_process(proc)
                     return dict(STOPPED_ROW)
             if getattr(proc, "lost", False):
