@@ -13,23 +13,24 @@ run) and its error against F_d.
 The five runs are one ``run_sweep`` (mpfc_drake.sweep), in parallel (``--workers``): each
 run's log.npz, summary.json and scenario.yaml are in OUT/runs/run000 .. run004 (k_e in the
 order above), their metrics in OUT/results.csv. An earlier OUT of this script is replaced.
-The 5e5 N/m run goes first and its figures are drawn (in a thread) while the others run.
+The 5e5 N/m run goes first and its figures are drawn (in two processes of lower priority,
+mpfc_drake.plots.processes) while the others run.
 """
+
+from __future__ import annotations
 
 import argparse
 import gc
 import json
 import sys
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from mpfc_drake.sweep import forkserver  # no pydrake, no Dask: the rest after it started
 
-from mpfc_drake.admittance import ForceDirection
-from mpfc_drake.config import ConfigError, load_scenario
-from mpfc_drake.feasibility import scenario_feasibility
-from mpfc_drake.paths import make_path
-from mpfc_drake.sweep import Results, RunSpec, SweepInterrupted, run_sweep
+if TYPE_CHECKING:
+    from mpfc_drake.sweep import Results, RunSpec
 
 STIFFNESSES = (5e3, 1e4, 5e4, 1e5, 5e5)  # [N/m] (Fig. 5.6)
 
@@ -45,7 +46,15 @@ def sweep_points() -> list[dict]:
             for k in STIFFNESSES]
 
 
-def direction_of(scenario) -> ForceDirection:
+def point_overrides(point: dict) -> list[str]:
+    return [f"{k}={v:g}" for k, v in point.items()]
+
+
+def direction_of(scenario):
+    """The scenario's force direction d(theta) along its path (admittance.py)."""
+    from mpfc_drake.admittance import ForceDirection
+    from mpfc_drake.paths import make_path
+
     a = scenario.admittance
     return ForceDirection(make_path(scenario.path), a.direction, a.axis)
 
@@ -54,13 +63,79 @@ def is_stiffest(run: RunSpec) -> bool:
     return run.grid_values["environment.stiffness"] == max(STIFFNESSES)
 
 
-def plot_stiffest(results: Results, run: RunSpec, base: str, out: Path) -> None:
-    """Fig. 5.7: the figures of `simulate --plot` of the stiffest wall's run."""
-    from mpfc_drake.plots import plot_run  # matplotlib: not before the runs start
+_loaded: dict[str, tuple] = {}
 
-    scenario = load_scenario(base, run.overrides)
+
+def stiffest_inputs(results: Results, run: RunSpec, base: str) -> tuple:
+    """The stiffest wall's (log, scenario, force direction), loaded once a figure process."""
+    from mpfc_drake.config import load_scenario
+
+    if run.run_id not in _loaded:
+        scenario = load_scenario(base, run.overrides)
+        _loaded[run.run_id] = results.load_log(run), scenario, direction_of(scenario)
+    return _loaded[run.run_id]
+
+
+def plot_stiffest(results: Results, run: RunSpec, base: str, out: Path, name: str) -> Path:
+    """One of Fig. 5.7's figures (those of `simulate --plot`) of the stiffest wall's run."""
+    from mpfc_drake.plots import plot_run
+
     k_env = run.grid_values["environment.stiffness"]
-    plot_run(results.load_log(run), scenario, direction_of(scenario), out / f"k_{k_env:.0e}")
+    (path,) = plot_run(*stiffest_inputs(results, run, base), out / f"k_{k_env:.0e}", [name])
+    return path
+
+
+def plot_fig_5_6(results: Results, base: str, out: Path, name: str) -> Path:
+    """Fig. 5.6 (``name`` sweep: path and force, one row per wall) or the five forces
+    overlaid (force_comparison), as OUT/NAME.png."""
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.plots import plot_force_comparison, plot_run_grid
+
+    scenario = load_scenario(base, results.runs[-1].overrides)  # the same path and F_d
+    direction, desired = direction_of(scenario), scenario.admittance.desired_force
+    runs = [(f"k_e = {run.grid_values['environment.stiffness']:.0e} N/m",
+             results.load_log(run)) for run in results.runs]
+    title = f"{base}: stiffness sweep (Fig. 5.6)"
+    if name == "sweep":
+        path = plot_run_grid(runs, direction, desired, out / "sweep.png", ("path", "force"),
+                            title=title)
+    else:
+        path = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
+                                     title=title)
+    return path
+
+
+def warn_infeasible(base: str, sets: list[str]) -> None:
+    """A warning for each wall whose steady contact the arm cannot hold (feasibility.py)."""
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.feasibility import scenario_feasibility
+
+    for point in sweep_points():
+        scenario = load_scenario(base, sets + point_overrides(point))
+        report = scenario_feasibility(scenario, warn=False)
+        if not report.ok:
+            print(f"warning: {report.message}")
+
+
+def steady_rows(results: Results, base: str) -> tuple[list[tuple], float]:
+    """The table's rows (k_e, m, b, steady force, its std and error, solver failures,
+    |u|/u_bound, wall time) and F_d [N]."""
+    import numpy as np
+
+    from mpfc_drake.config import load_scenario
+
+    rows, desired = [], None
+    for run in results.runs:
+        row = results.rows[run.index]
+        k_env = run.grid_values["environment.stiffness"]
+        a = load_scenario(base, run.overrides).admittance
+        desired = a.desired_force
+        m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
+        rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
+                     row["std_force_last_quarter_N"],
+                     row["mean_force_last_quarter_N"] - desired, row["solver_failures"],
+                     row["max_abs_u_over_bound"], row["wall_time_s"]))
+    return rows, desired
 
 
 def common_overrides(solver: str, duration: float) -> list[str]:
@@ -85,26 +160,43 @@ def main() -> None:
         parser.error(f"--duration: must be > 0, got {args.duration}")
     out = Path(args.out)
     sets = common_overrides(args.solver, args.duration) + args.set
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="figures") as drawing:
-        # Fig. 5.7 of the stiffest wall, drawn while the other runs go on; leaving this
-        # block (done, failed, interrupted) waits for it: a figure is never cut short
-        fig_5_7: list[Future] = []
+    # The sweep's fork server first: it imports the simulation and builds one diagram
+    # (~1 s) while this process imports, checks the walls and starts Dask; run_sweep closes
+    # it (also on a ConfigError), this block if run_sweep is never reached.
+    server = forkserver.start(args.scenario, sets + point_overrides(sweep_points()[0]))
+    try:
+        from mpfc_drake.config import ConfigError, load_scenario
+        from mpfc_drake.plots.names import run_figure_names
+        from mpfc_drake.plots.processes import FigureProcesses
+        from mpfc_drake.sweep import SweepInterrupted, run_sweep
+
+        warn_infeasible(args.scenario, sets)
+    except ConfigError as e:
+        server.close()
+        parser.exit(2, f"error: {e}\n")
+    except BaseException:
+        server.close()
+        raise
+    # The figures are drawn in two processes forked now (this process has no thread
+    # yet), at a lower priority than the runs, while the runs go on: Fig. 5.7 of the
+    # stiffest wall (it runs first) one figure a job, then Fig. 5.6 once every run is in,
+    # sweep.png first. The objects so far are frozen first: no process's collector walks
+    # them again (nor copies their pages).
+    gc.freeze()
+    with FigureProcesses(2) as figures:
+        drawn: list[Future] = []
 
         def on_row(results: Results, run: RunSpec) -> None:
             if is_stiffest(run) and results.rows[run.index]["status"] == "ok":
-                fig_5_7.append(drawing.submit(plot_stiffest, results, run, args.scenario, out))
+                scenario = load_scenario(args.scenario, run.overrides)
+                drawn.extend(figures.submit(0, plot_stiffest, results, run, args.scenario,
+                                            out, name) for name in run_figure_names(scenario))
 
         try:
-            for point in sweep_points():
-                scenario = load_scenario(args.scenario,
-                                         sets + [f"{k}={v:g}" for k, v in point.items()])
-                report = scenario_feasibility(scenario, warn=False)
-                if not report.ok:
-                    print(f"warning: {report.message}")
             # An earlier output of this script (it holds sweep.json) is replaced whole.
             results = run_sweep(args.scenario, sets=sets, points=sweep_points(), out=out,
                                 workers=args.workers, overwrite=True, figure=False,
-                                priority=is_stiffest, on_row=on_row)
+                                priority=is_stiffest, on_row=on_row, fork_server=server)
         except ConfigError as e:
             parser.exit(2, f"error: {e}\n")
         except SweepInterrupted as e:
@@ -119,28 +211,13 @@ def main() -> None:
                            "--solver snopt\n")
         if failed:
             parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
-        from mpfc_drake.plots import plot_force_comparison, plot_run_grid
-
-        runs, rows, direction, desired = [], [], None, None
-        for run in results.runs:
-            row, log = results.rows[run.index], results.load_log(run)
-            k_env = run.grid_values["environment.stiffness"]
-            scenario = load_scenario(args.scenario, run.overrides)
-            a = scenario.admittance
-            direction = direction_of(scenario)
-            desired = a.desired_force
-            runs.append((f"k_e = {k_env:.0e} N/m", log))
-            m, b = a.mass, 6.5 * np.sqrt(k_env * a.mass)
-            rows.append((k_env, m, b, row["mean_force_last_quarter_N"],
-                         row["std_force_last_quarter_N"],
-                         row["mean_force_last_quarter_N"] - desired, row["solver_failures"],
-                         row["max_abs_u_over_bound"], row["wall_time_s"]))
-        for drawn in fig_5_7:  # matplotlib in one thread at a time
-            drawn.result()
-    figure = plot_force_comparison(runs, direction, desired, out / "force_comparison.png",
-                                   title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
-    grid = plot_run_grid(runs, direction, desired, out / "sweep.png", ("path", "force"),
-                         title=f"{args.scenario}: stiffness sweep (Fig. 5.6)")
+        grid, figure = (figures.submit(priority, plot_fig_5_6, results, args.scenario, out,
+                                       name) for priority, name in ((2, "sweep"),
+                                                                    (1, "force_comparison")))
+        rows, desired = steady_rows(results, args.scenario)
+        grid, figure = grid.result(), figure.result()
+        for future in drawn:
+            future.result()
     print(f"\n{'k_e [N/m]':>10} {'m [kg]':>7} {'b [N s/m]':>10} {'F steady [N]':>13} "
           f"{'std [N]':>8} {'error [N]':>10} {'error [%]':>10} {'fails':>6} {'|u|/ub':>7} "
           f"{'wall [s]':>9}")

@@ -71,6 +71,16 @@ def test_plot_run_writes_every_figure(setup, tmp_path):
         _assert_png(p)
 
 
+def test_plot_run_names_draws_only_those(setup, tmp_path):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    paths = plot_run(log, s, direction, tmp_path, names=["joints", "path"])
+    assert [p.name for p in paths] == ["path.png", "joints.png"]  # plot_run's order
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["joints.png", "path.png"]
+    with pytest.raises(ValueError, match="stiffness"):  # not drawn at a constant k_e
+        plot_run(log, s, direction, tmp_path, names=["stiffness"])
+
+
 def test_plot_run_without_environment_skips_force(setup, tmp_path):
     s, direction = setup
     s = load_scenario("impedance_circle", ["environment.kind=none"])

@@ -19,6 +19,7 @@ from matplotlib.ticker import MaxNLocator
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
 from mpfc_drake.metrics import exerted_force, path_error
+from mpfc_drake.plots.names import RUN_FIGURES, run_figure_names
 
 DPI = 120
 BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
@@ -275,30 +276,43 @@ def _plot_path_error(log, scenario, direction, out_dir) -> FsPath:
     return _save(fig, scenario, "path-following error", out_dir, "path_error.png")
 
 
+_RUN_FIGURES: dict[str, Callable[..., FsPath]] = {  # the names of plots/names.py
+    "path": _plot_path,
+    "force": _plot_force,
+    "stiffness": _plot_stiffness,
+    "torques": lambda log, scenario, direction, out: _plot_torques(log, scenario, out),
+    "timing_law": lambda log, scenario, direction, out: _plot_timing_law(log, scenario, out),
+    "joints": lambda log, scenario, direction, out: _plot_joints(log, scenario, out),
+    "computation_time": lambda log, scenario, direction, out: _plot_computation_time(
+        log, scenario, out),
+    "path_error": _plot_path_error,
+}
+
+
+assert tuple(_RUN_FIGURES) == RUN_FIGURES
+
+
 def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
-             out_dir: str | os.PathLike) -> list[FsPath]:
+             out_dir: str | os.PathLike, names: Sequence[str] | None = None) -> list[FsPath]:
     """Write a run's figures into ``out_dir`` and return their paths.
 
     path.png (nominal path, updated path dashed, tool trajectory, arm at start and end, the
     environment's surface), force.png (measured | applied, only with an environment),
     stiffness.png (k_e(t) | force, only with a time-varying stiffness), torques.png,
-    timing_law.png, joints.png, computation_time.png, path_error.png.
+    timing_law.png, joints.png, computation_time.png, path_error.png. ``names``: only these
+    of them (file names without .png; default all of plots/names.py's ``run_figure_names``), e.g. to
+    draw a run's figures in several processes.
     """
+    drawn = run_figure_names(scenario)
+    if names is not None:
+        unknown = [n for n in names if n not in drawn]
+        if unknown:
+            raise ValueError(f"names: {unknown} not among this scenario's figures; allowed "
+                             + ", ".join(drawn))
+        drawn = [n for n in drawn if n in names]
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_plot_path(log, scenario, direction, out)]
-    if scenario.environment.kind != "none":
-        written.append(_plot_force(log, scenario, direction, out))
-        if scenario.environment.stiffness_amplitude > 0.0:
-            written.append(_plot_stiffness(log, scenario, direction, out))
-    written += [
-        _plot_torques(log, scenario, out),
-        _plot_timing_law(log, scenario, out),
-        _plot_joints(log, scenario, out),
-        _plot_computation_time(log, scenario, out),
-        _plot_path_error(log, scenario, direction, out),
-    ]
-    return written
+    return [_RUN_FIGURES[name](log, scenario, direction, out) for name in drawn]
 
 
 DirectionOf = (ForceDirection | Mapping[str, ForceDirection]

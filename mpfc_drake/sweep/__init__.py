@@ -8,31 +8,31 @@ and the ``mpfc-drake sweep`` command (``cli``). The figure is ``mpfc_drake.plots
                         duration=0.1, out="out/sweep")
 """
 
-from mpfc_drake.sweep.api import EXIT_SIGNAL, SweepInterrupted, run_sweep
-from mpfc_drake.sweep.cli import EXECUTORS, add_sweep_parser
-from mpfc_drake.sweep.plan import (
-    DEFAULT_FORCE_METRIC,
-    DEFAULT_PATH_METRIC,
-    SEED_KEY,
-    RunSpec,
-    format_value,
-    grid_points,
-    parse_grid,
-    plan_runs,
-)
-from mpfc_drake.sweep.results import FIXED_COLUMNS, STREAM_METRICS, Results, cell
-from mpfc_drake.sweep.run import (
-    CONNECT_TIMEOUT,
-    KILL_GRACE_S,
-    POLL_S,
-    ROW_MARK,
-    WORKER_COMMAND,
-    error_text,
-    run_one,
-)
+from __future__ import annotations
+
+from mpfc_drake.lazy import lazy_getattr
+
+_MODULE_OF = {
+    "EXIT_SIGNAL": "api", "SweepInterrupted": "api", "run_sweep": "api",
+    "EXECUTORS": "cli", "add_sweep_parser": "cli",
+    "DEFAULT_FORCE_METRIC": "plan", "DEFAULT_PATH_METRIC": "plan", "SEED_KEY": "plan",
+    "RunSpec": "plan", "format_value": "plan", "grid_points": "plan", "parse_grid": "plan",
+    "plan_runs": "plan",
+    "FIXED_COLUMNS": "results", "STREAM_METRICS": "results", "Results": "results",
+    "cell": "results",
+    "CONNECT_TIMEOUT": "run", "KILL_GRACE_S": "run", "POLL_S": "run", "ROW_MARK": "run",
+    "WORKER_COMMAND": "run", "error_text": "run", "run_one": "run",
+}
+"""The package's names, each resolved on first access from its module: importing
+``mpfc_drake.sweep.forkserver`` alone (to start a sweep's fork server before a program's
+own imports) imports neither pydrake nor Dask."""
 
 
-def plot_summary(results: Results, metric: str, path, title: str):
+__getattr__ = lazy_getattr(__name__, _MODULE_OF,
+                           ("api", "cli", "forkserver", "plan", "results", "run"))
+
+
+def plot_summary(results, metric: str, path, title: str):
     """summary.png of ``results`` (kept name; see mpfc_drake.plots.plot_sweep_summary)."""
     from mpfc_drake.plots.sweep import plot_sweep_summary
 

@@ -14,6 +14,7 @@ from typing import Any
 
 from mpfc_drake.config import ConfigError, resolve_scenario_path
 from mpfc_drake.sweep import run as executor
+from mpfc_drake.sweep.forkserver import ForkServer
 from mpfc_drake.sweep.plan import (
     Grid,
     RunSpec,
@@ -56,7 +57,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
               run_timeout: float | None = None, metric: str | None = None,
               overwrite: bool = False, figure: bool = True, progress: bool = True,
               priority: Callable[[RunSpec], float] | None = None,
-              on_row: Callable[[Results, RunSpec], None] | None = None) -> Results:
+              on_row: Callable[[Results, RunSpec], None] | None = None,
+              fork_server: ForkServer | None = None) -> Results:
     """Simulate ``scenario`` (a name or a .yaml path) at every point of the sweep, in parallel.
 
     The points are the cross product of ``grids`` ((key, values) pairs, e.g.
@@ -80,6 +82,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     ``on_row(results, run)`` is called in this thread as each run finishes, once its row
     (``results.rows[run.index]``) is in results.csv, e.g. to start on a finished run's
     figures while the others run; what it raises stops the sweep.
+    ``fork_server``: one started earlier (``forkserver.start``, e.g. before the caller's own
+    imports: it preloads while they run), used instead of a new one and closed at the end.
 
     Returns the Results (a failed run is a row with status error). SIGINT, or SIGTERM when
     called from the main thread, stops every worker and raises SweepInterrupted carrying the
@@ -87,17 +91,24 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     """
     from mpfc_drake.simulate import check_out_dir
 
-    check_options(workers, seeds, duration, run_timeout, metric)
-    if scheduler is not None and not scheduler.strip():
-        raise ConfigError("--scheduler: must be an address like tcp://HOST:8786")
-    check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
-    grids = [(k, list(v)) for k, v in grids]
-    scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
-    first_overrides = run_overrides(grids, list(sets), seeds, points)[0][1]
+    try:
+        check_options(workers, seeds, duration, run_timeout, metric)
+        if scheduler is not None and not scheduler.strip():
+            raise ConfigError("--scheduler: must be an address like tcp://HOST:8786")
+        check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
+        grids = [(k, list(v)) for k, v in grids]
+        scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
+        first_overrides = run_overrides(grids, list(sets), seeds, points)[0][1]
+    except BaseException:
+        if fork_server is not None:
+            fork_server.close()
+        raise
     # The fork server preloads (on another core, ~1 s) while the runs' scenarios are loaded
     # and checked and Dask starts; a --scheduler's tasks run elsewhere and start their runs'
     # processes afresh.
-    server = executor.start_fork_server((scenario_file, first_overrides)) \
+    if scheduler is not None and fork_server is not None:
+        fork_server.close()
+    server = executor.start_fork_server((scenario_file, first_overrides), fork_server) \
         if scheduler is None else None
     try:
         runs, first = plan_runs(scenario_file, grids, list(sets), seeds, duration, points)

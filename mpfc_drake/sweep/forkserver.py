@@ -12,8 +12,10 @@ Protocol, one JSON object a line: the driver writes {"id", "stdin", "stdout", "s
 "script"} (paths; "script" None: the worker ``serve`` is given, ``run.worker_main``, else a
 Python file run as the run's program); the server answers {"ready"} once preloaded, {"id",
 "pid"} once forked and {"id", "status"} (the wait status) once the process has exited. At
-end of input (the driver closed it, or died) the server kills every process it forked and
-exits; a forked process whose server is gone exits by itself (``run.worker_main``).
+{"exit"} (the driver is done) or at the end of input (the driver died; a process the
+driver forked may hold its end of the pipe open, hence the message) the server kills every
+process it forked and exits; a forked process whose server is gone exits by itself
+(``run.worker_main``).
 """
 
 from __future__ import annotations
@@ -120,7 +122,8 @@ def serve(argv: list[str], worker: Callable[[int], int]) -> int:
     send({"ready": True})
     children: dict[int, int] = {}
     pending = b""
-    while True:
+    done = False
+    while not done:
         while children:  # reap: report each exit
             pid, status = os.waitpid(-1, os.WNOHANG)
             if pid == 0:
@@ -142,6 +145,9 @@ def serve(argv: list[str], worker: Callable[[int], int]) -> int:
         while b"\n" in pending:
             line, pending = pending.split(b"\n", 1)
             request = json.loads(line)
+            if request.get("exit"):
+                done = True
+                break
             pid = os.fork()
             if pid == 0:
                 _child(request, server_pid, (wake_r, wake_w, messages), worker)
@@ -205,6 +211,30 @@ class ForkedProcess:
         if not self._done.wait(timeout):
             raise subprocess.TimeoutExpired("forked run", timeout)
         return self.returncode
+
+
+PARENT_ENV = "MPFC_SWEEP_PARENT"
+"""The environment variable with the pid of the process that started the worker."""
+
+
+def worker_env() -> dict[str, str]:
+    """The environment of a worker: this process's, with this package first on the path (the
+    worker runs the same code as the task, whatever is installed) and PARENT_ENV this pid."""
+    import mpfc_drake
+
+    env = os.environ.copy()
+    env[PARENT_ENV] = str(os.getpid())
+    root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def start(scenario: str, overrides: list[str]) -> ForkServer:
+    """A sweep's fork server, started now and warmed with ``scenario`` (a name or a .yaml
+    path) and ``overrides``: a script starts it before its own imports (this module imports
+    neither pydrake nor Dask) and gives it to ``run_sweep(fork_server=...)``, which uses it on
+    the local cluster (or closes it with a --scheduler) and closes it at the end."""
+    return ForkServer(worker_env(), (scenario, list(overrides)))
 
 
 class ForkServer:
@@ -282,12 +312,16 @@ class ForkServer:
         return child
 
     def close(self, timeout: float = 5.0) -> None:
-        """End the server's input (it kills any process it forked that still runs) and
-        wait for it to exit."""
+        """Tell the server to exit and end its input (it kills any process it forked that
+        still runs), then wait for it to exit."""
         try:
             with self._lock:
-                self.proc.stdin.close()
-        except OSError:
+                try:
+                    self.proc.stdin.write(b'{"exit": true}\n')
+                    self.proc.stdin.flush()
+                finally:
+                    self.proc.stdin.close()
+        except (OSError, ValueError):  # gone already, or closed
             pass
         try:
             self.proc.wait(timeout=timeout)

@@ -29,7 +29,13 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from mpfc_drake.config import ConfigError, load_scenario, set_duration
-from mpfc_drake.sweep.forkserver import ForkServer, ForkServerError, kill_group
+from mpfc_drake.sweep.forkserver import (
+    PARENT_ENV,
+    ForkServer,
+    ForkServerError,
+    kill_group,
+    worker_env,
+)
 from mpfc_drake.sweep.plan import RunSpec
 
 log = logging.getLogger(__name__)
@@ -89,10 +95,6 @@ def error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
 
 
-PARENT_ENV = "MPFC_SWEEP_PARENT"
-"""The environment variable with the pid of the process that started the worker."""
-
-
 def _exit_when_orphaned(parent: int) -> None:
     """Exit the worker process once its parent (the Dask task's process) is gone."""
     while os.getppid() == parent:
@@ -115,18 +117,6 @@ def worker_main(parent: int | None = None) -> int:
 
 
 # ----------------------------------------------------------------------------- in the task
-
-
-def worker_env() -> dict[str, str]:
-    """The environment of a worker: this process's, with this package first on the path (the
-    worker runs the same code as the task, whatever is installed) and PARENT_ENV this pid."""
-    import mpfc_drake
-
-    env = os.environ.copy()
-    env[PARENT_ENV] = str(os.getpid())
-    root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-    return env
 
 
 def stop_process(proc) -> None:
@@ -243,13 +233,17 @@ def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float
                 stop_process(proc)
 
 
-def start_fork_server(warm: tuple[str, list[str]] | None = None) -> str | None:
-    """Start a fork server for the local cluster's tasks (None where there is none: no
-    os.fork, FORK_SERVER off or a WORKER_COMMAND); ``warm``: see ForkServer."""
+def start_fork_server(warm: tuple[str, list[str]] | None = None,
+                      started: ForkServer | None = None) -> str | None:
+    """Start a fork server for the local cluster's tasks, or use ``started`` (one started
+    earlier, see forkserver.start); None where there is none (no os.fork, FORK_SERVER off
+    or a WORKER_COMMAND: then ``started`` is closed); ``warm``: see ForkServer."""
     if not FORK_SERVER or WORKER_COMMAND is not None or not hasattr(os, "fork"):
+        if started is not None:
+            started.close()
         return None
     key = uuid.uuid4().hex
-    _SERVERS[key] = ForkServer(worker_env(), warm)
+    _SERVERS[key] = started if started is not None else ForkServer(worker_env(), warm)
     return key
 
 

@@ -1,0 +1,67 @@
+"""plots.processes: jobs drawn in forked worker processes, highest priority first, their
+errors returned to the caller, every started job finished before the pool ends; plot_run's
+``names`` (the figures shared out among processes)."""
+
+import os
+import time
+
+import pytest
+
+from mpfc_drake.plots.names import RUN_FIGURES, run_figure_names
+from mpfc_drake.plots.processes import FigureProcesses
+
+
+def _pid_and_nice(delay_s: float = 0.0) -> tuple[int, int]:
+    time.sleep(delay_s)
+    return os.getpid(), os.nice(0)
+
+
+def _stamp(path: str, delay_s: float) -> float:
+    time.sleep(delay_s)
+    with open(path, "a") as f:
+        f.write(f"{os.path.basename(path)}\n")
+    return time.monotonic()
+
+
+def _fail() -> None:
+    raise ValueError("no figure")
+
+
+def test_jobs_run_in_niced_workers_and_errors_come_back():
+    with FigureProcesses(2, nice=3) as figures:
+        pid, nice = figures.submit(0, _pid_and_nice).result(timeout=60)
+        failed = figures.submit(0, _fail)
+        with pytest.raises(ValueError, match="no figure"):
+            failed.result(timeout=60)
+    assert pid != os.getpid()
+    assert nice == os.nice(0) + 3
+
+
+def test_a_late_high_priority_job_starts_before_those_queued(tmp_path):
+    with FigureProcesses(1, nice=0) as figures:
+        first = figures.submit(0, _stamp, str(tmp_path / "first"), 0.5)  # occupies the worker
+        time.sleep(0.1)
+        low = figures.submit(0, _stamp, str(tmp_path / "low"), 0.0)
+        high = figures.submit(5, _stamp, str(tmp_path / "high"), 0.0)
+    assert first.result() < high.result() < low.result()
+
+
+def test_leaving_on_an_error_cancels_the_waiting_jobs_and_finishes_the_started(tmp_path):
+    with pytest.raises(KeyboardInterrupt), FigureProcesses(1, nice=0) as figures:
+        started = figures.submit(0, _stamp, str(tmp_path / "started"), 0.5)
+        time.sleep(0.1)
+        waiting = figures.submit(0, _stamp, str(tmp_path / "waiting"), 0.0)
+        raise KeyboardInterrupt
+    assert started.done() and not started.cancelled()
+    assert (tmp_path / "started").exists()
+    assert waiting.cancelled() and not (tmp_path / "waiting").exists()
+
+
+def test_run_figure_names_follow_the_environment():
+    from mpfc_drake.config import load_scenario
+
+    assert run_figure_names(load_scenario("circle_pf")) == [
+        n for n in RUN_FIGURES if n not in ("force", "stiffness")]
+    assert "force" in run_figure_names(load_scenario("circle_force"))
+    assert "stiffness" in run_figure_names(load_scenario(
+        "circle_force", ["environment.stiffness_amplitude=1000"]))
