@@ -8,7 +8,7 @@ import time
 import pytest
 
 from mpfc_drake.plots.names import RUN_FIGURES, run_figure_names
-from mpfc_drake.plots.processes import FigureProcesses
+from mpfc_drake.plots.processes import FigureProcesses, FigureWorkerError
 
 
 def _pid_and_nice(delay_s: float = 0.0) -> tuple[int, int]:
@@ -55,6 +55,32 @@ def test_leaving_on_an_error_cancels_the_waiting_jobs_and_finishes_the_started(t
     assert started.done() and not started.cancelled()
     assert (tmp_path / "started").exists()
     assert waiting.cancelled() and not (tmp_path / "waiting").exists()
+
+
+def _die() -> None:
+    os._exit(3)
+
+
+def test_a_dead_worker_fails_its_job_and_the_other_takes_the_rest():
+    with FigureProcesses(2, nice=0) as figures:
+        dead = figures.submit(0, _die)
+        with pytest.raises(FigureWorkerError):
+            dead.result(timeout=60)
+        pids = {figures.submit(0, _pid_and_nice, 0.05).result(timeout=60)[0] for _ in range(3)}
+    assert len(pids) == 1  # the one worker left
+
+
+def test_both_workers_serve_warm():
+    with FigureProcesses(2, nice=0) as figures:
+        a, b = (figures.submit(0, _pid_and_nice, 0.3) for _ in range(2))  # one each
+        assert a.result(timeout=60)[0] != b.result(timeout=60)[0]
+        assert all(figures.submit(0, _has_matplotlib).result(timeout=60) for _ in range(2))
+
+
+def _has_matplotlib() -> bool:
+    import sys
+
+    return "matplotlib.figure" in sys.modules
 
 
 def test_run_figure_names_follow_the_environment():

@@ -2,12 +2,13 @@
 
 matplotlib holds the GIL while it lays out and renders, so figures drawn in threads take
 turns; here each is drawn in one of ``processes`` worker processes forked from the caller
-when the pool starts (call it while the caller has no other thread: a fork copies one
-thread). Each worker imports matplotlib and the figures' modules once, at start (and
-draws a first, small figure, for what matplotlib loads on first use); runs at
-a lower priority (``nice``), so that simulations running beside it keep their cores and
-the figures fill the cores they leave idle; and leaves SIGINT to the caller, which waits
-for the figures being drawn.
+when the pool starts. A fork copies only the calling thread: start the pool before the
+caller's other threads, or while they hold no lock the workers need (the example's one
+other thread then, the fork server's reply reader, waits in a read on its own pipe).
+Each worker imports matplotlib and the figures' modules once, at start (and draws a first,
+small figure, for what matplotlib loads on first use); runs at a lower priority (``nice``),
+so that simulations running beside it keep their cores and the figures fill the cores they
+leave idle; and leaves SIGINT to the caller, which waits for the figures being drawn.
 
 Jobs wait in the caller, highest ``priority`` first, and go to a worker only once it is
 free: a figure asked for late (the sweep's last) starts before the earlier ones queued.
@@ -17,19 +18,28 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import multiprocessing
 import os
 import signal
 import threading
+import traceback
 from collections.abc import Callable
 from concurrent.futures import Future, wait
+from multiprocessing.connection import Connection, Pipe
+from multiprocessing.connection import wait as wait_readable
 from typing import Any
 
-NICE = 19
+NICE = 10
 """How much lower the workers' scheduling priority is than the caller's (os.nice)."""
 
 
-def _start_worker(nice: int) -> None:
+class FigureWorkerError(RuntimeError):
+    """A figure worker process exited while it drew a job's figure."""
+
+
+def _warm(nice: int) -> None:
+    """The first worker's start: SIGINT left to the caller, the lower priority, matplotlib
+    and the figures' modules imported and a first small figure drawn (the fonts, the
+    mathtext parser, Agg's PNG writer: what every first figure pays once)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.nice(nice)
     import io
@@ -37,8 +47,6 @@ def _start_worker(nice: int) -> None:
     import mpfc_drake.plots.sweep  # noqa: F401 - and plots.run: matplotlib, once
     from mpfc_drake.plots.run import _figure
 
-    # What every first figure pays once (the fonts, the mathtext parser, Agg's PNG
-    # writer), paid here, before a figure is asked for.
     fig, (ax,) = _figure(1)
     ax.plot([0.0, 1.0], [0.0, 1.0], label=r"$\theta$")
     ax.set_ylabel(r"$\dot q_2$ [rad/s]")
@@ -46,20 +54,81 @@ def _start_worker(nice: int) -> None:
     fig.savefig(io.BytesIO(), format="png")
 
 
+def _serve(conn: Connection) -> None:
+    """A worker's loop: (job id, fn, args) in, (job id, ok, result or error) out, until
+    None or the end of its pipe."""
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        job_id, fn, args = job
+        try:
+            reply = (job_id, True, fn(*args))
+        except BaseException as e:  # noqa: BLE001 - the caller's to raise
+            reply = (job_id, False, e)
+        try:
+            conn.send(reply)
+        except Exception:  # noqa: BLE001 - an unpicklable result or error: its text
+            conn.send((job_id, False, RuntimeError(traceback.format_exc(limit=3))))
+
+
+def _start_workers(n: int, nice: int) -> tuple[int, list[Connection]]:
+    """Fork the first worker, which warms up and then forks the others from itself (they
+    start warm); returns its pid and the caller's ends of the n pipes."""
+    pipes = [Pipe() for _ in range(n)]
+    pid = os.fork()
+    if pid == 0:  # the first worker
+        code = 0
+        try:
+            for ours, _ in pipes:
+                ours.close()
+            _warm(nice)
+            others = []
+            for i in range(1, n):
+                child = os.fork()
+                if child == 0:
+                    for j, (_, theirs) in enumerate(pipes):
+                        if j != i:
+                            theirs.close()
+                    _serve(pipes[i][1])
+                    os._exit(0)
+                others.append(child)
+            for _, theirs in pipes[1:]:
+                theirs.close()
+            _serve(pipes[0][1])
+            for child in others:
+                os.waitpid(child, 0)
+        except BaseException:  # noqa: BLE001 - its jobs fail in the caller (FigureWorkerError)
+            traceback.print_exc()
+            code = 1
+        finally:
+            os._exit(code)
+    for _, theirs in pipes:
+        theirs.close()
+    return pid, [ours for ours, _ in pipes]
+
+
 class FigureProcesses:
     """``submit(priority, fn, *args)`` -> a Future of ``fn(*args)`` run in a worker process
     (``fn`` a module-level function, it and its arguments picklable). A context manager:
     leaving it waits for the jobs started (a figure is never cut short) after cancelling,
-    on an exception, those not started yet, then ends the workers."""
+    on an exception, those not started yet, then ends the workers. A worker that dies fails
+    its job (FigureWorkerError); the others take the rest."""
 
     def __init__(self, processes: int = 2, nice: int = NICE):
-        self.slots = processes
-        self._pool = multiprocessing.get_context("fork").Pool(
-            processes, initializer=_start_worker, initargs=(nice,))
+        self._pid, conns = _start_workers(processes, nice)
         self._lock = threading.Lock()
         self._waiting: list[tuple[float, int, Callable, tuple, Future]] = []
         self._order = itertools.count()
-        self._started: list[Future] = []
+        self._free = list(conns)
+        self._running: dict[int, tuple[Connection, Future]] = {}
+        self._alive = set(conns)
+        self._reader = threading.Thread(target=self._read, daemon=True,
+                                        name="figure-processes")
+        self._reader.start()
 
     def submit(self, priority: float, fn: Callable[..., Any], *args: Any) -> Future:
         future: Future = Future()
@@ -70,26 +139,48 @@ class FigureProcesses:
 
     def _feed(self) -> None:
         """Hand the highest-priority waiting jobs to the free workers."""
-        while True:
-            with self._lock:
-                busy = sum(not f.done() for f in self._started)
-                if busy >= self.slots or not self._waiting:
-                    return
-                _, _, fn, args, future = heapq.heappop(self._waiting)
+        with self._lock:
+            if not self._alive:  # every worker gone: nothing will run them
+                for job in self._waiting:
+                    job[-1].set_exception(FigureWorkerError("no figure worker left"))
+                self._waiting.clear()
+            while self._free and self._waiting:
+                _, job_id, fn, args, future = heapq.heappop(self._waiting)
                 if not future.set_running_or_notify_cancel():
                     continue
-                self._started.append(future)
-            self._pool.apply_async(fn, args, callback=self._finisher(future, False),
-                                   error_callback=self._finisher(future, True))
+                conn = self._free.pop()
+                self._running[job_id] = (conn, future)
+                conn.send((job_id, fn, args))
 
-    def _finisher(self, future: Future, failed: bool) -> Callable[[Any], None]:
-        def finish(value: Any) -> None:  # in the pool's result thread
-            if failed:
-                future.set_exception(value)
-            else:
-                future.set_result(value)
-            self._feed()
-        return finish
+    def _read(self) -> None:
+        """The replies: each resolves its job's Future and frees its worker."""
+        while True:
+            with self._lock:
+                conns = list(self._alive)
+            if not conns:
+                break
+            for conn in wait_readable(conns):
+                try:
+                    job_id, ok, value = conn.recv()
+                except (EOFError, OSError):  # the worker is gone
+                    with self._lock:
+                        self._alive.discard(conn)
+                        lost = [(i, f) for i, (c, f) in self._running.items() if c is conn]
+                        for i, _ in lost:
+                            del self._running[i]
+                    for _, future in lost:
+                        future.set_exception(FigureWorkerError(
+                            "the figure worker exited while drawing"))
+                    self._feed()
+                    continue
+                with self._lock:
+                    _, future = self._running.pop(job_id)
+                    self._free.append(conn)
+                if ok:
+                    future.set_result(value)
+                else:
+                    future.set_exception(value)
+                self._feed()
 
     def close(self, cancel: bool = False) -> None:
         """Wait for every job submitted (``cancel``: for those started only), then end the
@@ -100,13 +191,20 @@ class FigureProcesses:
                     for job in self._waiting:
                         job[-1].cancel()
                     self._waiting.clear()
-                futures = [job[-1] for job in self._waiting] + list(self._started)
+                futures = [job[-1] for job in self._waiting] + [
+                    f for _, f in self._running.values()]
+            if not futures:
+                break
             wait(futures)
-            with self._lock:
-                if not self._waiting:
-                    break
-        self._pool.close()
-        self._pool.join()
+        with self._lock:
+            conns = list(self._alive)
+        for conn in conns:
+            try:
+                conn.send(None)
+            except OSError:
+                pass
+        self._reader.join()
+        os.waitpid(self._pid, 0)
 
     def __enter__(self) -> FigureProcesses:
         return self
