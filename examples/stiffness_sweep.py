@@ -177,11 +177,11 @@ def main() -> None:
     except BaseException:
         server.close()
         raise
-    # The figures are drawn in two processes forked now (this process has no thread
-    # yet), at a lower priority than the runs, while the runs go on: Fig. 5.7 of the
-    # stiffest wall (it runs first) one figure a job, then Fig. 5.6 once every run is in,
-    # sweep.png first. The objects so far are frozen first: no process's collector walks
-    # them again (nor copies their pages).
+    # The figures are drawn in two processes forked now (before Dask's threads; the fork
+    # server's reply reader waits in a read of its own pipe), at a lower priority than the
+    # runs, while the runs go on: Fig. 5.7 of the stiffest wall (it runs first) one figure
+    # a job, then Fig. 5.6 once every run is in, sweep.png first. The objects so far are
+    # frozen first: no process's collector walks them again (nor copies their pages).
     gc.freeze()
     with FigureProcesses(2) as figures:
         drawn: list[Future] = []
