@@ -183,14 +183,20 @@ def main() -> None:
     # a job, then Fig. 5.6 once every run is in, sweep.png first. The objects so far are
     # frozen first: no process's collector walks them again (nor copies their pages).
     gc.freeze()
-    with FigureProcesses(2) as figures:
+    with FigureProcesses(2, reserved=1) as figures:
         drawn: list[Future] = []
+        fig_5_6: list[Future] = []  # sweep.png, force_comparison.png
 
         def on_row(results: Results, run: RunSpec) -> None:
             if is_stiffest(run) and results.rows[run.index]["status"] == "ok":
                 scenario = load_scenario(args.scenario, run.overrides)
                 drawn.extend(figures.submit(0, plot_stiffest, results, run, args.scenario,
                                             out, name) for name in run_figure_names(scenario))
+            if len(results.rows) == len(results.runs) and not results.n_errors():
+                # the last row: Fig. 5.6 now, while the sweep closes Dask and its server
+                fig_5_6.extend(figures.submit(priority, plot_fig_5_6, results, args.scenario,
+                                              out, name)
+                               for priority, name in ((2, "sweep"), (1, "force_comparison")))
 
         try:
             # An earlier output of this script (it holds sweep.json) is replaced whole.
@@ -211,11 +217,8 @@ def main() -> None:
                            "--solver snopt\n")
         if failed:
             parser.exit(1, f"error: {len(failed)} of {len(results.runs)} runs failed\n")
-        grid, figure = (figures.submit(priority, plot_fig_5_6, results, args.scenario, out,
-                                       name) for priority, name in ((2, "sweep"),
-                                                                    (1, "force_comparison")))
         rows, desired = steady_rows(results, args.scenario)
-        grid, figure = grid.result(), figure.result()
+        grid, figure = (future.result() for future in fig_5_6)
         for future in drawn:
             future.result()
     print(f"\n{'k_e [N/m]':>10} {'m [kg]':>7} {'b [N s/m]':>10} {'F steady [N]':>13} "

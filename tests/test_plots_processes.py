@@ -57,6 +57,27 @@ def test_leaving_on_an_error_cancels_the_waiting_jobs_and_finishes_the_started(t
     assert waiting.cancelled() and not (tmp_path / "waiting").exists()
 
 
+def _span(delay_s: float) -> tuple[float, float]:
+    start = time.monotonic()
+    time.sleep(delay_s)
+    return start, time.monotonic()
+
+
+def test_a_reserved_worker_waits_for_the_first_urgent_job():
+    with FigureProcesses(2, nice=0, reserved=1) as figures:
+        time.sleep(3.0)  # both workers started (the first imports matplotlib)
+        low = [figures.submit(0, _span, 0.4) for _ in range(2)]
+        time.sleep(0.2)
+        urgent = figures.submit(1, _span, 0.3)
+        (a0, a1), (b0, b1) = (f.result(timeout=60) for f in low)
+        u0, u1 = urgent.result(timeout=60)
+    assert u0 < a1  # the urgent job at once, on the reserved worker
+    assert b0 >= a1 - 0.05  # the second low job waited for the one unreserved worker
+    assert b0 < u1  # (the first to be free again: the reservation is lifted)
+    with pytest.raises(ValueError, match="reserved"):
+        FigureProcesses(2, reserved=2)
+
+
 def _die() -> None:
     os._exit(3)
 

@@ -118,7 +118,13 @@ class FigureProcesses:
     on an exception, those not started yet, then ends the workers. A worker that dies fails
     its job (FigureWorkerError); the others take the rest."""
 
-    def __init__(self, processes: int = 2, nice: int = NICE):
+    def __init__(self, processes: int = 2, nice: int = NICE, reserved: int = 0):
+        """``reserved``: workers kept free for the first job of priority > 0 (the figure
+        that waits for the last result, e.g. sweep.png) until it is submitted: the other
+        jobs do not start on them, so it need not wait for one to finish."""
+        if not 0 <= reserved < processes:
+            raise ValueError(f"reserved: must be in [0, {processes}), got {reserved}")
+        self._reserved = reserved
         self._pid, conns = _start_workers(processes, nice)
         self._lock = threading.Lock()
         self._waiting: list[tuple[float, int, Callable, tuple, Future]] = []
@@ -134,6 +140,8 @@ class FigureProcesses:
         future: Future = Future()
         with self._lock:
             heapq.heappush(self._waiting, (-priority, next(self._order), fn, args, future))
+            if priority > 0:
+                self._reserved = 0
         self._feed()
         return future
 
@@ -144,7 +152,7 @@ class FigureProcesses:
                 for job in self._waiting:
                     job[-1].set_exception(FigureWorkerError("no figure worker left"))
                 self._waiting.clear()
-            while self._free and self._waiting:
+            while len(self._free) > self._reserved and self._waiting:
                 _, job_id, fn, args, future = heapq.heappop(self._waiting)
                 if not future.set_running_or_notify_cancel():
                     continue
