@@ -14,7 +14,15 @@ from typing import Any
 
 from mpfc_drake.config import ConfigError, resolve_scenario_path
 from mpfc_drake.sweep import run as executor
-from mpfc_drake.sweep.plan import Grid, RunSpec, check_options, default_metric, plan_runs
+from mpfc_drake.sweep.forkserver import ForkServer
+from mpfc_drake.sweep.plan import (
+    Grid,
+    RunSpec,
+    check_options,
+    default_metric,
+    plan_runs,
+    run_overrides,
+)
 from mpfc_drake.sweep.results import Results
 
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -49,7 +57,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
               run_timeout: float | None = None, metric: str | None = None,
               overwrite: bool = False, figure: bool = True, progress: bool = True,
               priority: Callable[[RunSpec], float] | None = None,
-              on_row: Callable[[Results, RunSpec], None] | None = None) -> Results:
+              on_row: Callable[[Results, RunSpec], None] | None = None,
+              fork_server: ForkServer | None = None) -> Results:
     """Simulate ``scenario`` (a name or a .yaml path) at every point of the sweep, in parallel.
 
     The points are the cross product of ``grids`` ((key, values) pairs, e.g.
@@ -73,6 +82,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     ``on_row(results, run)`` is called in this thread as each run finishes, once its row
     (``results.rows[run.index]``) is in results.csv, e.g. to start on a finished run's
     figures while the others run; what it raises stops the sweep.
+    ``fork_server``: one started earlier (``forkserver.start``, e.g. before the caller's own
+    imports: it preloads while they run), used instead of a new one and closed at the end.
 
     Returns the Results (a failed run is a row with status error). SIGINT, or SIGTERM when
     called from the main thread, stops every worker and raises SweepInterrupted carrying the
@@ -80,25 +91,34 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     """
     from mpfc_drake.simulate import check_out_dir
 
-    check_options(workers, seeds, duration, run_timeout, metric)
-    if scheduler is not None and not scheduler.strip():
-        raise ConfigError("--scheduler: must be an address like tcp://HOST:8786")
-    check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
-    grids = [(k, list(v)) for k, v in grids]
-    scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
-    runs, first = plan_runs(scenario_file, grids, list(sets), seeds, duration, points)
-    if seeds is not None and first.force_sensor.noise_std == 0.0:
-        print("note: force_sensor.noise_std is 0, so the seeds change nothing", file=sys.stderr)
-    metric = metric or default_metric(first)
-    priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
-    workers = workers or os.cpu_count() or 1
-    grid_keys = list(runs[0].grid_values)
-
-    # The fork server preloads (on another core) while Dask starts; a --scheduler's tasks
-    # run elsewhere and start their runs' processes afresh.
-    server = executor.start_fork_server((scenario_file, runs[0].overrides)) \
+    try:
+        check_options(workers, seeds, duration, run_timeout, metric)
+        if scheduler is not None and not scheduler.strip():
+            raise ConfigError("--scheduler: must be an address like tcp://HOST:8786")
+        check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
+        grids = [(k, list(v)) for k, v in grids]
+        scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
+        first_overrides = run_overrides(grids, list(sets), seeds, points)[0][1]
+    except BaseException:
+        if fork_server is not None:
+            fork_server.close()
+        raise
+    # The fork server preloads (on another core, ~1 s) while the runs' scenarios are loaded
+    # and checked and Dask starts; a --scheduler's tasks run elsewhere and start their runs'
+    # processes afresh.
+    if scheduler is not None and fork_server is not None:
+        fork_server.close()
+    server = executor.start_fork_server((scenario_file, first_overrides), fork_server) \
         if scheduler is None else None
     try:
+        runs, first = plan_runs(scenario_file, grids, list(sets), seeds, duration, points)
+        if seeds is not None and first.force_sensor.noise_std == 0.0:
+            print("note: force_sensor.noise_std is 0, so the seeds change nothing",
+                  file=sys.stderr)
+        metric = metric or default_metric(first)
+        priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
+        workers = workers or os.cpu_count() or 1
+        grid_keys = list(runs[0].grid_values)
         dask = executor.connect(workers, len(runs), scheduler)
     except BaseException:
         executor.stop_fork_server(server)

@@ -29,7 +29,13 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from mpfc_drake.config import ConfigError, load_scenario, set_duration
-from mpfc_drake.sweep.forkserver import ForkServer, ForkServerError, kill_group
+from mpfc_drake.sweep.forkserver import (
+    PARENT_ENV,
+    ForkServer,
+    ForkServerError,
+    kill_group,
+    worker_env,
+)
 from mpfc_drake.sweep.plan import RunSpec
 
 log = logging.getLogger(__name__)
@@ -38,8 +44,9 @@ CONNECT_TIMEOUT = "10s"  # to a --scheduler
 KILL_GRACE_S = 2.0
 """Seconds a run's process gets between SIGTERM and SIGKILL when its task stops it."""
 POLL_S = 0.2
-"""How often a task looks at its run's process [s]: it waits this long on the stop Event in
-the scheduler (one request per task and period, so a large cluster's scheduler stays idle)."""
+"""How often a task looks at the sweep's stop Event and the run's timeout [s]: it waits this
+long on its run's process (whose exit it sees at once), then asks the scheduler about the
+Event (one request per task and period, so a large cluster's scheduler stays idle)."""
 STOP_WAIT_S = KILL_GRACE_S + 3.0
 """How long the driver waits for the tasks to stop their processes after a stop [s]."""
 ROW_MARK = "MPFC_SWEEP_ROW "
@@ -88,10 +95,6 @@ def error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
 
 
-PARENT_ENV = "MPFC_SWEEP_PARENT"
-"""The environment variable with the pid of the process that started the worker."""
-
-
 def _exit_when_orphaned(parent: int) -> None:
     """Exit the worker process once its parent (the Dask task's process) is gone."""
     while os.getppid() == parent:
@@ -114,18 +117,6 @@ def worker_main(parent: int | None = None) -> int:
 
 
 # ----------------------------------------------------------------------------- in the task
-
-
-def worker_env() -> dict[str, str]:
-    """The environment of a worker: this process's, with this package first on the path (the
-    worker runs the same code as the task, whatever is installed) and PARENT_ENV this pid."""
-    import mpfc_drake
-
-    env = os.environ.copy()
-    env[PARENT_ENV] = str(os.getpid())
-    root = str(FsPath(mpfc_drake.__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-    return env
 
 
 def stop_process(proc) -> None:
@@ -196,6 +187,15 @@ def start_process(files: dict[str, FsPath], command: tuple[str, ...] | None,
                                 env=worker_env(), start_new_session=True)
 
 
+def _exited(proc, timeout: float) -> bool:
+    """Whether the run's process has exited, waiting up to ``timeout`` [s] for it."""
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
+
+
 def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float | None,
                  stop_event: str, server: str | None = None,
                  script: str | None = None) -> dict:
@@ -215,12 +215,12 @@ def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float
         proc = start_process(files, command, script, server)
         try:
             started = time.monotonic()
-            while proc.poll() is None:
+            while not _exited(proc, POLL_S):  # the exit seen at once, not at the next poll
                 if run_timeout is not None and time.monotonic() - started > run_timeout:
                     stop_process(proc)
                     return {"status": "error",
                             "error": f"TimeoutError: stopped after --run-timeout {run_timeout:g} s"}
-                if stop.wait(POLL_S):
+                if stop.is_set():
                     stop_process(proc)
                     return dict(STOPPED_ROW)
             if getattr(proc, "lost", False):
@@ -233,13 +233,17 @@ def run_isolated(args: list, command: tuple[str, ...] | None, run_timeout: float
                 stop_process(proc)
 
 
-def start_fork_server(warm: tuple[str, list[str]] | None = None) -> str | None:
-    """Start a fork server for the local cluster's tasks (None where there is none: no
-    os.fork, FORK_SERVER off or a WORKER_COMMAND); ``warm``: see ForkServer."""
+def start_fork_server(warm: tuple[str, list[str]] | None = None,
+                      started: ForkServer | None = None) -> str | None:
+    """Start a fork server for the local cluster's tasks, or use ``started`` (one started
+    earlier, see forkserver.start); None where there is none (no os.fork, FORK_SERVER off
+    or a WORKER_COMMAND: then ``started`` is closed); ``warm``: see ForkServer."""
     if not FORK_SERVER or WORKER_COMMAND is not None or not hasattr(os, "fork"):
+        if started is not None:
+            started.close()
         return None
     key = uuid.uuid4().hex
-    _SERVERS[key] = ForkServer(worker_env(), warm)
+    _SERVERS[key] = started if started is not None else ForkServer(worker_env(), warm)
     return key
 
 
