@@ -235,3 +235,21 @@ def test_save_figure_draws_the_pixels_of_savefig(setup, tmp_path, monkeypatch):
         pixels_a, pixels_b = np.asarray(Image.open(a)), np.asarray(Image.open(b))
         assert pixels_a.shape == pixels_b.shape, a.name
         assert np.array_equal(pixels_a, pixels_b), a.name
+
+
+def test_save_figure_draws_once(tmp_path, monkeypatch):
+    """save_figure runs the layout engine and then removes it: savefig draws the figure once
+    (a PlaceHolderLayoutEngine, what set_layout_engine("none") leaves, costs a second draw
+    without rendering)."""
+    from matplotlib.figure import Figure
+
+    fig, axes = plots._figure(2)
+    for ax in axes:
+        ax.plot([0.0, 1.0], [1.0, 0.0], label="line")
+        ax.legend(loc="best")
+    draws = []
+    original = Figure.draw
+    monkeypatch.setattr(Figure, "draw", lambda self, r: draws.append(1) or original(self, r))
+    path = plots.save_figure(fig, tmp_path / "f.png")
+    assert path.read_bytes().startswith(PNG_MAGIC) and len(draws) == 1
+    assert fig.get_layout_engine() is None

@@ -11,6 +11,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path as FsPath
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -39,13 +40,17 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
 
     ``savefig`` with a layout engine draws the whole figure without rendering to lay it out,
     then draws it again to render it; here the engine runs alone (the constrained layout's
-    passes over the axes' extents, at the figure's dpi = DPI as in savefig) and the figure
-    is drawn once: the same pixels, one draw fewer."""
+    passes over the axes' extents, at the figure's dpi = DPI as in savefig), is then removed,
+    and the figure is drawn once: the same pixels, one draw fewer."""
     path = FsPath(path)
     engine = fig.get_layout_engine()
     if engine is not None and fig.axes:
         engine.execute(fig)
-        fig.set_layout_engine("none")
+        # No engine at all: "none" would leave a PlaceHolderLayoutEngine, for which savefig
+        # still draws the figure once without rendering before rendering it.
+        with matplotlib.rc_context({"figure.autolayout": False,
+                                    "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)
     part = path.with_name(f".{path.name}.{os.getpid()}.part")
     fig.savefig(part, dpi=DPI, format="png")
     os.replace(part, path)
