@@ -245,13 +245,16 @@ def test_force_law_runs_at_the_stages_only_with_a_surface(name, stages):
     ([], True),  # f_n(delta, delta'): the stages of an arm at rest share one evaluation
     (["environment.stiffness_amplitude=1000", "environment.stiffness_frequency=2"], False),
     (["faults=[{kind: contact_loss, start: 0.01, duration: 0.01}]"], False),
+    ("append a window", False),  # a script's window, added in place after the build
 ])
 def test_force_law_at_rest_evaluated_once(overrides, once):
     """The force law's memo is keyed by (q, v) and, only when the force depends on time
     (a time-varying stiffness, a contact-loss window), by t as well."""
-    scenario = load_scenario("circle_force", overrides)
+    scenario = load_scenario("circle_force", [] if isinstance(overrides, str) else overrides)
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
+    if isinstance(overrides, str):
+        station.environment.contact_loss_windows.append((0.01, 0.02))
     simulator = Simulator(builder.Build())
     station.GetInputPort("u").FixValue(station.GetMyContextFromRoot(simulator.get_context()),
                                        np.zeros(2))

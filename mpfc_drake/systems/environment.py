@@ -143,21 +143,10 @@ class PathSurfaceEnvironment(LeafSystem):
         # stages that see the same state (an arm at rest) share one evaluation.
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
-        self._contact_loss_windows: list[tuple[float, float]] = []
-        self._keyed_by_time = self._law.time_varying
+        self._time_varying_law = self._law.time_varying
+        self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
-
-    @property
-    def contact_loss_windows(self) -> list[tuple[float, float]]:
-        """[(start, end), ...] [s] in which the surface is gone (faults, issue 18)."""
-        return self._contact_loss_windows
-
-    @contact_loss_windows.setter
-    def contact_loss_windows(self, windows: list[tuple[float, float]]) -> None:
-        self._contact_loss_windows = [(float(a), float(b)) for a, b in windows]
-        self._keyed_by_time = self._law.time_varying or bool(self._contact_loss_windows)
-        self._memo_key = None
 
     @property
     def has_surface(self) -> bool:
@@ -181,7 +170,8 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _contact_memo(self, q1: float, q2: float, v1: float, v2: float, t: float):
         """_contact, evaluated again only when (q, v, t) changed."""
-        key = (q1, q2, v1, v2, t if self._keyed_by_time else 0.0)
+        key = (q1, q2, v1, v2, t if self._time_varying_law or self.contact_loss_windows
+               else 0.0)
         if key != self._memo_key:
             self._memo = self._contact(q1, q2, v1, v2, t)
             self._memo_key = key
@@ -191,8 +181,8 @@ class PathSurfaceEnvironment(LeafSystem):
         """(y1, y2, J11, J12, J21, J22, f1, f2, delta): scalars, no array per call."""
         self.num_contact_evaluations += 1
         y1, y2, j11, j12, j21, j22 = self._kinematics.scalar(q1, q2)
-        if not self._active or (self._contact_loss_windows and any(
-                a <= t < b for a, b in self._contact_loss_windows)):
+        if not self._active or (self.contact_loss_windows and any(
+                a <= t < b for a, b in self.contact_loss_windows)):
             return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
         side = self._side
@@ -231,7 +221,8 @@ class PathSurfaceEnvironment(LeafSystem):
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         t = context.get_time()
-        key = (q1, q2, v1, v2, t if self._keyed_by_time else 0.0)
+        key = (q1, q2, v1, v2, t if self._time_varying_law or self.contact_loss_windows
+               else 0.0)
         if key != self._memo_key:  # _contact_memo, inlined: this runs at every stage
             self._memo = self._contact(q1, q2, v1, v2, t)
             self._memo_key = key
