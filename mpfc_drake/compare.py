@@ -93,8 +93,8 @@ def run_one(run: CompareRun) -> tuple[dict, dict]:
     steps = int(round(scenario.duration_s / c.period))
     if run.step_time_s is not None:
         simulator.AdvanceTo(int(round(run.step_time_s / c.period)) * c.period)
-        # The wall's stiffness steps (the block's own copy of the environment settings).
-        parts.station.environment._config.stiffness = STEP_STIFFNESS_N_PER_M
+        # The wall's stiffness steps (the controller keeps its own copy of the settings).
+        parts.station.environment.set_stiffness(STEP_STIFFNESS_N_PER_M)
     simulator.AdvanceTo((steps + 1) * c.period)
     log = collect_log(parts, simulator.get_context())
     summary = summarize(log, scenario, parts.direction)

@@ -146,3 +146,15 @@ def test_forward_simulation_compensation_predicts_the_model_motion():
     np.testing.assert_allclose(f_fwd, f_shift, atol=1e-9)
     assert not np.allclose(f_fwd, f_meas)
     np.testing.assert_allclose(Y_next[0, :4], x[:4])  # the newest state, its input to come
+
+
+def test_compare_stiffness_step_steps_the_wall():
+    """compare's stiffness_step task: the wall's k_e steps at half the run (the force law
+    rebuilt, PathSurfaceEnvironment.set_stiffness), so the force overshoots after the step;
+    without the step the same run settles at F_d (its overshoot 0)."""
+    from mpfc_drake.compare import run_one, task_scenario
+
+    row, trace = run_one(task_scenario("impedance", "stiffness_step", 1.0))
+    force, t = trace["force"], trace["t"]
+    assert row["overshoot_pct"] > 50.0  # 196 % over 3 s
+    assert np.max(force[t >= 0.5]) > 1.5 * np.max(force[(t > 0.3) & (t < 0.5)])

@@ -148,6 +148,16 @@ class PathSurfaceEnvironment(LeafSystem):
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
 
+    def set_stiffness(self, stiffness_N_per_m: float) -> None:
+        """Step the wall's environment.stiffness k_e [N/m] from now on, between two
+        AdvanceTo calls of a running simulation (compare's stiffness_step task): the force
+        law is rebuilt from the changed settings (it holds its constants) and the memo is
+        cleared. The controller keeps its own copy of the settings."""
+        self._config.stiffness = float(stiffness_N_per_m)
+        self._law = ContactLaw(self._config)
+        self._time_varying_law = self._law.time_varying
+        self._memo_key = None
+
     @property
     def has_surface(self) -> bool:
         """False for environment.kind none and drake_point: this block's force is then zero."""
