@@ -47,6 +47,8 @@ def sweep_points() -> list[dict]:
 
 
 def point_overrides(point: dict) -> list[str]:
+    """A point's overrides for the fork server's warm-up diagram, before anything heavier
+    than the fork server is imported (the runs' own: mpfc_drake.sweep.plan.run_overrides)."""
     return [f"{k}={v:g}" for k, v in point.items()]
 
 
@@ -109,9 +111,10 @@ def warn_infeasible(base: str, sets: list[str]) -> None:
     """A warning for each wall whose steady contact the arm cannot hold (feasibility.py)."""
     from mpfc_drake.config import load_scenario
     from mpfc_drake.feasibility import scenario_feasibility
+    from mpfc_drake.sweep.plan import run_overrides
 
-    for point in sweep_points():
-        scenario = load_scenario(base, sets + point_overrides(point))
+    for _, overrides in run_overrides((), sets, None, sweep_points()):  # the runs' own
+        scenario = load_scenario(base, overrides)
         report = scenario_feasibility(scenario, warn=False)
         if not report.ok:
             print(f"warning: {report.message}")
@@ -169,7 +172,10 @@ def main() -> None:
         from mpfc_drake.plots.names import run_figure_names
         from mpfc_drake.plots.processes import FigureProcesses
         from mpfc_drake.sweep import SweepInterrupted, run_sweep
-
+    except BaseException:  # (ConfigError is not bound before its import succeeded)
+        server.close()
+        raise
+    try:
         warn_infeasible(args.scenario, sets)
     except ConfigError as e:
         server.close()

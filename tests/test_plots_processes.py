@@ -91,11 +91,33 @@ def test_a_dead_worker_fails_its_job_and_the_other_takes_the_rest():
     assert len(pids) == 1  # the one worker left
 
 
+def _pid_and_matplotlib(delay_s: float) -> tuple[int, bool]:
+    time.sleep(delay_s)  # long enough that the other job goes to the other worker
+    return os.getpid(), _has_matplotlib()
+
+
 def test_both_workers_serve_warm():
     with FigureProcesses(2, nice=0) as figures:
-        a, b = (figures.submit(0, _pid_and_nice, 0.3) for _ in range(2))  # one each
-        assert a.result(timeout=60)[0] != b.result(timeout=60)[0]
-        assert all(figures.submit(0, _has_matplotlib).result(timeout=60) for _ in range(2))
+        jobs = [figures.submit(0, _pid_and_matplotlib, 0.3) for _ in range(2)]  # one each
+        (pid_a, warm_a), (pid_b, warm_b) = (job.result(timeout=60) for job in jobs)
+    assert pid_a != pid_b and warm_a and warm_b
+
+
+def test_a_worker_dead_while_free_fails_the_job_handed_to_it_and_not_the_pool():
+    """A worker that dies idle: the job handed to it fails (its pipe is broken), the
+    reservation is lifted, the other worker takes the rest and the pool closes."""
+    with FigureProcesses(2, nice=0, reserved=1) as figures:
+        pids = {figures.submit(0, _pid_and_nice, 0.0).result(timeout=60)[0] for _ in range(2)}
+        (pid,) = pids  # the unreserved worker, twice
+        os.kill(pid, 9)
+        time.sleep(0.5)
+        results = []
+        for _ in range(3):
+            try:
+                results.append(figures.submit(0, _pid_and_nice, 0.0).result(timeout=60)[0])
+            except FigureWorkerError:
+                results.append(None)
+    assert pid not in results and any(r is not None for r in results)
 
 
 def _has_matplotlib() -> bool:

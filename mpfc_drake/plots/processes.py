@@ -116,7 +116,8 @@ class FigureProcesses:
     (``fn`` a module-level function, it and its arguments picklable). A context manager:
     leaving it waits for the jobs started (a figure is never cut short) after cancelling,
     on an exception, those not started yet, then ends the workers. A worker that dies fails
-    its job (FigureWorkerError); the others take the rest."""
+    the job it draws or is handed (FigureWorkerError) and lifts the reservation; the others
+    take the rest."""
 
     def __init__(self, processes: int = 2, nice: int = NICE, reserved: int = 0):
         """``reserved``: workers kept free for the first job of priority > 0 (the figure
@@ -147,18 +148,38 @@ class FigureProcesses:
 
     def _feed(self) -> None:
         """Hand the highest-priority waiting jobs to the free workers."""
+        failed: list[tuple[Future, str]] = []
         with self._lock:
-            if not self._alive:  # every worker gone: nothing will run them
-                for job in self._waiting:
-                    job[-1].set_exception(FigureWorkerError("no figure worker left"))
-                self._waiting.clear()
-            while len(self._free) > self._reserved and self._waiting:
+            while self._waiting:
+                if not self._alive:  # every worker gone: nothing will run them
+                    failed += [(job[-1], "no figure worker left") for job in self._waiting]
+                    self._waiting.clear()
+                    break
+                if len(self._free) <= self._reserved:
+                    break
                 _, job_id, fn, args, future = heapq.heappop(self._waiting)
                 if not future.set_running_or_notify_cancel():
                     continue
                 conn = self._free.pop()
+                try:
+                    conn.send((job_id, fn, args))
+                except OSError:  # it died while free: its pipe is broken
+                    failed += [(f, "the figure worker exited") for f in self._forget(conn)]
+                    failed.append((future, "the figure worker exited before drawing"))
+                    continue
                 self._running[job_id] = (conn, future)
-                conn.send((job_id, fn, args))
+        for future, why in failed:
+            future.set_exception(FigureWorkerError(why))
+
+    def _forget(self, conn: Connection) -> list[Future]:
+        """A worker gone (with the lock held): out of the pool, the reservation lifted (the
+        workers left take any job), its running jobs returned, to be failed."""
+        self._alive.discard(conn)
+        if conn in self._free:
+            self._free.remove(conn)
+        self._reserved = 0
+        lost = [i for i, (c, _) in self._running.items() if c is conn]
+        return [self._running.pop(i)[1] for i in lost]
 
     def _read(self) -> None:
         """The replies: each resolves its job's Future and frees its worker."""
@@ -172,11 +193,8 @@ class FigureProcesses:
                     job_id, ok, value = conn.recv()
                 except (EOFError, OSError):  # the worker is gone
                     with self._lock:
-                        self._alive.discard(conn)
-                        lost = [(i, f) for i, (c, f) in self._running.items() if c is conn]
-                        for i, _ in lost:
-                            del self._running[i]
-                    for _, future in lost:
+                        lost = self._forget(conn)
+                    for future in lost:
                         future.set_exception(FigureWorkerError(
                             "the figure worker exited while drawing"))
                     self._feed()
@@ -192,7 +210,10 @@ class FigureProcesses:
 
     def close(self, cancel: bool = False) -> None:
         """Wait for every job submitted (``cancel``: for those started only), then end the
-        workers."""
+        workers. The reservation ends here: the jobs queued take every free worker."""
+        with self._lock:
+            self._reserved = 0
+        self._feed()
         while True:
             with self._lock:
                 if cancel:
