@@ -7,8 +7,8 @@ arm costs about 2.2 us more than that of the same arm as three bodies (5.6 again
 3.4 us, measured in this session). A set of links welded together is one rigid body, so
 merging them is no approximation: the merged body's mass, centre of mass and rotational
 inertia are the composite ones (Drake's CalcSpatialInertia of the welded links), and the
-equations of motion are those of the URDF's plant to round-off (tests/test_station.py
-compares M(q), the bias terms and qdd at random states).
+equations of motion are those of the URDF's plant to round-off (tests/test_merged_robot.py
+compares M(q), the bias and gravity terms, qdd and every frame's pose at random states).
 
 Everything else a script looks up by name stays: each URDF link becomes a frame of that
 name on its merged body (the merged bodies keep the names of the links next to their
@@ -109,6 +109,7 @@ def add_merged_robot(plant: MultibodyPlant, urdf_text: str, base_link: str) -> M
                 f"{joint.name()}_{label}", merged[r].body_frame(), X_RF, instance)))
         new = plant.AddJoint(RevoluteJoint(joint.name(), frames[0], frames[1],
                                            joint.revolute_axis(), joint.default_damping()))
+        new.set_default_positions(joint.default_positions())
         new.set_position_limits(joint.position_lower_limits(), joint.position_upper_limits())
         new.set_velocity_limits(joint.velocity_lower_limits(), joint.velocity_upper_limits())
         new.set_acceleration_limits(joint.acceleration_lower_limits(),

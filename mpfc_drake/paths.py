@@ -112,8 +112,9 @@ class Path(ABC):
 
     def _refine_nearest(self, y: np.ndarray, theta: float, lo: float, hi: float) -> float:
         """Newton steps on the squared distance ||y - p(theta)||^2, kept in [lo, hi]."""
-        if self.scalar_terms(theta) is not None:
-            return self._refine_nearest_scalar(float(y[0]), float(y[1]), theta, lo, hi)
+        terms = self.scalar_terms(theta)
+        if terms is not None:
+            return self._refine_nearest_scalar(float(y[0]), float(y[1]), theta, lo, hi, terms)
         for _ in range(20):
             r = self.position(theta) - y
             d1, d2 = self.first(theta), self.second(theta)
@@ -127,10 +128,10 @@ class Path(ABC):
         return theta
 
     def _refine_nearest_scalar(self, y1: float, y2: float, theta: float, lo: float,
-                               hi: float) -> float:
-        """_refine_nearest's Newton steps in Python floats (scalar_terms)."""
+                               hi: float, terms: tuple[float, ...]) -> float:
+        """_refine_nearest's Newton steps in Python floats (``terms``: scalar_terms(theta))."""
         for _ in range(20):
-            p1, p2, d1, d2, e1, e2 = self.scalar_terms(theta)
+            p1, p2, d1, d2, e1, e2 = terms
             r1, r2 = p1 - y1, p2 - y2
             g = r1 * d1 + r2 * d2
             h = d1 * d1 + d2 * d2 + r1 * e1 + r2 * e2
@@ -138,6 +139,7 @@ class Path(ABC):
             if abs(new - theta) < 1e-13:
                 return new
             theta = new
+            terms = self.scalar_terms(theta)
         return theta
 
     def nearest_ahead(self, y, theta_from: float, samples: int = 400) -> float:

@@ -5,7 +5,7 @@ import pytest
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
-from mpfc_drake.robot import PLANAR_URDF, TOOL_FRAME, add_robot
+from mpfc_drake.robot import TOOL_FRAME, add_robot
 
 
 def _plants(tool_length: float = 0.06):
@@ -72,14 +72,23 @@ def test_merged_robot_keeps_the_visual_geometry_and_limits():
     for name, X in visuals[0].items():  # the same shapes where the URDF's arm draws them
         np.testing.assert_allclose(visuals[1][name], X, atol=1e-14)
     assert merged.num_collision_geometries() == 0
+    def joint(j):
+        return [j.position_lower_limits(), j.position_upper_limits(), j.velocity_lower_limits(),
+                j.velocity_upper_limits(), j.acceleration_lower_limits(),
+                j.acceleration_upper_limits(), j.default_damping(), j.default_positions()]
+
+    def actuator(a):
+        return [a.name(), a.joint().name(), a.effort_limit(), a.default_rotor_inertia(),
+                a.default_gear_ratio()]
+
     for name in ("lwr_joint_2", "lwr_joint_4"):
-        a, b = urdf.GetJointByName(name), merged.GetJointByName(name)
-        assert (b.position_lower_limits(), b.position_upper_limits(), b.velocity_upper_limits(),
-                b.default_damping()) == (a.position_lower_limits(), a.position_upper_limits(),
-                                         a.velocity_upper_limits(), a.default_damping())
+        for a, b in zip(joint(urdf.GetJointByName(name)), joint(merged.GetJointByName(name)),
+                        strict=True):
+            np.testing.assert_array_equal(b, a)
+    assert [actuator(urdf.get_joint_actuator(i)) for i in urdf.GetJointActuatorIndices()] == \
+        [actuator(merged.get_joint_actuator(i)) for i in merged.GetJointActuatorIndices()]
 
 
 def test_merge_welded_refuses_collision_geometry():
     with pytest.raises(ValueError, match="merge_welded needs collision=False"):
         add_robot(MultibodyPlant(0.0), collision=True, merge_welded=True)
-    assert PLANAR_URDF.exists()

@@ -232,8 +232,8 @@ class PathSurfaceEnvironment(LeafSystem):
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         t = context.get_time()
         key = (q1, q2, v1, v2, t if self._time_varying_law or self.contact_loss_windows
-               else 0.0)
-        if key != self._memo_key:  # _contact_memo, inlined: this runs at every stage
+               else 0.0)  # _contact_memo's key and test, inlined: this runs at every stage
+        if key != self._memo_key:
             self._memo = self._contact(q1, q2, v1, v2, t)
             self._memo_key = key
         _, _, j11, j12, j21, j22, f1, f2, _ = self._memo
