@@ -39,6 +39,8 @@ def test_override_parses_yaml_values():
     ("force_sensor.delay_steps=-1", "force_sensor.delay_steps"),
     ("admittance.kind=strong", "admittance.kind"),
     ("controller.period=abc", "controller"),
+    ("environment.surface_offset=-1e9", "environment.surface_offset"),  # the start 1e9 m deep
+    ("environment.radius_variation=0.5", "environment.radius_variation"),
 ])
 def test_bad_values_name_the_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

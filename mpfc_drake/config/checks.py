@@ -24,6 +24,7 @@ from mpfc_drake.config.limits import (
     MAX_SEED,
     MAX_SOLVER_ITERATIONS,
     MAX_STIFFNESS_N_PER_M,
+    MAX_SURFACE_OFFSET_M,
     MIN_ACCURACY,
     MIN_INTEGRATOR_STEP_S,
     MIN_NOISE_LIMIT_N,
@@ -149,7 +150,11 @@ def check_environment(env: EnvironmentConfig) -> None:
     require(all(0 < k <= MAX_STIFFNESS_N_PER_M for k in env.stiffness_table),
              "environment.stiffness_table", f"must be in (0, {MAX_STIFFNESS_N_PER_M:g}] N/m",
              env.stiffness_table)
+    _in_range("environment.surface_offset", env.surface_offset, -MAX_SURFACE_OFFSET_M,
+              MAX_SURFACE_OFFSET_M, " m")
     _positive("environment.radius_variation", env.radius_variation, allow_zero=True)
+    _in_range("environment.radius_variation", env.radius_variation, 0.0, MAX_SURFACE_OFFSET_M,
+              " m")
     _environment_schedule(env)
 
 

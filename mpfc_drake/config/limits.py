@@ -44,6 +44,10 @@ MAX_DELAY_STEPS = 1000
 """Longest force-sensor delay [controller periods]; it must also be shorter than the run."""
 MAX_STIFFNESS_N_PER_M = 1e8
 """Stiffest environment (stiffness, stiffness_table, assumed stiffness) [N/m]."""
+MAX_SURFACE_OFFSET_M = 0.1
+"""Largest |environment.surface_offset| and environment.radius_variation [m]: the surface
+within 0.1 m of the path (farther, the tool starts deep in the material, or the surface is
+out of the admittance's reach; a start 1e9 m deep made the integrator crawl)."""
 MAX_DAMPING = 1e4
 """Largest environment damping [N s/m] (spring) or Hunt-Crossley alpha2 [s/m]."""
 MIN_SMOOTHING_VELOCITY = 1e-5
