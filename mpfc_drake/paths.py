@@ -306,6 +306,7 @@ class Sine(Path):
         self.amplitude = float(amplitude)
         self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
         self._slope_1, self._slope_2 = float(self._slope[0]), float(self._slope[1])
+        self._start_1, self._start_2 = float(self.start[0]), float(self.start[1])
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -323,8 +324,8 @@ class Sine(Path):
     def scalar_terms(self, theta: float) -> tuple[float, float, float, float, float, float]:
         a, s = self.amplitude, theta - self.theta_min
         sin, cos = math.sin(theta), math.cos(theta)
-        x0, z0 = float(self.start[0]), float(self.start[1])
-        return (x0 + self._slope_1 * s + a * sin, z0 + self._slope_2 * s,  # (5.5a)
+        return (self._start_1 + self._slope_1 * s + a * sin,  # (5.5a)
+                self._start_2 + self._slope_2 * s,
                 self._slope_1 + a * cos, self._slope_2, -a * sin, 0.0)
 
     def _unit_tangent(self, theta: float) -> tuple[float, float]:
@@ -356,6 +357,9 @@ class Line(Path):
         self.start = np.asarray(start, dtype=float)
         self.end = np.asarray(end, dtype=float)
         self._slope = (self.end - self.start) / (self.theta_max - self.theta_min)
+        # (start, slope) as Python floats for scalar_terms; None for a line in space.
+        self._planar = ((*self.start.tolist(), *self._slope.tolist())
+                        if self._slope.size == 2 else None)
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -366,11 +370,11 @@ class Line(Path):
         return np.broadcast_to(self._slope, th.shape + self._slope.shape).copy()
 
     def scalar_terms(self, theta: float) -> tuple[float, float, float, float, float, float] | None:
-        if self._slope.size != 2:
+        if self._planar is None:
             return None  # a line in space
-        s1, s2 = float(self._slope[0]), float(self._slope[1])
+        x0, z0, s1, s2 = self._planar
         s = theta - self.theta_min
-        return float(self.start[0]) + s1 * s, float(self.start[1]) + s2 * s, s1, s2, 0.0, 0.0
+        return x0 + s1 * s, z0 + s2 * s, s1, s2, 0.0, 0.0
 
     def second(self, theta):
         th = np.asarray(theta, dtype=float)

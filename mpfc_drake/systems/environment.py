@@ -143,7 +143,6 @@ class PathSurfaceEnvironment(LeafSystem):
         # stages that see the same state (an arm at rest) share one evaluation.
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
-        self._time_varying_law = self._law.time_varying
         self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
@@ -155,7 +154,6 @@ class PathSurfaceEnvironment(LeafSystem):
         cleared. The controller keeps its own copy of the settings."""
         self._config.stiffness = float(stiffness_N_per_m)
         self._law = ContactLaw(self._config)
-        self._time_varying_law = self._law.time_varying
         self._memo_key = None
 
     @property
@@ -180,7 +178,7 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _contact_memo(self, q1: float, q2: float, v1: float, v2: float, t: float):
         """_contact, evaluated again only when (q, v, t) changed."""
-        key = (q1, q2, v1, v2, t if self._time_varying_law or self.contact_loss_windows
+        key = (q1, q2, v1, v2, t if self._law.time_varying or self.contact_loss_windows
                else 0.0)
         if key != self._memo_key:
             self._memo = self._contact(q1, q2, v1, v2, t)
@@ -231,7 +229,7 @@ class PathSurfaceEnvironment(LeafSystem):
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         t = context.get_time()
-        key = (q1, q2, v1, v2, t if self._time_varying_law or self.contact_loss_windows
+        key = (q1, q2, v1, v2, t if self._law.time_varying or self.contact_loss_windows
                else 0.0)  # _contact_memo's key and test, inlined: this runs at every stage
         if key != self._memo_key:
             self._memo = self._contact(q1, q2, v1, v2, t)
