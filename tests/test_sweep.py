@@ -136,6 +136,60 @@ def test_unreachable_scheduler_exits_2_before_any_output(tmp_path, capsys, monke
     assert not out.exists()
 
 
+class _NotDask:
+    """A TCP service on loopback that is not Dask: silent (waits for a request, like an HTTP
+    server) or sending random bytes."""
+
+    def __init__(self, noisy: bool):
+        import os
+        import socket
+        import threading
+
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.address = f"tcp://127.0.0.1:{self.sock.getsockname()[1]}"
+        self.clients = []
+
+        def serve():
+            while True:
+                try:
+                    conn, _ = self.sock.accept()
+                except OSError:
+                    return
+                self.clients.append(conn)
+                if noisy:
+                    try:
+                        conn.sendall(os.urandom(4096))
+                    except OSError:
+                        pass
+
+        threading.Thread(target=serve, daemon=True).start()
+
+    def close(self):
+        self.sock.close()
+        for c in self.clients:
+            c.close()
+
+
+@pytest.mark.parametrize("noisy, needle", [(False, "no Dask scheduler answered within 1 s"),
+                                           (True, "not a Dask scheduler")])
+def test_a_service_that_is_not_dask_exits_2_with_one_line(tmp_path, capsys, monkeypatch,
+                                                          noisy, needle):
+    monkeypatch.setattr("mpfc_drake.sweep.run.CONNECT_TIMEOUT", "1s")
+    server = _NotDask(noisy)
+    out = tmp_path / "out"
+    try:
+        code = main(["sweep", SCENARIO, *STIFFNESS_GRID, "--scheduler", server.address,
+                     "--out", str(out)])
+    finally:
+        server.close()
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"error: --scheduler {server.address}: cannot connect (")
+    assert needle in err[0]
+    assert not out.exists()
+
+
 def test_numeric_metrics_are_the_numeric_keys_of_a_summary():
     from mpfc_drake.metrics import NUMERIC_METRICS
     from mpfc_drake.simulate import simulate

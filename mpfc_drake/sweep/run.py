@@ -14,10 +14,12 @@ when the run exceeds ``run_timeout`` or when the driver sets the sweep's stop Ev
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -256,6 +258,71 @@ def stop_fork_server(key: str | None) -> None:
 # ----------------------------------------------------------------------------- the driver
 
 
+def _identity(address: str, timeout_s: float) -> Any:
+    """The reply of the server at ``address`` to Dask's ``identity`` request (a Dask
+    scheduler answers {"type": "Scheduler", ...}), within ``timeout_s`` [s] in all."""
+    from distributed.comm import connect as dask_connect
+
+    async def ask():
+        comm = await dask_connect(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    reply: list = []
+
+    def run() -> None:  # a thread of its own: the caller may be inside an event loop
+        try:
+            reply.append(asyncio.run(asyncio.wait_for(ask(), timeout_s)))
+        except BaseException as e:  # noqa: BLE001 - handed to the caller
+            reply.append(e)
+
+    thread = threading.Thread(target=run, name="mpfc-scheduler-check", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 5.0)
+    if not reply:
+        raise TimeoutError
+    if isinstance(reply[0], BaseException):
+        raise reply[0]
+    return reply[0]
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse (ConfigError, one line) an address at which no Dask scheduler answers within
+    CONNECT_TIMEOUT: nothing listening, a service that is not Dask (its bytes read as a
+    Dask message can ask for exabytes), a scheduler that does not reply."""
+    from dask.utils import parse_timedelta
+    from distributed.comm import parse_address, parse_host_port
+
+    timeout_s = float(parse_timedelta(CONNECT_TIMEOUT))
+    key = f"--scheduler {address}"
+    try:
+        scheme, location = parse_address(address)
+    except ValueError as e:
+        raise ConfigError(f"{key}: must be an address like tcp://HOST:8786 "
+                          f"({error_text(e)})") from None
+    if scheme in ("tcp", "tls"):  # nothing listening: say so at once (Dask retries)
+        try:
+            host, port = parse_host_port(location)
+            socket.create_connection((host, port), timeout=timeout_s).close()
+        except (OSError, ValueError) as e:
+            raise ConfigError(f"{key}: cannot connect ({error_text(e)})") from None
+    try:
+        reply = _identity(address, timeout_s)
+    except TimeoutError:
+        raise ConfigError(f"{key}: cannot connect (no Dask scheduler answered within "
+                          f"{timeout_s:g} s)") from None
+    except Exception as e:  # noqa: BLE001 - MemoryError, ValueError, OSError, msgpack's ...
+        raise ConfigError(f"{key}: cannot connect (not a Dask scheduler: "
+                          f"{error_text(e)[:200]})") from None
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        what = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise ConfigError(f"{key}: cannot connect (not a Dask scheduler: it answered as "
+                          f"{what!r})")
+
+
 def connect(workers: int, n_runs: int, scheduler: str | None = None):
     """A Dask client and the LocalCluster it owns (None with ``scheduler``), before any
     output. The local cluster is one worker of ``min(workers, n_runs)`` threads in this
@@ -266,6 +333,7 @@ def connect(workers: int, n_runs: int, scheduler: str | None = None):
         raise ConfigError("sweep: needs dask.distributed (pip install 'dask[distributed]')") \
             from None
     if scheduler is not None:
+        check_scheduler(scheduler)
         try:
             return Client(scheduler, timeout=CONNECT_TIMEOUT), None
         except (OSError, TimeoutError, ValueError) as e:
