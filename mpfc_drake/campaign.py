@@ -37,6 +37,9 @@ BOUND_MARGIN = 1.05  # |q|, |v|, |u| may exceed their bounds by at most 5 %
 FORCE_TOL = 0.05  # relative force error allowed over the last second and after a fault
 RECOVERY_S = 0.5  # the force is back within FORCE_TOL this long after a fault ends
 RECOVERY_WINDOW_S = 0.25  # the force's moving mean over this window is what must be back
+MIN_DURATION_S = 0.8 + 0.3 + RECOVERY_S + 1.0
+"""Shortest run [s] (--duration): draw_runs' earliest fault start (0.8 s) and longest fault
+(0.3 s), the recovery and the last second (the mean force) fit in it."""
 
 
 @dataclass
@@ -276,8 +279,9 @@ def print_table(rows: list[dict], file=None) -> None:
 def _cmd_campaign(args) -> int:
     if not (1 <= args.runs <= 100000):
         raise ConfigError(f"--runs: must be in [1, 100000], got {args.runs}")
-    if not (math.isfinite(args.duration) and 2.5 <= args.duration <= 60.0):
-        raise ConfigError(f"--duration: must be in [2.5, 60] s, got {args.duration}")
+    if not (math.isfinite(args.duration) and MIN_DURATION_S <= args.duration <= 60.0):
+        raise ConfigError(f"--duration: must be in [{MIN_DURATION_S:g}, 60] s (a fault, its "
+                          f"recovery and the last second), got {args.duration}")
     if not (1 <= args.workers <= 64):
         raise ConfigError(f"--workers: must be in [1, 64], got {args.workers}")
     try:

@@ -21,7 +21,9 @@ from mpfc_drake.admittance import ContactAntiWindup
 from mpfc_drake.campaign import (
     BOUND_MARGIN,
     FORCE_TOL,
+    MIN_DURATION_S,
     RECOVERY_S,
+    draw_runs,
     moving_mean,
     recovered,
     recovery_time,
@@ -165,6 +167,21 @@ def test_spline_points_checked_before_drake():
         Spline([[0.4, math.nan], [0.45, 0.5], [0.5, 0.55]])
     with pytest.raises(ConfigError, match="path.points"):
         Spline([[0.4, 0.5], [0.45, 0.5]])
+
+
+def test_campaign_duration_refused_below_what_the_fault_draw_needs(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["campaign", "--runs", "5", "--duration", "2.5", "--out", str(out)]) == 2
+    line = one_error_line(capsys)
+    assert line.startswith(f"error: --duration: must be in [{MIN_DURATION_S:g}, 60] s")
+    assert not out.exists()
+    # the validator's minimum is the draw's: it fits there, not a hair below
+    for run in draw_runs(50, 0, MIN_DURATION_S):
+        if run.fault != "none":
+            assert run.fault_start_s + run.fault_duration_s + RECOVERY_S + 1.0 <= \
+                MIN_DURATION_S + 1e-12
+    with pytest.raises(ValueError):
+        draw_runs(5, 0, MIN_DURATION_S - 1e-9)
 
 
 def test_limits_are_documented_constants():
