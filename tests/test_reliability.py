@@ -184,9 +184,49 @@ def test_campaign_duration_refused_below_what_the_fault_draw_needs(tmp_path, cap
         draw_runs(5, 0, MIN_DURATION_S - 1e-9)
 
 
+def test_a_scenario_file_over_the_size_limit_is_refused_unread(tmp_path, capsys):
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as f:  # sparse: 8 GiB that a read would have to allocate
+        f.write(b"path:\n  kind: circle\n")
+        f.truncate(8 << 30)
+    assert main(["simulate", str(big), "--out", str(tmp_path / "run")]) == 2
+    assert one_error_line(capsys) == (f"error: big.yaml: must have at most "
+                                      f"{config.MAX_SCENARIO_BYTES} bytes of YAML "
+                                      f"(MAX_SCENARIO_BYTES), got {8 << 30} bytes")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_set_value_over_the_size_limit_is_refused_unparsed():
+    text = "path.points=[" + "0," * (config.MAX_SCENARIO_BYTES // 2) + "0]"
+    with pytest.raises(ConfigError, match=r"^path.points: must have at most \d+ bytes of YAML"):
+        load_scenario("circle_force", [text])
+
+
+@pytest.mark.parametrize("content, needle", [
+    # a key the loader drops still counts against MAX_LIST_LENGTH
+    ("_pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]\n", "_pad: must have at most"),
+    ("_pad: {" + ", ".join(f"k{i}: 0" for i in range(config.MAX_LIST_LENGTH + 1)) + "}\n",
+     "_pad: must have at most"),
+    ("path: {kind: circle, _pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]}\n",
+     "path._pad: must have at most"),
+    # aliases count at each use: 10**6 values in a few hundred bytes
+    ("_a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
+        f"_a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 6)),
+     f"scenario: more than {config.MAX_SCENARIO_ENTRIES} values"),
+])
+def test_ignored_keys_and_aliases_count_against_the_size_limits(tmp_path, capsys, content,
+                                                                 needle):
+    f = _write(tmp_path / "pad.yaml", "path: {kind: circle}\n" * ("path:" not in content)
+               + content)
+    assert main(["simulate", str(f), "--out", str(tmp_path / "run")]) == 2
+    assert needle in one_error_line(capsys)
+    assert not (tmp_path / "run").exists()
+
+
 def test_limits_are_documented_constants():
     for name in ("MAX_HORIZON_STEPS", "MAX_INTEGRATOR_SUBSTEPS", "MIN_INTEGRATOR_STEP_S",
-                 "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES"):
+                 "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES", "MAX_SCENARIO_BYTES",
+                 "MAX_SCENARIO_ENTRIES"):
         assert getattr(config, name) > 0
         assert f"\n{name} = " in Path(config.limits.__file__).read_text()
 

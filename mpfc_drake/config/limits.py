@@ -55,7 +55,15 @@ MIN_SMOOTHING_VELOCITY = 1e-5
 MAX_ABS_VALUE = 1e12
 """Largest magnitude of any number in a scenario (the largest shipped weight is 5e10)."""
 MAX_LIST_LENGTH = 10_000
-"""Most entries of any list (spline points, depth / stiffness tables)."""
+"""Most entries of any list (spline points, depth / stiffness tables) or mapping, the keys
+the loader ignores (``_`` keys, YAML templates) included."""
+MAX_SCENARIO_BYTES = 1_048_576
+"""Largest scenario file and ``--set`` / ``--grid`` value [bytes] (1 MiB; the shipped files
+have under 3 kB, a spline of MAX_LIST_LENGTH points about 250 kB), checked before parsing."""
+MAX_SCENARIO_ENTRIES = 200_000
+"""Most values (numbers, strings, lists, mappings) in a parsed scenario, YAML aliases
+counted at each use and ignored keys included (a spline of MAX_LIST_LENGTH points has
+30 000)."""
 MAX_NOISE_STD_N = 1e3
 """Largest force-sensor noise standard deviation [N] (the thesis's: 2 N, Fig. 5.12)."""
 DISCRETE_CONTACT_MASS_KG = 1.0

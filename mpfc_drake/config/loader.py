@@ -9,6 +9,7 @@ full dotted key (ConfigError).
 
 import dataclasses
 import math
+import os
 import re
 import types
 import typing
@@ -19,7 +20,13 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from mpfc_drake.config.checks import check_scenario, require
-from mpfc_drake.config.limits import MAX_DURATION_S, ConfigError
+from mpfc_drake.config.limits import (
+    MAX_DURATION_S,
+    MAX_LIST_LENGTH,
+    MAX_SCENARIO_BYTES,
+    MAX_SCENARIO_ENTRIES,
+    ConfigError,
+)
 from mpfc_drake.config.lwr7 import (
     Lwr7Scenario,
     check_lwr7_scenario,
@@ -52,13 +59,45 @@ _StrictLoader.add_implicit_resolver(
     re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
 
 
+def check_text_size(size: int, what: str) -> None:
+    """Refuse YAML text of more than MAX_SCENARIO_BYTES (``size`` [bytes]) before parsing it
+    (PyYAML reads about 70 kB a second)."""
+    if size > MAX_SCENARIO_BYTES:
+        raise ConfigError(f"{what}: must have at most {MAX_SCENARIO_BYTES} bytes of YAML "
+                          f"(MAX_SCENARIO_BYTES), got {size} bytes")
+
+
 def load_yaml(text: str, what: str) -> Any:
-    """Parse YAML text with duplicate keys refused (ConfigError naming ``what``)."""
+    """Parse YAML text with duplicate keys refused (ConfigError naming ``what``); text over
+    MAX_SCENARIO_BYTES is refused unread."""
+    check_text_size(len(text.encode("utf-8", "surrogatepass")), what)
     try:
         return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as e:
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
         raise ConfigError(f"{what}: not valid YAML ({problem})") from None
+
+
+def check_data_size(data: Any, root: str, prefix: str = "") -> None:
+    """Refuse parsed YAML with a list or mapping of more than MAX_LIST_LENGTH entries or more
+    than MAX_SCENARIO_ENTRIES values in all, before Drake reads it: every key counts, the
+    ``_`` keys that yaml_load_typed drops too, and an alias at each use. ``root``: the
+    name of the whole; ``prefix``: the dotted key of ``data`` ("" for a whole scenario)."""
+    count = 0
+    stack = [(data, prefix)]
+    while stack:
+        obj, key = stack.pop()
+        count += 1
+        if count > MAX_SCENARIO_ENTRIES:
+            raise ConfigError(f"{root}: more than {MAX_SCENARIO_ENTRIES} values "
+                              "(MAX_SCENARIO_ENTRIES; YAML aliases count at each use)")
+        if isinstance(obj, list | dict):
+            require(len(obj) <= MAX_LIST_LENGTH, key or root,
+                    f"must have at most {MAX_LIST_LENGTH} entries", f"{len(obj)} entries")
+            if isinstance(obj, dict):
+                stack.extend((v, _join(key, k)) for k, v in obj.items())
+            else:
+                stack.extend((v, f"{key}[{i}]") for i, v in enumerate(obj))
 
 
 # ----------------------------------------------------------------------------- typed loading
@@ -209,11 +248,14 @@ def _nested(dotted: str, value: Any) -> dict:
 def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
     """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
     ``dotted.key=value`` override, each read by yaml_load_typed, then ``check``."""
-    scenario = load_typed(schema, data if data is not None else {}, defaults=schema())
+    data = data if data is not None else {}
+    check_data_size(data, "scenario")
+    scenario = load_typed(schema, data, defaults=schema())
     for text in overrides:
         key, value = parse_override(text)
         if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
+        check_data_size(value, key, key)
         scenario = load_typed(schema, _nested(key, value), defaults=scenario)
     check(scenario)
     return scenario
@@ -235,7 +277,11 @@ def read_scenario_file(name_or_path: str) -> dict:
     defaulting to the file's stem."""
     path = resolve_scenario_path(name_or_path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:  # no more than the limit read, whatever the file is
+            check_text_size(os.fstat(f.fileno()).st_size, path.name)
+            raw = f.read(MAX_SCENARIO_BYTES + 1)
+        check_text_size(len(raw), path.name)
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"{path.name}: cannot read a UTF-8 YAML file "
                           f"({type(e).__name__})") from None
