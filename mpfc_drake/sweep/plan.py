@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mpfc_drake.config import ConfigError, load_scenario, load_yaml, set_duration
+from mpfc_drake.config.loader import check_text_size
 from mpfc_drake.metrics import NUMERIC_METRICS
 
 SEED_KEY = "force_sensor.seed"
@@ -33,6 +34,7 @@ def parse_grid(text: str) -> tuple[str, list]:
     key = key.strip()
     if not key:
         raise ConfigError(f"--grid {text}: expected dotted.key=[v1, v2, ...]")
+    check_text_size(len(raw.encode("utf-8", "surrogatepass")), f"--grid {key}")
     try:
         values = load_yaml(raw, f"--grid {key}")  # duplicate keys refused, 1e4 a number
     except ConfigError as e:
