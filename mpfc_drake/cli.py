@@ -1,5 +1,5 @@
-"""The ``mpfc-drake`` command line: simulate, list, diagram, report, sweep, campaign,
-identify, safety."""
+"""The mpfc-drake command line: simulate, list, diagram, report, sweep, campaign,
+identify, compare, safety (mpfc-drake COMMAND --help for each)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: File types ``diagram --out`` writes (.dot as text, the others rendered by Graphviz).
 DIAGRAM_SUFFIXES = (".dot", ".png", ".svg", ".pdf")
-#: Exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention).
+#: Exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention; SIGTERM 143,
+#: SIGHUP 129).
 EXIT_INTERRUPTED = 130
 
 
@@ -48,39 +49,63 @@ def _run_planar(scenario, meshcat, progress: bool):
     return result, figures
 
 
+def _say(text: str) -> None:
+    """A line on stderr; a terminal gone (SIGHUP) loses the line, not the exit code."""
+    try:
+        print(text, file=sys.stderr)
+    except OSError:
+        pass
+
+
 def _cmd_simulate(args) -> int:
     """One run of either arm, written whole into --out (simulate.save_result); the arm's own
-    part is its run and its figures (_run_planar, lwr7/cli.py run_lwr7)."""
+    part is its run and its figures (_run_planar, lwr7/cli.py run_lwr7). SIGINT, SIGTERM
+    and SIGHUP end the run at a step with its log so far written, and wait while the run is
+    written (exit 130, 143, 129); --out is locked for the run (out_dir.lock_out_dir)."""
+    from mpfc_drake.interrupts import RUN_SIGNALS, InterruptSignals, exit_code
+    from mpfc_drake.out_dir import lock_out_dir
     from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result
 
     scenario = load_any_scenario(args.scenario, args.set or [])
     set_duration(scenario, args.duration)
     check_out_dir(args.out, args.overwrite)  # before any work: an output error loses nothing
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import StartMeshcat
+    with InterruptSignals(RUN_SIGNALS, defer_after_run=True) as signals, \
+            lock_out_dir(args.out):
+        check_out_dir(args.out, args.overwrite)  # again, under the lock
+        meshcat = None
+        if args.meshcat:
+            from pydrake.geometry import StartMeshcat
 
-        meshcat = StartMeshcat()
-    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
-        from mpfc_drake.lwr7.cli import run_lwr7
+            meshcat = StartMeshcat()
+        progress = sys.stderr.isatty() or args.progress
+        if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
+            from mpfc_drake.lwr7.cli import run_lwr7
 
-        result, figures = run_lwr7(scenario, meshcat)
-    else:
-        result, figures = _run_planar(scenario, meshcat, sys.stderr.isatty() or args.progress)
-    extra = {}
-    if meshcat is not None:
-        extra["meshcat.html"] = meshcat.StaticHtml().encode()
-    writers = [figures] if args.plot and len(result.log["t"]) >= 2 else []
-    out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
-    print(dumps_summary(result.summary))
+            result, figures = run_lwr7(scenario, meshcat, progress)
+        else:
+            result, figures = _run_planar(scenario, meshcat, progress)
+        extra = {}
+        if meshcat is not None:
+            extra["meshcat.html"] = meshcat.StaticHtml().encode()
+        writers = [figures] if args.plot and len(result.log["t"]) >= 2 else []
+        out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
+    try:
+        print(dumps_summary(result.summary))
+    except OSError:
+        pass
     if result.summary.get("status") == "degraded":
-        print(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
-              f"(failed solves) in {result.summary['steps']} samples", file=sys.stderr)
+        _say(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
+             f"(failed solves) in {result.summary['steps']} samples")
     if result.summary.get("interrupted"):
         t = float(result.log["t"][-1]) if len(result.log["t"]) else 0.0
-        print(f"interrupted at t = {t:.3f} s: wrote the log so far to {out}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    print(f"wrote {out}", file=sys.stderr)
+        name = f" ({signals.signum.name})" if signals.signum is not None else ""
+        _say(f"interrupted at t = {t:.3f} s{name}: wrote the log so far to {out}")
+        return exit_code(signals.signum) if signals.signum is not None else EXIT_INTERRUPTED
+    if signals.signum is not None:  # after the run: deferred until it was written
+        _say(f"interrupted ({signals.signum.name}) while writing the finished run: wrote the "
+             f"whole run to {out}")
+        return exit_code(signals.signum)
+    _say(f"wrote {out}")
     return 0
 
 
@@ -193,9 +218,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as e:  # also a signal before a run started (interrupts.Interrupted)
+        signum = getattr(e, "signum", None)
+        _say("interrupted" + (f" ({signum.name})" if signum is not None else ""))
+        return 128 + int(signum) if signum is not None else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -307,8 +307,9 @@ def save_identification(result: dict, out_dir: str | os.PathLike, plots: bool = 
 
 def add_identify_parser(sub) -> None:
     """The ``identify`` subcommand."""
-    p = sub.add_parser("identify", help="identify the environment stiffness by pressing at "
-                       "depths (Sec. 5.2.2), write DIR/identify.json and plots")
+    p = sub.add_parser("identify", help="identify the environment stiffness (Sec. 5.2.2)",
+                       description="Identify the environment stiffness by pressing at "
+                       "depths (Sec. 5.2.2); write DIR/identify.json and plots.")
     p.add_argument("scenario")
     p.add_argument("--depths", default=None,
                    help="YAML list of depths in m (default the thesis's 2, 4, 6, 8, 10, 15 mm)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -21,7 +22,9 @@ from pydrake.systems.primitives import VectorLogSink
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.diagram import DiagramParts, logged_signals, make_diagram
+from mpfc_drake.interrupts import InterruptSignals, signals_blocked
 from mpfc_drake.metrics import summarize
+from mpfc_drake.out_dir import temp_prefix
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 
@@ -173,14 +176,15 @@ def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: 
                     on_chunk: Callable[[int], None] | None = None) -> tuple[float, bool]:
     """AdvanceTo one period past ``steps`` periods (so that the last row's sampled values
     exist, see collect_log), in up to 100 chunks whose end times are derived from integers
-    (not accumulated); the first SIGINT ends the run at the end of the current integrator
-    step, the log so far kept (_SigintFlag). ``on_chunk(n)``: after each chunk, n more
-    periods done. Returns (wall time [s], interrupted)."""
+    (not accumulated); the first SIGINT (or signal of the command's InterruptSignals) ends
+    the run at the end of the current integrator step, the log so far kept.
+    ``on_chunk(n)``: after each chunk, n more periods done. Returns (wall time [s],
+    interrupted)."""
     chunks = max(1, min(100, steps // 10))
     done = 0
 
     def stop_at_next_step() -> None:
-        """Called by the SIGINT handler (which runs inside the next Python callback of
+        """Called by the signal handler (which runs inside the next Python callback of
         AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
         current integrator step. Installed only then, so that no Python runs after every
         step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
@@ -188,7 +192,11 @@ def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: 
             diagram, "interrupted"))
 
     start = time.perf_counter()
-    with _SigintFlag(stop_at_next_step) as interrupt:
+    # a command's handlers (mpfc-drake simulate: SIGTERM and SIGHUP too), else SIGINT's here
+    outer = InterruptSignals.active() \
+        if threading.current_thread() is threading.main_thread() else None
+    own = InterruptSignals((signal.SIGINT,)) if outer is None else contextlib.nullcontext()
+    with own, (outer or own).stopping(stop_at_next_step) as interrupt:
         for i in range(1, chunks + 1):
             k = (steps + 1) * i // chunks
             simulator.AdvanceTo(k * period)
@@ -199,40 +207,6 @@ def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: 
                 done = min(k, steps)
         simulator.clear_monitor()
     return time.perf_counter() - start, interrupt.is_set()
-
-
-class _SigintFlag:
-    """While active (in the main thread), the first SIGINT sets a flag instead of raising
-    KeyboardInterrupt, so the simulation stops at a step and keeps its log; a second SIGINT
-    raises as usual."""
-
-    def __init__(self, on_first: Callable[[], None] | None = None):
-        """``on_first``: called by the handler once, when the first SIGINT arrives."""
-        self._event = threading.Event()
-        self._previous = None
-        self._on_first = on_first
-
-    def is_set(self) -> bool:
-        return self._event.is_set()
-
-    def _handler(self, signum, frame):
-        if self._event.is_set():
-            raise KeyboardInterrupt
-        self._event.set()
-        if self._on_first is not None:
-            self._on_first()
-
-    def __enter__(self):
-        # not in a worker thread, nor where SIGINT is ignored (nohup, a background job)
-        if (threading.current_thread() is threading.main_thread()
-                and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-        return False
 
 
 def strict_json(value):
@@ -251,6 +225,16 @@ def strict_json(value):
 def dumps_summary(summary: dict) -> str:
     """summary.json's text: strict JSON (null, never NaN or Infinity)."""
     return json.dumps(strict_json(summary), indent=2, allow_nan=False)
+
+
+def _refuse_link(out: FsPath, out_dir, key: str) -> None:
+    """A symbolic link as the output folder: the write renames a folder onto DIR, which
+    would replace the link, not fill its target."""
+    if out.is_symlink():
+        target = os.readlink(out)
+        state = "" if out.exists() else ", which does not exist"
+        raise ConfigError(f"{key}: {out_dir} is a symbolic link (to {target}{state}); give "
+                          "the folder itself")
 
 
 def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False,
@@ -291,10 +275,13 @@ def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.
     of ``writers(folder)`` writes (figures) into a temporary folder beside DIR, then rename
     it into place whole: DIR holds either the old run or the new one, never a mix. An
     existing non-empty DIR is replaced with ``overwrite=True``; by default (None) only if it
-    is an earlier run (holds summary.json); never with ``overwrite=False``."""
-    out = FsPath(out_dir)
+    is an earlier run (holds summary.json); never with ``overwrite=False``. A symbolic link
+    as DIR is refused before anything is written. The two renames that swap an earlier run
+    for the new one are not cut apart by a signal (signals_blocked)."""
+    out = FsPath(os.path.abspath(out_dir))
+    _refuse_link(out, out_dir, "--out")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp = FsPath(tempfile.mkdtemp(prefix=temp_prefix(out, "tmp"), dir=out.parent))
     try:
         umask = os.umask(0)
         os.umask(umask)
@@ -311,12 +298,21 @@ def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.
             if not (overwrite or (overwrite is None and earlier_run)):
                 raise ConfigError(f"--out: {out} exists and is not empty (and is not an "
                                   "earlier run); give --overwrite")
-            old = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.replace(out, old)  # onto the empty placeholder
-            os.replace(tmp, out)
+            with signals_blocked():
+                old = FsPath(tempfile.mkdtemp(prefix=temp_prefix(out, "old"), dir=out.parent))
+                try:
+                    os.replace(out, old)  # onto the empty placeholder
+                except BaseException:
+                    os.rmdir(old)
+                    raise
+                try:
+                    os.replace(tmp, out)
+                except BaseException:
+                    os.replace(old, out)  # the earlier run back in place
+                    raise
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, out)  # also onto an empty folder
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return out
+    return FsPath(out_dir)

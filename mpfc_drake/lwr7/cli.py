@@ -23,11 +23,12 @@ def write_figures(log: dict, scenario: Lwr7Scenario, task, folder: Path) -> None
                        title=f"{scenario.name}: path error against {reference}")
 
 
-def run_lwr7(scenario: Lwr7Scenario, meshcat=None):
+def run_lwr7(scenario: Lwr7Scenario, meshcat=None, progress: bool = False):
     """The seven-joint part of ``mpfc-drake simulate`` (mpfc_drake.cli): the run and its
-    figures' writer (write_figures). Bad input raises ConfigError before the run."""
+    figures' writer (write_figures). Bad input raises ConfigError before the run.
+    ``progress``: a progress bar on stderr."""
     from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
     parts = build_lwr7_diagram(scenario, meshcat=meshcat)
-    result = simulate_lwr7(scenario, parts)
+    result = simulate_lwr7(scenario, parts, progress=progress)
     return result, lambda folder: write_figures(result.log, scenario, parts.task, folder)

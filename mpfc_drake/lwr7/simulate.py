@@ -152,10 +152,11 @@ def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
 
 
 def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
-                  duration: float | None = None) -> Lwr7Result:
+                  duration: float | None = None, progress: bool = False) -> Lwr7Result:
     """Run ``duration`` [s] (default scenario.duration_s) of the built ``parts`` (default:
-    the scenario's diagram) and return the log and its metrics. The first SIGINT stops the
-    run at a step and keeps the log so far (summary ``interrupted``)."""
+    the scenario's diagram) and return the log and its metrics. The first SIGINT (or signal
+    of the command's InterruptSignals) stops the run at a step and keeps the log so far
+    (summary ``interrupted``). ``progress``: a progress bar on stderr."""
     parts = build_lwr7_diagram(scenario) if parts is None else parts
     duration = scenario.duration_s if duration is None else duration
     simulator = make_simulator(parts.diagram, scenario)
@@ -164,7 +165,15 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     visualizer = parts.station.meshcat_visualizer
     if visualizer is not None:
         visualizer.StartRecording()
-    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
+    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
+                                        None if bar is None else bar.update)
+    if bar is not None:
+        bar.close()
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()

@@ -266,7 +266,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``safety {inevitable, mpc, campaign}`` on the main CLI's subparsers."""
     safety = subparsers.add_parser(
-        "safety", help="inevitable collision sets and collision-free MPC (Ch. 6)"
+        "safety", help="inevitable collision sets, collision-free MPC (Ch. 6)",
+        description="Inevitable collision sets and collision-free MPC (Ch. 6)."
     )
     sub = safety.add_subparsers(dest="safety_command", required=True)
 

@@ -49,7 +49,7 @@ def _cmd_sweep(args) -> int:
 
 def add_sweep_parser(sub) -> None:
     """Register ``sweep`` on the ``mpfc-drake`` subparsers."""
-    p = sub.add_parser("sweep", help="simulate a scenario over a grid of overrides in parallel",
+    p = sub.add_parser("sweep", help="simulate a scenario over a grid of overrides",
                        description="Simulate a scenario over the cross product of "
                        "parameter grids, in parallel (Dask; each run a process of its own).")
     p.add_argument("scenario", help="a name from `mpfc-drake list` or a path to a .yaml file")
