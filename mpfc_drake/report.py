@@ -35,42 +35,119 @@ CAPTIONS = {
 REQUIRED = ("summary.json", "scenario.yaml", "log.npz")
 
 
+_LOG_ERRORS = (KeyError, IndexError, ValueError, TypeError)
+"""What drawing a log of missing fields or wrong shapes raises."""
+
+
+def _what(e: BaseException) -> str:
+    if isinstance(e, KeyError):
+        return f"it has no field {e.args[0]!r}" if e.args else "a field is missing"
+    text = " ".join(str(e).split())[:200]
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _read_text(path: FsPath) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read it ({e.strerror})") from None
+
+
+def _read_summary(path: FsPath) -> dict:
+    """summary.json's object; ConfigError naming the file if it is not one."""
+    try:
+        summary = json.loads(_read_text(path))
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{path}: not valid JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(summary, dict):
+        raise ConfigError(f"{path}: must be a JSON object of metrics, got a "
+                          f"{type(summary).__name__}")
+    return summary
+
+
+def _read_scenario(path: FsPath) -> dict:
+    """scenario.yaml's mapping; ConfigError naming the file if it is not one."""
+    from mpfc_drake.config import load_yaml
+
+    try:
+        data = load_yaml(_read_text(path), str(path))
+    except ConfigError as e:
+        raise ConfigError(str(e)) from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must be a mapping of scenario keys, got a "
+                          f"{type(data).__name__}")
+    return data
+
+
+def _read_log(path: FsPath) -> dict:
+    """log.npz's arrays; ConfigError naming the file if it is not a readable NumPy archive
+    (truncated, random bytes, pickled objects)."""
+    import zipfile
+    import zlib
+
+    import numpy as np
+
+    try:
+        npz = np.load(path, allow_pickle=False)
+        if not isinstance(npz, np.lib.npyio.NpzFile):  # a .npy: one array, not an archive
+            raise ConfigError(f"{path}: not a log.npz archive (a single array)")
+        with npz:
+            return {key: npz[key] for key in npz.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        if isinstance(e, ConfigError):
+            raise
+        why = "not a NumPy .npz archive" if "pickle" in str(e) else _what(e)  # random bytes
+        raise ConfigError(f"{path}: not a readable log.npz ({why})") from None
+
+
 def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
     """(file name, PNG bytes) of the run's figures, plot_run's order first; drawn into a
     temporary folder (not the run folder) when the folder has none."""
     pngs = sorted(run_dir.glob("*.png"))
     if not pngs:
-        import numpy as np
-        import yaml
-
         from mpfc_drake.config import scenario_from_dict
+        from mpfc_drake.config.loader import lwr7_scenario_from_dict
         from mpfc_drake.config.lwr7 import is_lwr7_data
         from mpfc_drake.plots import plot_run
         from mpfc_drake.task import make_task
 
-        data = yaml.safe_load((run_dir / "scenario.yaml").read_text())
-        with np.load(run_dir / "log.npz") as npz:
-            log = {key: npz[key] for key in npz.files}
-        if is_lwr7_data(data):  # a seven-joint run (issue 17)
-            return _lwr7_figures(data, log)
-        scenario = scenario_from_dict(data)
+        data = _read_scenario(run_dir / "scenario.yaml")
+        log = _read_log(run_dir / "log.npz")
+        lwr7 = is_lwr7_data(data)  # a seven-joint run (issue 17)
+        try:
+            scenario = (lwr7_scenario_from_dict if lwr7 else scenario_from_dict)(data)
+        except ConfigError as e:
+            raise ConfigError(f"{run_dir / 'scenario.yaml'}: not a valid scenario ({e})") \
+                from None
+        if lwr7:
+            return _lwr7_figures(scenario, log, run_dir / "log.npz")
         direction = make_task(scenario).direction
-        with tempfile.TemporaryDirectory() as tmp:
-            return [(p.name, p.read_bytes()) for p in plot_run(log, scenario, direction, tmp)]
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                return [(p.name, p.read_bytes())
+                        for p in plot_run(log, scenario, direction, tmp)]
+        except _LOG_ERRORS as e:
+            raise ConfigError(f"{run_dir / 'log.npz'}: cannot draw the figures from it "
+                              f"({_what(e)})") from None
     order = list(CAPTIONS)
     pngs.sort(key=lambda p: (order.index(p.name) if p.name in order else len(order), p.name))
     return [(p.name, p.read_bytes()) for p in pngs]
 
 
-def _lwr7_figures(data: dict, log: dict) -> list[tuple[str, bytes]]:
+def _lwr7_figures(scenario, log: dict, log_path: FsPath) -> list[tuple[str, bytes]]:
     """A seven-joint run's figures (lwr7/cli.py write_figures), drawn in a temporary folder."""
-    from mpfc_drake.config.loader import lwr7_scenario_from_dict
     from mpfc_drake.lwr7.cli import write_figures
     from mpfc_drake.lwr7.task import make_task
 
-    scenario = lwr7_scenario_from_dict(data)
+    task = make_task(scenario)
     with tempfile.TemporaryDirectory() as tmp:
-        write_figures(log, scenario, make_task(scenario), FsPath(tmp))
+        try:
+            write_figures(log, scenario, task, FsPath(tmp))
+        except _LOG_ERRORS as e:
+            raise ConfigError(f"{log_path}: cannot draw the figures from it ({_what(e)})") \
+                from None
         return [(p.name, p.read_bytes()) for p in sorted(FsPath(tmp).glob("*.png"))]
 
 
@@ -91,8 +168,9 @@ def render_report(run_dir: str | os.PathLike, page_dir: str | os.PathLike | None
     if missing:
         raise ConfigError(f"RUN_DIR: {run} has no {', '.join(missing)} (a folder written by "
                           "`mpfc-drake simulate --out DIR` has them)")
-    summary = json.loads((run / "summary.json").read_text())
-    scenario_text = (run / "scenario.yaml").read_text()
+    summary = _read_summary(run / "summary.json")
+    scenario_text = _read_text(run / "scenario.yaml")
+    _read_scenario(run / "scenario.yaml")
     title = html.escape(f"mpfc-drake run: {summary.get('scenario', run.name)}")
     rows = "\n".join(f"<tr><th>{html.escape(str(k))}</th><td>{_cell(v)}</td></tr>"
                      for k, v in summary.items())
@@ -139,9 +217,16 @@ pre {{ background: #f6f6f6; padding: 1em; overflow-x: auto; }}
 def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> FsPath:
     """Write the page to ``out`` (default RUN_DIR/report.html), atomically."""
     target = FsPath(out) if out is not None else FsPath(run_dir) / "report.html"
+    key = "--out" if out is not None else "RUN_DIR"
+    if target.is_dir():
+        raise ConfigError(f"{key}: {target} is a folder; give the page's file name (e.g. "
+                          f"{target / 'report.html'})")
     page = render_report(run_dir, target.parent)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=target.parent)
+    except OSError as e:
+        raise ConfigError(f"{key}: cannot write in {target.parent} ({e.strerror})") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(page)
