@@ -62,3 +62,53 @@ def test_report_refuses_a_folder_without_a_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "RUN_DIR" in err and "summary.json" in err
     assert not (tmp_path / "empty" / "report.html").exists()
+
+
+def _copy_run(run_dir, folder):
+    folder.mkdir()
+    for name in ("summary.json", "scenario.yaml", "log.npz"):
+        (folder / name).write_bytes((run_dir / name).read_bytes())
+    return folder
+
+
+def _log_without_q(path):
+    import numpy as np
+
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files if k != "q"}
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+
+
+@pytest.mark.parametrize("name, damage, needle", [
+    ("log.npz", lambda p: p.write_bytes(p.read_bytes()[:3000]), "not a readable log.npz"),
+    ("log.npz", lambda p: p.write_bytes(os.urandom(5000)),
+     "not a readable log.npz (not a NumPy .npz archive)"),
+    ("log.npz", _log_without_q, "cannot draw the figures from it (it has no field 'q')"),
+    ("summary.json", lambda p: p.write_text('{"steps": '), "not valid JSON"),
+    ("summary.json", lambda p: p.write_text("[1, 2]"), "must be a JSON object"),
+    ("summary.json", lambda p: p.write_bytes(b'{"a": "\xff"}'), "not UTF-8 text"),
+    ("scenario.yaml", lambda p: p.write_text("path: [\n"), "not valid YAML"),
+    ("scenario.yaml", lambda p: p.write_text("path: {kind: bogus}\n"),
+     "not a valid scenario (path.kind: must be one of"),
+    ("scenario.yaml", lambda p: p.write_text("- 1\n"), "must be a mapping"),
+])
+def test_report_of_a_broken_file_is_one_line_naming_it(run_dir, tmp_path, capsys, name,
+                                                       damage, needle):
+    folder = _copy_run(run_dir, tmp_path / "run")
+    damage(folder / name)
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {folder / name}: "), err
+    assert needle in err[0]
+    assert not (folder / "report.html").exists()
+
+
+def test_report_out_an_existing_folder_is_refused(run_dir, tmp_path, capsys):
+    page_dir = tmp_path / "pages"
+    page_dir.mkdir()
+    assert main(["report", str(run_dir), "--out", str(page_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: --out: {page_dir} is a folder; give the page's file name (e.g. "
+                   f"{page_dir / 'report.html'})"]
+    assert list(page_dir.iterdir()) == []
