@@ -322,6 +322,94 @@ def test_save_result_replaces_an_earlier_run_by_default_nothing_else(tmp_path):
     assert (other / "mine.txt").read_text() == "keep" and (out / "summary.json").exists()
 
 
+def _neighbours(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("target, overwrite, needle", [
+    ("empty", False, "is a symbolic link (to {t}); give the folder itself"),
+    ("nowhere", False, "is a symbolic link (to {t}, which does not exist)"),
+    ("earlier", True, "is a symbolic link (to {t}); give the folder itself"),
+])
+def test_a_symbolic_link_out_is_refused_before_work(tmp_path, capsys, target, overwrite,
+                                                     needle):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "earlier").mkdir()
+    _write(tmp_path / "earlier" / "summary.json", "{}")
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / target)
+    before = _neighbours(tmp_path)
+    assert simulate_cli(link, *(["--overwrite"] if overwrite else [])) == 2
+    line = one_error_line(capsys)
+    assert line == f"error: --out: {link} " + needle.format(t=tmp_path / target) + (
+        "; give the folder itself" if target == "nowhere" else "")
+    assert _neighbours(tmp_path) == before  # no .link.old-* / .tmp-* / .lock left
+    assert _neighbours(tmp_path / "earlier") == ["summary.json"]
+    assert link.is_symlink()
+
+
+def test_save_result_refuses_a_symbolic_link_before_writing(tmp_path):
+    from mpfc_drake.simulate import save_result, simulate
+
+    s = load_scenario("impedance_wall")
+    result = simulate(s, duration=0.03)
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(ConfigError, match="is a symbolic link"):
+        save_result(result, s, link)
+    assert _neighbours(tmp_path) == ["link"]
+
+
+def test_a_second_run_to_a_locked_out_fails_fast_naming_the_holder(tmp_path, capsys):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    out = tmp_path / "run"
+    with lock_out_dir(out):
+        assert simulate_cli(out) == 2
+        assert one_error_line(capsys) == (f"error: --out: {out} is being written by another "
+                                          f"run (pid {os.getpid()})")
+        assert not out.exists()
+    assert _neighbours(tmp_path) == []  # the lock file goes with its holder
+    assert simulate_cli(out) == 0
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_temporary_folders_of_dead_runs_are_cleaned_live_ones_kept(tmp_path):
+    dead, live = _dead_pid(), os.getppid()
+    out = tmp_path / "run"
+    assert simulate_cli(out) == 0
+    for name in (f".run.tmp-{dead}-a1", f".run.old-{dead}-b2", f".run.tmp-{live}-c3",
+                 f".other.tmp-{dead}-d4"):
+        (tmp_path / name).mkdir()
+        _write(tmp_path / name / "log.npz", "partial")
+    assert simulate_cli(out, "--overwrite") == 0
+    assert _neighbours(tmp_path) == [f".other.tmp-{dead}-d4", f".run.tmp-{live}-c3", "run"]
+
+
+def test_a_run_killed_between_its_renames_is_put_back(tmp_path):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    old = tmp_path / f".run.old-{_dead_pid()}-x"
+    old.mkdir()
+    _write(old / "summary.json", "{}")
+    with lock_out_dir(tmp_path / "run") as out:
+        assert (out / "summary.json").read_text() == "{}"
+    assert _neighbours(tmp_path) == ["run"]
+
+
+def test_the_lock_removes_the_folders_it_created_when_nothing_was_written(tmp_path):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    with lock_out_dir(tmp_path / "a" / "b" / "run"):
+        assert (tmp_path / "a" / "b" / ".run.lock").is_file()
+    assert _neighbours(tmp_path) == []
+
+
 def test_summary_is_strict_json():
     text = dumps_summary({"a": math.nan, "b": [math.inf, 1.0], "c": np.float64(-np.inf),
                           "d": np.int64(3), "e": "ok"})
