@@ -147,7 +147,8 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
     wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
                                         None if bar is None else bar.update)
     if bar is not None:
-        bar.close()
+        with contextlib.suppress(OSError):  # a terminal gone (SIGHUP) must not lose the run
+            bar.close()
     if parts.meshcat_visualizer is not None:
         parts.meshcat_visualizer.StopRecording()
         parts.meshcat_visualizer.PublishRecording()
@@ -296,7 +297,7 @@ def save_result(result: SimulationResult, scenario: Scenario, out_dir: str | os.
         if out.is_dir() and any(out.iterdir()):
             earlier_run = (out / "summary.json").is_file()
             if not (overwrite or (overwrite is None and earlier_run)):
-                raise ConfigError(f"--out: {out} exists and is not empty (and is not an "
+                raise ConfigError(f"--out: {out_dir} exists and is not empty (and is not an "
                                   "earlier run); give --overwrite")
             with signals_blocked():
                 old = FsPath(tempfile.mkdtemp(prefix=temp_prefix(out, "old"), dir=out.parent))

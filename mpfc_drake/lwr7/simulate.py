@@ -24,6 +24,7 @@ their defaults they repeat v and f_contact).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,7 +174,8 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
                                         None if bar is None else bar.update)
     if bar is not None:
-        bar.close()
+        with contextlib.suppress(OSError):  # a terminal gone (SIGHUP) must not lose the run
+            bar.close()
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
