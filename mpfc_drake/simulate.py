@@ -239,11 +239,16 @@ def _refuse_link(out: FsPath, out_dir, key: str) -> None:
 
 
 def check_out_dir(out_dir: str | os.PathLike, overwrite: bool = False,
-                  key: str = "--out", marker: str = "summary.json") -> FsPath:
+                  key: str = "--out", marker: str = "summary.json",
+                  allow_link: bool = False) -> FsPath:
     """Check before any work that ``out_dir`` can receive a run: not a file, empty or absent
     (or, with ``overwrite``, an earlier output: it holds ``marker`` and is not the working
-    folder or one of its parents), and a writable folder beside it (for the temporary one)."""
+    folder or one of its parents), not a symbolic link (unless ``allow_link``: an output
+    written through the link, not renamed onto it), and a writable folder beside it (for the
+    temporary one)."""
     out = FsPath(out_dir).absolute()
+    if not allow_link:
+        _refuse_link(out, out_dir, key)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{key}: must be a folder, got the existing file {out_dir}")
     if out.is_dir() and any(out.iterdir()):

@@ -326,13 +326,22 @@ def _neighbours(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
+def _no_work(monkeypatch) -> None:
+    """Make building a diagram fail the test: what is refused must stop before any work."""
+    def make_diagram(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr("mpfc_drake.diagram.make_diagram", make_diagram)
+
+
 @pytest.mark.parametrize("target, overwrite, needle", [
     ("empty", False, "is a symbolic link (to {t}); give the folder itself"),
     ("nowhere", False, "is a symbolic link (to {t}, which does not exist)"),
     ("earlier", True, "is a symbolic link (to {t}); give the folder itself"),
 ])
-def test_a_symbolic_link_out_is_refused_before_work(tmp_path, capsys, target, overwrite,
-                                                     needle):
+def test_a_symbolic_link_out_is_refused_before_work(tmp_path, capsys, monkeypatch, target,
+                                                     overwrite, needle):
+    _no_work(monkeypatch)
     (tmp_path / "empty").mkdir()
     (tmp_path / "earlier").mkdir()
     _write(tmp_path / "earlier" / "summary.json", "{}")
@@ -360,11 +369,13 @@ def test_save_result_refuses_a_symbolic_link_before_writing(tmp_path):
     assert _neighbours(tmp_path) == ["link"]
 
 
-def test_a_second_run_to_a_locked_out_fails_fast_naming_the_holder(tmp_path, capsys):
+def test_a_second_run_to_a_locked_out_fails_fast_naming_the_holder(tmp_path, capsys,
+                                                                   monkeypatch):
     from mpfc_drake.out_dir import lock_out_dir
 
     out = tmp_path / "run"
-    with lock_out_dir(out):
+    with lock_out_dir(out), monkeypatch.context() as m:
+        _no_work(m)
         assert simulate_cli(out) == 2
         assert one_error_line(capsys) == (f"error: --out: {out} is being written by another "
                                           f"run (pid {os.getpid()})")

@@ -95,7 +95,8 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
         check_options(workers, seeds, duration, run_timeout, metric)
         if scheduler is not None and not scheduler.strip():
             raise ConfigError("--scheduler: must be an address like tcp://HOST:8786")
-        check_out_dir(out, overwrite, marker="sweep.json")  # a file, non-empty: stop now
+        # a file, non-empty: stop now (a link is written through: out is resolved below)
+        check_out_dir(out, overwrite, marker="sweep.json", allow_link=True)
         grids = [(k, list(v)) for k, v in grids]
         scenario_file = str(resolve_scenario_path(scenario).resolve())  # workers' cwd may differ
         first_overrides = run_overrides(grids, list(sets), seeds, points)[0][1]
