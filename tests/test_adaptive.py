@@ -143,7 +143,14 @@ def test_estimator_block_ports_and_delay():
     k = est.GetOutputPort("stiffness").Eval(ctx)[0]
     s = est.GetOutputPort("surface_position").Eval(ctx)[0]
     assert k * (0.004 - s) == pytest.approx(8.0, rel=1e-3)  # consistent with the sample
-    assert est.GetOutputPort("resets").Eval(ctx)[0] >= 0
+    resets = est.GetOutputPort("resets")
+    assert resets.Eval(ctx)[0] == 0  # the samples fit the model: no change detected
+    est.GetInputPort("measured_force").FixValue(ctx, -path.normal(theta) * 40.0)
+    sim.AdvanceTo(0.6)  # the wall five times stiffer at the same depth
+    assert resets.Eval(ctx)[0] == 1  # one change detected, and the covariance reset once
+    k = est.GetOutputPort("stiffness").Eval(ctx)[0]
+    s = est.GetOutputPort("surface_position").Eval(ctx)[0]
+    assert k * (0.004 - s) == pytest.approx(40.0, rel=1e-3)
 
 
 def test_estimator_config_checked():

@@ -1,9 +1,11 @@
 """mpfc_drake.plots: figures from a synthetic log (panels, axes, data), the logged timing input."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import load_scenario
@@ -54,21 +56,118 @@ def setup():
     return s, direction
 
 
-def _assert_png(path):
-    assert path.exists(), path
-    data = path.read_bytes()
-    assert len(data) > 1000, path
-    assert data[:8] == PNG_MAGIC, path
+@pytest.fixture
+def figures(monkeypatch):
+    """The matplotlib figures the plots module saves, by file name."""
+    saved = {}
+    original = plots.save_figure
+
+    def keep(fig, path):
+        saved[Path(path).name] = fig
+        return original(fig, path)
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    return saved
 
 
-def test_plot_run_writes_every_figure(setup, tmp_path):
+def _assert_png(path, fig):
+    """The file is the figure's PNG: its pixel size is the figure's size at the module's DPI."""
+    with Image.open(path) as image:
+        assert image.format == "PNG", path
+        width, height = image.size
+    expected = fig.get_size_inches() * plots.DPI
+    assert abs(width - expected[0]) <= 1 and abs(height - expected[1]) <= 1, path
+
+
+def _lines(ax):
+    """The data lines of an axis (bounds and references are axhlines: constant y)."""
+    return [ln for ln in ax.lines if list(ln.get_xdata()) != [0, 1]]
+
+
+def _hlines(ax):
+    """The y values of an axis's horizontal reference lines (bounds, F_d, the period)."""
+    return sorted(float(ln.get_ydata()[0]) for ln in ax.lines
+                  if list(ln.get_xdata()) == [0, 1])
+
+
+def test_plot_run_writes_every_figure(setup, tmp_path, figures):
     s, direction = setup
     paths = plot_run(synthetic_log(s, direction), s, direction, tmp_path / "figs")
     names = {p.name for p in paths}
     assert names == {"path.png", "force.png", "torques.png", "timing_law.png", "joints.png",
                      "computation_time.png", "path_error.png"}
+    assert set(figures) == names
     for p in paths:
-        _assert_png(p)
+        assert p.parent == tmp_path / "figs"
+        _assert_png(p, figures[p.name])
+        assert figures[p.name].get_suptitle().startswith(f"{s.name}: ")
+
+
+def test_torques_figure_draws_u_within_its_bounds(setup, tmp_path, figures):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_torques(log, s, tmp_path)
+    axes = figures["torques.png"].axes
+    assert len(axes) == 2
+    ub = s.controller.u_bound
+    for i, (ax, joint) in enumerate(zip(axes, (2, 4), strict=True)):
+        (line,) = _lines(ax)
+        np.testing.assert_array_equal(line.get_xdata(), log["t"])
+        np.testing.assert_array_equal(line.get_ydata(), log["u"][:, i])
+        assert ax.get_ylabel() == f"$u_{joint}$ [N m]"
+        assert _hlines(ax) == [-ub[i], ub[i]]
+    assert axes[0].get_xlabel() == "" and axes[1].get_xlabel() == "t [s]"
+
+
+def test_joints_figure_draws_q_and_true_and_estimated_v(setup, tmp_path, figures):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_joints(log, s, tmp_path)
+    axes = figures["joints.png"].axes
+    assert len(axes) == 4
+    c = s.controller
+    for i, joint in enumerate((2, 4)):
+        ax_q, ax_v = axes[i], axes[2 + i]
+        (q_line,) = _lines(ax_q)
+        np.testing.assert_array_equal(q_line.get_ydata(), log["q"][:, i])
+        assert ax_q.get_ylabel() == f"$q_{joint}$ [rad]"
+        assert _hlines(ax_q) == [-c.q_bound[i], c.q_bound[i]]
+        true, estimate = _lines(ax_v)
+        np.testing.assert_array_equal(true.get_ydata(), log["v"][:, i])
+        np.testing.assert_array_equal(estimate.get_ydata(), log["v_est"][:, i])
+        assert "true" in true.get_label() and "estimate" in estimate.get_label()
+        assert ax_v.get_ylabel() == f"$\\dot q_{joint}$ [rad/s]"
+        assert _hlines(ax_v) == [-c.v_bound[i], c.v_bound[i]]
+
+
+def test_computation_time_figure_draws_the_updates_and_the_period(setup, tmp_path, figures):
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_computation_time(log, s, tmp_path)
+    (ax,) = figures["computation_time.png"].axes
+    (update,) = _lines(ax)  # the synthetic log has no feedback_time
+    np.testing.assert_array_equal(update.get_xdata(), log["t"][1:])  # the cold start left out
+    np.testing.assert_allclose(update.get_ydata(), 1e3 * log["solve_time"][1:])
+    assert f"median {np.median(1e3 * log['solve_time'][1:]):.2f} ms" in update.get_label()
+    assert _hlines(ax) == [pytest.approx(1e3 * s.controller.period)]
+    assert ax.get_ylabel() == "computation time [ms]" and ax.get_xlabel() == "t [s]"
+    assert ax.get_ylim()[0] == 0.0
+
+
+def test_path_error_figure_draws_the_error_against_the_updated_path(setup, tmp_path, figures):
+    from mpfc_drake.metrics import path_error
+
+    s, direction = setup
+    log = synthetic_log(s, direction)
+    plots._plot_path_error(log, s, direction, tmp_path)
+    (ax,) = figures["path_error.png"].axes
+    (line,) = ax.lines
+    expected = np.linalg.norm(log["y"] - direction.updated_path(log["theta"], log["gamma"]),
+                              axis=1)
+    np.testing.assert_allclose(path_error(log, direction), expected)
+    np.testing.assert_allclose(line.get_ydata(), expected)  # every sample is > 0 here
+    assert ax.get_yscale() == "log"
+    assert ax.get_ylabel() == "path error [m]"
 
 
 def test_plot_run_names_draws_only_those(setup, tmp_path):
@@ -89,28 +188,32 @@ def test_plot_run_without_environment_skips_force(setup, tmp_path):
     assert "stiffness.png" not in {p.name for p in paths}
 
 
-def test_plot_force_comparison(setup, tmp_path):
+def test_plot_force_comparison(setup, tmp_path, figures):
     s, direction = setup
     runs = [(f"k_e = {k:g} N/m", synthetic_log(s, direction, force=f, seed=i))
             for i, (k, f) in enumerate([(5e3, 9.0), (1e4, 10.0), (5e4, 11.0)])]
     out = plot_force_comparison(runs, direction, 10.0, tmp_path / "sweep" / "force.png")
-    _assert_png(out)
+    assert out == tmp_path / "sweep" / "force.png"
+    (ax,) = figures["force.png"].axes
+    _assert_png(out, figures["force.png"])
+    lines = _lines(ax)
+    assert [ln.get_label() for ln in lines] == [label for label, _ in runs]
+    for line, (_, log), f in zip(lines, runs, (9.0, 10.0, 11.0), strict=True):
+        np.testing.assert_array_equal(line.get_xdata(), log["t"])
+        np.testing.assert_allclose(line.get_ydata(), f)  # the exerted force along d
+    assert _hlines(ax) == [10.0]  # F_d
+    assert ax.get_xlabel() == "t [s]" and ax.get_ylabel() == "force along d [N]"
+    # per-run directions, the sensed force, no F_d
     by_label = {label: direction for label, _ in runs}
-    _assert_png(plot_force_comparison(runs, by_label, None, tmp_path / "f2.png"))
+    plot_force_comparison(runs, by_label, None, tmp_path / "f2.png", key="f_measured")
+    (ax,) = figures["f2.png"].axes
+    for line, (_, log) in zip(_lines(ax), runs, strict=True):
+        np.testing.assert_allclose(line.get_ydata(),
+                                   [direction.exerted_force(th, f) for th, f in
+                                    zip(log["theta"], log["f_measured"], strict=True)])
+    assert _hlines(ax) == []
 
 
-@pytest.fixture
-def figures(monkeypatch):
-    """The matplotlib figures plot_run saves, by file name."""
-    saved = {}
-    original = plots._save
-
-    def keep(fig, scenario, title, out_dir, name):
-        saved[name] = fig
-        return original(fig, scenario, title, out_dir, name)
-
-    monkeypatch.setattr(plots, "_save", keep)
-    return saved
 
 
 def test_force_figure_has_measured_and_applied_in_separate_panels(setup, tmp_path, figures):
@@ -168,11 +271,35 @@ def test_path_figure_draws_the_ball_surface(tmp_path, figures):
     assert np.ptp(r) > 5e-4  # the lobes show
 
 
-def test_run_grid_has_a_row_per_run(setup, tmp_path):
+@pytest.mark.parametrize("panels", [("path", "force"), ("force", "measured")])
+def test_run_grid_has_a_row_per_run(setup, tmp_path, figures, panels):
     s, direction = setup
     runs = [(f"k_e = {k:g} N/m", synthetic_log(s, direction, force=f, seed=i))
-            for i, (k, f) in enumerate([(5e3, 9.0), (5e5, 11.0)])]
-    _assert_png(plot_run_grid(runs, direction, 10.0, tmp_path / "grid.png"))
+            for i, (k, f) in enumerate([(5e3, 9.0), (5e4, 10.0), (5e5, 11.0)])]
+    out = plot_run_grid(runs, direction, 10.0, tmp_path / "grid.png", panels=panels)
+    fig = figures["grid.png"]
+    _assert_png(out, fig)
+    axes = np.reshape(fig.axes, (len(runs), len(panels)))  # one row a run, a column a panel
+    name = {"path": "path", "force": "applied force", "measured": "measured force"}
+    force_limits = set()
+    for row, (label, log) in enumerate(runs):
+        for col, panel in enumerate(panels):
+            ax = axes[row, col]
+            assert ax.get_title() == f"{label}: {name[panel]}"
+            if panel == "path":
+                tool = [ln for ln in ax.lines if ln.get_label() == "tool $y$"]
+                np.testing.assert_array_equal(tool[0].get_xdata(), log["y"][:, 0])
+                np.testing.assert_array_equal(tool[0].get_ydata(), log["y"][:, 1])
+                assert ax.get_xlabel() == "$y_1$ [m]" and ax.get_ylabel() == "$y_2$ [m]"
+            else:
+                key = "f_contact" if panel == "force" else "f_measured"
+                (line,) = _lines(ax)
+                np.testing.assert_allclose(line.get_ydata(),
+                                           [direction.exerted_force(th, f) for th, f in
+                                            zip(log["theta"], log[key], strict=True)])
+                assert _hlines(ax) == [10.0]
+                force_limits.add(ax.get_ylim())
+    assert len(force_limits) == 1  # the force panels share their scale
     with pytest.raises(ValueError, match="panels"):
         plot_run_grid(runs, direction, 10.0, tmp_path / "x.png", panels=("torque",))
 
