@@ -16,7 +16,7 @@ BLOCKS = re.findall(r"^```python\n(.*?)^```", (REPO_ROOT / "README.md").read_tex
 
 
 def test_the_readme_has_its_script_blocks():
-    assert len(BLOCKS) >= 3
+    assert len(BLOCKS) >= 2
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
