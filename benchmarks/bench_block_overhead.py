@@ -1,4 +1,4 @@
-"""The NMPC block's own work per sample (issue 14), for this tree and (interleaved) a base tree.
+"""The NMPC block's own work per sample, for this tree and (interleaved) a base tree.
 
     python benchmarks/bench_block_overhead.py                          # this tree only
     python benchmarks/bench_block_overhead.py --base /tmp/base_block --repeats 5
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: label -> (scenario, overrides): every path of the block (issue 14).
+#: label -> (scenario, overrides): every path of the block.
 SCENARIOS = {
     "circle_force": ("circle_force", []),
     "circle_pf": ("circle_pf", ["controller.solver=rti"]),

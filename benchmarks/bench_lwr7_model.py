@@ -1,4 +1,4 @@
-"""Time one compiled evaluation of the n-joint arm model over the horizon (issue 17).
+"""Time one compiled evaluation of the n-joint arm model over the horizon.
 
 For N RK4 intervals of period delta (default N = 10, delta = 3 ms, Table C.2): x_{k+1},
 dx_{k+1}/dx_k, dx_{k+1}/du_k, y(q_{k+1}) and dy/dq, all in one call of the C code that

@@ -1,4 +1,4 @@
-"""The seven-joint scenarios against issue 17's criteria, one table (prints, asserts nothing).
+"""The seven-joint scenarios against their criteria, one table (prints, asserts nothing).
 
 Runs each scenario (its YAML: rti at the 3 ms period) for ``--duration`` seconds (default: the
 whole path, 17.49 s), with the ``--set KEY=VALUE`` overrides of ``mpfc-drake simulate``, and

@@ -1,4 +1,4 @@
-"""Where an RTI update's time goes, for this tree and (interleaved) a base tree (issue 14).
+"""Where an RTI update's time goes, for this tree and (interleaved) a base tree.
 
     python benchmarks/bench_rti_breakdown.py                       # this tree only
     python benchmarks/bench_rti_breakdown.py --base /tmp/base_rti  # and a base, interleaved

@@ -1,4 +1,4 @@
-"""Closed-loop timing of the real-time iteration, and its agreement with SNOPT (issue 6).
+"""Closed-loop timing of the real-time iteration, and its agreement with SNOPT.
 
     python benchmarks/bench_rti_closed_loop.py --duration 10      # circle_pf, rti
     python benchmarks/bench_rti_closed_loop.py --compare 0.3      # rti vs snopt trajectories

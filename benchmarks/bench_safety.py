@@ -1,4 +1,4 @@
-"""Safety (Ch. 6): set computation time and the MILP's time per closed-loop step (issue 12).
+"""Safety (Ch. 6): set computation time and the MILP's time per closed-loop step.
 
 Prints, per problem, the median wall time of the exact inevitable set (maximal controlled-
 invariant complement) and of the thesis recursion (6.9), then the median and p99 time of one
@@ -34,7 +34,7 @@ CASES = {
     "link 2": (2, [0.55, 0.1], [0.69, 0.0]),
     # 4-state robot: link 1 crosses its band while link 2 waits in front of its own
     "4-state robot": (0, [0.6, 0.1, 0.6, 0.1], [0.8, 0.0, 0.55, 0.0]),
-    # link 2 leaves its band, link 1 crosses downward, link 2 returns (campaign run 2, seed 0)
+    # link 2 leaves its band, link 1 crosses downward, link 2 returns (a seed-0 campaign start)
     "4-state robot detour": (0, [0.843, 0.06, 0.844, -0.044], [0.568, 0.0, 0.763, 0.0]),
 }
 

@@ -1,4 +1,4 @@
-"""The simulation floor (issue 14): the station alone, driven by a controller that returns zeros.
+"""The simulation floor: the station alone, driven by a controller that returns zeros.
 
     python benchmarks/bench_simulation_floor.py --duration 1 --repeats 3
     python benchmarks/bench_simulation_floor.py --base /tmp/base_floor   # against another tree

@@ -1,4 +1,4 @@
-"""Compare SNOPT, IPOPT and RTI on identical OCP instances (issues 3 and 6).
+"""Compare SNOPT, IPOPT and RTI on identical OCP instances.
 
 The states are taken from a closed-loop RTI run of the scenario; every solver starts from
 the same warm start (the shifted plan of that run). Prints median / p99 solve time,

@@ -1,6 +1,6 @@
-"""Wall time of the stiffness sweep example (issue 14: at most a third of dabfecf's).
+"""Wall time of the stiffness sweep example against a base tree's.
 
-    git archive dabfecf | tar -x -C /tmp/base_sweep
+    git archive BASE | tar -x -C /tmp/base_sweep      # BASE: the revision to compare with
     python benchmarks/bench_stiffness_sweep.py --base /tmp/base_sweep --repeats 3
     python benchmarks/bench_stiffness_sweep.py --base /tmp/base_sweep --figures
 

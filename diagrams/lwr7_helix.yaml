@@ -1,9 +1,9 @@
-# The seven-joint LWR IV in free space (issue 17): the helix
+# The seven-joint LWR IV in free space: the helix
 # p(theta) = (0.5 + 0.1 cos theta, 0.1 sin theta, 0.5 + 0.1 theta / (2 pi)) [m] in the robot's
 # base frame, theta in [-2 pi, 0], from rest at p(-2 pi) (inverse kinematics, robot.posture
 # the tie-break). The n-joint NMPC (4.41) without admittance, rti at the 3 ms period.
 arm: lwr7
-description: NMPC path following, seven-joint LWR IV, free-space helix (issue 17)
+description: NMPC path following, seven-joint LWR IV, free-space helix
 path:
   kind: helix
   center: [0.5, 0.0, 0.5]

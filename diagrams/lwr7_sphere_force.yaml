@@ -1,11 +1,11 @@
-# The seven-joint LWR IV on a ball (issue 17): radius 0.12 m centred at (0.55, 0, 0.30) m in
+# The seven-joint LWR IV on a ball: radius 0.12 m centred at (0.55, 0, 0.30) m in
 # the robot's base frame; the tool follows the circle of latitude 60 deg from its top, theta
 # in [-2 pi, 0], and presses 5 N along the ball's normal (into the ball: the frame's normal is
 # the ball's outward normal) with the zero-stiffness admittance (4.35, 4.37), against a
 # linear-spring ball of 5e3 N/m (3.9, the planar circle_force's wall). Admittance damping from
 # the rule b = 2 zeta sqrt(k m), zeta = 3.25 (Table 5.2).
 arm: lwr7
-description: NMPC + zero-stiffness admittance, seven-joint LWR IV, 5 N along a ball's normal (issue 17)
+description: NMPC + zero-stiffness admittance, seven-joint LWR IV, 5 N along a ball's normal
 path:
   kind: latitude_circle
   polar_angle_deg: 60.0

@@ -1,11 +1,11 @@
-# The seven-joint LWR IV on a table (issue 17): the plane z = 0.25 m in the robot's base
+# The seven-joint LWR IV on a table: the plane z = 0.25 m in the robot's base
 # frame; the straight line from (0.45, -0.15) to (0.45, 0.15) on it, theta in [-2 pi, 0]; the
 # tool presses 10 N along the table normal, which is the line's binormal (lwr7/paths.py
 # TableLine: n = m x t in the table's plane, b = m), with the zero-stiffness admittance
 # (4.35, 4.37) against a linear-spring table of 5e3 N/m (3.9). Admittance damping from the
 # rule b = 2 zeta sqrt(k m), zeta = 3.25 (Table 5.2).
 arm: lwr7
-description: NMPC + zero-stiffness admittance, seven-joint LWR IV, 10 N along a table line's binormal (issue 17)
+description: NMPC + zero-stiffness admittance, seven-joint LWR IV, 10 N along a table line's binormal
 path:
   kind: line
   start: [0.45, -0.15, 0.25]

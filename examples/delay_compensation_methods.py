@@ -1,4 +1,4 @@
-"""Delay compensation methods side by side (issue 15, Sec. 2.3.2): force_delay at each delay
+"""Delay compensation methods side by side (Sec. 2.3.2): force_delay at each delay
 without compensation, with ``force_shift`` and with ``forward_simulation``; prints the force
 ripple (std of the applied force over the last second), the 5 % settling time and the force
 error of the last second's mean.

@@ -1,4 +1,4 @@
-"""The seven-joint LWR IV station on the table task (issue 17) under a joint-space PD.
+"""The seven-joint LWR IV station on the table task under a joint-space PD.
 
 The arm starts at rest with the tool on the table at the start of lwr7_table_binormal's
 line, (0.45, -0.15, 0.25) m; the PD holds the joint position q_d = IK(start - depth m), the
@@ -23,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mpfc_drake.config import EnvironmentConfig
 from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
-from mpfc_drake.lwr7.paths import issue17_table, issue17_table_line
+from mpfc_drake.lwr7.paths import task_table, task_table_line
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -50,7 +50,7 @@ def main() -> None:
             parser.error(f"{key}: out of range, got {value}")
 
     robot = Lwr7Model()
-    table, line = issue17_table(), issue17_table_line()
+    table, line = task_table(), task_table_line()
     start = line.position(line.theta_min)
     q0 = robot.inverse_kinematics(start, POSTURE_RAD)
     q_d = robot.inverse_kinematics(start - args.depth * table.outward_normal(), q0)

@@ -1,5 +1,5 @@
 """Why the nominal admittance rejects force noise better than the zero-stiffness one here
-(issue 15; the thesis's Figs. 5.11-5.12 show the opposite): the measured applied-force std
+(the thesis's Figs. 5.11-5.12 show the opposite): the measured applied-force std
 over the last second beside the std the linear loop predicts, for the scenarios'
 Table 5.2 tunings and for a zero-stiffness damping b above the crossover.
 

@@ -24,7 +24,7 @@ from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set  #
 from mpfc_drake.safety.mpc import CollisionFreeMpc, simulate  # noqa: E402
 from mpfc_drake.safety.plotting import comparison_png, figure_png, plot_hull  # noqa: E402
 
-X0, GOAL, HORIZON, STEPS = [0.6, 0.2], [0.86, 0.0], 3, 60  # the case of issue 12
+X0, GOAL, HORIZON, STEPS = [0.6, 0.2], [0.86, 0.0], 3, 60  # a goal beyond link 1's band
 
 
 def fig_unreachable(out: Path) -> None:

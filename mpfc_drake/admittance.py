@@ -180,7 +180,7 @@ def make_admittance(scenario: Scenario) -> Admittance | None:
     return nominal if a.kind == "nominal" else dataclasses.replace(nominal, kind="adaptive")
 
 
-# -- anti-windup while the contact is lost (issue 18) -------------------------------------
+# -- anti-windup while the contact is lost -------------------------------------
 CONTACT_FORCE_FRACTION = 0.5
 """The measured force says "contact" when it is at least this fraction of F_d."""
 CONTACT_RECORD_FRACTION = 0.9
@@ -272,10 +272,8 @@ class ContactAntiWindup:
         F_d at s + F_d / k^_e (4.30's gamma_d on the measured surface). Only a lower bound
         for gamma (reinitialized_gamma): the one sample's force carries the sensor's noise,
         noise / k^_e (0.9 mm at 1.6 N on 1.8e3 N/m), so as the limit while the contact is
-        lost it held a noisy soft wall's tool short of the surface (campaign run 9: back
-        within 5 % after 0.54 s, 0.25 s from the depth), though on a delayed stiff wall,
-        whose deepest recent contact is a bounce's peak (36 N for F_d = 8.6 N at
-        8.5e5 N/m), it was the better limit (run 149: 0.12 s, 1.72 s from the depth)."""
+        lost it would hold a noisy soft wall's tool short of the surface; the limit stays at
+        the depth (docs/reliability.md)."""
         k_hat = self.assumed_stiffness_N_per_m
         return depth_contact + (self.desired_force_N - force_contact) / k_hat
 

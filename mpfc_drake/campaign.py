@@ -1,4 +1,4 @@
-"""A randomized robustness campaign of circle_force (issue 18): ``mpfc-drake campaign``.
+"""A randomized robustness campaign of circle_force: ``mpfc-drake campaign``.
 
 Each run draws the environment stiffness log-uniformly in [1e3, 1e6] N/m, the force-sensor
 delay in 0..10 samples, the noise in [0, 2] N, the desired force in [2, 12] N and the

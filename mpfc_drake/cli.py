@@ -61,7 +61,7 @@ def _cmd_simulate(args) -> int:
         from pydrake.geometry import StartMeshcat
 
         meshcat = StartMeshcat()
-    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
+    if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7)
         from mpfc_drake.lwr7.cli import run_lwr7
 
         result, figures = run_lwr7(scenario, meshcat)

@@ -1,4 +1,4 @@
-"""The thesis's controllers side by side on the same tasks (issue 15): ``mpfc-drake compare``.
+"""The thesis's controllers side by side on the same tasks: ``mpfc-drake compare``.
 
 Tasks (each a shipped scenario, with its force, wall and bounds):
 
@@ -254,7 +254,7 @@ def run_compare(out: Path, duration_s: float = 3.0, controllers=None, tasks=None
 
 
 def format_table(rows: list[dict]) -> str:
-    """compare.csv as a Markdown table (the README's)."""
+    """compare.csv as a Markdown table (as in benchmarks/RESULTS.md)."""
     head = ("controller", "task", "path err [m]", "F err [%]", "overshoot [%]", "settling [s]",
             "max u/u_b", "saturated", "update [s]")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

@@ -187,7 +187,7 @@ def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
     ``one_sink``: instead, the signals stacked by a Multiplexer (``<prefix>multiplexer``) into
     one VectorLogSink (``<prefix>signals``), the same values at the same times; each returned
     LoggedSignal reads its rows. make_diagram (the CLI's diagram) logs so: one publish event a
-    period instead of one a signal (issue 14: ~40 us a period less)."""
+    period instead of one a signal (~40 us a period less)."""
     period = station.scenario.controller.period
     blocks = {"station": station, "controller": controller}
     estimator = [s for s in builder.GetSystems() if s.get_name() == "stiffness_estimator"]

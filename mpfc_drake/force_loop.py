@@ -14,11 +14,10 @@ the two loops it closes, and the settings that keep them stable.
    N/m, 5 samples of delay: 0 N in up to three quarters of the samples for 1.8 s
    whatever the admittance's damping, none without the delay); the held torque is
    low-passed over a fraction of the delay (contact_torque_filter_gain,
-   controller.contact_torque_lowpass). Measured on the walls of campaign runs 112 and 149:
-   the bounce is gone from a quarter of the delay on, and a spike in the measured force
-   (which the feedforward turns into a push of the arm) is followed for longer the longer
-   the filter (run 94, 20 N for 0.12 s on 3.4e5 N/m, 10 samples of delay: back within 5 %
-   0.38 / 0.43 / 0.50 / 0.58 s after it at 0 / 0.5 / 1 / 2 delays).
+   controller.contact_torque_lowpass). On stiff delayed walls the bounce is gone from a
+   quarter of the delay on, and a spike in the measured force (which the feedforward turns
+   into a push of the arm) is followed for longer the longer the filter (the recovery times
+   are in benchmarks/RESULTS.md, the reliability campaign).
 """
 
 from __future__ import annotations

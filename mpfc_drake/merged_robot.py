@@ -1,10 +1,10 @@
-"""The planar arm's URDF with its welded links merged: one rigid body per joint (issue 14).
+"""The planar arm's URDF with its welded links merged: one rigid body per joint.
 
 The planar LWR IV has ten bodies (world, links 0-7, the tool) and two revolute joints: the
 other joints of the URDF are fixed. Drake's MultibodyPlant runs its articulated-body
 recursion over every body, welded or not, so each derivative evaluation of the simulated
-arm costs about 2.2 us more than that of the same arm as three bodies (5.6 against
-3.4 us, measured in this session). A set of links welded together is one rigid body, so
+arm costs more than that of the same arm as three bodies (benchmarks/RESULTS.md, the
+simulation floor). A set of links welded together is one rigid body, so
 merging them is no approximation: the merged body's mass, centre of mass and rotational
 inertia are the composite ones (Drake's CalcSpatialInertia of the welded links), and the
 equations of motion are those of the URDF's plant to round-off (tests/test_merged_robot.py

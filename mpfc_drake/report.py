@@ -51,7 +51,7 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
         data = yaml.safe_load((run_dir / "scenario.yaml").read_text())
         with np.load(run_dir / "log.npz") as npz:
             log = {key: npz[key] for key in npz.files}
-        if is_lwr7_data(data):  # a seven-joint run (issue 17)
+        if is_lwr7_data(data):  # a seven-joint run
             return _lwr7_figures(data, log)
         scenario = scenario_from_dict(data)
         direction = make_task(scenario).direction

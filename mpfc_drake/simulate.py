@@ -183,7 +183,7 @@ def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: 
         """Called by the SIGINT handler (which runs inside the next Python callback of
         AdvanceTo, e.g. a sampler's update): a monitor that ends AdvanceTo at the end of the
         current integrator step. Installed only then, so that no Python runs after every
-        step of an uninterrupted run (a monitor a step: ~9 us a period, issue 14)."""
+        step of an uninterrupted run (a monitor a step: ~9 us a period)."""
         simulator.set_monitor(lambda _: EventStatus.ReachedTermination(
             diagram, "interrupted"))
 

@@ -102,7 +102,7 @@ class Station(Diagram):
 
     At the integrator's stages only the environment's force law runs in Python (and only
     with a surface); the FRI's g(q) cancels the plant's gravity, so neither is evaluated
-    (issue 14).
+   .
 
     Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
     robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
@@ -131,7 +131,7 @@ class Station(Diagram):
         # Without Drake's contact the arm's collision geometry would only cost a geometry
         # query at every derivative evaluation: its links first touch each other at
         # |q2| = 2.53 rad, beyond the joint bounds. Its welded links are then merged, one
-        # body per joint: the same dynamics, 2.2 us less a derivative evaluation (issue 14).
+        # body per joint: the same dynamics, 2.2 us less a derivative evaluation.
         instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point,
                              merge_welded=not drake_point)
         if drake_point:
@@ -150,7 +150,7 @@ class Station(Diagram):
         ve = scenario.velocity_estimator
         estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
             period, ve.cutoff_frequency, ve.enabled))
-        # Faults (issue 18): each block knows the windows of the faults it suffers.
+        # Faults: each block knows the windows of the faults it suffers.
         env.contact_loss_windows = scenario.fault_windows("contact_loss")
         sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
         sensor.spike_windows = [(*f.window, list(f.value)) for f in scenario.faults

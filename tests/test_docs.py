@@ -54,8 +54,8 @@ HISTORY = {
     "an engineer": re.compile(r"\bengineers?\b", re.I),
 }
 RECORDS = {  # allowed in benchmarks/RESULTS.md, the dated record of measurements
-    "a numbered campaign run": re.compile(r"(?<!--)\bruns? \d+(?:,? (?:and )?\d+)*\b(?! runs)",
-                                          re.I),
+    "a numbered campaign run": re.compile(
+        r"(?<!--)\bruns? \d+(?:,? (?:and )?\d+)*\b(?! runs)(?!\s*%)", re.I),
     "a short commit hash": re.compile(
         r"(?<![0-9A-Za-z_])(?=[0-9a-f]*[a-f])[0-9a-f]{7,12}(?![0-9A-Za-z_])"),
 }

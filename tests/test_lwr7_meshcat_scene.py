@@ -9,10 +9,10 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.lwr7.meshcat_scene import PREFIX, Lwr7Scene, add_lwr7_scene
 from mpfc_drake.lwr7.paths import (
-    issue17_ball,
-    issue17_ball_circle,
-    issue17_table,
-    issue17_table_line,
+    task_ball,
+    task_ball_circle,
+    task_table,
+    task_table_line,
 )
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -45,10 +45,10 @@ class _RecordingMeshcat:
 def _pressed_station(meshcat):
     """The station on the table, the tool 2 mm into it at the line's start, zero torque."""
     robot = Lwr7Model()
-    start = issue17_table_line().position(issue17_table_line().theta_min)
+    start = task_table_line().position(task_table_line().theta_min)
     q0 = robot.inverse_kinematics(start - np.array([0.0, 0.0, 0.002]), POSTURE_RAD)
     builder = DiagramBuilder()
-    station = builder.AddSystem(Lwr7Station(issue17_table(), q0=q0, meshcat=meshcat))
+    station = builder.AddSystem(Lwr7Station(task_table(), q0=q0, meshcat=meshcat))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
     builder.Connect(zero.get_output_port(), station.GetInputPort("u"))
     return builder, station
@@ -57,7 +57,7 @@ def _pressed_station(meshcat):
 def test_a_short_run_publishes_path_table_and_force_to_meshcat():
     meshcat = Meshcat()
     builder, station = _pressed_station(meshcat)
-    add_lwr7_scene(builder, station, meshcat, issue17_table_line(), issue17_table(), 0.01)
+    add_lwr7_scene(builder, station, meshcat, task_table_line(), task_table(), 0.01)
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(0.03)
     for name in ("path", "surface", "tool", "force", "force/shaft", "force/head"):
@@ -68,7 +68,7 @@ def test_a_short_run_publishes_path_table_and_force_to_meshcat():
 def test_the_arrow_is_the_published_contact_force():
     mc = _RecordingMeshcat()
     builder, station = _pressed_station(None)
-    scene = add_lwr7_scene(builder, station, mc, issue17_table_line(), issue17_table(), 0.01,
+    scene = add_lwr7_scene(builder, station, mc, task_table_line(), task_table(), 0.01,
                            force_scale_m_per_N=0.02)
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(0.02)
@@ -88,10 +88,10 @@ def test_the_arrow_is_the_published_contact_force():
 
 def test_the_ball_is_drawn_at_its_centre_and_free_space_has_no_surface():
     mc = _RecordingMeshcat()
-    Lwr7Scene(mc, issue17_ball_circle(), issue17_ball(), 0.01)
+    Lwr7Scene(mc, task_ball_circle(), task_ball(), 0.01)
     assert f"{PREFIX}/surface" in mc.objects
     np.testing.assert_allclose(mc.transforms[f"{PREFIX}/surface"].translation(),
-                               issue17_ball().center)
+                               task_ball().center)
     mc = _RecordingMeshcat()
-    Lwr7Scene(mc, issue17_ball_circle(), None, 0.01)
+    Lwr7Scene(mc, task_ball_circle(), None, 0.01)
     assert f"{PREFIX}/surface" not in mc.objects and f"{PREFIX}/path" in mc.objects

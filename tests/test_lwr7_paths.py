@@ -9,15 +9,15 @@ import pytest
 from mpfc_drake.config import ConfigError
 from mpfc_drake.lwr7.paths import (
     TableLine,
-    issue17_ball,
-    issue17_ball_circle,
-    issue17_helix,
-    issue17_table,
-    issue17_table_line,
+    task_ball,
+    task_ball_circle,
+    task_helix,
+    task_table,
+    task_table_line,
 )
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 
-PATHS = {"helix": issue17_helix, "ball": issue17_ball_circle, "table": issue17_table_line}
+PATHS = {"helix": task_helix, "ball": task_ball_circle, "table": task_table_line}
 
 
 @pytest.fixture(params=sorted(PATHS))
@@ -54,7 +54,7 @@ def test_nearest_point_recovers_the_parameter(path):
 
 
 def test_the_issues_geometry():
-    helix, th = issue17_helix(), np.linspace(-2 * math.pi, 0.0, 13)
+    helix, th = task_helix(), np.linspace(-2 * math.pi, 0.0, 13)
     expected = np.column_stack([0.5 + 0.1 * np.cos(th), 0.1 * np.sin(th),
                                 0.5 + 0.1 * th / (2 * math.pi)])
     np.testing.assert_allclose(helix.position(th), expected, atol=1e-15)
@@ -63,14 +63,14 @@ def test_the_issues_geometry():
     np.testing.assert_allclose(helix.normal(th)[:, :2],
                                (axis_point - expected)[:, :2] / 0.1, atol=1e-12)
 
-    ball, circle = issue17_ball(), issue17_ball_circle()
+    ball, circle = task_ball(), task_ball_circle()
     p = circle.position(th)
     rel = p - np.array(ball.center)
     np.testing.assert_allclose(np.linalg.norm(rel, axis=1), 0.12, atol=1e-15)
     np.testing.assert_allclose(rel[:, 2] / 0.12, math.cos(math.radians(60.0)), atol=1e-15)
     np.testing.assert_allclose(circle.normal(th), rel / 0.12, atol=1e-15)  # ball's normal
 
-    line, table = issue17_table_line(), issue17_table()
+    line, table = task_table_line(), task_table()
     np.testing.assert_allclose(line.position(-2 * math.pi), [0.45, -0.15, 0.25])
     np.testing.assert_allclose(line.position(0.0), [0.45, 0.15, 0.25])
     np.testing.assert_allclose(line.binormal(th), np.broadcast_to(table.normal, (13, 3)))

@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
-from mpfc_drake.lwr7.paths import issue17_ball, issue17_table, issue17_table_line
+from mpfc_drake.lwr7.paths import task_ball, task_table, task_table_line
 from mpfc_drake.lwr7.plots import check_log, force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -17,10 +17,10 @@ from mpfc_drake.lwr7.station import Lwr7Station
 @pytest.fixture(scope="module")
 def pressed_log():
     robot = Lwr7Model()
-    line = issue17_table_line()
+    line = task_table_line()
     start = line.position(line.theta_min) - np.array([0.0, 0.0, 0.002])  # 2 mm in
     builder = DiagramBuilder()
-    station = builder.AddSystem(Lwr7Station(issue17_table(),
+    station = builder.AddSystem(Lwr7Station(task_table(),
                                             q0=robot.inverse_kinematics(start, POSTURE_RAD)))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
     builder.Connect(zero.get_output_port(), station.GetInputPort("u"))
@@ -36,13 +36,13 @@ def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pres
     assert T == 21 and log["q"].shape == (T, 7) and log["y"].shape == (T, 3)
     assert log["f_contact"].shape == (T, 3)
     assert log["f_contact"][0, 2] > 1.0  # 2 mm into the spring: the table pushes up
-    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], issue17_table())
+    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task_table())
     assert np.nanmax(angle) < 1e-6  # frictionless contact: along the normal
     assert np.isnan(force_angle_to_normal_deg(log["y"], log["f_contact"], None)).all()
 
 
 def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
-    out = plot_lwr7_run(pressed_log, issue17_table_line(), issue17_table(),
+    out = plot_lwr7_run(pressed_log, task_table_line(), task_table(),
                         tmp_path / "lwr7.png", title="pressed table")
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
@@ -53,7 +53,7 @@ def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
 
 
 def test_force_angle_to_the_ball_normal_and_bad_logs():
-    ball = issue17_ball()
+    ball = task_ball()
     top = np.array(ball.center) + [0.0, 0.0, ball.radius]
     f = np.array([[0.0, 0.0, 5.0], [5.0, 0.0, 5.0], [0.0, 0.0, 0.01]])
     angle = force_angle_to_normal_deg(np.tile(top, (3, 1)), f, ball)

@@ -8,7 +8,7 @@ from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, Leaf
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
-from mpfc_drake.lwr7.paths import issue17_ball, issue17_ball_circle, issue17_table
+from mpfc_drake.lwr7.paths import task_ball, task_ball_circle, task_table
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
 
@@ -74,11 +74,11 @@ def test_pressing_gives_the_spring_law_force_along_the_normal(surface):
     k, force = 5000.0, 10.0 if surface == "table" else 5.0
     env = EnvironmentConfig(kind="spring", stiffness=k, damping=200.0)
     if surface == "table":
-        geometry = issue17_table()
+        geometry = task_table()
         start = np.array([0.45, 0.0, 0.25])
     else:
-        geometry = issue17_ball()
-        start = issue17_ball_circle().position(-1.0)
+        geometry = task_ball()
+        start = task_ball_circle().position(-1.0)
     q0 = robot.inverse_kinematics(start, POSTURE_RAD)
     station = Lwr7Station(geometry, env, q0=q0)
     out = _run(station, _Press(robot, force, geometry, q0), 0.6)
@@ -94,4 +94,4 @@ def test_bad_start_and_law_are_refused():
     with pytest.raises(ConfigError, match="q0: must lie inside the joint limits"):
         Lwr7Station(q0=np.full(7, 2.5))
     with pytest.raises(ConfigError, match="environment.kind: must be one of"):
-        Lwr7Station(issue17_table(), EnvironmentConfig(kind="drake_point"))
+        Lwr7Station(task_table(), EnvironmentConfig(kind="drake_point"))

@@ -1,4 +1,4 @@
-"""The seven-joint LWR IV's scenario schema (issue 17): a scenario file with ``arm: lwr7``.
+"""The seven-joint LWR IV's scenario schema: a scenario file with ``arm: lwr7``.
 
 The same mechanism as the planar schema (mpfc_drake.config.schema / loader / checks): a
 dataclass a section, read by Drake's ``yaml_load_typed`` (unknown keys and wrong types

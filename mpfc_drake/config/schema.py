@@ -181,7 +181,7 @@ class ControllerConfig:
     input_cost_reference: str = "held_force"
     """The input cost R of (5.4) is on u - u_ref: ``held_force``, u_ref = -J(q_0)^T f, the torque
     that holds the measured force (Remark 5.1; identical to ``zero`` without contact); ``zero``,
-    the literal u, with which the 10 N circle brakes to rest at theta = -5.46 (issue 11)."""
+    the literal u, with which the 10 N circle brakes to rest at theta = -5.46."""
     max_iterations: int = 300
     """Iteration limit of SNOPT / IPOPT per update (a cold start gets 10x). Warm samples
     take a few; the start from rest on a sine of amplitude 0.02 took SNOPT over 100."""
@@ -196,8 +196,8 @@ class ControllerConfig:
     OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
     (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
     the arm keeps it bouncing on a stiff wall (gone from 0.25 on; a spike in the measured
-    force then pushes the arm for longer: 0.5 measured as the trade-off, README
-    Reliability). 0, or no delay: the torque as measured."""
+    force then pushes the arm for longer: 0.5 measured as the trade-off,
+    benchmarks/RESULTS.md). 0, or no delay: the torque as measured."""
     impedance_stiffness: float = 2000.0
     """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
     tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
@@ -212,7 +212,7 @@ class ControllerConfig:
     """predictive_impedance: weight w_f of the force-error residual (3.31) at every node,
     beside weights_w[0:2] on the path error: the steady force is F_d w_f k^ k / (w_1 +
     w_f k^ k) (3.25), 8.33 N of 10 on circle_force at 1e4; 1e5 gives 9.79 N but the torques
-    chatter at their bounds (measured, README)."""
+    chatter at their bounds (benchmarks/RESULTS.md)."""
     path_speed: float = 0.2
     """Impedance baseline and feedback_linearization: constant theta' [1/s] of the reference
     along the path."""
@@ -318,7 +318,7 @@ FAULT_KINDS = ("contact_loss", "sensor_dropout", "force_spike", "solver_failure"
 
 @dataclass
 class FaultConfig:
-    """A fault injected into a run over [start, start + duration) (issue 18):
+    """A fault injected into a run over [start, start + duration):
     contact_loss: the surface is gone (no contact force); sensor_dropout: the force sensor
     delivers no new samples (the last one is held); force_spike: ``value`` [N] (2 numbers,
     path-plane coordinates) is added to the measured force; solver_failure: every NMPC solve

@@ -1,4 +1,4 @@
-"""SNOPT against the real-time iteration on states sampled from a seven-joint run (issue 17).
+"""SNOPT against the real-time iteration on states sampled from a seven-joint run.
 
 At a logged sample k of an rti run: the state the NMPC solved from, x_0 = (q_k, q'_k,
 theta_k, theta'_k [, gamma_k, gamma'_k]) (the log's q, v and the block's reference, which

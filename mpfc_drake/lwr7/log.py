@@ -1,6 +1,6 @@
 """The seven-joint run's log: Drake VectorLogSinks on Lwr7Station's ports, as one dict.
 
-Fields (issue 17), all in the robot's base frame, SI units, one row a logged sample:
+Fields, all in the robot's base frame, SI units, one row a logged sample:
 ``t`` (T,) [s], ``q`` (T, n) [rad], ``v`` (T, n) [rad/s], ``y`` the tool position (T, 3)
 [m], ``f_contact`` the environment's force on the tool (T, 3) [N]; the sensors' (the planar
 log's names): ``v_est`` the velocity estimate (T, n) [rad/s] and ``f_measured`` the force

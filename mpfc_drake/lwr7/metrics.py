@@ -1,4 +1,4 @@
-"""The figures of merit of a seven-joint run (issue 17), from its log (lwr7/simulate.py).
+"""The figures of merit of a seven-joint run, from its log (lwr7/simulate.py).
 
 - path error: ||y - p~(theta, gamma)|| [m] after 0.2 s, p~ = p + d(theta) gamma (4.39) (d
   of lwr7/direction.py, into the surface), theta and gamma the controller's (its

@@ -1,7 +1,7 @@
 """3-D paths p(theta) in the robot's base frame, each with an orthonormal frame (t, n, b).
 
 The planar thesis frames the admittance along the tangent (4.5), the normal (4.6) or the
-binormal (4.21) of the path; its conclusion asks for the same in 3-D (issue 17). Each path
+binormal (4.21) of the path; its conclusion asks for the same in 3-D. Each path
 here says which frame it carries:
 
 * :class:`Helix`: the Frenet frame (t = p'/|p'|, n the principal normal, b = t x n), with
@@ -331,29 +331,29 @@ class TableLine(Path3D, Line):
         return self._const(theta, 0.0)
 
 
-# -- issue 17's three tasks (base frame, metres) ---------------------------------------------
-def issue17_helix() -> Helix:
+# -- the three seven-joint scenarios' tasks (base frame, metres) ------------------------------
+def task_helix() -> Helix:
     """lwr7_helix: p = (0.5 + 0.1 cos theta, 0.1 sin theta, 0.5 + 0.1 theta / (2 pi)),
     theta in [-2 pi, 0]."""
     return Helix(center=(0.5, 0.0, 0.5), radius=0.1, rise=0.1)
 
 
-def issue17_ball() -> Ball:
+def task_ball() -> Ball:
     """lwr7_sphere_force's ball: radius 0.12 m centred at (0.55, 0, 0.30)."""
     return Ball(center=(0.55, 0.0, 0.30), radius=0.12)
 
 
-def issue17_ball_circle() -> LatitudeCircle:
+def task_ball_circle() -> LatitudeCircle:
     """lwr7_sphere_force: the circle of latitude 60 deg from the ball's top."""
-    return LatitudeCircle(issue17_ball(), math.radians(60.0))
+    return LatitudeCircle(task_ball(), math.radians(60.0))
 
 
-def issue17_table() -> Table:
+def task_table() -> Table:
     """lwr7_table_binormal's table: the plane z = 0.25 m, normal +z."""
     return Table(point=(0.0, 0.0, 0.25))
 
 
-def issue17_table_line() -> TableLine:
+def task_table_line() -> TableLine:
     """lwr7_table_binormal: (0.45, -0.15, 0.25) -> (0.45, 0.15, 0.25); the force along the
     binormal = the table normal."""
-    return TableLine(issue17_table(), (0.45, -0.15, 0.25), (0.45, 0.15, 0.25))
+    return TableLine(task_table(), (0.45, -0.15, 0.25), (0.45, 0.15, 0.25))

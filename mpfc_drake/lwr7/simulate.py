@@ -1,4 +1,4 @@
-"""Run a seven-joint scenario (issue 17): the station, the controller, the loggers, the run.
+"""Run a seven-joint scenario: the station, the controller, the loggers, the run.
 
     controller --u--> Lwr7Station (FRI + plant + SurfaceContact + force_sensor + estimator)
         ^                                                                                 |

@@ -1,4 +1,4 @@
-"""The rigid geometry of issue 17's environments in the base frame: a ball and a table.
+"""The rigid geometry of the seven-joint environments in the base frame: a ball and a table.
 
 One description serves the paths drawn on them (lwr7/paths.py: the circle of latitude, the
 table line and their surface frames) and the compliant contact (lwr7/environment.py: the

@@ -1,6 +1,6 @@
 """A seven-joint scenario's task: its path, its surface and the start of the arm.
 
-The start (issue 17): the arm at rest with the tool on the path at theta_min, found by the
+The start: the arm at rest with the tool on the path at theta_min, found by the
 inverse kinematics of lwr7.robot.Lwr7Model (damped least squares on the position, the
 redundancy resolved towards the posture q_p by the null-space step), strictly inside every
 joint position limit; or the scenario's ``robot.initial_q`` when given, which must then put

@@ -26,7 +26,7 @@ class OcpConstraints:
         if with_admittance:
             # gamma's bounds (4.41f) are kept by the admittance step's anti-windup
             # (ocp/admittance_step.py): gamma does not depend on w, so as QP rows they could
-            # only make the QP infeasible (issue 18: a soft wall or lost contact drove every
+            # only make the QP infeasible (a soft wall or lost contact drove every
             # QP after the first failure infeasible).
             virtual_lo += [-inf, -inf]
             virtual_hi += [inf, inf]

@@ -311,7 +311,7 @@ class OcpCost:
         literal (5.4)), the held torque's share of R makes every path acceleration whose
         torque adds to it cost at first order, while the timing-law term gains only at second
         order over the short horizon: on circle_force the tool brakes to rest at
-        theta = -5.46 and stays there (issue 11)."""
+        theta = -5.46 and stays there."""
         return self.input_reference_jacobian @ p
 
     def input_residual(self, w: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""DAQP's C API through ctypes, on the symbols of the installed ``daqp`` extension (issue 14).
+"""DAQP's C API through ctypes, on the symbols of the installed ``daqp`` extension.
 
 The Python wrapper (``daqp.Model``) spends most of a small QP's solve in Python: each
 ``update`` re-wraps its arrays and each ``solve`` copies its results into new arrays and a

@@ -56,7 +56,7 @@ def _solver_options(solver: str, max_iterations: int, warm: bool = True) -> Solv
     defects at 2e-7 and SNOPT exited with "current point cannot be improved" (INFO 41) on
     sine_pf warm starts.
 
-    IPOPT (issue 3): Drake's wrapper passes no Hessian (nnz_h_lag = 0), so IPOPT runs its
+    IPOPT: Drake's wrapper passes no Hessian (nnz_h_lag = 0), so IPOPT runs its
     limited-memory BFGS, and SetVariableScaling does not reach IPOPT (measured: identical
     iterates). Path-error curvature 2 period w1 J^T J ~ 1e6 against 2 period r3 ~ 6e-7 on v:
     with the default history of 6 pairs the quasi-Newton model never catches up (iteration

@@ -1,4 +1,4 @@
-"""The RTI's preparation phase in two compiled calls (issue 14): no numpy between them but
+"""The RTI's preparation phase in two compiled calls: no numpy between them but
 the path terms.
 
 After a feedback, the next sample's QP is prepared at the shifted plan (ocp/rti.py). Step by

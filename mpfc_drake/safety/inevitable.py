@@ -12,7 +12,7 @@ after exactly ``k`` steps whatever inputs from ``U`` are applied; the inevitable
 
 That recursion ("some k, all inputs") misses states that cannot avoid S ("all inputs, some k")
 and ignores leaving X. :func:`exact_inevitable_set` computes the exact set as ``X`` minus the
-maximal controlled-invariant subset of ``X \\ S`` (beyond the thesis, issue 12).
+maximal controlled-invariant subset of ``X \\ S`` (beyond the thesis).
 """
 
 from __future__ import annotations

@@ -34,13 +34,13 @@ Goal tracking: ``N`` constrained steps are followed by a *tail* of ``T`` steps o
 cost-to-go of ``x(N)``; the tail's last state error counts ``REST_STEPS`` more steps (held at
 rest), so that a slow axis (link 2, ``B = 0.0016``) does not find standing still cheaper than
 a move that outlasts the tail. Without the tail a short horizon stalls (with ``N = 1`` the
-position cost does not depend on ``u(0)`` at all): the former default stopped at 0.686 m.
+position cost does not depend on ``u(0)`` at all): without it the MPC stops at 0.686 m.
 The targets may differ per predicted step (:func:`simulate` with a ``reference`` route of
 :mod:`.plan`): the 4-state robot's tail then follows a route around the product obstacle that the
 obstacle-free tail cannot see. Targets enter the cost only, never the constraints.
 
 Numerics: HiGHS's presolve has declared a feasible step infeasible when ``x(0)`` lies 2e-7 inside
-``C`` (campaign run 186 of link 1); a step reported infeasible is therefore solved once more
+``C`` (seen on a link-1 campaign start); a step reported infeasible is therefore solved once more
 without presolve before it counts as infeasible.
 
 A step that hits the 30 s time limit uses the best plan found by then (it satisfies every

@@ -1,4 +1,4 @@
-"""Long-horizon safe plans of (6.1): one MILP over the whole horizon (beyond the thesis, issue 12).
+"""Long-horizon safe plans of (6.1): one MILP over the whole horizon (beyond the thesis).
 
 A plan ``u(0..K-1) ∈ U`` keeps ``x(1..K)`` in ``X`` and off the closed obstacle ``S`` (margin
 ``EPS``, big-M (B.2) on the faces of ``S`` that a state of ``X`` can be beyond) and, optionally,

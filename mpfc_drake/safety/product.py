@@ -1,6 +1,6 @@
 """Exact-by-decomposition safe set of two decoupled subsystems with a product obstacle.
 
-Beyond the thesis (issue 12): the 4-state robot of Example 6.1 is two double integrators
+Beyond the thesis: the 4-state robot of Example 6.1 is two double integrators
 (block-diagonal ``A``, ``B`` (6.13)), ``X = X_1 × X_2``, ``U = U_1 × U_2`` and an extended obstacle
 ``S = S_1 × S_2`` (link 1's band × link 2's band). A collision needs *both* subsystems in their
 factor at the same step. Running the pre-set recursion on the 4-D union doubles its pieces every

@@ -5,8 +5,9 @@ pydrake, pinocchio, scipy, casadi and the controller's modules imported, their l
 on the first diagram). The fork server (``python -m mpfc_drake.sweep --forkserver``,
 one per sweep, started by the driver) imports them once, builds one diagram of the sweep's
 first scenario to warm the lazy imports, and then forks each run's process from itself.
-Each run is still a process of its own (a session of its own: a crash, a hang or a stop
-fails only its row), with its stdin, stdout and stderr on files the supervising task gives.
+Each run is still a process of its own (its own process group, by setsid: a crash, a hang
+or a stop fails only its row), with its stdin, stdout and stderr on files the supervising
+task gives.
 
 Protocol, one JSON object a line: the driver writes {"id", "stdin", "stdout", "stderr",
 "script"} (paths; "script" None: the worker ``serve`` is given, ``run.worker_main``, else a
@@ -56,7 +57,7 @@ def preload(scenario: str | None, overrides: list[str]) -> None:
 
 def _child(request: dict, server_pid: int, private: tuple[int, ...],
            worker: Callable[[int], int]) -> None:
-    """In the forked process: a session of its own, the request's files as fds 0-2, then
+    """In the forked process: its own process group (setsid), the request's files as fds 0-2, then
     the run (``worker(server_pid)`` or the request's script); never returns."""
     code = 1
     try:
@@ -159,7 +160,7 @@ def serve(argv: list[str], worker: Callable[[int], int]) -> int:
 
 
 def kill_group(pid: int, sig: int) -> None:
-    """``sig`` to the process group (session) led by ``pid``, or to ``pid`` alone if it has
+    """``sig`` to the process group led by ``pid``, or to ``pid`` alone if it has
     not made its own group yet."""
     try:
         os.killpg(pid, sig)

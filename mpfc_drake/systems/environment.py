@@ -138,7 +138,7 @@ class PathSurfaceEnvironment(LeafSystem):
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
         # The last force-law evaluation, keyed by (q1, q2, v1, v2, t): the integrator's first
         # stage of a step sees the state that the samplers and loggers read at t_k, so one
-        # evaluation serves both (issue 14). t is part of the key only when the force depends
+        # evaluation serves both. t is part of the key only when the force depends
         # on it (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and
         # stages that see the same state (an arm at rest) share one evaluation.
         self._memo_key: tuple | None = None

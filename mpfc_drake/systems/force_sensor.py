@@ -42,7 +42,7 @@ class ForceSensor(LeafSystem):
         # State: buffer of the last d+1 samples, newest first, flattened; plus a sample count.
         self._buffer = self.DeclareDiscreteState(m * (self._d + 1) + 1)
         # State: the held output buffer[d] [N], a copy kept so that the output port is
-        # Drake's own (a state output port: no Python runs when it is read, issue 14).
+        # Drake's own (a state output port: no Python runs when it is read).
         self._held = self.DeclareDiscreteState(m)
         self.dropout_windows: list[tuple[float, float]] = []
         self.spike_windows: list[tuple[float, float, list[float]]] = []

@@ -41,7 +41,7 @@ class FriGravityCompensation(LeafSystem):
 
 
 class FriGravityCompensationDiagram(Diagram):
-    """The same block in compiled code, for the station (issue 14): Drake's InverseDynamics
+    """The same block in compiled code, for the station: Drake's InverseDynamics
     in gravity-compensation mode gives g(q) of ``plant`` and an Adder forms tau = u + g(q)
     (5.1), so no Python runs at the integrator's stages. Ports as FriGravityCompensation."""
 
@@ -63,5 +63,5 @@ def compensate_gravity_exactly(plant: MultibodyPlant, instance: ModelInstanceInd
     not yet finalized: tau = u + g(q) (5.1) cancels the plant's gravity torque -g(q)
     exactly, so the arm is simulated without gravity and its actuation is u. The same
     dynamics as FriGravityCompensationDiagram to round-off (tests/test_station.py), without
-    an inverse-dynamics evaluation at every integrator stage (issue 14: 4-5 us a stage)."""
+    an inverse-dynamics evaluation at every integrator stage (4-5 us a stage)."""
     plant.gravity_field().set_enabled(instance, False)

@@ -18,8 +18,8 @@ the controller does, under ``/mpfc``:
   ``predicted_trajectory`` port), one sphere per node (animated; NMPC controllers only).
 
 Every transform is sent with ``time_in_recording``, so a Meshcat recording
-(``MeshcatVisualizer.StartRecording``) replays the scene in ``StaticHtml()``; in a live
-session the same calls update the browser as the simulation runs.
+(``MeshcatVisualizer.StartRecording``) replays the scene in ``StaticHtml()``; while a
+browser is connected the same calls update the browser as the simulation runs.
 
 Path-plane coordinates map to the world as (y1, y2) -> origin + (y1, 0, y2): the origin
 on joint 2's axis, y1 along the base's x axis, y2 along its z axis (robot.py).

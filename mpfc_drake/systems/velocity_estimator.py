@@ -35,7 +35,7 @@ class VelocityEstimator(LeafSystem):
         self._n = n = int(n_joints)
         self._state_port = self.DeclareVectorInputPort("state", 2 * n)
         # State: the output (q_k, v_est_k) [rad, rad/s] (2n), read by a state output port so
-        # that reading it runs no Python (issue 14).
+        # that reading it runs no Python.
         self._x = self.DeclareDiscreteState(2 * n)
         self._started = self.DeclareDiscreteState(1)  # State: 1 once the first sample is in.
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
