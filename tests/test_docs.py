@@ -50,6 +50,7 @@ def test_relative_links_resolve(page: Path):
 #: engineers, numbered runs of a past campaign, and short commit hashes as baselines.
 HISTORY = {
     "an issue number": re.compile(r"\bissues?[ _#]*\d+", re.I),
+    "the issue": re.compile(r"\b(?:the|an|this) issue(?:'s)?\b", re.I),
     "a session": re.compile(r"\bsessions?\b", re.I),
     "an engineer": re.compile(r"\bengineers?\b", re.I),
 }
@@ -79,10 +80,11 @@ def _hits(path: Path, patterns: dict[str, re.Pattern]) -> list[str]:
 
 
 def test_the_history_scan_finds_what_it_looks_for():
-    lines = ["as issue 14 asked", "issue17_helix", "measured in this session",
-             "another engineer's tests", "campaign runs 112 and 149", "against dabfecf"]
+    lines = ["as issue 14 asked", "issue17_helix", "the issue's criteria",
+             "measured in this session", "another engineer's tests", "campaign runs 112 and 149",
+             "against dabfecf"]
     found = [what for line in lines for what, p in (HISTORY | RECORDS).items() if p.search(line)]
-    assert found == ["an issue number", "an issue number", "a session", "an engineer",
+    assert found == ["an issue number", "an issue number", "the issue", "a session", "an engineer",
                      "a numbered campaign run", "a short commit hash"]
     clean = ["mpfc-drake campaign --runs 200", "200 runs", "a 40-hex citation "
              "464d48c000bb0cf79ebf2073d73e42dfb6a7b17b", "issues are refused", "1e3 N/m"]

@@ -41,11 +41,31 @@ def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pres
     assert np.isnan(force_angle_to_normal_deg(log["y"], log["f_contact"], None)).all()
 
 
-def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
+def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path, monkeypatch):
+    from mpfc_drake.lwr7 import plots
+
+    drawn = []
+    save = plots.save_figure
+    monkeypatch.setattr(plots, "save_figure", lambda fig, out: drawn.append(fig) or save(fig, out))
     out = plot_lwr7_run(pressed_log, task_table_line(), task_table(),
                         tmp_path / "lwr7.png", title="pressed table")
-    data = out.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert out == tmp_path / "lwr7.png" and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    assert fig.get_suptitle() == "pressed table"
+    _, top, side, ax_f, ax_a = fig.axes  # 3-D view, top and side views, force, angle
+    y, f = pressed_log["y"], pressed_log["f_contact"]
+    for ax, (i, j), name in ((top, (0, 1), "top (x-y)"), (side, (0, 2), "side (x-z)")):
+        assert ax.get_title() == name
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("xyz"[i] + " [m]", "xyz"[j] + " [m]")
+        tool = ax.lines[1]  # the path first, then the tool
+        np.testing.assert_array_equal(tool.get_xdata(), y[:, i])
+        np.testing.assert_array_equal(tool.get_ydata(), y[:, j])
+    np.testing.assert_array_equal(ax_f.lines[0].get_xdata(), pressed_log["t"])
+    np.testing.assert_allclose(ax_f.lines[0].get_ydata(), np.linalg.norm(f, axis=1))
+    assert ax_f.get_ylabel() == "force [N]"
+    np.testing.assert_allclose(ax_a.lines[0].get_ydata(),
+                               force_angle_to_normal_deg(y, f, task_table()))
+    assert ax_a.get_ylabel() == "angle f to normal [deg]" and ax_a.get_title() == ""
     npz = np.load(write_log(pressed_log, tmp_path / "log.npz"))
     assert {"t", "q", "y", "f_contact"} <= set(npz.files)
     np.testing.assert_array_equal(npz["y"], pressed_log["y"])

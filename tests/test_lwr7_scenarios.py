@@ -191,18 +191,36 @@ def test_pressing_direction_points_into_the_ball():
     assert depth == pytest.approx(0.002, abs=1e-15)
 
 
-def test_figures_of_a_run(tmp_path):
+def test_figures_of_a_run(tmp_path, monkeypatch):
     scenario = load_any_scenario("lwr7_sphere_force", ["simulation.duration=0.1"])
     task = make_task(scenario)
     parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
     log = simulate_lwr7(scenario, parts).log
+    from mpfc_drake.lwr7 import plots
+
+    drawn = {}
+    save = plots.save_figure
+    monkeypatch.setattr(plots, "save_figure",
+                        lambda fig, out: drawn.setdefault(out.name, fig) and save(fig, out))
     write_figures(log, scenario, task, tmp_path)
-    for name in ("lwr7.png", "lwr7_criteria.png"):
-        data = (tmp_path / name).read_bytes()
-        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert sorted(drawn) == sorted(p.name for p in tmp_path.iterdir()) == [
+        "lwr7.png", "lwr7_criteria.png"]
     ratios = limit_ratios(log, task)
     assert set(ratios) == {"position", "velocity", "torque"}
     assert all(r.shape == log["t"].shape for r in ratios.values())
+    ax_e, ax_f, ax_r = drawn["lwr7_criteria.png"].axes
+    assert ax_e.get_title() == "no sample after 0.2 s"  # a 0.1 s run: no path error drawn
+    assert ax_e.get_yscale() == "log" and ax_e.get_ylabel() == "path error [m]"
+    np.testing.assert_allclose(ax_f.lines[0].get_ydata(), normal_force(log, task))
+    f_d = scenario.admittance.desired_force
+    assert sorted(ln.get_ydata()[0] for ln in ax_f.lines[1:]) == pytest.approx(
+        [0.98 * f_d, f_d, 1.02 * f_d])  # F_d +- 2 %
+    assert [ln.get_label() for ln in ax_r.lines[:3]] == list(ratios)
+    for line, r in zip(ax_r.lines, ratios.values(), strict=False):
+        np.testing.assert_allclose(line.get_ydata(), r)
+    fig = drawn["lwr7.png"]
+    assert fig.get_suptitle() == scenario.name
+    np.testing.assert_array_equal(fig.axes[1].lines[1].get_xdata(), log["y"][:, 0])
     # held at the start by the PD (and the FRI's g(q)): the worst position ratio is q0's
     limits = task.robot.limits
     assert ratios["position"][0] == pytest.approx(np.max(np.abs(task.q0) / limits.upper_rad))

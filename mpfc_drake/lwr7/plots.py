@@ -7,7 +7,7 @@ From a log dict (lwr7/log.py) with ``t`` (T,) [s], ``q`` (T, 7) [rad], ``y`` (T,
   f_contact as arrows at the tool (red, subsampled, ``arrow_m_per_N`` long per newton) in
   a 3-D view, seen from above (x-y) and from the side (x-z);
 - bottom row: |f_contact| over time, and the angle between f_contact and the surface's
-  outward normal at the tool (the issue's "within 3 degrees of the surface normal"),
+  outward normal at the tool (the criterion "within 3 degrees of the surface normal"),
   drawn only where |f_contact| exceeds ``contact_threshold_N``.
 
 Drawn on matplotlib's Agg canvas directly, as mpfc_drake/plots/run.py (no pyplot, no
@@ -138,7 +138,7 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
                        desired_force_N: float, ratios: dict[str, np.ndarray], out: Path,
                        title: str = "lwr7 run", path_error_after_s: float = 0.2,
                        force_band: float = 0.02) -> Path:
-    """The issue's criteria over time, a PNG at ``out``: the path error [m] (log scale,
+    """The run's criteria over time, a PNG at ``out``: the path error [m] (log scale,
     the 1e-5 m line, after ``path_error_after_s``), the force along the surface normal [N]
     against F_d +- ``force_band`` (0 F_d: no band), and the joints' worst limit ratios
     (``ratios``: name -> (T,), 1 = at the limit)."""
