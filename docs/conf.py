@@ -28,7 +28,8 @@ def _docstring_as_written(app, what, name, obj, options, lines):
     while text and not text[-1]:
         text.pop()
     if text:
-        lines[:] = ["::", ""] + ["   " + line if line else "" for line in text] + [""]
+        body = ["   " + line if line else "" for line in text]
+        lines[:] = [".. code-block:: text", "", *body, ""]
 
 
 def setup(app):
