@@ -78,7 +78,7 @@ def _cmd_simulate(args) -> int:
 
             meshcat = StartMeshcat()
         progress = sys.stderr.isatty() or args.progress
-        if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7, issue 17)
+        if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7)
             from mpfc_drake.lwr7.cli import run_lwr7
 
             result, figures = run_lwr7(scenario, meshcat, progress)

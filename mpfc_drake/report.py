@@ -115,7 +115,7 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
 
         data = _read_scenario(run_dir / "scenario.yaml")
         log = _read_log(run_dir / "log.npz")
-        lwr7 = is_lwr7_data(data)  # a seven-joint run (issue 17)
+        lwr7 = is_lwr7_data(data)  # a seven-joint run
         try:
             scenario = (lwr7_scenario_from_dict if lwr7 else scenario_from_dict)(data)
         except ConfigError as e:

@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
-from mpfc_drake.lwr7.paths import issue17_ball, issue17_table, issue17_table_line
+from mpfc_drake.lwr7.paths import task_ball, task_table, task_table_line
 from mpfc_drake.lwr7.plots import check_log, force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -17,10 +17,10 @@ from mpfc_drake.lwr7.station import Lwr7Station
 @pytest.fixture(scope="module")
 def pressed_log():
     robot = Lwr7Model()
-    line = issue17_table_line()
+    line = task_table_line()
     start = line.position(line.theta_min) - np.array([0.0, 0.0, 0.002])  # 2 mm in
     builder = DiagramBuilder()
-    station = builder.AddSystem(Lwr7Station(issue17_table(),
+    station = builder.AddSystem(Lwr7Station(task_table(),
                                             q0=robot.inverse_kinematics(start, POSTURE_RAD)))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
     builder.Connect(zero.get_output_port(), station.GetInputPort("u"))
@@ -36,16 +36,36 @@ def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pres
     assert T == 21 and log["q"].shape == (T, 7) and log["y"].shape == (T, 3)
     assert log["f_contact"].shape == (T, 3)
     assert log["f_contact"][0, 2] > 1.0  # 2 mm into the spring: the table pushes up
-    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], issue17_table())
+    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task_table())
     assert np.nanmax(angle) < 1e-6  # frictionless contact: along the normal
     assert np.isnan(force_angle_to_normal_deg(log["y"], log["f_contact"], None)).all()
 
 
-def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
-    out = plot_lwr7_run(pressed_log, issue17_table_line(), issue17_table(),
+def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path, monkeypatch):
+    from mpfc_drake.lwr7 import plots
+
+    drawn = []
+    save = plots.save_figure
+    monkeypatch.setattr(plots, "save_figure", lambda fig, out: drawn.append(fig) or save(fig, out))
+    out = plot_lwr7_run(pressed_log, task_table_line(), task_table(),
                         tmp_path / "lwr7.png", title="pressed table")
-    data = out.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert out == tmp_path / "lwr7.png" and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    assert fig.get_suptitle() == "pressed table"
+    _, top, side, ax_f, ax_a = fig.axes  # 3-D view, top and side views, force, angle
+    y, f = pressed_log["y"], pressed_log["f_contact"]
+    for ax, (i, j), name in ((top, (0, 1), "top (x-y)"), (side, (0, 2), "side (x-z)")):
+        assert ax.get_title() == name
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("xyz"[i] + " [m]", "xyz"[j] + " [m]")
+        tool = ax.lines[1]  # the path first, then the tool
+        np.testing.assert_array_equal(tool.get_xdata(), y[:, i])
+        np.testing.assert_array_equal(tool.get_ydata(), y[:, j])
+    np.testing.assert_array_equal(ax_f.lines[0].get_xdata(), pressed_log["t"])
+    np.testing.assert_allclose(ax_f.lines[0].get_ydata(), np.linalg.norm(f, axis=1))
+    assert ax_f.get_ylabel() == "force [N]"
+    np.testing.assert_allclose(ax_a.lines[0].get_ydata(),
+                               force_angle_to_normal_deg(y, f, task_table()))
+    assert ax_a.get_ylabel() == "angle f to normal [deg]" and ax_a.get_title() == ""
     npz = np.load(write_log(pressed_log, tmp_path / "log.npz"))
     assert {"t", "q", "y", "f_contact"} <= set(npz.files)
     np.testing.assert_array_equal(npz["y"], pressed_log["y"])
@@ -53,7 +73,7 @@ def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path):
 
 
 def test_force_angle_to_the_ball_normal_and_bad_logs():
-    ball = issue17_ball()
+    ball = task_ball()
     top = np.array(ball.center) + [0.0, 0.0, ball.radius]
     f = np.array([[0.0, 0.0, 5.0], [5.0, 0.0, 5.0], [0.0, 0.0, 0.01]])
     angle = force_angle_to_normal_deg(np.tile(top, (3, 1)), f, ball)
