@@ -74,8 +74,8 @@ def _cmd_simulate(args) -> int:
     out = save_result(result, scenario, args.out, extra, writers, overwrite=args.overwrite)
     print(dumps_summary(result.summary))
     if result.summary.get("status") == "degraded":
-        print(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
-              f"(failed solves) in {result.summary['steps']} samples", file=sys.stderr)
+        print(f"warning: degraded run: {'; '.join(result.summary.get('reasons', []))}",
+              file=sys.stderr)
     if result.summary.get("interrupted"):
         t = float(result.log["t"][-1]) if len(result.log["t"]) else 0.0
         print(f"interrupted at t = {t:.3f} s: wrote the log so far to {out}", file=sys.stderr)

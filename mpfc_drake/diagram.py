@@ -26,7 +26,7 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.feasibility import force_feasibility
+from mpfc_drake.feasibility import check_start_contact, force_feasibility
 from mpfc_drake.paths import Path
 from mpfc_drake.robot import RobotModel
 from mpfc_drake.station import (  # noqa: F401  (re-exported: older import paths)
@@ -129,6 +129,7 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
         # Before the run: warn when the torque bounds cannot deliver the desired force.
         force_feasibility(scenario, station.task.robot_model, station.task.path,
                           station.task.direction)
+        check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
         controller = make_controller(scenario, station.task, station.theta0, admittance)
     controller.set_name(name)
     builder.AddSystem(controller)

@@ -36,6 +36,35 @@ from mpfc_drake.robot import RobotModel
 log = logging.getLogger(__name__)
 
 
+def torque_ratio(J, f, u_bound) -> float:
+    """max_i |(J^T f)_i| / u_bound_i: the contact torque of the force ``f`` [N] on the tool
+    (the -J^T F term of 5.2a) against the torque bounds [N m] (J: m rows of n, nested lists
+    of Python floats or an array)."""
+    if isinstance(J, list):
+        tau = [sum(a * b for a, b in zip(column, f, strict=True))
+               for column in zip(*J, strict=True)]
+    else:
+        tau = (np.asarray(J).T @ np.asarray(f, dtype=float)).tolist()
+    return max(abs(t) / b for t, b in zip(tau, u_bound, strict=True))
+
+
+def check_start_contact(environment, q0, u_bound) -> None:
+    """Refuse a start at rest whose contact force the torque bounds cannot hold: the surface
+    would throw the arm off faster than any controller within |u| <= u_bound could brake it
+    (its stored energy exceeds what the bounded torque can take out over the penetration).
+    ``environment``: a block with evaluate(q, v, t) -> (y, J, f_on_tool, delta)."""
+    q0 = np.asarray(q0, dtype=float)
+    _, J, f, delta = environment.evaluate(q0, np.zeros_like(q0), 0.0)
+    ratio = torque_ratio(J, f, u_bound)
+    if ratio > 1.0:
+        force = float(np.linalg.norm(f))
+        raise ConfigError(
+            f"environment.surface_offset: the start at rest is {1e3 * delta:.2f} mm inside "
+            f"the surface and pressed with {force:.1f} N, {ratio:.2f} times what "
+            f"controller.u_bound {list(u_bound)} N m can hold; allowed: a start whose contact "
+            f"force the torque bounds can hold (here at most {force / ratio:.1f} N)")
+
+
 class ForceFeasibilityWarning(UserWarning):
     """The torque bounds cannot hold the desired force somewhere on the path."""
 

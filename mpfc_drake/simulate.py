@@ -112,6 +112,7 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "feedback_time": diag[:, DIAGNOSTICS.index("feedback_time")],
         "qp_path": diag[:, DIAGNOSTICS.index("qp_path")],
         "timing_input": diag[:, DIAGNOSTICS.index("timing_input")],
+        "sensor_fault_count": diag[:, DIAGNOSTICS.index("sensor_faults")],
     }
 
 
@@ -166,6 +167,9 @@ def run_summary(log: dict, name: str, wall_s: float, interrupted: bool,
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = float(log["t"][-1] / wall_s) if wall_s > 0 and n else None
     summary["interrupted"] = interrupted
+    if interrupted and summary.get("status") is not None:
+        summary["status"] = "degraded"
+        summary["reasons"] = [*summary.get("reasons", []), "interrupted before its end"]
     return summary
 
 

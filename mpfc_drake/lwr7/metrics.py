@@ -22,7 +22,7 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg
 from mpfc_drake.lwr7.task import Lwr7Task
-from mpfc_drake.metrics import path_error
+from mpfc_drake.metrics import force_is_asked, path_error, run_status
 
 PATH_ERROR_AFTER_S = 0.2
 FORCE_WINDOW_S = 1.0
@@ -109,6 +109,17 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
     theta = log.get("theta")
     timed = theta is not None and np.all(np.isfinite(theta)) and len(theta)
     span = scenario.path.theta_max - scenario.path.theta_min
+    fallbacks = int(log["fallback_count"][-1]) if monitored else None
+    sensor_faults = (int(log["sensor_fault_count"][-1])
+                     if monitored and "sensor_fault_count" in log else 0)
+    mean_last_second = float(fn[last].mean())
+    progress = float((theta[-1] - scenario.path.theta_min) / span) if timed else None
+    status, reasons = run_status(
+        bool(monitored), float(t[-1] - t[0]), fallbacks or 0, sensor_faults,
+        {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio if has_u else None},
+        a.desired_force if (pressing and task.surface is not None and force_is_asked(scenario))
+        else None,
+        mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span)
     return {
         "scenario": scenario.name,
         "arm": scenario.arm,
@@ -121,7 +132,7 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
         "max_path_error_after_0.2s_m": float(err[after].max()) if after.any() else None,
         "mean_path_error_after_0.2s_m": float(err[after].mean()) if after.any() else None,
         "desired_force_N": a.desired_force if pressing else 0.0,
-        "mean_normal_force_last_second_N": float(fn[last].mean()),
+        "mean_normal_force_last_second_N": mean_last_second,
         "max_force_error_last_second_percent": float(force_err[last].max()) if pressing
         else None,
         "mean_force_error_last_second_percent": float(
@@ -132,10 +143,12 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
         "max_force_angle_in_contact_deg": float(np.max(angle[contact & after]))
         if np.any(contact & after) else None,
         "solver_failures": int(np.sum(ok < 0.5)) if monitored else None,
-        "fallbacks": int(log["fallback_count"][-1]) if monitored else None,
-        # the planar summary's status: ok, every solve succeeded; degraded: some samples ran
-        # on the NMPC's fallback; None: a controller without diagnostics
-        "status": ("ok" if np.all(ok > 0.5) else "degraded") if monitored else None,
+        "fallbacks": fallbacks,
+        "sensor_faults": sensor_faults if monitored else None,
+        # the planar summary's rule (metrics.run_status): ok, the run did what was asked;
+        # degraded: ``reasons`` says why; None: a controller without diagnostics
+        "status": status,
+        "reasons": reasons,
         "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
         "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
         "joint_torque_ratio_max": tau_ratio if has_u else None,
@@ -148,7 +161,6 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
         "update_time_p99_s": _stat(log.get("solve_time"), 99),
         "feedback_time_median_s": _stat(log.get("feedback_time")),
         "feedback_time_p99_s": _stat(log.get("feedback_time"), 99),
-        "path_progress": float((theta[-1] - scenario.path.theta_min) / span) if timed
-        else None,
+        "path_progress": progress,
         "theta_end": float(theta[-1]) if timed else None,
     }

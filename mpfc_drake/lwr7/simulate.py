@@ -15,7 +15,8 @@ The log (log.npz), one row k a controller period, t_k = k delta: the station's `
 (T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
 controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
 ``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
-``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``)
+``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``,
+``sensor_fault_count``)
 as latched at t_k (the planar log's rule, mpfc_drake.simulate.collect_log); a script's
 feedthrough controller's ``u`` at t_k; the sensors' ``v_est`` (T, 7) and ``f_measured``
 (T, 3) as latched at t_k (the scenario's force_sensor and velocity_estimator sections; with
@@ -31,6 +32,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.feasibility import check_start_contact
 from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -44,7 +46,8 @@ CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
 DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
                      "iterations": "iterations", "fallbacks": "fallback_count",
                      "feedback_time": "feedback_time", "qp_path": "qp_path",
-                     "saturated": "saturated_count", "timing_input": "timing_input"}
+                     "saturated": "saturated_count", "timing_input": "timing_input",
+                     "sensor_faults": "sensor_fault_count"}
 
 
 @dataclass
@@ -107,6 +110,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         velocity_estimator=scenario.velocity_estimator))
     if controller is None:
         controller = make_lwr7_controller(scenario, task)
+        check_start_contact(station.environment, task.q0, controller.ocp.s.u_bound)
     controller.set_name("controller")
     builder.AddSystem(controller)
     _connect_controller(builder, station, controller)

@@ -7,6 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
+#: The plan keeps |q'| this fraction inside v_bound at the nodes 1..N: its prediction (the
+#: model's step, the measured force held over the horizon, Remark 5.1) and the plant's
+#: integration differ slightly, and the run is judged against v_bound itself.
+VELOCITY_BOUND_BACKOFF = 0.01
+
 
 class OcpConstraints:
     """x_lower <= x_k <= x_upper (k = 1..N), w_lower <= w_k <= w_upper (k = 0..N-1), one bound
@@ -30,8 +35,9 @@ class OcpConstraints:
             # QP after the first failure infeasible).
             virtual_lo += [-inf, -inf]
             virtual_hi += [inf, inf]
-        self.x_lower = np.concatenate([-q_b, -v_b, virtual_lo])
-        self.x_upper = np.concatenate([q_b, v_b, virtual_hi])
+        v_plan = (1.0 - VELOCITY_BOUND_BACKOFF) * v_b
+        self.x_lower = np.concatenate([-q_b, -v_plan, virtual_lo])
+        self.x_upper = np.concatenate([q_b, v_plan, virtual_hi])
         self.w_lower = np.concatenate([-u_b, [s.theta_ddot_bounds[0]]])
         self.w_upper = np.concatenate([u_b, [s.theta_ddot_bounds[1]]])
         self.gamma_bounds = tuple(s.gamma_bounds)

@@ -13,7 +13,7 @@ from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 #: Layout of the ``diagnostics`` output.
 DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated",
-               "feedback_time", "qp_path", "timing_input")
+               "feedback_time", "qp_path", "timing_input", "sensor_faults")
 #: Layout of the ``reference`` output.
 REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
 
@@ -43,7 +43,8 @@ class ControllerBase(LeafSystem):
     the real-time iteration how its QP was solved (ocp/solution.py QP_PATHS: 0 unconstrained,
     1 warm active set, 2 library solver, 3 failed; -1 for other controllers), and the
     timing law's input v_k = theta''_k applied with u_k [1/s^2] (2.15) (NaN for controllers
-    without a timing law).
+    without a timing law), and the samples so far whose measured force was held as a sensor
+    fault.
     """
 
     def __init__(self, period_sec: float, extra_state_size: int = 0,
@@ -90,10 +91,12 @@ class ControllerBase(LeafSystem):
         feedback = get("feedback_time")
         diag = discrete.get_mutable_value(self._diag)  # a view: written in place, at once
         fallbacks, saturations = diag[4:6].tolist()
+        sensor_faults = diag[9]
         diag[:] = (elapsed, float(ok), float(get("cost", 0.0)), float(get("iterations", 0)),
                    fallbacks + float(not ok), saturations + float(get("saturated", False)),
                    elapsed if feedback is None else feedback, float(get("qp_path", -1)),
-                   float(get("timing_input", np.nan)))
+                   float(get("timing_input", np.nan)),
+                   sensor_faults + float(get("sensor_fault", False)))
         discrete.set_value(self._u, u)
         discrete.set_value(self._ref, new_ref)
         discrete.set_value(self._extra, new_extra)

@@ -10,6 +10,7 @@ from pydrake.systems.framework import BasicVector, Context
 
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.feasibility import torque_ratio
 from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
@@ -19,6 +20,20 @@ from mpfc_drake.systems.controller_base import ControllerBase
 
 log = logging.getLogger(__name__)
 _sum = np.add.reduce
+
+#: A measured force is implausible when its contact torque J(q)^T f exceeds the torque bounds
+#: this many times over (max_i |(J^T f)_i| / u_bound_i): the arm, whose |u| is bounded, cannot
+#: be pressing that hard, so a jump into that range is a sensor fault, not a contact.
+SENSOR_FAULT_TORQUE_RATIO = 2.0
+#: The longest a sensor fault holds the last plausible force [s]; a force that stays beyond
+#: SENSOR_FAULT_TORQUE_RATIO longer than this is trusted again (and the fallback bounds it).
+MAX_SENSOR_FAULT_S = 0.5
+#: The shifted previous plan is replayed only while every |q'_i| is within this fraction of
+#: its bound: an open-loop input that no longer fits the measured motion is not applied.
+PLAN_FALLBACK_VELOCITY_FRACTION = 0.8
+#: Braking holds the contact torque only while it does not drive a joint faster than this
+#: fraction of its velocity bound: the hold fades out linearly up to it.
+HOLD_FADE_VELOCITY_FRACTION = 0.5
 
 
 def all_finite(*arrays) -> bool:
@@ -33,6 +48,28 @@ def all_finite(*arrays) -> bool:
             total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
     return math.isfinite(total) or all(bool(np.isfinite(np.asarray(a, dtype=float)).all())
                                        for a in arrays)
+
+
+def braking_torque(v: np.ndarray, held_torque: np.ndarray, gain: np.ndarray,
+                   v_bound: np.ndarray, u_bound: np.ndarray) -> np.ndarray:
+    """The fallback's brake: u = -D v - s * tau_h clipped to |u| <= u_bound.
+
+    -D v only takes energy out of the arm. The held contact torque tau_h = J^T f (the force
+    on the tool, Remark 5.1: in contact the arm keeps pressing as it did) is first scaled so
+    that it needs at most the torque bounds (a force the arm could hold), then, per joint,
+    kept where it opposes the joint's motion and faded out where it drives it, to nothing at
+    HOLD_FADE_VELOCITY_FRACTION of the velocity bound: with the surface gone (or a wrong
+    measured force) the hold cannot accelerate a joint towards its bound."""
+    tau = np.nan_to_num(np.asarray(held_torque, dtype=float), nan=0.0, posinf=0.0,
+                        neginf=0.0)
+    ratio = float(np.max(np.abs(tau) / u_bound))
+    if ratio > 1.0:
+        tau = tau / ratio
+    push = -tau  # the hold's part of u
+    driving = push * v > 0.0
+    fade = np.clip(1.0 - np.abs(v) / (HOLD_FADE_VELOCITY_FRACTION * v_bound), 0.0, 1.0)
+    push = np.where(driving, push * fade, push)
+    return np.clip(-gain * v + push, -u_bound, u_bound)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -74,13 +111,20 @@ class NmpcController(ControllerBase):
     previous plan, u_k = w_0's u is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
+    Sensor faults: a measured force that jumps into a range the arm cannot be pressing
+    against (its contact torque beyond SENSOR_FAULT_TORQUE_RATIO times the torque bounds)
+    is not used; the last plausible force is held instead, for at most MAX_SENSOR_FAULT_S
+    (counted in diagnostics[sensor_faults], one warning a streak).
+
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
-    diagnostics[fallbacks], logged, never raised): the last successful plan, shifted, while
-    it lasts (N - 1 samples), then braking to rest, u = -D v - J^T F clipped to the torque
-    bounds with D = u_bound / (2 v_bound) and F the measured force held (in contact the arm
-    stops pressing as it did, Remark 5.1). The virtual states are re-initialized from the
-    measurement (fallback_virtual_state) and the solver is cold-started at the next sample,
-    so the run recovers when the cause goes away.
+    diagnostics[fallbacks], logged, never raised): it can only slow the arm. The last
+    successful plan, shifted, while it lasts (N - 1 samples) and while every |q'_i| is
+    within PLAN_FALLBACK_VELOCITY_FRACTION of its bound; then braking to rest
+    (braking_torque): u = -D v - J^T F within the torque bounds, D = u_bound / (2 v_bound),
+    F the plausible measured force held (Remark 5.1), its torque bounded by the torque
+    bounds and faded out where it would drive a joint. The virtual states are
+    re-initialized from the measurement (fallback_virtual_state) and the solver is
+    cold-started at the next sample, so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
     The OCP's parameters p of each solve (ocp.parameters) are kept in discrete state too:
     the delay compensation's forward simulation holds the previous sample's contact torque.
@@ -113,9 +157,15 @@ class NmpcController(ControllerBase):
         #               [, f_lp, contact seen, depth_contact, force_contact,
         #               the tool's depth along d at the last delay_steps + 1 samples]]
         self._n_contact = 0 if self._anti_windup is None else 4 + delay_steps + 1
-        super().__init__(ocp.s.period_s,
-                         extra_state_size=2 + self._nX + self._nW + self._row * self._delay
-                         + ocp.n_param + self._n_contact,
+        # the sensor-fault record: [samples held so far, the last plausible force (m), the
+        # last sample's (q, q') (2n) and u (n)]
+        self._n_sensor = 1 + L.m + 3 * L.n
+        n_extra = (2 + self._nX + self._nW + self._row * self._delay + ocp.n_param
+                   + self._n_contact + self._n_sensor)
+        initial_extra = np.zeros(n_extra)
+        initial_extra[n_extra - self._n_sensor + 1:] = np.nan  # nothing measured yet
+        super().__init__(ocp.s.period_s, extra_state_size=n_extra,
+                         initial_extra=initial_extra,
                          initial_reference=[initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
                          force_size=L.m)
         # the extra state's parts: slices (_unpack) and views of _pack's buffer, once
@@ -123,14 +173,21 @@ class NmpcController(ControllerBase):
         b = a + self._nW
         c = b + self._row * self._delay
         e = c + ocp.n_param
-        self._parts = (slice(2, a), slice(a, b), slice(b, c), slice(c, e), slice(e, None))
+        g = e + self._n_contact
+        self._parts = (slice(2, a), slice(a, b), slice(b, c), slice(c, e), slice(e, g))
+        self._sensor = slice(g, None)
         self._virtual0 = slice(2 + L.virtual.start, 2 + L.virtual.stop)  # X[0]'s virtual
-        self._packed = np.empty(e + self._n_contact)  # _pack's buffer
+        self._packed = np.empty(g + self._n_sensor)  # _pack's buffer
         out = self._packed
         self._packed_views = (out[:2], out[2:a].reshape(N + 1, nx), out[a:b].reshape(N, nu),
-                              out[b:c].reshape(self._delay, self._row), out[c:e], out[e:])
+                              out[b:c].reshape(self._delay, self._row), out[c:e], out[e:g],
+                              out[g:])
         self._u_bounds = tuple(zip(ocp.w_lower[:L.n].tolist(), ocp.w_upper[:L.n].tolist(),
                                    strict=True))  # |u_i| <= u_bound (4.41g) [N m]
+        self._u_bound = np.asarray(ocp.s.u_bound, dtype=float)  # [N m]
+        self._u_bound_list = self._u_bound.tolist()
+        self._v_bound = np.asarray(ocp.s.v_bound, dtype=float)  # [rad/s]
+        self._max_fault_samples = int(round(MAX_SENSOR_FAULT_S / ocp.s.period_s))
         # y = h(q_0) is needed besides J (tool_terms): the delay buffer, the anti-windup,
         # the force residual's depth (3.31)
         self._needs_position = (bool(self._delay) or self._anti_windup is not None
@@ -138,8 +195,7 @@ class NmpcController(ControllerBase):
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
-        self._brake_gain = (np.asarray(ocp.s.u_bound, dtype=float)
-                            / (2.0 * np.asarray(ocp.s.v_bound, dtype=float)))  # D [N m s/rad]
+        self._brake_gain = self._u_bound / (2.0 * self._v_bound)  # D [N m s/rad]
         self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
@@ -170,10 +226,10 @@ class NmpcController(ControllerBase):
                 extra[sw].reshape(ocp.N, ocp.nu), extra[sy].reshape(self._delay, self._row),
                 extra[sp], extra[sc])
 
-    def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact) -> np.ndarray:
+    def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact, sensor) -> np.ndarray:
         """The extra state, written into one buffer allocated once (ControllerBase copies it
-        into the context at once); p and contact: arrays or lists."""
-        head, Xv, Wv, Yv, pv, cv = self._packed_views
+        into the context at once); p, contact and sensor: arrays or lists."""
+        head, Xv, Wv, Yv, pv, cv, sv = self._packed_views
         head[:] = (float(warm), float(plan_left))
         Xv[...] = X
         Wv[...] = W
@@ -182,14 +238,8 @@ class NmpcController(ControllerBase):
         pv[:] = p
         if self._n_contact:
             cv[:] = contact
+        sv[:] = sensor
         return self._packed
-
-    def _held_contact_torque(self, p: np.ndarray) -> np.ndarray:
-        """J(q_0)^T F of the measured force (the -J^T F term of (5.2a), p's tau_ext): braking
-        adds its opposite, so that the arm comes to rest pressing with the measured force
-        (Remark 5.1's held force) instead of being pushed off the surface, whose force would
-        then have to be found again by the admittance after the failure (0 if not finite)."""
-        return np.nan_to_num(p[self.layout.tau], nan=0.0, posinf=0.0, neginf=0.0)
 
     # -- anti-windup while the contact is lost (ContactAntiWindup) --------------------------
     def _contact_anti_windup(self, rec: list, x0: list, p: list, y0, d0) -> list:
@@ -229,6 +279,56 @@ class NmpcController(ControllerBase):
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
         output.SetFromVector(extra[2:2 + self._nX])
+
+    # -- sensor faults ----------------------------------------------------------------------
+    def _plausible_force(self, t: float, f: list[float], J, x_arm: list[float],
+                         record: list[float]):
+        """(the force to use [N], whether it is a held fault sample): the measured ``f``, or
+        the last plausible force of ``record`` while ``f`` has jumped beyond
+        SENSOR_FAULT_TORQUE_RATIO (from a force within it) and the arm's motion since the
+        last sample fits the held force better than the measured one, for at most
+        MAX_SENSOR_FAULT_S. The test: the model's step (5.2a) from the last sample's (q, q')
+        with the input applied then, under either force, against the measured (q, q')
+        now: a real force moves the arm, a sensor's spike does not."""
+        L = self.layout
+        n, m = L.n, L.m
+        held, last = int(record[0]), record[1:1 + m]
+        if not (all(map(math.isfinite, f)) and all(map(math.isfinite, last))
+                and held < self._max_fault_samples):
+            return f, False
+        bounds, limit = self._u_bound_list, SENSOR_FAULT_TORQUE_RATIO
+        if torque_ratio(J, f, bounds) <= limit:
+            return f, False
+        if held == 0:  # a jump into the implausible range: hold it for one sample at least
+            if torque_ratio(J, last, bounds) > limit:
+                return f, False
+            log.warning("implausible measured force %s N at t=%.4f: sensor fault, holding "
+                        "%s N", np.round(f, 1).tolist(), t, np.round(last, 1).tolist())
+            return last, True
+        x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:]
+        if all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev)):
+            x = np.zeros(L.n_timing)
+            x[L.arm] = x_prev
+            w = np.zeros(self.ocp.nu)
+            w[:n] = u_prev
+            J_arr = np.asarray(J, dtype=float)
+            step = self.ocp.model.kernel.step
+            now = np.asarray(x_arm)
+            miss_held = np.abs(step(x, w, J_arr.T @ np.asarray(last))[L.arm] - now).sum()
+            miss_measured = np.abs(step(x, w, J_arr.T @ np.asarray(f))[L.arm] - now).sum()
+            if miss_measured < miss_held:  # the arm moved as the measured force moves it
+                log.warning("measured force %s N at t=%.4f: the arm's motion confirms it, "
+                            "no longer held", np.round(f, 1).tolist(), t)
+                return f, False
+        return last, True
+
+    def _sensor_record(self, held: bool, record: list[float], f: list[float],
+                       x_arm: list[float], u: np.ndarray) -> list[float]:
+        """The record for the next sample: [samples held so far, the last plausible force,
+        this sample's (q, q') and u]."""
+        if held:
+            return [record[0] + 1.0, *record[1:1 + self.layout.m], *x_arm, *u.tolist()]
+        return [0.0, *f, *x_arm, *u.tolist()]
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
@@ -298,6 +398,11 @@ class NmpcController(ControllerBase):
         x0 = x_est.tolist() + virtual
         theta0 = x0[ith]
         tool = ocp.tool_terms(x0[:n], theta0, self._needs_position)  # h(q_0), J(q_0), d
+        record = extra[self._sensor].tolist()
+        f_raw = f_meas.tolist()
+        f_used, sensor_fault = self._plausible_force(t, f_raw, tool[1], x0[:2 * n], record)
+        if sensor_fault:
+            f_meas = np.array(f_used)
         Y = None
         if self._delay:
             Y = extra[sy].reshape(self._delay, self._row)
@@ -350,16 +455,18 @@ class NmpcController(ControllerBase):
             log.log(logging.WARNING if warm or t == 0.0 else logging.DEBUG,
                     "NMPC solve failed at t=%.4f (%s): fallback (%s)", t, status,
                     "previous plan" if plan_left > 0 else "braking")
-            if plan_left > 0:  # the last successful plan, shifted, while it lasts
+            v = np.nan_to_num(x_est[L.v], nan=0.0)
+            slow = bool(np.all(np.abs(v) <= PLAN_FALLBACK_VELOCITY_FRACTION * self._v_bound))
+            if plan_left > 0 and slow:  # the last successful plan, shifted, while it fits
                 u = np.clip(W_prev[0, :n], ocp.w_lower[:n], ocp.w_upper[:n])
                 timing_input = float(W_prev[0, n])
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds, holding the contact
-                v = np.nan_to_num(x_est[L.v], nan=0.0)
-                u = np.clip(-self._brake_gain * v - self._held_contact_torque(p),
-                            ocp.w_lower[:n], ocp.w_upper[:n])
+                u = braking_torque(v, p[L.tau], self._brake_gain, self._v_bound,
+                                   self._u_bound)
                 timing_input = 0.0
+                plan_left = 0
                 X_next, W_next = X_prev, W_prev
             if np.all(np.isfinite(x_est)):
                 reference[: L.n_virtual] = self._contact_virtual_state(
@@ -370,8 +477,10 @@ class NmpcController(ControllerBase):
                 "iterations": sol.iterations if sol is not None else 0,
                 "feedback_time": self.solver.last_feedback_s,
                 "qp_path": self.solver.last_qp_path,
+                "sensor_fault": sensor_fault,
                 "timing_input": timing_input}  # v_k of (2.15), applied with u_k (plots)
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
+        sensor = self._sensor_record(sensor_fault, record, f_raw, x0_list[:2 * n], u)
         return u, reference, self._pack(ok, plan_left, X_next, W_next,
-                                        self._record_input(Y, u), p, contact), info
+                                        self._record_input(Y, u), p, contact, sensor), info
