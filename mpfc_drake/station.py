@@ -153,8 +153,7 @@ class Station(Diagram):
         # Faults (issue 18): each block knows the windows of the faults it suffers.
         env.contact_loss_windows = scenario.fault_windows("contact_loss")
         sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
-        sensor.spike_windows = [(*f.window, list(f.value)) for f in scenario.faults
-                                if f.kind == "force_spike"]
+        sensor.spike_windows = scenario.spike_windows()
 
         state = plant.get_state_output_port()
         builder.Connect(state, env.GetInputPort("state"))

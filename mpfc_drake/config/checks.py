@@ -326,13 +326,15 @@ def check_simulation(sim: SimulationConfig) -> None:
              f"must be >= {MIN_INTEGRATOR_STEP_S:g} s", sim.max_step)
 
 
-def check_fault(fault: FaultConfig, key: str) -> None:
+def check_fault(fault: FaultConfig, key: str, size: int = 2) -> None:
+    """One fault; ``size``: the force's components (a force_spike's value)."""
     _choice(f"{key}.kind", fault.kind, FAULT_KINDS)
     _positive(f"{key}.start", fault.start, allow_zero=True)
     _positive(f"{key}.duration", fault.duration)
-    _vector(f"{key}.value", fault.value, 2)
+    if fault.kind == "force_spike" or size == 2:
+        _vector(f"{key}.value", fault.value, size)
     require(all(math.isfinite(v) and abs(v) <= 1e3 for v in fault.value), f"{key}.value",
-             "must be 2 finite numbers of at most 1000 N", fault.value)
+             f"must be {size} finite numbers of at most 1000 N", fault.value)
 
 
 def check_scenario(s: Scenario) -> None:

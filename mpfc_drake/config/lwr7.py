@@ -24,6 +24,7 @@ from mpfc_drake.config.checks import (
     check_admittance_law,
     check_delay_settings,
     check_environment,
+    check_fault,
     check_force_sensor,
     check_sensing,
     check_simulation,
@@ -43,6 +44,7 @@ from mpfc_drake.config.schema import (
     ControllerConfig,
     DerivedSettings,
     EnvironmentConfig,
+    FaultConfig,
     ForceSensorConfig,
     SimulationConfig,
     VelocityEstimatorConfig,
@@ -182,6 +184,9 @@ class Lwr7Scenario(DerivedSettings):
         default_factory=VelocityEstimatorConfig)
     """The planar section (systems/velocity_estimator.py on the seven joints)."""
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
+    """The planar section: faults injected into the run (a force_spike's value: 3 numbers
+    [N], base frame)."""
 
 
 def is_lwr7_data(data: Any) -> bool:
@@ -273,3 +278,5 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     require(s.duration_s / c.period <= MAX_SAMPLES, "simulation.duration",
             f"must be <= {MAX_SAMPLES} controller periods", s.duration_s)
     check_sensing(s)
+    for i, fault in enumerate(s.faults):
+        check_fault(fault, f"faults[{i}]", size=3)

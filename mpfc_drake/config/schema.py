@@ -358,6 +358,14 @@ class DerivedSettings:
         a = self.admittance.assumed_stiffness
         return self.environment.stiffness if a is None else a
 
+    def fault_windows(self, kind: str) -> list[tuple[float, float]]:
+        """[(start, end), ...] [s] of the faults (its ``faults`` section) of one kind."""
+        return [f.window for f in self.faults if f.kind == kind]
+
+    def spike_windows(self) -> list[tuple[float, float, list[float]]]:
+        """[(start, end, force [N]), ...] of the force_spike faults."""
+        return [(*f.window, list(f.value)) for f in self.faults if f.kind == "force_spike"]
+
 
 @dataclass
 class Scenario(DerivedSettings):
@@ -375,7 +383,3 @@ class Scenario(DerivedSettings):
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     faults: list[FaultConfig] = field(default_factory=list)
     """Faults injected into the run (FaultConfig)."""
-
-    def fault_windows(self, kind: str) -> list[tuple[float, float]]:
-        """[(start, end), ...] [s] of the faults of one kind."""
-        return [f.window for f in self.faults if f.kind == kind]

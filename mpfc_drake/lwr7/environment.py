@@ -64,6 +64,8 @@ class SurfaceContact(LeafSystem):
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
         self._memo_key: bytes | None = None
         self._memo: tuple | None = None
+        #: [(start, end), ...] [s] in which the surface is gone (contact_loss faults).
+        self.contact_loss_windows: list[tuple[float, float]] = []
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t [s]."""
@@ -74,7 +76,8 @@ class SurfaceContact(LeafSystem):
         J = self._robot.tool_jacobian(q)
         f = np.zeros(3)
         delta = -1.0
-        if self._surface is not None:
+        if self._surface is not None and not any(a <= t < b
+                                                 for a, b in self.contact_loss_windows):
             delta = self._surface.penetration(y)
             if delta > 0.0:
                 N = self._surface.outward_normal(y)

@@ -107,10 +107,11 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
         plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
-        velocity_estimator=scenario.velocity_estimator))
+        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults))
     if controller is None:
         controller = make_lwr7_controller(scenario, task)
         check_start_contact(station.environment, task.q0, controller.ocp.s.u_bound)
+        controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
     builder.AddSystem(controller)
     _connect_controller(builder, station, controller)

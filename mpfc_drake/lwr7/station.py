@@ -19,7 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
-from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
+from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
@@ -64,9 +64,10 @@ class Lwr7Station(Diagram):
     instance to draw the arm in (Drake's MeshcatVisualizer; the task's own scene is
     lwr7/meshcat_scene.py), or None. ``period_s`` [s]: the sensors' sampling period, the
     controller's. ``force_sensor``, ``velocity_estimator``: the scenario's sections
-    (default: delay 0, no noise, estimator disabled). Attributes: ``robot``, ``plant``,
-    ``scene_graph``, ``environment``, ``fri``, ``force_sensor``, ``velocity_estimator``,
-    ``q0``, ``meshcat_visualizer``.
+    (default: delay 0, no noise, estimator disabled). ``faults``: the scenario's faults
+    the station suffers (contact_loss, sensor_dropout, force_spike). Attributes:
+    ``robot``, ``plant``, ``scene_graph``, ``environment``, ``fri``, ``force_sensor``,
+    ``velocity_estimator``, ``q0``, ``meshcat_visualizer``.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -75,7 +76,8 @@ class Lwr7Station(Diagram):
                  plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station",
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
-                 velocity_estimator: VelocityEstimatorConfig | None = None):
+                 velocity_estimator: VelocityEstimatorConfig | None = None,
+                 faults: list[FaultConfig] | None = None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -100,6 +102,13 @@ class Lwr7Station(Diagram):
         ve = velocity_estimator if velocity_estimator is not None else VelocityEstimatorConfig()
         estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
             period_s, ve.cutoff_frequency, ve.enabled, n_joints=robot.nq))
+        for fault in faults or []:  # each block knows the windows of the faults it suffers
+            if fault.kind == "contact_loss":
+                env.contact_loss_windows.append(fault.window)
+            elif fault.kind == "sensor_dropout":
+                sensor.dropout_windows.append(fault.window)
+            elif fault.kind == "force_spike":
+                sensor.spike_windows.append((*fault.window, list(fault.value)))
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
