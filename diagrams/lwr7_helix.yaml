@@ -33,6 +33,10 @@ controller:
   weights_joint_velocity: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
   weights_posture: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
   theta_dot_bounds: [0.0, 0.4]
+  # With velocity_estimator.enabled (the thesis's experiment, Sec. 5.2.1) the difference
+  # quotient's half-period lag makes the light wrist oscillate at the Nyquist frequency:
+  # the model takes it out.
+  velocity_lag_compensation: true
   theta_ddot_bounds: [-10.0, 10.0]
 admittance:
   kind: none

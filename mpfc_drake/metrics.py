@@ -47,7 +47,8 @@ GOAL_MIN_DURATION_S = 1.5
 def run_status(monitored: bool, duration_s: float, fallbacks: int, sensor_faults: int,
                bound_ratios: dict[str, float], desired_force_N: float | None,
                mean_force_last_second_N: float, path_progress: float | None,
-               speed_bound: float | None, path_span: float) -> tuple[str | None, list[str]]:
+               speed_bound: float | None, path_span: float,
+               gamma_at_bound: bool = False) -> tuple[str | None, list[str]]:
     """(status, reasons) of a run, the same rule for every arm: ``ok`` only when it did what
     was asked, else ``degraded`` with one reason a goal it missed.
 
@@ -57,6 +58,8 @@ def run_status(monitored: bool, duration_s: float, fallbacks: int, sensor_faults
       second within FORCE_BAND_FRACTION of F_d (at least FORCE_BAND_N);
     - the path: ``path_progress`` at least PROGRESS_FRACTION of what ``speed_bound`` (the
       timing law's theta'_max [1/s]) allows over a path of ``path_span`` (theta_f - theta_0).
+    ``gamma_at_bound``: the admittance's gamma sat at one of its bounds over the last second
+    (a missed force then says that the surface is out of its reach).
     The force and path goals are judged on runs of GOAL_MIN_DURATION_S or more. ``monitored``
     False (a controller without diagnostics): status None and no reasons."""
     if not monitored:
@@ -65,8 +68,8 @@ def run_status(monitored: bool, duration_s: float, fallbacks: int, sensor_faults
     if fallbacks:
         reasons.append(f"{fallbacks} samples on the NMPC's fallback (failed solves)")
     if sensor_faults:
-        reasons.append(f"{sensor_faults} samples held the last plausible force "
-                       f"(implausible measured force)")
+        reasons.append(f"{sensor_faults} samples of a measured force the arm's motion showed "
+                       f"wrong (a sensor fault: the last plausible force held)")
     for name, ratio in bound_ratios.items():
         if ratio is not None and not ratio <= 1.0:
             reasons.append(f"{name} reached {ratio:.3f} times its bound")
@@ -76,6 +79,10 @@ def run_status(monitored: bool, duration_s: float, fallbacks: int, sensor_faults
             if not abs(mean_force_last_second_N - desired_force_N) <= band:
                 reasons.append(f"mean force over the last second {mean_force_last_second_N:.3g}"
                                f" N, outside {desired_force_N:.3g} +- {band:.2g} N")
+                if gamma_at_bound:
+                    reasons.append("gamma at its bound over the last second: the force is out "
+                                   "of reach within admittance.gamma_bounds (a surface too "
+                                   "soft or too far)")
         if path_progress is not None and speed_bound is not None and path_span > 0.0:
             expected = min(1.0, speed_bound * max(duration_s - PROGRESS_START_S, 0.0)
                            / path_span)
@@ -84,6 +91,13 @@ def run_status(monitored: bool, duration_s: float, fallbacks: int, sensor_faults
                                f"{PROGRESS_FRACTION:g} x the {expected:.3f} its speed bound "
                                f"allows")
     return ("degraded" if reasons else "ok"), reasons
+
+
+def gamma_at_bound(gamma: np.ndarray, lower_m: float, upper_m: float) -> bool:
+    """Whether gamma [m] sat at one of its bounds at every row given (to 1e-9 m)."""
+    g = np.asarray(gamma, dtype=float)
+    return bool(len(g) and np.all(np.isfinite(g))
+                and (np.all(g >= upper_m - 1e-9) or np.all(g <= lower_m + 1e-9)))
 
 
 def force_is_asked(scenario) -> bool:
@@ -131,11 +145,13 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     progress = float((log["theta"][-1] - theta_0) / (theta_f - theta_0))
     mean_last_second = float(np.mean(force[last_second]))
     speed = (c.theta_dot_bounds[1] if c.kind != "impedance" else c.path_speed)
+    lo, hi = scenario.admittance.gamma_bounds
+    gamma_last = log["gamma"][last_second]
     status, reasons = run_status(
         monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults, ratios,
         scenario.admittance.desired_force if force_is_asked(scenario) else None,
         mean_last_second, progress if np.isfinite(progress) else None, speed,
-        theta_f - theta_0)
+        theta_f - theta_0, gamma_at_bound(gamma_last, lo, hi))
     return {
         "scenario": scenario.name,
         "controller": c.kind,

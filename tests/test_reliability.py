@@ -19,7 +19,6 @@ import pytest
 from mpfc_drake import config
 from mpfc_drake.admittance import ContactAntiWindup
 from mpfc_drake.campaign import (
-    BOUND_MARGIN,
     FORCE_TOL,
     RECOVERY_S,
     moving_mean,
@@ -408,7 +407,7 @@ def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
     assert t[-1] - RECOVERY_S / 4 > end + RECOVERY_S  # full windows after the deadline
     assert recovery_time(t, mean, fd, FORCE_TOL * fd, end) <= RECOVERY_S
     for key, bound in (("q", c.q_bound), ("v", c.v_bound), ("u", c.u_bound)):
-        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= BOUND_MARGIN, key
+        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= 1.0, key
     if kind == "solver_failure":
         assert result.summary["fallbacks"] > 0
 
@@ -430,7 +429,7 @@ def test_solver_failure_on_a_stiff_wall_returns_to_the_surface():
     assert result.summary["fallbacks"] > 0
     assert recovery_time(log["t"], mean, fd, FORCE_TOL * fd, start + duration) <= RECOVERY_S
     for key, bound in (("q", c.q_bound), ("v", c.v_bound), ("u", c.u_bound)):
-        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= BOUND_MARGIN, key
+        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= 1.0, key
 
 
 def test_anti_windup_holds_gamma_at_the_last_contact_only_after_a_contact():

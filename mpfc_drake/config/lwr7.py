@@ -156,6 +156,9 @@ class Lwr7ControllerConfig:
     contact_torque_lowpass: float = ControllerConfig.contact_torque_lowpass
     """The planar key: the held contact torque J(q_0)^T f's low-pass time constant (5.2a)
     in force delays (mpfc_drake.force_loop); 0, or no delay: none."""
+    velocity_lag_compensation: bool = ControllerConfig.velocity_lag_compensation
+    """The planar key: the difference quotient's half-period lag taken out with the model
+    (the seven-joint files set it: their wrist oscillates without it)."""
 
 
 @dataclass

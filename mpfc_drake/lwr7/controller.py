@@ -72,11 +72,13 @@ def nmpc_scenario(scenario: Lwr7Scenario, task: Lwr7Task) -> Scenario:
         theta_ddot_bounds=list(c.theta_ddot_bounds), max_iterations=c.max_iterations,
         delay_compensation=c.delay_compensation,
         delay_compensation_method=c.delay_compensation_method,
-        contact_torque_lowpass=c.contact_torque_lowpass)
+        contact_torque_lowpass=c.contact_torque_lowpass,
+        velocity_lag_compensation=c.velocity_lag_compensation)
     return Scenario(name=scenario.name, description=scenario.description,
                     path=PathConfig(theta_min=scenario.path.theta_min,
                                     theta_max=scenario.path.theta_max),
                     environment=scenario.environment, force_sensor=scenario.force_sensor,
+                    velocity_estimator=scenario.velocity_estimator,
                     controller=controller, admittance=scenario.admittance,
                     simulation=scenario.simulation)
 

@@ -22,7 +22,7 @@ from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.plots import force_angle_to_normal_deg
 from mpfc_drake.lwr7.task import Lwr7Task
-from mpfc_drake.metrics import force_is_asked, path_error, run_status
+from mpfc_drake.metrics import force_is_asked, gamma_at_bound, path_error, run_status
 
 PATH_ERROR_AFTER_S = 0.2
 FORCE_WINDOW_S = 1.0
@@ -119,7 +119,8 @@ def summarize_lwr7(log: dict, scenario: Lwr7Scenario, task: Lwr7Task,
         {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio if has_u else None},
         a.desired_force if (pressing and task.surface is not None and force_is_asked(scenario))
         else None,
-        mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span)
+        mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span,
+        gamma_at_bound(log["gamma"][last], *a.gamma_bounds) if "gamma" in log else False)
     return {
         "scenario": scenario.name,
         "arm": scenario.arm,

@@ -113,8 +113,9 @@ class NmpcController(ControllerBase):
 
     Sensor faults: a measured force that jumps into a range the arm cannot be pressing
     against (its contact torque beyond SENSOR_FAULT_TORQUE_RATIO times the torque bounds)
-    is not used; the last plausible force is held instead, for at most MAX_SENSOR_FAULT_S
-    (counted in diagnostics[sensor_faults], one warning a streak).
+    is held for one sample, then for as long as the arm's motion shows it is not real (the
+    last plausible force is used instead), for at most MAX_SENSOR_FAULT_S (the samples the
+    motion rejected counted in diagnostics[sensor_faults], one warning a streak).
 
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
     diagnostics[fallbacks], logged, never raised): it can only slow the arm. The last
@@ -138,10 +139,11 @@ class NmpcController(ControllerBase):
                  delay_steps: int = 0, delay_compensation: bool = False,
                  assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
                  delay_method: str = "force_shift", initial_theta: float = 0.0,
-                 contact_torque_gain: float = 1.0):
+                 contact_torque_gain: float = 1.0, velocity_lag_compensation: bool = False):
         self.ocp = ocp
         self.layout = L = ocp.layout
         self._tau_gain = contact_torque_gain  # force_loop.contact_torque_filter_gain
+        self._lag_compensation = velocity_lag_compensation  # _velocity_at_sample
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
@@ -214,7 +216,8 @@ class NmpcController(ControllerBase):
                    c.delay_compensation, scenario.assumed_stiffness, c.qp_solver,
                    c.delay_compensation_method, initial_theta,
                    contact_torque_filter_gain(scenario.force_sensor.delay_steps, c.period,
-                                              c.contact_torque_lowpass))
+                                              c.contact_torque_lowpass),
+                   scenario.velocity_estimator.enabled and c.velocity_lag_compensation)
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
@@ -280,31 +283,53 @@ class NmpcController(ControllerBase):
         extra = context.get_discrete_state(self._extra).get_value()
         output.SetFromVector(extra[2:2 + self._nX])
 
+    # -- the estimated velocity's lag ---------------------------------------------------
+    def _velocity_at_sample(self, x0: list[float], record: list[float], tau_prev) -> None:
+        """The difference quotient (q_k - q_{k-1}) / delta (Sec. 5.2.1) is the mean velocity
+        over the last period, half a period late: add the model's own difference between the
+        velocity at t_k and that mean, from the last sample's (q, q') with the input applied
+        since and the contact torque held (5.2a). x0's q' is changed in place; nothing is done
+        before a previous sample exists."""
+        L = self.layout
+        n, m = L.n, L.m
+        x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:]
+        tau = tau_prev if np.isfinite(tau_prev).all() else np.zeros(n)
+        if not (all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev))):
+            return
+        x = np.zeros(L.n_timing)
+        x[L.arm] = x_prev
+        w = np.zeros(self.ocp.nu)
+        w[:n] = u_prev
+        x_next = self.ocp.model.kernel.step(x, w, tau).tolist()
+        delta = self.ocp.s.period_s
+        for i in range(n):
+            x0[n + i] += x_next[n + i] - (x_next[i] - x_prev[i]) / delta
+
     # -- sensor faults ----------------------------------------------------------------------
     def _plausible_force(self, t: float, f: list[float], J, x_arm: list[float],
-                         record: list[float]):
-        """(the force to use [N], whether it is a held fault sample): the measured ``f``, or
-        the last plausible force of ``record`` while ``f`` has jumped beyond
-        SENSOR_FAULT_TORQUE_RATIO (from a force within it) and the arm's motion since the
-        last sample fits the held force better than the measured one, for at most
-        MAX_SENSOR_FAULT_S. The test: the model's step (5.2a) from the last sample's (q, q')
-        with the input applied then, under either force, against the measured (q, q')
-        now: a real force moves the arm, a sensor's spike does not."""
+                         record: list[float]) -> tuple[list[float], bool, bool]:
+        """(the force to use [N], whether it is held, whether the arm's motion showed the
+        measurement wrong): the measured ``f``, or the last plausible force of ``record``
+        while ``f`` has jumped beyond SENSOR_FAULT_TORQUE_RATIO (from a force within it):
+        for one sample on the jump alone, then while the arm's motion since the last sample
+        fits the held force better than the measured one, for at most MAX_SENSOR_FAULT_S.
+        The test: the model's step (5.2a) from the last sample's (q, q') with the input
+        applied then, under either force, against the measured (q, q') now: a real force
+        moves the arm (an impact on a stiff wall is confirmed one sample late), a sensor's
+        spike does not."""
         L = self.layout
         n, m = L.n, L.m
         held, last = int(record[0]), record[1:1 + m]
         if not (all(map(math.isfinite, f)) and all(map(math.isfinite, last))
                 and held < self._max_fault_samples):
-            return f, False
+            return f, False, False
         bounds, limit = self._u_bound_list, SENSOR_FAULT_TORQUE_RATIO
         if torque_ratio(J, f, bounds) <= limit:
-            return f, False
-        if held == 0:  # a jump into the implausible range: hold it for one sample at least
+            return f, False, False
+        if held == 0:  # a jump into the implausible range: held until the motion tells
             if torque_ratio(J, last, bounds) > limit:
-                return f, False
-            log.warning("implausible measured force %s N at t=%.4f: sensor fault, holding "
-                        "%s N", np.round(f, 1).tolist(), t, np.round(last, 1).tolist())
-            return last, True
+                return f, False, False
+            return last, True, False
         x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:]
         if all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev)):
             x = np.zeros(L.n_timing)
@@ -317,10 +342,12 @@ class NmpcController(ControllerBase):
             miss_held = np.abs(step(x, w, J_arr.T @ np.asarray(last))[L.arm] - now).sum()
             miss_measured = np.abs(step(x, w, J_arr.T @ np.asarray(f))[L.arm] - now).sum()
             if miss_measured < miss_held:  # the arm moved as the measured force moves it
-                log.warning("measured force %s N at t=%.4f: the arm's motion confirms it, "
-                            "no longer held", np.round(f, 1).tolist(), t)
-                return f, False
-        return last, True
+                return f, False, False
+        if held == 1:
+            log.warning("implausible measured force %s N at t=%.4f: the arm's motion does not "
+                        "show it, a sensor fault: holding %s N", np.round(f, 1).tolist(), t,
+                        np.round(last, 1).tolist())
+        return last, True, True
 
     def _sensor_record(self, held: bool, record: list[float], f: list[float],
                        x_arm: list[float], u: np.ndarray) -> list[float]:
@@ -396,12 +423,15 @@ class NmpcController(ControllerBase):
         virtual = ocp.viable_virtual_list((extra[self._virtual0] if warm
                                            else ref[: L.n_virtual]).tolist())
         x0 = x_est.tolist() + virtual
+        record = extra[self._sensor].tolist()
+        if self._lag_compensation:
+            self._velocity_at_sample(x0, record, extra[sp][:n])
         theta0 = x0[ith]
         tool = ocp.tool_terms(x0[:n], theta0, self._needs_position)  # h(q_0), J(q_0), d
-        record = extra[self._sensor].tolist()
         f_raw = f_meas.tolist()
-        f_used, sensor_fault = self._plausible_force(t, f_raw, tool[1], x0[:2 * n], record)
-        if sensor_fault:
+        f_used, held, sensor_fault = self._plausible_force(t, f_raw, tool[1], x0[:2 * n],
+                                                           record)
+        if held:
             f_meas = np.array(f_used)
         Y = None
         if self._delay:
@@ -481,6 +511,6 @@ class NmpcController(ControllerBase):
                 "timing_input": timing_input}  # v_k of (2.15), applied with u_k (plots)
         # Not warm after a failure: the next sample starts from the re-initialized virtual
         # states (the reference output) with a cold solve.
-        sensor = self._sensor_record(sensor_fault, record, f_raw, x0_list[:2 * n], u)
+        sensor = self._sensor_record(held, record, f_raw, x0_list[:2 * n], u)
         return u, reference, self._pack(ok, plan_left, X_next, W_next,
                                         self._record_input(Y, u), p, contact, sensor), info

@@ -1,0 +1,173 @@
+"""The NMPC's fallback can only slow the arm, a sensor's spike is told from a real force by
+the arm's motion, and a run's status says whether it did what was asked (both arms)."""
+
+import numpy as np
+import pytest
+
+from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.lwr7.simulate import simulate_lwr7
+from mpfc_drake.metrics import exerted_force, run_status
+from mpfc_drake.simulate import simulate as simulate_planar
+from mpfc_drake.systems.nmpc import HOLD_FADE_VELOCITY_FRACTION, braking_torque
+
+
+def simulate(scenario):
+    """Either arm's run."""
+    return (simulate_lwr7 if isinstance(scenario, Lwr7Scenario) else simulate_planar)(scenario)
+
+V_BOUND = np.array([0.5, 0.5])
+U_BOUND = np.array([10.0, 6.0])
+GAIN = U_BOUND / (2.0 * V_BOUND)
+
+
+def test_braking_keeps_a_hold_that_opposes_the_motion_and_fades_one_that_drives_it():
+    held = np.array([-4.0, 3.0])  # u's hold part is -held = [4, -3]
+    v = np.array([HOLD_FADE_VELOCITY_FRACTION * 0.5, HOLD_FADE_VELOCITY_FRACTION * 0.5])
+    u = braking_torque(v, held, GAIN, V_BOUND, U_BOUND)
+    # joint 1: the hold drives it (+4 along v > 0): faded to nothing at the fade speed
+    assert u[0] == pytest.approx(-GAIN[0] * v[0])
+    # joint 2: the hold opposes it (-3 against v > 0): kept, with the damping
+    assert u[1] == pytest.approx(-GAIN[1] * v[1] - 3.0)
+    at_rest = braking_torque(np.zeros(2), held, GAIN, V_BOUND, U_BOUND)
+    assert at_rest == pytest.approx([4.0, -3.0])  # at rest the contact is held as measured
+
+
+def test_braking_holds_no_more_than_the_torque_bounds_whatever_the_force():
+    held = np.array([-1e4, 2e3])  # a 1000 N spike's contact torque
+    u = braking_torque(np.zeros(2), held, GAIN, V_BOUND, U_BOUND)
+    assert np.max(np.abs(u) / U_BOUND) == pytest.approx(1.0)
+    assert u / np.linalg.norm(u) == pytest.approx(-held / np.linalg.norm(held))  # its direction
+    fast = braking_torque(np.array([2.0, -2.0]), held, GAIN, V_BOUND, U_BOUND)
+    assert np.all(np.abs(fast) <= U_BOUND) and fast[0] < 0.0 < fast[1]  # only braking
+
+
+def _spike_run(name: str, value, extra=()):
+    scenario = load_any_scenario(name, [
+        "simulation.duration=2.4", *extra,
+        f"faults=[{{kind: force_spike, start: 1.0, duration: 0.25, value: {list(value)}}}]"])
+    return scenario, simulate(scenario)
+
+
+def _force_back_within(t, force, desired, after_s):
+    """The last time [s] after ``after_s`` the force is more than 5 % off F_d (None: never)."""
+    bad = (t > after_s) & (np.abs(force - desired) > 0.05 * desired)
+    return float(t[bad][-1]) if bad.any() else None
+
+
+@pytest.mark.parametrize("value", [[1000.0, 1000.0], [-300.0, 0.0], [0.0, 100.0]])
+def test_a_spike_is_a_sensor_fault_the_arm_keeps_its_bounds_and_force(value):
+    """Measured on main before the fault handling: [1000, 1000] N drove |q'| to 12.6 times
+    its bound with 265 fallbacks and 243 N on the wall."""
+    scenario, result = _spike_run("circle_force", value)
+    s, log = result.summary, result.log
+    assert s["max_abs_v_over_bound"] <= 1.0 and s["max_abs_u_over_bound"] <= 1.0
+    force = exerted_force(log, result.parts.direction)
+    assert _force_back_within(log["t"], force, 10.0, 0.3) is None  # never left 5 %
+    assert s["sensor_faults"] > 0 and s["status"] == "degraded"
+    assert any("sensor fault" in r for r in s["reasons"])
+
+
+def test_a_spike_during_a_solver_failure_brakes_within_the_bounds():
+    """The four faults overlapping: a 30 N spike (within the plausible range: not held), a
+    solver failure, a dropout and a contact loss."""
+    scenario = load_scenario("circle_force", [
+        "simulation.duration=2.6",
+        "faults=[{kind: force_spike, start: 1.0, duration: 0.25, value: [30.0, 0.0]},"
+        " {kind: solver_failure, start: 1.05, duration: 0.2},"
+        " {kind: sensor_dropout, start: 1.1, duration: 0.1},"
+        " {kind: contact_loss, start: 1.15, duration: 0.1}]"])
+    result = simulate(scenario)
+    s = result.summary
+    assert s["fallbacks"] > 0
+    assert s["max_abs_v_over_bound"] <= 1.0 and s["max_abs_u_over_bound"] <= 1.0
+    force = exerted_force(result.log, result.parts.direction)
+    assert _force_back_within(result.log["t"], force, 10.0, 1.25) <= 1.25 + 1.0
+
+
+def test_a_real_force_jump_is_confirmed_by_the_motion_within_one_sample():
+    """The wall stiffens tenfold at t = 0.6 s: the measured force jumps to about 100 N, beyond
+    what the torque bounds hold; the arm is pushed, so the measurement is used again after one
+    held sample and no sensor fault is counted."""
+    scenario = load_scenario("circle_force", [
+        "simulation.duration=0.9", "environment.stiffness=1000.0",
+        "environment.stiffness_schedule=[[0.0, 1000.0], [0.6, 10000.0]]"])
+    result = simulate(scenario)
+    log = result.log
+    assert result.summary["sensor_faults"] == 0
+    after = np.flatnonzero(log["t"] >= 0.6)[:3]
+    jump = np.linalg.norm(log["f_measured"][after], axis=1)
+    assert jump.max() > 50.0  # the jump is beyond SENSOR_FAULT_TORQUE_RATIO's range
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("value", [[1000.0, 0.0, 0.0], [0.0, 0.0, -300.0], [0.0, 100.0, 0.0]])
+def test_a_spike_on_the_seven_joint_arm_keeps_its_limits_and_force(value):
+    scenario, result = _spike_run("lwr7_table_binormal", value)
+    s, log = result.summary, result.log
+    assert s["joint_velocity_ratio_max"] <= 1.0 and s["joint_torque_ratio_max"] <= 1.0
+    force = np.linalg.norm(log["f_contact"], axis=1)
+    assert (_force_back_within(log["t"], force, 10.0, 1.25) or 0.0) <= 1.25 + 1.0
+
+
+def test_faults_load_on_the_seven_joint_scenarios():
+    s = load_any_scenario("lwr7_table_binormal", [
+        "faults=[{kind: force_spike, start: 0.5, duration: 0.1, value: [0, 0, 50]},"
+        " {kind: contact_loss, start: 1.0, duration: 0.1}]"])
+    assert s.fault_windows("contact_loss") == [(1.0, 1.1)]
+    assert s.spike_windows() == [(0.5, 0.6, [0.0, 0.0, 50.0])]
+    with pytest.raises(ConfigError, match=r"faults\[0\]\.value"):
+        load_any_scenario("lwr7_table_binormal", [
+            "faults=[{kind: force_spike, start: 0.5, duration: 0.1, value: [0, 50]}]"])
+
+
+def test_a_contact_loss_on_the_seven_joint_arm_reaches_the_plant():
+    scenario = load_any_scenario("lwr7_table_binormal", [
+        "simulation.duration=0.6", "faults=[{kind: contact_loss, start: 0.3, duration: 0.1}]"])
+    result = simulate(scenario)
+    t, f = result.log["t"], np.linalg.norm(result.log["f_contact"], axis=1)
+    assert np.all(f[(t >= 0.3) & (t < 0.4)] == 0.0) and f[(t > 0.1) & (t < 0.3)].min() > 5.0
+
+
+def test_a_start_the_torque_bounds_cannot_hold_is_refused_before_the_run():
+    with pytest.raises(ConfigError, match=r"environment\.surface_offset.*150\.0 N"):
+        simulate(load_scenario("circle_force", [
+            "environment.surface_offset=-0.003", "environment.stiffness=5e4",
+            "simulation.duration=0.1"]))
+
+
+def test_a_wall_too_soft_for_the_gamma_bounds_says_so():
+    result = simulate(load_scenario("circle_force", [
+        "environment.stiffness=10", "simulation.duration=1.6"]))
+    s = result.summary
+    assert s["status"] == "degraded"
+    assert any("outside 10 +- 0.5 N" in r for r in s["reasons"])
+    assert any("gamma at its bound" in r for r in s["reasons"])
+
+
+@pytest.mark.parametrize("compensation, ok", [(True, True), (False, False)])
+def test_the_seven_joint_arm_with_the_velocity_estimator(compensation, ok):
+    """The thesis's experimental set-up (Sec. 5.2.1): the difference quotient's half-period
+    lag makes the wrist oscillate at the Nyquist frequency unless the model takes it out."""
+    result = simulate(load_any_scenario("lwr7_table_binormal", [
+        "simulation.duration=1.6", "velocity_estimator.enabled=true",
+        f"controller.velocity_lag_compensation={str(compensation).lower()}"]))
+    s = result.summary
+    assert (s["status"] == "ok") is ok, s["reasons"]
+    assert (s["joint_velocity_ratio_max"] <= 1.0) is ok
+
+
+def test_run_status_names_every_missed_goal():
+    common = dict(monitored=True, duration_s=3.0, bound_ratios={"|q'|": 1.02, "|u|": 1.0},
+                  desired_force_N=10.0, mean_force_last_second_N=9.0, path_progress=0.01,
+                  speed_bound=0.4, path_span=2 * np.pi)
+    status, reasons = run_status(fallbacks=3, sensor_faults=0, **common)
+    assert status == "degraded" and len(reasons) == 4
+    assert "3 samples" in reasons[0] and "|q'| reached 1.020" in reasons[1]
+    assert "9 N" in reasons[2] and "path progress 0.010" in reasons[3]
+    good = dict(common, bound_ratios={"|q|": 0.5}, mean_force_last_second_N=10.3,
+                path_progress=0.2)
+    assert run_status(fallbacks=0, sensor_faults=0, **good) == ("ok", [])
+    short = dict(good, duration_s=1.0, mean_force_last_second_N=0.0, path_progress=0.0)
+    assert run_status(fallbacks=0, sensor_faults=0, **short) == ("ok", [])  # too short to judge
+    assert run_status(fallbacks=0, sensor_faults=0, **dict(good, monitored=False)) == (None, [])
