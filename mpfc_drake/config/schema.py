@@ -196,19 +196,14 @@ class ControllerConfig:
     OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
     (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
     the arm keeps it bouncing on a stiff wall (gone from 0.25 on; a spike in the measured
-<<<<<<< HEAD
     force then pushes the arm for longer: 0.5 measured as the trade-off,
     benchmarks/RESULTS.md). 0, or no delay: the torque as measured."""
-=======
-    force then pushes the arm for longer: 0.5 measured as the trade-off, README
-    Reliability). 0, or no delay: the torque as measured."""
     velocity_lag_compensation: bool = False
     """With velocity_estimator.enabled: add to the estimated velocity the model's difference
     between the velocity at t_k and its mean over the last period (the difference quotient
     of Sec. 5.2.1 is half a period late), from the last sample's state and input (5.2a).
     The seven-joint arm's light wrist needs it: without it the loop oscillates at the
     Nyquist frequency."""
->>>>>>> s9-lead
     impedance_stiffness: float = 2000.0
     """Impedance baseline: K_d [N/m] (3.16); feedback_linearization: the stiffness of its
     tangential and transversal error dynamics (with impedance_damping_ratio, impedance_mass)."""
