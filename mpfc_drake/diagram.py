@@ -26,7 +26,12 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.feasibility import check_start_contact, force_feasibility
+from mpfc_drake.feasibility import (
+    check_delayed_contact,
+    check_start_contact,
+    force_feasibility,
+)
+from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.paths import Path
 from mpfc_drake.robot import RobotModel
 from mpfc_drake.station import (  # noqa: F401  (re-exported: older import paths)
@@ -130,6 +135,11 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
         force_feasibility(scenario, station.task.robot_model, station.task.path,
                           station.task.direction)
         check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
+        if force_is_asked(scenario):
+            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
+                                  scenario.controller.period, station.task.robot_model,
+                                  station.q0, station.task.direction(station.theta0),
+                                  scenario.admittance.desired_force)
         controller = make_controller(scenario, station.task, station.theta0, admittance)
     controller.set_name(name)
     builder.AddSystem(controller)

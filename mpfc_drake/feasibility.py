@@ -23,6 +23,7 @@ Meaningful only with contact (environment.kind != none) and a force law
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -63,6 +64,54 @@ def check_start_contact(environment, q0, u_bound) -> None:
             f"the surface and pressed with {force:.1f} N, {ratio:.2f} times what "
             f"controller.u_bound {list(u_bound)} N m can hold; allowed: a start whose contact "
             f"force the torque bounds can hold (here at most {force / ratio:.1f} N)")
+
+
+#: With a delayed force, the tool's contact mode sqrt(k_e / m) (m: the arm's mass along the
+#: force direction) is held only up to this many times the sampling's Nyquist frequency
+#: pi / delta. Measured on circle_force (m = 2.2 kg at the start, 3 ms, 4 s runs): 3e6 N/m
+#: (1166 rad/s, 1.11 x) holds 10 N at delays 3 and 10; 5e6 N/m (1505 rad/s, 1.44 x) bounces
+#: (+-11 N) at 3 and loses the contact at 10; 1e7 N/m (2129 rad/s, 2.03 x) loses it at every
+#: delay from 1 on, and holds it without a delay.
+CONTACT_MODE_NYQUIST_RATIO = 1.25
+
+
+def contact_stiffness_bound(environment, desired_force_N: float) -> float:
+    """The largest local stiffness [N/m] the environment presents near F_d: the schedule's
+    largest entry, the sinusoid's peak, the ball's table, Hunt-Crossley's slope at F_d."""
+    k = max([environment.stiffness, *(k for _, k in environment.stiffness_schedule)])
+    if environment.kind == "ball":
+        table = np.asarray(environment.stiffness_table, dtype=float)
+        k *= float(table.max() / table[0])
+    if environment.kind == "hunt_crossley":
+        n = environment.hunt_crossley_exponent
+        depth = (max(desired_force_N, 1e-3) / k) ** (1.0 / n)
+        k = n * k * depth ** (n - 1.0)  # d f / d delta of (3.24) at F_d
+    return k + environment.stiffness_amplitude
+
+
+def check_delayed_contact(environment, delay_steps: int, period_s: float, robot, q0,
+                          direction, desired_force_N: float) -> None:
+    """Refuse a delayed force on a surface whose contact mode the sampled loop cannot hold
+    (CONTACT_MODE_NYQUIST_RATIO): the tool bounces off it for good. ``robot``: mass_matrix
+    and tool_jacobian at q; ``direction``: the force direction d at the start."""
+    if delay_steps < 1 or environment.kind in ("none", "drake_point"):
+        return
+    q0 = np.asarray(q0, dtype=float)
+    J = np.asarray(robot.tool_jacobian(q0), dtype=float)
+    d = np.asarray(direction, dtype=float)
+    w = J.T @ d
+    mass = 1.0 / float(w @ np.linalg.solve(robot.mass_matrix(q0), w))  # m along d [kg]
+    k = contact_stiffness_bound(environment, desired_force_N)
+    mode = math.sqrt(k / mass)
+    limit = CONTACT_MODE_NYQUIST_RATIO * math.pi / period_s
+    if mode > limit:
+        raise ConfigError(
+            f"environment.stiffness: {k:.3g} N/m with force_sensor.delay_steps {delay_steps}: "
+            f"the tool's contact mode sqrt(k_e / m) = {mode:.0f} rad/s (m = {mass:.2f} kg, the "
+            f"arm's mass along the force) is beyond {CONTACT_MODE_NYQUIST_RATIO} times the "
+            f"sampling's Nyquist frequency ({limit:.0f} rad/s at controller.period "
+            f"{period_s} s): with a delayed force the tool bounces off it for good; allowed: "
+            f"k_e <= {limit ** 2 * mass:.3g} N/m at this period, or no delay")
 
 
 class ForceFeasibilityWarning(UserWarning):

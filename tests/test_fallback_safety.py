@@ -171,3 +171,20 @@ def test_run_status_names_every_missed_goal():
     short = dict(good, duration_s=1.0, mean_force_last_second_N=0.0, path_progress=0.0)
     assert run_status(fallbacks=0, sensor_faults=0, **short) == ("ok", [])  # too short to judge
     assert run_status(fallbacks=0, sensor_faults=0, **dict(good, monitored=False)) == (None, [])
+
+
+@pytest.mark.parametrize("name", ["circle_force", "lwr7_table_binormal"])
+def test_a_delayed_force_on_a_wall_beyond_the_sampling_is_refused(name):
+    """1e7 N/m with 10 samples of delay: on main the tool bounced off for good (0 N from 2 s
+    to 8 s) and the run said ok."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+
+    scenario = load_any_scenario(name, ["environment.stiffness=1e7",
+                                        "force_sensor.delay_steps=10"])
+    build = build_lwr7_diagram if isinstance(scenario, Lwr7Scenario) else make_diagram
+    with pytest.raises(ConfigError, match=r"environment\.stiffness: .*contact mode"):
+        build(scenario)
+    build(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
+    build(load_any_scenario(name, ["environment.stiffness=2e6",
+                                   "force_sensor.delay_steps=10"]))

@@ -33,11 +33,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.feasibility import check_start_contact
+from mpfc_drake.feasibility import check_delayed_contact, check_start_contact
 from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
+from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.simulate import advance_periods, make_simulator, run_summary
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
@@ -112,6 +113,11 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     if controller is None:
         controller = make_lwr7_controller(scenario, task)
         check_start_contact(station.environment, task.q0, controller.ocp.s.u_bound)
+        if task.surface is not None and force_is_asked(scenario):
+            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
+                                  scenario.controller.period, task.robot, task.q0,
+                                  controller.ocp.direction(task.theta0),
+                                  scenario.admittance.desired_force)
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
     builder.AddSystem(controller)

@@ -160,8 +160,9 @@ class NmpcController(ControllerBase):
         #               the tool's depth along d at the last delay_steps + 1 samples]]
         self._n_contact = 0 if self._anti_windup is None else 4 + delay_steps + 1
         # the sensor-fault record: [samples held so far, the last plausible force (m), the
-        # last sample's (q, q') (2n) and u (n)]
-        self._n_sensor = 1 + L.m + 3 * L.n
+        # last delay_steps + 1 samples' (q, q', u) (3n each), newest first]
+        self._sensor_delay = int(delay_steps)
+        self._n_sensor = 1 + L.m + 3 * L.n * (self._sensor_delay + 1)
         n_extra = (2 + self._nX + self._nW + self._row * self._delay + ocp.n_param
                    + self._n_contact + self._n_sensor)
         initial_extra = np.zeros(n_extra)
@@ -292,7 +293,7 @@ class NmpcController(ControllerBase):
         before a previous sample exists."""
         L = self.layout
         n, m = L.n, L.m
-        x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:]
+        x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:1 + m + 3 * n]
         tau = tau_prev if np.isfinite(tau_prev).all() else np.zeros(n)
         if not (all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev))):
             return
@@ -313,10 +314,11 @@ class NmpcController(ControllerBase):
         while ``f`` has jumped beyond SENSOR_FAULT_TORQUE_RATIO (from a force within it):
         for one sample on the jump alone, then while the arm's motion since the last sample
         fits the held force better than the measured one, for at most MAX_SENSOR_FAULT_S.
-        The test: the model's step (5.2a) from the last sample's (q, q') with the input
-        applied then, under either force, against the measured (q, q') now: a real force
-        moves the arm (an impact on a stiff wall is confirmed one sample late), a sensor's
-        spike does not."""
+        The test: the model's step (5.2a) under either force over the period before the one
+        the measurement was taken at (delay_steps samples ago: the motion it caused is the
+        one of then), from that sample's (q, q') with the input applied then, against the
+        (q, q') that followed: a real force moves the arm (an impact on a stiff wall is
+        confirmed one sample late), a sensor's spike does not."""
         L = self.layout
         n, m = L.n, L.m
         held, last = int(record[0]), record[1:1 + m]
@@ -330,15 +332,18 @@ class NmpcController(ControllerBase):
             if torque_ratio(J, last, bounds) > limit:
                 return f, False, False
             return last, True, False
-        x_prev, u_prev = record[1 + m:1 + m + 2 * n], record[1 + m + 2 * n:]
-        if all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev)):
+        d, row = self._sensor_delay, 3 * n
+        start = 1 + m + d * row  # the sample k - d - 1: (q, q', u)
+        x_prev, u_prev = record[start:start + 2 * n], record[start + 2 * n:start + row]
+        after = x_arm if d == 0 else record[start - row:start - row + 2 * n]  # k - d
+        if all(map(math.isfinite, x_prev + u_prev + list(after))):
             x = np.zeros(L.n_timing)
             x[L.arm] = x_prev
             w = np.zeros(self.ocp.nu)
             w[:n] = u_prev
             J_arr = np.asarray(J, dtype=float)
             step = self.ocp.model.kernel.step
-            now = np.asarray(x_arm)
+            now = np.asarray(after)
             miss_held = np.abs(step(x, w, J_arr.T @ np.asarray(last))[L.arm] - now).sum()
             miss_measured = np.abs(step(x, w, J_arr.T @ np.asarray(f))[L.arm] - now).sum()
             if miss_measured < miss_held:  # the arm moved as the measured force moves it
@@ -352,10 +357,12 @@ class NmpcController(ControllerBase):
     def _sensor_record(self, held: bool, record: list[float], f: list[float],
                        x_arm: list[float], u: np.ndarray) -> list[float]:
         """The record for the next sample: [samples held so far, the last plausible force,
-        this sample's (q, q') and u]."""
+        this sample's (q, q', u), then the older samples' but the oldest]."""
+        m, row = self.layout.m, 3 * self.layout.n
+        history = [*x_arm, *u.tolist(), *record[1 + m:len(record) - row]]
         if held:
-            return [record[0] + 1.0, *record[1:1 + self.layout.m], *x_arm, *u.tolist()]
-        return [0.0, *f, *x_arm, *u.tolist()]
+            return [record[0] + 1.0, *record[1:1 + m], *history]
+        return [0.0, *f, *history]
 
     # -- delay compensation (Sec. 2.3.2) --------------------------------------------------
     def _compensate(self, f_meas: np.ndarray, y_now: np.ndarray, Y: np.ndarray, theta: float,
