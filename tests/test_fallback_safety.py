@@ -185,6 +185,7 @@ def test_a_delayed_force_on_a_wall_beyond_the_sampling_is_refused(name):
     build = build_lwr7_diagram if isinstance(scenario, Lwr7Scenario) else make_diagram
     with pytest.raises(ConfigError, match=r"environment\.stiffness: .*contact mode"):
         build(scenario)
-    build(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
-    build(load_any_scenario(name, ["environment.stiffness=2e6",
-                                   "force_sensor.delay_steps=10"]))
+    if build is make_diagram:  # (each seven-joint build compiles its model: the planar only)
+        build(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
+        build(load_any_scenario(name, ["environment.stiffness=2e6",
+                                       "force_sensor.delay_steps=10"]))

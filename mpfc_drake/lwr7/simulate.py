@@ -111,13 +111,17 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults))
     if controller is None:
-        controller = make_lwr7_controller(scenario, task)
-        check_start_contact(station.environment, task.q0, controller.ocp.s.u_bound)
+        from mpfc_drake.lwr7.controller import ocp_settings
+        from mpfc_drake.lwr7.direction import force_direction
+
+        # before the controller's build (which compiles its model): bad input stops here
+        check_start_contact(station.environment, task.q0, ocp_settings(scenario, task).u_bound)
         if task.surface is not None and force_is_asked(scenario):
             check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
                                   scenario.controller.period, task.robot, task.q0,
-                                  controller.ocp.direction(task.theta0),
+                                  force_direction(scenario, task.path)(task.theta0),
                                   scenario.admittance.desired_force)
+        controller = make_lwr7_controller(scenario, task)
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
     builder.AddSystem(controller)
