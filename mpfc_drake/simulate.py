@@ -35,15 +35,18 @@ class SimulationResult:
     wall_time_s: float
 
 
-def make_simulator(parts: DiagramParts | Diagram, scenario) -> Simulator:
+def make_simulator(parts: DiagramParts | Diagram, scenario,
+                   initialize: bool = True) -> Simulator:
     """A Simulator of the built diagram (``parts.diagram``, or a Diagram) with the scenario's
     integrator settings (``scenario.simulation``: the planar or the seven-joint schema). The
     start (the arm at rest at q0, the controller's theta at theta0) is the context's
-    default."""
+    default. ``initialize`` False: not initialized yet (the loggers' first row is taken
+    at Initialize: a SetRandomContext goes before it)."""
     simulator = Simulator(parts if isinstance(parts, Diagram) else parts.diagram)
     if scenario.simulation.plant_time_step == 0.0:  # a discrete plant: Drake's default
         ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
-    simulator.Initialize()
+    if initialize:
+        simulator.Initialize()
     return simulator
 
 

@@ -27,6 +27,7 @@ from pydrake.systems.primitives import Adder
 
 from mpfc_drake.config import ConfigError, Scenario
 from mpfc_drake.paths import Path
+from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
 from mpfc_drake.robot import RobotModel, add_robot
 from mpfc_drake.systems.environment import PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
@@ -104,6 +105,9 @@ class Station(Diagram):
     with a surface); the FRI's g(q) cancels the plant's gravity, so neither is evaluated
     (issue 14).
 
+    Its default context is deterministic; ``SetRandomContext`` draws the scenario's
+    ``randomization`` of ``robot.initial_q_offset`` (mpfc_drake.randomization).
+
     Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
     robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
     ``environment``, ``force_sensor``, ``velocity_estimator``, ``scene_graph``,
@@ -141,6 +145,9 @@ class Station(Diagram):
         compensate_gravity_exactly(plant, instance)  # the FRI's tau = u + g(q) (5.1)
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
+        offset = scenario.randomization.get(JOINT_OFFSET_KEY)
+        if offset is not None:  # drawn by SetRandomState (RandomSimulation, MonteCarlo...)
+            set_joint_offset_distribution(plant, instance, self.q0, offset)
 
         env = builder.AddNamedSystem("environment",
                                      PathSurfaceEnvironment(robot, path, scenario.environment))

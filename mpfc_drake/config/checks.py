@@ -9,6 +9,7 @@ import dataclasses
 import math
 from typing import Any
 
+from mpfc_drake.config.distributions import check_randomization
 from mpfc_drake.config.limits import (
     DISCRETE_CONTACT_MASS_KG,
     MAX_ABS_VALUE,
@@ -338,6 +339,7 @@ def check_fault(fault: FaultConfig, key: str) -> None:
 def check_scenario(s: Scenario) -> None:
     """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
     _check_finite(s, "")
+    check_randomization(s, 2)
     check_path(s.path)
     check_environment(s.environment)
     check_robot(s.robot)

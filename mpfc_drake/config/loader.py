@@ -52,6 +52,27 @@ _StrictLoader.add_implicit_resolver(
     re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
 
 
+class Tagged:
+    """A YAML value with a local tag (``!Uniform {min: 1, max: 2}``: a Drake schema
+    distribution of ``randomization``), kept as written for yaml_load_typed."""
+
+    def __init__(self, tag: str, value: Any):
+        self.tag, self.value = tag, value
+
+
+def _construct_tagged(loader: _StrictLoader, suffix: str, node: yaml.Node) -> Tagged:
+    if isinstance(node, yaml.MappingNode):
+        value = loader.construct_mapping(node, deep=True)
+    elif isinstance(node, yaml.SequenceNode):
+        value = loader.construct_sequence(node, deep=True)
+    else:
+        value = loader.construct_scalar(node)
+    return Tagged("!" + suffix, value)
+
+
+_StrictLoader.add_multi_constructor("!", _construct_tagged)
+
+
 def load_yaml(text: str, what: str) -> Any:
     """Parse YAML text with duplicate keys refused (ConfigError naming ``what``)."""
     try:
@@ -92,7 +113,11 @@ def _unwrap(hint: Any) -> tuple[Any, bool]:
 def _describe(hint: Any, plural: bool = False) -> str:
     """What a key of type ``hint`` accepts, in words."""
     inner, optional = _unwrap(hint)
-    if typing.get_origin(inner) is list:
+    if typing.get_origin(inner) is dict:  # randomization
+        what = ("a mapping of dotted scenario keys to Drake schema distributions (!Uniform "
+                "{min, max}, !Gaussian {mean, stddev}, !UniformDiscrete {values}, a number, "
+                "!UniformVector, !GaussianVector)")
+    elif typing.get_origin(inner) is list:
         (item,) = typing.get_args(inner)
         what = ("lists of " if plural else "a list of ") + _describe(item, plural=True)
     elif _is_section(inner):
@@ -132,6 +157,17 @@ class _Dumper(yaml.SafeDumper):
 
 _Dumper.add_multi_representer(np.floating, lambda d, x: d.represent_float(float(x)))
 _Dumper.add_multi_representer(np.integer, lambda d, x: d.represent_int(int(x)))
+
+
+def _represent_tagged(dumper: _Dumper, x: Tagged) -> yaml.Node:
+    if isinstance(x.value, dict):
+        return dumper.represent_mapping(x.tag, x.value)
+    if isinstance(x.value, list):
+        return dumper.represent_sequence(x.tag, x.value)
+    return dumper.represent_scalar(x.tag, str(x.value))
+
+
+_Dumper.add_representer(Tagged, _represent_tagged)
 
 
 def _typed(schema: Any, data: dict, defaults: Any = None, required: bool = False) -> Any:
@@ -200,7 +236,10 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def _nested(dotted: str, value: Any) -> dict:
-    """``a.b=v`` as the mapping {a: {b: v}}."""
+    """``a.b=v`` as the mapping {a: {b: v}}; ``randomization.a.b=v`` as {randomization:
+    {a.b: v}} (its keys are dotted scenario keys)."""
+    if dotted.startswith("randomization."):
+        return {"randomization": {dotted[len("randomization."):]: value}}
     for part in reversed(dotted.split(".")):
         value = {part: value}
     return value

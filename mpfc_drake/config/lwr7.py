@@ -30,6 +30,7 @@ from mpfc_drake.config.checks import (
     check_velocity_estimator,
     require,
 )
+from mpfc_drake.config.distributions import check_randomization
 from mpfc_drake.config.limits import (
     MAX_HORIZON_STEPS,
     MAX_PERIOD_S,
@@ -42,6 +43,7 @@ from mpfc_drake.config.schema import (
     AdmittanceConfig,
     ControllerConfig,
     DerivedSettings,
+    Distribution,
     EnvironmentConfig,
     ForceSensorConfig,
     SimulationConfig,
@@ -182,6 +184,10 @@ class Lwr7Scenario(DerivedSettings):
         default_factory=VelocityEstimatorConfig)
     """The planar section (systems/velocity_estimator.py on the seven joints)."""
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    random_seed: int = 0
+    """The planar key: the seed of the scenario's Monte Carlo samples."""
+    randomization: dict[str, Distribution] = field(default_factory=dict)
+    """The planar key: dotted key -> Drake schema distribution (mpfc_drake.randomization)."""
 
 
 def is_lwr7_data(data: Any) -> bool:
@@ -204,6 +210,7 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     """The ranges and cross-key rules; ConfigError naming the first bad key."""
     _check_finite(s, "")
     require(s.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", s.arm)
+    check_randomization(s, NJOINTS)
     p, sf, r, c, a = s.path, s.surface, s.robot, s.controller, s.admittance
     _choice("surface.kind", sf.kind, SURFACE_KINDS)
     _vector("surface.center", sf.center, 3)

@@ -5,11 +5,27 @@ ranges are checked by mpfc_drake.config.checks.
 """
 
 import math
+import typing
 from dataclasses import dataclass, field
 
+from pydrake.common.schema import (
+    Deterministic,
+    DeterministicVectorX,
+    Gaussian,
+    GaussianVectorX,
+    Uniform,
+    UniformDiscrete,
+    UniformVectorX,
+)
 from pydrake.systems.analysis import SimulatorConfig
 
 TWO_PI = 2.0 * math.pi
+
+#: A ``randomization:`` value: one of Drake's schema distributions (pydrake.common.schema,
+#: YAML tags !Uniform, !Gaussian, ...) or a plain number (mpfc_drake.randomization).
+Distribution = typing.Union[float, Deterministic, Gaussian, Uniform,  # noqa: UP007
+                            UniformDiscrete, DeterministicVectorX, GaussianVectorX,
+                            UniformVectorX]
 
 
 @dataclass
@@ -375,6 +391,12 @@ class Scenario(DerivedSettings):
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     faults: list[FaultConfig] = field(default_factory=list)
     """Faults injected into the run (FaultConfig)."""
+    random_seed: int = 0
+    """Seed of the RandomGenerator of the scenario's Monte Carlo samples
+    (mpfc_drake.monte_carlo)."""
+    randomization: dict[str, Distribution] = field(default_factory=dict)
+    """Scenario keys drawn at random in a Monte Carlo sample: dotted key -> Drake schema
+    distribution (mpfc_drake.randomization); empty: the scenario is deterministic."""
 
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults of one kind."""

@@ -35,6 +35,7 @@ from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_l
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
+from mpfc_drake.randomization import JOINT_OFFSET_KEY
 from mpfc_drake.simulate import advance_periods, make_simulator, run_summary
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
@@ -104,7 +105,8 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
         plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
-        velocity_estimator=scenario.velocity_estimator))
+        velocity_estimator=scenario.velocity_estimator,
+        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
     if controller is None:
         controller = make_lwr7_controller(scenario, task)
     controller.set_name("controller")

@@ -23,6 +23,7 @@ from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.randomization import set_joint_offset_distribution
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.fri import FriGravityCompensationDiagram
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
@@ -66,7 +67,8 @@ class Lwr7Station(Diagram):
     controller's. ``force_sensor``, ``velocity_estimator``: the scenario's sections
     (default: delay 0, no noise, estimator disabled). Attributes: ``robot``, ``plant``,
     ``scene_graph``, ``environment``, ``fri``, ``force_sensor``, ``velocity_estimator``,
-    ``q0``, ``meshcat_visualizer``.
+    ``q0``, ``meshcat_visualizer``. ``initial_q_offset``: a Drake schema distribution
+    (mpfc_drake.randomization) of the offset [rad] added to q0 by SetRandomState; None: none.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -75,7 +77,8 @@ class Lwr7Station(Diagram):
                  plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station",
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
-                 velocity_estimator: VelocityEstimatorConfig | None = None):
+                 velocity_estimator: VelocityEstimatorConfig | None = None,
+                 initial_q_offset=None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -91,6 +94,8 @@ class Lwr7Station(Diagram):
         instance = add_lwr7(plant, tool_length)
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)
+        if initial_q_offset is not None:  # drawn by SetRandomState; the default stays q0
+            set_joint_offset_distribution(plant, instance, self.q0, initial_q_offset)
 
         fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))

@@ -1,0 +1,132 @@
+"""Monte Carlo studies of a scenario with Drake's RandomSimulation / MonteCarloSimulation.
+
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.analysis import MonteCarloSimulation
+
+    study = RandomScenario(load_scenario("circle_force_random"))
+    results = MonteCarloSimulation(make_simulator=study,
+                                   output=study.output("mean_force_last_second_N"),
+                                   final_time=study.final_time, num_samples=8,
+                                   generator=RandomGenerator(study.scenario.random_seed))
+
+``RandomScenario(generator)`` builds one sample: the scenario's ``randomization`` drawn by
+mpfc_drake.randomization.realize (the keys the blocks fix at construction), its diagram
+built by the public API (make_diagram / build_lwr7_diagram) and its Simulator; Drake then
+calls ``SetRandomContext`` on it, where the station's plant draws the joint offset. Each
+result's ``generator_snapshot`` reproduces its sample with ``RandomSimulation``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import MonteCarloSimulation, Simulator
+from pydrake.systems.framework import Context, System
+
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.randomization import realize
+
+
+class RandomScenario:
+    """``make_simulator`` of Drake's RandomSimulation / MonteCarloSimulation for a scenario
+    (planar or seven-joint), with ``output(metric)`` and ``log`` reading a finished sample.
+
+    ``final_time`` [s]: the scenario's duration plus one period (the log's last row's
+    sampled values, as mpfc_drake.simulate runs it)."""
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+        period = scenario.controller.period
+        self.steps = int(round(scenario.duration_s / period))
+        self.final_time = (self.steps + 1) * period
+        self._last: tuple[System, object, object] | None = None  # (diagram, parts, sample)
+
+    def __call__(self, generator: RandomGenerator) -> Simulator:
+        """Draw a sample's scenario from ``generator``, build its diagram and Simulator."""
+        from mpfc_drake.simulate import make_simulator
+
+        sample = realize(self.scenario, generator)
+        if isinstance(sample, Lwr7Scenario):
+            from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+
+            parts = build_lwr7_diagram(sample)
+        else:
+            from mpfc_drake.diagram import make_diagram
+
+            parts = make_diagram(sample)
+        self._last = (parts.diagram, parts, sample)
+        return make_simulator(parts.diagram, sample, initialize=False)
+
+    def _parts(self, system: System):
+        if self._last is None or self._last[0] is not system:
+            raise ValueError("RandomScenario: the system is not the last sample it built")
+        return self._last[1], self._last[2]
+
+    def sample_scenario(self, system: System):
+        """The drawn scenario (its randomized keys realized) of the sample ``system``."""
+        return self._parts(system)[1]
+
+    def log(self, system: System, context: Context) -> dict:
+        """The finished sample's log (mpfc_drake.simulate's / lwr7.simulate's fields)."""
+        parts, sample = self._parts(system)
+        if isinstance(sample, Lwr7Scenario):
+            from mpfc_drake.lwr7.simulate import collect_log
+        else:
+            from mpfc_drake.simulate import collect_log
+        return collect_log(parts, context)
+
+    def summary(self, system: System, context: Context) -> dict:
+        """The finished sample's metrics (summary.json's dict)."""
+        parts, sample = self._parts(system)
+        log = self.log(system, context)
+        if isinstance(sample, Lwr7Scenario):
+            from mpfc_drake.lwr7.metrics import summarize_lwr7
+
+            return summarize_lwr7(log, sample, parts.task, type(parts.controller).__name__)
+        from mpfc_drake.metrics import summarize
+
+        return summarize(log, sample, parts.direction)
+
+    def output(self, metric: str | Callable[[dict], float]) -> Callable[[System, Context],
+                                                                         float]:
+        """RandomSimulation's ``output``: a summary key (``mean_force_last_second_N``, ...)
+        or a function of the log."""
+        def read(system: System, context: Context) -> float:
+            if callable(metric):
+                return float(metric(self.log(system, context)))
+            return float(self.summary(system, context)[metric])
+        return read
+
+
+def monte_carlo(scenario, metric: str | Callable[[dict], float], num_samples: int,
+                generator: RandomGenerator | None = None):
+    """MonteCarloSimulation of ``scenario`` with ``metric`` (RandomScenario.output) as the
+    output; ``generator`` default: RandomGenerator(scenario.random_seed). Returns Drake's
+    RandomSimulationResult list (``generator_snapshot`` and ``output`` of each sample)."""
+    study = RandomScenario(scenario)
+    generator = RandomGenerator(scenario.random_seed) if generator is None else generator
+    return MonteCarloSimulation(make_simulator=study, output=study.output(metric),
+                                final_time=study.final_time, num_samples=num_samples,
+                                generator=generator)
+
+
+def campaign_scenario(run, duration_s: float):
+    """circle_force with one ``mpfc-drake campaign`` run's draws (mpfc_drake.campaign.
+    CampaignRun) as Deterministic randomization: its MonteCarloSimulation sample is the
+    campaign's row (the campaign draws its runs' values with its own generator)."""
+    from pydrake.common.schema import Deterministic, UniformDiscrete
+
+    from mpfc_drake.config import load_scenario
+
+    overrides = [o for o in run.overrides(duration_s) if not o.startswith(
+        ("environment.stiffness", "force_sensor.", "admittance."))]
+    scenario = load_scenario("circle_force", overrides)
+    scenario.randomization = {
+        "environment.stiffness": Deterministic(run.stiffness_N_per_m),
+        "force_sensor.delay_steps": UniformDiscrete([float(run.delay_steps)]),
+        "force_sensor.noise_std": Deterministic(run.noise_std_N),
+        "force_sensor.seed": UniformDiscrete([float(run.index)]),
+        "admittance.desired_force": Deterministic(run.desired_force_N),
+        "admittance.mass": Deterministic(run.admittance_mass_kg)}
+    return scenario

@@ -1,0 +1,161 @@
+"""Random scenarios the Drake way: ``randomization:`` with Drake's schema distributions,
+realized by SetRandomContext (the joint offset) and by the sample's build (the other keys),
+for RandomSimulation and MonteCarloSimulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import RandomSimulation
+
+from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario, scenario_from_dict
+from mpfc_drake.config.loader import dump_scenario, load_yaml
+from mpfc_drake.diagram import make_diagram
+from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.lwr7.task import make_task
+from mpfc_drake.monte_carlo import RandomScenario, campaign_scenario, monte_carlo
+from mpfc_drake.randomization import realize
+from mpfc_drake.simulate import make_simulator
+from mpfc_drake.testing import build_rig
+
+OFFSET = "randomization.robot.initial_q_offset=!Gaussian {mean: 0.0, stddev: 0.01}"
+STIFFNESS = "randomization.environment.stiffness=!Uniform {min: 3000, max: 8000}"
+SHORT = ["controller.solver=rti", "simulation.duration=0.06"]
+
+
+def _q0(log):
+    return log["q"][0]
+
+
+def test_yaml_tags_load_and_dump():
+    data = load_yaml("""
+random_seed: 11
+randomization:
+  environment.stiffness: !Uniform {min: 3000, max: 8000}
+  environment.surface_offset: !Gaussian {mean: 0.0, stddev: 0.001}
+  robot.initial_q_offset: !UniformVector {min: [-0.01, -0.01], max: [0.01, 0.01]}
+  force_sensor.delay_steps: !UniformDiscrete {values: [0, 2, 4]}
+""", "test")
+    s = scenario_from_dict(data)
+    assert s.random_seed == 11
+    assert s.randomization["environment.stiffness"].max == 8000.0
+    text = dump_scenario(s)
+    assert "!Uniform" in text and "!UniformVector" in text and "!Gaussian" in text
+
+
+@pytest.mark.parametrize("override, message", [
+    ("randomization.environment.stiffnes=!Uniform {min: 1, max: 2}", "unknown scenario key"),
+    ("randomization.path.kind=!Uniform {min: 0, max: 1}", "is not a number"),
+    ("randomization.controller.u_bound=!Uniform {min: 0, max: 1}", "vector distribution"),
+    ("randomization.force_sensor.delay_steps=!Uniform {min: 0, max: 3}", "whole number"),
+    ("randomization.environment.stiffness=!Uniform {min: 2, max: 1}", "min <= max"),
+    ("randomization.robot.initial_q_offset=!UniformVector {min: [0], max: [1]}",
+     "must draw 2 entries"),
+    ("randomization.environment.stiffness=[1, 2]", "Drake schema distributions"),
+])
+def test_bad_randomization_is_refused_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=message) as e:
+        load_scenario("circle_force", [override])
+    assert str(e.value).startswith("randomization")
+
+
+def test_a_draw_outside_the_allowed_range_is_refused():
+    s = load_scenario("circle_force", ["randomization.environment.stiffness="
+                                       "!Uniform {min: -20, max: -10}"])
+    with pytest.raises(ConfigError, match="randomization: a draw is refused: environment"):
+        realize(s, RandomGenerator(0))
+
+
+def test_realize_draws_sorted_keys_reproducibly_and_leaves_the_joint_offset():
+    s = load_scenario("circle_force", [STIFFNESS, OFFSET, "randomization.force_sensor."
+                                       "noise_std=!Uniform {min: 0.1, max: 0.5}"])
+    a, b, c = (realize(s, RandomGenerator(seed)) for seed in (1, 1, 2))
+    assert a.environment.stiffness == b.environment.stiffness != c.environment.stiffness
+    assert 3000 <= a.environment.stiffness <= 8000 and 0.1 <= a.force_sensor.noise_std <= 0.5
+    assert a.force_sensor.seed == b.force_sensor.seed != c.force_sensor.seed
+    assert list(a.randomization) == ["robot.initial_q_offset"]
+    assert s.environment.stiffness == 5000.0  # the scenario itself is not changed
+
+
+def test_default_context_is_deterministic_and_random_context_draws_the_offset():
+    scenario = load_scenario("circle_force", SHORT + [OFFSET])
+    rig = build_rig(scenario)
+    default = rig.run_to(0.03)
+    np.testing.assert_array_equal(_q0(default.log), rig.parts.q0)
+    again = rig.fresh().run_to(0.03)
+    np.testing.assert_array_equal(default.log["q"], again.log["q"])
+    drawn = [rig.fresh().set_random_context(RandomGenerator(seed)).run_to(0.03)
+             for seed in (5, 5, 6)]
+    np.testing.assert_array_equal(_q0(drawn[0].log), _q0(drawn[1].log))
+    # The same draw on the same diagram: equal to rounding (the blocks' warm starts, such
+    # as the nearest point's Newton start, live in the Python objects, not the context).
+    np.testing.assert_allclose(drawn[0].log["q"], drawn[1].log["q"], rtol=0, atol=1e-12)
+    assert np.all(np.abs(_q0(drawn[0].log) - rig.parts.q0) > 1e-6)
+    assert np.all(np.abs(_q0(drawn[0].log) - _q0(drawn[2].log)) > 1e-6)
+
+
+def test_random_simulation_on_a_public_api_diagram():
+    """Drake's RandomSimulation on make_diagram's diagram: SetRandomContext after
+    make_simulator draws the offset (it no longer overwrites a start set by hand)."""
+    scenario = load_scenario("circle_force", SHORT + [OFFSET])
+    parts = make_diagram(scenario)
+    plant = parts.plant
+
+    def first_q(system, context):
+        return float(plant.GetPositions(plant.GetMyContextFromRoot(context))[0])
+
+    out = [RandomSimulation(lambda g: make_simulator(parts, scenario), first_q, 0.0,
+                            RandomGenerator(seed)) for seed in (3, 3, 4)]
+    assert out[0] == out[1] != out[2]
+    assert abs(out[0] - parts.q0[0]) > 1e-6
+
+
+def test_monte_carlo_samples_are_distinct_and_reproducible_from_the_snapshot():
+    scenario = load_scenario("circle_force", SHORT + [OFFSET, STIFFNESS])
+    results = monte_carlo(scenario, "mean_force_last_second_N", 3)
+    values = [r.output for r in results]
+    assert len(set(values)) == 3
+    study = RandomScenario(scenario)
+    again = RandomSimulation(study, study.output("mean_force_last_second_N"),
+                             study.final_time, results[1].generator_snapshot)
+    assert again == values[1]
+    assert monte_carlo(scenario, "mean_force_last_second_N", 1)[0].output == values[0]
+
+
+def test_seven_joint_offset_is_drawn_by_the_plant():
+    scenario = load_any_scenario("lwr7_sphere_force", [
+        "randomization.robot.initial_q_offset=!UniformVector {min: [-0.01, -0.01, -0.01, "
+        "-0.01, -0.01, -0.01, -0.01], max: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01]}",
+        "randomization.environment.stiffness=!Uniform {min: 3000, max: 8000}"])
+    sample = realize(scenario, RandomGenerator(2))
+    assert 3000 <= sample.environment.stiffness <= 8000
+    assert list(sample.randomization) == ["robot.initial_q_offset"]
+    task = make_task(sample)
+    station = Lwr7Station(task.surface, sample.environment, q0=task.q0,
+                          initial_q_offset=sample.randomization["robot.initial_q_offset"])
+    plant = station.plant
+    context = station.CreateDefaultContext()
+    np.testing.assert_array_equal(plant.GetPositions(plant.GetMyContextFromRoot(context)),
+                                  task.q0)
+    drawn = []
+    for seed in (4, 4, 5):
+        station.SetRandomContext(context, RandomGenerator(seed))
+        drawn.append(plant.GetPositions(plant.GetMyContextFromRoot(context)).copy())
+    np.testing.assert_array_equal(drawn[0], drawn[1])
+    assert np.all((np.abs(drawn[0] - task.q0) > 0) & (np.abs(drawn[0] - task.q0) <= 0.01))
+    assert np.all(drawn[0] != drawn[2])
+
+
+def test_campaign_row_equals_its_monte_carlo_sample():
+    """A campaign run (its own draws) and the MonteCarloSimulation sample of the same draws
+    as Deterministic randomization give the same force over the last second."""
+    from mpfc_drake.campaign import _simulate, draw_runs
+
+    duration = 3.0
+    run = next(r for r in draw_runs(10, seed=3, duration_s=duration) if r.fault == "none"
+               and r.noise_std_N > 0.2)
+    t, force, _, _ = _simulate(run, duration)
+    row = float(np.mean(force[t >= t[-1] - 1.0]))
+    [sample] = monte_carlo(campaign_scenario(run, duration), "mean_force_last_second_N", 1)
+    assert sample.output == pytest.approx(row, rel=1e-12, abs=1e-12)
