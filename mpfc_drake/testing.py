@@ -87,8 +87,8 @@ class Rig:
 
     def run_to(self, t_s: float) -> RunRecord:
         """Advance to ``t_s`` [s] (a whole number of controller periods, rounded) and return
-        the log so far (one row a period; its last row's sampled values need one period
-        more, so the simulation runs to t_s + period)."""
+        the log so far: one row a period up to t_s (the last row's sampled values need one
+        period more, so the simulation runs to t_s + period)."""
         steps = int(round(t_s / self.period))
         if steps < 1:
             raise ValueError(f"run_to: t_s must be at least one period ({self.period} s), "
@@ -143,7 +143,7 @@ def _after(run: RunRecord, after_s: float, what: str) -> np.ndarray:
     rows = run.t >= after_s
     if not rows.any():
         raise AssertionError(f"{what}: the run ({run.t[-1] if len(run.t) else 0:.3f} s) has "
-                             f"no row after {after_s} s")
+                             f"no row after {after_s:g} s")
     return rows
 
 
