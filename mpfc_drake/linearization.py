@@ -37,8 +37,8 @@ class LinearizationError(ValueError):
 
 def check_linearizable(system: System, context: Context) -> None:
     """Raise LinearizationError unless Drake's Linearize can take ``system`` at
-    ``context``: its state all continuous or all discrete (one period), no abstract state,
-    and an AutoDiffXd form."""
+    ``context``: its state all continuous or one discrete group of one period, no abstract
+    state, and an AutoDiffXd form."""
     name = system.get_name() or type(system).__name__
     n_disc = context.num_discrete_state_groups()
     if context.num_abstract_states():
@@ -52,6 +52,11 @@ def check_linearizable(system: System, context: Context) -> None:
             " continuous states, which Drake's Linearize aborts on; linearize its continuous "
             "part (ContinuousStationView) or a discrete loop of one period "
             "(mpfc_drake.force_loop_margin)")
+    if n_disc > 1:
+        raise LinearizationError(
+            f"linearize: {name} has {n_disc} discrete state groups; Drake's Linearize takes "
+            "one (aborts on more): one LinearSystem for the sampled loop "
+            "(mpfc_drake.force_loop_margin.sensed_admittance)")
     if n_disc:
         attribute = system.GetUniquePeriodicDiscreteUpdateAttribute()
         if attribute is None:
