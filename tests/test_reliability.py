@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _signals import default_sigint
 
 from mpfc_drake import config
 from mpfc_drake.admittance import ContactAntiWindup
@@ -279,7 +280,7 @@ def test_sigint_saves_the_log_so_far_and_exits_130(tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "mpfc_drake.cli", "simulate",
                                  "impedance_circle", "--duration", "60", "--progress",
                                  "--out", str(out)], stdout=subprocess.PIPE, stderr=ferr,
-                                env=env, cwd=tmp_path)
+                                env=env, cwd=tmp_path, preexec_fn=default_sigint)
         try:
             deadline = time.monotonic() + 120
             while "step" not in err.read_text() and time.monotonic() < deadline:

@@ -5,6 +5,7 @@ import os
 import signal
 
 import numpy as np
+from _signals import needs_sigint
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -42,6 +43,7 @@ def _run(at_s):
     return simulate(diagram, duration=0.3), controller, scenario.controller.period
 
 
+@needs_sigint
 def test_first_sigint_ends_the_run_at_the_next_step_and_keeps_the_log():
     result, controller, period = _run(0.07)
     assert result.summary["interrupted"] is True

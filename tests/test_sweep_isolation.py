@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _signals import default_sigint
 
 from mpfc_drake import sweep
 from mpfc_drake.cli import main
@@ -126,7 +127,8 @@ def test_a_signal_stops_every_worker_and_keeps_the_finished_rows(tmp_path, sig, 
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPFC_TEST_PIDS=str(pids))
     proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(script), str(out), launch],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=default_sigint)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:  # two rows done, two workers hanging
@@ -142,9 +144,12 @@ def test_a_signal_stops_every_worker_and_keeps_the_finished_rows(tmp_path, sig, 
         stop_s = time.monotonic() - start
     finally:
         proc.kill()
+        survivors = [p for p in (int(x.name) for x in pids.iterdir()) if _alive(p)]
+        for pid in survivors:  # the workers the driver failed to stop: none left behind
+            os.kill(pid, signal.SIGKILL)
     assert proc.returncode == code, err.decode()[-2000:]
     assert stop_s < sweep.KILL_GRACE_S + 5
-    assert not [p for p in workers if _alive(p)]
+    assert not survivors
     r = rows(out)
     assert [x["status"] for x in r] == ["ok", "ok"]
     assert f"interrupted ({signal.Signals(sig).name})" in err.decode()
