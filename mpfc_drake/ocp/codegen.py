@@ -6,12 +6,16 @@ a CasADi Function from Python costs about 30 us of argument conversion per call,
 part of the 0.5 ms budget of a controller step. Compiled once with the system C compiler
 and called through ctypes on fixed numpy buffers, a call costs a few microseconds.
 
-The shared library is cached by the hash of its C source (in $MPFC_DRAKE_CACHE, default
-~/.cache/mpfc_drake), with the sha256 of the library itself beside it (NAME.so.sha256): a
-truncated or corrupted library (which would crash the process when loaded) fails the check
-and is rebuilt. An unwritable cache falls back to a per-user temporary one, with one
-warning. Without a C compiler the function runs in CasADi's virtual machine
-(same numbers, slower), and a warning says so once.
+The shared library is cached by the hash of its C source and the machine's architecture
+(platform.machine(); in $MPFC_DRAKE_CACHE, default ~/.cache/mpfc_drake), with the sha256 of
+the library itself beside it (NAME.so.sha256): a truncated or corrupted library (which would
+crash the process when loaded) fails the check and is rebuilt. A library that passes the
+check but does not load (a compiler that wrote a bad one: its checksum matches) is deleted
+and rebuilt once; if the rebuilt one does not load either, CodegenError says so. An
+unwritable cache falls back to a per-user temporary one, with one warning. Without a C
+compiler the function runs in CasADi's virtual machine (same numbers, slower), and a
+warning says so once. Compiling is done when a controller is built (its solvers load every
+library they use then), with one line on stderr the first time a process compiles.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -32,6 +37,11 @@ import numpy as np
 log = logging.getLogger(__name__)
 _warned = False
 _cache_warned = False
+_announced = False
+
+
+class CodegenError(RuntimeError):
+    """A compiled library that cannot be loaded even after it was rebuilt."""
 
 
 def cache_dir() -> Path:
@@ -112,19 +122,31 @@ def _build(function: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> cty
     return load_c_library(name, gen.dump(), flags)
 
 
+def library_filename(name: str, source: str, flags: tuple[str, ...] = DEFAULT_FLAGS) -> str:
+    """The cache's file name of a library: NAME_<hash of the source, the architecture [, the
+    flags and the CPU when not the default]>.so."""
+    parts = [source, platform.machine()]
+    key = "\n".join(parts if tuple(flags) == DEFAULT_FLAGS else [*parts, *flags, _cpu()])
+    return f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
+
+
 def load_c_library(name: str, source: str,
                    flags: tuple[str, ...] = DEFAULT_FLAGS) -> ctypes.CDLL | None:
     """The shared library of the C ``source`` compiled with ``flags`` (once, cached by the
-    hash of the source [, the flags and the CPU when not the default] and checked by its
-    sha256), or None without a working C compiler or when the flags fail to compile."""
+    hash of the source and the machine's architecture [, the flags and the CPU when not the
+    default] and checked by its sha256), or None without a working C compiler or when the
+    flags fail to compile. A cached library that does not load is rebuilt once; CodegenError
+    if the rebuilt one does not load either."""
     global _warned
     flags = tuple(flags)
-    key = source if flags == DEFAULT_FLAGS else "\n".join([source, *flags, _cpu()])
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-    filename = f"{name}_{digest}.so"
+    filename = library_filename(name, source, flags)
     target = cache_dir() / filename
+    failed = False  # a library that passed its sha256 check did not load
     if _verified(target):
-        return ctypes.CDLL(str(target))
+        lib = _load(target)
+        if lib is not None:
+            return lib
+        failed = True
     cc = _compiler()
     if cc is None:
         if not _warned:
@@ -135,13 +157,55 @@ def load_c_library(name: str, source: str,
     stamp = target.with_name(target.name + ".sha256")
     if target.exists() and stamp.exists() and not _verified(target):
         log.warning("cached %s fails its sha256 check: rebuilding it", target)
-    if not _verified(target) and not _compile(cc, name, source, target, flags):
+    if not failed and _verified(target):
+        lib = _load(target)
+        if lib is not None:
+            return lib
+        failed = True
+    for _ in range(1 if failed else 2):  # after a library that does not load: one rebuild
+        if not _compile(cc, name, source, target, flags):
+            return None
+        lib = _load(target)
+        if lib is not None:
+            return lib
+        if not failed:
+            log.warning("%s, just built by %s, does not load: rebuilding it once", target, cc)
+            failed = True
+    raise CodegenError(f"{name}: the library {cc} builds ({target.name}) does not load, "
+                       f"rebuilt once: check the C compiler (CC={cc})")
+
+
+def _load(target: Path) -> ctypes.CDLL | None:
+    """The library at ``target``, or None (and the file and its stamp deleted) if it does
+    not load (a bad library with a matching checksum: the compiler wrote it so)."""
+    try:
+        return ctypes.CDLL(str(target))
+    except OSError as e:
+        log.warning("cached %s does not load (%s): deleting it", target, str(e)[:200])
+        _discard(target)
         return None
-    return ctypes.CDLL(str(target))
+
+
+def _discard(target: Path) -> None:
+    for path in (target, target.with_name(target.name + ".sha256")):
+        try:
+            path.unlink()
+        except OSError:
+            pass
+
+
+def _announce(name: str, target: Path) -> None:
+    """One line on stderr the first time this process compiles (a cold cache)."""
+    global _announced
+    if not _announced:
+        print(f"compiling the controller's generated C code ({name}, ...) into "
+              f"{target.parent}: once per cache", file=sys.stderr, flush=True)
+        _announced = True
 
 
 def _compile(cc: str, name: str, source: str, target: Path,
              flags: tuple[str, ...] = DEFAULT_FLAGS) -> bool:
+    _announce(name, target)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / f"{name}.c"
         src.write_text(source)

@@ -1,0 +1,97 @@
+"""The generated-code cache: a library that does not load (its checksum matches: the compiler
+wrote it so) is rebuilt once, then a clear error; the key holds the machine's architecture."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import platform
+import stat
+from pathlib import Path
+
+import pytest
+
+from mpfc_drake.ocp import codegen
+
+SOURCE = "double mpfc_cache_probe(double x) { return 2.0 * x; }\n"
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    if codegen._compiler() is None:
+        pytest.skip("no C compiler")
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("MPFC_DRAKE_CACHE", str(folder))
+    return folder
+
+
+def _bad_compiler(tmp_path: Path) -> str:
+    """A 'compiler' that writes a file that is no shared library where -o points."""
+    script = tmp_path / "badcc"
+    script.write_text('#!/bin/sh\nwhile [ "$#" -gt 0 ]; do if [ "$1" = "-o" ]; then '
+                      'shift; echo "not an ELF file" > "$1"; fi; shift; done\n')
+    script.chmod(script.stat().st_mode | stat.S_IXUSR)
+    return str(script)
+
+
+def _probe(lib) -> float:
+    f = lib.mpfc_cache_probe
+    f.restype, f.argtypes = ctypes.c_double, [ctypes.c_double]
+    return f(3.0)
+
+
+def _poison(cache: Path, name: str) -> Path:
+    """The cache entry of ``name`` as a bad compiler leaves it: no shared library, with a
+    stamp that matches (never loaded in this process: a loaded library is mapped)."""
+    so = cache / codegen.library_filename(name, SOURCE)
+    so.parent.mkdir(parents=True, exist_ok=True)
+    so.write_bytes(b"garbage, not an ELF file\n")
+    so.with_name(so.name + ".sha256").write_text(codegen._file_sha256(so) + "\n")
+    return so
+
+
+def test_a_poisoned_entry_is_rebuilt_once(cache, caplog):
+    so = _poison(cache, "mpfc_probe_a")
+    assert codegen._verified(so)  # the checksum alone cannot tell
+    lib = codegen.load_c_library("mpfc_probe_a", SOURCE)
+    assert _probe(lib) == 6.0
+    assert "does not load" in caplog.text
+    assert codegen._verified(so) and so.read_bytes()[:4] == b"\x7fELF"
+
+
+def test_a_compiler_writing_bad_libraries_gives_one_clear_error(cache, tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", _bad_compiler(tmp_path))
+    with pytest.raises(codegen.CodegenError, match=r"mpfc_probe_b: the library .*badcc builds"
+                                                   r" .* does not load, rebuilt once"):
+        codegen.load_c_library("mpfc_probe_b", SOURCE)
+    assert not list(cache.glob("*.so"))  # nothing bad left in the cache
+
+
+def test_a_poisoned_entry_and_a_bad_compiler_error_after_one_rebuild(cache, tmp_path,
+                                                                     monkeypatch):
+    _poison(cache, "mpfc_probe_c")
+    calls = []
+    real = codegen._compile
+    monkeypatch.setattr(codegen, "_compile", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setenv("CC", _bad_compiler(tmp_path))
+    with pytest.raises(codegen.CodegenError, match="rebuilt once"):
+        codegen.load_c_library("mpfc_probe_c", SOURCE)
+    assert len(calls) == 1
+
+
+def test_the_cache_key_holds_the_architecture(cache, monkeypatch):
+    codegen.load_c_library("mpfc_probe_d", SOURCE)
+    monkeypatch.setattr(platform, "machine", lambda: "another_arch")
+    codegen.load_c_library("mpfc_probe_d", SOURCE)
+    assert len(list(cache.glob("mpfc_probe_d_*.so"))) == 2
+
+
+def test_a_cold_cache_compiles_with_one_line(cache, capsys, monkeypatch):
+    monkeypatch.setattr(codegen, "_announced", False)
+    codegen.load_c_library("mpfc_probe_e", SOURCE)
+    codegen.load_c_library("mpfc_probe_f", SOURCE.replace("2.0", "3.0"))
+    err = capsys.readouterr().err
+    assert err.count("compiling the controller's generated C code") == 1, err
+    codegen.load_c_library("mpfc_probe_e", SOURCE)  # cached: silent
+    assert capsys.readouterr().err == ""
+    assert os.environ["MPFC_DRAKE_CACHE"] in err
