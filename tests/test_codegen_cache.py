@@ -95,3 +95,26 @@ def test_a_cold_cache_compiles_with_one_line(cache, capsys, monkeypatch):
     codegen.load_c_library("mpfc_probe_e", SOURCE)  # cached: silent
     assert capsys.readouterr().err == ""
     assert os.environ["MPFC_DRAKE_CACHE"] in err
+
+
+@pytest.mark.parametrize("solver", ["rti", "snopt"])
+def test_a_cold_cache_compiles_when_the_controller_is_built_never_in_a_sample(cache,
+                                                                            monkeypatch,
+                                                                            solver):
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.simulate import simulate
+
+    compiled = []
+    real = codegen._compile
+    monkeypatch.setattr(codegen, "_compile",
+                        lambda cc, name, *a, **k: compiled.append(name) or real(cc, name, *a,
+                                                                                **k))
+    scenario = load_scenario("circle_force", [f"controller.solver={solver}",
+                                              "simulation.duration=0.03"])
+    parts = make_diagram(scenario)
+    assert compiled  # the cache was cold: the build compiled
+    built = list(compiled)
+    result = simulate(scenario, parts=parts)
+    assert compiled == built, f"compiled during the run: {compiled[len(built):]}"
+    assert result.summary["solver_failures"] == 0

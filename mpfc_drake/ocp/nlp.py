@@ -110,6 +110,7 @@ class NlpSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
                  lifted: bool = True):
         self.ocp = ocp
+        _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
         nx, nu, N = ocp.nx, ocp.nu, ocp.N
         L = ocp.layout
         # lifted: the path error rows e (m) of state_residual and, for predictive impedance

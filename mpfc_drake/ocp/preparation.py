@@ -115,6 +115,16 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
 """
 
 
+def preparation_library():
+    """The compiled shift-and-prepare (loaded from the cache, compiled on a cold one), or
+    None without a C compiler. RtiSolver loads it when built, so that no sample compiles."""
+    defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
+               "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
+    source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
+                        CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
+    return load_c_library("mpfc_rti_prepare", source)  # (-O3 -march=native: no faster)
+
+
 class RtiPreparation:
     """The shift and the preparation of ``RtiSolver`` in two C calls on the buffers of its
     condenser, cost, kernel and DAQP workspace. ``available`` False: some piece is not
@@ -128,11 +138,7 @@ class RtiPreparation:
             and not cost.force_residual)
         if not self.available:
             return
-        defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
-                   "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
-        source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
-                            CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
-        lib = load_c_library("mpfc_rti_prepare", source)  # (-O3 -march=native: no faster)
+        lib = preparation_library()
         if lib is None:
             self.available = False
             return

@@ -29,7 +29,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, Sol
 from scipy.linalg import qr
 
 from mpfc_drake.ocp.condensing import QP_INF, Condenser, NumpyCondenser
-from mpfc_drake.ocp.preparation import RtiPreparation
+from mpfc_drake.ocp.preparation import RtiPreparation, preparation_library
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.qp import DaqpQp
 from mpfc_drake.ocp.riccati import RiccatiQp, riccati_available
@@ -132,6 +132,8 @@ class RtiSolver(Solver):
         self._fast: RtiPreparation | None | bool = None if self.fused else False
         self._fast_prep: dict | None = None
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
+        if self.fused:
+            preparation_library()  # and the compiled preparation the first solve sets up
 
     # -- preparation ----------------------------------------------------------------------
     def prepare(self, X: np.ndarray, W: np.ndarray, p: np.ndarray) -> None:
