@@ -21,7 +21,8 @@ from mpfc_drake.testing import build_rig
 
 OFFSET = "randomization.robot.initial_q_offset=!Gaussian {mean: 0.0, stddev: 0.01}"
 STIFFNESS = "randomization.environment.stiffness=!Uniform {min: 3000, max: 8000}"
-SHORT = ["controller.solver=rti", "simulation.duration=0.06"]
+# the controller's model fixed: a drawn wall stiffness compiles nothing
+SHORT = ["controller.solver=rti", "simulation.duration=0.06", "admittance.assumed_stiffness=5000"]
 
 
 def _q0(log):

@@ -64,6 +64,7 @@ def test_a_users_monte_carlo_test():
     each sample's log checked with the helpers."""
     study = RandomScenario(load_scenario(
         "circle_force", ["controller.solver=rti", "simulation.duration=0.3",
+                         "admittance.assumed_stiffness=5000",
                          "randomization.environment.stiffness=!Uniform {min: 4e3, max: 6e3}"]))
     forces = []
 
