@@ -172,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mpfc_drake.compare import add_compare_parser
 
     add_campaign_parser(sub)
+    from mpfc_drake.monte_carlo import add_monte_carlo_parser
+
+    add_monte_carlo_parser(sub)
     from mpfc_drake.identify import add_identify_parser
 
     add_identify_parser(sub)

@@ -130,3 +130,91 @@ def campaign_scenario(run, duration_s: float):
         "admittance.desired_force": Deterministic(run.desired_force_N),
         "admittance.mass": Deterministic(run.admittance_mass_kg)}
     return scenario
+
+
+#: The metrics ``mpfc-drake monte-carlo`` prints a sample (summary keys), by arm.
+PLANAR_COLUMNS = ("status", "mean_force_last_second_N", "max_path_error_after_0.1s_m")
+LWR7_COLUMNS = ("status", "mean_force_error_last_second_percent",
+                "max_path_error_after_0.2s_m")
+MAX_SAMPLES = 10000
+
+
+def sample_rows(scenario, num_samples: int, seed: int | None = None) -> list[dict]:
+    """One row a MonteCarloSimulation sample of ``scenario``: its drawn keys, the start's
+    largest joint offset [rad] (with robot.initial_q_offset), and the summary's columns
+    (PLANAR_COLUMNS / LWR7_COLUMNS). ``seed`` default: scenario.random_seed."""
+    from mpfc_drake.config.distributions import JOINT_OFFSET_KEY, lookup_key
+
+    study = RandomScenario(scenario)
+    lwr7 = isinstance(scenario, Lwr7Scenario)
+    columns = LWR7_COLUMNS if lwr7 else PLANAR_COLUMNS
+    rows: list[dict] = []
+
+    def record(system: System, context: Context) -> float:
+        drawn = study.sample_scenario(system)
+        log = study.log(system, context)
+        summary = study.summary(system, context)
+        row = {"sample": len(rows)}
+        for key in sorted(scenario.randomization):
+            if key == JOINT_OFFSET_KEY:
+                q0 = study._last[1].station.q0
+                row["initial_q_offset_max_rad"] = float(abs(log["q"][0] - q0).max())
+            else:
+                obj, name, _ = lookup_key(drawn, key)
+                row[key] = getattr(obj, name)
+        row.update({c: summary.get(c) for c in columns})
+        rows.append(row)
+        value = summary.get(columns[1])
+        return float("nan") if value is None else float(value)
+
+    generator = RandomGenerator(scenario.random_seed if seed is None else seed)
+    MonteCarloSimulation(make_simulator=study, output=record, final_time=study.final_time,
+                         num_samples=num_samples, generator=generator)
+    return rows
+
+
+def _cmd_monte_carlo(args) -> int:
+    import csv
+    import sys
+    from pathlib import Path
+
+    from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
+
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise ConfigError(f"--samples: must be in [1, {MAX_SAMPLES}], got {args.samples}")
+    if args.out is not None and Path(args.out).is_dir():
+        raise ConfigError(f"--out: {args.out} is a folder; give a .csv file")
+    scenario = load_any_scenario(args.scenario, args.set or [])
+    if not scenario.randomization:
+        raise ConfigError("randomization: the scenario draws nothing (give a randomization "
+                          "section, or --set 'randomization.KEY=!Uniform {min: .., max: ..}')")
+    set_duration(scenario, args.duration)
+    rows = sample_rows(scenario, args.samples, args.seed)
+    names = list(rows[0])
+    print(",".join(names))
+    for row in rows:
+        print(",".join("" if row[n] is None else f"{row[n]:.6g}" if isinstance(row[n], float)
+                       else str(row[n]) for n in names))
+    if args.out is not None:
+        part = Path(f"{args.out}.part")
+        with open(part, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=names)
+            writer.writeheader()
+            writer.writerows(rows)
+        part.replace(args.out)  # written whole or not at all
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0 if all(r["status"] == "ok" for r in rows) else 1
+
+
+def add_monte_carlo_parser(sub) -> None:
+    p = sub.add_parser("monte-carlo", help="MonteCarloSimulation of a scenario's "
+                                           "randomization section")
+    p.add_argument("scenario", help="a name from `mpfc-drake list` or a path to a .yaml file")
+    p.add_argument("--samples", type=int, default=10, help="number of samples (default 10)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="the generator's seed (default: the scenario's random_seed)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time [s]")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key, value parsed as YAML (repeatable)")
+    p.add_argument("--out", default=None, help="also write the rows to this .csv file")
+    p.set_defaults(func=_cmd_monte_carlo)

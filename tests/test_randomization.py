@@ -160,3 +160,23 @@ def test_campaign_row_equals_its_monte_carlo_sample():
     row = float(np.mean(force[t >= t[-1] - 1.0]))
     [sample] = monte_carlo(campaign_scenario(run, duration), "mean_force_last_second_N", 1)
     assert sample.output == pytest.approx(row, rel=1e-12, abs=1e-12)
+
+
+def test_the_monte_carlo_command(tmp_path, capsys):
+    from mpfc_drake.cli import main
+
+    out = tmp_path / "mc.csv"
+    args = ["monte-carlo", "circle_force_random", "--samples", "2", "--duration", "0.06",
+            "--out", str(out)]
+    assert main(args) == 0
+    first = capsys.readouterr().out
+    assert main(args[:-2] + ["--seed", "7"]) == 0  # the file's random_seed
+    assert capsys.readouterr().out == first
+    lines = first.strip().splitlines()
+    assert lines[0].startswith("sample,environment.stiffness,environment.surface_offset,")
+    assert len(lines) == 3 and lines[1] != lines[2]
+    assert out.read_text().count("\n") == 3
+    assert main(["monte-carlo", "circle_force", "--samples", "2"]) == 2
+    assert "error: randomization: the scenario draws nothing" in capsys.readouterr().err
+    assert main(["monte-carlo", "circle_force_random", "--samples", "0"]) == 2
+    assert "error: --samples: must be in [1, 10000], got 0" in capsys.readouterr().err
