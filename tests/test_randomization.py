@@ -54,11 +54,18 @@ randomization:
     ("randomization.robot.initial_q_offset=!UniformVector {min: [0], max: [1]}",
      "must draw 2 entries"),
     ("randomization.environment.stiffness=[1, 2]", "Drake schema distributions"),
+    ("randomization.environment.stiffness=!Foo {min: 1}", r"got .*!Foo \{min: 1\}"),
 ])
 def test_bad_randomization_is_refused_naming_the_key(override, message):
     with pytest.raises(ConfigError, match=message) as e:
         load_scenario("circle_force", [override])
     assert str(e.value).startswith("randomization")
+
+
+def test_a_tag_outside_randomization_is_refused_as_written():
+    with pytest.raises(ConfigError, match=r"^path.radius: must be a number, got !Uniform "
+                                          r"\{min: 1, max: 2\}$"):
+        load_scenario("circle_force", ["path.radius=!Uniform {min: 1, max: 2}"])
 
 
 def test_a_draw_outside_the_allowed_range_is_refused():

@@ -59,6 +59,12 @@ class Tagged:
     def __init__(self, tag: str, value: Any):
         self.tag, self.value = tag, value
 
+    def __repr__(self) -> str:  # as written, for the one-line errors
+        if isinstance(self.value, dict):
+            inner = ", ".join(f"{k}: {v!r}" for k, v in self.value.items())
+            return f"{self.tag} {{{inner}}}"
+        return f"{self.tag} {self.value!r}"
+
 
 def _construct_tagged(loader: _StrictLoader, suffix: str, node: yaml.Node) -> Tagged:
     if isinstance(node, yaml.MappingNode):
