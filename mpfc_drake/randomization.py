@@ -20,8 +20,11 @@ realized from a ``RandomGenerator``:
   context stays at q0.
 * every other key names a numeric scenario key (a number or a list of numbers; whole numbers
   for integer keys): it is drawn by :func:`realize` when a sample's diagram is built
-  (``mpfc_drake.monte_carlo.random_simulator``), since the blocks that use it (the contact
-  law, the sensor, the controller's admittance) fix it at construction.
+  (``mpfc_drake.monte_carlo.RandomScenario``), since the blocks that use it (the contact
+  law, the sensor, the controller's admittance) fix it at construction. A key the
+  controller's generated model depends on (the admittance's, and the assumed stiffness,
+  environment.stiffness unless admittance.assumed_stiffness is given) compiles that model
+  for every new draw.
 
 ``random_seed`` (the scenario's root) seeds the generator of ``mpfc-drake``'s own Monte
 Carlo runs; a script passes its own ``RandomGenerator``.
@@ -46,10 +49,6 @@ from mpfc_drake.config.distributions import (  # noqa: F401  (re-exported)
 )
 from mpfc_drake.config.limits import ConfigError
 from mpfc_drake.config.lwr7 import Lwr7Scenario, check_lwr7_scenario
-
-#: The keys a Monte Carlo study of the contact usually draws (any numeric key is allowed).
-TYPICAL_KEYS = (JOINT_OFFSET_KEY, "environment.stiffness", "environment.surface_offset",
-                "force_sensor.noise_std", "admittance.assumed_stiffness")
 
 
 def sample(dist: Any, generator: RandomGenerator) -> np.ndarray | float:

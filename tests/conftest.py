@@ -1,6 +1,6 @@
 """Suite-wide guard: no process outlives the run.
 
-Every process the run starts inherits ``MPFC_TEST_RUN`` (a fresh token); at the session's end
+Every process the run starts inherits ``MPFC_TEST_RUN`` (a fresh token); at the run's end
 any process still carrying it (a worker left hanging, orphaned or not) is reported and killed,
 and the run fails. (SIGINT helpers for the tests: tests/_signals.py.)
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 RUN_TOKEN_VAR = "MPFC_TEST_RUN"
-#: How long the session's end waits for children that are shutting down [s].
+#: How long the run's end waits for children that are shutting down [s].
 CHILD_GRACE_S = 10.0
 
 _TOKEN = f"{RUN_TOKEN_VAR}={secrets.token_hex(8)}".encode()
