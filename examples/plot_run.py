@@ -9,10 +9,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import scenario_from_dict
+from mpfc_drake.config.loader import load_yaml
 from mpfc_drake.paths import make_path
 from mpfc_drake.plots import plot_run
 
@@ -23,7 +23,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="figure folder (default DIR)")
     args = parser.parse_args()
 
-    scenario = scenario_from_dict(yaml.safe_load((args.run_dir / "scenario.yaml").read_text()))
+    scenario = scenario_from_dict(load_yaml((args.run_dir / "scenario.yaml").read_text(),
+                                            "scenario.yaml"))
     with np.load(args.run_dir / "log.npz") as data:
         log = {key: data[key] for key in data.files}
     a = scenario.admittance

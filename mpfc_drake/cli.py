@@ -22,12 +22,11 @@ EXIT_INTERRUPTED = 130
 
 
 def _cmd_list(args) -> int:
-    import yaml
-
     from mpfc_drake.config import resolve_scenario_path
+    from mpfc_drake.config.loader import load_yaml  # (Drake's schema tags: randomization)
 
     for name in scenario_names():
-        data = yaml.safe_load(resolve_scenario_path(name).read_text()) or {}
+        data = load_yaml(resolve_scenario_path(name).read_text(), name) or {}
         print(f"{name:28s} {data.get('description', '')}")
     return 0
 

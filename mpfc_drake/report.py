@@ -41,14 +41,14 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
     pngs = sorted(run_dir.glob("*.png"))
     if not pngs:
         import numpy as np
-        import yaml
 
         from mpfc_drake.config import scenario_from_dict
+        from mpfc_drake.config.loader import load_yaml
         from mpfc_drake.config.lwr7 import is_lwr7_data
         from mpfc_drake.plots import plot_run
         from mpfc_drake.task import make_task
 
-        data = yaml.safe_load((run_dir / "scenario.yaml").read_text())
+        data = load_yaml((run_dir / "scenario.yaml").read_text(), "scenario.yaml")
         with np.load(run_dir / "log.npz") as npz:
             log = {key: npz[key] for key in npz.files}
         if is_lwr7_data(data):  # a seven-joint run (issue 17)

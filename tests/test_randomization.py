@@ -187,3 +187,14 @@ def test_the_monte_carlo_command(tmp_path, capsys):
     assert "error: randomization: the scenario draws nothing" in capsys.readouterr().err
     assert main(["monte-carlo", "circle_force_random", "--samples", "0"]) == 2
     assert "error: --samples: must be in [1, 10000], got 0" in capsys.readouterr().err
+
+
+def test_a_dumped_randomized_scenario_loads_back_and_is_listed(tmp_path, capsys):
+    from mpfc_drake.cli import main
+
+    s = load_scenario("circle_force_random")
+    text = dump_scenario(s)
+    again = scenario_from_dict(load_yaml(text, "scenario.yaml"))
+    assert dump_scenario(again) == text
+    assert main(["list"]) == 0
+    assert "circle_force_random" in capsys.readouterr().out
