@@ -176,7 +176,7 @@ def sampled_delay_aware_damping(stiffness_N_per_m: float, mass_kg: float, delay_
     lo, hi = 1e-3, 1e9
     if not ok(hi):
         return math.inf
-    for _ in range(40):
+    for _ in range(30):  # b to 1e-6 relative
         mid = math.sqrt(lo * hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi
