@@ -214,6 +214,14 @@ class Station(Diagram):
         self.plant, self.scene_graph = plant, scene_graph
         self.environment, self.force_sensor, self.velocity_estimator = env, sensor, estimator
 
+    def continuous_view(self, q: np.ndarray, v: np.ndarray | None = None):
+        """The station's continuous part at (q, v) for Drake's Linearize: the plant with its
+        FRI and the contact law expanded there (mpfc_drake.linearization; the station itself
+        mixes discrete samplers with continuous state, which Linearize aborts on)."""
+        from mpfc_drake.linearization import ContinuousStationView
+
+        return ContinuousStationView(self, q, v)
+
 
 def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,
                 name: str = "station") -> Station:

@@ -10,7 +10,6 @@ from scipy.linalg import expm
 
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.linearization import (
-    ContinuousStationView,
     LinearizationError,
     contact_operating_point,
     first_order_taylor_approximation,
@@ -42,7 +41,7 @@ def test_what_drake_would_abort_on_is_refused_first(station):
 
 def test_contact_view_is_an_equilibrium_and_predicts_the_station(station):
     q0 = contact_operating_point(station, station.theta0 + 1.0, 10.0)
-    view = ContinuousStationView(station, q0)
+    view = station.continuous_view(q0)
     # the spring's 10 N along the normal: |J^-T tau0| = 10 N
     jac = station.task.robot.tool_jacobian(q0)
     assert np.linalg.norm(np.linalg.solve(jac.T, view.contact_force0)) == pytest.approx(
@@ -73,7 +72,7 @@ def test_seven_joint_view_free_space():
     scenario = load_any_scenario("lwr7_helix")
     parts = build_lwr7_diagram(scenario)
     station = parts.station
-    view = ContinuousStationView(station, station.q0)
+    view = station.continuous_view(station.q0)
     lin = linearize(view, view.context_at(np.zeros(7)), equilibrium_check_tolerance=1e-9)
     plant = station.plant
     pctx = plant.CreateDefaultContext()

@@ -129,3 +129,10 @@ class Lwr7Station(Diagram):
         self.robot, self.plant, self.scene_graph = robot, plant, scene_graph
         self.environment, self.fri = env, fri
         self.force_sensor, self.velocity_estimator = sensor, estimator
+
+    def continuous_view(self, q: np.ndarray, v: np.ndarray | None = None):
+        """The station's continuous part at (q, v) for Drake's Linearize: the plant with its
+        FRI and the contact law expanded there (mpfc_drake.linearization)."""
+        from mpfc_drake.linearization import ContinuousStationView
+
+        return ContinuousStationView(self, q, v)
