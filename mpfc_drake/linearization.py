@@ -44,13 +44,13 @@ def check_linearizable(system: System, context: Context) -> None:
     if context.num_abstract_states():
         raise LinearizationError(
             f"linearize: {name} has {context.num_abstract_states()} abstract states; "
-            "linearize its continuous part (mpfc_drake.linearization.ContinuousStationView)")
+            "linearize its continuous part (station.continuous_view(q))")
     if n_disc and context.num_continuous_states():
         raise LinearizationError(
             f"linearize: {name} has {n_disc} discrete state groups (sampled blocks: force "
             f"sensor, velocity estimator, controller) beside {context.num_continuous_states()}"
             " continuous states, which Drake's Linearize aborts on; linearize its continuous "
-            "part (ContinuousStationView) or a discrete loop of one period "
+            "part (station.continuous_view(q)) or a discrete loop of one period "
             "(mpfc_drake.force_loop_margin)")
     if n_disc > 1:
         raise LinearizationError(
@@ -65,7 +65,7 @@ def check_linearizable(system: System, context: Context) -> None:
     if system.ToAutoDiffXdMaybe() is None:
         raise LinearizationError(
             f"linearize: {name} has no AutoDiffXd form (a block written in Python, such as "
-            "the contact law or the controller); linearize ContinuousStationView")
+            "the contact law or the controller); linearize station.continuous_view(q)")
 
 
 def linearize(system: System, context: Context, input_port_index=None,

@@ -30,7 +30,7 @@ def test_what_drake_would_abort_on_is_refused_first(station):
     with pytest.raises(LinearizationError, match="discrete state groups .* beside 4 "
                                                  "continuous states"):
         first_order_taylor_approximation(station, ctx)
-    with pytest.raises(LinearizationError, match="ContinuousStationView"):
+    with pytest.raises(LinearizationError, match=r"station.continuous_view\(q\)"):
         linearize(station, ctx)
     env = station.environment
     env_ctx = env.CreateDefaultContext()
