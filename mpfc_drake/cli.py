@@ -23,12 +23,11 @@ EXIT_INTERRUPTED = 130
 
 
 def _cmd_list(args) -> int:
-    import yaml
-
     from mpfc_drake.config import resolve_scenario_path
+    from mpfc_drake.config.loader import load_yaml  # (Drake's schema tags: randomization)
 
     for name in scenario_names():
-        data = yaml.safe_load(resolve_scenario_path(name).read_text()) or {}
+        data = load_yaml(resolve_scenario_path(name).read_text(), name) or {}
         print(f"{name:28s} {data.get('description', '')}")
     return 0
 
@@ -196,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mpfc_drake.compare import add_compare_parser
 
     add_campaign_parser(sub)
+    from mpfc_drake.monte_carlo import add_monte_carlo_parser
+
+    add_monte_carlo_parser(sub)
     from mpfc_drake.identify import add_identify_parser
 
     add_identify_parser(sub)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _signals import needs_sigint
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -50,6 +51,7 @@ def _run(at_s):
     return simulate(diagram, duration=0.3), controller, scenario.controller.period
 
 
+@needs_sigint
 def test_first_sigint_ends_the_run_at_the_next_step_and_keeps_the_log():
     result, controller, period = _run(0.07)
     assert result.summary["interrupted"] is True

@@ -65,6 +65,31 @@ def check_text_size(size: int, what: str) -> None:
     if size > MAX_SCENARIO_BYTES:
         raise ConfigError(f"{what}: must have at most {MAX_SCENARIO_BYTES} bytes of YAML "
                           f"(MAX_SCENARIO_BYTES), got {size} bytes")
+class Tagged:
+    """A YAML value with a local tag (``!Uniform {min: 1, max: 2}``: a Drake schema
+    distribution of ``randomization``), kept as written for yaml_load_typed."""
+
+    def __init__(self, tag: str, value: Any):
+        self.tag, self.value = tag, value
+
+    def __repr__(self) -> str:  # as written, for the one-line errors
+        if isinstance(self.value, dict):
+            inner = ", ".join(f"{k}: {v!r}" for k, v in self.value.items())
+            return f"{self.tag} {{{inner}}}"
+        return f"{self.tag} {self.value!r}"
+
+
+def _construct_tagged(loader: _StrictLoader, suffix: str, node: yaml.Node) -> Tagged:
+    if isinstance(node, yaml.MappingNode):
+        value = loader.construct_mapping(node, deep=True)
+    elif isinstance(node, yaml.SequenceNode):
+        value = loader.construct_sequence(node, deep=True)
+    else:
+        value = loader.construct_scalar(node)
+    return Tagged("!" + suffix, value)
+
+
+_StrictLoader.add_multi_constructor("!", _construct_tagged)
 
 
 def load_yaml(text: str, what: str) -> Any:
@@ -131,7 +156,11 @@ def _unwrap(hint: Any) -> tuple[Any, bool]:
 def _describe(hint: Any, plural: bool = False) -> str:
     """What a key of type ``hint`` accepts, in words."""
     inner, optional = _unwrap(hint)
-    if typing.get_origin(inner) is list:
+    if typing.get_origin(inner) is dict:  # randomization
+        what = ("a mapping of dotted scenario keys to Drake schema distributions (!Uniform "
+                "{min, max}, !Gaussian {mean, stddev}, !UniformDiscrete {values}, a number, "
+                "!UniformVector, !GaussianVector)")
+    elif typing.get_origin(inner) is list:
         (item,) = typing.get_args(inner)
         what = ("lists of " if plural else "a list of ") + _describe(item, plural=True)
     elif _is_section(inner):
@@ -171,6 +200,17 @@ class _Dumper(yaml.SafeDumper):
 
 _Dumper.add_multi_representer(np.floating, lambda d, x: d.represent_float(float(x)))
 _Dumper.add_multi_representer(np.integer, lambda d, x: d.represent_int(int(x)))
+
+
+def _represent_tagged(dumper: _Dumper, x: Tagged) -> yaml.Node:
+    if isinstance(x.value, dict):
+        return dumper.represent_mapping(x.tag, x.value)
+    if isinstance(x.value, list):
+        return dumper.represent_sequence(x.tag, x.value)
+    return dumper.represent_scalar(x.tag, str(x.value))
+
+
+_Dumper.add_representer(Tagged, _represent_tagged)
 
 
 def _typed(schema: Any, data: dict, defaults: Any = None, required: bool = False) -> Any:
@@ -239,7 +279,10 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def _nested(dotted: str, value: Any) -> dict:
-    """``a.b=v`` as the mapping {a: {b: v}}."""
+    """``a.b=v`` as the mapping {a: {b: v}}; ``randomization.a.b=v`` as {randomization:
+    {a.b: v}} (its keys are dotted scenario keys)."""
+    if dotted.startswith("randomization."):
+        return {"randomization": {dotted[len("randomization."):]: value}}
     for part in reversed(dotted.split(".")):
         value = {part: value}
     return value

@@ -39,6 +39,7 @@ from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
+from mpfc_drake.randomization import JOINT_OFFSET_KEY
 from mpfc_drake.simulate import advance_periods, make_simulator, run_summary
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
@@ -109,7 +110,8 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
         plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
-        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults))
+        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
+        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
     if controller is None:
         from mpfc_drake.lwr7.controller import ocp_settings
         from mpfc_drake.lwr7.direction import force_direction

@@ -23,6 +23,7 @@ from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEst
 from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.randomization import set_joint_offset_distribution
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.fri import FriGravityCompensationDiagram
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
@@ -67,7 +68,9 @@ class Lwr7Station(Diagram):
     (default: delay 0, no noise, estimator disabled). ``faults``: the scenario's faults
     the station suffers (contact_loss, sensor_dropout, force_spike). Attributes:
     ``robot``, ``plant``, ``scene_graph``, ``environment``, ``fri``, ``force_sensor``,
-    ``velocity_estimator``, ``q0``, ``meshcat_visualizer``.
+    ``velocity_estimator``, ``q0``, ``meshcat_visualizer``. ``initial_q_offset``: a Drake
+    schema distribution (mpfc_drake.randomization) of the offset [rad] added to q0 by
+    SetRandomState; None: none.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -77,7 +80,7 @@ class Lwr7Station(Diagram):
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
-                 faults: list[FaultConfig] | None = None):
+                 faults: list[FaultConfig] | None = None, initial_q_offset=None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -93,6 +96,8 @@ class Lwr7Station(Diagram):
         instance = add_lwr7(plant, tool_length)
         plant.Finalize()
         plant.SetDefaultPositions(instance, self.q0)
+        if initial_q_offset is not None:  # drawn by SetRandomState; the default stays q0
+            set_joint_offset_distribution(plant, instance, self.q0, initial_q_offset)
 
         fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
@@ -133,3 +138,10 @@ class Lwr7Station(Diagram):
         self.robot, self.plant, self.scene_graph = robot, plant, scene_graph
         self.environment, self.fri = env, fri
         self.force_sensor, self.velocity_estimator = sensor, estimator
+
+    def continuous_view(self, q: np.ndarray, v: np.ndarray | None = None):
+        """The station's continuous part at (q, v) for Drake's Linearize: the plant with its
+        FRI and the contact law expanded there (mpfc_drake.linearization)."""
+        from mpfc_drake.linearization import ContinuousStationView
+
+        return ContinuousStationView(self, q, v)
