@@ -1,5 +1,5 @@
 """The ``mpfc-drake`` command line: simulate, list, diagram, report, sweep, campaign,
-identify, safety."""
+identify, safety, hardware-sim, control."""
 
 from __future__ import annotations
 
@@ -176,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_identify_parser(sub)
     add_compare_parser(sub)
+    from mpfc_drake.deploy.cli import add_deploy_parsers
+
+    add_deploy_parsers(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 

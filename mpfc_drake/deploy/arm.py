@@ -1,0 +1,124 @@
+"""One dispatch on the scenario's arm: what the hardware-sim and the LCM controller need of
+either arm (the planar configuration or the seven-joint LWR IV)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import Diagram, System
+
+from mpfc_drake.config import Scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+
+#: The LWR IV's joints in every lcmt_iiwa_status / lcmt_iiwa_command [-].
+LWR_JOINTS = 7
+#: The planar configuration's joints in the seven (joints 2 and 4, 0-based indices).
+PLANAR_JOINTS = (1, 3)
+#: The planar path plane's axes in the base frame (y1 = base x, y2 = base z; robot.py).
+PLANAR_FORCE_AXES = (0, 2)
+#: The seven-joint arm's force axes: the base frame's x, y, z.
+LWR7_FORCE_AXES = (0, 1, 2)
+
+
+@dataclass
+class DeployArm:
+    """Either arm, as the deployment sees it.
+
+    station: the station Diagram (input ``u`` [N m], outputs ``state``, ``estimated_state``,
+    ``measured_force``, ``contact_force``, ``tool_position``), its default context at rest
+    at q0. make_controller(): a new NMPC block of the scenario (ports estimated_state,
+    measured_force -> u), the same block as the in-process run's. joints: the arm's joints
+    among the LWR's seven (0-based); force_axes: the measured force's components among the
+    base frame's (x, y, z). q_bound, v_bound, u_bound: the controller's bounds [rad, rad/s,
+    N m] (u without g(q)). robot: tool_position(q), tool_jacobian(q), gravity(q).
+    summarize(log): the usual metrics of a log with the in-process run's fields.
+    """
+
+    scenario: Scenario | Lwr7Scenario
+    station: Diagram
+    make_controller: Callable[[], System]
+    joints: tuple[int, ...]
+    force_axes: tuple[int, ...]
+    q_bound: np.ndarray
+    v_bound: np.ndarray
+    u_bound: np.ndarray
+    robot: object
+    q0: np.ndarray
+    summarize: Callable[[dict], dict]
+    direction: object = None
+
+    @property
+    def n(self) -> int:
+        """The arm's joint count."""
+        return len(self.joints)
+
+    @property
+    def m(self) -> int:
+        """The measured force's size."""
+        return len(self.force_axes)
+
+    @property
+    def period(self) -> float:
+        """The controller period [s] (the FRI's cycle)."""
+        return float(self.scenario.controller.period)
+
+    def brake_torque(self, v: np.ndarray) -> np.ndarray:
+        """The FRI's brake-and-hold: u = -D v' clipped to u_bound, D = u_bound / (2 v_bound)
+        [N m s/rad] (the NMPC fallback's damping, systems/nmpc.py); the station adds g(q),
+        so the arm comes to rest and holds where it stopped. It only ever slows the arm."""
+        d = self.u_bound / (2.0 * self.v_bound)
+        return np.clip(-d * np.asarray(v, dtype=float), -self.u_bound, self.u_bound)
+
+
+def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
+    """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
+    input raises ConfigError here, before anything runs."""
+    if isinstance(scenario, Lwr7Scenario):
+        return _lwr7_arm(scenario)
+    return _planar_arm(scenario)
+
+
+def _planar_arm(scenario: Scenario) -> DeployArm:
+    from mpfc_drake.diagram import make_controller
+    from mpfc_drake.feasibility import force_feasibility
+    from mpfc_drake.metrics import summarize
+    from mpfc_drake.station import Station
+
+    station = Station(scenario)
+    task, c = station.task, station.scenario.controller
+
+    def controller() -> System:
+        force_feasibility(station.scenario, task.robot_model, task.path, task.direction)
+        block = make_controller(station.scenario, task, station.theta0)
+        if hasattr(block, "solver_failure_windows"):
+            block.solver_failure_windows = station.scenario.fault_windows("solver_failure")
+        return block
+
+    return DeployArm(station.scenario, station, controller, PLANAR_JOINTS, PLANAR_FORCE_AXES,
+                     np.asarray(c.q_bound, float), np.asarray(c.v_bound, float),
+                     np.asarray(c.u_bound, float), task.robot, station.q0,
+                     lambda log: summarize(log, station.scenario, task.direction),
+                     task.direction)
+
+
+def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, nmpc_scenario
+    from mpfc_drake.lwr7.direction import force_direction
+    from mpfc_drake.lwr7.metrics import summarize_lwr7
+    from mpfc_drake.lwr7.station import Lwr7Station
+    from mpfc_drake.lwr7.task import make_task
+
+    task = make_task(scenario)
+    station = Lwr7Station(
+        task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
+        plant_time_step=scenario.simulation.plant_time_step, name="station",
+        period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
+        velocity_estimator=scenario.velocity_estimator)
+    c = nmpc_scenario(scenario, task).controller
+    return DeployArm(scenario, station, lambda: make_lwr7_nmpc(scenario, task),
+                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(c.q_bound, float),
+                     np.asarray(c.v_bound, float), np.asarray(c.u_bound, float), task.robot,
+                     task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
+                     force_direction(scenario, task.path))

@@ -1,0 +1,118 @@
+"""``mpfc-drake hardware-sim`` and ``mpfc-drake control --lcm``: the station and the
+controller in two processes over LCM (docs/deployment.md)."""
+
+from __future__ import annotations
+
+import sys
+from types import SimpleNamespace
+
+from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
+
+#: Exit codes: 0 ok or degraded (a warning says why), 1 failed, 130 interrupted.
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
+    from mpfc_drake.simulate import dumps_summary, save_result
+
+    if out is not None:
+        save_result(SimpleNamespace(log=log, summary=summary), scenario, out,
+                    overwrite=overwrite)
+        print(f"wrote {out}", file=sys.stderr)
+    print(dumps_summary(summary))
+    status = summary["status"]
+    if status == "interrupted":
+        return EXIT_INTERRUPTED
+    if status.startswith("failed"):
+        print(f"error: {status}", file=sys.stderr)
+        return EXIT_FAILED
+    if status != "ok":
+        print(f"warning: {status}", file=sys.stderr)
+    return 0
+
+
+def _load(args):
+    from mpfc_drake.simulate import check_out_dir
+
+    scenario = load_any_scenario(args.scenario, args.set or [])
+    set_duration(scenario, args.duration)
+    if args.out is not None:
+        check_out_dir(args.out, args.overwrite)  # before any work
+    return scenario
+
+
+def _cmd_hardware_sim(args) -> int:
+    from mpfc_drake.deploy.arm import deploy_arm
+    from mpfc_drake.deploy.hardware_sim import run_hardware_sim
+    from mpfc_drake.deploy.transport import TransportFaults
+
+    faults = TransportFaults(args.drop_rate, args.latency_ms * 1e-3, args.jitter_ms * 1e-3,
+                             args.burst_rate, args.burst_length, args.fault_seed)
+    if args.start_timeout <= 0.0:
+        raise ConfigError(f"--start-timeout: must be > 0 s, got {args.start_timeout}")
+    scenario = _load(args)
+    arm = deploy_arm(scenario)
+    result = run_hardware_sim(scenario, None, args.lcm_url, faults, args.watchdog_ms * 1e-3,
+                              args.start_timeout, arm=arm)
+    return _finish(result.summary, arm.scenario, args.out, args.overwrite, result.log)
+
+
+def _cmd_control(args) -> int:
+    from mpfc_drake.deploy.control import run_lcm_control
+
+    if not args.lcm:
+        raise ConfigError("control: needs --lcm (the in-process run is `mpfc-drake "
+                          "simulate`)")
+    scenario = _load(args)
+    result = run_lcm_control(scenario, args.duration, args.lcm_url, args.status_timeout,
+                             args.start_timeout, compensate=not args.no_delay_compensation)
+    return _finish(result.summary, scenario, args.out, args.overwrite, result.log)
+
+
+def _common(p) -> None:
+    p.add_argument("scenario", help="a name from `mpfc-drake list` or a .yaml file")
+    p.add_argument("--duration", type=float, default=None,
+                   help="the robot's clock time to run [s] (default: the scenario's)")
+    p.add_argument("--lcm-url", default=None,
+                   help="LCM URL, e.g. udpm://239.241.129.92:20185?ttl=0 (default: Drake's)")
+    p.add_argument("--out", default=None, help="write log.npz and summary.json into DIR")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing non-empty --out folder whole")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key, value parsed as YAML (repeatable)")
+    p.add_argument("--start-timeout", type=float, default=30.0,
+                   help="wait this long for the other side's first message [s] (default 30)")
+
+
+def add_deploy_parsers(sub) -> None:
+    """Register ``hardware-sim`` and ``control`` on the CLI's sub-parsers."""
+    p = sub.add_parser("hardware-sim", help="the simulated station in a process of its own, "
+                       "at wall clock, over LCM (lcmt_iiwa_status / _command, "
+                       "lcmt_force_torque)")
+    _common(p)
+    p.add_argument("--watchdog-ms", type=float, default=20.0,
+                   help="brake and hold when no fresh command for this long [ms] (default 20)")
+    p.add_argument("--drop-rate", type=float, default=0.0,
+                   help="fault: share of messages lost each way [0, 1]")
+    p.add_argument("--latency-ms", type=float, default=0.0,
+                   help="fault: added delay of every command [ms]")
+    p.add_argument("--jitter-ms", type=float, default=0.0,
+                   help="fault: added uniform delay in [0, J] of every command [ms]")
+    p.add_argument("--burst-rate", type=float, default=0.0,
+                   help="fault: chance a period starts a burst of losses [0, 1]")
+    p.add_argument("--burst-length", type=int, default=0,
+                   help="fault: periods a burst loses every message")
+    p.add_argument("--fault-seed", type=int, default=0, help="the faults' random seed")
+    p.set_defaults(func=_cmd_hardware_sim)
+
+    p = sub.add_parser("control", help="the scenario's controller against a robot (or "
+                       "hardware-sim) over LCM")
+    _common(p)
+    p.add_argument("--lcm", action="store_true", help="talk to the robot over LCM")
+    p.add_argument("--status-timeout", type=float, default=1.0,
+                   help="stop when no status has arrived for this long [s] (default 1)")
+    p.add_argument("--no-delay-compensation", action="store_true",
+                   help="feed the NMPC the raw status, not the state one period ahead "
+                        "(docs/deployment.md: unstable on both arms)")
+    p.set_defaults(func=_cmd_control)

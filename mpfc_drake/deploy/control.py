@@ -1,0 +1,302 @@
+"""The controller against a robot over LCM: the scenario's NMPC block (the same class and
+settings as the in-process run, any solver) in a diagram of LCM systems, paced by the
+robot's clock.
+
+    IIWA_STATUS -> LcmSubscriberSystem -> IiwaStatusReceiver -> (q, v_est) -> S -+
+    FORCE_TORQUE -> LcmSubscriberSystem -> ForceTorqueDecoder -> measured_force -+-> NMPC
+    IIWA_COMMAND <- LcmPublisherSystem <- IiwaCommandSender (torque only) <- S^T u <-+
+
+S picks the arm's joints among the LWR's seven (messages.py). The loop waits in
+DrakeLcm.HandleSubscriptions; on each new status (its ``utime`` t_k, the robot's clock) it
+sets the diagram's time to t_k, lets the subscribers take the newest messages (their
+forced updates), runs the NMPC's periodic discrete update for that sample (the very update
+the Simulator runs in-process) and publishes u_k (the publisher's forced publish), echoing
+t_k. Statuses that arrive while it computes are skipped but the newest (counted).
+
+Per cycle it logs the latency from the status's receipt to the command's publish, the
+update's compute time and a deadline miss when the latency exceeds one period. It stops
+at the end of ``duration_s`` of the robot's clock, on SIGINT / SIGTERM, or when no status
+has arrived for ``status_timeout_s`` (saying so).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from drake import lcmt_force_torque, lcmt_iiwa_command, lcmt_iiwa_status
+from pydrake.manipulation import IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver
+from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
+from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import MatrixGain, Multiplexer
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.deploy.arm import LWR_JOINTS, DeployArm, deploy_arm
+from mpfc_drake.deploy.delay_compensation import add_delay_compensation
+from mpfc_drake.deploy.hardware_sim import StopFlag, check_lcm
+from mpfc_drake.deploy.messages import (
+    COMMAND_CHANNEL,
+    FORCE_CHANNEL,
+    STATUS_CHANNEL,
+    US_PER_S,
+    ForceTorqueDecoder,
+    selection,
+)
+from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+
+#: Stop when no status has arrived for this long, once the robot has spoken [s].
+DEFAULT_STATUS_TIMEOUT_S = 1.0
+#: How long to wait for the robot's first status [s].
+DEFAULT_START_TIMEOUT_S = 30.0
+#: HandleSubscriptions' wait [ms]: the loop's reaction time to a stop request.
+WAIT_MS = 20
+
+
+@dataclass
+class LcmControlResult:
+    """The controller's log (one row a cycle), its summary and the diagram."""
+
+    log: dict[str, np.ndarray]
+    summary: dict
+    diagram: Diagram = field(repr=False)
+
+
+def build_lcm_controller(arm: DeployArm, lcm, compensate: bool = True
+                         ) -> tuple[Diagram, object]:
+    """The diagram of the module docstring and its NMPC block; ``compensate``: the
+    transport delay's predictor (delay_compensation.py) between S and the NMPC."""
+    builder = DiagramBuilder()
+    s = selection(arm)
+    status_sub = builder.AddNamedSystem("status_subscriber", LcmSubscriberSystem.Make(
+        STATUS_CHANNEL, lcmt_iiwa_status, lcm, use_cpp_serializer=True))
+    receiver = builder.AddNamedSystem("status_receiver", IiwaStatusReceiver(LWR_JOINTS))
+    builder.Connect(status_sub.get_output_port(), receiver.get_input_port())
+    mux = builder.AddNamedSystem("measured_state", Multiplexer([LWR_JOINTS, LWR_JOINTS]))
+    builder.Connect(receiver.get_position_measured_output_port(), mux.get_input_port(0))
+    builder.Connect(receiver.get_velocity_estimated_output_port(), mux.get_input_port(1))
+    pick = builder.AddNamedSystem("arm_joints", MatrixGain(np.kron(np.eye(2), s)))
+    builder.Connect(mux.get_output_port(), pick.get_input_port())
+    controller = arm.make_controller()
+    controller.set_name("controller")
+    builder.AddSystem(controller)
+    force_sub = builder.AddNamedSystem("force_subscriber", LcmSubscriberSystem.Make(
+        FORCE_CHANNEL, lcmt_force_torque, lcm))
+    decoder = builder.AddNamedSystem("force_decoder", ForceTorqueDecoder(arm))
+    builder.Connect(force_sub.get_output_port(), decoder.get_input_port(0))
+    builder.Connect(decoder.GetOutputPort("measured_force"),
+                    controller.GetInputPort("measured_force"))
+    if compensate:
+        add_delay_compensation(builder, controller, pick.get_output_port(),
+                               decoder.GetOutputPort("measured_force"))
+    else:
+        builder.Connect(pick.get_output_port(), controller.GetInputPort("estimated_state"))
+    spread = builder.AddNamedSystem("lwr_joints", MatrixGain(s.T))
+    builder.Connect(controller.GetOutputPort("u"), spread.get_input_port())
+    sender = builder.AddNamedSystem("command_sender", IiwaCommandSender(
+        LWR_JOINTS, IiwaControlMode.kTorqueOnly))
+    builder.Connect(spread.get_output_port(), sender.get_torque_input_port())
+    builder.Connect(receiver.get_time_measured_output_port(), sender.get_time_input_port())
+    publisher = builder.AddNamedSystem("command_publisher", LcmPublisherSystem.Make(
+        COMMAND_CHANNEL, lcmt_iiwa_command, lcm, publish_period=0.0, use_cpp_serializer=True,
+        publish_triggers={TriggerType.kForced}))
+    builder.Connect(sender.get_output_port(), publisher.get_input_port())
+    diagram = builder.Build()
+    diagram.set_name(f"mpfc_drake_lcm:{arm.scenario.name}")
+    return diagram, controller
+
+
+class _StatusClock:
+    """Receipt times of the statuses (perf_counter [s]) and their utime [us]."""
+
+    def __init__(self):
+        self.arrivals: list[tuple[float, int]] = []
+
+    def __call__(self, data: bytes) -> None:
+        now = time.perf_counter()
+        self.arrivals.append((now, lcmt_iiwa_status.decode(data).utime))
+
+
+def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | None = None,
+                    status_timeout_s: float = DEFAULT_STATUS_TIMEOUT_S,
+                    start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
+                    say: Callable[[str], None] | None = None,
+                    arm: DeployArm | None = None, compensate: bool = True
+                    ) -> LcmControlResult:
+    """Control the robot (or hardware-sim) on ``lcm_url`` for ``duration_s`` [s] of its
+    clock (None: until its status stops), module docstring; ``compensate``: the transport
+    delay's predictor (delay_compensation.py)."""
+    say = say or (lambda text: print(text, file=sys.stderr, flush=True))
+    for key, value in (("--status-timeout", status_timeout_s),
+                       ("--start-timeout", start_timeout_s)):
+        if not (np.isfinite(value) and value > 0.0):
+            raise ConfigError(f"{key}: must be > 0 s, got {value}")
+    if duration_s is not None and not (np.isfinite(duration_s) and duration_s > 0.0):
+        raise ConfigError(f"--duration: must be > 0 s, got {duration_s}")
+    arm = deploy_arm(scenario) if arm is None else arm
+    lcm = check_lcm(lcm_url)
+    diagram, controller = build_lcm_controller(arm, lcm, compensate)
+    clock = _StatusClock()
+    lcm.Subscribe(STATUS_CHANNEL, clock)
+    context = diagram.CreateDefaultContext()
+    cctx = controller.GetMyMutableContextFromRoot(context)
+    decoder = diagram.GetSubsystemByName("force_decoder")
+    dctx = decoder.GetMyContextFromRoot(context)
+    pick = diagram.GetSubsystemByName("arm_joints")
+    pctx = pick.GetMyContextFromRoot(context)
+    period, n = arm.period, arm.n
+    last_k = None if duration_s is None else int(round(duration_s / period)) - 1
+    rows: dict[str, list] = {k: [] for k in (
+        "t", "receipt", "latency", "compute", "deadline_miss", "force_stale", "q", "v_est",
+        "f_measured", "u", "reference", "diagnostics")}
+    skipped = 0
+    last_utime = None
+    end = None
+    say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on {lcm.get_lcm_url()}")
+    wait_from = time.perf_counter()
+    with StopFlag() as flag:
+        while end is None:
+            if flag.event.is_set():
+                end = "interrupted"
+                break
+            lcm.HandleSubscriptions(WAIT_MS)
+            fresh = [a for a in clock.arrivals if last_utime is None or a[1] > last_utime]
+            clock.arrivals.clear()
+            now = time.perf_counter()
+            if not fresh:
+                limit = start_timeout_s if last_utime is None else status_timeout_s
+                if now - wait_from > limit:
+                    end = "status_timeout"
+                    say(f"control: no status for {now - wait_from:.2f} s "
+                        f"(--{'start' if last_utime is None else 'status'}-timeout "
+                        f"{limit:g} s): stopping")
+                continue
+            skipped += len(fresh) - 1
+            receipt, stamp = max(fresh, key=lambda a: a[1])
+            t = stamp / US_PER_S
+            context.SetTime(t)
+            diagram.ExecuteForcedEvents(context, publish=False)  # the newest messages
+            start = time.perf_counter()
+            cctx.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(cctx))
+            compute = time.perf_counter() - start
+            diagram.ForcedPublish(context)  # u_k on IIWA_COMMAND, utime t_k
+            sent = time.perf_counter()
+            last_utime, wait_from = stamp, sent
+            x = pick.get_output_port().Eval(pctx)  # the status's (q, v_est), not predicted
+            f_time = decoder.GetOutputPort("timestamp").Eval(dctx)[0]
+            rows["t"].append(t)
+            rows["receipt"].append(receipt)
+            rows["latency"].append(sent - receipt)
+            rows["compute"].append(compute)
+            rows["deadline_miss"].append(float(sent - receipt > period))
+            rows["force_stale"].append(float(round(f_time * US_PER_S) != stamp))
+            rows["q"].append(x[:n].copy())
+            rows["v_est"].append(x[n:].copy())
+            rows["f_measured"].append(
+                controller.GetInputPort("measured_force").Eval(cctx).copy())
+            rows["u"].append(controller.GetOutputPort("u").Eval(cctx).copy())
+            rows["reference"].append(controller.GetOutputPort("reference").Eval(cctx).copy())
+            rows["diagnostics"].append(
+                controller.GetOutputPort("diagnostics").Eval(cctx).copy())
+            if len(rows["t"]) == 1:
+                say("control: first status, commanding torques")
+            if last_k is not None and stamp >= round(last_k * period * US_PER_S):
+                end = "duration"
+    log = _control_log(arm, rows)
+    summary = _summary(arm, log, skipped, end, duration_s, lcm.get_lcm_url(), compensate)
+    return LcmControlResult(log, summary, diagram)
+
+
+#: diagnostics column -> log field (the in-process log's names).
+DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
+                     "iterations": "iterations", "fallbacks": "fallback_count",
+                     "saturated": "saturated_count", "feedback_time": "feedback_time",
+                     "qp_path": "qp_path", "timing_input": "timing_input"}
+#: The controller's own fields of the cycle log.
+CONTROLLER_FIELDS = ("u", *REFERENCE, *DIAGNOSTIC_FIELDS.values())
+
+
+def _control_log(arm: DeployArm, rows: dict) -> dict[str, np.ndarray]:
+    """The cycle log with the in-process log's field names (controller's view: ``v`` is
+    the reported v_est, ``f_contact`` the measured force, ``y`` = h(q))."""
+    n, m = arm.n, arm.m
+    widths = {"q": n, "v_est": n, "f_measured": m, "u": n, "reference": len(REFERENCE),
+              "diagnostics": len(DIAGNOSTICS)}
+    arr = {k: (np.asarray(v, dtype=float) if v else
+               np.zeros((0, widths[k])) if k in widths else np.zeros(0))
+           for k, v in rows.items()}
+    ref, diag = arr.pop("reference"), arr.pop("diagnostics")
+    receipt = arr.pop("receipt")
+    log = arr | {
+        "receipt_s": receipt - receipt[0] if len(receipt) else receipt,
+        "v": arr["v_est"],
+        "y": np.array([arm.robot.tool_position(q) for q in arr["q"]]).reshape(-1, m),
+        "f_contact": arr["f_measured"],
+    }
+    for i, name in enumerate(REFERENCE):
+        log[name] = ref[:, i]
+    for column, name in DIAGNOSTIC_FIELDS.items():
+        log[name] = diag[:, DIAGNOSTICS.index(column)]
+    return log
+
+
+def latency_stats(latency: np.ndarray) -> dict:
+    """Median, 99th percentile and largest status-to-command latency [s]."""
+    if not len(latency):
+        return {"latency_median_s": None, "latency_p99_s": None, "latency_max_s": None}
+    return {"latency_median_s": float(np.median(latency)),
+            "latency_p99_s": float(np.percentile(latency, 99)),
+            "latency_max_s": float(np.max(latency))}
+
+
+def metrics_log(arm: DeployArm, log: dict, compensate: bool) -> dict:
+    """The cycle log as the in-process log pairs it: with the delay compensation the plan
+    made at t_{k-1} starts at t_k, so row t_k takes the measurement of t_k and the
+    controller's fields (u, theta, ..., diagnostics) of t_{k-1} (rows without their
+    predecessor dropped)."""
+    if not compensate or len(log["t"]) < 2:
+        return log
+    k = np.round(log["t"] / arm.period).astype(int)
+    rows = np.flatnonzero(np.isin(k - 1, k))
+    prev = np.searchsorted(k, k[rows] - 1)
+    measured = ("t", "q", "v", "v_est", "y", "f_contact", "f_measured")
+    return {name: (v[rows] if name in measured else v[prev]) for name, v in log.items()
+            if name in measured or name in CONTROLLER_FIELDS}
+
+
+def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
+             compensate: bool) -> dict:
+    cycles = len(log["t"])
+    aligned = metrics_log(arm, log, compensate)
+    metrics = (arm.summarize(aligned) if len(aligned["t"]) >= 2
+               else {"scenario": arm.scenario.name})
+    misses = int(np.sum(log["deadline_miss"]))
+    fallbacks = metrics.get("fallbacks") or 0
+    if end == "interrupted":
+        status = "interrupted"
+    elif cycles == 0:
+        status = "failed: no status arrived"
+    elif end == "status_timeout" and duration_s is not None:
+        status = (f"failed: the status stopped at t = {log['t'][-1]:.3f} s, before "
+                  f"--duration {duration_s:g} s")
+    elif misses or fallbacks:
+        status = f"degraded: {misses} deadline misses, {fallbacks} NMPC fallbacks"
+    else:
+        status = "ok"
+    return metrics | {
+        "role": "control",
+        "status": status,
+        "end": end,
+        "lcm_url": url,
+        "cycles": cycles,
+        "deadline_misses": misses,
+        **latency_stats(log["latency"]),
+        "compute_median_s": float(np.median(log["compute"])) if cycles else None,
+        "compute_max_s": float(np.max(log["compute"])) if cycles else None,
+        "skipped_status": skipped,
+        "stale_force_samples": int(np.sum(log["force_stale"])),
+        "delay_compensation": compensate,
+        "metrics_view": "the controller's: v = reported v_est, f_contact = measured force",
+    }

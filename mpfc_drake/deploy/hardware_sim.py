@@ -1,0 +1,360 @@
+"""The simulated station in a process of its own, speaking LCM as the robot does through
+drake-iiwa-driver and the KUKA FRI (thesis Sec. 5.2, Fig. 5.14; after Drake's
+examples/hardware_sim).
+
+Each period k (t_k = k delta, from the integer k), paced at wall clock (target real-time
+rate 1):
+
+1. the Simulator advances the station to t_k with the torque of [t_{k-1}, t_k) held, and
+   its samplers (velocity estimator, force sensor) latch their samples of t_k;
+2. the station waits, handling arriving commands, until one period after it sent the
+   status of t_{k-1} (the FRI's cycle: the command is due within it);
+3. the newest command that answers a status of t_{k-1} or earlier is applied on
+   [t_k, t_{k+1}), the station adding g(q) (5.1), as the FRI does (a command answering
+   status k cannot act before t_{k+1}: one period of transport);
+4. the force sample and the status of t_k are published (messages.py).
+
+When the station itself overruns a period (a loaded machine), its clock slips: the next
+status goes out a period after this one, not sooner (counted, ``station_overruns``), so
+the controller always has its whole period; ``real_time_rate`` says how far it slipped.
+
+The watchdog: while the newest command answers a status older than ``watchdog_s``, the
+station brakes and holds with damping (DeployArm.brake_torque: u = -D q', g(q) added),
+says so on stderr, and counts an engagement; a fresh command lifts it. Before the first
+command the station holds the same way at rest (the FRI's monitor mode) and its clock
+waits: it publishes the status of t_0 until a controller answers (``start_timeout_s``).
+
+A command is *missing* at period k when none answering status k-1 has arrived by then
+(the station holds the newest it has); *late* when it arrives after that.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.deploy.arm import DeployArm, deploy_arm
+from mpfc_drake.deploy.messages import (
+    COMMAND_CHANNEL,
+    FORCE_CHANNEL,
+    STATUS_CHANNEL,
+    US_PER_S,
+    decode_command,
+    encode_force,
+    encode_status,
+)
+from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
+
+#: The default watchdog time [s]: 20 ms without a fresh command brakes the arm.
+DEFAULT_WATCHDOG_S = 0.02
+#: How long the station waits for a controller's first command [s].
+DEFAULT_START_TIMEOUT_S = 30.0
+
+
+@dataclass
+class HardwareSimResult:
+    """The station's log (one row a period, t_k = k delta) and its summary."""
+
+    log: dict[str, np.ndarray]
+    summary: dict
+    arm: DeployArm = field(repr=False)
+
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM while active (in the main thread): the loop ends at the
+    period's end, its log kept."""
+
+    def __init__(self):
+        self.event = threading.Event()
+        self._previous: dict = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(s) is not signal.SIG_IGN:
+                    self._previous[s] = signal.signal(s, self._handler)
+        return self
+
+    def _handler(self, signum, frame) -> None:
+        self.event.set()
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        return False
+
+
+def check_lcm(lcm_url: str | None, key: str = "--lcm-url") -> DrakeLcm:
+    """A DrakeLcm on ``lcm_url`` (Drake's default when None), or ConfigError."""
+    if lcm_url is not None and not lcm_url.startswith(("udpm://", "memq://")):
+        raise ConfigError(f"{key}: must be an LCM URL udpm://GROUP:PORT?ttl=0 (or memq://), "
+                          f"got {lcm_url!r}")
+    try:
+        return DrakeLcm(lcm_url) if lcm_url is not None else DrakeLcm()
+    except RuntimeError as e:
+        raise ConfigError(f"{key}: cannot open {lcm_url!r} ({e})") from None
+
+
+class _CommandInbox:
+    """The commands that arrived, each usable after its transport delay (FaultyLink)."""
+
+    def __init__(self, arm: DeployArm, link: FaultyLink):
+        self.arm, self.link = arm, link
+        # (usable wall time [s], the period k of the status answered, u)
+        self.pending: list[tuple[float, int, np.ndarray]] = []
+        self.received = 0
+        self.refused = 0
+
+    def __call__(self, data: bytes) -> None:
+        from drake import lcmt_iiwa_command
+
+        now = time.perf_counter()
+        u = decode_command(self.arm, lcmt_iiwa_command.decode(data))
+        if u is None:
+            self.refused += 1
+            return
+        delay = self.link.command_delay_s()
+        if delay is None:
+            return
+        self.received += 1
+        # the status's period from its echoed utime (rounded: a driver may truncate t*1e6)
+        k = int(round(lcmt_iiwa_command.decode(data).utime / (self.arm.period * US_PER_S)))
+        self.pending.append((now + delay, k, u))
+
+    def newest(self, now: float, latest: int) -> tuple[int, np.ndarray] | None:
+        """The newest usable command answering the status of a period at or before
+        ``latest`` (removed with the older ones), or None."""
+        usable = [c for c in self.pending if c[0] <= now and c[1] <= latest]
+        if not usable:
+            return None
+        best = max(usable, key=lambda c: c[1])
+        self.pending = [c for c in self.pending if c not in usable]
+        return best[1], best[2]
+
+
+def wait_until(lcm: DrakeLcm, deadline: float) -> bool:
+    """Handle arriving messages until the wall time ``deadline`` (perf_counter [s]);
+    True if it had already passed (the station overran its period)."""
+    if time.perf_counter() > deadline + 1e-4:
+        lcm.HandleSubscriptions(0)
+        return True
+    while (remaining := deadline - time.perf_counter()) > 0.0:
+        if remaining > 1.5e-3:
+            lcm.HandleSubscriptions(int(remaining * 1e3) - 1)
+        else:
+            time.sleep(remaining)
+    lcm.HandleSubscriptions(0)
+    return False
+
+
+def _make_simulator(arm: DeployArm) -> tuple[Simulator, object]:
+    station = arm.station
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort("u").FixValue(context, np.zeros(arm.n))
+    if arm.scenario.simulation.plant_time_step == 0.0:
+        ApplySimulatorConfig(arm.scenario.simulation.simulator_config(), simulator)
+    simulator.Initialize()
+    return simulator, context
+
+
+def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | None = None,
+                     faults: TransportFaults | None = None,
+                     watchdog_s: float = DEFAULT_WATCHDOG_S,
+                     start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
+                     say: Callable[[str], None] | None = None,
+                     arm: DeployArm | None = None) -> HardwareSimResult:
+    """Run the station of ``scenario`` for ``duration_s`` [s] of its clock (default: the
+    scenario's) against whatever controller answers on ``lcm_url`` (module docstring).
+    ``say``: where the watchdog's and the start's messages go (default stderr)."""
+    say = say or (lambda text: print(text, file=sys.stderr, flush=True))
+    if not (np.isfinite(watchdog_s) and watchdog_s > 0.0):
+        raise ConfigError(f"--watchdog-ms: must be > 0, got {watchdog_s * 1e3:g}")
+    arm = deploy_arm(scenario) if arm is None else arm
+    faults = TransportFaults() if faults is None else faults
+    period = arm.period
+    duration_s = arm.scenario.duration_s if duration_s is None else duration_s
+    steps = int(round(duration_s / period))
+    if steps < 1:
+        raise ConfigError(f"--duration: must be at least one period ({period} s), "
+                          f"got {duration_s}")
+    lcm = check_lcm(lcm_url)
+    link = FaultyLink(faults)
+    inbox = _CommandInbox(arm, link)
+    lcm.Subscribe(COMMAND_CHANNEL, inbox)
+    simulator, context = _make_simulator(arm)
+    station = arm.station
+    ports = {name: station.GetOutputPort(name) for name in
+             ("state", "estimated_state", "measured_force", "contact_force", "tool_position")}
+    u_port = station.GetInputPort("u")
+    n = arm.n
+    rows = {"t": [], "q": [], "v": [], "v_est": [], "y": [], "f_contact": [],
+            "f_measured": [], "u": [], "command_age": [], "watchdog": [], "fresh": []}
+    counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
+              "overruns": 0}
+    stop, why = False, None
+    wall, rate = 0.0, None
+
+    def publish(t: float, u: np.ndarray) -> None:
+        x = ports["state"].Eval(context)
+        q = x[:n]
+        x_est = ports["estimated_state"].Eval(context)
+        f = ports["measured_force"].Eval(context)
+        J = arm.robot.tool_jacobian(q)
+        tau_ext = J.T @ ports["contact_force"].Eval(context)  # J^T f, the contact's torque
+        lcm.Publish(FORCE_CHANNEL, encode_force(arm, t, f).encode())
+        lcm.Publish(STATUS_CHANNEL, encode_status(arm, t, q, x_est[n:], u,
+                                                  u + arm.robot.gravity(q),  # (5.1)
+                                                  tau_ext).encode())
+
+    with StopFlag() as flag:
+        # Monitor mode: the status of t_0 until a controller answers it.
+        say(f"hardware-sim {arm.scenario.name}: waiting for a controller on "
+            f"{lcm.get_lcm_url()}")
+        deadline = time.perf_counter() + start_timeout_s
+        zero = np.zeros(n)
+        while not inbox.pending and not flag.event.is_set():
+            if time.perf_counter() > deadline:
+                why = f"no controller answered within {start_timeout_s:g} s"
+                break
+            publish(0.0, zero)
+            lcm.HandleSubscriptions(int(period * 1e3) or 1)
+        if why is None and not flag.event.is_set():
+            say("hardware-sim: controller connected, command mode")
+            for i, c in enumerate(inbox.pending):  # the first answer: usable from t_1
+                inbox.pending[i] = (0.0, c[1], c[2])
+            wall0 = time.perf_counter()
+            deadline = wall0  # the wall time the status of t_k goes out at
+            last_k, last_u, engaged, started = None, None, False, False
+            for k in range(steps + 1):
+                t = k * period
+                if k:
+                    simulator.AdvanceTo(t)
+                simulator.AdvancePendingEvents()  # the samplers' values of t_k
+                if flag.event.is_set():
+                    stop = True
+                    break
+                link.next_period()
+                overran = wait_until(lcm, deadline)
+                counts["overruns"] += bool(overran and k)
+                expected = k - 1  # the status a command due now answers
+                newest = inbox.newest(time.perf_counter(), expected)
+                fresh = newest is not None and newest[0] == expected
+                if newest is not None:
+                    if newest[0] < expected:
+                        counts["late"] += 1
+                    if last_k is None or newest[0] > last_k:
+                        last_k, last_u = newest
+                        started = True
+                if k and started and not fresh:
+                    counts["missing"] += 1
+                age = np.inf if last_k is None else (k - last_k) * period
+                v = ports["state"].Eval(context)[n:]
+                if started and age > watchdog_s + 1e-9:
+                    u = arm.brake_torque(v)
+                    counts["watchdog_periods"] += 1
+                    if not engaged:
+                        counts["watchdog_engagements"] += 1
+                        say(f"hardware-sim: watchdog at t = {t:.3f} s: no fresh command for "
+                            f"{age * 1e3:.1f} ms > {watchdog_s * 1e3:g} ms; braking, holding "
+                            "with damping")
+                    engaged = True
+                elif last_u is None:
+                    u = arm.brake_torque(v)  # monitor mode: hold at rest
+                else:
+                    if engaged:
+                        say(f"hardware-sim: commands resumed at t = {t:.3f} s")
+                    engaged = False
+                    u = last_u
+                u_port.FixValue(context, u)
+                if k < steps:
+                    x = ports["state"].Eval(context)
+                    rows["t"].append(t)
+                    rows["q"].append(x[:n].copy())
+                    rows["v"].append(x[n:].copy())
+                    rows["v_est"].append(ports["estimated_state"].Eval(context)[n:].copy())
+                    rows["y"].append(ports["tool_position"].Eval(context).copy())
+                    rows["f_contact"].append(ports["contact_force"].Eval(context).copy())
+                    rows["f_measured"].append(ports["measured_force"].Eval(context).copy())
+                    rows["u"].append(np.array(u, dtype=float))
+                    rows["command_age"].append(age)
+                    rows["watchdog"].append(float(engaged))
+                    rows["fresh"].append(float(fresh))
+                    if link.status_passes():
+                        publish(t, u)
+                    # The next status a period after this one; an overrun of the station
+                    # itself slips its clock instead of squeezing the next periods.
+                    deadline = max(deadline + period, time.perf_counter()) if overran \
+                        else deadline + period
+            wall = time.perf_counter() - wall0
+            rate = (k * period) / wall if wall > 0 else None
+    log = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+    if not len(log["t"]):
+        for k, width in (("q", n), ("v", n), ("v_est", n), ("u", n), ("y", arm.m),
+                         ("f_contact", arm.m), ("f_measured", arm.m)):
+            log[k] = np.zeros((0, width))
+    if why is not None:
+        status = f"failed: {why}"
+    elif stop or flag.event.is_set():
+        status = "interrupted"
+    elif counts["watchdog_engagements"] or counts["missing"]:
+        status = (f"degraded: {counts['missing']} missing commands, "
+                  f"{counts['watchdog_engagements']} watchdog engagements")
+    else:
+        status = "ok"
+    summary = _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, rate,
+                       lcm.get_lcm_url(), steps)
+    return HardwareSimResult(log, summary, arm)
+
+
+def bounds_ratios(arm: DeployArm, log: dict) -> dict:
+    """The largest |q| / q_bound, |q'| / q'_bound, |u| / u_bound over the log (<= 1 keeps
+    the bound; None for an empty log)."""
+    if not len(log["t"]):
+        return {"max_abs_q_over_bound": None, "max_abs_v_over_bound": None,
+                "max_abs_u_over_bound": None}
+    return {"max_abs_q_over_bound": float(np.max(np.abs(log["q"]) / arm.q_bound)),
+            "max_abs_v_over_bound": float(np.max(np.abs(log["v"]) / arm.v_bound)),
+            "max_abs_u_over_bound": float(np.max(np.abs(log["u"]) / arm.u_bound))}
+
+
+def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, rate, url,
+             steps) -> dict:
+    periods = len(log["t"])
+    return {
+        "scenario": arm.scenario.name,
+        "role": "hardware-sim",
+        "status": status,
+        "arm_joints": [j + 1 for j in arm.joints],
+        "period_s": arm.period,
+        "steps_requested": steps,
+        "periods": periods,
+        "duration_s": periods * arm.period,
+        "lcm_url": url,
+        "commands_received": inbox.received,
+        "commands_refused": inbox.refused,
+        "missing_commands": counts["missing"],
+        "late_commands": counts["late"],
+        "watchdog_s": watchdog_s,
+        "watchdog_engagements": counts["watchdog_engagements"],
+        "watchdog_periods": counts["watchdog_periods"],
+        "status_dropped": link.dropped_status,
+        "commands_dropped": link.dropped_commands,
+        "burst_periods": link.burst_periods,
+        "faults": faults.as_dict(),
+        **bounds_ratios(arm, log),
+        "braked_at_end": bool(periods and log["watchdog"][-1] > 0.5),
+        "final_speed_rad_per_s": float(np.max(np.abs(log["v"][-1]))) if periods else None,
+        "station_overruns": counts["overruns"],
+        "wall_time_s": wall,
+        "real_time_rate": rate,
+    }
