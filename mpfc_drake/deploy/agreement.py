@@ -49,13 +49,13 @@ def simulate_with_transport_delay(scenario, duration_s: float, arm: DeployArm | 
     controller.set_name("controller")
     builder.Connect(station.GetOutputPort("measured_force"),
                     controller.GetInputPort("measured_force"))
-    if compensate:
+    hold = builder.AddNamedSystem("transport_delay", ZeroOrderHold(period, n))
+    if compensate:  # the torque of [t_k, t_{k+1}): the hold's, as the status reports it
         add_delay_compensation(builder, controller, station.GetOutputPort("estimated_state"),
-                               station.GetOutputPort("measured_force"))
+                               station.GetOutputPort("measured_force"), hold.get_output_port())
     else:
         builder.Connect(station.GetOutputPort("estimated_state"),
                         controller.GetInputPort("estimated_state"))
-    hold = builder.AddNamedSystem("transport_delay", ZeroOrderHold(period, n))
     builder.Connect(controller.GetOutputPort("u"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), station.GetInputPort("u"))
     loggers = {k: LogVectorOutput(station.GetOutputPort(p), builder, period)

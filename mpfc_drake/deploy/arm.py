@@ -20,6 +20,8 @@ PLANAR_JOINTS = (1, 3)
 PLANAR_FORCE_AXES = (0, 2)
 #: The seven-joint arm's force axes: the base frame's x, y, z.
 LWR7_FORCE_AXES = (0, 1, 2)
+#: The share of the joint velocity the brake takes off in one period [-].
+BRAKE_RATE = 0.5
 
 
 @dataclass
@@ -32,7 +34,8 @@ class DeployArm:
     measured_force -> u), the same block as the in-process run's. joints: the arm's joints
     among the LWR's seven (0-based); force_axes: the measured force's components among the
     base frame's (x, y, z). q_bound, v_bound, u_bound: the controller's bounds [rad, rad/s,
-    N m] (u without g(q)). robot: tool_position(q), tool_jacobian(q), gravity(q).
+    N m] (u without g(q)). robot: tool_position(q), tool_jacobian(q), gravity(q),
+    mass_matrix(q).
     summarize(log): the usual metrics of a log with the in-process run's fields.
     """
 
@@ -64,12 +67,17 @@ class DeployArm:
         """The controller period [s] (the FRI's cycle)."""
         return float(self.scenario.controller.period)
 
-    def brake_torque(self, v: np.ndarray) -> np.ndarray:
-        """The FRI's brake-and-hold: u = -D v' clipped to u_bound, D = u_bound / (2 v_bound)
-        [N m s/rad] (the NMPC fallback's damping, systems/nmpc.py); the station adds g(q),
-        so the arm comes to rest and holds where it stopped. It only ever slows the arm."""
-        d = self.u_bound / (2.0 * self.v_bound)
-        return np.clip(-d * np.asarray(v, dtype=float), -self.u_bound, self.u_bound)
+    def brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The FRI's brake-and-hold, sampled: u = -s BRAKE_RATE M(q) q' / delta [N m], s in
+        (0, 1] the largest that keeps |u_i| <= u_bound_i; the station adds g(q). Over one
+        period it takes the fraction s BRAKE_RATE off q' (M(q) Delta q' ~ u delta), so q'
+        never reverses, and its power q'^T u = -s BRAKE_RATE q'^T M q' / delta <= 0: it only
+        ever slows the arm. (A damping u = -D q' held over a period would reverse and grow
+        q' on a joint with M_ii < D delta / 2: the wrist joints at delta = 3 ms.)"""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        u = -BRAKE_RATE * (self.robot.mass_matrix(q) @ v) / self.period
+        peak = np.max(np.abs(u) / self.u_bound)
+        return u / peak if peak > 1.0 else u
 
 
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:

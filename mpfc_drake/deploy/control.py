@@ -2,16 +2,20 @@
 settings as the in-process run, any solver) in a diagram of LCM systems, paced by the
 robot's clock.
 
-    IIWA_STATUS -> LcmSubscriberSystem -> IiwaStatusReceiver -> (q, v_est) -> S -+
-    FORCE_TORQUE -> LcmSubscriberSystem -> ForceTorqueDecoder -> measured_force -+-> NMPC
-    IIWA_COMMAND <- LcmPublisherSystem <- IiwaCommandSender (torque only) <- S^T u <-+
+    IIWA_STATUS -> LcmSubscriberSystem -> IiwaStatusReceiver -> (q, v_est), u_applied -> S
+    FORCE_TORQUE -> LcmSubscriberSystem -> ForceTorqueDecoder -> measured_force      |
+                      TransportDelayPredictor (x^_{k+1}) <---------------------------+
+                                    v
+    IIWA_COMMAND <- LcmPublisherSystem <- IiwaCommandSender (torque only) <- S^T u <- NMPC
 
-S picks the arm's joints among the LWR's seven (messages.py). The loop waits in
-DrakeLcm.HandleSubscriptions; on each new status (its ``utime`` t_k, the robot's clock) it
-sets the diagram's time to t_k, lets the subscribers take the newest messages (their
-forced updates), runs the NMPC's periodic discrete update for that sample (the very update
-the Simulator runs in-process) and publishes u_k (the publisher's forced publish), echoing
-t_k. Statuses that arrive while it computes are skipped but the newest (counted).
+S picks the arm's joints among the LWR's seven (messages.py); the predictor
+(delay_compensation.py) gives the NMPC the state one period ahead, when u_k will act. The
+loop waits in DrakeLcm.HandleSubscriptions; on each new status (its ``utime`` t_k, the
+robot's clock) it sets the diagram's time to t_k, lets the subscribers take the newest
+messages (their forced updates), runs the NMPC's periodic discrete update for that sample
+(the very update the Simulator runs in-process) and publishes u_k (the publisher's forced
+publish), echoing t_k. Statuses that arrive while it computes are skipped but the newest
+(counted).
 
 Per cycle it logs the latency from the status's receipt to the command's publish, the
 update's compute time and a deadline miss when the latency exceeds one period. It stops
@@ -88,9 +92,13 @@ def build_lcm_controller(arm: DeployArm, lcm, compensate: bool = True
     builder.Connect(force_sub.get_output_port(), decoder.get_input_port(0))
     builder.Connect(decoder.GetOutputPort("measured_force"),
                     controller.GetInputPort("measured_force"))
-    if compensate:
+    if compensate:  # the torque of [t_k, t_{k+1}) as the status reports it
+        applied = builder.AddNamedSystem("applied_torque", MatrixGain(s))
+        builder.Connect(receiver.get_torque_commanded_output_port(),
+                        applied.get_input_port())
         add_delay_compensation(builder, controller, pick.get_output_port(),
-                               decoder.GetOutputPort("measured_force"))
+                               decoder.GetOutputPort("measured_force"),
+                               applied.get_output_port())
     else:
         builder.Connect(pick.get_output_port(), controller.GetInputPort("estimated_state"))
     spread = builder.AddNamedSystem("lwr_joints", MatrixGain(s.T))

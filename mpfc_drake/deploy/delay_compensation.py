@@ -30,8 +30,9 @@ class TransportDelayPredictor(LeafSystem):
         - predicted_state
 
     estimated_state (q_k, v_est_k) (2n) [rad, rad/s]; measured_force f_k (m) [N], the force
-    on the tool; u_applied u_{k-1} (n) [N m], the command acting on [t_k, t_{k+1}) (the
-    controller's latched u before its update at t_k); predicted_state (2n): the arm's state
+    on the tool; u_applied (n) [N m], the command acting on [t_k, t_{k+1}) as the robot
+    reports it (the status's joint_torque_commanded: u_{k-1}, or an older command the
+    station held when u_{k-1} came late); predicted_state (2n): the arm's state
     at t_{k+1} by the OCP's RK4 step of (5.2a) (without g(q), which the FRI adds), the
     measured contact torque held. Direct feedthrough from every input.
     """
@@ -58,14 +59,15 @@ class TransportDelayPredictor(LeafSystem):
         output.SetFromVector(x_next if np.all(np.isfinite(x_next)) else x)
 
 
-def add_delay_compensation(builder, controller, estimated_state, measured_force):
+def add_delay_compensation(builder, controller, estimated_state, measured_force, u_applied):
     """Insert the predictor between the state's source port and the controller's
-    ``estimated_state`` input; ``measured_force``: the force's source port."""
+    ``estimated_state`` input; ``measured_force``, ``u_applied``: the source ports of the
+    force and of the torque acting over the coming period."""
     predictor = builder.AddNamedSystem("transport_delay_predictor",
                                        TransportDelayPredictor(controller))
     builder.Connect(estimated_state, predictor.GetInputPort("estimated_state"))
     builder.Connect(measured_force, predictor.GetInputPort("measured_force"))
-    builder.Connect(controller.GetOutputPort("u"), predictor.GetInputPort("u_applied"))
+    builder.Connect(u_applied, predictor.GetInputPort("u_applied"))
     builder.Connect(predictor.GetOutputPort("predicted_state"),
                     controller.GetInputPort("estimated_state"))
     return predictor

@@ -9,24 +9,26 @@ rate 1):
    its samplers (velocity estimator, force sensor) latch their samples of t_k;
 2. the station waits, handling arriving commands, until one period after it sent the
    status of t_{k-1} (the FRI's cycle: the command is due within it);
-3. the newest command that answers a status of t_{k-1} or earlier is applied on
-   [t_k, t_{k+1}), the station adding g(q) (5.1), as the FRI does (a command answering
-   status k cannot act before t_{k+1}: one period of transport);
+3. the command that answers the status of t_{k-1} is applied on [t_k, t_{k+1}), the
+   station adding g(q) (5.1), as the FRI does (a command answering status k cannot act
+   before t_{k+1}: one period of transport);
 4. the force sample and the status of t_k are published (messages.py).
 
 When the station itself overruns a period (a loaded machine), its clock slips: the next
 status goes out a period after this one, not sooner (counted, ``station_overruns``), so
 the controller always has its whole period; ``real_time_rate`` says how far it slipped.
 
-The watchdog: while the newest command answers a status older than ``watchdog_s``, the
-station brakes and holds with damping (DeployArm.brake_torque: u = -D q', g(q) added),
-says so on stderr, and counts an engagement; a fresh command lifts it. Before the first
-command the station holds the same way at rest (the FRI's monitor mode) and its clock
-waits: it publishes the status of t_0 until a controller answers (``start_timeout_s``).
-
-A command is *missing* at period k when none answering status k-1 has arrived by then
-(the station holds the newest it has); *late* when it arrives after that.
-"""
+A period without its command brakes: a command is *missing* at period k when none
+answering status k-1 has arrived by then, and the station then applies the brake-and-hold
+torque (DeployArm.brake_torque: u = -s M(q) q' / (2 delta), g(q) added) for that period,
+never an older command (a torque held one period too long on the light wrist joints adds
+q' of the order of their bound); a command that arrives after its period is *late* and
+discarded. The status reports the torque applied (joint_torque_commanded), so the
+controller's delay compensation knows it. The watchdog: once no fresh command has arrived
+for ``watchdog_s``, the station says so on stderr and counts an engagement (it keeps
+braking); a fresh command lifts it. Before the first command the station holds the same
+way at rest (the FRI's monitor mode) and its clock waits: it publishes the status of t_0
+until a controller answers (``start_timeout_s``). """
 
 from __future__ import annotations
 
@@ -249,32 +251,31 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                 expected = k - 1  # the status a command due now answers
                 newest = inbox.newest(time.perf_counter(), expected)
                 fresh = newest is not None and newest[0] == expected
-                if newest is not None:
-                    if newest[0] < expected:
-                        counts["late"] += 1
-                    if last_k is None or newest[0] > last_k:
-                        last_k, last_u = newest
-                        started = True
-                if k and started and not fresh:
+                if newest is not None and not fresh:
+                    counts["late"] += 1  # answers an older status: discarded
+                if fresh:
+                    last_k, last_u = newest
+                    started = True
+                elif k and started:
                     counts["missing"] += 1
-                age = np.inf if last_k is None else (k - last_k) * period
-                v = ports["state"].Eval(context)[n:]
-                if started and age > watchdog_s + 1e-9:
-                    u = arm.brake_torque(v)
-                    counts["watchdog_periods"] += 1
-                    if not engaged:
-                        counts["watchdog_engagements"] += 1
-                        say(f"hardware-sim: watchdog at t = {t:.3f} s: no fresh command for "
-                            f"{age * 1e3:.1f} ms > {watchdog_s * 1e3:g} ms; braking, holding "
-                            "with damping")
-                    engaged = True
-                elif last_u is None:
-                    u = arm.brake_torque(v)  # monitor mode: hold at rest
-                else:
+                age = np.inf if last_k is None else (k - 1 - last_k) * period
+                x_now = ports["state"].Eval(context)
+                q_now, v = x_now[:n], x_now[n:]
+                if fresh:
                     if engaged:
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
                     u = last_u
+                else:  # brake and hold with damping: never a stale torque
+                    u = arm.brake_torque(q_now, v)
+                    if started and age > watchdog_s - 1e-9:
+                        counts["watchdog_periods"] += 1
+                        if not engaged:
+                            counts["watchdog_engagements"] += 1
+                            say(f"hardware-sim: watchdog at t = {t:.3f} s: no fresh command "
+                                f"for {age * 1e3:.1f} ms >= {watchdog_s * 1e3:g} ms; "
+                                "braking, holding with damping")
+                        engaged = True
                 u_port.FixValue(context, u)
                 if k < steps:
                     x = ports["state"].Eval(context)
@@ -293,8 +294,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         publish(t, u)
                     # The next status a period after this one; an overrun of the station
                     # itself slips its clock instead of squeezing the next periods.
-                    deadline = max(deadline + period, time.perf_counter()) if overran \
-                        else deadline + period
+                    deadline = (time.perf_counter() if overran else deadline) + period
             wall = time.perf_counter() - wall0
             rate = (k * period) / wall if wall > 0 else None
     log = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
