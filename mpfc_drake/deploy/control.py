@@ -55,6 +55,9 @@ from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 DEFAULT_STATUS_TIMEOUT_S = 1.0
 #: How long to wait for the robot's first status [s].
 DEFAULT_START_TIMEOUT_S = 30.0
+#: With --duration, a status stream that ends at most this many periods early has lost its
+#: last statuses in transit (UDP); more is a robot that stopped.
+LOST_TAIL_PERIODS = 10
 #: HandleSubscriptions' wait [ms]: the loop's reaction time to a stop request.
 WAIT_MS = 20
 
@@ -281,12 +284,15 @@ def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
     metrics = (arm.summarize(aligned) if len(aligned["t"]) >= 2
                else {"scenario": arm.scenario.name})
     misses = int(np.sum(log["deadline_miss"]))
+    k = np.round(log["t"] / arm.period).astype(int)
+    lost = int(k[-1] - k[0] + 1 - cycles - skipped) if cycles else 0
     fallbacks = metrics.get("fallbacks") or 0
     if end == "interrupted":
         status = "interrupted"
     elif cycles == 0:
         status = "failed: no status arrived"
-    elif end == "status_timeout" and duration_s is not None:
+    elif (end == "status_timeout" and duration_s is not None
+          and log["t"][-1] < duration_s - (LOST_TAIL_PERIODS + 1) * arm.period - 1e-9):
         status = (f"failed: the status stopped at t = {log['t'][-1]:.3f} s, before "
                   f"--duration {duration_s:g} s")
     elif misses or fallbacks:
@@ -304,6 +310,10 @@ def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
         "compute_median_s": float(np.median(log["compute"])) if cycles else None,
         "compute_max_s": float(np.max(log["compute"])) if cycles else None,
         "skipped_status": skipped,
+        # statuses of periods between the first and the last that never arrived (UDP:
+        # lost in transit, or discarded by LCM's subscription queue while this process
+        # was starved of CPU)
+        "lost_status": lost,
         "stale_force_samples": int(np.sum(log["force_stale"])),
         "delay_compensation": compensate,
         "metrics_view": "the controller's: v = reported v_est, f_contact = measured force",

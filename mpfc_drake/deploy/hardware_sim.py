@@ -115,6 +115,8 @@ class _CommandInbox:
         self.pending: list[tuple[float, int, np.ndarray]] = []
         self.received = 0
         self.refused = 0
+        self.sent_at: dict[int, float] = {}  # filled by the station: status k's send time
+        self.round_trips: list[float] = []  # status sent -> its command arrived [s]
 
     def __call__(self, data: bytes) -> None:
         from drake import lcmt_iiwa_command
@@ -130,6 +132,8 @@ class _CommandInbox:
         self.received += 1
         # the status's period from its echoed utime (rounded: a driver may truncate t*1e6)
         k = int(round(lcmt_iiwa_command.decode(data).utime / (self.arm.period * US_PER_S)))
+        if k in self.sent_at:  # the round trip as the robot sees it (both ends here)
+            self.round_trips.append(now + delay - self.sent_at[k])
         self.pending.append((now + delay, k, u))
 
     def newest(self, now: float, latest: int) -> tuple[int, np.ndarray] | None:
@@ -206,6 +210,9 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     stop, why = False, None
     wall, rate = 0.0, None
 
+    sent_at: dict[int, float] = {}  # period k -> when its status went out (perf_counter)
+    inbox.sent_at = sent_at
+
     def publish(t: float, u: np.ndarray) -> None:
         x = ports["state"].Eval(context)
         q = x[:n]
@@ -214,6 +221,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
         J = arm.robot.tool_jacobian(q)
         tau_ext = J.T @ ports["contact_force"].Eval(context)  # J^T f, the contact's torque
         lcm.Publish(FORCE_CHANNEL, encode_force(arm, t, f).encode())
+        sent_at[int(round(t / period))] = time.perf_counter()
         lcm.Publish(STATUS_CHANNEL, encode_status(arm, t, q, x_est[n:], u,
                                                   u + arm.robot.gravity(q),  # (5.1)
                                                   tau_ext).encode())
@@ -316,6 +324,15 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     return HardwareSimResult(log, summary, arm)
 
 
+def _stats(x: list[float]) -> dict:
+    """median, p99 and max of ``x`` (None when empty)."""
+    if not x:
+        return {"median": None, "p99": None, "max": None}
+    a = np.asarray(x)
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "max": float(np.max(a))}
+
+
 def bounds_ratios(arm: DeployArm, log: dict) -> dict:
     """The largest |q| / q_bound, |q'| / q'_bound, |u| / u_bound over the log (<= 1 keeps
     the bound; None for an empty log)."""
@@ -355,6 +372,7 @@ def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, ra
         "braked_at_end": bool(periods and log["watchdog"][-1] > 0.5),
         "final_speed_rad_per_s": float(np.max(np.abs(log["v"][-1]))) if periods else None,
         "station_overruns": counts["overruns"],
+        **{f"round_trip_{name}_s": value for name, value in _stats(inbox.round_trips).items()},
         "wall_time_s": wall,
         "real_time_rate": rate,
     }

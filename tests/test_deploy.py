@@ -1,0 +1,196 @@
+"""The two-process LCM loop (mpfc_drake/deploy): messages, faults, brake, watchdog, and the
+loop on loopback against the in-process run with one period of transport delay."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from drake import lcmt_iiwa_command, lcmt_iiwa_status
+
+from mpfc_drake.cli import main
+from mpfc_drake.config import ConfigError, load_any_scenario
+from mpfc_drake.deploy.agreement import simulate_with_transport_delay
+from mpfc_drake.deploy.arm import deploy_arm
+from mpfc_drake.deploy.loop import loopback_url, multicast_works, run_loop
+from mpfc_drake.deploy.messages import (
+    COMMAND_CHANNEL,
+    STATUS_CHANNEL,
+    decode_command,
+    encode_force,
+    encode_status,
+    force_selection,
+    selection,
+)
+from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
+
+_PROBE = loopback_url()
+needs_multicast = pytest.mark.skipif(
+    not multicast_works(_PROBE),
+    reason=f"LCM UDP multicast does not loop back on this machine ({_PROBE})")
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return deploy_arm(load_any_scenario("circle_force", []))
+
+
+@pytest.fixture(scope="module")
+def lwr7():
+    return deploy_arm(load_any_scenario("lwr7_table_binormal", []))
+
+
+def test_status_maps_the_planar_pair_to_joints_2_and_4(planar):
+    q, v = np.array([0.3, -1.2]), np.array([0.1, 0.2])
+    msg = lcmt_iiwa_status.decode(encode_status(planar, 0.003, q, v, np.ones(2), 2 * np.ones(2),
+                                                3 * np.ones(2)).encode())
+    assert msg.utime == 3000 and msg.num_joints == 7
+    assert list(msg.joint_position_measured) == [0.0, 0.3, 0.0, -1.2, 0.0, 0.0, 0.0]
+    assert list(msg.joint_velocity_estimated) == [0.0, 0.1, 0.0, 0.2, 0.0, 0.0, 0.0]
+    assert msg.joint_torque_external[3] == 3.0
+    # the path plane's (y1, y2) are the base's (x, z)
+    f = encode_force(planar, 0.003, [4.0, -5.0])
+    assert (f.fx, f.fy, f.fz) == (4.0, 0.0, -5.0)
+    assert np.array_equal(force_selection(planar) @ [f.fx, f.fy, f.fz], [4.0, -5.0])
+
+
+def test_command_round_trip_and_refusal(lwr7):
+    u = np.arange(7.0)
+    cmd = lcmt_iiwa_command()
+    cmd.num_joints, cmd.num_torques, cmd.joint_torque = 0, 7, (selection(lwr7).T @ u).tolist()
+    assert np.array_equal(decode_command(lwr7, lcmt_iiwa_command.decode(cmd.encode())), u)
+    cmd.joint_torque[2] = float("nan")
+    assert decode_command(lwr7, cmd) is None  # refused, as the FRI refuses it
+    cmd.num_torques, cmd.joint_torque = 0, []
+    assert decode_command(lwr7, cmd) is None
+
+
+@pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
+def test_brake_only_slows_and_keeps_the_torque_bound(arm_name, request):
+    arm = request.getfixturevalue(arm_name)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q = arm.q0 + 0.2 * rng.standard_normal(arm.n)
+        v = 3.0 * arm.v_bound * rng.standard_normal(arm.n)
+        u = arm.brake_torque(q, v)
+        assert v @ u < 0.0  # takes energy out
+        assert np.all(np.abs(u) <= arm.u_bound * (1 + 1e-12))
+        # over one period q' shrinks without reversing: q'+ = q' + M^-1 u delta
+        v_next = v + np.linalg.solve(arm.robot.mass_matrix(q), u) * arm.period
+        assert np.linalg.norm(v_next) < np.linalg.norm(v)
+        assert v_next @ v > 0.0
+
+
+def test_faults_checked_and_bursts_lose_both_ways():
+    with pytest.raises(ConfigError, match="--drop-rate"):
+        TransportFaults(drop_rate=1.5)
+    with pytest.raises(ConfigError, match="--latency-ms"):
+        TransportFaults(latency_s=-0.001)
+    link = FaultyLink(TransportFaults(burst_rate=1.0, burst_length=3))
+    link.next_period()
+    assert not link.status_passes() and link.command_delay_s() is None
+    clean = FaultyLink(TransportFaults(latency_s=0.002, jitter_s=0.001))
+    delays = [clean.command_delay_s() for _ in range(200)]
+    assert 0.002 <= min(delays) and max(delays) <= 0.003 and clean.status_passes()
+
+
+def test_cli_refuses_bad_input_before_work(capsys):
+    assert main(["hardware-sim", "circle_force", "--drop-rate", "2"]) == 2
+    assert "error: --drop-rate: must be within [0, 1]" in capsys.readouterr().err
+    assert main(["control", "circle_force"]) == 2
+    assert "error: control: needs --lcm" in capsys.readouterr().err
+    assert main(["control", "circle_force", "--lcm", "--lcm-url", "tcp://x"]) == 2
+    assert "error: --lcm-url: must be an LCM URL" in capsys.readouterr().err
+
+
+def _same_loop_until_first_miss(arm, run) -> int:
+    """Check that, up to the first period without its command, the two-process loop is the
+    in-process loop with one period of delay (the same discrete-time system); return the
+    periods compared."""
+    st, ct = run.station_log, run.control_log
+    fresh = st["fresh"] > 0.5
+    assert fresh[1], "the first command must be the handshake's"
+    first_miss = int(np.argmin(fresh[1:])) + 1 if not fresh[1:].all() else len(fresh)
+    ref = simulate_with_transport_delay(arm.scenario, first_miss * arm.period + arm.period)
+    k = min(first_miss, len(ref.station["t"]))
+    assert np.max(np.abs(st["q"][:k] - ref.station["q"][:k])) < 1e-9
+    assert np.max(np.abs(st["f_contact"][:k] - ref.station["f_contact"][:k])) < 1e-6
+    # the station applied exactly the controller's u of the period before (one period of
+    # transport), for every period that had its command
+    rows = np.flatnonzero(fresh)
+    assert len(rows)
+    k_ct = {int(round(t / arm.period)): i for i, t in enumerate(ct["t"])}
+    for r in rows:
+        assert np.array_equal(st["u"][r], ct["u"][k_ct[r - 1]])
+    return k
+
+
+@needs_multicast
+def test_two_process_loop_planar(planar, tmp_path):
+    run = run_loop("circle_force", 0.6, tmp_path, loopback_url(), timeout_s=120)
+    assert run.station_rc == 0, run.station_stderr
+    assert run.control_rc == 0, run.control_stderr
+    st, ct = run.station, run.control
+    assert st["periods"] == 200 and st["commands_received"] > 0
+    assert ct["cycles"] > 0 and ct["status"] != "failed"
+    for key in ("cycles", "deadline_misses", "latency_median_s", "latency_p99_s",
+                "latency_max_s", "mean_path_error_after_0.1s_m", "lost_status"):
+        assert ct[key] is not None
+    assert st["max_abs_v_over_bound"] <= 1.0 and st["max_abs_u_over_bound"] <= 1.0
+    _same_loop_until_first_miss(planar, run)
+
+
+@needs_multicast
+def test_two_process_loop_seven_joints(lwr7, tmp_path):
+    run = run_loop("lwr7_table_binormal", 0.15, tmp_path, loopback_url(), timeout_s=120)
+    assert run.station_rc == 0, run.station_stderr
+    assert run.control_rc == 0, run.control_stderr
+    assert run.station["arm_joints"] == [1, 2, 3, 4, 5, 6, 7]
+    assert run.station_log["q"].shape == (50, 7)
+    _same_loop_until_first_miss(lwr7, run)
+
+
+@needs_multicast
+def test_watchdog_brakes_when_commands_stop(planar, tmp_path):
+    """A stand-in controller pushes joint 2 with 1.5 N m for 0.15 s, then falls silent: the
+    station must engage its watchdog once, say so, and bring the arm to rest."""
+    from pydrake.lcm import DrakeLcm
+
+    url = loopback_url()
+    out = tmp_path / "station"
+    station = subprocess.Popen(
+        [sys.executable, "-m", "mpfc_drake.cli", "hardware-sim", "circle_force", "--duration",
+         "0.5", "--lcm-url", url, "--out", str(out), "--watchdog-ms", "15"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lcm = DrakeLcm(url)
+    statuses = []
+    lcm.Subscribe(STATUS_CHANNEL, lambda data: statuses.append(lcmt_iiwa_status.decode(data)))
+    answered = set()
+    deadline = time.monotonic() + 60
+    while station.poll() is None and time.monotonic() < deadline:
+        lcm.HandleSubscriptions(5)
+        for msg in statuses:
+            if msg.utime < 150_000 and msg.utime not in answered:
+                answered.add(msg.utime)
+                cmd = lcmt_iiwa_command()
+                cmd.utime, cmd.num_joints, cmd.num_torques = msg.utime, 0, 7
+                cmd.joint_torque = [0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0]
+                lcm.Publish(COMMAND_CHANNEL, cmd.encode())
+        statuses.clear()
+    _, err = station.communicate(timeout=60)
+    assert station.returncode == 0, err
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    log = np.load(out / "log.npz")
+    assert summary["watchdog_engagements"] == 1
+    assert "watchdog at t = " in err and "braking" in err
+    assert summary["braked_at_end"]
+    engaged = int(np.argmax(log["watchdog"] > 0.5))
+    speed_at_stop = np.max(np.abs(log["v"][engaged]))
+    assert speed_at_stop > 0.02  # it was moving when the commands stopped
+    assert summary["final_speed_rad_per_s"] < 1e-3 * speed_at_stop
+    assert summary["max_abs_v_over_bound"] <= 1.0
