@@ -107,13 +107,16 @@ def test_cli_refuses_bad_input_before_work(capsys):
 
 
 def _same_loop_until_first_miss(arm, run) -> int:
-    """Check that, up to the first period without its command, the two-process loop is the
-    in-process loop with one period of delay (the same discrete-time system); return the
-    periods compared."""
+    """Check that, up to the first period without its command (or whose command was
+    computed from a stale force sample), the two-process loop is the in-process loop with
+    one period of delay (the same discrete-time system); return the periods compared."""
     st, ct = run.station_log, run.control_log
     fresh = st["fresh"] > 0.5
     assert fresh[1], "the first command must be the handshake's"
     first_miss = int(np.argmin(fresh[1:])) + 1 if not fresh[1:].all() else len(fresh)
+    stale = np.flatnonzero(ct["force_stale"] > 0.5)  # the force message came late or not
+    if len(stale):  # its command acts from the next period
+        first_miss = min(first_miss, int(round(ct["t"][stale[0]] / arm.period)) + 1)
     ref = simulate_with_transport_delay(arm.scenario, first_miss * arm.period + arm.period)
     k = min(first_miss, len(ref.station["t"]))
     assert np.max(np.abs(st["q"][:k] - ref.station["q"][:k])) < 1e-9

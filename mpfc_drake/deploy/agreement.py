@@ -50,9 +50,11 @@ def simulate_with_transport_delay(scenario, duration_s: float, arm: DeployArm | 
     builder.Connect(station.GetOutputPort("measured_force"),
                     controller.GetInputPort("measured_force"))
     hold = builder.AddNamedSystem("transport_delay", ZeroOrderHold(period, n))
-    if compensate:  # the torque of [t_k, t_{k+1}): the hold's, as the status reports it
+    if compensate:  # the torque of [t_k, t_{k+1}), as the status reports it: the one the
+        # hold samples at t_k, the controller's u before its update at t_k (u_{k-1})
         add_delay_compensation(builder, controller, station.GetOutputPort("estimated_state"),
-                               station.GetOutputPort("measured_force"), hold.get_output_port())
+                               station.GetOutputPort("measured_force"),
+                               controller.GetOutputPort("u"))
     else:
         builder.Connect(station.GetOutputPort("estimated_state"),
                         controller.GetInputPort("estimated_state"))
