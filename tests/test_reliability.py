@@ -21,7 +21,9 @@ from mpfc_drake.admittance import ContactAntiWindup
 from mpfc_drake.campaign import (
     BOUND_MARGIN,
     FORCE_TOL,
+    MIN_DURATION_S,
     RECOVERY_S,
+    draw_runs,
     moving_mean,
     recovered,
     recovery_time,
@@ -167,9 +169,64 @@ def test_spline_points_checked_before_drake():
         Spline([[0.4, 0.5], [0.45, 0.5]])
 
 
+def test_campaign_duration_refused_below_what_the_fault_draw_needs(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["campaign", "--runs", "5", "--duration", "2.5", "--out", str(out)]) == 2
+    line = one_error_line(capsys)
+    assert line.startswith(f"error: --duration: must be in [{MIN_DURATION_S:g}, 60] s")
+    assert not out.exists()
+    # the validator's minimum is the draw's: it fits there, not a hair below
+    for run in draw_runs(50, 0, MIN_DURATION_S):
+        if run.fault != "none":
+            assert run.fault_start_s + run.fault_duration_s + RECOVERY_S + 1.0 <= \
+                MIN_DURATION_S + 1e-12
+    with pytest.raises(ValueError):
+        draw_runs(5, 0, MIN_DURATION_S - 1e-9)
+
+
+def test_a_scenario_file_over_the_size_limit_is_refused_unread(tmp_path, capsys):
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as f:  # sparse: 8 GiB that a read would have to allocate
+        f.write(b"path:\n  kind: circle\n")
+        f.truncate(8 << 30)
+    assert main(["simulate", str(big), "--out", str(tmp_path / "run")]) == 2
+    assert one_error_line(capsys) == (f"error: big.yaml: must have at most "
+                                      f"{config.MAX_SCENARIO_BYTES} bytes of YAML "
+                                      f"(MAX_SCENARIO_BYTES), got {8 << 30} bytes")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_set_value_over_the_size_limit_is_refused_unparsed():
+    text = "path.points=[" + "0," * (config.MAX_SCENARIO_BYTES // 2) + "0]"
+    with pytest.raises(ConfigError, match=r"^path.points: must have at most \d+ bytes of YAML"):
+        load_scenario("circle_force", [text])
+
+
+@pytest.mark.parametrize("content, needle", [
+    # a key the loader drops still counts against MAX_LIST_LENGTH
+    ("_pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]\n", "_pad: must have at most"),
+    ("_pad: {" + ", ".join(f"k{i}: 0" for i in range(config.MAX_LIST_LENGTH + 1)) + "}\n",
+     "_pad: must have at most"),
+    ("path: {kind: circle, _pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]}\n",
+     "path._pad: must have at most"),
+    # aliases count at each use: 10**6 values in a few hundred bytes
+    ("_a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
+        f"_a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 6)),
+     f"scenario: more than {config.MAX_SCENARIO_ENTRIES} values"),
+])
+def test_ignored_keys_and_aliases_count_against_the_size_limits(tmp_path, capsys, content,
+                                                                 needle):
+    f = _write(tmp_path / "pad.yaml", "path: {kind: circle}\n" * ("path:" not in content)
+               + content)
+    assert main(["simulate", str(f), "--out", str(tmp_path / "run")]) == 2
+    assert needle in one_error_line(capsys)
+    assert not (tmp_path / "run").exists()
+
+
 def test_limits_are_documented_constants():
     for name in ("MAX_HORIZON_STEPS", "MAX_INTEGRATOR_SUBSTEPS", "MIN_INTEGRATOR_STEP_S",
-                 "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES"):
+                 "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES", "MAX_SCENARIO_BYTES",
+                 "MAX_SCENARIO_ENTRIES"):
         assert getattr(config, name) > 0
         assert f"\n{name} = " in Path(config.limits.__file__).read_text()
 
@@ -263,6 +320,105 @@ def test_save_result_replaces_an_earlier_run_by_default_nothing_else(tmp_path):
     with pytest.raises(ConfigError, match="give --overwrite"):
         save_result(result, s, out, overwrite=False)
     assert (other / "mine.txt").read_text() == "keep" and (out / "summary.json").exists()
+
+
+def _neighbours(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def _no_work(monkeypatch) -> None:
+    """Make building a diagram fail the test: what is refused must stop before any work."""
+    def make_diagram(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr("mpfc_drake.diagram.make_diagram", make_diagram)
+
+
+@pytest.mark.parametrize("target, overwrite, needle", [
+    ("empty", False, "is a symbolic link (to {t}); give the folder itself"),
+    ("nowhere", False, "is a symbolic link (to {t}, which does not exist)"),
+    ("earlier", True, "is a symbolic link (to {t}); give the folder itself"),
+])
+def test_a_symbolic_link_out_is_refused_before_work(tmp_path, capsys, monkeypatch, target,
+                                                     overwrite, needle):
+    _no_work(monkeypatch)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "earlier").mkdir()
+    _write(tmp_path / "earlier" / "summary.json", "{}")
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / target)
+    before = _neighbours(tmp_path)
+    assert simulate_cli(link, *(["--overwrite"] if overwrite else [])) == 2
+    line = one_error_line(capsys)
+    assert line == f"error: --out: {link} " + needle.format(t=tmp_path / target) + (
+        "; give the folder itself" if target == "nowhere" else "")
+    assert _neighbours(tmp_path) == before  # no .link.old-* / .tmp-* / .lock left
+    assert _neighbours(tmp_path / "earlier") == ["summary.json"]
+    assert link.is_symlink()
+
+
+def test_save_result_refuses_a_symbolic_link_before_writing(tmp_path):
+    from mpfc_drake.simulate import save_result, simulate
+
+    s = load_scenario("impedance_wall")
+    result = simulate(s, duration=0.03)
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(ConfigError, match="is a symbolic link"):
+        save_result(result, s, link)
+    assert _neighbours(tmp_path) == ["link"]
+
+
+def test_a_second_run_to_a_locked_out_fails_fast_naming_the_holder(tmp_path, capsys,
+                                                                   monkeypatch):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    out = tmp_path / "run"
+    with lock_out_dir(out), monkeypatch.context() as m:
+        _no_work(m)
+        assert simulate_cli(out) == 2
+        assert one_error_line(capsys) == (f"error: --out: {out} is being written by another "
+                                          f"run (pid {os.getpid()})")
+        assert not out.exists()
+    assert _neighbours(tmp_path) == []  # the lock file goes with its holder
+    assert simulate_cli(out) == 0
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_temporary_folders_of_dead_runs_are_cleaned_live_ones_kept(tmp_path):
+    dead, live = _dead_pid(), os.getppid()
+    out = tmp_path / "run"
+    assert simulate_cli(out) == 0
+    for name in (f".run.tmp-{dead}-a1", f".run.old-{dead}-b2", f".run.tmp-{live}-c3",
+                 f".other.tmp-{dead}-d4"):
+        (tmp_path / name).mkdir()
+        _write(tmp_path / name / "log.npz", "partial")
+    assert simulate_cli(out, "--overwrite") == 0
+    assert _neighbours(tmp_path) == [f".other.tmp-{dead}-d4", f".run.tmp-{live}-c3", "run"]
+
+
+def test_a_run_killed_between_its_renames_is_put_back(tmp_path):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    old = tmp_path / f".run.old-{_dead_pid()}-x"
+    old.mkdir()
+    _write(old / "summary.json", "{}")
+    with lock_out_dir(tmp_path / "run") as out:
+        assert (out / "summary.json").read_text() == "{}"
+    assert _neighbours(tmp_path) == ["run"]
+
+
+def test_the_lock_removes_the_folders_it_created_when_nothing_was_written(tmp_path):
+    from mpfc_drake.out_dir import lock_out_dir
+
+    with lock_out_dir(tmp_path / "a" / "b" / "run"):
+        assert (tmp_path / "a" / "b" / ".run.lock").is_file()
+    assert _neighbours(tmp_path) == []
 
 
 def test_summary_is_strict_json():
