@@ -197,3 +197,30 @@ def test_watchdog_brakes_when_commands_stop(planar, tmp_path):
     assert speed_at_stop > 0.02  # it was moving when the commands stopped
     assert summary["final_speed_rad_per_s"] < 1e-3 * speed_at_stop
     assert summary["max_abs_v_over_bound"] <= 1.0
+
+
+@needs_multicast
+def test_control_stops_on_sigterm_and_on_silence(tmp_path):
+    """No robot: the controller gives up after --start-timeout with a clear message (exit 1),
+    and a SIGTERM stops it cleanly with its (empty) log written (exit 130)."""
+    import signal
+
+    cli = [sys.executable, "-m", "mpfc_drake.cli", "control", "circle_force", "--lcm",
+           "--lcm-url"]
+    silent = subprocess.run(cli + [loopback_url(), "--start-timeout", "0.3", "--out",
+                                   str(tmp_path / "silent")],
+                            capture_output=True, text=True, timeout=120)
+    assert silent.returncode == 1
+    assert "no status for" in silent.stderr and "--start-timeout 0.3 s" in silent.stderr
+    assert "error: failed: no status arrived" in silent.stderr
+    proc = subprocess.Popen(cli + [loopback_url(), "--out", str(tmp_path / "term")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    line = ""
+    while "waiting for IIWA_STATUS" not in line and time.monotonic() < deadline:
+        line = proc.stderr.readline()
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert '"status": "interrupted"' in out
+    assert (tmp_path / "term" / "summary.json").is_file()

@@ -58,6 +58,8 @@ from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
 
 #: The default watchdog time [s]: 20 ms without a fresh command brakes the arm.
 DEFAULT_WATCHDOG_S = 0.02
+#: The station's polling step in the last 1.5 ms before a status goes out [s].
+POLL_S = 2e-4
 #: How long the station waits for a controller's first command [s].
 DEFAULT_START_TIMEOUT_S = 30.0
 
@@ -154,10 +156,11 @@ def wait_until(lcm: DrakeLcm, deadline: float) -> bool:
         lcm.HandleSubscriptions(0)
         return True
     while (remaining := deadline - time.perf_counter()) > 0.0:
-        if remaining > 1.5e-3:
+        if remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
             lcm.HandleSubscriptions(int(remaining * 1e3) - 1)
-        else:
-            time.sleep(remaining)
+        else:  # the last stretch in short sleeps, polling (a 1 ms wait could overshoot)
+            lcm.HandleSubscriptions(0)
+            time.sleep(min(remaining, POLL_S))
     lcm.HandleSubscriptions(0)
     return False
 

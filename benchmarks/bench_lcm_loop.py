@@ -1,0 +1,168 @@
+"""The two-process LCM loop (``hardware-sim`` + ``control --lcm``) on loopback: timing,
+transport faults, a killed controller, and the agreement with the in-process run.
+
+    python benchmarks/bench_lcm_loop.py                      # everything (about 15 min)
+    python benchmarks/bench_lcm_loop.py --only timing --duration 10
+    python benchmarks/bench_lcm_loop.py --only faults --fault-duration 3
+    python benchmarks/bench_lcm_loop.py --only kill
+    python benchmarks/bench_lcm_loop.py --only agreement --duration 10
+
+timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
+fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
+trip at the station, the statuses lost, the commands missing, the force error.
+faults: each transport fault alone on both arms (--fault-duration s): the worst |q'| and |u|
+ratios to their bounds at the station, watchdog engagements, NMPC fallbacks.
+kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, speed at the end.
+agreement: the 3 ms clean-link runs against the in-process run with one period of
+transport delay (mpfc_drake.deploy.agreement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+
+import numpy as np
+
+from mpfc_drake.config import load_any_scenario
+from mpfc_drake.deploy.agreement import _errors, compare, simulate_with_transport_delay
+from mpfc_drake.deploy.arm import deploy_arm
+from mpfc_drake.deploy.loop import run_loop
+
+SCENARIOS = ("circle_force", "lwr7_table_binormal")
+FAULTS = {
+    "none": [],
+    "drop 5 %": ["--drop-rate", "0.05"],
+    "latency 2 ms": ["--latency-ms", "2"],
+    "jitter 0-3 ms": ["--jitter-ms", "3"],
+    "burst 1 %/period x 10": ["--burst-rate", "0.01", "--burst-length", "10"],
+}
+
+
+def _fmt(x, scale=1.0, digits=2) -> str:
+    return "-" if x is None else f"{x * scale:.{digits}f}"
+
+
+def _force_error(arm, run) -> float | None:
+    """Mean |F - F_d| [N] over the run's second half, the station's true force along
+    d(theta) of the controller's plan one period earlier (agreement._errors)."""
+    st, ct = run.station_log, run.control_log
+    if not st or not ct or len(ct["t"]) < 4:
+        return None
+    period = arm.period
+    k_st = np.round(st["t"] / period).astype(int)
+    k_ct = np.round(ct["t"] / period).astype(int)
+    common = k_ct[np.isin(k_ct + 1, k_st)]
+    s = {k: v[np.searchsorted(k_st, common + 1)] for k, v in st.items()}
+    c = {k: v[np.searchsorted(k_ct, common)] for k, v in ct.items()}
+    _, force = _errors(arm, s, c)
+    half = common >= common[-1] // 2
+    return float(np.mean(np.abs(force[half] - abs(arm.scenario.admittance.desired_force))))
+
+
+def timing(args, out) -> dict:
+    print("\n### Timing (clean link)\n")
+    print("| scenario | period [ms] | cycles | deadline misses | latency median / p99 / max "
+          "[ms] | round trip median / p99 [ms] | statuses lost | commands missing | "
+          "station real-time rate | force error [N] | status |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    runs = {}
+    for name in SCENARIOS:
+        for period in (0.003, 0.001):
+            sets = [] if period == 0.003 else [f"controller.period={period}"]
+            run = run_loop(name, args.duration, os.path.join(out, f"{name}_{period}"),
+                           sets=sets, timeout_s=3600)
+            runs[(name, period)] = run
+            arm = deploy_arm(load_any_scenario(name, sets))
+            c, s = run.control, run.station
+            print(f"| {name} | {period * 1e3:g} | {c.get('cycles')} | "
+                  f"{c.get('deadline_misses')} | {_fmt(c.get('latency_median_s'), 1e3)} / "
+                  f"{_fmt(c.get('latency_p99_s'), 1e3)} / {_fmt(c.get('latency_max_s'), 1e3)} "
+                  f"| {_fmt(s.get('round_trip_median_s'), 1e3)} / "
+                  f"{_fmt(s.get('round_trip_p99_s'), 1e3)} | {c.get('lost_status')} | "
+                  f"{s.get('missing_commands')} | {_fmt(s.get('real_time_rate'))} | "
+                  f"{_fmt(_force_error(arm, run), 1.0, 3)} | {c.get('status')} |", flush=True)
+    return runs
+
+
+def faults(args, out) -> None:
+    print(f"\n### Transport faults ({args.fault_duration:g} s, 3 ms)\n")
+    print("| scenario | fault | max q' / bound | max u / bound | watchdog engagements | "
+          "commands missing | NMPC fallbacks | deadline misses |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in SCENARIOS:
+        for label, options in FAULTS.items():
+            run = run_loop(name, args.fault_duration,
+                           os.path.join(out, f"fault_{name}_{label.split()[0]}"),
+                           station_args=options, timeout_s=3600)
+            s, c = run.station, run.control
+            print(f"| {name} | {label} | {_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
+                  f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} | "
+                  f"{s.get('watchdog_engagements')} | {s.get('missing_commands')} | "
+                  f"{c.get('fallbacks')} | {c.get('deadline_misses')} |", flush=True)
+
+
+def kill(args, out) -> None:
+    print("\n### SIGKILL of the controller 1 s into a 3 s run\n")
+    print("| scenario | watchdog engagements | braked at the end | speed at the kill [rad/s] "
+          "| speed at the end [rad/s] | max q' / bound | max u / bound |")
+    print("|---|---|---|---|---|---|---|")
+    for name in SCENARIOS:
+        run = run_loop(name, 3.0, os.path.join(out, f"kill_{name}"),
+                       kill_controller_after_s=1.0, timeout_s=3600)
+        s, log = run.station, run.station_log
+        engaged = np.flatnonzero(log["watchdog"] > 0.5) if log else []
+        at_kill = float(np.max(np.abs(log["v"][max(0, engaged[0] - 7)]))) \
+            if len(engaged) else None
+        print(f"| {name} | {s.get('watchdog_engagements')} | {s.get('braked_at_end')} | "
+              f"{_fmt(at_kill, 1, 4)} | {s.get('final_speed_rad_per_s'):.2e} | "
+              f"{_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
+              f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} |", flush=True)
+
+
+def agreement(args, out, runs) -> None:
+    print(f"\n### Agreement with the in-process run, one period of delay ({args.duration:g} s,"
+          " 3 ms)\n")
+    print("| scenario | periods | max tool position difference [m] | max contact force "
+          "difference [N] | mean path error LCM / in-process [m] | mean force error LCM / "
+          "in-process [N] | commands missing |")
+    print("|---|---|---|---|---|---|---|")
+    for name in SCENARIOS:
+        run = runs.get((name, 0.003)) or run_loop(
+            name, args.duration, os.path.join(out, f"{name}_0.003"), timeout_s=3600)
+        arm = deploy_arm(load_any_scenario(name, []))
+        ref = simulate_with_transport_delay(arm.scenario, args.duration)
+        r = compare(arm, run.station_log, run.control_log, ref)
+        print(f"| {name} | {r['periods_compared']} | "
+              f"{r['max_tool_position_difference_m']:.2e} | "
+              f"{r['max_contact_force_difference_N']:.2e} | "
+              f"{r['lcm_mean_path_error_m']:.2e} / {r['in_process_mean_path_error_m']:.2e} | "
+              f"{r['lcm_mean_force_error_N']:.2e} / {r['in_process_mean_force_error_N']:.2e} "
+              f"| {run.station.get('missing_commands')} |", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", choices=("timing", "faults", "kill", "agreement"))
+    ap.add_argument("--duration", type=float, default=10.0, help="timing and agreement [s]")
+    ap.add_argument("--fault-duration", type=float, default=3.0, help="each fault run [s]")
+    ap.add_argument("--out", default=None, help="keep the runs' folders here")
+    args = ap.parse_args()
+    out = args.out or tempfile.mkdtemp(prefix="bench_lcm_")
+    print(f"load average {os.getloadavg()[0]:.2f}; runs in {out}")
+    runs = {}
+    if args.only in (None, "timing"):
+        runs = timing(args, out)
+    if args.only in (None, "faults"):
+        faults(args, out)
+    if args.only in (None, "kill"):
+        kill(args, out)
+    if args.only in (None, "agreement"):
+        agreement(args, out, runs)
+    print(f"\nload average {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
