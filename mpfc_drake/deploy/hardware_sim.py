@@ -235,6 +235,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
             f"{lcm.get_lcm_url()}")
         deadline = time.perf_counter() + start_timeout_s
         zero = np.zeros(n)
+        simulator.AdvancePendingEvents()  # the samplers' values of t_0 in the status
         while not inbox.pending and not flag.event.is_set():
             if time.perf_counter() > deadline:
                 why = f"no controller answered within {start_timeout_s:g} s"
