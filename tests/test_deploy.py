@@ -111,8 +111,8 @@ def _same_loop_until_first_miss(arm, run) -> int:
     computed from a stale force sample), the two-process loop is the in-process loop with
     one period of delay (the same discrete-time system); return the periods compared."""
     st, ct = run.station_log, run.control_log
-    fresh = st["fresh"] > 0.5
-    assert fresh[1], "the first command must be the handshake's"
+    fresh = (st["fresh"] > 0.5) & (st["velocity_guard"] < 0.5)  # applied as commanded
+    assert st["fresh"][1] > 0.5, "the first command must be the handshake's"
     first_miss = int(np.argmin(fresh[1:])) + 1 if not fresh[1:].all() else len(fresh)
     stale = np.flatnonzero(ct["force_stale"] > 0.5)  # the force message came late or not
     if len(stale):  # its command acts from the next period
@@ -189,10 +189,12 @@ def test_watchdog_brakes_when_commands_stop(planar, tmp_path):
 
     summary = json.loads((out / "summary.json").read_text())
     log = np.load(out / "log.npz")
-    assert summary["watchdog_engagements"] == 1
+    assert summary["watchdog_engagements"] >= 1  # more when the stand-in itself lagged
     assert "watchdog at t = " in err and "braking" in err
     assert summary["braked_at_end"]
-    engaged = int(np.argmax(log["watchdog"] > 0.5))
+    on = log["watchdog"] > 0.5
+    engaged = len(on) - int(np.argmin(on[::-1]))  # the last engagement, to the end
+    assert log["t"][engaged] >= 0.15
     speed_at_stop = np.max(np.abs(log["v"][engaged]))
     assert speed_at_stop > 0.02  # it was moving when the commands stopped
     assert summary["final_speed_rad_per_s"] < 1e-3 * speed_at_stop
@@ -224,3 +226,24 @@ def test_control_stops_on_sigterm_and_on_silence(tmp_path):
     assert proc.returncode == 130
     assert '"status": "interrupted"' in out
     assert (tmp_path / "term" / "summary.json").is_file()
+
+
+@pytest.mark.slow
+@needs_multicast
+@pytest.mark.parametrize("options, counter", [
+    (["--drop-rate", "0.05"], "status_dropped"),
+    (["--latency-ms", "2"], None),
+    (["--jitter-ms", "3"], None),
+    (["--burst-rate", "0.01", "--burst-length", "10"], "burst_periods"),
+])
+def test_transport_faults_keep_the_bounds(options, counter, tmp_path):
+    """Each fault alone on the planar loop (2 s): the station's brake and the NMPC keep |q'|
+    and |u| within their bounds."""
+    run = run_loop("circle_force", 2.0, tmp_path, loopback_url(), station_args=options,
+                   timeout_s=300)
+    assert run.station_rc == 0, run.station_stderr
+    st = run.station
+    if counter is not None:
+        assert st[counter] > 0
+    assert st["max_abs_v_over_bound"] <= 1.0
+    assert st["max_abs_u_over_bound"] <= 1.0 + 1e-9

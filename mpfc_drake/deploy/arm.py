@@ -80,6 +80,18 @@ class DeployArm:
         return u / peak if peak > 1.0 else u
 
 
+    def exceeds_velocity_bound(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                               f_tool: np.ndarray) -> bool:
+        """Whether u held over one period takes some |q'_i| beyond v_bound_i: q'+ = q' +
+        M(q)^-1 (u + J(q)^T f) delta, (5.1) with g(q) compensated and the velocity product
+        terms left out (second order in q' over one period)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        tau = np.asarray(u, dtype=float) + self.robot.tool_jacobian(q).T @ np.asarray(
+            f_tool, dtype=float)
+        v_next = v + np.linalg.solve(self.robot.mass_matrix(q), tau) * self.period
+        return bool(np.any(np.abs(v_next) > self.v_bound))
+
+
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
     """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
     input raises ConfigError here, before anything runs."""

@@ -3,6 +3,7 @@ controller in two processes over LCM (docs/deployment.md)."""
 
 from __future__ import annotations
 
+import os
 import sys
 from types import SimpleNamespace
 
@@ -32,6 +33,22 @@ def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
     return 0
 
 
+def set_realtime_priority(priority: int) -> None:
+    """Run this process under SCHED_FIFO at ``priority`` (1-99; 0 leaves it as it is), as a
+    robot's control loop runs; ConfigError where that is not permitted."""
+    if priority == 0:
+        return
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= priority <= hi:
+        raise ConfigError(f"--rt-priority: must be 0 (off) or within [{lo}, {hi}], "
+                          f"got {priority}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        raise ConfigError("--rt-priority: SCHED_FIFO is not permitted here (needs root or "
+                          "CAP_SYS_NICE); give 0") from None
+
+
 def _load(args):
     from mpfc_drake.simulate import check_out_dir
 
@@ -39,6 +56,7 @@ def _load(args):
     set_duration(scenario, args.duration)
     if args.out is not None:
         check_out_dir(args.out, args.overwrite)  # before any work
+    set_realtime_priority(args.rt_priority)
     return scenario
 
 
@@ -81,8 +99,11 @@ def _common(p) -> None:
                    help="replace an existing non-empty --out folder whole")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key, value parsed as YAML (repeatable)")
-    p.add_argument("--start-timeout", type=float, default=30.0,
-                   help="wait this long for the other side's first message [s] (default 30)")
+    p.add_argument("--start-timeout", type=float, default=120.0,
+                   help="wait this long for the other side's first message [s] (default 120)")
+    p.add_argument("--rt-priority", type=int, default=0,
+                   help="run under SCHED_FIFO at this priority, 1-99, as a robot's control "
+                        "loop does (needs root or CAP_SYS_NICE; default 0: off)")
 
 
 def add_deploy_parsers(sub) -> None:

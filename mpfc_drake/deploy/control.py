@@ -54,7 +54,7 @@ from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 #: Stop when no status has arrived for this long, once the robot has spoken [s].
 DEFAULT_STATUS_TIMEOUT_S = 1.0
 #: How long to wait for the robot's first status [s].
-DEFAULT_START_TIMEOUT_S = 30.0
+DEFAULT_START_TIMEOUT_S = 120.0
 #: With --duration, a status stream that ends at most this many periods early has lost its
 #: last statuses in transit (UDP); more is a robot that stopped.
 LOST_TAIL_PERIODS = 10
@@ -165,9 +165,10 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     skipped = 0
     last_utime = None
     end = None
-    say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on {lcm.get_lcm_url()}")
-    wait_from = time.perf_counter()
     with StopFlag() as flag:
+        say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on "
+            f"{lcm.get_lcm_url()}")
+        wait_from = time.perf_counter()
         while end is None:
             if flag.event.is_set():
                 end = "interrupted"

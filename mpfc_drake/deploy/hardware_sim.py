@@ -14,6 +14,10 @@ rate 1):
    before t_{k+1}: one period of transport);
 4. the force sample and the status of t_k are published (messages.py).
 
+The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
+one-period prediction (DeployArm.exceeds_velocity_bound) takes some |q'_i| beyond its bound
+is replaced by the brake for that period (counted, ``velocity_guard_periods``).
+
 When the station itself overruns a period (a loaded machine), its clock slips: the next
 status goes out a period after this one, not sooner (counted, ``station_overruns``), so
 the controller always has its whole period; ``real_time_rate`` says how far it slipped.
@@ -60,8 +64,9 @@ from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
 DEFAULT_WATCHDOG_S = 0.02
 #: The station's polling step in the last 1.5 ms before a status goes out [s].
 POLL_S = 2e-4
-#: How long the station waits for a controller's first command [s].
-DEFAULT_START_TIMEOUT_S = 30.0
+#: How long the station waits for a controller's first command [s] (a first run compiles
+#: the seven-joint controller's model: about 30 s).
+DEFAULT_START_TIMEOUT_S = 120.0
 
 
 @dataclass
@@ -207,9 +212,10 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     u_port = station.GetInputPort("u")
     n = arm.n
     rows = {"t": [], "q": [], "v": [], "v_est": [], "y": [], "f_contact": [],
-            "f_measured": [], "u": [], "command_age": [], "watchdog": [], "fresh": []}
+            "f_measured": [], "u": [], "command_age": [], "watchdog": [], "fresh": [],
+            "velocity_guard": []}
     counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
-              "overruns": 0}
+              "overruns": 0, "velocity_guard": 0}
     stop, why = False, None
     wall, rate = 0.0, None
 
@@ -278,7 +284,13 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
                     u = last_u
+                    guarded = arm.exceeds_velocity_bound(q_now, v, u, ports["contact_force"].Eval(
+                            context))
+                    if guarded:
+                        u = arm.brake_torque(q_now, v)  # the velocity guard
+                        counts["velocity_guard"] += 1
                 else:  # brake and hold with damping: never a stale torque
+                    guarded = False
                     u = arm.brake_torque(q_now, v)
                     if started and age > watchdog_s - 1e-9:
                         counts["watchdog_periods"] += 1
@@ -302,6 +314,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                     rows["command_age"].append(age)
                     rows["watchdog"].append(float(engaged))
                     rows["fresh"].append(float(fresh))
+                    rows["velocity_guard"].append(float(guarded))
                     if link.status_passes():
                         publish(t, u)
                     # The next status a period after this one; an overrun of the station
@@ -368,6 +381,7 @@ def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, ra
         "watchdog_s": watchdog_s,
         "watchdog_engagements": counts["watchdog_engagements"],
         "watchdog_periods": counts["watchdog_periods"],
+        "velocity_guard_periods": counts["velocity_guard"],
         "status_dropped": link.dropped_status,
         "commands_dropped": link.dropped_commands,
         "burst_periods": link.burst_periods,
