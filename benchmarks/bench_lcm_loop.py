@@ -6,6 +6,7 @@ transport faults, a killed controller, and the agreement with the in-process run
     python benchmarks/bench_lcm_loop.py --only faults --fault-duration 3
     python benchmarks/bench_lcm_loop.py --only kill
     python benchmarks/bench_lcm_loop.py --only agreement --duration 10
+    python benchmarks/bench_lcm_loop.py --rt-priority 20      # both processes SCHED_FIFO
 
 timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
 fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
@@ -31,6 +32,8 @@ from mpfc_drake.deploy.arm import deploy_arm
 from mpfc_drake.deploy.loop import run_loop
 
 SCENARIOS = ("circle_force", "lwr7_table_binormal")
+#: Options for both processes (--rt-priority, --start-timeout), set in main().
+BOTH: list[str] = []
 FAULTS = {
     "none": [],
     "drop 5 %": ["--drop-rate", "0.05"],
@@ -72,7 +75,7 @@ def timing(args, out) -> dict:
         for period in (0.003, 0.001):
             sets = [] if period == 0.003 else [f"controller.period={period}"]
             run = run_loop(name, args.duration, os.path.join(out, f"{name}_{period}"),
-                           sets=sets, timeout_s=3600)
+                           sets=sets, station_args=BOTH, control_args=BOTH, timeout_s=3600)
             runs[(name, period)] = run
             arm = deploy_arm(load_any_scenario(name, sets))
             c, s = run.control, run.station
@@ -95,7 +98,7 @@ def faults(args, out) -> None:
         for label, options in FAULTS.items():
             run = run_loop(name, args.fault_duration,
                            os.path.join(out, f"fault_{name}_{label.split()[0]}"),
-                           station_args=options, timeout_s=3600)
+                           station_args=options + BOTH, control_args=BOTH, timeout_s=3600)
             s, c = run.station, run.control
             print(f"| {name} | {label} | {_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
                   f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} | "
@@ -109,8 +112,8 @@ def kill(args, out) -> None:
           "| speed at the end [rad/s] | max q' / bound | max u / bound |")
     print("|---|---|---|---|---|---|---|")
     for name in SCENARIOS:
-        run = run_loop(name, 3.0, os.path.join(out, f"kill_{name}"),
-                       kill_controller_after_s=1.0, timeout_s=3600)
+        run = run_loop(name, 3.0, os.path.join(out, f"kill_{name}"), station_args=BOTH,
+                       control_args=BOTH, kill_controller_after_s=1.0, timeout_s=3600)
         s, log = run.station, run.station_log
         engaged = np.flatnonzero(log["watchdog"] > 0.5) if log else []
         at_kill = float(np.max(np.abs(log["v"][max(0, engaged[0] - 7)]))) \
@@ -130,7 +133,8 @@ def agreement(args, out, runs) -> None:
     print("|---|---|---|---|---|---|---|")
     for name in SCENARIOS:
         run = runs.get((name, 0.003)) or run_loop(
-            name, args.duration, os.path.join(out, f"{name}_0.003"), timeout_s=3600)
+            name, args.duration, os.path.join(out, f"{name}_0.003"), station_args=BOTH,
+            control_args=BOTH, timeout_s=3600)
         arm = deploy_arm(load_any_scenario(name, []))
         ref = simulate_with_transport_delay(arm.scenario, args.duration)
         r = compare(arm, run.station_log, run.control_log, ref)
@@ -149,9 +153,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0, help="timing and agreement [s]")
     ap.add_argument("--fault-duration", type=float, default=3.0, help="each fault run [s]")
     ap.add_argument("--out", default=None, help="keep the runs' folders here")
+    ap.add_argument("--rt-priority", type=int, default=0,
+                    help="run both processes under SCHED_FIFO at this priority")
     args = ap.parse_args()
+    BOTH[:] = ["--start-timeout", "600", "--rt-priority", str(args.rt_priority)]
     out = args.out or tempfile.mkdtemp(prefix="bench_lcm_")
-    print(f"load average {os.getloadavg()[0]:.2f}; runs in {out}")
+    print(f"load average {os.getloadavg()[0]:.2f}; rt priority {args.rt_priority}; runs in "
+          f"{out}")
     runs = {}
     if args.only in (None, "timing"):
         runs = timing(args, out)

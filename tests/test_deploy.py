@@ -84,6 +84,31 @@ def test_brake_only_slows_and_keeps_the_torque_bound(arm_name, request):
         assert v_next @ v > 0.0
 
 
+@pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
+def test_velocity_guard_keeps_the_bound_and_passes_safe_commands(arm_name, request):
+    arm = request.getfixturevalue(arm_name)
+    rng = np.random.default_rng(2)
+    limited = 0
+    for _ in range(100):
+        q = arm.q0 + 0.1 * rng.standard_normal(arm.n)
+        v = 0.8 * arm.v_bound * rng.uniform(-1, 1, arm.n)
+        u = arm.u_bound * rng.uniform(-1, 1, arm.n)
+        applied, was_limited = arm.velocity_limited(q, v, u, np.zeros(arm.m))
+        v_next = v + np.linalg.solve(arm.robot.mass_matrix(q), applied) * arm.period
+        assert np.all(np.abs(v_next) <= arm.v_bound * (1 + 1e-9))
+        if was_limited:
+            limited += 1  # between the brake and the command
+            brake = arm.brake_torque(q, v)
+            alpha = (applied - brake) @ (u - brake) / ((u - brake) @ (u - brake))
+            assert 0.0 <= alpha < 1.0
+            assert np.allclose(applied, brake + alpha * (u - brake))
+        else:
+            assert np.array_equal(applied, u)
+    assert limited > 0
+    small = 1e-3 * arm.u_bound
+    assert not arm.velocity_limited(arm.q0, np.zeros(arm.n), small, np.zeros(arm.m))[1]
+
+
 def test_faults_checked_and_bursts_lose_both_ways():
     with pytest.raises(ConfigError, match="--drop-rate"):
         TransportFaults(drop_rate=1.5)

@@ -80,16 +80,31 @@ class DeployArm:
         return u / peak if peak > 1.0 else u
 
 
-    def exceeds_velocity_bound(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
-                               f_tool: np.ndarray) -> bool:
-        """Whether u held over one period takes some |q'_i| beyond v_bound_i: q'+ = q' +
-        M(q)^-1 (u + J(q)^T f) delta, (5.1) with g(q) compensated and the velocity product
-        terms left out (second order in q' over one period)."""
-        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        tau = np.asarray(u, dtype=float) + self.robot.tool_jacobian(q).T @ np.asarray(
-            f_tool, dtype=float)
-        v_next = v + np.linalg.solve(self.robot.mass_matrix(q), tau) * self.period
-        return bool(np.any(np.abs(v_next) > self.v_bound))
+    def velocity_limited(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                         f_tool: np.ndarray) -> tuple[np.ndarray, bool]:
+        """(the torque to apply, whether it was limited): the command u, or where u held over
+        one period would take some |q'_i| beyond v_bound_i, the point b + alpha (u - b) between
+        the brake b and u with the largest alpha in [0, 1] that keeps every |q'_i| within its
+        bound. q'+ = q' + M(q)^-1 (tau + J(q)^T f) delta, (5.1) with g(q) compensated and the
+        velocity product terms left out (second order in q' over one period); affine in
+        alpha. Never more than the controller asked, towards the brake."""
+        q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
+        M = self.robot.mass_matrix(q)
+        tau_ext = self.robot.tool_jacobian(q).T @ np.asarray(f_tool, dtype=float)
+        v_cmd = v + np.linalg.solve(M, u + tau_ext) * self.period
+        if np.all(np.abs(v_cmd) <= self.v_bound):
+            return u, False
+        b = self.brake_torque(q, v)
+        a = v + np.linalg.solve(M, b + tau_ext) * self.period  # q'+ at alpha = 0
+        d = v_cmd - a  # its change per unit alpha
+        alpha = 1.0
+        for ai, di, vb in zip(a, d, self.v_bound, strict=True):
+            if di > 0.0 and ai + di > vb:
+                alpha = min(alpha, (vb - ai) / di)
+            elif di < 0.0 and ai + di < -vb:
+                alpha = min(alpha, (-vb - ai) / di)
+        alpha = float(np.clip(alpha, 0.0, 1.0))
+        return b + alpha * (u - b), True
 
 
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:

@@ -14,14 +14,6 @@ rate 1):
    before t_{k+1}: one period of transport);
 4. the force sample and the status of t_k are published (messages.py).
 
-The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
-one-period prediction (DeployArm.exceeds_velocity_bound) takes some |q'_i| beyond its bound
-is replaced by the brake for that period (counted, ``velocity_guard_periods``).
-
-When the station itself overruns a period (a loaded machine), its clock slips: the next
-status goes out a period after this one, not sooner (counted, ``station_overruns``), so
-the controller always has its whole period; ``real_time_rate`` says how far it slipped.
-
 A period without its command brakes: a command is *missing* at period k when none
 answering status k-1 has arrived by then, and the station then applies the brake-and-hold
 torque (DeployArm.brake_torque: u = -s M(q) q' / (2 delta), g(q) added) for that period,
@@ -32,7 +24,16 @@ controller's delay compensation knows it. The watchdog: once no fresh command ha
 for ``watchdog_s``, the station says so on stderr and counts an engagement (it keeps
 braking); a fresh command lifts it. Before the first command the station holds the same
 way at rest (the FRI's monitor mode) and its clock waits: it publishes the status of t_0
-until a controller answers (``start_timeout_s``). """
+until a controller answers (``start_timeout_s``).
+
+The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
+one-period prediction takes some |q'_i| beyond its bound is pulled towards the brake just
+enough to keep every bound (DeployArm.velocity_limited; counted, ``velocity_guard_periods``).
+
+When the station itself overruns a period (a loaded machine), its clock slips: the next
+status goes out a period after this one, not sooner (counted, ``station_overruns``), so
+the controller always has its whole period; ``real_time_rate`` says how far it slipped.
+"""
 
 from __future__ import annotations
 
@@ -284,11 +285,9 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
                     u = last_u
-                    guarded = arm.exceeds_velocity_bound(q_now, v, u, ports["contact_force"].Eval(
-                            context))
-                    if guarded:
-                        u = arm.brake_torque(q_now, v)  # the velocity guard
-                        counts["velocity_guard"] += 1
+                    u, guarded = arm.velocity_limited(  # the velocity guard
+                        q_now, v, u, ports["contact_force"].Eval(context))
+                    counts["velocity_guard"] += guarded
                 else:  # brake and hold with damping: never a stale torque
                     guarded = False
                     u = arm.brake_torque(q_now, v)
