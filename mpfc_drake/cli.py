@@ -201,15 +201,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_identify_parser(sub)
     add_compare_parser(sub)
-    from mpfc_drake.deploy.cli import add_deploy_parsers
-
-    add_deploy_parsers(sub)
     try:
         from mpfc_drake.safety.cli import add_safety_parser
 
         add_safety_parser(sub)
     except ImportError:
         pass
+    from mpfc_drake.deploy.cli import add_deploy_parsers
+
+    add_deploy_parsers(sub)
     return parser
 
 

@@ -35,7 +35,7 @@ def test_help_lists_every_command_on_one_line_each():
     text = subprocess.run([sys.executable, "-m", "mpfc_drake.cli", "--help"], env=env,
                           capture_output=True, text=True, check=True).stdout
     lines = text.splitlines()
-    listed = [m.group(1) for line in lines if (m := re.match(r"^    (\w+) +\S", line))]
+    listed = [m.group(1) for line in lines if (m := re.match(r"^    ([\w-]+) +\S", line))]
     assert listed == commands and "compare" in listed
     for name in commands:  # its help on its own line, not wrapped onto the next
         i = next(i for i, line in enumerate(lines) if re.match(rf"^    {name} +\S", line))

@@ -108,9 +108,10 @@ def _common(p) -> None:
 
 def add_deploy_parsers(sub) -> None:
     """Register ``hardware-sim`` and ``control`` on the CLI's sub-parsers."""
-    p = sub.add_parser("hardware-sim", help="the simulated station in a process of its own, "
-                       "at wall clock, over LCM (lcmt_iiwa_status / _command, "
-                       "lcmt_force_torque)")
+    p = sub.add_parser("hardware-sim", help="the station as a robot over LCM",
+                       description="The simulated station in a process of its own, at wall "
+                       "clock, over LCM (lcmt_iiwa_status / lcmt_iiwa_command, "
+                       "lcmt_force_torque), with the FRI's watchdog (docs/deployment.md).")
     _common(p)
     p.add_argument("--watchdog-ms", type=float, default=20.0,
                    help="brake and hold when no fresh command for this long [ms] (default 20)")
@@ -127,8 +128,9 @@ def add_deploy_parsers(sub) -> None:
     p.add_argument("--fault-seed", type=int, default=0, help="the faults' random seed")
     p.set_defaults(func=_cmd_hardware_sim)
 
-    p = sub.add_parser("control", help="the scenario's controller against a robot (or "
-                       "hardware-sim) over LCM")
+    p = sub.add_parser("control", help="the NMPC against a robot over LCM",
+                       description="The scenario's NMPC against a robot (or hardware-sim) "
+                       "over LCM, paced by its status (docs/deployment.md).")
     _common(p)
     p.add_argument("--lcm", action="store_true", help="talk to the robot over LCM")
     p.add_argument("--status-timeout", type=float, default=1.0,
