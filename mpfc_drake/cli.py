@@ -94,8 +94,7 @@ def _cmd_simulate(args) -> int:
     except OSError:
         pass
     if result.summary.get("status") == "degraded":
-        _say(f"warning: degraded run: {result.summary['fallbacks']} NMPC fallbacks "
-             f"(failed solves) in {result.summary['steps']} samples")
+        _say(f"warning: degraded run: {'; '.join(result.summary.get('reasons', []))}")
     if result.summary.get("interrupted"):
         t = float(result.log["t"][-1]) if len(result.log["t"]) else 0.0
         name = f" ({signals.signum.name})" if signals.signum is not None else ""
