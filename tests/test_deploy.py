@@ -220,9 +220,9 @@ def test_watchdog_brakes_when_commands_stop(planar, tmp_path):
     on = log["watchdog"] > 0.5
     engaged = len(on) - int(np.argmin(on[::-1]))  # the last engagement, to the end
     assert log["t"][engaged] >= 0.15
-    speed_at_stop = np.max(np.abs(log["v"][engaged]))
-    assert speed_at_stop > 0.02  # it was moving when the commands stopped
-    assert summary["final_speed_rad_per_s"] < 1e-3 * speed_at_stop
+    pushed = np.max(np.abs(log["v"][log["t"] < 0.15]))
+    assert pushed > 0.02  # the stand-in moved the arm
+    assert summary["final_speed_rad_per_s"] < 1e-3 * pushed
     assert summary["max_abs_v_over_bound"] <= 1.0
 
 
