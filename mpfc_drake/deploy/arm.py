@@ -150,9 +150,15 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
         plant_time_step=scenario.simulation.plant_time_step, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
-        velocity_estimator=scenario.velocity_estimator)
+        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
     c = nmpc_scenario(scenario, task).controller
-    return DeployArm(scenario, station, lambda: make_lwr7_nmpc(scenario, task),
+
+    def controller() -> System:
+        block = make_lwr7_nmpc(scenario, task)
+        block.solver_failure_windows = scenario.fault_windows("solver_failure")
+        return block
+
+    return DeployArm(scenario, station, controller,
                      tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(c.q_bound, float),
                      np.asarray(c.v_bound, float), np.asarray(c.u_bound, float), task.robot,
                      task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
