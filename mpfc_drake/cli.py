@@ -1,5 +1,5 @@
 """The mpfc-drake command line: simulate, list, diagram, report, sweep, campaign,
-identify, compare, safety (mpfc-drake COMMAND --help for each)."""
+identify, compare, safety, hardware-sim, control (mpfc-drake COMMAND --help for each)."""
 
 from __future__ import annotations
 
@@ -208,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
         add_safety_parser(sub)
     except ImportError:
         pass
+    from mpfc_drake.deploy.cli import add_deploy_parsers
+
+    add_deploy_parsers(sub)
     return parser
 
 

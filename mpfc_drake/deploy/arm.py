@@ -1,0 +1,165 @@
+"""One dispatch on the scenario's arm: what the hardware-sim and the LCM controller need of
+either arm (the planar configuration or the seven-joint LWR IV)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import Diagram, System
+
+from mpfc_drake.config import Scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario
+
+#: The LWR IV's joints in every lcmt_iiwa_status / lcmt_iiwa_command [-].
+LWR_JOINTS = 7
+#: The planar configuration's joints in the seven (joints 2 and 4, 0-based indices).
+PLANAR_JOINTS = (1, 3)
+#: The planar path plane's axes in the base frame (y1 = base x, y2 = base z; robot.py).
+PLANAR_FORCE_AXES = (0, 2)
+#: The seven-joint arm's force axes: the base frame's x, y, z.
+LWR7_FORCE_AXES = (0, 1, 2)
+#: The share of the joint velocity the brake takes off in one period [-].
+BRAKE_RATE = 0.5
+
+
+@dataclass
+class DeployArm:
+    """Either arm, as the deployment sees it.
+
+    station: the station Diagram (input ``u`` [N m], outputs ``state``, ``estimated_state``,
+    ``measured_force``, ``contact_force``, ``tool_position``), its default context at rest
+    at q0. make_controller(): a new NMPC block of the scenario (ports estimated_state,
+    measured_force -> u), the same block as the in-process run's. joints: the arm's joints
+    among the LWR's seven (0-based); force_axes: the measured force's components among the
+    base frame's (x, y, z). q_bound, v_bound, u_bound: the controller's bounds [rad, rad/s,
+    N m] (u without g(q)). robot: tool_position(q), tool_jacobian(q), gravity(q),
+    mass_matrix(q).
+    summarize(log): the usual metrics of a log with the in-process run's fields.
+    """
+
+    scenario: Scenario | Lwr7Scenario
+    station: Diagram
+    make_controller: Callable[[], System]
+    joints: tuple[int, ...]
+    force_axes: tuple[int, ...]
+    q_bound: np.ndarray
+    v_bound: np.ndarray
+    u_bound: np.ndarray
+    robot: object
+    q0: np.ndarray
+    summarize: Callable[[dict], dict]
+    direction: object = None
+
+    @property
+    def n(self) -> int:
+        """The arm's joint count."""
+        return len(self.joints)
+
+    @property
+    def m(self) -> int:
+        """The measured force's size."""
+        return len(self.force_axes)
+
+    @property
+    def period(self) -> float:
+        """The controller period [s] (the FRI's cycle)."""
+        return float(self.scenario.controller.period)
+
+    def brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The FRI's brake-and-hold, sampled: u = -s BRAKE_RATE M(q) q' / delta [N m], s in
+        (0, 1] the largest that keeps |u_i| <= u_bound_i; the station adds g(q). Over one
+        period it takes the fraction s BRAKE_RATE off q' (M(q) Delta q' ~ u delta), so q'
+        never reverses, and its power q'^T u = -s BRAKE_RATE q'^T M q' / delta <= 0: it only
+        ever slows the arm. (A damping u = -D q' held over a period would reverse and grow
+        q' on a joint with M_ii < D delta / 2: the wrist joints at delta = 3 ms.)"""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        u = -BRAKE_RATE * (self.robot.mass_matrix(q) @ v) / self.period
+        peak = np.max(np.abs(u) / self.u_bound)
+        return u / peak if peak > 1.0 else u
+
+
+    def velocity_limited(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                         f_tool: np.ndarray) -> tuple[np.ndarray, bool]:
+        """(the torque to apply, whether it was limited): the command u, or where u held over
+        one period would take some |q'_i| beyond v_bound_i, the point b + alpha (u - b) between
+        the brake b and u with the largest alpha in [0, 1] that keeps every |q'_i| within its
+        bound. q'+ = q' + M(q)^-1 (tau + J(q)^T f) delta, (5.1) with g(q) compensated and the
+        velocity product terms left out (second order in q' over one period); affine in
+        alpha. Never more than the controller asked, towards the brake."""
+        q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
+        M = self.robot.mass_matrix(q)
+        tau_ext = self.robot.tool_jacobian(q).T @ np.asarray(f_tool, dtype=float)
+        v_cmd = v + np.linalg.solve(M, u + tau_ext) * self.period
+        if np.all(np.abs(v_cmd) <= self.v_bound):
+            return u, False
+        b = self.brake_torque(q, v)
+        a = v + np.linalg.solve(M, b + tau_ext) * self.period  # q'+ at alpha = 0
+        d = v_cmd - a  # its change per unit alpha
+        alpha = 1.0
+        for ai, di, vb in zip(a, d, self.v_bound, strict=True):
+            if di > 0.0 and ai + di > vb:
+                alpha = min(alpha, (vb - ai) / di)
+            elif di < 0.0 and ai + di < -vb:
+                alpha = min(alpha, (-vb - ai) / di)
+        alpha = float(np.clip(alpha, 0.0, 1.0))
+        return b + alpha * (u - b), True
+
+
+def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
+    """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
+    input raises ConfigError here, before anything runs."""
+    if isinstance(scenario, Lwr7Scenario):
+        return _lwr7_arm(scenario)
+    return _planar_arm(scenario)
+
+
+def _planar_arm(scenario: Scenario) -> DeployArm:
+    from mpfc_drake.diagram import make_controller
+    from mpfc_drake.feasibility import force_feasibility
+    from mpfc_drake.metrics import summarize
+    from mpfc_drake.station import Station
+
+    station = Station(scenario)
+    task, c = station.task, station.scenario.controller
+
+    def controller() -> System:
+        force_feasibility(station.scenario, task.robot_model, task.path, task.direction)
+        block = make_controller(station.scenario, task, station.theta0)
+        if hasattr(block, "solver_failure_windows"):
+            block.solver_failure_windows = station.scenario.fault_windows("solver_failure")
+        return block
+
+    return DeployArm(station.scenario, station, controller, PLANAR_JOINTS, PLANAR_FORCE_AXES,
+                     np.asarray(c.q_bound, float), np.asarray(c.v_bound, float),
+                     np.asarray(c.u_bound, float), task.robot, station.q0,
+                     lambda log: summarize(log, station.scenario, task.direction),
+                     task.direction)
+
+
+def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, nmpc_scenario
+    from mpfc_drake.lwr7.direction import force_direction
+    from mpfc_drake.lwr7.metrics import summarize_lwr7
+    from mpfc_drake.lwr7.station import Lwr7Station
+    from mpfc_drake.lwr7.task import make_task
+
+    task = make_task(scenario)
+    station = Lwr7Station(
+        task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
+        plant_time_step=scenario.simulation.plant_time_step, name="station",
+        period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
+        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
+    c = nmpc_scenario(scenario, task).controller
+
+    def controller() -> System:
+        block = make_lwr7_nmpc(scenario, task)
+        block.solver_failure_windows = scenario.fault_windows("solver_failure")
+        return block
+
+    return DeployArm(scenario, station, controller,
+                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(c.q_bound, float),
+                     np.asarray(c.v_bound, float), np.asarray(c.u_bound, float), task.robot,
+                     task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
+                     force_direction(scenario, task.path))

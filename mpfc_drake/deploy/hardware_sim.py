@@ -1,0 +1,395 @@
+"""The simulated station in a process of its own, speaking LCM as the robot does through
+drake-iiwa-driver and the KUKA FRI (thesis Sec. 5.2, Fig. 5.14; after Drake's
+examples/hardware_sim).
+
+Each period k (t_k = k delta, from the integer k), paced at wall clock (target real-time
+rate 1):
+
+1. the Simulator advances the station to t_k with the torque of [t_{k-1}, t_k) held, and
+   its samplers (velocity estimator, force sensor) latch their samples of t_k;
+2. the station waits, handling arriving commands, until one period after it sent the
+   status of t_{k-1} (the FRI's cycle: the command is due within it);
+3. the command that answers the status of t_{k-1} is applied on [t_k, t_{k+1}), the
+   station adding g(q) (5.1), as the FRI does (a command answering status k cannot act
+   before t_{k+1}: one period of transport);
+4. the force sample and the status of t_k are published (messages.py).
+
+A period without its command brakes: a command is *missing* at period k when none
+answering status k-1 has arrived by then, and the station then applies the brake-and-hold
+torque (DeployArm.brake_torque: u = -s M(q) q' / (2 delta), g(q) added) for that period,
+never an older command (a torque held one period too long on the light wrist joints adds
+q' of the order of their bound); a command that arrives after its period is *late* and
+discarded. The status reports the torque applied (joint_torque_commanded), so the
+controller's delay compensation knows it. The watchdog: once no fresh command has arrived
+for ``watchdog_s``, the station says so on stderr and counts an engagement (it keeps
+braking); a fresh command lifts it. Before the first command the station holds the same
+way at rest (the FRI's monitor mode) and its clock waits: it publishes the status of t_0
+until a controller answers (``start_timeout_s``).
+
+The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
+one-period prediction takes some |q'_i| beyond its bound is pulled towards the brake just
+enough to keep every bound (DeployArm.velocity_limited; counted, ``velocity_guard_periods``).
+
+When the station itself overruns a period (a loaded machine), its clock slips: the next
+status goes out a period after this one, not sooner (counted, ``station_overruns``), so
+the controller always has its whole period; ``real_time_rate`` says how far it slipped.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from mpfc_drake.config import ConfigError
+from mpfc_drake.deploy.arm import DeployArm, deploy_arm
+from mpfc_drake.deploy.messages import (
+    COMMAND_CHANNEL,
+    FORCE_CHANNEL,
+    STATUS_CHANNEL,
+    US_PER_S,
+    decode_command,
+    encode_force,
+    encode_status,
+)
+from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
+
+#: The default watchdog time [s]: 20 ms without a fresh command brakes the arm.
+DEFAULT_WATCHDOG_S = 0.02
+#: The station's polling step in the last 1.5 ms before a status goes out [s].
+POLL_S = 2e-4
+#: How long the station waits for a controller's first command [s] (a first run compiles
+#: the seven-joint controller's model: about 30 s).
+DEFAULT_START_TIMEOUT_S = 120.0
+
+
+@dataclass
+class HardwareSimResult:
+    """The station's log (one row a period, t_k = k delta) and its summary."""
+
+    log: dict[str, np.ndarray]
+    summary: dict
+    arm: DeployArm = field(repr=False)
+
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM while active (in the main thread): the loop ends at the
+    period's end, its log kept."""
+
+    def __init__(self):
+        self.event = threading.Event()
+        self._previous: dict = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(s) is not signal.SIG_IGN:
+                    self._previous[s] = signal.signal(s, self._handler)
+        return self
+
+    def _handler(self, signum, frame) -> None:
+        self.event.set()
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        return False
+
+
+def check_lcm(lcm_url: str | None, key: str = "--lcm-url") -> DrakeLcm:
+    """A DrakeLcm on ``lcm_url`` (Drake's default when None), or ConfigError."""
+    if lcm_url is not None and not lcm_url.startswith(("udpm://", "memq://")):
+        raise ConfigError(f"{key}: must be an LCM URL udpm://GROUP:PORT?ttl=0 (or memq://), "
+                          f"got {lcm_url!r}")
+    try:
+        return DrakeLcm(lcm_url) if lcm_url is not None else DrakeLcm()
+    except RuntimeError as e:
+        raise ConfigError(f"{key}: cannot open {lcm_url!r} ({e})") from None
+
+
+class _CommandInbox:
+    """The commands that arrived, each usable after its transport delay (FaultyLink)."""
+
+    def __init__(self, arm: DeployArm, link: FaultyLink):
+        self.arm, self.link = arm, link
+        # (usable wall time [s], the period k of the status answered, u)
+        self.pending: list[tuple[float, int, np.ndarray]] = []
+        self.received = 0
+        self.refused = 0
+        self.sent_at: dict[int, float] = {}  # filled by the station: status k's send time
+        self.round_trips: list[float] = []  # status sent -> its command arrived [s]
+
+    def __call__(self, data: bytes) -> None:
+        from drake import lcmt_iiwa_command
+
+        now = time.perf_counter()
+        u = decode_command(self.arm, lcmt_iiwa_command.decode(data))
+        if u is None:
+            self.refused += 1
+            return
+        delay = self.link.command_delay_s()
+        if delay is None:
+            return
+        self.received += 1
+        # the status's period from its echoed utime (rounded: a driver may truncate t*1e6)
+        k = int(round(lcmt_iiwa_command.decode(data).utime / (self.arm.period * US_PER_S)))
+        if k in self.sent_at:  # the round trip as the robot sees it (both ends here)
+            self.round_trips.append(now + delay - self.sent_at[k])
+        self.pending.append((now + delay, k, u))
+
+    def newest(self, now: float, latest: int) -> tuple[int, np.ndarray] | None:
+        """The newest usable command answering the status of a period at or before
+        ``latest`` (removed with the older ones), or None."""
+        usable = [c for c in self.pending if c[0] <= now and c[1] <= latest]
+        if not usable:
+            return None
+        best = max(usable, key=lambda c: c[1])
+        self.pending = [c for c in self.pending if c not in usable]
+        return best[1], best[2]
+
+
+def wait_until(lcm: DrakeLcm, deadline: float) -> bool:
+    """Handle arriving messages until the wall time ``deadline`` (perf_counter [s]);
+    True if it had already passed (the station overran its period)."""
+    if time.perf_counter() > deadline + 1e-4:
+        lcm.HandleSubscriptions(0)
+        return True
+    while (remaining := deadline - time.perf_counter()) > 0.0:
+        if remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
+            lcm.HandleSubscriptions(int(remaining * 1e3) - 1)
+        else:  # the last stretch in short sleeps, polling (a 1 ms wait could overshoot)
+            lcm.HandleSubscriptions(0)
+            time.sleep(min(remaining, POLL_S))
+    lcm.HandleSubscriptions(0)
+    return False
+
+
+def _make_simulator(arm: DeployArm) -> tuple[Simulator, object]:
+    station = arm.station
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort("u").FixValue(context, np.zeros(arm.n))
+    if arm.scenario.simulation.plant_time_step == 0.0:
+        ApplySimulatorConfig(arm.scenario.simulation.simulator_config(), simulator)
+    simulator.Initialize()
+    return simulator, context
+
+
+def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | None = None,
+                     faults: TransportFaults | None = None,
+                     watchdog_s: float = DEFAULT_WATCHDOG_S,
+                     start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
+                     say: Callable[[str], None] | None = None,
+                     arm: DeployArm | None = None) -> HardwareSimResult:
+    """Run the station of ``scenario`` for ``duration_s`` [s] of its clock (default: the
+    scenario's) against whatever controller answers on ``lcm_url`` (module docstring).
+    ``say``: where the watchdog's and the start's messages go (default stderr)."""
+    say = say or (lambda text: print(text, file=sys.stderr, flush=True))
+    if not (np.isfinite(watchdog_s) and watchdog_s > 0.0):
+        raise ConfigError(f"--watchdog-ms: must be > 0, got {watchdog_s * 1e3:g}")
+    arm = deploy_arm(scenario) if arm is None else arm
+    faults = TransportFaults() if faults is None else faults
+    period = arm.period
+    duration_s = arm.scenario.duration_s if duration_s is None else duration_s
+    steps = int(round(duration_s / period))
+    if steps < 1:
+        raise ConfigError(f"--duration: must be at least one period ({period} s), "
+                          f"got {duration_s}")
+    lcm = check_lcm(lcm_url)
+    link = FaultyLink(faults)
+    inbox = _CommandInbox(arm, link)
+    lcm.Subscribe(COMMAND_CHANNEL, inbox)
+    simulator, context = _make_simulator(arm)
+    station = arm.station
+    ports = {name: station.GetOutputPort(name) for name in
+             ("state", "estimated_state", "measured_force", "contact_force", "tool_position")}
+    u_port = station.GetInputPort("u")
+    n = arm.n
+    rows = {"t": [], "q": [], "v": [], "v_est": [], "y": [], "f_contact": [],
+            "f_measured": [], "u": [], "command_age": [], "watchdog": [], "fresh": [],
+            "velocity_guard": []}
+    counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
+              "overruns": 0, "velocity_guard": 0}
+    stop, why = False, None
+    wall, rate = 0.0, None
+
+    sent_at: dict[int, float] = {}  # period k -> when its status went out (perf_counter)
+    inbox.sent_at = sent_at
+
+    def publish(t: float, u: np.ndarray) -> None:
+        x = ports["state"].Eval(context)
+        q = x[:n]
+        x_est = ports["estimated_state"].Eval(context)
+        f = ports["measured_force"].Eval(context)
+        J = arm.robot.tool_jacobian(q)
+        tau_ext = J.T @ ports["contact_force"].Eval(context)  # J^T f, the contact's torque
+        lcm.Publish(FORCE_CHANNEL, encode_force(arm, t, f).encode())
+        sent_at[int(round(t / period))] = time.perf_counter()
+        lcm.Publish(STATUS_CHANNEL, encode_status(arm, t, q, x_est[n:], u,
+                                                  u + arm.robot.gravity(q),  # (5.1)
+                                                  tau_ext).encode())
+
+    with StopFlag() as flag:
+        # Monitor mode: the status of t_0 until a controller answers it.
+        say(f"hardware-sim {arm.scenario.name}: waiting for a controller on "
+            f"{lcm.get_lcm_url()}")
+        deadline = time.perf_counter() + start_timeout_s
+        zero = np.zeros(n)
+        simulator.AdvancePendingEvents()  # the samplers' values of t_0 in the status
+        while not inbox.pending and not flag.event.is_set():
+            if time.perf_counter() > deadline:
+                why = f"no controller answered within {start_timeout_s:g} s"
+                break
+            publish(0.0, zero)
+            lcm.HandleSubscriptions(int(period * 1e3) or 1)
+        if why is None and not flag.event.is_set():
+            say("hardware-sim: controller connected, command mode")
+            for i, c in enumerate(inbox.pending):  # the first answer: usable from t_1
+                inbox.pending[i] = (0.0, c[1], c[2])
+            wall0 = time.perf_counter()
+            deadline = wall0  # the wall time the status of t_k goes out at
+            last_k, last_u, engaged, started = None, None, False, False
+            for k in range(steps + 1):
+                t = k * period
+                if k:
+                    simulator.AdvanceTo(t)
+                simulator.AdvancePendingEvents()  # the samplers' values of t_k
+                if flag.event.is_set():
+                    stop = True
+                    break
+                link.next_period()
+                overran = wait_until(lcm, deadline)
+                counts["overruns"] += bool(overran and k)
+                expected = k - 1  # the status a command due now answers
+                newest = inbox.newest(time.perf_counter(), expected)
+                fresh = newest is not None and newest[0] == expected
+                if newest is not None and not fresh:
+                    counts["late"] += 1  # answers an older status: discarded
+                if fresh:
+                    last_k, last_u = newest
+                    started = True
+                elif k and started:
+                    counts["missing"] += 1
+                age = np.inf if last_k is None else (k - 1 - last_k) * period
+                x_now = ports["state"].Eval(context)
+                q_now, v = x_now[:n], x_now[n:]
+                if fresh:
+                    if engaged:
+                        say(f"hardware-sim: commands resumed at t = {t:.3f} s")
+                    engaged = False
+                    u = last_u
+                    u, guarded = arm.velocity_limited(  # the velocity guard
+                        q_now, v, u, ports["contact_force"].Eval(context))
+                    counts["velocity_guard"] += guarded
+                else:  # brake and hold with damping: never a stale torque
+                    guarded = False
+                    u = arm.brake_torque(q_now, v)
+                    if started and age > watchdog_s - 1e-9:
+                        counts["watchdog_periods"] += 1
+                        if not engaged:
+                            counts["watchdog_engagements"] += 1
+                            say(f"hardware-sim: watchdog at t = {t:.3f} s: no fresh command "
+                                f"for {age * 1e3:.1f} ms >= {watchdog_s * 1e3:g} ms; "
+                                "braking, holding with damping")
+                        engaged = True
+                u_port.FixValue(context, u)
+                if k < steps:
+                    x = ports["state"].Eval(context)
+                    rows["t"].append(t)
+                    rows["q"].append(x[:n].copy())
+                    rows["v"].append(x[n:].copy())
+                    rows["v_est"].append(ports["estimated_state"].Eval(context)[n:].copy())
+                    rows["y"].append(ports["tool_position"].Eval(context).copy())
+                    rows["f_contact"].append(ports["contact_force"].Eval(context).copy())
+                    rows["f_measured"].append(ports["measured_force"].Eval(context).copy())
+                    rows["u"].append(np.array(u, dtype=float))
+                    rows["command_age"].append(age)
+                    rows["watchdog"].append(float(engaged))
+                    rows["fresh"].append(float(fresh))
+                    rows["velocity_guard"].append(float(guarded))
+                    if link.status_passes():
+                        publish(t, u)
+                    # The next status a period after this one; an overrun of the station
+                    # itself slips its clock instead of squeezing the next periods.
+                    deadline = (time.perf_counter() if overran else deadline) + period
+            wall = time.perf_counter() - wall0
+            rate = (k * period) / wall if wall > 0 else None
+    log = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+    if not len(log["t"]):
+        for k, width in (("q", n), ("v", n), ("v_est", n), ("u", n), ("y", arm.m),
+                         ("f_contact", arm.m), ("f_measured", arm.m)):
+            log[k] = np.zeros((0, width))
+    if why is not None:
+        status = f"failed: {why}"
+    elif stop or flag.event.is_set():
+        status = "interrupted"
+    elif counts["watchdog_engagements"] or counts["missing"]:
+        status = (f"degraded: {counts['missing']} missing commands, "
+                  f"{counts['watchdog_engagements']} watchdog engagements")
+    else:
+        status = "ok"
+    summary = _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, rate,
+                       lcm.get_lcm_url(), steps)
+    return HardwareSimResult(log, summary, arm)
+
+
+def _stats(x: list[float]) -> dict:
+    """median, p99 and max of ``x`` (None when empty)."""
+    if not x:
+        return {"median": None, "p99": None, "max": None}
+    a = np.asarray(x)
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "max": float(np.max(a))}
+
+
+def bounds_ratios(arm: DeployArm, log: dict) -> dict:
+    """The largest |q| / q_bound, |q'| / q'_bound, |u| / u_bound over the log (<= 1 keeps
+    the bound; None for an empty log)."""
+    if not len(log["t"]):
+        return {"max_abs_q_over_bound": None, "max_abs_v_over_bound": None,
+                "max_abs_u_over_bound": None}
+    return {"max_abs_q_over_bound": float(np.max(np.abs(log["q"]) / arm.q_bound)),
+            "max_abs_v_over_bound": float(np.max(np.abs(log["v"]) / arm.v_bound)),
+            "max_abs_u_over_bound": float(np.max(np.abs(log["u"]) / arm.u_bound))}
+
+
+def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, rate, url,
+             steps) -> dict:
+    periods = len(log["t"])
+    return {
+        "scenario": arm.scenario.name,
+        "role": "hardware-sim",
+        "status": status,
+        "arm_joints": [j + 1 for j in arm.joints],
+        "period_s": arm.period,
+        "steps_requested": steps,
+        "periods": periods,
+        "duration_s": periods * arm.period,
+        "lcm_url": url,
+        "commands_received": inbox.received,
+        "commands_refused": inbox.refused,
+        "missing_commands": counts["missing"],
+        "late_commands": counts["late"],
+        "watchdog_s": watchdog_s,
+        "watchdog_engagements": counts["watchdog_engagements"],
+        "watchdog_periods": counts["watchdog_periods"],
+        "velocity_guard_periods": counts["velocity_guard"],
+        "status_dropped": link.dropped_status,
+        "commands_dropped": link.dropped_commands,
+        "burst_periods": link.burst_periods,
+        "faults": faults.as_dict(),
+        **bounds_ratios(arm, log),
+        "braked_at_end": bool(periods and log["watchdog"][-1] > 0.5),
+        "final_speed_rad_per_s": float(np.max(np.abs(log["v"][-1]))) if periods else None,
+        "station_overruns": counts["overruns"],
+        **{f"round_trip_{name}_s": value for name, value in _stats(inbox.round_trips).items()},
+        "wall_time_s": wall,
+        "real_time_rate": rate,
+    }
