@@ -4,6 +4,7 @@ the arm's motion, and a run's status says whether it did what was asked (both ar
 import numpy as np
 import pytest
 
+from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.simulate import simulate_lwr7
@@ -18,28 +19,49 @@ def simulate(scenario):
 
 V_BOUND = np.array([0.5, 0.5])
 U_BOUND = np.array([10.0, 6.0])
-GAIN = U_BOUND / (2.0 * V_BOUND)
+PERIOD_S = 0.003
+M = np.array([[0.04, 0.01], [0.01, 0.02]])  # a mass matrix [kg m^2]
 
 
-def test_braking_keeps_a_hold_that_opposes_the_motion_and_fades_one_that_drives_it():
-    held = np.array([-4.0, 3.0])  # u's hold part is -held = [4, -3]
-    v = np.array([HOLD_FADE_VELOCITY_FRACTION * 0.5, HOLD_FADE_VELOCITY_FRACTION * 0.5])
-    u = braking_torque(v, held, GAIN, V_BOUND, U_BOUND)
-    # joint 1: the hold drives it (+4 along v > 0): faded to nothing at the fade speed
-    assert u[0] == pytest.approx(-GAIN[0] * v[0])
-    # joint 2: the hold opposes it (-3 against v > 0): kept, with the damping
-    assert u[1] == pytest.approx(-GAIN[1] * v[1] - 3.0)
-    at_rest = braking_torque(np.zeros(2), held, GAIN, V_BOUND, U_BOUND)
-    assert at_rest == pytest.approx([4.0, -3.0])  # at rest the contact is held as measured
+def test_braking_holds_the_contact_the_surface_balances():
+    """In contact (the measured force's torque balances the hold) the arm keeps pressing."""
+    held = np.array([-4.0, 3.0])  # J^T f: u's hold part is [4, -3]
+    at_rest = braking_torque(np.zeros(2), held, held, M, PERIOD_S, V_BOUND, U_BOUND)
+    assert at_rest == pytest.approx([4.0, -3.0])
+    moving = np.array([0.1, -0.1])
+    u = braking_torque(moving, held, held, M, PERIOD_S, V_BOUND, U_BOUND)
+    assert u == pytest.approx(np.clip(brake_torque(M, moving, PERIOD_S, U_BOUND) - held,
+                                      -U_BOUND, U_BOUND))
+
+
+def test_braking_without_the_surface_drives_no_joint_past_the_fade_speed():
+    """The surface gone (no measured force): the hold is cut so that no joint it speeds up
+    passes HOLD_FADE_VELOCITY_FRACTION of its bound one period on."""
+    held = np.array([-4.0, 3.0])
+    for v in (np.zeros(2), np.array([0.2, -0.2]), np.array([-0.2, 0.2])):
+        u = braking_torque(v, held, np.zeros(2), M, PERIOD_S, V_BOUND, U_BOUND)
+        v_next = v + np.linalg.solve(M, u) * PERIOD_S
+        assert np.all(np.abs(v_next) <= np.maximum(HOLD_FADE_VELOCITY_FRACTION * V_BOUND,
+                                                   np.abs(v)) + 1e-12)
 
 
 def test_braking_holds_no_more_than_the_torque_bounds_whatever_the_force():
     held = np.array([-1e4, 2e3])  # a 1000 N spike's contact torque
-    u = braking_torque(np.zeros(2), held, GAIN, V_BOUND, U_BOUND)
+    u = braking_torque(np.zeros(2), held, held, M, PERIOD_S, V_BOUND, U_BOUND)
     assert np.max(np.abs(u) / U_BOUND) == pytest.approx(1.0)
     assert u / np.linalg.norm(u) == pytest.approx(-held / np.linalg.norm(held))  # its direction
-    fast = braking_torque(np.array([2.0, -2.0]), held, GAIN, V_BOUND, U_BOUND)
-    assert np.all(np.abs(fast) <= U_BOUND) and fast[0] < 0.0 < fast[1]  # only braking
+
+
+def test_the_sampled_brake_slows_a_light_joint_without_reversing_it():
+    """A damping -D q' (D = u_bound / (2 v_bound)) held over 3 ms on the seven-joint wrist
+    (M_77 = 7e-5 kg m^2) reverses and grows q' by D delta / M = 1e3 times a period; the
+    sampled brake takes half of it off."""
+    m, v, bound = np.array([[7e-5]]), np.array([1.0]), np.array([38.0])
+    u = brake_torque(m, v, PERIOD_S, bound)
+    v_next = v + u / m[0, 0] * PERIOD_S
+    assert v_next == pytest.approx(0.5 * v)
+    damping = -bound / (2 * 3.2) * v
+    assert abs(v + damping / m[0, 0] * PERIOD_S) > 100 * abs(v)  # what a damping did
 
 
 def _spike_run(name: str, value, extra=()):
@@ -189,3 +211,19 @@ def test_a_delayed_force_on_a_wall_beyond_the_sampling_is_refused(name):
         build(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
         build(load_any_scenario(name, ["environment.stiffness=2e6",
                                        "force_sensor.delay_steps=10"]))
+
+
+def test_overlapping_faults_on_the_seven_joint_arm_keep_its_limits():
+    """A solver failure with a contact loss and a 300 N spike inside it: the fallback brakes
+    the light wrist without the sampled damping's reversal (a damping -D q' drove joint 6 to
+    2.2 times its limit) and holds no more than 1.5 F_d."""
+    result = simulate(load_any_scenario("lwr7_table_binormal", [
+        "simulation.duration=2.4",
+        "faults=[{kind: solver_failure, start: 1.0, duration: 0.25},"
+        " {kind: contact_loss, start: 1.05, duration: 0.1},"
+        " {kind: force_spike, start: 1.0, duration: 0.25, value: [0, 0, 300]}]"]))
+    s, log = result.summary, result.log
+    assert s["fallbacks"] > 0
+    assert s["joint_velocity_ratio_max"] <= 1.0 and s["joint_torque_ratio_max"] <= 1.0
+    force = np.linalg.norm(log["f_contact"], axis=1)
+    assert (_force_back_within(log["t"], force, 10.0, 1.25) or 0.0) <= 1.25 + 1.0

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, System
 
+from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import Scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 
@@ -20,8 +21,6 @@ PLANAR_JOINTS = (1, 3)
 PLANAR_FORCE_AXES = (0, 2)
 #: The seven-joint arm's force axes: the base frame's x, y, z.
 LWR7_FORCE_AXES = (0, 1, 2)
-#: The share of the joint velocity the brake takes off in one period [-].
-BRAKE_RATE = 0.5
 
 
 @dataclass
@@ -68,16 +67,10 @@ class DeployArm:
         return float(self.scenario.controller.period)
 
     def brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The FRI's brake-and-hold, sampled: u = -s BRAKE_RATE M(q) q' / delta [N m], s in
-        (0, 1] the largest that keeps |u_i| <= u_bound_i; the station adds g(q). Over one
-        period it takes the fraction s BRAKE_RATE off q' (M(q) Delta q' ~ u delta), so q'
-        never reverses, and its power q'^T u = -s BRAKE_RATE q'^T M q' / delta <= 0: it only
-        ever slows the arm. (A damping u = -D q' held over a period would reverse and grow
-        q' on a joint with M_ii < D delta / 2: the wrist joints at delta = 3 ms.)"""
-        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        u = -BRAKE_RATE * (self.robot.mass_matrix(q) @ v) / self.period
-        peak = np.max(np.abs(u) / self.u_bound)
-        return u / peak if peak > 1.0 else u
+        """The FRI's brake-and-hold, sampled (mpfc_drake.braking): it only ever slows the
+        arm; the station adds g(q)."""
+        q = np.asarray(q, dtype=float)
+        return brake_torque(self.robot.mass_matrix(q), v, self.period, self.u_bound)
 
 
     def velocity_limited(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,

@@ -9,6 +9,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
+from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import torque_ratio
 from mpfc_drake.force_loop import contact_torque_filter_gain
@@ -31,9 +32,11 @@ MAX_SENSOR_FAULT_S = 0.5
 #: The shifted previous plan is replayed only while every |q'_i| is within this fraction of
 #: its bound: an open-loop input that no longer fits the measured motion is not applied.
 PLAN_FALLBACK_VELOCITY_FRACTION = 0.8
-#: Braking holds the contact torque only while it does not drive a joint faster than this
-#: fraction of its velocity bound: the hold fades out linearly up to it.
+#: Braking holds the contact only while, one period on, it does not drive a joint faster than
+#: this fraction of its velocity bound (braking_torque).
 HOLD_FADE_VELOCITY_FRACTION = 0.5
+#: Braking holds a force of at most this many times F_d (the measured force, capped).
+HOLD_FORCE_FRACTION = 1.5
 
 
 def all_finite(*arrays) -> bool:
@@ -50,26 +53,37 @@ def all_finite(*arrays) -> bool:
                                        for a in arrays)
 
 
-def braking_torque(v: np.ndarray, held_torque: np.ndarray, gain: np.ndarray,
-                   v_bound: np.ndarray, u_bound: np.ndarray) -> np.ndarray:
-    """The fallback's brake: u = -D v - s * tau_h clipped to |u| <= u_bound.
+def braking_torque(v: np.ndarray, held_torque: np.ndarray, measured_torque: np.ndarray,
+                   mass_matrix: np.ndarray, period_s: float, v_bound: np.ndarray,
+                   u_bound: np.ndarray) -> np.ndarray:
+    """The fallback's brake: the sampled brake of mpfc_drake.braking (-r M(q) q' / delta,
+    which only takes energy out of the arm, whatever its inertia) plus a hold of the contact,
+    within |u| <= u_bound.
 
-    -D v only takes energy out of the arm. The held contact torque tau_h = J^T f (the force
-    on the tool, Remark 5.1: in contact the arm keeps pressing as it did) is first scaled so
-    that it needs at most the torque bounds (a force the arm could hold), then, per joint,
-    kept where it opposes the joint's motion and faded out where it drives it, to nothing at
-    HOLD_FADE_VELOCITY_FRACTION of the velocity bound: with the surface gone (or a wrong
-    measured force) the hold cannot accelerate a joint towards its bound."""
+    The hold -tau_h (tau_h = J^T f of a held force on the tool, Remark 5.1: in contact the
+    arm keeps pressing as it did) is scaled so that it needs at most the torque bounds, then
+    by the largest alpha in [0, 1] with which the velocity one period on,
+    q'+ = q' + M^-1 (u + tau_m) delta ((5.1), g(q) compensated, tau_m = J^T f of the measured
+    force: in contact the surface's reaction), stays within HOLD_FADE_VELOCITY_FRACTION of
+    its bound on every joint the hold would speed up: with the surface gone, or a measured
+    force that is wrong, the hold cannot drive a joint, however light, towards its bound."""
     tau = np.nan_to_num(np.asarray(held_torque, dtype=float), nan=0.0, posinf=0.0,
                         neginf=0.0)
     ratio = float(np.max(np.abs(tau) / u_bound))
     if ratio > 1.0:
         tau = tau / ratio
-    push = -tau  # the hold's part of u
-    driving = push * v > 0.0
-    fade = np.clip(1.0 - np.abs(v) / (HOLD_FADE_VELOCITY_FRACTION * v_bound), 0.0, 1.0)
-    push = np.where(driving, push * fade, push)
-    return np.clip(-gain * v + push, -u_bound, u_bound)
+    brake = brake_torque(mass_matrix, v, period_s, u_bound)
+    reaction = np.nan_to_num(np.asarray(measured_torque, dtype=float), nan=0.0, posinf=0.0,
+                             neginf=0.0)
+    a = v + np.linalg.solve(mass_matrix, brake + reaction) * period_s  # q'+ without the hold
+    dv = np.linalg.solve(mass_matrix, -tau) * period_s  # the hold's share of q'+
+    alpha = 1.0
+    for ai, di, vb in zip(a.tolist(), dv.tolist(), (HOLD_FADE_VELOCITY_FRACTION
+                                                     * v_bound).tolist(), strict=True):
+        limit = max(vb, abs(ai))
+        if abs(ai + di) > limit and di != 0.0:
+            alpha = min(alpha, max(((limit if di > 0.0 else -limit) - ai) / di, 0.0))
+    return np.clip(brake - alpha * tau, -u_bound, u_bound)
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -121,9 +135,11 @@ class NmpcController(ControllerBase):
     diagnostics[fallbacks], logged, never raised): it can only slow the arm. The last
     successful plan, shifted, while it lasts (N - 1 samples) and while every |q'_i| is
     within PLAN_FALLBACK_VELOCITY_FRACTION of its bound; then braking to rest
-    (braking_torque): u = -D v - J^T F within the torque bounds, D = u_bound / (2 v_bound),
-    F the plausible measured force held (Remark 5.1), its torque bounded by the torque
-    bounds and faded out where it would drive a joint. The virtual states are
+    (braking_torque): u = -r M(q) v / delta - alpha J^T F within the torque bounds
+    (mpfc_drake.braking: a share r of the velocity off each period), F the plausible
+    measured force held (Remark 5.1) up to HOLD_FORCE_FRACTION F_d, alpha what keeps the
+    joints it would speed up within HOLD_FADE_VELOCITY_FRACTION of their bounds a period
+    on. The virtual states are
     re-initialized from the measurement (fallback_virtual_state) and the solver is
     cold-started at the next sample, so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
@@ -198,7 +214,6 @@ class NmpcController(ControllerBase):
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
-        self._brake_gain = self._u_bound / (2.0 * self._v_bound)  # D [N m s/rad]
         self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
@@ -283,6 +298,18 @@ class NmpcController(ControllerBase):
     def _calc_plan(self, context: Context, output: BasicVector) -> None:
         extra = context.get_discrete_state(self._extra).get_value()
         output.SetFromVector(extra[2:2 + self._nX])
+
+    def _held_torque(self, J, f: list[float]) -> np.ndarray:
+        """J^T f of the force the fallback holds [N m]: the plausible measured force ``f``
+        on the tool, at most HOLD_FORCE_FRACTION F_d in magnitude (the task never presses
+        harder; none without a force to exert)."""
+        a = self.ocp.admittance
+        cap = HOLD_FORCE_FRACTION * (a.desired_force_N if a is not None else 0.0)
+        f = np.nan_to_num(np.asarray(f, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+        norm = float(np.linalg.norm(f))
+        if norm > cap:
+            f = f * (cap / norm) if norm > 0.0 else f
+        return np.asarray(J, dtype=float).T @ f
 
     # -- the estimated velocity's lag ---------------------------------------------------
     def _velocity_at_sample(self, x0: list[float], record: list[float], tau_prev) -> None:
@@ -500,7 +527,9 @@ class NmpcController(ControllerBase):
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds, holding the contact
-                u = braking_torque(v, p[L.tau], self._brake_gain, self._v_bound,
+                q = np.nan_to_num(x_est[L.q], nan=0.0)
+                u = braking_torque(v, self._held_torque(tool[1], f), p[L.tau],
+                                   ocp.robot.mass_matrix(q), ocp.s.period_s, self._v_bound,
                                    self._u_bound)
                 timing_input = 0.0
                 plan_left = 0
