@@ -2,11 +2,11 @@
 
 For N RK4 intervals of period delta (default N = 10, delta = 3 ms, Table C.2): x_{k+1},
 dx_{k+1}/dx_k, dx_{k+1}/du_k, y(q_{k+1}) and dy/dq, all in one call of the C code that
-ocp/codegen.py compiles from lwr7/dynamics.py (the first run compiles, later runs load the
+ocp/codegen.py compiles from arm/dynamics.py (the first run compiles, later runs load the
 cached library). Prints the median and p99 of the call over random states near the
 documented posture, for the seven-joint LWR IV and, through the same mechanism, the planar
 two-joint arm, with each derivative route (CasADi's AD of the RNEA; the analytical recursion
-of lwr7/rnea_derivatives.py) and each build (codegen's -O2; lwr7/native.py's -O3
+of arm/rnea_derivatives.py) and each build (codegen's -O2; ocp/horizon.py's -O3
 -march=native; the same with the interval inlined into one SX body, ``--builds sx``).
 
     python benchmarks/bench_lwr7_model.py --calls 2000
@@ -20,9 +20,10 @@ import time
 
 import numpy as np
 
-from mpfc_drake.lwr7.dynamics import ArmDynamics, horizon_function, rk4_interval
-from mpfc_drake.lwr7.native import NATIVE_FLAGS
+from mpfc_drake.arm.discretization import rk4_interval
+from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.ocp.horizon import NATIVE_FLAGS, horizon_function
 from mpfc_drake.robot import RobotModel
 
 #: build -> (compiler flags, the interval inlined into one SX body)
@@ -45,7 +46,7 @@ def main() -> None:
     ap.add_argument("--period", type=float, default=0.003, help="delta [s]")
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--builds", nargs="+", default=["O2", "native"], choices=list(BUILDS),
-                    help="O2: ocp/codegen.py's flags; native: lwr7/native.py's; sx: native "
+                    help="O2: ocp/codegen.py's flags; native: ocp/horizon.py's; sx: native "
                          "with the interval inlined (about a minute to compile, once)")
     ap.add_argument("--methods", nargs="+", default=["ad", "analytic"],
                     choices=["ad", "analytic"],

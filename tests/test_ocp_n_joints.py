@@ -13,10 +13,10 @@ import pytest
 from pydrake.solvers import SnoptSolver
 
 from mpfc_drake.admittance import Admittance, ForceDirection
+from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.lwr7.controller import ocp_settings
 from mpfc_drake.lwr7.direction import force_direction
-from mpfc_drake.lwr7.dynamics import ArmDynamics
 from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.layout import OcpLayout

@@ -1,7 +1,7 @@
 """The seven-joint scenarios' controller: the n-joint NMPC block (systems/nmpc.py) on the OCP
 (4.41) of ocp/problem.py, set up from an Lwr7Scenario.
 
-- The model: lwr7/dynamics.py's ArmDynamics of the URDF (ocp/model.py's
+- The model: arm/dynamics.py's ArmDynamics of the URDF (ocp/model.py's
   controller_arm_model) (the controller's model (5.1)
   without g(q), which the FRI adds), the numeric robot lwr7/robot.py's Lwr7Model.
 - The bounds: the URDF's joint limits (lwr7/robot.py JointLimits, one source) times

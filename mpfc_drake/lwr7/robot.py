@@ -2,7 +2,7 @@
 
 One URDF feeds Drake's MultibodyPlant (the simulated robot, :func:`add_lwr7`) and Pinocchio
 (:class:`Lwr7Model`: the FRI's gravity torque g(q), the tool point, inverse kinematics, and the
-kinematic tree that lwr7/dynamics.py turns into CasADi expressions).
+kinematic tree that arm/dynamics.py turns into CasADi expressions).
 
 Coordinates: the robot's base frame (``lwr_link_0``, welded to Drake's world at the identity),
 x forward, z up, metres; angles in rad, torques in N m. The tool point ``tool_tip`` lies
@@ -99,7 +99,7 @@ class Lwr7Model:
 
     The model keeps gravity (-9.81 m/s^2 along the base's z): :meth:`gravity` is the torque the
     FRI adds to the commanded torque (SPEC 1, Fig. 5.14). The controller's model has no gravity
-    term (lwr7/dynamics.py ignores ``model.gravity``).
+    term (arm/dynamics.py ignores ``model.gravity``).
     """
 
     def __init__(self, tool_length: float = 0.0, urdf: Path = FULL_URDF):

@@ -11,11 +11,19 @@ Two derivative routes, chosen by the arm model (the protocol of ocp/model.py):
 
 - ``ad``: RK4 inlined into one SX expression and differentiated by CasADi's algorithmic
   differentiation; for the planar closed form (ocp/arm_model.py), whose expression is small;
-- ``analytic``: for arms that give ``acceleration_derivatives`` (lwr7/dynamics.py's
+- ``analytic``: for arms that give ``acceleration_derivatives`` (arm/dynamics.py's
   ArmDynamics, any revolute chain): the arm's RK4 with its sensitivities propagated stage by
-  stage (lwr7/dynamics.py's rk4_interval), the timing law's exact step beside it, compiled
-  with -O3 -march=native. Inlining and differentiating the seven-joint ABA took 8 minutes
-  to compile and 0.95 ms a call (lwr7/dynamics.py).
+  stage (arm/discretization.py's rk4_interval), the timing law's exact step beside it,
+  compiled with NATIVE_FLAGS. Inlining and differentiating the seven-joint ABA took 8
+  minutes to compile and 0.95 ms a call (arm/discretization.py).
+
+The analytic route's compiler flags, NATIVE_FLAGS: its C is one long straight-line body;
+with ``-O3 -march=native`` (vectorized, fused multiply-add) it runs 19 % faster than with
+codegen's ``-O2`` (benchmarks/bench_lwr7_model.py: 230 -> 187 us for N = 10), its numbers
+equal to rounding (5.9e-14 relative). The build is codegen's (ocp/codegen.py, its ``flags``
+argument): cached under a name that hashes the C source, the flags and this machine's CPU (a
+-march=native library never loads on another processor); if the flags fail, codegen's own
+-O2 build, then CasADi's virtual machine.
 """
 
 from __future__ import annotations
@@ -23,9 +31,45 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from mpfc_drake.arm.discretization import rk4_interval
+from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.ocp.admittance_step import AdmittanceStep
 from mpfc_drake.ocp.codegen import DEFAULT_FLAGS, CompiledFunction
 from mpfc_drake.ocp.layout import OcpLayout
+
+#: The analytic route's C compiler flags (module docstring).
+NATIVE_FLAGS = ("-O3", "-march=native")
+
+
+class NativeCompiledFunction(CompiledFunction):
+    """codegen.CompiledFunction (same call, same buffers) built with ``flags``."""
+
+    def __init__(self, function: ca.Function, compile: bool = True,
+                 flags: tuple[str, ...] = NATIVE_FLAGS):
+        super().__init__(function, compile, flags)
+
+
+def horizon_function(dynamics: ArmDynamics, horizon_steps: int, period_s: float,
+                     substeps: int = 1, compile: bool = True,
+                     method: str = "analytic",
+                     flags: tuple[str, ...] | None = NATIVE_FLAGS,
+                     expand: bool = False) -> CompiledFunction:
+    """The arm's ``horizon_steps`` intervals (arm/discretization.py) in one compiled call:
+    X (2n, N), U (n, N) -> x_next (2n, N), A (2n, 2n N), B (2n, n N), y (3, N),
+    dy/dq (3, n N) (ocp/codegen.py); ``method``: the derivative route of
+    ArmDynamics.acceleration_derivatives; ``flags``: the C compiler's flags (module
+    docstring), None for codegen's own -O2 build; ``expand``: the interval inlined into one
+    SX body (its matrix products unrolled): 21 % faster for the 7 joints (187 -> 148 us,
+    N = 10, -O3 -march=native), but its first compilation takes about a minute instead of
+    about 10 s (then cached)."""
+    interval = rk4_interval(dynamics, period_s, substeps, method)
+    if expand:
+        interval = interval.expand()
+    mapped = interval.map(f"arm{dynamics.n}_horizon{horizon_steps}", "serial", horizon_steps,
+                          [], [])
+    if flags is None:
+        return CompiledFunction(mapped, compile)
+    return NativeCompiledFunction(mapped, compile, flags)
 
 
 def _rk4_interval(arm, layout: OcpLayout, period_s: float, substeps: int):
@@ -108,10 +152,9 @@ def _functions(L: OcpLayout, suffix: str, model, model_args, xm_next, arm_args, 
 def _analytic_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
                         admittance_step: AdmittanceStep | None):
     """The kernel's functions from the arm's own derivatives (``analytic`` route): the arm's
-    RK4 with stage-wise sensitivities (lwr7/dynamics.py), the timing law's exact step (RK4
-    is exact for theta'' = v held, so the two agree to rounding), the admittance's step."""
-    from mpfc_drake.lwr7.dynamics import rk4_interval
-
+    RK4 with stage-wise sensitivities (arm/discretization.py), the timing law's exact step
+    (RK4 is exact for theta'' = v held, so the two agree to rounding), the admittance's
+    step."""
     L, dense, n, nt, nu = layout, ca.densify, layout.n, layout.n_timing, layout.nu
     arm_rk4 = rk4_interval(arm, period_s, substeps)  # (x (2n), u (n)) -> (x+, A, B, y, J)
     x, w, tau = ca.MX.sym("x", nt), ca.MX.sym("w", nu), ca.MX.sym("p", n)
@@ -175,8 +218,6 @@ class HorizonKernel:
         fns = build(arm, L, period_s, substeps, admittance_step)
         flags = DEFAULT_FLAGS
         if self.route == "analytic":
-            from mpfc_drake.lwr7.native import NATIVE_FLAGS
-
             flags = NATIVE_FLAGS  # one long straight-line body: -O3 -march=native
         model = fns["model"]
         name = (f"mpfc_model{self.N}x{self.nx}p{self.n_param}"

@@ -20,7 +20,7 @@ The protocol the OCP takes (three objects, no robot-specific code in ocp/):
   ``tool_position(q)`` -> y (m,) (5.2b); optionally ``acceleration_derivatives(q, v, tau)``
   -> (q'', dq''/d(q, q'), dq''/dtau), which selects the stage-wise sensitivity route of
   ocp/horizon.py. Implementations: ocp/arm_model.py's PlanarArmModel (the planar LWR IV,
-  n = m = 2, path-plane coordinates) and lwr7/dynamics.py's ArmDynamics (any revolute
+  n = m = 2, path-plane coordinates) and arm/dynamics.py's ArmDynamics (any revolute
   chain from Pinocchio, m = 3, base frame); :func:`controller_arm_model` picks one;
 - the **numeric robot** (``robot``): ``nq`` = n, ``tool_position(q)`` (m,) and
   ``tool_jacobian(q)`` (m, n) in the same coordinates as the arm model's output (robot.py's
@@ -52,7 +52,7 @@ P_DEPTH = _PLANAR.depth  # delta_0, the measured depth along d [m] ((3.31) only)
 
 def controller_arm_model(robot, friction: JointFriction | None):
     """The arm model of the protocol for a numeric robot: the planar closed form for the
-    planar LWR IV (robot.py's RobotModel), else lwr7/dynamics.py's ArmDynamics built from
+    planar LWR IV (robot.py's RobotModel), else arm/dynamics.py's ArmDynamics built from
     the robot's Pinocchio ``model`` and ``tool_frame`` (gravity ignored: the FRI adds it)."""
     from mpfc_drake.robot import RobotModel
 
@@ -60,7 +60,7 @@ def controller_arm_model(robot, friction: JointFriction | None):
         from mpfc_drake.ocp.arm_model import PlanarArmModel
 
         return PlanarArmModel(robot, friction)
-    from mpfc_drake.lwr7.dynamics import ArmDynamics
+    from mpfc_drake.arm.dynamics import ArmDynamics
 
     return ArmDynamics(robot.model, robot.tool_frame, friction)
 

@@ -6,15 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpfc_drake.lwr7.dynamics import (
-    ArmDynamics,
-    check_against_pinocchio,
-    horizon_function,
-    pinocchio_reference,
-    rk4_interval,
-)
+from mpfc_drake.arm.discretization import rk4_interval
+from mpfc_drake.arm.dynamics import ArmDynamics
+from mpfc_drake.arm.pinocchio_check import check_against_pinocchio, pinocchio_reference
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.ocp.arm_model import PlanarArmModel
+from mpfc_drake.ocp.horizon import horizon_function
 from mpfc_drake.robot import JointFriction, RobotModel
 
 TOL = 1e-9  # relative, the bar

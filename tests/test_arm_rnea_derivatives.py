@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpfc_drake.lwr7.dynamics import ArmDynamics
-from mpfc_drake.lwr7.rnea_derivatives import rnea_derivatives
+from mpfc_drake.arm.dynamics import ArmDynamics
+from mpfc_drake.arm.rnea_derivatives import rnea_derivatives
 from mpfc_drake.lwr7.robot import Lwr7Model
 from mpfc_drake.robot import JointFriction, RobotModel
 

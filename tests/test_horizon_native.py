@@ -1,13 +1,14 @@
-"""lwr7/native.py: codegen's compiled call built with -O3 -march=native, equal to the VM, and
-its fallback to codegen's own build when the flags do not compile."""
+"""ocp/horizon.py's horizon_function: codegen's compiled call built with NATIVE_FLAGS (-O3
+-march=native), equal to the VM, and its fallback to codegen's own build when the flags do not
+compile."""
 
 import logging
 
 import numpy as np
 
-from mpfc_drake.lwr7.dynamics import ArmDynamics, horizon_function
-from mpfc_drake.lwr7.native import NATIVE_FLAGS
+from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.ocp.codegen import _compiler
+from mpfc_drake.ocp.horizon import NATIVE_FLAGS, horizon_function
 from mpfc_drake.robot import RobotModel
 
 
@@ -38,7 +39,7 @@ def test_native_build_equals_the_virtual_machine():
 def test_flags_that_do_not_compile_fall_back_to_codegens_build(caplog):
     if _compiler() is None:
         return
-    with caplog.at_level(logging.WARNING, logger="mpfc_drake.lwr7.native"):
+    with caplog.at_level(logging.WARNING, logger="mpfc_drake.ocp.codegen"):
         kernel = _planar_horizon(flags=("-fno-such-flag-mpfc",))
     assert "failed" in caplog.text
     assert kernel.compiled and kernel.flags == ("-O2",)
