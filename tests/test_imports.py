@@ -1,16 +1,37 @@
-"""Dependencies run one way (issue 13): the OCP (mpfc_drake.ocp) imports none of the Drake
-blocks, the diagram, the simulation, the sweep or the CLI, and no module of the package
-imports itself back through others. The graph is read from the source (ast), every import
-counted, also the ones inside functions."""
+"""Dependencies run one way, bottom to top: the arm model (mpfc_drake.arm), the optimal
+control problem and its solvers (mpfc_drake.ocp), the Drake blocks (mpfc_drake.systems),
+the station, the diagram and a run, the studies and the CLI. No module imports a layer
+above its own, and no module of the package imports itself back through others. The graph
+is read from the source (ast), every import counted, also the ones inside functions."""
 
 import ast
+import importlib
 from pathlib import Path
+
+import pytest
 
 import mpfc_drake
 
 PACKAGE = Path(mpfc_drake.__file__).parent
-FORBIDDEN_FOR_OCP = ("mpfc_drake.systems", "mpfc_drake.diagram", "mpfc_drake.simulate",
-                     "mpfc_drake.sweep", "mpfc_drake.cli")
+#: The studies and figures: runs of the whole diagram, their tables and plots.
+STUDIES = ("sweep", "campaign", "compare", "identify", "adaptive_study", "report", "plots")
+ABOVE_SYSTEMS = ("station", "diagram", "simulate", *STUDIES, "cli")
+#: layer -> the packages and modules it never imports (names under mpfc_drake).
+FORBIDDEN = {
+    "arm": ("ocp", "lwr7", "systems", *ABOVE_SYSTEMS),
+    "ocp": ("lwr7", "systems", *ABOVE_SYSTEMS),
+    "systems": ABOVE_SYSTEMS,
+}
+#: Former paths of moved code: module -> (its new home, the names it re-exports).
+ALIASES = {
+    "mpfc_drake.lwr7.dynamics": ("mpfc_drake.arm.dynamics", ("ArmDynamics",)),
+    "mpfc_drake.lwr7.spatial": ("mpfc_drake.arm.spatial_algebra",
+                                ("KinematicTree", "motion_cross", "force_cross", "skew")),
+    "mpfc_drake.lwr7.rnea_derivatives": ("mpfc_drake.arm.rnea_derivatives",
+                                         ("rnea_derivatives",)),
+    "mpfc_drake.lwr7.native": ("mpfc_drake.ocp.horizon",
+                               ("NATIVE_FLAGS", "NativeCompiledFunction")),
+}
 
 
 def _module_name(path: Path) -> str:
@@ -41,12 +62,37 @@ def _graph() -> dict[str, set[str]]:
     return {name: _imports(path, name, set(files)) for name, path in files.items()}
 
 
-def test_the_ocp_imports_no_block_diagram_simulation_sweep_or_cli():
+def _in(module: str, names: tuple[str, ...]) -> bool:
+    """Whether ``module`` is one of mpfc_drake.<name> or inside such a package."""
+    return any(module == f"mpfc_drake.{n}" or module.startswith(f"mpfc_drake.{n}.")
+               for n in names)
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_no_layer_imports_a_layer_above_it(layer):
     graph = _graph()
-    ocp = [m for m in graph if m.startswith("mpfc_drake.ocp")]
-    assert "mpfc_drake.ocp.problem" in ocp and "mpfc_drake.ocp.model" in ocp
-    bad = {m: sorted(d for d in graph[m] if d.startswith(FORBIDDEN_FOR_OCP)) for m in ocp}
+    modules = [m for m in graph if _in(m, (layer,))]
+    assert len(modules) >= 3, modules  # the layer is there and read
+    bad = {m: sorted(d for d in graph[m] if _in(d, FORBIDDEN[layer])) for m in modules}
     assert not any(bad.values()), {m: d for m, d in bad.items() if d}
+
+
+def test_the_rules_see_an_upward_edge():
+    """The check itself: an edge into a forbidden layer is found (the seven-joint package
+    imports the OCP, so the OCP may not import it)."""
+    graph = _graph()
+    assert "mpfc_drake.ocp.problem" in graph["mpfc_drake.lwr7.controller"]
+    assert _in("mpfc_drake.lwr7.controller", FORBIDDEN["ocp"])
+    assert _in("mpfc_drake.sweep.api", FORBIDDEN["systems"])
+    assert not _in("mpfc_drake.simulated", ("simulate",))
+
+
+@pytest.mark.parametrize("old", sorted(ALIASES))
+def test_former_paths_re_export_the_moved_code(old):
+    new, names = ALIASES[old]
+    old_module, new_module = importlib.import_module(old), importlib.import_module(new)
+    for name in names:
+        assert getattr(old_module, name) is getattr(new_module, name), name
 
 
 def test_no_import_cycle_in_the_package():
