@@ -16,9 +16,9 @@
   (Sec. 2.3.2) and the held contact torque's low-pass ``controller.contact_torque_lowpass``
   (5.2a; mpfc_drake.force_loop), as on the planar arm.
 
-One construction path for both arms: these settings are written as the n-joint controller
-section (the planar schema's ControllerConfig, its bounds resolved here), and the block is
-built by the planar ``NmpcController.from_scenario`` and ``OcpSettings.from_scenario``.
+One construction path for both arms: the OCP's settings from the sections both schemas
+share (``OcpSettings.from_shared``) with the bounds resolved here, the block's own settings by
+systems/nmpc_settings.py's ``nmpc_settings``, the block by ``NmpcController.from_ocp``.
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ import numpy as np
 
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.config.schema import ControllerConfig, PathConfig, Scenario
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.robot import JointFriction
 from mpfc_drake.systems.nmpc import NmpcController
+from mpfc_drake.systems.nmpc_settings import nmpc_settings
 
 #: Points of the path at which g(q) is evaluated for the torque bound.
 GRAVITY_SAMPLES = 50
@@ -49,43 +49,27 @@ def path_gravity_N_m(task: Lwr7Task, samples: int = GRAVITY_SAMPLES) -> np.ndarr
     return g
 
 
-def nmpc_scenario(scenario: Lwr7Scenario, task: Lwr7Task) -> Scenario:
-    """The scenario as the planar blocks read it: the shared sections (environment,
-    force_sensor, admittance) as they are, the path's parameter range, and the controller
-    section with the bounds of the module docstring (one lap: laps 1)."""
-    c, limits = scenario.controller, task.robot.limits
+def joint_bounds(scenario: Lwr7Scenario, task: Lwr7Task
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(|q_i| [rad], |q'_i| [rad/s], |u_i| [N m]) bounds of the OCP (module docstring)."""
+    limits = task.robot.limits
     if not np.allclose(limits.lower_rad, -limits.upper_rad):
         raise ValueError("lwr7: the OCP's |q_i| bound needs symmetric joint limits")
-    fraction = c.limit_fraction
+    fraction = scenario.controller.limit_fraction
     u_bound = fraction * limits.effort_N_m - path_gravity_N_m(task)
     if np.any(u_bound <= 0.0):
         raise ValueError(f"lwr7: g(q) along the path leaves no torque: u bound {u_bound}")
-    controller = ControllerConfig(
-        kind=c.kind, solver=c.solver, period=c.period, horizon_steps=c.horizon_steps,
-        weights_w=list(c.weights_w), weights_r=list(c.weights_r),
-        q_bound=list(fraction * limits.upper_rad),
-        v_bound=list(fraction * limits.velocity_rad_per_s), u_bound=list(u_bound),
-        weights_joint_velocity=_rows(c.weights_joint_velocity),
-        weights_posture=_rows(c.weights_posture),
-        posture=list(task.posture),
-        theta_dot_bounds=list(c.theta_dot_bounds),
-        theta_ddot_bounds=list(c.theta_ddot_bounds), max_iterations=c.max_iterations,
-        delay_compensation=c.delay_compensation,
-        delay_compensation_method=c.delay_compensation_method,
-        contact_torque_lowpass=c.contact_torque_lowpass,
-        velocity_lag_compensation=c.velocity_lag_compensation)
-    return Scenario(name=scenario.name, description=scenario.description,
-                    path=PathConfig(theta_min=scenario.path.theta_min,
-                                    theta_max=scenario.path.theta_max),
-                    environment=scenario.environment, force_sensor=scenario.force_sensor,
-                    velocity_estimator=scenario.velocity_estimator,
-                    controller=controller, admittance=scenario.admittance,
-                    simulation=scenario.simulation)
+    return fraction * limits.upper_rad, fraction * limits.velocity_rad_per_s, u_bound
 
 
 def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
-    """The OCP's settings of the scenario (module docstring)."""
-    return OcpSettings.from_scenario(nmpc_scenario(scenario, task))
+    """The OCP's settings of the scenario (module docstring; one lap of the path)."""
+    c = scenario.controller
+    q_bound, v_bound, u_bound = joint_bounds(scenario, task)
+    return OcpSettings.from_shared(
+        scenario, q_bound=q_bound, v_bound=v_bound, u_bound=u_bound,
+        weights_joint_velocity=_rows(c.weights_joint_velocity),
+        weights_posture=_rows(c.weights_posture), posture=task.posture)
 
 
 def _rows(weights: list[float]) -> list[float]:
@@ -103,6 +87,5 @@ def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFrictio
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
     """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    return NmpcController.from_scenario(nmpc_scenario(scenario, task), task.robot, task.path,
-                                        force_direction(scenario, task.path), None,
-                                        task.theta0)
+    return NmpcController.from_ocp(make_lwr7_ocp(scenario, task),
+                                   nmpc_settings(scenario, task.theta0))

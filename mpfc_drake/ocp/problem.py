@@ -28,6 +28,7 @@ import numpy as np
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.config.schema import DerivedSettings
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
@@ -76,20 +77,33 @@ class OcpSettings:
     """q_posture [rad] of those rows (needed with weights_posture)."""
 
     @staticmethod
-    def from_scenario(s: Scenario) -> OcpSettings:
+    def from_shared(s: DerivedSettings, **fields) -> OcpSettings:
+        """The settings from what both scenario schemas (config/schema.py's Scenario,
+        config/lwr7.py's Lwr7Scenario) share: controller.period, horizon_steps, weights_w,
+        weights_r, theta_dot_bounds and theta_ddot_bounds, the path's parameter_range(),
+        theta_final = path.theta_max and admittance.gamma_bounds; ``fields``: the other
+        OcpSettings fields (the joint bounds at least), or a shared one replaced; sequences
+        become tuples."""
         c = s.controller
-        return OcpSettings(
-            period_s=c.period, horizon_steps=c.horizon_steps,
-            weights_w=tuple(c.weights_w), weights_r=tuple(c.weights_r),
-            q_bound=tuple(c.q_bound), v_bound=tuple(c.v_bound), u_bound=tuple(c.u_bound),
-            theta_bounds=s.path.parameter_range(),
-            theta_dot_bounds=tuple(c.theta_dot_bounds),
-            theta_ddot_bounds=tuple(c.theta_ddot_bounds),
-            gamma_bounds=tuple(s.admittance.gamma_bounds),
+        shared = dict(
+            period_s=c.period, horizon_steps=c.horizon_steps, weights_w=c.weights_w,
+            weights_r=c.weights_r, theta_bounds=s.path.parameter_range(),
+            theta_dot_bounds=c.theta_dot_bounds, theta_ddot_bounds=c.theta_ddot_bounds,
+            gamma_bounds=s.admittance.gamma_bounds, theta_final=s.path.theta_max)
+        shared.update(fields)
+        return OcpSettings(**{k: v if isinstance(v, (int, float, str)) else tuple(v)
+                              for k, v in shared.items()})
+
+    @staticmethod
+    def from_scenario(s: Scenario) -> OcpSettings:
+        """The settings of a planar scenario (config/schema.py)."""
+        c = s.controller
+        return OcpSettings.from_shared(
+            s, q_bound=c.q_bound, v_bound=c.v_bound, u_bound=c.u_bound,
             theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
             substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
-            weights_joint_velocity=tuple(c.weights_joint_velocity),
-            weights_posture=tuple(c.weights_posture), posture=tuple(c.posture),
+            weights_joint_velocity=c.weights_joint_velocity,
+            weights_posture=c.weights_posture, posture=c.posture,
             **_predictive_impedance_settings(s))
 
 

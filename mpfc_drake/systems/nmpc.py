@@ -11,12 +11,12 @@ from pydrake.systems.framework import BasicVector, Context
 from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import torque_ratio
-from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
 from mpfc_drake.paths import Path
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
+from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
 
 log = logging.getLogger(__name__)
 _sum = np.add.reduce
@@ -203,21 +203,25 @@ class NmpcController(ControllerBase):
                                      prerequisites_of_calc={self.xd_ticket()})
 
     @classmethod
+    def from_ocp(cls, ocp: PathFollowingOcp, settings: NmpcSettings) -> NmpcController:
+        """The block on ``ocp`` with its own ``settings`` (systems/nmpc_settings.py's
+        nmpc_settings reads them from either scenario schema)."""
+        s = settings
+        return cls(ocp, s.solver, s.max_iterations, s.delay_steps, s.delay_compensation,
+                   s.assumed_stiffness, s.qp_solver, s.delay_method, s.initial_theta,
+                   s.contact_torque_gain, s.velocity_lag_compensation)
+
+    @classmethod
     def from_scenario(cls, scenario: Scenario, robot: RobotModel, path: Path,
                       direction: ForceDirection, friction: JointFriction | None,
                       initial_theta: float = 0.0, admittance: Admittance | None = None):
-        """The NMPC of ``scenario``; ``admittance`` replaces the scenario's (a script's
-        own nominal or zero-stiffness law, an :class:`Admittance` object)."""
-        c = scenario.controller
+        """The NMPC of a planar ``scenario``: its OCP (OcpSettings.from_scenario) and
+        :meth:`from_ocp`; ``admittance`` replaces the scenario's (a script's own nominal or
+        zero-stiffness law, an :class:`Admittance` object)."""
         admittance = make_admittance(scenario) if admittance is None else admittance
         ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
                                admittance, friction)
-        return cls(ocp, c.solver, c.max_iterations, scenario.force_sensor.delay_steps,
-                   c.delay_compensation, scenario.assumed_stiffness, c.qp_solver,
-                   c.delay_compensation_method, initial_theta,
-                   contact_torque_filter_gain(scenario.force_sensor.delay_steps, c.period,
-                                              c.contact_torque_lowpass),
-                   scenario.velocity_estimator.enabled and c.velocity_lag_compensation)
+        return cls.from_ocp(ocp, nmpc_settings(scenario, initial_theta))
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
