@@ -45,7 +45,7 @@ FIELDS = ("compute", "solver", "block", "update_overhead")
 def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     """One closed loop with the timers; per-sample figures in microseconds."""
     from mpfc_drake import cli
-    from mpfc_drake.ocp.rti import RtiSolver
+    from mpfc_drake.solvers.rti import RtiSolver
     from mpfc_drake.systems.controller_base import ControllerBase
     from mpfc_drake.systems.nmpc import NmpcController
 

@@ -9,7 +9,7 @@ prints the medians of the runs' figures. Per scenario it prints medians over the
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
 ``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
 preparation (linearization, condensing, the QP's factorization; with the shift on the
-compiled route, ocp/preparation.py), the QP alone, the block's own work (update minus the
+compiled route, solvers/preparation.py), the QP alone, the block's own work (update minus the
 solver's solve), the real-time factor (start-up excluded) and
 the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
 period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the process's
@@ -81,7 +81,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             return out
 
         rti.condenser.feedback_solve = timed_fused
-    riccati = getattr(rti, "riccati", None)  # the long horizons' QP (ocp/riccati.py)
+    riccati = getattr(rti, "riccati", None)  # the long horizons' QP (solvers/riccati.py)
     if getattr(rti, "sparse", False) and riccati is not None:
         solve_riccati = riccati.solve
 

@@ -17,8 +17,8 @@ from pydrake.solvers import SnoptSolver
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import make_diagram
-from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.nlp import NlpSolver
 
 
 def main() -> None:

@@ -15,9 +15,9 @@ import time
 import numpy as np
 
 from mpfc_drake.config import load_scenario
-from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
-from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.nlp import NlpSolver, reference_solver
+from mpfc_drake.solvers.rti import RtiSolver
 
 
 def main() -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +21,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
 
 from mpfc_drake import MODELS_DIR
+from mpfc_drake.arm.friction import JointFriction  # noqa: F401 (robot.JointFriction too)
 from mpfc_drake.config import ConfigError
 
 PLANAR_URDF = MODELS_DIR / "lwr4_planar.urdf"
@@ -59,32 +59,6 @@ def add_robot(plant: MultibodyPlant, tool_length: float = 0.0, collision: bool =
     plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, plant.GetFrameByName(TOOL_LINK, instance),
                                     RigidTransform([0.0, 0.0, tool_length])))
     return instance
-
-
-@dataclass
-class JointFriction:
-    """Viscous plus Coulomb joint friction tau_F(v) of (5.1), Coulomb smoothed by tanh."""
-
-    viscous: np.ndarray
-    coulomb: np.ndarray
-    smoothing_velocity: float = 0.01
-
-    def torque(self, v: np.ndarray) -> np.ndarray:
-        """tau_F(v) [N m] (opposes motion when subtracted)."""
-        return self.viscous * v + self.coulomb * np.tanh(v / self.smoothing_velocity)
-
-    def derivative(self, v: np.ndarray) -> np.ndarray:
-        """d tau_F / d v, a diagonal (returned as its vector)."""
-        s = self.smoothing_velocity
-        return self.viscous + self.coulomb / s / np.cosh(v / s) ** 2
-
-    def scaled(self, factor: float) -> JointFriction:
-        return JointFriction(self.viscous * factor, self.coulomb * factor,
-                             self.smoothing_velocity)
-
-    @property
-    def is_zero(self) -> bool:
-        return not (np.any(self.viscous) or np.any(self.coulomb))
 
 
 class RobotModel:

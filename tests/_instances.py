@@ -3,7 +3,7 @@ sys.path)."""
 
 import numpy as np
 
-from mpfc_drake.ocp.nlp import reference_solver
+from mpfc_drake.solvers.nlp import reference_solver
 
 
 def second_sample(ocp, x0, p):

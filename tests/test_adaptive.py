@@ -167,7 +167,7 @@ def test_rti_feedback_is_exact_for_a_new_reference():
     preparation with b: the admittance is linear in gamma_d (its column of dF/dp)."""
     from mpfc_drake.diagram import make_diagram
     from mpfc_drake.ocp.model import P_GAMMA_REF
-    from mpfc_drake.ocp.rti import RtiSolver
+    from mpfc_drake.solvers.rti import RtiSolver
 
     parts = make_diagram(load_scenario("adaptive_stiffness_steps"))
     ocp = parts.controller.ocp

@@ -1,4 +1,4 @@
-"""DAQP's C API through ctypes (ocp/daqp_c.py) against daqp's own Python wrapper."""
+"""DAQP's C API through ctypes (solvers/daqp_c.py) against daqp's own Python wrapper."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import daqp
 import numpy as np
 import pytest
 
-from mpfc_drake.ocp import daqp_c
+from mpfc_drake.solvers import daqp_c
 
 pytestmark = pytest.mark.skipif(not daqp_c.available(),
                                 reason=f"daqp {daqp_c.DAQP_VERSION} with its C symbols")

@@ -1,8 +1,9 @@
 """Dependencies run one way, bottom to top: the arm model (mpfc_drake.arm), the optimal
-control problem and its solvers (mpfc_drake.ocp), the Drake blocks (mpfc_drake.systems),
-the station, the diagram and a run, the studies and the CLI. No module imports a layer
-above its own, and no module of the package imports itself back through others. The graph
-is read from the source (ast), every import counted, also the ones inside functions."""
+control problem (mpfc_drake.ocp), its solvers (mpfc_drake.solvers), the Drake blocks
+(mpfc_drake.systems), the station, the diagram and a run, the studies and the CLI. No module
+imports a layer above its own (the re-exporting modules at the former paths of moved code
+excepted), and no module of the package imports itself back through others. The graph is
+read from the source (ast), every import counted, also the ones inside functions."""
 
 import ast
 import importlib
@@ -18,10 +19,13 @@ STUDIES = ("sweep", "campaign", "compare", "identify", "adaptive_study", "report
 ABOVE_SYSTEMS = ("station", "diagram", "simulate", *STUDIES, "cli")
 #: layer -> the packages and modules it never imports (names under mpfc_drake).
 FORBIDDEN = {
-    "arm": ("ocp", "lwr7", "systems", *ABOVE_SYSTEMS),
-    "ocp": ("lwr7", "systems", *ABOVE_SYSTEMS),
+    "arm": ("ocp", "solvers", "lwr7", "systems", *ABOVE_SYSTEMS),
+    "ocp": ("solvers", "lwr7", "systems", *ABOVE_SYSTEMS),
+    "solvers": ("lwr7", "systems", *ABOVE_SYSTEMS),
     "systems": ABOVE_SYSTEMS,
 }
+#: The solver modules that moved from ocp/ to solvers/ (their former paths re-export them).
+SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "preparation")
 #: Former paths of moved code: module -> (its new home, the names it re-exports).
 ALIASES = {
     "mpfc_drake.lwr7.dynamics": ("mpfc_drake.arm.dynamics", ("ArmDynamics",)),
@@ -31,6 +35,16 @@ ALIASES = {
                                          ("rnea_derivatives",)),
     "mpfc_drake.lwr7.native": ("mpfc_drake.ocp.horizon",
                                ("NATIVE_FLAGS", "NativeCompiledFunction")),
+    "mpfc_drake.robot": ("mpfc_drake.arm.friction", ("JointFriction",)),
+    "mpfc_drake.ocp.rti": ("mpfc_drake.solvers.rti", ("RtiSolver", "LibraryQp")),
+    "mpfc_drake.ocp.nlp": ("mpfc_drake.solvers.nlp", ("NlpSolver", "reference_solver")),
+    "mpfc_drake.ocp.condensing": ("mpfc_drake.solvers.condensing",
+                                  ("Condenser", "NumpyCondenser", "CONDENSING_C")),
+    "mpfc_drake.ocp.riccati": ("mpfc_drake.solvers.riccati",
+                               ("RiccatiQp", "riccati_available")),
+    "mpfc_drake.ocp.qp": ("mpfc_drake.solvers.qp", ("DaqpQp", "PRIMAL_TOL", "ACTIVE")),
+    "mpfc_drake.ocp.daqp_c": ("mpfc_drake.solvers.daqp_c", ("CWorkspace", "available")),
+    "mpfc_drake.ocp.preparation": ("mpfc_drake.solvers.preparation", ("RtiPreparation",)),
 }
 
 
@@ -71,7 +85,7 @@ def _in(module: str, names: tuple[str, ...]) -> bool:
 @pytest.mark.parametrize("layer", sorted(FORBIDDEN))
 def test_no_layer_imports_a_layer_above_it(layer):
     graph = _graph()
-    modules = [m for m in graph if _in(m, (layer,))]
+    modules = [m for m in graph if _in(m, (layer,)) and m not in ALIASES]
     assert len(modules) >= 3, modules  # the layer is there and read
     bad = {m: sorted(d for d in graph[m] if _in(d, FORBIDDEN[layer])) for m in modules}
     assert not any(bad.values()), {m: d for m, d in bad.items() if d}
@@ -85,6 +99,20 @@ def test_the_rules_see_an_upward_edge():
     assert _in("mpfc_drake.lwr7.controller", FORBIDDEN["ocp"])
     assert _in("mpfc_drake.sweep.api", FORBIDDEN["systems"])
     assert not _in("mpfc_drake.simulated", ("simulate",))
+
+
+def test_the_arm_model_imports_nothing_else_of_the_package():
+    graph = _graph()
+    arm = [m for m in graph if _in(m, ("arm",))]
+    assert "mpfc_drake.arm.dynamics" in arm and "mpfc_drake.arm.friction" in arm
+    bad = {m: sorted(d for d in graph[m] if not _in(d, ("arm",))) for m in arm}
+    assert not any(bad.values()), {m: d for m, d in bad.items() if d}
+
+
+def test_every_solver_module_is_in_the_solver_layer():
+    graph = _graph()
+    for name in SOLVER_MODULES:
+        assert f"mpfc_drake.solvers.{name}" in graph and f"mpfc_drake.ocp.{name}" in ALIASES
 
 
 @pytest.mark.parametrize("old", sorted(ALIASES))

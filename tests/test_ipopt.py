@@ -6,9 +6,9 @@ import pytest
 from _instances import check_solution, second_sample
 
 from mpfc_drake.config import load_scenario
-from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.nlp import NlpSolver
 
 
 def _ocp(name):

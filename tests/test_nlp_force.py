@@ -1,5 +1,5 @@
 """SNOPT and IPOPT on the force scenarios (weights 5e10): the lifted path-error residuals
-(ocp/nlp.py) let a warm-started solve converge in a few dozen iterations to the optimum of
+(solvers/nlp.py) let a warm-started solve converge in a few dozen iterations to the optimum of
 the original transcription, and IPOPT's closed loop on circle_force has no solver failures."""
 
 import numpy as np
@@ -8,9 +8,9 @@ from _instances import check_solution, second_sample
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.ocp.model import P_FORCE
-from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.nlp import NlpSolver
 
 
 def _ocp(name):

@@ -146,7 +146,7 @@ def test_prediction_matches_drake_plant(u):
 
 
 def _first_solve(name="circle_pf"):
-    from mpfc_drake.ocp.nlp import NlpSolver
+    from mpfc_drake.solvers.nlp import NlpSolver
 
     ocp, s = _ocp(name)
     theta0 = s.path.theta_min
@@ -225,9 +225,9 @@ def test_parameters_are_an_argument_not_state():
 
 
 def test_every_solver_implements_the_solver_protocol():
-    from mpfc_drake.ocp.nlp import NlpSolver
-    from mpfc_drake.ocp.rti import RtiSolver
     from mpfc_drake.ocp.solution import Solver
+    from mpfc_drake.solvers.nlp import NlpSolver
+    from mpfc_drake.solvers.rti import RtiSolver
 
     ocp, _ = _ocp("circle_pf")
     for solver in (NlpSolver(ocp, "snopt"), NlpSolver(ocp, "ipopt"), RtiSolver(ocp)):

@@ -21,11 +21,11 @@ from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU
-from mpfc_drake.ocp.nlp import NlpSolver
 from mpfc_drake.ocp.problem import PathFollowingOcp
-from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.paths import Circle
 from mpfc_drake.robot import JointFriction
+from mpfc_drake.solvers.nlp import NlpSolver
+from mpfc_drake.solvers.rti import RtiSolver
 
 HELIX_SCENARIO = load_any_scenario("lwr7_helix")
 HELIX_TASK = make_task(HELIX_SCENARIO)

@@ -6,10 +6,10 @@ from _oracle import pinocchio_discrete, pinocchio_state_residual
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.ocp.model import P_FORCE, P_TAU
-from mpfc_drake.ocp.nlp import NlpSolver, reference_solver
-from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.ocp.solution import QP_PATHS
 from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.nlp import NlpSolver, reference_solver
+from mpfc_drake.solvers.rti import RtiSolver
 
 TABLE_5_1 = {"circle_pf": 3.444e-6, "sine_pf": 1.284e-6}
 
@@ -160,9 +160,9 @@ def test_rti_qp_is_the_kkt_optimum_and_no_worse_than_the_library_qp(name, durati
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
 def test_compiled_condensing_equals_the_numpy_condensing(name):
-    """The C condensing, feedback and finish (ocp/condensing.py) give the numpy formulas'
+    """The C condensing, feedback and finish (solvers/condensing.py) give the numpy formulas'
     numbers to rounding, at a prepared plan of a short closed loop."""
-    from mpfc_drake.ocp.condensing import NumpyCondenser
+    from mpfc_drake.solvers.condensing import NumpyCondenser
 
     parts, ocp = _ocp(name)
     rti = parts.controller.solver
@@ -199,11 +199,11 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
 def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name, monkeypatch):
     """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's
     update and solve, the new plan in one C call) and the preparation in two C calls
-    (ocp/preparation.py: the shift, linearization, residuals, condensing and DAQP's
+    (solvers/preparation.py: the shift, linearization, residuals, condensing and DAQP's
     factorization) give the closed loop of the same steps called one by one from Python,
-    and of daqp's Python wrapper (what runs for another daqp release, ocp/daqp_c.py), to the
+    and of daqp's Python wrapper (what runs for another daqp release, solvers/daqp_c.py), to the
     last bit."""
-    from mpfc_drake.ocp import daqp_c
+    from mpfc_drake.solvers import daqp_c
 
     runs = []
     for variant in ("fused", "prepared step by step", "step by step", "wrapper"):
@@ -298,7 +298,7 @@ def test_rti_feedback_is_exact_for_a_new_force_and_depth_in_predictive_impedance
 @pytest.mark.parametrize(("name", "duration"), [("circle_pf", 1.2), ("circle_force", 0.4)])
 def test_riccati_path_equals_the_dense_path(name, duration):
     """At each sample of a closed loop (theta' = 0.4 active from 0.9 s on circle_pf), the
-    Riccati active set on the sparse QP (ocp/riccati.py) and DAQP on the condensed one give
+    Riccati active set on the sparse QP (solvers/riccati.py) and DAQP on the condensed one give
     the same step from the same preparation and measurement, to 1e-9."""
     parts, ocp = _ocp(name)
     dense = parts.controller.solver

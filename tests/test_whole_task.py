@@ -8,8 +8,8 @@ import pytest
 
 from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.ocp.problem import PathFollowingOcp
-from mpfc_drake.ocp.rti import RtiSolver
 from mpfc_drake.paths import make_path
+from mpfc_drake.solvers.rti import RtiSolver
 
 
 def _pressing_at_rest(reference: str, theta: float = -5.46, force: float = 10.0):
@@ -51,7 +51,7 @@ def test_input_cost_on_the_torque_beyond_the_held_force_moves_on():
 
 def test_input_reference_enters_rti_and_nlp_alike():
     """One OCP, one optimum: the RTI's converged plan and SNOPT's agree with the reference."""
-    from mpfc_drake.ocp.nlp import NlpSolver
+    from mpfc_drake.solvers.nlp import NlpSolver
 
     ocp, sol, p = _pressing_at_rest("held_force", theta=-3.0)
     nlp = NlpSolver(ocp, "snopt", 300).solve(sol.X[0], p, sol.X, sol.W)

@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from mpfc_drake.arm.friction import JointFriction
 from mpfc_drake.arm.rnea_derivatives import rnea_derivatives
 from mpfc_drake.arm.spatial_algebra import (
     act_force,
@@ -46,7 +47,6 @@ from mpfc_drake.arm.spatial_algebra import (
     force_cross,
     motion_cross,
 )
-from mpfc_drake.robot import JointFriction
 
 
 class ArmDynamics:

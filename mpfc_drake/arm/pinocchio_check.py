@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpfc_drake.arm.dynamics import ArmDynamics
-from mpfc_drake.robot import JointFriction
+from mpfc_drake.arm.friction import JointFriction
 
 
 def pinocchio_reference(model: pin.Model, tool_frame: int, q, v, tau,

@@ -7,7 +7,7 @@ holds x_0's virtual states), the force it measured (f_contact at t_k) held over 
 
 - ``rti``: the Gauss-Newton real-time iteration iterated to convergence from a cold start
   (RtiSolver.solve(cold=True));
-- ``snopt``: SNOPT on the plain transcription, converged tightly (ocp/nlp.py's
+- ``snopt``: SNOPT on the plain transcription, converged tightly (solvers/nlp.py's
   reference_solver: optimality 1e-9, feasibility 1e-10), started from the converged RTI's
   plan (``warm``: a better point nearby would move it) or from the zero-input rollout
   (``cold``: slow on the seven joints; 75 s a solve measured at load 6 on 2 cores);
@@ -24,8 +24,8 @@ import numpy as np
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.controller import make_lwr7_ocp
 from mpfc_drake.lwr7.task import make_task
-from mpfc_drake.ocp.nlp import reference_solver
-from mpfc_drake.ocp.rti import RtiSolver
+from mpfc_drake.solvers.nlp import reference_solver
+from mpfc_drake.solvers.rti import RtiSolver
 
 
 def initial_state(log: dict, k: int, nx: int) -> np.ndarray:

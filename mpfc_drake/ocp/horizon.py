@@ -238,7 +238,7 @@ class HorizonKernel:
     @property
     def compiled_functions(self) -> tuple[CompiledFunction, CompiledFunction]:
         """(step_model, linearize) as compiled functions, for C code that calls them itself
-        (ocp/preparation.py; CompiledFunction.c_entry). linearize's inputs: X (N, nx),
+        (solvers/preparation.py; CompiledFunction.c_entry). linearize's inputs: X (N, nx),
         W (N, nu), p, Qn (N, n), row-major; its outputs: those of ``linearize``."""
         return self._step_model, self._lin
 

@@ -1,6 +1,6 @@
 """The optimal control problem of predictive path following with force feedback.
 
-One problem object, several solvers (ocp/nlp.py: SNOPT, IPOPT; ocp/rti.py: real-time
+One problem object, several solvers (solvers/nlp.py: SNOPT, IPOPT; solvers/rti.py: real-time
 iteration; the interface they share: ocp/solution.py). As in acados's AcadosOcp, the problem
 is a model, a cost and constraints with explicit parameters p:
 

@@ -1,6 +1,6 @@
 """What every OCP solver returns and the interface the NMPC block calls (SNOPT, IPOPT, RTI).
 
-Shared by ocp/nlp.py, ocp/rti.py, the NMPC block and metrics.py, so that none of them
+Shared by solvers/nlp.py, solvers/rti.py, the NMPC block and metrics.py, so that none of them
 imports another solver's module for a type.
 """
 

@@ -76,10 +76,10 @@ def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
                 qp_solver: str = "clarabel") -> Solver:
     """The solver object for controller.solver (snopt | ipopt | rti)."""
     if solver == "rti":
-        from mpfc_drake.ocp.rti import RtiSolver
+        from mpfc_drake.solvers.rti import RtiSolver
 
         return RtiSolver(ocp, qp_solver)
-    from mpfc_drake.ocp.nlp import NlpSolver
+    from mpfc_drake.solvers.nlp import NlpSolver
 
     return NlpSolver(ocp, solver, max_iterations)
 

@@ -1,0 +1,210 @@
+"""The RTI's preparation phase in two compiled calls: no numpy between them but
+the path terms.
+
+After a feedback, the next sample's QP is prepared at the shifted plan (solvers/rti.py). Step by
+step in Python that is about twenty numpy and ctypes calls: the shift (ocp/model.py), the
+horizon's linearization (ocp/horizon.py), the node residuals (ocp/cost.py), the condensing
+(solvers/condensing.py), DAQP's factorization of H and G and the shifted working set
+(solvers/qp.py), each copying its inputs into its own buffers. Here the same C functions run on
+one set of buffers, in two calls:
+
+1. ``mpfc_rti_shift``: the shifted plan (drop node 0, repeat the last input, x_N+1 by the
+   model's compiled step (4.40a)) and theta at its nodes 1..N;
+2. (Python: the path terms p, p', d, d' at those theta, ``ForceDirection.path_terms``; any
+   path, so the paths stay Python);
+3. ``mpfc_rti_prepare``: the compiled linearization of the N intervals (4.41b-d), the node
+   residuals (4.41e), the condensing, the copy of H and G into DAQP's workspace, DAQP's
+   update of its factorization (the wrapper's update(H, A)) and the shifted working set.
+
+The operations and their order are those of the step-by-step route (same C code, same
+DAQP calls), so the plans are the same to the last bit (tests/test_preparation.py). Used
+when every piece is compiled (C compiler, DAQP's C API) and the cost has no predictive-
+impedance force row (its rows are numpy); otherwise RtiSolver prepares step by step.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.cost import NODE_RESIDUALS_C
+from mpfc_drake.solvers.condensing import CONDENSING_C
+from mpfc_drake.solvers.daqp_c import UPDATE_M, UPDATE_RINV, UPDATE_SENSE
+from mpfc_drake.solvers.qp import ACTIVE, LOWER
+
+_DRIVER = r"""
+typedef int (*mpfc_casadi_fn)(const double **arg, double **res, long long *iw, double *w,
+                              int mem);
+typedef int (*mpfc_daqp_update_fn)(int mask, void *work, void *qp);
+
+/* dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos, sense_offset);
+   a = the pointers, in the order of RtiPreparation.__init__. */
+int mpfc_rti_shift(const int *dims, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], ith = dims[7];
+    const double *X = a[0], *W = a[1];
+    double *Xs = a[3], *Ws = a[4], *theta = a[5];
+    const double **arg = (const double **)a[7];
+    double **res = (double **)a[8];
+    memcpy(Xs, X + nx, sizeof(double) * N * nx);
+    memcpy(Ws, W + nu, sizeof(double) * (N - 1) * nu);
+    memcpy(Ws + (N - 1) * nu, W + (N - 1) * nu, sizeof(double) * nu);
+    arg[0] = X + N * nx;                 /* x_N+1 = F(x_N, w_N-1 repeated, p) (4.40a) */
+    arg[1] = W + (N - 1) * nu;
+    arg[2] = a[2];
+    res[0] = Xs + N * nx;
+    if (((mpfc_casadi_fn)a[6])(arg, res, a[9], a[10], 0) != 0) return 1;
+    for (int k = 0; k < N; ++k) theta[k] = Xs[(k + 1) * nx + ith];
+    return 0;
+}
+
+int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3], nr = dims[4];
+    const int n = dims[5], m = dims[6], ith = dims[7], ig = dims[8], adm = dims[9];
+    const int nw = N * nu, ncol = nw + nx + 1 + np, mq = nw + N * nx;
+    const double *Xs = a[0], *Ws = a[1], *p = a[2];
+    const double **arg = (const double **)a[4];
+    double **res = (double **)a[5];
+    double *Qn = a[8], *Xn = a[9], *A = a[10], *B = a[11], *y = a[12], *Jy = a[13];
+    double *c = a[14], *dWref = a[15];
+    const double *WrefP = a[16];
+    double *r = a[22], *Jr = a[23], *M = a[26], *H = a[28], *coupled = a[33];
+    /* the linearization of the N intervals at (Xs, Ws) (4.41b-d), h(q) at nodes 1..N (q:
+       the first n entries of x, ocp/layout.py) */
+    for (int k = 0; k < N; ++k)
+        for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
+    arg[0] = Xs; arg[1] = Ws; arg[2] = p; arg[3] = Qn;
+    res[0] = Xn; res[1] = A; res[2] = B; res[3] = y; res[4] = Jy;
+    if (((mpfc_casadi_fn)a[3])(arg, res, a[6], a[7], 0) != 0) return -100;
+    for (int i = 0; i < N * nx; ++i) c[i] = Xn[i] - Xs[nx + i];
+    for (int i = 0; i < nw; ++i) {               /* the input cost's reference (5.4) */
+        double s = 0.0;
+        for (int q = 0; q < np; ++q) s += WrefP[i * np + q] * p[q];
+        dWref[i] = Ws[i] - s;
+    }
+    mpfc_node_residuals(N, nx, nr, adm, n, m, ith, ig, dims[10], dims[11], dims[12],
+                        dims[13], Xs + nx, y, Jy, a[17], a[18], a[19], a[20], a[21],
+                        scal[1], r, Jr);                                    /* (4.41e) */
+    mpfc_condense(N, nx, nu, np, nr, A, B, c, Jr, r, a[24], a[25], dWref, WrefP, scal[0],
+                  M, a[27], H, a[29], a[30], a[31], a[32], coupled);
+    /* DAQP: H and G into its problem, its update(H, A) from the last solve's working set
+       (the wrapper's), then the working set shifted by one node for the next solve */
+    double *dH = a[34], *dA = a[35];
+    memcpy(dH, H, sizeof(double) * nw * nw);
+    for (int i = 0; i < N * nx; ++i) memcpy(dA + i * nw, M + i * ncol, sizeof(double) * nw);
+    void **slot = (void **)((char *)a[41] + dims[14]);
+    void *own = *slot;
+    *slot = a[42];
+    const int flag = ((mpfc_daqp_update_fn)a[39])(UPDATE_RINV | UPDATE_M | UPDATE_SENSE,
+                                                  a[40], a[41]);
+    *slot = own;
+    const double *lam = a[36];
+    const int *shift = a[37];
+    int *sense = a[38];
+    for (int i = 0; i < mq; ++i) {
+        const double l = lam[shift[i]];
+        const int keep = i < nw ? 1 : coupled[i - nw] != 0.0;
+        sense[i] = keep ? ACTIVE_BIT * (l != 0.0) + LOWER_BIT * (l < 0.0) : 0;
+    }
+    memcpy(a[43], p, sizeof(double) * np);       /* the preparation's p */
+    return flag;
+}
+"""
+
+
+class RtiPreparation:
+    """The shift and the preparation of ``RtiSolver`` in two C calls on the buffers of its
+    condenser, cost, kernel and DAQP workspace. ``available`` False: some piece is not
+    compiled (or the cost has the force row of (3.31)); RtiSolver prepares step by step."""
+
+    def __init__(self, solver):
+        ocp, cond, qp = solver.ocp, solver.condenser, solver.qp
+        kernel, cost = ocp.model.kernel, ocp.cost
+        self.available = bool(
+            solver.fused and kernel.compiled and cost.compiled_residuals is not None
+            and not cost.force_residual)
+        if not self.available:
+            return
+        defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
+                   "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
+        source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
+                            CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
+        lib = load_c_library("mpfc_rti_prepare", source)  # (-O3 -march=native: no faster)
+        if lib is None:
+            self.available = False
+            return
+        L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
+        self._path_terms = cost.path_terms
+        b = cond.buffers
+        self.X, self.W, self.p = np.zeros((N + 1, nx)), np.zeros((N, nu)), np.zeros(ocp.n_param)
+        self.theta = np.zeros(N)
+        self._Xn, self._Qn = np.zeros((N, nx)), np.zeros((N, L.n))
+        self._y, self._Jy = np.zeros((N, L.m)), np.zeros((N, L.m, L.n))  # h(q), dh/dq
+        res = cost.compiled_residuals.c_buffers()
+        self._T = res["T"]
+        work = qp.c_workspace
+        step, lin = kernel.compiled_functions
+        keep = []  # every buffer the C code sees stays referenced here
+
+        def ptr(x):
+            if isinstance(x, np.ndarray):
+                keep.append(x)
+                return x.ctypes.data
+            if isinstance(x, ctypes.c_void_p):
+                return x.value
+            return x
+
+        def entry(f):
+            """(entry, own arg and res pointer arrays, the function's iw and w)."""
+            address, n_arg, n_res, iw, w = f.c_entry()
+            arrs = ((ctypes.c_void_p * n_arg)(), (ctypes.c_void_p * n_res)())
+            keep.extend(arrs)
+            return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
+
+        s_fn, s_arg, s_res, s_iw, s_w = entry(step)
+        shift_ptrs = [ptr(self.X), ptr(self.W), ptr(self.p), ptr(b["Xplan"]), ptr(b["Wf"]),
+                      ptr(self.theta), s_fn, s_arg, s_res, s_iw, s_w]
+        l_fn, l_arg, l_res, l_iw, l_w = entry(lin)
+        upd, _, wk, prob, _ = (h.value for h in work.c_handles())
+        red = cost.redundancy
+        prep_ptrs = [  # a[0..43] of mpfc_rti_prepare
+            ptr(b["Xplan"]), ptr(b["Wf"]), ptr(self.p),                       # 0-2 plan, p
+            l_fn, l_arg, l_res, l_iw, l_w,                                    # 3-7 kernel
+            ptr(self._Qn), ptr(self._Xn), ptr(b["A"]), ptr(b["B"]),           # 8-11
+            ptr(self._y), ptr(self._Jy), ptr(b["c"]), ptr(b["dW_ref"]),       # 12-15
+            ptr(b["Wref_p"]),                                                 # 16
+            ptr(res["T"]), ptr(res["sw"]), ptr(res["sv"]), ptr(res["sp"]),    # 17-20 cost
+            ptr(res["qp"]), ptr(b["r"]), ptr(b["Jr"]),                        # 21-23
+            ptr(b["Jp"]), ptr(b["R"]), ptr(b["M"]), ptr(b["JM"]), ptr(b["H"]),  # 24-28
+            ptr(b["b0"]), ptr(b["bE"]), ptr(b["bP"]), ptr(b["r0"]),           # 29-32
+            ptr(b["coupled"]),                                                # 33
+            ptr(work.H), ptr(work.A), ptr(qp.lam), ptr(qp.shift_rows),        # 34-37 DAQP
+            ptr(work.sense), upd, wk, prob, work.work_sense,                  # 38-42
+            ptr(b["p_prep"])]                                                 # 43
+        dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
+                L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
+                red.n_velocity, red.posture_row, red.n_posture, work.sense_offset)
+        self._dims = (ctypes.c_int * len(dims))(*dims)
+        self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
+        self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
+        self._prep_args = (ctypes.c_void_p * len(prep_ptrs))(*prep_ptrs)
+        self._keep = keep
+        self._shift_fn, self._prep_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
+        self._Xplan, self._Wf = b["Xplan"], b["Wf"]
+
+    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
+                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays) and the QP of the next sample prepared at it
+        with the parameters p (the condenser's and DAQP's buffers)."""
+        self.X[...], self.W[...], self.p[...] = X, W, p
+        if self._shift_fn(self._dims, self._shift_args) != 0:
+            raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+        T = self._T
+        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
+            T[i] = term
+        if self._prep_fn(self._dims, self._scal, self._prep_args) == -100:
+            raise RuntimeError("the compiled linearization failed (mpfc_rti_prepare)")
+        return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()

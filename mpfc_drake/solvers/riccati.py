@@ -1,0 +1,339 @@
+"""The RTI's QP for long horizons, not condensed: a Riccati recursion, O(N) per solve.
+
+The Gauss-Newton QP of (4.41) in the multiple-shooting variables (dx_1..dx_N, dw_0..dw_N-1):
+min sum_k 1/2 dx_k^T Q_k dx_k + q_k^T dx_k + 1/2 dw_k^T R dw_k + r_k^T dw_k with
+Q_k = 2 period Jr_k^T Jr_k (4.41e), s.t. dx_{k+1} = A_k dx_k + B_k dw_k + c_k, dx_0 given
+(4.41b-d), and the boxes (4.41f, g). A primal active-set method: each candidate active set
+is an equality-constrained LQ problem solved by one backward Riccati pass and one forward
+pass, in compiled C. An active bound is a stage constraint D dw_k + C dx_k = d of the stage
+whose input moves it: an input bound of w_k (D = e_j), a state bound of x_{k+1}
+(D = B_k's row, C = A_k's row, d = bound - c_k); the stage's multipliers are those of the
+whole QP (dynamic programming). The set starts from the previous sample's, shifted by one
+node, and changes as a primal active-set method's (release the multipliers of the wrong
+sign, add the most violated bound of each stage) until the KKT test passes: the exact optimum,
+as the dense path's, at O(N) cost a pass instead of the condensed QP's O(N^3).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.solvers.qp import PRIMAL_TOL
+
+MAX_PASSES = 20  # Riccati passes (active-set changes + 1) before the dense path
+
+_SOURCE = r"""
+#include <math.h>
+#include <string.h>
+
+/* Cholesky in place of the leading m x m block of a (row stride ld); 0 if not pos. def. */
+static int chol(double *a, int m, int ld)
+{
+    for (int j = 0; j < m; ++j) {
+        double s = a[j * ld + j];
+        for (int l = 0; l < j; ++l) s -= a[j * ld + l] * a[j * ld + l];
+        if (!(s > 1e-300)) return 0;
+        s = sqrt(s);
+        a[j * ld + j] = s;
+        for (int i = j + 1; i < m; ++i) {
+            double t = a[i * ld + j];
+            for (int l = 0; l < j; ++l) t -= a[i * ld + l] * a[j * ld + l];
+            a[i * ld + j] = t / s;
+        }
+    }
+    return 1;
+}
+
+/* Solve (L L^T) X = Bm in place, Bm m x ncol (row stride ldb). */
+static void cholsolve(const double *L, int m, int ld, double *Bm, int ncol, int ldb)
+{
+    for (int c = 0; c < ncol; ++c) {
+        for (int i = 0; i < m; ++i) {
+            double t = Bm[i * ldb + c];
+            for (int l = 0; l < i; ++l) t -= L[i * ld + l] * Bm[l * ldb + c];
+            Bm[i * ldb + c] = t / L[i * ld + i];
+        }
+        for (int i = m - 1; i >= 0; --i) {
+            double t = Bm[i * ldb + c];
+            for (int l = i + 1; l < m; ++l) t -= L[l * ld + i] * Bm[l * ldb + c];
+            Bm[i * ldb + c] = t / L[i * ld + i];
+        }
+    }
+}
+
+#define MX 16  /* largest nx + 1 and nu handled */
+
+/* act: N x (nu + nx) in {-1, 0, 1}: lower / none / upper bound of w_k (first nu) and of
+   x_{k+1} (next nx) active. bnd: N x (nu + nx) the bound's value (deviation variables).
+   Returns 0, or 1 + k for a stage k whose active rows are dependent or too many. */
+int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B,
+                 const double *c, const double *Q, const double *q, const double *Rd,
+                 const double *rg, const double *dx0, const int *act, const double *bnd,
+                 double *Kall, double *kall, double *Nall, double *nall, int *mall,
+                 double *dx, double *du, double *mult)
+{
+    const int nr = nu + nx;
+    double P[MX * MX], p[MX], PA[MX * MX], PB[MX * MX], Pc[MX];
+    double Huu[MX * MX], Hux[MX * MX], hu[MX], Hxx[MX * MX], hx[MX];
+    double D[MX * MX], Cm[MX * MX], d[MX], Y[MX * MX], S[MX * MX], K0[MX * MX], k0[MX];
+    double T[MX * MX], L[MX * MX];
+    if (nx + 1 > MX || nu > MX) return -1;
+    /* P_N, p_N: node N's cost */
+    memcpy(P, Q + (N - 1) * nx * nx, sizeof(double) * nx * nx);
+    memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
+    for (int k = N - 1; k >= 0; --k) {
+        const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        for (int i = 0; i < nx; ++i) {
+            double s = p[i];
+            for (int l = 0; l < nx; ++l) s += P[i * nx + l] * ck[l];
+            Pc[i] = s;
+            for (int j = 0; j < nx; ++j) {
+                double t = 0.0;
+                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Ak[l * nx + j];
+                PA[i * nx + j] = t;
+            }
+            for (int j = 0; j < nu; ++j) {
+                double t = 0.0;
+                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Bk[l * nb + j];
+                PB[i * nu + j] = t;
+            }
+        }
+        for (int i = 0; i < nu; ++i) {
+            for (int j = 0; j < nu; ++j) {
+                double t = (i == j) ? Rd[k * nu + i] : 0.0;
+                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PB[l * nu + j];
+                Huu[i * nu + j] = t;
+            }
+            for (int j = 0; j < nx; ++j) {
+                double t = 0.0;
+                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PA[l * nx + j];
+                Hux[i * nx + j] = t;
+            }
+            double t = rg[k * nu + i];
+            for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * Pc[l];
+            hu[i] = t;
+        }
+        for (int i = 0; i < nx; ++i) {
+            for (int j = 0; j < nx; ++j) {
+                double t = (k > 0) ? Q[(k - 1) * nx * nx + i * nx + j] : 0.0;
+                for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * PA[l * nx + j];
+                Hxx[i * nx + j] = t;
+            }
+            double t = (k > 0) ? q[(k - 1) * nx + i] : 0.0;
+            for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * Pc[l];
+            hx[i] = t;
+        }
+        /* unconstrained policy: K0 = -Huu^-1 Hux, k0 = -Huu^-1 hu */
+        memcpy(L, Huu, sizeof(double) * nu * nu);
+        if (!chol(L, nu, nu)) return 1 + k;
+        for (int i = 0; i < nu; ++i) {
+            for (int j = 0; j < nx; ++j) K0[i * (nx + 1) + j] = -Hux[i * nx + j];
+            K0[i * (nx + 1) + nx] = -hu[i];
+        }
+        cholsolve(L, nu, nu, K0, nx + 1, nx + 1);
+        /* the stage's active rows */
+        int m = 0;
+        const int *ak = act + k * nr;
+        for (int r = 0; r < nr; ++r) {
+            if (!ak[r]) continue;
+            if (m == nu) return 1 + k;
+            const double b = bnd[k * nr + r];
+            for (int j = 0; j < nu; ++j)
+                D[m * nu + j] = (r < nu) ? (j == r ? 1.0 : 0.0) : Bk[(r - nu) * nb + j];
+            for (int j = 0; j < nx; ++j) Cm[m * nx + j] = (r < nu) ? 0.0 : Ak[(r - nu) * nx + j];
+            d[m] = (r < nu) ? b : b - ck[r - nu];
+            ++m;
+        }
+        mall[k] = m;
+        double *Kk = Kall + k * nu * nx, *kk = kall + k * nu;
+        double *Nk = Nall + k * nu * nx, *nk = nall + k * nu;
+        if (m == 0) {
+            for (int i = 0; i < nu; ++i) {
+                for (int j = 0; j < nx; ++j) Kk[i * nx + j] = K0[i * (nx + 1) + j];
+                kk[i] = K0[i * (nx + 1) + nx];
+            }
+        } else {
+            /* Y = Huu^-1 D^T (nu x m), S = D Y (m x m) */
+            for (int i = 0; i < nu; ++i)
+                for (int j = 0; j < m; ++j) Y[i * nu + j] = D[j * nu + i];
+            cholsolve(L, nu, nu, Y, m, nu);
+            for (int i = 0; i < m; ++i)
+                for (int j = 0; j < m; ++j) {
+                    double t = 0.0;
+                    for (int l = 0; l < nu; ++l) t += D[i * nu + l] * Y[l * nu + j];
+                    S[i * nu + j] = t;
+                }
+            /* nu_mult = S^-1 (D [K0 k0] + [C -d]) = [Nx nk] */
+            for (int i = 0; i < m; ++i) {
+                for (int j = 0; j <= nx; ++j) {
+                    double t = (j < nx) ? Cm[i * nx + j] : -d[i];
+                    for (int l = 0; l < nu; ++l) t += D[i * nu + l] * K0[l * (nx + 1) + j];
+                    T[i * (nx + 1) + j] = t;
+                }
+            }
+            double Sc[MX * MX];
+            memcpy(Sc, S, sizeof(S));
+            if (!chol(Sc, m, nu)) return 1 + k;
+            cholsolve(Sc, m, nu, T, nx + 1, nx + 1);
+            for (int i = 0; i < m; ++i) {
+                for (int j = 0; j < nx; ++j) Nk[i * nx + j] = T[i * (nx + 1) + j];
+                nk[i] = T[i * (nx + 1) + nx];
+            }
+            /* u = (K0 - Y Nx) x + (k0 - Y nk) */
+            for (int i = 0; i < nu; ++i) {
+                for (int j = 0; j <= nx; ++j) {
+                    double t = K0[i * (nx + 1) + j];
+                    for (int l = 0; l < m; ++l) t -= Y[i * nu + l] * T[l * (nx + 1) + j];
+                    if (j < nx) Kk[i * nx + j] = t; else kk[i] = t;
+                }
+            }
+        }
+        if (k == 0) break;
+        /* P = Hxx + Hux^T K + K^T Hux + K^T Huu K, p = hx + Hux^T kk + K^T hu + K^T Huu kk */
+        double HK[MX * MX], Hk[MX];
+        for (int i = 0; i < nu; ++i) {
+            for (int j = 0; j < nx; ++j) {
+                double t = 0.0;
+                for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * Kk[l * nx + j];
+                HK[i * nx + j] = t;
+            }
+            double t = 0.0;
+            for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * kk[l];
+            Hk[i] = t;
+        }
+        for (int i = 0; i < nx; ++i) {
+            for (int j = 0; j <= i; ++j) {
+                double t = Hxx[i * nx + j];
+                for (int l = 0; l < nu; ++l)
+                    t += Hux[l * nx + i] * Kk[l * nx + j] + Kk[l * nx + i] * Hux[l * nx + j]
+                         + Kk[l * nx + i] * HK[l * nx + j];
+                P[i * nx + j] = t;
+                P[j * nx + i] = t;
+            }
+            double t = hx[i];
+            for (int l = 0; l < nu; ++l)
+                t += Hux[l * nx + i] * kk[l] + Kk[l * nx + i] * (hu[l] + Hk[l]);
+            p[i] = t;
+        }
+    }
+    /* forward */
+    memcpy(dx, dx0, sizeof(double) * nx);
+    for (int k = 0; k < N; ++k) {
+        const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        const double *xk = dx + k * nx;
+        const double *Kk = Kall + k * nu * nx, *kk = kall + k * nu;
+        const double *Nk = Nall + k * nu * nx, *nk = nall + k * nu;
+        double *uk = du + k * nu;
+        for (int i = 0; i < nu; ++i) {
+            double t = kk[i];
+            for (int j = 0; j < nx; ++j) t += Kk[i * nx + j] * xk[j];
+            uk[i] = t;
+        }
+        for (int r = 0; r < nr; ++r) mult[k * nr + r] = 0.0;
+        int m = 0;
+        for (int r = 0; r < nr; ++r) {
+            if (!act[k * nr + r]) continue;
+            double t = nk[m];
+            for (int j = 0; j < nx; ++j) t += Nk[m * nx + j] * xk[j];
+            mult[k * nr + r] = t;
+            ++m;
+        }
+        double *xn = dx + (k + 1) * nx;
+        for (int i = 0; i < nx; ++i) {
+            double t = ck[i];
+            for (int j = 0; j < nx; ++j) t += Ak[i * nx + j] * xk[j];
+            for (int j = 0; j < nu; ++j) t += Bk[i * nb + j] * uk[j];
+            xn[i] = t;
+        }
+    }
+    return 0;
+}
+"""
+
+
+def riccati_available() -> bool:
+    """Whether the Riccati recursion compiles here (a C compiler)."""
+    return load_c_library("mpfc_riccati", _SOURCE) is not None
+
+
+class RiccatiQp:
+    """The sparse QP of one preparation (``prepare``) solved for each feedback (``solve``)
+    by the active-set Riccati method; ``lam`` holds the multipliers of the last solution
+    (N, nu + nx): of w_k's bounds and of x_{k+1}'s, > 0 at an upper bound."""
+
+    def __init__(self, N: int, nx: int, nu: int, n_param: int):
+        lib = load_c_library("mpfc_riccati", _SOURCE)
+        if lib is None:
+            raise RuntimeError("the Riccati QP needs a C compiler")
+        self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
+        self._f = lib.mpfc_riccati
+        vp, i = ctypes.c_void_p, ctypes.c_int
+        self._f.argtypes = [i] * 4 + [vp] * 18
+        self._f.restype = i
+        nr = nu + nx
+        self.act = np.zeros((N, nr), dtype=np.int32)
+        self.lam = np.zeros((N, nr))
+        self._work = [np.zeros(N * nu * nx), np.zeros(N * nu), np.zeros(N * nu * nx),
+                      np.zeros(N * nu), np.zeros(N, dtype=np.int32)]
+        self.dx = np.zeros((N + 1, nx))
+        self.du = np.zeros((N, nu))
+        self.iterations = 0
+
+    def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
+        """The last active set shifted by one node (stage k+1's rows become stage k's, the
+        last stage repeats), only on rows an input moves (``coupled`` (N, nu + nx))."""
+        act = np.vstack([self.act[1:], self.act[-1:]])
+        return np.where(coupled, act, 0).astype(np.int32)
+
+    def solve(self, A, B, c, Q, q, Rd, rg, dx0, lo, hi, act, coupled):
+        """(dx (N+1, nx), dw (N, nu)) of the QP with bounds lo <= (dw_k, dx_{k+1}) <= hi
+        (N, nu + nx) from the active set ``act``, or None (no KKT point within MAX_PASSES
+        passes, or dependent active rows: the caller's dense path). A pass releases the
+        bounds whose multipliers have the wrong sign, or adds the most violated bound of
+        every stage (a bound that makes its stage's rows dependent is left out)."""
+        act = act.copy()
+        ptr = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
+        args = [v.ctypes.data for v in ptr]
+        work = [w.ctypes.data for w in self._work]
+        blocked = ~coupled  # bounds no input moves, and those found dependent below
+        added = None  # the stages and rows added by the last pass
+        for it in range(MAX_PASSES):
+            bnd = np.where(act > 0, hi, lo)
+            status = self._f(self.N, self.nx, self.nu, self.nb, *args, act.ctypes.data,
+                             bnd.ctypes.data, *work, self.dx.ctypes.data, self.du.ctypes.data,
+                             self.lam.ctypes.data)
+            self.iterations = it + 1
+            if status != 0:  # stage status - 1: its active rows are dependent
+                k = status - 1
+                if added is None or k not in added[0]:
+                    return None
+                row = added[1][list(added[0]).index(k)]
+                act[k, row], blocked[k, row] = 0, True  # without it, and never again
+                added = None
+                continue
+            added = None
+            signed = np.where(act > 0, self.lam, -self.lam)
+            wrong = signed < -1e-9 * max(1.0, float(np.max(np.abs(self.lam))))
+            if np.any(wrong):
+                act[wrong] = 0  # not optimal: release these bounds
+                continue
+            z = np.concatenate([self.du, self.dx[1:]], axis=1)
+            viol = np.maximum(lo - z, z - hi)  # > 0: violated
+            if np.max(viol) <= PRIMAL_TOL:
+                self.act = act
+                return self.dx, self.du
+            # the most violated bound of each stage that has one joins the set
+            viol[blocked] = -np.inf
+            stages = np.flatnonzero(np.max(viol, axis=1) > PRIMAL_TOL)
+            if stages.size == 0:
+                return None  # only blocked bounds are violated
+            rows = np.argmax(viol[stages], axis=1)
+            act[stages, rows] = np.where(z[stages, rows] > hi[stages, rows], 1, -1)
+            added = (stages, rows)
+        return None
+
+    def forget(self) -> None:
+        self.act[...] = 0
