@@ -141,21 +141,8 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
     # End one period past the last row so the last row's sampled values exist (see collect_log).
     steps = int(round(duration / period))
     t_end = (steps + 1) * period
-    if parts.meshcat_visualizer is not None:
-        parts.meshcat_visualizer.StartRecording()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
-    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
-                                        None if bar is None else bar.update)
-    if bar is not None:
-        with contextlib.suppress(OSError):  # a terminal gone (SIGHUP) must not lose the run
-            bar.close()
-    if parts.meshcat_visualizer is not None:
-        parts.meshcat_visualizer.StopRecording()
-        parts.meshcat_visualizer.PublishRecording()
+    wall, interrupted = run_periods(simulator, parts.diagram, steps, period,
+                                    parts.meshcat_visualizer, progress, scenario.name)
     if not interrupted:
         assert abs(simulator.get_context().get_time() - t_end) < 1e-9
     log = collect_log(parts, simulator.get_context())
@@ -178,6 +165,29 @@ def run_summary(log: dict, name: str, wall_s: float, interrupted: bool,
         summary["status"] = "degraded"
         summary["reasons"] = [*summary.get("reasons", []), "interrupted before its end"]
     return summary
+
+
+def run_periods(simulator: Simulator, diagram: Diagram, steps: int, period: float,
+                visualizer=None, progress: bool = False, name: str = "") -> tuple[float, bool]:
+    """advance_periods with the run's Meshcat recording (``visualizer``: Drake's
+    MeshcatVisualizer, or None) and a progress bar on stderr (``progress``) named ``name``,
+    for either arm's run. Returns (wall time [s], interrupted)."""
+    if visualizer is not None:
+        visualizer.StartRecording()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", desc=name, leave=False)
+    wall, interrupted = advance_periods(simulator, diagram, steps, period,
+                                        None if bar is None else bar.update)
+    if bar is not None:
+        with contextlib.suppress(OSError):  # a terminal gone (SIGHUP) must not lose the run
+            bar.close()
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    return wall, interrupted
 
 
 def advance_periods(simulator: Simulator, diagram: Diagram, steps: int, period: float,

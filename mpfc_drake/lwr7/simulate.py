@@ -25,7 +25,6 @@ their defaults they repeat v and f_contact).
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +39,7 @@ from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
-from mpfc_drake.simulate import advance_periods, make_simulator, run_summary
+from mpfc_drake.simulate import make_simulator, run_periods, run_summary
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
@@ -180,22 +179,8 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     simulator = make_simulator(parts.diagram, scenario)
     period = scenario.controller.period
     steps = int(round(duration / period))
-    visualizer = parts.station.meshcat_visualizer
-    if visualizer is not None:
-        visualizer.StartRecording()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=steps, unit="step", desc=scenario.name, leave=False)
-    wall, interrupted = advance_periods(simulator, parts.diagram, steps, period,
-                                        None if bar is None else bar.update)
-    if bar is not None:
-        with contextlib.suppress(OSError):  # a terminal gone (SIGHUP) must not lose the run
-            bar.close()
-    if visualizer is not None:
-        visualizer.StopRecording()
-        visualizer.PublishRecording()
+    wall, interrupted = run_periods(simulator, parts.diagram, steps, period,
+                                    parts.station.meshcat_visualizer, progress, scenario.name)
     log = collect_log(parts, simulator.get_context())
     summary = run_summary(log, scenario.name, wall, interrupted, lambda: summarize_lwr7(
         log, scenario, parts.task, type(parts.controller).__name__))
