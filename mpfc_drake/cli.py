@@ -1,5 +1,6 @@
 """The mpfc-drake command line: simulate, list, diagram, report, sweep, campaign,
-identify, compare, safety, hardware-sim, control (mpfc-drake COMMAND --help for each)."""
+monte-carlo, identify, compare, safety, hardware-sim, control (mpfc-drake COMMAND --help
+for each)."""
 
 from __future__ import annotations
 

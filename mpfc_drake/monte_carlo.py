@@ -207,8 +207,9 @@ def _cmd_monte_carlo(args) -> int:
 
 
 def add_monte_carlo_parser(sub) -> None:
-    p = sub.add_parser("monte-carlo", help="MonteCarloSimulation of a scenario's "
-                                           "randomization section")
+    p = sub.add_parser("monte-carlo", help="Drake's MonteCarloSimulation of a scenario",
+                       description="Drake's MonteCarloSimulation over a scenario's "
+                                   "randomization section.")
     p.add_argument("scenario", help="a name from `mpfc-drake list` or a path to a .yaml file")
     p.add_argument("--samples", type=int, default=10, help="number of samples (default 10)")
     p.add_argument("--seed", type=int, default=None,

@@ -125,7 +125,8 @@ def test_nmpc_block_reads_the_force_delay():
     c = s2.controller
     gain = contact_torque_filter_gain(2, c.period, c.contact_torque_lowpass)
     assert 0.0 < gain < 1.0 and delayed._tau_gain == gain
-    assert _discrete_state_size(delayed) == _discrete_state_size(plain) + 2
+    # the anti-windup's depths (2) and the sensor-fault record's (q, q', u) of 2 more samples
+    assert _discrete_state_size(delayed) == _discrete_state_size(plain) + 2 + 2 * 3 * 7
     assert _discrete_state_size(compensated) == _discrete_state_size(delayed) + 2 * 3
 
 

@@ -132,7 +132,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
 
 def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, nmpc_scenario
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
     from mpfc_drake.lwr7.direction import force_direction
     from mpfc_drake.lwr7.metrics import summarize_lwr7
     from mpfc_drake.lwr7.station import Lwr7Station
@@ -144,7 +144,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         plant_time_step=scenario.simulation.plant_time_step, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
-    c = nmpc_scenario(scenario, task).controller
+    c = ocp_settings(scenario, task)  # the OCP's joint bounds (lwr7/controller.py)
 
     def controller() -> System:
         block = make_lwr7_nmpc(scenario, task)
