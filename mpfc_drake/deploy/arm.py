@@ -132,7 +132,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
 
 def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, nmpc_scenario
+    from mpfc_drake.lwr7.controller import joint_bounds, make_lwr7_nmpc
     from mpfc_drake.lwr7.direction import force_direction
     from mpfc_drake.lwr7.metrics import summarize_lwr7
     from mpfc_drake.lwr7.station import Lwr7Station
@@ -144,7 +144,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         plant_time_step=scenario.simulation.plant_time_step, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
-    c = nmpc_scenario(scenario, task).controller
+    q_bound, v_bound, u_bound = joint_bounds(scenario, task)
 
     def controller() -> System:
         block = make_lwr7_nmpc(scenario, task)
@@ -152,7 +152,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         return block
 
     return DeployArm(scenario, station, controller,
-                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(c.q_bound, float),
-                     np.asarray(c.v_bound, float), np.asarray(c.u_bound, float), task.robot,
+                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(q_bound, float),
+                     np.asarray(v_bound, float), np.asarray(u_bound, float), task.robot,
                      task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
                      force_direction(scenario, task.path))
