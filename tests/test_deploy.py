@@ -84,18 +84,44 @@ def test_brake_only_slows_and_keeps_the_torque_bound(arm_name, request):
         assert v_next @ v > 0.0
 
 
+def _sampled_states(arm, rng, count):
+    """(q, q') within a few mm of the arm's start on the surface, q' up to 0.9 of its bound;
+    for the seven-joint arm half of them with the wrist folded (q_6 in [-1.5, -1.3] rad,
+    off the surface), where the URDF's link-5 and link-7 primitives overlap."""
+    for i in range(count):
+        q = arm.q0 + 0.005 * rng.standard_normal(arm.n)
+        if arm.n == 7 and i % 2:
+            q[5] = rng.uniform(-1.5, -1.3)
+        yield q, 0.9 * arm.v_bound * rng.uniform(-1, 1, arm.n)
+
+
+def _station_step(arm, q, v, u):
+    """q' one period on from (q, q') under u held, by the station's own simulation."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    simulator = Simulator(arm.station)
+    ApplySimulatorConfig(arm.scenario.simulation.simulator_config(), simulator)
+    context = simulator.get_mutable_context()
+    plant = arm.station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositionsAndVelocities(plant_context, np.concatenate([q, v]))
+    arm.station.GetInputPort("u").FixValue(context, u)
+    simulator.AdvanceTo(arm.period)
+    return plant.GetVelocities(plant_context)
+
+
 @pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
 def test_velocity_guard_keeps_the_bound_and_passes_safe_commands(arm_name, request):
+    """Against the guard's own prediction: a limited command lies between the brake and the
+    command, keeps every target, and a larger alpha would not."""
     arm = request.getfixturevalue(arm_name)
+    guard = arm.guard
     rng = np.random.default_rng(2)
     limited = 0
-    for _ in range(100):
-        q = arm.q0 + 0.1 * rng.standard_normal(arm.n)
-        v = 0.8 * arm.v_bound * rng.uniform(-1, 1, arm.n)
+    for q, v in _sampled_states(arm, rng, 40):
         u = arm.u_bound * rng.uniform(-1, 1, arm.n)
-        applied, was_limited = arm.velocity_limited(q, v, u, np.zeros(arm.m))
-        v_next = v + np.linalg.solve(arm.robot.mass_matrix(q), applied) * arm.period
-        assert np.all(np.abs(v_next) <= arm.v_bound * (1 + 1e-9))
+        applied, was_limited = arm.velocity_limited(q, v, u)
+        assert np.all(np.abs(guard.predict(0.0, q, v, applied)) <= guard.target * (1 + 1e-9))
         if was_limited:
             limited += 1  # between the brake and the command
             brake = arm.brake_torque(q, v)
@@ -106,7 +132,35 @@ def test_velocity_guard_keeps_the_bound_and_passes_safe_commands(arm_name, reque
             assert np.array_equal(applied, u)
     assert limited > 0
     small = 1e-3 * arm.u_bound
-    assert not arm.velocity_limited(arm.q0, np.zeros(arm.n), small, np.zeros(arm.m))[1]
+    assert not arm.velocity_limited(arm.q0, np.zeros(arm.n), small)[1]
+
+
+@pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
+def test_velocity_guard_keeps_the_bound_of_the_station_itself(arm_name, request):
+    """The guarded torque held one period on the station's own simulation (contact law,
+    velocity terms, self-contacts if any) keeps |q'_i| <= v_bound_i, and the guard's
+    prediction is within its margin of it; with the wrist folded the plant has no
+    self-contact (its 2 N m on joint 6 took the burst-loss run to 1.255 of the bound)."""
+    from pydrake.multibody.tree import BodyIndex
+
+    from mpfc_drake.deploy.velocity_guard import GUARD_MARGIN
+
+    arm = request.getfixturevalue(arm_name)
+    rng = np.random.default_rng(3)
+    plant = arm.station.GetSubsystemByName("plant")
+    context = arm.station.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    arm_instance = plant.get_body(BodyIndex(1)).model_instance()  # the arm's links
+    for q, v in _sampled_states(arm, rng, 16):
+        plant.SetPositionsAndVelocities(plant_context, np.concatenate([q, v]))
+        contact = plant.get_generalized_contact_forces_output_port(arm_instance)
+        assert np.all(contact.Eval(plant_context) == 0.0)
+        u = arm.u_bound * rng.uniform(-1, 1, arm.n)
+        applied, _ = arm.velocity_limited(q, v, u)
+        v_next = _station_step(arm, q, v, applied)
+        assert np.all(np.abs(v_next) <= arm.v_bound)
+        error = np.abs(arm.guard.predict(0.0, q, v, applied) - v_next) / arm.v_bound
+        assert np.all(error <= GUARD_MARGIN)
 
 
 def test_faults_checked_and_bursts_lose_both_ways():

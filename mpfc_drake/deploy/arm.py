@@ -3,10 +3,13 @@ either arm (the planar configuration or the seven-joint LWR IV)."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Diagram, System
 
 from mpfc_drake.braking import brake_torque
@@ -73,31 +76,38 @@ class DeployArm:
         return brake_torque(self.robot.mass_matrix(q), v, self.period, self.u_bound)
 
 
+    @functools.cached_property
+    def guard(self):
+        """The station's velocity guard (deploy.velocity_guard.VelocityGuard)."""
+        from mpfc_drake.deploy.velocity_guard import VelocityGuard
+
+        return VelocityGuard(self)
+
     def velocity_limited(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
-                         f_tool: np.ndarray) -> tuple[np.ndarray, bool]:
-        """(the torque to apply, whether it was limited): the command u, or where u held over
-        one period would take some |q'_i| beyond v_bound_i, the point b + alpha (u - b) between
-        the brake b and u with the largest alpha in [0, 1] that keeps every |q'_i| within its
-        bound. q'+ = q' + M(q)^-1 (tau + J(q)^T f) delta, (5.1) with g(q) compensated and the
-        velocity product terms left out (second order in q' over one period); affine in
-        alpha. Never more than the controller asked, towards the brake."""
-        q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
-        M = self.robot.mass_matrix(q)
-        tau_ext = self.robot.tool_jacobian(q).T @ np.asarray(f_tool, dtype=float)
-        v_cmd = v + np.linalg.solve(M, u + tau_ext) * self.period
-        if np.all(np.abs(v_cmd) <= self.v_bound):
-            return u, False
-        b = self.brake_torque(q, v)
-        a = v + np.linalg.solve(M, b + tau_ext) * self.period  # q'+ at alpha = 0
-        d = v_cmd - a  # its change per unit alpha
-        alpha = 1.0
-        for ai, di, vb in zip(a, d, self.v_bound, strict=True):
-            if di > 0.0 and ai + di > vb:
-                alpha = min(alpha, (vb - ai) / di)
-            elif di < 0.0 and ai + di < -vb:
-                alpha = min(alpha, (-vb - ai) / di)
-        alpha = float(np.clip(alpha, 0.0, 1.0))
-        return b + alpha * (u - b), True
+                         t: float = 0.0) -> tuple[np.ndarray, bool]:
+        """(the torque to apply [N m], whether it was limited): the command u, or where u
+        held over the period from t [s] would take some |q'_i| beyond the guard's target,
+        the point b + alpha (u - b) between the brake b and u that keeps every target
+        (deploy.velocity_guard: an RK4 step of (5.1) with the station's contact law).
+        Never more than the controller asked, towards the brake."""
+        return self.guard.limited(t, q, v, u)
+
+
+def exclude_self_collisions(station: Diagram) -> int:
+    """Filter the contacts among the station plant's own collision geometries (returns how
+    many geometries): the station's contact is the environment block's surface law, and
+    the URDF's primitives (a 0.19 m cylinder on link 5, the flange disc of link 7) overlap
+    where the LWR IV's links do not, from |q_6| of about 1.38 rad on, inside its joint range.
+    Left in, that penalty contact gives joint 6 a torque no model of the arm knows (41 N on
+    the flange, 2 N m on a 3.5e-3 kg m^2 joint), which no guard can predict."""
+    plant = station.GetSubsystemByName("plant")
+    scene_graph = station.GetSubsystemByName("scene_graph")
+    ids = [g for i in range(plant.num_bodies())
+           for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(i)))]
+    if ids:
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+    return len(ids)
 
 
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
@@ -144,6 +154,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         plant_time_step=scenario.simulation.plant_time_step, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
+    exclude_self_collisions(station)
     q_bound, v_bound, u_bound = joint_bounds(scenario, task)
 
     def controller() -> System:

@@ -285,8 +285,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
                     u = last_u
-                    u, guarded = arm.velocity_limited(  # the velocity guard
-                        q_now, v, u, ports["contact_force"].Eval(context))
+                    u, guarded = arm.velocity_limited(q_now, v, u, t)  # the velocity guard
                     counts["velocity_guard"] += guarded
                 else:  # brake and hold with damping: never a stale torque
                     guarded = False

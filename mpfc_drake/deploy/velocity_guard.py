@@ -1,0 +1,103 @@
+"""The station's velocity guard (the robot controller's joint-speed monitoring): a fresh
+command whose one-period prediction takes some |q'_i| beyond its target is pulled towards
+the brake just enough to keep every target.
+
+The prediction integrates the arm's own dynamics over the period delta with the command
+held: M(q) q'' = tau + J(q)^T f(q, q', t) - c(q, q') (5.1 with g(q) compensated by the FRI;
+c the velocity product terms), by one RK4 step whose stages evaluate the station's contact
+law at the stage's state. Holding the contact force over the period instead misses its
+change with the tool's motion (5e3 N/m on the light wrist: up to 6 % of joint 6's bound in a
+period); with it, the prediction's worst error over fault runs of both arms is below
+``GUARD_MARGIN`` of each bound, and the target is that far inside the bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+#: The guard's target inside v_bound [-]: q'+ is kept within (1 - GUARD_MARGIN) v_bound.
+#: It covers the RK4 prediction's worst one-period error against the station's simulation
+#: measured over the transport-fault runs of both arms (docs/deployment.md).
+GUARD_MARGIN = 2e-3
+#: Bisection steps on alpha when the prediction is not affine enough in it [-].
+BISECTION_STEPS = 12
+
+
+class VelocityGuard:
+    """The guard of one DeployArm (its station's contact law, its robot model, period,
+    bounds and brake). predict(t, q, v, tau): q' at t + delta [rad/s]. limited(t, q, v, u):
+    (the torque to apply [N m], whether it was limited)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self._station = arm.station
+        self._plant = arm.station.GetSubsystemByName("plant")
+        self._context = arm.station.CreateDefaultContext()  # a scratch context
+        self._plant_context = self._plant.GetMyMutableContextFromRoot(self._context)
+        self._force = arm.station.GetOutputPort("contact_force")
+        self._model = arm.robot.model
+        self._data = self._model.createData()
+        self.target = (1.0 - GUARD_MARGIN) * np.asarray(arm.v_bound, dtype=float)
+
+    def contact_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """f(q, q', t) [N]: the station's contact law at the arm state (q, q')."""
+        self._context.SetTime(t)
+        self._plant.SetPositionsAndVelocities(self._plant_context, np.concatenate([q, v]))
+        return self._force.Eval(self._context)
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray,
+                     tau: np.ndarray) -> np.ndarray:
+        """q'' [rad/s^2] = M(q)^-1 (tau + J(q)^T f - c(q, q')) (5.1, g(q) compensated)."""
+        robot, m, d = self.arm.robot, self._model, self._data
+        c = pin.rnea(m, d, q, v, np.zeros_like(v)) - pin.computeGeneralizedGravity(m, d, q)
+        tau_ext = robot.tool_jacobian(q).T @ self.contact_force(t, q, v)  # J^T f
+        return np.linalg.solve(robot.mass_matrix(q), tau + tau_ext - c)
+
+    def predict(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q' at t + delta [rad/s] under tau held: one RK4 step of (5.1)."""
+        h = self.arm.period
+        a1 = self.acceleration(t, q, v, tau)
+        v2 = v + 0.5 * h * a1
+        a2 = self.acceleration(t + 0.5 * h, q + 0.5 * h * v, v2, tau)
+        v3 = v + 0.5 * h * a2
+        a3 = self.acceleration(t + 0.5 * h, q + 0.5 * h * v2, v3, tau)
+        v4 = v + h * a3
+        a4 = self.acceleration(t + h, q + h * v3, v4, tau)
+        return v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+    def _keeps(self, v_next: np.ndarray) -> bool:
+        return bool(np.all(np.abs(v_next) <= self.target))
+
+    def limited(self, t: float, q: np.ndarray, v: np.ndarray,
+                u: np.ndarray) -> tuple[np.ndarray, bool]:
+        """(the torque to apply [N m], whether it was limited): u, or where u held over one
+        period would take some |q'_i| beyond its target, b + alpha (u - b) between the
+        brake b and u with the largest alpha in [0, 1] found that keeps every target
+        (alpha from the prediction's affine interpolation, then bisected until the
+        prediction keeps them). Never more than the controller asked, towards the brake;
+        the brake itself (alpha = 0) when no alpha keeps them."""
+        q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
+        v_cmd = self.predict(t, q, v, u)
+        if self._keeps(v_cmd):
+            return u, False
+        b = self.arm.brake_torque(q, v)
+        a = self.predict(t, q, v, b)  # q'+ at alpha = 0
+        d = v_cmd - a  # its change per unit alpha (affine to first order)
+        alpha = 1.0
+        for ai, di, vb in zip(a, d, self.target, strict=True):
+            if di > 0.0 and ai + di > vb:
+                alpha = min(alpha, (vb - ai) / di)
+            elif di < 0.0 and ai + di < -vb:
+                alpha = min(alpha, (-vb - ai) / di)
+        alpha = float(np.clip(alpha, 0.0, 1.0))
+        if alpha > 0.0 and not self._keeps(self.predict(t, q, v, b + alpha * (u - b))):
+            lo, hi = 0.0, alpha  # lo keeps the targets (or is the brake), hi does not
+            for _ in range(BISECTION_STEPS):
+                mid = 0.5 * (lo + hi)
+                if self._keeps(self.predict(t, q, v, b + mid * (u - b))):
+                    lo = mid
+                else:
+                    hi = mid
+            alpha = lo
+        return b + alpha * (u - b), True
