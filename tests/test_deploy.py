@@ -140,7 +140,7 @@ def test_velocity_guard_keeps_the_bound_of_the_station_itself(arm_name, request)
     """The guarded torque held one period on the station's own simulation (contact law,
     velocity terms, self-contacts if any) keeps |q'_i| <= v_bound_i, and the guard's
     prediction is within its margin of it; with the wrist folded the plant has no
-    self-contact (its 2 N m on joint 6 took the burst-loss run to 1.255 of the bound)."""
+    self-contact (a torque on joint 6 that no model of the arm knows)."""
     from pydrake.multibody.tree import BodyIndex
 
     from mpfc_drake.deploy.velocity_guard import GUARD_MARGIN
@@ -315,11 +315,12 @@ def test_control_stops_on_sigterm_and_on_silence(tmp_path):
     (["--jitter-ms", "3"], None),
     (["--burst-rate", "0.01", "--burst-length", "10"], "burst_periods"),
 ])
-def test_transport_faults_keep_the_bounds(options, counter, tmp_path):
-    """Each fault alone on the planar loop (2 s): the station's brake and the NMPC keep |q'|
-    and |u| within their bounds."""
-    run = run_loop("circle_force", 2.0, tmp_path, loopback_url(), station_args=options,
-                   timeout_s=300)
+@pytest.mark.parametrize("scenario", ["circle_force", "lwr7_table_binormal"])
+def test_transport_faults_keep_the_bounds(scenario, options, counter, tmp_path):
+    """Each fault alone on either arm's loop (2 s): the station's brake, its velocity guard
+    and the NMPC keep |q'| and |u| within their bounds."""
+    run = run_loop(scenario, 2.0, tmp_path, loopback_url(), station_args=options,
+                   timeout_s=600)
     assert run.station_rc == 0, run.station_stderr
     st = run.station
     if counter is not None:

@@ -97,9 +97,9 @@ def exclude_self_collisions(station: Diagram) -> int:
     """Filter the contacts among the station plant's own collision geometries (returns how
     many geometries): the station's contact is the environment block's surface law, and
     the URDF's primitives (a 0.19 m cylinder on link 5, the flange disc of link 7) overlap
-    where the LWR IV's links do not, from |q_6| of about 1.38 rad on, inside its joint range.
-    Left in, that penalty contact gives joint 6 a torque no model of the arm knows (41 N on
-    the flange, 2 N m on a 3.5e-3 kg m^2 joint), which no guard can predict."""
+    where the LWR IV's links do not, from |q_6| of about 1.39 rad on, inside its 2.09 rad
+    range. Left in, that penalty contact gives joint 6 a torque no model of the arm knows
+    (41 N on the flange, 2 N m on a 3.5e-3 kg m^2 joint), which no guard can predict."""
     plant = station.GetSubsystemByName("plant")
     scene_graph = station.GetSubsystemByName("scene_graph")
     ids = [g for i in range(plant.num_bodies())

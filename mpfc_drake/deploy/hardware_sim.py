@@ -27,8 +27,11 @@ way at rest (the FRI's monitor mode) and its clock waits: it publishes the statu
 until a controller answers (``start_timeout_s``).
 
 The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
-one-period prediction takes some |q'_i| beyond its bound is pulled towards the brake just
-enough to keep every bound (DeployArm.velocity_limited; counted, ``velocity_guard_periods``).
+one-period prediction (an RK4 step of (5.1) with the velocity terms and the station's
+contact law, deploy/velocity_guard.py) takes some |q'_i| beyond its target, just inside its
+bound, is pulled towards the brake just enough to keep every target
+(DeployArm.velocity_limited; counted, ``velocity_guard_periods``). The station's plant has
+no contacts among its own links (deploy.arm.exclude_self_collisions).
 
 When the station itself overruns a period (a loaded machine), its clock slips: the next
 status goes out a period after this one, not sooner (counted, ``station_overruns``), so
