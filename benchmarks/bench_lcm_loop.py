@@ -11,8 +11,9 @@ transport faults, a killed controller, and the agreement with the in-process run
 timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
 fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
 trip at the station, the statuses lost, the commands missing, the force error.
-faults: each transport fault alone on both arms (--fault-duration s): the worst |q'| and |u|
-ratios to their bounds at the station, watchdog engagements, NMPC fallbacks.
+faults: each transport fault alone on both arms (--fault-duration s): the worst |q'|, |u| and
+|q| ratios to their bounds at the station, watchdog engagements, commands missing, periods the
+velocity guard limited, NMPC fallbacks.
 kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, speed at the end.
 agreement: the 3 ms clean-link runs against the in-process run with one period of
 transport delay (mpfc_drake.deploy.agreement).
@@ -91,9 +92,10 @@ def timing(args, out) -> dict:
 
 def faults(args, out) -> None:
     print(f"\n### Transport faults ({args.fault_duration:g} s, 3 ms)\n")
-    print("| scenario | fault | max q' / bound | max u / bound | watchdog engagements | "
-          "commands missing | NMPC fallbacks | deadline misses |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scenario | fault | max q' / bound | max u / bound | max q / bound | watchdog "
+          "engagements | commands missing | velocity guard periods | NMPC fallbacks | deadline "
+          "misses |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in SCENARIOS:
         for label, options in FAULTS.items():
             run = run_loop(name, args.fault_duration,
@@ -102,8 +104,10 @@ def faults(args, out) -> None:
             s, c = run.station, run.control
             print(f"| {name} | {label} | {_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
                   f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} | "
+                  f"{_fmt(s.get('max_abs_q_over_bound'), 1, 3)} | "
                   f"{s.get('watchdog_engagements')} | {s.get('missing_commands')} | "
-                  f"{c.get('fallbacks')} | {c.get('deadline_misses')} |", flush=True)
+                  f"{s.get('velocity_guard_periods')} | {c.get('fallbacks')} | "
+                  f"{c.get('deadline_misses')} |", flush=True)
 
 
 def kill(args, out) -> None:
