@@ -13,7 +13,8 @@ fastest): cycles, deadline misses, status-to-command latency median / p99 / max,
 trip at the station, the statuses lost, the commands missing, the force error.
 faults: each transport fault alone on both arms (--fault-duration s): the worst |q'|, |u| and
 |q| ratios to their bounds at the station, watchdog engagements, commands missing, periods the
-velocity guard limited, NMPC fallbacks.
+velocity guard limited, the guard's worst one-period prediction error against the station's
+simulation, NMPC fallbacks.
 kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, speed at the end.
 agreement: the 3 ms clean-link runs against the in-process run with one period of
 transport delay (mpfc_drake.deploy.agreement).
@@ -48,6 +49,10 @@ def _fmt(x, scale=1.0, digits=2) -> str:
     return "-" if x is None else f"{x * scale:.{digits}f}"
 
 
+def _sci(x) -> str:
+    return "-" if x is None else f"{x:.1e}"
+
+
 def _force_error(arm, run) -> float | None:
     """Mean |F - F_d| [N] over the run's second half, the station's true force along
     d(theta) of the controller's plan one period earlier (agreement._errors)."""
@@ -63,6 +68,17 @@ def _force_error(arm, run) -> float | None:
     _, force = _errors(arm, s, c)
     half = common >= common[-1] // 2
     return float(np.mean(np.abs(force[half] - abs(arm.scenario.admittance.desired_force))))
+
+
+def guard_prediction_error(arm, log) -> float | None:
+    """The velocity guard's worst one-period prediction error over a station log, as a share
+    of each joint's bound: |predict(t_k, q_k, q'_k, u_k) - q'_k+1| / v_bound, u_k the torque
+    the station applied."""
+    if not log or len(log["t"]) < 2:
+        return None
+    t, q, v, u = log["t"], log["q"], log["v"], log["u"]
+    return float(max(np.max(np.abs(arm.guard.predict(t[k], q[k], v[k], u[k]) - v[k + 1])
+                            / arm.v_bound) for k in range(len(t) - 1)))
 
 
 def timing(args, out) -> dict:
@@ -93,10 +109,11 @@ def timing(args, out) -> dict:
 def faults(args, out) -> None:
     print(f"\n### Transport faults ({args.fault_duration:g} s, 3 ms)\n")
     print("| scenario | fault | max q' / bound | max u / bound | max q / bound | watchdog "
-          "engagements | commands missing | velocity guard periods | NMPC fallbacks | deadline "
-          "misses |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "engagements | commands missing | velocity guard periods | guard prediction error "
+          "/ bound | NMPC fallbacks | deadline misses |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in SCENARIOS:
+        arm = deploy_arm(load_any_scenario(name, []))
         for label, options in FAULTS.items():
             run = run_loop(name, args.fault_duration,
                            os.path.join(out, f"fault_{name}_{label.split()[0]}"),
@@ -106,7 +123,9 @@ def faults(args, out) -> None:
                   f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} | "
                   f"{_fmt(s.get('max_abs_q_over_bound'), 1, 3)} | "
                   f"{s.get('watchdog_engagements')} | {s.get('missing_commands')} | "
-                  f"{s.get('velocity_guard_periods')} | {c.get('fallbacks')} | "
+                  f"{s.get('velocity_guard_periods')} | "
+                  f"{_sci(guard_prediction_error(arm, run.station_log))} | "
+                  f"{c.get('fallbacks')} | "
                   f"{c.get('deadline_misses')} |", flush=True)
 
 
