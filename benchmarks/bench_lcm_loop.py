@@ -15,7 +15,8 @@ faults: each transport fault alone on both arms (--fault-duration s): the worst 
 |q| ratios to their bounds at the station, watchdog engagements, commands missing, periods the
 velocity guard limited, the guard's worst one-period prediction error against the station's
 simulation, NMPC fallbacks.
-kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, speed at the end.
+kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, the speed when the
+commands stopped (7 periods before the last engagement) and at the end.
 agreement: the 3 ms clean-link runs against the in-process run with one period of
 transport delay (mpfc_drake.deploy.agreement).
 """
@@ -138,9 +139,12 @@ def kill(args, out) -> None:
         run = run_loop(name, 3.0, os.path.join(out, f"kill_{name}"), station_args=BOTH,
                        control_args=BOTH, kill_controller_after_s=1.0, timeout_s=3600)
         s, log = run.station, run.station_log
-        engaged = np.flatnonzero(log["watchdog"] > 0.5) if log else []
-        at_kill = float(np.max(np.abs(log["v"][max(0, engaged[0] - 7)]))) \
-            if len(engaged) else None
+        # the kill's engagement: the start of the last braked stretch (a loaded controller
+        # may stall the watchdog earlier too), its commands stopped 7 periods before
+        w = log["watchdog"] > 0.5 if log else np.zeros(0, bool)
+        starts = np.flatnonzero(w & ~np.concatenate([[False], w[:-1]]))
+        at_kill = float(np.max(np.abs(log["v"][max(0, starts[-1] - 7)]))) \
+            if len(starts) else None
         print(f"| {name} | {s.get('watchdog_engagements')} | {s.get('braked_at_end')} | "
               f"{_fmt(at_kill, 1, 4)} | {s.get('final_speed_rad_per_s'):.2e} | "
               f"{_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
