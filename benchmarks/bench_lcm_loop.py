@@ -11,9 +11,12 @@ transport faults, a killed controller, and the agreement with the in-process run
 timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
 fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
 trip at the station, the statuses lost, the commands missing, the force error.
-faults: each transport fault alone on both arms (--fault-duration s): the worst |q'| and |u|
-ratios to their bounds at the station, watchdog engagements, NMPC fallbacks.
-kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, speed at the end.
+faults: each transport fault alone on both arms (--fault-duration s): the worst |q'|, |u| and
+|q| ratios to their bounds at the station, watchdog engagements, commands missing, periods the
+velocity guard limited, the guard's worst one-period prediction error against the station's
+simulation, NMPC fallbacks.
+kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, the speed when the
+commands stopped (7 periods before the last engagement) and at the end.
 agreement: the 3 ms clean-link runs against the in-process run with one period of
 transport delay (mpfc_drake.deploy.agreement).
 """
@@ -47,6 +50,10 @@ def _fmt(x, scale=1.0, digits=2) -> str:
     return "-" if x is None else f"{x * scale:.{digits}f}"
 
 
+def _sci(x) -> str:
+    return "-" if x is None else f"{x:.1e}"
+
+
 def _force_error(arm, run) -> float | None:
     """Mean |F - F_d| [N] over the run's second half, the station's true force along
     d(theta) of the controller's plan one period earlier (agreement._errors)."""
@@ -62,6 +69,17 @@ def _force_error(arm, run) -> float | None:
     _, force = _errors(arm, s, c)
     half = common >= common[-1] // 2
     return float(np.mean(np.abs(force[half] - abs(arm.scenario.admittance.desired_force))))
+
+
+def guard_prediction_error(arm, log) -> float | None:
+    """The velocity guard's worst one-period prediction error over a station log, as a share
+    of each joint's bound: |predict(t_k, q_k, q'_k, u_k) - q'_k+1| / v_bound, u_k the torque
+    the station applied."""
+    if not log or len(log["t"]) < 2:
+        return None
+    t, q, v, u = log["t"], log["q"], log["v"], log["u"]
+    return float(max(np.max(np.abs(arm.guard.predict(t[k], q[k], v[k], u[k]) - v[k + 1])
+                            / arm.v_bound) for k in range(len(t) - 1)))
 
 
 def timing(args, out) -> dict:
@@ -91,10 +109,12 @@ def timing(args, out) -> dict:
 
 def faults(args, out) -> None:
     print(f"\n### Transport faults ({args.fault_duration:g} s, 3 ms)\n")
-    print("| scenario | fault | max q' / bound | max u / bound | watchdog engagements | "
-          "commands missing | NMPC fallbacks | deadline misses |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scenario | fault | max q' / bound | max u / bound | max q / bound | watchdog "
+          "engagements | commands missing | velocity guard periods | guard prediction error "
+          "/ bound | NMPC fallbacks | deadline misses |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in SCENARIOS:
+        arm = deploy_arm(load_any_scenario(name, []))
         for label, options in FAULTS.items():
             run = run_loop(name, args.fault_duration,
                            os.path.join(out, f"fault_{name}_{label.split()[0]}"),
@@ -102,8 +122,12 @@ def faults(args, out) -> None:
             s, c = run.station, run.control
             print(f"| {name} | {label} | {_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "
                   f"{_fmt(s.get('max_abs_u_over_bound'), 1, 3)} | "
+                  f"{_fmt(s.get('max_abs_q_over_bound'), 1, 3)} | "
                   f"{s.get('watchdog_engagements')} | {s.get('missing_commands')} | "
-                  f"{c.get('fallbacks')} | {c.get('deadline_misses')} |", flush=True)
+                  f"{s.get('velocity_guard_periods')} | "
+                  f"{_sci(guard_prediction_error(arm, run.station_log))} | "
+                  f"{c.get('fallbacks')} | "
+                  f"{c.get('deadline_misses')} |", flush=True)
 
 
 def kill(args, out) -> None:
@@ -115,9 +139,12 @@ def kill(args, out) -> None:
         run = run_loop(name, 3.0, os.path.join(out, f"kill_{name}"), station_args=BOTH,
                        control_args=BOTH, kill_controller_after_s=1.0, timeout_s=3600)
         s, log = run.station, run.station_log
-        engaged = np.flatnonzero(log["watchdog"] > 0.5) if log else []
-        at_kill = float(np.max(np.abs(log["v"][max(0, engaged[0] - 7)]))) \
-            if len(engaged) else None
+        # the kill's engagement: the start of the last braked stretch (a loaded controller
+        # may stall the watchdog earlier too), its commands stopped 7 periods before
+        w = log["watchdog"] > 0.5 if log else np.zeros(0, bool)
+        starts = np.flatnonzero(w & ~np.concatenate([[False], w[:-1]]))
+        at_kill = float(np.max(np.abs(log["v"][max(0, starts[-1] - 7)]))) \
+            if len(starts) else None
         print(f"| {name} | {s.get('watchdog_engagements')} | {s.get('braked_at_end')} | "
               f"{_fmt(at_kill, 1, 4)} | {s.get('final_speed_rad_per_s'):.2e} | "
               f"{_fmt(s.get('max_abs_v_over_bound'), 1, 3)} | "

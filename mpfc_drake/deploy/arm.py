@@ -3,6 +3,7 @@ either arm (the planar configuration or the seven-joint LWR IV)."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -73,31 +74,21 @@ class DeployArm:
         return brake_torque(self.robot.mass_matrix(q), v, self.period, self.u_bound)
 
 
+    @functools.cached_property
+    def guard(self):
+        """The station's velocity guard (deploy.velocity_guard.VelocityGuard)."""
+        from mpfc_drake.deploy.velocity_guard import VelocityGuard
+
+        return VelocityGuard(self)
+
     def velocity_limited(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
-                         f_tool: np.ndarray) -> tuple[np.ndarray, bool]:
-        """(the torque to apply, whether it was limited): the command u, or where u held over
-        one period would take some |q'_i| beyond v_bound_i, the point b + alpha (u - b) between
-        the brake b and u with the largest alpha in [0, 1] that keeps every |q'_i| within its
-        bound. q'+ = q' + M(q)^-1 (tau + J(q)^T f) delta, (5.1) with g(q) compensated and the
-        velocity product terms left out (second order in q' over one period); affine in
-        alpha. Never more than the controller asked, towards the brake."""
-        q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
-        M = self.robot.mass_matrix(q)
-        tau_ext = self.robot.tool_jacobian(q).T @ np.asarray(f_tool, dtype=float)
-        v_cmd = v + np.linalg.solve(M, u + tau_ext) * self.period
-        if np.all(np.abs(v_cmd) <= self.v_bound):
-            return u, False
-        b = self.brake_torque(q, v)
-        a = v + np.linalg.solve(M, b + tau_ext) * self.period  # q'+ at alpha = 0
-        d = v_cmd - a  # its change per unit alpha
-        alpha = 1.0
-        for ai, di, vb in zip(a, d, self.v_bound, strict=True):
-            if di > 0.0 and ai + di > vb:
-                alpha = min(alpha, (vb - ai) / di)
-            elif di < 0.0 and ai + di < -vb:
-                alpha = min(alpha, (-vb - ai) / di)
-        alpha = float(np.clip(alpha, 0.0, 1.0))
-        return b + alpha * (u - b), True
+                         t: float = 0.0) -> tuple[np.ndarray, bool]:
+        """(the torque to apply [N m], whether it was limited): the command u, or where u
+        held over the period from t [s] would take some |q'_i| beyond the guard's target,
+        the point b + alpha (u - b) between the brake b and u that keeps every target
+        (deploy.velocity_guard: an RK4 step of (5.1) with the station's contact law).
+        Never more than the controller asked, towards the brake."""
+        return self.guard.limited(t, q, v, u)
 
 
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
@@ -132,7 +123,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
 
 def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
+    from mpfc_drake.lwr7.controller import joint_bounds, make_lwr7_nmpc
     from mpfc_drake.lwr7.direction import force_direction
     from mpfc_drake.lwr7.metrics import summarize_lwr7
     from mpfc_drake.lwr7.station import Lwr7Station
@@ -144,7 +135,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         plant_time_step=scenario.simulation.plant_time_step, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
-    c = ocp_settings(scenario, task)  # the OCP's joint bounds (lwr7/controller.py)
+    q_bound, v_bound, u_bound = joint_bounds(scenario, task)
 
     def controller() -> System:
         block = make_lwr7_nmpc(scenario, task)
@@ -152,7 +143,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
         return block
 
     return DeployArm(scenario, station, controller,
-                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(c.q_bound, float),
-                     np.asarray(c.v_bound, float), np.asarray(c.u_bound, float), task.robot,
+                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(q_bound, float),
+                     np.asarray(v_bound, float), np.asarray(u_bound, float), task.robot,
                      task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
                      force_direction(scenario, task.path))

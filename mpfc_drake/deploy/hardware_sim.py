@@ -27,8 +27,11 @@ way at rest (the FRI's monitor mode) and its clock waits: it publishes the statu
 until a controller answers (``start_timeout_s``).
 
 The velocity guard (the robot controller's joint-speed monitoring): a fresh command whose
-one-period prediction takes some |q'_i| beyond its bound is pulled towards the brake just
-enough to keep every bound (DeployArm.velocity_limited; counted, ``velocity_guard_periods``).
+one-period prediction (an RK4 step of (5.1) with the velocity terms and the station's
+contact law, deploy/velocity_guard.py) takes some |q'_i| beyond its target, just inside its
+bound, is pulled towards the brake just enough to keep every target
+(DeployArm.velocity_limited; counted, ``velocity_guard_periods``). The station's plant has
+no contacts among its own links (lwr7.robot.exclude_self_collisions).
 
 When the station itself overruns a period (a loaded machine), its clock slips: the next
 status goes out a period after this one, not sooner (counted, ``station_overruns``), so
@@ -285,8 +288,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
                     u = last_u
-                    u, guarded = arm.velocity_limited(  # the velocity guard
-                        q_now, v, u, ports["contact_force"].Eval(context))
+                    u, guarded = arm.velocity_limited(q_now, v, u, t)  # the velocity guard
                     counts["velocity_guard"] += guarded
                 else:  # brake and hold with damping: never a stale torque
                     guarded = False

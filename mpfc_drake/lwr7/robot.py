@@ -24,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
+from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, ModelInstanceIndex
 
 from mpfc_drake.config import ConfigError
 from mpfc_drake.robot import BASE_LINK, FULL_URDF, GRAVITY, TOOL_FRAME, TOOL_LINK
@@ -91,6 +92,21 @@ def add_lwr7(plant: MultibodyPlant, tool_length: float = 0.0,
     plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),
                                     RigidTransform([0.0, 0.0, tool_length])))
     return instance
+
+
+def exclude_self_collisions(plant: MultibodyPlant, scene_graph) -> int:
+    """Filter the contacts among the plant's own collision geometries (returns how many
+    geometries): the arm's contact is the environment block's surface law, and the URDF's
+    primitives (a 0.19 m cylinder on link 5, the flange disc of link 7) overlap where the LWR
+    IV's links do not, from |q_6| of about 1.39 rad on, inside its 2.09 rad range. Left in,
+    that penalty contact gives joint 6 a torque no model of the arm knows (41 N on the
+    flange, 2 N m on a 3.5e-3 kg m^2 joint)."""
+    ids = [g for i in range(plant.num_bodies())
+           for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(i)))]
+    if ids:
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+    return len(ids)
 
 
 class Lwr7Model:

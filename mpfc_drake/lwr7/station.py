@@ -21,7 +21,7 @@ from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
 from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.lwr7.environment import SurfaceContact
-from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7, exclude_self_collisions
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.randomization import set_joint_offset_distribution
 from mpfc_drake.systems.force_sensor import ForceSensor
@@ -95,6 +95,7 @@ class Lwr7Station(Diagram):
         plant.set_name("plant")
         instance = add_lwr7(plant, tool_length)
         plant.Finalize()
+        exclude_self_collisions(plant, scene_graph)  # the surface law is the only contact
         plant.SetDefaultPositions(instance, self.q0)
         if initial_q_offset is not None:  # drawn by SetRandomState; the default stays q0
             set_joint_offset_distribution(plant, instance, self.q0, initial_q_offset)
