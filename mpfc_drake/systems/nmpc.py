@@ -26,6 +26,10 @@ _sum = np.add.reduce
 #: this many times over (max_i |(J^T f)_i| / u_bound_i): the arm, whose |u| is bounded, cannot
 #: be pressing that hard, so a jump into that range is a sensor fault, not a contact.
 SENSOR_FAULT_TORQUE_RATIO = 2.0
+#: ... or when the force exceeds this many times F_d (a task that presses F_d): the NMPC's
+#: model holds the measured force on the arm (Remark 5.1), so a wrong one of a few F_d
+#: already drives a light joint (the seven-joint wrist) past its bound in one period.
+SENSOR_FAULT_FORCE_FRACTION = 3.0
 #: The longest a sensor fault holds the last plausible force [s]; a force that stays beyond
 #: SENSOR_FAULT_TORQUE_RATIO longer than this is trusted again (and the fallback bounds it).
 MAX_SENSOR_FAULT_S = 0.5
@@ -126,7 +130,8 @@ class NmpcController(ControllerBase):
     (the warm start lives in the context, not in the Python object).
 
     Sensor faults: a measured force that jumps into a range the arm cannot be pressing
-    against (its contact torque beyond SENSOR_FAULT_TORQUE_RATIO times the torque bounds)
+    against (its contact torque beyond SENSOR_FAULT_TORQUE_RATIO times the torque bounds, or
+    the force beyond SENSOR_FAULT_FORCE_FRACTION F_d)
     is held for one sample, then for as long as the arm's motion shows it is not real (the
     last plausible force is used instead), for at most MAX_SENSOR_FAULT_S (the samples the
     motion rejected counted in diagnostics[sensor_faults], one warning a streak).
@@ -207,6 +212,9 @@ class NmpcController(ControllerBase):
         self._u_bound_list = self._u_bound.tolist()
         self._v_bound = np.asarray(ocp.s.v_bound, dtype=float)  # [rad/s]
         self._max_fault_samples = int(round(MAX_SENSOR_FAULT_S / ocp.s.period_s))
+        a = ocp.admittance
+        self._fault_force_N = (SENSOR_FAULT_FORCE_FRACTION * a.desired_force_N
+                               if a is not None and a.desired_force_N > 0.0 else None)
         # y = h(q_0) is needed besides J (tool_terms): the delay buffer, the anti-windup,
         # the force residual's depth (3.31)
         self._needs_position = (bool(self._delay) or self._anti_windup is not None
@@ -342,7 +350,7 @@ class NmpcController(ControllerBase):
                          record: list[float]) -> tuple[list[float], bool, bool]:
         """(the force to use [N], whether it is held, whether the arm's motion showed the
         measurement wrong): the measured ``f``, or the last plausible force of ``record``
-        while ``f`` has jumped beyond SENSOR_FAULT_TORQUE_RATIO (from a force within it):
+        while ``f`` has jumped into the implausible range (_implausible) from a force within it:
         for one sample on the jump alone, then while the arm's motion since the last sample
         fits the held force better than the measured one, for at most MAX_SENSOR_FAULT_S.
         The test: the model's step (5.2a) under either force over the period before the one
@@ -356,11 +364,10 @@ class NmpcController(ControllerBase):
         if not (all(map(math.isfinite, f)) and all(map(math.isfinite, last))
                 and held < self._max_fault_samples):
             return f, False, False
-        bounds, limit = self._u_bound_list, SENSOR_FAULT_TORQUE_RATIO
-        if torque_ratio(J, f, bounds) <= limit:
+        if not self._implausible(J, f):
             return f, False, False
         if held == 0:  # a jump into the implausible range: held until the motion tells
-            if torque_ratio(J, last, bounds) > limit:
+            if self._implausible(J, last):
                 return f, False, False
             return last, True, False
         d, row = self._sensor_delay, 3 * n
@@ -384,6 +391,13 @@ class NmpcController(ControllerBase):
                         "show it, a sensor fault: holding %s N", np.round(f, 1).tolist(), t,
                         np.round(last, 1).tolist())
         return last, True, True
+
+    def _implausible(self, J, f: list[float]) -> bool:
+        """Whether the force ``f`` [N] on the tool is beyond SENSOR_FAULT_TORQUE_RATIO times
+        what the torque bounds hold, or beyond SENSOR_FAULT_FORCE_FRACTION F_d."""
+        if self._fault_force_N is not None and math.hypot(*f) > self._fault_force_N:
+            return True
+        return torque_ratio(J, f, self._u_bound_list) > SENSOR_FAULT_TORQUE_RATIO
 
     def _sensor_record(self, held: bool, record: list[float], f: list[float],
                        x_arm: list[float], u: np.ndarray) -> list[float]:
