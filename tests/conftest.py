@@ -18,6 +18,9 @@ import pytest
 RUN_TOKEN_VAR = "MPFC_TEST_RUN"
 #: How long the run's end waits for children that are shutting down [s].
 CHILD_GRACE_S = 10.0
+#: The interpreter's own helpers of this process (multiprocessing's resource tracker and fork
+#: server, started by a ProcessPoolExecutor or Dask in a test): they end with it.
+OWN_HELPERS = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
 
 _TOKEN = f"{RUN_TOKEN_VAR}={secrets.token_hex(8)}".encode()
 os.environ[RUN_TOKEN_VAR] = _TOKEN.split(b"=", 1)[1].decode()
@@ -32,10 +35,13 @@ def _survivors() -> dict[int, str]:
         try:
             if _TOKEN not in (proc / "environ").read_bytes().split(b"\0"):
                 continue
-            if (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+            state, ppid = (proc / "stat").read_text().rsplit(")", 1)[1].split()[:2]
+            if state == "Z":
                 continue  # a zombie: gone, waiting for its parent to reap it
             cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
+            continue
+        if int(ppid) == os.getpid() and any(h in cmd for h in OWN_HELPERS):
             continue
         found[int(proc.name)] = cmd.strip()
     return found
