@@ -1,21 +1,31 @@
-"""A randomized robustness campaign of circle_force: ``mpfc-drake campaign``.
+"""A randomized robustness campaign of both arms: ``mpfc-drake campaign``.
 
-Each run draws the environment stiffness log-uniformly in [1e3, 1e6] N/m, the force-sensor
-delay in 0..10 samples, the noise in [0, 2] N, the desired force in [2, 12] N and the
-admittance mass 1 or 2 kg; one run in five gets one random fault (FaultConfig) that ends
-before the run's last second. Per run it records crashes, the largest |q|, |v|, |u| over
-their bounds, the mean force over the last second against F_d, and the time the force (its
-0.25 s moving mean) takes to come back within 5 % after the fault. A fault run that misses
-5 % of F_d 0.5 s after the fault is also simulated without its fault (its fault-free twin:
-same draws, same noise samples): when even the twin's moving mean does not stay within 5 %
-of F_d (the twin's recovery_s beyond RECOVERY_S: noise, or the bounces of a delayed loop on
-a stiff wall), the fault run is judged against the twin's band instead: its moving mean's
-deviation from F_d back within the twin's largest deviation after the deadline plus 5 % of
-F_d (recovery_vs_twin_s). The band, not the twin's moving mean sample by sample: a fault
-shifts the phase of the bounces, which the loop never makes up (a time-aligned comparison
-with the twin would judge the phase). Runs go to
-worker processes, so a native crash fails its own row only; rows are written to
-DIR/campaign.csv as they finish.
+The draw (draw_runs, reproducible from the seed): run i is the seven-joint arm
+(lwr7_table_binormal) when i % LWR7_EVERY == LWR7_EVERY - 1, else the planar arm
+(circle_force); the environment stiffness log-uniform in STIFFNESS_RANGE_N_PER_M, the
+force-sensor delay 0..MAX_DELAY_STEPS samples, the noise in [0, 2] N, the desired force in
+[2, 12] N, the admittance mass 1 or 2 kg, and one case of CASES: no fault; one fault of each
+kind (FaultConfig: contact_loss, sensor_dropout, force_spike of 100, 300 or 1000 N of
+either sign on one axis, solver_failure); a start near or inside the stiff wall (planar:
+environment.surface_offset within WALL_START_M; the seven-joint start is on its table
+already); or 2-3 overlapping faults of different kinds. Every fault ends at least RECOVERY_S
+before the run's last second.
+
+Each run's overrides (CampaignRun.overrides) are simulated in a worker process (a native
+crash fails its own row only) and judged (judge) without a margin on any bound:
+
+- crashed: a Python exception other than ConfigError, or the worker died;
+- refused: a ConfigError before the run starts (it says why);
+- bound violation: planar |q|, |q'|, |u| over controller.q_bound / v_bound / u_bound, or a
+  seven-joint joint_*_ratio_max (URDF limits) or commanded_torque_ratio_max over 1;
+- goal held: status ok (metrics.run_status), cross-checked independently of the status on
+  the log: the mean force over the last second within the status's band of F_d and every
+  bound held (a run that says ok but misses that is a failure);
+- degraded: the status with its reasons (it says why).
+
+A run fails only when it crashed, violated a bound or said ok while it missed its goal. A
+fault run's recovery_s (the force's 0.25 s moving mean back within 5 % of F_d after its last
+fault ends, and staying) is recorded, not judged. Rows go to DIR/campaign.csv as they finish.
 """
 
 from __future__ import annotations
@@ -23,40 +33,92 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from mpfc_drake.config import FAULT_KINDS, ConfigError
+from mpfc_drake.metrics import FORCE_BAND_FRACTION, FORCE_BAND_N
 from mpfc_drake.run_indexes import add_only_argument, parse_run_indexes
 
-BOUND_MARGIN = 1.05  # |q|, |v|, |u| may exceed their bounds by at most 5 %
-FORCE_TOL = 0.05  # relative force error allowed over the last second and after a fault
-RECOVERY_S = 0.5  # the force is back within FORCE_TOL this long after a fault ends
-RECOVERY_WINDOW_S = 0.25  # the force's moving mean over this window is what must be back
-MIN_DURATION_S = 0.8 + 0.3 + RECOVERY_S + 1.0
-"""Shortest run [s] (--duration): draw_runs' earliest fault start (0.8 s) and longest fault
-(0.3 s), the recovery and the last second (the mean force) fit in it."""
+#: The scenario each arm runs.
+ARM_SCENARIOS = {"planar": "circle_force", "lwr7": "lwr7_table_binormal"}
+#: One run in LWR7_EVERY is the seven-joint arm (its runs take 2-5 times as long).
+LWR7_EVERY = 3
+#: The draws' ranges: stiffness [N/m] (log-uniform), delay [samples], noise [N], F_d [N].
+STIFFNESS_RANGE_N_PER_M = (10.0, 1e7)
+MAX_DELAY_STEPS = 10
+NOISE_RANGE_N = (0.0, 2.0)
+DESIRED_FORCE_RANGE_N = (2.0, 12.0)
+ADMITTANCE_MASSES_KG = (1.0, 2.0)
+#: A force_spike's size [N] (either sign, on one axis of the measured force).
+SPIKE_MAGNITUDES_N = (100.0, 300.0, 1000.0)
+#: wall_start: the planar environment.surface_offset [m] (< 0: the start at rest is inside
+#: the wall by that much).
+WALL_START_M = (-1e-3, 1e-3)
+CASES = ("none", *FAULT_KINDS, "wall_start", "overlapping")
+#: The cases the seven-joint arm draws (its start is on the table: no wall_start).
+LWR7_CASES = tuple(c for c in CASES if c != "wall_start")
+FAULT_START_S = 0.5  # the earliest fault start [s] (the contact settled)
+FAULT_DURATION_S = (0.05, 0.3)  # a fault's length [s]
+FAULT_SPAN_S = 2 * FAULT_DURATION_S[1]
+"""The longest an overlapping group lasts [s]: each later fault starts inside the first."""
+BOUND_MARGIN = 1.0  # no margin: a ratio over 1 is a bound violation
+FORCE_TOL = 0.05  # recovery_s: back within this fraction of F_d
+RECOVERY_S = 0.5  # every fault ends at least this long before the last second
+RECOVERY_WINDOW_S = 0.25  # the force's moving mean over this window is what recovery_s tracks
+MIN_DURATION_S = FAULT_START_S + FAULT_SPAN_S + RECOVERY_S + 1.0
+"""Shortest run [s] (--duration): the earliest fault start, the longest group of faults, the
+recovery and the last second (the force goal) fit in it."""
+#: judge()'s outcomes; the first three are failures.
+OUTCOMES = ("crashed", "bound violation", "ok but missed its goal", "no status or reason",
+            "refused", "goal held", "degraded")
+FAILURES = OUTCOMES[:4]
 
 
-@dataclass
+@dataclass(frozen=True)
+class FaultDraw:
+    """One drawn fault (a FaultConfig of the scenario): kind, window [s], spike [N]."""
+
+    kind: str
+    start_s: float
+    duration_s: float
+    value_N: tuple[float, ...] = ()
+
+    def yaml(self) -> str:
+        v = f", value: [{', '.join(repr(x) for x in self.value_N)}]" if self.value_N else ""
+        return f"{{kind: {self.kind}, start: {self.start_s!r}, duration: {self.duration_s!r}{v}}}"
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
 class CampaignRun:
     """One randomized run's draw."""
 
     index: int
+    arm: str
     stiffness_N_per_m: float
     delay_steps: int
     noise_std_N: float
     desired_force_N: float
     admittance_mass_kg: float
-    fault: str
-    fault_start_s: float
-    fault_duration_s: float
+    case: str
+    surface_offset_m: float = 0.0
+    faults: tuple[FaultDraw, ...] = field(default=())
+
+    @property
+    def scenario(self) -> str:
+        return ARM_SCENARIOS[self.arm]
 
     def overrides(self, duration_s: float) -> list[str]:
+        """The ``--set`` overrides of its scenario that reproduce the run."""
         o = [f"environment.stiffness={self.stiffness_N_per_m!r}",
              f"force_sensor.delay_steps={self.delay_steps}",
              f"force_sensor.noise_std={self.noise_std_N!r}",
@@ -64,26 +126,63 @@ class CampaignRun:
              f"admittance.desired_force={self.desired_force_N!r}",
              f"admittance.mass={self.admittance_mass_kg!r}",
              f"simulation.duration={duration_s!r}"]
-        if self.fault != "none":
-            o.append(f"faults=[{{kind: {self.fault}, start: {self.fault_start_s!r}, "
-                     f"duration: {self.fault_duration_s!r}}}]")
+        if self.surface_offset_m:
+            o.append(f"environment.surface_offset={self.surface_offset_m!r}")
+        if self.faults:
+            o.append(f"faults=[{', '.join(f.yaml() for f in self.faults)}]")
         return o
+
+    def describe_faults(self) -> str:
+        """The faults as ``kind@start+duration[value]; ...`` (s, N)."""
+        return "; ".join(
+            f"{f.kind}@{f.start_s:.3f}+{f.duration_s:.3f}"
+            + (f"[{', '.join(f'{x:g}' for x in f.value_N)}]" if f.value_N else "")
+            for f in self.faults)
+
+
+def _spike_value(rng: np.random.Generator, axes: int) -> tuple[float, ...]:
+    value = [0.0] * axes
+    value[int(rng.integers(0, axes))] = float(rng.choice([-1.0, 1.0])
+                                              * rng.choice(SPIKE_MAGNITUDES_N))
+    return tuple(value)
+
+
+def _fault(rng: np.random.Generator, kind: str, start_s: float, axes: int) -> FaultDraw:
+    return FaultDraw(kind, start_s, float(rng.uniform(*FAULT_DURATION_S)),
+                     _spike_value(rng, axes) if kind == "force_spike" else ())
 
 
 def draw_runs(n: int, seed: int, duration_s: float) -> list[CampaignRun]:
-    """The campaign's runs, reproducible from ``seed``."""
+    """The campaign's n runs (module docstring), reproducible from ``seed``."""
+    latest = duration_s - 1.0 - RECOVERY_S - FAULT_SPAN_S
+    if latest < FAULT_START_S:
+        raise ValueError(f"duration {duration_s} s: shorter than {MIN_DURATION_S:g} s")
     rng = np.random.default_rng(seed)
     runs = []
     for i in range(n):
-        fault = str(rng.choice(FAULT_KINDS)) if i % 5 == 4 else "none"
-        start = float(rng.uniform(0.8, duration_s - 1.0 - RECOVERY_S - 0.3))
+        arm = "lwr7" if i % LWR7_EVERY == LWR7_EVERY - 1 else "planar"
+        axes = 3 if arm == "lwr7" else 2
+        case = str(rng.choice(LWR7_CASES if arm == "lwr7" else CASES))
+        start = float(rng.uniform(FAULT_START_S, latest))
+        faults: tuple[FaultDraw, ...] = ()
+        offset = 0.0
+        if case in FAULT_KINDS:
+            faults = (_fault(rng, case, start, axes),)
+        elif case == "overlapping":
+            kinds = rng.choice(FAULT_KINDS, size=int(rng.integers(2, 4)), replace=False)
+            first = _fault(rng, str(kinds[0]), start, axes)
+            faults = (first, *(_fault(rng, str(k), float(rng.uniform(start, first.end_s)),
+                                      axes) for k in kinds[1:]))
+        elif case == "wall_start":
+            offset = float(rng.uniform(*WALL_START_M))
+        lo, hi = np.log10(STIFFNESS_RANGE_N_PER_M)
         runs.append(CampaignRun(
-            index=i, stiffness_N_per_m=float(10 ** rng.uniform(3.0, 6.0)),
-            delay_steps=int(rng.integers(0, 11)), noise_std_N=float(rng.uniform(0.0, 2.0)),
-            desired_force_N=float(rng.uniform(2.0, 12.0)),
-            admittance_mass_kg=float(rng.choice([1.0, 2.0])), fault=fault,
-            fault_start_s=start if fault != "none" else 0.0,
-            fault_duration_s=float(rng.uniform(0.05, 0.3)) if fault != "none" else 0.0))
+            index=i, arm=arm, stiffness_N_per_m=float(10 ** rng.uniform(lo, hi)),
+            delay_steps=int(rng.integers(0, MAX_DELAY_STEPS + 1)),
+            noise_std_N=float(rng.uniform(*NOISE_RANGE_N)),
+            desired_force_N=float(rng.uniform(*DESIRED_FORCE_RANGE_N)),
+            admittance_mass_kg=float(rng.choice(ADMITTANCE_MASSES_KG)), case=case,
+            surface_offset_m=offset, faults=faults))
     return runs
 
 
@@ -96,83 +195,120 @@ def moving_mean(force: np.ndarray, period_s: float) -> np.ndarray:
 def recovery_time(t: np.ndarray, mean: np.ndarray, reference, tolerance_N: float,
                   end_s: float) -> float:
     """Time [s] after end_s until the moving mean stays within tolerance_N of reference
-    (F_d, or the twin's moving mean), over the full windows only."""
+    (F_d), over the full windows only."""
     inside = (t >= end_s) & (t <= t[-1] - RECOVERY_WINDOW_S / 2)
     bad = inside & (np.abs(mean - reference) > tolerance_N)
     return float(max(t[bad][-1] - end_s, 0.0)) if bad.any() else 0.0
 
 
-def twin_band(t: np.ndarray, mean_twin: np.ndarray, desired_N: float, end_s: float) -> float:
-    """The fault-free twin's largest deviation [N] of its moving mean from F_d, from
-    RECOVERY_S after the fault's end to the last full window."""
-    inside = (t >= end_s + RECOVERY_S) & (t <= t[-1] - RECOVERY_WINDOW_S / 2)
-    return float(np.max(np.abs(mean_twin[inside] - desired_N))) if inside.any() else 0.0
+def force_band_N(desired_N: float) -> float:
+    """The force goal's band [N] about F_d (metrics.run_status's)."""
+    return max(FORCE_BAND_FRACTION * desired_N, FORCE_BAND_N)
 
 
-def _simulate(run: CampaignRun, duration_s: float):
-    """(t, exerted force (4.23), log, controller config) of one run."""
-    from mpfc_drake.config import load_scenario
-    from mpfc_drake.metrics import exerted_force
-    from mpfc_drake.simulate import simulate
+def _simulate(run: CampaignRun, duration_s: float) -> dict:
+    """The run's measurements from its log and summary (module docstring)."""
+    from mpfc_drake.config import load_any_scenario
 
-    scenario = load_scenario("circle_force", run.overrides(duration_s))
-    result = simulate(scenario)
-    log = result.log
-    return (log["t"], exerted_force(log, result.parts.direction), result,
-            scenario.controller)
+    scenario = load_any_scenario(run.scenario, run.overrides(duration_s))
+    if run.arm == "lwr7":
+        from mpfc_drake.lwr7.metrics import normal_force
+        from mpfc_drake.lwr7.simulate import simulate_lwr7
 
+        result = simulate_lwr7(scenario)
+        log, s = result.log, result.summary
+        force = normal_force(log, result.parts.task)  # along the table's normal
+        ratios = {"q_over_bound": s["joint_position_ratio_max"],
+                  "v_over_bound": s["joint_velocity_ratio_max"],
+                  "u_over_bound": s["commanded_torque_ratio_max"],
+                  "tau_over_bound": s["joint_torque_ratio_max"]}
+    else:
+        from mpfc_drake.metrics import exerted_force
+        from mpfc_drake.simulate import simulate
 
-def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
-    """Simulate one run (and a fault run's fault-free twin) and measure it (in a worker
-    process)."""
-    t, force, result, c = _simulate(run, duration_s)
-    log = result.log
-    fd = run.desired_force_N
+        result = simulate(scenario)
+        log, s, c = result.log, result.summary, scenario.controller
+        force = exerted_force(log, result.parts.direction)  # (4.23)
+        ratios = {"q_over_bound": float(np.max(np.abs(log["q"]) / np.asarray(c.q_bound))),
+                  "v_over_bound": float(np.max(np.abs(log["v"]) / np.asarray(c.v_bound))),
+                  "u_over_bound": float(np.max(np.abs(log["u"]) / np.asarray(c.u_bound))),
+                  "tau_over_bound": None}
+    t, fd = log["t"], run.desired_force_N
     last = t >= t[-1] - 1.0
-    row = {
-        "crashed": False,
-        "q_over_bound": float(np.max(np.abs(log["q"]) / np.asarray(c.q_bound))),
-        "v_over_bound": float(np.max(np.abs(log["v"]) / np.asarray(c.v_bound))),
-        "u_over_bound": float(np.max(np.abs(log["u"]) / np.asarray(c.u_bound))),
-        "force_last_second_N": float(np.mean(force[last])),
-        "force_error_pct": float(100.0 * abs(np.mean(force[last]) - fd) / fd),
-        "fallbacks": int(result.summary["fallbacks"]),
-        "recovery_s": None,
-        "twin_recovery_s": None,
-        "recovery_vs_twin_s": None,
-        "twin_band_N": None,
-    }
-    if run.fault != "none":
-        end = run.fault_start_s + run.fault_duration_s
-        # The moving mean of the contact force over RECOVERY_WINDOW_S (noise moves the
-        # admittance sample by sample): back within FORCE_TOL of F_d, and staying there.
-        mean = moving_mean(force, c.period)
+    mean_last = float(np.mean(force[last]))
+    row = {"crashed": False, "refused": False, **ratios,
+           "force_last_second_N": mean_last,
+           "force_error_pct": float(100.0 * abs(mean_last - fd) / fd),
+           "status": s.get("status"), "reasons": " | ".join(s.get("reasons", [])),
+           "fallbacks": s.get("fallbacks"), "sensor_faults": s.get("sensor_faults"),
+           "recovery_s": None}
+    if run.faults:
+        end = max(f.end_s for f in run.faults)
+        mean = moving_mean(force, scenario.controller.period)
         row["recovery_s"] = recovery_time(t, mean, fd, FORCE_TOL * fd, end)
-        if row["recovery_s"] <= RECOVERY_S:
-            return row  # recovered within 5 % of F_d: no twin needed
-        t2, force2, _, _ = _simulate(replace(run, fault="none"), duration_s)
-        mean2 = moving_mean(force2, c.period)
-        row["twin_recovery_s"] = recovery_time(t2, mean2, fd, FORCE_TOL * fd, end)
-        band = row["twin_band_N"] = twin_band(t2, mean2, fd, end)
-        row["recovery_vs_twin_s"] = recovery_time(t, mean, fd, band + FORCE_TOL * fd, end)
     return row
 
 
-def recovered(row: dict) -> bool:
-    """Back within 5 % of F_d RECOVERY_S after the fault; or, when even the fault-free twin
-    misses that, back within the twin's band (twin_band) plus 5 % of F_d."""
-    if row["recovery_s"] is None or row["recovery_s"] <= RECOVERY_S:
-        return True
-    twin_misses = row["twin_recovery_s"] is not None and row["twin_recovery_s"] > RECOVERY_S
-    return (twin_misses and row["recovery_vs_twin_s"] is not None
-            and row["recovery_vs_twin_s"] <= RECOVERY_S)
+def evaluate_run(run: CampaignRun, duration_s: float) -> dict:
+    """Simulate one run and measure it (in a worker process); a ConfigError is a refusal."""
+    start = time.perf_counter()
+    try:
+        row = _simulate(run, duration_s)
+    except ConfigError as e:
+        row = {"crashed": False, "refused": True, "error": str(e)}
+    row["wall_s"] = time.perf_counter() - start
+    return row
 
 
-def _passes(row: dict) -> bool:
-    if row["crashed"]:
-        return False
-    bounded = max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= BOUND_MARGIN
-    return bounded and row["force_error_pct"] <= 100 * FORCE_TOL and recovered(row)
+def bound_ratio(row: dict) -> float | None:
+    """The run's worst ratio to a bound (None: refused or crashed)."""
+    values = [row.get(k) for k in ("q_over_bound", "v_over_bound", "u_over_bound",
+                                   "tau_over_bound")]
+    values = [v for v in values if v is not None]
+    return max(values) if values else None
+
+
+def goal_held(row: dict, desired_N: float) -> bool:
+    """The cross-check, independent of the status: the mean force over the last second
+    within force_band_N of F_d and every bound held."""
+    ratio = bound_ratio(row)
+    return bool(ratio is not None and ratio <= BOUND_MARGIN
+                and abs(row["force_last_second_N"] - desired_N) <= force_band_N(desired_N))
+
+
+def judge(row: dict) -> str:
+    """The run's outcome (OUTCOMES, module docstring); a row with its draw's fields."""
+    if row.get("crashed"):
+        return "crashed"
+    if row.get("refused"):
+        return "refused"
+    ratio = bound_ratio(row)
+    if ratio is None or not ratio <= BOUND_MARGIN:
+        return "bound violation"
+    if row.get("status") == "ok":
+        return "goal held" if goal_held(row, row["desired_force_N"]) \
+            else "ok but missed its goal"
+    if row.get("status") == "degraded" and row.get("reasons"):
+        return "degraded"
+    return "no status or reason"
+
+
+COLUMNS = ("index", "arm", "case", "stiffness_N_per_m", "delay_steps", "noise_std_N",
+           "desired_force_N", "admittance_mass_kg", "surface_offset_m", "faults",
+           "outcome", "passed", "status", "reasons", "error", "q_over_bound",
+           "v_over_bound", "u_over_bound", "tau_over_bound", "force_last_second_N",
+           "force_error_pct", "goal_held", "fallbacks", "sensor_faults", "recovery_s",
+           "wall_s", "overrides")
+
+
+def _row(run: CampaignRun, measured: dict, duration_s: float) -> dict:
+    row = {**asdict(run), "faults": run.describe_faults(), **measured,
+           "overrides": " ".join(f"--set '{o}'" for o in run.overrides(duration_s))}
+    row["outcome"] = judge(row)
+    row["passed"] = row["outcome"] not in FAILURES
+    row["goal_held"] = (goal_held(row, run.desired_force_N)
+                        if not (row.get("crashed") or row.get("refused")) else None)
+    return row
 
 
 def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
@@ -184,15 +320,18 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
         runs = [runs[i] for i in sorted(set(only))]
     out.mkdir(parents=True, exist_ok=True)
     path = out / "campaign.csv"
-    columns = list(asdict(runs[0])) + ["crashed", "error", "q_over_bound", "v_over_bound",
-                                       "u_over_bound", "force_last_second_N",
-                                       "force_error_pct", "fallbacks", "recovery_s",
-                                       "twin_recovery_s", "recovery_vs_twin_s",
-                                       "twin_band_N", "passed"]
     rows = []
     with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, columns)
+        writer = csv.DictWriter(fh, COLUMNS)
         writer.writeheader()
+
+        def record(run: CampaignRun, measured: dict) -> None:
+            row = _row(run, measured, duration_s)
+            writer.writerow({k: row.get(k) for k in COLUMNS})
+            fh.flush()
+            rows.append(row)
+            pending.remove(run)
+
         pending = list(runs)
         while pending:
             with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -201,79 +340,64 @@ def run_campaign(n: int, out: Path, seed: int = 0, duration_s: float = 3.0,
                     for fut in as_completed(futures):
                         run = futures[fut]
                         try:
-                            row = fut.result()
+                            measured = fut.result()
                         except BrokenProcessPool:
                             raise
                         except Exception as e:  # a Python error fails this row only
-                            row = {"crashed": True, "error": f"{type(e).__name__}: {e}"}
-                        row = {**asdict(run), **row, "passed": None}
-                        row["passed"] = _passes(row)
-                        writer.writerow({k: row.get(k) for k in columns})
-                        fh.flush()
-                        rows.append(row)
-                        pending.remove(run)
+                            measured = {"crashed": True, "error": f"{type(e).__name__}: {e}"}
+                        record(run, measured)
                 except BrokenProcessPool:  # a native crash: its row fails, the rest go on
                     done = {r["index"] for r in rows}
                     crashed = next(r for f, r in futures.items()
                                    if r.index not in done and f.done() and f.exception())
-                    row = {**asdict(crashed), "crashed": True, "error": "worker died",
-                           "passed": False}
-                    writer.writerow({k: row.get(k) for k in columns})
-                    fh.flush()
-                    rows.append(row)
-                    pending.remove(crashed)
+                    record(crashed, {"crashed": True, "error": "worker died"})
     return rows
 
 
-def _seconds(value) -> str:
+def _ratio(value) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
-def _newtons(value) -> str:
-    return "-" if value is None else f"{value:.2f}"
-
-
 def print_table(rows: list[dict], file=None) -> None:
-    """The campaign's results: one line a run, then the totals (recovery per fault kind)."""
+    """The campaign's results: one line a run, then the totals per outcome, arm and case,
+    then each failure with the overrides that reproduce it."""
     file = sys.stdout if file is None else file
-    print(f"{'run':>4} {'k_e N/m':>9} {'d':>2} {'noise':>5} {'F_d':>5} {'m':>3} "
-          f"{'fault':>14} {'q/qb':>5} {'v/vb':>5} {'u/ub':>5} {'F err%':>7} {'recov s':>7} "
-          f"{'twin s':>7} {'vs twin':>7} {'band N':>6} {'fb':>4} pass", file=file)
+    print(f"{'run':>4} {'arm':>6} {'case':>14} {'k_e N/m':>9} {'d':>2} {'noise':>5} "
+          f"{'F_d':>5} {'m':>3} {'q/qb':>5} {'v/vb':>5} {'u/ub':>5} {'tau/tb':>6} "
+          f"{'F err%':>7} {'recov s':>7} {'wall s':>6} outcome: reasons", file=file)
     for r in sorted(rows, key=lambda r: r["index"]):
-        if r["crashed"]:
-            print(f"{r['index']:4d} crashed: {r.get('error')}", file=file)
-            continue
-        print(f"{r['index']:4d} {r['stiffness_N_per_m']:9.3g} {r['delay_steps']:2d} "
-              f"{r['noise_std_N']:5.2f} {r['desired_force_N']:5.2f} "
-              f"{r['admittance_mass_kg']:3.0f} {r['fault']:>14} {r['q_over_bound']:5.2f} "
-              f"{r['v_over_bound']:5.2f} {r['u_over_bound']:5.2f} {r['force_error_pct']:7.3f} "
-              f"{_seconds(r['recovery_s']):>7} {_seconds(r.get('twin_recovery_s')):>7} "
-              f"{_seconds(r.get('recovery_vs_twin_s')):>7} {_newtons(r.get('twin_band_N')):>6} "
-              f"{r['fallbacks']:4d} "
-              f"{'yes' if r['passed'] else 'NO'}", file=file)
-    crashed = sum(r["crashed"] for r in rows)
-    ok = [r for r in rows if not r["crashed"]]
-    bounds = sum(1 for r in ok if max(
-        r["q_over_bound"], r["v_over_bound"], r["u_over_bound"]) > BOUND_MARGIN)
-    free = [r for r in ok if r["fault"] == "none"]
-    print(f"{len(rows)} runs: {crashed} crashed, {bounds} bound violations, "
-          f"{sum(bool(r['passed']) for r in rows)} passed; fault-free runs within "
-          f"{100 * FORCE_TOL:g} % over the last second: "
-          f"{sum(r['force_error_pct'] <= 100 * FORCE_TOL for r in free)} of {len(free)}",
-          file=file)
-    for kind in FAULT_KINDS:
-        runs = [r for r in ok if r["fault"] == kind]
-        if not runs:
-            continue
-        direct = sum(r["recovery_s"] <= RECOVERY_S for r in runs)
-        twin = sum(recovered(r) for r in runs) - direct
-        worst = max(r["recovery_s"] for r in runs)
-        print(f"{kind:>14}: {direct + twin} of {len(runs)} recovered within {RECOVERY_S:g} s "
-              f"({direct} within {100 * FORCE_TOL:g} % of F_d, {twin} within the "
-              f"fault-free twin's deviation + {100 * FORCE_TOL:g} % of F_d, the twin's own "
-              f"moving mean leaving the {100 * FORCE_TOL:g} % band); slowest to F_d "
-              f"{worst:.3f} s",
-              file=file)
+        detail = r.get("error") or r.get("reasons") or ""
+        err = r.get("force_error_pct")
+        rec = r.get("recovery_s")
+        print(f"{r['index']:4d} {r['arm']:>6} {r['case']:>14} {r['stiffness_N_per_m']:9.3g} "
+              f"{r['delay_steps']:2d} {r['noise_std_N']:5.2f} {r['desired_force_N']:5.2f} "
+              f"{r['admittance_mass_kg']:3.0f} {_ratio(r.get('q_over_bound')):>5} "
+              f"{_ratio(r.get('v_over_bound')):>5} {_ratio(r.get('u_over_bound')):>5} "
+              f"{_ratio(r.get('tau_over_bound')):>6} "
+              f"{'-' if err is None else f'{err:.3f}':>7} "
+              f"{'-' if rec is None else f'{rec:.3f}':>7} {r.get('wall_s') or 0.0:6.1f} "
+              f"{r['outcome']}{': ' + detail if detail else ''}", file=file)
+    count = {o: sum(r["outcome"] == o for r in rows) for o in OUTCOMES}
+    arms = {a: sum(r["arm"] == a for r in rows) for a in ARM_SCENARIOS}
+    ratios = [bound_ratio(r) for r in rows if bound_ratio(r) is not None]
+    print(f"{len(rows)} runs ({', '.join(f'{k} {a}' for a, k in arms.items())}): "
+          f"{count['crashed']} crashed, {count['bound violation']} bound violations (no "
+          f"margin; the largest ratio to a bound {max(ratios, default=math.nan):.4f}), "
+          f"{count['ok but missed its goal']} ok but missed its goal; "
+          f"{count['goal held']} goal held, {count['degraded']} degraded saying why, "
+          f"{count['refused']} refused up front; "
+          f"{sum(not r['passed'] for r in rows)} failures", file=file)
+    for arm in ARM_SCENARIOS:
+        for case in CASES:
+            sel = [r for r in rows if r["arm"] == arm and r["case"] == case]
+            if sel:
+                parts = ", ".join(f"{sum(r['outcome'] == o for r in sel)} {o}"
+                                  for o in OUTCOMES if any(r["outcome"] == o for r in sel))
+                print(f"{arm:>6} {case:>14}: {len(sel)} runs: {parts}", file=file)
+    for r in sorted(rows, key=lambda r: r["index"]):
+        if not r["passed"]:
+            print(f"failure run {r['index']} ({r['outcome']}): mpfc-drake simulate "
+                  f"{ARM_SCENARIOS[r['arm']]} {r['overrides']}", file=file)
 
 
 def _cmd_campaign(args) -> int:
@@ -298,8 +422,9 @@ def _cmd_campaign(args) -> int:
 
 
 def add_campaign_parser(sub) -> None:
-    p = sub.add_parser("campaign", help="randomized robustness campaign of circle_force")
-    p.add_argument("--runs", type=int, default=200, help="number of runs (default 200)")
+    p = sub.add_parser("campaign", help="randomized robustness campaign of both arms "
+                       "(circle_force, lwr7_table_binormal) with faults")
+    p.add_argument("--runs", type=int, default=300, help="number of runs (default 300)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws")
     p.add_argument("--duration", type=float, default=3.0, help="simulated time per run [s]")
     p.add_argument("--workers", type=int, default=2, help="worker processes")

@@ -1,6 +1,6 @@
 """The force loop's delay (mpfc_drake.force_loop): the zero-stiffness admittance's
-delay-aware damping and the held contact torque's low-pass, and the two campaign runs they
-were made for (issue 18: runs 112 and 149 of `mpfc-drake campaign --runs 200`)."""
+delay-aware damping and the held contact torque's low-pass, and the delayed stiff-wall runs
+they were made for."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mpfc_drake.admittance import damping_from_ratio, make_admittance
-from mpfc_drake.campaign import RECOVERY_S, draw_runs, evaluate_run
+from mpfc_drake.campaign import RECOVERY_S, draw_runs, moving_mean, recovery_time
 from mpfc_drake.config import load_scenario
 from mpfc_drake.force_loop import (
     contact_loop_phase_margin,
@@ -113,22 +113,48 @@ def test_a_delayed_force_no_longer_bounces_the_arm_on_a_stiff_wall():
         assert (off > 0.1) if bounces else (off == 0.0), (lowpass, off)
 
 
+#: Three draws of the earlier planar campaign (`--runs 200 --seed 0 --duration 3`, stiffness
+#: 1e3..1e6 N/m, the planar arm only) the force loop's delay handling was tuned on.
+_BASE = ["admittance.mass=1.0", "simulation.duration=3.0"]
+FORCE_LOOP_RUNS = {
+    112: ["environment.stiffness=184227.44103291308", "force_sensor.delay_steps=10",
+          "force_sensor.noise_std=1.4174045228647676", "force_sensor.seed=112",
+          "admittance.desired_force=5.171792766671796", *_BASE],
+    149: ["environment.stiffness=848662.6813457481", "force_sensor.delay_steps=5",
+          "force_sensor.noise_std=0.1670748419792636", "force_sensor.seed=149",
+          "admittance.desired_force=8.579823942390767", *_BASE,
+          "faults=[{kind: sensor_dropout, start: 0.9194029090009793, "
+          "duration: 0.22915123017886907}]"],
+    94: ["environment.stiffness=338099.20048058877", "force_sensor.delay_steps=10",
+         "force_sensor.noise_std=0.16264738261391387", "force_sensor.seed=94",
+         "admittance.desired_force=10.752282537019719", *_BASE,
+         "faults=[{kind: force_spike, start: 0.9712098076175807, "
+         "duration: 0.11546600396348432}]"],
+}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [112, 149, 94])
-def test_campaign_runs_112_and_149_pass(index):
-    """The campaign's last two failures (seed 0, 3 s, 200 runs): 112 (1.84e5 N/m, 10 samples
-    of delay, 1.42 N of noise, F_d = 5.17 N, no fault) was 6.4 % low over the last second,
-    bouncing; 149 (sensor dropout at 8.5e5 N/m, 5 samples of delay) 1.71 s to F_d, its twin
-    bouncing too. Measured now: 112 4.4 % (no sample at 0 N; the rest is the sensor noise's
-    own mean over that second), 149 back within 5 % of F_d 0.04 s after the dropout. And
-    run 94 (a 20 N spike on 3.4e5 N/m, 10 samples), which the contact-torque low-pass
-    slows: 0.43 s at its default (0.58 s at twice the delay, failing)."""
-    run = draw_runs(200, 0, 3.0)[index]
-    row = evaluate_run(run, 3.0)
-    assert row["force_error_pct"] <= 5.0
-    assert max(row["q_over_bound"], row["v_over_bound"], row["u_over_bound"]) <= 1.05
-    if run.fault != "none":
-        assert row["recovery_s"] <= RECOVERY_S  # within 5 % of F_d, not only the twin's band
+@pytest.mark.parametrize("index", sorted(FORCE_LOOP_RUNS))
+def test_delayed_stiff_wall_runs_hold_the_force(index):
+    """112 (1.84e5 N/m, 10 samples of delay, 1.42 N of noise, F_d = 5.17 N, no fault) was
+    6.4 % low over the last second, bouncing; 149 (sensor dropout at 8.5e5 N/m, 5 samples of
+    delay) 1.71 s to F_d. Measured with the delay-aware damping and the contact-torque
+    low-pass: 112 4.4 % (no sample at 0 N; the rest is the sensor noise's own mean over that
+    second), 149 back within 5 % of F_d 0.04 s after the dropout; 94 (a 20 N spike on
+    3.4e5 N/m, 10 samples), which the low-pass slows: 0.43 s at its default (0.58 s at twice
+    the delay)."""
+    scenario = load_scenario("circle_force", FORCE_LOOP_RUNS[index])
+    result = simulate(scenario)
+    log, c = result.log, scenario.controller
+    t, fd = log["t"], scenario.admittance.desired_force
+    force = exerted_force(log, result.parts.direction)
+    assert abs(np.mean(force[t >= t[-1] - 1.0]) - fd) <= 0.05 * fd
+    for key, bound in (("q", c.q_bound), ("v", c.v_bound), ("u", c.u_bound)):
+        assert np.max(np.abs(log[key]) / np.asarray(bound)) <= 1.05, key
+    if scenario.faults:
+        end = max(f.start + f.duration for f in scenario.faults)
+        mean = moving_mean(force, c.period)
+        assert recovery_time(t, mean, fd, 0.05 * fd, end) <= RECOVERY_S
 
 
 @pytest.mark.parametrize("only", ["200", "-1", "a,b", ""])
@@ -155,10 +181,10 @@ def test_campaign_only_runs_the_runs_asked_for(monkeypatch, tmp_path):
     assert len((tmp_path / "campaign.csv").read_text().splitlines()) == 3
 
 
-_ROW = {"crashed": False, "q_over_bound": 0.1, "v_over_bound": 0.1, "u_over_bound": 0.1,
-        "force_last_second_N": 1.0, "force_error_pct": 0.0, "fallbacks": 0,
-        "recovery_s": None, "twin_recovery_s": None, "recovery_vs_twin_s": None,
-        "twin_band_N": None}
+_ROW = {"crashed": False, "refused": False, "q_over_bound": 0.1, "v_over_bound": 0.1,
+        "u_over_bound": 0.1, "tau_over_bound": None, "force_last_second_N": 1.0,
+        "force_error_pct": 0.0, "status": "degraded", "reasons": "a reason", "fallbacks": 0,
+        "sensor_faults": 0, "recovery_s": None}
 
 
 class _InlineExecutor:

@@ -24,9 +24,7 @@ from mpfc_drake.campaign import (
     RECOVERY_S,
     draw_runs,
     moving_mean,
-    recovered,
     recovery_time,
-    twin_band,
 )
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_scenario
@@ -176,9 +174,8 @@ def test_campaign_duration_refused_below_what_the_fault_draw_needs(tmp_path, cap
     assert not out.exists()
     # the validator's minimum is the draw's: it fits there, not a hair below
     for run in draw_runs(50, 0, MIN_DURATION_S):
-        if run.fault != "none":
-            assert run.fault_start_s + run.fault_duration_s + RECOVERY_S + 1.0 <= \
-                MIN_DURATION_S + 1e-12
+        for fault in run.faults:
+            assert fault.end_s + RECOVERY_S + 1.0 <= MIN_DURATION_S + 1e-12
     with pytest.raises(ValueError):
         draw_runs(5, 0, MIN_DURATION_S - 1e-9)
 
@@ -619,17 +616,8 @@ def test_fallback_gamma_reinitialized_at_the_recorded_contacts_equilibrium():
     assert aw.reinitialized_gamma(0.003, True, 0.0012, 12.0) == 0.003  # deeper: the tool's
 
 
-def test_recovery_judged_against_the_fault_free_twin_only_when_it_misses_too():
-    row = {"recovery_s": 0.7, "twin_recovery_s": 0.2, "recovery_vs_twin_s": 0.1}
-    assert not recovered(row)  # the twin stays within 5 %: the fault run must too
-    assert recovered({**row, "twin_recovery_s": 0.9})  # noise: within 5 % of the twin
-    assert not recovered({**row, "twin_recovery_s": 0.9, "recovery_vs_twin_s": 0.6})
-    assert recovered({"recovery_s": 0.4, "twin_recovery_s": None, "recovery_vs_twin_s": None})
+def test_recovery_time_is_when_the_moving_mean_stays_within_the_tolerance():
     t = np.linspace(0.0, 2.0, 201)
     mean = np.where(t < 1.3, 5.0, 10.0)
     assert recovery_time(t, mean, 10.0, 0.5, 1.0) == pytest.approx(0.29, abs=0.011)
-    # the twin's band: its largest deviation from F_d from RECOVERY_S after the fault's end on
-    twin = np.where((t > 1.6) & (t < 1.7), 9.0, 10.5)
-    assert twin_band(t, twin, 10.0, 1.0) == pytest.approx(1.0)
-    assert twin_band(t, twin, 10.0, 1.2) == pytest.approx(0.5)  # 1.6-1.7 s before 1.7 s
-
+    assert recovery_time(t, np.full_like(t, 10.0), 10.0, 0.5, 1.0) == 0.0
