@@ -171,3 +171,49 @@ def test_run_status_names_every_missed_goal():
     short = dict(good, duration_s=1.0, mean_force_last_second_N=0.0, path_progress=0.0)
     assert run_status(fallbacks=0, sensor_faults=0, **short) == ("ok", [])  # too short to judge
     assert run_status(fallbacks=0, sensor_faults=0, **dict(good, monitored=False)) == (None, [])
+
+
+def _zoh_brake(M: np.ndarray, D: np.ndarray, u_bound: np.ndarray, period_s: float,
+               v0: np.ndarray, samples: int = 200) -> np.ndarray:
+    """v [rad/s] per sample of M v' = clip(-D v_k) held over each period (no gravity, no
+    contact: the FRI takes g(q) out), from v0."""
+    M_inv = np.linalg.inv(M)
+    v, out = v0.astype(float), []
+    for _ in range(samples):
+        v = v + period_s * M_inv @ np.clip(-D * v, -u_bound, u_bound)
+        out.append(v)
+    return np.array(out)
+
+
+def test_the_brake_is_a_stable_sampled_damping_on_the_light_wrist():
+    """The seven-joint arm's M(q) at its start: u_bound / (2 v_bound) on the wrist
+    (M_77 ~ 1e-4 kg m^2) is T D / M = 250 times the joint's velocity a sample, a growing
+    oscillation at the torque bounds; brake_gain caps it (T M^-1 D <= BRAKE_SAMPLE_FRACTION)
+    and brakes every joint to rest. The planar arm's gains are left as they are."""
+    from mpfc_drake.lwr7.controller import nmpc_scenario
+    from mpfc_drake.lwr7.task import make_task
+    from mpfc_drake.systems.nmpc import BRAKE_SAMPLE_FRACTION, brake_gain
+
+    scenario = load_any_scenario("lwr7_table_binormal", [])
+    task = make_task(scenario)
+    c = nmpc_scenario(scenario, task).controller
+    u_bound, v_bound, T = np.array(c.u_bound), np.array(c.v_bound), c.period
+    M = task.robot.mass_matrix(task.q0)
+    uncapped = u_bound / (2.0 * v_bound)
+    D = brake_gain(M, uncapped, T)
+    assert np.all(D > 0.0) and np.all(D <= uncapped)
+    assert np.max(np.linalg.eigvals(T * np.linalg.inv(M) @ np.diag(D)).real) <= \
+        BRAKE_SAMPLE_FRACTION + 1e-9
+    v0 = 0.5 * v_bound * np.array([1, -1, 1, -1, 1, -1, 1])
+    stable = _zoh_brake(M, D, u_bound, T, v0)
+    assert np.all(np.abs(stable[-1]) < 1e-2 * np.abs(v0))  # nearly at rest after 0.6 s
+    energy = 0.5 * np.einsum("ki,ij,kj->k", stable, M, stable)  # [J]
+    assert np.all(np.diff(energy) <= 0.0) and energy[0] <= 0.5 * v0 @ M @ v0
+    unstable = _zoh_brake(M, uncapped, u_bound, T, v0)
+    assert np.max(np.abs(unstable[:, -1])) > 10.0 * abs(v0[-1])  # the wrist is thrown about
+    # the planar arm: M ~ 0.1-1 kg m^2, the gains far inside the cap
+    from mpfc_drake.robot import RobotModel
+
+    for q in ([0.0, 0.5], [0.5, 1.5], [1.0, 2.0]):
+        assert brake_gain(RobotModel().mass_matrix(np.array(q)), GAIN, 0.003) == \
+            pytest.approx(GAIN)

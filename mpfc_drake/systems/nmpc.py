@@ -34,6 +34,12 @@ PLAN_FALLBACK_VELOCITY_FRACTION = 0.8
 #: Braking holds the contact torque only while it does not drive a joint faster than this
 #: fraction of its velocity bound: the hold fades out linearly up to it.
 HOLD_FADE_VELOCITY_FRACTION = 0.5
+#: The brake's damping takes at most this fraction of a joint's velocity out in one sample:
+#: the eigenvalues of T M(q)^-1 D stay <= this (the zero-order-held v+ = (I - T M^-1 D) v
+#: oscillates with growing amplitude beyond 2; below 1 also with the velocity estimate one
+#: sample late). A light wrist (M_77 ~ 1e-4 kg m^2) is braked with far less than
+#: u_bound / (2 v_bound).
+BRAKE_SAMPLE_FRACTION = 0.5
 
 
 def all_finite(*arrays) -> bool:
@@ -70,6 +76,19 @@ def braking_torque(v: np.ndarray, held_torque: np.ndarray, gain: np.ndarray,
     fade = np.clip(1.0 - np.abs(v) / (HOLD_FADE_VELOCITY_FRACTION * v_bound), 0.0, 1.0)
     push = np.where(driving, push * fade, push)
     return np.clip(-gain * v + push, -u_bound, u_bound)
+
+
+def brake_gain(mass_matrix: np.ndarray, gain: np.ndarray, period_s: float) -> np.ndarray:
+    """The brake's damping D [N m s/rad] per joint: ``gain`` (u_bound / (2 v_bound)) capped so
+    that the sampled damping is stable at the arm's M(q) [kg m^2] (BRAKE_SAMPLE_FRACTION):
+    first per joint, T D_i (M^-1)_ii <= the fraction, then all joints scaled together until
+    the largest eigenvalue of T M^-1 D is. D stays positive: -D v only takes energy out."""
+    M_inv = np.linalg.inv(np.asarray(mass_matrix, dtype=float))
+    D = np.minimum(np.asarray(gain, dtype=float),
+                   BRAKE_SAMPLE_FRACTION / (period_s * np.diag(M_inv)))
+    root = np.sqrt(D)
+    largest = float(np.max(np.linalg.eigvalsh(root[:, None] * M_inv * root[None, :])))
+    return D * min(1.0, BRAKE_SAMPLE_FRACTION / (period_s * largest))
 
 
 def make_solver(ocp: PathFollowingOcp, solver: str, max_iterations: int,
@@ -121,9 +140,10 @@ class NmpcController(ControllerBase):
     diagnostics[fallbacks], logged, never raised): it can only slow the arm. The last
     successful plan, shifted, while it lasts (N - 1 samples) and while every |q'_i| is
     within PLAN_FALLBACK_VELOCITY_FRACTION of its bound; then braking to rest
-    (braking_torque): u = -D v - J^T F within the torque bounds, D = u_bound / (2 v_bound),
-    F the plausible measured force held (Remark 5.1), its torque bounded by the torque
-    bounds and faded out where it would drive a joint. The virtual states are
+    (braking_torque): u = -D v - J^T F within the torque bounds, D = u_bound / (2 v_bound)
+    capped by the arm's M(q) so that the sampled damping is stable (brake_gain), F the
+    plausible measured force held (Remark 5.1), its torque bounded by the torque bounds and
+    faded out where it would drive a joint. The virtual states are
     re-initialized from the measurement (fallback_virtual_state) and the solver is
     cold-started at the next sample, so the run recovers when the cause goes away.
     predicted_trajectory: the current plan X, flattened ((N+1) nx).
@@ -493,7 +513,9 @@ class NmpcController(ControllerBase):
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds, holding the contact
-                u = braking_torque(v, p[L.tau], self._brake_gain, self._v_bound,
+                q = np.nan_to_num(x_est[:n], nan=0.0)
+                gain = brake_gain(ocp.robot.mass_matrix(q), self._brake_gain, ocp.s.period_s)
+                u = braking_torque(v, p[L.tau], gain, self._v_bound,
                                    self._u_bound)
                 timing_input = 0.0
                 plan_left = 0
