@@ -217,3 +217,25 @@ def test_the_brake_is_a_stable_sampled_damping_on_the_light_wrist():
     for q in ([0.0, 0.5], [0.5, 1.5], [1.0, 2.0]):
         assert brake_gain(RobotModel().mass_matrix(np.array(q)), GAIN, 0.003) == \
             pytest.approx(GAIN)
+
+
+@pytest.mark.slow
+def test_a_solver_failure_amid_a_dropout_and_a_contact_loss_keeps_the_seven_joint_limits():
+    """Run 5 of `mpfc-drake campaign --runs 300 --duration 2.6`: a sensor dropout, a contact
+    loss and a 0.21 s solver failure overlapping on a 32 N/m table. With the brake's gain
+    u_bound / (2 v_bound) the wrist was thrown about at its torque bounds (|q| 514 times its
+    limit, the solver failing to the end); with brake_gain (measured) |q'| 0.953 of its limit,
+    the fallback for the 69 samples of the failure only, degraded saying why."""
+    scenario = load_any_scenario("lwr7_table_binormal", [
+        "environment.stiffness=31.922144671697318", "force_sensor.delay_steps=4",
+        "force_sensor.noise_std=1.5741966149773667", "force_sensor.seed=5",
+        "admittance.desired_force=4.393694429929521", "admittance.mass=2.0",
+        "simulation.duration=2.6",
+        "faults=[{kind: sensor_dropout, start: 0.5, duration: 0.1344778063767833}, "
+        "{kind: contact_loss, start: 0.5526640641264955, duration: 0.2725685880011981}, "
+        "{kind: solver_failure, start: 0.5305476548801978, duration: 0.2057967861715106}]"])
+    s = simulate(scenario).summary
+    assert s["joint_position_ratio_max"] <= 1.0 and s["joint_velocity_ratio_max"] <= 1.0
+    assert s["commanded_torque_ratio_max"] <= 1.0 and s["joint_torque_ratio_max"] <= 1.0
+    assert s["fallbacks"] <= 70  # the injected window's samples, not a failing solver after
+    assert s["status"] == "degraded" and any("fallback" in r for r in s["reasons"])
