@@ -168,8 +168,10 @@ def test_a_refused_run_is_a_row_that_says_why(monkeypatch):
 
 @pytest.mark.slow
 def test_small_campaign_of_both_arms(tmp_path, capsys):
-    """Six runs of `--runs 300 --duration 2.6` (benchmarks/RESULTS.md), both arms, a fault-free one, a wall start, a spike, an
-    overlapping group: no crash, no bound violation, each row ok or saying why."""
+    """Six runs of `--runs 300 --duration 2.6` (benchmarks/RESULTS.md), both arms: a
+    fault-free one, a wall start, a spike, overlapping groups (run 5 with a solver failure on
+    the seven-joint arm) and a contact loss: no crash, no bound violation, each row ok or
+    saying why."""
     from mpfc_drake.cli import main
 
     picks = {0, 2, 3, 4, 5, 7}  # wall_start, lwr7 spike, none, overlapping x2, contact_loss
