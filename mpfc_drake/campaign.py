@@ -422,8 +422,9 @@ def _cmd_campaign(args) -> int:
 
 
 def add_campaign_parser(sub) -> None:
-    p = sub.add_parser("campaign", help="randomized robustness campaign of both arms "
-                       "(circle_force, lwr7_table_binormal) with faults")
+    p = sub.add_parser("campaign", help="randomized robustness runs of both arms",
+                       description="A randomized robustness campaign of both arms "
+                                   "(circle_force, lwr7_table_binormal) with faults.")
     p.add_argument("--runs", type=int, default=300, help="number of runs (default 300)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws")
     p.add_argument("--duration", type=float, default=3.0, help="simulated time per run [s]")

@@ -161,10 +161,9 @@ def test_campaign_row_equals_its_monte_carlo_sample():
     from mpfc_drake.campaign import _simulate, draw_runs
 
     duration = 3.0
-    run = next(r for r in draw_runs(10, seed=3, duration_s=duration) if r.fault == "none"
-               and r.noise_std_N > 0.2)
-    t, force, _, _ = _simulate(run, duration)
-    row = float(np.mean(force[t >= t[-1] - 1.0]))
+    run = next(r for r in draw_runs(30, seed=3, duration_s=duration)
+               if r.arm == "planar" and r.case == "none" and r.noise_std_N > 0.2)
+    row = _simulate(run, duration)["force_last_second_N"]
     [sample] = monte_carlo(campaign_scenario(run, duration), "mean_force_last_second_N", 1)
     assert sample.output == pytest.approx(row, rel=1e-12, abs=1e-12)
 
