@@ -320,8 +320,19 @@ class NmpcController(ControllerBase):
         f = np.nan_to_num(np.asarray(f, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
         norm = float(np.linalg.norm(f))
         if norm > cap:
-            f = f * (cap / norm) if norm > 0.0 else f
+            f = f * (cap / norm)
         return np.asarray(J, dtype=float).T @ f
+
+    def _arm_step(self, x_arm: list[float], u: list[float], tau) -> np.ndarray:
+        """(q, q') one period on from ``x_arm`` under the torque ``u`` and the contact torque
+        ``tau`` held [N m]: the OCP model's compiled step of the arm (5.2a), the timing law
+        at rest."""
+        L = self.layout
+        x = np.zeros(L.n_timing)
+        x[L.arm] = x_arm
+        w = np.zeros(self.ocp.nu)
+        w[:L.n] = u
+        return self.ocp.model.kernel.step(x, w, tau)[L.arm]
 
     # -- the estimated velocity's lag ---------------------------------------------------
     def _velocity_at_sample(self, x0: list[float], record: list[float], tau_prev) -> None:
@@ -336,11 +347,7 @@ class NmpcController(ControllerBase):
         tau = tau_prev if np.isfinite(tau_prev).all() else np.zeros(n)
         if not (all(map(math.isfinite, x_prev)) and all(map(math.isfinite, u_prev))):
             return
-        x = np.zeros(L.n_timing)
-        x[L.arm] = x_prev
-        w = np.zeros(self.ocp.nu)
-        w[:n] = u_prev
-        x_next = self.ocp.model.kernel.step(x, w, tau).tolist()
+        x_next = self._arm_step(x_prev, u_prev, tau).tolist()
         delta = self.ocp.s.period_s
         for i in range(n):
             x0[n + i] += x_next[n + i] - (x_next[i] - x_prev[i]) / delta
@@ -375,15 +382,12 @@ class NmpcController(ControllerBase):
         x_prev, u_prev = record[start:start + 2 * n], record[start + 2 * n:start + row]
         after = x_arm if d == 0 else record[start - row:start - row + 2 * n]  # k - d
         if all(map(math.isfinite, x_prev + u_prev + list(after))):
-            x = np.zeros(L.n_timing)
-            x[L.arm] = x_prev
-            w = np.zeros(self.ocp.nu)
-            w[:n] = u_prev
             J_arr = np.asarray(J, dtype=float)
-            step = self.ocp.model.kernel.step
             now = np.asarray(after)
-            miss_held = np.abs(step(x, w, J_arr.T @ np.asarray(last))[L.arm] - now).sum()
-            miss_measured = np.abs(step(x, w, J_arr.T @ np.asarray(f))[L.arm] - now).sum()
+            miss_held = np.abs(self._arm_step(x_prev, u_prev, J_arr.T @ np.asarray(last))
+                               - now).sum()
+            miss_measured = np.abs(self._arm_step(x_prev, u_prev, J_arr.T @ np.asarray(f))
+                                   - now).sum()
             if miss_measured < miss_held:  # the arm moved as the measured force moves it
                 return f, False, False
         if held == 1:
