@@ -163,6 +163,31 @@ def test_velocity_guard_keeps_the_bound_of_the_station_itself(arm_name, request)
         assert np.all(error <= GUARD_MARGIN)
 
 
+@pytest.mark.parametrize("name, j", [("circle_pf", 1), ("lwr7_table_binormal", 5)])
+def test_velocity_guard_stops_short_of_the_position_bound(name, j, lwr7):
+    """A joint driven at its bound's torque towards its position bound (off any surface),
+    from 15 mrad inside it at half its speed bound, guarded every period on the station's
+    own simulation: it stops within q_bound; without the guard it passes it. j: the planar
+    joint 4, the seven-joint wrist's joint 6."""
+    arm = lwr7 if name == "lwr7_table_binormal" else deploy_arm(load_any_scenario(name, []))
+    for guarded in (True, False):
+        q, v = arm.q0.copy(), np.zeros(arm.n)
+        q[j], v[j] = arm.q_bound[j] - 0.015, 0.5 * arm.v_bound[j]
+        u = np.zeros(arm.n)
+        u[j] = arm.u_bound[j]
+        peak = q[j]
+        for _ in range(40):
+            applied = arm.velocity_limited(q, v, u)[0] if guarded else u
+            q_next = q + arm.period * v  # the station's step gives q' only: q by its mean
+            v_next = _station_step(arm, q, v, applied)
+            q, v = q_next + 0.5 * arm.period * (v_next - v), v_next
+            peak = max(peak, q[j])
+        if guarded:
+            assert peak <= arm.q_bound[j], (peak, arm.q_bound[j])
+        else:
+            assert peak > arm.q_bound[j]
+
+
 def test_faults_checked_and_bursts_lose_both_ways():
     with pytest.raises(ConfigError, match="--drop-rate"):
         TransportFaults(drop_rate=1.5)
