@@ -248,3 +248,80 @@ def test_a_solver_failure_amid_a_dropout_and_a_contact_loss_keeps_the_seven_join
     assert s["commanded_torque_ratio_max"] <= 1.0 and s["joint_torque_ratio_max"] <= 1.0
     assert s["fallbacks"] <= 70  # the injected window's samples, not a failing solver after
     assert s["status"] == "degraded" and any("fallback" in r for r in s["reasons"])
+
+
+def test_the_noise_backoff_covers_the_noise_one_period_velocity_error():
+    """The held torque's low-pass keeps sigma sqrt(a / (2 - a)) of white noise (measured on
+    a long draw), and the back-off is 1 % plus NOISE_BACKOFF_SIGMAS of the one-period
+    velocity error M^-1 J^T w delta; none without noise."""
+    from mpfc_drake.ocp.constraints import VELOCITY_BOUND_BACKOFF
+    from mpfc_drake.sensor_noise import NOISE_BACKOFF_SIGMAS, held_noise_std, velocity_backoff
+
+    a, sigma = 0.2, 1.5
+    w = np.random.default_rng(0).normal(0.0, sigma, 200_000)
+    tau, kept = 0.0, np.empty_like(w)
+    for k, wk in enumerate(w):
+        tau += a * (wk - tau)
+        kept[k] = tau
+    assert np.std(kept[1000:]) == pytest.approx(held_noise_std(sigma, a), rel=0.02)
+
+    class Arm:  # a fixed M and J
+        def mass_matrix(self, q):
+            return M
+
+        def tool_jacobian(self, q):
+            return np.array([[0.3, 0.1], [-0.2, 0.4]])
+
+    q, sigma = [np.zeros(2)], 0.1
+    assert velocity_backoff(Arm(), q, V_BOUND, PERIOD_S, 0.0, 1.0) == ()
+    G = np.linalg.solve(M, Arm().tool_jacobian(None).T) * PERIOD_S
+    expected = VELOCITY_BOUND_BACKOFF + NOISE_BACKOFF_SIGMAS * sigma * np.linalg.norm(
+        G, axis=1) / V_BOUND
+    assert np.all(expected < 0.5)  # below the cap
+    assert velocity_backoff(Arm(), q, V_BOUND, PERIOD_S, sigma, 1.0) == pytest.approx(expected)
+
+
+def test_the_plan_backs_off_the_velocity_bound_by_the_sensor_noise_only():
+    from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+
+    quiet = PathFollowingOcp.from_scenario(load_scenario("circle_force"))
+    assert quiet.s.velocity_backoff == ()
+    assert quiet.constraints.x_upper[2:4].tolist() == [0.99 * 0.5, 0.99 * 0.5]
+    noisy = OcpSettings.from_scenario(load_scenario("circle_force",
+                                                    ["force_sensor.noise_std=1.6"]))
+    assert len(noisy.velocity_backoff) == 2 and min(noisy.velocity_backoff) > 0.01
+
+
+def test_a_noisy_soft_wall_approach_keeps_the_velocity_bound():
+    """Campaign run 132 (28 N/m, 1.6 N of noise, no delay): the approach at the velocity
+    bound reached 1.026 times it at t = 0.066 s with a 1 % back-off, the plant pushed by
+    the noise the plan held on the arm."""
+    result = simulate(load_scenario("circle_force", [
+        "environment.stiffness=27.684431732539913", "force_sensor.noise_std=1.598539912958078",
+        "force_sensor.seed=132", "admittance.desired_force=8.417678081403647",
+        "admittance.mass=2.0", "simulation.duration=0.3"]))
+    assert result.summary["max_abs_v_over_bound"] <= 1.0
+
+
+def test_the_fallback_brakes_on_a_stale_force_instead_of_replaying_the_plan():
+    """Campaign run 130 (4.3e5 N/m, 9 samples of delay): a contact loss inside a sensor
+    dropout, then a solver failure. The replayed plan pressed against the force the
+    dropout held, drove joint 2 into the missing surface, and the returning wall threw it
+    to 3.95 times its bound."""
+    scenario = load_scenario("circle_force", [
+        "environment.stiffness=427202.37825016986", "force_sensor.delay_steps=9",
+        "force_sensor.noise_std=1.4237765950501526", "force_sensor.seed=130",
+        "admittance.desired_force=5.422967060014851", "admittance.mass=1.0",
+        "simulation.duration=1.0",
+        "faults=[{kind: sensor_dropout, start: 0.5, duration: 0.22026540011820384}, "
+        "{kind: solver_failure, start: 0.7070073257151359, duration: 0.2072701973853776}, "
+        "{kind: contact_loss, start: 0.5495956397527293, duration: 0.18928438645632079}]"])
+    result = simulate(scenario)
+    s, log = result.summary, result.log
+    assert s["fallbacks"] > 0 and s["max_abs_v_over_bound"] <= 1.0
+    t = log["t"]
+    first = np.flatnonzero(log["solver_ok"] == 0)[0]
+    assert t[first] == pytest.approx(0.708)  # the arm at rest: the brake's u is about 0,
+    assert np.abs(log["u"][first]).max() < 0.5  # the replay's held 4.1 N m against 6.3 N
+    # the tool where the surface was when it returns: 53 N, not 436 N
+    assert np.linalg.norm(log["f_contact"][(t > 0.74) & (t < 1.0)], axis=1).max() < 100.0

@@ -27,10 +27,12 @@ import numpy as np
 
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.robot import JointFriction
+from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import nmpc_settings
 
@@ -38,14 +40,23 @@ from mpfc_drake.systems.nmpc_settings import nmpc_settings
 GRAVITY_SAMPLES = 50
 
 
-def path_gravity_N_m(task: Lwr7Task, samples: int = GRAVITY_SAMPLES) -> np.ndarray:
-    """max |g_i(q)| [N m] (7,) over the inverse kinematics of ``samples`` path points, each
-    warm-started at the previous one from q0 (the posture the tie-break)."""
+def path_configurations(task: Lwr7Task, samples: int):
+    """q0, then the inverse kinematics of ``samples`` path points [rad] (7,) each, each
+    warm-started at the previous one (the posture the tie-break)."""
     robot, q = task.robot, task.q0
-    g = np.abs(robot.gravity(q))
+    yield q
     for point in task.path.sample(samples):
         q = robot.inverse_kinematics(point, q, task.posture, tolerance_m=1e-6)
-        g = np.maximum(g, np.abs(robot.gravity(q)))
+        yield q
+
+
+def path_gravity_N_m(task: Lwr7Task, samples: int = GRAVITY_SAMPLES) -> np.ndarray:
+    """max |g_i(q)| [N m] (7,) over q0 and the inverse kinematics of ``samples`` path
+    points (path_configurations)."""
+    g = None
+    for q in path_configurations(task, samples):
+        gq = np.abs(task.robot.gravity(q))
+        g = gq if g is None else np.maximum(g, gq)
     return g
 
 
@@ -69,7 +80,20 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
     return OcpSettings.from_shared(
         scenario, q_bound=q_bound, v_bound=v_bound, u_bound=u_bound,
         weights_joint_velocity=_rows(c.weights_joint_velocity),
-        weights_posture=_rows(c.weights_posture), posture=task.posture)
+        weights_posture=_rows(c.weights_posture), posture=task.posture,
+        velocity_backoff=_velocity_backoff(scenario, task, v_bound))
+
+
+def _velocity_backoff(scenario: Lwr7Scenario, task: Lwr7Task, v_bound: np.ndarray
+                      ) -> tuple[float, ...]:
+    """The plan's velocity back-off of the force sensor's noise (mpfc_drake.sensor_noise)
+    over path_configurations; () without noise."""
+    fs, c = scenario.force_sensor, scenario.controller
+    if fs.noise_std <= 0.0:
+        return ()
+    gain = contact_torque_filter_gain(fs.delay_steps, c.period, c.contact_torque_lowpass)
+    return velocity_backoff(task.robot, path_configurations(task, BACKOFF_PATH_SAMPLES),
+                            v_bound, c.period, fs.noise_std, gain)
 
 
 def _rows(weights: list[float]) -> list[float]:

@@ -9,7 +9,8 @@ import numpy as np
 
 #: The plan keeps |q'| this fraction inside v_bound at the nodes 1..N: its prediction (the
 #: model's step, the measured force held over the horizon, Remark 5.1) and the plant's
-#: integration differ slightly, and the run is judged against v_bound itself.
+#: integration differ slightly, and the run is judged against v_bound itself. A noisy force
+#: sensor adds its own share (OcpSettings.velocity_backoff, mpfc_drake.sensor_noise).
 VELOCITY_BOUND_BACKOFF = 0.01
 
 
@@ -35,7 +36,9 @@ class OcpConstraints:
             # QP after the first failure infeasible).
             virtual_lo += [-inf, -inf]
             virtual_hi += [inf, inf]
-        v_plan = (1.0 - VELOCITY_BOUND_BACKOFF) * v_b
+        backoff = (np.asarray(s.velocity_backoff, dtype=float) if s.velocity_backoff
+                   else VELOCITY_BOUND_BACKOFF)  # a noisy force sensor's (sensor_noise.py)
+        v_plan = (1.0 - backoff) * v_b
         self.x_lower = np.concatenate([-q_b, -v_plan, virtual_lo])
         self.x_upper = np.concatenate([q_b, v_plan, virtual_hi])
         self.w_lower = np.concatenate([-u_b, [s.theta_ddot_bounds[0]]])

@@ -27,7 +27,7 @@ from operator import mul, sub
 import numpy as np
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
-from mpfc_drake.config import Scenario
+from mpfc_drake.config import ConfigError, Scenario
 from mpfc_drake.config.schema import DerivedSettings
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
@@ -75,6 +75,9 @@ class OcpSettings:
     """w_p of the rows sqrt(w_p) (q - posture) at every node, one a joint, or none."""
     posture: tuple[float, ...] = ()
     """q_posture [rad] of those rows (needed with weights_posture)."""
+    velocity_backoff: tuple[float, ...] = ()
+    """The plan's |q'_i| back-off inside v_bound_i, a fraction, one a joint
+    (mpfc_drake.sensor_noise: a noisy force sensor's); empty: VELOCITY_BOUND_BACKOFF."""
 
     @staticmethod
     def from_shared(s: DerivedSettings, **fields) -> OcpSettings:
@@ -104,7 +107,32 @@ class OcpSettings:
             substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
             weights_joint_velocity=c.weights_joint_velocity,
             weights_posture=c.weights_posture, posture=c.posture,
+            velocity_backoff=_planar_velocity_backoff(s),
             **_predictive_impedance_settings(s))
+
+
+def _planar_velocity_backoff(s: Scenario) -> tuple[float, ...]:
+    """The plan's velocity back-off of a planar scenario's force noise (sensor_noise.py),
+    over the inverse kinematics of points along its path (and robot.initial_q); () without
+    noise."""
+    if s.force_sensor.noise_std <= 0.0:
+        return ()
+    from mpfc_drake.force_loop import contact_torque_filter_gain
+    from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
+
+    task = make_task(s)
+    robot, path = task.robot_model, task.path
+    configurations = [np.asarray(s.robot.initial_q, dtype=float)] if s.robot.initial_q else []
+    for point in path.sample(BACKOFF_PATH_SAMPLES):
+        try:
+            configurations.append(robot.inverse_kinematics(point, s.robot.elbow))
+        except ConfigError:  # a point out of reach: the others cover the path
+            continue
+    c = s.controller
+    gain = contact_torque_filter_gain(s.force_sensor.delay_steps, c.period,
+                                      c.contact_torque_lowpass)
+    return velocity_backoff(robot, configurations, c.v_bound, c.period,
+                            s.force_sensor.noise_std, gain)
 
 
 def _predictive_impedance_settings(s: Scenario) -> dict:

@@ -8,7 +8,13 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
-from mpfc_drake.admittance import Admittance, ContactAntiWindup, ForceDirection, make_admittance
+from mpfc_drake.admittance import (
+    CONTACT_FORCE_FRACTION,
+    Admittance,
+    ContactAntiWindup,
+    ForceDirection,
+    make_admittance,
+)
 from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import torque_ratio
@@ -334,6 +340,21 @@ class NmpcController(ControllerBase):
         w[:L.n] = u
         return self.ocp.model.kernel.step(x, w, tau)[L.arm]
 
+    def _stale_force(self, f: list[float], record: list[float]) -> bool:
+        """Whether the measured force ``f`` [N] is a stale sample: the same nonzero force as
+        the sample before, not held (a sensor that delivers nothing new holds its output; a
+        real contact force on a moving, sampled arm, and the sensor's noise, never repeat
+        exactly)."""
+        return record[0] == 0.0 and any(f) and f == record[1:1 + self.layout.m]
+
+    def _contact_lost(self, contact: list[float]) -> bool:
+        """Whether the contact record (ContactAntiWindup) has a contact seen and the
+        low-passed force below CONTACT_FORCE_FRACTION F_d since."""
+        if not contact:
+            return False
+        a = self.ocp.admittance
+        return contact[1] > 0.5 and contact[0] < CONTACT_FORCE_FRACTION * a.desired_force_N
+
     # -- the estimated velocity's lag ---------------------------------------------------
     def _velocity_at_sample(self, x0: list[float], record: list[float], tau_prev) -> None:
         """The difference quotient (q_k - q_{k-1}) / delta (Sec. 5.2.1) is the mean velocity
@@ -543,14 +564,19 @@ class NmpcController(ControllerBase):
                     "previous plan" if plan_left > 0 else "braking")
             v = np.nan_to_num(x_est[L.v], nan=0.0)
             slow = bool(np.all(np.abs(v) <= PLAN_FALLBACK_VELOCITY_FRACTION * self._v_bound))
-            if plan_left > 0 and slow:  # the last successful plan, shifted, while it fits
+            # The plan's inputs hold the measured force (Remark 5.1): not replayed while
+            # that force is a held sensor fault, a stale sample or a lost contact.
+            stale = self._stale_force(f_raw, record) or self._contact_lost(contact)
+            if plan_left > 0 and slow and not (held or stale):  # the last plan, shifted
                 u = np.clip(W_prev[0, :n], ocp.w_lower[:n], ocp.w_upper[:n])
                 timing_input = float(W_prev[0, n])
                 X_next, W_next = ocp.shift(X_prev, W_prev, p)
                 plan_left -= 1
             else:  # then brake to rest inside the torque bounds, holding the contact
                 q = np.nan_to_num(x_est[L.q], nan=0.0)
-                u = braking_torque(v, self._held_torque(tool[1], f), p[L.tau],
+                # no hold of a force that is not there (stale, lost): the brake alone
+                hold = np.zeros(n) if stale else self._held_torque(tool[1], f)
+                u = braking_torque(v, hold, p[L.tau],
                                    ocp.robot.mass_matrix(q), ocp.s.period_s, self._v_bound,
                                    self._u_bound)
                 timing_input = 0.0
