@@ -73,6 +73,13 @@ def check_start_contact(environment, q0, u_bound) -> None:
 #: (+-11 N) at 3 and loses the contact at 10; 1e7 N/m (2129 rad/s, 2.03 x) loses it at every
 #: delay from 1 on, and holds it without a delay.
 CONTACT_MODE_NYQUIST_RATIO = 1.25
+#: The same limit on the seven-joint arm (m = 2.35 kg along the table's normal at the start of
+#: lwr7_table_binormal), lower: in the 2.6 s runs of the seed-0 campaign
+#: (benchmarks/campaign_seed0.csv) every delayed run whose contact mode was beyond 0.58 times
+#: the Nyquist frequency lost the contact for good (0 N over the last second: 10 of 10,
+#: delays 4-10, 0.58-0.97 x), then followed the path in free space with the wrist at its
+#: velocity bound; every one up to 0.54 x (delays 1-10) held F_d.
+SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO = 0.55
 
 
 def contact_stiffness_bound(environment, desired_force_N: float) -> float:
@@ -90,10 +97,13 @@ def contact_stiffness_bound(environment, desired_force_N: float) -> float:
 
 
 def check_delayed_contact(environment, delay_steps: int, period_s: float, robot, q0,
-                          direction, desired_force_N: float) -> None:
+                          direction, desired_force_N: float,
+                          nyquist_ratio: float = CONTACT_MODE_NYQUIST_RATIO) -> None:
     """Refuse a delayed force on a surface whose contact mode the sampled loop cannot hold
-    (CONTACT_MODE_NYQUIST_RATIO): the tool bounces off it for good. ``robot``: mass_matrix
-    and tool_jacobian at q; ``direction``: the force direction d at the start."""
+    (``nyquist_ratio``: CONTACT_MODE_NYQUIST_RATIO for the planar arm,
+    SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO for the seven-joint one): the tool bounces off it
+    for good. ``robot``: mass_matrix and tool_jacobian at q; ``direction``: the force
+    direction d at the start."""
     if delay_steps < 1 or environment.kind in ("none", "drake_point"):
         return
     q0 = np.asarray(q0, dtype=float)
@@ -103,12 +113,12 @@ def check_delayed_contact(environment, delay_steps: int, period_s: float, robot,
     mass = 1.0 / float(w @ np.linalg.solve(robot.mass_matrix(q0), w))  # m along d [kg]
     k = contact_stiffness_bound(environment, desired_force_N)
     mode = math.sqrt(k / mass)
-    limit = CONTACT_MODE_NYQUIST_RATIO * math.pi / period_s
+    limit = nyquist_ratio * math.pi / period_s
     if mode > limit:
         raise ConfigError(
             f"environment.stiffness: {k:.3g} N/m with force_sensor.delay_steps {delay_steps}: "
             f"the tool's contact mode sqrt(k_e / m) = {mode:.0f} rad/s (m = {mass:.2f} kg, the "
-            f"arm's mass along the force) is beyond {CONTACT_MODE_NYQUIST_RATIO} times the "
+            f"arm's mass along the force) is beyond {nyquist_ratio} times the "
             f"sampling's Nyquist frequency ({limit:.0f} rad/s at controller.period "
             f"{period_s} s): with a delayed force the tool bounces off it for good; allowed: "
             f"k_e <= {limit ** 2 * mass:.3g} N/m at this period, or no delay")

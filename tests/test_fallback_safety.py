@@ -325,3 +325,19 @@ def test_the_fallback_brakes_on_a_stale_force_instead_of_replaying_the_plan():
     assert np.abs(log["u"][first]).max() < 0.5  # the replay's held 4.1 N m against 6.3 N
     # the tool where the surface was when it returns: 53 N, not 436 N
     assert np.linalg.norm(log["f_contact"][(t > 0.74) & (t < 1.0)], axis=1).max() < 100.0
+
+
+def test_a_delayed_stiff_table_the_seven_joint_arm_cannot_hold_is_refused():
+    """Campaign run 146 (1.66e6 N/m, 4 samples, no fault): the tool left the table for good at
+    0.35 s and the wrist chattered at its velocity bound (1.21 times) to the end; its contact
+    mode is 0.80 times the Nyquist frequency, within the planar arm's 1.25 (the planar
+    build goes ahead), beyond the seven-joint arm's 0.55."""
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.feasibility import SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+
+    table = ["environment.stiffness=1661696.8163025388", "force_sensor.delay_steps=4"]
+    with pytest.raises(ConfigError, match=rf"contact mode .*beyond "
+                                          rf"{SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO} times"):
+        build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", table))
+    make_diagram(load_any_scenario("circle_force", table))

@@ -32,7 +32,11 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.feasibility import check_delayed_contact, check_start_contact
+from mpfc_drake.feasibility import (
+    SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+    check_delayed_contact,
+    check_start_contact,
+)
 from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
@@ -121,7 +125,8 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
             check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
                                   scenario.controller.period, task.robot, task.q0,
                                   force_direction(scenario, task.path)(task.theta0),
-                                  scenario.admittance.desired_force)
+                                  scenario.admittance.desired_force,
+                                  SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO)
         controller = make_lwr7_controller(scenario, task)
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
