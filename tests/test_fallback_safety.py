@@ -341,3 +341,16 @@ def test_a_delayed_stiff_table_the_seven_joint_arm_cannot_hold_is_refused():
                                           rf"{SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO} times"):
         build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", table))
     make_diagram(load_any_scenario("circle_force", table))
+
+
+@pytest.mark.slow
+def test_a_noisy_table_keeps_the_seven_joint_velocity_limit():
+    """Campaign run 185 (2.1e5 N/m, 1 sample of delay, 1.85 N of noise, no fault): the wrist
+    reached 1.081 times its URDF velocity limit with the 1 % back-off, every solve ok; joint 6
+    takes 2 % of its bound a period from 1 N on the tool."""
+    s = simulate(load_any_scenario("lwr7_table_binormal", [
+        "environment.stiffness=205923.02020409663", "force_sensor.delay_steps=1",
+        "force_sensor.noise_std=1.8529878646025704", "force_sensor.seed=185",
+        "admittance.desired_force=10.472714475500778", "admittance.mass=1.0",
+        "simulation.duration=2.6"])).summary
+    assert s["joint_velocity_ratio_max"] <= 1.0 and s["fallbacks"] == 0
