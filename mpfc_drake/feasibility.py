@@ -80,6 +80,10 @@ CONTACT_MODE_NYQUIST_RATIO = 1.25
 #: delays 4-10, 0.58-0.97 x), then followed the path in free space with the wrist at its
 #: velocity bound; every one up to 0.54 x (delays 1-10) held F_d.
 SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO = 0.55
+#: ... and without a sensor delay (the loop's own period): on lwr7_table_binormal's table
+#: (F_d = 7 N, 2.6 s), 0.58 x (8.7e5 N/m) held F_d (36 % ripple over the last second), 0.65 x
+#: (1.09e6 N/m) lost it (0.86 N over the last second) with the wrist at 1.31 times its limit.
+SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO = 0.6
 
 
 def contact_stiffness_bound(environment, desired_force_N: float) -> float:
@@ -98,13 +102,20 @@ def contact_stiffness_bound(environment, desired_force_N: float) -> float:
 
 def check_delayed_contact(environment, delay_steps: int, period_s: float, robot, q0,
                           direction, desired_force_N: float,
-                          nyquist_ratio: float = CONTACT_MODE_NYQUIST_RATIO) -> None:
+                          nyquist_ratio: float = CONTACT_MODE_NYQUIST_RATIO,
+                          undelayed_ratio: float | None = None) -> None:
     """Refuse a delayed force on a surface whose contact mode the sampled loop cannot hold
     (``nyquist_ratio``: CONTACT_MODE_NYQUIST_RATIO for the planar arm,
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO for the seven-joint one): the tool bounces off it
-    for good. ``robot``: mass_matrix and tool_jacobian at q; ``direction``: the force
-    direction d at the start."""
-    if delay_steps < 1 or environment.kind in ("none", "drake_point"):
+    for good. ``undelayed_ratio``: the limit without a sensor delay (the sampled loop's own
+    period of delay; SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO), None: no limit.
+    ``robot``: mass_matrix and tool_jacobian at q; ``direction``: the force direction d at
+    the start."""
+    if delay_steps < 1:
+        if undelayed_ratio is None:
+            return
+        nyquist_ratio = undelayed_ratio
+    if environment.kind in ("none", "drake_point"):
         return
     q0 = np.asarray(q0, dtype=float)
     J = np.asarray(robot.tool_jacobian(q0), dtype=float)
@@ -120,8 +131,12 @@ def check_delayed_contact(environment, delay_steps: int, period_s: float, robot,
             f"the tool's contact mode sqrt(k_e / m) = {mode:.0f} rad/s (m = {mass:.2f} kg, the "
             f"arm's mass along the force) is beyond {nyquist_ratio} times the "
             f"sampling's Nyquist frequency ({limit:.0f} rad/s at controller.period "
-            f"{period_s} s): with a delayed force the tool bounces off it for good; allowed: "
-            f"k_e <= {limit ** 2 * mass:.3g} N/m at this period, or no delay")
+            f"{period_s} s): with the force a period late or more the tool bounces off it "
+            f"for good; allowed: "
+            f"k_e <= {limit ** 2 * mass:.3g} N/m at this period"
+            + (", or no delay" if delay_steps >= 1 and (
+                undelayed_ratio is None or mode <= undelayed_ratio * math.pi / period_s)
+               else ""))
 
 
 class ForceFeasibilityWarning(UserWarning):

@@ -343,6 +343,42 @@ def test_a_delayed_stiff_table_the_seven_joint_arm_cannot_hold_is_refused():
     make_diagram(load_any_scenario("circle_force", table))
 
 
+@pytest.mark.parametrize("stiffness, delay, refused", [
+    (1.09e6, 0, True), (8.66e5, 0, False), (6.4e5, 0, False), (6.4e5, 3, False),
+    (7.9e5, 3, True)])
+def test_the_seven_joint_contact_mode_limits_with_and_without_a_delay(stiffness, delay,
+                                                                      refused):
+    """Without a delay, measured on lwr7_table_binormal (F_d = 7 N, 2.6 s): 1.09e6 N/m
+    (0.65 x the Nyquist frequency) lost the table (campaign run 296's draw without its
+    spike: the wrist at 1.31 times its limit), 8.66e5 (0.58 x) and 6.4e5 (0.50 x) held F_d;
+    with a delay the limit is 0.55 x (7.9e5 N/m: 0.56 x)."""
+    from mpfc_drake.feasibility import (
+        SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+        SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
+        check_delayed_contact,
+    )
+    from mpfc_drake.lwr7.direction import force_direction
+    from mpfc_drake.lwr7.task import make_task
+
+    scenario = load_any_scenario("lwr7_table_binormal", [
+        f"environment.stiffness={stiffness}", f"force_sensor.delay_steps={delay}"])
+    task = make_task(scenario)
+
+    def check():
+        check_delayed_contact(scenario.environment, delay, scenario.controller.period,
+                              task.robot, task.q0,
+                              force_direction(scenario, task.path)(task.theta0),
+                              scenario.admittance.desired_force,
+                              SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+                              SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
+
+    if refused:
+        with pytest.raises(ConfigError, match=r"environment\.stiffness: .*contact mode"):
+            check()
+    else:
+        check()
+
+
 @pytest.mark.slow
 def test_a_noisy_table_keeps_the_seven_joint_velocity_limit():
     """Campaign run 185 (2.1e5 N/m, 1 sample of delay, 1.85 N of noise, no fault): the wrist

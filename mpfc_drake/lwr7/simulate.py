@@ -34,6 +34,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+    SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
     check_delayed_contact,
     check_start_contact,
 )
@@ -126,7 +127,8 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                                   scenario.controller.period, task.robot, task.q0,
                                   force_direction(scenario, task.path)(task.theta0),
                                   scenario.admittance.desired_force,
-                                  SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO)
+                                  SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+                                  SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
         controller = make_lwr7_controller(scenario, task)
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
