@@ -14,8 +14,16 @@ solver's solve), the real-time factor (start-up excluded) and
 the simulation floor (benchmarks/bench_simulation_floor.py: the station with u = 0, us a
 period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the process's
 own, which a shared machine's load inflates far less);
-then circle_pf over --horizon-duration s at horizon_steps 10 / 20 / 40 / 80 (the worker
-lifts the config's MAX_HORIZON_STEPS, for a base tree that refuses 80). The QP column is
+then circle_pf (or each of --horizon-scenarios) over --horizon-duration s at horizon_steps
+10 / 20 / 40 / 80 (the worker lifts the config's MAX_HORIZON_STEPS, for a base tree that
+refuses 80). A ``lwr7_*`` scenario runs the seven-joint diagram (lwr7/simulate.py); its
+floor is not measured (0) and its metrics are its path errors after 0.2 s and its mean
+normal force over the last second:
+
+    python benchmarks/bench_rti_breakdown.py --base DIR --duration 3 --horizons \
+        --scenarios circle_pf lwr7_helix lwr7_sphere_force lwr7_table_binormal
+
+The QP column is
 DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where the feedback phase
 is one C call (RtiSolver.fused) it is DAQP's update and solve timed in C (a cold retry is
 one more sample).
@@ -38,13 +46,25 @@ FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (me
 #: The closed loop's figures compared between the trees (besides max |dq|).
 METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
            "mean_force_last_second_N")
+METRICS_LWR7 = ("mean_path_error_after_0.2s_m", "max_path_error_after_0.2s_m",
+                "mean_normal_force_last_second_N")
 THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inherited)
 
 
-def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
-    """One closed loop with the solver instrumented; medians in microseconds."""
-    import time
+def _build(scenario: str, overrides: list[str]):
+    """(parts, run(duration) -> (log, summary)) of a planar or a seven-joint scenario."""
+    if scenario.startswith("lwr7_"):
+        from mpfc_drake.config import load_any_scenario
+        from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
+        sc = load_any_scenario(scenario, ["controller.solver=rti", *overrides])
+        parts = build_lwr7_diagram(sc)
+
+        def run(duration):
+            result = simulate_lwr7(sc, parts, duration)
+            return result.log, result.summary
+
+        return parts, run
     import mpfc_drake.config.checks as checks
     from mpfc_drake.config import load_scenario
     from mpfc_drake.diagram import make_diagram
@@ -53,6 +73,19 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     checks.MAX_HORIZON_STEPS = max(checks.MAX_HORIZON_STEPS, 100)
     sc = load_scenario(scenario, ["controller.solver=rti", *overrides])
     parts = make_diagram(sc)
+
+    def run(duration):
+        result = simulate(sc, duration=duration, parts=parts)
+        return result.log, result.summary
+
+    return parts, run
+
+
+def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
+    """One closed loop with the solver instrumented; medians in microseconds."""
+    import time
+
+    parts, run_loop = _build(scenario, overrides)
     rti = parts.controller.solver
     solve_s, prep_s, qp_s = [], [], []
     solve, solve_qp = rti.solve, rti._solve_qp
@@ -92,24 +125,27 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             return out
 
         riccati.solve = timed_riccati
-    run = simulate(sc, duration=duration, parts=parts)
+    log, summary = run_loop(duration)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_simulation_floor import floor  # this tree's benchmark on the tree's package
 
-    floors = [floor(scenario, FLOOR_S, overrides=overrides) for _ in range(FLOOR_REPEATS)]
-    upd = run.log["solve_time"][1:] * 1e6
+    floors = ([] if scenario.startswith("lwr7_") else  # (the planar station's floor only)
+              [floor(scenario, FLOOR_S, overrides=overrides) for _ in range(FLOOR_REPEATS)])
+    upd = log["solve_time"][1:] * 1e6
     n = len(upd)
     us = 1e6
+    metrics = METRICS_LWR7 if scenario.startswith("lwr7_") else METRICS
     return {"update": float(np.median(upd)), "p99": float(np.percentile(upd, 99)),
-            "feedback": float(np.median(run.log["feedback_time"][1:]) * us),
+            "feedback": float(np.median(log["feedback_time"][1:]) * us),
             "preparation": float(np.median(prep_s[1:]) * us),
             "qp": float(np.median(qp_s[-n:]) * us),
             "block": float(np.median(upd - np.array(solve_s[1:]) * us)),
-            "rtf": float(run.summary["real_time_factor"]), "updates": n,
-            "floor": float(np.median([f["us_per_period"] for f in floors])),
-            "floor_cpu": float(np.median([f["cpu_us_per_period"] for f in floors])),
-            "failures": int(run.summary["solver_failures"]), "q": run.log["q"].tolist(),
-            "metrics": {k: run.summary[k] for k in METRICS}}
+            "rtf": float(summary["real_time_factor"]), "updates": n,
+            "floor": float(np.median([f["us_per_period"] for f in floors])) if floors else 0.0,
+            "floor_cpu": (float(np.median([f["cpu_us_per_period"] for f in floors]))
+                          if floors else 0.0),
+            "failures": int(summary["solver_failures"]), "q": log["q"].tolist(),
+            "metrics": {k: summary[k] for k in metrics}}
 
 
 def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
@@ -135,6 +171,8 @@ def main() -> None:
     ap.add_argument("--horizon-duration", type=float, default=2.0)
     ap.add_argument("--horizons", type=int, nargs="*", default=[10, 20, 40, 80])
     ap.add_argument("--scenarios", nargs="*", default=["circle_pf", "circle_force"])
+    ap.add_argument("--horizon-scenarios", nargs="*", default=["circle_pf"],
+                    help="the scenarios run at each of --horizons (planar or lwr7_*)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--repeats", type=int, default=1,
@@ -152,8 +190,8 @@ def main() -> None:
     if args.base:
         trees["base"] = args.base.resolve()
     jobs = [(s, args.duration, []) for s in args.scenarios]
-    jobs += [("circle_pf", args.horizon_duration, [f"controller.horizon_steps={n}"])
-             for n in args.horizons]
+    jobs += [(s, args.horizon_duration, [f"controller.horizon_steps={n}"])
+             for s in args.horizon_scenarios for n in args.horizons]
     print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS))
     for scenario, duration, overrides in jobs:
         label = f"{scenario} {duration:g} s " + " ".join(o.split(".")[-1] for o in overrides)
@@ -173,7 +211,7 @@ def main() -> None:
                 for f in FIELDS) + "  (speed-up: base / this; rtf this / base)")
             dq = float(np.abs(np.array(a["q"]) - np.array(b["q"])).max())
             print(f"{'':34s} max |dq| this vs base {dq:.1e} rad; " + ", ".join(
-                f"{k} {a['metrics'][k]:.6g} / {b['metrics'][k]:.6g}" for k in METRICS))
+                f"{k} {a['metrics'][k]:.6g} / {b['metrics'][k]:.6g}" for k in a["metrics"]))
         sys.stdout.flush()
 
 

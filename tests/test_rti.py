@@ -301,8 +301,38 @@ def test_riccati_path_equals_the_dense_path(name, duration):
     Riccati active set on the sparse QP (solvers/riccati.py) and DAQP on the condensed one give
     the same step from the same preparation and measurement, to 1e-9."""
     parts, ocp = _ocp(name)
-    dense = parts.controller.solver
-    sparse = RtiSolver(ocp, sparse=True)
+    diffs, active = _riccati_against_dense(
+        parts.controller.solver, lambda: simulate(parts.scenario, duration=duration,
+                                                  parts=parts))
+    assert len(diffs) > 0.9 * duration / ocp.s.period_s
+    assert max(diffs) < 1e-9
+    if name == "circle_pf":
+        assert active >= ocp.N - 1  # theta' <= 0.4 at (nearly) every node
+
+
+@pytest.mark.parametrize("name", ["lwr7_helix", "lwr7_table_binormal"])
+def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
+    """The seven-joint state (16 entries, 18 with the admittance's) in the Riccati
+    recursion: at each sample of 0.1 s the same step as DAQP on the condensed QP, to 1e-9
+    (the long horizons of the seven-joint arm take the Riccati path)."""
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+
+    scenario = load_any_scenario(name, [])
+    parts = build_lwr7_diagram(scenario)
+    ocp = parts.controller.solver.ocp
+    assert ocp.nx >= 16
+    diffs, _ = _riccati_against_dense(
+        parts.controller.solver, lambda: simulate_lwr7(scenario, parts, duration=0.1))
+    assert len(diffs) > 0.9 * 0.1 / ocp.s.period_s
+    assert max(diffs) < 1e-9
+
+
+def _riccati_against_dense(dense, run):
+    """(the largest differences of W, X and the relative cost of each sample, the largest
+    Riccati active set) between the dense solver ``dense`` of a closed loop and a sparse
+    RtiSolver given the same preparation and measurement, over ``run()``."""
+    sparse = RtiSolver(dense.ocp, sparse=True)
     assert sparse.sparse and not dense.sparse
     diffs, active = [], 0
     original = dense.feedback
@@ -320,11 +350,8 @@ def test_riccati_path_equals_the_dense_path(name, duration):
         return X, W, ok, cost
 
     dense.feedback = both
-    simulate(parts.scenario, duration=duration, parts=parts)
-    assert len(diffs) > 0.9 * duration / ocp.s.period_s
-    assert max(diffs) < 1e-9
-    if name == "circle_pf":
-        assert active >= ocp.N - 1  # theta' <= 0.4 at (nearly) every node
+    run()
+    return diffs, active
 
 
 def test_riccati_resumes_from_the_dense_fallbacks_active_set():

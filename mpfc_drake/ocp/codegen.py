@@ -100,6 +100,12 @@ def _compiler() -> str | None:
 
 
 DEFAULT_FLAGS = ("-O2",)
+#: The hand-written loops' flags (condensing, preparation, residuals, Riccati): vectorized for
+#: this CPU, but without contracting a * b + c into a fused multiply-add
+#: (``-ffp-contract=off``) and without reassociating sums (no ``-ffast-math``), so every
+#: result equals the -O2 build's to the last bit; the seven-joint preparation runs 2.2x
+#: faster (benchmarks/RESULTS.md).
+VECTOR_FLAGS = ("-O3", "-march=native", "-ffp-contract=off")
 
 
 def _cpu() -> str:
@@ -173,6 +179,12 @@ def load_c_library(name: str, source: str,
             failed = True
     raise CodegenError(f"{name}: the library {cc} builds ({target.name}) does not load, "
                        f"rebuilt once: check the C compiler (CC={cc})")
+
+
+def load_vectorized_library(name: str, source: str) -> ctypes.CDLL | None:
+    """load_c_library with VECTOR_FLAGS; if they fail to compile, the default build."""
+    lib = load_c_library(name, source, VECTOR_FLAGS)
+    return lib if lib is not None else load_c_library(name, source)
 
 
 def _load(target: Path) -> ctypes.CDLL | None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
-from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import OcpModel
 
@@ -70,11 +70,12 @@ void mpfc_node_residuals(int K, int nx, int nres, int adm, int n, int m, int ith
 
 class _CompiledNodeResiduals:
     """node_residuals' rows but the force row for the horizon's K nodes in one C call on
-    fixed buffers (ocp/codegen.py's load_c_library); ``ok`` False without a C compiler."""
+    fixed buffers (ocp/codegen.py's load_vectorized_library); ``ok`` False without a C
+    compiler."""
 
     def __init__(self, K: int, layout: OcpLayout, nres: int, sqrt_w: np.ndarray,
                  theta_final: float, redundancy: _Redundancy):
-        lib = load_c_library("mpfc_node_residuals", NODE_RESIDUALS_C)
+        lib = load_vectorized_library("mpfc_node_residuals", NODE_RESIDUALS_C)
         self.ok = lib is not None
         if not self.ok:
             return

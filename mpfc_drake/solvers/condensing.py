@@ -20,7 +20,7 @@ import ctypes
 
 import numpy as np
 
-from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.codegen import load_vectorized_library
 
 #: Bounds beyond this magnitude are infinite for the QP solver (DAQP's DAQP_INF).
 QP_INF = 1e30
@@ -295,7 +295,7 @@ class Condenser(NumpyCondenser):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         N, nx, nu, n, ncol = self.N, self.nx, self.nu, self.n, self.ncol
-        lib = load_c_library("mpfc_condense", CONDENSING_C)
+        lib = load_vectorized_library("mpfc_condense", CONDENSING_C)
         self.compiled = lib is not None
         if not self.compiled:
             return

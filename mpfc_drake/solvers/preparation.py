@@ -28,7 +28,7 @@ import ctypes
 
 import numpy as np
 
-from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.ocp.cost import NODE_RESIDUALS_C
 from mpfc_drake.solvers.condensing import CONDENSING_C
 from mpfc_drake.solvers.daqp_c import UPDATE_M, UPDATE_RINV, UPDATE_SENSE
@@ -122,7 +122,7 @@ def preparation_library():
                "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
     source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
                         CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
-    return load_c_library("mpfc_rti_prepare", source)  # (-O3 -march=native: no faster)
+    return load_vectorized_library("mpfc_rti_prepare", source)
 
 
 class RtiPreparation:

@@ -20,7 +20,7 @@ import ctypes
 
 import numpy as np
 
-from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.solvers.qp import PRIMAL_TOL
 
 MAX_PASSES = 20  # Riccati passes (active-set changes + 1) before the dense path
@@ -64,7 +64,7 @@ static void cholsolve(const double *L, int m, int ld, double *Bm, int ncol, int 
     }
 }
 
-#define MX 16  /* largest nx + 1 and nu handled */
+#define MX 32  /* largest nx + 1 and nu handled (the seven-joint arm: 19, 8) */
 
 /* act: N x (nu + nx) in {-1, 0, 1}: lower / none / upper bound of w_k (first nu) and of
    x_{k+1} (next nx) active. bnd: N x (nu + nx) the bound's value (deviation variables).
@@ -256,7 +256,7 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
 
 def riccati_available() -> bool:
     """Whether the Riccati recursion compiles here (a C compiler)."""
-    return load_c_library("mpfc_riccati", _SOURCE) is not None
+    return load_vectorized_library("mpfc_riccati", _SOURCE) is not None
 
 
 class RiccatiQp:
@@ -265,7 +265,7 @@ class RiccatiQp:
     (N, nu + nx): of w_k's bounds and of x_{k+1}'s, > 0 at an upper bound."""
 
     def __init__(self, N: int, nx: int, nu: int, n_param: int):
-        lib = load_c_library("mpfc_riccati", _SOURCE)
+        lib = load_vectorized_library("mpfc_riccati", _SOURCE)
         if lib is None:
             raise RuntimeError("the Riccati QP needs a C compiler")
         self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
