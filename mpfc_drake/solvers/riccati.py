@@ -175,7 +175,7 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
                 }
             }
             double Sc[MX * MX];
-            memcpy(Sc, S, sizeof(S));
+            memcpy(Sc, S, sizeof(double) * m * nu);  /* S's m rows (row stride nu) */
             if (!chol(Sc, m, nu)) return 1 + k;
             cholsolve(Sc, m, nu, T, nx + 1, nx + 1);
             for (int i = 0; i < m; ++i) {
