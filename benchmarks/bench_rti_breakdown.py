@@ -7,7 +7,9 @@ Each run is a subprocess with PYTHONPATH set to its tree, the trees alternating 
 (a shared machine's load falls on both); ``--repeats R`` runs each job R times a tree and
 prints the medians of the runs' figures. Per scenario it prints medians over the closed
 loop (the first, cold update excluded): the update (the NMPC block's compute, the
-``solve_time`` log field) and its p99, the feedback phase (measurement to u), the
+``solve_time`` log field) and its p99, the update's CPU time (the thread's: on a loaded
+machine the wall time includes the time other jobs held the core), the feedback phase
+(measurement to u), the
 preparation (linearization, condensing, the QP's factorization; with the shift on the
 compiled route, solvers/preparation.py), the QP alone, the block's own work (update minus the
 solver's solve), the real-time factor (start-up excluded) and
@@ -40,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-FIELDS = ("update", "p99", "feedback", "preparation", "qp", "block", "rtf", "floor",
-          "floor_cpu")
+FIELDS = ("update", "p99", "update_cpu", "feedback", "preparation", "qp", "block", "rtf",
+          "floor", "floor_cpu")
 FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (median)
 #: The closed loop's figures compared between the trees (besides max |dq|).
 METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
@@ -87,6 +89,16 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
 
     parts, run_loop = _build(scenario, overrides)
     rti = parts.controller.solver
+    block, cpu_s = parts.controller, []
+    compute = block.compute
+
+    def cpu_timed_compute(*args):  # the update's CPU time: preemption by other jobs excluded
+        start = time.thread_time()
+        out = compute(*args)
+        cpu_s.append(time.thread_time() - start)
+        return out
+
+    block.compute = cpu_timed_compute
     solve_s, prep_s, qp_s = [], [], []
     solve, solve_qp = rti.solve, rti._solve_qp
 
@@ -136,6 +148,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
     us = 1e6
     metrics = METRICS_LWR7 if scenario.startswith("lwr7_") else METRICS
     return {"update": float(np.median(upd)), "p99": float(np.percentile(upd, 99)),
+            "update_cpu": float(np.median(cpu_s[1:]) * us),
             "feedback": float(np.median(log["feedback_time"][1:]) * us),
             "preparation": float(np.median(prep_s[1:]) * us),
             "qp": float(np.median(qp_s[-n:]) * us),
