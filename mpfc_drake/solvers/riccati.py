@@ -86,44 +86,44 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
     for (int k = N - 1; k >= 0; --k) {
         const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        /* The products row by row (a row += a scalar times a row: vectorized), each entry's
+           sum in the order of l as an inner product's, so the numbers are those of the
+           inner products. */
         for (int i = 0; i < nx; ++i) {
             double s = p[i];
             for (int l = 0; l < nx; ++l) s += P[i * nx + l] * ck[l];
             Pc[i] = s;
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Ak[l * nx + j];
-                PA[i * nx + j] = t;
-            }
-            for (int j = 0; j < nu; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Bk[l * nb + j];
-                PB[i * nu + j] = t;
+            double *pa = PA + i * nx, *pb = PB + i * nu;
+            for (int j = 0; j < nx; ++j) pa[j] = 0.0;
+            for (int j = 0; j < nu; ++j) pb[j] = 0.0;
+            for (int l = 0; l < nx; ++l) {
+                const double a = P[i * nx + l], *al = Ak + l * nx, *bl = Bk + l * nb;
+                for (int j = 0; j < nx; ++j) pa[j] += a * al[j];
+                for (int j = 0; j < nu; ++j) pb[j] += a * bl[j];
             }
         }
         for (int i = 0; i < nu; ++i) {
-            for (int j = 0; j < nu; ++j) {
-                double t = (i == j) ? Rd[k * nu + i] : 0.0;
-                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PB[l * nu + j];
-                Huu[i * nu + j] = t;
-            }
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PA[l * nx + j];
-                Hux[i * nx + j] = t;
-            }
+            double *huu = Huu + i * nu, *hux = Hux + i * nx;
+            for (int j = 0; j < nu; ++j) huu[j] = (i == j) ? Rd[k * nu + i] : 0.0;
+            for (int j = 0; j < nx; ++j) hux[j] = 0.0;
             double t = rg[k * nu + i];
-            for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * Pc[l];
+            for (int l = 0; l < nx; ++l) {
+                const double b = Bk[l * nb + i], *pbl = PB + l * nu, *pal = PA + l * nx;
+                for (int j = 0; j < nu; ++j) huu[j] += b * pbl[j];
+                for (int j = 0; j < nx; ++j) hux[j] += b * pal[j];
+                t += b * Pc[l];
+            }
             hu[i] = t;
         }
         for (int i = 0; i < nx; ++i) {
-            for (int j = 0; j < nx; ++j) {
-                double t = (k > 0) ? Q[(k - 1) * nx * nx + i * nx + j] : 0.0;
-                for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * PA[l * nx + j];
-                Hxx[i * nx + j] = t;
-            }
+            double *hxx = Hxx + i * nx;
+            for (int j = 0; j < nx; ++j) hxx[j] = (k > 0) ? Q[(k - 1) * nx * nx + i * nx + j] : 0.0;
             double t = (k > 0) ? q[(k - 1) * nx + i] : 0.0;
-            for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * Pc[l];
+            for (int l = 0; l < nx; ++l) {
+                const double a = Ak[l * nx + i], *pal = PA + l * nx;
+                for (int j = 0; j < nx; ++j) hxx[j] += a * pal[j];
+                t += a * Pc[l];
+            }
             hx[i] = t;
         }
         /* unconstrained policy: K0 = -Huu^-1 Hux, k0 = -Huu^-1 hu */
@@ -195,24 +195,25 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
         /* P = Hxx + Hux^T K + K^T Hux + K^T Huu K, p = hx + Hux^T kk + K^T hu + K^T Huu kk */
         double HK[MX * MX], Hk[MX];
         for (int i = 0; i < nu; ++i) {
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * Kk[l * nx + j];
-                HK[i * nx + j] = t;
-            }
+            double *hk = HK + i * nx;
+            for (int j = 0; j < nx; ++j) hk[j] = 0.0;
             double t = 0.0;
-            for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * kk[l];
+            for (int l = 0; l < nu; ++l) {
+                const double h = Huu[i * nu + l], *kl = Kk + l * nx;
+                for (int j = 0; j < nx; ++j) hk[j] += h * kl[j];
+                t += h * kk[l];
+            }
             Hk[i] = t;
         }
         for (int i = 0; i < nx; ++i) {
-            for (int j = 0; j <= i; ++j) {
-                double t = Hxx[i * nx + j];
-                for (int l = 0; l < nu; ++l)
-                    t += Hux[l * nx + i] * Kk[l * nx + j] + Kk[l * nx + i] * Hux[l * nx + j]
-                         + Kk[l * nx + i] * HK[l * nx + j];
-                P[i * nx + j] = t;
-                P[j * nx + i] = t;
+            double *pr = P + i * nx;  /* row i up to the diagonal, then mirrored */
+            for (int j = 0; j <= i; ++j) pr[j] = Hxx[i * nx + j];
+            for (int l = 0; l < nu; ++l) {
+                const double hli = Hux[l * nx + i], kli = Kk[l * nx + i];
+                const double *hl = Hux + l * nx, *kl = Kk + l * nx, *hkl = HK + l * nx;
+                for (int j = 0; j <= i; ++j) pr[j] += hli * kl[j] + kli * hl[j] + kli * hkl[j];
             }
+            for (int j = 0; j < i; ++j) P[j * nx + i] = pr[j];
             double t = hx[i];
             for (int l = 0; l < nu; ++l)
                 t += Hux[l * nx + i] * kk[l] + Kk[l * nx + i] * (hu[l] + Hk[l]);
