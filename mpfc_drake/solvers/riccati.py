@@ -252,6 +252,50 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     }
     return 0;
 }
+
+/* One pass of RiccatiQp.solve in one call: the active bounds' values (bnd = hi where
+   act > 0, else lo), mpfc_riccati, and the test of its answer. Returns mpfc_riccati's
+   1 + k for a stage k whose active rows are dependent; -1 when some multipliers have the
+   wrong sign (signed multiplier < -1e-9 max(1, max |mult|): their bounds are released in
+   act); -2 when some bound is violated by more than tol[0] (or a NaN); -3 for dimensions
+   beyond MX; 0: the KKT point.
+   dims = (N, nx, nu, nb); a = (A, B, c, Q, q, Rd, rg, dx0, act, lo, hi, bnd, Kall, kall,
+   Nall, nall, mall, dx, du, mult). */
+int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], nb = dims[3], nr = nu + nx;
+    int *act = a[8];
+    const double *lo = a[9], *hi = a[10];
+    double *bnd = a[11], *dx = a[17], *du = a[18], *mult = a[19];
+    for (int i = 0; i < N * nr; ++i) bnd[i] = act[i] > 0 ? hi[i] : lo[i];
+    const int status = mpfc_riccati(N, nx, nu, nb, a[0], a[1], a[2], a[3], a[4], a[5], a[6],
+                                    a[7], act, bnd, a[12], a[13], a[14], a[15], a[16], dx, du,
+                                    mult);
+    if (status != 0) return status > 0 ? status : -3;  /* -3: nx + 1 or nu beyond MX */
+    double big = 1.0;
+    int nan = 0;
+    for (int i = 0; i < N * nr; ++i) {
+        const double v = fabs(mult[i]);
+        if (v != v) nan = 1; else if (v > big) big = v;
+    }
+    const double threshold = -1e-9 * (nan ? 1.0 : big);
+    int wrong = 0;
+    for (int i = 0; i < N * nr; ++i) {
+        const double signed_mult = act[i] > 0 ? mult[i] : -mult[i];
+        if (signed_mult < threshold) { act[i] = 0; wrong = 1; }
+    }
+    if (wrong) return -1;
+    for (int k = 0; k < N; ++k)
+        for (int r = 0; r < nr; ++r) {
+            const int i = k * nr + r;
+            const double z = r < nu ? du[k * nu + r] : dx[(k + 1) * nx + r - nu];
+            const double below = lo[i] - z, above = z - hi[i];
+            const double v = below != below || above != above ? below + above
+                             : (below > above ? below : above);
+            if (!(v <= tol[0])) return -2;
+        }
+    return 0;
+}
 """
 
 
@@ -270,10 +314,8 @@ class RiccatiQp:
         if lib is None:
             raise RuntimeError("the Riccati QP needs a C compiler")
         self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
-        self._f = lib.mpfc_riccati
-        vp, i = ctypes.c_void_p, ctypes.c_int
-        self._f.argtypes = [i] * 4 + [vp] * 18
-        self._f.restype = i
+        self._pass = lib.mpfc_riccati_pass
+        self._pass.restype = ctypes.c_int
         nr = nu + nx
         self.act = np.zeros((N, nr), dtype=np.int32)
         self.lam = np.zeros((N, nr))
@@ -282,6 +324,14 @@ class RiccatiQp:
         self.dx = np.zeros((N + 1, nx))
         self.du = np.zeros((N, nu))
         self.iterations = 0
+        # mpfc_riccati_pass's fixed arguments: the active set it edits, the bounds' values,
+        # the work arrays and the answer (a solve's inputs are added to the pointers then)
+        self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
+        self._dims = (ctypes.c_int * 4)(N, nx, nu, self.nb)
+        self._tol = (ctypes.c_double * 1)(PRIMAL_TOL)
+        self._fixed = [self._act.ctypes.data, None, None, self._bnd.ctypes.data,
+                       *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
+                       self.du.ctypes.data, self.lam.ctypes.data]
 
     def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
         """The last active set shifted by one node (stage k+1's rows become stage k's, the
@@ -295,19 +345,19 @@ class RiccatiQp:
         passes, or dependent active rows: the caller's dense path). A pass releases the
         bounds whose multipliers have the wrong sign, or adds the most violated bound of
         every stage (a bound that makes its stage's rows dependent is left out)."""
-        act = act.copy()
-        ptr = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
-        args = [v.ctypes.data for v in ptr]
-        work = [w.ctypes.data for w in self._work]
+        self._act[...] = act
+        act = self._act  # edited in place by the passes (mpfc_riccati_pass)
+        keep = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
+        lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
+        fixed = self._fixed
+        args = (ctypes.c_void_p * 20)(*(v.ctypes.data for v in keep), fixed[0],
+                                      lo.ctypes.data, hi.ctypes.data, *fixed[3:])
         blocked = ~coupled  # bounds no input moves, and those found dependent below
         added = None  # the stages and rows added by the last pass
         for it in range(MAX_PASSES):
-            bnd = np.where(act > 0, hi, lo)
-            status = self._f(self.N, self.nx, self.nu, self.nb, *args, act.ctypes.data,
-                             bnd.ctypes.data, *work, self.dx.ctypes.data, self.du.ctypes.data,
-                             self.lam.ctypes.data)
+            status = self._pass(self._dims, self._tol, args)
             self.iterations = it + 1
-            if status != 0:  # stage status - 1: its active rows are dependent
+            if status > 0:  # stage status - 1: its active rows are dependent
                 k = status - 1
                 if added is None or k not in added[0]:
                     return None
@@ -316,16 +366,15 @@ class RiccatiQp:
                 added = None
                 continue
             added = None
-            signed = np.where(act > 0, self.lam, -self.lam)
-            wrong = signed < -1e-9 * max(1.0, float(np.max(np.abs(self.lam))))
-            if np.any(wrong):
-                act[wrong] = 0  # not optimal: release these bounds
+            if status == -3:  # a state or input longer than the C code's MX
+                return None
+            if status == -1:  # not optimal: the wrong-signed bounds were released
                 continue
+            if status == 0:  # the KKT point
+                self.act = act.copy()
+                return self.dx, self.du
             z = np.concatenate([self.du, self.dx[1:]], axis=1)
             viol = np.maximum(lo - z, z - hi)  # > 0: violated
-            if np.max(viol) <= PRIMAL_TOL:
-                self.act = act
-                return self.dx, self.du
             # the most violated bound of each stage that has one joins the set
             viol[blocked] = -np.inf
             stages = np.flatnonzero(np.max(viol, axis=1) > PRIMAL_TOL)
