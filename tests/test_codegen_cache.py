@@ -9,6 +9,7 @@ import platform
 import stat
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mpfc_drake.ocp import codegen
@@ -118,3 +119,38 @@ def test_a_cold_cache_compiles_when_the_controller_is_built_never_in_a_sample(ca
     result = simulate(scenario, parts=parts)
     assert compiled == built, f"compiled during the run: {compiled[len(built):]}"
     assert result.summary["solver_failures"] == 0
+
+
+_AXPY = r"""
+void mpfc_axpy_rows(int n, int m, const double *a, const double *x, double *y)
+{
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < m; ++j) y[i * m + j] += a[i] * x[i * m + j] + 0.1 * x[j];
+}
+"""
+
+
+def test_vectorized_build_gives_the_default_builds_numbers(cache):
+    """VECTOR_FLAGS vectorize without fused multiply-adds or reassociation: the same bits
+    as the -O2 build on a loop the compiler vectorizes (a * b + c, whose contraction into
+    an FMA would round once instead of twice)."""
+    rng = np.random.default_rng(0)
+    n, m = 37, 23
+    a, x = rng.standard_normal(n), rng.standard_normal(n * m)
+    out = {}
+    for flags in (codegen.DEFAULT_FLAGS, codegen.VECTOR_FLAGS):
+        lib = codegen.load_c_library("mpfc_axpy_probe", _AXPY, flags)
+        y = np.ones(n * m) / 3.0
+        f = lib.mpfc_axpy_rows
+        f.argtypes = [ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 3
+        f(n, m, a.ctypes.data, x.ctypes.data, y.ctypes.data)
+        out[flags] = y
+    assert np.array_equal(out[codegen.DEFAULT_FLAGS], out[codegen.VECTOR_FLAGS])
+
+
+def test_vectorized_library_falls_back_to_the_default_build(cache, monkeypatch, caplog):
+    """Flags the compiler refuses: load_vectorized_library loads the -O2 build instead."""
+    monkeypatch.setattr(codegen, "VECTOR_FLAGS", ("-fno-such-flag-mpfc",))
+    lib = codegen.load_vectorized_library("mpfc_probe_vec", SOURCE)
+    assert _probe(lib) == 6.0
+    assert (cache / codegen.library_filename("mpfc_probe_vec", SOURCE)).is_file()
