@@ -115,14 +115,18 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
 """
 
 
+def preparation_source() -> str:
+    """The C source of the shift-and-prepare: the condensing, the node residuals, the driver."""
+    defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
+               "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
+    return "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
+                      CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
+
+
 def preparation_library():
     """The compiled shift-and-prepare (loaded from the cache, compiled on a cold one), or
     None without a C compiler. RtiSolver loads it when built, so that no sample compiles."""
-    defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
-               "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
-    source = "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
-                        CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
-    return load_vectorized_library("mpfc_rti_prepare", source)
+    return load_vectorized_library("mpfc_rti_prepare", preparation_source())
 
 
 class RtiPreparation:
