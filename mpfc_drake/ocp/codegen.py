@@ -103,8 +103,9 @@ DEFAULT_FLAGS = ("-O2",)
 #: The hand-written loops' flags (condensing, preparation, residuals, Riccati): vectorized for
 #: this CPU, but without contracting a * b + c into a fused multiply-add
 #: (``-ffp-contract=off``) and without reassociating sums (no ``-ffast-math``), so every
-#: result equals the -O2 build's to the last bit; the seven-joint preparation runs 2.2x
-#: faster (benchmarks/RESULTS.md).
+#: result equals the -O2 build's to the last bit; the seven-joint shift-and-prepare takes
+#: 8-16 % less time, a seven-joint Riccati pass at N = 80 37 % less
+#: (benchmarks/bench_vectorized_builds.py).
 VECTOR_FLAGS = ("-O3", "-march=native", "-ffp-contract=off")
 
 
