@@ -20,7 +20,7 @@ import ctypes
 
 import numpy as np
 
-from mpfc_drake.ocp.codegen import load_c_library
+from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.solvers.qp import PRIMAL_TOL
 
 MAX_PASSES = 20  # Riccati passes (active-set changes + 1) before the dense path
@@ -64,7 +64,7 @@ static void cholsolve(const double *L, int m, int ld, double *Bm, int ncol, int 
     }
 }
 
-#define MX 16  /* largest nx + 1 and nu handled */
+#define MX 32  /* largest nx + 1 and nu handled (the seven-joint arm: 19, 8) */
 
 /* act: N x (nu + nx) in {-1, 0, 1}: lower / none / upper bound of w_k (first nu) and of
    x_{k+1} (next nx) active. bnd: N x (nu + nx) the bound's value (deviation variables).
@@ -86,44 +86,44 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
     for (int k = N - 1; k >= 0; --k) {
         const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        /* The products row by row (a row += a scalar times a row: vectorized), each entry's
+           sum in the order of l as an inner product's, so the numbers are those of the
+           inner products. */
         for (int i = 0; i < nx; ++i) {
             double s = p[i];
             for (int l = 0; l < nx; ++l) s += P[i * nx + l] * ck[l];
             Pc[i] = s;
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Ak[l * nx + j];
-                PA[i * nx + j] = t;
-            }
-            for (int j = 0; j < nu; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += P[i * nx + l] * Bk[l * nb + j];
-                PB[i * nu + j] = t;
+            double *pa = PA + i * nx, *pb = PB + i * nu;
+            for (int j = 0; j < nx; ++j) pa[j] = 0.0;
+            for (int j = 0; j < nu; ++j) pb[j] = 0.0;
+            for (int l = 0; l < nx; ++l) {
+                const double a = P[i * nx + l], *al = Ak + l * nx, *bl = Bk + l * nb;
+                for (int j = 0; j < nx; ++j) pa[j] += a * al[j];
+                for (int j = 0; j < nu; ++j) pb[j] += a * bl[j];
             }
         }
         for (int i = 0; i < nu; ++i) {
-            for (int j = 0; j < nu; ++j) {
-                double t = (i == j) ? Rd[k * nu + i] : 0.0;
-                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PB[l * nu + j];
-                Huu[i * nu + j] = t;
-            }
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * PA[l * nx + j];
-                Hux[i * nx + j] = t;
-            }
+            double *huu = Huu + i * nu, *hux = Hux + i * nx;
+            for (int j = 0; j < nu; ++j) huu[j] = (i == j) ? Rd[k * nu + i] : 0.0;
+            for (int j = 0; j < nx; ++j) hux[j] = 0.0;
             double t = rg[k * nu + i];
-            for (int l = 0; l < nx; ++l) t += Bk[l * nb + i] * Pc[l];
+            for (int l = 0; l < nx; ++l) {
+                const double b = Bk[l * nb + i], *pbl = PB + l * nu, *pal = PA + l * nx;
+                for (int j = 0; j < nu; ++j) huu[j] += b * pbl[j];
+                for (int j = 0; j < nx; ++j) hux[j] += b * pal[j];
+                t += b * Pc[l];
+            }
             hu[i] = t;
         }
         for (int i = 0; i < nx; ++i) {
-            for (int j = 0; j < nx; ++j) {
-                double t = (k > 0) ? Q[(k - 1) * nx * nx + i * nx + j] : 0.0;
-                for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * PA[l * nx + j];
-                Hxx[i * nx + j] = t;
-            }
+            double *hxx = Hxx + i * nx;
+            for (int j = 0; j < nx; ++j) hxx[j] = (k > 0) ? Q[(k - 1) * nx * nx + i * nx + j] : 0.0;
             double t = (k > 0) ? q[(k - 1) * nx + i] : 0.0;
-            for (int l = 0; l < nx; ++l) t += Ak[l * nx + i] * Pc[l];
+            for (int l = 0; l < nx; ++l) {
+                const double a = Ak[l * nx + i], *pal = PA + l * nx;
+                for (int j = 0; j < nx; ++j) hxx[j] += a * pal[j];
+                t += a * Pc[l];
+            }
             hx[i] = t;
         }
         /* unconstrained policy: K0 = -Huu^-1 Hux, k0 = -Huu^-1 hu */
@@ -175,7 +175,7 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
                 }
             }
             double Sc[MX * MX];
-            memcpy(Sc, S, sizeof(S));
+            memcpy(Sc, S, sizeof(double) * m * nu);  /* S's m rows (row stride nu) */
             if (!chol(Sc, m, nu)) return 1 + k;
             cholsolve(Sc, m, nu, T, nx + 1, nx + 1);
             for (int i = 0; i < m; ++i) {
@@ -195,24 +195,25 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
         /* P = Hxx + Hux^T K + K^T Hux + K^T Huu K, p = hx + Hux^T kk + K^T hu + K^T Huu kk */
         double HK[MX * MX], Hk[MX];
         for (int i = 0; i < nu; ++i) {
-            for (int j = 0; j < nx; ++j) {
-                double t = 0.0;
-                for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * Kk[l * nx + j];
-                HK[i * nx + j] = t;
-            }
+            double *hk = HK + i * nx;
+            for (int j = 0; j < nx; ++j) hk[j] = 0.0;
             double t = 0.0;
-            for (int l = 0; l < nu; ++l) t += Huu[i * nu + l] * kk[l];
+            for (int l = 0; l < nu; ++l) {
+                const double h = Huu[i * nu + l], *kl = Kk + l * nx;
+                for (int j = 0; j < nx; ++j) hk[j] += h * kl[j];
+                t += h * kk[l];
+            }
             Hk[i] = t;
         }
         for (int i = 0; i < nx; ++i) {
-            for (int j = 0; j <= i; ++j) {
-                double t = Hxx[i * nx + j];
-                for (int l = 0; l < nu; ++l)
-                    t += Hux[l * nx + i] * Kk[l * nx + j] + Kk[l * nx + i] * Hux[l * nx + j]
-                         + Kk[l * nx + i] * HK[l * nx + j];
-                P[i * nx + j] = t;
-                P[j * nx + i] = t;
+            double *pr = P + i * nx;  /* row i up to the diagonal, then mirrored */
+            for (int j = 0; j <= i; ++j) pr[j] = Hxx[i * nx + j];
+            for (int l = 0; l < nu; ++l) {
+                const double hli = Hux[l * nx + i], kli = Kk[l * nx + i];
+                const double *hl = Hux + l * nx, *kl = Kk + l * nx, *hkl = HK + l * nx;
+                for (int j = 0; j <= i; ++j) pr[j] += hli * kl[j] + kli * hl[j] + kli * hkl[j];
             }
+            for (int j = 0; j < i; ++j) P[j * nx + i] = pr[j];
             double t = hx[i];
             for (int l = 0; l < nu; ++l)
                 t += Hux[l * nx + i] * kk[l] + Kk[l * nx + i] * (hu[l] + Hk[l]);
@@ -251,12 +252,56 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     }
     return 0;
 }
+
+/* One pass of RiccatiQp.solve in one call: the active bounds' values (bnd = hi where
+   act > 0, else lo), mpfc_riccati, and the test of its answer. Returns mpfc_riccati's
+   1 + k for a stage k whose active rows are dependent; -1 when some multipliers have the
+   wrong sign (signed multiplier < -1e-9 max(1, max |mult|): their bounds are released in
+   act); -2 when some bound is violated by more than tol[0] (or a NaN); -3 for dimensions
+   beyond MX; 0: the KKT point.
+   dims = (N, nx, nu, nb); a = (A, B, c, Q, q, Rd, rg, dx0, act, lo, hi, bnd, Kall, kall,
+   Nall, nall, mall, dx, du, mult). */
+int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], nb = dims[3], nr = nu + nx;
+    int *act = a[8];
+    const double *lo = a[9], *hi = a[10];
+    double *bnd = a[11], *dx = a[17], *du = a[18], *mult = a[19];
+    for (int i = 0; i < N * nr; ++i) bnd[i] = act[i] > 0 ? hi[i] : lo[i];
+    const int status = mpfc_riccati(N, nx, nu, nb, a[0], a[1], a[2], a[3], a[4], a[5], a[6],
+                                    a[7], act, bnd, a[12], a[13], a[14], a[15], a[16], dx, du,
+                                    mult);
+    if (status != 0) return status > 0 ? status : -3;  /* -3: nx + 1 or nu beyond MX */
+    double big = 1.0;
+    int nan = 0;
+    for (int i = 0; i < N * nr; ++i) {
+        const double v = fabs(mult[i]);
+        if (v != v) nan = 1; else if (v > big) big = v;
+    }
+    const double threshold = -1e-9 * (nan ? 1.0 : big);
+    int wrong = 0;
+    for (int i = 0; i < N * nr; ++i) {
+        const double signed_mult = act[i] > 0 ? mult[i] : -mult[i];
+        if (signed_mult < threshold) { act[i] = 0; wrong = 1; }
+    }
+    if (wrong) return -1;
+    for (int k = 0; k < N; ++k)
+        for (int r = 0; r < nr; ++r) {
+            const int i = k * nr + r;
+            const double z = r < nu ? du[k * nu + r] : dx[(k + 1) * nx + r - nu];
+            const double below = lo[i] - z, above = z - hi[i];
+            const double v = below != below || above != above ? below + above
+                             : (below > above ? below : above);
+            if (!(v <= tol[0])) return -2;
+        }
+    return 0;
+}
 """
 
 
 def riccati_available() -> bool:
     """Whether the Riccati recursion compiles here (a C compiler)."""
-    return load_c_library("mpfc_riccati", _SOURCE) is not None
+    return load_vectorized_library("mpfc_riccati", _SOURCE) is not None
 
 
 class RiccatiQp:
@@ -265,14 +310,12 @@ class RiccatiQp:
     (N, nu + nx): of w_k's bounds and of x_{k+1}'s, > 0 at an upper bound."""
 
     def __init__(self, N: int, nx: int, nu: int, n_param: int):
-        lib = load_c_library("mpfc_riccati", _SOURCE)
+        lib = load_vectorized_library("mpfc_riccati", _SOURCE)
         if lib is None:
             raise RuntimeError("the Riccati QP needs a C compiler")
         self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
-        self._f = lib.mpfc_riccati
-        vp, i = ctypes.c_void_p, ctypes.c_int
-        self._f.argtypes = [i] * 4 + [vp] * 18
-        self._f.restype = i
+        self._pass = lib.mpfc_riccati_pass
+        self._pass.restype = ctypes.c_int
         nr = nu + nx
         self.act = np.zeros((N, nr), dtype=np.int32)
         self.lam = np.zeros((N, nr))
@@ -281,6 +324,14 @@ class RiccatiQp:
         self.dx = np.zeros((N + 1, nx))
         self.du = np.zeros((N, nu))
         self.iterations = 0
+        # mpfc_riccati_pass's fixed arguments: the active set it edits, the bounds' values,
+        # the work arrays and the answer (a solve's inputs are added to the pointers then)
+        self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
+        self._dims = (ctypes.c_int * 4)(N, nx, nu, self.nb)
+        self._tol = (ctypes.c_double * 1)(PRIMAL_TOL)
+        self._fixed = [self._act.ctypes.data, None, None, self._bnd.ctypes.data,
+                       *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
+                       self.du.ctypes.data, self.lam.ctypes.data]
 
     def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
         """The last active set shifted by one node (stage k+1's rows become stage k's, the
@@ -294,19 +345,19 @@ class RiccatiQp:
         passes, or dependent active rows: the caller's dense path). A pass releases the
         bounds whose multipliers have the wrong sign, or adds the most violated bound of
         every stage (a bound that makes its stage's rows dependent is left out)."""
-        act = act.copy()
-        ptr = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
-        args = [v.ctypes.data for v in ptr]
-        work = [w.ctypes.data for w in self._work]
+        self._act[...] = act
+        act = self._act  # edited in place by the passes (mpfc_riccati_pass)
+        keep = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
+        lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
+        fixed = self._fixed
+        args = (ctypes.c_void_p * 20)(*(v.ctypes.data for v in keep), fixed[0],
+                                      lo.ctypes.data, hi.ctypes.data, *fixed[3:])
         blocked = ~coupled  # bounds no input moves, and those found dependent below
         added = None  # the stages and rows added by the last pass
         for it in range(MAX_PASSES):
-            bnd = np.where(act > 0, hi, lo)
-            status = self._f(self.N, self.nx, self.nu, self.nb, *args, act.ctypes.data,
-                             bnd.ctypes.data, *work, self.dx.ctypes.data, self.du.ctypes.data,
-                             self.lam.ctypes.data)
+            status = self._pass(self._dims, self._tol, args)
             self.iterations = it + 1
-            if status != 0:  # stage status - 1: its active rows are dependent
+            if status > 0:  # stage status - 1: its active rows are dependent
                 k = status - 1
                 if added is None or k not in added[0]:
                     return None
@@ -315,16 +366,15 @@ class RiccatiQp:
                 added = None
                 continue
             added = None
-            signed = np.where(act > 0, self.lam, -self.lam)
-            wrong = signed < -1e-9 * max(1.0, float(np.max(np.abs(self.lam))))
-            if np.any(wrong):
-                act[wrong] = 0  # not optimal: release these bounds
+            if status == -3:  # a state or input longer than the C code's MX
+                return None
+            if status == -1:  # not optimal: the wrong-signed bounds were released
                 continue
+            if status == 0:  # the KKT point
+                self.act = act.copy()
+                return self.dx, self.du
             z = np.concatenate([self.du, self.dx[1:]], axis=1)
             viol = np.maximum(lo - z, z - hi)  # > 0: violated
-            if np.max(viol) <= PRIMAL_TOL:
-                self.act = act
-                return self.dx, self.du
             # the most violated bound of each stage that has one joins the set
             viol[blocked] = -np.inf
             stages = np.flatnonzero(np.max(viol, axis=1) > PRIMAL_TOL)
