@@ -75,10 +75,9 @@ def check_start_contact(environment, q0, u_bound) -> None:
 CONTACT_MODE_NYQUIST_RATIO = 1.25
 #: The same limit on the seven-joint arm (m = 2.35 kg along the table's normal at the start of
 #: lwr7_table_binormal), lower: in the 2.6 s runs of the seed-0 campaign
-#: (benchmarks/campaign_seed0.csv) every delayed run whose contact mode was beyond 0.58 times
-#: the Nyquist frequency lost the contact for good (0 N over the last second: 10 of 10,
-#: delays 4-10, 0.58-0.97 x), then followed the path in free space with the wrist at its
-#: velocity bound; every one up to 0.54 x (delays 1-10) held F_d.
+#: (benchmarks/campaign_seed0.csv) none of the 10 delayed runs at 0.58-1.14 times the Nyquist
+#: frequency (delays 4-10) held F_d over the last second (8 at 0 N: the table lost for good),
+#: and 8 of them passed the wrist's velocity limit; all 10 at 0.2-0.54 x (delays 1-10) held it.
 SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO = 0.55
 #: ... and without a sensor delay (the loop's own period): on lwr7_table_binormal's table
 #: (F_d = 7 N, 2.6 s), 0.58 x (8.7e5 N/m) held F_d (36 % ripple over the last second), 0.65 x
