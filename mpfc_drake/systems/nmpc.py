@@ -144,8 +144,11 @@ class NmpcController(ControllerBase):
 
     Fallback when a solve fails (or raises, or returns non-finite values; counted in
     diagnostics[fallbacks], logged, never raised): it can only slow the arm. The last
-    successful plan, shifted, while it lasts (N - 1 samples) and while every |q'_i| is
-    within PLAN_FALLBACK_VELOCITY_FRACTION of its bound; then braking to rest
+    successful plan, shifted, while it lasts (N - 1 samples), while every |q'_i| is
+    within PLAN_FALLBACK_VELOCITY_FRACTION of its bound and while the measured force its
+    inputs hold is there (not a held sensor fault, a stale sample or a lost contact:
+    _stale_force, _contact_lost; braking then holds no force but a sensor fault's last
+    plausible one); then braking to rest
     (braking_torque): u = -r M(q) v / delta - alpha J^T F within the torque bounds
     (mpfc_drake.braking: a share r of the velocity off each period), F the plausible
     measured force held (Remark 5.1) up to HOLD_FORCE_FRACTION F_d, alpha what keeps the
