@@ -14,7 +14,6 @@ from mpfc_drake.config import (
     scenario_names,
     set_duration,
 )
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: File types ``diagram --out`` writes (.dot as text, the others rendered by Graphviz).
 DIAGRAM_SUFFIXES = (".dot", ".png", ".svg", ".pdf")
@@ -33,22 +32,6 @@ def _cmd_list(args) -> int:
     return 0
 
 
-def _run_planar(scenario, meshcat, progress: bool):
-    """A planar run and its figures' writer (plots.plot_run)."""
-    from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.simulate import simulate
-
-    parts = make_diagram(scenario, meshcat=meshcat)  # bad input stops here, before any output
-    result = simulate(scenario, progress=progress, meshcat=meshcat, parts=parts)
-
-    def figures(folder) -> None:
-        from mpfc_drake.plots import plot_run
-
-        plot_run(result.log, scenario, result.parts.direction, folder)
-
-    return result, figures
-
-
 def _say(text: str) -> None:
     """A line on stderr; a terminal gone (SIGHUP) loses the line, not the exit code."""
     try:
@@ -58,15 +41,17 @@ def _say(text: str) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    """One run of either arm, written whole into --out (simulate.save_result); the arm's own
-    part is its run and its figures (_run_planar, lwr7/cli.py run_lwr7). SIGINT, SIGTERM
+    """One run of either arm (its stack: mpfc_drake.stack), written whole into --out
+    (simulate.save_result) with its figures. SIGINT, SIGTERM
     and SIGHUP end the run at a step with its log so far written, and wait while the run is
     written (exit 130, 143, 129); --out is locked for the run (out_dir.lock_out_dir)."""
     from mpfc_drake.interrupts import RUN_SIGNALS, InterruptSignals, exit_code
     from mpfc_drake.out_dir import lock_out_dir
     from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result
+    from mpfc_drake.stack import stack_of
 
     scenario = load_any_scenario(args.scenario, args.set or [])
+    stack = stack_of(scenario)
     set_duration(scenario, args.duration)
     check_out_dir(args.out, args.overwrite)  # before any work: an output error loses nothing
     with InterruptSignals(RUN_SIGNALS, defer_after_run=True) as signals, \
@@ -78,12 +63,12 @@ def _cmd_simulate(args) -> int:
 
             meshcat = StartMeshcat()
         progress = sys.stderr.isatty() or args.progress
-        if isinstance(scenario, Lwr7Scenario):  # the seven-joint LWR IV (arm: lwr7)
-            from mpfc_drake.lwr7.cli import run_lwr7
+        parts = stack.build(scenario, meshcat)  # bad input stops here, before any output
+        result = stack.simulate(scenario, parts, progress)
 
-            result, figures = run_lwr7(scenario, meshcat, progress)
-        else:
-            result, figures = _run_planar(scenario, meshcat, progress)
+        def figures(folder) -> None:
+            stack.write_figures(result.log, scenario, folder, result.parts)
+
         extra = {}
         if meshcat is not None:
             extra["meshcat.html"] = meshcat.StaticHtml().encode()
@@ -114,13 +99,10 @@ def _cmd_diagram(args) -> int:
         raise ConfigError(f"--out: must end in {' | '.join(DIAGRAM_SUFFIXES)}, got {args.out!r}")
     if out.is_dir():
         raise ConfigError(f"--out: must be a file name, got the folder {args.out}")
-    scenario = load_any_scenario(args.scenario, args.set or [])
-    if isinstance(scenario, Lwr7Scenario):
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram as make_diagram
-    else:
-        from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.stack import stack_of
 
-    parts = make_diagram(scenario)
+    scenario = load_any_scenario(args.scenario, args.set or [])
+    parts = stack_of(scenario).build(scenario)
     dot = parts.diagram.GetGraphvizString(max_depth=1)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

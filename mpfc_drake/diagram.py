@@ -143,15 +143,22 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
         controller = make_controller(scenario, station.task, station.theta0, admittance)
     controller.set_name(name)
     builder.AddSystem(controller)
-    for name in ("estimated_state", "measured_force"):
-        if controller.HasInputPort(name):
-            builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
+    connect_controller(builder, station, controller)
     if hasattr(controller, "solver_failure_windows"):
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     if scenario.admittance.kind == "adaptive" and isinstance(controller, LeafSystem):
         add_stiffness_estimator(builder, scenario, station, controller)
     return controller
+
+
+def connect_controller(builder: DiagramBuilder, station: System, controller: System) -> None:
+    """Wire a controller to either arm's station: its ``state`` (a script's feedthrough
+    controller), ``estimated_state`` and ``measured_force`` inputs (those it has) from the
+    station's ports of the same name, its ``u`` output to the station's ``u``."""
+    for port in ("state", "estimated_state", "measured_force"):
+        if controller.HasInputPort(port):
+            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
 
 
 class SignalLog:

@@ -11,7 +11,7 @@
 
 ``RandomScenario(generator)`` builds one sample: the scenario's ``randomization`` drawn by
 mpfc_drake.randomization.realize (the keys the blocks fix at construction), its diagram
-built by the public API (make_diagram / build_lwr7_diagram) and its Simulator; Drake then
+built by its arm's stack (mpfc_drake.stack) and its Simulator; Drake then
 calls ``SetRandomContext`` on it, where the station's plant draws the joint offset. Each
 result's ``generator_snapshot`` reproduces its sample with ``RandomSimulation``.
 """
@@ -24,8 +24,8 @@ from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import MonteCarloSimulation, Simulator
 from pydrake.systems.framework import Context, System
 
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.randomization import realize
+from mpfc_drake.stack import stack_of
 
 
 class RandomScenario:
@@ -47,14 +47,7 @@ class RandomScenario:
         from mpfc_drake.simulate import make_simulator
 
         sample = realize(self.scenario, generator)
-        if isinstance(sample, Lwr7Scenario):
-            from mpfc_drake.lwr7.simulate import build_lwr7_diagram
-
-            parts = build_lwr7_diagram(sample)
-        else:
-            from mpfc_drake.diagram import make_diagram
-
-            parts = make_diagram(sample)
+        parts = stack_of(sample).build(sample)
         self._last = (parts.diagram, parts, sample)
         return make_simulator(parts.diagram, sample, initialize=False)
 
@@ -70,23 +63,12 @@ class RandomScenario:
     def log(self, system: System, context: Context) -> dict:
         """The finished sample's log (mpfc_drake.simulate's / lwr7.simulate's fields)."""
         parts, sample = self._parts(system)
-        if isinstance(sample, Lwr7Scenario):
-            from mpfc_drake.lwr7.simulate import collect_log
-        else:
-            from mpfc_drake.simulate import collect_log
-        return collect_log(parts, context)
+        return stack_of(sample).collect_log(parts, context)
 
     def summary(self, system: System, context: Context) -> dict:
         """The finished sample's metrics (summary.json's dict)."""
         parts, sample = self._parts(system)
-        log = self.log(system, context)
-        if isinstance(sample, Lwr7Scenario):
-            from mpfc_drake.lwr7.metrics import summarize_lwr7
-
-            return summarize_lwr7(log, sample, parts.task, type(parts.controller).__name__)
-        from mpfc_drake.metrics import summarize
-
-        return summarize(log, sample, parts.direction)
+        return stack_of(sample).summarize(self.log(system, context), sample, parts)
 
     def output(self, metric: str | Callable[[dict], float]) -> Callable[[System, Context],
                                                                          float]:
@@ -136,6 +118,7 @@ def campaign_scenario(run, duration_s: float):
 PLANAR_COLUMNS = ("status", "mean_force_last_second_N", "max_path_error_after_0.1s_m")
 LWR7_COLUMNS = ("status", "mean_force_error_last_second_percent",
                 "max_path_error_after_0.2s_m")
+COLUMNS = {"planar": PLANAR_COLUMNS, "lwr7": LWR7_COLUMNS}
 MAX_SAMPLES = 10000
 
 
@@ -146,8 +129,7 @@ def sample_rows(scenario, num_samples: int, seed: int | None = None) -> list[dic
     from mpfc_drake.config.distributions import JOINT_OFFSET_KEY, lookup_key
 
     study = RandomScenario(scenario)
-    lwr7 = isinstance(scenario, Lwr7Scenario)
-    columns = LWR7_COLUMNS if lwr7 else PLANAR_COLUMNS
+    columns = COLUMNS[scenario.arm]
     rows: list[dict] = []
 
     def record(system: System, context: Context) -> float:

@@ -39,7 +39,6 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.common.schema import Deterministic
 
-from mpfc_drake.config.checks import check_scenario
 from mpfc_drake.config.distributions import (  # noqa: F401  (re-exported)
     JOINT_OFFSET_KEY,
     check_randomization,
@@ -48,7 +47,7 @@ from mpfc_drake.config.distributions import (  # noqa: F401  (re-exported)
     numeric_kind,
 )
 from mpfc_drake.config.limits import ConfigError
-from mpfc_drake.config.lwr7 import Lwr7Scenario, check_lwr7_scenario
+from mpfc_drake.config.loader import check_any_scenario
 
 
 def sample(dist: Any, generator: RandomGenerator) -> np.ndarray | float:
@@ -80,7 +79,7 @@ def realize(scenario: Any, generator: RandomGenerator) -> Any:
     out.randomization = {k: v for k, v in scenario.randomization.items()
                          if k == JOINT_OFFSET_KEY}
     try:
-        (check_lwr7_scenario if isinstance(out, Lwr7Scenario) else check_scenario)(out)
+        check_any_scenario(out)
     except ConfigError as e:
         raise ConfigError(f"randomization: a draw is refused: {e}") from None
     return out

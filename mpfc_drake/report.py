@@ -107,48 +107,28 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
     temporary folder (not the run folder) when the folder has none."""
     pngs = sorted(run_dir.glob("*.png"))
     if not pngs:
-        from mpfc_drake.config import scenario_from_dict
-        from mpfc_drake.config.loader import lwr7_scenario_from_dict
-        from mpfc_drake.config.lwr7 import is_lwr7_data
-        from mpfc_drake.plots import plot_run
-        from mpfc_drake.task import make_task
+        from mpfc_drake.config import scenario_from_data
+        from mpfc_drake.stack import stack_of
 
         data = _read_scenario(run_dir / "scenario.yaml")
         log = _read_log(run_dir / "log.npz")
-        lwr7 = is_lwr7_data(data)  # a seven-joint run
         try:
-            scenario = (lwr7_scenario_from_dict if lwr7 else scenario_from_dict)(data)
+            scenario = scenario_from_data(data)  # either arm's (its ``arm`` key)
         except ConfigError as e:
             raise ConfigError(f"{run_dir / 'scenario.yaml'}: not a valid scenario ({e})") \
                 from None
-        if lwr7:
-            return _lwr7_figures(scenario, log, run_dir / "log.npz")
-        direction = make_task(scenario).direction
         try:
             with tempfile.TemporaryDirectory() as tmp:
                 return [(p.name, p.read_bytes())
-                        for p in plot_run(log, scenario, direction, tmp)]
+                        for p in stack_of(scenario).write_figures(log, scenario, tmp)]
         except _LOG_ERRORS as e:
+            if isinstance(e, ConfigError):  # the task of the scenario (its start), not the log
+                raise
             raise ConfigError(f"{run_dir / 'log.npz'}: cannot draw the figures from it "
                               f"({_what(e)})") from None
     order = list(CAPTIONS)
     pngs.sort(key=lambda p: (order.index(p.name) if p.name in order else len(order), p.name))
     return [(p.name, p.read_bytes()) for p in pngs]
-
-
-def _lwr7_figures(scenario, log: dict, log_path: FsPath) -> list[tuple[str, bytes]]:
-    """A seven-joint run's figures (lwr7/cli.py write_figures), drawn in a temporary folder."""
-    from mpfc_drake.lwr7.cli import write_figures
-    from mpfc_drake.lwr7.task import make_task
-
-    task = make_task(scenario)
-    with tempfile.TemporaryDirectory() as tmp:
-        try:
-            write_figures(log, scenario, task, FsPath(tmp))
-        except _LOG_ERRORS as e:
-            raise ConfigError(f"{log_path}: cannot draw the figures from it ({_what(e)})") \
-                from None
-        return [(p.name, p.read_bytes()) for p in sorted(FsPath(tmp).glob("*.png"))]
 
 
 def _cell(value) -> str:

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path as FsPath
+from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -25,16 +26,17 @@ from mpfc_drake.diagram import DiagramParts, logged_signals, make_diagram
 from mpfc_drake.interrupts import InterruptSignals, signals_blocked
 from mpfc_drake.metrics import summarize
 from mpfc_drake.out_dir import temp_prefix
-from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 
 @dataclass
 class SimulationResult:
-    """A run's log (one row per controller period, SI units), metrics and diagram handles."""
+    """A run's log (one row per controller period, SI units), metrics and diagram handles
+    (DiagramParts; a seven-joint run's lwr7.simulate.Lwr7Parts)."""
 
     log: dict[str, np.ndarray]
     summary: dict
-    parts: DiagramParts
+    parts: Any
     wall_time_s: float
 
 
@@ -109,17 +111,7 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "gamma_dot": samp["reference"][:, 3],
         "f_contact": phys["f_contact"],
         "f_measured": samp["f_measured"],
-        "solve_time": diag[:, DIAGNOSTICS.index("solve_time")],
-        "solver_ok": diag[:, DIAGNOSTICS.index("solver_ok")],
-        "cost": diag[:, DIAGNOSTICS.index("cost")],
-        "iterations": diag[:, DIAGNOSTICS.index("iterations")],
-        "fallback_count": diag[:, DIAGNOSTICS.index("fallbacks")],
-        "saturated_count": diag[:, DIAGNOSTICS.index("saturated")],
-        "feedback_time": diag[:, DIAGNOSTICS.index("feedback_time")],
-        "qp_path": diag[:, DIAGNOSTICS.index("qp_path")],
-        "timing_input": diag[:, DIAGNOSTICS.index("timing_input")],
-        "sensor_fault_count": diag[:, DIAGNOSTICS.index("sensor_faults")],
-    }
+    } | {field: diag[:, DIAGNOSTICS.index(column)] for column, field in DIAGNOSTIC_FIELDS.items()}
 
 
 def simulate(scenario: Scenario | Diagram, duration: float | None = None,
@@ -134,20 +126,29 @@ def simulate(scenario: Scenario | Diagram, duration: float | None = None,
             raise ValueError("simulate(diagram): add Meshcat to the station (add_station)")
         parts = diagram_parts(scenario)
         scenario = parts.station.scenario
-    duration = scenario.duration_s if duration is None else duration
     parts = parts or make_diagram(scenario, meshcat=meshcat)
-    simulator = make_simulator(parts, scenario)
+    return run_built(scenario, parts, collect_log,
+                     lambda log: summarize(log, scenario, parts.direction), duration, progress)
+
+
+def run_built(scenario, parts, collect: Callable[[Any, Any], dict],
+              metrics: Callable[[dict], dict], duration: float | None = None,
+              progress: bool = False) -> SimulationResult:
+    """Run ``duration`` [s] (default scenario.duration_s) of a built diagram of either arm
+    (``parts``: its ``diagram`` and ``meshcat_visualizer``) to one period past its last row,
+    and return its log ``collect(parts, context)`` and summary (run_summary of
+    ``metrics(log)``)."""
+    duration = scenario.duration_s if duration is None else duration
+    simulator = make_simulator(parts.diagram, scenario)
     period = scenario.controller.period
     # End one period past the last row so the last row's sampled values exist (see collect_log).
     steps = int(round(duration / period))
-    t_end = (steps + 1) * period
     wall, interrupted = run_periods(simulator, parts.diagram, steps, period,
                                     parts.meshcat_visualizer, progress, scenario.name)
     if not interrupted:
-        assert abs(simulator.get_context().get_time() - t_end) < 1e-9
-    log = collect_log(parts, simulator.get_context())
-    summary = run_summary(log, scenario.name, wall, interrupted,
-                          lambda: summarize(log, scenario, parts.direction))
+        assert abs(simulator.get_context().get_time() - (steps + 1) * period) < 1e-9
+    log = collect(parts, simulator.get_context())
+    summary = run_summary(log, scenario.name, wall, interrupted, lambda: metrics(log))
     return SimulationResult(log, summary, parts, wall)
 
 

@@ -9,8 +9,8 @@ time, and assertions on the force band, the path error and the bounds with clear
         assert_force_band(run, 9.0, 11.0, after_s=0.6)
         assert_within_bounds(run)
 
-A :class:`Rig` is the diagram the public API builds (mpfc_drake.diagram.make_diagram, or
-lwr7.simulate.build_lwr7_diagram for an ``arm: lwr7`` scenario) with a Simulator on a
+A :class:`Rig` is the diagram the scenario's stack builds (mpfc_drake.stack: make_diagram,
+or build_lwr7_diagram for an ``arm: lwr7`` scenario) with a Simulator on a
 context of its own: ``rig.fresh()`` gives another Simulator and default context on the same
 diagram (building is the slow part: a module-scoped fixture builds once, each test takes a
 fresh one), ``rig.set_random_context(generator)`` draws the scenario's randomization into
@@ -27,7 +27,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 
 from mpfc_drake.config import load_any_scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.stack import stack_of
 
 
 @dataclass
@@ -51,14 +51,11 @@ class Rig:
 
     def __init__(self, scenario, parts):
         self.scenario, self.parts = scenario, parts
+        self.stack = stack_of(scenario)
         self.diagram = parts.diagram
         self.period = scenario.controller.period
         self.simulator = None
         self.fresh_context()
-
-    @property
-    def is_lwr7(self) -> bool:
-        return isinstance(self.scenario, Lwr7Scenario)
 
     @property
     def context(self):
@@ -99,27 +96,10 @@ class Rig:
 
     def record(self) -> RunRecord:
         """The log of the run so far (RunRecord)."""
-        ctx = self.simulator.get_context()
-        if self.is_lwr7:
-            from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
-            from mpfc_drake.lwr7.simulate import collect_log
-
-            log = collect_log(self.parts, ctx)
-            task = self.parts.task
-            return RunRecord(self.scenario, log, log["t"], normal_force(log, task),
-                             path_errors(log, task, self.scenario)[0],
-                             limit_ratios(log, task))
-        from mpfc_drake.metrics import exerted_force, path_error
-        from mpfc_drake.simulate import collect_log
-
-        log = collect_log(self.parts, ctx)
-        direction, c = self.parts.direction, self.scenario.controller
-        ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
-                  "velocity": np.max(np.abs(log["v"]) / np.asarray(c.v_bound), axis=1)}
-        if np.all(np.isfinite(log["u"])):
-            ratios["torque"] = np.max(np.abs(log["u"]) / np.asarray(c.u_bound), axis=1)
-        return RunRecord(self.scenario, log, log["t"], exerted_force(log, direction),
-                         path_error(log, direction), ratios)
+        log = self.stack.collect_log(self.parts, self.simulator.get_context())
+        signals = self.stack.signals(log, self.scenario, self.parts)
+        return RunRecord(self.scenario, log, log["t"], signals.force, signals.path_error,
+                         signals.limit_ratio)
 
 
 def build_rig(scenario, overrides: Sequence[str] = ()) -> Rig:
@@ -130,13 +110,7 @@ def build_rig(scenario, overrides: Sequence[str] = ()) -> Rig:
     elif overrides:
         raise ValueError("build_rig: overrides apply to a scenario name or file, not to a "
                          "loaded scenario")
-    if isinstance(scenario, Lwr7Scenario):
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram
-
-        return Rig(scenario, build_lwr7_diagram(scenario))
-    from mpfc_drake.diagram import make_diagram
-
-    return Rig(scenario, make_diagram(scenario))
+    return Rig(scenario, stack_of(scenario).build(scenario))
 
 
 def _after(run: RunRecord, after_s: float, what: str) -> np.ndarray:

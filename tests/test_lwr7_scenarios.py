@@ -10,13 +10,13 @@ from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
 from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
-from mpfc_drake.lwr7.cli import write_figures
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.lwr7.metrics import limit_ratios, normal_force
 from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
+from mpfc_drake.stack import stack_of
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
 
@@ -202,7 +202,8 @@ def test_figures_of_a_run(tmp_path, monkeypatch):
     save = plots.save_figure
     monkeypatch.setattr(plots, "save_figure",
                         lambda fig, out: drawn.setdefault(out.name, fig) and save(fig, out))
-    write_figures(log, scenario, task, tmp_path)
+    written = stack_of(scenario).write_figures(log, scenario, tmp_path, parts)
+    assert written == [tmp_path / "lwr7.png", tmp_path / "lwr7_criteria.png"]
     assert sorted(drawn) == sorted(p.name for p in tmp_path.iterdir()) == [
         "lwr7.png", "lwr7_criteria.png"]
     ratios = limit_ratios(log, task)

@@ -39,6 +39,7 @@ from mpfc_drake.config.limits import (
     ConfigError,
 )
 from mpfc_drake.config.loader import (
+    check_any_scenario,
     dump_scenario,
     load_any_scenario,
     load_scenario,
@@ -46,6 +47,7 @@ from mpfc_drake.config.loader import (
     load_yaml,
     parse_override,
     read_scenario_file,
+    scenario_from_data,
     scenario_from_dict,
     set_duration,
 )
@@ -74,7 +76,7 @@ __all__ = [
     "PathConfig", "RobotConfig", "Scenario", "SimulationConfig", "StiffnessEstimatorConfig",
     "VelocityEstimatorConfig", "check_scenario", "dump_scenario", "load_scenario", "load_typed",
     "load_yaml", "parse_override", "load_any_scenario", "read_scenario_file",
-    "resolve_scenario_path", "scenario_from_dict",
+    "resolve_scenario_path", "scenario_from_dict", "scenario_from_data", "check_any_scenario",
     "scenario_names", "set_duration",
     "MAX_DURATION_S",
     "MIN_NOISE_LIMIT_N",

@@ -28,12 +28,17 @@ from mpfc_drake.config.limits import (
     ConfigError,
 )
 from mpfc_drake.config.lwr7 import (
+    LWR7_ARM,
     Lwr7Scenario,
+    arm_of_data,
     check_lwr7_scenario,
-    is_lwr7_data,
 )
 from mpfc_drake.config.scenario_files import resolve_scenario_path
-from mpfc_drake.config.schema import Scenario
+from mpfc_drake.config.schema import PLANAR_ARM, Scenario
+
+#: arm -> its scenario schema and checks (a file's top-level ``arm`` key; absent: planar).
+SCHEMAS = {PLANAR_ARM: (Scenario, check_scenario),
+           LWR7_ARM: (Lwr7Scenario, check_lwr7_scenario)}
 
 # ----------------------------------------------------------------------------- YAML text
 
@@ -341,11 +346,23 @@ def read_scenario_file(name_or_path: str) -> dict:
     return data
 
 
+def scenario_from_data(data: dict, overrides: list[str] | tuple[str, ...] = ()
+                       ) -> Scenario | Lwr7Scenario:
+    """A checked scenario of the arm the parsed file names (SCHEMAS), plus ``dotted.key=value``
+    overrides."""
+    return _load_checked(*SCHEMAS[arm_of_data(data)], data, overrides)
+
+
+def check_any_scenario(scenario: Scenario | Lwr7Scenario) -> None:
+    """The range and cross-key checks of the scenario's arm (SCHEMAS)."""
+    SCHEMAS[scenario.arm][1](scenario)
+
+
 def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
     """Load a planar scenario by name (diagrams/NAME.yaml) or file path, then apply
     overrides. A seven-joint file (``arm: lwr7``) is refused: :func:`load_any_scenario`."""
     data = read_scenario_file(name_or_path)
-    if is_lwr7_data(data):
+    if arm_of_data(data) != PLANAR_ARM:
         raise ConfigError(f"scenario: {data['name']} is a seven-joint LWR IV scenario (arm: "
                           "lwr7): `mpfc-drake simulate` runs it; this command takes the planar "
                           "two-joint scenarios")
@@ -354,11 +371,9 @@ def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
 
 def load_any_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
                       ) -> Scenario | Lwr7Scenario:
-    """A planar Scenario, or an Lwr7Scenario for a file with ``arm: lwr7``."""
-    data = read_scenario_file(name_or_path)
-    if is_lwr7_data(data):
-        return lwr7_scenario_from_dict(data, overrides)
-    return scenario_from_dict(data, overrides)
+    """A scenario of either arm by name or path: a planar Scenario, or an Lwr7Scenario for a
+    file with ``arm: lwr7`` (scenario_from_data)."""
+    return scenario_from_data(read_scenario_file(name_or_path), overrides)
 
 
 def set_duration(scenario: Scenario | Lwr7Scenario, duration: float | None,
@@ -370,10 +385,7 @@ def set_duration(scenario: Scenario | Lwr7Scenario, duration: float | None,
     require(math.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S, key,
              f"must be > 0 and <= {MAX_DURATION_S:g} s", duration)
     scenario.simulation.duration = float(duration)
-    if isinstance(scenario, Lwr7Scenario):
-        check_lwr7_scenario(scenario)
-    else:
-        check_scenario(scenario)
+    check_any_scenario(scenario)
 
 
 def dump_scenario(scenario: Scenario) -> str:

@@ -40,6 +40,7 @@ from mpfc_drake.config.limits import (
     MIN_PERIOD_S,
 )
 from mpfc_drake.config.schema import (
+    PLANAR_ARM,
     TWO_PI,
     AdmittanceConfig,
     ControllerConfig,
@@ -198,14 +199,14 @@ class Lwr7Scenario(DerivedSettings):
     """The planar key: dotted key -> Drake schema distribution (mpfc_drake.randomization)."""
 
 
-def is_lwr7_data(data: Any) -> bool:
-    """True for a parsed scenario file with the top-level ``arm`` key (a seven-joint file);
+def arm_of_data(data: Any) -> str:
+    """The arm of a parsed scenario file: lwr7 for the top-level ``arm`` key, else planar;
     an ``arm`` other than lwr7 is refused."""
     if not isinstance(data, dict) or "arm" not in data:
-        return False
+        return PLANAR_ARM
     require(data["arm"] == LWR7_ARM, "arm", f"must be {LWR7_ARM} (or absent: the planar "
             "two-joint arm)", data["arm"])
-    return True
+    return LWR7_ARM
 
 
 def _unit_vector(key: str, v: list[float]) -> None:

@@ -389,9 +389,19 @@ class DerivedSettings:
         return [(*f.window, list(f.value)) for f in self.faults if f.kind == "force_spike"]
 
 
+#: The arm of a scenario file without the top-level ``arm`` key: the thesis's planar
+#: configuration of the LWR IV (joints 2 and 4 actuated, Sec. 5.1.1).
+PLANAR_ARM = "planar"
+
+
 @dataclass
 class Scenario(DerivedSettings):
     """One simulated study: path, environment, robot, sensors, controller and admittance."""
+
+    @property
+    def arm(self) -> str:
+        """planar: the arm whose stack runs the scenario (mpfc_drake.stack)."""
+        return PLANAR_ARM
 
     name: str = "unnamed"
     description: str = ""

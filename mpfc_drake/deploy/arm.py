@@ -94,9 +94,7 @@ class DeployArm:
 def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
     """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
     input raises ConfigError here, before anything runs."""
-    if isinstance(scenario, Lwr7Scenario):
-        return _lwr7_arm(scenario)
-    return _planar_arm(scenario)
+    return _ARMS[scenario.arm](scenario)
 
 
 def _planar_arm(scenario: Scenario) -> DeployArm:
@@ -147,3 +145,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
                      np.asarray(v_bound, float), np.asarray(u_bound, float), task.robot,
                      task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
                      force_direction(scenario, task.path))
+
+
+#: arm -> its DeployArm's factory (the scenario's ``arm``).
+_ARMS = {"planar": _planar_arm, "lwr7": _lwr7_arm}

@@ -32,6 +32,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.diagram import connect_controller
 from mpfc_drake.feasibility import check_delayed_contact, check_start_contact
 from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
@@ -39,17 +40,13 @@ from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
-from mpfc_drake.simulate import make_simulator, run_periods, run_summary
-from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+from mpfc_drake.simulate import SimulationResult, run_built
+from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
 CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
-#: diagnostics column -> log field (the planar log's names).
-DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
-                     "iterations": "iterations", "fallbacks": "fallback_count",
-                     "feedback_time": "feedback_time", "qp_path": "qp_path",
-                     "saturated": "saturated_count", "timing_input": "timing_input",
-                     "sensor_faults": "sensor_fault_count"}
+#: A seven-joint run's result: the planar one's fields (its ``parts``: Lwr7Parts).
+Lwr7Result = SimulationResult
 
 
 @dataclass
@@ -63,39 +60,10 @@ class Lwr7Parts:
     loggers: dict[str, VectorLogSink]
     controller_loggers: dict[str, VectorLogSink]
 
-
-@dataclass
-class Lwr7Result:
-    """A run's log (module docstring), summary.json's dict and the diagram's handles."""
-
-    log: dict[str, np.ndarray]
-    summary: dict
-    parts: Lwr7Parts
-    wall_time_s: float
-
-
-def make_lwr7_controller(scenario: Lwr7Scenario, task: Lwr7Task) -> System:
-    """The scenario's controller block (controller.kind nmpc: lwr7/controller.py)."""
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc
-
-    return make_lwr7_nmpc(scenario, task)
-
-
-def _connect_controller(builder: DiagramBuilder, station: Lwr7Station, controller: System
-                        ) -> None:
-    wired = False
-    # the controller's input <- the station's output (the planar diagram's wiring)
-    for port in ("state", "estimated_state"):
-        if controller.HasInputPort(port):
-            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
-            wired = True
-    if controller.HasInputPort("measured_force"):
-        builder.Connect(station.GetOutputPort("measured_force"),
-                        controller.GetInputPort("measured_force"))
-    if not wired or not controller.HasOutputPort("u"):
-        raise ValueError("lwr7 controller: needs an input port state (or estimated_state) "
-                         "and an output port u")
-    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
+    @property
+    def meshcat_visualizer(self):
+        """The station's MeshcatVisualizer of the arm (None without Meshcat)."""
+        return self.station.meshcat_visualizer
 
 
 def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
@@ -112,7 +80,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
         initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
     if controller is None:
-        from mpfc_drake.lwr7.controller import ocp_settings
+        from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
         from mpfc_drake.lwr7.direction import force_direction
 
         # before the controller's build (which compiles its model): bad input stops here
@@ -122,11 +90,11 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                                   scenario.controller.period, task.robot, task.q0,
                                   force_direction(scenario, task.path)(task.theta0),
                                   scenario.admittance.desired_force)
-        controller = make_lwr7_controller(scenario, task)
+        controller = make_lwr7_nmpc(scenario, task)  # controller.kind nmpc
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
     builder.AddSystem(controller)
-    _connect_controller(builder, station, controller)
+    connect_controller(builder, station, controller)
     period = scenario.controller.period
     loggers = add_lwr7_loggers(builder, station, period)
     controller_loggers = {}
@@ -175,13 +143,5 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     of the command's InterruptSignals) stops the run at a step and keeps the log so far
     (summary ``interrupted``). ``progress``: a progress bar on stderr."""
     parts = build_lwr7_diagram(scenario) if parts is None else parts
-    duration = scenario.duration_s if duration is None else duration
-    simulator = make_simulator(parts.diagram, scenario)
-    period = scenario.controller.period
-    steps = int(round(duration / period))
-    wall, interrupted = run_periods(simulator, parts.diagram, steps, period,
-                                    parts.station.meshcat_visualizer, progress, scenario.name)
-    log = collect_log(parts, simulator.get_context())
-    summary = run_summary(log, scenario.name, wall, interrupted, lambda: summarize_lwr7(
-        log, scenario, parts.task, type(parts.controller).__name__))
-    return Lwr7Result(log, summary, parts, wall)
+    return run_built(scenario, parts, collect_log, lambda log: summarize_lwr7(
+        log, scenario, parts.task, type(parts.controller).__name__), duration, progress)
