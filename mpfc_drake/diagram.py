@@ -195,18 +195,20 @@ def logged_signals(sink: VectorLogSink) -> dict[str, LoggedSignal]:
             for name, (start, size) in sink.logged_signals.items()}
 
 
-def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
-                prefix: str = "log_", one_sink: bool = False
+def add_loggers(builder: DiagramBuilder, station: System, controller: System | None,
+                prefix: str = "log_", one_sink: bool = False, period_s: float | None = None
                 ) -> dict[str, VectorLogSink | LoggedSignal]:
     """One VectorLogSink a logged signal (LOGGED), named ``<prefix><name>``, publishing every
-    controller period; a signal whose block or port is absent (a script's own controller
-    without ``reference``) is not logged. simulate(diagram) reads the ``log_`` ones.
+    ``period_s`` [s] (default: the station's scenario's controller period); a signal whose
+    block or port is absent (a script's own controller without ``reference``; no
+    ``controller``: the station's signals only) is not logged. Either arm's station serves
+    (its ports have the same names). simulate(diagram) reads the ``log_`` ones.
 
     ``one_sink``: instead, the signals stacked by a Multiplexer (``<prefix>multiplexer``) into
     one VectorLogSink (``<prefix>signals``), the same values at the same times; each returned
     LoggedSignal reads its rows. make_diagram (the CLI's diagram) logs so: one publish event a
     period instead of one a signal (~40 us a period less)."""
-    period = station.scenario.controller.period
+    period = station.scenario.controller.period if period_s is None else period_s
     blocks = {"station": station, "controller": controller}
     estimator = [s for s in builder.GetSystems() if s.get_name() == "stiffness_estimator"]
     logged = dict(LOGGED)
@@ -214,7 +216,7 @@ def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
         blocks["stiffness_estimator"] = estimator[0]
         logged.update(LOGGED_OPTIONAL)
     ports = {name: blocks[block].GetOutputPort(port) for name, (block, port) in logged.items()
-             if blocks[block].HasOutputPort(port)}
+             if blocks[block] is not None and blocks[block].HasOutputPort(port)}
     if one_sink:
         mux = builder.AddNamedSystem(f"{prefix}multiplexer",
                                      Multiplexer([p.size() for p in ports.values()]))

@@ -26,6 +26,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder
 
 from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.paths import Path
 from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
 from mpfc_drake.robot import RobotModel, add_robot
@@ -151,16 +152,9 @@ class Station(Diagram):
 
         env = builder.AddNamedSystem("environment",
                                      PathSurfaceEnvironment(robot, path, scenario.environment))
-        fs = scenario.force_sensor
-        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(period, fs.delay_steps,
-                                                                    fs.noise_std, fs.seed))
-        ve = scenario.velocity_estimator
-        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
-            period, ve.cutoff_frequency, ve.enabled))
-        # Faults: each block knows the windows of the faults it suffers.
-        env.contact_loss_windows = scenario.fault_windows("contact_loss")
-        sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
-        sensor.spike_windows = scenario.spike_windows()
+        sensor, estimator = add_sensors(builder, period, scenario.force_sensor,
+                                        scenario.velocity_estimator, scenario.faults)
+        env.contact_loss_windows = scenario.fault_windows("contact_loss")  # faults it suffers
 
         state = plant.get_state_output_port()
         builder.Connect(state, env.GetInputPort("state"))
@@ -220,6 +214,23 @@ class Station(Diagram):
         from mpfc_drake.linearization import ContinuousStationView
 
         return ContinuousStationView(self, q, v)
+
+
+def add_sensors(builder: DiagramBuilder, period_s: float, force_sensor: ForceSensorConfig,
+                velocity_estimator: VelocityEstimatorConfig, faults: list[FaultConfig],
+                n_joints: int = 2, force_size: int = 2) -> tuple[ForceSensor, VelocityEstimator]:
+    """Either arm's sampled sensors, every ``period_s`` [s]: the force sensor of a
+    ``force_size``-vector (Remark 5.1: delayed, noisy; with the windows of the sensor_dropout
+    and force_spike ``faults``) and the velocity estimator of ``n_joints`` joints (Sec.
+    5.2.1), named force_sensor and velocity_estimator."""
+    fs, ve = force_sensor, velocity_estimator
+    sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
+        period_s, fs.delay_steps, fs.noise_std, fs.seed, size=force_size))
+    estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
+        period_s, ve.cutoff_frequency, ve.enabled, n_joints=n_joints))
+    sensor.dropout_windows = [f.window for f in faults if f.kind == "sensor_dropout"]
+    sensor.spike_windows = [(*f.window, list(f.value)) for f in faults if f.kind == "force_spike"]
+    return sensor, estimator
 
 
 def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,

@@ -344,7 +344,8 @@ def test_diagram_command_renders_the_seven_joint_diagram(tmp_path):
     out = tmp_path / "d.dot"
     assert main(["diagram", "lwr7_table_binormal", "--out", str(out)]) == 0
     dot = out.read_text()
-    assert "station" in dot and "controller" in dot and "log_diagnostics" in dot
+    # the planar diagram's one logger of every signal (diagram.add_loggers(one_sink=True))
+    assert "station" in dot and "controller" in dot and "log_signals" in dot
 
 
 # -- the whole scenarios against issue 17's criteria (slow: 17.49 s each, ~40 s wall) ----------

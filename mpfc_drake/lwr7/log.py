@@ -14,28 +14,24 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import Context, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import VectorLogSink
+
+from mpfc_drake.diagram import add_loggers
 
 LOG_FIELDS = ("t", "q", "v", "y", "f_contact", "v_est", "f_measured")
 #: The fields of the station's sampled blocks (force sensor, velocity estimator): a logger
 #: publishes at t_k before the updates at t_k, so the value latched at t_k is in row k + 1.
 SAMPLED_FIELDS = ("v_est", "f_measured")
-#: log field -> the station's output port logged for it
-LOGGED_PORTS = {"state": "state", "y": "tool_position", "f_contact": "contact_force",
-                "x_est": "estimated_state", "f_measured": "measured_force"}
 
 
 def add_lwr7_loggers(builder: DiagramBuilder, station, period_s: float
                      ) -> dict[str, VectorLogSink]:
-    """VectorLogSinks on the station's ports of LOGGED_PORTS, each
-    sampling every ``period_s`` [s] (> 0)."""
+    """VectorLogSinks on the station's ports (mpfc_drake.diagram.add_loggers' station
+    signals: state, x_est, y, f_contact, f_measured), each sampling every ``period_s`` [s]
+    (> 0)."""
     if not period_s > 0.0:
         raise ValueError(f"log period: must be > 0 s, got {period_s}")
-    loggers = {}
-    for field, port in LOGGED_PORTS.items():
-        loggers[field] = LogVectorOutput(station.GetOutputPort(port), builder, period_s)
-        loggers[field].set_name(f"log_{field}")
-    return loggers
+    return add_loggers(builder, station, None, period_s=period_s)
 
 
 def collect_lwr7_log(loggers: dict[str, VectorLogSink], root_context: Context, n: int

@@ -5,19 +5,18 @@
         +------------------------ estimated_state, measured_force ------------------------+
 
 The diagram is the station (lwr7/station.py) and the scenario's controller block wired to its
-ports by name (``estimated_state``, ``measured_force`` and a script's ``state`` <- the
-station's ports of the same name, ``u`` -> its u), plus VectorLogSinks every controller
-period and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
+ports by name (diagram.connect_controller: ``estimated_state``, ``measured_force`` and a
+script's ``state`` <- the station's ports of the same name, ``u`` -> its u), plus the planar
+diagram's loggers (diagram.add_loggers: one VectorLogSink of every signal, every controller
+period) and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
 (lwr7/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
 (lwr7/task.py).
 
 The log (log.npz), one row k a controller period, t_k = k delta: the station's ``t``, ``q``
 (T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
 controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
-``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
-``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``,
-``sensor_fault_count``)
-as latched at t_k (the planar log's rule, mpfc_drake.simulate.collect_log); a script's
+``gamma_dot`` and the diagnostics (controller_base.DIAGNOSTIC_FIELDS) as latched at t_k
+(the planar log's rule, mpfc_drake.simulate.collect_log); a script's
 feedthrough controller's ``u`` at t_k; the sensors' ``v_est`` (T, 7) and ``f_measured``
 (T, 3) as latched at t_k (the scenario's force_sensor and velocity_estimator sections; with
 their defaults they repeat v and f_contact).
@@ -29,12 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.diagram import connect_controller
+from mpfc_drake.diagram import LoggedSignal, add_loggers, connect_controller
 from mpfc_drake.feasibility import check_delayed_contact, check_start_contact
-from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
+from mpfc_drake.lwr7.log import SAMPLED_FIELDS, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
@@ -57,8 +55,8 @@ class Lwr7Parts:
     station: Lwr7Station
     controller: System
     task: Lwr7Task
-    loggers: dict[str, VectorLogSink]
-    controller_loggers: dict[str, VectorLogSink]
+    loggers: dict[str, LoggedSignal]
+    """diagram.add_loggers' signals of the station and the controller."""
 
     @property
     def meshcat_visualizer(self):
@@ -96,13 +94,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     builder.AddSystem(controller)
     connect_controller(builder, station, controller)
     period = scenario.controller.period
-    loggers = add_lwr7_loggers(builder, station, period)
-    controller_loggers = {}
-    for port in CONTROLLER_LOGGED:
-        if controller.HasOutputPort(port):
-            controller_loggers[port] = LogVectorOutput(controller.GetOutputPort(port), builder,
-                                                       period)
-            controller_loggers[port].set_name(f"log_{port}")
+    loggers = add_loggers(builder, station, controller, one_sink=True, period_s=period)
     if meshcat is not None:
         from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
 
@@ -110,7 +102,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                        publish_period_sec=max(1, round(1 / 30 / period)) * period)
     diagram = builder.Build()
     diagram.set_name(f"mpfc_drake:{scenario.name}")
-    return Lwr7Parts(diagram, station, controller, task, loggers, controller_loggers)
+    return Lwr7Parts(diagram, station, controller, task, loggers)
 
 
 def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
@@ -118,7 +110,8 @@ def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
     n = parts.task.robot.nq
     log = collect_lwr7_log(parts.loggers, context, n)
     sampled = parts.controller.HasOutputPort("diagnostics")
-    records = {k: lg.FindLog(context).data().T for k, lg in parts.controller_loggers.items()}
+    records = {k: parts.loggers[k].FindLog(context).data().T for k in CONTROLLER_LOGGED
+               if k in parts.loggers}
     # the run ends one period past the last row (simulate_lwr7): rows 0..K-1
     K = max(0, min([len(log["t"]) - 1] + [len(r) - 1 for r in records.values()]))
     log = {k: (v[1:K + 1] if k in SAMPLED_FIELDS else v[:K]).copy() for k, v in log.items()}

@@ -24,9 +24,8 @@ from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7, exclude_self_collisions
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.randomization import set_joint_offset_distribution
-from mpfc_drake.systems.force_sensor import ForceSensor
+from mpfc_drake.station import add_sensors
 from mpfc_drake.systems.fri import FriGravityCompensationDiagram
-from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 
 #: The station's exported output ports: name -> (inner block, its port).
 LWR7_OUTPUTS = {
@@ -102,19 +101,11 @@ class Lwr7Station(Diagram):
 
         fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
-        fs = force_sensor if force_sensor is not None else ForceSensorConfig()
-        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
-            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=3))
-        ve = velocity_estimator if velocity_estimator is not None else VelocityEstimatorConfig()
-        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
-            period_s, ve.cutoff_frequency, ve.enabled, n_joints=robot.nq))
-        for fault in faults or []:  # each block knows the windows of the faults it suffers
-            if fault.kind == "contact_loss":
-                env.contact_loss_windows.append(fault.window)
-            elif fault.kind == "sensor_dropout":
-                sensor.dropout_windows.append(fault.window)
-            elif fault.kind == "force_spike":
-                sensor.spike_windows.append((*fault.window, list(fault.value)))
+        faults = faults or []
+        sensor, estimator = add_sensors(
+            builder, period_s, force_sensor or ForceSensorConfig(),
+            velocity_estimator or VelocityEstimatorConfig(), faults, robot.nq, force_size=3)
+        env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
