@@ -48,7 +48,7 @@ def make_simulator(parts: DiagramParts | Diagram, scenario,
     default. ``initialize`` False: not initialized yet (the loggers' first row is taken
     at Initialize: a SetRandomContext goes before it)."""
     simulator = Simulator(parts if isinstance(parts, Diagram) else parts.diagram)
-    if scenario.simulation.plant_time_step == 0.0:  # a discrete plant: Drake's default
+    if scenario.simulation.plant.time_step == 0.0:  # a discrete plant: Drake's default
         ApplySimulatorConfig(scenario.simulation.simulator_config(), simulator)
     if initialize:
         simulator.Initialize()

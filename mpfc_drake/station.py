@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder
 
@@ -129,8 +129,7 @@ class Station(Diagram):
                               f"{np.round(self.q0, 4).tolist()} rad, got {q_bound.tolist()}")
         period = scenario.controller.period
         builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder,
-                                                         scenario.simulation.plant_time_step)
+        plant, scene_graph = AddMultibodyPlant(scenario.simulation.plant, builder)
         plant.set_name("plant")
         drake_point = scenario.environment.kind == "drake_point"
         # Without Drake's contact the arm's collision geometry would only cost a geometry

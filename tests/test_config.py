@@ -1,5 +1,7 @@
 """Scenario loading: overrides, and bad input that stops before anything is simulated."""
 
+import pickle
+
 import pytest
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
@@ -19,6 +21,7 @@ from mpfc_drake.config import (
 )
 from mpfc_drake.diagram import make_diagram
 from mpfc_drake.simulate import make_simulator
+from mpfc_drake.station import Station
 
 
 def test_every_shipped_scenario_loads():
@@ -126,6 +129,40 @@ def test_simulation_keys_are_drakes_simulator_config():
         "runge_kutta5", 5e-4, 1e-7)
     assert applied.use_error_control
     assert yaml_dump_typed(applied) == yaml_dump_typed(s.simulation.simulator_config())
+
+
+def test_simulation_embeds_drakes_config_types_and_keeps_the_former_keys():
+    """simulation.simulator is Drake's SimulatorConfig and simulation.plant its
+    MultibodyPlantConfig (the station's AddMultibodyPlant); the former keys read and write
+    the same values, in files and overrides; giving both is refused naming the two."""
+    from pydrake.multibody.plant import MultibodyPlantConfig
+    from pydrake.systems.analysis import SimulatorConfig
+
+    old = scenario_from_dict({"simulation": {"plant_time_step": 5e-4, "max_step": 2e-4}},
+                             ["simulation.integrator=runge_kutta5"])
+    new = scenario_from_dict({"simulation": {"plant": {"time_step": 5e-4},
+                                             "simulator": {"max_step_size": 2e-4}}},
+                             ["simulation.simulator.integration_scheme=runge_kutta5"])
+    assert isinstance(new.simulation.simulator, SimulatorConfig)
+    assert isinstance(new.simulation.plant, MultibodyPlantConfig)
+    assert dump_scenario(old) == dump_scenario(new)
+    assert (old.simulation.plant_time_step, old.simulation.max_step,
+            old.simulation.integrator) == (5e-4, 2e-4, "runge_kutta5")
+    again = scenario_from_dict(yaml.safe_load(dump_scenario(new)))
+    assert dump_scenario(again) == dump_scenario(new)
+    assert dump_scenario(pickle.loads(pickle.dumps(new))) == dump_scenario(new)
+    station = Station(load_scenario("impedance_wall_drake",
+                                    ["simulation.plant.discrete_contact_approximation=sap"]))
+    assert station.plant.time_step() == 5e-4  # the file's former key plant_time_step
+    assert station.plant.get_discrete_contact_approximation().name == "kSap"
+    with pytest.raises(ConfigError, match=r"simulation.max_step: is simulation.simulator"
+                                          r"\.max_step_size \(its former key\)"):
+        scenario_from_dict({"simulation": {"max_step": 1e-3,
+                                           "simulator": {"max_step_size": 2e-3}}})
+    with pytest.raises(ConfigError, match="simulation.simulator.start_time: must be 0 s"):
+        load_scenario("circle_force", ["simulation.simulator.start_time=1"])
+    with pytest.raises(ConfigError, match="simulation.plant.contact_model: must be one of"):
+        load_scenario("circle_force", ["simulation.plant.contact_model=hydroelastic"])
 
 
 @pytest.mark.parametrize("edit, line", [

@@ -180,4 +180,4 @@ def test_random_values_for_every_key_many_draws(base, sets):
 
 def test_every_schema_key_is_drawn():
     """The strategy covers the whole schema (a new key is drawn without editing this file)."""
-    assert len(KEYS) > 60 and "robot.initial_q" in KEYS and "simulation.max_step" in KEYS
+    assert len(KEYS) > 60 and "robot.initial_q" in KEYS and "simulation.simulator" in KEYS

@@ -54,12 +54,12 @@ REFUSED = [
     # bounds that keep the run's cost finite
     ("controller.horizon_steps=333", "controller.horizon_steps"),
     ("environment.stiffness_frequency=1e6", "environment.stiffness_frequency"),
-    ("simulation.max_step=1e-9", "simulation.max_step"),
-    ("simulation.plant_time_step=1e-9", "simulation.plant_time_step"),
+    ("simulation.max_step=1e-9", "simulation.simulator.max_step_size"),  # a former key
+    ("simulation.plant.time_step=1e-9", "simulation.plant.time_step"),
     ("controller.integrator_substeps=1e5", "controller.integrator_substeps"),
     ("controller.max_iterations=1e7", "controller.max_iterations"),
     ("controller.period=1e-7", "controller.period"),
-    ("simulation.accuracy=1e-15", "simulation.accuracy"),
+    ("simulation.simulator.accuracy=1e-15", "simulation.simulator.accuracy"),
     ("environment.stiffness=1e12", "environment.stiffness"),
     ("environment.friction_smoothing_velocity=1e-12", "environment.friction_smoothing_velocity"),
     ("force_sensor.delay_steps=1e9", "force_sensor.delay_steps"),
@@ -97,7 +97,7 @@ def test_an_unstable_discrete_contact_is_refused(tmp_path, capsys):
     rc = main(["simulate", "circle_force", "--set", "environment.stiffness=1e8", "--set",
                "simulation.plant_time_step=0.003", "--out", str(tmp_path / "r")])
     assert rc == 2
-    assert one_error_line(capsys).startswith("error: simulation.plant_time_step: must be <= 0.0001")
+    assert one_error_line(capsys).startswith("error: simulation.plant.time_step: must be <= 0.0001")
 
 
 def test_one_e_nine_is_a_number_and_valid_values_still_load():

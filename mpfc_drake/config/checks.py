@@ -38,6 +38,7 @@ from mpfc_drake.config.schema import (
     CONTROLLER_KINDS,
     FAULT_KINDS,
     INTEGRATORS,
+    PLANT_CHOICES,
     TWO_PI,
     AdmittanceConfig,
     ControllerConfig,
@@ -93,8 +94,8 @@ def _check_finite(obj: Any, prefix: str) -> None:
                  "entries", f"{len(obj)} entries")
         for i, x in enumerate(obj):
             _check_finite(x, f"{prefix}[{i}]")
-    elif dataclasses.is_dataclass(obj):
-        for f in dataclasses.fields(obj):
+    elif dataclasses.is_dataclass(obj) or hasattr(obj, "__fields__"):  # Drake's config types
+        for f in (dataclasses.fields(obj) if dataclasses.is_dataclass(obj) else obj.__fields__):
             _check_finite(getattr(obj, f.name), f"{prefix}.{f.name}" if prefix else f.name)
 
 
@@ -318,13 +319,24 @@ def check_simulation(sim: SimulationConfig) -> None:
         _positive("simulation.duration", sim.duration)
         require(sim.duration <= MAX_DURATION_S, "simulation.duration",
                  f"must be in (0, {MAX_DURATION_S:g}] s", sim.duration)
-    require(sim.plant_time_step == 0.0 or sim.plant_time_step >= MIN_INTEGRATOR_STEP_S,
-             "simulation.plant_time_step",
-             f"must be 0 (continuous) or >= {MIN_INTEGRATOR_STEP_S:g} s", sim.plant_time_step)
-    _choice("simulation.integrator", sim.integrator, INTEGRATORS)
-    _in_range("simulation.accuracy", sim.accuracy, MIN_ACCURACY, 0.1)
-    require(sim.max_step >= MIN_INTEGRATOR_STEP_S, "simulation.max_step",
-             f"must be >= {MIN_INTEGRATOR_STEP_S:g} s", sim.max_step)
+    dt, si, pc = sim.plant.time_step, sim.simulator, sim.plant
+    require(dt == 0.0 or dt >= MIN_INTEGRATOR_STEP_S, "simulation.plant.time_step",
+             f"must be 0 (continuous) or >= {MIN_INTEGRATOR_STEP_S:g} s", dt)
+    _choice("simulation.simulator.integration_scheme", si.integration_scheme, INTEGRATORS)
+    _in_range("simulation.simulator.accuracy", si.accuracy, MIN_ACCURACY, 0.1)
+    require(si.max_step_size >= MIN_INTEGRATOR_STEP_S, "simulation.simulator.max_step_size",
+             f"must be >= {MIN_INTEGRATOR_STEP_S:g} s", si.max_step_size)
+    require(si.start_time == 0.0, "simulation.simulator.start_time",
+             "must be 0 s (a run starts at t = 0)", si.start_time)
+    require(si.target_realtime_rate == 0.0 or 0.1 <= si.target_realtime_rate <= 1e6,
+             "simulation.simulator.target_realtime_rate",
+             "must be 0 (as fast as it goes) or in [0.1, 1e6]", si.target_realtime_rate)
+    _positive("simulation.plant.penetration_allowance", pc.penetration_allowance)
+    _positive("simulation.plant.stiction_tolerance", pc.stiction_tolerance)
+    _positive("simulation.plant.sap_near_rigid_threshold", pc.sap_near_rigid_threshold,
+              allow_zero=True)
+    for key, choices in PLANT_CHOICES.items():
+        _choice(f"simulation.plant.{key}", getattr(pc, key), choices)
 
 
 def check_fault(fault: FaultConfig, key: str, size: int = 2) -> None:
@@ -355,8 +367,8 @@ def check_scenario(s: Scenario) -> None:
     c = s.controller
     require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
              "horizon_steps * period must be <= 1 s", c.horizon_steps)
-    require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
-             f"must be <= controller.period ({c.period})", s.simulation.plant_time_step)
+    require(s.simulation.plant.time_step <= c.period, "simulation.plant.time_step",
+             f"must be <= controller.period ({c.period})", s.simulation.plant.time_step)
     if c.theta_initial is not None:
         lo, hi = s.path.parameter_range()
         require(lo <= c.theta_initial <= hi,
@@ -413,12 +425,12 @@ def _scenario_run_bounds(s: Scenario) -> None:
              "environment.stiffness_frequency",
              f"must be <= {nyquist:g} Hz (half the controller's sampling rate)",
              s.environment.stiffness_frequency)
-    env, dt = s.environment, sim.plant_time_step
+    env, dt = s.environment, sim.plant.time_step
     if dt > 0.0 and env.kind in ("spring", "hunt_crossley", "ball"):
         table = env.stiffness_table if env.kind == "ball" else []
         k_max = max([env.stiffness + env.stiffness_amplitude, *table])
         dt_max = math.sqrt(DISCRETE_CONTACT_MASS_KG / k_max)
-        require(dt <= dt_max, "simulation.plant_time_step",
+        require(dt <= dt_max, "simulation.plant.time_step",
                  f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
                  "(explicit contact force: stability), or 0 (continuous)", dt)
     if s.robot.initial_q:

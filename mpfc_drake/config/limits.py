@@ -37,9 +37,9 @@ MAX_INTEGRATOR_SUBSTEPS = 20
 MAX_SOLVER_ITERATIONS = 1000
 """Largest controller.max_iterations (a cold start gets 10x)."""
 MIN_INTEGRATOR_STEP_S = 1e-5
-"""Smallest simulation.max_step and non-zero simulation.plant_time_step [s]."""
+"""Smallest simulation.simulator.max_step_size and non-zero simulation.plant.time_step [s]."""
 MIN_ACCURACY = 1e-9
-"""Tightest integrator target accuracy (simulation.accuracy); the loosest is 0.1."""
+"""Tightest integrator target accuracy (simulation.simulator.accuracy); the loosest is 0.1."""
 MAX_DELAY_STEPS = 1000
 """Longest force-sensor delay [controller periods]; it must also be shorter than the run."""
 MAX_STIFFNESS_N_PER_M = 1e8

@@ -34,7 +34,7 @@ from mpfc_drake.config.lwr7 import (
     check_lwr7_scenario,
 )
 from mpfc_drake.config.scenario_files import resolve_scenario_path
-from mpfc_drake.config.schema import PLANAR_ARM, Scenario
+from mpfc_drake.config.schema import PLANAR_ARM, SIMULATION_ALIASES, Scenario
 
 #: arm -> its scenario schema and checks (a file's top-level ``arm`` key; absent: planar).
 SCHEMAS = {PLANAR_ARM: (Scenario, check_scenario),
@@ -293,14 +293,40 @@ def _nested(dotted: str, value: Any) -> dict:
     return value
 
 
+def _resolve_aliases(data: dict) -> dict:
+    """``data`` with the simulation section's former keys (SIMULATION_ALIASES) moved to the
+    Drake config keys they stand for; both given: ConfigError naming the two."""
+    sim = data.get("simulation")
+    if not isinstance(sim, dict) or not any(k in sim for k in SIMULATION_ALIASES):
+        return data
+    sim = dict(sim)
+    for old, (section, key) in SIMULATION_ALIASES.items():
+        inner = sim.get(section) or {}
+        if old in sim and isinstance(inner, dict):
+            require(key not in inner, f"simulation.{old}", f"is simulation.{section}.{key} "
+                    "(its former key): give one of the two", sim[old])
+            sim[section] = {**inner, key: sim.pop(old)}
+    return {**data, "simulation": sim}
+
+
+def _alias_key(dotted: str) -> str:
+    """A dotted override key with a former simulation key replaced (SIMULATION_ALIASES)."""
+    head, _, rest = dotted.partition(".")
+    if head == "simulation" and rest in SIMULATION_ALIASES:
+        return "simulation." + ".".join(SIMULATION_ALIASES[rest])
+    return dotted
+
+
 def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
     """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
-    ``dotted.key=value`` override, each read by yaml_load_typed, then ``check``."""
-    data = data if data is not None else {}
+    ``dotted.key=value`` override, each read by yaml_load_typed (former keys read as the
+    keys they stand for), then ``check``."""
+    data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
     scenario = load_typed(schema, data, defaults=schema())
     for text in overrides:
         key, value = parse_override(text)
+        key = _alias_key(key)
         if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
         check_data_size(value, key, key)

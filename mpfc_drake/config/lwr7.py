@@ -281,8 +281,8 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     check_force_sensor(s.force_sensor)
     check_velocity_estimator(s.velocity_estimator)
     check_simulation(s.simulation)
-    require(s.simulation.plant_time_step <= c.period, "simulation.plant_time_step",
-            f"must be <= controller.period ({c.period})", s.simulation.plant_time_step)
+    require(s.simulation.plant.time_step <= c.period, "simulation.plant.time_step",
+            f"must be <= controller.period ({c.period})", s.simulation.plant.time_step)
     require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
             "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0",
             s.simulation.duration)

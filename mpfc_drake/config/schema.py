@@ -4,6 +4,7 @@ Types are read by Drake's ``yaml_load_typed`` (mpfc_drake.config.loader); the al
 ranges are checked by mpfc_drake.config.checks.
 """
 
+import copyreg
 import math
 import typing
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ from pydrake.common.schema import (
     UniformDiscrete,
     UniformVectorX,
 )
+from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 
 TWO_PI = 2.0 * math.pi
@@ -302,37 +304,91 @@ class AdmittanceConfig:
     """The stiffness estimator of admittance.kind adaptive."""
 
 
-#: simulation.integrator: Drake's integration schemes this project accepts (a subset of
-#: pydrake.systems.analysis.GetIntegrationSchemes()).
+#: simulation.simulator.integration_scheme: Drake's integration schemes this project accepts
+#: (a subset of pydrake.systems.analysis.GetIntegrationSchemes()).
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5", "implicit_euler", "radau3")
+
+
+#: simulation.plant's string keys: the values this project accepts (Drake's own; the
+#: hydroelastic models need hydroelastic geometry, which the stations do not give).
+PLANT_CHOICES = {
+    "contact_model": ("point", "hydroelastic_with_fallback"),
+    "discrete_contact_approximation": ("", "tamsi", "sap", "similar", "lagged"),
+    "contact_surface_representation": ("triangle", "polygon"),
+}
+#: The former keys of the simulation section, aliases of the Drake config keys they name
+#: (read by the loader as the new key; the attributes stay readable and writable).
+SIMULATION_ALIASES = {"plant_time_step": ("plant", "time_step"),
+                      "integrator": ("simulator", "integration_scheme"),
+                      "accuracy": ("simulator", "accuracy"),
+                      "max_step": ("simulator", "max_step_size")}
+
+
+def _simulator_default() -> SimulatorConfig:
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=1e-3,
+                           accuracy=1e-6, use_error_control=True)
+
+
+def _alias(section: str, key: str) -> property:
+    return property(lambda self: getattr(getattr(self, section), key),
+                    lambda self, value: setattr(getattr(self, section), key, value),
+                    doc=f"The former key of ``{section}.{key}``.")
 
 
 @dataclass
 class SimulationConfig:
-    """Simulator settings. The integrator keys are aliases of Drake's
-    :class:`~pydrake.systems.analysis.SimulatorConfig` (``integrator`` = integration_scheme,
-    ``max_step`` = max_step_size, ``accuracy`` = accuracy, with use_error_control on):
-    :meth:`simulator_config` builds it and ``make_simulator`` applies it with
-    ``ApplySimulatorConfig``."""
+    """Simulator settings: Drake's own config types, ``make_simulator`` applying
+    ``simulator`` with ApplySimulatorConfig and the stations building their plant with
+    AddMultibodyPlant(``plant``). The former keys are aliases (SIMULATION_ALIASES):
+    ``plant_time_step`` = plant.time_step, ``integrator`` = simulator.integration_scheme,
+    ``accuracy`` = simulator.accuracy, ``max_step`` = simulator.max_step_size."""
 
     duration: float | None = None
     """Simulated time [s]; None: the whole path, (theta_f - theta_0) / theta'_max * 1.05
     + 1 s (the last second at rest at the path end)."""
-    plant_time_step: float = 0.0
-    """MultibodyPlant time step [s]; 0: continuous plant with an error-controlled integrator."""
-    integrator: str = "runge_kutta3"
-    """Drake integrator of the continuous plant (runge_kutta3 | runge_kutta5 | ...)
-    (SimulatorConfig.integration_scheme)."""
-    accuracy: float = 1e-6
-    """Integrator target accuracy (continuous plant) (SimulatorConfig.accuracy)."""
-    max_step: float = 1e-3
-    """Largest integrator step [s] (SimulatorConfig.max_step_size)."""
+    simulator: SimulatorConfig = field(default_factory=_simulator_default)
+    """Drake's SimulatorConfig of the continuous plant (integration_scheme runge_kutta3 |
+    runge_kutta5 | ..., max_step_size [s] 1e-3, accuracy 1e-6, use_error_control on),
+    applied when plant.time_step is 0 (a discrete plant keeps the Simulator's default)."""
+    plant: MultibodyPlantConfig = field(
+        default_factory=lambda: MultibodyPlantConfig(time_step=0.0))
+    """Drake's MultibodyPlantConfig: time_step [s] (0: a continuous plant with an
+    error-controlled integrator) and the contact settings of Drake's own contact
+    (environment.kind drake_point: penetration_allowance [m], stiction_tolerance [m/s],
+    contact_model, discrete_contact_approximation)."""
+
+    plant_time_step = _alias("plant", "time_step")
+    integrator = _alias("simulator", "integration_scheme")
+    accuracy = _alias("simulator", "accuracy")
+    max_step = _alias("simulator", "max_step_size")
 
     def simulator_config(self) -> SimulatorConfig:
-        """Drake's SimulatorConfig of the continuous plant (applied when plant_time_step is 0;
-        a discrete plant keeps the Simulator's default integrator)."""
-        return SimulatorConfig(integration_scheme=self.integrator, max_step_size=self.max_step,
-                               accuracy=self.accuracy, use_error_control=True)
+        """Drake's SimulatorConfig of the continuous plant (``simulator``)."""
+        return self.simulator
+
+    def __eq__(self, other) -> bool:
+        """The same settings (Drake's config types compare by identity: here by fields)."""
+        return isinstance(other, SimulationConfig) and _as_tuple(self) == _as_tuple(other)
+
+
+def _as_tuple(sim: SimulationConfig) -> tuple:
+    return (sim.duration, *(tuple(getattr(c, f.name) for f in c.__fields__)
+                            for c in (sim.simulator, sim.plant)))
+
+
+def _drake_config_reduce(config):
+    """Pickle Drake's config types (Scenario objects cross process boundaries) by their
+    fields."""
+    return _drake_config, (type(config), {f.name: getattr(config, f.name)
+                                          for f in config.__fields__})
+
+
+def _drake_config(kind, fields: dict):
+    return kind(**fields)
+
+
+for _kind in (SimulatorConfig, MultibodyPlantConfig):
+    copyreg.pickle(_kind, _drake_config_reduce)
 
 
 FAULT_KINDS = ("contact_loss", "sensor_dropout", "force_spike", "solver_failure")

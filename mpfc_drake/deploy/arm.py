@@ -130,7 +130,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
     task = make_task(scenario)
     station = Lwr7Station(
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
-        plant_time_step=scenario.simulation.plant_time_step, name="station",
+        plant_config=scenario.simulation.plant, name="station",
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
     q_bound, v_bound, u_bound = joint_bounds(scenario, task)

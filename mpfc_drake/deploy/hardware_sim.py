@@ -179,7 +179,7 @@ def _make_simulator(arm: DeployArm) -> tuple[Simulator, object]:
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
     station.GetInputPort("u").FixValue(context, np.zeros(arm.n))
-    if arm.scenario.simulation.plant_time_step == 0.0:
+    if arm.scenario.simulation.plant.time_step == 0.0:
         ApplySimulatorConfig(arm.scenario.simulation.simulator_config(), simulator)
     simulator.Initialize()
     return simulator, context

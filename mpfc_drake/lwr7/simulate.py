@@ -73,7 +73,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", Lwr7Station(
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
-        plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
+        plant_config=scenario.simulation.plant, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
         initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))

@@ -14,7 +14,11 @@ default context is the arm at rest at ``q0``.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    AddMultibodyPlantSceneGraph,
+    MultibodyPlantConfig,
+)
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
@@ -69,7 +73,9 @@ class Lwr7Station(Diagram):
     ``robot``, ``plant``, ``scene_graph``, ``environment``, ``fri``, ``force_sensor``,
     ``velocity_estimator``, ``q0``, ``meshcat_visualizer``. ``initial_q_offset``: a Drake
     schema distribution (mpfc_drake.randomization) of the offset [rad] added to q0 by
-    SetRandomState; None: none.
+    SetRandomState; None: none. ``plant_config``: the scenario's simulation.plant (Drake's
+    MultibodyPlantConfig: its time step and contact settings) instead of
+    ``plant_time_step``.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -79,7 +85,8 @@ class Lwr7Station(Diagram):
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
-                 faults: list[FaultConfig] | None = None, initial_q_offset=None):
+                 faults: list[FaultConfig] | None = None, initial_q_offset=None,
+                 plant_config: MultibodyPlantConfig | None = None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -90,7 +97,8 @@ class Lwr7Station(Diagram):
                               f"{np.round(self.q0, 4).tolist()} rad")
         config = environment if environment is not None else EnvironmentConfig(kind="spring")
         builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, plant_time_step)
+        plant, scene_graph = (AddMultibodyPlantSceneGraph(builder, plant_time_step)
+                              if plant_config is None else AddMultibodyPlant(plant_config, builder))
         plant.set_name("plant")
         instance = add_lwr7(plant, tool_length)
         plant.Finalize()
