@@ -18,7 +18,6 @@ from pydrake.systems.primitives import VectorLogSink
 
 from mpfc_drake.diagram import add_loggers
 
-LOG_FIELDS = ("t", "q", "v", "y", "f_contact", "v_est", "f_measured")
 #: The fields of the station's sampled blocks (force sensor, velocity estimator): a logger
 #: publishes at t_k before the updates at t_k, so the value latched at t_k is in row k + 1.
 SAMPLED_FIELDS = ("v_est", "f_measured")
