@@ -143,15 +143,22 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
         controller = make_controller(scenario, station.task, station.theta0, admittance)
     controller.set_name(name)
     builder.AddSystem(controller)
-    for name in ("estimated_state", "measured_force"):
-        if controller.HasInputPort(name):
-            builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
+    connect_controller(builder, station, controller)
     if hasattr(controller, "solver_failure_windows"):
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     if scenario.admittance.kind == "adaptive" and isinstance(controller, LeafSystem):
         add_stiffness_estimator(builder, scenario, station, controller)
     return controller
+
+
+def connect_controller(builder: DiagramBuilder, station: System, controller: System) -> None:
+    """Wire a controller to either arm's station: its ``state`` (a script's feedthrough
+    controller), ``estimated_state`` and ``measured_force`` inputs (those it has) from the
+    station's ports of the same name, its ``u`` output to the station's ``u``."""
+    for port in ("state", "estimated_state", "measured_force"):
+        if controller.HasInputPort(port):
+            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
 
 
 class SignalLog:
@@ -188,18 +195,20 @@ def logged_signals(sink: VectorLogSink) -> dict[str, LoggedSignal]:
             for name, (start, size) in sink.logged_signals.items()}
 
 
-def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
-                prefix: str = "log_", one_sink: bool = False
+def add_loggers(builder: DiagramBuilder, station: System, controller: System | None,
+                prefix: str = "log_", one_sink: bool = False, period_s: float | None = None
                 ) -> dict[str, VectorLogSink | LoggedSignal]:
     """One VectorLogSink a logged signal (LOGGED), named ``<prefix><name>``, publishing every
-    controller period; a signal whose block or port is absent (a script's own controller
-    without ``reference``) is not logged. simulate(diagram) reads the ``log_`` ones.
+    ``period_s`` [s] (default: the station's scenario's controller period); a signal whose
+    block or port is absent (a script's own controller without ``reference``; no
+    ``controller``: the station's signals only) is not logged. Either arm's station serves
+    (its ports have the same names). simulate(diagram) reads the ``log_`` ones.
 
     ``one_sink``: instead, the signals stacked by a Multiplexer (``<prefix>multiplexer``) into
     one VectorLogSink (``<prefix>signals``), the same values at the same times; each returned
     LoggedSignal reads its rows. make_diagram (the CLI's diagram) logs so: one publish event a
     period instead of one a signal (~40 us a period less)."""
-    period = station.scenario.controller.period
+    period = station.scenario.controller.period if period_s is None else period_s
     blocks = {"station": station, "controller": controller}
     estimator = [s for s in builder.GetSystems() if s.get_name() == "stiffness_estimator"]
     logged = dict(LOGGED)
@@ -207,7 +216,7 @@ def add_loggers(builder: DiagramBuilder, station: Station, controller: System,
         blocks["stiffness_estimator"] = estimator[0]
         logged.update(LOGGED_OPTIONAL)
     ports = {name: blocks[block].GetOutputPort(port) for name, (block, port) in logged.items()
-             if blocks[block].HasOutputPort(port)}
+             if blocks[block] is not None and blocks[block].HasOutputPort(port)}
     if one_sink:
         mux = builder.AddNamedSystem(f"{prefix}multiplexer",
                                      Multiplexer([p.size() for p in ports.values()]))

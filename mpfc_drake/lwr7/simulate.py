@@ -5,19 +5,18 @@
         +------------------------ estimated_state, measured_force ------------------------+
 
 The diagram is the station (lwr7/station.py) and the scenario's controller block wired to its
-ports by name (``estimated_state``, ``measured_force`` and a script's ``state`` <- the
-station's ports of the same name, ``u`` -> its u), plus VectorLogSinks every controller
-period and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
+ports by name (diagram.connect_controller: ``estimated_state``, ``measured_force`` and a
+script's ``state`` <- the station's ports of the same name, ``u`` -> its u), plus the planar
+diagram's loggers (diagram.add_loggers: one VectorLogSink of every signal, every controller
+period) and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
 (lwr7/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
 (lwr7/task.py).
 
 The log (log.npz), one row k a controller period, t_k = k delta: the station's ``t``, ``q``
 (T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
 controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
-``gamma_dot`` and the diagnostics (``solve_time``, ``solver_ok``, ``cost``, ``iterations``,
-``fallback_count``, ``feedback_time``, ``qp_path``, ``saturated_count``, ``timing_input``,
-``sensor_fault_count``)
-as latched at t_k (the planar log's rule, mpfc_drake.simulate.collect_log); a script's
+``gamma_dot`` and the diagnostics (controller_base.DIAGNOSTIC_FIELDS) as latched at t_k
+(the planar log's rule, mpfc_drake.simulate.collect_log); a script's
 feedthrough controller's ``u`` at t_k; the sensors' ``v_est`` (T, 7) and ``f_measured``
 (T, 3) as latched at t_k (the scenario's force_sensor and velocity_estimator sections; with
 their defaults they repeat v and f_contact).
@@ -29,32 +28,28 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.diagram import LoggedSignal, add_loggers, connect_controller
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
     check_delayed_contact,
     check_start_contact,
 )
-from mpfc_drake.lwr7.log import SAMPLED_FIELDS, add_lwr7_loggers, collect_lwr7_log
+from mpfc_drake.lwr7.log import SAMPLED_FIELDS, collect_lwr7_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
-from mpfc_drake.simulate import make_simulator, run_periods, run_summary
-from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+from mpfc_drake.simulate import SimulationResult, run_built
+from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
 CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
-#: diagnostics column -> log field (the planar log's names).
-DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
-                     "iterations": "iterations", "fallbacks": "fallback_count",
-                     "feedback_time": "feedback_time", "qp_path": "qp_path",
-                     "saturated": "saturated_count", "timing_input": "timing_input",
-                     "sensor_faults": "sensor_fault_count"}
+#: A seven-joint run's result: the planar one's fields (its ``parts``: Lwr7Parts).
+Lwr7Result = SimulationResult
 
 
 @dataclass
@@ -65,42 +60,13 @@ class Lwr7Parts:
     station: Lwr7Station
     controller: System
     task: Lwr7Task
-    loggers: dict[str, VectorLogSink]
-    controller_loggers: dict[str, VectorLogSink]
+    loggers: dict[str, LoggedSignal]
+    """diagram.add_loggers' signals of the station and the controller."""
 
-
-@dataclass
-class Lwr7Result:
-    """A run's log (module docstring), summary.json's dict and the diagram's handles."""
-
-    log: dict[str, np.ndarray]
-    summary: dict
-    parts: Lwr7Parts
-    wall_time_s: float
-
-
-def make_lwr7_controller(scenario: Lwr7Scenario, task: Lwr7Task) -> System:
-    """The scenario's controller block (controller.kind nmpc: lwr7/controller.py)."""
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc
-
-    return make_lwr7_nmpc(scenario, task)
-
-
-def _connect_controller(builder: DiagramBuilder, station: Lwr7Station, controller: System
-                        ) -> None:
-    wired = False
-    # the controller's input <- the station's output (the planar diagram's wiring)
-    for port in ("state", "estimated_state"):
-        if controller.HasInputPort(port):
-            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
-            wired = True
-    if controller.HasInputPort("measured_force"):
-        builder.Connect(station.GetOutputPort("measured_force"),
-                        controller.GetInputPort("measured_force"))
-    if not wired or not controller.HasOutputPort("u"):
-        raise ValueError("lwr7 controller: needs an input port state (or estimated_state) "
-                         "and an output port u")
-    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
+    @property
+    def meshcat_visualizer(self):
+        """The station's MeshcatVisualizer of the arm (None without Meshcat)."""
+        return self.station.meshcat_visualizer
 
 
 def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
@@ -112,12 +78,12 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", Lwr7Station(
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
-        plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
+        plant_config=scenario.simulation.plant, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
         initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
     if controller is None:
-        from mpfc_drake.lwr7.controller import ocp_settings
+        from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
         from mpfc_drake.lwr7.direction import force_direction
 
         # before the controller's build (which compiles its model): bad input stops here
@@ -129,19 +95,13 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                                   scenario.admittance.desired_force,
                                   SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
                                   SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
-        controller = make_lwr7_controller(scenario, task)
+        controller = make_lwr7_nmpc(scenario, task)  # controller.kind nmpc
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     controller.set_name("controller")
     builder.AddSystem(controller)
-    _connect_controller(builder, station, controller)
+    connect_controller(builder, station, controller)
     period = scenario.controller.period
-    loggers = add_lwr7_loggers(builder, station, period)
-    controller_loggers = {}
-    for port in CONTROLLER_LOGGED:
-        if controller.HasOutputPort(port):
-            controller_loggers[port] = LogVectorOutput(controller.GetOutputPort(port), builder,
-                                                       period)
-            controller_loggers[port].set_name(f"log_{port}")
+    loggers = add_loggers(builder, station, controller, one_sink=True, period_s=period)
     if meshcat is not None:
         from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
 
@@ -149,7 +109,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                        publish_period_sec=max(1, round(1 / 30 / period)) * period)
     diagram = builder.Build()
     diagram.set_name(f"mpfc_drake:{scenario.name}")
-    return Lwr7Parts(diagram, station, controller, task, loggers, controller_loggers)
+    return Lwr7Parts(diagram, station, controller, task, loggers)
 
 
 def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
@@ -157,7 +117,8 @@ def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
     n = parts.task.robot.nq
     log = collect_lwr7_log(parts.loggers, context, n)
     sampled = parts.controller.HasOutputPort("diagnostics")
-    records = {k: lg.FindLog(context).data().T for k, lg in parts.controller_loggers.items()}
+    records = {k: parts.loggers[k].FindLog(context).data().T for k in CONTROLLER_LOGGED
+               if k in parts.loggers}
     # the run ends one period past the last row (simulate_lwr7): rows 0..K-1
     K = max(0, min([len(log["t"]) - 1] + [len(r) - 1 for r in records.values()]))
     log = {k: (v[1:K + 1] if k in SAMPLED_FIELDS else v[:K]).copy() for k, v in log.items()}
@@ -182,13 +143,5 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     of the command's InterruptSignals) stops the run at a step and keeps the log so far
     (summary ``interrupted``). ``progress``: a progress bar on stderr."""
     parts = build_lwr7_diagram(scenario) if parts is None else parts
-    duration = scenario.duration_s if duration is None else duration
-    simulator = make_simulator(parts.diagram, scenario)
-    period = scenario.controller.period
-    steps = int(round(duration / period))
-    wall, interrupted = run_periods(simulator, parts.diagram, steps, period,
-                                    parts.station.meshcat_visualizer, progress, scenario.name)
-    log = collect_log(parts, simulator.get_context())
-    summary = run_summary(log, scenario.name, wall, interrupted, lambda: summarize_lwr7(
-        log, scenario, parts.task, type(parts.controller).__name__))
-    return Lwr7Result(log, summary, parts, wall)
+    return run_built(scenario, parts, collect_log, lambda log: summarize_lwr7(
+        log, scenario, parts.task, type(parts.controller).__name__), duration, progress)

@@ -14,7 +14,11 @@ default context is the arm at rest at ``q0``.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    AddMultibodyPlantSceneGraph,
+    MultibodyPlantConfig,
+)
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
@@ -24,9 +28,8 @@ from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model, add_lwr7, exclude_self_collisions
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.randomization import set_joint_offset_distribution
-from mpfc_drake.systems.force_sensor import ForceSensor
+from mpfc_drake.station import add_sensors
 from mpfc_drake.systems.fri import FriGravityCompensationDiagram
-from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 
 #: The station's exported output ports: name -> (inner block, its port).
 LWR7_OUTPUTS = {
@@ -70,7 +73,9 @@ class Lwr7Station(Diagram):
     ``robot``, ``plant``, ``scene_graph``, ``environment``, ``fri``, ``force_sensor``,
     ``velocity_estimator``, ``q0``, ``meshcat_visualizer``. ``initial_q_offset``: a Drake
     schema distribution (mpfc_drake.randomization) of the offset [rad] added to q0 by
-    SetRandomState; None: none.
+    SetRandomState; None: none. ``plant_config``: the scenario's simulation.plant (Drake's
+    MultibodyPlantConfig: its time step and contact settings) instead of
+    ``plant_time_step``.
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -80,7 +85,8 @@ class Lwr7Station(Diagram):
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
-                 faults: list[FaultConfig] | None = None, initial_q_offset=None):
+                 faults: list[FaultConfig] | None = None, initial_q_offset=None,
+                 plant_config: MultibodyPlantConfig | None = None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -91,7 +97,8 @@ class Lwr7Station(Diagram):
                               f"{np.round(self.q0, 4).tolist()} rad")
         config = environment if environment is not None else EnvironmentConfig(kind="spring")
         builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, plant_time_step)
+        plant, scene_graph = (AddMultibodyPlantSceneGraph(builder, plant_time_step)
+                              if plant_config is None else AddMultibodyPlant(plant_config, builder))
         plant.set_name("plant")
         instance = add_lwr7(plant, tool_length)
         plant.Finalize()
@@ -102,19 +109,11 @@ class Lwr7Station(Diagram):
 
         fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         env = builder.AddNamedSystem("environment", SurfaceContact(robot, surface, config))
-        fs = force_sensor if force_sensor is not None else ForceSensorConfig()
-        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
-            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=3))
-        ve = velocity_estimator if velocity_estimator is not None else VelocityEstimatorConfig()
-        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
-            period_s, ve.cutoff_frequency, ve.enabled, n_joints=robot.nq))
-        for fault in faults or []:  # each block knows the windows of the faults it suffers
-            if fault.kind == "contact_loss":
-                env.contact_loss_windows.append(fault.window)
-            elif fault.kind == "sensor_dropout":
-                sensor.dropout_windows.append(fault.window)
-            elif fault.kind == "force_spike":
-                sensor.spike_windows.append((*fault.window, list(fault.value)))
+        faults = faults or []
+        sensor, estimator = add_sensors(
+            builder, period_s, force_sensor or ForceSensorConfig(),
+            velocity_estimator or VelocityEstimatorConfig(), faults, robot.nq, force_size=3)
+        env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())
