@@ -1,0 +1,433 @@
+"""acados SQP_RTI against the project's real-time iteration: the same OCP, the same closed loop.
+
+    python benchmarks/bench_acados.py                              # circle_pf, circle_force, 10 s
+    python benchmarks/bench_acados.py --duration 2 --qp-solvers FULL_CONDENSING_QPOASES
+
+The project's OCP (ocp/problem.py's PathFollowingOcp of the scenario) is built in acados from
+its own CasADi expressions: the discrete model x_{k+1} = F(x_k, w_k, p) (4.40a) is the
+kernel's step (ocp/horizon.py: RK4 of the arm (5.2a) and the timing law (2.15), the
+admittance's exact step (4.41d)), the cost (4.41a) the same least-squares residuals
+r_x (4.41e, 5.4) and r_w = sqrt(R) (w - w_ref(p)) weighted by 2 period (acados's 1/2 ||r||_W^2
+is then period ||r||^2), the bounds the same boxes (4.41f, g), p the same per-solve
+parameters held over the horizon. acados solves it as SQP_RTI (one Gauss-Newton QP a sample,
+the QP solver warm started), linearized at the plan the NMPC block passes, as the project's
+RtiSolver does.
+
+Three checks and a race, printed in order:
+
+1. the model and the residuals, acados's expressions against the project's compiled ones at
+   random states (max relative difference);
+2. identical instances: (x_0, p, guess) recorded in a closed loop of the project's rti; one
+   real-time iteration of each from the same guess (max |dW|, |dX|), and the Gauss-Newton
+   iterated to convergence from rest (the NLP's optimum);
+3. the same instances replayed in order, each solver's update timed (median);
+4. the 10 s closed loops: the NMPC block with (a) the project's rti and (b) acados in its
+   solver slot, update median and p99 (the block's ``solve_time``, the first, cold update
+   left out), the ratio acados / rti, the real-time factor, the failures and the largest
+   joint difference from the rti loop.
+
+Without acados (``acados_template`` not importable, or its library not found) the script
+prints one line saying so and exits 0. acados's generated code goes to --code-dir.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from mpfc_drake.config import load_scenario
+from mpfc_drake.diagram import make_diagram
+from mpfc_drake.ocp.horizon import _ad_functions
+from mpfc_drake.ocp.problem import PathFollowingOcp
+from mpfc_drake.ocp.solution import OcpSolution
+from mpfc_drake.paths import Circle, Line
+from mpfc_drake.simulate import simulate
+from mpfc_drake.solvers.rti import RtiSolver
+
+QP_SOLVERS = ("FULL_CONDENSING_QPOASES", "PARTIAL_CONDENSING_HPIPM")
+SCENARIOS = ("circle_pf", "circle_force")
+
+
+def acados_missing() -> str | None:
+    """Why acados cannot be used here, or None."""
+    try:
+        import acados_template  # noqa: F401
+    except ImportError as e:
+        return f"acados_template not importable ({e})"
+    from acados_template.utils import get_acados_path
+
+    lib = Path(get_acados_path()) / "lib"
+    if not any(lib.glob("libacados.*")):
+        return f"no libacados in {lib} (set ACADOS_SOURCE_DIR to an acados install)"
+    return None
+
+
+# -- the project's OCP as CasADi expressions ---------------------------------------------------
+def _path_terms(direction, theta):
+    """(p, dp/dtheta, d, dd/dtheta) of ForceDirection.path_terms as CasADi expressions, for the
+    planar paths with a closed form here (Circle (5.5b), Line)."""
+    path = direction.path
+    if isinstance(path, Circle):
+        (c1, c2), r = path.center, path.radius
+        s, c = ca.sin(theta), ca.cos(theta)
+        p = ca.vertcat(c1 + r * s, c2 + r * c)  # (5.5b)
+        dp = ca.vertcat(r * c, -r * s)
+        normal, d_normal = ca.vertcat(s, c), ca.vertcat(c, -s)  # (4.6), dn/dtheta = t
+        tangent, d_tangent = ca.vertcat(c, -s), -normal  # (4.5)
+    elif isinstance(path, Line):
+        p0 = path.position(path.theta_min)
+        slope = path.first(path.theta_min)
+        p = ca.DM(p0) + ca.DM(slope) * (theta - path.theta_min)
+        dp = ca.DM(slope)
+        tangent = ca.DM(slope / np.linalg.norm(slope))
+        normal = ca.DM(path.normal(path.theta_min))
+        d_normal = d_tangent = ca.DM.zeros(2)
+    else:
+        raise ValueError(f"path: {type(path).__name__} has no CasADi form here "
+                         "(circle | line)")
+    if direction.kind == "normal":
+        d, dd = normal, d_normal
+    elif direction.kind == "tangential":
+        d, dd = tangent, d_tangent
+    elif direction.kind == "axis":
+        d, dd = ca.DM(direction.axis), ca.DM.zeros(len(direction.axis))
+    else:
+        raise ValueError(f"admittance.direction: {direction.kind} has no planar CasADi form")
+    if direction.sign < 0.0:
+        d, dd = -d, -dd
+    return p, dp, d, dd
+
+
+def ocp_expressions(ocp: PathFollowingOcp) -> dict:
+    """The OCP's model and residuals as CasADi SX: symbols ``x`` (nx), ``u`` = w (nu), ``p``
+    (n_param) and ``x_next`` = F(x, w, p) (4.40a), ``r_x`` (x, p) (4.41e, 5.4), ``r_w`` (w, p)
+    (5.4), from the kernel's own expressions (ocp/horizon.py) and OcpCost's weights."""
+    L, s, cost = ocp.layout, ocp.s, ocp.cost
+    if cost.force_residual:
+        raise ValueError("controller.kind: predictive_impedance's force row (3.31) is not "
+                         "built in acados here")
+    _ = ocp.model.kernel  # builds ocp.model.arm
+    fns = _ad_functions(ocp.model.arm, L, s.period_s, s.substeps, ocp.model.admittance_step)
+    x, u, p = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu), ca.SX.sym("p", L.n_param)
+    x_next = fns["step_model"](x, u, p)  # (4.40a), (4.41d)
+    y = ocp.model.arm.tool_position(x[L.q])  # (5.2b)
+    theta = x[L.theta]
+    pp, _dp, d, _dd = _path_terms(ocp.direction, theta)
+    target = pp + d * x[L.gamma] if cost.with_admittance else pp  # (4.39)
+    sw = np.sqrt(np.asarray(s.weights_w, dtype=float))
+    rows = [ca.DM(sw[:L.m]) * (y - target),  # (4.41e)
+            sw[L.m] * (theta - s.theta_final)]  # (5.4)
+    red = cost.redundancy
+    if red.n_velocity:
+        rows.append(ca.DM(red.sqrt_velocity) * x[L.v])
+    if red.n_posture:
+        rows.append(ca.DM(red.sqrt_posture) * (x[L.q] - ca.DM(red.posture)))
+    r_x = ca.vertcat(*rows)
+    sr = np.sqrt(np.asarray(s.weights_r, dtype=float))
+    r_w = ca.DM(sr) * (u - ca.mtimes(ca.DM(cost.input_reference_jacobian), p))  # (5.4)
+    return {"x": x, "u": u, "p": p, "x_next": x_next, "r_x": r_x, "r_w": r_w}
+
+
+def expression_check(ocp: PathFollowingOcp, samples: int = 20, seed: int = 0) -> dict:
+    """Largest relative differences between ocp_expressions and the project's own model and
+    residuals (OcpModel.discrete_jacobians, OcpCost.state_residual, input_residual) at random
+    states inside the bounds: x_next, dF/dx, dF/dw, r_x, dr_x/dx, r_w."""
+    e = ocp_expressions(ocp)
+    x, u, p = e["x"], e["u"], e["p"]
+    f = ca.Function("check", [x, u, p],
+                    [e["x_next"], ca.jacobian(e["x_next"], x), ca.jacobian(e["x_next"], u),
+                     e["r_x"], ca.jacobian(e["r_x"], x), e["r_w"]])
+    L = ocp.layout
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(ocp.x_lower), ocp.x_lower, -0.01)
+    hi = np.where(np.isfinite(ocp.x_upper), ocp.x_upper, 0.01)
+    worst = dict.fromkeys(("x_next", "dF/dx", "dF/dw", "r_x", "dr_x/dx", "r_w"), 0.0)
+    for _ in range(samples):
+        xs = rng.uniform(lo, hi)
+        ws = rng.uniform(ocp.w_lower, ocp.w_upper)
+        ps = np.concatenate([rng.uniform(-3.0, 3.0, L.n), rng.uniform(-15.0, 15.0, 1),
+                             rng.uniform(-0.005, 0.005, L.n_param - L.n - 1)])
+        ours = [np.asarray(v.full()) for v in f(xs, ws, ps)]
+        xn, A, B = ocp.model.discrete_jacobians(xs, ws, ps)
+        r, Jr = ocp.cost.state_residual(xs, ps)
+        rw, _ = ocp.cost.input_residual(ws, ps)
+        ref = [xn, A, B[:, :L.nu], r, Jr, rw]
+        for key, a, b in zip(worst, ours, ref, strict=True):
+            b = np.asarray(b)
+            scale = max(1.0, float(np.max(np.abs(b))))
+            worst[key] = max(worst[key], float(np.max(np.abs(a.reshape(b.shape) - b))) / scale)
+    return worst
+
+
+# -- acados ---------------------------------------------------------------------------------
+def build_acados_solver(ocp: PathFollowingOcp, qp_solver: str, code_dir: Path,
+                        warm_start: int = 1):
+    """The project's OCP as an acados SQP_RTI solver (AcadosOcpSolver), generated and compiled
+    under ``code_dir``; ``warm_start``: acados's qp_solver_warm_start (1 warm, 2 hot)."""
+    from acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
+
+    e = ocp_expressions(ocp)
+    L, s, N = ocp.layout, ocp.s, ocp.N
+    model = AcadosModel()
+    model.name = f"mpfc_{L.nx}x{L.nu}p{L.n_param}n{N}"
+    model.x, model.u, model.p = e["x"], e["u"], e["p"]
+    model.disc_dyn_expr = e["x_next"]  # (4.40a)
+    y_stage = ca.vertcat(e["r_x"], e["r_w"])
+    model.cost_y_expr_0 = y_stage
+    model.cost_y_expr = y_stage
+    model.cost_y_expr_e = e["r_x"]
+    a = AcadosOcp()
+    a.model = model
+    a.solver_options.N_horizon = N
+    a.solver_options.tf = N * s.period_s
+    ny, ny_e = y_stage.shape[0], e["r_x"].shape[0]
+    two_dt = 2.0 * s.period_s  # 1/2 r^T (2 period I) r = period ||r||^2 (4.41a)
+    for suffix, n_y in (("_0", ny), ("", ny), ("_e", ny_e)):
+        setattr(a.cost, f"cost_type{suffix}", "NONLINEAR_LS")
+        setattr(a.cost, f"W{suffix}", two_dt * np.eye(n_y))
+        setattr(a.cost, f"yref{suffix}", np.zeros(n_y))
+    a.solver_options.cost_scaling = np.ones(N + 1)
+    a.parameter_values = np.zeros(L.n_param)
+    c = a.constraints
+    c.x0 = np.zeros(L.nx)  # x_0 = the measured state (4.41b-d), set per solve
+    bounded = np.flatnonzero(np.isfinite(ocp.x_lower) | np.isfinite(ocp.x_upper))
+    big = 1e9
+    c.idxbx = c.idxbx_e = bounded  # (4.41f) at the nodes 1..N
+    c.lbx = c.lbx_e = np.maximum(ocp.x_lower[bounded], -big)
+    c.ubx = c.ubx_e = np.minimum(ocp.x_upper[bounded], big)
+    c.idxbu = np.arange(L.nu)  # (4.41g)
+    c.lbu, c.ubu = ocp.w_lower.copy(), ocp.w_upper.copy()
+    o = a.solver_options
+    o.integrator_type = "DISCRETE"
+    o.nlp_solver_type = "SQP_RTI"
+    o.hessian_approx = "GAUSS_NEWTON"
+    o.qp_solver = qp_solver
+    o.qp_solver_warm_start = warm_start
+    o.nlp_solver_warm_start_first_qp = True
+    o.qp_solver_iter_max = 200
+    o.print_level = 0
+    code_dir.mkdir(parents=True, exist_ok=True)
+    a.code_export_directory = str(code_dir / f"{model.name}_{qp_solver.lower()}")
+    json_file = str(code_dir / f"{model.name}_{qp_solver.lower()}.json")
+    cwd = os.getcwd()
+    try:
+        os.chdir(code_dir)
+        return AcadosOcpSolver(a, json_file=json_file, verbose=False)
+    finally:
+        os.chdir(cwd)
+
+
+class AcadosRtiSolver:
+    """acados SQP_RTI in the NMPC block's solver slot (ocp/solution.py's Solver protocol): the
+    block's plan (X_guess, W_guess) is the linearization point, p is set on every node, x_0
+    fixed by its bounds; one SQP_RTI call a sample (preparation and feedback), Gauss-Newton
+    iterated on a cold solve as RtiSolver does."""
+
+    last_feedback_s = None  # the whole solve is timed by the block
+    last_qp_path = -1
+
+    def __init__(self, ocp: PathFollowingOcp, qp_solver: str, code_dir: Path,
+                 cold_iterations: int = 20, warm_start: int = 1):
+        self.ocp = ocp
+        self.name = f"acados_{qp_solver.lower()}"
+        self.qp_solver = qp_solver
+        self.acados = build_acados_solver(ocp, qp_solver, code_dir, warm_start)
+        self.cold_iterations = cold_iterations
+        self.stats: dict[str, int] = {"ok": 0, "failed": 0}
+        self._shape_x, self._shape_w = (ocp.N + 1, ocp.nx), (ocp.N, ocp.nu)
+
+    def _iterate(self) -> int:
+        return self.acados.solve()
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
+              cold: bool = False) -> OcpSolution:
+        s = self.acados
+        s.set_flat("p", np.tile(p, self.ocp.N + 1))
+        s.set_flat("x", X_guess.ravel())
+        s.set_flat("u", W_guess.ravel())
+        s.set(0, "lbx", x0)
+        s.set(0, "ubx", x0)
+        status = self._iterate()
+        iterations = 1
+        if cold and status == 0:
+            W = s.get_flat("u")
+            for _ in range(self.cold_iterations - 1):
+                status = self._iterate()
+                iterations += 1
+                W2 = s.get_flat("u")
+                step = float(np.max(np.abs(W2 - W)))
+                W = W2
+                if status != 0 or step < 1e-8:
+                    break
+        ok = status == 0
+        self.stats["ok" if ok else "failed"] += 1
+        X = s.get_flat("x").reshape(self._shape_x)
+        W = s.get_flat("u").reshape(self._shape_w)
+        cost = s.get_cost() if ok else np.nan
+        return OcpSolution(X, W, ok, cost, iterations, "solved" if ok else f"acados {status}")
+
+    def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
+        return self.ocp.shift(X, W, p)
+
+
+# -- identical instances -----------------------------------------------------------------------
+class RecordingSolver:
+    """A solver that records each call's (x0, p, X_guess, W_guess, cold) and passes it on."""
+
+    def __init__(self, solver):
+        self.solver = solver
+        self.calls: list[tuple] = []
+
+    def __getattr__(self, name):
+        return getattr(self.solver, name)
+
+    def solve(self, x0, p, X_guess, W_guess, cold=False):
+        self.calls.append((x0.copy(), p.copy(), X_guess.copy(), W_guess.copy(), cold))
+        return self.solver.solve(x0, p, X_guess, W_guess, cold)
+
+
+def record_instances(scenario, duration: float) -> list[tuple]:
+    """The instances the project's rti is handed in a closed loop of ``duration`` seconds."""
+    parts = make_diagram(scenario)
+    rec = RecordingSolver(parts.controller.solver)
+    parts.controller.solver = rec
+    simulate(scenario, duration=duration, parts=parts)
+    return rec.calls
+
+
+def compare_instances(ocp, calls, acados_solver, picks: int = 25) -> dict:
+    """One real-time iteration of the project's rti and of acados on the recorded instances
+    (a fresh RtiSolver each, so both linearize at the recorded guess): max |dW|, |dX| and how
+    many of them had an active bound; plus the cold solve of the first one (iterated
+    Gauss-Newton)."""
+    warm = [c for c in calls if not c[4]]
+    idx = np.unique(np.linspace(0, len(warm) - 1, picks).astype(int))
+    dW = dX = 0.0
+    active = 0
+    for i in idx:
+        x0, p, Xg, Wg, _ = warm[i]
+        a = RtiSolver(ocp).solve(x0, p, Xg, Wg)
+        b = acados_solver.solve(x0, p, Xg, Wg)
+        dW = max(dW, float(np.max(np.abs(a.W - b.W))))
+        dX = max(dX, float(np.max(np.abs(a.X - b.X))))
+        on_bound = (np.any(a.W <= ocp.w_lower + 1e-9) or np.any(a.W >= ocp.w_upper - 1e-9)
+                    or np.any(a.X[1:] <= ocp.x_lower + 1e-9)
+                    or np.any(a.X[1:] >= ocp.x_upper - 1e-9))
+        active += int(on_bound)
+    x0, p, Xg, Wg, _ = calls[0]
+    a = RtiSolver(ocp).solve(x0, p, Xg, Wg, cold=True)
+    b = acados_solver.solve(x0, p, Xg, Wg, cold=True)
+    return {"instances": len(idx), "with_active_bound": active, "dW": dW, "dX": dX,
+            "cold_dW": float(np.max(np.abs(a.W - b.W))),
+            "cold_dX": float(np.max(np.abs(a.X - b.X))),
+            "cold_iterations": (a.iterations, b.iterations)}
+
+
+def replay_times(calls, solver) -> np.ndarray:
+    """Each recorded instance solved in order by ``solver`` (plan, warm start as in the loop),
+    its solve() timed [s]; the first (cold) one left out."""
+    times = []
+    for x0, p, Xg, Wg, cold in calls:
+        start = time.perf_counter()
+        solver.solve(x0, p, Xg, Wg, cold)
+        times.append(time.perf_counter() - start)
+    return np.array(times[1:])
+
+
+# -- the closed loop ---------------------------------------------------------------------------
+def closed_loop(scenario, duration: float, solver_factory=None):
+    """The scenario's closed loop for ``duration`` seconds, the NMPC block's solver replaced by
+    solver_factory(ocp) (None: the scenario's rti): (update times [s], summary, log)."""
+    parts = make_diagram(scenario)
+    if solver_factory is not None:
+        parts.controller.solver = solver_factory(parts.controller.ocp)
+    run = simulate(scenario, duration=duration, parts=parts)
+    return run.log["solve_time"][1:], run.summary, run.log
+
+
+def _us(t) -> str:
+    return f"{1e6 * t:7.1f} us"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
+    ap.add_argument("--duration", type=float, default=10.0, help="closed loop [s]")
+    ap.add_argument("--record", type=float, default=1.0,
+                    help="closed loop that records the identical instances [s]")
+    ap.add_argument("--qp-solvers", nargs="*", default=list(QP_SOLVERS),
+                    help="acados qp_solver values")
+    ap.add_argument("--warm-start", type=int, default=1,
+                    help="acados qp_solver_warm_start (1 warm, 2 hot)")
+    ap.add_argument("--code-dir", type=Path, default=Path("/tmp/mpfc_acados"))
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args()
+    missing = acados_missing()
+    if missing:
+        print(f"acados not available: {missing}; skipped")
+        return
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} cores")
+    table = []
+    for name in args.scenarios:
+        scenario = load_scenario(name, ["controller.solver=rti", *args.set])
+        ocp = PathFollowingOcp.from_scenario(scenario)
+        print(f"\n== {name}: N = {ocp.N}, period {ocp.s.period_s * 1e3:g} ms, nx {ocp.nx}, "
+              f"nu {ocp.nu}, n_param {ocp.n_param}")
+        worst = expression_check(ocp)
+        print("  expressions vs the project's model and cost (max relative difference): "
+              + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
+        acados = {q: AcadosRtiSolver(ocp, q, args.code_dir, warm_start=args.warm_start)
+                  for q in args.qp_solvers}
+        calls = record_instances(scenario, args.record)
+        for q, solver in acados.items():
+            c = compare_instances(ocp, calls, solver)
+            print(f"  identical instances, {q}: one RTI step on {c['instances']} recorded "
+                  f"instances ({c['with_active_bound']} with an active bound): max |dW| "
+                  f"{c['dW']:.1e}, |dX| {c['dX']:.1e}; cold solve (Gauss-Newton iterated, "
+                  f"{c['cold_iterations'][0]} / {c['cold_iterations'][1]} iterations): "
+                  f"|dW| {c['cold_dW']:.1e}, |dX| {c['cold_dX']:.1e}")
+        rti_replay = replay_times(calls, RtiSolver(ocp))
+        line = (f"  replayed {len(rti_replay)} instances, solve() median: rti "
+                f"{_us(np.median(rti_replay))}")
+        for q in args.qp_solvers:
+            t = replay_times(calls, AcadosRtiSolver(ocp, q, args.code_dir,
+                                                    warm_start=args.warm_start))
+            line += f", {q} {_us(np.median(t))} ({np.median(t) / np.median(rti_replay):.2f}x)"
+        print(line)
+        # the closed loops, side by side
+        t_rti, s_rti, log_rti = closed_loop(scenario, args.duration)
+        rows = [("rti (project)", t_rti, s_rti, 0.0)]
+        for q in args.qp_solvers:
+            t, s, log = closed_loop(scenario, args.duration,
+                                    lambda o, q=q: AcadosRtiSolver(o, q, args.code_dir,
+                                                                   warm_start=args.warm_start))
+            k = min(len(log["q"]), len(log_rti["q"]))
+            rows.append((f"acados {q}", t, s, float(np.max(np.abs(log["q"][:k]
+                                                                  - log_rti["q"][:k])))))
+        print(f"  closed loop {args.duration:g} s ({len(t_rti)} updates after the cold one):")
+        med_rti = float(np.median(t_rti))
+        for label, t, s, dq in rows:
+            med = float(np.median(t))
+            print(f"    {label:38s} update median {_us(med)}  p99 {_us(np.percentile(t, 99))}"
+                  f"  ratio to rti {med / med_rti:5.2f}  real-time factor "
+                  f"{s['real_time_factor']:5.2f}  failures {s['solver_failures']}  "
+                  f"mean path error {s['mean_path_error_after_0.1s_m']:.2e} m  "
+                  f"max |q - q_rti| {dq:.1e} rad")
+            table.append((name, label, med, s["real_time_factor"], med / med_rti))
+    load = os.getloadavg()
+    print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    if not all(math.isfinite(r[2]) for r in table):
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
