@@ -13,18 +13,34 @@ parameters held over the horizon. acados solves it as SQP_RTI (one Gauss-Newton 
 the QP solver warm started), linearized at the plan the NMPC block passes, as the project's
 RtiSolver does.
 
-Three checks and a race, printed in order:
+Printed for each scenario, in order:
 
-1. the model and the residuals, acados's expressions against the project's compiled ones at
+1. the model and the residuals: acados's expressions against the project's compiled ones at
    random states (max relative difference);
-2. identical instances: (x_0, p, guess) recorded in a closed loop of the project's rti; one
-   real-time iteration of each from the same guess (max |dW|, |dX|), and the Gauss-Newton
-   iterated to convergence from rest (the NLP's optimum);
-3. the same instances replayed in order, each solver's update timed (median);
-4. the 10 s closed loops: the NMPC block with (a) the project's rti and (b) acados in its
-   solver slot, update median and p99 (the block's ``solve_time``, the first, cold update
-   left out), the ratio acados / rti, the real-time factor, the failures and the largest
-   joint difference from the rti loop.
+2. identical instances: (x_0, p, guess) recorded in a closed loop of the project's rti (--record
+   seconds); one real-time iteration of each solver from the same guess (max |dW|, |dX|), and
+   the Gauss-Newton iterated to convergence on the first (cold) instance;
+3. the same instances replayed in order, each solver's solve() timed (median), beside the
+   solver's own time inside it (the project's feedback + preparation, acados's time_tot);
+4. the closed loops (--duration, 10 s): the NMPC block with (a) the project's rti and (b)
+   acados in its solver slot, each --repeats times, the order rotated between repeats; the
+   update median and p99 over all repeats (the block's ``solve_time``, the first, cold update
+   of each run left out), the ratio to rti's, the mean real-time factor, the failures, the
+   mean path error and the largest joint difference from the rti loop; then the fastest
+   acados against rti.
+
+acados is called two ways (--interfaces): ``template``, acados_template's AcadosOcpSolver
+methods (set_flat, set, solve, get_flat, get_cost), as its examples do; ``direct``, the same
+libacados functions bound once on fixed buffers (AcadosRtiSolver). The QP solvers
+(--qp-solvers) are acados's qp_solver values; one that this acados was built without is
+reported and skipped.
+
+acados is not a PyPI package: build it from its source with its submodules (cmake
+-DACADOS_WITH_QPOASES=ON -DACADOS_WITH_DAQP=ON, make install), pip install -e its
+interfaces/acados_template, and set ACADOS_SOURCE_DIR (and LD_LIBRARY_PATH to its lib/).
+acados_template renders its C templates with the t_renderer binary; where that cannot be
+downloaded or built, benchmarks/t_renderer_pytera.py (the same command line, the Tera engine
+from the pytera package) copied to $ACADOS_SOURCE_DIR/bin/t_renderer serves instead.
 
 Without acados (``acados_template`` not importable, or its library not found) the script
 prints one line saying so and exits 0. acados's generated code goes to --code-dir.
@@ -33,10 +49,12 @@ prints one line saying so and exits 0. acados's generated code goes to --code-di
 from __future__ import annotations
 
 import argparse
+import ctypes
 import math
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -51,7 +69,8 @@ from mpfc_drake.paths import Circle, Line
 from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.rti import RtiSolver
 
-QP_SOLVERS = ("FULL_CONDENSING_QPOASES", "PARTIAL_CONDENSING_HPIPM")
+QP_SOLVERS = ("FULL_CONDENSING_QPOASES", "PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM",
+              "FULL_CONDENSING_DAQP")
 SCENARIOS = ("circle_pf", "circle_force")
 
 
@@ -214,12 +233,15 @@ def build_acados_solver(ocp: PathFollowingOcp, qp_solver: str, code_dir: Path,
     o.qp_solver_iter_max = 200
     o.print_level = 0
     code_dir.mkdir(parents=True, exist_ok=True)
-    a.code_export_directory = str(code_dir / f"{model.name}_{qp_solver.lower()}")
-    json_file = str(code_dir / f"{model.name}_{qp_solver.lower()}.json")
+    a.code_gen_options.code_export_directory = str(code_dir
+                                                   / f"{model.name}_{qp_solver.lower()}")
     cwd = os.getcwd()
     try:
         os.chdir(code_dir)
-        return AcadosOcpSolver(a, json_file=json_file, verbose=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # acados's note on an untested CasADi version
+            return AcadosOcpSolver(a, json_file=f"{model.name}_{qp_solver.lower()}.json",
+                                   verbose=False)
     finally:
         os.chdir(cwd)
 
@@ -228,49 +250,122 @@ class AcadosRtiSolver:
     """acados SQP_RTI in the NMPC block's solver slot (ocp/solution.py's Solver protocol): the
     block's plan (X_guess, W_guess) is the linearization point, p is set on every node, x_0
     fixed by its bounds; one SQP_RTI call a sample (preparation and feedback), Gauss-Newton
-    iterated on a cold solve as RtiSolver does."""
+    iterated on a cold solve as RtiSolver does.
+
+    ``direct``: the same calls of libacados (ocp_nlp_set_all, ocp_nlp_constraints_model_set,
+    the generated solve, ocp_nlp_get_all, the cost) bound once on fixed buffers, without
+    acados_template's per-call checks and conversions; False: acados_template's AcadosOcpSolver
+    methods (set_flat, set, solve, get_flat, get_cost)."""
 
     last_feedback_s = None  # the whole solve is timed by the block
     last_qp_path = -1
 
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str, code_dir: Path,
-                 cold_iterations: int = 20, warm_start: int = 1):
+                 cold_iterations: int = 20, warm_start: int = 1, direct: bool = False,
+                 acados=None):
+        """``acados``: an AcadosOcpSolver of this OCP already built (else built here)."""
         self.ocp = ocp
-        self.name = f"acados_{qp_solver.lower()}"
         self.qp_solver = qp_solver
-        self.acados = build_acados_solver(ocp, qp_solver, code_dir, warm_start)
+        self.direct = direct
+        self.name = f"acados_{qp_solver.lower()}" + ("_direct" if direct else "")
+        self.acados = (build_acados_solver(ocp, qp_solver, code_dir, warm_start)
+                       if acados is None else acados)
         self.cold_iterations = cold_iterations
         self.stats: dict[str, int] = {"ok": 0, "failed": 0}
-        self._shape_x, self._shape_w = (ocp.N + 1, ocp.nx), (ocp.N, ocp.nu)
+        N, nx, nu = ocp.N, ocp.nx, ocp.nu
+        self._shape_x, self._shape_w = (N + 1, nx), (N, nu)
+        if direct:
+            self._bind(N, nx, nu, ocp.n_param)
+
+    def _bind(self, N: int, nx: int, nu: int, n_param: int) -> None:
+        """The libacados calls of solve() with their arguments, on fixed buffers."""
+        s = self.acados
+        lib = s._AcadosOcpSolver__acados_lib
+        self._P, self._X, self._W = np.zeros((N + 1, n_param)), np.zeros(N * nx + nx), \
+            np.zeros(N * nu)
+        self._x0, self._Xo, self._Wo, self._c = (np.zeros(nx), np.zeros(N * nx + nx),
+                                                 np.zeros(N * nu), np.zeros(1))
+        ptr = {k: ctypes.c_void_p(a.ctypes.data) for k, a in (
+            ("p", self._P), ("x", self._X), ("u", self._W), ("x0", self._x0),
+            ("xo", self._Xo), ("uo", self._Wo), ("c", self._c))}
+        nlp = (s.nlp_solver, s.nlp_in, s.nlp_out)
+        model = (s.nlp_config, s.nlp_dims, s.nlp_in, s.nlp_out, ctypes.c_int(0))
+        solve = getattr(s.shared_lib, f"{s.ocp.name}_acados_solve")
+        self._before = [(lib.ocp_nlp_set_all, (*nlp, b"p", ptr["p"])),
+                        (lib.ocp_nlp_set_all, (*nlp, b"x", ptr["x"])),
+                        (lib.ocp_nlp_set_all, (*nlp, b"u", ptr["u"])),
+                        (lib.ocp_nlp_constraints_model_set, (*model, b"lbx", ptr["x0"])),
+                        (lib.ocp_nlp_constraints_model_set, (*model, b"ubx", ptr["x0"]))]
+        self._solve_call = (solve, (s.capsule,))
+        self._after = [(lib.ocp_nlp_get_all, (*nlp, b"x", ptr["xo"])),
+                       (lib.ocp_nlp_get_all, (*nlp, b"u", ptr["uo"]))]
+        self._cost = [(lib.ocp_nlp_eval_cost, nlp),
+                      (lib.ocp_nlp_get, (s.nlp_solver, b"cost_value", ptr["c"]))]
+
+    def reset(self, ocp: PathFollowingOcp | None = None) -> None:
+        """Forget the iterate and the QP solver's memory (a new run); ``ocp``: the OCP object
+        the new run's NMPC block holds (the same problem), for shift."""
+        self.acados.reset()
+        if ocp is not None:
+            self.ocp = ocp
+        self.stats = {"ok": 0, "failed": 0}
 
     def _iterate(self) -> int:
+        if self.direct:
+            f, a = self._solve_call
+            return int(f(*a))
         return self.acados.solve()
 
-    def solve(self, x0: np.ndarray, p: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
-              cold: bool = False) -> OcpSolution:
+    def _load(self, x0, p, X_guess, W_guess) -> None:
+        if self.direct:
+            self._P[...] = p
+            self._X[...] = X_guess.ravel()
+            self._W[...] = W_guess.ravel()
+            self._x0[...] = x0
+            for f, a in self._before:
+                f(*a)
+            return
         s = self.acados
         s.set_flat("p", np.tile(p, self.ocp.N + 1))
         s.set_flat("x", X_guess.ravel())
         s.set_flat("u", W_guess.ravel())
         s.set(0, "lbx", x0)
         s.set(0, "ubx", x0)
+
+    def _plan(self, cost: bool):
+        """(X, W, cost) of the current iterate (cost NaN unless ``cost``)."""
+        if self.direct:
+            for f, a in self._after:
+                f(*a)
+            c = np.nan
+            if cost:
+                for f, a in self._cost:
+                    f(*a)
+                c = float(self._c[0])
+            return (self._Xo.reshape(self._shape_x).copy(),
+                    self._Wo.reshape(self._shape_w).copy(), c)
+        s = self.acados
+        return (s.get_flat("x").reshape(self._shape_x), s.get_flat("u").reshape(self._shape_w),
+                s.get_cost() if cost else np.nan)
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, X_guess: np.ndarray, W_guess: np.ndarray,
+              cold: bool = False) -> OcpSolution:
+        self._load(x0, p, X_guess, W_guess)
         status = self._iterate()
         iterations = 1
         if cold and status == 0:
-            W = s.get_flat("u")
+            W = self._plan(False)[1]
             for _ in range(self.cold_iterations - 1):
                 status = self._iterate()
                 iterations += 1
-                W2 = s.get_flat("u")
+                W2 = self._plan(False)[1]
                 step = float(np.max(np.abs(W2 - W)))
                 W = W2
                 if status != 0 or step < 1e-8:
                     break
         ok = status == 0
         self.stats["ok" if ok else "failed"] += 1
-        X = s.get_flat("x").reshape(self._shape_x)
-        W = s.get_flat("u").reshape(self._shape_w)
-        cost = s.get_cost() if ok else np.nan
+        X, W, cost = self._plan(ok)
         return OcpSolution(X, W, ok, cost, iterations, "solved" if ok else f"acados {status}")
 
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
@@ -309,13 +404,15 @@ def compare_instances(ocp, calls, acados_solver, picks: int = 25) -> dict:
     Gauss-Newton)."""
     warm = [c for c in calls if not c[4]]
     idx = np.unique(np.linspace(0, len(warm) - 1, picks).astype(int))
-    dW = dX = 0.0
+    dW = dX = scale = 0.0
     active = 0
+    acados_solver.reset()
     for i in idx:
         x0, p, Xg, Wg, _ = warm[i]
         a = RtiSolver(ocp).solve(x0, p, Xg, Wg)
         b = acados_solver.solve(x0, p, Xg, Wg)
         dW = max(dW, float(np.max(np.abs(a.W - b.W))))
+        scale = max(scale, float(np.max(np.abs(a.W))))
         dX = max(dX, float(np.max(np.abs(a.X - b.X))))
         on_bound = (np.any(a.W <= ocp.w_lower + 1e-9) or np.any(a.W >= ocp.w_upper - 1e-9)
                     or np.any(a.X[1:] <= ocp.x_lower + 1e-9)
@@ -325,20 +422,25 @@ def compare_instances(ocp, calls, acados_solver, picks: int = 25) -> dict:
     a = RtiSolver(ocp).solve(x0, p, Xg, Wg, cold=True)
     b = acados_solver.solve(x0, p, Xg, Wg, cold=True)
     return {"instances": len(idx), "with_active_bound": active, "dW": dW, "dX": dX,
+            "W_scale": scale,
             "cold_dW": float(np.max(np.abs(a.W - b.W))),
             "cold_dX": float(np.max(np.abs(a.X - b.X))),
             "cold_iterations": (a.iterations, b.iterations)}
 
 
-def replay_times(calls, solver) -> np.ndarray:
-    """Each recorded instance solved in order by ``solver`` (plan, warm start as in the loop),
-    its solve() timed [s]; the first (cold) one left out."""
-    times = []
+def replay_times(calls, solver) -> tuple[np.ndarray, np.ndarray]:
+    """Each recorded instance solved in order by ``solver`` (plan, warm start as in the loop):
+    its solve() timed [s], and the solver's own time inside it [s] (the project's feedback +
+    preparation, acados's time_tot); the first (cold) one left out."""
+    times, inside = [], []
+    is_acados = isinstance(solver, AcadosRtiSolver)
     for x0, p, Xg, Wg, cold in calls:
         start = time.perf_counter()
         solver.solve(x0, p, Xg, Wg, cold)
         times.append(time.perf_counter() - start)
-    return np.array(times[1:])
+        inside.append(float(solver.acados.get_stats("time_tot")) if is_acados
+                      else solver.last_feedback_s + solver.last_preparation_s)
+    return np.array(times[1:]), np.array(inside[1:])
 
 
 # -- the closed loop ---------------------------------------------------------------------------
@@ -350,6 +452,14 @@ def closed_loop(scenario, duration: float, solver_factory=None):
         parts.controller.solver = solver_factory(parts.controller.ocp)
     run = simulate(scenario, duration=duration, parts=parts)
     return run.log["solve_time"][1:], run.summary, run.log
+
+
+def _slot(solver: AcadosRtiSolver):
+    """The NMPC block's solver slot filled with ``solver``, reset for the new run."""
+    def factory(ocp):
+        solver.reset(ocp)
+        return solver
+    return factory
 
 
 def _us(t) -> str:
@@ -365,8 +475,14 @@ def main() -> None:
                     help="closed loop that records the identical instances [s]")
     ap.add_argument("--qp-solvers", nargs="*", default=list(QP_SOLVERS),
                     help="acados qp_solver values")
+    ap.add_argument("--interfaces", nargs="*", default=["template", "direct"],
+                    choices=["template", "direct"],
+                    help="acados called through acados_template's methods, or its library's "
+                         "functions bound once (AcadosRtiSolver)")
     ap.add_argument("--warm-start", type=int, default=1,
                     help="acados qp_solver_warm_start (1 warm, 2 hot)")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="closed loops of each solver, the order rotated between repeats")
     ap.add_argument("--code-dir", type=Path, default=Path("/tmp/mpfc_acados"))
     ap.add_argument("--set", action="append", default=[])
     args = ap.parse_args()
@@ -385,44 +501,72 @@ def main() -> None:
         worst = expression_check(ocp)
         print("  expressions vs the project's model and cost (max relative difference): "
               + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
-        acados = {q: AcadosRtiSolver(ocp, q, args.code_dir, warm_start=args.warm_start)
-                  for q in args.qp_solvers}
+        built = {}
+        for q in args.qp_solvers:
+            try:
+                built[q] = build_acados_solver(ocp, q, args.code_dir, args.warm_start)
+            except Exception as e:  # e.g. a QP solver this acados was built without
+                print(f"  acados {q}: not available ({type(e).__name__}: {e})")
+        acados = {}  # label -> solver; both interfaces share one acados solver a QP solver
+        for q, solver in built.items():
+            for interface in args.interfaces:
+                acados[f"acados {q} ({interface})"] = AcadosRtiSolver(
+                    ocp, q, args.code_dir, direct=interface == "direct", acados=solver)
         calls = record_instances(scenario, args.record)
-        for q, solver in acados.items():
+        for label, solver in acados.items():
             c = compare_instances(ocp, calls, solver)
-            print(f"  identical instances, {q}: one RTI step on {c['instances']} recorded "
-                  f"instances ({c['with_active_bound']} with an active bound): max |dW| "
-                  f"{c['dW']:.1e}, |dX| {c['dX']:.1e}; cold solve (Gauss-Newton iterated, "
+            print(f"  identical instances, {label}: one RTI step on {c['instances']} "
+                  f"recorded instances ({c['with_active_bound']} with an active bound): max "
+                  f"|dW| {c['dW']:.1e} (|W| up to {c['W_scale']:.1e}), |dX| {c['dX']:.1e}; "
+                  f"cold solve (Gauss-Newton iterated, "
                   f"{c['cold_iterations'][0]} / {c['cold_iterations'][1]} iterations): "
                   f"|dW| {c['cold_dW']:.1e}, |dX| {c['cold_dX']:.1e}")
-        rti_replay = replay_times(calls, RtiSolver(ocp))
-        line = (f"  replayed {len(rti_replay)} instances, solve() median: rti "
-                f"{_us(np.median(rti_replay))}")
-        for q in args.qp_solvers:
-            t = replay_times(calls, AcadosRtiSolver(ocp, q, args.code_dir,
-                                                    warm_start=args.warm_start))
-            line += f", {q} {_us(np.median(t))} ({np.median(t) / np.median(rti_replay):.2f}x)"
-        print(line)
-        # the closed loops, side by side
-        t_rti, s_rti, log_rti = closed_loop(scenario, args.duration)
-        rows = [("rti (project)", t_rti, s_rti, 0.0)]
-        for q in args.qp_solvers:
-            t, s, log = closed_loop(scenario, args.duration,
-                                    lambda o, q=q: AcadosRtiSolver(o, q, args.code_dir,
-                                                                   warm_start=args.warm_start))
-            k = min(len(log["q"]), len(log_rti["q"]))
-            rows.append((f"acados {q}", t, s, float(np.max(np.abs(log["q"][:k]
-                                                                  - log_rti["q"][:k])))))
-        print(f"  closed loop {args.duration:g} s ({len(t_rti)} updates after the cold one):")
-        med_rti = float(np.median(t_rti))
-        for label, t, s, dq in rows:
+        rti = RtiSolver(ocp)
+        rti_replay, inside = replay_times(calls, rti)
+        med_replay = float(np.median(rti_replay))
+        print(f"  replayed {len(rti_replay)} recorded instances in order, solve() median:")
+        print(f"    {'rti (project)':48s} {_us(med_replay)}  (feedback + preparation "
+              f"{_us(np.median(inside))})")
+        for label, solver in acados.items():
+            solver.reset()
+            t, inside = replay_times(calls, solver)
+            print(f"    {label:48s} {_us(np.median(t))}  (acados time_tot "
+                  f"{_us(np.median(inside))})  ratio to rti {np.median(t) / med_replay:5.2f}")
+        # the closed loops, side by side, the order rotated between repeats
+        labels = ["rti (project)", *acados]
+        runs: dict[str, list] = {label: [] for label in labels}
+        factories = [None, *(_slot(solver) for solver in acados.values())]
+        order = list(range(len(labels)))
+        for r in range(args.repeats):
+            for i in order[r % len(order):] + order[:r % len(order)]:
+                runs[labels[i]].append(closed_loop(scenario, args.duration, factories[i]))
+        log_rti = runs[labels[0]][0][2]
+        n_upd = len(runs[labels[0]][0][0])
+        print(f"  closed loop {args.duration:g} s ({n_upd} updates after the cold one) x "
+              f"{args.repeats}, update = the NMPC block's solve_time:")
+        med_rti = float(np.median(np.concatenate([t for t, _, _ in runs[labels[0]]])))
+        best = None
+        for label in labels:
+            t = np.concatenate([t for t, _, _ in runs[label]])
             med = float(np.median(t))
-            print(f"    {label:38s} update median {_us(med)}  p99 {_us(np.percentile(t, 99))}"
-                  f"  ratio to rti {med / med_rti:5.2f}  real-time factor "
-                  f"{s['real_time_factor']:5.2f}  failures {s['solver_failures']}  "
-                  f"mean path error {s['mean_path_error_after_0.1s_m']:.2e} m  "
-                  f"max |q - q_rti| {dq:.1e} rad")
-            table.append((name, label, med, s["real_time_factor"], med / med_rti))
+            rtf = float(np.mean([s["real_time_factor"] for _, s, _ in runs[label]]))
+            fails = sum(s["solver_failures"] for _, s, _ in runs[label])
+            _, s, log = runs[label][0]
+            k = min(len(log["q"]), len(log_rti["q"]))
+            dq = float(np.max(np.abs(log["q"][:k] - log_rti["q"][:k])))
+            print(f"    {label:48s} update median {_us(med)}  p99 {_us(np.percentile(t, 99))}"
+                  f"  ratio to rti {med / med_rti:5.2f}  real-time factor {rtf:5.2f}  "
+                  f"failures {fails}  mean path error "
+                  f"{s['mean_path_error_after_0.1s_m']:.2e} m  max |q - q_rti| {dq:.1e} rad")
+            table.append((name, label, med, rtf, med / med_rti))
+            if label != labels[0] and (best is None or med < best[1]):
+                best = (label, med)
+        if best is not None:
+            ratio = best[1] / med_rti
+            verdict = (f"rti {ratio:.2f}x faster" if ratio >= 1.0
+                       else f"acados {1.0 / ratio:.2f}x faster")
+            print(f"  fastest acados: {best[0]}, update median {_us(best[1])} against rti "
+                  f"{_us(med_rti)}: {verdict}")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     if not all(math.isfinite(r[2]) for r in table):

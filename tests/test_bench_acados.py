@@ -52,3 +52,23 @@ def test_without_acados_one_line_and_exit_0():
     assert run.returncode == 0, run.stderr[-2000:]
     lines = run.stdout.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("acados not available"), run.stdout
+
+
+def test_t_renderer_stand_in_renders_a_tera_template(tmp_path):
+    pytest.importorskip("pytera")
+    script = REPO_ROOT / "benchmarks" / "t_renderer_pytera.py"
+    (tmp_path / "templates").mkdir()
+    (tmp_path / "templates" / "model.in.h").write_text(
+        "#define NX {{ dims.nx }}\n{% for k in names %}{{ k | upper }};{% endfor %}\n")
+    (tmp_path / "data.json").write_text('{"dims": {"nx": 8}, "names": ["q", "v"]}')
+    run = subprocess.run([sys.executable, str(script), str(tmp_path / "templates" / "**" / "*"),
+                          "model.in.h", str(tmp_path / "data.json"), str(tmp_path / "out.h")],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert (tmp_path / "out.h").read_text() == "#define NX 8\nQ;V;\n"
+    version = subprocess.run([sys.executable, str(script), "--version"], capture_output=True,
+                             text=True, timeout=60)
+    assert version.stdout.strip() == "t_renderer 0.2.1"
+    bad = subprocess.run([sys.executable, str(script), "x"], capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and bad.stdout.startswith("error: ")
