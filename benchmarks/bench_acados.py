@@ -27,7 +27,8 @@ Printed for each scenario, in order:
    update median and p99 over all repeats (the block's ``solve_time``, the first, cold update
    of each run left out), the ratio to rti's, the mean real-time factor, the failures, the
    mean path error and the largest joint difference from the rti loop; then the fastest
-   acados against rti.
+   acados that agrees with rti (its one-step solutions not DIFFERENT, its closed loop within
+   SAME_LOOP_RAD of rti's) against rti.
 
 acados is called two ways (--interfaces): ``template``, acados_template's AcadosOcpSolver
 methods (set_flat, set, solve, get_flat, get_cost), as its examples do; ``direct``, the same
@@ -428,6 +429,23 @@ def compare_instances(ocp, calls, acados_solver, picks: int = 25) -> dict:
             "cold_iterations": (a.iterations, b.iterations)}
 
 
+DIFFERENT = "DIFFERENT solution"
+#: Largest joint difference [rad] from the rti closed loop for "the same closed loop".
+SAME_LOOP_RAD = 1e-6
+
+
+def agreement_of(c: dict) -> str:
+    """How an acados variant's one-step solutions on the identical instances agree with the
+    project's rti: equal (|dW| <= 1e-8 |W|), within its QP solver's tolerance (<= 1e-3 |W|,
+    an interior-point QP solved to acados's default tolerances), or DIFFERENT."""
+    scale = max(c["W_scale"], 1e-12)
+    if c["dW"] <= 1e-8 * scale:
+        return "equal to 1e-8"
+    if c["dW"] <= 1e-3 * scale:
+        return "within 1e-3 (QP tolerance)"
+    return DIFFERENT
+
+
 def replay_times(calls, solver) -> tuple[np.ndarray, np.ndarray]:
     """Each recorded instance solved in order by ``solver`` (plan, warm start as in the loop):
     its solve() timed [s], and the solver's own time inside it [s] (the project's feedback +
@@ -480,7 +498,8 @@ def main() -> None:
                     help="acados called through acados_template's methods, or its library's "
                          "functions bound once (AcadosRtiSolver)")
     ap.add_argument("--warm-start", type=int, default=1,
-                    help="acados qp_solver_warm_start (1 warm, 2 hot)")
+                    help="acados qp_solver_warm_start (1 warm, 2 hot: not the same solutions here, "
+                         "benchmarks/RESULTS.md)")
     ap.add_argument("--repeats", type=int, default=2,
                     help="closed loops of each solver, the order rotated between repeats")
     ap.add_argument("--code-dir", type=Path, default=Path("/tmp/mpfc_acados"))
@@ -513,9 +532,12 @@ def main() -> None:
                 acados[f"acados {q} ({interface})"] = AcadosRtiSolver(
                     ocp, q, args.code_dir, direct=interface == "direct", acados=solver)
         calls = record_instances(scenario, args.record)
+        agreement = {}
         for label, solver in acados.items():
             c = compare_instances(ocp, calls, solver)
-            print(f"  identical instances, {label}: one RTI step on {c['instances']} "
+            agreement[label] = agreement_of(c)
+            print(f"  identical instances, {label} [{agreement[label]}]: one RTI step on "
+                  f"{c['instances']} "
                   f"recorded instances ({c['with_active_bound']} with an active bound): max "
                   f"|dW| {c['dW']:.1e} (|W| up to {c['W_scale']:.1e}), |dX| {c['dX']:.1e}; "
                   f"cold solve (Gauss-Newton iterated, "
@@ -559,14 +581,19 @@ def main() -> None:
                   f"failures {fails}  mean path error "
                   f"{s['mean_path_error_after_0.1s_m']:.2e} m  max |q - q_rti| {dq:.1e} rad")
             table.append((name, label, med, rtf, med / med_rti))
-            if label != labels[0] and (best is None or med < best[1]):
+            same_loop = dq <= SAME_LOOP_RAD
+            if not same_loop:
+                print(f"    {'':48s} ^ not the same closed loop (max |q - q_rti| > "
+                      f"{SAME_LOOP_RAD:g} rad): left out of the comparison")
+            if (label != labels[0] and agreement[label] != DIFFERENT and same_loop
+                    and (best is None or med < best[1])):
                 best = (label, med)
         if best is not None:
             ratio = best[1] / med_rti
             verdict = (f"rti {ratio:.2f}x faster" if ratio >= 1.0
                        else f"acados {1.0 / ratio:.2f}x faster")
-            print(f"  fastest acados: {best[0]}, update median {_us(best[1])} against rti "
-                  f"{_us(med_rti)}: {verdict}")
+            print(f"  fastest acados that agrees with rti: {best[0]}, update median "
+                  f"{_us(best[1])} against rti {_us(med_rti)}: {verdict}")
     load = os.getloadavg()
     print(f"\nload average at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     if not all(math.isfinite(r[2]) for r in table):
