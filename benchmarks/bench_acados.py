@@ -50,7 +50,9 @@ prints one line saying so and exits 0. acados's generated code goes to --code-di
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
+import io
 import math
 import os
 import sys
@@ -66,7 +68,7 @@ from mpfc_drake.diagram import make_diagram
 from mpfc_drake.ocp.horizon import _ad_functions
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.solution import OcpSolution
-from mpfc_drake.paths import Circle, Line
+from mpfc_drake.paths import Circle, Line, Sine
 from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.rti import RtiSolver
 
@@ -83,46 +85,44 @@ def acados_missing() -> str | None:
         return f"acados_template not importable ({e})"
     from acados_template.utils import get_acados_path
 
-    lib = Path(get_acados_path()) / "lib"
+    with contextlib.redirect_stdout(io.StringIO()):  # its note when ACADOS_SOURCE_DIR is unset
+        lib = Path(get_acados_path()) / "lib"
     if not any(lib.glob("libacados.*")):
         return f"no libacados in {lib} (set ACADOS_SOURCE_DIR to an acados install)"
     return None
 
 
 # -- the project's OCP as CasADi expressions ---------------------------------------------------
-def _path_terms(direction, theta):
-    """(p, dp/dtheta, d, dd/dtheta) of ForceDirection.path_terms as CasADi expressions, for the
-    planar paths with a closed form here (Circle (5.5b), Line)."""
-    path = direction.path
+def _path_position(path, theta):
+    """p(theta) as a CasADi expression, for the planar paths (paths.py's Circle, Sine, Line)."""
     if isinstance(path, Circle):
         (c1, c2), r = path.center, path.radius
-        s, c = ca.sin(theta), ca.cos(theta)
-        p = ca.vertcat(c1 + r * s, c2 + r * c)  # (5.5b)
-        dp = ca.vertcat(r * c, -r * s)
-        normal, d_normal = ca.vertcat(s, c), ca.vertcat(c, -s)  # (4.6), dn/dtheta = t
-        tangent, d_tangent = ca.vertcat(c, -s), -normal  # (4.5)
-    elif isinstance(path, Line):
-        p0 = path.position(path.theta_min)
-        slope = path.first(path.theta_min)
-        p = ca.DM(p0) + ca.DM(slope) * (theta - path.theta_min)
-        dp = ca.DM(slope)
-        tangent = ca.DM(slope / np.linalg.norm(slope))
-        normal = ca.DM(path.normal(path.theta_min))
-        d_normal = d_tangent = ca.DM.zeros(2)
-    else:
-        raise ValueError(f"path: {type(path).__name__} has no CasADi form here "
-                         "(circle | line)")
+        return ca.vertcat(c1 + r * ca.sin(theta), c2 + r * ca.cos(theta))  # (5.5b)
+    if isinstance(path, (Sine, Line)) and path.start.size == 2:
+        slope = (path.end - path.start) / (path.theta_max - path.theta_min)
+        p = ca.DM(path.start) + ca.DM(slope) * (theta - path.theta_min)
+        if isinstance(path, Sine):
+            p = p + ca.vertcat(path.amplitude * ca.sin(theta), 0.0)  # (5.5a)
+        return p
+    raise ValueError(f"path: {type(path).__name__} has no CasADi form here (the planar "
+                     "circle, sine and line)")
+
+
+def _path_and_direction(direction, theta):
+    """(p(theta), d(theta)) of ForceDirection as CasADi expressions: d the unit tangent
+    p'/|p'| (4.5), the normal R(pi/2) t (4.6) or the fixed axis, turned by the sign."""
+    p = _path_position(direction.path, theta)
+    dp = ca.jacobian(p, theta)
+    t = dp / ca.norm_2(dp)
     if direction.kind == "normal":
-        d, dd = normal, d_normal
+        d = ca.vertcat(-t[1], t[0])
     elif direction.kind == "tangential":
-        d, dd = tangent, d_tangent
+        d = t
     elif direction.kind == "axis":
-        d, dd = ca.DM(direction.axis), ca.DM.zeros(len(direction.axis))
+        d = ca.DM(direction.axis)
     else:
         raise ValueError(f"admittance.direction: {direction.kind} has no planar CasADi form")
-    if direction.sign < 0.0:
-        d, dd = -d, -dd
-    return p, dp, d, dd
+    return p, (-d if direction.sign < 0.0 else d)
 
 
 def ocp_expressions(ocp: PathFollowingOcp) -> dict:
@@ -139,7 +139,7 @@ def ocp_expressions(ocp: PathFollowingOcp) -> dict:
     x_next = fns["step_model"](x, u, p)  # (4.40a), (4.41d)
     y = ocp.model.arm.tool_position(x[L.q])  # (5.2b)
     theta = x[L.theta]
-    pp, _dp, d, _dd = _path_terms(ocp.direction, theta)
+    pp, d = _path_and_direction(ocp.direction, theta)
     target = pp + d * x[L.gamma] if cost.with_admittance else pp  # (4.39)
     sw = np.sqrt(np.asarray(s.weights_w, dtype=float))
     rows = [ca.DM(sw[:L.m]) * (y - target),  # (4.41e)
@@ -509,12 +509,21 @@ def main() -> None:
     if missing:
         print(f"acados not available: {missing}; skipped")
         return
+    table = []
+    problems = {}
+    for name in args.scenarios:  # every scenario checked before any work
+        try:
+            scenario = load_scenario(name, ["controller.solver=rti", *args.set])
+            ocp = PathFollowingOcp.from_scenario(scenario)
+            ocp_expressions(ocp)
+        except Exception as e:  # noqa: BLE001 (the scenario's own message, one line)
+            print(f"error: --scenarios {name}: {e} (the planar circle, sine and line "
+                  "scenarios are built in acados here)")
+            sys.exit(2)
+        problems[name] = (scenario, ocp)
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, {os.cpu_count()} cores")
-    table = []
-    for name in args.scenarios:
-        scenario = load_scenario(name, ["controller.solver=rti", *args.set])
-        ocp = PathFollowingOcp.from_scenario(scenario)
+    for name, (scenario, ocp) in problems.items():
         print(f"\n== {name}: N = {ocp.N}, period {ocp.s.period_s * 1e3:g} ms, nx {ocp.nx}, "
               f"nu {ocp.nu}, n_param {ocp.n_param}")
         worst = expression_check(ocp)

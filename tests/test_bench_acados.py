@@ -23,7 +23,7 @@ def _bench():
     return module
 
 
-@pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
+@pytest.mark.parametrize("name", ["circle_pf", "circle_force", "sine_force"])
 def test_acados_expressions_are_the_projects_ocp(name: str):
     bench = _bench()
     ocp = PathFollowingOcp.from_scenario(load_scenario(name, ["controller.solver=rti"]))
@@ -72,3 +72,15 @@ def test_t_renderer_stand_in_renders_a_tera_template(tmp_path):
     bad = subprocess.run([sys.executable, str(script), "x"], capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and bad.stdout.startswith("error: ")
+
+
+def test_a_scenario_it_cannot_build_stops_with_one_error_line():
+    """Checked before any work, acados or not: the seven-joint scenarios are not built here."""
+    run = subprocess.run([sys.executable, str(SCRIPT), "--scenarios", "circle_pf",
+                          "lwr7_helix"], capture_output=True, text=True, timeout=300,
+                         cwd=REPO_ROOT)
+    lines = run.stdout.strip().splitlines()
+    if lines and lines[0].startswith("acados not available"):
+        pytest.skip("acados is not installed: the script stops before the scenarios")
+    assert run.returncode == 2, run.stdout + run.stderr[-2000:]
+    assert len(lines) == 1 and lines[0].startswith("error: --scenarios lwr7_helix: ")
