@@ -81,11 +81,13 @@ class DiagramParts:
 
 
 def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
-                    admittance: Admittance | None = None) -> ControllerBase:
+                    admittance: Admittance | None = None, q0=None) -> ControllerBase:
     """The controller block the scenario names; all share ControllerBase's ports.
 
     ``initial_theta`` is the timing law's start theta0 (the default context's);
-    ``admittance`` replaces the scenario's admittance law (NMPC and feedback linearization).
+    ``admittance`` replaces the scenario's admittance law (NMPC and feedback linearization);
+    ``q0`` [rad]: the start at rest, at which an NMPC block solves its first OCP now
+    (NmpcController.warm_start), so the first sample starts warm.
     """
     c = scenario.controller
     robot_ctrl, direction, path = task.robot_model, task.direction, task.path
@@ -108,14 +110,20 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
     if c.kind == "predictive_impedance":
         from mpfc_drake.systems.predictive_impedance import make_predictive_impedance
 
-        return make_predictive_impedance(scenario, robot_ctrl, path, direction, friction,
-                                         initial_theta)
-    from mpfc_drake.systems.nmpc import NmpcController
+        block = make_predictive_impedance(scenario, robot_ctrl, path, direction, friction,
+                                          initial_theta)
+    else:
+        from mpfc_drake.systems.nmpc import NmpcController
 
-    if scenario.admittance.kind == "adaptive":
-        from mpfc_drake.systems.adaptive_nmpc import AdaptiveNmpcController as NmpcController
-    return NmpcController.from_scenario(scenario, robot_ctrl, path, direction, friction,
-                                        initial_theta, admittance)
+        if scenario.admittance.kind == "adaptive":
+            from mpfc_drake.systems.adaptive_nmpc import (
+                AdaptiveNmpcController as NmpcController,
+            )
+        block = NmpcController.from_scenario(scenario, robot_ctrl, path, direction, friction,
+                                             initial_theta, admittance)
+    if q0 is not None:
+        block.warm_start(q0)
+    return block
 
 
 def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station,
@@ -140,7 +148,8 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
                                   scenario.controller.period, station.task.robot_model,
                                   station.q0, station.task.direction(station.theta0),
                                   scenario.admittance.desired_force)
-        controller = make_controller(scenario, station.task, station.theta0, admittance)
+        controller = make_controller(scenario, station.task, station.theta0, admittance,
+                                     station.q0)
     controller.set_name(name)
     builder.AddSystem(controller)
     for name in ("estimated_state", "measured_force"):

@@ -378,3 +378,33 @@ def test_compiled_node_residuals_equal_the_numpy_ones(name, overrides):
         assert r.shape == r_np.shape and Jr.shape == Jr_np.shape
         np.testing.assert_array_equal(r, r_np)
         np.testing.assert_array_equal(Jr, Jr_np)
+
+
+def test_the_first_sample_starts_from_the_start_solved_at_build_with_the_same_closed_loop():
+    from mpfc_drake.diagram import make_diagram
+
+    scenario = load_scenario("circle_force", ["simulation.duration=0.15"])
+    warm = simulate(scenario).log
+    parts = make_diagram(scenario)
+    assert parts.controller._start_plan is not None  # solved at q0 when built
+    parts.controller._start_plan = None  # the first sample from the rollout instead
+    cold = simulate(scenario, parts=parts).log
+    # the start's plan is the first sample's optimum: one Gauss-Newton step confirms it,
+    # where the rollout takes several
+    assert warm["iterations"][0] == 1 < cold["iterations"][0]
+    assert np.all(warm["solver_ok"] == 1.0)
+    assert np.max(np.abs(warm["q"] - cold["q"])) < 1e-10
+    assert np.max(np.abs(warm["u"] - cold["u"])) < 1e-6
+
+
+def test_a_start_off_the_warm_start_still_converges_in_the_first_sample():
+    from mpfc_drake.diagram import make_diagram
+
+    scenario = load_scenario("circle_force", ["simulation.duration=0.03"])
+    parts = make_diagram(scenario)
+    X, W = parts.controller._start_plan
+    parts.controller._start_plan = (X, W + 0.05)  # a guess that is not the optimum
+    run = simulate(scenario, parts=parts).log
+    assert run["iterations"][0] > 1
+    reference = simulate(scenario).log
+    assert np.max(np.abs(run["u"][0] - reference["u"][0])) < 1e-6

@@ -110,7 +110,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
     def controller() -> System:
         force_feasibility(station.scenario, task.robot_model, task.path, task.direction)
-        block = make_controller(station.scenario, task, station.theta0)
+        block = make_controller(station.scenario, task, station.theta0, q0=station.q0)
         if hasattr(block, "solver_failure_windows"):
             block.solver_failure_windows = station.scenario.fault_windows("solver_failure")
         return block

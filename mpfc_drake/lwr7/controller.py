@@ -86,6 +86,9 @@ def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFrictio
 
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
-    """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    return NmpcController.from_ocp(make_lwr7_ocp(scenario, task),
-                                   nmpc_settings(scenario, task.theta0))
+    """The NMPC block of the scenario, its default context at theta_0 = theta_min, its
+    first OCP solved at the start task.q0 (NmpcController.warm_start)."""
+    block = NmpcController.from_ocp(make_lwr7_ocp(scenario, task),
+                                    nmpc_settings(scenario, task.theta0))
+    block.warm_start(task.q0)
+    return block

@@ -387,8 +387,9 @@ class RtiSolver(Solver):
         X, W, ok, cost = self.feedback(x0, p)
         self.last_feedback_s = time.perf_counter() - start
         iterations = 1
-        if cold and ok:
-            # No previous plan: iterate the Gauss-Newton step to convergence once.
+        if cold and ok and np.max(np.abs(W - W_guess)) >= 1e-8:
+            # No previous plan: iterate the Gauss-Newton step to convergence once (not
+            # when the guess was converged already: its first step below 1e-8).
             for _ in range(self.cold_iterations - 1):
                 self.prepare(X, W, p)
                 X2, W2, ok2, cost = self.feedback(x0, p)

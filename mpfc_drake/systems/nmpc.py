@@ -222,6 +222,8 @@ class NmpcController(ControllerBase):
         self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
         self.solver_name = solver
         self._k_hat = assumed_stiffness
+        self._initial_theta = float(initial_theta)
+        self._start_plan: tuple[np.ndarray, np.ndarray] | None = None  # warm_start's (X, W)
         self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
@@ -246,6 +248,53 @@ class NmpcController(ControllerBase):
         ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
                                admittance, friction)
         return cls.from_ocp(ocp, nmpc_settings(scenario, initial_theta))
+
+    # -- the start, solved when the block is built ---------------------------------------
+    def warm_start(self, q0) -> bool:
+        """Solve the first sample's OCP at the start q0 [rad] at rest, no force measured, to
+        convergence, before the run: every solver's first-call set-up (the QP workspace, the
+        compiled preparation, the NLP's first solve) is done here, not in the first sample,
+        and the first sample's cold solve starts from this plan (a guess: it still iterates
+        to convergence at the measured x_0, so a start off q0 is solved as before). Returns
+        whether the solve succeeded (if not, the first sample starts from the rollout)."""
+        ocp, L = self.ocp, self.layout
+        q = np.asarray(q0, dtype=float).tolist()
+        ref0 = [self._initial_theta, 0.0, 0.0, 0.0]
+        x0 = q + [0.0] * L.n + ocp.viable_virtual_list(ref0[:L.n_virtual])  # (4.41b-d)
+        theta0 = x0[L.theta]
+        tool = ocp.tool_terms(q, theta0, self._needs_position)
+        p = np.array(ocp.parameter_list(theta0, [0.0] * L.m, self.gamma_reference, tool))
+        x0 = np.array(x0)
+        W = np.zeros((ocp.N, ocp.nu))
+        X = ocp.rollout(x0, W, p)
+        self._start_plan = None
+        stats = getattr(self.solver, "stats", None)  # the RTI's QP paths count samples only
+        counted = None if stats is None else dict(stats)
+        try:
+            for _ in range(5):  # RTI: more rounds while its cold iterations ran out
+                sol = self.solver.solve(x0, p, X, W, cold=True)
+                if not (sol.ok and all_finite(sol.X, sol.W)):
+                    log.debug("NMPC warm start at the start failed (%s)", sol.status)
+                    return False
+                X, W = sol.X.copy(), sol.W.copy()
+                if sol.iterations < getattr(self.solver, "cold_iterations", 1):
+                    break
+        except Exception as e:  # a solver failure never stops the build
+            log.debug("NMPC warm start at the start raised %s: %s", type(e).__name__, e)
+            return False
+        finally:
+            if counted is not None:
+                stats.update(counted)
+        self._start_plan = (X, W)
+        return True
+
+    def _cold_guess(self, x0: np.ndarray, p: np.ndarray, record: list[float]):
+        """(X, W) a cold solve starts from: before the first sample (no (q, q') recorded
+        yet) warm_start's plan, else the rollout of zero inputs."""
+        if self._start_plan is not None and math.isnan(record[1 + self.layout.m]):
+            return self._start_plan[0].copy(), self._start_plan[1].copy()
+        W = np.zeros((self.ocp.N, self.ocp.nu))
+        return self.ocp.rollout(x0, W, p), W
 
     # -- state layout ------------------------------------------------------------------
     def _unpack(self, extra: np.ndarray):
@@ -512,8 +561,7 @@ class NmpcController(ControllerBase):
         if warm:
             X_guess, W_guess = X_prev, W_prev
         else:
-            W_guess = np.zeros((ocp.N, ocp.nu))
-            X_guess = ocp.rollout(x0, W_guess, p)
+            X_guess, W_guess = self._cold_guess(x0, p, record)
         sol, status, ok = None, "injected solver_failure fault", False
         if not finite:
             status = "non-finite measurement"
