@@ -408,3 +408,38 @@ def test_a_start_off_the_warm_start_still_converges_in_the_first_sample():
     assert run["iterations"][0] > 1
     reference = simulate(scenario).log
     assert np.max(np.abs(run["u"][0] - reference["u"][0])) < 1e-6
+
+
+def test_one_compiled_model_serves_every_admittance(monkeypatch):
+    from mpfc_drake.admittance import Admittance
+    from mpfc_drake.ocp import codegen
+    from mpfc_drake.ocp.admittance_step import AdmittanceStep
+    from mpfc_drake.ocp.arm_model import PlanarArmModel
+    from mpfc_drake.ocp.horizon import HorizonKernel
+
+    if codegen._compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    _, ocp = _ocp("circle_force")
+    arm, N, dt = PlanarArmModel(ocp.robot), ocp.N, ocp.s.period_s
+    first = HorizonKernel(arm, N, dt, admittance_step=ocp.model.admittance_step,
+                          layout=ocp.layout)
+    other = AdmittanceStep(Admittance.nominal(2.0, 150.0, 400.0, 5.0, 2e4), dt, (-0.05, 0.05))
+    compiled = []
+    monkeypatch.setattr(codegen, "_compile", lambda *a, **k: compiled.append(a[1]))
+    second = HorizonKernel(arm, N, dt, admittance_step=other, layout=ocp.layout)
+    assert compiled == [] and second.compiled  # the same library: no compile
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(N, ocp.nx)) * 0.1
+    X[:, ocp.layout.gamma] = rng.uniform(-0.01, 0.01, N)
+    p = np.zeros(ocp.n_param)
+    p[ocp.layout.force], p[ocp.layout.gamma_reference] = 3.0, 2.5e-4
+    args = (X, rng.normal(size=(N, ocp.nu)), p, rng.normal(size=(N, 2)))
+    Xn = second.linearize(*args)[0].copy()
+    # the admittance rows are AdmittanceStep's own numpy step (4.41d) of the other law
+    g = ocp.layout.gamma
+    expected, _ = other(X[:, g:g + 2], 3.0, 2.5e-4)
+    assert np.allclose(Xn[:, g:g + 2], expected, rtol=0, atol=1e-14)
+    assert not np.allclose(first.linearize(*args)[0][:, g:g + 2], expected, atol=1e-9)
+    first.set_admittance(other)
+    for a, b in zip(first.linearize(*args), second.linearize(*args), strict=True):
+        assert np.array_equal(a, b)

@@ -276,6 +276,16 @@ class CompiledFunction:
         return (entry, len(self._arg), len(self._res), ctypes.addressof(self._iw),
                 ctypes.addressof(self._w))
 
+    def set_input(self, i: int, value: np.ndarray) -> None:
+        """Write input ``i``'s buffer (what C code calling the function itself points at,
+        input_addresses)."""
+        buf = self._in[i]
+        buf[...] = np.reshape(value, buf.shape, order="F")
+
+    def input_addresses(self) -> list[int]:
+        """The addresses of the input buffers, in the order of the function's inputs."""
+        return [b.ctypes.data for b in self._in]
+
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if not self.compiled:
             result = self.function(*inputs)

@@ -93,15 +93,28 @@ def _rk4_interval(arm, layout: OcpLayout, period_s: float, substeps: int):
     return x, w, p, xr
 
 
-def _admittance_interval(step: AdmittanceStep, g, f, gamma_d):
-    """(4.41d): the admittance's exact ZOH step (ocp/admittance_step.py) with its anti-windup:
-    gamma clipped to its bounds, at rest there (derivatives zero on the bound)."""
+#: The admittance step's numbers, an input of the compiled model (admittance_coefficients),
+#: so that one compiled model serves every admittance (mass, damping, stiffness, F_d, bounds).
+N_ADMITTANCE_COEFFICIENTS = 11
+
+
+def admittance_coefficients(step: AdmittanceStep) -> np.ndarray:
+    """(Ad (2, 2) row-major, bd (2,), F_d / m, -1 / m, k_d / m, gamma_min, gamma_max) of the
+    admittance's exact ZOH step (ocp/admittance_step.py): the compiled model's last input."""
     a = step.admittance
-    acc = (a.desired_force_N - f + a.stiffness_N_per_m * gamma_d) / a.mass_kg
-    Ad, bd = step.Ad, step.bd
-    nxt0 = Ad[0, 0] * g[0] + Ad[0, 1] * g[1] + bd[0] * acc
-    nxt1 = Ad[1, 0] * g[0] + Ad[1, 1] * g[1] + bd[1] * acc
-    lo, hi = step.gamma_bounds
+    m = a.mass_kg
+    return np.array([*step.Ad.ravel(), *step.bd, a.desired_force_N / m, -1.0 / m,
+                     a.stiffness_N_per_m / m, *step.gamma_bounds])
+
+
+def _admittance_interval(c, g, f, gamma_d):
+    """(4.41d): the admittance's exact ZOH step (ocp/admittance_step.py) with its anti-windup:
+    gamma clipped to its bounds, at rest there (derivatives zero on the bound); ``c`` its
+    numbers (admittance_coefficients), a symbolic input."""
+    acc = c[6] + c[7] * f + c[8] * gamma_d  # (F_d - f + k_d gamma_d) / m (4.38)
+    nxt0 = c[0] * g[0] + c[1] * g[1] + c[4] * acc
+    nxt1 = c[2] * g[0] + c[3] * g[1] + c[5] * acc
+    lo, hi = c[9], c[10]
     saturated = ca.logic_or(nxt0 < lo, nxt0 > hi)
     return ca.vertcat(ca.fmin(ca.fmax(nxt0, lo), hi), ca.if_else(saturated, 0.0, nxt1))
 
@@ -115,20 +128,22 @@ def _ad_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
     y = arm.tool_position(qn)
     # The whole model: x (nx), w (nu), p (n_param): the arm's tau_ext = p[tau].
     xm, pm = ca.SX.sym("xm", L.nx), ca.SX.sym("pm", L.n_param)
+    c = ca.SX.sym("c", N_ADMITTANCE_COEFFICIENTS if admittance_step is not None else 0)
     nt = L.n_timing
     arm_next = ca.substitute(xn, ca.vertcat(x, p), ca.vertcat(xm[:nt], pm[L.tau]))
     xm_next = (arm_next if admittance_step is None else ca.vertcat(
-        arm_next, _admittance_interval(admittance_step, xm[nt:nt + 2], pm[L.force],
+        arm_next, _admittance_interval(c, xm[nt:nt + 2], pm[L.force],
                                        pm[L.gamma_reference])))
+    extra = [c] if admittance_step is not None else []
     # Jacobians transposed: CasADi's column-major buffers are then row-major (N, ., .).
     model = ca.Function(
-        "mpfc_model", [xm, w, pm, qn],
+        "mpfc_model", [xm, w, pm, qn, *extra],
         [dense(xm_next), dense(ca.jacobian(xm_next, xm).T),
          dense(ca.jacobian(xm_next, ca.vertcat(w, pm)).T), dense(y),
          dense(ca.jacobian(y, qn).T)])
     suffix = "" if L.n == 2 else f"n{L.n}"  # the planar names (and cached libraries) kept
     output = ca.Function(f"mpfc_output{suffix}", [qn], [dense(y), dense(ca.jacobian(y, qn))])
-    return _functions(L, suffix, model, (xm, w, pm), xm_next, (x, w, p), xn,
+    return _functions(L, suffix, model, (xm, w, pm, *extra), xm_next, (x, w, p), xn,
                       ca.jacobian(xn, x), ca.jacobian(xn, ca.vertcat(w, p)), output)
 
 
@@ -174,6 +189,7 @@ def _analytic_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
 
     xm, wm, pm, qn = (ca.MX.sym("xm", L.nx), ca.MX.sym("wm", nu),
                       ca.MX.sym("pm", L.n_param), ca.MX.sym("qn", n))
+    extra = [ca.MX.sym("c", N_ADMITTANCE_COEFFICIENTS)] if admittance_step is not None else []
     xr_next, Ar, Br = interval(xm[:nt], wm, pm[L.tau])
     rest = L.n_param - n  # (f, gamma_d [, delta_0])
     A_rows = [ca.horzcat(Ar, ca.MX(nt, L.nx - nt))]
@@ -181,20 +197,22 @@ def _analytic_functions(arm, layout: OcpLayout, period_s: float, substeps: int,
     parts = [xr_next]
     if admittance_step is not None:
         g, fg = ca.SX.sym("g", 2), ca.SX.sym("fg", 2)  # (gamma, gamma'), (f, gamma_d)
-        gn = _admittance_interval(admittance_step, g, fg[0], fg[1])
-        adm = ca.Function(f"mpfc_admittance_n{n}", [g, fg],
+        c = ca.SX.sym("c", N_ADMITTANCE_COEFFICIENTS)
+        gn = _admittance_interval(c, g, fg[0], fg[1])
+        adm = ca.Function(f"mpfc_admittance_n{n}", [g, fg, c],
                           [gn, ca.jacobian(gn, g), ca.jacobian(gn, fg)])
-        gnext, Ag, Bg = adm(xm[nt:nt + 2], ca.vertcat(pm[L.force], pm[L.gamma_reference]))
+        gnext, Ag, Bg = adm(xm[nt:nt + 2], ca.vertcat(pm[L.force], pm[L.gamma_reference]),
+                            extra[0])
         parts.append(gnext)
         A_rows.append(ca.horzcat(ca.MX(2, nt), Ag))
         B_rows.append(ca.horzcat(ca.MX(2, nu + n), Bg, ca.MX(2, rest - 2)))
     xm_next = ca.vertcat(*parts)
     A, B = ca.vertcat(*A_rows), ca.vertcat(*B_rows)
     y, Jy = output(qn)
-    model = ca.Function(f"mpfc_model_n{n}", [xm, wm, pm, qn],
+    model = ca.Function(f"mpfc_model_n{n}", [xm, wm, pm, qn, *extra],
                         [dense(xm_next), dense(A.T), dense(B.T), dense(y), dense(Jy.T)])
-    return _functions(L, f"n{n}", model, (xm, wm, pm), xm_next, (x, w, tau), xn, A_r, B_r,
-                      output)
+    return _functions(L, f"n{n}", model, (xm, wm, pm, *extra), xm_next, (x, w, tau), xn,
+                      A_r, B_r, output)
 
 
 class HorizonKernel:
@@ -222,7 +240,9 @@ class HorizonKernel:
         model = fns["model"]
         name = (f"mpfc_model{self.N}x{self.nx}p{self.n_param}"
                 + ("" if L.n == 2 and self.route == "ad" else f"n{L.n}{self.route}"))
-        self._lin = CompiledFunction(model.map(name, "serial", self.N, [2], []), compile,
+        # p and the admittance's coefficients are the same for every interval
+        shared = [2, 4] if admittance_step is not None else [2]
+        self._lin = CompiledFunction(model.map(name, "serial", self.N, shared, []), compile,
                                      flags)
         N, nx, nb, m, n = self.N, self.nx, self.nu + self.n_param, L.m, L.n
         self._shapes = [(N, nx), (N, nx, nx), (N, nx, nb), (N, m), (N, m, n)]
@@ -234,6 +254,20 @@ class HorizonKernel:
         self._output = CompiledFunction(fns["output"], compile, flags)
         self.compiled = all(f.compiled for f in (self._lin, self._step, self._interval,
                                                   self._output, self._step_model))
+        self._coefficients: tuple[np.ndarray, ...] = ()
+        if admittance_step is not None:
+            self.set_admittance(admittance_step)
+
+    def set_admittance(self, step: AdmittanceStep) -> None:
+        """The admittance (its step's numbers) the model (4.41d) uses from now on: an input
+        of the compiled code, no compile. Written into the functions' own input buffers too,
+        which C code that calls them itself (solvers/preparation.py) reads."""
+        if not self.layout.admittance:
+            raise ValueError("set_admittance: the model was built without an admittance")
+        c = admittance_coefficients(step)
+        self._coefficients = (c,)
+        for f, i in ((self._lin, 4), (self._step_model, 3)):
+            f.set_input(i, c)
 
     @property
     def compiled_functions(self) -> tuple[CompiledFunction, CompiledFunction]:
@@ -246,7 +280,7 @@ class HorizonKernel:
         """X (N, nx) at nodes 0..N-1, W (N, nu), p (n_param,), Qn (N, n) at nodes 1..N ->
         x_{k+1} (N, nx), A (N, nx, nx), B (N, nx, nu + n_param) (columns w, p), y (N, m),
         dy/dq (N, m, n): views of the kernel's buffers, overwritten by the next call."""
-        out = self._lin(X.T, W.T, p, Qn.T)
+        out = self._lin(X.T, W.T, p, Qn.T, *self._coefficients)
         if not self.compiled:  # the VM's fresh arrays
             return tuple(np.reshape(b, -1, order="F").reshape(shape) for b, shape in zip(
                 out, self._shapes, strict=True))
@@ -254,7 +288,7 @@ class HorizonKernel:
 
     def step_model(self, x: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """x_{k+1} of the whole model (4.40a) over one interval."""
-        (xn,) = self._step_model(x, w, p)
+        (xn,) = self._step_model(x, w, p, *self._coefficients)
         return xn.ravel().copy()
 
     def step(self, xr: np.ndarray, w: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:

@@ -164,9 +164,11 @@ class RtiPreparation:
             return x
 
         def entry(f):
-            """(entry, own arg and res pointer arrays, the function's iw and w)."""
+            """(entry, own arg and res pointer arrays, the function's iw and w); the args the
+            C code does not set (the admittance's coefficients) point at f's own inputs."""
             address, n_arg, n_res, iw, w = f.c_entry()
-            arrs = ((ctypes.c_void_p * n_arg)(), (ctypes.c_void_p * n_res)())
+            arrs = ((ctypes.c_void_p * n_arg)(*f.input_addresses()[:n_arg]),
+                    (ctypes.c_void_p * n_res)())
             keep.extend(arrs)
             return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
 
