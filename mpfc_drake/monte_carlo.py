@@ -9,11 +9,15 @@
                                    final_time=study.final_time, num_samples=8,
                                    generator=RandomGenerator(study.scenario.random_seed))
 
-``RandomScenario(generator)`` builds one sample: the scenario's ``randomization`` drawn by
-mpfc_drake.randomization.realize (the keys the blocks fix at construction), its diagram
-built by the public API (make_diagram / build_lwr7_diagram) and its Simulator; Drake then
-calls ``SetRandomContext`` on it, where the station's plant draws the joint offset. Each
-result's ``generator_snapshot`` reproduces its sample with ``RandomSimulation``.
+``RandomScenario(generator)`` gives one sample's Simulator. When the station draws every
+randomized key in the context (the joint offset in its plant, and the keys of
+systems/scenario_draws.py: the wall's stiffness and offset, the sensor's noise), one
+diagram, built by the public API (make_diagram / build_lwr7_diagram) at the first sample,
+serves every sample: Drake's ``SetRandomContext`` draws them. Otherwise (a key the
+controller depends on, such as the admittance's) each sample's diagram is built from the
+scenario with those keys drawn by mpfc_drake.randomization.realize, and SetRandomContext
+draws the rest. Each result's ``generator_snapshot`` reproduces its sample with
+``RandomSimulation``.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import MonteCarloSimulation, Simulator
 from pydrake.systems.framework import Context, System
 
+from mpfc_drake.config.distributions import JOINT_OFFSET_KEY
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.randomization import realize
 
@@ -41,36 +46,69 @@ class RandomScenario:
         self.steps = int(round(scenario.duration_s / period))
         self.final_time = (self.steps + 1) * period
         self._last: tuple[System, object, object] | None = None  # (diagram, parts, sample)
+        self._shared = None  # the parts of the one diagram every sample uses, if it serves
+        self._shared_checked = False
+        #: Diagrams built so far (one when the context draws every key).
+        self.builds = 0
 
-    def __call__(self, generator: RandomGenerator) -> Simulator:
-        """Draw a sample's scenario from ``generator``, build its diagram and Simulator."""
-        from mpfc_drake.simulate import make_simulator
-
-        sample = realize(self.scenario, generator)
-        if isinstance(sample, Lwr7Scenario):
+    def _build(self, scenario):
+        self.builds += 1
+        if isinstance(scenario, Lwr7Scenario):
             from mpfc_drake.lwr7.simulate import build_lwr7_diagram
 
-            parts = build_lwr7_diagram(sample)
-        else:
-            from mpfc_drake.diagram import make_diagram
+            return build_lwr7_diagram(scenario)
+        from mpfc_drake.diagram import make_diagram
 
-            parts = make_diagram(sample)
+        return make_diagram(scenario)
+
+    def _one_diagram(self):
+        """The parts of the scenario's own diagram if its contexts draw every randomized key
+        (the station's plant and ScenarioDraws), else None."""
+        if not self._shared_checked:
+            self._shared_checked = True
+            scenario = self.scenario
+            if getattr(scenario.admittance, "kind", None) != "adaptive":  # its estimate lives
+                parts = self._build(scenario)  # in the Python block: one run a diagram
+                draws = parts.station.scenario_draws
+                drawn = {JOINT_OFFSET_KEY, *(draws.keys if draws is not None else ())}
+                if set(scenario.randomization) <= drawn:
+                    self._shared = parts
+        return self._shared
+
+    def __call__(self, generator: RandomGenerator) -> Simulator:
+        """A sample's Simulator: on the one diagram whose contexts draw every key, or on a
+        diagram built for a scenario drawn from ``generator`` (module docstring)."""
+        from mpfc_drake.simulate import make_simulator
+
+        parts = self._one_diagram()
+        if parts is not None:
+            self._last = (parts.diagram, parts, None)
+            return make_simulator(parts.diagram, self.scenario, initialize=False)
+        sample = realize(self.scenario, generator)
+        parts = self._build(sample)
         self._last = (parts.diagram, parts, sample)
         return make_simulator(parts.diagram, sample, initialize=False)
 
-    def _parts(self, system: System):
+    def _parts(self, system: System, context: Context | None = None):
         if self._last is None or self._last[0] is not system:
             raise ValueError("RandomScenario: the system is not the last sample it built")
-        return self._last[1], self._last[2]
+        parts, sample = self._last[1], self._last[2]
+        if sample is None:  # the one diagram: the keys drawn in this context
+            if context is None:
+                raise ValueError("RandomScenario: the sample's context is needed (its keys "
+                                 "are drawn in it)")
+            sample = drawn_scenario(self.scenario, parts.station, context)
+        return parts, sample
 
-    def sample_scenario(self, system: System):
-        """The drawn scenario (its randomized keys realized) of the sample ``system``."""
-        return self._parts(system)[1]
+    def sample_scenario(self, system: System, context: Context | None = None):
+        """The drawn scenario (its randomized keys realized) of the sample ``system``; on the
+        one diagram, of its ``context``."""
+        return self._parts(system, context)[1]
 
     def log(self, system: System, context: Context) -> dict:
         """The finished sample's log (mpfc_drake.simulate's / lwr7.simulate's fields)."""
-        parts, sample = self._parts(system)
-        if isinstance(sample, Lwr7Scenario):
+        parts, _ = self._parts(system, context)
+        if isinstance(self.scenario, Lwr7Scenario):
             from mpfc_drake.lwr7.simulate import collect_log
         else:
             from mpfc_drake.simulate import collect_log
@@ -78,7 +116,7 @@ class RandomScenario:
 
     def summary(self, system: System, context: Context) -> dict:
         """The finished sample's metrics (summary.json's dict)."""
-        parts, sample = self._parts(system)
+        parts, sample = self._parts(system, context)
         log = self.log(system, context)
         if isinstance(sample, Lwr7Scenario):
             from mpfc_drake.lwr7.metrics import summarize_lwr7
@@ -97,6 +135,25 @@ class RandomScenario:
                 return float(metric(self.log(system, context)))
             return float(self.summary(system, context)[metric])
         return read
+
+
+def drawn_scenario(scenario, station, context: Context):
+    """A copy of ``scenario`` with the keys its ``station``'s ScenarioDraws drew in
+    ``context`` (the root context) set, and its randomization left with the joint offset."""
+    import copy
+
+    from mpfc_drake.config.distributions import lookup_key
+
+    out = copy.deepcopy(scenario)
+    draws = station.scenario_draws
+    if draws is not None:
+        values = draws.GetOutputPort("values").Eval(draws.GetMyContextFromRoot(context))
+        for key, value in zip(draws.keys, values.tolist(), strict=True):
+            obj, name, _ = lookup_key(out, key)
+            setattr(obj, name, int(value) if key == "force_sensor.seed" else float(value))
+    out.randomization = {k: v for k, v in scenario.randomization.items()
+                         if k == JOINT_OFFSET_KEY}
+    return out
 
 
 def monte_carlo(scenario, metric: str | Callable[[dict], float], num_samples: int,
@@ -151,7 +208,7 @@ def sample_rows(scenario, num_samples: int, seed: int | None = None) -> list[dic
     rows: list[dict] = []
 
     def record(system: System, context: Context) -> float:
-        drawn = study.sample_scenario(system)
+        drawn = study.sample_scenario(system, context)
         log = study.log(system, context)
         summary = study.summary(system, context)
         row = {"sample": len(rows)}

@@ -26,6 +26,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder
 
 from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.config.checks import check_scenario
 from mpfc_drake.paths import Path
 from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
 from mpfc_drake.robot import RobotModel, add_robot
@@ -157,6 +158,8 @@ class Station(Diagram):
         ve = scenario.velocity_estimator
         estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
             period, ve.cutoff_frequency, ve.enabled))
+        self.scenario_draws = add_station_draws(builder, scenario, env, sensor,
+                                                env.has_surface, check_scenario)
         # Faults: each block knows the windows of the faults it suffers.
         env.contact_loss_windows = scenario.fault_windows("contact_loss")
         sensor.dropout_windows = scenario.fault_windows("sensor_dropout")
@@ -220,6 +223,34 @@ class Station(Diagram):
         from mpfc_drake.linearization import ContinuousStationView
 
         return ContinuousStationView(self, q, v)
+
+
+def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
+                      surface: bool, check, environment_keys=(
+                          "environment.stiffness", "environment.surface_offset")):
+    """The station's ScenarioDraws (systems/scenario_draws.py) of the randomized keys its
+    ``environment`` (with a ``surface``: its own contact law) and force ``sensor`` read in
+    the context, wired to their ``drawn`` inputs; None when there are none. The wall's
+    stiffness is drawn here only when the controller does not assume it (an
+    admittance.assumed_stiffness of its own, or no admittance)."""
+    from mpfc_drake.systems.scenario_draws import (
+        add_scenario_draws,
+        connect_drawn,
+        context_keys,
+    )
+
+    available = ["force_sensor.noise_std", "force_sensor.seed"]
+    if surface:
+        available += [k for k in environment_keys if k != "environment.stiffness"
+                      or scenario.admittance.kind == "none"
+                      or scenario.admittance.assumed_stiffness is not None]
+    keys = context_keys(scenario, tuple(available), check)
+    if not keys:
+        return None
+    draws = add_scenario_draws(builder, scenario, keys)
+    connect_drawn(builder, draws, environment, environment_keys)
+    connect_drawn(builder, draws, sensor, ("force_sensor.noise_std", "force_sensor.seed"))
+    return draws
 
 
 def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,

@@ -197,3 +197,109 @@ def test_a_dumped_randomized_scenario_loads_back_and_is_listed(tmp_path, capsys)
     assert dump_scenario(again) == text
     assert main(["list"]) == 0
     assert "circle_force_random" in capsys.readouterr().out
+
+
+STATION_DRAWS = [OFFSET, STIFFNESS,
+                 "randomization.environment.surface_offset=!Gaussian {mean: 0.0, stddev: 5e-4}",
+                 "randomization.force_sensor.noise_std=!Uniform {min: 0.05, max: 0.5}"]
+
+
+def _drawn(study, system, context):
+    s = study.sample_scenario(system, context)
+    return (s.environment.stiffness, s.environment.surface_offset, s.force_sensor.noise_std,
+            s.force_sensor.seed)
+
+
+def test_one_built_diagram_serves_every_sample_its_context_draws():
+    from pydrake.systems.analysis import MonteCarloSimulation
+
+    scenario = load_scenario("circle_force", SHORT + STATION_DRAWS)
+    study = RandomScenario(scenario)
+    drawn = []
+
+    def output(system, context):
+        drawn.append(_drawn(study, system, context))
+        return study.output("mean_force_last_second_N")(system, context)
+
+    results = MonteCarloSimulation(make_simulator=study, output=output,
+                                   final_time=study.final_time, num_samples=3,
+                                   generator=RandomGenerator(11))
+    assert study.builds == 1  # one diagram: SetRandomContext drew every key
+    assert len(set(drawn)) == 3 and len({d[3] for d in drawn}) == 3  # the noise seeds too
+    for k, offset, noise, _ in drawn:
+        assert 3000 <= k <= 8000 and abs(offset) < 5e-3 and 0.05 <= noise <= 0.5
+    assert len({r.output for r in results}) == 3
+    again = RandomSimulation(study, output, study.final_time, results[1].generator_snapshot)
+    assert drawn[-1] == drawn[1]
+    assert again == pytest.approx(results[1].output, rel=0, abs=1e-9)
+
+
+def test_a_sample_drawn_in_its_context_is_the_scenario_built_with_its_values():
+    from mpfc_drake.simulate import simulate
+
+    scenario = load_scenario("circle_force", SHORT + STATION_DRAWS[1:])
+    study = RandomScenario(scenario)
+    log = {}
+
+    def output(system, context):
+        log.update(study.log(system, context), drawn=study.sample_scenario(system, context))
+        return 0.0
+
+    RandomSimulation(study, output, study.final_time, RandomGenerator(4))
+    built = simulate(log["drawn"]).log  # the drawn values as the scenario's own
+    assert log["drawn"].environment.stiffness != scenario.environment.stiffness
+    np.testing.assert_allclose(log["q"], built["q"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log["f_measured"], built["f_measured"], rtol=0, atol=1e-9)
+
+
+def test_the_default_context_of_the_drawing_station_is_the_nominal_run():
+    from mpfc_drake.simulate import simulate
+
+    scenario = load_scenario("circle_force", SHORT + STATION_DRAWS[1:])
+    parts = make_diagram(scenario)
+    draws = parts.station.scenario_draws
+    context = parts.diagram.CreateDefaultContext()
+    values = draws.GetOutputPort("values").Eval(draws.GetMyContextFromRoot(context))
+    assert values.tolist() == [5000.0, 0.0, 0.0, 0.0]  # stiffness, offset, noise, seed
+    nominal = load_scenario("circle_force", SHORT)
+    np.testing.assert_array_equal(simulate(scenario, parts=parts).log["q"],
+                                  simulate(nominal).log["q"])
+
+
+def test_keys_the_controller_depends_on_are_drawn_at_each_build():
+    scenario = load_scenario("circle_force", ["controller.solver=rti", "simulation.duration=0.03",
+                                              STIFFNESS])  # k^ is the wall's: the NMPC's
+    parts = make_diagram(scenario)
+    assert parts.station.scenario_draws is None
+    study = RandomScenario(scenario)
+    results = monte_carlo(scenario, "mean_force_last_second_N", 2)
+    assert len({r.output for r in results}) == 2
+    first = study(RandomGenerator(1))
+    assert study.sample_scenario(first.get_system()).environment.stiffness != 5000.0
+
+
+def test_a_key_whose_draws_could_be_refused_is_drawn_at_the_build():
+    scenario = load_scenario("circle_force", SHORT + [
+        "randomization.environment.stiffness=!Gaussian {mean: 5000, stddev: 2000}"])
+    assert make_diagram(scenario).station.scenario_draws is None  # k < 0 within 10 sigma
+
+
+def test_seven_joint_station_draws_the_sensor_noise_in_its_context():
+    from pydrake.systems.analysis import MonteCarloSimulation
+
+    scenario = load_any_scenario("lwr7_table_binormal", [
+        "simulation.duration=0.03",
+        "randomization.force_sensor.noise_std=!Uniform {min: 0.5, max: 2.0}"])
+    study = RandomScenario(scenario)
+    noise = []
+
+    def output(system, context):
+        noise.append(study.sample_scenario(system, context).force_sensor.noise_std)
+        return float(study.log(system, context)["f_measured"][-1, 2])
+
+    results = MonteCarloSimulation(make_simulator=study, output=output,
+                                   final_time=study.final_time, num_samples=2,
+                                   generator=RandomGenerator(2))
+    assert study.builds == 1 and len(set(noise)) == 2
+    assert all(0.5 <= n <= 2.0 for n in noise)
+    assert results[0].output != results[1].output

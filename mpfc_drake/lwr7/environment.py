@@ -66,6 +66,17 @@ class SurfaceContact(LeafSystem):
         self._memo: tuple | None = None
         #: [(start, end), ...] [s] in which the surface is gone (contact_loss faults).
         self.contact_loss_windows: list[tuple[float, float]] = []
+        self._drawn_port = None  # declare_drawn_input
+        self._drawn: tuple[float, ...] | None = None
+
+    def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
+        """A ``drawn`` input of ``keys`` (environment.stiffness [N/m]) drawn in the context
+        (systems/scenario_draws.py): the force law of each context uses its values."""
+        import copy
+
+        self._config = copy.copy(self._config)  # the block's own: the scenario's stays
+        self._drawn_names = [k.split(".", 1)[1] for k in keys]
+        self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) for the arm state (q, v) at time t [s]."""
@@ -93,6 +104,13 @@ class SurfaceContact(LeafSystem):
         return self._memo
 
     def _eval(self, context: Context):
+        if self._drawn_port is not None:  # the force law of the context's drawn values
+            values = tuple(self._drawn_port.Eval(context).tolist())
+            if values != self._drawn:
+                for name, value in zip(self._drawn_names, values, strict=True):
+                    setattr(self._config, name, value)
+                self._law = ContactLaw(self._config)
+                self._memo_key, self._drawn = None, values
         x = self.get_input_port(0).Eval(context)
         n = self._robot.nq
         return self.evaluate(x[:n], x[n:], context.get_time())

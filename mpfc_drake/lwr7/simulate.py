@@ -110,7 +110,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         plant_time_step=scenario.simulation.plant_time_step, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
-        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
+        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY), scenario=scenario))
     if controller is None:
         from mpfc_drake.lwr7.controller import ocp_settings
         from mpfc_drake.lwr7.direction import force_direction

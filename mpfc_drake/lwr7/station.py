@@ -70,7 +70,9 @@ class Lwr7Station(Diagram):
     ``robot``, ``plant``, ``scene_graph``, ``environment``, ``fri``, ``force_sensor``,
     ``velocity_estimator``, ``q0``, ``meshcat_visualizer``. ``initial_q_offset``: a Drake
     schema distribution (mpfc_drake.randomization) of the offset [rad] added to q0 by
-    SetRandomState; None: none.
+    SetRandomState; None: none. ``scenario``: the whole scenario, whose randomized
+    environment.stiffness and force-sensor keys the blocks then read in the context
+    (``scenario_draws``, systems/scenario_draws.py; SetRandomContext draws them).
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -80,7 +82,8 @@ class Lwr7Station(Diagram):
                  period_s: float = Lwr7ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
-                 faults: list[FaultConfig] | None = None, initial_q_offset=None):
+                 faults: list[FaultConfig] | None = None, initial_q_offset=None,
+                 scenario=None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -108,6 +111,14 @@ class Lwr7Station(Diagram):
         ve = velocity_estimator if velocity_estimator is not None else VelocityEstimatorConfig()
         estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
             period_s, ve.cutoff_frequency, ve.enabled, n_joints=robot.nq))
+        self.scenario_draws = None
+        if scenario is not None:  # its randomized keys the blocks read in the context
+            from mpfc_drake.config.lwr7 import check_lwr7_scenario
+            from mpfc_drake.station import add_station_draws
+
+            self.scenario_draws = add_station_draws(
+                builder, scenario, env, sensor, surface is not None, check_lwr7_scenario,
+                environment_keys=("environment.stiffness",))
         for fault in faults or []:  # each block knows the windows of the faults it suffers
             if fault.kind == "contact_loss":
                 env.contact_loss_windows.append(fault.window)

@@ -379,6 +379,10 @@ class RtiSolver(Solver):
         """One real-time iteration from the measured x0 with parameters p (cold: Gauss-Newton
         iterated to convergence), then the preparation of the next sample."""
         prep = self._prep
+        if cold:  # from nothing: no active set of an earlier solve (or run) either
+            self.qp.forget()
+            if self.riccati is not None:
+                self.riccati.forget()
         prepared = (prep is not None and not cold and _equal(prep["X"], X_guess)
                     and _equal(prep["W"], W_guess))
         if not prepared:

@@ -146,6 +146,27 @@ class PathSurfaceEnvironment(LeafSystem):
         self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
+        self._drawn_port = None  # declare_drawn_input
+        self._drawn: tuple[float, ...] | None = None
+
+    def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
+        """A ``drawn`` input of ``keys`` (environment.stiffness [N/m],
+        environment.surface_offset [m]) drawn in the context (systems/scenario_draws.py):
+        the force law of each context uses its values."""
+        import copy
+
+        self._config = copy.copy(self._config)  # the block's own: the scenario's stays
+        self._drawn_names = [k.split(".", 1)[1] for k in keys]
+        self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
+
+    def _follow_drawn(self, context: Context) -> None:
+        """The force law of the context's drawn values (rebuilt when they change)."""
+        values = tuple(self._drawn_port.Eval(context).tolist())
+        if values != self._drawn:
+            for name, value in zip(self._drawn_names, values, strict=True):
+                setattr(self._config, name, value)
+            self._law = ContactLaw(self._config)
+            self._memo_key, self._drawn = None, values
 
     def set_stiffness(self, stiffness_N_per_m: float) -> None:
         """Step the wall's environment.stiffness k_e [N/m] from now on, between two
@@ -227,6 +248,8 @@ class PathSurfaceEnvironment(LeafSystem):
         return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
+        if self._drawn_port is not None:
+            self._follow_drawn(context)
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
         t = context.get_time()
         key = (q1, q2, v1, v2, t if self._law.time_varying or self.contact_loss_windows
@@ -240,6 +263,8 @@ class PathSurfaceEnvironment(LeafSystem):
 
     def _scalars(self, context: Context) -> tuple[float, ...]:
         """_contact's scalars at the context's (q, v, t), memoized."""
+        if self._drawn_port is not None:
+            self._follow_drawn(context)
         q1, q2, v1, v2 = self._state_port.Eval(context).tolist()
         return self._contact_memo(q1, q2, v1, v2, context.get_time())
 

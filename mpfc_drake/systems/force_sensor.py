@@ -48,6 +48,26 @@ class ForceSensor(LeafSystem):
         self.spike_windows: list[tuple[float, float, list[float]]] = []
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
         self.DeclareStateOutputPort("measured_force", self._held)
+        self._drawn_port = None  # declare_drawn_input
+
+    def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
+        """A ``drawn`` input of ``keys`` (force_sensor.noise_std [N], force_sensor.seed)
+        drawn in the context (systems/scenario_draws.py), used instead of the constructor's
+        values."""
+        self._drawn_names = [k.split(".", 1)[1] for k in keys]
+        self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
+
+    def _noise_and_seed(self, context: Context) -> tuple[float, int]:
+        """(noise_std [N], seed) of this context."""
+        noise, seed = self._noise, self._seed
+        if self._drawn_port is not None:
+            for name, value in zip(self._drawn_names, self._drawn_port.Eval(context).tolist(),
+                                   strict=True):
+                if name == "noise_std":
+                    noise = float(value)
+                else:
+                    seed = int(value)
+        return noise, seed
 
     def _sample(self, context: Context, state: State) -> None:
         x = context.get_discrete_state(self._buffer).get_value()
@@ -61,11 +81,12 @@ class ForceSensor(LeafSystem):
         for a, b, value in self.spike_windows:
             if a <= t < b:
                 f = f + np.asarray(value, dtype=float)
-        if self._noise > 0.0:
+        noise, seed = self._noise_and_seed(context)
+        if noise > 0.0:
             # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
             # generator lives in no Python attribute.
-            rng = np.random.default_rng([self._seed, int(count)])
-            f = f + rng.normal(0.0, self._noise, m)
+            rng = np.random.default_rng([seed, int(count)])
+            f = f + rng.normal(0.0, noise, m)
         if count == 0:
             new = np.append(np.tile(f, d + 1), 1.0)  # the delay line: the first sample
         else:
