@@ -138,6 +138,7 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
     ``stiffness_estimator``) that feeds the controller's estimate ports."""
     if controller is not None and admittance is not None:
         raise ValueError("add_controller: give a controller or an admittance, not both")
+    built = controller is None and admittance is None
     if controller is None:
         # Before the run: warn when the torque bounds cannot deliver the desired force.
         force_feasibility(scenario, station.task.robot_model, station.task.path,
@@ -158,6 +159,11 @@ def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station
     builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
     if hasattr(controller, "solver_failure_windows"):
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
+    if built:  # the scenario's block: the assumed stiffness drawn in the context, if it is
+        from mpfc_drake.systems.scenario_draws import follow_drawn_stiffness
+
+        follow_drawn_stiffness(controller, scenario, station.scenario_draws, lambda port:
+                               builder.Connect(station.GetOutputPort("scenario_draws"), port))
     if scenario.admittance.kind == "adaptive" and isinstance(controller, LeafSystem):
         add_stiffness_estimator(builder, scenario, station, controller)
     return controller

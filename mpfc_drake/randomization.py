@@ -18,15 +18,16 @@ realized from a ``RandomGenerator``:
   (``joint.set_random_angle_distribution(q0 + offset)``), so ``RandomSimulation`` and
   ``MonteCarloSimulation`` realize it in the context of one built diagram; its default
   context stays at q0.
-* environment.stiffness, environment.surface_offset, force_sensor.noise_std and
-  force_sensor.seed: the station's ScenarioDraws block (mpfc_drake.systems.scenario_draws)
-  realizes them in the context of one built diagram when it can (their conditions are
-  there); its default context keeps the scenario's values.
+* environment.stiffness, environment.surface_offset, force_sensor.noise_std,
+  force_sensor.seed and admittance.assumed_stiffness: the station's ScenarioDraws block
+  (mpfc_drake.systems.scenario_draws) realizes them in the context of one built diagram
+  when it can (their conditions are there; the NMPC takes a drawn assumed stiffness when
+  the run is initialized); its default context keeps the scenario's values.
 * every other key names a numeric scenario key (a number or a list of numbers; whole numbers
   for integer keys): it is drawn by :func:`realize` when a sample's diagram is built
   (``mpfc_drake.monte_carlo.RandomScenario``), since the blocks that use it (the
-  controller's admittance, its assumed stiffness) fix it at construction. The controller's
-  compiled model takes the admittance's numbers as an input: a new draw compiles nothing.
+  controller's admittance) fix it at construction. The controller's compiled model takes
+  the admittance's numbers as an input: a new draw compiles nothing.
 
 ``random_seed`` (the scenario's root) seeds the generator of ``mpfc-drake``'s own Monte
 Carlo runs; a script passes its own ``RandomGenerator``.

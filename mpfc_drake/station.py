@@ -230,19 +230,26 @@ def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
                           "environment.stiffness", "environment.surface_offset")):
     """The station's ScenarioDraws (systems/scenario_draws.py) of the randomized keys its
     ``environment`` (with a ``surface``: its own contact law) and force ``sensor`` read in
-    the context, wired to their ``drawn`` inputs; None when there are none. The wall's
-    stiffness is drawn here only when the controller does not assume it (an
-    admittance.assumed_stiffness of its own, or no admittance)."""
+    the context, wired to their ``drawn`` inputs, and exported as ``scenario_draws``; None
+    when there are none. The wall's stiffness is drawn here when the controller does not
+    assume it (an admittance.assumed_stiffness of its own, or no admittance) or follows the
+    drawn value (systems/scenario_draws.py controller_follows), the assumed stiffness when it
+    follows it."""
     from mpfc_drake.systems.scenario_draws import (
+        ASSUMED_KEY,
         add_scenario_draws,
         connect_drawn,
         context_keys,
+        controller_follows,
     )
 
+    follows = controller_follows(scenario)
     available = ["force_sensor.noise_std", "force_sensor.seed"]
+    if follows:
+        available.append(ASSUMED_KEY)
     if surface:
         available += [k for k in environment_keys if k != "environment.stiffness"
-                      or scenario.admittance.kind == "none"
+                      or scenario.admittance.kind == "none" or follows
                       or scenario.admittance.assumed_stiffness is not None]
     keys = context_keys(scenario, tuple(available), check)
     if not keys:
@@ -250,6 +257,7 @@ def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
     draws = add_scenario_draws(builder, scenario, keys)
     connect_drawn(builder, draws, environment, environment_keys)
     connect_drawn(builder, draws, sensor, ("force_sensor.noise_std", "force_sensor.seed"))
+    builder.ExportOutput(draws.GetOutputPort("values"), "scenario_draws")
     return draws
 
 

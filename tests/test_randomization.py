@@ -266,16 +266,49 @@ def test_the_default_context_of_the_drawing_station_is_the_nominal_run():
                                   simulate(nominal).log["q"])
 
 
-def test_keys_the_controller_depends_on_are_drawn_at_each_build():
-    scenario = load_scenario("circle_force", ["controller.solver=rti", "simulation.duration=0.03",
-                                              STIFFNESS])  # k^ is the wall's: the NMPC's
-    parts = make_diagram(scenario)
-    assert parts.station.scenario_draws is None
+def test_keys_the_controller_fixes_at_its_build_are_drawn_at_each_build():
+    mass = "randomization.admittance.mass=!Uniform {min: 0.8, max: 1.5}"
+    scenario = load_scenario("circle_force", SHORT + [mass, STIFFNESS])
     study = RandomScenario(scenario)
-    results = monte_carlo(scenario, "mean_force_last_second_N", 2)
-    assert len({r.output for r in results}) == 2
-    first = study(RandomGenerator(1))
-    assert study.sample_scenario(first.get_system()).environment.stiffness != 5000.0
+    results = [RandomSimulation(study, study.output("mean_force_last_second_N"),
+                                study.final_time, RandomGenerator(seed)) for seed in (1, 2)]
+    assert study.builds == 3  # the scenario's own diagram, then one a sample
+    assert results[0] != results[1]
+    drawn = study.sample_scenario(study._last[0])
+    assert 0.8 <= drawn.admittance.mass <= 1.5 and drawn.admittance.mass != 1.0
+
+
+@pytest.mark.parametrize("key", ["environment.stiffness", "admittance.assumed_stiffness"])
+def test_the_nmpc_follows_an_assumed_stiffness_drawn_in_the_context(key):
+    """k^_e drawn in the context (the wall's when the scenario assumes it, or its own): the
+    NMPC's admittance follows it when the run is initialized, and the sample is the
+    scenario built with the drawn value."""
+    from mpfc_drake.simulate import simulate
+
+    base = ["controller.solver=rti", "simulation.duration=0.06"]
+    draw = f"randomization.{key}=!Uniform {{min: 3000, max: 8000}}"
+    scenario = load_scenario("circle_force", base + [draw])
+    study = RandomScenario(scenario)
+    seen = {}
+
+    def output(system, context):
+        seen.update(study.log(system, context), drawn=study.sample_scenario(system, context),
+                    k_hat=study._last[1].controller._k_hat)
+        return 0.0
+
+    RandomSimulation(study, output, study.final_time, RandomGenerator(8))
+    assert study.builds == 1
+    drawn = seen["drawn"]
+    k = drawn.assumed_stiffness
+    assert 3000 <= k <= 8000 and seen["k_hat"] == k
+    built = simulate(drawn).log
+    np.testing.assert_allclose(seen["q"], built["q"], rtol=0, atol=1e-12)
+    # the default context again: the nominal k^_e and run
+    nominal = simulate(load_scenario("circle_force", base)).log
+    parts = study._last[1]
+    again = simulate(scenario, parts=parts).log
+    assert parts.controller._k_hat == 5000.0
+    np.testing.assert_allclose(again["q"], nominal["q"], rtol=0, atol=1e-12)
 
 
 def test_a_key_whose_draws_could_be_refused_is_drawn_at_the_build():

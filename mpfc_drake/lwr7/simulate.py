@@ -111,6 +111,7 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
         initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY), scenario=scenario))
+    built = controller is None
     if controller is None:
         from mpfc_drake.lwr7.controller import ocp_settings
         from mpfc_drake.lwr7.direction import force_direction
@@ -127,6 +128,11 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     controller.set_name("controller")
     builder.AddSystem(controller)
     _connect_controller(builder, station, controller)
+    if built:  # the scenario's block: the assumed stiffness drawn in the context, if it is
+        from mpfc_drake.systems.scenario_draws import follow_drawn_stiffness
+
+        follow_drawn_stiffness(controller, scenario, station.scenario_draws, lambda port:
+                               builder.Connect(station.GetOutputPort("scenario_draws"), port))
     period = scenario.controller.period
     loggers = add_lwr7_loggers(builder, station, period)
     controller_loggers = {}

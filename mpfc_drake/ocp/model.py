@@ -90,6 +90,18 @@ class OcpModel:
                                 if admittance is not None else None)
         self._kernel = None
 
+    def set_admittance(self, admittance: Admittance) -> None:
+        """Another admittance law (4.38) from now on (its mass, damping, stiffness, F_d,
+        gamma_d; the same bounds): its exact step, and the compiled model's numbers (an
+        input of the generated code: nothing compiles)."""
+        if self.admittance_step is None:
+            raise ValueError("set_admittance: the model was built without an admittance")
+        self.admittance = admittance
+        self.admittance_step = AdmittanceStep(admittance, self.period_s,
+                                              self.admittance_step.gamma_bounds)
+        if self._kernel is not None:
+            self._kernel.set_admittance(self.admittance_step)
+
     @property
     def kernel(self):
         """The compiled model (ocp/horizon.py), built (and checked) on first use."""

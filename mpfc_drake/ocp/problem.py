@@ -163,6 +163,12 @@ class PathFollowingOcp:
             bounds[2] = (max(lo, g_lo), min(hi, g_hi))
         self._virtual_bounds = tuple(bounds)
 
+    def set_admittance(self, admittance: Admittance) -> None:
+        """Solve with another admittance law (4.38) of the OCP's from now on (a drawn
+        assumed stiffness: its damping and gamma_d): OcpModel.set_admittance."""
+        self.model.set_admittance(admittance)
+        self.admittance = admittance
+
     @staticmethod
     def from_scenario(scenario: Scenario, friction: JointFriction | None = None):
         """The OCP the scenario's NMPC block solves, built without a diagram: the

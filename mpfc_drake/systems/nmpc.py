@@ -224,6 +224,7 @@ class NmpcController(ControllerBase):
         self._k_hat = assumed_stiffness
         self._initial_theta = float(initial_theta)
         self._start_plan: tuple[np.ndarray, np.ndarray] | None = None  # warm_start's (X, W)
+        self._warm_q0: list[float] | None = None
         self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
@@ -268,6 +269,7 @@ class NmpcController(ControllerBase):
         W = np.zeros((ocp.N, ocp.nu))
         X = ocp.rollout(x0, W, p)
         self._start_plan = None
+        self._warm_q0 = q
         stats = getattr(self.solver, "stats", None)  # the RTI's QP paths count samples only
         counted = None if stats is None else dict(stats)
         try:
@@ -287,6 +289,41 @@ class NmpcController(ControllerBase):
                 stats.update(counted)
         self._start_plan = (X, W)
         return True
+
+    def follow_drawn(self, keys: tuple[str, ...], key: str, admittance_of) -> None:
+        """Take the assumed stiffness k^_e [N/m] (the entry ``key`` of the ``keys``) from a
+        ``scenario_draws`` input (the station's ScenarioDraws, systems/scenario_draws.py),
+        read when the simulation is initialized: if it differs from the block's, the OCP's
+        admittance becomes ``admittance_of(k^_e)`` (its damping and gamma_d, (4.30); the
+        compiled model takes its numbers, nothing compiles), with the anti-windup and the
+        delay compensation of that k^_e, and the start is solved again (warm_start). The
+        block's Python objects follow the last initialized context: one simulation at a
+        time on its diagram."""
+        self._drawn_index = tuple(keys).index(key)
+        self._admittance_of = admittance_of
+        self._drawn_port = self.DeclareVectorInputPort("scenario_draws", len(keys))
+        self.DeclareInitializationPublishEvent(self._follow_drawn)
+
+    def _follow_drawn(self, context: Context):
+        from pydrake.systems.framework import EventStatus
+
+        k_hat = float(self._drawn_port.Eval(context)[self._drawn_index])
+        if k_hat != self._k_hat:
+            self.set_assumed_stiffness(k_hat)
+        return EventStatus.Succeeded()
+
+    def set_assumed_stiffness(self, k_hat: float) -> None:
+        """k^_e [N/m] from now on (follow_drawn): the admittance of ``admittance_of``,
+        the anti-windup and the delay compensation's k^_e, the start solved again."""
+        admittance = self._admittance_of(k_hat)
+        anti_windup = ContactAntiWindup.make(admittance, k_hat, self.ocp.s.period_s)
+        if (anti_windup is None) != (self._anti_windup is None):  # the state's layout
+            raise ValueError("assumed stiffness: the admittance's anti-windup would change")
+        self.ocp.set_admittance(admittance)
+        self._anti_windup = anti_windup
+        self._k_hat = k_hat
+        if self._warm_q0 is not None:
+            self.warm_start(self._warm_q0)
 
     def _cold_guess(self, x0: np.ndarray, p: np.ndarray, record: list[float]):
         """(X, W) a cold solve starts from: before the first sample (no (q, q') recorded

@@ -16,7 +16,10 @@ realizes each key's schema distribution from its entries:
 context draws its noise seed as floor(u 2^31). In the default context (the sources' default
 seeds) every key has its scenario value, so the default context stays the nominal run.
 The blocks that use the values (the contact laws' stiffness and surface offset, the force
-sensor's noise) read them through their ``drawn`` input port (``declare_drawn_input``).
+sensor's noise) read them through their ``drawn`` input port (``declare_drawn_input``); the
+station exports them as ``scenario_draws``, from which the NMPC block takes its assumed
+stiffness (admittance.assumed_stiffness, or the wall's when the scenario does not give one:
+NmpcController.follow_drawn).
 """
 
 from __future__ import annotations
@@ -40,7 +43,9 @@ from mpfc_drake.config.distributions import lookup_key
 
 #: The scenario keys a context draws (the station's blocks read them at run time).
 CONTEXT_KEYS = ("environment.stiffness", "environment.surface_offset",
-                "force_sensor.noise_std", "force_sensor.seed")
+                "force_sensor.noise_std", "force_sensor.seed", "admittance.assumed_stiffness")
+#: The key the NMPC block's assumed stiffness k^_e follows (NmpcController.follow_drawn).
+ASSUMED_KEY = "admittance.assumed_stiffness"
 SEED_KEY = "force_sensor.seed"
 #: The sources' sampling interval [s]: one draw for any run.
 HOLD_S = 1e9
@@ -69,7 +74,8 @@ class ScenarioDraws(LeafSystem):
         - values
 
     values (len(keys)): each key's value in its unit (environment.stiffness [N/m],
-    environment.surface_offset [m], force_sensor.noise_std [N], force_sensor.seed), latched
+    environment.surface_offset [m], force_sensor.noise_std [N], force_sensor.seed,
+    admittance.assumed_stiffness [N/m]), latched
     from the sources' entries when the simulation is initialized (an initialization event:
     after SetRandomContext, before the sources resample at t = 0); the scenario's values
     where the entries are the sources' default draws, and before any initialization."""
@@ -80,7 +86,10 @@ class ScenarioDraws(LeafSystem):
         self.keys = tuple(keys)
         k = len(self.keys)
         self._dists = [scenario.randomization.get(key) for key in self.keys]
-        self._nominal = [float(getattr(*lookup_key(scenario, key)[:2])) for key in self.keys]
+        # the scenario's values (the assumed stiffness: the wall's unless it gives one)
+        self._nominal = [float(scenario.assumed_stiffness if key == ASSUMED_KEY
+                               else getattr(*lookup_key(scenario, key)[:2]))
+                         for key in self.keys]
         self._default = (np.asarray(default_uniform, dtype=float).copy(),
                          np.asarray(default_gaussian, dtype=float).copy())
         self._u = self.DeclareVectorInputPort("uniform", k)
@@ -197,3 +206,36 @@ def connect_drawn(builder: DiagramBuilder, draws: ScenarioDraws, block: LeafSyst
     gain = builder.AddNamedSystem(f"drawn_{block.get_name()}", MatrixGain(select))
     builder.Connect(draws.GetOutputPort("values"), gain.get_input_port())
     builder.Connect(gain.get_output_port(), block.GetInputPort("drawn"))
+
+
+def controller_follows(scenario: Any) -> bool:
+    """Whether the scenario's controller block takes a drawn assumed stiffness
+    (NmpcController.follow_drawn): the NMPC with a nominal or zero-stiffness admittance."""
+    return (getattr(scenario.controller, "kind", "nmpc") == "nmpc"
+            and scenario.admittance.kind in ("nominal", "zero_stiffness"))
+
+
+def follow_drawn_stiffness(controller, scenario: Any, draws: ScenarioDraws | None,
+                           connect) -> None:
+    """Give the scenario's NMPC ``controller`` the drawn assumed stiffness of the station's
+    ``draws`` when one is drawn (admittance.assumed_stiffness, else environment.stiffness
+    when the scenario assumes the wall's); ``connect(port)`` wires the station's
+    ``scenario_draws`` output to the controller's input ``port``."""
+    if draws is None or not controller_follows(scenario) or not hasattr(controller,
+                                                                       "follow_drawn"):
+        return
+    key = (ASSUMED_KEY if ASSUMED_KEY in draws.keys else "environment.stiffness"
+           if scenario.admittance.assumed_stiffness is None else None)
+    if key not in draws.keys:
+        return
+    import copy
+
+    from mpfc_drake.admittance import make_admittance
+
+    def admittance_of(k_hat: float):
+        s = copy.deepcopy(scenario)
+        s.admittance.assumed_stiffness = k_hat
+        return make_admittance(s)
+
+    controller.follow_drawn(draws.keys, key, admittance_of)
+    connect(controller.GetInputPort("scenario_draws"))
