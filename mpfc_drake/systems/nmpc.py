@@ -272,6 +272,7 @@ class NmpcController(ControllerBase):
         self._warm_q0 = q
         stats = getattr(self.solver, "stats", None)  # the RTI's QP paths count samples only
         counted = None if stats is None else dict(stats)
+        limit = getattr(self.solver, "cold_iterations", None)  # the RTI's; an NLP converges
         try:
             for _ in range(5):  # RTI: more rounds while its cold iterations ran out
                 sol = self.solver.solve(x0, p, X, W, cold=True)
@@ -279,7 +280,7 @@ class NmpcController(ControllerBase):
                     log.debug("NMPC warm start at the start failed (%s)", sol.status)
                     return False
                 X, W = sol.X.copy(), sol.W.copy()
-                if sol.iterations < getattr(self.solver, "cold_iterations", 1):
+                if limit is None or sol.iterations < limit:
                     break
         except Exception as e:  # a solver failure never stops the build
             log.debug("NMPC warm start at the start raised %s: %s", type(e).__name__, e)
