@@ -26,6 +26,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder
 
 from mpfc_drake.config import ConfigError, Scenario
+from mpfc_drake.config.checks import check_scenario
 from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.paths import Path
 from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
@@ -154,6 +155,8 @@ class Station(Diagram):
         sensor, estimator = add_sensors(builder, period, scenario.force_sensor,
                                         scenario.velocity_estimator, scenario.faults)
         env.contact_loss_windows = scenario.fault_windows("contact_loss")  # faults it suffers
+        self.scenario_draws = add_station_draws(builder, scenario, env, sensor,
+                                                env.has_surface, check_scenario)
 
         state = plant.get_state_output_port()
         builder.Connect(state, env.GetInputPort("state"))
@@ -230,6 +233,42 @@ def add_sensors(builder: DiagramBuilder, period_s: float, force_sensor: ForceSen
     sensor.dropout_windows = [f.window for f in faults if f.kind == "sensor_dropout"]
     sensor.spike_windows = [(*f.window, list(f.value)) for f in faults if f.kind == "force_spike"]
     return sensor, estimator
+
+
+def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
+                      surface: bool, check, environment_keys=(
+                          "environment.stiffness", "environment.surface_offset")):
+    """The station's ScenarioDraws (systems/scenario_draws.py) of the randomized keys its
+    ``environment`` (with a ``surface``: its own contact law) and force ``sensor`` read in
+    the context, wired to their ``drawn`` inputs, and exported as ``scenario_draws``; None
+    when there are none. The wall's stiffness is drawn here when the controller does not
+    assume it (an admittance.assumed_stiffness of its own, or no admittance) or follows the
+    drawn value (systems/scenario_draws.py controller_follows), the assumed stiffness when it
+    follows it."""
+    from mpfc_drake.systems.scenario_draws import (
+        ASSUMED_KEY,
+        add_scenario_draws,
+        connect_drawn,
+        context_keys,
+        controller_follows,
+    )
+
+    follows = controller_follows(scenario)
+    available = ["force_sensor.noise_std", "force_sensor.seed"]
+    if follows:
+        available.append(ASSUMED_KEY)
+    if surface:
+        available += [k for k in environment_keys if k != "environment.stiffness"
+                      or scenario.admittance.kind == "none" or follows
+                      or scenario.admittance.assumed_stiffness is not None]
+    keys = context_keys(scenario, tuple(available), check)
+    if not keys:
+        return None
+    draws = add_scenario_draws(builder, scenario, keys)
+    connect_drawn(builder, draws, environment, environment_keys)
+    connect_drawn(builder, draws, sensor, ("force_sensor.noise_std", "force_sensor.seed"))
+    builder.ExportOutput(draws.GetOutputPort("values"), "scenario_draws")
+    return draws
 
 
 def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,

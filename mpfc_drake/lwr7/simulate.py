@@ -81,7 +81,8 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
         plant_config=scenario.simulation.plant, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
-        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
+        initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY), scenario=scenario))
+    built = controller is None
     if controller is None:
         from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
         from mpfc_drake.lwr7.direction import force_direction
@@ -100,6 +101,11 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     controller.set_name("controller")
     builder.AddSystem(controller)
     connect_controller(builder, station, controller)
+    if built:  # the scenario's block: the assumed stiffness drawn in the context, if it is
+        from mpfc_drake.systems.scenario_draws import follow_drawn_stiffness
+
+        follow_drawn_stiffness(controller, scenario, station.scenario_draws, lambda port:
+                               builder.Connect(station.GetOutputPort("scenario_draws"), port))
     period = scenario.controller.period
     loggers = add_loggers(builder, station, controller, one_sink=True, period_s=period)
     if meshcat is not None:

@@ -75,7 +75,9 @@ class Lwr7Station(Diagram):
     schema distribution (mpfc_drake.randomization) of the offset [rad] added to q0 by
     SetRandomState; None: none. ``plant_config``: the scenario's simulation.plant (Drake's
     MultibodyPlantConfig: its time step and contact settings) instead of
-    ``plant_time_step``.
+    ``plant_time_step``. ``scenario``: the whole scenario, whose randomized
+    environment.stiffness and force-sensor keys the blocks then read in the context
+    (``scenario_draws``, systems/scenario_draws.py; SetRandomContext draws them).
     """
 
     def __init__(self, surface: Ball | Table | None = None,
@@ -86,7 +88,7 @@ class Lwr7Station(Diagram):
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
                  faults: list[FaultConfig] | None = None, initial_q_offset=None,
-                 plant_config: MultibodyPlantConfig | None = None):
+                 plant_config: MultibodyPlantConfig | None = None, scenario=None):
         super().__init__()
         robot = Lwr7Model(tool_length)
         self.q0 = np.array(POSTURE_RAD if q0 is None else q0, dtype=float)
@@ -114,6 +116,14 @@ class Lwr7Station(Diagram):
             builder, period_s, force_sensor or ForceSensorConfig(),
             velocity_estimator or VelocityEstimatorConfig(), faults, robot.nq, force_size=3)
         env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
+        self.scenario_draws = None
+        if scenario is not None:  # its randomized keys the blocks read in the context
+            from mpfc_drake.config.lwr7 import check_lwr7_scenario
+            from mpfc_drake.station import add_station_draws
+
+            self.scenario_draws = add_station_draws(
+                builder, scenario, env, sensor, surface is not None, check_lwr7_scenario,
+                environment_keys=("environment.stiffness",))
         state = plant.get_state_output_port()
         builder.Connect(state, fri.GetInputPort("state"))
         builder.Connect(fri.GetOutputPort("tau"), plant.get_actuation_input_port())

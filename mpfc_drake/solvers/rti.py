@@ -379,6 +379,10 @@ class RtiSolver(Solver):
         """One real-time iteration from the measured x0 with parameters p (cold: Gauss-Newton
         iterated to convergence), then the preparation of the next sample."""
         prep = self._prep
+        if cold:  # from nothing: no active set of an earlier solve (or run) either
+            self.qp.forget()
+            if self.riccati is not None:
+                self.riccati.forget()
         prepared = (prep is not None and not cold and _equal(prep["X"], X_guess)
                     and _equal(prep["W"], W_guess))
         if not prepared:
@@ -387,8 +391,9 @@ class RtiSolver(Solver):
         X, W, ok, cost = self.feedback(x0, p)
         self.last_feedback_s = time.perf_counter() - start
         iterations = 1
-        if cold and ok:
-            # No previous plan: iterate the Gauss-Newton step to convergence once.
+        if cold and ok and np.max(np.abs(W - W_guess)) >= 1e-8:
+            # No previous plan: iterate the Gauss-Newton step to convergence once (not
+            # when the guess was converged already: its first step below 1e-8).
             for _ in range(self.cold_iterations - 1):
                 self.prepare(X, W, p)
                 X2, W2, ok2, cost = self.feedback(x0, p)
