@@ -323,10 +323,12 @@ class SimulationConfig:
     integrator: str = "runge_kutta3"
     """Drake integrator of the continuous plant (runge_kutta3 | runge_kutta5 | ...)
     (SimulatorConfig.integration_scheme)."""
-    accuracy: float = 1e-6
+    accuracy: float = 1e-7
     """Integrator target accuracy (continuous plant) (SimulatorConfig.accuracy)."""
-    max_step: float = 1e-3
-    """Largest integrator step [s] (SimulatorConfig.max_step_size)."""
+    max_step: float = 3e-3
+    """Largest integrator step [s] (SimulatorConfig.max_step_size): the thesis's controller
+    period (Table C.2), so that the error estimate alone sets the steps within a period (an
+    arm at rest: one step; a contact: as many as the accuracy needs)."""
 
     def simulator_config(self) -> SimulatorConfig:
         """Drake's SimulatorConfig of the continuous plant (applied when plant_time_step is 0;
