@@ -143,6 +143,8 @@ class PathSurfaceEnvironment(LeafSystem):
         # stages that see the same state (an arm at rest) share one evaluation.
         self._memo_key: tuple | None = None
         self._memo: tuple | None = None
+        self._tau_key: list | None = None  # _calc_tau's: the key of its last J^T f, _tau
+        self._tau = np.zeros(2)
         self.contact_loss_windows: list[tuple[float, float]] = []
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
@@ -154,7 +156,7 @@ class PathSurfaceEnvironment(LeafSystem):
         cleared. The controller keeps its own copy of the settings."""
         self._config.stiffness = float(stiffness_N_per_m)
         self._law = ContactLaw(self._config)
-        self._memo_key = None
+        self._memo_key = self._tau_key = None
 
     @property
     def has_surface(self) -> bool:
@@ -227,16 +229,19 @@ class PathSurfaceEnvironment(LeafSystem):
         return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        q1, q2, v1, v2 = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        t = context.get_time()
-        key = (q1, q2, v1, v2, t if self._law.time_varying or self.contact_loss_windows
-               else 0.0)  # _contact_memo's key and test, inlined: this runs at every stage
-        if key != self._memo_key:
-            self._memo = self._contact(q1, q2, v1, v2, t)
-            self._memo_key = key
-        _, _, j11, j12, j21, j22, f1, f2, _ = self._memo
-        output.SetAtIndex(0, j11 * f1 + j21 * f2)  # J^T f
-        output.SetAtIndex(1, j12 * f1 + j22 * f2)
+        # This runs at every integrator stage: the last J^T f is kept with its key [q1, q2,
+        # v1, v2, t or 0.0] (_contact_memo's key, as a list: no tuple built on a repeat).
+        x = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
+        x.append(context.get_time() if self._law.time_varying or self.contact_loss_windows
+                 else 0.0)
+        if x != self._tau_key:
+            _, _, j11, j12, j21, j22, f1, f2, _ = self._contact_memo(
+                x[0], x[1], x[2], x[3], context.get_time())
+            tau = self._tau
+            tau[0] = j11 * f1 + j21 * f2  # J^T f
+            tau[1] = j12 * f1 + j22 * f2
+            self._tau_key = x
+        output.SetFromVector(self._tau)
 
     def _scalars(self, context: Context) -> tuple[float, ...]:
         """_contact's scalars at the context's (q, v, t), memoized."""
