@@ -204,20 +204,24 @@ REFERENCE = ["simulation.integrator=runge_kutta5", "simulation.accuracy=1e-9",
              "simulation.max_step=1e-4"]
 
 
-def accuracy(name: str, duration_s: float, variant: list[str]) -> None:
+def accuracy(name: str, duration_s: float, variant: list[str],
+             sets: list[str] | None = None) -> None:
     """Print max |q - q_ref| [rad] of the scenario's own closed loop (its controller, e.g.
-    rti) with its integrator and with ``variant``, against REFERENCE."""
+    rti; with ``sets`` in every run, e.g. environment.stiffness=5e5) with its integrator and
+    with ``variant``, against REFERENCE."""
     from mpfc_drake.simulate import simulate
 
     def q(overrides):
-        return simulate(load_scenario(name, overrides), duration=duration_s).log["q"]
+        return simulate(load_scenario(name, (sets or []) + overrides),
+                        duration=duration_s).log["q"]
 
     ref = q(REFERENCE)
-    print(f"{name}, its own controller, {duration_s:g} s: max |q - q_ref| against {REFERENCE}")
-    for label, sets in (("scenario's integrator", []), (f"variant {variant}", variant)):
+    print(f"{name}{' ' + str(sets) if sets else ''}, its own controller, {duration_s:g} s: "
+          f"max |q - q_ref| against {REFERENCE}")
+    for label, integration in (("scenario's integrator", []), (f"variant {variant}", variant)):
         if label.startswith("variant") and not variant:
             continue
-        print(f"  {label}: {np.abs(q(sets) - ref).max():.1e} rad")
+        print(f"  {label}: {np.abs(q(integration) - ref).max():.1e} rad")
 
 
 def closed_loop(name: str, duration_s: float, overrides: list[str]) -> dict:
@@ -375,7 +379,7 @@ def main() -> None:
         return
     if args.accuracy:
         for name in args.scenarios:
-            accuracy(name, args.duration, args.set + args.variant)
+            accuracy(name, args.duration, args.variant, args.set)
         return
     # label -> (tree root or None for this one, overrides)
     trees = {"this": (None, args.set)}
