@@ -49,7 +49,7 @@ from mpfc_drake.deploy.messages import (
     ForceTorqueDecoder,
     selection,
 )
-from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
+from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: Stop when no status has arrived for this long, once the robot has spoken [s].
 DEFAULT_STATUS_TIMEOUT_S = 1.0
@@ -221,11 +221,6 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     return LcmControlResult(log, summary, diagram)
 
 
-#: diagnostics column -> log field (the in-process log's names).
-DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
-                     "iterations": "iterations", "fallbacks": "fallback_count",
-                     "saturated": "saturated_count", "feedback_time": "feedback_time",
-                     "qp_path": "qp_path", "timing_input": "timing_input"}
 #: The controller's own fields of the cycle log.
 CONTROLLER_FIELDS = ("u", *REFERENCE, *DIAGNOSTIC_FIELDS.values())
 
