@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpfc_drake.config import ConfigError, Scenario, load_scenario
+from mpfc_drake.config import ConfigError, Scenario, load_planar_scenario
 
 SETTLING_TOL = 0.05  # the force settles once it stays within 5 % of F_d
 STEP_STIFFNESS_N_PER_M = 1.5e4  # the stiffness_step task's wall after the step
@@ -73,10 +73,10 @@ class CompareRun:
 def task_scenario(controller: str, task: str, duration_s: float) -> CompareRun:
     """The scenario of one (controller, task) cell."""
     name, step = TASKS[task]
-    base = load_scenario(name)
+    base = load_planar_scenario(name)
     speed = base.controller.theta_dot_bounds[1]
     overrides = [o.format(speed=speed) for o in CONTROLLERS[controller]]
-    scenario = load_scenario(name, [*overrides, f"simulation.duration={duration_s!r}"])
+    scenario = load_planar_scenario(name, [*overrides, f"simulation.duration={duration_s!r}"])
     return CompareRun(controller, task, scenario, duration_s / 2 if step else None)
 
 
@@ -216,7 +216,7 @@ def measure_tradeoff(k_d_values=(500.0, 2000.0, 8000.0), duration_s: float = 0.8
 
     points = []
     for k_d in k_d_values:
-        s = load_scenario("impedance_tradeoff", [f"controller.impedance_stiffness={k_d!r}",
+        s = load_planar_scenario("impedance_tradeoff", [f"controller.impedance_stiffness={k_d!r}",
                                                  f"simulation.duration={duration_s!r}"])
         result = simulate(s)
         log, d = result.log, result.parts.direction

@@ -322,9 +322,9 @@ def add_identify_parser(sub) -> None:
 def _cmd_identify(args) -> int:
     import yaml
 
-    from mpfc_drake.config import load_scenario
+    from mpfc_drake.config import load_planar_scenario
 
-    scenario = load_scenario(args.scenario, args.set or [])
+    scenario = load_planar_scenario(args.scenario, args.set or [])
     depths = THESIS_DEPTHS_M
     if args.depths is not None:
         try:

@@ -3,7 +3,7 @@
     from pydrake.common import RandomGenerator
     from pydrake.systems.analysis import MonteCarloSimulation
 
-    study = RandomScenario(load_scenario("circle_force_random"))
+    study = RandomScenario(load_planar_scenario("circle_force_random"))
     results = MonteCarloSimulation(make_simulator=study,
                                    output=study.output("mean_force_last_second_N"),
                                    final_time=study.final_time, num_samples=8,
@@ -99,11 +99,11 @@ def campaign_scenario(run, duration_s: float):
     campaign's row (the campaign draws its runs' values with its own generator)."""
     from pydrake.common.schema import Deterministic, UniformDiscrete
 
-    from mpfc_drake.config import load_scenario
+    from mpfc_drake.config import load_planar_scenario
 
     overrides = [o for o in run.overrides(duration_s) if not o.startswith(
         ("environment.stiffness", "force_sensor.", "admittance."))]
-    scenario = load_scenario("circle_force", overrides)
+    scenario = load_planar_scenario("circle_force", overrides)
     scenario.randomization = {
         "environment.stiffness": Deterministic(run.stiffness_N_per_m),
         "force_sensor.delay_steps": UniformDiscrete([float(run.delay_steps)]),

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from mpfc_drake.cli import main
-from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
+from mpfc_drake.config import (
+    ConfigError,
+    load_any_scenario,
+    load_planar_scenario,
+    load_scenario,
+)
 from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
@@ -76,9 +81,10 @@ def test_arm_key_and_the_planar_loader():
         lwr7_scenario_from_dict({"arm": "lwr8"})
     with pytest.raises(ConfigError, match="arm: must be lwr7"):
         load_any_scenario("lwr7_helix", ["arm=planar"])
-    # the planar commands (sweep, campaign, ...) refuse a seven-joint file with one line
+    # the planar-only commands (sweep, compare, ...) refuse a seven-joint file with one line
     with pytest.raises(ConfigError, match="seven-joint LWR IV scenario"):
-        load_scenario("lwr7_helix")
+        load_planar_scenario("lwr7_helix")
+    assert load_scenario("lwr7_helix").arm == "lwr7"  # the public loader takes either arm
     with pytest.raises(ConfigError, match="admittance.kind: must be none in free space"):
         load_any_scenario("lwr7_helix", ["admittance.kind=zero_stiffness"])
 

@@ -384,22 +384,29 @@ def check_any_scenario(scenario: Scenario | Lwr7Scenario) -> None:
     SCHEMAS[scenario.arm][1](scenario)
 
 
-def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Load a planar scenario by name (diagrams/NAME.yaml) or file path, then apply
-    overrides. A seven-joint file (``arm: lwr7``) is refused: :func:`load_any_scenario`."""
+def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
+                  ) -> Scenario | Lwr7Scenario:
+    """A scenario of either arm by name (diagrams/NAME.yaml) or file path, overrides applied:
+    a planar Scenario, or an Lwr7Scenario for a file with ``arm: lwr7`` (scenario_from_data).
+    """
+    return scenario_from_data(read_scenario_file(name_or_path), overrides)
+
+
+#: The former name of load_scenario (either arm).
+load_any_scenario = load_scenario
+
+
+def load_planar_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
+                         ) -> Scenario:
+    """A planar scenario by name or path, overrides applied, for the commands that take the
+    planar two-joint arm only (sweep, compare, identify, monte-carlo); a seven-joint file
+    (``arm: lwr7``) is refused with one line."""
     data = read_scenario_file(name_or_path)
     if arm_of_data(data) != PLANAR_ARM:
         raise ConfigError(f"scenario: {data['name']} is a seven-joint LWR IV scenario (arm: "
                           "lwr7): `mpfc-drake simulate` runs it; this command takes the planar "
                           "two-joint scenarios")
     return scenario_from_dict(data, overrides)
-
-
-def load_any_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
-                      ) -> Scenario | Lwr7Scenario:
-    """A scenario of either arm by name or path: a planar Scenario, or an Lwr7Scenario for a
-    file with ``arm: lwr7`` (scenario_from_data)."""
-    return scenario_from_data(read_scenario_file(name_or_path), overrides)
 
 
 def set_duration(scenario: Scenario | Lwr7Scenario, duration: float | None,

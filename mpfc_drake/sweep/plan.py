@@ -1,6 +1,6 @@
 """Planning a sweep: grids -> grid points -> RunSpecs, every run's scenario checked first.
 
-A sweep's runs are ``load_scenario(SCENARIO, sets + the point's overrides)``; all are loaded
+A sweep's runs are ``load_planar_scenario(SCENARIO, sets + the point's overrides)``; all are loaded
 and checked before anything runs, so a bad key or value stops the sweep with one line naming
 the key (ConfigError).
 """
@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from mpfc_drake.config import ConfigError, load_scenario, load_yaml, set_duration
+from mpfc_drake.config import ConfigError, load_planar_scenario, load_yaml, set_duration
 from mpfc_drake.config.loader import check_text_size
 from mpfc_drake.metrics import NUMERIC_METRICS
 
@@ -126,7 +126,7 @@ def plan_runs(scenario: str, grids: Sequence[Grid], sets: Sequence[str] = (),
     width = max(3, len(str(len(planned) - 1)))
     runs, first = [], None
     for i, (point, overrides) in enumerate(planned):
-        s = load_scenario(scenario, overrides)  # raises ConfigError naming the key
+        s = load_planar_scenario(scenario, overrides)  # raises ConfigError naming the key
         set_duration(s, duration)
         if first is None:
             first = s
