@@ -34,12 +34,13 @@ from mpfc_drake.feasibility import (
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.paths import Path
 from mpfc_drake.robot import RobotModel
+from mpfc_drake.stack import add_controller, add_station  # noqa: F401  (either arm)
 from mpfc_drake.station import (  # noqa: F401  (re-exported: older import paths)
     Station,
-    add_station,
     check_workspace,
     initial_configuration,
 )
+from mpfc_drake.station import add_station as add_planar_station
 from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.impedance import ImpedanceController
 from mpfc_drake.task import Task
@@ -118,9 +119,10 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
                                         initial_theta, admittance)
 
 
-def add_controller(builder: DiagramBuilder, scenario: Scenario, station: Station,
-                   controller: System | None = None,
-                   admittance: Admittance | None = None, name: str = "controller") -> System:
+def add_planar_controller(builder: DiagramBuilder, scenario: Scenario, station: Station,
+                          controller: System | None = None,
+                          admittance: Admittance | None = None, name: str = "controller"
+                          ) -> System:
     """Add the controller to ``builder`` (named ``controller``) and wire it to ``station``:
     its ``estimated_state`` and ``measured_force`` inputs (those it has) from the station's
     ports, its ``u`` output to the station's ``u``. ``controller``: a script's own System
@@ -296,8 +298,8 @@ def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
     The scenario is not modified (the station keeps a deep copy).
     """
     builder = DiagramBuilder()
-    station = add_station(builder, scenario, meshcat)
-    controller = add_controller(builder, station.scenario, station)
+    station = add_planar_station(builder, scenario, meshcat)
+    controller = add_planar_controller(builder, station.scenario, station)
     loggers = add_loggers(builder, station, controller, one_sink=True)
     if meshcat is not None:
         add_task_scene(builder, meshcat, station, controller)

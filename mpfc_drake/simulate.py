@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import Diagram, EventStatus
+from pydrake.systems.framework import Diagram, EventStatus, System
 from pydrake.systems.primitives import VectorLogSink
 
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
@@ -55,15 +55,14 @@ def make_simulator(parts: DiagramParts | Diagram, scenario,
     return simulator
 
 
-def diagram_parts(diagram: Diagram) -> DiagramParts:
-    """The handles of a diagram built with add_station / add_controller / add_loggers in a
-    script's own builder (found by their names: station, controller, log_*: a logger a
-    signal, or add_loggers(one_sink=True)'s one)."""
+def named_parts(diagram: Diagram) -> tuple[System, System, dict]:
+    """The station, the controller and the loggers of a diagram a script built with
+    add_station / add_controller / add_loggers (found by their names: station, controller,
+    log_*: a logger a signal, or add_loggers(one_sink=True)'s one), for either arm."""
     names = {s.get_name(): s for s in diagram.GetSystems()}
     if "station" not in names or "controller" not in names:
         raise ValueError("simulate: the diagram needs the systems named 'station' and "
                          "'controller' (add_station, add_controller)")
-    station, controller = names["station"], names["controller"]
     loggers = {}
     for n, s in names.items():  # a logger a signal (log_<name>), or one for all (one_sink)
         if n.startswith("log_") and isinstance(s, VectorLogSink):
@@ -73,6 +72,12 @@ def diagram_parts(diagram: Diagram) -> DiagramParts:
                 loggers[n[len("log_"):]] = s
     if "state" not in loggers:
         raise ValueError("simulate: the diagram has no loggers (add_loggers)")
+    return names["station"], names["controller"], loggers
+
+
+def diagram_parts(diagram: Diagram) -> DiagramParts:
+    """The handles of a planar diagram a script built (named_parts)."""
+    station, controller, loggers = named_parts(diagram)
     task = station.task
     return DiagramParts(diagram, station.plant, task.robot, task.path, task.direction,
                         controller, loggers, station.q0, station.theta0,
@@ -115,17 +120,26 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
 
 
 def simulate(scenario: Scenario | Diagram, duration: float | None = None,
-             progress: bool = False, meshcat=None,
-             parts: DiagramParts | None = None) -> SimulationResult:
-    """Simulate for ``duration`` seconds (default: Scenario.duration_s, the whole path
-    unless simulation.duration is set) either a scenario (its diagram is built here) or a
-    diagram a script built with add_station / add_controller / add_loggers (its station
-    holds the scenario)."""
+             progress: bool = False, meshcat=None, parts=None) -> SimulationResult:
+    """Simulate for ``duration`` seconds (default: the scenario's duration_s, the whole path
+    unless simulation.duration is set) either a scenario of either arm (its diagram is built
+    here) or a diagram a script built with add_station / add_controller / add_loggers (its
+    station holds the scenario). The scenario's arm picks the stack (mpfc_drake.stack)."""
+    from mpfc_drake.stack import stack_of  # lazy: the stacks import this module
+
     if isinstance(scenario, Diagram):
         if meshcat is not None:
             raise ValueError("simulate(diagram): add Meshcat to the station (add_station)")
-        parts = diagram_parts(scenario)
-        scenario = parts.station.scenario
+        diagram, scenario = scenario, named_parts(scenario)[0].scenario
+        parts = stack_of(scenario).parts_of(diagram)
+    return stack_of(scenario).simulate(scenario, parts, progress, duration, meshcat)
+
+
+def simulate_planar(scenario: Scenario, duration: float | None = None,
+                    progress: bool = False, meshcat=None,
+                    parts: DiagramParts | None = None) -> SimulationResult:
+    """Simulate a planar scenario for ``duration`` seconds (see simulate) on the built
+    ``parts`` (default: make_diagram's, with ``meshcat``)."""
     parts = parts or make_diagram(scenario, meshcat=meshcat)
     return run_built(scenario, parts, collect_log,
                      lambda log: summarize(log, scenario, parts.direction), duration, progress)

@@ -35,8 +35,22 @@ class ArmStack(Protocol):
     def build(self, scenario, meshcat=None) -> Any:
         """The station, the controller and the loggers, built (bad input: ConfigError)."""
 
-    def simulate(self, scenario, parts=None, progress: bool = False) -> Any:
-        """The run of the built ``parts`` (default: built here): a SimulationResult."""
+    def add_station(self, builder, scenario, meshcat=None, name: str = "station") -> Any:
+        """The scenario's station, added to ``builder`` (named ``name``)."""
+
+    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
+                       name: str = "controller") -> Any:
+        """The scenario's controller block (or a script's ``controller``; ``admittance``:
+        another law), added to ``builder`` and wired to ``station``."""
+
+    def parts_of(self, diagram) -> Any:
+        """The handles of a diagram a script built with add_station / add_controller /
+        add_loggers."""
+
+    def simulate(self, scenario, parts=None, progress: bool = False,
+                 duration: float | None = None, meshcat=None) -> Any:
+        """The run of the built ``parts`` (default: built here, with ``meshcat``) for
+        ``duration`` [s] (default: the scenario's): a SimulationResult."""
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         """The log of a run a caller advanced itself."""
@@ -61,10 +75,27 @@ class PlanarStack:
 
         return make_diagram(scenario, meshcat=meshcat)
 
-    def simulate(self, scenario, parts=None, progress: bool = False):
-        from mpfc_drake.simulate import simulate
+    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
+        from mpfc_drake.station import add_station
 
-        return simulate(scenario, progress=progress, parts=parts)
+        return add_station(builder, scenario, meshcat, name)
+
+    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
+                       name: str = "controller"):
+        from mpfc_drake.diagram import add_planar_controller
+
+        return add_planar_controller(builder, scenario, station, controller, admittance, name)
+
+    def parts_of(self, diagram):
+        from mpfc_drake.simulate import diagram_parts
+
+        return diagram_parts(diagram)
+
+    def simulate(self, scenario, parts=None, progress: bool = False,
+                 duration: float | None = None, meshcat=None):
+        from mpfc_drake.simulate import simulate_planar
+
+        return simulate_planar(scenario, duration, progress, meshcat, parts)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         from mpfc_drake.simulate import collect_log
@@ -107,10 +138,27 @@ class Lwr7Stack:
 
         return build_lwr7_diagram(scenario, meshcat=meshcat)
 
-    def simulate(self, scenario, parts=None, progress: bool = False):
+    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
+        from mpfc_drake.lwr7.simulate import add_lwr7_station
+
+        return add_lwr7_station(builder, scenario, meshcat, name)
+
+    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
+                       name: str = "controller"):
+        from mpfc_drake.lwr7.simulate import add_lwr7_controller
+
+        return add_lwr7_controller(builder, scenario, station, controller, admittance, name)
+
+    def parts_of(self, diagram):
+        from mpfc_drake.lwr7.simulate import lwr7_parts
+
+        return lwr7_parts(diagram)
+
+    def simulate(self, scenario, parts=None, progress: bool = False,
+                 duration: float | None = None, meshcat=None):
         from mpfc_drake.lwr7.simulate import simulate_lwr7
 
-        return simulate_lwr7(scenario, parts, progress=progress)
+        return simulate_lwr7(scenario, parts, duration, progress, meshcat)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         from mpfc_drake.lwr7.simulate import collect_log
@@ -158,3 +206,19 @@ STACKS: dict[str, ArmStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 def stack_of(scenario) -> ArmStack:
     """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
     return STACKS[scenario.arm]
+
+
+def add_station(builder, scenario, meshcat=None, name: str = "station"):
+    """Add the station of ``scenario``'s arm to ``builder`` (named ``name``) and return it:
+    the planar Station (mpfc_drake.station) or the seven-joint Lwr7Station, with the same
+    port names."""
+    return stack_of(scenario).add_station(builder, scenario, meshcat, name)
+
+
+def add_controller(builder, scenario, station, controller=None, admittance=None,
+                   name: str = "controller"):
+    """Add the scenario's controller block (``controller``: a script's own System with the
+    same ports; ``admittance``: the block with another admittance law) to ``builder``, named
+    ``name``, wired to ``station``; either arm."""
+    return stack_of(scenario).add_controller(builder, scenario, station, controller,
+                                             admittance, name)

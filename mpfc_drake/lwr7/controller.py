@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpfc_drake.admittance import make_admittance
+from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.direction import force_direction
@@ -101,15 +101,19 @@ def _rows(weights: list[float]) -> list[float]:
     return list(weights) if any(weights) else []
 
 
-def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None
-                  ) -> PathFollowingOcp:
+def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None,
+                  admittance: Admittance | None = None) -> PathFollowingOcp:
     """The OCP (4.41) of the scenario; ``friction``: the controller model's joint friction
-    (none in the scenario files)."""
+    (none in the scenario files); ``admittance``: another law than the scenario's."""
+    if admittance is None:
+        admittance = make_admittance(scenario)
     return PathFollowingOcp(task.robot, force_direction(scenario, task.path),
-                            ocp_settings(scenario, task), make_admittance(scenario), friction)
+                            ocp_settings(scenario, task), admittance, friction)
 
 
-def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task) -> NmpcController:
-    """The NMPC block of the scenario, its default context at theta_0 = theta_min."""
-    return NmpcController.from_ocp(make_lwr7_ocp(scenario, task),
+def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task,
+                   admittance: Admittance | None = None) -> NmpcController:
+    """The NMPC block of the scenario (``admittance``: another law than the scenario's), its
+    default context at theta_0 = theta_min."""
+    return NmpcController.from_ocp(make_lwr7_ocp(scenario, task, admittance=admittance),
                                    nmpc_settings(scenario, task.theta0))

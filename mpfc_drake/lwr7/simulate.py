@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
+from mpfc_drake.admittance import Admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.diagram import LoggedSignal, add_loggers, connect_controller
 from mpfc_drake.feasibility import (
@@ -43,7 +44,7 @@ from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
-from mpfc_drake.simulate import SimulationResult, run_built
+from mpfc_drake.simulate import SimulationResult, named_parts, run_built
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
@@ -69,24 +70,37 @@ class Lwr7Parts:
         return self.station.meshcat_visualizer
 
 
-def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
-                       meshcat=None, task: Lwr7Task | None = None) -> Lwr7Parts:
-    """The station, ``controller`` (default: the scenario's block) and the loggers, built;
-    with ``meshcat``, the arm and the task's scene too. Bad input raises ConfigError here,
-    before anything runs."""
+def add_lwr7_station(builder: DiagramBuilder, scenario: Lwr7Scenario, meshcat=None,
+                     name: str = "station", task: Lwr7Task | None = None) -> Lwr7Station:
+    """Add the scenario's :class:`Lwr7Station` to ``builder`` (named ``name``) and return it,
+    with the handles the builders and simulate read: ``scenario``, ``task`` (default: the
+    scenario's, lwr7/task.py) and ``theta0``."""
     task = make_task(scenario) if task is None else task
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", Lwr7Station(
+    station = builder.AddNamedSystem(name, Lwr7Station(
         task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
         plant_config=scenario.simulation.plant, meshcat=meshcat,
         period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
         velocity_estimator=scenario.velocity_estimator, faults=scenario.faults,
         initial_q_offset=scenario.randomization.get(JOINT_OFFSET_KEY)))
+    station.scenario, station.task, station.theta0 = scenario, task, task.theta0
+    return station
+
+
+def add_lwr7_controller(builder: DiagramBuilder, scenario: Lwr7Scenario,
+                        station: Lwr7Station, controller: System | None = None,
+                        admittance: Admittance | None = None, name: str = "controller"
+                        ) -> System:
+    """Add the controller to ``builder`` (named ``name``) and wire it to ``station``
+    (diagram.connect_controller). ``controller``: a script's own System instead of the
+    scenario's NMPC block; ``admittance``: that block with another admittance law. Bad input
+    raises ConfigError here, before the block's model is compiled."""
+    if controller is not None and admittance is not None:
+        raise ValueError("add_controller: give a controller or an admittance, not both")
     if controller is None:
         from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
         from mpfc_drake.lwr7.direction import force_direction
 
-        # before the controller's build (which compiles its model): bad input stops here
+        task = station.task
         check_start_contact(station.environment, task.q0, ocp_settings(scenario, task).u_bound)
         if task.surface is not None and force_is_asked(scenario):
             check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
@@ -95,11 +109,23 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
                                   scenario.admittance.desired_force,
                                   SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
                                   SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
-        controller = make_lwr7_nmpc(scenario, task)  # controller.kind nmpc
+        controller = make_lwr7_nmpc(scenario, task, admittance)  # controller.kind nmpc
         controller.solver_failure_windows = scenario.fault_windows("solver_failure")
-    controller.set_name("controller")
+    controller.set_name(name)
     builder.AddSystem(controller)
     connect_controller(builder, station, controller)
+    return controller
+
+
+def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
+                       meshcat=None, task: Lwr7Task | None = None) -> Lwr7Parts:
+    """The station, ``controller`` (default: the scenario's block) and the loggers, built;
+    with ``meshcat``, the arm and the task's scene too. Bad input raises ConfigError here,
+    before anything runs."""
+    builder = DiagramBuilder()
+    station = add_lwr7_station(builder, scenario, meshcat, task=task)
+    task = station.task
+    controller = add_lwr7_controller(builder, scenario, station, controller)
     period = scenario.controller.period
     loggers = add_loggers(builder, station, controller, one_sink=True, period_s=period)
     if meshcat is not None:
@@ -110,6 +136,13 @@ def build_lwr7_diagram(scenario: Lwr7Scenario, controller: System | None = None,
     diagram = builder.Build()
     diagram.set_name(f"mpfc_drake:{scenario.name}")
     return Lwr7Parts(diagram, station, controller, task, loggers)
+
+
+def lwr7_parts(diagram: Diagram) -> Lwr7Parts:
+    """The handles of a diagram a script built with add_station / add_controller /
+    add_loggers (simulate.named_parts: the systems named station, controller, log_*)."""
+    station, controller, loggers = named_parts(diagram)
+    return Lwr7Parts(diagram, station, controller, station.task, loggers)
 
 
 def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
@@ -137,11 +170,13 @@ def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
 
 
 def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
-                  duration: float | None = None, progress: bool = False) -> Lwr7Result:
+                  duration: float | None = None, progress: bool = False,
+                  meshcat=None) -> Lwr7Result:
     """Run ``duration`` [s] (default scenario.duration_s) of the built ``parts`` (default:
     the scenario's diagram) and return the log and its metrics. The first SIGINT (or signal
     of the command's InterruptSignals) stops the run at a step and keeps the log so far
-    (summary ``interrupted``). ``progress``: a progress bar on stderr."""
-    parts = build_lwr7_diagram(scenario) if parts is None else parts
+    (summary ``interrupted``). ``progress``: a progress bar on stderr; ``meshcat``: the
+    diagram built here with the arm and the task's scene in it."""
+    parts = build_lwr7_diagram(scenario, meshcat=meshcat) if parts is None else parts
     return run_built(scenario, parts, collect_log, lambda log: summarize_lwr7(
         log, scenario, parts.task, type(parts.controller).__name__), duration, progress)
