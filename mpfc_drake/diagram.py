@@ -1,4 +1,4 @@
-"""Build the Drake Diagram of a scenario: the thesis's block diagram, every arrow a named port.
+"""The public builders of a scenario's Drake Diagram, for either arm.
 
     controller --u--> [station: plant (+ FRI g(q)) -> environment -> force_sensor, estimator]
         ^                                               estimated_state | measured_force
@@ -7,304 +7,41 @@
 Scripts compose it the Drake way, in their own builder::
 
     builder = DiagramBuilder()
-    station = add_station(builder, scenario)          # mpfc_drake/station.py
+    station = add_station(builder, scenario)   # the planar Station or the Lwr7Station
     controller = add_controller(builder, scenario, station)
     loggers = add_loggers(builder, station, controller)
-    diagram = builder.Build()                          # Simulator(diagram) starts at q0, theta0
+    diagram = builder.Build()                   # Simulator(diagram) starts at q0, theta0
 
-and :func:`make_diagram` is just that (plus Meshcat when asked).
+``add_station`` and ``add_controller`` pick the scenario's arm (mpfc_drake.stack); the
+planar blocks and the wiring of both arms are mpfc_drake/assembly.py's, the seven-joint
+ones mpfc_drake/lwr7/simulate.py's. :func:`make_diagram` is the planar CLI's whole diagram.
 """
 
-from __future__ import annotations
-
-from dataclasses import dataclass
-
-import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, System
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
-
-from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
-from mpfc_drake.config import Scenario
-from mpfc_drake.feasibility import (
-    check_delayed_contact,
-    check_start_contact,
-    force_feasibility,
+from mpfc_drake.assembly import (
+    LOGGED,
+    LOGGED_OPTIONAL,
+    DiagramParts,
+    LoggedSignal,
+    SignalLog,
+    add_loggers,
+    add_planar_controller,
+    add_stiffness_estimator,
+    add_task_scene,
+    connect_controller,
+    logged_signals,
+    make_controller,
+    make_diagram,
 )
-from mpfc_drake.metrics import force_is_asked
-from mpfc_drake.paths import Path
-from mpfc_drake.robot import RobotModel
-from mpfc_drake.stack import add_controller, add_station  # noqa: F401  (either arm)
-from mpfc_drake.station import (  # noqa: F401  (re-exported: older import paths)
+from mpfc_drake.stack import add_controller, add_station
+from mpfc_drake.station import (  # re-exported: older import paths
     Station,
     check_workspace,
     initial_configuration,
 )
-from mpfc_drake.station import add_station as add_planar_station
-from mpfc_drake.systems.controller_base import ControllerBase
-from mpfc_drake.systems.impedance import ImpedanceController
-from mpfc_drake.task import Task
 
-#: Logged signals: name -> (block, output port); block "station" is the station's exported
-#: port. Users' scripts read these names.
-LOGGED = {
-    "state": ("station", "state"),
-    "x_est": ("station", "estimated_state"),
-    "u": ("controller", "u"),
-    "reference": ("controller", "reference"),
-    "diagnostics": ("controller", "diagnostics"),
-    "y": ("station", "tool_position"),
-    "f_contact": ("station", "contact_force"),
-    "f_measured": ("station", "measured_force"),
-}
-#: Logged only when the block exists (admittance.kind adaptive).
-LOGGED_OPTIONAL = {
-    "k_hat": ("stiffness_estimator", "stiffness"),
-    "s_hat": ("stiffness_estimator", "surface_position"),
-}
-
-
-@dataclass
-class DiagramParts:
-    """Handles into a built diagram."""
-
-    diagram: Diagram
-    plant: MultibodyPlant
-    robot: RobotModel
-    path: Path
-    direction: ForceDirection
-    controller: System
-    loggers: dict[str, VectorLogSink | LoggedSignal]
-    q0: np.ndarray
-    theta0: float
-    meshcat_visualizer: object | None = None
-    station: Station | None = None
-
-
-def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
-                    admittance: Admittance | None = None) -> ControllerBase:
-    """The controller block the scenario names; all share ControllerBase's ports.
-
-    ``initial_theta`` is the timing law's start theta0 (the default context's);
-    ``admittance`` replaces the scenario's admittance law (NMPC and feedback linearization).
-    """
-    c = scenario.controller
-    robot_ctrl, direction, path = task.robot_model, task.direction, task.path
-    friction = task.model_friction
-    if c.kind == "impedance":
-        force = scenario.admittance.desired_force if scenario.environment.kind != "none" else 0.0
-        return ImpedanceController(
-            robot_ctrl, direction, force, c.period, c.u_bound, c.impedance_stiffness,
-            c.impedance_damping_ratio, c.impedance_mass, c.impedance_force_gain, c.path_speed,
-            path.theta_max, friction, initial_theta)
-    if c.kind == "feedback_linearization":
-        from mpfc_drake.systems.feedback_linearization import FeedbackLinearizationController
-
-        if admittance is None and scenario.environment.kind != "none":
-            admittance = make_admittance(scenario)
-        return FeedbackLinearizationController(
-            robot_ctrl, direction, admittance, c.period, c.u_bound, c.impedance_stiffness,
-            c.impedance_damping_ratio, c.impedance_mass, c.path_speed, path.theta_max,
-            scenario.admittance.gamma_bounds, friction, initial_theta)
-    if c.kind == "predictive_impedance":
-        from mpfc_drake.systems.predictive_impedance import make_predictive_impedance
-
-        return make_predictive_impedance(scenario, robot_ctrl, path, direction, friction,
-                                         initial_theta)
-    from mpfc_drake.systems.nmpc import NmpcController
-
-    if scenario.admittance.kind == "adaptive":
-        from mpfc_drake.systems.adaptive_nmpc import AdaptiveNmpcController as NmpcController
-    return NmpcController.from_scenario(scenario, robot_ctrl, path, direction, friction,
-                                        initial_theta, admittance)
-
-
-def add_planar_controller(builder: DiagramBuilder, scenario: Scenario, station: Station,
-                          controller: System | None = None,
-                          admittance: Admittance | None = None, name: str = "controller"
-                          ) -> System:
-    """Add the controller to ``builder`` (named ``controller``) and wire it to ``station``:
-    its ``estimated_state`` and ``measured_force`` inputs (those it has) from the station's
-    ports, its ``u`` output to the station's ``u``. ``controller``: a script's own System
-    (with those ports) instead of the scenario's block; ``admittance``: the scenario's
-    block with another admittance law; ``name``: another name than ``controller`` for a
-    second arm. admittance.kind adaptive adds the stiffness estimator (named
-    ``stiffness_estimator``) that feeds the controller's estimate ports."""
-    if controller is not None and admittance is not None:
-        raise ValueError("add_controller: give a controller or an admittance, not both")
-    if controller is None:
-        # Before the run: warn when the torque bounds cannot deliver the desired force.
-        force_feasibility(scenario, station.task.robot_model, station.task.path,
-                          station.task.direction)
-        check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
-        if force_is_asked(scenario):
-            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
-                                  scenario.controller.period, station.task.robot_model,
-                                  station.q0, station.task.direction(station.theta0),
-                                  scenario.admittance.desired_force)
-        controller = make_controller(scenario, station.task, station.theta0, admittance)
-    controller.set_name(name)
-    builder.AddSystem(controller)
-    connect_controller(builder, station, controller)
-    if hasattr(controller, "solver_failure_windows"):
-        controller.solver_failure_windows = scenario.fault_windows("solver_failure")
-    if scenario.admittance.kind == "adaptive" and isinstance(controller, LeafSystem):
-        add_stiffness_estimator(builder, scenario, station, controller)
-    return controller
-
-
-def connect_controller(builder: DiagramBuilder, station: System, controller: System) -> None:
-    """Wire a controller to either arm's station: its ``state`` (a script's feedthrough
-    controller), ``estimated_state`` and ``measured_force`` inputs (those it has) from the
-    station's ports of the same name, its ``u`` output to the station's ``u``."""
-    for port in ("state", "estimated_state", "measured_force"):
-        if controller.HasInputPort(port):
-            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
-    builder.Connect(controller.GetOutputPort("u"), station.GetInputPort("u"))
-
-
-class SignalLog:
-    """One signal's rows of a shared VectorLog: sample_times(), data() and num_samples(), as
-    VectorLogSink.FindLog's log gives them for a logger of its own."""
-
-    def __init__(self, log, rows: slice):
-        self._log, self._rows = log, rows
-
-    def sample_times(self) -> np.ndarray:
-        return self._log.sample_times()
-
-    def num_samples(self) -> int:
-        return self._log.num_samples()
-
-    def data(self) -> np.ndarray:
-        return self._log.data()[self._rows]
-
-
-class LoggedSignal:
-    """A logged signal in the one VectorLogSink of ``add_loggers(..., one_sink=True)``:
-    ``FindLog(context)`` gives its rows (a SignalLog), ``sink`` the shared VectorLogSink."""
-
-    def __init__(self, sink: VectorLogSink, name: str, start: int, size: int):
-        self.sink, self.name, self._rows = sink, name, slice(start, start + size)
-
-    def FindLog(self, context) -> SignalLog:  # noqa: N802 (VectorLogSink's name)
-        return SignalLog(self.sink.FindLog(context), self._rows)
-
-
-def logged_signals(sink: VectorLogSink) -> dict[str, LoggedSignal]:
-    """The signals of a shared sink made by add_loggers(..., one_sink=True), by name."""
-    return {name: LoggedSignal(sink, name, start, size)
-            for name, (start, size) in sink.logged_signals.items()}
-
-
-def add_loggers(builder: DiagramBuilder, station: System, controller: System | None,
-                prefix: str = "log_", one_sink: bool = False, period_s: float | None = None
-                ) -> dict[str, VectorLogSink | LoggedSignal]:
-    """One VectorLogSink a logged signal (LOGGED), named ``<prefix><name>``, publishing every
-    ``period_s`` [s] (default: the station's scenario's controller period); a signal whose
-    block or port is absent (a script's own controller without ``reference``; no
-    ``controller``: the station's signals only) is not logged. Either arm's station serves
-    (its ports have the same names). simulate(diagram) reads the ``log_`` ones.
-
-    ``one_sink``: instead, the signals stacked by a Multiplexer (``<prefix>multiplexer``) into
-    one VectorLogSink (``<prefix>signals``), the same values at the same times; each returned
-    LoggedSignal reads its rows. make_diagram (the CLI's diagram) logs so: one publish event a
-    period instead of one a signal (~40 us a period less)."""
-    period = station.scenario.controller.period if period_s is None else period_s
-    blocks = {"station": station, "controller": controller}
-    estimator = [s for s in builder.GetSystems() if s.get_name() == "stiffness_estimator"]
-    logged = dict(LOGGED)
-    if estimator:
-        blocks["stiffness_estimator"] = estimator[0]
-        logged.update(LOGGED_OPTIONAL)
-    ports = {name: blocks[block].GetOutputPort(port) for name, (block, port) in logged.items()
-             if blocks[block] is not None and blocks[block].HasOutputPort(port)}
-    if one_sink:
-        mux = builder.AddNamedSystem(f"{prefix}multiplexer",
-                                     Multiplexer([p.size() for p in ports.values()]))
-        for i, port in enumerate(ports.values()):
-            builder.Connect(port, mux.get_input_port(i))
-        sink = builder.AddNamedSystem(f"{prefix}signals",
-                                      VectorLogSink(mux.get_output_port().size(), period))
-        builder.Connect(mux.get_output_port(), sink.get_input_port())
-        starts = np.cumsum([0] + [p.size() for p in ports.values()])[:-1]
-        # The rows of each signal in the sink's log (read by simulate.diagram_parts).
-        sink.logged_signals = {name: (int(start), port.size())
-                               for (name, port), start in zip(ports.items(), starts,
-                                                                  strict=True)}
-        return logged_signals(sink)
-    loggers = {}
-    for name, port in ports.items():
-        logger = LogVectorOutput(port, builder, period)
-        logger.set_name(f"{prefix}{name}")
-        loggers[name] = logger
-    return loggers
-
-
-def add_task_scene(builder: DiagramBuilder, meshcat, station: Station, controller: System):
-    """The task's Meshcat scene (systems/meshcat_scene.py), published every ~1/30 s of
-    simulated time (a whole number of controller periods)."""
-    from mpfc_drake.systems.meshcat_scene import TaskScene
-
-    scenario = station.scenario
-    period = scenario.controller.period
-    has_plan = controller.HasOutputPort("predicted_trajectory")
-    shape = None
-    if has_plan:
-        shape = (controller.ocp.N + 1, controller.ocp.nx)
-    kind = scenario.environment.kind
-    surface = None if kind == "none" else (scenario.environment.side,
-                                           station.environment.surface_offset)
-    scene = builder.AddNamedSystem("task_scene", TaskScene(
-        meshcat, station.task.robot, station.task.direction,
-        max(1, round(1 / 30 / period)) * period, surface, shape))
-    builder.Connect(station.GetOutputPort("state"), scene.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("reference"), scene.GetInputPort("reference"))
-    builder.Connect(station.GetOutputPort("measured_force"),
-                    scene.GetInputPort("measured_force"))
-    if has_plan:
-        builder.Connect(controller.GetOutputPort("predicted_trajectory"),
-                        scene.GetInputPort("predicted_trajectory"))
-    return scene
-
-
-def add_stiffness_estimator(builder: DiagramBuilder, scenario: Scenario, station: Station,
-                            controller: System):
-    """The online stiffness estimator of admittance.kind adaptive, fed by the tool position
-    and the measured force, feeding the controller's stiffness / surface estimate ports."""
-    from mpfc_drake.systems.stiffness_estimator import StiffnessEstimator
-
-    a, fs = scenario.admittance, scenario.force_sensor
-    force_std = a.estimator.force_std
-    if force_std is None:
-        force_std = max(fs.noise_std, 0.05)
-    est = builder.AddNamedSystem("stiffness_estimator", StiffnessEstimator(
-        station.task.direction, scenario.controller.period, scenario.assumed_stiffness,
-        a.estimator, force_std, fs.delay_steps, 1.0 if a.desired_force >= 0 else -1.0))
-    builder.Connect(station.GetOutputPort("tool_position"), est.GetInputPort("tool_position"))
-    builder.Connect(station.GetOutputPort("measured_force"),
-                    est.GetInputPort("measured_force"))
-    if controller.HasInputPort("stiffness_estimate"):
-        builder.Connect(est.GetOutputPort("stiffness"),
-                        controller.GetInputPort("stiffness_estimate"))
-        builder.Connect(est.GetOutputPort("surface_position"),
-                        controller.GetInputPort("surface_estimate"))
-    return est
-
-
-def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
-    """MakeDiagram(scenario) -> the station, the scenario's controller and the loggers, built.
-
-    The scenario is not modified (the station keeps a deep copy).
-    """
-    builder = DiagramBuilder()
-    station = add_planar_station(builder, scenario, meshcat)
-    controller = add_planar_controller(builder, station.scenario, station)
-    loggers = add_loggers(builder, station, controller, one_sink=True)
-    if meshcat is not None:
-        add_task_scene(builder, meshcat, station, controller)
-    diagram = builder.Build()
-    diagram.set_name(f"mpfc_drake:{scenario.name}")
-    return DiagramParts(diagram, station.plant, station.task.robot, station.task.path,
-                        station.task.direction, controller, loggers, station.q0,
-                        station.theta0, station.meshcat_visualizer, station)
+__all__ = [
+    "LOGGED", "LOGGED_OPTIONAL", "DiagramParts", "LoggedSignal", "SignalLog", "Station",
+    "add_controller", "add_loggers", "add_planar_controller", "add_station",
+    "add_stiffness_estimator", "add_task_scene", "check_workspace", "connect_controller",
+    "initial_configuration", "logged_signals", "make_controller", "make_diagram",
+]

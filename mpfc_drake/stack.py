@@ -71,7 +71,7 @@ class PlanarStack:
     arm = "planar"
 
     def build(self, scenario, meshcat=None):
-        from mpfc_drake.diagram import make_diagram
+        from mpfc_drake.assembly import make_diagram
 
         return make_diagram(scenario, meshcat=meshcat)
 
@@ -82,23 +82,23 @@ class PlanarStack:
 
     def add_controller(self, builder, scenario, station, controller=None, admittance=None,
                        name: str = "controller"):
-        from mpfc_drake.diagram import add_planar_controller
+        from mpfc_drake.assembly import add_planar_controller
 
         return add_planar_controller(builder, scenario, station, controller, admittance, name)
 
     def parts_of(self, diagram):
-        from mpfc_drake.simulate import diagram_parts
+        from mpfc_drake.runner import diagram_parts
 
         return diagram_parts(diagram)
 
     def simulate(self, scenario, parts=None, progress: bool = False,
                  duration: float | None = None, meshcat=None):
-        from mpfc_drake.simulate import simulate_planar
+        from mpfc_drake.runner import simulate_planar
 
         return simulate_planar(scenario, duration, progress, meshcat, parts)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.simulate import collect_log
+        from mpfc_drake.runner import collect_log
 
         return collect_log(parts, context)
 

@@ -16,7 +16,7 @@ import mpfc_drake
 PACKAGE = Path(mpfc_drake.__file__).parent
 #: The studies and figures: runs of the whole diagram, their tables and plots.
 STUDIES = ("sweep", "campaign", "compare", "identify", "adaptive_study", "report", "plots")
-ABOVE_SYSTEMS = ("station", "diagram", "simulate", *STUDIES, "cli")
+ABOVE_SYSTEMS = ("station", "assembly", "diagram", "runner", "simulate", "stack", *STUDIES, "cli")
 #: layer -> the packages and modules it never imports (names under mpfc_drake).
 FORBIDDEN = {
     "arm": ("ocp", "solvers", "lwr7", "systems", *ABOVE_SYSTEMS),

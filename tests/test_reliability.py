@@ -328,7 +328,7 @@ def _no_work(monkeypatch) -> None:
     def make_diagram(*args, **kwargs):
         raise AssertionError("the run started")
 
-    monkeypatch.setattr("mpfc_drake.diagram.make_diagram", make_diagram)
+    monkeypatch.setattr("mpfc_drake.assembly.make_diagram", make_diagram)
 
 
 @pytest.mark.parametrize("target, overwrite, needle", [

@@ -127,7 +127,7 @@ def test_sigterm_saves_a_seven_joint_run_so_far(tmp_path):
 def test_a_signal_while_the_finished_run_is_written_waits_until_it_is_whole(
         tmp_path, capsys, monkeypatch):
     _skip_if_ignored(signal.SIGINT)
-    import mpfc_drake.simulate as sim
+    import mpfc_drake.runner as sim
     from mpfc_drake.cli import main
 
     real = sim.dump_scenario

@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
-from mpfc_drake.diagram import add_loggers
+from mpfc_drake.assembly import add_loggers
 
 #: The fields of the station's sampled blocks (force sensor, velocity estimator): a logger
 #: publishes at t_k before the updates at t_k, so the value latched at t_k is in row k + 1.

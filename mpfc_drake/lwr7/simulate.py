@@ -30,8 +30,8 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
 from mpfc_drake.admittance import Admittance
+from mpfc_drake.assembly import LoggedSignal, add_loggers, connect_controller
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.diagram import LoggedSignal, add_loggers, connect_controller
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
@@ -44,7 +44,7 @@ from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
-from mpfc_drake.simulate import SimulationResult, named_parts, run_built
+from mpfc_drake.runner import SimulationResult, named_parts, run_built
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: The controller's logged ports: log field(s) <- port.
