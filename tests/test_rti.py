@@ -9,7 +9,7 @@ from mpfc_drake.ocp.model import P_FORCE, P_TAU
 from mpfc_drake.ocp.solution import QP_PATHS
 from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.nlp import NlpSolver, reference_solver
-from mpfc_drake.solvers.rti import RtiSolver
+from mpfc_drake.solvers.rti import DAQP_MAX_HORIZON, RICCATI_MIN_STATE, RtiSolver
 
 TABLE_5_1 = {"circle_pf": 3.444e-6, "sine_pf": 1.284e-6}
 
@@ -313,43 +313,59 @@ def test_riccati_path_equals_the_dense_path(name, duration):
 @pytest.mark.parametrize("name", ["lwr7_helix", "lwr7_table_binormal"])
 def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     """The seven-joint state (16 entries, 18 with the admittance's) in the Riccati
-    recursion: at each sample of 0.1 s the same step as DAQP on the condensed QP, to 1e-9
-    (the long horizons of the seven-joint arm take the Riccati path)."""
+    recursion, which the seven-joint arm takes at every horizon: at each sample of 0.1 s the
+    same step as DAQP on the condensed QP, to 1e-9, the multi-pass solves (a pass resumes
+    the backward recursion at the last stage whose active set changed) among them."""
     from mpfc_drake.config import load_any_scenario
     from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
     scenario = load_any_scenario(name, [])
     parts = build_lwr7_diagram(scenario)
     ocp = parts.controller.solver.ocp
-    assert ocp.nx >= 16
+    assert ocp.nx >= 16 and ocp.N <= DAQP_MAX_HORIZON
+    assert parts.controller.solver.sparse  # the seven-joint arm: Riccati at N = 10 too
+    passes = []
     diffs, _ = _riccati_against_dense(
-        parts.controller.solver, lambda: simulate_lwr7(scenario, parts, duration=0.1))
+        RtiSolver(ocp, sparse=False), lambda: simulate_lwr7(scenario, parts, duration=0.1),
+        closed_loop=parts.controller.solver, passes=passes)
     assert len(diffs) > 0.9 * 0.1 / ocp.s.period_s
     assert max(diffs) < 1e-9
+    assert max(passes) >= 2
 
 
-def _riccati_against_dense(dense, run):
+def test_the_planar_arm_keeps_the_condensed_path_at_short_horizons():
+    planar, _ = _ocp("circle_pf")
+    assert planar.controller.solver.ocp.nx < RICCATI_MIN_STATE
+    assert not planar.controller.solver.sparse
+
+
+def _riccati_against_dense(dense, run, closed_loop=None, passes=None):
     """(the largest differences of W, X and the relative cost of each sample, the largest
-    Riccati active set) between the dense solver ``dense`` of a closed loop and a sparse
-    RtiSolver given the same preparation and measurement, over ``run()``."""
-    sparse = RtiSolver(dense.ocp, sparse=True)
+    Riccati active set) between a dense and a sparse RtiSolver given the same preparation
+    and measurement, over ``run()``: ``closed_loop`` the loop's solver (default ``dense``),
+    the other one prepared at its plan each sample; ``passes`` collects the Riccati passes."""
+    loop = dense if closed_loop is None else closed_loop
+    sparse = RtiSolver(dense.ocp, sparse=True) if loop is dense else loop
+    other = sparse if loop is dense else dense
     assert sparse.sparse and not dense.sparse
     diffs, active = [], 0
-    original = dense.feedback
+    original = loop.feedback
 
     def both(x0, p):
         X, W, ok, cost = original(x0, p)
-        prep = dense._prep
-        sparse.prepare(prep["X"], prep["W"], prep["p"])
-        Xs, Ws, oks, costs = sparse.feedback(x0, p)
-        if ok and oks and sparse.last_qp_path != 2:  # 2: the library (inexact) solver
-            diffs.append(max(np.max(np.abs(Ws - W)), np.max(np.abs(Xs - X)),
-                             abs(costs - cost) / max(abs(cost), 1e-12)))
+        if passes is not None:
+            passes.append(sparse.riccati.iterations)
+        prep = loop._prep
+        other.prepare(prep["X"], prep["W"], prep["p"])
+        Xo, Wo, oko, costo = other.feedback(x0, p)
+        if ok and oko and sparse.last_qp_path != 2:  # 2: the library (inexact) solver
+            diffs.append(max(np.max(np.abs(Wo - W)), np.max(np.abs(Xo - X)),
+                             abs(costo - cost) / max(abs(cost), 1e-12)))
         nonlocal active
         active = max(active, int(np.count_nonzero(sparse.riccati.act)))
         return X, W, ok, cost
 
-    dense.feedback = both
+    loop.feedback = both
     run()
     return diffs, active
 

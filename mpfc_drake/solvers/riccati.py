@@ -24,6 +24,8 @@ from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.solvers.qp import PRIMAL_TOL
 
 MAX_PASSES = 20  # Riccati passes (active-set changes + 1) before the dense path
+#: RiccatiQp.inputs, in mpfc_riccati_pass's order
+_INPUTS = ("A", "B", "c", "Q", "q", "Rd", "rg", "dx0", "lo", "hi")
 
 _SOURCE = r"""
 #include <math.h>
@@ -68,12 +70,16 @@ static void cholsolve(const double *L, int m, int ld, double *Bm, int ncol, int 
 
 /* act: N x (nu + nx) in {-1, 0, 1}: lower / none / upper bound of w_k (first nu) and of
    x_{k+1} (next nx) active. bnd: N x (nu + nx) the bound's value (deviation variables).
+   The backward pass starts at stage ``start`` from (Pall, pall)[start], the cost-to-go
+   entering it that an earlier pass stored (its stages after ``start`` and their policies
+   unchanged), or at stage N - 1 from node N's cost; it stores each stage's for later passes.
    Returns 0, or 1 + k for a stage k whose active rows are dependent or too many. */
 int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B,
                  const double *c, const double *Q, const double *q, const double *Rd,
                  const double *rg, const double *dx0, const int *act, const double *bnd,
                  double *Kall, double *kall, double *Nall, double *nall, int *mall,
-                 double *dx, double *du, double *mult)
+                 double *dx, double *du, double *mult, int start, double *Pall,
+                 double *pall)
 {
     const int nr = nu + nx;
     double P[MX * MX], p[MX], PA[MX * MX], PB[MX * MX], Pc[MX];
@@ -81,11 +87,19 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     double D[MX * MX], Cm[MX * MX], d[MX], Y[MX * MX], S[MX * MX], K0[MX * MX], k0[MX];
     double T[MX * MX], L[MX * MX];
     if (nx + 1 > MX || nu > MX) return -1;
-    /* P_N, p_N: node N's cost */
-    memcpy(P, Q + (N - 1) * nx * nx, sizeof(double) * nx * nx);
-    memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
-    for (int k = N - 1; k >= 0; --k) {
+    if (start < 0) {  /* no stage changed: the stored policies stand */
+    } else if (start < N - 1) {  /* the stored cost-to-go entering stage start */
+        memcpy(P, Pall + start * nx * nx, sizeof(double) * nx * nx);
+        memcpy(p, pall + start * nx, sizeof(double) * nx);
+    } else {  /* P_N, p_N: node N's cost */
+        start = N - 1;
+        memcpy(P, Q + (N - 1) * nx * nx, sizeof(double) * nx * nx);
+        memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
+    }
+    for (int k = start; k >= 0; --k) {
         const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        memcpy(Pall + k * nx * nx, P, sizeof(double) * nx * nx);
+        memcpy(pall + k * nx, p, sizeof(double) * nx);
         /* The products row by row (a row += a scalar times a row: vectorized), each entry's
            sum in the order of l as an inner product's, so the numbers are those of the
            inner products. */
@@ -259,18 +273,32 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
    wrong sign (signed multiplier < -1e-9 max(1, max |mult|): their bounds are released in
    act); -2 when some bound is violated by more than tol[0] (or a NaN); -3 for dimensions
    beyond MX; 0: the KKT point.
+   Within one solve (memo[0] = 0 before its first pass) a pass redoes the backward
+   recursion only from the last stage whose active rows changed since the previous pass
+   (prev: that pass's act; memo[1]: the first stage it left consistent), the stages after it
+   being the same numbers.
    dims = (N, nx, nu, nb); a = (A, B, c, Q, q, Rd, rg, dx0, act, lo, hi, bnd, Kall, kall,
-   Nall, nall, mall, dx, du, mult). */
+   Nall, nall, mall, dx, du, mult, Pall, pall, prev, memo). */
 int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
 {
     const int N = dims[0], nx = dims[1], nu = dims[2], nb = dims[3], nr = nu + nx;
-    int *act = a[8];
+    int *act = a[8], *prev = a[22], *memo = a[23];
     const double *lo = a[9], *hi = a[10];
     double *bnd = a[11], *dx = a[17], *du = a[18], *mult = a[19];
     for (int i = 0; i < N * nr; ++i) bnd[i] = act[i] > 0 ? hi[i] : lo[i];
+    int start = N - 1;
+    if (memo[0]) {  /* the last stage whose active rows changed, or an inconsistent one */
+        start = memo[1] - 1;
+        for (int k = N - 1; k > start; --k)
+            if (memcmp(act + k * nr, prev + k * nr, sizeof(int) * nr) != 0) { start = k; break; }
+    }
+    memcpy(prev, act, sizeof(int) * N * nr);
     const int status = mpfc_riccati(N, nx, nu, nb, a[0], a[1], a[2], a[3], a[4], a[5], a[6],
                                     a[7], act, bnd, a[12], a[13], a[14], a[15], a[16], dx, du,
-                                    mult);
+                                    mult, start, a[20], a[21]);
+    /* consistent afterwards: every stage, or those after the one that failed */
+    memo[0] = status >= 0;
+    memo[1] = status > 0 ? status : 0;
     if (status != 0) return status > 0 ? status : -3;  /* -3: nx + 1 or nu beyond MX */
     double big = 1.0;
     int nan = 0;
@@ -324,14 +352,25 @@ class RiccatiQp:
         self.dx = np.zeros((N + 1, nx))
         self.du = np.zeros((N, nu))
         self.iterations = 0
-        # mpfc_riccati_pass's fixed arguments: the active set it edits, the bounds' values,
-        # the work arrays and the answer (a solve's inputs are added to the pointers then)
+        # mpfc_riccati_pass's arguments: the QP's data (inputs), the active set it edits, the
+        # bounds' values, the work arrays and the answer, one pointer array for every solve
         self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
         self._dims = (ctypes.c_int * 4)(N, nx, nu, self.nb)
         self._tol = (ctypes.c_double * 1)(PRIMAL_TOL)
-        self._fixed = [self._act.ctypes.data, None, None, self._bnd.ctypes.data,
-                       *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
-                       self.du.ctypes.data, self.lam.ctypes.data]
+        #: the QP's data, written by the caller (or by ``solve``) for ``solve_inputs``
+        self.inputs = {name: np.zeros(shape) for name, shape in zip(_INPUTS, (
+            (N, nx, nx), (N, nx, self.nb), (N, nx), (N, nx, nx), (N, nx), (N, nu), (N, nu),
+            (nx,), (N, nr), (N, nr)), strict=True)}
+        inp = self.inputs
+        # the stages' cost-to-go (P_k, p_k), the last pass's act and whether they are valid
+        self._memo = [np.zeros((N, nx, nx)), np.zeros((N, nx)),
+                      np.zeros((N, nr), dtype=np.int32), np.zeros(2, dtype=np.int32)]
+        pointers = [*(inp[name].ctypes.data for name in _INPUTS[:8]), self._act.ctypes.data,
+                    inp["lo"].ctypes.data, inp["hi"].ctypes.data, self._bnd.ctypes.data,
+                    *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
+                    self.du.ctypes.data, self.lam.ctypes.data,
+                    *(m.ctypes.data for m in self._memo)]
+        self._args = (ctypes.c_void_p * len(pointers))(*pointers)
 
     def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
         """The last active set shifted by one node (stage k+1's rows become stage k's, the
@@ -345,13 +384,18 @@ class RiccatiQp:
         passes, or dependent active rows: the caller's dense path). A pass releases the
         bounds whose multipliers have the wrong sign, or adds the most violated bound of
         every stage (a bound that makes its stage's rows dependent is left out)."""
+        inp = self.inputs
+        for name, value in zip(_INPUTS, (A, B, c, Q, q, Rd, rg, dx0, lo, hi), strict=True):
+            inp[name][...] = value
+        return self.solve_inputs(act, coupled)
+
+    def solve_inputs(self, act, coupled):
+        """``solve`` on the QP already written into ``inputs`` (no copies)."""
         self._act[...] = act
         act = self._act  # edited in place by the passes (mpfc_riccati_pass)
-        keep = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
-        lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
-        fixed = self._fixed
-        args = (ctypes.c_void_p * 20)(*(v.ctypes.data for v in keep), fixed[0],
-                                      lo.ctypes.data, hi.ctypes.data, *fixed[3:])
+        lo, hi = self.inputs["lo"], self.inputs["hi"]
+        args = self._args
+        self._memo[3][0] = 0  # new data: the first pass recurses over every stage
         blocked = ~coupled  # bounds no input moves, and those found dependent below
         added = None  # the stages and rows added by the last pass
         for it in range(MAX_PASSES):

@@ -16,7 +16,7 @@ finds it. If DAQP fails, Drake's Clarabel (or OSQP) solves the QP, held in one
 MathematicalProgram whose coefficients are updated in place. Which way each sample took
 is counted in ``stats`` and logged as the ``qp_path`` diagnostic (unconstrained: the
 optimum has no active bound; warm_active_set: DAQP with active bounds; library: Clarabel,
-or beyond DAQP_MAX_HORIZON the Riccati active set failed and the QP, condensed, was solved
+or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
 """
 
@@ -38,6 +38,11 @@ from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 #: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
+#: Shortest state taken by the Riccati path at every horizon: the seven-joint arm's 16 entries
+#: (18 with the admittance's). At N = 10 its passes cost less than condensing the 80-input
+#: QP and DAQP's factorization of it (benchmarks/bench_rti_breakdown.py); the planar 6-8
+#: stay condensed.
+RICCATI_MIN_STATE = 16
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -93,15 +98,19 @@ class RtiSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20, sparse: bool | None = None):
         """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
-        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there)."""
+        for horizons longer than DAQP_MAX_HORIZON or states of RICCATI_MIN_STATE entries or
+        more (when a C compiler is there)."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        # Short horizons: the condensed QP (compiled condensing, DAQP); long ones: Riccati.
-        self.sparse = (N > DAQP_MAX_HORIZON if sparse is None else sparse) and (
-            riccati_available())
+        # Short horizons of short states: the condensed QP (compiled condensing, DAQP); long
+        # horizons and long states: Riccati.
+        if sparse is None:
+            sparse = N > DAQP_MAX_HORIZON or nx >= RICCATI_MIN_STATE
+        self.sparse = sparse and riccati_available()
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
+        self._sparse: dict[str, np.ndarray] = {}  # the sparse path's buffers
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
         self._shifted: tuple | None = None
@@ -114,6 +123,14 @@ class RtiSolver(Solver):
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
         self._Rd = 2.0 * ocp.s.period_s * self._R.reshape(N, nu)  # the sparse QP's R_k
+        if self.sparse:
+            n_p, n_res = ocp.n_param, ocp.cost.n_res_state
+            self.riccati.inputs["Rd"][...] = self._Rd
+            self._sparse = {"JrT2": np.zeros((N, nx, n_res)), "qb": np.zeros((N, nx)),
+                            "qP": np.zeros((N, nx, n_p)), "c": np.zeros((N, nx)),
+                            "Bp": np.zeros((N, nx, n_p)), "Wp": np.zeros(N * nu),
+                            "dW_ref": np.zeros((N, nu)),
+                            "coupled": np.ones((N, nu + nx), dtype=bool)}
         self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
@@ -160,42 +177,53 @@ class RtiSolver(Solver):
         self.last_preparation_s = time.perf_counter() - start
 
     def _prepare_sparse(self, X, W, p, Xn, A, B, r, Jr) -> None:
-        """The stage matrices of the sparse QP (solvers/riccati.py): Q_k = 2 period Jr^T Jr and
-        the gradient's parts, per node; nothing is condensed."""
-        nu, two_dt = self.ocp.nu, 2.0 * self.ocp.s.period_s
+        """The stage matrices of the sparse QP (solvers/riccati.py) written into its inputs:
+        Q_k = 2 period Jr^T Jr and the gradient's parts, per node; nothing is condensed."""
+        nu, nx, two_dt = self.ocp.nu, self.ocp.nx, 2.0 * self.ocp.s.period_s
+        inp, sp = self.riccati.inputs, self._sparse
         JrT = Jr.transpose(0, 2, 1)
-        coupled = np.ones((self.ocp.N, nu + self.ocp.nx), dtype=bool)
-        coupled[:, nu:] = np.any(B[:, :, :nu] != 0.0, axis=2)
+        inp["A"][...], inp["B"][...] = A, B
+        np.multiply(two_dt, JrT, out=sp["JrT2"])
+        np.matmul(sp["JrT2"], Jr, out=inp["Q"])  # (4.41e)
+        np.einsum("kij,kj->ki", JrT, r, out=sp["qb"])
+        sp["qb"] *= two_dt
+        np.matmul(sp["JrT2"], self.ocp.cost.residual_parameter_jacobian, out=sp["qP"])
+        coupled = sp["coupled"]
+        np.any(B[:, :, :nu] != 0.0, axis=2, out=coupled[:, nu:])
+        np.subtract(Xn, X[1:], out=sp["c"])
+        sp["Bp"][...] = B[:, :, nu:]
+        np.matmul(self._Wref_p, p, out=sp["Wp"])
+        np.subtract(W, sp["Wp"].reshape(W.shape), out=sp["dW_ref"])  # input cost (5.4)
+        lo, hi = inp["lo"], inp["hi"]  # the boxes (4.41f, g) on (dw_k, dx_{k+1})
+        np.subtract(self._w_lo.reshape(W.shape), W, out=lo[:, :nu])
+        np.subtract(self._x_lo.reshape(-1, nx), X[1:], out=lo[:, nu:])
+        np.subtract(self._w_hi.reshape(W.shape), W, out=hi[:, :nu])
+        np.subtract(self._x_hi.reshape(-1, nx), X[1:], out=hi[:, nu:])
         self._prep = {"X": X.copy(), "W": W.copy(), "p": np.array(p, dtype=float), "A": A,
-                      "B": B, "c": Xn - X[1:], "r": r, "Jr": Jr,
-                      "Q": two_dt * JrT @ Jr, "qb": two_dt * np.einsum("kij,kj->ki", JrT, r),
-                      "qP": two_dt * JrT @ self.ocp.cost.residual_parameter_jacobian,
-                      "coupled": coupled, "Bp": np.ascontiguousarray(B[:, :, nu:]),
-                      "dW_ref": W - (self._Wref_p @ p).reshape(W.shape),  # input cost (5.4)
-                      # the boxes (4.41f, g) on (dw_k, dx_{k+1})
-                      "lo": np.hstack([self._w_lo.reshape(W.shape) - W,
-                                       self._x_lo.reshape(X[1:].shape) - X[1:]]),
-                      "hi": np.hstack([self._w_hi.reshape(W.shape) - W,
-                                       self._x_hi.reshape(X[1:].shape) - X[1:]])}
+                      "B": B, "c": sp["c"], "r": r, "Jr": Jr, "coupled": coupled,
+                      "dW_ref": sp["dW_ref"]}
 
     def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
         """feedback for the sparse QP: the Riccati active set, else the dense path."""
-        prep, ocp = self._prep, self.ocp
+        prep, ocp, sp = self._prep, self.ocp, self._sparse
         N, nu, dt = ocp.N, ocp.nu, ocp.s.period_s
-        X, W, B = prep["X"], prep["W"], prep["B"]
-        dx0, dp = x0 - X[0], p - prep["p"]
-        c = prep["c"] + prep["Bp"] @ dp  # the held parameters' columns P_k dp
-        q = prep["qb"] + prep["qP"] @ dp
-        R = self._R.reshape(N, nu)
-        dW_ref = prep["dW_ref"] - (self._Wref_p @ dp).reshape(N, nu)
+        X, W = prep["X"], prep["W"]
         rq = self.riccati
-        args = (prep["A"], B, c, prep["Q"], q, self._Rd, self._Rd * dW_ref, dx0, prep["lo"],
-                prep["hi"])
+        inp = rq.inputs
+        dp = p - prep["p"]
+        np.subtract(x0, X[0], out=inp["dx0"])
+        np.matmul(sp["Bp"], dp, out=inp["c"])  # the held parameters' columns P_k dp
+        inp["c"] += sp["c"]
+        np.matmul(sp["qP"], dp, out=inp["q"])
+        inp["q"] += sp["qb"]
+        np.matmul(self._Wref_p, dp, out=sp["Wp"])
+        dW_ref = prep["dW_ref"] - sp["Wp"].reshape(N, nu)
+        np.multiply(self._Rd, dW_ref, out=inp["rg"])
         out = None
         for act in (rq.shifted_active_set(prep["coupled"]), None):
             if act is None:
                 act = np.zeros_like(rq.act)
-            out = rq.solve(*args, act, prep["coupled"])
+            out = rq.solve_inputs(act, prep["coupled"])
             if out is not None:
                 break
         if out is None:
@@ -207,6 +235,7 @@ class RtiSolver(Solver):
         X_new[0] = x0
         res = prep["r"] + np.einsum("kij,kj->ki", prep["Jr"], dX[1:])
         res += ocp.cost.residual_parameter_jacobian @ dp
+        R = self._R.reshape(N, nu)
         cost = dt * (float(np.sum(res ** 2)) + float(np.sum(R * (W_new - W + dW_ref) ** 2)))
         return X_new, W_new, True, cost
 
