@@ -324,6 +324,96 @@ int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
         }
     return 0;
 }
+
+/* The sparse QP's stage data from one linearization (RtiSolver's preparation): with
+   dims = (N, nx, nu, np, nres), nb = nu + np, nr = nu + nx, two_dt = 2 period,
+   a = (A_in, B_in, Xn, X, W, p, r, Jr, Rpj, WrefP, wlo, whi, xlo, xhi,
+        A, B, Q, qb, qP, c, Bp, coupled, dWref, lo, hi):
+   Q_k = 2 period Jr_k^T Jr_k, qb_k = 2 period Jr_k^T r_k, qP_k = 2 period Jr_k^T Rpj (4.41e);
+   c_k = F(x_k, w_k) - x_{k+1}; Bp_k the parameters' columns of B_k; coupled: the bounds an
+   input moves; dWref = W - WrefP p (5.4); lo, hi the boxes (4.41f, g) on (dw_k, dx_{k+1}). */
+void mpfc_sparse_prepare(const int *dims, double two_dt, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3], nres = dims[4];
+    const int nb = nu + np, nr = nu + nx;
+    const double *Ai = a[0], *Bi = a[1], *Xn = a[2], *X = a[3], *W = a[4], *p = a[5];
+    const double *r = a[6], *Jr = a[7], *Rpj = a[8], *WrefP = a[9];
+    const double *wlo = a[10], *whi = a[11], *xlo = a[12], *xhi = a[13];
+    double *A = a[14], *B = a[15], *Q = a[16], *qb = a[17], *qP = a[18], *c = a[19];
+    double *Bp = a[20], *dWref = a[22], *lo = a[23], *hi = a[24];
+    unsigned char *coupled = a[21];
+    memcpy(A, Ai, sizeof(double) * N * nx * nx);
+    memcpy(B, Bi, sizeof(double) * N * nx * nb);
+    for (int k = 0; k < N; ++k) {
+        const double *J = Jr + k * nres * nx, *rk = r + k * nres, *Bk = Bi + k * nx * nb;
+        double *Qk = Q + k * nx * nx, *qPk = qP + k * nx * np;
+        /* row by row over the residuals, skipping Jr's zeros (most of it): each entry's
+           sum in the order of l, as the inner products' */
+        double *qacc = qb + k * nx;  /* Jr^T r, then times 2 period */
+        memset(Qk, 0, sizeof(double) * nx * nx);
+        memset(qPk, 0, sizeof(double) * nx * np);
+        memset(qacc, 0, sizeof(double) * nx);
+        for (int l = 0; l < nres; ++l) {
+            const double *Jl = J + l * nx, *Rl = Rpj + l * np;
+            for (int i = 0; i < nx; ++i) {
+                const double g = Jl[i];
+                if (g == 0.0) continue;
+                const double g2 = two_dt * g;
+                double *Qi = Qk + i * nx, *qPi = qPk + i * np;
+                for (int j = 0; j < nx; ++j) Qi[j] += g2 * Jl[j];
+                for (int q = 0; q < np; ++q) qPi[q] += g2 * Rl[q];
+                qacc[i] += g * rk[l];
+            }
+        }
+        for (int i = 0; i < nx; ++i) {
+            qacc[i] *= two_dt;
+            c[k * nx + i] = Xn[k * nx + i] - X[(k + 1) * nx + i];
+            int moved = 0;
+            for (int j = 0; j < nu; ++j) moved |= Bk[i * nb + j] != 0.0;
+            coupled[k * nr + nu + i] = (unsigned char)moved;
+            for (int q = 0; q < np; ++q) Bp[(k * nx + i) * np + q] = Bk[i * nb + nu + q];
+            lo[k * nr + nu + i] = xlo[k * nx + i] - X[(k + 1) * nx + i];
+            hi[k * nr + nu + i] = xhi[k * nx + i] - X[(k + 1) * nx + i];
+        }
+        for (int i = 0; i < nu; ++i) {
+            const int w = k * nu + i;
+            double s = 0.0;
+            for (int q = 0; q < np; ++q) s += WrefP[w * np + q] * p[q];
+            dWref[w] = W[w] - s;
+            coupled[k * nr + i] = 1;
+            lo[k * nr + i] = wlo[w] - W[w];
+            hi[k * nr + i] = whi[w] - W[w];
+        }
+    }
+}
+
+/* The feedback's shifts of the prepared stage data by the measurement: dims as above,
+   a = (x0, X, dp, Bp, c_prep, qP, qb, WrefP, dWref_prep, Rd, dx0, c, q, rg, dWref):
+   dx0 = x0 - X_0, c = c_prep + Bp dp (the held parameters' columns P_k dp),
+   q = qb + qP dp, dWref = dWref_prep - WrefP dp (5.4), rg = Rd dWref. */
+void mpfc_sparse_feedback(const int *dims, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3];
+    const double *x0 = a[0], *X = a[1], *dp = a[2], *Bp = a[3], *cp = a[4], *qP = a[5];
+    const double *qb = a[6], *WrefP = a[7], *dWp = a[8], *Rd = a[9];
+    double *dx0 = a[10], *c = a[11], *q = a[12], *rg = a[13], *dWref = a[14];
+    for (int i = 0; i < nx; ++i) dx0[i] = x0[i] - X[i];
+    for (int i = 0; i < N * nx; ++i) {
+        double s = 0.0, t = 0.0;
+        for (int j = 0; j < np; ++j) {
+            s += Bp[i * np + j] * dp[j];
+            t += qP[i * np + j] * dp[j];
+        }
+        c[i] = cp[i] + s;
+        q[i] = qb[i] + t;
+    }
+    for (int i = 0; i < N * nu; ++i) {
+        double s = 0.0;
+        for (int j = 0; j < np; ++j) s += WrefP[i * np + j] * dp[j];
+        dWref[i] = dWp[i] - s;
+        rg[i] = Rd[i] * dWref[i];
+    }
+}
 """
 
 
@@ -344,6 +434,8 @@ class RiccatiQp:
         self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
         self._pass = lib.mpfc_riccati_pass
         self._pass.restype = ctypes.c_int
+        self.prepare_fn, self.feedback_fn = lib.mpfc_sparse_prepare, lib.mpfc_sparse_feedback
+        self.prepare_fn.restype = self.feedback_fn.restype = None
         nr = nu + nx
         self.act = np.zeros((N, nr), dtype=np.int32)
         self.lam = np.zeros((N, nr))

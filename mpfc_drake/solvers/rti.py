@@ -22,6 +22,7 @@ from cold by DAQP, else Clarabel).
 
 from __future__ import annotations
 
+import ctypes
 import time
 
 import numpy as np
@@ -124,13 +125,7 @@ class RtiSolver(Solver):
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
         self._Rd = 2.0 * ocp.s.period_s * self._R.reshape(N, nu)  # the sparse QP's R_k
         if self.sparse:
-            n_p, n_res = ocp.n_param, ocp.cost.n_res_state
-            self.riccati.inputs["Rd"][...] = self._Rd
-            self._sparse = {"JrT2": np.zeros((N, nx, n_res)), "qb": np.zeros((N, nx)),
-                            "qP": np.zeros((N, nx, n_p)), "c": np.zeros((N, nx)),
-                            "Bp": np.zeros((N, nx, n_p)), "Wp": np.zeros(N * nu),
-                            "dW_ref": np.zeros((N, nu)),
-                            "coupled": np.ones((N, nu + nx), dtype=bool)}
+            self._bind_sparse()
         self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
@@ -176,31 +171,47 @@ class RtiSolver(Solver):
         self._prep = prep
         self.last_preparation_s = time.perf_counter() - start
 
+    def _bind_sparse(self) -> None:
+        """The sparse path's buffers and the pointer arrays of its two compiled calls
+        (solvers/riccati.py: mpfc_sparse_prepare, mpfc_sparse_feedback)."""
+        ocp, inp = self.ocp, self.riccati.inputs
+        N, nx, nu, n_p = ocp.N, ocp.nx, ocp.nu, ocp.n_param
+        inp["Rd"][...] = self._Rd
+        sp = self._sparse = {
+            "qb": np.zeros((N, nx)), "qP": np.zeros((N, nx, n_p)), "c": np.zeros((N, nx)),
+            "Bp": np.zeros((N, nx, n_p)), "dW_ref": np.zeros((N, nu)),
+            "dW_now": np.zeros((N, nu)), "coupled": np.ones((N, nu + nx), dtype=bool),
+            "Rpj": np.ascontiguousarray(ocp.cost.residual_parameter_jacobian, dtype=float),
+            "WrefP": np.ascontiguousarray(self._Wref_p, dtype=float),
+            "X": np.zeros((N + 1, nx)), "W": np.zeros((N, nu)), "p": np.zeros(n_p)}
+        self._sparse_seen: list = [None] * 8
+        self._two_dt = ctypes.c_double(2.0 * ocp.s.period_s)
+        self._sparse_dims = (ctypes.c_int * 5)(N, nx, nu, n_p, ocp.cost.n_res_state)
+        fixed = [sp["Rpj"], sp["WrefP"], self._w_lo, self._w_hi, self._x_lo, self._x_hi,
+                 inp["A"], inp["B"], inp["Q"], sp["qb"], sp["qP"], sp["c"], sp["Bp"],
+                 sp["coupled"], sp["dW_ref"], inp["lo"], inp["hi"]]
+        self._sparse_args = (ctypes.c_void_p * 25)(
+            None, None, None, sp["X"].ctypes.data, sp["W"].ctypes.data, sp["p"].ctypes.data,
+            None, None, *(v.ctypes.data for v in fixed))
+        fixed = [sp["Bp"], sp["c"], sp["qP"], sp["qb"], sp["WrefP"], sp["dW_ref"], inp["Rd"],
+                 inp["dx0"], inp["c"], inp["q"], inp["rg"], sp["dW_now"]]
+        self._sparse_feedback_args = (ctypes.c_void_p * 15)(
+            None, sp["X"].ctypes.data, None, *(v.ctypes.data for v in fixed))
+
     def _prepare_sparse(self, X, W, p, Xn, A, B, r, Jr) -> None:
-        """The stage matrices of the sparse QP (solvers/riccati.py) written into its inputs:
-        Q_k = 2 period Jr^T Jr and the gradient's parts, per node; nothing is condensed."""
-        nu, nx, two_dt = self.ocp.nu, self.ocp.nx, 2.0 * self.ocp.s.period_s
-        inp, sp = self.riccati.inputs, self._sparse
-        JrT = Jr.transpose(0, 2, 1)
-        inp["A"][...], inp["B"][...] = A, B
-        np.multiply(two_dt, JrT, out=sp["JrT2"])
-        np.matmul(sp["JrT2"], Jr, out=inp["Q"])  # (4.41e)
-        np.einsum("kij,kj->ki", JrT, r, out=sp["qb"])
-        sp["qb"] *= two_dt
-        np.matmul(sp["JrT2"], self.ocp.cost.residual_parameter_jacobian, out=sp["qP"])
-        coupled = sp["coupled"]
-        np.any(B[:, :, :nu] != 0.0, axis=2, out=coupled[:, nu:])
-        np.subtract(Xn, X[1:], out=sp["c"])
-        sp["Bp"][...] = B[:, :, nu:]
-        np.matmul(self._Wref_p, p, out=sp["Wp"])
-        np.subtract(W, sp["Wp"].reshape(W.shape), out=sp["dW_ref"])  # input cost (5.4)
-        lo, hi = inp["lo"], inp["hi"]  # the boxes (4.41f, g) on (dw_k, dx_{k+1})
-        np.subtract(self._w_lo.reshape(W.shape), W, out=lo[:, :nu])
-        np.subtract(self._x_lo.reshape(-1, nx), X[1:], out=lo[:, nu:])
-        np.subtract(self._w_hi.reshape(W.shape), W, out=hi[:, :nu])
-        np.subtract(self._x_hi.reshape(-1, nx), X[1:], out=hi[:, nu:])
-        self._prep = {"X": X.copy(), "W": W.copy(), "p": np.array(p, dtype=float), "A": A,
-                      "B": B, "c": sp["c"], "r": r, "Jr": Jr, "coupled": coupled,
+        """The stage data of the sparse QP (solvers/riccati.py) written into its inputs in one
+        compiled call (mpfc_sparse_prepare): Q_k = 2 period Jr^T Jr and the gradient's parts,
+        per node; nothing is condensed."""
+        inp, sp, args = self.riccati.inputs, self._sparse, self._sparse_args
+        sp["X"][...], sp["W"][...], sp["p"][...] = X, W, p  # the plan, held until the next
+        seen = self._sparse_seen  # the linearization's buffers (the same arrays every call)
+        for i, v in ((0, A), (1, B), (2, Xn), (6, r), (7, Jr)):
+            if v is not seen[i]:
+                v = np.ascontiguousarray(v, dtype=float)
+                seen[i], args[i] = v, v.ctypes.data
+        self.riccati.prepare_fn(self._sparse_dims, self._two_dt, args)
+        self._prep = {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
+                      "c": sp["c"], "r": seen[6], "Jr": seen[7], "coupled": sp["coupled"],
                       "dW_ref": sp["dW_ref"]}
 
     def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
@@ -209,16 +220,12 @@ class RtiSolver(Solver):
         N, nu, dt = ocp.N, ocp.nu, ocp.s.period_s
         X, W = prep["X"], prep["W"]
         rq = self.riccati
-        inp = rq.inputs
+        x0 = np.ascontiguousarray(x0, dtype=float)
         dp = p - prep["p"]
-        np.subtract(x0, X[0], out=inp["dx0"])
-        np.matmul(sp["Bp"], dp, out=inp["c"])  # the held parameters' columns P_k dp
-        inp["c"] += sp["c"]
-        np.matmul(sp["qP"], dp, out=inp["q"])
-        inp["q"] += sp["qb"]
-        np.matmul(self._Wref_p, dp, out=sp["Wp"])
-        dW_ref = prep["dW_ref"] - sp["Wp"].reshape(N, nu)
-        np.multiply(self._Rd, dW_ref, out=inp["rg"])
+        args = self._sparse_feedback_args
+        args[0], args[2] = x0.ctypes.data, dp.ctypes.data  # args[1]: the plan X
+        rq.feedback_fn(self._sparse_dims, args)  # dx0, c, q, rg and dW_ref of this x0, p
+        dW_ref = sp["dW_now"]
         out = None
         for act in (rq.shifted_active_set(prep["coupled"]), None):
             if act is None:
