@@ -127,7 +127,10 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
         rti.condenser.feedback_solve = timed_fused
     riccati = getattr(rti, "riccati", None)  # the long horizons' QP (solvers/riccati.py)
     if getattr(rti, "sparse", False) and riccati is not None:
-        solve_riccati = riccati.solve
+        # the active-set passes: on the QP written into the solver's buffers, or (a tree
+        # without them) on the arrays passed
+        name = "solve_inputs" if hasattr(riccati, "solve_inputs") else "solve"
+        solve_riccati = getattr(riccati, name)
 
         def timed_riccati(*args):
             start = time.perf_counter()
@@ -135,7 +138,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             qp_s.append(time.perf_counter() - start)
             return out
 
-        riccati.solve = timed_riccati
+        setattr(riccati, name, timed_riccati)
     log, summary = run_loop(duration)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_simulation_floor import floor  # this tree's benchmark on the tree's package
