@@ -466,8 +466,16 @@ class RiccatiQp:
 
     def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
         """The last active set shifted by one node (stage k+1's rows become stage k's, the
-        last stage repeats), only on rows an input moves (``coupled`` (N, nu + nx))."""
+        last stage repeats), only on rows an input moves (``coupled`` (N, nu + nx)). A bound
+        active up to the next-to-last stage but not at the last (the last input has no future
+        to serve: theta' at its bound on the sphere) stays so at the end of the shifted set:
+        shifted, it cost two more passes a sample (mean passes 2.59 -> 1.32 on
+        lwr7_sphere_force, 1.89 -> 1.43 on lwr7_helix)."""
         act = np.vstack([self.act[1:], self.act[-1:]])
+        if self.N > 2:
+            old = self.act
+            end = (old[-2] != 0) & (old[-1] == 0)
+            act[-2] = np.where(end, old[-2], act[-2])
         return np.where(coupled, act, 0).astype(np.int32)
 
     def solve(self, A, B, c, Q, q, Rd, rg, dx0, lo, hi, act, coupled):
