@@ -24,6 +24,8 @@ from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.solvers.qp import PRIMAL_TOL
 
 MAX_PASSES = 20  # Riccati passes (active-set changes + 1) before the dense path
+#: RiccatiQp.inputs, in mpfc_riccati_pass's order
+_INPUTS = ("A", "B", "c", "Q", "q", "Rd", "rg", "dx0", "lo", "hi")
 
 _SOURCE = r"""
 #include <math.h>
@@ -68,12 +70,16 @@ static void cholsolve(const double *L, int m, int ld, double *Bm, int ncol, int 
 
 /* act: N x (nu + nx) in {-1, 0, 1}: lower / none / upper bound of w_k (first nu) and of
    x_{k+1} (next nx) active. bnd: N x (nu + nx) the bound's value (deviation variables).
+   The backward pass starts at stage ``start`` from (Pall, pall)[start], the cost-to-go
+   entering it that an earlier pass stored (its stages after ``start`` and their policies
+   unchanged), or at stage N - 1 from node N's cost; it stores each stage's for later passes.
    Returns 0, or 1 + k for a stage k whose active rows are dependent or too many. */
 int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B,
                  const double *c, const double *Q, const double *q, const double *Rd,
                  const double *rg, const double *dx0, const int *act, const double *bnd,
                  double *Kall, double *kall, double *Nall, double *nall, int *mall,
-                 double *dx, double *du, double *mult)
+                 double *dx, double *du, double *mult, int start, double *Pall,
+                 double *pall)
 {
     const int nr = nu + nx;
     double P[MX * MX], p[MX], PA[MX * MX], PB[MX * MX], Pc[MX];
@@ -81,11 +87,19 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     double D[MX * MX], Cm[MX * MX], d[MX], Y[MX * MX], S[MX * MX], K0[MX * MX], k0[MX];
     double T[MX * MX], L[MX * MX];
     if (nx + 1 > MX || nu > MX) return -1;
-    /* P_N, p_N: node N's cost */
-    memcpy(P, Q + (N - 1) * nx * nx, sizeof(double) * nx * nx);
-    memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
-    for (int k = N - 1; k >= 0; --k) {
+    if (start < 0) {  /* no stage changed: the stored policies stand */
+    } else if (start < N - 1) {  /* the stored cost-to-go entering stage start */
+        memcpy(P, Pall + start * nx * nx, sizeof(double) * nx * nx);
+        memcpy(p, pall + start * nx, sizeof(double) * nx);
+    } else {  /* P_N, p_N: node N's cost */
+        start = N - 1;
+        memcpy(P, Q + (N - 1) * nx * nx, sizeof(double) * nx * nx);
+        memcpy(p, q + (N - 1) * nx, sizeof(double) * nx);
+    }
+    for (int k = start; k >= 0; --k) {
         const double *Ak = A + k * nx * nx, *Bk = B + k * nx * nb, *ck = c + k * nx;
+        memcpy(Pall + k * nx * nx, P, sizeof(double) * nx * nx);
+        memcpy(pall + k * nx, p, sizeof(double) * nx);
         /* The products row by row (a row += a scalar times a row: vectorized), each entry's
            sum in the order of l as an inner product's, so the numbers are those of the
            inner products. */
@@ -259,18 +273,32 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
    wrong sign (signed multiplier < -1e-9 max(1, max |mult|): their bounds are released in
    act); -2 when some bound is violated by more than tol[0] (or a NaN); -3 for dimensions
    beyond MX; 0: the KKT point.
+   Within one solve (memo[0] = 0 before its first pass) a pass redoes the backward
+   recursion only from the last stage whose active rows changed since the previous pass
+   (prev: that pass's act; memo[1]: the first stage it left consistent), the stages after it
+   being the same numbers.
    dims = (N, nx, nu, nb); a = (A, B, c, Q, q, Rd, rg, dx0, act, lo, hi, bnd, Kall, kall,
-   Nall, nall, mall, dx, du, mult). */
+   Nall, nall, mall, dx, du, mult, Pall, pall, prev, memo). */
 int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
 {
     const int N = dims[0], nx = dims[1], nu = dims[2], nb = dims[3], nr = nu + nx;
-    int *act = a[8];
+    int *act = a[8], *prev = a[22], *memo = a[23];
     const double *lo = a[9], *hi = a[10];
     double *bnd = a[11], *dx = a[17], *du = a[18], *mult = a[19];
     for (int i = 0; i < N * nr; ++i) bnd[i] = act[i] > 0 ? hi[i] : lo[i];
+    int start = N - 1;
+    if (memo[0]) {  /* the last stage whose active rows changed, or an inconsistent one */
+        start = memo[1] - 1;
+        for (int k = N - 1; k > start; --k)
+            if (memcmp(act + k * nr, prev + k * nr, sizeof(int) * nr) != 0) { start = k; break; }
+    }
+    memcpy(prev, act, sizeof(int) * N * nr);
     const int status = mpfc_riccati(N, nx, nu, nb, a[0], a[1], a[2], a[3], a[4], a[5], a[6],
                                     a[7], act, bnd, a[12], a[13], a[14], a[15], a[16], dx, du,
-                                    mult);
+                                    mult, start, a[20], a[21]);
+    /* consistent afterwards: every stage, or those after the one that failed */
+    memo[0] = status >= 0;
+    memo[1] = status > 0 ? status : 0;
     if (status != 0) return status > 0 ? status : -3;  /* -3: nx + 1 or nu beyond MX */
     double big = 1.0;
     int nan = 0;
@@ -296,6 +324,96 @@ int mpfc_riccati_pass(const int *dims, const double *tol, void **a)
         }
     return 0;
 }
+
+/* The sparse QP's stage data from one linearization (RtiSolver's preparation): with
+   dims = (N, nx, nu, np, nres), nb = nu + np, nr = nu + nx, two_dt = 2 period,
+   a = (A_in, B_in, Xn, X, W, p, r, Jr, Rpj, WrefP, wlo, whi, xlo, xhi,
+        A, B, Q, qb, qP, c, Bp, coupled, dWref, lo, hi):
+   Q_k = 2 period Jr_k^T Jr_k, qb_k = 2 period Jr_k^T r_k, qP_k = 2 period Jr_k^T Rpj (4.41e);
+   c_k = F(x_k, w_k) - x_{k+1}; Bp_k the parameters' columns of B_k; coupled: the bounds an
+   input moves; dWref = W - WrefP p (5.4); lo, hi the boxes (4.41f, g) on (dw_k, dx_{k+1}). */
+void mpfc_sparse_prepare(const int *dims, double two_dt, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3], nres = dims[4];
+    const int nb = nu + np, nr = nu + nx;
+    const double *Ai = a[0], *Bi = a[1], *Xn = a[2], *X = a[3], *W = a[4], *p = a[5];
+    const double *r = a[6], *Jr = a[7], *Rpj = a[8], *WrefP = a[9];
+    const double *wlo = a[10], *whi = a[11], *xlo = a[12], *xhi = a[13];
+    double *A = a[14], *B = a[15], *Q = a[16], *qb = a[17], *qP = a[18], *c = a[19];
+    double *Bp = a[20], *dWref = a[22], *lo = a[23], *hi = a[24];
+    unsigned char *coupled = a[21];
+    memcpy(A, Ai, sizeof(double) * N * nx * nx);
+    memcpy(B, Bi, sizeof(double) * N * nx * nb);
+    for (int k = 0; k < N; ++k) {
+        const double *J = Jr + k * nres * nx, *rk = r + k * nres, *Bk = Bi + k * nx * nb;
+        double *Qk = Q + k * nx * nx, *qPk = qP + k * nx * np;
+        /* row by row over the residuals, skipping Jr's zeros (most of it): each entry's
+           sum in the order of l, as the inner products' */
+        double *qacc = qb + k * nx;  /* Jr^T r, then times 2 period */
+        memset(Qk, 0, sizeof(double) * nx * nx);
+        memset(qPk, 0, sizeof(double) * nx * np);
+        memset(qacc, 0, sizeof(double) * nx);
+        for (int l = 0; l < nres; ++l) {
+            const double *Jl = J + l * nx, *Rl = Rpj + l * np;
+            for (int i = 0; i < nx; ++i) {
+                const double g = Jl[i];
+                if (g == 0.0) continue;
+                const double g2 = two_dt * g;
+                double *Qi = Qk + i * nx, *qPi = qPk + i * np;
+                for (int j = 0; j < nx; ++j) Qi[j] += g2 * Jl[j];
+                for (int q = 0; q < np; ++q) qPi[q] += g2 * Rl[q];
+                qacc[i] += g * rk[l];
+            }
+        }
+        for (int i = 0; i < nx; ++i) {
+            qacc[i] *= two_dt;
+            c[k * nx + i] = Xn[k * nx + i] - X[(k + 1) * nx + i];
+            int moved = 0;
+            for (int j = 0; j < nu; ++j) moved |= Bk[i * nb + j] != 0.0;
+            coupled[k * nr + nu + i] = (unsigned char)moved;
+            for (int q = 0; q < np; ++q) Bp[(k * nx + i) * np + q] = Bk[i * nb + nu + q];
+            lo[k * nr + nu + i] = xlo[k * nx + i] - X[(k + 1) * nx + i];
+            hi[k * nr + nu + i] = xhi[k * nx + i] - X[(k + 1) * nx + i];
+        }
+        for (int i = 0; i < nu; ++i) {
+            const int w = k * nu + i;
+            double s = 0.0;
+            for (int q = 0; q < np; ++q) s += WrefP[w * np + q] * p[q];
+            dWref[w] = W[w] - s;
+            coupled[k * nr + i] = 1;
+            lo[k * nr + i] = wlo[w] - W[w];
+            hi[k * nr + i] = whi[w] - W[w];
+        }
+    }
+}
+
+/* The feedback's shifts of the prepared stage data by the measurement: dims as above,
+   a = (x0, X, dp, Bp, c_prep, qP, qb, WrefP, dWref_prep, Rd, dx0, c, q, rg, dWref):
+   dx0 = x0 - X_0, c = c_prep + Bp dp (the held parameters' columns P_k dp),
+   q = qb + qP dp, dWref = dWref_prep - WrefP dp (5.4), rg = Rd dWref. */
+void mpfc_sparse_feedback(const int *dims, void **a)
+{
+    const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3];
+    const double *x0 = a[0], *X = a[1], *dp = a[2], *Bp = a[3], *cp = a[4], *qP = a[5];
+    const double *qb = a[6], *WrefP = a[7], *dWp = a[8], *Rd = a[9];
+    double *dx0 = a[10], *c = a[11], *q = a[12], *rg = a[13], *dWref = a[14];
+    for (int i = 0; i < nx; ++i) dx0[i] = x0[i] - X[i];
+    for (int i = 0; i < N * nx; ++i) {
+        double s = 0.0, t = 0.0;
+        for (int j = 0; j < np; ++j) {
+            s += Bp[i * np + j] * dp[j];
+            t += qP[i * np + j] * dp[j];
+        }
+        c[i] = cp[i] + s;
+        q[i] = qb[i] + t;
+    }
+    for (int i = 0; i < N * nu; ++i) {
+        double s = 0.0;
+        for (int j = 0; j < np; ++j) s += WrefP[i * np + j] * dp[j];
+        dWref[i] = dWp[i] - s;
+        rg[i] = Rd[i] * dWref[i];
+    }
+}
 """
 
 
@@ -316,6 +434,8 @@ class RiccatiQp:
         self.N, self.nx, self.nu, self.nb = N, nx, nu, nu + n_param
         self._pass = lib.mpfc_riccati_pass
         self._pass.restype = ctypes.c_int
+        self.prepare_fn, self.feedback_fn = lib.mpfc_sparse_prepare, lib.mpfc_sparse_feedback
+        self.prepare_fn.restype = self.feedback_fn.restype = None
         nr = nu + nx
         self.act = np.zeros((N, nr), dtype=np.int32)
         self.lam = np.zeros((N, nr))
@@ -324,19 +444,38 @@ class RiccatiQp:
         self.dx = np.zeros((N + 1, nx))
         self.du = np.zeros((N, nu))
         self.iterations = 0
-        # mpfc_riccati_pass's fixed arguments: the active set it edits, the bounds' values,
-        # the work arrays and the answer (a solve's inputs are added to the pointers then)
+        # mpfc_riccati_pass's arguments: the QP's data (inputs), the active set it edits, the
+        # bounds' values, the work arrays and the answer, one pointer array for every solve
         self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
         self._dims = (ctypes.c_int * 4)(N, nx, nu, self.nb)
         self._tol = (ctypes.c_double * 1)(PRIMAL_TOL)
-        self._fixed = [self._act.ctypes.data, None, None, self._bnd.ctypes.data,
-                       *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
-                       self.du.ctypes.data, self.lam.ctypes.data]
+        #: the QP's data, written by the caller (or by ``solve``) for ``solve_inputs``
+        self.inputs = {name: np.zeros(shape) for name, shape in zip(_INPUTS, (
+            (N, nx, nx), (N, nx, self.nb), (N, nx), (N, nx, nx), (N, nx), (N, nu), (N, nu),
+            (nx,), (N, nr), (N, nr)), strict=True)}
+        inp = self.inputs
+        # the stages' cost-to-go (P_k, p_k), the last pass's act and whether they are valid
+        self._memo = [np.zeros((N, nx, nx)), np.zeros((N, nx)),
+                      np.zeros((N, nr), dtype=np.int32), np.zeros(2, dtype=np.int32)]
+        pointers = [*(inp[name].ctypes.data for name in _INPUTS[:8]), self._act.ctypes.data,
+                    inp["lo"].ctypes.data, inp["hi"].ctypes.data, self._bnd.ctypes.data,
+                    *(w.ctypes.data for w in self._work), self.dx.ctypes.data,
+                    self.du.ctypes.data, self.lam.ctypes.data,
+                    *(m.ctypes.data for m in self._memo)]
+        self._args = (ctypes.c_void_p * len(pointers))(*pointers)
 
     def shifted_active_set(self, coupled: np.ndarray) -> np.ndarray:
         """The last active set shifted by one node (stage k+1's rows become stage k's, the
-        last stage repeats), only on rows an input moves (``coupled`` (N, nu + nx))."""
+        last stage repeats), only on rows an input moves (``coupled`` (N, nu + nx)). A bound
+        active up to the next-to-last stage but not at the last (the last input has no future
+        to serve: theta' at its bound on the sphere) stays so at the end of the shifted set:
+        shifted, it cost two more passes a sample (mean passes 2.59 -> 1.32 on
+        lwr7_sphere_force, 1.89 -> 1.43 on lwr7_helix)."""
         act = np.vstack([self.act[1:], self.act[-1:]])
+        if self.N > 2:
+            old = self.act
+            end = (old[-2] != 0) & (old[-1] == 0)
+            act[-2] = np.where(end, old[-2], act[-2])
         return np.where(coupled, act, 0).astype(np.int32)
 
     def solve(self, A, B, c, Q, q, Rd, rg, dx0, lo, hi, act, coupled):
@@ -345,13 +484,18 @@ class RiccatiQp:
         passes, or dependent active rows: the caller's dense path). A pass releases the
         bounds whose multipliers have the wrong sign, or adds the most violated bound of
         every stage (a bound that makes its stage's rows dependent is left out)."""
+        inp = self.inputs
+        for name, value in zip(_INPUTS, (A, B, c, Q, q, Rd, rg, dx0, lo, hi), strict=True):
+            inp[name][...] = value
+        return self.solve_inputs(act, coupled)
+
+    def solve_inputs(self, act, coupled):
+        """``solve`` on the QP already written into ``inputs`` (no copies)."""
         self._act[...] = act
         act = self._act  # edited in place by the passes (mpfc_riccati_pass)
-        keep = [np.ascontiguousarray(v, dtype=float) for v in (A, B, c, Q, q, Rd, rg, dx0)]
-        lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
-        fixed = self._fixed
-        args = (ctypes.c_void_p * 20)(*(v.ctypes.data for v in keep), fixed[0],
-                                      lo.ctypes.data, hi.ctypes.data, *fixed[3:])
+        lo, hi = self.inputs["lo"], self.inputs["hi"]
+        args = self._args
+        self._memo[3][0] = 0  # new data: the first pass recurses over every stage
         blocked = ~coupled  # bounds no input moves, and those found dependent below
         added = None  # the stages and rows added by the last pass
         for it in range(MAX_PASSES):

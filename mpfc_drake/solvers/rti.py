@@ -16,12 +16,18 @@ finds it. If DAQP fails, Drake's Clarabel (or OSQP) solves the QP, held in one
 MathematicalProgram whose coefficients are updated in place. Which way each sample took
 is counted in ``stats`` and logged as the ``qp_path`` diagnostic (unconstrained: the
 optimum has no active bound; warm_active_set: DAQP with active bounds; library: Clarabel,
-or beyond DAQP_MAX_HORIZON the Riccati active set failed and the QP, condensed, was solved
+or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
+
+The Riccati path (long horizons, and the seven-joint arm at every horizon: solvers/riccati.py)
+condenses nothing: the preparation writes each stage's Q_k = 2 period Jr_k^T Jr_k and
+gradient, the feedback shifts them by dx_0 and dp and solves the sparse QP by an active set
+of Riccati passes, three compiled calls.
 """
 
 from __future__ import annotations
 
+import ctypes
 import time
 
 import numpy as np
@@ -38,6 +44,11 @@ from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 #: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
+#: Shortest state taken by the Riccati path at every horizon: the seven-joint arm's 16 entries
+#: (18 with the admittance's). At N = 10 its passes cost less than condensing the 80-input
+#: QP and DAQP's factorization of it (benchmarks/bench_rti_breakdown.py); the planar 6-8
+#: stay condensed.
+RICCATI_MIN_STATE = 16
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -93,15 +104,19 @@ class RtiSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20, sparse: bool | None = None):
         """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
-        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there)."""
+        for horizons longer than DAQP_MAX_HORIZON or states of RICCATI_MIN_STATE entries or
+        more (when a C compiler is there)."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        # Short horizons: the condensed QP (compiled condensing, DAQP); long ones: Riccati.
-        self.sparse = (N > DAQP_MAX_HORIZON if sparse is None else sparse) and (
-            riccati_available())
+        # Short horizons of short states: the condensed QP (compiled condensing, DAQP); long
+        # horizons and long states: Riccati.
+        if sparse is None:
+            sparse = N > DAQP_MAX_HORIZON or nx >= RICCATI_MIN_STATE
+        self.sparse = sparse and riccati_available()
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
+        self._sparse: dict[str, np.ndarray] = {}  # the sparse path's buffers
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
         self._shifted: tuple | None = None
@@ -114,6 +129,8 @@ class RtiSolver(Solver):
         self._R = np.tile(np.asarray(ocp.s.weights_r, dtype=float), N)
         self._Wref_p = np.tile(ocp.cost.input_reference_jacobian, (N, 1))  # dW_ref/dp
         self._Rd = 2.0 * ocp.s.period_s * self._R.reshape(N, nu)  # the sparse QP's R_k
+        if self.sparse:
+            self._bind_sparse()
         self.condenser = (NumpyCondenser if self.sparse else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
@@ -159,43 +176,66 @@ class RtiSolver(Solver):
         self._prep = prep
         self.last_preparation_s = time.perf_counter() - start
 
+    def _bind_sparse(self) -> None:
+        """The sparse path's buffers and the pointer arrays of its two compiled calls
+        (solvers/riccati.py: mpfc_sparse_prepare, mpfc_sparse_feedback)."""
+        ocp, inp = self.ocp, self.riccati.inputs
+        N, nx, nu, n_p = ocp.N, ocp.nx, ocp.nu, ocp.n_param
+        inp["Rd"][...] = self._Rd
+        sp = self._sparse = {
+            "qb": np.zeros((N, nx)), "qP": np.zeros((N, nx, n_p)), "c": np.zeros((N, nx)),
+            "Bp": np.zeros((N, nx, n_p)), "dW_ref": np.zeros((N, nu)),
+            "dW_now": np.zeros((N, nu)), "coupled": np.ones((N, nu + nx), dtype=bool),
+            "Rpj": np.ascontiguousarray(ocp.cost.residual_parameter_jacobian, dtype=float),
+            "WrefP": np.ascontiguousarray(self._Wref_p, dtype=float),
+            "X": np.zeros((N + 1, nx)), "W": np.zeros((N, nu)), "p": np.zeros(n_p)}
+        self._sparse_seen: list = [None] * 8
+        self._two_dt = ctypes.c_double(2.0 * ocp.s.period_s)
+        self._sparse_dims = (ctypes.c_int * 5)(N, nx, nu, n_p, ocp.cost.n_res_state)
+        fixed = [sp["Rpj"], sp["WrefP"], self._w_lo, self._w_hi, self._x_lo, self._x_hi,
+                 inp["A"], inp["B"], inp["Q"], sp["qb"], sp["qP"], sp["c"], sp["Bp"],
+                 sp["coupled"], sp["dW_ref"], inp["lo"], inp["hi"]]
+        self._sparse_args = (ctypes.c_void_p * 25)(
+            None, None, None, sp["X"].ctypes.data, sp["W"].ctypes.data, sp["p"].ctypes.data,
+            None, None, *(v.ctypes.data for v in fixed))
+        fixed = [sp["Bp"], sp["c"], sp["qP"], sp["qb"], sp["WrefP"], sp["dW_ref"], inp["Rd"],
+                 inp["dx0"], inp["c"], inp["q"], inp["rg"], sp["dW_now"]]
+        self._sparse_feedback_args = (ctypes.c_void_p * 15)(
+            None, sp["X"].ctypes.data, None, *(v.ctypes.data for v in fixed))
+
     def _prepare_sparse(self, X, W, p, Xn, A, B, r, Jr) -> None:
-        """The stage matrices of the sparse QP (solvers/riccati.py): Q_k = 2 period Jr^T Jr and
-        the gradient's parts, per node; nothing is condensed."""
-        nu, two_dt = self.ocp.nu, 2.0 * self.ocp.s.period_s
-        JrT = Jr.transpose(0, 2, 1)
-        coupled = np.ones((self.ocp.N, nu + self.ocp.nx), dtype=bool)
-        coupled[:, nu:] = np.any(B[:, :, :nu] != 0.0, axis=2)
-        self._prep = {"X": X.copy(), "W": W.copy(), "p": np.array(p, dtype=float), "A": A,
-                      "B": B, "c": Xn - X[1:], "r": r, "Jr": Jr,
-                      "Q": two_dt * JrT @ Jr, "qb": two_dt * np.einsum("kij,kj->ki", JrT, r),
-                      "qP": two_dt * JrT @ self.ocp.cost.residual_parameter_jacobian,
-                      "coupled": coupled, "Bp": np.ascontiguousarray(B[:, :, nu:]),
-                      "dW_ref": W - (self._Wref_p @ p).reshape(W.shape),  # input cost (5.4)
-                      # the boxes (4.41f, g) on (dw_k, dx_{k+1})
-                      "lo": np.hstack([self._w_lo.reshape(W.shape) - W,
-                                       self._x_lo.reshape(X[1:].shape) - X[1:]]),
-                      "hi": np.hstack([self._w_hi.reshape(W.shape) - W,
-                                       self._x_hi.reshape(X[1:].shape) - X[1:]])}
+        """The stage data of the sparse QP (solvers/riccati.py) written into its inputs in one
+        compiled call (mpfc_sparse_prepare): Q_k = 2 period Jr^T Jr and the gradient's parts,
+        per node; nothing is condensed."""
+        inp, sp, args = self.riccati.inputs, self._sparse, self._sparse_args
+        sp["X"][...], sp["W"][...], sp["p"][...] = X, W, p  # the plan, held until the next
+        seen = self._sparse_seen  # the linearization's buffers (the same arrays every call)
+        for i, v in ((0, A), (1, B), (2, Xn), (6, r), (7, Jr)):
+            if v is not seen[i]:
+                v = np.ascontiguousarray(v, dtype=float)
+                seen[i], args[i] = v, v.ctypes.data
+        self.riccati.prepare_fn(self._sparse_dims, self._two_dt, args)
+        self._prep = {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
+                      "c": sp["c"], "r": seen[6], "Jr": seen[7], "coupled": sp["coupled"],
+                      "dW_ref": sp["dW_ref"]}
 
     def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
         """feedback for the sparse QP: the Riccati active set, else the dense path."""
-        prep, ocp = self._prep, self.ocp
+        prep, ocp, sp = self._prep, self.ocp, self._sparse
         N, nu, dt = ocp.N, ocp.nu, ocp.s.period_s
-        X, W, B = prep["X"], prep["W"], prep["B"]
-        dx0, dp = x0 - X[0], p - prep["p"]
-        c = prep["c"] + prep["Bp"] @ dp  # the held parameters' columns P_k dp
-        q = prep["qb"] + prep["qP"] @ dp
-        R = self._R.reshape(N, nu)
-        dW_ref = prep["dW_ref"] - (self._Wref_p @ dp).reshape(N, nu)
+        X, W = prep["X"], prep["W"]
         rq = self.riccati
-        args = (prep["A"], B, c, prep["Q"], q, self._Rd, self._Rd * dW_ref, dx0, prep["lo"],
-                prep["hi"])
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        dp = p - prep["p"]
+        args = self._sparse_feedback_args
+        args[0], args[2] = x0.ctypes.data, dp.ctypes.data  # args[1]: the plan X
+        rq.feedback_fn(self._sparse_dims, args)  # dx0, c, q, rg and dW_ref of this x0, p
+        dW_ref = sp["dW_now"]
         out = None
         for act in (rq.shifted_active_set(prep["coupled"]), None):
             if act is None:
                 act = np.zeros_like(rq.act)
-            out = rq.solve(*args, act, prep["coupled"])
+            out = rq.solve_inputs(act, prep["coupled"])
             if out is not None:
                 break
         if out is None:
@@ -207,6 +247,7 @@ class RtiSolver(Solver):
         X_new[0] = x0
         res = prep["r"] + np.einsum("kij,kj->ki", prep["Jr"], dX[1:])
         res += ocp.cost.residual_parameter_jacobian @ dp
+        R = self._R.reshape(N, nu)
         cost = dt * (float(np.sum(res ** 2)) + float(np.sum(R * (W_new - W + dW_ref) ** 2)))
         return X_new, W_new, True, cost
 
