@@ -65,7 +65,7 @@ import numpy as np
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import make_diagram
-from mpfc_drake.ocp.horizon import _ad_functions
+from mpfc_drake.ocp.horizon import _ad_functions, admittance_coefficients
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.solution import OcpSolution
 from mpfc_drake.paths import Circle, Line, Sine
@@ -136,7 +136,9 @@ def ocp_expressions(ocp: PathFollowingOcp) -> dict:
     _ = ocp.model.kernel  # builds ocp.model.arm
     fns = _ad_functions(ocp.model.arm, L, s.period_s, s.substeps, ocp.model.admittance_step)
     x, u, p = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu), ca.SX.sym("p", L.n_param)
-    x_next = fns["step_model"](x, u, p)  # (4.40a), (4.41d)
+    step = ocp.model.admittance_step  # its numbers are the model's last input, fixed here
+    extra = [ca.DM(admittance_coefficients(step))] if step is not None else []
+    x_next = fns["step_model"](x, u, p, *extra)  # (4.40a), (4.41d)
     y = ocp.model.arm.tool_position(x[L.q])  # (5.2b)
     theta = x[L.theta]
     pp, d = _path_and_direction(ocp.direction, theta)
