@@ -25,9 +25,9 @@ normal force over the last second:
     python benchmarks/bench_rti_breakdown.py --base DIR --duration 3 --horizons \
         --scenarios circle_pf lwr7_helix lwr7_sphere_force lwr7_table_binormal
 
-The QP column is DAQP's (the planar arm up to 20 intervals) or the Riccati active set's (beyond,
-and the seven-joint arm at every horizon); where the feedback phase is one C call
-(RtiSolver.fused) it is DAQP's update and solve timed in C (a cold retry is one more sample).
+The QP column is DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where
+the feedback phase is one C call (RtiSolver.fused) it is DAQP's update and solve timed in C
+(a cold retry is one more sample).
 """
 
 from __future__ import annotations

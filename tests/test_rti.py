@@ -9,7 +9,7 @@ from mpfc_drake.ocp.model import P_FORCE, P_TAU
 from mpfc_drake.ocp.solution import QP_PATHS
 from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.nlp import NlpSolver, reference_solver
-from mpfc_drake.solvers.rti import DAQP_MAX_HORIZON, RICCATI_MIN_STATE, RtiSolver
+from mpfc_drake.solvers.rti import DAQP_MAX_HORIZON, RtiSolver
 
 TABLE_5_1 = {"circle_pf": 3.444e-6, "sine_pf": 1.284e-6}
 
@@ -313,8 +313,8 @@ def test_riccati_path_equals_the_dense_path(name, duration):
 @pytest.mark.parametrize("name", ["lwr7_helix", "lwr7_table_binormal"])
 def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     """The seven-joint state (16 entries, 18 with the admittance's) in the Riccati
-    recursion, which the seven-joint arm takes at every horizon: at each sample of 0.1 s the
-    same step as DAQP on the condensed QP, to 1e-9, the multi-pass solves (a pass resumes
+    recursion (``sparse=True``; by default only beyond DAQP_MAX_HORIZON): at each sample of
+    0.1 s the same step as DAQP on the condensed QP, to 1e-9, the multi-pass solves (a pass resumes
     the backward recursion at the last stage whose active set changed) among them."""
     from mpfc_drake.config import load_any_scenario
     from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
@@ -323,7 +323,7 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     parts = build_lwr7_diagram(scenario)
     ocp = parts.controller.solver.ocp
     assert ocp.nx >= 16 and ocp.N <= DAQP_MAX_HORIZON
-    assert parts.controller.solver.sparse  # the seven-joint arm: Riccati at N = 10 too
+    parts.controller.solver = RtiSolver(ocp, sparse=True)  # the Riccati path at N = 10
     passes = []
     diffs, _ = _riccati_against_dense(
         RtiSolver(ocp, sparse=False), lambda: simulate_lwr7(scenario, parts, duration=0.1),
@@ -333,10 +333,15 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     assert max(passes) >= 2
 
 
-def test_the_planar_arm_keeps_the_condensed_path_at_short_horizons():
+def test_both_arms_keep_the_condensed_path_at_short_horizons():
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+
     planar, _ = _ocp("circle_pf")
-    assert planar.controller.solver.ocp.nx < RICCATI_MIN_STATE
     assert not planar.controller.solver.sparse
+    seven = build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", []))
+    assert seven.controller.solver.ocp.N <= DAQP_MAX_HORIZON
+    assert not seven.controller.solver.sparse
 
 
 def _riccati_against_dense(dense, run, closed_loop=None, passes=None):

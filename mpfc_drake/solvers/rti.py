@@ -19,7 +19,7 @@ optimum has no active bound; warm_active_set: DAQP with active bounds; library: 
 or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
 
-The Riccati path (long horizons, and the seven-joint arm at every horizon: solvers/riccati.py)
+The Riccati path (horizons longer than DAQP_MAX_HORIZON: solvers/riccati.py)
 condenses nothing: the preparation writes each stage's Q_k = 2 period Jr_k^T Jr_k and
 gradient, the feedback shifts them by dx_0 and dp and solves the sparse QP by an active set
 of Riccati passes, three compiled calls.
@@ -44,11 +44,6 @@ from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 #: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
-#: Shortest state taken by the Riccati path at every horizon: the seven-joint arm's 16 entries
-#: (18 with the admittance's). At N = 10 its passes cost less than condensing the 80-input
-#: QP and DAQP's factorization of it (benchmarks/bench_rti_breakdown.py); the planar 6-8
-#: stay condensed.
-RICCATI_MIN_STATE = 16
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -104,8 +99,9 @@ class RtiSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20, sparse: bool | None = None):
         """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
-        for horizons longer than DAQP_MAX_HORIZON or states of RICCATI_MIN_STATE entries or
-        more (when a C compiler is there)."""
+        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there). The seven-joint
+        arm at N = 10 stays condensed too: in the LCM loop, whose commands act a period late,
+        its Riccati active set failed over to the dense path in a third of the samples."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
@@ -113,7 +109,7 @@ class RtiSolver(Solver):
         # Short horizons of short states: the condensed QP (compiled condensing, DAQP); long
         # horizons and long states: Riccati.
         if sparse is None:
-            sparse = N > DAQP_MAX_HORIZON or nx >= RICCATI_MIN_STATE
+            sparse = N > DAQP_MAX_HORIZON
         self.sparse = sparse and riccati_available()
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
         self._sparse: dict[str, np.ndarray] = {}  # the sparse path's buffers
