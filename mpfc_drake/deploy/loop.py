@@ -65,6 +65,13 @@ def _load(folder: Path) -> tuple[dict, dict]:
     return json.loads((folder / "summary.json").read_text()), log
 
 
+#: The processes' BLAS on one thread each (unless the environment says otherwise): under
+#: SCHED_FIFO on two cores, BLAS worker threads spin against the other process (the
+#: seven-joint loop at 3 ms: latency median 5.75 ms with them, 1.77 ms without).
+SINGLE_THREADED_BLAS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                        "MKL_NUM_THREADS": "1"}
+
+
 def run_loop(scenario: str, duration_s: float, out_dir: str | os.PathLike,
              url: str | None = None, sets: list[str] = (), station_args: list[str] = (),
              control_args: list[str] = (), kill_controller_after_s: float | None = None,
@@ -81,14 +88,15 @@ def run_loop(scenario: str, duration_s: float, out_dir: str | os.PathLike,
     for s in sets:
         common += ["--set", s]
     cli = [sys.executable, "-m", "mpfc_drake.cli"]
+    env = {**SINGLE_THREADED_BLAS, **os.environ}
     st_err, ct_err = out / "station.stderr", out / "control.stderr"
     with open(st_err, "w") as se, open(ct_err, "w") as ce:
         station = subprocess.Popen(cli + ["hardware-sim", *common, "--out",
                                           str(out / "station"), *station_args],
-                                   stdout=subprocess.DEVNULL, stderr=se)
+                                   stdout=subprocess.DEVNULL, stderr=se, env=env)
         control = subprocess.Popen(cli + ["control", *common, "--lcm", "--out",
                                           str(out / "control"), *control_args],
-                                   stdout=subprocess.DEVNULL, stderr=ce)
+                                   stdout=subprocess.DEVNULL, stderr=ce, env=env)
         try:
             if kill_controller_after_s is not None:
                 deadline = time.monotonic() + timeout_s
