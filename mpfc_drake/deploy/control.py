@@ -40,7 +40,7 @@ from pydrake.systems.primitives import MatrixGain, Multiplexer
 from mpfc_drake.config import ConfigError
 from mpfc_drake.deploy.arm import LWR_JOINTS, DeployArm, deploy_arm
 from mpfc_drake.deploy.delay_compensation import add_delay_compensation
-from mpfc_drake.deploy.hardware_sim import StopFlag, check_lcm
+from mpfc_drake.deploy.hardware_sim import StopFlag, check_lcm, freeze_heap
 from mpfc_drake.deploy.messages import (
     COMMAND_CHANNEL,
     FORCE_CHANNEL,
@@ -165,6 +165,7 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     skipped = 0
     last_utime = None
     end = None
+    freeze_heap()
     with StopFlag() as flag:
         say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on "
             f"{lcm.get_lcm_url()}")

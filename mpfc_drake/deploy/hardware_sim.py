@@ -40,6 +40,7 @@ the controller always has its whole period; ``real_time_rate`` says how far it s
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -80,6 +81,14 @@ class HardwareSimResult:
     log: dict[str, np.ndarray]
     summary: dict
     arm: DeployArm = field(repr=False)
+
+
+def freeze_heap() -> None:
+    """Move every object alive now (the built diagram, the compiled models) out of the
+    garbage collector's generations (gc.freeze): a full collection inside the loop then
+    walks only what the loop allocated, so it stays short against the period."""
+    gc.collect()
+    gc.freeze()
 
 
 class StopFlag:
@@ -239,6 +248,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                                                   u + arm.robot.gravity(q),  # (5.1)
                                                   tau_ext).encode())
 
+    freeze_heap()
     with StopFlag() as flag:
         # Monitor mode: the status of t_0 until a controller answers it.
         say(f"hardware-sim {arm.scenario.name}: waiting for a controller on "
