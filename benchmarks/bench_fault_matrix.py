@@ -90,9 +90,17 @@ def spike_cases(name: str, magnitudes: list[float]) -> list[tuple[str, list[str]
 def wall_start_case(name: str) -> tuple[str, list[str], None]:
     """A start 3 mm inside a 5e4 N/m surface."""
     scenario = load_scenario(name, [])
-    if scenario.arm == "lwr7":
-        point = np.asarray(scenario.surface.point) + 0.003 * np.asarray(scenario.surface.normal)
-        shift = f"surface.point={[float(x) for x in point]}"
+    if scenario.arm == "lwr7":  # the start configuration with the tool 3 mm into the table
+        from mpfc_drake.lwr7.task import make_task
+
+        task = make_task(scenario)
+        target = (task.robot.tool_position(task.q0)
+                  - 0.003 * np.asarray(scenario.surface.normal, dtype=float))
+        q = task.q0.copy()
+        for _ in range(20):  # Gauss-Newton on the tool position, least-norm steps
+            error = target - task.robot.tool_position(q)
+            q += np.linalg.pinv(task.robot.tool_jacobian(q)) @ error
+        shift = f"robot.initial_q={[float(x) for x in q]}"
     else:
         shift = "environment.surface_offset=-0.003"
     return "start 3 mm inside 5e4 N/m", [shift, "environment.stiffness=5e4"], None
