@@ -1,4 +1,4 @@
-"""Adaptive admittance (issue 16): the stiffness schedule, the online stiffness estimator, the
+"""Adaptive admittance: the stiffness schedule, the online stiffness estimator, the
 admittance reference as an OCP parameter, and (slow) the schedule study and the ball."""
 
 import functools
@@ -211,7 +211,7 @@ def test_adaptive_run_logs_k_hat_and_feeds_the_ocp():
 
 @pytest.mark.slow
 def test_schedule_study():
-    """Issue 16: adaptive within 2 % over the half second before each change; the fixed
+    """Adaptive within 2 % over the half second before each change; the fixed
     nominal (k^_e = 1000) off by > 20 % after the first; with 20 % noise a finite hold."""
     from mpfc_drake.adaptive_study import format_table, run_kinds
 
@@ -235,12 +235,12 @@ def _noisy_schedule_study() -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "issue 16's noisy criterion is one noise draw read at one instant: seed 0 gives 5.2 % "
-    "at the 6 s step (4.6 % when issue 16 was closed); over seeds 0-19, 4 of 20 exceed 5 % "
+    "the noisy criterion is one noise draw read at one instant: seed 0 gives 5.2 % "
+    "at the 6 s step; over seeds 0-19, 4 of 20 exceed 5 % "
     "now and 3 of 20 did then (README, Adaptive admittance). Strict: it fails the run "
     "once the criterion holds again, so that this mark goes."))
 def test_noisy_estimate_within_5_percent_0_3_s_after_each_change():
-    """Issue 16: with 20 % noise the stiffness estimate within 5 % 0.3 s after each change
+    """With 20 % noise the stiffness estimate within 5 % 0.3 s after each change
     (the draw of force_sensor.seed 0)."""
     noisy = _noisy_schedule_study()
     assert all(r["estimate_rel_error_at_0.3s"] < 0.05 for r in noisy[1:])

@@ -14,7 +14,7 @@ from mpfc_drake.ocp.arm_model import PlanarArmModel
 from mpfc_drake.ocp.horizon import horizon_function
 from mpfc_drake.robot import JointFriction, RobotModel
 
-TOL = 1e-9  # relative, the bar
+TOL = 1e-9  # relative, the bar
 
 
 def _friction(n):

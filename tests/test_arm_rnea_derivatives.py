@@ -11,7 +11,7 @@ from mpfc_drake.arm.rnea_derivatives import rnea_derivatives
 from mpfc_drake.lwr7.robot import Lwr7Model
 from mpfc_drake.robot import JointFriction, RobotModel
 
-TOL = 1e-9  # relative, the bar
+TOL = 1e-9  # relative, the bar
 
 
 @pytest.mark.parametrize("robot", [Lwr7Model(tool_length=0.05),

@@ -1,4 +1,4 @@
-"""The thesis's other controllers (issue 15): impedance (3.16) and its static trade-off
+"""The thesis's other controllers: impedance (3.16) and its static trade-off
 (3.27, Fig. 3.4, (3.30)), feedback linearization (Sec. 4.1)."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The NMPC block's per-sample shortcuts (issue 14) against the plain computations they
+"""The NMPC block's per-sample shortcuts against the plain computations they
 replace: the closed-form tool kinematics against Pinocchio, the parameters p, the virtual
 states' projection, the finiteness test, the contact record and the update's diagnostics."""
 

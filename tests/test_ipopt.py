@@ -1,4 +1,4 @@
-"""IPOPT on the NMPC's OCP (issue 3): warm-started solves converge, and short closed loops meet
+"""IPOPT on the NMPC's OCP: warm-started solves converge, and short closed loops meet
 Table 5.1 with no solver failures and every bound held."""
 
 import numpy as np

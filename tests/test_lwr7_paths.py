@@ -1,4 +1,4 @@
-"""Issue 17's 3-D paths: their geometry, orthonormal frames, derivatives, nearest point, and
+"""The 3-D paths: their geometry, orthonormal frames, derivatives, nearest point, and
 their reachability by the seven-joint arm inside its joint limits."""
 
 import math

@@ -1,4 +1,4 @@
-"""The seven-joint scenarios (issue 17): their schema, their start, the run's plumbing."""
+"""The seven-joint scenarios: their schema, their start, the run's plumbing."""
 
 import json
 
@@ -354,11 +354,11 @@ def test_diagram_command_renders_the_seven_joint_diagram(tmp_path):
     assert "station" in dot and "controller" in dot and "log_signals" in dot
 
 
-# -- the whole scenarios against issue 17's criteria (slow: 17.49 s each, ~40 s wall) ----------
+# -- the whole scenarios against their criteria (slow: 17.49 s each, ~40 s wall) ----------
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_whole_scenario_meets_the_issue_criteria(name, tmp_path):
-    """The issue's criteria but the update time (a wall time: benchmarks/
+    """The criteria but the update time (a wall time: benchmarks/
     bench_lwr7_scenarios.py prints it)."""
     out = tmp_path / "run"
     assert main(["simulate", name, "--out", str(out)]) == 0

@@ -1,4 +1,4 @@
-"""The seven-joint station's force sensor and velocity estimator (issue 17 follow-up): the
+"""The seven-joint station's force sensor and velocity estimator: the
 scenario keys, the ports' sizes and a short closed loop through them."""
 
 import numpy as np

@@ -51,7 +51,7 @@ def test_warm_started_snopt_on_circle_force_is_fast_and_accurate(force_instance)
     SNOPT stops inside that tolerance moves with rounding-level changes of the model: u_0
     was 4.6e-3 N m off here with Pinocchio's RK4, 1.6e-2 with the compiled closed form (the
     same F to 1e-13), and 2.9e-2 / 8.1e-3 at theta_min + 0.1, 2.5e-2 / 2.7e-2 at + 1.0
-    (measured, issue 13): u_0 to 3e-2 N m."""
+    (measured): u_0 to 3e-2 N m."""
     ocp, s, p, x1, Xg, Wg, best = force_instance
     snopt = NlpSolver(ocp, "snopt", s.controller.max_iterations)
     sol = snopt.solve(x1, p, Xg, Wg)

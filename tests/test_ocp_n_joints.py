@@ -1,4 +1,4 @@
-"""The OCP and the NMPC block for n joints and an m-dimensional tool point (issue 17, stage 1):
+"""The OCP and the NMPC block for n joints and an m-dimensional tool point:
 the seven-joint model's Jacobians, the 2-joint generic model against the planar closed form,
 the RTI on the helix against SNOPT, and the closed loops on the seven-joint station, each
 built from a shipped scenario (lwr7_helix, lwr7_table_binormal, lwr7_sphere_force: the
@@ -270,7 +270,7 @@ def test_free_space_helix_closed_loop_on_the_seven_joint_station(helix_1s):
     t = log["t"]
     assert len(t) == 334  # rows k = 0..333 at t_k = k * 3 ms (lwr7/simulate.py)
     np.testing.assert_allclose(t, 0.003 * np.arange(334), atol=1e-12)
-    assert s["max_path_error_after_0.2s_m"] < 1e-5  # m, issue 17
+    assert s["max_path_error_after_0.2s_m"] < 1e-5  # m
     assert s["fallbacks"] == 0 and s["solver_failures"] == 0
     assert np.all(log["solver_ok"] == 1.0)
     assert np.min(ROBOT.limits.position_margin(log["q"])) > 0.0
@@ -321,7 +321,7 @@ def test_pressing_along_the_surface_normal_on_the_seven_joint_station(name, dura
     assert np.max(np.abs(f_exerted - force)) < 0.02 * force  # N
     normal = np.broadcast_to(task.surface.outward_normal(log["y"][last]), f.shape)
     cos = np.sum(f * normal, axis=1) / np.linalg.norm(f, axis=1)
-    assert np.degrees(np.arccos(np.min(cos))) < 3.0  # issue 17: within 3 deg of the normal
+    assert np.degrees(np.arccos(np.min(cos))) < 3.0  # within 3 deg of the normal
     assert run.summary["max_path_error_after_0.2s_m"] < 1e-5
     assert run.summary["fallbacks"] == 0
     assert np.min(task.robot.limits.position_margin(log["q"])) > 0.0

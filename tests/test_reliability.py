@@ -1,4 +1,4 @@
-"""Issue 18, inputs and outputs: bad input refused before any work (one line, exit 2), outputs
+"""Inputs and outputs: bad input refused before any work (one line, exit 2), outputs
 checked before the run and written whole, SIGINT keeping the log, strict JSON, the compiled
 model cache, torque saturations for every controller."""
 
@@ -531,7 +531,7 @@ def test_an_unwritable_cache_falls_back_to_a_temporary_one(monkeypatch, caplog, 
     assert len(warnings) == 1
 
 
-# ------------------------------------------------------------- fault recovery (issue 18)
+# ------------------------------------------------------------- fault recovery
 
 # A soft wall and the heavier admittance mass: the slowest retract of the campaign's draws,
 # b / k_e = 6.5 sqrt(m / k_e) = 0.21 s, where a wound-up gamma takes longest to come back.

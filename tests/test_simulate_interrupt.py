@@ -1,4 +1,4 @@
-"""simulate()'s SIGINT handling (issue 14 moved its monitor): the first SIGINT ends the run at
+"""simulate()'s SIGINT handling (its monitor in the run loop): the first SIGINT ends the run at
 the end of the current integrator step and keeps the log; without one the run is whole. The
 command's: SIGTERM and SIGHUP like SIGINT (exit 143, 129), a signal during the final write
 deferred until the run is whole, an ignored signal left ignored."""

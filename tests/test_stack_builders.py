@@ -7,11 +7,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _diagrams import build_station_diagram
 from pydrake.systems.framework import DiagramBuilder
 
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config import load_scenario
-from mpfc_drake.diagram import add_controller, add_loggers, add_station
+from mpfc_drake.diagram import add_controller, add_station
 from mpfc_drake.simulate import simulate
 
 DURATION_S = 0.06
@@ -24,16 +25,8 @@ def table():
     return load_scenario("lwr7_table_binormal", ["controller.solver=rti"])
 
 
-def _build(scenario, **controller_kwargs):
-    builder = DiagramBuilder()
-    station = add_station(builder, scenario)
-    controller = add_controller(builder, scenario, station, **controller_kwargs)
-    add_loggers(builder, station, controller)
-    return builder.Build(), station, controller
-
-
 def test_seven_joint_station_and_controller_from_the_public_builders(table):
-    diagram, station, controller = _build(table)
+    diagram, station, controller = build_station_diagram(table)
     assert type(station).__name__ == "Lwr7Station" and station.q0.shape == (7,)
     assert controller.get_input_port(0).size() == 14
     context = station.GetMyContextFromRoot(diagram.CreateDefaultContext())
@@ -43,7 +36,7 @@ def test_seven_joint_station_and_controller_from_the_public_builders(table):
 
 
 def test_seven_joint_simulate_diagram_is_simulate_scenario(table):
-    diagram, _, _ = _build(table)
+    diagram, _, _ = build_station_diagram(table)
     mine = simulate(diagram, duration=DURATION_S)
     whole = simulate(table, duration=DURATION_S)
     assert mine.log.keys() == whole.log.keys()
@@ -56,12 +49,12 @@ def test_seven_joint_simulate_diagram_is_simulate_scenario(table):
 
 def test_seven_joint_admittance_passed_in_replaces_the_scenario_law(table):
     law = make_admittance(table)
-    same = simulate(_build(table, admittance=dataclasses.replace(law))[0],
+    same = simulate(build_station_diagram(table, admittance=dataclasses.replace(law))[0],
                     duration=DURATION_S)
     whole = simulate(table, duration=DURATION_S)
     np.testing.assert_array_equal(same.log["u"], whole.log["u"])
     stiffer = dataclasses.replace(law, damping_N_s_per_m=4.0 * law.damping_N_s_per_m)
-    changed = simulate(_build(table, admittance=stiffer)[0], duration=DURATION_S)
+    changed = simulate(build_station_diagram(table, admittance=stiffer)[0], duration=DURATION_S)
     assert np.abs(changed.log["gamma"] - whole.log["gamma"]).max() > 0.0
 
 

@@ -1,9 +1,10 @@
-"""The station and the controller on a script's own builder (issue 13)."""
+"""The station and the controller on a script's own builder."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from _diagrams import build_station_diagram
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -22,16 +23,8 @@ def scenario():
     return load_scenario("circle_force", ["controller.solver=rti"])
 
 
-def _build(scenario, **controller_kwargs):
-    builder = DiagramBuilder()
-    station = add_station(builder, scenario)
-    controller = add_controller(builder, scenario, station, **controller_kwargs)
-    add_loggers(builder, station, controller)
-    return builder.Build(), station, controller
-
-
 def test_station_ports_and_default_context_is_the_start(scenario):
-    diagram, station, controller = _build(scenario)
+    diagram, station, controller = build_station_diagram(scenario)
     assert station.num_input_ports() == 1 and station.HasInputPort("u")
     assert {station.get_output_port(i).get_name()
             for i in range(station.num_output_ports())} == set(STATION_OUTPUTS)
@@ -47,7 +40,7 @@ def test_station_ports_and_default_context_is_the_start(scenario):
 
 
 def test_simulate_diagram_is_simulate_scenario(scenario):
-    diagram, _, _ = _build(scenario)
+    diagram, _, _ = build_station_diagram(scenario)
     mine = simulate(diagram, duration=DURATION_S)
     cli = simulate(scenario, duration=DURATION_S)
     steps = round(DURATION_S / scenario.controller.period)
@@ -76,7 +69,7 @@ def test_an_admittance_object_is_the_scenario_kind(scenario):
     nominal = Admittance.nominal(n.mass_kg, n.damping_N_s_per_m, 5000.0, n.desired_force_N,
                                  nominal_scn.assumed_stiffness)
     assert nominal == n
-    diagram, _, _ = _build(scenario, admittance=nominal)
+    diagram, _, _ = build_station_diagram(scenario, admittance=nominal)
     passed = simulate(diagram, duration=DURATION_S)
     by_key = simulate(nominal_scn, duration=DURATION_S)
     np.testing.assert_array_equal(passed.log["gamma"], by_key.log["gamma"])
@@ -107,7 +100,7 @@ def test_two_arms_in_one_diagram(scenario):
 
 def test_scenario_is_not_mutated_and_bad_controller_wiring_is_refused(scenario):
     before = repr(scenario)
-    _build(scenario)
+    build_station_diagram(scenario)
     assert repr(scenario) == before
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
@@ -116,7 +109,7 @@ def test_scenario_is_not_mutated_and_bad_controller_wiring_is_refused(scenario):
                        admittance=make_admittance(scenario))
 
 
-# -- the station's speed (issue 14): compiled or closed-form pieces, the same physics ---------
+# -- the station's speed: compiled or closed-form pieces, the same physics ---------
 
 def test_closed_form_tool_kinematics_is_pinocchio():
     from mpfc_drake.robot import PlanarToolKinematics, RobotModel

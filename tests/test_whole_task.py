@@ -1,4 +1,4 @@
-"""The whole task (issue 11): what held the 10 N circle back, the path end, off-path starts,
+"""The whole task: what held the 10 N circle back, the path end, off-path starts,
 laps and the default duration. The full traversals are slow tests (test_whole_task_slow.py)."""
 
 import math

@@ -1,4 +1,4 @@
-"""The whole task (issue 11), slow: every force scenario traverses its whole path, the path
+"""The whole task, slow: every force scenario traverses its whole path, the path
 end is held, off-path starts on both sides, laps. Run with ``python -m pytest -q -m slow``."""
 
 import numpy as np

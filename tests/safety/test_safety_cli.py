@@ -65,7 +65,7 @@ def test_inevitable_4d_writes_json_only(tmp_path):
     ("extra", "rc"), [([], 0), (["--no-inevitable"], 1), (["--method", "thesis"], 1)]
 )
 def test_mpc_writes_npz_and_flags_unsafe_runs(tmp_path, extra, rc, capsys):
-    # the case: x0 = (0.6, 0.2), goal beyond the band, horizon 3
+    # the case: x0 = (0.6, 0.2), goal beyond the band, horizon 3
     argv = ["safety", "mpc", str(LINK1), "--x0", "[0.6, 0.2]", "--goal", "[0.86, 0.0]"]
     argv += ["--horizon", "3", "--steps", "30", "--out", str(tmp_path)]
     assert _run(argv + extra) == rc  # obstacle only / thesis sets: enters the obstacle, exit 1

@@ -7,7 +7,7 @@ from mpfc_drake.safety import example_6_1 as ex
 from mpfc_drake.safety.inevitable import exact_inevitable_set, inevitable_set
 from mpfc_drake.safety.mpc import CollisionFreeMpc, MpcResult, big_m_rows, simulate
 
-# the case: from (0.6 m, 0.2 m/s) toward a goal beyond the band x1 in [0.70, 0.74]
+# the case: from (0.6 m, 0.2 m/s) toward a goal beyond the band x1 in [0.70, 0.74]
 X0, FAR_GOAL, STEPS = [0.6, 0.2], [0.86, 0.0], 40
 
 
