@@ -20,7 +20,12 @@ import sys
 
 import numpy as np
 
-from mpfc_drake.campaign import FORCE_TOL, moving_mean, recovery_time
+from mpfc_drake.campaign import (
+    FORCE_TOL,
+    force_and_bound_ratios,
+    moving_mean,
+    recovery_time,
+)
 from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.stack import stack_of
 
@@ -33,28 +38,6 @@ OVERLAPPING = ("[{kind: force_spike, start: 1.0, duration: 0.25, value: VALUE}, 
 SEVEN_JOINT_PATHS = ("lwr7_table_binormal", "lwr7_helix", "lwr7_sphere_force")
 
 
-def _force(result, scenario) -> np.ndarray:
-    """The exerted force along the task's force direction [N]."""
-    if scenario.arm == "lwr7":
-        from mpfc_drake.lwr7.metrics import normal_force
-
-        return normal_force(result.log, result.parts.task)
-    from mpfc_drake.metrics import exerted_force
-
-    return exerted_force(result.log, result.parts.direction)  # (4.23)
-
-
-def _ratios(result, scenario) -> tuple[float, float, float]:
-    """(max |q'| / bound, max |u| / bound, max |q| / bound) of the run."""
-    s = result.summary
-    if scenario.arm == "lwr7":
-        return (s["joint_velocity_ratio_max"], s["commanded_torque_ratio_max"],
-                s["joint_position_ratio_max"])
-    log, c = result.log, scenario.controller
-    return tuple(float(np.max(np.abs(log[k]) / np.asarray(b)))
-                 for k, b in (("v", c.v_bound), ("u", c.u_bound), ("q", c.q_bound)))
-
-
 def run_case(name: str, label: str, overrides: list[str], fault_end_s: float | None,
              duration_s: float = DURATION_S) -> dict:
     """One run's row (a refusal is a row too)."""
@@ -63,13 +46,14 @@ def run_case(name: str, label: str, overrides: list[str], fault_end_s: float | N
         result = stack_of(scenario).simulate(scenario)
     except ConfigError as e:
         return {"scenario": name, "case": label, "refused": str(e)}
-    v, u, q = _ratios(result, scenario)
-    row = {"scenario": name, "case": label, "v": v, "u": u, "q": q,
+    force, ratios = force_and_bound_ratios(result, scenario)
+    row = {"scenario": name, "case": label, "v": ratios["v_over_bound"],
+           "u": ratios["u_over_bound"], "q": ratios["q_over_bound"],
            "fallbacks": result.summary.get("fallbacks"),
            "status": result.summary.get("status"), "recovery_s": None}
     if fault_end_s is not None and scenario.admittance.desired_force > 0:
         t, fd = result.log["t"], scenario.admittance.desired_force
-        mean = moving_mean(_force(result, scenario), scenario.controller.period)
+        mean = moving_mean(force, scenario.controller.period)
         row["recovery_s"] = recovery_time(t, mean, fd, FORCE_TOL * fd, fault_end_s)
     return row
 

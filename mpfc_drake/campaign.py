@@ -206,33 +206,39 @@ def force_band_N(desired_N: float) -> float:
     return max(FORCE_BAND_FRACTION * desired_N, FORCE_BAND_N)
 
 
+def force_and_bound_ratios(result, scenario) -> tuple[np.ndarray, dict]:
+    """(the exerted force along the task's force direction [N] a row, the run's largest
+    ``q_over_bound``, ``v_over_bound``, ``u_over_bound`` and ``tau_over_bound``) of either
+    arm's SimulationResult: the planar arm against the controller's bounds (tau: None), the
+    seven-joint arm against the URDF limits (its summary's ratios)."""
+    log, s = result.log, result.summary
+    if scenario.arm == "lwr7":
+        from mpfc_drake.lwr7.metrics import normal_force
+
+        return normal_force(log, result.parts.task), {  # along the table's normal
+            "q_over_bound": s["joint_position_ratio_max"],
+            "v_over_bound": s["joint_velocity_ratio_max"],
+            "u_over_bound": s["commanded_torque_ratio_max"],
+            "tau_over_bound": s["joint_torque_ratio_max"]}
+    from mpfc_drake.metrics import exerted_force
+
+    c = scenario.controller
+    return exerted_force(log, result.parts.direction), {  # (4.23)
+        "q_over_bound": float(np.max(np.abs(log["q"]) / np.asarray(c.q_bound))),
+        "v_over_bound": float(np.max(np.abs(log["v"]) / np.asarray(c.v_bound))),
+        "u_over_bound": float(np.max(np.abs(log["u"]) / np.asarray(c.u_bound))),
+        "tau_over_bound": None}
+
+
 def _simulate(run: CampaignRun, duration_s: float) -> dict:
     """The run's measurements from its log and summary (module docstring)."""
     from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.stack import stack_of
 
     scenario = load_any_scenario(run.scenario, run.overrides(duration_s))
-    if run.arm == "lwr7":
-        from mpfc_drake.lwr7.metrics import normal_force
-        from mpfc_drake.lwr7.simulate import simulate_lwr7
-
-        result = simulate_lwr7(scenario)
-        log, s = result.log, result.summary
-        force = normal_force(log, result.parts.task)  # along the table's normal
-        ratios = {"q_over_bound": s["joint_position_ratio_max"],
-                  "v_over_bound": s["joint_velocity_ratio_max"],
-                  "u_over_bound": s["commanded_torque_ratio_max"],
-                  "tau_over_bound": s["joint_torque_ratio_max"]}
-    else:
-        from mpfc_drake.metrics import exerted_force
-        from mpfc_drake.simulate import simulate
-
-        result = simulate(scenario)
-        log, s, c = result.log, result.summary, scenario.controller
-        force = exerted_force(log, result.parts.direction)  # (4.23)
-        ratios = {"q_over_bound": float(np.max(np.abs(log["q"]) / np.asarray(c.q_bound))),
-                  "v_over_bound": float(np.max(np.abs(log["v"]) / np.asarray(c.v_bound))),
-                  "u_over_bound": float(np.max(np.abs(log["u"]) / np.asarray(c.u_bound))),
-                  "tau_over_bound": None}
+    result = stack_of(scenario).simulate(scenario)
+    log, s = result.log, result.summary
+    force, ratios = force_and_bound_ratios(result, scenario)
     t, fd = log["t"], run.desired_force_N
     last = t >= t[-1] - 1.0
     mean_last = float(np.mean(force[last]))

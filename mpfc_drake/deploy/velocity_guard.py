@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from mpfc_drake.braking import BRAKE_RATE
+from mpfc_drake.braking import BRAKE_RATE, brake_torque
 
 #: The guard's target inside v_bound [-]: q'+ is kept within (1 - GUARD_MARGIN) v_bound.
 #: It covers the RK4 prediction's worst one-period error against the station's simulation
@@ -51,12 +51,13 @@ class VelocityGuard:
         self.target = (1.0 - GUARD_MARGIN) * np.asarray(arm.v_bound, dtype=float)
         self._q_bound = np.asarray(arm.q_bound, dtype=float)
 
-    def targets(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def targets(self, q: np.ndarray, v: np.ndarray, mass_matrix: np.ndarray,
+                brake: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) targets of q' at t + delta [rad/s]: within +-target, and towards a
-        position bound no faster than the brake can stop short of it (module docstring)."""
+        position bound no faster than ``brake`` (the arm's at (q, q'), M(q) its
+        ``mass_matrix``) can stop short of it (module docstring)."""
         h = self.arm.period
-        brake = self.arm.brake_torque(q, v)
-        free = BRAKE_RATE * (self.arm.robot.mass_matrix(q) @ v) / h  # |brake| uncapped
+        free = BRAKE_RATE * (mass_matrix @ v) / h  # |brake| uncapped
         scale = float(np.linalg.norm(brake) / np.linalg.norm(free)) if np.any(free) else 1.0
         reach = h * (0.5 + 1.0 / (scale * BRAKE_RATE))
         upper = np.maximum(0.0, (self._q_bound - q - 0.5 * h * v) / reach)
@@ -104,11 +105,12 @@ class VelocityGuard:
         prediction keeps them). Never more than the controller asked, towards the brake;
         the brake itself (alpha = 0) when no alpha keeps them."""
         q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
-        bounds = self.targets(q, v)
+        mass_matrix = self.arm.robot.mass_matrix(q)
+        b = brake_torque(mass_matrix, v, self.arm.period, self.arm.u_bound)  # arm.brake_torque
+        bounds = self.targets(q, v, mass_matrix, b)
         v_cmd = self.predict(t, q, v, u)
         if self._keeps(v_cmd, bounds):
             return u, False
-        b = self.arm.brake_torque(q, v)
         a = self.predict(t, q, v, b)  # q'+ at alpha = 0
         d = v_cmd - a  # its change per unit alpha (affine to first order)
         alpha = 1.0
