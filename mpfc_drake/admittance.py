@@ -48,21 +48,21 @@ DIRECTION_KINDS = ("normal", "tangential", "binormal", "axis")
 class ForceDirection:
     """The unit direction d(theta) along which force is controlled and the path is shifted.
 
-    One mechanism for the planar paths (paths.py, m = 2) and the 3-D ones (lwr7/paths.py's
-    Path3D, m = 3): ``normal`` n(theta) (4.6; on a Path3D its frame's normal, e.g. a
+    One mechanism for the planar paths (paths.py's PlanarPath, m = 2) and the 3-D ones
+    (Path3D, m = 3): ``normal`` n(theta) (4.6; on a Path3D its frame's normal, e.g. a
     ball's outward normal), ``tangential`` t(theta) (4.5), ``binormal`` b = t x n (4.21;
     3-D paths only: in the plane b is out of it), or ``axis``, the fixed unit vector
     ``axis`` (m,) (e.g. a table's normal). d and dd/dtheta have the path's dimension m.
     ``sign`` -1 turns the frame axis around: d must point into the material, so that the
     tool pressing exerts f = d^T f_e > 0 (4.23), and a surface frame's normal (a ball's,
-    lwr7/paths.py's LatitudeCircle; a table's, TableLine's binormal) points out of it.
+    paths.py's LatitudeCircle; a table's, TableLine's binormal) points out of it.
     """
 
     def __init__(self, path: Path, kind: str = "normal", axis=(1.0, 0.0), sign: float = 1.0):
         if kind not in DIRECTION_KINDS:
             raise ValueError(f"admittance.direction: must be one of "
                              f"{', '.join(DIRECTION_KINDS)}, got {kind!r}")
-        if kind == "binormal" and not hasattr(path, "binormal_derivative"):
+        if kind == "binormal" and path.dimension < 3:
             raise ValueError("admittance.direction: binormal needs a 3-D path (its binormal "
                              "is out of the plane of a planar one)")
         if sign not in (1.0, -1.0):

@@ -1,25 +1,43 @@
-"""Parametrized paths p(theta) in the arm's plane, their Frenet frame, the nearest point
-(2.28) and the updated (offset) path p~(theta, gamma) (4.39).
+"""The task's paths p(theta), each with an orthonormal frame (t, n, b), and the surfaces the
+3-D ones lie on: one protocol for the planar arm and the seven-joint arm.
+
+* A :class:`PlanarPath` is a curve in the arm's plane (metres in the path-plane coordinates
+  of robot.py): t = p'/|p'| (4.5), n = R(pi/2) t (4.6), b = t x n = e3 out of the plane
+  (4.21); where 3-D code needs it, its vectors are embedded as (v1, v2, 0)
+  (:meth:`Path.embed`). :class:`Circle` (5.5b), :class:`Sine` (5.5a), :class:`Line`,
+  :class:`Spline`.
+* A :class:`Path3D` is a curve in the robot's base frame whose subclass gives the normal:
+  :class:`Helix` (its Frenet frame), :class:`LatitudeCircle` on a :class:`Ball` (n the
+  ball's outward normal), :class:`TableLine` on a :class:`Table` (n = m x t in the table's
+  plane, b = m the table normal: the planar convention of (4.6, 4.21)).
 
 Every function of theta accepts a scalar or an array of shape (K,) and returns arrays of
-shape (2,) or (K, 2). Coordinates are metres in the path plane (see robot.py).
+shape (m,) or (K, m), m the path's dimension. The nearest point (2.28), its forward variant
+and the updated (offset) path p~(theta, gamma) (4.39) are the same for every path.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from mpfc_drake.config import ConfigError, PathConfig
+from mpfc_drake.config import ConfigError
 
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])  # R(pi/2) of (4.6)
+#: The axes of a path's frame, the unit directions an admittance may take (4.23).
+AXES = ("tangent", "normal", "binormal")
 
 
 class Path(ABC):
-    """A smooth parametrized path p: [theta_min, theta_max] -> R^2."""
+    """A smooth parametrized path p: [theta_min, theta_max] -> R^m with an orthonormal frame
+    (t, n, b), t x n = b. Subclasses give p, p', p'' and the normal n with its derivative."""
+
+    #: m: 2 for a curve in the arm's plane, 3 for one in space.
+    dimension = 3
 
     def __init__(self, theta_min: float, theta_max: float):
         self.theta_min = float(theta_min)
@@ -37,23 +55,19 @@ class Path(ABC):
     def second(self, theta):
         """d2p/dtheta2."""
 
-    # -- Frenet frame ----------------------------------------------------------------------
+    @abstractmethod
+    def normal(self, theta):
+        """Unit normal n(theta), orthogonal to the tangent."""
+
+    @abstractmethod
+    def normal_derivative(self, theta):
+        """dn/dtheta."""
+
+    # -- the frame -------------------------------------------------------------------------
     def tangent(self, theta):
         """Unit tangent (4.5)."""
         d = self.first(theta)
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-    def normal(self, theta):
-        """Unit normal: the tangent rotated by +90 degrees (4.6)."""
-        return self.tangent(theta) @ _ROT90.T
-
-    def binormal(self, theta):
-        """Binormal t x n (4.21), a unit vector out of the path plane (3-D)."""
-        t = np.atleast_2d(self.tangent(theta))
-        n = t @ _ROT90.T
-        z = np.zeros((t.shape[0], 1))
-        b = np.cross(np.hstack([t, z]), np.hstack([n, z]))
-        return b[0] if np.ndim(theta) == 0 else b
 
     def tangent_derivative(self, theta):
         """d t / d theta = (p'' - t (t . p'')) / |p'|."""
@@ -62,23 +76,48 @@ class Path(ABC):
         t = d1 / norm
         return (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / norm
 
-    def normal_derivative(self, theta):
-        """d n / d theta = R(pi/2) d t / d theta."""
-        return self.tangent_derivative(theta) @ _ROT90.T
+    def binormal(self, theta):
+        """b = t x n (4.21)."""
+        return np.cross(self.tangent(theta), self.normal(theta))
+
+    def binormal_derivative(self, theta):
+        """db/dtheta = t' x n + t x n'."""
+        return (np.cross(self.tangent_derivative(theta), self.normal(theta))
+                + np.cross(self.tangent(theta), self.normal_derivative(theta)))
+
+    def embed(self, v):
+        """A vector of the path's coordinates (..., m) in 3-D (..., 3)."""
+        return v
+
+    def frame(self, theta):
+        """R = [t n b] (..., 3, 3): the frame's axes as columns, in 3-D."""
+        return np.stack([self.embed(self.tangent(theta)), self.embed(self.normal(theta)),
+                         self.binormal(theta)], axis=-1)
+
+    def frame_derivative(self, theta):
+        """dR/dtheta (..., 3, 3)."""
+        return np.stack([self.embed(self.tangent_derivative(theta)),
+                         self.embed(self.normal_derivative(theta)),
+                         self.binormal_derivative(theta)], axis=-1)
+
+    def axis(self, name: str, theta):
+        """(d, dd/dtheta) of one frame axis: ``tangent``, ``normal`` or ``binormal``, the
+        unit direction of an admittance (4.23)."""
+        if name not in AXES:
+            raise ConfigError(f"direction: must be one of {', '.join(AXES)}, got {name!r}")
+        return getattr(self, name)(theta), getattr(self, f"{name}_derivative")(theta)
 
     def frenet(self, theta):
-        """(p, dp/dtheta, n, dn/dtheta) in one pass (4.5, 4.6): what the cost needs at the
-        horizon's nodes, without evaluating p' three times."""
-        d1, d2 = self.first(theta), self.second(theta)
-        norm = np.linalg.norm(d1, axis=-1, keepdims=True)
-        t = d1 / norm
-        dt = (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / norm
-        return self.position(theta), d1, t @ _ROT90.T, dt @ _ROT90.T
+        """(p, dp/dtheta, n, dn/dtheta): what the cost needs at the horizon's nodes."""
+        return (self.position(theta), self.first(theta), self.normal(theta),
+                self.normal_derivative(theta))
 
     # -- updated path ----------------------------------------------------------------------
-    def offset(self, theta, gamma):
-        """p~(theta, gamma) = p(theta) + n(theta) gamma (4.39)."""
-        return self.position(theta) + self.normal(theta) * np.asarray(gamma)[..., None]
+    def offset(self, theta, gamma, axis: str = "normal"):
+        """p~(theta, gamma) = p(theta) + d(theta) gamma (4.39), d a frame axis."""
+        if axis not in AXES:
+            raise ConfigError(f"direction: must be one of {', '.join(AXES)}, got {axis!r}")
+        return self.position(theta) + getattr(self, axis)(theta) * np.asarray(gamma)[..., None]
 
     # -- nearest point ---------------------------------------------------------------------
     def nearest(self, y, theta_guess: float | None = None, samples: int = 400) -> float:
@@ -156,9 +195,45 @@ class Path(ABC):
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, samples - 1)]
         return self._refine_nearest(y, float(grid[i]), lo, hi)  # inside the bracket
 
-    # -- checks ----------------------------------------------------------------------------
     def sample(self, count: int = 400) -> np.ndarray:
         return self.position(np.linspace(self.theta_min, self.theta_max, count))
+
+
+class PlanarPath(Path):
+    """A curve p: [theta_min, theta_max] -> R^2 in the arm's plane: n = R(pi/2) t (4.6),
+    b = e3 out of the plane (4.21)."""
+
+    dimension = 2
+
+    def normal(self, theta):
+        """Unit normal: the tangent rotated by +90 degrees (4.6)."""
+        return self.tangent(theta) @ _ROT90.T
+
+    def normal_derivative(self, theta):
+        """d n / d theta = R(pi/2) d t / d theta."""
+        return self.tangent_derivative(theta) @ _ROT90.T
+
+    def binormal(self, theta):
+        """Binormal t x n (4.21): e3, the unit vector out of the path plane (3-D)."""
+        return np.broadcast_to((0.0, 0.0, 1.0), np.shape(theta) + (3,)).copy()
+
+    def binormal_derivative(self, theta):
+        """db/dtheta = 0: the plane does not turn."""
+        return np.zeros(np.shape(theta) + (3,))
+
+    def embed(self, v):
+        """(v1, v2) of the path plane as (v1, v2, 0)."""
+        v = np.asarray(v, dtype=float)
+        return np.concatenate([v, np.zeros(v.shape[:-1] + (1,))], axis=-1)
+
+    def frenet(self, theta):
+        """(p, dp/dtheta, n, dn/dtheta) in one pass (4.5, 4.6): what the cost needs at the
+        horizon's nodes, without evaluating p' three times."""
+        d1, d2 = self.first(theta), self.second(theta)
+        norm = np.linalg.norm(d1, axis=-1, keepdims=True)
+        t = d1 / norm
+        dt = (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / norm
+        return self.position(theta), d1, t @ _ROT90.T, dt @ _ROT90.T
 
     def check_simple(self, key: str = "path", samples: int = 400) -> None:
         """Refuse a path whose distinct pieces cross (a self-intersection)."""
@@ -206,7 +281,7 @@ def _pair(x, y) -> np.ndarray:
     return out
 
 
-class Circle(Path):
+class Circle(PlanarPath):
     """y1 = y1c + r sin(theta), y2 = y2c + r cos(theta) (5.5b)."""
 
     def __init__(self, center, radius: float, theta_min=-2 * math.pi, theta_max=0.0):
@@ -295,7 +370,7 @@ class Circle(Path):
                               f"(path.laps), got {span}")
 
 
-class Sine(Path):
+class Sine(PlanarPath):
     """(5.5a), read so that the path runs from y0 to yf: with s = (theta - theta_min) /
     (theta_max - theta_min), p = y0 (1 - s) + yf s + (a sin(theta), 0)."""
 
@@ -349,7 +424,7 @@ class Sine(Path):
         return np.array((-t2, t1))
 
 
-class Line(Path):
+class Line(PlanarPath):
     """A straight segment from start to end (in the plane, or in space: the points' size)."""
 
     def __init__(self, start, end, theta_min=-2 * math.pi, theta_max=0.0):
@@ -381,7 +456,7 @@ class Line(Path):
         return np.zeros(th.shape + self._slope.shape)
 
 
-class Spline(Path):
+class Spline(PlanarPath):
     """A C2 cubic spline through given points (Drake's PiecewisePolynomial), the knots spaced
     by chord length over [theta_min, theta_max]."""
 
@@ -418,11 +493,291 @@ class Spline(Path):
         return self._eval(self._d2, theta)
 
 
-def make_path(config: PathConfig) -> Path:
-    """Build the path a scenario names, and refuse a self-intersecting one."""
+class Path3D(Path):
+    """A curve p: [theta_min, theta_max] -> R^3 in the robot's base frame; its subclass gives
+    the normal (the Frenet frame's, a surface's)."""
+
+    dimension = 3
+
+
+def _vec(theta, *components):
+    """The per-component arrays of theta's shape (or scalars) as one (..., 3) array, written
+    in place (no stack of broadcast copies: the paths' functions run at every sample)."""
+    th = np.asarray(theta, dtype=float)
+    out = np.empty(th.shape + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = components
+    return out
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# -- the surfaces the 3-D paths lie on (base frame), the environments of lwr7 contact --------
+@dataclass(frozen=True)
+class Ball:
+    """A ball of ``radius`` [m] centred at ``center`` [m] (base frame)."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+    def __post_init__(self):
+        if not self.radius > 0.0:
+            raise ConfigError(f"ball.radius: must be > 0 m, got {self.radius}")
+
+    def outward_normal(self, y: np.ndarray) -> np.ndarray:
+        """Unit normal of the surface point nearest to y, pointing out of the ball."""
+        d = np.asarray(y, dtype=float) - np.asarray(self.center)
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def penetration(self, y: np.ndarray) -> float:
+        """delta = radius - |y - center| [m] (> 0: inside the material)."""
+        return float(self.radius - np.linalg.norm(np.asarray(y, dtype=float)
+                                                  - np.asarray(self.center)))
+
+
+@dataclass(frozen=True)
+class Table:
+    """The half-space below the plane through ``point`` [m] with upward unit ``normal``."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self):
+        if abs(np.linalg.norm(self.normal) - 1.0) > 1e-12:
+            raise ConfigError(f"table.normal: must be a unit vector, got {list(self.normal)}")
+
+    def outward_normal(self, y: np.ndarray | None = None) -> np.ndarray:
+        """The table's unit normal, out of the material (the same at every point)."""
+        return np.asarray(self.normal, dtype=float)
+
+    def penetration(self, y: np.ndarray) -> float:
+        """delta = n^T (point - y) [m] (> 0: below the surface)."""
+        return float(self.outward_normal() @ (np.asarray(self.point) - np.asarray(y)))
+
+
+class Helix(Path3D):
+    """p = (c_x + r cos theta, c_y + r sin theta, c_z + rise theta / (2 pi)), Frenet frame.
+
+    center [m]: the axis point at theta = 0; radius r [m]; rise [m] per turn (2 pi of theta).
+    """
+
+    def __init__(self, center, radius: float, rise: float, theta_min=-2 * math.pi,
+                 theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        self.center = np.asarray(center, dtype=float)
+        self.radius = float(radius)
+        self.rise = float(rise)
+        if not self.radius > 0.0:
+            raise ConfigError(f"path.radius: must be > 0 m, got {radius}")
+        self._rise_rad = self.rise / (2 * math.pi)  # h = dz/dtheta [m]
+        self._speed = math.hypot(self.radius, self._rise_rad)  # |p'| [m]
+
+    def position(self, theta):
+        th = np.asarray(theta, dtype=float)
+        r, c = self.radius, self.center
+        return _vec(th, c[0] + r * np.cos(th), c[1] + r * np.sin(th),
+                    c[2] + self.rise * th / (2 * math.pi))
+
+    def first(self, theta):
+        th = np.asarray(theta, dtype=float)
+        r = self.radius
+        return _vec(th, -r * np.sin(th), r * np.cos(th), self.rise / (2 * math.pi))
+
+    def second(self, theta):
+        th = np.asarray(theta, dtype=float)
+        r = self.radius
+        return _vec(th, -r * np.cos(th), -r * np.sin(th), 0.0)
+
+    # -- the Frenet frame in closed form (h = rise / (2 pi), |p'| = sqrt(r^2 + h^2)) --------
+    def tangent(self, theta):
+        """t = p' / |p'| (the speed is constant)."""
+        return self.first(theta) / self._speed
+
+    def tangent_derivative(self, theta):
+        """t' = p'' / |p'|."""
+        return self.second(theta) / self._speed
+
+    def normal(self, theta):
+        """The principal normal t'/|t'| = (-cos theta, -sin theta, 0), towards the axis."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.cos(th), -np.sin(th), 0.0)
+
+    def normal_derivative(self, theta):
+        """n' = (sin theta, -cos theta, 0) = |p'| (-kappa t + tau b) (Frenet-Serret)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, np.sin(th), -np.cos(th), 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = (h sin theta, -h cos theta, r) / |p'|."""
+        th = np.asarray(theta, dtype=float)
+        k = self._rise_rad / self._speed
+        return _vec(th, k * np.sin(th), -k * np.cos(th), self.radius / self._speed)
+
+    def binormal_derivative(self, theta):
+        """b' = (h cos theta, h sin theta, 0) / |p'| = -tau |p'| n."""
+        th = np.asarray(theta, dtype=float)
+        k = self._rise_rad / self._speed
+        return _vec(th, k * np.cos(th), k * np.sin(th), 0.0)
+
+    def frenet(self, theta):
+        """(p, p', n, n') from one cosine and sine of theta."""
+        th = np.asarray(theta, dtype=float)
+        c, sn = np.cos(th), np.sin(th)
+        r, o, h = self.radius, self.center, self._rise_rad
+        return (_vec(th, o[0] + r * c, o[1] + r * sn, o[2] + h * th),
+                _vec(th, -r * sn, r * c, h), _vec(th, -c, -sn, 0.0), _vec(th, sn, -c, 0.0))
+
+
+class LatitudeCircle(Path3D):
+    """The circle on a ball at ``polar_angle_rad`` from its top (the +z pole):
+    p = c + R (sin phi cos theta, sin phi sin theta, cos phi), counter-clockwise seen from
+    above; surface frame n = (p - c) / R (the ball's outward normal), b = t x n."""
+
+    def __init__(self, ball: Ball, polar_angle_rad: float, theta_min=-2 * math.pi,
+                 theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        if not 0.0 < polar_angle_rad < math.pi:
+            raise ConfigError(f"path.polar_angle: must be in (0, pi) rad, got {polar_angle_rad}")
+        self.ball = ball
+        self.phi = float(polar_angle_rad)
+
+    def position(self, theta):
+        th = np.asarray(theta, dtype=float)
+        c, R, s = np.asarray(self.ball.center), self.ball.radius, math.sin(self.phi)
+        return _vec(th, c[0] + R * s * np.cos(th), c[1] + R * s * np.sin(th),
+                    c[2] + R * math.cos(self.phi))
+
+    def first(self, theta):
+        th = np.asarray(theta, dtype=float)
+        rs = self.ball.radius * math.sin(self.phi)
+        return _vec(th, -rs * np.sin(th), rs * np.cos(th), 0.0)
+
+    def second(self, theta):
+        th = np.asarray(theta, dtype=float)
+        rs = self.ball.radius * math.sin(self.phi)
+        return _vec(th, -rs * np.cos(th), -rs * np.sin(th), 0.0)
+
+    def normal(self, theta):
+        """n = (p - c) / R = (sin phi cos theta, sin phi sin theta, cos phi): the ball's
+        outward normal."""
+        th = np.asarray(theta, dtype=float)
+        sp = math.sin(self.phi)
+        return _vec(th, sp * np.cos(th), sp * np.sin(th), math.cos(self.phi))
+
+    def normal_derivative(self, theta):
+        """n' = p' / R = sin phi (-sin theta, cos theta, 0): on a sphere the normal turns with
+        the point."""
+        th = np.asarray(theta, dtype=float)
+        sp = math.sin(self.phi)
+        return _vec(th, -sp * np.sin(th), sp * np.cos(th), 0.0)
+
+    def tangent(self, theta):
+        """t = (-sin theta, cos theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.sin(th), np.cos(th), 0.0)
+
+    def tangent_derivative(self, theta):
+        """t' = (-cos theta, -sin theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        return _vec(th, -np.cos(th), -np.sin(th), 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = (cos phi cos theta, cos phi sin theta, -sin phi): along the meridian,
+        towards the south pole."""
+        th = np.asarray(theta, dtype=float)
+        cp = math.cos(self.phi)
+        return _vec(th, cp * np.cos(th), cp * np.sin(th), -math.sin(self.phi))
+
+    def binormal_derivative(self, theta):
+        """b' = (-cos phi sin theta, cos phi cos theta, 0)."""
+        th = np.asarray(theta, dtype=float)
+        cp = math.cos(self.phi)
+        return _vec(th, -cp * np.sin(th), cp * np.cos(th), 0.0)
+
+    def frenet(self, theta):
+        """(p, p', n, n') from one cosine and sine of theta."""
+        th = np.asarray(theta, dtype=float)
+        c, sn = np.cos(th), np.sin(th)
+        o, R = np.asarray(self.ball.center), self.ball.radius
+        sp, cp = math.sin(self.phi), math.cos(self.phi)
+        rs = R * sp
+        return (_vec(th, o[0] + rs * c, o[1] + rs * sn, o[2] + R * cp),
+                _vec(th, -rs * sn, rs * c, 0.0), _vec(th, sp * c, sp * sn, cp),
+                _vec(th, -sp * sn, sp * c, 0.0))
+
+
+class TableLine(Path3D):
+    """The segment from ``start`` to ``end`` [m] on a :class:`Table`, theta mapped linearly
+    onto it (p, p', p'' of a :class:`Line` in space); n = m x t (in the table's plane),
+    b = m (the table normal)."""
+
+    def __init__(self, table: Table, start, end, theta_min=-2 * math.pi, theta_max=0.0):
+        super().__init__(theta_min, theta_max)
+        self._line = Line(start, end, theta_min, theta_max)
+        self.start, self.end = self._line.start, self._line.end
+        self.table = table
+        for name, p in (("start", self.start), ("end", self.end)):
+            if abs(table.penetration(p)) > 1e-9:
+                raise ConfigError(f"path.{name}: must lie on the table, is "
+                                  f"{-table.penetration(p):.4g} m off its surface")
+        if np.linalg.norm(self.end - self.start) == 0.0:
+            raise ConfigError("path: start and end must differ")
+        m = self.table.outward_normal()
+        self._t = _unit(self.end - self.start)
+        self._n = np.cross(m, self._t)
+        self._b = np.cross(self._t, self._n)
+
+    def position(self, theta):
+        return self._line.position(theta)
+
+    def first(self, theta):
+        return self._line.first(theta)
+
+    def second(self, theta):
+        return self._line.second(theta)
+
+    # -- the frame is constant along a straight line -------------------------------------------
+    def _const(self, theta, v: np.ndarray) -> np.ndarray:
+        th = np.asarray(theta, dtype=float)
+        out = np.empty(th.shape + (3,))
+        out[...] = v
+        return out
+
+    def tangent(self, theta):
+        return self._const(theta, self._t)
+
+    def tangent_derivative(self, theta):
+        return self._const(theta, 0.0)
+
+    def normal(self, theta):
+        """n = m x t, in the table's plane."""
+        return self._const(theta, self._n)
+
+    def normal_derivative(self, theta):
+        return self._const(theta, 0.0)
+
+    def binormal(self, theta):
+        """b = t x n = m, the table normal."""
+        return self._const(theta, self._b)
+
+    def binormal_derivative(self, theta):
+        return self._const(theta, 0.0)
+
+
+def make_path(config, surface: Ball | Table | None = None) -> Path:
+    """Build the path a scenario's ``path`` section names: a planar one (circle, sine, line,
+    spline; refused if it crosses itself), or a 3-D one (helix; a latitude circle on the
+    ball, a line on the table ``surface``)."""
     lo, hi = config.parameter_range()
+    if config.kind == "helix":
+        return Helix(config.center, config.radius, config.rise, lo, hi)
+    if config.kind == "latitude_circle":
+        return LatitudeCircle(surface, math.radians(config.polar_angle_deg), lo, hi)
+    if config.kind == "line" and isinstance(surface, Table):
+        return TableLine(surface, config.start, config.end, lo, hi)
     if config.kind == "circle":
-        path: Path = Circle(config.center, config.radius, lo, hi)
+        path: PlanarPath = Circle(config.center, config.radius, lo, hi)
     elif config.kind == "sine":
         path = Sine(config.start, config.end, config.amplitude, lo, hi)
     elif config.kind == "line":

@@ -1,22 +1,39 @@
-"""The task a scenario describes, built in one place: path, force direction, robot, friction.
+"""The task a scenario describes, built in one place: the path and its force direction, the
+surface, the arm's models and friction, and where a seven-joint arm starts.
 
-Every consumer (the station and controllers of diagram.py, the OCP, the force-feasibility
-check, the plots, identify, report) builds these from a scenario through :func:`make_task`,
-so that the path, the direction of the admittance (4.23) and the models cannot drift apart.
-This module depends only on the scenario schema and the models (no Drake systems), so
-``ocp/`` may use it.
+Every consumer (the stations and controllers, the OCP, the force-feasibility check, the
+plots, identify, report) builds these from a scenario through :func:`make_task` (the planar
+arm) or :func:`make_lwr7_task` (the seven-joint arm), so that the path, the direction of the
+admittance (4.23) and the models cannot drift apart. This module depends only on the
+scenario schema and the models (no Drake systems), so ``ocp/`` may use it.
+
+The seven-joint start: the arm at rest with the tool on the path at theta_min, found by the
+inverse kinematics of lwr7.robot.Lwr7Model (damped least squares on the position, the
+redundancy resolved towards the posture q_p by the null-space step), strictly inside every
+joint position limit; or the scenario's ``robot.initial_q`` when given, which must then put
+the tool on the path as well.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
-from mpfc_drake.config import RobotConfig, Scenario
-from mpfc_drake.paths import Path, make_path
+from mpfc_drake.config import ConfigError, RobotConfig, Scenario
+from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
+from mpfc_drake.paths import Ball, Path, Path3D, Table, make_path
 from mpfc_drake.robot import JointFriction, RobotModel
+
+if TYPE_CHECKING:
+    from mpfc_drake.config.lwr7 import Lwr7Scenario
+
+#: The start's tool point must lie this close to p(theta_min) [m].
+START_TOLERANCE_M = 1e-9
+#: The start's least distance to a joint position limit [rad] (about 3 deg).
+START_LIMIT_MARGIN_RAD = 0.05
 
 
 def plant_friction(robot: RobotConfig | Scenario) -> JointFriction:
@@ -29,7 +46,7 @@ def plant_friction(robot: RobotConfig | Scenario) -> JointFriction:
 
 @dataclass(frozen=True)
 class Task:
-    """What a scenario's controllers and station share (path-plane coordinates, SI)."""
+    """What a planar scenario's controllers and station share (path-plane coordinates, SI)."""
 
     path: Path
     """The path p(theta) to follow (2.1)."""
@@ -47,7 +64,7 @@ class Task:
 
 
 def make_task(scenario: Scenario) -> Task:
-    """The one factory of (path, direction, robot, friction) from a scenario."""
+    """The one factory of a planar scenario's (path, direction, robot, friction)."""
     path = make_path(scenario.path)
     a = scenario.admittance
     friction = plant_friction(scenario.robot)
@@ -58,3 +75,82 @@ def make_task(scenario: Scenario) -> Task:
                 robot_model=RobotModel(scenario.robot.tool_length, with_gravity=False),
                 plant_friction=friction,
                 model_friction=None if model_friction.is_zero else model_friction)
+
+
+@dataclass(frozen=True)
+class Lwr7Task:
+    """What a seven-joint run follows and presses on, and where the arm starts.
+
+    robot: the Pinocchio model; path: p(theta) with its frame; surface: a Ball, a Table or
+    None; posture: q_p [rad] (7,); q0: the start at rest [rad] (7,); theta0 = theta_min."""
+
+    robot: Lwr7Model
+    path: Path3D
+    surface: Ball | Table | None
+    posture: np.ndarray
+    q0: np.ndarray
+    theta0: float
+
+
+def make_surface(scenario: Lwr7Scenario) -> Ball | Table | None:
+    """The scenario's surface (``surface`` section) as paths.py geometry."""
+    s = scenario.surface
+    if s.kind == "ball":
+        return Ball(center=tuple(s.center), radius=s.radius)
+    if s.kind == "table":
+        return Table(point=tuple(s.point), normal=tuple(s.normal))
+    return None
+
+
+def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:
+    """A seven-joint scenario's d(theta) = -a(theta), the tool pressing into the surface.
+
+    ``admittance.direction`` names an axis a of the path's frame (normal, tangential or
+    binormal); on the ball (the latitude circle's normal) and on the table (the line's
+    binormal) that axis is the surface's outward normal. The tool presses along -a
+    (ForceDirection's sign -1), so the force it exerts along d, f = d^T f_e (4.23), is
+    positive when it presses, as the admittance's F_d, and the updated path
+    p~ = p + d gamma (4.39) lies gamma deep in the surface. Without an admittance: the
+    path's normal (it only names the frame; gamma stays 0)."""
+    if scenario.admittance.kind == "none":
+        return ForceDirection(path, "normal")
+    return ForceDirection(path, scenario.admittance.direction, sign=-1.0)
+
+
+def start_configuration(robot: Lwr7Model, path: Path3D, posture: np.ndarray,
+                        initial_q: list[float] | None = None) -> np.ndarray:
+    """q0 [rad] (7,): the tool at p(theta_min), at least START_LIMIT_MARGIN_RAD inside
+    every joint position limit; by inverse kinematics from the posture (its tie-break)
+    unless ``initial_q`` is given. ConfigError naming robot.initial_q / path otherwise."""
+    target = path.position(path.theta_min)
+    key = "robot.initial_q" if initial_q else "path"
+    if initial_q:
+        q0 = np.asarray(initial_q, dtype=float)
+    else:
+        q0 = robot.inverse_kinematics(target, posture, posture)
+    error = float(np.linalg.norm(robot.tool_position(q0) - target))
+    if error > START_TOLERANCE_M:
+        raise ConfigError(f"{key}: the start puts the tool {error:.2e} m from p(theta_min) = "
+                          f"{np.round(target, 4).tolist()} (allowed: {START_TOLERANCE_M:g} m)")
+    margin = robot.limits.position_margin(q0)
+    if margin.min() < START_LIMIT_MARGIN_RAD:
+        j = int(np.argmin(margin))
+        raise ConfigError(f"{key}: the start has joint {j + 1} at {q0[j]:.3f} rad, "
+                          f"{margin[j]:.3f} rad from its limit (needs >= "
+                          f"{START_LIMIT_MARGIN_RAD} rad inside)")
+    return q0
+
+
+def make_lwr7_task(scenario: Lwr7Scenario) -> Lwr7Task:
+    """The task of a checked seven-joint scenario; ConfigError if its start cannot be
+    reached."""
+    robot = Lwr7Model(scenario.robot.tool_length)
+    surface = make_surface(scenario)
+    path = make_path(scenario.path, surface)
+    posture = np.asarray(scenario.robot.posture or POSTURE_RAD, dtype=float)
+    margin = robot.limits.position_margin(posture)
+    if margin.min() < 0.0:
+        raise ConfigError(f"robot.posture: must lie inside the joint limits, got "
+                          f"{np.round(posture, 4).tolist()} rad")
+    q0 = start_configuration(robot, path, posture, scenario.robot.initial_q)
+    return Lwr7Task(robot, path, surface, posture, q0, float(path.theta_min))

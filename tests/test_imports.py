@@ -45,6 +45,11 @@ ALIASES = {
     "mpfc_drake.ocp.qp": ("mpfc_drake.solvers.qp", ("DaqpQp", "PRIMAL_TOL", "ACTIVE")),
     "mpfc_drake.ocp.daqp_c": ("mpfc_drake.solvers.daqp_c", ("CWorkspace", "available")),
     "mpfc_drake.ocp.preparation": ("mpfc_drake.solvers.preparation", ("RtiPreparation",)),
+    "mpfc_drake.lwr7.surfaces": ("mpfc_drake.paths", ("Ball", "Table")),
+    "mpfc_drake.lwr7.environment": ("mpfc_drake.systems.environment",
+                                    ("SurfaceContact", "SURFACE_LAWS")),
+    "mpfc_drake.lwr7.task": ("mpfc_drake.task", ("Lwr7Task", "START_LIMIT_MARGIN_RAD")),
+    "mpfc_drake.lwr7.direction": ("mpfc_drake.task", ("force_direction",)),
 }
 
 

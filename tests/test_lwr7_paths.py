@@ -25,6 +25,26 @@ def path(request):
     return PATHS[request.param]()
 
 
+def _helix_general_frame(helix, theta):
+    """(t, n, b, n', b') of a helix by the general Frenet-Serret formulas from p', p'' and
+    the third derivative (r sin, -r cos, 0): t = p'/|p'|, n = t'/|t'|, b = t x n,
+    n' = |p'| (-kappa t + tau b), b' = -|p'| tau n, kappa = |p' x p''| / |p'|^3,
+    tau = (p' x p'') . p^(3) / |p' x p''|^2."""
+    d1, d2 = helix.first(theta), helix.second(theta)
+    d3 = np.stack([helix.radius * np.sin(theta), -helix.radius * np.cos(theta),
+                   np.zeros_like(theta)], axis=-1)
+    speed = np.linalg.norm(d1, axis=-1, keepdims=True)
+    t = d1 / speed
+    n = (d2 - t * np.sum(t * d2, axis=-1, keepdims=True)) / speed
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    b = np.cross(t, n)
+    cross = np.cross(d1, d2)
+    c2 = np.sum(cross * cross, axis=-1, keepdims=True)
+    kappa = np.sqrt(c2) / speed**3
+    torsion = np.sum(cross * d3, axis=-1, keepdims=True) / c2
+    return t, n, b, speed * (-kappa * t + torsion * b), -speed * torsion * n
+
+
 def _theta(path, count=97):
     return np.linspace(path.theta_min, path.theta_max, count)
 
@@ -107,7 +127,7 @@ def test_closed_form_frames_equal_the_general_formulas(path):
     np.testing.assert_allclose(path.tangent_derivative(th), Path.tangent_derivative(path, th),
                                atol=1e-14)
     if isinstance(path, Helix):
-        t_g, n, b, dn, db = path.general_frame(th)
+        t_g, n, b, dn, db = _helix_general_frame(path, th)
         np.testing.assert_allclose(path.binormal_derivative(th), db, atol=1e-14)
     elif isinstance(path, LatitudeCircle):
         n = path.ball.outward_normal(path.position(th))

@@ -131,10 +131,10 @@ def test_unreachable_path_is_refused_naming_path(override):
 
 @pytest.mark.parametrize("scalar", [True, False])
 def test_circle_closed_forms_equal_the_general_formulas(scalar):
-    """Circle's closed forms (t = (cos, -sin), n = (sin, cos), dn = t) against Path's
+    """Circle's closed forms (t = (cos, -sin), n = (sin, cos), dn = t) against PlanarPath's
     general Frenet formulas (p' / |p'|, R(pi/2) t, (4.5, 4.6)), and p, p', p'' against
     (5.5b) in numpy, at random parameters of random circles, scalar and vectorized."""
-    from mpfc_drake.paths import Path
+    from mpfc_drake.paths import PlanarPath as Path
 
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -160,8 +160,9 @@ def test_circle_closed_forms_equal_the_general_formulas(scalar):
 
 
 def test_sine_scalar_frame_equals_the_general_formulas():
-    """Sine's scalar tangent and normal (math) against Path's numpy formulas (4.5, 4.6)."""
-    from mpfc_drake.paths import Path
+    """Sine's scalar tangent and normal (math) against PlanarPath's numpy formulas (4.5,
+    4.6)."""
+    from mpfc_drake.paths import PlanarPath as Path
 
     rng = np.random.default_rng(11)
     for _ in range(20):
@@ -207,3 +208,23 @@ def _numpy_refine(path, y, theta: float) -> float:
             return new
         theta = new
     return theta
+
+
+@pytest.mark.parametrize("name", sorted(PATHS))
+def test_a_planar_path_embeds_its_frame_in_3d(name):
+    """frame() of a planar path is [t n b] with t, n in the plane's first two coordinates and
+    b = e3: right-handed and orthonormal; frame_derivative is its central difference."""
+    path = PATHS[name]
+    R = path.frame(THETAS)
+    t, n = path.tangent(THETAS), path.normal(THETAS)
+    np.testing.assert_allclose(R[:, :2, 0], t, atol=0)
+    np.testing.assert_allclose(R[:, :2, 1], n, atol=0)
+    np.testing.assert_array_equal(R[:, 2, :2], 0.0)
+    np.testing.assert_array_equal(R[:, :, 2], np.tile([0.0, 0.0, 1.0], (len(THETAS), 1)))
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    h = 1e-6
+    fd = (path.frame(THETAS + h) - path.frame(THETAS - h)) / (2 * h)
+    np.testing.assert_allclose(path.frame_derivative(THETAS), fd, atol=1e-6)
+    d, dd = path.axis("normal", -1.0)
+    np.testing.assert_array_equal(d, path.normal(-1.0))
+    np.testing.assert_array_equal(dd, path.normal_derivative(-1.0))

@@ -135,8 +135,8 @@ def test_closed_form_circle_contact_is_the_generic_nearest_point(overrides):
                                                      "environment.damping=20.0", *overrides]))
     fast = station.environment
     generic = Station(station.scenario).environment
-    assert fast._circle is not None
-    generic._circle = None  # the generic route: Path.nearest and the numpy frame
+    assert fast.environment._circle is not None
+    generic.environment._circle = None  # the generic route: Path.nearest and the numpy frame
     rng = np.random.default_rng(4)
     depths = []
     for _ in range(200):
@@ -324,19 +324,20 @@ def _reference_contact(env, q1, q2, v1, v2, t):
     the numpy frame, surface_offset and ContactLaw.normal_force (3.9, 3.24), friction (3.10)."""
     import math
 
-    y1, y2, j11, j12, j21, j22 = env._kinematics.scalar(q1, q2)
-    path, c, side = env._path, env._config, env._side
+    wall = env.environment
+    y1, y2, j11, j12, j21, j22 = wall._kinematics.scalar(q1, q2)
+    y, J = (y1, y2), ((j11, j12), (j21, j22))
+    path, c, side = wall._path, env._config, wall._side
     theta = path.nearest((y1, y2), samples=100)
     p, tan, n = path.position(theta), path.tangent(theta), path.normal(theta)
     delta = side * (n[0] * (y1 - p[0]) + n[1] * (y2 - p[1])) - env.surface_offset(theta)
     if delta <= 0.0:
-        return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
+        return y, J, (0.0, 0.0), delta
     yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2
     fn = env._law.normal_force(delta, side * (n[0] * yd1 + n[1] * yd2), t)
     ft = c.friction * fn * math.tanh((tan[0] * yd1 + tan[1] * yd2)
                                      / c.friction_smoothing_velocity) if c.friction else 0.0
-    return (y1, y2, j11, j12, j21, j22, -side * fn * n[0] - ft * tan[0],
-            -side * fn * n[1] - ft * tan[1], delta)
+    return y, J, (-side * fn * n[0] - ft * tan[0], -side * fn * n[1] - ft * tan[1]), delta
 
 
 @pytest.mark.parametrize("name, overrides", [
@@ -356,14 +357,14 @@ def test_stage_fast_paths_are_the_generic_force_law_to_the_bit(name, overrides):
 
     station = Station(load_scenario(name, overrides))
     env, station_q0 = station.environment, station.q0
-    env._circle = None  # a whole-lap circle's closed form has its own test (above)
+    env.environment._circle = None  # a whole-lap circle's closed form has its own test (above)
     rng = np.random.default_rng(7)
     depths = []
     for _ in range(100):
         q1, q2 = (station_q0 + rng.normal(0.0, 0.01, 2)).tolist()
         v1, v2 = rng.normal(0.0, 0.2, 2).tolist()
         t = float(rng.uniform(0.0, 5.0))
-        got = env._contact(q1, q2, v1, v2, t)
+        got = env.environment.contact([q1, q2, v1, v2], t, env._law, env._config, True)
         want = _reference_contact(env, q1, q2, v1, v2, t)
         assert got == want
         depths.append(got[-1])

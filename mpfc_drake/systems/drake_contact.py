@@ -1,6 +1,6 @@
 """Drake's own compliant point contact against a flat wall: a cross-check of the environment.
 
-``environment.kind: drake_point`` replaces :class:`PathSurfaceEnvironment`'s force law by
+``environment.kind: drake_point`` replaces :class:`~.environment.PathWall`'s force law by
 MultibodyPlant's point contact between the tool's collision sphere (``tool_tip_collision``,
 radius 5 mm) and a thick box welded to the world whose material lies on the side
 ``side * n`` of a line path. The two are built to agree:
@@ -174,7 +174,7 @@ def _move_tool_sphere_to_tool_tip(plant: MultibodyPlant, scene_graph: SceneGraph
 
     The URDF puts the sphere at the flange; robot.add_robot adds ``tool_tip`` tool_length
     beyond it. With a tool (tool_length > 0) the contact must be at the tip, the point
-    y = h(q) the controller and PathSurfaceEnvironment use.
+    y = h(q) the controller and the contact block (ToolContact) use.
     """
     if not plant.HasFrameNamed(TOOL_FRAME):
         return
@@ -201,7 +201,7 @@ class ToolContactForce(LeafSystem):
 
     contact_force: sum over the point pairs that involve the tool body of the force on the
     tool [N], as (world x, world z) = (y1, y2); the same convention as
-    PathSurfaceEnvironment's ``contact_force``.
+    the contact block's (ToolContact's) ``contact_force``.
     """
 
     def __init__(self, plant: MultibodyPlant):

@@ -1,32 +1,46 @@
-"""Compliant-contact environment whose surface coincides with the path (Ch. 3.4, Sec. 5.2.2).
+"""The tool point against a compliant environment (Ch. 3.4): one contact block, whose
+surface is the path-shaped wall of the planar arm or a ball or table in space.
 
-The surface is the path shifted by an offset o(theta) towards the material, which lies on
-the side ``side * n(theta)``. For the tool point y with nearest path parameter theta*
-(2.28), the penetration depth is
+:class:`ContactLaw` gives the normal force f_n(delta, delta', t) of a penetration delta
+(Kelvin-Voigt (3.9), Hunt-Crossley (3.24), the ball's depth table); :class:`ToolContact` is
+the Drake block that evaluates it at the tool point y = h(q) and applies J(q)^T f to the
+plant. The environment it holds supplies the geometry and the arithmetic of one surface:
 
-    delta = side * n(theta*)^T (y - p(theta*)) - o(theta*),
+* :class:`PathWall`, the planar surface shaped like the path (Sec. 5.2.2): the path shifted
+  by an offset o(theta) towards the material on the side ``side * n(theta)``. For the
+  nearest path parameter theta* (2.28)
 
-and while delta > 0 the environment pushes the tool back along -side * n with the normal
-force f_n of the chosen law, plus Coulomb friction along the tangent (3.10).
+      delta = side * n(theta*)^T (y - p(theta*)) - o(theta*),
 
-The force is evaluated at every integrator stage, so the evaluation is scalar arithmetic:
-the tool kinematics of the planar arm in closed form (:class:`PlanarToolKinematics`, checked
-against Pinocchio when built) and, on a circle, the nearest point's frame in closed form.
+  and the wall pushes back along -side * n with f_n, plus Coulomb friction along the
+  tangent (3.10). It runs at every integrator stage, so it is scalar arithmetic: the arm's
+  closed-form tool kinematics and, on a circle of whole laps, the nearest point in closed
+  form.
+* :class:`SolidSurface`, a :class:`~mpfc_drake.paths.Ball` or :class:`~mpfc_drake.paths.Table`
+  in the base frame: delta = penetration(y), delta' = -N^T y' along the outward normal N at
+  y, f = f_n N - mu f_n tanh(|v_t| / v_s) v_t / |v_t| with v_t = y' - (N^T y') N (3.9, 3.10).
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from mpfc_drake.config import EnvironmentConfig
-from mpfc_drake.paths import Circle, Line, Path
-from mpfc_drake.robot import RobotModel
+from mpfc_drake.config import ConfigError, EnvironmentConfig
+from mpfc_drake.paths import Ball, Circle, Line, Path, Table
+
+if TYPE_CHECKING:
+    from mpfc_drake.lwr7.robot import Lwr7Model
+    from mpfc_drake.robot import RobotModel
 
 #: Points of the generic nearest point's first guess (2.28) (Path.nearest's ``samples``).
 NEAREST_SAMPLES = 100
+#: The laws of ContactLaw that apply to a surface given by its geometry (a ball, a table).
+SURFACE_LAWS = ("spring", "hunt_crossley", "ball")
 
 
 class ContactLaw:
@@ -87,34 +101,19 @@ class ContactLaw:
         return max(f, 0.0)
 
 
-class PathSurfaceEnvironment(LeafSystem):
-    """The tool point against a compliant surface shaped like the path.
+class PathWall:
+    """The planar arm's wall shaped like the path: (y, J, f, delta) of a state in scalar
+    arithmetic (path-plane coordinates, SI). ``has_surface`` False (environment.kind none
+    or drake_point): the tool kinematics only, no force."""
 
-    .. pydrake_system::
-
-        name: PathSurfaceEnvironment
-        input_ports:
-        - state
-        output_ports:
-        - generalized_force
-        - contact_force
-        - tool_position
-        - penetration
-
-    contact_force: force of the environment on the tool [N], path-plane coordinates.
-    generalized_force: J(q)^T contact_force [N m], into the plant's applied generalized force.
-    tool_position: y = h(q) [m] (5.2b). penetration: delta [m] (negative: no contact).
-    contact_loss_windows: [(start, end), ...] [s] in which the surface is gone (faults).
-    """
+    nq = 2
+    dim = 2
 
     def __init__(self, robot: RobotModel, path: Path, config: EnvironmentConfig):
-        super().__init__()
-        self._robot = robot
         self._path = path
-        self._config = config
-        self._law = ContactLaw(config)
-        self._active = config.kind not in ("none", "drake_point")
         self._kinematics = robot.closed_form
+        self._side = float(config.side)
+        self.has_surface = config.kind not in ("none", "drake_point")
         # A circle of whole laps whose offset o(theta) repeats every lap: closed-form (2.28).
         span = (path.theta_max - path.theta_min) / (2 * math.pi)
         lap_circle = (isinstance(path, Circle) and path.radius > 0.0
@@ -130,105 +129,41 @@ class PathSurfaceEnvironment(LeafSystem):
         self._line_frame = ((*path.tangent(path.theta_min).tolist(),
                              *path.normal(path.theta_min).tolist())
                             if isinstance(path, Line) else None)
-        self._side = float(config.side)
-        self._state_port = self.DeclareVectorInputPort("state", 4)
-        self.DeclareVectorOutputPort("generalized_force", 2, self._calc_tau)
-        self.DeclareVectorOutputPort("contact_force", 2, self._calc_force)
-        self.DeclareVectorOutputPort("tool_position", 2, self._calc_y)
-        self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
-        # The last force-law evaluation, keyed by (q1, q2, v1, v2, t): the integrator's first
-        # stage of a step sees the state that the samplers and loggers read at t_k, so one
-        # evaluation serves both. t is part of the key only when the force depends
-        # on it (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and
-        # stages that see the same state (an arm at rest) share one evaluation.
-        self._memo_key: tuple | None = None
-        self._memo: tuple | None = None
-        self._tau_key: list | None = None  # _calc_tau's: the key of its last J^T f, _tau
-        self._tau = np.zeros(2)
-        self.contact_loss_windows: list[tuple[float, float]] = []
-        #: Evaluations of the force law so far (diagnostics: one per integrator stage).
-        self.num_contact_evaluations = 0
-        self._drawn_port = None  # declare_drawn_input
-        self._drawn: tuple[float, ...] | None = None
 
-    def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
-        """A ``drawn`` input of ``keys`` (environment.stiffness [N/m],
-        environment.surface_offset [m]) drawn in the context (systems/scenario_draws.py):
-        the force law of each context uses its values."""
-        import copy
-
-        self._config = copy.copy(self._config)  # the block's own: the scenario's stays
-        self._drawn_names = [k.split(".", 1)[1] for k in keys]
-        self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
-
-    def _follow_drawn(self, context: Context) -> None:
-        """The force law of the context's drawn values (rebuilt when they change)."""
-        values = tuple(self._drawn_port.Eval(context).tolist())
-        if values != self._drawn:
-            for name, value in zip(self._drawn_names, values, strict=True):
-                setattr(self._config, name, value)
-            self._law = ContactLaw(self._config)
-            self._memo_key = self._tau_key = None
-            self._drawn = values
-
-    def set_stiffness(self, stiffness_N_per_m: float) -> None:
-        """Step the wall's environment.stiffness k_e [N/m] from now on, between two
-        AdvanceTo calls of a running simulation (compare's stiffness_step task): the force
-        law is rebuilt from the changed settings (it holds its constants) and the memo is
-        cleared. The controller keeps its own copy of the settings."""
-        self._config.stiffness = float(stiffness_N_per_m)
-        self._law = ContactLaw(self._config)
-        self._memo_key = self._tau_key = None
-
-    @property
-    def has_surface(self) -> bool:
-        """False for environment.kind none and drake_point: this block's force is then zero."""
-        return self._active
-
-    def surface_offset(self, theta: float) -> float:
+    @staticmethod
+    def surface_offset(theta: float, config: EnvironmentConfig) -> float:
         """o(theta) [m]: the offset and the ball's inhomogeneous radius (Sec. 5.2.2)."""
-        c = self._config
-        if c.radius_variation == 0.0:
-            return c.surface_offset
-        return c.surface_offset + c.radius_variation * math.sin(c.radius_variation_lobes * theta)
+        if config.radius_variation == 0.0:
+            return config.surface_offset
+        return config.surface_offset + config.radius_variation * math.sin(
+            config.radius_variation_lobes * theta)
 
-    def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
-        """(y, J, f_on_tool, delta) for the arm state (q, v) at time t."""
-        key = (*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist(),
-               float(t))
-        y1, y2, j11, j12, j21, j22, f1, f2, delta = self._contact_memo(*key)
-        return (np.array([y1, y2]), np.array([[j11, j12], [j21, j22]]), np.array([f1, f2]),
-                delta)
-
-    def _contact_memo(self, q1: float, q2: float, v1: float, v2: float, t: float):
-        """_contact, evaluated again only when (q, v, t) changed."""
-        key = (q1, q2, v1, v2, t if self._law.time_varying or self.contact_loss_windows
-               else 0.0)
-        if key != self._memo_key:
-            self._memo = self._contact(q1, q2, v1, v2, t)
-            self._memo_key = key
-        return self._memo
-
-    def _contact(self, q1: float, q2: float, v1: float, v2: float, t: float):
-        """(y1, y2, J11, J12, J21, J22, f1, f2, delta): scalars, no array per call."""
-        self.num_contact_evaluations += 1
+    def contact(self, x: list[float], t: float, law: ContactLaw, config: EnvironmentConfig,
+                touching: bool):
+        """((y1, y2), ((J11, J12), (J21, J22)), (f1, f2), delta) of the state x = (q, q')
+        at t; ``touching`` False: the surface is gone (zero force, delta -1)."""
+        q1, q2, v1, v2 = x
         y1, y2, j11, j12, j21, j22 = self._kinematics.scalar(q1, q2)
-        if not self._active or (self.contact_loss_windows and any(
-                a <= t < b for a, b in self.contact_loss_windows)):
-            return y1, y2, j11, j12, j21, j22, 0.0, 0.0, -1.0
+        y, J = (y1, y2), ((j11, j12), (j21, j22))
+        if not touching:
+            return y, J, (0.0, 0.0), -1.0
         theta, (p1, p2, t1, t2, n1, n2) = self._nearest_frame(y1, y2)
         side = self._side
-        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta)
+        delta = side * (n1 * (y1 - p1) + n2 * (y2 - p2)) - self.surface_offset(theta, config)
         if delta <= 0.0:
-            return y1, y2, j11, j12, j21, j22, 0.0, 0.0, delta
+            return y, J, (0.0, 0.0), delta
         yd1, yd2 = j11 * v1 + j12 * v2, j21 * v1 + j22 * v2  # y' = J q'
-        fn = self._law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
-        c = self._config
+        fn = law.normal_force(delta, side * (n1 * yd1 + n2 * yd2), t)
         # Coulomb friction along the tangent (3.10), sgn smoothed by tanh
-        ft = c.friction * fn * math.tanh((t1 * yd1 + t2 * yd2)
-                                         / c.friction_smoothing_velocity) if c.friction else 0.0
-        return (y1, y2, j11, j12, j21, j22, -side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2,
-                delta)
+        ft = config.friction * fn * math.tanh(
+            (t1 * yd1 + t2 * yd2) / config.friction_smoothing_velocity) if config.friction else 0.0
+        return y, J, (-side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2), delta
+
+    @staticmethod
+    def generalized_force(J, f) -> tuple[float, float]:
+        """J^T f [N m] in scalar arithmetic."""
+        (j11, j12), (j21, j22) = J
+        return j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1]
 
     def _nearest_frame(self, y1: float, y2: float) -> tuple[float, tuple[float, ...]]:
         """theta* of (2.28) and (p1, p2, t1, t2, n1, n2): p(theta*), the unit tangent (4.5)
@@ -250,39 +185,199 @@ class PathSurfaceEnvironment(LeafSystem):
             return theta, (p1, p2, *self._line_frame)
         return theta, (p1, p2, *path.tangent(theta).tolist(), *path.normal(theta).tolist())
 
+
+class SolidSurface:
+    """A ball or a table in the base frame against the n-joint arm's tool point: (y, J, f,
+    delta) of a state (arrays, SI). ``surface`` None: free space (no force)."""
+
+    dim = 3
+
+    def __init__(self, robot: Lwr7Model, surface: Ball | Table | None,
+                 config: EnvironmentConfig):
+        if surface is not None and config.kind not in SURFACE_LAWS:
+            raise ConfigError(f"environment.kind: must be one of {', '.join(SURFACE_LAWS)} "
+                              f"for a ball or table surface, got {config.kind!r}")
+        self._robot = robot
+        self.surface = surface
+        self.nq = robot.nq
+        self.has_surface = surface is not None
+
+    def contact(self, x: list[float], t: float, law: ContactLaw, config: EnvironmentConfig,
+                touching: bool):
+        """(y (3,), J (3, n), f (3,), delta) of the state x = (q, q') at t."""
+        q, v = np.asarray(x[:self.nq]), np.asarray(x[self.nq:])
+        y = self._robot.tool_position(q)
+        J = self._robot.tool_jacobian(q)
+        f = np.zeros(3)
+        if not touching:
+            return y, J, f, -1.0
+        delta = self.surface.penetration(y)
+        if delta > 0.0:
+            N = self.surface.outward_normal(y)
+            ydot = J @ v
+            fn = law.normal_force(delta, -float(N @ ydot), t)  # (3.9) / (3.24)
+            f = fn * N
+            vt = ydot - (N @ ydot) * N
+            speed = float(np.linalg.norm(vt))
+            if config.friction > 0.0 and speed > 0.0:  # (3.10), smoothed sgn
+                f -= config.friction * fn * math.tanh(
+                    speed / config.friction_smoothing_velocity) * vt / speed
+        return y, J, f, delta
+
+    @staticmethod
+    def generalized_force(J, f) -> np.ndarray:
+        """J^T f [N m] (n,)."""
+        return J.T @ f
+
+
+class ToolContact(LeafSystem):
+    """The tool point against a compliant environment (a :class:`PathWall`, or a
+    :class:`SolidSurface`: a ball or a table).
+
+    .. pydrake_system::
+
+        name: ToolContact
+        input_ports:
+        - state
+        output_ports:
+        - generalized_force
+        - contact_force
+        - tool_position
+        - penetration
+
+    state: the plant's (q, q') (2 n). contact_force: the environment's force on the tool [N]
+    (path-plane coordinates for the wall, the base frame in space). generalized_force:
+    J(q)^T contact_force [N m] (n,), into the plant's applied generalized force.
+    tool_position: y = h(q) [m]. penetration: delta [m] (negative: no contact).
+    contact_loss_windows: [(start, end), ...] [s] in which the surface is gone (faults).
+    """
+
+    def __init__(self, environment: PathWall | SolidSurface, config: EnvironmentConfig,
+                 contact_loss_windows: list[tuple[float, float]] | None = None):
+        super().__init__()
+        self.environment = environment
+        self._config = config
+        self._law = ContactLaw(config)
+        n, m = environment.nq, environment.dim
+        self._state_port = self.DeclareVectorInputPort("state", 2 * n)
+        self.DeclareVectorOutputPort("generalized_force", n, self._calc_tau)
+        self.DeclareVectorOutputPort("contact_force", m, self._calc_force)
+        self.DeclareVectorOutputPort("tool_position", m, self._calc_y)
+        self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
+        # The last force-law evaluation, keyed by (q, v, t): the integrator's first stage of
+        # a step sees the state that the samplers and loggers read at t_k, so one evaluation
+        # serves both. t is part of the key only when the force depends on it
+        # (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and stages
+        # that see the same state (an arm at rest) share one evaluation.
+        self._memo_key: list | None = None
+        self._memo: tuple | None = None
+        self._tau_key: list | None = None  # _calc_tau's: the key of its last J^T f, _tau
+        self._tau = np.zeros(n)
+        self.contact_loss_windows: list[tuple[float, float]] = list(contact_loss_windows or [])
+        #: Evaluations of the force law so far (diagnostics: one per integrator stage).
+        self.num_contact_evaluations = 0
+        self._drawn_port = None  # declare_drawn_input
+        self._drawn: tuple[float, ...] | None = None
+
+    @property
+    def has_surface(self) -> bool:
+        """False without a surface (environment.kind none, drake_point; no ball or table):
+        this block's force is then zero."""
+        return self.environment.has_surface
+
+    def surface_offset(self, theta: float) -> float:
+        """o(theta) [m] of the path-shaped wall (Sec. 5.2.2)."""
+        return self.environment.surface_offset(theta, self._config)
+
+    def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
+        """A ``drawn`` input of ``keys`` (environment.stiffness [N/m],
+        environment.surface_offset [m]) drawn in the context (systems/scenario_draws.py):
+        the force law of each context uses its values."""
+        self._config = copy.copy(self._config)  # the block's own: the scenario's stays
+        self._drawn_names = [k.split(".", 1)[1] for k in keys]
+        self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
+
+    def _follow_drawn(self, context: Context) -> None:
+        """The force law of the context's drawn values (rebuilt when they change)."""
+        values = tuple(self._drawn_port.Eval(context).tolist())
+        if values != self._drawn:
+            for name, value in zip(self._drawn_names, values, strict=True):
+                setattr(self._config, name, value)
+            self._law = ContactLaw(self._config)
+            self._memo_key = self._tau_key = None
+            self._drawn = values
+
+    def set_stiffness(self, stiffness_N_per_m: float) -> None:
+        """Step environment.stiffness k_e [N/m] from now on, between two AdvanceTo calls of a
+        running simulation (compare's stiffness_step task): the force law is rebuilt from the
+        changed settings (it holds its constants) and the memo is cleared. The controller
+        keeps its own copy of the settings."""
+        self._config.stiffness = float(stiffness_N_per_m)
+        self._law = ContactLaw(self._config)
+        self._memo_key = self._tau_key = None
+
+    def _key_time(self, t: float) -> float:
+        return t if self._law.time_varying or self.contact_loss_windows else 0.0
+
+    def _contact(self, x: list[float], t: float):
+        """The environment's (y, J, f, delta) at the state x = (q, q') and t, evaluated again
+        only when (x, t) changed."""
+        key = [*x, self._key_time(t)]
+        if key != self._memo_key:
+            self.num_contact_evaluations += 1
+            gone = self.contact_loss_windows and any(a <= t < b
+                                                     for a, b in self.contact_loss_windows)
+            self._memo = self.environment.contact(x, t, self._law, self._config,
+                                                  self.environment.has_surface and not gone)
+            self._memo_key = key
+        return self._memo
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
+        """(y, J, f_on_tool, delta) as arrays for the arm state (q, v) at time t [s]."""
+        x = [*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist()]
+        y, J, f, delta = self._contact(x, float(t))
+        return np.array(y), np.array(J), np.array(f), delta
+
+    def _scalars(self, context: Context):
+        """_contact at the context's state and time."""
+        if self._drawn_port is not None:
+            self._follow_drawn(context)
+        return self._contact(self._state_port.Eval(context).tolist(), context.get_time())
+
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         if self._drawn_port is not None:
             self._follow_drawn(context)
-        # This runs at every integrator stage: the last J^T f is kept with its key [q1, q2,
-        # v1, v2, t or 0.0] (_contact_memo's key, as a list: no tuple built on a repeat).
+        # This runs at every integrator stage: the last J^T f is kept with its key [q, v,
+        # t or 0.0] (_contact's key, as a list: no tuple built on a repeat).
         x = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        x.append(context.get_time() if self._law.time_varying or self.contact_loss_windows
-                 else 0.0)
-        if x != self._tau_key:
-            _, _, j11, j12, j21, j22, f1, f2, _ = self._contact_memo(
-                x[0], x[1], x[2], x[3], context.get_time())
-            tau = self._tau
-            tau[0] = j11 * f1 + j21 * f2  # J^T f
-            tau[1] = j12 * f1 + j22 * f2
-            self._tau_key = x
+        t = context.get_time()
+        key = [*x, self._key_time(t)]
+        if key != self._tau_key:
+            _, J, f, _ = self._contact(x, t)
+            self._tau[:] = self.environment.generalized_force(J, f)
+            self._tau_key = key
         output.SetFromVector(self._tau)
 
-    def _scalars(self, context: Context) -> tuple[float, ...]:
-        """_contact's scalars at the context's (q, v, t), memoized."""
-        if self._drawn_port is not None:
-            self._follow_drawn(context)
-        q1, q2, v1, v2 = self._state_port.Eval(context).tolist()
-        return self._contact_memo(q1, q2, v1, v2, context.get_time())
-
     def _calc_force(self, context: Context, output: BasicVector) -> None:
-        r = self._scalars(context)
-        output.SetAtIndex(0, r[6])
-        output.SetAtIndex(1, r[7])
+        output.SetFromVector(np.asarray(self._scalars(context)[2]))
 
     def _calc_y(self, context: Context, output: BasicVector) -> None:
-        r = self._scalars(context)
-        output.SetAtIndex(0, r[0])
-        output.SetAtIndex(1, r[1])
+        output.SetFromVector(np.asarray(self._scalars(context)[0]))
 
     def _calc_depth(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, self._scalars(context)[8])
+        output.SetAtIndex(0, self._scalars(context)[3])
+
+
+def PathSurfaceEnvironment(robot: RobotModel, path: Path, config: EnvironmentConfig,  # noqa: N802
+                           contact_loss_windows: list[tuple[float, float]] | None = None
+                           ) -> ToolContact:
+    """The contact block of the planar arm: the tool against the path-shaped wall."""
+    return ToolContact(PathWall(robot, path, config), config, contact_loss_windows)
+
+
+def SurfaceContact(robot: Lwr7Model, surface: Ball | Table | None, config: EnvironmentConfig,  # noqa: N802
+                   contact_loss_windows: list[tuple[float, float]] | None = None
+                   ) -> ToolContact:
+    """The contact block of the seven-joint arm: the tool against a ball or a table (None:
+    free space)."""
+    return ToolContact(SolidSurface(robot, surface, config), config, contact_loss_windows)
