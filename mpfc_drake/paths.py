@@ -269,16 +269,18 @@ def _stack(x, y):
     return out
 
 
+def _vec(theta, *components):
+    """The per-component arrays of theta's shape (or scalars) as one (..., m) array, written
+    in place (no stack of broadcast copies: the paths' functions run at every sample)."""
+    out = np.empty(np.shape(theta) + (len(components),))
+    for i, component in enumerate(components):
+        out[..., i] = component
+    return out
+
+
 def _sin_cos(theta):
     th = np.asarray(theta, dtype=float)
     return np.sin(th), np.cos(th)
-
-
-def _pair(x, y) -> np.ndarray:
-    """(..., 2) from two arrays of the same shape (the closed forms' array path)."""
-    out = np.empty(np.shape(x) + (2,))
-    out[..., 0], out[..., 1] = x, y
-    return out
 
 
 class Circle(PlanarPath):
@@ -294,21 +296,21 @@ class Circle(PlanarPath):
         (c1, c2), r = self._center, self.radius
         if isinstance(theta, float):  # the block's per-sample calls: scalar arithmetic
             return np.array((c1 + r * math.sin(theta), c2 + r * math.cos(theta)))
-        return self.center + r * _pair(*_sin_cos(theta))
+        return self.center + r * _vec(theta, *_sin_cos(theta))
 
     def first(self, theta):
         r = self.radius
         if isinstance(theta, float):
             return np.array((r * math.cos(theta), -r * math.sin(theta)))
         s, c = _sin_cos(theta)
-        return r * _pair(c, -s)
+        return r * _vec(theta, c, -s)
 
     def second(self, theta):
         r = self.radius
         if isinstance(theta, float):
             return np.array((-r * math.sin(theta), -r * math.cos(theta)))
         s, c = _sin_cos(theta)
-        return -r * _pair(s, c)
+        return -r * _vec(theta, s, c)
 
     # Closed forms of the Frenet frame: |p'| = r, so t = (cos, -sin) (4.5) and
     # n = R(pi/2) t = (sin, cos) (4.6), dt/dtheta = -n, dn/dtheta = t.
@@ -317,13 +319,13 @@ class Circle(PlanarPath):
         if isinstance(theta, float):
             return np.array((math.cos(theta), -math.sin(theta)))
         s, c = _sin_cos(theta)
-        return _pair(c, -s)
+        return _vec(theta, c, -s)
 
     def normal(self, theta):
         """Unit normal (4.6): (sin theta, cos theta), outward from the center."""
         if isinstance(theta, float):
             return np.array((math.sin(theta), math.cos(theta)))
-        return _pair(*_sin_cos(theta))
+        return _vec(theta, *_sin_cos(theta))
 
     def tangent_derivative(self, theta):
         """d t / d theta = -n."""
@@ -498,15 +500,6 @@ class Path3D(Path):
     the normal (the Frenet frame's, a surface's)."""
 
     dimension = 3
-
-
-def _vec(theta, *components):
-    """The per-component arrays of theta's shape (or scalars) as one (..., 3) array, written
-    in place (no stack of broadcast copies: the paths' functions run at every sample)."""
-    th = np.asarray(theta, dtype=float)
-    out = np.empty(th.shape + (3,))
-    out[..., 0], out[..., 1], out[..., 2] = components
-    return out
 
 
 def _unit(v):
@@ -747,22 +740,19 @@ class TableLine(Path3D):
     def tangent(self, theta):
         return self._const(theta, self._t)
 
-    def tangent_derivative(self, theta):
-        return self._const(theta, 0.0)
-
     def normal(self, theta):
         """n = m x t, in the table's plane."""
         return self._const(theta, self._n)
-
-    def normal_derivative(self, theta):
-        return self._const(theta, 0.0)
 
     def binormal(self, theta):
         """b = t x n = m, the table normal."""
         return self._const(theta, self._b)
 
-    def binormal_derivative(self, theta):
+    def _zero(self, theta):
+        """t' = n' = b' = 0."""
         return self._const(theta, 0.0)
+
+    tangent_derivative = normal_derivative = binormal_derivative = _zero
 
 
 def make_path(config, surface: Ball | Table | None = None) -> Path:
