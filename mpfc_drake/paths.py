@@ -778,3 +778,12 @@ def make_path(config, surface: Ball | Table | None = None) -> Path:
         raise ConfigError(f"path.kind: unknown {config.kind!r}")
     path.check_simple("path")
     return path
+
+
+def make_surface(config) -> Ball | Table | None:
+    """The ball or table a scenario's ``surface`` section names; None: free space."""
+    if config.kind == "ball":
+        return Ball(center=tuple(config.center), radius=config.radius)
+    if config.kind == "table":
+        return Table(point=tuple(config.point), normal=tuple(config.normal))
+    return None

@@ -24,7 +24,7 @@ import numpy as np
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import ConfigError, RobotConfig, Scenario
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
-from mpfc_drake.paths import Ball, Path, Path3D, Table, make_path
+from mpfc_drake.paths import Ball, Path, Path3D, Table, make_path, make_surface
 from mpfc_drake.robot import JointFriction, RobotModel
 
 if TYPE_CHECKING:
@@ -92,16 +92,6 @@ class Lwr7Task:
     theta0: float
 
 
-def make_surface(scenario: Lwr7Scenario) -> Ball | Table | None:
-    """The scenario's surface (``surface`` section) as paths.py geometry."""
-    s = scenario.surface
-    if s.kind == "ball":
-        return Ball(center=tuple(s.center), radius=s.radius)
-    if s.kind == "table":
-        return Table(point=tuple(s.point), normal=tuple(s.normal))
-    return None
-
-
 def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:
     """A seven-joint scenario's d(theta) = -a(theta), the tool pressing into the surface.
 
@@ -145,7 +135,7 @@ def make_lwr7_task(scenario: Lwr7Scenario) -> Lwr7Task:
     """The task of a checked seven-joint scenario; ConfigError if its start cannot be
     reached."""
     robot = Lwr7Model(scenario.robot.tool_length)
-    surface = make_surface(scenario)
+    surface = make_surface(scenario.surface)
     path = make_path(scenario.path, surface)
     posture = np.asarray(scenario.robot.posture or POSTURE_RAD, dtype=float)
     margin = robot.limits.position_margin(posture)

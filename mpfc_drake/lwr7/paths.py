@@ -1,4 +1,5 @@
-"""The seven-joint scenarios' tasks: their paths and surfaces (base frame, metres).
+"""The seven-joint scenarios' paths and surfaces (base frame, metres), as their diagrams/
+files give them.
 
 The 3-D path family itself (Path3D, Helix, LatitudeCircle, TableLine) and the surfaces
 (Ball, Table) are mpfc_drake.paths's, re-exported here.
@@ -6,8 +7,7 @@ The 3-D path family itself (Path3D, Helix, LatitudeCircle, TableLine) and the su
 
 from __future__ import annotations
 
-import math
-
+from mpfc_drake.config import load_scenario
 from mpfc_drake.paths import (  # noqa: F401  (the 3-D family's names, also importable here)
     AXES,
     Ball,
@@ -16,32 +16,36 @@ from mpfc_drake.paths import (  # noqa: F401  (the 3-D family's names, also impo
     Path3D,
     Table,
     TableLine,
+    make_path,
+    make_surface,
 )
 
 
-# -- the three seven-joint scenarios' tasks (base frame, metres) ------------------------------
+# -- the three seven-joint scenarios' tasks, read from their diagrams/ files ------------------
+def _section(name: str, section: str):
+    return getattr(load_scenario(name), section)
+
+
 def task_helix() -> Helix:
-    """lwr7_helix: p = (0.5 + 0.1 cos theta, 0.1 sin theta, 0.5 + 0.1 theta / (2 pi)),
-    theta in [-2 pi, 0]."""
-    return Helix(center=(0.5, 0.0, 0.5), radius=0.1, rise=0.1)
+    """lwr7_helix's path."""
+    return make_path(_section("lwr7_helix", "path"))
 
 
 def task_ball() -> Ball:
-    """lwr7_sphere_force's ball: radius 0.12 m centred at (0.55, 0, 0.30)."""
-    return Ball(center=(0.55, 0.0, 0.30), radius=0.12)
+    """lwr7_sphere_force's ball."""
+    return make_surface(_section("lwr7_sphere_force", "surface"))
 
 
 def task_ball_circle() -> LatitudeCircle:
-    """lwr7_sphere_force: the circle of latitude 60 deg from the ball's top."""
-    return LatitudeCircle(task_ball(), math.radians(60.0))
+    """lwr7_sphere_force's path: a circle of latitude on its ball."""
+    return make_path(_section("lwr7_sphere_force", "path"), task_ball())
 
 
 def task_table() -> Table:
-    """lwr7_table_binormal's table: the plane z = 0.25 m, normal +z."""
-    return Table(point=(0.0, 0.0, 0.25))
+    """lwr7_table_binormal's table."""
+    return make_surface(_section("lwr7_table_binormal", "surface"))
 
 
 def task_table_line() -> TableLine:
-    """lwr7_table_binormal: (0.45, -0.15, 0.25) -> (0.45, 0.15, 0.25); the force along the
-    binormal = the table normal."""
-    return TableLine(task_table(), (0.45, -0.15, 0.25), (0.45, 0.15, 0.25))
+    """lwr7_table_binormal's path: a line on its table (the binormal is the table normal)."""
+    return make_path(_section("lwr7_table_binormal", "path"), task_table())
