@@ -5,11 +5,10 @@ function from either scenario schema; the planar ``from_scenario`` and the seven
 import pytest
 
 from mpfc_drake.config import load_any_scenario, load_scenario
-from mpfc_drake.config.schema import ControllerConfig
 from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.controller import make_lwr7_ocp, ocp_settings
 from mpfc_drake.lwr7.task import make_task
-from mpfc_drake.ocp.problem import PathFollowingOcp
+from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
 
@@ -26,7 +25,7 @@ def test_the_settings_are_the_scenarios_keys_in_either_schema(name):
     got = nmpc_settings(s, initial_theta=-1.5)
     assert got == NmpcSettings(
         solver=c.solver, max_iterations=c.max_iterations,
-        qp_solver=getattr(c, "qp_solver", ControllerConfig.qp_solver), delay_steps=4,
+        qp_solver=c.qp_solver, delay_steps=4,
         delay_compensation=True, delay_method="forward_simulation",
         assumed_stiffness=s.assumed_stiffness,
         contact_torque_gain=contact_torque_filter_gain(4, c.period, 0.75),
@@ -69,3 +68,24 @@ def test_the_seven_joint_ocp_settings_come_from_the_shared_sections():
                for u, e in zip(settings.u_bound, limits.effort_N_m, strict=True))
     assert settings.posture == tuple(task.posture) and len(settings.posture) == 7
     assert make_lwr7_ocp(s, task).s == settings
+
+
+def test_one_controller_section_for_both_arms():
+    """The seven-joint section is the planar one with its own defaults and limit_fraction:
+    the keys both arms read reach the seven-joint OCP and block as they reach the planar."""
+    from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
+    from mpfc_drake.config.schema import ControllerConfig
+
+    assert issubclass(Lwr7ControllerConfig, ControllerConfig)
+    shared = ("controller.integrator_substeps=2", "controller.input_cost_reference=zero",
+              "controller.theta_final=-0.5", "controller.qp_solver=osqp")
+    s = load_any_scenario("lwr7_helix", list(shared))
+    settings = ocp_settings(s, make_task(s))
+    assert (settings.substeps, settings.input_reference, settings.theta_final) == (
+        2, "zero", -0.5)
+    assert nmpc_settings(s).qp_solver == "osqp"
+    planar = load_scenario("circle_pf", list(shared))
+    assert OcpSettings.from_scenario(planar).substeps == 2
+    default = ocp_settings(load_any_scenario("lwr7_helix"), make_task(s))
+    assert (default.substeps, default.input_reference, default.theta_final) == (
+        1, "held_force", 0.0)

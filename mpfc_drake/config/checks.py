@@ -7,6 +7,7 @@ and a run that stays bounded. Each check raises ConfigError with one line naming
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from typing import Any
 
 from mpfc_drake.config.distributions import check_randomization
@@ -217,9 +218,33 @@ def check_delay_settings(c) -> None:
               " force delays")
 
 
-def check_controller(c: ControllerConfig) -> None:
-    _choice("controller.kind", c.kind, CONTROLLER_KINDS)
-    _choice("controller.solver", c.solver, ("snopt", "ipopt", "rti"))
+@dataclass(frozen=True)
+class ControllerShape:
+    """What a controller section (ControllerConfig) holds on one arm."""
+
+    joints: int
+    """n: the actuated joints (u, q, q' one each)."""
+    task_dim: int
+    """m: the tool point's coordinates (the path error e)."""
+    kinds: tuple[str, ...]
+    """The controller.kind values the arm's stack builds."""
+    solvers: tuple[str, ...]
+    """The controller.solver values."""
+    limits_from_urdf: bool = False
+    """True: the OCP's joint bounds are the URDF's limits (controller.q_bound, v_bound,
+    u_bound stay empty) and the posture is robot.posture (controller.posture empty)."""
+
+
+#: The thesis's planar configuration: joints 2 and 4, the tool point in the arm's plane.
+PLANAR_CONTROLLER = ControllerShape(2, 2, CONTROLLER_KINDS, ("snopt", "ipopt", "rti"))
+
+
+def check_controller(c: ControllerConfig, shape: ControllerShape = PLANAR_CONTROLLER) -> None:
+    """The controller section of either arm (``shape``: its joints, task dimension and
+    choices)."""
+    n, m = shape.joints, shape.task_dim
+    _choice("controller.kind", c.kind, shape.kinds)
+    _choice("controller.solver", c.solver, shape.solvers)
     _choice("controller.qp_solver", c.qp_solver, ("clarabel", "osqp"))
     check_delay_settings(c)
     _choice("controller.input_cost_reference", c.input_cost_reference,
@@ -227,21 +252,30 @@ def check_controller(c: ControllerConfig) -> None:
     _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
     require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
              f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
-    for key, n in (("weights_w", 3), ("weights_r", 3), ("q_bound", 2), ("v_bound", 2),
-                   ("u_bound", 2), ("theta_dot_bounds", 2), ("theta_ddot_bounds", 2)):
-        _vector(f"controller.{key}", getattr(c, key), n)
-    for key in ("weights_w", "weights_r", "q_bound", "v_bound", "u_bound"):
+    bounds = ("q_bound", "v_bound", "u_bound")
+    if shape.limits_from_urdf:
+        for key in (*bounds, "posture"):
+            require(not getattr(c, key), f"controller.{key}", "must be empty on this arm "
+                    "(its bounds: the URDF's limits times controller.limit_fraction; its "
+                    "posture: robot.posture)", getattr(c, key))
+        bounds = ()
+    sizes = {"weights_w": m + 1, "weights_r": n + 1, **dict.fromkeys(bounds, n),
+             "theta_dot_bounds": 2, "theta_ddot_bounds": 2}
+    for key, size in sizes.items():
+        _vector(f"controller.{key}", getattr(c, key), size)
+    for key in ("weights_w", "weights_r", *bounds):
         for i, x in enumerate(getattr(c, key)):
             _positive(f"controller.{key}[{i}]", x)
-    n_joints = len(c.q_bound)
     for key in ("weights_joint_velocity", "weights_posture"):  # redundancy (ocp/cost.py)
         value = getattr(c, key)
-        require(len(value) in (0, n_joints) and all(x >= 0.0 for x in value),
-                f"controller.{key}", f"must be empty or {n_joints} weights >= 0 (one a joint)",
-                value)
-    require(len(c.posture) == (n_joints if c.weights_posture else len(c.posture)),
-            "controller.posture", f"must have {n_joints} joint positions [rad] with "
-            "controller.weights_posture", c.posture)
+        require(len(value) in (0, n), f"controller.{key}",
+                f"must be empty or {n} weights >= 0 (one a joint)", value)
+        for i, x in enumerate(value):
+            _positive(f"controller.{key}[{i}]", x, allow_zero=True)
+    if not shape.limits_from_urdf:
+        require(len(c.posture) == (n if c.weights_posture else len(c.posture)),
+                "controller.posture", f"must have {n} joint positions [rad] with "
+                "controller.weights_posture", c.posture)
     for key in ("theta_dot_bounds", "theta_ddot_bounds"):
         lo, hi = getattr(c, key)
         # the run starts at rest (theta' = 0) and must be able to stay there
@@ -263,6 +297,29 @@ def check_controller(c: ControllerConfig) -> None:
         require(c.solver == "rti", "controller.solver",
                  "must be rti for controller.kind predictive_impedance (its force row is "
                  "in the real-time iteration's Gauss-Newton cost)", c.solver)
+
+
+def check_controller_run(s) -> None:
+    """The controller's cross-key rules against the path and the run (either arm's
+    scenario): the horizon at most 1 s, the plant's step within a period, theta_0 on the
+    path, a bounded run."""
+    c, sim = s.controller, s.simulation
+    require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
+             "horizon_steps * period must be <= 1 s", c.horizon_steps)
+    require(sim.plant.time_step <= c.period, "simulation.plant.time_step",
+             f"must be <= controller.period ({c.period})", sim.plant.time_step)
+    if c.theta_initial is not None:
+        lo, hi = s.path.parameter_range()
+        require(lo <= c.theta_initial <= hi,
+                 "controller.theta_initial", "must lie in [path.theta_min, path.theta_max]",
+                 c.theta_initial)
+    require(sim.duration is not None or c.theta_dot_bounds[1] > 0,
+             "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
+             "(the whole path would take forever)", sim.duration)
+    samples = s.duration_s / c.period
+    require(samples <= MAX_SAMPLES, "simulation.duration",
+             f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
+             s.duration_s)
 
 
 def check_stiffness_estimator(est: StiffnessEstimatorConfig) -> None:
@@ -364,19 +421,8 @@ def check_scenario(s: Scenario) -> None:
     check_simulation(s.simulation)
     for i, fault in enumerate(s.faults):
         check_fault(fault, f"faults[{i}]")
+    check_controller_run(s)
     c = s.controller
-    require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
-             "horizon_steps * period must be <= 1 s", c.horizon_steps)
-    require(s.simulation.plant.time_step <= c.period, "simulation.plant.time_step",
-             f"must be <= controller.period ({c.period})", s.simulation.plant.time_step)
-    if c.theta_initial is not None:
-        lo, hi = s.path.parameter_range()
-        require(lo <= c.theta_initial <= hi,
-                 "controller.theta_initial", "must lie in [path.theta_min, path.theta_max]",
-                 c.theta_initial)
-    require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
-             "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0 "
-             "(the whole path would take forever)", s.simulation.duration)
     if c.kind == "feedback_linearization":
         require(s.admittance.direction != "tangential", "admittance.direction",
                  "must be normal or axis for controller.kind feedback_linearization (it "
@@ -415,11 +461,6 @@ def check_sensing(s) -> None:
 def _scenario_run_bounds(s: Scenario) -> None:
     """Cross-key rules that keep the run bounded and its start inside the bounds."""
     c, sim = s.controller, s.simulation
-    duration = s.duration_s
-    samples = duration / c.period
-    require(samples <= MAX_SAMPLES, "simulation.duration",
-             f"must be <= {MAX_SAMPLES} controller periods ({MAX_SAMPLES * c.period:g} s)",
-             duration)
     nyquist = 0.5 / c.period
     require(s.environment.stiffness_frequency <= nyquist,
              "environment.stiffness_frequency",

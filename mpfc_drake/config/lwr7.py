@@ -4,7 +4,8 @@ The same mechanism as the planar schema (mpfc_drake.config.schema / loader / che
 dataclass a section, read by Drake's ``yaml_load_typed`` (unknown keys and wrong types
 refused by :func:`~mpfc_drake.config.loader.load_typed`), then ``--set dotted.key=value``
 overrides, then the range and cross-key checks, each a ConfigError of one line naming the
-key. The planar sections that mean the same here are reused as they are: ``environment``
+key. The planar sections that mean the same here are reused as they are: ``controller``
+(its seven-joint defaults, the bounds from the URDF: Lwr7ControllerConfig), ``environment``
 (the contact law of Ch. 3.4: kind, stiffness, damping, friction), ``force_sensor`` (the
 sampled, delayed, noisy 3-D force of Remark 5.1), ``velocity_estimator`` (Sec. 5.2.1, on
 the seven joints) and ``simulation`` (Drake's integrator). Coordinates: the robot's base
@@ -16,13 +17,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mpfc_drake.config.checks import (
+    ControllerShape,
     _check_finite,
     _choice,
-    _in_range,
     _positive,
     _vector,
     check_admittance_law,
-    check_delay_settings,
+    check_controller,
+    check_controller_run,
     check_environment,
     check_fault,
     check_force_sensor,
@@ -32,13 +34,6 @@ from mpfc_drake.config.checks import (
     require,
 )
 from mpfc_drake.config.distributions import check_randomization
-from mpfc_drake.config.limits import (
-    MAX_HORIZON_STEPS,
-    MAX_PERIOD_S,
-    MAX_SAMPLES,
-    MAX_SOLVER_ITERATIONS,
-    MIN_PERIOD_S,
-)
 from mpfc_drake.config.schema import (
     PLANAR_ARM,
     TWO_PI,
@@ -124,21 +119,23 @@ class Lwr7RobotConfig:
 
 
 @dataclass
-class Lwr7ControllerConfig:
-    """The n-joint NMPC (4.41) on the seven joints."""
+class Lwr7ControllerConfig(ControllerConfig):
+    """The controller section (ControllerConfig) with the seven-joint arm's defaults: the
+    n-joint NMPC (4.41) on the seven joints, its bounds from the URDF's limits."""
 
-    kind: str = "nmpc"
-    """nmpc."""
     solver: str = "rti"
     """rti (real-time iteration) | snopt."""
-    period: float = 0.003
-    """Sampling period delta [s] (Table C.2)."""
-    horizon_steps: int = 10
-    """Shooting intervals N; the horizon is N * period [s]."""
     weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 5e8, 10.0])
     """W on (e (3), theta - theta_f) (5.4): e = y - p~(theta, gamma) in the base frame [m]."""
     weights_r: list[float] = field(default_factory=lambda: [0.5] * 7 + [1e-4])
     """R on (u (7), v) (5.4): the joint torques [N m] and the timing law's input."""
+    q_bound: list[float] = field(default_factory=list)
+    """Empty: the URDF's |q_i| limits times limit_fraction."""
+    v_bound: list[float] = field(default_factory=list)
+    """Empty: the URDF's |q'_i| limits times limit_fraction."""
+    u_bound: list[float] = field(default_factory=list)
+    """Empty: the URDF's torque limits times limit_fraction less max |g_i(q)| along the
+    path (lwr7/controller.py)."""
     weights_joint_velocity: list[float] = field(default_factory=lambda: [1.0] * 7)
     """The redundancy cost on q' (7) [1/(rad/s)^2]: damps the self-motion."""
     weights_posture: list[float] = field(default_factory=lambda: [10.0] * 7)
@@ -146,22 +143,11 @@ class Lwr7ControllerConfig:
     limit_fraction: float = 0.95
     """The OCP's joint position, velocity and torque bounds as this fraction of the URDF's
     limits (0, 1]: a margin for what the plan does between its nodes."""
-    theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
-    """Path speed bounds [1/s]."""
-    theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
-    """Timing-law input v = theta'' bounds [1/s^2]."""
-    max_iterations: int = 300
-    """snopt: iteration limit per update."""
-    delay_compensation: bool = ControllerConfig.delay_compensation
-    """The planar key (Sec. 2.3.2): forward over force_sensor.delay_steps."""
-    delay_compensation_method: str = ControllerConfig.delay_compensation_method
-    """The planar key: force_shift | forward_simulation."""
-    contact_torque_lowpass: float = ControllerConfig.contact_torque_lowpass
-    """The planar key: the held contact torque J(q_0)^T f's low-pass time constant (5.2a)
-    in force delays (mpfc_drake.force_loop); 0, or no delay: none."""
-    velocity_lag_compensation: bool = ControllerConfig.velocity_lag_compensation
-    """The planar key: the difference quotient's half-period lag taken out with the model
-    (the seven-joint files set it: their wrist oscillates without it)."""
+
+
+#: The seven-joint arm's controller section: the NMPC on all seven joints, a 3-D tool point.
+LWR7_CONTROLLER = ControllerShape(NJOINTS, 3, ("nmpc",), ("rti", "snopt"),
+                                  limits_from_urdf=True)
 
 
 @dataclass
@@ -248,28 +234,11 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     for key in ("posture", "initial_q"):
         require(len(getattr(r, key)) in (0, NJOINTS), f"robot.{key}",
                 f"must be empty or a list of {NJOINTS} angles [rad]", getattr(r, key))
-    _choice("controller.kind", c.kind, ("nmpc",))
-    _choice("controller.solver", c.solver, ("rti", "snopt"))
-    _in_range("controller.period", c.period, MIN_PERIOD_S, MAX_PERIOD_S, " s")
-    require(1 <= c.horizon_steps <= MAX_HORIZON_STEPS, "controller.horizon_steps",
-            f"must be in [1, {MAX_HORIZON_STEPS}]", c.horizon_steps)
-    require(c.period * c.horizon_steps <= 1.0, "controller.horizon_steps",
-            "horizon_steps * period must be <= 1 s", c.horizon_steps)
-    for key, n in (("weights_w", 4), ("weights_r", NJOINTS + 1),
-                   ("weights_joint_velocity", NJOINTS), ("weights_posture", NJOINTS)):
-        _vector(f"controller.{key}", getattr(c, key), n)
-        for i, w in enumerate(getattr(c, key)):
-            _positive(f"controller.{key}[{i}]", w, allow_zero=n == NJOINTS)
+    check_controller(c, LWR7_CONTROLLER)
     require(0.0 < c.limit_fraction <= 1.0, "controller.limit_fraction", "must be in (0, 1]",
             c.limit_fraction)
-    for key in ("theta_dot_bounds", "theta_ddot_bounds"):
-        bounds = getattr(c, key)
-        _vector(f"controller.{key}", bounds, 2)
-        require(bounds[0] <= 0.0 <= bounds[1], f"controller.{key}",
-                "must be [lower, upper] with lower <= 0 <= upper (the start at rest)", bounds)
-    require(1 <= c.max_iterations <= MAX_SOLVER_ITERATIONS, "controller.max_iterations",
-            f"must be in [1, {MAX_SOLVER_ITERATIONS}]", c.max_iterations)
-    check_delay_settings(c)
+    require(c.theta_initial is None, "controller.theta_initial", "must be null on this arm "
+            "(the run starts at rest at path.theta_min)", c.theta_initial)
     _choice("admittance.kind", a.kind, ADMITTANCE_KINDS)
     _choice("admittance.direction", a.direction, DIRECTIONS)
     check_admittance_law(a)
@@ -281,13 +250,7 @@ def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     check_force_sensor(s.force_sensor)
     check_velocity_estimator(s.velocity_estimator)
     check_simulation(s.simulation)
-    require(s.simulation.plant.time_step <= c.period, "simulation.plant.time_step",
-            f"must be <= controller.period ({c.period})", s.simulation.plant.time_step)
-    require(s.simulation.duration is not None or c.theta_dot_bounds[1] > 0,
-            "simulation.duration", "must be given when controller.theta_dot_bounds[1] is 0",
-            s.simulation.duration)
-    require(s.duration_s / c.period <= MAX_SAMPLES, "simulation.duration",
-            f"must be <= {MAX_SAMPLES} controller periods", s.duration_s)
+    check_controller_run(s)
     check_sensing(s)
     for i, fault in enumerate(s.faults):
         check_fault(fault, f"faults[{i}]", size=3)

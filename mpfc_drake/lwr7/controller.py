@@ -79,6 +79,8 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
     q_bound, v_bound, u_bound = joint_bounds(scenario, task)
     return OcpSettings.from_shared(
         scenario, q_bound=q_bound, v_bound=v_bound, u_bound=u_bound,
+        theta_final=scenario.path.theta_max if c.theta_final is None else c.theta_final,
+        substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
         weights_joint_velocity=_rows(c.weights_joint_velocity),
         weights_posture=_rows(c.weights_posture), posture=task.posture,
         velocity_backoff=_velocity_backoff(scenario, task, v_bound))

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.config.schema import ControllerConfig, Scenario
+from mpfc_drake.config.schema import Scenario
 from mpfc_drake.force_loop import contact_torque_filter_gain
 
 
@@ -44,9 +44,7 @@ def nmpc_settings(scenario: Scenario | Lwr7Scenario, initial_theta: float = 0.0
     """The block's settings of a scenario of either schema; ``initial_theta``: theta_0."""
     c, delay = scenario.controller, scenario.force_sensor.delay_steps
     return NmpcSettings(
-        solver=c.solver, max_iterations=c.max_iterations,
-        # the seven-joint schema has no qp_solver key: the planar default
-        qp_solver=getattr(c, "qp_solver", ControllerConfig.qp_solver),
+        solver=c.solver, max_iterations=c.max_iterations, qp_solver=c.qp_solver,
         delay_steps=delay, delay_compensation=c.delay_compensation,
         delay_method=c.delay_compensation_method,
         assumed_stiffness=scenario.assumed_stiffness,
