@@ -109,17 +109,22 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
     if c.kind == "predictive_impedance":
         from mpfc_drake.systems.predictive_impedance import make_predictive_impedance
 
-        block = make_predictive_impedance(scenario, robot_ctrl, path, direction, friction,
+        block = make_predictive_impedance(scenario, robot_ctrl, direction, friction,
                                           initial_theta)
     else:
+        from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
         from mpfc_drake.systems.nmpc import NmpcController
+        from mpfc_drake.systems.nmpc_settings import nmpc_settings
 
         if scenario.admittance.kind == "adaptive":
             from mpfc_drake.systems.adaptive_nmpc import (
                 AdaptiveNmpcController as NmpcController,
             )
-        block = NmpcController.from_scenario(scenario, robot_ctrl, path, direction, friction,
-                                             initial_theta, admittance)
+        if admittance is None:
+            admittance = make_admittance(scenario)
+        ocp = PathFollowingOcp(robot_ctrl, direction, OcpSettings.from_scenario(scenario),
+                               admittance, friction)
+        block = NmpcController(ocp, nmpc_settings(scenario, initial_theta))
     if q0 is not None:
         block.warm_start(q0)
     return block

@@ -1,9 +1,10 @@
 """The NMPC block from its OCP and its own settings (systems/nmpc_settings.py), read by one
-function from either scenario schema; the planar ``from_scenario`` and the seven-joint
-``make_lwr7_nmpc`` both take that path."""
+function from either scenario schema; the planar diagram's ``make_controller`` and the
+seven-joint ``make_lwr7_nmpc`` both take that path."""
 
 import pytest
 
+from mpfc_drake.assembly import make_controller
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.controller import make_lwr7_ocp, ocp_settings
@@ -11,6 +12,7 @@ from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
+from mpfc_drake.task import make_task as make_planar_task
 
 DELAYED = ("force_sensor.delay_steps=4", "controller.delay_compensation=true",
            "controller.delay_compensation_method=forward_simulation",
@@ -36,13 +38,11 @@ def test_the_settings_are_the_scenarios_keys_in_either_schema(name):
     assert off.initial_theta == 0.0
 
 
-def test_from_scenario_is_from_ocp_with_the_scenarios_settings():
+def test_the_planar_block_is_built_from_its_ocp_and_settings():
     s = load_scenario("force_delay", ["controller.solver=rti",
                                       "controller.delay_compensation=true"])
-    ocp = PathFollowingOcp.from_scenario(s)
-    task_path, direction, robot = ocp.path, ocp.direction, ocp.robot
-    a = NmpcController.from_scenario(s, robot, task_path, direction, ocp.friction, 0.25)
-    b = NmpcController.from_ocp(ocp, nmpc_settings(s, 0.25))
+    a = make_controller(s, make_planar_task(s), initial_theta=0.25)  # the diagram's factory
+    b = NmpcController(PathFollowingOcp.from_scenario(s), nmpc_settings(s, 0.25))
     assert a.ocp.s == b.ocp.s and a.solver_name == b.solver_name == "rti"
     for attr in ("_delay", "_delay_method", "_tau_gain", "_lag_compensation", "_k_hat"):
         assert getattr(a, attr) == getattr(b, attr), attr
@@ -50,6 +50,8 @@ def test_from_scenario_is_from_ocp_with_the_scenarios_settings():
     ref_a = a.CreateDefaultContext().get_discrete_state(a._ref).get_value()
     ref_b = b.CreateDefaultContext().get_discrete_state(b._ref).get_value()
     assert ref_a[0] == ref_b[0] == 0.25 and (ref_a == ref_b).all()  # theta_0
+    default = NmpcController(b.ocp)  # NmpcSettings' defaults
+    assert default.solver_name == "snopt" and default._delay == 0 and default._tau_gain == 1.0
 
 
 def test_the_seven_joint_ocp_settings_come_from_the_shared_sections():

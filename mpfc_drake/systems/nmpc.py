@@ -8,22 +8,13 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context
 
-from mpfc_drake.admittance import (
-    CONTACT_FORCE_FRACTION,
-    Admittance,
-    ContactAntiWindup,
-    ForceDirection,
-    make_admittance,
-)
+from mpfc_drake.admittance import CONTACT_FORCE_FRACTION, ContactAntiWindup
 from mpfc_drake.braking import brake_torque
-from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import torque_ratio
-from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.solution import Solver
-from mpfc_drake.paths import Path
-from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
-from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
+from mpfc_drake.systems.nmpc_settings import NmpcSettings
 
 log = logging.getLogger(__name__)
 _sum = np.add.reduce
@@ -165,19 +156,20 @@ class NmpcController(ControllerBase):
     #: sets it from the stiffness estimate at each update).
     gamma_reference: float | None = None
 
-    def __init__(self, ocp: PathFollowingOcp, solver: str = "snopt", max_iterations: int = 100,
-                 delay_steps: int = 0, delay_compensation: bool = False,
-                 assumed_stiffness: float | None = None, qp_solver: str = "clarabel",
-                 delay_method: str = "force_shift", initial_theta: float = 0.0,
-                 contact_torque_gain: float = 1.0, velocity_lag_compensation: bool = False):
+    def __init__(self, ocp: PathFollowingOcp, settings: NmpcSettings | None = None):
+        """The block on ``ocp`` with its own ``settings`` (None: NmpcSettings' defaults;
+        systems/nmpc_settings.py's nmpc_settings reads them from a scenario of either arm)."""
+        s = NmpcSettings() if settings is None else settings
+        delay_steps, delay_method, assumed_stiffness = (s.delay_steps, s.delay_method,
+                                                        s.assumed_stiffness)
         self.ocp = ocp
         self.layout = L = ocp.layout
-        self._tau_gain = contact_torque_gain  # force_loop.contact_torque_filter_gain
-        self._lag_compensation = velocity_lag_compensation  # _velocity_at_sample
+        self._tau_gain = s.contact_torque_gain  # force_loop.contact_torque_filter_gain
+        self._lag_compensation = s.velocity_lag_compensation  # _velocity_at_sample
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
         self._nW = N * nu
-        self._delay = delay_steps if delay_compensation else 0
+        self._delay = delay_steps if s.delay_compensation else 0
         self._delay_method = delay_method
         # rows of the delay buffer: tool positions (m, force_shift), or (q, v, u) (3n,
         # forward_simulation)
@@ -199,7 +191,7 @@ class NmpcController(ControllerBase):
         initial_extra[n_extra - self._n_sensor + 1:] = np.nan  # nothing measured yet
         super().__init__(ocp.s.period_s, extra_state_size=n_extra,
                          initial_extra=initial_extra,
-                         initial_reference=[initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
+                         initial_reference=[s.initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
                          force_size=L.m)
         # the extra state's parts: slices (_unpack) and views of _pack's buffer, once
         a = 2 + self._nX
@@ -228,10 +220,10 @@ class NmpcController(ControllerBase):
         # the force residual's depth (3.31)
         self._needs_position = (bool(self._delay) or self._anti_windup is not None
                                 or ocp.cost.force_residual)
-        self.solver: Solver = make_solver(ocp, solver, max_iterations, qp_solver)
-        self.solver_name = solver
+        self.solver: Solver = make_solver(ocp, s.solver, s.max_iterations, s.qp_solver)
+        self.solver_name = s.solver
         self._k_hat = assumed_stiffness
-        self._initial_theta = float(initial_theta)
+        self._initial_theta = float(s.initial_theta)
         self._start_plan: tuple[np.ndarray, np.ndarray] | None = None  # warm_start's (X, W)
         self._warm_q0: list[float] | None = None
         self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
@@ -240,24 +232,8 @@ class NmpcController(ControllerBase):
 
     @classmethod
     def from_ocp(cls, ocp: PathFollowingOcp, settings: NmpcSettings) -> NmpcController:
-        """The block on ``ocp`` with its own ``settings`` (systems/nmpc_settings.py's
-        nmpc_settings reads them from either scenario schema)."""
-        s = settings
-        return cls(ocp, s.solver, s.max_iterations, s.delay_steps, s.delay_compensation,
-                   s.assumed_stiffness, s.qp_solver, s.delay_method, s.initial_theta,
-                   s.contact_torque_gain, s.velocity_lag_compensation)
-
-    @classmethod
-    def from_scenario(cls, scenario: Scenario, robot: RobotModel, path: Path,
-                      direction: ForceDirection, friction: JointFriction | None,
-                      initial_theta: float = 0.0, admittance: Admittance | None = None):
-        """The NMPC of a planar ``scenario``: its OCP (OcpSettings.from_scenario) and
-        :meth:`from_ocp`; ``admittance`` replaces the scenario's (a script's own nominal or
-        zero-stiffness law, an :class:`Admittance` object)."""
-        admittance = make_admittance(scenario) if admittance is None else admittance
-        ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario),
-                               admittance, friction)
-        return cls.from_ocp(ocp, nmpc_settings(scenario, initial_theta))
+        """The block on ``ocp`` with its own ``settings``: the constructor."""
+        return cls(ocp, settings)
 
     # -- the start, solved when the block is built ---------------------------------------
     def warm_start(self, q0) -> bool:
