@@ -24,27 +24,11 @@ FORBIDDEN = {
     "solvers": ("lwr7", "systems", *ABOVE_SYSTEMS),
     "systems": ABOVE_SYSTEMS,
 }
-#: The solver modules that moved from ocp/ to solvers/ (their former paths re-export them).
+#: The solver modules (solvers/), none of them left in the problem's package (ocp/).
 SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "preparation")
 #: Former paths of moved code: module -> (its new home, the names it re-exports).
 ALIASES = {
-    "mpfc_drake.lwr7.dynamics": ("mpfc_drake.arm.dynamics", ("ArmDynamics",)),
-    "mpfc_drake.lwr7.spatial": ("mpfc_drake.arm.spatial_algebra",
-                                ("KinematicTree", "motion_cross", "force_cross", "skew")),
-    "mpfc_drake.lwr7.rnea_derivatives": ("mpfc_drake.arm.rnea_derivatives",
-                                         ("rnea_derivatives",)),
-    "mpfc_drake.lwr7.native": ("mpfc_drake.ocp.horizon",
-                               ("NATIVE_FLAGS", "NativeCompiledFunction")),
     "mpfc_drake.robot": ("mpfc_drake.arm.friction", ("JointFriction",)),
-    "mpfc_drake.ocp.rti": ("mpfc_drake.solvers.rti", ("RtiSolver", "LibraryQp")),
-    "mpfc_drake.ocp.nlp": ("mpfc_drake.solvers.nlp", ("NlpSolver", "reference_solver")),
-    "mpfc_drake.ocp.condensing": ("mpfc_drake.solvers.condensing",
-                                  ("Condenser", "NumpyCondenser", "CONDENSING_C")),
-    "mpfc_drake.ocp.riccati": ("mpfc_drake.solvers.riccati",
-                               ("RiccatiQp", "riccati_available")),
-    "mpfc_drake.ocp.qp": ("mpfc_drake.solvers.qp", ("DaqpQp", "PRIMAL_TOL", "ACTIVE")),
-    "mpfc_drake.ocp.daqp_c": ("mpfc_drake.solvers.daqp_c", ("CWorkspace", "available")),
-    "mpfc_drake.ocp.preparation": ("mpfc_drake.solvers.preparation", ("RtiPreparation",)),
 }
 
 
@@ -112,7 +96,7 @@ def test_the_arm_model_imports_nothing_else_of_the_package():
 def test_every_solver_module_is_in_the_solver_layer():
     graph = _graph()
     for name in SOLVER_MODULES:
-        assert f"mpfc_drake.solvers.{name}" in graph and f"mpfc_drake.ocp.{name}" in ALIASES
+        assert f"mpfc_drake.solvers.{name}" in graph and f"mpfc_drake.ocp.{name}" not in graph
 
 
 @pytest.mark.parametrize("old", sorted(ALIASES))

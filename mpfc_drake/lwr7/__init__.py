@@ -1,5 +1,3 @@
-"""The seven-joint KUKA LWR IV: robot, symbolic dynamics, 3-D paths, contact, station.
-
-Groundwork for the n-joint OCP: every piece here works for any serial chain of revolute
-joints parsed from a URDF (the planar two-joint arm included), in the robot's base frame.
-"""
+"""The seven-joint KUKA LWR IV: its task, robot, 3-D paths and surfaces, contact, station,
+controller, log, metrics and figures, in the robot's base frame (the n-joint arm model they
+build on: mpfc_drake.arm)."""
