@@ -1,6 +1,9 @@
 """mpfc-drake: model predictive path following with force feedback on Drake."""
 
+import importlib
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 __version__ = "0.1.0"
 
@@ -19,3 +22,21 @@ def _data_dir(name: str) -> Path:
 MODELS_DIR = _data_dir("models")
 #: The scenario files (diagrams/*.yaml, diagrams/safety/*.yaml).
 DIAGRAMS_DIR = _data_dir("diagrams")
+
+
+def lazy_getattr(package: str, module_of: Mapping[str, str],
+                 modules: Sequence[str]) -> Callable[[str], Any]:
+    """A module ``__getattr__`` for ``package`` (PEP 562) that resolves its names on first
+    access: a name of ``module_of`` from its submodule, a submodule of ``modules`` itself
+    (``package.run`` before anything imported it). Importing one light submodule of such a
+    package (mpfc_drake.sweep.forkserver, mpfc_drake.plots.processes) then does not import
+    what its other modules need (pydrake, Dask, matplotlib)."""
+
+    def __getattr__(name: str) -> Any:
+        if name in module_of:
+            return getattr(importlib.import_module(f"{package}.{module_of[name]}"), name)
+        if name in modules:
+            return importlib.import_module(f"{package}.{name}")
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return __getattr__

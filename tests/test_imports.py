@@ -126,3 +126,20 @@ def test_no_import_cycle_in_the_package():
         if m not in state:
             visit(m, [m])
     assert not cycles, cycles
+
+
+def test_light_submodules_import_no_heavy_dependency():
+    """The packages whose names resolve on first access (mpfc_drake.lazy_getattr): their
+    light submodules import neither pydrake, Dask nor matplotlib; the names still resolve."""
+    import subprocess
+    import sys
+
+    code = ("import sys, mpfc_drake.sweep.forkserver, mpfc_drake.plots.processes\n"
+            "print(sorted(m for m in ('pydrake', 'dask', 'matplotlib') if m in sys.modules))\n"
+            "import mpfc_drake.plots as p, mpfc_drake.sweep as s\n"
+            "print(p.plot_run.__module__, s.run_sweep.__module__, s.plan.__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == ["[]", "mpfc_drake.plots.run mpfc_drake.sweep.api mpfc_drake.sweep.plan"]
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        importlib.import_module("mpfc_drake.plots").nothing  # noqa: B018

@@ -6,7 +6,7 @@ figure function used (these names are resolved on first access), so a program ca
 
 from __future__ import annotations
 
-from mpfc_drake.lazy import lazy_getattr
+from mpfc_drake import lazy_getattr
 
 _MODULE_OF = {
     "BOUND_STYLE": "run", "DPI": "run", "DirectionOf": "run", "environment_surface": "run",

@@ -10,7 +10,7 @@ and the ``mpfc-drake sweep`` command (``cli``). The figure is ``mpfc_drake.plots
 
 from __future__ import annotations
 
-from mpfc_drake.lazy import lazy_getattr
+from mpfc_drake import lazy_getattr
 
 _MODULE_OF = {
     "EXIT_SIGNAL": "api", "SweepInterrupted": "api", "run_sweep": "api",
