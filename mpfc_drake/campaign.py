@@ -30,8 +30,10 @@ fault ends, and staying) is recorded, not judged. Rows go to DIR/campaign.csv as
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
+import re
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -43,7 +45,6 @@ import numpy as np
 
 from mpfc_drake.config import FAULT_KINDS, ConfigError
 from mpfc_drake.metrics import FORCE_BAND_FRACTION, FORCE_BAND_N
-from mpfc_drake.run_indexes import add_only_argument, parse_run_indexes
 
 #: The scenario each arm runs.
 ARM_SCENARIOS = {"planar": "circle_force", "lwr7": "lwr7_table_binormal"}
@@ -404,6 +405,35 @@ def print_table(rows: list[dict], file=None) -> None:
         if not r["passed"]:
             print(f"failure run {r['index']} ({r['outcome']}): mpfc-drake simulate "
                   f"{ARM_SCENARIOS[r['arm']]} {r['overrides']}", file=file)
+
+
+#: ``--only``'s metavar: one or more arguments, each one run index or a comma list.
+ONLY_METAVAR = "K[,K...]"
+
+
+def add_only_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """``--only K[,K...] [K ...]`` of both campaigns (``mpfc-drake campaign``, ``mpfc-drake
+    safety campaign``): the run indexes to re-run, of the ``--runs`` drawn, written either
+    way, as ``--only 112,149`` or as ``--only 112 149`` (or mixed)."""
+    parser.add_argument("--only", nargs="+", default=None, metavar=ONLY_METAVAR,
+                        help=f"{help_text}; K,K or K K (e.g. --only 112,149 or --only 112 149)")
+
+
+def parse_run_indexes(values: list[str] | None, runs: int) -> list[int] | None:
+    """The sorted distinct run indexes of ``--only`` (None: not given). Raises ValueError,
+    one line naming --only, for anything but whole numbers in [0, runs - 1]."""
+    if values is None:
+        return None
+    text = " ".join(values)
+    tokens = [t for t in re.split(r"[,\s]+", text.strip()) if t]
+    try:
+        indexes = sorted({int(t) for t in tokens})
+    except ValueError:
+        indexes = []
+    if not indexes or not all(0 <= k < runs for k in indexes):
+        raise ValueError(f"--only: must be run indexes K[,K...] or K [K ...] in [0, "
+                         f"{runs - 1}] (the draws depend on --runs), got {text!r}")
+    return indexes
 
 
 def _cmd_campaign(args) -> int:

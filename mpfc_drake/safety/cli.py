@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
-from mpfc_drake.run_indexes import add_only_argument, parse_run_indexes
+from mpfc_drake.campaign import add_only_argument, parse_run_indexes
 from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
 from mpfc_drake.safety.inevitable import (

@@ -1,8 +1,8 @@
-"""``--only`` of both campaigns (mpfc_drake/run_indexes.py): K,K and K K alike."""
+"""``--only`` of both campaigns (mpfc_drake.campaign.parse_run_indexes): K,K and K K alike."""
 
 import pytest
 
-from mpfc_drake.run_indexes import parse_run_indexes
+from mpfc_drake.campaign import parse_run_indexes
 
 
 @pytest.mark.parametrize("values", [["112,149"], ["112", "149"], ["149,112", "112"],
