@@ -1,5 +1,5 @@
 """The delayed force loop as a sampled Drake diagram, and its stability margin from Drake's
-Linearize: the check of the continuous ``delay_phase_margin`` rule (mpfc_drake.force_loop).
+Linearize: the check of the continuous ``delay_phase_margin`` rule (mpfc_drake.admittance).
 
 The loop of the zero-stiffness admittance (4.35, 4.37) on a spring wall f = k_e e (4.27),
 sampled at the controller period delta, the tool following the admittance's offset e:
@@ -36,8 +36,12 @@ from pydrake.systems.primitives import (
 )
 from scipy.linalg import expm
 
-from mpfc_drake.admittance import damping_from_ratio
-from mpfc_drake.force_loop import contact_loop_phase_margin, delay_aware_damping, loop_delay_s
+from mpfc_drake.admittance import (
+    contact_loop_phase_margin,
+    damping_from_ratio,
+    delay_aware_damping,
+    loop_delay_s,
+)
 from mpfc_drake.linearization import check_linearizable
 
 #: Frequencies of the open loop's response searched for the crossover (log-spaced up to

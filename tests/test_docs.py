@@ -93,7 +93,7 @@ def test_the_history_scan_finds_what_it_looks_for():
 
 def test_no_history_in_the_product():
     files = _product_files()
-    assert len(files) > 50 and REPO_ROOT / "mpfc_drake" / "force_loop.py" in files
+    assert len(files) > 50 and REPO_ROOT / "mpfc_drake" / "admittance.py" in files
     hits = [hit for f in files for hit in _hits(f, HISTORY | RECORDS)]
     hits += _hits(REPO_ROOT / "benchmarks" / "RESULTS.md", HISTORY)
     assert not hits, "\n".join(hits)

@@ -1,4 +1,4 @@
-"""The force loop's delay (mpfc_drake.force_loop): the zero-stiffness admittance's
+"""The force loop's delay (mpfc_drake.admittance): the zero-stiffness admittance's
 delay-aware damping and the held contact torque's low-pass, and the delayed stiff-wall runs
 they were made for."""
 
@@ -9,15 +9,16 @@ import math
 import numpy as np
 import pytest
 
-from mpfc_drake.admittance import damping_from_ratio, make_admittance
-from mpfc_drake.campaign import RECOVERY_S, draw_runs, moving_mean, recovery_time
-from mpfc_drake.config import load_scenario
-from mpfc_drake.force_loop import (
+from mpfc_drake.admittance import (
     contact_loop_phase_margin,
     contact_torque_filter_gain,
+    damping_from_ratio,
     delay_aware_damping,
     loop_delay_s,
+    make_admittance,
 )
+from mpfc_drake.campaign import RECOVERY_S, draw_runs, moving_mean, recovery_time
+from mpfc_drake.config import load_scenario
 from mpfc_drake.metrics import exerted_force
 from mpfc_drake.simulate import simulate
 

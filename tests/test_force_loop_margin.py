@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from mpfc_drake.force_loop import contact_loop_phase_margin
+from mpfc_drake.admittance import contact_loop_phase_margin
 from mpfc_drake.force_loop_margin import (
     closed_loop,
     loop_margin,

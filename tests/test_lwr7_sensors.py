@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
-from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.controller import make_lwr7_nmpc
 from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station

@@ -4,9 +4,9 @@ seven-joint ``make_lwr7_nmpc`` both take that path."""
 
 import pytest
 
+from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.assembly import make_controller
 from mpfc_drake.config import load_any_scenario, load_scenario
-from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.controller import make_lwr7_ocp, ocp_settings
 from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp

@@ -212,7 +212,7 @@ class ControllerConfig:
     contact_torque_lowpass: float = 0.5
     """Time constant of the first-order low-pass of the held contact torque J(q_0)^T f of the
     OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
-    (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
+    (force_sensor.delay_steps periods; mpfc_drake.admittance): a delayed force fed back on
     the arm keeps it bouncing on a stiff wall (gone from 0.25 on; a spike in the measured
     force then pushes the arm for longer: 0.5 measured as the trade-off,
     benchmarks/RESULTS.md). 0, or no delay: the torque as measured."""

@@ -14,7 +14,7 @@
   zeros drops its rows (``--set "controller.weights_posture=[0,0,0,0,0,0,0]"``).
 - The force sensor's delay: ``force_sensor.delay_steps``, ``controller.delay_compensation``
   (Sec. 2.3.2) and the held contact torque's low-pass ``controller.contact_torque_lowpass``
-  (5.2a; mpfc_drake.force_loop), as on the planar arm.
+  (5.2a; mpfc_drake.admittance), as on the planar arm.
 
 One construction path for both arms: the OCP's settings from the sections both schemas
 share (``OcpSettings.from_shared``) with the bounds resolved here, the block's own settings by
@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpfc_drake.admittance import Admittance, make_admittance
+from mpfc_drake.admittance import Admittance, contact_torque_filter_gain, make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp

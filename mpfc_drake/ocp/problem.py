@@ -117,7 +117,7 @@ def _planar_velocity_backoff(s: Scenario) -> tuple[float, ...]:
     noise."""
     if s.force_sensor.noise_std <= 0.0:
         return ()
-    from mpfc_drake.force_loop import contact_torque_filter_gain
+    from mpfc_drake.admittance import contact_torque_filter_gain
     from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
 
     task = make_task(s)

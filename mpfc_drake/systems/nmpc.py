@@ -122,7 +122,7 @@ class NmpcController(ControllerBase):
     (at k = 0: theta_0 from the nearest point (2.28), everything else 0). The measured force
     is held over the horizon (Remark 5.1); with a force delay its contact torque J^T f
     (5.2a) is low-passed over a multiple of the delay (contact_torque_gain,
-    mpfc_drake.force_loop). The OCP is solved warm-started at the shifted
+    mpfc_drake.admittance). The OCP is solved warm-started at the shifted
     previous plan, u_k = w_0's u is latched, and the shifted plan is kept in discrete state
     (the warm start lives in the context, not in the Python object).
 
@@ -164,7 +164,7 @@ class NmpcController(ControllerBase):
                                                         s.assumed_stiffness)
         self.ocp = ocp
         self.layout = L = ocp.layout
-        self._tau_gain = s.contact_torque_gain  # force_loop.contact_torque_filter_gain
+        self._tau_gain = s.contact_torque_gain  # admittance.contact_torque_filter_gain
         self._lag_compensation = s.velocity_lag_compensation  # _velocity_at_sample
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self._nX = (N + 1) * nx
@@ -589,7 +589,7 @@ class NmpcController(ControllerBase):
         if self._tau_gain < 1.0:
             tau_prev = extra[sp][:n].tolist()
             if all(map(math.isfinite, tau_prev)):
-                # the held contact torque (5.2a) low-passed over the delay (force_loop.py)
+                # the held contact torque (5.2a) low-passed over the delay (admittance.py)
                 g = 1.0 - self._tau_gain
                 for i in range(n):
                     p[i] += g * (tau_prev[i] - p[i])

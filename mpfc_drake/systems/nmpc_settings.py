@@ -1,6 +1,6 @@
 """The NMPC block's own settings, beside the OCP's (ocp/problem.py's OcpSettings): which
 solver runs the OCP, the force sensor's delay and its compensation (Sec. 2.3.2), the held
-contact torque's low-pass (5.2a, mpfc_drake.force_loop), the estimated velocity's lag
+contact torque's low-pass (5.2a, mpfc_drake.admittance), the estimated velocity's lag
 compensation (Sec. 5.2.1) and theta_0, read by one function from either scenario schema
 (the planar config/schema.py's Scenario, the seven-joint config/lwr7.py's Lwr7Scenario)."""
 
@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.config.schema import Scenario
-from mpfc_drake.force_loop import contact_torque_filter_gain
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,8 @@ class NmpcSettings:
     assumed_stiffness: float | None = None
     """k^_e [N/m] of the delay compensation and the anti-windup; None: none."""
     contact_torque_gain: float = 1.0
-    """Gain a of the held contact torque's low-pass, once a period (force_loop); 1: none."""
+    """Gain a of the held contact torque's low-pass, once a period
+    (admittance.contact_torque_filter_gain); 1: none."""
     velocity_lag_compensation: bool = False
     """Take the difference quotient's half-period lag out with the model (Sec. 5.2.1)."""
     initial_theta: float = 0.0
