@@ -11,6 +11,8 @@ from mpfc_drake.config import (
     load_any_scenario,
     load_planar_scenario,
     load_scenario,
+    read_scenario_file,
+    scenario_from_data,
 )
 from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
@@ -94,6 +96,39 @@ def test_arm_key_and_the_planar_loader():
     assert load_scenario("lwr7_helix").arm == "lwr7"  # the public loader takes either arm
     with pytest.raises(ConfigError, match="admittance.kind: must be none in free space"):
         load_any_scenario("lwr7_helix", ["admittance.kind=zero_stiffness"])
+
+
+def test_the_arm_section_names_the_active_joints():
+    """``arm: {joints: [...]}`` is the other spelling of the arm's name (ARM_JOINTS): the
+    thesis's planar configuration [2, 4] or all seven; no arm is planar."""
+    planar, seven = read_scenario_file("circle_force"), read_scenario_file("lwr7_helix")
+    assert "arm" not in planar and seven["arm"] == "lwr7"
+    s = scenario_from_data(planar)
+    assert s.arm == "planar" and s.active_joints == (2, 4)
+    for arm in ({"joints": [2, 4]}, "planar"):
+        assert scenario_from_data({**planar, "arm": arm}) == s
+    assert scenario_from_data(planar, ["arm.joints=[2, 4]"]) == s
+    s7 = scenario_from_data(seven)
+    assert s7.active_joints == (1, 2, 3, 4, 5, 6, 7)
+    assert scenario_from_data({**seven, "arm": {"joints": [1, 2, 3, 4, 5, 6, 7]}}) == s7
+
+
+@pytest.mark.parametrize("arm, overrides, message", [
+    ({"joints": [1, 2]}, [], r"arm\.joints: must be \[2, 4\] .* or \[1, 2, 3, 4, 5, 6, 7\]"),
+    ({"joints": [2.0, 4.0]}, [], r"arm\.joints: must be \[2, 4\]"),
+    ({"links": 2}, [], "arm: must be a mapping of the one key joints"),
+    (3, [], "arm: must be lwr7 or planar"),
+    (None, ["arm=lwr7"], "arm: must be planar in a planar scenario"),
+    (None, ["arm.joints=[1, 2, 3, 4, 5, 6, 7]"], "arm: must be planar in a planar scenario"),
+])
+def test_a_bad_arm_names_the_key(arm, overrides, message):
+    data = read_scenario_file("circle_force")
+    if arm is not None:
+        data["arm"] = arm
+    with pytest.raises(ConfigError, match=message):
+        scenario_from_data(data, overrides)
+    with pytest.raises(ConfigError, match="arm: must be lwr7 in a seven-joint scenario"):
+        load_any_scenario("lwr7_helix", ["arm.joints=[2, 4]"])
 
 
 @pytest.mark.parametrize("args", [

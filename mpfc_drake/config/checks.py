@@ -36,9 +36,11 @@ from mpfc_drake.config.limits import (
     ConfigError,
 )
 from mpfc_drake.config.schema import (
+    ARM_JOINTS,
     CONTROLLER_KINDS,
     FAULT_KINDS,
     INTEGRATORS,
+    PLANAR_ARM,
     PLANT_CHOICES,
     TWO_PI,
     AdmittanceConfig,
@@ -236,7 +238,8 @@ class ControllerShape:
 
 
 #: The thesis's planar configuration: joints 2 and 4, the tool point in the arm's plane.
-PLANAR_CONTROLLER = ControllerShape(2, 2, CONTROLLER_KINDS, ("snopt", "ipopt", "rti"))
+PLANAR_CONTROLLER = ControllerShape(len(ARM_JOINTS[PLANAR_ARM]), 2, CONTROLLER_KINDS,
+                                    ("snopt", "ipopt", "rti"))
 
 
 def check_controller(c: ControllerConfig, shape: ControllerShape = PLANAR_CONTROLLER) -> None:

@@ -30,6 +30,7 @@ from mpfc_drake.config.limits import (
 from mpfc_drake.config.lwr7 import (
     LWR7_ARM,
     Lwr7Scenario,
+    arm_name,
     arm_of_data,
     check_lwr7_scenario,
 )
@@ -317,12 +318,28 @@ def _alias_key(dotted: str) -> str:
     return dotted
 
 
+def _arm_data(data: dict, arm: str, given: Any) -> dict:
+    """``data`` with its ``arm`` value ``given`` (arm_name: a name or ``{joints: [...]}``)
+    read for the schema of ``arm``: the seven-joint schema keeps the arm's name (its check
+    refuses another), the planar one has no arm key and takes only its own."""
+    name = arm_name(given)
+    if arm == PLANAR_ARM:
+        require(name == PLANAR_ARM, "arm", f"must be {PLANAR_ARM} in a planar scenario (its "
+                f"sections are the two-joint arm's; a seven-joint file says arm: {LWR7_ARM})",
+                given)
+        return {k: v for k, v in data.items() if k != "arm"}
+    return {**data, "arm": name}
+
+
 def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
     """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
     ``dotted.key=value`` override, each read by yaml_load_typed (former keys read as the
-    keys they stand for), then ``check``."""
+    keys they stand for; ``arm`` as _arm_data reads it), then ``check``."""
+    arm = schema().arm
     data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
+    if "arm" in data:
+        data = _arm_data(data, arm, data["arm"])
     scenario = load_typed(schema, data, defaults=schema())
     for text in overrides:
         key, value = parse_override(text)
@@ -330,7 +347,10 @@ def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
         if key.startswith("_"):  # yaml_load_typed drops root keys with _ (YAML templates)
             raise ConfigError(f"{key}: unknown key (a key with _ is a YAML template)")
         check_data_size(value, key, key)
-        scenario = load_typed(schema, _nested(key, value), defaults=scenario)
+        override = _nested(key, value)
+        if key.partition(".")[0] == "arm":
+            override = _arm_data(override, arm, override["arm"])
+        scenario = load_typed(schema, override, defaults=scenario)
     check(scenario)
     return scenario
 

@@ -35,6 +35,8 @@ from mpfc_drake.config.checks import (
 )
 from mpfc_drake.config.distributions import check_randomization
 from mpfc_drake.config.schema import (
+    ARM_JOINTS,
+    LWR7_ARM,
     PLANAR_ARM,
     TWO_PI,
     AdmittanceConfig,
@@ -48,8 +50,6 @@ from mpfc_drake.config.schema import (
     VelocityEstimatorConfig,
 )
 
-#: The value of the top-level ``arm`` key that marks a seven-joint scenario file.
-LWR7_ARM = "lwr7"
 SURFACE_KINDS = ("none", "ball", "table")
 PATH_KINDS = ("helix", "latitude_circle", "line")
 #: The contact laws of lwr7/environment.py's SurfaceContact (environment.kind).
@@ -57,7 +57,7 @@ LWR7_CONTACT_LAWS = ("spring", "hunt_crossley")
 ADMITTANCE_KINDS = ("none", "nominal", "zero_stiffness")
 #: admittance.direction: an axis of the path's frame (lwr7/paths.py AXES).
 DIRECTIONS = ("normal", "tangential", "binormal")
-NJOINTS = 7
+NJOINTS = len(ARM_JOINTS[LWR7_ARM])
 
 
 @dataclass
@@ -156,7 +156,8 @@ class Lwr7Scenario(DerivedSettings):
     (duration_s and assumed_stiffness: the planar rules, DerivedSettings)."""
 
     arm: str = LWR7_ARM
-    """lwr7: marks the file as a seven-joint scenario (the planar files have no ``arm``)."""
+    """lwr7 (in a file also ``{joints: [1, 2, 3, 4, 5, 6, 7]}``): marks the file as a
+    seven-joint scenario (the planar files have no ``arm``, or ``arm: planar``)."""
     name: str = "unnamed"
     description: str = ""
     path: Lwr7PathConfig = field(default_factory=Lwr7PathConfig)
@@ -185,14 +186,31 @@ class Lwr7Scenario(DerivedSettings):
     """The planar key: dotted key -> Drake schema distribution (mpfc_drake.randomization)."""
 
 
+def arm_name(value: Any, key: str = "arm") -> str:
+    """The arm (a name of ARM_JOINTS) a file's top-level ``arm`` value gives: its name, or
+    ``{joints: [...]}`` listing its active joints; anything else is refused."""
+    joints = ", ".join(f"{{joints: {list(j)}}}" for j in ARM_JOINTS.values())
+    if isinstance(value, dict):
+        require(list(value) == ["joints"], key, "must be a mapping of the one key joints",
+                value)
+        given = value["joints"]
+        for name, active in ARM_JOINTS.items():
+            if isinstance(given, list) and all(type(j) is int for j in given) \
+                    and tuple(given) == active:
+                return name
+        require(False, f"{key}.joints", "must be [2, 4] (the thesis's planar configuration) "
+                "or [1, 2, 3, 4, 5, 6, 7] (all seven)", given)
+    require(isinstance(value, str) and value in ARM_JOINTS, key,
+            f"must be {LWR7_ARM} or {PLANAR_ARM} (or {joints}; absent: the planar two-joint "
+            "arm)", value)
+    return value
+
+
 def arm_of_data(data: Any) -> str:
-    """The arm of a parsed scenario file: lwr7 for the top-level ``arm`` key, else planar;
-    an ``arm`` other than lwr7 is refused."""
+    """The arm of a parsed scenario file: its top-level ``arm`` (arm_name), else planar."""
     if not isinstance(data, dict) or "arm" not in data:
         return PLANAR_ARM
-    require(data["arm"] == LWR7_ARM, "arm", f"must be {LWR7_ARM} (or absent: the planar "
-            "two-joint arm)", data["arm"])
-    return LWR7_ARM
+    return arm_name(data["arm"])
 
 
 def _unit_vector(key: str, v: list[float]) -> None:
@@ -204,7 +222,8 @@ def _unit_vector(key: str, v: list[float]) -> None:
 def check_lwr7_scenario(s: Lwr7Scenario) -> None:
     """The ranges and cross-key rules; ConfigError naming the first bad key."""
     _check_finite(s, "")
-    require(s.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM}", s.arm)
+    require(s.arm == LWR7_ARM, "arm", f"must be {LWR7_ARM} in a seven-joint scenario (its "
+            "sections are the seven-joint arm's; a planar file has no arm)", s.arm)
     check_randomization(s, NJOINTS)
     p, sf, r, c, a = s.path, s.surface, s.robot, s.controller, s.admittance
     _choice("surface.kind", sf.kind, SURFACE_KINDS)

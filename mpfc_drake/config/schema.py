@@ -416,9 +416,20 @@ class FaultConfig:
         return self.start, self.start + self.duration
 
 
+#: The arm of a scenario file without the top-level ``arm`` key: the thesis's planar
+#: configuration of the LWR IV (joints 2 and 4 actuated, Sec. 5.1.1).
+PLANAR_ARM = "planar"
+#: The arm of a file with ``arm: lwr7``: the LWR IV with all seven joints actuated.
+LWR7_ARM = "lwr7"
+#: The LWR IV's configurations by their active joints (the thesis's numbering, 1 at the
+#: base): a file's top-level ``arm`` names one (planar, lwr7) or lists its joints
+#: (``arm: {joints: [2, 4]}``); no ``arm``: planar.
+ARM_JOINTS = {PLANAR_ARM: (2, 4), LWR7_ARM: (1, 2, 3, 4, 5, 6, 7)}
+
+
 class DerivedSettings:
     """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
-    from their ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
+    from their ``arm``, ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
     ``admittance`` and ``environment`` sections."""
 
     @property
@@ -436,6 +447,11 @@ class DerivedSettings:
         a = self.admittance.assumed_stiffness
         return self.environment.stiffness if a is None else a
 
+    @property
+    def active_joints(self) -> tuple[int, ...]:
+        """The LWR IV's actuated joints of the scenario's arm (ARM_JOINTS, 1 at the base)."""
+        return ARM_JOINTS[self.arm]
+
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults (its ``faults`` section) of one kind."""
         return [f.window for f in self.faults if f.kind == kind]
@@ -445,9 +461,6 @@ class DerivedSettings:
         return [(*f.window, list(f.value)) for f in self.faults if f.kind == "force_spike"]
 
 
-#: The arm of a scenario file without the top-level ``arm`` key: the thesis's planar
-#: configuration of the LWR IV (joints 2 and 4 actuated, Sec. 5.1.1).
-PLANAR_ARM = "planar"
 
 
 @dataclass
