@@ -318,15 +318,15 @@ def _alias_key(dotted: str) -> str:
     return dotted
 
 
-def _arm_data(data: dict, arm: str, given: Any) -> dict:
-    """``data`` with its ``arm`` value ``given`` (arm_name: a name or ``{joints: [...]}``)
-    read for the schema of ``arm``: the seven-joint schema keeps the arm's name (its check
-    refuses another), the planar one has no arm key and takes only its own."""
-    name = arm_name(given)
+def _arm_data(data: dict, arm: str) -> dict:
+    """``data`` with its ``arm`` value (arm_name: a name or ``{joints: [...]}``) read for the
+    schema of ``arm``: the seven-joint schema keeps the arm's name (its check refuses
+    another), the planar one has no arm key and takes only its own."""
+    name = arm_name(data["arm"])
     if arm == PLANAR_ARM:
         require(name == PLANAR_ARM, "arm", f"must be {PLANAR_ARM} in a planar scenario (its "
                 f"sections are the two-joint arm's; a seven-joint file says arm: {LWR7_ARM})",
-                given)
+                data["arm"])
         return {k: v for k, v in data.items() if k != "arm"}
     return {**data, "arm": name}
 
@@ -339,7 +339,7 @@ def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
     data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
     if "arm" in data:
-        data = _arm_data(data, arm, data["arm"])
+        data = _arm_data(data, arm)
     scenario = load_typed(schema, data, defaults=schema())
     for text in overrides:
         key, value = parse_override(text)
@@ -349,7 +349,7 @@ def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
         check_data_size(value, key, key)
         override = _nested(key, value)
         if key.partition(".")[0] == "arm":
-            override = _arm_data(override, arm, override["arm"])
+            override = _arm_data(override, arm)
         scenario = load_typed(schema, override, defaults=scenario)
     check(scenario)
     return scenario

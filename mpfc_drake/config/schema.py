@@ -155,7 +155,9 @@ CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_i
 
 @dataclass
 class ControllerConfig:
-    """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
+    """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16).
+    The defaults are the planar arm's (joints 2 and 4); the seven-joint section is this one
+    with its own defaults (config/lwr7.py's Lwr7ControllerConfig)."""
 
     kind: str = "nmpc"
     """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
@@ -169,13 +171,13 @@ class ControllerConfig:
     weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 10.0])
     """W = diag(w1, w2, w3) on (e1, e2, theta - theta_f) (5.4)."""
     weights_r: list[float] = field(default_factory=lambda: [0.5, 0.5, 1e-4])
-    """R = diag(r1, r2, r3) on (u2, u4, v) (5.4)."""
+    """R = diag(r1, r2, r3) on (u2, u4, v) (5.4): one a joint, then v."""
     q_bound: list[float] = field(default_factory=lambda: [2.09, 2.09])
-    """|q2|, |q4| bound [rad]."""
+    """|q2|, |q4| bound [rad], one a joint."""
     v_bound: list[float] = field(default_factory=lambda: [0.5, 0.5])
-    """|q2'|, |q4'| bound [rad/s]."""
+    """|q2'|, |q4'| bound [rad/s], one a joint."""
     u_bound: list[float] = field(default_factory=lambda: [6.0, 3.0])
-    """|u2|, |u4| torque bound [N m] (torque without the gravity term)."""
+    """|u2|, |u4| torque bound [N m] (torque without the gravity term), one a joint."""
     weights_joint_velocity: list[float] = field(default_factory=list)
     """Redundancy (ocp/cost.py): w_v of the residual rows sqrt(w_v) q' at every node, one a
     joint [cost per (rad/s)^2]; empty: none (the planar problem)."""
