@@ -24,27 +24,11 @@ FORBIDDEN = {
     "solvers": ("lwr7", "systems", *ABOVE_SYSTEMS),
     "systems": ABOVE_SYSTEMS,
 }
-#: The solver modules that moved from ocp/ to solvers/ (their former paths re-export them).
+#: The solver modules (solvers/), none of them left in the problem's package (ocp/).
 SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "preparation")
 #: Former paths of moved code: module -> (its new home, the names it re-exports).
 ALIASES = {
-    "mpfc_drake.lwr7.dynamics": ("mpfc_drake.arm.dynamics", ("ArmDynamics",)),
-    "mpfc_drake.lwr7.spatial": ("mpfc_drake.arm.spatial_algebra",
-                                ("KinematicTree", "motion_cross", "force_cross", "skew")),
-    "mpfc_drake.lwr7.rnea_derivatives": ("mpfc_drake.arm.rnea_derivatives",
-                                         ("rnea_derivatives",)),
-    "mpfc_drake.lwr7.native": ("mpfc_drake.ocp.horizon",
-                               ("NATIVE_FLAGS", "NativeCompiledFunction")),
     "mpfc_drake.robot": ("mpfc_drake.arm.friction", ("JointFriction",)),
-    "mpfc_drake.ocp.rti": ("mpfc_drake.solvers.rti", ("RtiSolver", "LibraryQp")),
-    "mpfc_drake.ocp.nlp": ("mpfc_drake.solvers.nlp", ("NlpSolver", "reference_solver")),
-    "mpfc_drake.ocp.condensing": ("mpfc_drake.solvers.condensing",
-                                  ("Condenser", "NumpyCondenser", "CONDENSING_C")),
-    "mpfc_drake.ocp.riccati": ("mpfc_drake.solvers.riccati",
-                               ("RiccatiQp", "riccati_available")),
-    "mpfc_drake.ocp.qp": ("mpfc_drake.solvers.qp", ("DaqpQp", "PRIMAL_TOL", "ACTIVE")),
-    "mpfc_drake.ocp.daqp_c": ("mpfc_drake.solvers.daqp_c", ("CWorkspace", "available")),
-    "mpfc_drake.ocp.preparation": ("mpfc_drake.solvers.preparation", ("RtiPreparation",)),
     "mpfc_drake.lwr7.surfaces": ("mpfc_drake.paths", ("Ball", "Table")),
     "mpfc_drake.lwr7.environment": ("mpfc_drake.systems.environment",
                                     ("SurfaceContact", "SURFACE_LAWS")),
@@ -117,7 +101,7 @@ def test_the_arm_model_imports_nothing_else_of_the_package():
 def test_every_solver_module_is_in_the_solver_layer():
     graph = _graph()
     for name in SOLVER_MODULES:
-        assert f"mpfc_drake.solvers.{name}" in graph and f"mpfc_drake.ocp.{name}" in ALIASES
+        assert f"mpfc_drake.solvers.{name}" in graph and f"mpfc_drake.ocp.{name}" not in graph
 
 
 @pytest.mark.parametrize("old", sorted(ALIASES))
@@ -147,3 +131,20 @@ def test_no_import_cycle_in_the_package():
         if m not in state:
             visit(m, [m])
     assert not cycles, cycles
+
+
+def test_light_submodules_import_no_heavy_dependency():
+    """The packages whose names resolve on first access (mpfc_drake.lazy_getattr): their
+    light submodules import neither pydrake, Dask nor matplotlib; the names still resolve."""
+    import subprocess
+    import sys
+
+    code = ("import sys, mpfc_drake.sweep.forkserver, mpfc_drake.plots.processes\n"
+            "print(sorted(m for m in ('pydrake', 'dask', 'matplotlib') if m in sys.modules))\n"
+            "import mpfc_drake.plots as p, mpfc_drake.sweep as s\n"
+            "print(p.plot_run.__module__, s.run_sweep.__module__, s.plan.__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == ["[]", "mpfc_drake.plots.run mpfc_drake.sweep.api mpfc_drake.sweep.plan"]
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        importlib.import_module("mpfc_drake.plots").nothing  # noqa: B018
