@@ -26,9 +26,9 @@ from pydrake.systems.primitives import VectorLogSink
 from mpfc_drake.assembly import DiagramParts, logged_signals, make_diagram
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.interrupts import InterruptSignals, signals_blocked
+from mpfc_drake.log import collect_log
 from mpfc_drake.metrics import summarize
 from mpfc_drake.out_dir import temp_prefix
-from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 
 @dataclass
@@ -84,41 +84,6 @@ def diagram_parts(diagram: Diagram) -> DiagramParts:
     return DiagramParts(diagram, station.plant, task.robot, task.path, task.direction,
                         controller, loggers, station.q0, station.theta0,
                         station.meshcat_visualizer, station)
-
-
-def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
-    """Rows k = 0..K-1 at t_k = k * period.
-
-    Physical signals (q, v, y, f_contact) are those at t_k. Sampled signals (v_est, u, the
-    reference, diagnostics, f_measured) are the values their blocks latched at t_k: a
-    logger publishes at t_k before the updates at t_k, so they come from its row k+1.
-    """
-    data = {n: lg.FindLog(context) for n, lg in parts.loggers.items()}
-    times = data["state"].sample_times()
-    # An interrupted run: every logger has published the same samples; be safe anyway.
-    K = max(0, min(d.num_samples() for d in data.values()) - 1)
-    phys = {n: d.data()[:, :K].T for n, d in data.items()}
-    samp = {n: d.data()[:, 1:K + 1].T for n, d in data.items()}
-    # A script's own controller may lack reference / diagnostics: NaN columns (and u = 0).
-    for name, width in (("u", 2), ("reference", len(REFERENCE)),
-                        ("diagnostics", len(DIAGNOSTICS))):
-        samp.setdefault(name, np.full((K, width), np.nan))
-    diag = samp["diagnostics"]
-    optional = {n: samp[n][:, 0] for n in ("k_hat", "s_hat") if n in samp}  # adaptive only
-    return optional | {
-        "t": times[:K].copy(),
-        "q": phys["state"][:, :2],
-        "v": phys["state"][:, 2:],
-        "v_est": samp["x_est"][:, 2:],
-        "u": samp["u"],
-        "y": phys["y"],
-        "theta": samp["reference"][:, 0],
-        "theta_dot": samp["reference"][:, 1],
-        "gamma": samp["reference"][:, 2],
-        "gamma_dot": samp["reference"][:, 3],
-        "f_contact": phys["f_contact"],
-        "f_measured": samp["f_measured"],
-    } | {field: diag[:, DIAGNOSTICS.index(column)] for column, field in DIAGNOSTIC_FIELDS.items()}
 
 
 def simulate_planar(scenario: Scenario, duration: float | None = None,

@@ -98,7 +98,7 @@ class PlanarStack:
         return simulate_planar(scenario, duration, progress, meshcat, parts)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.runner import collect_log
+        from mpfc_drake.log import collect_log
 
         return collect_log(parts, context)
 
@@ -161,7 +161,7 @@ class Lwr7Stack:
         return simulate_lwr7(scenario, parts, duration, progress, meshcat)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.lwr7.simulate import collect_log
+        from mpfc_drake.log import collect_log
 
         return collect_log(parts, context)
 

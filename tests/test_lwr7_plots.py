@@ -33,7 +33,7 @@ def pressed_log():
 def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pressed_log):
     log = pressed_log
     T = check_log(log)
-    assert T == 21 and log["q"].shape == (T, 7) and log["y"].shape == (T, 3)
+    assert T == 20 and log["q"].shape == (T, 7) and log["y"].shape == (T, 3)
     assert log["f_contact"].shape == (T, 3)
     assert log["f_contact"][0, 2] > 1.0  # 2 mm into the spring: the table pushes up
     angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task_table())

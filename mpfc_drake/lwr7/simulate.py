@@ -12,21 +12,14 @@ period) and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
 (lwr7/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
 (lwr7/task.py).
 
-The log (log.npz), one row k a controller period, t_k = k delta: the station's ``t``, ``q``
-(T, 7), ``v`` (T, 7), ``y`` (T, 3), ``f_contact`` (T, 3) at t_k (lwr7/log.py); a sampled
-controller's (one with ``diagnostics``) ``u`` (T, 7), ``theta``, ``theta_dot``, ``gamma``,
-``gamma_dot`` and the diagnostics (controller_base.DIAGNOSTIC_FIELDS) as latched at t_k
-(the planar log's rule, mpfc_drake.simulate.collect_log); a script's
-feedthrough controller's ``u`` at t_k; the sensors' ``v_est`` (T, 7) and ``f_measured``
-(T, 3) as latched at t_k (the scenario's force_sensor and velocity_estimator sections; with
-their defaults they repeat v and f_contact).
+The log (log.npz) is either arm's (mpfc_drake/log.py): q, v, v_est, u (T, 7), y,
+f_contact, f_measured (T, 3).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
 from mpfc_drake.admittance import Admittance
@@ -38,17 +31,14 @@ from mpfc_drake.feasibility import (
     check_delayed_contact,
     check_start_contact,
 )
-from mpfc_drake.lwr7.log import SAMPLED_FIELDS, collect_lwr7_log
+from mpfc_drake.log import collect_log
 from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
 from mpfc_drake.metrics import force_is_asked
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
 from mpfc_drake.runner import SimulationResult, named_parts, run_built
-from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
-#: The controller's logged ports: log field(s) <- port.
-CONTROLLER_LOGGED = ("u", "reference", "diagnostics")
 #: A seven-joint run's result: the planar one's fields (its ``parts``: Lwr7Parts).
 Lwr7Result = SimulationResult
 
@@ -149,30 +139,6 @@ def lwr7_parts(diagram: Diagram) -> Lwr7Parts:
     add_loggers (simulate.named_parts: the systems named station, controller, log_*)."""
     station, controller, loggers = named_parts(diagram)
     return Lwr7Parts(diagram, station, controller, station.task, loggers)
-
-
-def collect_log(parts: Lwr7Parts, context) -> dict[str, np.ndarray]:
-    """The log of the module docstring from the loggers' records."""
-    n = parts.task.robot.nq
-    log = collect_lwr7_log(parts.loggers, context, n)
-    sampled = parts.controller.HasOutputPort("diagnostics")
-    records = {k: parts.loggers[k].FindLog(context).data().T for k in CONTROLLER_LOGGED
-               if k in parts.loggers}
-    # the run ends one period past the last row (simulate_lwr7): rows 0..K-1
-    K = max(0, min([len(log["t"]) - 1] + [len(r) - 1 for r in records.values()]))
-    log = {k: (v[1:K + 1] if k in SAMPLED_FIELDS else v[:K]).copy() for k, v in log.items()}
-    rows = slice(1, K + 1) if sampled else slice(0, K)
-    if "u" in records:
-        log["u"] = records["u"][rows].copy()
-    if "reference" in records:
-        ref = records["reference"][rows]
-        for i, name in enumerate(REFERENCE):
-            log[name] = ref[:, i].copy()
-    if "diagnostics" in records:
-        diag = records["diagnostics"][rows]
-        for column, field in DIAGNOSTIC_FIELDS.items():
-            log[field] = diag[:, DIAGNOSTICS.index(column)].copy()
-    return log
 
 
 def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
