@@ -269,12 +269,11 @@ def add_task_scene(builder: DiagramBuilder, meshcat, station: Station, controlle
     surface = None if kind == "none" else (scenario.environment.side,
                                            station.environment.surface_offset)
     scene = builder.AddNamedSystem("task_scene", TaskScene(
-        meshcat, station.task.robot, station.task.direction,
-        max(1, round(1 / 30 / period)) * period, surface, shape))
-    builder.Connect(station.GetOutputPort("state"), scene.GetInputPort("state"))
+        meshcat, station.task.robot, station.task.path,
+        max(1, round(1 / 30 / period)) * period, surface, station.task.direction, shape))
+    builder.Connect(station.GetOutputPort("tool_position"), scene.GetInputPort("tool_position"))
+    builder.Connect(station.GetOutputPort("measured_force"), scene.GetInputPort("force"))
     builder.Connect(controller.GetOutputPort("reference"), scene.GetInputPort("reference"))
-    builder.Connect(station.GetOutputPort("measured_force"),
-                    scene.GetInputPort("measured_force"))
     if has_plan:
         builder.Connect(controller.GetOutputPort("predicted_trajectory"),
                         scene.GetInputPort("predicted_trajectory"))

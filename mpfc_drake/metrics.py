@@ -1,4 +1,25 @@
-"""Figures of merit of a run, computed from its log (one row per controller period)."""
+"""Figures of merit of a run of either arm, computed from its log (mpfc_drake/log.py).
+
+A planar task (a curve in the arm's plane, y and f in the plane): the path error against
+p~(theta, gamma) (4.41e) from 0.1 s on while theta < theta_f (Table 5.1's window), the
+force the tool exerts along d(theta) (4.23) and the ratios to the controller's bounds.
+
+A task in space (the seven-joint arm, y and f 3-D, base frame):
+
+- path error: ||y - p~(theta, gamma)|| [m] after 0.2 s, p~ = p + d(theta) gamma (4.39) (d
+  of lwr7/direction.py, into the surface), theta and gamma the controller's (its
+  ``reference``); for a controller without a timing law (no theta): the distance to the
+  path's nearest point (2.28) instead (``path_error_reference`` says which).
+- force: F_n = f_contact . N(y), the force on the tool along the surface's outward normal at
+  the tool [N]; its error against F_d over the last second [%] (the largest and the mean),
+  and the angle of f_contact to N [deg] (:func:`force_angle_to_normal_deg`).
+- joint limits: the worst ratio over the run and the joints of |q - mid| / half-range, |q'| /
+  q'_max, |u + g(q)| / tau_max (the joint's whole torque, the FRI's g(q) included) and |u| /
+  tau_max (the commanded torque); <= 1 holds the limit.
+
+Both: the controller's health (solver failures, fallbacks, sensor faults), its update times
+and the run's status (:func:`run_status`, the same rule for every arm).
+"""
 
 from __future__ import annotations
 
@@ -120,8 +141,28 @@ NUMERIC_METRICS = (
 )
 
 
-def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
-    """Metrics of a run: path error, force, bounds, solver statistics."""
+def controller_health(log: dict) -> tuple[bool, int | None, int | None, int | None]:
+    """(monitored, fallbacks, sensor faults, solver failures) of a run: ``monitored`` False
+    (a controller without diagnostics: NaN solver_ok) and the counts None, else the counts
+    of the log's last row (fallback_count, sensor_fault_count) and its failed solves."""
+    ok = log.get("solver_ok")
+    if ok is None or not len(ok) or not np.all(np.isfinite(ok)):
+        return False, None, None, None
+    faults = int(log["sensor_fault_count"][-1]) if "sensor_fault_count" in log else 0
+    return True, int(log["fallback_count"][-1]), faults, int(np.sum(ok < 0.5))
+
+
+def summarize(log: dict, scenario, task, controller: str = "") -> dict:
+    """summary.json's metrics of a run (the module docstring) of either arm: ``task`` the
+    planar task's ForceDirection, or a 3-D task (lwr7/task.py: its path, surface and
+    robot) with ``controller``, the controller block's name for the record."""
+    if np.shape(log["y"])[-1] == 3:
+        return _summarize_space(log, scenario, task, controller)
+    return _summarize_plane(log, scenario, task)
+
+
+def _summarize_plane(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
+    """The metrics of a planar run: path error, force, bounds, solver statistics."""
     c = scenario.controller
     t = log["t"]
     err = path_error(log, direction)
@@ -134,21 +175,18 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
     last_second = t >= t[-1] - 1.0
     solve = log["solve_time"]
-    monitored = bool(np.all(np.isfinite(log["solver_ok"])))
+    monitored, fallbacks, sensor_faults, failures = controller_health(log)
     qb, vb, ub = (np.asarray(c.q_bound), np.asarray(c.v_bound), np.asarray(c.u_bound))
     ratios = {"|q|": float(np.max(np.abs(log["q"]) / qb)),
               "|q'|": float(np.max(np.abs(log["v"]) / vb)),
               "|u|": float(np.max(np.abs(log["u"]) / ub))}
-    fallbacks = (int(log["fallback_count"][-1]) if len(t) else 0) if monitored else None
-    sensor_faults = (int(log["sensor_fault_count"][-1])
-                     if monitored and "sensor_fault_count" in log and len(t) else 0)
     progress = float((log["theta"][-1] - theta_0) / (theta_f - theta_0))
     mean_last_second = float(np.mean(force[last_second]))
     speed = (c.theta_dot_bounds[1] if c.kind != "impedance" else c.path_speed)
     lo, hi = scenario.admittance.gamma_bounds
     gamma_last = log["gamma"][last_second]
     status, reasons = run_status(
-        monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults, ratios,
+        monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults or 0, ratios,
         scenario.admittance.desired_force if force_is_asked(scenario) else None,
         mean_last_second, progress if np.isfinite(progress) else None, speed,
         theta_f - theta_0, gamma_at_bound(gamma_last, lo, hi))
@@ -179,14 +217,180 @@ def summarize(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
         "solve_time_median_s": float(np.median(solve)),
         "solve_time_p99_s": float(np.percentile(solve, 99)),
         "solve_time_max_s": float(np.max(solve)),
-        "solver_failures": int(np.sum(log["solver_ok"] < 0.5)) if monitored else None,
+        "solver_failures": failures,
         # ok: the run did what was asked (run_status); degraded: ``reasons`` says why; None:
         # a script's own controller without the diagnostics port.
         "status": status,
         "reasons": reasons,
         "fallbacks": fallbacks,
-        "sensor_faults": sensor_faults if monitored else None,
+        "sensor_faults": sensor_faults,
         "torque_saturations": int(np.sum(saturated_samples(log["u"], ub))),
         # rti: samples whose QP needed the library solver (not the KKT-certified active set)
         "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),
     }
+
+
+# -- a task in space (3-D y and f) ---------------------------------------------------------
+
+PATH_ERROR_AFTER_S = 0.2
+FORCE_WINDOW_S = 1.0
+#: |f| below this counts as no contact for the angle [N].
+CONTACT_THRESHOLD_N = 0.1
+
+
+def force_angle_to_normal_deg(y: np.ndarray, f: np.ndarray, surface,
+                              contact_threshold_N: float = 0.1) -> np.ndarray:
+    """Angle [deg] (T,) between the force on the tool f (T, 3) and the surface's outward
+    normal at the tool y (T, 3); NaN where |f| <= contact_threshold_N or without surface."""
+    y, f = np.atleast_2d(y), np.atleast_2d(f)
+    out = np.full(len(f), np.nan)
+    if surface is None:
+        return out
+    N = np.broadcast_to(surface.outward_normal(y), f.shape)
+    size = np.linalg.norm(f, axis=1)
+    on = size > contact_threshold_N
+    cos = np.einsum("ij,ij->i", f[on], N[on]) / size[on]
+    out[on] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return out
+
+
+def path_errors(log: dict, task, scenario) -> tuple[np.ndarray, str]:
+    """(error [m] per row, what it is measured against) of a 3-D run."""
+    y, theta = log["y"], log.get("theta")
+    if theta is not None and np.all(np.isfinite(theta)):
+        from mpfc_drake.lwr7.direction import force_direction
+
+        gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
+        return (path_error({"y": y, "theta": theta, "gamma": gamma},
+                           force_direction(scenario, task.path)),
+                "p~(theta, gamma) of the controller (4.39)")
+    nearest = np.array([task.path.nearest(p) for p in y])
+    return (np.linalg.norm(y - task.path.position(nearest), axis=1),
+            "the nearest point of p (2.28): no timing law")
+
+
+def normal_force(log: dict, task) -> np.ndarray:
+    """F_n [N] per row: the force on the tool along the surface's outward normal at y."""
+    if task.surface is None:
+        return np.zeros(len(log["t"]))
+    N = np.broadcast_to(task.surface.outward_normal(log["y"]), log["y"].shape)
+    return np.einsum("ij,ij->i", log["f_contact"], N)
+
+
+def _joint_range(limits) -> tuple[np.ndarray, np.ndarray]:
+    """(the middle, the half-range) of the joints' position limits [rad]."""
+    return (0.5 * (limits.upper_rad + limits.lower_rad),
+            0.5 * (limits.upper_rad - limits.lower_rad))
+
+
+def limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
+    """Per row, the worst joint's ratio to its limit (module docstring): ``position``,
+    ``velocity`` and, with a logged u, ``torque`` (u + g(q))."""
+    limits = task.robot.limits
+    mid, half = _joint_range(limits)
+    out = {"position": np.max(np.abs(log["q"] - mid) / half, axis=1),
+           "velocity": np.max(np.abs(log["v"]) / limits.velocity_rad_per_s, axis=1)}
+    u = log.get("u")
+    if u is not None and np.all(np.isfinite(u)):
+        g = np.array([task.robot.gravity(q) for q in log["q"]])
+        out["torque"] = np.max(np.abs(u + g) / limits.effort_N_m, axis=1)
+    return out
+
+
+def _ratio(values: np.ndarray, bound: np.ndarray) -> tuple[float, int]:
+    """(the largest |values| / bound over rows and joints, its joint 1..n)."""
+    r = np.max(np.abs(values) / bound, axis=0)
+    return float(r.max()), int(np.argmax(r)) + 1
+
+
+def _stat(x: np.ndarray | None, q: float | None = None) -> float | None:
+    if x is None or not np.all(np.isfinite(x)) or not len(x):
+        return None
+    return float(np.median(x) if q is None else np.percentile(x, q))
+
+
+def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
+    """The metrics of a 3-D run (the module docstring)."""
+    t = log["t"]
+    limits = task.robot.limits
+    a = scenario.admittance
+    err, reference = path_errors(log, task, scenario)
+    after = t >= PATH_ERROR_AFTER_S
+    last = t >= t[-1] - FORCE_WINDOW_S
+    fn = normal_force(log, task)
+    pressing = a.kind != "none"
+    force_err = 100.0 * np.abs(fn - a.desired_force) / a.desired_force if pressing else None
+    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task.surface,
+                                      CONTACT_THRESHOLD_N)
+    contact = np.isfinite(angle)
+    mid, half = _joint_range(limits)
+    q_ratio, q_joint = _ratio(log["q"] - mid, half)
+    v_ratio, v_joint = _ratio(log["v"], limits.velocity_rad_per_s)
+    u = log.get("u")
+    has_u = u is not None and np.all(np.isfinite(u))
+    if has_u:
+        g = np.array([task.robot.gravity(q) for q in log["q"]])
+        tau_ratio, tau_joint = _ratio(u + g, limits.effort_N_m)
+        u_ratio, u_joint = _ratio(u, limits.effort_N_m)
+    monitored, fallbacks, sensor_faults, failures = controller_health(log)
+    theta = log.get("theta")
+    timed = theta is not None and np.all(np.isfinite(theta)) and len(theta)
+    span = scenario.path.theta_max - scenario.path.theta_min
+    mean_last_second = float(fn[last].mean())
+    progress = float((theta[-1] - scenario.path.theta_min) / span) if timed else None
+    status, reasons = run_status(
+        monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults or 0,
+        {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio if has_u else None},
+        a.desired_force if (pressing and task.surface is not None and force_is_asked(scenario))
+        else None,
+        mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span,
+        gamma_at_bound(log["gamma"][last], *a.gamma_bounds) if "gamma" in log else False)
+    return {
+        "scenario": scenario.name,
+        "arm": scenario.arm,
+        "controller": controller or scenario.controller.kind,
+        "solver": scenario.controller.solver,
+        "duration_s": float(t[-1] - t[0]),
+        "steps": int(len(t)),
+        "start_q_rad": np.round(task.q0, 6).tolist(),
+        "path_error_reference": reference,
+        "max_path_error_after_0.2s_m": float(err[after].max()) if after.any() else None,
+        "mean_path_error_after_0.2s_m": float(err[after].mean()) if after.any() else None,
+        "desired_force_N": a.desired_force if pressing else 0.0,
+        "mean_normal_force_last_second_N": mean_last_second,
+        "max_force_error_last_second_percent": float(force_err[last].max()) if pressing
+        else None,
+        "mean_force_error_last_second_percent": float(
+            100.0 * abs(fn[last].mean() - a.desired_force) / a.desired_force) if pressing
+        else None,
+        "max_force_angle_last_second_deg": float(np.max(angle[last & contact]))
+        if np.any(last & contact) else None,
+        "max_force_angle_in_contact_deg": float(np.max(angle[contact & after]))
+        if np.any(contact & after) else None,
+        "solver_failures": failures,
+        "fallbacks": fallbacks,
+        "sensor_faults": sensor_faults,
+        # ok, the run did what was asked (run_status); degraded: ``reasons`` says why; None:
+        # a controller without diagnostics
+        "status": status,
+        "reasons": reasons,
+        "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
+        "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
+        "joint_torque_ratio_max": tau_ratio if has_u else None,
+        "joint_torque_ratio_joint": tau_joint if has_u else None,
+        "commanded_torque_ratio_max": u_ratio if has_u else None,
+        "commanded_torque_ratio_joint": u_joint if has_u else None,
+        "joint_limits_held": bool(q_ratio <= 1.0 and v_ratio <= 1.0
+                                  and (not has_u or tau_ratio <= 1.0)),
+        "update_time_median_s": _stat(log.get("solve_time")),
+        "update_time_p99_s": _stat(log.get("solve_time"), 99),
+        "feedback_time_median_s": _stat(log.get("feedback_time")),
+        "feedback_time_p99_s": _stat(log.get("feedback_time"), 99),
+        "path_progress": progress,
+        "theta_end": float(theta[-1]) if timed else None,
+    }
+
+
+def summarize_lwr7(log: dict, scenario, task, controller: str = "") -> dict:
+    """summarize of a seven-joint run (its 3-D task)."""
+    return summarize(log, scenario, task, controller)

@@ -66,7 +66,7 @@ class ArmStack(Protocol):
 
 
 class PlanarStack:
-    """The planar two-joint arm (diagram.py, simulate.py, metrics.py, plots/)."""
+    """The planar two-joint arm (assembly.py, runner.py)."""
 
     arm = "planar"
 
@@ -129,7 +129,7 @@ class PlanarStack:
 
 
 class Lwr7Stack:
-    """The seven-joint LWR IV (lwr7/simulate.py, lwr7/metrics.py, lwr7/plots.py)."""
+    """The seven-joint LWR IV (lwr7/simulate.py)."""
 
     arm = "lwr7"
 
@@ -166,33 +166,22 @@ class Lwr7Stack:
         return collect_log(parts, context)
 
     def summarize(self, log: dict, scenario, parts) -> dict:
-        from mpfc_drake.lwr7.metrics import summarize_lwr7
+        from mpfc_drake.metrics import summarize
 
-        return summarize_lwr7(log, scenario, parts.task, type(parts.controller).__name__)
+        return summarize(log, scenario, parts.task, type(parts.controller).__name__)
 
     def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """lwr7.png (the 3-D path views, the force and its angle to the normal) and
-        lwr7_criteria.png (path error, normal force against F_d, joint limit ratios)."""
-        from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
-        from mpfc_drake.lwr7.plots import plot_lwr7_criteria, plot_lwr7_run
+        """plots.plot_run's figures of the 3-D task (the run's, else the scenario's)."""
         from mpfc_drake.lwr7.task import make_task
+        from mpfc_drake.plots import plot_run
 
-        task = make_task(scenario) if parts is None else parts.task
-        folder = Path(folder)
-        out = [folder / "lwr7.png", folder / "lwr7_criteria.png"]
-        plot_lwr7_run(log, task.path, task.surface, out[0], title=scenario.name)
-        a = scenario.admittance
-        error, reference = path_errors(log, task, scenario)
-        plot_lwr7_criteria(log["t"], error, normal_force(log, task),
-                           a.desired_force if a.kind != "none" else 0.0,
-                           limit_ratios(log, task), out[1],
-                           title=f"{scenario.name}: path error against {reference}")
-        return out
+        return plot_run(log, scenario, make_task(scenario) if parts is None else parts.task,
+                        folder)
 
     def signals(self, log: dict, scenario, parts) -> RunSignals:
         """The force along the surface's outward normal, the error against p~ (4.39) and
         the ratios to the URDF's limits."""
-        from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
+        from mpfc_drake.metrics import limit_ratios, normal_force, path_errors
 
         task = parts.task
         return RunSignals(normal_force(log, task), path_errors(log, task, scenario)[0],

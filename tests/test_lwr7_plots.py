@@ -42,7 +42,7 @@ def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pres
 
 
 def test_the_figure_and_log_npz_are_written(pressed_log, tmp_path, monkeypatch):
-    from mpfc_drake.lwr7 import plots
+    from mpfc_drake.plots import run as plots
 
     drawn = []
     save = plots.save_figure

@@ -202,7 +202,7 @@ def test_figures_of_a_run(tmp_path, monkeypatch):
     task = make_task(scenario)
     parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
     log = simulate_lwr7(scenario, parts).log
-    from mpfc_drake.lwr7 import plots
+    from mpfc_drake.plots import run as plots
 
     drawn = {}
     save = plots.save_figure

@@ -70,7 +70,7 @@ def test_scene_publishes_updated_path_force_and_prediction():
     robot = RobotModel()
     mc = FakeMeshcat()
     N1, nx = 4, 8
-    scene = TaskScene(mc, robot, direction, 0.03, (1.0, lambda theta: 0.0), (N1, nx),
+    scene = TaskScene(mc, robot, path, 0.03, (1.0, lambda theta: 0.0), direction, (N1, nx),
                       force_scale_m_per_N=0.01, pieces=12)
     context = scene.CreateDefaultContext()
     q = robot.inverse_kinematics(path.position(-6.0))
@@ -78,10 +78,10 @@ def test_scene_publishes_updated_path_force_and_prediction():
     f = np.array([-3.0, 4.0])  # 5 N on the tool
     X = np.zeros((N1, nx))
     X[:, :2] = q + 0.01 * np.arange(N1)[:, None]
-    scene.get_input_port(0).FixValue(context, np.concatenate([q, [0.0, 0.0]]))
-    scene.get_input_port(1).FixValue(context, [theta, 0.1, gamma, 0.0])
-    scene.get_input_port(2).FixValue(context, f)
-    scene.get_input_port(3).FixValue(context, X.ravel())
+    scene.GetInputPort("tool_position").FixValue(context, robot.tool_position(q))
+    scene.GetInputPort("force").FixValue(context, f)
+    scene.GetInputPort("reference").FixValue(context, [theta, 0.1, gamma, 0.0])
+    scene.GetInputPort("predicted_trajectory").FixValue(context, X.ravel())
     scene.ForcedPublish(context)
 
     assert {f"{PREFIX}/path", f"{PREFIX}/environment", f"{PREFIX}/force/shaft"} <= mc.objects

@@ -32,10 +32,9 @@ from mpfc_drake.feasibility import (
     check_start_contact,
 )
 from mpfc_drake.log import collect_log
-from mpfc_drake.lwr7.metrics import summarize_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import Lwr7Task, make_task
-from mpfc_drake.metrics import force_is_asked
+from mpfc_drake.metrics import force_is_asked, summarize
 from mpfc_drake.randomization import JOINT_OFFSET_KEY
 from mpfc_drake.runner import SimulationResult, named_parts, run_built
 
@@ -150,5 +149,5 @@ def simulate_lwr7(scenario: Lwr7Scenario, parts: Lwr7Parts | None = None,
     (summary ``interrupted``). ``progress``: a progress bar on stderr; ``meshcat``: the
     diagram built here with the arm and the task's scene in it."""
     parts = build_lwr7_diagram(scenario, meshcat=meshcat) if parts is None else parts
-    return run_built(scenario, parts, collect_log, lambda log: summarize_lwr7(
+    return run_built(scenario, parts, collect_log, lambda log: summarize(
         log, scenario, parts.task, type(parts.controller).__name__), duration, progress)

@@ -1,4 +1,5 @@
-"""PNG figures of one run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6).
+"""PNG figures of one run in the style of the thesis's Fig. 5.2 / 5.4 (and overlays, Fig. 5.6),
+of a planar task (a curve in the arm's plane) or of a task in space (3-D y and f).
 
 Figures are drawn on matplotlib's Agg canvas directly (no pyplot, no display, no global
 backend switch), so plotting is safe in headless runs and inside other programs.
@@ -19,8 +20,15 @@ from matplotlib.ticker import MaxNLocator
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
-from mpfc_drake.metrics import exerted_force, path_error
-from mpfc_drake.plots.names import RUN_FIGURES, run_figure_names
+from mpfc_drake.metrics import (
+    exerted_force,
+    force_angle_to_normal_deg,
+    limit_ratios,
+    normal_force,
+    path_error,
+    path_errors,
+)
+from mpfc_drake.plots.names import RUN_FIGURES, SPACE_FIGURES, run_figure_names
 
 DPI = 120
 BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
@@ -281,6 +289,165 @@ def _plot_path_error(log, scenario, direction, out_dir) -> FsPath:
     return _save(fig, scenario, "path-following error", out_dir, "path_error.png")
 
 
+# -- a task in space (3-D y and f, base frame) -----------------------------------------
+
+SPACE_LOG = {"t": 1, "q": 2, "y": 2, "f_contact": 2}  # field -> number of dimensions
+
+
+def check_log(log: dict) -> int:
+    """The number of samples T of a 3-D task's log: t (T,), q (T, n), y (T, 3), f_contact
+    (T, 3); a ValueError naming the field otherwise."""
+    for key, ndim in SPACE_LOG.items():
+        if key not in log:
+            raise ValueError(f"log: missing field {key!r} (needs {', '.join(SPACE_LOG)})")
+        if np.ndim(log[key]) != ndim:
+            raise ValueError(f"log.{key}: must have {ndim} dimension(s), got shape "
+                             f"{np.shape(log[key])}")
+    T = len(log["t"])
+    for key in ("y", "f_contact"):
+        if np.shape(log[key]) != (T, 3):
+            raise ValueError(f"log.{key}: must have shape (T, 3) = ({T}, 3), got "
+                             f"{np.shape(log[key])}")
+    if len(log["q"]) != T:
+        raise ValueError(f"log.q: must have {T} rows like log.t, got {len(log['q'])}")
+    return T
+
+
+def _views(fig: Figure, spec):
+    ax3 = fig.add_subplot(spec[0, 0], projection="3d")
+    return ax3, fig.add_subplot(spec[0, 1]), fig.add_subplot(spec[0, 2])
+
+
+def _equal_3d(ax, points: np.ndarray) -> None:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 1e-3
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+        setter(c - half, c + half)
+
+
+def plot_lwr7_run(log: dict, path, surface, out: FsPath,
+                  title: str = "lwr7 run", arrows: int = 16, arrow_m_per_N: float = 0.005,
+                  contact_threshold_N: float = 0.1) -> FsPath:
+    """lwr7.png of a 3-D task at ``out``, from a log with ``t`` (T,) [s], ``q`` (T, n) [rad],
+    ``y`` (T, 3) [m] and ``f_contact`` (T, 3) [N], base frame: top, the path p(theta)
+    (blue), the tool trace y (orange) and the contact force as arrows at the tool (red,
+    subsampled, ``arrow_m_per_N`` long per newton) in a 3-D view, from above (x-y) and from
+    the side (x-z); bottom, |f_contact| over time and the angle between f_contact and the
+    surface's outward normal at the tool (the criterion "within 3 degrees of the surface
+    normal"), drawn only where |f_contact| exceeds ``contact_threshold_N``."""
+    T = check_log(log)
+    t, y, f = (np.asarray(log[k], dtype=float) for k in ("t", "y", "f_contact"))
+    p = path.sample(400)
+    idx = np.unique(np.linspace(0, T - 1, min(arrows, T)).round().astype(int))
+    tips = y[idx] + arrow_m_per_N * f[idx]
+
+    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
+    FigureCanvasAgg(fig)
+    spec = fig.add_gridspec(2, 3, height_ratios=[1.4, 1.0], width_ratios=[1.3, 1.0, 1.0])
+    ax3, top, side = _views(fig, spec)
+    ax3.plot(*p.T, color="tab:blue", linewidth=1.5, label="path p(theta)")
+    ax3.plot(*y.T, color="tab:orange", linewidth=1.2, label="tool y")
+    ax3.quiver(*y[idx].T, *(tips - y[idx]).T, color="tab:red", linewidth=1.0,
+               arrow_length_ratio=0.2, label="f_contact")
+    ax3.scatter(*y[0], color="k", s=12, label="start")
+    _equal_3d(ax3, np.vstack([p, y, tips]))
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.legend(loc="upper left", fontsize="small")
+    for ax, (i, j), name in ((top, (0, 1), "top (x-y)"), (side, (0, 2), "side (x-z)")):
+        ax.plot(p[:, i], p[:, j], color="tab:blue", linewidth=1.5, marker="o", markersize=3,
+                markevery=[0, len(p) - 1])  # the ends: a line seen end-on stays visible
+        ax.plot(y[:, i], y[:, j], color="tab:orange", linewidth=1.2)
+        ax.plot(tips[:, i], tips[:, j], linestyle="none")  # the arrows inside the limits
+        ax.quiver(y[idx, i], y[idx, j], tips[:, i] - y[idx, i], tips[:, j] - y[idx, j],
+                  color="tab:red", angles="xy", scale_units="xy", scale=1.0, width=0.004)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("xyz"[i] + " [m]")
+        ax.set_ylabel("xyz"[j] + " [m]")
+        ax.set_title(name, fontsize="medium")
+        ax.grid(True, alpha=0.3)
+
+    size = np.linalg.norm(f, axis=1)
+    ax_f = fig.add_subplot(spec[1, 0:2])
+    ax_f.plot(t, size, color="tab:red", label="|f_contact|")
+    ax_f.set_ylabel("force [N]")
+    ax_a = fig.add_subplot(spec[1, 2])
+    angle = force_angle_to_normal_deg(y, f, surface, contact_threshold_N)
+    ax_a.plot(t, angle, color="tab:purple")
+    ax_a.axhline(3.0, color="tab:red", linestyle="--", linewidth=1.0, label="3 deg")
+    ax_a.set_ylabel("angle f to normal [deg]")
+    finite = angle[np.isfinite(angle)]
+    ax_a.set_ylim(-0.2, max(5.0, float(finite.max()) + 1.0) if finite.size else 5.0)
+    for ax in (ax_f, ax_a):
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    if surface is None or not np.any(np.isfinite(angle)):
+        ax_a.set_title("no contact", fontsize="medium")
+    fig.suptitle(title)
+    return save_figure(fig, out)  # laid out once, never half-written
+
+
+def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: np.ndarray,
+                       desired_force_N: float, ratios: dict[str, np.ndarray], out: FsPath,
+                       title: str = "lwr7 run", path_error_after_s: float = 0.2,
+                       force_band: float = 0.02) -> FsPath:
+    """The run's criteria over time, a PNG at ``out``: the path error [m] (log scale,
+    the 1e-5 m line, after ``path_error_after_s``), the force along the surface normal [N]
+    against F_d +- ``force_band`` (0 F_d: no band), and the joints' worst limit ratios
+    (``ratios``: name -> (T,), 1 = at the limit)."""
+    t = np.asarray(t, dtype=float)
+    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax_e, ax_f, ax_r = (fig.add_subplot(3, 1, i) for i in (1, 2, 3))
+    after = t >= path_error_after_s
+    err = np.maximum(np.asarray(path_error_m, dtype=float), 1e-12)
+    if after.any():
+        ax_e.semilogy(t[after], err[after], color="tab:blue", label="path error")
+    else:
+        ax_e.set_yscale("log")
+        ax_e.set_ylim(1e-9, 1e-3)
+        ax_e.set_title(f"no sample after {path_error_after_s:g} s", fontsize="medium")
+    ax_e.axhline(1e-5, color="tab:red", linestyle="--", linewidth=1.0, label="1e-5 m")
+    ax_e.set_ylabel("path error [m]")
+    ax_f.plot(t, normal_force_N, color="tab:red", label="f . N (on the tool)")
+    if desired_force_N > 0.0:
+        for s in (1 - force_band, 1 + force_band):
+            ax_f.axhline(s * desired_force_N, color="k", linestyle=":", linewidth=1.0)
+        ax_f.axhline(desired_force_N, color="k", linewidth=0.8,
+                     label=f"F_d +- {100 * force_band:g} %")
+    fn = np.asarray(normal_force_N, dtype=float)
+    ax_f.set_ylim(min(0.0, float(fn.min())) - 0.1,
+                  max(1.1 * desired_force_N, float(fn.max())) + 0.1)
+    ax_f.set_ylabel("normal force [N]")
+    for name, r in ratios.items():
+        ax_r.plot(t, r, label=name)
+    ax_r.axhline(1.0, color="tab:red", linestyle="--", linewidth=1.0, label="limit")
+    ax_r.set_ylabel("worst joint / limit")
+    ax_r.set_xlabel("t [s]")
+    for ax in (ax_e, ax_f, ax_r):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    return save_figure(fig, out)  # laid out once, never half-written
+
+
+def _plot_space_run(log, scenario, task, out_dir) -> FsPath:
+    return plot_lwr7_run(log, task.path, task.surface, out_dir / "lwr7.png", title=scenario.name)
+
+
+def _plot_space_criteria(log, scenario, task, out_dir) -> FsPath:
+    """lwr7_criteria.png: the path error (metrics.path_errors), the normal force against F_d,
+    the joints' worst limit ratios."""
+    a = scenario.admittance
+    error, reference = path_errors(log, task, scenario)
+    return plot_lwr7_criteria(log["t"], error, normal_force(log, task),
+                              a.desired_force if a.kind != "none" else 0.0,
+                              limit_ratios(log, task), out_dir / "lwr7_criteria.png",
+                              title=f"{scenario.name}: path error against {reference}")
+
+
 _RUN_FIGURES: dict[str, Callable[..., FsPath]] = {  # the names of plots/names.py
     "path": _plot_path,
     "force": _plot_force,
@@ -291,16 +458,21 @@ _RUN_FIGURES: dict[str, Callable[..., FsPath]] = {  # the names of plots/names.p
     "computation_time": lambda log, scenario, direction, out: _plot_computation_time(
         log, scenario, out),
     "path_error": _plot_path_error,
+    "lwr7": _plot_space_run,
+    "lwr7_criteria": _plot_space_criteria,
 }
 
 
-assert tuple(_RUN_FIGURES) == RUN_FIGURES
+assert tuple(_RUN_FIGURES) == RUN_FIGURES + SPACE_FIGURES
 
 
 def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
              out_dir: str | os.PathLike, names: Sequence[str] | None = None) -> list[FsPath]:
     """Write a run's figures into ``out_dir`` and return their paths.
 
+    A 3-D task (``direction``: the task, lwr7/task.py): lwr7.png (the 3-D path views, the
+    force and its angle to the normal) and lwr7_criteria.png (path error, normal force
+    against F_d, joint limit ratios). A planar task (``direction``: its ForceDirection):
     path.png (nominal path, updated path dashed, tool trajectory, arm at start and end, the
     environment's surface), force.png (measured | applied, only with an environment),
     stiffness.png (k_e(t) | force, only with a time-varying stiffness), torques.png,
