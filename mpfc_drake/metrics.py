@@ -161,6 +161,23 @@ def summarize(log: dict, scenario, task, controller: str = "") -> dict:
     return _summarize_plane(log, scenario, task)
 
 
+def run_signals(log: dict, scenario, task) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Per row, (the force along the pressing direction [N], the path error [m], the worst
+    joint's ratio to each bound: position, velocity, torque with a logged u): a planar
+    task's exerted force along d(theta) (4.23), its error against p~ (4.41e) and its ratios
+    to controller.q_bound, v_bound, u_bound; a 3-D task's force along the surface's outward
+    normal, its error against p~ (4.39) and its ratios to the URDF's limits."""
+    if np.shape(log["y"])[-1] == 3:
+        return normal_force(log, task), path_errors(log, task, scenario)[0], \
+            limit_ratios(log, task)
+    c = scenario.controller
+    ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
+              "velocity": np.max(np.abs(log["v"]) / np.asarray(c.v_bound), axis=1)}
+    if np.all(np.isfinite(log["u"])):
+        ratios["torque"] = np.max(np.abs(log["u"]) / np.asarray(c.u_bound), axis=1)
+    return exerted_force(log, task), path_error(log, task), ratios
+
+
 def _summarize_plane(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
     """The metrics of a planar run: path error, force, bounds, solver statistics."""
     c = scenario.controller

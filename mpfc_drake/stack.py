@@ -65,7 +65,40 @@ class ArmStack(Protocol):
         """What mpfc_drake.testing's assertions read."""
 
 
-class PlanarStack:
+class RunOutputs:
+    """The log, summary, figures and signals of a run, the same for every arm: measured on
+    the run's task (:meth:`measured_task`: a planar task's ForceDirection, a 3-D task)."""
+
+    def measured_task(self, scenario, parts=None):
+        """What mpfc_drake.metrics measures a run on (the run's, else the scenario's)."""
+        raise NotImplementedError
+
+    def collect_log(self, parts, context) -> dict[str, np.ndarray]:
+        from mpfc_drake.log import collect_log
+
+        return collect_log(parts, context)
+
+    def summarize(self, log: dict, scenario, parts) -> dict:
+        from mpfc_drake.metrics import summarize
+
+        return summarize(log, scenario, self.measured_task(scenario, parts),
+                         type(parts.controller).__name__)
+
+    def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
+        """plots.plot_run's figures."""
+        from mpfc_drake.plots import plot_run
+
+        return plot_run(log, scenario, self.measured_task(scenario, parts), folder)
+
+    def signals(self, log: dict, scenario, parts) -> RunSignals:
+        """metrics.run_signals: the force along the pressing direction, the path error and
+        the worst joint's ratios to its bounds."""
+        from mpfc_drake.metrics import run_signals
+
+        return RunSignals(*run_signals(log, scenario, self.measured_task(scenario, parts)))
+
+
+class PlanarStack(RunOutputs):
     """The planar two-joint arm (assembly.py, runner.py)."""
 
     arm = "planar"
@@ -97,38 +130,14 @@ class PlanarStack:
 
         return simulate_planar(scenario, duration, progress, meshcat, parts)
 
-    def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.log import collect_log
-
-        return collect_log(parts, context)
-
-    def summarize(self, log: dict, scenario, parts) -> dict:
-        from mpfc_drake.metrics import summarize
-
-        return summarize(log, scenario, parts.direction)
-
-    def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """plots.plot_run's figures (the force direction: the run's, else the scenario's)."""
-        from mpfc_drake.plots import plot_run
+    def measured_task(self, scenario, parts=None):
+        """The force direction d(theta) of the run's task (4.23)."""
         from mpfc_drake.task import make_task
 
-        direction = make_task(scenario).direction if parts is None else parts.direction
-        return plot_run(log, scenario, direction, folder)
-
-    def signals(self, log: dict, scenario, parts) -> RunSignals:
-        """The exerted force along d(theta) (4.23), the error against p~ (4.41e) and the
-        ratios to controller.q_bound, v_bound, u_bound."""
-        from mpfc_drake.metrics import exerted_force, path_error
-
-        direction, c = parts.direction, scenario.controller
-        ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
-                  "velocity": np.max(np.abs(log["v"]) / np.asarray(c.v_bound), axis=1)}
-        if np.all(np.isfinite(log["u"])):
-            ratios["torque"] = np.max(np.abs(log["u"]) / np.asarray(c.u_bound), axis=1)
-        return RunSignals(exerted_force(log, direction), path_error(log, direction), ratios)
+        return make_task(scenario).direction if parts is None else parts.direction
 
 
-class Lwr7Stack:
+class Lwr7Stack(RunOutputs):
     """The seven-joint LWR IV (lwr7/simulate.py)."""
 
     arm = "lwr7"
@@ -160,32 +169,11 @@ class Lwr7Stack:
 
         return simulate_lwr7(scenario, parts, duration, progress, meshcat)
 
-    def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.log import collect_log
-
-        return collect_log(parts, context)
-
-    def summarize(self, log: dict, scenario, parts) -> dict:
-        from mpfc_drake.metrics import summarize
-
-        return summarize(log, scenario, parts.task, type(parts.controller).__name__)
-
-    def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """plots.plot_run's figures of the 3-D task (the run's, else the scenario's)."""
+    def measured_task(self, scenario, parts=None):
+        """The run's 3-D task (lwr7/task.py)."""
         from mpfc_drake.lwr7.task import make_task
-        from mpfc_drake.plots import plot_run
 
-        return plot_run(log, scenario, make_task(scenario) if parts is None else parts.task,
-                        folder)
-
-    def signals(self, log: dict, scenario, parts) -> RunSignals:
-        """The force along the surface's outward normal, the error against p~ (4.39) and
-        the ratios to the URDF's limits."""
-        from mpfc_drake.metrics import limit_ratios, normal_force, path_errors
-
-        task = parts.task
-        return RunSignals(normal_force(log, task), path_errors(log, task, scenario)[0],
-                          limit_ratios(log, task))
+        return make_task(scenario) if parts is None else parts.task
 
 
 #: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).
