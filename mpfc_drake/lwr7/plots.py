@@ -2,6 +2,6 @@
 lwr7_criteria.png)."""
 
 from mpfc_drake.metrics import force_angle_to_normal_deg
-from mpfc_drake.plots.run import check_log, plot_lwr7_criteria, plot_lwr7_run
+from mpfc_drake.plots.run import check_log, plot_lwr7_run
 
-__all__ = ["check_log", "force_angle_to_normal_deg", "plot_lwr7_criteria", "plot_lwr7_run"]
+__all__ = ["check_log", "force_angle_to_normal_deg", "plot_lwr7_run"]

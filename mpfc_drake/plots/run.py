@@ -389,20 +389,23 @@ def plot_lwr7_run(log: dict, path, surface, out: FsPath,
     return save_figure(fig, out)  # laid out once, never half-written
 
 
-def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: np.ndarray,
-                       desired_force_N: float, ratios: dict[str, np.ndarray], out: FsPath,
-                       title: str = "lwr7 run", path_error_after_s: float = 0.2,
-                       force_band: float = 0.02) -> FsPath:
-    """The run's criteria over time, a PNG at ``out``: the path error [m] (log scale,
-    the 1e-5 m line, after ``path_error_after_s``), the force along the surface normal [N]
-    against F_d +- ``force_band`` (0 F_d: no band), and the joints' worst limit ratios
-    (``ratios``: name -> (T,), 1 = at the limit)."""
-    t = np.asarray(t, dtype=float)
+def _plot_space_criteria(log, scenario, task, out_dir, path_error_after_s: float = 0.2,
+                         force_band: float = 0.02) -> FsPath:
+    """lwr7_criteria.png, the run's criteria over time: the path error [m]
+    (metrics.path_errors; log scale, the 1e-5 m line, after ``path_error_after_s``), the
+    force along the surface normal [N] against F_d +- ``force_band`` (no band without a
+    force law), and the joints' worst limit ratios (1 = at the limit)."""
+    a = scenario.admittance
+    path_error_m, reference = path_errors(log, task, scenario)
+    normal_force_N = normal_force(log, task)
+    desired_force_N = a.desired_force if a.kind != "none" else 0.0
+    ratios = limit_ratios(log, task)
+    t = np.asarray(log["t"], dtype=float)
     fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
     FigureCanvasAgg(fig)
     ax_e, ax_f, ax_r = (fig.add_subplot(3, 1, i) for i in (1, 2, 3))
     after = t >= path_error_after_s
-    err = np.maximum(np.asarray(path_error_m, dtype=float), 1e-12)
+    err = np.maximum(path_error_m, 1e-12)
     if after.any():
         ax_e.semilogy(t[after], err[after], color="tab:blue", label="path error")
     else:
@@ -417,9 +420,8 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
             ax_f.axhline(s * desired_force_N, color="k", linestyle=":", linewidth=1.0)
         ax_f.axhline(desired_force_N, color="k", linewidth=0.8,
                      label=f"F_d +- {100 * force_band:g} %")
-    fn = np.asarray(normal_force_N, dtype=float)
-    ax_f.set_ylim(min(0.0, float(fn.min())) - 0.1,
-                  max(1.1 * desired_force_N, float(fn.max())) + 0.1)
+    ax_f.set_ylim(min(0.0, float(normal_force_N.min())) - 0.1,
+                  max(1.1 * desired_force_N, float(normal_force_N.max())) + 0.1)
     ax_f.set_ylabel("normal force [N]")
     for name, r in ratios.items():
         ax_r.plot(t, r, label=name)
@@ -429,23 +431,12 @@ def plot_lwr7_criteria(t: np.ndarray, path_error_m: np.ndarray, normal_force_N: 
     for ax in (ax_e, ax_f, ax_r):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
-    fig.suptitle(title)
-    return save_figure(fig, out)  # laid out once, never half-written
+    fig.suptitle(f"{scenario.name}: path error against {reference}")
+    return save_figure(fig, out_dir / "lwr7_criteria.png")  # laid out once, never half-written
 
 
 def _plot_space_run(log, scenario, task, out_dir) -> FsPath:
     return plot_lwr7_run(log, task.path, task.surface, out_dir / "lwr7.png", title=scenario.name)
-
-
-def _plot_space_criteria(log, scenario, task, out_dir) -> FsPath:
-    """lwr7_criteria.png: the path error (metrics.path_errors), the normal force against F_d,
-    the joints' worst limit ratios."""
-    a = scenario.admittance
-    error, reference = path_errors(log, task, scenario)
-    return plot_lwr7_criteria(log["t"], error, normal_force(log, task),
-                              a.desired_force if a.kind != "none" else 0.0,
-                              limit_ratios(log, task), out_dir / "lwr7_criteria.png",
-                              title=f"{scenario.name}: path error against {reference}")
 
 
 _RUN_FIGURES: dict[str, Callable[..., FsPath]] = {  # the names of plots/names.py
