@@ -2,7 +2,7 @@
 
 Runs each scenario (its YAML: rti at the 3 ms period) for ``--duration`` seconds (default: the
 whole path, 17.49 s), with the ``--set KEY=VALUE`` overrides of ``mpfc-drake simulate``, and
-prints, per run, the criteria of lwr7/metrics.py: the largest path error after 0.2 s, the
+prints, per run, the criteria of metrics.py: the largest path error after 0.2 s, the
 largest force error over the last second [%], the force's largest angle to the surface normal
 [deg], the solver failures, the joints' worst limit ratios (position, velocity, u + g(q)), the
 joints' largest excursion from the start max |q - q0| [rad] (the self-motion), the update's

@@ -345,6 +345,7 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
     v_ratio, v_joint = _ratio(log["v"], limits.velocity_rad_per_s)
     u = log.get("u")
     has_u = u is not None and np.all(np.isfinite(u))
+    (tau_ratio, tau_joint), (u_ratio, u_joint) = (None, None), (None, None)
     if has_u:
         g = np.array([task.robot.gravity(q) for q in log["q"]])
         tau_ratio, tau_joint = _ratio(u + g, limits.effort_N_m)
@@ -357,7 +358,7 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
     progress = float((theta[-1] - scenario.path.theta_min) / span) if timed else None
     status, reasons = run_status(
         monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults or 0,
-        {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio if has_u else None},
+        {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio},
         a.desired_force if (pressing and task.surface is not None and force_is_asked(scenario))
         else None,
         mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span,
@@ -393,10 +394,8 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
         "reasons": reasons,
         "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
         "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
-        "joint_torque_ratio_max": tau_ratio if has_u else None,
-        "joint_torque_ratio_joint": tau_joint if has_u else None,
-        "commanded_torque_ratio_max": u_ratio if has_u else None,
-        "commanded_torque_ratio_joint": u_joint if has_u else None,
+        "joint_torque_ratio_max": tau_ratio, "joint_torque_ratio_joint": tau_joint,
+        "commanded_torque_ratio_max": u_ratio, "commanded_torque_ratio_joint": u_joint,
         "joint_limits_held": bool(q_ratio <= 1.0 and v_ratio <= 1.0
                                   and (not has_u or tau_ratio <= 1.0)),
         "update_time_median_s": _stat(log.get("solve_time")),
@@ -406,8 +405,3 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
         "path_progress": progress,
         "theta_end": float(theta[-1]) if timed else None,
     }
-
-
-def summarize_lwr7(log: dict, scenario, task, controller: str = "") -> dict:
-    """summarize of a seven-joint run (its 3-D task)."""
-    return summarize(log, scenario, task, controller)

@@ -9,7 +9,7 @@ ports by name (diagram.connect_controller: ``estimated_state``, ``measured_force
 script's ``state`` <- the station's ports of the same name, ``u`` -> its u), plus the planar
 diagram's loggers (diagram.add_loggers: one VectorLogSink of every signal, every controller
 period) and, with Meshcat, the arm (MeshcatVisualizer) and the task's scene
-(lwr7/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
+(systems/meshcat_scene.py). The start is the default context: the arm at rest at the task's q0
 (lwr7/task.py).
 
 The log (log.npz) is either arm's (mpfc_drake/log.py): q, v, v_est, u (T, 7), y,

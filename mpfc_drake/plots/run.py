@@ -3,7 +3,7 @@ of a planar task (a curve in the arm's plane) or of a task in space (3-D y and f
 
 Figures are drawn on matplotlib's Agg canvas directly (no pyplot, no display, no global
 backend switch), so plotting is safe in headless runs and inside other programs.
-All inputs are a run's log (see :func:`mpfc_drake.simulate.collect_log`), SI units.
+All inputs are a run's log (mpfc_drake/log.py), SI units.
 """
 
 from __future__ import annotations
