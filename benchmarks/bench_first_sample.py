@@ -32,19 +32,15 @@ _RUN = r"""
 import json, sys, time
 import numpy as np
 from mpfc_drake.config import load_any_scenario, set_duration
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.simulate import make_simulator
 name, duration = sys.argv[1], float(sys.argv[2])
 scenario = load_any_scenario(name, [])
 set_duration(scenario, duration)
 start = time.perf_counter()
-if isinstance(scenario, Lwr7Scenario):
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, collect_log
-    parts = build_lwr7_diagram(scenario)
-else:
-    from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.simulate import collect_log
-    parts = make_diagram(scenario)
+from mpfc_drake.assembly import make_diagram
+from mpfc_drake.stack import stack_of
+parts = make_diagram(scenario)
+collect_log = stack_of(scenario).collect_log
 build = time.perf_counter() - start
 controller, cpu = parts.controller, []
 compute = controller.compute
@@ -69,18 +65,18 @@ _DRAWS = r"""
 import json, sys, time
 from mpfc_drake.ocp import codegen
 from mpfc_drake.config import load_any_scenario
-from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+from mpfc_drake.assembly import make_diagram
 compiled = []
 real = codegen._compile
 codegen._compile = lambda cc, name, *a, **k: compiled.append(name) or real(cc, name, *a, **k)
-build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", []))  # the scenario's own
+make_diagram(load_any_scenario("lwr7_table_binormal", []))  # the scenario's own
 for i in range(int(sys.argv[1])):
     k, m = 5000.0 + 137.0 * (i + 1), 1.0 + 0.05 * (i + 1)
     scenario = load_any_scenario("lwr7_table_binormal", [f"environment.stiffness={k}",
                                                          f"admittance.mass={m}"])
     before = len(compiled)
     start = time.perf_counter()
-    build_lwr7_diagram(scenario)
+    make_diagram(scenario)
     print(json.dumps({"stiffness_N_per_m": k, "mass_kg": m,
                       "build_s": time.perf_counter() - start,
                       "compiled": compiled[before:]}))

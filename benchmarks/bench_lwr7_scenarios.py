@@ -30,7 +30,7 @@ import numpy as np
 
 from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
 from mpfc_drake.lwr7.agreement import compare_at
-from mpfc_drake.lwr7.simulate import simulate_lwr7
+from mpfc_drake.simulate import simulate
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
 _ZEROS = "[0, 0, 0, 0, 0, 0, 0]"
@@ -81,7 +81,7 @@ def main() -> int:
     rows, agreement = [], []
     for label, scenario in runs:
         before = os.getloadavg()[0]
-        result = simulate_lwr7(scenario)
+        result = simulate(scenario)
         after = os.getloadavg()[0]
         s, log = result.summary, result.log
         rows.append(

@@ -55,14 +55,15 @@ THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inh
 def _build(scenario: str, overrides: list[str]):
     """(parts, run(duration) -> (log, summary)) of a planar or a seven-joint scenario."""
     if scenario.startswith("lwr7_"):
+        from mpfc_drake.assembly import make_diagram
         from mpfc_drake.config import load_any_scenario
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+        from mpfc_drake.simulate import simulate
 
         sc = load_any_scenario(scenario, ["controller.solver=rti", *overrides])
-        parts = build_lwr7_diagram(sc)
+        parts = make_diagram(sc)
 
         def run(duration):
-            result = simulate_lwr7(sc, parts, duration)
+            result = simulate(sc, duration, parts=parts)
             return result.log, result.summary
 
         return parts, run

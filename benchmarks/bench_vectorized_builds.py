@@ -32,12 +32,13 @@ BUILDS = {"-O2": DEFAULT_FLAGS, "vector": VECTOR_FLAGS}
 def _solver(name: str, overrides: list[str], warmup_s: float):
     """The RtiSolver of the scenario's controller after a closed loop of ``warmup_s``."""
     if name.startswith("lwr7_"):
+        from mpfc_drake.assembly import make_diagram
         from mpfc_drake.config import load_any_scenario
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+        from mpfc_drake.simulate import simulate
 
         scenario = load_any_scenario(name, ["controller.solver=rti", *overrides])
-        parts = build_lwr7_diagram(scenario)
-        simulate_lwr7(scenario, parts, warmup_s)
+        parts = make_diagram(scenario)
+        simulate(scenario, warmup_s, parts=parts)
     else:
         import mpfc_drake.config.checks as checks
         from mpfc_drake.config import load_scenario

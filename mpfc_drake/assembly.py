@@ -1,5 +1,5 @@
-"""Build the Drake Diagram of a planar scenario, and the wiring and loggers of either arm's:
-the thesis's block diagram, every arrow a named port.
+"""Build the Drake Diagram of a scenario of either arm: the thesis's block diagram, every
+arrow a named port.
 
     controller --u--> [station: plant (+ FRI g(q)) -> environment -> force_sensor, estimator]
         ^                                               estimated_state | measured_force
@@ -9,13 +9,13 @@ Scripts compose it the Drake way, in their own builder::
 
     builder = DiagramBuilder()
     station = add_station(builder, scenario)          # mpfc_drake/station.py
-    controller = add_planar_controller(builder, scenario, station)
+    controller = add_controller(builder, scenario, station)
     loggers = add_loggers(builder, station, controller)
     diagram = builder.Build()                          # Simulator(diagram) starts at q0, theta0
 
-and :func:`make_diagram` is just that (plus Meshcat when asked). The public builders of
-either arm (mpfc_drake.diagram's add_station, add_controller) dispatch here or to
-mpfc_drake/lwr7/simulate.py by the scenario's arm (mpfc_drake.stack).
+and :func:`make_diagram` is just that (plus Meshcat when asked). The arm's own parts are
+the station's (robot.Arm), the controller block's (:func:`scenario_controller`) and the
+task's Meshcat scene (:func:`add_scene`).
 """
 
 from __future__ import annotations
@@ -30,15 +30,15 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import (
+    SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+    SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
     check_delayed_contact,
     check_start_contact,
     force_feasibility,
 )
 from mpfc_drake.metrics import force_is_asked
-from mpfc_drake.paths import Path
-from mpfc_drake.robot import RobotModel
-from mpfc_drake.station import Station
-from mpfc_drake.station import add_station as add_planar_station
+from mpfc_drake.robot import PLANAR_ARM
+from mpfc_drake.station import Station, add_station
 from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.impedance import ImpedanceController
 from mpfc_drake.task import Task
@@ -64,19 +64,49 @@ LOGGED_OPTIONAL = {
 
 @dataclass
 class DiagramParts:
-    """Handles into a built diagram."""
+    """Handles into a built diagram of either arm: its station, controller and loggers, and
+    the station's start, task and Meshcat visualizer."""
 
     diagram: Diagram
-    plant: MultibodyPlant
-    robot: RobotModel
-    path: Path
-    direction: ForceDirection
+    station: Station
     controller: System
     loggers: dict[str, VectorLogSink | LoggedSignal]
-    q0: np.ndarray
-    theta0: float
-    meshcat_visualizer: object | None = None
-    station: Station | None = None
+
+    @property
+    def task(self):
+        """The station's task (task.Task or lwr7.task.Lwr7Task)."""
+        return self.station.task
+
+    @property
+    def plant(self) -> MultibodyPlant:
+        return self.station.plant
+
+    @property
+    def robot(self):
+        """The task's Pinocchio model of the arm."""
+        return self.station.task.robot
+
+    @property
+    def path(self):
+        return self.station.task.path
+
+    @property
+    def direction(self) -> ForceDirection:
+        """The planar task's force direction d(theta) (4.23)."""
+        return self.station.task.direction
+
+    @property
+    def q0(self) -> np.ndarray:
+        return self.station.q0
+
+    @property
+    def theta0(self) -> float:
+        return self.station.theta0
+
+    @property
+    def meshcat_visualizer(self):
+        """The station's MeshcatVisualizer of the arm (None without Meshcat)."""
+        return self.station.meshcat_visualizer
 
 
 def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
@@ -125,32 +155,53 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
     return block
 
 
-def add_planar_controller(builder: DiagramBuilder, scenario: Scenario, station: Station,
-                          controller: System | None = None,
-                          admittance: Admittance | None = None, name: str = "controller"
-                          ) -> System:
-    """Add the controller to ``builder`` (named ``controller``) and wire it to ``station``:
-    its ``estimated_state`` and ``measured_force`` inputs (those it has) from the station's
-    ports, its ``u`` output to the station's ``u``. ``controller``: a script's own System
-    (with those ports) instead of the scenario's block; ``admittance``: the scenario's
-    block with another admittance law; ``name``: another name than ``controller`` for a
-    second arm. admittance.kind adaptive adds the stiffness estimator (named
-    ``stiffness_estimator``) that feeds the controller's estimate ports."""
+def scenario_controller(scenario, station: Station, admittance: Admittance | None = None
+                        ) -> System:
+    """The scenario's controller block for ``station`` (``admittance``: another law), after
+    the checks that refuse or warn before anything is compiled: the start's contact, the
+    force the torque bounds can deliver and the delayed contact's stability."""
+    task = station.task
+    if station.arm is PLANAR_ARM:
+        # Before the run: warn when the torque bounds cannot deliver the desired force.
+        force_feasibility(scenario, task.robot_model, task.path, task.direction)
+        check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
+        if force_is_asked(scenario):
+            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
+                                  scenario.controller.period, task.robot_model, station.q0,
+                                  task.direction(station.theta0),
+                                  scenario.admittance.desired_force)
+        return make_controller(scenario, task, station.theta0, admittance, station.q0)
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
+    from mpfc_drake.lwr7.direction import force_direction
+
+    check_start_contact(station.environment, task.q0, ocp_settings(scenario, task).u_bound)
+    if task.surface is not None and force_is_asked(scenario):
+        check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
+                              scenario.controller.period, task.robot, task.q0,
+                              force_direction(scenario, task.path)(task.theta0),
+                              scenario.admittance.desired_force,
+                              SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+                              SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
+    return make_lwr7_nmpc(scenario, task, admittance)  # controller.kind nmpc
+
+
+def add_controller(builder: DiagramBuilder, scenario, station: Station,
+                   controller: System | None = None, admittance: Admittance | None = None,
+                   name: str = "controller") -> System:
+    """Add the controller to ``builder`` (named ``controller``) and wire it to ``station``
+    (either arm): its ``estimated_state`` and ``measured_force`` inputs (those it has) from
+    the station's ports, its ``u`` output to the station's ``u``. ``controller``: a
+    script's own System (with those ports) instead of the scenario's block
+    (:func:`scenario_controller`); ``admittance``: the scenario's block with another
+    admittance law; ``name``: another name than ``controller`` for a second arm.
+    admittance.kind adaptive adds the stiffness estimator (named ``stiffness_estimator``)
+    that feeds the controller's estimate ports. Bad input raises ConfigError here, before
+    the block's model is compiled."""
     if controller is not None and admittance is not None:
         raise ValueError("add_controller: give a controller or an admittance, not both")
     built = controller is None and admittance is None
     if controller is None:
-        # Before the run: warn when the torque bounds cannot deliver the desired force.
-        force_feasibility(scenario, station.task.robot_model, station.task.path,
-                          station.task.direction)
-        check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
-        if force_is_asked(scenario):
-            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
-                                  scenario.controller.period, station.task.robot_model,
-                                  station.q0, station.task.direction(station.theta0),
-                                  scenario.admittance.desired_force)
-        controller = make_controller(scenario, station.task, station.theta0, admittance,
-                                     station.q0)
+        controller = scenario_controller(scenario, station, admittance)
     controller.set_name(name)
     builder.AddSystem(controller)
     connect_controller(builder, station, controller)
@@ -305,19 +356,34 @@ def add_stiffness_estimator(builder: DiagramBuilder, scenario: Scenario, station
     return est
 
 
-def make_diagram(scenario: Scenario, meshcat=None) -> DiagramParts:
-    """MakeDiagram(scenario) -> the station, the scenario's controller and the loggers, built.
+def add_scene(builder: DiagramBuilder, meshcat, station: Station, controller: System):
+    """The task's Meshcat scene of the station's arm, published every ~1/30 s of simulated
+    time (a whole number of controller periods): systems/meshcat_scene.py's of the planar
+    arm, lwr7/meshcat_scene.py's of the seven joints."""
+    if station.arm is PLANAR_ARM:
+        return add_task_scene(builder, meshcat, station, controller)
+    from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
+
+    period = station.scenario.controller.period
+    return add_lwr7_scene(builder, station, meshcat, station.task.path, station.task.surface,
+                          publish_period_sec=max(1, round(1 / 30 / period)) * period)
+
+
+def make_diagram(scenario, meshcat=None, controller: System | None = None,
+                 task=None) -> DiagramParts:
+    """MakeDiagram(scenario) -> the station, the scenario's controller (or ``controller``)
+    and the loggers, built, for either arm; with ``meshcat``, the arm and the task's scene
+    too. ``task``: another task of the scenario's arm than its own. Bad input raises
+    ConfigError here, before anything runs.
 
     The scenario is not modified (the station keeps a deep copy).
     """
     builder = DiagramBuilder()
-    station = add_planar_station(builder, scenario, meshcat)
-    controller = add_planar_controller(builder, station.scenario, station)
+    station = add_station(builder, scenario, meshcat, task=task)
+    controller = add_controller(builder, station.scenario, station, controller)
     loggers = add_loggers(builder, station, controller, one_sink=True)
     if meshcat is not None:
-        add_task_scene(builder, meshcat, station, controller)
+        add_scene(builder, meshcat, station, controller)
     diagram = builder.Build()
     diagram.set_name(f"mpfc_drake:{scenario.name}")
-    return DiagramParts(diagram, station.plant, station.task.robot, station.task.path,
-                        station.task.direction, controller, loggers, station.q0,
-                        station.theta0, station.meshcat_visualizer, station)
+    return DiagramParts(diagram, station, controller, loggers)

@@ -25,6 +25,7 @@ from pydrake.systems.primitives import (
     Linearize,
 )
 
+from mpfc_drake.robot import add_robot
 from mpfc_drake.systems.fri import compensate_gravity_exactly
 
 #: Central-difference step of the contact law's expansion [rad, rad/s].
@@ -90,14 +91,8 @@ def _arm_plant(station) -> tuple[MultibodyPlant, object]:
     """A continuous plant of the station's arm with the FRI's exact gravity compensation
     (5.1): the same dynamics as the station's plant with its FRI."""
     plant = MultibodyPlant(0.0)
-    if hasattr(station, "fri"):  # the seven-joint station
-        from mpfc_drake.lwr7.robot import add_lwr7
-
-        instance = add_lwr7(plant, station.robot.tool_length)
-    else:
-        from mpfc_drake.robot import add_robot
-
-        instance = add_robot(plant, station.scenario.robot.tool_length, collision=False)
+    instance = add_robot(plant, station.robot.tool_length, collision=False,
+                         urdf=station.arm.urdf)
     compensate_gravity_exactly(plant, instance)  # tau = u + g(q) (5.1)
     plant.Finalize()
     return plant, instance

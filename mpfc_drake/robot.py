@@ -1,7 +1,10 @@
-"""The KUKA LWR IV in the thesis's planar configuration (joints 2 and 4 actuated).
+"""The KUKA LWR IV with a set of active joints (:class:`Arm`): the thesis's planar
+configuration (joints 2 and 4 actuated, the others fixed at 0, Sec. 5.1.1) or all seven.
 
-One URDF (models/lwr4_planar.urdf) feeds both Drake's MultibodyPlant (the simulated robot)
-and Pinocchio (the controller's fast model with exact derivatives).
+One URDF an arm (models/lwr4_planar.urdf, models/lwr4.urdf, both written by
+models/make_urdf.py from one table) feeds both Drake's MultibodyPlant (the simulated robot,
+:func:`add_robot`) and Pinocchio (the controller's fast model with exact derivatives:
+:class:`RobotModel` for the planar arm, lwr7.robot.Lwr7Model for the seven joints).
 
 Path-plane coordinates (the convention of every path and log): the origin is on joint 2's
 axis; y1 is the base's x axis (horizontal), y2 the base's z axis (vertical, up). The arm
@@ -12,6 +15,8 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -33,10 +38,39 @@ ACTUATED_JOINTS = ("lwr_joint_2", "lwr_joint_4")
 GRAVITY = 9.81  # [m/s^2]
 
 
+@dataclass(frozen=True)
+class Arm:
+    """The LWR IV with its ``active_joints`` actuated and the others fixed at 0 (Sec. 5.1.1),
+    as the station simulates it.
+
+    name: the scenario's ``arm``; urdf: its model; task_dimension: the size of the tool
+    point and of the contact force [1] (2: the path plane, 3: the base frame);
+    merge_welded: the simulated plant's welded links merged into one body a joint
+    (mpfc_drake.merged_robot: the planar arm's ten bodies on two joints);
+    fri_block: the FRI's tau = u + g(q) (5.1) as a block before the plant (its g(q) Drake's
+    InverseDynamics), instead of the plant's gravity switched off (the same dynamics to
+    round-off, systems.fri)."""
+
+    name: str
+    urdf: Path
+    active_joints: tuple[str, ...]
+    task_dimension: int
+    merge_welded: bool
+    fri_block: bool
+
+
+PLANAR_ARM = Arm("planar", PLANAR_URDF, ACTUATED_JOINTS, 2, merge_welded=True, fri_block=False)
+SEVEN_JOINT_ARM = Arm("lwr7", FULL_URDF, tuple(f"lwr_joint_{i}" for i in range(1, 8)), 3,
+                      merge_welded=False, fri_block=True)
+#: The scenario's ``arm`` -> the arm.
+ARMS = {arm.name: arm for arm in (PLANAR_ARM, SEVEN_JOINT_ARM)}
+
+
 def add_robot(plant: MultibodyPlant, tool_length: float = 0.0, collision: bool = True,
-              merge_welded: bool = False) -> ModelInstanceIndex:
-    """Parse the planar LWR IV into ``plant``, weld its base to the world, and add the frame
-    ``tool_tip`` ``tool_length`` metres beyond the flange along the tool's z axis.
+              merge_welded: bool = False, urdf: Path = PLANAR_URDF) -> ModelInstanceIndex:
+    """Parse the LWR IV of ``urdf`` (default: the planar one; an :class:`Arm`'s) into
+    ``plant``, weld its base to the world at the identity, and add the frame ``tool_tip``
+    ``tool_length`` metres beyond the flange along the tool's z axis.
     ``collision=False``: without the URDF's collision geometry (visual only), so that a
     continuous plant runs no geometry query at each derivative evaluation.
     ``merge_welded=True`` (with ``collision=False``): the welded links merged into one body
@@ -45,15 +79,15 @@ def add_robot(plant: MultibodyPlant, tool_length: float = 0.0, collision: bool =
     if collision and merge_welded:
         raise ValueError("add_robot: merge_welded needs collision=False")
     if collision:
-        (instance,) = Parser(plant).AddModels(str(PLANAR_URDF))
+        (instance,) = Parser(plant).AddModels(str(urdf))
     else:
-        urdf = re.sub(r"<collision\b.*?</collision>", "", PLANAR_URDF.read_text(), flags=re.S)
+        text = re.sub(r"<collision\b.*?</collision>", "", Path(urdf).read_text(), flags=re.S)
         if merge_welded:
             from mpfc_drake.merged_robot import add_merged_robot
 
-            instance = add_merged_robot(plant, urdf, BASE_LINK)
+            instance = add_merged_robot(plant, text, BASE_LINK)
         else:
-            (instance,) = Parser(plant).AddModelsFromString(urdf, "urdf")
+            (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
     if not merge_welded:
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
     plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, plant.GetFrameByName(TOOL_LINK, instance),
@@ -61,7 +95,38 @@ def add_robot(plant: MultibodyPlant, tool_length: float = 0.0, collision: bool =
     return instance
 
 
-class RobotModel:
+class PinocchioArm:
+    """Pinocchio model of the LWR IV of ``urdf`` with the frame ``tool_tip`` ``tool_length``
+    [m] beyond the flange: M(q) and g(q) of (5.1). ``with_gravity=False``: the model's
+    gravity is zero (the controller's: the FRI adds g(q) to the commanded torque)."""
+
+    def __init__(self, urdf: Path, tool_length: float = 0.0, with_gravity: bool = True):
+        self.urdf = Path(urdf)
+        self.tool_length = float(tool_length)
+        self.model = pin.buildModelFromUrdf(str(self.urdf))
+        self.model.gravity = (pin.Motion(np.array([0.0, 0.0, -GRAVITY, 0.0, 0.0, 0.0]))
+                              if with_gravity else pin.Motion.Zero())
+        parent = self.model.frames[self.model.getFrameId(TOOL_LINK)]
+        placement = parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool_length]))
+        self.tool_frame = self.model.addFrame(
+            pin.Frame(TOOL_FRAME, parent.parentJoint, placement, pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.nq = self.model.nq
+        self._lower = np.tril_indices(self.nq, -1)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) [kg m^2] of (5.1), by CRBA (Pinocchio fills the upper triangle)."""
+        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) [N m] of (5.1): what the FRI adds to the commanded torque."""
+        return pin.computeGeneralizedGravity(self.model, self.data,
+                                             np.asarray(q, dtype=float)).copy()
+
+
+class RobotModel(PinocchioArm):
     """Pinocchio model of the planar arm, with the tool point in path-plane coordinates.
 
     ``with_gravity=False`` gives the controller's model: the Fast Research Interface adds
@@ -69,19 +134,7 @@ class RobotModel:
     """
 
     def __init__(self, tool_length: float = 0.0, with_gravity: bool = True):
-        self.tool_length = float(tool_length)
-        self.model = pin.buildModelFromUrdf(str(PLANAR_URDF))
-        if not with_gravity:
-            self.model.gravity = pin.Motion.Zero()
-        else:
-            self.model.gravity = pin.Motion(np.array([0, 0, -GRAVITY, 0, 0, 0]))
-        tool_parent = self.model.frames[self.model.getFrameId(TOOL_LINK)]
-        placement = tool_parent.placement * pin.SE3(np.eye(3), np.array([0, 0, tool_length]))
-        self.tool_frame = self.model.addFrame(
-            pin.Frame(TOOL_FRAME, tool_parent.parentJoint, placement, pin.FrameType.OP_FRAME))
-        self.data = self.model.createData()
-        self.nq = self.model.nq
-        self._lower = np.tril_indices(self.nq, -1)
+        super().__init__(PLANAR_URDF, tool_length, with_gravity)
         if self.nq != 2:
             raise ConfigError(f"robot: the planar URDF must have 2 joints, has {self.nq}")
         self.q_limit = self.model.upperPositionLimit.copy()
@@ -150,16 +203,7 @@ class RobotModel:
             q = q - np.linalg.solve(J, r)
         return q if np.linalg.norm(self.tool_position(q) - y) < 1e-10 else None
 
-    # -- dynamics (5.1, 5.2a) ----------------------------------------------------------------
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
-        M[self._lower] = M.T[self._lower]
-        return M
-
-    def gravity(self, q: np.ndarray) -> np.ndarray:
-        """g(q) [N m] of (5.1)."""
-        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float))
-
+    # -- dynamics (5.2a) ----------------------------------------------------------------
     def acceleration(self, q, v, tau) -> np.ndarray:
         """q'' = M^-1 (tau - C v - g) (5.2a), by the articulated-body algorithm."""
         return pin.aba(self.model, self.data, q, v, tau)

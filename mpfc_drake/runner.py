@@ -1,6 +1,5 @@
-"""Run a built diagram of either arm with Drake's Simulator: its log, summary and run folder;
-and the planar scenario's run (simulate_planar). mpfc_drake.simulate.simulate picks the
-arm's run (mpfc_drake.stack)."""
+"""Run a built diagram of either arm with Drake's Simulator: its log, summary and run folder
+(mpfc_drake.simulate.simulate: a scenario's run, through mpfc_drake.stack)."""
 
 from __future__ import annotations
 
@@ -23,10 +22,9 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, EventStatus, System
 from pydrake.systems.primitives import VectorLogSink
 
-from mpfc_drake.assembly import DiagramParts, logged_signals, make_diagram
+from mpfc_drake.assembly import DiagramParts, logged_signals
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.interrupts import InterruptSignals, signals_blocked
-from mpfc_drake.metrics import summarize
 from mpfc_drake.out_dir import temp_prefix
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
@@ -34,7 +32,7 @@ from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, R
 @dataclass
 class SimulationResult:
     """A run's log (one row per controller period, SI units), metrics and diagram handles
-    (DiagramParts; a seven-joint run's lwr7.simulate.Lwr7Parts)."""
+    (DiagramParts)."""
 
     log: dict[str, np.ndarray]
     summary: dict
@@ -78,12 +76,8 @@ def named_parts(diagram: Diagram) -> tuple[System, System, dict]:
 
 
 def diagram_parts(diagram: Diagram) -> DiagramParts:
-    """The handles of a planar diagram a script built (named_parts)."""
-    station, controller, loggers = named_parts(diagram)
-    task = station.task
-    return DiagramParts(diagram, station.plant, task.robot, task.path, task.direction,
-                        controller, loggers, station.q0, station.theta0,
-                        station.meshcat_visualizer, station)
+    """The handles of a diagram of either arm a script built (named_parts)."""
+    return DiagramParts(diagram, *named_parts(diagram))
 
 
 def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
@@ -119,16 +113,6 @@ def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
         "f_contact": phys["f_contact"],
         "f_measured": samp["f_measured"],
     } | {field: diag[:, DIAGNOSTICS.index(column)] for column, field in DIAGNOSTIC_FIELDS.items()}
-
-
-def simulate_planar(scenario: Scenario, duration: float | None = None,
-                    progress: bool = False, meshcat=None,
-                    parts: DiagramParts | None = None) -> SimulationResult:
-    """Simulate a planar scenario for ``duration`` seconds (default: its duration_s) on the built
-    ``parts`` (default: make_diagram's, with ``meshcat``)."""
-    parts = parts or make_diagram(scenario, meshcat=meshcat)
-    return run_built(scenario, parts, collect_log,
-                     lambda log: summarize(log, scenario, parts.direction), duration, progress)
 
 
 def run_built(scenario, parts, collect: Callable[[Any, Any], dict],

@@ -20,7 +20,6 @@ from mpfc_drake.runner import (
     run_periods,
     run_summary,
     save_result,
-    simulate_planar,
     strict_json,
 )
 from mpfc_drake.stack import stack_of
@@ -28,7 +27,7 @@ from mpfc_drake.stack import stack_of
 __all__ = [
     "SimulationResult", "advance_periods", "check_out_dir", "collect_log", "diagram_parts",
     "dumps_summary", "make_diagram", "make_simulator", "named_parts", "run_built",
-    "run_periods", "run_summary", "save_result", "simulate", "simulate_planar", "strict_json",
+    "run_periods", "run_summary", "save_result", "simulate", "strict_json",
 ]
 
 

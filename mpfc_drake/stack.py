@@ -65,10 +65,12 @@ class ArmStack(Protocol):
         """What mpfc_drake.testing's assertions read."""
 
 
-class PlanarStack:
-    """The planar two-joint arm (diagram.py, simulate.py, metrics.py, plots/)."""
+class DiagramStack:
+    """The build and run every arm shares (mpfc_drake.assembly, mpfc_drake.station,
+    mpfc_drake.runner): the station of the scenario's arm, its controller block, the
+    loggers, Drake's Simulator. An arm's stack adds its log, summary and figures."""
 
-    arm = "planar"
+    arm: str
 
     def build(self, scenario, meshcat=None):
         from mpfc_drake.assembly import make_diagram
@@ -82,9 +84,9 @@ class PlanarStack:
 
     def add_controller(self, builder, scenario, station, controller=None, admittance=None,
                        name: str = "controller"):
-        from mpfc_drake.assembly import add_planar_controller
+        from mpfc_drake.assembly import add_controller
 
-        return add_planar_controller(builder, scenario, station, controller, admittance, name)
+        return add_controller(builder, scenario, station, controller, admittance, name)
 
     def parts_of(self, diagram):
         from mpfc_drake.runner import diagram_parts
@@ -93,9 +95,17 @@ class PlanarStack:
 
     def simulate(self, scenario, parts=None, progress: bool = False,
                  duration: float | None = None, meshcat=None):
-        from mpfc_drake.runner import simulate_planar
+        from mpfc_drake.runner import run_built
 
-        return simulate_planar(scenario, duration, progress, meshcat, parts)
+        parts = self.build(scenario, meshcat) if parts is None else parts
+        return run_built(scenario, parts, self.collect_log,
+                         lambda log: self.summarize(log, scenario, parts), duration, progress)
+
+
+class PlanarStack(DiagramStack):
+    """The planar two-joint arm (diagram.py, simulate.py, metrics.py, plots/)."""
+
+    arm = "planar"
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         from mpfc_drake.runner import collect_log
@@ -128,37 +138,10 @@ class PlanarStack:
         return RunSignals(exerted_force(log, direction), path_error(log, direction), ratios)
 
 
-class Lwr7Stack:
+class Lwr7Stack(DiagramStack):
     """The seven-joint LWR IV (lwr7/simulate.py, lwr7/metrics.py, lwr7/plots.py)."""
 
     arm = "lwr7"
-
-    def build(self, scenario, meshcat=None):
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram
-
-        return build_lwr7_diagram(scenario, meshcat=meshcat)
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_station
-
-        return add_lwr7_station(builder, scenario, meshcat, name)
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_controller
-
-        return add_lwr7_controller(builder, scenario, station, controller, admittance, name)
-
-    def parts_of(self, diagram):
-        from mpfc_drake.lwr7.simulate import lwr7_parts
-
-        return lwr7_parts(diagram)
-
-    def simulate(self, scenario, parts=None, progress: bool = False,
-                 duration: float | None = None, meshcat=None):
-        from mpfc_drake.lwr7.simulate import simulate_lwr7
-
-        return simulate_lwr7(scenario, parts, duration, progress, meshcat)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         from mpfc_drake.lwr7.simulate import collect_log
@@ -206,19 +189,3 @@ STACKS: dict[str, ArmStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 def stack_of(scenario) -> ArmStack:
     """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
     return STACKS[scenario.arm]
-
-
-def add_station(builder, scenario, meshcat=None, name: str = "station"):
-    """Add the station of ``scenario``'s arm to ``builder`` (named ``name``) and return it:
-    the planar Station (mpfc_drake.station) or the seven-joint Lwr7Station, with the same
-    port names."""
-    return stack_of(scenario).add_station(builder, scenario, meshcat, name)
-
-
-def add_controller(builder, scenario, station, controller=None, admittance=None,
-                   name: str = "controller"):
-    """Add the scenario's controller block (``controller``: a script's own System with the
-    same ports; ``admittance``: the block with another admittance law) to ``builder``, named
-    ``name``, wired to ``station``; either arm."""
-    return stack_of(scenario).add_controller(builder, scenario, station, controller,
-                                             admittance, name)

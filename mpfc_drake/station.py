@@ -1,13 +1,14 @@
-"""The station: the simulated robot cell a controller is wired to (the Drake way).
+"""The station: the simulated robot cell a controller is wired to (the Drake way), one for
+either arm (robot.Arm: the LWR IV with joints 2 and 4 active, Sec. 5.1.1, or all seven).
 
-    u --> plant --state--> environment --contact_force--> force_sensor
-            ^                  |generalized_force              |
-            +------------------+                 measured_force|
-    velocity_estimator <-- state                               v
+    u --> [fri] --> plant --state--> environment --contact_force--> force_sensor
+                      ^                  |generalized_force              |
+                      +------------------+                 measured_force|
+              velocity_estimator <-- state                               v
 
-The FRI adds g(q) of the plant's own model to u (5.1), which cancels the plant's gravity
-exactly: the arm is simulated without gravity and u drives it directly
-(systems.fri.compensate_gravity_exactly).
+The FRI adds g(q) of the plant's own model to u (5.1). For the planar arm that cancels the
+plant's gravity exactly: the arm is simulated without gravity and u drives it directly
+(systems.fri.compensate_gravity_exactly); the seven-joint arm's FRI is the block ``fri``.
 
 :func:`add_station` adds it to the user's own ``DiagramBuilder`` as one subsystem (a
 :class:`Station`, itself a Diagram) with exported ports, as manipulation's
@@ -21,22 +22,27 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-from pydrake.multibody.plant import AddMultibodyPlant
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    AddMultibodyPlantSceneGraph,
+    MultibodyPlantConfig,
+)
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder
 
+from mpfc_drake.arm.friction import JointFriction
 from mpfc_drake.config import ConfigError, Scenario
 from mpfc_drake.config.checks import check_scenario
 from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.paths import Path
 from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
-from mpfc_drake.robot import RobotModel, add_robot
+from mpfc_drake.robot import ARMS, PLANAR_ARM, Arm, RobotModel, add_robot
 from mpfc_drake.systems.environment import PathSurfaceEnvironment
 from mpfc_drake.systems.force_sensor import ForceSensor
-from mpfc_drake.systems.fri import compensate_gravity_exactly
+from mpfc_drake.systems.fri import FriGravityCompensationDiagram, compensate_gravity_exactly
 from mpfc_drake.systems.friction import JointFrictionSystem
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
-from mpfc_drake.task import Task, make_task
+from mpfc_drake.task import make_task
 
 #: The station's exported output ports: name -> (inner block, its port).
 STATION_OUTPUTS = {
@@ -82,8 +88,9 @@ def check_workspace(scenario: Scenario, robot: RobotModel, path: Path) -> None:
 
 
 class Station(Diagram):
-    """The planar LWR IV with its FRI, the compliant environment, force sensor and
-    velocity estimator, for one scenario.
+    """The LWR IV of the scenario's arm (robot.ARMS: the planar configuration of Sec. 5.1.1
+    or all seven joints) with its FRI, the compliant environment, force sensor and velocity
+    estimator, for one scenario.
 
     .. pydrake_system::
 
@@ -97,89 +104,148 @@ class Station(Diagram):
         - contact_force
         - tool_position
 
-    u: the commanded joint torque [N m] before the FRI adds g(q) (5.1). state: the plant's
-    (q, v) [rad, rad/s]. estimated_state: (q_k, v_est_k) sampled every controller period
-    (Sec. 5.2.1). measured_force: the sensor's sample-and-hold, delayed, noisy force on the
-    tool [N] (path plane). contact_force: the true force on the tool [N]. tool_position:
-    y(q) [m] (path plane).
+    With n active joints and a task of dimension m (2: the path plane, 3: the base frame):
+    u: the commanded joint torque [N m] (n,) before the FRI adds g(q) (5.1). state: the
+    plant's (q, v) [rad, rad/s] (2n,). estimated_state: (q_k, v_est_k) sampled every
+    controller period (Sec. 5.2.1; the true v_k with the estimator disabled).
+    measured_force: the sensor's sample-and-hold, delayed, noisy force on the tool [N] (m,)
+    (Remark 5.1). contact_force: the true force on the tool [N] (m,). tool_position:
+    y = h(q) [m] (m,). With randomized keys it reads in the context, also
+    ``scenario_draws``.
 
-    At the integrator's stages only the environment's force law runs in Python (and only
-    with a surface); the FRI's g(q) cancels the plant's gravity, so neither is evaluated
-   .
+    The planar arm's FRI g(q) cancels the plant's gravity (the plant is simulated without
+    it) and its welded links are merged; the seven-joint arm's FRI is a block of compiled
+    code before the plant (robot.Arm). At the integrator's stages only the environment's
+    force law runs in Python (and only with a surface).
 
-    Its default context is deterministic; ``SetRandomContext`` draws the scenario's
-    ``randomization`` of ``robot.initial_q_offset`` (mpfc_drake.randomization).
+    Its default context is deterministic, the arm at rest at q0; ``SetRandomContext`` draws
+    the scenario's ``randomization`` of ``robot.initial_q_offset`` (mpfc_drake.randomization).
 
-    Attributes for scripts: ``scenario`` (a private copy), ``task`` (path, direction,
-    robot, friction), ``q0`` / ``theta0`` (the start, the context's default), ``plant``,
-    ``environment``, ``force_sensor``, ``velocity_estimator``, ``scene_graph``,
-    ``meshcat_visualizer`` (None without meshcat).
+    Attributes for scripts: ``scenario`` (a private copy), ``task`` (the arm's: task.Task or
+    lwr7.task.Lwr7Task), ``arm``, ``robot`` (the Pinocchio model of the tool point),
+    ``q0`` / ``theta0`` (the start, the context's default), ``plant``, ``environment``,
+    ``force_sensor``, ``velocity_estimator``, ``scene_graph``, ``scenario_draws`` (None
+    without draws), ``meshcat_visualizer`` (None without meshcat) and, for the seven
+    joints, ``fri``. ``task``: another task of the scenario's arm than its own.
     """
 
-    def __init__(self, scenario: Scenario, meshcat=None, name: str = "station"):
+    def __init__(self, scenario, meshcat=None, name: str = "station", task=None):
         super().__init__()
         scenario = copy.deepcopy(scenario)  # nothing mutates the caller's scenario
         self.scenario = scenario
-        self.task: Task = make_task(scenario)
-        robot, path = self.task.robot, self.task.path
-        check_workspace(scenario, robot, path)
-        self.q0, self.theta0 = initial_configuration(scenario, robot, path)
-        q_bound = np.asarray(scenario.controller.q_bound)
-        if not np.all(np.abs(self.q0) <= q_bound):  # the start inside the bounds
-            raise ConfigError(f"controller.q_bound: must contain the start q0 = "
-                              f"{np.round(self.q0, 4).tolist()} rad, got {q_bound.tolist()}")
-        period = scenario.controller.period
+        arm = ARMS[scenario.arm]
+        environment_keys = ("environment.stiffness",)
+        friction, wall = None, None
+        if arm is PLANAR_ARM:
+            self.task = make_task(scenario) if task is None else task
+            robot, path = self.task.robot, self.task.path
+            check_workspace(scenario, robot, path)
+            q0, self.theta0 = initial_configuration(scenario, robot, path)
+            q_bound = np.asarray(scenario.controller.q_bound)
+            if not np.all(np.abs(q0) <= q_bound):  # the start inside the bounds
+                raise ConfigError(f"controller.q_bound: must contain the start q0 = "
+                                  f"{np.round(q0, 4).tolist()} rad, got {q_bound.tolist()}")
+            environment = PathSurfaceEnvironment(robot, path, scenario.environment)
+            environment_keys += ("environment.surface_offset",)
+            surface = environment.has_surface
+            if scenario.environment.kind == "drake_point":
+                wall = (path, scenario.environment)
+            friction, check = self.task.plant_friction, check_scenario
+        else:
+            from mpfc_drake.config.lwr7 import check_lwr7_scenario as check
+            from mpfc_drake.lwr7.environment import SurfaceContact
+            from mpfc_drake.lwr7.robot import Lwr7Model
+            from mpfc_drake.lwr7.task import make_task as make_lwr7_task
+
+            self.task = make_lwr7_task(scenario) if task is None else task
+            q0, self.theta0 = self.task.q0, self.task.theta0
+            robot = Lwr7Model(scenario.robot.tool_length)
+            environment = SurfaceContact(robot, self.task.surface, scenario.environment)
+            surface = self.task.surface is not None
+        self._assemble(arm, robot, q0, scenario.simulation.plant, scenario.robot.tool_length,
+                       environment, scenario.controller.period, scenario.force_sensor,
+                       scenario.velocity_estimator, scenario.faults,
+                       scenario.randomization.get(JOINT_OFFSET_KEY), friction, meshcat, name,
+                       draws=(scenario, check, environment_keys), surface=surface,
+                       drake_point_wall=wall)
+
+    def _assemble(self, arm: Arm, robot, q0, plant_config: MultibodyPlantConfig | float,
+                  tool_length: float, env, period_s: float, force_sensor: ForceSensorConfig,
+                  velocity_estimator: VelocityEstimatorConfig, faults: list[FaultConfig],
+                  initial_q_offset, friction: JointFriction | None, meshcat, name: str,
+                  draws=None, surface: bool = True, drake_point_wall=None) -> None:
+        """Build the station of ``arm`` into this Diagram: the plant (``plant_config``, or a
+        time step [s]) with the arm at rest at ``q0`` [rad], the FRI, the contact block
+        ``env`` (``surface``: its force law acts) and the sensors sampled every ``period_s``
+        [s]. ``draws``: (scenario, its check, the environment's keys) of the station's
+        ScenarioDraws, or None. ``drake_point_wall``: (path, environment section) of Drake's
+        own point contact with a path-shaped wall (environment.kind drake_point), or None."""
+        self.arm, self.robot = arm, robot
+        self.q0 = np.array(q0, dtype=float)
         builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlant(scenario.simulation.plant, builder)
+        plant, scene_graph = (AddMultibodyPlant(plant_config, builder)
+                              if isinstance(plant_config, MultibodyPlantConfig)
+                              else AddMultibodyPlantSceneGraph(builder, plant_config))
         plant.set_name("plant")
-        drake_point = scenario.environment.kind == "drake_point"
-        # Without Drake's contact the arm's collision geometry would only cost a geometry
-        # query at every derivative evaluation: its links first touch each other at
-        # |q2| = 2.53 rad, beyond the joint bounds. Its welded links are then merged, one
+        drake_point = drake_point_wall is not None
+        # Without Drake's contact the planar arm's collision geometry would only cost a
+        # geometry query at every derivative evaluation: its links first touch each other
+        # at |q2| = 2.53 rad, beyond the joint bounds. Its welded links are then merged, one
         # body per joint: the same dynamics, 2.2 us less a derivative evaluation.
-        instance = add_robot(plant, scenario.robot.tool_length, collision=drake_point,
-                             merge_welded=not drake_point)
+        merge = arm.merge_welded and not drake_point
+        instance = add_robot(plant, tool_length, collision=not merge, merge_welded=merge,
+                             urdf=arm.urdf)
         if drake_point:
             from mpfc_drake.systems.drake_contact import add_drake_point_contact_wall
 
-            add_drake_point_contact_wall(plant, scene_graph, path, scenario.environment)
-        compensate_gravity_exactly(plant, instance)  # the FRI's tau = u + g(q) (5.1)
+            add_drake_point_contact_wall(plant, scene_graph, *drake_point_wall)
+        if not arm.fri_block:
+            compensate_gravity_exactly(plant, instance)  # the FRI's tau = u + g(q) (5.1)
         plant.Finalize()
-        plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
-        offset = scenario.randomization.get(JOINT_OFFSET_KEY)
-        if offset is not None:  # drawn by SetRandomState (RandomSimulation, MonteCarlo...)
-            set_joint_offset_distribution(plant, instance, self.q0, offset)
+        if arm.fri_block:
+            from mpfc_drake.lwr7.robot import exclude_self_collisions
 
-        env = builder.AddNamedSystem("environment",
-                                     PathSurfaceEnvironment(robot, path, scenario.environment))
-        sensor, estimator = add_sensors(builder, period, scenario.force_sensor,
-                                        scenario.velocity_estimator, scenario.faults)
-        env.contact_loss_windows = scenario.fault_windows("contact_loss")  # faults it suffers
-        self.scenario_draws = add_station_draws(builder, scenario, env, sensor,
-                                                env.has_surface, check_scenario)
+            exclude_self_collisions(plant, scene_graph)  # the surface law is the only contact
+        plant.SetDefaultPositions(instance, self.q0)  # at rest at q0: the default context
+        if initial_q_offset is not None:  # drawn by SetRandomState (RandomSimulation, ...)
+            set_joint_offset_distribution(plant, instance, self.q0, initial_q_offset)
+        self.fri = None
+        if arm.fri_block:
+            self.fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
+        builder.AddNamedSystem("environment", env)
+        sensor, estimator = add_sensors(builder, period_s, force_sensor, velocity_estimator,
+                                        faults, plant.num_positions(), arm.task_dimension)
+        env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
+        self.scenario_draws = None if draws is None else add_station_draws(
+            builder, draws[0], env, sensor, surface, draws[1],
+            environment_keys=draws[2])
 
         state = plant.get_state_output_port()
         builder.Connect(state, env.GetInputPort("state"))
-        friction = self.task.plant_friction
+        actuation = plant.get_actuation_input_port()
+        if self.fri is not None:
+            builder.Connect(state, self.fri.GetInputPort("state"))
+            builder.Connect(self.fri.GetOutputPort("tau"), actuation)
+            actuation = self.fri.GetInputPort("u")
         applied = plant.get_applied_generalized_force_input_port()
         # Without a surface (environment.kind none, or Drake's own contact) the environment's
         # J^T f is zero: not wired, so no Python runs at the integrator's stages for it (an
         # unconnected applied force is zero); its other outputs still serve the loggers.
-        surface = env.has_surface
-        if friction.is_zero:
+        if friction is None or friction.is_zero:
             if surface:
                 builder.Connect(env.GetOutputPort("generalized_force"), applied)
         else:
+            n = plant.num_velocities()
             fr = builder.AddNamedSystem("joint_friction", JointFrictionSystem(friction))
             builder.Connect(state, fr.GetInputPort("state"))
             if surface:
-                adder = builder.AddNamedSystem("applied_torque", Adder(2, 2))
+                adder = builder.AddNamedSystem("applied_torque", Adder(2, n))
                 builder.Connect(env.GetOutputPort("generalized_force"), adder.get_input_port(0))
                 builder.Connect(fr.GetOutputPort("tau_friction"), adder.get_input_port(1))
                 builder.Connect(adder.get_output_port(), applied)
             else:
                 builder.Connect(fr.GetOutputPort("tau_friction"), applied)
-        if scenario.environment.kind == "drake_point":
+        if drake_point:
             from mpfc_drake.systems.drake_contact import add_tool_contact_force_output
 
             contact_force = add_tool_contact_force_output(builder, plant, robot)
@@ -188,7 +254,7 @@ class Station(Diagram):
         builder.Connect(contact_force, sensor.GetInputPort("force"))
         builder.Connect(state, estimator.GetInputPort("state"))
 
-        builder.ExportInput(plant.get_actuation_input_port(), "u")
+        builder.ExportInput(actuation, "u")
         blocks = {"plant": plant, "velocity_estimator": estimator, "force_sensor": sensor,
                   "environment": env}
         for exported, (block, port) in STATION_OUTPUTS.items():
@@ -201,14 +267,14 @@ class Station(Diagram):
 
             from mpfc_drake.systems.meshcat_scene import ARM_OPACITY
 
+            params = (MeshcatVisualizerParams() if arm.fri_block else MeshcatVisualizerParams(
+                enable_alpha_slider=True, initial_alpha_slider_value=ARM_OPACITY))
             self.meshcat_visualizer = MeshcatVisualizer.AddToBuilder(
-                builder, scene_graph, meshcat, MeshcatVisualizerParams(
-                    enable_alpha_slider=True, initial_alpha_slider_value=ARM_OPACITY))
+                builder, scene_graph, meshcat, params)
         builder.BuildInto(self)
         self.set_name(name)
         self.plant, self.scene_graph = plant, scene_graph
         self.environment, self.force_sensor, self.velocity_estimator = env, sensor, estimator
-
     def continuous_view(self, q: np.ndarray, v: np.ndarray | None = None):
         """The station's continuous part at (q, v) for Drake's Linearize: the plant with its
         FRI and the contact law expanded there (mpfc_drake.linearization; the station itself
@@ -271,8 +337,9 @@ def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
     return draws
 
 
-def add_station(builder: DiagramBuilder, scenario: Scenario, meshcat=None,
-                name: str = "station") -> Station:
-    """Add the scenario's :class:`Station` to ``builder`` and return it. ``name``: another
-    name than ``station`` for a second arm in the same diagram."""
-    return builder.AddSystem(Station(scenario, meshcat, name))
+def add_station(builder: DiagramBuilder, scenario, meshcat=None, name: str = "station",
+                task=None) -> Station:
+    """Add the scenario's :class:`Station` (either arm: its ``arm``) to ``builder`` and
+    return it. ``name``: another name than ``station`` for a second arm in the same diagram;
+    ``task``: another task of the scenario's arm than its own."""
+    return builder.AddSystem(Station(scenario, meshcat, name, task))

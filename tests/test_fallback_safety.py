@@ -7,15 +7,9 @@ import pytest
 from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.metrics import exerted_force, run_status
-from mpfc_drake.simulate import simulate as simulate_planar
+from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.nmpc import HOLD_FADE_VELOCITY_FRACTION, braking_torque
-
-
-def simulate(scenario):
-    """Either arm's run."""
-    return (simulate_lwr7 if isinstance(scenario, Lwr7Scenario) else simulate_planar)(scenario)
 
 V_BOUND = np.array([0.5, 0.5])
 U_BOUND = np.array([10.0, 6.0])
@@ -200,17 +194,15 @@ def test_a_delayed_force_on_a_wall_beyond_the_sampling_is_refused(name):
     """1e7 N/m with 10 samples of delay: on main the tool bounced off for good (0 N from 2 s
     to 8 s) and the run said ok."""
     from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
 
     scenario = load_any_scenario(name, ["environment.stiffness=1e7",
                                         "force_sensor.delay_steps=10"])
-    build = build_lwr7_diagram if isinstance(scenario, Lwr7Scenario) else make_diagram
     with pytest.raises(ConfigError, match=r"environment\.stiffness: .*contact mode"):
-        build(scenario)
-    if build is make_diagram:  # (each seven-joint build compiles its model: the planar only)
-        build(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
-        build(load_any_scenario(name, ["environment.stiffness=2e6",
-                                       "force_sensor.delay_steps=10"]))
+        make_diagram(scenario)
+    if not isinstance(scenario, Lwr7Scenario):  # (each seven-joint build compiles its model)
+        make_diagram(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
+        make_diagram(load_any_scenario(name, ["environment.stiffness=2e6",
+                                              "force_sensor.delay_steps=10"]))
 
 
 def test_overlapping_faults_on_the_seven_joint_arm_keep_its_limits():
@@ -334,12 +326,11 @@ def test_a_delayed_stiff_table_the_seven_joint_arm_cannot_hold_is_refused():
     build goes ahead), beyond the seven-joint arm's 0.55."""
     from mpfc_drake.diagram import make_diagram
     from mpfc_drake.feasibility import SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
 
     table = ["environment.stiffness=1661696.8163025388", "force_sensor.delay_steps=4"]
     with pytest.raises(ConfigError, match=rf"contact mode .*beyond "
                                           rf"{SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO} times"):
-        build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", table))
+        make_diagram(load_any_scenario("lwr7_table_binormal", table))
     make_diagram(load_any_scenario("circle_force", table))
 
 

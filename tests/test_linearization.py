@@ -8,6 +8,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from scipy.linalg import expm
 
+from mpfc_drake.assembly import make_diagram
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.linearization import (
     LinearizationError,
@@ -15,7 +16,6 @@ from mpfc_drake.linearization import (
     first_order_taylor_approximation,
     linearize,
 )
-from mpfc_drake.lwr7.simulate import build_lwr7_diagram
 from mpfc_drake.station import Station
 
 
@@ -70,7 +70,7 @@ def test_contact_view_is_an_equilibrium_and_predicts_the_station(station):
 
 def test_seven_joint_view_free_space():
     scenario = load_any_scenario("lwr7_helix")
-    parts = build_lwr7_diagram(scenario)
+    parts = make_diagram(scenario)
     station = parts.station
     view = station.continuous_view(station.q0)
     lin = linearize(view, view.context_at(np.zeros(7)), equilibrium_check_tolerance=1e-9)

@@ -8,8 +8,8 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 from mpfc_drake.config import ConfigError
-from mpfc_drake.lwr7.robot import JOINTS, POSTURE_RAD, Lwr7Model, add_lwr7
-from mpfc_drake.robot import TOOL_FRAME
+from mpfc_drake.lwr7.robot import JOINTS, POSTURE_RAD, Lwr7Model
+from mpfc_drake.robot import SEVEN_JOINT_ARM, TOOL_FRAME, add_robot
 
 # KUKA's LWR IV limits as stated in CentroEPiaggio/kuka-lwr lwr_description/model/
 # kuka_lwr.urdf.xacro @ 464d48c (the reference the URDF must reproduce).
@@ -37,7 +37,7 @@ def test_joint_limits_are_the_cited_sources(robot):
 
 def test_drake_plant_and_pinocchio_agree_on_tool_point_and_gravity(robot):
     plant = MultibodyPlant(0.0)
-    instance = add_lwr7(plant, robot.tool_length)
+    instance = add_robot(plant, robot.tool_length, urdf=SEVEN_JOINT_ARM.urdf)
     plant.Finalize()
     assert plant.num_positions() == 7 and plant.num_actuators() == 7
     context = plant.CreateDefaultContext()

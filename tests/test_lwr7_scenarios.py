@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from mpfc_drake.assembly import make_diagram
 from mpfc_drake.cli import main
 from mpfc_drake.config import (
     ConfigError,
@@ -18,9 +19,9 @@ from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.lwr7.metrics import limit_ratios, normal_force
-from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
+from mpfc_drake.simulate import simulate
 from mpfc_drake.stack import stack_of
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
@@ -128,7 +129,7 @@ def test_start_on_the_path_inside_the_limits_at_rest(name):
         for s in (-1e-3, 1e-3):
             assert np.linalg.norm(task.q0 + s * z - task.posture) > d0 - 1e-9
     # the diagram's default context is that start, at rest
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    parts = make_diagram(scenario, controller=JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
     context = parts.diagram.CreateDefaultContext()
     x = parts.station.GetOutputPort("state").Eval(
         parts.station.GetMyContextFromRoot(context))
@@ -153,8 +154,8 @@ def test_plumbing_with_a_joint_pd_on_the_table(tmp_path):
     depth = 1e-3  # the PD's set-point 1 mm below the start: it presses along the normal
     q_d = task.robot.inverse_kinematics(task.path.position(task.theta0)
                                         - depth * task.surface.outward_normal(), task.q0)
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, q_d, 5.0, 1.0), task=task)
-    result = simulate_lwr7(scenario, parts)
+    parts = make_diagram(scenario, controller=JointPd(task.robot, q_d, 5.0, 1.0), task=task)
+    result = simulate(scenario, parts=parts)
     log, summary = result.log, result.summary
     T = len(log["t"])
     assert T == 101  # rows k = 0..100 at t_k = k * 3 ms
@@ -200,8 +201,8 @@ def test_pressing_direction_points_into_the_ball():
 def test_figures_of_a_run(tmp_path, monkeypatch):
     scenario = load_any_scenario("lwr7_sphere_force", ["simulation.duration=0.1"])
     task = make_task(scenario)
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
-    log = simulate_lwr7(scenario, parts).log
+    parts = make_diagram(scenario, controller=JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    log = simulate(scenario, parts=parts).log
     from mpfc_drake.lwr7 import plots
 
     drawn = {}

@@ -10,9 +10,9 @@ from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.force_loop import contact_torque_filter_gain
 from mpfc_drake.lwr7.controller import make_lwr7_nmpc
-from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.lwr7.task import make_task
+from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
 
@@ -142,7 +142,7 @@ def test_short_closed_loop_with_delay_and_noise():
     plus the noise."""
     s = load_any_scenario("lwr7_table_binormal", [
         "force_sensor.delay_steps=2", "force_sensor.noise_std=0.2"])
-    r = simulate_lwr7(s, duration=0.3)
+    r = simulate(s, duration=0.3)
     log, summary = r.log, r.summary
     assert summary["solver_failures"] == 0 and summary["fallbacks"] == 0
     assert summary["joint_limits_held"] is True
@@ -155,7 +155,7 @@ def test_short_closed_loop_with_delay_and_noise():
 
 def test_closed_loop_estimate_is_the_filtered_difference_quotient_of_q():
     s = load_any_scenario("lwr7_table_binormal", ["velocity_estimator.enabled=true"])
-    log = simulate_lwr7(s, duration=0.06).log
+    log = simulate(s, duration=0.06).log
     period = s.controller.period
     a = np.exp(-2 * np.pi * s.velocity_estimator.cutoff_frequency * period)
     assert log["v_est"].shape == log["v"].shape == (21, 7)
@@ -166,6 +166,6 @@ def test_closed_loop_estimate_is_the_filtered_difference_quotient_of_q():
 
 
 def test_defaults_feed_the_true_force_and_state():
-    r = simulate_lwr7(load_any_scenario("lwr7_table_binormal"), duration=0.06)
+    r = simulate(load_any_scenario("lwr7_table_binormal"), duration=0.06)
     np.testing.assert_array_equal(r.log["f_measured"], r.log["f_contact"])
     np.testing.assert_array_equal(r.log["v_est"], r.log["v"])

@@ -17,13 +17,13 @@ from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.lwr7.controller import ocp_settings
 from mpfc_drake.lwr7.direction import force_direction
-from mpfc_drake.lwr7.simulate import simulate_lwr7
 from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.paths import Circle
 from mpfc_drake.robot import JointFriction
+from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.nlp import NlpSolver
 from mpfc_drake.solvers.rti import RtiSolver
 
@@ -250,9 +250,9 @@ def test_force_direction_along_any_axis_of_a_3d_frame():
 
 def _closed_loop(name: str, duration_s: float, *overrides: str):
     """`mpfc-drake simulate NAME --duration DURATION_S --set OVERRIDE ...`'s run in memory:
-    (the scenario, lwr7/simulate.py's Lwr7Result)."""
+    (the scenario, mpfc_drake.simulate's SimulationResult)."""
     scenario = load_any_scenario(name, [f"simulation.duration={duration_s}", *overrides])
-    return scenario, simulate_lwr7(scenario)
+    return scenario, simulate(scenario)
 
 
 @pytest.fixture(scope="module")

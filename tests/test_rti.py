@@ -316,17 +316,17 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     recursion (``sparse=True``; by default only beyond DAQP_MAX_HORIZON): at each sample of
     0.1 s the same step as DAQP on the condensed QP, to 1e-9, the multi-pass solves (a pass resumes
     the backward recursion at the last stage whose active set changed) among them."""
+    from mpfc_drake.assembly import make_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
     scenario = load_any_scenario(name, [])
-    parts = build_lwr7_diagram(scenario)
+    parts = make_diagram(scenario)
     ocp = parts.controller.solver.ocp
     assert ocp.nx >= 16 and ocp.N <= DAQP_MAX_HORIZON
     parts.controller.solver = RtiSolver(ocp, sparse=True)  # the Riccati path at N = 10
     passes = []
     diffs, _ = _riccati_against_dense(
-        RtiSolver(ocp, sparse=False), lambda: simulate_lwr7(scenario, parts, duration=0.1),
+        RtiSolver(ocp, sparse=False), lambda: simulate(scenario, parts=parts, duration=0.1),
         closed_loop=parts.controller.solver, passes=passes)
     assert len(diffs) > 0.9 * 0.1 / ocp.s.period_s
     assert max(diffs) < 1e-9
@@ -334,12 +334,12 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
 
 
 def test_both_arms_keep_the_condensed_path_at_short_horizons():
+    from mpfc_drake.assembly import make_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
 
     planar, _ = _ocp("circle_pf")
     assert not planar.controller.solver.sparse
-    seven = build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", []))
+    seven = make_diagram(load_any_scenario("lwr7_table_binormal", []))
     assert seven.controller.solver.ocp.N <= DAQP_MAX_HORIZON
     assert not seven.controller.solver.sparse
 

@@ -1,6 +1,6 @@
 """The seven-joint KUKA LWR IV (models/lwr4.urdf): Pinocchio model, Drake plant, joint limits.
 
-One URDF feeds Drake's MultibodyPlant (the simulated robot, :func:`add_lwr7`) and Pinocchio
+One URDF feeds Drake's MultibodyPlant (the simulated robot, robot.add_robot) and Pinocchio
 (:class:`Lwr7Model`: the FRI's gravity torque g(q), the tool point, inverse kinematics, and the
 kinematic tree that arm/dynamics.py turns into CasADi expressions).
 
@@ -25,17 +25,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
-from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, ModelInstanceIndex
+from pydrake.multibody.tree import BodyIndex
 
 from mpfc_drake.config import ConfigError
-from mpfc_drake.robot import BASE_LINK, FULL_URDF, GRAVITY, TOOL_FRAME, TOOL_LINK
+from mpfc_drake.robot import FULL_URDF, SEVEN_JOINT_ARM, PinocchioArm
 
 LIMITS_SOURCE = ("CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro "
                  "@ 464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (KUKA LWR IV manual values)")
-JOINTS = tuple(f"lwr_joint_{i}" for i in range(1, 8))
+JOINTS = SEVEN_JOINT_ARM.active_joints
 
 #: The documented posture [rad] that inverse kinematics pulls the redundant joints towards
 #: (null-space gradient): the elbow up and bent (q4 = 1.6), the forearm reaching forward and
@@ -82,18 +80,6 @@ class JointLimits:
         return "\n".join(rows)
 
 
-def add_lwr7(plant: MultibodyPlant, tool_length: float = 0.0,
-             urdf: Path = FULL_URDF) -> ModelInstanceIndex:
-    """Parse the LWR IV into ``plant``, weld its base to the world at the identity (base frame
-    = world frame), and add the frame ``tool_tip`` ``tool_length`` [m] beyond the flange."""
-    (instance,) = Parser(plant).AddModels(str(urdf))
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_LINK, instance))
-    tool = plant.GetBodyByName(TOOL_LINK, instance)
-    plant.AddFrame(FixedOffsetFrame(TOOL_FRAME, tool.body_frame(),
-                                    RigidTransform([0.0, 0.0, tool_length])))
-    return instance
-
-
 def exclude_self_collisions(plant: MultibodyPlant, scene_graph) -> int:
     """Filter the contacts among the plant's own collision geometries (returns how many
     geometries): the arm's contact is the environment block's surface law, and the URDF's
@@ -109,7 +95,7 @@ def exclude_self_collisions(plant: MultibodyPlant, scene_graph) -> int:
     return len(ids)
 
 
-class Lwr7Model:
+class Lwr7Model(PinocchioArm):
     """Pinocchio model of a serial revolute arm from a URDF (default: the seven-joint LWR IV),
     with the tool point ``tool_tip`` in the base frame.
 
@@ -119,18 +105,8 @@ class Lwr7Model:
     """
 
     def __init__(self, tool_length: float = 0.0, urdf: Path = FULL_URDF):
-        self.urdf = Path(urdf)
-        self.tool_length = float(tool_length)
-        self.model = pin.buildModelFromUrdf(str(self.urdf))
-        self.model.gravity = pin.Motion(np.array([0.0, 0.0, -GRAVITY, 0.0, 0.0, 0.0]))
-        parent = self.model.frames[self.model.getFrameId(TOOL_LINK)]
-        placement = parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, tool_length]))
-        self.tool_frame = self.model.addFrame(
-            pin.Frame(TOOL_FRAME, parent.parentJoint, placement, pin.FrameType.OP_FRAME))
-        self.data = self.model.createData()
-        self.nq = self.model.nq
+        super().__init__(urdf, tool_length)
         self.limits = JointLimits.from_model(self.model)
-        self._lower = np.tril_indices(self.nq, -1)
 
     # -- kinematics --------------------------------------------------------------------------
     def tool_position(self, q: np.ndarray) -> np.ndarray:
@@ -143,18 +119,6 @@ class Lwr7Model:
         J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
                                      self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
         return J[:3, :].copy()
-
-    # -- dynamics (5.1) ---------------------------------------------------------------------
-    def gravity(self, q: np.ndarray) -> np.ndarray:
-        """g(q) [N m] of (5.1): what the FRI adds to the commanded torque."""
-        return pin.computeGeneralizedGravity(self.model, self.data,
-                                             np.asarray(q, dtype=float)).copy()
-
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) [kg m^2] of (5.1), by CRBA (Pinocchio fills the upper triangle)."""
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
-        M[self._lower] = M.T[self._lower]
-        return M
 
     # -- inverse kinematics -----------------------------------------------------------------
     def inverse_kinematics(self, target: np.ndarray, q_seed: np.ndarray,
