@@ -10,7 +10,7 @@ time, and assertions on the force band, the path error and the bounds with clear
         assert_within_bounds(run)
 
 A :class:`Rig` is the diagram the scenario's stack builds (mpfc_drake.stack: make_diagram,
-or build_lwr7_diagram for an ``arm: lwr7`` scenario) with a Simulator on a
+for either arm) with a Simulator on a
 context of its own: ``rig.fresh()`` gives another Simulator and default context on the same
 diagram (building is the slow part: a module-scoped fixture builds once, each test takes a
 fresh one), ``rig.set_random_context(generator)`` draws the scenario's randomization into

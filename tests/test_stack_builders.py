@@ -13,6 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mpfc_drake.admittance import make_admittance
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import add_controller, add_station
+from mpfc_drake.robot import SEVEN_JOINT_ARM
 from mpfc_drake.simulate import simulate
 
 DURATION_S = 0.06
@@ -27,7 +28,8 @@ def table():
 
 def test_seven_joint_station_and_controller_from_the_public_builders(table):
     diagram, station, controller = build_station_diagram(table)
-    assert type(station).__name__ == "Lwr7Station" and station.q0.shape == (7,)
+    assert station.arm is SEVEN_JOINT_ARM and station.q0.shape == (7,)
+    assert station.num_input_ports() == 1 and station.get_input_port(0).size() == 7
     assert controller.get_input_port(0).size() == 14
     context = station.GetMyContextFromRoot(diagram.CreateDefaultContext())
     # the tool starts on the path at theta0
