@@ -18,7 +18,7 @@ period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the
 own, which a shared machine's load inflates far less);
 then circle_pf (or each of --horizon-scenarios) over --horizon-duration s at horizon_steps
 10 / 20 / 40 / 80 (the worker lifts the config's MAX_HORIZON_STEPS, for a base tree that
-refuses 80). A ``lwr7_*`` scenario runs the seven-joint diagram (lwr7/simulate.py); its
+refuses 80). A ``lwr7_*`` scenario runs the seven-joint diagram (assembly.make_diagram); its
 floor is not measured (0) and its metrics are its path errors after 0.2 s and its mean
 normal force over the last second:
 

@@ -267,10 +267,10 @@ class Station(Diagram):
 
             from mpfc_drake.systems.meshcat_scene import ARM_OPACITY
 
-            params = (MeshcatVisualizerParams() if arm.fri_block else MeshcatVisualizerParams(
-                enable_alpha_slider=True, initial_alpha_slider_value=ARM_OPACITY))
+            # the arm translucent (a slider sets it) over the task's scene
             self.meshcat_visualizer = MeshcatVisualizer.AddToBuilder(
-                builder, scene_graph, meshcat, params)
+                builder, scene_graph, meshcat, MeshcatVisualizerParams(
+                    enable_alpha_slider=True, initial_alpha_slider_value=ARM_OPACITY))
         builder.BuildInto(self)
         self.set_name(name)
         self.plant, self.scene_graph = plant, scene_graph
