@@ -23,11 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, System
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
-from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
+from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
@@ -65,48 +64,23 @@ LOGGED_OPTIONAL = {
 @dataclass
 class DiagramParts:
     """Handles into a built diagram of either arm: its station, controller and loggers, and
-    the station's start, task and Meshcat visualizer."""
+    the station's ``task`` (task.Task or lwr7.task.Lwr7Task), ``plant``, ``robot`` (the
+    task's Pinocchio model), ``path``, ``direction`` (the planar task's d(theta), (4.23)),
+    start ``q0`` [rad] / ``theta0`` and ``meshcat_visualizer`` (None without Meshcat)."""
 
     diagram: Diagram
     station: Station
     controller: System
     loggers: dict[str, VectorLogSink | LoggedSignal]
 
-    @property
-    def task(self):
-        """The station's task (task.Task or lwr7.task.Lwr7Task)."""
-        return self.station.task
-
-    @property
-    def plant(self) -> MultibodyPlant:
-        return self.station.plant
-
-    @property
-    def robot(self):
-        """The task's Pinocchio model of the arm."""
-        return self.station.task.robot
-
-    @property
-    def path(self):
-        return self.station.task.path
-
-    @property
-    def direction(self) -> ForceDirection:
-        """The planar task's force direction d(theta) (4.23)."""
-        return self.station.task.direction
-
-    @property
-    def q0(self) -> np.ndarray:
-        return self.station.q0
-
-    @property
-    def theta0(self) -> float:
-        return self.station.theta0
-
-    @property
-    def meshcat_visualizer(self):
-        """The station's MeshcatVisualizer of the arm (None without Meshcat)."""
-        return self.station.meshcat_visualizer
+    task = property(lambda self: self.station.task)
+    plant = property(lambda self: self.station.plant)
+    robot = property(lambda self: self.station.task.robot)
+    path = property(lambda self: self.station.task.path)
+    direction = property(lambda self: self.station.task.direction)
+    q0 = property(lambda self: self.station.q0)
+    theta0 = property(lambda self: self.station.theta0)
+    meshcat_visualizer = property(lambda self: self.station.meshcat_visualizer)
 
 
 def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,

@@ -213,8 +213,14 @@ class Station(Diagram):
         if arm.fri_block:
             self.fri = builder.AddNamedSystem("fri", FriGravityCompensationDiagram(plant))
         builder.AddNamedSystem("environment", env)
-        sensor, estimator = add_sensors(builder, period_s, force_sensor, velocity_estimator,
-                                        faults, plant.num_positions(), arm.task_dimension)
+        fs, ve = force_sensor, velocity_estimator  # sampled every period_s (Remark 5.1, 5.2.1)
+        sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
+            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=arm.task_dimension))
+        estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
+            period_s, ve.cutoff_frequency, ve.enabled, n_joints=plant.num_positions()))
+        sensor.dropout_windows = [f.window for f in faults if f.kind == "sensor_dropout"]
+        sensor.spike_windows = [(*f.window, list(f.value)) for f in faults
+                                if f.kind == "force_spike"]
         env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
         self.scenario_draws = None if draws is None else add_station_draws(
             builder, draws[0], env, sensor, surface, draws[1],
@@ -282,23 +288,6 @@ class Station(Diagram):
         from mpfc_drake.linearization import ContinuousStationView
 
         return ContinuousStationView(self, q, v)
-
-
-def add_sensors(builder: DiagramBuilder, period_s: float, force_sensor: ForceSensorConfig,
-                velocity_estimator: VelocityEstimatorConfig, faults: list[FaultConfig],
-                n_joints: int = 2, force_size: int = 2) -> tuple[ForceSensor, VelocityEstimator]:
-    """Either arm's sampled sensors, every ``period_s`` [s]: the force sensor of a
-    ``force_size``-vector (Remark 5.1: delayed, noisy; with the windows of the sensor_dropout
-    and force_spike ``faults``) and the velocity estimator of ``n_joints`` joints (Sec.
-    5.2.1), named force_sensor and velocity_estimator."""
-    fs, ve = force_sensor, velocity_estimator
-    sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
-        period_s, fs.delay_steps, fs.noise_std, fs.seed, size=force_size))
-    estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
-        period_s, ve.cutoff_frequency, ve.enabled, n_joints=n_joints))
-    sensor.dropout_windows = [f.window for f in faults if f.kind == "sensor_dropout"]
-    sensor.spike_windows = [(*f.window, list(f.value)) for f in faults if f.kind == "force_spike"]
-    return sensor, estimator
 
 
 def add_station_draws(builder: DiagramBuilder, scenario, environment, sensor,
