@@ -202,7 +202,7 @@ class Station(Diagram):
         if not arm.fri_block:
             compensate_gravity_exactly(plant, instance)  # the FRI's tau = u + g(q) (5.1)
         plant.Finalize()
-        if arm.fri_block:
+        if not merge and not drake_point:  # the URDF's collision geometry, and no Drake contact
             from mpfc_drake.lwr7.robot import exclude_self_collisions
 
             exclude_self_collisions(plant, scene_graph)  # the surface law is the only contact
@@ -223,8 +223,7 @@ class Station(Diagram):
                                 if f.kind == "force_spike"]
         env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
         self.scenario_draws = None if draws is None else add_station_draws(
-            builder, draws[0], env, sensor, surface, draws[1],
-            environment_keys=draws[2])
+            builder, draws[0], env, sensor, surface, draws[1], environment_keys=draws[2])
 
         state = plant.get_state_output_port()
         builder.Connect(state, env.GetInputPort("state"))
@@ -281,6 +280,7 @@ class Station(Diagram):
         self.set_name(name)
         self.plant, self.scene_graph = plant, scene_graph
         self.environment, self.force_sensor, self.velocity_estimator = env, sensor, estimator
+
     def continuous_view(self, q: np.ndarray, v: np.ndarray | None = None):
         """The station's continuous part at (q, v) for Drake's Linearize: the plant with its
         FRI and the contact law expanded there (mpfc_drake.linearization; the station itself
