@@ -279,33 +279,6 @@ def add_loggers(builder: DiagramBuilder, station: System, controller: System | N
     return loggers
 
 
-def add_task_scene(builder: DiagramBuilder, meshcat, station: Station, controller: System):
-    """The task's Meshcat scene (systems/meshcat_scene.py), published every ~1/30 s of
-    simulated time (a whole number of controller periods)."""
-    from mpfc_drake.systems.meshcat_scene import TaskScene
-
-    scenario = station.scenario
-    period = scenario.controller.period
-    has_plan = controller.HasOutputPort("predicted_trajectory")
-    shape = None
-    if has_plan:
-        shape = (controller.ocp.N + 1, controller.ocp.nx)
-    kind = scenario.environment.kind
-    surface = None if kind == "none" else (scenario.environment.side,
-                                           station.environment.surface_offset)
-    scene = builder.AddNamedSystem("task_scene", TaskScene(
-        meshcat, station.task.robot, station.task.direction,
-        max(1, round(1 / 30 / period)) * period, surface, shape))
-    builder.Connect(station.GetOutputPort("state"), scene.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("reference"), scene.GetInputPort("reference"))
-    builder.Connect(station.GetOutputPort("measured_force"),
-                    scene.GetInputPort("measured_force"))
-    if has_plan:
-        builder.Connect(controller.GetOutputPort("predicted_trajectory"),
-                        scene.GetInputPort("predicted_trajectory"))
-    return scene
-
-
 def add_stiffness_estimator(builder: DiagramBuilder, scenario: Scenario, station: Station,
                             controller: System):
     """The online stiffness estimator of admittance.kind adaptive, fed by the tool position
@@ -331,16 +304,34 @@ def add_stiffness_estimator(builder: DiagramBuilder, scenario: Scenario, station
 
 
 def add_scene(builder: DiagramBuilder, meshcat, station: Station, controller: System):
-    """The task's Meshcat scene of the station's arm, published every ~1/30 s of simulated
-    time (a whole number of controller periods): systems/meshcat_scene.py's of the planar
-    arm, lwr7/meshcat_scene.py's of the seven joints."""
-    if station.arm is PLANAR_ARM:
-        return add_task_scene(builder, meshcat, station, controller)
-    from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
+    """The task's Meshcat scene of the station's arm (systems/meshcat_scene.py's TaskScene of
+    the planar arm, lwr7/meshcat_scene.py's of the seven joints), published every ~1/30 s
+    of simulated time (a whole number of controller periods)."""
+    scenario = station.scenario
+    period = scenario.controller.period
+    publish_period = max(1, round(1 / 30 / period)) * period
+    if station.arm is not PLANAR_ARM:
+        from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
 
-    period = station.scenario.controller.period
-    return add_lwr7_scene(builder, station, meshcat, station.task.path, station.task.surface,
-                          publish_period_sec=max(1, round(1 / 30 / period)) * period)
+        return add_lwr7_scene(builder, station, meshcat, station.task.path,
+                              station.task.surface, publish_period_sec=publish_period)
+    from mpfc_drake.systems.meshcat_scene import TaskScene
+
+    has_plan = controller.HasOutputPort("predicted_trajectory")
+    shape = (controller.ocp.N + 1, controller.ocp.nx) if has_plan else None
+    kind = scenario.environment.kind
+    surface = None if kind == "none" else (scenario.environment.side,
+                                           station.environment.surface_offset)
+    scene = builder.AddNamedSystem("task_scene", TaskScene(
+        meshcat, station.task.robot, station.task.direction, publish_period, surface, shape))
+    builder.Connect(station.GetOutputPort("state"), scene.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("reference"), scene.GetInputPort("reference"))
+    builder.Connect(station.GetOutputPort("measured_force"),
+                    scene.GetInputPort("measured_force"))
+    if has_plan:
+        builder.Connect(controller.GetOutputPort("predicted_trajectory"),
+                        scene.GetInputPort("predicted_trajectory"))
+    return scene
 
 
 def make_diagram(scenario, meshcat=None, controller: System | None = None,

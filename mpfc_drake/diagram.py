@@ -26,7 +26,6 @@ from mpfc_drake.assembly import (
     add_loggers,
     add_scene,
     add_stiffness_estimator,
-    add_task_scene,
     connect_controller,
     logged_signals,
     make_controller,
@@ -43,6 +42,6 @@ from mpfc_drake.station import (  # re-exported: older import paths
 __all__ = [
     "LOGGED", "LOGGED_OPTIONAL", "DiagramParts", "LoggedSignal", "SignalLog", "Station",
     "add_controller", "add_loggers", "add_scene", "add_station", "add_stiffness_estimator",
-    "add_task_scene", "check_workspace", "connect_controller", "initial_configuration",
-    "logged_signals", "make_controller", "make_diagram", "scenario_controller",
+    "check_workspace", "connect_controller", "initial_configuration", "logged_signals",
+    "make_controller", "make_diagram", "scenario_controller",
 ]
