@@ -65,13 +65,47 @@ class ArmStack(Protocol):
         """What mpfc_drake.testing's assertions read."""
 
 
-class RunOutputs:
-    """The log, summary, figures and signals of a run, the same for every arm: measured on
-    the run's task (:meth:`measured_task`: a planar task's ForceDirection, a 3-D task)."""
+class DiagramStack:
+    """The run every arm shares: the station of the scenario's arm, its controller block and
+    the loggers (mpfc_drake.assembly, mpfc_drake.station), Drake's Simulator
+    (mpfc_drake.runner), and the log, summary, figures and signals (mpfc_drake.log,
+    metrics, plots), measured on the run's task (:meth:`measured_task`: a planar task's
+    ForceDirection, a 3-D task)."""
+
+    arm: str
 
     def measured_task(self, scenario, parts=None):
         """What mpfc_drake.metrics measures a run on (the run's, else the scenario's)."""
         raise NotImplementedError
+
+    def build(self, scenario, meshcat=None):
+        from mpfc_drake.assembly import make_diagram
+
+        return make_diagram(scenario, meshcat=meshcat)
+
+    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
+        from mpfc_drake.station import add_station
+
+        return add_station(builder, scenario, meshcat, name)
+
+    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
+                       name: str = "controller"):
+        from mpfc_drake.assembly import add_controller
+
+        return add_controller(builder, scenario, station, controller, admittance, name)
+
+    def parts_of(self, diagram):
+        from mpfc_drake.runner import diagram_parts
+
+        return diagram_parts(diagram)
+
+    def simulate(self, scenario, parts=None, progress: bool = False,
+                 duration: float | None = None, meshcat=None):
+        from mpfc_drake.runner import run_built
+
+        parts = self.build(scenario, meshcat) if parts is None else parts
+        return run_built(scenario, parts, self.collect_log,
+                         lambda log: self.summarize(log, scenario, parts), duration, progress)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
         from mpfc_drake.log import collect_log
@@ -98,37 +132,10 @@ class RunOutputs:
         return RunSignals(*run_signals(log, scenario, self.measured_task(scenario, parts)))
 
 
-class PlanarStack(RunOutputs):
-    """The planar two-joint arm (assembly.py, runner.py)."""
+class PlanarStack(DiagramStack):
+    """The planar configuration of the arm (joints 2 and 4)."""
 
     arm = "planar"
-
-    def build(self, scenario, meshcat=None):
-        from mpfc_drake.assembly import make_diagram
-
-        return make_diagram(scenario, meshcat=meshcat)
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
-        from mpfc_drake.station import add_station
-
-        return add_station(builder, scenario, meshcat, name)
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller"):
-        from mpfc_drake.assembly import add_planar_controller
-
-        return add_planar_controller(builder, scenario, station, controller, admittance, name)
-
-    def parts_of(self, diagram):
-        from mpfc_drake.runner import diagram_parts
-
-        return diagram_parts(diagram)
-
-    def simulate(self, scenario, parts=None, progress: bool = False,
-                 duration: float | None = None, meshcat=None):
-        from mpfc_drake.runner import simulate_planar
-
-        return simulate_planar(scenario, duration, progress, meshcat, parts)
 
     def measured_task(self, scenario, parts=None):
         """The force direction d(theta) of the run's task (4.23)."""
@@ -137,43 +144,16 @@ class PlanarStack(RunOutputs):
         return make_task(scenario).direction if parts is None else parts.direction
 
 
-class Lwr7Stack(RunOutputs):
-    """The seven-joint LWR IV (lwr7/simulate.py)."""
+class Lwr7Stack(DiagramStack):
+    """The seven joints of the arm."""
 
     arm = "lwr7"
 
-    def build(self, scenario, meshcat=None):
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram
-
-        return build_lwr7_diagram(scenario, meshcat=meshcat)
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_station
-
-        return add_lwr7_station(builder, scenario, meshcat, name)
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_controller
-
-        return add_lwr7_controller(builder, scenario, station, controller, admittance, name)
-
-    def parts_of(self, diagram):
-        from mpfc_drake.lwr7.simulate import lwr7_parts
-
-        return lwr7_parts(diagram)
-
-    def simulate(self, scenario, parts=None, progress: bool = False,
-                 duration: float | None = None, meshcat=None):
-        from mpfc_drake.lwr7.simulate import simulate_lwr7
-
-        return simulate_lwr7(scenario, parts, duration, progress, meshcat)
-
     def measured_task(self, scenario, parts=None):
-        """The run's 3-D task (lwr7/task.py)."""
-        from mpfc_drake.lwr7.task import make_task
+        """The run's 3-D task (mpfc_drake.task)."""
+        from mpfc_drake.task import make_lwr7_task
 
-        return make_task(scenario) if parts is None else parts.task
+        return make_lwr7_task(scenario) if parts is None else parts.task
 
 
 #: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).
@@ -183,19 +163,3 @@ STACKS: dict[str, ArmStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 def stack_of(scenario) -> ArmStack:
     """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
     return STACKS[scenario.arm]
-
-
-def add_station(builder, scenario, meshcat=None, name: str = "station"):
-    """Add the station of ``scenario``'s arm to ``builder`` (named ``name``) and return it:
-    the planar Station (mpfc_drake.station) or the seven-joint Lwr7Station, with the same
-    port names."""
-    return stack_of(scenario).add_station(builder, scenario, meshcat, name)
-
-
-def add_controller(builder, scenario, station, controller=None, admittance=None,
-                   name: str = "controller"):
-    """Add the scenario's controller block (``controller``: a script's own System with the
-    same ports; ``admittance``: the block with another admittance law) to ``builder``, named
-    ``name``, wired to ``station``; either arm."""
-    return stack_of(scenario).add_controller(builder, scenario, station, controller,
-                                             admittance, name)
