@@ -7,6 +7,8 @@ transport faults, a killed controller, and the agreement with the in-process run
     python benchmarks/bench_lcm_loop.py --only kill
     python benchmarks/bench_lcm_loop.py --only agreement --duration 10
     python benchmarks/bench_lcm_loop.py --rt-priority 20      # both processes SCHED_FIFO
+    python benchmarks/bench_lcm_loop.py --only variants --rt-priority 20 --period 0.001 \
+        --scenario circle_force --duration 10 --rounds 2
 
 timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
 fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
@@ -17,6 +19,11 @@ velocity guard limited, the guard's worst one-period prediction error against th
 simulation, NMPC fallbacks.
 kill: SIGKILL the controller 1 s into a 3 s run: the station's watchdog, the speed when the
 commands stopped (7 periods before the last engagement) and at the end.
+variants: the real-time options (--cpu, --lock-memory, --no-gc-in-loop, --wait spin) side by
+side on one scenario and period, interleaved over rounds: deadline misses, the latency's
+histogram, the round trip, how late the station's statuses went out, and the cycles with page
+faults, preemptions or garbage collection; then the slowest cycles of each run with their
+phases (control.CYCLE_PHASES) and causes (realtime.CycleProbe).
 agreement: the 3 ms clean-link runs against the in-process run with one period of
 transport delay (mpfc_drake.deploy.agreement).
 """
@@ -107,6 +114,94 @@ def timing(args, out) -> dict:
     return runs
 
 
+#: The real-time variants of --only variants: each spelled out whole, so that a variant
+#: does not depend on the options' defaults.
+BASE = ["--cpu", "any", "--no-lock-memory", "--gc-in-loop", "--wait", "block"]
+VARIANTS = {
+    "base": BASE,
+    "cpu": BASE + ["--cpu", "auto"],
+    "lock": BASE + ["--lock-memory"],
+    "no-gc": BASE + ["--no-gc-in-loop"],
+    "spin": BASE + ["--wait", "spin"],
+    "cpu+lock+no-gc": BASE + ["--cpu", "auto", "--lock-memory", "--no-gc-in-loop"],
+    "all": BASE + ["--cpu", "auto", "--lock-memory", "--no-gc-in-loop", "--wait", "spin"],
+    "defaults": [],
+}
+#: The latency histogram's bin edges, in periods.
+BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, np.inf)
+#: A cycle's causes of delay from the controller's log (control.CYCLE_PHASES and
+#: realtime.CycleProbe).
+CAUSES = ("phase_receive", "phase_messages", "phase_predict", "compute", "phase_publish")
+
+
+def histogram(latency: np.ndarray, period: float) -> str:
+    """Cycles per latency bin (BINS, in periods) as "a / b / ..."."""
+    counts, _ = np.histogram(latency / period, bins=np.array(BINS))
+    return " / ".join(str(c) for c in counts)
+
+
+def slowest(log: dict, count: int = 5) -> list[str]:
+    """The ``count`` longest cycles: latency, each phase, faults, preemptions, CPU, gc [ms]."""
+    if not log or not len(log["latency"]):
+        return []
+    lines = []
+    for i in np.argsort(log["latency"])[::-1][:count]:
+        phases = ", ".join(f"{name.removeprefix('phase_')} {log[name][i] * 1e3:.3f}"
+                           for name in CAUSES)
+        extra = (f"minor faults {int(log['minor_faults'][i])}, major "
+                 f"{int(log['major_faults'][i])}, preemptions {int(log['preemptions'][i])}, "
+                 f"voluntary switches {int(log['voluntary_switches'][i])}, cpu "
+                 f"{int(log['cpu'][i])}, gc {log['gc_s'][i] * 1e3:.3f}"
+                 if "minor_faults" in log else "")
+        lines.append(f"cycle {i} (t = {log['t'][i]:.3f} s): latency "
+                     f"{log['latency'][i] * 1e3:.3f} ms = {phases}; {extra}")
+    return lines
+
+
+def variants(args, out) -> None:
+    """The real-time variants side by side, interleaved over ``args.rounds`` rounds."""
+    period = args.period
+    print(f"\n### Real-time variants: {args.scenario} at {period * 1e3:g} ms, "
+          f"{args.duration:g} s, {args.rounds} round(s)\n")
+    edges = " / ".join(f"{a:g}-{b:g}" for a, b in zip(BINS[:-1], BINS[1:], strict=True))
+    print(f"| round | variant | load | cycles | deadline misses | latency median / p99 / max "
+          f"[ms] | latency histogram, periods {edges} | compute median / max [ms] | round "
+          "trip median / p99 [ms] | commands missing | status sent late p99 / max [ms] | "
+          "control cycles with page faults / preempted / gc | station periods with page "
+          "faults / preempted |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    sets = [] if period == 0.003 else [f"controller.period={period}"]
+    details = []
+    for r in range(args.rounds):
+        for name in args.variants:
+            options = VARIANTS[name] + BOTH
+            load = os.getloadavg()[0]
+            run = run_loop(args.scenario, args.duration,
+                           os.path.join(out, f"variant_{name}_{r}"), sets=sets,
+                           station_args=options, control_args=options, timeout_s=3600)
+            c, s, log, slog = run.control, run.station, run.control_log, run.station_log
+            lat = log.get("latency", np.zeros(0))
+            sfault = (int(np.sum(slog["minor_faults"] + slog["major_faults"] > 0)),
+                      int(np.sum(slog["preemptions"] > 0))) if slog else ("-", "-")
+            print(f"| {r} | {name} | {load:.2f} | {c.get('cycles')} | "
+                  f"{c.get('deadline_misses')} | {_fmt(c.get('latency_median_s'), 1e3)} / "
+                  f"{_fmt(c.get('latency_p99_s'), 1e3)} / {_fmt(c.get('latency_max_s'), 1e3)} "
+                  f"| {histogram(lat, period)} | {_fmt(c.get('compute_median_s'), 1e3)} / "
+                  f"{_fmt(c.get('compute_max_s'), 1e3)} | "
+                  f"{_fmt(s.get('round_trip_median_s'), 1e3)} / "
+                  f"{_fmt(s.get('round_trip_p99_s'), 1e3)} | {s.get('missing_commands')} | "
+                  f"{_fmt(s.get('send_late_p99_s'), 1e3)} / "
+                  f"{_fmt(s.get('send_late_max_s'), 1e3)} | "
+                  f"{c.get('cycles_with_page_faults')} / {c.get('cycles_preempted')} / "
+                  f"{c.get('cycles_with_gc')} | {sfault[0]} / {sfault[1]} |", flush=True)
+            details.append((r, name, slowest(log)))
+    print("\nThe slowest cycles of each run (phases [ms]):\n")
+    for r, name, lines in details:
+        print(f"- round {r}, {name}:")
+        for line in lines:
+            print(f"  - {line}")
+
+
 def faults(args, out) -> None:
     print(f"\n### Transport faults ({args.fault_duration:g} s, 3 ms)\n")
     print("| scenario | fault | max q' / bound | max u / bound | max q / bound | watchdog "
@@ -176,7 +271,12 @@ def agreement(args, out, runs) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", choices=("timing", "faults", "kill", "agreement"))
+    ap.add_argument("--only", choices=("timing", "faults", "kill", "agreement", "variants"))
+    ap.add_argument("--scenario", default="circle_force", help="variants: the scenario")
+    ap.add_argument("--period", type=float, default=0.001, help="variants: the period [s]")
+    ap.add_argument("--variants", nargs="+", choices=tuple(VARIANTS), default=list(VARIANTS),
+                    help="variants: which, in this order each round")
+    ap.add_argument("--rounds", type=int, default=1, help="variants: rounds")
     ap.add_argument("--duration", type=float, default=10.0, help="timing and agreement [s]")
     ap.add_argument("--fault-duration", type=float, default=3.0, help="each fault run [s]")
     ap.add_argument("--out", default=None, help="keep the runs' folders here")
@@ -196,6 +296,8 @@ def main() -> None:
         kill(args, out)
     if args.only in (None, "agreement"):
         agreement(args, out, runs)
+    if args.only == "variants":
+        variants(args, out)
     print(f"\nload average {os.getloadavg()[0]:.2f}")
 
 

@@ -3,11 +3,12 @@ controller in two processes over LCM (docs/deployment.md)."""
 
 from __future__ import annotations
 
-import os
+import argparse
 import sys
 from types import SimpleNamespace
 
 from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
+from mpfc_drake.deploy.realtime import RealtimeSettings, parse_cpu, setup_realtime
 
 #: Exit codes: 0 ok or degraded (a warning says why), 1 failed, 130 interrupted.
 EXIT_FAILED = 1
@@ -33,22 +34,6 @@ def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
     return 0
 
 
-def set_realtime_priority(priority: int) -> None:
-    """Run this process under SCHED_FIFO at ``priority`` (1-99; 0 leaves it as it is), as a
-    robot's control loop runs; ConfigError where that is not permitted."""
-    if priority == 0:
-        return
-    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
-    if not lo <= priority <= hi:
-        raise ConfigError(f"--rt-priority: must be 0 (off) or within [{lo}, {hi}], "
-                          f"got {priority}")
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except PermissionError:
-        raise ConfigError("--rt-priority: SCHED_FIFO is not permitted here (needs root or "
-                          "CAP_SYS_NICE); give 0") from None
-
-
 def _load(args):
     from mpfc_drake.simulate import check_out_dir
 
@@ -56,8 +41,16 @@ def _load(args):
     set_duration(scenario, args.duration)
     if args.out is not None:
         check_out_dir(args.out, args.overwrite)  # before any work
-    set_realtime_priority(args.rt_priority)
+    setup_realtime(realtime_settings(args))
     return scenario
+
+
+def realtime_settings(args) -> RealtimeSettings:
+    """The process's real-time settings from its options (``--cpu auto``: the controller on
+    the first CPU, the station on the one after it)."""
+    return RealtimeSettings(args.rt_priority,
+                            parse_cpu(args.cpu, 1 if args.func is _cmd_hardware_sim else 0),
+                            args.lock_memory, args.gc_in_loop, args.wait == "spin")
 
 
 def _cmd_hardware_sim(args) -> int:
@@ -72,7 +65,7 @@ def _cmd_hardware_sim(args) -> int:
     scenario = _load(args)
     arm = deploy_arm(scenario)
     result = run_hardware_sim(scenario, None, args.lcm_url, faults, args.watchdog_ms * 1e-3,
-                              args.start_timeout, arm=arm)
+                              args.start_timeout, arm=arm, realtime=realtime_settings(args))
     return _finish(result.summary, arm.scenario, args.out, args.overwrite, result.log)
 
 
@@ -84,7 +77,8 @@ def _cmd_control(args) -> int:
                           "simulate`)")
     scenario = _load(args)
     result = run_lcm_control(scenario, args.duration, args.lcm_url, args.status_timeout,
-                             args.start_timeout, compensate=not args.no_delay_compensation)
+                             args.start_timeout, compensate=not args.no_delay_compensation,
+                             realtime=realtime_settings(args))
     return _finish(result.summary, scenario, args.out, args.overwrite, result.log)
 
 
@@ -104,6 +98,18 @@ def _common(p) -> None:
     p.add_argument("--rt-priority", type=int, default=0,
                    help="run under SCHED_FIFO at this priority, 1-99, as a robot's control "
                         "loop does (needs root or CAP_SYS_NICE; default 0: off)")
+    p.add_argument("--cpu", default="any",
+                   help="run on this one CPU only: a number, auto (control on the first, "
+                        "hardware-sim on the second) or any (default)")
+    p.add_argument("--lock-memory", action=argparse.BooleanOptionalAction, default=False,
+                   help="mlockall the process, its heap prefaulted, before the loop (needs "
+                        "root or CAP_IPC_LOCK; default off)")
+    p.add_argument("--gc-in-loop", action=argparse.BooleanOptionalAction, default=True,
+                   help="let Python's garbage collector run inside the loop (default on; "
+                        "off: collected once after it)")
+    p.add_argument("--wait", choices=("block", "spin"), default="block",
+                   help="wait for the next message or period blocking in the kernel "
+                        "(default) or polling with sched_yield (keeps the CPU awake)")
 
 
 def add_deploy_parsers(sub) -> None:

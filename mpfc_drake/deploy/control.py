@@ -49,6 +49,14 @@ from mpfc_drake.deploy.messages import (
     ForceTorqueDecoder,
     selection,
 )
+from mpfc_drake.deploy.realtime import (
+    CycleProbe,
+    CycleRows,
+    LoopGc,
+    RealtimeSettings,
+    handle_until,
+    lock_memory,
+)
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 #: Stop when no status has arrived for this long, once the robot has spoken [s].
@@ -60,6 +68,11 @@ DEFAULT_START_TIMEOUT_S = 120.0
 LOST_TAIL_PERIODS = 10
 #: HandleSubscriptions' wait [ms]: the loop's reaction time to a stop request.
 WAIT_MS = 20
+#: A cycle's phases [s] in the log: the status's receipt (in its LCM handler) to the loop
+#: taking it, the subscribers' forced updates (the newest messages into the diagram), the
+#: delay predictor's x^_{k+1}, and the command's encoding and publish; ``compute`` is the
+#: NMPC update between the predictor and the publish.
+CYCLE_PHASES = ("phase_receive", "phase_messages", "phase_predict", "phase_publish")
 
 
 @dataclass
@@ -120,25 +133,29 @@ def build_lcm_controller(arm: DeployArm, lcm, compensate: bool = True
 
 
 class _StatusClock:
-    """Receipt times of the statuses (perf_counter [s]) and their utime [us]."""
+    """Receipt times of the statuses (perf_counter [s]) and their utime [us], read from the
+    encoded message itself (after LCM's 8-byte fingerprint, the big-endian int64 utime that
+    lcmt_iiwa_status begins with): no decoding before the command is out."""
 
     def __init__(self):
         self.arrivals: list[tuple[float, int]] = []
 
     def __call__(self, data: bytes) -> None:
-        now = time.perf_counter()
-        self.arrivals.append((now, lcmt_iiwa_status.decode(data).utime))
+        self.arrivals.append((time.perf_counter(),
+                              int.from_bytes(data[8:16], "big", signed=True)))
 
 
 def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | None = None,
                     status_timeout_s: float = DEFAULT_STATUS_TIMEOUT_S,
                     start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
                     say: Callable[[str], None] | None = None,
-                    arm: DeployArm | None = None, compensate: bool = True
-                    ) -> LcmControlResult:
+                    arm: DeployArm | None = None, compensate: bool = True,
+                    realtime: RealtimeSettings | None = None) -> LcmControlResult:
     """Control the robot (or hardware-sim) on ``lcm_url`` for ``duration_s`` [s] of its
     clock (None: until its status stops), module docstring; ``compensate``: the transport
-    delay's predictor (delay_compensation.py)."""
+    delay's predictor (delay_compensation.py); ``realtime``: the loop's memory lock and
+    garbage collector (its CPU and priority are the caller's, setup_realtime)."""
+    realtime = RealtimeSettings() if realtime is None else realtime
     say = say or (lambda text: print(text, file=sys.stderr, flush=True))
     for key, value in (("--status-timeout", status_timeout_s),
                        ("--start-timeout", start_timeout_s)):
@@ -159,14 +176,23 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     pctx = pick.GetMyContextFromRoot(context)
     period, n = arm.period, arm.n
     last_k = None if duration_s is None else int(round(duration_s / period)) - 1
-    rows: dict[str, list] = {k: [] for k in (
-        "t", "receipt", "latency", "compute", "deadline_miss", "force_stale", "q", "v_est",
-        "f_measured", "u", "reference", "diagnostics")}
+    widths = {"q": n, "v_est": n, "f_measured": arm.m, "u": n, "reference": len(REFERENCE),
+              "diagnostics": len(DIAGNOSTICS)}
+    rows = CycleRows({k: widths.get(k, 0) for k in (
+        "t", "receipt", "latency", "compute", "deadline_miss", "force_stale", *widths,
+        *CYCLE_PHASES, *CycleProbe.FIELDS)},
+        (last_k + 2) if last_k is not None else int(round(10.0 / period)))
     skipped = 0
     last_utime = None
     end = None
+    x_input = controller.GetInputPort("estimated_state")
+    publisher = diagram.GetSubsystemByName("command_publisher")
+    pub_ctx = publisher.GetMyContextFromRoot(context)
+    probe = CycleProbe()
     freeze_heap()
-    with StopFlag() as flag:
+    if realtime.lock_memory:
+        lock_memory()
+    with StopFlag() as flag, probe, LoopGc(realtime.gc_in_loop):
         say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on "
             f"{lcm.get_lcm_url()}")
         wait_from = time.perf_counter()
@@ -174,11 +200,13 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
             if flag.event.is_set():
                 end = "interrupted"
                 break
-            lcm.HandleSubscriptions(WAIT_MS)
-            fresh = [a for a in clock.arrivals if last_utime is None or a[1] > last_utime]
-            clock.arrivals.clear()
-            now = time.perf_counter()
-            if not fresh:
+            handle_until(lcm, time.perf_counter() + WAIT_MS / 1e3, realtime.spin_wait,
+                         WAIT_MS)
+            arrivals = clock.arrivals
+            newest = max(arrivals, key=lambda a: a[1]) if arrivals else None
+            if newest is None or (last_utime is not None and newest[1] <= last_utime):
+                arrivals.clear()  # nothing, or an old status again
+                now = time.perf_counter()
                 limit = start_timeout_s if last_utime is None else status_timeout_s
                 if now - wait_from > limit:
                     end = "status_timeout"
@@ -186,39 +214,47 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
                         f"(--{'start' if last_utime is None else 'status'}-timeout "
                         f"{limit:g} s): stopping")
                 continue
-            skipped += len(fresh) - 1
-            receipt, stamp = max(fresh, key=lambda a: a[1])
-            t = stamp / US_PER_S
-            context.SetTime(t)
+            # The cycle, from the status's receipt to the command's publish: nothing but
+            # what u_k needs.
+            probe.start()
+            receipt, stamp = newest
+            handled = time.perf_counter()
+            context.SetTime(stamp / US_PER_S)
             diagram.ExecuteForcedEvents(context, publish=False)  # the newest messages
             start = time.perf_counter()
+            x_input.Eval(cctx)  # the predictor's x^_{k+1} (cached for the update)
+            predicted = time.perf_counter()
             cctx.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(cctx))
-            compute = time.perf_counter() - start
-            diagram.ForcedPublish(context)  # u_k on IIWA_COMMAND, utime t_k
+            computed = time.perf_counter()
+            publisher.ForcedPublish(pub_ctx)  # u_k on IIWA_COMMAND, utime t_k
             sent = time.perf_counter()
+            causes = probe.stop()
+            # Bookkeeping, with the command out.
+            skipped += sum(1 for a in arrivals
+                           if last_utime is None or a[1] > last_utime) - 1
+            arrivals.clear()
             last_utime, wait_from = stamp, sent
+            t = stamp / US_PER_S
             x = pick.get_output_port().Eval(pctx)  # the status's (q, v_est), not predicted
             f_time = decoder.GetOutputPort("timestamp").Eval(dctx)[0]
-            rows["t"].append(t)
-            rows["receipt"].append(receipt)
-            rows["latency"].append(sent - receipt)
-            rows["compute"].append(compute)
-            rows["deadline_miss"].append(float(sent - receipt > period))
-            rows["force_stale"].append(float(round(f_time * US_PER_S) != stamp))
-            rows["q"].append(x[:n].copy())
-            rows["v_est"].append(x[n:].copy())
-            rows["f_measured"].append(
-                controller.GetInputPort("measured_force").Eval(cctx).copy())
-            rows["u"].append(controller.GetOutputPort("u").Eval(cctx).copy())
-            rows["reference"].append(controller.GetOutputPort("reference").Eval(cctx).copy())
-            rows["diagnostics"].append(
-                controller.GetOutputPort("diagnostics").Eval(cctx).copy())
-            if len(rows["t"]) == 1:
+            rows.add(t=t, receipt=receipt, latency=sent - receipt, compute=computed - predicted,
+                     phase_receive=handled - receipt, phase_messages=start - handled,
+                     phase_predict=predicted - start, phase_publish=sent - computed,
+                     deadline_miss=float(sent - receipt > period),
+                     force_stale=float(round(f_time * US_PER_S) != stamp),
+                     q=x[:n], v_est=x[n:],
+                     f_measured=controller.GetInputPort("measured_force").Eval(cctx),
+                     u=controller.GetOutputPort("u").Eval(cctx),
+                     reference=controller.GetOutputPort("reference").Eval(cctx),
+                     diagnostics=controller.GetOutputPort("diagnostics").Eval(cctx),
+                     **causes)
+            if rows.count == 1:
                 say("control: first status, commanding torques")
             if last_k is not None and stamp >= round(last_k * period * US_PER_S):
                 end = "duration"
-    log = _control_log(arm, rows)
-    summary = _summary(arm, log, skipped, end, duration_s, lcm.get_lcm_url(), compensate)
+    log = _control_log(arm, rows.arrays())
+    summary = _summary(arm, log, skipped, end, duration_s, lcm.get_lcm_url(), compensate,
+                       realtime)
     return LcmControlResult(log, summary, diagram)
 
 
@@ -226,15 +262,11 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
 CONTROLLER_FIELDS = ("u", *REFERENCE, *DIAGNOSTIC_FIELDS.values())
 
 
-def _control_log(arm: DeployArm, rows: dict) -> dict[str, np.ndarray]:
+def _control_log(arm: DeployArm, rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The cycle log with the in-process log's field names (controller's view: ``v`` is
     the reported v_est, ``f_contact`` the measured force, ``y`` = h(q))."""
-    n, m = arm.n, arm.m
-    widths = {"q": n, "v_est": n, "f_measured": m, "u": n, "reference": len(REFERENCE),
-              "diagnostics": len(DIAGNOSTICS)}
-    arr = {k: (np.asarray(v, dtype=float) if v else
-               np.zeros((0, widths[k])) if k in widths else np.zeros(0))
-           for k, v in rows.items()}
+    m = arm.m
+    arr = dict(rows)
     ref, diag = arr.pop("reference"), arr.pop("diagnostics")
     receipt = arr.pop("receipt")
     log = arr | {
@@ -274,8 +306,20 @@ def metrics_log(arm: DeployArm, log: dict, compensate: bool) -> dict:
             if name in measured or name in CONTROLLER_FIELDS}
 
 
+def cycle_causes(log: dict) -> dict:
+    """How many cycles of a loop's log had page faults, were preempted or collected garbage
+    (realtime.CycleProbe)."""
+    if "minor_faults" not in log:
+        return {}
+    return {"cycles_with_page_faults": int(np.sum(log["minor_faults"] + log["major_faults"]
+                                                  > 0)),
+            "cycles_with_major_faults": int(np.sum(log["major_faults"] > 0)),
+            "cycles_preempted": int(np.sum(log["preemptions"] > 0)),
+            "cycles_with_gc": int(np.sum(log["gc_s"] > 0))}
+
+
 def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
-             compensate: bool) -> dict:
+             compensate: bool, realtime: RealtimeSettings) -> dict:
     cycles = len(log["t"])
     aligned = metrics_log(arm, log, compensate)
     metrics = (arm.summarize(aligned) if len(aligned["t"]) >= 2
@@ -313,5 +357,7 @@ def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
         "lost_status": lost,
         "stale_force_samples": int(np.sum(log["force_stale"])),
         "delay_compensation": compensate,
+        "realtime": realtime.as_dict(),
+        **cycle_causes(log),
         "metrics_view": "the controller's: v = reported v_est, f_contact = measured force",
     }

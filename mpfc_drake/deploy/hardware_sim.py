@@ -63,6 +63,14 @@ from mpfc_drake.deploy.messages import (
     encode_force,
     encode_status,
 )
+from mpfc_drake.deploy.realtime import (
+    CycleProbe,
+    CycleRows,
+    LoopGc,
+    RealtimeSettings,
+    handle_until,
+    lock_memory,
+)
 from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
 
 #: The default watchdog time [s]: 20 ms without a fresh command brakes the arm.
@@ -135,8 +143,20 @@ class _CommandInbox:
         self.pending: list[tuple[float, int, np.ndarray]] = []
         self.received = 0
         self.refused = 0
-        self.sent_at: dict[int, float] = {}  # filled by the station: status k's send time
-        self.round_trips: list[float] = []  # status sent -> its command arrived [s]
+        # filled by the station: status k's send time (perf_counter [s], NaN: not sent)
+        self.sent_at = np.zeros(0)
+        self._round_trips = np.zeros(0)  # status sent -> its command arrived [s]
+        self._trips = 0
+
+    def expect(self, periods: int) -> None:
+        """Make room, before the loop, for ``periods`` periods' send times and round
+        trips."""
+        self.sent_at = np.full(periods, np.nan)
+        self._round_trips = np.full(periods, np.nan)
+
+    @property
+    def round_trips(self) -> list[float]:
+        return self._round_trips[:self._trips].tolist()
 
     def __call__(self, data: bytes) -> None:
         from drake import lcmt_iiwa_command
@@ -152,8 +172,10 @@ class _CommandInbox:
         self.received += 1
         # the status's period from its echoed utime (rounded: a driver may truncate t*1e6)
         k = int(round(lcmt_iiwa_command.decode(data).utime / (self.arm.period * US_PER_S)))
-        if k in self.sent_at:  # the round trip as the robot sees it (both ends here)
-            self.round_trips.append(now + delay - self.sent_at[k])
+        if (0 <= k < len(self.sent_at) and self._trips < len(self._round_trips)
+                and self.sent_at[k] == self.sent_at[k]):  # sent: the round trip as the
+            self._round_trips[self._trips] = now + delay - self.sent_at[k]  # robot sees it
+            self._trips += 1
         self.pending.append((now + delay, k, u))
 
     def newest(self, now: float, latest: int) -> tuple[int, np.ndarray] | None:
@@ -167,14 +189,17 @@ class _CommandInbox:
         return best[1], best[2]
 
 
-def wait_until(lcm: DrakeLcm, deadline: float) -> bool:
+def wait_until(lcm: DrakeLcm, deadline: float, spin: bool = False) -> bool:
     """Handle arriving messages until the wall time ``deadline`` (perf_counter [s]);
-    True if it had already passed (the station overran its period)."""
+    True if it had already passed (the station overran its period). ``spin``: poll with
+    sched_yield in between instead of blocking (realtime.handle_until)."""
     if time.perf_counter() > deadline + 1e-4:
         lcm.HandleSubscriptions(0)
         return True
     while (remaining := deadline - time.perf_counter()) > 0.0:
-        if remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
+        if spin:
+            handle_until(lcm, deadline, True, 0)
+        elif remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
             lcm.HandleSubscriptions(int(remaining * 1e3) - 1)
         else:  # the last stretch in short sleeps, polling (a 1 ms wait could overshoot)
             lcm.HandleSubscriptions(0)
@@ -199,10 +224,14 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                      watchdog_s: float = DEFAULT_WATCHDOG_S,
                      start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
                      say: Callable[[str], None] | None = None,
-                     arm: DeployArm | None = None) -> HardwareSimResult:
+                     arm: DeployArm | None = None,
+                     realtime: RealtimeSettings | None = None) -> HardwareSimResult:
     """Run the station of ``scenario`` for ``duration_s`` [s] of its clock (default: the
     scenario's) against whatever controller answers on ``lcm_url`` (module docstring).
-    ``say``: where the watchdog's and the start's messages go (default stderr)."""
+    ``say``: where the watchdog's and the start's messages go (default stderr);
+    ``realtime``: the loop's memory lock, garbage collector and wait (its CPU and priority
+    are the caller's, realtime.setup_realtime)."""
+    realtime = RealtimeSettings() if realtime is None else realtime
     say = say or (lambda text: print(text, file=sys.stderr, flush=True))
     if not (np.isfinite(watchdog_s) and watchdog_s > 0.0):
         raise ConfigError(f"--watchdog-ms: must be > 0, got {watchdog_s * 1e3:g}")
@@ -224,16 +253,18 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
              ("state", "estimated_state", "measured_force", "contact_force", "tool_position")}
     u_port = station.GetInputPort("u")
     n = arm.n
-    rows = {"t": [], "q": [], "v": [], "v_est": [], "y": [], "f_contact": [],
-            "f_measured": [], "u": [], "command_age": [], "watchdog": [], "fresh": [],
-            "velocity_guard": []}
+    m = arm.m
+    rows = CycleRows({"t": 0, "q": n, "v": n, "v_est": n, "y": m, "f_contact": m,
+                      "f_measured": m, "u": n, "command_age": 0, "watchdog": 0, "fresh": 0,
+                      "velocity_guard": 0, "send_late": 0, "advance": 0, "command": 0,
+                      **dict.fromkeys(CycleProbe.FIELDS, 0)}, steps)
     counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
               "overruns": 0, "velocity_guard": 0}
     stop, why = False, None
     wall, rate = 0.0, None
 
-    sent_at: dict[int, float] = {}  # period k -> when its status went out (perf_counter)
-    inbox.sent_at = sent_at
+    inbox.expect(steps + 2)
+    sent_at = inbox.sent_at
 
     def publish(t: float, u: np.ndarray) -> None:
         x = ports["state"].Eval(context)
@@ -248,8 +279,11 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                                                   u + arm.robot.gravity(q),  # (5.1)
                                                   tau_ext).encode())
 
+    probe = CycleProbe()
     freeze_heap()
-    with StopFlag() as flag:
+    if realtime.lock_memory:
+        lock_memory()
+    with StopFlag() as flag, probe, LoopGc(realtime.gc_in_loop):
         # Monitor mode: the status of t_0 until a controller answers it.
         say(f"hardware-sim {arm.scenario.name}: waiting for a controller on "
             f"{lcm.get_lcm_url()}")
@@ -271,14 +305,18 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
             last_k, last_u, engaged, started = None, None, False, False
             for k in range(steps + 1):
                 t = k * period
+                began = time.perf_counter()
                 if k:
                     simulator.AdvanceTo(t)
                 simulator.AdvancePendingEvents()  # the samplers' values of t_k
+                advanced = time.perf_counter()
                 if flag.event.is_set():
                     stop = True
                     break
                 link.next_period()
-                overran = wait_until(lcm, deadline)
+                overran = wait_until(lcm, deadline, realtime.spin_wait)
+                probe.start()
+                woke = time.perf_counter()
                 counts["overruns"] += bool(overran and k)
                 expected = k - 1  # the status a command due now answers
                 newest = inbox.newest(time.perf_counter(), expected)
@@ -313,31 +351,27 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                         engaged = True
                 u_port.FixValue(context, u)
                 if k < steps:
-                    x = ports["state"].Eval(context)
-                    rows["t"].append(t)
-                    rows["q"].append(x[:n].copy())
-                    rows["v"].append(x[n:].copy())
-                    rows["v_est"].append(ports["estimated_state"].Eval(context)[n:].copy())
-                    rows["y"].append(ports["tool_position"].Eval(context).copy())
-                    rows["f_contact"].append(ports["contact_force"].Eval(context).copy())
-                    rows["f_measured"].append(ports["measured_force"].Eval(context).copy())
-                    rows["u"].append(np.array(u, dtype=float))
-                    rows["command_age"].append(age)
-                    rows["watchdog"].append(float(engaged))
-                    rows["fresh"].append(float(fresh))
-                    rows["velocity_guard"].append(float(guarded))
+                    commanded = time.perf_counter()
                     if link.status_passes():
                         publish(t, u)
+                    sent = time.perf_counter()
+                    causes = probe.stop()
+                    # Bookkeeping, with the status out.
+                    x = ports["state"].Eval(context)
+                    rows.add(t=t, q=x[:n], v=x[n:],
+                             v_est=ports["estimated_state"].Eval(context)[n:],
+                             y=ports["tool_position"].Eval(context),
+                             f_contact=ports["contact_force"].Eval(context),
+                             f_measured=ports["measured_force"].Eval(context), u=u,
+                             command_age=age, watchdog=float(engaged), fresh=float(fresh),
+                             velocity_guard=float(guarded), send_late=sent - deadline,
+                             advance=advanced - began, command=commanded - woke, **causes)
                     # The next status a period after this one; an overrun of the station
                     # itself slips its clock instead of squeezing the next periods.
                     deadline = (time.perf_counter() if overran else deadline) + period
             wall = time.perf_counter() - wall0
             rate = (k * period) / wall if wall > 0 else None
-    log = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
-    if not len(log["t"]):
-        for k, width in (("q", n), ("v", n), ("v_est", n), ("u", n), ("y", arm.m),
-                         ("f_contact", arm.m), ("f_measured", arm.m)):
-            log[k] = np.zeros((0, width))
+    log = rows.arrays()
     if why is not None:
         status = f"failed: {why}"
     elif stop or flag.event.is_set():
@@ -348,7 +382,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     else:
         status = "ok"
     summary = _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, rate,
-                       lcm.get_lcm_url(), steps)
+                       lcm.get_lcm_url(), steps) | {"realtime": realtime.as_dict()}
     return HardwareSimResult(log, summary, arm)
 
 
@@ -402,6 +436,9 @@ def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, ra
         "final_speed_rad_per_s": float(np.max(np.abs(log["v"][-1]))) if periods else None,
         "station_overruns": counts["overruns"],
         **{f"round_trip_{name}_s": value for name, value in _stats(inbox.round_trips).items()},
+        # how late each status went out after its due time [s]
+        **{f"send_late_{name}_s": value
+           for name, value in _stats(list(log.get("send_late", []))).items()},
         "wall_time_s": wall,
         "real_time_rate": rate,
     }
