@@ -46,10 +46,11 @@ def _load(args):
 
 
 def realtime_settings(args) -> RealtimeSettings:
-    """The process's real-time settings from its options (``--cpu auto``: the controller on
-    the first CPU, the station on the one after it)."""
+    """The process's real-time settings from its options (``--cpu auto`` under
+    --rt-priority: the controller on the first CPU, the station on the one after it)."""
     return RealtimeSettings(args.rt_priority,
-                            parse_cpu(args.cpu, 1 if args.func is _cmd_hardware_sim else 0),
+                            parse_cpu(args.cpu, 1 if args.func is _cmd_hardware_sim else 0,
+                                      args.rt_priority),
                             args.lock_memory, args.gc_in_loop, args.wait == "spin")
 
 
@@ -98,9 +99,10 @@ def _common(p) -> None:
     p.add_argument("--rt-priority", type=int, default=0,
                    help="run under SCHED_FIFO at this priority, 1-99, as a robot's control "
                         "loop does (needs root or CAP_SYS_NICE; default 0: off)")
-    p.add_argument("--cpu", default="any",
-                   help="run on this one CPU only: a number, auto (control on the first, "
-                        "hardware-sim on the second) or any (default)")
+    p.add_argument("--cpu", default="auto",
+                   help="run on this one CPU only: a number, any, or auto (default: with "
+                        "--rt-priority, control on the first CPU and hardware-sim on the "
+                        "second; without, any)")
     p.add_argument("--lock-memory", action=argparse.BooleanOptionalAction, default=False,
                    help="mlockall the process, its heap prefaulted, before the loop (needs "
                         "root or CAP_IPC_LOCK; default off)")
