@@ -114,18 +114,22 @@ def timing(args, out) -> dict:
     return runs
 
 
-#: The real-time variants of --only variants: each spelled out whole, so that a variant
-#: does not depend on the options' defaults.
+#: The real-time variants of --only variants, (the station's options, the controller's):
+#: each spelled out whole, so that a variant does not depend on the options' defaults.
 BASE = ["--cpu", "any", "--no-lock-memory", "--gc-in-loop", "--wait", "block"]
+LOCK_NO_GC = ["--lock-memory", "--no-gc-in-loop"]
 VARIANTS = {
-    "base": BASE,
-    "cpu": BASE + ["--cpu", "auto"],
-    "lock": BASE + ["--lock-memory"],
-    "no-gc": BASE + ["--no-gc-in-loop"],
-    "spin": BASE + ["--wait", "spin"],
-    "cpu+lock+no-gc": BASE + ["--cpu", "auto", "--lock-memory", "--no-gc-in-loop"],
-    "all": BASE + ["--cpu", "auto", "--lock-memory", "--no-gc-in-loop", "--wait", "spin"],
-    "defaults": [],
+    "base": (BASE, BASE),
+    "cpu": (BASE + ["--cpu", "1"], BASE + ["--cpu", "0"]),
+    "cpu-swapped": (BASE + ["--cpu", "0"], BASE + ["--cpu", "1"]),
+    "cpu-control": (BASE, BASE + ["--cpu", "0"]),
+    "lock": (BASE + ["--lock-memory"],) * 2,
+    "no-gc": (BASE + ["--no-gc-in-loop"],) * 2,
+    "spin": (BASE + ["--wait", "spin"],) * 2,
+    "cpu+lock+no-gc": (BASE + ["--cpu", "1"] + LOCK_NO_GC, BASE + ["--cpu", "0"] + LOCK_NO_GC),
+    "all": (BASE + ["--cpu", "1", "--wait", "spin"] + LOCK_NO_GC,
+            BASE + ["--cpu", "0", "--wait", "spin"] + LOCK_NO_GC),
+    "defaults": ([], []),
 }
 #: The latency histogram's bin edges, in periods.
 BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, np.inf)
@@ -174,11 +178,12 @@ def variants(args, out) -> None:
     details = []
     for r in range(args.rounds):
         for name in args.variants:
-            options = VARIANTS[name] + BOTH
+            station, control = VARIANTS[name]
             load = os.getloadavg()[0]
             run = run_loop(args.scenario, args.duration,
                            os.path.join(out, f"variant_{name}_{r}"), sets=sets,
-                           station_args=options, control_args=options, timeout_s=3600)
+                           station_args=station + BOTH, control_args=control + BOTH,
+                           timeout_s=3600)
             c, s, log, slog = run.control, run.station, run.control_log, run.station_log
             lat = log.get("latency", np.zeros(0))
             sfault = (int(np.sum(slog["minor_faults"] + slog["major_faults"] > 0)),
@@ -274,7 +279,8 @@ def main() -> None:
     ap.add_argument("--only", choices=("timing", "faults", "kill", "agreement", "variants"))
     ap.add_argument("--scenario", default="circle_force", help="variants: the scenario")
     ap.add_argument("--period", type=float, default=0.001, help="variants: the period [s]")
-    ap.add_argument("--variants", nargs="+", choices=tuple(VARIANTS), default=list(VARIANTS),
+    ap.add_argument("--variants", nargs="+", choices=tuple(VARIANTS),
+                    default=["base", "cpu", "cpu-control", "defaults"],
                     help="variants: which, in this order each round")
     ap.add_argument("--rounds", type=int, default=1, help="variants: rounds")
     ap.add_argument("--duration", type=float, default=10.0, help="timing and agreement [s]")

@@ -45,11 +45,16 @@ def _load(args):
     return scenario
 
 
+#: ``--cpu auto`` under --rt-priority: the controller on the first CPU, the station where
+#: the scheduler puts it (docs/deployment.md, "Real-time setup": pinning the controller
+#: removed its deadline misses, pinning the station as well did not help).
+AUTO_CPU = {"_cmd_control": 0, "_cmd_hardware_sim": None}
+
+
 def realtime_settings(args) -> RealtimeSettings:
-    """The process's real-time settings from its options (``--cpu auto`` under
-    --rt-priority: the controller on the first CPU, the station on the one after it)."""
+    """The process's real-time settings from its options (AUTO_CPU)."""
     return RealtimeSettings(args.rt_priority,
-                            parse_cpu(args.cpu, 1 if args.func is _cmd_hardware_sim else 0,
+                            parse_cpu(args.cpu, AUTO_CPU[args.func.__name__],
                                       args.rt_priority),
                             args.lock_memory, args.gc_in_loop, args.wait == "spin")
 
@@ -101,8 +106,8 @@ def _common(p) -> None:
                         "loop does (needs root or CAP_SYS_NICE; default 0: off)")
     p.add_argument("--cpu", default="auto",
                    help="run on this one CPU only: a number, any, or auto (default: with "
-                        "--rt-priority, control on the first CPU and hardware-sim on the "
-                        "second; without, any)")
+                        "--rt-priority, control on the first CPU, hardware-sim on any; "
+                        "without, any)")
     p.add_argument("--lock-memory", action=argparse.BooleanOptionalAction, default=False,
                    help="mlockall the process, its heap prefaulted, before the loop (needs "
                         "root or CAP_IPC_LOCK; default off)")

@@ -256,7 +256,8 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     m = arm.m
     rows = CycleRows({"t": 0, "q": n, "v": n, "v_est": n, "y": m, "f_contact": m,
                       "f_measured": m, "u": n, "command_age": 0, "watchdog": 0, "fresh": 0,
-                      "velocity_guard": 0, "send_late": 0, "advance": 0, "command": 0,
+                      "velocity_guard": 0, "send_late": 0, "wake_late": 0, "advance": 0,
+                      "command": 0,
                       **dict.fromkeys(CycleProbe.FIELDS, 0)}, steps)
     counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
               "overruns": 0, "velocity_guard": 0}
@@ -367,6 +368,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                              f_measured=ports["measured_force"].Eval(context), u=u,
                              command_age=age, watchdog=float(engaged), fresh=float(fresh),
                              velocity_guard=float(guarded), send_late=sent - deadline,
+                             wake_late=woke - deadline,
                              advance=advanced - began, command=commanded - woke, **causes)
                     # The next status a period after this one; an overrun of the station
                     # itself slips its clock instead of squeezing the next periods.

@@ -57,12 +57,13 @@ class RealtimeSettings:
                 "wait": "spin" if self.spin_wait else "block"}
 
 
-def parse_cpu(text: str, role_default: int, priority: int, key: str = "--cpu") -> int | None:
+def parse_cpu(text: str, role_default: int | None, priority: int,
+              key: str = "--cpu") -> int | None:
     """``--cpu``'s value: ``any`` (None), ``auto`` (under SCHED_FIFO, ``priority`` > 0:
-    ``role_default``, the last CPU when it does not exist; else any) or a CPU number this
-    process may run on; ConfigError otherwise."""
+    ``role_default``, the last CPU when it does not exist; else, or for a None
+    ``role_default``, any) or a CPU number this process may run on; ConfigError otherwise."""
     allowed = sorted(os.sched_getaffinity(0))
-    if text == "any" or (text == "auto" and priority == 0):
+    if text == "any" or (text == "auto" and (priority == 0 or role_default is None)):
         return None
     if text == "auto":
         return role_default if role_default in allowed else allowed[-1]

@@ -1,0 +1,94 @@
+"""The loops' real-time setup (mpfc_drake/deploy/realtime.py): the CPU option, the
+preallocated cycle log, the per-cycle probe, and a two-process loop with every option on."""
+
+from __future__ import annotations
+
+import gc
+import os
+
+import numpy as np
+import pytest
+
+from mpfc_drake.cli import main
+from mpfc_drake.config import ConfigError
+from mpfc_drake.deploy.control import CYCLE_PHASES
+from mpfc_drake.deploy.loop import loopback_url, multicast_works, run_loop
+from mpfc_drake.deploy.realtime import CycleProbe, CycleRows, parse_cpu
+
+_PROBE = loopback_url()
+needs_multicast = pytest.mark.skipif(
+    not multicast_works(_PROBE),
+    reason=f"LCM UDP multicast does not loop back on this machine ({_PROBE})")
+
+
+def test_cpu_option():
+    allowed = sorted(os.sched_getaffinity(0))
+    assert parse_cpu("any", 0, 20) is None
+    assert parse_cpu("auto", 0, 0) is None  # without SCHED_FIFO: not pinned
+    assert parse_cpu("auto", None, 20) is None  # a role left to the scheduler
+    assert parse_cpu("auto", allowed[0], 20) == allowed[0]
+    assert parse_cpu("auto", 10_000, 20) == allowed[-1]  # no such CPU: the last one
+    assert parse_cpu(str(allowed[-1]), 0, 0) == allowed[-1]
+    for bad in ("10000", "two", "-1"):
+        with pytest.raises(ConfigError, match="--cpu: must be any, auto or one of the CPUs"):
+            parse_cpu(bad, 0, 0)
+
+
+def test_cli_refuses_a_cpu_it_cannot_run_on(capsys):
+    assert main(["control", "circle_force", "--lcm", "--cpu", "10000"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --cpu: must be any, auto or one of the CPUs")
+
+
+def test_cycle_rows_grow_and_keep_every_row():
+    rows = CycleRows({"t": 0, "q": 2}, capacity=3)
+    for k in range(7):  # past the capacity: doubled twice
+        rows.add(t=0.1 * k, q=np.array([k, -k]))
+    out = rows.arrays()
+    assert out["t"].shape == (7,) and out["q"].shape == (7, 2)
+    np.testing.assert_allclose(out["t"], 0.1 * np.arange(7))
+    np.testing.assert_array_equal(out["q"][:, 1], -np.arange(7))
+    empty = CycleRows({"t": 0, "q": 2}, capacity=5).arrays()
+    assert empty["t"].shape == (0,) and empty["q"].shape == (0, 2)
+
+
+def test_cycle_probe_sees_page_faults_and_the_collector():
+    with CycleProbe() as probe:
+        probe.start()
+        quiet = probe.stop()
+        probe.start()
+        block = np.empty(256 * 4096 // 8)  # a fresh mapping, touched page by page
+        block[::512] = 1.0
+        gc.collect()
+        busy = probe.stop()
+    assert busy["minor_faults"] >= 200 and busy["gc_s"] > 0.0
+    assert quiet["gc_s"] == 0.0 and quiet["major_faults"] == 0
+    assert busy["cpu"] in os.sched_getaffinity(0)
+
+
+@needs_multicast
+def test_loop_with_every_realtime_option(tmp_path):
+    """Pinned, memory locked where permitted, no collector in the loop, spinning waits: the
+    loop runs, says how it ran, and its phases add up to each cycle's latency."""
+    cpus = sorted(os.sched_getaffinity(0))
+    options = ["--no-gc-in-loop", "--wait", "spin"]
+    if os.geteuid() == 0:
+        options.append("--lock-memory")
+    run = run_loop("circle_force", 0.3, tmp_path, loopback_url(),
+                   station_args=options + ["--cpu", str(cpus[-1])],
+                   control_args=options + ["--cpu", str(cpus[0])], timeout_s=120)
+    assert run.station_rc == 0, run.station_stderr
+    assert run.control_rc == 0, run.control_stderr
+    realtime, station = run.control["realtime"], run.station["realtime"]
+    assert realtime["cpu"] == cpus[0] and station["cpu"] == cpus[-1]
+    for name, value in (("wait", "spin"), ("gc_in_loop", False),
+                        ("lock_memory", os.geteuid() == 0)):
+        assert realtime[name] == value and station[name] == value
+    log = run.control_log
+    assert set(np.unique(log["cpu"])) == {cpus[0]} and np.all(log["gc_s"] == 0.0)
+    assert set(np.unique(run.station_log["cpu"])) == {cpus[-1]}
+    parts = sum(log[name] for name in (*CYCLE_PHASES, "compute"))
+    np.testing.assert_allclose(parts, log["latency"], atol=1e-9)
+    assert run.control["cycles"] == len(log["t"]) > 50
+    assert run.station["send_late_median_s"] is not None
+    assert run.station["max_abs_v_over_bound"] <= 1.0
