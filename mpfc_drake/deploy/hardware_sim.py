@@ -281,7 +281,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                                                   tau_ext).encode())
 
     x0 = ports["state"].Eval(context)  # the guard built and run once before the loop
-    arm.velocity_limited(x0[:n], x0[n:], np.zeros(n), 0.0)  # (its first call took 3 ms)
+    arm.velocity_limited(x0[:n], x0[n:], np.zeros(n), 0.0)  # (built on first use: 3 ms)
     probe = CycleProbe()
     freeze_heap()
     if realtime.lock_memory:
