@@ -4,6 +4,7 @@ preallocated cycle log, the per-cycle probe, and a two-process loop with every o
 from __future__ import annotations
 
 import gc
+import mmap
 import os
 
 import numpy as np
@@ -57,8 +58,10 @@ def test_cycle_probe_sees_page_faults_and_the_collector():
         probe.start()
         quiet = probe.stop()
         probe.start()
-        block = np.empty(256 * 4096 // 8)  # a fresh mapping, touched page by page
-        block[::512] = 1.0
+        block = mmap.mmap(-1, 256 * mmap.PAGESIZE)  # a fresh mapping, touched page by page
+        for page in range(256):
+            block[page * mmap.PAGESIZE] = 1
+        block.close()
         gc.collect()
         busy = probe.stop()
     assert busy["minor_faults"] >= 200 and busy["gc_s"] > 0.0

@@ -31,7 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from drake import lcmt_force_torque, lcmt_iiwa_command, lcmt_iiwa_status
+from drake import lcmt_iiwa_command, lcmt_iiwa_status
 from pydrake.manipulation import IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver
 from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
@@ -46,6 +46,7 @@ from mpfc_drake.deploy.messages import (
     FORCE_CHANNEL,
     STATUS_CHANNEL,
     US_PER_S,
+    ForceSampleSerializer,
     ForceTorqueDecoder,
     selection,
 )
@@ -102,8 +103,8 @@ def build_lcm_controller(arm: DeployArm, lcm, compensate: bool = True
     controller = arm.make_controller()
     controller.set_name("controller")
     builder.AddSystem(controller)
-    force_sub = builder.AddNamedSystem("force_subscriber", LcmSubscriberSystem.Make(
-        FORCE_CHANNEL, lcmt_force_torque, lcm))
+    force_sub = builder.AddNamedSystem("force_subscriber", LcmSubscriberSystem(
+        FORCE_CHANNEL, ForceSampleSerializer(), lcm))
     decoder = builder.AddNamedSystem("force_decoder", ForceTorqueDecoder(arm))
     builder.Connect(force_sub.get_output_port(), decoder.get_input_port(0))
     builder.Connect(decoder.GetOutputPort("measured_force"),

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 from drake import lcmt_force_torque, lcmt_iiwa_command, lcmt_iiwa_status
-from pydrake.common.value import Value
+from pydrake.common.value import AbstractValue, Value
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.lcm import SerializerInterface
 
 from mpfc_drake.deploy.arm import LWR_JOINTS, DeployArm
 
@@ -87,14 +88,42 @@ def decode_command(arm: DeployArm, msg: lcmt_iiwa_command) -> np.ndarray | None:
     return u if np.all(np.isfinite(u)) else None
 
 
+#: The force sample as the controller's subscriber holds it: (timestamp [s], fx, fy, fz [N]).
+FORCE_SAMPLE_SIZE = 4
+
+
+class ForceSampleSerializer(SerializerInterface):
+    """lcmt_force_torque held as a BasicVector (timestamp [s], fx, fy, fz [N]), zeros before
+    a message: a message held as a Python object is deep-copied at each of the subscriber's
+    updates and output evaluations (39 us a copy), a vector is copied in C++."""
+
+    def __init__(self):
+        SerializerInterface.__init__(self)
+
+    def CreateDefaultValue(self) -> AbstractValue:
+        return AbstractValue.Make(BasicVector(np.zeros(FORCE_SAMPLE_SIZE)))
+
+    def Deserialize(self, buffer: bytes, abstract_value: AbstractValue) -> None:
+        msg = lcmt_force_torque.decode(buffer)
+        abstract_value.get_mutable_value().SetFromVector(
+            [msg.timestamp / US_PER_S, msg.fx, msg.fy, msg.fz])
+
+    def Serialize(self, abstract_value: AbstractValue) -> bytes:
+        t_s, fx, fy, fz = abstract_value.get_value().get_value()
+        msg = lcmt_force_torque()
+        msg.timestamp = utime(t_s)
+        msg.fx, msg.fy, msg.fz = fx, fy, fz
+        return msg.encode()
+
+
 class ForceTorqueDecoder(LeafSystem):
-    """The measured force of an lcmt_force_torque message.
+    """The measured force of a force sample (ForceSampleSerializer's vector).
 
     .. pydrake_system::
 
         name: ForceTorqueDecoder
         input_ports:
-        - lcmt_force_torque
+        - force_sample
         output_ports:
         - measured_force
         - timestamp
@@ -106,16 +135,16 @@ class ForceTorqueDecoder(LeafSystem):
     def __init__(self, arm: DeployArm):
         super().__init__()
         self._p = force_selection(arm)
-        self.DeclareAbstractInputPort("lcmt_force_torque", Value(lcmt_force_torque()))
+        self.DeclareAbstractInputPort("force_sample",
+                                      Value(BasicVector(np.zeros(FORCE_SAMPLE_SIZE))))
         self.DeclareVectorOutputPort("measured_force", arm.m, self._calc_force)
         self.DeclareVectorOutputPort("timestamp", 1, self._calc_time)
 
-    def _msg(self, context: Context) -> lcmt_force_torque:
-        return self.get_input_port(0).Eval(context)
+    def _sample(self, context: Context) -> np.ndarray:
+        return self.get_input_port(0).Eval(context).get_value()
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
-        m = self._msg(context)
-        output.SetFromVector(self._p @ np.array([m.fx, m.fy, m.fz]))
+        output.SetFromVector(self._p @ self._sample(context)[1:])
 
     def _calc_time(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector([self._msg(context).timestamp / US_PER_S])
+        output.SetFromVector(self._sample(context)[:1])
