@@ -8,10 +8,12 @@ rate 1):
 1. the Simulator advances the station to t_k with the torque of [t_{k-1}, t_k) held, and
    its samplers (velocity estimator, force sensor) latch their samples of t_k;
 2. the station waits, handling arriving commands, until one period after it sent the
-   status of t_{k-1} (the FRI's cycle: the command is due within it);
-3. the command that answers the status of t_{k-1} is applied on [t_k, t_{k+1}), the
-   station adding g(q) (5.1), as the FRI does (a command answering status k cannot act
-   before t_{k+1}: one period of transport);
+   status of t_{k-1} (the FRI's cycle: the command is due within it); as soon as the
+   command that answers the status of t_{k-1} is usable, the station chooses its torque
+   (the velocity guard below) and encodes the status of t_k, so that at the due time only
+   the publish is left;
+3. that command is applied on [t_k, t_{k+1}), the station adding g(q) (5.1), as the FRI
+   does (a command answering status k cannot act before t_{k+1}: one period of transport);
 4. the force sample and the status of t_k are published (messages.py).
 
 A period without its command brakes: a command is *missing* at period k when none
@@ -40,7 +42,9 @@ the controller always has its whole period; ``real_time_rate`` says how far it s
 
 from __future__ import annotations
 
+import functools
 import gc
+import os
 import signal
 import sys
 import threading
@@ -68,7 +72,6 @@ from mpfc_drake.deploy.realtime import (
     CycleRows,
     LoopGc,
     RealtimeSettings,
-    handle_until,
     lock_memory,
 )
 from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
@@ -178,6 +181,13 @@ class _CommandInbox:
             self._trips += 1
         self.pending.append((now + delay, k, u))
 
+    def fresh(self, now: float, k: int) -> tuple[float, int, np.ndarray] | None:
+        """A usable command answering the status of period ``k``, left in place, or None."""
+        for c in self.pending:
+            if c[1] == k and c[0] <= now:
+                return c
+        return None
+
     def newest(self, now: float, latest: int) -> tuple[int, np.ndarray] | None:
         """The newest usable command answering the status of a period at or before
         ``latest`` (removed with the older ones), or None."""
@@ -189,22 +199,29 @@ class _CommandInbox:
         return best[1], best[2]
 
 
-def wait_until(lcm: DrakeLcm, deadline: float, spin: bool = False) -> bool:
-    """Handle arriving messages until the wall time ``deadline`` (perf_counter [s]);
-    True if it had already passed (the station overran its period). ``spin``: poll with
-    sched_yield in between instead of blocking (realtime.handle_until)."""
+def wait_until(lcm: DrakeLcm, deadline: float, spin: bool = False,
+               on_messages: Callable[[], None] | None = None) -> bool:
+    """Handle arriving messages until the wall time ``deadline`` (perf_counter [s]),
+    calling ``on_messages`` after each batch; True if it had already passed (the station
+    overran its period). ``spin``: poll with sched_yield in between instead of blocking."""
+
+    def handle(timeout_ms: int) -> None:
+        if lcm.HandleSubscriptions(timeout_ms) and on_messages is not None:
+            on_messages()
+
     if time.perf_counter() > deadline + 1e-4:
-        lcm.HandleSubscriptions(0)
+        handle(0)
         return True
     while (remaining := deadline - time.perf_counter()) > 0.0:
         if spin:
-            handle_until(lcm, deadline, True, 0)
+            handle(0)
+            os.sched_yield()
         elif remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
-            lcm.HandleSubscriptions(int(remaining * 1e3) - 1)
+            handle(int(remaining * 1e3) - 1)
         else:  # the last stretch in short sleeps, polling (a 1 ms wait could overshoot)
-            lcm.HandleSubscriptions(0)
+            handle(0)
             time.sleep(min(remaining, POLL_S))
-    lcm.HandleSubscriptions(0)
+    handle(0)
     return False
 
 
@@ -257,7 +274,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     rows = CycleRows({"t": 0, "q": n, "v": n, "v_est": n, "y": m, "f_contact": m,
                       "f_measured": m, "u": n, "command_age": 0, "watchdog": 0, "fresh": 0,
                       "velocity_guard": 0, "send_late": 0, "wake_late": 0, "advance": 0,
-                      "command": 0,
+                      "command": 0, "prepared": 0,
                       **dict.fromkeys(CycleProbe.FIELDS, 0)}, steps)
     counts = {"missing": 0, "late": 0, "watchdog_engagements": 0, "watchdog_periods": 0,
               "overruns": 0, "velocity_guard": 0}
@@ -267,18 +284,32 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     inbox.expect(steps + 2)
     sent_at = inbox.sent_at
 
-    def publish(t: float, u: np.ndarray) -> None:
+    def encode(t: float, u: np.ndarray) -> tuple[bytes, bytes]:
+        """The force sample and the status of t_k, the station's state at t_k, u applied."""
         x = ports["state"].Eval(context)
         q = x[:n]
         x_est = ports["estimated_state"].Eval(context)
         f = ports["measured_force"].Eval(context)
         J = arm.robot.tool_jacobian(q)
         tau_ext = J.T @ ports["contact_force"].Eval(context)  # J^T f, the contact's torque
-        lcm.Publish(FORCE_CHANNEL, encode_force(arm, t, f).encode())
+        return (encode_force(arm, t, f).encode(),
+                encode_status(arm, t, q, x_est[n:], u, u + arm.robot.gravity(q),  # (5.1)
+                              tau_ext).encode())
+
+    def publish(t: float, messages: tuple[bytes, bytes]) -> None:
+        lcm.Publish(FORCE_CHANNEL, messages[0])
         sent_at[int(round(t / period))] = time.perf_counter()
-        lcm.Publish(STATUS_CHANNEL, encode_status(arm, t, q, x_est[n:], u,
-                                                  u + arm.robot.gravity(q),  # (5.1)
-                                                  tau_ext).encode())
+        lcm.Publish(STATUS_CHANNEL, messages[1])
+
+    # The fresh command's torque and the status that reports it, prepared as soon as the
+    # command is usable within the wait (the status then goes out at its due time, not a
+    # guard's computation later): (the command's u, the torque to apply, guarded, messages).
+    prepared: list = [None]
+
+    def prepare(t: float, expected: int, q: np.ndarray, v: np.ndarray) -> None:
+        if prepared[0] is None and (c := inbox.fresh(time.perf_counter(), expected)):
+            u, guarded = arm.velocity_limited(q, v, c[2], t)  # the velocity guard
+            prepared[0] = (c[2], u, guarded, encode(t, u))
 
     x0 = ports["state"].Eval(context)  # the guard built and run once before the loop
     arm.velocity_limited(x0[:n], x0[n:], np.zeros(n), 0.0)  # (built on first use: 3 ms)
@@ -297,7 +328,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
             if time.perf_counter() > deadline:
                 why = f"no controller answered within {start_timeout_s:g} s"
                 break
-            publish(0.0, zero)
+            publish(0.0, encode(0.0, zero))
             lcm.HandleSubscriptions(int(period * 1e3) or 1)
         if why is None and not flag.event.is_set():
             say("hardware-sim: controller connected, command mode")
@@ -317,11 +348,15 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                     stop = True
                     break
                 link.next_period()
-                overran = wait_until(lcm, deadline, realtime.spin_wait)
+                expected = k - 1  # the status a command due now answers
+                x_now = ports["state"].Eval(context)
+                q_now, v = x_now[:n], x_now[n:]
+                prepared[0] = None
+                overran = wait_until(lcm, deadline, realtime.spin_wait,
+                                     functools.partial(prepare, t, expected, q_now, v))
                 probe.start()
                 woke = time.perf_counter()
                 counts["overruns"] += bool(overran and k)
-                expected = k - 1  # the status a command due now answers
                 newest = inbox.newest(time.perf_counter(), expected)
                 fresh = newest is not None and newest[0] == expected
                 if newest is not None and not fresh:
@@ -332,14 +367,16 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                 elif k and started:
                     counts["missing"] += 1
                 age = np.inf if last_k is None else (k - 1 - last_k) * period
-                x_now = ports["state"].Eval(context)
-                q_now, v = x_now[:n], x_now[n:]
+                ready = prepared[0] if fresh and prepared[0] is not None \
+                    and prepared[0][0] is last_u else None
                 if fresh:
                     if engaged:
                         say(f"hardware-sim: commands resumed at t = {t:.3f} s")
                     engaged = False
-                    u = last_u
-                    u, guarded = arm.velocity_limited(q_now, v, u, t)  # the velocity guard
+                    if ready is not None:
+                        u, guarded = ready[1], ready[2]
+                    else:
+                        u, guarded = arm.velocity_limited(q_now, v, last_u, t)  # the guard
                     counts["velocity_guard"] += guarded
                 else:  # brake and hold with damping: never a stale torque
                     guarded = False
@@ -356,7 +393,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                 if k < steps:
                     commanded = time.perf_counter()
                     if link.status_passes():
-                        publish(t, u)
+                        publish(t, ready[3] if ready is not None else encode(t, u))
                     sent = time.perf_counter()
                     causes = probe.stop()
                     # Bookkeeping, with the status out.
@@ -368,7 +405,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                              f_measured=ports["measured_force"].Eval(context), u=u,
                              command_age=age, watchdog=float(engaged), fresh=float(fresh),
                              velocity_guard=float(guarded), send_late=sent - deadline,
-                             wake_late=woke - deadline,
+                             wake_late=woke - deadline, prepared=float(ready is not None),
                              advance=advanced - began, command=commanded - woke, **causes)
                     # The next status a period after this one; an overrun of the station
                     # itself slips its clock instead of squeezing the next periods.
