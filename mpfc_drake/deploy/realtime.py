@@ -3,8 +3,8 @@ a cycle's time went.
 
 :func:`setup_realtime` puts the process on one CPU of its own (affinity) and under
 SCHED_FIFO at a priority; :func:`lock_memory`, just before the loop, mlockall(MCL_CURRENT |
-MCL_FUTURE) with a prefaulted heap and stack, so that no page of the loop is faulted in, or
-paged out, while it runs; :class:`LoopGc` keeps Python's garbage collector out of the loop.
+MCL_FUTURE) with a prefaulted heap, so that no page of the loop is paged out, or faulted in
+more than once, while it runs; :class:`LoopGc` keeps Python's garbage collector out of the loop.
 
 :class:`CycleProbe` reads, per cycle, the thread's page faults and context switches
 (getrusage(RUSAGE_THREAD)), the CPU it ran on and the time spent in Python's garbage
@@ -26,10 +26,8 @@ from mpfc_drake.config import ConfigError
 
 #: mlockall's flags (sys/mman.h).
 MCL_CURRENT, MCL_FUTURE = 1, 2
-#: The heap grown and touched before mlockall, and kept by malloc afterwards [bytes].
+#: The heap grown under the lock (populated at once), and kept by malloc afterwards [bytes].
 PREFAULT_HEAP_BYTES = 64 << 20
-#: The C stack touched before mlockall [bytes] (the main thread's stack grows on demand).
-PREFAULT_STACK_BYTES = 512 << 10
 #: mallopt's parameters (malloc.h): never give heap back to the system, never mmap a block.
 M_TRIM_THRESHOLD, M_MMAP_MAX = -1, -4
 
@@ -40,10 +38,10 @@ _libc = ctypes.CDLL(None, use_errno=True)
 class RealtimeSettings:
     """How a loop process runs: ``priority`` SCHED_FIFO 1-99 (0: the normal scheduler),
     ``cpu`` the one CPU it may run on (None: any), ``lock_memory`` mlockall with a
-    prefaulted heap, ``gc_in_loop`` whether Python's garbage collector may run inside the
-    loop (False: disabled for the loop, collected after it), ``spin_wait`` whether the loop
-    waits for its next message or period polling (yielding to its own priority) instead of
-    blocking in the kernel."""
+    prefaulted heap (lock_memory), ``gc_in_loop`` whether Python's garbage collector may
+    run inside the loop (False: disabled for the loop, collected after it), ``spin_wait``
+    whether the loop waits for its next message or period polling (yielding to its own
+    priority) instead of blocking in the kernel."""
 
     priority: int = 0
     cpu: int | None = None
@@ -92,25 +90,19 @@ def set_realtime_priority(priority: int) -> None:
                           "CAP_SYS_NICE); give 0") from None
 
 
-def _prefault_stack(depth: int = PREFAULT_STACK_BYTES) -> None:
-    """Touch ``depth`` bytes of the C stack (an alloca-like array in a ctypes frame)."""
-    buf = (ctypes.c_char * depth)()
-    ctypes.memset(buf, 0, depth)
-
-
 def lock_memory() -> None:
-    """mlockall(MCL_CURRENT | MCL_FUTURE) after growing and touching the heap, with malloc
-    told to keep what it has: the loop's memory stays resident and is never faulted in
-    again (ConfigError where the lock is not permitted)."""
+    """mlockall(MCL_CURRENT | MCL_FUTURE), then the heap grown by PREFAULT_HEAP_BYTES (a
+    locked mapping is populated when it is made) and malloc told to keep what it has and
+    never to mmap a block: the loop's memory stays resident (ConfigError where the lock is
+    not permitted). A stack page the loop touches first is faulted in once, then kept."""
     _libc.mallopt(M_TRIM_THRESHOLD, ctypes.c_int(2**31 - 1))
     _libc.mallopt(M_MMAP_MAX, ctypes.c_int(0))
     if _libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
         err = ctypes.get_errno()
         raise ConfigError(f"--lock-memory: mlockall failed ({os.strerror(err)}; needs root "
                           "or CAP_IPC_LOCK and RLIMIT_MEMLOCK); give --no-lock-memory")
-    block = ctypes.create_string_buffer(PREFAULT_HEAP_BYTES)  # touched, then kept by malloc
+    block = ctypes.create_string_buffer(PREFAULT_HEAP_BYTES)  # populated, then kept by malloc
     del block
-    _prefault_stack()
 
 
 def check_lock_memory() -> None:
