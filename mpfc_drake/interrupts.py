@@ -37,7 +37,7 @@ class InterruptSignals:
     """While active: ``signals`` caught in the main thread (those not ignored), the first
     one's number kept (``signum``). What a signal does depends on the phase: by default it
     raises Interrupted (nothing to keep yet); inside ``stopping(on_first)`` the first calls
-    ``on_first`` (end the run at the next step) and a second raises; inside ``deferred()``
+    ``on_first`` (end the run at the next step) and a second raises; when deferred
     each is only recorded (the output is being written). ``defer_after_run``: once a
     ``stopping`` phase ends, signals are deferred until this instance exits (the run's log
     is collected and written: a command that saves its run)."""
@@ -84,15 +84,6 @@ class InterruptSignals:
         finally:
             self._mode = "deferred" if self.defer_after_run else mode
             self._on_first = None
-
-    @contextmanager
-    def deferred(self) -> Iterator[InterruptSignals]:
-        """The write phase: signals are recorded (``signum``) and acted on after it."""
-        mode, self._mode = self._mode, "deferred"
-        try:
-            yield self
-        finally:
-            self._mode = mode
 
     def __enter__(self) -> InterruptSignals:
         if threading.current_thread() is threading.main_thread():

@@ -31,8 +31,8 @@ from pydrake.multibody.tree import BodyIndex
 from mpfc_drake.config import ConfigError
 from mpfc_drake.robot import FULL_URDF, SEVEN_JOINT_ARM, PinocchioArm
 
-LIMITS_SOURCE = ("CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro "
-                 "@ 464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (KUKA LWR IV manual values)")
+# The limits' source: CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro
+# @ 464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (KUKA LWR IV manual values).
 JOINTS = SEVEN_JOINT_ARM.active_joints
 
 #: The documented posture [rad] that inverse kinematics pulls the redundant joints towards

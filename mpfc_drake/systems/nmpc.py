@@ -193,7 +193,7 @@ class NmpcController(ControllerBase):
                          initial_extra=initial_extra,
                          initial_reference=[s.initial_theta, 0.0, 0.0, 0.0], n_joints=L.n,
                          force_size=L.m)
-        # the extra state's parts: slices (_unpack) and views of _pack's buffer, once
+        # the extra state's parts: slices and views of _pack's buffer, once
         a = 2 + self._nX
         b = a + self._nW
         c = b + self._row * self._delay
@@ -320,15 +320,6 @@ class NmpcController(ControllerBase):
         return self.ocp.rollout(x0, W, p), W
 
     # -- state layout ------------------------------------------------------------------
-    def _unpack(self, extra: np.ndarray):
-        """(warm, samples of the plan left, X, W, the delay rows Y, the last p, the contact
-        record) of the extra state (views)."""
-        ocp = self.ocp
-        sx, sw, sy, sp, sc = self._parts
-        return (extra[0] > 0.5, int(round(extra[1])), extra[sx].reshape(ocp.N + 1, ocp.nx),
-                extra[sw].reshape(ocp.N, ocp.nu), extra[sy].reshape(self._delay, self._row),
-                extra[sp], extra[sc])
-
     def _pack(self, warm: bool, plan_left: int, X, W, Y, p, contact, sensor) -> np.ndarray:
         """The extra state, written into one buffer allocated once (ControllerBase copies it
         into the context at once); p, contact and sensor: arrays or lists."""

@@ -1,6 +1,8 @@
 """Scenario keys drawn in the context: Drake's RandomSource blocks, seeded by SetRandomContext.
 
-A station whose scenario randomizes some of CONTEXT_KEYS holds one :class:`ScenarioDraws`
+A station whose scenario randomizes some of the keys its blocks read at run time
+(environment.stiffness, environment.surface_offset, force_sensor.noise_std, force_sensor.seed,
+admittance.assumed_stiffness) holds one :class:`ScenarioDraws`
 fed by two RandomSource blocks (uniform on [0, 1) and standard normal, one entry a key,
 sampled once a run: their sampling interval is HOLD_S). ``SetRandomContext`` (Drake's
 RandomSimulation / MonteCarloSimulation) gives the sources new seeds, so one built diagram
@@ -41,9 +43,6 @@ from pydrake.systems.primitives import RandomSource
 
 from mpfc_drake.config.distributions import lookup_key
 
-#: The scenario keys a context draws (the station's blocks read them at run time).
-CONTEXT_KEYS = ("environment.stiffness", "environment.surface_offset",
-                "force_sensor.noise_std", "force_sensor.seed", "admittance.assumed_stiffness")
 #: The key the NMPC block's assumed stiffness k^_e follows (NmpcController.follow_drawn).
 ASSUMED_KEY = "admittance.assumed_stiffness"
 SEED_KEY = "force_sensor.seed"
