@@ -75,7 +75,7 @@ def wall_start_case(name: str) -> tuple[str, list[str], None]:
     """A start 3 mm inside a 5e4 N/m surface."""
     scenario = load_scenario(name, [])
     if scenario.arm == "lwr7":  # the start configuration with the tool 3 mm into the table
-        from mpfc_drake.lwr7.task import make_task
+        from mpfc_drake.task import make_lwr7_task as make_task
 
         task = make_task(scenario)
         target = (task.robot.tool_position(task.q0)

@@ -64,7 +64,7 @@ LOGGED_OPTIONAL = {
 @dataclass
 class DiagramParts:
     """Handles into a built diagram of either arm: its station, controller and loggers, and
-    the station's ``task`` (task.Task or lwr7.task.Lwr7Task), ``plant``, ``robot`` (the
+    the station's ``task`` (task.Task or task.Lwr7Task), ``plant``, ``robot`` (the
     task's Pinocchio model), ``path``, ``direction`` (the planar task's d(theta), (4.23)),
     start ``q0`` [rad] / ``theta0`` and ``meshcat_visualizer`` (None without Meshcat)."""
 
@@ -151,7 +151,7 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
                                   scenario.admittance.desired_force)
         return make_controller(scenario, task, station.theta0, admittance, station.q0)
     from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
-    from mpfc_drake.lwr7.direction import force_direction
+    from mpfc_drake.task import force_direction
 
     check_start_contact(station.environment, task.q0, ocp_settings(scenario, task).u_bound)
     if task.surface is not None and force_is_asked(scenario):

@@ -214,7 +214,7 @@ def force_and_bound_ratios(result, scenario) -> tuple[np.ndarray, dict]:
     seven-joint arm against the URDF limits (its summary's ratios)."""
     log, s = result.log, result.summary
     if scenario.arm == "lwr7":
-        from mpfc_drake.lwr7.metrics import normal_force
+        from mpfc_drake.metrics import normal_force
 
         return normal_force(log, result.parts.task), {  # along the table's normal
             "q_over_bound": s["joint_position_ratio_max"],

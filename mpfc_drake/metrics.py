@@ -7,7 +7,7 @@ force the tool exerts along d(theta) (4.23) and the ratios to the controller's b
 A task in space (the seven-joint arm, y and f 3-D, base frame):
 
 - path error: ||y - p~(theta, gamma)|| [m] after 0.2 s, p~ = p + d(theta) gamma (4.39) (d
-  of lwr7/direction.py, into the surface), theta and gamma the controller's (its
+  of task.py's force_direction, into the surface), theta and gamma the controller's (its
   ``reference``); for a controller without a timing law (no theta): the distance to the
   path's nearest point (2.28) instead (``path_error_reference`` says which).
 - force: F_n = f_contact . N(y), the force on the tool along the surface's outward normal at
@@ -154,7 +154,7 @@ def controller_health(log: dict) -> tuple[bool, int | None, int | None, int | No
 
 def summarize(log: dict, scenario, task, controller: str = "") -> dict:
     """summary.json's metrics of a run (the module docstring) of either arm: ``task`` the
-    planar task's ForceDirection, or a 3-D task (lwr7/task.py: its path, surface and
+    planar task's ForceDirection, or a 3-D task (task.py's Lwr7Task: its path, surface and
     robot) with ``controller``, the controller block's name for the record."""
     if np.shape(log["y"])[-1] == 3:
         return _summarize_space(log, scenario, task, controller)
@@ -275,7 +275,7 @@ def path_errors(log: dict, task, scenario) -> tuple[np.ndarray, str]:
     """(error [m] per row, what it is measured against) of a 3-D run."""
     y, theta = log["y"], log.get("theta")
     if theta is not None and np.all(np.isfinite(theta)):
-        from mpfc_drake.lwr7.direction import force_direction
+        from mpfc_drake.task import force_direction
 
         gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
         return (path_error({"y": y, "theta": theta, "gamma": gamma},

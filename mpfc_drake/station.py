@@ -122,7 +122,7 @@ class Station(Diagram):
     the scenario's ``randomization`` of ``robot.initial_q_offset`` (mpfc_drake.randomization).
 
     Attributes for scripts: ``scenario`` (a private copy), ``task`` (the arm's: task.Task or
-    lwr7.task.Lwr7Task), ``arm``, ``robot`` (the Pinocchio model of the tool point),
+    task.Lwr7Task), ``arm``, ``robot`` (the Pinocchio model of the tool point),
     ``q0`` / ``theta0`` (the start, the context's default), ``plant``, ``environment``,
     ``force_sensor``, ``velocity_estimator``, ``scene_graph``, ``scenario_draws`` (None
     without draws), ``meshcat_visualizer`` (None without meshcat) and, for the seven
@@ -153,9 +153,9 @@ class Station(Diagram):
             friction, check = self.task.plant_friction, check_scenario
         else:
             from mpfc_drake.config.lwr7 import check_lwr7_scenario as check
-            from mpfc_drake.lwr7.environment import SurfaceContact
             from mpfc_drake.lwr7.robot import Lwr7Model
-            from mpfc_drake.lwr7.task import make_task as make_lwr7_task
+            from mpfc_drake.systems.environment import SurfaceContact
+            from mpfc_drake.task import make_lwr7_task
 
             self.task = make_lwr7_task(scenario) if task is None else task
             q0, self.theta0 = self.task.q0, self.task.theta0

@@ -348,8 +348,8 @@ def test_the_seven_joint_contact_mode_limits_with_and_without_a_delay(stiffness,
         SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
         check_delayed_contact,
     )
-    from mpfc_drake.lwr7.direction import force_direction
-    from mpfc_drake.lwr7.task import make_task
+    from mpfc_drake.task import force_direction
+    from mpfc_drake.task import make_lwr7_task as make_task
 
     scenario = load_any_scenario("lwr7_table_binormal", [
         f"environment.stiffness={stiffness}", f"force_sensor.delay_steps={delay}"])

@@ -29,11 +29,6 @@ SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "prepar
 #: Former paths of moved code: module -> (its new home, the names it re-exports).
 ALIASES = {
     "mpfc_drake.robot": ("mpfc_drake.arm.friction", ("JointFriction",)),
-    "mpfc_drake.lwr7.surfaces": ("mpfc_drake.paths", ("Ball", "Table")),
-    "mpfc_drake.lwr7.environment": ("mpfc_drake.systems.environment",
-                                    ("SurfaceContact", "SURFACE_LAWS")),
-    "mpfc_drake.lwr7.task": ("mpfc_drake.task", ("Lwr7Task", "START_LIMIT_MARGIN_RAD")),
-    "mpfc_drake.lwr7.direction": ("mpfc_drake.task", ("force_direction",)),
 }
 
 

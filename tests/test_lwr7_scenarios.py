@@ -18,13 +18,13 @@ from mpfc_drake.config import (
 from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
-from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
-from mpfc_drake.lwr7.metrics import limit_ratios, normal_force
-from mpfc_drake.lwr7.surfaces import Ball, Table
-from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
+from mpfc_drake.metrics import limit_ratios, normal_force
+from mpfc_drake.paths import Ball, Table
 from mpfc_drake.simulate import simulate
 from mpfc_drake.stack import stack_of
+from mpfc_drake.task import START_LIMIT_MARGIN_RAD, force_direction
+from mpfc_drake.task import make_lwr7_task as make_task
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
 

@@ -11,10 +11,10 @@ from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
 from mpfc_drake.lwr7.controller import make_lwr7_nmpc
 from mpfc_drake.lwr7.station import Lwr7Station
-from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.force_sensor import ForceSensor
 from mpfc_drake.systems.velocity_estimator import VelocityEstimator
+from mpfc_drake.task import make_lwr7_task as make_task
 
 
 # -- the scenario keys -----------------------------------------------------------------------

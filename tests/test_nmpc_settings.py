@@ -8,10 +8,10 @@ from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.assembly import make_controller
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.lwr7.controller import make_lwr7_ocp, ocp_settings
-from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
+from mpfc_drake.task import make_lwr7_task as make_task
 from mpfc_drake.task import make_task as make_planar_task
 
 DELAYED = ("force_sensor.delay_steps=4", "controller.delay_compensation=true",

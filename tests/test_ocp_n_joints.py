@@ -16,8 +16,6 @@ from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.config import load_any_scenario, load_scenario
 from mpfc_drake.lwr7.controller import ocp_settings
-from mpfc_drake.lwr7.direction import force_direction
-from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU
 from mpfc_drake.ocp.problem import PathFollowingOcp
@@ -26,6 +24,8 @@ from mpfc_drake.robot import JointFriction
 from mpfc_drake.simulate import simulate
 from mpfc_drake.solvers.nlp import NlpSolver
 from mpfc_drake.solvers.rti import RtiSolver
+from mpfc_drake.task import force_direction
+from mpfc_drake.task import make_lwr7_task as make_task
 
 HELIX_SCENARIO = load_any_scenario("lwr7_helix")
 HELIX_TASK = make_task(HELIX_SCENARIO)

@@ -52,7 +52,7 @@ from mpfc_drake.config.schema import (
 
 SURFACE_KINDS = ("none", "ball", "table")
 PATH_KINDS = ("helix", "latitude_circle", "line")
-#: The contact laws of lwr7/environment.py's SurfaceContact (environment.kind).
+#: The contact laws of systems/environment.py's SurfaceContact (environment.kind).
 LWR7_CONTACT_LAWS = ("spring", "hunt_crossley")
 ADMITTANCE_KINDS = ("none", "nominal", "zero_stiffness")
 #: admittance.direction: an axis of the path's frame (lwr7/paths.py AXES).
@@ -62,7 +62,7 @@ NJOINTS = len(ARM_JOINTS[LWR7_ARM])
 
 @dataclass
 class Lwr7SurfaceConfig:
-    """The rigid geometry the tool presses on (lwr7/surfaces.py), base frame [m]."""
+    """The rigid geometry the tool presses on (paths.py's Ball and Table), base frame [m]."""
 
     kind: str = "none"
     """none (free space) | ball | table."""

@@ -122,10 +122,10 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
 def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
     from mpfc_drake.lwr7.controller import joint_bounds, make_lwr7_nmpc
-    from mpfc_drake.lwr7.direction import force_direction
-    from mpfc_drake.lwr7.metrics import summarize_lwr7
     from mpfc_drake.lwr7.station import Lwr7Station
-    from mpfc_drake.lwr7.task import make_task
+    from mpfc_drake.metrics import summarize as summarize_lwr7
+    from mpfc_drake.task import force_direction
+    from mpfc_drake.task import make_lwr7_task as make_task
 
     task = make_task(scenario)
     station = Lwr7Station(

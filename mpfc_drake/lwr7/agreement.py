@@ -23,9 +23,9 @@ import numpy as np
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.controller import make_lwr7_ocp
-from mpfc_drake.lwr7.task import make_task
 from mpfc_drake.solvers.nlp import reference_solver
 from mpfc_drake.solvers.rti import RtiSolver
+from mpfc_drake.task import make_lwr7_task as make_task
 
 
 def initial_state(log: dict, k: int, nx: int) -> np.ndarray:

@@ -8,7 +8,7 @@
   ``controller.limit_fraction``: |q_i| and |q'_i| directly; the torque bound on u (without
   g(q)) is fraction * tau_max,i - max |g_i(q)| over the path's inverse kinematics, so that
   the joint's whole torque u + g(q) stays inside tau_max along the path.
-- The force direction d(theta) = -a(theta), into the surface (lwr7/direction.py).
+- The force direction d(theta) = -a(theta), into the surface (task.py's force_direction).
 - The redundancy: ``controller.weights_joint_velocity`` on q' and
   ``controller.weights_posture`` on q - robot.posture (ocp/cost.py's rows); a vector of
   zeros drops its rows (``--set "controller.weights_posture=[0,0,0,0,0,0,0]"``).
@@ -27,13 +27,12 @@ import numpy as np
 
 from mpfc_drake.admittance import Admittance, contact_torque_filter_gain, make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.lwr7.direction import force_direction
-from mpfc_drake.lwr7.task import Lwr7Task
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.robot import JointFriction
 from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import nmpc_settings
+from mpfc_drake.task import Lwr7Task, force_direction
 
 #: Points of the path at which g(q) is evaluated for the torque bound.
 GRAVITY_SAMPLES = 50

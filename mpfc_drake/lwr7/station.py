@@ -16,11 +16,11 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
 from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
-from mpfc_drake.lwr7.environment import SurfaceContact
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
-from mpfc_drake.lwr7.surfaces import Ball, Table
+from mpfc_drake.paths import Ball, Table
 from mpfc_drake.robot import SEVEN_JOINT_ARM
 from mpfc_drake.station import Station
+from mpfc_drake.systems.environment import SurfaceContact
 
 
 class Lwr7Station(Station):

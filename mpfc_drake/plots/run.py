@@ -461,7 +461,7 @@ def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
              out_dir: str | os.PathLike, names: Sequence[str] | None = None) -> list[FsPath]:
     """Write a run's figures into ``out_dir`` and return their paths.
 
-    A 3-D task (``direction``: the task, lwr7/task.py): lwr7.png (the 3-D path views, the
+    A 3-D task (``direction``: the task, task.py's Lwr7Task): lwr7.png (the 3-D path views, the
     force and its angle to the normal) and lwr7_criteria.png (path error, normal force
     against F_d, joint limit ratios). A planar task (``direction``: its ForceDirection):
     path.png (nominal path, updated path dashed, tool trajectory, arm at start and end, the

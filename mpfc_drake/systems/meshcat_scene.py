@@ -211,7 +211,7 @@ class TaskScene(LeafSystem):
 
     def _draw_surface(self, surface, theta: np.ndarray, p: np.ndarray) -> None:
         """The planar (side, o(theta)) slab, the 3-D Ball's sphere or the Table's slab."""
-        from mpfc_drake.lwr7.surfaces import Ball, Table
+        from mpfc_drake.paths import Ball, Table
 
         mc, path, P = self._meshcat, self._path, self._prefix
         if isinstance(surface, Ball):
