@@ -184,8 +184,6 @@ def add_controller(builder: DiagramBuilder, scenario, station: Station,
     controller.set_name(name)
     builder.AddSystem(controller)
     connect_controller(builder, station, controller)
-    if hasattr(controller, "solver_failure_windows"):
-        controller.solver_failure_windows = scenario.fault_windows("solver_failure")
     if built:  # the scenario's block: the assumed stiffness drawn in the context, if it is
         from mpfc_drake.systems.scenario_draws import follow_drawn_stiffness
 

@@ -33,7 +33,13 @@ from pydrake.systems.primitives import Adder
 from mpfc_drake.arm.friction import JointFriction
 from mpfc_drake.config import ConfigError, Scenario
 from mpfc_drake.config.checks import check_scenario
-from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
+from mpfc_drake.config.schema import (
+    FaultConfig,
+    ForceSensorConfig,
+    VelocityEstimatorConfig,
+    fault_windows,
+    spike_windows,
+)
 from mpfc_drake.paths import Path
 from mpfc_drake.randomization import JOINT_OFFSET_KEY, set_joint_offset_distribution
 from mpfc_drake.robot import ARMS, PLANAR_ARM, Arm, RobotModel, add_robot
@@ -145,7 +151,8 @@ class Station(Diagram):
             if not np.all(np.abs(q0) <= q_bound):  # the start inside the bounds
                 raise ConfigError(f"controller.q_bound: must contain the start q0 = "
                                   f"{np.round(q0, 4).tolist()} rad, got {q_bound.tolist()}")
-            environment = PathSurfaceEnvironment(robot, path, scenario.environment)
+            environment = PathSurfaceEnvironment(robot, path, scenario.environment,
+                                                 scenario.fault_windows("contact_loss"))
             environment_keys += ("environment.surface_offset",)
             surface = environment.has_surface
             if scenario.environment.kind == "drake_point":
@@ -160,7 +167,8 @@ class Station(Diagram):
             self.task = make_lwr7_task(scenario) if task is None else task
             q0, self.theta0 = self.task.q0, self.task.theta0
             robot = Lwr7Model(scenario.robot.tool_length)
-            environment = SurfaceContact(robot, self.task.surface, scenario.environment)
+            environment = SurfaceContact(robot, self.task.surface, scenario.environment,
+                                         scenario.fault_windows("contact_loss"))
             surface = self.task.surface is not None
         self._assemble(arm, robot, q0, scenario.simulation.plant, scenario.robot.tool_length,
                        environment, scenario.controller.period, scenario.force_sensor,
@@ -215,13 +223,11 @@ class Station(Diagram):
         builder.AddNamedSystem("environment", env)
         fs, ve = force_sensor, velocity_estimator  # sampled every period_s (Remark 5.1, 5.2.1)
         sensor = builder.AddNamedSystem("force_sensor", ForceSensor(
-            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=arm.task_dimension))
+            period_s, fs.delay_steps, fs.noise_std, fs.seed, size=arm.task_dimension,
+            dropout_windows=fault_windows(faults, "sensor_dropout"),
+            spike_windows=spike_windows(faults)))
         estimator = builder.AddNamedSystem("velocity_estimator", VelocityEstimator(
             period_s, ve.cutoff_frequency, ve.enabled, n_joints=plant.num_positions()))
-        sensor.dropout_windows = [f.window for f in faults if f.kind == "sensor_dropout"]
-        sensor.spike_windows = [(*f.window, list(f.value)) for f in faults
-                                if f.kind == "force_spike"]
-        env.contact_loss_windows = [f.window for f in faults if f.kind == "contact_loss"]
         self.scenario_draws = None if draws is None else add_station_draws(
             builder, draws[0], env, sensor, surface, draws[1], environment_keys=draws[2])
 

@@ -136,9 +136,10 @@ def test_update_counts_fallbacks_in_place():
     from mpfc_drake.diagram import make_diagram
     from mpfc_drake.systems.controller_base import DIAGNOSTICS
 
-    parts = make_diagram(load_scenario("circle_force", ["simulation.duration=0.03"]))
+    parts = make_diagram(load_scenario("circle_force", [  # the samples at 6 and 9 ms fail
+        "simulation.duration=0.03",
+        "faults=[{kind: solver_failure, start: 0.0055, duration: 0.006}]"]))
     block = parts.controller
-    block.solver_failure_windows = [(0.0055, 0.0115)]  # the samples at 6 and 9 ms
     sim = Simulator(parts.diagram)
     sim.Initialize()
     sim.AdvanceTo(0.0205)

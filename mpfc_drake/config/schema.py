@@ -429,6 +429,16 @@ LWR7_ARM = "lwr7"
 ARM_JOINTS = {PLANAR_ARM: (2, 4), LWR7_ARM: (1, 2, 3, 4, 5, 6, 7)}
 
 
+def fault_windows(faults: list[FaultConfig], kind: str) -> list[tuple[float, float]]:
+    """[(start, end), ...] [s] of the ``faults`` of one kind."""
+    return [f.window for f in faults if f.kind == kind]
+
+
+def spike_windows(faults: list[FaultConfig]) -> list[tuple[float, float, list[float]]]:
+    """[(start, end, force [N]), ...] of the force_spike ``faults``."""
+    return [(*f.window, list(f.value)) for f in faults if f.kind == "force_spike"]
+
+
 class DerivedSettings:
     """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
     from their ``arm``, ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
@@ -456,11 +466,11 @@ class DerivedSettings:
 
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults (its ``faults`` section) of one kind."""
-        return [f.window for f in self.faults if f.kind == kind]
+        return fault_windows(self.faults, kind)
 
     def spike_windows(self) -> list[tuple[float, float, list[float]]]:
         """[(start, end, force [N]), ...] of the force_spike faults."""
-        return [(*f.window, list(f.value)) for f in self.faults if f.kind == "force_spike"]
+        return spike_windows(self.faults)
 
 
 

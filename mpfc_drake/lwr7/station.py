@@ -15,7 +15,12 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
-from mpfc_drake.config.schema import FaultConfig, ForceSensorConfig, VelocityEstimatorConfig
+from mpfc_drake.config.schema import (
+    FaultConfig,
+    ForceSensorConfig,
+    VelocityEstimatorConfig,
+    fault_windows,
+)
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.paths import Ball, Table
 from mpfc_drake.robot import SEVEN_JOINT_ARM
@@ -61,7 +66,8 @@ class Lwr7Station(Station):
             raise ConfigError(f"q0: must lie inside the joint limits, got "
                               f"{np.round(q0, 4).tolist()} rad")
         config = environment if environment is not None else EnvironmentConfig(kind="spring")
-        env = SurfaceContact(robot, surface, config)
+        env = SurfaceContact(robot, surface, config,
+                             fault_windows(faults or [], "contact_loss"))
         draws = None
         if scenario is not None:  # its randomized keys the blocks read in the context
             from mpfc_drake.config.lwr7 import check_lwr7_scenario

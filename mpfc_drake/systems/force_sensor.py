@@ -29,7 +29,9 @@ class ForceSensor(LeafSystem):
     """
 
     def __init__(self, period_sec: float, delay_steps: int = 0, noise_std_N: float = 0.0,
-                 seed: int = 0, size: int = 2):
+                 seed: int = 0, size: int = 2,
+                 dropout_windows: list[tuple[float, float]] | None = None,
+                 spike_windows: list[tuple[float, float, list[float]]] | None = None):
         super().__init__()
         if delay_steps < 0 or int(delay_steps) != delay_steps:
             raise ValueError(f"force_sensor.delay_steps: must be a whole number >= 0, "
@@ -44,8 +46,8 @@ class ForceSensor(LeafSystem):
         # State: the held output buffer[d] [N], a copy kept so that the output port is
         # Drake's own (a state output port: no Python runs when it is read).
         self._held = self.DeclareDiscreteState(m)
-        self.dropout_windows: list[tuple[float, float]] = []
-        self.spike_windows: list[tuple[float, float, list[float]]] = []
+        self.dropout_windows: list[tuple[float, float]] = list(dropout_windows or [])
+        self.spike_windows: list[tuple[float, float, list[float]]] = list(spike_windows or [])
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec, 0.0, self._sample)
         self.DeclareStateOutputPort("measured_force", self._held)
         self._drawn_port = None  # declare_drawn_input

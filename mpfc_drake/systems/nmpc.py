@@ -226,7 +226,8 @@ class NmpcController(ControllerBase):
         self._initial_theta = float(s.initial_theta)
         self._start_plan: tuple[np.ndarray, np.ndarray] | None = None  # warm_start's (X, W)
         self._warm_q0: list[float] | None = None
-        self.solver_failure_windows: list[tuple[float, float]] = []  # faults: [start, end) [s]
+        # faults: [start, end) [s] in which every solve fails
+        self.solver_failure_windows: list[tuple[float, float]] = list(s.solver_failure_windows)
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
 

@@ -38,6 +38,8 @@ class NmpcSettings:
     """Take the difference quotient's half-period lag out with the model (Sec. 5.2.1)."""
     initial_theta: float = 0.0
     """theta_0 of the default context [1]."""
+    solver_failure_windows: tuple[tuple[float, float], ...] = ()
+    """[(start, end), ...] [s] in which every solve fails (the solver_failure faults)."""
 
 
 def nmpc_settings(scenario: Scenario | Lwr7Scenario, initial_theta: float = 0.0
@@ -53,4 +55,5 @@ def nmpc_settings(scenario: Scenario | Lwr7Scenario, initial_theta: float = 0.0
                                                        c.contact_torque_lowpass),
         velocity_lag_compensation=(scenario.velocity_estimator.enabled
                                    and c.velocity_lag_compensation),
-        initial_theta=initial_theta)
+        initial_theta=initial_theta,
+        solver_failure_windows=tuple(scenario.fault_windows("solver_failure")))
