@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.ocp.admittance_step import AdmittanceStep
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
+from mpfc_drake.systems.impedance import computed_torque, timing_reference
 
 _FD_STEP = 1e-5  # central-difference step in theta for n'' (enters only as xi n'' s'^2)
 
@@ -74,8 +74,7 @@ class FeedbackLinearizationController(ControllerBase):
         q, v = x_est[:2], x_est[2:]
         gamma, gamma_dot, s_guess = extra
         # Timing reference theta_d(t) at path_speed (as the impedance baseline's).
-        theta_d = min(ref[0] + ref[1] * T, self._theta_max)
-        theta_d_dot = self._speed if theta_d < self._theta_max else 0.0
+        theta_d, theta_d_dot = timing_reference(ref, T, self._speed, self._theta_max)
         y = robot.tool_position(q)
         J = robot.tool_jacobian(q)
         y_dot = J @ v
@@ -105,16 +104,8 @@ class FeedbackLinearizationController(ControllerBase):
         # (4.16) -> y''_des: eta'' = ||p'|| s'' + (p'^T p'' / ||p'||) s'^2.
         s_ddot = (u_eta - float(p1 @ p2) / norm1 * s_dot**2) / norm1
         y_ddot = A @ np.array([s_ddot, u_xi]) + (p2 + n2 * xi) * s_dot**2 + 2 * n1 * xi_dot * s_dot
-        pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
-        acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
-                                                pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
-        qdd = np.linalg.solve(J, y_ddot - acc)
-        tau = pin.rnea(robot.model, robot.data, q, v, qdd)  # M q'' + C q' (no gravity: FRI)
-        if self._friction is not None:
-            tau = tau + self._friction.torque(v)
-        tau = tau + J.T @ f_e  # (4.17): + A_3 f_e
-        u = np.clip(tau, -self._u_bound, self._u_bound)
-        saturated = bool(np.any(u != tau))
+        u, saturated = computed_torque(robot, q, v, J, y_ddot, f_e, self._friction,
+                                       self._u_bound)  # (4.17)
         new_ref = np.array([theta_d, theta_d_dot, gamma, gamma_dot])
         # Advance the admittance one period with f held (the OCP's step), gamma in its bounds.
         if self._adm_step is not None:

@@ -10,6 +10,32 @@ from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
 
 
+def timing_reference(ref, period_s: float, speed: float, theta_max: float
+                     ) -> tuple[float, float]:
+    """(theta_d, theta_d') one period on from the reference ``ref`` used at t_{k-1} (none
+    at k = 0): theta_d runs at ``speed`` [1/s] and stops at ``theta_max``."""
+    theta = min(ref[0] + ref[1] * period_s, theta_max)
+    return theta, (speed if theta < theta_max else 0.0)
+
+
+def computed_torque(robot: RobotModel, q, v, J, y_ddot, f_e, friction: JointFriction | None,
+                    u_bound: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(u [N m], whether it was clipped): tau = M(q) J^-1 (y'' - J' q') + C(q, q') q'
+    + tau_F(q') + J^T f_e (3.12, 4.17) for the desired tool acceleration ``y_ddot`` [m/s^2]
+    and the force the tool exerts ``f_e`` [N], no gravity term (the FRI adds g(q)), clipped
+    at ``u_bound``."""
+    pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
+    acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
+                                            pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
+    qdd = np.linalg.solve(J, y_ddot - acc)
+    tau = pin.rnea(robot.model, robot.data, q, v, qdd)  # M q'' + C q' (no gravity: FRI)
+    if friction is not None:
+        tau = tau + friction.torque(v)
+    tau = tau + J.T @ f_e  # (3.12): + J^T f_e
+    u = np.clip(tau, -u_bound, u_bound)
+    return u, bool(np.any(u != tau))
+
+
 class ImpedanceController(ControllerBase):
     """Task-space computed-torque impedance control (3.12, 3.16) moving along the path.
 
@@ -51,9 +77,7 @@ class ImpedanceController(ControllerBase):
     def compute(self, t, x_est, f_meas, ref, extra):
         robot = self._robot
         q, v = x_est[:2], x_est[2:]
-        # ref holds the reference used at t_{k-1}: advance it one period (none at k = 0).
-        theta = min(ref[0] + ref[1] * self.period, self._theta_max)
-        theta_dot = self._speed if theta < self._theta_max else 0.0
+        theta, theta_dot = timing_reference(ref, self.period, self._speed, self._theta_max)
         f = self._dir.exerted_force(theta, f_meas)  # (4.23)
         gamma = extra[0]
         d, dd = self._dir(theta), self._dir.derivative(theta)
@@ -67,16 +91,8 @@ class ImpedanceController(ControllerBase):
         f_e = -np.asarray(f_meas)  # the force the tool exerts
         E_f = self._Fd * d - f_e  # E_f = F^d - f_e (3.15)
         u_c = yd_ddot + (self._B * (yd_dot - y_dot) + self._K * (y_d - y) + E_f) / self._M  # (3.16)
-        pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
-        acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
-                                                pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
-        qdd_d = np.linalg.solve(J, u_c - acc)
-        tau = pin.rnea(robot.model, robot.data, q, v, qdd_d)  # M q'' + C q' (no gravity)
-        if self._friction is not None:
-            tau = tau + self._friction.torque(v)
-        tau = tau + J.T @ f_e  # (3.12): + J^T f_e
-        u = np.clip(tau, -self._u_bound, self._u_bound)
-        saturated = bool(np.any(u != tau))
+        u, saturated = computed_torque(robot, q, v, J, u_c, f_e, self._friction,
+                                       self._u_bound)  # (3.12)
         gamma_dot = self._ki * (self._Fd - f)
         new_ref = np.array([theta, theta_dot, gamma, gamma_dot])
         gamma = gamma + self.period * gamma_dot
