@@ -7,13 +7,12 @@ import numpy as np
 from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.ocp.admittance_step import AdmittanceStep
 from mpfc_drake.robot import JointFriction, RobotModel
-from mpfc_drake.systems.controller_base import ControllerBase
-from mpfc_drake.systems.impedance import computed_torque, timing_reference
+from mpfc_drake.systems.impedance import PathComputedTorque
 
 _FD_STEP = 1e-5  # central-difference step in theta for n'' (enters only as xi n'' s'^2)
 
 
-class FeedbackLinearizationController(ControllerBase):
+class FeedbackLinearizationController(PathComputedTorque):
     """Exact linearization of the path-following error and force dynamics (4.1-4.19).
 
     The tool position is written in the path coordinates y = p(s) + n(s) xi (4.7) with
@@ -41,23 +40,14 @@ class FeedbackLinearizationController(ControllerBase):
                  stiffness_N_per_m: float, damping_ratio: float, mass_kg: float,
                  path_speed: float, theta_max: float, gamma_bounds,
                  friction: JointFriction | None = None, initial_theta: float = 0.0):
-        super().__init__(period_sec, extra_state_size=3,
-                         initial_reference=[initial_theta, 0.0, 0.0, 0.0],
+        super().__init__(period_sec, robot, direction, u_bound, stiffness_N_per_m,
+                         damping_ratio, mass_kg, path_speed, theta_max, friction,
+                         extra_state_size=3, initial_reference=[initial_theta, 0.0, 0.0, 0.0],
                          initial_extra=[0.0, 0.0, initial_theta])
-        self._robot = robot
-        self._dir = direction
-        self._path = direction.path
         self._adm = admittance
-        self._u_bound = np.asarray(u_bound, dtype=float)
-        self._K = stiffness_N_per_m
-        self._M = mass_kg
-        self._B = 2.0 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
-        self._speed = path_speed
-        self._theta_max = theta_max
         # the one discrete admittance step (4.38) over a period, gamma kept in its bounds
         self._adm_step = (AdmittanceStep(admittance, period_sec, tuple(gamma_bounds))
                           if admittance is not None else None)
-        self._friction = friction
         path = self._path
         grid = np.linspace(path.theta_min, path.theta_max, 4001)
         speed = np.linalg.norm(path.first(grid), axis=1)
@@ -70,11 +60,11 @@ class FeedbackLinearizationController(ControllerBase):
         return float(np.interp(theta, self._grid, self._arc))
 
     def compute(self, t, x_est, f_meas, ref, extra):
-        robot, path, T = self._robot, self._path, self.period
+        robot, path = self._robot, self._path
         q, v = x_est[:2], x_est[2:]
         gamma, gamma_dot, s_guess = extra
         # Timing reference theta_d(t) at path_speed (as the impedance baseline's).
-        theta_d, theta_d_dot = timing_reference(ref, T, self._speed, self._theta_max)
+        theta_d, theta_d_dot = self._timing(ref)
         y = robot.tool_position(q)
         J = robot.tool_jacobian(q)
         y_dot = J @ v
@@ -104,8 +94,7 @@ class FeedbackLinearizationController(ControllerBase):
         # (4.16) -> y''_des: eta'' = ||p'|| s'' + (p'^T p'' / ||p'||) s'^2.
         s_ddot = (u_eta - float(p1 @ p2) / norm1 * s_dot**2) / norm1
         y_ddot = A @ np.array([s_ddot, u_xi]) + (p2 + n2 * xi) * s_dot**2 + 2 * n1 * xi_dot * s_dot
-        u, saturated = computed_torque(robot, q, v, J, y_ddot, f_e, self._friction,
-                                       self._u_bound)  # (4.17)
+        u, saturated = self._torque(q, v, J, y_ddot, f_e)  # (4.17)
         new_ref = np.array([theta_d, theta_d_dot, gamma, gamma_dot])
         # Advance the admittance one period with f held (the OCP's step), gamma in its bounds.
         if self._adm_step is not None:

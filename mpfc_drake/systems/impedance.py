@@ -10,33 +10,53 @@ from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.systems.controller_base import ControllerBase
 
 
-def timing_reference(ref, period_s: float, speed: float, theta_max: float
-                     ) -> tuple[float, float]:
-    """(theta_d, theta_d') one period on from the reference ``ref`` used at t_{k-1} (none
-    at k = 0): theta_d runs at ``speed`` [1/s] and stops at ``theta_max``."""
-    theta = min(ref[0] + ref[1] * period_s, theta_max)
-    return theta, (speed if theta < theta_max else 0.0)
+class PathComputedTorque(ControllerBase):
+    """A computed-torque controller along the path (the impedance baseline, the feedback
+    linearization): its robot model, force direction d(theta) and path, the motion gains K
+    [N/m], M [kg] and B = 2 zeta sqrt(K M) [N s/m] (controller.impedance_*), the torque bound
+    [N m], the timing reference's speed [1/s] up to theta_max and the friction model."""
+
+    def __init__(self, period_sec: float, robot: RobotModel, direction: ForceDirection,
+                 u_bound, stiffness_N_per_m: float, damping_ratio: float, mass_kg: float,
+                 path_speed: float, theta_max: float, friction: JointFriction | None,
+                 **controller_base):
+        super().__init__(period_sec, **controller_base)
+        self._robot = robot
+        self._dir = direction
+        self._path = direction.path
+        self._u_bound = np.asarray(u_bound, dtype=float)
+        self._K = stiffness_N_per_m
+        self._M = mass_kg
+        self._B = 2.0 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
+        self._speed = path_speed
+        self._theta_max = theta_max
+        self._friction = friction
+
+    def _timing(self, ref) -> tuple[float, float]:
+        """(theta_d, theta_d') one period on from the reference ``ref`` used at t_{k-1}
+        (none at k = 0): theta_d runs at path_speed and stops at theta_max."""
+        theta = min(ref[0] + ref[1] * self.period, self._theta_max)
+        return theta, (self._speed if theta < self._theta_max else 0.0)
+
+    def _torque(self, q, v, J, y_ddot, f_e) -> tuple[np.ndarray, bool]:
+        """(u [N m], whether it was clipped): tau = M(q) J^-1 (y'' - J' q') + C(q, q') q'
+        + tau_F(q') + J^T f_e (3.12, 4.17) for the desired tool acceleration ``y_ddot``
+        [m/s^2] and the force the tool exerts ``f_e`` [N], no gravity term (the FRI adds
+        g(q)), clipped at the torque bound."""
+        robot = self._robot
+        pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
+        acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
+                                                pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
+        qdd = np.linalg.solve(J, y_ddot - acc)
+        tau = pin.rnea(robot.model, robot.data, q, v, qdd)  # M q'' + C q' (no gravity: FRI)
+        if self._friction is not None:
+            tau = tau + self._friction.torque(v)
+        tau = tau + J.T @ f_e  # (3.12): + J^T f_e
+        u = np.clip(tau, -self._u_bound, self._u_bound)
+        return u, bool(np.any(u != tau))
 
 
-def computed_torque(robot: RobotModel, q, v, J, y_ddot, f_e, friction: JointFriction | None,
-                    u_bound: np.ndarray) -> tuple[np.ndarray, bool]:
-    """(u [N m], whether it was clipped): tau = M(q) J^-1 (y'' - J' q') + C(q, q') q'
-    + tau_F(q') + J^T f_e (3.12, 4.17) for the desired tool acceleration ``y_ddot`` [m/s^2]
-    and the force the tool exerts ``f_e`` [N], no gravity term (the FRI adds g(q)), clipped
-    at ``u_bound``."""
-    pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(2))
-    acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame,
-                                            pin.LOCAL_WORLD_ALIGNED).linear[[0, 2]]
-    qdd = np.linalg.solve(J, y_ddot - acc)
-    tau = pin.rnea(robot.model, robot.data, q, v, qdd)  # M q'' + C q' (no gravity: FRI)
-    if friction is not None:
-        tau = tau + friction.torque(v)
-    tau = tau + J.T @ f_e  # (3.12): + J^T f_e
-    u = np.clip(tau, -u_bound, u_bound)
-    return u, bool(np.any(u != tau))
-
-
-class ImpedanceController(ControllerBase):
+class ImpedanceController(PathComputedTorque):
     """Task-space computed-torque impedance control (3.12, 3.16) moving along the path.
 
     The reference y_d = p(theta) + d(theta) gamma_i runs along the path at a constant speed
@@ -59,25 +79,16 @@ class ImpedanceController(ControllerBase):
                  period_sec: float, u_bound, stiffness_N_per_m: float, damping_ratio: float,
                  mass_kg: float, force_gain: float, path_speed: float, theta_max: float,
                  friction: JointFriction | None = None, initial_theta: float = 0.0):
-        super().__init__(period_sec, extra_state_size=1,
-                         initial_reference=[initial_theta, 0.0, 0.0, 0.0])
-        self._robot = robot
-        self._dir = direction
-        self._path = direction.path
+        super().__init__(period_sec, robot, direction, u_bound, stiffness_N_per_m,
+                         damping_ratio, mass_kg, path_speed, theta_max, friction,
+                         extra_state_size=1, initial_reference=[initial_theta, 0.0, 0.0, 0.0])
         self._Fd = desired_force_N
-        self._u_bound = np.asarray(u_bound, dtype=float)
-        self._K = stiffness_N_per_m
-        self._M = mass_kg
-        self._B = 2.0 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
         self._ki = force_gain
-        self._speed = path_speed
-        self._theta_max = theta_max
-        self._friction = friction
 
     def compute(self, t, x_est, f_meas, ref, extra):
         robot = self._robot
         q, v = x_est[:2], x_est[2:]
-        theta, theta_dot = timing_reference(ref, self.period, self._speed, self._theta_max)
+        theta, theta_dot = self._timing(ref)
         f = self._dir.exerted_force(theta, f_meas)  # (4.23)
         gamma = extra[0]
         d, dd = self._dir(theta), self._dir.derivative(theta)
@@ -91,8 +102,7 @@ class ImpedanceController(ControllerBase):
         f_e = -np.asarray(f_meas)  # the force the tool exerts
         E_f = self._Fd * d - f_e  # E_f = F^d - f_e (3.15)
         u_c = yd_ddot + (self._B * (yd_dot - y_dot) + self._K * (y_d - y) + E_f) / self._M  # (3.16)
-        u, saturated = computed_torque(robot, q, v, J, u_c, f_e, self._friction,
-                                       self._u_bound)  # (3.12)
+        u, saturated = self._torque(q, v, J, u_c, f_e)  # (3.12)
         gamma_dot = self._ki * (self._Fd - f)
         new_ref = np.array([theta, theta_dot, gamma, gamma_dot])
         gamma = gamma + self.period * gamma_dot
