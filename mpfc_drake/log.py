@@ -18,11 +18,11 @@ the arm's plane, the path-plane coordinates (y1, y2); 3: a task in space, the ba
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 
@@ -68,9 +68,4 @@ def read_loggers(loggers: dict, root_context, sampled_controller: bool = True
 
 def write_log(log: dict[str, np.ndarray], path: Path) -> Path:
     """log.npz at ``path``, written to a temporary file and renamed (never half-written)."""
-    path = Path(path)
-    part = path.with_name(f".{path.name}.{os.getpid()}.part")
-    with open(part, "wb") as f:
-        np.savez(f, **log)
-    os.replace(part, path)
-    return path
+    return write_atomically(path, lambda f: np.savez(f, **log))

@@ -219,6 +219,7 @@ def _cmd_monte_carlo(args) -> int:
     from pathlib import Path
 
     from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
+    from mpfc_drake.out_dir import write_atomically
 
     if not 1 <= args.samples <= MAX_SAMPLES:
         raise ConfigError(f"--samples: must be in [1, {MAX_SAMPLES}], got {args.samples}")
@@ -236,12 +237,13 @@ def _cmd_monte_carlo(args) -> int:
         print(",".join("" if row[n] is None else f"{row[n]:.6g}" if isinstance(row[n], float)
                        else str(row[n]) for n in names))
     if args.out is not None:
-        part = Path(f"{args.out}.part")
-        with open(part, "w", newline="") as f:
+
+        def write_rows(f) -> None:
             writer = csv.DictWriter(f, fieldnames=names)
             writer.writeheader()
             writer.writerows(rows)
-        part.replace(args.out)  # written whole or not at all
+
+        write_atomically(args.out, write_rows, "w", newline="")  # whole or not at all
         print(f"wrote {args.out}", file=sys.stderr)
     return 0 if all(r["status"] == "ok" for r in rows) else 1
 

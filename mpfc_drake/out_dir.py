@@ -15,12 +15,31 @@ import errno
 import fcntl
 import os
 import re
+import secrets
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path as FsPath
+from typing import IO
 
 from mpfc_drake.config import ConfigError
+
+
+def write_atomically(path: str | os.PathLike, write: Callable[[IO], object],
+                     mode: str = "wb", **open_args) -> FsPath:
+    """``write(f)`` into a part file beside ``path`` (``.NAME.PID-HEX.part``, opened with
+    ``mode`` and ``open_args`` as open() would), then renamed onto ``path``: the file is
+    there whole or not at all; a failed write leaves ``path`` as it was and no part file."""
+    path = FsPath(path)
+    part = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.part")
+    try:
+        with open(part, mode.replace("w", "x"), **open_args) as f:
+            write(f)
+        os.replace(part, path)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    return path
 
 
 def temp_prefix(out: FsPath, kind: str) -> str:

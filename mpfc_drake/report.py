@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path as FsPath
 
 from mpfc_drake.config import ConfigError
+from mpfc_drake.out_dir import write_atomically
 
 #: What each figure of plot_run shows, and the thesis figures it stands for.
 CAPTIONS = {
@@ -204,17 +205,6 @@ def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = Non
     page = render_report(run_dir, target.parent)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=target.parent)
+        return write_atomically(target, lambda f: f.write(page), "w", encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"{key}: cannot write in {target.parent} ({e.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(page)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # as open() would create it, not mkstemp's 0600
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target

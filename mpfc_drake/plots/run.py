@@ -28,6 +28,7 @@ from mpfc_drake.metrics import (
     path_error,
     path_errors,
 )
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.plots.names import RUN_FIGURES, SPACE_FIGURES, run_figure_names
 
 DPI = 120
@@ -59,10 +60,7 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
         with matplotlib.rc_context({"figure.autolayout": False,
                                     "figure.constrained_layout.use": False}):
             fig.set_layout_engine(None)
-    part = path.with_name(f".{path.name}.{os.getpid()}.part")
-    fig.savefig(part, dpi=DPI, format="png")
-    os.replace(part, path)
-    return path
+    return write_atomically(path, lambda f: fig.savefig(f, dpi=DPI, format="png"))
 
 
 def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: str) -> FsPath:

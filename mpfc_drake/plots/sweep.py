@@ -5,13 +5,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.plots.run import DPI
 
 if TYPE_CHECKING:
@@ -93,14 +93,5 @@ def sweep_figure(results: Results, metric: str, title: str) -> Figure:
 def plot_sweep_summary(results: Results, metric: str, path: str | os.PathLike,
                        title: str) -> FsPath:
     """:func:`sweep_figure` written atomically (a temporary PNG renamed onto ``path``)."""
-    path = FsPath(path)
     fig = sweep_figure(results, metric, title)
-    fd, tmp = tempfile.mkstemp(prefix=".summary-", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=DPI)
-        os.replace(tmp, path)
-    except BaseException:
-        FsPath(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, lambda f: fig.savefig(f, dpi=DPI, format="png"))

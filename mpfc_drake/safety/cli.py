@@ -25,9 +25,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +34,7 @@ import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
 from mpfc_drake.campaign import add_only_argument, parse_run_indexes
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
 from mpfc_drake.safety.inevitable import (
@@ -50,14 +49,7 @@ from mpfc_drake.safety.mpc import CollisionFreeMpc
 def atomic_write(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same directory and ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomically(path, lambda f: f.write(data))
 
 
 def _poly_json(p: HPolyhedron) -> dict[str, Any]:

@@ -6,13 +6,13 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
 
 from mpfc_drake.metrics import NUMERIC_METRICS
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.sweep.plan import RunSpec
 
 STREAM_METRICS = ("scenario", "controller", "solver", *NUMERIC_METRICS, "interrupted")
@@ -104,15 +104,11 @@ class Results:
         """Rewrite DIR/results.csv in run order (a temporary file renamed onto it)."""
         path = self.out / "results.csv"
         cols = self.columns()
-        fd, tmp = tempfile.mkstemp(prefix=".results-", suffix=".csv", dir=self.out)
-        try:
-            with os.fdopen(fd, "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(cols)
-                for i in sorted(self.rows):
-                    w.writerow([cell(self.rows[i].get(c)) for c in cols])
-            os.replace(tmp, path)
-        except BaseException:
-            FsPath(tmp).unlink(missing_ok=True)
-            raise
-        return path
+
+        def write_rows(f) -> None:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for i in sorted(self.rows):
+                w.writerow([cell(self.rows[i].get(c)) for c in cols])
+
+        return write_atomically(path, write_rows, "w", newline="")

@@ -35,7 +35,7 @@ def test_inevitable_writes_json_and_png(tmp_path):
         a, b = np.asarray(s["A"]), np.asarray(s["b"])
         assert a.shape == (b.size, 2)
     assert (tmp_path / "inevitable.png").stat().st_size > 1000
-    assert not list(tmp_path.glob(".*tmp"))  # no temp files left
+    assert not list(tmp_path.glob(".*"))  # no part files left
 
 
 def test_inevitable_exact_is_default_and_holds_both_unions(tmp_path):
