@@ -28,6 +28,7 @@ from mpfc_drake.metrics import (
     path_error,
     path_errors,
 )
+from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.plots.names import RUN_FIGURES, SPACE_FIGURES, run_figure_names
 
 DPI = 120
@@ -59,10 +60,7 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> FsPath:
         with matplotlib.rc_context({"figure.autolayout": False,
                                     "figure.constrained_layout.use": False}):
             fig.set_layout_engine(None)
-    part = path.with_name(f".{path.name}.{os.getpid()}.part")
-    fig.savefig(part, dpi=DPI, format="png")
-    os.replace(part, path)
-    return path
+    return write_atomically(path, lambda f: fig.savefig(f, dpi=DPI, format="png"))
 
 
 def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: str) -> FsPath:
@@ -461,7 +459,7 @@ def plot_run(log: dict, scenario: Scenario, direction: ForceDirection,
              out_dir: str | os.PathLike, names: Sequence[str] | None = None) -> list[FsPath]:
     """Write a run's figures into ``out_dir`` and return their paths.
 
-    A 3-D task (``direction``: the task, lwr7/task.py): lwr7.png (the 3-D path views, the
+    A 3-D task (``direction``: the task, task.py's Lwr7Task): lwr7.png (the 3-D path views, the
     force and its angle to the normal) and lwr7_criteria.png (path error, normal force
     against F_d, joint limit ratios). A planar task (``direction``: its ForceDirection):
     path.png (nominal path, updated path dashed, tool trajectory, arm at start and end, the
