@@ -108,10 +108,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
 
     def controller() -> System:
         force_feasibility(station.scenario, task.robot_model, task.path, task.direction)
-        block = make_controller(station.scenario, task, station.theta0, q0=station.q0)
-        if hasattr(block, "solver_failure_windows"):
-            block.solver_failure_windows = station.scenario.fault_windows("solver_failure")
-        return block
+        return make_controller(station.scenario, task, station.theta0, q0=station.q0)
 
     return DeployArm(station.scenario, station, controller, PLANAR_JOINTS, PLANAR_FORCE_AXES,
                      np.asarray(c.q_bound, float), np.asarray(c.v_bound, float),
@@ -136,9 +133,7 @@ def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
     q_bound, v_bound, u_bound = joint_bounds(scenario, task)
 
     def controller() -> System:
-        block = make_lwr7_nmpc(scenario, task)
-        block.solver_failure_windows = scenario.fault_windows("solver_failure")
-        return block
+        return make_lwr7_nmpc(scenario, task)
 
     return DeployArm(scenario, station, controller,
                      tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(q_bound, float),
