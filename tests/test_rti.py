@@ -195,6 +195,37 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
     assert abs(ca - cb) <= 1e-12 * abs(cb)
 
 
+@pytest.mark.parametrize("name", ["lwr7_helix", "lwr7_table_binormal"])
+def test_seven_joint_backward_condensing_equals_the_numpy_condensing(name):
+    """The seven-joint states (16, 18 entries) sum H and b by the backward recursion
+    (mpfc_condense_backward): the numpy formulas' numbers to rounding, at the prepared plan
+    of a short closed loop, with the row-by-row sums' M, JM and r0."""
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+    from mpfc_drake.solvers.condensing import NumpyCondenser
+
+    scenario = load_any_scenario(name, [])
+    parts = build_lwr7_diagram(scenario)
+    rti = parts.controller.solver
+    ocp = rti.ocp
+    if not rti.condenser.compiled:
+        pytest.skip("no C compiler on this machine")
+    assert rti.condenser.backward and ocp.nx >= 16
+    simulate_lwr7(scenario, parts, duration=0.05)
+    prep = rti._prep
+    X, W, p = prep["X"].copy(), prep["W"].copy(), prep["p"].copy()
+    ref = NumpyCondenser(ocp.N, ocp.nx, ocp.nu, ocp.n_param, ocp.cost.n_res_state, rti._R,
+                         rti._Wref_p, ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
+    Xn, A, B, r, Jr = ocp.linearize(X, W, p)
+    args = (A, B, Xn - X[1:], Jr, r, W.ravel() - rti._Wref_p @ p)
+    b = ref.prepare(*args)
+    a = rti.condenser.prepare(*args)
+    for key in ("M", "JM", "H", "b0", "bE", "bP", "r0", "coupled"):
+        scale = max(1.0, float(np.max(np.abs(b[key]))))
+        assert np.allclose(a[key], b[key], rtol=0, atol=1e-12 * scale), key
+    assert np.array_equal(a["H"], a["H"].T)
+
+
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
 def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name, monkeypatch):
     """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's

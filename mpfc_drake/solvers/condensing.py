@@ -24,19 +24,129 @@ from mpfc_drake.ocp.codegen import load_vectorized_library
 
 #: Bounds beyond this magnitude are infinite for the QP solver (DAQP's DAQP_INF).
 QP_INF = 1e30
+#: States at least this long (the seven-joint arm's 16 and 18) sum H and b by the backward
+#: recursion (mpfc_condense_backward); shorter ones (the planar arm's 6 and 8) row by row,
+#: their closed loops unchanged to the bit.
+BACKWARD_MIN_STATE = 16
 
 #: The C source of the three steps (and of the fused feedback), compiled once.
 CONDENSING_C = r"""
 #include <string.h>
 #include <time.h>
 
-/* Row-major arrays. M: (N nx, ncol) = [G | E | S | S_p], ncol = n + nx + 1 + np. */
+/* The Gauss-Newton sums of the condensed QP by a backward recursion over the nodes, from M
+   and JM (mpfc_condense's): with V_k = Q_k + A_{k+1}^T V_{k+1} A_{k+1} (Q_k = Jr_k^T Jr_k,
+   V_{N-1} = Q_{N-1}) the residuals' curvature from node k+1 on, seen from x_{k+1},
+   H_kj = B_k^T V_k G_kj (j <= k), bE_k = B_k^T V_k E_k, and with the vectors
+   g_k = Jr_k^T r0_k + A_{k+1}^T g_{k+1} and matrices y_k = Jr_k^T JM_k[S_p] + A_{k+1}^T y_{k+1},
+   b0_k = B_k^T g_k, bP_k = B_k^T y_k (before the factor 2 period and R, which the caller
+   adds). O(N nx^3 + N^2 nu^2 nx) instead of the rows' O(N^3 nu^2 nr): for the seven-joint
+   arm. H's diagonal blocks are symmetrized, its lower triangle is written. */
+static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
+                                   const double *A, const double *B, const double *Jr,
+                                   const double *M, const double *JM, double *H, double *b0,
+                                   double *bE, double *bP, const double *r0)
+{
+    const int n = N * nu, ncol = n + nx + 1 + np, nb = nu + np;
+    const int cE = n, cP = n + nx + 1;
+    double V[nx * nx], T[nx * nx], Vn[nx * nx], g[nx], gn[nx], y[nx * np], yn[nx * np];
+    double U[nu * nx];
+    for (int k = N - 1; k >= 0; --k) {
+        const double *J = Jr + k * nr * nx, *JMk = JM + k * nr * ncol, *Bk = B + k * nx * nb;
+        const double *Mk = M + k * nx * ncol;
+        /* V = Q_k (Jr's zeros skipped), g = Jr_k^T r0_k, y = Jr_k^T JM_k[S_p] */
+        memset(V, 0, sizeof(double) * nx * nx);
+        memset(g, 0, sizeof(double) * nx);
+        memset(y, 0, sizeof(double) * nx * np);
+        for (int a = 0; a < nr; ++a) {
+            const double *Ja = J + a * nx, *jp = JMk + a * ncol + cP;
+            const double ra = r0[k * nr + a];
+            for (int l = 0; l < nx; ++l) {
+                const double v = Ja[l];
+                if (v == 0.0) continue;
+                double *Vl = V + l * nx, *yl = y + l * np;
+                for (int j = 0; j < nx; ++j) Vl[j] += v * Ja[j];
+                for (int q = 0; q < np; ++q) yl[q] += v * jp[q];
+                g[l] += v * ra;
+            }
+        }
+        if (k < N - 1) {  /* + A_{k+1}^T (Vn, gn, yn), A's zeros skipped */
+            const double *A1 = A + (k + 1) * nx * nx;
+            for (int l = 0; l < nx; ++l) {  /* T = Vn A_{k+1} */
+                double *Tl = T + l * nx;
+                for (int j = 0; j < nx; ++j) Tl[j] = 0.0;
+                for (int m = 0; m < nx; ++m) {
+                    const double v = Vn[l * nx + m];
+                    if (v == 0.0) continue;
+                    const double *Am = A1 + m * nx;
+                    for (int j = 0; j < nx; ++j) Tl[j] += v * Am[j];
+                }
+            }
+            for (int l = 0; l < nx; ++l) {  /* V += A^T T, g += A^T gn, y += A^T yn */
+                const double *Al = A1 + l * nx, *Tl = T + l * nx, *ynl = yn + l * np;
+                for (int i = 0; i < nx; ++i) {
+                    const double a = Al[i];
+                    if (a == 0.0) continue;
+                    double *Vi = V + i * nx, *yi = y + i * np;
+                    for (int j = 0; j < nx; ++j) Vi[j] += a * Tl[j];
+                    for (int q = 0; q < np; ++q) yi[q] += a * ynl[q];
+                    g[i] += a * gn[l];
+                }
+            }
+        }
+        /* U = B_k^T V (the inputs' columns of B_k), b0_k, bP_k */
+        for (int a = 0; a < nu; ++a) {
+            double *Ua = U + a * nx, *bPa = bP + (k * nu + a) * np;
+            for (int j = 0; j < nx; ++j) Ua[j] = 0.0;
+            for (int q = 0; q < np; ++q) bPa[q] = 0.0;
+            double s = 0.0;
+            for (int l = 0; l < nx; ++l) {
+                const double b = Bk[l * nb + a];
+                if (b == 0.0) continue;
+                const double *Vl = V + l * nx, *yl = y + l * np;
+                for (int j = 0; j < nx; ++j) Ua[j] += b * Vl[j];
+                for (int q = 0; q < np; ++q) bPa[q] += b * yl[q];
+                s += b * g[l];
+            }
+            b0[k * nu + a] = s;
+        }
+        /* H's rows of w_k, columns w_0..w_k: U G_k; bE_k = U E_k */
+        const int g_end = (k + 1) * nu;
+        for (int a = 0; a < nu; ++a) {
+            double *Hr = H + (k * nu + a) * n, *bEa = bE + (k * nu + a) * nx;
+            const double *Ua = U + a * nx;
+            for (int j = 0; j < g_end; ++j) Hr[j] = 0.0;
+            for (int e = 0; e < nx; ++e) bEa[e] = 0.0;
+            for (int l = 0; l < nx; ++l) {
+                const double u = Ua[l];
+                if (u == 0.0) continue;
+                const double *Ml = Mk + l * ncol;
+                for (int j = 0; j < g_end; ++j) Hr[j] += u * Ml[j];
+                for (int e = 0; e < nx; ++e) bEa[e] += u * Ml[cE + e];
+            }
+        }
+        for (int a = 0; a < nu; ++a)  /* the diagonal block B_k^T V B_k, symmetric */
+            for (int b = 0; b < a; ++b) {
+                double *lo = H + (k * nu + a) * n + k * nu + b;
+                double *up = H + (k * nu + b) * n + k * nu + a;
+                const double mean = 0.5 * (*lo + *up);
+                *lo = mean;
+                *up = mean;
+            }
+        memcpy(Vn, V, sizeof(double) * nx * nx);
+        memcpy(gn, g, sizeof(double) * nx);
+        memcpy(yn, y, sizeof(double) * nx * np);
+    }
+}
+
+/* Row-major arrays. M: (N nx, ncol) = [G | E | S | S_p], ncol = n + nx + 1 + np.
+   backward: the sums of H and b by mpfc_condense_backward, else row by row. */
 void mpfc_condense(int N, int nx, int nu, int np, int nr,
                    const double *A, const double *B, const double *c,
                    const double *Jr, const double *r, const double *Jp,
                    const double *Rw, const double *dWref, const double *WrefP, double two_dt,
                    double *M, double *JM, double *H, double *b0, double *bE, double *bP,
-                   double *r0, double *coupled)
+                   double *r0, double *coupled, int backward)
 {
     const int n = N * nu, ncol = n + nx + 1 + np, nb = nu + np;
     const int cE = n, cS = n + nx, cP = n + nx + 1;
@@ -86,6 +196,7 @@ void mpfc_condense(int N, int nx, int nu, int np, int nr,
             }
             for (int j = 0; j < np; ++j) jrow[cP + j] += Jp[a * np + j];
             r0[k * nr + a] = r[k * nr + a] + jrow[cS];
+            if (backward) continue;  /* H and b's sums: mpfc_condense_backward below */
             /* H += JG_row^T JG_row (lower triangle), b's sums */
             for (int i = 0; i < g_end; ++i) {
                 const double v = jrow[i];
@@ -97,9 +208,13 @@ void mpfc_condense(int N, int nx, int nu, int np, int nr,
             }
         }
     }
+    if (backward)
+        mpfc_condense_backward(N, nx, nu, np, nr, A, B, Jr, M, JM, H, b0, bE, bP, r0);
     for (int i = 0; i < n; ++i) {
         double s = 0.0;
-        for (int rho = 0; rho < N * nr; ++rho) s += JM[rho * ncol + i] * r0[rho];
+        if (backward) s = b0[i];
+        else
+            for (int rho = 0; rho < N * nr; ++rho) s += JM[rho * ncol + i] * r0[rho];
         b0[i] = two_dt * (s + Rw[i] * dWref[i]);
         H[i * n + i] += Rw[i];
         for (int j = 0; j <= i; ++j) {
@@ -242,6 +357,8 @@ class NumpyCondenser:
         self.n = N * nu
         self.ncol = self.n + nx + 1 + n_param
         self.R, self.Wref_p, self.Jp, self.period_s = R, Wref_p, Jp, period_s
+        #: H and b summed by the backward recursion (compiled only; BACKWARD_MIN_STATE)
+        self.backward = nx >= BACKWARD_MIN_STATE
 
     def prepare(self, A, B, c, Jr, r, dW_ref) -> dict:
         """The condensed QP's matrices from the linearization: M = [G|E|S|S_p], JM, H,
@@ -326,7 +443,8 @@ class Condenser(NumpyCondenser):
 
         self._condense = (lib.mpfc_condense, args(
             *dims, "A", "B", "c", "Jr", "r", "Jp", "R", "dW_ref", "Wref_p",
-            dbl(2.0 * self.period_s), "M", "JM", "H", "b0", "bE", "bP", "r0", "coupled"))
+            dbl(2.0 * self.period_s), "M", "JM", "H", "b0", "bE", "bP", "r0", "coupled",
+            ctypes.c_int(int(self.backward))))
         self._feedback = (lib.mpfc_feedback, args(
             *dims[:4], "M", "b0", "bE", "bP", "dx0", "dp", "Xs", "Wf", "x_lo", "x_hi", "w_lo",
             "w_hi", dbl(QP_INF), "b", "affine", "lo", "hi"))

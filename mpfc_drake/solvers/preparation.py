@@ -39,7 +39,8 @@ typedef int (*mpfc_casadi_fn)(const double **arg, double **res, long long *iw, d
                               int mem);
 typedef int (*mpfc_daqp_update_fn)(int mask, void *work, void *qp);
 
-/* dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos, sense_offset);
+/* dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos, sense_offset,
+   backward);
    a = the pointers, in the order of RtiPreparation.__init__. */
 int mpfc_rti_shift(const int *dims, void **a)
 {
@@ -89,7 +90,7 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
                         dims[13], Xs + nx, y, Jy, a[17], a[18], a[19], a[20], a[21],
                         scal[1], r, Jr);                                    /* (4.41e) */
     mpfc_condense(N, nx, nu, np, nr, A, B, c, Jr, r, a[24], a[25], dWref, WrefP, scal[0],
-                  M, a[27], H, a[29], a[30], a[31], a[32], coupled);
+                  M, a[27], H, a[29], a[30], a[31], a[32], coupled, dims[15]);
     /* DAQP: H and G into its problem, its update(H, A) from the last solve's working set
        (the wrapper's), then the working set shifted by one node for the next solve */
     double *dH = a[34], *dA = a[35];
@@ -198,7 +199,8 @@ class RtiPreparation:
             ptr(b["p_prep"])]                                                 # 43
         dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
                 L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
-                red.n_velocity, red.posture_row, red.n_posture, work.sense_offset)
+                red.n_velocity, red.posture_row, red.n_posture, work.sense_offset,
+                int(cond.backward))
         self._dims = (ctypes.c_int * len(dims))(*dims)
         self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
         self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
