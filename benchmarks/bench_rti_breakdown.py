@@ -25,6 +25,12 @@ normal force over the last second:
     python benchmarks/bench_rti_breakdown.py --base DIR --duration 3 --horizons \
         --scenarios circle_pf lwr7_helix lwr7_sphere_force lwr7_table_binormal
 
+``--set KEY=VALUE`` (repeatable) applies to every run, e.g. the 1 kHz loop with the thesis's
+30 ms horizon: ``--set controller.period=0.001 --set controller.horizon_steps=30``. After each
+run its worker times the preparation's parts alone (PARTS: the horizon's model with its
+Jacobians, the condensing, DAQP's factorization; warm caches, so their sum is below the
+loop's preparation column).
+
 The QP column is DAQP's (up to 20 intervals) or the Riccati active set's (beyond); where
 the feedback phase is one C call (RtiSolver.fused) it is DAQP's update and solve timed in C
 (a cold retry is one more sample).
@@ -43,6 +49,11 @@ import numpy as np
 
 FIELDS = ("update", "p99", "update_cpu", "feedback", "preparation", "qp", "block", "rtf",
           "floor", "floor_cpu")
+#: The preparation's parts, each timed alone after the loop (PART_REPEATS calls at the last
+#: prepared plan, warm caches, median): the horizon's model with its Jacobians (the kernel's
+#: Python call), the condensing (C) and DAQP's factorization of H and G (its update).
+PARTS = ("model", "condense", "factor")
+PART_REPEATS = 300
 FLOOR_S, FLOOR_REPEATS = 1.0, 3  # the floor: simulated time [s] a run, runs (median)
 #: The closed loop's figures compared between the trees (besides max |dq|).
 METRICS = ("mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
@@ -145,6 +156,7 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
 
     floors = ([] if scenario.startswith("lwr7_") else  # (the planar station's floor only)
               [floor(scenario, FLOOR_S, overrides=overrides) for _ in range(FLOOR_REPEATS)])
+    parts_us = _preparation_parts(rti)
     upd = log["solve_time"][1:] * 1e6
     n = len(upd)
     us = 1e6
@@ -160,7 +172,45 @@ def worker(scenario: str, duration: float, overrides: list[str]) -> dict:
             "floor_cpu": (float(np.median([f["cpu_us_per_period"] for f in floors]))
                           if floors else 0.0),
             "failures": int(summary["solver_failures"]), "q": log["q"].tolist(),
+            **parts_us,
             "metrics": {k: summary[k] for k in metrics}}
+
+
+def _median_us(call, repeats: int = PART_REPEATS) -> float:
+    import time
+
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times) * 1e6)
+
+
+def _preparation_parts(rti) -> dict[str, float]:
+    """PARTS [us] of the solver's last preparation (0 where the route has no such part: the
+    Riccati path condenses and factorizes nothing before the feedback). Run after the loop:
+    DAQP's workspace is updated again on the same H and G, the solver is not used after."""
+    prep = getattr(rti, "_prep", None)
+    out = dict.fromkeys(PARTS, 0.0)
+    if prep is None:
+        return out
+    ocp = rti.ocp
+    X, W, p = (np.array(prep[k], dtype=float) for k in ("X", "W", "p"))
+    Qn = np.ascontiguousarray(X[1:, :ocp.layout.n])
+    out["model"] = _median_us(lambda: ocp.model.kernel.linearize(X[:-1], W, p, Qn))
+    cond = rti.condenser
+    if getattr(rti, "sparse", False) or not getattr(cond, "compiled", False):
+        return out
+    f, args = cond._condense
+    out["condense"] = _median_us(lambda: f(*args))
+    work = rti.qp.c_workspace
+    if work is not None:
+        from mpfc_drake.solvers.daqp_c import UPDATE_M, UPDATE_RINV
+
+        update = work._lib.daqp_update_ldp
+        out["factor"] = _median_us(lambda: update(UPDATE_RINV | UPDATE_M, *work._args_update))
+    return out
 
 
 def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -> dict:
@@ -174,8 +224,9 @@ def run_tree(tree: Path, scenario: str, duration: float, overrides: list[str]) -
 
 
 def _median_run(runs: list[dict]) -> dict:
-    """The first run, its FIELDS replaced by their medians over ``runs``."""
-    return runs[0] | {f: float(np.median([r[f] for r in runs])) for f in FIELDS}
+    """The first run, its FIELDS and PARTS replaced by their medians over ``runs``."""
+    return runs[0] | {f: float(np.median([r.get(f, 0.0) for r in runs]))
+                      for f in FIELDS + PARTS}
 
 
 def main() -> None:
@@ -204,10 +255,10 @@ def main() -> None:
     trees = {"this": Path(__file__).resolve().parents[1]}
     if args.base:
         trees["base"] = args.base.resolve()
-    jobs = [(s, args.duration, []) for s in args.scenarios]
-    jobs += [(s, args.horizon_duration, [f"controller.horizon_steps={n}"])
+    jobs = [(s, args.duration, list(args.set)) for s in args.scenarios]
+    jobs += [(s, args.horizon_duration, [*args.set, f"controller.horizon_steps={n}"])
              for s in args.horizon_scenarios for n in args.horizons]
-    print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS))
+    print(f"{'run':34s} {'tree':5s} " + " ".join(f"{f:>11s}" for f in FIELDS + PARTS))
     for scenario, duration, overrides in jobs:
         label = f"{scenario} {duration:g} s " + " ".join(o.split(".")[-1] for o in overrides)
         runs = {name: [] for name in trees}
@@ -217,13 +268,13 @@ def main() -> None:
         got = {name: _median_run(rs) for name, rs in runs.items()}
         for name, r in got.items():
             print(f"{label:34s} {name:5s} " + " ".join(
-                f"{r[f]:11.2f}" if f == "rtf" else f"{r[f]:9.0f}us" for f in FIELDS)
+                f"{r[f]:11.2f}" if f == "rtf" else f"{r[f]:9.0f}us" for f in FIELDS + PARTS)
                 + f"  ({r['updates']} updates, {r['failures']} failures)")
         if "base" in got:
             a, b = got["this"], got["base"]
             print(f"{'':34s} {'x':5s} " + " ".join(
                 f"{(a[f] / b[f] if f == 'rtf' else b[f] / a[f]):11.2f}" if a[f] > 0 else " " * 11
-                for f in FIELDS) + "  (speed-up: base / this; rtf this / base)")
+                for f in FIELDS + PARTS) + "  (speed-up: base / this; rtf this / base)")
             dq = float(np.abs(np.array(a["q"]) - np.array(b["q"])).max())
             print(f"{'':34s} max |dq| this vs base {dq:.1e} rad; " + ", ".join(
                 f"{k} {a['metrics'][k]:.6g} / {b['metrics'][k]:.6g}" for k in a["metrics"]))
