@@ -364,15 +364,42 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     assert max(passes) >= 2
 
 
-def test_both_arms_keep_the_condensed_path_at_short_horizons():
+def test_short_horizons_planar_condensed_seven_joints_riccati():
+    """At N <= DAQP_MAX_HORIZON the planar arm stays condensed; the seven-joint arm takes the
+    Riccati path with at most SHORT_MAX_PASSES passes and the compiled condensing as its
+    fallback."""
     from mpfc_drake.config import load_any_scenario
     from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+    from mpfc_drake.solvers.rti import SHORT_MAX_PASSES
 
     planar, _ = _ocp("circle_pf")
     assert not planar.controller.solver.sparse
-    seven = build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", []))
-    assert seven.controller.solver.ocp.N <= DAQP_MAX_HORIZON
-    assert not seven.controller.solver.sparse
+    seven = build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", [])).controller.solver
+    assert seven.ocp.N <= DAQP_MAX_HORIZON
+    assert seven.sparse and seven.riccati.max_passes == SHORT_MAX_PASSES
+    assert seven.condenser.compiled
+
+
+def test_short_riccati_fallback_is_the_condensed_qp():
+    """A seven-joint Riccati solve that gives up (here: no pass allowed) falls back to the
+    compiled condensing and DAQP from cold: the closed loop is the condensed solver's, to
+    rounding, every sample counted as the fallback (qp_path library)."""
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+
+    scenario = load_any_scenario("lwr7_helix", [])
+    runs = {}
+    for name in ("fallback", "condensed"):
+        parts = build_lwr7_diagram(scenario)
+        ocp = parts.controller.solver.ocp
+        solver = RtiSolver(ocp, sparse=name == "fallback")
+        if name == "fallback":
+            solver.riccati.max_passes = 0
+        parts.controller.solver = solver
+        runs[name] = (simulate_lwr7(scenario, parts, duration=0.05).log["q"], solver.stats)
+    (q_f, stats_f), (q_c, stats_c) = runs["fallback"], runs["condensed"]
+    assert stats_f["library"] == sum(stats_c.values()) > 10
+    assert np.max(np.abs(q_f - q_c)) < 1e-9
 
 
 def _riccati_against_dense(dense, run, closed_loop=None, passes=None):

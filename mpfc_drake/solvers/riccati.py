@@ -444,6 +444,7 @@ class RiccatiQp:
         self.dx = np.zeros((N + 1, nx))
         self.du = np.zeros((N, nu))
         self.iterations = 0
+        self.max_passes = MAX_PASSES  # passes a solve before it gives up (the dense path)
         # mpfc_riccati_pass's arguments: the QP's data (inputs), the active set it edits, the
         # bounds' values, the work arrays and the answer, one pointer array for every solve
         self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
@@ -480,7 +481,7 @@ class RiccatiQp:
 
     def solve(self, A, B, c, Q, q, Rd, rg, dx0, lo, hi, act, coupled):
         """(dx (N+1, nx), dw (N, nu)) of the QP with bounds lo <= (dw_k, dx_{k+1}) <= hi
-        (N, nu + nx) from the active set ``act``, or None (no KKT point within MAX_PASSES
+        (N, nu + nx) from the active set ``act``, or None (no KKT point within max_passes
         passes, or dependent active rows: the caller's dense path). A pass releases the
         bounds whose multipliers have the wrong sign, or adds the most violated bound of
         every stage (a bound that makes its stage's rows dependent is left out)."""
@@ -498,7 +499,7 @@ class RiccatiQp:
         self._memo[3][0] = 0  # new data: the first pass recurses over every stage
         blocked = ~coupled  # bounds no input moves, and those found dependent below
         added = None  # the stages and rows added by the last pass
-        for it in range(MAX_PASSES):
+        for it in range(self.max_passes):
             status = self._pass(self._dims, self._tol, args)
             self.iterations = it + 1
             if status > 0:  # stage status - 1: its active rows are dependent

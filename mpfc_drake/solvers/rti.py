@@ -19,8 +19,8 @@ optimum has no active bound; warm_active_set: DAQP with active bounds; library: 
 or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
 
-The Riccati path (horizons longer than DAQP_MAX_HORIZON: solvers/riccati.py)
-condenses nothing: the preparation writes each stage's Q_k = 2 period Jr_k^T Jr_k and
+The Riccati path (horizons longer than DAQP_MAX_HORIZON, and the seven-joint arm at every
+horizon: solvers/riccati.py) condenses nothing: the preparation writes each stage's Q_k = 2 period Jr_k^T Jr_k and
 gradient, the feedback shifts them by dx_0 and dp and solves the sparse QP by an active set
 of Riccati passes, three compiled calls.
 """
@@ -44,6 +44,15 @@ from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 #: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
+#: Shortest state taken by the Riccati path at every horizon: the seven-joint arm's 16 entries
+#: (18 with the admittance's). At N = 10 its passes cost less than condensing the 80-input QP
+#: and DAQP's factorization of it (benchmarks/bench_rti_breakdown.py); the planar 6-8 stay
+#: condensed. Up to DAQP_MAX_HORIZON its fallback is the compiled condensing and DAQP from
+#: cold, after at most SHORT_MAX_PASSES passes from the shifted active set (no second try
+#: from an empty one): where the commands act late (the LCM loop, a missed deadline) the
+#: active set can fail to converge, and the fallback then costs about one condensed update.
+RICCATI_MIN_STATE = 16
+SHORT_MAX_PASSES = 8
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
 
@@ -99,9 +108,8 @@ class RtiSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20, sparse: bool | None = None):
         """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
-        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there). The seven-joint
-        arm at N = 10 stays condensed too: in the LCM loop, whose commands act a period late,
-        its Riccati active set failed over to the dense path in a third of the samples."""
+        for horizons longer than DAQP_MAX_HORIZON or states of RICCATI_MIN_STATE entries or
+        more (when a C compiler is there)."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
@@ -109,9 +117,13 @@ class RtiSolver(Solver):
         # Short horizons of short states: the condensed QP (compiled condensing, DAQP); long
         # horizons and long states: Riccati.
         if sparse is None:
-            sparse = N > DAQP_MAX_HORIZON
+            sparse = N > DAQP_MAX_HORIZON or nx >= RICCATI_MIN_STATE
         self.sparse = sparse and riccati_available()
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
+        # A short sparse horizon: a bounded number of passes, then the compiled condensing.
+        self._short_sparse = self.sparse and N <= DAQP_MAX_HORIZON
+        if self._short_sparse:
+            self.riccati.max_passes = SHORT_MAX_PASSES
         self._sparse: dict[str, np.ndarray] = {}  # the sparse path's buffers
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
@@ -127,7 +139,8 @@ class RtiSolver(Solver):
         self._Rd = 2.0 * ocp.s.period_s * self._R.reshape(N, nu)  # the sparse QP's R_k
         if self.sparse:
             self._bind_sparse()
-        self.condenser = (NumpyCondenser if self.sparse else Condenser)(
+        self.condenser = (NumpyCondenser if self.sparse and not self._short_sparse
+                          else Condenser)(
             N, nx, nu, ocp.n_param, ocp.cost.n_res_state, self._R, self._Wref_p,
             ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
         # Compiled condensing and DAQP's C API: the feedback phase is one C call on shared
@@ -228,7 +241,9 @@ class RtiSolver(Solver):
         rq.feedback_fn(self._sparse_dims, args)  # dx0, c, q, rg and dW_ref of this x0, p
         dW_ref = sp["dW_now"]
         out = None
-        for act in (rq.shifted_active_set(prep["coupled"]), None):
+        tries = (rq.shifted_active_set(prep["coupled"]),) + (() if self._short_sparse
+                                                             else (None,))
+        for act in tries:
             if act is None:
                 act = np.zeros_like(rq.act)
             out = rq.solve_inputs(act, prep["coupled"])
@@ -248,8 +263,9 @@ class RtiSolver(Solver):
         return X_new, W_new, True, cost
 
     def _feedback_dense_fallback(self, x0: np.ndarray, p: np.ndarray):
-        """The sparse QP condensed (numpy) and solved from cold: by DAQP, else by the
-        library solver (Drake's Clarabel on the dense G took ~260 ms at N = 80, DAQP a few)."""
+        """The sparse QP condensed (compiled up to DAQP_MAX_HORIZON, numpy beyond) and
+        solved from cold: by DAQP, else by the library solver (Drake's Clarabel on the dense
+        G took ~260 ms at N = 80, DAQP a few)."""
         prep = self._prep
         X, W = prep["X"], prep["W"]
         dense = self.condenser.prepare(prep["A"], prep["B"], prep["c"], prep["Jr"], prep["r"],
