@@ -20,9 +20,9 @@ or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
 
 The Riccati path (horizons longer than DAQP_MAX_HORIZON, and the seven-joint arm at every
-horizon: solvers/riccati.py) condenses nothing: the preparation writes each stage's Q_k = 2 period Jr_k^T Jr_k and
-gradient, the feedback shifts them by dx_0 and dp and solves the sparse QP by an active set
-of Riccati passes, three compiled calls.
+horizon: solvers/riccati.py) condenses nothing: the preparation writes each stage's
+Q_k = 2 period Jr_k^T Jr_k and gradient, the feedback shifts them by dx_0 and dp and solves
+the sparse QP by an active set of Riccati passes, three compiled calls.
 """
 
 from __future__ import annotations
