@@ -549,3 +549,35 @@ def test_one_compiled_model_serves_every_admittance(monkeypatch):
     first.set_admittance(other)
     for a, b in zip(first.linearize(*args), second.linearize(*args), strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ["lwr7_sphere_force", "circle_pf"])
+def test_compiled_sparse_preparation_is_the_step_by_step_one(name):
+    """The Riccati path's shift and preparation in two C calls (SparsePreparation) give the
+    step-by-step route's closed loop (ocp.shift, ocp.linearize, the stage data) to the bit:
+    the seven-joint arm at N = 10 and the planar arm at N = 40."""
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+    from mpfc_drake.solvers.preparation import SparsePreparation
+
+    logs = {}
+    for route in ("compiled", "step_by_step"):
+        if name.startswith("lwr7_"):
+            scenario = load_any_scenario(name, [])
+            parts = build_lwr7_diagram(scenario)
+            solver = parts.controller.solver
+            if route == "step_by_step":
+                solver._sparse_fast = False
+            logs[route] = simulate_lwr7(scenario, parts, duration=0.05).log
+        else:
+            scenario = load_scenario(name, ["controller.solver=rti", "controller.horizon_steps=40"])
+            parts = make_diagram(scenario)
+            solver = parts.controller.solver
+            if route == "step_by_step":
+                solver._sparse_fast = False
+            logs[route] = simulate(scenario, duration=0.05, parts=parts).log
+        assert solver.sparse
+        assert isinstance(solver._sparse_fast, SparsePreparation) == (route == "compiled")
+    for key in ("q", "u"):
+        assert np.array_equal(logs["compiled"][key], logs["step_by_step"][key]), key

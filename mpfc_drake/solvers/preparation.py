@@ -20,6 +20,11 @@ The operations and their order are those of the step-by-step route (same C code,
 DAQP calls), so the plans are the same to the last bit (tests/test_preparation.py). Used
 when every piece is compiled (C compiler, DAQP's C API) and the cost has no predictive-
 impedance force row (its rows are numpy); otherwise RtiSolver prepares step by step.
+
+The Riccati path (solvers/riccati.py) has its own two calls (SparsePreparation): the same
+``mpfc_rti_shift`` into its plan buffers, the path terms, then ``mpfc_sparse_linearize``: the
+compiled linearization, the node residuals and the sparse QP's stage data
+(``mpfc_sparse_prepare``), the step-by-step route's numbers to the bit.
 """
 
 from __future__ import annotations
@@ -112,6 +117,34 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
     }
     memcpy(a[43], p, sizeof(double) * np);       /* the preparation's p */
     return flag;
+}
+
+typedef void (*mpfc_sparse_prepare_fn)(const int *dims, double two_dt, void **a);
+
+/* The Riccati path's preparation after mpfc_rti_shift and the path terms, in one call: the
+   compiled linearization of the N intervals at the shifted plan (4.41b-d), the node
+   residuals (4.41e) and the sparse QP's stage data (solvers/riccati.py's
+   mpfc_sparse_prepare, its pointer a[21], its dims a[22] and pointer array a[23]).
+   dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos); scal = (2 period,
+   theta_final); a = (Xs, Ws, p, kernel fn, arg, res, iw, w, Qn, Xn, A, B, y, Jy, T, sw, sv,
+   sp, qp, r, Jr, ...). */
+int mpfc_sparse_linearize(const int *dims, const double *scal, void **a)
+{
+    const int N = dims[0], nx = dims[1], nr = dims[4], n = dims[5], m = dims[6];
+    const double *Xs = a[0];
+    const double **arg = (const double **)a[4];
+    double **res = (double **)a[5];
+    double *Qn = a[8];
+    for (int k = 0; k < N; ++k)
+        for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
+    arg[0] = Xs; arg[1] = a[1]; arg[2] = a[2]; arg[3] = Qn;
+    res[0] = a[9]; res[1] = a[10]; res[2] = a[11]; res[3] = a[12]; res[4] = a[13];
+    if (((mpfc_casadi_fn)a[3])(arg, res, a[6], a[7], 0) != 0) return -100;
+    mpfc_node_residuals(N, nx, nr, dims[9], n, m, dims[7], dims[8], dims[10], dims[11],
+                        dims[12], dims[13], Xs + nx, a[12], a[13], a[14], a[15], a[16],
+                        a[17], a[18], scal[1], a[19], a[20]);                /* (4.41e) */
+    ((mpfc_sparse_prepare_fn)a[21])(a[22], scal[0], a[23]);
+    return 0;
 }
 """
 
@@ -222,3 +255,86 @@ class RtiPreparation:
         if self._prep_fn(self._dims, self._scal, self._prep_args) == -100:
             raise RuntimeError("the compiled linearization failed (mpfc_rti_prepare)")
         return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()
+
+
+class SparsePreparation:
+    """The Riccati path's shift and preparation (RtiSolver._prepare_sparse after ocp.shift
+    and ocp.linearize) in two C calls around the path terms: mpfc_rti_shift into the sparse
+    QP's plan buffers, then mpfc_sparse_linearize (the same compiled model, residuals and
+    stage data, so the same numbers to the bit). ``available`` False: some piece is not
+    compiled, or the cost has the force row of (3.31); RtiSolver prepares step by step."""
+
+    def __init__(self, solver):
+        ocp, rq = solver.ocp, solver.riccati
+        kernel, cost = ocp.model.kernel, ocp.cost
+        self.available = bool(solver.sparse and kernel.compiled
+                              and cost.compiled_residuals is not None
+                              and not cost.force_residual)
+        lib = preparation_library() if self.available else None
+        if lib is None:
+            self.available = False
+            return
+        L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
+        sp = solver._sparse
+        self._path_terms = cost.path_terms
+        self.X, self.W = np.zeros((N + 1, nx)), np.zeros((N, nu))
+        self.theta = np.zeros(N)
+        nb = nu + ocp.n_param
+        self.Xn, self.A, self.B = np.zeros((N, nx)), np.zeros((N, nx, nx)), np.zeros((N, nx, nb))
+        self.y, self.Jy, self.Qn = np.zeros((N, L.m)), np.zeros((N, L.m, L.n)), np.zeros((N, L.n))
+        self.r, self.Jr = np.zeros((N, cost.n_res_state)), np.zeros((N, cost.n_res_state, nx))
+        res = cost.compiled_residuals.c_buffers()
+        self._T = res["T"]
+        keep = [self.X, self.W, self.theta, self.Xn, self.A, self.B, self.y, self.Jy, self.Qn,
+                self.r, self.Jr]
+
+        def entry(f):
+            address, n_arg, n_res, iw, w = f.c_entry()
+            arrs = ((ctypes.c_void_p * n_arg)(*f.input_addresses()[:n_arg]),
+                    (ctypes.c_void_p * n_res)())
+            keep.extend(arrs)
+            return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
+
+        def ptr(x):
+            return x.value if isinstance(x, ctypes.c_void_p) else x
+
+        step, lin = kernel.compiled_functions
+        d = lambda a: a.ctypes.data  # noqa: E731
+        shift_ptrs = [d(self.X), d(self.W), d(sp["p"]), d(sp["X"]), d(sp["W"]), d(self.theta),
+                      *(ptr(v) for v in entry(step))]
+        # mpfc_sparse_prepare's pointers (RtiSolver._bind_sparse) with this linearization's
+        sparse = list(solver._sparse_args)
+        for i, v in ((0, self.A), (1, self.B), (2, self.Xn), (6, self.r), (7, self.Jr)):
+            sparse[i] = d(v)
+        self._sparse_args = (ctypes.c_void_p * len(sparse))(*sparse)
+        red = cost.redundancy
+        lin_ptrs = [d(sp["X"]), d(sp["W"]), d(sp["p"]), *(ptr(v) for v in entry(lin)),
+                    d(self.Qn), d(self.Xn), d(self.A), d(self.B), d(self.y), d(self.Jy),
+                    d(res["T"]), d(res["sw"]), d(res["sv"]), d(res["sp"]), d(res["qp"]),
+                    d(self.r), d(self.Jr),
+                    ctypes.cast(rq.prepare_fn, ctypes.c_void_p).value,
+                    ctypes.addressof(solver._sparse_dims), ctypes.addressof(self._sparse_args)]
+        dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
+                L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
+                red.n_velocity, red.posture_row, red.n_posture)
+        self._dims = (ctypes.c_int * 15)(*dims, 0)  # (mpfc_rti_shift reads dims[0..2], [7])
+        self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
+        self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
+        self._lin_args = (ctypes.c_void_p * len(lin_ptrs))(*lin_ptrs)
+        self._keep = keep
+        self._shift_fn, self._lin_fn = lib.mpfc_rti_shift, lib.mpfc_sparse_linearize
+        self._p, self._Xs, self._Ws = sp["p"], sp["X"], sp["W"]
+
+    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
+                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays) and the sparse QP of the next sample prepared
+        at it with the parameters p (the Riccati solver's buffers)."""
+        self.X[...], self.W[...], self._p[...] = X, W, p
+        if self._shift_fn(self._dims, self._shift_args) != 0:
+            raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+        T = self._T
+        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
+            T[i] = term
+        if self._lin_fn(self._dims, self._scal, self._lin_args) == -100:
+            raise RuntimeError("the compiled linearization failed (mpfc_sparse_linearize)")
+        return self._Xs.copy(), self._Ws.copy()

@@ -37,7 +37,7 @@ from scipy.linalg import qr
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.ocp.solution import QP_PATHS, OcpSolution, Solver
 from mpfc_drake.solvers.condensing import QP_INF, Condenser, NumpyCondenser
-from mpfc_drake.solvers.preparation import RtiPreparation, preparation_library
+from mpfc_drake.solvers.preparation import RtiPreparation, SparsePreparation, preparation_library
 from mpfc_drake.solvers.qp import DaqpQp
 from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 
@@ -157,6 +157,8 @@ class RtiSolver(Solver):
         # been set up and has solved (None: not yet; False: not available).
         self._fast: RtiPreparation | None | bool = None if self.fused else False
         self._fast_prep: dict | None = None
+        # The Riccati path's shift and preparation in two C calls (None: not built yet).
+        self._sparse_fast: SparsePreparation | None | bool = None if self.sparse else False
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
         if self.fused:
             preparation_library()  # and the compiled preparation the first solve sets up
@@ -418,6 +420,22 @@ class RtiSolver(Solver):
             self._fast_prep = prep
         return prep
 
+    def _sparse_preparation(self) -> SparsePreparation | bool:
+        """The Riccati path's compiled shift-and-prepare (solvers/preparation.py), else
+        False (the step by step ocp.shift, ocp.linearize, _prepare_sparse)."""
+        if self._sparse_fast is None:
+            fast = SparsePreparation(self)
+            self._sparse_fast = fast if fast.available else False
+        return self._sparse_fast
+
+    def _sparse_prepared(self, fast: SparsePreparation) -> dict:
+        """The preparation's dict as _prepare_sparse builds it, on the buffers the compiled
+        preparation has just filled."""
+        inp, sp = self.riccati.inputs, self._sparse
+        return {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
+                "c": sp["c"], "r": fast.r, "Jr": fast.Jr, "coupled": sp["coupled"],
+                "dW_ref": sp["dW_ref"]}
+
     # -- the solver interface of the NMPC block ---------------------------------------------
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
         """ocp.shift; for the plan of the last solve (and its p) the one already computed."""
@@ -461,10 +479,16 @@ class RtiSolver(Solver):
         self._shifted = None
         if ok:
             fast = self._fast_preparation()
+            sparse_fast = self._sparse_preparation()
             if fast:
                 start = time.perf_counter()
                 Xs, Ws = fast.shift_and_prepare(X, W, p)
                 self._prep = self._prepared_buffers()
+                self.last_preparation_s = time.perf_counter() - start
+            elif sparse_fast:
+                start = time.perf_counter()
+                Xs, Ws = sparse_fast.shift_and_prepare(X, W, p)
+                self._prep = self._sparse_prepared(sparse_fast)
                 self.last_preparation_s = time.perf_counter() - start
             else:
                 Xs, Ws = self.ocp.shift(X, W, p)
