@@ -2,7 +2,7 @@
 
 Runs each scenario (its YAML: rti at the 3 ms period) for ``--duration`` seconds (default: the
 whole path, 17.49 s), with the ``--set KEY=VALUE`` overrides of ``mpfc-drake simulate``, and
-prints, per run, the criteria of lwr7/metrics.py: the largest path error after 0.2 s, the
+prints, per run, the criteria of metrics.py: the largest path error after 0.2 s, the
 largest force error over the last second [%], the force's largest angle to the surface normal
 [deg], the solver failures, the joints' worst limit ratios (position, velocity, u + g(q)), the
 joints' largest excursion from the start max |q - q0| [rad] (the self-motion), the update's
@@ -30,7 +30,7 @@ import numpy as np
 
 from mpfc_drake.config import ConfigError, load_any_scenario, set_duration
 from mpfc_drake.lwr7.agreement import compare_at
-from mpfc_drake.lwr7.simulate import simulate_lwr7
+from mpfc_drake.simulate import simulate
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
 _ZEROS = "[0, 0, 0, 0, 0, 0, 0]"
@@ -81,7 +81,7 @@ def main() -> int:
     rows, agreement = [], []
     for label, scenario in runs:
         before = os.getloadavg()[0]
-        result = simulate_lwr7(scenario)
+        result = simulate(scenario)
         after = os.getloadavg()[0]
         s, log = result.summary, result.log
         rows.append(

@@ -18,7 +18,7 @@ period, median of FLOOR_REPEATS runs of FLOOR_S s), in wall and in CPU time (the
 own, which a shared machine's load inflates far less);
 then circle_pf (or each of --horizon-scenarios) over --horizon-duration s at horizon_steps
 10 / 20 / 40 / 80 (the worker lifts the config's MAX_HORIZON_STEPS, for a base tree that
-refuses 80). A ``lwr7_*`` scenario runs the seven-joint diagram (lwr7/simulate.py); its
+refuses 80). A ``lwr7_*`` scenario runs the seven-joint diagram (assembly.make_diagram); its
 floor is not measured (0) and its metrics are its path errors after 0.2 s and its mean
 normal force over the last second:
 
@@ -66,14 +66,15 @@ THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inh
 def _build(scenario: str, overrides: list[str]):
     """(parts, run(duration) -> (log, summary)) of a planar or a seven-joint scenario."""
     if scenario.startswith("lwr7_"):
+        from mpfc_drake.assembly import make_diagram
         from mpfc_drake.config import load_any_scenario
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
+        from mpfc_drake.simulate import simulate
 
         sc = load_any_scenario(scenario, ["controller.solver=rti", *overrides])
-        parts = build_lwr7_diagram(sc)
+        parts = make_diagram(sc)
 
         def run(duration):
-            result = simulate_lwr7(sc, parts, duration)
+            result = simulate(sc, duration, parts=parts)
             return result.log, result.summary
 
         return parts, run

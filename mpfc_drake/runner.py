@@ -1,6 +1,5 @@
-"""Run a built diagram of either arm with Drake's Simulator: its log, summary and run folder;
-and the planar scenario's run (simulate_planar). mpfc_drake.simulate.simulate picks the
-arm's run (mpfc_drake.stack)."""
+"""Run a built diagram of either arm with Drake's Simulator: its log, summary and run folder
+(mpfc_drake.simulate.simulate: a scenario's run, through mpfc_drake.stack)."""
 
 from __future__ import annotations
 
@@ -23,18 +22,17 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, EventStatus, System
 from pydrake.systems.primitives import VectorLogSink
 
-from mpfc_drake.assembly import DiagramParts, logged_signals, make_diagram
+from mpfc_drake.assembly import DiagramParts, logged_signals
 from mpfc_drake.config import ConfigError, Scenario, dump_scenario
 from mpfc_drake.interrupts import InterruptSignals, signals_blocked
-from mpfc_drake.metrics import summarize
+from mpfc_drake.log import collect_log  # noqa: F401  (the log's former home)
 from mpfc_drake.out_dir import temp_prefix
-from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
 
 @dataclass
 class SimulationResult:
     """A run's log (one row per controller period, SI units), metrics and diagram handles
-    (DiagramParts; a seven-joint run's lwr7.simulate.Lwr7Parts)."""
+    (DiagramParts)."""
 
     log: dict[str, np.ndarray]
     summary: dict
@@ -78,57 +76,10 @@ def named_parts(diagram: Diagram) -> tuple[System, System, dict]:
 
 
 def diagram_parts(diagram: Diagram) -> DiagramParts:
-    """The handles of a planar diagram a script built (named_parts)."""
-    station, controller, loggers = named_parts(diagram)
-    task = station.task
-    return DiagramParts(diagram, station.plant, task.robot, task.path, task.direction,
-                        controller, loggers, station.q0, station.theta0,
-                        station.meshcat_visualizer, station)
+    """The handles of a diagram of either arm a script built (named_parts)."""
+    return DiagramParts(diagram, *named_parts(diagram))
 
 
-def collect_log(parts: DiagramParts, context) -> dict[str, np.ndarray]:
-    """Rows k = 0..K-1 at t_k = k * period.
-
-    Physical signals (q, v, y, f_contact) are those at t_k. Sampled signals (v_est, u, the
-    reference, diagnostics, f_measured) are the values their blocks latched at t_k: a
-    logger publishes at t_k before the updates at t_k, so they come from its row k+1.
-    """
-    data = {n: lg.FindLog(context) for n, lg in parts.loggers.items()}
-    times = data["state"].sample_times()
-    # An interrupted run: every logger has published the same samples; be safe anyway.
-    K = max(0, min(d.num_samples() for d in data.values()) - 1)
-    phys = {n: d.data()[:, :K].T for n, d in data.items()}
-    samp = {n: d.data()[:, 1:K + 1].T for n, d in data.items()}
-    # A script's own controller may lack reference / diagnostics: NaN columns (and u = 0).
-    for name, width in (("u", 2), ("reference", len(REFERENCE)),
-                        ("diagnostics", len(DIAGNOSTICS))):
-        samp.setdefault(name, np.full((K, width), np.nan))
-    diag = samp["diagnostics"]
-    optional = {n: samp[n][:, 0] for n in ("k_hat", "s_hat") if n in samp}  # adaptive only
-    return optional | {
-        "t": times[:K].copy(),
-        "q": phys["state"][:, :2],
-        "v": phys["state"][:, 2:],
-        "v_est": samp["x_est"][:, 2:],
-        "u": samp["u"],
-        "y": phys["y"],
-        "theta": samp["reference"][:, 0],
-        "theta_dot": samp["reference"][:, 1],
-        "gamma": samp["reference"][:, 2],
-        "gamma_dot": samp["reference"][:, 3],
-        "f_contact": phys["f_contact"],
-        "f_measured": samp["f_measured"],
-    } | {field: diag[:, DIAGNOSTICS.index(column)] for column, field in DIAGNOSTIC_FIELDS.items()}
-
-
-def simulate_planar(scenario: Scenario, duration: float | None = None,
-                    progress: bool = False, meshcat=None,
-                    parts: DiagramParts | None = None) -> SimulationResult:
-    """Simulate a planar scenario for ``duration`` seconds (default: its duration_s) on the built
-    ``parts`` (default: make_diagram's, with ``meshcat``)."""
-    parts = parts or make_diagram(scenario, meshcat=meshcat)
-    return run_built(scenario, parts, collect_log,
-                     lambda log: summarize(log, scenario, parts.direction), duration, progress)
 
 
 def run_built(scenario, parts, collect: Callable[[Any, Any], dict],

@@ -65,10 +65,18 @@ class ArmStack(Protocol):
         """What mpfc_drake.testing's assertions read."""
 
 
-class PlanarStack:
-    """The planar two-joint arm (diagram.py, simulate.py, metrics.py, plots/)."""
+class DiagramStack:
+    """The run every arm shares: the station of the scenario's arm, its controller block and
+    the loggers (mpfc_drake.assembly, mpfc_drake.station), Drake's Simulator
+    (mpfc_drake.runner), and the log, summary, figures and signals (mpfc_drake.log,
+    metrics, plots), measured on the run's task (:meth:`measured_task`: a planar task's
+    ForceDirection, a 3-D task)."""
 
-    arm = "planar"
+    arm: str
+
+    def measured_task(self, scenario, parts=None):
+        """What mpfc_drake.metrics measures a run on (the run's, else the scenario's)."""
+        raise NotImplementedError
 
     def build(self, scenario, meshcat=None):
         from mpfc_drake.assembly import make_diagram
@@ -82,9 +90,9 @@ class PlanarStack:
 
     def add_controller(self, builder, scenario, station, controller=None, admittance=None,
                        name: str = "controller"):
-        from mpfc_drake.assembly import add_planar_controller
+        from mpfc_drake.assembly import add_controller
 
-        return add_planar_controller(builder, scenario, station, controller, admittance, name)
+        return add_controller(builder, scenario, station, controller, admittance, name)
 
     def parts_of(self, diagram):
         from mpfc_drake.runner import diagram_parts
@@ -93,110 +101,59 @@ class PlanarStack:
 
     def simulate(self, scenario, parts=None, progress: bool = False,
                  duration: float | None = None, meshcat=None):
-        from mpfc_drake.runner import simulate_planar
+        from mpfc_drake.runner import run_built
 
-        return simulate_planar(scenario, duration, progress, meshcat, parts)
+        parts = self.build(scenario, meshcat) if parts is None else parts
+        return run_built(scenario, parts, self.collect_log,
+                         lambda log: self.summarize(log, scenario, parts), duration, progress)
 
     def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.runner import collect_log
+        from mpfc_drake.log import collect_log
 
         return collect_log(parts, context)
 
     def summarize(self, log: dict, scenario, parts) -> dict:
         from mpfc_drake.metrics import summarize
 
-        return summarize(log, scenario, parts.direction)
+        return summarize(log, scenario, self.measured_task(scenario, parts),
+                         type(parts.controller).__name__)
 
     def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """plots.plot_run's figures (the force direction: the run's, else the scenario's)."""
+        """plots.plot_run's figures."""
         from mpfc_drake.plots import plot_run
-        from mpfc_drake.task import make_task
 
-        direction = make_task(scenario).direction if parts is None else parts.direction
-        return plot_run(log, scenario, direction, folder)
+        return plot_run(log, scenario, self.measured_task(scenario, parts), folder)
 
     def signals(self, log: dict, scenario, parts) -> RunSignals:
-        """The exerted force along d(theta) (4.23), the error against p~ (4.41e) and the
-        ratios to controller.q_bound, v_bound, u_bound."""
-        from mpfc_drake.metrics import exerted_force, path_error
+        """metrics.run_signals: the force along the pressing direction, the path error and
+        the worst joint's ratios to its bounds."""
+        from mpfc_drake.metrics import run_signals
 
-        direction, c = parts.direction, scenario.controller
-        ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
-                  "velocity": np.max(np.abs(log["v"]) / np.asarray(c.v_bound), axis=1)}
-        if np.all(np.isfinite(log["u"])):
-            ratios["torque"] = np.max(np.abs(log["u"]) / np.asarray(c.u_bound), axis=1)
-        return RunSignals(exerted_force(log, direction), path_error(log, direction), ratios)
+        return RunSignals(*run_signals(log, scenario, self.measured_task(scenario, parts)))
 
 
-class Lwr7Stack:
-    """The seven-joint LWR IV (lwr7/simulate.py, lwr7/metrics.py, lwr7/plots.py)."""
+class PlanarStack(DiagramStack):
+    """The planar configuration of the arm (joints 2 and 4)."""
+
+    arm = "planar"
+
+    def measured_task(self, scenario, parts=None):
+        """The force direction d(theta) of the run's task (4.23)."""
+        from mpfc_drake.task import make_task
+
+        return make_task(scenario).direction if parts is None else parts.direction
+
+
+class Lwr7Stack(DiagramStack):
+    """The seven joints of the arm."""
 
     arm = "lwr7"
 
-    def build(self, scenario, meshcat=None):
-        from mpfc_drake.lwr7.simulate import build_lwr7_diagram
+    def measured_task(self, scenario, parts=None):
+        """The run's 3-D task (mpfc_drake.task)."""
+        from mpfc_drake.task import make_lwr7_task
 
-        return build_lwr7_diagram(scenario, meshcat=meshcat)
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_station
-
-        return add_lwr7_station(builder, scenario, meshcat, name)
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller"):
-        from mpfc_drake.lwr7.simulate import add_lwr7_controller
-
-        return add_lwr7_controller(builder, scenario, station, controller, admittance, name)
-
-    def parts_of(self, diagram):
-        from mpfc_drake.lwr7.simulate import lwr7_parts
-
-        return lwr7_parts(diagram)
-
-    def simulate(self, scenario, parts=None, progress: bool = False,
-                 duration: float | None = None, meshcat=None):
-        from mpfc_drake.lwr7.simulate import simulate_lwr7
-
-        return simulate_lwr7(scenario, parts, duration, progress, meshcat)
-
-    def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        from mpfc_drake.lwr7.simulate import collect_log
-
-        return collect_log(parts, context)
-
-    def summarize(self, log: dict, scenario, parts) -> dict:
-        from mpfc_drake.lwr7.metrics import summarize_lwr7
-
-        return summarize_lwr7(log, scenario, parts.task, type(parts.controller).__name__)
-
-    def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """lwr7.png (the 3-D path views, the force and its angle to the normal) and
-        lwr7_criteria.png (path error, normal force against F_d, joint limit ratios)."""
-        from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
-        from mpfc_drake.lwr7.plots import plot_lwr7_criteria, plot_lwr7_run
-        from mpfc_drake.lwr7.task import make_task
-
-        task = make_task(scenario) if parts is None else parts.task
-        folder = Path(folder)
-        out = [folder / "lwr7.png", folder / "lwr7_criteria.png"]
-        plot_lwr7_run(log, task.path, task.surface, out[0], title=scenario.name)
-        a = scenario.admittance
-        error, reference = path_errors(log, task, scenario)
-        plot_lwr7_criteria(log["t"], error, normal_force(log, task),
-                           a.desired_force if a.kind != "none" else 0.0,
-                           limit_ratios(log, task), out[1],
-                           title=f"{scenario.name}: path error against {reference}")
-        return out
-
-    def signals(self, log: dict, scenario, parts) -> RunSignals:
-        """The force along the surface's outward normal, the error against p~ (4.39) and
-        the ratios to the URDF's limits."""
-        from mpfc_drake.lwr7.metrics import limit_ratios, normal_force, path_errors
-
-        task = parts.task
-        return RunSignals(normal_force(log, task), path_errors(log, task, scenario)[0],
-                          limit_ratios(log, task))
+        return make_lwr7_task(scenario) if parts is None else parts.task
 
 
 #: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).
@@ -206,19 +163,3 @@ STACKS: dict[str, ArmStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 def stack_of(scenario) -> ArmStack:
     """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
     return STACKS[scenario.arm]
-
-
-def add_station(builder, scenario, meshcat=None, name: str = "station"):
-    """Add the station of ``scenario``'s arm to ``builder`` (named ``name``) and return it:
-    the planar Station (mpfc_drake.station) or the seven-joint Lwr7Station, with the same
-    port names."""
-    return stack_of(scenario).add_station(builder, scenario, meshcat, name)
-
-
-def add_controller(builder, scenario, station, controller=None, admittance=None,
-                   name: str = "controller"):
-    """Add the scenario's controller block (``controller``: a script's own System with the
-    same ports; ``admittance``: the block with another admittance law) to ``builder``, named
-    ``name``, wired to ``station``; either arm."""
-    return stack_of(scenario).add_controller(builder, scenario, station, controller,
-                                             admittance, name)

@@ -5,12 +5,15 @@ import json
 import numpy as np
 import pytest
 
+from mpfc_drake.assembly import make_diagram
 from mpfc_drake.cli import main
 from mpfc_drake.config import (
     ConfigError,
     load_any_scenario,
     load_planar_scenario,
     load_scenario,
+    read_scenario_file,
+    scenario_from_data,
 )
 from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
@@ -18,9 +21,9 @@ from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.direction import force_direction
 from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.lwr7.metrics import limit_ratios, normal_force
-from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 from mpfc_drake.lwr7.surfaces import Ball, Table
 from mpfc_drake.lwr7.task import START_LIMIT_MARGIN_RAD, make_task
+from mpfc_drake.simulate import simulate
 from mpfc_drake.stack import stack_of
 
 SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
@@ -65,6 +68,13 @@ def test_issue_geometry():
     ("controller.weights_w=[1, 2, 3]", "controller.weights_w: must be a list of 4"),
     ("controller.weights_posture=[1, 1, 1, 1, 1, 1, -1]", r"controller.weights_posture\[6\]"),
     ("controller.solver=ipopt", "controller.solver: must be one of rti | snopt"),
+    ("controller.kind=impedance", "controller.kind: must be one of nmpc"),
+    ("controller.q_bound=[1, 1, 1, 1, 1, 1, 1]", "controller.q_bound: must be empty on this"),
+    ("controller.posture=[0, 0, 0, 0, 0, 0, 0]", "controller.posture: must be empty on this"),
+    ("controller.theta_initial=-1", "controller.theta_initial: must be null on this arm"),
+    ("controller.limit_fraction=1.5", "controller.limit_fraction: must be in"),
+    ("controller.weights_r=[1, 1, 1, 1, 1, 1, 1, 0]", r"controller.weights_r\[7\]: must be > 0"),
+    ("controller.qp_solver=gurobi", "controller.qp_solver: must be one of clarabel"),
     ("admittance.direction=up", "admittance.direction: must be one of normal"),
     ("robot.initial_q=[0, 0]", "robot.initial_q: must be empty or a list of 7"),
     ("surface.normal=[0, 0, 2]", "surface.normal: must be a unit vector"),
@@ -87,6 +97,39 @@ def test_arm_key_and_the_planar_loader():
     assert load_scenario("lwr7_helix").arm == "lwr7"  # the public loader takes either arm
     with pytest.raises(ConfigError, match="admittance.kind: must be none in free space"):
         load_any_scenario("lwr7_helix", ["admittance.kind=zero_stiffness"])
+
+
+def test_the_arm_section_names_the_active_joints():
+    """``arm: {joints: [...]}`` is the other spelling of the arm's name (ARM_JOINTS): the
+    thesis's planar configuration [2, 4] or all seven; no arm is planar."""
+    planar, seven = read_scenario_file("circle_force"), read_scenario_file("lwr7_helix")
+    assert "arm" not in planar and seven["arm"] == "lwr7"
+    s = scenario_from_data(planar)
+    assert s.arm == "planar" and s.active_joints == (2, 4)
+    for arm in ({"joints": [2, 4]}, "planar"):
+        assert scenario_from_data({**planar, "arm": arm}) == s
+    assert scenario_from_data(planar, ["arm.joints=[2, 4]"]) == s
+    s7 = scenario_from_data(seven)
+    assert s7.active_joints == (1, 2, 3, 4, 5, 6, 7)
+    assert scenario_from_data({**seven, "arm": {"joints": [1, 2, 3, 4, 5, 6, 7]}}) == s7
+
+
+@pytest.mark.parametrize("arm, overrides, message", [
+    ({"joints": [1, 2]}, [], r"arm\.joints: must be \[2, 4\] .* or \[1, 2, 3, 4, 5, 6, 7\]"),
+    ({"joints": [2.0, 4.0]}, [], r"arm\.joints: must be \[2, 4\]"),
+    ({"links": 2}, [], "arm: must be a mapping of the one key joints"),
+    (3, [], "arm: must be lwr7 or planar"),
+    (None, ["arm=lwr7"], "arm: must be planar in a planar scenario"),
+    (None, ["arm.joints=[1, 2, 3, 4, 5, 6, 7]"], "arm: must be planar in a planar scenario"),
+])
+def test_a_bad_arm_names_the_key(arm, overrides, message):
+    data = read_scenario_file("circle_force")
+    if arm is not None:
+        data["arm"] = arm
+    with pytest.raises(ConfigError, match=message):
+        scenario_from_data(data, overrides)
+    with pytest.raises(ConfigError, match="arm: must be lwr7 in a seven-joint scenario"):
+        load_any_scenario("lwr7_helix", ["arm.joints=[2, 4]"])
 
 
 @pytest.mark.parametrize("args", [
@@ -128,7 +171,7 @@ def test_start_on_the_path_inside_the_limits_at_rest(name):
         for s in (-1e-3, 1e-3):
             assert np.linalg.norm(task.q0 + s * z - task.posture) > d0 - 1e-9
     # the diagram's default context is that start, at rest
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    parts = make_diagram(scenario, controller=JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
     context = parts.diagram.CreateDefaultContext()
     x = parts.station.GetOutputPort("state").Eval(
         parts.station.GetMyContextFromRoot(context))
@@ -153,8 +196,8 @@ def test_plumbing_with_a_joint_pd_on_the_table(tmp_path):
     depth = 1e-3  # the PD's set-point 1 mm below the start: it presses along the normal
     q_d = task.robot.inverse_kinematics(task.path.position(task.theta0)
                                         - depth * task.surface.outward_normal(), task.q0)
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, q_d, 5.0, 1.0), task=task)
-    result = simulate_lwr7(scenario, parts)
+    parts = make_diagram(scenario, controller=JointPd(task.robot, q_d, 5.0, 1.0), task=task)
+    result = simulate(scenario, parts=parts)
     log, summary = result.log, result.summary
     T = len(log["t"])
     assert T == 101  # rows k = 0..100 at t_k = k * 3 ms
@@ -200,9 +243,9 @@ def test_pressing_direction_points_into_the_ball():
 def test_figures_of_a_run(tmp_path, monkeypatch):
     scenario = load_any_scenario("lwr7_sphere_force", ["simulation.duration=0.1"])
     task = make_task(scenario)
-    parts = build_lwr7_diagram(scenario, JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
-    log = simulate_lwr7(scenario, parts).log
-    from mpfc_drake.lwr7 import plots
+    parts = make_diagram(scenario, controller=JointPd(task.robot, task.q0, 5.0, 1.0), task=task)
+    log = simulate(scenario, parts=parts).log
+    from mpfc_drake.plots import run as plots
 
     drawn = {}
     save = plots.save_figure

@@ -200,18 +200,18 @@ def test_seven_joint_backward_condensing_equals_the_numpy_condensing(name):
     """The seven-joint states (16, 18 entries) sum H and b by the backward recursion
     (mpfc_condense_backward): the numpy formulas' numbers to rounding, at the prepared plan
     of a short closed loop, with the row-by-row sums' M, JM and r0."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
     from mpfc_drake.solvers.condensing import NumpyCondenser
 
     scenario = load_any_scenario(name, [])
-    parts = build_lwr7_diagram(scenario)
+    parts = make_any_diagram(scenario)
     rti = parts.controller.solver
     ocp = rti.ocp
     if not rti.condenser.compiled:
         pytest.skip("no C compiler on this machine")
     assert rti.condenser.backward and ocp.nx >= 16
-    simulate_lwr7(scenario, parts, duration=0.05)
+    simulate(scenario, parts=parts, duration=0.05)
     prep = rti._prep
     X, W, p = prep["X"].copy(), prep["W"].copy(), prep["p"].copy()
     ref = NumpyCondenser(ocp.N, ocp.nx, ocp.nu, ocp.n_param, ocp.cost.n_res_state, rti._R,
@@ -347,17 +347,17 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     recursion (``sparse=True``; by default only beyond DAQP_MAX_HORIZON): at each sample of
     0.1 s the same step as DAQP on the condensed QP, to 1e-9, the multi-pass solves (a pass resumes
     the backward recursion at the last stage whose active set changed) among them."""
+    from mpfc_drake.assembly import make_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
     scenario = load_any_scenario(name, [])
-    parts = build_lwr7_diagram(scenario)
+    parts = make_diagram(scenario)
     ocp = parts.controller.solver.ocp
     assert ocp.nx >= 16 and ocp.N <= DAQP_MAX_HORIZON
     parts.controller.solver = RtiSolver(ocp, sparse=True)  # the Riccati path at N = 10
     passes = []
     diffs, _ = _riccati_against_dense(
-        RtiSolver(ocp, sparse=False), lambda: simulate_lwr7(scenario, parts, duration=0.1),
+        RtiSolver(ocp, sparse=False), lambda: simulate(scenario, parts=parts, duration=0.1),
         closed_loop=parts.controller.solver, passes=passes)
     assert len(diffs) > 0.9 * 0.1 / ocp.s.period_s
     assert max(diffs) < 1e-9
@@ -368,13 +368,13 @@ def test_short_horizons_planar_condensed_seven_joints_riccati():
     """At N <= DAQP_MAX_HORIZON the planar arm stays condensed; the seven-joint arm takes the
     Riccati path with at most SHORT_MAX_PASSES passes and the compiled condensing as its
     fallback."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram
     from mpfc_drake.solvers.rti import SHORT_MAX_PASSES
 
     planar, _ = _ocp("circle_pf")
     assert not planar.controller.solver.sparse
-    seven = build_lwr7_diagram(load_any_scenario("lwr7_table_binormal", [])).controller.solver
+    seven = make_any_diagram(load_any_scenario("lwr7_table_binormal", [])).controller.solver
     assert seven.ocp.N <= DAQP_MAX_HORIZON
     assert seven.sparse and seven.riccati.max_passes == SHORT_MAX_PASSES
     assert seven.condenser.compiled
@@ -384,19 +384,19 @@ def test_short_riccati_fallback_is_the_condensed_qp():
     """A seven-joint Riccati solve that gives up (here: no pass allowed) falls back to the
     compiled condensing and DAQP from cold: the closed loop is the condensed solver's, to
     rounding, every sample counted as the fallback (qp_path library)."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
 
     scenario = load_any_scenario("lwr7_helix", [])
     runs = {}
     for name in ("fallback", "condensed"):
-        parts = build_lwr7_diagram(scenario)
+        parts = make_any_diagram(scenario)
         ocp = parts.controller.solver.ocp
         solver = RtiSolver(ocp, sparse=name == "fallback")
         if name == "fallback":
             solver.riccati.max_passes = 0
         parts.controller.solver = solver
-        runs[name] = (simulate_lwr7(scenario, parts, duration=0.05).log["q"], solver.stats)
+        runs[name] = (simulate(scenario, parts=parts, duration=0.05).log["q"], solver.stats)
     (q_f, stats_f), (q_c, stats_c) = runs["fallback"], runs["condensed"]
     assert stats_f["library"] == sum(stats_c.values()) > 10
     assert np.max(np.abs(q_f - q_c)) < 1e-9
@@ -556,20 +556,20 @@ def test_compiled_sparse_preparation_is_the_step_by_step_one(name):
     """The Riccati path's shift and preparation in two C calls (SparsePreparation) give the
     step-by-step route's closed loop (ocp.shift, ocp.linearize, the stage data) to the bit:
     the seven-joint arm at N = 10 and the planar arm at N = 40."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
     from mpfc_drake.diagram import make_diagram
-    from mpfc_drake.lwr7.simulate import build_lwr7_diagram, simulate_lwr7
     from mpfc_drake.solvers.preparation import SparsePreparation
 
     logs = {}
     for route in ("compiled", "step_by_step"):
         if name.startswith("lwr7_"):
             scenario = load_any_scenario(name, [])
-            parts = build_lwr7_diagram(scenario)
+            parts = make_any_diagram(scenario)
             solver = parts.controller.solver
             if route == "step_by_step":
                 solver._sparse_fast = False
-            logs[route] = simulate_lwr7(scenario, parts, duration=0.05).log
+            logs[route] = simulate(scenario, parts=parts, duration=0.05).log
         else:
             scenario = load_scenario(name, ["controller.solver=rti", "controller.horizon_steps=40"])
             parts = make_diagram(scenario)

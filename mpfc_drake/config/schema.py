@@ -155,7 +155,9 @@ CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_i
 
 @dataclass
 class ControllerConfig:
-    """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16)."""
+    """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16).
+    The defaults are the planar arm's (joints 2 and 4); the seven-joint section is this one
+    with its own defaults (config/lwr7.py's Lwr7ControllerConfig)."""
 
     kind: str = "nmpc"
     """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
@@ -169,13 +171,13 @@ class ControllerConfig:
     weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 10.0])
     """W = diag(w1, w2, w3) on (e1, e2, theta - theta_f) (5.4)."""
     weights_r: list[float] = field(default_factory=lambda: [0.5, 0.5, 1e-4])
-    """R = diag(r1, r2, r3) on (u2, u4, v) (5.4)."""
+    """R = diag(r1, r2, r3) on (u2, u4, v) (5.4): one a joint, then v."""
     q_bound: list[float] = field(default_factory=lambda: [2.09, 2.09])
-    """|q2|, |q4| bound [rad]."""
+    """|q2|, |q4| bound [rad], one a joint."""
     v_bound: list[float] = field(default_factory=lambda: [0.5, 0.5])
-    """|q2'|, |q4'| bound [rad/s]."""
+    """|q2'|, |q4'| bound [rad/s], one a joint."""
     u_bound: list[float] = field(default_factory=lambda: [6.0, 3.0])
-    """|u2|, |u4| torque bound [N m] (torque without the gravity term)."""
+    """|u2|, |u4| torque bound [N m] (torque without the gravity term), one a joint."""
     weights_joint_velocity: list[float] = field(default_factory=list)
     """Redundancy (ocp/cost.py): w_v of the residual rows sqrt(w_v) q' at every node, one a
     joint [cost per (rad/s)^2]; empty: none (the planar problem)."""
@@ -212,7 +214,7 @@ class ControllerConfig:
     contact_torque_lowpass: float = 0.5
     """Time constant of the first-order low-pass of the held contact torque J(q_0)^T f of the
     OCP's arm model (5.2a, Remark 5.1) in multiples of the force delay
-    (force_sensor.delay_steps periods; mpfc_drake.force_loop): a delayed force fed back on
+    (force_sensor.delay_steps periods; mpfc_drake.admittance): a delayed force fed back on
     the arm keeps it bouncing on a stiff wall (gone from 0.25 on; a spike in the measured
     force then pushes the arm for longer: 0.5 measured as the trade-off,
     benchmarks/RESULTS.md). 0, or no delay: the torque as measured."""
@@ -416,9 +418,20 @@ class FaultConfig:
         return self.start, self.start + self.duration
 
 
+#: The arm of a scenario file without the top-level ``arm`` key: the thesis's planar
+#: configuration of the LWR IV (joints 2 and 4 actuated, Sec. 5.1.1).
+PLANAR_ARM = "planar"
+#: The arm of a file with ``arm: lwr7``: the LWR IV with all seven joints actuated.
+LWR7_ARM = "lwr7"
+#: The LWR IV's configurations by their active joints (the thesis's numbering, 1 at the
+#: base): a file's top-level ``arm`` names one (planar, lwr7) or lists its joints
+#: (``arm: {joints: [2, 4]}``); no ``arm``: planar.
+ARM_JOINTS = {PLANAR_ARM: (2, 4), LWR7_ARM: (1, 2, 3, 4, 5, 6, 7)}
+
+
 class DerivedSettings:
     """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
-    from their ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
+    from their ``arm``, ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
     ``admittance`` and ``environment`` sections."""
 
     @property
@@ -436,6 +449,11 @@ class DerivedSettings:
         a = self.admittance.assumed_stiffness
         return self.environment.stiffness if a is None else a
 
+    @property
+    def active_joints(self) -> tuple[int, ...]:
+        """The LWR IV's actuated joints of the scenario's arm (ARM_JOINTS, 1 at the base)."""
+        return ARM_JOINTS[self.arm]
+
     def fault_windows(self, kind: str) -> list[tuple[float, float]]:
         """[(start, end), ...] [s] of the faults (its ``faults`` section) of one kind."""
         return [f.window for f in self.faults if f.kind == kind]
@@ -445,9 +463,6 @@ class DerivedSettings:
         return [(*f.window, list(f.value)) for f in self.faults if f.kind == "force_spike"]
 
 
-#: The arm of a scenario file without the top-level ``arm`` key: the thesis's planar
-#: configuration of the LWR IV (joints 2 and 4 actuated, Sec. 5.1.1).
-PLANAR_ARM = "planar"
 
 
 @dataclass
