@@ -195,6 +195,37 @@ def test_compiled_condensing_equals_the_numpy_condensing(name):
     assert abs(ca - cb) <= 1e-12 * abs(cb)
 
 
+@pytest.mark.parametrize("name", ["lwr7_helix", "lwr7_table_binormal"])
+def test_seven_joint_backward_condensing_equals_the_numpy_condensing(name):
+    """The seven-joint states (16, 18 entries) sum H and b by the backward recursion
+    (mpfc_condense_backward): the numpy formulas' numbers to rounding, at the prepared plan
+    of a short closed loop, with the row-by-row sums' M, JM and r0."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.solvers.condensing import NumpyCondenser
+
+    scenario = load_any_scenario(name, [])
+    parts = make_any_diagram(scenario)
+    rti = parts.controller.solver
+    ocp = rti.ocp
+    if not rti.condenser.compiled:
+        pytest.skip("no C compiler on this machine")
+    assert rti.condenser.backward and ocp.nx >= 16
+    simulate(scenario, parts=parts, duration=0.05)
+    prep = rti._prep
+    X, W, p = prep["X"].copy(), prep["W"].copy(), prep["p"].copy()
+    ref = NumpyCondenser(ocp.N, ocp.nx, ocp.nu, ocp.n_param, ocp.cost.n_res_state, rti._R,
+                         rti._Wref_p, ocp.cost.residual_parameter_jacobian, ocp.s.period_s)
+    Xn, A, B, r, Jr = ocp.linearize(X, W, p)
+    args = (A, B, Xn - X[1:], Jr, r, W.ravel() - rti._Wref_p @ p)
+    b = ref.prepare(*args)
+    a = rti.condenser.prepare(*args)
+    for key in ("M", "JM", "H", "b0", "bE", "bP", "r0", "coupled"):
+        scale = max(1.0, float(np.max(np.abs(b[key]))))
+        assert np.allclose(a[key], b[key], rtol=0, atol=1e-12 * scale), key
+    assert np.array_equal(a["H"], a["H"].T)
+
+
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])
 def test_feedback_in_one_c_call_is_the_step_by_step_feedback(name, monkeypatch):
     """The fused feedback phase (Condenser.feedback_solve: the gradient and bounds, DAQP's
@@ -333,15 +364,42 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     assert max(passes) >= 2
 
 
-def test_both_arms_keep_the_condensed_path_at_short_horizons():
-    from mpfc_drake.assembly import make_diagram
+def test_short_horizons_planar_condensed_seven_joints_riccati():
+    """At N <= DAQP_MAX_HORIZON the planar arm stays condensed; the seven-joint arm takes the
+    Riccati path with at most SHORT_MAX_PASSES passes and the compiled condensing as its
+    fallback."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.solvers.rti import SHORT_MAX_PASSES
 
     planar, _ = _ocp("circle_pf")
     assert not planar.controller.solver.sparse
-    seven = make_diagram(load_any_scenario("lwr7_table_binormal", []))
-    assert seven.controller.solver.ocp.N <= DAQP_MAX_HORIZON
-    assert not seven.controller.solver.sparse
+    seven = make_any_diagram(load_any_scenario("lwr7_table_binormal", [])).controller.solver
+    assert seven.ocp.N <= DAQP_MAX_HORIZON
+    assert seven.sparse and seven.riccati.max_passes == SHORT_MAX_PASSES
+    assert seven.condenser.compiled
+
+
+def test_short_riccati_fallback_is_the_condensed_qp():
+    """A seven-joint Riccati solve that gives up (here: no pass allowed) falls back to the
+    compiled condensing and DAQP from cold: the closed loop is the condensed solver's, to
+    rounding, every sample counted as the fallback (qp_path library)."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
+    from mpfc_drake.config import load_any_scenario
+
+    scenario = load_any_scenario("lwr7_helix", [])
+    runs = {}
+    for name in ("fallback", "condensed"):
+        parts = make_any_diagram(scenario)
+        ocp = parts.controller.solver.ocp
+        solver = RtiSolver(ocp, sparse=name == "fallback")
+        if name == "fallback":
+            solver.riccati.max_passes = 0
+        parts.controller.solver = solver
+        runs[name] = (simulate(scenario, parts=parts, duration=0.05).log["q"], solver.stats)
+    (q_f, stats_f), (q_c, stats_c) = runs["fallback"], runs["condensed"]
+    assert stats_f["library"] == sum(stats_c.values()) > 10
+    assert np.max(np.abs(q_f - q_c)) < 1e-9
 
 
 def _riccati_against_dense(dense, run, closed_loop=None, passes=None):
@@ -491,3 +549,35 @@ def test_one_compiled_model_serves_every_admittance(monkeypatch):
     first.set_admittance(other)
     for a, b in zip(first.linearize(*args), second.linearize(*args), strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ["lwr7_sphere_force", "circle_pf"])
+def test_compiled_sparse_preparation_is_the_step_by_step_one(name):
+    """The Riccati path's shift and preparation in two C calls (SparsePreparation) give the
+    step-by-step route's closed loop (ocp.shift, ocp.linearize, the stage data) to the bit:
+    the seven-joint arm at N = 10 and the planar arm at N = 40."""
+    from mpfc_drake.assembly import make_diagram as make_any_diagram
+    from mpfc_drake.config import load_any_scenario
+    from mpfc_drake.diagram import make_diagram
+    from mpfc_drake.solvers.preparation import SparsePreparation
+
+    logs = {}
+    for route in ("compiled", "step_by_step"):
+        if name.startswith("lwr7_"):
+            scenario = load_any_scenario(name, [])
+            parts = make_any_diagram(scenario)
+            solver = parts.controller.solver
+            if route == "step_by_step":
+                solver._sparse_fast = False
+            logs[route] = simulate(scenario, parts=parts, duration=0.05).log
+        else:
+            scenario = load_scenario(name, ["controller.solver=rti", "controller.horizon_steps=40"])
+            parts = make_diagram(scenario)
+            solver = parts.controller.solver
+            if route == "step_by_step":
+                solver._sparse_fast = False
+            logs[route] = simulate(scenario, duration=0.05, parts=parts).log
+        assert solver.sparse
+        assert isinstance(solver._sparse_fast, SparsePreparation) == (route == "compiled")
+    for key in ("q", "u"):
+        assert np.array_equal(logs["compiled"][key], logs["step_by_step"][key]), key
