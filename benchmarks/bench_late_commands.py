@@ -9,9 +9,10 @@ deadline), and each solver route runs the same loop:
     python benchmarks/bench_late_commands.py --scenario lwr7_table_binormal --duration 1 \
         --every 0 3 10
 
-Per route (``default``: the solver the scenario builds, for the seven-joint arm the Riccati
-active set with its bounded fallback; ``condensed``: the same block with its solver built
-condensed, DAQP on the condensed QP) and ``--every`` it prints how the samples were solved
+Per route (``condensed``: the solver the scenario builds, DAQP on the condensed QP;
+``riccati``: the same block with its solver on the Riccati path, ``RtiSolver(ocp,
+sparse=True)``, the active set with its bounded fallback) and ``--every`` it prints how the
+samples were solved
 (solver.stats: warm_active_set, library = the fallback) and the update's thread CPU time
 (p10 / median / p90 us, all samples and the fallback's alone; thread time because a shared
 machine's preemption inflates the wall time).
@@ -39,13 +40,9 @@ def run(scenario: str, duration: float, every: int, route: str) -> dict:
     make = arm.make_controller
 
     def make_controller():
-        shortest = rti.RICCATI_MIN_STATE
-        if route == "condensed":  # the block builds its solver condensed (its own settings)
-            rti.RICCATI_MIN_STATE = 10 ** 6
-        try:
-            block = make()
-        finally:
-            rti.RICCATI_MIN_STATE = shortest
+        block = make()
+        if route == "riccati":  # the same block, its solver on the Riccati path
+            block.solver = rti.RtiSolver(block.solver.ocp, sparse=True)
         compute, held = block.compute, {"u": None, "k": 0}
 
         def late_compute(*args):
@@ -81,7 +78,8 @@ def main() -> None:
     ap.add_argument("--scenario", default="lwr7_table_binormal")
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--every", type=int, nargs="*", default=[0, 3, 10])
-    ap.add_argument("--routes", nargs="*", default=["default", "condensed"])
+    ap.add_argument("--routes", nargs="*", default=["condensed", "riccati"],
+                    choices=["condensed", "riccati"])
     args = ap.parse_args()
     print(f"{'route':10s} {'every':>5s} {'warm':>5s} {'fallback':>8s} {'failed':>6s}  "
           f"{'update CPU p10/50/90 [us]':>26s}  {'fallback samples':>18s}")

@@ -364,10 +364,10 @@ def test_riccati_path_equals_the_dense_path_for_seven_joints(name):
     assert max(passes) >= 2
 
 
-def test_short_horizons_planar_condensed_seven_joints_riccati():
-    """At N <= DAQP_MAX_HORIZON the planar arm stays condensed; the seven-joint arm takes the
-    Riccati path with at most SHORT_MAX_PASSES passes and the compiled condensing as its
-    fallback."""
+def test_short_horizons_condensed_and_the_bounded_riccati_path():
+    """At N <= DAQP_MAX_HORIZON both arms build the condensed QP; a seven-joint Riccati solver
+    asked for (sparse=True) takes at most SHORT_MAX_PASSES passes with the compiled
+    condensing as its fallback."""
     from mpfc_drake.assembly import make_diagram as make_any_diagram
     from mpfc_drake.config import load_any_scenario
     from mpfc_drake.solvers.rti import SHORT_MAX_PASSES
@@ -375,9 +375,10 @@ def test_short_horizons_planar_condensed_seven_joints_riccati():
     planar, _ = _ocp("circle_pf")
     assert not planar.controller.solver.sparse
     seven = make_any_diagram(load_any_scenario("lwr7_table_binormal", [])).controller.solver
-    assert seven.ocp.N <= DAQP_MAX_HORIZON
-    assert seven.sparse and seven.riccati.max_passes == SHORT_MAX_PASSES
-    assert seven.condenser.compiled
+    assert seven.ocp.N <= DAQP_MAX_HORIZON and not seven.sparse
+    riccati = RtiSolver(seven.ocp, sparse=True)
+    assert riccati.sparse and riccati.riccati.max_passes == SHORT_MAX_PASSES
+    assert riccati.condenser.compiled
 
 
 def test_short_riccati_fallback_is_the_condensed_qp():
@@ -566,7 +567,8 @@ def test_compiled_sparse_preparation_is_the_step_by_step_one(name):
         if name.startswith("lwr7_"):
             scenario = load_any_scenario(name, [])
             parts = make_any_diagram(scenario)
-            solver = parts.controller.solver
+            solver = RtiSolver(parts.controller.solver.ocp, sparse=True)  # the Riccati path
+            parts.controller.solver = solver
             if route == "step_by_step":
                 solver._sparse_fast = False
             logs[route] = simulate(scenario, parts=parts, duration=0.05).log

@@ -51,7 +51,6 @@ DAQP_MAX_HORIZON = 20
 #: cold, after at most SHORT_MAX_PASSES passes from the shifted active set (no second try
 #: from an empty one): where the commands act late (the LCM loop, a missed deadline) the
 #: active set can fail to converge, and the fallback then costs about one condensed update.
-RICCATI_MIN_STATE = 16
 SHORT_MAX_PASSES = 8
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
@@ -108,16 +107,16 @@ class RtiSolver(Solver):
     def __init__(self, ocp: PathFollowingOcp, qp_solver: str = "clarabel",
                  cold_iterations: int = 20, sparse: bool | None = None):
         """``sparse``: the Riccati path (True) or the condensed one (False); None: Riccati
-        for horizons longer than DAQP_MAX_HORIZON or states of RICCATI_MIN_STATE entries or
-        more (when a C compiler is there)."""
+        for horizons longer than DAQP_MAX_HORIZON (when a C compiler is there). At short
+        horizons the Riccati path is the faster update on long states (the seven joints) but
+        the condensed QP the steadier one when commands act late (docs/solvers.md)."""
         self.ocp = ocp
         N, nx, nu = ocp.N, ocp.nx, ocp.nu
         self.n = N * nu
         self.cold_iterations = cold_iterations
-        # Short horizons of short states: the condensed QP (compiled condensing, DAQP); long
-        # horizons and long states: Riccati.
+        # Short horizons: the condensed QP (compiled condensing, DAQP); long horizons: Riccati.
         if sparse is None:
-            sparse = N > DAQP_MAX_HORIZON or nx >= RICCATI_MIN_STATE
+            sparse = N > DAQP_MAX_HORIZON
         self.sparse = sparse and riccati_available()
         self.riccati = RiccatiQp(N, nx, nu, ocp.n_param) if self.sparse else None
         # A short sparse horizon: a bounded number of passes, then the compiled condensing.
