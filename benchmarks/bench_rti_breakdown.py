@@ -66,15 +66,15 @@ THREADS = ""  # --blas-threads: numpy's BLAS threads in the workers ("" = as inh
 def _build(scenario: str, overrides: list[str]):
     """(parts, run(duration) -> (log, summary)) of a planar or a seven-joint scenario."""
     if scenario.startswith("lwr7_"):
-        from mpfc_drake.assembly import make_diagram
         from mpfc_drake.config import load_any_scenario
-        from mpfc_drake.simulate import simulate
+        from mpfc_drake.stack import stack_of  # the one path of either arm, in both trees
 
         sc = load_any_scenario(scenario, ["controller.solver=rti", *overrides])
-        parts = make_diagram(sc)
+        stack = stack_of(sc)
+        parts = stack.build(sc)
 
         def run(duration):
-            result = simulate(sc, duration, parts=parts)
+            result = stack.simulate(sc, parts, duration=duration)
             return result.log, result.summary
 
         return parts, run
