@@ -100,7 +100,7 @@ class RandomScenario:
         return self._parts(system, context)[1]
 
     def log(self, system: System, context: Context) -> dict:
-        """The finished sample's log (mpfc_drake.simulate's / lwr7.simulate's fields)."""
+        """The finished sample's log (mpfc_drake.log's fields, either arm)."""
         parts, sample = self._parts(system, context)
         return stack_of(sample).collect_log(parts, context)
 
