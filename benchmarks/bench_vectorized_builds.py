@@ -5,10 +5,10 @@ Per scenario: a short closed loop (``--warmup`` s) sets the RTI up, then the ste
 scenario's loops is called on its last plan, alternately with each build, ``--calls`` times
 each: the dense route's shift-and-prepare (solvers/preparation.py: the kernel, the node
 residuals, the condensing, DAQP's factorization) or, on the Riccati path (beyond
-DAQP_MAX_HORIZON, and the seven-joint arm), the sparse route's feedback (solvers/riccati.py's
-passes). Printed: the smallest and the median thread CPU time of a call [us] per build (the
-smallest is the figure least inflated by other jobs on a shared machine) and whether the builds'
-outputs are equal to the last bit.
+DAQP_MAX_HORIZON), the sparse route's feedback (solvers/riccati.py's passes). Printed: the
+smallest and the median thread CPU time of a call [us] per build (the smallest is the figure
+least inflated by other jobs on a shared machine) and whether the builds' outputs are equal
+to the last bit.
 
     python benchmarks/bench_vectorized_builds.py
     python benchmarks/bench_vectorized_builds.py --set controller.horizon_steps=80 circle_pf

@@ -268,7 +268,7 @@ def test_free_space_helix_closed_loop_on_the_seven_joint_station(helix_1s):
     log, s = helix_1s.log, helix_1s.summary
     bounds = helix_1s.parts.controller.ocp.s
     t = log["t"]
-    assert len(t) == 334  # rows k = 0..333 at t_k = k * 3 ms (lwr7/simulate.py)
+    assert len(t) == 334  # rows k = 0..333 at t_k = k * 3 ms (mpfc_drake/log.py)
     np.testing.assert_allclose(t, 0.003 * np.arange(334), atol=1e-12)
     assert s["max_path_error_after_0.2s_m"] < 1e-5  # m
     assert s["fallbacks"] == 0 and s["solver_failures"] == 0

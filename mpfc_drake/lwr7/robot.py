@@ -10,7 +10,7 @@ x forward, z up, metres; angles in rad, torques in N m. The tool point ``tool_ti
 
 Joint limits: KUKA's LWR IV manual values as collected in CentroEPiaggio/kuka-lwr,
 ``lwr_description/model/kuka_lwr.urdf.xacro`` at commit
-464d48c000bb0cf79ebf2073d73e42dfb6a7b17b (see SPEC.md section 1): position +-170, 120, 170,
+464d48c000bb0cf79ebf2073d73e42dfb6a7b17b: position +-170, 120, 170,
 120, 170, 120, 170 deg; velocity 110, 110, 128, 128, 204, 184, 184 deg/s; effort 176, 176,
 100, 100, 100, 38, 38 N m. They are written once, in models/make_urdf.py's table, into the
 URDF's ``<limit>`` tags; :class:`JointLimits` reads them from there (one source of truth).

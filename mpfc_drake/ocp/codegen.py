@@ -282,7 +282,7 @@ class CompiledFunction:
             self.flags = tuple(flags)
 
     def c_entry(self) -> tuple[int, int, int, int, int]:
-        """For C code that calls the compiled function itself (ocp/preparation.py): (the
+        """For C code that calls the compiled function itself (solvers/preparation.py): (the
         address of its entry, the lengths of its arg and res pointer arrays, the addresses
         of its integer and real work arrays). Only when ``compiled``."""
         entry = ctypes.cast(self._f, ctypes.c_void_p).value

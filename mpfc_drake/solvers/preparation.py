@@ -17,7 +17,7 @@ one set of buffers, in two calls:
    update of its factorization (the wrapper's update(H, A)) and the shifted working set.
 
 The operations and their order are those of the step-by-step route (same C code, same
-DAQP calls), so the plans are the same to the last bit (tests/test_preparation.py). Used
+DAQP calls), so the plans are the same to the last bit (tests/test_rti.py). Used
 when every piece is compiled (C compiler, DAQP's C API) and the cost has no predictive-
 impedance force row (its rows are numpy); otherwise RtiSolver prepares step by step.
 

@@ -19,8 +19,8 @@ optimum has no active bound; warm_active_set: DAQP with active bounds; library: 
 or on the Riccati path the active set failed and the QP, condensed, was solved
 from cold by DAQP, else Clarabel).
 
-The Riccati path (horizons longer than DAQP_MAX_HORIZON, and the seven-joint arm at every
-horizon: solvers/riccati.py) condenses nothing: the preparation writes each stage's
+The Riccati path (horizons longer than DAQP_MAX_HORIZON, and any horizon with
+``sparse=True``: solvers/riccati.py) condenses nothing: the preparation writes each stage's
 Q_k = 2 period Jr_k^T Jr_k and gradient, the feedback shifts them by dx_0 and dp and solves
 the sparse QP by an active set of Riccati passes, three compiled calls.
 """
@@ -44,13 +44,13 @@ from mpfc_drake.solvers.riccati import RiccatiQp, riccati_available
 #: Longest horizon condensed (in C) and solved by DAQP, whose costs grow as N^3; longer ones
 #: are solved by the Riccati recursion, O(N) (benchmarks/bench_rti_breakdown.py).
 DAQP_MAX_HORIZON = 20
-#: Shortest state taken by the Riccati path at every horizon: the seven-joint arm's 16 entries
-#: (18 with the admittance's). At N = 10 its passes cost less than condensing the 80-input QP
-#: and DAQP's factorization of it (benchmarks/bench_rti_breakdown.py); the planar 6-8 stay
-#: condensed. Up to DAQP_MAX_HORIZON its fallback is the compiled condensing and DAQP from
-#: cold, after at most SHORT_MAX_PASSES passes from the shifted active set (no second try
-#: from an empty one): where the commands act late (the LCM loop, a missed deadline) the
-#: active set can fail to converge, and the fallback then costs about one condensed update.
+#: Passes of the Riccati path's active set at a short horizon (``sparse=True``, N <=
+#: DAQP_MAX_HORIZON) from the shifted active set before its fallback, the compiled condensing
+#: and DAQP from cold (no second try from an empty one). On the seven joints at N = 10 the
+#: passes cost less than condensing the 80-input QP and DAQP's factorization of it
+#: (benchmarks/bench_rti_breakdown.py), but where the commands act late (the LCM loop, a
+#: missed deadline) the active set can fail to converge, and the fallback then costs about
+#: one condensed update.
 SHORT_MAX_PASSES = 8
 ACTIVE_TOL = 1e-7  # distance to a bound below which a library solution's row is active
 
