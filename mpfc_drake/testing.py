@@ -32,7 +32,7 @@ from mpfc_drake.stack import stack_of
 
 @dataclass
 class RunRecord:
-    """A run's log (mpfc_drake.simulate's fields) and the signals the assertions read."""
+    """A run's log (the fields of mpfc_drake/log.py) and the signals the assertions read."""
 
     scenario: object
     log: dict
