@@ -153,7 +153,8 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
     from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
     from mpfc_drake.task import force_direction
 
-    check_start_contact(station.environment, task.q0, ocp_settings(scenario, task).u_bound)
+    settings = ocp_settings(scenario, task)
+    check_start_contact(station.environment, task.q0, settings.u_bound)
     if task.surface is not None and force_is_asked(scenario):
         check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
                               scenario.controller.period, task.robot, task.q0,
@@ -161,7 +162,7 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
                               scenario.admittance.desired_force,
                               SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
                               SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
-    return make_lwr7_nmpc(scenario, task, admittance)  # controller.kind nmpc
+    return make_lwr7_nmpc(scenario, task, admittance, settings)  # controller.kind nmpc
 
 
 def add_controller(builder: DiagramBuilder, scenario, station: Station,

@@ -107,7 +107,8 @@ class RandomScenario:
     def summary(self, system: System, context: Context) -> dict:
         """The finished sample's metrics (summary.json's dict)."""
         parts, sample = self._parts(system, context)
-        return stack_of(sample).summarize(self.log(system, context), sample, parts)
+        stack = stack_of(sample)
+        return stack.summarize(stack.collect_log(parts, context), sample, parts)
 
     def output(self, metric: str | Callable[[dict], float]) -> Callable[[System, Context],
                                                                          float]:
@@ -191,13 +192,13 @@ def sample_rows(scenario, num_samples: int, seed: int | None = None) -> list[dic
     rows: list[dict] = []
 
     def record(system: System, context: Context) -> float:
-        drawn = study.sample_scenario(system, context)
-        log = study.log(system, context)
-        summary = study.summary(system, context)
+        parts, drawn = study._parts(system, context)
+        log = stack_of(drawn).collect_log(parts, context)
+        summary = stack_of(drawn).summarize(log, drawn, parts)
         row = {"sample": len(rows)}
         for key in sorted(scenario.randomization):
             if key == JOINT_OFFSET_KEY:
-                q0 = study._last[1].station.q0
+                q0 = parts.station.q0
                 row["initial_q_offset_max_rad"] = float(abs(log["q"][0] - q0).max())
             else:
                 obj, name, _ = lookup_key(drawn, key)

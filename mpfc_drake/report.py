@@ -122,9 +122,9 @@ def _figures(run_dir: FsPath) -> list[tuple[str, bytes]]:
             with tempfile.TemporaryDirectory() as tmp:
                 return [(p.name, p.read_bytes())
                         for p in stack_of(scenario).write_figures(log, scenario, tmp)]
+        except ConfigError:  # the task of the scenario (its start), not the log
+            raise
         except _LOG_ERRORS as e:
-            if isinstance(e, ConfigError):  # the task of the scenario (its start), not the log
-                raise
             raise ConfigError(f"{run_dir / 'log.npz'}: cannot draw the figures from it "
                               f"({_what(e)})") from None
     order = list(CAPTIONS)

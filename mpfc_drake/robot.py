@@ -28,13 +28,21 @@ from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex
 from mpfc_drake import MODELS_DIR
 from mpfc_drake.arm.friction import JointFriction  # noqa: F401 (robot.JointFriction too)
 from mpfc_drake.config import ConfigError
+from mpfc_drake.config.schema import ARM_JOINTS
 
 PLANAR_URDF = MODELS_DIR / "lwr4_planar.urdf"
 FULL_URDF = MODELS_DIR / "lwr4.urdf"
 BASE_LINK = "lwr_link_0"
 TOOL_LINK = "tool"
 TOOL_FRAME = "tool_tip"
-ACTUATED_JOINTS = ("lwr_joint_2", "lwr_joint_4")
+
+
+def joint_names(arm: str) -> tuple[str, ...]:
+    """The URDF names of the active joints of the scenario's ``arm`` (config ARM_JOINTS)."""
+    return tuple(f"lwr_joint_{i}" for i in ARM_JOINTS[arm])
+
+
+ACTUATED_JOINTS = joint_names("planar")
 GRAVITY = 9.81  # [m/s^2]
 
 
@@ -60,7 +68,7 @@ class Arm:
 
 
 PLANAR_ARM = Arm("planar", PLANAR_URDF, ACTUATED_JOINTS, 2, merge_welded=True, fri_block=False)
-SEVEN_JOINT_ARM = Arm("lwr7", FULL_URDF, tuple(f"lwr_joint_{i}" for i in range(1, 8)), 3,
+SEVEN_JOINT_ARM = Arm("lwr7", FULL_URDF, joint_names("lwr7"), 3,
                       merge_welded=False, fri_block=True)
 #: The scenario's ``arm`` -> the arm.
 ARMS = {arm.name: arm for arm in (PLANAR_ARM, SEVEN_JOINT_ARM)}

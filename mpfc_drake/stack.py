@@ -1,7 +1,7 @@
 """One interface to the run of a scenario of either arm: build, simulate, log, metrics, figures.
 
 Every caller that runs a scenario it has loaded (the CLI's simulate and diagram, report,
-mpfc_drake.testing, monte-carlo) asks :func:`stack_of` for the scenario's :class:`ArmStack`
+mpfc_drake.testing, monte-carlo) asks :func:`stack_of` for the scenario's :class:`DiagramStack`
 (by ``scenario.arm``: planar or lwr7) and goes through its methods, so that no caller
 branches on the arm.
 """
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
 
 import numpy as np
 
@@ -25,44 +24,6 @@ class RunSignals:
     """Distance of the tool from the (admittance-shifted) path [m]."""
     limit_ratio: dict[str, np.ndarray]
     """The worst joint's |value| / bound: position, velocity, torque [1]."""
-
-
-class ArmStack(Protocol):
-    """The run of one arm's scenarios."""
-
-    arm: str
-
-    def build(self, scenario, meshcat=None) -> Any:
-        """The station, the controller and the loggers, built (bad input: ConfigError)."""
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station") -> Any:
-        """The scenario's station, added to ``builder`` (named ``name``)."""
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller") -> Any:
-        """The scenario's controller block (or a script's ``controller``; ``admittance``:
-        another law), added to ``builder`` and wired to ``station``."""
-
-    def parts_of(self, diagram) -> Any:
-        """The handles of a diagram a script built with add_station / add_controller /
-        add_loggers."""
-
-    def simulate(self, scenario, parts=None, progress: bool = False,
-                 duration: float | None = None, meshcat=None) -> Any:
-        """The run of the built ``parts`` (default: built here, with ``meshcat``) for
-        ``duration`` [s] (default: the scenario's): a SimulationResult."""
-
-    def collect_log(self, parts, context) -> dict[str, np.ndarray]:
-        """The log of a run a caller advanced itself."""
-
-    def summarize(self, log: dict, scenario, parts) -> dict:
-        """summary.json's dict of the log."""
-
-    def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
-        """The run's PNG figures in ``folder``."""
-
-    def signals(self, log: dict, scenario, parts) -> RunSignals:
-        """What mpfc_drake.testing's assertions read."""
 
 
 class DiagramStack:
@@ -82,17 +43,6 @@ class DiagramStack:
         from mpfc_drake.assembly import make_diagram
 
         return make_diagram(scenario, meshcat=meshcat)
-
-    def add_station(self, builder, scenario, meshcat=None, name: str = "station"):
-        from mpfc_drake.station import add_station
-
-        return add_station(builder, scenario, meshcat, name)
-
-    def add_controller(self, builder, scenario, station, controller=None, admittance=None,
-                       name: str = "controller"):
-        from mpfc_drake.assembly import add_controller
-
-        return add_controller(builder, scenario, station, controller, admittance, name)
 
     def parts_of(self, diagram):
         from mpfc_drake.runner import diagram_parts
@@ -157,9 +107,9 @@ class Lwr7Stack(DiagramStack):
 
 
 #: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).
-STACKS: dict[str, ArmStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
+STACKS: dict[str, DiagramStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 
 
-def stack_of(scenario) -> ArmStack:
+def stack_of(scenario) -> DiagramStack:
     """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
     return STACKS[scenario.arm]

@@ -49,7 +49,8 @@ def test_the_planar_arm_is_the_seven_joint_arm_with_the_others_fixed():
 def test_one_station_class_serves_both_arms(name):
     station = Station(load_any_scenario(name))
     n, m = len(station.arm.active_joints), station.arm.task_dimension
-    assert station.arm is ARMS[station.scenario.arm]
+    assert n == {"circle_force": 2, "lwr7_table_binormal": 7}[name]
+    assert m == {"circle_force": 2, "lwr7_table_binormal": 3}[name]
     assert {station.get_output_port(i).get_name() for i in range(station.num_output_ports())
             } == set(STATION_OUTPUTS)
     sizes = {p: station.GetOutputPort(p).size() for p in STATION_OUTPUTS}

@@ -335,12 +335,13 @@ def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
     """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
     ``dotted.key=value`` override, each read by yaml_load_typed (former keys read as the
     keys they stand for; ``arm`` as _arm_data reads it), then ``check``."""
-    arm = schema().arm
+    defaults = schema()
+    arm = defaults.arm
     data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
     if "arm" in data:
         data = _arm_data(data, arm)
-    scenario = load_typed(schema, data, defaults=schema())
+    scenario = load_typed(schema, data, defaults=defaults)
     for text in overrides:
         key, value = parse_override(text)
         key = _alias_key(key)

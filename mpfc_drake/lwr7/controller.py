@@ -102,21 +102,27 @@ def _rows(weights: list[float]) -> list[float]:
 
 
 def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None,
-                  admittance: Admittance | None = None) -> PathFollowingOcp:
+                  admittance: Admittance | None = None,
+                  settings: OcpSettings | None = None) -> PathFollowingOcp:
     """The OCP (4.41) of the scenario; ``friction``: the controller model's joint friction
-    (none in the scenario files); ``admittance``: another law than the scenario's."""
+    (none in the scenario files); ``admittance``: another law than the scenario's;
+    ``settings``: ocp_settings(scenario, task), if the caller has it already."""
     if admittance is None:
         admittance = make_admittance(scenario)
-    return PathFollowingOcp(task.robot, force_direction(scenario, task.path),
-                            ocp_settings(scenario, task), admittance, friction)
+    if settings is None:
+        settings = ocp_settings(scenario, task)
+    return PathFollowingOcp(task.robot, force_direction(scenario, task.path), settings,
+                            admittance, friction)
 
 
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task,
-                   admittance: Admittance | None = None) -> NmpcController:
-    """The NMPC block of the scenario (``admittance``: another law than the scenario's), its
-    default context at theta_0 = theta_min, its first OCP solved at the start task.q0
+                   admittance: Admittance | None = None,
+                   settings: OcpSettings | None = None) -> NmpcController:
+    """The NMPC block of the scenario (``admittance``: another law than the scenario's;
+    ``settings``: its OCP's settings, if the caller has them), its default context at
+    theta_0 = theta_min, its first OCP solved at the start task.q0
     (NmpcController.warm_start)."""
-    block = NmpcController.from_ocp(make_lwr7_ocp(scenario, task, admittance=admittance),
-                                    nmpc_settings(scenario, task.theta0))
+    ocp = make_lwr7_ocp(scenario, task, admittance=admittance, settings=settings)
+    block = NmpcController.from_ocp(ocp, nmpc_settings(scenario, task.theta0))
     block.warm_start(task.q0)
     return block

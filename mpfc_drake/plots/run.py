@@ -94,16 +94,16 @@ def _arm_points(robot, q: np.ndarray) -> np.ndarray:
     return np.array([[0.0, 0.0], [j4[0], j4[2]], robot.tool_position(q)])
 
 
-def environment_surface(scenario: Scenario, path, robot, count: int = 400):
+def environment_surface(scenario: Scenario, path, count: int = 400):
     """The surface the tool presses on, p + side n o(theta) (systems/environment.py), as
     (count, 2) path-plane points [m]; None without an environment."""
     if scenario.environment.kind == "none":
         return None
-    from mpfc_drake.systems.environment import PathSurfaceEnvironment
+    from mpfc_drake.systems.environment import PathWall
 
-    env = PathSurfaceEnvironment(robot, path, scenario.environment)
     theta = np.linspace(path.theta_min, path.theta_max, count)
-    o = np.array([env.surface_offset(float(th)) for th in theta])[:, None]
+    o = np.array([PathWall.surface_offset(float(th), scenario.environment)
+                  for th in theta])[:, None]
     return path.position(theta) + scenario.environment.side * path.normal(theta) * o
 
 
@@ -115,7 +115,7 @@ def _plot_path(log, scenario, direction, out_dir) -> FsPath:
     y = log["y"]
     fig, (ax_arm, ax_zoom) = _figure(1, 2, size=(11.0, 5.0))
     robot = make_task(scenario).robot
-    surface = environment_surface(scenario, direction.path, robot)
+    surface = environment_surface(scenario, direction.path)
     for ax in (ax_arm, ax_zoom):
         if surface is not None:
             ax.plot(surface[:, 0], surface[:, 1], color="tab:brown", linewidth=2.4, alpha=0.45,

@@ -11,15 +11,15 @@ from abc import abstractmethod
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-#: Layout of the ``diagnostics`` output.
-DIAGNOSTICS = ("solve_time", "solver_ok", "cost", "iterations", "fallbacks", "saturated",
-               "feedback_time", "qp_path", "timing_input", "sensor_faults")
-#: diagnostics column -> its field in a run's log (the planar and the seven-joint logs).
+#: diagnostics column -> its field in a run's log (the planar and the seven-joint logs), in
+#: the ``diagnostics`` output's order.
 DIAGNOSTIC_FIELDS = {"solve_time": "solve_time", "solver_ok": "solver_ok", "cost": "cost",
                      "iterations": "iterations", "fallbacks": "fallback_count",
                      "saturated": "saturated_count", "feedback_time": "feedback_time",
                      "qp_path": "qp_path", "timing_input": "timing_input",
                      "sensor_faults": "sensor_fault_count"}
+#: Layout of the ``diagnostics`` output.
+DIAGNOSTICS = tuple(DIAGNOSTIC_FIELDS)
 #: Layout of the ``reference`` output.
 REFERENCE = ("theta", "theta_dot", "gamma", "gamma_dot")
 

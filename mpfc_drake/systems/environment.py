@@ -28,7 +28,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
 from mpfc_drake.paths import Ball, Circle, Line, Path, Table
@@ -292,12 +292,14 @@ class ToolContact(LeafSystem):
     def declare_drawn_input(self, keys: tuple[str, ...]) -> None:
         """A ``drawn`` input of ``keys`` (environment.stiffness [N/m],
         environment.surface_offset [m]) drawn in the context (systems/scenario_draws.py):
-        the force law of each context uses its values."""
+        the force law takes them when the simulation is initialized (the values are latched
+        then and hold for the run)."""
         self._config = copy.copy(self._config)  # the block's own: the scenario's stays
         self._drawn_names = [k.split(".", 1)[1] for k in keys]
         self._drawn_port = self.DeclareVectorInputPort("drawn", len(keys))
+        self.DeclareInitializationPublishEvent(self._follow_drawn)
 
-    def _follow_drawn(self, context: Context) -> None:
+    def _follow_drawn(self, context: Context):
         """The force law of the context's drawn values (rebuilt when they change)."""
         values = tuple(self._drawn_port.Eval(context).tolist())
         if values != self._drawn:
@@ -306,6 +308,7 @@ class ToolContact(LeafSystem):
             self._law = ContactLaw(self._config)
             self._memo_key = self._tau_key = None
             self._drawn = values
+        return EventStatus.Succeeded()
 
     def set_stiffness(self, stiffness_N_per_m: float) -> None:
         """Step environment.stiffness k_e [N/m] from now on, between two AdvanceTo calls of a
@@ -340,13 +343,9 @@ class ToolContact(LeafSystem):
 
     def _scalars(self, context: Context):
         """_contact at the context's state and time."""
-        if self._drawn_port is not None:
-            self._follow_drawn(context)
         return self._contact(self._state_port.Eval(context).tolist(), context.get_time())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        if self._drawn_port is not None:
-            self._follow_drawn(context)
         # This runs at every integrator stage: the last J^T f is kept with its key [q, v,
         # t or 0.0] (_contact's key, as a list: no tuple built on a repeat).
         x = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
