@@ -18,10 +18,11 @@ path; without noise the back-off is VELOCITY_BOUND_BACKOFF alone.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
+from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.ocp.constraints import VELOCITY_BOUND_BACKOFF
 
 #: The plan's velocity bound covers this many standard deviations of the noise's one-period
@@ -70,3 +71,19 @@ def velocity_backoff(robot, configurations: Iterable[np.ndarray], v_bound, perio
         v_bound, dtype=float)
     return tuple(float(b) for b in np.minimum(backoff, MAX_VELOCITY_BACKOFF))
 
+
+
+def scenario_velocity_backoff(scenario, v_bound,
+                              sampled_arm: Callable[[int], tuple[object, Iterable[np.ndarray]]]
+                              ) -> tuple[float, ...]:
+    """velocity_backoff of a scenario's force sensor (force_sensor.noise_std; the held
+    torque's low-pass of its delay_steps, controller.period and
+    controller.contact_torque_lowpass) inside ``v_bound``, one period controller.period;
+    ``sampled_arm(BACKOFF_PATH_SAMPLES)``: (the robot, its configurations along the path),
+    called only with noise; () without noise."""
+    fs, c = scenario.force_sensor, scenario.controller
+    if fs.noise_std <= 0.0:
+        return ()
+    robot, configurations = sampled_arm(BACKOFF_PATH_SAMPLES)
+    gain = contact_torque_filter_gain(fs.delay_steps, c.period, c.contact_torque_lowpass)
+    return velocity_backoff(robot, configurations, v_bound, c.period, fs.noise_std, gain)

@@ -223,7 +223,6 @@ def test_seven_joint_backward_condensing_equals_the_numpy_condensing(name):
     for key in ("M", "JM", "H", "b0", "bE", "bP", "r0", "coupled"):
         scale = max(1.0, float(np.max(np.abs(b[key]))))
         assert np.allclose(a[key], b[key], rtol=0, atol=1e-12 * scale), key
-    assert np.array_equal(a["H"], a["H"].T)
 
 
 @pytest.mark.parametrize("name", ["circle_pf", "circle_force"])

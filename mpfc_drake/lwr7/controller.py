@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpfc_drake.admittance import Admittance, contact_torque_filter_gain, make_admittance
+from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.robot import JointFriction
-from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
+from mpfc_drake.sensor_noise import scenario_velocity_backoff
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import nmpc_settings
 from mpfc_drake.task import Lwr7Task, force_direction
@@ -81,19 +81,8 @@ def ocp_settings(scenario: Lwr7Scenario, task: Lwr7Task) -> OcpSettings:
         substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
         weights_joint_velocity=_rows(c.weights_joint_velocity),
         weights_posture=_rows(c.weights_posture), posture=task.posture,
-        velocity_backoff=_velocity_backoff(scenario, task, v_bound))
-
-
-def _velocity_backoff(scenario: Lwr7Scenario, task: Lwr7Task, v_bound: np.ndarray
-                      ) -> tuple[float, ...]:
-    """The plan's velocity back-off of the force sensor's noise (mpfc_drake.sensor_noise)
-    over path_configurations; () without noise."""
-    fs, c = scenario.force_sensor, scenario.controller
-    if fs.noise_std <= 0.0:
-        return ()
-    gain = contact_torque_filter_gain(fs.delay_steps, c.period, c.contact_torque_lowpass)
-    return velocity_backoff(task.robot, path_configurations(task, BACKOFF_PATH_SAMPLES),
-                            v_bound, c.period, fs.noise_std, gain)
+        velocity_backoff=scenario_velocity_backoff(
+            scenario, v_bound, lambda samples: (task.robot, path_configurations(task, samples))))
 
 
 def _rows(weights: list[float]) -> list[float]:

@@ -22,6 +22,7 @@ takes p as an argument: the problem object holds no per-solve state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from operator import mul, sub
 
 import numpy as np
@@ -33,6 +34,7 @@ from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
 from mpfc_drake.robot import JointFriction, RobotModel
+from mpfc_drake.sensor_noise import scenario_velocity_backoff
 from mpfc_drake.task import make_task
 
 
@@ -107,32 +109,24 @@ class OcpSettings:
             substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
             weights_joint_velocity=c.weights_joint_velocity,
             weights_posture=c.weights_posture, posture=c.posture,
-            velocity_backoff=_planar_velocity_backoff(s),
+            velocity_backoff=scenario_velocity_backoff(
+                s, c.v_bound, partial(_planar_path_configurations, s)),
             **_predictive_impedance_settings(s))
 
 
-def _planar_velocity_backoff(s: Scenario) -> tuple[float, ...]:
-    """The plan's velocity back-off of a planar scenario's force noise (sensor_noise.py),
-    over the inverse kinematics of points along its path (and robot.initial_q); () without
-    noise."""
-    if s.force_sensor.noise_std <= 0.0:
-        return ()
-    from mpfc_drake.admittance import contact_torque_filter_gain
-    from mpfc_drake.sensor_noise import BACKOFF_PATH_SAMPLES, velocity_backoff
-
+def _planar_path_configurations(s: Scenario, samples: int) -> tuple[RobotModel, list]:
+    """A planar scenario's robot model and its configurations for the velocity back-off
+    (sensor_noise.py): robot.initial_q (when given), then the inverse kinematics of
+    ``samples`` points along its path."""
     task = make_task(s)
     robot, path = task.robot_model, task.path
     configurations = [np.asarray(s.robot.initial_q, dtype=float)] if s.robot.initial_q else []
-    for point in path.sample(BACKOFF_PATH_SAMPLES):
+    for point in path.sample(samples):
         try:
             configurations.append(robot.inverse_kinematics(point, s.robot.elbow))
         except ConfigError:  # a point out of reach: the others cover the path
             continue
-    c = s.controller
-    gain = contact_torque_filter_gain(s.force_sensor.delay_steps, c.period,
-                                      c.contact_torque_lowpass)
-    return velocity_backoff(robot, configurations, c.v_bound, c.period,
-                            s.force_sensor.noise_std, gain)
+    return robot, configurations
 
 
 def _predictive_impedance_settings(s: Scenario) -> dict:

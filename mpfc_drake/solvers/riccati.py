@@ -423,9 +423,9 @@ def riccati_available() -> bool:
 
 
 class RiccatiQp:
-    """The sparse QP of one preparation (``prepare``) solved for each feedback (``solve``)
-    by the active-set Riccati method; ``lam`` holds the multipliers of the last solution
-    (N, nu + nx): of w_k's bounds and of x_{k+1}'s, > 0 at an upper bound."""
+    """The sparse QP of one preparation (``prepare``) solved for each feedback
+    (``solve_inputs``) by the active-set Riccati method; ``lam`` holds the multipliers of the
+    last solution (N, nu + nx): of w_k's bounds and of x_{k+1}'s, > 0 at an upper bound."""
 
     def __init__(self, N: int, nx: int, nu: int, n_param: int):
         lib = load_vectorized_library("mpfc_riccati", _SOURCE)
@@ -450,7 +450,7 @@ class RiccatiQp:
         self._act, self._bnd = np.zeros((N, nr), dtype=np.int32), np.zeros((N, nr))
         self._dims = (ctypes.c_int * 4)(N, nx, nu, self.nb)
         self._tol = (ctypes.c_double * 1)(PRIMAL_TOL)
-        #: the QP's data, written by the caller (or by ``solve``) for ``solve_inputs``
+        #: the QP's data, written in place by the caller for ``solve_inputs``
         self.inputs = {name: np.zeros(shape) for name, shape in zip(_INPUTS, (
             (N, nx, nx), (N, nx, self.nb), (N, nx), (N, nx, nx), (N, nx), (N, nu), (N, nu),
             (nx,), (N, nr), (N, nr)), strict=True)}
@@ -479,19 +479,13 @@ class RiccatiQp:
             act[-2] = np.where(end, old[-2], act[-2])
         return np.where(coupled, act, 0).astype(np.int32)
 
-    def solve(self, A, B, c, Q, q, Rd, rg, dx0, lo, hi, act, coupled):
-        """(dx (N+1, nx), dw (N, nu)) of the QP with bounds lo <= (dw_k, dx_{k+1}) <= hi
-        (N, nu + nx) from the active set ``act``, or None (no KKT point within max_passes
-        passes, or dependent active rows: the caller's dense path). A pass releases the
-        bounds whose multipliers have the wrong sign, or adds the most violated bound of
-        every stage (a bound that makes its stage's rows dependent is left out)."""
-        inp = self.inputs
-        for name, value in zip(_INPUTS, (A, B, c, Q, q, Rd, rg, dx0, lo, hi), strict=True):
-            inp[name][...] = value
-        return self.solve_inputs(act, coupled)
-
     def solve_inputs(self, act, coupled):
-        """``solve`` on the QP already written into ``inputs`` (no copies)."""
+        """(dx (N+1, nx), dw (N, nu)) of the QP written into ``inputs`` (no copies) with
+        bounds lo <= (dw_k, dx_{k+1}) <= hi (N, nu + nx) from the active set ``act``, or None
+        (no KKT point within max_passes passes, or dependent active rows: the caller's dense
+        path). A pass releases the bounds whose multipliers have the wrong sign, or adds the
+        most violated bound of every stage (a bound that makes its stage's rows dependent is
+        left out)."""
         self._act[...] = act
         act = self._act  # edited in place by the passes (mpfc_riccati_pass)
         lo, hi = self.inputs["lo"], self.inputs["hi"]

@@ -158,6 +158,7 @@ class RtiSolver(Solver):
         self._fast_prep: dict | None = None
         # The Riccati path's shift and preparation in two C calls (None: not built yet).
         self._sparse_fast: SparsePreparation | None | bool = None if self.sparse else False
+        self._sparse_fast_prep: dict | None = None
         _ = ocp.model.kernel  # compile (or load) the horizon model now, not in the first sample
         if self.fused:
             preparation_library()  # and the compiled preparation the first solve sets up
@@ -217,7 +218,7 @@ class RtiSolver(Solver):
         """The stage data of the sparse QP (solvers/riccati.py) written into its inputs in one
         compiled call (mpfc_sparse_prepare): Q_k = 2 period Jr^T Jr and the gradient's parts,
         per node; nothing is condensed."""
-        inp, sp, args = self.riccati.inputs, self._sparse, self._sparse_args
+        sp, args = self._sparse, self._sparse_args
         sp["X"][...], sp["W"][...], sp["p"][...] = X, W, p  # the plan, held until the next
         seen = self._sparse_seen  # the linearization's buffers (the same arrays every call)
         for i, v in ((0, A), (1, B), (2, Xn), (6, r), (7, Jr)):
@@ -225,9 +226,15 @@ class RtiSolver(Solver):
                 v = np.ascontiguousarray(v, dtype=float)
                 seen[i], args[i] = v, v.ctypes.data
         self.riccati.prepare_fn(self._sparse_dims, self._two_dt, args)
-        self._prep = {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
-                      "c": sp["c"], "r": seen[6], "Jr": seen[7], "coupled": sp["coupled"],
-                      "dW_ref": sp["dW_ref"]}
+        self._prep = self._sparse_prep_dict(seen[6], seen[7])
+
+    def _sparse_prep_dict(self, r: np.ndarray, Jr: np.ndarray) -> dict:
+        """The sparse path's preparation dict: the plan, the stage data on the Riccati QP's
+        and the sparse path's buffers, and the linearization's residuals r and Jacobians Jr."""
+        inp, sp = self.riccati.inputs, self._sparse
+        return {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
+                "c": sp["c"], "r": r, "Jr": Jr, "coupled": sp["coupled"],
+                "dW_ref": sp["dW_ref"]}
 
     def _feedback_sparse(self, x0: np.ndarray, p: np.ndarray):
         """feedback for the sparse QP: the Riccati active set, else the dense path."""
@@ -429,11 +436,11 @@ class RtiSolver(Solver):
 
     def _sparse_prepared(self, fast: SparsePreparation) -> dict:
         """The preparation's dict as _prepare_sparse builds it, on the buffers the compiled
-        preparation has just filled."""
-        inp, sp = self.riccati.inputs, self._sparse
-        return {"X": sp["X"], "W": sp["W"], "p": sp["p"], "A": inp["A"], "B": inp["B"],
-                "c": sp["c"], "r": fast.r, "Jr": fast.Jr, "coupled": sp["coupled"],
-                "dW_ref": sp["dW_ref"]}
+        preparation has just filled (one dict, made once: its arrays are written in place)."""
+        prep = self._sparse_fast_prep
+        if prep is None:
+            prep = self._sparse_fast_prep = self._sparse_prep_dict(fast.r, fast.Jr)
+        return prep
 
     # -- the solver interface of the NMPC block ---------------------------------------------
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
