@@ -267,7 +267,7 @@ int mpfc_riccati(int N, int nx, int nu, int nb, const double *A, const double *B
     return 0;
 }
 
-/* One pass of RiccatiQp.solve in one call: the active bounds' values (bnd = hi where
+/* One pass of RiccatiQp.solve_inputs in one call: the active bounds' values (bnd = hi where
    act > 0, else lo), mpfc_riccati, and the test of its answer. Returns mpfc_riccati's
    1 + k for a stage k whose active rows are dependent; -1 when some multipliers have the
    wrong sign (signed multiplier < -1e-9 max(1, max |mult|): their bounds are released in
