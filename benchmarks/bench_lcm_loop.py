@@ -39,7 +39,9 @@ import numpy as np
 from mpfc_drake.config import load_any_scenario
 from mpfc_drake.deploy.agreement import _errors, compare, simulate_with_transport_delay
 from mpfc_drake.deploy.arm import deploy_arm
+from mpfc_drake.deploy.control import CYCLE_PHASES, cycle_causes
 from mpfc_drake.deploy.loop import run_loop
+from mpfc_drake.deploy.realtime import CycleProbe
 
 SCENARIOS = ("circle_force", "lwr7_table_binormal")
 #: Options for both processes (--rt-priority, --start-timeout), set in main().
@@ -133,9 +135,18 @@ VARIANTS = {
 }
 #: The latency histogram's bin edges, in periods.
 BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, np.inf)
-#: A cycle's causes of delay from the controller's log (control.CYCLE_PHASES and
-#: realtime.CycleProbe).
-CAUSES = ("phase_receive", "phase_messages", "phase_predict", "compute", "phase_publish")
+#: A cycle's phases in the controller's log, in their order within the cycle: the NMPC's
+#: ``compute`` between the predictor and the publish (control.CYCLE_PHASES).
+_PREDICT = CYCLE_PHASES.index("phase_predict") + 1
+CAUSES = (*CYCLE_PHASES[:_PREDICT], "compute", *CYCLE_PHASES[_PREDICT:])
+#: How slowest() names a realtime.CycleProbe field (others: the field's name in words).
+PROBE_LABELS = {"major_faults": "major", "gc_s": "gc"}
+
+
+def _probe_value(log: dict, name: str, i: int) -> str:
+    """A CycleProbe field of cycle ``i``: a count or CPU, or a time [ms] (``_s``)."""
+    value = log[name][i]
+    return f"{value * 1e3:.3f}" if name.endswith("_s") else str(int(value))
 
 
 def histogram(latency: np.ndarray, period: float) -> str:
@@ -152,11 +163,8 @@ def slowest(log: dict, count: int = 5) -> list[str]:
     for i in np.argsort(log["latency"])[::-1][:count]:
         phases = ", ".join(f"{name.removeprefix('phase_')} {log[name][i] * 1e3:.3f}"
                            for name in CAUSES)
-        extra = (f"minor faults {int(log['minor_faults'][i])}, major "
-                 f"{int(log['major_faults'][i])}, preemptions {int(log['preemptions'][i])}, "
-                 f"voluntary switches {int(log['voluntary_switches'][i])}, cpu "
-                 f"{int(log['cpu'][i])}, gc {log['gc_s'][i] * 1e3:.3f}"
-                 if "minor_faults" in log else "")
+        extra = ", ".join(f"{PROBE_LABELS.get(name, name.replace('_', ' '))} "
+                          f"{_probe_value(log, name, i)}" for name in CycleProbe.FIELDS)
         lines.append(f"cycle {i} (t = {log['t'][i]:.3f} s): latency "
                      f"{log['latency'][i] * 1e3:.3f} ms = {phases}; {extra}")
     return lines
@@ -186,8 +194,9 @@ def variants(args, out) -> None:
                            timeout_s=3600)
             c, s, log, slog = run.control, run.station, run.control_log, run.station_log
             lat = log.get("latency", np.zeros(0))
-            sfault = (int(np.sum(slog["minor_faults"] + slog["major_faults"] > 0)),
-                      int(np.sum(slog["preemptions"] > 0))) if slog else ("-", "-")
+            scause = cycle_causes(slog) if slog else {}
+            sfault = (scause.get("cycles_with_page_faults", "-"),
+                      scause.get("cycles_preempted", "-"))
             print(f"| {r} | {name} | {load:.2f} | {c.get('cycles')} | "
                   f"{c.get('deadline_misses')} | {_fmt(c.get('latency_median_s'), 1e3)} / "
                   f"{_fmt(c.get('latency_p99_s'), 1e3)} / {_fmt(c.get('latency_max_s'), 1e3)} "

@@ -34,28 +34,24 @@ def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
     return 0
 
 
-def _load(args):
+def _load(args) -> tuple[object, RealtimeSettings]:
+    """The scenario and the process's real-time settings (applied to it now)."""
     from mpfc_drake.simulate import check_out_dir
 
     scenario = load_any_scenario(args.scenario, args.set or [])
     set_duration(scenario, args.duration)
     if args.out is not None:
         check_out_dir(args.out, args.overwrite)  # before any work
-    setup_realtime(realtime_settings(args))
-    return scenario
-
-
-#: ``--cpu auto`` under --rt-priority: the controller on the first CPU, the station where
-#: the scheduler puts it (docs/deployment.md, "Real-time setup": pinning the controller
-#: removed its deadline misses, pinning the station as well did not help).
-AUTO_CPU = {"_cmd_control": 0, "_cmd_hardware_sim": None}
+    settings = realtime_settings(args)
+    setup_realtime(settings)
+    return scenario, settings
 
 
 def realtime_settings(args) -> RealtimeSettings:
-    """The process's real-time settings from its options (AUTO_CPU)."""
+    """The process's real-time settings from its options (``--cpu auto``: the sub-command's
+    ``auto_cpu``)."""
     return RealtimeSettings(args.rt_priority,
-                            parse_cpu(args.cpu, AUTO_CPU[args.func.__name__],
-                                      args.rt_priority),
+                            parse_cpu(args.cpu, args.auto_cpu, args.rt_priority),
                             args.lock_memory, args.gc_in_loop, args.wait == "spin")
 
 
@@ -68,10 +64,10 @@ def _cmd_hardware_sim(args) -> int:
                              args.burst_rate, args.burst_length, args.fault_seed)
     if args.start_timeout <= 0.0:
         raise ConfigError(f"--start-timeout: must be > 0 s, got {args.start_timeout}")
-    scenario = _load(args)
+    scenario, settings = _load(args)
     arm = deploy_arm(scenario)
     result = run_hardware_sim(scenario, None, args.lcm_url, faults, args.watchdog_ms * 1e-3,
-                              args.start_timeout, arm=arm, realtime=realtime_settings(args))
+                              args.start_timeout, arm=arm, realtime=settings)
     return _finish(result.summary, arm.scenario, args.out, args.overwrite, result.log)
 
 
@@ -81,10 +77,10 @@ def _cmd_control(args) -> int:
     if not args.lcm:
         raise ConfigError("control: needs --lcm (the in-process run is `mpfc-drake "
                           "simulate`)")
-    scenario = _load(args)
+    scenario, settings = _load(args)
     result = run_lcm_control(scenario, args.duration, args.lcm_url, args.status_timeout,
                              args.start_timeout, compensate=not args.no_delay_compensation,
-                             realtime=realtime_settings(args))
+                             realtime=settings)
     return _finish(result.summary, scenario, args.out, args.overwrite, result.log)
 
 
@@ -120,7 +116,10 @@ def _common(p) -> None:
 
 
 def add_deploy_parsers(sub) -> None:
-    """Register ``hardware-sim`` and ``control`` on the CLI's sub-parsers."""
+    """Register ``hardware-sim`` and ``control`` on the CLI's sub-parsers. ``auto_cpu``:
+    ``--cpu auto`` under --rt-priority, the controller on the first CPU, the station where
+    the scheduler puts it (docs/deployment.md, "Real-time setup": pinning the controller
+    removed its deadline misses, pinning the station as well did not help)."""
     p = sub.add_parser("hardware-sim", help="the station as a robot over LCM",
                        description="The simulated station in a process of its own, at wall "
                        "clock, over LCM (lcmt_iiwa_status / lcmt_iiwa_command, "
@@ -139,7 +138,7 @@ def add_deploy_parsers(sub) -> None:
     p.add_argument("--burst-length", type=int, default=0,
                    help="fault: periods a burst loses every message")
     p.add_argument("--fault-seed", type=int, default=0, help="the faults' random seed")
-    p.set_defaults(func=_cmd_hardware_sim)
+    p.set_defaults(func=_cmd_hardware_sim, auto_cpu=None)
 
     p = sub.add_parser("control", help="the NMPC against a robot over LCM",
                        description="The scenario's NMPC against a robot (or hardware-sim) "
@@ -151,4 +150,4 @@ def add_deploy_parsers(sub) -> None:
     p.add_argument("--no-delay-compensation", action="store_true",
                    help="feed the NMPC the raw status, not the state one period ahead "
                         "(docs/deployment.md: unstable on both arms)")
-    p.set_defaults(func=_cmd_control)
+    p.set_defaults(func=_cmd_control, auto_cpu=0)

@@ -40,7 +40,7 @@ from pydrake.systems.primitives import MatrixGain, Multiplexer
 from mpfc_drake.config import ConfigError
 from mpfc_drake.deploy.arm import LWR_JOINTS, DeployArm, deploy_arm
 from mpfc_drake.deploy.delay_compensation import add_delay_compensation
-from mpfc_drake.deploy.hardware_sim import StopFlag, check_lcm, freeze_heap
+from mpfc_drake.deploy.hardware_sim import StopFlag, check_lcm
 from mpfc_drake.deploy.messages import (
     COMMAND_CHANNEL,
     FORCE_CHANNEL,
@@ -53,10 +53,9 @@ from mpfc_drake.deploy.messages import (
 from mpfc_drake.deploy.realtime import (
     CycleProbe,
     CycleRows,
-    LoopGc,
     RealtimeSettings,
     handle_until,
-    lock_memory,
+    realtime_loop,
 )
 from mpfc_drake.systems.controller_base import DIAGNOSTIC_FIELDS, DIAGNOSTICS, REFERENCE
 
@@ -190,10 +189,7 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     publisher = diagram.GetSubsystemByName("command_publisher")
     pub_ctx = publisher.GetMyContextFromRoot(context)
     probe = CycleProbe()
-    freeze_heap()
-    if realtime.lock_memory:
-        lock_memory()
-    with StopFlag() as flag, probe, LoopGc(realtime.gc_in_loop):
+    with StopFlag() as flag, probe, realtime_loop(realtime):
         say(f"control {arm.scenario.name}: waiting for {STATUS_CHANNEL} on "
             f"{lcm.get_lcm_url()}")
         wait_from = time.perf_counter()
@@ -312,8 +308,6 @@ def metrics_log(arm: DeployArm, log: dict, compensate: bool) -> dict:
 def cycle_causes(log: dict) -> dict:
     """How many cycles of a loop's log had page faults, were preempted or collected garbage
     (realtime.CycleProbe)."""
-    if "minor_faults" not in log:
-        return {}
     return {"cycles_with_page_faults": int(np.sum(log["minor_faults"] + log["major_faults"]
                                                   > 0)),
             "cycles_with_major_faults": int(np.sum(log["major_faults"] > 0)),

@@ -43,7 +43,6 @@ the controller always has its whole period; ``real_time_rate`` says how far it s
 from __future__ import annotations
 
 import functools
-import gc
 import os
 import signal
 import sys
@@ -70,9 +69,8 @@ from mpfc_drake.deploy.messages import (
 from mpfc_drake.deploy.realtime import (
     CycleProbe,
     CycleRows,
-    LoopGc,
     RealtimeSettings,
-    lock_memory,
+    realtime_loop,
 )
 from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
 
@@ -92,14 +90,6 @@ class HardwareSimResult:
     log: dict[str, np.ndarray]
     summary: dict
     arm: DeployArm = field(repr=False)
-
-
-def freeze_heap() -> None:
-    """Move every object alive now (the built diagram, the compiled models) out of the
-    garbage collector's generations (gc.freeze): a full collection inside the loop then
-    walks only what the loop allocated, so it stays short against the period."""
-    gc.collect()
-    gc.freeze()
 
 
 class StopFlag:
@@ -314,10 +304,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     x0 = ports["state"].Eval(context)  # the guard built and run once before the loop
     arm.velocity_limited(x0[:n], x0[n:], np.zeros(n), 0.0)  # (built on first use: 3 ms)
     probe = CycleProbe()
-    freeze_heap()
-    if realtime.lock_memory:
-        lock_memory()
-    with StopFlag() as flag, probe, LoopGc(realtime.gc_in_loop):
+    with StopFlag() as flag, probe, realtime_loop(realtime):
         # Monitor mode: the status of t_0 until a controller answers it.
         say(f"hardware-sim {arm.scenario.name}: waiting for a controller on "
             f"{lcm.get_lcm_url()}")
@@ -427,9 +414,9 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
     return HardwareSimResult(log, summary, arm)
 
 
-def _stats(x: list[float]) -> dict:
-    """median, p99 and max of ``x`` (None when empty)."""
-    if not x:
+def _stats(x) -> dict:
+    """median, p99 and max of ``x``, a list or an array (None when empty)."""
+    if not len(x):
         return {"median": None, "p99": None, "max": None}
     a = np.asarray(x)
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
@@ -479,7 +466,7 @@ def _summary(arm, log, counts, inbox, link, faults, watchdog_s, status, wall, ra
         **{f"round_trip_{name}_s": value for name, value in _stats(inbox.round_trips).items()},
         # how late each status went out after its due time [s]
         **{f"send_late_{name}_s": value
-           for name, value in _stats(list(log.get("send_late", []))).items()},
+           for name, value in _stats(log["send_late"]).items()},
         "wall_time_s": wall,
         "real_time_rate": rate,
     }

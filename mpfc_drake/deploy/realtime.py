@@ -4,7 +4,8 @@ a cycle's time went.
 :func:`setup_realtime` puts the process on one CPU of its own (affinity) and under
 SCHED_FIFO at a priority; :func:`lock_memory`, just before the loop, mlockall(MCL_CURRENT |
 MCL_FUTURE) with a prefaulted heap, so that no page of the loop is paged out, or faulted in
-more than once, while it runs; :class:`LoopGc` keeps Python's garbage collector out of the loop.
+more than once, while it runs; :class:`LoopGc` keeps Python's garbage collector out of the loop;
+:func:`realtime_loop` is the three together (with :func:`freeze_heap`) around a loop.
 
 :class:`CycleProbe` reads, per cycle, the thread's page faults and context switches
 (getrusage(RUSAGE_THREAD)), the CPU it ran on and the time spent in Python's garbage
@@ -18,6 +19,8 @@ import gc
 import os
 import resource
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -185,6 +188,26 @@ class LoopGc:
             gc.enable()
             gc.collect()
         return False
+
+
+def freeze_heap() -> None:
+    """Move every object alive now (the built diagram, the compiled models) out of the
+    garbage collector's generations (gc.freeze): a full collection inside the loop then
+    walks only what the loop allocated, so it stays short against the period."""
+    gc.collect()
+    gc.freeze()
+
+
+@contextmanager
+def realtime_loop(settings: RealtimeSettings) -> Iterator[None]:
+    """A loop's memory and collector as ``settings`` ask: the heap frozen
+    (:func:`freeze_heap`), the memory locked when ``settings.lock_memory``
+    (:func:`lock_memory`), then the collector for the loop's duration (:class:`LoopGc`)."""
+    freeze_heap()
+    if settings.lock_memory:
+        lock_memory()
+    with LoopGc(settings.gc_in_loop):
+        yield
 
 
 def handle_until(lcm, deadline: float, spin: bool, block_ms: int) -> None:
