@@ -113,10 +113,9 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
     if c.kind == "predictive_impedance":
         from mpfc_drake.systems.predictive_impedance import make_predictive_impedance
 
-        block = make_predictive_impedance(scenario, robot_ctrl, direction, friction,
-                                          initial_theta)
+        block = make_predictive_impedance(scenario, task, initial_theta)
     else:
-        from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
+        from mpfc_drake.ocp.problem import PathFollowingOcp
         from mpfc_drake.systems.nmpc import NmpcController
         from mpfc_drake.systems.nmpc_settings import nmpc_settings
 
@@ -124,10 +123,7 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
             from mpfc_drake.systems.adaptive_nmpc import (
                 AdaptiveNmpcController as NmpcController,
             )
-        if admittance is None:
-            admittance = make_admittance(scenario)
-        ocp = PathFollowingOcp(robot_ctrl, direction, OcpSettings.from_scenario(scenario),
-                               admittance, friction)
+        ocp = PathFollowingOcp.from_scenario(scenario, friction, task, admittance)
         block = NmpcController(ocp, nmpc_settings(scenario, initial_theta))
     if q0 is not None:
         block.warm_start(q0)
@@ -150,15 +146,15 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
                                   task.direction(station.theta0),
                                   scenario.admittance.desired_force)
         return make_controller(scenario, task, station.theta0, admittance, station.q0)
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc, ocp_settings
-    from mpfc_drake.task import force_direction
+    from mpfc_drake.lwr7.controller import make_lwr7_nmpc
+    from mpfc_drake.ocp.problem import OcpSettings
 
-    settings = ocp_settings(scenario, task)
+    settings = OcpSettings.from_scenario(scenario, task)
     check_start_contact(station.environment, task.q0, settings.u_bound)
     if task.surface is not None and force_is_asked(scenario):
         check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
                               scenario.controller.period, task.robot, task.q0,
-                              force_direction(scenario, task.path)(task.theta0),
+                              task.direction(task.theta0),
                               scenario.admittance.desired_force,
                               SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
                               SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)

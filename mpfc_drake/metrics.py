@@ -168,7 +168,7 @@ def run_signals(log: dict, scenario, task) -> tuple[np.ndarray, np.ndarray, dict
     to controller.q_bound, v_bound, u_bound; a 3-D task's force along the surface's outward
     normal, its error against p~ (4.39) and its ratios to the URDF's limits."""
     if np.shape(log["y"])[-1] == 3:
-        return normal_force(log, task), path_errors(log, task, scenario)[0], \
+        return normal_force(log, task), path_errors(log, task)[0], \
             limit_ratios(log, task)
     c = scenario.controller
     ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
@@ -271,15 +271,13 @@ def force_angle_to_normal_deg(y: np.ndarray, f: np.ndarray, surface,
     return out
 
 
-def path_errors(log: dict, task, scenario) -> tuple[np.ndarray, str]:
+def path_errors(log: dict, task) -> tuple[np.ndarray, str]:
     """(error [m] per row, what it is measured against) of a 3-D run."""
     y, theta = log["y"], log.get("theta")
     if theta is not None and np.all(np.isfinite(theta)):
-        from mpfc_drake.task import force_direction
-
         gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
         return (path_error({"y": y, "theta": theta, "gamma": gamma},
-                           force_direction(scenario, task.path)),
+                           task.direction),
                 "p~(theta, gamma) of the controller (4.39)")
     nearest = np.array([task.path.nearest(p) for p in y])
     return (np.linalg.norm(y - task.path.position(nearest), axis=1),
@@ -331,7 +329,7 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
     t = log["t"]
     limits = task.robot.limits
     a = scenario.admittance
-    err, reference = path_errors(log, task, scenario)
+    err, reference = path_errors(log, task)
     after = t >= PATH_ERROR_AFTER_S
     last = t >= t[-1] - FORCE_WINDOW_S
     fn = normal_force(log, task)

@@ -23,6 +23,7 @@ import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import ConfigError, RobotConfig, Scenario
+from mpfc_drake.config.schema import LWR7_ARM, PLANAR_ARM
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.paths import Ball, Path, Path3D, Table, make_path, make_surface
 from mpfc_drake.robot import JointFriction, RobotModel
@@ -34,6 +35,8 @@ if TYPE_CHECKING:
 START_TOLERANCE_M = 1e-9
 #: The start's least distance to a joint position limit [rad] (about 3 deg).
 START_LIMIT_MARGIN_RAD = 0.05
+#: Points of the path at which g(q) is evaluated for the seven-joint torque bound.
+GRAVITY_SAMPLES = 50
 
 
 def plant_friction(robot: RobotConfig | Scenario) -> JointFriction:
@@ -61,6 +64,29 @@ class Task:
     model_friction: JointFriction | None
     """The friction the controller's model assumes (``robot.model_friction_scale`` times the
     plant's), None when zero."""
+    posture: tuple[float, ...] = ()
+    """q_posture [rad] of the OCP's posture rows (controller.posture), or none."""
+    initial_q: tuple[float, ...] = ()
+    """The start [rad] (robot.initial_q); empty: inverse kinematics to the path."""
+    elbow: float = 1.0
+    """Sign of q4 of the inverse kinematics (robot.elbow)."""
+
+    def joint_bounds(self, scenario: Scenario) -> tuple[list[float], list[float], list[float]]:
+        """(|q_i| [rad], |q'_i| [rad/s], |u_i| [N m]) bounds of the OCP: the controller
+        section's q_bound, v_bound and u_bound."""
+        c = scenario.controller
+        return c.q_bound, c.v_bound, c.u_bound
+
+    def path_configurations(self, samples: int) -> list[np.ndarray]:
+        """robot.initial_q (when given), then the inverse kinematics of ``samples`` points
+        along the path [rad] (2,) each (a point out of reach skipped)."""
+        configurations = [np.asarray(self.initial_q, dtype=float)] if self.initial_q else []
+        for point in self.path.sample(samples):
+            try:
+                configurations.append(self.robot_model.inverse_kinematics(point, self.elbow))
+            except ConfigError:  # a point out of reach: the others cover the path
+                continue
+        return configurations
 
 
 def make_task(scenario: Scenario) -> Task:
@@ -74,15 +100,19 @@ def make_task(scenario: Scenario) -> Task:
                 robot=RobotModel(scenario.robot.tool_length, with_gravity=True),
                 robot_model=RobotModel(scenario.robot.tool_length, with_gravity=False),
                 plant_friction=friction,
-                model_friction=None if model_friction.is_zero else model_friction)
+                model_friction=None if model_friction.is_zero else model_friction,
+                posture=tuple(scenario.controller.posture),
+                initial_q=tuple(scenario.robot.initial_q), elbow=scenario.robot.elbow)
 
 
 @dataclass(frozen=True)
 class Lwr7Task:
     """What a seven-joint run follows and presses on, and where the arm starts.
 
-    robot: the Pinocchio model; path: p(theta) with its frame; surface: a Ball, a Table or
-    None; posture: q_p [rad] (7,); q0: the start at rest [rad] (7,); theta0 = theta_min."""
+    robot: the Pinocchio model (the plant's and the controller's, ``robot_model``); path:
+    p(theta) with its frame; surface: a Ball, a Table or None; posture: q_p [rad] (7,); q0:
+    the start at rest [rad] (7,); theta0 = theta_min; direction: d(theta)
+    (:func:`force_direction`)."""
 
     robot: Lwr7Model
     path: Path3D
@@ -90,6 +120,40 @@ class Lwr7Task:
     posture: np.ndarray
     q0: np.ndarray
     theta0: float
+    direction: ForceDirection
+    #: The controller model's joint friction: none in the seven-joint scenarios.
+    model_friction = None
+
+    @property
+    def robot_model(self) -> Lwr7Model:
+        """The controller's model: the same Pinocchio model (the FRI adds g(q), (5.2a))."""
+        return self.robot
+
+    def path_configurations(self, samples: int):
+        """q0, then the inverse kinematics of ``samples`` path points [rad] (7,) each, each
+        warm-started at the previous one (the posture the tie-break)."""
+        q = self.q0
+        yield q
+        for point in self.path.sample(samples):
+            q = self.robot.inverse_kinematics(point, q, self.posture, tolerance_m=1e-6)
+            yield q
+
+    def joint_bounds(self, scenario: Lwr7Scenario
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(|q_i| [rad], |q'_i| [rad/s], |u_i| [N m]) bounds of the OCP: the URDF's limits
+        times controller.limit_fraction; the torque bound on u (without g(q)) is fraction *
+        tau_max,i - max |g_i(q)| over path_configurations(GRAVITY_SAMPLES), so that the
+        joint's whole torque u + g(q) stays inside tau_max along the path."""
+        limits = self.robot.limits
+        if not np.allclose(limits.lower_rad, -limits.upper_rad):
+            raise ValueError("lwr7: the OCP's |q_i| bound needs symmetric joint limits")
+        gravity = np.max([np.abs(self.robot.gravity(q))
+                          for q in self.path_configurations(GRAVITY_SAMPLES)], axis=0)
+        fraction = scenario.controller.limit_fraction
+        u_bound = fraction * limits.effort_N_m - gravity
+        if np.any(u_bound <= 0.0):
+            raise ValueError(f"lwr7: g(q) along the path leaves no torque: u bound {u_bound}")
+        return fraction * limits.upper_rad, fraction * limits.velocity_rad_per_s, u_bound
 
 
 def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:
@@ -143,4 +207,14 @@ def make_lwr7_task(scenario: Lwr7Scenario) -> Lwr7Task:
         raise ConfigError(f"robot.posture: must lie inside the joint limits, got "
                           f"{np.round(posture, 4).tolist()} rad")
     q0 = start_configuration(robot, path, posture, scenario.robot.initial_q)
-    return Lwr7Task(robot, path, surface, posture, q0, float(path.theta_min))
+    return Lwr7Task(robot, path, surface, posture, q0, float(path.theta_min),
+                    force_direction(scenario, path))
+
+
+#: arm -> the factory of its task.
+TASKS = {PLANAR_ARM: make_task, LWR7_ARM: make_lwr7_task}
+
+
+def scenario_task(scenario: Scenario | Lwr7Scenario) -> Task | Lwr7Task:
+    """The task of a scenario of either arm (``scenario.arm``)."""
+    return TASKS[scenario.arm](scenario)

@@ -7,7 +7,7 @@ import pytest
 from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.assembly import make_controller
 from mpfc_drake.config import load_any_scenario, load_scenario
-from mpfc_drake.lwr7.controller import make_lwr7_ocp, ocp_settings
+from mpfc_drake.lwr7.controller import make_lwr7_ocp
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
@@ -57,7 +57,7 @@ def test_the_planar_block_is_built_from_its_ocp_and_settings():
 def test_the_seven_joint_ocp_settings_come_from_the_shared_sections():
     s = load_any_scenario("lwr7_table_binormal")
     task = make_task(s)
-    settings = ocp_settings(s, task)
+    settings = OcpSettings.from_scenario(s, task)
     c, limits = s.controller, task.robot.limits
     assert settings.theta_bounds == s.path.parameter_range() == (s.path.theta_min,
                                                                  s.path.theta_max)
@@ -82,12 +82,12 @@ def test_one_controller_section_for_both_arms():
     shared = ("controller.integrator_substeps=2", "controller.input_cost_reference=zero",
               "controller.theta_final=-0.5", "controller.qp_solver=osqp")
     s = load_any_scenario("lwr7_helix", list(shared))
-    settings = ocp_settings(s, make_task(s))
+    settings = OcpSettings.from_scenario(s, make_task(s))
     assert (settings.substeps, settings.input_reference, settings.theta_final) == (
         2, "zero", -0.5)
     assert nmpc_settings(s).qp_solver == "osqp"
     planar = load_scenario("circle_pf", list(shared))
     assert OcpSettings.from_scenario(planar).substeps == 2
-    default = ocp_settings(load_any_scenario("lwr7_helix"), make_task(s))
+    default = OcpSettings.from_scenario(load_any_scenario("lwr7_helix"), make_task(s))
     assert (default.substeps, default.input_reference, default.theta_final) == (
         1, "held_force", 0.0)

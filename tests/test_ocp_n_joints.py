@@ -15,10 +15,9 @@ from pydrake.solvers import SnoptSolver
 from mpfc_drake.admittance import Admittance, ForceDirection
 from mpfc_drake.arm.dynamics import ArmDynamics
 from mpfc_drake.config import load_any_scenario, load_scenario
-from mpfc_drake.lwr7.controller import ocp_settings
 from mpfc_drake.ocp.layout import OcpLayout
 from mpfc_drake.ocp.model import P_DEPTH, P_FORCE, P_GAMMA_REF, P_TAU
-from mpfc_drake.ocp.problem import PathFollowingOcp
+from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.paths import Circle
 from mpfc_drake.robot import JointFriction
 from mpfc_drake.simulate import simulate
@@ -30,9 +29,10 @@ from mpfc_drake.task import make_lwr7_task as make_task
 HELIX_SCENARIO = load_any_scenario("lwr7_helix")
 HELIX_TASK = make_task(HELIX_SCENARIO)
 ROBOT, HELIX = HELIX_TASK.robot, HELIX_TASK.path
-#: lwr7_helix's OCP settings (lwr7/controller.py: the URDF's limits times limit_fraction,
-#: u's bound less max |g(q)| along the path, the YAML's weights and redundancy rows)
-HELIX_SETTINGS = ocp_settings(HELIX_SCENARIO, HELIX_TASK)
+#: lwr7_helix's OCP settings (task.py's Lwr7Task.joint_bounds: the URDF's limits times
+#: limit_fraction, u's bound less max |g(q)| along the path, the YAML's weights and
+#: redundancy rows)
+HELIX_SETTINGS = OcpSettings.from_scenario(HELIX_SCENARIO, HELIX_TASK)
 _ZEROS = "[0, 0, 0, 0, 0, 0, 0]"
 
 

@@ -22,20 +22,19 @@ takes p as an argument: the problem object holds no per-solve state.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
 from operator import mul, sub
 
 import numpy as np
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
-from mpfc_drake.config import ConfigError, Scenario
-from mpfc_drake.config.schema import DerivedSettings
+from mpfc_drake.config import Scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
 from mpfc_drake.robot import JointFriction, RobotModel
 from mpfc_drake.sensor_noise import scenario_velocity_backoff
-from mpfc_drake.task import make_task
+from mpfc_drake.task import Lwr7Task, Task, scenario_task
 
 
 @dataclass(frozen=True)
@@ -82,51 +81,38 @@ class OcpSettings:
     (mpfc_drake.sensor_noise: a noisy force sensor's); empty: VELOCITY_BOUND_BACKOFF."""
 
     @staticmethod
-    def from_shared(s: DerivedSettings, **fields) -> OcpSettings:
-        """The settings from what both scenario schemas (config/schema.py's Scenario,
-        config/lwr7.py's Lwr7Scenario) share: controller.period, horizon_steps, weights_w,
-        weights_r, theta_dot_bounds and theta_ddot_bounds, the path's parameter_range(),
-        theta_final = path.theta_max and admittance.gamma_bounds; ``fields``: the other
-        OcpSettings fields (the joint bounds at least), or a shared one replaced; sequences
-        become tuples."""
+    def from_scenario(s: Scenario | Lwr7Scenario, task: Task | Lwr7Task | None = None
+                      ) -> OcpSettings:
+        """The settings of a scenario of either arm from its controller section
+        (controller.period, horizon_steps, weights_w, weights_r, theta_dot_bounds,
+        theta_ddot_bounds, theta_final (None: path.theta_max), integrator_substeps,
+        input_cost_reference and the redundancy weights, all zeros: no rows), the path's
+        parameter_range(), admittance.gamma_bounds, and the task's (``task``: the
+        scenario's, task.scenario_task, unless given) joint bounds, posture and path
+        configurations (the noisy force sensor's velocity back-off)."""
+        task = scenario_task(s) if task is None else task
         c = s.controller
-        shared = dict(
+        q_bound, v_bound, u_bound = task.joint_bounds(s)
+        fields = dict(
             period_s=c.period, horizon_steps=c.horizon_steps, weights_w=c.weights_w,
-            weights_r=c.weights_r, theta_bounds=s.path.parameter_range(),
-            theta_dot_bounds=c.theta_dot_bounds, theta_ddot_bounds=c.theta_ddot_bounds,
-            gamma_bounds=s.admittance.gamma_bounds, theta_final=s.path.theta_max)
-        shared.update(fields)
-        return OcpSettings(**{k: v if isinstance(v, (int, float, str)) else tuple(v)
-                              for k, v in shared.items()})
-
-    @staticmethod
-    def from_scenario(s: Scenario) -> OcpSettings:
-        """The settings of a planar scenario (config/schema.py)."""
-        c = s.controller
-        return OcpSettings.from_shared(
-            s, q_bound=c.q_bound, v_bound=c.v_bound, u_bound=c.u_bound,
+            weights_r=c.weights_r, q_bound=q_bound, v_bound=v_bound, u_bound=u_bound,
+            theta_bounds=s.path.parameter_range(), theta_dot_bounds=c.theta_dot_bounds,
+            theta_ddot_bounds=c.theta_ddot_bounds, gamma_bounds=s.admittance.gamma_bounds,
             theta_final=s.path.theta_max if c.theta_final is None else c.theta_final,
             substeps=c.integrator_substeps, input_reference=c.input_cost_reference,
-            weights_joint_velocity=c.weights_joint_velocity,
-            weights_posture=c.weights_posture, posture=c.posture,
+            weights_joint_velocity=_rows(c.weights_joint_velocity),
+            weights_posture=_rows(c.weights_posture), posture=task.posture,
             velocity_backoff=scenario_velocity_backoff(
-                s, c.v_bound, partial(_planar_path_configurations, s)),
+                s, v_bound, lambda samples: (task.robot_model,
+                                             task.path_configurations(samples))),
             **_predictive_impedance_settings(s))
+        return OcpSettings(**{k: v if isinstance(v, (int, float, str)) else tuple(v)
+                              for k, v in fields.items()})
 
 
-def _planar_path_configurations(s: Scenario, samples: int) -> tuple[RobotModel, list]:
-    """A planar scenario's robot model and its configurations for the velocity back-off
-    (sensor_noise.py): robot.initial_q (when given), then the inverse kinematics of
-    ``samples`` points along its path."""
-    task = make_task(s)
-    robot, path = task.robot_model, task.path
-    configurations = [np.asarray(s.robot.initial_q, dtype=float)] if s.robot.initial_q else []
-    for point in path.sample(samples):
-        try:
-            configurations.append(robot.inverse_kinematics(point, s.robot.elbow))
-        except ConfigError:  # a point out of reach: the others cover the path
-            continue
-    return robot, configurations
+def _rows(weights: list[float]) -> list[float]:
+    """A redundancy weight vector for the OCP: all zeros means no rows at all."""
+    return list(weights) if any(weights) else []
 
 
 def _predictive_impedance_settings(s: Scenario) -> dict:
@@ -192,18 +178,23 @@ class PathFollowingOcp:
         self.admittance = admittance
 
     @staticmethod
-    def from_scenario(scenario: Scenario, friction: JointFriction | None = None):
-        """The OCP the scenario's NMPC block solves, built without a diagram: the
-        controller's model (no gravity), the path and force direction, the admittance, and
-        ``friction`` (default: the scenario's model friction, as make_diagram gives it)."""
-        task = make_task(scenario)
+    def from_scenario(scenario: Scenario | Lwr7Scenario, friction: JointFriction | None = None,
+                      task: Task | Lwr7Task | None = None, admittance: Admittance | None = None,
+                      settings: OcpSettings | None = None) -> PathFollowingOcp:
+        """The OCP the scenario's NMPC block solves (either arm), built without a diagram:
+        the task's controller model (no gravity), path and force direction (``task``: the
+        scenario's, task.scenario_task, unless given), the admittance (``admittance``:
+        another law than the scenario's), ``friction`` (default: the task's model friction,
+        as make_diagram gives it) and ``settings`` (default: OcpSettings.from_scenario)."""
+        task = scenario_task(scenario) if task is None else task
         if friction is None:
             friction = task.model_friction
         elif friction.is_zero:
             friction = None
-        return PathFollowingOcp(task.robot_model, task.direction,
-                                OcpSettings.from_scenario(scenario), make_admittance(scenario),
-                                friction)
+        return PathFollowingOcp(
+            task.robot_model, task.direction,
+            OcpSettings.from_scenario(scenario, task) if settings is None else settings,
+            make_admittance(scenario) if admittance is None else admittance, friction)
 
     # ------------------------------------------------------------------ parameters
     @property

@@ -394,7 +394,7 @@ def _plot_space_criteria(log, scenario, task, out_dir, path_error_after_s: float
     force along the surface normal [N] against F_d +- ``force_band`` (no band without a
     force law), and the joints' worst limit ratios (1 = at the limit)."""
     a = scenario.admittance
-    path_error_m, reference = path_errors(log, task, scenario)
+    path_error_m, reference = path_errors(log, task)
     normal_force_N = normal_force(log, task)
     desired_force_N = a.desired_force if a.kind != "none" else 0.0
     ratios = limit_ratios(log, task)

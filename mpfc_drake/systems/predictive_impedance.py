@@ -10,10 +10,9 @@ k_e at the path, which is what the thesis avoids by making the admittance a cons
 
 from __future__ import annotations
 
-from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
-from mpfc_drake.robot import JointFriction, RobotModel
+from mpfc_drake.task import Task
 
 
 def steady_force(desired_N: float, force_weight: float, path_weight: float, k_env: float,
@@ -23,14 +22,12 @@ def steady_force(desired_N: float, force_weight: float, path_weight: float, k_en
     return desired_N * c / (path_weight + c)
 
 
-def make_predictive_impedance(scenario: Scenario, robot: RobotModel,
-                              direction: ForceDirection, friction: JointFriction | None,
-                              initial_theta: float = 0.0):
+def make_predictive_impedance(scenario: Scenario, task: Task, initial_theta: float = 0.0):
     """The NMPC block on the force-error problem: no admittance state, the force is in the
     cost (3.31); of the admittance section only its desired force and direction are used."""
     from mpfc_drake.systems.nmpc import NmpcController
     from mpfc_drake.systems.nmpc_settings import nmpc_settings
 
-    ocp = PathFollowingOcp(robot, direction, OcpSettings.from_scenario(scenario), None,
-                           friction)
+    ocp = PathFollowingOcp(task.robot_model, task.direction,
+                           OcpSettings.from_scenario(scenario, task), None, task.model_friction)
     return NmpcController(ocp, nmpc_settings(scenario, initial_theta))
