@@ -64,7 +64,7 @@ def _dense(rti):
     m_general = rti.qp.m - n
 
     def use(build):
-        fast._shift_fn, fast._prep_fn = libs[build].mpfc_rti_shift, libs[build].mpfc_rti_prepare
+        fast._shift_fn, fast._prepare_fn = libs[build].mpfc_rti_shift, libs[build].mpfc_rti_prepare
 
     def call():
         fast.shift_and_prepare(X, W, p)

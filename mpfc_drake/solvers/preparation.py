@@ -66,36 +66,47 @@ int mpfc_rti_shift(const int *dims, void **a)
     return 0;
 }
 
+/* The linearization of the N intervals at (Xs, Ws) (4.41b-d) with h(q) at the nodes 1..N
+   (q: the first n entries of x, ocp/layout.py), then the node residuals (4.41e).
+   dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos);
+   a = (Xs, Ws, p, kernel fn, arg, res, iw, w, Qn, Xn, A, B, y, Jy);
+   cost = (T, sw, sv, sp, qp, r, Jr). */
+static int mpfc_linearize_nodes(const int *dims, double theta_final, void **a, void **cost)
+{
+    const int N = dims[0], nx = dims[1], n = dims[5];
+    const double *Xs = a[0];
+    const double **arg = (const double **)a[4];
+    double **res = (double **)a[5];
+    double *Qn = a[8];
+    for (int k = 0; k < N; ++k)
+        for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
+    arg[0] = Xs; arg[1] = a[1]; arg[2] = a[2]; arg[3] = Qn;
+    res[0] = a[9]; res[1] = a[10]; res[2] = a[11]; res[3] = a[12]; res[4] = a[13];
+    if (((mpfc_casadi_fn)a[3])(arg, res, a[6], a[7], 0) != 0) return -100;
+    mpfc_node_residuals(N, nx, dims[4], dims[9], n, dims[6], dims[7], dims[8], dims[10],
+                        dims[11], dims[12], dims[13], Xs + nx, a[12], a[13], cost[0],
+                        cost[1], cost[2], cost[3], cost[4], theta_final, cost[5], cost[6]);
+    return 0;
+}
+
 int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
 {
     const int N = dims[0], nx = dims[1], nu = dims[2], np = dims[3], nr = dims[4];
-    const int n = dims[5], m = dims[6], ith = dims[7], ig = dims[8], adm = dims[9];
     const int nw = N * nu, ncol = nw + nx + 1 + np, mq = nw + N * nx;
     const double *Xs = a[0], *Ws = a[1], *p = a[2];
-    const double **arg = (const double **)a[4];
-    double **res = (double **)a[5];
-    double *Qn = a[8], *Xn = a[9], *A = a[10], *B = a[11], *y = a[12], *Jy = a[13];
+    double *Xn = a[9], *A = a[10], *B = a[11];
     double *c = a[14], *dWref = a[15];
     const double *WrefP = a[16];
-    double *r = a[22], *Jr = a[23], *M = a[26], *H = a[28], *coupled = a[33];
-    /* the linearization of the N intervals at (Xs, Ws) (4.41b-d), h(q) at nodes 1..N (q:
-       the first n entries of x, ocp/layout.py) */
-    for (int k = 0; k < N; ++k)
-        for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
-    arg[0] = Xs; arg[1] = Ws; arg[2] = p; arg[3] = Qn;
-    res[0] = Xn; res[1] = A; res[2] = B; res[3] = y; res[4] = Jy;
-    if (((mpfc_casadi_fn)a[3])(arg, res, a[6], a[7], 0) != 0) return -100;
+    double *M = a[26], *H = a[28], *coupled = a[33];
+    if (mpfc_linearize_nodes(dims, scal[1], a, a + 17) != 0) return -100;  /* (4.41b-e) */
     for (int i = 0; i < N * nx; ++i) c[i] = Xn[i] - Xs[nx + i];
     for (int i = 0; i < nw; ++i) {               /* the input cost's reference (5.4) */
         double s = 0.0;
         for (int q = 0; q < np; ++q) s += WrefP[i * np + q] * p[q];
         dWref[i] = Ws[i] - s;
     }
-    mpfc_node_residuals(N, nx, nr, adm, n, m, ith, ig, dims[10], dims[11], dims[12],
-                        dims[13], Xs + nx, y, Jy, a[17], a[18], a[19], a[20], a[21],
-                        scal[1], r, Jr);                                    /* (4.41e) */
-    mpfc_condense(N, nx, nu, np, nr, A, B, c, Jr, r, a[24], a[25], dWref, WrefP, scal[0],
-                  M, a[27], H, a[29], a[30], a[31], a[32], coupled, dims[15]);
+    mpfc_condense(N, nx, nu, np, nr, A, B, c, a[23], a[22], a[24], a[25], dWref, WrefP,
+                  scal[0], M, a[27], H, a[29], a[30], a[31], a[32], coupled, dims[15]);
     /* DAQP: H and G into its problem, its update(H, A) from the last solve's working set
        (the wrapper's), then the working set shifted by one node for the next solve */
     double *dH = a[34], *dA = a[35];
@@ -121,28 +132,14 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
 
 typedef void (*mpfc_sparse_prepare_fn)(const int *dims, double two_dt, void **a);
 
-/* The Riccati path's preparation after mpfc_rti_shift and the path terms, in one call: the
-   compiled linearization of the N intervals at the shifted plan (4.41b-d), the node
-   residuals (4.41e) and the sparse QP's stage data (solvers/riccati.py's
-   mpfc_sparse_prepare, its pointer a[21], its dims a[22] and pointer array a[23]).
-   dims = (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv, off_p, npos); scal = (2 period,
-   theta_final); a = (Xs, Ws, p, kernel fn, arg, res, iw, w, Qn, Xn, A, B, y, Jy, T, sw, sv,
-   sp, qp, r, Jr, ...). */
+/* The Riccati path's preparation after mpfc_rti_shift and the path terms, in one call:
+   mpfc_linearize_nodes at the shifted plan and the sparse QP's stage data
+   (solvers/riccati.py's mpfc_sparse_prepare, its pointer a[21], its dims a[22] and pointer
+   array a[23]). dims: mpfc_linearize_nodes'; scal = (2 period, theta_final); a = (Xs, Ws,
+   p, kernel fn, arg, res, iw, w, Qn, Xn, A, B, y, Jy, T, sw, sv, sp, qp, r, Jr, ...). */
 int mpfc_sparse_linearize(const int *dims, const double *scal, void **a)
 {
-    const int N = dims[0], nx = dims[1], nr = dims[4], n = dims[5], m = dims[6];
-    const double *Xs = a[0];
-    const double **arg = (const double **)a[4];
-    double **res = (double **)a[5];
-    double *Qn = a[8];
-    for (int k = 0; k < N; ++k)
-        for (int j = 0; j < n; ++j) Qn[k * n + j] = Xs[(k + 1) * nx + j];
-    arg[0] = Xs; arg[1] = a[1]; arg[2] = a[2]; arg[3] = Qn;
-    res[0] = a[9]; res[1] = a[10]; res[2] = a[11]; res[3] = a[12]; res[4] = a[13];
-    if (((mpfc_casadi_fn)a[3])(arg, res, a[6], a[7], 0) != 0) return -100;
-    mpfc_node_residuals(N, nx, nr, dims[9], n, m, dims[7], dims[8], dims[10], dims[11],
-                        dims[12], dims[13], Xs + nx, a[12], a[13], a[14], a[15], a[16],
-                        a[17], a[18], scal[1], a[19], a[20]);                /* (4.41e) */
+    if (mpfc_linearize_nodes(dims, scal[1], a, a + 14) != 0) return -100;
     ((mpfc_sparse_prepare_fn)a[21])(a[22], scal[0], a[23]);
     return 0;
 }
@@ -163,24 +160,74 @@ def preparation_library():
     return load_vectorized_library("mpfc_rti_prepare", preparation_source())
 
 
-class RtiPreparation:
+def _address(x, keep: list) -> int:
+    """The address the C code gets of an array (kept referenced in ``keep``), a ctypes
+    pointer or an address."""
+    if isinstance(x, np.ndarray):
+        keep.append(x)
+        return x.ctypes.data
+    return x.value if isinstance(x, ctypes.c_void_p) else x
+
+
+def _entry(f, keep: list) -> list[int]:
+    """(entry, own arg and res pointer arrays, the function's iw and w) of a compiled
+    CasADi function; the args the C code does not set (the admittance's coefficients)
+    point at f's own inputs."""
+    address, n_arg, n_res, iw, w = f.c_entry()
+    arrs = ((ctypes.c_void_p * n_arg)(*f.input_addresses()[:n_arg]), (ctypes.c_void_p * n_res)())
+    keep.extend(arrs)
+    return [_address(v, keep) for v in (address, ctypes.addressof(arrs[0]),
+                                         ctypes.addressof(arrs[1]), iw, w)]
+
+
+def _node_dims(ocp) -> tuple[int, ...]:
+    """dims of mpfc_linearize_nodes: (N, nx, nu, np, nr, n, m, ith, ig, adm, off_v, nv,
+    off_p, npos)."""
+    L, cost = ocp.layout, ocp.cost
+    red = cost.redundancy
+    return (ocp.N, ocp.nx, ocp.nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
+            L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
+            red.n_velocity, red.posture_row, red.n_posture)
+
+
+def _compiled(solver, route: bool):
+    """The compiled library when ``route`` (the solver's QP route) and every piece of the
+    preparation is compiled and the cost has no force row of (3.31), else None."""
+    kernel, cost = solver.ocp.model.kernel, solver.ocp.cost
+    if not (route and kernel.compiled and cost.compiled_residuals is not None
+            and not cost.force_residual):
+        return None
+    return preparation_library()
+
+
+class _Preparation:
+    """The shift (mpfc_rti_shift into the plan buffers) and the path terms at the shifted
+    nodes, then one compiled preparation call (``_prepare_fn``, -100: the linearization
+    failed)."""
+
+    def _shift_and_prepare(self) -> None:
+        if self._shift_fn(self._dims, self._shift_args) != 0:
+            raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+        T = self._T
+        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
+            T[i] = term
+        if self._prepare_fn(self._dims, self._scal, self._prepare_args) == -100:
+            raise RuntimeError("the compiled linearization failed "
+                               f"({self._prepare_fn.__name__})")
+
+
+class RtiPreparation(_Preparation):
     """The shift and the preparation of ``RtiSolver`` in two C calls on the buffers of its
     condenser, cost, kernel and DAQP workspace. ``available`` False: some piece is not
     compiled (or the cost has the force row of (3.31)); RtiSolver prepares step by step."""
 
     def __init__(self, solver):
         ocp, cond, qp = solver.ocp, solver.condenser, solver.qp
-        kernel, cost = ocp.model.kernel, ocp.cost
-        self.available = bool(
-            solver.fused and kernel.compiled and cost.compiled_residuals is not None
-            and not cost.force_residual)
-        if not self.available:
-            return
-        lib = preparation_library()
+        lib = _compiled(solver, solver.fused)
+        self.available = lib is not None
         if lib is None:
-            self.available = False
             return
-        L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
+        L, N, nx, nu, cost = ocp.layout, ocp.N, ocp.nx, ocp.nu, ocp.cost
         self._path_terms = cost.path_terms
         b = cond.buffers
         self.X, self.W, self.p = np.zeros((N + 1, nx)), np.zeros((N, nu)), np.zeros(ocp.n_param)
@@ -190,35 +237,18 @@ class RtiPreparation:
         res = cost.compiled_residuals.c_buffers()
         self._T = res["T"]
         work = qp.c_workspace
-        step, lin = kernel.compiled_functions
+        step, lin = ocp.model.kernel.compiled_functions
         keep = []  # every buffer the C code sees stays referenced here
 
         def ptr(x):
-            if isinstance(x, np.ndarray):
-                keep.append(x)
-                return x.ctypes.data
-            if isinstance(x, ctypes.c_void_p):
-                return x.value
-            return x
+            return _address(x, keep)
 
-        def entry(f):
-            """(entry, own arg and res pointer arrays, the function's iw and w); the args the
-            C code does not set (the admittance's coefficients) point at f's own inputs."""
-            address, n_arg, n_res, iw, w = f.c_entry()
-            arrs = ((ctypes.c_void_p * n_arg)(*f.input_addresses()[:n_arg]),
-                    (ctypes.c_void_p * n_res)())
-            keep.extend(arrs)
-            return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
-
-        s_fn, s_arg, s_res, s_iw, s_w = entry(step)
         shift_ptrs = [ptr(self.X), ptr(self.W), ptr(self.p), ptr(b["Xplan"]), ptr(b["Wf"]),
-                      ptr(self.theta), s_fn, s_arg, s_res, s_iw, s_w]
-        l_fn, l_arg, l_res, l_iw, l_w = entry(lin)
+                      ptr(self.theta), *_entry(step, keep)]
         upd, _, wk, prob, _ = (h.value for h in work.c_handles())
-        red = cost.redundancy
         prep_ptrs = [  # a[0..43] of mpfc_rti_prepare
             ptr(b["Xplan"]), ptr(b["Wf"]), ptr(self.p),                       # 0-2 plan, p
-            l_fn, l_arg, l_res, l_iw, l_w,                                    # 3-7 kernel
+            *_entry(lin, keep),                                               # 3-7 kernel
             ptr(self._Qn), ptr(self._Xn), ptr(b["A"]), ptr(b["B"]),           # 8-11
             ptr(self._y), ptr(self._Jy), ptr(b["c"]), ptr(b["dW_ref"]),       # 12-15
             ptr(b["Wref_p"]),                                                 # 16
@@ -230,16 +260,13 @@ class RtiPreparation:
             ptr(work.H), ptr(work.A), ptr(qp.lam), ptr(qp.shift_rows),        # 34-37 DAQP
             ptr(work.sense), upd, wk, prob, work.work_sense,                  # 38-42
             ptr(b["p_prep"])]                                                 # 43
-        dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
-                L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
-                red.n_velocity, red.posture_row, red.n_posture, work.sense_offset,
-                int(cond.backward))
+        dims = (*_node_dims(ocp), work.sense_offset, int(cond.backward))
         self._dims = (ctypes.c_int * len(dims))(*dims)
         self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
         self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
-        self._prep_args = (ctypes.c_void_p * len(prep_ptrs))(*prep_ptrs)
+        self._prepare_args = (ctypes.c_void_p * len(prep_ptrs))(*prep_ptrs)
         self._keep = keep
-        self._shift_fn, self._prep_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
+        self._shift_fn, self._prepare_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
         self._Xplan, self._Wf = b["Xplan"], b["Wf"]
 
     def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
@@ -247,17 +274,11 @@ class RtiPreparation:
         """The plan (X, W) shifted (new arrays) and the QP of the next sample prepared at it
         with the parameters p (the condenser's and DAQP's buffers)."""
         self.X[...], self.W[...], self.p[...] = X, W, p
-        if self._shift_fn(self._dims, self._shift_args) != 0:
-            raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
-        T = self._T
-        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
-            T[i] = term
-        if self._prep_fn(self._dims, self._scal, self._prep_args) == -100:
-            raise RuntimeError("the compiled linearization failed (mpfc_rti_prepare)")
+        self._shift_and_prepare()
         return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()
 
 
-class SparsePreparation:
+class SparsePreparation(_Preparation):
     """The Riccati path's shift and preparation (RtiSolver._prepare_sparse after ocp.shift
     and ocp.linearize) in two C calls around the path terms: mpfc_rti_shift into the sparse
     QP's plan buffers, then mpfc_sparse_linearize (the same compiled model, residuals and
@@ -266,15 +287,11 @@ class SparsePreparation:
 
     def __init__(self, solver):
         ocp, rq = solver.ocp, solver.riccati
-        kernel, cost = ocp.model.kernel, ocp.cost
-        self.available = bool(solver.sparse and kernel.compiled
-                              and cost.compiled_residuals is not None
-                              and not cost.force_residual)
-        lib = preparation_library() if self.available else None
+        lib = _compiled(solver, solver.sparse)
+        self.available = lib is not None
         if lib is None:
-            self.available = False
             return
-        L, N, nx, nu = ocp.layout, ocp.N, ocp.nx, ocp.nu
+        L, N, nx, nu, cost = ocp.layout, ocp.N, ocp.nx, ocp.nu, ocp.cost
         sp = solver._sparse
         self._path_terms = cost.path_terms
         self.X, self.W = np.zeros((N + 1, nx)), np.zeros((N, nu))
@@ -285,44 +302,31 @@ class SparsePreparation:
         self.r, self.Jr = np.zeros((N, cost.n_res_state)), np.zeros((N, cost.n_res_state, nx))
         res = cost.compiled_residuals.c_buffers()
         self._T = res["T"]
-        keep = [self.X, self.W, self.theta, self.Xn, self.A, self.B, self.y, self.Jy, self.Qn,
-                self.r, self.Jr]
+        keep = []
 
-        def entry(f):
-            address, n_arg, n_res, iw, w = f.c_entry()
-            arrs = ((ctypes.c_void_p * n_arg)(*f.input_addresses()[:n_arg]),
-                    (ctypes.c_void_p * n_res)())
-            keep.extend(arrs)
-            return address, ctypes.addressof(arrs[0]), ctypes.addressof(arrs[1]), iw, w
+        def d(x):
+            return _address(x, keep)
 
-        def ptr(x):
-            return x.value if isinstance(x, ctypes.c_void_p) else x
-
-        step, lin = kernel.compiled_functions
-        d = lambda a: a.ctypes.data  # noqa: E731
+        step, lin = ocp.model.kernel.compiled_functions
         shift_ptrs = [d(self.X), d(self.W), d(sp["p"]), d(sp["X"]), d(sp["W"]), d(self.theta),
-                      *(ptr(v) for v in entry(step))]
+                      *_entry(step, keep)]
         # mpfc_sparse_prepare's pointers (RtiSolver._bind_sparse) with this linearization's
         sparse = list(solver._sparse_args)
         for i, v in ((0, self.A), (1, self.B), (2, self.Xn), (6, self.r), (7, self.Jr)):
             sparse[i] = d(v)
         self._sparse_args = (ctypes.c_void_p * len(sparse))(*sparse)
-        red = cost.redundancy
-        lin_ptrs = [d(sp["X"]), d(sp["W"]), d(sp["p"]), *(ptr(v) for v in entry(lin)),
+        lin_ptrs = [d(sp["X"]), d(sp["W"]), d(sp["p"]), *_entry(lin, keep),
                     d(self.Qn), d(self.Xn), d(self.A), d(self.B), d(self.y), d(self.Jy),
                     d(res["T"]), d(res["sw"]), d(res["sv"]), d(res["sp"]), d(res["qp"]),
                     d(self.r), d(self.Jr),
                     ctypes.cast(rq.prepare_fn, ctypes.c_void_p).value,
                     ctypes.addressof(solver._sparse_dims), ctypes.addressof(self._sparse_args)]
-        dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
-                L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
-                red.n_velocity, red.posture_row, red.n_posture)
-        self._dims = (ctypes.c_int * 15)(*dims, 0)  # (mpfc_rti_shift reads dims[0..2], [7])
+        self._dims = (ctypes.c_int * 15)(*_node_dims(ocp), 0)
         self._scal = (ctypes.c_double * 2)(2.0 * ocp.s.period_s, ocp.s.theta_final)
         self._shift_args = (ctypes.c_void_p * len(shift_ptrs))(*shift_ptrs)
-        self._lin_args = (ctypes.c_void_p * len(lin_ptrs))(*lin_ptrs)
+        self._prepare_args = (ctypes.c_void_p * len(lin_ptrs))(*lin_ptrs)
         self._keep = keep
-        self._shift_fn, self._lin_fn = lib.mpfc_rti_shift, lib.mpfc_sparse_linearize
+        self._shift_fn, self._prepare_fn = lib.mpfc_rti_shift, lib.mpfc_sparse_linearize
         self._p, self._Xs, self._Ws = sp["p"], sp["X"], sp["W"]
 
     def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
@@ -330,11 +334,5 @@ class SparsePreparation:
         """The plan (X, W) shifted (new arrays) and the sparse QP of the next sample prepared
         at it with the parameters p (the Riccati solver's buffers)."""
         self.X[...], self.W[...], self._p[...] = X, W, p
-        if self._shift_fn(self._dims, self._shift_args) != 0:
-            raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
-        T = self._T
-        for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
-            T[i] = term
-        if self._lin_fn(self._dims, self._scal, self._lin_args) == -100:
-            raise RuntimeError("the compiled linearization failed (mpfc_sparse_linearize)")
+        self._shift_and_prepare()
         return self._Xs.copy(), self._Ws.copy()
