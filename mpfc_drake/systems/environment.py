@@ -268,11 +268,12 @@ class ToolContact(LeafSystem):
         # a step sees the state that the samplers and loggers read at t_k, so one evaluation
         # serves both. t is part of the key only when the force depends on it
         # (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and stages
-        # that see the same state (an arm at rest) share one evaluation.
+        # that see the same state (an arm at rest) share one evaluation. Its J^T f (_tau)
+        # is derived once, when _calc_tau first asks for it (_tau_fresh).
         self._memo_key: list | None = None
         self._memo: tuple | None = None
-        self._tau_key: list | None = None  # _calc_tau's: the key of its last J^T f, _tau
         self._tau = np.zeros(n)
+        self._tau_fresh = False
         self.contact_loss_windows: list[tuple[float, float]] = list(contact_loss_windows or [])
         #: Evaluations of the force law so far (diagnostics: one per integrator stage).
         self.num_contact_evaluations = 0
@@ -306,7 +307,7 @@ class ToolContact(LeafSystem):
             for name, value in zip(self._drawn_names, values, strict=True):
                 setattr(self._config, name, value)
             self._law = ContactLaw(self._config)
-            self._memo_key = self._tau_key = None
+            self._memo_key = None
             self._drawn = values
         return EventStatus.Succeeded()
 
@@ -317,7 +318,7 @@ class ToolContact(LeafSystem):
         keeps its own copy of the settings."""
         self._config.stiffness = float(stiffness_N_per_m)
         self._law = ContactLaw(self._config)
-        self._memo_key = self._tau_key = None
+        self._memo_key = None
 
     def _key_time(self, t: float) -> float:
         return t if self._law.time_varying or self.contact_loss_windows else 0.0
@@ -333,6 +334,7 @@ class ToolContact(LeafSystem):
             self._memo = self.environment.contact(x, t, self._law, self._config,
                                                   self.environment.has_surface and not gone)
             self._memo_key = key
+            self._tau_fresh = False
         return self._memo
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
@@ -346,15 +348,11 @@ class ToolContact(LeafSystem):
         return self._contact(self._state_port.Eval(context).tolist(), context.get_time())
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        # This runs at every integrator stage: the last J^T f is kept with its key [q, v,
-        # t or 0.0] (_contact's key, as a list: no tuple built on a repeat).
-        x = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        t = context.get_time()
-        key = [*x, self._key_time(t)]
-        if key != self._tau_key:
-            _, J, f, _ = self._contact(x, t)
+        # This runs at every integrator stage: J^T f of the memo, derived once a memo.
+        _, J, f, _ = self._scalars(context)
+        if not self._tau_fresh:
             self._tau[:] = self.environment.generalized_force(J, f)
-            self._tau_key = key
+            self._tau_fresh = True
         output.SetFromVector(self._tau)
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
