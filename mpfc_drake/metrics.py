@@ -292,29 +292,36 @@ def normal_force(log: dict, task) -> np.ndarray:
     return np.einsum("ij,ij->i", log["f_contact"], N)
 
 
-def _joint_range(limits) -> tuple[np.ndarray, np.ndarray]:
-    """(the middle, the half-range) of the joints' position limits [rad]."""
-    return (0.5 * (limits.upper_rad + limits.lower_rad),
-            0.5 * (limits.upper_rad - limits.lower_rad))
-
-
-def limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
-    """Per row, the worst joint's ratio to its limit (module docstring): ``position``,
-    ``velocity`` and, with a logged u, ``torque`` (u + g(q))."""
+def joint_limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
+    """Per row and joint (T, 7), the ratios to the URDF's limits (module docstring):
+    ``position`` |q - mid| / half-range, ``velocity`` |q'| / q'_max and, with a logged u,
+    ``torque`` |u + g(q)| / tau_max and ``commanded`` |u| / tau_max."""
     limits = task.robot.limits
-    mid, half = _joint_range(limits)
-    out = {"position": np.max(np.abs(log["q"] - mid) / half, axis=1),
-           "velocity": np.max(np.abs(log["v"]) / limits.velocity_rad_per_s, axis=1)}
+    mid = 0.5 * (limits.upper_rad + limits.lower_rad)
+    half = 0.5 * (limits.upper_rad - limits.lower_rad)
+    out = {"position": np.abs(log["q"] - mid) / half,
+           "velocity": np.abs(log["v"]) / limits.velocity_rad_per_s}
     u = log.get("u")
     if u is not None and np.all(np.isfinite(u)):
         g = np.array([task.robot.gravity(q) for q in log["q"]])
-        out["torque"] = np.max(np.abs(u + g) / limits.effort_N_m, axis=1)
+        out["torque"] = np.abs(u + g) / limits.effort_N_m
+        out["commanded"] = np.abs(u) / limits.effort_N_m
     return out
 
 
-def _ratio(values: np.ndarray, bound: np.ndarray) -> tuple[float, int]:
-    """(the largest |values| / bound over rows and joints, its joint 1..n)."""
-    r = np.max(np.abs(values) / bound, axis=0)
+def limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
+    """Per row, the worst joint's ratio to its limit (joint_limit_ratios): ``position``,
+    ``velocity`` and, with a logged u, ``torque`` (u + g(q))."""
+    ratios = joint_limit_ratios(log, task)
+    return {k: np.max(ratios[k], axis=1) for k in ("position", "velocity", "torque")
+            if k in ratios}
+
+
+def _ratio(ratios: np.ndarray | None) -> tuple[float | None, int | None]:
+    """(the largest of the (T, n) ``ratios`` over rows and joints, its joint 1..n)."""
+    if ratios is None:
+        return None, None
+    r = np.max(ratios, axis=0)
     return float(r.max()), int(np.argmax(r)) + 1
 
 
@@ -327,7 +334,6 @@ def _stat(x: np.ndarray | None, q: float | None = None) -> float | None:
 def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
     """The metrics of a 3-D run (the module docstring)."""
     t = log["t"]
-    limits = task.robot.limits
     a = scenario.admittance
     err, reference = path_errors(log, task)
     after = t >= PATH_ERROR_AFTER_S
@@ -338,16 +344,12 @@ def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
     angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task.surface,
                                       CONTACT_THRESHOLD_N)
     contact = np.isfinite(angle)
-    mid, half = _joint_range(limits)
-    q_ratio, q_joint = _ratio(log["q"] - mid, half)
-    v_ratio, v_joint = _ratio(log["v"], limits.velocity_rad_per_s)
-    u = log.get("u")
-    has_u = u is not None and np.all(np.isfinite(u))
-    (tau_ratio, tau_joint), (u_ratio, u_joint) = (None, None), (None, None)
-    if has_u:
-        g = np.array([task.robot.gravity(q) for q in log["q"]])
-        tau_ratio, tau_joint = _ratio(u + g, limits.effort_N_m)
-        u_ratio, u_joint = _ratio(u, limits.effort_N_m)
+    ratios = joint_limit_ratios(log, task)
+    has_u = "torque" in ratios
+    q_ratio, q_joint = _ratio(ratios["position"])
+    v_ratio, v_joint = _ratio(ratios["velocity"])
+    tau_ratio, tau_joint = _ratio(ratios.get("torque"))
+    u_ratio, u_joint = _ratio(ratios.get("commanded"))
     monitored, fallbacks, sensor_faults, failures = controller_health(log)
     theta = log.get("theta")
     timed = theta is not None and np.all(np.isfinite(theta)) and len(theta)
