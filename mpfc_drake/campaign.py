@@ -210,25 +210,18 @@ def force_band_N(desired_N: float) -> float:
 def force_and_bound_ratios(result, scenario) -> tuple[np.ndarray, dict]:
     """(the exerted force along the task's force direction [N] a row, the run's largest
     ``q_over_bound``, ``v_over_bound``, ``u_over_bound`` and ``tau_over_bound``) of either
-    arm's SimulationResult: the planar arm against the controller's bounds (tau: None), the
-    seven-joint arm against the URDF limits (its summary's ratios)."""
-    log, s = result.log, result.summary
-    if scenario.arm == "lwr7":
-        from mpfc_drake.metrics import normal_force
+    arm's SimulationResult, from its stack's signals (the planar arm against the
+    controller's bounds, tau: None; the seven-joint arm against the URDF limits, u: the
+    commanded torque and tau: u + g(q), its summary's ratios)."""
+    from mpfc_drake.stack import stack_of
 
-        return normal_force(log, result.parts.task), {  # along the table's normal
-            "q_over_bound": s["joint_position_ratio_max"],
-            "v_over_bound": s["joint_velocity_ratio_max"],
-            "u_over_bound": s["commanded_torque_ratio_max"],
-            "tau_over_bound": s["joint_torque_ratio_max"]}
-    from mpfc_drake.metrics import exerted_force
-
-    c = scenario.controller
-    return exerted_force(log, result.parts.direction), {  # (4.23)
-        "q_over_bound": float(np.max(np.abs(log["q"]) / np.asarray(c.q_bound))),
-        "v_over_bound": float(np.max(np.abs(log["v"]) / np.asarray(c.v_bound))),
-        "u_over_bound": float(np.max(np.abs(log["u"]) / np.asarray(c.u_bound))),
-        "tau_over_bound": None}
+    signals = stack_of(scenario).signals(result.log, scenario, result.parts)
+    worst = {k: float(np.max(r)) for k, r in signals.limit_ratio.items()}
+    s = result.summary
+    return signals.force, {
+        "q_over_bound": worst["position"], "v_over_bound": worst["velocity"],
+        "u_over_bound": s.get("commanded_torque_ratio_max", worst.get("torque")),
+        "tau_over_bound": s.get("joint_torque_ratio_max")}
 
 
 def _simulate(run: CampaignRun, duration_s: float) -> dict:

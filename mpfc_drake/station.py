@@ -160,13 +160,12 @@ class Station(Diagram):
             friction, check = self.task.plant_friction, check_scenario
         else:
             from mpfc_drake.config.lwr7 import check_lwr7_scenario as check
-            from mpfc_drake.lwr7.robot import Lwr7Model
             from mpfc_drake.systems.environment import SurfaceContact
             from mpfc_drake.task import make_lwr7_task
 
             self.task = make_lwr7_task(scenario) if task is None else task
             q0, self.theta0 = self.task.q0, self.task.theta0
-            robot = Lwr7Model(scenario.robot.tool_length)
+            robot = self.task.robot  # the task's Pinocchio model: one for the whole run
             environment = SurfaceContact(robot, self.task.surface, scenario.environment,
                                          scenario.fault_windows("contact_loss"))
             surface = self.task.surface is not None
