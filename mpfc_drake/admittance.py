@@ -90,21 +90,10 @@ def contact_torque_filter_gain(delay_steps: int, period_s: float,
     return 1.0 if time_constant_s <= 0.0 else 1.0 - math.exp(-period_s / time_constant_s)
 
 
-def duality_stiffness(c: float, environment_stiffness_N_per_m: float) -> float:
-    """Duality principle k_d = c / k_e [N/m] (3.29): a stiff environment, a soft admittance."""
-    return c / environment_stiffness_N_per_m
-
-
 def nominal_reference(desired_N: float, k_hat_N_per_m: float, surface_m: float = 0.0) -> float:
     """gamma_d = s + F_d / k^_e [m] (4.30): the offset at which a surface at gamma = s with
     stiffness k^_e exerts F_d (s = 0: the surface on the path, as the thesis assumes)."""
     return surface_m + desired_N / k_hat_N_per_m
-
-
-def nominal_steady_force(desired_N: float, k_env: float, k_assumed: float, k_d: float) -> float:
-    """Steady force of the nominal admittance with the surface at gamma = 0 (4.29):
-    f = F_d k_e (k^_e + k_d) / (k^_e (k_d + k_e)); exact when k^_e = k_e."""
-    return desired_N * k_env * (k_assumed + k_d) / (k_assumed * (k_d + k_env))
 
 
 #: ForceDirection kinds: an axis of the path's frame (4.5, 4.6, 4.21), or a fixed axis.

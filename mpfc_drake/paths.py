@@ -99,12 +99,6 @@ class Path(ABC):
         return np.stack([self.embed(self.tangent(theta)), self.embed(self.normal(theta)),
                          self.binormal(theta)], axis=-1)
 
-    def frame_derivative(self, theta):
-        """dR/dtheta (..., 3, 3)."""
-        return np.stack([self.embed(self.tangent_derivative(theta)),
-                         self.embed(self.normal_derivative(theta)),
-                         self.binormal_derivative(theta)], axis=-1)
-
     def axis(self, name: str, theta):
         """(d, dd/dtheta) of one frame axis: ``tangent``, ``normal`` or ``binormal``, the
         unit direction of an admittance (4.23)."""

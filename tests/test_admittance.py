@@ -5,14 +5,13 @@ import math
 
 import numpy as np
 import pytest
+from _formulas import nominal_steady_force
 
 from mpfc_drake.admittance import (
     Admittance,
     ForceDirection,
     damping_from_ratio,
-    duality_stiffness,
     make_admittance,
-    nominal_steady_force,
 )
 from mpfc_drake.config import load_scenario
 from mpfc_drake.paths import Circle, Sine
@@ -23,11 +22,6 @@ def test_damping_rule_table_c2():
     assert damping_from_ratio(3.25, 5e3, 1.0) == pytest.approx(6.5 * math.sqrt(5e3))
     assert damping_from_ratio(3.25, 1e4, 2.0) == pytest.approx(6.5 * math.sqrt(2e4))
     assert damping_from_ratio(1.0, 100.0, 1.0) == pytest.approx(20.0)  # critical damping
-
-
-def test_duality_stiffness():
-    assert duality_stiffness(1e6, 2e3) == pytest.approx(500.0)
-    assert duality_stiffness(1e6, 4e3) < duality_stiffness(1e6, 2e3)  # stiffer env, softer k_d
 
 
 def test_nominal_steady_force_formula():

@@ -3,11 +3,12 @@
 
 import numpy as np
 import pytest
+from _formulas import ellipse_residual, predictive_impedance_steady_force
 
 from mpfc_drake.config import ConfigError, load_scenario
 from mpfc_drake.metrics import exerted_force
 from mpfc_drake.simulate import simulate
-from mpfc_drake.systems.impedance import ellipse_residual, optimal_locus, static_impedance
+from mpfc_drake.systems.impedance import optimal_locus, static_impedance
 
 
 @pytest.mark.parametrize("k_d", [500.0, 2000.0, 8000.0])
@@ -97,13 +98,13 @@ def test_predictive_impedance_trades_force_against_path_error():
     """(3.31): the force error in the NMPC cost beside the path error: at rest on the wall the
     force is the static trade-off of (3.25), F_d c / (1 + c), c = w_f k^_e k_e / w_1 (c = 1
     here: half the desired force), not F_d as with the admittance constraint."""
-    from mpfc_drake.systems.predictive_impedance import steady_force
 
     scenario = load_scenario("circle_force", ["controller.kind=predictive_impedance",
                                               "controller.force_weight=2000"])
     result = simulate(scenario, 1.0)
     k_e = scenario.environment.stiffness
-    expected = steady_force(10.0, 2000.0, scenario.controller.weights_w[0], k_e, k_e)
+    expected = predictive_impedance_steady_force(10.0, 2000.0, scenario.controller.weights_w[0],
+                                                 k_e, k_e)
     assert expected == pytest.approx(5.0)
     assert result.summary["mean_force_last_quarter_N"] == pytest.approx(expected, rel=0.01)
     assert result.parts.controller.ocp.nx == 6  # no admittance state

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from _formulas import nominal_steady_force
 
-from mpfc_drake.admittance import nominal_steady_force
 from mpfc_drake.config import load_scenario
 from mpfc_drake.simulate import simulate
 

@@ -5,16 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from _paths import frame_derivative, task_ball_circle, task_helix, track
 
 from mpfc_drake.config import ConfigError
-from mpfc_drake.lwr7.paths import (
-    TableLine,
-    task_ball,
-    task_ball_circle,
-    task_helix,
-    task_table,
-    task_table_line,
-)
+from mpfc_drake.lwr7.paths import TableLine, task_ball, task_table, task_table_line
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 
 PATHS = {"helix": task_helix, "ball": task_ball_circle, "table": task_table_line}
@@ -60,7 +54,7 @@ def test_frame_is_orthonormal_and_right_handed(path):
 def test_derivatives_match_finite_differences(path):
     th, h = _theta(path), 1e-5
     for f, df in ((path.position, path.first), (path.first, path.second),
-                  (path.frame, path.frame_derivative)):
+                  (path.frame, lambda th: frame_derivative(path, th))):
         fd = (f(th + h) - f(th - h)) / (2 * h)
         np.testing.assert_allclose(df(th), fd, atol=1e-8)
 
@@ -106,7 +100,7 @@ def test_every_path_point_is_reachable_inside_the_joint_limits(path):
     inside its limits with a margin, no singular configuration, a continuous joint path."""
     robot = Lwr7Model()
     points = path.sample(25)
-    Q = robot.track(points, POSTURE_RAD)
+    Q = track(robot, points, POSTURE_RAD)
     for q, p in zip(Q, points, strict=True):
         assert np.linalg.norm(robot.tool_position(q) - p) < 1e-10
         assert np.min(np.linalg.svd(robot.tool_jacobian(q), compute_uv=False)) > 0.1  # [m]

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from _paths import frame_derivative
 
 from mpfc_drake.config import ConfigError, PathConfig, load_scenario
 from mpfc_drake.diagram import make_diagram
@@ -224,7 +225,7 @@ def test_a_planar_path_embeds_its_frame_in_3d(name):
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     h = 1e-6
     fd = (path.frame(THETAS + h) - path.frame(THETAS - h)) / (2 * h)
-    np.testing.assert_allclose(path.frame_derivative(THETAS), fd, atol=1e-6)
+    np.testing.assert_allclose(frame_derivative(path, THETAS), fd, atol=1e-6)
     d, dd = path.axis("normal", -1.0)
     np.testing.assert_array_equal(d, path.normal(-1.0))
     np.testing.assert_array_equal(dd, path.normal_derivative(-1.0))

@@ -21,24 +21,14 @@ from mpfc_drake.paths import (  # noqa: F401  (the 3-D family's names, also impo
 )
 
 
-# -- the three seven-joint scenarios' tasks, read from their diagrams/ files ------------------
+# -- two seven-joint scenarios' surfaces and the table line, read from their diagrams/ files
 def _section(name: str, section: str):
     return getattr(load_scenario(name), section)
-
-
-def task_helix() -> Helix:
-    """lwr7_helix's path."""
-    return make_path(_section("lwr7_helix", "path"))
 
 
 def task_ball() -> Ball:
     """lwr7_sphere_force's ball."""
     return make_surface(_section("lwr7_sphere_force", "surface"))
-
-
-def task_ball_circle() -> LatitudeCircle:
-    """lwr7_sphere_force's path: a circle of latitude on its ball."""
-    return make_path(_section("lwr7_sphere_force", "path"), task_ball())
 
 
 def task_table() -> Table:

@@ -150,13 +150,3 @@ class Lwr7Model(PinocchioArm):
             raise ConfigError(f"path: point {np.round(target, 4).tolist()} is not reachable "
                               f"inside the joint limits (inverse kinematics: {error:.1e} m off)")
         return q
-
-    def track(self, points: np.ndarray, q_seed: np.ndarray = POSTURE_RAD,
-              posture: np.ndarray | None = POSTURE_RAD) -> np.ndarray:
-        """Joint positions (K, n) reaching each of ``points`` (K, 3) in turn, each solve
-        warm-started at the previous one (a continuous joint path, no branch switch)."""
-        Q = np.empty((len(points), self.nq))
-        q = np.asarray(q_seed, dtype=float)
-        for k, p in enumerate(np.asarray(points, dtype=float)):
-            q = Q[k] = self.inverse_kinematics(p, q, posture)
-        return Q

@@ -124,10 +124,3 @@ def optimal_locus(desired_force_N, y_d_m, k_mod, k_env):
     cost (3.25) at c = k_mod^2 minimized by k_d = c / k_e (3.29)."""
     k_env = np.asarray(k_env, dtype=float)
     return static_impedance(desired_force_N, k_env, k_mod**2 / k_env, y_d_m)
-
-
-def ellipse_residual(y, f_e, desired_force_N, y_d_m, k_mod):
-    """Left side of (3.30) minus 1: zero on the ellipse through (0, f_d), (y_d, 0), (y_d, f_d)."""
-    a2 = (desired_force_N**2 + k_mod**2 * y_d_m**2) / 4.0
-    return ((np.asarray(f_e) - desired_force_N / 2) ** 2 / a2
-            + (np.asarray(y) - y_d_m / 2) ** 2 / (a2 / k_mod**2) - 1.0)  # (3.30)

@@ -15,13 +15,6 @@ from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.task import Task
 
 
-def steady_force(desired_N: float, force_weight: float, path_weight: float, k_env: float,
-                 k_assumed: float) -> float:
-    """The static optimum of w_1 delta^2 + w_f (F_d - f^)^2 at rest on the wall [N]."""
-    c = force_weight * k_assumed * k_env
-    return desired_N * c / (path_weight + c)
-
-
 def make_predictive_impedance(scenario: Scenario, task: Task, initial_theta: float = 0.0):
     """The NMPC block on the force-error problem: no admittance state, the force is in the
     cost (3.31); of the admittance section only its desired force and direction are used."""
