@@ -15,7 +15,6 @@ from mpfc_drake.config import (
     read_scenario_file,
     scenario_from_data,
 )
-from mpfc_drake.config.loader import lwr7_scenario_from_dict
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.joint_pd import JointPd
@@ -88,7 +87,7 @@ def test_bad_values_name_the_key(override, message):
 
 def test_arm_key_and_the_planar_loader():
     with pytest.raises(ConfigError, match="arm: must be lwr7"):
-        lwr7_scenario_from_dict({"arm": "lwr8"})
+        scenario_from_data({"arm": "lwr8"})
     with pytest.raises(ConfigError, match="arm: must be lwr7"):
         load_any_scenario("lwr7_helix", ["arm=planar"])
     # the planar-only commands (sweep, compare, ...) refuse a seven-joint file with one line

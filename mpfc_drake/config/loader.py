@@ -361,12 +361,6 @@ def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) 
     return _load_checked(Scenario, check_scenario, data, overrides)
 
 
-def lwr7_scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()
-                            ) -> Lwr7Scenario:
-    """A checked Lwr7Scenario from a parsed file plus ``dotted.key=value`` overrides."""
-    return _load_checked(Lwr7Scenario, check_lwr7_scenario, data, overrides)
-
-
 def read_scenario_file(name_or_path: str) -> dict:
     """The parsed mapping of a scenario file (diagrams/NAME.yaml or a path), with ``name``
     defaulting to the file's stem."""

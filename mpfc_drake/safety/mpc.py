@@ -93,10 +93,6 @@ class MpcResult:
         """Number of samples in the *closed* obstacle (faces included, up to ``tol``)."""
         return int(np.sum(np.all(self.x @ obstacle.A().T <= obstacle.b() + tol, axis=1)))
 
-    def collided(self, obstacle: HPolyhedron, tol: float = 1e-9) -> bool:
-        """True iff some sample lies in the closed obstacle (faces included)."""
-        return self.collisions(obstacle, tol) > 0
-
     def outside(self, x_lower: np.ndarray, x_upper: np.ndarray, tol: float = 1e-9) -> int:
         """Number of samples outside the state box ``X`` (by more than ``tol``)."""
         bad = np.any((self.x < x_lower - tol) | (self.x > x_upper + tol), axis=1)

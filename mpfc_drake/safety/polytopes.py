@@ -69,11 +69,6 @@ def linear_image_of_box(b: np.ndarray, lower: Sequence[float], upper: Sequence[f
     return VPolytope(np.asarray(b, float) @ corners)
 
 
-def is_empty(p: HPolyhedron) -> bool:
-    """True iff ``p`` has no point (LP)."""
-    return p.IsEmpty()
-
-
 def contains(outer: HPolyhedron, inner: HPolyhedron) -> bool:
     """True iff ``inner ⊆ outer`` (empty ``inner`` is contained in everything)."""
     return inner.IsEmpty() or inner.ContainedIn(outer, tol=1e-7)

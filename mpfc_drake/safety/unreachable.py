@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry.optimization import HPolyhedron, VPolytope
-from pydrake.solvers import MathematicalProgram, Solve
 
 from mpfc_drake.safety import polytopes as pt
 
@@ -85,26 +84,6 @@ def link_collision_set(
     n = workspace.ambient_dimension()
     q_vertices = VPolytope(lifted).vertices()[:n, :]  # projection of the solution set of (6.6)
     return pt.reduce(HPolyhedron(VPolytope(q_vertices)))
-
-
-def collides(q: np.ndarray, links: list[PrismaticLink], obstacle: HPolyhedron) -> bool:
-    """Point test of (6.6): does some link at joint positions ``q`` meet the obstacle? (LP)"""
-    q = np.asarray(q, float)
-    for link in links:
-        prog = MathematicalProgram()
-        s = prog.NewContinuousVariables(1, "s")[0]
-        prog.AddBoundingBoxConstraint(0.0, float(link.g @ q + link.g0), s)
-        point = link.E @ q + link.e
-        h_mat = obstacle.A()
-        prog.AddLinearConstraint(
-            (h_mat @ link.d)[:, None],
-            np.full(h_mat.shape[0], -np.inf),
-            obstacle.b() - h_mat @ point,
-            [s],
-        )
-        if Solve(prog).is_success():
-            return True
-    return False
 
 
 def extended_obstacle(

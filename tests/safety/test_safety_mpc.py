@@ -40,7 +40,7 @@ def test_obstacle_only_and_thesis_union_collide(link1, which):
     avoid = [prob.obstacle] + (thesis.sets if which == "thesis" else [])
     run = simulate(CollisionFreeMpc(prob, avoid, 3), X0, FAR_GOAL, STEPS)
     # measured: the MILP turns infeasible near the band and the fallback enters the obstacle
-    assert not run.feasible.all() and run.collided(prob.obstacle)
+    assert not run.feasible.all() and run.collisions(prob.obstacle) > 0
 
 
 @pytest.mark.parametrize("horizon", [1, 10])

@@ -26,7 +26,7 @@ def test_preimage_intersection_hull_containment():
     p = pt.box([0, 0], [1, 1])
     pre = pt.preimage(p, np.diag([2.0, 0.5]))  # {x: 2 x1 in [0,1], 0.5 x2 in [0,1]}
     assert np.isclose(pt.volume(pre), 0.5 * 2.0)
-    assert pt.is_empty(pt.intersection(p, pt.box([2, 2], [3, 3])))
+    assert pt.intersection(p, pt.box([2, 2], [3, 3])).IsEmpty()
     hull = pt.convex_hull([pt.box([0, 0], [1, 1]), pt.box([2, 0], [3, 1])])
     assert np.isclose(pt.volume(hull), 3.0)
     assert pt.contains(hull, p) and not pt.contains(p, hull)

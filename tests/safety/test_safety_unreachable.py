@@ -4,12 +4,17 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry.optimization import HPolyhedron
+from pydrake.solvers import MathematicalProgram, Solve
 
 from mpfc_drake import DIAGRAMS_DIR
 from mpfc_drake.safety import example_6_1 as ex
 from mpfc_drake.safety import polytopes as pt
 from mpfc_drake.safety.config import load_problem
-from mpfc_drake.safety.unreachable import collides, extended_obstacle, link_collision_set
+from mpfc_drake.safety.unreachable import (
+    PrismaticLink,
+    extended_obstacle,
+    link_collision_set,
+)
 
 YAML_DIR = Path(DIAGRAMS_DIR) / "safety"
 
@@ -24,6 +29,26 @@ def test_rectangle_obstacle_gives_shadow_band():
     assert link_collision_set(ex.LINKS[0], ex.OBSTACLE, ex.WORKSPACE) is None  # column is clear
 
 
+def _collides(q: np.ndarray, links: list[PrismaticLink], obstacle: HPolyhedron) -> bool:
+    """Point test of (6.6): does some link at joint positions ``q`` meet the obstacle? (LP)"""
+    q = np.asarray(q, float)
+    for link in links:
+        prog = MathematicalProgram()
+        s = prog.NewContinuousVariables(1, "s")[0]
+        prog.AddBoundingBoxConstraint(0.0, float(link.g @ q + link.g0), s)
+        point = link.E @ q + link.e
+        h_mat = obstacle.A()
+        prog.AddLinearConstraint(
+            (h_mat @ link.d)[:, None],
+            np.full(h_mat.shape[0], -np.inf),
+            obstacle.b() - h_mat @ point,
+            [s],
+        )
+        if Solve(prog).is_success():
+            return True
+    return False
+
+
 def test_projection_matches_pointwise_lp_on_triangle():
     # triangle with vertices (0.6, 0.6), (0.9, 0.6), (0.6, 0.9) in (p_h, p_v)
     tri = HPolyhedron(np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 1.0]]), np.array([-0.6, -0.6, 1.5]))
@@ -32,7 +57,7 @@ def test_projection_matches_pointwise_lp_on_triangle():
     hits = 0
     for q in rng.uniform(0.5, 1.0, size=(300, 2)):
         in_s = s.PointInSet(q, 1e-9)
-        assert in_s == collides(q, ex.LINKS, tri)
+        assert in_s == _collides(q, ex.LINKS, tri)
         hits += in_s
     assert 30 < hits < 270
 
