@@ -1,17 +1,22 @@
-"""Path helpers of the tests (imported by test modules; pytest puts tests/ on sys.path): two
-seven-joint scenarios' paths read from their diagrams/ files, a path frame's derivative and
-the inverse kinematics along a sampled path."""
+"""Path helpers of the tests (imported by test modules; pytest puts tests/ on sys.path):
+lwr7_helix's path and lwr7_sphere_force's ball and path, read from their diagrams/ files,
+a path frame's derivative and the inverse kinematics along a sampled path."""
 
 import numpy as np
 
 from mpfc_drake.config import load_scenario
-from mpfc_drake.lwr7.paths import Helix, LatitudeCircle, make_path, task_ball
+from mpfc_drake.lwr7.paths import Ball, Helix, LatitudeCircle, make_path, make_surface
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 
 
 def task_helix() -> Helix:
     """lwr7_helix's path."""
     return make_path(load_scenario("lwr7_helix").path)
+
+
+def task_ball() -> Ball:
+    """lwr7_sphere_force's ball."""
+    return make_surface(load_scenario("lwr7_sphere_force").surface)
 
 
 def task_ball_circle() -> LatitudeCircle:

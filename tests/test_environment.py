@@ -4,11 +4,11 @@ windows; each surface's force is its law along its normal (3.9, 3.10)."""
 
 import numpy as np
 import pytest
-from _paths import task_ball_circle
+from _paths import task_ball, task_ball_circle
 from pydrake.systems.framework import DiagramBuilder
 
 from mpfc_drake.config import EnvironmentConfig, load_scenario
-from mpfc_drake.lwr7.paths import task_ball, task_table
+from mpfc_drake.lwr7.paths import task_table
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.station import add_station
 from mpfc_drake.systems.environment import (

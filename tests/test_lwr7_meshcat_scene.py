@@ -2,7 +2,7 @@
 or ball and the contact-force arrow, and the arrow follows the station's contact_force."""
 
 import numpy as np
-from _paths import task_ball_circle
+from _paths import task_ball, task_ball_circle
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -10,7 +10,6 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.lwr7.meshcat_scene import PREFIX, Lwr7Scene, add_lwr7_scene
 from mpfc_drake.lwr7.paths import (
-    task_ball,
     task_table,
     task_table_line,
 )

@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
-from _paths import frame_derivative, task_ball_circle, task_helix, track
+from _paths import frame_derivative, task_ball, task_ball_circle, task_helix, track
 
 from mpfc_drake.config import ConfigError
-from mpfc_drake.lwr7.paths import TableLine, task_ball, task_table, task_table_line
+from mpfc_drake.lwr7.paths import TableLine, task_table, task_table_line
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 
 PATHS = {"helix": task_helix, "ball": task_ball_circle, "table": task_table_line}

@@ -3,12 +3,13 @@ pressed into the table) logged by VectorLogSinks, written to log.npz and plotted
 
 import numpy as np
 import pytest
+from _paths import task_ball
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
-from mpfc_drake.lwr7.paths import task_ball, task_table, task_table_line
+from mpfc_drake.lwr7.paths import task_table, task_table_line
 from mpfc_drake.lwr7.plots import check_log, force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station

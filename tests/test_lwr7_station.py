@@ -3,13 +3,13 @@ the table and of the ball."""
 
 import numpy as np
 import pytest
-from _paths import task_ball_circle
+from _paths import task_ball, task_ball_circle
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mpfc_drake.config import ConfigError, EnvironmentConfig
-from mpfc_drake.lwr7.paths import task_ball, task_table
+from mpfc_drake.lwr7.paths import task_table
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
 

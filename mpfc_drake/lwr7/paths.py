@@ -21,14 +21,9 @@ from mpfc_drake.paths import (  # noqa: F401  (the 3-D family's names, also impo
 )
 
 
-# -- two seven-joint scenarios' surfaces and the table line, read from their diagrams/ files
+# -- lwr7_table_binormal's table and line, read from their diagrams/ files
 def _section(name: str, section: str):
     return getattr(load_scenario(name), section)
-
-
-def task_ball() -> Ball:
-    """lwr7_sphere_force's ball."""
-    return make_surface(_section("lwr7_sphere_force", "surface"))
 
 
 def task_table() -> Table:

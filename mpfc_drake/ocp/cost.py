@@ -167,7 +167,6 @@ class OcpCost:
                              f"coordinates and theta), weights_r {L.nu} (u and v); got "
                              f"{len(self._sqrt_w)} and {len(self._sqrt_r)}")
         self.n_res_state = L.m + 1  # (e (m), theta - theta_f)
-        self.n_res_input = L.nu  # (u (n), v)
         n_param = model.n_param
         # Input reference w_ref = S_ref p of the input cost (input_residual).
         self.input_reference_jacobian = np.zeros((model.nu, n_param))
@@ -316,11 +315,12 @@ class OcpCost:
         return self.input_reference_jacobian @ p
 
     def input_residual(self, w: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """r_w = sqrt(R) (w - w_ref) and its (constant) Jacobian (5.4)."""
+        """r_w = sqrt(R) (w - w_ref) (of one w, or of every row of W) and its (constant)
+        Jacobian (5.4)."""
         return self._sqrt_r * (w - self.input_reference(p)), np.diag(self._sqrt_r)
 
     def __call__(self, X: np.ndarray, W: np.ndarray, p: np.ndarray) -> float:
         """J = period * (sum_{k=0}^{N} ||r_x(x_k)||^2 + sum_{k=0}^{N-1} ||r_w(w_k)||^2)."""
         total = sum(float(np.sum(self.state_residual(x, p, False) ** 2)) for x in X)
-        total += float(np.sum((self._sqrt_r * (W - self.input_reference(p))) ** 2))
+        total += float(np.sum(self.input_residual(W, p)[0] ** 2))
         return self.s.period_s * total
