@@ -21,6 +21,7 @@ task's Meshcat scene (:func:`add_scene`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, System
@@ -28,6 +29,7 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 
 from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config import Scenario
+from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
@@ -40,7 +42,10 @@ from mpfc_drake.robot import PLANAR_ARM
 from mpfc_drake.station import Station, add_station
 from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.impedance import ImpedanceController
-from mpfc_drake.task import Task
+from mpfc_drake.task import Lwr7Task, Task
+
+if TYPE_CHECKING:
+    from mpfc_drake.ocp.problem import OcpSettings
 
 #: Logged signals: name -> (block, output port); block "station" is the station's exported
 #: port. Users' scripts read these names.
@@ -83,14 +88,17 @@ class DiagramParts:
     meshcat_visualizer = property(lambda self: self.station.meshcat_visualizer)
 
 
-def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
-                    admittance: Admittance | None = None, q0=None) -> ControllerBase:
-    """The controller block the scenario names; all share ControllerBase's ports.
+def make_controller(scenario: Scenario | Lwr7Scenario, task: Task | Lwr7Task,
+                    initial_theta: float = 0.0, admittance: Admittance | None = None, q0=None,
+                    settings: OcpSettings | None = None) -> ControllerBase:
+    """The controller block the scenario (either arm) names; all share ControllerBase's
+    ports.
 
     ``initial_theta`` is the timing law's start theta0 (the default context's);
     ``admittance`` replaces the scenario's admittance law (NMPC and feedback linearization);
     ``q0`` [rad]: the start at rest, at which an NMPC block solves its first OCP now
-    (NmpcController.warm_start), so the first sample starts warm.
+    (NmpcController.warm_start), so the first sample starts warm; ``settings``: the NMPC's
+    OCP settings (OcpSettings.from_scenario), if the caller has them.
     """
     c = scenario.controller
     robot_ctrl, direction, path = task.robot_model, task.direction, task.path
@@ -123,7 +131,7 @@ def make_controller(scenario: Scenario, task: Task, initial_theta: float = 0.0,
             from mpfc_drake.systems.adaptive_nmpc import (
                 AdaptiveNmpcController as NmpcController,
             )
-        ocp = PathFollowingOcp.from_scenario(scenario, friction, task, admittance)
+        ocp = PathFollowingOcp.from_scenario(scenario, friction, task, admittance, settings)
         block = NmpcController(ocp, nmpc_settings(scenario, initial_theta))
     if q0 is not None:
         block.warm_start(q0)
@@ -146,7 +154,6 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
                                   task.direction(station.theta0),
                                   scenario.admittance.desired_force)
         return make_controller(scenario, task, station.theta0, admittance, station.q0)
-    from mpfc_drake.lwr7.controller import make_lwr7_nmpc
     from mpfc_drake.ocp.problem import OcpSettings
 
     settings = OcpSettings.from_scenario(scenario, task)
@@ -158,7 +165,7 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
                               scenario.admittance.desired_force,
                               SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
                               SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
-    return make_lwr7_nmpc(scenario, task, admittance, settings)  # controller.kind nmpc
+    return make_controller(scenario, task, task.theta0, admittance, task.q0, settings)
 
 
 def add_controller(builder: DiagramBuilder, scenario, station: Station,

@@ -7,7 +7,6 @@ import pytest
 from mpfc_drake.admittance import contact_torque_filter_gain
 from mpfc_drake.assembly import make_controller
 from mpfc_drake.config import load_any_scenario, load_scenario
-from mpfc_drake.lwr7.controller import make_lwr7_ocp
 from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
 from mpfc_drake.systems.nmpc import NmpcController
 from mpfc_drake.systems.nmpc_settings import NmpcSettings, nmpc_settings
@@ -69,7 +68,7 @@ def test_the_seven_joint_ocp_settings_come_from_the_shared_sections():
     assert all(0.0 < u <= c.limit_fraction * e  # g(q) along the path taken off
                for u, e in zip(settings.u_bound, limits.effort_N_m, strict=True))
     assert settings.posture == tuple(task.posture) and len(settings.posture) == 7
-    assert make_lwr7_ocp(s, task).s == settings
+    assert PathFollowingOcp.from_scenario(s, task=task).s == settings
 
 
 def test_one_controller_section_for_both_arms():

@@ -22,10 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.lwr7.controller import make_lwr7_ocp
+from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.solvers.nlp import reference_solver
 from mpfc_drake.solvers.rti import RtiSolver
-from mpfc_drake.task import make_lwr7_task as make_task
 
 
 def initial_state(log: dict, k: int, nx: int) -> np.ndarray:
@@ -38,7 +37,7 @@ def compare_at(scenario: Lwr7Scenario, log: dict, rows, start: str = "warm") -> 
     """One dict a row: the row, t [s], max |u_0| differences [N m] (rti - snopt,
     closed loop - snopt), the costs of rti and snopt and their relative difference, each
     solver's status; SNOPT started ``warm`` or ``cold`` (module docstring)."""
-    ocp = make_lwr7_ocp(scenario, make_task(scenario))
+    ocp = PathFollowingOcp.from_scenario(scenario)
     u = ocp.layout.u
     rti, snopt = RtiSolver(ocp), reference_solver(ocp)
     out = []

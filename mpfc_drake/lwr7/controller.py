@@ -17,23 +17,25 @@
   (Sec. 2.3.2) and the held contact torque's low-pass ``controller.contact_torque_lowpass``
   (5.2a; mpfc_drake.admittance), as on the planar arm.
 
-One construction path for both arms: the OCP's settings by ``OcpSettings.from_scenario``
-(the controller section and the task's joint bounds and posture), the OCP by
-``PathFollowingOcp.from_scenario``, the block's own settings by systems/nmpc_settings.py's
-``nmpc_settings``, the block by ``NmpcController.from_ocp``.
+One construction path for both arms: the block by assembly.py's ``make_controller`` (the
+OCP's settings by ``OcpSettings.from_scenario`` from the controller section and the task's
+joint bounds and posture, the OCP by ``PathFollowingOcp.from_scenario``, the block's own
+settings by systems/nmpc_settings.py's ``nmpc_settings``).
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mpfc_drake.admittance import Admittance
 from mpfc_drake.config.lwr7 import Lwr7Scenario
-from mpfc_drake.ocp.problem import OcpSettings, PathFollowingOcp
-from mpfc_drake.robot import JointFriction
-from mpfc_drake.systems.nmpc import NmpcController
-from mpfc_drake.systems.nmpc_settings import nmpc_settings
 from mpfc_drake.task import Lwr7Task
+
+if TYPE_CHECKING:
+    from mpfc_drake.ocp.problem import OcpSettings
+    from mpfc_drake.systems.nmpc import NmpcController
 
 
 def joint_bounds(scenario: Lwr7Scenario, task: Lwr7Task
@@ -42,23 +44,13 @@ def joint_bounds(scenario: Lwr7Scenario, task: Lwr7Task
     return task.joint_bounds(scenario)
 
 
-def make_lwr7_ocp(scenario: Lwr7Scenario, task: Lwr7Task, friction: JointFriction | None = None,
-                  admittance: Admittance | None = None,
-                  settings: OcpSettings | None = None) -> PathFollowingOcp:
-    """The OCP (4.41) of the scenario; ``friction``: the controller model's joint friction
-    (none in the scenario files); ``admittance``: another law than the scenario's;
-    ``settings``: OcpSettings.from_scenario(scenario, task), if the caller has it already."""
-    return PathFollowingOcp.from_scenario(scenario, friction, task, admittance, settings)
-
-
 def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task,
                    admittance: Admittance | None = None,
                    settings: OcpSettings | None = None) -> NmpcController:
     """The NMPC block of the scenario (``admittance``: another law than the scenario's;
     ``settings``: its OCP's settings, if the caller has them), its default context at
     theta_0 = theta_min, its first OCP solved at the start task.q0
-    (NmpcController.warm_start)."""
-    ocp = make_lwr7_ocp(scenario, task, admittance=admittance, settings=settings)
-    block = NmpcController.from_ocp(ocp, nmpc_settings(scenario, task.theta0))
-    block.warm_start(task.q0)
-    return block
+    (NmpcController.warm_start): assembly.make_controller."""
+    from mpfc_drake.assembly import make_controller
+
+    return make_controller(scenario, task, task.theta0, admittance, task.q0, settings)
