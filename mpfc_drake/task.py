@@ -3,9 +3,12 @@ surface, the arm's models and friction, and where a seven-joint arm starts.
 
 Every consumer (the stations and controllers, the OCP, the force-feasibility check, the
 plots, identify, report) builds these from a scenario through :func:`make_task` (the planar
-arm) or :func:`make_lwr7_task` (the seven-joint arm), so that the path, the direction of the
-admittance (4.23) and the models cannot drift apart. This module depends only on the
-scenario schema and the models (no Drake systems), so ``ocp/`` may use it.
+arm) or :func:`make_lwr7_task` (the seven-joint arm) (:func:`scenario_task`: by the
+scenario's arm), so that the path, the direction of the admittance (4.23) and the models
+cannot drift apart. Both tasks give the OCP (ocp/problem.py's OcpSettings.from_scenario)
+the same members: ``robot_model``, ``direction``, ``model_friction``, ``posture``,
+``joint_bounds(scenario)`` and ``path_configurations(samples)``. This module depends only
+on the scenario schema and the models (no Drake systems), so ``ocp/`` may use it.
 
 The seven-joint start: the arm at rest with the tool on the path at theta_min, found by the
 inverse kinematics of lwr7.robot.Lwr7Model (damped least squares on the position, the
@@ -150,7 +153,7 @@ class Lwr7Task:
         gravity = np.max([np.abs(self.robot.gravity(q))
                           for q in self.path_configurations(GRAVITY_SAMPLES)], axis=0)
         fraction = scenario.controller.limit_fraction
-        u_bound = fraction * limits.effort_N_m - gravity
+        u_bound = fraction * limits.effort_N_m - gravity  # u + g(q) inside tau_max (5.1)
         if np.any(u_bound <= 0.0):
             raise ValueError(f"lwr7: g(q) along the path leaves no torque: u bound {u_bound}")
         return fraction * limits.upper_rad, fraction * limits.velocity_rad_per_s, u_bound
