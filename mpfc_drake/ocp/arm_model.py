@@ -102,4 +102,3 @@ class PlanarArmModel:
         if worst > tol:
             raise ValueError(f"robot: the planar arm does not have the two-link structure "
                              f"(closed form vs Pinocchio: {worst:.2e} relative)")
-        self.check_error = worst
