@@ -132,6 +132,8 @@ VARIANTS = {
     "all": (BASE + ["--cpu", "1", "--wait", "spin"] + LOCK_NO_GC,
             BASE + ["--cpu", "0", "--wait", "spin"] + LOCK_NO_GC),
     "defaults": ([], []),
+    "spin-control": ([], ["--wait", "spin"]),
+    "prepare-in-cycle": ([], ["--prepare-in-cycle"]),
 }
 #: The latency histogram's bin edges, in periods.
 BINS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, np.inf)

@@ -67,7 +67,8 @@ def _dense(rti):
         fast._shift_fn, fast._prep_fn = libs[build].mpfc_rti_shift, libs[build].mpfc_rti_prepare
 
     def call():
-        fast.shift_and_prepare(X, W, p)
+        fast.shift(X, W, p)
+        fast.prepare()
 
     def outputs():
         call()

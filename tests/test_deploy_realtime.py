@@ -12,7 +12,7 @@ import pytest
 
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError
-from mpfc_drake.deploy.control import CYCLE_PHASES
+from mpfc_drake.deploy.control import CYCLE_PHASES, RECEIPT_SLACK_S, _arrival
 from mpfc_drake.deploy.loop import loopback_url, multicast_works, run_loop
 from mpfc_drake.deploy.realtime import CycleProbe, CycleRows, parse_cpu
 
@@ -67,6 +67,17 @@ def test_cycle_probe_sees_page_faults_and_the_collector():
     assert busy["minor_faults"] >= 200 and busy["gc_s"] > 0.0
     assert quiet["gc_s"] == 0.0 and quiet["major_faults"] == 0
     assert busy["cpu"] in os.sched_getaffinity(0)
+    assert 0.0 <= quiet["cpu_s"] < busy["cpu_s"]  # the thread's CPU time in the cycle
+
+
+def test_status_arrival_counts_the_wait_behind_a_busy_cycle():
+    """A status is taken as arrived at its receipt, unless it was due while the loop was
+    still busy and was taken as soon as the loop waited again: then at its due time."""
+    due, idle_from = 10.0, 10.002  # due 2 ms before the loop went back to waiting
+    assert _arrival(idle_from + 1e-5, due, idle_from) == due  # waited in the socket
+    late = idle_from + 2 * RECEIPT_SLACK_S  # came after the loop was waiting again
+    assert _arrival(late, due, idle_from) == late
+    assert _arrival(9.9995, due, 9.999) == 9.9995  # the loop idle before it was due
 
 
 @needs_multicast
@@ -94,6 +105,7 @@ def test_loop_with_every_realtime_option(tmp_path):
     assert phases.shape == (len(CYCLE_PHASES) + 1, len(log["t"]))
     assert np.all(np.isfinite(phases)) and np.all(phases >= 0.0)
     assert np.argmax(np.median(phases, axis=1)) == len(CYCLE_PHASES)  # compute: the largest
+    assert run.control["preparation_after_command"] is True  # RTI's preparation after u_k
     assert run.control["cycles"] == len(log["t"]) > 50
     assert run.station["send_late_median_s"] is not None
     assert run.station["max_abs_v_over_bound"] <= 1.0

@@ -582,3 +582,77 @@ def test_compiled_sparse_preparation_is_the_step_by_step_one(name):
         assert isinstance(solver._sparse_fast, SparsePreparation) == (route == "compiled")
     for key in ("q", "u"):
         assert np.array_equal(logs["compiled"][key], logs["step_by_step"][key]), key
+
+
+def _rti_sequence(solver, ocp, x0, p, samples: int, between=None):
+    """``samples`` real-time iterations, each from the last plan's x_1 (the model's own
+    closed loop) with the force parameter moving; ``between`` runs after each solve (the
+    real-time loop's place for the deferred preparation). Returns the plans' inputs."""
+    X = ocp.rollout(x0, np.zeros((ocp.N, ocp.nu)), p)
+    sol = solver.solve(x0, p, X, np.zeros((ocp.N, ocp.nu)), cold=True)
+    X, W = solver.shift(sol.X, sol.W, p)
+    plans = []
+    for k in range(samples):
+        pk = p.copy()
+        pk[P_FORCE] = p[P_FORCE] + 0.5 * np.sin(0.3 * k)
+        sol = solver.solve(X[0], pk, X, W)
+        assert sol.ok
+        plans.append(sol.W.copy())
+        X, W = solver.shift(sol.X, sol.W, pk)
+        if between is not None:
+            between()
+    return np.array(plans)
+
+
+@pytest.mark.parametrize("name", ["circle_force", "lwr7_table_binormal"])
+def test_deferred_preparation_gives_the_same_plans(name):
+    """RTI's preparation left to the caller (NmpcController.defer_preparation, as the LCM
+    loop runs it after sending u), run then or by the next solve, gives the very plans of
+    the preparation inside the solve, bit for bit, on both arms."""
+    from mpfc_drake.diagram import make_diagram
+
+    scenario = load_scenario(name, ["simulation.duration=0.03"])
+    plans = []
+    for mode in ("in solve", "after", "next solve"):
+        parts = make_diagram(scenario)
+        controller = parts.controller
+        ocp = controller.ocp
+        if mode != "in solve":
+            assert controller.defer_preparation()
+        X0, _ = controller._start_plan
+        p = np.zeros(ocp.n_param)
+        between = controller.prepare_next if mode == "after" else None
+        plans.append(_rti_sequence(controller.solver, ocp, X0[0], p, 30, between))
+    assert np.array_equal(plans[0], plans[1])
+    assert np.array_equal(plans[0], plans[2])
+    assert np.max(np.abs(np.diff(plans[0][:, 0], axis=0))) > 0  # the plans do move
+
+
+def test_a_failed_deferred_preparation_is_prepared_again_by_the_next_solve(monkeypatch):
+    """A deferred preparation that raises leaves no half-written QP behind: the loop's
+    prepare_next logs it, and the next solve prepares at its own guess and solves."""
+    from mpfc_drake.diagram import make_diagram
+
+    parts = make_diagram(load_scenario("circle_force", ["simulation.duration=0.03"]))
+    controller = parts.controller
+    ocp, solver = controller.ocp, controller.solver
+    assert controller.defer_preparation()
+    X0, _ = controller._start_plan
+    p = np.zeros(ocp.n_param)
+    _rti_sequence(solver, ocp, X0[0], p, 3, controller.prepare_next)
+    pending = solver._pending
+    assert pending is None
+    X = ocp.rollout(X0[0], np.zeros((ocp.N, ocp.nu)), p)
+    sol = solver.solve(X0[0], p, X, np.zeros((ocp.N, ocp.nu)))
+    X, W = solver.shift(sol.X, sol.W, p)
+    pending = solver._pending
+    assert pending is not None
+
+    def fail():
+        raise RuntimeError("the compiled linearization failed")
+
+    monkeypatch.setattr(pending, "prepare", fail)
+    controller.prepare_next()  # logged, not raised
+    assert solver._prep is None and solver._pending is None
+    sol = solver.solve(X[0], p, X, W)
+    assert sol.ok and solver._prep is not None

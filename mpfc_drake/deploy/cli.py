@@ -80,7 +80,8 @@ def _cmd_control(args) -> int:
     scenario, settings = _load(args)
     result = run_lcm_control(scenario, args.duration, args.lcm_url, args.status_timeout,
                              args.start_timeout, compensate=not args.no_delay_compensation,
-                             realtime=settings)
+                             realtime=settings,
+                             prepare_after_command=not args.prepare_in_cycle)
     return _finish(result.summary, scenario, args.out, args.overwrite, result.log)
 
 
@@ -150,4 +151,7 @@ def add_deploy_parsers(sub) -> None:
     p.add_argument("--no-delay-compensation", action="store_true",
                    help="feed the NMPC the raw status, not the state one period ahead "
                         "(docs/deployment.md: unstable on both arms)")
+    p.add_argument("--prepare-in-cycle", action="store_true",
+                   help="prepare the next sample's QP before sending the command, not "
+                        "after it (the same numbers, a longer status-to-command latency)")
     p.set_defaults(func=_cmd_control, auto_cpu=0)

@@ -17,8 +17,12 @@ messages (their forced updates), runs the NMPC's periodic discrete update for th
 publish), echoing t_k. Statuses that arrive while it computes are skipped but the newest
 (counted).
 
-Per cycle it logs the latency from the status's receipt to the command's publish, the
-update's compute time and a deadline miss when the latency exceeds one period. It stops
+After the publish it runs RTI's preparation of the next sample (NmpcController.
+defer_preparation: the same numbers, off the status-to-command path).
+
+Per cycle it logs the latency from the status's arrival to the command's publish, the
+update's compute time, the preparation after it and a deadline miss when the latency
+exceeds one period. It stops
 at the end of ``duration_s`` of the robot's clock, on SIGINT / SIGTERM, or when no status
 has arrived for ``status_timeout_s`` (saying so).
 """
@@ -150,11 +154,14 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
                     start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
                     say: Callable[[str], None] | None = None,
                     arm: DeployArm | None = None, compensate: bool = True,
-                    realtime: RealtimeSettings | None = None) -> LcmControlResult:
+                    realtime: RealtimeSettings | None = None,
+                    prepare_after_command: bool = True) -> LcmControlResult:
     """Control the robot (or hardware-sim) on ``lcm_url`` for ``duration_s`` [s] of its
     clock (None: until its status stops), module docstring; ``compensate``: the transport
     delay's predictor (delay_compensation.py); ``realtime``: the loop's memory lock and
-    garbage collector (its CPU and priority are the caller's, setup_realtime)."""
+    garbage collector (its CPU and priority are the caller's, setup_realtime);
+    ``prepare_after_command``: RTI's preparation of the next sample runs after u_k is
+    published (NmpcController.defer_preparation), not inside the cycle."""
     realtime = RealtimeSettings() if realtime is None else realtime
     say = say or (lambda text: print(text, file=sys.stderr, flush=True))
     for key, value in (("--status-timeout", status_timeout_s),
@@ -166,6 +173,7 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     arm = deploy_arm(scenario) if arm is None else arm
     lcm = check_lcm(lcm_url)
     diagram, controller = build_lcm_controller(arm, lcm, compensate)
+    deferred = prepare_after_command and controller.defer_preparation()
     clock = _StatusClock()
     lcm.Subscribe(STATUS_CHANNEL, clock)
     context = diagram.CreateDefaultContext()
@@ -179,11 +187,14 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
     widths = {"q": n, "v_est": n, "f_measured": arm.m, "u": n, "reference": len(REFERENCE),
               "diagnostics": len(DIAGNOSTICS)}
     rows = CycleRows({k: widths.get(k, 0) for k in (
-        "t", "receipt", "latency", "compute", "deadline_miss", "force_stale", *widths,
+        "t", "receipt", "latency", "wait", "compute", "phase_prepare", "busy", "deadline_miss",
+        "force_stale", *widths,
         *CYCLE_PHASES, *CycleProbe.FIELDS)},
         (last_k + 2) if last_k is not None else int(round(10.0 / period)))
     skipped = 0
     last_utime = None
+    last_receipt = None  # the last status's receipt, perf_counter [s]
+    idle_from = 0.0  # when the loop last went back to waiting, perf_counter [s]
     end = None
     x_input = controller.GetInputPort("estimated_state")
     publisher = diagram.GetSubsystemByName("command_publisher")
@@ -216,6 +227,8 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
             probe.start()
             receipt, stamp = newest
             handled = time.perf_counter()
+            arrival = receipt if last_receipt is None else _arrival(
+                receipt, last_receipt + (stamp - last_utime) / US_PER_S, idle_from)
             context.SetTime(stamp / US_PER_S)
             diagram.ExecuteForcedEvents(context, publish=False)  # the newest messages
             start = time.perf_counter()
@@ -226,20 +239,26 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
             publisher.ForcedPublish(pub_ctx)  # u_k on IIWA_COMMAND, utime t_k
             sent = time.perf_counter()
             causes = probe.stop()
+            if deferred:
+                controller.prepare_next()  # RTI's preparation of u_{k+1}, u_k out
+            prepared = time.perf_counter()
             # Bookkeeping, with the command out.
             skipped += sum(1 for a in arrivals
                            if last_utime is None or a[1] > last_utime) - 1
             arrivals.clear()
-            last_utime, wait_from = stamp, sent
+            last_utime, last_receipt, wait_from = stamp, receipt, prepared
             t = stamp / US_PER_S
             x = pick.get_output_port().Eval(pctx)  # the status's (q, v_est), not predicted
             f_time = decoder.GetOutputPort("timestamp").Eval(dctx)[0]
-            rows.add(t=t, receipt=receipt, latency=sent - receipt, compute=computed - predicted,
+            busy = prepared - receipt
+            rows.add(t=t, receipt=receipt, latency=sent - arrival, compute=computed - predicted,
+                     wait=receipt - arrival,
                      phase_receive=handled - receipt, phase_messages=start - handled,
                      phase_predict=predicted - start, phase_publish=sent - computed,
+                     phase_prepare=prepared - sent, busy=busy,
                      # the first answers the monitor-mode status: the robot's clock
                      # starts with it, no deadline (its latency: first_cycle_latency_s)
-                     deadline_miss=float(rows.count > 0 and sent - receipt > period),
+                     deadline_miss=float(rows.count > 0 and sent - arrival > period),
                      force_stale=float(round(f_time * US_PER_S) != stamp),
                      q=x[:n], v_est=x[n:],
                      f_measured=controller.GetInputPort("measured_force").Eval(cctx),
@@ -247,14 +266,30 @@ def run_lcm_control(scenario, duration_s: float | None = None, lcm_url: str | No
                      reference=controller.GetOutputPort("reference").Eval(cctx),
                      diagnostics=controller.GetOutputPort("diagnostics").Eval(cctx),
                      **causes)
+            idle_from = time.perf_counter()
             if rows.count == 1:
                 say("control: first status, commanding torques")
             if last_k is not None and stamp >= round(last_k * period * US_PER_S):
                 end = "duration"
     log = _control_log(arm, rows.arrays())
     summary = _summary(arm, log, skipped, end, duration_s, lcm.get_lcm_url(), compensate,
-                       realtime)
+                       realtime, deferred)
     return LcmControlResult(log, summary, diagram)
+
+
+#: A status taken within this long [s] of the loop's return to waiting was already there.
+RECEIPT_SLACK_S = 50e-6
+
+
+def _arrival(receipt: float, due: float, idle_from: float) -> float:
+    """When a status arrived [s, perf_counter]: its receipt, unless it was due (the last
+    status's receipt plus the robot's clock between them: the station sends on its period)
+    while the loop was still busy with the cycle before and was taken as soon as the loop
+    waited again. Then it sat unseen in the socket, and its arrival is taken as its due
+    time (at most its receipt)."""
+    if due < idle_from and receipt - idle_from < RECEIPT_SLACK_S:
+        return min(receipt, due)
+    return receipt
 
 
 #: The controller's own fields of the cycle log.
@@ -316,7 +351,7 @@ def cycle_causes(log: dict) -> dict:
 
 
 def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
-             compensate: bool, realtime: RealtimeSettings) -> dict:
+             compensate: bool, realtime: RealtimeSettings, deferred: bool) -> dict:
     cycles = len(log["t"])
     aligned = metrics_log(arm, log, compensate)
     metrics = (arm.summarize(aligned) if len(aligned["t"]) >= 2
@@ -348,6 +383,13 @@ def _summary(arm: DeployArm, log: dict, skipped: int, end: str, duration_s, url,
         "first_cycle_latency_s": float(log["latency"][0]) if cycles else None,
         "compute_median_s": float(np.median(log["compute"])) if cycles else None,
         "compute_max_s": float(np.max(log["compute"])) if cycles else None,
+        "preparation_after_command": deferred,
+        "preparation_median_s": float(np.median(log["phase_prepare"])) if cycles else None,
+        "busy_p99_s": float(np.percentile(log["busy"][1:], 99)) if cycles > 1 else None,
+        # cycles whose work (command and preparation) took over a period from the status,
+        # and statuses that waited for the cycle before theirs to end
+        "overruns": int(np.sum(log["busy"][1:] > arm.period)),
+        "statuses_waited": int(np.sum(log["wait"] > 0.0)),
         "skipped_status": skipped,
         # statuses of periods between the first and the last that never arrived (UDP:
         # lost in transit, or discarded by LCM's subscription queue while this process

@@ -132,17 +132,23 @@ def _sched_getcpu() -> int:
 
 class CycleProbe:
     """Per cycle: the thread's minor and major page faults, voluntary and involuntary
-    context switches (preemptions), the CPU it ended on and the time [s] in the garbage
-    collector, between :meth:`start` and :meth:`stop` (which returns them as a dict of
-    FIELDS)."""
+    context switches (preemptions), the CPU it ended on, the time [s] in the garbage
+    collector and the thread's CPU time [s], between :meth:`start` and :meth:`stop` (which
+    returns them as a dict of FIELDS).
+
+    On a virtual machine whose kernel accounts steal time (``CONFIG_PARAVIRT_TIME_ACCOUNTING``)
+    the thread's CPU time leaves out the time the hypervisor took the virtual CPU away: a
+    cycle whose wall time is well above ``cpu_s`` with no context switch lost that time to
+    the host, not to this process."""
 
     FIELDS = ("minor_faults", "major_faults", "voluntary_switches", "preemptions", "cpu",
-              "gc_s")
+              "gc_s", "cpu_s")
 
     def __init__(self):
         self._gc_total = 0.0
         self._gc_start = 0.0
         self._start = (0, 0, 0, 0, 0.0)
+        self._cpu = 0.0
 
     def _on_gc(self, phase: str, info: dict) -> None:
         if phase == "start":
@@ -161,13 +167,15 @@ class CycleProbe:
     def start(self) -> None:
         r = resource.getrusage(resource.RUSAGE_THREAD)
         self._start = (r.ru_minflt, r.ru_majflt, r.ru_nvcsw, r.ru_nivcsw, self._gc_total)
+        self._cpu = time.thread_time()
 
     def stop(self) -> dict:
         r = resource.getrusage(resource.RUSAGE_THREAD)
         minflt, majflt, nvcsw, nivcsw, gc0 = self._start
         return {"minor_faults": r.ru_minflt - minflt, "major_faults": r.ru_majflt - majflt,
                 "voluntary_switches": r.ru_nvcsw - nvcsw, "preemptions": r.ru_nivcsw - nivcsw,
-                "cpu": _sched_getcpu(), "gc_s": self._gc_total - gc0}
+                "cpu": _sched_getcpu(), "gc_s": self._gc_total - gc0,
+                "cpu_s": time.thread_time() - self._cpu}
 
 
 class LoopGc:

@@ -242,19 +242,23 @@ class RtiPreparation:
         self._shift_fn, self._prep_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
         self._Xplan, self._Wf = b["Xplan"], b["Wf"]
 
-    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
-                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plan (X, W) shifted (new arrays) and the QP of the next sample prepared at it
-        with the parameters p (the condenser's and DAQP's buffers)."""
+    def shift(self, X: np.ndarray, W: np.ndarray,
+              p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays), the plan :meth:`prepare` linearizes at with
+        the parameters p."""
         self.X[...], self.W[...], self.p[...] = X, W, p
         if self._shift_fn(self._dims, self._shift_args) != 0:
             raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+        return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()
+
+    def prepare(self) -> None:
+        """The QP of the next sample prepared at the last :meth:`shift`'s plan (the
+        condenser's and DAQP's buffers)."""
         T = self._T
         for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
             T[i] = term
         if self._prep_fn(self._dims, self._scal, self._prep_args) == -100:
             raise RuntimeError("the compiled linearization failed (mpfc_rti_prepare)")
-        return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()
 
 
 class SparsePreparation:
@@ -325,16 +329,20 @@ class SparsePreparation:
         self._shift_fn, self._lin_fn = lib.mpfc_rti_shift, lib.mpfc_sparse_linearize
         self._p, self._Xs, self._Ws = sp["p"], sp["X"], sp["W"]
 
-    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
-                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plan (X, W) shifted (new arrays) and the sparse QP of the next sample prepared
-        at it with the parameters p (the Riccati solver's buffers)."""
+    def shift(self, X: np.ndarray, W: np.ndarray,
+              p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays), the plan :meth:`prepare` linearizes at with
+        the parameters p."""
         self.X[...], self.W[...], self._p[...] = X, W, p
         if self._shift_fn(self._dims, self._shift_args) != 0:
             raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+        return self._Xs.copy(), self._Ws.copy()
+
+    def prepare(self) -> None:
+        """The sparse QP of the next sample prepared at the last :meth:`shift`'s plan (the
+        Riccati solver's buffers)."""
         T = self._T
         for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
             T[i] = term
         if self._lin_fn(self._dims, self._scal, self._lin_args) == -100:
             raise RuntimeError("the compiled linearization failed (mpfc_sparse_linearize)")
-        return self._Xs.copy(), self._Ws.copy()

@@ -127,6 +127,10 @@ class RtiSolver(Solver):
         self.qp_library = LibraryQp(self.n, N * nx, qp_solver)
         self._prep: dict | None = None
         self._shifted: tuple | None = None
+        #: Leave the next sample's preparation to prepare_pending (a real-time loop runs it
+        #: after sending u: the measurement-to-u latency is then the feedback phase alone).
+        self.defer_preparation = False
+        self._pending: RtiPreparation | SparsePreparation | tuple | None = None
         self.last_feedback_s = 0.0
         self.last_preparation_s = 0.0
         self._x_lo = np.tile(ocp.x_lower, N)
@@ -442,6 +446,26 @@ class RtiSolver(Solver):
             prep = self._sparse_fast_prep = self._sparse_prep_dict(fast.r, fast.Jr)
         return prep
 
+    def prepare_pending(self) -> None:
+        """RTI's preparation phase for the next sample, if the last solve left it pending
+        (``defer_preparation``): the linearization at the shifted plan, the condensing and
+        the QP's factorization, the same numbers whenever it runs before the next solve."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        start = time.perf_counter()
+        try:
+            if isinstance(pending, tuple):
+                self.prepare(*pending)
+            else:
+                pending.prepare()
+                self._prep = (self._prepared_buffers() if isinstance(pending, RtiPreparation)
+                              else self._sparse_prepared(pending))
+        except Exception:
+            self._prep = None  # half-written buffers: the next solve prepares at its guess
+            raise
+        self.last_preparation_s = time.perf_counter() - start
+
     # -- the solver interface of the NMPC block ---------------------------------------------
     def shift(self, X: np.ndarray, W: np.ndarray, p: np.ndarray):
         """ocp.shift; for the plan of the last solve (and its p) the one already computed."""
@@ -455,6 +479,7 @@ class RtiSolver(Solver):
               cold: bool = False) -> OcpSolution:
         """One real-time iteration from the measured x0 with parameters p (cold: Gauss-Newton
         iterated to convergence), then the preparation of the next sample."""
+        self.prepare_pending()  # a deferred preparation the caller has not run yet
         prep = self._prep
         if cold:  # from nothing: no active set of an earlier solve (or run) either
             self.qp.forget()
@@ -481,24 +506,24 @@ class RtiSolver(Solver):
                 X, W = X2, W2
                 if step < 1e-8:
                     break
-        # Preparation for the next sample, at the plan the NMPC block will pass back.
+        # Preparation for the next sample, at the plan the NMPC block will pass back: the
+        # shift now, the linearization and condensing now or (defer_preparation) when the
+        # caller runs prepare_pending, after it has sent u.
         self._shifted = None
         if ok:
             fast = self._fast_preparation()
             sparse_fast = self._sparse_preparation()
             if fast:
-                start = time.perf_counter()
-                Xs, Ws = fast.shift_and_prepare(X, W, p)
-                self._prep = self._prepared_buffers()
-                self.last_preparation_s = time.perf_counter() - start
+                Xs, Ws = fast.shift(X, W, p)
+                self._pending = fast
             elif sparse_fast:
-                start = time.perf_counter()
-                Xs, Ws = sparse_fast.shift_and_prepare(X, W, p)
-                self._prep = self._sparse_prepared(sparse_fast)
-                self.last_preparation_s = time.perf_counter() - start
+                Xs, Ws = sparse_fast.shift(X, W, p)
+                self._pending = sparse_fast
             else:
                 Xs, Ws = self.ocp.shift(X, W, p)
-                self.prepare(Xs, Ws, p)
+                self._pending = (Xs, Ws, np.array(p, dtype=float))
             self._shifted = (X, W, np.array(p, dtype=float), Xs, Ws)
+            if not self.defer_preparation:
+                self.prepare_pending()
         return OcpSolution(X, W, ok, cost if ok else np.nan, iterations,
                            "solved" if ok else "qp_failed")

@@ -231,6 +231,30 @@ class NmpcController(ControllerBase):
         self.DeclareVectorOutputPort("predicted_trajectory", self._nX, self._calc_plan,
                                      prerequisites_of_calc={self.xd_ticket()})
 
+    # -- RTI's two phases, for a real-time loop ----------------------------------------
+    def defer_preparation(self) -> bool:
+        """Leave the solver's preparation of each next sample (RTI's preparation phase: the
+        linearization at the shifted plan, the condensing, the QP's factorization) to
+        :meth:`prepare_next`, so that an update computes u_k with the feedback phase alone.
+        The numbers are the same; only when the work runs changes. False (and nothing
+        changed) for a solver without the two phases."""
+        if not hasattr(self.solver, "prepare_pending"):
+            return False
+        self.solver.defer_preparation = True
+        return True
+
+    def prepare_next(self) -> None:
+        """The preparation the last update left pending (:meth:`defer_preparation`): a
+        real-time loop runs it after sending u_k. A failure is logged and left to the next
+        update, which then prepares from its own guess (or falls back)."""
+        prepare = getattr(self.solver, "prepare_pending", None)
+        if prepare is None:
+            return
+        try:
+            prepare()
+        except Exception as e:  # a solver failure never crashes the loop
+            log.warning("NMPC preparation raised %s: %s", type(e).__name__, e)
+
     @classmethod
     def from_ocp(cls, ocp: PathFollowingOcp, settings: NmpcSettings) -> NmpcController:
         """The block on ``ocp`` with its own ``settings``: the constructor."""
