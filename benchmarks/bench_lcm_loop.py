@@ -11,8 +11,9 @@ transport faults, a killed controller, and the agreement with the in-process run
         --scenario circle_force --duration 10 --rounds 2
 
 timing: circle_force and lwr7_table_binormal at the 3 ms period and at 1 ms (the FRI's
-fastest): cycles, deadline misses, status-to-command latency median / p99 / max, the round
-trip at the station, the statuses lost, the commands missing, the force error.
+fastest): cycles, deadline misses, status-to-command latency median / p99 / max, RTI's
+preparation after the command and the cycles it kept busy past a period, the round trip at
+the station, the statuses lost, the commands missing, the force error.
 faults: each transport fault alone on both arms (--fault-duration s): the worst |q'|, |u| and
 |q| ratios to their bounds at the station, watchdog engagements, commands missing, periods the
 velocity guard limited, the guard's worst one-period prediction error against the station's
@@ -94,9 +95,10 @@ def guard_prediction_error(arm, log) -> float | None:
 def timing(args, out) -> dict:
     print("\n### Timing (clean link)\n")
     print("| scenario | period [ms] | cycles | deadline misses | latency median / p99 / max "
-          "[ms] | round trip median / p99 [ms] | statuses lost | commands missing | "
+          "[ms] | preparation after the command, median [ms] | cycles busy over a period | "
+          "round trip median / p99 [ms] | statuses lost | commands missing | "
           "station real-time rate | force error [N] | status |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     runs = {}
     for name in SCENARIOS:
         for period in (0.003, 0.001):
@@ -109,6 +111,7 @@ def timing(args, out) -> dict:
             print(f"| {name} | {period * 1e3:g} | {c.get('cycles')} | "
                   f"{c.get('deadline_misses')} | {_fmt(c.get('latency_median_s'), 1e3)} / "
                   f"{_fmt(c.get('latency_p99_s'), 1e3)} / {_fmt(c.get('latency_max_s'), 1e3)} "
+                  f"| {_fmt(c.get('preparation_median_s'), 1e3, 3)} | {c.get('overruns')} "
                   f"| {_fmt(s.get('round_trip_median_s'), 1e3)} / "
                   f"{_fmt(s.get('round_trip_p99_s'), 1e3)} | {c.get('lost_status')} | "
                   f"{s.get('missing_commands')} | {_fmt(s.get('real_time_rate'))} | "
