@@ -72,11 +72,12 @@ class VelocityGuard:
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray,
                      tau: np.ndarray) -> np.ndarray:
-        """q'' [rad/s^2] = M(q)^-1 (tau + J(q)^T f - c(q, q')) (5.1, g(q) compensated)."""
-        robot, m, d = self.arm.robot, self._model, self._data
-        c = pin.rnea(m, d, q, v, np.zeros_like(v)) - pin.computeGeneralizedGravity(m, d, q)
-        tau_ext = robot.tool_jacobian(q).T @ self.contact_force(t, q, v)  # J^T f
-        return np.linalg.solve(robot.mass_matrix(q), tau + tau_ext - c)
+        """q'' [rad/s^2] = M(q)^-1 (tau + J(q)^T f - c(q, q')) (5.1, g(q) compensated), by
+        Pinocchio's ABA with the model's own g(q) added back to the torque."""
+        m, d = self._model, self._data
+        tau_ext = self.arm.robot.tool_jacobian(q).T @ self.contact_force(t, q, v)  # J^T f
+        tau_g = tau + tau_ext + pin.computeGeneralizedGravity(m, d, q)  # (5.1)
+        return pin.aba(m, d, q, v, tau_g).copy()
 
     def predict(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q' at t + delta [rad/s] under tau held: one RK4 step of (5.1)."""
