@@ -201,13 +201,17 @@ def _compiled(solver, route: bool):
 
 
 class _Preparation:
-    """The shift (mpfc_rti_shift into the plan buffers) and the path terms at the shifted
-    nodes, then one compiled preparation call (``_prepare_fn``, -100: the linearization
-    failed)."""
+    """The shift (mpfc_rti_shift into the plan buffers), then, in :meth:`prepare`, the path
+    terms at the shifted nodes and one compiled preparation call (``_prepare_fn``, -100: the
+    linearization failed)."""
 
-    def _shift_and_prepare(self) -> None:
+    def _shift(self) -> None:
         if self._shift_fn(self._dims, self._shift_args) != 0:
             raise RuntimeError("the compiled model step failed (mpfc_rti_shift)")
+
+    def prepare(self) -> None:
+        """The QP of the next sample prepared at the last ``shift``'s plan (the solver's
+        buffers)."""
         T = self._T
         for i, term in enumerate(self._path_terms(self.theta)):  # at the nodes 1..N
             T[i] = term
@@ -269,12 +273,12 @@ class RtiPreparation(_Preparation):
         self._shift_fn, self._prepare_fn = lib.mpfc_rti_shift, lib.mpfc_rti_prepare
         self._Xplan, self._Wf = b["Xplan"], b["Wf"]
 
-    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
-                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plan (X, W) shifted (new arrays) and the QP of the next sample prepared at it
-        with the parameters p (the condenser's and DAQP's buffers)."""
+    def shift(self, X: np.ndarray, W: np.ndarray,
+              p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays), the plan :meth:`prepare` linearizes at with
+        the parameters p."""
         self.X[...], self.W[...], self.p[...] = X, W, p
-        self._shift_and_prepare()
+        self._shift()
         return self._Xplan.copy(), self._Wf.reshape(W.shape).copy()
 
 
@@ -329,10 +333,10 @@ class SparsePreparation(_Preparation):
         self._shift_fn, self._prepare_fn = lib.mpfc_rti_shift, lib.mpfc_sparse_linearize
         self._p, self._Xs, self._Ws = sp["p"], sp["X"], sp["W"]
 
-    def shift_and_prepare(self, X: np.ndarray, W: np.ndarray,
-                          p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plan (X, W) shifted (new arrays) and the sparse QP of the next sample prepared
-        at it with the parameters p (the Riccati solver's buffers)."""
+    def shift(self, X: np.ndarray, W: np.ndarray,
+              p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plan (X, W) shifted (new arrays), the plan :meth:`prepare` linearizes at with
+        the parameters p."""
         self.X[...], self.W[...], self._p[...] = X, W, p
-        self._shift_and_prepare()
+        self._shift()
         return self._Xs.copy(), self._Ws.copy()
