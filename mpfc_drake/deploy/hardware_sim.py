@@ -209,8 +209,9 @@ def wait_until(lcm: DrakeLcm, deadline: float, spin: bool = False,
         elif remaining > 1.5e-3:  # wakes at a message: its arrival time is when it came
             handle(int(remaining * 1e3) - 1)
         else:  # the last stretch in short sleeps, polling (a 1 ms wait could overshoot)
-            handle(0)
-            time.sleep(min(remaining, POLL_S))
+            handle(0)  # (on_messages may take a while: the sleep is what is left after it)
+            if (left := deadline - time.perf_counter()) > 0.0:
+                time.sleep(min(left, POLL_S))
     handle(0)
     return False
 
