@@ -1,5 +1,6 @@
-"""The brake of every safety behaviour (the NMPC's fallback, the station's watchdog): a
-sampled brake that can only slow the arm.
+"""The damping brake of every safety behaviour (the NMPC's fallback; the station's
+brake-and-hold, deploy/velocity_guard.py, adds the hold of the arm's bias and contact torques
+to it): a sampled brake that can only slow the arm.
 
 A damping u = -D q' held over a period delta reverses and grows q' on a joint whose inertia is
 below D delta / 2 (the seven-joint arm's wrist, M_77 = 7e-5 kg m^2, at delta = 3 ms). The

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from drake import lcmt_iiwa_command, lcmt_iiwa_status
 
+from mpfc_drake.braking import BRAKE_RATE, brake_torque
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.deploy.agreement import simulate_with_transport_delay
@@ -70,18 +71,34 @@ def test_command_round_trip_and_refusal(lwr7):
 
 @pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
 def test_brake_only_slows_and_keeps_the_torque_bound(arm_name, request):
+    """The brake-and-hold: within the torque bounds, the arm's acceleration under it by
+    (5.1) with the contact (the guard's ABA) is -s r q' / delta on every joint, a share of
+    each q' taken off, whatever the contact and the coupling; on the surface at rest it
+    holds the arm at rest over the period, where the damping brake alone lets the contact
+    push it."""
     arm = request.getfixturevalue(arm_name)
+    guard = arm.guard
     rng = np.random.default_rng(1)
-    for _ in range(50):
-        q = arm.q0 + 0.2 * rng.standard_normal(arm.n)
-        v = 3.0 * arm.v_bound * rng.standard_normal(arm.n)
-        u = arm.brake_torque(q, v)
-        assert v @ u < 0.0  # takes energy out
-        assert np.all(np.abs(u) <= arm.u_bound * (1 + 1e-12))
-        # over one period q' shrinks without reversing: q'+ = q' + M^-1 u delta
-        v_next = v + np.linalg.solve(arm.robot.mass_matrix(q), u) * arm.period
-        assert np.linalg.norm(v_next) < np.linalg.norm(v)
-        assert v_next @ v > 0.0
+    braking = 0
+    for q, v in _sampled_states(arm, rng, 30):
+        u, scale = guard.brake(0.0, q, v)
+        assert np.array_equal(u, arm.brake_torque(q, v))
+        assert np.all(np.abs(u) <= arm.u_bound * (1 + 1e-12)) and 0.0 <= scale <= 1.0
+        if scale > 0.0:  # (0: a contact deeper than the torques can hold)
+            braking += 1
+            slowing = -scale * BRAKE_RATE * v / arm.period
+            np.testing.assert_allclose(guard.acceleration(0.0, q, v, u), slowing, rtol=1e-8,
+                                       atol=1e-8 * np.max(np.abs(slowing)))
+    assert braking >= 20
+    rest = np.zeros(arm.n)
+    q = next(q for q, _ in _sampled_states(arm, rng, 100)  # pressed into the surface
+             if np.any(guard.contact_force(0.0, q, rest))
+             and guard.brake(0.0, q, rest)[1] > 0.0)
+    damping = brake_torque(arm.robot.mass_matrix(q), rest, arm.period, arm.u_bound)
+    pushed = np.max(np.abs(guard.predict(0.0, q, rest, damping)) / arm.v_bound)
+    held = np.max(np.abs(guard.predict(0.0, q, rest, arm.brake_torque(q, rest)))
+                  / arm.v_bound)
+    assert held < 1e-9 < pushed
 
 
 def _sampled_states(arm, rng, count):

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, System
 
-from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import Scenario
 from mpfc_drake.config.lwr7 import Lwr7Scenario
 
@@ -67,11 +66,11 @@ class DeployArm:
         """The controller period [s] (the FRI's cycle)."""
         return float(self.scenario.controller.period)
 
-    def brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The FRI's brake-and-hold, sampled (mpfc_drake.braking): it only ever slows the
-        arm; the station adds g(q)."""
-        q = np.asarray(q, dtype=float)
-        return brake_torque(self.robot.mass_matrix(q), v, self.period, self.u_bound)
+    def brake_torque(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """The FRI's brake-and-hold, sampled, at (q, q') and t [s] (VelocityGuard.brake):
+        every joint loses a share of q' in the period against the arm's own dynamics and the
+        contact, so it only ever slows the arm; the station adds g(q)."""
+        return self.guard.brake(t, np.asarray(q, dtype=float), np.asarray(v, dtype=float))[0]
 
 
     @functools.cached_property

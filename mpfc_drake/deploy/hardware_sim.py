@@ -18,7 +18,8 @@ rate 1):
 
 A period without its command brakes: a command is *missing* at period k when none
 answering status k-1 has arrived by then, and the station then applies the brake-and-hold
-torque (DeployArm.brake_torque: u = -s M(q) q' / (2 delta), g(q) added) for that period,
+torque (DeployArm.brake_torque: the torque under which every joint loses a share of its q'
+in the period against the arm's dynamics and the contact, g(q) added) for that period,
 never an older command (a torque held one period too long on the light wrist joints adds
 q' of the order of their bound); a command that arrives after its period is *late* and
 discarded. The status reports the torque applied (joint_torque_commanded), so the
@@ -368,7 +369,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                     counts["velocity_guard"] += guarded
                 else:  # brake and hold with damping: never a stale torque
                     guarded = False
-                    u = arm.brake_torque(q_now, v)
+                    u = arm.brake_torque(q_now, v, t)
                     if started and age > watchdog_s - 1e-9:
                         counts["watchdog_periods"] += 1
                         if not engaged:
