@@ -264,11 +264,10 @@ class ToolContact(LeafSystem):
         self.DeclareVectorOutputPort("contact_force", m, self._calc_force)
         self.DeclareVectorOutputPort("tool_position", m, self._calc_y)
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
-        # The last force-law evaluation, keyed by (q, v, t): the integrator's first stage of
-        # a step sees the state that the samplers and loggers read at t_k, so one evaluation
-        # serves both. t is part of the key only when the force depends on it
-        # (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and stages
-        # that see the same state (an arm at rest) share one evaluation.
+        # The last force-law evaluation, keyed by [q, v] and t: the integrator's first stage
+        # of a step sees the state that the samplers and loggers read at t_k, so one
+        # evaluation serves both. t is part of the key only when the force depends on it
+        # (_timed): otherwise stages that see the same state (an arm at rest) share one.
         self._memo_key: list | None = None
         self._memo: tuple | None = None
         self._tau_key: list | None = None  # _calc_tau's: the key of its last J^T f, _tau
@@ -319,17 +318,18 @@ class ToolContact(LeafSystem):
         self._law = ContactLaw(self._config)
         self._memo_key = self._tau_key = None
 
-    def _key_time(self, t: float) -> float:
-        return t if self._law.time_varying or self.contact_loss_windows else 0.0
+    def _timed(self) -> bool:
+        """True when the force depends on t (contact_loss_windows, a time-varying
+        stiffness): t is then part of the memo's key."""
+        return self._law.time_varying or bool(self.contact_loss_windows)
 
-    def _contact(self, x: list[float], t: float):
+    def _contact(self, x: list[float], t: float, key: list[float]):
         """The environment's (y, J, f, delta) at the state x = (q, q') and t, evaluated again
-        only when (x, t) changed."""
-        key = [*x, self._key_time(t)]
+        only when ``key`` (x, and t when _timed) changed."""
         if key != self._memo_key:
             self.num_contact_evaluations += 1
-            gone = self.contact_loss_windows and any(a <= t < b
-                                                     for a, b in self.contact_loss_windows)
+            windows = self.contact_loss_windows
+            gone = windows and any(a <= t < b for a, b in windows)
             self._memo = self.environment.contact(x, t, self._law, self._config,
                                                   self.environment.has_surface and not gone)
             self._memo_key = key
@@ -338,24 +338,32 @@ class ToolContact(LeafSystem):
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) as arrays for the arm state (q, v) at time t [s]."""
         x = [*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist()]
-        y, J, f, delta = self._contact(x, float(t))
+        t = float(t)
+        y, J, f, delta = self._contact(x, t, [*x, t] if self._timed() else x)
         return np.array(y), np.array(J), np.array(f), delta
 
     def _scalars(self, context: Context):
         """_contact at the context's state and time."""
-        return self._contact(self._state_port.Eval(context).tolist(), context.get_time())
+        x = self._state_port.Eval(context).tolist()
+        if self._timed():
+            t = context.get_time()
+            return self._contact(x, t, [*x, t])
+        return self._contact(x, 0.0, x)
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        # This runs at every integrator stage: the last J^T f is kept with its key [q, v,
-        # t or 0.0] (_contact's key, as a list: no tuple built on a repeat).
-        x = self._state_port.Eval(context).tolist()  # floats: scalar arithmetic
-        t = context.get_time()
-        key = [*x, self._key_time(t)]
+        # This runs at every integrator stage, so it is _scalars inlined: one Eval to Python
+        # floats, t read only when the force depends on it, and the last J^T f kept with its
+        # key (the memo's) for the stages that see the same state (an arm at rest).
+        x = self._state_port.Eval(context).tolist()
+        t, key = 0.0, x
+        if self._law.time_varying or self.contact_loss_windows:
+            t = context.get_time()
+            key = [*x, t]
         if key != self._tau_key:
-            _, J, f, _ = self._contact(x, t)
-            self._tau[:] = self.environment.generalized_force(J, f)
+            _, J, f, _ = self._contact(x, t, key)
+            self._tau = np.asarray(self.environment.generalized_force(J, f), dtype=float)
             self._tau_key = key
-        output.SetFromVector(self._tau)
+        output.set_value(self._tau)
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(np.asarray(self._scalars(context)[2]))
