@@ -160,10 +160,10 @@ class PathWall:
         return y, J, (-side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2), delta
 
     @staticmethod
-    def generalized_force(J, f) -> tuple[float, float]:
-        """J^T f [N m] in scalar arithmetic."""
+    def generalized_force(J, f, tau: np.ndarray) -> None:
+        """tau = J^T f [N m] in scalar arithmetic, written into ``tau`` (2,)."""
         (j11, j12), (j21, j22) = J
-        return j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1]
+        tau[0], tau[1] = j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1]
 
     def _nearest_frame(self, y1: float, y2: float) -> tuple[float, tuple[float, ...]]:
         """theta* of (2.28) and (p1, p2, t1, t2, n1, n2): p(theta*), the unit tangent (4.5)
@@ -225,9 +225,9 @@ class SolidSurface:
         return y, J, f, delta
 
     @staticmethod
-    def generalized_force(J, f) -> np.ndarray:
-        """J^T f [N m] (n,)."""
-        return J.T @ f
+    def generalized_force(J, f, tau: np.ndarray) -> None:
+        """tau = J^T f [N m], written into ``tau`` (n,)."""
+        np.matmul(J.T, f, out=tau)
 
 
 class ToolContact(LeafSystem):
@@ -361,7 +361,7 @@ class ToolContact(LeafSystem):
             key = [*x, t]
         if key != self._tau_key:
             _, J, f, _ = self._contact(x, t, key)
-            self._tau = np.asarray(self.environment.generalized_force(J, f), dtype=float)
+            self.environment.generalized_force(J, f, self._tau)
             self._tau_key = key
         output.set_value(self._tau)
 
