@@ -5,6 +5,7 @@
     python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
     python benchmarks/bench_simulation_floor.py --breakdown --repeats 5   # where it goes
+    python benchmarks/bench_simulation_floor.py --callbacks   # the Python a period calls
     python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
         --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
@@ -100,19 +101,51 @@ def _count_calls(obj, name: str) -> list[int]:
     return calls
 
 
+def _floor_simulator(name: str, probe: bool, overrides: list[str] | None):
+    """(scenario, station, parts, simulator) of ``name``'s floor: the station with the zero
+    controller (or the probe) and the CLI's loggers."""
+    scenario = load_scenario(name, overrides or [])
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    controller = (ProbeTorque(station, scenario.controller.period) if probe
+                  else ZeroTorque())
+    controller = add_controller(builder, scenario, station, controller=controller)
+    add_loggers(builder, station, controller, **_CLI_LOGGING)
+    parts = diagram_parts(builder.Build())
+    return scenario, station, parts, make_simulator(parts, scenario)
+
+
+def callbacks(name: str, duration_s: float, probe: bool, rows: int = 12) -> None:
+    """Print the Python that a floor run of ``duration_s`` [s] calls (cProfile: the
+    blocks' callbacks and the calls they make), per controller period: calls and own time
+    [us] (inflated by the profiler, alike for all), busiest first, and the integrator's
+    derivative evaluations a period."""
+    import cProfile
+    import pstats
+
+    _floor_simulator(name, probe, None)[3].AdvanceTo(0.1)  # warm-up: imports, first calls
+    scenario, _, _, simulator = _floor_simulator(name, probe, None)
+    profile = cProfile.Profile()
+    profile.runcall(simulator.AdvanceTo, duration_s)
+    periods = duration_s / scenario.controller.period
+    stats = sorted(((own, calls, f"{Path(file).name}:{line} {fn}")
+                    for (file, line, fn), (_, calls, own, _, _) in
+                    pstats.Stats(profile).stats.items()  # type: ignore[attr-defined]
+                    if "AdvanceTo" not in fn), reverse=True)
+    integrator = simulator.get_integrator()
+    print(f"{name}{' (probe)' if probe else ''}: {duration_s:g} s, "
+          f"{integrator.get_num_derivative_evaluations() / periods:.2f} derivative "
+          f"evaluations a period; calls and own time [us] a period (profiled)")
+    for own, calls, label in stats[:rows]:
+        print(f"  {calls / periods:7.2f} {own / periods * 1e6:8.2f}  {label}")
+
+
 def floor(name: str, duration_s: float, probe: bool = False,
           overrides: list[str] | None = None) -> dict:
     """One run of ``name``'s station (with ``overrides``, KEY=VALUE) for ``duration_s`` [s]:
     timings and counts per period, and the logged joint angles q [rad] (one row a period)."""
-    scenario = load_scenario(name, overrides or [])
-    builder = DiagramBuilder()
-    station = add_station(builder, scenario)
+    scenario, station, parts, simulator = _floor_simulator(name, probe, overrides)
     period = scenario.controller.period
-    controller = ProbeTorque(station, period) if probe else ZeroTorque()
-    controller = add_controller(builder, scenario, station, controller=controller)
-    add_loggers(builder, station, controller, **_CLI_LOGGING)
-    parts = diagram_parts(builder.Build())
-    simulator = make_simulator(parts, scenario)
     env = station.environment
     # The force law's evaluations: its own counter, or the calls of an older tree's evaluate.
     calls = None if hasattr(env, "num_contact_evaluations") else _count_calls(env, "evaluate")
@@ -368,6 +401,9 @@ def main() -> None:
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: where the floor goes (the plant alone, the samplers, the "
                          "station, the loggers), in this process")
+    ap.add_argument("--callbacks", action="store_true",
+                    help="instead: the Python each period calls (cProfile), at rest and, "
+                         "on a surface, with the probe")
     ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.serve:
@@ -376,6 +412,11 @@ def main() -> None:
     if args.breakdown:
         for name in args.scenarios:
             breakdown(name, args.duration, args.repeats)
+        return
+    if args.callbacks:
+        for name in args.scenarios:
+            for probe in (False, True)[:1 + (load_scenario(name).environment.kind != "none")]:
+                callbacks(name, args.duration, probe)
         return
     if args.accuracy:
         for name in args.scenarios:

@@ -324,8 +324,9 @@ class ToolContact(LeafSystem):
         return self._law.time_varying or bool(self.contact_loss_windows)
 
     def _contact(self, x: list[float], t: float, key: list[float]):
-        """The environment's (y, J, f, delta) at the state x = (q, q') and t, evaluated again
-        only when ``key`` (x, and t when _timed) changed."""
+        """The environment's (y, J, f, delta) at the state x = (q, q') and t [s] (0.0 from
+        the ports when the force does not depend on it), evaluated again only when ``key``
+        (x, and t when _timed) changed."""
         if key != self._memo_key:
             self.num_contact_evaluations += 1
             windows = self.contact_loss_windows
