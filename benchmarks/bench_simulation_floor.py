@@ -6,6 +6,7 @@
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
     python benchmarks/bench_simulation_floor.py --breakdown --repeats 5   # where it goes
     python benchmarks/bench_simulation_floor.py --callbacks   # the Python a period calls
+    python benchmarks/bench_simulation_floor.py --stage-floor --repeats 9   # its floor
     python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
         --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
@@ -232,6 +233,54 @@ def breakdown(name: str, duration_s: float, repeats: int) -> None:
         print(f"  {label:36s} {np.median(values):6.0f} ({np.min(values):.0f})")
 
 
+def _empty_stage_output(env, context: Context, output) -> None:
+    """An environment's J^T f that does nothing after its first call (the arm at rest
+    keeps the first value): the cost of a Python output at the stages alone."""
+    if env.stand_in_unset:  # a class attribute of stage_floor's, then the block's own
+        env.stand_in_unset = False
+        output.set_value(np.zeros(output.size()))
+
+
+def _state_read_stage_output(env, context: Context, output) -> None:
+    """As _empty_stage_output, and the state read as the force law reads it (its port)."""
+    env._state_port.Eval(context).tolist()
+    if env.stand_in_unset:
+        env.stand_in_unset = False
+        output.set_value(np.zeros(output.size()))
+
+
+def stage_floor(name: str, duration_s: float, repeats: int) -> None:
+    """Print the floor at rest (CPU us a period, median (min) of ``repeats`` interleaved
+    runs in this process) of circle_pf's kind (no surface: nothing in Python at the stages)
+    against ``name`` with the environment's J^T f, with an empty Python output in its place
+    and with one that only reads the state: what any force law in Python at every integrator
+    stage costs. The two stand-ins are not the physics (the arm must stay at rest)."""
+    from mpfc_drake.systems.environment import ToolContact
+
+    law = ToolContact._calc_tau
+    jobs = {"no surface (environment.kind none)": (["environment.kind=none"], law),
+            "the environment's J^T f": ([], law),
+            "  an empty Python output instead": ([], _empty_stage_output),
+            "  one that reads the state instead": ([], _state_read_stage_output)}
+    cpu = {k: [] for k in jobs}
+    ToolContact.stand_in_unset = True
+    try:
+        for _ in range(repeats):
+            for label, (overrides, calc) in jobs.items():
+                ToolContact._calc_tau = calc  # bound by the port when the block is built
+                cpu[label].append(floor(name, duration_s, overrides=overrides)
+                                  ["cpu_us_per_period"])
+    finally:
+        ToolContact._calc_tau = law
+        del ToolContact.stand_in_unset
+    base = cpu["no surface (environment.kind none)"]
+    print(f"{name} at rest: the stages' Python, CPU us a period, {duration_s:g} s, median "
+          f"(min) of {repeats}, and against no surface")
+    for label, values in cpu.items():
+        print(f"  {label:36s} {np.median(values):6.1f} ({np.min(values):5.1f})  "
+              f"{np.median(values) / np.median(base):.2f}x ({np.min(values) / np.min(base):.2f}x)")
+
+
 #: The reference integration of --accuracy: far tighter than any scenario's.
 REFERENCE = ["simulation.integrator=runge_kutta5", "simulation.accuracy=1e-9",
              "simulation.max_step=1e-4"]
@@ -404,6 +453,10 @@ def main() -> None:
     ap.add_argument("--callbacks", action="store_true",
                     help="instead: the Python each period calls (cProfile), at rest and, "
                          "on a surface, with the probe")
+    ap.add_argument("--stage-floor", action="store_true",
+                    help="instead: the floor at rest without a surface, with the "
+                         "environment's J^T f and with stand-ins for it (an empty Python "
+                         "output, one that reads the state), in this process")
     ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.serve:
@@ -412,6 +465,11 @@ def main() -> None:
     if args.breakdown:
         for name in args.scenarios:
             breakdown(name, args.duration, args.repeats)
+        return
+    if args.stage_floor:
+        for name in args.scenarios:
+            if load_scenario(name).environment.kind != "none":
+                stage_floor(name, args.duration, args.repeats)
         return
     if args.callbacks:
         for name in args.scenarios:
