@@ -92,3 +92,26 @@ def test_contact_loss_windows_of_the_constructor_take_the_surface_away():
     assert before[3] > 0.0 and after[3] > 0.0
     np.testing.assert_array_equal(before[2], after[2])
     assert block.num_contact_evaluations == 3
+
+
+def test_each_block_outputs_j_transpose_f_of_its_context():
+    """Every block's generalized_force is J(q)^T contact_force [N m] of its context's state,
+    one force-law evaluation serving the four ports; two contexts of one block at two states,
+    read in turn, each get their own (the memo is keyed by the state it was evaluated at)."""
+    rng = np.random.default_rng(11)
+    for block, q in _blocks():
+        n = len(q)
+        states = [np.concatenate([q, rng.normal(0.0, 0.01, n)]) for _ in range(2)]
+        contexts = [block.CreateDefaultContext() for _ in states]
+        for _ in range(2):  # in turn: each context after the other's evaluation
+            for context, x in zip(contexts, states, strict=True):
+                block.GetInputPort("state").FixValue(context, x)  # Drake's cache stale
+                before = block.num_contact_evaluations
+                out = {name: block.GetOutputPort(name).Eval(context).copy() for name in PORTS}
+                assert block.num_contact_evaluations == before + 1
+                _, J, f, delta = block.evaluate(x[:n], x[n:], 0.0)
+                assert out["penetration"][0] == delta > 0.0
+                np.testing.assert_array_equal(out["contact_force"], f)
+                np.testing.assert_allclose(out["generalized_force"], J.T @ f, rtol=1e-13,
+                                           atol=1e-12)
+                assert np.linalg.norm(out["generalized_force"]) > 0.1
