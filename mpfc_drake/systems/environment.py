@@ -201,28 +201,48 @@ class SolidSurface:
         self.surface = surface
         self.nq = robot.nq
         self.has_surface = surface is not None
+        # The surface's numbers as Python floats for the stages' scalar arithmetic: the
+        # ball's (c1, c2, c3, r) [m] or the table's (n1, n2, n3, p1, p2, p3) [-, m].
+        self._ball = ((*map(float, surface.center), float(surface.radius))
+                      if isinstance(surface, Ball) else None)
+        self._table = ((*map(float, surface.normal), *map(float, surface.point))
+                       if isinstance(surface, Table) else None)
 
     def contact(self, x: list[float], t: float, law: ContactLaw, config: EnvironmentConfig,
                 touching: bool):
         """(y (3,), J (3, n), f (3,), delta) of the state x = (q, q') at t."""
-        q, v = np.asarray(x[:self.nq]), np.asarray(x[self.nq:])
+        nq = self.nq
+        q = np.asarray(x[:nq])
         y = self._robot.tool_position(q)
         J = self._robot.tool_jacobian(q)
-        f = np.zeros(3)
         if not touching:
-            return y, J, f, -1.0
-        delta = self.surface.penetration(y)
-        if delta > 0.0:
-            N = self.surface.outward_normal(y)
-            ydot = J @ v
-            fn = law.normal_force(delta, -float(N @ ydot), t)  # (3.9) / (3.24)
-            f = fn * N
-            vt = ydot - (N @ ydot) * N
-            speed = float(np.linalg.norm(vt))
-            if config.friction > 0.0 and speed > 0.0:  # (3.10), smoothed sgn
-                f -= config.friction * fn * math.tanh(
-                    speed / config.friction_smoothing_velocity) * vt / speed
-        return y, J, f, delta
+            return y, J, np.zeros(3), -1.0
+        # Python floats: numpy on 3-vectors costs more than their arithmetic (the operations
+        # of paths.Ball / paths.Table and of the vector form below, in their order: the same
+        # values to the last bit).
+        y1, y2, y3 = y.tolist()
+        if self._ball is not None:
+            c1, c2, c3, r = self._ball
+            e1, e2, e3 = y1 - c1, y2 - c2, y3 - c3
+            rho = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+            delta = r - rho  # Ball.penetration
+        else:
+            n1, n2, n3, p1, p2, p3 = self._table
+            delta = n1 * (p1 - y1) + n2 * (p2 - y2) + n3 * (p3 - y3)  # Table.penetration
+        if delta <= 0.0:
+            return y, J, np.zeros(3), delta
+        if self._ball is not None:
+            n1, n2, n3 = e1 / rho, e2 / rho, e3 / rho  # Ball.outward_normal
+        d1, d2, d3 = (J @ np.asarray(x[nq:])).tolist()  # y' = J q'
+        nd = n1 * d1 + n2 * d2 + n3 * d3  # N^T y'
+        fn = law.normal_force(delta, -nd, t)  # (3.9) / (3.24)
+        f1, f2, f3 = fn * n1, fn * n2, fn * n3
+        w1, w2, w3 = d1 - nd * n1, d2 - nd * n2, d3 - nd * n3  # v_t = y' - (N^T y') N
+        speed = math.sqrt(w1 * w1 + w2 * w2 + w3 * w3)
+        if config.friction > 0.0 and speed > 0.0:  # (3.10), smoothed sgn
+            c = config.friction * fn * math.tanh(speed / config.friction_smoothing_velocity)
+            f1, f2, f3 = f1 - c * w1 / speed, f2 - c * w2 / speed, f3 - c * w3 / speed
+        return y, J, np.array((f1, f2, f3)), delta
 
     @staticmethod
     def generalized_force(J, f, tau: np.ndarray) -> None:
