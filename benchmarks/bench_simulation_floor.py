@@ -56,17 +56,18 @@ PROBE_NORMAL_N, PROBE_TANGENTIAL_N, PROBE_FREQUENCY_HZ = 10.0, 2.0, 2.0
 
 
 class ZeroTorque(LeafSystem):
-    """u = 0 [N m]: the FRI alone holds the arm against gravity. u depends on nothing."""
+    """u = 0 [N m] (n,): the FRI alone holds the arm against gravity. u depends on nothing."""
 
-    def __init__(self):
+    def __init__(self, n: int = 2):
         super().__init__()
-        self.DeclareVectorOutputPort("u", 2, lambda context, out: out.SetFromVector(np.zeros(2)),
+        self.DeclareVectorOutputPort("u", n, lambda context, out: out.SetFromVector(np.zeros(n)),
                                      prerequisites_of_calc={self.nothing_ticket()})
 
 
 class ProbeTorque(LeafSystem):
     """u_k = J(q0)^T (side F_n n + F_t sin(2 pi f t_k) t) [N m], latched every period: the
-    tool pressed into the surface at the start's normal n and slid along its tangent t."""
+    tool pressed into the planar arm's wall at the start's normal n and slid along its
+    tangent t."""
 
     def __init__(self, station, period_sec: float):
         super().__init__()
@@ -102,6 +103,13 @@ def _count_calls(obj, name: str) -> list[int]:
     return calls
 
 
+def _probed(name: str) -> bool:
+    """True for a planar arm's scenario with a wall: the probe's. Under a constant push the
+    seven-joint arm's null space drifts (nothing holds its posture): no contact to measure."""
+    scenario = load_scenario(name)
+    return scenario.environment.kind != "none" and scenario.arm == "planar"
+
+
 def _floor_simulator(name: str, probe: bool, overrides: list[str] | None):
     """(scenario, station, parts, simulator) of ``name``'s floor: the station with the zero
     controller (or the probe) and the CLI's loggers."""
@@ -109,7 +117,7 @@ def _floor_simulator(name: str, probe: bool, overrides: list[str] | None):
     builder = DiagramBuilder()
     station = add_station(builder, scenario)
     controller = (ProbeTorque(station, scenario.controller.period) if probe
-                  else ZeroTorque())
+                  else ZeroTorque(station.GetInputPort("u").size()))
     controller = add_controller(builder, scenario, station, controller=controller)
     add_loggers(builder, station, controller, **_CLI_LOGGING)
     parts = diagram_parts(builder.Build())
@@ -155,7 +163,8 @@ def floor(name: str, duration_s: float, probe: bool = False,
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     periods = duration_s / period
     integrator = simulator.get_integrator()
-    q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:2].T
+    nq = station.plant.num_positions()
+    q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:nq].T
     return {"us_per_period": wall / periods * 1e6, "cpu_us_per_period": cpu / periods * 1e6,
             "real_time_factor": duration_s / wall,
             "steps": integrator.get_num_steps_taken() / periods,
@@ -473,7 +482,7 @@ def main() -> None:
         return
     if args.callbacks:
         for name in args.scenarios:
-            for probe in (False, True)[:1 + (load_scenario(name).environment.kind != "none")]:
+            for probe in (False, True)[:1 + _probed(name)]:
                 callbacks(name, args.duration, probe)
         return
     if args.accuracy:
@@ -495,7 +504,7 @@ def main() -> None:
     runs = {(n, t): [] for n in args.scenarios for t in trees}
     # With a base, the probe too (on a surface), as often and interleaved alike.
     probes = {(n, t): [] for n in args.scenarios for t in trees
-              if args.base is not None and load_scenario(n).environment.kind != "none"}
+              if args.base is not None and _probed(n)}
     workers = _workers(trees) if separate else {}
     for name in args.scenarios:  # warm-up, discarded
         for tree, (_, sets) in trees.items():
@@ -520,7 +529,7 @@ def main() -> None:
             print(_row(f"{name} ({tree})", runs[name, tree]))
         if args.base is None:
             continue
-        surface = load_scenario(name).environment.kind != "none"
+        surface = _probed(name)
         probe = {t: probes[name, t][0] for t in trees} if surface else {}
         for tree in probe:
             print(_row(f"  probe ({tree})", probes[name, tree]))
@@ -534,8 +543,10 @@ def main() -> None:
                          f"{PROBE_NORMAL_N:g} N push, {PROBE_TANGENTIAL_N:g} N slide at "
                          f"{PROBE_FREQUENCY_HZ:g} Hz; it moves max |q - q0| = "
                          f"{_excursion(probe[tree]['q']):.3f} rad)")
-            else:
+            elif load_scenario(name).arm == "planar":
                 line += " (no surface: no probe, its push would only fold the arm)"
+            else:
+                line += " (the seven-joint arm: no probe, see _probed)"
             print(line)
 
 
