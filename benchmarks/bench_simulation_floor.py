@@ -5,6 +5,8 @@
     python benchmarks/bench_simulation_floor.py --accuracy --scenarios circle_force \
         --variant simulation.integrator=runge_kutta5 --variant simulation.max_step=0.003
     python benchmarks/bench_simulation_floor.py --breakdown --repeats 5   # where it goes
+    python benchmarks/bench_simulation_floor.py --callbacks   # the Python a period calls
+    python benchmarks/bench_simulation_floor.py --stage-floor --repeats 9   # its floor
     python benchmarks/bench_simulation_floor.py --closed-loop --set controller.solver=rti \
         --duration 10 --base /tmp/base_floor   # the closed loops' overhead around the update
 
@@ -54,17 +56,18 @@ PROBE_NORMAL_N, PROBE_TANGENTIAL_N, PROBE_FREQUENCY_HZ = 10.0, 2.0, 2.0
 
 
 class ZeroTorque(LeafSystem):
-    """u = 0 [N m]: the FRI alone holds the arm against gravity. u depends on nothing."""
+    """u = 0 [N m] (n,): the FRI alone holds the arm against gravity. u depends on nothing."""
 
-    def __init__(self):
+    def __init__(self, n: int = 2):
         super().__init__()
-        self.DeclareVectorOutputPort("u", 2, lambda context, out: out.SetFromVector(np.zeros(2)),
+        self.DeclareVectorOutputPort("u", n, lambda context, out: out.SetFromVector(np.zeros(n)),
                                      prerequisites_of_calc={self.nothing_ticket()})
 
 
 class ProbeTorque(LeafSystem):
     """u_k = J(q0)^T (side F_n n + F_t sin(2 pi f t_k) t) [N m], latched every period: the
-    tool pressed into the surface at the start's normal n and slid along its tangent t."""
+    tool pressed into the planar arm's wall at the start's normal n and slid along its
+    tangent t."""
 
     def __init__(self, station, period_sec: float):
         super().__init__()
@@ -100,19 +103,58 @@ def _count_calls(obj, name: str) -> list[int]:
     return calls
 
 
+def _probed(name: str) -> bool:
+    """True for a planar arm's scenario with a wall: the probe's. Under a constant push the
+    seven-joint arm's null space drifts (nothing holds its posture): no contact to measure."""
+    scenario = load_scenario(name)
+    return scenario.environment.kind != "none" and scenario.arm == "planar"
+
+
+def _floor_simulator(name: str, probe: bool, overrides: list[str] | None):
+    """(scenario, station, parts, simulator) of ``name``'s floor: the station with the zero
+    controller (or the probe) and the CLI's loggers."""
+    scenario = load_scenario(name, overrides or [])
+    builder = DiagramBuilder()
+    station = add_station(builder, scenario)
+    controller = (ProbeTorque(station, scenario.controller.period) if probe
+                  else ZeroTorque(station.GetInputPort("u").size()))
+    controller = add_controller(builder, scenario, station, controller=controller)
+    add_loggers(builder, station, controller, **_CLI_LOGGING)
+    parts = diagram_parts(builder.Build())
+    return scenario, station, parts, make_simulator(parts, scenario)
+
+
+def callbacks(name: str, duration_s: float, probe: bool, rows: int = 12) -> None:
+    """Print the Python that a floor run of ``duration_s`` [s] calls (cProfile: the
+    blocks' callbacks and the calls they make), per controller period: calls and own time
+    [us] (inflated by the profiler, alike for all), busiest first, and the integrator's
+    derivative evaluations a period."""
+    import cProfile
+    import pstats
+
+    _floor_simulator(name, probe, None)[3].AdvanceTo(0.1)  # warm-up: imports, first calls
+    scenario, _, _, simulator = _floor_simulator(name, probe, None)
+    profile = cProfile.Profile()
+    profile.runcall(simulator.AdvanceTo, duration_s)
+    periods = duration_s / scenario.controller.period
+    stats = sorted(((own, calls, f"{Path(file).name}:{line} {fn}")
+                    for (file, line, fn), (_, calls, own, _, _) in
+                    pstats.Stats(profile).stats.items()  # type: ignore[attr-defined]
+                    if "AdvanceTo" not in fn), reverse=True)
+    integrator = simulator.get_integrator()
+    print(f"{name}{' (probe)' if probe else ''}: {duration_s:g} s, "
+          f"{integrator.get_num_derivative_evaluations() / periods:.2f} derivative "
+          f"evaluations a period; calls and own time [us] a period (profiled)")
+    for own, calls, label in stats[:rows]:
+        print(f"  {calls / periods:7.2f} {own / periods * 1e6:8.2f}  {label}")
+
+
 def floor(name: str, duration_s: float, probe: bool = False,
           overrides: list[str] | None = None) -> dict:
     """One run of ``name``'s station (with ``overrides``, KEY=VALUE) for ``duration_s`` [s]:
     timings and counts per period, and the logged joint angles q [rad] (one row a period)."""
-    scenario = load_scenario(name, overrides or [])
-    builder = DiagramBuilder()
-    station = add_station(builder, scenario)
+    scenario, station, parts, simulator = _floor_simulator(name, probe, overrides)
     period = scenario.controller.period
-    controller = ProbeTorque(station, period) if probe else ZeroTorque()
-    controller = add_controller(builder, scenario, station, controller=controller)
-    add_loggers(builder, station, controller, **_CLI_LOGGING)
-    parts = diagram_parts(builder.Build())
-    simulator = make_simulator(parts, scenario)
     env = station.environment
     # The force law's evaluations: its own counter, or the calls of an older tree's evaluate.
     calls = None if hasattr(env, "num_contact_evaluations") else _count_calls(env, "evaluate")
@@ -121,7 +163,8 @@ def floor(name: str, duration_s: float, probe: bool = False,
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     periods = duration_s / period
     integrator = simulator.get_integrator()
-    q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:2].T
+    nq = station.plant.num_positions()
+    q = parts.loggers["state"].FindLog(simulator.get_context()).data()[:nq].T
     return {"us_per_period": wall / periods * 1e6, "cpu_us_per_period": cpu / periods * 1e6,
             "real_time_factor": duration_s / wall,
             "steps": integrator.get_num_steps_taken() / periods,
@@ -197,6 +240,54 @@ def breakdown(name: str, duration_s: float, repeats: int) -> None:
           f"{repeats}")
     for label, values in cpu.items():
         print(f"  {label:36s} {np.median(values):6.0f} ({np.min(values):.0f})")
+
+
+def _empty_stage_output(env, context: Context, output) -> None:
+    """An environment's J^T f that does nothing after its first call (the arm at rest
+    keeps the first value): the cost of a Python output at the stages alone."""
+    if env.stand_in_unset:  # a class attribute of stage_floor's, then the block's own
+        env.stand_in_unset = False
+        output.set_value(np.zeros(output.size()))
+
+
+def _state_read_stage_output(env, context: Context, output) -> None:
+    """As _empty_stage_output, and the state read as the force law reads it (its port)."""
+    env._state_port.Eval(context).tolist()
+    if env.stand_in_unset:
+        env.stand_in_unset = False
+        output.set_value(np.zeros(output.size()))
+
+
+def stage_floor(name: str, duration_s: float, repeats: int) -> None:
+    """Print the floor at rest (CPU us a period, median (min) of ``repeats`` interleaved
+    runs in this process) of circle_pf's kind (no surface: nothing in Python at the stages)
+    against ``name`` with the environment's J^T f, with an empty Python output in its place
+    and with one that only reads the state: what any force law in Python at every integrator
+    stage costs. The two stand-ins are not the physics (the arm must stay at rest)."""
+    from mpfc_drake.systems.environment import ToolContact
+
+    law = ToolContact._calc_tau
+    jobs = {"no surface (environment.kind none)": (["environment.kind=none"], law),
+            "the environment's J^T f": ([], law),
+            "  an empty Python output instead": ([], _empty_stage_output),
+            "  one that reads the state instead": ([], _state_read_stage_output)}
+    cpu = {k: [] for k in jobs}
+    ToolContact.stand_in_unset = True
+    try:
+        for _ in range(repeats):
+            for label, (overrides, calc) in jobs.items():
+                ToolContact._calc_tau = calc  # bound by the port when the block is built
+                cpu[label].append(floor(name, duration_s, overrides=overrides)
+                                  ["cpu_us_per_period"])
+    finally:
+        ToolContact._calc_tau = law
+        del ToolContact.stand_in_unset
+    base = cpu["no surface (environment.kind none)"]
+    print(f"{name} at rest: the stages' Python, CPU us a period, {duration_s:g} s, median "
+          f"(min) of {repeats}, and against no surface")
+    for label, values in cpu.items():
+        print(f"  {label:36s} {np.median(values):6.1f} ({np.min(values):5.1f})  "
+              f"{np.median(values) / np.median(base):.2f}x ({np.min(values) / np.min(base):.2f}x)")
 
 
 #: The reference integration of --accuracy: far tighter than any scenario's.
@@ -368,6 +459,13 @@ def main() -> None:
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: where the floor goes (the plant alone, the samplers, the "
                          "station, the loggers), in this process")
+    ap.add_argument("--callbacks", action="store_true",
+                    help="instead: the Python each period calls (cProfile), at rest and, "
+                         "on a surface, with the probe")
+    ap.add_argument("--stage-floor", action="store_true",
+                    help="instead: the floor at rest without a surface, with the "
+                         "environment's J^T f and with stand-ins for it (an empty Python "
+                         "output, one that reads the state), in this process")
     ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.serve:
@@ -376,6 +474,16 @@ def main() -> None:
     if args.breakdown:
         for name in args.scenarios:
             breakdown(name, args.duration, args.repeats)
+        return
+    if args.stage_floor:
+        for name in args.scenarios:
+            if load_scenario(name).environment.kind != "none":
+                stage_floor(name, args.duration, args.repeats)
+        return
+    if args.callbacks:
+        for name in args.scenarios:
+            for probe in (False, True)[:1 + _probed(name)]:
+                callbacks(name, args.duration, probe)
         return
     if args.accuracy:
         for name in args.scenarios:
@@ -396,7 +504,7 @@ def main() -> None:
     runs = {(n, t): [] for n in args.scenarios for t in trees}
     # With a base, the probe too (on a surface), as often and interleaved alike.
     probes = {(n, t): [] for n in args.scenarios for t in trees
-              if args.base is not None and load_scenario(n).environment.kind != "none"}
+              if args.base is not None and _probed(n)}
     workers = _workers(trees) if separate else {}
     for name in args.scenarios:  # warm-up, discarded
         for tree, (_, sets) in trees.items():
@@ -421,7 +529,7 @@ def main() -> None:
             print(_row(f"{name} ({tree})", runs[name, tree]))
         if args.base is None:
             continue
-        surface = load_scenario(name).environment.kind != "none"
+        surface = _probed(name)
         probe = {t: probes[name, t][0] for t in trees} if surface else {}
         for tree in probe:
             print(_row(f"  probe ({tree})", probes[name, tree]))
@@ -435,8 +543,10 @@ def main() -> None:
                          f"{PROBE_NORMAL_N:g} N push, {PROBE_TANGENTIAL_N:g} N slide at "
                          f"{PROBE_FREQUENCY_HZ:g} Hz; it moves max |q - q0| = "
                          f"{_excursion(probe[tree]['q']):.3f} rad)")
-            else:
+            elif load_scenario(name).arm == "planar":
                 line += " (no surface: no probe, its push would only fold the arm)"
+            else:
+                line += " (the seven-joint arm: no probe, see _probed)"
             print(line)
 
 

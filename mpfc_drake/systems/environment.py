@@ -160,10 +160,10 @@ class PathWall:
         return y, J, (-side * fn * n1 - ft * t1, -side * fn * n2 - ft * t2), delta
 
     @staticmethod
-    def generalized_force(J, f) -> tuple[float, float]:
-        """J^T f [N m] in scalar arithmetic."""
+    def generalized_force(J, f, tau: np.ndarray) -> None:
+        """tau = J^T f [N m] in scalar arithmetic, written into ``tau`` (2,)."""
         (j11, j12), (j21, j22) = J
-        return j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1]
+        tau[0], tau[1] = j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1]
 
     def _nearest_frame(self, y1: float, y2: float) -> tuple[float, tuple[float, ...]]:
         """theta* of (2.28) and (p1, p2, t1, t2, n1, n2): p(theta*), the unit tangent (4.5)
@@ -201,33 +201,53 @@ class SolidSurface:
         self.surface = surface
         self.nq = robot.nq
         self.has_surface = surface is not None
+        # The surface's numbers as Python floats for the stages' scalar arithmetic: the
+        # ball's (c1, c2, c3, r) [m] or the table's (n1, n2, n3, p1, p2, p3) [-, m].
+        self._ball = ((*map(float, surface.center), float(surface.radius))
+                      if isinstance(surface, Ball) else None)
+        self._table = ((*map(float, surface.normal), *map(float, surface.point))
+                       if isinstance(surface, Table) else None)
 
     def contact(self, x: list[float], t: float, law: ContactLaw, config: EnvironmentConfig,
                 touching: bool):
         """(y (3,), J (3, n), f (3,), delta) of the state x = (q, q') at t."""
-        q, v = np.asarray(x[:self.nq]), np.asarray(x[self.nq:])
+        nq = self.nq
+        q = np.asarray(x[:nq])
         y = self._robot.tool_position(q)
         J = self._robot.tool_jacobian(q)
-        f = np.zeros(3)
         if not touching:
-            return y, J, f, -1.0
-        delta = self.surface.penetration(y)
-        if delta > 0.0:
-            N = self.surface.outward_normal(y)
-            ydot = J @ v
-            fn = law.normal_force(delta, -float(N @ ydot), t)  # (3.9) / (3.24)
-            f = fn * N
-            vt = ydot - (N @ ydot) * N
-            speed = float(np.linalg.norm(vt))
-            if config.friction > 0.0 and speed > 0.0:  # (3.10), smoothed sgn
-                f -= config.friction * fn * math.tanh(
-                    speed / config.friction_smoothing_velocity) * vt / speed
-        return y, J, f, delta
+            return y, J, np.zeros(3), -1.0
+        # Python floats: numpy on 3-vectors costs more than their arithmetic (the operations
+        # of paths.Ball / paths.Table and of the vector form below, in their order: the same
+        # values to the last bit).
+        y1, y2, y3 = y.tolist()
+        if self._ball is not None:
+            c1, c2, c3, r = self._ball
+            e1, e2, e3 = y1 - c1, y2 - c2, y3 - c3
+            rho = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+            delta = r - rho  # Ball.penetration
+        else:
+            n1, n2, n3, p1, p2, p3 = self._table
+            delta = n1 * (p1 - y1) + n2 * (p2 - y2) + n3 * (p3 - y3)  # Table.penetration
+        if delta <= 0.0:
+            return y, J, np.zeros(3), delta
+        if self._ball is not None:
+            n1, n2, n3 = e1 / rho, e2 / rho, e3 / rho  # Ball.outward_normal
+        d1, d2, d3 = (J @ np.asarray(x[nq:])).tolist()  # y' = J q'
+        nd = n1 * d1 + n2 * d2 + n3 * d3  # N^T y'
+        fn = law.normal_force(delta, -nd, t)  # (3.9) / (3.24)
+        f1, f2, f3 = fn * n1, fn * n2, fn * n3
+        w1, w2, w3 = d1 - nd * n1, d2 - nd * n2, d3 - nd * n3  # v_t = y' - (N^T y') N
+        speed = math.sqrt(w1 * w1 + w2 * w2 + w3 * w3)
+        if config.friction > 0.0 and speed > 0.0:  # (3.10), smoothed sgn
+            c = config.friction * fn * math.tanh(speed / config.friction_smoothing_velocity)
+            f1, f2, f3 = f1 - c * w1 / speed, f2 - c * w2 / speed, f3 - c * w3 / speed
+        return y, J, np.array((f1, f2, f3)), delta
 
     @staticmethod
-    def generalized_force(J, f) -> np.ndarray:
-        """J^T f [N m] (n,)."""
-        return J.T @ f
+    def generalized_force(J, f, tau: np.ndarray) -> None:
+        """tau = J^T f [N m], written into ``tau`` (n,)."""
+        np.matmul(J.T, f, out=tau)
 
 
 class ToolContact(LeafSystem):
@@ -264,12 +284,11 @@ class ToolContact(LeafSystem):
         self.DeclareVectorOutputPort("contact_force", m, self._calc_force)
         self.DeclareVectorOutputPort("tool_position", m, self._calc_y)
         self.DeclareVectorOutputPort("penetration", 1, self._calc_depth)
-        # The last force-law evaluation, keyed by (q, v, t): the integrator's first stage of
-        # a step sees the state that the samplers and loggers read at t_k, so one evaluation
-        # serves both. t is part of the key only when the force depends on it
-        # (contact_loss_windows, a time-varying stiffness): otherwise it is 0.0, and stages
-        # that see the same state (an arm at rest) share one evaluation. Its J^T f (_tau)
-        # is derived once, when _calc_tau first asks for it (_tau_fresh).
+        # The last force-law evaluation, keyed by [q, v] and t: the integrator's first stage
+        # of a step sees the state that the samplers and loggers read at t_k, so one
+        # evaluation serves both. t is part of the key only when the force depends on it
+        # (_timed): otherwise stages that see the same state (an arm at rest) share one. Its
+        # J^T f (_tau) is derived once, when _calc_tau first asks for it (_tau_fresh).
         self._memo_key: list | None = None
         self._memo: tuple | None = None
         self._tau = np.zeros(n)
@@ -320,17 +339,19 @@ class ToolContact(LeafSystem):
         self._law = ContactLaw(self._config)
         self._memo_key = None
 
-    def _key_time(self, t: float) -> float:
-        return t if self._law.time_varying or self.contact_loss_windows else 0.0
+    def _timed(self) -> bool:
+        """True when the force depends on t (contact_loss_windows, a time-varying
+        stiffness): t is then part of the memo's key."""
+        return self._law.time_varying or bool(self.contact_loss_windows)
 
-    def _contact(self, x: list[float], t: float):
-        """The environment's (y, J, f, delta) at the state x = (q, q') and t, evaluated again
-        only when (x, t) changed."""
-        key = [*x, self._key_time(t)]
+    def _contact(self, x: list[float], t: float, key: list[float]):
+        """The environment's (y, J, f, delta) at the state x = (q, q') and t [s] (0.0 from
+        the ports when the force does not depend on it), evaluated again only when ``key``
+        (x, and t when _timed) changed."""
         if key != self._memo_key:
             self.num_contact_evaluations += 1
-            gone = self.contact_loss_windows and any(a <= t < b
-                                                     for a, b in self.contact_loss_windows)
+            windows = self.contact_loss_windows
+            gone = windows and any(a <= t < b for a, b in windows)
             self._memo = self.environment.contact(x, t, self._law, self._config,
                                                   self.environment.has_surface and not gone)
             self._memo_key = key
@@ -340,20 +361,31 @@ class ToolContact(LeafSystem):
     def evaluate(self, q: np.ndarray, v: np.ndarray, t: float):
         """(y, J, f_on_tool, delta) as arrays for the arm state (q, v) at time t [s]."""
         x = [*np.asarray(q, dtype=float).tolist(), *np.asarray(v, dtype=float).tolist()]
-        y, J, f, delta = self._contact(x, float(t))
+        t = float(t)
+        y, J, f, delta = self._contact(x, t, [*x, t] if self._timed() else x)
         return np.array(y), np.array(J), np.array(f), delta
 
     def _scalars(self, context: Context):
         """_contact at the context's state and time."""
-        return self._contact(self._state_port.Eval(context).tolist(), context.get_time())
+        x = self._state_port.Eval(context).tolist()
+        if self._timed():
+            t = context.get_time()
+            return self._contact(x, t, [*x, t])
+        return self._contact(x, 0.0, x)
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
-        # This runs at every integrator stage: J^T f of the memo, derived once a memo.
-        _, J, f, _ = self._scalars(context)
+        # This runs at every integrator stage, so it is _scalars inlined: one Eval to Python
+        # floats, t read only when the force depends on it, and J^T f derived once a memo.
+        x = self._state_port.Eval(context).tolist()
+        t, key = 0.0, x
+        if self._law.time_varying or self.contact_loss_windows:
+            t = context.get_time()
+            key = [*x, t]
+        _, J, f, _ = self._contact(x, t, key)
         if not self._tau_fresh:
-            self._tau[:] = self.environment.generalized_force(J, f)
+            self.environment.generalized_force(J, f, self._tau)
             self._tau_fresh = True
-        output.SetFromVector(self._tau)
+        output.set_value(self._tau)
 
     def _calc_force(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(np.asarray(self._scalars(context)[2]))
