@@ -206,7 +206,9 @@ def _preparation_parts(rti) -> dict[str, float]:
     f, args = cond._condense
     out["condense"] = _median_us(lambda: f(*args))
     work = rti.qp.c_workspace
-    if work is not None:
+    if work is not None and hasattr(work, "update_factorization"):  # as the preparation
+        out["factor"] = _median_us(work.update_factorization)
+    elif work is not None:  # a tree before it: DAQP's own update
         from mpfc_drake.solvers.daqp_c import UPDATE_M, UPDATE_RINV
 
         update = work._lib.daqp_update_ldp

@@ -16,6 +16,8 @@ from importlib import metadata
 
 import numpy as np
 
+from mpfc_drake.solvers.daqp_factor import SETTINGS_FIELDS, WORK_FIELDS, Factorizer
+
 #: The daqp release whose struct layouts are mirrored below.
 DAQP_VERSION = "0.11.0"
 UPDATE_RINV, UPDATE_M, UPDATE_V, UPDATE_D, UPDATE_SENSE = 1, 2, 4, 8, 16  # constants.h
@@ -92,6 +94,13 @@ def _library() -> ctypes.CDLL | None:
     return _LIB
 
 
+def field_offsets() -> tuple[int, ...]:
+    """The byte offsets of daqp_factor.WORK_FIELDS in DAQPWorkspace, then of
+    SETTINGS_FIELDS in DAQPSettings (the ``offs`` of mpfc_daqp_factor)."""
+    return (tuple(getattr(Workspace, f).offset for f in WORK_FIELDS)
+            + tuple(getattr(Settings, f).offset for f in SETTINGS_FIELDS))
+
+
 def available() -> bool:
     """True when the installed daqp is the mirrored release with its C symbols."""
     return _library() is not None
@@ -137,6 +146,7 @@ class CWorkspace:
         self._args_update = (ctypes.c_void_p(self._work_ptr), ctypes.byref(self.qp))
         self._args_solve = (ctypes.byref(self.result), ctypes.c_void_p(self._work_ptr))
         self._own_sense = self.qp.sense
+        self.factorizer: Factorizer | None = None  # built by the setup
 
     def set_matrices(self, H: np.ndarray, A: np.ndarray) -> None:
         """H (n, n) and A (m - n, n) copied into the workspace's buffers; the first call sets
@@ -152,8 +162,18 @@ class CWorkspace:
                 raise RuntimeError(f"DAQP setup failed (exit flag {flag})")
             self.work.settings.contents.primal_tol = self._primal_tol  # as the wrapper: after
             self._work_sense = ctypes.cast(self.work.sense, _pv).value  # allocated by setup
+            self.factorizer = Factorizer(self._work_ptr, field_offsets(), self.H, self.A,
+                                         self.blower, self.bupper)
             self._set = True
             return
+        self.update_factorization()
+
+    def update_factorization(self) -> None:
+        """DAQP's update of its factorization after H and A changed: mpfc_daqp_factor (the
+        same numbers, solvers/daqp_factor.py) where it applies, else DAQP's own update."""
+        if self.factorizer.factor():
+            return
+        lib = self._lib
         # As daqp.Model.update(H=, A=): the constraint states of the last solve (DAQP's own),
         # before any solve the last ones given.
         if self._solved:

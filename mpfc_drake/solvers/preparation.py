@@ -14,7 +14,8 @@ one set of buffers, in two calls:
    path, so the paths stay Python);
 3. ``mpfc_rti_prepare``: the compiled linearization of the N intervals (4.41b-d), the node
    residuals (4.41e), the condensing, the copy of H and G into DAQP's workspace, DAQP's
-   update of its factorization (the wrapper's update(H, A)) and the shifted working set.
+   factorization (solvers/daqp_factor.py, else DAQP's update(H, A)) and the shifted working
+   set.
 
 The operations and their order are those of the step-by-step route (same C code, same
 DAQP calls), so the plans are the same to the last bit (tests/test_rti.py). Used
@@ -37,6 +38,7 @@ from mpfc_drake.ocp.codegen import load_vectorized_library
 from mpfc_drake.ocp.cost import NODE_RESIDUALS_C
 from mpfc_drake.solvers.condensing import CONDENSING_C
 from mpfc_drake.solvers.daqp_c import UPDATE_M, UPDATE_RINV, UPDATE_SENSE
+from mpfc_drake.solvers.daqp_factor import DAQP_FACTOR_C
 from mpfc_drake.solvers.qp import ACTIVE, LOWER
 
 _DRIVER = r"""
@@ -96,17 +98,21 @@ int mpfc_rti_prepare(const int *dims, const double *scal, void **a)
                         scal[1], r, Jr);                                    /* (4.41e) */
     mpfc_condense(N, nx, nu, np, nr, A, B, c, Jr, r, a[24], a[25], dWref, WrefP, scal[0],
                   M, a[27], H, a[29], a[30], a[31], a[32], coupled, dims[15]);
-    /* DAQP: H and G into its problem, its update(H, A) from the last solve's working set
-       (the wrapper's), then the working set shifted by one node for the next solve */
+    /* DAQP: H and G into its problem, its factorization by mpfc_daqp_factor (DAQP's
+       numbers), else by its update(H, A) from the last solve's working set (the
+       wrapper's); then the working set shifted by one node for the next solve */
     double *dH = a[34], *dA = a[35];
     memcpy(dH, H, sizeof(double) * nw * nw);
     for (int i = 0; i < N * nx; ++i) memcpy(dA + i * nw, M + i * ncol, sizeof(double) * nw);
-    void **slot = (void **)((char *)a[41] + dims[14]);
-    void *own = *slot;
-    *slot = a[42];
-    const int flag = ((mpfc_daqp_update_fn)a[39])(UPDATE_RINV | UPDATE_M | UPDATE_SENSE,
-                                                  a[40], a[41]);
-    *slot = own;
+    int flag = 0;
+    if (!mpfc_daqp_factor(a[40], a[44], dH, dA, a[45], a[46], nw, mq, a[47])) {
+        void **slot = (void **)((char *)a[41] + dims[14]);
+        void *own = *slot;
+        *slot = a[42];
+        flag = ((mpfc_daqp_update_fn)a[39])(UPDATE_RINV | UPDATE_M | UPDATE_SENSE, a[40],
+                                            a[41]);
+        *slot = own;
+    }
     const double *lam = a[36];
     const int *shift = a[37];
     int *sense = a[38];
@@ -154,7 +160,7 @@ def preparation_source() -> str:
     defines = {"ACTIVE_BIT": ACTIVE, "LOWER_BIT": LOWER, "UPDATE_RINV": UPDATE_RINV,
                "UPDATE_M": UPDATE_M, "UPDATE_SENSE": UPDATE_SENSE}
     return "\n".join([*(f"#define {k} {v}" for k, v in defines.items()),
-                      CONDENSING_C, NODE_RESIDUALS_C, _DRIVER])
+                      CONDENSING_C, DAQP_FACTOR_C, NODE_RESIDUALS_C, _DRIVER])
 
 
 def preparation_library():
@@ -215,8 +221,10 @@ class RtiPreparation:
                       ptr(self.theta), s_fn, s_arg, s_res, s_iw, s_w]
         l_fn, l_arg, l_res, l_iw, l_w = entry(lin)
         upd, _, wk, prob, _ = (h.value for h in work.c_handles())
+        fac = work.factorizer
+        keep.append(fac.offsets)
         red = cost.redundancy
-        prep_ptrs = [  # a[0..43] of mpfc_rti_prepare
+        prep_ptrs = [  # a[0..47] of mpfc_rti_prepare
             ptr(b["Xplan"]), ptr(b["Wf"]), ptr(self.p),                       # 0-2 plan, p
             l_fn, l_arg, l_res, l_iw, l_w,                                    # 3-7 kernel
             ptr(self._Qn), ptr(self._Xn), ptr(b["A"]), ptr(b["B"]),           # 8-11
@@ -229,7 +237,9 @@ class RtiPreparation:
             ptr(b["coupled"]),                                                # 33
             ptr(work.H), ptr(work.A), ptr(qp.lam), ptr(qp.shift_rows),        # 34-37 DAQP
             ptr(work.sense), upd, wk, prob, work.work_sense,                  # 38-42
-            ptr(b["p_prep"])]                                                 # 43
+            ptr(b["p_prep"]),                                                 # 43
+            ctypes.addressof(fac.offsets), ptr(work.blower), ptr(work.bupper),  # 44-46
+            ptr(fac.scratch)]                                                 # 47
         dims = (N, nx, nu, ocp.n_param, cost.n_res_state, L.n, L.m, L.theta,
                 L.gamma if L.admittance else 0, int(L.admittance), red.velocity_row,
                 red.n_velocity, red.posture_row, red.n_posture, work.sense_offset,
