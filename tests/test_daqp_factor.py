@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mpfc_drake.ocp.codegen import load_c_library
 from mpfc_drake.solvers import daqp_c
+from mpfc_drake.solvers.daqp_factor import DAQP_FACTOR_C, Factorizer
 
 pytestmark = pytest.mark.skipif(not daqp_c.available(),
                                 reason=f"daqp {daqp_c.DAQP_VERSION} with its C symbols")
@@ -36,19 +38,29 @@ def _daqp_update(cw):
     cw._lib.daqp_update_ldp(daqp_c.UPDATE_RINV | daqp_c.UPDATE_M, *cw._args_update)
 
 
+@pytest.mark.parametrize("build", ["vectorized", "default"])
 @pytest.mark.parametrize("N, nu, nx", [(10, 8, 18), (10, 3, 8), (5, 7, 9)])
-def test_the_factorization_is_daqps_to_the_bit(N, nu, nx):
+def test_the_factorization_is_daqps_to_the_bit(N, nu, nx, build):
+    """The vectorized build (register tiles where the CPU has AVX) and the default -O2 one
+    (plain loops): DAQP's Rinv, M, scaling and constraint states, bit for bit."""
     rng = np.random.default_rng(N * nu + nx)
     n, m = N * nu, N * nu + N * nx
     cw = daqp_c.CWorkspace(n, m, 1e-9)
     cw.set_matrices(*_condensed_like(rng, N, nu, nx))
+    factorizer = cw.factorizer
+    if build == "default":
+        lib = load_c_library("mpfc_daqp_factor", DAQP_FACTOR_C)
+        if lib is None:
+            pytest.skip("no C compiler")
+        factorizer = Factorizer(cw.c_handles()[2].value, daqp_c.field_offsets(), cw.H, cw.A,
+                                cw.blower, cw.bupper, library=lib)
     for _ in range(3):
         H, A = _condensed_like(rng, N, nu, nx)
         np.copyto(cw.H, H)
         np.copyto(cw.A, A)
         _daqp_update(cw)
         want = _snapshot(cw)
-        assert cw.factorizer.factor()
+        assert factorizer.factor()
         got = _snapshot(cw)
         for a, b in zip(want, got, strict=True):
             assert np.array_equal(a, b)

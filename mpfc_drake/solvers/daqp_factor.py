@@ -50,15 +50,220 @@ static inline int mpfc_mark(int s)
     return (s & 2) | ((s & 1) << 12) | ((s & 0xc) << 11) | MPFC_ZERO_ROW | 4;
 }
 
+#ifdef __AVX__
+/* Register tiles (4 rows, 8 columns) on dense n x ld row-major matrices. Each entry's
+   products are summed in DAQP's order (a tile runs over the shared index in that order),
+   one product and one sum at a time; the products of a tile's zero entries (below a
+   diagonal, A's zeros) add nothing. */
+typedef double mpfc_v4 __attribute__((vector_size(32)));
+
+static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
+
+/* H = R'R by rows (update_Rinv's Cholesky): R_ij = (H_ij - sum_k R_ki R_kj) / R_ii, k
+   ascending (the rows above a block of four first, in tiles); R's diagonal holds 1 / R_ii,
+   its strictly lower part 0. 0 where DAQP would regularize (a pivot <= zero_tol, or the
+   smallest <= zero_tol times the largest). */
+static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, double *R)
+{
+    memset(R, 0, sizeof(double) * n * ld);
+    for (int i = 0; i < n; ++i) {
+        double *ri = R + i * ld;
+        ri[i] = H[i * n + i] + 0.0;
+        for (int j = i + 1; j < n; ++j) ri[j] = 0.5 * (H[i * n + j] + H[j * n + i]);
+    }
+    double min_pivot = 1e30, max_pivot = 0.0;
+    for (int i0 = 0; i0 < n; i0 += 4) {
+        const int nb = n - i0 < 4 ? n - i0 : 4;
+        /* rows i0..i0+nb-1, columns c >= i0: minus the rows k < i0, k ascending */
+        if (i0 > 0) {
+            for (int c0 = i0; c0 < n; c0 += 8) {
+                mpfc_v4 a0[4], a1[4];
+                for (int q = 0; q < nb; ++q) {
+                    a0[q] = mpfc_ld4(R + (i0 + q) * ld + c0);
+                    a1[q] = mpfc_ld4(R + (i0 + q) * ld + c0 + 4);
+                }
+                if (nb == 4) {
+                    for (int k = 0; k < i0; ++k) {
+                        const double *rk = R + k * ld;
+                        const mpfc_v4 x0 = mpfc_ld4(rk + c0), x1 = mpfc_ld4(rk + c0 + 4);
+                        for (int q = 0; q < 4; ++q) {
+                            const double a = rk[i0 + q];
+                            a0[q] -= a * x0;
+                            a1[q] -= a * x1;
+                        }
+                    }
+                } else {
+                    for (int k = 0; k < i0; ++k) {
+                        const double *rk = R + k * ld;
+                        const mpfc_v4 x0 = mpfc_ld4(rk + c0), x1 = mpfc_ld4(rk + c0 + 4);
+                        for (int q = 0; q < nb; ++q) {
+                            const double a = rk[i0 + q];
+                            a0[q] -= a * x0;
+                            a1[q] -= a * x1;
+                        }
+                    }
+                }
+                for (int q = 0; q < nb; ++q) {
+                    double *row = R + (i0 + q) * ld;
+                    double t[8];
+                    mpfc_st4(t, a0[q]);
+                    mpfc_st4(t + 4, a1[q]);
+                    const int lo = i0 + q > c0 ? i0 + q : c0;  /* upper part only */
+                    const int hi = c0 + 8 < n ? c0 + 8 : n;
+                    for (int c = lo; c < hi; ++c) row[c] = t[c - c0];
+                }
+            }
+        }
+        for (int i = i0; i < i0 + nb; ++i) {
+            double *ri = R + i * ld;
+            for (int k = i0; k < i; ++k) {
+                const double *rk = R + k * ld;
+                const double a = rk[i];
+                for (int c = i; c < n; ++c) ri[c] -= a * rk[c];
+            }
+            double d = ri[i];
+            if (d <= zero_tol) return 0;
+            if (d < min_pivot) min_pivot = d;
+            if (d > max_pivot) max_pivot = d;
+            d = 1 / sqrt(d);
+            for (int c = i + 1; c < n; ++c) ri[c] *= d;
+            ri[i] = d;
+        }
+    }
+    return min_pivot > zero_tol * max_pivot;
+}
+
+/* X = R^-1 row by row (update_Rinv's): x_j = R_kj * -(1 / R_kk), then for i > k
+   ascending x_i *= 1 / R_ii and x_j -= R_ij x_i (j > i); four rows a tile, the finished
+   columns left of a tile first. X's strictly lower part 0. */
+static void mpfc_tiled_inverse(const double *R, int n, int ld, double *X)
+{
+    memset(X, 0, sizeof(double) * n * ld);
+    for (int k0 = 0; k0 < n; k0 += 4) {
+        const int nb = n - k0 < 4 ? n - k0 : 4;
+        for (int j0 = k0; j0 < n; j0 += 8) {
+            mpfc_v4 a0[4], a1[4];
+            for (int q = 0; q < nb; ++q) {
+                const int k = k0 + q;
+                const double *rk = R + k * ld;
+                const double mdk = -rk[k];
+                double t[8];
+                for (int l = 0; l < 8; ++l) {
+                    const int j = j0 + l;
+                    t[l] = (j > k && j < n) ? rk[j] * mdk : 0.0;
+                }
+                a0[q] = mpfc_ld4(t);
+                a1[q] = mpfc_ld4(t + 4);
+            }
+            /* the finished columns i < j0 (X's entries at i <= k are 0 until the end) */
+            if (nb == 4) {
+                const double *X0 = X + k0 * ld;
+                for (int i = k0 + 1; i < j0; ++i) {
+                    const double *ri = R + i * ld;
+                    const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                    for (int q = 0; q < 4; ++q) {
+                        const double x = X0[q * ld + i];
+                        a0[q] -= r0 * x;
+                        a1[q] -= r1 * x;
+                    }
+                }
+            } else {
+                for (int i = k0 + 1; i < j0; ++i) {
+                    const double *ri = R + i * ld;
+                    const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                    for (int q = 0; q < nb; ++q) {
+                        const double x = X[(k0 + q) * ld + i];
+                        a0[q] -= r0 * x;
+                        a1[q] -= r1 * x;
+                    }
+                }
+            }
+            /* the tile's own columns, one after another */
+            const int hi = j0 + 8 < n ? j0 + 8 : n;
+            for (int i = j0; i < hi; ++i) {
+                const double *ri = R + i * ld;
+                const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                const int l = i - j0;
+                for (int q = 0; q < nb; ++q) {
+                    const int k = k0 + q;
+                    if (i <= k) continue;
+                    double t[8];
+                    mpfc_st4(t, a0[q]);
+                    mpfc_st4(t + 4, a1[q]);
+                    const double x = t[l] * ri[i];
+                    X[k * ld + i] = x;
+                    /* lanes <= l are finished: R's zeros below the diagonal and its d_i at l
+                       change nothing read later */
+                    a0[q] -= r0 * x;
+                    a1[q] -= r1 * x;
+                }
+            }
+        }
+    }
+    for (int k = 0; k < n; ++k) X[k * ld + k] = R[k * ld + k];
+}
+
+/* M = A X (update_M): M_qc = sum_{r <= c} A_qr X_rc, r descending, from the last column
+   where a block of four rows of A is nonzero (the condensed G's rows of node k end at
+   w_k). */
+static void mpfc_tiled_m(const double *A, const double *X, int n, int mA, int ld, double *M)
+{
+    for (int q0 = 0; q0 < mA; q0 += 4) {
+        const int nb = mA - q0 < 4 ? mA - q0 : 4;
+        int s = 0;  /* the block's columns of A up to its last nonzero */
+        for (int q = 0; q < nb; ++q) {
+            const double *a = A + (q0 + q) * n;
+            int e = n;
+            while (e > s && a[e - 1] == 0.0) --e;
+            if (e > s) s = e;
+        }
+        for (int c0 = 0; c0 < n; c0 += 8) {
+            mpfc_v4 a0[4] = {0}, a1[4] = {0};
+            const int top = (c0 + 8 < s ? c0 + 8 : s) - 1;
+            if (nb == 4) {
+                const double *A0 = A + q0 * n;
+                for (int r = top; r >= 0; --r) {
+                    const double *xr = X + r * ld + c0;
+                    const mpfc_v4 x0 = mpfc_ld4(xr), x1 = mpfc_ld4(xr + 4);
+                    for (int q = 0; q < 4; ++q) {
+                        const double a = A0[q * n + r];
+                        a0[q] += a * x0;
+                        a1[q] += a * x1;
+                    }
+                }
+            } else {
+                for (int r = top; r >= 0; --r) {
+                    const double *xr = X + r * ld + c0;
+                    const mpfc_v4 x0 = mpfc_ld4(xr), x1 = mpfc_ld4(xr + 4);
+                    for (int q = 0; q < nb; ++q) {
+                        const double a = A[(q0 + q) * n + r];
+                        a0[q] += a * x0;
+                        a1[q] += a * x1;
+                    }
+                }
+            }
+            const int hi = c0 + 8 < n ? c0 + 8 : n;
+            for (int q = 0; q < nb; ++q) {
+                double t[8];
+                mpfc_st4(t, a0[q]);
+                mpfc_st4(t + 4, a1[q]);
+                memcpy(M + (q0 + q) * n + c0, t, sizeof(double) * (hi - c0));
+            }
+        }
+    }
+}
+#endif
+
 /* Start of row i of an n x n upper triangle packed by rows (DAQP's Rinv). */
 static inline int mpfc_pk(int i, int n) { return i * n - i * (i - 1) / 2; }
 
 /* DAQP's update_Rinv (Cholesky H = R'R, then R^-1), update_M (M = A R^-1), normalize_M
    and normalize_Rinv for a dense positive definite H, into DAQP's workspace ``work``:
    H (n, n) and A (m - n, n) row-major (DAQP's problem), blo / bup its current bounds
-   (m), P scratch of n (n + 1) / 2. Every entry is summed in DAQP's order, one product and
-   one sum at a time. Returns 1 when done, 0 for a case DAQP treats otherwise (then its own
-   update must run: the workspace may be half written). */
+   (m), P scratch of 2 n (n + 8). Every entry is summed in DAQP's order, one
+   product and one sum at a time. Returns 1 when done, 0 for a case DAQP treats otherwise
+   (then its own update must run: the workspace may be half written). */
 int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double *A,
                      const double *blo, const double *bup, int n, int m, double *P)
 {
@@ -81,6 +286,13 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
         for (int j = i + 1; j < n; ++j)
             if (H[i * n + j] > zero_tol || H[i * n + j] < -zero_tol) { diagonal = 0; break; }
     if (diagonal) return 0;
+#ifdef __AVX__
+    const int ld = n + 8;
+    double *Rd = P, *Xd = P + n * ld;
+    if (!mpfc_tiled_cholesky(H, n, ld, zero_tol, Rd)) return 0;  /* DAQP would regularize */
+    mpfc_tiled_inverse(Rd, n, ld, Xd);
+    mpfc_tiled_m(A, Xd, n, mA, ld, M);
+#else
     for (int i = 0; i < n; ++i) {  /* H symmetrized into the packed triangle */
         double *ri = P + mpfc_pk(i, n);
         ri[0] = H[i * n + i] + 0.0;
@@ -139,27 +351,71 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
             for (int c = r + 1; c < n; ++c) mq[c] += xr[c] * v;
         }
     }
-    /* normalize_M: unit rows (a zero row: scaling 1, ignored, unless its bounds exclude 0) */
-    for (int q = 0; q < mA; ++q) {
-        double *mq = M + q * n;
-        double s = 0.0;
-        for (int j = 0; j < n; ++j) s += mq[j] * mq[j];
-        if (s < zero_tol) {
-            if (bup[n + q] < -zero_tol || blo[n + q] > zero_tol) return 0;
-            scaling[n + q] = -1.0;  /* marked: scaling 1, sense set once all is done */
-            continue;
+#endif
+    /* normalize_M: unit rows (a zero row: scaling 1, ignored, unless its bounds exclude 0);
+       four rows' sums at a time, each over j ascending */
+    for (int q0 = 0; q0 < mA; q0 += 4) {
+        const int nb = mA - q0 < 4 ? mA - q0 : 4;
+        double s[4] = {0.0, 0.0, 0.0, 0.0};
+        if (nb == 4) {
+            const double *m0 = M + q0 * n, *m1 = m0 + n, *m2 = m1 + n, *m3 = m2 + n;
+            for (int j = 0; j < n; ++j) {
+                s[0] += m0[j] * m0[j];
+                s[1] += m1[j] * m1[j];
+                s[2] += m2[j] * m2[j];
+                s[3] += m3[j] * m3[j];
+            }
+        } else {
+            for (int q = 0; q < nb; ++q)
+                for (int j = 0; j < n; ++j) s[q] += M[(q0 + q) * n + j] * M[(q0 + q) * n + j];
         }
-        s = 1 / sqrt(s);
-        scaling[n + q] = s;
-        for (int j = 0; j < n; ++j) mq[j] *= s;
+        for (int q = 0; q < nb; ++q) {
+            double *mq = M + (q0 + q) * n;
+            if (s[q] < zero_tol) {
+                if (bup[n + q0 + q] < -zero_tol || blo[n + q0 + q] > zero_tol) return 0;
+                scaling[n + q0 + q] = -1.0;  /* marked: scaling 1, sense set once done */
+                continue;
+            }
+            const double v = 1 / sqrt(s[q]);
+            scaling[n + q0 + q] = v;
+            for (int j = 0; j < n; ++j) mq[j] *= v;
+        }
     }
-    for (int i = 0; i < n; ++i) {  /* normalize_Rinv: the simple bounds' rows */
-        double *xi = X + mpfc_pk(i, n);
-        double s = 0.0;
-        for (int j = 0; j < n - i; ++j) s += xi[j] * xi[j];
-        s = 1 / sqrt(s);
-        scaling[i] = s;
-        for (int j = 0; j < n - i; ++j) xi[j] *= s;
+    /* normalize_Rinv: the simple bounds' rows, unit length, packed (DAQP's Rinv) */
+    for (int i0 = 0; i0 < n; i0 += 4) {
+        const int nb = n - i0 < 4 ? n - i0 : 4;
+        double s[4] = {0.0, 0.0, 0.0, 0.0};
+#ifdef __AVX__
+        /* from the dense R^-1: its zeros below the diagonal come first, adding nothing */
+        const double *x0 = Xd + i0 * ld;
+        if (nb == 4) {
+            for (int j = i0; j < n; ++j) {
+                s[0] += x0[j] * x0[j];
+                s[1] += x0[ld + j] * x0[ld + j];
+                s[2] += x0[2 * ld + j] * x0[2 * ld + j];
+                s[3] += x0[3 * ld + j] * x0[3 * ld + j];
+            }
+        } else {
+            for (int q = 0; q < nb; ++q)
+                for (int j = i0; j < n; ++j) s[q] += x0[q * ld + j] * x0[q * ld + j];
+        }
+        for (int q = 0; q < nb; ++q) {
+            const int i = i0 + q;
+            const double v = 1 / sqrt(s[q]), *xi = Xd + i * ld;
+            double *out = X + mpfc_pk(i, n) - i;
+            scaling[i] = v;
+            for (int j = i; j < n; ++j) out[j] = xi[j] * v;
+        }
+#else
+        for (int q = 0; q < nb; ++q) {
+            const int i = i0 + q;
+            double *xi = X + mpfc_pk(i, n);
+            for (int j = 0; j < n - i; ++j) s[q] += xi[j] * xi[j];
+            const double v = 1 / sqrt(s[q]);
+            scaling[i] = v;
+            for (int j = 0; j < n - i; ++j) xi[j] *= v;
+        }
+#endif
     }
     for (int q = 0; q < mA; ++q) {  /* the zero rows marked as DAQP's update marks them */
         int *sq = sense + n + q;
@@ -192,12 +448,13 @@ class Factorizer:
     update must run (or the C code is not compiled)."""
 
     def __init__(self, work_ptr: int, offsets: tuple[int, ...], H: np.ndarray, A: np.ndarray,
-                 blower: np.ndarray, bupper: np.ndarray):
-        lib = factor_library()
+                 blower: np.ndarray, bupper: np.ndarray, library: ctypes.CDLL | None = None):
+        """``library``: a build of DAQP_FACTOR_C (by default factor_library())."""
+        lib = library or factor_library()
         self.available = lib is not None
         n, m = H.shape[0], blower.shape[0]
-        self.scratch = np.zeros(n * (n + 1) // 2)
         self.offsets = (ctypes.c_int * len(offsets))(*offsets)
+        self.scratch = np.zeros(2 * n * (n + 8))  # (either build's: the tiles' dense R, R^-1)
         if not self.available:
             return
         self._fn = lib.mpfc_daqp_factor
