@@ -11,7 +11,11 @@ rows of G have nonzero columns only for w_0..w_k, so G costs O(N^2) and H O(N^3 
 through ctypes on preallocated buffers): ``prepare`` (the matrices above), ``feedback``
 (b, and the bounds of the QP in DAQP's order: inputs first, then the states, (4.41f, g))
 and ``finish`` (the new plan and its Gauss-Newton cost). Without a C compiler the same
-formulas run in numpy (``NumpyCondenser``, also the tests' reference).
+formulas run in numpy (``NumpyCondenser``, also the tests' reference). On long states (the
+seven-joint arm's) the dense products (the forward rows A_k [rows], the backward recursion's
+A^T V A and H's rows) run in register tiles where the CPU has AVX, each entry summed in the
+plain loops' order, so the numbers are theirs to the bit (the sparse Jr and B products keep
+the loops that skip their zeros: faster).
 """
 
 from __future__ import annotations
@@ -33,6 +37,79 @@ BACKWARD_MIN_STATE = 16
 CONDENSING_C = r"""
 #include <string.h>
 #include <time.h>
+
+#ifdef __AVX__
+#ifndef MPFC_V4
+#define MPFC_V4
+typedef double mpfc_v4 __attribute__((vector_size(32)));
+static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
+#endif
+/* C[i][j] += sum_l a(i, l) B[l][j] (i < rows, j < cols), a(i, l) = a[i ars + l acs], each
+   entry summed over l ascending, one product and one sum at a time: the plain loops' numbers
+   (their skipped zero products add nothing to sums that start at +0), in register tiles of
+   four rows by eight (then four, then one) columns. */
+static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ars, int acs,
+                          const double *B, int ldb, double *C, int ldc)
+{
+    for (int i0 = 0; i0 < rows; i0 += 4) {
+        const int nb = rows - i0 < 4 ? rows - i0 : 4;
+        const double *ai = a + i0 * ars;
+        double *ci = C + i0 * ldc;
+        int j0 = 0;
+        for (; j0 + 8 <= cols; j0 += 8) {
+            mpfc_v4 c0[4], c1[4];
+            for (int q = 0; q < nb; ++q) {
+                c0[q] = mpfc_ld4(ci + q * ldc + j0);
+                c1[q] = mpfc_ld4(ci + q * ldc + j0 + 4);
+            }
+            if (nb == 4) {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
+                    for (int q = 0; q < 4; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            } else {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
+                    for (int q = 0; q < nb; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            }
+            for (int q = 0; q < nb; ++q) {
+                mpfc_st4(ci + q * ldc + j0, c0[q]);
+                mpfc_st4(ci + q * ldc + j0 + 4, c1[q]);
+            }
+        }
+        for (; j0 + 4 <= cols; j0 += 4) {
+            mpfc_v4 c0[4];
+            for (int q = 0; q < nb; ++q) c0[q] = mpfc_ld4(ci + q * ldc + j0);
+            for (int l = 0; l < inner; ++l) {
+                const mpfc_v4 x0 = mpfc_ld4(B + l * ldb + j0);
+                for (int q = 0; q < nb; ++q) c0[q] += ai[q * ars + l * acs] * x0;
+            }
+            for (int q = 0; q < nb; ++q) mpfc_st4(ci + q * ldc + j0, c0[q]);
+        }
+        for (; j0 < cols; ++j0) {
+            double c[4];
+            for (int q = 0; q < nb; ++q) c[q] = ci[q * ldc + j0];
+            for (int l = 0; l < inner; ++l) {
+                const double x = B[l * ldb + j0];
+                for (int q = 0; q < nb; ++q) c[q] += ai[q * ars + l * acs] * x;
+            }
+            for (int q = 0; q < nb; ++q) ci[q * ldc + j0] = c[q];
+        }
+    }
+}
+#endif
 
 /* The Gauss-Newton sums of the condensed QP by a backward recursion over the nodes, from M
    and JM (mpfc_condense's): with V_k = Q_k + A_{k+1}^T V_{k+1} A_{k+1} (Q_k = Jr_k^T Jr_k,
@@ -72,6 +149,13 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
         }
         if (k < N - 1) {  /* + A_{k+1}^T (Vn, gn, yn), A's zeros skipped */
             const double *A1 = A + (k + 1) * nx * nx;
+#ifdef __AVX__
+            memset(T, 0, sizeof(double) * nx * nx);
+            mpfc_gemm_acc(nx, nx, nx, Vn, nx, 1, A1, nx, T, nx);       /* T = Vn A_{k+1} */
+            mpfc_gemm_acc(nx, nx, nx, A1, 1, nx, T, nx, V, nx);        /* V += A^T T */
+            mpfc_gemm_acc(nx, np, nx, A1, 1, nx, yn, np, y, np);       /* y += A^T yn */
+            mpfc_gemm_acc(nx, 1, nx, A1, 1, nx, gn, 1, g, 1);          /* g += A^T gn */
+#else
             for (int l = 0; l < nx; ++l) {  /* T = Vn A_{k+1} */
                 double *Tl = T + l * nx;
                 for (int j = 0; j < nx; ++j) Tl[j] = 0.0;
@@ -93,6 +177,7 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
                     g[i] += a * gn[l];
                 }
             }
+#endif
         }
         /* U = B_k^T V (the inputs' columns of B_k), b0_k, bP_k */
         for (int a = 0; a < nu; ++a) {
@@ -112,6 +197,14 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
         }
         /* H's rows of w_k, columns w_0..w_k: U G_k; bE_k = U E_k */
         const int g_end = (k + 1) * nu;
+#ifdef __AVX__
+        for (int a = 0; a < nu; ++a) {
+            memset(H + (k * nu + a) * n, 0, sizeof(double) * g_end);
+            memset(bE + (k * nu + a) * nx, 0, sizeof(double) * nx);
+        }
+        mpfc_gemm_acc(nu, g_end, nx, U, nx, 1, Mk, ncol, H + k * nu * n, n);
+        mpfc_gemm_acc(nu, nx, nx, U, nx, 1, Mk + cE, ncol, bE + k * nu * nx, nx);
+#else
         for (int a = 0; a < nu; ++a) {
             double *Hr = H + (k * nu + a) * n, *bEa = bE + (k * nu + a) * nx;
             const double *Ua = U + a * nx;
@@ -125,6 +218,7 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
                 for (int e = 0; e < nx; ++e) bEa[e] += u * Ml[cE + e];
             }
         }
+#endif
         for (int a = 0; a < nu; ++a)  /* the diagonal block B_k^T V B_k, symmetric */
             for (int b = 0; b < a; ++b) {
                 double *lo = H + (k * nu + a) * n + k * nu + b;
@@ -164,6 +258,12 @@ void mpfc_condense(int N, int nx, int nu, int np, int nr,
                 for (int j = 0; j < nx; ++j) Mk[i * ncol + cE + j] = Ak[i * nx + j];
         } else {
             const double *Mp = Mk - nx * ncol;
+#ifdef __AVX__
+            if (backward) {  /* long states: in tiles (the short ones' loops are faster) */
+                mpfc_gemm_acc(nx, g_prev, nx, Ak, nx, 1, Mp, ncol, Mk, ncol);
+                mpfc_gemm_acc(nx, ncol - cE, nx, Ak, nx, 1, Mp + cE, ncol, Mk + cE, ncol);
+            } else
+#endif
             for (int i = 0; i < nx; ++i) {
                 double *row = Mk + i * ncol;
                 for (int l = 0; l < nx; ++l) {

@@ -55,10 +55,12 @@ static inline int mpfc_mark(int s)
    products are summed in DAQP's order (a tile runs over the shared index in that order),
    one product and one sum at a time; the products of a tile's zero entries (below a
    diagonal, A's zeros) add nothing. */
+#ifndef MPFC_V4
+#define MPFC_V4
 typedef double mpfc_v4 __attribute__((vector_size(32)));
-
 static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
 static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
+#endif
 
 /* H = R'R by rows (update_Rinv's Cholesky): R_ij = (H_ij - sum_k R_ki R_kj) / R_ii, k
    ascending (the rows above a block of four first, in tiles); R's diagonal holds 1 / R_ii,
