@@ -51,7 +51,7 @@ static inline int mpfc_mark(int s)
 }
 
 #ifdef __AVX__
-/* Register tiles (4 rows, 8 columns) on dense n x ld row-major matrices. Each entry's
+/* Register tiles (4 rows, 8 or 16 columns) on dense n x ld row-major matrices. Each entry's
    products are summed in DAQP's order (a tile runs over the shared index in that order),
    one product and one sum at a time; the products of a tile's zero entries (below a
    diagonal, A's zeros) add nothing. */
@@ -61,6 +61,9 @@ typedef double mpfc_v4 __attribute__((vector_size(32)));
 static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
 static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
 #endif
+typedef double mpfc_v8 __attribute__((vector_size(64)));
+static inline mpfc_v8 mpfc_ld8(const double *p) { mpfc_v8 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st8(double *p, mpfc_v8 v) { memcpy(p, &v, sizeof v); }
 
 /* H = R'R by rows (update_Rinv's Cholesky): R_ij = (H_ij - sum_k R_ki R_kj) / R_ii, k
    ascending (the rows above a block of four first, in tiles); R's diagonal holds 1 / R_ii,
@@ -79,16 +82,16 @@ static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, 
         const int nb = n - i0 < 4 ? n - i0 : 4;
         /* rows i0..i0+nb-1, columns c >= i0: minus the rows k < i0, k ascending */
         if (i0 > 0) {
-            for (int c0 = i0; c0 < n; c0 += 8) {
-                mpfc_v4 a0[4], a1[4];
+            for (int c0 = i0; c0 < n; c0 += 16) {
+                mpfc_v8 a0[4], a1[4];
                 for (int q = 0; q < nb; ++q) {
-                    a0[q] = mpfc_ld4(R + (i0 + q) * ld + c0);
-                    a1[q] = mpfc_ld4(R + (i0 + q) * ld + c0 + 4);
+                    a0[q] = mpfc_ld8(R + (i0 + q) * ld + c0);
+                    a1[q] = mpfc_ld8(R + (i0 + q) * ld + c0 + 8);
                 }
                 if (nb == 4) {
                     for (int k = 0; k < i0; ++k) {
                         const double *rk = R + k * ld;
-                        const mpfc_v4 x0 = mpfc_ld4(rk + c0), x1 = mpfc_ld4(rk + c0 + 4);
+                        const mpfc_v8 x0 = mpfc_ld8(rk + c0), x1 = mpfc_ld8(rk + c0 + 8);
                         for (int q = 0; q < 4; ++q) {
                             const double a = rk[i0 + q];
                             a0[q] -= a * x0;
@@ -98,7 +101,7 @@ static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, 
                 } else {
                     for (int k = 0; k < i0; ++k) {
                         const double *rk = R + k * ld;
-                        const mpfc_v4 x0 = mpfc_ld4(rk + c0), x1 = mpfc_ld4(rk + c0 + 4);
+                        const mpfc_v8 x0 = mpfc_ld8(rk + c0), x1 = mpfc_ld8(rk + c0 + 8);
                         for (int q = 0; q < nb; ++q) {
                             const double a = rk[i0 + q];
                             a0[q] -= a * x0;
@@ -108,11 +111,11 @@ static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, 
                 }
                 for (int q = 0; q < nb; ++q) {
                     double *row = R + (i0 + q) * ld;
-                    double t[8];
-                    mpfc_st4(t, a0[q]);
-                    mpfc_st4(t + 4, a1[q]);
+                    double t[16];
+                    mpfc_st8(t, a0[q]);
+                    mpfc_st8(t + 8, a1[q]);
                     const int lo = i0 + q > c0 ? i0 + q : c0;  /* upper part only */
-                    const int hi = c0 + 8 < n ? c0 + 8 : n;
+                    const int hi = c0 + 16 < n ? c0 + 16 : n;
                     for (int c = lo; c < hi; ++c) row[c] = t[c - c0];
                 }
             }
@@ -208,7 +211,8 @@ static void mpfc_tiled_inverse(const double *R, int n, int ld, double *X)
 
 /* M = A X (update_M): M_qc = sum_{r <= c} A_qr X_rc, r descending, from the last column
    where a block of four rows of A is nonzero (the condensed G's rows of node k end at
-   w_k). */
+   w_k); tiles of four rows by sixteen columns. */
+
 static void mpfc_tiled_m(const double *A, const double *X, int n, int mA, int ld, double *M)
 {
     for (int q0 = 0; q0 < mA; q0 += 4) {
@@ -220,14 +224,14 @@ static void mpfc_tiled_m(const double *A, const double *X, int n, int mA, int ld
             while (e > s && a[e - 1] == 0.0) --e;
             if (e > s) s = e;
         }
-        for (int c0 = 0; c0 < n; c0 += 8) {
-            mpfc_v4 a0[4] = {0}, a1[4] = {0};
-            const int top = (c0 + 8 < s ? c0 + 8 : s) - 1;
+        const double *A0 = A + q0 * n;
+        for (int c0 = 0; c0 < n; c0 += 16) {
+            mpfc_v8 a0[4] = {0}, a1[4] = {0};
+            const int top = (c0 + 16 < s ? c0 + 16 : s) - 1;
             if (nb == 4) {
-                const double *A0 = A + q0 * n;
                 for (int r = top; r >= 0; --r) {
                     const double *xr = X + r * ld + c0;
-                    const mpfc_v4 x0 = mpfc_ld4(xr), x1 = mpfc_ld4(xr + 4);
+                    const mpfc_v8 x0 = mpfc_ld8(xr), x1 = mpfc_ld8(xr + 8);
                     for (int q = 0; q < 4; ++q) {
                         const double a = A0[q * n + r];
                         a0[q] += a * x0;
@@ -237,19 +241,19 @@ static void mpfc_tiled_m(const double *A, const double *X, int n, int mA, int ld
             } else {
                 for (int r = top; r >= 0; --r) {
                     const double *xr = X + r * ld + c0;
-                    const mpfc_v4 x0 = mpfc_ld4(xr), x1 = mpfc_ld4(xr + 4);
+                    const mpfc_v8 x0 = mpfc_ld8(xr), x1 = mpfc_ld8(xr + 8);
                     for (int q = 0; q < nb; ++q) {
-                        const double a = A[(q0 + q) * n + r];
+                        const double a = A0[q * n + r];
                         a0[q] += a * x0;
                         a1[q] += a * x1;
                     }
                 }
             }
-            const int hi = c0 + 8 < n ? c0 + 8 : n;
+            const int hi = c0 + 16 < n ? c0 + 16 : n;
             for (int q = 0; q < nb; ++q) {
-                double t[8];
-                mpfc_st4(t, a0[q]);
-                mpfc_st4(t + 4, a1[q]);
+                double t[16];
+                mpfc_st8(t, a0[q]);
+                mpfc_st8(t + 8, a1[q]);
                 memcpy(M + (q0 + q) * n + c0, t, sizeof(double) * (hi - c0));
             }
         }
@@ -263,7 +267,7 @@ static inline int mpfc_pk(int i, int n) { return i * n - i * (i - 1) / 2; }
 /* DAQP's update_Rinv (Cholesky H = R'R, then R^-1), update_M (M = A R^-1), normalize_M
    and normalize_Rinv for a dense positive definite H, into DAQP's workspace ``work``:
    H (n, n) and A (m - n, n) row-major (DAQP's problem), blo / bup its current bounds
-   (m), P scratch of 2 n (n + 8). Every entry is summed in DAQP's order, one
+   (m), P scratch of 2 n (n + 16). Every entry is summed in DAQP's order, one
    product and one sum at a time. Returns 1 when done, 0 for a case DAQP treats otherwise
    (then its own update must run: the workspace may be half written). */
 int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double *A,
@@ -289,7 +293,7 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
             if (H[i * n + j] > zero_tol || H[i * n + j] < -zero_tol) { diagonal = 0; break; }
     if (diagonal) return 0;
 #ifdef __AVX__
-    const int ld = n + 8;
+    const int ld = n + 16;  /* a tile's columns past n: zeros */
     double *Rd = P, *Xd = P + n * ld;
     if (!mpfc_tiled_cholesky(H, n, ld, zero_tol, Rd)) return 0;  /* DAQP would regularize */
     mpfc_tiled_inverse(Rd, n, ld, Xd);
@@ -456,7 +460,7 @@ class Factorizer:
         self.available = lib is not None
         n, m = H.shape[0], blower.shape[0]
         self.offsets = (ctypes.c_int * len(offsets))(*offsets)
-        self.scratch = np.zeros(2 * n * (n + 8))  # (either build's: the tiles' dense R, R^-1)
+        self.scratch = np.zeros(2 * n * (n + 16))  # (either build's: the tiles' dense R, R^-1)
         if not self.available:
             return
         self._fn = lib.mpfc_daqp_factor
