@@ -147,26 +147,26 @@ static void mpfc_tiled_inverse(const double *R, int n, int ld, double *X)
     memset(X, 0, sizeof(double) * n * ld);
     for (int k0 = 0; k0 < n; k0 += 4) {
         const int nb = n - k0 < 4 ? n - k0 : 4;
-        for (int j0 = k0; j0 < n; j0 += 8) {
-            mpfc_v4 a0[4], a1[4];
+        for (int j0 = k0; j0 < n; j0 += 16) {
+            mpfc_v8 a0[4], a1[4];
             for (int q = 0; q < nb; ++q) {
                 const int k = k0 + q;
                 const double *rk = R + k * ld;
                 const double mdk = -rk[k];
-                double t[8];
-                for (int l = 0; l < 8; ++l) {
+                double t[16];
+                for (int l = 0; l < 16; ++l) {
                     const int j = j0 + l;
                     t[l] = (j > k && j < n) ? rk[j] * mdk : 0.0;
                 }
-                a0[q] = mpfc_ld4(t);
-                a1[q] = mpfc_ld4(t + 4);
+                a0[q] = mpfc_ld8(t);
+                a1[q] = mpfc_ld8(t + 8);
             }
             /* the finished columns i < j0 (X's entries at i <= k are 0 until the end) */
             if (nb == 4) {
                 const double *X0 = X + k0 * ld;
                 for (int i = k0 + 1; i < j0; ++i) {
                     const double *ri = R + i * ld;
-                    const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                    const mpfc_v8 r0 = mpfc_ld8(ri + j0), r1 = mpfc_ld8(ri + j0 + 8);
                     for (int q = 0; q < 4; ++q) {
                         const double x = X0[q * ld + i];
                         a0[q] -= r0 * x;
@@ -176,7 +176,7 @@ static void mpfc_tiled_inverse(const double *R, int n, int ld, double *X)
             } else {
                 for (int i = k0 + 1; i < j0; ++i) {
                     const double *ri = R + i * ld;
-                    const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                    const mpfc_v8 r0 = mpfc_ld8(ri + j0), r1 = mpfc_ld8(ri + j0 + 8);
                     for (int q = 0; q < nb; ++q) {
                         const double x = X[(k0 + q) * ld + i];
                         a0[q] -= r0 * x;
@@ -185,17 +185,17 @@ static void mpfc_tiled_inverse(const double *R, int n, int ld, double *X)
                 }
             }
             /* the tile's own columns, one after another */
-            const int hi = j0 + 8 < n ? j0 + 8 : n;
+            const int hi = j0 + 16 < n ? j0 + 16 : n;
             for (int i = j0; i < hi; ++i) {
                 const double *ri = R + i * ld;
-                const mpfc_v4 r0 = mpfc_ld4(ri + j0), r1 = mpfc_ld4(ri + j0 + 4);
+                const mpfc_v8 r0 = mpfc_ld8(ri + j0), r1 = mpfc_ld8(ri + j0 + 8);
                 const int l = i - j0;
                 for (int q = 0; q < nb; ++q) {
                     const int k = k0 + q;
                     if (i <= k) continue;
-                    double t[8];
-                    mpfc_st4(t, a0[q]);
-                    mpfc_st4(t + 4, a1[q]);
+                    double t[16];
+                    mpfc_st8(t, a0[q]);
+                    mpfc_st8(t + 8, a1[q]);
                     const double x = t[l] * ri[i];
                     X[k * ld + i] = x;
                     /* lanes <= l are finished: R's zeros below the diagonal and its d_i at l
