@@ -332,6 +332,38 @@ static double clampinf(double v, double big)
     return v > big ? big : (v < -big ? -big : v);
 }
 
+/* s[i] += sum_{j < len} A[i lda + j] v[j] (i < rows), j ascending for each row: eight rows'
+   sums at a time (independent chains, the same numbers as one row after another). */
+static void mpfc_rows_dot(int rows, const double *A, int lda, const double *v, int len,
+                          double *s)
+{
+    int i = 0;
+    for (; i + 8 <= rows; i += 8) {
+        const double *a = A + i * lda;
+        double t0 = s[i], t1 = s[i + 1], t2 = s[i + 2], t3 = s[i + 3];
+        double t4 = s[i + 4], t5 = s[i + 5], t6 = s[i + 6], t7 = s[i + 7];
+        for (int j = 0; j < len; ++j) {
+            const double x = v[j];
+            t0 += a[j] * x;
+            t1 += a[lda + j] * x;
+            t2 += a[2 * lda + j] * x;
+            t3 += a[3 * lda + j] * x;
+            t4 += a[4 * lda + j] * x;
+            t5 += a[5 * lda + j] * x;
+            t6 += a[6 * lda + j] * x;
+            t7 += a[7 * lda + j] * x;
+        }
+        s[i] = t0; s[i + 1] = t1; s[i + 2] = t2; s[i + 3] = t3;
+        s[i + 4] = t4; s[i + 5] = t5; s[i + 6] = t6; s[i + 7] = t7;
+    }
+    for (; i < rows; ++i) {
+        const double *a = A + i * lda;
+        double t = s[i];
+        for (int j = 0; j < len; ++j) t += a[j] * v[j];
+        s[i] = t;
+    }
+}
+
 /* b = b0 + bE dx0 + bP dp; affine = E dx0 + S + S_p dp; the bounds in DAQP's order. */
 void mpfc_feedback(int N, int nx, int nu, int np, const double *M, const double *b0,
                    const double *bE, const double *bP, const double *dx0, const double *dp,
@@ -340,20 +372,18 @@ void mpfc_feedback(int N, int nx, int nu, int np, const double *M, const double 
                    double *b, double *affine, double *lo, double *hi)
 {
     const int n = N * nu, ncol = n + nx + 1 + np, cE = n, cS = n + nx, cP = n + nx + 1;
+    memcpy(b, b0, sizeof(double) * n);
+    mpfc_rows_dot(n, bE, nx, dx0, nx, b);
+    mpfc_rows_dot(n, bP, np, dp, np, b);
     for (int i = 0; i < n; ++i) {
-        double s = b0[i];
-        for (int e = 0; e < nx; ++e) s += bE[i * nx + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += bP[i * np + q] * dp[q];
-        b[i] = s;
         lo[i] = clampinf(wlo[i] - Wf[i], big);
         hi[i] = clampinf(whi[i] - Wf[i], big);
     }
+    for (int i = 0; i < N * nx; ++i) affine[i] = M[i * ncol + cS];
+    mpfc_rows_dot(N * nx, M + cE, ncol, dx0, nx, affine);
+    mpfc_rows_dot(N * nx, M + cP, ncol, dp, np, affine);
     for (int i = 0; i < N * nx; ++i) {
-        const double *row = M + i * ncol;
-        double s = row[cS];
-        for (int e = 0; e < nx; ++e) s += row[cE + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += row[cP + q] * dp[q];
-        affine[i] = s;
+        const double s = affine[i];
         lo[n + i] = clampinf(xlo[i] - Xs[i] - s, big);
         hi[n + i] = clampinf(xhi[i] - Xs[i] - s, big);
     }
@@ -369,20 +399,16 @@ double mpfc_finish(int N, int nx, int nu, int np, int nr, const double *M, const
     const int n = N * nu, ncol = n + nx + 1 + np, cE = n, cP = n + nx + 1;
     double cost = 0.0;
     for (int e = 0; e < nx; ++e) Xnew[e] = x0[e];
-    for (int i = 0; i < N * nx; ++i) {
-        const double *row = M + i * ncol;
-        double s = 0.0;
-        for (int j = 0; j < n; ++j) s += row[j] * dw[j];
-        Xnew[nx + i] = Xs[i] + (s + affine[i]);
-    }
-    for (int rho = 0; rho < N * nr; ++rho) {
-        const double *row = JM + rho * ncol;
-        double s = r0[rho];
-        for (int j = 0; j < n; ++j) s += row[j] * dw[j];
-        for (int e = 0; e < nx; ++e) s += row[cE + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += row[cP + q] * dp[q];
-        cost += s * s;
-    }
+    double *GdW = Xnew + nx;  /* G dw, then the plan's nodes 1..N */
+    memset(GdW, 0, sizeof(double) * N * nx);
+    mpfc_rows_dot(N * nx, M, ncol, dw, n, GdW);
+    for (int i = 0; i < N * nx; ++i) GdW[i] = Xs[i] + (GdW[i] + affine[i]);
+    double res[N * nr];  /* the residuals after the step */
+    memcpy(res, r0, sizeof(double) * N * nr);
+    mpfc_rows_dot(N * nr, JM, ncol, dw, n, res);
+    mpfc_rows_dot(N * nr, JM + cE, ncol, dx0, nx, res);
+    mpfc_rows_dot(N * nr, JM + cP, ncol, dp, np, res);
+    for (int rho = 0; rho < N * nr; ++rho) cost += res[rho] * res[rho];
     for (int i = 0; i < n; ++i) {
         double wref = 0.0;
         Wnew[i] = Wf[i] + dw[i];
