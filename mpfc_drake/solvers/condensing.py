@@ -45,10 +45,13 @@ typedef double mpfc_v4 __attribute__((vector_size(32)));
 static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
 static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
 #endif
+typedef double mpfc_cv8 __attribute__((vector_size(64)));
+static inline mpfc_cv8 mpfc_cld8(const double *p) { mpfc_cv8 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_cst8(double *p, mpfc_cv8 v) { memcpy(p, &v, sizeof v); }
 /* C[i][j] += sum_l a(i, l) B[l][j] (i < rows, j < cols), a(i, l) = a[i ars + l acs], each
    entry summed over l ascending, one product and one sum at a time: the plain loops' numbers
    (their skipped zero products add nothing to sums that start at +0), in register tiles of
-   four rows by eight (then four, then one) columns. */
+   four rows by sixteen (then eight, four, one) columns. */
 static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ars, int acs,
                           const double *B, int ldb, double *C, int ldc)
 {
@@ -57,6 +60,38 @@ static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ar
         const double *ai = a + i0 * ars;
         double *ci = C + i0 * ldc;
         int j0 = 0;
+        for (; j0 + 16 <= cols; j0 += 16) {
+            mpfc_cv8 c0[4], c1[4];
+            for (int q = 0; q < nb; ++q) {
+                c0[q] = mpfc_cld8(ci + q * ldc + j0);
+                c1[q] = mpfc_cld8(ci + q * ldc + j0 + 8);
+            }
+            if (nb == 4) {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
+                    for (int q = 0; q < 4; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            } else {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
+                    for (int q = 0; q < nb; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            }
+            for (int q = 0; q < nb; ++q) {
+                mpfc_cst8(ci + q * ldc + j0, c0[q]);
+                mpfc_cst8(ci + q * ldc + j0 + 8, c1[q]);
+            }
+        }
         for (; j0 + 8 <= cols; j0 += 8) {
             mpfc_v4 c0[4], c1[4];
             for (int q = 0; q < nb; ++q) {
