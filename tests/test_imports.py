@@ -25,7 +25,8 @@ FORBIDDEN = {
     "systems": ABOVE_SYSTEMS,
 }
 #: The solver modules (solvers/), none of them left in the problem's package (ocp/).
-SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "preparation")
+SOLVER_MODULES = ("rti", "nlp", "condensing", "riccati", "qp", "daqp_c", "daqp_factor",
+                  "preparation")
 #: Former paths of moved code: module -> (its new home, the names it re-exports).
 ALIASES = {
     "mpfc_drake.robot": ("mpfc_drake.arm.friction", ("JointFriction",)),
