@@ -31,7 +31,7 @@ def _snapshot(cw):
     return (np.ctypeslib.as_array(w.Rinv, (n * (n + 1) // 2,)).copy(),
             np.ctypeslib.as_array(w.M, ((m - n) * n,)).copy(),
             np.ctypeslib.as_array(w.scaling, (m,)).copy(),
-            np.ctypeslib.as_array(w.sense, (m,)).copy())
+            np.ctypeslib.as_array(w.sense, (m,)).copy(), np.array(w.state))
 
 
 def _daqp_update(cw):

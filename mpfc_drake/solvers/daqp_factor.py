@@ -67,9 +67,9 @@ static inline void mpfc_st8(double *p, mpfc_v8 v) { memcpy(p, &v, sizeof v); }
 
 /* H = R'R by rows (update_Rinv's Cholesky): R_ij = (H_ij - sum_k R_ki R_kj) / R_ii, k
    ascending (the rows above a block of four first, in tiles); R's diagonal holds 1 / R_ii,
-   its strictly lower part 0. 0 where DAQP would regularize (a pivot <= zero_tol, or the
-   smallest <= zero_tol times the largest). */
-static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, double *R)
+   its strictly lower part 0. 0 at a pivot <= zero_tol; pivots = (smallest, largest). */
+static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, double *R,
+                               double *pivots)
 {
     memset(R, 0, sizeof(double) * n * ld);
     for (int i = 0; i < n; ++i) {
@@ -136,7 +136,9 @@ static int mpfc_tiled_cholesky(const double *H, int n, int ld, double zero_tol, 
             ri[i] = d;
         }
     }
-    return min_pivot > zero_tol * max_pivot;
+    pivots[0] = min_pivot;
+    pivots[1] = max_pivot;
+    return 1;
 }
 
 /* X = R^-1 row by row (update_Rinv's): x_j = R_kj * -(1 / R_kk), then for i > k
@@ -261,6 +263,16 @@ static void mpfc_tiled_m(const double *A, const double *X, int n, int mA, int ld
 }
 #endif
 
+/* Where DAQP may regularize H (proximal iterations) instead of using R^-1: a pivot ratio
+   at most zero_tol (DAQP's test), or a condition estimate within MPFC_COND_MARGIN of its
+   n eps kappa > 0.1 (the margin: DAQP's exact tests are left to it). */
+#define MPFC_COND_MARGIN 1e-3
+static int mpfc_ill_conditioned(int n, double zero_tol, double min_pivot, double max_pivot)
+{
+    return min_pivot <= zero_tol * max_pivot
+        || (double)n * 2.220446049250313e-16 * (max_pivot / min_pivot) > MPFC_COND_MARGIN;
+}
+
 /* Start of row i of an n x n upper triangle packed by rows (DAQP's Rinv). */
 static inline int mpfc_pk(int i, int n) { return i * n - i * (i - 1) / 2; }
 
@@ -295,7 +307,10 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
 #ifdef __AVX__
     const int ld = n + 16;  /* a tile's columns past n: zeros */
     double *Rd = P, *Xd = P + n * ld;
-    if (!mpfc_tiled_cholesky(H, n, ld, zero_tol, Rd)) return 0;  /* DAQP would regularize */
+    double pivots[2];
+    if (!mpfc_tiled_cholesky(H, n, ld, zero_tol, Rd, pivots)) return 0;
+    const double min_pivot = pivots[0], max_pivot = pivots[1];
+    if (mpfc_ill_conditioned(n, zero_tol, min_pivot, max_pivot)) return 0;
     mpfc_tiled_inverse(Rd, n, ld, Xd);
     mpfc_tiled_m(A, Xd, n, mA, ld, M);
 #else
@@ -327,7 +342,7 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
         for (int j = 1; j < len; ++j) ri[j] *= d;
         ri[0] = d;
     }
-    if (min_pivot <= zero_tol * max_pivot) return 0;  /* DAQP would regularize */
+    if (mpfc_ill_conditioned(n, zero_tol, min_pivot, max_pivot)) return 0;
     /* R^-1 row by row (R's rows below k as they are): x_j = -R_kj / R_kk, then for
        i > k: x_i /= R_ii and x_j -= R_ij x_i (j > i) */
     for (int k = 0; k < n; ++k) {
@@ -387,7 +402,8 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
             for (int j = 0; j < n; ++j) mq[j] *= v;
         }
     }
-    /* normalize_Rinv: the simple bounds' rows, unit length, packed (DAQP's Rinv) */
+    /* R^-1's squared row norms (j ascending) into scaling[0..n): DAQP's condition estimate
+       kappa = max_i H_ii max_i |row i|^2 (its finish of R^-1) and normalize_Rinv's norms */
     for (int i0 = 0; i0 < n; i0 += 4) {
         const int nb = n - i0 < 4 ? n - i0 : 4;
         double s[4] = {0.0, 0.0, 0.0, 0.0};
@@ -405,22 +421,30 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
             for (int q = 0; q < nb; ++q)
                 for (int j = i0; j < n; ++j) s[q] += x0[q * ld + j] * x0[q * ld + j];
         }
-        for (int q = 0; q < nb; ++q) {
-            const int i = i0 + q;
-            const double v = 1 / sqrt(s[q]), *xi = Xd + i * ld;
-            double *out = X + mpfc_pk(i, n) - i;
-            scaling[i] = v;
-            for (int j = i; j < n; ++j) out[j] = xi[j] * v;
-        }
 #else
         for (int q = 0; q < nb; ++q) {
-            const int i = i0 + q;
-            double *xi = X + mpfc_pk(i, n);
-            for (int j = 0; j < n - i; ++j) s[q] += xi[j] * xi[j];
-            const double v = 1 / sqrt(s[q]);
-            scaling[i] = v;
-            for (int j = 0; j < n - i; ++j) xi[j] *= v;
+            const double *xi = X + mpfc_pk(i0 + q, n);
+            for (int j = 0; j < n - i0 - q; ++j) s[q] += xi[j] * xi[j];
         }
+#endif
+        for (int q = 0; q < nb; ++q) scaling[i0 + q] = s[q];
+    }
+    double max_h = 0.0, max_row = 0.0;
+    for (int i = 0; i < n; ++i) {
+        if (H[i * n + i] > max_h) max_h = H[i * n + i];
+        if (scaling[i] > max_row) max_row = scaling[i];
+    }
+    const double kappa = max_h * max_row;
+    if ((double)n * 2.220446049250313e-16 * kappa > MPFC_COND_MARGIN) return 0;
+    for (int i = 0; i < n; ++i) {  /* normalize_Rinv: the simple bounds' rows, unit length */
+        const double v = 1 / sqrt(scaling[i]);
+        double *out = X + mpfc_pk(i, n);
+        scaling[i] = v;
+#ifdef __AVX__
+        const double *xi = Xd + i * ld + i;
+        for (int j = 0; j < n - i; ++j) out[j] = xi[j] * v;
+#else
+        for (int j = 0; j < n - i; ++j) out[j] *= v;
 #endif
     }
     for (int q = 0; q < mA; ++q) {  /* the zero rows marked as DAQP's update marks them */
@@ -438,6 +462,8 @@ int mpfc_daqp_factor(void *work, const int *offs, const double *H, const double 
     MPFC_WF(int, 7) = -1;  /* sing_ind: DAQP_EMPTY_IND */
     MPFC_WF(int, 8) = 0;   /* n_active: reset_daqp_workspace */
     MPFC_WF(int, 9) = 0;   /* reuse_ind */
+    /* state: R^-1 normalized (0x200), ill-conditioned above 1e6 (0x800), as DAQP sets them */
+    MPFC_WF(int, 14) = (MPFC_WF(int, 14) & ~0x1a00) | 0x200 | (kappa > 1e6 ? 0x800 : 0);
     return 1;
 }
 """
