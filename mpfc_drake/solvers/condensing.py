@@ -11,7 +11,11 @@ rows of G have nonzero columns only for w_0..w_k, so G costs O(N^2) and H O(N^3 
 through ctypes on preallocated buffers): ``prepare`` (the matrices above), ``feedback``
 (b, and the bounds of the QP in DAQP's order: inputs first, then the states, (4.41f, g))
 and ``finish`` (the new plan and its Gauss-Newton cost). Without a C compiler the same
-formulas run in numpy (``NumpyCondenser``, also the tests' reference).
+formulas run in numpy (``NumpyCondenser``, also the tests' reference). On long states (the
+seven-joint arm's) the dense products (the forward rows A_k [rows], the backward recursion's
+A^T V A and H's rows) run in register tiles where the CPU has AVX, each entry summed in the
+plain loops' order, so the numbers are theirs to the bit (the sparse Jr and B products keep
+the loops that skip their zeros: faster).
 """
 
 from __future__ import annotations
@@ -33,6 +37,114 @@ BACKWARD_MIN_STATE = 16
 CONDENSING_C = r"""
 #include <string.h>
 #include <time.h>
+
+#ifdef __AVX__
+#ifndef MPFC_V4
+#define MPFC_V4
+typedef double mpfc_v4 __attribute__((vector_size(32)));
+static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
+#endif
+typedef double mpfc_cv8 __attribute__((vector_size(64)));
+static inline mpfc_cv8 mpfc_cld8(const double *p) { mpfc_cv8 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_cst8(double *p, mpfc_cv8 v) { memcpy(p, &v, sizeof v); }
+/* C[i][j] += sum_l a(i, l) B[l][j] (i < rows, j < cols), a(i, l) = a[i ars + l acs], each
+   entry summed over l ascending, one product and one sum at a time: the plain loops' numbers
+   (their skipped zero products add nothing to sums that start at +0), in register tiles of
+   four rows by sixteen (then eight, four, one) columns. */
+static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ars, int acs,
+                          const double *B, int ldb, double *C, int ldc)
+{
+    for (int i0 = 0; i0 < rows; i0 += 4) {
+        const int nb = rows - i0 < 4 ? rows - i0 : 4;
+        const double *ai = a + i0 * ars;
+        double *ci = C + i0 * ldc;
+        int j0 = 0;
+        for (; j0 + 16 <= cols; j0 += 16) {
+            mpfc_cv8 c0[4], c1[4];
+            for (int q = 0; q < nb; ++q) {
+                c0[q] = mpfc_cld8(ci + q * ldc + j0);
+                c1[q] = mpfc_cld8(ci + q * ldc + j0 + 8);
+            }
+            if (nb == 4) {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
+                    for (int q = 0; q < 4; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            } else {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
+                    for (int q = 0; q < nb; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            }
+            for (int q = 0; q < nb; ++q) {
+                mpfc_cst8(ci + q * ldc + j0, c0[q]);
+                mpfc_cst8(ci + q * ldc + j0 + 8, c1[q]);
+            }
+        }
+        for (; j0 + 8 <= cols; j0 += 8) {
+            mpfc_v4 c0[4], c1[4];
+            for (int q = 0; q < nb; ++q) {
+                c0[q] = mpfc_ld4(ci + q * ldc + j0);
+                c1[q] = mpfc_ld4(ci + q * ldc + j0 + 4);
+            }
+            if (nb == 4) {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
+                    for (int q = 0; q < 4; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            } else {
+                for (int l = 0; l < inner; ++l) {
+                    const double *bl = B + l * ldb + j0;
+                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
+                    for (int q = 0; q < nb; ++q) {
+                        const double s = ai[q * ars + l * acs];
+                        c0[q] += s * x0;
+                        c1[q] += s * x1;
+                    }
+                }
+            }
+            for (int q = 0; q < nb; ++q) {
+                mpfc_st4(ci + q * ldc + j0, c0[q]);
+                mpfc_st4(ci + q * ldc + j0 + 4, c1[q]);
+            }
+        }
+        for (; j0 + 4 <= cols; j0 += 4) {
+            mpfc_v4 c0[4];
+            for (int q = 0; q < nb; ++q) c0[q] = mpfc_ld4(ci + q * ldc + j0);
+            for (int l = 0; l < inner; ++l) {
+                const mpfc_v4 x0 = mpfc_ld4(B + l * ldb + j0);
+                for (int q = 0; q < nb; ++q) c0[q] += ai[q * ars + l * acs] * x0;
+            }
+            for (int q = 0; q < nb; ++q) mpfc_st4(ci + q * ldc + j0, c0[q]);
+        }
+        for (; j0 < cols; ++j0) {
+            double c[4];
+            for (int q = 0; q < nb; ++q) c[q] = ci[q * ldc + j0];
+            for (int l = 0; l < inner; ++l) {
+                const double x = B[l * ldb + j0];
+                for (int q = 0; q < nb; ++q) c[q] += ai[q * ars + l * acs] * x;
+            }
+            for (int q = 0; q < nb; ++q) ci[q * ldc + j0] = c[q];
+        }
+    }
+}
+#endif
 
 /* The Gauss-Newton sums of the condensed QP by a backward recursion over the nodes, from M
    and JM (mpfc_condense's): with V_k = Q_k + A_{k+1}^T V_{k+1} A_{k+1} (Q_k = Jr_k^T Jr_k,
@@ -72,6 +184,13 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
         }
         if (k < N - 1) {  /* + A_{k+1}^T (Vn, gn, yn), A's zeros skipped */
             const double *A1 = A + (k + 1) * nx * nx;
+#ifdef __AVX__
+            memset(T, 0, sizeof(double) * nx * nx);
+            mpfc_gemm_acc(nx, nx, nx, Vn, nx, 1, A1, nx, T, nx);       /* T = Vn A_{k+1} */
+            mpfc_gemm_acc(nx, nx, nx, A1, 1, nx, T, nx, V, nx);        /* V += A^T T */
+            mpfc_gemm_acc(nx, np, nx, A1, 1, nx, yn, np, y, np);       /* y += A^T yn */
+            mpfc_gemm_acc(nx, 1, nx, A1, 1, nx, gn, 1, g, 1);          /* g += A^T gn */
+#else
             for (int l = 0; l < nx; ++l) {  /* T = Vn A_{k+1} */
                 double *Tl = T + l * nx;
                 for (int j = 0; j < nx; ++j) Tl[j] = 0.0;
@@ -93,6 +212,7 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
                     g[i] += a * gn[l];
                 }
             }
+#endif
         }
         /* U = B_k^T V (the inputs' columns of B_k), b0_k, bP_k */
         for (int a = 0; a < nu; ++a) {
@@ -112,6 +232,14 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
         }
         /* H's rows of w_k, columns w_0..w_k: U G_k; bE_k = U E_k */
         const int g_end = (k + 1) * nu;
+#ifdef __AVX__
+        for (int a = 0; a < nu; ++a) {
+            memset(H + (k * nu + a) * n, 0, sizeof(double) * g_end);
+            memset(bE + (k * nu + a) * nx, 0, sizeof(double) * nx);
+        }
+        mpfc_gemm_acc(nu, g_end, nx, U, nx, 1, Mk, ncol, H + k * nu * n, n);
+        mpfc_gemm_acc(nu, nx, nx, U, nx, 1, Mk + cE, ncol, bE + k * nu * nx, nx);
+#else
         for (int a = 0; a < nu; ++a) {
             double *Hr = H + (k * nu + a) * n, *bEa = bE + (k * nu + a) * nx;
             const double *Ua = U + a * nx;
@@ -125,6 +253,7 @@ static void mpfc_condense_backward(int N, int nx, int nu, int np, int nr,
                 for (int e = 0; e < nx; ++e) bEa[e] += u * Ml[cE + e];
             }
         }
+#endif
         for (int a = 0; a < nu; ++a)  /* the diagonal block B_k^T V B_k, symmetric */
             for (int b = 0; b < a; ++b) {
                 double *lo = H + (k * nu + a) * n + k * nu + b;
@@ -164,6 +293,12 @@ void mpfc_condense(int N, int nx, int nu, int np, int nr,
                 for (int j = 0; j < nx; ++j) Mk[i * ncol + cE + j] = Ak[i * nx + j];
         } else {
             const double *Mp = Mk - nx * ncol;
+#ifdef __AVX__
+            if (backward) {  /* long states: in tiles (the short ones' loops are faster) */
+                mpfc_gemm_acc(nx, g_prev, nx, Ak, nx, 1, Mp, ncol, Mk, ncol);
+                mpfc_gemm_acc(nx, ncol - cE, nx, Ak, nx, 1, Mp + cE, ncol, Mk + cE, ncol);
+            } else
+#endif
             for (int i = 0; i < nx; ++i) {
                 double *row = Mk + i * ncol;
                 for (int l = 0; l < nx; ++l) {
@@ -232,6 +367,38 @@ static double clampinf(double v, double big)
     return v > big ? big : (v < -big ? -big : v);
 }
 
+/* s[i] += sum_{j < len} A[i lda + j] v[j] (i < rows), j ascending for each row: eight rows'
+   sums at a time (independent chains, the same numbers as one row after another). */
+static void mpfc_rows_dot(int rows, const double *A, int lda, const double *v, int len,
+                          double *s)
+{
+    int i = 0;
+    for (; i + 8 <= rows; i += 8) {
+        const double *a = A + i * lda;
+        double t0 = s[i], t1 = s[i + 1], t2 = s[i + 2], t3 = s[i + 3];
+        double t4 = s[i + 4], t5 = s[i + 5], t6 = s[i + 6], t7 = s[i + 7];
+        for (int j = 0; j < len; ++j) {
+            const double x = v[j];
+            t0 += a[j] * x;
+            t1 += a[lda + j] * x;
+            t2 += a[2 * lda + j] * x;
+            t3 += a[3 * lda + j] * x;
+            t4 += a[4 * lda + j] * x;
+            t5 += a[5 * lda + j] * x;
+            t6 += a[6 * lda + j] * x;
+            t7 += a[7 * lda + j] * x;
+        }
+        s[i] = t0; s[i + 1] = t1; s[i + 2] = t2; s[i + 3] = t3;
+        s[i + 4] = t4; s[i + 5] = t5; s[i + 6] = t6; s[i + 7] = t7;
+    }
+    for (; i < rows; ++i) {
+        const double *a = A + i * lda;
+        double t = s[i];
+        for (int j = 0; j < len; ++j) t += a[j] * v[j];
+        s[i] = t;
+    }
+}
+
 /* b = b0 + bE dx0 + bP dp; affine = E dx0 + S + S_p dp; the bounds in DAQP's order. */
 void mpfc_feedback(int N, int nx, int nu, int np, const double *M, const double *b0,
                    const double *bE, const double *bP, const double *dx0, const double *dp,
@@ -240,20 +407,18 @@ void mpfc_feedback(int N, int nx, int nu, int np, const double *M, const double 
                    double *b, double *affine, double *lo, double *hi)
 {
     const int n = N * nu, ncol = n + nx + 1 + np, cE = n, cS = n + nx, cP = n + nx + 1;
+    memcpy(b, b0, sizeof(double) * n);
+    mpfc_rows_dot(n, bE, nx, dx0, nx, b);
+    mpfc_rows_dot(n, bP, np, dp, np, b);
     for (int i = 0; i < n; ++i) {
-        double s = b0[i];
-        for (int e = 0; e < nx; ++e) s += bE[i * nx + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += bP[i * np + q] * dp[q];
-        b[i] = s;
         lo[i] = clampinf(wlo[i] - Wf[i], big);
         hi[i] = clampinf(whi[i] - Wf[i], big);
     }
+    for (int i = 0; i < N * nx; ++i) affine[i] = M[i * ncol + cS];
+    mpfc_rows_dot(N * nx, M + cE, ncol, dx0, nx, affine);
+    mpfc_rows_dot(N * nx, M + cP, ncol, dp, np, affine);
     for (int i = 0; i < N * nx; ++i) {
-        const double *row = M + i * ncol;
-        double s = row[cS];
-        for (int e = 0; e < nx; ++e) s += row[cE + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += row[cP + q] * dp[q];
-        affine[i] = s;
+        const double s = affine[i];
         lo[n + i] = clampinf(xlo[i] - Xs[i] - s, big);
         hi[n + i] = clampinf(xhi[i] - Xs[i] - s, big);
     }
@@ -269,20 +434,16 @@ double mpfc_finish(int N, int nx, int nu, int np, int nr, const double *M, const
     const int n = N * nu, ncol = n + nx + 1 + np, cE = n, cP = n + nx + 1;
     double cost = 0.0;
     for (int e = 0; e < nx; ++e) Xnew[e] = x0[e];
-    for (int i = 0; i < N * nx; ++i) {
-        const double *row = M + i * ncol;
-        double s = 0.0;
-        for (int j = 0; j < n; ++j) s += row[j] * dw[j];
-        Xnew[nx + i] = Xs[i] + (s + affine[i]);
-    }
-    for (int rho = 0; rho < N * nr; ++rho) {
-        const double *row = JM + rho * ncol;
-        double s = r0[rho];
-        for (int j = 0; j < n; ++j) s += row[j] * dw[j];
-        for (int e = 0; e < nx; ++e) s += row[cE + e] * dx0[e];
-        for (int q = 0; q < np; ++q) s += row[cP + q] * dp[q];
-        cost += s * s;
-    }
+    double *GdW = Xnew + nx;  /* G dw, then the plan's nodes 1..N */
+    memset(GdW, 0, sizeof(double) * N * nx);
+    mpfc_rows_dot(N * nx, M, ncol, dw, n, GdW);
+    for (int i = 0; i < N * nx; ++i) GdW[i] = Xs[i] + (GdW[i] + affine[i]);
+    double res[N * nr];  /* the residuals after the step */
+    memcpy(res, r0, sizeof(double) * N * nr);
+    mpfc_rows_dot(N * nr, JM, ncol, dw, n, res);
+    mpfc_rows_dot(N * nr, JM + cE, ncol, dx0, nx, res);
+    mpfc_rows_dot(N * nr, JM + cP, ncol, dp, np, res);
+    for (int rho = 0; rho < N * nr; ++rho) cost += res[rho] * res[rho];
     for (int i = 0; i < n; ++i) {
         double wref = 0.0;
         Wnew[i] = Wf[i] + dw[i];
