@@ -48,6 +48,35 @@ static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
 typedef double mpfc_cv8 __attribute__((vector_size(64)));
 static inline mpfc_cv8 mpfc_cld8(const double *p) { mpfc_cv8 v; memcpy(&v, p, sizeof v); return v; }
 static inline void mpfc_cst8(double *p, mpfc_cv8 v) { memcpy(p, &v, sizeof v); }
+/* The rows i0 .. i0 + nb of C += a B over the columns j0 .. in tiles of 2 W columns, two
+   vectors VT (load LD, store ST) a row; the same one product and one sum at a time. */
+#define MPFC_GEMM_ROWS(VT, LD, W, COUNT)                                             \
+    for (int l = 0; l < inner; ++l) {                                                \
+        const double *bl = B + l * ldb + j0;                                         \
+        const VT x0 = LD(bl), x1 = LD(bl + (W));                                     \
+        for (int q = 0; q < (COUNT); ++q) {                                          \
+            const double s = ai[q * ars + l * acs];                                  \
+            c0[q] += s * x0;                                                         \
+            c1[q] += s * x1;                                                         \
+        }                                                                            \
+    }
+#define MPFC_GEMM_TILES(VT, LD, ST, W)                                               \
+    for (; j0 + 2 * (W) <= cols; j0 += 2 * (W)) {                                    \
+        VT c0[4], c1[4];                                                             \
+        for (int q = 0; q < nb; ++q) {                                               \
+            c0[q] = LD(ci + q * ldc + j0);                                           \
+            c1[q] = LD(ci + q * ldc + j0 + (W));                                     \
+        }                                                                            \
+        if (nb == 4) {  /* four rows: a constant trip count the compiler unrolls */  \
+            MPFC_GEMM_ROWS(VT, LD, W, 4)                                             \
+        } else {                                                                     \
+            MPFC_GEMM_ROWS(VT, LD, W, nb)                                            \
+        }                                                                            \
+        for (int q = 0; q < nb; ++q) {                                               \
+            ST(ci + q * ldc + j0, c0[q]);                                            \
+            ST(ci + q * ldc + j0 + (W), c1[q]);                                      \
+        }                                                                            \
+    }
 /* C[i][j] += sum_l a(i, l) B[l][j] (i < rows, j < cols), a(i, l) = a[i ars + l acs], each
    entry summed over l ascending, one product and one sum at a time: the plain loops' numbers
    (their skipped zero products add nothing to sums that start at +0), in register tiles of
@@ -60,70 +89,8 @@ static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ar
         const double *ai = a + i0 * ars;
         double *ci = C + i0 * ldc;
         int j0 = 0;
-        for (; j0 + 16 <= cols; j0 += 16) {
-            mpfc_cv8 c0[4], c1[4];
-            for (int q = 0; q < nb; ++q) {
-                c0[q] = mpfc_cld8(ci + q * ldc + j0);
-                c1[q] = mpfc_cld8(ci + q * ldc + j0 + 8);
-            }
-            if (nb == 4) {
-                for (int l = 0; l < inner; ++l) {
-                    const double *bl = B + l * ldb + j0;
-                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
-                    for (int q = 0; q < 4; ++q) {
-                        const double s = ai[q * ars + l * acs];
-                        c0[q] += s * x0;
-                        c1[q] += s * x1;
-                    }
-                }
-            } else {
-                for (int l = 0; l < inner; ++l) {
-                    const double *bl = B + l * ldb + j0;
-                    const mpfc_cv8 x0 = mpfc_cld8(bl), x1 = mpfc_cld8(bl + 8);
-                    for (int q = 0; q < nb; ++q) {
-                        const double s = ai[q * ars + l * acs];
-                        c0[q] += s * x0;
-                        c1[q] += s * x1;
-                    }
-                }
-            }
-            for (int q = 0; q < nb; ++q) {
-                mpfc_cst8(ci + q * ldc + j0, c0[q]);
-                mpfc_cst8(ci + q * ldc + j0 + 8, c1[q]);
-            }
-        }
-        for (; j0 + 8 <= cols; j0 += 8) {
-            mpfc_v4 c0[4], c1[4];
-            for (int q = 0; q < nb; ++q) {
-                c0[q] = mpfc_ld4(ci + q * ldc + j0);
-                c1[q] = mpfc_ld4(ci + q * ldc + j0 + 4);
-            }
-            if (nb == 4) {
-                for (int l = 0; l < inner; ++l) {
-                    const double *bl = B + l * ldb + j0;
-                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
-                    for (int q = 0; q < 4; ++q) {
-                        const double s = ai[q * ars + l * acs];
-                        c0[q] += s * x0;
-                        c1[q] += s * x1;
-                    }
-                }
-            } else {
-                for (int l = 0; l < inner; ++l) {
-                    const double *bl = B + l * ldb + j0;
-                    const mpfc_v4 x0 = mpfc_ld4(bl), x1 = mpfc_ld4(bl + 4);
-                    for (int q = 0; q < nb; ++q) {
-                        const double s = ai[q * ars + l * acs];
-                        c0[q] += s * x0;
-                        c1[q] += s * x1;
-                    }
-                }
-            }
-            for (int q = 0; q < nb; ++q) {
-                mpfc_st4(ci + q * ldc + j0, c0[q]);
-                mpfc_st4(ci + q * ldc + j0 + 4, c1[q]);
-            }
-        }
+        MPFC_GEMM_TILES(mpfc_cv8, mpfc_cld8, mpfc_cst8, 8)  /* sixteen columns a tile */
+        MPFC_GEMM_TILES(mpfc_v4, mpfc_ld4, mpfc_st4, 4)     /* then eight */
         for (; j0 + 4 <= cols; j0 += 4) {
             mpfc_v4 c0[4];
             for (int q = 0; q < nb; ++q) c0[q] = mpfc_ld4(ci + q * ldc + j0);
