@@ -33,21 +33,30 @@ QP_INF = 1e30
 #: their closed loops unchanged to the bit.
 BACKWARD_MIN_STATE = 16
 
+#: The AVX vector types of the hand-written register tiles (the condensing here, DAQP's
+#: factorization in daqp_factor.py): one definition, guarded, for the sources compiled
+#: alone or together (solvers/preparation.py).
+VECTOR_TYPES_C = r"""
+#include <string.h>
+#ifdef __AVX__
+#ifndef MPFC_VECTOR_TYPES
+#define MPFC_VECTOR_TYPES
+typedef double mpfc_v4 __attribute__((vector_size(32)));
+static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
+typedef double mpfc_v8 __attribute__((vector_size(64)));
+static inline mpfc_v8 mpfc_ld8(const double *p) { mpfc_v8 v; memcpy(&v, p, sizeof v); return v; }
+static inline void mpfc_st8(double *p, mpfc_v8 v) { memcpy(p, &v, sizeof v); }
+#endif
+#endif
+"""
+
 #: The C source of the three steps (and of the fused feedback), compiled once.
-CONDENSING_C = r"""
+CONDENSING_C = VECTOR_TYPES_C + r"""
 #include <string.h>
 #include <time.h>
 
 #ifdef __AVX__
-#ifndef MPFC_V4
-#define MPFC_V4
-typedef double mpfc_v4 __attribute__((vector_size(32)));
-static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
-static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
-#endif
-typedef double mpfc_cv8 __attribute__((vector_size(64)));
-static inline mpfc_cv8 mpfc_cld8(const double *p) { mpfc_cv8 v; memcpy(&v, p, sizeof v); return v; }
-static inline void mpfc_cst8(double *p, mpfc_cv8 v) { memcpy(p, &v, sizeof v); }
 /* The rows i0 .. i0 + nb of C += a B over the columns j0 .. in tiles of 2 W columns, two
    vectors VT (load LD, store ST) a row; the same one product and one sum at a time. */
 #define MPFC_GEMM_ROWS(VT, LD, W, COUNT)                                             \
@@ -89,7 +98,7 @@ static void mpfc_gemm_acc(int rows, int cols, int inner, const double *a, int ar
         const double *ai = a + i0 * ars;
         double *ci = C + i0 * ldc;
         int j0 = 0;
-        MPFC_GEMM_TILES(mpfc_cv8, mpfc_cld8, mpfc_cst8, 8)  /* sixteen columns a tile */
+        MPFC_GEMM_TILES(mpfc_v8, mpfc_ld8, mpfc_st8, 8)  /* sixteen columns a tile */
         MPFC_GEMM_TILES(mpfc_v4, mpfc_ld4, mpfc_st4, 4)     /* then eight */
         for (; j0 + 4 <= cols; j0 += 4) {
             mpfc_v4 c0[4];

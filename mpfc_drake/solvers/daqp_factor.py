@@ -23,6 +23,7 @@ import ctypes
 import numpy as np
 
 from mpfc_drake.ocp.codegen import load_vectorized_library
+from mpfc_drake.solvers.condensing import VECTOR_TYPES_C
 
 #: The DAQPWorkspace fields the C code reads and writes, in the order of its ``offs`` array,
 #: then the DAQPSettings fields it reads (solvers/daqp_c.py mirrors both structs).
@@ -30,7 +31,7 @@ WORK_FIELDS = ("M", "Rinv", "scaling", "RinvD", "sense", "prox_mask", "n_prox", 
                "n_active", "reuse_ind", "settings", "avi", "eq", "bnb", "state")
 SETTINGS_FIELDS = ("zero_tol", "eps_prox", "primal_tol")
 
-DAQP_FACTOR_C = r"""
+DAQP_FACTOR_C = VECTOR_TYPES_C + r"""
 #include <math.h>
 #include <string.h>
 
@@ -55,15 +56,6 @@ static inline int mpfc_mark(int s)
    products are summed in DAQP's order (a tile runs over the shared index in that order),
    one product and one sum at a time; the products of a tile's zero entries (below a
    diagonal, A's zeros) add nothing. */
-#ifndef MPFC_V4
-#define MPFC_V4
-typedef double mpfc_v4 __attribute__((vector_size(32)));
-static inline mpfc_v4 mpfc_ld4(const double *p) { mpfc_v4 v; memcpy(&v, p, sizeof v); return v; }
-static inline void mpfc_st4(double *p, mpfc_v4 v) { memcpy(p, &v, sizeof v); }
-#endif
-typedef double mpfc_v8 __attribute__((vector_size(64)));
-static inline mpfc_v8 mpfc_ld8(const double *p) { mpfc_v8 v; memcpy(&v, p, sizeof v); return v; }
-static inline void mpfc_st8(double *p, mpfc_v8 v) { memcpy(p, &v, sizeof v); }
 
 /* H = R'R by rows (update_Rinv's Cholesky): R_ij = (H_ij - sum_k R_ki R_kj) / R_ii, k
    ascending (the rows above a block of four first, in tiles); R's diagonal holds 1 / R_ii,
