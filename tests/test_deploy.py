@@ -153,6 +153,29 @@ def test_velocity_guard_keeps_the_bound_and_passes_safe_commands(arm_name, reque
 
 
 @pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
+def test_velocity_guard_prepared_ahead_gives_the_same_torque(arm_name, request):
+    """The guard's command-free part computed ahead (the station does it while it waits for
+    the command) changes no number, whether the command is limited or not, and is not used
+    at another state."""
+    arm = request.getfixturevalue(arm_name)
+    guard = arm.guard
+    rng = np.random.default_rng(4)
+    limited = 0
+    for k, (q, v) in enumerate(_sampled_states(arm, rng, 40)):
+        u = arm.u_bound * rng.uniform(-1, 1, arm.n)
+        guard._prepared = None
+        alone = guard.limited(0.003 * k, q, v, u)
+        guard.prepare(0.003 * k, q, v)
+        ahead = guard.limited(0.003 * k, q, v, u)
+        assert np.array_equal(alone[0], ahead[0]) and alone[1] == ahead[1]
+        limited += alone[1]
+        other = guard.limited(0.003 * k, q, -v, u)  # another state: prepared for none
+        guard._prepared = None
+        assert np.array_equal(other[0], guard.limited(0.003 * k, q, -v, u)[0])
+    assert limited > 0
+
+
+@pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
 def test_velocity_guard_keeps_the_bound_of_the_station_itself(arm_name, request):
     """The guarded torque held one period on the station's own simulation (contact law,
     velocity terms, self-contacts if any) keeps |q'_i| <= v_bound_i, and the guard's

@@ -341,6 +341,7 @@ def run_hardware_sim(scenario, duration_s: float | None = None, lcm_url: str | N
                 x_now = ports["state"].Eval(context)
                 q_now, v = x_now[:n], x_now[n:]
                 prepared[0] = None
+                arm.guard.prepare(t, q_now, v)  # the guard's command-free part, ahead
                 overran = wait_until(lcm, deadline, realtime.spin_wait,
                                      functools.partial(prepare, t, expected, q_now, v))
                 probe.start()

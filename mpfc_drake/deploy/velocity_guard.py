@@ -56,8 +56,10 @@ class VelocityGuard:
         self._data = self._model.createData()
         self.target = (1.0 - GUARD_MARGIN) * np.asarray(arm.v_bound, dtype=float)
         self._q_bound = np.asarray(arm.q_bound, dtype=float)
+        self._prepared: tuple | None = None  # prepare's (t, q, v, brake, targets, torques)
 
-    def brake(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
+    def brake(self, t: float, q: np.ndarray, v: np.ndarray,
+              torques: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, float]:
         """(the brake-and-hold torque [N m], its scale s in [0, 1]): u = h + s d with the
         hold h = c(q, q') - J(q)^T f(q, q', t) and the damping d = -r M(q) q' / delta
         (r = BRAKE_RATE), so that q'' = -s r q' / delta by (5.1) (g(q) compensated): every
@@ -65,11 +67,12 @@ class VelocityGuard:
         joints' coupling push it with. s is the largest in [0, 1] that keeps |u_i| <=
         u_bound_i; where the hold alone needs more, the hold scaled into the bounds (s = 0).
         The damping brake of mpfc_drake.braking alone lets a contact that the command was
-        holding push a joint at rest, the light wrist first, past its position bound."""
+        holding push a joint at rest, the light wrist first, past its position bound.
+        ``torques``: _torques at this state, if already known."""
         m, d, h = self._model, self._data, self.arm.period
         ub = np.asarray(self.arm.u_bound, dtype=float)
-        c = pin.rnea(m, d, q, v, np.zeros_like(v)) - pin.computeGeneralizedGravity(m, d, q)
-        tau_ext = self.arm.robot.tool_jacobian(q).T @ self.contact_force(t, q, v)  # J^T f
+        tau_ext, g = self._torques(t, q, v) if torques is None else torques
+        c = pin.rnea(m, d, q, v, np.zeros_like(v)) - g
         hold = c - tau_ext  # (5.1): cancels all but M(q) q''
         peak = float(np.max(np.abs(hold) / ub))
         if peak > 1.0:
@@ -97,19 +100,41 @@ class VelocityGuard:
         self._plant.SetPositionsAndVelocities(self._plant_context, np.concatenate([q, v]))
         return self._force.Eval(self._context)
 
-    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray,
-                     tau: np.ndarray) -> np.ndarray:
-        """q'' [rad/s^2] = M(q)^-1 (tau + J(q)^T f - c(q, q')) (5.1, g(q) compensated), by
-        Pinocchio's ABA with the model's own g(q) added back to the torque."""
+    def _torques(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J(q)^T f(q, q', t), g(q)) [N m]: what acceleration adds to the command."""
         m, d = self._model, self._data
         tau_ext = self.arm.robot.tool_jacobian(q).T @ self.contact_force(t, q, v)  # J^T f
-        tau_g = tau + tau_ext + pin.computeGeneralizedGravity(m, d, q)  # (5.1)
-        return pin.aba(m, d, q, v, tau_g).copy()
+        return tau_ext, pin.computeGeneralizedGravity(m, d, q).copy()
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                     torques: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """q'' [rad/s^2] = M(q)^-1 (tau + J(q)^T f - c(q, q')) (5.1, g(q) compensated), by
+        Pinocchio's ABA with the model's own g(q) added back to the torque; ``torques``:
+        _torques at this state, if already known."""
+        tau_ext, g = self._torques(t, q, v) if torques is None else torques
+        return pin.aba(self._model, self._data, q, v, tau + tau_ext + g).copy()  # (5.1)
+
+    def prepare(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Compute ahead, at (t, q, q') (e.g. while the station waits for the command), what
+        limited needs there that does not depend on the command: the brake, the targets and
+        the first RK4 stage's torques. limited at that state then only adds what the command
+        changes, with the same numbers."""
+        q, v = np.asarray(q, dtype=float).copy(), np.asarray(v, dtype=float).copy()
+        torques = self._torques(t, q, v)
+        b, scale = self.brake(t, q, v, torques)
+        self._prepared = (t, q, v, b, self.targets(q, v, scale), torques)
+
+    def _prepared_at(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple | None:
+        p = self._prepared
+        if p is not None and p[0] == t and np.array_equal(p[1], q) and np.array_equal(p[2], v):
+            return p
+        return None
 
     def predict(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q' at t + delta [rad/s] under tau held: one RK4 step of (5.1)."""
         h = self.arm.period
-        a1 = self.acceleration(t, q, v, tau)
+        p = self._prepared_at(t, q, v)
+        a1 = self.acceleration(t, q, v, tau, None if p is None else p[5])
         v2 = v + 0.5 * h * a1
         a2 = self.acceleration(t + 0.5 * h, q + 0.5 * h * v, v2, tau)
         v3 = v + 0.5 * h * a2
@@ -145,8 +170,12 @@ class VelocityGuard:
         take the arm further out than the controller would have (then u itself, reported
         as not limited)."""
         q, v, u = (np.asarray(x, dtype=float) for x in (q, v, u))
-        b, scale = self.brake(t, q, v)  # arm.brake_torque
-        bounds = self.targets(q, v, scale)
+        p = self._prepared_at(t, q, v)
+        if p is None:
+            b, scale = self.brake(t, q, v)  # arm.brake_torque
+            bounds = self.targets(q, v, scale)
+        else:
+            b, bounds = p[3], p[4]
         v_cmd = self.predict(t, q, v, u)
         if self._keeps(v_cmd, bounds):
             return u, False
