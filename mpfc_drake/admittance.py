@@ -132,10 +132,20 @@ class ForceDirection:
             if self.axis.shape != (m,):
                 raise ValueError(f"admittance.axis: needs {m} components (the path's "
                                  f"dimension), got {list(axis)}")
+        # d as Python floats when it is the same at every theta (a fixed axis, a constant
+        # frame's axis): at() hands out copies of it
+        self._constant = (self(path.theta_min).tolist()
+                          if kind == "axis" or getattr(path, "constant_frame", False) else None)
 
     def __call__(self, theta):
         d = self._axis(theta)
         return -d if self.sign < 0.0 else d
+
+    def at(self, theta: float) -> list[float]:
+        """d(theta) at one theta as Python floats (a block's per-sample terms)."""
+        if self._constant is not None:
+            return self._constant.copy()
+        return self(theta).tolist()
 
     def _axis(self, theta):
         if self.kind == "normal":

@@ -37,16 +37,21 @@ from mpfc_drake.robot import RobotModel
 log = logging.getLogger(__name__)
 
 
-def torque_ratio(J, f, u_bound) -> float:
+def torque_ratio(J, f, u_bound, contact_torque: list[float] | None = None) -> float:
     """max_i |(J^T f)_i| / u_bound_i: the contact torque of the force ``f`` [N] on the tool
     (the -J^T F term of 5.2a) against the torque bounds [N m] (J: m rows of n, nested lists
-    of Python floats or an array)."""
-    if isinstance(J, list):
+    of Python floats or an array; ``contact_torque``: J^T f when the caller has it)."""
+    if contact_torque is not None:
+        tau = contact_torque
+    elif not isinstance(J, list):
+        tau = (np.asarray(J).T @ np.asarray(f, dtype=float)).tolist()
+    elif len(f) == 2:  # the planar arm: the products written out (cheaper)
+        f1, f2 = f
+        tau = [a * f1 + b * f2 for a, b in zip(*J, strict=True)]
+    else:
         tau = [sum(a * b for a, b in zip(column, f, strict=True))
                for column in zip(*J, strict=True)]
-    else:
-        tau = (np.asarray(J).T @ np.asarray(f, dtype=float)).tolist()
-    return max(abs(t) / b for t, b in zip(tau, u_bound, strict=True))
+    return max([abs(t) / b for t, b in zip(tau, u_bound, strict=True)])
 
 
 def check_start_contact(environment, q0, u_bound) -> None:

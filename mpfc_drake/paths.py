@@ -49,8 +49,15 @@ class Path(ABC):
         self.theta_max = float(theta_max)
 
     # -- geometry supplied by each path -------------------------------------------------
+    #: Whether the frame (t, n, b) is the same at every theta (a straight line on a plane).
+    constant_frame = False
+
     @abstractmethod
     def position(self, theta): ...
+
+    def position_list(self, theta: float) -> list[float]:
+        """p(theta) [m] at one theta as Python floats (a block's per-sample terms)."""
+        return self.position(theta).tolist()
 
     @abstractmethod
     def first(self, theta):
@@ -436,10 +443,16 @@ class Line(PlanarPath):
         # (start, slope) as Python floats for scalar_terms; None for a line in space.
         self._planar = ((*self.start.tolist(), *self._slope.tolist())
                         if self._slope.size == 2 else None)
+        self._start_slope = tuple(zip(self.start.tolist(), self._slope.tolist(), strict=True))
 
     def position(self, theta):
         th = np.asarray(theta, dtype=float)
         return self.start + self._slope * (th - self.theta_min)[..., None]
+
+    def position_list(self, theta: float) -> list[float]:
+        """position at one theta in Python floats, the same operations in the same order."""
+        s = float(theta) - self.theta_min
+        return [a + k * s for a, k in self._start_slope]
 
     def first(self, theta):
         th = np.asarray(theta, dtype=float)
@@ -720,8 +733,13 @@ class TableLine(Path3D):
         self._n = np.cross(m, self._t)
         self._b = np.cross(self._t, self._n)
 
+    constant_frame = True
+
     def position(self, theta):
         return self._line.position(theta)
+
+    def position_list(self, theta: float) -> list[float]:
+        return self._line.position_list(theta)
 
     def first(self, theta):
         return self._line.first(theta)

@@ -87,7 +87,8 @@ def test_all_finite_is_isfinite_all():
     arrays = [rng.normal(size=(11, 8)), rng.normal(size=8), np.zeros(0),
               np.array([1e308, 1e308]),  # finite entries whose sum overflows
               np.array([np.inf, -np.inf]), np.array([1.0, np.nan]),
-              np.array([[0.0, np.inf]]), np.array([-1e308, -1e308, 1.0])]
+              np.array([[0.0, np.inf]]), np.array([-1e308, -1e308, 1.0]),
+              np.full((3, 2), 1e200), np.array([[1.0, np.nan], [0.0, 2.0]])]
     for a in arrays:
         for b in arrays:
             assert all_finite(a, b) == bool(np.isfinite(a).all() and np.isfinite(b).all())
@@ -148,3 +149,71 @@ def test_update_counts_fallbacks_in_place():
     assert diag[DIAGNOSTICS.index("fallbacks")] == 2.0
     assert diag[DIAGNOSTICS.index("solver_ok")] == 1.0
     assert diag[DIAGNOSTICS.index("solve_time")] > 0.0
+
+
+@pytest.fixture(scope="module")
+def table_ocp():
+    return PathFollowingOcp.from_scenario(load_scenario("lwr7_table_binormal"))
+
+
+def test_seven_joint_kinematics_in_one_pass(table_ocp):
+    """(h(q), J(q)) of one kinematics pass (tool_position_jacobian) are tool_position's and
+    tool_jacobian's to the bit, and tool_terms gives them as lists (y) and the array (J)."""
+    ocp, robot = table_ocp, table_ocp.robot
+    assert ocp._planar is None and ocp._position_jacobian is not None
+    for q in np.random.default_rng(5).uniform(-2.9, 2.9, (200, 7)):
+        y, J = robot.tool_position_jacobian(q)
+        np.testing.assert_array_equal(y, robot.tool_position(q))
+        np.testing.assert_array_equal(J, robot.tool_jacobian(q))
+        ty, tJ, td = ocp.tool_terms(q.tolist(), -1.0)
+        assert ty == y.tolist() and td == ocp.direction(-1.0).tolist()
+        np.testing.assert_array_equal(tJ, J)
+
+
+def test_path_and_direction_lists_are_the_arrays(force_ocp, table_ocp):
+    """position_list and ForceDirection.at are position(theta).tolist() and
+    d(theta).tolist() to the bit: the table's line (its constant binormal, turned into the
+    table), a planar circle's normal, a line in the plane and a fixed axis."""
+    from mpfc_drake.admittance import ForceDirection
+    from mpfc_drake.paths import Line
+
+    line = Line([0.1, -0.3], [0.45, 0.2], -3.0, 0.5)
+    directions = [table_ocp.direction, force_ocp.direction,
+                  ForceDirection(line, "axis", (0.3, -0.4), -1.0),
+                  ForceDirection(line, "tangential")]
+    assert table_ocp.direction._constant is not None  # the table's binormal, held
+    thetas = [*np.random.default_rng(6).uniform(-7.0, 1.0, 100).tolist(), -0.0, np.nan]
+    for d in directions:
+        for theta in thetas:
+            assert d.path.position_list(theta) == d.path.position(theta).tolist() or (
+                np.isnan(theta))
+            np.testing.assert_array_equal(d.at(theta), d(theta))
+    first = table_ocp.direction.at(-1.0)
+    first[0] = 5.0  # a copy: the held direction is not changed through it
+    assert table_ocp.direction.at(-1.0) == table_ocp.direction(-1.0).tolist()
+
+
+def test_parameters_from_the_sensor_tests_torque(table_ocp, force_ocp):
+    """parameter_list with the caller's J^T f (the sensor test's) is parameter_list without
+    it to the bit; torque_ratio's planar products are its entry-wise sums'."""
+    from mpfc_drake.feasibility import torque_ratio
+
+    rng = np.random.default_rng(7)
+    for ocp in (table_ocp, force_ocp):
+        u_bound = list(ocp.s.u_bound)
+        for _ in range(50):
+            q = rng.uniform(-2.0, 2.0, ocp.layout.n).tolist()
+            theta = float(rng.uniform(-5.0, -0.5))
+            f = rng.normal(0.0, 5.0, ocp.layout.m).tolist()
+            tool = ocp.tool_terms(q, theta)
+            J = np.asarray(tool[1], dtype=float)
+            tau = (J.T @ np.array(f)).tolist()
+            if not isinstance(tool[1], list):
+                assert (ocp.parameter_list(theta, f, None, tool, tau)
+                        == ocp.parameter_list(theta, f, None, tool))
+            if isinstance(tool[1], list):  # the entry-wise sums of the lists
+                tau = [sum(a * b for a, b in zip(c, f, strict=True))
+                       for c in zip(*tool[1], strict=True)]
+            ratio = max(abs(t) / b for t, b in zip(tau, u_bound, strict=True))
+            assert torque_ratio(tool[1], f, u_bound) == ratio
+            assert torque_ratio(tool[1], f, u_bound, tau) == ratio

@@ -120,6 +120,14 @@ class Lwr7Model(PinocchioArm):
                                      self.tool_frame, pin.LOCAL_WORLD_ALIGNED)
         return J[:3, :].copy()
 
+    def tool_position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(h(q), dh/dq) at once: the Jacobian's pass computes the joint placements, so the
+        tool point needs only the frame's placement after it (one kinematics pass)."""
+        J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float),
+                                     self.tool_frame, pin.LOCAL_WORLD_ALIGNED)[:3, :].copy()
+        y = pin.updateFramePlacement(self.model, self.data, self.tool_frame).translation
+        return y.copy(), J
+
     # -- inverse kinematics -----------------------------------------------------------------
     def inverse_kinematics(self, target: np.ndarray, q_seed: np.ndarray,
                            posture: np.ndarray | None = POSTURE_RAD, posture_gain: float = 0.5,

@@ -157,6 +157,8 @@ class PathFollowingOcp:
         # the planar arm's h(q), J(q) in closed form (checked against Pinocchio when built),
         # else the robot's own (Pinocchio): tool_kinematics
         self._planar = robot.closed_form if isinstance(robot, RobotModel) else None
+        # (h(q), J(q)) in one kinematics pass where the robot has it (the seven joints)
+        self._position_jacobian = getattr(robot, "tool_position_jacobian", None)
         # viable_virtual_state's bounds as Python floats, (lower, upper) a virtual state;
         # gamma's x bounds (+-inf) intersected with the admittance's gamma_bounds (4.41f):
         # one clamp to the intersection is the two clamps in turn
@@ -211,6 +213,8 @@ class PathFollowingOcp:
                 return self._planar.position_jacobian(q)
             except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
                 pass
+        if position and self._position_jacobian is not None:
+            return self._position_jacobian(q)
         return (self.robot.tool_position(q) if position else None), self.robot.tool_jacobian(q)
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
@@ -226,27 +230,31 @@ class PathFollowingOcp:
         if self._planar is not None:
             try:
                 y1, y2, j11, j12, j21, j22 = self._planar.scalar(q[0], q[1])
-                return [y1, y2], [[j11, j12], [j21, j22]], self.direction(theta).tolist()
+                return [y1, y2], [[j11, j12], [j21, j22]], self.direction.at(theta)
             except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
                 pass
         y, J = self.tool_kinematics(np.array(q), position)
-        return (None if y is None else y.tolist()), J, self.direction(theta).tolist()
+        return (None if y is None else y.tolist()), J, self.direction.at(theta)
 
     def depth(self, y, d, theta: float) -> float:
         """The tool's offset along d from the path, d(theta)^T (y - p(theta)) [m] (4.39)
         (y, d: arrays or lists)."""
-        p = self.path.position(theta).tolist()
+        p = self.path.position_list(theta)
         if len(p) == 2:  # the planar paths: the two products written out (cheaper)
             return d[0] * (y[0] - p[0]) + d[1] * (y[1] - p[1])
         return sum(map(mul, d, map(sub, y, p)))
 
     def parameter_list(self, theta0: float, force_on_tool: list[float],
-                       gamma_reference: float | None, tool) -> list[float]:
+                       gamma_reference: float | None, tool,
+                       contact_torque: list[float] | None = None) -> list[float]:
         """parameters' p as a list, from ``tool`` = tool_terms(q_0, theta_0) (y, J, d) and
-        the force on the tool [N] in Python floats."""
+        the force on the tool [N] in Python floats; ``contact_torque``: J^T f of that force
+        (an array J's product, as computed here) when the caller has it."""
         y0, J0, d0 = tool
         f = force_on_tool
-        if not isinstance(J0, list):  # -J^T F of (5.2a), J an array
+        if contact_torque is not None:  # -J^T F of (5.2a)
+            p = list(contact_torque)
+        elif not isinstance(J0, list):  # -J^T F of (5.2a), J an array
             p = (J0.T @ np.array(f)).tolist()
         elif len(f) == 2:  # the planar arm: the products written out (cheaper)
             f1, f2 = f

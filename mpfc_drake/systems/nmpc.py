@@ -17,7 +17,7 @@ from mpfc_drake.systems.controller_base import ControllerBase
 from mpfc_drake.systems.nmpc_settings import NmpcSettings
 
 log = logging.getLogger(__name__)
-_sum = np.add.reduce
+_vdot = np.vdot
 
 #: A measured force is implausible when its contact torque J(q)^T f exceeds the torque bounds
 #: this many times over (max_i |(J^T f)_i| / u_bound_i): the arm, whose |u| is bounded, cannot
@@ -42,14 +42,15 @@ HOLD_FORCE_FRACTION = 1.5
 
 def all_finite(*arrays) -> bool:
     """np.isfinite(a).all() of every array (or list of floats), cheaper: an IEEE sum with a
-    NaN or an infinity in it is not finite, so a finite sum proves every entry finite; only
-    a sum that is not (an entry that is not, or an overflow) takes the entry-wise test."""
+    NaN or an infinity in it is not finite, so a finite sum proves every entry finite (for
+    a matrix the sum of its squares, one BLAS call); only a sum that is not (an entry that
+    is not, or an overflow) takes the entry-wise test."""
     total = 0.0
     for a in arrays:  # lists and vectors in Python floats (cheaper for a few entries)
         if isinstance(a, list):
             total += sum(a)
         else:
-            total += sum(a.tolist()) if a.ndim == 1 else float(_sum(a, axis=None))
+            total += sum(a.tolist()) if a.ndim == 1 else float(_vdot(a, a))
     return math.isfinite(total) or all(bool(np.isfinite(np.asarray(a, dtype=float)).all())
                                        for a in arrays)
 
@@ -457,7 +458,8 @@ class NmpcController(ControllerBase):
 
     # -- sensor faults ----------------------------------------------------------------------
     def _plausible_force(self, t: float, f: list[float], J, x_arm: list[float],
-                         record: list[float]) -> tuple[list[float], bool, bool]:
+                         record: list[float], contact_torque: list[float] | None = None
+                         ) -> tuple[list[float], bool, bool]:
         """(the force to use [N], whether it is held, whether the arm's motion showed the
         measurement wrong): the measured ``f``, or the last plausible force of ``record``
         while ``f`` has jumped into the implausible range (_implausible) from a force within it:
@@ -467,14 +469,17 @@ class NmpcController(ControllerBase):
         the measurement was taken at (delay_steps samples ago: the motion it caused is the
         one of then), from that sample's (q, q') with the input applied then, against the
         (q, q') that followed: a real force moves the arm (an impact on a stiff wall is
-        confirmed one sample late), a sensor's spike does not."""
+        confirmed one sample late), a sensor's spike does not. ``contact_torque``: J^T f
+        when the caller has it."""
         L = self.layout
         n, m = L.n, L.m
         held, last = int(record[0]), record[1:1 + m]
-        if not (all(map(math.isfinite, f)) and all(map(math.isfinite, last))
-                and held < self._max_fault_samples):
+        # every entry finite: a finite sum proves it (all_finite), else the entry-wise test
+        finite = math.isfinite(sum(f) + sum(last)) or (all(map(math.isfinite, f))
+                                                     and all(map(math.isfinite, last)))
+        if not (finite and held < self._max_fault_samples):
             return f, False, False
-        if not self._implausible(J, f):
+        if not self._implausible(J, f, contact_torque):
             return f, False, False
         if held == 0:  # a jump into the implausible range: held until the motion tells
             if self._implausible(J, last):
@@ -499,12 +504,15 @@ class NmpcController(ControllerBase):
                         np.round(last, 1).tolist())
         return last, True, True
 
-    def _implausible(self, J, f: list[float]) -> bool:
+    def _implausible(self, J, f: list[float], contact_torque: list[float] | None = None
+                     ) -> bool:
         """Whether the force ``f`` [N] on the tool is beyond SENSOR_FAULT_TORQUE_RATIO times
-        what the torque bounds hold, or beyond SENSOR_FAULT_FORCE_FRACTION F_d."""
+        what the torque bounds hold, or beyond SENSOR_FAULT_FORCE_FRACTION F_d
+        (``contact_torque``: J^T f when the caller has it)."""
         if self._fault_force_N is not None and math.hypot(*f) > self._fault_force_N:
             return True
-        return torque_ratio(J, f, self._u_bound_list) > SENSOR_FAULT_TORQUE_RATIO
+        return (torque_ratio(J, f, self._u_bound_list, contact_torque)
+                > SENSOR_FAULT_TORQUE_RATIO)
 
     def _sensor_record(self, held: bool, record: list[float], f: list[float],
                        x_arm: list[float], u: np.ndarray) -> list[float]:
@@ -573,7 +581,7 @@ class NmpcController(ControllerBase):
         n, ith = L.n, L.theta
         # The sample's small vectors in Python floats (fewer numpy calls), arrays for the solver.
         warm, plan_left = extra[:2].tolist()
-        warm, plan_left = warm > 0.5, int(round(plan_left))
+        warm, plan_left = warm > 0.5, round(plan_left)  # round: an int
         sx, sw, sy, sp, sc = self._parts
         X_prev = extra[sx].reshape(ocp.N + 1, ocp.nx)
         W_prev = extra[sw].reshape(ocp.N, ocp.nu)
@@ -588,8 +596,12 @@ class NmpcController(ControllerBase):
         theta0 = x0[ith]
         tool = ocp.tool_terms(x0[:n], theta0, self._needs_position)  # h(q_0), J(q_0), d
         f_raw = f_meas.tolist()
-        f_used, held, sensor_fault = self._plausible_force(t, f_raw, tool[1], x0[:2 * n],
-                                                           record)
+        J = tool[1]
+        # J^T f of the measured force (5.2a), an array J's product once: the sensor test's
+        # and (when that force is used as measured) the parameters'
+        tau_raw = None if isinstance(J, list) else (J.T @ np.array(f_raw)).tolist()
+        f_used, held, sensor_fault = self._plausible_force(t, f_raw, J, x0[:2 * n], record,
+                                                           tau_raw)
         if held:
             f_meas = np.array(f_used)
         Y = None
@@ -601,7 +613,8 @@ class NmpcController(ControllerBase):
             f_meas, Y = self._compensate(f_meas, np.array(tool[0]), Y, theta0, x0,
                                          extra[sp], np.array(tool[2]))
         f = f_meas.tolist()
-        p = ocp.parameter_list(theta0, f, self.gamma_reference, tool)
+        p = ocp.parameter_list(theta0, f, self.gamma_reference, tool,
+                               None if held or self._delay else tau_raw)
         if self._tau_gain < 1.0:
             tau_prev = extra[sp][:n].tolist()
             if all(map(math.isfinite, tau_prev)):
