@@ -217,3 +217,40 @@ def test_parameters_from_the_sensor_tests_torque(table_ocp, force_ocp):
             ratio = max(abs(t) / b for t, b in zip(tau, u_bound, strict=True))
             assert torque_ratio(tool[1], f, u_bound) == ratio
             assert torque_ratio(tool[1], f, u_bound, tau) == ratio
+
+
+def test_arm_steps_are_the_steps_one_call_each(force_ocp):
+    """HorizonKernel.arm_steps (the delay compensation's forward simulation, on the compiled
+    step's own buffers) is step called once an interval, w = (u, 0), to the bit; so is its
+    CasADi-VM route; and a step after it is not changed by what it left in the buffers."""
+    from mpfc_drake.ocp.horizon import HorizonKernel
+
+    model, L = force_ocp.model, force_ocp.layout
+    compiled = model.kernel
+    vm = HorizonKernel(model.arm, 2, model.period_s, model.substeps, compile=False,
+                       admittance_step=model.admittance_step, layout=L)
+    assert compiled.compiled and not vm.compiled
+    rng = np.random.default_rng(8)
+    for kernel in (compiled, vm):
+        for _ in range(20):
+            x = np.zeros(L.n_timing)
+            x[L.arm] = rng.normal(0.0, 1.0, 2 * L.n)
+            U, tau = rng.normal(0.0, 20.0, (4, L.n)), rng.normal(0.0, 2.0, L.n)
+            expected, w = x, np.zeros(force_ocp.nu)
+            for u in U:
+                w[:L.n] = u
+                expected = kernel.step(expected, w, tau)
+            np.testing.assert_array_equal(kernel.arm_steps(x, U[::-1][::-1], tau), expected)
+        w = rng.normal(0.0, 1.0, force_ocp.nu)
+        first = kernel.step(x, w, tau)
+        kernel.arm_steps(x, U, -tau)
+        np.testing.assert_array_equal(kernel.step(x, w, tau), first)
+
+
+def test_planar_tool_position_is_the_kinematics(force_ocp):
+    """tool_position's closed form alone is tool_kinematics' y to the bit (NaN as NaN)."""
+    rng = np.random.default_rng(9)
+    for q in [*rng.uniform(-3.0, 3.0, (200, 2)), np.array([np.inf, 0.2]),
+              np.array([np.nan, 0.1])]:
+        np.testing.assert_array_equal(force_ocp.tool_position(q),
+                                      force_ocp.tool_kinematics(q)[0])

@@ -295,6 +295,22 @@ class CompiledFunction:
         buf = self._in[i]
         buf[...] = np.reshape(value, buf.shape, order="F")
 
+    def input_buffer(self, i: int) -> np.ndarray:
+        """Input ``i``'s buffer (column-major, the function's shape of it), for a caller that
+        writes it in place before :meth:`evaluate`."""
+        return self._in[i]
+
+    def evaluate(self) -> list[np.ndarray]:
+        """The call on the inputs as they are in the buffers (set_input, input_buffer):
+        views of the output buffers, as a call gives them."""
+        if not self.compiled:
+            result = self.function(*self._in)
+            result = result if isinstance(result, (list, tuple)) else [result]
+            return [np.asarray(r.full(), order="F") for r in result]
+        if self._f(self._arg, self._res, self._iw, self._w, 0) != 0:
+            raise RuntimeError(f"{self.function.name()}: evaluation failed")
+        return self._out
+
     def input_addresses(self) -> list[int]:
         """The addresses of the input buffers, in the order of the function's inputs."""
         return [b.ctypes.data for b in self._in]

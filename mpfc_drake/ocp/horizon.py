@@ -296,6 +296,22 @@ class HorizonKernel:
         (xn,) = self._step(xr, w, tau_ext)
         return xn.ravel().copy()
 
+    def arm_steps(self, xr: np.ndarray, torques: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
+        """x_r after :meth:`step` under each row u (n,) of ``torques`` in turn, the rest of w
+        (the timing input) 0 and the contact torque tau_ext held: the compiled step on its
+        own input buffers, each interval's x_r_{k+1} copied into them, the same numbers as
+        the steps one call each."""
+        f, n = self._step, self.layout.n
+        x_in, w_in, tau_in = (f.input_buffer(i) for i in range(3))
+        x_in[...] = np.reshape(xr, x_in.shape, order="F")
+        w_in[...] = 0.0
+        tau_in[...] = np.reshape(tau_ext, tau_in.shape, order="F")
+        for u in torques:
+            w_in[:n, 0] = u
+            (xn,) = f.evaluate()
+            x_in[...] = xn
+        return x_in.ravel().copy()
+
     def interval(self, xr: np.ndarray, w: np.ndarray, tau_ext: np.ndarray):
         """x_r_{k+1} (2n + 2,), dF/dx_r (2n + 2, 2n + 2), dF/d(w, tau_ext) (2n + 2, 2n + 1)
         of one interval."""

@@ -219,9 +219,12 @@ class PathFollowingOcp:
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """y = h(q) [m] (5.2b), as tool_kinematics gives it."""
-        if self._planar is None:
-            return self.robot.tool_position(q)
-        return self.tool_kinematics(q)[0]
+        if self._planar is not None:
+            try:  # the closed form's y alone
+                return np.array(self._planar.scalar(float(q[0]), float(q[1]))[:2])
+            except ValueError:  # math.cos(inf): Pinocchio's NaN (the block's check follows)
+                pass
+        return self.robot.tool_position(q)
 
     def tool_terms(self, q: list[float], theta: float, position: bool = True):
         """What a sample's parameters need: (y = h(q) [m] (None if not ``position``),

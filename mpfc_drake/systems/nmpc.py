@@ -554,11 +554,7 @@ class NmpcController(ControllerBase):
                 # alone (ocp/model.py's discrete without the admittance rows: y~ needs q)
                 x = np.zeros(L.n_timing)
                 x[arm] = Y[-1, arm]
-                w = np.zeros(ocp.nu)
-                step = ocp.model.kernel.step
-                for u_row in inputs:
-                    w[:n] = u_row
-                    x = step(x, w, tau)
+                x = ocp.model.kernel.arm_steps(x, inputs, tau)
                 y_pred = ocp.tool_position(x[L.q])
             Y_next[0, arm] = x_now[arm]
             Y_next[0, 2 * n:] = np.nan
