@@ -250,6 +250,7 @@ class HorizonKernel:
         self._views = tuple(f.reshape(s) for f, s in zip(flat, self._shapes, strict=True))
         self._step_model = CompiledFunction(fns["step_model"], compile, flags)
         self._step = CompiledFunction(fns["step"], compile, flags)
+        self._step_inputs = tuple(self._step.input_buffer(i) for i in range(3))  # arm_steps
         self._interval = CompiledFunction(fns["interval"], compile, flags)
         self._output = CompiledFunction(fns["output"], compile, flags)
         self.compiled = all(f.compiled for f in (self._lin, self._step, self._interval,
@@ -302,7 +303,7 @@ class HorizonKernel:
         own input buffers, each interval's x_r_{k+1} copied into them, the same numbers as
         the steps one call each."""
         f, n = self._step, self.layout.n
-        x_in, w_in, tau_in = (f.input_buffer(i) for i in range(3))
+        x_in, w_in, tau_in = self._step_inputs
         x_in[...] = np.reshape(xr, x_in.shape, order="F")
         w_in[...] = 0.0
         tau_in[...] = np.reshape(tau_ext, tau_in.shape, order="F")

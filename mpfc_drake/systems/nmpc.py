@@ -561,7 +561,10 @@ class NmpcController(ControllerBase):
         else:
             y_old, y_pred = Y[-1], y_now
             Y_next[0] = y_now
-        f = f_meas - self._k_hat * d * float(d @ (y_pred - y_old))
+        shift, k_hat = float(d @ (y_pred - y_old)), self._k_hat
+        # f - (k^ d) d^T (y~_k - y_{k-d}) entry by entry, numpy's order of the operations
+        f = np.array([fi - k_hat * di * shift
+                      for fi, di in zip(f_meas.tolist(), d.tolist(), strict=True)])
         return f, Y_next
 
     def _record_input(self, Y: np.ndarray, u: np.ndarray) -> np.ndarray:
