@@ -392,3 +392,32 @@ def test_transport_faults_keep_the_bounds(scenario, options, counter, tmp_path):
         assert st[counter] > 0
     assert st["max_abs_v_over_bound"] <= 1.0
     assert st["max_abs_u_over_bound"] <= 1.0 + 1e-9
+
+
+@pytest.mark.parametrize("arm_name", ["planar", "lwr7"])
+def test_velocity_guard_never_takes_the_arm_further_out_than_the_command(arm_name, request,
+                                                                         monkeypatch):
+    """Where neither the command nor the brake keeps the targets (a brake that the contact
+    and the coupling overpower), the guard picks nothing whose prediction is further outside
+    them than the command's own: here the command itself."""
+    arm = request.getfixturevalue(arm_name)
+    guard = arm.guard
+    rng = np.random.default_rng(5)
+    checked = 0
+    for q, v in _sampled_states(arm, rng, 40):
+        v = 0.999 * guard.target * np.sign(v)  # at the speed targets
+        u = 0.5 * arm.u_bound * np.sign(v)  # speeds the arm up along q'
+        bad = arm.u_bound * np.sign(v)  # a "brake" that speeds it up more
+        guard._prepared = None
+        bounds = guard.targets(q, v, 1.0)
+        if guard._keeps(guard.predict(0.0, q, v, u), bounds) \
+                or guard._violation(guard.predict(0.0, q, v, bad), bounds) \
+                <= guard._violation(guard.predict(0.0, q, v, u), bounds):
+            continue
+        monkeypatch.setattr(guard, "brake", lambda t, q_, v_, torques=None, b=bad: (b, 1.0))
+        applied, _ = guard.limited(0.0, q, v, u)
+        monkeypatch.undo()
+        assert guard._violation(guard.predict(0.0, q, v, applied), bounds) \
+            <= guard._violation(guard.predict(0.0, q, v, u), bounds) + 1e-12
+        checked += 1
+    assert checked >= 5
