@@ -56,7 +56,8 @@ class VelocityGuard:
         self._data = self._model.createData()
         self.target = (1.0 - GUARD_MARGIN) * np.asarray(arm.v_bound, dtype=float)
         self._q_bound = np.asarray(arm.q_bound, dtype=float)
-        self._prepared: tuple | None = None  # prepare's (t, q, v, brake, targets, torques)
+        # prepare's (t, q, v, brake, targets, torques, the brake's scale)
+        self._prepared: tuple | None = None
 
     def brake(self, t: float, q: np.ndarray, v: np.ndarray,
               torques: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, float]:
@@ -68,7 +69,10 @@ class VelocityGuard:
         u_bound_i; where the hold alone needs more, the hold scaled into the bounds (s = 0).
         The damping brake of mpfc_drake.braking alone lets a contact that the command was
         holding push a joint at rest, the light wrist first, past its position bound.
-        ``torques``: _torques at this state, if already known."""
+        ``torques``: _torques at this state, if already known; at the state :meth:`prepare`
+        was given, its brake."""
+        if torques is None and (p := self._prepared_at(t, q, v)) is not None:
+            return p[3], p[6]
         m, d, h = self._model, self._data, self.arm.period
         ub = np.asarray(self.arm.u_bound, dtype=float)
         tau_ext, g = self._torques(t, q, v) if torques is None else torques
@@ -122,7 +126,7 @@ class VelocityGuard:
         q, v = np.asarray(q, dtype=float).copy(), np.asarray(v, dtype=float).copy()
         torques = self._torques(t, q, v)
         b, scale = self.brake(t, q, v, torques)
-        self._prepared = (t, q, v, b, self.targets(q, v, scale), torques)
+        self._prepared = (t, q, v, b, self.targets(q, v, scale), torques, scale)
 
     def _prepared_at(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple | None:
         p = self._prepared

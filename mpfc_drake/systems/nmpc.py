@@ -474,10 +474,7 @@ class NmpcController(ControllerBase):
         L = self.layout
         n, m = L.n, L.m
         held, last = int(record[0]), record[1:1 + m]
-        # every entry finite: a finite sum proves it (all_finite), else the entry-wise test
-        finite = math.isfinite(sum(f) + sum(last)) or (all(map(math.isfinite, f))
-                                                     and all(map(math.isfinite, last)))
-        if not (finite and held < self._max_fault_samples):
+        if not (all_finite(f, last) and held < self._max_fault_samples):
             return f, False, False
         if not self._implausible(J, f, contact_torque):
             return f, False, False
