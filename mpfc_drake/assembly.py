@@ -29,7 +29,6 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 
 from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
@@ -88,7 +87,7 @@ class DiagramParts:
     meshcat_visualizer = property(lambda self: self.station.meshcat_visualizer)
 
 
-def make_controller(scenario: Scenario | Lwr7Scenario, task: Task | Lwr7Task,
+def make_controller(scenario: Scenario, task: Task | Lwr7Task,
                     initial_theta: float = 0.0, admittance: Admittance | None = None, q0=None,
                     settings: OcpSettings | None = None) -> ControllerBase:
     """The controller block the scenario (either arm) names; all share ControllerBase's

@@ -29,8 +29,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from mpfc_drake.config import ConfigError
 
 if TYPE_CHECKING:
-    from mpfc_drake.config import PathConfig
-    from mpfc_drake.config.lwr7 import Lwr7PathConfig, Lwr7SurfaceConfig
+    from mpfc_drake.config.schema import PathConfig, SurfaceConfig
 
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])  # R(pi/2) of (4.6)
 #: The axes of a path's frame, the unit directions an admittance may take (4.23).
@@ -772,7 +771,7 @@ class TableLine(Path3D):
     tangent_derivative = normal_derivative = binormal_derivative = _zero
 
 
-def make_path(config: PathConfig | Lwr7PathConfig, surface: Ball | Table | None = None) -> Path:
+def make_path(config: PathConfig, surface: Ball | Table | None = None) -> Path:
     """Build the path a scenario's ``path`` section names: a planar one (circle, sine, line,
     spline; refused if it crosses itself), or a 3-D one (helix; a latitude circle on the
     ball, a line on the table ``surface``)."""
@@ -797,7 +796,7 @@ def make_path(config: PathConfig | Lwr7PathConfig, surface: Ball | Table | None 
     return path
 
 
-def make_surface(config: Lwr7SurfaceConfig) -> Ball | Table | None:
+def make_surface(config: SurfaceConfig) -> Ball | Table | None:
     """The ball or table a scenario's ``surface`` section names; None: free space."""
     if config.kind == "ball":
         return Ball(center=tuple(config.center), radius=config.radius)

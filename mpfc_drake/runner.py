@@ -43,7 +43,7 @@ class SimulationResult:
 def make_simulator(parts: DiagramParts | Diagram, scenario,
                    initialize: bool = True) -> Simulator:
     """A Simulator of the built diagram (``parts.diagram``, or a Diagram) with the scenario's
-    integrator settings (``scenario.simulation``: the planar or the seven-joint schema). The
+    integrator settings (``scenario.simulation``, either arm). The
     start (the arm at rest at q0, the controller's theta at theta0) is the context's
     default. ``initialize`` False: not initialized yet (the loggers' first row is taken
     at Initialize: a SetRandomContext goes before it)."""

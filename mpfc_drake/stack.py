@@ -111,5 +111,5 @@ STACKS: dict[str, DiagramStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack()
 
 
 def stack_of(scenario) -> DiagramStack:
-    """The stack that runs ``scenario`` (a planar Scenario or an Lwr7Scenario)."""
+    """The stack that runs ``scenario`` (a planar Scenario or an Scenario)."""
     return STACKS[scenario.arm]

@@ -157,9 +157,8 @@ class Station(Diagram):
             surface = environment.has_surface
             if scenario.environment.kind == "drake_point":
                 wall = (path, scenario.environment)
-            friction, check = self.task.plant_friction, check_scenario
+            friction = self.task.plant_friction
         else:
-            from mpfc_drake.config.lwr7 import check_lwr7_scenario as check
             from mpfc_drake.systems.environment import SurfaceContact
             from mpfc_drake.task import make_lwr7_task
 
@@ -173,7 +172,7 @@ class Station(Diagram):
                        environment, scenario.controller.period, scenario.force_sensor,
                        scenario.velocity_estimator, scenario.faults,
                        scenario.randomization.get(JOINT_OFFSET_KEY), friction, meshcat, name,
-                       draws=(scenario, check, environment_keys), surface=surface,
+                       draws=(scenario, check_scenario, environment_keys), surface=surface,
                        drake_point_wall=wall)
 
     def _assemble(self, arm: Arm, robot, q0, plant_config: MultibodyPlantConfig | float,

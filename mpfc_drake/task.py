@@ -20,7 +20,6 @@ the tool on the path as well.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,9 +29,6 @@ from mpfc_drake.config.schema import LWR7_ARM, PLANAR_ARM
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.paths import Ball, Path, Path3D, Table, make_path, make_surface
 from mpfc_drake.robot import JointFriction, RobotModel
-
-if TYPE_CHECKING:
-    from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: The start's tool point must lie this close to p(theta_min) [m].
 START_TOLERANCE_M = 1e-9
@@ -141,7 +137,7 @@ class Lwr7Task:
             q = self.robot.inverse_kinematics(point, q, self.posture, tolerance_m=1e-6)
             yield q
 
-    def joint_bounds(self, scenario: Lwr7Scenario
+    def joint_bounds(self, scenario: Scenario
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(|q_i| [rad], |q'_i| [rad/s], |u_i| [N m]) bounds of the OCP: the URDF's limits
         times controller.limit_fraction; the torque bound on u (without g(q)) is fraction *
@@ -159,7 +155,7 @@ class Lwr7Task:
         return fraction * limits.upper_rad, fraction * limits.velocity_rad_per_s, u_bound
 
 
-def force_direction(scenario: Lwr7Scenario, path: Path3D) -> ForceDirection:
+def force_direction(scenario: Scenario, path: Path3D) -> ForceDirection:
     """A seven-joint scenario's d(theta) = -a(theta), the tool pressing into the surface.
 
     ``admittance.direction`` names an axis a of the path's frame (normal, tangential or
@@ -198,7 +194,7 @@ def start_configuration(robot: Lwr7Model, path: Path3D, posture: np.ndarray,
     return q0
 
 
-def make_lwr7_task(scenario: Lwr7Scenario) -> Lwr7Task:
+def make_lwr7_task(scenario: Scenario) -> Lwr7Task:
     """The task of a checked seven-joint scenario; ConfigError if its start cannot be
     reached."""
     robot = Lwr7Model(scenario.robot.tool_length)
@@ -218,6 +214,6 @@ def make_lwr7_task(scenario: Lwr7Scenario) -> Lwr7Task:
 TASKS = {PLANAR_ARM: make_task, LWR7_ARM: make_lwr7_task}
 
 
-def scenario_task(scenario: Scenario | Lwr7Scenario) -> Task | Lwr7Task:
+def scenario_task(scenario: Scenario) -> Task | Lwr7Task:
     """The task of a scenario of either arm (``scenario.arm``)."""
     return TASKS[scenario.arm](scenario)

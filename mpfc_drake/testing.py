@@ -104,7 +104,7 @@ class Rig:
 
 def build_rig(scenario, overrides: Sequence[str] = ()) -> Rig:
     """A :class:`Rig` of ``scenario``: a name of diagrams/ or a file path (read with
-    ``overrides``), or a loaded Scenario / Lwr7Scenario (then no overrides)."""
+    ``overrides``), or a loaded Scenario / Scenario (then no overrides)."""
     if isinstance(scenario, str):
         scenario = load_any_scenario(scenario, list(overrides))
     elif overrides:

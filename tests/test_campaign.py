@@ -24,7 +24,6 @@ from mpfc_drake.campaign import (
     judge,
 )
 from mpfc_drake.config import FAULT_KINDS, ConfigError, load_any_scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 DURATION_S = 3.0
 
@@ -110,7 +109,7 @@ def test_each_drawn_run_is_a_valid_scenario_of_its_arm(runs):
     (whether its start is held is the simulation's check)."""
     for r in runs[:30]:
         s = load_any_scenario(r.scenario, r.overrides(DURATION_S))
-        assert isinstance(s, Lwr7Scenario) == (r.arm == "lwr7")
+        assert s.arm == r.arm
         assert s.environment.stiffness == r.stiffness_N_per_m
         assert s.force_sensor.delay_steps == r.delay_steps
         assert [f.kind for f in s.faults] == [f.kind for f in r.faults]

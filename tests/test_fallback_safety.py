@@ -6,7 +6,6 @@ import pytest
 
 from mpfc_drake.braking import brake_torque
 from mpfc_drake.config import ConfigError, load_any_scenario, load_scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.metrics import exerted_force, run_status
 from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.nmpc import HOLD_FADE_VELOCITY_FRACTION, braking_torque
@@ -199,7 +198,7 @@ def test_a_delayed_force_on_a_wall_beyond_the_sampling_is_refused(name):
                                         "force_sensor.delay_steps=10"])
     with pytest.raises(ConfigError, match=r"environment\.stiffness: .*contact mode"):
         make_diagram(scenario)
-    if not isinstance(scenario, Lwr7Scenario):  # (each seven-joint build compiles its model)
+    if scenario.arm != "lwr7":  # (each seven-joint build compiles its model)
         make_diagram(load_any_scenario(name, ["environment.stiffness=1e7"]))  # no delay: held
         make_diagram(load_any_scenario(name, ["environment.stiffness=2e6",
                                               "force_sensor.delay_steps=10"]))

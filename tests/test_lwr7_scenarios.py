@@ -15,7 +15,6 @@ from mpfc_drake.config import (
     read_scenario_file,
     scenario_from_data,
 )
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.lwr7.agreement import compare_at
 from mpfc_drake.lwr7.joint_pd import JointPd
 from mpfc_drake.metrics import limit_ratios, normal_force
@@ -32,7 +31,7 @@ SCENARIOS = ("lwr7_helix", "lwr7_sphere_force", "lwr7_table_binormal")
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_shipped_lwr7_scenarios_load(name):
     s = load_any_scenario(name)
-    assert isinstance(s, Lwr7Scenario) and s.name == name
+    assert s.arm == "lwr7" and s.name == name
     assert s.controller.kind == "nmpc" and s.controller.solver == "rti"
     assert s.controller.period == 0.003
 
@@ -77,7 +76,7 @@ def test_issue_geometry():
     ("admittance.direction=up", "admittance.direction: must be one of normal"),
     ("robot.initial_q=[0, 0]", "robot.initial_q: must be empty or a list of 7"),
     ("surface.normal=[0, 0, 2]", "surface.normal: must be a unit vector"),
-    ("environment.kind=drake_point", "environment.kind: must be one of spring"),
+    ("environment.kind=drake_point", "environment.kind: must be one of none | spring"),
     ("admittance.desired_force=0", "admittance.desired_force: must be > 0"),
 ])
 def test_bad_values_name_the_key(override, message):

@@ -72,12 +72,11 @@ def test_the_seven_joint_ocp_settings_come_from_the_shared_sections():
 
 
 def test_one_controller_section_for_both_arms():
-    """The seven-joint section is the planar one with its own defaults and limit_fraction:
-    the keys both arms read reach the seven-joint OCP and block as they reach the planar."""
-    from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
+    """One controller section with each arm's defaults (ARM_DEFAULTS): the keys both arms
+    read reach the seven-joint OCP and block as they reach the planar."""
     from mpfc_drake.config.schema import ControllerConfig
 
-    assert issubclass(Lwr7ControllerConfig, ControllerConfig)
+    assert type(load_any_scenario("lwr7_helix").controller) is ControllerConfig
     shared = ("controller.integrator_substeps=2", "controller.input_cost_reference=zero",
               "controller.theta_final=-0.5", "controller.qp_solver=osqp")
     s = load_any_scenario("lwr7_helix", list(shared))

@@ -1,11 +1,12 @@
 """Scenario schema: dataclasses (and Drake's config types) loaded with ``yaml_load_typed``.
 
-A scenario names the path, the environment, the sensors, the controller and the
-admittance. Every number of SPEC has a key here, with its unit in the docstring.
-Loading is Drake's: the YAML file read by ``yaml_load_typed`` onto the schema's defaults,
-then each ``--set dotted.key=value`` override read onto the result (``defaults=``), then
-the range and cross-key checks. Bad input raises :class:`ConfigError` with one line naming
-the key and what is allowed, before anything is simulated.
+A scenario names the arm, the path, the surface and environment, the sensors, the
+controller and the admittance: one schema for both arms, each arm with its defaults.
+Every number of SPEC has a key here, with its unit in the docstring.
+Loading is Drake's: the YAML file read by ``yaml_load_typed`` onto the defaults of its
+arm, then each ``--set dotted.key=value`` override read onto the result (``defaults=``),
+then the range and cross-key checks. Bad input raises :class:`ConfigError` with one line
+naming the key and what is allowed, before anything is simulated.
 
 Modules: ``schema`` (the dataclasses), ``loader`` (YAML, ``yaml_load_typed``, overrides),
 ``checks`` (the hand-written range and cross-key checks), ``scenario_files`` (where the
@@ -54,6 +55,8 @@ from mpfc_drake.config.loader import (
 )
 from mpfc_drake.config.scenario_files import resolve_scenario_path, scenario_names
 from mpfc_drake.config.schema import (
+    ARM_DEFAULTS,
+    ARM_JOINTS,
     CONTROLLER_KINDS,
     FAULT_KINDS,
     INTEGRATORS,
@@ -68,14 +71,18 @@ from mpfc_drake.config.schema import (
     Scenario,
     SimulationConfig,
     StiffnessEstimatorConfig,
+    SurfaceConfig,
     VelocityEstimatorConfig,
+    default_scenario,
 )
 
 __all__ = [
-    "CONTROLLER_KINDS", "FAULT_KINDS", "INTEGRATORS", "TWO_PI", "AdmittanceConfig",
+    "ARM_DEFAULTS", "ARM_JOINTS", "CONTROLLER_KINDS", "FAULT_KINDS", "INTEGRATORS", "TWO_PI",
+    "AdmittanceConfig",
     "ConfigError", "ControllerConfig", "EnvironmentConfig", "FaultConfig", "ForceSensorConfig",
     "PathConfig", "RobotConfig", "Scenario", "SimulationConfig", "StiffnessEstimatorConfig",
-    "VelocityEstimatorConfig", "check_scenario", "dump_scenario", "load_planar_scenario",
+    "SurfaceConfig", "VelocityEstimatorConfig", "default_scenario", "check_scenario",
+    "dump_scenario", "load_planar_scenario",
     "load_scenario", "load_typed", "load_yaml", "parse_override", "load_any_scenario",
     "read_scenario_file",
     "resolve_scenario_path", "scenario_from_dict", "scenario_from_data", "check_any_scenario",

@@ -40,6 +40,7 @@ from mpfc_drake.config.schema import (
     CONTROLLER_KINDS,
     FAULT_KINDS,
     INTEGRATORS,
+    LWR7_ARM,
     PLANAR_ARM,
     PLANT_CHOICES,
     TWO_PI,
@@ -53,6 +54,7 @@ from mpfc_drake.config.schema import (
     Scenario,
     SimulationConfig,
     StiffnessEstimatorConfig,
+    SurfaceConfig,
     VelocityEstimatorConfig,
 )
 
@@ -103,6 +105,7 @@ def _check_finite(obj: Any, prefix: str) -> None:
 
 
 def check_path(path: PathConfig) -> None:
+    """The planar arm's path section: a curve in the arm's plane."""
     _choice("path.kind", path.kind, ("circle", "sine", "line", "spline"))
     _vector("path.center", path.center, 2)
     _vector("path.start", path.start, 2)
@@ -124,9 +127,43 @@ def check_path(path: PathConfig) -> None:
              path.laps)
 
 
-def check_environment(env: EnvironmentConfig) -> None:
-    _choice("environment.kind", env.kind,
-            ("none", "spring", "hunt_crossley", "ball", "drake_point"))
+def _unit_vector(key: str, v: list[float]) -> None:
+    _vector(key, v, 3)
+    require(abs(math.sqrt(sum(x * x for x in v)) - 1.0) <= 1e-9, key, "must be a unit vector",
+            v)
+
+
+def check_space_path(path: PathConfig, surface: SurfaceConfig) -> None:
+    """The seven-joint arm's path and surface sections: a curve in the base frame, on the
+    ball or the table it names."""
+    _choice("surface.kind", surface.kind, ("none", "ball", "table"))
+    _vector("surface.center", surface.center, 3)
+    _positive("surface.radius", surface.radius)
+    _vector("surface.point", surface.point, 3)
+    _unit_vector("surface.normal", surface.normal)
+    _choice("path.kind", path.kind, ("helix", "latitude_circle", "line"))
+    for key in ("center", "start", "end"):
+        _vector(f"path.{key}", getattr(path, key), 3)
+    _positive("path.radius", path.radius)
+    require(0.0 < path.polar_angle_deg < 180.0, "path.polar_angle_deg",
+            "must be in (0, 180) deg", path.polar_angle_deg)
+    require(path.theta_max > path.theta_min, "path.theta_max", "must exceed path.theta_min",
+            path.theta_max)
+    require(path.laps == 1, "path.laps", "must be 1 on the seven-joint arm", path.laps)
+    require(not path.points, "path.points", "must be empty on the seven-joint arm (a planar "
+            "spline's)", path.points)
+    needs = {"latitude_circle": "ball", "line": "table"}
+    if path.kind in needs:
+        require(surface.kind == needs[path.kind], "surface.kind",
+                f"must be {needs[path.kind]} for path.kind {path.kind} (the path lies on it)",
+                surface.kind)
+
+
+def check_environment(env: EnvironmentConfig,
+                      kinds: tuple[str, ...] = ("none", "spring", "hunt_crossley", "ball",
+                                                "drake_point")) -> None:
+    """The environment section (``kinds``: the arm's contact laws)."""
+    _choice("environment.kind", env.kind, kinds)
     _positive("environment.stiffness", env.stiffness)
     require(env.stiffness <= MAX_STIFFNESS_N_PER_M, "environment.stiffness",
              f"must be <= {MAX_STIFFNESS_N_PER_M:g} N/m", env.stiffness)
@@ -182,20 +219,26 @@ def _environment_schedule(env: EnvironmentConfig) -> None:
              env.stiffness_amplitude)
 
 
-def check_robot(robot: RobotConfig) -> None:
+def check_robot(robot: RobotConfig, joints: int = 2) -> None:
+    """The robot section of an arm of ``joints`` active joints (planar: 2, elbow +-1)."""
     _positive("robot.tool_length", robot.tool_length, allow_zero=True)
-    _vector("robot.friction_viscous", robot.friction_viscous, 2)
-    _vector("robot.friction_coulomb", robot.friction_coulomb, 2)
-    for i in range(2):
-        _positive(f"robot.friction_viscous[{i}]", robot.friction_viscous[i], allow_zero=True)
-        _positive(f"robot.friction_coulomb[{i}]", robot.friction_coulomb[i], allow_zero=True)
+    for key in ("friction_viscous", "friction_coulomb"):
+        _vector(f"robot.{key}", getattr(robot, key), joints)
+        for i, x in enumerate(getattr(robot, key)):
+            _positive(f"robot.{key}[{i}]", x, allow_zero=True)
     require(robot.friction_smoothing_velocity >= MIN_SMOOTHING_VELOCITY,
              "robot.friction_smoothing_velocity",
              f"must be >= {MIN_SMOOTHING_VELOCITY:g} rad/s", robot.friction_smoothing_velocity)
     _positive("robot.model_friction_scale", robot.model_friction_scale, allow_zero=True)
-    require(len(robot.initial_q) in (0, 2), "robot.initial_q",
-             "must be empty or a list of 2 numbers", robot.initial_q)
+    require(len(robot.initial_q) in (0, joints), "robot.initial_q",
+             f"must be empty or a list of {joints} numbers", robot.initial_q)
     require(robot.elbow in (1.0, -1.0), "robot.elbow", "must be 1 or -1", robot.elbow)
+    if joints == 2:
+        require(not robot.posture, "robot.posture", "must be empty on the planar arm (two "
+                "joints, no redundancy; controller.posture holds the cost's)", robot.posture)
+    else:
+        require(len(robot.posture) in (0, joints), "robot.posture",
+                f"must be empty or a list of {joints} angles [rad]", robot.posture)
 
 
 def check_force_sensor(sensor: ForceSensorConfig) -> None:
@@ -240,6 +283,9 @@ class ControllerShape:
 #: The thesis's planar configuration: joints 2 and 4, the tool point in the arm's plane.
 PLANAR_CONTROLLER = ControllerShape(len(ARM_JOINTS[PLANAR_ARM]), 2, CONTROLLER_KINDS,
                                     ("snopt", "ipopt", "rti"))
+#: The seven-joint arm: the NMPC on all seven joints, a 3-D tool point, the URDF's limits.
+LWR7_CONTROLLER = ControllerShape(len(ARM_JOINTS[LWR7_ARM]), 3, ("nmpc",), ("rti", "snopt"),
+                                  limits_from_urdf=True)
 
 
 def check_controller(c: ControllerConfig, shape: ControllerShape = PLANAR_CONTROLLER) -> None:
@@ -338,9 +384,12 @@ def check_stiffness_estimator(est: StiffnessEstimatorConfig) -> None:
     _positive(p + "change_threshold", est.change_threshold)
 
 
-def check_admittance(adm: AdmittanceConfig) -> None:
-    _choice("admittance.kind", adm.kind, ("none", "nominal", "zero_stiffness", "adaptive"))
-    _choice("admittance.direction", adm.direction, ("normal", "tangential", "axis"))
+def check_admittance(adm: AdmittanceConfig,
+                     kinds: tuple[str, ...] = ("none", "nominal", "zero_stiffness", "adaptive"),
+                     directions: tuple[str, ...] = ("normal", "tangential", "axis")) -> None:
+    """The admittance section (``kinds``, ``directions``: the arm's)."""
+    _choice("admittance.kind", adm.kind, kinds)
+    _choice("admittance.direction", adm.direction, directions)
     _vector("admittance.axis", adm.axis, 2)
     require(math.hypot(*adm.axis) > 1e-9, "admittance.axis", "must be a non-zero vector",
              adm.axis)
@@ -349,8 +398,7 @@ def check_admittance(adm: AdmittanceConfig) -> None:
 
 
 def check_admittance_law(adm: AdmittanceConfig) -> None:
-    """The law's numbers (4.26, 4.35): F_d, m, b, k_d, k^_e and the gamma bounds (the planar
-    and the seven-joint schema's)."""
+    """The law's numbers (4.26, 4.35): F_d, m, b, k_d, k^_e and the gamma bounds."""
     require(math.isfinite(adm.desired_force), "admittance.desired_force",
              "must be a finite number", adm.desired_force)
     _positive("admittance.mass", adm.mass)
@@ -410,20 +458,55 @@ def check_fault(fault: FaultConfig, key: str, size: int = 2) -> None:
              f"must be {size} finite numbers of at most 1000 N", fault.value)
 
 
+@dataclass(frozen=True)
+class ArmRules:
+    """What a scenario's sections may hold on one arm (the sections are the same)."""
+
+    controller: ControllerShape
+    """The controller section's sizes and choices."""
+    contact_laws: tuple[str, ...]
+    """environment.kind's values."""
+    admittance_kinds: tuple[str, ...]
+    """admittance.kind's values."""
+    directions: tuple[str, ...]
+    """admittance.direction's values: the planar arm's d(theta) (4.5, 4.6) or a fixed axis;
+    an axis of the seven-joint path's frame (paths.py)."""
+
+
+#: arm -> its rules (the scenario's ``arm``).
+ARM_RULES = {
+    PLANAR_ARM: ArmRules(PLANAR_CONTROLLER,
+                         ("none", "spring", "hunt_crossley", "ball", "drake_point"),
+                         ("none", "nominal", "zero_stiffness", "adaptive"),
+                         ("normal", "tangential", "axis")),
+    LWR7_ARM: ArmRules(LWR7_CONTROLLER, ("none", "spring", "hunt_crossley"),
+                       ("none", "nominal", "zero_stiffness"),
+                       ("normal", "tangential", "binormal")),
+}
+
+
 def check_scenario(s: Scenario) -> None:
-    """Check every value and the cross-key rules; raise ConfigError on the first bad key."""
+    """Check every value and the cross-key rules of a scenario of either arm (ARM_RULES);
+    raise ConfigError on the first bad key."""
     _check_finite(s, "")
-    check_randomization(s, 2)
-    check_path(s.path)
-    check_environment(s.environment)
-    check_robot(s.robot)
+    _choice("arm", s.arm, tuple(ARM_JOINTS))
+    rules, n = ARM_RULES[s.arm], len(s.active_joints)
+    check_randomization(s, n)
+    if s.arm == PLANAR_ARM:
+        check_path(s.path)
+        require(s.surface.kind == "none", "surface.kind", "must be none on the planar arm "
+                "(it presses on the path-shaped wall of environment)", s.surface.kind)
+    else:
+        check_space_path(s.path, s.surface)
+    check_environment(s.environment, rules.contact_laws)
+    check_robot(s.robot, n)
     check_force_sensor(s.force_sensor)
     check_velocity_estimator(s.velocity_estimator)
-    check_controller(s.controller)
-    check_admittance(s.admittance)
+    check_controller(s.controller, rules.controller)
+    check_admittance(s.admittance, rules.admittance_kinds, rules.directions)
     check_simulation(s.simulation)
     for i, fault in enumerate(s.faults):
-        check_fault(fault, f"faults[{i}]")
+        check_fault(fault, f"faults[{i}]", size=rules.controller.task_dim)
     check_controller_run(s)
     c = s.controller
     if c.kind == "feedback_linearization":
@@ -434,13 +517,40 @@ def check_scenario(s: Scenario) -> None:
     if s.environment.kind == "drake_point":
         require(s.path.kind == "line", "environment.kind",
                  "drake_point needs path.kind line (a flat wall)", s.environment.kind)
+    if s.arm != PLANAR_ARM:
+        _check_space_task(s)
     _scenario_run_bounds(s)
+
+
+def _check_space_task(s: Scenario) -> None:
+    """The seven-joint arm's cross-key rules: contact and force only on a surface, its
+    joint friction (not modelled), its start at rest at path.theta_min."""
+    c, a = s.controller, s.admittance
+    if s.surface.kind == "none":
+        require(s.environment.kind == "none", "environment.kind",
+                "must be none in free space (surface.kind none)", s.environment.kind)
+        require(a.kind == "none", "admittance.kind",
+                "must be none in free space (surface.kind none: no force to control)", a.kind)
+    else:
+        require(s.environment.kind != "none", "environment.kind", "must be spring or "
+                "hunt_crossley on a surface (surface.kind ball | table)", s.environment.kind)
+    if a.kind != "none":
+        require(a.desired_force > 0.0, "admittance.desired_force",
+                "must be > 0 N (a pressing force)", a.desired_force)
+    for key in ("friction_viscous", "friction_coulomb"):
+        require(not any(getattr(s.robot, key)), f"robot.{key}", "must be zeros on the "
+                "seven-joint arm (its plant and model have no joint friction)",
+                getattr(s.robot, key))
+    require(0.0 < c.limit_fraction <= 1.0, "controller.limit_fraction", "must be in (0, 1]",
+            c.limit_fraction)
+    require(c.theta_initial is None, "controller.theta_initial", "must be null on this arm "
+            "(the run starts at rest at path.theta_min)", c.theta_initial)
 
 
 def check_sensing(s) -> None:
     """The cross-key rules of the force_sensor and velocity_estimator sections against the
     run (``s.duration_s``, ``s.controller.period``) and the contact (``s.environment``,
-    ``s.admittance``): shared by the planar and the seven-joint schemas."""
+    ``s.admittance``) of either arm."""
     period, duration = s.controller.period, s.duration_s
     d = s.force_sensor.delay_steps
     require(d * period < duration, "force_sensor.delay_steps",
@@ -477,7 +587,7 @@ def _scenario_run_bounds(s: Scenario) -> None:
         require(dt <= dt_max, "simulation.plant.time_step",
                  f"must be <= {dt_max:.3g} s against a {k_max:g} N/m environment "
                  "(explicit contact force: stability), or 0 (continuous)", dt)
-    if s.robot.initial_q:
+    if s.robot.initial_q and c.q_bound:
         require(all(abs(q) <= b for q, b in zip(s.robot.initial_q, c.q_bound,
                                                   strict=True)),
                  "robot.initial_q", f"must lie within controller.q_bound {c.q_bound}",

@@ -27,19 +27,15 @@ from mpfc_drake.config.limits import (
     MAX_SCENARIO_ENTRIES,
     ConfigError,
 )
-from mpfc_drake.config.lwr7 import (
-    LWR7_ARM,
-    Lwr7Scenario,
-    arm_name,
-    arm_of_data,
-    check_lwr7_scenario,
-)
 from mpfc_drake.config.scenario_files import resolve_scenario_path
-from mpfc_drake.config.schema import PLANAR_ARM, SIMULATION_ALIASES, Scenario
-
-#: arm -> its scenario schema and checks (a file's top-level ``arm`` key; absent: planar).
-SCHEMAS = {PLANAR_ARM: (Scenario, check_scenario),
-           LWR7_ARM: (Lwr7Scenario, check_lwr7_scenario)}
+from mpfc_drake.config.schema import (
+    ARM_JOINTS,
+    LWR7_ARM,
+    PLANAR_ARM,
+    SIMULATION_ALIASES,
+    Scenario,
+    default_scenario,
+)
 
 # ----------------------------------------------------------------------------- YAML text
 
@@ -318,30 +314,59 @@ def _alias_key(dotted: str) -> str:
     return dotted
 
 
+def arm_name(value: Any, key: str = "arm") -> str:
+    """The arm (a name of ARM_JOINTS) a file's top-level ``arm`` value gives: its name, or
+    ``{joints: [...]}`` listing its active joints; anything else is refused."""
+    joints = ", ".join(f"{{joints: {list(j)}}}" for j in ARM_JOINTS.values())
+    if isinstance(value, dict):
+        require(list(value) == ["joints"], key, "must be a mapping of the one key joints",
+                value)
+        given = value["joints"]
+        for name, active in ARM_JOINTS.items():
+            if isinstance(given, list) and all(type(j) is int for j in given) \
+                    and tuple(given) == active:
+                return name
+        require(False, f"{key}.joints", "must be [2, 4] (the thesis's planar configuration) "
+                "or [1, 2, 3, 4, 5, 6, 7] (all seven)", given)
+    require(isinstance(value, str) and value in ARM_JOINTS, key,
+            f"must be {LWR7_ARM} or {PLANAR_ARM} (or {joints}; absent: the planar two-joint "
+            "arm)", value)
+    return value
+
+
+def arm_of_data(data: Any) -> str:
+    """The arm of a parsed scenario file: its top-level ``arm`` (arm_name), else planar."""
+    if not isinstance(data, dict) or "arm" not in data:
+        return PLANAR_ARM
+    return arm_name(data["arm"])
+
+
 def _arm_data(data: dict, arm: str) -> dict:
-    """``data`` with its ``arm`` value (arm_name: a name or ``{joints: [...]}``) read for the
-    schema of ``arm``: the seven-joint schema keeps the arm's name (its check refuses
-    another), the planar one has no arm key and takes only its own."""
+    """``data`` with its ``arm`` value (arm_name: a name or ``{joints: [...]}``) as the
+    arm's name; an arm other than ``arm`` (the file's, whose defaults the scenario has) is
+    refused."""
     name = arm_name(data["arm"])
-    if arm == PLANAR_ARM:
-        require(name == PLANAR_ARM, "arm", f"must be {PLANAR_ARM} in a planar scenario (its "
-                f"sections are the two-joint arm's; a seven-joint file says arm: {LWR7_ARM})",
-                data["arm"])
-        return {k: v for k, v in data.items() if k != "arm"}
+    other = f"a seven-joint file says arm: {LWR7_ARM}" if arm == PLANAR_ARM else \
+        "a planar file has no arm"
+    require(name == arm, "arm", f"must be {arm} in a {_ARM_WORDS[arm]} scenario (its "
+            f"defaults are that arm's; {other})", data["arm"])
     return {**data, "arm": name}
 
 
-def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
-    """The one loading path of both schemas: ``schema``'s defaults, then ``data``, then each
-    ``dotted.key=value`` override, each read by yaml_load_typed (former keys read as the
-    keys they stand for; ``arm`` as _arm_data reads it), then ``check``."""
-    defaults = schema()
-    arm = defaults.arm
+_ARM_WORDS = {PLANAR_ARM: "planar", LWR7_ARM: "seven-joint"}
+
+
+def _load_checked(data: dict | None, overrides) -> Scenario:
+    """The one loading path of every scenario: the defaults of its arm (default_scenario;
+    the file's ``arm``, absent: planar), then ``data``, then each ``dotted.key=value``
+    override, each read by yaml_load_typed (former keys read as the keys they stand for;
+    ``arm`` as _arm_data reads it), then check_scenario."""
     data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
+    arm = arm_of_data(data)
     if "arm" in data:
         data = _arm_data(data, arm)
-    scenario = load_typed(schema, data, defaults=defaults)
+    scenario = load_typed(Scenario, data, defaults=default_scenario(arm))
     for text in overrides:
         key, value = parse_override(text)
         key = _alias_key(key)
@@ -351,14 +376,15 @@ def _load_checked(schema: type, check, data: dict | None, overrides) -> Any:
         override = _nested(key, value)
         if key.partition(".")[0] == "arm":
             override = _arm_data(override, arm)
-        scenario = load_typed(schema, override, defaults=scenario)
-    check(scenario)
+        scenario = load_typed(Scenario, override, defaults=scenario)
+    check_scenario(scenario)
     return scenario
 
 
 def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Build a validated Scenario from a mapping plus ``dotted.key=value`` overrides."""
-    return _load_checked(Scenario, check_scenario, data, overrides)
+    """Build a validated Scenario of either arm from a mapping plus ``dotted.key=value``
+    overrides."""
+    return _load_checked(data, overrides)
 
 
 def read_scenario_file(name_or_path: str) -> dict:
@@ -387,24 +413,16 @@ def read_scenario_file(name_or_path: str) -> dict:
     return data
 
 
-def scenario_from_data(data: dict, overrides: list[str] | tuple[str, ...] = ()
-                       ) -> Scenario | Lwr7Scenario:
-    """A checked scenario of the arm the parsed file names (SCHEMAS), plus ``dotted.key=value``
-    overrides."""
-    return _load_checked(*SCHEMAS[arm_of_data(data)], data, overrides)
-
-
-def check_any_scenario(scenario: Scenario | Lwr7Scenario) -> None:
-    """The range and cross-key checks of the scenario's arm (SCHEMAS)."""
-    SCHEMAS[scenario.arm][1](scenario)
+#: The former names of scenario_from_dict and check_scenario (either arm).
+scenario_from_data = scenario_from_dict
+check_any_scenario = check_scenario
 
 
 def load_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
-                  ) -> Scenario | Lwr7Scenario:
-    """A scenario of either arm by name (diagrams/NAME.yaml) or file path, overrides applied:
-    a planar Scenario, or an Lwr7Scenario for a file with ``arm: lwr7`` (scenario_from_data).
-    """
-    return scenario_from_data(read_scenario_file(name_or_path), overrides)
+                  ) -> Scenario:
+    """A scenario of either arm by name (diagrams/NAME.yaml) or file path, overrides applied
+    (the file's ``arm``: its defaults and checks)."""
+    return scenario_from_dict(read_scenario_file(name_or_path), overrides)
 
 
 #: The former name of load_scenario (either arm).
@@ -424,7 +442,7 @@ def load_planar_scenario(name_or_path: str, overrides: list[str] | tuple[str, ..
     return scenario_from_dict(data, overrides)
 
 
-def set_duration(scenario: Scenario | Lwr7Scenario, duration: float | None,
+def set_duration(scenario: Scenario, duration: float | None,
                  key: str = "--duration") -> None:
     """Replace simulation.duration by a command-line ``duration`` [s] (None: keep it) and
     check the scenario again (the run bounds depend on it)."""

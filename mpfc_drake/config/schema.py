@@ -4,7 +4,9 @@ Types are read by Drake's ``yaml_load_typed`` (mpfc_drake.config.loader); the al
 ranges are checked by mpfc_drake.config.checks.
 """
 
+import copy
 import copyreg
+import dataclasses
 import math
 import typing
 from dataclasses import dataclass, field
@@ -32,23 +34,32 @@ Distribution = typing.Union[float, Deterministic, Gaussian, Uniform,  # noqa: UP
 
 @dataclass
 class PathConfig:
-    """The geometric path p(theta) in the arm's plane (SPEC section 3), coordinates [m]
-    measured from joint 2's axis: y1 horizontal, y2 vertical (up)."""
+    """The geometric path p(theta) (SPEC section 3) [m]. The planar arm: a curve in the arm's
+    plane, coordinates measured from joint 2's axis (y1 horizontal, y2 vertical, up); the
+    seven-joint arm: a curve in the robot's base frame (x, y, z). The defaults are the
+    planar arm's; the seven-joint arm's are ARM_DEFAULTS'."""
 
     kind: str = "circle"
-    """circle | sine | line | spline."""
+    """The planar arm: circle | sine | line | spline; the seven-joint arm: helix (Frenet
+    frame) | latitude_circle (on the ball; surface frame) | line (on the table; n in the
+    table's plane, b the table normal)."""
     center: list[float] = field(default_factory=lambda: [0.4, 0.55])
-    """Circle center (y1c, y2c) [m]."""
+    """circle: its center (y1c, y2c) [m]; helix: the axis point at theta = 0 (3) [m]."""
     radius: float = 0.1
-    """Circle radius r_c [m]."""
+    """circle, helix: the radius r_c [m]."""
     amplitude: float = 0.01
-    """Sine amplitude a [m] (5.5a)."""
+    """sine: the amplitude a [m] (5.5a)."""
+    rise: float = 0.1
+    """helix: the rise per turn (2 pi of theta) [m]."""
+    polar_angle_deg: float = 60.0
+    """latitude_circle: the circle's angle from the ball's top [deg]."""
     start: list[float] = field(default_factory=lambda: [0.45, 0.4])
-    """Sine / line start point y0 [m]."""
+    """sine, line: the start point y0 [m] (one coordinate an axis of the arm's plane or
+    of the base frame)."""
     end: list[float] = field(default_factory=lambda: [0.45, 0.55])
-    """Sine / line end point yf [m]."""
+    """sine, line: the end point yf [m]."""
     points: list[list[float]] = field(default_factory=list)
-    """Spline through-points [[y1, y2], ...] [m] (at least 3)."""
+    """spline: its through-points [[y1, y2], ...] [m] (at least 3)."""
     theta_min: float = -TWO_PI
     """Lower end of the path parameter theta_0 [1]."""
     theta_max: float = 0.0
@@ -60,6 +71,24 @@ class PathConfig:
     def parameter_range(self) -> tuple[float, float]:
         """(theta_0, theta_f) of the followed path, laps included [1]."""
         return self.theta_max - self.laps * (self.theta_max - self.theta_min), self.theta_max
+
+
+@dataclass
+class SurfaceConfig:
+    """The rigid geometry the seven-joint arm's tool presses on (paths.py's Ball and Table),
+    base frame [m]. The planar arm presses on the path-shaped wall of ``environment``
+    instead (its surface is the path): kind none there."""
+
+    kind: str = "none"
+    """none (free space, or the planar arm's path-shaped wall) | ball | table."""
+    center: list[float] = field(default_factory=lambda: [0.55, 0.0, 0.30])
+    """ball: its centre [m]."""
+    radius: float = 0.12
+    """ball: its radius [m]."""
+    point: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.25])
+    """table: a point of its plane [m]."""
+    normal: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    """table: its unit normal out of the material (up)."""
 
 
 @dataclass
@@ -108,22 +137,29 @@ class EnvironmentConfig:
 
 @dataclass
 class RobotConfig:
-    """The KUKA LWR IV in its planar configuration (joints 2 and 4)."""
+    """The KUKA LWR IV: its tool, joint friction and start (one entry a joint of the arm's
+    active joints: 2 and 4 on the planar arm, all seven on the other)."""
 
     tool_length: float = 0.0
     """Tool (pen) length beyond the flange along link 7's z axis [m]."""
     friction_viscous: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    """Viscous joint friction of the plant [N m s/rad] (joints 2, 4)."""
+    """Viscous joint friction of the plant [N m s/rad], one a joint."""
     friction_coulomb: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    """Coulomb joint friction of the plant [N m] (joints 2, 4), smoothed by tanh."""
+    """Coulomb joint friction of the plant [N m], one a joint, smoothed by tanh."""
     friction_smoothing_velocity: float = 0.01
     """Velocity [rad/s] of the tanh that smooths the Coulomb friction."""
     model_friction_scale: float = 1.0
     """Controller's friction model = plant's times this (1: exact; 0: friction unmodelled)."""
     initial_q: list[float] = field(default_factory=list)
-    """Initial joint positions (q2, q4) [rad]; empty: inverse kinematics to the path start."""
+    """Initial joint positions [rad], one a joint; empty: the inverse kinematics to the path
+    start (the seven-joint arm: at rest, its redundancy resolved towards ``posture``)."""
     elbow: float = 1.0
-    """Sign of q4 chosen by the inverse kinematics when initial_q is empty (+1 or -1)."""
+    """The planar arm: the sign of q4 chosen by the inverse kinematics when initial_q is
+    empty (+1 or -1)."""
+    posture: list[float] = field(default_factory=list)
+    """The seven-joint arm: the posture q_p [rad] (7) that resolves the redundancy (the
+    start's inverse kinematics' tie-break, the null-space pull); empty:
+    lwr7.robot.POSTURE_RAD."""
 
 
 @dataclass
@@ -156,8 +192,8 @@ CONTROLLER_KINDS = ("nmpc", "impedance", "feedback_linearization", "predictive_i
 @dataclass
 class ControllerConfig:
     """The controller block: the NMPC (2.26 / 4.41) or the impedance baseline (3.12, 3.16).
-    The defaults are the planar arm's (joints 2 and 4); the seven-joint section is this one
-    with its own defaults (config/lwr7.py's Lwr7ControllerConfig)."""
+    The defaults are the planar arm's (joints 2 and 4); the seven-joint arm's are
+    ARM_DEFAULTS' (the NMPC on all seven joints, a 3-D tool point, bounds from the URDF)."""
 
     kind: str = "nmpc"
     """nmpc | impedance (3.12, 3.16) | feedback_linearization (Sec. 4.1) |
@@ -169,15 +205,25 @@ class ControllerConfig:
     horizon_steps: int = 10
     """Number N of shooting intervals; the horizon is N * period [s]."""
     weights_w: list[float] = field(default_factory=lambda: [5e8, 5e8, 10.0])
-    """W = diag(w1, w2, w3) on (e1, e2, theta - theta_f) (5.4)."""
+    """W = diag(w1, w2, w3) on (e1, e2, theta - theta_f) (5.4): one a coordinate of the
+    path error e = y - p~(theta, gamma) (2 in the plane, 3 in the base frame), then the
+    timing law's."""
     weights_r: list[float] = field(default_factory=lambda: [0.5, 0.5, 1e-4])
     """R = diag(r1, r2, r3) on (u2, u4, v) (5.4): one a joint, then v."""
     q_bound: list[float] = field(default_factory=lambda: [2.09, 2.09])
-    """|q2|, |q4| bound [rad], one a joint."""
+    """|q2|, |q4| bound [rad], one a joint; the seven-joint arm: empty (the URDF's |q_i|
+    limits times limit_fraction)."""
     v_bound: list[float] = field(default_factory=lambda: [0.5, 0.5])
-    """|q2'|, |q4'| bound [rad/s], one a joint."""
+    """|q2'|, |q4'| bound [rad/s], one a joint; the seven-joint arm: empty (the URDF's
+    limits times limit_fraction)."""
     u_bound: list[float] = field(default_factory=lambda: [6.0, 3.0])
-    """|u2|, |u4| torque bound [N m] (torque without the gravity term), one a joint."""
+    """|u2|, |u4| torque bound [N m] (torque without the gravity term), one a joint; the
+    seven-joint arm: empty (the URDF's torque limits times limit_fraction less max |g_i(q)|
+    along the path, task.py)."""
+    limit_fraction: float = 0.95
+    """The seven-joint arm: its OCP's joint position, velocity and torque bounds as this
+    fraction of the URDF's limits, in (0, 1] (a margin for what the plan does between its
+    nodes); the planar arm's bounds are q_bound, v_bound, u_bound."""
     weights_joint_velocity: list[float] = field(default_factory=list)
     """Redundancy (ocp/cost.py): w_v of the residual rows sqrt(w_v) q' at every node, one a
     joint [cost per (rad/s)^2]; empty: none (the planar problem)."""
@@ -185,7 +231,8 @@ class ControllerConfig:
     """Redundancy: w_p of the rows sqrt(w_p) (q - posture) at every node, one a joint [cost
     per rad^2]; empty: none."""
     posture: list[float] = field(default_factory=list)
-    """Redundancy: the posture [rad] of those rows, one a joint (with weights_posture)."""
+    """Redundancy: the posture [rad] of those rows, one a joint (with weights_posture); the
+    seven-joint arm: empty (robot.posture)."""
     theta_dot_bounds: list[float] = field(default_factory=lambda: [0.0, 0.4])
     """Path speed bounds [1/s]."""
     theta_ddot_bounds: list[float] = field(default_factory=lambda: [-10.0, 10.0])
@@ -439,10 +486,43 @@ def spike_windows(faults: list[FaultConfig]) -> list[tuple[float, float, list[fl
     return [(*f.window, list(f.value)) for f in faults if f.kind == "force_spike"]
 
 
-class DerivedSettings:
-    """What both scenario schemas (this planar one and config/lwr7.py's) derive the same way
-    from their ``arm``, ``simulation``, ``path`` (its ``parameter_range()``), ``controller``,
-    ``admittance`` and ``environment`` sections."""
+@dataclass
+class Scenario:
+    """One simulated study of either arm: the arm, path, surface, environment, robot,
+    sensors, controller and admittance. ``Scenario()`` has the planar arm's defaults,
+    :func:`default_scenario` either arm's (ARM_DEFAULTS); a file's ``arm`` picks them."""
+
+    arm: str = PLANAR_ARM
+    """The LWR IV's configuration (ARM_JOINTS): planar (joints 2 and 4, Sec. 5.1.1; a file
+    without ``arm``) | lwr7 (all seven); in a file also ``{joints: [2, 4]}`` or
+    ``{joints: [1, 2, 3, 4, 5, 6, 7]}``."""
+    name: str = "unnamed"
+    description: str = ""
+    path: PathConfig = field(default_factory=PathConfig)
+    surface: SurfaceConfig = field(default_factory=SurfaceConfig)
+    """The seven-joint arm's ball or table (none on the planar arm: its surface is the
+    path-shaped wall of ``environment``)."""
+    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    force_sensor: ForceSensorConfig = field(default_factory=ForceSensorConfig)
+    """The sampled, delayed, noisy force of Remark 5.1 (2-D in the arm's plane, 3-D in the
+    base frame)."""
+    velocity_estimator: VelocityEstimatorConfig = field(default_factory=VelocityEstimatorConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
+    """The admittance; on the seven-joint arm ``direction`` normal | tangential | binormal
+    names the axis a of the path's frame (paths.py) and the tool presses F_d along -a, into
+    the surface (the ball's normal and the table line's binormal point out of it)."""
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
+    """Faults injected into the run (FaultConfig; a force_spike's value: one number an axis
+    of the measured force)."""
+    random_seed: int = 0
+    """Seed of the RandomGenerator of the scenario's Monte Carlo samples
+    (mpfc_drake.monte_carlo)."""
+    randomization: dict[str, Distribution] = field(default_factory=dict)
+    """Scenario keys drawn at random in a Monte Carlo sample: dotted key -> Drake schema
+    distribution (mpfc_drake.randomization); empty: the scenario is deterministic."""
 
     @property
     def duration_s(self) -> float:
@@ -473,32 +553,30 @@ class DerivedSettings:
         return spike_windows(self.faults)
 
 
+_SEVEN = len(ARM_JOINTS[LWR7_ARM])
+#: Each arm's defaults where they differ from the dataclasses' (the planar arm's), by
+#: section: the seven-joint arm follows a helix in its base frame, with the real-time
+#: iteration on all seven joints, its bounds from the URDF (empty lists) and the
+#: redundancy's costs on q' and on q - robot.posture (ocp/cost.py).
+ARM_DEFAULTS: dict[str, dict[str, dict[str, typing.Any]]] = {
+    PLANAR_ARM: {},
+    LWR7_ARM: {
+        "path": {"kind": "helix", "center": [0.5, 0.0, 0.5], "start": [0.45, -0.15, 0.25],
+                 "end": [0.45, 0.15, 0.25]},
+        "robot": {"friction_viscous": [0.0] * _SEVEN, "friction_coulomb": [0.0] * _SEVEN},
+        "controller": {"solver": "rti", "weights_w": [5e8, 5e8, 5e8, 10.0],
+                       "weights_r": [0.5] * _SEVEN + [1e-4], "q_bound": [], "v_bound": [],
+                       "u_bound": [], "weights_joint_velocity": [1.0] * _SEVEN,
+                       "weights_posture": [10.0] * _SEVEN},
+    },
+}
 
 
-@dataclass
-class Scenario(DerivedSettings):
-    """One simulated study: path, environment, robot, sensors, controller and admittance."""
-
-    @property
-    def arm(self) -> str:
-        """planar: the arm whose stack runs the scenario (mpfc_drake.stack)."""
-        return PLANAR_ARM
-
-    name: str = "unnamed"
-    description: str = ""
-    path: PathConfig = field(default_factory=PathConfig)
-    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    force_sensor: ForceSensorConfig = field(default_factory=ForceSensorConfig)
-    velocity_estimator: VelocityEstimatorConfig = field(default_factory=VelocityEstimatorConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
-    simulation: SimulationConfig = field(default_factory=SimulationConfig)
-    faults: list[FaultConfig] = field(default_factory=list)
-    """Faults injected into the run (FaultConfig)."""
-    random_seed: int = 0
-    """Seed of the RandomGenerator of the scenario's Monte Carlo samples
-    (mpfc_drake.monte_carlo)."""
-    randomization: dict[str, Distribution] = field(default_factory=dict)
-    """Scenario keys drawn at random in a Monte Carlo sample: dotted key -> Drake schema
-    distribution (mpfc_drake.randomization); empty: the scenario is deterministic."""
+def default_scenario(arm: str = PLANAR_ARM) -> Scenario:
+    """The defaults of a scenario of ``arm`` (a name of ARM_JOINTS): the dataclasses'
+    defaults with the arm's ARM_DEFAULTS."""
+    scenario = Scenario(arm=arm)
+    for section, values in ARM_DEFAULTS[arm].items():
+        setattr(scenario, section, dataclasses.replace(getattr(scenario, section),
+                                                       **copy.deepcopy(values)))
+    return scenario

@@ -11,7 +11,6 @@ import numpy as np
 from pydrake.systems.framework import Diagram, System
 
 from mpfc_drake.config import Scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 
 #: The LWR IV's joints in every lcmt_iiwa_status / lcmt_iiwa_command [-].
 LWR_JOINTS = 7
@@ -38,7 +37,7 @@ class DeployArm:
     summarize(log): the usual metrics of a log with the in-process run's fields.
     """
 
-    scenario: Scenario | Lwr7Scenario
+    scenario: Scenario
     station: Diagram
     make_controller: Callable[[], System]
     joints: tuple[int, ...]
@@ -90,7 +89,7 @@ class DeployArm:
         return self.guard.limited(t, q, v, u)
 
 
-def deploy_arm(scenario: Scenario | Lwr7Scenario) -> DeployArm:
+def deploy_arm(scenario: Scenario) -> DeployArm:
     """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
     input raises ConfigError here, before anything runs."""
     return _ARMS[scenario.arm](scenario)
@@ -116,7 +115,7 @@ def _planar_arm(scenario: Scenario) -> DeployArm:
                      task.direction)
 
 
-def _lwr7_arm(scenario: Lwr7Scenario) -> DeployArm:
+def _lwr7_arm(scenario: Scenario) -> DeployArm:
     from mpfc_drake.lwr7.controller import joint_bounds, make_lwr7_nmpc
     from mpfc_drake.lwr7.station import Lwr7Station
     from mpfc_drake.metrics import summarize as summarize_lwr7

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.config import Scenario
 from mpfc_drake.ocp.problem import PathFollowingOcp
 from mpfc_drake.solvers.nlp import reference_solver
 from mpfc_drake.solvers.rti import RtiSolver
@@ -33,7 +33,7 @@ def initial_state(log: dict, k: int, nx: int) -> np.ndarray:
     return np.concatenate([log["q"][k], log["v"][k], virtual[: nx - 2 * log["q"].shape[1]]])
 
 
-def compare_at(scenario: Lwr7Scenario, log: dict, rows, start: str = "warm") -> list[dict]:
+def compare_at(scenario: Scenario, log: dict, rows, start: str = "warm") -> list[dict]:
     """One dict a row: the row, t [s], max |u_0| differences [N m] (rti - snopt,
     closed loop - snopt), the costs of rti and snopt and their relative difference, each
     solver's status; SNOPT started ``warm`` or ``cold`` (module docstring)."""

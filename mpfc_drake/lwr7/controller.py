@@ -1,5 +1,5 @@
 """The seven-joint scenarios' controller: the n-joint NMPC block (systems/nmpc.py) on the OCP
-(4.41) of ocp/problem.py, set up from an Lwr7Scenario.
+(4.41) of ocp/problem.py, set up from a seven-joint Scenario.
 
 - The model: arm/dynamics.py's ArmDynamics of the URDF (ocp/model.py's
   controller_arm_model) (the controller's model (5.1)
@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mpfc_drake.admittance import Admittance
-from mpfc_drake.config.lwr7 import Lwr7Scenario
+from mpfc_drake.config import Scenario
 from mpfc_drake.task import Lwr7Task
 
 if TYPE_CHECKING:
@@ -38,13 +38,13 @@ if TYPE_CHECKING:
     from mpfc_drake.systems.nmpc import NmpcController
 
 
-def joint_bounds(scenario: Lwr7Scenario, task: Lwr7Task
+def joint_bounds(scenario: Scenario, task: Lwr7Task
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(|q_i| [rad], |q'_i| [rad/s], |u_i| [N m]) bounds of the OCP (Lwr7Task.joint_bounds)."""
     return task.joint_bounds(scenario)
 
 
-def make_lwr7_nmpc(scenario: Lwr7Scenario, task: Lwr7Task,
+def make_lwr7_nmpc(scenario: Scenario, task: Lwr7Task,
                    admittance: Admittance | None = None,
                    settings: OcpSettings | None = None) -> NmpcController:
     """The NMPC block of the scenario (``admittance``: another law than the scenario's;

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from mpfc_drake.config import ConfigError, EnvironmentConfig
-from mpfc_drake.config.lwr7 import Lwr7ControllerConfig
+from mpfc_drake.config import ConfigError, ControllerConfig, EnvironmentConfig
 from mpfc_drake.config.schema import (
     FaultConfig,
     ForceSensorConfig,
@@ -52,7 +51,7 @@ class Lwr7Station(Station):
                  environment: EnvironmentConfig | None = None,
                  q0: np.ndarray | None = None, tool_length: float = 0.0,
                  plant_time_step: float = 0.0, meshcat=None, name: str = "lwr7_station",
-                 period_s: float = Lwr7ControllerConfig.period,
+                 period_s: float = ControllerConfig.period,
                  force_sensor: ForceSensorConfig | None = None,
                  velocity_estimator: VelocityEstimatorConfig | None = None,
                  faults: list[FaultConfig] | None = None, initial_q_offset=None,
@@ -70,9 +69,9 @@ class Lwr7Station(Station):
                              fault_windows(faults or [], "contact_loss"))
         draws = None
         if scenario is not None:  # its randomized keys the blocks read in the context
-            from mpfc_drake.config.lwr7 import check_lwr7_scenario
+            from mpfc_drake.config import check_scenario
 
-            draws = (scenario, check_lwr7_scenario, ("environment.stiffness",))
+            draws = (scenario, check_scenario, ("environment.stiffness",))
         self._assemble(SEVEN_JOINT_ARM, robot, q0,
                        plant_time_step if plant_config is None else plant_config, tool_length,
                        env, period_s, force_sensor or ForceSensorConfig(),

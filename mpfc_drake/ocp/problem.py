@@ -28,7 +28,6 @@ import numpy as np
 
 from mpfc_drake.admittance import Admittance, ForceDirection, make_admittance
 from mpfc_drake.config import Scenario
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.ocp.constraints import OcpConstraints
 from mpfc_drake.ocp.cost import OcpCost
 from mpfc_drake.ocp.model import OcpModel
@@ -81,7 +80,7 @@ class OcpSettings:
     (mpfc_drake.sensor_noise: a noisy force sensor's); empty: VELOCITY_BOUND_BACKOFF."""
 
     @staticmethod
-    def from_scenario(s: Scenario | Lwr7Scenario, task: Task | Lwr7Task | None = None
+    def from_scenario(s: Scenario, task: Task | Lwr7Task | None = None
                       ) -> OcpSettings:
         """The settings of a scenario of either arm from its controller section
         (controller.period, horizon_steps, weights_w, weights_r, theta_dot_bounds,
@@ -180,7 +179,7 @@ class PathFollowingOcp:
         self.admittance = admittance
 
     @staticmethod
-    def from_scenario(scenario: Scenario | Lwr7Scenario, friction: JointFriction | None = None,
+    def from_scenario(scenario: Scenario, friction: JointFriction | None = None,
                       task: Task | Lwr7Task | None = None, admittance: Admittance | None = None,
                       settings: OcpSettings | None = None) -> PathFollowingOcp:
         """The OCP the scenario's NMPC block solves (either arm), built without a diagram:

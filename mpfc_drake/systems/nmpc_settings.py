@@ -1,15 +1,13 @@
 """The NMPC block's own settings, beside the OCP's (ocp/problem.py's OcpSettings): which
 solver runs the OCP, the force sensor's delay and its compensation (Sec. 2.3.2), the held
 contact torque's low-pass (5.2a, mpfc_drake.admittance), the estimated velocity's lag
-compensation (Sec. 5.2.1) and theta_0, read by one function from either scenario schema
-(the planar config/schema.py's Scenario, the seven-joint config/lwr7.py's Lwr7Scenario)."""
+compensation (Sec. 5.2.1) and theta_0, read by one function from a scenario of either arm."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from mpfc_drake.admittance import contact_torque_filter_gain
-from mpfc_drake.config.lwr7 import Lwr7Scenario
 from mpfc_drake.config.schema import Scenario
 
 
@@ -42,9 +40,9 @@ class NmpcSettings:
     """[(start, end), ...] [s] in which every solve fails (the solver_failure faults)."""
 
 
-def nmpc_settings(scenario: Scenario | Lwr7Scenario, initial_theta: float = 0.0
+def nmpc_settings(scenario: Scenario, initial_theta: float = 0.0
                   ) -> NmpcSettings:
-    """The block's settings of a scenario of either schema; ``initial_theta``: theta_0."""
+    """The block's settings of a scenario of either arm; ``initial_theta``: theta_0."""
     c, delay = scenario.controller, scenario.force_sensor.delay_steps
     return NmpcSettings(
         solver=c.solver, max_iterations=c.max_iterations, qp_solver=c.qp_solver,

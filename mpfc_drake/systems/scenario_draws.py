@@ -149,7 +149,7 @@ def support(dist: Any) -> tuple[float, float]:
 def context_keys(scenario: Any, available: tuple[str, ...], check) -> tuple[str, ...]:
     """The keys of ``scenario.randomization`` a station draws in its context: those of
     ``available`` whose distribution ScenarioDraws realizes and whose every draw the
-    scenario's ``check`` (check_scenario / check_lwr7_scenario) accepts (tried at both ends
+    scenario's ``check`` (check_scenario) accepts (tried at both ends
     of its support), plus the sensor's seed when any is; () when none is. The other keys
     are drawn when a sample's diagram is built (mpfc_drake.randomization.realize)."""
     import copy
