@@ -180,3 +180,42 @@ def test_safety_problems_use_the_same_loader(tmp_path, edit, line):
     with pytest.raises(SafetyConfigError) as e:
         load_problem(tmp_path / "p.yaml")
     assert str(e.value).startswith(line)
+
+
+# -- one schema for both arms ------------------------------------------------------------------
+def test_one_schema_for_both_arms_with_each_arms_defaults():
+    """Both arms load into one Scenario; a file's ``arm`` picks its defaults (ARM_DEFAULTS),
+    each call a fresh copy."""
+    from mpfc_drake.config import ARM_DEFAULTS, Scenario, default_scenario
+
+    planar, seven = load_scenario("circle_force"), load_scenario("lwr7_helix")
+    assert type(planar) is type(seven) is Scenario
+    assert (planar.arm, seven.arm) == ("planar", "lwr7")
+    assert default_scenario() == Scenario() and ARM_DEFAULTS["planar"] == {}
+    bare = scenario_from_dict({"arm": "lwr7", "name": "bare"})
+    d = default_scenario("lwr7")
+    assert (bare.path, bare.robot, bare.controller) == (d.path, d.robot, d.controller)
+    assert bare.controller.solver == "rti" and bare.controller.q_bound == []
+    assert len(bare.path.center) == 3 and len(bare.controller.weights_r) == 8
+    d.controller.weights_posture[0] = 99.0
+    assert default_scenario("lwr7").controller.weights_posture[0] == 10.0
+    assert scenario_from_dict({"name": "bare"}).controller.solver == "snopt"
+
+
+@pytest.mark.parametrize("name, override, message", [
+    ("circle_force", "robot.posture=[0, 0]", "robot.posture: must be empty on the planar arm"),
+    ("circle_force", "surface.kind=ball", "surface.kind: must be none on the planar arm"),
+    ("circle_force", "path.kind=helix", "path.kind: must be one of circle"),
+    ("circle_force", "arm=lwr7", "arm: must be planar in a planar scenario"),
+    ("lwr7_helix", "path.kind=circle", "path.kind: must be one of helix"),
+    ("lwr7_helix", "path.points=[[0, 0], [1, 1], [2, 0]]", "path.points: must be empty on the"),
+    ("lwr7_helix", "path.laps=2", "path.laps: must be 1 on the seven-joint arm"),
+    ("lwr7_helix", "robot.friction_viscous=[0, 0]", "robot.friction_viscous: must be a list of 7"),
+    ("lwr7_table_binormal", "robot.friction_coulomb=[0, 0, 0, 1, 0, 0, 0]",
+     "robot.friction_coulomb: must be zeros on the seven-joint arm"),
+    ("lwr7_table_binormal", "environment.kind=none", "environment.kind: must be spring or"),
+    ("lwr7_table_binormal", "admittance.kind=adaptive", "admittance.kind: must be one of none"),
+])
+def test_a_value_the_arm_does_not_take_names_the_key(name, override, message):
+    with pytest.raises(ConfigError, match=message.replace(".", r"\.", 1)):
+        load_scenario(name, [override])
