@@ -35,9 +35,15 @@ class DiagramStack:
 
     arm: str
 
-    def measured_task(self, scenario, parts=None):
-        """What mpfc_drake.metrics measures a run on (the run's, else the scenario's)."""
+    def task_measure(self, task):
+        """What mpfc_drake.metrics measures a run of ``task`` on."""
         raise NotImplementedError
+
+    def measured_task(self, scenario, parts=None):
+        """What mpfc_drake.metrics measures a run on (the run's task, else the scenario's)."""
+        from mpfc_drake.task import scenario_task
+
+        return self.task_measure(scenario_task(scenario) if parts is None else parts.task)
 
     def build(self, scenario, meshcat=None):
         from mpfc_drake.assembly import make_diagram
@@ -68,6 +74,13 @@ class DiagramStack:
         return summarize(log, scenario, self.measured_task(scenario, parts),
                          type(parts.controller).__name__)
 
+    def summarize_task(self, log: dict, scenario, task, controller: str = "") -> dict:
+        """metrics.summarize of a run of ``task`` (the scenario's task.Task or Lwr7Task)
+        outside a diagram (the LCM loop's), ``controller`` the block's name."""
+        from mpfc_drake.metrics import summarize
+
+        return summarize(log, scenario, self.task_measure(task), controller)
+
     def write_figures(self, log: dict, scenario, folder: Path, parts=None) -> list[Path]:
         """plots.plot_run's figures."""
         from mpfc_drake.plots import plot_run
@@ -87,11 +100,9 @@ class PlanarStack(DiagramStack):
 
     arm = "planar"
 
-    def measured_task(self, scenario, parts=None):
-        """The force direction d(theta) of the run's task (4.23)."""
-        from mpfc_drake.task import make_task
-
-        return make_task(scenario).direction if parts is None else parts.direction
+    def task_measure(self, task):
+        """The force direction d(theta) of the task (4.23)."""
+        return task.direction
 
 
 class Lwr7Stack(DiagramStack):
@@ -99,11 +110,9 @@ class Lwr7Stack(DiagramStack):
 
     arm = "lwr7"
 
-    def measured_task(self, scenario, parts=None):
-        """The run's 3-D task (mpfc_drake.task)."""
-        from mpfc_drake.task import make_lwr7_task
-
-        return make_lwr7_task(scenario) if parts is None else parts.task
+    def task_measure(self, task):
+        """The 3-D task itself (mpfc_drake.task)."""
+        return task
 
 
 #: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).

@@ -1,5 +1,5 @@
-"""One dispatch on the scenario's arm: what the hardware-sim and the LCM controller need of
-either arm (the planar configuration or the seven-joint LWR IV)."""
+"""What the hardware-sim and the LCM controller need of either arm (the planar configuration
+or the seven-joint LWR IV), read from the scenario's station and task."""
 
 from __future__ import annotations
 
@@ -14,12 +14,9 @@ from mpfc_drake.config import Scenario
 
 #: The LWR IV's joints in every lcmt_iiwa_status / lcmt_iiwa_command [-].
 LWR_JOINTS = 7
-#: The planar configuration's joints in the seven (joints 2 and 4, 0-based indices).
-PLANAR_JOINTS = (1, 3)
-#: The planar path plane's axes in the base frame (y1 = base x, y2 = base z; robot.py).
-PLANAR_FORCE_AXES = (0, 2)
-#: The seven-joint arm's force axes: the base frame's x, y, z.
-LWR7_FORCE_AXES = (0, 1, 2)
+#: The measured force's components among the base frame's (x, y, z), by arm: the planar
+#: path plane's y1 = base x, y2 = base z (robot.py); the seven-joint arm's all three.
+FORCE_AXES = {"planar": (0, 2), "lwr7": (0, 1, 2)}
 
 
 @dataclass
@@ -90,55 +87,20 @@ class DeployArm:
 
 
 def deploy_arm(scenario: Scenario) -> DeployArm:
-    """The scenario's arm: the seven joints for ``arm: lwr7``, else the planar pair. Bad
-    input raises ConfigError here, before anything runs."""
-    return _ARMS[scenario.arm](scenario)
-
-
-def _planar_arm(scenario: Scenario) -> DeployArm:
-    from mpfc_drake.diagram import make_controller
-    from mpfc_drake.feasibility import force_feasibility
-    from mpfc_drake.metrics import summarize
+    """The scenario's arm (either): its station (station.Station), its controller block
+    (assembly.scenario_controller, the in-process run's, with its checks), its active
+    joints and force axes, the OCP's joint bounds (the task's), its summary. Bad input
+    raises ConfigError here, before anything runs."""
+    from mpfc_drake.assembly import scenario_controller
+    from mpfc_drake.stack import stack_of
     from mpfc_drake.station import Station
 
     station = Station(scenario)
-    task, c = station.task, station.scenario.controller
-
-    def controller() -> System:
-        force_feasibility(station.scenario, task.robot_model, task.path, task.direction)
-        return make_controller(station.scenario, task, station.theta0, q0=station.q0)
-
-    return DeployArm(station.scenario, station, controller, PLANAR_JOINTS, PLANAR_FORCE_AXES,
-                     np.asarray(c.q_bound, float), np.asarray(c.v_bound, float),
-                     np.asarray(c.u_bound, float), task.robot, station.q0,
-                     lambda log: summarize(log, station.scenario, task.direction),
+    s, task = station.scenario, station.task
+    q_bound, v_bound, u_bound = (np.asarray(b, dtype=float) for b in task.joint_bounds(s))
+    stack = stack_of(s)
+    return DeployArm(s, station, lambda: scenario_controller(s, station),
+                     tuple(j - 1 for j in s.active_joints), FORCE_AXES[s.arm], q_bound,
+                     v_bound, u_bound, task.robot, station.q0,
+                     lambda log: stack.summarize_task(log, s, task, "NmpcController"),
                      task.direction)
-
-
-def _lwr7_arm(scenario: Scenario) -> DeployArm:
-    from mpfc_drake.lwr7.controller import joint_bounds, make_lwr7_nmpc
-    from mpfc_drake.lwr7.station import Lwr7Station
-    from mpfc_drake.metrics import summarize as summarize_lwr7
-    from mpfc_drake.task import force_direction
-    from mpfc_drake.task import make_lwr7_task as make_task
-
-    task = make_task(scenario)
-    station = Lwr7Station(
-        task.surface, scenario.environment, q0=task.q0, tool_length=scenario.robot.tool_length,
-        plant_config=scenario.simulation.plant, name="station",
-        period_s=scenario.controller.period, force_sensor=scenario.force_sensor,
-        velocity_estimator=scenario.velocity_estimator, faults=scenario.faults)
-    q_bound, v_bound, u_bound = joint_bounds(scenario, task)
-
-    def controller() -> System:
-        return make_lwr7_nmpc(scenario, task)
-
-    return DeployArm(scenario, station, controller,
-                     tuple(range(LWR_JOINTS)), LWR7_FORCE_AXES, np.asarray(q_bound, float),
-                     np.asarray(v_bound, float), np.asarray(u_bound, float), task.robot,
-                     task.q0, lambda log: summarize_lwr7(log, scenario, task, "NmpcController"),
-                     force_direction(scenario, task.path))
-
-
-#: arm -> its DeployArm's factory (the scenario's ``arm``).
-_ARMS = {"planar": _planar_arm, "lwr7": _lwr7_arm}
