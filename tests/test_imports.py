@@ -77,11 +77,11 @@ def test_no_layer_imports_a_layer_above_it(layer):
 
 
 def test_the_rules_see_an_upward_edge():
-    """The check itself: an edge into a forbidden layer is found (the seven-joint package
-    imports the OCP, so the OCP may not import it)."""
+    """The check itself: an edge into a forbidden layer is found (the assembly imports the
+    OCP, so the OCP may not import it)."""
     graph = _graph()
-    assert "mpfc_drake.ocp.problem" in graph["mpfc_drake.lwr7.controller"]
-    assert _in("mpfc_drake.lwr7.controller", FORBIDDEN["ocp"])
+    assert "mpfc_drake.ocp.problem" in graph["mpfc_drake.assembly"]
+    assert _in("mpfc_drake.assembly", FORBIDDEN["ocp"])
     assert _in("mpfc_drake.sweep.api", FORBIDDEN["systems"])
     assert not _in("mpfc_drake.simulated", ("simulate",))
 

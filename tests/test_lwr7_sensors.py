@@ -6,10 +6,10 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from mpfc_drake.admittance import contact_torque_filter_gain
+from mpfc_drake.assembly import make_controller
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.config.schema import ForceSensorConfig, VelocityEstimatorConfig
-from mpfc_drake.lwr7.controller import make_lwr7_nmpc
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.simulate import simulate
 from mpfc_drake.systems.force_sensor import ForceSensor
@@ -115,7 +115,8 @@ def test_nmpc_block_reads_the_force_delay():
     the buffer of the last d tool positions (force_shift: m = 3 a sample)."""
     def block(*overrides):
         s = load_any_scenario("lwr7_table_binormal", list(overrides))
-        return s, make_lwr7_nmpc(s, make_task(s))
+        task = make_task(s)
+        return s, make_controller(s, task, task.theta0, q0=task.q0)
 
     s0, plain = block()
     s2, delayed = block("force_sensor.delay_steps=2")

@@ -1,6 +1,6 @@
 """The NMPC block from its OCP and its own settings (systems/nmpc_settings.py), read by one
-function from either scenario schema; the planar diagram's ``make_controller`` and the
-seven-joint ``make_lwr7_nmpc`` both take that path."""
+function from a scenario of either arm; assembly.py's ``make_controller`` builds both
+arms' blocks that way."""
 
 import pytest
 

@@ -2,7 +2,7 @@
 the seven-joint model's Jacobians, the 2-joint generic model against the planar closed form,
 the RTI on the helix against SNOPT, and the closed loops on the seven-joint station, each
 built from a shipped scenario (lwr7_helix, lwr7_table_binormal, lwr7_sphere_force: the
-settings of lwr7/controller.py, the runs of mpfc_drake.simulate) with ``--set``-style
+settings of OcpSettings.from_scenario, the runs of mpfc_drake.simulate) with ``--set``-style
 overrides where a test needs a variant."""
 
 from dataclasses import replace
