@@ -33,6 +33,7 @@ from mpfc_drake.feasibility import (
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
     check_delayed_contact,
+    check_friction_step,
     check_start_contact,
     force_feasibility,
 )
@@ -142,7 +143,9 @@ def scenario_controller(scenario, station: Station, admittance: Admittance | Non
     """The scenario's controller block for ``station`` (``admittance``: another law), after
     the checks that refuse or warn before anything is compiled: the start's contact, the
     force the torque bounds can deliver and the delayed contact's stability."""
-    task = station.task
+    task, c = station.task, scenario.controller
+    check_friction_step(task.robot_model, station.q0, task.model_friction,
+                        c.period / c.integrator_substeps)
     if station.arm is PLANAR_ARM:
         # Before the run: warn when the torque bounds cannot deliver the desired force.
         force_feasibility(scenario, task.robot_model, task.path, task.direction)

@@ -54,6 +54,32 @@ def torque_ratio(J, f, u_bound, contact_torque: list[float] | None = None) -> fl
     return max([abs(t) / b for t, b in zip(tau, u_bound, strict=True)])
 
 
+#: RK4's stability limit on the negative real axis: |lambda h| [1] (its stability polynomial
+#: 1 + z + z^2/2 + z^3/6 + z^4/24 reaches -1 at z = -2.785).
+RK4_REAL_AXIS_LIMIT = 2.785
+
+
+def check_friction_step(robot, q0, friction, step_s: float) -> None:
+    """Refuse joint friction that the controller model's RK4 step (the OCP's period /
+    controller.integrator_substeps, ``step_s`` [s]) cannot integrate: the damping rate of
+    the friction at rest, the largest eigenvalue of M(q0)^-1 dtau_F/dq' (5.1; viscous plus
+    Coulomb / smoothing velocity), times the step beyond RK4's stability limit makes the
+    predicted joint velocity grow where it should decay (a light wrist joint is the first to
+    go). ``friction``: the model's (task.model_friction), None: nothing to check."""
+    if friction is None:
+        return
+    M = robot.mass_matrix(np.asarray(q0, dtype=float))
+    slope = friction.derivative(np.zeros(len(friction.viscous)))
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(slope))).real))
+    if rate * step_s > RK4_REAL_AXIS_LIMIT:
+        key = "robot.friction_coulomb" if np.any(friction.coulomb) else "robot.friction_viscous"
+        raise ConfigError(
+            f"{key}: the controller model's friction damps the arm at {rate:.4g} 1/s at the "
+            f"start, beyond what its RK4 step of {step_s:g} s integrates (needs <= "
+            f"{RK4_REAL_AXIS_LIMIT / step_s:.4g} 1/s): smaller friction on the light joints, "
+            "more controller.integrator_substeps, or a smaller robot.model_friction_scale")
+
+
 def check_start_contact(environment, q0, u_bound) -> None:
     """Refuse a start at rest whose contact force the torque bounds cannot hold: the surface
     would throw the arm off faster than any controller within |u| <= u_bound could brake it

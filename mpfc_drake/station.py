@@ -141,7 +141,7 @@ class Station(Diagram):
         self.scenario = scenario
         arm = ARMS[scenario.arm]
         environment_keys = ("environment.stiffness",)
-        friction, wall = None, None
+        wall = None
         if arm is PLANAR_ARM:
             self.task = make_task(scenario) if task is None else task
             robot, path = self.task.robot, self.task.path
@@ -157,7 +157,6 @@ class Station(Diagram):
             surface = environment.has_surface
             if scenario.environment.kind == "drake_point":
                 wall = (path, scenario.environment)
-            friction = self.task.plant_friction
         else:
             from mpfc_drake.systems.environment import SurfaceContact
             from mpfc_drake.task import make_lwr7_task
@@ -171,7 +170,8 @@ class Station(Diagram):
         self._assemble(arm, robot, q0, scenario.simulation.plant, scenario.robot.tool_length,
                        environment, scenario.controller.period, scenario.force_sensor,
                        scenario.velocity_estimator, scenario.faults,
-                       scenario.randomization.get(JOINT_OFFSET_KEY), friction, meshcat, name,
+                       scenario.randomization.get(JOINT_OFFSET_KEY), self.task.plant_friction,
+                       meshcat, name,
                        draws=(scenario, check_scenario, environment_keys), surface=surface,
                        drake_point_wall=wall)
 

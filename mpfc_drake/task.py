@@ -46,6 +46,14 @@ def plant_friction(robot: RobotConfig | Scenario) -> JointFriction:
                          r.friction_smoothing_velocity)
 
 
+def frictions(robot: RobotConfig) -> tuple[JointFriction, JointFriction | None]:
+    """(the plant's joint friction, the controller model's: robot.model_friction_scale times
+    the plant's, None when zero) of a robot section, either arm."""
+    friction = plant_friction(robot)
+    model = friction.scaled(robot.model_friction_scale)
+    return friction, None if model.is_zero else model
+
+
 @dataclass(frozen=True)
 class Task:
     """What a planar scenario's controllers and station share (path-plane coordinates, SI)."""
@@ -92,14 +100,13 @@ def make_task(scenario: Scenario) -> Task:
     """The one factory of a planar scenario's (path, direction, robot, friction)."""
     path = make_path(scenario.path)
     a = scenario.admittance
-    friction = plant_friction(scenario.robot)
-    model_friction = friction.scaled(scenario.robot.model_friction_scale)
+    friction, model_friction = frictions(scenario.robot)
     return Task(path=path,
                 direction=ForceDirection(path, a.direction, a.axis),
                 robot=RobotModel(scenario.robot.tool_length, with_gravity=True),
                 robot_model=RobotModel(scenario.robot.tool_length, with_gravity=False),
                 plant_friction=friction,
-                model_friction=None if model_friction.is_zero else model_friction,
+                model_friction=model_friction,
                 posture=tuple(scenario.controller.posture),
                 initial_q=tuple(scenario.robot.initial_q), elbow=scenario.robot.elbow)
 
@@ -120,8 +127,11 @@ class Lwr7Task:
     q0: np.ndarray
     theta0: float
     direction: ForceDirection
-    #: The controller model's joint friction: none in the seven-joint scenarios.
-    model_friction = None
+    plant_friction: JointFriction
+    """The simulated arm's joint friction (5.1), one entry a joint."""
+    model_friction: JointFriction | None
+    """The friction the controller's model assumes (robot.model_friction_scale times the
+    plant's), None when zero."""
 
     @property
     def robot_model(self) -> Lwr7Model:
@@ -207,7 +217,7 @@ def make_lwr7_task(scenario: Scenario) -> Lwr7Task:
                           f"{np.round(posture, 4).tolist()} rad")
     q0 = start_configuration(robot, path, posture, scenario.robot.initial_q)
     return Lwr7Task(robot, path, surface, posture, q0, float(path.theta_min),
-                    force_direction(scenario, path))
+                    force_direction(scenario, path), *frictions(scenario.robot))
 
 
 #: arm -> the factory of its task.

@@ -211,8 +211,8 @@ def test_one_schema_for_both_arms_with_each_arms_defaults():
     ("lwr7_helix", "path.points=[[0, 0], [1, 1], [2, 0]]", "path.points: must be empty on the"),
     ("lwr7_helix", "path.laps=2", "path.laps: must be 1 on the seven-joint arm"),
     ("lwr7_helix", "robot.friction_viscous=[0, 0]", "robot.friction_viscous: must be a list of 7"),
-    ("lwr7_table_binormal", "robot.friction_coulomb=[0, 0, 0, 1, 0, 0, 0]",
-     "robot.friction_coulomb: must be zeros on the seven-joint arm"),
+    ("lwr7_table_binormal", "robot.friction_coulomb=[0, 0, 0, -1, 0, 0, 0]",
+     r"robot.friction_coulomb\[3\]: >= 0"),
     ("lwr7_table_binormal", "environment.kind=none", "environment.kind: must be spring or"),
     ("lwr7_table_binormal", "admittance.kind=adaptive", "admittance.kind: must be one of none"),
 ])

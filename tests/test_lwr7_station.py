@@ -96,3 +96,64 @@ def test_bad_start_and_law_are_refused():
         Lwr7Station(q0=np.full(7, 2.5))
     with pytest.raises(ConfigError, match="environment.kind: must be one of"):
         Lwr7Station(task_table(), EnvironmentConfig(kind="drake_point"))
+
+
+def test_the_seven_joint_arm_has_the_planar_arms_joint_friction():
+    """robot.friction_* on the seven joints: the station applies -tau_F(q') (5.1) to every
+    joint, and the controller's model assumes model_friction_scale times it."""
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.ocp.problem import PathFollowingOcp
+    from mpfc_drake.station import Station
+
+    b, c = [0.5, 0.4, 0.3, 0.2, 0.1, 0.1, 0.1], [0.0, 0.0, 0.2, 0.0, 0.0, 0.0, 0.1]
+    s = load_scenario("lwr7_helix", [f"robot.friction_viscous={b}",
+                                     f"robot.friction_coulomb={c}",
+                                     "robot.model_friction_scale=0.5"])
+    station = Station(s)
+    friction = station.GetSubsystemByName("joint_friction")
+    context = station.CreateDefaultContext()
+    v = np.linspace(-0.3, 0.3, 7)
+    plant = station.GetSubsystemByName("plant")
+    plant.SetVelocities(plant.GetMyMutableContextFromRoot(context), v)
+    tau = friction.get_output_port().Eval(friction.GetMyContextFromRoot(context))
+    smooth = s.robot.friction_smoothing_velocity
+    np.testing.assert_allclose(tau, -(np.array(b) * v + np.array(c) * np.tanh(v / smooth)),
+                               rtol=1e-14)
+    model = PathFollowingOcp.from_scenario(s, task=station.task).model.friction
+    np.testing.assert_allclose(model.viscous, 0.5 * np.array(b), rtol=1e-15)
+    np.testing.assert_allclose(model.coulomb, 0.5 * np.array(c), rtol=1e-15)
+    assert Station(load_scenario("lwr7_helix")).HasSubsystemNamed("joint_friction") is False
+
+
+def test_friction_the_model_step_cannot_integrate_is_refused_before_the_build():
+    """0.1 N m s/rad on the wrist (M_77 about 7e-5 kg m^2): 1.4e3 1/s, beyond RK4's 2.785 /
+    3 ms; more controller.integrator_substeps take it."""
+    from mpfc_drake.config import ConfigError, load_scenario
+    from mpfc_drake.diagram import make_diagram
+
+    stiff = ["robot.friction_viscous=[0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.1]"]
+    with pytest.raises(ConfigError, match=r"robot\.friction_viscous: the controller model's "
+                       r"friction damps the arm at 1431 1/s"):
+        make_diagram(load_scenario("lwr7_table_binormal", stiff))
+    from mpfc_drake.feasibility import check_friction_step
+    from mpfc_drake.station import Station
+
+    station = Station(load_scenario("lwr7_table_binormal", stiff))
+    check_friction_step(station.task.robot_model, station.q0, station.task.model_friction,
+                        0.003 / 2)
+
+
+@pytest.mark.slow
+def test_a_seven_joint_run_with_joint_friction_follows_and_presses():
+    """lwr7_table_binormal with viscous and Coulomb friction on every joint the model's step
+    takes, modelled exactly: the path within 1e-6 m, no fallback, status ok."""
+    from mpfc_drake.config import load_scenario
+    from mpfc_drake.stack import stack_of
+
+    s = load_scenario("lwr7_table_binormal", [
+        "robot.friction_viscous=[0.5, 0.5, 0.3, 0.3, 0.02, 0.01, 0.001]",
+        "robot.friction_coulomb=[0.2, 0.2, 0.1, 0.1, 0, 0, 0]",
+        "robot.friction_smoothing_velocity=0.1", "simulation.duration=1.0"])
+    summary = stack_of(s).simulate(s).summary
+    assert summary["fallbacks"] == 0 and summary["status"] == "ok"
+    assert summary["mean_path_error_after_0.2s_m"] < 1e-6

@@ -524,7 +524,7 @@ def check_scenario(s: Scenario) -> None:
 
 def _check_space_task(s: Scenario) -> None:
     """The seven-joint arm's cross-key rules: contact and force only on a surface, its
-    joint friction (not modelled), its start at rest at path.theta_min."""
+    start at rest at path.theta_min."""
     c, a = s.controller, s.admittance
     if s.surface.kind == "none":
         require(s.environment.kind == "none", "environment.kind",
@@ -537,10 +537,6 @@ def _check_space_task(s: Scenario) -> None:
     if a.kind != "none":
         require(a.desired_force > 0.0, "admittance.desired_force",
                 "must be > 0 N (a pressing force)", a.desired_force)
-    for key in ("friction_viscous", "friction_coulomb"):
-        require(not any(getattr(s.robot, key)), f"robot.{key}", "must be zeros on the "
-                "seven-joint arm (its plant and model have no joint friction)",
-                getattr(s.robot, key))
     require(0.0 < c.limit_fraction <= 1.0, "controller.limit_fraction", "must be in (0, 1]",
             c.limit_fraction)
     require(c.theta_initial is None, "controller.theta_initial", "must be null on this arm "

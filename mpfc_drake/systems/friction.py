@@ -18,16 +18,17 @@ class JointFrictionSystem(LeafSystem):
         output_ports:
         - tau_friction
 
-    tau_friction = -tau_F(v) = -(b v + f_c tanh(v / v_s)), Coulomb smoothed so the
-    simulation stays well posed.
+    tau_friction = -tau_F(v) = -(b v + f_c tanh(v / v_s)) (n), Coulomb smoothed so the
+    simulation stays well posed; state = (q, q') (2n), n the friction's joints.
     """
 
     def __init__(self, friction: JointFriction):
         super().__init__()
         self._friction = friction
-        self.DeclareVectorInputPort("state", 4)
-        self.DeclareVectorOutputPort("tau_friction", 2, self._calc)
+        self._n = n = len(friction.viscous)
+        self.DeclareVectorInputPort("state", 2 * n)
+        self.DeclareVectorOutputPort("tau_friction", n, self._calc)
 
     def _calc(self, context: Context, output: BasicVector) -> None:
-        v = self.get_input_port(0).Eval(context)[2:]
+        v = self.get_input_port(0).Eval(context)[self._n:]
         output.SetFromVector(-self._friction.torque(v))
