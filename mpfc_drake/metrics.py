@@ -1,5 +1,13 @@
 """Figures of merit of a run of either arm, computed from its log (mpfc_drake/log.py).
 
+One body (:func:`summarize`, :func:`run_signals`) computes what every run has: the path
+error in its window (mean, max), the force along the pressing direction (its mean over the
+last second), the joints' worst ratios to their bounds, the path's progress, the
+controller's health (solver failures, fallbacks, sensor faults) and the run's status
+(:func:`run_status`, the same rule for every arm). The task's hooks (:class:`PlaneMeasures`,
+:class:`SpaceMeasures`, by the scenario's arm) supply which force, which path error and
+window, which bounds, and the task's own keys:
+
 A planar task (a curve in the arm's plane, y and f in the plane): the path error against
 p~(theta, gamma) (4.41e) from 0.1 s on while theta < theta_f (Table 5.1's window), the
 force the tool exerts along d(theta) (4.23) and the ratios to the controller's bounds.
@@ -16,17 +24,18 @@ A task in space (the seven-joint arm, y and f 3-D, base frame):
 - joint limits: the worst ratio over the run and the joints of |q - mid| / half-range, |q'| /
   q'_max, |u + g(q)| / tau_max (the joint's whole torque, the FRI's g(q) included) and |u| /
   tau_max (the commanded torque); <= 1 holds the limit.
-
-Both: the controller's health (solver failures, fallbacks, sensor faults), its update times
-and the run's status (:func:`run_status`, the same rule for every arm).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from mpfc_drake.admittance import ForceDirection
 from mpfc_drake.config import Scenario
+from mpfc_drake.config.schema import LWR7_ARM, PLANAR_ARM
 from mpfc_drake.ocp.solution import QP_PATHS
 
 
@@ -152,101 +161,6 @@ def controller_health(log: dict) -> tuple[bool, int | None, int | None, int | No
     return True, int(log["fallback_count"][-1]), faults, int(np.sum(ok < 0.5))
 
 
-def summarize(log: dict, scenario, task, controller: str = "") -> dict:
-    """summary.json's metrics of a run (the module docstring) of either arm: ``task`` the
-    planar task's ForceDirection, or a 3-D task (task.py's Lwr7Task: its path, surface and
-    robot) with ``controller``, the controller block's name for the record."""
-    if np.shape(log["y"])[-1] == 3:
-        return _summarize_space(log, scenario, task, controller)
-    return _summarize_plane(log, scenario, task)
-
-
-def run_signals(log: dict, scenario, task) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Per row, (the force along the pressing direction [N], the path error [m], the worst
-    joint's ratio to each bound: position, velocity, torque with a logged u): a planar
-    task's exerted force along d(theta) (4.23), its error against p~ (4.41e) and its ratios
-    to controller.q_bound, v_bound, u_bound; a 3-D task's force along the surface's outward
-    normal, its error against p~ (4.39) and its ratios to the URDF's limits."""
-    if np.shape(log["y"])[-1] == 3:
-        return normal_force(log, task), path_errors(log, task)[0], \
-            limit_ratios(log, task)
-    c = scenario.controller
-    ratios = {"position": np.max(np.abs(log["q"]) / np.asarray(c.q_bound), axis=1),
-              "velocity": np.max(np.abs(log["v"]) / np.asarray(c.v_bound), axis=1)}
-    if np.all(np.isfinite(log["u"])):
-        ratios["torque"] = np.max(np.abs(log["u"]) / np.asarray(c.u_bound), axis=1)
-    return exerted_force(log, task), path_error(log, task), ratios
-
-
-def _summarize_plane(log: dict, scenario: Scenario, direction: ForceDirection) -> dict:
-    """The metrics of a planar run: path error, force, bounds, solver statistics."""
-    c = scenario.controller
-    t = log["t"]
-    err = path_error(log, direction)
-    theta_0, theta_f = scenario.path.parameter_range()
-    # Table 5.1's window: after the 0.1 s start-up, until theta reaches theta_f (the
-    # traversal; at rest at the path end the error is that of a regulator, not a follower).
-    after = (t > 0.1) & (log["theta"] < theta_f - 1e-6)
-    settled = t >= 0.5
-    force = exerted_force(log, direction)
-    last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
-    last_second = t >= t[-1] - 1.0
-    solve = log["solve_time"]
-    monitored, fallbacks, sensor_faults, failures = controller_health(log)
-    qb, vb, ub = (np.asarray(c.q_bound), np.asarray(c.v_bound), np.asarray(c.u_bound))
-    ratios = {"|q|": float(np.max(np.abs(log["q"]) / qb)),
-              "|q'|": float(np.max(np.abs(log["v"]) / vb)),
-              "|u|": float(np.max(np.abs(log["u"]) / ub))}
-    progress = float((log["theta"][-1] - theta_0) / (theta_f - theta_0))
-    mean_last_second = float(np.mean(force[last_second]))
-    speed = (c.theta_dot_bounds[1] if c.kind != "impedance" else c.path_speed)
-    lo, hi = scenario.admittance.gamma_bounds
-    gamma_last = log["gamma"][last_second]
-    status, reasons = run_status(
-        monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults or 0, ratios,
-        scenario.admittance.desired_force if force_is_asked(scenario) else None,
-        mean_last_second, progress if np.isfinite(progress) else None, speed,
-        theta_f - theta_0, gamma_at_bound(gamma_last, lo, hi))
-    return {
-        "scenario": scenario.name,
-        "controller": c.kind,
-        "solver": c.solver if c.kind == "nmpc" else "none",
-        "duration_s": float(t[-1] - t[0]),
-        "steps": int(len(t)),
-        "mean_path_error_after_0.1s_m": float(np.mean(err[after])) if after.any() else None,
-        "max_path_error_after_0.1s_m": float(np.max(err[after])) if after.any() else None,
-        "desired_force_N": scenario.admittance.desired_force,
-        "mean_force_last_quarter_N": float(np.mean(force[last_quarter])),
-        "mean_force_last_second_N": mean_last_second,
-        "std_force_last_quarter_N": float(np.std(force[last_quarter])),
-        "min_force_after_0.5s_N": float(np.min(force[settled])) if settled.any() else None,
-        "max_force_after_0.5s_N": float(np.max(force[settled])) if settled.any() else None,
-        "path_error_window": "t > 0.1 s and theta < theta_f",
-        # Share of the path traversed: 1 once theta reaches theta_f.
-        "path_progress": progress,
-        "theta_start": float(log["theta"][0]),
-        "theta_end": float(log["theta"][-1]),
-        "theta_dot_min": float(np.min(log["theta_dot"])),
-        "theta_dot_max": float(np.max(log["theta_dot"])),
-        "max_abs_q_over_bound": ratios["|q|"],
-        "max_abs_v_over_bound": ratios["|q'|"],
-        "max_abs_u_over_bound": ratios["|u|"],
-        "solve_time_median_s": float(np.median(solve)),
-        "solve_time_p99_s": float(np.percentile(solve, 99)),
-        "solve_time_max_s": float(np.max(solve)),
-        "solver_failures": failures,
-        # ok: the run did what was asked (run_status); degraded: ``reasons`` says why; None:
-        # a script's own controller without the diagnostics port.
-        "status": status,
-        "reasons": reasons,
-        "fallbacks": fallbacks,
-        "sensor_faults": sensor_faults,
-        "torque_saturations": int(np.sum(saturated_samples(log["u"], ub))),
-        # rti: samples whose QP needed the library solver (not the KKT-certified active set)
-        "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),
-    }
-
-
 # -- a task in space (3-D y and f) ---------------------------------------------------------
 
 PATH_ERROR_AFTER_S = 0.2
@@ -309,14 +223,6 @@ def joint_limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
     return out
 
 
-def limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
-    """Per row, the worst joint's ratio to its limit (joint_limit_ratios): ``position``,
-    ``velocity`` and, with a logged u, ``torque`` (u + g(q))."""
-    ratios = joint_limit_ratios(log, task)
-    return {k: np.max(ratios[k], axis=1) for k in ("position", "velocity", "torque")
-            if k in ratios}
-
-
 def _ratio(ratios: np.ndarray | None) -> tuple[float | None, int | None]:
     """(the largest of the (T, n) ``ratios`` over rows and joints, its joint 1..n)."""
     if ratios is None:
@@ -331,77 +237,263 @@ def _stat(x: np.ndarray | None, q: float | None = None) -> float | None:
     return float(np.median(x) if q is None else np.percentile(x, q))
 
 
-def _summarize_space(log: dict, scenario, task, controller: str = "") -> dict:
-    """The metrics of a 3-D run (the module docstring)."""
-    t = log["t"]
-    a = scenario.admittance
-    err, reference = path_errors(log, task)
-    after = t >= PATH_ERROR_AFTER_S
-    last = t >= t[-1] - FORCE_WINDOW_S
-    fn = normal_force(log, task)
-    pressing = a.kind != "none"
-    force_err = 100.0 * np.abs(fn - a.desired_force) / a.desired_force if pressing else None
-    angle = force_angle_to_normal_deg(log["y"], log["f_contact"], task.surface,
-                                      CONTACT_THRESHOLD_N)
-    contact = np.isfinite(angle)
-    ratios = joint_limit_ratios(log, task)
-    has_u = "torque" in ratios
-    q_ratio, q_joint = _ratio(ratios["position"])
-    v_ratio, v_joint = _ratio(ratios["velocity"])
-    tau_ratio, tau_joint = _ratio(ratios.get("torque"))
-    u_ratio, u_joint = _ratio(ratios.get("commanded"))
+def worst_joint(log: dict, ratios: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per row, the worst joint's ratio of a task's ``joint_ratios`` (T, n): ``position``,
+    ``velocity`` and, with a logged u (finite), ``torque``."""
+    u = log.get("u")
+    logged_u = u is not None and bool(np.all(np.isfinite(u)))
+    return {k: np.max(ratios[k], axis=1) for k in ("position", "velocity", "torque")
+            if k in ratios and (k != "torque" or logged_u)}
+
+
+def limit_ratios(log: dict, task) -> dict[str, np.ndarray]:
+    """Per row, the worst joint's ratio to its URDF limit (joint_limit_ratios, worst_joint)."""
+    return worst_joint(log, joint_limit_ratios(log, task))
+
+
+# -- what each task measures: the hooks of summarize() and run_signals() --------------------
+
+class PathError(NamedTuple):
+    """A run's path error [m] per row, the rows its statistics take (its window, bool per
+    row) and what it is measured against."""
+
+    error: np.ndarray
+    window: np.ndarray
+    reference: str
+
+
+@dataclass(frozen=True)
+class RunQuantities:
+    """What summarize() computes once for every task, for the task's own keys (``record``):
+    the force along the pressing direction [N] per row, the path error, the rows of the
+    last FORCE_WINDOW_S, name -> (the largest of the task's joint_ratios, its joint 1..n)
+    and the controller block's name given to summarize()."""
+
+    force: np.ndarray
+    path_error: PathError
+    last_second: np.ndarray
+    worst: dict[str, tuple[float | None, int | None]]
+    controller: str
+
+
+class PlaneMeasures:
+    """The hooks of a planar task (its ForceDirection d(theta)): the force the tool exerts
+    along d(theta) (4.23), the path error against p~ (4.41e) in Table 5.1's window and the
+    ratios |q| / q_bound, |q'| / v_bound, |u| / u_bound of the controller section."""
+
+    path_error_after_s = 0.1
+    force_name = "force"
+    """The word of the force's key (mean_force_last_second_N)."""
+    torque_label = "|u|"
+    #: summary.json's keys, in order.
+    keys = ("scenario", "controller", "solver", "duration_s", "steps",
+            "mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m", "desired_force_N",
+            "mean_force_last_quarter_N", "mean_force_last_second_N", "std_force_last_quarter_N",
+            "min_force_after_0.5s_N", "max_force_after_0.5s_N", "path_error_window",
+            "path_progress", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
+            "max_abs_q_over_bound", "max_abs_v_over_bound", "max_abs_u_over_bound",
+            "solve_time_median_s", "solve_time_p99_s", "solve_time_max_s", "solver_failures",
+            "status", "reasons", "fallbacks", "sensor_faults", "torque_saturations",
+            "qp_library_solves")
+
+    def __init__(self, direction: ForceDirection, scenario: Scenario):
+        self.direction, self.scenario = direction, scenario
+
+    @property
+    def desired_force_N(self) -> float:
+        """F_d of the record: the admittance section's (an impedance controller's too)."""
+        return self.scenario.admittance.desired_force
+
+    def pressing_force(self, log: dict) -> np.ndarray:
+        return exerted_force(log, self.direction)
+
+    def path_error(self, log: dict) -> PathError:
+        # Table 5.1's window: after the 0.1 s start-up, until theta reaches theta_f (the
+        # traversal; at rest at the path end the error is that of a regulator, not a follower).
+        theta_f = self.scenario.path.parameter_range()[1]
+        window = (log["t"] > self.path_error_after_s) & (log["theta"] < theta_f - 1e-6)
+        return PathError(path_error(log, self.direction), window, "p~(theta, gamma) (4.41e)")
+
+    def joint_ratios(self, log: dict) -> dict[str, np.ndarray]:
+        c = self.scenario.controller
+        return {"position": np.abs(log["q"]) / np.asarray(c.q_bound),
+                "velocity": np.abs(log["v"]) / np.asarray(c.v_bound),
+                "torque": np.abs(log["u"]) / np.asarray(c.u_bound)}
+
+    def record(self, log: dict, run: RunQuantities) -> dict:
+        """The planar task's own keys."""
+        c, t, force = self.scenario.controller, log["t"], run.force
+        last_quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
+        settled = t >= 0.5
+        solve = log["solve_time"]
+        return {
+            "controller": c.kind,
+            "mean_force_last_quarter_N": float(np.mean(force[last_quarter])),
+            "std_force_last_quarter_N": float(np.std(force[last_quarter])),
+            "min_force_after_0.5s_N": float(np.min(force[settled])) if settled.any() else None,
+            "max_force_after_0.5s_N": float(np.max(force[settled])) if settled.any() else None,
+            "path_error_window": "t > 0.1 s and theta < theta_f",
+            "theta_start": float(log["theta"][0]),
+            "theta_dot_min": float(np.min(log["theta_dot"])),
+            "theta_dot_max": float(np.max(log["theta_dot"])),
+            "max_abs_q_over_bound": run.worst["position"][0],
+            "max_abs_v_over_bound": run.worst["velocity"][0],
+            "max_abs_u_over_bound": run.worst["torque"][0],
+            "solve_time_median_s": float(np.median(solve)),
+            "solve_time_p99_s": float(np.percentile(solve, 99)),
+            "solve_time_max_s": float(np.max(solve)),
+            "torque_saturations": int(np.sum(saturated_samples(log["u"], c.u_bound))),
+            # rti: samples whose QP needed the library solver (not the KKT-certified active set)
+            "qp_library_solves": int(np.sum(log["qp_path"] == QP_PATHS.index("library"))),
+        }
+
+
+class SpaceMeasures:
+    """The hooks of a task in space (task.py's Lwr7Task): the force along the surface's
+    outward normal, the path error after PATH_ERROR_AFTER_S (path_errors) and the ratios to
+    the URDF's limits (joint_limit_ratios)."""
+
+    path_error_after_s = PATH_ERROR_AFTER_S
+    force_name = "normal_force"
+    torque_label = "|u + g(q)|"
+    #: summary.json's keys, in order.
+    keys = ("scenario", "arm", "controller", "solver", "duration_s", "steps", "start_q_rad",
+            "path_error_reference", "max_path_error_after_0.2s_m",
+            "mean_path_error_after_0.2s_m", "desired_force_N",
+            "mean_normal_force_last_second_N", "max_force_error_last_second_percent",
+            "mean_force_error_last_second_percent", "max_force_angle_last_second_deg",
+            "max_force_angle_in_contact_deg", "solver_failures", "fallbacks", "sensor_faults",
+            "status", "reasons", "joint_position_ratio_max", "joint_position_ratio_joint",
+            "joint_velocity_ratio_max", "joint_velocity_ratio_joint", "joint_torque_ratio_max",
+            "joint_torque_ratio_joint", "commanded_torque_ratio_max",
+            "commanded_torque_ratio_joint", "joint_limits_held", "update_time_median_s",
+            "update_time_p99_s", "feedback_time_median_s", "feedback_time_p99_s",
+            "path_progress", "theta_end")
+
+    def __init__(self, task, scenario):
+        self.task, self.scenario = task, scenario
+
+    @property
+    def desired_force_N(self) -> float:
+        """F_d of the record: the admittance's, 0 without a force law."""
+        a = self.scenario.admittance
+        return a.desired_force if a.kind != "none" else 0.0
+
+    def pressing_force(self, log: dict) -> np.ndarray:
+        return normal_force(log, self.task)
+
+    def path_error(self, log: dict) -> PathError:
+        error, reference = path_errors(log, self.task)
+        return PathError(error, log["t"] >= self.path_error_after_s, reference)
+
+    def joint_ratios(self, log: dict) -> dict[str, np.ndarray]:
+        return joint_limit_ratios(log, self.task)
+
+    def record(self, log: dict, run: RunQuantities) -> dict:
+        """The task in space's own keys: the start, the force's error against F_d and its
+        angle to the normal, each joint ratio's joint, the update times."""
+        a, fn, last = self.scenario.admittance, run.force, run.last_second
+        pressing = a.kind != "none"
+        force_err = 100.0 * np.abs(fn - a.desired_force) / a.desired_force if pressing else None
+        angle = force_angle_to_normal_deg(log["y"], log["f_contact"], self.task.surface,
+                                          CONTACT_THRESHOLD_N)
+        contact = np.isfinite(angle)
+        after = run.path_error.window
+        (q_ratio, q_joint), (v_ratio, v_joint) = run.worst["position"], run.worst["velocity"]
+        tau_ratio, tau_joint = run.worst.get("torque", (None, None))
+        u_ratio, u_joint = run.worst.get("commanded", (None, None))
+        return {
+            "arm": self.scenario.arm,
+            "controller": run.controller or self.scenario.controller.kind,
+            "start_q_rad": np.round(self.task.q0, 6).tolist(),
+            "path_error_reference": run.path_error.reference,
+            "max_force_error_last_second_percent": float(force_err[last].max()) if pressing
+            else None,
+            "mean_force_error_last_second_percent": float(
+                100.0 * abs(fn[last].mean() - a.desired_force) / a.desired_force) if pressing
+            else None,
+            "max_force_angle_last_second_deg": float(np.max(angle[last & contact]))
+            if np.any(last & contact) else None,
+            "max_force_angle_in_contact_deg": float(np.max(angle[contact & after]))
+            if np.any(contact & after) else None,
+            "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
+            "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
+            "joint_torque_ratio_max": tau_ratio, "joint_torque_ratio_joint": tau_joint,
+            "commanded_torque_ratio_max": u_ratio, "commanded_torque_ratio_joint": u_joint,
+            "joint_limits_held": bool(q_ratio <= 1.0 and v_ratio <= 1.0
+                                      and (tau_ratio is None or tau_ratio <= 1.0)),
+            "update_time_median_s": _stat(log.get("solve_time")),
+            "update_time_p99_s": _stat(log.get("solve_time"), 99),
+            "feedback_time_median_s": _stat(log.get("feedback_time")),
+            "feedback_time_p99_s": _stat(log.get("feedback_time"), 99),
+        }
+
+
+#: arm -> the hooks of its task (the scenario's ``arm``).
+MEASURES = {PLANAR_ARM: PlaneMeasures, LWR7_ARM: SpaceMeasures}
+
+
+def task_measures(scenario, task) -> PlaneMeasures | SpaceMeasures:
+    """The hooks of ``task`` (a planar task's ForceDirection, a 3-D task) by scenario.arm."""
+    return MEASURES[scenario.arm](task, scenario)
+
+
+# -- one body for every task ------------------------------------------------------------
+
+def summarize(log: dict, scenario, task, controller: str = "") -> dict:
+    """summary.json's metrics of a run (the module docstring) of either arm: ``task`` the
+    planar task's ForceDirection, or a 3-D task (task.py's Lwr7Task: its path, surface and
+    robot) with ``controller``, the controller block's name for the record."""
+    measures = task_measures(scenario, task)
+    c, a, t = scenario.controller, scenario.admittance, log["t"]
+    last_second = t >= t[-1] - FORCE_WINDOW_S
+    ratios = measures.joint_ratios(log)
+    run = RunQuantities(measures.pressing_force(log), measures.path_error(log), last_second,
+                        {k: _ratio(r) for k, r in ratios.items()}, controller)
+    err, window = run.path_error.error, run.path_error.window
     monitored, fallbacks, sensor_faults, failures = controller_health(log)
+    theta_0, theta_f = scenario.path.parameter_range()
     theta = log.get("theta")
-    timed = theta is not None and np.all(np.isfinite(theta)) and len(theta)
-    span = scenario.path.theta_max - scenario.path.theta_min
-    mean_last_second = float(fn[last].mean())
-    progress = float((theta[-1] - scenario.path.theta_min) / span) if timed else None
+    timed = theta is not None and len(theta) and np.all(np.isfinite(theta))
+    # Share of the path traversed: 1 once theta reaches theta_f.
+    progress = float((theta[-1] - theta_0) / (theta_f - theta_0)) if timed else None
+    mean_last_second = float(np.mean(run.force[last_second]))
     status, reasons = run_status(
         monitored, float(t[-1] - t[0]), fallbacks or 0, sensor_faults or 0,
-        {"|q|": q_ratio, "|q'|": v_ratio, "|u + g(q)|": tau_ratio},
-        a.desired_force if (pressing and task.surface is not None and force_is_asked(scenario))
-        else None,
-        mean_last_second, progress, scenario.controller.theta_dot_bounds[1], span,
-        gamma_at_bound(log["gamma"][last], *a.gamma_bounds) if "gamma" in log else False)
-    return {
+        {"|q|": run.worst["position"][0], "|q'|": run.worst["velocity"][0],
+         measures.torque_label: run.worst.get("torque", (None, None))[0]},
+        a.desired_force if force_is_asked(scenario) else None, mean_last_second, progress,
+        c.path_speed if c.kind == "impedance" else c.theta_dot_bounds[1], theta_f - theta_0,
+        "gamma" in log and gamma_at_bound(log["gamma"][last_second], *a.gamma_bounds))
+    after = f"{measures.path_error_after_s:g}s"
+    summary = {
         "scenario": scenario.name,
-        "arm": scenario.arm,
-        "controller": controller or scenario.controller.kind,
-        "solver": scenario.controller.solver,
+        "solver": c.solver if c.kind == "nmpc" else "none",
         "duration_s": float(t[-1] - t[0]),
         "steps": int(len(t)),
-        "start_q_rad": np.round(task.q0, 6).tolist(),
-        "path_error_reference": reference,
-        "max_path_error_after_0.2s_m": float(err[after].max()) if after.any() else None,
-        "mean_path_error_after_0.2s_m": float(err[after].mean()) if after.any() else None,
-        "desired_force_N": a.desired_force if pressing else 0.0,
-        "mean_normal_force_last_second_N": mean_last_second,
-        "max_force_error_last_second_percent": float(force_err[last].max()) if pressing
+        f"mean_path_error_after_{after}_m": float(np.mean(err[window])) if window.any()
         else None,
-        "mean_force_error_last_second_percent": float(
-            100.0 * abs(fn[last].mean() - a.desired_force) / a.desired_force) if pressing
+        f"max_path_error_after_{after}_m": float(np.max(err[window])) if window.any()
         else None,
-        "max_force_angle_last_second_deg": float(np.max(angle[last & contact]))
-        if np.any(last & contact) else None,
-        "max_force_angle_in_contact_deg": float(np.max(angle[contact & after]))
-        if np.any(contact & after) else None,
-        "solver_failures": failures,
-        "fallbacks": fallbacks,
-        "sensor_faults": sensor_faults,
-        # ok, the run did what was asked (run_status); degraded: ``reasons`` says why; None:
-        # a controller without diagnostics
-        "status": status,
-        "reasons": reasons,
-        "joint_position_ratio_max": q_ratio, "joint_position_ratio_joint": q_joint,
-        "joint_velocity_ratio_max": v_ratio, "joint_velocity_ratio_joint": v_joint,
-        "joint_torque_ratio_max": tau_ratio, "joint_torque_ratio_joint": tau_joint,
-        "commanded_torque_ratio_max": u_ratio, "commanded_torque_ratio_joint": u_joint,
-        "joint_limits_held": bool(q_ratio <= 1.0 and v_ratio <= 1.0
-                                  and (not has_u or tau_ratio <= 1.0)),
-        "update_time_median_s": _stat(log.get("solve_time")),
-        "update_time_p99_s": _stat(log.get("solve_time"), 99),
-        "feedback_time_median_s": _stat(log.get("feedback_time")),
-        "feedback_time_p99_s": _stat(log.get("feedback_time"), 99),
+        "desired_force_N": measures.desired_force_N,
+        f"mean_{measures.force_name}_last_second_N": mean_last_second,
         "path_progress": progress,
         "theta_end": float(theta[-1]) if timed else None,
-    }
+        "solver_failures": failures,
+        # ok: the run did what was asked (run_status); degraded: ``reasons`` says why; None:
+        # a controller without the diagnostics port.
+        "status": status,
+        "reasons": reasons,
+        "fallbacks": fallbacks,
+        "sensor_faults": sensor_faults,
+    } | measures.record(log, run)
+    return {key: summary[key] for key in measures.keys}
+
+
+def run_signals(log: dict, scenario, task) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Per row, (the force along the pressing direction [N], the path error [m], the worst
+    joint's ratio to each bound: position, velocity, torque with a logged u), each as the
+    task's hooks measure it (PlaneMeasures, SpaceMeasures)."""
+    measures = task_measures(scenario, task)
+    return (measures.pressing_force(log), measures.path_error(log).error,
+            worst_joint(log, measures.joint_ratios(log)))
