@@ -185,19 +185,6 @@ def force_angle_to_normal_deg(y: np.ndarray, f: np.ndarray, surface,
     return out
 
 
-def path_errors(log: dict, task) -> tuple[np.ndarray, str]:
-    """(error [m] per row, what it is measured against) of a 3-D run."""
-    y, theta = log["y"], log.get("theta")
-    if theta is not None and np.all(np.isfinite(theta)):
-        gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
-        return (path_error({"y": y, "theta": theta, "gamma": gamma},
-                           task.direction),
-                "p~(theta, gamma) of the controller (4.39)")
-    nearest = np.array([task.path.nearest(p) for p in y])
-    return (np.linalg.norm(y - task.path.position(nearest), axis=1),
-            "the nearest point of p (2.28): no timing law")
-
-
 def normal_force(log: dict, task) -> np.ndarray:
     """F_n [N] per row: the force on the tool along the surface's outward normal at y."""
     if task.surface is None:
@@ -305,7 +292,7 @@ class PlaneMeasures:
         return self.scenario.admittance.desired_force
 
     def pressing_force(self, log: dict) -> np.ndarray:
-        return exerted_force(log, self.direction)
+        return exerted_force(log, self.direction)  # (4.23)
 
     def path_error(self, log: dict) -> PathError:
         # Table 5.1's window: after the 0.1 s start-up, until theta reaches theta_f (the
@@ -350,7 +337,7 @@ class PlaneMeasures:
 
 class SpaceMeasures:
     """The hooks of a task in space (task.py's Lwr7Task): the force along the surface's
-    outward normal, the path error after PATH_ERROR_AFTER_S (path_errors) and the ratios to
+    outward normal, the path error after PATH_ERROR_AFTER_S and the ratios to
     the URDF's limits (joint_limit_ratios)."""
 
     path_error_after_s = PATH_ERROR_AFTER_S
@@ -383,8 +370,17 @@ class SpaceMeasures:
         return normal_force(log, self.task)
 
     def path_error(self, log: dict) -> PathError:
-        error, reference = path_errors(log, self.task)
-        return PathError(error, log["t"] >= self.path_error_after_s, reference)
+        """Against p~(theta, gamma) (4.39), or without a timing law (no theta) against the
+        path's nearest point (2.28)."""
+        y, theta, window = log["y"], log.get("theta"), log["t"] >= self.path_error_after_s
+        if theta is not None and np.all(np.isfinite(theta)):
+            gamma = np.nan_to_num(log.get("gamma", np.zeros_like(theta)))
+            return PathError(path_error({"y": y, "theta": theta, "gamma": gamma},
+                                        self.task.direction), window,
+                             "p~(theta, gamma) of the controller (4.39)")
+        nearest = np.array([self.task.path.nearest(p) for p in y])
+        return PathError(np.linalg.norm(y - self.task.path.position(nearest), axis=1), window,
+                         "the nearest point of p (2.28): no timing law")
 
     def joint_ratios(self, log: dict) -> dict[str, np.ndarray]:
         return joint_limit_ratios(log, self.task)

@@ -23,10 +23,9 @@ from mpfc_drake.config import Scenario
 from mpfc_drake.metrics import (
     exerted_force,
     force_angle_to_normal_deg,
-    limit_ratios,
-    normal_force,
     path_error,
-    path_errors,
+    task_measures,
+    worst_joint,
 )
 from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.plots.names import RUN_FIGURES, SPACE_FIGURES, run_figure_names
@@ -35,10 +34,17 @@ DPI = 120
 BOUND_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
 
-def _figure(rows: int, cols: int = 1, size=(7.0, 2.4)) -> tuple[Figure, np.ndarray]:
-    """A figure of rows x cols axes [in], at DPI (the layout is computed at the saved dpi)."""
-    fig = Figure(figsize=(size[0], size[1] * rows), dpi=DPI, layout="constrained")
+def _canvas(size: tuple[float, float]) -> Figure:
+    """An empty figure of ``size`` [in] on the Agg canvas, at DPI, laid out by the
+    constrained layout (computed at the saved dpi)."""
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
+    return fig
+
+
+def _figure(rows: int, cols: int = 1, size=(7.0, 2.4)) -> tuple[Figure, np.ndarray]:
+    """A figure of rows x cols axes, ``size`` [in] a row."""
+    fig = _canvas((size[0], size[1] * rows))
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
     return fig, axes
 
@@ -68,6 +74,51 @@ def _save(fig: Figure, scenario: Scenario, title: str, out_dir: FsPath, name: st
     return save_figure(fig, out_dir / name)
 
 
+def _save_at(fig: Figure, out_path: str | os.PathLike) -> FsPath:
+    """save_figure at ``out_path``, its folder made first."""
+    out = FsPath(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return save_figure(fig, out)
+
+
+def _finish(ax, title: str | None = None, fontsize: str = "small", **grid) -> None:
+    """An axes' title (when given), its grid and its legend."""
+    if title is not None:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3, **grid)
+    ax.legend(loc="best", fontsize=fontsize)
+
+
+def _force_axes(ax, desired_force: float | None, label: str,
+                ylabel: str = "force along d [N]") -> None:
+    """A force against t: F_d dashed (none when None; ``label``'s {} the value [N]) and the
+    axes' labels."""
+    if desired_force is not None:
+        ax.axhline(desired_force, color="k", linestyle="--", linewidth=1.0,
+                   label=label.format(desired_force))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+
+
+def _same_ylim(axes) -> None:
+    """One y range over ``axes`` (their union), to compare them."""
+    lo = min(ax.get_ylim()[0] for ax in axes)
+    hi = max(ax.get_ylim()[1] for ax in axes)
+    for ax in axes:
+        ax.set_ylim(lo, hi)
+
+
+def _path_lines(ax, nominal: np.ndarray, updated: np.ndarray, y: np.ndarray,
+                updated_label: str) -> None:
+    """The nominal path, the updated path p~ dashed and the tool in path-plane coordinates."""
+    ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
+            label=r"path $p(\theta)$")
+    ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2, label=updated_label)
+    ax.plot(y[:, 0], y[:, 1], color="tab:orange", linewidth=1.0, label="tool $y$")
+    ax.set_xlabel("$y_1$ [m]")
+    ax.set_ylabel("$y_2$ [m]")
+
+
 def _with_bounds(ax, t, series: Sequence[tuple[np.ndarray, str]], ylabel: str,
                  bounds: Sequence[float] | None = None, xlabel: str | None = "t [s]") -> None:
     """One subplot: signals against t, their [lower, upper] bounds dashed, a legend."""
@@ -81,8 +132,7 @@ def _with_bounds(ax, t, series: Sequence[tuple[np.ndarray, str]], ylabel: str,
     ax.set_ylabel(ylabel)
     if xlabel:
         ax.set_xlabel(xlabel)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax)
 
 
 def _arm_points(robot, q: np.ndarray) -> np.ndarray:
@@ -120,15 +170,9 @@ def _plot_path(log, scenario, direction, out_dir) -> FsPath:
         if surface is not None:
             ax.plot(surface[:, 0], surface[:, 1], color="tab:brown", linewidth=2.4, alpha=0.45,
                     label="environment surface")
-        ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
-                label=r"path $p(\theta)$")
-        ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2,
-                label=r"updated path $\tilde p(\theta,\gamma)$")
-        ax.plot(y[:, 0], y[:, 1], color="tab:orange", linewidth=1.0, label="tool $y$")
+        _path_lines(ax, nominal, updated, y, r"updated path $\tilde p(\theta,\gamma)$")
         ax.plot(*y[0], "o", color="tab:green", markersize=5, label="start")
         ax.plot(*y[-1], "s", color="tab:red", markersize=5, label="end")
-        ax.set_xlabel("$y_1$ [m]")
-        ax.set_ylabel("$y_2$ [m]")
         ax.grid(True, alpha=0.3)
     ax_arm.set_aspect("equal", adjustable="datalim")
     ax_zoom.set_aspect("equal", adjustable="box")
@@ -153,14 +197,11 @@ def _plot_path(log, scenario, direction, out_dir) -> FsPath:
 
 
 def _force_panel(ax, t, force, scenario, label: str, title: str, **style) -> None:
+    a = scenario.admittance
     ax.plot(t, force, label=label, **style)
-    ax.axhline(scenario.admittance.desired_force, color="k", linestyle="--", linewidth=1.0,
-               label=f"desired $F_d$ = {scenario.admittance.desired_force:g} N")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(f"force along d ({scenario.admittance.direction}) [N]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _force_axes(ax, a.desired_force, "desired $F_d$ = {:g} N",
+                f"force along d ({a.direction}) [N]")
+    _finish(ax, title)
 
 
 def _plot_force(log, scenario, direction, out_dir) -> FsPath:
@@ -175,10 +216,7 @@ def _plot_force(log, scenario, direction, out_dir) -> FsPath:
                  color="tab:orange", linewidth=0.9)
     _force_panel(ax_a, t, exerted_force(log, direction), scenario, "applied $f$ (contact)",
                  "applied", color="tab:blue", linewidth=1.4)
-    lo = min(ax_m.get_ylim()[0], ax_a.get_ylim()[0])
-    hi = max(ax_m.get_ylim()[1], ax_a.get_ylim()[1])
-    for ax in (ax_m, ax_a):  # the same scale, to compare
-        ax.set_ylim(lo, hi)
+    _same_ylim((ax_m, ax_a))
     return _save(fig, scenario, "force", out_dir, "force.png")
 
 
@@ -196,9 +234,7 @@ def _plot_stiffness(log, scenario, direction, out_dir) -> FsPath:
                      label=rf"assumed $\hat k_e$ = {scenario.assumed_stiffness:g} N/m")
     ax_k.set_xlabel("t [s]")
     ax_k.set_ylabel("$k_e$ [N/m]")
-    ax_k.set_title("environment stiffness")
-    ax_k.grid(True, alpha=0.3)
-    ax_k.legend(loc="best", fontsize="small")
+    _finish(ax_k, "environment stiffness")
     _force_panel(ax_f, t, exerted_force(log, direction), scenario, "applied $f$ (contact)",
                  "contact force", color="tab:blue", linewidth=1.4)
     return _save(fig, scenario, "varying stiffness", out_dir, "stiffness.png")
@@ -267,8 +303,7 @@ def _plot_computation_time(log, scenario, out_dir) -> FsPath:
         ax.set_ylim(bottom=0.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("computation time [ms]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax)
     return _save(fig, scenario, "computation time per step", out_dir, "computation_time.png")
 
 
@@ -282,8 +317,7 @@ def _plot_path_error(log, scenario, direction, out_dir) -> FsPath:
         ax.set_ylim(bottom=max(float(err[positive].min()), 1e-5 * float(err.max())))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("path error [m]")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _finish(ax, which="both")
     return _save(fig, scenario, "path-following error", out_dir, "path_error.png")
 
 
@@ -339,8 +373,7 @@ def plot_lwr7_run(log: dict, path, surface, out: FsPath,
     idx = np.unique(np.linspace(0, T - 1, min(arrows, T)).round().astype(int))
     tips = y[idx] + arrow_m_per_N * f[idx]
 
-    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
-    FigureCanvasAgg(fig)
+    fig = _canvas((13.0, 7.5))
     spec = fig.add_gridspec(2, 3, height_ratios=[1.4, 1.0], width_ratios=[1.3, 1.0, 1.0])
     ax3, top, side = _views(fig, spec)
     ax3.plot(*p.T, color="tab:blue", linewidth=1.5, label="path p(theta)")
@@ -379,8 +412,7 @@ def plot_lwr7_run(log: dict, path, surface, out: FsPath,
     ax_a.set_ylim(-0.2, max(5.0, float(finite.max()) + 1.0) if finite.size else 5.0)
     for ax in (ax_f, ax_a):
         ax.set_xlabel("t [s]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _finish(ax)
     if surface is None or not np.any(np.isfinite(angle)):
         ax_a.set_title("no contact", fontsize="medium")
     fig.suptitle(title)
@@ -389,18 +421,19 @@ def plot_lwr7_run(log: dict, path, surface, out: FsPath,
 
 def _plot_space_criteria(log, scenario, task, out_dir, path_error_after_s: float = 0.2,
                          force_band: float = 0.02) -> FsPath:
-    """lwr7_criteria.png, the run's criteria over time: the path error [m]
-    (metrics.path_errors; log scale, the 1e-5 m line, after ``path_error_after_s``), the
-    force along the surface normal [N] against F_d +- ``force_band`` (no band without a
-    force law), and the joints' worst limit ratios (1 = at the limit)."""
-    a = scenario.admittance
-    path_error_m, reference = path_errors(log, task)
-    normal_force_N = normal_force(log, task)
-    desired_force_N = a.desired_force if a.kind != "none" else 0.0
-    ratios = limit_ratios(log, task)
+    """lwr7_criteria.png, the run's criteria over time as the task's hooks measure them
+    (metrics.task_measures): the path error [m] (log scale, the 1e-5 m line, after
+    ``path_error_after_s``), the force along the surface normal [N] against F_d +-
+    ``force_band`` (no band without a force law), and the joints' worst limit ratios (1 =
+    at the limit)."""
+    measures = task_measures(scenario, task)
+    path = measures.path_error(log)
+    path_error_m, reference = path.error, path.reference
+    normal_force_N = measures.pressing_force(log)
+    desired_force_N = measures.desired_force_N
+    ratios = worst_joint(log, measures.joint_ratios(log))
     t = np.asarray(log["t"], dtype=float)
-    fig = Figure(figsize=(13.0, 7.5), layout="constrained", dpi=DPI)
-    FigureCanvasAgg(fig)
+    fig = _canvas((13.0, 7.5))
     ax_e, ax_f, ax_r = (fig.add_subplot(3, 1, i) for i in (1, 2, 3))
     after = t >= path_error_after_s
     err = np.maximum(path_error_m, 1e-12)
@@ -427,25 +460,27 @@ def _plot_space_criteria(log, scenario, task, out_dir, path_error_after_s: float
     ax_r.set_ylabel("worst joint / limit")
     ax_r.set_xlabel("t [s]")
     for ax in (ax_e, ax_f, ax_r):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
-    fig.suptitle(f"{scenario.name}: path error against {reference}")
-    return save_figure(fig, out_dir / "lwr7_criteria.png")  # laid out once, never half-written
+        _finish(ax)
+    return _save(fig, scenario, f"path error against {reference}", out_dir, "lwr7_criteria.png")
 
 
 def _plot_space_run(log, scenario, task, out_dir) -> FsPath:
     return plot_lwr7_run(log, task.path, task.surface, out_dir / "lwr7.png", title=scenario.name)
 
 
+def _of_the_log(draw: Callable[..., FsPath]) -> Callable[..., FsPath]:
+    """A figure of the log and scenario alone as one of (log, scenario, task, out_dir)."""
+    return lambda log, scenario, task, out_dir: draw(log, scenario, out_dir)
+
+
 _RUN_FIGURES: dict[str, Callable[..., FsPath]] = {  # the names of plots/names.py
     "path": _plot_path,
     "force": _plot_force,
     "stiffness": _plot_stiffness,
-    "torques": lambda log, scenario, direction, out: _plot_torques(log, scenario, out),
-    "timing_law": lambda log, scenario, direction, out: _plot_timing_law(log, scenario, out),
-    "joints": lambda log, scenario, direction, out: _plot_joints(log, scenario, out),
-    "computation_time": lambda log, scenario, direction, out: _plot_computation_time(
-        log, scenario, out),
+    "torques": _of_the_log(_plot_torques),
+    "timing_law": _of_the_log(_plot_timing_law),
+    "joints": _of_the_log(_plot_joints),
+    "computation_time": _of_the_log(_plot_computation_time),
     "path_error": _plot_path_error,
     "lwr7": _plot_space_run,
     "lwr7_criteria": _plot_space_criteria,
@@ -510,17 +545,9 @@ def plot_force_comparison(
     fig, (ax,) = _figure(1, size=(7.0, 3.6))
     for label, log in runs:
         ax.plot(log["t"], exerted_force(log, lookup(label), key), linewidth=1.2, label=label)
-    if desired_force is not None:
-        ax.axhline(desired_force, color="k", linestyle="--", linewidth=1.0,
-                   label=f"desired {desired_force:g} N")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("force along d [N]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    out = FsPath(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return save_figure(fig, out)
+    _force_axes(ax, desired_force, "desired {:g} N")
+    _finish(ax, title)
+    return _save_at(fig, out_path)
 
 
 def plot_run_grid(
@@ -549,37 +576,20 @@ def plot_run_grid(
             if panel == "path":
                 theta = log["theta"]
                 nominal = direction.path.position(np.linspace(theta.min(), theta.max(), 200))
-                updated = direction.updated_path(theta, log["gamma"])
-                ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", linewidth=1.2,
-                        label=r"path $p(\theta)$")
-                ax.plot(updated[:, 0], updated[:, 1], "k--", linewidth=1.2,
-                        label=r"updated $\tilde p(\theta,\gamma)$")
-                ax.plot(log["y"][:, 0], log["y"][:, 1], color="tab:orange", linewidth=1.0,
-                        label="tool $y$")
+                _path_lines(ax, nominal, direction.updated_path(theta, log["gamma"]), log["y"],
+                            r"updated $\tilde p(\theta,\gamma)$")
                 ax.set_aspect("equal", adjustable="datalim")
-                ax.set_xlabel("$y_1$ [m]")
-                ax.set_ylabel("$y_2$ [m]")
             else:
                 key = "f_contact" if panel == "force" else "f_measured"
                 ax.plot(log["t"], exerted_force(log, direction, key), linewidth=1.2,
                         color="tab:blue" if panel == "force" else "tab:orange",
                         label="applied $f$" if panel == "force" else "measured $f$")
-                if desired_force is not None:
-                    ax.axhline(desired_force, color="k", linestyle="--", linewidth=1.0,
-                               label=f"$F_d$ = {desired_force:g} N")
-                ax.set_xlabel("t [s]")
-                ax.set_ylabel("force along d [N]")
+                _force_axes(ax, desired_force, "$F_d$ = {:g} N")
                 force_axes.append(ax)
             name = {"path": "path", "force": "applied force", "measured": "measured force"}
             ax.set_title(f"{label}: {name[panel]}", fontsize="medium")
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="x-small")
+            _finish(ax, fontsize="x-small")
     if force_axes:
-        lo = min(ax.get_ylim()[0] for ax in force_axes)
-        hi = max(ax.get_ylim()[1] for ax in force_axes)
-        for ax in force_axes:
-            ax.set_ylim(lo, hi)
+        _same_ylim(force_axes)
     fig.suptitle(title)
-    out = FsPath(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return save_figure(fig, out)
+    return _save_at(fig, out_path)
