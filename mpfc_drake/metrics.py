@@ -427,6 +427,12 @@ class SpaceMeasures:
 
 #: arm -> the hooks of its task (the scenario's ``arm``).
 MEASURES = {PLANAR_ARM: PlaneMeasures, LWR7_ARM: SpaceMeasures}
+#: The numeric metrics of a seven-joint summary plus those simulate() adds (a test keeps
+#: them in step), by the arm: what ``mpfc-drake sweep --metric`` may plot.
+METRICS_BY_ARM = {PLANAR_ARM: NUMERIC_METRICS, LWR7_ARM: (
+    *(k for k in SpaceMeasures.keys if k not in (
+        "scenario", "arm", "controller", "solver", "start_q_rad", "path_error_reference",
+        "status", "reasons", "joint_limits_held")), "wall_time_s", "real_time_factor")}
 
 
 def task_measures(scenario, task) -> PlaneMeasures | SpaceMeasures:

@@ -89,7 +89,7 @@ def test_arm_key_and_the_planar_loader():
         scenario_from_data({"arm": "lwr8"})
     with pytest.raises(ConfigError, match="arm: must be lwr7"):
         load_any_scenario("lwr7_helix", ["arm=planar"])
-    # the planar-only commands (sweep, compare, ...) refuse a seven-joint file with one line
+    # the planar-only commands (compare, identify) refuse a seven-joint file with one line
     with pytest.raises(ConfigError, match="seven-joint LWR IV scenario"):
         load_planar_scenario("lwr7_helix")
     assert load_scenario("lwr7_helix").arm == "lwr7"  # the public loader takes either arm

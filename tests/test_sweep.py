@@ -291,3 +291,38 @@ def test_priority_orders_the_runs_and_on_row_sees_each_as_it_finishes(tmp_path):
                                     ["run002", "run000", "run001"]]
     assert [r["run_id"] for r in read_rows(tmp_path)[1]] == ["run000", "run001", "run002"]
     assert [r.run_id for r in results.runs] == ["run000", "run001", "run002"]
+
+
+def test_numeric_metrics_of_the_seven_joint_arm_are_its_summarys():
+    """METRICS_BY_ARM's seven-joint list is the numeric keys of a seven-joint summary."""
+    from mpfc_drake.metrics import METRICS_BY_ARM
+    from mpfc_drake.simulate import simulate
+
+    summary = simulate(load_scenario("lwr7_helix"), duration=0.05).summary
+    numeric = {k for k, v in summary.items()
+               if (isinstance(v, (int, float)) and not isinstance(v, bool)) or v is None}
+    assert numeric == set(METRICS_BY_ARM["lwr7"])
+
+
+def test_a_seven_joint_sweep_runs_and_plots_its_own_metric(tmp_path, capsys):
+    """The sweep takes a seven-joint scenario: its runs' rows hold the seven-joint summary,
+    summary.png plots its normal force; a planar-only metric is refused with one line."""
+    from mpfc_drake.metrics import METRICS_BY_ARM
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", "lwr7_table_binormal", "--grid", "environment.stiffness=[4000, 6000]",
+                 "--duration", "0.3", "--workers", "2", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert all(float(r["mean_path_error_after_0.2s_m"]) < 1e-6 for r in rows)
+    assert {r["environment.stiffness"] for r in rows} == {"4000", "6000"}
+    assert json.loads((out / "sweep.json").read_text())["metric"] == \
+        "mean_normal_force_last_second_N"
+    assert (out / "summary.png").is_file()
+    capsys.readouterr()
+    assert main(["sweep", "lwr7_helix", "--grid", "environment.stiffness=[4000]",
+                 "--metric", "mean_force_last_quarter_N", "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --metric mean_force_last_quarter_N: not a summary metric of the "
+                   "lwr7 arm; allowed: " + ", ".join(METRICS_BY_ARM["lwr7"])]
+    assert not (tmp_path / "no").exists()

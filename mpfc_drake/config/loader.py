@@ -432,7 +432,7 @@ load_any_scenario = load_scenario
 def load_planar_scenario(name_or_path: str, overrides: list[str] | tuple[str, ...] = ()
                          ) -> Scenario:
     """A planar scenario by name or path, overrides applied, for the commands that take the
-    planar two-joint arm only (sweep, compare, identify, monte-carlo); a seven-joint file
+    planar two-joint arm only (compare, identify); a seven-joint file
     (``arm: lwr7``) is refused with one line."""
     data = read_scenario_file(name_or_path)
     if arm_of_data(data) != PLANAR_ARM:

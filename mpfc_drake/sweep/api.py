@@ -18,6 +18,7 @@ from mpfc_drake.sweep.forkserver import ForkServer
 from mpfc_drake.sweep.plan import (
     Grid,
     RunSpec,
+    check_metric,
     check_options,
     default_metric,
     plan_runs,
@@ -116,6 +117,7 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
         if seeds is not None and first.force_sensor.noise_std == 0.0:
             print("note: force_sensor.noise_std is 0, so the seeds change nothing",
                   file=sys.stderr)
+        check_metric(metric, first.arm)
         metric = metric or default_metric(first)
         priorities = [0.0 if priority is None else float(priority(r)) for r in runs]
         workers = workers or os.cpu_count() or 1
@@ -138,7 +140,7 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
             "metric": metric,
             "runs": [{"run_id": r.run_id, "overrides": r.overrides} for r in runs],
         }, indent=2) + "\n")
-        results = Results(out, runs, grid_keys)
+        results = Results(out, runs, grid_keys, first.arm)
         _execute(results, scenario_file, duration, dask[0], run_timeout, progress, server,
                  priorities, on_row)
     finally:

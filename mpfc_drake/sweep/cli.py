@@ -6,7 +6,12 @@ import sys
 
 from mpfc_drake.config import ConfigError
 from mpfc_drake.sweep.api import EXIT_SIGNAL, SweepInterrupted, run_sweep
-from mpfc_drake.sweep.plan import DEFAULT_FORCE_METRIC, DEFAULT_PATH_METRIC, parse_grid
+from mpfc_drake.sweep.plan import (
+    DEFAULT_FORCE_METRIC,
+    DEFAULT_METRICS,
+    DEFAULT_PATH_METRIC,
+    parse_grid,
+)
 
 EXECUTORS = ("processes", "dask")
 """Accepted by ``--executor`` for existing commands: both are the one Dask path (each run in
@@ -70,8 +75,9 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time per run [s] (default: simulation.duration)")
     p.add_argument("--metric", default=None,
-                   help=f"metric of summary.png (default {DEFAULT_FORCE_METRIC} with an "
-                        f"environment, else {DEFAULT_PATH_METRIC})")
+                   help=f"metric of summary.png (default: the planar arm's {DEFAULT_FORCE_METRIC}"
+                        f" with an environment, else {DEFAULT_PATH_METRIC}; the seven-joint "
+                        f"arm's {' / '.join(DEFAULT_METRICS['lwr7'])})")
     p.add_argument("--run-timeout", type=float, default=None, metavar="S",
                    help="stop a run after S seconds of wall time (an error row)")
     p.add_argument("--out", required=True, help="output folder")

@@ -46,11 +46,11 @@ def preload(scenario: str | None, overrides: list[str]) -> None:
     """Import the simulation's modules and build one diagram of ``scenario`` (its lazy
     imports). Failures are left to the runs, which report them as their error rows."""
     try:
-        from mpfc_drake.config import load_planar_scenario
+        from mpfc_drake.config import load_scenario
         from mpfc_drake.simulate import make_diagram
 
         if scenario is not None:
-            make_diagram(load_planar_scenario(scenario, overrides))
+            make_diagram(load_scenario(scenario, overrides))
     except Exception:  # noqa: BLE001, S110 - the run that needs it raises it again, in its row
         pass
 

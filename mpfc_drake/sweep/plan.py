@@ -1,8 +1,8 @@
 """Planning a sweep: grids -> grid points -> RunSpecs, every run's scenario checked first.
 
-A sweep's runs are ``load_planar_scenario(SCENARIO, sets + the point's overrides)``; all are loaded
-and checked before anything runs, so a bad key or value stops the sweep with one line naming
-the key (ConfigError).
+A sweep's runs are ``load_scenario(SCENARIO, sets + the point's overrides)`` (either arm);
+all are loaded and checked before anything runs, so a bad key or value stops the sweep with
+one line naming the key (ConfigError).
 """
 
 from __future__ import annotations
@@ -14,13 +14,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from mpfc_drake.config import ConfigError, load_planar_scenario, load_yaml, set_duration
+from mpfc_drake.config import ConfigError, load_scenario, load_yaml, set_duration
 from mpfc_drake.config.loader import check_text_size
-from mpfc_drake.metrics import NUMERIC_METRICS
+from mpfc_drake.metrics import METRICS_BY_ARM
 
 SEED_KEY = "force_sensor.seed"
 DEFAULT_FORCE_METRIC = "mean_force_last_quarter_N"
 DEFAULT_PATH_METRIC = "mean_path_error_after_0.1s_m"
+#: The figure's default metrics by arm: (with an environment, without).
+DEFAULT_METRICS = {"planar": (DEFAULT_FORCE_METRIC, DEFAULT_PATH_METRIC),
+                   "lwr7": ("mean_normal_force_last_second_N", "mean_path_error_after_0.2s_m")}
 
 Grid = tuple[str, Sequence[Any]]
 """A scenario key and its values: ``("environment.stiffness", [4000, 6000])``."""
@@ -126,7 +129,7 @@ def plan_runs(scenario: str, grids: Sequence[Grid], sets: Sequence[str] = (),
     width = max(3, len(str(len(planned) - 1)))
     runs, first = [], None
     for i, (point, overrides) in enumerate(planned):
-        s = load_planar_scenario(scenario, overrides)  # raises ConfigError naming the key
+        s = load_scenario(scenario, overrides)  # raises ConfigError naming the key
         set_duration(s, duration)
         if first is None:
             first = s
@@ -147,11 +150,19 @@ def check_options(workers: int | None = None, seeds: int | None = None,
         raise ConfigError(f"--duration: must be > 0, got {duration}")
     if run_timeout is not None and not (math.isfinite(run_timeout) and run_timeout > 0):
         raise ConfigError(f"--run-timeout: must be a number of seconds > 0, got {run_timeout}")
-    if metric is not None and metric not in NUMERIC_METRICS:
-        raise ConfigError(f"--metric {metric}: not a summary metric; allowed: "
-                          + ", ".join(NUMERIC_METRICS))
+    if metric is not None and not any(metric in m for m in METRICS_BY_ARM.values()):
+        check_metric(metric, "planar")
+
+
+def check_metric(metric: str | None, arm: str) -> None:
+    """A --metric that the summaries of ``arm``'s runs hold (ConfigError naming it)."""
+    if metric is not None and metric not in METRICS_BY_ARM[arm]:
+        raise ConfigError(f"--metric {metric}: not a summary metric of the {arm} arm; "
+                          "allowed: " + ", ".join(METRICS_BY_ARM[arm]))
 
 
 def default_metric(first) -> str:
-    """The figure's metric: the steady force with an environment, else the path error."""
-    return DEFAULT_FORCE_METRIC if first.environment.kind != "none" else DEFAULT_PATH_METRIC
+    """The figure's metric (DEFAULT_METRICS of the first run's arm): the steady force with an
+    environment, else the path error."""
+    force, path = DEFAULT_METRICS[first.arm]
+    return force if first.environment.kind != "none" else path

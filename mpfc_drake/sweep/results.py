@@ -11,13 +11,19 @@ from typing import Any
 
 import numpy as np
 
-from mpfc_drake.metrics import NUMERIC_METRICS
+from mpfc_drake.metrics import METRICS_BY_ARM, NUMERIC_METRICS
 from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.sweep.plan import RunSpec
 
 STREAM_METRICS = ("scenario", "controller", "solver", *NUMERIC_METRICS, "interrupted")
-"""results.csv's metric columns while the sweep runs (the final rewrite adds any other)."""
+"""results.csv's metric columns while a planar sweep runs (the final rewrite adds any other);
+stream_metrics(arm): either arm's."""
 FIXED_COLUMNS = ("run_id", "status", "error")
+
+
+def stream_metrics(arm: str) -> tuple[str, ...]:
+    """results.csv's metric columns while a sweep of ``arm``'s runs runs."""
+    return ("scenario", "controller", "solver", *METRICS_BY_ARM[arm], "interrupted")
 
 
 def cell(value: Any) -> str:
@@ -35,8 +41,11 @@ class Results:
     metric column. A row holds run_id, the grid values, seed, status (ok | error), error and
     the run's summary metrics (the NMPC's ok | degraded status as ``run_status``)."""
 
-    def __init__(self, out: FsPath, runs: list[RunSpec], grid_keys: list[str]):
+    def __init__(self, out: FsPath, runs: list[RunSpec], grid_keys: list[str],
+                 arm: str = "planar"):
         self.out = FsPath(out)
+        self.arm = arm
+        """The runs' arm: its summary's columns (stream_metrics)."""
         self.runs = runs
         self.grid_keys = grid_keys
         self.rows: dict[int, dict] = {}
@@ -59,7 +68,7 @@ class Results:
         path = self.out / "results.csv"
         new = self._stream_columns is None
         if new:  # the header: the fixed columns and the summary's (see NUMERIC_METRICS)
-            self._stream_columns = self.columns_head() + list(STREAM_METRICS)
+            self._stream_columns = self.columns_head() + list(stream_metrics(self.arm))
         with open(path, "w" if new else "a", newline="") as f:
             w = csv.writer(f)
             if new:

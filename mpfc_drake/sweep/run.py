@@ -30,7 +30,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
-from mpfc_drake.config import ConfigError, load_planar_scenario, set_duration
+from mpfc_drake.config import ConfigError, load_scenario, set_duration
 from mpfc_drake.sweep.forkserver import (
     PARENT_ENV,
     ForkServer,
@@ -78,7 +78,7 @@ def run_one(scenario: str, overrides: list[str], duration: float | None, run_dir
     try:
         from mpfc_drake.simulate import save_result, simulate
 
-        s = load_planar_scenario(scenario, overrides)
+        s = load_scenario(scenario, overrides)
         row["seed"] = int(s.force_sensor.seed)
         set_duration(s, duration)
         result = simulate(s, duration=duration)
