@@ -20,13 +20,15 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from mpfc_drake.assembly import add_loggers
 from mpfc_drake.config import EnvironmentConfig
+from mpfc_drake.log import read_loggers, write_log
 from mpfc_drake.lwr7.joint_pd import JointPd
-from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
 from mpfc_drake.lwr7.paths import task_table, task_table_line
-from mpfc_drake.lwr7.plots import force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.metrics import force_angle_to_normal_deg
+from mpfc_drake.plots.run import plot_lwr7_run
 
 LOG_PERIOD_S = 0.003  # the controller period of Table C.2
 
@@ -67,7 +69,7 @@ def main() -> None:
                                                     args.damping_ratio))
     builder.Connect(station.GetOutputPort("state"), pd.GetInputPort("state"))
     builder.Connect(pd.GetOutputPort("u"), station.GetInputPort("u"))
-    loggers = add_lwr7_loggers(builder, station, LOG_PERIOD_S)
+    loggers = add_loggers(builder, station, None, period_s=LOG_PERIOD_S)  # the station's
     if meshcat is not None:
         from mpfc_drake.lwr7.meshcat_scene import add_lwr7_scene
         add_lwr7_scene(builder, station, meshcat, line, table)
@@ -77,7 +79,7 @@ def main() -> None:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    log = collect_lwr7_log(loggers, simulator.get_context(), robot.nq)
+    log = read_loggers(loggers, simulator.get_context())
     write_log(log, out / "log.npz")
     plot_lwr7_run(log, line, table, out / "lwr7.png",
                   title=f"Lwr7Station, table, joint PD {args.depth * 1e3:g} mm below the start")

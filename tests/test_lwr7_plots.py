@@ -8,11 +8,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from mpfc_drake.lwr7.log import add_lwr7_loggers, collect_lwr7_log, write_log
+from mpfc_drake.assembly import add_loggers
+from mpfc_drake.log import read_loggers, write_log
 from mpfc_drake.lwr7.paths import task_table, task_table_line
-from mpfc_drake.lwr7.plots import check_log, force_angle_to_normal_deg, plot_lwr7_run
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
+from mpfc_drake.metrics import force_angle_to_normal_deg
+from mpfc_drake.plots.run import check_log, plot_lwr7_run
 
 
 @pytest.fixture(scope="module")
@@ -25,10 +27,10 @@ def pressed_log():
                                             q0=robot.inverse_kinematics(start, POSTURE_RAD)))
     zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
     builder.Connect(zero.get_output_port(), station.GetInputPort("u"))
-    loggers = add_lwr7_loggers(builder, station, 0.005)
+    loggers = add_loggers(builder, station, None, period_s=0.005)
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(0.1)
-    return collect_lwr7_log(loggers, simulator.get_context(), 7)
+    return read_loggers(loggers, simulator.get_context())
 
 
 def test_the_log_has_the_issue_fields_and_the_table_pushes_along_its_normal(pressed_log):
