@@ -30,6 +30,7 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSi
 from mpfc_drake.admittance import Admittance, make_admittance
 from mpfc_drake.config import Scenario
 from mpfc_drake.feasibility import (
+    CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
     SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO,
     check_delayed_contact,
@@ -138,36 +139,38 @@ def make_controller(scenario: Scenario, task: Task | Lwr7Task,
     return block
 
 
+#: The delayed contact's limits of each arm (check_delayed_contact's nyquist_ratio and
+#: undelayed_ratio): the planar defaults; the seven-joint arm's light wrist.
+CONTACT_MODE_RATIOS = {
+    "planar": (CONTACT_MODE_NYQUIST_RATIO, None),
+    "lwr7": (SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
+             SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)}
+
+
 def scenario_controller(scenario, station: Station, admittance: Admittance | None = None
                         ) -> System:
-    """The scenario's controller block for ``station`` (``admittance``: another law), after
-    the checks that refuse or warn before anything is compiled: the start's contact, the
-    force the torque bounds can deliver and the delayed contact's stability."""
+    """The scenario's controller block for ``station`` (either arm; ``admittance``: another
+    law), after the checks that refuse or warn before anything is compiled: the model's
+    friction step, the start's contact, the force the torque bounds can deliver (the planar
+    path's inverse kinematics) and the delayed contact's stability."""
     task, c = station.task, scenario.controller
     check_friction_step(task.robot_model, station.q0, task.model_friction,
                         c.period / c.integrator_substeps)
-    if station.arm is PLANAR_ARM:
-        # Before the run: warn when the torque bounds cannot deliver the desired force.
-        force_feasibility(scenario, task.robot_model, task.path, task.direction)
-        check_start_contact(station.environment, station.q0, scenario.controller.u_bound)
-        if force_is_asked(scenario):
-            check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
-                                  scenario.controller.period, task.robot_model, station.q0,
-                                  task.direction(station.theta0),
-                                  scenario.admittance.desired_force)
-        return make_controller(scenario, task, station.theta0, admittance, station.q0)
-    from mpfc_drake.ocp.problem import OcpSettings
+    settings = None
+    if c.kind == "nmpc":
+        from mpfc_drake.ocp.problem import OcpSettings
 
-    settings = OcpSettings.from_scenario(scenario, task)
-    check_start_contact(station.environment, task.q0, settings.u_bound)
-    if task.surface is not None and force_is_asked(scenario):
+        settings = OcpSettings.from_scenario(scenario, task)
+    if station.arm is PLANAR_ARM:  # before the run: can the torque bounds press F_d?
+        force_feasibility(scenario, task.robot_model, task.path, task.direction)
+    u_bound = c.u_bound if settings is None else settings.u_bound
+    check_start_contact(station.environment, station.q0, u_bound)
+    if force_is_asked(scenario):
         check_delayed_contact(scenario.environment, scenario.force_sensor.delay_steps,
-                              scenario.controller.period, task.robot, task.q0,
-                              task.direction(task.theta0),
-                              scenario.admittance.desired_force,
-                              SEVEN_JOINT_CONTACT_MODE_NYQUIST_RATIO,
-                              SEVEN_JOINT_UNDELAYED_CONTACT_MODE_NYQUIST_RATIO)
-    return make_controller(scenario, task, task.theta0, admittance, task.q0, settings)
+                              c.period, task.robot_model, station.q0,
+                              task.direction(station.theta0), scenario.admittance.desired_force,
+                              *CONTACT_MODE_RATIOS[scenario.arm])
+    return make_controller(scenario, task, station.theta0, admittance, station.q0, settings)
 
 
 def add_controller(builder: DiagramBuilder, scenario, station: Station,
