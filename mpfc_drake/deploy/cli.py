@@ -116,6 +116,16 @@ def _common(p) -> None:
                         "(default) or polling with sched_yield (keeps the CPU awake)")
 
 
+#: hardware-sim's transport faults (deploy/transport.py TransportFaults): option, type, help.
+TRANSPORT_FAULT_OPTIONS = (
+    ("--drop-rate", float, "share of messages lost each way [0, 1]"),
+    ("--latency-ms", float, "added delay of every command [ms]"),
+    ("--jitter-ms", float, "added uniform delay in [0, J] of every command [ms]"),
+    ("--burst-rate", float, "chance a period starts a burst of losses [0, 1]"),
+    ("--burst-length", int, "periods a burst loses every message"),
+)
+
+
 def add_deploy_parsers(sub) -> None:
     """Register ``hardware-sim`` and ``control`` on the CLI's sub-parsers. ``auto_cpu``:
     ``--cpu auto`` under --rt-priority, the controller on the first CPU, the station where
@@ -128,16 +138,8 @@ def add_deploy_parsers(sub) -> None:
     _common(p)
     p.add_argument("--watchdog-ms", type=float, default=20.0,
                    help="brake and hold when no fresh command for this long [ms] (default 20)")
-    p.add_argument("--drop-rate", type=float, default=0.0,
-                   help="fault: share of messages lost each way [0, 1]")
-    p.add_argument("--latency-ms", type=float, default=0.0,
-                   help="fault: added delay of every command [ms]")
-    p.add_argument("--jitter-ms", type=float, default=0.0,
-                   help="fault: added uniform delay in [0, J] of every command [ms]")
-    p.add_argument("--burst-rate", type=float, default=0.0,
-                   help="fault: chance a period starts a burst of losses [0, 1]")
-    p.add_argument("--burst-length", type=int, default=0,
-                   help="fault: periods a burst loses every message")
+    for flag, kind, text in TRANSPORT_FAULT_OPTIONS:
+        p.add_argument(flag, type=kind, default=kind(0), help="fault: " + text)
     p.add_argument("--fault-seed", type=int, default=0, help="the faults' random seed")
     p.set_defaults(func=_cmd_hardware_sim, auto_cpu=None)
 
