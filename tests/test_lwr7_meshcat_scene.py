@@ -2,6 +2,7 @@
 or ball and the contact-force arrow, and the arrow follows the station's contact_force."""
 
 import numpy as np
+from _meshcat import RecordingMeshcat
 from _paths import task_ball, task_ball_circle
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
@@ -15,30 +16,6 @@ from mpfc_drake.lwr7.paths import (
 )
 from mpfc_drake.lwr7.robot import POSTURE_RAD, Lwr7Model
 from mpfc_drake.lwr7.station import Lwr7Station
-
-
-class _RecordingMeshcat:
-    """Keeps the objects and the latest transform and property of each path."""
-
-    def __init__(self):
-        self.objects, self.transforms, self.properties = set(), {}, {}
-
-    def Delete(self, path):
-        self.objects = {p for p in self.objects if not p.startswith(path)}
-
-    def SetObject(self, path, *args, **kwargs):
-        self.objects.add(path)
-
-    SetLine = SetTriangleMesh = SetObject
-
-    def SetTransform(self, path, X, time_in_recording=None):
-        self.transforms[path] = X
-
-    def SetProperty(self, path, name, value, time_in_recording=None):
-        self.properties[(path, name)] = value
-
-    def SetCameraPose(self, camera, target):
-        pass
 
 
 def _pressed_station(meshcat):
@@ -65,7 +42,7 @@ def test_a_short_run_publishes_path_table_and_force_to_meshcat():
 
 
 def test_the_arrow_is_the_published_contact_force():
-    mc = _RecordingMeshcat()
+    mc = RecordingMeshcat()
     builder, station = _pressed_station(None)
     scene = add_lwr7_scene(builder, station, mc, task_table_line(), task_table(), 0.01,
                            force_scale_m_per_N=0.02)
@@ -86,11 +63,11 @@ def test_the_arrow_is_the_published_contact_force():
 
 
 def test_the_ball_is_drawn_at_its_centre_and_free_space_has_no_surface():
-    mc = _RecordingMeshcat()
+    mc = RecordingMeshcat()
     Lwr7Scene(mc, task_ball_circle(), task_ball(), 0.01)
     assert f"{PREFIX}/surface" in mc.objects
     np.testing.assert_allclose(mc.transforms[f"{PREFIX}/surface"].translation(),
                                task_ball().center)
-    mc = _RecordingMeshcat()
+    mc = RecordingMeshcat()
     Lwr7Scene(mc, task_ball_circle(), None, 0.01)
     assert f"{PREFIX}/surface" not in mc.objects and f"{PREFIX}/path" in mc.objects

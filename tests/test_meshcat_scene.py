@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _meshcat import RecordingMeshcat
 from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 
@@ -39,36 +40,12 @@ def test_plane_to_world_is_the_plants_tool_position():
                                    atol=1e-12)
 
 
-class FakeMeshcat:
-    """Records the latest transform and property of every path."""
-
-    def __init__(self):
-        self.objects, self.transforms, self.properties = set(), {}, {}
-
-    def Delete(self, path):
-        self.objects = {p for p in self.objects if not p.startswith(path)}
-
-    def SetObject(self, path, *args, **kwargs):
-        self.objects.add(path)
-
-    SetTriangleMesh = SetObject
-
-    def SetTransform(self, path, X, time_in_recording=None):
-        self.transforms[path] = X
-
-    def SetProperty(self, path, name, value, time_in_recording=None):
-        self.properties[(path, name)] = value
-
-    def SetCameraPose(self, camera, target):
-        self.camera = (np.asarray(camera), np.asarray(target))
-
-
 def test_scene_publishes_updated_path_force_and_prediction():
     s = load_scenario("circle_force")
     path = make_path(s.path)
     direction = ForceDirection(path, "normal")
     robot = RobotModel()
-    mc = FakeMeshcat()
+    mc = RecordingMeshcat()
     N1, nx = 4, 8
     scene = TaskScene(mc, robot, path, 0.03, (1.0, lambda theta: 0.0), direction, (N1, nx),
                       force_scale_m_per_N=0.01, pieces=12)
