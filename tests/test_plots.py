@@ -57,6 +57,13 @@ def setup():
 
 
 @pytest.fixture
+def synthetic(setup):
+    """The scenario, its force direction and a synthetic log of it."""
+    s, direction = setup
+    return s, direction, synthetic_log(s, direction)
+
+
+@pytest.fixture
 def figures(monkeypatch):
     """The matplotlib figures the plots module saves, by file name."""
     saved = {}
@@ -103,9 +110,8 @@ def test_plot_run_writes_every_figure(setup, tmp_path, figures):
         assert figures[p.name].get_suptitle().startswith(f"{s.name}: ")
 
 
-def test_torques_figure_draws_u_within_its_bounds(setup, tmp_path, figures):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_torques_figure_draws_u_within_its_bounds(synthetic, tmp_path, figures):
+    s, direction, log = synthetic
     plots._plot_torques(log, s, tmp_path)
     axes = figures["torques.png"].axes
     assert len(axes) == 2
@@ -119,9 +125,8 @@ def test_torques_figure_draws_u_within_its_bounds(setup, tmp_path, figures):
     assert axes[0].get_xlabel() == "" and axes[1].get_xlabel() == "t [s]"
 
 
-def test_joints_figure_draws_q_and_true_and_estimated_v(setup, tmp_path, figures):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_joints_figure_draws_q_and_true_and_estimated_v(synthetic, tmp_path, figures):
+    s, direction, log = synthetic
     plots._plot_joints(log, s, tmp_path)
     axes = figures["joints.png"].axes
     assert len(axes) == 4
@@ -140,9 +145,8 @@ def test_joints_figure_draws_q_and_true_and_estimated_v(setup, tmp_path, figures
         assert _hlines(ax_v) == [-c.v_bound[i], c.v_bound[i]]
 
 
-def test_computation_time_figure_draws_the_updates_and_the_period(setup, tmp_path, figures):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_computation_time_figure_draws_the_updates_and_the_period(synthetic, tmp_path, figures):
+    s, direction, log = synthetic
     plots._plot_computation_time(log, s, tmp_path)
     (ax,) = figures["computation_time.png"].axes
     (update,) = _lines(ax)  # the synthetic log has no feedback_time
@@ -154,11 +158,10 @@ def test_computation_time_figure_draws_the_updates_and_the_period(setup, tmp_pat
     assert ax.get_ylim()[0] == 0.0
 
 
-def test_path_error_figure_draws_the_error_against_the_updated_path(setup, tmp_path, figures):
+def test_path_error_figure_draws_the_error_against_the_updated_path(synthetic, tmp_path, figures):
     from mpfc_drake.metrics import path_error
 
-    s, direction = setup
-    log = synthetic_log(s, direction)
+    s, direction, log = synthetic
     plots._plot_path_error(log, s, direction, tmp_path)
     (ax,) = figures["path_error.png"].axes
     (line,) = ax.lines
@@ -170,9 +173,8 @@ def test_path_error_figure_draws_the_error_against_the_updated_path(setup, tmp_p
     assert ax.get_ylabel() == "path error [m]"
 
 
-def test_plot_run_names_draws_only_those(setup, tmp_path):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_plot_run_names_draws_only_those(synthetic, tmp_path):
+    s, direction, log = synthetic
     paths = plot_run(log, s, direction, tmp_path, names=["joints", "path"])
     assert [p.name for p in paths] == ["path.png", "joints.png"]  # plot_run's order
     assert sorted(p.name for p in tmp_path.iterdir()) == ["joints.png", "path.png"]
@@ -216,9 +218,8 @@ def test_plot_force_comparison(setup, tmp_path, figures):
 
 
 
-def test_force_figure_has_measured_and_applied_in_separate_panels(setup, tmp_path, figures):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_force_figure_has_measured_and_applied_in_separate_panels(synthetic, tmp_path, figures):
+    s, direction, log = synthetic
     plots._plot_force(log, s, direction, tmp_path)
     ax_measured, ax_applied = figures["force.png"].axes
     np.testing.assert_allclose(ax_measured.lines[0].get_ydata(),
@@ -230,9 +231,8 @@ def test_force_figure_has_measured_and_applied_in_separate_panels(setup, tmp_pat
     assert ax_measured.get_ylim() == ax_applied.get_ylim()
 
 
-def test_timing_law_shows_the_applied_input(setup, tmp_path, figures):
-    s, direction = setup
-    log = synthetic_log(s, direction)
+def test_timing_law_shows_the_applied_input(synthetic, tmp_path, figures):
+    s, direction, log = synthetic
     plots._plot_timing_law(log, s, tmp_path)
     ax_v = figures["timing_law.png"].axes[2]
     np.testing.assert_array_equal(ax_v.lines[0].get_ydata(), log["timing_input"])
@@ -340,13 +340,12 @@ def test_sweep_figure_averages_seeds_per_grid_point(tmp_path):
     assert out.read_bytes().startswith(PNG_MAGIC)
 
 
-def test_save_figure_draws_the_pixels_of_savefig(setup, tmp_path, monkeypatch):
+def test_save_figure_draws_the_pixels_of_savefig(synthetic, tmp_path, monkeypatch):
     # save_figure lays the figure out once and draws it once; savefig with the constrained
     # layout draws it twice. Same pixels, for every figure of a run and for a grid.
     from PIL import Image
 
-    s, direction = setup
-    log = synthetic_log(s, direction)
+    s, direction, log = synthetic
     runs = [("a", log), ("b", synthetic_log(s, direction, force=12.0, seed=1))]
     written = {}
     for how in ("savefig", "save_figure"):
