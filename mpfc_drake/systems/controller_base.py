@@ -30,13 +30,8 @@ class ControllerBase(LeafSystem):
     .. pydrake_system::
 
         name: ControllerBase
-        input_ports:
-        - estimated_state
-        - measured_force
-        output_ports:
-        - u
-        - reference
-        - diagnostics
+        input_ports: [estimated_state, measured_force]
+        output_ports: [u, reference, diagnostics]
 
     At t_k the update reads the estimated state (q, v_est) and the measured force (both
     sampled at t_k by their blocks' unrestricted updates, which Drake runs before discrete
