@@ -48,7 +48,7 @@ from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
 from mpfc_drake.config import load_scenario
 from mpfc_drake.diagram import add_controller, add_loggers
-from mpfc_drake.simulate import diagram_parts, make_simulator
+from mpfc_drake.runner import diagram_parts, make_simulator
 from mpfc_drake.station import add_station
 
 #: The probe's push into the surface and its tangential force amplitude [N], frequency [Hz].

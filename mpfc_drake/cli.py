@@ -42,12 +42,12 @@ def _say(text: str) -> None:
 
 def _cmd_simulate(args) -> int:
     """One run of either arm (its stack: mpfc_drake.stack), written whole into --out
-    (simulate.save_result) with its figures. SIGINT, SIGTERM
+    (runner.save_result) with its figures. SIGINT, SIGTERM
     and SIGHUP end the run at a step with its log so far written, and wait while the run is
     written (exit 130, 143, 129); --out is locked for the run (out_dir.lock_out_dir)."""
     from mpfc_drake.interrupts import RUN_SIGNALS, InterruptSignals, exit_code
     from mpfc_drake.out_dir import lock_out_dir
-    from mpfc_drake.simulate import check_out_dir, dumps_summary, save_result
+    from mpfc_drake.runner import check_out_dir, dumps_summary, save_result
     from mpfc_drake.stack import stack_of
 
     scenario = load_any_scenario(args.scenario, args.set or [])

@@ -84,7 +84,7 @@ def run_one(run: CompareRun) -> tuple[dict, dict]:
     """Simulate one cell: (its compare.csv row, the log's t / force / path error)."""
     from mpfc_drake.diagram import make_diagram
     from mpfc_drake.metrics import exerted_force, path_error, summarize
-    from mpfc_drake.simulate import collect_log, make_simulator
+    from mpfc_drake.runner import collect_log, make_simulator
 
     scenario = run.scenario
     c = scenario.controller

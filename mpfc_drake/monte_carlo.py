@@ -72,7 +72,7 @@ class RandomScenario:
     def __call__(self, generator: RandomGenerator) -> Simulator:
         """A sample's Simulator: on the one diagram whose contexts draw every key, or on a
         diagram built for a scenario drawn from ``generator`` (module docstring)."""
-        from mpfc_drake.simulate import make_simulator
+        from mpfc_drake.runner import make_simulator
 
         parts = self._one_diagram()
         if parts is not None:

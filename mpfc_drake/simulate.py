@@ -1,34 +1,16 @@
 """Run a scenario of either arm: build its diagram, simulate with Drake's Simulator, return
-the log and the summary (the run itself: mpfc_drake/runner.py)."""
+the log and the summary (the run itself, the simulator and the writing of a run's folder:
+mpfc_drake/runner.py)."""
 
 from __future__ import annotations
 
 from pydrake.systems.framework import Diagram
 
-from mpfc_drake.assembly import make_diagram
 from mpfc_drake.config import Scenario
-from mpfc_drake.runner import (
-    SimulationResult,
-    advance_periods,
-    check_out_dir,
-    collect_log,
-    diagram_parts,
-    dumps_summary,
-    make_simulator,
-    named_parts,
-    run_built,
-    run_periods,
-    run_summary,
-    save_result,
-    strict_json,
-)
+from mpfc_drake.runner import SimulationResult, named_parts, save_result
 from mpfc_drake.stack import stack_of
 
-__all__ = [
-    "SimulationResult", "advance_periods", "check_out_dir", "collect_log", "diagram_parts",
-    "dumps_summary", "make_diagram", "make_simulator", "named_parts", "run_built",
-    "run_periods", "run_summary", "save_result", "simulate", "strict_json",
-]
+__all__ = ["SimulationResult", "save_result", "simulate"]
 
 
 def simulate(scenario: Scenario | Diagram, duration: float | None = None,

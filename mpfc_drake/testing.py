@@ -64,7 +64,7 @@ class Rig:
 
     def fresh_context(self) -> Rig:
         """A new Simulator on a fresh default context (the scenario's start)."""
-        from mpfc_drake.simulate import make_simulator
+        from mpfc_drake.runner import make_simulator
 
         self.simulator = make_simulator(self.diagram, self.scenario, initialize=False)
         self._started = False

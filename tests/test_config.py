@@ -20,7 +20,7 @@ from mpfc_drake.config import (
     scenario_names,
 )
 from mpfc_drake.diagram import make_diagram
-from mpfc_drake.simulate import make_simulator
+from mpfc_drake.runner import make_simulator
 from mpfc_drake.station import Station
 
 

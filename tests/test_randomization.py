@@ -15,7 +15,7 @@ from mpfc_drake.diagram import make_diagram
 from mpfc_drake.lwr7.station import Lwr7Station
 from mpfc_drake.monte_carlo import RandomScenario, campaign_scenario, monte_carlo
 from mpfc_drake.randomization import realize
-from mpfc_drake.simulate import make_simulator
+from mpfc_drake.runner import make_simulator
 from mpfc_drake.task import make_lwr7_task as make_task
 from mpfc_drake.testing import build_rig
 

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 from _signals import default_sigint
 
-from mpfc_drake import config
 from mpfc_drake.admittance import ContactAntiWindup
 from mpfc_drake.campaign import (
     FORCE_TOL,
@@ -28,9 +27,10 @@ from mpfc_drake.campaign import (
     recovery_time,
 )
 from mpfc_drake.cli import main
-from mpfc_drake.config import ConfigError, load_scenario
+from mpfc_drake.config import FAULT_KINDS, ConfigError, limits, load_scenario
 from mpfc_drake.metrics import exerted_force
-from mpfc_drake.simulate import dumps_summary, simulate
+from mpfc_drake.runner import dumps_summary
+from mpfc_drake.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -188,28 +188,28 @@ def test_a_scenario_file_over_the_size_limit_is_refused_unread(tmp_path, capsys)
         f.truncate(8 << 30)
     assert main(["simulate", str(big), "--out", str(tmp_path / "run")]) == 2
     assert one_error_line(capsys) == (f"error: big.yaml: must have at most "
-                                      f"{config.MAX_SCENARIO_BYTES} bytes of YAML "
+                                      f"{limits.MAX_SCENARIO_BYTES} bytes of YAML "
                                       f"(MAX_SCENARIO_BYTES), got {8 << 30} bytes")
     assert not (tmp_path / "run").exists()
 
 
 def test_a_set_value_over_the_size_limit_is_refused_unparsed():
-    text = "path.points=[" + "0," * (config.MAX_SCENARIO_BYTES // 2) + "0]"
+    text = "path.points=[" + "0," * (limits.MAX_SCENARIO_BYTES // 2) + "0]"
     with pytest.raises(ConfigError, match=r"^path.points: must have at most \d+ bytes of YAML"):
         load_scenario("circle_force", [text])
 
 
 @pytest.mark.parametrize("content, needle", [
     # a key the loader drops still counts against MAX_LIST_LENGTH
-    ("_pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]\n", "_pad: must have at most"),
-    ("_pad: {" + ", ".join(f"k{i}: 0" for i in range(config.MAX_LIST_LENGTH + 1)) + "}\n",
+    ("_pad: [" + "0, " * limits.MAX_LIST_LENGTH + "0]\n", "_pad: must have at most"),
+    ("_pad: {" + ", ".join(f"k{i}: 0" for i in range(limits.MAX_LIST_LENGTH + 1)) + "}\n",
      "_pad: must have at most"),
-    ("path: {kind: circle, _pad: [" + "0, " * config.MAX_LIST_LENGTH + "0]}\n",
+    ("path: {kind: circle, _pad: [" + "0, " * limits.MAX_LIST_LENGTH + "0]}\n",
      "path._pad: must have at most"),
     # aliases count at each use: 10**6 values in a few hundred bytes
     ("_a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
         f"_a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 6)),
-     f"scenario: more than {config.MAX_SCENARIO_ENTRIES} values"),
+     f"scenario: more than {limits.MAX_SCENARIO_ENTRIES} values"),
 ])
 def test_ignored_keys_and_aliases_count_against_the_size_limits(tmp_path, capsys, content,
                                                                  needle):
@@ -224,8 +224,8 @@ def test_limits_are_documented_constants():
     for name in ("MAX_HORIZON_STEPS", "MAX_INTEGRATOR_SUBSTEPS", "MIN_INTEGRATOR_STEP_S",
                  "MAX_DELAY_STEPS", "MAX_DURATION_S", "MAX_SAMPLES", "MAX_SCENARIO_BYTES",
                  "MAX_SCENARIO_ENTRIES"):
-        assert getattr(config, name) > 0
-        assert f"\n{name} = " in Path(config.limits.__file__).read_text()
+        assert getattr(limits, name) > 0
+        assert f"\n{name} = " in Path(limits.__file__).read_text()
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -283,7 +283,8 @@ def test_overwrite_never_replaces_the_working_folder(tmp_path, capsys, monkeypat
 
 
 def test_a_failure_while_saving_leaves_the_old_run(tmp_path):
-    from mpfc_drake.simulate import save_result, simulate
+    from mpfc_drake.runner import save_result
+    from mpfc_drake.simulate import simulate
 
     s = load_scenario("impedance_wall")
     result = simulate(s, duration=0.03)
@@ -301,7 +302,8 @@ def test_a_failure_while_saving_leaves_the_old_run(tmp_path):
 
 
 def test_save_result_replaces_an_earlier_run_by_default_nothing_else(tmp_path):
-    from mpfc_drake.simulate import save_result, simulate
+    from mpfc_drake.runner import save_result
+    from mpfc_drake.simulate import simulate
 
     s = load_scenario("impedance_wall")
     result = simulate(s, duration=0.03)
@@ -355,7 +357,8 @@ def test_a_symbolic_link_out_is_refused_before_work(tmp_path, capsys, monkeypatc
 
 
 def test_save_result_refuses_a_symbolic_link_before_writing(tmp_path):
-    from mpfc_drake.simulate import save_result, simulate
+    from mpfc_drake.runner import save_result
+    from mpfc_drake.simulate import simulate
 
     s = load_scenario("impedance_wall")
     result = simulate(s, duration=0.03)
@@ -541,7 +544,7 @@ FAULT_START_S = 1.2
 FAULT_DURATION_S = 0.25
 
 
-@pytest.mark.parametrize("kind", config.FAULT_KINDS)
+@pytest.mark.parametrize("kind", FAULT_KINDS)
 def test_force_back_within_5_percent_half_a_second_after_each_fault(kind):
     """After each fault kind ends, the 0.25 s moving mean of the force is within 5 % of F_d
     no later than 0.5 s on (and stays), with q, v, u inside 1.05 times their bounds. Measured:

@@ -19,7 +19,7 @@ from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from mpfc_drake.deploy.arm import DeployArm, deploy_arm
 from mpfc_drake.deploy.delay_compensation import add_delay_compensation
-from mpfc_drake.simulate import advance_periods, make_simulator
+from mpfc_drake.runner import advance_periods, make_simulator
 from mpfc_drake.systems.controller_base import DIAGNOSTICS, REFERENCE
 
 #: The station's logged ports (physical at t_k, or sampled at t_k).

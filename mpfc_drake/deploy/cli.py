@@ -16,7 +16,7 @@ EXIT_INTERRUPTED = 130
 
 
 def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
-    from mpfc_drake.simulate import dumps_summary, save_result
+    from mpfc_drake.runner import dumps_summary, save_result
 
     if out is not None:
         save_result(SimpleNamespace(log=log, summary=summary), scenario, out,
@@ -36,7 +36,7 @@ def _finish(summary: dict, scenario, out, overwrite: bool, log: dict) -> int:
 
 def _load(args) -> tuple[object, RealtimeSettings]:
     """The scenario and the process's real-time settings (applied to it now)."""
-    from mpfc_drake.simulate import check_out_dir
+    from mpfc_drake.runner import check_out_dir
 
     scenario = load_any_scenario(args.scenario, args.set or [])
     set_duration(scenario, args.duration)

@@ -89,7 +89,7 @@ def run_sweep(scenario: str, grids: Sequence[Grid] = (), sets: Sequence[str] = (
     called from the main thread, stops every worker and raises SweepInterrupted carrying the
     finished rows.
     """
-    from mpfc_drake.simulate import check_out_dir
+    from mpfc_drake.runner import check_out_dir
 
     try:
         check_options(workers, seeds, duration, run_timeout, metric)

@@ -46,8 +46,8 @@ def preload(scenario: str | None, overrides: list[str]) -> None:
     """Import the simulation's modules and build one diagram of ``scenario`` (its lazy
     imports). Failures are left to the runs, which report them as their error rows."""
     try:
+        from mpfc_drake.assembly import make_diagram
         from mpfc_drake.config import load_planar_scenario
-        from mpfc_drake.simulate import make_diagram
 
         if scenario is not None:
             make_diagram(load_planar_scenario(scenario, overrides))

@@ -76,7 +76,8 @@ def run_one(scenario: str, overrides: list[str], duration: float | None, run_dir
     """
     row: dict[str, Any] = {"run_id": run_id, **(grid_values or {})}
     try:
-        from mpfc_drake.simulate import save_result, simulate
+        from mpfc_drake.runner import save_result
+        from mpfc_drake.simulate import simulate
 
         s = load_planar_scenario(scenario, overrides)
         row["seed"] = int(s.force_sensor.seed)
