@@ -413,7 +413,7 @@ def add_only_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
 
 
 def parse_run_indexes(values: list[str] | None, runs: int) -> list[int] | None:
-    """The sorted distinct run indexes of ``--only`` (None: not given). Raises ValueError,
+    """The sorted distinct run indexes of ``--only`` (None: not given). Raises ConfigError,
     one line naming --only, for anything but whole numbers in [0, runs - 1]."""
     if values is None:
         return None
@@ -424,7 +424,7 @@ def parse_run_indexes(values: list[str] | None, runs: int) -> list[int] | None:
     except ValueError:
         indexes = []
     if not indexes or not all(0 <= k < runs for k in indexes):
-        raise ValueError(f"--only: must be run indexes K[,K...] or K [K ...] in [0, "
+        raise ConfigError(f"--only: must be run indexes K[,K...] or K [K ...] in [0, "
                          f"{runs - 1}] (the draws depend on --runs), got {text!r}")
     return indexes
 
@@ -437,10 +437,7 @@ def _cmd_campaign(args) -> int:
                           f"recovery and the last second), got {args.duration}")
     if not (1 <= args.workers <= 64):
         raise ConfigError(f"--workers: must be in [1, 64], got {args.workers}")
-    try:
-        only = parse_run_indexes(args.only, args.runs)
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
+    only = parse_run_indexes(args.only, args.runs)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")

@@ -3,6 +3,7 @@
 import pytest
 
 from mpfc_drake.campaign import parse_run_indexes
+from mpfc_drake.config import ConfigError
 
 
 @pytest.mark.parametrize("values", [["112,149"], ["112", "149"], ["149,112", "112"],
@@ -13,7 +14,7 @@ def test_both_forms_give_the_same_runs(values):
 
 @pytest.mark.parametrize("values", [["200"], ["-1"], ["a,b"], [""], [","], ["1.5"]])
 def test_anything_else_is_refused_naming_the_option(values):
-    with pytest.raises(ValueError, match=r"^--only: must be run indexes .* in \[0, 199\]"):
+    with pytest.raises(ConfigError, match=r"^--only: must be run indexes .* in \[0, 199\]"):
         parse_run_indexes(values, 200)
 
 

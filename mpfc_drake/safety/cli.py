@@ -23,9 +23,11 @@ All files are written atomically (temporary file in DIR, then rename).
 from __future__ import annotations
 
 import argparse
+import functools
 import io
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,7 @@ import yaml
 from pydrake.geometry.optimization import HPolyhedron
 
 from mpfc_drake.campaign import add_only_argument, parse_run_indexes
+from mpfc_drake.config import ConfigError
 from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.safety import plan
 from mpfc_drake.safety.config import SafetyConfigError, load_problem
@@ -71,20 +74,27 @@ def _vector(text: str, name: str, size: int) -> np.ndarray:
     return arr
 
 
+def _exit_codes(handler: Callable[[argparse.Namespace], int]):
+    """``handler`` reporting ``error: <message>`` on stderr: exit 2 for bad input (a
+    ConfigError, before anything is written), 1 for a set too complex to compute."""
+
+    @functools.wraps(handler)
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return handler(args)
+        except (ConfigError, SetTooComplexError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2 if isinstance(exc, ConfigError) else 1
+
+    return run
+
+
 def cmd_inevitable(args: argparse.Namespace) -> int:
     """Handler of ``safety inevitable``."""
     from mpfc_drake.safety.plotting import comparison_png, figure_png
 
-    try:
-        problem = load_problem(args.problem)
-    except SafetyConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        res = compute(problem, args.method, max_iter=args.max_iter)
-    except SetTooComplexError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    problem = load_problem(args.problem)
+    res = compute(problem, args.method, max_iter=args.max_iter)
     out = Path(args.out)
     # a product set (4-state robot, 104 safe pieces) has too many complement pieces to list
     # (one subtraction already gives 99): safe_sets only, "sets": null (X minus their union)
@@ -159,23 +169,15 @@ def _failure_line(collisions: int, outside: int) -> str | None:
 
 def cmd_mpc(args: argparse.Namespace) -> int:
     """Handler of ``safety mpc``."""
-    try:
-        problem = load_problem(args.problem)
-        n = problem.A.shape[0]
-        x0, goal = _vector(args.x0, "--x0", n), _vector(args.goal, "--goal", n)
-        weights = None if args.weights is None else _vector(args.weights, "--weights", n)
-        if args.horizon < 1 or args.steps < 1:
-            raise SafetyConfigError("--horizon/--steps: must be positive integers")
-    except SafetyConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        avoid, keep_in, last_only = mpc_constraints(
-            problem, args.method, args.no_inevitable, args.max_iter
-        )
-    except SetTooComplexError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    problem = load_problem(args.problem)
+    n = problem.A.shape[0]
+    x0, goal = _vector(args.x0, "--x0", n), _vector(args.goal, "--goal", n)
+    weights = None if args.weights is None else _vector(args.weights, "--weights", n)
+    if args.horizon < 1 or args.steps < 1:
+        raise SafetyConfigError("--horizon/--steps: must be positive integers")
+    avoid, keep_in, last_only = mpc_constraints(
+        problem, args.method, args.no_inevitable, args.max_iter
+    )
     if keep_in is not None and not any(p.PointInSet(x0, 1e-9) for p in keep_in):
         print("note: --x0 lies in the inevitable set: no input avoids S and X's bounds for ever")
     mpc = CollisionFreeMpc(
@@ -204,31 +206,20 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``safety campaign``."""
     from mpfc_drake.safety.campaign import failures, run_campaign, summary, to_csv
 
-    try:
-        problem = load_problem(args.problem)
-        if args.runs < 1 or args.steps < 1:
-            raise SafetyConfigError("--runs/--steps: must be positive integers")
-        if args.skip is not None and args.only is not None:
-            raise SafetyConfigError("--skip: cannot be combined with --only (--only names the "
-                                    "runs to run; --skip K is --only K..N-1)")
-        if args.skip is not None and not 0 <= args.skip < args.runs:
-            raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
-        try:
-            only = parse_run_indexes(args.only, args.runs)
-        except ValueError as e:
-            raise SafetyConfigError(str(e)) from None
-        if not 1 <= args.min_horizon <= args.max_horizon:
-            raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
-    except SafetyConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        avoid, keep_in, last_only, is_safe = constraints_for(
-            problem, args.method, args.no_inevitable, args.max_iter
-        )
-    except SetTooComplexError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    problem = load_problem(args.problem)
+    if args.runs < 1 or args.steps < 1:
+        raise SafetyConfigError("--runs/--steps: must be positive integers")
+    if args.skip is not None and args.only is not None:
+        raise SafetyConfigError("--skip: cannot be combined with --only (--only names the "
+                                "runs to run; --skip K is --only K..N-1)")
+    if args.skip is not None and not 0 <= args.skip < args.runs:
+        raise SafetyConfigError(f"--skip: must be in 0..{args.runs - 1} (--runs {args.runs})")
+    only = parse_run_indexes(args.only, args.runs)
+    if not 1 <= args.min_horizon <= args.max_horizon:
+        raise SafetyConfigError("--min-horizon/--max-horizon: need 1 <= min <= max")
+    avoid, keep_in, last_only, is_safe = constraints_for(
+        problem, args.method, args.no_inevitable, args.max_iter
+    )
     out = Path(args.out)
     partial = out / "campaign.partial.csv"  # the runs so far; replaced by campaign.csv at the end
     rows = run_campaign(
@@ -263,28 +254,19 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     sub = safety.add_subparsers(dest="safety_command", required=True)
 
-    p_inev = sub.add_parser("inevitable", help="compute the inevitable set (exact or thesis (6.9))")
-    p_inev.add_argument("problem", help="PROBLEM.yaml")
-    p_inev.add_argument("--out", required=True, help="output directory")
-    p_inev.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
-    _method(p_inev)
-    p_inev.set_defaults(func=cmd_inevitable)
+    p_inev = _problem_parser(sub, "inevitable",
+                             "compute the inevitable set (exact or thesis (6.9))")
+    _set_options(p_inev, cmd_inevitable, no_inevitable=False)
 
-    p_mpc = sub.add_parser("mpc", help="closed-loop big-M MPC (6.15) around the obstacle")
-    p_mpc.add_argument("problem", help="PROBLEM.yaml")
+    p_mpc = _problem_parser(sub, "mpc", "closed-loop big-M MPC (6.15) around the obstacle")
     p_mpc.add_argument("--x0", required=True, help='initial state, e.g. "[0.55, 0.2]"')
     p_mpc.add_argument("--goal", required=True, help='goal state, e.g. "[0.69, 0.0]"')
     p_mpc.add_argument("--horizon", type=int, required=True, help="prediction horizon N [steps]")
     p_mpc.add_argument("--steps", type=int, required=True, help="closed-loop steps")
     p_mpc.add_argument("--weights", default=None, help="1-norm state weights (default all 1)")
-    p_mpc.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
-    p_mpc.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
-    p_mpc.add_argument("--out", required=True, help="output directory")
-    _method(p_mpc)
-    p_mpc.set_defaults(func=cmd_mpc)
+    _set_options(p_mpc, cmd_mpc)
 
-    p_camp = sub.add_parser("campaign", help="random safe starts and goals, closed-loop checks")
-    p_camp.add_argument("problem", help="PROBLEM.yaml")
+    p_camp = _problem_parser(sub, "campaign", "random safe starts and goals, closed-loop checks")
     p_camp.add_argument("--runs", type=int, required=True, help="number of closed loops")
     p_camp.add_argument("--steps", type=int, default=100, help="closed-loop steps per run")
     p_camp.add_argument("--min-horizon", type=int, default=1, help="smallest horizon N")
@@ -296,14 +278,27 @@ def add_safety_parser(subparsers: argparse._SubParsersAction) -> None:
                         "--only")
     add_only_argument(p_camp, "run only these runs of this --runs campaign (same draws); "
                       "not with --skip")
-    p_camp.add_argument("--no-inevitable", action="store_true", help="avoid only the obstacle")
-    p_camp.add_argument("--max-iter", type=int, default=200, help="iteration cap of the recursion")
-    p_camp.add_argument("--out", required=True, help="output directory")
-    _method(p_camp)
-    p_camp.set_defaults(func=cmd_campaign)
+    _set_options(p_camp, cmd_campaign)
 
 
-def _method(parser: argparse.ArgumentParser) -> None:
+def _problem_parser(sub: argparse._SubParsersAction, name: str,
+                    help_text: str) -> argparse.ArgumentParser:
+    """The sub-command ``name`` on a PROBLEM.yaml."""
+    parser = sub.add_parser(name, help=help_text)
+    parser.add_argument("problem", help="PROBLEM.yaml")
+    return parser
+
+
+def _set_options(parser: argparse.ArgumentParser, handler, no_inevitable: bool = True) -> None:
+    """The options every sub-command ends with (the set's method, its iteration cap, --out,
+    with ``no_inevitable`` --no-inevitable) and ``handler`` with its exit codes."""
+    if no_inevitable:
+        parser.add_argument("--no-inevitable", action="store_true",
+                            help="avoid only the obstacle")
+    parser.add_argument("--max-iter", type=int, default=200,
+                        help="iteration cap of the recursion")
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.set_defaults(func=_exit_codes(handler))
     parser.add_argument(
         "--method",
         choices=METHODS,

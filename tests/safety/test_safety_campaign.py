@@ -1,23 +1,15 @@
 """``safety campaign``: random truly safe starts, goals outside the set, horizons 1..10."""
 
-import argparse
 import csv
 
 import numpy as np
 import pytest
 
 from mpfc_drake import DIAGRAMS_DIR
+from mpfc_drake.cli import main
 from mpfc_drake.safety.campaign import rest_plan
-from mpfc_drake.safety.cli import add_safety_parser
 
 YAML = DIAGRAMS_DIR / "safety"
-
-
-def _run(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="mpfc-drake")
-    add_safety_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return args.func(args)
 
 
 def test_rest_plan_oracle_agrees_with_braking(link_sets):
@@ -30,7 +22,7 @@ def test_rest_plan_oracle_agrees_with_braking(link_sets):
 
 def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
     argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "2"]
-    assert _run(argv + ["--steps", "20", "--out", str(tmp_path)]) == 0
+    assert main(argv + ["--steps", "20", "--out", str(tmp_path)]) == 0
     rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
     assert len(rows) == 2 and all(1 <= int(r["horizon"]) <= 10 for r in rows)
     assert all(r["infeasible_steps"] == r["obstacle_samples"] == "0" for r in rows)
@@ -42,17 +34,17 @@ def test_campaign_writes_one_row_per_run_and_a_summary(tmp_path, capsys):
 def test_campaign_only_runs_the_named_runs_with_the_campaigns_draws(tmp_path, capsys):
     base = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "3"]
     base += ["--steps", "5", "--out"]
-    assert _run(base + [str(tmp_path / "skip"), "--skip", "2"]) == 0
-    assert _run(base + [str(tmp_path / "only"), "--only", "2"]) == 0
+    assert main(base + [str(tmp_path / "skip"), "--skip", "2"]) == 0
+    assert main(base + [str(tmp_path / "only"), "--only", "2"]) == 0
     skip, only = ((tmp_path / d / "campaign.csv").read_text() for d in ("skip", "only"))
     assert only == skip and [r["run"] for r in csv.DictReader(only.splitlines())] == ["2"]
-    assert _run(base + [str(tmp_path / "comma"), "--only", "0,2"]) == 0
-    assert _run(base + [str(tmp_path / "spaces"), "--only", "0", "2"]) == 0
+    assert main(base + [str(tmp_path / "comma"), "--only", "0,2"]) == 0
+    assert main(base + [str(tmp_path / "spaces"), "--only", "0", "2"]) == 0
     comma, spaces = ((tmp_path / d / "campaign.csv").read_text() for d in ("comma", "spaces"))
     assert comma == spaces and [r["run"] for r in csv.DictReader(comma.splitlines())] == [
         "0", "2"]
     capsys.readouterr()
-    assert _run(base + [str(tmp_path / "bad"), "--only", "3"]) == 2
+    assert main(base + [str(tmp_path / "bad"), "--only", "3"]) == 2
     assert "--only: must be run indexes K[,K...] or K [K ...] in [0, 2]" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
@@ -62,7 +54,7 @@ def test_campaign_refuses_skip_with_only(tmp_path, capsys):
     silently)."""
     argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "3",
             "--skip", "1", "--only", "2", "--out", str(tmp_path / "c")]
-    assert _run(argv) == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: --skip: cannot be combined with --only (--only names the runs to "
                    "run; --skip K is --only K..N-1)"]
@@ -77,7 +69,7 @@ def test_campaign_refuses_skip_with_only(tmp_path, capsys):
 def test_campaign_never_infeasible_collides_or_leaves_x(tmp_path, name, runs):
     # the 4-state robot's MILP takes ~0.2-0.5 s per step: 20 runs (~25 min here), not 200
     argv = ["safety", "campaign", str(YAML / name), "--runs", str(runs), "--out", str(tmp_path)]
-    assert _run(argv) == 0
+    assert main(argv) == 0
     rows = list(csv.DictReader((tmp_path / "campaign.csv").open()))
     assert len(rows) == runs
     for key in ("infeasible_steps", "obstacle_samples", "outside_samples"):
@@ -89,5 +81,5 @@ def test_campaign_never_infeasible_collides_or_leaves_x(tmp_path, name, runs):
 @pytest.mark.slow
 def test_campaign_without_inevitable_set_reports_failures(tmp_path, capsys):
     argv = ["safety", "campaign", str(YAML / "example_6_1_link1.yaml"), "--runs", "200"]
-    assert _run(argv + ["--no-inevitable", "--out", str(tmp_path)]) == 1
+    assert main(argv + ["--no-inevitable", "--out", str(tmp_path)]) == 1
     assert "error: unsafe campaign" in capsys.readouterr().err

@@ -1,6 +1,5 @@
 """``safety inevitable`` / ``safety mpc`` handlers and input validation."""
 
-import argparse
 import json
 
 import numpy as np
@@ -8,17 +7,10 @@ import pytest
 import yaml
 
 from mpfc_drake import DIAGRAMS_DIR
-from mpfc_drake.safety.cli import add_safety_parser
+from mpfc_drake.cli import main
 from mpfc_drake.safety.config import SafetyConfigError, problem_from_dict
 
 LINK1 = DIAGRAMS_DIR / "safety" / "example_6_1_link1.yaml"
-
-
-def _run(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="mpfc-drake")
-    add_safety_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return args.func(args)
 
 
 def _base() -> dict:
@@ -27,7 +19,7 @@ def _base() -> dict:
 
 def test_inevitable_writes_json_and_png(tmp_path):
     argv = ["safety", "inevitable", str(LINK1), "--method", "thesis", "--out", str(tmp_path)]
-    assert _run(argv) == 0
+    assert main(argv) == 0
     doc = json.loads((tmp_path / "inevitable.json").read_text())
     assert doc["method"] == "thesis"
     assert doc["iterations"] == len(doc["sets"]) == 8
@@ -39,7 +31,7 @@ def test_inevitable_writes_json_and_png(tmp_path):
 
 
 def test_inevitable_exact_is_default_and_holds_both_unions(tmp_path):
-    assert _run(["safety", "inevitable", str(LINK1), "--out", str(tmp_path)]) == 0
+    assert main(["safety", "inevitable", str(LINK1), "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "inevitable.json").read_text())
     assert doc["method"] == "exact" and doc["stop_reason"] == "invariant"
     assert len(doc["sets"]) > 1 and len(doc["safe_sets"]) == 2  # left / right of the band
@@ -55,7 +47,7 @@ def test_inevitable_exact_is_default_and_holds_both_unions(tmp_path):
 def test_inevitable_4d_writes_json_only(tmp_path):
     path = DIAGRAMS_DIR / "safety" / "example_6_1.yaml"
     argv = ["safety", "inevitable", str(path), "--method", "thesis", "--out", str(tmp_path)]
-    assert _run(argv) == 0
+    assert main(argv) == 0
     doc = json.loads((tmp_path / "inevitable.json").read_text())
     assert doc["iterations"] == 8 and np.asarray(doc["hull"]["A"]).shape[1] == 4
     assert not (tmp_path / "inevitable.png").exists()
@@ -68,7 +60,7 @@ def test_mpc_writes_npz_and_flags_unsafe_runs(tmp_path, extra, rc, capsys):
     # the case: x0 = (0.6, 0.2), goal beyond the band, horizon 3
     argv = ["safety", "mpc", str(LINK1), "--x0", "[0.6, 0.2]", "--goal", "[0.86, 0.0]"]
     argv += ["--horizon", "3", "--steps", "30", "--out", str(tmp_path)]
-    assert _run(argv + extra) == rc  # obstacle only / thesis sets: enters the obstacle, exit 1
+    assert main(argv + extra) == rc  # obstacle only / thesis sets: enters the obstacle, exit 1
     data = np.load(tmp_path / "mpc.npz")
     assert data["x"].shape == (31, 2) and data["u"].shape == (30, 1)
     assert data["feasible"].dtype == bool and data["feasible"].shape == (30,)
@@ -80,12 +72,12 @@ def test_mpc_default_weights_reach_goal_and_face_counts(tmp_path, capsys):
     # the former default stalled at 0.686 m for every goal; here the goal at rest is reached
     argv = ["safety", "mpc", str(LINK1), "--x0", "[0.55, 0.0]", "--goal", "[0.695, 0.0]"]
     argv += ["--horizon", "3", "--steps", "60", "--out", str(tmp_path)]
-    assert _run(argv) == 0
+    assert main(argv) == 0
     x = np.load(tmp_path / "mpc.npz")["x"]
     assert np.max(np.abs(x[-1] - [0.695, 0.0])) < 1e-3
     # a goal on the obstacle's face x1 = 0.70 is part of the closed obstacle: never reached
     argv[6] = "[0.70, 0.0]"
-    assert _run(argv) == 0
+    assert main(argv) == 0
     x = np.load(tmp_path / "mpc.npz")["x"]
     assert np.all(x[:, 0] < 0.70) and abs(x[-1, 0] - 0.70) < 1e-3
 
@@ -133,7 +125,7 @@ def test_cli_bad_input_returns_2_and_writes_nothing(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(_with(u_upper=[-1.0])))
     out = tmp_path / "out"
-    assert _run(["safety", "inevitable", str(bad), "--out", str(out)]) == 2
+    assert main(["safety", "inevitable", str(bad), "--out", str(out)]) == 2
     assert capsys.readouterr().err.startswith("error: u_lower/u_upper")
     argv = [
         "safety",
@@ -150,6 +142,6 @@ def test_cli_bad_input_returns_2_and_writes_nothing(tmp_path, capsys):
         "--out",
         str(out),
     ]
-    assert _run(argv) == 2
+    assert main(argv) == 2
     assert "error: --x0" in capsys.readouterr().err
     assert not out.exists()
