@@ -77,8 +77,8 @@ def test_virtual_state_at_the_path_end_can_stop():
 def test_off_path_start_is_the_nearest_point_ahead(dq2, theta0_from_start):
     """Fig. 5.27: behind the start of the closed circle the run starts at theta_min, not at
     the circle's far end (the global nearest point, theta = -0.12)."""
-    from mpfc_drake.diagram import initial_configuration
     from mpfc_drake.robot import RobotModel
+    from mpfc_drake.station import initial_configuration
 
     s = load_scenario("circle_pf")
     robot, path = RobotModel(0.0), make_path(s.path)

@@ -72,9 +72,9 @@ def test_off_path_start_waits_then_follows_the_whole_path(dq2):
     """Fig. 5.27: theta' stays near 0 while the tool is far from the path, then the whole
     circle is followed."""
     base = load_scenario("circle_pf")
-    from mpfc_drake.diagram import initial_configuration
     from mpfc_drake.paths import make_path
     from mpfc_drake.robot import RobotModel
+    from mpfc_drake.station import initial_configuration
 
     q0, _ = initial_configuration(base, RobotModel(0.0), make_path(base.path))
     scenario, run = _run("circle_pf", "controller.solver=rti",
