@@ -28,8 +28,6 @@ from mpfc_drake.deploy.arm import LWR_JOINTS, DeployArm
 STATUS_CHANNEL = "IIWA_STATUS"
 COMMAND_CHANNEL = "IIWA_COMMAND"
 FORCE_CHANNEL = "FORCE_TORQUE"
-#: The default LCM URL: UDP multicast, ttl 0 (this host only).
-DEFAULT_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 #: Microseconds in a second (the messages' utime unit).
 US_PER_S = 1_000_000
 

@@ -47,7 +47,6 @@ class VelocityGuard:
 
     def __init__(self, arm):
         self.arm = arm
-        self._station = arm.station
         self._plant = arm.station.GetSubsystemByName("plant")
         self._context = arm.station.CreateDefaultContext()  # a scratch context
         self._plant_context = self._plant.GetMyMutableContextFromRoot(self._context)
