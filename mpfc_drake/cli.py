@@ -5,6 +5,7 @@ for each)."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from pathlib import Path as FsPath
 
@@ -20,6 +21,17 @@ DIAGRAM_SUFFIXES = (".dot", ".png", ".svg", ".pdf")
 #: Exit code of a run stopped by SIGINT (128 + SIGINT, the shell's convention; SIGTERM 143,
 #: SIGHUP 129).
 EXIT_INTERRUPTED = 130
+#: The sub-commands other modules register, in --help's order: (module, its parser adder,
+#: optional: left out when an import it needs is missing).
+SUBCOMMAND_PARSERS = (
+    ("mpfc_drake.sweep", "add_sweep_parser", True),
+    ("mpfc_drake.campaign", "add_campaign_parser", False),
+    ("mpfc_drake.monte_carlo", "add_monte_carlo_parser", False),
+    ("mpfc_drake.identify", "add_identify_parser", False),
+    ("mpfc_drake.compare", "add_compare_parser", False),
+    ("mpfc_drake.safety.cli", "add_safety_parser", True),
+    ("mpfc_drake.deploy.cli", "add_deploy_parsers", False),
+)
 
 
 def _cmd_list(args) -> int:
@@ -168,32 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="the page (default RUN_DIR/report.html)")
     p.set_defaults(func=_cmd_report)
 
-    try:
-        from mpfc_drake.sweep import add_sweep_parser
-
-        add_sweep_parser(sub)
-    except ImportError:
-        pass
-    from mpfc_drake.campaign import add_campaign_parser
-    from mpfc_drake.compare import add_compare_parser
-
-    add_campaign_parser(sub)
-    from mpfc_drake.monte_carlo import add_monte_carlo_parser
-
-    add_monte_carlo_parser(sub)
-    from mpfc_drake.identify import add_identify_parser
-
-    add_identify_parser(sub)
-    add_compare_parser(sub)
-    try:
-        from mpfc_drake.safety.cli import add_safety_parser
-
-        add_safety_parser(sub)
-    except ImportError:
-        pass
-    from mpfc_drake.deploy.cli import add_deploy_parsers
-
-    add_deploy_parsers(sub)
+    for module, add_parser, optional in SUBCOMMAND_PARSERS:
+        try:
+            getattr(importlib.import_module(module), add_parser)(sub)
+        except ImportError:
+            if not optional:
+                raise
     return parser
 
 
