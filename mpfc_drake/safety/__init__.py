@@ -5,27 +5,3 @@ Modules: ``polytopes`` (set algebra on Drake HPolyhedron/VPolytope), ``unreachab
 ((6.14)-(6.15), App. B), ``campaign`` (closed-loop checks), ``config`` (PROBLEM.yaml),
 ``example_6_1`` (Example 6.1), ``plotting``, ``cli``.
 """
-
-from mpfc_drake.safety.config import SafetyConfigError, load_problem, problem_from_dict
-from mpfc_drake.safety.inevitable import (
-    ExactInevitableResult,
-    InevitableResult,
-    LinearSafetyProblem,
-    exact_inevitable_set,
-    inevitable_set,
-)
-from mpfc_drake.safety.mpc import CollisionFreeMpc, MpcResult, simulate
-
-__all__ = [
-    "CollisionFreeMpc",
-    "ExactInevitableResult",
-    "InevitableResult",
-    "LinearSafetyProblem",
-    "MpcResult",
-    "SafetyConfigError",
-    "exact_inevitable_set",
-    "inevitable_set",
-    "load_problem",
-    "problem_from_dict",
-    "simulate",
-]
