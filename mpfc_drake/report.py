@@ -56,16 +56,20 @@ def _read_text(path: FsPath) -> str:
         raise ConfigError(f"{path}: cannot read it ({e.strerror})") from None
 
 
+def _mapping(path: FsPath, data, what: str) -> dict:
+    """``data``, read from ``path``, if it is a mapping; else ConfigError: it must be ``what``."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must be {what}, got a {type(data).__name__}")
+    return data
+
+
 def _read_summary(path: FsPath) -> dict:
     """summary.json's object; ConfigError naming the file if it is not one."""
     try:
         summary = json.loads(_read_text(path))
     except json.JSONDecodeError as e:
         raise ConfigError(f"{path}: not valid JSON ({e.msg}, line {e.lineno})") from None
-    if not isinstance(summary, dict):
-        raise ConfigError(f"{path}: must be a JSON object of metrics, got a "
-                          f"{type(summary).__name__}")
-    return summary
+    return _mapping(path, summary, "a JSON object of metrics")
 
 
 def _read_scenario(path: FsPath) -> dict:
@@ -76,10 +80,7 @@ def _read_scenario(path: FsPath) -> dict:
         data = load_yaml(_read_text(path), str(path))
     except ConfigError as e:
         raise ConfigError(str(e)) from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: must be a mapping of scenario keys, got a "
-                          f"{type(data).__name__}")
-    return data
+    return _mapping(path, data, "a mapping of scenario keys")
 
 
 def _read_log(path: FsPath) -> dict:
