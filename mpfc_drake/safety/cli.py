@@ -76,7 +76,7 @@ def _vector(text: str, name: str, size: int) -> np.ndarray:
 
 def _exit_codes(handler: Callable[[argparse.Namespace], int]):
     """``handler`` reporting ``error: <message>`` on stderr: exit 2 for bad input (a
-    ConfigError, before anything is written), 1 for a set too complex to compute."""
+    ConfigError), 1 for a set too complex to compute (SetTooComplexError)."""
 
     @functools.wraps(handler)
     def run(args: argparse.Namespace) -> int:
