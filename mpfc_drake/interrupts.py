@@ -24,6 +24,23 @@ def exit_code(signum: int) -> int:
     return 128 + int(signum)
 
 
+def install_handlers(signals: Iterable[int], handler) -> dict:
+    """``handler`` for each of ``signals`` that is not ignored (an ignored one stays so), in
+    the main thread only; returns the handlers it replaced (for restore_handlers)."""
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in signals:
+            if signal.getsignal(s) is not signal.SIG_IGN:
+                previous[s] = signal.signal(s, handler)
+    return previous
+
+
+def restore_handlers(previous: dict) -> None:
+    """Put back the handlers install_handlers replaced."""
+    for s, handler in previous.items():
+        signal.signal(s, handler)
+
+
 class Interrupted(KeyboardInterrupt):
     """A signal that ends the command now (before a run starts, or a second one during it),
     raised like KeyboardInterrupt; ``signum``: the signal."""
@@ -86,18 +103,14 @@ class InterruptSignals:
             self._on_first = None
 
     def __enter__(self) -> InterruptSignals:
-        if threading.current_thread() is threading.main_thread():
-            for s in self.signals:
-                if signal.getsignal(s) is not signal.SIG_IGN:
-                    self._previous[s] = signal.signal(s, self._handler)
+        self._previous = install_handlers(self.signals, self._handler)
         InterruptSignals._active.append(self)
         return self
 
     def __exit__(self, *exc) -> bool:
         InterruptSignals._active.remove(self)
-        for s, previous in self._previous.items():
-            signal.signal(s, previous)
-        self._previous.clear()
+        restore_handlers(self._previous)
+        self._previous = {}
         return False
 
 

@@ -74,6 +74,7 @@ from mpfc_drake.deploy.realtime import (
     realtime_loop,
 )
 from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
+from mpfc_drake.interrupts import install_handlers, restore_handlers
 
 #: The default watchdog time [s]: 20 ms without a fresh command brakes the arm.
 DEFAULT_WATCHDOG_S = 0.02
@@ -102,18 +103,14 @@ class StopFlag:
         self._previous: dict = {}
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
-                if signal.getsignal(s) is not signal.SIG_IGN:
-                    self._previous[s] = signal.signal(s, self._handler)
+        self._previous = install_handlers((signal.SIGINT, signal.SIGTERM), self._handler)
         return self
 
     def _handler(self, signum, frame) -> None:
         self.event.set()
 
     def __exit__(self, *exc):
-        for s, handler in self._previous.items():
-            signal.signal(s, handler)
+        restore_handlers(self._previous)
         return False
 
 
