@@ -7,15 +7,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _signals import default_sigint
 
 from mpfc_drake.admittance import ContactAntiWindup
 from mpfc_drake.campaign import (
@@ -425,33 +422,6 @@ def test_summary_is_strict_json():
     text = dumps_summary({"a": math.nan, "b": [math.inf, 1.0], "c": np.float64(-np.inf),
                           "d": np.int64(3), "e": "ok"})
     assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": None, "d": 3, "e": "ok"}
-
-
-def test_sigint_saves_the_log_so_far_and_exits_130(tmp_path):
-    out = tmp_path / "run"
-    err = tmp_path / "stderr.txt"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    with open(err, "w") as ferr:
-        proc = subprocess.Popen([sys.executable, "-m", "mpfc_drake.cli", "simulate",
-                                 "impedance_circle", "--duration", "60", "--progress",
-                                 "--out", str(out)], stdout=subprocess.PIPE, stderr=ferr,
-                                env=env, cwd=tmp_path, preexec_fn=default_sigint)
-        try:
-            deadline = time.monotonic() + 120
-            while "step" not in err.read_text() and time.monotonic() < deadline:
-                time.sleep(0.2)  # the progress bar: the simulation has started
-            time.sleep(0.5)
-            proc.send_signal(signal.SIGINT)
-            stdout, _ = proc.communicate(timeout=60)
-        finally:
-            proc.kill()
-    assert proc.returncode == 130, err.read_text()
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] is True
-    log = np.load(out / "log.npz")
-    assert 0 < summary["steps"] == len(log["t"]) and log["t"][-1] < 60
-    assert json.loads(stdout)["interrupted"] is True
-    assert "interrupted at t =" in err.read_text()
 
 
 # ----------------------------------------------------------------------------- saturation

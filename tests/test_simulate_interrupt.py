@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _signals import needs_sigint
+from _signals import default_sigint, needs_sigint
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 
 from mpfc_drake.config import load_scenario
@@ -81,16 +81,19 @@ def _skip_if_ignored(signum):
 
 
 def _signal_a_run(tmp_path, scenario: str, signum) -> tuple[int, str, str, Path]:
-    """``mpfc-drake simulate SCENARIO`` of 60 s in a child, ``signum`` sent once its
-    progress bar shows: (exit code, stdout, stderr, --out)."""
-    _skip_if_ignored(signum)
+    """``mpfc-drake simulate SCENARIO`` of 60 s in a child (SIGINT at its default, as a
+    terminal starts it), ``signum`` sent once its progress bar shows: (exit code, stdout,
+    stderr, --out)."""
+    if signum != signal.SIGINT:
+        _skip_if_ignored(signum)
     out = tmp_path / "run"
     err = tmp_path / "stderr.txt"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     with open(err, "w") as ferr:
         proc = subprocess.Popen([sys.executable, "-m", "mpfc_drake.cli", "simulate", scenario,
                                  "--duration", "60", "--progress", "--out", str(out)],
-                                stdout=subprocess.PIPE, stderr=ferr, env=env, cwd=tmp_path)
+                                stdout=subprocess.PIPE, stderr=ferr, env=env, cwd=tmp_path,
+                                preexec_fn=default_sigint)
         try:
             deadline = time.monotonic() + 300
             while "step" not in err.read_text() and time.monotonic() < deadline:
@@ -109,12 +112,13 @@ def _check_saved_so_far(code, stdout, err, out, signum):
     assert summary["interrupted"] is True and json.loads(stdout)["interrupted"] is True
     log = np.load(out / "log.npz")
     assert 0 < summary["steps"] == len(log["t"]) and log["t"][-1] < 60
-    assert f"({signal.Signals(signum).name}): wrote the log so far to" in err
+    assert f" s ({signal.Signals(signum).name}): wrote the log so far to" in err
+    assert "interrupted at t = " in err
     assert sorted(p.name for p in out.parent.iterdir() if p.name.startswith(".")) == []
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
-def test_sigterm_and_sighup_save_the_log_so_far_like_sigint(tmp_path, signum):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_sigint_sigterm_and_sighup_save_the_log_so_far(tmp_path, signum):
     _check_saved_so_far(*_signal_a_run(tmp_path, "impedance_circle", signum), signum)
 
 
