@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from _lcm import needs_multicast
 from drake import lcmt_iiwa_command, lcmt_iiwa_status
 
 from mpfc_drake.braking import BRAKE_RATE, brake_torque
@@ -16,7 +17,7 @@ from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError, load_any_scenario
 from mpfc_drake.deploy.agreement import simulate_with_transport_delay
 from mpfc_drake.deploy.arm import deploy_arm
-from mpfc_drake.deploy.loop import loopback_url, multicast_works, run_loop
+from mpfc_drake.deploy.loop import loopback_url, run_loop
 from mpfc_drake.deploy.messages import (
     COMMAND_CHANNEL,
     STATUS_CHANNEL,
@@ -27,11 +28,6 @@ from mpfc_drake.deploy.messages import (
     selection,
 )
 from mpfc_drake.deploy.transport import FaultyLink, TransportFaults
-
-_PROBE = loopback_url()
-needs_multicast = pytest.mark.skipif(
-    not multicast_works(_PROBE),
-    reason=f"LCM UDP multicast does not loop back on this machine ({_PROBE})")
 
 
 @pytest.fixture(scope="module")

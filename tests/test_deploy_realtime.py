@@ -9,17 +9,13 @@ import os
 
 import numpy as np
 import pytest
+from _lcm import needs_multicast
 
 from mpfc_drake.cli import main
 from mpfc_drake.config import ConfigError
 from mpfc_drake.deploy.control import CYCLE_PHASES, RECEIPT_SLACK_S, _arrival
-from mpfc_drake.deploy.loop import loopback_url, multicast_works, run_loop
+from mpfc_drake.deploy.loop import loopback_url, run_loop
 from mpfc_drake.deploy.realtime import CycleProbe, CycleRows, parse_cpu
-
-_PROBE = loopback_url()
-needs_multicast = pytest.mark.skipif(
-    not multicast_works(_PROBE),
-    reason=f"LCM UDP multicast does not loop back on this machine ({_PROBE})")
 
 
 def test_cpu_option():
