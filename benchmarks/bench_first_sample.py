@@ -32,7 +32,7 @@ _RUN = r"""
 import json, sys, time
 import numpy as np
 from mpfc_drake.config import load_any_scenario, set_duration
-from mpfc_drake.simulate import make_simulator
+from mpfc_drake.runner import make_simulator
 name, duration = sys.argv[1], float(sys.argv[2])
 scenario = load_any_scenario(name, [])
 set_duration(scenario, duration)
