@@ -136,19 +136,6 @@ def force_is_asked(scenario) -> bool:
             and (scenario.admittance.desired_force > 0.0))
 
 
-#: The numeric metrics of summarize() plus those simulate() adds (a test keeps them in step):
-#: what ``mpfc-drake sweep --metric`` may plot.
-NUMERIC_METRICS = (
-    "duration_s", "steps", "mean_path_error_after_0.1s_m", "max_path_error_after_0.1s_m",
-    "desired_force_N", "mean_force_last_quarter_N", "mean_force_last_second_N",
-    "std_force_last_quarter_N", "min_force_after_0.5s_N", "max_force_after_0.5s_N",
-    "path_progress", "theta_start", "theta_end", "theta_dot_min", "theta_dot_max",
-    "max_abs_q_over_bound", "max_abs_v_over_bound", "max_abs_u_over_bound",
-    "solve_time_median_s", "solve_time_p99_s", "solve_time_max_s", "solver_failures",
-    "torque_saturations", "fallbacks", "sensor_faults", "qp_library_solves", "wall_time_s",
-    "real_time_factor",
-)
-
 
 def controller_health(log: dict) -> tuple[bool, int | None, int | None, int | None]:
     """(monitored, fallbacks, sensor faults, solver failures) of a run: ``monitored`` False
@@ -427,12 +414,16 @@ class SpaceMeasures:
 
 #: arm -> the hooks of its task (the scenario's ``arm``).
 MEASURES = {PLANAR_ARM: PlaneMeasures, LWR7_ARM: SpaceMeasures}
-#: The numeric metrics of a seven-joint summary plus those simulate() adds (a test keeps
-#: them in step), by the arm: what ``mpfc-drake sweep --metric`` may plot.
-METRICS_BY_ARM = {PLANAR_ARM: NUMERIC_METRICS, LWR7_ARM: (
-    *(k for k in SpaceMeasures.keys if k not in (
-        "scenario", "arm", "controller", "solver", "start_q_rad", "path_error_reference",
-        "status", "reasons", "joint_limits_held")), "wall_time_s", "real_time_factor")}
+#: summary.json's keys that are not numbers, and the numbers simulate() adds to every one.
+TEXT_KEYS = ("scenario", "arm", "controller", "solver", "start_q_rad", "path_error_reference",
+             "path_error_window", "status", "reasons", "joint_limits_held")
+RUN_METRICS = ("wall_time_s", "real_time_factor")
+#: The numeric metrics of each arm's summary (its keys less TEXT_KEYS, plus RUN_METRICS; a
+#: test keeps them in step): what ``mpfc-drake sweep --metric`` may plot.
+METRICS_BY_ARM = {arm: (*(k for k in m.keys if k not in TEXT_KEYS), *RUN_METRICS)
+                  for arm, m in MEASURES.items()}
+#: The planar arm's numeric metrics (METRICS_BY_ARM).
+NUMERIC_METRICS = METRICS_BY_ARM[PLANAR_ARM]
 
 
 def task_measures(scenario, task) -> PlaneMeasures | SpaceMeasures:

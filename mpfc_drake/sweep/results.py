@@ -11,19 +11,21 @@ from typing import Any
 
 import numpy as np
 
-from mpfc_drake.metrics import METRICS_BY_ARM, NUMERIC_METRICS
+from mpfc_drake.metrics import METRICS_BY_ARM
 from mpfc_drake.out_dir import write_atomically
 from mpfc_drake.sweep.plan import RunSpec
 
-STREAM_METRICS = ("scenario", "controller", "solver", *NUMERIC_METRICS, "interrupted")
-"""results.csv's metric columns while a planar sweep runs (the final rewrite adds any other);
-stream_metrics(arm): either arm's."""
 FIXED_COLUMNS = ("run_id", "status", "error")
 
 
 def stream_metrics(arm: str) -> tuple[str, ...]:
-    """results.csv's metric columns while a sweep of ``arm``'s runs runs."""
+    """results.csv's metric columns while a sweep of ``arm``'s runs runs (the final rewrite
+    adds any other)."""
     return ("scenario", "controller", "solver", *METRICS_BY_ARM[arm], "interrupted")
+
+
+#: A planar sweep's stream_metrics.
+STREAM_METRICS = stream_metrics("planar")
 
 
 def cell(value: Any) -> str:
@@ -67,7 +69,7 @@ class Results:
     def _append(self, row: dict) -> None:
         path = self.out / "results.csv"
         new = self._stream_columns is None
-        if new:  # the header: the fixed columns and the summary's (see NUMERIC_METRICS)
+        if new:  # the header: the fixed columns and the summary's (stream_metrics)
             self._stream_columns = self.columns_head() + list(stream_metrics(self.arm))
         with open(path, "w" if new else "a", newline="") as f:
             w = csv.writer(f)
