@@ -159,9 +159,7 @@ def check_space_path(path: PathConfig, surface: SurfaceConfig) -> None:
                 surface.kind)
 
 
-def check_environment(env: EnvironmentConfig,
-                      kinds: tuple[str, ...] = ("none", "spring", "hunt_crossley", "ball",
-                                                "drake_point")) -> None:
+def check_environment(env: EnvironmentConfig, kinds: tuple[str, ...]) -> None:
     """The environment section (``kinds``: the arm's contact laws)."""
     _choice("environment.kind", env.kind, kinds)
     _positive("environment.stiffness", env.stiffness)
@@ -219,7 +217,7 @@ def _environment_schedule(env: EnvironmentConfig) -> None:
              env.stiffness_amplitude)
 
 
-def check_robot(robot: RobotConfig, joints: int = 2) -> None:
+def check_robot(robot: RobotConfig, joints: int) -> None:
     """The robot section of an arm of ``joints`` active joints (planar: 2, elbow +-1)."""
     _positive("robot.tool_length", robot.tool_length, allow_zero=True)
     for key in ("friction_viscous", "friction_coulomb"):
@@ -384,9 +382,8 @@ def check_stiffness_estimator(est: StiffnessEstimatorConfig) -> None:
     _positive(p + "change_threshold", est.change_threshold)
 
 
-def check_admittance(adm: AdmittanceConfig,
-                     kinds: tuple[str, ...] = ("none", "nominal", "zero_stiffness", "adaptive"),
-                     directions: tuple[str, ...] = ("normal", "tangential", "axis")) -> None:
+def check_admittance(adm: AdmittanceConfig, kinds: tuple[str, ...],
+                     directions: tuple[str, ...]) -> None:
     """The admittance section (``kinds``, ``directions``: the arm's)."""
     _choice("admittance.kind", adm.kind, kinds)
     _choice("admittance.direction", adm.direction, directions)
