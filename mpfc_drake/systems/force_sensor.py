@@ -72,8 +72,9 @@ class ForceSensor(LeafSystem):
         return noise, seed
 
     def _sample(self, context: Context, state: State) -> None:
-        x = context.get_discrete_state(self._buffer).get_value()
-        count = x[-1]
+        # ``state`` holds a copy of the context's on entry: the buffer is shifted in place.
+        buffer = state.get_mutable_discrete_state(self._buffer).get_mutable_value()
+        count = buffer[-1]
         m, d = self._m, self._d
         if self.dropout_windows or self.spike_windows:
             t = context.get_time()
@@ -83,16 +84,18 @@ class ForceSensor(LeafSystem):
         for a, b, value in self.spike_windows:
             if a <= t < b:
                 f = f + np.asarray(value, dtype=float)
-        noise, seed = self._noise_and_seed(context)
-        if noise > 0.0:
-            # The k-th sample's noise depends only on (seed, k): runs are reproducible and the
-            # generator lives in no Python attribute.
-            rng = np.random.default_rng([seed, int(count)])
-            f = f + rng.normal(0.0, noise, m)
+        if self._noise > 0.0 or self._drawn_port is not None:
+            noise, seed = self._noise_and_seed(context)
+            if noise > 0.0:
+                # The k-th sample's noise depends only on (seed, k): runs are reproducible
+                # and the generator lives in no Python attribute.
+                rng = np.random.default_rng([seed, int(count)])
+                f = f + rng.normal(0.0, noise, m)
         if count == 0:
-            new = np.append(np.tile(f, d + 1), 1.0)  # the delay line: the first sample
-        else:
-            # the newest first, the oldest out
-            new = np.concatenate((f, x[:-1 - m], (count + 1,)))
-        state.get_mutable_discrete_state(self._buffer).set_value(new)
-        state.get_mutable_discrete_state(self._held).set_value(new[m * d: m * d + m])
+            buffer[:-1] = np.tile(f, d + 1)  # the delay line: the first sample
+        elif d:
+            buffer[m:-1] = buffer[:-1 - m].copy()  # the oldest out
+        if count != 0:
+            buffer[:m] = f  # the newest first
+        buffer[-1] = count + 1.0
+        state.get_mutable_discrete_state(self._held).set_value(buffer[m * d: m * d + m])
