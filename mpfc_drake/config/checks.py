@@ -237,6 +237,9 @@ def check_robot(robot: RobotConfig, joints: int) -> None:
     else:
         require(len(robot.posture) in (0, joints), "robot.posture",
                 f"must be empty or a list of {joints} angles [rad]", robot.posture)
+        require(robot.elbow == 1.0, "robot.elbow", "must be 1 on the seven-joint arm (the "
+                "planar inverse kinematics' branch; robot.posture resolves this arm's start)",
+                robot.elbow)
 
 
 def check_force_sensor(sensor: ForceSensorConfig) -> None:
@@ -493,6 +496,11 @@ def check_scenario(s: Scenario) -> None:
         check_path(s.path)
         require(s.surface.kind == "none", "surface.kind", "must be none on the planar arm "
                 "(it presses on the path-shaped wall of environment)", s.surface.kind)
+        default = ControllerConfig.limit_fraction
+        require(s.controller.limit_fraction == default, "controller.limit_fraction",
+                f"must be {default} on the planar arm (the seven-joint arm's fraction of the "
+                "URDF's limits; the planar bounds are controller.q_bound, v_bound, u_bound)",
+                s.controller.limit_fraction)
     else:
         check_space_path(s.path, s.surface)
     check_environment(s.environment, rules.contact_laws)
