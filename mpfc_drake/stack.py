@@ -115,10 +115,10 @@ class Lwr7Stack(DiagramStack):
         return task
 
 
-#: arm -> its stack (the scenario's ``arm``: mpfc_drake.config.loader.SCHEMAS).
+#: arm -> its stack (the scenario's ``arm``: a name of config.schema.ARM_JOINTS).
 STACKS: dict[str, DiagramStack] = {s.arm: s for s in (PlanarStack(), Lwr7Stack())}
 
 
 def stack_of(scenario) -> DiagramStack:
-    """The stack that runs ``scenario`` (a planar Scenario or an Scenario)."""
+    """The stack that runs ``scenario`` (by its arm)."""
     return STACKS[scenario.arm]

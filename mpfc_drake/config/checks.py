@@ -112,8 +112,6 @@ def check_path(path: PathConfig) -> None:
     _vector("path.end", path.end, 2)
     _positive("path.radius", path.radius)
     _positive("path.amplitude", path.amplitude, allow_zero=True)
-    require(path.theta_max > path.theta_min, "path.theta_max", "must exceed path.theta_min",
-             path.theta_max)
     if path.kind == "spline":
         require(len(path.points) >= 3 and all(len(p) == 2 for p in path.points),
                  "path.points", "must be a list of at least 3 [y1, y2] points", path.points)
@@ -147,8 +145,6 @@ def check_space_path(path: PathConfig, surface: SurfaceConfig) -> None:
     _positive("path.radius", path.radius)
     require(0.0 < path.polar_angle_deg < 180.0, "path.polar_angle_deg",
             "must be in (0, 180) deg", path.polar_angle_deg)
-    require(path.theta_max > path.theta_min, "path.theta_max", "must exceed path.theta_min",
-            path.theta_max)
     require(path.laps == 1, "path.laps", "must be 1 on the seven-joint arm", path.laps)
     require(not path.points, "path.points", "must be empty on the seven-joint arm (a planar "
             "spline's)", path.points)
@@ -492,6 +488,8 @@ def check_scenario(s: Scenario) -> None:
     _choice("arm", s.arm, tuple(ARM_JOINTS))
     rules, n = ARM_RULES[s.arm], len(s.active_joints)
     check_randomization(s, n)
+    require(s.path.theta_max > s.path.theta_min, "path.theta_max",
+            "must exceed path.theta_min", s.path.theta_max)
     if s.arm == PLANAR_ARM:
         check_path(s.path)
         require(s.surface.kind == "none", "surface.kind", "must be none on the planar arm "

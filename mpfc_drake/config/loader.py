@@ -356,11 +356,12 @@ def _arm_data(data: dict, arm: str) -> dict:
 _ARM_WORDS = {PLANAR_ARM: "planar", LWR7_ARM: "seven-joint"}
 
 
-def _load_checked(data: dict | None, overrides) -> Scenario:
-    """The one loading path of every scenario: the defaults of its arm (default_scenario;
-    the file's ``arm``, absent: planar), then ``data``, then each ``dotted.key=value``
-    override, each read by yaml_load_typed (former keys read as the keys they stand for;
-    ``arm`` as _arm_data reads it), then check_scenario."""
+def scenario_from_dict(data: dict | None, overrides: list[str] | tuple[str, ...] = ()
+                       ) -> Scenario:
+    """A checked Scenario of either arm from a parsed mapping, the one loading path: the
+    defaults of its arm (default_scenario; its ``arm``, absent: planar), then ``data``, then
+    each ``dotted.key=value`` override, each read by yaml_load_typed (former keys read as
+    the keys they stand for; ``arm`` as _arm_data reads it), then check_scenario."""
     data = _resolve_aliases(data if data is not None else {})
     check_data_size(data, "scenario")
     arm = arm_of_data(data)
@@ -379,12 +380,6 @@ def _load_checked(data: dict | None, overrides) -> Scenario:
         scenario = load_typed(Scenario, override, defaults=scenario)
     check_scenario(scenario)
     return scenario
-
-
-def scenario_from_dict(data: dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Build a validated Scenario of either arm from a mapping plus ``dotted.key=value``
-    overrides."""
-    return _load_checked(data, overrides)
 
 
 def read_scenario_file(name_or_path: str) -> dict:
